@@ -1,0 +1,16 @@
+# The simulation engine: a static library that includes no OpenGL, GLFW or ImGui.
+# Each folder lists its sources in its own sources.cmake (CORRODE_ENGINE_SOURCES).
+set(CORRODE_ENGINE_SOURCES "")
+include(core/sources.cmake)
+include(grid/sources.cmake)
+include(levelset/sources.cmake)
+include(mesh/sources.cmake)
+include(scene/sources.cmake)
+list(APPEND CORRODE_ENGINE_SOURCES world.h world.cpp)
+
+add_library(corrode_engine STATIC ${CORRODE_ENGINE_SOURCES})
+target_include_directories(corrode_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_options(corrode_engine PRIVATE ${CORRODE_WARNINGS})
+target_compile_definitions(corrode_engine PUBLIC GLM_FORCE_XYZW_ONLY GLM_ENABLE_EXPERIMENTAL
+                           CORRODE_ASSET_DIR="${CORRODE_ASSET_DIR}")
+target_link_libraries(corrode_engine PUBLIC glm::glm Threads::Threads)

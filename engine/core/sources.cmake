@@ -1,0 +1,5 @@
+list(APPEND CORRODE_ENGINE_SOURCES
+  core/assert.h core/assert.cpp
+  core/parallel.h core/parallel.cpp
+  core/profile.h
+  core/math.h)

@@ -1,0 +1,20 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Engine unit tests: one executable; each engine folder lists its tests in
+# tests/engine/<folder>/sources.cmake (CORRODE_ENGINE_TESTS).
+set(CORRODE_ENGINE_TESTS "")
+include(engine/core/sources.cmake)
+include(engine/grid/sources.cmake)
+include(engine/levelset/sources.cmake)
+include(engine/mesh/sources.cmake)
+add_executable(corrode_engine_tests ${CORRODE_ENGINE_TESTS})
+target_compile_options(corrode_engine_tests PRIVATE ${CORRODE_WARNINGS})
+target_include_directories(corrode_engine_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(corrode_engine_tests PRIVATE corrode_engine GTest::gtest_main)
+gtest_discover_tests(corrode_engine_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+
+if(CORRODE_BUILD_APP)
+  add_subdirectory(render)
+  add_subdirectory(app)
+endif()

@@ -1,0 +1,1 @@
+list(APPEND CORRODE_ENGINE_TESTS engine/core/parallel_test.cpp)
