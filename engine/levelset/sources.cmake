@@ -1,2 +1,3 @@
 list(APPEND CORRODE_ENGINE_SOURCES
+  levelset/level_set.h
 )
