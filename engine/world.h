@@ -19,8 +19,9 @@ struct Body {
     std::string name;
     Transform pose;          // local -> world
     bool dynamic = false;    // static bodies never move (pillars, ground)
-    Vec3 color{0.7f, 0.72f, 0.75f};
+    Vec3 color{0.55f, 0.57f, 0.6f};  // linear RGB albedo
     TriMesh mesh;            // surface in the body's local frame
+    uint64_t meshVersion = 0;  // bumped whenever `mesh` changes (renderers re-upload on change)
 };
 
 struct CameraDef {

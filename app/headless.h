@@ -1,0 +1,26 @@
+#pragma once
+// Headless runs: simulate a scene without a window and write PNG frames rendered through EGL's
+// surfaceless platform. `corrode run` and the no-display fallback of `corrode play` use it.
+
+#include <string>
+
+namespace corrode {
+
+struct HeadlessOptions {
+    std::string scene = "showcase";
+    int frames = 60;          // simulated frames
+    double fps = 30.0;        // frames per simulated second
+    int renderEvery = 1;      // write a PNG every K frames (0: none)
+    int width = 960, height = 540;
+    std::string outDir = "corrode-out";
+    bool progress = true;     // progress lines on stderr
+};
+
+// Returns an exit code (kExitOk, kExitBadInput, kExitInternal) and prints its own messages.
+int runHeadless(const HeadlessOptions& options);
+
+// `corrode run ...` and `corrode list`.
+int runCommand(int argc, char** argv);
+int listCommand(int argc, char** argv);
+
+}  // namespace corrode

@@ -1,0 +1,264 @@
+#include "play.h"
+
+#include <glad/gl.h>
+#define GLFW_INCLUDE_NONE
+#include <GLFW/glfw3.h>
+#include <imgui.h>
+#include <imgui_impl_glfw.h>
+#include <imgui_impl_opengl3.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+
+#include "cli.h"
+#include "core/parallel.h"
+#include "headless.h"
+#include "render/camera.h"
+#include "render/framebuffer.h"
+#include "render/image.h"
+#include "render/renderer.h"
+#include "scene/builtin_scenes.h"
+#include "ui/panels.h"
+
+namespace corrode {
+namespace {
+
+struct Options {
+    std::string scene = "showcase";
+    int width = 1280, height = 720;
+    int maxFrames = 0;            // 0: run until closed
+    std::string screenshotPath;   // written after the last frame when --frames is given
+};
+
+struct Input {
+    OrbitCamera* camera = nullptr;
+    AppState* app = nullptr;
+    bool takeScreenshot = false;
+    double lastX = 0, lastY = 0;
+};
+
+void onKey(GLFWwindow* window, int key, int, int action, int) {
+    auto* in = static_cast<Input*>(glfwGetWindowUserPointer(window));
+    if (action != GLFW_PRESS || ImGui::GetIO().WantCaptureKeyboard) return;
+    switch (key) {
+        case GLFW_KEY_SPACE: in->app->paused = !in->app->paused; break;
+        case GLFW_KEY_N: in->app->stepOnce = true; break;
+        case GLFW_KEY_R: in->app->resetRequested = true; break;
+        case GLFW_KEY_F12: in->takeScreenshot = true; break;
+        case GLFW_KEY_ESCAPE: glfwSetWindowShouldClose(window, GLFW_TRUE); break;
+        default: break;
+    }
+}
+
+void onScroll(GLFWwindow* window, double, double dy) {
+    auto* in = static_cast<Input*>(glfwGetWindowUserPointer(window));
+    if (ImGui::GetIO().WantCaptureMouse) return;
+    in->camera->zoom(dy > 0 ? 0.9f : 1.0f / 0.9f);
+}
+
+// Mouse drags move the camera unless ImGui wants the mouse (a panel is under the cursor).
+void updateCamera(GLFWwindow* window, Input* in) {
+    double x, y;
+    glfwGetCursorPos(window, &x, &y);
+    const double dx = x - in->lastX, dy = y - in->lastY;
+    in->lastX = x;
+    in->lastY = y;
+    if (ImGui::GetIO().WantCaptureMouse) return;
+    if (glfwGetMouseButton(window, GLFW_MOUSE_BUTTON_LEFT) == GLFW_PRESS)
+        in->camera->orbit(float(-dx) * 0.008f, float(dy) * 0.008f);
+    else if (glfwGetMouseButton(window, GLFW_MOUSE_BUTTON_RIGHT) == GLFW_PRESS)
+        in->camera->pan(float(dx) * 0.0015f, float(dy) * 0.0015f);
+}
+
+bool loadScene(const std::string& name, World* world, OrbitCamera* camera) {
+    World fresh;
+    if (!buildScene(name, &fresh)) return false;
+    *world = std::move(fresh);
+    *camera = OrbitCamera::lookAt(world->camera.eye, world->camera.target,
+                                  glm::radians(world->camera.fovDegrees));
+    return true;
+}
+
+int runWindow(const Options& o) {
+    glfwSetErrorCallback([](int code, const char* msg) { std::fprintf(stderr, "GLFW error %d: %s\n", code, msg); });
+    if (!glfwInit()) {
+        std::fprintf(stderr, "corrode play: cannot initialise GLFW (is there a display?)\n");
+        return kExitInternal;
+    }
+    glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 4);
+    glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 5);
+    glfwWindowHint(GLFW_OPENGL_PROFILE, GLFW_OPENGL_CORE_PROFILE);
+    glfwWindowHint(GLFW_OPENGL_FORWARD_COMPAT, GLFW_TRUE);
+    GLFWwindow* window = glfwCreateWindow(o.width, o.height, "Corrode", nullptr, nullptr);
+    if (!window) {
+        std::fprintf(stderr, "corrode play: cannot create an OpenGL 4.5 core window\n");
+        glfwTerminate();
+        return kExitInternal;
+    }
+    glfwMakeContextCurrent(window);
+    glfwSwapInterval(1);
+    if (!gladLoadGL(glfwGetProcAddress)) {
+        std::fprintf(stderr, "corrode play: cannot load OpenGL functions\n");
+        return kExitInternal;
+    }
+
+    IMGUI_CHECKVERSION();
+    ImGui::CreateContext();
+    ImGui::StyleColorsDark();
+    ImGui_ImplGlfw_InitForOpenGL(window, true);  // installs its callbacks, chaining ours below
+    ImGui_ImplOpenGL3_Init("#version 450");
+
+    World world;
+    AppState app;
+    app.sceneName = o.scene;
+    OrbitCamera camera;
+    if (!loadScene(o.scene, &world, &camera)) {
+        std::fprintf(stderr, "corrode play: unknown scene '%s' (see 'corrode list')\n", o.scene.c_str());
+        return kExitBadInput;
+    }
+    Renderer renderer;
+    if (std::string err = renderer.init(); !err.empty()) {
+        std::fprintf(stderr, "corrode play: renderer: %s\n", err.c_str());
+        return kExitInternal;
+    }
+
+    Input input;
+    input.camera = &camera;
+    input.app = &app;
+    glfwSetWindowUserPointer(window, &input);
+    // GLFW keeps one callback per event: ours run after ImGui's (installed above) by chaining.
+    static GLFWkeyfun imguiKey = nullptr;
+    static GLFWscrollfun imguiScroll = nullptr;
+    imguiKey = glfwSetKeyCallback(window, [](GLFWwindow* w, int k, int s, int a, int m) {
+        if (imguiKey) imguiKey(w, k, s, a, m);
+        onKey(w, k, s, a, m);
+    });
+    imguiScroll = glfwSetScrollCallback(window, [](GLFWwindow* w, double x, double y) {
+        if (imguiScroll) imguiScroll(w, x, y);
+        onScroll(w, x, y);
+    });
+
+    const auto start = std::chrono::steady_clock::now();
+    auto last = start;
+    double accumulator = 0.0;
+    int frame = 0;
+    while (!glfwWindowShouldClose(window)) {
+        glfwPollEvents();
+        const auto now = std::chrono::steady_clock::now();
+        const double realDt = std::chrono::duration<double>(now - last).count();
+        last = now;
+        app.lastFrameMs = realDt * 1000.0;
+        app.frameMs.push(float(app.lastFrameMs));
+        const double t = std::chrono::duration<double>(now - start).count();
+
+        updateCamera(window, &input);
+        if (!app.requestedScene.empty()) {
+            if (loadScene(app.requestedScene, &world, &camera)) app.sceneName = app.requestedScene;
+            app.requestedScene.clear();
+        }
+        if (app.resetRequested) {
+            loadScene(app.sceneName, &world, &camera);
+            app.resetRequested = false;
+            accumulator = 0.0;
+        }
+        // Fixed steps; at most 4 per frame so a slow frame does not spiral.
+        if (!app.paused) accumulator += std::min(realDt, 0.1) * app.timeScale;
+        int steps = 0;
+        while (accumulator >= app.fixedDt && steps < 4) {
+            world.step(app.fixedDt);
+            accumulator -= app.fixedDt;
+            ++steps;
+        }
+        if (steps == 4) accumulator = 0.0;
+        if (app.stepOnce) {
+            world.step(app.fixedDt);
+            app.stepOnce = false;
+        }
+
+        ImGui_ImplOpenGL3_NewFrame();
+        ImGui_ImplGlfw_NewFrame();
+        ImGui::NewFrame();
+        drawAllPanels(&world, &renderer.settings, &app, t);
+        ImGui::Render();
+
+        int fbw, fbh;
+        glfwGetFramebufferSize(window, &fbw, &fbh);
+        glBindFramebuffer(GL_FRAMEBUFFER, 0);
+        renderer.render(world, camera, fbw, fbh);
+        ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+
+        ++frame;
+        const bool last_frame = o.maxFrames > 0 && frame >= o.maxFrames;
+        if (input.takeScreenshot || (last_frame && !o.screenshotPath.empty())) {
+            const std::string path = input.takeScreenshot ? timestampedName("corrode") : o.screenshotPath;
+            glReadBuffer(GL_BACK);
+            const std::string err = writePng(path, readPixels(fbw, fbh));
+            app.status = err.empty() ? "saved screenshot " + path : err;
+            std::printf("corrode: %s\n", app.status.c_str());
+            input.takeScreenshot = false;
+        }
+        glfwSwapBuffers(window);
+        if (last_frame) break;
+    }
+
+    ImGui_ImplOpenGL3_Shutdown();
+    ImGui_ImplGlfw_Shutdown();
+    ImGui::DestroyContext();
+    glfwDestroyWindow(window);
+    glfwTerminate();
+    return kExitOk;
+}
+
+}  // namespace
+
+int playCommand(int argc, char** argv) {
+    ArgParser p("corrode play", "The interactive demo. Without a display, renders the scene headlessly to PNG frames.");
+    p.option("scene", "NAME", "scene to load; 'corrode list' shows them", "showcase");
+    p.option("size", "WxH", "window size in pixels", "1280x720");
+    p.option("frames", "N", "quit after N frames (0: run until closed)", "0");
+    p.option("screenshot", "FILE", "with --frames: save the last frame to FILE (PNG)");
+    p.option("out", "DIR", "headless fallback: folder for the PNG frames", "corrode-frames");
+    p.option("threads", "T", "simulation threads", "2");
+    p.flag("headless", "render PNG frames even when a display is available");
+    if (std::string err = p.parse(std::vector<std::string>(argv, argv + argc)); !err.empty()) {
+        std::fprintf(stderr, "%s\n", err.c_str());
+        return kExitBadInput;
+    }
+    if (p.has("help")) {
+        std::printf("%s", p.usage().c_str());
+        return kExitOk;
+    }
+    Options o;
+    std::string err;
+    o.scene = p.get("scene");
+    p.getSize("size", 8192, &o.width, &o.height, &err);
+    if (err.empty()) o.maxFrames = int(p.getInt("frames", 0, 100000000, &err));
+    int threads = 2;
+    if (err.empty()) threads = int(p.getInt("threads", 1, 64, &err));
+    if (!err.empty()) {
+        std::fprintf(stderr, "%s\n", err.c_str());
+        return kExitBadInput;
+    }
+    o.screenshotPath = p.get("screenshot");
+    setThreadCount(threads);
+
+    const char* display = std::getenv("DISPLAY");
+    const char* wayland = std::getenv("WAYLAND_DISPLAY");
+    const bool hasDisplay = (display && *display) || (wayland && *wayland);
+    if (p.has("headless") || !hasDisplay) {
+        if (!p.has("headless"))
+            std::printf("corrode play: no display found; rendering scene '%s' headlessly instead\n", o.scene.c_str());
+        HeadlessOptions h;
+        h.scene = o.scene;
+        h.frames = o.maxFrames > 0 ? o.maxFrames : 90;
+        h.outDir = p.get("out");
+        h.width = std::min(o.width, 1280);
+        h.height = std::min(o.height, 720);
+        h.renderEvery = 1;
+        return runHeadless(h);
+    }
+    return runWindow(o);
+}
+
+}  // namespace corrode

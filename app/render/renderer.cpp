@@ -1,0 +1,115 @@
+#include "render/renderer.h"
+
+#include <glad/gl.h>
+
+#include <vector>
+
+namespace corrode {
+
+struct Renderer::GpuMesh {
+    GLuint vao = 0, vbo = 0, ebo = 0;
+    GLsizei indexCount = 0;
+    uint64_t version = ~uint64_t(0);
+    ~GpuMesh() {
+        if (vao) glDeleteVertexArrays(1, &vao);
+        if (vbo) glDeleteBuffers(1, &vbo);
+        if (ebo) glDeleteBuffers(1, &ebo);
+    }
+    void set(const TriMesh& m) {
+        if (!vao) {
+            glCreateVertexArrays(1, &vao);
+            glCreateBuffers(1, &vbo);
+            glCreateBuffers(1, &ebo);
+            glVertexArrayVertexBuffer(vao, 0, vbo, 0, sizeof(float) * 6);
+            glVertexArrayElementBuffer(vao, ebo);
+            for (GLuint a = 0; a < 2; ++a) {
+                glEnableVertexArrayAttrib(vao, a);
+                glVertexArrayAttribFormat(vao, a, 3, GL_FLOAT, GL_FALSE, a * 3 * sizeof(float));
+                glVertexArrayAttribBinding(vao, a, 0);
+            }
+        }
+        std::vector<float> interleaved(m.positions.size() * 6);
+        for (size_t i = 0; i < m.positions.size(); ++i) {
+            const Vec3 n = i < m.normals.size() ? m.normals[i] : Vec3(0, 1, 0);
+            float* v = &interleaved[i * 6];
+            v[0] = m.positions[i].x; v[1] = m.positions[i].y; v[2] = m.positions[i].z;
+            v[3] = n.x; v[4] = n.y; v[5] = n.z;
+        }
+        // glNamedBufferData re-specifies storage; sizes change every frame as surfaces move.
+        glNamedBufferData(vbo, GLsizeiptr(interleaved.size() * sizeof(float)),
+                          interleaved.empty() ? nullptr : interleaved.data(), GL_DYNAMIC_DRAW);
+        glNamedBufferData(ebo, GLsizeiptr(m.indices.size() * sizeof(uint32_t)),
+                          m.indices.empty() ? nullptr : m.indices.data(), GL_DYNAMIC_DRAW);
+        indexCount = GLsizei(m.indices.size());
+    }
+};
+
+Renderer::Renderer() = default;
+Renderer::~Renderer() = default;
+
+std::string Renderer::init() {
+    if (std::string err = mMeshShader.load("mesh.vert", "mesh.frag"); !err.empty()) return err;
+    mGround = std::make_unique<GpuMesh>();
+    TriMesh ground;
+    const float s = 1.0f;  // unit quad, scaled by the model matrix
+    ground.positions = {Vec3(-s, 0, -s), Vec3(s, 0, -s), Vec3(s, 0, s), Vec3(-s, 0, s)};
+    ground.normals.assign(4, Vec3(0, 1, 0));
+    ground.indices = {0, 2, 1, 0, 3, 2};  // CCW seen from above
+    mGround->set(ground);
+    return {};
+}
+
+void Renderer::upload(const Body& body, GpuMesh* gpu) {
+    if (gpu->version == body.meshVersion) return;
+    gpu->set(body.mesh);
+    gpu->version = body.meshVersion;
+}
+
+void Renderer::drawMesh(const GpuMesh& mesh, const glm::mat4& model, const glm::vec3& color,
+                        int checker) {
+    if (mesh.indexCount == 0) return;
+    mMeshShader.set("uModel", model);
+    mMeshShader.set("uNormalMatrix", glm::mat3(glm::transpose(glm::inverse(model))));
+    mMeshShader.set("uColor", color);
+    mMeshShader.set("uChecker", checker);
+    glBindVertexArray(mesh.vao);
+    glDrawElements(GL_TRIANGLES, mesh.indexCount, GL_UNSIGNED_INT, nullptr);
+}
+
+void Renderer::render(const World& world, const OrbitCamera& camera, int width, int height) {
+    glViewport(0, 0, width, height);
+    glClearColor(settings.background.x, settings.background.y, settings.background.z, 1.0f);
+    glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+    glEnable(GL_DEPTH_TEST);
+    glDisable(GL_CULL_FACE);
+    glPolygonMode(GL_FRONT_AND_BACK, settings.wireframe ? GL_LINE : GL_FILL);
+
+    const float aspect = height > 0 ? float(width) / float(height) : 1.0f;
+    mMeshShader.use();
+    mMeshShader.set("uViewProj", camera.projection(aspect) * camera.view());
+    mMeshShader.set("uEye", camera.eye());
+    mMeshShader.set("uLightDir", glm::normalize(settings.lightDir));
+    mMeshShader.set("uBackground", settings.background);
+
+    if (settings.drawGround) {
+        const glm::mat4 model = glm::scale(glm::mat4(1.0f), glm::vec3(settings.groundHalfSize, 1, settings.groundHalfSize));
+        drawMesh(*mGround, model, glm::vec3(0.42f, 0.40f, 0.37f), 1);
+    }
+
+    // Drop GPU meshes of bodies that no longer exist, upload changed ones, draw.
+    for (auto it = mBodies.begin(); it != mBodies.end();) {
+        bool alive = false;
+        for (const Body& b : world.bodies()) alive |= (b.id == it->first);
+        it = alive ? std::next(it) : mBodies.erase(it);
+    }
+    for (const Body& b : world.bodies()) {
+        auto& gpu = mBodies[b.id];
+        if (!gpu) gpu = std::make_unique<GpuMesh>();
+        upload(b, gpu.get());
+        drawMesh(*gpu, b.pose.matrix(), b.color, 0);
+    }
+    glBindVertexArray(0);
+    glPolygonMode(GL_FRONT_AND_BACK, GL_FILL);
+}
+
+}  // namespace corrode

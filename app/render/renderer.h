@@ -1,0 +1,49 @@
+#pragma once
+// Draws a World: a lit ground plane and every body's surface mesh with its transform and smooth
+// normals. Owns the GL buffers; re-uploads a body's mesh only when its meshVersion changes.
+
+#include <map>
+#include <memory>
+#include <string>
+
+#include "render/camera.h"
+#include "render/shader.h"
+
+#include <glm/gtc/matrix_transform.hpp>
+#include "world.h"
+
+namespace corrode {
+
+struct RenderSettings {
+    glm::vec3 background{0.11f, 0.13f, 0.17f};  // clear colour (linear RGB, also the sky)
+    glm::vec3 lightDir{0.4f, 1.0f, 0.3f};        // towards the light
+    bool drawGround = true;
+    float groundHalfSize = 6.0f;                 // metres
+    bool wireframe = false;
+};
+
+class Renderer {
+public:
+    Renderer();
+    ~Renderer();
+    Renderer(const Renderer&) = delete;
+    Renderer& operator=(const Renderer&) = delete;
+
+    // Needs a current GL 4.5 context. Returns an empty string on success.
+    std::string init();
+    // Draws into the bound framebuffer of size width x height.
+    void render(const World& world, const OrbitCamera& camera, int width, int height);
+
+    RenderSettings settings;
+
+private:
+    struct GpuMesh;
+    void upload(const Body& body, GpuMesh* gpu);
+    void drawMesh(const GpuMesh& mesh, const glm::mat4& model, const glm::vec3& color, int checker);
+
+    ShaderProgram mMeshShader;
+    std::unique_ptr<GpuMesh> mGround;
+    std::map<BodyId, std::unique_ptr<GpuMesh>> mBodies;
+};
+
+}  // namespace corrode

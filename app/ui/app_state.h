@@ -1,0 +1,45 @@
+#pragma once
+// What the app's panels show and change, apart from the World itself.
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include "render/renderer.h"
+#include "world.h"
+
+namespace corrode {
+
+// Rolling history for the Stats plots.
+struct History {
+    static constexpr int kSize = 240;
+    std::array<float, kSize> values{};
+    int head = 0, count = 0;
+    void push(float v) {
+        values[size_t(head)] = v;
+        head = (head + 1) % kSize;
+        if (count < kSize) ++count;
+    }
+    float latest() const { return count ? values[size_t((head + kSize - 1) % kSize)] : 0.0f; }
+};
+
+struct AppState {
+    // Simulation control
+    bool paused = false;
+    bool stepOnce = false;
+    bool resetRequested = false;
+    float timeScale = 1.0f;        // simulated seconds per real second
+    float fixedDt = 1.0f / 60.0f;  // s, one simulation step
+    // Scene
+    std::string sceneName = "showcase";
+    std::string requestedScene;    // set by the Scene panel; the app rebuilds the world
+    // Timing
+    History frameMs;
+    double lastFrameMs = 0.0;
+    // Display
+    bool showHint = true;
+    double hintUntil = 8.0;         // seconds since start the controls hint stays up
+    std::string status;             // last message (e.g. "saved screenshot ...")
+};
+
+}  // namespace corrode

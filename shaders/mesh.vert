@@ -1,0 +1,18 @@
+#version 450 core
+// Solid surfaces and the ground: world-space position and smooth normal for Blinn-Phong.
+layout(location = 0) in vec3 aPosition;
+layout(location = 1) in vec3 aNormal;
+
+uniform mat4 uModel;
+uniform mat3 uNormalMatrix;
+uniform mat4 uViewProj;
+
+out vec3 vWorldPos;
+out vec3 vNormal;
+
+void main() {
+    vec4 world = uModel * vec4(aPosition, 1.0);
+    vWorldPos = world.xyz;
+    vNormal = normalize(uNormalMatrix * aNormal);
+    gl_Position = uViewProj * world;
+}
