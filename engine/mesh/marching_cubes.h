@@ -1,0 +1,98 @@
+#pragma once
+// Marching cubes of a level set's zero surface, re-meshed brick by brick (Wojtan et al. 2007,
+// Sec. 6: "we use marching cubes to extract the surface of the solid level set at the end of
+// each simulation step"; Lorensen and Cline 1987 for the method).
+//
+// Sampling: a marching cube joins 8 neighbouring cell centres, so the cube with min corner
+// (i, j, k) spans samples (i..i+1, j..j+1, k..k+1); cubes have min corners in [0, n-2]^3.
+// Corners with phi < 0 are inside. Mesh vertices lie on the edges between samples of opposite
+// sign, at the linear zero crossing, and are shared by every cube using that edge.
+//
+// Output (TriMesh, in the grid's local frame, metres): triangles counter-clockwise seen from
+// outside (normals toward phi > 0). The surface is a closed, oriented 2-manifold for any field
+// whose border layer of samples is outside (phi >= 0), which LevelSet's padding convention
+// guarantees; see marching_cubes_table.h for why. Vertex normals are the SDF gradient at the
+// vertex: central-difference gradients at the edge's two samples (one-sided at the grid border),
+// interpolated linearly along the edge to the crossing and normalised.
+//
+// Bricks: brick b (kBrickSize^3 cells, BrickMask numbering) owns the cubes whose min corner lies
+// in b, and the mesh vertices on edges whose min sample lies in b. A brick's chunk depends on the
+// samples of b widened by one cell on every side (the cubes reach one sample into the +x/+y/+z
+// neighbours, the normals' central differences one more on each side). So when a brick's phi
+// changes, the mesher rebuilds it and its 26 neighbours.
+
+#include <cstdint>
+#include <vector>
+
+#include "grid/bricks.h"
+#include "grid/grid3.h"
+#include "levelset/level_set.h"
+#include "mesh/tri_mesh.h"
+
+namespace corrode {
+
+// Meshes the whole zero level set of `phi` into *mesh (replacing its contents). Same result as a
+// fresh BrickMesher's update over all bricks.
+void marchingCubes(const ScalarGrid& phi, TriMesh* mesh);
+
+// Counts from the last BrickMesher update.
+struct BrickMesherStats {
+    int64_t remeshedBricks = 0;  // bricks whose chunk was rebuilt (changed bricks + neighbours)
+    int64_t surfaceBricks = 0;   // bricks whose chunk holds triangles
+    int64_t vertices = 0;        // in the assembled mesh
+    int64_t triangles = 0;
+};
+
+// Keeps one mesh chunk per brick and, on update, rebuilds only the chunks around changed bricks
+// (in parallel, with parallelFor), then reassembles the whole mesh by concatenating chunks in
+// brick order. Chunks are pure functions of phi, so the result is bit-identical to a full
+// re-mesh and to any thread count. Steady-state updates do no heap allocation once the chunk
+// buffers have grown.
+class BrickMesher {
+public:
+    // Re-meshes around the bricks flagged BrickMask::Dirty in levelSet->bricks, reassembles
+    // mesh(), then clears every Dirty flag (the mesher is the flag's consumer; see level_set.h).
+    // Reads levelSet->phi only.
+    void update(LevelSet* levelSet);
+    // Re-meshes around the listed changed bricks (BrickMask indices); touches no flags.
+    void update(const ScalarGrid& phi, const std::vector<int64_t>& changedBricks);
+    // Re-meshes every brick.
+    void rebuildAll(const ScalarGrid& phi);
+    // Drops every chunk and the mesh; the next update re-meshes everything.
+    void clear();
+
+    const TriMesh& mesh() const { return mMesh; }
+    const BrickMesherStats& stats() const { return mStats; }
+    int64_t remeshedBrickCount() const { return mStats.remeshedBricks; }
+
+private:
+    struct Chunk {
+        std::vector<Vec3> positions;  // owned edge vertices, then this brick's centroid vertices
+        std::vector<Vec3> normals;
+        std::vector<uint32_t> refs;          // 3 per triangle, encoded (see marching_cubes.cpp)
+        std::vector<uint16_t> edgeVertex;    // local edge id -> local vertex (crossed edges only)
+        void reset() {
+            positions.clear();
+            normals.clear();
+            refs.clear();
+        }
+    };
+
+    void prepare(const ScalarGrid& phi);
+    void markAround(int64_t brick);
+    void rebuildMarked(const ScalarGrid& phi);
+    void assemble();
+
+    GridShape mShape;
+    bool mValid = false;                // chunks match mShape
+    BrickMask mBricks;                  // brick numbering for mShape
+    std::vector<Chunk> mChunks;
+    std::vector<uint8_t> mMarked;       // per brick: rebuild in this update
+    std::vector<int64_t> mRebuild;      // marked bricks, increasing
+    std::vector<int64_t> mVertexStart;  // per brick + 1: prefix sums over chunks
+    std::vector<int64_t> mIndexStart;
+    TriMesh mMesh;
+    BrickMesherStats mStats;
+};
+
+}  // namespace corrode
