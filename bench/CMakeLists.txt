@@ -1,4 +1,11 @@
+# Benchmarks (Google Benchmark), one executable; OpenVDB is linked for side-by-side comparisons.
 find_package(benchmark REQUIRED)
-add_executable(corrode_bench bench_main.cpp)
+list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
+find_package(OpenVDB REQUIRED)
+add_executable(corrode_bench
+  bench_main.cpp
+  bench_shapes.h bench_shapes.cpp
+  levelset_bench.cpp
+  openvdb_bench.cpp)
 target_compile_options(corrode_bench PRIVATE ${CORRODE_WARNINGS})
-target_link_libraries(corrode_bench PRIVATE corrode_engine benchmark::benchmark)
+target_link_libraries(corrode_bench PRIVATE corrode_engine benchmark::benchmark OpenVDB::openvdb)

@@ -1,13 +1,6 @@
 // Corrode benchmarks (Google Benchmark). Run: build/bench/corrode_bench
+// Names read Operation_Library/shape/resolution so that pairs line up, e.g.
+//   BM_Step_Corrode/sphere/128  vs  BM_Step_OpenVDB/sphere/128
 #include <benchmark/benchmark.h>
-
-#include "core/parallel.h"
-
-static void BM_ParallelForOverhead(benchmark::State& state) {
-    for (auto _ : state) {
-        corrode::parallelFor(0, 1024, 64, [](int64_t, int64_t) {});
-    }
-}
-BENCHMARK(BM_ParallelForOverhead);
 
 BENCHMARK_MAIN();

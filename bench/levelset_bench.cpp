@@ -1,0 +1,1 @@
+// Corrode's level-set corrosion step (filled in when the level-set core lands).

@@ -1,0 +1,149 @@
+// The same corrosion step with OpenVDB (Debian libopenvdb-dev), for comparison with
+// levelset_bench.cpp: LevelSetAdvection with the velocity -F n, LevelSetTracker (renormalise the
+// narrow band), volumeToMesh. Same shapes, voxel size and speed field (bench_shapes.h); OpenVDB
+// runs on TBB with the same two cores.
+#include <benchmark/benchmark.h>
+
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/Composite.h>
+#include <openvdb/tools/GridOperators.h>
+#include <openvdb/tools/LevelSetAdvect.h>
+#include <openvdb/tools/LevelSetSphere.h>
+#include <openvdb/tools/LevelSetTracker.h>
+#include <openvdb/tools/VolumeToMesh.h>
+
+#include "bench_shapes.h"
+
+namespace {
+
+using namespace corrode::bench;
+using openvdb::FloatGrid;
+using openvdb::Vec3SGrid;
+
+struct VdbCase {
+    FloatGrid::Ptr grid;
+    Vec3SGrid::Ptr velocity;  // -F n on the band, from the initial surface
+};
+
+FloatGrid::Ptr makeShape(Shape s, int resolution) {
+    openvdb::initialize();
+    const float h = voxelSize(resolution);
+    FloatGrid::Ptr grid;
+    for (int i = 0; i < ballCount(s); ++i) {
+        const Ball b = ball(s, i);
+        FloatGrid::Ptr g = openvdb::tools::createLevelSetSphere<FloatGrid>(
+            b.radius, openvdb::Vec3f(b.center.x, b.center.y, b.center.z), h, 3.0f);
+        if (!grid) grid = g;
+        else openvdb::tools::csgUnion(*grid, *g);
+    }
+    return grid;
+}
+
+VdbCase makeCase(Shape s, int resolution) {
+    VdbCase c;
+    c.grid = makeShape(s, resolution);
+    // Velocity field V = -F n: moves the surface inward at speed F (paper eq 2 with a normal speed).
+    Vec3SGrid::Ptr grad = openvdb::tools::gradient(*c.grid);
+    for (auto it = grad->beginValueOn(); it; ++it) {
+        const openvdb::Vec3d w = grad->indexToWorld(it.getCoord());
+        openvdb::Vec3s n = *it;
+        const float len = n.length();
+        if (len > 1e-6f) n /= len;
+        const float f = corrosionSpeed(corrode::Vec3(float(w.x()), float(w.y()), float(w.z())));
+        it.setValue(-f * n);
+    }
+    c.velocity = grad;
+    return c;
+}
+
+using Field = openvdb::tools::DiscreteField<Vec3SGrid>;
+
+void advect(VdbCase& c, float dt) {
+    Field field(*c.velocity);
+    openvdb::tools::LevelSetAdvection<FloatGrid, Field> advection(*c.grid, field);
+    advection.setSpatialScheme(openvdb::math::HJWENO5_BIAS);
+    advection.setTemporalScheme(openvdb::math::TVD_RK3);
+    advection.setTrackerSpatialScheme(openvdb::math::FIRST_BIAS);
+    advection.setTrackerTemporalScheme(openvdb::math::TVD_RK1);
+    advection.advect(0.0f, dt);
+}
+
+void track(VdbCase& c) {
+    openvdb::tools::LevelSetTracker<FloatGrid> tracker(*c.grid);
+    tracker.setSpatialScheme(openvdb::math::FIRST_BIAS);
+    tracker.setTemporalScheme(openvdb::math::TVD_RK1);
+    tracker.setNormCount(1);
+    tracker.normalize();
+}
+
+size_t mesh(const VdbCase& c) {
+    std::vector<openvdb::Vec3s> points;
+    std::vector<openvdb::Vec3I> tris;
+    std::vector<openvdb::Vec4I> quads;
+    openvdb::tools::volumeToMesh(*c.grid, points, tris, quads, 0.0);
+    return tris.size() + 2 * quads.size();
+}
+
+void report(benchmark::State& state, const VdbCase& c) {
+    state.counters["band_voxels"] = double(c.grid->activeVoxelCount());
+}
+
+void BM_Step_OpenVDB(benchmark::State& state, Shape s) {
+    const int res = int(state.range(0));
+    const float dt = stepDt(res);
+    for (auto _ : state) {
+        state.PauseTiming();
+        VdbCase c = makeCase(s, res);  // fresh shape each iteration: same work every time
+        state.ResumeTiming();
+        advect(c, dt);
+        track(c);
+        benchmark::DoNotOptimize(mesh(c));
+    }
+}
+
+void BM_Advect_OpenVDB(benchmark::State& state, Shape s) {
+    const int res = int(state.range(0));
+    const float dt = stepDt(res);
+    VdbCase proto = makeCase(s, res);
+    for (auto _ : state) {
+        state.PauseTiming();
+        VdbCase c{proto.grid->deepCopy(), proto.velocity};
+        state.ResumeTiming();
+        advect(c, dt);
+    }
+    report(state, proto);
+}
+
+void BM_Reinit_OpenVDB(benchmark::State& state, Shape s) {
+    const int res = int(state.range(0));
+    VdbCase proto = makeCase(s, res);
+    for (auto _ : state) {
+        state.PauseTiming();
+        VdbCase c{proto.grid->deepCopy(), proto.velocity};
+        state.ResumeTiming();
+        track(c);
+    }
+}
+
+void BM_Mesh_OpenVDB(benchmark::State& state, Shape s) {
+    const int res = int(state.range(0));
+    VdbCase c = makeCase(s, res);
+    size_t tris = 0;
+    for (auto _ : state) tris = mesh(c);
+    state.counters["triangles"] = double(tris);
+}
+
+#define CORRODE_VDB_BENCH(fn, shape, label)                                       \
+    BENCHMARK_CAPTURE(fn, label, shape)->Arg(64)->Arg(128)->Arg(256)              \
+        ->Unit(benchmark::kMillisecond)->UseRealTime()
+
+CORRODE_VDB_BENCH(BM_Step_OpenVDB, Shape::Sphere, sphere);
+CORRODE_VDB_BENCH(BM_Step_OpenVDB, Shape::Blobs, blobs);
+CORRODE_VDB_BENCH(BM_Advect_OpenVDB, Shape::Sphere, sphere);
+CORRODE_VDB_BENCH(BM_Advect_OpenVDB, Shape::Blobs, blobs);
+CORRODE_VDB_BENCH(BM_Reinit_OpenVDB, Shape::Sphere, sphere);
+CORRODE_VDB_BENCH(BM_Reinit_OpenVDB, Shape::Blobs, blobs);
+CORRODE_VDB_BENCH(BM_Mesh_OpenVDB, Shape::Sphere, sphere);
+CORRODE_VDB_BENCH(BM_Mesh_OpenVDB, Shape::Blobs, blobs);
+
+}  // namespace
