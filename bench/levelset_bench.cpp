@@ -1,1 +1,131 @@
-// Corrode's level-set corrosion step (filled in when the level-set core lands).
+// Corrode's whole-surface corrosion step and each of its stages, for comparison with
+// openvdb_bench.cpp on the same shapes, voxel size and speed field (bench_shapes.h):
+//   Step    = advect (WENO5 + TVD-RK3, CFL sub-steps) + reinitialize + re-mesh the changed bricks
+//   Advect  = advectNormal alone
+//   Reinit  = reinitialize alone (after one advection, so there is work to do)
+//   Mesh    = full marching cubes of the surface (every surface brick dirty)
+#include <benchmark/benchmark.h>
+
+#include "bench_shapes.h"
+#include "core/parallel.h"
+#include "levelset/advect.h"
+#include "levelset/reinit.h"
+#include "mesh/marching_cubes.h"
+#include "model/build.h"
+#include "model/sdf.h"
+
+namespace {
+
+using namespace corrode;
+using namespace corrode::bench;
+
+struct CorrodeCase {
+    LevelSet levelSet;
+    ScalarGrid speed;
+    BrickMesher mesher;
+};
+
+CorrodeCase makeCase(Shape s, int resolution) {
+    CorrodeCase c;
+    Sdf shape;
+    for (int i = 0; i < ballCount(s); ++i) {
+        const Ball b = ball(s, i);
+        Sdf one = translate(sphere(b.radius), b.center);
+        shape = shape.empty() ? one : unite(shape, one);
+    }
+    const float h = voxelSize(resolution);
+    GridShape g{Vec3i(resolution), Vec3(-1.0f), h};
+    buildLevelSet(shape, g, 3.0f, &c.levelSet);  // half width 3, as OpenVDB's default band
+    c.speed.reset(g, 0.0f);
+    for (int k = 0; k < resolution; ++k)
+        for (int j = 0; j < resolution; ++j)
+            for (int i = 0; i < resolution; ++i) c.speed.at(i, j, k) = corrosionSpeed(g.cellCenter(i, j, k));
+    c.mesher.update(&c.levelSet);  // the mesher starts in sync with the surface
+    return c;
+}
+
+AdvectSettings stepSettings() {
+    AdvectSettings a;
+    a.scheme = AdvectScheme::Weno5Rk3;
+    return a;
+}
+
+void BM_Step_Corrode(benchmark::State& state, Shape s) {
+    const int res = int(state.range(0));
+    const CorrodeCase proto = makeCase(s, res);
+    const float dt = stepDt(res);
+    AdvectScratch advectScratch;
+    ReinitScratch reinitScratch;
+    CorrodeCase c = proto;
+    int64_t remeshed = 0;
+    for (auto _ : state) {
+        state.PauseTiming();
+        c.levelSet = proto.levelSet;  // same work every iteration
+        c.mesher = proto.mesher;
+        state.ResumeTiming();
+        advectNormal(c.speed, dt, stepSettings(), &c.levelSet, &advectScratch);
+        reinitialize(&c.levelSet, &reinitScratch);
+        c.mesher.update(&c.levelSet);
+        remeshed = c.mesher.remeshedBrickCount();
+    }
+    state.counters["remeshed_bricks"] = double(remeshed);
+    state.counters["triangles"] = double(c.mesher.mesh().triangleCount());
+}
+
+void BM_Advect_Corrode(benchmark::State& state, Shape s) {
+    const int res = int(state.range(0));
+    const CorrodeCase proto = makeCase(s, res);
+    const float dt = stepDt(res);
+    AdvectScratch scratch;
+    LevelSet ls = proto.levelSet;
+    for (auto _ : state) {
+        state.PauseTiming();
+        ls = proto.levelSet;
+        state.ResumeTiming();
+        advectNormal(proto.speed, dt, stepSettings(), &ls, &scratch);
+    }
+    state.counters["active_bricks"] = double(proto.levelSet.bricks.count(BrickMask::Active));
+}
+
+void BM_Reinit_Corrode(benchmark::State& state, Shape s) {
+    const int res = int(state.range(0));
+    CorrodeCase proto = makeCase(s, res);
+    advectNormal(proto.speed, stepDt(res), stepSettings(), &proto.levelSet);
+    ReinitScratch scratch;
+    LevelSet ls = proto.levelSet;
+    for (auto _ : state) {
+        state.PauseTiming();
+        ls = proto.levelSet;
+        state.ResumeTiming();
+        reinitialize(&ls, &scratch);
+    }
+}
+
+void BM_Mesh_Corrode(benchmark::State& state, Shape s) {
+    const int res = int(state.range(0));
+    const CorrodeCase proto = makeCase(s, res);
+    BrickMesher mesher;
+    for (auto _ : state) {
+        state.PauseTiming();
+        LevelSet ls = proto.levelSet;
+        ls.bricks.setAll(BrickMask::Dirty);
+        state.ResumeTiming();
+        mesher.update(&ls);
+    }
+    state.counters["triangles"] = double(mesher.mesh().triangleCount());
+}
+
+#define CORRODE_LS_BENCH(fn, shape, label)                                        \
+    BENCHMARK_CAPTURE(fn, label, shape)->Arg(64)->Arg(128)->Arg(256)              \
+        ->Unit(benchmark::kMillisecond)->UseRealTime()
+
+CORRODE_LS_BENCH(BM_Step_Corrode, Shape::Sphere, sphere);
+CORRODE_LS_BENCH(BM_Step_Corrode, Shape::Blobs, blobs);
+CORRODE_LS_BENCH(BM_Advect_Corrode, Shape::Sphere, sphere);
+CORRODE_LS_BENCH(BM_Advect_Corrode, Shape::Blobs, blobs);
+CORRODE_LS_BENCH(BM_Reinit_Corrode, Shape::Sphere, sphere);
+CORRODE_LS_BENCH(BM_Reinit_Corrode, Shape::Blobs, blobs);
+CORRODE_LS_BENCH(BM_Mesh_Corrode, Shape::Sphere, sphere);
+CORRODE_LS_BENCH(BM_Mesh_Corrode, Shape::Blobs, blobs);
+
+}  // namespace

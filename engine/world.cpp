@@ -1,11 +1,54 @@
 #include "world.h"
 
+#include <algorithm>
+#include <cmath>
+
+#include "body/components.h"
+#include "levelset/reinit.h"
+#include "model/build.h"
+#include "model/obj_import.h"
+#include "rigid/rigid_shape.h"
+
 namespace corrode {
 
-BodyId World::addBody(Body body) {
+std::string World::addBody(const BodyDef& def, BodyId* id) {
+    if (def.resolution < 8 || def.resolution > 512)
+        return "body '" + def.name + "': resolution " + std::to_string(def.resolution) +
+               " is outside [8, 512]";
+    if (std::string err = validateDensity(def.density); !err.empty())
+        return "body '" + def.name + "': density: " + err;
+
+    Body body;
+    body.name = def.name;
+    body.color = def.color;
+    if (!def.objPath.empty()) {
+        ObjMesh obj;
+        ObjResult r = loadObj(def.objPath, &obj);
+        if (!r.ok) return r.error;
+        const GridShape shape = fitGridShape(obj.bounds, def.resolution, def.bandCells);
+        meshToLevelSet(obj, shape, def.bandCells, &body.levelSet, &r);
+        if (!r.ok) return r.error;
+    } else {
+        if (def.shape.empty()) return "body '" + def.name + "': no shape";
+        const GridShape shape = fitGridShape(def.shape.bounds(), def.resolution, def.bandCells);
+        buildLevelSet(def.shape, shape, def.bandCells, &body.levelSet);
+    }
+    fillDensity(def.density, body.levelSet.shape(), &body.density);
+    body.speed.reset(body.levelSet.shape(), 0.0f);
+
+    body.rigid.pose = def.pose;
+    body.rigid.dynamic = def.dynamic;
+    body.rigid.friction = def.friction;
+    body.rigid.restitution = def.restitution;
+    updateMassProperties(&body);
+    body.rigid.linearVelocity = def.velocity;
+    body.rigid.angularVelocity = def.angularVelocity;
+    remesh(&body);
+
     body.id = mNextId++;
+    if (id) *id = body.id;
     mBodies.push_back(std::move(body));
-    return mBodies.back().id;
+    return {};
 }
 
 Body* World::findBody(BodyId id) {
@@ -14,16 +57,174 @@ Body* World::findBody(BodyId id) {
     return nullptr;
 }
 
+void World::remesh(Body* body) {
+    body->mesher.update(&body->levelSet);
+    if (body->mesher.remeshedBrickCount() == 0 && body->meshVersion > 0) return;
+    ++body->meshVersion;
+    // Contact points: the surface thinned to about one per cell.
+    decimateSurfacePoints(body->mesh().positions, body->levelSet.spacing(), &body->contactPoints);
+    computeBounds(body->mesh().positions, &body->localMin, &body->localMax);
+}
+
+void World::updateMassProperties(Body* body) {
+    body->mass = computeMassProperties(body->levelSet, body->density, settings.volumeMethod);
+    const Mat3 inertia(body->mass.inertia);
+    body->rigid.setMassProperties(float(body->mass.mass), Vec3(body->mass.centerOfMass), inertia);
+}
+
 void World::step(float dt) {
     mProfile = StepProfile{};
+    mFlags = StepFlags{};
     ScopedTimer total(&mProfile.total);
+    mShapeChanged.assign(mBodies.size(), 0);
+
+    // 1. Chemistry: the normal speed of each surface (arrives with the acid issue; bodies with
+    //    no speed set keep their shape exactly).
+    // 2. Advect the surfaces along their normals, phi_t + F |grad phi| = 0 (eq 2).
+    {
+        ScopedTimer t(&mProfile.advect);
+        for (size_t i = 0; i < mBodies.size(); ++i) {
+            Body& b = mBodies[i];
+            bool moving = false;
+            for (float f : b.speed.data())
+                if (f != 0.0f) {
+                    moving = true;
+                    break;
+                }
+            if (!moving) continue;
+            const AdvectResult r = advectNormal(b.speed, dt, settings.advect, &b.levelSet, &mAdvectScratch);
+            mFlags.substepCapHit |= r.capHit;
+            mShapeChanged[i] = 1;
+        }
+    }
+    // 3. Keep phi a signed distance in the band without moving the surface.
+    {
+        ScopedTimer t(&mProfile.reinit);
+        for (size_t i = 0; i < mBodies.size(); ++i)
+            if (mShapeChanged[i]) reinitialize(&mBodies[i].levelSet, &mReinitScratch);
+    }
+    // 4. Marching cubes of the changed bricks.
+    {
+        ScopedTimer t(&mProfile.mesh);
+        for (size_t i = 0; i < mBodies.size(); ++i)
+            if (mShapeChanged[i]) remesh(&mBodies[i]);
+    }
+    // 5. Volume, mass, centre of mass and inertia from the grids (eqs 3-5).
+    {
+        ScopedTimer t(&mProfile.measures);
+        for (size_t i = 0; i < mBodies.size(); ++i)
+            if (mShapeChanged[i]) {
+                updateMassProperties(&mBodies[i]);
+                mBodies[i].rigid.wake();
+            }
+    }
+    // 6. Pieces that broke apart become bodies of their own (section 4.3, eq 6).
+    if (settings.separatePieces) {
+        ScopedTimer t(&mProfile.pieces);
+        const size_t n = mBodies.size();
+        for (size_t i = 0; i < n; ++i)
+            if (mShapeChanged[i]) separate(i);
+    }
+    // 7. Rigid dynamics with contacts through the signed distance fields.
+    {
+        ScopedTimer t(&mProfile.rigid);
+        stepRigid(dt);
+    }
     mTime += dt;
     ++mSteps;
 }
 
+void World::separate(size_t index) {
+    Components comps;
+    findComponents(mBodies[index].levelSet, &comps);
+    if (comps.count <= 1) return;
+
+    std::vector<Piece> pieces;
+    {
+        const Body& parent = mBodies[index];
+        extractPieces(parent.levelSet, parent.density, {&parent.speed}, comps, &pieces);
+    }
+    // The largest piece keeps the parent's id (and stays static if the parent was).
+    size_t largest = 0;
+    for (size_t p = 1; p < pieces.size(); ++p)
+        if (comps.cellCounts[size_t(pieces[p].component)] > comps.cellCounts[size_t(pieces[largest].component)])
+            largest = p;
+
+    const RigidBody parentRigid = mBodies[index].rigid;
+    const std::string parentName = mBodies[index].name;
+    const Vec3 parentColor = mBodies[index].color;
+    std::vector<Body> created;
+    for (size_t p = 0; p < pieces.size(); ++p) {
+        Body piece;
+        piece.name = parentName;
+        piece.color = parentColor;
+        piece.levelSet = std::move(pieces[p].levelSet);
+        piece.density = std::move(pieces[p].density);
+        piece.speed = std::move(pieces[p].fields[0]);
+        piece.mass = computeMassProperties(piece.levelSet, piece.density, settings.volumeMethod);
+        if (p != largest && piece.mass.volume < settings.minPieceVolume) {
+            mDissolvedMass += piece.mass.mass;  // counted, not lost
+            ++mFlags.piecesDissolved;
+            continue;
+        }
+        piece.rigid = makePieceBody(parentRigid, float(piece.mass.mass), Vec3(piece.mass.centerOfMass),
+                                    Mat3(piece.mass.inertia));
+        // Pieces cut from a static body fall, except the largest, which stays anchored.
+        piece.rigid.dynamic = parentRigid.dynamic || p != largest;
+        remesh(&piece);
+        if (p == largest) {
+            piece.id = mBodies[index].id;
+            piece.meshVersion = mBodies[index].meshVersion + 1;
+            mBodies[index] = std::move(piece);
+        } else {
+            piece.id = mNextId++;
+            piece.name = parentName + "." + std::to_string(piece.id);
+            ++mFlags.piecesCreated;
+            created.push_back(std::move(piece));
+        }
+    }
+    for (Body& b : created) {
+        mBodies.push_back(std::move(b));
+        mShapeChanged.push_back(0);
+    }
+}
+
+void World::stepRigid(float dt) {
+    mRigidScratch.resize(mBodies.size());
+    mShapeScratch.resize(mBodies.size());
+    for (size_t i = 0; i < mBodies.size(); ++i) {
+        const Body& b = mBodies[i];
+        mRigidScratch[i] = b.rigid;
+        RigidShape& s = mShapeScratch[i];
+        s.phi = &b.levelSet.phi;
+        s.band = b.levelSet.bandWidth();
+        s.surfacePoints = &b.contactPoints;
+        s.localMin = b.localMin;
+        s.localMax = b.localMax;
+    }
+    // Bodies whose shape changed may have lost what held up their neighbours.
+    for (size_t i = 0; i < mShapeChanged.size() && i < mBodies.size(); ++i)
+        if (mShapeChanged[i])
+            RigidSolver::wakeTouching(mShapeScratch, int(i), mBodies[i].levelSet.spacing(), &mRigidScratch);
+    RigidStats stats;
+    mRigidSolver.step(settings.rigid, dt, gravity, mShapeScratch, &mRigidScratch, &stats);
+    mFlags.nonFinite |= stats.nonFinite;
+    for (size_t i = 0; i < mBodies.size(); ++i) mBodies[i].rigid = mRigidScratch[i];
+}
+
+WorldTotals World::totals() const {
+    WorldTotals t;
+    for (const Body& b : mBodies) {
+        t.solidVolume += b.mass.volume;
+        t.solidMass += b.mass.mass;
+    }
+    t.dissolvedMass = mDissolvedMass;
+    return t;
+}
+
 size_t World::triangleCount() const {
     size_t n = 0;
-    for (const auto& b : mBodies) n += b.mesh.triangleCount();
+    for (const auto& b : mBodies) n += b.mesh().triangleCount();
     return n;
 }
 

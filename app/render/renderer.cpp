@@ -61,7 +61,7 @@ std::string Renderer::init() {
 
 void Renderer::upload(const Body& body, GpuMesh* gpu) {
     if (gpu->version == body.meshVersion) return;
-    gpu->set(body.mesh);
+    gpu->set(body.mesh());
     gpu->version = body.meshVersion;
 }
 
@@ -106,7 +106,7 @@ void Renderer::render(const World& world, const OrbitCamera& camera, int width, 
         auto& gpu = mBodies[b.id];
         if (!gpu) gpu = std::make_unique<GpuMesh>();
         upload(b, gpu.get());
-        drawMesh(*gpu, b.pose.matrix(), b.color, 0);
+        drawMesh(*gpu, b.pose().matrix(), b.color, 0);
     }
     glBindVertexArray(0);
     glPolygonMode(GL_FRONT_AND_BACK, GL_FILL);

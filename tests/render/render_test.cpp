@@ -10,7 +10,6 @@
 #include <cmath>
 #include <memory>
 
-#include "mesh/primitive_mesh.h"
 #include "render/camera.h"
 #include "render/framebuffer.h"
 #include "render/gl_context_egl.h"
@@ -38,11 +37,12 @@ protected:
 
     static World sphereAt(const Vec3& p) {
         World w;
-        Body b;
-        b.mesh = makeSphereMesh(0.3f, 48, 24);
+        BodyDef b;
+        b.shape = sphere(0.3f);
+        b.resolution = 32;
         b.pose.translation = p;
         b.color = Vec3(0.9f, 0.2f, 0.2f);
-        w.addBody(std::move(b));
+        EXPECT_EQ(w.addBody(b), "");
         return w;
     }
     // Pixel (x right, y down) where a world point lands.
