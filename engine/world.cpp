@@ -51,6 +51,22 @@ std::string World::addBody(const BodyDef& def, BodyId* id) {
     return {};
 }
 
+void World::addBuiltBody(Body body) {
+    body.mesher.clear();
+    body.levelSet.bricks.setAll(BrickMask::Dirty);
+    body.meshVersion = 0;
+    remesh(&body);
+    mNextId = std::max(mNextId, body.id + 1);
+    mBodies.push_back(std::move(body));
+}
+
+void World::restoreClock(const Clock& c) {
+    mTime = c.time;
+    mSteps = c.steps;
+    mNextId = std::max(c.nextId, mNextId);
+    mDissolvedMass = c.dissolvedMass;
+}
+
 Body* World::findBody(BodyId id) {
     for (auto& b : mBodies)
         if (b.id == id) return &b;

@@ -101,6 +101,8 @@ public:
     // Builds a body from its definition. Returns an empty string on success, else what is wrong
     // with the definition (for example the OBJ import's message).
     std::string addBody(const BodyDef& def, BodyId* id = nullptr);
+    // Adds a fully built body (checkpoint restore); its id must be unused. Re-meshes it.
+    void addBuiltBody(Body body);
     const std::vector<Body>& bodies() const { return mBodies; }
     std::vector<Body>& bodies() { return mBodies; }
     Body* findBody(BodyId id);
@@ -114,6 +116,16 @@ public:
     const StepFlags& flags() const { return mFlags; }
     WorldTotals totals() const;
     size_t triangleCount() const;
+
+    // Clock and counters, for checkpoints: what a restored world needs besides its bodies.
+    struct Clock {
+        double time = 0.0;
+        int64_t steps = 0;
+        BodyId nextId = 0;
+        double dissolvedMass = 0.0;  // kg
+    };
+    Clock clock() const { return {mTime, mSteps, mNextId, mDissolvedMass}; }
+    void restoreClock(const Clock& c);
 
     WorldSettings settings;
     struct Camera {
