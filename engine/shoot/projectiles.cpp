@@ -1,0 +1,103 @@
+#include "shoot/projectiles.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace corrode {
+
+void ProjectileSystem::fire(const Shot& shot) {
+    Projectile p;
+    p.position = shot.origin;
+    const float len = glm::length(shot.direction);
+    p.velocity = (len > 0.0f ? shot.direction / len : Vec3(0, 0, -1)) * shot.params.speed;
+    p.radius = shot.params.radius;
+    p.acid = shot.params.acid;
+    mBalls.push_back(p);
+}
+
+double ProjectileSystem::acidInFlight() const {
+    double sum = 0.0;
+    for (const Projectile& p : mBalls) sum += p.acid;
+    return sum;
+}
+
+namespace {
+
+// Distance (m, local) from a point to the grid's box: a lower bound of the distance to the
+// solid, which lies inside the grid.
+float distanceToGrid(const GridShape& s, const Vec3& p) {
+    const Vec3 lo = s.origin, hi = s.origin + s.extent();
+    const Vec3 d = glm::max(glm::max(lo - p, p - hi), Vec3(0.0f));
+    return glm::length(d);
+}
+
+}  // namespace
+
+float traceSphere(const ProjectileTarget& target, const Vec3& a, const Vec3& b, float radius) {
+    const GridShape& s = target.phi->shape();
+    const float scale = target.pose.scale;
+    const Vec3 la = target.pose.toLocal(a), lb = target.pose.toLocal(b);
+    const float r = radius / scale;  // radius in local units
+    const float length = glm::length(lb - la);
+    const float minStep = 0.25f * s.spacing;
+    float t = 0.0f;  // distance travelled along the path (local m)
+    for (int iter = 0; iter < 10000; ++iter) {
+        const Vec3 p = length > 0.0f ? la + (lb - la) * (t / length) : la;
+        // Inside the grid, phi (clamped beyond the band to +-band, still a lower bound) bounds the
+        // distance to the surface; outside it, the distance to the box does. Solids sit padded
+        // inside their grids, so a ball whose centre is outside the grid touches nothing.
+        const float box = distanceToGrid(s, p);
+        const bool inside = box <= 0.0f;
+        const float d = inside ? target.phi->sample(p) : box;
+        if (inside && d <= r) return length > 0.0f ? t / length : 0.0f;
+        if (t >= length) return -1.0f;
+        t = std::min(length, t + std::max(d - r, minStep));
+    }
+    return -1.0f;
+}
+
+void ProjectileSystem::step(float dt, const Vec3& gravity, const ProjectileSettings& settings,
+                            const std::vector<ProjectileTarget>& targets,
+                            std::vector<ProjectileHit>* hits) {
+    size_t keep = 0;
+    for (size_t i = 0; i < mBalls.size(); ++i) {
+        Projectile p = mBalls[i];
+        const Vec3 a = p.position;
+        p.velocity += gravity * dt;  // semi-implicit Euler
+        const Vec3 b = a + p.velocity * dt;
+        p.age += dt;
+        // The nearest hit along the path wins.
+        float bestT = 2.0f;
+        int best = -1;
+        for (size_t k = 0; k < targets.size(); ++k) {
+            if (!targets[k].phi || targets[k].phi->cellCount() == 0) continue;
+            const float t = traceSphere(targets[k], a, b, p.radius);
+            if (t >= 0.0f && t < bestT) {
+                bestT = t;
+                best = int(k);
+            }
+        }
+        if (best >= 0) {
+            ProjectileHit h;
+            h.body = best;
+            const Vec3 at = a + (b - a) * bestT;
+            // Project the ball centre onto the surface along the SDF gradient.
+            const ProjectileTarget& tg = targets[size_t(best)];
+            Vec3 local = tg.pose.toLocal(at);
+            const Vec3 n = normal(*tg.phi, local);
+            local -= n * tg.phi->sample(local);
+            h.localPoint = local;
+            h.worldPoint = tg.pose.toWorld(local);
+            h.acid = p.acid;
+            h.radius = p.radius;
+            hits->push_back(h);
+            continue;
+        }
+        p.position = b;
+        if (p.age > settings.maxAge || p.position.y < settings.floorHeight) continue;
+        mBalls[keep++] = p;
+    }
+    mBalls.resize(keep);
+}
+
+}  // namespace corrode

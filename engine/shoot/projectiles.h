@@ -1,0 +1,80 @@
+#pragma once
+// Acid projectiles (paper section 6): balls fly under gravity; a ball that touches a solid is
+// removed and its acid is handed to that solid's chemical grid at the hit point.
+//
+// Hits are found by sphere tracing each ball's path of the step against every body's signed
+// distance field, in the body's own frame (through its transform), so a ball lands on the first
+// surface along its path and never on a body behind it.
+
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "core/math.h"
+#include "grid/grid3.h"
+#include "grid/transform.h"
+
+namespace corrode {
+
+struct ShotParams {
+    float speed = 8.0f;     // m/s, muzzle speed, (0, 100]
+    float radius = 0.03f;   // m, ball radius, (0, 1]
+    float acid = 0.02f;     // mol HCl carried by one ball, (0, 100]
+};
+
+// One recorded shot: enough to replay it exactly.
+struct Shot {
+    double time = 0.0;      // s, simulation time at which it is fired
+    Vec3 origin{0.0f};      // m, world
+    Vec3 direction{0, 0, -1};  // world, unit
+    ShotParams params;
+};
+
+struct Projectile {
+    Vec3 position{0.0f};   // m, world
+    Vec3 velocity{0.0f};   // m/s
+    float radius = 0.03f;  // m
+    float acid = 0.0f;     // mol
+    float age = 0.0f;      // s
+};
+
+// What a projectile hit, in the hit body's local frame.
+struct ProjectileHit {
+    int body = -1;          // index into the target list
+    Vec3 localPoint{0.0f};  // m, on the surface (phi ~ 0), body local frame
+    Vec3 worldPoint{0.0f};  // m
+    float acid = 0.0f;      // mol
+    float radius = 0.0f;    // m
+};
+
+// A solid as the projectiles see it: its level set and its pose.
+struct ProjectileTarget {
+    const ScalarGrid* phi = nullptr;  // local frame, phi < 0 inside; clamped values stay bounds
+    Transform pose;                   // local -> world
+};
+
+struct ProjectileSettings {
+    float maxAge = 6.0f;        // s; older balls are removed
+    float floorHeight = -5.0f;  // m; balls falling below are removed
+};
+
+class ProjectileSystem {
+public:
+    void fire(const Shot& shot);
+    // Moves every ball by dt under gravity and appends the hits of this step to *hits.
+    void step(float dt, const Vec3& gravity, const ProjectileSettings& settings,
+              const std::vector<ProjectileTarget>& targets, std::vector<ProjectileHit>* hits);
+    const std::vector<Projectile>& projectiles() const { return mBalls; }
+    void clear() { mBalls.clear(); }
+    double acidInFlight() const;  // mol
+
+private:
+    std::vector<Projectile> mBalls;
+};
+
+// First contact of a sphere of `radius` moving from a to b (world) with a target, as the path
+// parameter t in [0, 1], or a negative value when the path is clear. Sphere tracing in the
+// target's frame: steps by (phi - radius), never less than a quarter cell.
+float traceSphere(const ProjectileTarget& target, const Vec3& a, const Vec3& b, float radius);
+
+}  // namespace corrode

@@ -1,0 +1,3 @@
+list(APPEND CORRODE_ENGINE_SOURCES
+  shoot/projectiles.h shoot/projectiles.cpp
+  shoot/replay.h shoot/replay.cpp)

@@ -1,0 +1,1 @@
+list(APPEND CORRODE_ENGINE_TESTS engine/shoot/projectiles_test.cpp)
