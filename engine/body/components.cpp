@@ -1,0 +1,304 @@
+#include "body/components.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+#include "body/measures.h"
+#include "core/assert.h"
+#include "core/parallel.h"
+#include "grid/bricks.h"
+
+namespace corrode {
+namespace {
+
+using Run = Components::Run;
+
+// Slices per union-find slab. Fixed (never derived from the thread count) so the work split,
+// and with it every intermediate state, is the same for any number of threads.
+constexpr int64_t kSlabSlices = 8;
+
+int32_t findRoot(std::vector<int32_t>& parent, int32_t x) {
+    while (parent[size_t(x)] != x) {
+        parent[size_t(x)] = parent[size_t(parent[size_t(x)])];  // path halving
+        x = parent[size_t(x)];
+    }
+    return x;
+}
+
+// Links the sets of a and b under the smaller root, so a set's root is always its smallest run.
+void linkRuns(std::vector<int32_t>& parent, int32_t a, int32_t b) {
+    a = findRoot(parent, a);
+    b = findRoot(parent, b);
+    if (a == b) return;
+    if (a < b) parent[size_t(b)] = a;
+    else parent[size_t(a)] = b;
+}
+
+// Joins overlapping runs of two rows (sorted, disjoint runs each): 6-connectivity across rows.
+void uniteRows(const Components& c, int64_t rowA, int64_t rowB, std::vector<int32_t>& parent) {
+    int64_t a = c.rowStart[size_t(rowA)], aEnd = c.rowStart[size_t(rowA) + 1];
+    int64_t b = c.rowStart[size_t(rowB)], bEnd = c.rowStart[size_t(rowB) + 1];
+    while (a < aEnd && b < bEnd) {
+        const Run& ra = c.runs[size_t(a)];
+        const Run& rb = c.runs[size_t(b)];
+        if (ra.x1 <= rb.x0) {
+            ++a;
+        } else if (rb.x1 <= ra.x0) {
+            ++b;
+        } else {
+            linkRuns(parent, int32_t(a), int32_t(b));
+            if (ra.x1 < rb.x1) ++a;
+            else ++b;
+        }
+    }
+}
+
+// Offsets within Chebyshev radius 2, nearest first (then in a fixed order), for the owner search.
+struct OwnerOffsets {
+    std::array<Vec3i, 124> offset;
+    std::array<int, 124> dist2;
+    OwnerOffsets() {
+        int n = 0;
+        for (int dz = -2; dz <= 2; ++dz)
+            for (int dy = -2; dy <= 2; ++dy)
+                for (int dx = -2; dx <= 2; ++dx)
+                    if (dx || dy || dz) offset[size_t(n++)] = Vec3i(dx, dy, dz);
+        std::stable_sort(offset.begin(), offset.end(), [](const Vec3i& a, const Vec3i& b) {
+            return glm::dot(Vec3(a), Vec3(a)) < glm::dot(Vec3(b), Vec3(b));
+        });
+        for (size_t i = 0; i < offset.size(); ++i)
+            dist2[i] = offset[i].x * offset[i].x + offset[i].y * offset[i].y +
+                       offset[i].z * offset[i].z;
+    }
+};
+
+// Component of the nearest inside cell within 2 cells of an outside cell (ties: lower index);
+// -1 when there is none.
+int32_t ownerOf(const LabelGrid& labels, int i, int j, int k) {
+    static const OwnerOffsets kOffsets;
+    const GridShape& s = labels.shape();
+    int32_t best = -1;
+    int bestD2 = 0;
+    for (size_t n = 0; n < kOffsets.offset.size(); ++n) {
+        if (best >= 0 && kOffsets.dist2[n] > bestD2) break;
+        const Vec3i q = Vec3i(i, j, k) + kOffsets.offset[n];
+        if (!s.contains(q.x, q.y, q.z)) continue;
+        const int32_t l = labels.at(q.x, q.y, q.z);
+        if (l < 0) continue;
+        if (best < 0 || l < best) {
+            best = l;
+            bestD2 = kOffsets.dist2[n];
+        }
+    }
+    return best;
+}
+
+}  // namespace
+
+void findComponents(const LevelSet& levelSet, Components* out) {
+    const ScalarGrid& phi = levelSet.phi;
+    const GridShape& shape = phi.shape();
+    const int nx = shape.size.x, ny = shape.size.y, nz = shape.size.z;
+    const int64_t rows = int64_t(ny) * nz;
+    Components& c = *out;
+
+    // 1. Runs of inside cells along x, per slice (parallel; each slice writes its own buffer).
+    c.sliceRuns.resize(size_t(nz));
+    c.rowRunCount.resize(size_t(rows));
+    parallelFor(0, nz, 1, [&](int64_t k0, int64_t k1) {
+        for (int64_t k = k0; k < k1; ++k) {
+            std::vector<Run>& runs = c.sliceRuns[size_t(k)];
+            runs.clear();
+            for (int j = 0; j < ny; ++j) {
+                const float* row = &phi[phi.index(0, j, int(k))];
+                const size_t before = runs.size();
+                int i = 0;
+                while (i < nx) {
+                    while (i < nx && !(row[i] < 0.0f)) ++i;
+                    if (i == nx) break;
+                    const int x0 = i;
+                    while (i < nx && row[i] < 0.0f) ++i;
+                    runs.push_back(Run{x0, i});
+                }
+                c.rowRunCount[size_t(j + int64_t(ny) * k)] = int32_t(runs.size() - before);
+            }
+        }
+    });
+
+    // 2. Global run numbering in scan order (rows by y, then z).
+    c.rowStart.resize(size_t(rows) + 1);
+    int64_t total = 0;
+    for (int64_t r = 0; r < rows; ++r) {
+        c.rowStart[size_t(r)] = total;
+        total += c.rowRunCount[size_t(r)];
+    }
+    c.rowStart[size_t(rows)] = total;
+    CORRODE_ASSERT(total < int64_t(INT32_MAX), "too many runs for 32-bit labels");
+    c.runs.resize(size_t(total));
+    c.parent.resize(size_t(total));
+    parallelFor(0, nz, 1, [&](int64_t k0, int64_t k1) {
+        for (int64_t k = k0; k < k1; ++k) {
+            const std::vector<Run>& runs = c.sliceRuns[size_t(k)];
+            const int64_t first = c.rowStart[size_t(int64_t(ny) * k)];
+            std::copy(runs.begin(), runs.end(), c.runs.begin() + first);
+            for (size_t n = 0; n < runs.size(); ++n)
+                c.parent[size_t(first) + n] = int32_t(first + int64_t(n));
+        }
+    });
+
+    // 3. Union-find: within slabs of kSlabSlices slices in parallel (a slab's runs only ever
+    //    link to runs of the same slab), then across the slab seams serially.
+    const int64_t slabs = (nz + kSlabSlices - 1) / kSlabSlices;
+    parallelFor(0, slabs, 1, [&](int64_t s0, int64_t s1) {
+        for (int64_t s = s0; s < s1; ++s) {
+            const int64_t kBegin = s * kSlabSlices, kEnd = std::min<int64_t>(nz, kBegin + kSlabSlices);
+            for (int64_t k = kBegin; k < kEnd; ++k)
+                for (int j = 0; j < ny; ++j) {
+                    const int64_t row = j + int64_t(ny) * k;
+                    if (j > 0) uniteRows(c, row, row - 1, c.parent);
+                    if (k > kBegin) uniteRows(c, row, row - ny, c.parent);
+                }
+        }
+    });
+    for (int64_t s = 1; s < slabs; ++s) {
+        const int64_t k = s * kSlabSlices;
+        for (int j = 0; j < ny; ++j) {
+            const int64_t row = j + int64_t(ny) * k;
+            uniteRows(c, row, row - ny, c.parent);
+        }
+    }
+
+    // 4. Number components by their first run (roots are smallest runs, met in order), and
+    //    gather per-component counts and boxes.
+    c.runLabel.resize(size_t(total));
+    c.count = 0;
+    c.cellCounts.clear();
+    c.boxMin.clear();
+    c.boxMax.clear();
+    for (int64_t row = 0; row < rows; ++row) {
+        const int j = int(row % ny), k = int(row / ny);
+        for (int64_t r = c.rowStart[size_t(row)]; r < c.rowStart[size_t(row) + 1]; ++r) {
+            const int32_t root = findRoot(c.parent, int32_t(r));
+            int32_t label;
+            if (root == r) {
+                label = c.count++;
+                c.cellCounts.push_back(0);
+                c.boxMin.push_back(Vec3i(nx, ny, nz));
+                c.boxMax.push_back(Vec3i(-1));
+            } else {
+                label = c.runLabel[size_t(root)];
+            }
+            c.runLabel[size_t(r)] = label;
+            const Run& run = c.runs[size_t(r)];
+            c.cellCounts[size_t(label)] += run.x1 - run.x0;
+            Vec3i& lo = c.boxMin[size_t(label)];
+            Vec3i& hi = c.boxMax[size_t(label)];
+            lo = glm::min(lo, Vec3i(run.x0, j, k));
+            hi = glm::max(hi, Vec3i(run.x1 - 1, j, k));
+        }
+    }
+
+    // 5. Label grid (parallel over slices).
+    if (!(c.labels.shape() == shape)) c.labels.reset(shape, -1);
+    parallelFor(0, nz, 1, [&](int64_t k0, int64_t k1) {
+        for (int64_t k = k0; k < k1; ++k)
+            for (int j = 0; j < ny; ++j) {
+                const int64_t row = j + int64_t(ny) * k;
+                int32_t* dst = &c.labels[c.labels.index(0, j, int(k))];
+                std::fill(dst, dst + nx, -1);
+                for (int64_t r = c.rowStart[size_t(row)]; r < c.rowStart[size_t(row) + 1]; ++r)
+                    std::fill(dst + c.runs[size_t(r)].x0, dst + c.runs[size_t(r)].x1,
+                              c.runLabel[size_t(r)]);
+            }
+    });
+}
+
+void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
+                   const std::vector<const ScalarGrid*>& fields, const Components& components,
+                   std::vector<Piece>* out) {
+    const GridShape& src = levelSet.shape();
+    CORRODE_ASSERT(density.shape() == src, "density must share the level set's grid");
+    for (const ScalarGrid* f : fields)
+        CORRODE_ASSERT(f && f->shape() == src, "carried grids must share the level set's grid");
+    CORRODE_ASSERT(components.labels.shape() == src, "components of another grid");
+
+    const float h = src.spacing;
+    const float band = levelSet.bandCells;
+    const float w = levelSet.bandWidth();
+    const float eps = kOccupancyWidthCells * h;
+    const int pad = int(std::ceil(band)) + 1;
+    const bool several = components.count > 1;
+    const LabelGrid& labels = components.labels;
+
+    out->resize(size_t(components.count));
+    for (int c = 0; c < components.count; ++c) {
+        Piece& piece = (*out)[size_t(c)];
+        const Vec3i lo = components.boxMin[size_t(c)] - pad;
+        const Vec3i hi = components.boxMax[size_t(c)] + pad;
+        GridShape shape;
+        shape.size = hi - lo + 1;
+        shape.spacing = h;
+        shape.origin = src.origin + Vec3(lo) * h;  // piece cells sit on the body's cell centres
+        piece.component = c;
+        piece.cellOffset = lo;
+        piece.levelSet.reset(shape, band);
+        piece.density.reset(shape, 0.0f);
+        piece.fields.resize(fields.size());
+        for (ScalarGrid& f : piece.fields) f.reset(shape, 0.0f);
+
+        ScalarGrid& phi = piece.levelSet.phi;
+        BrickMask& bricks = piece.levelSet.bricks;
+        const Vec3i nb = bricks.bricks();
+        // Chunks are whole brick layers, so each brick's Active flag is written by one chunk.
+        parallelFor(0, nb.z, 1, [&](int64_t b0, int64_t b1) {
+            std::vector<uint8_t> near(size_t(nb.x) * nb.y);
+            for (int64_t bk = b0; bk < b1; ++bk) {
+                std::fill(near.begin(), near.end(), uint8_t(0));
+                const int kEnd = std::min(shape.size.z, int(bk + 1) * kBrickSize);
+                for (int k = int(bk) * kBrickSize; k < kEnd; ++k)
+                    for (int j = 0; j < shape.size.y; ++j) {
+                        const int sj = j + lo.y, sk = k + lo.z;
+                        const bool rowInside = sj >= 0 && sj < src.size.y && sk >= 0 && sk < src.size.z;
+                        const int64_t dst = phi.index(0, j, k);
+                        for (int i = 0; i < shape.size.x; ++i) {
+                            const int si = i + lo.x;
+                            float value;
+                            if (rowInside && si >= 0 && si < src.size.x) {
+                                const int64_t s = levelSet.phi.index(si, sj, sk);
+                                const int32_t l = labels[s];
+                                value = levelSet.phi[s];
+                                if (l == c) {
+                                    // own cell: unchanged
+                                } else if (l >= 0) {
+                                    value = w;  // another piece's inside: outside this one
+                                } else if (several && value < eps &&
+                                           ownerOf(labels, si, sj, sk) != c) {
+                                    value = std::max(value, eps);  // weight owned elsewhere
+                                }
+                                piece.density[dst + i] = density[s];
+                                for (size_t f = 0; f < fields.size(); ++f)
+                                    piece.fields[f][dst + i] = (*fields[f])[s];
+                            } else {
+                                value = w;  // beyond the body's grid: outside
+                                piece.density[dst + i] = density.clamped(si, sj, sk);
+                                for (size_t f = 0; f < fields.size(); ++f)
+                                    piece.fields[f][dst + i] = fields[f]->clamped(si, sj, sk);
+                            }
+                            phi[dst + i] = value;
+                            if (std::abs(value) < w)
+                                near[size_t(i / kBrickSize + nb.x * (j / kBrickSize))] = 1;
+                        }
+                    }
+                for (int bj = 0; bj < nb.y; ++bj)
+                    for (int bi = 0; bi < nb.x; ++bi) {
+                        const int64_t b = bricks.brickIndex(bi, bj, int(bk));
+                        if (near[size_t(bi + nb.x * bj)]) bricks.set(b, BrickMask::Active);
+                        else bricks.clear(b, BrickMask::Active);
+                    }
+            }
+        });
+    }
+}
+
+}  // namespace corrode

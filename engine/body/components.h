@@ -1,0 +1,84 @@
+#pragma once
+// Separation (Wojtan et al. 2007, section 4.3): the inside cells of a solid (phi < 0) are the
+// nodes of a graph with edges between face neighbours (6-connectivity); its connected components
+// are the pieces the solid has broken into. Each piece then gets its own level set and density
+// grid (extractPieces), cropped from the body's grids and placed so that it stays where it was
+// in the body's local frame, and its own rigid-body state (eq 6, splitVelocity).
+//
+// Labelling: runs of inside cells along x are found per z slice in parallel, joined to the runs
+// they touch in the row below (y - 1) and the slice below (z - 1) with a union-find whose roots
+// are always the smallest run index (z slabs in parallel, then the slab seams serially), and
+// numbered in scan order. Labels, counts and boxes are therefore identical for any thread count:
+// component 0 holds the first inside cell in memory order (x fastest, then y, then z).
+
+#include <cstdint>
+#include <vector>
+
+#include "core/math.h"
+#include "grid/grid3.h"
+#include "levelset/level_set.h"
+
+namespace corrode {
+
+using LabelGrid = Grid3<int32_t>;
+
+struct Components {
+    LabelGrid labels;                 // per cell: component index, or -1 where phi >= 0
+    int count = 0;                    // number of components
+    std::vector<int64_t> cellCounts;  // per component: inside cells
+    std::vector<Vec3i> boxMin;        // per component: smallest cell index on each axis
+    std::vector<Vec3i> boxMax;        // per component: largest cell index (inclusive)
+
+    // Scratch reused between calls (no allocation once warmed up); not part of the result.
+    struct Run {
+        int32_t x0, x1;  // inside cells [x0, x1) of one row
+    };
+    std::vector<std::vector<Run>> sliceRuns;  // per z slice, rows in order
+    std::vector<int32_t> rowRunCount;         // per row (j + ny k)
+    std::vector<int64_t> rowStart;            // first run of each row in `runs`, plus the end
+    std::vector<Run> runs;
+    std::vector<int32_t> parent;              // union-find over runs
+    std::vector<int32_t> runLabel;
+};
+
+// Labels the 6-connected components of {phi < 0}. Reuses *out's storage.
+void findComponents(const LevelSet& levelSet, Components* out);
+
+// One piece of a split body, on its own grids.
+struct Piece {
+    int component = -1;     // index in the Components it came from
+    Vec3i cellOffset{0};    // piece cell (0,0,0) is body cell cellOffset (may be negative)
+    LevelSet levelSet;      // same spacing and band as the body; origin shifted by cellOffset * h
+    ScalarGrid density;     // kg/m^3, cropped from the body's density
+    std::vector<ScalarGrid> fields;  // the other carried grids, in the order given
+};
+
+// Builds one Piece per component (out->size() == components.count, in component order).
+//
+// Each piece's grid is the component's cell box grown by paddingCells = ceil(bandCells) + 1 on
+// every side (so its band fits and its border is outside), and may reach past the body's grid:
+// cells beyond it get phi = +bandWidth and the carried grids' nearest border value. Within the
+// body's grid, phi is copied, except that nothing of another component leaks in:
+// - cells of another component get +bandWidth (positive: outside this piece);
+// - outside cells near the surface (phi < kOccupancyWidthCells * h, where the sub-cell measures
+//   give them weight) belong to the component with the nearest inside cell within 2 cells
+//   (ties to the lower index; none: to no piece), and in other pieces are raised to
+//   kOccupancyWidthCells * h, so every cell's mass is counted in exactly one piece and the
+//   pieces' masses add up to the body's (both VolumeMethods).
+// The result is positive away from the piece, with the piece's own surface and the signed
+// distance next to it unchanged; values near where another piece was are not distances to this
+// piece (redistance the piece if they matter). With a single component the piece is the body's
+// field, cropped. Bricks: Active from the new phi, all Dirty. `density` and every grid in
+// `fields` must share the level set's GridShape. Parallel over each piece's z slices.
+void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
+                   const std::vector<const ScalarGrid*>& fields, const Components& components,
+                   std::vector<Piece>* out);
+
+// Eq 6: linear velocity of a new piece, v = v0 + omega x d, with d from the original body's
+// centre of mass to the piece's (world frame, m and m/s). The angular velocity is unchanged.
+inline Vec3 splitVelocity(const Vec3& v0, const Vec3& omega, const Vec3& bodyCom,
+                          const Vec3& pieceCom) {
+    return v0 + glm::cross(omega, pieceCom - bodyCom);
+}
+
+}  // namespace corrode

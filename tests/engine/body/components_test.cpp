@@ -1,0 +1,339 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "body/components.h"
+#include "body/measures.h"
+#include "core/parallel.h"
+#include "model/build.h"
+#include "model/density.h"
+#include "model/sdf.h"
+
+namespace corrode {
+namespace {
+
+struct ThreadGuard {
+    int saved = threadCount();
+    ~ThreadGuard() { setThreadCount(saved); }
+};
+
+constexpr float kBand = 4.0f;
+
+LevelSet makeLevelSet(const Sdf& s, int res) {
+    LevelSet ls;
+    buildLevelSet(s, fitGridShape(s.bounds(), res, kBand), kBand, &ls);
+    return ls;
+}
+
+int countComponents(const Sdf& s, int res) {
+    Components c;
+    findComponents(makeLevelSet(s, res), &c);
+    return c.count;
+}
+
+// Dumbbell along x: spheres of radius 0.3 at x = +-0.6, joined by a bar of radius 0.06.
+Sdf dumbbell() {
+    const Sdf balls = unite(translate(sphere(0.3f), Vec3(-0.6f, 0.0f, 0.0f)),
+                            translate(sphere(0.3f), Vec3(0.6f, 0.0f, 0.0f)));
+    const Sdf bar = rotate(cylinder(0.06f, 0.6f), glm::angleAxis(float(kPi / 2), Vec3(0, 0, 1)));
+    return unite(balls, bar);
+}
+
+// Reference labelling: flood fill from each unlabelled inside cell in memory order, so numbers
+// follow the first cell of each component, like findComponents.
+std::vector<int32_t> floodLabels(const ScalarGrid& phi, int* count) {
+    const Vec3i n = phi.size();
+    std::vector<int32_t> lab(size_t(phi.cellCount()), -1);
+    std::vector<Vec3i> stack;
+    *count = 0;
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i) {
+                if (!(phi.at(i, j, k) < 0.0f) || lab[size_t(phi.index(i, j, k))] >= 0) continue;
+                const int id = (*count)++;
+                stack.assign(1, Vec3i(i, j, k));
+                lab[size_t(phi.index(i, j, k))] = id;
+                while (!stack.empty()) {
+                    const Vec3i c = stack.back();
+                    stack.pop_back();
+                    const Vec3i nb[6] = {c + Vec3i(1, 0, 0), c - Vec3i(1, 0, 0), c + Vec3i(0, 1, 0),
+                                         c - Vec3i(0, 1, 0), c + Vec3i(0, 0, 1), c - Vec3i(0, 0, 1)};
+                    for (const Vec3i& q : nb) {
+                        if (!phi.shape().contains(q.x, q.y, q.z)) continue;
+                        const size_t qi = size_t(phi.index(q.x, q.y, q.z));
+                        if (phi[int64_t(qi)] < 0.0f && lab[qi] < 0) {
+                            lab[qi] = id;
+                            stack.push_back(q);
+                        }
+                    }
+                }
+            }
+    return lab;
+}
+
+TEST(Components, KnownShapes) {
+    const Sdf a = translate(sphere(0.3f), Vec3(-0.5f, 0.0f, 0.0f));
+    const Sdf b = translate(sphere(0.3f), Vec3(0.5f, 0.1f, 0.0f));
+    EXPECT_EQ(countComponents(a, 32), 1);
+    EXPECT_EQ(countComponents(unite(a, b), 48), 2);  // two spheres apart
+    EXPECT_EQ(countComponents(dumbbell(), 64), 1);   // bar of radius 0.06 = 2.9 cells
+    EXPECT_EQ(countComponents(torus(0.5f, 0.12f), 48), 1);  // a ring crossing many z slabs
+    // The dumbbell with the bar removed (cut by a slab through its middle).
+    const Sdf cut = subtract(dumbbell(), box(Vec3(0.05f, 0.5f, 0.5f)));
+    EXPECT_EQ(countComponents(cut, 64), 2);
+}
+
+TEST(Components, CountsBoxesAndLabels) {
+    const Sdf two = unite(translate(box(Vec3(0.2f)), Vec3(-0.4f, 0.0f, 0.0f)),
+                          translate(sphere(0.25f), Vec3(0.4f, 0.0f, 0.0f)));
+    const LevelSet ls = makeLevelSet(two, 40);
+    Components c;
+    findComponents(ls, &c);
+    ASSERT_EQ(c.count, 2);
+    // Component 0 holds the first inside cell in memory order (x fastest, y, then z).
+    int64_t inside = 0;
+    for (int64_t n = 0; n < ls.phi.cellCount(); ++n) {
+        const bool in = ls.phi[n] < 0.0f;
+        EXPECT_EQ(c.labels[n] >= 0, in);
+        inside += in;
+    }
+    EXPECT_EQ(c.cellCounts[0] + c.cellCounts[1], inside);
+    // Boxes are tight: every labelled cell inside its box, each box face touched.
+    for (int id = 0; id < 2; ++id) {
+        Vec3i lo(1 << 30), hi(-1);
+        int64_t cells = 0;
+        for (int k = 0; k < ls.shape().size.z; ++k)
+            for (int j = 0; j < ls.shape().size.y; ++j)
+                for (int i = 0; i < ls.shape().size.x; ++i)
+                    if (c.labels.at(i, j, k) == id) {
+                        lo = glm::min(lo, Vec3i(i, j, k));
+                        hi = glm::max(hi, Vec3i(i, j, k));
+                        ++cells;
+                    }
+        EXPECT_EQ(cells, c.cellCounts[size_t(id)]);
+        EXPECT_EQ(lo, c.boxMin[size_t(id)]);
+        EXPECT_EQ(hi, c.boxMax[size_t(id)]);
+    }
+}
+
+TEST(Components, DiagonalNeighboursAreSeparate) {
+    // 6-connectivity: cells touching only along an edge or a corner are different pieces.
+    LevelSet ls(GridShape{Vec3i(8), Vec3(0.0f), 1.0f}, 2.0f);
+    ls.phi.at(2, 2, 2) = -0.5f;
+    ls.phi.at(3, 3, 2) = -0.5f;  // edge neighbour
+    ls.phi.at(4, 4, 3) = -0.5f;  // corner neighbour of (3,3,2)
+    ls.phi.at(5, 4, 3) = -0.5f;  // face neighbour of (4,4,3)
+    Components c;
+    findComponents(ls, &c);
+    EXPECT_EQ(c.count, 3);
+    EXPECT_EQ(c.labels.at(4, 4, 3), c.labels.at(5, 4, 3));
+    EXPECT_EQ(c.cellCounts[2], 2);
+}
+
+TEST(Components, MatchesFloodFillOnRandomFields) {
+    ThreadGuard guard;
+    std::mt19937 rng(11);
+    for (int trial = 0; trial < 6; ++trial) {
+        // Random signs with 30-55 % inside: many components with long, winding shapes that cross
+        // the union-find slab seams; two sizes that do and do not divide into whole slabs.
+        const Vec3i n = trial % 2 ? Vec3i(24, 20, 33) : Vec3i(17, 23, 16);
+        LevelSet ls(GridShape{n, Vec3(0.0f), 1.0f}, 2.0f);
+        std::uniform_real_distribution<float> u(0.0f, 1.0f);
+        const float p = 0.3f + 0.05f * trial;
+        for (float& v : ls.phi.data()) v = u(rng) < p ? -1.0f : 1.0f;
+        int refCount = 0;
+        const std::vector<int32_t> ref = floodLabels(ls.phi, &refCount);
+        for (int threads : {1, 2}) {
+            setThreadCount(threads);
+            Components c;
+            findComponents(ls, &c);
+            ASSERT_EQ(c.count, refCount) << trial;
+            EXPECT_EQ(c.labels.data(), ref) << trial;
+        }
+    }
+}
+
+struct SplitBody {
+    LevelSet ls;
+    ScalarGrid rho, temperature;
+};
+
+// A block of layered, noisy material cut through by a slab `gapCells` wide.
+SplitBody makeSplitBlock(int res, float gapCells) {
+    SplitBody b;
+    const Sdf block = box(Vec3(0.6f, 0.25f, 0.3f));
+    const GridShape gs = fitGridShape(block.bounds(), res, kBand);
+    const Sdf cut = subtract(block, translate(box(Vec3(0.5f * gapCells * gs.spacing, 1.0f, 1.0f)),
+                                              Vec3(0.1f, 0.0f, 0.0f)));
+    buildLevelSet(cut, gs, kBand, &b.ls);
+    DensityDef d;
+    d.kind = DensityKind::Noise;
+    d.base = 2500.0f;
+    d.amplitude = 1000.0f;
+    d.featureSize = 0.15f;
+    fillDensity(d, gs, &b.rho);
+    fillDensity([](const Vec3& p) { return 300.0f + 10.0f * p.x + p.y; }, gs, &b.temperature);
+    return b;
+}
+
+// Sum of masses and mass-weighted centres over pieces, in the body's local frame.
+void checkPiecesConserveMass(const SplitBody& b, const Components& c, const std::vector<Piece>& pieces) {
+    for (VolumeMethod m : {VolumeMethod::CellCount, VolumeMethod::SubCell}) {
+        const MassProperties whole = computeMassProperties(b.ls, b.rho, m);
+        double mass = 0.0;
+        Vec3d moment(0.0);
+        for (const Piece& p : pieces) {
+            const MassProperties mp = computeMassProperties(p.levelSet, p.density, m);
+            mass += mp.mass;
+            moment += mp.mass * mp.centerOfMass;
+        }
+        // Same cells, same weights, same densities, summed in another order: double rounding
+        // (~1e-15) on float inputs; 1e-9 relative.
+        EXPECT_NEAR(mass, whole.mass, 1e-9 * whole.mass) << int(m);
+        // The pieces' centres of mass are in the same frame as the body's, so the mass-weighted
+        // mean is the body's centre of mass (1e-7 m on a 1 m body: float cell centres).
+        EXPECT_LT(glm::length(moment / mass - whole.centerOfMass), 1e-6) << int(m);
+    }
+    (void)c;
+}
+
+TEST(Pieces, SplitBlockCarriesDensityAndStaysInPlace) {
+    const SplitBody b = makeSplitBlock(64, 6.0f);
+    Components c;
+    findComponents(b.ls, &c);
+    ASSERT_EQ(c.count, 2);
+    std::vector<Piece> pieces;
+    extractPieces(b.ls, b.rho, {&b.temperature}, c, &pieces);
+    ASSERT_EQ(pieces.size(), 2u);
+    const int pad = paddingCells(kBand);
+    const GridShape& src = b.ls.shape();
+    for (int id = 0; id < 2; ++id) {
+        const Piece& p = pieces[size_t(id)];
+        const GridShape& gs = p.levelSet.shape();
+        EXPECT_EQ(p.component, id);
+        EXPECT_EQ(p.cellOffset, c.boxMin[size_t(id)] - pad);
+        EXPECT_EQ(gs.size, c.boxMax[size_t(id)] - c.boxMin[size_t(id)] + 1 + 2 * pad);
+        EXPECT_EQ(gs.spacing, src.spacing);
+        EXPECT_EQ(p.levelSet.bandCells, b.ls.bandCells);
+        ASSERT_EQ(p.fields.size(), 1u);
+        int64_t own = 0;
+        for (int k = 0; k < gs.size.z; ++k)
+            for (int j = 0; j < gs.size.y; ++j)
+                for (int i = 0; i < gs.size.x; ++i) {
+                    const Vec3i s = Vec3i(i, j, k) + p.cellOffset;
+                    // Same place in the body's frame (float rounding of origin + n h: 1e-6 m).
+                    ASSERT_LT(glm::length(gs.cellCenter(i, j, k) - src.cellCenter(s.x, s.y, s.z)), 1e-6f);
+                    const float v = p.levelSet.phi.at(i, j, k);
+                    if (!src.contains(s.x, s.y, s.z)) {
+                        EXPECT_GT(v, 0.0f);
+                        continue;
+                    }
+                    const int32_t l = c.labels.at(s.x, s.y, s.z);
+                    EXPECT_EQ(v < 0.0f, l == id);  // only its own cells are inside
+                    if (l == id) {
+                        ++own;
+                        EXPECT_EQ(v, b.ls.phi.at(s.x, s.y, s.z));
+                    }
+                    EXPECT_EQ(p.density.at(i, j, k), b.rho.at(s.x, s.y, s.z));
+                    EXPECT_EQ(p.fields[0].at(i, j, k), b.temperature.at(s.x, s.y, s.z));
+                }
+        EXPECT_EQ(own, c.cellCounts[size_t(id)]);
+        // Bricks follow the new field.
+        LevelSet check = p.levelSet;
+        check.updateActiveBricks();
+        for (int64_t br = 0; br < check.bricks.brickCount(); ++br)
+            EXPECT_EQ(check.bricks.active(br), p.levelSet.bricks.active(br));
+    }
+    checkPiecesConserveMass(b, c, pieces);
+}
+
+TEST(Pieces, NarrowGapMassIsCountedOnce) {
+    // A one-cell-and-a-bit gap: outside cells in the gap are near both pieces; each is given to
+    // one piece, so sub-cell masses still add up.
+    const SplitBody b = makeSplitBlock(48, 1.3f);
+    Components c;
+    findComponents(b.ls, &c);
+    ASSERT_EQ(c.count, 2);
+    std::vector<Piece> pieces;
+    extractPieces(b.ls, b.rho, {}, c, &pieces);
+    checkPiecesConserveMass(b, c, pieces);
+}
+
+TEST(Pieces, SeparateSpheresKeepTheirCentres) {
+    const Vec3 ca(-0.45f, 0.05f, 0.0f), cb(0.4f, -0.05f, 0.1f);
+    SplitBody b;
+    const Sdf s = unite(translate(sphere(0.3f), ca), translate(sphere(0.25f), cb));
+    buildLevelSet(s, fitGridShape(s.bounds(), 64, kBand), kBand, &b.ls);
+    DensityDef d;
+    fillDensity(d, b.ls.shape(), &b.rho);
+    Components c;
+    findComponents(b.ls, &c);
+    ASSERT_EQ(c.count, 2);
+    std::vector<Piece> pieces;
+    extractPieces(b.ls, b.rho, {}, c, &pieces);
+    // Component 0 is the one met first in memory order (lowest z first): sphere a reaches
+    // lower z (0.0 - 0.3 < 0.1 - 0.25).
+    const MassProperties pa = computeMassProperties(pieces[0].levelSet, pieces[0].density, VolumeMethod::SubCell);
+    const MassProperties pb = computeMassProperties(pieces[1].levelSet, pieces[1].density, VolumeMethod::SubCell);
+    // Each centre of mass is its sphere's centre in the body's frame; symmetric errors cancel
+    // to far below a cell (0.02 h).
+    const double h = b.ls.spacing();
+    EXPECT_LT(glm::length(pa.centerOfMass - Vec3d(ca)), 0.02 * h);
+    EXPECT_LT(glm::length(pb.centerOfMass - Vec3d(cb)), 0.02 * h);
+    checkPiecesConserveMass(b, c, pieces);
+}
+
+TEST(Pieces, ComponentTouchingTheGridBorderGetsFullPadding) {
+    // Inside cells reach the body's border; the piece grid extends past it with outside cells.
+    LevelSet ls(GridShape{Vec3i(12, 10, 9), Vec3(0.0f), 0.1f}, 2.0f);
+    for (int k = 0; k < 4; ++k)
+        for (int j = 0; j < 3; ++j)
+            for (int i = 0; i < 5; ++i) ls.phi.at(i, j, k) = -0.05f;
+    ScalarGrid rho(ls.shape(), 1500.0f);
+    Components c;
+    findComponents(ls, &c);
+    ASSERT_EQ(c.count, 1);
+    std::vector<Piece> pieces;
+    extractPieces(ls, rho, {}, c, &pieces);
+    ASSERT_EQ(pieces.size(), 1u);
+    const Piece& p = pieces[0];
+    EXPECT_EQ(p.cellOffset, Vec3i(-3));  // padding ceil(2) + 1
+    EXPECT_EQ(p.levelSet.shape().size, Vec3i(5, 3, 4) + 6);
+    EXPECT_EQ(p.levelSet.phi.at(0, 0, 0), p.levelSet.bandWidth());
+    EXPECT_EQ(p.density.at(0, 0, 0), 1500.0f);
+    EXPECT_EQ(p.levelSet.phi.at(3, 3, 3), -0.05f);
+}
+
+TEST(Pieces, IdenticalForOneAndTwoThreads) {
+    ThreadGuard guard;
+    const SplitBody b = makeSplitBlock(40, 2.0f);
+    Components c1, c2;
+    std::vector<Piece> p1, p2;
+    setThreadCount(1);
+    findComponents(b.ls, &c1);
+    extractPieces(b.ls, b.rho, {&b.temperature}, c1, &p1);
+    setThreadCount(2);
+    findComponents(b.ls, &c2);
+    extractPieces(b.ls, b.rho, {&b.temperature}, c2, &p2);
+    ASSERT_EQ(c1.count, c2.count);
+    EXPECT_EQ(c1.labels.data(), c2.labels.data());
+    ASSERT_EQ(p1.size(), p2.size());
+    for (size_t i = 0; i < p1.size(); ++i) {
+        EXPECT_EQ(p1[i].levelSet.phi.data(), p2[i].levelSet.phi.data());
+        EXPECT_EQ(p1[i].density.data(), p2[i].density.data());
+        EXPECT_EQ(p1[i].fields[0].data(), p2[i].fields[0].data());
+    }
+}
+
+TEST(Pieces, SplitVelocityIsEq6) {
+    const Vec3 v = splitVelocity(Vec3(1.0f, 0.0f, 0.0f), Vec3(0.0f, 0.0f, 2.0f), Vec3(0.0f),
+                                 Vec3(0.5f, 0.0f, 0.0f));
+    // omega x d = (0,0,2) x (0.5,0,0) = (0, 1, 0)
+    EXPECT_FLOAT_EQ(v.x, 1.0f);
+    EXPECT_FLOAT_EQ(v.y, 1.0f);
+    EXPECT_FLOAT_EQ(v.z, 0.0f);
+}
+
+}  // namespace
+}  // namespace corrode
