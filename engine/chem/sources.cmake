@@ -1,2 +1,3 @@
 list(APPEND CORRODE_ENGINE_SOURCES
+  chem/chemistry.h chem/chemistry.cpp
 )

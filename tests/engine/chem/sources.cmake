@@ -1,1 +1,4 @@
-list(APPEND CORRODE_ENGINE_TESTS)
+list(APPEND CORRODE_ENGINE_TESTS
+  engine/chem/chem_test_util.h
+  engine/chem/chemistry_test.cpp
+)

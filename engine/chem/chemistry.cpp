@@ -1,0 +1,646 @@
+#include "chem/chemistry.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "core/assert.h"
+#include "core/parallel.h"
+
+namespace corrode {
+namespace {
+
+constexpr int64_t kGrain = 2;         // bricks per parallel chunk
+constexpr float kMaxAlpha = 0.16f;    // explicit 7-point diffusion is stable for D dt/h^2 <= 1/6
+constexpr float kSnapKelvin = 1e-4f;  // |T - ambient| below this snaps to ambient, so that
+                                      // cooled bricks become exactly ambient and are skipped
+
+// Per-brick bits in ChemScratch::brickFlags. Invariant between calls: non-zero only for bricks
+// in ChemScratch::bricks, and ChemScratch::reacted is zero outside bricks flagged kReacted.
+enum : uint8_t { kHasAcid = 1, kWarm = 2, kReacted = 4, kHasGas = 8, kWork = 16 };
+
+struct BrickRange {
+    Vec3i lo, hi;
+};
+
+inline BrickRange rangeOf(const BrickMask& mask, int64_t b) {
+    BrickRange r;
+    mask.cellRange(b, &r.lo, &r.hi);
+    return r;
+}
+
+// Calls fn(slot, brick, lo, hi) for every brick slot of `bricks`, in parallel; each brick is
+// handled by one task.
+template <class Fn>
+void forBricks(const std::vector<int64_t>& bricks, const BrickMask& mask, const Fn& fn) {
+    parallelFor(0, int64_t(bricks.size()), kGrain, [&](int64_t s0, int64_t s1) {
+        for (int64_t s = s0; s < s1; ++s) {
+            const BrickRange r = rangeOf(mask, bricks[size_t(s)]);
+            fn(s, bricks[size_t(s)], r.lo, r.hi);
+        }
+    });
+}
+
+// True when brick b or one of its face neighbours has any bit of `bits`.
+bool nearFlag(const BrickMask& mask, const std::vector<uint8_t>& flags, int64_t b, uint8_t bits) {
+    if (flags[size_t(b)] & bits) return true;
+    const Vec3i c = mask.brickCoord(b);
+    const Vec3i n = mask.bricks();
+    for (int axis = 0; axis < 3; ++axis)
+        for (int d = -1; d <= 1; d += 2) {
+            Vec3i q = c;
+            q[axis] += d;
+            if (q[axis] < 0 || q[axis] >= n[axis]) continue;
+            if (flags[size_t(mask.brickIndex(q.x, q.y, q.z))] & bits) return true;
+        }
+    return false;
+}
+
+// True when a brick in the 3x3x3 block around b has any bit of `bits`.
+bool nearFlag27(const BrickMask& mask, const std::vector<uint8_t>& flags, int64_t b, uint8_t bits) {
+    const Vec3i c = mask.brickCoord(b);
+    const Vec3i n = mask.bricks();
+    for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+                const Vec3i q = c + Vec3i(dx, dy, dz);
+                if (q.x < 0 || q.y < 0 || q.z < 0 || q.x >= n.x || q.y >= n.y || q.z >= n.z)
+                    continue;
+                if (flags[size_t(mask.brickIndex(q.x, q.y, q.z))] & bits) return true;
+            }
+    return false;
+}
+
+// Substeps and per-substep alpha = D dt_sub / h^2 for an explicit diffusion of dt seconds.
+void diffusionSubsteps(float diffusion, float dt, float h, int cap, int* steps, float* alpha,
+                       bool* capHit) {
+    const float total = diffusion * dt / (h * h);
+    if (!(total > 0.0f)) {
+        *steps = 0;
+        *alpha = 0.0f;
+        return;
+    }
+    const float need = std::ceil(total / kMaxAlpha);
+    if (need > float(cap)) {
+        *steps = cap;
+        *alpha = kMaxAlpha;  // the diffusivity is reduced to what `cap` sub-steps allow
+        *capHit = true;
+    } else {
+        *steps = std::max(1, int(need));
+        *alpha = total / float(*steps);
+    }
+}
+
+// Marks kWork on the bricks that `bits` (on themselves or a face neighbour) says need a pass.
+void markWork(const BrickMask& mask, ChemScratch* s, uint8_t bits) {
+    for (int64_t b : s->bricks) {
+        if (nearFlag(mask, s->brickFlags, b, bits)) s->brickFlags[size_t(b)] |= kWork;
+        else s->brickFlags[size_t(b)] &= uint8_t(~kWork);
+    }
+}
+
+void zeroBrick(const BrickMask& mask, int64_t b, ScalarGrid* g) {
+    const BrickRange r = rangeOf(mask, b);
+    for (int k = r.lo.z; k < r.hi.z; ++k)
+        for (int j = r.lo.y; j < r.hi.y; ++j)
+            for (int i = r.lo.x; i < r.hi.x; ++i) g->at(i, j, k) = 0.0f;
+}
+
+}  // namespace
+
+void accumulateTally(const ChemTally& add, ChemTally* into) {
+    into->acidConsumed += add.acidConsumed;
+    into->metalRemoved += add.metalRemoved;
+    into->metalRemovedMass += add.metalRemovedMass;
+    into->heatReleased += add.heatReleased;
+    into->gasProduced += add.gasProduced;
+    into->acidDeposited += add.acidDeposited;
+    into->geometryMassRemoved += add.geometryMassRemoved;
+    into->reactingCells += add.reactingCells;
+}
+
+std::string validateMaterial(const Material& m) {
+    std::ostringstream e;
+    auto in = [](float v, float lo, float hi) { return std::isfinite(v) && v >= lo && v <= hi; };
+    if (!(in(m.density, 0.0f, 3e4f) && m.density > 0.0f))
+        e << "Material.density: expected kg/m^3 in (0, 3e4], got " << m.density << "\n";
+    if (!(in(m.molarMass, 0.0f, 1.0f) && m.molarMass > 0.0f))
+        e << "Material.molarMass: expected kg/mol in (0, 1], got " << m.molarMass << "\n";
+    if (!in(m.arrheniusA, 0.0f, 1e9f))
+        e << "Material.arrheniusA: expected 1/s in [0, 1e9], got " << m.arrheniusA << "\n";
+    if (!in(m.arrheniusB, 0.0f, 1e5f))
+        e << "Material.arrheniusB: expected K in [0, 1e5], got " << m.arrheniusB << "\n";
+    if (!in(m.heatCapacity, 1e3f, 1e8f))
+        e << "Material.heatCapacity: expected J/(m^3 K) in [1e3, 1e8], got " << m.heatCapacity
+          << "\n";
+    if (!in(m.reactionHeat, 0.0f, 1e7f))
+        e << "Material.reactionHeat: expected J/mol in [0, 1e7], got " << m.reactionHeat << "\n";
+    return e.str();
+}
+
+std::string validateChemistrySettings(const ChemistrySettings& s) {
+    std::ostringstream e;
+    auto in = [](float v, float lo, float hi) { return std::isfinite(v) && v >= lo && v <= hi; };
+    if (!in(s.acidDiffusion, 0.0f, 1e-2f))
+        e << "ChemistrySettings.acidDiffusion: expected m^2/s in [0, 1e-2], got "
+          << s.acidDiffusion << "\n";
+    if (!in(s.heatDiffusion, 0.0f, 1e-2f))
+        e << "ChemistrySettings.heatDiffusion: expected m^2/s in [0, 1e-2], got "
+          << s.heatDiffusion << "\n";
+    if (!in(s.heatLossRate, 0.0f, 1e3f))
+        e << "ChemistrySettings.heatLossRate: expected 1/s in [0, 1e3], got " << s.heatLossRate
+          << "\n";
+    if (!in(s.ambientTemperature, 1.0f, 1e4f))
+        e << "ChemistrySettings.ambientTemperature: expected K in [1, 1e4], got "
+          << s.ambientTemperature << "\n";
+    if (!(std::isfinite(s.maxTemperature) && s.maxTemperature >= s.ambientTemperature))
+        e << "ChemistrySettings.maxTemperature: expected K >= ambientTemperature, got "
+          << s.maxTemperature << "\n";
+    if (!in(s.gasVentRate, 0.0f, 1e3f))
+        e << "ChemistrySettings.gasVentRate: expected 1/s in [0, 1e3], got " << s.gasVentRate
+          << "\n";
+    if (s.maxDiffusionSubsteps < 1 || s.maxDiffusionSubsteps > 1000)
+        e << "ChemistrySettings.maxDiffusionSubsteps: expected [1, 1000], got "
+          << s.maxDiffusionSubsteps << "\n";
+    return e.str();
+}
+
+void resetChemGrids(const GridShape& shape, const ChemistrySettings& settings, bool withGas,
+                    ChemGrids* chem) {
+    chem->acid.reset(shape, 0.0f);
+    chem->temperature.reset(shape, settings.ambientTemperature);
+    if (withGas) chem->gas.reset(shape, 0.0f);
+    else chem->gas = ScalarGrid();
+}
+
+double computeMoles(const ScalarGrid& c) {
+    const double v = double(c.spacing()) * c.spacing() * c.spacing();
+    double sum = 0.0;
+    for (float x : c.data()) sum += double(x);
+    return sum * v;
+}
+
+std::string checkChemistry(const ChemGrids& chem, const LevelSet& ls, double strayTolerance) {
+    std::ostringstream e;
+    if (!(chem.acid.shape() == ls.shape())) e << "acid grid shape differs from the level set\n";
+    if (!(chem.temperature.shape() == ls.shape()))
+        e << "temperature grid shape differs from the level set\n";
+    const bool gas = chem.gas.cellCount() > 0;
+    if (gas && !(chem.gas.shape() == ls.shape())) e << "gas grid shape differs from the level set\n";
+    if (!e.str().empty()) return e.str();
+    const float h = ls.spacing();
+    const double v = double(h) * h * h;
+    int64_t badAcid = 0, badT = 0, badGas = 0;
+    double stray = 0.0;
+    for (int64_t n = 0; n < ls.phi.cellCount(); ++n) {
+        const float a = chem.acid[n], t = chem.temperature[n];
+        if (!std::isfinite(a) || a < 0.0f) ++badAcid;
+        else if (a > 0.0f && !isAcidShell(ls.phi[n], h)) stray += double(a) * v;
+        if (!std::isfinite(t) || t <= 0.0f) ++badT;
+        if (gas && (!std::isfinite(chem.gas[n]) || chem.gas[n] < 0.0f)) ++badGas;
+    }
+    if (badAcid) e << badAcid << " acid cells are negative or not finite\n";
+    if (badT) e << badT << " temperature cells are not positive or not finite\n";
+    if (badGas) e << badGas << " gas cells are negative or not finite\n";
+    if (stray > strayTolerance) e << stray << " mol of acid lie outside the film\n";
+    return e.str();
+}
+
+ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& settings,
+                             const ScalarGrid& density, const LevelSet& ls, float dt,
+                             ChemGrids* chem, ScalarGrid* normalSpeed, ChemScratch* scratch,
+                             ChemLedger* ledger) {
+    const GridShape& shape = ls.shape();
+    CORRODE_ASSERT(chem->acid.shape() == shape, "acid grid must match the level set");
+    CORRODE_ASSERT(chem->temperature.shape() == shape, "temperature grid must match the level set");
+    CORRODE_ASSERT(density.shape() == shape, "density grid must match the level set");
+    CORRODE_ASSERT(ls.bandCells >= 3.0f, "chemistry needs a band of at least 3 cells");
+    CORRODE_ASSERT(dt >= 0.0f, "dt must be >= 0");
+    const bool withGas = chem->gas.cellCount() > 0;
+    if (withGas) CORRODE_ASSERT(chem->gas.shape() == shape, "gas grid must match the level set");
+
+    ChemStepResult result;
+    ChemScratch& s = *scratch;
+    const BrickMask& mask = ls.bricks;
+    const int64_t brickCount = mask.brickCount();
+    if (!(normalSpeed->shape() == shape)) normalSpeed->reset(shape, 0.0f);
+    if (!(s.reacted.shape() == shape) || int64_t(s.brickFlags.size()) != brickCount) {
+        s.reacted.reset(shape, 0.0f);
+        s.tmp.reset(shape, 0.0f);
+        s.brickFlags.assign(size_t(brickCount), 0);
+        s.bricks.clear();
+    }
+
+    // Retire the previous call's bricks (keeps the invariants of brickFlags and reacted), and
+    // clear the speed on bricks that left the band.
+    for (int64_t b : s.bricks) {
+        if (s.brickFlags[size_t(b)] & kReacted) zeroBrick(mask, b, &s.reacted);
+        if (!mask.active(b)) zeroBrick(mask, b, normalSpeed);
+        s.brickFlags[size_t(b)] = 0;
+    }
+    s.bricks.clear();
+    for (int64_t b = 0; b < brickCount; ++b)
+        if (mask.active(b)) s.bricks.push_back(b);
+    const int64_t slots = int64_t(s.bricks.size());
+    s.partial.assign(size_t(slots), ChemTally{});
+    s.partialSpeed.assign(size_t(slots), 0.0f);
+    s.slotRepaired.assign(size_t(slots), 0);
+
+    const float h = shape.spacing;
+    const double cellVolume = double(h) * h * h;
+    const float ta = settings.ambientTemperature;
+    const ScalarGrid& phi = ls.phi;
+    const Vec3i n = shape.size;
+    const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
+    ScalarGrid& acid = chem->acid;
+    ScalarGrid& temp = chem->temperature;
+    std::vector<uint8_t>& flags = s.brickFlags;
+
+    // 0. Per-brick flags, and repair of non-finite values (flagged, never thrown).
+    forBricks(s.bricks, mask, [&](int64_t slot, int64_t b, const Vec3i& lo, const Vec3i& hi) {
+        uint8_t f = 0;
+        bool repaired = false;
+        for (int k = lo.z; k < hi.z; ++k)
+            for (int j = lo.y; j < hi.y; ++j)
+                for (int i = lo.x; i < hi.x; ++i) {
+                    const int64_t c = acid.index(i, j, k);
+                    float& a = acid[c];
+                    if (!std::isfinite(a) || a < 0.0f) {
+                        repaired |= !std::isfinite(a);
+                        a = 0.0f;
+                    }
+                    if (a > 0.0f) f |= kHasAcid;
+                    float& t = temp[c];
+                    if (!std::isfinite(t) || t <= 0.0f) {
+                        repaired = true;
+                        t = ta;
+                    }
+                    if (t != ta) f |= kWarm;
+                    if (withGas) {
+                        float& g = chem->gas[c];
+                        if (!std::isfinite(g) || g < 0.0f) g = 0.0f;
+                        if (g > 0.0f) f |= kHasGas;
+                    }
+                }
+        flags[size_t(b)] = f;
+        s.slotRepaired[size_t(slot)] = repaired;
+    });
+    for (uint8_t r : s.slotRepaired) result.nonFinite |= r != 0;
+
+    // 1. Acid diffusion in the film: dC/dt = D lap C between 6-adjacent film cells, no flux
+    //    elsewhere. Each face flux alpha (C_j - C_i) enters i and leaves j, so the sum is kept.
+    float alpha = 0.0f;
+    diffusionSubsteps(settings.acidDiffusion, dt, h, settings.maxDiffusionSubsteps,
+                      &result.acidSubsteps, &alpha, &result.diffusionCapHit);
+    for (int step = 0; step < result.acidSubsteps; ++step) {
+        markWork(mask, &s, kHasAcid);
+        forBricks(s.bricks, mask, [&](int64_t, int64_t b, const Vec3i& lo, const Vec3i& hi) {
+            if (!(flags[size_t(b)] & kWork)) return;
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j)
+                    for (int i = lo.x; i < hi.x; ++i) {
+                        const int64_t c = acid.index(i, j, k);
+                        if (!isAcidShell(phi[c], h)) continue;
+                        const float ac = acid[c];
+                        float sum = 0.0f;
+                        if (i > 0 && isAcidShell(phi[c - 1], h)) sum += acid[c - 1] - ac;
+                        if (i + 1 < n.x && isAcidShell(phi[c + 1], h)) sum += acid[c + 1] - ac;
+                        if (j > 0 && isAcidShell(phi[c - sy], h)) sum += acid[c - sy] - ac;
+                        if (j + 1 < n.y && isAcidShell(phi[c + sy], h)) sum += acid[c + sy] - ac;
+                        if (k > 0 && isAcidShell(phi[c - sz], h)) sum += acid[c - sz] - ac;
+                        if (k + 1 < n.z && isAcidShell(phi[c + sz], h)) sum += acid[c + sz] - ac;
+                        s.tmp[c] = ac + alpha * sum;
+                    }
+        });
+        forBricks(s.bricks, mask, [&](int64_t, int64_t b, const Vec3i& lo, const Vec3i& hi) {
+            if (!(flags[size_t(b)] & kWork)) return;
+            bool any = false;
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j)
+                    for (int i = lo.x; i < hi.x; ++i) {
+                        const int64_t c = acid.index(i, j, k);
+                        if (isAcidShell(phi[c], h)) acid[c] = std::max(s.tmp[c], 0.0f);
+                        any |= acid[c] > 0.0f;
+                    }
+            if (any) flags[size_t(b)] |= kHasAcid;
+            else flags[size_t(b)] &= uint8_t(~kHasAcid);
+        });
+    }
+
+    // 2. Heat diffusion over the Active bricks (solid and liquid), insulated at their edge, then
+    //    Newton cooling towards ambient: dT/dt = kappa lap T - lambda (T - Ta).
+    diffusionSubsteps(settings.heatDiffusion, dt, h, settings.maxDiffusionSubsteps,
+                      &result.heatSubsteps, &alpha, &result.diffusionCapHit);
+    auto activeCell = [&](int i, int j, int k) {
+        return mask.active(mask.brickIndex(i / kBrickSize, j / kBrickSize, k / kBrickSize));
+    };
+    for (int step = 0; step < result.heatSubsteps; ++step) {
+        markWork(mask, &s, kWarm);
+        forBricks(s.bricks, mask, [&](int64_t, int64_t b, const Vec3i& lo, const Vec3i& hi) {
+            if (!(flags[size_t(b)] & kWork)) return;
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j)
+                    for (int i = lo.x; i < hi.x; ++i) {
+                        const int64_t c = temp.index(i, j, k);
+                        const float tc = temp[c];
+                        float sum = 0.0f;
+                        // Neighbours in the same brick are Active; others are looked up.
+                        const bool inX0 = i > lo.x, inX1 = i + 1 < hi.x;
+                        const bool inY0 = j > lo.y, inY1 = j + 1 < hi.y;
+                        const bool inZ0 = k > lo.z, inZ1 = k + 1 < hi.z;
+                        if (inX0 || (i > 0 && activeCell(i - 1, j, k))) sum += temp[c - 1] - tc;
+                        if (inX1 || (i + 1 < n.x && activeCell(i + 1, j, k)))
+                            sum += temp[c + 1] - tc;
+                        if (inY0 || (j > 0 && activeCell(i, j - 1, k))) sum += temp[c - sy] - tc;
+                        if (inY1 || (j + 1 < n.y && activeCell(i, j + 1, k)))
+                            sum += temp[c + sy] - tc;
+                        if (inZ0 || (k > 0 && activeCell(i, j, k - 1))) sum += temp[c - sz] - tc;
+                        if (inZ1 || (k + 1 < n.z && activeCell(i, j, k + 1)))
+                            sum += temp[c + sz] - tc;
+                        s.tmp[c] = tc + alpha * sum;
+                    }
+        });
+        forBricks(s.bricks, mask, [&](int64_t, int64_t b, const Vec3i& lo, const Vec3i& hi) {
+            if (!(flags[size_t(b)] & kWork)) return;
+            bool warm = false;
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j)
+                    for (int i = lo.x; i < hi.x; ++i) {
+                        const int64_t c = temp.index(i, j, k);
+                        temp[c] = s.tmp[c];
+                        warm |= temp[c] != ta;
+                    }
+            if (warm) flags[size_t(b)] |= kWarm;
+            else flags[size_t(b)] &= uint8_t(~kWarm);
+        });
+    }
+    const float cooling = std::exp(-settings.heatLossRate * dt);
+    const float vent = std::exp(-settings.gasVentRate * dt);
+
+    // 3. Reaction in the film (eqs 13-17), then cooling and gas venting, brick by brick.
+    const float arrA = material.arrheniusA, arrB = material.arrheniusB;
+    const double heatPerMol = material.reactionHeat;
+    const double heatCapacity = double(material.heatCapacity) * cellVolume;  // J/K per cell
+    const double molarMass = material.molarMass;
+    const float maxT = settings.maxTemperature;
+    forBricks(s.bricks, mask, [&](int64_t slot, int64_t b, const Vec3i& lo, const Vec3i& hi) {
+        uint8_t& f = flags[size_t(b)];
+        ChemTally& tally = s.partial[size_t(slot)];
+        if (f & kHasAcid) {
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j)
+                    for (int i = lo.x; i < hi.x; ++i) {
+                        const int64_t c = acid.index(i, j, k);
+                        const float a0 = acid[c];
+                        if (a0 <= 0.0f || !isAcidShell(phi[c], h)) continue;
+                        const float t = temp[c];
+                        const float rate = arrA * std::exp(-arrB / t);   // k, eq 14 (1/s)
+                        const float a1 = a0 * std::exp(-2.0f * rate * dt);  // eq 16, exact
+                        if (a1 == a0) continue;
+                        acid[c] = a1;
+                        const double dAcid = (double(a0) - double(a1)) * cellVolume;  // mol HCl
+                        const double dMetal = dAcid / kAcidPerMetal;  // mol Mg, eqs 12, 15
+                        const double dq = dMetal * heatPerMol;        // J, eq 17
+                        temp[c] = std::min(float(double(t) + dq / heatCapacity), maxT);
+                        if (withGas) chem->gas[c] += float(dMetal * kGasPerMetal / cellVolume);
+                        s.reacted[c] = float(dMetal * molarMass / cellVolume);  // kg/m^3
+                        tally.acidConsumed += dAcid;
+                        tally.metalRemoved += dMetal;
+                        tally.heatReleased += dq;
+                        tally.gasProduced += dMetal * kGasPerMetal;
+                        ++tally.reactingCells;
+                        f |= kReacted | kWarm;
+                        if (withGas) f |= kHasGas;
+                    }
+        }
+        if ((f & kWarm) && cooling != 1.0f) {
+            bool warm = false;
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j)
+                    for (int i = lo.x; i < hi.x; ++i) {
+                        float& t = temp.at(i, j, k);
+                        const float d = (t - ta) * cooling;  // exact Newton cooling over dt
+                        t = std::abs(d) < kSnapKelvin ? ta : ta + d;
+                        warm |= t != ta;
+                    }
+            if (!warm) f &= uint8_t(~kWarm);
+        }
+        if (withGas && (f & kHasGas) && vent != 1.0f) {
+            bool any = false;
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j)
+                    for (int i = lo.x; i < hi.x; ++i) {
+                        float& g = chem->gas.at(i, j, k);
+                        g *= vent;
+                        if (g < 1e-30f) g = 0.0f;
+                        any |= g > 0.0f;
+                    }
+            if (!any) f &= uint8_t(~kHasGas);
+        }
+    });
+
+    // 4. Normal speed on the interface cells: the reacted mass per area under the surface point
+    //    x - phi n is the integral of `reacted` (kg/m^3) along the normal across the film. With
+    //    trilinear samples at spacing h, s = -0.5, 0.5, 1.5, 2.5 h from the surface, the sum is
+    //    exact for a grid-aligned plane (hat functions at spacing h sum to one) and covers the
+    //    support (-h, 2.5 h) of the film's interpolated values.
+    //    F = (mass per area) / (rho dt)  (m/s): the surface recedes by the metal's volume.
+    const float invDt = dt > 0.0f ? 1.0f / dt : 0.0f;
+    const float floorDensity = material.density;
+    forBricks(s.bricks, mask, [&](int64_t slot, int64_t b, const Vec3i& lo, const Vec3i& hi) {
+        const bool near = nearFlag27(mask, flags, b, kReacted);
+        float maxF = 0.0f;
+        for (int k = lo.z; k < hi.z; ++k)
+            for (int j = lo.y; j < hi.y; ++j)
+                for (int i = lo.x; i < hi.x; ++i) {
+                    const int64_t c = phi.index(i, j, k);
+                    float speed = 0.0f;
+                    const float p = phi[c];
+                    if (near && std::abs(p) < h) {
+                        Vec3 g = gradientAt(phi, i, j, k);
+                        const float len = glm::length(g);
+                        if (len > 1e-6f) {
+                            g /= len;
+                            const Vec3 x = shape.cellCenter(i, j, k);
+                            float perArea = 0.0f;
+                            for (int m = 0; m < 4; ++m) {
+                                const float along = (float(m) - 0.5f) * h - p;
+                                perArea += s.reacted.sample(x + along * g);
+                            }
+                            perArea *= h;  // kg/m^2
+                            if (perArea > 0.0f) {
+                                const float rho = density[c] > 0.0f ? density[c] : floorDensity;
+                                speed = perArea / rho * invDt;
+                            }
+                        }
+                    }
+                    (*normalSpeed)[c] = speed;
+                    maxF = std::max(maxF, speed);
+                }
+        s.partialSpeed[size_t(slot)] = maxF;
+    });
+
+    ChemTally stepTally;
+    for (int64_t slot = 0; slot < slots; ++slot) {
+        accumulateTally(s.partial[size_t(slot)], &stepTally);
+        result.maxSpeed = std::max(result.maxSpeed, s.partialSpeed[size_t(slot)]);
+    }
+    stepTally.metalRemovedMass = stepTally.metalRemoved * molarMass;
+    if (ledger) {
+        ledger->step = stepTally;
+        accumulateTally(stepTally, &ledger->total);
+        ledger->massDebt += stepTally.metalRemovedMass;
+    }
+    return result;
+}
+
+double depositAcid(const Vec3& localPoint, float radius, double moles, const LevelSet& ls,
+                   ChemGrids* chem, ChemLedger* ledger) {
+    CORRODE_ASSERT(chem->acid.shape() == ls.shape(), "acid grid must match the level set");
+    if (!(moles > 0.0) || !std::isfinite(localPoint.x + localPoint.y + localPoint.z)) return 0.0;
+    const GridShape& shape = ls.shape();
+    const float h = shape.spacing;
+    const float r = std::max(radius, kAcidShellCells * h);
+    const float sigma = 0.5f * r;
+    const Vec3 g = shape.toIndex(localPoint);
+    const float rc = r / h;
+    const Vec3i lo = glm::max(Vec3i(glm::floor(g - rc)), Vec3i(0));
+    const Vec3i hi = glm::min(Vec3i(glm::ceil(g + rc)), shape.size - 1);
+    auto weight = [&](int i, int j, int k) {
+        if (!isAcidShell(ls.phi.at(i, j, k), h)) return 0.0;
+        const Vec3 d = shape.cellCenter(i, j, k) - localPoint;
+        const float d2 = glm::dot(d, d);
+        if (d2 > r * r) return 0.0;
+        return std::exp(-double(d2) / (2.0 * double(sigma) * sigma));
+    };
+    double total = 0.0;
+    for (int k = lo.z; k <= hi.z; ++k)
+        for (int j = lo.y; j <= hi.y; ++j)
+            for (int i = lo.x; i <= hi.x; ++i) total += weight(i, j, k);
+    if (!(total > 0.0)) return 0.0;
+    const double cellVolume = double(h) * h * h;
+    const double perWeight = moles / (total * cellVolume);  // mol/m^3 per unit weight
+    double deposited = 0.0;
+    for (int k = lo.z; k <= hi.z; ++k)
+        for (int j = lo.y; j <= hi.y; ++j)
+            for (int i = lo.x; i <= hi.x; ++i) {
+                const double w = weight(i, j, k);
+                if (w <= 0.0) continue;
+                float& a = chem->acid.at(i, j, k);
+                const float before = a;
+                a = float(double(a) + w * perWeight);
+                deposited += (double(a) - double(before)) * cellVolume;
+            }
+    if (ledger) ledger->total.acidDeposited += deposited;
+    return deposited;
+}
+
+namespace {
+
+// The film cell (after.phi) where an orphan at (i, j, k) goes, or -1.
+int64_t carryTarget(const LevelSet& after, int i, int j, int k) {
+    const GridShape& shape = after.shape();
+    const ScalarGrid& phi = after.phi;
+    const float h = shape.spacing;
+    const float p = phi.at(i, j, k);
+    int64_t best = -1;
+    float bestD2 = 0.0f;
+    auto consider = [&](int a, int b, int c, const Vec3& target) {
+        if (!shape.contains(a, b, c) || !isAcidShell(phi.at(a, b, c), h)) return;
+        const Vec3 d = shape.cellCenter(a, b, c) - target;
+        const float d2 = glm::dot(d, d);
+        if (best < 0 || d2 < bestD2) {
+            best = phi.index(a, b, c);
+            bestD2 = d2;
+        }
+    };
+    const Vec3 x = shape.cellCenter(i, j, k);
+    Vec3 g = gradientAt(phi, i, j, k);
+    const float len = glm::length(g);
+    if (std::abs(p) < after.bandWidth() && len > 0.5f) {
+        // Project to the middle of the film along the normal.
+        const Vec3 target = x - (p - 0.5f * kAcidShellCells * h) * (g / len);
+        const Vec3i c = Vec3i(glm::floor(shape.toIndex(target) + 0.5f));
+        for (int dz = -1; dz <= 1; ++dz)
+            for (int dy = -1; dy <= 1; ++dy)
+                for (int dx = -1; dx <= 1; ++dx) consider(c.x + dx, c.y + dy, c.z + dz, target);
+        if (best >= 0) return best;
+    }
+    for (int r = 1; r <= 4 && best < 0; ++r)
+        for (int dz = -r; dz <= r; ++dz)
+            for (int dy = -r; dy <= r; ++dy)
+                for (int dx = -r; dx <= r; ++dx) consider(i + dx, j + dy, k + dz, x);
+    return best;
+}
+
+}  // namespace
+
+double carryAcidWithInterface(const LevelSet& before, const LevelSet& after, ChemGrids* chem,
+                              ChemScratch* scratch) {
+    const GridShape& shape = after.shape();
+    CORRODE_ASSERT(chem->acid.shape() == shape, "acid grid must match the level set");
+    CORRODE_ASSERT(before.bricks.brickCount() == after.bricks.brickCount(),
+                   "before and after must have the same grid");
+    thread_local ChemScratch localScratch;
+    ChemScratch& s = scratch ? *scratch : localScratch;
+    const bool withGas = chem->gas.cellCount() > 0;
+    const float h = shape.spacing;
+    const BrickMask& mask = after.bricks;
+
+    s.carryBricks.clear();
+    for (int64_t b = 0; b < mask.brickCount(); ++b)
+        if (before.bricks.active(b) || mask.active(b)) s.carryBricks.push_back(b);
+    const int64_t slots = int64_t(s.carryBricks.size());
+    s.carryCount.assign(size_t(slots) + 1, 0);
+
+    auto orphan = [&](int64_t c) {
+        const bool has = chem->acid[c] > 0.0f || (withGas && chem->gas[c] > 0.0f);
+        return has && !isAcidShell(after.phi[c], h);
+    };
+    // Count, then fill per brick at fixed offsets, so the move list is in brick order whatever
+    // the thread count.
+    forBricks(s.carryBricks, mask, [&](int64_t slot, int64_t, const Vec3i& lo, const Vec3i& hi) {
+        int64_t count = 0;
+        for (int k = lo.z; k < hi.z; ++k)
+            for (int j = lo.y; j < hi.y; ++j)
+                for (int i = lo.x; i < hi.x; ++i) count += orphan(after.phi.index(i, j, k));
+        s.carryCount[size_t(slot) + 1] = count;
+    });
+    for (int64_t slot = 0; slot < slots; ++slot) s.carryCount[size_t(slot) + 1] += s.carryCount[size_t(slot)];
+    const int64_t moves = s.carryCount[size_t(slots)];
+    if (moves == 0) return 0.0;
+    s.moveFrom.resize(size_t(moves));
+    s.moveTo.resize(size_t(moves));
+    forBricks(s.carryBricks, mask, [&](int64_t slot, int64_t, const Vec3i& lo, const Vec3i& hi) {
+        int64_t m = s.carryCount[size_t(slot)];
+        for (int k = lo.z; k < hi.z; ++k)
+            for (int j = lo.y; j < hi.y; ++j)
+                for (int i = lo.x; i < hi.x; ++i) {
+                    const int64_t c = after.phi.index(i, j, k);
+                    if (!orphan(c)) continue;
+                    s.moveFrom[size_t(m)] = c;
+                    s.moveTo[size_t(m)] = carryTarget(after, i, j, k);
+                    ++m;
+                }
+    });
+    // Apply serially: targets are film cells, never orphans, so the order only matters for
+    // rounding, and it is fixed.
+    double stranded = 0.0;
+    const double cellVolume = double(h) * h * h;
+    for (int64_t m = 0; m < moves; ++m) {
+        const int64_t from = s.moveFrom[size_t(m)], to = s.moveTo[size_t(m)];
+        if (to < 0) {
+            stranded += double(chem->acid[from]) * cellVolume;
+            continue;
+        }
+        chem->acid[to] += chem->acid[from];
+        chem->acid[from] = 0.0f;
+        if (withGas) {
+            chem->gas[to] += chem->gas[from];
+            chem->gas[from] = 0.0f;
+        }
+    }
+    return stranded;
+}
+
+}  // namespace corrode

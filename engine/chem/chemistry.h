@@ -1,0 +1,227 @@
+#pragma once
+// Acid, heat and Arrhenius corrosion of one solid (Wojtan et al. 2007, "Animating Corrosion and
+// Erosion", section 5.3 eqs 12-17, and section 6 for acid carried with the surface).
+//
+// Reaction (eq 12):  Mg(s) + 2 HCl(aq) -> MgCl2(aq) + H2(g) + q
+//   r      = k [HCl]                     reactions per unit volume and time        (13)
+//   k      = A exp(-B / T)               Arrhenius, E_a / R collapsed into B      (14)
+//   d[Mg]/dt = -k [HCl]                                                         (15)
+//   d[HCl]   = -2 k [HCl] dt                                                     (16)
+//   dq       =  k [HCl] dt  (times the reaction heat per mol)                    (17)
+//
+// Units: SI throughout. Concentrations in mol/m^3 (1 mol/L = 1000 mol/m^3), temperatures in K,
+// lengths in metres, the grids' local frame. All grids are co-located with the solid's LevelSet
+// (same GridShape, cell-centred, phi < 0 inside the solid). The solid's density grid (kg/m^3) is
+// the metal concentration: [Mg] = density / molarMass (paper 5.3).
+//
+// Where things live (h = cell width):
+//  - The acid film ("shell"): liquid cells with 0 < phi <= kAcidShellCells * h (1.5 h). Acid
+//    lives only there: it diffuses between 6-adjacent shell cells (no flux into the solid, into
+//    liquid farther out, or past the grid border), it reacts there, and depositAcid() puts it
+//    there. Every shell cell that holds acid reacts with volume V = h^3: the paper's volumetric
+//    rate (13) applied to the film next to the metal. 1.5 h is the thinnest film that is
+//    6-connected along a surface of any orientation, so acid can spread along tilted surfaces.
+//    The reaction rate per cell is k * (moles in the cell), so the total rate depends on how many
+//    moles sit on the surface, not on how many cells the film happens to span where it crosses
+//    the grid.
+//  - Temperature lives in every cell (solid and liquid alike: one diffusivity for both) but is
+//    advanced only in the level set's Active bricks (the narrow band), so the cost follows the
+//    surface. Cells outside the Active bricks keep their value and act as an insulating (no-flux)
+//    boundary. Heat is lost towards the ambient temperature at heatLossRate (Newton cooling) in
+//    the same cells.
+//  - H2 gas (optional grid) is produced in the reacting cell, one mol per mol of metal, and
+//    leaves at gasVentRate; it is carried with the surface like the acid. It is an output for
+//    effects (bubbles, fumes); nothing reads it back.
+//
+// Split of the metal removed (mass conservation): ALL reacted metal leaves through surface
+// motion; stepChemistry never changes the density grid. The reacted mass per unit area under a
+// surface point is the integral of the reacted mass per volume along the normal across the film,
+// and the normal speed is that mass per area over the local density and dt:
+//     F = (moles per area / [Mg]) / dt,  [Mg] = rho / molarMass         (paper: u = -(d[Mg]/dt) n)
+// F (m/s, > 0 removes material) is written on the interface cells (|phi| < h) for extendSpeed();
+// corrodeSolid() (chem/corrosion.h) then scales the extended speed so that the first-order mass
+// change  sum rho * delta_eps(phi) * h^3 * F * dt  equals the reacted mass, measures the real
+// change after advection and redistancing with sub-cell occupancy, and carries the (small)
+// difference into the next step ("mass debt", see ChemLedger). Denser metal thus recedes slower
+// for the same acid.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/math.h"
+#include "grid/grid3.h"
+#include "levelset/level_set.h"
+
+namespace corrode {
+
+// Outer edge of the acid film, in cells: shell cells have 0 < phi <= kAcidShellCells * h.
+constexpr float kAcidShellCells = 1.5f;
+// Eq 12 stoichiometry: mol HCl consumed and mol H2 released per mol of metal.
+constexpr double kAcidPerMetal = 2.0;
+constexpr double kGasPerMetal = 1.0;
+
+inline bool isAcidShell(float phi, float h) { return phi > 0.0f && phi <= kAcidShellCells * h; }
+
+// Sub-cell occupancy H(-phi) in [0, 1] with half-width eps = 1.5 h, Osher-Fedkiw's sin-smoothed
+// step (the same weight as body/measures.h VolumeMethod::SubCell), and its derivative
+// delta_eps = -dH/dphi (1/m): the surface area carried by a cell is delta_eps(phi) * h^3.
+constexpr float kOccupancyHalfWidthCells = 1.5f;
+inline float subCellOccupancy(float phi, float h) {
+    const float eps = kOccupancyHalfWidthCells * h;
+    if (phi <= -eps) return 1.0f;
+    if (phi >= eps) return 0.0f;
+    const float s = -phi / eps;
+    return 0.5f * (1.0f + s + std::sin(float(kPi) * s) * float(1.0 / kPi));
+}
+inline float surfaceDelta(float phi, float h) {
+    const float eps = kOccupancyHalfWidthCells * h;
+    if (phi <= -eps || phi >= eps) return 0.0f;
+    return 0.5f * (1.0f + std::cos(float(kPi) * phi / eps)) / eps;
+}
+
+// The metal. Defaults: magnesium with demo-tuned Arrhenius constants (k ~ 1.1 /s at 293 K, about
+// 4 /s at 373 K), so a projectile's acid eats centimetres into the metal within seconds.
+struct Material {
+    float density = 1738.0f;     // kg/m^3, (0, 3e4]: Mg. The solid's density grid is the truth;
+                                 // this stands in for cells whose density is not positive
+    float molarMass = 0.0243f;   // kg/mol, (0, 1]: Mg 0.0243
+    float arrheniusA = 1000.0f;  // 1/s, [0, 1e9]: A of eq 14
+    float arrheniusB = 2000.0f;  // K, [0, 1e5]: B = E_a / R of eq 14; large B makes the rate
+                                 // very temperature-dependent (pitting, paper fig 6)
+    float heatCapacity = 4.0e6f; // J/(m^3 K), [1e3, 1e8]: volumetric heat capacity of a cell's
+                                 // contents (water 4.2e6, Mg 1.8e6)
+    float reactionHeat = 4.6e5f; // J/mol, [0, 1e7]: heat released per mol of metal (Mg + 2 HCl:
+                                 // 4.6e5); Delta q of eq 17 in joules is this times the moles
+};
+
+// Runtime settings, read every step.
+struct ChemistrySettings {
+    float acidDiffusion = 1.0e-4f;  // m^2/s, [0, 1e-2]: along the film (physical HCl 3e-9; sped
+                                    // up so acid spreads ~1 cm in a second)
+    float heatDiffusion = 1.0e-4f;  // m^2/s, [0, 1e-2]: thermal diffusivity, solid and liquid
+    float heatLossRate = 0.5f;      // 1/s, [0, 1e3]: Newton cooling towards ambientTemperature
+    float ambientTemperature = 293.15f;  // K, [1, 1e4]
+    float maxTemperature = 373.15f;  // K, >= ambient: the film boils here; hotter cells are clamped
+                                     // (the excess heat leaves as steam and is not tracked)
+    float gasVentRate = 2.0f;       // 1/s, [0, 1e3]: H2 leaving the film
+    int maxDiffusionSubsteps = 16;  // [1, 1000]: explicit diffusion sub-steps per step and field;
+                                    // when the stability limit needs more, the diffusivity used
+                                    // is reduced to fit (flagged in ChemStepResult)
+    bool massCorrection = true;     // corrodeSolid: fold the measured mass debt into the next
+                                    // step's speed (see ChemLedger::massDebt)
+};
+
+// Empty string when usable; otherwise names the field and the expected range.
+std::string validateMaterial(const Material& material);
+std::string validateChemistrySettings(const ChemistrySettings& settings);
+
+// The chemical fields of one solid, co-located with its LevelSet.
+struct ChemGrids {
+    ScalarGrid acid;         // [HCl], mol/m^3; non-zero only in the acid film (isAcidShell)
+    ScalarGrid temperature;  // K, every cell
+    ScalarGrid gas;          // H2, mol/m^3 in the film; optional (empty grid: not tracked)
+};
+
+// Resets the grids to `shape`: no acid, ambient temperature, no gas (gas grid only if withGas).
+void resetChemGrids(const GridShape& shape, const ChemistrySettings& settings, bool withGas,
+                    ChemGrids* chem);
+
+// Moles of acid (or gas) in a grid: sum of c * h^3 over all cells, in double, in index order.
+double computeMoles(const ScalarGrid& concentration);
+
+// Empty string when the fields are healthy: finite, acid and gas >= 0, temperature > 0, shapes
+// matching the level set, and no acid outside the film (up to `strayTolerance` mol in total).
+std::string checkChemistry(const ChemGrids& chem, const LevelSet& ls, double strayTolerance = 0.0);
+
+// Quantities of one step or of a whole run. mol and kg of metal, mol of acid and gas, joules.
+struct ChemTally {
+    double acidConsumed = 0.0;         // mol HCl (eq 16, exactly the change applied to the grid)
+    double metalRemoved = 0.0;         // mol Mg = acidConsumed / 2 (eq 12, 15)
+    double metalRemovedMass = 0.0;     // kg = metalRemoved * molarMass
+    double heatReleased = 0.0;         // J = metalRemoved * reactionHeat (eq 17)
+    double gasProduced = 0.0;          // mol H2 = metalRemoved
+    double acidDeposited = 0.0;        // mol added by depositAcid()
+    double geometryMassRemoved = 0.0;  // kg: the solid's mass drop measured on the grids after the
+                                       // surface moved (density x sub-cell occupancy), corrodeSolid
+    int reactingCells = 0;             // film cells that reacted (step only; summed in totals)
+};
+
+// into += add, field by field.
+void accumulateTally(const ChemTally& add, ChemTally* into);
+
+struct ChemLedger {
+    ChemTally step;   // the last stepChemistry / corrodeSolid call (reset at its start)
+    ChemTally total;  // everything since the ledger was made
+    // kg of metal reacted but not (yet) removed from the geometry:
+    // total.metalRemovedMass - total.geometryMassRemoved. With massCorrection it is added to the
+    // next step's target mass, so it stays around one step's discretisation error.
+    double massDebt = 0.0;
+};
+
+// What one stepChemistry call did (besides the ledger).
+struct ChemStepResult {
+    int acidSubsteps = 0;         // explicit acid-diffusion sub-steps
+    int heatSubsteps = 0;         // explicit heat-diffusion sub-steps
+    bool diffusionCapHit = false; // maxDiffusionSubsteps limited a diffusivity this step
+    bool nonFinite = false;       // a NaN/Inf appeared (acid, temperature) and was zeroed/reset
+    float maxSpeed = 0.0f;        // m/s, largest F written
+};
+
+// Buffers reused between calls (no allocation once warm). One per concurrent caller; it holds
+// the last step's reacted mass field but no state that later calls depend on.
+struct ChemScratch {
+    std::vector<int64_t> bricks;     // Active bricks of the level set, increasing
+    std::vector<ChemTally> partial;  // per brick slot
+    std::vector<float> partialSpeed; // per brick slot: max F
+    std::vector<uint8_t> slotRepaired;  // per brick slot: a non-finite value was repaired
+    std::vector<uint8_t> brickFlags; // per brick of the grid: holds acid / warm / reacted / work
+    ScalarGrid tmp;                  // diffusion destination
+    ScalarGrid reacted;            // kg/m^3 of metal reacted this step per cell (0 off the film),
+                                   // valid on the Active bricks
+    // carryAcidWithInterface
+    std::vector<int64_t> carryBricks;
+    std::vector<int64_t> carryCount;   // per carry brick: moves
+    std::vector<int64_t> moveFrom, moveTo;  // cell indices
+};
+
+// One chemistry step of dt seconds (section 5.3), in this order:
+//  1. acid diffusion in the film (explicit, sub-stepped under the stability limit D dt/h^2 <= 1/6),
+//  2. heat diffusion over the Active bricks (same), then exact Newton cooling
+//     T = Ta + (T - Ta) exp(-heatLossRate dt),
+//  3. reaction in every film cell with acid, with T of the cell:
+//       k = A exp(-B/T)                                       (14)
+//       [HCl] *= exp(-2 k dt)   (eq 16 integrated exactly: unconditionally stable)
+//       dn_Mg = (old - new [HCl]) h^3 / 2                     (12, 15)
+//       T += dn_Mg * reactionHeat / (heatCapacity h^3)        (17), clamped to maxTemperature
+//       gas += dn_Mg / h^3;  gas *= exp(-gasVentRate dt)
+//  4. normal speed F on the interface cells (|phi| < h) from the reacted mass (file comment);
+//     0 on the other cells of the Active bricks; cells outside them are not written.
+// `density` (kg/m^3) is read, never written. The ledger's `step` is reset and filled, `total`
+// accumulated. Requires ls.bandCells >= 3 (the film and the speed's stencil inside the band)
+// and current Active flags.
+ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& settings,
+                             const ScalarGrid& density, const LevelSet& ls, float dt,
+                             ChemGrids* chem, ScalarGrid* normalSpeed, ChemScratch* scratch,
+                             ChemLedger* ledger);
+
+// Acid from a projectile hit: spreads `moles` over the film cells whose centres lie within
+// `radius` (m; raised to at least 1.5 h) of `localPoint` (grid frame, m), with Gaussian weights
+// exp(-d^2 / (2 (radius/2)^2)). Returns the moles actually added to the grid (sum of the applied
+// changes, equal to `moles` up to float rounding, ~1e-7 relative), or 0 when no film cell is in
+// reach (or moles <= 0). Also adds to ledger->total.acidDeposited when a ledger is given.
+double depositAcid(const Vec3& localPoint, float radius, double moles, const LevelSet& ls,
+                   ChemGrids* chem, ChemLedger* ledger = nullptr);
+
+// Section 6: after the surface moved from `before` to `after`, acid (and gas) in any cell that is
+// not in the new film (left behind farther than 1.5 h from the new surface, or swallowed by the
+// solid) moves, whole, to the new film cell nearest to the point
+//     p = x - (phi_after(x) - 0.75 h) grad(phi_after) / |grad(phi_after)|
+// (a 3^3 search around p; failing that, the nearest film cell within 4 cells of x). Totals are
+// conserved up to float rounding. Scans the cells of bricks Active in `before` or in `after`
+// (acid can only be there); `before` is read only for its brick flags, so a copy of just those is
+// enough. Returns the moles of acid that found no film cell and stayed where they were.
+double carryAcidWithInterface(const LevelSet& before, const LevelSet& after, ChemGrids* chem,
+                              ChemScratch* scratch = nullptr);
+
+}  // namespace corrode
