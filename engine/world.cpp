@@ -88,11 +88,38 @@ void World::updateMassProperties(Body* body) {
     body->rigid.setMassProperties(float(body->mass.mass), Vec3(body->mass.centerOfMass), inertia);
 }
 
+void World::fire(Shot shot) {
+    shot.time = mTime;
+    mPendingShots.push_back(shot);
+    mRecorded.shots.push_back(shot);
+}
+
+void World::playReplay(const Replay& replay) {
+    mPlayback = replay;
+    mPlayer = ReplayPlayer(&mPlayback);
+}
+
+void World::stepProjectiles(float dt) {
+    // Shots due from a replay: those timed before the middle of this step, so a replay recorded
+    // at this step rate fires each shot on the very step it was fired on.
+    mPlayer.due(mTime + 0.5 * dt, &mPendingShots);
+    for (const Shot& s : mPendingShots) mProjectiles.fire(s);
+    mPendingShots.clear();
+    mTargets.resize(mBodies.size());
+    for (size_t i = 0; i < mBodies.size(); ++i) mTargets[i] = {&mBodies[i].levelSet.phi, mBodies[i].pose()};
+    mHits.clear();
+    mProjectiles.step(dt, gravity, settings.projectiles, mTargets, &mHits);
+    mFlags.projectileHits = int(mHits.size());
+}
+
 void World::step(float dt) {
     mProfile = StepProfile{};
     mFlags = StepFlags{};
     ScopedTimer total(&mProfile.total);
     mShapeChanged.assign(mBodies.size(), 0);
+
+    // 0. Acid balls fly; those that land hand their acid to the body they hit (section 6).
+    stepProjectiles(dt);
 
     // 1. Chemistry: the normal speed of each surface (arrives with the acid issue; bodies with
     //    no speed set keep their shape exactly).

@@ -23,6 +23,8 @@
 #include "model/sdf.h"
 #include "rigid/rigid_body.h"
 #include "rigid/rigid_solver.h"
+#include "shoot/projectiles.h"
+#include "shoot/replay.h"
 
 namespace corrode {
 
@@ -69,6 +71,7 @@ struct Body {
 };
 
 struct WorldSettings {
+    ProjectileSettings projectiles;
     AdvectSettings advect;                  // level-set motion (scheme, CFL, sub-step cap)
     RigidSettings rigid;                    // contacts, sleeping, ground
     VolumeMethod volumeMethod = VolumeMethod::SubCell;
@@ -82,6 +85,7 @@ struct StepFlags {
     bool nonFinite = false;      // a non-finite value was found and contained
     int piecesCreated = 0;       // bodies created by splitting this step
     int piecesDissolved = 0;     // pieces below minPieceVolume this step
+    int projectileHits = 0;      // acid balls that landed this step
 };
 
 struct WorldTotals {
@@ -109,6 +113,14 @@ public:
 
     // Advances the simulation by dt seconds.
     void step(float dt);
+
+    // Fires an acid ball at the start of the next step (shot.time is set to the current time)
+    // and records it in replay(). Shots of a loaded replay fire by themselves (playReplay).
+    void fire(Shot shot);
+    const ProjectileSystem& projectiles() const { return mProjectiles; }
+    const Replay& replay() const { return mRecorded; }
+    // Plays `replay` back: each shot fires at the first step starting at or after its time.
+    void playReplay(const Replay& replay);
 
     double time() const { return mTime; }
     int64_t stepCount() const { return mSteps; }
@@ -140,6 +152,7 @@ private:
     void updateMassProperties(Body* body);
     void separate(size_t index);
     void stepRigid(float dt);
+    void stepProjectiles(float dt);
 
     std::vector<Body> mBodies;
     std::vector<uint8_t> mShapeChanged;  // per body index, this step
@@ -154,6 +167,13 @@ private:
     RigidSolver mRigidSolver;
     std::vector<RigidBody> mRigidScratch;
     std::vector<RigidShape> mShapeScratch;
+    ProjectileSystem mProjectiles;
+    std::vector<Shot> mPendingShots;
+    Replay mRecorded;         // every shot fired, for saving
+    Replay mPlayback;         // a loaded replay being played
+    ReplayPlayer mPlayer;
+    std::vector<ProjectileHit> mHits;
+    std::vector<ProjectileTarget> mTargets;
 };
 
 }  // namespace corrode

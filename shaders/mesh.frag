@@ -9,6 +9,7 @@ uniform vec3 uEye;
 uniform vec3 uLightDir;   // unit, towards the light
 uniform vec3 uBackground;
 uniform int uChecker;
+uniform vec3 uEmissive;  // light the surface gives off (acid droplets, heat glow)
 
 out vec4 fragColor;
 
@@ -28,6 +29,7 @@ void main() {
     float hemi = 0.5 + 0.5 * n.y;
     vec3 ambient = base * mix(vec3(0.10, 0.09, 0.08), vec3(0.22, 0.25, 0.30), hemi);
     vec3 color = ambient + base * diffuse * vec3(1.0, 0.97, 0.92) + vec3(spec);
+    color += uEmissive;
     vec3 display = pow(color, vec3(1.0 / 2.2));
     if (uChecker == 1) {  // fade into the clear colour, which is already a display value
         float fade = smoothstep(3.0, 6.0, length(vWorldPos.xz));

@@ -4,6 +4,8 @@
 
 #include <vector>
 
+#include "mesh/primitive_mesh.h"
+
 namespace corrode {
 
 struct Renderer::GpuMesh {
@@ -56,6 +58,8 @@ std::string Renderer::init() {
     ground.normals.assign(4, Vec3(0, 1, 0));
     ground.indices = {0, 2, 1, 0, 3, 2};  // CCW seen from above
     mGround->set(ground);
+    mDroplet = std::make_unique<GpuMesh>();
+    mDroplet->set(makeSphereMesh(1.0f, 16, 8));  // unit sphere, scaled per ball
     return {};
 }
 
@@ -66,8 +70,9 @@ void Renderer::upload(const Body& body, GpuMesh* gpu) {
 }
 
 void Renderer::drawMesh(const GpuMesh& mesh, const glm::mat4& model, const glm::vec3& color,
-                        int checker) {
+                        int checker, const glm::vec3& emissive) {
     if (mesh.indexCount == 0) return;
+    mMeshShader.set("uEmissive", emissive);
     mMeshShader.set("uModel", model);
     mMeshShader.set("uNormalMatrix", glm::mat3(glm::transpose(glm::inverse(model))));
     mMeshShader.set("uColor", color);
@@ -107,6 +112,11 @@ void Renderer::render(const World& world, const OrbitCamera& camera, int width, 
         if (!gpu) gpu = std::make_unique<GpuMesh>();
         upload(b, gpu.get());
         drawMesh(*gpu, b.pose().matrix(), b.color, 0);
+    }
+    // Acid balls in flight: small glowing droplets.
+    for (const Projectile& p : world.projectiles().projectiles()) {
+        const glm::mat4 model = glm::scale(glm::translate(glm::mat4(1.0f), p.position), glm::vec3(p.radius));
+        drawMesh(*mDroplet, model, glm::vec3(0.25f, 0.6f, 0.1f), 0, settings.acidGlow);
     }
     glBindVertexArray(0);
     glPolygonMode(GL_FRONT_AND_BACK, GL_FILL);

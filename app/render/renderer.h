@@ -20,6 +20,7 @@ struct RenderSettings {
     bool drawGround = true;
     float groundHalfSize = 6.0f;                 // metres
     bool wireframe = false;
+    glm::vec3 acidGlow{0.45f, 1.0f, 0.2f};       // emitted colour of acid droplets
 };
 
 class Renderer {
@@ -39,10 +40,12 @@ public:
 private:
     struct GpuMesh;
     void upload(const Body& body, GpuMesh* gpu);
-    void drawMesh(const GpuMesh& mesh, const glm::mat4& model, const glm::vec3& color, int checker);
+    void drawMesh(const GpuMesh& mesh, const glm::mat4& model, const glm::vec3& color, int checker,
+                  const glm::vec3& emissive = glm::vec3(0.0f));
 
     ShaderProgram mMeshShader;
     std::unique_ptr<GpuMesh> mGround;
+    std::unique_ptr<GpuMesh> mDroplet;
     std::map<BodyId, std::unique_ptr<GpuMesh>> mBodies;
 };
 

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "render/renderer.h"
+#include "shoot/projectiles.h"
 #include "world.h"
 
 namespace corrode {
@@ -30,6 +31,10 @@ struct AppState {
     bool resetRequested = false;
     float timeScale = 1.0f;        // simulated seconds per real second
     float fixedDt = 1.0f / 60.0f;  // s, one simulation step
+    // Shooting
+    ShotParams shot;               // speed m/s, radius m, acid mol per ball
+    float fireRate = 10.0f;        // balls per second while the button is held
+    double fireCooldown = 0.0;     // s until the next ball of a stream
     // Scene
     std::string sceneName = "showcase";
     std::string requestedScene;    // set by the Scene panel; the app rebuilds the world

@@ -138,12 +138,16 @@ TEST_F(RenderTest, ShadersAreFoundFromAnotherWorkingDirectory) {
 }
 
 TEST_F(RenderTest, ImGuiPanelIsDrawn) {
+    // A wider target than the other tests: the Scene panel is 300 px wide at x = 10.
+    constexpr int kPW = 640, kPH = 400;
+    Framebuffer fbo;
+    ASSERT_TRUE(fbo.create(kPW, kPH));
     mRenderer.settings.drawGround = false;
     IMGUI_CHECKVERSION();
     ImGui::CreateContext();
     ImGuiIO& io = ImGui::GetIO();
     io.IniFilename = nullptr;
-    io.DisplaySize = ImVec2(float(kW), float(kH));
+    io.DisplaySize = ImVec2(float(kPW), float(kPH));
     io.DeltaTime = 1.0f / 60.0f;
     ImGui::StyleColorsDark();
     ASSERT_TRUE(ImGui_ImplOpenGL3_Init("#version 450"));
@@ -153,23 +157,22 @@ TEST_F(RenderTest, ImGuiPanelIsDrawn) {
     for (int frame = 0; frame < 2; ++frame) {  // ImGui sizes auto-fit windows on the 2nd frame
         ImGui_ImplOpenGL3_NewFrame();
         ImGui::NewFrame();
-        ImGui::SetNextWindowPos(ImVec2(10, 10), ImGuiCond_Always);
-        ImGui::SetNextWindowSize(ImVec2(150, 100), ImGuiCond_Always);
         drawScenePanel(&app);
         ImGui::Render();
-        mFbo.bind();
-        mRenderer.render(world, OrbitCamera::lookAt(Vec3(0, 0, 3), Vec3(0), 0.8f), kW, kH);
+        fbo.bind();
+        mRenderer.render(world, OrbitCamera::lookAt(Vec3(0, 0, 3), Vec3(0), 0.8f), kPW, kPH);
         ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
     }
-    const Image img = readPixels(kW, kH);
-    // Inside the panel: not the scene background; outside it: the background.
-    int panel = 0;
-    for (int y = 40; y < 100; y += 5)
-        for (int x = 20; x < 150; x += 5) panel += !isBackground(img, x, y, mRenderer.settings.background);
-    EXPECT_GT(panel, 200);  // of 12 x 26 = 312 samples; text and widgets vary, the bg dominates
-    EXPECT_TRUE(isBackground(img, 220, 150, mRenderer.settings.background));
-    // The title bar is ImGui's dark blue-grey, brighter in blue than in red.
-    const uint8_t* title = img.pixel(80, 14);
+    const Image img = readPixels(kPW, kPH);
+    // Inside the panel (from its title bar down 40 px): not the scene background.
+    int panel = 0, samples = 0;
+    for (int y = 14; y < 54; y += 4)
+        for (int x = 20; x < 300; x += 5, ++samples) panel += !isBackground(img, x, y, mRenderer.settings.background);
+    EXPECT_GT(panel, samples * 9 / 10);  // text and widgets vary, the panel's fill dominates
+    // Right of the panel: the background.
+    for (int y = 10; y < kPH; y += 20) EXPECT_TRUE(isBackground(img, 450, y, mRenderer.settings.background)) << y;
+    // The title bar is ImGui's dark style: a blue-grey, bluer than red.
+    const uint8_t* title = img.pixel(150, 18);
     EXPECT_GT(int(title[2]), int(title[0]));
 
     ImGui_ImplOpenGL3_Shutdown();
