@@ -19,16 +19,20 @@ constexpr int kB = kBrickSize;
 constexpr int kSpan = kB + 1;                     // samples read per axis by one brick's cubes
 constexpr int kLocalEdges = kB * kB * kB * 3;     // owned edges per brick: 3 per sample
 
-// A triangle corner reference in a chunk, resolved to a mesh index at assembly:
-// - bit 31 clear: an edge vertex. Bits 0-10: the edge's local id in its owner brick,
-//   3 * (x + 8 * (y + 8 * z)) + axis; bits 11-13: which brick owns it, as +x/+y/+z steps.
-// - bit 31 set: bits 0-30 index this chunk's own vertex array (centroid vertices).
-constexpr uint32_t kLocalRef = 1u << 31;
-constexpr int kOwnerShift = 11;
+// A triangle corner in a chunk names a slot in the edge map of the chunk itself or of one of its
+// +x/+y/+z neighbours (cubes reach one sample into them): bits 16-18 hold the step to the owner
+// brick (bit 0: +x, bit 1: +y, bit 2: +z), bits 0-15 the slot. Slots below kLocalEdges are edges,
+// 3 * (x + 8 * (y + 8 * z)) + axis for the edge's min sample (x, y, z) in the owner brick; slots
+// from kLocalEdges on are the chunk's centroid vertices. Slots are stable while the owner's
+// vertex numbering changes, so a chunk stays valid when only its neighbours are re-meshed;
+// assembly maps slots to vertices.
+constexpr int kOwnerShift = 16;
+constexpr uint32_t kSlotMask = (1u << kOwnerShift) - 1u;
 
 // Per cube edge: min-corner offset and axis (see marching_cubes_table.h numbering).
 struct EdgeInfo {
     uint8_t dx, dy, dz, axis;
+    uint16_t localDelta;  // local edge id offset from the cube's min sample, same brick
 };
 const EdgeInfo* edgeInfo() {
     static const auto table = [] {
@@ -37,8 +41,9 @@ const EdgeInfo* edgeInfo() {
         } t;
         for (int e = 0; e < 12; ++e) {
             const int c = mc::edgeCorner(e, 0);
-            t.e[e] = {uint8_t(c & 1), uint8_t((c >> 1) & 1), uint8_t((c >> 2) & 1),
-                      uint8_t(e / 4)};
+            const int dx = c & 1, dy = (c >> 1) & 1, dz = (c >> 2) & 1;
+            t.e[e] = {uint8_t(dx), uint8_t(dy), uint8_t(dz), uint8_t(e / 4),
+                      uint16_t(3 * (dx + kB * (dy + kB * dz)) + e / 4)};
         }
         return t;
     }();
@@ -92,7 +97,14 @@ struct Field {
         return Vec3(diff(i, n.x, 1), diff(j, n.y, sy), diff(k, n.z, sz));
     }
 
+    // Same, for samples at least one cell from the border.
+    Vec3 gradientInterior(int64_t c) const {
+        return 0.5f * Vec3(d[c + 1] - d[c - 1], d[c + sy] - d[c - sy], d[c + sz] - d[c - sz]);
+    }
+
     // Vertex on the edge from sample (i, j, k) along `axis`, whose ends have opposite signs.
+    // Interior: every sample touched is at least one cell from the border.
+    template <bool Interior = false>
     void edgeVertex(int i, int j, int k, int axis, Vec3* position, Vec3* normal) const {
         const int64_t stride = axis == 0 ? 1 : axis == 1 ? sy : sz;
         const int64_t a = index(i, j, k);
@@ -103,8 +115,8 @@ struct Field {
         *position = origin + (g + 0.5f) * h;
         Vec3i e(0);
         e[axis] = 1;
-        const Vec3 n0 = gradient(i, j, k);
-        const Vec3 n1 = gradient(i + e.x, j + e.y, k + e.z);
+        const Vec3 n0 = Interior ? gradientInterior(a) : gradient(i, j, k);
+        const Vec3 n1 = Interior ? gradientInterior(a + stride) : gradient(i + e.x, j + e.y, k + e.z);
         const Vec3 grad = n0 + (n1 - n0) * t;
         const float len2 = glm::dot(grad, grad);
         if (len2 > 1e-30f) {
@@ -132,19 +144,24 @@ inline bool faceConnected(const float* v, int f) {
 
 // ---------------------------------------------------------------------------------------------
 
-namespace {
+void marchingCubes(const ScalarGrid& phi, TriMesh* mesh) {
+    BrickMesher mesher;
+    mesher.rebuildAll(phi);
+    *mesh = mesher.mesh();
+}
 
-// Meshes one brick into its chunk: vertices on the brick's owned crossed edges, then triangles
-// of its owned cubes. rows[z][y] bit x is set when sample lo + (x, y, z) is inside.
-template <class Chunk>
-void meshBrick(const Field& f, const Vec3i& brick, Chunk* chunk) {
-    chunk->reset();
-    const Vec3i lo = brick * kB;
+// Meshes one brick into its chunk: vertices on its owned crossed edges in (z, y, axis, x) order,
+// then the triangles of its owned cubes with mixed corners, then centroid vertices. Reads phi
+// only and writes only this brick's chunk.
+void BrickMesher::meshBrick(const ScalarGrid& phi, int64_t brick) {
+    const Field f(phi);
+    Chunk& chunk = mChunks[size_t(brick)];
+    chunk.vertexCount = chunk.edgeVertexCount = chunk.refCount = 0;
+    uint16_t rows[kSpan][kSpan];  // [z][y], bit x: sample lo + (x, y, z) inside
+    const Vec3i lo = mBricks.brickCoord(brick) * kB;
     const Vec3i span = glm::min(f.n - lo, Vec3i(kSpan));  // samples read per axis
     const Vec3i owned = glm::min(f.n - lo, Vec3i(kB));     // owned samples per axis
-    if (span.x < 1 || span.y < 1 || span.z < 1) return;
 
-    uint16_t rows[kSpan][kSpan];
     const uint32_t full = (1u << span.x) - 1u;
     uint32_t anyInside = 0, anyOutside = 0;
     for (int z = 0; z < span.z; ++z)
@@ -156,33 +173,44 @@ void meshBrick(const Field& f, const Vec3i& brick, Chunk* chunk) {
         }
     if (!anyInside || !anyOutside) return;  // one sign everywhere: no surface here
 
-    // 1. Vertices on the owned crossed edges, in (z, y, axis, x) order.
-    if (chunk->edgeVertex.empty()) chunk->edgeVertex.assign(kLocalEdges, 0);
+    if (chunk.edgeVertex.size() < size_t(kLocalEdges)) chunk.edgeVertex.assign(kLocalEdges, 0);
+    // Normals read one sample beyond the cubes on each side.
+    const bool interior = lo.x >= 1 && lo.y >= 1 && lo.z >= 1 && lo.x + kSpan < f.n.x &&
+                          lo.y + kSpan < f.n.y && lo.z + kSpan < f.n.z;
     const uint32_t ownedMask = (1u << owned.x) - 1u;
     const uint32_t xEdgeMask = (1u << (span.x - 1)) - 1u;  // the edge to x+1 must exist
+    uint32_t count = 0;
     auto addVertices = [&](uint32_t bits, int y, int z, int axis) {
         while (bits) {
             const int x = lowestBit(bits);
             bits &= bits - 1;
-            const int local = 3 * (x + kB * (y + kB * z)) + axis;
-            chunk->edgeVertex[size_t(local)] = uint16_t(chunk->positions.size());
-            Vec3 p, n;
-            f.edgeVertex(lo.x + x, lo.y + y, lo.z + z, axis, &p, &n);
-            chunk->positions.push_back(p);
-            chunk->normals.push_back(n);
+            chunk.edgeVertex[size_t(3 * (x + kB * (y + kB * z)) + axis)] = uint16_t(count);
+            if (interior)
+                f.edgeVertex<true>(lo.x + x, lo.y + y, lo.z + z, axis, &chunk.positions[count],
+                                   &chunk.normals[count]);
+            else
+                f.edgeVertex<false>(lo.x + x, lo.y + y, lo.z + z, axis, &chunk.positions[count],
+                                    &chunk.normals[count]);
+            ++count;
         }
     };
     for (int z = 0; z < owned.z; ++z)
         for (int y = 0; y < owned.y; ++y) {
+            if (count + 3 * kB > chunk.positions.size()) {  // room for this row's edges
+                const size_t grown = std::max<size_t>(64, 2 * chunk.positions.size());
+                chunk.positions.resize(grown);
+                chunk.normals.resize(grown);
+            }
             const uint32_t r = rows[z][y];
             addVertices((r ^ (r >> 1)) & xEdgeMask, y, z, 0);
             if (y + 1 < span.y) addVertices((r ^ rows[z][y + 1]) & ownedMask, y, z, 1);
             if (z + 1 < span.z) addVertices((r ^ rows[z + 1][y]) & ownedMask, y, z, 2);
         }
+    chunk.vertexCount = chunk.edgeVertexCount = count;
 
-    // 2. Triangles of the owned cubes with mixed corners.
     const Vec3i cubes = glm::min(owned, span - 1);
     if (cubes.x < 1 || cubes.y < 1 || cubes.z < 1) return;
+
     const mc::CaseTable& table = mc::caseTable();
     const EdgeInfo* edges = edgeInfo();
     const uint32_t cubeMask = (1u << cubes.x) - 1u;
@@ -213,11 +241,18 @@ void meshBrick(const Field& f, const Vec3i& brick, Chunk* chunk) {
                     entryIndex += packed;
                 }
                 const mc::CaseEntry& entry = table.entries[entryIndex];
-                uint32_t centroidRef[mc::kMaxCentroids];
+                const int corners = 3 * entry.triangleCount;
+                if (chunk.refCount + uint32_t(corners) > chunk.refs.size())
+                    chunk.refs.resize(std::max<size_t>(chunk.refCount + 3 * mc::kMaxTriangles,
+                                                       2 * chunk.refs.size()));
+                uint32_t* out = chunk.refs.data() + chunk.refCount;
+                chunk.refCount += uint32_t(corners);
+
+                uint32_t centroid[mc::kMaxCentroids];
                 for (int c = 0; c < entry.centroidCount; ++c) {
                     // Extra vertex at the loop's centroid, owned by this chunk.
                     Vec3 sumP(0.0f), sumN(0.0f);
-                    int count = 0;
+                    int loopSize = 0;
                     for (int e = 0; e < 12; ++e) {
                         if (!((entry.centroidEdges[c] >> e) & 1)) continue;
                         Vec3 p, n;
@@ -225,43 +260,48 @@ void meshBrick(const Field& f, const Vec3i& brick, Chunk* chunk) {
                                      lo.z + z + edges[e].dz, edges[e].axis, &p, &n);
                         sumP += p;
                         sumN += n;
-                        ++count;
+                        ++loopSize;
+                    }
+                    if (chunk.vertexCount + 1 > chunk.positions.size()) {
+                        chunk.positions.resize(2 * chunk.positions.size() + 1);
+                        chunk.normals.resize(chunk.positions.size());
                     }
                     const float len = glm::length(sumN);
-                    centroidRef[c] = kLocalRef | uint32_t(chunk->positions.size());
-                    chunk->positions.push_back(sumP / float(count));
-                    chunk->normals.push_back(len > 1e-20f ? sumN / len : Vec3(0, 1, 0));
+                    const uint32_t slot =
+                        uint32_t(kLocalEdges) + (chunk.vertexCount - chunk.edgeVertexCount);
+                    if (slot >= chunk.edgeVertex.size()) chunk.edgeVertex.resize(2 * slot);
+                    CORRODE_ASSERT(slot <= kSlotMask, "too many centroid vertices in a brick");
+                    chunk.edgeVertex[slot] = uint16_t(chunk.vertexCount);
+                    centroid[c] = slot;
+                    chunk.positions[chunk.vertexCount] = sumP / float(loopSize);
+                    chunk.normals[chunk.vertexCount] = len > 1e-20f ? sumN / len : Vec3(0, 1, 0);
+                    ++chunk.vertexCount;
                 }
-                for (int s = 0; s < 3 * entry.triangleCount; ++s) {
+
+                const bool inside = x + 1 < kB && y + 1 < kB && z + 1 < kB;
+                const int base = 3 * (x + kB * (y + kB * z));
+                for (int s = 0; s < corners; ++s) {
                     const int slot = entry.triangles[s];
                     if (slot >= mc::kCentroidSlot) {
-                        chunk->refs.push_back(centroidRef[slot - mc::kCentroidSlot]);
-                        continue;
+                        out[s] = centroid[slot - mc::kCentroidSlot];
+                    } else if (inside) {  // every edge of this cube is owned by this brick
+                        out[s] = uint32_t(base + edges[slot].localDelta);
+                    } else {
+                        const EdgeInfo& e = edges[slot];
+                        const int ex = x + e.dx, ey = y + e.dy, ez = z + e.dz;  // in [0, 8]
+                        const int o = (ex >> 3) | ((ey >> 3) << 1) | ((ez >> 3) << 2);
+                        const int local = 3 * ((ex & 7) + kB * ((ey & 7) + kB * (ez & 7))) + e.axis;
+                        out[s] = (uint32_t(o) << kOwnerShift) | uint32_t(local);
                     }
-                    const EdgeInfo& e = edges[slot];
-                    const int ex = x + e.dx, ey = y + e.dy, ez = z + e.dz;  // in [0, 8]
-                    const uint32_t owner = uint32_t((ex >> 3) | ((ey >> 3) << 1) | ((ez >> 3) << 2));
-                    const uint32_t local =
-                        uint32_t(3 * ((ex & 7) + kB * ((ey & 7) + kB * (ez & 7))) + e.axis);
-                    chunk->refs.push_back((owner << kOwnerShift) | local);
                 }
             }
         }
 }
 
-}  // namespace
-
-// ---------------------------------------------------------------------------------------------
-
-void marchingCubes(const ScalarGrid& phi, TriMesh* mesh) {
-    BrickMesher mesher;
-    mesher.rebuildAll(phi);
-    *mesh = mesher.mesh();
-}
-
 void BrickMesher::clear() {
     mValid = false;
     mChunks.clear();
+    mCounts.clear();
     mMesh.clear();
     mStats = {};
 }
@@ -271,6 +311,7 @@ void BrickMesher::prepare(const ScalarGrid& phi) {
     mShape = phi.shape();
     mBricks.reset(mShape.size);
     mChunks.assign(size_t(mBricks.brickCount()), Chunk{});
+    mCounts.assign(size_t(mBricks.brickCount()), Counts{});
     mMarked.assign(size_t(mBricks.brickCount()), 1);  // a new shape re-meshes everything
     mValid = true;
 }
@@ -291,7 +332,7 @@ void BrickMesher::update(LevelSet* levelSet) {
     CORRODE_ASSERT(flags.brickCount() == mBricks.brickCount(), "brick mask matches phi");
     for (int64_t b = 0; b < flags.brickCount(); ++b)
         if (flags.dirty(b)) markAround(b);
-    rebuildMarked(levelSet->phi);
+    rebuildMarked(levelSet->phi, mSettings.skipInactiveBricks ? &flags : nullptr);
     flags.clearAll(BrickMask::Dirty);
 }
 
@@ -301,29 +342,63 @@ void BrickMesher::update(const ScalarGrid& phi, const std::vector<int64_t>& chan
         CORRODE_ASSERT(b >= 0 && b < mBricks.brickCount(), "brick index");
         markAround(b);
     }
-    rebuildMarked(phi);
+    rebuildMarked(phi, nullptr);
 }
 
 void BrickMesher::rebuildAll(const ScalarGrid& phi) {
     prepare(phi);
     std::fill(mMarked.begin(), mMarked.end(), uint8_t(1));
-    rebuildMarked(phi);
+    rebuildMarked(phi, nullptr);
 }
 
-void BrickMesher::rebuildMarked(const ScalarGrid& phi) {
+void BrickMesher::emptyChunk(int64_t brick) {
+    Chunk& c = mChunks[size_t(brick)];
+    c.vertexCount = c.edgeVertexCount = c.refCount = 0;
+}
+
+void BrickMesher::rebuildMarked(const ScalarGrid& phi, const BrickMask* active) {
     mRebuild.clear();
     for (int64_t b = 0; b < int64_t(mMarked.size()); ++b)
         if (mMarked[size_t(b)]) {
             mRebuild.push_back(b);
             mMarked[size_t(b)] = 0;
         }
+    // Bricks whose cubes read only cells of inactive bricks hold no sign change (LevelSet
+    // contract), so they need not be read.
+    mSkip.assign(mRebuild.size(), 0);
+    int64_t skipped = 0;
+    if (active) {
+        const Vec3i nb = mBricks.bricks();
+        for (size_t n = 0; n < mRebuild.size(); ++n) {
+            const Vec3i bc = mBricks.brickCoord(mRebuild[n]);
+            bool touches = false;
+            for (int o = 0; o < 8 && !touches; ++o) {
+                const Vec3i c = bc + Vec3i(o & 1, (o >> 1) & 1, (o >> 2) & 1);
+                touches = c.x < nb.x && c.y < nb.y && c.z < nb.z &&
+                          active->active(mBricks.brickIndex(c.x, c.y, c.z));
+            }
+            mSkip[n] = !touches;
+            skipped += !touches;
+        }
+    }
     mStats.remeshedBricks = int64_t(mRebuild.size());
-    const Field field(phi);
-    // Each task writes only its own bricks' chunks; chunk contents do not depend on the order.
-    parallelFor(0, int64_t(mRebuild.size()), 2, [&](int64_t begin, int64_t end) {
+    mStats.skippedBricks = skipped;
+    // Each task writes only its own bricks' chunks, and a chunk's contents do not depend on
+    // which task built it, so the mesh is the same for every thread count.
+    parallelFor(0, int64_t(mRebuild.size()), 4, [&](int64_t begin, int64_t end) {
         for (int64_t n = begin; n < end; ++n) {
             const int64_t b = mRebuild[size_t(n)];
-            meshBrick(field, mBricks.brickCoord(b), &mChunks[size_t(b)]);
+            if (mSkip[size_t(n)]) {
+#ifndef NDEBUG
+                meshBrick(phi, b);
+                CORRODE_ASSERT(mChunks[size_t(b)].vertexCount == 0,
+                               "stale Active flags: surface in a brick away from Active bricks");
+#endif
+                emptyChunk(b);
+            } else {
+                meshBrick(phi, b);
+            }
+            mCounts[size_t(b)] = {mChunks[size_t(b)].vertexCount, mChunks[size_t(b)].refCount};
         }
     });
     assemble();
@@ -333,14 +408,17 @@ void BrickMesher::assemble() {
     const int64_t count = int64_t(mChunks.size());
     mVertexStart.resize(size_t(count + 1));
     mIndexStart.resize(size_t(count + 1));
+    mNonEmpty.clear();
     int64_t vertices = 0, indices = 0, surface = 0;
     for (int64_t b = 0; b < count; ++b) {
         mVertexStart[size_t(b)] = vertices;
         mIndexStart[size_t(b)] = indices;
-        const Chunk& c = mChunks[size_t(b)];
-        vertices += int64_t(c.positions.size());
-        indices += int64_t(c.refs.size());
-        surface += !c.refs.empty();
+        const Counts c = mCounts[size_t(b)];
+        if (c.vertices == 0 && c.refs == 0) continue;
+        mNonEmpty.push_back(b);
+        vertices += c.vertices;
+        indices += c.refs;
+        surface += c.refs > 0;
     }
     mVertexStart[size_t(count)] = vertices;
     mIndexStart[size_t(count)] = indices;
@@ -352,30 +430,37 @@ void BrickMesher::assemble() {
     mStats.vertices = vertices;
     mStats.triangles = indices / 3;
 
-    // Brick steps for the owner bits of an edge reference.
-    const Vec3i nb = mBricks.bricks();
-    int64_t ownerStep[8];
-    for (int o = 0; o < 8; ++o)
-        ownerStep[o] = (o & 1) + int64_t(nb.x) * (((o >> 1) & 1) + int64_t(nb.y) * ((o >> 2) & 1));
-
-    parallelFor(0, count, 64, [&](int64_t begin, int64_t end) {
-        for (int64_t b = begin; b < end; ++b) {
+    // Captures only `this`, so the std::function needs no heap block.
+    parallelFor(0, int64_t(mNonEmpty.size()), 16, [this](int64_t begin, int64_t end) {
+        const Vec3i nb = mBricks.bricks();
+        for (int64_t n = begin; n < end; ++n) {
+            const int64_t b = mNonEmpty[size_t(n)];
             const Chunk& c = mChunks[size_t(b)];
-            if (c.positions.empty() && c.refs.empty()) continue;
             const int64_t v0 = mVertexStart[size_t(b)];
-            std::copy(c.positions.begin(), c.positions.end(), mMesh.positions.begin() + v0);
-            std::copy(c.normals.begin(), c.normals.end(), mMesh.normals.begin() + v0);
+            std::copy_n(c.positions.begin(), c.vertexCount, mMesh.positions.begin() + v0);
+            std::copy_n(c.normals.begin(), c.vertexCount, mMesh.normals.begin() + v0);
+            if (c.refCount == 0) continue;
+            // Edge map and first mesh index of each owner this chunk can reference; owners past
+            // the grid's +x/+y/+z end are never referenced.
+            const Vec3i bc = mBricks.brickCoord(b);
+            const uint16_t* map[8];
+            uint32_t first[8];
+            for (int o = 0; o < 8; ++o) {
+                const Vec3i oc = bc + Vec3i(o & 1, (o >> 1) & 1, (o >> 2) & 1);
+                map[o] = nullptr;
+                first[o] = 0;
+                if (oc.x >= nb.x || oc.y >= nb.y || oc.z >= nb.z) continue;
+                const int64_t owner = mBricks.brickIndex(oc.x, oc.y, oc.z);
+                if (mCounts[size_t(owner)].vertices == 0) continue;
+                map[o] = mChunks[size_t(owner)].edgeVertex.data();
+                first[o] = uint32_t(mVertexStart[size_t(owner)]);
+            }
             uint32_t* out = mMesh.indices.data() + mIndexStart[size_t(b)];
-            for (const uint32_t ref : c.refs) {
-                if (ref & kLocalRef) {
-                    *out++ = uint32_t(v0 + (ref & ~kLocalRef));
-                    continue;
-                }
-                const int64_t owner = b + ownerStep[(ref >> kOwnerShift) & 7u];
-                const uint32_t local = ref & ((1u << kOwnerShift) - 1u);
-                const Chunk& oc = mChunks[size_t(owner)];
-                CORRODE_ASSERT(local < oc.edgeVertex.size(), "edge vertex owned by a meshed brick");
-                *out++ = uint32_t(mVertexStart[size_t(owner)] + oc.edgeVertex[local]);
+            const uint32_t* refs = c.refs.data();
+            for (uint32_t i = 0; i < c.refCount; ++i) {
+                const uint32_t o = refs[i] >> kOwnerShift;
+                CORRODE_ASSERT(map[o] != nullptr, "edge vertex owned by a meshed brick");
+                out[i] = first[o] + map[o][refs[i] & kSlotMask];
             }
         }
     });

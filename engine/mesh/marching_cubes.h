@@ -20,6 +20,9 @@
 // samples of b widened by one cell on every side (the cubes reach one sample into the +x/+y/+z
 // neighbours, the normals' central differences one more on each side). So when a brick's phi
 // changes, the mesher rebuilds it and its 26 neighbours.
+//
+// Threads: each brick's chunk is built by one parallelFor task, and assembly concatenates chunks
+// in brick order, so the mesh is bit-identical for every thread count.
 
 #include <cstdint>
 #include <vector>
@@ -35,9 +38,19 @@ namespace corrode {
 // fresh BrickMesher's update over all bricks.
 void marchingCubes(const ScalarGrid& phi, TriMesh* mesh);
 
+// Runtime settings, read on every update.
+struct BrickMesherSettings {
+    // update(LevelSet*) only: rebuild a brick as empty, without reading phi, when neither it nor
+    // its +x/+y/+z neighbours (every brick whose samples its cubes read) is Active. Relies on the
+    // LevelSet contract that no sign change lies outside Active bricks (checkLevelSet reports
+    // "stale Active flags" otherwise); builds without NDEBUG verify every skipped brick.
+    bool skipInactiveBricks = true;
+};
+
 // Counts from the last BrickMesher update.
 struct BrickMesherStats {
     int64_t remeshedBricks = 0;  // bricks whose chunk was rebuilt (changed bricks + neighbours)
+    int64_t skippedBricks = 0;   // of those, rebuilt as empty without reading phi (settings)
     int64_t surfaceBricks = 0;   // bricks whose chunk holds triangles
     int64_t vertices = 0;        // in the assembled mesh
     int64_t triangles = 0;
@@ -50,45 +63,62 @@ struct BrickMesherStats {
 // buffers have grown.
 class BrickMesher {
 public:
+    BrickMesher() = default;
+    explicit BrickMesher(const BrickMesherSettings& settings) : mSettings(settings) {}
+
     // Re-meshes around the bricks flagged BrickMask::Dirty in levelSet->bricks, reassembles
     // mesh(), then clears every Dirty flag (the mesher is the flag's consumer; see level_set.h).
-    // Reads levelSet->phi only.
+    // Reads levelSet->phi and the Active flags (see BrickMesherSettings). A new grid shape
+    // re-meshes everything.
     void update(LevelSet* levelSet);
-    // Re-meshes around the listed changed bricks (BrickMask indices); touches no flags.
+    // Re-meshes around the listed changed bricks (BrickMask indices); touches no flags and reads
+    // every rebuilt brick's samples.
     void update(const ScalarGrid& phi, const std::vector<int64_t>& changedBricks);
-    // Re-meshes every brick.
+    // Re-meshes every brick, reading all samples.
     void rebuildAll(const ScalarGrid& phi);
     // Drops every chunk and the mesh; the next update re-meshes everything.
     void clear();
+
+    const BrickMesherSettings& settings() const { return mSettings; }
+    void setSettings(const BrickMesherSettings& settings) { mSettings = settings; }
 
     const TriMesh& mesh() const { return mMesh; }
     const BrickMesherStats& stats() const { return mStats; }
     int64_t remeshedBrickCount() const { return mStats.remeshedBricks; }
 
 private:
+    // One brick's share of the mesh. Arrays only grow; the counts say how much is in use.
     struct Chunk {
-        std::vector<Vec3> positions;  // owned edge vertices, then this brick's centroid vertices
+        std::vector<Vec3> positions;      // owned edge vertices, then centroid vertices
         std::vector<Vec3> normals;
-        std::vector<uint32_t> refs;          // 3 per triangle, encoded (see marching_cubes.cpp)
-        std::vector<uint16_t> edgeVertex;    // local edge id -> local vertex (crossed edges only)
-        void reset() {
-            positions.clear();
-            normals.clear();
-            refs.clear();
-        }
+        std::vector<uint32_t> refs;       // 3 per triangle: owner brick step << 16 | map slot
+        std::vector<uint16_t> edgeVertex; // map slot (local edge id, or centroid) -> vertex
+        uint32_t vertexCount = 0;
+        uint32_t edgeVertexCount = 0;
+        uint32_t refCount = 0;
     };
-
     void prepare(const ScalarGrid& phi);
     void markAround(int64_t brick);
-    void rebuildMarked(const ScalarGrid& phi);
+    // Rebuilds the marked bricks; `active`, when given, lets bricks away from Active ones skip.
+    void rebuildMarked(const ScalarGrid& phi, const BrickMask* active);
+    void emptyChunk(int64_t brick);
+    void meshBrick(const ScalarGrid& phi, int64_t brick);
     void assemble();
 
+    BrickMesherSettings mSettings;
     GridShape mShape;
     bool mValid = false;                // chunks match mShape
     BrickMask mBricks;                  // brick numbering for mShape
     std::vector<Chunk> mChunks;
+    // Per brick: the chunk's vertex and reference counts, dense so assembly scans them quickly.
+    struct Counts {
+        uint32_t vertices = 0, refs = 0;
+    };
+    std::vector<Counts> mCounts;
+    std::vector<int64_t> mNonEmpty;     // bricks with a non-empty chunk, increasing
     std::vector<uint8_t> mMarked;       // per brick: rebuild in this update
     std::vector<int64_t> mRebuild;      // marked bricks, increasing
+    std::vector<uint8_t> mSkip;         // per entry of mRebuild: rebuild as empty, unread
     std::vector<int64_t> mVertexStart;  // per brick + 1: prefix sums over chunks
     std::vector<int64_t> mIndexStart;
     TriMesh mMesh;

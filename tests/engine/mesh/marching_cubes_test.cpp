@@ -316,6 +316,7 @@ TEST(MarchingCubesBricks, ChangingOneBrickRemeshesOnlyItsNeighbourhood) {
             for (int i = lo.x; i < hi.x; ++i)
                 ls.phi.at(i, j, k) += 1.5f * std::exp(-0.1f * float((j - 28) * (j - 28) + (k - 28) * (k - 28)));
     ls.bricks.set(b, BrickMask::Dirty);
+    ls.updateActiveBricks();  // LevelSet contract: Active flags follow phi
     mesher.update(&ls);
 
     // The brick and its 26 neighbours (all inside the 6^3-brick grid).
@@ -336,13 +337,16 @@ TEST(MarchingCubesBricks, ChangingOneBrickRemeshesOnlyItsNeighbourhood) {
 
 TEST(MarchingCubesBricks, ManyRandomEditsMatchFullRemesh) {
     // Random local edits of a noise field, each marking the touched bricks: the incremental mesh
-    // always equals a from-scratch mesh, bit for bit.
+    // always equals a from-scratch mesh, bit for bit. The noise is no distance field, so bricks
+    // are never skipped by their Active flags here.
     LevelSet ls;
     GridShape shape;
     shape.size = Vec3i(33);
     ls.reset(shape);
     ls.phi = test::noiseField(33, 11, 8, 0.5f);
-    BrickMesher mesher;
+    BrickMesherSettings settings;
+    settings.skipInactiveBricks = false;
+    BrickMesher mesher(settings);
     mesher.update(&ls);
     std::mt19937 rng(3);
     std::uniform_int_distribution<int> cell(1, 31);
@@ -361,6 +365,33 @@ TEST(MarchingCubesBricks, ManyRandomEditsMatchFullRemesh) {
         marchingCubes(ls.phi, &full);
         expectSameMesh(mesher.mesh(), full);
         EXPECT_TRUE(computeTopology(mesher.mesh()).closedAndOriented()) << "step " << step;
+    }
+}
+
+TEST(MarchingCubesBricks, SkippingInactiveBricksMatchesReadingThem) {
+    // A sphere SDF with current Active flags: bricks away from the band are skipped unread, and
+    // the mesh equals one that reads every sample. Then dents, each followed by the Active update
+    // the LevelSet contract asks for.
+    LevelSet ls = makeLevelSet(Vec3i(64), 1.0f, test::sphereSdf(Vec3(31.7f, 32.2f, 32.1f), 21.0f));
+    BrickMesher mesher;
+    mesher.update(&ls);
+    EXPECT_GT(mesher.stats().skippedBricks, ls.bricks.brickCount() / 4);
+    TriMesh full;
+    marchingCubes(ls.phi, &full);
+    expectSameMesh(mesher.mesh(), full);
+    std::mt19937 rng(5);
+    std::uniform_int_distribution<int> cell(8, 55);
+    for (int step = 0; step < 10; ++step) {
+        const Vec3i c(cell(rng), cell(rng), cell(rng));
+        for (int k = c.z - 3; k <= c.z + 3; ++k)
+            for (int j = c.y - 3; j <= c.y + 3; ++j)
+                for (int i = c.x - 3; i <= c.x + 3; ++i)
+                    ls.phi.at(i, j, k) = std::min(ls.phi.at(i, j, k) + 1.5f, ls.bandWidth());
+        ls.bricks.markDirtyCells(c - 3, c + 3);
+        ls.updateActiveBricks();
+        mesher.update(&ls);
+        marchingCubes(ls.phi, &full);
+        expectSameMesh(mesher.mesh(), full);
     }
 }
 

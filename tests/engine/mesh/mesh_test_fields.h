@@ -14,7 +14,8 @@
 
 namespace corrode::test {
 
-// LevelSet of n^3 cells of width h, origin 0, phi = sdf(cell centre) clamped to the band.
+// LevelSet of n^3 cells of width h, origin 0, phi = sdf(cell centre) clamped to the band, with
+// Active flags current and every brick Dirty.
 template <class Sdf>
 LevelSet makeLevelSet(const Vec3i& n, float h, const Sdf& sdf) {
     GridShape shape;
@@ -26,6 +27,7 @@ LevelSet makeLevelSet(const Vec3i& n, float h, const Sdf& sdf) {
         for (int j = 0; j < n.y; ++j)
             for (int i = 0; i < n.x; ++i)
                 ls.phi.at(i, j, k) = std::clamp(float(sdf(shape.cellCenter(i, j, k))), -w, w);
+    ls.updateActiveBricks();
     return ls;
 }
 
