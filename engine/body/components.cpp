@@ -54,7 +54,8 @@ void uniteRows(const Components& c, int64_t rowA, int64_t rowB, std::vector<int3
     }
 }
 
-// Offsets within Chebyshev radius 2, nearest first (then in a fixed order), for the owner search.
+// Offsets within Chebyshev radius 2, nearest first; within one distance, offsets that stay in
+// the same row, then the same slice, come first (they are in cache when rows are walked in order).
 struct OwnerOffsets {
     std::array<Vec3i, 124> offset;
     std::array<int, 124> dist2;
@@ -64,34 +65,31 @@ struct OwnerOffsets {
             for (int dy = -2; dy <= 2; ++dy)
                 for (int dx = -2; dx <= 2; ++dx)
                     if (dx || dy || dz) offset[size_t(n++)] = Vec3i(dx, dy, dz);
-        std::stable_sort(offset.begin(), offset.end(), [](const Vec3i& a, const Vec3i& b) {
-            return glm::dot(Vec3(a), Vec3(a)) < glm::dot(Vec3(b), Vec3(b));
-        });
+        auto key = [](const Vec3i& o) {
+            return std::array<int, 6>{o.x * o.x + o.y * o.y + o.z * o.z, std::abs(o.z), std::abs(o.y),
+                                      o.z, o.y, o.x};
+        };
+        std::sort(offset.begin(), offset.end(),
+                  [&](const Vec3i& a, const Vec3i& b) { return key(a) < key(b); });
         for (size_t i = 0; i < offset.size(); ++i)
             dist2[i] = offset[i].x * offset[i].x + offset[i].y * offset[i].y +
                        offset[i].z * offset[i].z;
     }
 };
+const OwnerOffsets kOwnerOffsets;
 
-// Component of the nearest inside cell within 2 cells of an outside cell (ties: lower index);
-// -1 when there is none.
+// Component of the nearest inside cell within 2 cells of an outside cell, ties going to the first
+// in OwnerOffsets' fixed order; -1 when there is none. A pure function of the labels, so every
+// piece that asks about a cell gets the same answer.
 int32_t ownerOf(const LabelGrid& labels, int i, int j, int k) {
-    static const OwnerOffsets kOffsets;
     const GridShape& s = labels.shape();
-    int32_t best = -1;
-    int bestD2 = 0;
-    for (size_t n = 0; n < kOffsets.offset.size(); ++n) {
-        if (best >= 0 && kOffsets.dist2[n] > bestD2) break;
-        const Vec3i q = Vec3i(i, j, k) + kOffsets.offset[n];
+    for (size_t n = 0; n < kOwnerOffsets.offset.size(); ++n) {
+        const Vec3i q = Vec3i(i, j, k) + kOwnerOffsets.offset[n];
         if (!s.contains(q.x, q.y, q.z)) continue;
         const int32_t l = labels.at(q.x, q.y, q.z);
-        if (l < 0) continue;
-        if (best < 0 || l < best) {
-            best = l;
-            bestD2 = kOffsets.dist2[n];
-        }
+        if (l >= 0) return l;
     }
-    return best;
+    return -1;
 }
 
 }  // namespace
@@ -228,8 +226,13 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
     const float w = levelSet.bandWidth();
     const float eps = kOccupancyWidthCells * h;
     const int pad = int(std::ceil(band)) + 1;
-    const bool several = components.count > 1;
     const LabelGrid& labels = components.labels;
+    constexpr int kOwnerRadius = 2;  // ownerOf's search radius (cells)
+
+    // All carried grids, density first, so rows are copied in one loop.
+    std::vector<const ScalarGrid*> srcGrids;
+    srcGrids.push_back(&density);
+    srcGrids.insert(srcGrids.end(), fields.begin(), fields.end());
 
     out->resize(size_t(components.count));
     for (int c = 0; c < components.count; ++c) {
@@ -242,53 +245,108 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
         shape.origin = src.origin + Vec3(lo) * h;  // piece cells sit on the body's cell centres
         piece.component = c;
         piece.cellOffset = lo;
-        piece.levelSet.reset(shape, band);
-        piece.density.reset(shape, 0.0f);
+        // Every value is written below, so storage of the right shape is reused as it is.
+        if (piece.levelSet.shape() == shape) {
+            piece.levelSet.bandCells = band;
+            piece.levelSet.bricks.setAll(BrickMask::Dirty);
+        } else {
+            piece.levelSet.reset(shape, band);
+        }
         piece.fields.resize(fields.size());
-        for (ScalarGrid& f : piece.fields) f.reset(shape, 0.0f);
+        std::vector<ScalarGrid*> dstGrids;
+        dstGrids.push_back(&piece.density);
+        for (ScalarGrid& f : piece.fields) dstGrids.push_back(&f);
+        for (ScalarGrid* g : dstGrids)
+            if (!(g->shape() == shape)) g->reset(shape, 0.0f);
+
+        // Other components whose cells may be within kOwnerRadius of this piece's cells: only
+        // there can an outside cell's weight belong to another piece.
+        std::vector<int> others;
+        for (int o = 0; o < components.count; ++o) {
+            if (o == c) continue;
+            const Vec3i olo = components.boxMin[size_t(o)] - kOwnerRadius;
+            const Vec3i ohi = components.boxMax[size_t(o)] + kOwnerRadius;
+            if (glm::all(glm::lessThanEqual(olo, hi)) && glm::all(glm::lessThanEqual(lo, ohi)))
+                others.push_back(o);
+        }
 
         ScalarGrid& phi = piece.levelSet.phi;
         BrickMask& bricks = piece.levelSet.bricks;
         const Vec3i nb = bricks.bricks();
+        const int nx = shape.size.x;
+        // Piece columns [iA, iB) lie inside the body's grid.
+        const int iA = std::clamp(-lo.x, 0, nx), iB = std::clamp(src.size.x - lo.x, iA, nx);
         // Chunks are whole brick layers, so each brick's Active flag is written by one chunk.
         parallelFor(0, nb.z, 1, [&](int64_t b0, int64_t b1) {
             std::vector<uint8_t> near(size_t(nb.x) * nb.y);
+            std::vector<Vec3i> spans;  // x ranges [lo, hi] (piece columns) near other pieces
             for (int64_t bk = b0; bk < b1; ++bk) {
                 std::fill(near.begin(), near.end(), uint8_t(0));
                 const int kEnd = std::min(shape.size.z, int(bk + 1) * kBrickSize);
                 for (int k = int(bk) * kBrickSize; k < kEnd; ++k)
                     for (int j = 0; j < shape.size.y; ++j) {
                         const int sj = j + lo.y, sk = k + lo.z;
-                        const bool rowInside = sj >= 0 && sj < src.size.y && sk >= 0 && sk < src.size.z;
                         const int64_t dst = phi.index(0, j, k);
-                        for (int i = 0; i < shape.size.x; ++i) {
-                            const int si = i + lo.x;
-                            float value;
-                            if (rowInside && si >= 0 && si < src.size.x) {
-                                const int64_t s = levelSet.phi.index(si, sj, sk);
-                                const int32_t l = labels[s];
-                                value = levelSet.phi[s];
-                                if (l == c) {
-                                    // own cell: unchanged
-                                } else if (l >= 0) {
-                                    value = w;  // another piece's inside: outside this one
-                                } else if (several && value < eps &&
-                                           ownerOf(labels, si, sj, sk) != c) {
-                                    value = std::max(value, eps);  // weight owned elsewhere
-                                }
-                                piece.density[dst + i] = density[s];
-                                for (size_t f = 0; f < fields.size(); ++f)
-                                    piece.fields[f][dst + i] = (*fields[f])[s];
-                            } else {
-                                value = w;  // beyond the body's grid: outside
-                                piece.density[dst + i] = density.clamped(si, sj, sk);
-                                for (size_t f = 0; f < fields.size(); ++f)
-                                    piece.fields[f][dst + i] = fields[f]->clamped(si, sj, sk);
-                            }
-                            phi[dst + i] = value;
-                            if (std::abs(value) < w)
-                                near[size_t(i / kBrickSize + nb.x * (j / kBrickSize))] = 1;
+                        float* dphi = &phi[dst];
+                        const bool rowInside = sj >= 0 && sj < src.size.y && sk >= 0 && sk < src.size.z;
+                        if (!rowInside || iA == iB) {
+                            // Beyond the body's grid: outside, carried values from its border.
+                            std::fill(dphi, dphi + nx, w);
+                            for (size_t g = 0; g < srcGrids.size(); ++g)
+                                for (int i = 0; i < nx; ++i)
+                                    (*dstGrids[g])[dst + i] = srcGrids[g]->clamped(i + lo.x, sj, sk);
+                            continue;
                         }
+                        const int64_t s0 = levelSet.phi.index(lo.x + iA, sj, sk);
+                        for (size_t g = 0; g < srcGrids.size(); ++g) {
+                            float* d = &(*dstGrids[g])[dst];
+                            const float* sg = &(*srcGrids[g])[s0];
+                            std::fill(d, d + iA, sg[0]);
+                            std::copy(sg, sg + (iB - iA), d + iA);
+                            std::fill(d + iB, d + nx, sg[iB - iA - 1]);
+                        }
+                        std::fill(dphi, dphi + iA, w);
+                        std::fill(dphi + iB, dphi + nx, w);
+
+                        spans.clear();
+                        for (int o : others) {
+                            const Vec3i olo = components.boxMin[size_t(o)] - kOwnerRadius;
+                            const Vec3i ohi = components.boxMax[size_t(o)] + kOwnerRadius;
+                            if (sj >= olo.y && sj <= ohi.y && sk >= olo.z && sk <= ohi.z)
+                                spans.push_back(Vec3i(olo.x - lo.x, ohi.x - lo.x, 0));
+                        }
+                        const float* sphi = &levelSet.phi[s0];
+                        const int32_t* slab = &labels[s0];
+                        if (spans.empty()) {
+                            // No other piece within reach of this row: own cells and outside
+                            // cells keep phi, other pieces' cells become outside.
+                            for (int i = iA; i < iB; ++i) {
+                                const int32_t l = slab[i - iA];
+                                dphi[i] = (l == c || l < 0) ? sphi[i - iA] : w;
+                            }
+                        } else {
+                            for (int i = iA; i < iB; ++i) {
+                                const int32_t l = slab[i - iA];
+                                float v = sphi[i - iA];
+                                if (l != c) {
+                                    if (l >= 0) {
+                                        v = w;  // another piece's inside: outside this one
+                                    } else if (v < eps) {
+                                        bool nearOther = false;
+                                        for (const Vec3i& sp : spans) nearOther |= i >= sp.x && i <= sp.y;
+                                        if (nearOther) {
+                                            const int32_t owner = ownerOf(labels, i + lo.x, sj, sk);
+                                            // Weight owned by another piece: none here.
+                                            if (owner >= 0 && owner != c) v = std::max(v, eps);
+                                        }
+                                    }
+                                }
+                                dphi[i] = v;
+                            }
+                        }
+                        uint8_t* nearRow = &near[size_t(nb.x) * size_t(j / kBrickSize)];
+                        for (int i = 0; i < nx; ++i)
+                            if (std::abs(dphi[i]) < w) nearRow[i / kBrickSize] = 1;
                     }
                 for (int bj = 0; bj < nb.y; ++bj)
                     for (int bi = 0; bi < nb.x; ++bi) {

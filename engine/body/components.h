@@ -62,13 +62,15 @@ struct Piece {
 // - cells of another component get +bandWidth (positive: outside this piece);
 // - outside cells near the surface (phi < kOccupancyWidthCells * h, where the sub-cell measures
 //   give them weight) belong to the component with the nearest inside cell within 2 cells
-//   (ties to the lower index; none: to no piece), and in other pieces are raised to
-//   kOccupancyWidthCells * h, so every cell's mass is counted in exactly one piece and the
-//   pieces' masses add up to the body's (both VolumeMethods).
+//   (ties to the lower index), and in other pieces are raised to kOccupancyWidthCells * h, so
+//   each such cell's mass is counted in exactly one piece and the pieces' masses add up to the
+//   body's (both VolumeMethods). A cell with no inside cell within 2 cells (a feature thinner
+//   than the grid) is kept by every piece whose grid holds it.
 // The result is positive away from the piece, with the piece's own surface and the signed
 // distance next to it unchanged; values near where another piece was are not distances to this
 // piece (redistance the piece if they matter). With a single component the piece is the body's
-// field, cropped. Bricks: Active from the new phi, all Dirty. `density` and every grid in
+// field, cropped. Bricks: Active from the new phi, all Dirty. Pieces already in *out whose
+// grids have the right shape are overwritten in place (no allocation). `density` and every grid in
 // `fields` must share the level set's GridShape. Parallel over each piece's z slices.
 void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
                    const std::vector<const ScalarGrid*>& fields, const Components& components,

@@ -7,6 +7,8 @@
 
 #include "body/measures.h"
 #include "core/parallel.h"
+#include "mesh/primitive_mesh.h"
+#include "mesh/tri_mesh.h"
 #include "model/build.h"
 #include "model/obj_import.h"
 #include "model/sdf.h"
@@ -83,6 +85,45 @@ TEST(ObjImport, CubeFieldMatchesTheBoxDistance) {
             EXPECT_GT(ls.phi.sample(corner * 1.2f), 0.0f);
             EXPECT_LT(ls.phi.sample(corner * 0.8f), 0.0f);
         }
+    }
+}
+
+TEST(ObjImport, TorusMeshSignIsRobustOnEdgesAndVertices) {
+    // A torus mesh (genus 1: rays cross it up to four times). On the odd-sized grid, rows of cell
+    // centres run exactly through the plane y = 0 and the plane z = 0, where ring vertices and
+    // edges lie: the crossing tie rule must count each of them once.
+    const TriMesh tm = makeTorusMesh(0.5f, 0.2f, 48, 24);
+    std::string text;
+    char line[128];
+    for (const Vec3& p : tm.positions) {
+        std::snprintf(line, sizeof line, "v %.9g %.9g %.9g\n", p.x, p.y, p.z);
+        text += line;
+    }
+    for (size_t t = 0; t < tm.triangleCount(); ++t) {
+        std::snprintf(line, sizeof line, "f %u %u %u\n", tm.indices[3 * t] + 1,
+                      tm.indices[3 * t + 1] + 1, tm.indices[3 * t + 2] + 1);
+        text += line;
+    }
+    ObjMesh mesh;
+    const ObjResult r = loadObj(writeTemp("torus.obj", text), &mesh);
+    ASSERT_TRUE(r.ok) << r.error;
+    EXPECT_EQ(r.misorientedEdges, 0);
+    const double exact = computeEnclosedVolume(tm);  // the polyhedron's own volume
+    for (int odd : {0, 1}) {
+        const float h = 0.02f;
+        const int n = 90 + odd, m = 40 + odd;  // odd sizes put a row of centres on 0
+        const GridShape gs{Vec3i(n, m, n), -0.5f * h * Vec3(float(n), float(m), float(n)), h};
+        LevelSet ls;
+        ObjResult stats;
+        meshToLevelSet(mesh, gs, 3.0f, &ls, &stats);
+        EXPECT_EQ(stats.oddCrossingRows, 0) << odd;
+        // The sub-cell volume of the polyhedron: its flat facets and shallow edges keep it within
+        // 0.3 % at this resolution (tube radius 10 cells).
+        EXPECT_NEAR(computeVolume(ls, VolumeMethod::SubCell), exact, 0.003 * exact) << odd;
+        // Sign spot checks: tube centre inside, hole and far corner outside.
+        EXPECT_LT(ls.phi.sample(Vec3(0.5f, 0.0f, 0.0f)), 0.0f);
+        EXPECT_LT(ls.phi.sample(Vec3(0.0f, 0.0f, -0.5f)), 0.0f);
+        EXPECT_GT(ls.phi.sample(Vec3(0.0f)), 0.0f);
     }
 }
 
