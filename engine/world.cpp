@@ -33,8 +33,11 @@ std::string World::addBody(const BodyDef& def, BodyId* id) {
         const GridShape shape = fitGridShape(def.shape.bounds(), def.resolution, def.bandCells);
         buildLevelSet(def.shape, shape, def.bandCells, &body.levelSet);
     }
+    if (std::string err = validateMaterial(def.material); !err.empty())
+        return "body '" + def.name + "': material: " + err;
     fillDensity(def.density, body.levelSet.shape(), &body.density);
-    body.speed.reset(body.levelSet.shape(), 0.0f);
+    body.material = def.material;
+    resetChemGrids(body.levelSet.shape(), settings.chemistry, settings.trackGas, &body.chem);
 
     body.rigid.pose = def.pose;
     body.rigid.dynamic = def.dynamic;
@@ -110,6 +113,11 @@ void World::stepProjectiles(float dt) {
     mHits.clear();
     mProjectiles.step(dt, gravity, settings.projectiles, mTargets, &mHits);
     mFlags.projectileHits = int(mHits.size());
+    for (const ProjectileHit& h : mHits) {
+        Body& b = mBodies[size_t(h.body)];
+        depositAcid(h.localPoint, h.radius, h.acid, b.levelSet, &b.chem, &b.ledger);
+        b.rigid.wake();
+    }
 }
 
 void World::step(float dt) {
@@ -121,31 +129,19 @@ void World::step(float dt) {
     // 0. Acid balls fly; those that land hand their acid to the body they hit (section 6).
     stepProjectiles(dt);
 
-    // 1. Chemistry: the normal speed of each surface (arrives with the acid issue; bodies with
-    //    no speed set keep their shape exactly).
-    // 2. Advect the surfaces along their normals, phi_t + F |grad phi| = 0 (eq 2).
-    {
-        ScopedTimer t(&mProfile.advect);
-        for (size_t i = 0; i < mBodies.size(); ++i) {
-            Body& b = mBodies[i];
-            bool moving = false;
-            for (float f : b.speed.data())
-                if (f != 0.0f) {
-                    moving = true;
-                    break;
-                }
-            if (!moving) continue;
-            const AdvectResult r = advectNormal(b.speed, dt, settings.advect, &b.levelSet, &mAdvectScratch);
-            mFlags.substepCapHit |= r.capHit;
-            mShapeChanged[i] = 1;
-        }
+    // 1-2. Chemistry (eqs 13-17) gives each surface its normal speed, and the surface moves
+    //      along its normal, phi_t + F |grad phi| = 0 (eq 2), with the acid following it
+    //      (section 6). A solid with no acid is left bitwise untouched.
+    for (size_t i = 0; i < mBodies.size(); ++i) {
+        Body& b = mBodies[i];
+        const CorrosionStepResult r =
+            corrodeSolid(b.material, settings.chemistry, settings.advect, b.density, dt, &b.levelSet,
+                         &b.chem, &mCorrosionScratch, &b.ledger, &mProfile);
+        mFlags.substepCapHit |= r.advect.capHit;
+        mFlags.nonFinite |= r.chemistry.nonFinite;
+        if (r.moved) mShapeChanged[i] = 1;
     }
-    // 3. Keep phi a signed distance in the band without moving the surface.
-    {
-        ScopedTimer t(&mProfile.reinit);
-        for (size_t i = 0; i < mBodies.size(); ++i)
-            if (mShapeChanged[i]) reinitialize(&mBodies[i].levelSet, &mReinitScratch);
-    }
+    // 3. Redistancing runs inside corrodeSolid when the surface has moved far enough.
     // 4. Marching cubes of the changed bricks.
     {
         ScopedTimer t(&mProfile.mesh);
@@ -185,7 +181,9 @@ void World::separate(size_t index) {
     std::vector<Piece> pieces;
     {
         const Body& parent = mBodies[index];
-        extractPieces(parent.levelSet, parent.density, {&parent.speed}, comps, &pieces);
+        std::vector<const ScalarGrid*> fields = {&parent.chem.acid, &parent.chem.temperature};
+        if (parent.chem.gas.cellCount() > 0) fields.push_back(&parent.chem.gas);
+        extractPieces(parent.levelSet, parent.density, fields, comps, &pieces);
     }
     // The largest piece keeps the parent's id (and stays static if the parent was).
     size_t largest = 0;
@@ -196,6 +194,9 @@ void World::separate(size_t index) {
     const RigidBody parentRigid = mBodies[index].rigid;
     const std::string parentName = mBodies[index].name;
     const Vec3 parentColor = mBodies[index].color;
+    const Material parentMaterial = mBodies[index].material;
+    // The parent's ledger is kept whole (in the world's retired totals); pieces start afresh.
+    accumulateTally(mBodies[index].ledger.total, &mRetiredLedger.total);
     std::vector<Body> created;
     for (size_t p = 0; p < pieces.size(); ++p) {
         Body piece;
@@ -203,10 +204,14 @@ void World::separate(size_t index) {
         piece.color = parentColor;
         piece.levelSet = std::move(pieces[p].levelSet);
         piece.density = std::move(pieces[p].density);
-        piece.speed = std::move(pieces[p].fields[0]);
+        piece.material = parentMaterial;
+        piece.chem.acid = std::move(pieces[p].fields[0]);
+        piece.chem.temperature = std::move(pieces[p].fields[1]);
+        if (pieces[p].fields.size() > 2) piece.chem.gas = std::move(pieces[p].fields[2]);
         piece.mass = computeMassProperties(piece.levelSet, piece.density, settings.volumeMethod);
         if (p != largest && piece.mass.volume < settings.minPieceVolume) {
             mDissolvedMass += piece.mass.mass;  // counted, not lost
+            mDissolvedAcid += computeMoles(piece.chem.acid);  // its acid goes with it, counted
             ++mFlags.piecesDissolved;
             continue;
         }
@@ -262,6 +267,16 @@ WorldTotals World::totals() const {
         t.solidMass += b.mass.mass;
     }
     t.dissolvedMass = mDissolvedMass;
+    t.dissolvedAcid = mDissolvedAcid;
+    ChemTally all = mRetiredLedger.total;
+    for (const Body& b : mBodies) {
+        t.acid += computeMoles(b.chem.acid);
+        accumulateTally(b.ledger.total, &all);
+    }
+    t.acidInFlight = mProjectiles.acidInFlight();
+    t.acidConsumed = all.acidConsumed;
+    t.metalRemoved = all.metalRemovedMass;
+    t.heat = all.heatReleased;
     return t;
 }
 

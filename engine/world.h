@@ -12,6 +12,8 @@
 #include <vector>
 
 #include "body/measures.h"
+#include "chem/chemistry.h"
+#include "chem/corrosion.h"
 #include "core/math.h"
 #include "core/profile.h"
 #include "grid/transform.h"
@@ -39,6 +41,8 @@ struct BodyDef {
     int resolution = 64;        // cells along the longest axis of the shape's bounds, [8, 512]
     float bandCells = 4.0f;     // narrow-band half width (cells)
     DensityDef density;         // kg/m^3
+    Material material;          // Arrhenius constants, heat (chem/chemistry.h); its density is
+                                // informational: the density field above is the truth
     bool dynamic = false;       // static bodies never move (pillars, walls)
     Vec3 color{0.55f, 0.57f, 0.6f};  // linear RGB albedo
     Vec3 velocity{0.0f};        // m/s, initial
@@ -54,8 +58,10 @@ struct Body {
 
     // Grids in the body's local frame (paper 4.1): the level set and the co-located density.
     LevelSet levelSet;
-    ScalarGrid density;          // kg/m^3
-    ScalarGrid speed;            // m/s, normal speed of this step (> 0 removes material)
+    ScalarGrid density;          // kg/m^3 (the metal concentration of paper 5.3)
+    ChemGrids chem;              // acid [HCl] mol/m^3, temperature K, gas mol/m^3
+    Material material;
+    ChemLedger ledger;           // acid consumed, metal removed, heat released
 
     RigidBody rigid;             // pose, velocities, mass properties
     MassProperties mass;         // from the grids (eqs 3-5), local frame
@@ -71,12 +77,14 @@ struct Body {
 };
 
 struct WorldSettings {
+    ChemistrySettings chemistry;            // diffusion, heat loss, ambient temperature
     ProjectileSettings projectiles;
     AdvectSettings advect;                  // level-set motion (scheme, CFL, sub-step cap)
     RigidSettings rigid;                    // contacts, sleeping, ground
     VolumeMethod volumeMethod = VolumeMethod::SubCell;
     float minPieceVolume = 1e-6f;           // m^3; smaller pieces dissolve (mass to the ledger)
     bool separatePieces = true;             // section 4.3
+    bool trackGas = true;                   // keep the H2 field (bubbles, fumes)
 };
 
 // Problems found during a step; step() never throws.
@@ -89,9 +97,15 @@ struct StepFlags {
 };
 
 struct WorldTotals {
-    double solidVolume = 0;  // m^3
-    double solidMass = 0;    // kg
+    double solidVolume = 0;    // m^3
+    double solidMass = 0;      // kg
     double dissolvedMass = 0;  // kg, pieces that dissolved since the start
+    double dissolvedAcid = 0;  // mol HCl that went with them
+    double acid = 0;           // mol HCl on the solids' chemical grids
+    double acidInFlight = 0;   // mol HCl in projectiles
+    double acidConsumed = 0;   // mol HCl, since the start (eq 16)
+    double metalRemoved = 0;   // kg of metal dissolved by the reaction (eq 15)
+    double heat = 0;           // J released by the reaction since the start (eq 17)
 };
 
 class World {
@@ -160,10 +174,13 @@ private:
     double mTime = 0.0;
     int64_t mSteps = 0;
     double mDissolvedMass = 0.0;
+    double mDissolvedAcid = 0.0;  // mol on pieces that dissolved
     StepProfile mProfile;
     StepFlags mFlags;
     AdvectScratch mAdvectScratch;
     ReinitScratch mReinitScratch;
+    CorrosionScratch mCorrosionScratch;
+    ChemLedger mRetiredLedger;  // totals of bodies that split or dissolved
     RigidSolver mRigidSolver;
     std::vector<RigidBody> mRigidScratch;
     std::vector<RigidShape> mShapeScratch;
