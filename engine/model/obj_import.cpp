@@ -339,7 +339,10 @@ void meshToLevelSet(const ObjMesh& mesh, const GridShape& shape, float bandCells
     const Vec3i n = shape.size;
 
     struct TriInfo {
-        Vec3 lo, hi, normal;  // bounds, unit normal
+        Vec3 lo, hi;     // bounds
+        Vec3 normal;     // unit normal (zero for a degenerate triangle)
+        Vec3 centre;     // of a bounding sphere
+        float radius;    // of that sphere
     };
     std::vector<TriInfo> info(mesh.triangles.size());
     parallelFor(0, int64_t(info.size()), 4096, [&](int64_t b, int64_t e) {
@@ -352,64 +355,103 @@ void meshToLevelSet(const ObjMesh& mesh, const GridShape& shape, float bandCells
             const Vec3 nrm = glm::cross(B - A, C - A);
             const float len = glm::length(nrm);
             ti.normal = len > 0.0f ? nrm / len : Vec3(0.0f);
+            ti.centre = (A + B + C) / 3.0f;
+            ti.radius = std::sqrt(std::max(glm::dot(A - ti.centre, A - ti.centre),
+                                           std::max(glm::dot(B - ti.centre, B - ti.centre),
+                                                    glm::dot(C - ti.centre, C - ti.centre)))) *
+                        (1.0f + 1e-6f);
         }
     });
 
+    // Triangles by z chunk: those whose band-padded z range reaches the chunk's slices.
     const int64_t chunks = (n.z + kSlabSlices - 1) / kSlabSlices;
+    std::vector<std::vector<uint32_t>> chunkTris(static_cast<size_t>(chunks));
+    for (size_t t = 0; t < info.size(); ++t) {
+        const int ka = std::max(0, int(std::ceil(shape.toIndex(info[t].lo - w).z)));
+        const int kb = std::min(n.z - 1, int(std::floor(shape.toIndex(info[t].hi + w).z)));
+        if (ka > kb) continue;
+        for (int64_t c = ka / kSlabSlices; c <= kb / kSlabSlices; ++c) chunkTris[size_t(c)].push_back(uint32_t(t));
+    }
+
     const int64_t odd = parallelReduce<int64_t>(
         0, chunks, 1, 0,
         [&](int64_t c0, int64_t c1) {
             int64_t oddRows = 0;
-            std::vector<uint32_t> local;
-            std::vector<double> crossings;
+            std::vector<std::pair<int64_t, double>> crossings;  // (row, x)
             for (int64_t c = c0; c < c1; ++c) {
                 const int k0 = int(c * kSlabSlices), k1 = int(std::min<int64_t>(n.z, (c + 1) * kSlabSlices));
-                const float z0 = shape.cellCenter(0, 0, k0).z, z1 = shape.cellCenter(0, 0, k1 - 1).z;
+                const std::vector<uint32_t>& tris = chunkTris[size_t(c)];
 
-                // Unsigned distance within the band: each triangle's padded box, this slab only.
-                for (size_t t = 0; t < info.size(); ++t) {
+                // Unsigned distance within the band: the cells of each triangle's band-padded
+                // bounding sphere, this slab only, skipping cells whose current distance is
+                // already below the sphere's or the plane's.
+                for (uint32_t t : tris) {
                     const TriInfo& ti = info[t];
-                    if (ti.hi.z + w < z0 || ti.lo.z - w > z1) continue;
-                    const Vec3 ilo = glm::ceil(shape.toIndex(ti.lo - w));
-                    const Vec3 ihi = glm::floor(shape.toIndex(ti.hi + w));
-                    const int ia = std::max(0, int(ilo.x)), ib = std::min(n.x - 1, int(ihi.x));
+                    const float reach = w + ti.radius;
+                    const Vec3 ilo = glm::ceil(shape.toIndex(ti.centre - reach));
+                    const Vec3 ihi = glm::floor(shape.toIndex(ti.centre + reach));
                     const int ja = std::max(0, int(ilo.y)), jb = std::min(n.y - 1, int(ihi.y));
                     const int ka = std::max(k0, int(ilo.z)), kb = std::min(k1 - 1, int(ihi.z));
                     const glm::uvec3& tri = mesh.triangles[t];
                     const Vec3 &A = mesh.positions[tri.x], &B = mesh.positions[tri.y], &C = mesh.positions[tri.z];
                     for (int k = ka; k <= kb; ++k)
-                        for (int j = ja; j <= jb; ++j)
+                        for (int j = ja; j <= jb; ++j) {
+                            const Vec3 row = shape.cellCenter(0, j, k);
+                            const float dy = row.y - ti.centre.y, dz = row.z - ti.centre.z;
+                            const float span2 = reach * reach - dy * dy - dz * dz;
+                            if (span2 < 0.0f) continue;
+                            const float span = std::sqrt(span2);
+                            const int ia = std::max(0, int(std::ceil(shape.toIndex(Vec3(ti.centre.x - span)).x)));
+                            const int ib = std::min(n.x - 1, int(std::floor(shape.toIndex(Vec3(ti.centre.x + span)).x)));
+                            float* drow = &phi[phi.index(0, j, k)];
                             for (int i = ia; i <= ib; ++i) {
-                                float& d = phi.at(i, j, k);
-                                const Vec3 p = shape.cellCenter(i, j, k);
-                                if (std::abs(glm::dot(p - A, ti.normal)) >= d) continue;  // plane is farther
+                                float& d = drow[i];
+                                const Vec3 p(shape.origin.x + (float(i) + 0.5f) * h, row.y, row.z);
+                                const Vec3 pc = p - ti.centre;
+                                const float far = d + ti.radius;
+                                if (glm::dot(pc, pc) >= far * far) continue;  // sphere is farther
+                                if (std::abs(glm::dot(p - A, ti.normal)) >= d) continue;  // plane is
                                 d = std::min(d, pointTriangleDistance(p, A, B, C));
                             }
+                        }
                 }
 
-                // Sign: parity of +x ray crossings through each row of cell centres.
-                local.clear();
-                for (size_t t = 0; t < info.size(); ++t)
-                    if (!(info[t].hi.z < z0 || info[t].lo.z > z1)) local.push_back(uint32_t(t));
-                for (int k = k0; k < k1; ++k)
-                    for (int j = 0; j < n.y; ++j) {
-                        const Vec3 rowStart = shape.cellCenter(0, j, k);
-                        const double y = rowStart.y, z = rowStart.z;
-                        crossings.clear();
-                        for (uint32_t t : local) {
-                            const TriInfo& ti = info[t];
+                // Sign: parity of +x ray crossings through each row of cell centres. Each
+                // triangle is tested against the rows its (y, z) bounds cover.
+                crossings.clear();
+                for (uint32_t t : tris) {
+                    const TriInfo& ti = info[t];
+                    const Vec3 ilo = glm::ceil(shape.toIndex(ti.lo));
+                    const Vec3 ihi = glm::floor(shape.toIndex(ti.hi));
+                    const int ja = std::max(0, int(ilo.y)), jb = std::min(n.y - 1, int(ihi.y));
+                    const int ka = std::max(k0, int(ilo.z)), kb = std::min(k1 - 1, int(ihi.z));
+                    for (int k = ka; k <= kb; ++k)
+                        for (int j = ja; j <= jb; ++j) {
+                            const Vec3 rc = shape.cellCenter(0, j, k);
+                            const double y = rc.y, z = rc.z;
                             if (y < ti.lo.y || y > ti.hi.y || z < ti.lo.z || z > ti.hi.z) continue;
                             double x;
-                            if (rayCrossing(mesh, mesh.triangles[t], y, z, &x)) crossings.push_back(x);
+                            if (rayCrossing(mesh, mesh.triangles[t], y, z, &x))
+                                crossings.emplace_back(j + int64_t(n.y) * k, x);
                         }
-                        if (crossings.size() % 2 == 1) ++oddRows;
-                        std::sort(crossings.begin(), crossings.end());
-                        size_t next = 0;
+                }
+                std::sort(crossings.begin(), crossings.end());
+                size_t next = 0;
+                for (int k = k0; k < k1; ++k)
+                    for (int j = 0; j < n.y; ++j) {
+                        const int64_t row = j + int64_t(n.y) * k;
+                        while (next < crossings.size() && crossings[next].first < row) ++next;
+                        size_t end = next;
+                        while (end < crossings.size() && crossings[end].first == row) ++end;
+                        if ((end - next) % 2 == 1) ++oddRows;
+                        float* drow = &phi[phi.index(0, j, k)];
+                        size_t passed = next;
                         for (int i = 0; i < n.x; ++i) {
                             const double x = double(shape.origin.x) + (i + 0.5) * double(h);
-                            while (next < crossings.size() && crossings[next] < x) ++next;
-                            if (next % 2 == 1) phi.at(i, j, k) = -phi.at(i, j, k);
+                            while (passed < end && crossings[passed].second < x) ++passed;
+                            if ((passed - next) % 2 == 1) drow[i] = -drow[i];
                         }
+                        next = end;
                     }
             }
             return oddRows;

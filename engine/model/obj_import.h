@@ -16,8 +16,12 @@
 // used by more than two triangles), no triangles.
 //
 // Distance (meshToLevelSet): the exact unsigned distance to the nearest triangle for every cell
-// within the band, found by scanning each triangle's band-padded bounding box (z slabs in
-// parallel, each slab taking the triangles that reach it); the sign from ray-crossing parity
+// within the band, by narrow-band scan conversion: each triangle visits the cells of its
+// bounding sphere grown by the band (z slabs in parallel, each slab taking the triangles that
+// reach it), skipping cells whose current distance already beats the sphere or the plane. Cost
+// ~ triangles x (band cells)^3; measured single-threaded on the dev VM, per 64^3 grid: 4k
+// triangles 0.1 s, 160k 0.75 s, 1M 3 s (a BVH nearest query per band cell measured slower for
+// all but the finest meshes). The sign comes from ray-crossing parity
 // along +x through each row of cell centres, with edge functions evaluated in one canonical
 // order per mesh edge and a tie rule for points on edges or vertices, so a ray through a shared
 // edge or vertex is counted exactly once. phi follows the LevelSet conventions (clamped to
