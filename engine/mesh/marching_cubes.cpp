@@ -19,15 +19,26 @@ constexpr int kB = kBrickSize;
 constexpr int kSpan = kB + 1;                     // samples read per axis by one brick's cubes
 constexpr int kLocalEdges = kB * kB * kB * 3;     // owned edges per brick: 3 per sample
 
-// A triangle corner in a chunk names a slot in the edge map of the chunk itself or of one of its
-// +x/+y/+z neighbours (cubes reach one sample into them): bits 16-18 hold the step to the owner
-// brick (bit 0: +x, bit 1: +y, bit 2: +z), bits 0-15 the slot. Slots below kLocalEdges are edges,
-// 3 * (x + 8 * (y + 8 * z)) + axis for the edge's min sample (x, y, z) in the owner brick; slots
-// from kLocalEdges on are the chunk's centroid vertices. Slots are stable while the owner's
-// vertex numbering changes, so a chunk stays valid when only its neighbours are re-meshed;
-// assembly maps slots to vertices.
-constexpr int kOwnerShift = 16;
-constexpr uint32_t kSlotMask = (1u << kOwnerShift) - 1u;
+constexpr int kLayerSlots = 3 * kB * kB * 3;      // edges on a brick's three min-side layers
+
+// A triangle corner in a chunk is a reference: bits 29-31 hold the step from the chunk's brick
+// to the brick owning the vertex (bit 0: +x, bit 1: +y, bit 2: +z; cubes reach one sample into
+// those neighbours).
+// - Step 0: bits 0-28 are the vertex's index in the chunk itself, resolved while meshing.
+// - Otherwise the vertex lies on the owner's x = 0, y = 0 or z = 0 sample layer and bits 0-28
+//   are its layer slot (layerSlot below), looked up in the owner's layer map at assembly. Slots
+//   depend only on the edge, so a chunk stays valid when a neighbour alone is re-meshed and
+//   renumbers its vertices.
+constexpr int kOwnerShift = 29;
+constexpr uint32_t kIndexMask = (1u << kOwnerShift) - 1u;
+
+// Layer slot of the edge from owner-local sample (x, y, z) along `axis`, where at least one of
+// x, y, z is 0: the x = 0 layer first, then y = 0, then z = 0.
+inline int layerSlot(int x, int y, int z, int axis) {
+    if (x == 0) return 3 * (y + kB * z) + axis;
+    if (y == 0) return 3 * kB * kB + 3 * (x + kB * z) + axis;
+    return 6 * kB * kB + 3 * (x + kB * y) + axis;
+}
 
 // Per cube edge: min-corner offset and axis (see marching_cubes_table.h numbering).
 struct EdgeInfo {
@@ -151,12 +162,13 @@ void marchingCubes(const ScalarGrid& phi, TriMesh* mesh) {
 }
 
 // Meshes one brick into its chunk: vertices on its owned crossed edges in (z, y, axis, x) order,
-// then the triangles of its owned cubes with mixed corners, then centroid vertices. Reads phi
-// only and writes only this brick's chunk.
+// then the triangles of its owned cubes with mixed corners, with centroid vertices appended as
+// they come. Reads phi only and writes only this brick's chunk.
 void BrickMesher::meshBrick(const ScalarGrid& phi, int64_t brick) {
     const Field f(phi);
     Chunk& chunk = mChunks[size_t(brick)];
-    chunk.vertexCount = chunk.edgeVertexCount = chunk.refCount = 0;
+    chunk.vertexCount = chunk.refCount = 0;
+    uint16_t localVertex[kLocalEdges];  // local edge id -> vertex; valid on crossed edges only
     uint16_t rows[kSpan][kSpan];  // [z][y], bit x: sample lo + (x, y, z) inside
     const Vec3i lo = mBricks.brickCoord(brick) * kB;
     const Vec3i span = glm::min(f.n - lo, Vec3i(kSpan));  // samples read per axis
@@ -173,7 +185,7 @@ void BrickMesher::meshBrick(const ScalarGrid& phi, int64_t brick) {
         }
     if (!anyInside || !anyOutside) return;  // one sign everywhere: no surface here
 
-    if (chunk.edgeVertex.size() < size_t(kLocalEdges)) chunk.edgeVertex.assign(kLocalEdges, 0);
+    if (chunk.layerVertex.empty()) chunk.layerVertex.assign(kLayerSlots, 0);
     // Normals read one sample beyond the cubes on each side.
     const bool interior = lo.x >= 1 && lo.y >= 1 && lo.z >= 1 && lo.x + kSpan < f.n.x &&
                           lo.y + kSpan < f.n.y && lo.z + kSpan < f.n.z;
@@ -184,7 +196,9 @@ void BrickMesher::meshBrick(const ScalarGrid& phi, int64_t brick) {
         while (bits) {
             const int x = lowestBit(bits);
             bits &= bits - 1;
-            chunk.edgeVertex[size_t(3 * (x + kB * (y + kB * z)) + axis)] = uint16_t(count);
+            localVertex[3 * (x + kB * (y + kB * z)) + axis] = uint16_t(count);
+            if (x == 0 || y == 0 || z == 0)
+                chunk.layerVertex[size_t(layerSlot(x, y, z, axis))] = uint16_t(count);
             if (interior)
                 f.edgeVertex<true>(lo.x + x, lo.y + y, lo.z + z, axis, &chunk.positions[count],
                                    &chunk.normals[count]);
@@ -206,7 +220,7 @@ void BrickMesher::meshBrick(const ScalarGrid& phi, int64_t brick) {
             if (y + 1 < span.y) addVertices((r ^ rows[z][y + 1]) & ownedMask, y, z, 1);
             if (z + 1 < span.z) addVertices((r ^ rows[z + 1][y]) & ownedMask, y, z, 2);
         }
-    chunk.vertexCount = chunk.edgeVertexCount = count;
+    chunk.vertexCount = count;
 
     const Vec3i cubes = glm::min(owned, span - 1);
     if (cubes.x < 1 || cubes.y < 1 || cubes.z < 1) return;
@@ -267,12 +281,7 @@ void BrickMesher::meshBrick(const ScalarGrid& phi, int64_t brick) {
                         chunk.normals.resize(chunk.positions.size());
                     }
                     const float len = glm::length(sumN);
-                    const uint32_t slot =
-                        uint32_t(kLocalEdges) + (chunk.vertexCount - chunk.edgeVertexCount);
-                    if (slot >= chunk.edgeVertex.size()) chunk.edgeVertex.resize(2 * slot);
-                    CORRODE_ASSERT(slot <= kSlotMask, "too many centroid vertices in a brick");
-                    chunk.edgeVertex[slot] = uint16_t(chunk.vertexCount);
-                    centroid[c] = slot;
+                    centroid[c] = chunk.vertexCount;
                     chunk.positions[chunk.vertexCount] = sumP / float(loopSize);
                     chunk.normals[chunk.vertexCount] = len > 1e-20f ? sumN / len : Vec3(0, 1, 0);
                     ++chunk.vertexCount;
@@ -285,13 +294,16 @@ void BrickMesher::meshBrick(const ScalarGrid& phi, int64_t brick) {
                     if (slot >= mc::kCentroidSlot) {
                         out[s] = centroid[slot - mc::kCentroidSlot];
                     } else if (inside) {  // every edge of this cube is owned by this brick
-                        out[s] = uint32_t(base + edges[slot].localDelta);
+                        out[s] = localVertex[base + edges[slot].localDelta];
                     } else {
                         const EdgeInfo& e = edges[slot];
                         const int ex = x + e.dx, ey = y + e.dy, ez = z + e.dz;  // in [0, 8]
                         const int o = (ex >> 3) | ((ey >> 3) << 1) | ((ez >> 3) << 2);
-                        const int local = 3 * ((ex & 7) + kB * ((ey & 7) + kB * (ez & 7))) + e.axis;
-                        out[s] = (uint32_t(o) << kOwnerShift) | uint32_t(local);
+                        if (o == 0)
+                            out[s] = localVertex[3 * (ex + kB * (ey + kB * ez)) + e.axis];
+                        else
+                            out[s] = (uint32_t(o) << kOwnerShift) |
+                                     uint32_t(layerSlot(ex & 7, ey & 7, ez & 7, e.axis));
                     }
                 }
             }
@@ -353,7 +365,7 @@ void BrickMesher::rebuildAll(const ScalarGrid& phi) {
 
 void BrickMesher::emptyChunk(int64_t brick) {
     Chunk& c = mChunks[size_t(brick)];
-    c.vertexCount = c.edgeVertexCount = c.refCount = 0;
+    c.vertexCount = c.refCount = 0;
 }
 
 void BrickMesher::rebuildMarked(const ScalarGrid& phi, const BrickMask* active) {
@@ -440,27 +452,34 @@ void BrickMesher::assemble() {
             std::copy_n(c.positions.begin(), c.vertexCount, mMesh.positions.begin() + v0);
             std::copy_n(c.normals.begin(), c.vertexCount, mMesh.normals.begin() + v0);
             if (c.refCount == 0) continue;
-            // Edge map and first mesh index of each owner this chunk can reference; owners past
-            // the grid's +x/+y/+z end are never referenced.
+            // Layer map and first mesh index of each neighbour this chunk can reference; owners
+            // past the grid's +x/+y/+z end are never referenced.
             const Vec3i bc = mBricks.brickCoord(b);
-            const uint16_t* map[8];
+            const uint16_t* layer[8];
             uint32_t first[8];
-            for (int o = 0; o < 8; ++o) {
+            first[0] = uint32_t(v0);
+            layer[0] = nullptr;
+            for (int o = 1; o < 8; ++o) {
                 const Vec3i oc = bc + Vec3i(o & 1, (o >> 1) & 1, (o >> 2) & 1);
-                map[o] = nullptr;
+                layer[o] = nullptr;
                 first[o] = 0;
                 if (oc.x >= nb.x || oc.y >= nb.y || oc.z >= nb.z) continue;
                 const int64_t owner = mBricks.brickIndex(oc.x, oc.y, oc.z);
                 if (mCounts[size_t(owner)].vertices == 0) continue;
-                map[o] = mChunks[size_t(owner)].edgeVertex.data();
+                layer[o] = mChunks[size_t(owner)].layerVertex.data();
                 first[o] = uint32_t(mVertexStart[size_t(owner)]);
             }
             uint32_t* out = mMesh.indices.data() + mIndexStart[size_t(b)];
             const uint32_t* refs = c.refs.data();
             for (uint32_t i = 0; i < c.refCount; ++i) {
-                const uint32_t o = refs[i] >> kOwnerShift;
-                CORRODE_ASSERT(map[o] != nullptr, "edge vertex owned by a meshed brick");
-                out[i] = first[o] + map[o][refs[i] & kSlotMask];
+                const uint32_t ref = refs[i];
+                const uint32_t o = ref >> kOwnerShift;
+                if (o == 0) {
+                    out[i] = first[0] + ref;
+                } else {
+                    CORRODE_ASSERT(layer[o] != nullptr, "edge vertex owned by a meshed brick");
+                    out[i] = first[o] + layer[o][ref & kIndexMask];
+                }
             }
         }
     });

@@ -91,10 +91,10 @@ private:
     struct Chunk {
         std::vector<Vec3> positions;      // owned edge vertices, then centroid vertices
         std::vector<Vec3> normals;
-        std::vector<uint32_t> refs;       // 3 per triangle: owner brick step << 16 | map slot
-        std::vector<uint16_t> edgeVertex; // map slot (local edge id, or centroid) -> vertex
+        std::vector<uint32_t> refs;        // 3 per triangle: own vertex, or neighbour's layer slot
+        std::vector<uint16_t> layerVertex; // layer slot -> vertex, for edges on the brick's
+                                           // x/y/z = 0 sample layers that neighbours reference
         uint32_t vertexCount = 0;
-        uint32_t edgeVertexCount = 0;
         uint32_t refCount = 0;
     };
     void prepare(const ScalarGrid& phi);
