@@ -41,9 +41,10 @@ void marchingCubes(const ScalarGrid& phi, TriMesh* mesh);
 // Runtime settings, read on every update.
 struct BrickMesherSettings {
     // update(LevelSet*) only: rebuild a brick as empty, without reading phi, when neither it nor
-    // its +x/+y/+z neighbours (every brick whose samples its cubes read) is Active. Relies on the
-    // LevelSet contract that no sign change lies outside Active bricks (checkLevelSet reports
-    // "stale Active flags" otherwise); builds without NDEBUG verify every skipped brick.
+    // its +x/+y/+z neighbours (every brick whose samples its cubes read) is Active. Exact for a
+    // healthy level set (checkLevelSet): every sign change has an end in the band (no "wrong
+    // clamping") and band cells lie in Active bricks (no "stale Active flags"), so a crossed
+    // edge always touches an Active brick. Builds without NDEBUG verify every skipped brick.
     bool skipInactiveBricks = true;
 };
 

@@ -148,7 +148,7 @@ TEST(MarchingCubes, SphereIsClosedWithAnalyticAreaAndVolume) {
     EXPECT_EQ(t.eulerCharacteristic(), 2);
     EXPECT_EQ(test::countNonManifoldVertices(m), 0);
     // Brief's bound of 1%. The flat facets of an exact SDF's zero set deviate from the sphere by
-    // O(h^2 / r), i.e. (1/20)^2-order relative errors; measured about 0.2% here.
+    // O(h^2 / r), i.e. (1/20)^2-order relative errors; measured -0.08% (area), -0.15% (volume).
     const double area = 4.0 * kPi * r * r, volume = 4.0 / 3.0 * kPi * r * r * r;
     EXPECT_NEAR(computeArea(m), area, 0.01 * area);
     EXPECT_NEAR(computeEnclosedVolume(m), volume, 0.01 * volume);
@@ -193,7 +193,8 @@ TEST(MarchingCubes, TorusHasGenusOne) {
     const MeshTopology t = computeTopology(m);
     EXPECT_TRUE(t.closedAndOriented());
     EXPECT_EQ(t.eulerCharacteristic(), 0);
-    // Pappus: 2 pi^2 R r^2. Same O((h/r)^2) facet error as the sphere, with r = 5 cells: 2%.
+    // Pappus: 2 pi^2 R r^2. Same O((h/r)^2) facet error as the sphere, with r = 5 cells: 2%
+    // (measured -0.8%).
     const double exact = 2.0 * kPi * kPi * 14.0 * 25.0;
     EXPECT_NEAR(computeEnclosedVolume(m), exact, 0.02 * exact);
 }
@@ -201,7 +202,8 @@ TEST(MarchingCubes, TorusHasGenusOne) {
 TEST(MarchingCubes, BoxIsClosedWithNearExactVolume) {
     // Box faces halfway between sample planes; its 12 edges and 8 corners are chamfered by the
     // linear interpolation, which removes at most about h^2 / 2 of cross-section per unit edge
-    // length: 12 * 20 * 0.5 = 120 cells^3 of 20 * 16 * 12 = 3840, i.e. about 3%.
+    // length: 4 * (20 + 16 + 12) * 0.5 = 96 cells^3 of 20 * 16 * 12 = 3840, i.e. 2.5%; bound 3%
+    // (measured -0.6%).
     const Vec3 half(10.0f, 8.0f, 6.0f);
     const LevelSet ls = makeLevelSet(Vec3i(32), 1.0f, test::boxSdf(Vec3(16.0f), half));
     TriMesh m;
