@@ -50,6 +50,9 @@ Moments accumulate(const LevelSet& ls, const ScalarGrid* density, VolumeMethod m
                 for (int j = 0; j < s.size.y; ++j) {
                     const double y = double(s.origin.y) + (j + 0.5) * h - ref.y;
                     const int64_t row = ls.phi.index(0, j, k);
+                    // Row sums of w, w rho, w rho x, w rho x^2; y and z are constant along the
+                    // row, so the other moments follow from these.
+                    double sw = 0.0, s0 = 0.0, s1 = 0.0, s2 = 0.0;
                     for (int i = 0; i < s.size.x; ++i) {
                         const float phi = ls.phi[row + i];
                         if (phi < 0.0f) ++acc.inside;
@@ -57,26 +60,30 @@ Moments accumulate(const LevelSet& ls, const ScalarGrid* density, VolumeMethod m
                         float w;
                         if (subCell) {
                             if (phi >= eps) continue;
-                            w = cellOccupancy(phi, hf);
+                            w = phi <= -eps ? 1.0f : cellOccupancy(phi, hf);
                         } else {
                             if (phi >= 0.0f) continue;
                             w = 1.0f;
                         }
-                        acc.weight += w;
+                        sw += w;
                         if (!kWithDensity) continue;
                         const double m = double(w) * double((*density)[row + i]);
                         const double x = double(s.origin.x) + (i + 0.5) * h - ref.x;
-                        acc.mass += m;
-                        acc.mx += m * x;
-                        acc.my += m * y;
-                        acc.mz += m * z;
-                        acc.sxx += m * x * x;
-                        acc.syy += m * y * y;
-                        acc.szz += m * z * z;
-                        acc.sxy += m * x * y;
-                        acc.sxz += m * x * z;
-                        acc.syz += m * y * z;
+                        s0 += m;
+                        s1 += m * x;
+                        s2 += m * x * x;
                     }
+                    acc.weight += sw;
+                    acc.mass += s0;
+                    acc.mx += s1;
+                    acc.my += y * s0;
+                    acc.mz += z * s0;
+                    acc.sxx += s2;
+                    acc.syy += y * y * s0;
+                    acc.szz += z * z * s0;
+                    acc.sxy += y * s1;
+                    acc.sxz += z * s1;
+                    acc.syz += y * z * s0;
                 }
             }
             return acc;
