@@ -3,6 +3,7 @@
 // into the background with distance.
 in vec3 vWorldPos;
 in vec3 vNormal;
+in vec2 vFields;
 
 uniform vec3 uColor;
 uniform vec3 uEye;
@@ -17,7 +18,8 @@ void main() {
     vec3 n = normalize(vNormal);
     vec3 v = normalize(uEye - vWorldPos);
     if (dot(n, v) < 0.0) n = -n;  // two-sided lighting for open or inverted surfaces
-    vec3 base = uColor;
+    // Fresh metal -> dark green-brown acid stain -> orange-white heat glow.
+    vec3 base = mix(uColor, vec3(0.16, 0.22, 0.08), 0.85 * vFields.x);
     if (uChecker == 1) {
         vec2 cell = floor(vWorldPos.xz / 0.5);
         float c = mod(cell.x + cell.y, 2.0);
@@ -30,6 +32,7 @@ void main() {
     vec3 ambient = base * mix(vec3(0.10, 0.09, 0.08), vec3(0.22, 0.25, 0.30), hemi);
     vec3 color = ambient + base * diffuse * vec3(1.0, 0.97, 0.92) + vec3(spec);
     color += uEmissive;
+    color += vec3(1.0, 0.35, 0.08) * 2.0 * vFields.y * vFields.y;  // heat glow
     vec3 display = pow(color, vec3(1.0 / 2.2));
     if (uChecker == 1) {  // fade into the clear colour, which is already a display value
         float fade = smoothstep(3.0, 6.0, length(vWorldPos.xz));

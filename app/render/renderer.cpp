@@ -2,6 +2,7 @@
 
 #include <glad/gl.h>
 
+#include <algorithm>
 #include <vector>
 
 #include "mesh/primitive_mesh.h"
@@ -9,13 +10,14 @@
 namespace corrode {
 
 struct Renderer::GpuMesh {
-    GLuint vao = 0, vbo = 0, ebo = 0;
+    GLuint vao = 0, vbo = 0, ebo = 0, fieldVbo = 0;
     GLsizei indexCount = 0;
     uint64_t version = ~uint64_t(0);
     ~GpuMesh() {
         if (vao) glDeleteVertexArrays(1, &vao);
         if (vbo) glDeleteBuffers(1, &vbo);
         if (ebo) glDeleteBuffers(1, &ebo);
+        if (fieldVbo) glDeleteBuffers(1, &fieldVbo);
     }
     void set(const TriMesh& m) {
         if (!vao) {
@@ -29,6 +31,12 @@ struct Renderer::GpuMesh {
                 glVertexArrayAttribFormat(vao, a, 3, GL_FLOAT, GL_FALSE, a * 3 * sizeof(float));
                 glVertexArrayAttribBinding(vao, a, 0);
             }
+            // Attribute 2: per-vertex surface fields (acid stain, heat glow) in [0, 1].
+            glCreateBuffers(1, &fieldVbo);
+            glVertexArrayVertexBuffer(vao, 1, fieldVbo, 0, sizeof(float) * 2);
+            glEnableVertexArrayAttrib(vao, 2);
+            glVertexArrayAttribFormat(vao, 2, 2, GL_FLOAT, GL_FALSE, 0);
+            glVertexArrayAttribBinding(vao, 2, 1);
         }
         std::vector<float> interleaved(m.positions.size() * 6);
         for (size_t i = 0; i < m.positions.size(); ++i) {
@@ -43,7 +51,20 @@ struct Renderer::GpuMesh {
         glNamedBufferData(ebo, GLsizeiptr(m.indices.size() * sizeof(uint32_t)),
                           m.indices.empty() ? nullptr : m.indices.data(), GL_DYNAMIC_DRAW);
         indexCount = GLsizei(m.indices.size());
+        vertexCount = m.positions.size();
+        setFields(nullptr);
     }
+    // fields: 2 floats per vertex, or null for none (zeros).
+    void setFields(const float* fields) {
+        std::vector<float> zeros;
+        if (!fields) {
+            zeros.assign(vertexCount * 2, 0.0f);
+            fields = zeros.data();
+        }
+        glNamedBufferData(fieldVbo, GLsizeiptr(vertexCount * 2 * sizeof(float)),
+                          vertexCount ? fields : nullptr, GL_DYNAMIC_DRAW);
+    }
+    size_t vertexCount = 0;
 };
 
 Renderer::Renderer() = default;
@@ -64,9 +85,24 @@ std::string Renderer::init() {
 }
 
 void Renderer::upload(const Body& body, GpuMesh* gpu) {
-    if (gpu->version == body.meshVersion) return;
-    gpu->set(body.mesh());
-    gpu->version = body.meshVersion;
+    if (gpu->version != body.meshVersion) {
+        gpu->set(body.mesh());
+        gpu->version = body.meshVersion;
+    }
+    // Surface colour from the chemical grids: acid stain and heat glow at each vertex.
+    if (body.ledger.total.acidDeposited <= 0.0 || body.chem.acid.cellCount() == 0) return;
+    const TriMesh& m = body.mesh();
+    mFieldScratch.resize(m.positions.size() * 2);
+    const float ambient = settings.ambientTemperature;
+    for (size_t i = 0; i < m.positions.size(); ++i) {
+        // Acid lives in the film just outside the surface: sample half a cell out.
+        const Vec3 p = m.positions[i] + m.normals[i] * (0.5f * body.levelSet.spacing());
+        const float acid = body.chem.acid.sample(p);
+        const float temp = body.chem.temperature.sample(m.positions[i]);
+        mFieldScratch[i * 2] = std::min(1.0f, acid / settings.acidStainConcentration);
+        mFieldScratch[i * 2 + 1] = std::clamp((temp - ambient) / settings.glowTemperatureRise, 0.0f, 1.0f);
+    }
+    gpu->setFields(mFieldScratch.data());
 }
 
 void Renderer::drawMesh(const GpuMesh& mesh, const glm::mat4& model, const glm::vec3& color,

@@ -21,6 +21,9 @@ struct RenderSettings {
     float groundHalfSize = 6.0f;                 // metres
     bool wireframe = false;
     glm::vec3 acidGlow{0.45f, 1.0f, 0.2f};       // emitted colour of acid droplets
+    float acidStainConcentration = 200.0f;       // mol/m^3 of [HCl] that shows a full stain
+    float ambientTemperature = 293.15f;          // K, no glow at or below it
+    float glowTemperatureRise = 60.0f;           // K above ambient for a full heat glow
 };
 
 class Renderer {
@@ -47,6 +50,7 @@ private:
     std::unique_ptr<GpuMesh> mGround;
     std::unique_ptr<GpuMesh> mDroplet;
     std::map<BodyId, std::unique_ptr<GpuMesh>> mBodies;
+    std::vector<float> mFieldScratch;
 };
 
 }  // namespace corrode
