@@ -226,11 +226,11 @@ void RigidSolver::detect(const RigidSettings& settings, float dt,
     stats->pairsOverlapping = int(mPairs.size());
 
     // Narrow phase: one output buffer per pair, so the result does not depend on threads.
-    if (mPairCandidates.size() < mPairs.size()) mPairCandidates.resize(mPairs.size());
+    if (mPairScratch.size() < mPairs.size()) mPairScratch.resize(mPairs.size());
     if (mPairContacts.size() < mPairs.size()) mPairContacts.resize(mPairs.size());
     parallelFor(0, int64_t(mPairs.size()), 1, [&](int64_t p0, int64_t p1) {
         for (int64_t p = p0; p < p1; ++p)
-            detectPair(settings, shapes, bs, mPairs[size_t(p)], &mPairCandidates[size_t(p)],
+            detectPair(settings, shapes, bs, mPairs[size_t(p)], &mPairScratch[size_t(p)],
                        &mPairContacts[size_t(p)]);
     });
 
@@ -239,7 +239,7 @@ void RigidSolver::detect(const RigidSettings& settings, float dt,
     mContacts.clear();
     for (size_t p = 0; p < mPairs.size(); ++p) {
         const Pair& pair = mPairs[p];
-        stats->candidatePoints += int(mPairCandidates[p].size());
+        stats->candidatePoints += int(mPairScratch[p].candidates.size());
         const std::vector<RigidContact>& cs = mPairContacts[p];
         if (cs.empty()) continue;
         if (pair.b != kGround) {
@@ -268,8 +268,8 @@ void RigidSolver::detect(const RigidSettings& settings, float dt,
 
 void RigidSolver::detectPair(const RigidSettings& settings, const std::vector<RigidShape>& shapes,
                              const std::vector<RigidBody>& bodies, const Pair& pair,
-                             std::vector<Candidate>* candidates,
-                             std::vector<RigidContact>* out) const {
+                             PairScratch* scratch, std::vector<RigidContact>* out) const {
+    std::vector<Candidate>* candidates = &scratch->candidates;
     candidates->clear();
     out->clear();
     const RigidBody& a = bodies[size_t(pair.a)];
@@ -328,22 +328,29 @@ void RigidSolver::detectPair(const RigidSettings& settings, const std::vector<Ri
                     continue;  // outside the grid: no contact
                 const float phi = grid.sample(q);
                 if (!(phi < phiLimit)) continue;
-                // Normal: the field's gradient, blended with the point owner's own surface
-                // normal. Either gradient is shorter than 1 near an edge or corner of its solid,
-                // where its direction is ambiguous (a point on A's face over B's edge would be
-                // pushed sideways); each is weighted by how close to unit length it is, so a face
-                // normal wins over an edge's, and coincident edges average to their bisector.
+                // Normal: the field's gradient. It is shorter than 1 near an edge or corner of
+                // the solid (central differences straddle the kink), where its direction is
+                // ambiguous (a point on P's face over F's edge would be pushed sideways). There it
+                // is blended with the point owner's own surface normal, each weighted by how close
+                // to unit length it is (w = 0 at |g| <= 0.86, about an edge's, 1 at |g| >= 0.96),
+                // so a face normal wins over an edge's and coincident edges give their bisector.
                 const Vec3 gF = fb.pose.dirToWorld(gradient(grid, q));
-                const Vec3 gP = ps.phi ? pb.pose.dirToWorld(gradient(*ps.phi, p)) : Vec3(0.0f);
-                const float lenF = glm::length(gF), lenP = glm::length(gP);
+                const float lenF = glm::length(gF);
                 if (!(lenF > 0.1f)) continue;  // clamped or medial-axis region: no usable normal
+                Vec3 nF = gF / lenF;  // out of F, towards P
                 const float wF = std::clamp((lenF - 0.86f) * 10.0f, 0.0f, 1.0f);
-                const float wP = lenP > 0.1f ? std::clamp((lenP - 0.86f) * 10.0f, 0.0f, 1.0f) : 0.0f;
-                Vec3 nSum = wF + wP > 0.0f ? wF * gF / lenF - (lenP > 0.1f ? wP * gP / lenP : Vec3(0.0f))
-                                           : gF / lenF - (lenP > 0.1f ? gP / lenP : Vec3(0.0f));
-                const float nLen = glm::length(nSum);
-                if (!(nLen > 1e-3f)) continue;
-                const Vec3 nF = nSum / nLen;  // out of F, towards P
+                if (wF < 1.0f && ps.phi) {  // F's normal is ambiguous here: ask P's surface
+                    const Vec3 gP = pb.pose.dirToWorld(gradient(*ps.phi, p));
+                    const float lenP = glm::length(gP);
+                    if (lenP > 0.1f) {
+                        float wP = std::clamp((lenP - 0.86f) * 10.0f, 0.0f, 1.0f);
+                        float wFF = wF;
+                        if (wFF + wP <= 0.0f) wFF = wP = 1.0f;  // both ambiguous: the bisector
+                        const Vec3 blend = wFF * nF - wP * gP / lenP;
+                        const float len = glm::length(blend);
+                        if (len > 1e-3f) nF = blend / len;
+                    }
+                }
                 const float s = phi * fb.pose.scale;             // m, world
                 const Vec3 w = pb.pose.toWorld(p);
                 // Normal from B to A; the contact point is midway between P's point and F's
@@ -380,7 +387,8 @@ void RigidSolver::detectPair(const RigidSettings& settings, const std::vector<Ri
         return 1.0f / (1.0f + e * e);
     };
     auto planar = [&](const Vec3& d) { return d - n0 * glm::dot(d, n0); };
-    std::vector<size_t> kept;  // small: at most maxContacts
+    std::vector<size_t>& kept = scratch->kept;  // at most maxContacts
+    kept.clear();
     kept.push_back(first);
     auto argmax = [&](auto score) {
         float best = 0.0f;
@@ -420,7 +428,8 @@ void RigidSolver::detectPair(const RigidSettings& settings, const std::vector<Ri
         }
     }
     if (int(kept.size()) < maxContacts && kept.size() >= 4) {
-        std::vector<float> dist2(cands.size(), std::numeric_limits<float>::max());
+        std::vector<float>& dist2 = scratch->dist2;
+        dist2.assign(cands.size(), std::numeric_limits<float>::max());
         for (size_t k = 0; k < cands.size(); ++k)
             for (size_t j : kept) {
                 const Vec3 d = planar(cands[k].point - cands[j].point);

@@ -165,9 +165,14 @@ private:
 
     void detect(const RigidSettings& settings, float dt, const std::vector<RigidShape>& shapes,
                 std::vector<RigidBody>* bodies, RigidStats* stats);
+    struct PairScratch {  // reused between steps: no allocation once warmed up
+        std::vector<Candidate> candidates;
+        std::vector<float> dist2;
+        std::vector<size_t> kept;
+    };
     void detectPair(const RigidSettings& settings, const std::vector<RigidShape>& shapes,
-                    const std::vector<RigidBody>& bodies, const Pair& pair,
-                    std::vector<Candidate>* candidates, std::vector<RigidContact>* out) const;
+                    const std::vector<RigidBody>& bodies, const Pair& pair, PairScratch* scratch,
+                    std::vector<RigidContact>* out) const;
     void prepareContacts(const RigidSettings& settings, float h,
                          const std::vector<RigidBody>& bodies, RigidStats* stats);
     void integrateVelocities(const RigidSettings& settings, float h, const Vec3& gravity,
@@ -182,7 +187,7 @@ private:
     std::vector<SolverBody> mSolverBodies;
     std::vector<Vec3> mWorldMin, mWorldMax;  // per body, m
     std::vector<Pair> mPairs;
-    std::vector<std::vector<Candidate>> mPairCandidates;  // per pair scratch
+    std::vector<PairScratch> mPairScratch;                 // per pair
     std::vector<std::vector<RigidContact>> mPairContacts;  // per pair, reduced
     std::vector<RigidContact> mContacts;
     std::vector<CachedImpulse> mCache;  // last step's impulses, sorted by pair (a, b)

@@ -174,6 +174,32 @@ TEST(Contact, BoxDroppedOnStaticBoxRestsOnTop) {
     EXPECT_NEAR(b.worldCom().z, 0.05f, 0.1f * box.spacing);
 }
 
+TEST(Contact, StackOfThreeDynamicBoxesSettles) {
+    // Dynamic on dynamic on dynamic on the ground (SDF-vs-SDF contacts between boxes), aligned and
+    // with every other box shifted by half a cell: the stack stands, neither sinks past the slop
+    // per contact nor drifts, and falls asleep.
+    const TestBox box(Vec3(0.0f), Vec3(0.1f, 0.07f, 0.08f), 0.02f);
+    const std::vector<RigidShape> shapes(3, box.shape());
+    RigidSettings settings;
+    for (float shift : {0.0f, 0.5f * box.spacing}) {
+        std::vector<RigidBody> bodies;
+        for (int k = 0; k < 3; ++k)
+            bodies.push_back(box.body(kDensity, Vec3(shift * float(k % 2), 0.07f + 0.14f * float(k), 0.0f)));
+        const std::vector<RigidBody> start = bodies;
+        RigidSolver solver;
+        for (int n = 0; n < 240; ++n)
+            solver.step(settings, 1.0f / 60.0f, kGravity, shapes, &bodies, nullptr);
+        for (int k = 0; k < 3; ++k) {
+            const Vec3 d = bodies[k].worldCom() - start[k].worldCom();
+            EXPECT_TRUE(bodies[k].sleeping) << "box " << k << " shift " << shift;
+            // Each of the k + 1 contacts below may sit up to the slop deep.
+            EXPECT_GT(d.y, -float(k + 1) * settings.slop - 1e-4f) << "box " << k;
+            EXPECT_LT(d.y, 1e-4f);
+            EXPECT_LT(std::hypot(d.x, d.z), 0.1f * box.spacing) << "box " << k << " shift " << shift;
+        }
+    }
+}
+
 TEST(RigidSolver, TorqueFreeSpinConservesAngularMomentum) {
     // No gravity, no contacts. About a principal axis w x I w = 0, so the implicit gyroscopic
     // step leaves w and L = R I R^T w unchanged; off-axis the implicit step may only lose energy.
