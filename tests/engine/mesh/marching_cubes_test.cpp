@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <random>
 
@@ -157,6 +159,34 @@ TEST(MarchingCubes, SphereIsClosedWithAnalyticAreaAndVolume) {
         // at most about h^2 / (8 r) = h / 160; 0.02 h leaves room for float rounding.
         ASSERT_NEAR(glm::length(p - c), r, 0.02f * h);
     }
+}
+
+TEST(MarchingCubes, EachCrossedEdgeGivesOneSharedVertex) {
+    // Vertices live on grid edges and are shared by the (up to four) cubes around each edge: the
+    // vertex count equals the number of sample pairs with opposite signs, and no two vertices
+    // coincide. (A smooth sphere has no loop needing a centroid vertex.)
+    const LevelSet ls = makeLevelSet(Vec3i(40), 1.0f, test::sphereSdf(Vec3(19.6f, 20.3f, 20.1f), 15.0f));
+    int64_t crossed = 0;
+    const Vec3i n = ls.phi.size();
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i) {
+                const bool in = ls.phi.at(i, j, k) < 0.0f;
+                if (i + 1 < n.x) crossed += in != (ls.phi.at(i + 1, j, k) < 0.0f);
+                if (j + 1 < n.y) crossed += in != (ls.phi.at(i, j + 1, k) < 0.0f);
+                if (k + 1 < n.z) crossed += in != (ls.phi.at(i, j, k + 1) < 0.0f);
+            }
+    TriMesh m;
+    marchingCubes(ls.phi, &m);
+    EXPECT_EQ(int64_t(m.positions.size()), crossed);
+    std::vector<std::array<float, 3>> sorted;
+    for (const Vec3& p : m.positions) sorted.push_back({p.x, p.y, p.z});
+    std::sort(sorted.begin(), sorted.end());
+    EXPECT_EQ(std::adjacent_find(sorted.begin(), sorted.end()), sorted.end());
+    // Every vertex is used.
+    std::vector<int> uses(m.positions.size(), 0);
+    for (uint32_t i : m.indices) ++uses[i];
+    EXPECT_EQ(std::count(uses.begin(), uses.end(), 0), 0);
 }
 
 TEST(MarchingCubes, SphereNormalsAreUnitAndOutward) {
