@@ -1,7 +1,9 @@
 #pragma once
 // Rigid-body dynamics of the solids: gravity, contacts through the solids' signed distance fields
-// (Wojtan et al. 2007, 4.1), a static ground plane, sequential impulses with Coulomb friction and
-// restitution, position correction, sleeping.
+// (Wojtan et al. 2007, 4.1: the grids never move inside a body, the pose does), a static ground
+// plane, sub-stepped sequential impulses with Coulomb friction, restitution and soft position
+// correction, sleeping. The caller provides, per body, a RigidBody (pose, mass properties from
+// body/measures, material) and a RigidShape borrowing its phi grid and thinned surface points.
 //
 // One step (RigidSolver::step), in this order:
 //   1. detect    - pair overlap test on world boxes (all pairs, by index), then for each pair the
