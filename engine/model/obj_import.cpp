@@ -199,7 +199,7 @@ ObjResult loadObj(const std::string& path, ObjMesh* mesh) {
         return r;
     };
 
-    size_t pos = 0;
+    size_t pos = text.compare(0, 3, "\xEF\xBB\xBF") == 0 ? 3 : 0;  // skip a UTF-8 byte order mark
     int lineNo = 0;
     while (pos < text.size()) {
         size_t end = text.find('\n', pos);

@@ -139,7 +139,7 @@ TEST(ObjImport, IdenticalForOneAndTwoThreads) {
 }
 
 TEST(ObjImport, NegativeIndicesPolygonsAndSplitVertices) {
-    // The same cube written with negative indices only, as one quad per face with duplicated
+    // The same cube written with negative indices only (and Windows line ends), as one quad per face with duplicated
     // vertices per face (as exporters with per-face normals do): welding closes it.
     std::string text;
     const Vec3 v[8] = {{-.5f, -.5f, -.5f}, {.5f, -.5f, -.5f}, {.5f, .5f, -.5f}, {-.5f, .5f, -.5f},
@@ -152,9 +152,10 @@ TEST(ObjImport, NegativeIndicesPolygonsAndSplitVertices) {
             std::snprintf(line, sizeof line, "v %g %g %g\n", v[f[c]].x, v[f[c]].y, v[f[c]].z);
             text += line;
         }
-        text += "vn 0 0 1\nf -4//-1 -3//-1 -2//-1 -1//-1\n";
+        text += "vn 0 0 1\r\nf -4//-1 -3//-1 -2//-1 -1//-1\r\n";
     }
     ObjMesh mesh;
+    text = "\xEF\xBB\xBF# byte order mark and CRLF line ends are accepted\r\n" + text;
     const ObjResult r = loadObj(writeTemp("split_cube.obj", text), &mesh);
     ASSERT_TRUE(r.ok) << r.error;
     EXPECT_EQ(r.fileVertices, 24);
