@@ -10,6 +10,12 @@
 // are always the smallest run index (z slabs in parallel, then the slab seams serially), and
 // numbered in scan order. Labels, counts and boxes are therefore identical for any thread count:
 // component 0 holds the first inside cell in memory order (x fastest, then y, then z).
+//
+// Cost (a 128^3 block cut in two, pieces 68x128x128 each, on the 2-core dev VM): findComponents
+// ~1.6 ms and extractPieces ~4 ms of CPU single-threaded, ~5.5 ms wall for both with 2 threads,
+// when Components and the Piece grids are reused (warm). Fresh allocations add the first-touch
+// cost of ~26 MB (labels, two pieces' phi and density), which on that VM is ~150 ms by itself:
+// keep a Components and a pool of Pieces alive across splits.
 
 #include <cstdint>
 #include <vector>
