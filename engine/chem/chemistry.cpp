@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <limits>
 #include <sstream>
 
 #include "core/assert.h"
@@ -12,7 +14,9 @@ namespace {
 
 constexpr int64_t kGrain = 2;         // bricks per parallel chunk
 constexpr float kMaxAlpha = 0.16f;    // explicit 7-point diffusion is stable for D dt/h^2 <= 1/6
-constexpr float kSnapKelvin = 1e-4f;  // |T - ambient| below this snaps to ambient, so that
+constexpr float kSnapKelvin = 1e-4f;
+constexpr int kSpeedReachCells = 5;  // see the speed pass
+constexpr float kFloatMax = std::numeric_limits<float>::max();  // |T - ambient| below this snaps to ambient, so that
                                       // cooled bricks become exactly ambient and are skipped
 
 // Per-brick bits in ChemScratch::brickFlags. Invariant between calls: non-zero only for bricks
@@ -162,6 +166,9 @@ std::string validateChemistrySettings(const ChemistrySettings& s) {
     if (s.maxDiffusionSubsteps < 1 || s.maxDiffusionSubsteps > 1000)
         e << "ChemistrySettings.maxDiffusionSubsteps: expected [1, 1000], got "
           << s.maxDiffusionSubsteps << "\n";
+    if (!in(s.redistanceCells, 0.0f, 2.0f))
+        e << "ChemistrySettings.redistanceCells: expected cells in [0, 2], got "
+          << s.redistanceCells << "\n";
     return e.str();
 }
 
@@ -228,6 +235,8 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
         s.reacted.reset(shape, 0.0f);
         s.tmp.reset(shape, 0.0f);
         s.brickFlags.assign(size_t(brickCount), 0);
+        s.reactedBox.assign(size_t(brickCount), CellBox{});
+        s.speedBox.assign(size_t(brickCount), CellBox{});
         s.bricks.clear();
     }
 
@@ -237,6 +246,7 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
         if (s.brickFlags[size_t(b)] & kReacted) zeroBrick(mask, b, &s.reacted);
         if (!mask.active(b)) zeroBrick(mask, b, normalSpeed);
         s.brickFlags[size_t(b)] = 0;
+        s.speedBox[size_t(b)] = CellBox{};
     }
     s.bricks.clear();
     for (int64_t b = 0; b < brickCount; ++b)
@@ -257,32 +267,57 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
     std::vector<uint8_t>& flags = s.brickFlags;
 
     // 0. Per-brick flags, and repair of non-finite values (flagged, never thrown).
+    float* const acidData = acid.data().data();
+    float* const tempData = temp.data().data();
+    float* const gasData = withGas ? chem->gas.data().data() : nullptr;
     forBricks(s.bricks, mask, [&](int64_t slot, int64_t b, const Vec3i& lo, const Vec3i& hi) {
-        uint8_t f = 0;
-        bool repaired = false;
+        bool anyAcid = false, anyWarm = false, anyGas = false, bad = false;
+        const int len = hi.x - lo.x;
         for (int k = lo.z; k < hi.z; ++k)
-            for (int j = lo.y; j < hi.y; ++j)
-                for (int i = lo.x; i < hi.x; ++i) {
-                    const int64_t c = acid.index(i, j, k);
-                    float& a = acid[c];
-                    if (!std::isfinite(a) || a < 0.0f) {
-                        repaired |= !std::isfinite(a);
-                        a = 0.0f;
-                    }
-                    if (a > 0.0f) f |= kHasAcid;
-                    float& t = temp[c];
-                    if (!std::isfinite(t) || t <= 0.0f) {
-                        repaired = true;
-                        t = ta;
-                    }
-                    if (t != ta) f |= kWarm;
-                    if (withGas) {
-                        float& g = chem->gas[c];
-                        if (!std::isfinite(g) || g < 0.0f) g = 0.0f;
-                        if (g > 0.0f) f |= kHasGas;
+            for (int j = lo.y; j < hi.y; ++j) {
+                const int64_t row = acid.index(lo.x, j, k);
+                const float* a = acidData + row;
+                const float* t = tempData + row;
+                for (int x = 0; x < len; ++x) {
+                    anyAcid |= a[x] > 0.0f;
+                    anyWarm |= t[x] != ta;
+                    // NaN fails both comparisons, +-Inf the second.
+                    bad |= !(a[x] >= 0.0f && a[x] <= kFloatMax) | !(t[x] > 0.0f && t[x] <= kFloatMax);
+                }
+                if (gasData) {
+                    const float* g = gasData + row;
+                    for (int x = 0; x < len; ++x) {
+                        anyGas |= g[x] > 0.0f;
+                        bad |= !(g[x] >= 0.0f && g[x] <= kFloatMax);
                     }
                 }
-        flags[size_t(b)] = f;
+            }
+        bool repaired = false;
+        if (bad) {  // rare: repair, then recompute the flags of this brick
+            anyAcid = anyWarm = anyGas = false;
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j)
+                    for (int i = lo.x; i < hi.x; ++i) {
+                        const int64_t c = acid.index(i, j, k);
+                        float& a = acid[c];
+                        if (!(a >= 0.0f && a <= kFloatMax)) {
+                            repaired |= !std::isfinite(a);
+                            a = 0.0f;
+                        }
+                        float& t = temp[c];
+                        if (!(t > 0.0f && t <= kFloatMax)) {
+                            repaired = true;
+                            t = ta;
+                        }
+                        if (gasData && !(gasData[c] >= 0.0f && gasData[c] <= kFloatMax))
+                            gasData[c] = 0.0f;
+                        anyAcid |= a > 0.0f;
+                        anyWarm |= t != ta;
+                        anyGas |= gasData && gasData[c] > 0.0f;
+                    }
+        }
+        flags[size_t(b)] = uint8_t((anyAcid ? kHasAcid : 0) | (anyWarm ? kWarm : 0) |
+                                   (anyGas ? kHasGas : 0));
         s.slotRepaired[size_t(slot)] = repaired;
     });
     for (uint8_t r : s.slotRepaired) result.nonFinite |= r != 0;
@@ -386,16 +421,25 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
     forBricks(s.bricks, mask, [&](int64_t slot, int64_t b, const Vec3i& lo, const Vec3i& hi) {
         uint8_t& f = flags[size_t(b)];
         ChemTally& tally = s.partial[size_t(slot)];
+        CellBox& box = s.reactedBox[size_t(b)];
+        box = CellBox{};
         if (f & kHasAcid) {
+            bool anyAcid = false;
             for (int k = lo.z; k < hi.z; ++k)
                 for (int j = lo.y; j < hi.y; ++j)
                     for (int i = lo.x; i < hi.x; ++i) {
                         const int64_t c = acid.index(i, j, k);
                         const float a0 = acid[c];
-                        if (a0 <= 0.0f || !isAcidShell(phi[c], h)) continue;
+                        if (a0 <= 0.0f) continue;
+                        if (!isAcidShell(phi[c], h)) {
+                            anyAcid = true;  // acid off the film stays (carry moves it)
+                            continue;
+                        }
                         const float t = temp[c];
                         const float rate = arrA * std::exp(-arrB / t);   // k, eq 14 (1/s)
-                        const float a1 = a0 * std::exp(-2.0f * rate * dt);  // eq 16, exact
+                        float a1 = a0 * std::exp(-2.0f * rate * dt);  // eq 16, exact
+                        if (a1 < kAcidCutoff) a1 = 0.0f;  // the tail reacts completely
+                        anyAcid |= a1 > 0.0f;
                         if (a1 == a0) continue;
                         acid[c] = a1;
                         const double dAcid = (double(a0) - double(a1)) * cellVolume;  // mol HCl
@@ -411,7 +455,9 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
                         ++tally.reactingCells;
                         f |= kReacted | kWarm;
                         if (withGas) f |= kHasGas;
+                        box.add(i, j, k);
                     }
+            if (!anyAcid) f &= uint8_t(~kHasAcid);
         }
         if ((f & kWarm) && cooling != 1.0f) {
             bool warm = false;
@@ -447,25 +493,67 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
     //    F = (mass per area) / (rho dt)  (m/s): the surface recedes by the metal's volume.
     const float invDt = dt > 0.0f ? 1.0f / dt : 0.0f;
     const float floorDensity = material.density;
+    const float* const reacted = s.reacted.data().data();
+    float* const speedData = normalSpeed->data().data();
+    const float* const phiData = phi.data().data();
+    // Trilinear sample of `reacted` at continuous index coordinates q (cell centres at integers).
+    auto sampleReacted = [&](const Vec3& q) {
+        const Vec3 f = glm::floor(q);
+        const Vec3i c(f);
+        if (c.x < 0 || c.y < 0 || c.z < 0 || c.x + 1 >= n.x || c.y + 1 >= n.y || c.z + 1 >= n.z)
+            return s.reacted.sample(shape.origin + (q + 0.5f) * h);  // clamped at the border
+        const Vec3 t = q - f;
+        const float* p = reacted + (c.x + sy * c.y + sz * c.z);
+        const float c00 = p[0] + (p[1] - p[0]) * t.x;
+        const float c10 = p[sy] + (p[sy + 1] - p[sy]) * t.x;
+        const float c01 = p[sz] + (p[sz + 1] - p[sz]) * t.x;
+        const float c11 = p[sz + sy] + (p[sz + sy + 1] - p[sz + sy]) * t.x;
+        const float c0 = c00 + (c10 - c00) * t.y, c1 = c01 + (c11 - c01) * t.y;
+        return c0 + (c1 - c0) * t.z;
+    };
+    const Vec3i nb = mask.bricks();
     forBricks(s.bricks, mask, [&](int64_t slot, int64_t b, const Vec3i& lo, const Vec3i& hi) {
-        const bool near = nearFlag27(mask, flags, b, kReacted);
-        float maxF = 0.0f;
+        const int len = hi.x - lo.x;
         for (int k = lo.z; k < hi.z; ++k)
             for (int j = lo.y; j < hi.y; ++j)
-                for (int i = lo.x; i < hi.x; ++i) {
+                std::memset(speedData + phi.index(lo.x, j, k), 0, size_t(len) * sizeof(float));
+        s.partialSpeed[size_t(slot)] = 0.0f;
+        CellBox& fbox = s.speedBox[size_t(b)];
+        fbox = CellBox{};
+        // Cells whose normal column can reach a reacted cell: the reacted boxes of this brick
+        // and its neighbours, grown by the column's reach (2.5 h past the surface, plus the
+        // trilinear stencil and the interface cell's own offset: 5 cells), clipped to the brick.
+        CellBox work;
+        const Vec3i bc = mask.brickCoord(b);
+        for (int dz = -1; dz <= 1; ++dz)
+            for (int dy = -1; dy <= 1; ++dy)
+                for (int dx = -1; dx <= 1; ++dx) {
+                    const Vec3i q = bc + Vec3i(dx, dy, dz);
+                    if (q.x < 0 || q.y < 0 || q.z < 0 || q.x >= nb.x || q.y >= nb.y || q.z >= nb.z)
+                        continue;
+                    const int64_t nbI = mask.brickIndex(q.x, q.y, q.z);
+                    if (flags[size_t(nbI)] & kReacted) work.merge(s.reactedBox[size_t(nbI)]);
+                }
+        if (work.empty()) return;
+        work.lo = glm::max(work.lo - kSpeedReachCells, lo);
+        work.hi = glm::min(work.hi + kSpeedReachCells, hi);
+        float maxF = 0.0f;
+        for (int k = work.lo.z; k < work.hi.z; ++k)
+            for (int j = work.lo.y; j < work.hi.y; ++j)
+                for (int i = work.lo.x; i < work.hi.x; ++i) {
                     const int64_t c = phi.index(i, j, k);
                     float speed = 0.0f;
-                    const float p = phi[c];
-                    if (near && std::abs(p) < h) {
+                    const float p = phiData[c];
+                    if (std::abs(p) < h) {
                         Vec3 g = gradientAt(phi, i, j, k);
-                        const float len = glm::length(g);
-                        if (len > 1e-6f) {
-                            g /= len;
-                            const Vec3 x = shape.cellCenter(i, j, k);
+                        const float len2 = glm::dot(g, g);
+                        if (len2 > 1e-12f) {
+                            g *= 1.0f / std::sqrt(len2);
+                            const Vec3 q{float(i), float(j), float(k)};
                             float perArea = 0.0f;
                             for (int m = 0; m < 4; ++m) {
-                                const float along = (float(m) - 0.5f) * h - p;
-                                perArea += s.reacted.sample(x + along * g);
+                                const float along = float(m) - 0.5f - p / h;  // cells
+                                perArea += sampleReacted(q + along * g);
                             }
                             perArea *= h;  // kg/m^2
                             if (perArea > 0.0f) {
@@ -474,11 +562,22 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
                             }
                         }
                     }
-                    (*normalSpeed)[c] = speed;
-                    maxF = std::max(maxF, speed);
+                    if (speed > 0.0f) {
+                        speedData[c] = speed;
+                        maxF = std::max(maxF, speed);
+                        fbox.add(i, j, k);
+                    }
                 }
         s.partialSpeed[size_t(slot)] = maxF;
     });
+
+    // Brick lists for corrodeSolid: where acid or gas is, and where F was computed.
+    s.wetBricks.clear();
+    s.speedBricks.clear();
+    for (int64_t b : s.bricks) {
+        if (flags[size_t(b)] & (kHasAcid | kHasGas)) s.wetBricks.push_back(b);
+        if (!s.speedBox[size_t(b)].empty()) s.speedBricks.push_back(b);
+    }
 
     ChemTally stepTally;
     for (int64_t slot = 0; slot < slots; ++slot) {
@@ -583,13 +682,19 @@ double carryAcidWithInterface(const LevelSet& before, const LevelSet& after, Che
                    "before and after must have the same grid");
     thread_local ChemScratch localScratch;
     ChemScratch& s = scratch ? *scratch : localScratch;
+    s.carryBricks.clear();
+    for (int64_t b = 0; b < after.bricks.brickCount(); ++b)
+        if (before.bricks.active(b) || after.bricks.active(b)) s.carryBricks.push_back(b);
+    return carryAcidOnBricks(after, chem, &s);
+}
+
+double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* scratch) {
+    const GridShape& shape = after.shape();
+    CORRODE_ASSERT(chem->acid.shape() == shape, "acid grid must match the level set");
+    ChemScratch& s = *scratch;
     const bool withGas = chem->gas.cellCount() > 0;
     const float h = shape.spacing;
     const BrickMask& mask = after.bricks;
-
-    s.carryBricks.clear();
-    for (int64_t b = 0; b < mask.brickCount(); ++b)
-        if (before.bricks.active(b) || mask.active(b)) s.carryBricks.push_back(b);
     const int64_t slots = int64_t(s.carryBricks.size());
     s.carryCount.assign(size_t(slots) + 1, 0);
 

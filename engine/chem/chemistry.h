@@ -19,8 +19,10 @@
 //    lives only there: it diffuses between 6-adjacent shell cells (no flux into the solid, into
 //    liquid farther out, or past the grid border), it reacts there, and depositAcid() puts it
 //    there. Every shell cell that holds acid reacts with volume V = h^3: the paper's volumetric
-//    rate (13) applied to the film next to the metal. 1.5 h is the thinnest film that is
-//    6-connected along a surface of any orientation, so acid can spread along tilted surfaces.
+//    rate (13) applied to the film next to the metal. A film must be at least sqrt(2) h thick to
+//    stay 6-connected along a plane of every orientation (checked numerically; thinner films
+//    fall apart into diagonal-only pieces on tilted surfaces), so 1.5 h lets acid spread along
+//    any surface.
 //    The reaction rate per cell is k * (moles in the cell), so the total rate depends on how many
 //    moles sit on the surface, not on how many cells the film happens to span where it crosses
 //    the grid.
@@ -40,7 +42,7 @@
 //     F = (moles per area / [Mg]) / dt,  [Mg] = rho / molarMass         (paper: u = -(d[Mg]/dt) n)
 // F (m/s, > 0 removes material) is written on the interface cells (|phi| < h) for extendSpeed();
 // corrodeSolid() (chem/corrosion.h) then scales the extended speed so that the first-order mass
-// change  sum rho * delta_eps(phi) * h^3 * F * dt  equals the reacted mass, measures the real
+// change  sum rho * delta(phi) * h^3 * F * dt  equals the reacted mass, measures the real
 // change after advection and redistancing with sub-cell occupancy, and carries the (small)
 // difference into the next step ("mass debt", see ChemLedger). Denser metal thus recedes slower
 // for the same acid.
@@ -49,6 +51,7 @@
 #include <string>
 #include <vector>
 
+#include "body/measures.h"
 #include "core/math.h"
 #include "grid/grid3.h"
 #include "levelset/level_set.h"
@@ -63,21 +66,17 @@ constexpr double kGasPerMetal = 1.0;
 
 inline bool isAcidShell(float phi, float h) { return phi > 0.0f && phi <= kAcidShellCells * h; }
 
-// Sub-cell occupancy H(-phi) in [0, 1] with half-width eps = 1.5 h, Osher-Fedkiw's sin-smoothed
-// step (the same weight as body/measures.h VolumeMethod::SubCell), and its derivative
-// delta_eps = -dH/dphi (1/m): the surface area carried by a cell is delta_eps(phi) * h^3.
-constexpr float kOccupancyHalfWidthCells = 1.5f;
-inline float subCellOccupancy(float phi, float h) {
-    const float eps = kOccupancyHalfWidthCells * h;
-    if (phi <= -eps) return 1.0f;
-    if (phi >= eps) return 0.0f;
-    const float s = -phi / eps;
-    return 0.5f * (1.0f + s + std::sin(float(kPi) * s) * float(1.0 / kPi));
-}
+// Sub-cell occupancy of a cell, the weight body/measures.h uses for VolumeMethod::SubCell
+// (cellOccupancy: 1.8 H_h(-phi) - 0.8 H_1.5h(-phi) with sin-smoothed steps), so the mass the
+// corrosion step measures is the mass the rigid body sees; and its derivative
+// delta(phi) = -dw/dphi (1/m): the first-order mass change of moving phi by dphi is
+// -sum rho delta(phi) dphi h^3 (delta is a quadrature weight and dips below 0 near |phi| = 1.5 h).
+inline float subCellOccupancy(float phi, float h) { return cellOccupancy(phi, h); }
 inline float surfaceDelta(float phi, float h) {
-    const float eps = kOccupancyHalfWidthCells * h;
-    if (phi <= -eps || phi >= eps) return 0.0f;
-    return 0.5f * (1.0f + std::cos(float(kPi) * phi / eps)) / eps;
+    auto d = [](float x, float e) {  // derivative of the sin-smoothed step of half-width e
+        return std::abs(x) >= e ? 0.0f : 0.5f * (1.0f + std::cos(float(kPi) * x / e)) / e;
+    };
+    return 1.8f * d(phi, h) - 0.8f * d(phi, kOccupancyWidthCells * h);
 }
 
 // The metal. Defaults: magnesium with demo-tuned Arrhenius constants (k ~ 1.1 /s at 293 K, about
@@ -110,6 +109,11 @@ struct ChemistrySettings {
                                     // is reduced to fit (flagged in ChemStepResult)
     bool massCorrection = true;     // corrodeSolid: fold the measured mass debt into the next
                                     // step's speed (see ChemLedger::massDebt)
+    float redistanceCells = 0.5f;   // cells, [0, 2]: corrodeSolid redistances (reinitialize) once
+                                    // the surface has moved this far since it last did; 0 = every
+                                    // step. Each redistancing moves a curved zero crossing by
+                                    // ~1e-4 cell over the whole surface, which would otherwise
+                                    // add up to a visible mass drift at small corrosion speeds
 };
 
 // Empty string when usable; otherwise names the field and the expected range.
@@ -157,6 +161,9 @@ struct ChemLedger {
     // total.metalRemovedMass - total.geometryMassRemoved. With massCorrection it is added to the
     // next step's target mass, so it stays around one step's discretisation error.
     double massDebt = 0.0;
+    // m: largest surface motion since corrodeSolid last redistanced this solid (see
+    // ChemistrySettings::redistanceCells). Per-solid state, kept here with the debt.
+    double motionSinceRedistance = 0.0;
 };
 
 // What one stepChemistry call did (besides the ledger).
@@ -168,6 +175,34 @@ struct ChemStepResult {
     float maxSpeed = 0.0f;        // m/s, largest F written
 };
 
+// Acid below this concentration (mol/m^3; 1e-5 mol/L) reacts completely in the step that
+// brings it there: it ends the exponential tail, so bricks whose acid is spent go quiet. The
+// ledger counts it like any other reacted acid.
+constexpr float kAcidCutoff = 1e-2f;
+
+// A box of cells [lo, hi) in grid indices; empty when any hi <= lo.
+struct CellBox {
+    Vec3i lo{0}, hi{0};
+    bool empty() const { return hi.x <= lo.x || hi.y <= lo.y || hi.z <= lo.z; }
+    void add(int i, int j, int k) {
+        if (empty()) {
+            lo = Vec3i(i, j, k);
+            hi = lo + 1;
+        } else {
+            lo = glm::min(lo, Vec3i(i, j, k));
+            hi = glm::max(hi, Vec3i(i + 1, j + 1, k + 1));
+        }
+    }
+    void merge(const CellBox& o) {
+        if (o.empty()) return;
+        if (empty()) *this = o;
+        else {
+            lo = glm::min(lo, o.lo);
+            hi = glm::max(hi, o.hi);
+        }
+    }
+};
+
 // Buffers reused between calls (no allocation once warm). One per concurrent caller; it holds
 // the last step's reacted mass field but no state that later calls depend on.
 struct ChemScratch {
@@ -176,9 +211,15 @@ struct ChemScratch {
     std::vector<float> partialSpeed; // per brick slot: max F
     std::vector<uint8_t> slotRepaired;  // per brick slot: a non-finite value was repaired
     std::vector<uint8_t> brickFlags; // per brick of the grid: holds acid / warm / reacted / work
+    std::vector<CellBox> reactedBox; // per brick of the grid: cells that reacted this step
+    std::vector<CellBox> speedBox;   // per brick of the grid: cells given F > 0 this step
     ScalarGrid tmp;                  // diffusion destination
     ScalarGrid reacted;            // kg/m^3 of metal reacted this step per cell (0 off the film),
                                    // valid on the Active bricks
+    // Filled by stepChemistry: Active bricks holding acid or gas after the step, and bricks
+    // holding a cell with F > 0 (speedBox bounds those cells; F is 0 elsewhere).
+    std::vector<int64_t> wetBricks;
+    std::vector<int64_t> speedBricks;
     // carryAcidWithInterface
     std::vector<int64_t> carryBricks;
     std::vector<int64_t> carryCount;   // per carry brick: moves
@@ -223,5 +264,8 @@ double depositAcid(const Vec3& localPoint, float radius, double moles, const Lev
 // enough. Returns the moles of acid that found no film cell and stayed where they were.
 double carryAcidWithInterface(const LevelSet& before, const LevelSet& after, ChemGrids* chem,
                               ChemScratch* scratch = nullptr);
+// The same, scanning only the bricks listed in scratch->carryBricks (increasing), which must
+// hold every cell with acid or gas (e.g. ChemScratch::wetBricks after stepChemistry).
+double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* scratch);
 
 }  // namespace corrode

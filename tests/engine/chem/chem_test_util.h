@@ -39,16 +39,17 @@ inline LevelSet makeSphere(int n, float h, float radius, float band = 4.0f) {
                         band);
 }
 
-// Slab: solid below y = top (a half-space clipped to the grid interior by a box, so the grid
-// border is outside).
+// Slab: an exact box SDF, solid for x, z in [4.5 h, (n - 4.5) h] and y in [4.5 h, top], so the
+// grid border is outside.
 inline LevelSet makeSlab(int n, float h, float top, float band = 4.0f) {
     const float lo = 4.5f * h, hi = float(n) * h - 4.5f * h;
+    const Vec3 centre(0.5f * (lo + hi), 0.5f * (lo + top), 0.5f * (lo + hi));
+    const Vec3 half(0.5f * (hi - lo), 0.5f * (top - lo), 0.5f * (hi - lo));
     return makeLevelSet(cube(n, h),
                         [&](const Vec3& p) {
-                            const float dx = std::max(lo - p.x, p.x - hi);
-                            const float dz = std::max(lo - p.z, p.z - hi);
-                            const float dy = std::max(lo - p.y, p.y - top);
-                            return std::max(dx, std::max(dy, dz));
+                            const Vec3 q = glm::abs(p - centre) - half;
+                            const float outside = glm::length(glm::max(q, Vec3(0.0f)));
+                            return outside + std::min(std::max(q.x, std::max(q.y, q.z)), 0.0f);
                         },
                         band);
 }
