@@ -96,6 +96,20 @@ TEST(MarchingCubes, UniformFieldsGiveNoTriangles) {
     EXPECT_EQ(m.positions.size(), 0u);
 }
 
+TEST(MarchingCubes, DegenerateGridsDoNotBreak) {
+    TriMesh m;
+    marchingCubes(ScalarGrid(), &m);  // empty grid
+    EXPECT_EQ(m.triangleCount(), 0u);
+    marchingCubes(constantGrid(1, -1.0f), &m);  // one sample: no cube
+    EXPECT_EQ(m.triangleCount(), 0u);
+    // A single cube whose inside corner is on the border: one open triangle, no crash.
+    ScalarGrid g = constantGrid(2, 1.0f);
+    g.at(0, 0, 0) = -1.0f;
+    marchingCubes(g, &m);
+    EXPECT_EQ(m.triangleCount(), 1u);
+    EXPECT_EQ(m.positions.size(), 3u);
+}
+
 TEST(MarchingCubes, SingleInsideCellGivesOctahedron) {
     ScalarGrid g = constantGrid(3, 1.0f);
     g.at(1, 1, 1) = -1.0f;
