@@ -328,13 +328,26 @@ void BrickMesher::prepare(const ScalarGrid& phi) {
     mValid = true;
 }
 
-void BrickMesher::markAround(int64_t brick) {
-    const Vec3i c = mBricks.brickCoord(brick);
-    const Vec3i lo = glm::max(c - 1, Vec3i(0));
-    const Vec3i hi = glm::min(c + 1, mBricks.bricks() - 1);
-    for (int k = lo.z; k <= hi.z; ++k)
-        for (int j = lo.y; j <= hi.y; ++j)
-            for (int i = lo.x; i <= hi.x; ++i) mMarked[size_t(mBricks.brickIndex(i, j, k))] = 1;
+void BrickMesher::dilate(int below, int above, std::vector<uint8_t>* flags) {
+    // Separable: three 1D passes, each ORing flags from `below` bricks back to `above` ahead.
+    const Vec3i nb = mBricks.bricks();
+    const int64_t stride[3] = {1, int64_t(nb.x), int64_t(nb.x) * nb.y};
+    mDilateTmp.resize(flags->size());
+    for (int axis = 0; axis < 3; ++axis) {
+        const uint8_t* src = flags->data();
+        uint8_t* dst = mDilateTmp.data();
+        for (int k = 0; k < nb.z; ++k)
+            for (int j = 0; j < nb.y; ++j)
+                for (int i = 0; i < nb.x; ++i) {
+                    const int64_t b = mBricks.brickIndex(i, j, k);
+                    const int c = axis == 0 ? i : axis == 1 ? j : k;
+                    const int lo = std::max(c - below, 0), hi = std::min(c + above, nb[axis] - 1);
+                    uint8_t v = 0;
+                    for (int d = lo - c; d <= hi - c; ++d) v |= src[b + d * stride[axis]];
+                    dst[b] = v;
+                }
+        flags->swap(mDilateTmp);
+    }
 }
 
 void BrickMesher::update(LevelSet* levelSet) {
@@ -343,7 +356,7 @@ void BrickMesher::update(LevelSet* levelSet) {
     BrickMask& flags = levelSet->bricks;
     CORRODE_ASSERT(flags.brickCount() == mBricks.brickCount(), "brick mask matches phi");
     for (int64_t b = 0; b < flags.brickCount(); ++b)
-        if (flags.dirty(b)) markAround(b);
+        if (flags.dirty(b)) mMarked[size_t(b)] = 1;
     rebuildMarked(levelSet->phi, mSettings.skipInactiveBricks ? &flags : nullptr);
     flags.clearAll(BrickMask::Dirty);
 }
@@ -352,7 +365,7 @@ void BrickMesher::update(const ScalarGrid& phi, const std::vector<int64_t>& chan
     prepare(phi);
     for (int64_t b : changedBricks) {
         CORRODE_ASSERT(b >= 0 && b < mBricks.brickCount(), "brick index");
-        markAround(b);
+        mMarked[size_t(b)] = 1;
     }
     rebuildMarked(phi, nullptr);
 }
@@ -369,29 +382,26 @@ void BrickMesher::emptyChunk(int64_t brick) {
 }
 
 void BrickMesher::rebuildMarked(const ScalarGrid& phi, const BrickMask* active) {
-    mRebuild.clear();
-    for (int64_t b = 0; b < int64_t(mMarked.size()); ++b)
-        if (mMarked[size_t(b)]) {
-            mRebuild.push_back(b);
-            mMarked[size_t(b)] = 0;
-        }
-    // Bricks whose cubes read only cells of inactive bricks hold no sign change (LevelSet
-    // contract), so they need not be read.
-    mSkip.assign(mRebuild.size(), 0);
-    int64_t skipped = 0;
+    // Changed bricks -> the bricks whose chunks read their cells: the 3x3x3 block around each.
+    dilate(1, 1, &mMarked);
+    // Bricks whose cubes read only cells of inactive bricks (the brick and its +x/+y/+z
+    // neighbours) hold no sign change for a healthy level set, so they need not be read.
     if (active) {
-        const Vec3i nb = mBricks.bricks();
-        for (size_t n = 0; n < mRebuild.size(); ++n) {
-            const Vec3i bc = mBricks.brickCoord(mRebuild[n]);
-            bool touches = false;
-            for (int o = 0; o < 8 && !touches; ++o) {
-                const Vec3i c = bc + Vec3i(o & 1, (o >> 1) & 1, (o >> 2) & 1);
-                touches = c.x < nb.x && c.y < nb.y && c.z < nb.z &&
-                          active->active(mBricks.brickIndex(c.x, c.y, c.z));
-            }
-            mSkip[n] = !touches;
-            skipped += !touches;
-        }
+        mTouchesActive.resize(mMarked.size());
+        for (int64_t b = 0; b < int64_t(mMarked.size()); ++b)
+            mTouchesActive[size_t(b)] = active->active(b) ? 1 : 0;
+        dilate(0, 1, &mTouchesActive);
+    }
+    mRebuild.clear();
+    mSkip.clear();
+    int64_t skipped = 0;
+    for (int64_t b = 0; b < int64_t(mMarked.size()); ++b) {
+        if (!mMarked[size_t(b)]) continue;
+        mMarked[size_t(b)] = 0;
+        const bool skip = active && !mTouchesActive[size_t(b)];
+        mRebuild.push_back(b);
+        mSkip.push_back(skip);
+        skipped += skip;
     }
     mStats.remeshedBricks = int64_t(mRebuild.size());
     mStats.skippedBricks = skipped;

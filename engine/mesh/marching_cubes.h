@@ -99,7 +99,8 @@ private:
         uint32_t refCount = 0;
     };
     void prepare(const ScalarGrid& phi);
-    void markAround(int64_t brick);
+    // flags[b] |= flags of the bricks from `below` back to `above` ahead on each axis.
+    void dilate(int below, int above, std::vector<uint8_t>* flags);
     // Rebuilds the marked bricks; `active`, when given, lets bricks away from Active ones skip.
     void rebuildMarked(const ScalarGrid& phi, const BrickMask* active);
     void emptyChunk(int64_t brick);
@@ -117,7 +118,9 @@ private:
     };
     std::vector<Counts> mCounts;
     std::vector<int64_t> mNonEmpty;     // bricks with a non-empty chunk, increasing
-    std::vector<uint8_t> mMarked;       // per brick: rebuild in this update
+    std::vector<uint8_t> mMarked;       // per brick: changed (then: rebuild) in this update
+    std::vector<uint8_t> mTouchesActive;  // per brick: it or a +x/+y/+z neighbour is Active
+    std::vector<uint8_t> mDilateTmp;
     std::vector<int64_t> mRebuild;      // marked bricks, increasing
     std::vector<uint8_t> mSkip;         // per entry of mRebuild: rebuild as empty, unread
     std::vector<int64_t> mVertexStart;  // per brick + 1: prefix sums over chunks
