@@ -167,7 +167,7 @@ void marchingCubes(const ScalarGrid& phi, TriMesh* mesh) {
 void BrickMesher::meshBrick(const ScalarGrid& phi, int64_t brick) {
     const Field f(phi);
     Chunk& chunk = mChunks[size_t(brick)];
-    chunk.vertexCount = chunk.refCount = 0;
+    chunk.vertexCount = chunk.refCount = chunk.crossCount = 0;
     uint16_t localVertex[kLocalEdges];  // local edge id -> vertex; valid on crossed edges only
     uint16_t rows[kSpan][kSpan];  // [z][y], bit x: sample lo + (x, y, z) inside
     const Vec3i lo = mBricks.brickCoord(brick) * kB;
@@ -259,7 +259,8 @@ void BrickMesher::meshBrick(const ScalarGrid& phi, int64_t brick) {
                 if (chunk.refCount + uint32_t(corners) > chunk.refs.size())
                     chunk.refs.resize(std::max<size_t>(chunk.refCount + 3 * mc::kMaxTriangles,
                                                        2 * chunk.refs.size()));
-                uint32_t* out = chunk.refs.data() + chunk.refCount;
+                const uint32_t first = chunk.refCount;
+                uint32_t* out = chunk.refs.data() + first;
                 chunk.refCount += uint32_t(corners);
 
                 uint32_t centroid[mc::kMaxCentroids];
@@ -299,11 +300,15 @@ void BrickMesher::meshBrick(const ScalarGrid& phi, int64_t brick) {
                         const EdgeInfo& e = edges[slot];
                         const int ex = x + e.dx, ey = y + e.dy, ez = z + e.dz;  // in [0, 8]
                         const int o = (ex >> 3) | ((ey >> 3) << 1) | ((ez >> 3) << 2);
-                        if (o == 0)
+                        if (o == 0) {
                             out[s] = localVertex[3 * (ex + kB * (ey + kB * ez)) + e.axis];
-                        else
+                        } else {
                             out[s] = (uint32_t(o) << kOwnerShift) |
                                      uint32_t(layerSlot(ex & 7, ey & 7, ez & 7, e.axis));
+                            if (chunk.crossCount == chunk.crossRefs.size())
+                                chunk.crossRefs.resize(std::max<size_t>(64, 2 * chunk.crossRefs.size()));
+                            chunk.crossRefs[chunk.crossCount++] = first + uint32_t(s);
+                        }
                     }
                 }
             }
@@ -329,23 +334,28 @@ void BrickMesher::prepare(const ScalarGrid& phi) {
 }
 
 void BrickMesher::dilate(int below, int above, std::vector<uint8_t>* flags) {
-    // Separable: three 1D passes, each ORing flags from `below` bricks back to `above` ahead.
+    // Separable: three 1D passes, each ORing in the flag of the previous (below) and next
+    // (above) brick along one axis; x fastest so every pass streams through memory.
+    CORRODE_ASSERT(below >= 0 && below <= 1 && above >= 0 && above <= 1, "dilation reach");
     const Vec3i nb = mBricks.bricks();
     const int64_t stride[3] = {1, int64_t(nb.x), int64_t(nb.x) * nb.y};
     mDilateTmp.resize(flags->size());
     for (int axis = 0; axis < 3; ++axis) {
         const uint8_t* src = flags->data();
         uint8_t* dst = mDilateTmp.data();
+        const int64_t st = stride[axis];
         for (int k = 0; k < nb.z; ++k)
-            for (int j = 0; j < nb.y; ++j)
+            for (int j = 0; j < nb.y; ++j) {
+                const int64_t row = mBricks.brickIndex(0, j, k);
                 for (int i = 0; i < nb.x; ++i) {
-                    const int64_t b = mBricks.brickIndex(i, j, k);
                     const int c = axis == 0 ? i : axis == 1 ? j : k;
-                    const int lo = std::max(c - below, 0), hi = std::min(c + above, nb[axis] - 1);
-                    uint8_t v = 0;
-                    for (int d = lo - c; d <= hi - c; ++d) v |= src[b + d * stride[axis]];
+                    const int64_t b = row + i;
+                    uint8_t v = src[b];
+                    if (below && c > 0) v |= src[b - st];
+                    if (above && c + 1 < nb[axis]) v |= src[b + st];
                     dst[b] = v;
                 }
+            }
         flags->swap(mDilateTmp);
     }
 }
@@ -378,7 +388,7 @@ void BrickMesher::rebuildAll(const ScalarGrid& phi) {
 
 void BrickMesher::emptyChunk(int64_t brick) {
     Chunk& c = mChunks[size_t(brick)];
-    c.vertexCount = c.refCount = 0;
+    c.vertexCount = c.refCount = c.crossCount = 0;
 }
 
 void BrickMesher::rebuildMarked(const ScalarGrid& phi, const BrickMask* active) {
@@ -481,15 +491,14 @@ void BrickMesher::assemble() {
             }
             uint32_t* out = mMesh.indices.data() + mIndexStart[size_t(b)];
             const uint32_t* refs = c.refs.data();
-            for (uint32_t i = 0; i < c.refCount; ++i) {
-                const uint32_t ref = refs[i];
-                const uint32_t o = ref >> kOwnerShift;
-                if (o == 0) {
-                    out[i] = first[0] + ref;
-                } else {
-                    CORRODE_ASSERT(layer[o] != nullptr, "edge vertex owned by a meshed brick");
-                    out[i] = first[o] + layer[o][ref & kIndexMask];
-                }
+            // Own vertices first (a plain add, vectorised), then the few neighbour references.
+            const uint32_t own = first[0];
+            for (uint32_t i = 0; i < c.refCount; ++i) out[i] = own + refs[i];
+            for (uint32_t x = 0; x < c.crossCount; ++x) {
+                const uint32_t i = c.crossRefs[x];
+                const uint32_t o = refs[i] >> kOwnerShift;
+                CORRODE_ASSERT(layer[o] != nullptr, "edge vertex owned by a meshed brick");
+                out[i] = first[o] + layer[o][refs[i] & kIndexMask];
             }
         }
     });

@@ -95,8 +95,10 @@ private:
         std::vector<uint32_t> refs;        // 3 per triangle: own vertex, or neighbour's layer slot
         std::vector<uint16_t> layerVertex; // layer slot -> vertex, for edges on the brick's
                                            // x/y/z = 0 sample layers that neighbours reference
+        std::vector<uint32_t> crossRefs;   // positions in refs of the neighbour references
         uint32_t vertexCount = 0;
         uint32_t refCount = 0;
+        uint32_t crossCount = 0;
     };
     void prepare(const ScalarGrid& phi);
     // flags[b] |= flags of the bricks from `below` back to `above` ahead on each axis.
