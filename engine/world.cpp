@@ -97,6 +97,8 @@ void World::fire(Shot shot) {
     mRecorded.shots.push_back(shot);
 }
 
+void World::markShapeChanged(BodyId id) { mEdited.push_back(id); }
+
 void World::playReplay(const Replay& replay) {
     mPlayback = replay;
     mPlayer = ReplayPlayer(&mPlayback);
@@ -125,6 +127,10 @@ void World::step(float dt) {
     mFlags = StepFlags{};
     ScopedTimer total(&mProfile.total);
     mShapeChanged.assign(mBodies.size(), 0);
+    for (BodyId id : mEdited)
+        for (size_t i = 0; i < mBodies.size(); ++i)
+            if (mBodies[i].id == id) mShapeChanged[i] = 1;
+    mEdited.clear();
 
     // 0. Acid balls fly; those that land hand their acid to the body they hit (section 6).
     stepProjectiles(dt);
@@ -174,11 +180,12 @@ void World::step(float dt) {
 }
 
 void World::separate(size_t index) {
-    Components comps;
+    // Scratch kept across steps: allocating tens of MB per split would be a visible hitch.
+    Components& comps = mComponents;
     findComponents(mBodies[index].levelSet, &comps);
     if (comps.count <= 1) return;
 
-    std::vector<Piece> pieces;
+    std::vector<Piece>& pieces = mPieces;
     {
         const Body& parent = mBodies[index];
         std::vector<const ScalarGrid*> fields = {&parent.chem.acid, &parent.chem.temperature};

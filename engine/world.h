@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "body/components.h"
 #include "body/measures.h"
 #include "chem/chemistry.h"
 #include "chem/corrosion.h"
@@ -128,6 +129,10 @@ public:
     // Advances the simulation by dt seconds.
     void step(float dt);
 
+    // Tells the world that a body's level set was edited from outside (a tool, a test): the next
+    // step re-meshes it, recomputes its measures and splits it into pieces if it broke apart.
+    void markShapeChanged(BodyId id);
+
     // Fires an acid ball at the start of the next step (shot.time is set to the current time)
     // and records it in replay(). Shots of a loaded replay fire by themselves (playReplay).
     void fire(Shot shot);
@@ -170,6 +175,7 @@ private:
 
     std::vector<Body> mBodies;
     std::vector<uint8_t> mShapeChanged;  // per body index, this step
+    std::vector<BodyId> mEdited;         // from markShapeChanged, for the next step
     BodyId mNextId = 0;
     double mTime = 0.0;
     int64_t mSteps = 0;
@@ -180,6 +186,8 @@ private:
     AdvectScratch mAdvectScratch;
     ReinitScratch mReinitScratch;
     CorrosionScratch mCorrosionScratch;
+    Components mComponents;     // connected-component scratch
+    std::vector<Piece> mPieces; // piece-extraction scratch
     ChemLedger mRetiredLedger;  // totals of bodies that split or dissolved
     RigidSolver mRigidSolver;
     std::vector<RigidBody> mRigidScratch;

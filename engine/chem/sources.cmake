@@ -1,3 +1,4 @@
 list(APPEND CORRODE_ENGINE_SOURCES
   chem/chemistry.h chem/chemistry.cpp
+  chem/corrosion.h chem/corrosion.cpp
 )

@@ -1,4 +1,5 @@
 list(APPEND CORRODE_ENGINE_TESTS
   engine/chem/chem_test_util.h
   engine/chem/chemistry_test.cpp
+  engine/chem/corrosion_test.cpp
 )

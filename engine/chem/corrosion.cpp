@@ -1,0 +1,225 @@
+#include "chem/corrosion.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "core/assert.h"
+#include "core/parallel.h"
+
+namespace corrode {
+namespace {
+
+constexpr int64_t kGrain = 2;
+constexpr float kMaxSpeedScale = 2.0f;
+
+// Sum over bricks of fn(lo, hi) -> double, per brick in parallel, combined in brick order.
+template <class Fn>
+double sumBricks(const std::vector<int64_t>& bricks, const BrickMask& mask,
+                 std::vector<double>* partial, const Fn& fn) {
+    partial->assign(bricks.size(), 0.0);
+    parallelFor(0, int64_t(bricks.size()), kGrain, [&](int64_t s0, int64_t s1) {
+        for (int64_t s = s0; s < s1; ++s) {
+            Vec3i lo, hi;
+            mask.cellRange(bricks[size_t(s)], &lo, &hi);
+            (*partial)[size_t(s)] = fn(lo, hi);
+        }
+    });
+    double sum = 0.0;
+    for (double p : *partial) sum += p;
+    return sum;
+}
+
+// Copies phi on the given bricks from src to dst (same shape).
+void copyBricks(const std::vector<int64_t>& bricks, const BrickMask& mask, const ScalarGrid& src,
+                ScalarGrid* dst) {
+    parallelFor(0, int64_t(bricks.size()), kGrain, [&](int64_t s0, int64_t s1) {
+        for (int64_t s = s0; s < s1; ++s) {
+            Vec3i lo, hi;
+            mask.cellRange(bricks[size_t(s)], &lo, &hi);
+            const size_t row = size_t(hi.x - lo.x);
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j) {
+                    const int64_t c = src.index(lo.x, j, k);
+                    std::memcpy(&(*dst)[c], &src[c], row * sizeof(float));
+                }
+        }
+    });
+}
+
+}  // namespace
+
+CorrosionStepResult corrodeSolid(const Material& material, const ChemistrySettings& settings,
+                                 const AdvectSettings& advectSettings, const ScalarGrid& density,
+                                 float dt, LevelSet* ls, ChemGrids* chem,
+                                 CorrosionScratch* scratch, ChemLedger* ledger,
+                                 StepProfile* profile) {
+    CORRODE_ASSERT(ledger != nullptr, "corrodeSolid needs a ledger");
+    StepProfile unused;
+    StepProfile& prof = profile ? *profile : unused;
+    CorrosionScratch& s = *scratch;
+    CorrosionStepResult result;
+    const GridShape& shape = ls->shape();
+    const float h = shape.spacing;
+    const double cellVolume = double(h) * h * h;
+
+    {
+        ScopedTimer timer(&prof.chemistry);
+        s.bricks.clear();
+        for (int64_t b = 0; b < ls->bricks.brickCount(); ++b)
+            if (ls->bricks.active(b)) s.bricks.push_back(b);
+
+        // 1. Chemistry.
+        result.chemistry = stepChemistry(material, settings, density, *ls, dt, chem, &s.speed,
+                                         &s.chem, ledger);
+    }
+    if (!(result.chemistry.maxSpeed > 0.0f)) return result;
+
+    const ScalarGrid& phiNow = ls->phi;
+    BrickMask& mask = ls->bricks;
+    // The bricks that can move: those within the band half-width of a cell with F > 0 (where
+    // extendSpeed carries F along the normals). While extendSpeed and advectNormal run, only
+    // these stay Active, so their cost follows the acid; the full flags are restored after
+    // (keeping the Dirty bits advectNormal set). A step that may move more than
+    // advectSettings.retrackCells runs on the whole band instead, because the advection then
+    // re-tracks, which rebuilds the Active flags.
+    const float maxMotion = result.chemistry.maxSpeed * kMaxSpeedScale * dt;
+    const bool restrict = !(advectSettings.retrackCells > 0.0f &&
+                            maxMotion > advectSettings.retrackCells * h);
+    s.moving.clear();
+    if (restrict) {
+        // Bricks overlapping a speed box grown by the band half-width (+1 for rounding).
+        s.near.assign(size_t(mask.brickCount()), 0);
+        const int grow = int(std::ceil(ls->bandCells)) + 1;
+        const Vec3i nb = mask.bricks();
+        for (int64_t b : s.chem.speedBricks) {
+            const CellBox& box = s.chem.speedBox[size_t(b)];
+            const Vec3i blo = glm::max((box.lo - grow) / kBrickSize, Vec3i(0));
+            const Vec3i bhi = glm::min((box.hi - 1 + grow) / kBrickSize, nb - 1);
+            for (int z = blo.z; z <= bhi.z; ++z)
+                for (int y = blo.y; y <= bhi.y; ++y)
+                    for (int x = blo.x; x <= bhi.x; ++x) s.near[size_t(mask.brickIndex(x, y, z))] = 1;
+        }
+        for (int64_t b : s.bricks)
+            if (s.near[size_t(b)]) s.moving.push_back(b);
+    } else {
+        s.moving = s.bricks;
+    }
+    // Snapshot of the surface before it moves: brick flags, and phi on the moving bricks (the
+    // other Active bricks are copied only if step 5 redistances, which changes them).
+    if (!(s.before.shape() == shape)) s.before.reset(shape, ls->bandCells);
+    s.before.bandCells = ls->bandCells;
+    s.before.bricks = mask;
+    copyBricks(s.moving, mask, ls->phi, &s.before.phi);
+    if (restrict) {
+        s.savedMask = mask;
+        for (int64_t b : s.bricks) mask.clear(b, BrickMask::Active);
+        for (int64_t b : s.moving) mask.set(b, BrickMask::Active);
+    }
+    auto predictedMass = [&]() {
+        // First-order mass change of advecting by F for dt: sum rho delta(phi) h^3 F dt.
+        return sumBricks(s.moving, mask, &s.partial, [&](const Vec3i& lo, const Vec3i& hi) {
+            double m = 0.0;
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j)
+                    for (int i = lo.x; i < hi.x; ++i) {
+                        const int64_t c = phiNow.index(i, j, k);
+                        const float f = s.speed[c];
+                        if (f == 0.0f) continue;
+                        const float d = surfaceDelta(phiNow[c], h);
+                        if (d == 0.0f) continue;
+                        const float rho = density[c] > 0.0f ? density[c] : material.density;
+                        m += double(rho) * double(d) * double(f);
+                    }
+            return m;
+        }) * cellVolume * double(dt);
+    };
+    {
+        ScopedTimer timer(&prof.advect);
+        // 2. Extend F along the normals over the band.
+        extendSpeed(*ls, &s.speed, &s.reinit);
+        // 3. Normalise to the target mass.
+        const double predicted = predictedMass();
+        result.targetMass = settings.massCorrection ? ledger->massDebt
+                                                    : ledger->step.metalRemovedMass;
+        double scale = 0.0;
+        if (predicted > 0.0 && result.targetMass > 0.0)
+            scale = std::min(result.targetMass / predicted, double(kMaxSpeedScale));
+        result.speedScale = float(scale);
+        if (scale > 0.0) {
+            const float fs = float(scale);
+            parallelFor(0, int64_t(s.moving.size()), kGrain, [&](int64_t s0, int64_t s1) {
+                for (int64_t q = s0; q < s1; ++q) {
+                    Vec3i lo, hi;
+                    mask.cellRange(s.moving[size_t(q)], &lo, &hi);
+                    for (int k = lo.z; k < hi.z; ++k)
+                        for (int j = lo.y; j < hi.y; ++j)
+                            for (int i = lo.x; i < hi.x; ++i) s.speed.at(i, j, k) *= fs;
+                }
+            });
+            // 4. Move the surface: phi_t = F |grad phi|.
+            AdvectSettings adv = advectSettings;
+            if (restrict) adv.retrackCells = 0.0f;  // never re-track on the restricted flags
+            result.advect = advectNormal(s.speed, dt, adv, ls, &s.advect);
+        }
+        if (restrict) {
+            for (int64_t b = 0; b < mask.brickCount(); ++b) {
+                const uint8_t f = uint8_t(s.savedMask.flags(b) | (mask.flags(b) & BrickMask::Dirty));
+                mask.clear(b, 0xff);
+                mask.set(b, f);
+            }
+        }
+        if (scale <= 0.0) return result;
+    }
+    {
+        ScopedTimer timer(&prof.reinit);
+        // 5. Redistance once the surface has moved far enough (ChemistrySettings::redistanceCells).
+        ledger->motionSinceRedistance +=
+            double(result.chemistry.maxSpeed) * result.speedScale * result.advect.timeAdvanced;
+        if (ledger->motionSinceRedistance >= double(settings.redistanceCells) * h) {
+            if (s.moving.size() != s.bricks.size()) {
+                // The bricks that did not move still hold their phi: complete the snapshot.
+                s.still.clear();
+                for (int64_t b : s.bricks)
+                    if (!s.near[size_t(b)]) s.still.push_back(b);
+                copyBricks(s.still, mask, ls->phi, &s.before.phi);
+            }
+            reinitialize(ls, &s.reinit);
+            ledger->motionSinceRedistance = 0.0;
+            result.redistanced = true;
+        }
+    }
+    {
+        ScopedTimer timer(&prof.chemistry);
+        result.moved = true;
+        // 6. The mass the solid actually lost, over the bricks that moved (all Active bricks if
+        //    step 5 redistanced; the surface moves less than a band width per step, so no other
+        //    cell's occupancy changed).
+        const ScalarGrid& before = s.before.phi;
+        const std::vector<int64_t>& changed = result.redistanced ? s.bricks : s.moving;
+        result.measuredMass =
+            sumBricks(changed, s.before.bricks, &s.partial, [&](const Vec3i& lo, const Vec3i& hi) {
+                double m = 0.0;
+                for (int k = lo.z; k < hi.z; ++k)
+                    for (int j = lo.y; j < hi.y; ++j)
+                        for (int i = lo.x; i < hi.x; ++i) {
+                            const int64_t c = before.index(i, j, k);
+                            const float p0 = before[c], p1 = ls->phi[c];
+                            if (p0 == p1) continue;
+                            const float dw = subCellOccupancy(p0, h) - subCellOccupancy(p1, h);
+                            if (dw == 0.0f) continue;
+                            m += double(density[c]) * double(dw);
+                        }
+                return m;
+            }) * cellVolume;
+        ledger->step.geometryMassRemoved = result.measuredMass;
+        ledger->total.geometryMassRemoved += result.measuredMass;
+        ledger->massDebt -= result.measuredMass;
+        // 7. Acid follows the surface.
+        s.chem.carryBricks = s.chem.wetBricks;
+        result.strandedAcid = carryAcidOnBricks(*ls, chem, &s.chem);
+    }
+    return result;
+}
+
+}  // namespace corrode

@@ -1,0 +1,82 @@
+#pragma once
+// One corrosion step of one solid (Wojtan et al. 2007, sections 5.3 and 6): chemistry, then the
+// surface moves with the reacted metal, then the acid follows the surface.
+//
+//   1. stepChemistry          acid and heat transport, reaction (eqs 13-17), speed F on the
+//                             interface cells                                  [chemistry]
+//   2. extendSpeed            F constant along the normal over the band         [advect]
+//   3. mass normalisation     F *= target / predicted, with
+//                               predicted = sum rho delta(phi) h^3 F dt  (the first-order mass
+//                               change of step 4 under the sub-cell occupancy weights),
+//                               target = metal reacted this step + mass debt (massCorrection)
+//                             the scale is clamped to [0, 2]                    [advect]
+//   4. advectNormal           phi_t = F |grad phi|  (levelset/advect.h)        [advect]
+//   5. reinitialize           only once the surface has moved
+//                             ChemistrySettings::redistanceCells since the last time:
+//                             advectNormal with a normal-constant F keeps phi close to a distance
+//                             over such small motions, and each redistancing moves a curved
+//                             surface by ~1e-4 cell everywhere (a mass drift)   [reinit]
+//   6. measured mass change   sum rho (H(-phi_before) - H(-phi_after)) h^3 over the bricks that
+//                             changed; the ledger's massDebt = reacted - measured carries what
+//                             step 3's first-order estimate missed (second-order terms,
+//                             redistancing) into the next step                 [chemistry]
+//   7. carry acid             acid left behind by the receding surface moves to the new film
+//                             (carryAcidOnBricks over the bricks holding acid)  [chemistry]
+// Steps 2-7 are skipped when nothing reacted (F == 0 everywhere): a solid without acid keeps its
+// phi bitwise unchanged.
+//
+// Measured agreement (tests/engine/chem/corrosion_test.cpp, 40^3 sphere, three acid hits, 40
+// steps): the solid's mass change measured with body/measures.h agrees with the ledger's metal
+// removed to 0.02 % without the correction and to < 1e-4 % with it; redistancing every step
+// instead costs 1.2 % (the drift above), which the correction holds back by pausing the motion.
+//
+// Cost: every pass visits only the level set's Active bricks, and brick-level flags skip bricks
+// without acid or heat, so it follows the surface, not the volume. Steps 2-4 visit only the
+// bricks within a band half-width of a cell with F > 0: while they run, the Active flags are
+// narrowed to those bricks and restored afterwards (Dirty bits kept), so the level-set tools'
+// cost follows the acid. Other bricks' phi is untouched between redistancings. No heap
+// allocation once the scratch is warm (beyond what parallelFor's std::function may do).
+
+#include "chem/chemistry.h"
+#include "core/profile.h"
+#include "levelset/advect.h"
+#include "levelset/reinit.h"
+
+namespace corrode {
+
+struct CorrosionStepResult {
+    ChemStepResult chemistry;
+    AdvectResult advect;
+    bool moved = false;          // steps 2-7 ran
+    bool redistanced = false;    // step 5 ran reinitialize()
+    float speedScale = 0.0f;     // step 3's factor (1 when the estimate was exact)
+    double targetMass = 0.0;     // kg the step tried to remove (reacted + debt)
+    double measuredMass = 0.0;   // kg the solid actually lost (step 6)
+    double strandedAcid = 0.0;   // mol that found no film cell in step 7 (left in place)
+};
+
+// Buffers reused between steps (one per concurrently corroding solid, or reuse one serially).
+struct CorrosionScratch {
+    ChemScratch chem;
+    LevelSet before;     // flags at the start of the step, and phi of the bricks that changed
+    ScalarGrid speed;    // F, m/s
+    AdvectScratch advect;
+    ReinitScratch reinit;
+    std::vector<int64_t> bricks;      // Active bricks at the start of the step
+    std::vector<int64_t> moving;      // bricks that extendSpeed / advectNormal visit
+    std::vector<int64_t> still;       // the other Active bricks
+    std::vector<uint8_t> near;        // per brick of the grid
+    BrickMask savedMask;              // the level set's flags while they are restricted
+    std::vector<double> partial;      // per brick slot
+};
+
+// Runs steps 1-7 for dt seconds. `density` (kg/m^3) is the solid's co-located density grid (read
+// only). The ledger is required: its step tally is reset and filled, totals and massDebt
+// updated. `profile` (may be null) receives chemistry / advect / reinit milliseconds (added).
+CorrosionStepResult corrodeSolid(const Material& material, const ChemistrySettings& settings,
+                                 const AdvectSettings& advectSettings, const ScalarGrid& density,
+                                 float dt, LevelSet* ls, ChemGrids* chem,
+                                 CorrosionScratch* scratch, ChemLedger* ledger,
+                                 StepProfile* profile);
+
+}  // namespace corrode

@@ -1,0 +1,443 @@
+#include "levelset/advect.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "core/assert.h"
+#include "core/parallel.h"
+#include "levelset/brick_kernels.h"
+
+namespace corrode {
+namespace {
+
+constexpr int kB = kBrickSize;            // cells per brick edge
+constexpr int kCells = kBrickCells;       // cells per brick slot
+constexpr int kPad = 3;                   // WENO5 stencil half-width
+constexpr int kTile = kB + 2 * kPad;      // gathered tile edge for bricks near the grid border
+constexpr int64_t kBrickGrain = 2;
+
+// Fifth-order WENO approximation of a one-sided derivative from five consecutive differences
+// v1..v5 (Jiang-Peng 2000; Osher-Fedkiw 2003 eqs. 3.28-3.35), with the three nonlinear weights
+// w_k = a_k / sum a_k, a_k = c_k / (S_k + eps)^2, c = (0.1, 0.6, 0.3), folded into one division.
+// eps = 1e-6 (Jiang-Peng) in units of the differences, which are slopes of order 1 here.
+CORRODE_INLINE float weno5(float v1, float v2, float v3, float v4, float v5) {
+    const float p1 = v1 * (1.0f / 3.0f) - v2 * (7.0f / 6.0f) + v3 * (11.0f / 6.0f);
+    const float p2 = v2 * (-1.0f / 6.0f) + v3 * (5.0f / 6.0f) + v4 * (1.0f / 3.0f);
+    const float p3 = v3 * (1.0f / 3.0f) + v4 * (5.0f / 6.0f) - v5 * (1.0f / 6.0f);
+    const float a1 = v1 - 2.0f * v2 + v3, b1 = v1 - 4.0f * v2 + 3.0f * v3;
+    const float a2 = v2 - 2.0f * v3 + v4, b2 = v2 - v4;
+    const float a3 = v3 - 2.0f * v4 + v5, b3 = 3.0f * v3 - 4.0f * v4 + v5;
+    constexpr float kEps = 1e-6f;
+    const float s1 = (13.0f / 12.0f) * a1 * a1 + 0.25f * b1 * b1 + kEps;
+    const float s2 = (13.0f / 12.0f) * a2 * a2 + 0.25f * b2 * b2 + kEps;
+    const float s3 = (13.0f / 12.0f) * a3 * a3 + 0.25f * b3 * b3 + kEps;
+    const float q1 = s1 * s1, q2 = s2 * s2, q3 = s3 * s3;
+    // a_k proportional to c_k / q_k; multiply through by q1 q2 q3.
+    const float w1 = 0.1f * q2 * q3, w2 = 0.6f * q1 * q3, w3 = 0.3f * q1 * q2;
+    return (w1 * p1 + w2 * p2 + w3 * p3) / (w1 + w2 + w3);
+}
+
+// Godunov |grad phi|^2 contribution of one axis from the one-sided derivatives dm = D-, dp = D+.
+// removal (F > 0, outward speed a = -F < 0): max(min(dm,0)^2, max(dp,0)^2)
+// deposition (F < 0, a > 0):                 max(max(dm,0)^2, min(dp,0)^2)
+CORRODE_INLINE float godunovAxis(float dm, float dp, bool removal) {
+    const float mNeg = std::min(dm, 0.0f), mPos = std::max(dm, 0.0f);
+    const float pNeg = std::min(dp, 0.0f), pPos = std::max(dp, 0.0f);
+    const float rem = std::max(mNeg * mNeg, pPos * pPos);
+    const float dep = std::max(mPos * mPos, pNeg * pNeg);
+    return removal ? rem : dep;
+}
+
+enum class Stage { Euler, Rk1, Rk2, Rk3 };
+
+struct StageArgs {
+    const float* phi = nullptr;    // stage input, dense
+    const float* speed = nullptr;  // F, dense
+    Vec3i n{0};
+    const BrickMask* mask = nullptr;
+    const int64_t* bricks = nullptr;
+    float* phi0 = nullptr;
+    float* accum = nullptr;
+    float* out = nullptr;
+    uint8_t* changed = nullptr;
+    uint64_t* rows = nullptr;  // per slot: bit y + 8 z set for rows holding a band cell
+    float dt = 0, h = 1, w = 1;
+    Stage stage = Stage::Euler;
+};
+
+// Godunov |grad phi|^2 term of one axis (stride st) at cell c.
+template <bool kWeno>
+CORRODE_INLINE float axisGradient2(const float* c, int64_t st, bool removal, float invH) {
+    float dm, dp;
+    if constexpr (kWeno) {
+        const float e0 = c[-2 * st] - c[-3 * st], e1 = c[-st] - c[-2 * st];
+        const float e2 = c[0] - c[-st], e3 = c[st] - c[0];
+        const float e4 = c[2 * st] - c[st], e5 = c[3 * st] - c[2 * st];
+        dm = weno5(e0, e1, e2, e3, e4) * invH;
+        dp = weno5(e5, e4, e3, e2, e1) * invH;
+    } else {
+        dm = (c[0] - c[-st]) * invH;
+        dp = (c[st] - c[0]) * invH;
+    }
+    return godunovAxis(dm, dp, removal);
+}
+
+// Godunov |grad phi|^2 for the 8 cells of a row; q points at the row's first cell, valid kPad
+// cells past every face, with strides 1, sy, sz. Fixed trip count and no branches, so the loop
+// vectorizes across the row.
+template <bool kWeno>
+CORRODE_INLINE void rowGradient2(const float* __restrict q, int64_t sy, int64_t sz,
+                         const float* __restrict f, float invH, float* __restrict g2) {
+    for (int x = 0; x < kB; ++x) {
+        const float* c = q + x;
+        const bool removal = f[x] > 0.0f;
+        g2[x] = axisGradient2<kWeno>(c, 1, removal, invH) +
+                axisGradient2<kWeno>(c, sy, removal, invH) +
+                axisGradient2<kWeno>(c, sz, removal, invH);
+    }
+}
+
+// The row kernels (see brick_kernels.h for the two compiled variants).
+CORRODE_KERNEL_CLONES void rowGradient2Weno(const float* q, int64_t sy, int64_t sz,
+                                            const float* f, float invH, float* g2) {
+    rowGradient2<true>(q, sy, sz, f, invH, g2);
+}
+CORRODE_KERNEL_CLONES void rowGradient2Upwind(const float* q, int64_t sy, int64_t sz,
+                                              const float* f, float invH, float* g2) {
+    rowGradient2<false>(q, sy, sz, f, invH, g2);
+}
+
+// One stage on one brick: reads the stage input around the brick through `src` (a pointer to the
+// brick's first cell with strides 1, sy, sz, valid kPad cells past every face and 8 cells along
+// every row) and writes the brick's slot buffers.
+template <bool kWeno, Stage kStage>
+void stageRows(const StageArgs& a, int64_t slot, const Vec3i& lo, const Vec3i& dim,
+               const float* src, int64_t sy, int64_t sz) {
+    float* __restrict p0 = a.phi0 + slot * kCells;
+    float* __restrict acc = a.accum + slot * kCells;
+    float* __restrict out = a.out + slot * kCells;
+    const int64_t fsy = a.n.x, fsz = int64_t(a.n.x) * a.n.y;
+    const float* fBase = a.speed + (lo.x + fsy * lo.y + fsz * lo.z);
+    const float invH = 1.0f / a.h, w = a.w, dt = a.dt;
+    constexpr bool kFirst = kStage == Stage::Euler || kStage == Stage::Rk1;
+    constexpr bool kLast = kStage == Stage::Euler || kStage == Stage::Rk3;
+    // Rows without a band cell never change: the first stage finds them, the others skip them,
+    // and commitStage copies back only the rows that hold band cells.
+    uint64_t rows = kFirst ? 0 : a.rows[slot];
+    bool changed = false;
+    for (int z = 0; z < dim.z; ++z)
+        for (int y = 0; y < dim.y; ++y) {
+            const int r = y + kB * z;
+            const int l0 = kB * r;
+            const float* row = src + z * sz + y * sy;
+            if constexpr (kFirst) {
+                float inBand = 0.0f;
+                for (int x = 0; x < kB; ++x) {
+                    p0[l0 + x] = row[x];
+                    inBand += std::abs(row[x]) < w ? 1.0f : 0.0f;
+                }
+                if (inBand == 0.0f) continue;
+                rows |= uint64_t(1) << r;
+            } else {
+                if (!(rows & (uint64_t(1) << r))) continue;
+            }
+            float f[kB] = {}, g2[kB];
+            const float* fRow = fBase + z * fsz + y * fsy;
+            if (dim.x == kB) std::memcpy(f, fRow, sizeof(f));
+            else std::memcpy(f, fRow, sizeof(float) * size_t(dim.x));
+            if constexpr (kWeno) rowGradient2Weno(row, sy, sz, f, invH, g2);
+            else rowGradient2Upwind(row, sy, sz, f, invH, g2);
+            float diff = 0.0f;
+            for (int x = 0; x < kB; ++x) {
+                const float base = p0[l0 + x];
+                // Equation (1): one explicit increment dt * F * |grad phi|, inside the band.
+                const float k = std::abs(base) < w ? dt * f[x] * std::sqrt(g2[x]) : 0.0f;
+                float inc;
+                if constexpr (kStage == Stage::Euler) {
+                    inc = k;
+                } else if constexpr (kStage == Stage::Rk1) {
+                    // Shu-Osher TVD RK3 written as increments of phi0 (in exact arithmetic
+                    // phi1 = phi0 + k0, phi2 = 3/4 phi0 + 1/4 (phi1 + k1),
+                    // phi3 = 1/3 phi0 + 2/3 (phi2 + k2)), so that zero speed changes nothing.
+                    acc[l0 + x] = k;
+                    inc = k;
+                } else if constexpr (kStage == Stage::Rk2) {
+                    inc = 0.25f * (acc[l0 + x] + k);
+                    acc[l0 + x] += k;
+                } else {
+                    inc = acc[l0 + x] * (1.0f / 6.0f) + k * (2.0f / 3.0f);
+                }
+                const float moved = std::min(std::max(base + inc, -w), w);
+                const float o = inc != 0.0f ? moved : base;
+                out[l0 + x] = o;
+                diff += o != base ? 1.0f : 0.0f;
+            }
+            // Lanes past a partial row copy real cells (clamped tile), so they never differ.
+            if constexpr (kLast) changed |= diff != 0.0f;
+        }
+    if constexpr (kFirst) a.rows[slot] = rows;
+    if (kLast && changed) a.changed[slot] = 1;
+}
+
+template <bool kWeno, Stage kStage>
+void stageBrick(const StageArgs& a, int64_t slot) {
+    Vec3i lo, hi;
+    a.mask->cellRange(a.bricks[slot], &lo, &hi);
+    float tile[kTile * kTile * kTile];
+    int64_t sy, sz;
+    const float* src = brickSource<kPad>(a.phi, a.n, lo, TileBorder::Clamp, 0.0f, tile, &sy, &sz);
+    stageRows<kWeno, kStage>(a, slot, lo, hi - lo, src, sy, sz);
+}
+
+void stageBricks(const StageArgs& a, bool weno, int64_t b, int64_t e) {
+    for (int64_t slot = b; slot < e; ++slot) {
+        switch (a.stage) {
+            case Stage::Euler:
+                if (weno) stageBrick<true, Stage::Euler>(a, slot);
+                else stageBrick<false, Stage::Euler>(a, slot);
+                break;
+            case Stage::Rk1:
+                if (weno) stageBrick<true, Stage::Rk1>(a, slot);
+                else stageBrick<false, Stage::Rk1>(a, slot);
+                break;
+            case Stage::Rk2:
+                if (weno) stageBrick<true, Stage::Rk2>(a, slot);
+                else stageBrick<false, Stage::Rk2>(a, slot);
+                break;
+            case Stage::Rk3:
+                if (weno) stageBrick<true, Stage::Rk3>(a, slot);
+                else stageBrick<false, Stage::Rk3>(a, slot);
+                break;
+        }
+    }
+}
+
+void runStage(const StageArgs& a, int64_t slots, bool weno) {
+    parallelFor(0, slots, kBrickGrain,
+                [&a, weno](int64_t b, int64_t e) { stageBricks(a, weno, b, e); });
+}
+
+// Copies the stage results of the rows holding band cells back into the dense grid.
+void commitStage(const StageArgs& a, int64_t slots, float* phi) {
+    parallelFor(0, slots, 4 * kBrickGrain, [&a, phi](int64_t b, int64_t e) {
+        const int64_t sy = a.n.x, sz = int64_t(a.n.x) * a.n.y;
+        for (int64_t s = b; s < e; ++s) {
+            uint64_t rows = a.rows[s];
+            if (rows == 0) continue;
+            Vec3i lo, hi;
+            a.mask->cellRange(a.bricks[s], &lo, &hi);
+            const float* out = a.out + s * kCells;
+            const size_t bytes = sizeof(float) * size_t(hi.x - lo.x);
+            float* base = phi + (lo.x + sy * lo.y + sz * lo.z);
+            while (rows) {
+                const int r = __builtin_ctzll(rows);
+                rows &= rows - 1;
+                const int y = r % kB, z = r / kB;
+                float* dst = base + sy * y + sz * z;
+                if (bytes == sizeof(float) * kB) std::memcpy(dst, out + kB * r, sizeof(float) * kB);
+                else std::memcpy(dst, out + kB * r, bytes);
+            }
+        }
+    });
+}
+
+void collectActive(const BrickMask& mask, std::vector<int64_t>* bricks) {
+    bricks->clear();
+    for (int64_t b = 0; b < mask.brickCount(); ++b)
+        if (mask.active(b)) bricks->push_back(b);
+}
+
+float maxBandSpeed(const LevelSet& ls, const ScalarGrid& speed, const std::vector<int64_t>& bricks) {
+    const float w = ls.bandWidth();
+    const Vec3i n = ls.shape().size;
+    const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
+    const float* phi = ls.phi.data().data();
+    const float* F = speed.data().data();
+    return parallelReduce<float>(
+        0, int64_t(bricks.size()), 8, 0.0f,
+        [&](int64_t b, int64_t e) {
+            float m = 0.0f;
+            for (int64_t bi = b; bi < e; ++bi) {
+                Vec3i lo, hi;
+                ls.bricks.cellRange(bricks[size_t(bi)], &lo, &hi);
+                const int nx = hi.x - lo.x;
+                for (int k = lo.z; k < hi.z; ++k)
+                    for (int j = lo.y; j < hi.y; ++j) {
+                        const float* p = phi + (lo.x + sy * j + sz * k);
+                        const float* f = F + (lo.x + sy * j + sz * k);
+                        for (int x = 0; x < nx; ++x)
+                            m = std::max(m, std::abs(p[x]) < w ? std::abs(f[x]) : 0.0f);
+                    }
+            }
+            return m;
+        },
+        [](float x, float y) { return std::max(x, y); });
+}
+
+}  // namespace
+
+AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSettings& settings,
+                          LevelSet* ls, AdvectScratch* scratch) {
+    thread_local AdvectScratch tScratch;
+    AdvectScratch& s = scratch ? *scratch : tScratch;
+    CORRODE_ASSERT(speed.size() == ls->shape().size, "speed grid must match the level set");
+    AdvectResult result;
+    if (!(dt > 0.0f) || ls->shape().cellCount() == 0) return result;
+    const float h = ls->spacing();
+    const float cfl = std::clamp(settings.cfl, 1e-3f, 1.0f);
+    const int maxSub = std::max(settings.maxSubsteps, 1);
+    const bool weno = settings.scheme == AdvectScheme::Weno5Rk3;
+
+    collectActive(ls->bricks, &s.bricks);
+    const float maxF = maxBandSpeed(*ls, speed, s.bricks);
+    if (!(maxF > 0.0f) || !std::isfinite(maxF)) return result;
+
+    // CFL: dt_sub = cfl * h / max|F|; n = ceil(dt / dt_sub), capped. A dt computed in float as
+    // exactly cfl * h / max|F| may exceed dt_sub by a few ulps: 1e-5 relative slack keeps it
+    // one sub-step (the CFL number is then exceeded by at most 1e-5 of itself).
+    const double dtCfl = double(cfl) * h / maxF;
+    double nWanted = std::ceil(double(dt) / dtCfl * (1.0 - 1e-5));
+    nWanted = std::max(nWanted, 1.0);
+    int steps;
+    float dtSub;
+    if (nWanted > maxSub) {
+        steps = maxSub;
+        dtSub = float(dtCfl);
+        result.capHit = true;
+    } else {
+        steps = int(nWanted);
+        dtSub = float(double(dt) / steps);
+    }
+
+    float moved = 0.0f;  // cells the surface may have moved since the last (re)track
+    auto resize = [&] {
+        const size_t slots = s.bricks.size();
+        s.phi0.resize(slots * kCells);
+        s.accum.resize(slots * kCells);
+        s.out.resize(slots * kCells);
+        s.changed.assign(slots, 0);
+        s.rows.resize(slots);
+    };
+    auto markDirty = [&] {
+        for (size_t i = 0; i < s.bricks.size(); ++i)
+            if (s.changed[i]) ls->bricks.set(s.bricks[i], BrickMask::Dirty);
+    };
+    resize();
+    float* phi = ls->phi.data().data();
+    for (int step = 0; step < steps; ++step) {
+        if (step > 0 && settings.retrackCells > 0.0f &&
+            moved + maxF * dtSub / h > settings.retrackCells * (1.0f + 1e-4f)) {
+            markDirty();
+            reinitialize(ls, &s.reinit);
+            collectActive(ls->bricks, &s.bricks);
+            resize();
+            moved = 0.0f;
+            ++result.retracks;
+        }
+        StageArgs a;
+        a.phi = phi;
+        a.speed = speed.data().data();
+        a.n = ls->shape().size;
+        a.mask = &ls->bricks;
+        a.bricks = s.bricks.data();
+        a.phi0 = s.phi0.data();
+        a.accum = s.accum.data();
+        a.out = s.out.data();
+        a.changed = s.changed.data();
+        a.rows = s.rows.data();
+        a.dt = dtSub;
+        a.h = h;
+        a.w = ls->bandWidth();
+        const int64_t slots = int64_t(s.bricks.size());
+        if (!weno) {
+            a.stage = Stage::Euler;
+            runStage(a, slots, false);
+            commitStage(a, slots, phi);
+        } else {
+            for (Stage st : {Stage::Rk1, Stage::Rk2, Stage::Rk3}) {
+                a.stage = st;
+                runStage(a, slots, true);
+                commitStage(a, slots, phi);
+            }
+        }
+        moved += maxF * dtSub / h;
+        ++result.substeps;
+        result.timeAdvanced += dtSub;
+    }
+    markDirty();
+    if (!result.capHit) result.timeAdvanced = dt;
+    return result;
+}
+
+void extendSpeed(const LevelSet& ls, ScalarGrid* speed, ReinitScratch* scratch) {
+    thread_local ReinitScratch tScratch;
+    ReinitScratch& s = scratch ? *scratch : tScratch;
+    CORRODE_ASSERT(speed->size() == ls.shape().size, "speed grid must match the level set");
+    if (ls.shape().cellCount() == 0) return;
+    const float h = ls.spacing();
+    const float w = ls.bandWidth();
+    const Vec3i n = ls.shape().size;
+    const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
+    const float* phi = ls.phi.data().data();
+    float* F = speed->data().data();
+    collectActive(ls.bricks, &s.bricks);
+    const int64_t count = int64_t(s.bricks.size());
+    parallelFor(0, count, 4, [&](int64_t b0, int64_t b1) {
+        for (int64_t bi = b0; bi < b1; ++bi) {
+            Vec3i lo, hi;
+            ls.bricks.cellRange(s.bricks[size_t(bi)], &lo, &hi);
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j)
+                    for (int i = lo.x; i < hi.x; ++i) {
+                        const int64_t id = i + sy * j + sz * k;
+                        const float pc = phi[id];
+                        const float ac = std::abs(pc);
+                        if (ac < h || ac >= w) continue;  // a source, or beyond the band
+                        // Normal: central differences, one-sided where a neighbour is clamped
+                        // or outside the grid.
+                        const int c[3] = {i, j, k};
+                        const int64_t st[3] = {1, sy, sz};
+                        Vec3 g(0.0f);
+                        for (int a = 0; a < 3; ++a) {
+                            const bool hasM = c[a] > 0 && std::abs(phi[id - st[a]]) < w;
+                            const bool hasP = c[a] + 1 < n[a] && std::abs(phi[id + st[a]]) < w;
+                            if (hasM && hasP) g[a] = 0.5f * (phi[id + st[a]] - phi[id - st[a]]);
+                            else if (hasP) g[a] = phi[id + st[a]] - pc;
+                            else if (hasM) g[a] = pc - phi[id - st[a]];
+                        }
+                        const float len = glm::length(g);
+                        if (!(len > 0.0f)) continue;
+                        // Closest surface point, in index coordinates: x - phi grad phi / |grad phi|.
+                        const Vec3 p = Vec3(float(i), float(j), float(k)) - (pc / h) * (g / len);
+                        const Vec3 f = glm::floor(p);
+                        const Vec3i b(f);
+                        const Vec3 t = p - f;
+                        float sumW = 0.0f, sumWF = 0.0f, lo0 = 0.0f, hi0 = 0.0f;
+                        bool first = true;
+                        for (int corner = 0; corner < 8; ++corner) {
+                            const Vec3i q = b + Vec3i(corner & 1, (corner >> 1) & 1, corner >> 2);
+                            if (q.x < 0 || q.y < 0 || q.z < 0 || q.x >= n.x || q.y >= n.y ||
+                                q.z >= n.z)
+                                continue;
+                            const int64_t qi = q.x + sy * q.y + sz * q.z;
+                            if (!(std::abs(phi[qi]) < h)) continue;  // only the caller's values
+                            const float wt = ((corner & 1) ? t.x : 1.0f - t.x) *
+                                             (((corner >> 1) & 1) ? t.y : 1.0f - t.y) *
+                                             ((corner >> 2) ? t.z : 1.0f - t.z);
+                            if (!(wt > 0.0f)) continue;
+                            const float fq = F[qi];
+                            sumW += wt;
+                            sumWF += wt * fq;
+                            lo0 = first ? fq : std::min(lo0, fq);
+                            hi0 = first ? fq : std::max(hi0, fq);
+                            first = false;
+                        }
+                        if (!(sumW > 0.0f)) continue;  // no source around the foot point
+                        F[id] = lo0 == hi0 ? lo0 : sumWF / sumW;
+                    }
+        }
+    });
+}
+
+}  // namespace corrode

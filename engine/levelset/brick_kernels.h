@@ -1,0 +1,69 @@
+#pragma once
+// Internal to engine/levelset: helpers for the per-brick kernels of advect.cpp and reinit.cpp.
+// Kernels work on the 8-cell rows of a brick, vectorized across the row; each reads the field
+// around its brick through a pointer to the brick's first cell with strides (1, sy, sz), valid
+// `halo` cells past every face: the dense grid itself for bricks away from the grid border, or a
+// padded tile gathered on the stack for the others.
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+#include "grid/bricks.h"
+
+#if defined(__GNUC__)
+#define CORRODE_INLINE inline __attribute__((always_inline))
+#else
+#define CORRODE_INLINE inline
+#endif
+
+// Row kernels are compiled twice where the compiler supports it, for AVX2 + FMA (x86-64-v3) and
+// for the baseline, and the variant is chosen once at load time. The two can differ in the last
+// bit (FMA contraction); a machine always runs the same one, so results never depend on the
+// thread count.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define CORRODE_KERNEL_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define CORRODE_KERNEL_CLONES
+#endif
+
+namespace corrode {
+
+constexpr int kBrickCells = kBrickSize * kBrickSize * kBrickSize;
+
+// How cells past the grid border read in a gathered tile.
+enum class TileBorder {
+    Clamp,  // the nearest border cell (constant extrapolation, Grid3::clamped)
+    Far,    // the nearest border cell's sign times `far`: never an upwind neighbour
+};
+
+// Source rows of brick `lo` with `Halo` cells around it. Returns the pointer to cell lo and sets
+// the strides; `tile` must hold (kBrickSize + 2 Halo)^3 floats.
+template <int Halo>
+const float* brickSource(const float* phi, const Vec3i& n, const Vec3i& lo, TileBorder border,
+                         float far, float* tile, int64_t* sy, int64_t* sz) {
+    const int64_t gy = n.x, gz = int64_t(n.x) * n.y;
+    if (lo.x >= Halo && lo.y >= Halo && lo.z >= Halo && lo.x + kBrickSize + Halo <= n.x &&
+        lo.y + kBrickSize + Halo <= n.y && lo.z + kBrickSize + Halo <= n.z) {
+        *sy = gy;
+        *sz = gz;
+        return phi + (lo.x + gy * lo.y + gz * lo.z);
+    }
+    constexpr int kT = kBrickSize + 2 * Halo;
+    for (int z = -Halo; z < kBrickSize + Halo; ++z)
+        for (int y = -Halo; y < kBrickSize + Halo; ++y)
+            for (int x = -Halo; x < kBrickSize + Halo; ++x) {
+                const int i = lo.x + x, j = lo.y + y, k = lo.z + z;
+                const int ci = std::clamp(i, 0, n.x - 1), cj = std::clamp(j, 0, n.y - 1),
+                          ck = std::clamp(k, 0, n.z - 1);
+                float v = phi[ci + gy * cj + gz * ck];
+                if (border == TileBorder::Far && (ci != i || cj != j || ck != k))
+                    v = std::copysign(far, v);
+                tile[(x + Halo) + kT * ((y + Halo) + kT * (z + Halo))] = v;
+            }
+    *sy = kT;
+    *sz = int64_t(kT) * kT;
+    return tile + Halo + kT * (Halo + kT * Halo);
+}
+
+}  // namespace corrode

@@ -1,0 +1,484 @@
+#include "levelset/reinit.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "core/assert.h"
+#include "core/parallel.h"
+#include "levelset/brick_kernels.h"
+
+namespace corrode {
+namespace {
+
+constexpr int kB = kBrickSize;
+constexpr int kHalo = 2;                          // the second-order update reads 2 cells out
+constexpr int kTileFloats = (kB + 2 * kHalo) * (kB + 2 * kHalo) * (kB + 2 * kHalo);
+constexpr int64_t kBrickGrain = 2;
+
+// ---- Step 1: interface cells -------------------------------------------------------------
+
+// Distance estimate d = |phi| h / sqrt(g2) of 8 consecutive cells (see reinit.h, step 1), and
+// whether each has a 6-neighbour of the other sign (1) or not (0).
+CORRODE_INLINE void interfaceDistanceRow(const float* __restrict c, int64_t sy, int64_t sz,
+                                         float h, float* __restrict d, float* __restrict cross) {
+    for (int x = 0; x < kB; ++x) {
+        const float* p = c + x;
+        const float pc = p[0];
+        const bool inside = pc < 0.0f;
+        const float ac = std::abs(pc);
+        float g2 = 0.0f, cr = 0.0f;
+        auto axis = [&](int64_t st) {
+            const float pm = p[-st], pp = p[st];
+            const bool om = (pm < 0.0f) != inside, op = (pp < 0.0f) != inside;
+            // One-sided descent of |phi| toward the interface, in phi units per cell.
+            const float dm = om ? ac + std::abs(pm) : ac - std::abs(pm);
+            const float dp = op ? ac + std::abs(pp) : ac - std::abs(pp);
+            const float best = std::max(std::max(dm, dp), 0.0f);
+            g2 += best * best;
+            cr = (om || op) ? 1.0f : cr;
+        };
+        axis(1);
+        axis(sy);
+        axis(sz);
+        // d = |phi_c| / |grad phi|, |grad phi| = sqrt(g2) / h. g2 > 0 on interface cells.
+        d[x] = g2 > 0.0f ? ac * h / std::sqrt(g2) : 0.0f;
+        cross[x] = cr;
+    }
+}
+
+// Final values of the interface cells of a row: phi_c * mean over crossing edges of
+// s_e = (d_c + d_n) / (|phi_c| + |phi_n|), clamped to the band; iface[x] = 1 on interface cells.
+CORRODE_KERNEL_CLONES void interfaceRow(const float* __restrict c, int64_t sy, int64_t sz, float h,
+                                        float w, float* __restrict value,
+                                        float* __restrict iface) {
+    float d0[kB], cr[kB];
+    interfaceDistanceRow(c, sy, sz, h, d0, cr);
+    float any = 0.0f;
+    for (int x = 0; x < kB; ++x) any += cr[x];
+    if (any == 0.0f) {
+        for (int x = 0; x < kB; ++x) iface[x] = 0.0f;
+        return;
+    }
+    const int64_t off[6] = {-1, 1, -sy, sy, -sz, sz};
+    float dn[6][kB], unused[kB];
+    for (int dir = 0; dir < 6; ++dir) interfaceDistanceRow(c + off[dir], sy, sz, h, dn[dir], unused);
+    for (int x = 0; x < kB; ++x) {
+        const float pc = c[x];
+        const bool inside = pc < 0.0f;
+        const float ac = std::abs(pc);
+        float sum = 0.0f, count = 0.0f;
+        for (int dir = 0; dir < 6; ++dir) {
+            const float pn = c[x + off[dir]];
+            const bool other = (pn < 0.0f) != inside;
+            const float den = ac + std::abs(pn);
+            const float se = (d0[x] + dn[dir][x]) / (den > 0.0f ? den : 1.0f);
+            sum += other ? se : 0.0f;
+            count += other ? 1.0f : 0.0f;
+        }
+        const float v = std::min(ac * sum / std::max(count, 1.0f), w);
+        value[x] = inside ? -v : v;
+        iface[x] = cr[x];
+    }
+}
+
+// ---- Step 2: Jacobi sweeps of the Godunov update -----------------------------------------
+
+// One axis of the update: upwind value u1 (the smaller of the two neighbours, relative to the
+// cell's side), and the second-order pair when the next cell on that side, u2 <= u1.
+CORRODE_INLINE void upwindAxis(const float* p, int64_t st, float s, float* alpha, float* beta,
+                               float* invSqrtAlpha) {
+    const float vm1 = s * p[-st], vp1 = s * p[st];
+    const float vm2 = s * p[-2 * st], vp2 = s * p[2 * st];
+    const bool left = vm1 <= vp1;
+    const float u1 = left ? vm1 : vp1;
+    const float u2 = left ? vm2 : vp2;
+    const bool second = u2 <= u1;
+    *alpha = second ? 2.25f : 1.0f;  // ((3/2)^2: (3u - 4u1 + u2) / 2h = (3/2)(u - beta) / h)
+    *beta = second ? (4.0f * u1 - u2) * (1.0f / 3.0f) : u1;
+    *invSqrtAlpha = second ? (2.0f / 3.0f) : 1.0f;
+}
+
+CORRODE_INLINE void sortPair(float* a0, float* b0, float* r0, float* a1, float* b1, float* r1) {
+    const bool swap = *b1 < *b0;
+    const float a = swap ? *a1 : *a0, b = swap ? *b1 : *b0, r = swap ? *r1 : *r0;
+    *a1 = swap ? *a0 : *a1;
+    *b1 = swap ? *b0 : *b1;
+    *r1 = swap ? *r0 : *r1;
+    *a0 = a;
+    *b0 = b;
+    *r0 = r;
+}
+
+// One Jacobi sweep of a row: out = sign * min(u, w) for free cells, phi for fixed cells; change
+// receives |out - phi|. With `monotone` != 0 a free cell's |phi| never grows.
+CORRODE_KERNEL_CLONES void jacobiRow(const float* __restrict c, int64_t sy, int64_t sz,
+                                     const float* __restrict fixed, float h, float w,
+                                     float monotone, float* __restrict out,
+                                     float* __restrict change) {
+    for (int x = 0; x < kB; ++x) {
+        const float* p = c + x;
+        const float pc = p[0];
+        const float s = pc < 0.0f ? -1.0f : 1.0f;
+        float a0, b0, r0, a1, b1, r1, a2, b2, r2;
+        upwindAxis(p, 1, s, &a0, &b0, &r0);
+        upwindAxis(p, sy, s, &a1, &b1, &r1);
+        upwindAxis(p, sz, s, &a2, &b2, &r2);
+        sortPair(&a0, &b0, &r0, &a1, &b1, &r1);
+        sortPair(&a1, &b1, &r1, &a2, &b2, &r2);
+        sortPair(&a0, &b0, &r0, &a1, &b1, &r1);
+        // Solve sum_a alpha_a (u - beta_a)^2 = h^2 over the axes with beta_a < u (Godunov):
+        // one axis, then two, then three.
+        const float u1 = b0 + h * r0;
+        const float A2 = a0 + a1, B2 = a0 * b0 + a1 * b1;
+        const float C2 = a0 * b0 * b0 + a1 * b1 * b1 - h * h;
+        const float u2 = (B2 + std::sqrt(std::max(B2 * B2 - A2 * C2, 0.0f))) / A2;
+        const float A3 = A2 + a2, B3 = B2 + a2 * b2, C3 = C2 + a2 * b2 * b2;
+        const float u3 = (B3 + std::sqrt(std::max(B3 * B3 - A3 * C3, 0.0f))) / A3;
+        float u = std::min(u1 <= b1 ? u1 : (u2 <= b2 ? u2 : u3), w);
+        // Late sweeps only lower values (|phi| = s phi here): a decreasing sequence bounded
+        // below always settles, where second-order Jacobi updates can cycle.
+        u = monotone != 0.0f ? std::min(u, s * pc) : u;
+        const float v = s * u;
+        const float o = fixed[x] != 0.0f ? pc : v;
+        out[x] = o;
+        change[x] = std::abs(o - pc);
+    }
+}
+
+// True when a sweep can change some cell of the row: a cell is inside the band, or a
+// 6-neighbour is closer than w - h / sqrt(3) (the smallest Godunov step is h / sqrt(3)).
+CORRODE_INLINE bool rowNeedsSweep(const float* c, int64_t sy, int64_t sz, float h, float w) {
+    const float near = w - 0.57735f * h;
+    float m = std::abs(c[-1]) < near ? 0.0f : 1.0f;
+    m = std::abs(c[kB]) < near ? 0.0f : m;
+    for (int x = 0; x < kB; ++x) {
+        const float own = std::abs(c[x]);
+        const float nb = std::min(std::min(std::abs(c[x - sy]), std::abs(c[x + sy])),
+                                  std::min(std::abs(c[x - sz]), std::abs(c[x + sz])));
+        m = (own < w || nb < near) ? 0.0f : m;
+    }
+    return m == 0.0f;
+}
+
+void copyBrickOut(const float* slotData, const BrickMask& mask, int64_t brick, const Vec3i& n,
+                  float* phi) {
+    Vec3i lo, hi;
+    mask.cellRange(brick, &lo, &hi);
+    const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
+    for (int z = 0; z < hi.z - lo.z; ++z)
+        for (int y = 0; y < hi.y - lo.y; ++y)
+            std::memcpy(phi + (lo.x + sy * (lo.y + y) + sz * (lo.z + z)),
+                        slotData + kB * (y + kB * z), sizeof(float) * size_t(hi.x - lo.x));
+}
+
+void copyBrickIn(const float* phi, const BrickMask& mask, int64_t brick, const Vec3i& n,
+                 float* slotData) {
+    Vec3i lo, hi;
+    mask.cellRange(brick, &lo, &hi);
+    const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
+    for (int z = 0; z < hi.z - lo.z; ++z)
+        for (int y = 0; y < hi.y - lo.y; ++y)
+            std::memcpy(slotData + kB * (y + kB * z),
+                        phi + (lo.x + sy * (lo.y + y) + sz * (lo.z + z)),
+                        sizeof(float) * size_t(hi.x - lo.x));
+}
+
+// Row masks: bit y + 8 z of a uint64_t stands for row (y, z) of a brick.
+constexpr uint64_t kLowRows[3] = {0, 0x0101010101010101ull, 0x0303030303030303ull};  // y < d
+
+// Rows of a brick whose second-order update reads a row in `own` (+-1, +-2 in y and z, the row
+// itself), plus those reading rows of the face neighbours' masks (-x, +x, -y, +y, -z, +z; 0
+// when absent): x neighbours read a row's end cells, y and z neighbours their last two rows.
+inline uint64_t readersOf(uint64_t own, const uint64_t nbMask[6]) {
+    uint64_t m = own | nbMask[0] | nbMask[1];
+    for (int d = 1; d <= 2; ++d) {
+        const uint64_t keepUp = ~(kLowRows[d]), keepDown = ~(kLowRows[d] << (8 - d));
+        m |= (own << d) & keepUp;      // row y - d changed -> row y reads it
+        m |= (own >> d) & keepDown;    // row y + d changed
+        m |= own << (8 * d);           // z - d
+        m |= own >> (8 * d);           // z + d
+        m |= (nbMask[2] >> (8 - d)) & kLowRows[d];           // -y brick's top rows -> our y < d
+        m |= (nbMask[3] & kLowRows[d]) << (8 - d);           // +y brick's bottom rows -> y >= 8-d
+        m |= nbMask[4] >> (8 * (8 - d));                     // -z brick's top planes -> z < d
+        m |= nbMask[5] << (8 * (8 - d));                     // +z brick's bottom planes
+    }
+    return m;
+}
+
+}  // namespace
+
+void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
+    thread_local ReinitScratch tScratch;
+    ReinitScratch& s = scratch ? *scratch : tScratch;
+    CORRODE_ASSERT(ls->bandCells >= 1.0f && ls->bandCells <= 8.0f,
+                   "reinitialize needs 1 <= bandCells <= 8");
+    const GridShape& shape = ls->shape();
+    s.sweeps = 0;
+    if (shape.cellCount() == 0) return;
+    const Vec3i n = shape.size;
+    const float h = ls->spacing();
+    const float w = ls->bandWidth();
+    BrickMask& mask = ls->bricks;
+    float* phi = ls->phi.data().data();
+    const int64_t brickCount = mask.brickCount();
+    const Vec3i nb = mask.bricks();
+
+    // Slots: the Active bricks first.
+    s.bricks.clear();
+    s.slotOf.assign(size_t(brickCount), -1);
+    for (int64_t b = 0; b < brickCount; ++b)
+        if (mask.active(b)) {
+            s.slotOf[size_t(b)] = int32_t(s.bricks.size());
+            s.bricks.push_back(b);
+        }
+    const int64_t activeCount = int64_t(s.bricks.size());
+    auto resizeSlots = [&](size_t slots) {
+        s.old.resize(slots * kBrickCells);
+        s.out.resize(slots * kBrickCells);
+        s.fixed.resize(slots * kBrickCells);
+        s.slotChange.resize(slots);
+        s.slotFlags.resize(slots);
+    };
+    resizeSlots(size_t(activeCount));
+
+    // 1. Interface cells of the Active bricks, from the field as it is on entry; every other
+    //    cell starts from its current value (clamped to the band).
+    parallelFor(0, activeCount, kBrickGrain, [&](int64_t b0, int64_t b1) {
+        float tile[kTileFloats];
+        for (int64_t slot = b0; slot < b1; ++slot) {
+            const int64_t brick = s.bricks[size_t(slot)];
+            Vec3i lo, hi;
+            mask.cellRange(brick, &lo, &hi);
+            int64_t sy, sz;
+            const float* src =
+                brickSource<kHalo>(phi, n, lo, TileBorder::Clamp, w, tile, &sy, &sz);
+            float* old = s.old.data() + slot * kBrickCells;
+            float* out = s.out.data() + slot * kBrickCells;
+            uint8_t* fixed = s.fixed.data() + slot * kBrickCells;
+            for (int z = 0; z < kB; ++z)
+                for (int y = 0; y < kB; ++y) {
+                    const float* row = src + z * sz + y * sy;
+                    const int l0 = kB * (y + kB * z);
+                    float value[kB], iface[kB];
+                    interfaceRow(row, sy, sz, h, w, value, iface);
+                    for (int x = 0; x < kB; ++x) {
+                        old[l0 + x] = row[x];
+                        const bool f = iface[x] != 0.0f;
+                        fixed[l0 + x] = f;
+                        out[l0 + x] = f ? value[x] : std::clamp(row[x], -w, w);
+                    }
+                }
+        }
+    });
+    // The starting field: fixed interface values, everything else as it was.
+    parallelFor(0, activeCount, 4 * kBrickGrain, [&](int64_t b0, int64_t b1) {
+        for (int64_t slot = b0; slot < b1; ++slot)
+            copyBrickOut(s.out.data() + slot * kBrickCells, mask, s.bricks[size_t(slot)], n, phi);
+    });
+
+    // 2. Jacobi sweeps, driven by change: a row is swept again only when a value its update
+    //    reads (+-1, +-2 cells along each axis) changed by more than the tolerance, so rows far
+    //    from any change cost nothing and skipping them is exact up to the tolerance. When the
+    //    sweeps settle, a neighbour brick is added wherever a face cell came within
+    //    w - h / sqrt(3) of the surface (the band spills over), and sweeping resumes there.
+    const int maxSweeps = 3 * (int(std::ceil(1.7320508f * ls->bandCells)) + 3);
+    const float tol = kReinitTolerance * h;
+    const float nearFace = w - 0.57735f * h;
+    // Slot neighbours across the 6 faces (-x, +x, -y, +y, -z, +z), -1 when not visited.
+    auto linkSlots = [&]() {
+        s.faceSlot.resize(s.bricks.size() * 6);
+        for (int64_t slot = 0; slot < int64_t(s.bricks.size()); ++slot) {
+            const Vec3i c = mask.brickCoord(s.bricks[size_t(slot)]);
+            for (int f = 0; f < 6; ++f) {
+                Vec3i q = c;
+                q[f / 2] += (f & 1) ? 1 : -1;
+                int32_t v = -1;
+                if (q.x >= 0 && q.y >= 0 && q.z >= 0 && q.x < nb.x && q.y < nb.y && q.z < nb.z)
+                    v = std::max(s.slotOf[size_t(mask.brickIndex(q.x, q.y, q.z))], int32_t(-1));
+                s.faceSlot[size_t(slot) * 6 + f] = v;
+            }
+        }
+    };
+    linkSlots();
+    s.dirty.assign(size_t(activeCount), ~uint64_t(0));
+    s.next.assign(size_t(activeCount), 0);
+    s.commitRows.assign(size_t(activeCount), 0);
+    const int monotoneFrom = int(std::ceil(1.7320508f * ls->bandCells)) + 3;
+    for (int sweep = 0; sweep < maxSweeps; ++sweep) {
+        const int64_t slots = int64_t(s.bricks.size());
+        const float monotone = sweep >= monotoneFrom ? 1.0f : 0.0f;
+        // Rows marked all at once (a slot's first sweep) are screened: skip those far from the
+        // band. Rows marked by a change always run.
+        parallelFor(0, slots, kBrickGrain, [&](int64_t b0, int64_t b1) {
+            float tile[kTileFloats];
+            float fixedRow[kB], change[kB];
+            for (int64_t slot = b0; slot < b1; ++slot) {
+                uint64_t rows = s.dirty[size_t(slot)];
+                const bool screenAll = rows == ~uint64_t(0);
+                uint64_t commit = 0, moved = 0;
+                float slotWorst = 0.0f;
+                if (rows == 0) {
+                    s.slotChange[size_t(slot)] = 0.0f;
+                    s.commitRows[size_t(slot)] = 0;
+                    s.next[size_t(slot)] = 0;
+                    continue;
+                }
+                Vec3i lo, hi;
+                mask.cellRange(s.bricks[size_t(slot)], &lo, &hi);
+                int64_t sy, sz;
+                const float* src =
+                    brickSource<kHalo>(phi, n, lo, TileBorder::Far, 4.0f * w, tile, &sy, &sz);
+                float* out = s.out.data() + slot * kBrickCells;
+                const uint8_t* fixed = s.fixed.data() + slot * kBrickCells;
+                const Vec3i dim = hi - lo;
+                while (rows) {
+                    const int r = __builtin_ctzll(rows);
+                    rows &= rows - 1;
+                    const int y = r % kB, z = r / kB;
+                    if (y >= dim.y || z >= dim.z) continue;
+                    const float* row = src + z * sz + y * sy;
+                    if (screenAll && !rowNeedsSweep(row, sy, sz, h, w)) continue;
+                    const int l0 = kB * r;
+                    for (int x = 0; x < kB; ++x) fixedRow[x] = fixed[l0 + x];
+                    jacobiRow(row, sy, sz, fixedRow, h, w, monotone, out + l0, change);
+                    float worst = 0.0f;
+                    for (int x = 0; x < dim.x; ++x) worst = std::max(worst, change[x]);
+                    slotWorst = std::max(slotWorst, worst);
+                    if (worst > 0.0f) commit |= uint64_t(1) << r;
+                    if (worst > tol) moved |= uint64_t(1) << r;
+                }
+                s.commitRows[size_t(slot)] = commit;
+                s.next[size_t(slot)] = moved;
+                s.slotChange[size_t(slot)] = slotWorst;
+            }
+        });
+        ++s.sweeps;
+        parallelFor(0, slots, 4 * kBrickGrain, [&](int64_t b0, int64_t b1) {
+            const int64_t gy = n.x, gz = int64_t(n.x) * n.y;
+            for (int64_t slot = b0; slot < b1; ++slot) {
+                uint64_t rows = s.commitRows[size_t(slot)];
+                if (rows == 0) continue;
+                Vec3i lo, hi;
+                mask.cellRange(s.bricks[size_t(slot)], &lo, &hi);
+                const float* out = s.out.data() + slot * kBrickCells;
+                const size_t bytes = sizeof(float) * size_t(hi.x - lo.x);
+                while (rows) {
+                    const int r = __builtin_ctzll(rows);
+                    rows &= rows - 1;
+                    std::memcpy(phi + (lo.x + gy * (lo.y + r % kB) + gz * (lo.z + r / kB)),
+                                out + kB * r, bytes);
+                }
+            }
+        });
+        // Next sweep's rows: those reading a row that moved by more than the tolerance, in this
+        // brick or across a face (s.next holds the moved rows of each slot).
+        parallelFor(0, slots, 16 * kBrickGrain, [&](int64_t b0, int64_t b1) {
+            for (int64_t slot = b0; slot < b1; ++slot) {
+                const int32_t* fs = s.faceSlot.data() + slot * 6;
+                uint64_t nbMask[6];
+                for (int f = 0; f < 6; ++f) nbMask[f] = fs[f] >= 0 ? s.next[size_t(fs[f])] : 0;
+                s.dirty[size_t(slot)] = readersOf(s.next[size_t(slot)], nbMask);
+            }
+        });
+        bool more = false;
+        float sweepWorst = 0.0f;
+        for (int64_t slot = 0; slot < slots; ++slot) {
+            more |= s.dirty[size_t(slot)] != 0;
+            sweepWorst = std::max(sweepWorst, s.slotChange[size_t(slot)]);
+        }
+        // Does the band spill into a brick not visited yet? Checked on the bricks that changed,
+        // across their faces toward unvisited bricks.
+        for (int64_t slot = 0; slot < slots; ++slot) {
+            if (s.commitRows[size_t(slot)] == 0) continue;
+            const int32_t* fs = s.faceSlot.data() + slot * 6;
+            const Vec3i c = mask.brickCoord(s.bricks[size_t(slot)]);
+            Vec3i lo, hi;
+            mask.cellRange(s.bricks[size_t(slot)], &lo, &hi);
+            for (int f = 0; f < 6; ++f) {
+                if (fs[f] != -1) continue;
+                Vec3i q = c;
+                const int axis = f / 2;
+                q[axis] += (f & 1) ? 1 : -1;
+                if (q[axis] < 0 || q[axis] >= nb[axis]) continue;
+                const int64_t qb = mask.brickIndex(q.x, q.y, q.z);
+                if (s.slotOf[size_t(qb)] != -1) continue;
+                Vec3i flo = lo, fhi = hi;  // the face layer of this brick toward q
+                if (f & 1) flo[axis] = hi[axis] - 1;
+                else fhi[axis] = lo[axis] + 1;
+                bool near = false;
+                for (int k = flo.z; k < fhi.z && !near; ++k)
+                    for (int j = flo.y; j < fhi.y && !near; ++j)
+                        for (int i = flo.x; i < fhi.x; ++i)
+                            if (std::abs(ls->phi.at(i, j, k)) < nearFace) {
+                                near = true;
+                                break;
+                            }
+                if (near) s.slotOf[size_t(qb)] = -2;  // to add
+            }
+        }
+        const int64_t before = slots;
+        for (int64_t b = 0; b < brickCount; ++b)
+            if (s.slotOf[size_t(b)] == -2) {
+                s.slotOf[size_t(b)] = int32_t(s.bricks.size());
+                s.bricks.push_back(b);
+            }
+        const int64_t after = int64_t(s.bricks.size());
+        if (after == before) {
+            if (!more) break;
+            continue;
+        }
+        resizeSlots(size_t(after));
+        s.dirty.resize(size_t(after), ~uint64_t(0));
+        s.next.resize(size_t(after), 0);
+        s.commitRows.resize(size_t(after), 0);
+        for (int64_t slot = before; slot < after; ++slot) {
+            float* old = s.old.data() + slot * kBrickCells;
+            std::fill(old, old + kBrickCells, w);
+            copyBrickIn(phi, mask, s.bricks[size_t(slot)], n, old);
+            float* out = s.out.data() + slot * kBrickCells;
+            for (int l = 0; l < kBrickCells; ++l) out[l] = std::clamp(old[l], -w, w);
+            std::fill(s.fixed.data() + slot * kBrickCells,
+                      s.fixed.data() + (slot + 1) * kBrickCells, uint8_t(0));
+            copyBrickOut(out, mask, s.bricks[size_t(slot)], n, phi);
+        }
+        linkSlots();
+        // Rows of visited bricks next to a new brick read it: sweep them again.
+        for (int64_t slot = 0; slot < before; ++slot) {
+            const int32_t* fs = s.faceSlot.data() + slot * 6;
+            for (int f = 0; f < 6; ++f)
+                if (fs[f] >= before) s.dirty[size_t(slot)] = ~uint64_t(0);
+        }
+    }
+    const int64_t slots = int64_t(s.bricks.size());
+
+    // 3. Flags: Active exactly where a band cell lies, Dirty where anything changed.
+    parallelFor(0, slots, 4 * kBrickGrain, [&](int64_t b0, int64_t b1) {
+        float cur[kBrickCells];
+        for (int64_t slot = b0; slot < b1; ++slot) {
+            const int64_t brick = s.bricks[size_t(slot)];
+            Vec3i lo, hi;
+            mask.cellRange(brick, &lo, &hi);
+            copyBrickIn(phi, mask, brick, n, cur);
+            const float* old = s.old.data() + slot * kBrickCells;
+            bool band = false, changed = false;
+            for (int z = 0; z < hi.z - lo.z; ++z)
+                for (int y = 0; y < hi.y - lo.y; ++y)
+                    for (int x = 0; x < hi.x - lo.x; ++x) {
+                        const int l = x + kB * (y + kB * z);
+                        band |= std::abs(cur[l]) < w;
+                        changed |= cur[l] != old[l];
+                    }
+            s.slotFlags[size_t(slot)] = uint8_t((band ? 1 : 0) | (changed ? 2 : 0));
+        }
+    });
+    for (int64_t slot = 0; slot < slots; ++slot) {
+        const int64_t brick = s.bricks[size_t(slot)];
+        const uint8_t f = s.slotFlags[size_t(slot)];
+        if (f & 1) mask.set(brick, BrickMask::Active);
+        else mask.clear(brick, BrickMask::Active);
+        if (f & 2) mask.set(brick, BrickMask::Dirty);
+    }
+}
+
+}  // namespace corrode

@@ -1,0 +1,75 @@
+#pragma once
+// Reinitialization (redistancing): makes phi a signed distance again inside the narrow band
+// without moving its zero crossing, clamps it to +-bandWidth outside, and re-tracks the band.
+//
+// Sources: Sethian 1999 ("Level Set Methods and Fast Marching Methods", ch. 8) and Osher-Fedkiw
+// 2003 (ch. 7): interface cells are initialised from the zero crossings and kept fixed, then the
+// eikonal equation |grad phi| = 1 is solved outward and inward from them with the Godunov upwind
+// update, second order where two upwind cells are known (Sethian 1999 sec. 8.4). Instead of a
+// fast-marching heap the discrete equations are solved by Jacobi iteration over the band's bricks
+// (as in the fast iterative method, Jeong-Whitaker 2008), started from the current field: after
+// a small advection step phi is already close to a distance, so few sweeps are needed, every
+// sweep is vectorized across brick rows and parallel over bricks, and the result does not depend
+// on the thread count.
+//
+// Steps (h = cell width, w = bandCells * h, units metres):
+//  1. Interface cells (a 6-neighbour has the other sign): each gets a distance estimate
+//     d = |phi| / |grad phi|, with |grad phi| from the one-sided differences toward the interface
+//     (per axis the steeper side; across a sign change (|phi_c| + |phi_n|) / h, so with crossings
+//     on every axis d is the distance to the plane through the linearly interpolated edge
+//     crossings, h / sqrt(sum_a 1/t_a^2), as in OpenVDB's FastSweeping). The two cells of each
+//     crossing edge are then scaled by one common factor  s_e = (d_c + d_n) / (|phi_c| + |phi_n|)
+//     (a cell averages s_e over its crossing edges): this restores the distance scale but keeps
+//     each edge's crossing fraction where the factors agree. Writing phi = d directly would move
+//     curved crossings a little on every pass (inside and outside estimates are biased in
+//     opposite directions, a slow curvature flow). Exact for planes, so plates keep their
+//     thickness. These cells stay fixed below.
+//  2. Every other cell of the band's bricks: Jacobi sweeps of the Godunov update,
+//     sum_a alpha_a (u - beta_a)^2 = h^2 over the upwind axes (alpha = 1, beta = u1 first order;
+//     alpha = 9/4, beta = (4 u1 - u2) / 3 second order), u = |phi|, keeping each cell's sign
+//     (no cell changes sign, so no crossing moves), clamped to w. A row is swept again only while
+//     a value its update reads changes by more than kReinitTolerance * h.
+//  3. The bricks visited are the Active bricks plus, once the sweeps settle, any neighbour brick
+//     whose face cells came within w - h / sqrt(3) of the surface (where the band spills over
+//     after the surface moved); sweeping then resumes there. Active flags are rebuilt
+//     exactly as LevelSet::updateActiveBricks() would set them (a brick is Active iff it holds a
+//     cell with |phi| < w), from those bricks only, so the cost follows the band, not the
+//     volume. Bricks with any changed value are marked Dirty.
+//
+// Preconditions: Active flags are current on entry (no cell with |phi| < w or a sign change lies
+// in a brick that is not Active: after updateActiveBricks(), or a previous reinitialize()
+// followed by advectNormal()), and 1 <= bandCells <= 8.
+
+#include <cstdint>
+#include <vector>
+
+#include "levelset/level_set.h"
+
+namespace corrode {
+
+// Jacobi sweeps stop once no cell changes by more than this many cells.
+constexpr float kReinitTolerance = 1e-4f;
+
+// Buffers kept between calls so that reinitialization does not allocate once warm. One scratch
+// per concurrent caller; it holds no state that survives a call.
+struct ReinitScratch {
+    std::vector<int64_t> bricks;     // bricks visited: the Active ones (increasing), then the
+                                     // bricks the band spilled into, in the order added
+    std::vector<int32_t> slotOf;     // per brick: slot in the per-slot buffers, or -1
+    std::vector<int32_t> faceSlot;   // per slot: the slots across its 6 faces, or -1
+    std::vector<uint64_t> dirty;     // per slot: rows (bit y + 8 z) to sweep next
+    std::vector<uint64_t> next;      // per slot: rows marked during this sweep
+    std::vector<uint64_t> commitRows;  // per slot: rows whose values changed this sweep
+    std::vector<float> old;          // per slot, 512 cells: phi on entry
+    std::vector<float> out;          // per slot: the sweep's result
+    std::vector<uint8_t> fixed;      // per slot: 1 for interface cells
+    std::vector<float> slotChange;   // per slot: largest change in the last sweep (cells)
+    std::vector<uint8_t> slotFlags;  // per slot: bit 0 band cell present, bit 1 changed
+    int sweeps = 0;                  // Jacobi sweeps run by the last call (for tests/benchmarks)
+};
+
+// Reinitializes ls->phi in place (see the file comment). Uses `scratch` when given, else a
+// per-thread scratch.
+void reinitialize(LevelSet* ls, ReinitScratch* scratch = nullptr);
+
+}  // namespace corrode

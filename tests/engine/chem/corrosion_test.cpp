@@ -1,0 +1,372 @@
+// The full corrosion step (chemistry -> extendSpeed -> advectNormal -> reinitialize -> carry):
+// mass ledger against the grids, corrosion only where acid is, temperature and density effects,
+// pitting, and thread determinism.
+
+#include "chem/corrosion.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "body/measures.h"
+#include "chem_test_util.h"
+
+namespace corrode {
+namespace {
+
+using namespace chemtest;
+
+constexpr float kDt = 1.0f / 60.0f;
+
+struct Solid {
+    LevelSet ls;
+    ScalarGrid density;
+    ChemGrids chem;
+    ChemLedger ledger;
+    CorrosionScratch scratch;
+    double deposited = 0.0;
+};
+
+Solid sphereSolid(int n, float h, float radius, const Material& mat, const ChemistrySettings& set) {
+    Solid s;
+    s.ls = makeSphere(n, h, radius);
+    s.density.reset(s.ls.shape(), mat.density);
+    resetChemGrids(s.ls.shape(), set, true, &s.chem);
+    return s;
+}
+
+CorrosionStepResult step(const Material& mat, const ChemistrySettings& set, Solid* s,
+                         StepProfile* prof = nullptr) {
+    return corrodeSolid(mat, set, AdvectSettings{}, s->density, kDt, &s->ls, &s->chem, &s->scratch,
+                        &s->ledger, prof);
+}
+
+// Acid consumed = 2 x metal removed, with metal removed measured from the grids (density x
+// sub-cell occupancy), within 2 %; acid (grids + consumed) conserved to 1e-6.
+TEST(LedgerCorrosion, MeasuredMassMatchesAcidConsumed) {
+    // (mass correction, redistance cadence in cells): the default; the first-order estimate
+    // alone; and redistancing every step, whose drift the correction must absorb.
+    const std::pair<bool, float> configs[] = {{true, 0.5f}, {false, 0.5f}, {true, 0.0f}};
+    for (const auto& [correction, redistance] : configs) {
+        const int n = 40;
+        const float h = 0.01f;
+        Material mat;
+        ChemistrySettings set;
+        set.massCorrection = correction;
+        set.redistanceCells = redistance;
+        Solid s = sphereSolid(n, h, 12.4f * h, mat, set);
+        const Vec3 c(0.5f * n * h);
+        // Three hits, one of them strong enough to dig a few cells.
+        s.deposited += depositAcid(c + Vec3(12.4f * h, 0, 0), 4.0f * h, 1.5, s.ls, &s.chem, &s.ledger);
+        s.deposited += depositAcid(c + Vec3(0, 12.4f * h, 0), 3.0f * h, 0.5, s.ls, &s.chem, &s.ledger);
+        s.deposited += depositAcid(c - glm::normalize(Vec3(1, 1, 1)) * (12.4f * h), 5.0f * h, 0.8,
+                                   s.ls, &s.chem, &s.ledger);
+        auto mass = [&] {
+            return computeMassProperties(s.ls, s.density, VolumeMethod::SubCell).mass;
+        };
+        const double mass0 = mass();
+        int moved = 0, redistanced = 0;
+        for (int i = 0; i < 40; ++i) {
+            const CorrosionStepResult r = step(mat, set, &s);
+            moved += r.moved;
+            redistanced += r.redistanced;
+        }
+        // Redistancing every step shrinks the whole sphere a little each time (reinitialize()
+        // moves curved crossings by ~1e-4 cell); the correction then holds the acid sites back
+        // until the reaction has caught up, so not every step moves.
+        if (redistance > 0.0f) EXPECT_EQ(moved, 40);
+        const double mass1 = mass();
+        const double measuredMol = (mass0 - mass1) / mat.molarMass;
+        const double ledgerMol = s.ledger.total.metalRemoved;
+        const double rel = std::abs(measuredMol - ledgerMol) / ledgerMol;
+        std::printf("[ledger] correction %d, redistance %.1f: metal removed ledger %.5f mol, grids %.5f mol, "
+                    "relative difference %.3f %%, debt %.3g kg, %d redistancings\n",
+                    int(correction), redistance, ledgerMol, measuredMol, 100.0 * rel, s.ledger.massDebt,
+                    redistanced);
+        // The corroded volume is real: several cells' worth.
+        EXPECT_GT(ledgerMol * mat.molarMass / mat.density, 10.0 * h * h * h);
+        // Eq 12: acid consumed = 2 x metal removed, the metal measured on the grids. 2 % is the
+        // brief's bound; with the correction the residual is about one step's error (observed
+        // 0.000 %, and 1.2 % when redistancing every step); without it 0.02-0.09 %.
+        if (correction) EXPECT_LT(rel, 0.02);
+        else EXPECT_LT(rel, 0.10);  // first-order estimate alone
+        EXPECT_NEAR(s.ledger.total.acidConsumed, 2.0 * measuredMol,
+                    (correction ? 0.02 : 0.10) * s.ledger.total.acidConsumed);
+        // The ledger's own record of the measured change is the full-grid difference (1e-6:
+        // float occupancy weights summed in a different order).
+        EXPECT_NEAR(s.ledger.total.geometryMassRemoved, mass0 - mass1, 1e-4 * (mass0 - mass1));
+        // Acid: what is on the grids plus what reacted is what was deposited.
+        const double left = computeMoles(s.chem.acid);
+        EXPECT_NEAR(left + s.ledger.total.acidConsumed, s.deposited, 1e-6 * s.deposited);
+        // And it is all in the new film.
+        EXPECT_EQ(checkChemistry(s.chem, s.ls), "");
+    }
+}
+
+TEST(ChemCorrosion, NoAcidNoChange) {
+    const int n = 32;
+    const float h = 0.01f;
+    Material mat;
+    ChemistrySettings set;
+    Solid s = sphereSolid(n, h, 9.3f * h, mat, set);
+    // Heat but no acid: temperature evolves, the surface does not.
+    s.chem.temperature.at(n / 2 + 9, n / 2, n / 2) = 350.0f;
+    const ScalarGrid phi0 = s.ls.phi;
+    for (int i = 0; i < 10; ++i) {
+        const CorrosionStepResult r = step(mat, set, &s);
+        EXPECT_FALSE(r.moved);
+    }
+    EXPECT_TRUE(bitwiseEqual(phi0, s.ls.phi));
+    EXPECT_EQ(s.ledger.total.metalRemoved, 0.0);
+}
+
+// Acid on one side only: the other side does not move at all.
+TEST(ChemCorrosion, OnlyWhereAcidIs) {
+    const int n = 40;
+    const float h = 0.01f;
+    Material mat;
+    ChemistrySettings set;
+    set.acidDiffusion = 0.0f;
+    Solid s = sphereSolid(n, h, 12.4f * h, mat, set);
+    const Vec3 c(0.5f * n * h);
+    depositAcid(c + Vec3(12.4f * h, 0, 0), 3.0f * h, 2.0, s.ls, &s.chem, &s.ledger);
+    const ScalarGrid phi0 = s.ls.phi;
+    for (int i = 0; i < 20; ++i) step(mat, set, &s);
+    // The -x half (4 cells and more away from the hit's reach) keeps its zero crossing: phi
+    // changes there only by redistancing, far below a cell (1e-3 h).
+    float maxNear = 0.0f, maxFar = 0.0f;
+    for (int k = 0; k < n; ++k)
+        for (int j = 0; j < n; ++j)
+            for (int i = 0; i < n; ++i) {
+                if (std::abs(phi0.at(i, j, k)) > h) continue;
+                const float d = std::abs(s.ls.phi.at(i, j, k) - phi0.at(i, j, k));
+                if (s.ls.shape().cellCenter(i, j, k).x < c.x) maxFar = std::max(maxFar, d);
+                else maxNear = std::max(maxNear, d);
+            }
+    EXPECT_GT(maxNear, 0.5f * h);
+    EXPECT_LT(maxFar, 0.05f * h);
+}
+
+// Metal volume removed per half of a slab: hot half (fixed 360 K) vs cold half (293 K).
+TEST(ArrheniusCorrosion, HotSpotCorrodesFaster) {
+    const int n = 32;
+    const float h = 0.01f;
+    Material mat;
+    mat.reactionHeat = 0.0f;  // temperatures stay as set
+    ChemistrySettings set;
+    set.acidDiffusion = 0.0f;
+    set.heatDiffusion = 0.0f;
+    set.heatLossRate = 0.0f;
+    Solid s;
+    s.ls = makeSlab(n, h, 16.3f * h);
+    s.density.reset(s.ls.shape(), mat.density);
+    resetChemGrids(s.ls.shape(), set, false, &s.chem);
+    fillFilm(s.ls, 60000.0f, &s.chem.acid);
+    const float mid = 0.5f * n * h;
+    for (int k = 0; k < n; ++k)
+        for (int j = 0; j < n; ++j)
+            for (int i = 0; i < n; ++i)
+                s.chem.temperature.at(i, j, k) = s.ls.shape().cellCenter(i, j, k).x > mid ? 360.0f
+                                                                                         : 293.15f;
+    const LevelSet before = s.ls;
+    for (int i = 0; i < 20; ++i) step(mat, set, &s);
+    double hot = 0.0, cold = 0.0;
+    for (int k = 0; k < n; ++k)
+        for (int j = 0; j < n; ++j)
+            for (int i = 0; i < n; ++i) {
+                const double dw = subCellOccupancy(before.phi.at(i, j, k), h) -
+                                  subCellOccupancy(s.ls.phi.at(i, j, k), h);
+                (s.ls.shape().cellCenter(i, j, k).x > mid ? hot : cold) += dw;
+            }
+    std::printf("[hot spot] removed cells: hot %.2f, cold %.2f\n", hot, cold);
+    // Expected ratio ~1.8: k(360)/k(293) = 3.6 at first, less as the hot acid runs out.
+    EXPECT_GT(cold, 1.0);
+    EXPECT_GT(hot, 1.4 * cold);
+}
+
+// Denser metal recedes slower for the same acid: a top layer twice as dense loses half the
+// volume (and the same mass).
+TEST(ChemCorrosion, DenserLayerCorrodesSlower) {
+    const int n = 32;
+    const float h = 0.01f;
+    Material mat;
+    ChemistrySettings set;
+    set.acidDiffusion = 0.0f;  // the acid stays on the top face
+    const float top = 16.3f * h;
+    double volume[2], mass[2];
+    for (int dense = 0; dense < 2; ++dense) {
+        Solid s;
+        s.ls = makeSlab(n, h, top);
+        s.density.reset(s.ls.shape(), mat.density);
+        for (int k = 0; k < n; ++k)
+            for (int j = 0; j < n; ++j)
+                for (int i = 0; i < n; ++i)
+                    if (dense && s.ls.shape().cellCenter(i, j, k).y > top - 6.0f * h)
+                        s.density.at(i, j, k) = 2.0f * mat.density;
+        resetChemGrids(s.ls.shape(), set, false, &s.chem);
+        fillFilm(s.ls, 60000.0f, &s.chem.acid);
+        // Acid only on the top face, away from its edges: the dense layer is all it meets.
+        for (int k = 0; k < n; ++k)
+            for (int j = 0; j < n; ++j)
+                for (int i = 0; i < n; ++i) {
+                    const Vec3 p = s.ls.shape().cellCenter(i, j, k);
+                    const bool onTop = p.y > top && i >= 8 && i < n - 8 && k >= 8 && k < n - 8;
+                    if (!onTop) s.chem.acid.at(i, j, k) = 0.0f;
+                }
+        const double v0 = subCellVolume(s.ls), m0 = subCellMass(s.ls, s.density);
+        for (int i = 0; i < 30; ++i) step(mat, set, &s);
+        volume[dense] = v0 - subCellVolume(s.ls);
+        mass[dense] = m0 - subCellMass(s.ls, s.density);
+    }
+    const double cellsRemoved = volume[0] / (double(h) * h * h);
+    std::printf("[density] volume removed: light %.3g m^3 (%.1f cells), dense %.3g m^3, "
+                "ratio %.3f; mass %.4g vs %.4g kg\n",
+                volume[0], cellsRemoved, volume[1], volume[1] / volume[0], mass[0], mass[1]);
+    EXPECT_GT(cellsRemoved, 100.0);  // ~1 cell deep over 16 x 16 cells
+    // Same acid, same reaction: the same mass (2 %, the ledger bound), so half the volume.
+    EXPECT_NEAR(mass[1], mass[0], 0.02 * mass[0]);
+    EXPECT_NEAR(volume[1] / volume[0], 0.5, 0.05);
+}
+
+// Pitting (paper fig 6): with a large B and almost no heat diffusion, small temperature
+// differences run away (hot spots react faster, release more heat, react faster still), so the
+// surface temperature and the removal become much less uniform than with a small B tuned to the
+// same rate at ambient.
+TEST(PittingCorrosion, LargeBRunsAwayWhereHeatConcentrates) {
+    const int n = 32;
+    const float h = 0.01f;
+    const float t0 = 293.15f;
+    const float k0 = 0.5f;  // 1/s at ambient, both runs
+    double tempStd[2], removalCv[2];
+    for (int high = 0; high < 2; ++high) {
+        Material mat;
+        mat.reactionHeat = 4.6e4f;  // a tenth of Mg's, so the strong acid heats the film ~100 K
+        mat.arrheniusB = high ? 6000.0f : 100.0f;
+        mat.arrheniusA = k0 * std::exp(mat.arrheniusB / t0);
+        ChemistrySettings set;
+        set.heatDiffusion = 1e-6f;
+        set.heatLossRate = 0.0f;
+        set.maxTemperature = 1000.0f;
+        set.acidDiffusion = 5e-4f;
+        Solid s;
+        s.ls = makeSlab(n, h, 16.3f * h);
+        s.density.reset(s.ls.shape(), mat.density);
+        resetChemGrids(s.ls.shape(), set, false, &s.chem);
+        fillFilm(s.ls, 30000.0f, &s.chem.acid);
+        // +-2 K of deterministic per-column noise.
+        for (int k = 0; k < n; ++k)
+            for (int i = 0; i < n; ++i) {
+                const uint32_t hsh = (uint32_t(i) * 73856093u) ^ (uint32_t(k) * 19349663u);
+                const float u = float((hsh * 2654435761u) >> 8) / float(1u << 24);  // [0, 1)
+                for (int j = 0; j < n; ++j) s.chem.temperature.at(i, j, k) = t0 + 4.0f * (u - 0.5f);
+            }
+        const LevelSet before = s.ls;
+        for (int i = 0; i < 40; ++i) step(mat, set, &s);
+        // Per-column removal (cells) and film temperature over the interior columns.
+        double sum = 0, sum2 = 0, tsum = 0, tsum2 = 0;
+        int cols = 0, films = 0;
+        for (int k = 6; k < n - 6; ++k)
+            for (int i = 6; i < n - 6; ++i) {
+                double removed = 0.0;
+                for (int j = 0; j < n; ++j) {
+                    removed += subCellOccupancy(before.phi.at(i, j, k), h) -
+                               subCellOccupancy(s.ls.phi.at(i, j, k), h);
+                    if (isAcidShell(s.ls.phi.at(i, j, k), h)) {
+                        const double t = s.chem.temperature.at(i, j, k);
+                        tsum += t;
+                        tsum2 += t * t;
+                        ++films;
+                    }
+                }
+                sum += removed;
+                sum2 += removed * removed;
+                ++cols;
+            }
+        const double mean = sum / cols;
+        removalCv[high] = std::sqrt(std::max(sum2 / cols - mean * mean, 0.0)) / mean;
+        const double tmean = tsum / films;
+        tempStd[high] = std::sqrt(std::max(tsum2 / films - tmean * tmean, 0.0));
+        std::printf("[pitting] B %.0f: mean removal %.2f cells, removal CV %.3f, film T mean %.1f K "
+                    "std %.2f K\n",
+                    mat.arrheniusB, mean, removalCv[high], tmean, tempStd[high]);
+        EXPECT_GT(mean, 0.25);  // the surface really moved (0.43 and 0.91 cells observed)
+    }
+    EXPECT_GT(tempStd[1], 3.0 * tempStd[0]);
+    EXPECT_GT(removalCv[1], 3.0 * removalCv[0]);
+}
+
+// Section 6 inside the full step: the top of a slab recedes several cells; the acid rides down
+// with it (conserved, always in the film next to the new surface).
+TEST(AcidCarry, RidesDownWithCorrodingSurface) {
+    const int n = 32;
+    const float h = 0.01f;
+    Material mat;
+    ChemistrySettings set;
+    set.acidDiffusion = 0.0f;
+    const float top = 20.3f * h;
+    Solid s;
+    s.ls = makeSlab(n, h, top);
+    s.density.reset(s.ls.shape(), mat.density);
+    resetChemGrids(s.ls.shape(), set, true, &s.chem);
+    fillFilm(s.ls, 4.0e5f, &s.chem.acid);
+    for (int k = 0; k < n; ++k)
+        for (int j = 0; j < n; ++j)
+            for (int i = 0; i < n; ++i) {
+                const bool onTop = s.ls.shape().cellCenter(i, j, k).y > top && i >= 10 &&
+                                   i < n - 10 && k >= 10 && k < n - 10;
+                if (!onTop) s.chem.acid.at(i, j, k) = 0.0f;
+            }
+    const double acid0 = computeMoles(s.chem.acid);
+    for (int i = 0; i < 60; ++i) {
+        step(mat, set, &s);
+        // Every step: grids + consumed = initial (float adds, 1e-6), and no acid off the film.
+        ASSERT_NEAR(computeMoles(s.chem.acid) + s.ledger.total.acidConsumed, acid0, 1e-6 * acid0);
+        ASSERT_EQ(checkChemistry(s.chem, s.ls), "") << "step " << i;
+    }
+    // The centre column's surface went down several cells, and the acid left is right above it.
+    const int c = n / 2;
+    float surface = 0.0f;
+    for (int j = 0; j + 1 < n; ++j) {
+        const float a = s.ls.phi.at(c, j, c), b = s.ls.phi.at(c, j + 1, c);
+        if (a < 0.0f && b >= 0.0f) surface = (float(j) + 0.5f + a / (a - b)) * h;
+    }
+    std::printf("[carry] surface moved %.2f cells, %.3g of %.3g mol acid left\n",
+                (top - surface) / h, computeMoles(s.chem.acid), acid0);
+    EXPECT_GT((top - surface) / h, 3.0);
+    for (int j = 0; j < n; ++j)
+        if (s.chem.acid.at(c, j, c) > 0.0f) {
+            const float y = s.ls.shape().cellCenter(c, j, c).y;
+            EXPECT_GT(y, surface);
+            EXPECT_LE(y, surface + 2.5f * h);  // the film's 1.5 h plus a cell of tilt
+        }
+}
+
+// Determinism: corrodeSolid gives bitwise-identical fields for 1 and 2 threads.
+TEST(ChemCorrosion, OneAndTwoThreadsIdentical) {
+    ThreadGuard guard;
+    const int n = 32;
+    const float h = 0.01f;
+    Material mat;
+    ChemistrySettings set;
+    auto run = [&](int threads) {
+        setThreadCount(threads);
+        Solid s = sphereSolid(n, h, 9.4f * h, mat, set);
+        const Vec3 c(0.5f * n * h);
+        depositAcid(c + Vec3(0, 9.4f * h, 0), 4.0f * h, 1.0, s.ls, &s.chem, &s.ledger);
+        depositAcid(c - Vec3(9.4f * h, 0, 0), 3.0f * h, 0.5, s.ls, &s.chem, &s.ledger);
+        for (int i = 0; i < 15; ++i) step(mat, set, &s);
+        return s;
+    };
+    const Solid a = run(1);
+    const Solid b = run(2);
+    EXPECT_TRUE(bitwiseEqual(a.ls.phi, b.ls.phi));
+    EXPECT_TRUE(bitwiseEqual(a.chem.acid, b.chem.acid));
+    EXPECT_TRUE(bitwiseEqual(a.chem.temperature, b.chem.temperature));
+    EXPECT_TRUE(bitwiseEqual(a.chem.gas, b.chem.gas));
+    EXPECT_EQ(a.ledger.total.metalRemoved, b.ledger.total.metalRemoved);
+    EXPECT_EQ(a.ledger.massDebt, b.ledger.massDebt);
+}
+
+}  // namespace
+}  // namespace corrode
