@@ -44,11 +44,25 @@ target_include_directories(corrode_ui PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} /usr/in
 target_compile_options(corrode_ui PRIVATE ${CORRODE_WARNINGS})
 target_link_libraries(corrode_ui PUBLIC corrode_render PkgConfig::IMGUI)
 
+# Output files of headless runs: world-space meshes, OpenVDB volumes, per-frame statistics.
+# OpenVDB stays here, out of the engine. (Debian's FindOpenVDB module; needs libboost-iostreams.)
+list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
+find_package(OpenVDB REQUIRED)
+add_library(corrode_io STATIC
+  io/mesh_export.h io/mesh_export.cpp
+  io/vdb_io.h io/vdb_io.cpp
+  io/stats_json.h io/stats_json.cpp)
+target_include_directories(corrode_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_options(corrode_io PRIVATE ${CORRODE_WARNINGS})
+target_link_libraries(corrode_io PUBLIC corrode_engine PRIVATE OpenVDB::openvdb)
+
 add_executable(corrode
   main.cpp
   cli.h cli.cpp
   play.h play.cpp
-  headless.h headless.cpp)
+  headless.h headless.cpp
+  run.h run.cpp
+  run_command.cpp)
 target_compile_options(corrode PRIVATE ${CORRODE_WARNINGS})
-target_link_libraries(corrode PRIVATE corrode_ui glfw)
+target_link_libraries(corrode PRIVATE corrode_ui corrode_io glfw)
 set_target_properties(corrode PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

@@ -1,13 +1,16 @@
 #pragma once
-// Headless runs: simulate a scene without a window and write PNG frames rendered through EGL's
-// surfaceless platform. `corrode run` and the no-display fallback of `corrode play` use it.
+// Headless runs: simulate a scene without a window and write its outputs (run.h). `corrode run`
+// and the no-display fallback of `corrode play` use it.
 
 #include <string>
 
+#include "scene/scene_registry.h"
+
 namespace corrode {
 
+// What the no-display fallback of `corrode play` needs; runHeadless maps it onto RunOptions.
 struct HeadlessOptions {
-    std::string scene = "showcase";
+    std::string scene = kDefaultSceneName;
     int frames = 60;          // simulated frames
     double fps = 30.0;        // frames per simulated second
     int renderEvery = 1;      // write a PNG every K frames (0: none)
@@ -19,7 +22,7 @@ struct HeadlessOptions {
 // Returns an exit code (kExitOk, kExitBadInput, kExitInternal) and prints its own messages.
 int runHeadless(const HeadlessOptions& options);
 
-// `corrode run ...` and `corrode list`.
+// `corrode run ...` and `corrode list` (run_command.cpp).
 int runCommand(int argc, char** argv);
 int listCommand(int argc, char** argv);
 

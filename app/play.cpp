@@ -18,7 +18,8 @@
 #include "render/framebuffer.h"
 #include "render/image.h"
 #include "render/renderer.h"
-#include "scene/builtin_scenes.h"
+#include "scene/scene_build.h"
+#include "scene/scene_registry.h"
 #include "ui/panels.h"
 
 namespace corrode {
@@ -71,9 +72,16 @@ void updateCamera(GLFWwindow* window, Input* in) {
         in->camera->pan(float(dx) * 0.0015f, float(dy) * 0.0015f);
 }
 
+// Loads a preset or scene file (scene_registry.h); on failure prints why and keeps *world.
 bool loadScene(const std::string& name, World* world, OrbitCamera* camera) {
+    std::string path;
+    std::string err = resolveScene(name, &path);
     World fresh;
-    if (!buildScene(name, &fresh)) return false;
+    if (err.empty()) err = loadAndBuildScene(path, &fresh);
+    if (!err.empty()) {
+        std::fprintf(stderr, "corrode play: %s\n", err.c_str());
+        return false;
+    }
     *world = std::move(fresh);
     *camera = OrbitCamera::lookAt(world->camera.eye, world->camera.target,
                                   glm::radians(world->camera.fovDegrees));
@@ -114,7 +122,6 @@ int runWindow(const Options& o) {
     app.sceneName = o.scene;
     OrbitCamera camera;
     if (!loadScene(o.scene, &world, &camera)) {
-        std::fprintf(stderr, "corrode play: unknown scene '%s' (see 'corrode list')\n", o.scene.c_str());
         return kExitBadInput;
     }
     Renderer renderer;

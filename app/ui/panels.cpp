@@ -2,7 +2,7 @@
 
 #include <imgui.h>
 
-#include "scene/builtin_scenes.h"
+#include "scene/scene_registry.h"
 
 namespace corrode {
 
@@ -25,7 +25,8 @@ void drawScenePanel(AppState* app) {
         ImGui::End();
         return;
     }
-    for (const SceneInfo& s : builtinScenes()) {
+    static const std::vector<SceneInfo> scenes = listScenes();  // assets/scenes/*.json, read once
+    for (const SceneInfo& s : scenes) {
         if (ImGui::RadioButton(s.name.c_str(), app->sceneName == s.name)) app->requestedScene = s.name;
         if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s", s.description.c_str());
     }

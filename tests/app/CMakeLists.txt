@@ -4,3 +4,15 @@ add_test(NAME app.cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_F
 add_test(NAME app.headless_fallback COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/headless_test.sh $<TARGET_FILE:corrode>)
 add_test(NAME app.play_under_xvfb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/xvfb_smoke_test.sh $<TARGET_FILE:corrode>)
 set_tests_properties(app.cli app.headless_fallback app.play_under_xvfb PROPERTIES LABELS app TIMEOUT 120)
+
+# `corrode run`: scenes, malformed input, outputs, checkpoints/resume, determinism, signals.
+add_test(NAME app.run COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run_test.sh $<TARGET_FILE:corrode> ${CORRODE_ASSET_DIR})
+add_test(NAME app.resume_and_threads COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/resume_test.sh $<TARGET_FILE:corrode>)
+add_test(NAME app.signals COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/signal_test.sh $<TARGET_FILE:corrode>)
+set_tests_properties(app.run app.resume_and_threads app.signals PROPERTIES LABELS app TIMEOUT 300)
+
+# The output writers (VDB, meshes, stats) as GoogleTests.
+add_executable(corrode_app_io_tests io_test.cpp)
+target_compile_options(corrode_app_io_tests PRIVATE ${CORRODE_WARNINGS})
+target_link_libraries(corrode_app_io_tests PRIVATE corrode_io GTest::gtest_main)
+gtest_discover_tests(corrode_app_io_tests PROPERTIES LABELS app DISCOVERY_TIMEOUT 60)

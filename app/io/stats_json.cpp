@@ -1,0 +1,113 @@
+#include "io/stats_json.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
+namespace corrode {
+namespace {
+
+using ojson = nlohmann::ordered_json;
+
+// A float as the shortest decimal that reads back to the same float (9 significant digits at
+// most), so files stay readable; non-finite values become null (JSON has no NaN).
+ojson num(float v) {
+    if (!std::isfinite(v)) return nullptr;
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.9g", double(v));
+    for (int p = 6; p < 9; ++p) {  // shorter forms when they round-trip
+        char s[32];
+        std::snprintf(s, sizeof s, "%.*g", p, double(v));
+        if (std::strtof(s, nullptr) == v) return ojson(std::strtod(s, nullptr));
+    }
+    return ojson(std::strtod(buf, nullptr));
+}
+ojson num(double v) {
+    if (!std::isfinite(v)) return nullptr;
+    return ojson(v);
+}
+ojson vec(const Vec3& v) { return ojson::array({num(v.x), num(v.y), num(v.z)}); }
+
+}  // namespace
+
+void FrameRecord::add(const StepProfile& p, const StepFlags& f) {
+    ++steps;
+    profile.total += p.total;
+    profile.chemistry += p.chemistry;
+    profile.advect += p.advect;
+    profile.reinit += p.reinit;
+    profile.mesh += p.mesh;
+    profile.measures += p.measures;
+    profile.pieces += p.pieces;
+    profile.rigid += p.rigid;
+    substepCapHit |= f.substepCapHit;
+    nonFinite |= f.nonFinite;
+    piecesCreated += f.piecesCreated;
+    piecesDissolved += f.piecesDissolved;
+    projectileHits += f.projectileHits;
+}
+
+std::string frameStatsLine(const World& world, const FrameRecord& r) {
+    ojson j;
+    j["frame"] = r.frame;
+    j["time"] = num(world.time());
+    j["steps"] = r.steps;
+    ojson bodies = ojson::array();
+    for (const Body& b : world.bodies()) {
+        ojson o;
+        o["id"] = b.id;
+        o["name"] = b.name;
+        o["dynamic"] = b.dynamic();
+        o["sleeping"] = b.rigid.sleeping;
+        o["volume"] = num(b.mass.volume);
+        o["mass"] = num(b.mass.mass);
+        o["com"] = vec(b.rigid.worldCom());
+        o["velocity"] = vec(b.rigid.linearVelocity);
+        o["angular_velocity"] = vec(b.rigid.angularVelocity);
+        bodies.push_back(std::move(o));
+    }
+    j["bodies"] = std::move(bodies);
+    const WorldTotals t = world.totals();
+    ojson totals;
+    totals["solid_volume"] = num(t.solidVolume);
+    totals["solid_mass"] = num(t.solidMass);
+    totals["acid"] = num(t.acid);
+    totals["acid_in_flight"] = num(t.acidInFlight);
+    totals["acid_consumed"] = num(t.acidConsumed);
+    totals["metal_removed"] = num(t.metalRemoved);
+    totals["heat"] = num(t.heat);
+    totals["dissolved_mass"] = num(t.dissolvedMass);
+    j["totals"] = std::move(totals);
+    j["triangles"] = world.triangleCount();
+    ojson flags;
+    flags["substep_cap_hit"] = r.substepCapHit;
+    flags["non_finite"] = r.nonFinite;
+    flags["pieces_created"] = r.piecesCreated;
+    flags["pieces_dissolved"] = r.piecesDissolved;
+    flags["projectile_hits"] = r.projectileHits;
+    j["flags"] = std::move(flags);
+    ojson tm;
+    const StepProfile& p = r.profile;
+    tm["total"] = num(float(p.total));
+    tm["chemistry"] = num(float(p.chemistry));
+    tm["advect"] = num(float(p.advect));
+    tm["reinit"] = num(float(p.reinit));
+    tm["mesh"] = num(float(p.mesh));
+    tm["measures"] = num(float(p.measures));
+    tm["pieces"] = num(float(p.pieces));
+    tm["rigid"] = num(float(p.rigid));
+    j["timings_ms"] = std::move(tm);
+    return j.dump();
+}
+
+int64_t statsLineFrame(const std::string& line) {
+    const ojson j = ojson::parse(line, nullptr, false);
+    if (j.is_discarded() || !j.is_object()) return -1;
+    const auto f = j.find("frame");
+    if (f == j.end() || !f->is_number_integer()) return -1;
+    return f->get<int64_t>();
+}
+
+}  // namespace corrode

@@ -1,0 +1,48 @@
+#pragma once
+// stats.jsonl: one JSON object per frame (keys in a fixed order; numbers printed so that the same
+// state always gives the same text, so runs can be compared with diff). Timings are the only
+// values that differ between identical runs; they come last, under "timings_ms".
+//
+//   frame            index of the frame (0 is the state after the first frame's steps)
+//   time             s, simulated time at the end of the frame
+//   steps            World::step calls in this frame
+//   bodies[]         id, name, dynamic, sleeping, volume (m^3), mass (kg), com (m, world),
+//                    velocity (m/s, of the COM), angular_velocity (rad/s, world)
+//   totals           solid_volume (m^3), solid_mass (kg), acid (mol HCl on the solids),
+//                    acid_in_flight (mol, in acid balls), acid_consumed (mol, since the start),
+//                    metal_removed (kg, by the reaction), heat (J released), dissolved_mass (kg,
+//                    pieces too small to keep)
+//   triangles        surface triangles of all bodies
+//   flags            substep_cap_hit, non_finite (any step of the frame), pieces_created,
+//                    pieces_dissolved, projectile_hits (summed over the frame's steps)
+//   timings_ms       StepProfile stages summed over the frame's steps
+
+#include <cstdint>
+#include <string>
+
+#include "core/profile.h"
+#include "world.h"
+
+namespace corrode {
+
+struct FrameRecord {
+    int64_t frame = 0;
+    int steps = 0;
+    StepProfile profile;    // summed over the frame's steps
+    bool substepCapHit = false;
+    bool nonFinite = false;
+    int piecesCreated = 0;
+    int piecesDissolved = 0;
+    int projectileHits = 0;
+
+    // Adds one step's profile and flags.
+    void add(const StepProfile& p, const StepFlags& f);
+};
+
+// The frame's JSON object on one line (no trailing newline).
+std::string frameStatsLine(const World& world, const FrameRecord& record);
+
+// The "frame" value of a stats line, or -1 when the line is not a complete JSON object with one.
+int64_t statsLineFrame(const std::string& line);
+
+}  // namespace corrode

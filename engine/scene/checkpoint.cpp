@@ -1,0 +1,400 @@
+#include "scene/checkpoint.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+
+#include "chem/chemistry.h"
+
+namespace corrode {
+namespace {
+
+constexpr char kMagic[8] = {'C', 'R', 'D', 'C', 'K', 'P', 'T', '\x1a'};
+constexpr char kEnd[4] = {'E', 'N', 'D', '!'};
+constexpr uint32_t kByteOrder = 0x01020304u;
+constexpr int64_t kMaxCells = int64_t(1) << 31;  // per grid; the scene loader allows 512^3
+constexpr uint64_t kMaxString = uint64_t(64) << 20;
+constexpr uint32_t kMaxBodies = 1u << 20;
+constexpr size_t kHeaderBytes = 8 + 4 + 4 + 8 + 8;
+
+constexpr uint64_t kFnvOffset = 1469598103934665603ull;
+constexpr uint64_t kFnvPrime = 1099511628211ull;
+
+bool hostIsLittleEndian() {
+    const uint32_t x = 1;
+    unsigned char c;
+    std::memcpy(&c, &x, 1);
+    return c == 1;
+}
+
+class Writer {
+public:
+    explicit Writer(FILE* f) : mF(f) {}
+    void bytes(const void* p, size_t n) {
+        if (!mOk || n == 0) return;
+        const auto* b = static_cast<const unsigned char*>(p);
+        for (size_t i = 0; i < n; ++i) mHash = (mHash ^ b[i]) * kFnvPrime;
+        mOk = std::fwrite(p, 1, n, mF) == n;
+        mSize += n;
+    }
+    template <class T>
+    void pod(const T& v) { bytes(&v, sizeof v); }
+    void str(const std::string& s) {
+        pod(uint64_t(s.size()));
+        bytes(s.data(), s.size());
+    }
+    void vec3(const Vec3& v) { bytes(&v[0], sizeof(float) * 3); }
+    void floats(const std::vector<float>& v) { bytes(v.data(), v.size() * sizeof(float)); }
+    bool ok() const { return mOk; }
+    uint64_t hash() const { return mHash; }
+    uint64_t size() const { return mSize; }
+
+private:
+    FILE* mF;
+    bool mOk = true;
+    uint64_t mHash = kFnvOffset;
+    uint64_t mSize = 0;
+};
+
+class Reader {
+public:
+    Reader(FILE* f, uint64_t payload, std::string path) : mF(f), mLeft(payload), mPath(std::move(path)) {}
+    // What is being read, for messages.
+    void what(std::string w) { mWhat = std::move(w); }
+    bool bytes(void* p, size_t n) {
+        if (!mError.empty()) return false;
+        if (n > mLeft) return fail("truncated: " + std::to_string(n) + " bytes needed, " + std::to_string(mLeft) + " left");
+        if (std::fread(p, 1, n, mF) != n) return fail("truncated (the file is shorter than its header says)");
+        const auto* b = static_cast<const unsigned char*>(p);
+        for (size_t i = 0; i < n; ++i) mHash = (mHash ^ b[i]) * kFnvPrime;
+        mLeft -= n;
+        mOffset += n;
+        return true;
+    }
+    template <class T>
+    bool pod(T* v) { return bytes(v, sizeof *v); }
+    bool str(std::string* s) {
+        uint64_t n = 0;
+        if (!pod(&n)) return false;
+        if (n > kMaxString || n > mLeft) return fail("a string of " + std::to_string(n) + " bytes does not fit");
+        s->resize(size_t(n));
+        return bytes(s->data(), size_t(n));
+    }
+    bool vec3(Vec3* v) { return bytes(&(*v)[0], sizeof(float) * 3); }
+    bool floats(std::vector<float>* v, int64_t n) {
+        if (uint64_t(n) * sizeof(float) > mLeft)
+            return fail(std::to_string(n) + " values do not fit in the " + std::to_string(mLeft) + " bytes left");
+        v->resize(size_t(n));
+        return bytes(v->data(), size_t(n) * sizeof(float));
+    }
+    bool fail(const std::string& msg) {
+        if (mError.empty())
+            mError = "checkpoint " + mPath + ": " + msg + " (at payload byte " + std::to_string(mOffset) +
+                     (mWhat.empty() ? "" : ", reading " + mWhat) + ")";
+        return false;
+    }
+    const std::string& error() const { return mError; }
+    uint64_t hash() const { return mHash; }
+    uint64_t left() const { return mLeft; }
+
+private:
+    FILE* mF;
+    uint64_t mLeft;
+    std::string mPath;
+    std::string mWhat;
+    std::string mError;
+    uint64_t mHash = kFnvOffset;
+    uint64_t mOffset = 0;
+};
+
+void writeShape(Writer* w, const GridShape& s) {
+    w->pod(int32_t(s.size.x));
+    w->pod(int32_t(s.size.y));
+    w->pod(int32_t(s.size.z));
+    w->vec3(s.origin);
+    w->pod(s.spacing);
+}
+
+bool readShape(Reader* r, GridShape* s) {
+    int32_t n[3];
+    if (!r->pod(&n[0]) || !r->pod(&n[1]) || !r->pod(&n[2]) || !r->vec3(&s->origin) || !r->pod(&s->spacing)) return false;
+    if (n[0] < 1 || n[1] < 1 || n[2] < 1 || int64_t(n[0]) * n[1] * n[2] > kMaxCells)
+        return r->fail("grid size " + std::to_string(n[0]) + "x" + std::to_string(n[1]) + "x" + std::to_string(n[2]) +
+                       " is not a valid grid (1 to 2^31 cells)");
+    if (!(std::isfinite(s->spacing) && s->spacing > 0.0f) || !std::isfinite(s->origin.x) ||
+        !std::isfinite(s->origin.y) || !std::isfinite(s->origin.z))
+        return r->fail("the grid's origin or spacing is not finite and positive");
+    s->size = Vec3i(n[0], n[1], n[2]);
+    return true;
+}
+
+// The checkpoint lists these structs field by field; a new field must be added here (and
+// kCheckpointVersion bumped), which these checks make impossible to forget.
+static_assert(sizeof(Material) == 6 * sizeof(float), "Material changed: update checkpoint.cpp");
+static_assert(sizeof(ChemTally) == 7 * sizeof(double) + sizeof(double),  // 7 doubles + int, padded
+              "ChemTally changed: update checkpoint.cpp");
+static_assert(sizeof(ChemLedger) == 2 * sizeof(ChemTally) + 2 * sizeof(double), "ChemLedger changed: update checkpoint.cpp");
+
+void writeTally(Writer* w, const ChemTally& t) {
+    for (double v : {t.acidConsumed, t.metalRemoved, t.metalRemovedMass, t.heatReleased, t.gasProduced, t.acidDeposited,
+                     t.geometryMassRemoved})
+        w->pod(v);
+    w->pod(int32_t(t.reactingCells));
+}
+
+bool readTally(Reader* r, ChemTally* t) {
+    for (double* v : {&t->acidConsumed, &t->metalRemoved, &t->metalRemovedMass, &t->heatReleased, &t->gasProduced,
+                      &t->acidDeposited, &t->geometryMassRemoved})
+        if (!r->pod(v)) return false;
+    int32_t cells = 0;
+    if (!r->pod(&cells)) return false;
+    t->reactingCells = cells;
+    return true;
+}
+
+void writeBody(Writer* w, const Body& b) {
+    w->pod(int32_t(b.id));
+    w->str(b.name);
+    w->vec3(b.color);
+    writeShape(w, b.levelSet.shape());
+    w->pod(b.levelSet.bandCells);
+    w->floats(b.levelSet.phi.data());
+    const BrickMask& bm = b.levelSet.bricks;
+    w->pod(uint64_t(bm.brickCount()));
+    for (int64_t i = 0; i < bm.brickCount(); ++i) w->pod(bm.flags(i));
+    // Density and the chemical grids share the level set's shape (World invariant), or are
+    // empty (the gas grid when it is not tracked): a flag says which.
+    for (const ScalarGrid* g : {&b.density, &b.chem.acid, &b.chem.temperature, &b.chem.gas}) {
+        w->pod(uint8_t(g->cellCount() > 0));
+        if (g->cellCount() > 0) w->floats(g->data());
+    }
+    const Material& mat = b.material;
+    for (float v : {mat.density, mat.molarMass, mat.arrheniusA, mat.arrheniusB, mat.heatCapacity, mat.reactionHeat})
+        w->pod(v);
+    for (const ChemTally* t : {&b.ledger.step, &b.ledger.total}) writeTally(w, *t);
+    w->pod(b.ledger.massDebt);
+    w->pod(b.ledger.motionSinceRedistance);
+    const RigidBody& r = b.rigid;
+    w->vec3(r.pose.translation);
+    w->pod(r.pose.rotation.w);
+    w->pod(r.pose.rotation.x);
+    w->pod(r.pose.rotation.y);
+    w->pod(r.pose.rotation.z);
+    w->pod(r.pose.scale);
+    w->vec3(r.linearVelocity);
+    w->vec3(r.angularVelocity);
+    w->pod(uint8_t(r.dynamic));
+    w->pod(uint8_t(r.sleeping));
+    w->pod(r.sleepTimer);
+    w->pod(r.restitution);
+    w->pod(r.friction);
+    w->pod(r.mass());
+    w->vec3(r.comLocal());
+    const Mat3& I = r.inertiaLocal();
+    for (int c = 0; c < 3; ++c) w->vec3(I[c]);
+    const MassProperties& m = b.mass;
+    w->pod(m.volume);
+    w->pod(m.mass);
+    for (int c = 0; c < 3; ++c) w->pod(m.centerOfMass[c]);
+    for (int c = 0; c < 3; ++c)
+        for (int rr = 0; rr < 3; ++rr) w->pod(m.inertia[c][rr]);
+    w->pod(int64_t(m.insideCells));
+}
+
+bool readBody(Reader* r, Body* b, size_t index) {
+    const std::string tag = "body " + std::to_string(index);
+    r->what(tag + " header");
+    int32_t id = 0;
+    if (!r->pod(&id) || !r->str(&b->name) || !r->vec3(&b->color)) return false;
+    if (id < 0) return r->fail("body id " + std::to_string(id) + " is negative");
+    b->id = id;
+    r->what(tag + " ('" + b->name + "') level set");
+    GridShape shape;
+    float band = 0.0f;
+    if (!readShape(r, &shape) || !r->pod(&band)) return false;
+    if (!(band >= 1.0f && band <= 64.0f)) return r->fail("band of " + std::to_string(band) + " cells is outside [1, 64]");
+    b->levelSet.reset(shape, band);
+    if (!r->floats(&b->levelSet.phi.data(), shape.cellCount())) return false;
+    uint64_t bricks = 0;
+    if (!r->pod(&bricks)) return false;
+    if (int64_t(bricks) != b->levelSet.bricks.brickCount())
+        return r->fail(std::to_string(bricks) + " brick flags for a grid of " + std::to_string(b->levelSet.bricks.brickCount()) + " bricks");
+    b->levelSet.bricks.clearAll(0xff);
+    for (int64_t i = 0; i < int64_t(bricks); ++i) {
+        uint8_t f = 0;
+        if (!r->pod(&f)) return false;
+        b->levelSet.bricks.set(i, f);
+    }
+    const char* gridNames[4] = {" density", " acid", " temperature", " gas"};
+    ScalarGrid* grids[4] = {&b->density, &b->chem.acid, &b->chem.temperature, &b->chem.gas};
+    for (int g = 0; g < 4; ++g) {
+        r->what(tag + gridNames[g]);
+        uint8_t present = 0;
+        if (!r->pod(&present)) return false;
+        if (present > 1) return r->fail("bad grid flag");
+        if (present) {
+            grids[g]->reset(shape, 0.0f);
+            if (!r->floats(&grids[g]->data(), shape.cellCount())) return false;
+        } else if (g < 3) {
+            return r->fail("the grid is missing");
+        }
+    }
+    r->what(tag + " material and ledger");
+    Material& mat = b->material;
+    for (float* v : {&mat.density, &mat.molarMass, &mat.arrheniusA, &mat.arrheniusB, &mat.heatCapacity, &mat.reactionHeat})
+        if (!r->pod(v)) return false;
+    if (const std::string err = validateMaterial(mat); !err.empty()) return r->fail("material: " + err);
+    for (ChemTally* t : {&b->ledger.step, &b->ledger.total})
+        if (!readTally(r, t)) return false;
+    if (!r->pod(&b->ledger.massDebt) || !r->pod(&b->ledger.motionSinceRedistance)) return false;
+    r->what(tag + " rigid state");
+    RigidBody& rb = b->rigid;
+    Quat q;
+    uint8_t dynamic = 0, sleeping = 0;
+    float mass = 0;
+    Vec3 com;
+    Mat3 inertia;
+    if (!r->vec3(&rb.pose.translation) || !r->pod(&q.w) || !r->pod(&q.x) || !r->pod(&q.y) || !r->pod(&q.z) ||
+        !r->pod(&rb.pose.scale) || !r->vec3(&rb.linearVelocity) || !r->vec3(&rb.angularVelocity) || !r->pod(&dynamic) ||
+        !r->pod(&sleeping) || !r->pod(&rb.sleepTimer) || !r->pod(&rb.restitution) || !r->pod(&rb.friction) ||
+        !r->pod(&mass) || !r->vec3(&com) || !r->vec3(&inertia[0]) || !r->vec3(&inertia[1]) || !r->vec3(&inertia[2]))
+        return false;
+    if (dynamic > 1 || sleeping > 1) return r->fail("bad flag");
+    if (!std::isfinite(mass) || (dynamic && !(mass > 0.0f))) return r->fail("a dynamic body needs a finite positive mass");
+    rb.pose.rotation = q;
+    rb.dynamic = dynamic != 0;
+    rb.sleeping = sleeping != 0;
+    // setMassProperties moves the COM velocity when the COM moves: set the velocities after it.
+    const Vec3 v = rb.linearVelocity, w = rb.angularVelocity;
+    rb.linearVelocity = Vec3(0.0f);
+    rb.angularVelocity = Vec3(0.0f);
+    rb.setMassProperties(mass, com, inertia);
+    rb.linearVelocity = v;
+    rb.angularVelocity = w;
+    r->what(tag + " mass properties");
+    MassProperties& m = b->mass;
+    if (!r->pod(&m.volume) || !r->pod(&m.mass)) return false;
+    for (int c = 0; c < 3; ++c)
+        if (!r->pod(&m.centerOfMass[c])) return false;
+    for (int c = 0; c < 3; ++c)
+        for (int rr = 0; rr < 3; ++rr)
+            if (!r->pod(&m.inertia[c][rr])) return false;
+    int64_t inside = 0;
+    if (!r->pod(&inside)) return false;
+    m.insideCells = inside;
+    return true;
+}
+
+}  // namespace
+
+std::string writeCheckpoint(const std::string& path, const CheckpointMeta& meta, const World& world) {
+    if (!hostIsLittleEndian()) return "checkpoint " + path + ": only little-endian hosts write checkpoints";
+    const std::string tmp = path + ".tmp";
+    FILE* f = std::fopen(tmp.c_str(), "wb");
+    if (!f) return "checkpoint " + path + ": cannot create " + tmp + ": " + std::strerror(errno);
+    // Header with a placeholder size and hash, patched once the payload is written.
+    bool ok = std::fwrite(kMagic, 1, 8, f) == 8;
+    const uint32_t version = kCheckpointVersion, order = kByteOrder;
+    uint64_t zero = 0;
+    ok = ok && std::fwrite(&version, 4, 1, f) == 1 && std::fwrite(&order, 4, 1, f) == 1 &&
+         std::fwrite(&zero, 8, 1, f) == 1 && std::fwrite(&zero, 8, 1, f) == 1;
+    Writer w(f);
+    w.pod(int64_t(meta.frame));
+    w.pod(meta.fps);
+    w.str(meta.sceneName);
+    w.str(meta.scenePath);
+    w.str(meta.sceneJson);
+    const World::Clock c = world.clock();
+    w.pod(c.time);
+    w.pod(int64_t(c.steps));
+    w.pod(int32_t(c.nextId));
+    w.pod(c.dissolvedMass);
+    w.pod(uint32_t(world.bodies().size()));
+    for (const Body& b : world.bodies()) writeBody(&w, b);
+    ok = ok && w.ok() && std::fwrite(kEnd, 1, 4, f) == 4;
+    const uint64_t size = w.size(), hash = w.hash();
+    ok = ok && std::fseek(f, 16, SEEK_SET) == 0 && std::fwrite(&size, 8, 1, f) == 1 && std::fwrite(&hash, 8, 1, f) == 1;
+    ok = (std::fflush(f) == 0) && ok;
+    ok = (std::fclose(f) == 0) && ok;
+    if (!ok) {
+        std::remove(tmp.c_str());
+        return "checkpoint " + path + ": write failed (disk full?)";
+    }
+    std::error_code ec;
+    std::filesystem::rename(tmp, path, ec);
+    if (ec) {
+        std::remove(tmp.c_str());
+        return "checkpoint " + path + ": cannot rename " + tmp + ": " + ec.message();
+    }
+    return {};
+}
+
+std::string readCheckpoint(const std::string& path, CheckpointMeta* meta, std::vector<Body>* bodies,
+                           World::Clock* clock) {
+    const std::string who = "checkpoint " + path + ": ";
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) return who + "no such file";
+    const uint64_t fileSize = std::filesystem::file_size(path, ec);
+    FILE* f = std::fopen(path.c_str(), "rb");
+    if (!f) return who + "cannot open: " + std::strerror(errno);
+    struct Closer {
+        FILE* f;
+        ~Closer() { std::fclose(f); }
+    } closer{f};
+    char magic[8];
+    uint32_t version = 0, order = 0;
+    uint64_t payload = 0, hash = 0;
+    if (std::fread(magic, 1, 8, f) != 8 || std::memcmp(magic, kMagic, 8) != 0)
+        return who + "not a Corrode checkpoint (bad magic header)";
+    if (std::fread(&version, 4, 1, f) != 1 || std::fread(&order, 4, 1, f) != 1 || std::fread(&payload, 8, 1, f) != 1 ||
+        std::fread(&hash, 8, 1, f) != 1)
+        return who + "truncated header";
+    if (order != kByteOrder) return who + "written on a machine of the other byte order";
+    if (version != kCheckpointVersion)
+        return who + "format version " + std::to_string(version) + "; this build reads version " +
+               std::to_string(kCheckpointVersion);
+    if (payload + kHeaderBytes + 4 != fileSize)
+        return who + "the file has " + std::to_string(fileSize) + " bytes but its header promises " +
+               std::to_string(payload + kHeaderBytes + 4) + " (truncated or padded)";
+
+    Reader r(f, payload, path);
+    CheckpointMeta m;
+    World::Clock c;
+    r.what("run header");
+    int64_t frame = 0, steps = 0;
+    int32_t nextId = 0;
+    uint32_t count = 0;
+    if (!r.pod(&frame) || !r.pod(&m.fps) || !r.str(&m.sceneName) || !r.str(&m.scenePath) || !r.str(&m.sceneJson) ||
+        !r.pod(&c.time) || !r.pod(&steps) || !r.pod(&nextId) || !r.pod(&c.dissolvedMass) || !r.pod(&count))
+        return r.error();
+    if (frame < 0 || !(m.fps > 0.0) || !std::isfinite(m.fps) || !std::isfinite(c.time) || steps < 0 || nextId < 0)
+        return who + "the run header holds impossible values (frame " + std::to_string(frame) + ", steps " +
+               std::to_string(steps) + ")";
+    if (count > kMaxBodies) return who + std::to_string(count) + " bodies is more than a checkpoint may hold";
+    m.frame = frame;
+    c.steps = steps;
+    c.nextId = nextId;
+    std::vector<Body> bs(count);
+    for (uint32_t i = 0; i < count; ++i)
+        if (!readBody(&r, &bs[i], i)) return r.error();
+    if (r.left() != 0) return who + std::to_string(r.left()) + " unread bytes after the last body";
+    if (r.hash() != hash) return who + "checksum mismatch: the file is damaged";
+    char end[4];
+    if (std::fread(end, 1, 4, f) != 4 || std::memcmp(end, kEnd, 4) != 0) return who + "missing end tag";
+    for (uint32_t i = 0; i < count; ++i)
+        for (uint32_t j = 0; j < i; ++j)
+            if (bs[i].id == bs[j].id) return who + "two bodies share the id " + std::to_string(bs[i].id);
+    *meta = std::move(m);
+    *bodies = std::move(bs);
+    *clock = c;
+    return {};
+}
+
+void restoreCheckpoint(std::vector<Body> bodies, const World::Clock& clock, World* world) {
+    for (Body& b : bodies) world->addBuiltBody(std::move(b));
+    world->restoreClock(clock);
+}
+
+}  // namespace corrode

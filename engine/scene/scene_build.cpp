@@ -1,0 +1,86 @@
+#include "scene/scene_build.h"
+
+#include "chem/chemistry.h"
+#include "model/build.h"
+#include "model/obj_import.h"
+#include "scene/scene_json.h"
+
+namespace corrode {
+namespace {
+
+// True when some cell centre of `shape` is inside the SDF (phi < 0), so the solid has mass.
+bool hasInsideCell(const Sdf& sdf, const GridShape& shape) {
+    for (int k = 0; k < shape.size.z; ++k)
+        for (int j = 0; j < shape.size.y; ++j)
+            for (int i = 0; i < shape.size.x; ++i)
+                if (sdf.eval(shape.cellCenter(i, j, k)) < 0.0f) return true;
+    return false;
+}
+
+std::string addObjSolid(const SolidDef& s, World* world) {
+    const BodyDef& def = s.body;
+    ObjMesh obj;
+    ObjResult r = loadObj(def.objPath, &obj);
+    if (!r.ok) return s.jsonPath + ".mesh: " + r.error;
+    if (s.objScale != 1.0f) {
+        for (Vec3& p : obj.positions) p *= s.objScale;
+        obj.bounds = Aabb{obj.bounds.min * s.objScale, obj.bounds.max * s.objScale};
+    }
+    const GridShape shape = fitGridShape(obj.bounds, def.resolution, def.bandCells);
+    Body body;
+    body.name = def.name;
+    body.color = def.color;
+    meshToLevelSet(obj, shape, def.bandCells, &body.levelSet, &r);
+    fillDensity(def.density, shape, &body.density);
+    body.material = def.material;
+    resetChemGrids(shape, world->settings.chemistry, world->settings.trackGas, &body.chem);
+    body.rigid.pose = def.pose;
+    body.rigid.dynamic = def.dynamic;
+    body.rigid.friction = def.friction;
+    body.rigid.restitution = def.restitution;
+    body.mass = computeMassProperties(body.levelSet, body.density, world->settings.volumeMethod);
+    if (def.dynamic && !(body.mass.mass > 0.0))
+        return s.jsonPath + ": the dynamic solid '" + def.name + "' has no cell inside its mesh at resolution " +
+               std::to_string(def.resolution) + "; raise the resolution";
+    body.rigid.setMassProperties(float(body.mass.mass), Vec3(body.mass.centerOfMass), Mat3(body.mass.inertia));
+    body.rigid.linearVelocity = def.velocity;
+    body.rigid.angularVelocity = def.angularVelocity;
+    body.id = world->clock().nextId;
+    world->addBuiltBody(std::move(body));
+    return {};
+}
+
+}  // namespace
+
+void applySceneSettings(const SceneDef& scene, World* world) {
+    world->settings = scene.settings;
+    world->gravity = scene.gravity;
+    world->camera = scene.camera;
+}
+
+std::string buildWorld(const SceneDef& scene, World* world) {
+    World fresh;
+    applySceneSettings(scene, &fresh);
+    for (const SolidDef& s : scene.solids) {
+        if (!s.body.objPath.empty()) {
+            if (std::string err = addObjSolid(s, &fresh); !err.empty()) return err;
+            continue;
+        }
+        if (s.body.dynamic && !hasInsideCell(s.body.shape, s.gridShape))
+            return s.jsonPath + ": the dynamic solid '" + s.body.name + "' has no cell inside its shape at resolution " +
+                   std::to_string(s.body.resolution) + "; raise the resolution";
+        if (std::string err = fresh.addBody(s.body); !err.empty()) return s.jsonPath + ": " + err;
+    }
+    *world = std::move(fresh);
+    return {};
+}
+
+std::string loadAndBuildScene(const std::string& path, World* world, SceneDef* def) {
+    SceneDef scene;
+    if (std::string err = loadSceneFile(path, SceneLoadOptions{}, &scene); !err.empty()) return err;
+    if (std::string err = buildWorld(scene, world); !err.empty()) return path + ": " + err;
+    if (def) *def = std::move(scene);
+    return {};
+}
+
+}  // namespace corrode
