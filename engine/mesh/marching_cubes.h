@@ -59,7 +59,8 @@ struct BrickMesherStats {
 
 // Keeps one mesh chunk per brick and, on update, rebuilds only the chunks around changed bricks
 // (in parallel, with parallelFor), then reassembles the whole mesh by concatenating chunks in
-// brick order. Chunks are pure functions of phi, so the result is bit-identical to a full
+// brick order. Chunks are pure functions of phi (given a healthy level set when bricks are
+// skipped by their Active flags), so the result is bit-identical to a full
 // re-mesh and to any thread count. Steady-state updates do no heap allocation once the chunk
 // buffers have grown.
 class BrickMesher {
