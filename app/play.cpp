@@ -77,12 +77,14 @@ bool loadScene(const std::string& name, World* world, OrbitCamera* camera) {
     std::string path;
     std::string err = resolveScene(name, &path);
     World fresh;
-    if (err.empty()) err = loadAndBuildScene(path, &fresh);
+    SceneDef def;
+    if (err.empty()) err = loadAndBuildScene(path, &fresh, &def);
     if (!err.empty()) {
         std::fprintf(stderr, "corrode play: %s\n", err.c_str());
         return false;
     }
     *world = std::move(fresh);
+    if (const Replay shots = sceneShots(def); !shots.shots.empty()) world->playReplay(shots);  // after the move
     *camera = OrbitCamera::lookAt(world->camera.eye, world->camera.target,
                                   glm::radians(world->camera.fovDegrees));
     return true;

@@ -2,6 +2,7 @@
 
 #include <glad/gl.h>
 
+#include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
@@ -251,6 +252,28 @@ int runScene(const RunOptions& o) {
     const int steps = stepsPerFrame(frameDt, scene.timeStep);
     const float dt = float(frameDt / steps);
 
+    // ---- Shots: the scene's scripted ones and those of --replay, in time order. A resumed run
+    //      plays only those not fired yet (a shot fires on the first step whose middle is past
+    //      its time, World::stepProjectiles).
+    Replay shots = sceneShots(scene);
+    if (!o.replay.empty()) {
+        Replay file;
+        if (std::string err = file.load(o.replay); !err.empty()) {
+            std::fprintf(stderr, "corrode run: --replay: %s\n", err.c_str());
+            return kExitBadInput;
+        }
+        shots.shots.insert(shots.shots.end(), file.shots.begin(), file.shots.end());
+        std::stable_sort(shots.shots.begin(), shots.shots.end(),
+                         [](const Shot& a, const Shot& b) { return a.time < b.time; });
+    }
+    if (startFrame > 0) {
+        const double firedBefore = world.time() - 0.5 * double(dt);
+        shots.shots.erase(std::remove_if(shots.shots.begin(), shots.shots.end(),
+                                         [&](const Shot& s) { return s.time < firedBefore; }),
+                          shots.shots.end());
+    }
+    if (!shots.shots.empty()) world.playReplay(shots);
+
     // ---- The output folder.
     const fs::path out(o.outDir);
     std::error_code ec;
@@ -278,9 +301,9 @@ int runScene(const RunOptions& o) {
         const std::string path = (out / ("probe_" + std::to_string(n) + ".csv")).string();
         if (std::string err = probeLogs[n].open(path, header, keep, csvLineFrame); !err.empty()) return internal(err);
     }
-    if (!o.replay.empty())
-        std::printf("corrode run: --replay %s was checked; replays arrive with the acid issue and it is not played yet\n",
-                    o.replay.c_str());
+    if (!shots.shots.empty())
+        std::printf("corrode run: %zu acid shot%s to fire (scene%s)\n", shots.shots.size(),
+                    shots.shots.size() == 1 ? "" : "s", o.replay.empty() ? "" : " and --replay");
 
     // ---- Rendering.
     EglContext gl;
@@ -304,8 +327,14 @@ int runScene(const RunOptions& o) {
     meta.scenePath = scenePath;
     meta.sceneJson = scene.resolvedJson;
     std::string lastCheckpoint;
+    bool warnedInFlight = false;
     auto checkpoint = [&](int64_t f) -> std::string {
         meta.frame = f + 1;
+        if (!world.projectiles().projectiles().empty() && !warnedInFlight) {
+            std::fprintf(stderr, "corrode run: note: acid balls in flight are not kept in checkpoints (%zu at frame %lld)\n",
+                         world.projectiles().projectiles().size(), static_cast<long long>(f));
+            warnedInFlight = true;
+        }
         const std::string path = (out / "checkpoints" / frameName("frame_", f, ".ckpt")).string();
         if (std::string err = writeCheckpoint(path, meta, world); !err.empty()) return err;
         lastCheckpoint = path;

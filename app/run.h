@@ -44,7 +44,7 @@ struct RunOptions {
     int probeEvery = 1;
     int checkpointEvery = 0;                // 0: none
     std::string resume;                     // checkpoint file to continue from
-    std::string replay;                     // checked only, until replays arrive
+    std::string replay;                     // a shot replay (shoot/replay.h) played with the scene's shots
     int64_t maxGridBytes = kDefaultMaxGridBytes;
     bool progress = true;
     bool video = true;                      // MP4 when ffmpeg is on PATH

@@ -56,7 +56,7 @@ int runCommand(int argc, char** argv) {
     p.option("probe-every", "K", "sample the probes every K frames", "1");
     p.option("checkpoint-every", "K", "write a checkpoint every K frames, 0 for none", "0");
     p.option("resume", "FILE", "continue from a checkpoint (its scene and fps; --frames is the total)");
-    p.option("replay", "FILE", "shot replay: checked, not played yet (replays arrive with the acid issue)");
+    p.option("replay", "FILE", "acid shots to fire from a replay file (the app records them), with the scene's own");
     p.option("threads", "T", "simulation threads (results do not depend on it)", "2");
     p.option("max-grid-memory", "GiB", "refuse scenes whose grids need more memory", "4");
     p.flag("no-progress", "no progress bar or progress lines on stderr");

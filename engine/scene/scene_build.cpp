@@ -1,5 +1,7 @@
 #include "scene/scene_build.h"
 
+#include <algorithm>
+
 #include "chem/chemistry.h"
 #include "model/build.h"
 #include "model/obj_import.h"
@@ -73,6 +75,24 @@ std::string buildWorld(const SceneDef& scene, World* world) {
     }
     *world = std::move(fresh);
     return {};
+}
+
+Replay sceneShots(const SceneDef& scene) {
+    Replay r;
+    for (const AcidSourceDef& a : scene.acid) {
+        if (a.kind != AcidSourceKind::Shot) continue;
+        Shot s;
+        s.time = a.time;
+        s.origin = a.position;
+        const float speed = glm::length(a.velocity);
+        s.direction = speed > 0.0f ? a.velocity / speed : Vec3(0, -1, 0);
+        s.params.speed = speed;
+        s.params.radius = a.radius;
+        s.params.acid = a.moles;
+        r.shots.push_back(s);
+    }
+    std::stable_sort(r.shots.begin(), r.shots.end(), [](const Shot& x, const Shot& y) { return x.time < y.time; });
+    return r;
 }
 
 std::string loadAndBuildScene(const std::string& path, World* world, SceneDef* def) {

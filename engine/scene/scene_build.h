@@ -6,6 +6,7 @@
 #include <string>
 
 #include "scene/scene_def.h"
+#include "shoot/replay.h"
 #include "world.h"
 
 namespace corrode {
@@ -20,6 +21,14 @@ void applySceneSettings(const SceneDef& scene, World* world);
 // the vertices, meshToLevelSet, fillDensity, measures) and added with World::addBuiltBody,
 // because BodyDef has no mesh scale and addBody cannot scale a mesh.
 std::string buildWorld(const SceneDef& scene, World* world);
+
+// The scene's scripted shots (acid sources of type "shot") as a replay, in time order, for
+// World::playReplay: a shot fires on the first step whose middle is past its time, from
+// `position` along `velocity` at |velocity| m/s, with `radius` and `moles` of acid. (Baths and
+// pours are kept in SceneDef::acid only; the World has no way to apply them yet.) Call
+// playReplay on the world that will run: World keeps a pointer to its own copy, so move the
+// world first, then play.
+Replay sceneShots(const SceneDef& scene);
 
 // Loads a scene file (scene_json.h, no overrides) and builds it: for tests, benchmarks and the
 // Scene panel. Returns "" or the message.

@@ -35,10 +35,12 @@ struct SolidDef {
 enum class AcidSourceKind : uint8_t {
     Bath,  // a constant bath: every surface point below `level` (world y) sees `concentration`
     Pour,  // a stream from `position` along `direction` between `start` and `end`
-    Shot,  // one projectile of acid fired at `time` from `position` with `velocity`
+    Shot,  // one acid ball fired at `time` from `position` with `velocity` (scene_build.h
+           // sceneShots: played through World::playReplay)
 };
 
-// Acid sources, kept as data for the chemistry to use (the World does not read them yet).
+// Acid sources. Shots are fired (scene_build.h sceneShots); baths and pours are kept as data for
+// the chemistry to use (the World has no way to apply them yet).
 struct AcidSourceDef {
     AcidSourceKind kind = AcidSourceKind::Bath;
     std::string jsonPath;             // "acid[1]"
@@ -49,14 +51,15 @@ struct AcidSourceDef {
     // Pour and shot
     Vec3 position{0.0f};              // m, world
     Vec3 direction{0.0f, -1.0f, 0.0f};  // pour: unit, world (normalised on load)
-    float radius = 0.05f;             // m, (0, 10]: stream radius / splash radius
+    float radius = 0.05f;             // m: pour (0, 10] stream radius; shot (0, 1] ball radius
+                                      // (default 0.03)
     float rate = 1.0f;                // pour: mol/s, (0, 1e6]
     float start = 0.0f;               // pour: s, >= 0
     float end = 1e30f;                // pour: s, > start (default: forever)
     // Shot
     float time = 0.0f;                // s, >= 0
-    Vec3 velocity{0.0f};              // m/s, world
-    float moles = 1.0f;               // mol, (0, 1e6]
+    Vec3 velocity{0.0f, 0.0f, -8.0f}; // m/s, world; speed (0, 100]
+    float moles = 0.02f;              // mol of HCl in the ball, (0, 100]
 };
 
 struct SceneDef {

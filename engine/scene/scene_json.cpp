@@ -688,12 +688,19 @@ void parseAcid(Ctx* c, const json& j, const std::string& path, AcidSourceDef* a)
     } else if (type == "shot") {
         Obj o(c, j, path, {"type", "time", "position", "velocity", "radius", "moles", "temperature"});
         a->kind = AcidSourceKind::Shot;
+        a->velocity = Vec3(0, 0, -8);
+        a->radius = 0.03f;
+        a->moles = 0.02f;
         o.number("time", &a->time, Range{0, 1e7, "s"});
         o.vec3("position", &a->position, pos);
-        o.vec3("velocity", &a->velocity, Range{-1e4, 1e4, "m/s"});
-        o.number("radius", &a->radius, Range{0, 10, "m", true});
-        o.number("moles", &a->moles, Range{0, 1e6, "mol", true});
+        o.vec3("velocity", &a->velocity, Range{-100, 100, "m/s"});
+        o.number("radius", &a->radius, Range{0, 1, "m", true});
+        o.number("moles", &a->moles, Range{0, 100, "mol", true});
         o.number("temperature", &a->temperature, temp);
+        if (!o.ok()) return;
+        const float speed = glm::length(a->velocity);
+        if (!(speed > 0.0f && speed <= 100.0f))
+            return c->fail(o.path("velocity"), "expected a speed in (0, 100] m/s, found " + fmtNum(speed));
     } else {
         c->fail(joinKey(path, "type"), "expected an acid source type (bath, pour, shot), found " +
                                            (t == j.end() ? std::string("nothing") : describe(*t)));

@@ -59,6 +59,14 @@ expect 2 "solids[0].resolutoin: unknown key; did you mean 'resolution'?" -- run 
 expect 2 "--probe phi:0,0:1,1,1:4: expected FIELD:x0,y0,z0:x1,y1,z1:N" -- run --scene "$tmp/ok.json" --probe phi:0,0:1,1,1:4 $q
 expect 2 "unknown field 'pressure'" -- run --scene "$tmp/ok.json" --probe pressure:0,0,0:1,1,1:4 $q
 expect 2 "--replay $tmp/none.replay: no such readable file" -- run --scene "$tmp/ok.json" --replay "$tmp/none.replay" $q
+scene target '{ "name": "target", "shape": { "type": "sphere", "radius": 0.3 }, "resolution": 24, "position": [0, 2, 0] }'
+printf 'corrode-replay 1\n0.0 2 2 0 -1 0 0 10 0.03 0.05\n' > "$tmp/hit.replay"
+printf 'corrode-replay 1\n0.0 2 0 zero\n' > "$tmp/bad.replay"
+expect 2 "bad.replay" -- run --scene "$tmp/ok.json" --replay "$tmp/bad.replay" $q
+expect 0 "1 acid shot to fire (scene and --replay)" -- run --scene "$tmp/target.json" --replay "$tmp/hit.replay" \
+    --render-every 0 --no-progress --frames 10 --out "$tmp/replayed"
+grep -q '"projectile_hits":1' "$tmp/replayed/stats.jsonl" || { echo "FAIL: the replayed shot did not hit"; fail=1; }
+tail -1 "$tmp/replayed/stats.jsonl" | grep -q '"acid":0.0,' && { echo "FAIL: no acid after the hit"; fail=1; }
 expect 2 "does not exist" -- run --scene "$tmp/absent.json" $q
 expect 2 "unknown scene 'atlantis'" -- run --scene atlantis $q
 expect 2 "--mesh-format expects ply or obj" -- run --scene "$tmp/ok.json" --mesh-format stl $q
@@ -82,4 +90,16 @@ head -1 "$out/probe_0.csv" | grep -q '^frame,time,sample,x,y,z,body,phi$' || { e
 find "$out" -name '*.tmp' | grep -q . && { echo "FAIL: temporary files left"; fail=1; }
 expect 0 "2 mesh files" -- run --scene "$tmp/ok.json" --frames 2 --out "$tmp/objs" --no-progress --render-every 0 --mesh-every 1 --mesh-format obj
 [[ -s "$tmp/objs/meshes/frame_00001_ball.obj" ]] || { echo "FAIL: OBJ mesh"; fail=1; }
+# video.mp4: corrode hands the PNG frames to ffmpeg when it is on PATH (a stand-in here that
+# checks the arguments and writes the file; the real encoder is not needed for the test).
+mkdir -p "$tmp/bin"
+cat > "$tmp/bin/ffmpeg" <<'SH'
+#!/bin/sh
+for a; do last=$a; done
+case " $* " in *" -pattern_type glob "*"frame_*.png"*" -f mp4 "*) ;; *) echo "unexpected ffmpeg arguments: $*" >&2; exit 3;; esac
+echo "not really an mp4" > "$last"
+SH
+chmod +x "$tmp/bin/ffmpeg"
+PATH="$tmp/bin:$PATH" expect 0 "2 images + video.mp4" -- run --scene "$tmp/ok.json" --frames 2 --size 64x36 --no-progress --out "$tmp/video"
+[[ -s "$tmp/video/video.mp4" && ! -e "$tmp/video/video.mp4.tmp" ]] || { echo "FAIL: video.mp4"; fail=1; }
 exit $fail
