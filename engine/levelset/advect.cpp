@@ -266,8 +266,15 @@ float maxBandSpeed(const LevelSet& ls, const ScalarGrid& speed, const std::vecto
                     for (int j = lo.y; j < hi.y; ++j) {
                         const float* p = phi + (lo.x + sy * j + sz * k);
                         const float* f = F + (lo.x + sy * j + sz * k);
-                        for (int x = 0; x < nx; ++x)
-                            m = std::max(m, std::abs(p[x]) < w ? std::abs(f[x]) : 0.0f);
+                        if (nx == kB) {
+                            float v[kB];
+                            for (int x = 0; x < kB; ++x) v[x] = std::abs(p[x]) < w ? std::abs(f[x]) : 0.0f;
+                            m = std::max(m, std::max(std::max(std::max(v[0], v[1]), std::max(v[2], v[3])),
+                                                     std::max(std::max(v[4], v[5]), std::max(v[6], v[7]))));
+                        } else {
+                            for (int x = 0; x < nx; ++x)
+                                m = std::max(m, std::abs(p[x]) < w ? std::abs(f[x]) : 0.0f);
+                        }
                     }
             }
             return m;
@@ -374,10 +381,10 @@ void extendSpeed(const LevelSet& ls, ScalarGrid* speed, ReinitScratch* scratch) 
     thread_local ReinitScratch tScratch;
     ReinitScratch& s = scratch ? *scratch : tScratch;
     CORRODE_ASSERT(speed->size() == ls.shape().size, "speed grid must match the level set");
-    if (ls.shape().cellCount() == 0) return;
+    const Vec3i n = ls.shape().size;
+    if (n.x < 2 || n.y < 2 || n.z < 2) return;  // no interpolation cube fits
     const float h = ls.spacing();
     const float w = ls.bandWidth();
-    const Vec3i n = ls.shape().size;
     const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
     const float* phi = ls.phi.data().data();
     float* F = speed->data().data();
@@ -410,21 +417,20 @@ void extendSpeed(const LevelSet& ls, ScalarGrid* speed, ReinitScratch* scratch) 
                         if (!(len > 0.0f)) continue;
                         // Closest surface point, in index coordinates: x - phi grad phi / |grad phi|.
                         const Vec3 p = Vec3(float(i), float(j), float(k)) - (pc / h) * (g / len);
-                        const Vec3 f = glm::floor(p);
-                        const Vec3i b(f);
-                        const Vec3 t = p - f;
+                        // The interpolation cube, kept inside the grid (the foot point lies
+                        // within bandCells + 1 cells of this cell).
+                        const Vec3 f = glm::clamp(glm::floor(p), Vec3(0.0f), Vec3(n - 2));
+                        const Vec3 t = glm::clamp(p - f, Vec3(0.0f), Vec3(1.0f));
+                        const int64_t q0 = int64_t(f.x) + sy * int64_t(f.y) + sz * int64_t(f.z);
+                        const int64_t off[8] = {0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1};
+                        const float wx[2] = {1.0f - t.x, t.x}, wy[2] = {1.0f - t.y, t.y},
+                                    wz[2] = {1.0f - t.z, t.z};
                         float sumW = 0.0f, sumWF = 0.0f, lo0 = 0.0f, hi0 = 0.0f;
                         bool first = true;
                         for (int corner = 0; corner < 8; ++corner) {
-                            const Vec3i q = b + Vec3i(corner & 1, (corner >> 1) & 1, corner >> 2);
-                            if (q.x < 0 || q.y < 0 || q.z < 0 || q.x >= n.x || q.y >= n.y ||
-                                q.z >= n.z)
-                                continue;
-                            const int64_t qi = q.x + sy * q.y + sz * q.z;
+                            const int64_t qi = q0 + off[corner];
                             if (!(std::abs(phi[qi]) < h)) continue;  // only the caller's values
-                            const float wt = ((corner & 1) ? t.x : 1.0f - t.x) *
-                                             (((corner >> 1) & 1) ? t.y : 1.0f - t.y) *
-                                             ((corner >> 2) ? t.z : 1.0f - t.z);
+                            const float wt = wx[corner & 1] * wy[(corner >> 1) & 1] * wz[corner >> 2];
                             if (!(wt > 0.0f)) continue;
                             const float fq = F[qi];
                             sumW += wt;

@@ -47,22 +47,20 @@ CORRODE_INLINE void interfaceDistanceRow(const float* __restrict c, int64_t sy, 
     }
 }
 
+CORRODE_KERNEL_CLONES void interfaceDistanceRowK(const float* __restrict c, int64_t sy,
+                                                 int64_t sz, float h, float* __restrict d,
+                                                 float* __restrict cross) {
+    interfaceDistanceRow(c, sy, sz, h, d, cross);
+}
+
 // Final values of the interface cells of a row: phi_c * mean over crossing edges of
-// s_e = (d_c + d_n) / (|phi_c| + |phi_n|), clamped to the band; iface[x] = 1 on interface cells.
-CORRODE_KERNEL_CLONES void interfaceRow(const float* __restrict c, int64_t sy, int64_t sz, float h,
-                                        float w, float* __restrict value,
-                                        float* __restrict iface) {
-    float d0[kB], cr[kB];
-    interfaceDistanceRow(c, sy, sz, h, d0, cr);
-    float any = 0.0f;
-    for (int x = 0; x < kB; ++x) any += cr[x];
-    if (any == 0.0f) {
-        for (int x = 0; x < kB; ++x) iface[x] = 0.0f;
-        return;
-    }
+// s_e = (d_c + d_n) / (|phi_c| + |phi_n|), clamped to the band. d0: the row's estimates; dn:
+// the neighbours' in the order -x, +x, -y, +y, -z, +z.
+CORRODE_KERNEL_CLONES void interfaceScaleRow(const float* __restrict c, int64_t sy, int64_t sz,
+                                             const float* __restrict d0,
+                                             const float (*__restrict dn)[kB], float w,
+                                             float* __restrict value) {
     const int64_t off[6] = {-1, 1, -sy, sy, -sz, sz};
-    float dn[6][kB], unused[kB];
-    for (int dir = 0; dir < 6; ++dir) interfaceDistanceRow(c + off[dir], sy, sz, h, dn[dir], unused);
     for (int x = 0; x < kB; ++x) {
         const float pc = c[x];
         const bool inside = pc < 0.0f;
@@ -78,7 +76,6 @@ CORRODE_KERNEL_CLONES void interfaceRow(const float* __restrict c, int64_t sy, i
         }
         const float v = std::min(ac * sum / std::max(count, 1.0f), w);
         value[x] = inside ? -v : v;
-        iface[x] = cr[x];
     }
 }
 
@@ -111,7 +108,7 @@ CORRODE_INLINE void sortPair(float* a0, float* b0, float* r0, float* a1, float* 
 }
 
 // One Jacobi sweep of a row: out = sign * min(u, w) for free cells, phi for fixed cells; change
-// receives |out - phi|. With `monotone` != 0 a free cell's |phi| never grows.
+// change receives |out - phi|. With `monotone` != 0 a free cell's |phi| never grows.
 CORRODE_KERNEL_CLONES void jacobiRow(const float* __restrict c, int64_t sy, int64_t sz,
                                      const float* __restrict fixed, float h, float w,
                                      float monotone, float* __restrict out,
@@ -150,15 +147,24 @@ CORRODE_KERNEL_CLONES void jacobiRow(const float* __restrict c, int64_t sy, int6
 // 6-neighbour is closer than w - h / sqrt(3) (the smallest Godunov step is h / sqrt(3)).
 CORRODE_INLINE bool rowNeedsSweep(const float* c, int64_t sy, int64_t sz, float h, float w) {
     const float near = w - 0.57735f * h;
-    float m = std::abs(c[-1]) < near ? 0.0f : 1.0f;
-    m = std::abs(c[kB]) < near ? 0.0f : m;
+    int count = (std::abs(c[-1]) < near) + (std::abs(c[kB]) < near);
     for (int x = 0; x < kB; ++x) {
         const float own = std::abs(c[x]);
         const float nb = std::min(std::min(std::abs(c[x - sy]), std::abs(c[x + sy])),
                                   std::min(std::abs(c[x - sz]), std::abs(c[x + sz])));
-        m = (own < w || nb < near) ? 0.0f : m;
+        count += (own < w) | (nb < near);  // integer sum: vectorizes, a float one would not
     }
-    return m == 0.0f;
+    return count != 0;
+}
+
+// Largest of the first `lanes` of 8 non-negative values.
+CORRODE_INLINE float rowMax(const float* v, int lanes) {
+    if (lanes == kB)
+        return std::max(std::max(std::max(v[0], v[1]), std::max(v[2], v[3])),
+                        std::max(std::max(v[4], v[5]), std::max(v[6], v[7])));
+    float m = 0.0f;
+    for (int x = 0; x < lanes; ++x) m = std::max(m, v[x]);
+    return m;
 }
 
 void copyBrickOut(const float* slotData, const BrickMask& mask, int64_t brick, const Vec3i& n,
@@ -233,58 +239,23 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             s.bricks.push_back(b);
         }
     const int64_t activeCount = int64_t(s.bricks.size());
+    // Per-slot buffers only grow (their contents are rewritten before use), so a warm scratch
+    // never allocates or clears.
+    auto grow = [](auto& v, size_t size) {
+        if (v.size() < size) v.resize(size);
+    };
     auto resizeSlots = [&](size_t slots) {
-        s.old.resize(slots * kBrickCells);
-        s.out.resize(slots * kBrickCells);
-        s.fixed.resize(slots * kBrickCells);
-        s.slotChange.resize(slots);
-        s.slotFlags.resize(slots);
+        grow(s.old, slots * kBrickCells);
+        grow(s.out, slots * kBrickCells);
+        grow(s.fixed, slots * kBrickCells);
+        grow(s.slotChange, slots);
+        grow(s.slotFlags, slots);
+        grow(s.dirty, slots);
+        grow(s.next, slots);
+        grow(s.commitRows, slots);
     };
     resizeSlots(size_t(activeCount));
 
-    // 1. Interface cells of the Active bricks, from the field as it is on entry; every other
-    //    cell starts from its current value (clamped to the band).
-    parallelFor(0, activeCount, kBrickGrain, [&](int64_t b0, int64_t b1) {
-        float tile[kTileFloats];
-        for (int64_t slot = b0; slot < b1; ++slot) {
-            const int64_t brick = s.bricks[size_t(slot)];
-            Vec3i lo, hi;
-            mask.cellRange(brick, &lo, &hi);
-            int64_t sy, sz;
-            const float* src =
-                brickSource<kHalo>(phi, n, lo, TileBorder::Clamp, w, tile, &sy, &sz);
-            float* old = s.old.data() + slot * kBrickCells;
-            float* out = s.out.data() + slot * kBrickCells;
-            uint8_t* fixed = s.fixed.data() + slot * kBrickCells;
-            for (int z = 0; z < kB; ++z)
-                for (int y = 0; y < kB; ++y) {
-                    const float* row = src + z * sz + y * sy;
-                    const int l0 = kB * (y + kB * z);
-                    float value[kB], iface[kB];
-                    interfaceRow(row, sy, sz, h, w, value, iface);
-                    for (int x = 0; x < kB; ++x) {
-                        old[l0 + x] = row[x];
-                        const bool f = iface[x] != 0.0f;
-                        fixed[l0 + x] = f;
-                        out[l0 + x] = f ? value[x] : std::clamp(row[x], -w, w);
-                    }
-                }
-        }
-    });
-    // The starting field: fixed interface values, everything else as it was.
-    parallelFor(0, activeCount, 4 * kBrickGrain, [&](int64_t b0, int64_t b1) {
-        for (int64_t slot = b0; slot < b1; ++slot)
-            copyBrickOut(s.out.data() + slot * kBrickCells, mask, s.bricks[size_t(slot)], n, phi);
-    });
-
-    // 2. Jacobi sweeps, driven by change: a row is swept again only when a value its update
-    //    reads (+-1, +-2 cells along each axis) changed by more than the tolerance, so rows far
-    //    from any change cost nothing and skipping them is exact up to the tolerance. When the
-    //    sweeps settle, a neighbour brick is added wherever a face cell came within
-    //    w - h / sqrt(3) of the surface (the band spills over), and sweeping resumes there.
-    const int maxSweeps = 3 * (int(std::ceil(1.7320508f * ls->bandCells)) + 3);
-    const float tol = kReinitTolerance * h;
-    const float nearFace = w - 0.57735f * h;
     // Slot neighbours across the 6 faces (-x, +x, -y, +y, -z, +z), -1 when not visited.
     auto linkSlots = [&]() {
         s.faceSlot.resize(s.bricks.size() * 6);
@@ -301,10 +272,124 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
         }
     };
     linkSlots();
+
+    // 1. Interface cells of the Active bricks, from the field as it is on entry; every other
+    //    cell starts from its current value (clamped to the band). First each cell's distance
+    //    estimate d (kept in `out` for now) and its interface flag, then the edge scale factors,
+    //    which need the neighbours' d (interface neighbours lie in Active bricks too).
+    s.ifaceRows.assign(size_t(activeCount), 0);
+    parallelFor(0, activeCount, kBrickGrain, [&](int64_t b0, int64_t b1) {
+        float tile[kTileFloats];
+        for (int64_t slot = b0; slot < b1; ++slot) {
+            Vec3i lo, hi;
+            mask.cellRange(s.bricks[size_t(slot)], &lo, &hi);
+            int64_t sy, sz;
+            const float* src =
+                brickSource<kHalo>(phi, n, lo, TileBorder::Clamp, w, tile, &sy, &sz);
+            float* old = s.old.data() + slot * kBrickCells;
+            float* dist = s.out.data() + slot * kBrickCells;
+            float* fixed = s.fixed.data() + slot * kBrickCells;
+            uint64_t rows = 0;
+            for (int r = 0; r < kB * kB; ++r) {
+                const float* row = src + (r / kB) * sz + (r % kB) * sy;
+                float cross[kB];
+                interfaceDistanceRowK(row, sy, sz, h, dist + kB * r, cross);
+                float any = 0.0f;
+                for (int x = 0; x < kB; ++x) {
+                    old[kB * r + x] = row[x];
+                    fixed[kB * r + x] = cross[x];
+                    any += cross[x];
+                }
+                if (any != 0.0f) rows |= uint64_t(1) << r;
+            }
+            s.ifaceRows[size_t(slot)] = rows;
+        }
+    });
+    s.ifaceValue.resize(size_t(activeCount) * kBrickCells);
+    parallelFor(0, activeCount, kBrickGrain, [&](int64_t b0, int64_t b1) {
+        float tile[kTileFloats];
+        for (int64_t slot = b0; slot < b1; ++slot) {
+            Vec3i lo, hi;
+            mask.cellRange(s.bricks[size_t(slot)], &lo, &hi);
+            int64_t sy, sz;
+            const float* src =
+                brickSource<kHalo>(phi, n, lo, TileBorder::Clamp, w, tile, &sy, &sz);
+            const float* dist = s.out.data() + slot * kBrickCells;
+            const int32_t* fs = s.faceSlot.data() + slot * 6;
+            float* value = s.ifaceValue.data() + slot * kBrickCells;
+            uint64_t rows = s.ifaceRows[size_t(slot)];
+            // d of cell (x, y, z) of this brick's neighbourhood; |phi| where the brick holding
+            // it was not Active (then it is no interface cell and never a crossing neighbour
+            // of a healthy field).
+            auto dAt = [&](int x, int y, int z) {
+                int f = -1;
+                if (x < 0) f = 0; else if (x >= kB) f = 1;
+                else if (y < 0) f = 2; else if (y >= kB) f = 3;
+                else if (z < 0) f = 4; else if (z >= kB) f = 5;
+                if (f < 0) return dist[x + kB * (y + kB * z)];
+                const int32_t o = fs[f];
+                if (o < 0) return std::abs(src[x + sy * y + sz * z]);
+                const int xx = (x + kB) % kB, yy = (y + kB) % kB, zz = (z + kB) % kB;
+                return s.out[size_t(o) * kBrickCells + size_t(xx + kB * (yy + kB * zz))];
+            };
+            while (rows) {
+                const int r = __builtin_ctzll(rows);
+                rows &= rows - 1;
+                const int y = r % kB, z = r / kB;
+                const float* row = src + z * sz + y * sy;
+                float dn[6][kB];
+                for (int x = 0; x < kB; ++x) {
+                    dn[0][x] = x > 0 ? dist[kB * r + x - 1] : dAt(-1, y, z);
+                    dn[1][x] = x + 1 < kB ? dist[kB * r + x + 1] : dAt(kB, y, z);
+                }
+                for (int x = 0; x < kB; ++x) {
+                    dn[2][x] = dAt(x, y - 1, z);
+                    dn[3][x] = dAt(x, y + 1, z);
+                    dn[4][x] = dAt(x, y, z - 1);
+                    dn[5][x] = dAt(x, y, z + 1);
+                }
+                interfaceScaleRow(row, sy, sz, dist + kB * r, dn, w, value + kB * r);
+            }
+        }
+    });
+    parallelFor(0, activeCount, 4 * kBrickGrain, [&](int64_t b0, int64_t b1) {
+        for (int64_t slot = b0; slot < b1; ++slot) {
+            const float* old = s.old.data() + slot * kBrickCells;
+            const float* value = s.ifaceValue.data() + slot * kBrickCells;
+            const float* fixed = s.fixed.data() + slot * kBrickCells;
+            float* out = s.out.data() + slot * kBrickCells;
+            const uint64_t rows = s.ifaceRows[size_t(slot)];
+            for (int r = 0; r < kB * kB; ++r) {
+                const int l0 = kB * r;
+                if (rows & (uint64_t(1) << r)) {
+                    for (int x = 0; x < kB; ++x)
+                        out[l0 + x] = fixed[l0 + x] != 0.0f ? value[l0 + x]
+                                                            : std::clamp(old[l0 + x], -w, w);
+                } else {
+                    for (int x = 0; x < kB; ++x) out[l0 + x] = std::clamp(old[l0 + x], -w, w);
+                }
+            }
+        }
+    });
+    // The starting field: fixed interface values, everything else as it was.
+    parallelFor(0, activeCount, 4 * kBrickGrain, [&](int64_t b0, int64_t b1) {
+        for (int64_t slot = b0; slot < b1; ++slot)
+            copyBrickOut(s.out.data() + slot * kBrickCells, mask, s.bricks[size_t(slot)], n, phi);
+    });
+
+    // 2. Jacobi sweeps, driven by change: a row is swept again only when a value its update
+    //    reads (+-1, +-2 cells along each axis) changed by more than the tolerance, so rows far
+    //    from any change cost nothing and skipping them is exact up to the tolerance. When the
+    //    sweeps settle, a neighbour brick is added wherever a face cell came within
+    //    w - h / sqrt(3) of the surface (the band spills over), and sweeping resumes there.
+    const int maxSweeps = 3 * (int(std::ceil(1.7320508f * ls->bandCells)) + 3);
+    const float tol = kReinitTolerance * h;
+    const float nearFace = w - 0.57735f * h;
     s.dirty.assign(size_t(activeCount), ~uint64_t(0));
     s.next.assign(size_t(activeCount), 0);
     s.commitRows.assign(size_t(activeCount), 0);
     const int monotoneFrom = int(std::ceil(1.7320508f * ls->bandCells)) + 3;
+    const int settleSweeps = int(std::ceil(ls->bandCells)) + 1;
     for (int sweep = 0; sweep < maxSweeps; ++sweep) {
         const int64_t slots = int64_t(s.bricks.size());
         const float monotone = sweep >= monotoneFrom ? 1.0f : 0.0f;
@@ -312,7 +397,6 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
         // band. Rows marked by a change always run.
         parallelFor(0, slots, kBrickGrain, [&](int64_t b0, int64_t b1) {
             float tile[kTileFloats];
-            float fixedRow[kB], change[kB];
             for (int64_t slot = b0; slot < b1; ++slot) {
                 uint64_t rows = s.dirty[size_t(slot)];
                 const bool screenAll = rows == ~uint64_t(0);
@@ -330,7 +414,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                 const float* src =
                     brickSource<kHalo>(phi, n, lo, TileBorder::Far, 4.0f * w, tile, &sy, &sz);
                 float* out = s.out.data() + slot * kBrickCells;
-                const uint8_t* fixed = s.fixed.data() + slot * kBrickCells;
+                const float* fixed = s.fixed.data() + slot * kBrickCells;
                 const Vec3i dim = hi - lo;
                 while (rows) {
                     const int r = __builtin_ctzll(rows);
@@ -340,10 +424,9 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                     const float* row = src + z * sz + y * sy;
                     if (screenAll && !rowNeedsSweep(row, sy, sz, h, w)) continue;
                     const int l0 = kB * r;
-                    for (int x = 0; x < kB; ++x) fixedRow[x] = fixed[l0 + x];
-                    jacobiRow(row, sy, sz, fixedRow, h, w, monotone, out + l0, change);
-                    float worst = 0.0f;
-                    for (int x = 0; x < dim.x; ++x) worst = std::max(worst, change[x]);
+                    float change[kB];
+                    jacobiRow(row, sy, sz, fixed + l0, h, w, monotone, out + l0, change);
+                    const float worst = rowMax(change, dim.x);
                     slotWorst = std::max(slotWorst, worst);
                     if (worst > 0.0f) commit |= uint64_t(1) << r;
                     if (worst > tol) moved |= uint64_t(1) << r;
@@ -387,6 +470,12 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             more |= s.dirty[size_t(slot)] != 0;
             sweepWorst = std::max(sweepWorst, s.slotChange[size_t(slot)]);
         }
+        // Early stop for fields that are already near a distance (after an advection step):
+        // after `settleSweeps` sweeps the cells within bandCells - 1/2 of the surface have
+        // settled, and once no cell moved by more than kReinitSettleCells the rest differs from
+        // the converged values by about that much. Fields far from a distance keep moving by
+        // more and run to convergence.
+        if (sweep + 1 >= settleSweeps && sweepWorst <= kReinitSettleCells * h) more = false;
         // Does the band spill into a brick not visited yet? Checked on the bricks that changed,
         // across their faces toward unvisited bricks.
         for (int64_t slot = 0; slot < slots; ++slot) {
@@ -439,7 +528,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             float* out = s.out.data() + slot * kBrickCells;
             for (int l = 0; l < kBrickCells; ++l) out[l] = std::clamp(old[l], -w, w);
             std::fill(s.fixed.data() + slot * kBrickCells,
-                      s.fixed.data() + (slot + 1) * kBrickCells, uint8_t(0));
+                      s.fixed.data() + (slot + 1) * kBrickCells, 0.0f);
             copyBrickOut(out, mask, s.bricks[size_t(slot)], n, phi);
         }
         linkSlots();
@@ -461,14 +550,22 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             mask.cellRange(brick, &lo, &hi);
             copyBrickIn(phi, mask, brick, n, cur);
             const float* old = s.old.data() + slot * kBrickCells;
-            bool band = false, changed = false;
-            for (int z = 0; z < hi.z - lo.z; ++z)
-                for (int y = 0; y < hi.y - lo.y; ++y)
-                    for (int x = 0; x < hi.x - lo.x; ++x) {
-                        const int l = x + kB * (y + kB * z);
-                        band |= std::abs(cur[l]) < w;
-                        changed |= cur[l] != old[l];
-                    }
+            int band = 0, changed = 0;
+            const Vec3i dim = hi - lo;
+            if (dim == Vec3i(kB)) {
+                for (int l = 0; l < kBrickCells; ++l) {  // integer counts: vectorizes
+                    band += std::abs(cur[l]) < w;
+                    changed += cur[l] != old[l];
+                }
+            } else {
+                for (int z = 0; z < dim.z; ++z)
+                    for (int y = 0; y < dim.y; ++y)
+                        for (int x = 0; x < dim.x; ++x) {
+                            const int l = x + kB * (y + kB * z);
+                            band += std::abs(cur[l]) < w;
+                            changed += cur[l] != old[l];
+                        }
+            }
             s.slotFlags[size_t(slot)] = uint8_t((band ? 1 : 0) | (changed ? 2 : 0));
         }
     });

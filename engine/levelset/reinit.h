@@ -28,7 +28,10 @@
 //     sum_a alpha_a (u - beta_a)^2 = h^2 over the upwind axes (alpha = 1, beta = u1 first order;
 //     alpha = 9/4, beta = (4 u1 - u2) / 3 second order), u = |phi|, keeping each cell's sign
 //     (no cell changes sign, so no crossing moves), clamped to w. A row is swept again only while
-//     a value its update reads changes by more than kReinitTolerance * h.
+//     a value its update reads changes by more than kReinitTolerance * h; after
+//     ceil(bandCells) + 1 sweeps, sweeping ends once no cell moves by more than
+//     kReinitSettleCells * h (a warm field, e.g. after one advection step, needs 4 sweeps for
+//     bandCells 3; a field far from a distance runs to convergence).
 //  3. The bricks visited are the Active bricks plus, once the sweeps settle, any neighbour brick
 //     whose face cells came within w - h / sqrt(3) of the surface (where the band spills over
 //     after the surface moved); sweeping then resumes there. Active flags are rebuilt
@@ -47,8 +50,13 @@
 
 namespace corrode {
 
-// Jacobi sweeps stop once no cell changes by more than this many cells.
+// A row is swept again only while a value it reads changes by more than this many cells.
 constexpr float kReinitTolerance = 1e-4f;
+// After ceil(bandCells) + 1 sweeps, sweeping stops once no cell moved by more than this many
+// cells in the last sweep (a field already near a distance, as after an advection step: the
+// remaining difference to the converged values is about this size, below the scheme's own
+// O(h) error of a few hundredths of a cell). Fields far from a distance run to convergence.
+constexpr float kReinitSettleCells = 0.05f;
 
 // Buffers kept between calls so that reinitialization does not allocate once warm. One scratch
 // per concurrent caller; it holds no state that survives a call.
@@ -60,9 +68,11 @@ struct ReinitScratch {
     std::vector<uint64_t> dirty;     // per slot: rows (bit y + 8 z) to sweep next
     std::vector<uint64_t> next;      // per slot: rows marked during this sweep
     std::vector<uint64_t> commitRows;  // per slot: rows whose values changed this sweep
+    std::vector<uint64_t> ifaceRows;   // per Active slot: rows holding interface cells
+    std::vector<float> ifaceValue;     // per Active slot: interface cells' new values
     std::vector<float> old;          // per slot, 512 cells: phi on entry
     std::vector<float> out;          // per slot: the sweep's result
-    std::vector<uint8_t> fixed;      // per slot: 1 for interface cells
+    std::vector<float> fixed;        // per slot: 1 for interface cells, else 0
     std::vector<float> slotChange;   // per slot: largest change in the last sweep (cells)
     std::vector<uint8_t> slotFlags;  // per slot: bit 0 band cell present, bit 1 changed
     int sweeps = 0;                  // Jacobi sweeps run by the last call (for tests/benchmarks)
