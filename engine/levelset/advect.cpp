@@ -319,12 +319,15 @@ AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSetting
 
     float moved = 0.0f;  // cells the surface may have moved since the last (re)track
     auto resize = [&] {
+        // Grow-only: the contents are rewritten before use, so a warm scratch never allocates.
         const size_t slots = s.bricks.size();
-        s.phi0.resize(slots * kCells);
-        s.accum.resize(slots * kCells);
-        s.out.resize(slots * kCells);
+        if (s.phi0.size() < slots * kCells) {
+            s.phi0.resize(slots * kCells);
+            s.accum.resize(slots * kCells);
+            s.out.resize(slots * kCells);
+            s.rows.resize(slots);
+        }
         s.changed.assign(slots, 0);
-        s.rows.resize(slots);
     };
     auto markDirty = [&] {
         for (size_t i = 0; i < s.bricks.size(); ++i)

@@ -379,9 +379,10 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
 
     // 2. Jacobi sweeps, driven by change: a row is swept again only when a value its update
     //    reads (+-1, +-2 cells along each axis) changed by more than the tolerance, so rows far
-    //    from any change cost nothing and skipping them is exact up to the tolerance. When the
-    //    sweeps settle, a neighbour brick is added wherever a face cell came within
-    //    w - h / sqrt(3) of the surface (the band spills over), and sweeping resumes there.
+    //    from any change cost nothing and skipping them is exact up to the tolerance. After
+    //    each sweep, a neighbour brick is added wherever a face cell of a changed brick came
+    //    within w - h / sqrt(3) of the surface (the band spills over); its rows are swept next.
+    //    The first sweep of a brick screens out rows that cannot reach the band.
     const int maxSweeps = 3 * (int(std::ceil(1.7320508f * ls->bandCells)) + 3);
     const float tol = kReinitTolerance * h;
     const float nearFace = w - 0.57735f * h;
