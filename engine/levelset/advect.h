@@ -17,7 +17,10 @@
 //    order WENO (Weno5Rk3: Jiang-Peng 2000, "Weighted ENO schemes for Hamilton-Jacobi equations",
 //    SIAM J. Sci. Comput. 21(6); Osher-Fedkiw sec. 3.4) with third-order TVD Runge-Kutta
 //    (Shu-Osher; Osher-Fedkiw sec. 3.5),
-//  - CFL-limited sub-steps, dt_sub = cfl * h / max|F| over the band, capped at maxSubsteps.
+//  - CFL-limited sub-steps, dt_sub = cfl * h / max|F| over the band, capped at maxSubsteps. The
+//    sub-step size is fixed at the start of a call (a dt equal to cfl h / max|F| up to 1e-5
+//    relative stays one sub-step); a re-track between sub-steps (AdvectSettings::retrackCells)
+//    rebuilds the band but does not re-extend the speed.
 //
 // Narrow band: only cells with |phi| < bandWidth inside Active bricks are updated; all other
 // cells keep their values. The cost follows the surface, not the volume. Updated values are
