@@ -142,7 +142,7 @@ void World::step(float dt) {
         Body& b = mBodies[i];
         const CorrosionStepResult r =
             corrodeSolid(b.material, settings.chemistry, settings.advect, b.density, dt, &b.levelSet,
-                         &b.chem, &mCorrosionScratch, &b.ledger, &mProfile);
+                         &b.chem, &b.corrosionScratch, &b.ledger, &mProfile);
         mFlags.substepCapHit |= r.advect.capHit;
         mFlags.nonFinite |= r.chemistry.nonFinite;
         if (r.moved) mShapeChanged[i] = 1;

@@ -63,6 +63,7 @@ struct Body {
     ChemGrids chem;              // acid [HCl] mol/m^3, temperature K, gas mol/m^3
     Material material;
     ChemLedger ledger;           // acid consumed, metal removed, heat released
+    CorrosionScratch corrosionScratch;  // buffers of the corrosion step, sized to this body
 
     RigidBody rigid;             // pose, velocities, mass properties
     MassProperties mass;         // from the grids (eqs 3-5), local frame
@@ -185,7 +186,6 @@ private:
     StepFlags mFlags;
     AdvectScratch mAdvectScratch;
     ReinitScratch mReinitScratch;
-    CorrosionScratch mCorrosionScratch;
     Components mComponents;     // connected-component scratch
     std::vector<Piece> mPieces; // piece-extraction scratch
     ChemLedger mRetiredLedger;  // totals of bodies that split or dissolved

@@ -40,6 +40,9 @@ struct AppState {
     std::string requestedScene;    // set by the Scene panel; the app rebuilds the world
     // Timing
     History frameMs;
+    History volumeHistory;       // m^3, one sample per simulation step
+    History acidHistory;         // mol
+    int64_t lastPlottedStep = -1;
     double lastFrameMs = 0.0;
     // Display
     bool showHint = true;

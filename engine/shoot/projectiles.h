@@ -19,7 +19,8 @@ namespace corrode {
 struct ShotParams {
     float speed = 8.0f;     // m/s, muzzle speed, (0, 100]
     float radius = 0.03f;   // m, ball radius, (0, 1]
-    float acid = 0.02f;     // mol HCl carried by one ball, (0, 100]
+    float acid = 2.0f;      // mol HCl carried by one ball, (0, 100]; 2 mol dissolve 1 mol Mg
+                            // (24 g, 14 cm^3): a visible bite at centimetre voxels
 };
 
 // One recorded shot: enough to replay it exactly.
