@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <algorithm>
 
 #include "cli.h"
 #include "core/parallel.h"
@@ -36,6 +37,7 @@ struct Input {
     OrbitCamera* camera = nullptr;
     AppState* app = nullptr;
     bool takeScreenshot = false;
+    bool leftWasDown = false;
     double lastX = 0, lastY = 0;
 };
 
@@ -58,18 +60,41 @@ void onScroll(GLFWwindow* window, double, double dy) {
     in->camera->zoom(dy > 0 ? 0.9f : 1.0f / 0.9f);
 }
 
-// Mouse drags move the camera unless ImGui wants the mouse (a panel is under the cursor).
-void updateCamera(GLFWwindow* window, Input* in) {
+// Mouse: left button shoots (a click fires one ball, holding fires a stream), right drag orbits,
+// middle drag pans. Nothing reaches the camera or the gun while ImGui wants the mouse.
+void updateMouse(GLFWwindow* window, Input* in, World* world, double realDt) {
     double x, y;
     glfwGetCursorPos(window, &x, &y);
     const double dx = x - in->lastX, dy = y - in->lastY;
     in->lastX = x;
     in->lastY = y;
-    if (ImGui::GetIO().WantCaptureMouse) return;
-    if (glfwGetMouseButton(window, GLFW_MOUSE_BUTTON_LEFT) == GLFW_PRESS)
+    AppState& app = *in->app;
+    const bool left = glfwGetMouseButton(window, GLFW_MOUSE_BUTTON_LEFT) == GLFW_PRESS;
+    if (ImGui::GetIO().WantCaptureMouse) {
+        in->leftWasDown = left;
+        return;
+    }
+    if (glfwGetMouseButton(window, GLFW_MOUSE_BUTTON_RIGHT) == GLFW_PRESS)
         in->camera->orbit(float(-dx) * 0.008f, float(dy) * 0.008f);
-    else if (glfwGetMouseButton(window, GLFW_MOUSE_BUTTON_RIGHT) == GLFW_PRESS)
+    else if (glfwGetMouseButton(window, GLFW_MOUSE_BUTTON_MIDDLE) == GLFW_PRESS)
         in->camera->pan(float(dx) * 0.0015f, float(dy) * 0.0015f);
+
+    app.fireCooldown -= realDt;
+    const bool pressed = left && !in->leftWasDown;
+    in->leftWasDown = left;
+    if (left && (pressed || app.fireCooldown <= 0.0)) {
+        int w, h;
+        glfwGetWindowSize(window, &w, &h);
+        Vec3 origin, dir;
+        in->camera->ray(float(x), float(y), float(w), float(h), &origin, &dir);
+        Shot shot;
+        shot.origin = in->camera->eye() - Vec3(0.0f, 0.05f, 0.0f);  // from just below the eye
+        // Aim so that the ball passes through the point under the cursor, 3 m out.
+        shot.direction = glm::normalize(origin + dir * 3.0f - shot.origin);
+        shot.params = app.shot;
+        world->fire(shot);
+        app.fireCooldown = 1.0 / std::max(app.fireRate, 0.1f);
+    }
 }
 
 // Loads a preset or scene file (scene_registry.h); on failure prints why and keeps *world.
@@ -161,7 +186,7 @@ int runWindow(const Options& o) {
         app.frameMs.push(float(app.lastFrameMs));
         const double t = std::chrono::duration<double>(now - start).count();
 
-        updateCamera(window, &input);
+        updateMouse(window, &input, &world, realDt);
         if (!app.requestedScene.empty()) {
             if (loadScene(app.requestedScene, &world, &camera)) app.sceneName = app.requestedScene;
             app.requestedScene.clear();

@@ -2,6 +2,8 @@
 
 #include <imgui.h>
 
+#include <cfloat>
+
 #include "scene/scene_registry.h"
 
 namespace corrode {
@@ -55,9 +57,49 @@ void drawParametersPanel(World* world, RenderSettings* render, AppState* app) {
         if (ImGui::SliderFloat("step rate", &hz, 10.0f, 240.0f, "%.0f Hz")) app->fixedDt = 1.0f / hz;
         helpMarker("Fixed simulation steps per simulated second (Hz). Higher is more accurate and slower.");
     }
+    if (ImGui::CollapsingHeader("Acid balls", ImGuiTreeNodeFlags_DefaultOpen)) {
+        ImGui::SliderFloat("ball speed", &app->shot.speed, 1.0f, 40.0f, "%.1f m/s");
+        helpMarker("Muzzle speed of an acid ball (m/s). Balls then fall under gravity.");
+        ImGui::SliderFloat("ball radius", &app->shot.radius, 0.005f, 0.2f, "%.3f m", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Radius of an acid ball (m); the acid spreads over about this radius where it lands.");
+        ImGui::SliderFloat("acid per ball", &app->shot.acid, 1e-3f, 50.0f, "%.3f mol", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Moles of HCl a ball carries (mol). Each mole of magnesium dissolved consumes two (eq 12).");
+        ImGui::SliderFloat("rate of fire", &app->fireRate, 1.0f, 60.0f, "%.0f balls/s", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Balls per second while the left mouse button is held (1/s).");
+    }
+    if (ImGui::CollapsingHeader("Material (all solids)", ImGuiTreeNodeFlags_DefaultOpen) && !world->bodies().empty()) {
+        // Edits the first body's material and applies it to every body (runtime values).
+        Material m = world->bodies().front().material;
+        bool changed = false;
+        changed |= ImGui::SliderFloat("Arrhenius A", &m.arrheniusA, 1.0f, 1e7f, "%.3g 1/s", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Pre-exponential factor A of the rate constant k = A exp(-B/T) (eq 14), 1/s. Larger: faster reaction everywhere.");
+        changed |= ImGui::SliderFloat("Arrhenius B", &m.arrheniusB, 10.0f, 2e4f, "%.0f K", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Activation temperature B = Ea/R (eq 14), K. Large B makes the rate depend strongly on temperature: with little heat diffusion the reaction runs away where heat gathers (pitting, figure 6).");
+        changed |= ImGui::SliderFloat("heat capacity", &m.heatCapacity, 1e4f, 1e8f, "%.3g J/(m^3 K)", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Volumetric heat capacity of a cell, J/(m^3 K). Smaller: the reaction heats the surface more.");
+        changed |= ImGui::SliderFloat("reaction heat", &m.reactionHeat, 0.0f, 5e6f, "%.3g J/mol", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Heat released per mole of metal dissolved (eq 17), J/mol. Mg + 2HCl releases about 4.6e5.");
+        if (changed)
+            for (Body& b : world->bodies()) b.material = m;
+        ImGui::TextDisabled("density %.0f kg/m^3 (a configuration value: set in the scene)", m.density);
+    }
+    if (ImGui::CollapsingHeader("Acid and heat", ImGuiTreeNodeFlags_DefaultOpen)) {
+        ChemistrySettings& c = world->settings.chemistry;
+        ImGui::SliderFloat("acid diffusion", &c.acidDiffusion, 1e-7f, 1e-2f, "%.2e m^2/s", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Diffusion coefficient of [HCl] along the liquid film on the surface (eq 1), m^2/s. Larger: acid spreads before it reacts.");
+        ImGui::SliderFloat("heat diffusion", &c.heatDiffusion, 1e-7f, 1e-2f, "%.2e m^2/s", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Thermal diffusivity in solid and liquid (eq 1), m^2/s. Small values keep heat where it is made (pitting).");
+        ImGui::SliderFloat("heat loss", &c.heatLossRate, 1e-3f, 100.0f, "%.3g 1/s", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Rate at which temperature relaxes to ambient (Newton cooling), 1/s.");
+        ImGui::SliderFloat("ambient temperature", &c.ambientTemperature, 250.0f, 400.0f, "%.1f K");
+        helpMarker("Temperature of the surroundings, K. 293 K = 20 C.");
+        render->ambientTemperature = c.ambientTemperature;
+    }
     if (ImGui::CollapsingHeader("World", ImGuiTreeNodeFlags_DefaultOpen)) {
         ImGui::SliderFloat("gravity", &world->gravity.y, -20.0f, 0.0f, "%.2f m/s^2");
         helpMarker("Vertical gravitational acceleration (m/s^2). Earth: -9.81.");
+        ImGui::SliderFloat("min piece volume", &world->settings.minPieceVolume, 1e-9f, 1e-3f, "%.2e m^3", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Pieces that break off smaller than this dissolve (m^3); their mass is kept in the ledger.");
     }
     if (ImGui::CollapsingHeader("Display", ImGuiTreeNodeFlags_DefaultOpen)) {
         ImGui::Checkbox("ground", &render->drawGround);
@@ -84,6 +126,19 @@ void drawStatsPanel(const World& world, AppState* app) {
                      "frame time (ms)", 0.0f, 50.0f, ImVec2(0, 40));
     ImGui::Text("sim time %8.3f s   steps %lld", world.time(), (long long)world.stepCount());
     ImGui::Text("bodies   %zu   triangles %zu", world.bodies().size(), world.triangleCount());
+    const WorldTotals t = world.totals();
+    ImGui::Text("solid    %.4g m^3   %.4g kg", t.solidVolume, t.solidMass);
+    ImGui::Text("acid     %.4g mol on solids, %.4g in flight", t.acid, t.acidInFlight);
+    ImGui::Text("ledger   %.4g mol HCl used, %.4g kg metal, %.4g J", t.acidConsumed, t.metalRemoved, t.heat);
+    if (world.stepCount() != app->lastPlottedStep) {
+        app->volumeHistory.push(float(t.solidVolume));
+        app->acidHistory.push(float(t.acid + t.acidInFlight));
+        app->lastPlottedStep = world.stepCount();
+    }
+    ImGui::PlotLines("##volume", app->volumeHistory.values.data(), app->volumeHistory.count,
+                     app->volumeHistory.head, "solid volume (m^3)", FLT_MAX, FLT_MAX, ImVec2(0, 40));
+    ImGui::PlotLines("##acid", app->acidHistory.values.data(), app->acidHistory.count,
+                     app->acidHistory.head, "acid in the world (mol)", 0.0f, FLT_MAX, ImVec2(0, 40));
     const StepProfile& p = world.profile();
     if (ImGui::BeginTable("stages", 2, ImGuiTableFlags_RowBg)) {
         auto row = [](const char* name, double ms) {
@@ -116,8 +171,8 @@ void drawControlsHint(double t, AppState* app) {
                      ImGuiWindowFlags_NoInputs | ImGuiWindowFlags_NoFocusOnAppearing |
                      ImGuiWindowFlags_NoNav);
     ImGui::TextUnformatted(
-        "Left drag: orbit   Right drag: pan   Wheel: zoom   Space: pause   N: step   "
-        "R: reset   F12: screenshot   Esc: quit");
+        "Left click: shoot acid (hold: stream)   Right drag: orbit   Middle drag: pan   Wheel: zoom\n"
+        "Space: pause   N: step   R: reset   F12: screenshot   Esc: quit");
     ImGui::End();
 }
 
