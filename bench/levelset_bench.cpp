@@ -11,8 +11,7 @@
 #include "levelset/advect.h"
 #include "levelset/reinit.h"
 #include "mesh/marching_cubes.h"
-#include "model/build.h"
-#include "model/sdf.h"
+#include "levelset/level_set_fill.h"
 
 namespace {
 
@@ -27,15 +26,11 @@ struct CorrodeCase {
 
 CorrodeCase makeCase(Shape s, int resolution) {
     CorrodeCase c;
-    Sdf shape;
-    for (int i = 0; i < ballCount(s); ++i) {
-        const Ball b = ball(s, i);
-        Sdf one = translate(sphere(b.radius), b.center);
-        shape = shape.empty() ? one : unite(shape, one);
-    }
     const float h = voxelSize(resolution);
     GridShape g{Vec3i(resolution), Vec3(-1.0f), h};
-    buildLevelSet(shape, g, 3.0f, &c.levelSet);  // half width 3, as OpenVDB's default band
+    c.levelSet.reset(g, 3.0f);  // half width 3, as OpenVDB's default band
+    // The exact union of the balls (min of sphere distances), the same field OpenVDB builds.
+    fillFromSdf([s](const Vec3& p) { return shapeSdf(s, p); }, &c.levelSet);
     c.speed.reset(g, 0.0f);
     for (int k = 0; k < resolution; ++k)
         for (int j = 0; j < resolution; ++j)

@@ -101,13 +101,13 @@ void World::markShapeChanged(BodyId id) { mEdited.push_back(id); }
 
 void World::playReplay(const Replay& replay) {
     mPlayback = replay;
-    mPlayer = ReplayPlayer(&mPlayback);
+    mPlayer.reset();
 }
 
 void World::stepProjectiles(float dt) {
     // Shots due from a replay: those timed before the middle of this step, so a replay recorded
     // at this step rate fires each shot on the very step it was fired on.
-    mPlayer.due(mTime + 0.5 * dt, &mPendingShots);
+    mPlayer.due(mPlayback, mTime + 0.5 * dt, &mPendingShots);
     for (const Shot& s : mPendingShots) mProjectiles.fire(s);
     mPendingShots.clear();
     mTargets.resize(mBodies.size());

@@ -59,10 +59,9 @@ std::string Replay::load(const std::string& path) {
     return {};
 }
 
-void ReplayPlayer::due(double time, std::vector<Shot>* out) {
-    if (!mReplay) return;
-    while (mNext < mReplay->shots.size() && mReplay->shots[mNext].time < time)
-        out->push_back(mReplay->shots[mNext++]);
+void ReplayPlayer::due(const Replay& replay, double time, std::vector<Shot>* out) {
+    while (mNext < replay.shots.size() && replay.shots[mNext].time < time)
+        out->push_back(replay.shots[mNext++]);
 }
 
 }  // namespace corrode

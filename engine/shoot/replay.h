@@ -23,16 +23,16 @@ struct Replay {
 };
 
 // Fires, in order, the shots whose time falls before `time` (s) and after the last one fired.
+// Holds only its position, so the owner of the Replay may move (a World is movable).
 class ReplayPlayer {
 public:
-    explicit ReplayPlayer(const Replay* replay = nullptr) : mReplay(replay) {}
     void reset() { mNext = 0; }
-    // Shots due by `time` (exclusive of those already returned).
-    void due(double time, std::vector<Shot>* out);
-    bool finished() const { return !mReplay || mNext >= mReplay->shots.size(); }
+    // Appends to *out the shots of `replay` due by `time` that were not returned before.
+    void due(const Replay& replay, double time, std::vector<Shot>* out);
+    bool finished(const Replay& replay) const { return mNext >= replay.shots.size(); }
+    size_t next() const { return mNext; }
 
 private:
-    const Replay* mReplay = nullptr;
     size_t mNext = 0;
 };
 

@@ -95,13 +95,13 @@ TEST(Replay, SavesAndLoadsShotsExactly) {
         EXPECT_EQ(back.shots[i].direction, r.shots[i].direction);
         EXPECT_EQ(back.shots[i].params.acid, r.shots[i].params.acid);
     }
-    ReplayPlayer player(&back);
+    ReplayPlayer player;
     std::vector<Shot> due;
-    player.due(0.34, &due);
+    player.due(back, 0.34, &due);
     EXPECT_EQ(due.size(), 1u);
-    player.due(10.0, &due);
+    player.due(back, 10.0, &due);
     EXPECT_EQ(due.size(), 3u);
-    EXPECT_TRUE(player.finished());
+    EXPECT_TRUE(player.finished(back));
 }
 
 TEST(Replay, BadFilesGiveClearErrors) {
