@@ -136,7 +136,7 @@ void World::step(float dt) {
     stepProjectiles(dt);
 
     // 1-2. Chemistry (eqs 13-17) gives each surface its normal speed, and the surface moves
-    //      along its normal, phi_t + F |grad phi| = 0 (eq 2), with the acid following it
+    //      along its normal, phi_t = F |grad phi| with F > 0 removing material (eq 2 with V = -F n), the acid following it
     //      (section 6). A solid with no acid is left bitwise untouched.
     for (size_t i = 0; i < mBodies.size(); ++i) {
         Body& b = mBodies[i];
