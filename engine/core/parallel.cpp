@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <mutex>
 #include <thread>
@@ -12,6 +13,12 @@ namespace {
 // A small persistent pool: workers wait for a job, then pull chunk indices from an atomic
 // counter. Chunks are fixed by (begin, end, grain), so which thread runs a chunk never changes
 // what the chunk computes.
+//
+// A simulation step is a few dozen parallel loops of a fraction of a millisecond each, back to
+// back. Waking a sleeping thread through a condition variable takes tens of microseconds (more
+// on a virtual machine), so a worker that slept between two loops would join each one late.
+// Workers therefore spin for a while (kSpin) after a job before they sleep, and the caller
+// spins while the last chunks finish.
 class ThreadPool {
 public:
     explicit ThreadPool(int workers) { start(workers); }
@@ -26,31 +33,45 @@ public:
 
     void run(int64_t chunks, const std::function<void(int64_t)>& body) {
         std::lock_guard<std::mutex> runLock(mRunMutex);  // one job at a time
-        {
+        mBody = &body;
+        mChunks = chunks;
+        mNext.store(0, std::memory_order_relaxed);
+        mPending.store(static_cast<int>(mThreads.size()), std::memory_order_relaxed);
+        mGeneration.fetch_add(1, std::memory_order_seq_cst);  // publishes the job
+        if (mSleepers.load(std::memory_order_seq_cst) > 0) {
             std::lock_guard<std::mutex> lock(mMutex);
-            mBody = &body;
-            mChunks = chunks;
-            mNext.store(0);
-            mPending = static_cast<int>(mThreads.size());
-            ++mGeneration;
+            mWake.notify_all();
         }
-        mWake.notify_all();
         drain();
-        std::unique_lock<std::mutex> lock(mMutex);
-        mDone.wait(lock, [&] { return mPending == 0; });
+        // The workers are finishing their last chunks: wait for them without sleeping.
+        for (int spins = 0; mPending.load(std::memory_order_acquire) != 0; ++spins)
+            if (spins > kSpinBeforeYield) std::this_thread::yield();
+            else cpuRelax();
         mBody = nullptr;
     }
 
 private:
+    static constexpr auto kSpin = std::chrono::microseconds(300);
+    static constexpr int kSpinBeforeYield = 1 << 14;
+
+    static void cpuRelax() {
+#if defined(__x86_64__) || defined(__i386__)
+        __builtin_ia32_pause();
+#endif
+    }
+
     void start(int workers) {
-        mQuit = false;
-        for (int i = 0; i < workers; ++i) mThreads.emplace_back([this] { workerLoop(); });
+        mQuit.store(false);
+        // The generation is read here, not in the new thread: a job published before the
+        // thread first runs must still count as new to it.
+        const uint64_t now = mGeneration.load(std::memory_order_acquire);
+        for (int i = 0; i < workers; ++i) mThreads.emplace_back([this, now] { workerLoop(now); });
     }
     void stop() {
+        mQuit.store(true);
         {
             std::lock_guard<std::mutex> lock(mMutex);
-            mQuit = true;
-            ++mGeneration;
+            mGeneration.fetch_add(1, std::memory_order_seq_cst);
         }
         mWake.notify_all();
         for (auto& t : mThreads) t.join();
@@ -58,38 +79,45 @@ private:
     }
     void drain() {
         for (;;) {
-            const int64_t c = mNext.fetch_add(1);
+            const int64_t c = mNext.fetch_add(1, std::memory_order_relaxed);
             if (c >= mChunks) break;
             (*mBody)(c);
         }
     }
-    void workerLoop() {
-        uint64_t seen = 0;
+    // Waits until the generation differs from `seen`: spins for kSpin, then sleeps.
+    uint64_t awaitJob(uint64_t seen) {
+        const auto until = std::chrono::steady_clock::now() + kSpin;
+        for (int spins = 0;; ++spins) {
+            const uint64_t g = mGeneration.load(std::memory_order_acquire);
+            if (g != seen) return g;
+            cpuRelax();
+            if ((spins & 255) == 255 && std::chrono::steady_clock::now() > until) break;
+        }
+        std::unique_lock<std::mutex> lock(mMutex);
+        mSleepers.fetch_add(1, std::memory_order_seq_cst);
+        mWake.wait(lock, [&] { return mGeneration.load(std::memory_order_seq_cst) != seen; });
+        mSleepers.fetch_sub(1, std::memory_order_relaxed);
+        return mGeneration.load(std::memory_order_acquire);
+    }
+    void workerLoop(uint64_t seen) {
         for (;;) {
-            {
-                std::unique_lock<std::mutex> lock(mMutex);
-                mWake.wait(lock, [&] { return mGeneration != seen; });
-                seen = mGeneration;
-                if (mQuit) return;
-            }
+            seen = awaitJob(seen);
+            if (mQuit.load()) return;
             drain();
-            {
-                std::lock_guard<std::mutex> lock(mMutex);
-                --mPending;
-            }
-            mDone.notify_one();
+            mPending.fetch_sub(1, std::memory_order_acq_rel);
         }
     }
 
     std::vector<std::thread> mThreads;
     std::mutex mRunMutex, mMutex;
-    std::condition_variable mWake, mDone;
+    std::condition_variable mWake;
     const std::function<void(int64_t)>* mBody = nullptr;
     int64_t mChunks = 0;
     std::atomic<int64_t> mNext{0};
-    int mPending = 0;
-    uint64_t mGeneration = 0;
-    bool mQuit = false;
+    std::atomic<int> mPending{0};
+    std::atomic<int> mSleepers{0};
+    std::atomic<uint64_t> mGeneration{0};
+    std::atomic<bool> mQuit{false};
 };
 
 int defaultThreads() {

@@ -1,5 +1,6 @@
 list(APPEND CORRODE_ENGINE_SOURCES
   core/assert.h core/assert.cpp
   core/parallel.h core/parallel.cpp
+  core/memory.h core/memory.cpp
   core/profile.h
   core/math.h)

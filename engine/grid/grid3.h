@@ -13,6 +13,7 @@
 
 #include "core/assert.h"
 #include "core/math.h"
+#include "core/memory.h"
 
 namespace corrode {
 
@@ -42,11 +43,23 @@ class Grid3 {
 public:
     Grid3() = default;
     explicit Grid3(const GridShape& shape, T fill = T{}) { reset(shape, fill); }
+    // Copies get storage of their own advised for huge pages (core/memory.h), like reset().
+    Grid3(const Grid3& o) : mShape(o.mShape) { copyValues(o); }
+    Grid3& operator=(const Grid3& o) {
+        if (this != &o) {
+            mShape = o.mShape;
+            copyValues(o);
+        }
+        return *this;
+    }
+    Grid3(Grid3&&) noexcept = default;
+    Grid3& operator=(Grid3&&) noexcept = default;
 
     void reset(const GridShape& shape, T fill = T{}) {
         CORRODE_ASSERT(shape.size.x >= 0 && shape.size.y >= 0 && shape.size.z >= 0, "grid size");
         CORRODE_ASSERT(shape.spacing > 0.0f, "grid spacing");
         mShape = shape;
+        reserveLarge(&mData, static_cast<size_t>(shape.cellCount()));
         mData.assign(static_cast<size_t>(shape.cellCount()), fill);
     }
     void fill(T value) { std::fill(mData.begin(), mData.end(), value); }
@@ -90,6 +103,11 @@ public:
     const std::vector<T>& data() const { return mData; }
 
 private:
+    void copyValues(const Grid3& o) {
+        reserveLarge(&mData, o.mData.size());
+        mData.assign(o.mData.begin(), o.mData.end());
+    }
+
     GridShape mShape;
     std::vector<T> mData;
 };

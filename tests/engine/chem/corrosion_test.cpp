@@ -75,7 +75,9 @@ TEST(LedgerCorrosion, MeasuredMassMatchesAcidConsumed) {
         // Redistancing every step shrinks the whole sphere a little each time (reinitialize()
         // moves curved crossings by ~1e-4 cell); the correction then holds the acid sites back
         // until the reaction has caught up, so not every step moves.
-        if (redistance > 0.0f) EXPECT_EQ(moved, 40);
+        if (redistance > 0.0f) {
+            EXPECT_EQ(moved, 40);
+        }
         const double mass1 = mass();
         const double measuredMol = (mass0 - mass1) / mat.molarMass;
         const double ledgerMol = s.ledger.total.metalRemoved;
