@@ -10,6 +10,7 @@
 #include <string>
 
 #include "core/math.h"
+#include "levelset/level_set.h"
 
 namespace corrode::bench {
 
@@ -49,5 +50,12 @@ inline float corrosionSpeed(const Vec3& p) {
 // One step moves the surface about half a voxel at the fastest point, so every scheme needs
 // one CFL sub-step of its own: dt = 0.5 h / (1.5 F0).
 inline float stepDt(int resolution) { return 0.5f * voxelSize(resolution) / (1.5f * kSpeedF0); }
+
+// The field every benchmark of `s` at `resolution` starts from, Corrode's and OpenVDB's alike:
+// shapeSdf sampled at the cell centres of the [-1, 1]^3 grid (band half-width 3 cells), then
+// redistanced by reinitialize() until it settles. A union of balls sampled as the min of their
+// distances is no distance inside, near the seams; starting both libraries from the same
+// settled values makes each step the steady-state work, on identical input. Built once, cached.
+const LevelSet& startField(Shape s, int resolution);
 
 }  // namespace corrode::bench

@@ -1,5 +1,5 @@
 // Corrode's whole-surface corrosion step and each of its stages, for comparison with
-// openvdb_bench.cpp on the same shapes, voxel size and speed field (bench_shapes.h):
+// openvdb_bench.cpp on the same starting field, voxel size and speed field (bench_shapes.h):
 //   Step    = advect (WENO5 + TVD-RK3, CFL sub-steps) + reinitialize + re-mesh the changed bricks
 //   Advect  = advectNormal alone
 //   Reinit  = reinitialize alone (after one advection, so there is work to do)
@@ -11,7 +11,6 @@
 #include "levelset/advect.h"
 #include "levelset/reinit.h"
 #include "mesh/marching_cubes.h"
-#include "levelset/level_set_fill.h"
 
 namespace {
 
@@ -26,11 +25,8 @@ struct CorrodeCase {
 
 CorrodeCase makeCase(Shape s, int resolution) {
     CorrodeCase c;
-    const float h = voxelSize(resolution);
-    GridShape g{Vec3i(resolution), Vec3(-1.0f), h};
-    c.levelSet.reset(g, 3.0f);  // half width 3, as OpenVDB's default band
-    // The exact union of the balls (min of sphere distances), the same field OpenVDB builds.
-    fillFromSdf([s](const Vec3& p) { return shapeSdf(s, p); }, &c.levelSet);
+    c.levelSet = startField(s, resolution);  // band half-width 3, as OpenVDB's default
+    const GridShape& g = c.levelSet.shape();
     c.speed.reset(g, 0.0f);
     for (int k = 0; k < resolution; ++k)
         for (int j = 0; j < resolution; ++j)
@@ -94,6 +90,9 @@ void BM_Reinit_Corrode(benchmark::State& state, Shape s) {
         state.ResumeTiming();
         reinitialize(&ls, &scratch);
     }
+    state.counters["sweeps"] = double(scratch.sweeps);
+    state.counters["visited_bricks"] = double(scratch.bricks.size());
+    state.counters["active_bricks"] = double(proto.levelSet.bricks.count(BrickMask::Active));
 }
 
 void BM_Mesh_Corrode(benchmark::State& state, Shape s) {

@@ -1,14 +1,13 @@
 // The same corrosion step with OpenVDB (Debian libopenvdb-dev), for comparison with
 // levelset_bench.cpp: LevelSetAdvection with the velocity -F n, LevelSetTracker (renormalise the
-// narrow band), volumeToMesh. Same shapes, voxel size and speed field (bench_shapes.h); OpenVDB
+// narrow band), volumeToMesh. Same starting field, voxel size and speed field (bench_shapes.h); OpenVDB
 // runs on TBB with the same two cores.
 #include <benchmark/benchmark.h>
 
 #include <openvdb/openvdb.h>
-#include <openvdb/tools/Composite.h>
 #include <openvdb/tools/GridOperators.h>
 #include <openvdb/tools/LevelSetAdvect.h>
-#include <openvdb/tools/LevelSetSphere.h>
+#include <openvdb/tools/SignedFloodFill.h>
 #include <openvdb/tools/LevelSetTracker.h>
 #include <openvdb/tools/VolumeToMesh.h>
 
@@ -25,17 +24,28 @@ struct VdbCase {
     Vec3SGrid::Ptr velocity;  // -F n on the band, from the initial surface
 };
 
+// The same starting field as Corrode's benchmarks (startField): every band cell (|phi| < 3 h)
+// copied into a level-set grid whose voxel (i, j, k) sits at Corrode's cell centre (i, j, k).
 FloatGrid::Ptr makeShape(Shape s, int resolution) {
     openvdb::initialize();
-    const float h = voxelSize(resolution);
-    FloatGrid::Ptr grid;
-    for (int i = 0; i < ballCount(s); ++i) {
-        const Ball b = ball(s, i);
-        FloatGrid::Ptr g = openvdb::tools::createLevelSetSphere<FloatGrid>(
-            b.radius, openvdb::Vec3f(b.center.x, b.center.y, b.center.z), h, 3.0f);
-        if (!grid) grid = g;
-        else openvdb::tools::csgUnion(*grid, *g);
-    }
+    const corrode::LevelSet& ls = startField(s, resolution);
+    const float h = ls.spacing();
+    const float w = ls.bandWidth();
+    FloatGrid::Ptr grid = FloatGrid::create(w);
+    const corrode::Vec3 c0 = ls.shape().cellCenter(0, 0, 0);
+    openvdb::math::Transform::Ptr xform = openvdb::math::Transform::createLinearTransform(h);
+    xform->postTranslate(openvdb::Vec3d(c0.x, c0.y, c0.z));
+    grid->setTransform(xform);
+    grid->setGridClass(openvdb::GRID_LEVEL_SET);
+    FloatGrid::Accessor acc = grid->getAccessor();
+    const corrode::Vec3i n = ls.shape().size;
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i) {
+                const float v = ls.phi.at(i, j, k);
+                if (std::abs(v) < w) acc.setValue(openvdb::Coord(i, j, k), v);
+            }
+    openvdb::tools::signedFloodFill(grid->tree());  // inactive tiles inside read -w
     return grid;
 }
 
