@@ -253,6 +253,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
         grow(s.dirty, slots);
         grow(s.next, slots);
         grow(s.commitRows, slots);
+        grow(s.spillFaces, slots);
     };
     resizeSlots(size_t(activeCount));
 
@@ -478,33 +479,50 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
         // more and run to convergence.
         if (sweep + 1 >= settleSweeps && sweepWorst <= kReinitSettleCells * h) more = false;
         // Does the band spill into a brick not visited yet? Checked on the bricks that changed,
-        // across their faces toward unvisited bricks.
+        // across their faces toward unvisited bricks, on the slot's own copy of its values
+        // (`out` always equals phi there after the commit): per slot in parallel, a bit per face.
+        parallelFor(0, slots, 4 * kBrickGrain, [&](int64_t b0, int64_t b1) {
+            for (int64_t slot = b0; slot < b1; ++slot) {
+                uint8_t faces = 0;
+                if (s.commitRows[size_t(slot)] != 0) {
+                    const int32_t* fs = s.faceSlot.data() + slot * 6;
+                    const Vec3i c = mask.brickCoord(s.bricks[size_t(slot)]);
+                    Vec3i lo, hi;
+                    mask.cellRange(s.bricks[size_t(slot)], &lo, &hi);
+                    const Vec3i dim = hi - lo;
+                    const float* out = s.out.data() + slot * kBrickCells;
+                    for (int f = 0; f < 6; ++f) {
+                        if (fs[f] != -1) continue;
+                        const int axis = f / 2;
+                        if (c[axis] + ((f & 1) ? 1 : -1) < 0 || c[axis] + ((f & 1) ? 1 : -1) >= nb[axis])
+                            continue;
+                        Vec3i flo(0), fhi = dim;  // the face layer of this brick toward the face
+                        if (f & 1) flo[axis] = dim[axis] - 1;
+                        else fhi[axis] = 1;
+                        bool near = false;
+                        for (int z = flo.z; z < fhi.z && !near; ++z)
+                            for (int y = flo.y; y < fhi.y && !near; ++y)
+                                for (int x = flo.x; x < fhi.x; ++x)
+                                    if (std::abs(out[x + kB * (y + kB * z)]) < nearFace) {
+                                        near = true;
+                                        break;
+                                    }
+                        if (near) faces |= uint8_t(1u << f);
+                    }
+                }
+                s.spillFaces[size_t(slot)] = faces;
+            }
+        });
         for (int64_t slot = 0; slot < slots; ++slot) {
-            if (s.commitRows[size_t(slot)] == 0) continue;
-            const int32_t* fs = s.faceSlot.data() + slot * 6;
+            const uint8_t faces = s.spillFaces[size_t(slot)];
+            if (faces == 0) continue;
             const Vec3i c = mask.brickCoord(s.bricks[size_t(slot)]);
-            Vec3i lo, hi;
-            mask.cellRange(s.bricks[size_t(slot)], &lo, &hi);
             for (int f = 0; f < 6; ++f) {
-                if (fs[f] != -1) continue;
+                if (!(faces & (1u << f))) continue;
                 Vec3i q = c;
-                const int axis = f / 2;
-                q[axis] += (f & 1) ? 1 : -1;
-                if (q[axis] < 0 || q[axis] >= nb[axis]) continue;
+                q[f / 2] += (f & 1) ? 1 : -1;
                 const int64_t qb = mask.brickIndex(q.x, q.y, q.z);
-                if (s.slotOf[size_t(qb)] != -1) continue;
-                Vec3i flo = lo, fhi = hi;  // the face layer of this brick toward q
-                if (f & 1) flo[axis] = hi[axis] - 1;
-                else fhi[axis] = lo[axis] + 1;
-                bool near = false;
-                for (int k = flo.z; k < fhi.z && !near; ++k)
-                    for (int j = flo.y; j < fhi.y && !near; ++j)
-                        for (int i = flo.x; i < fhi.x; ++i)
-                            if (std::abs(ls->phi.at(i, j, k)) < nearFace) {
-                                near = true;
-                                break;
-                            }
-                if (near) s.slotOf[size_t(qb)] = -2;  // to add
+                if (s.slotOf[size_t(qb)] == -1) s.slotOf[size_t(qb)] = -2;  // to add
             }
         }
         const int64_t before = slots;

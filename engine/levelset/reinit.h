@@ -75,6 +75,7 @@ struct ReinitScratch {
     std::vector<float> fixed;        // per slot: 1 for interface cells, else 0
     std::vector<float> slotChange;   // per slot: largest change in the last sweep (cells)
     std::vector<uint8_t> slotFlags;  // per slot: bit 0 band cell present, bit 1 changed
+    std::vector<uint8_t> spillFaces; // per slot: faces (bit f) the band spills across
     int sweeps = 0;                  // Jacobi sweeps run by the last call (for tests/benchmarks)
 };
 
