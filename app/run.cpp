@@ -196,11 +196,16 @@ int runScene(const RunOptions& o) {
             return kExitBadInput;
         }
     }
+    if (!o.resume.empty() && !o.replay.empty()) {
+        std::fprintf(stderr, "corrode run: --replay cannot be combined with --resume: the checkpoint holds the run's "
+                             "shots (fired, in flight and still to fire)\n");
+        return kExitBadInput;
+    }
     if (!o.resume.empty()) {
         CheckpointMeta meta;
         std::vector<Body> bodies;
-        World::Clock clock;
-        if (std::string err = readCheckpoint(o.resume, &meta, &bodies, &clock); !err.empty()) {
+        World::State state;
+        if (std::string err = readCheckpoint(o.resume, &meta, &bodies, &state); !err.empty()) {
             std::fprintf(stderr, "corrode run: %s\n", err.c_str());
             return kExitBadInput;
         }
@@ -221,7 +226,7 @@ int runScene(const RunOptions& o) {
         }
         fps = meta.fps;
         applySceneSettings(scene, &world);
-        restoreCheckpoint(std::move(bodies), clock, &world);
+        restoreCheckpoint(std::move(bodies), std::move(state), &world);
         startFrame = meta.frame;
         scenePath = meta.scenePath;
     } else {
@@ -253,9 +258,9 @@ int runScene(const RunOptions& o) {
     const float dt = float(frameDt / steps);
 
     // ---- Shots: the scene's scripted ones and those of --replay, in time order. A resumed run
-    //      plays only those not fired yet (a shot fires on the first step whose middle is past
-    //      its time, World::stepProjectiles).
-    Replay shots = sceneShots(scene);
+    //      has them in its checkpoint (World::State: the replay and its position).
+    Replay shots;
+    if (o.resume.empty()) shots = sceneShots(scene);
     if (!o.replay.empty()) {
         Replay file;
         if (std::string err = file.load(o.replay); !err.empty()) {
@@ -265,12 +270,6 @@ int runScene(const RunOptions& o) {
         shots.shots.insert(shots.shots.end(), file.shots.begin(), file.shots.end());
         std::stable_sort(shots.shots.begin(), shots.shots.end(),
                          [](const Shot& a, const Shot& b) { return a.time < b.time; });
-    }
-    if (startFrame > 0) {
-        const double firedBefore = world.time() - 0.5 * double(dt);
-        shots.shots.erase(std::remove_if(shots.shots.begin(), shots.shots.end(),
-                                         [&](const Shot& s) { return s.time < firedBefore; }),
-                          shots.shots.end());
     }
     if (!shots.shots.empty()) world.playReplay(shots);
 
@@ -327,14 +326,8 @@ int runScene(const RunOptions& o) {
     meta.scenePath = scenePath;
     meta.sceneJson = scene.resolvedJson;
     std::string lastCheckpoint;
-    bool warnedInFlight = false;
     auto checkpoint = [&](int64_t f) -> std::string {
         meta.frame = f + 1;
-        if (!world.projectiles().projectiles().empty() && !warnedInFlight) {
-            std::fprintf(stderr, "corrode run: note: acid balls in flight are not kept in checkpoints (%zu at frame %lld)\n",
-                         world.projectiles().projectiles().size(), static_cast<long long>(f));
-            warnedInFlight = true;
-        }
         const std::string path = (out / "checkpoints" / frameName("frame_", f, ".ckpt")).string();
         if (std::string err = writeCheckpoint(path, meta, world); !err.empty()) return err;
         lastCheckpoint = path;

@@ -134,6 +134,8 @@ void World::step(float dt) {
 
     // 0. Acid balls fly; those that land hand their acid to the body they hit (section 6).
     stepProjectiles(dt);
+    //    Baths hold the film they cover at their concentration; pours add acid where they land.
+    applyAcidSources(dt);
 
     // 1-2. Chemistry (eqs 13-17) gives each surface its normal speed, and the surface moves
     //      along its normal, phi_t = F |grad phi| with F > 0 removing material (eq 2 with V = -F n), the acid following it
@@ -281,6 +283,10 @@ WorldTotals World::totals() const {
         accumulateTally(b.ledger.total, &all);
     }
     t.acidInFlight = mProjectiles.acidInFlight();
+    t.acidDeposited = all.acidDeposited;
+    t.acidFromBaths = all.acidFromBath;
+    t.acidPoured = mAcidPoured;
+    t.acidSpilled = mAcidSpilled;
     t.acidConsumed = all.acidConsumed;
     t.metalRemoved = all.metalRemovedMass;
     t.heat = all.heatReleased;

@@ -3,7 +3,7 @@
 // grids, its surface mesh and its rigid state) and the clock. World::step(dt) runs the paper's
 // pipeline as named, timed stages (StepProfile):
 //
-//   chemistry -> advect -> reinit -> re-mesh -> measures (eqs 3-5) -> pieces (4.3, eq 6) -> rigid
+//   projectiles -> acid sources -> chemistry -> advect -> reinit -> re-mesh -> measures (eqs 3-5) -> pieces (4.3, eq 6) -> rigid
 //
 // Bodies are addressed by BodyId, stable across steps; indices into bodies() are not.
 
@@ -13,6 +13,7 @@
 
 #include "body/components.h"
 #include "body/measures.h"
+#include "chem/acid_sources.h"
 #include "chem/chemistry.h"
 #include "chem/corrosion.h"
 #include "core/math.h"
@@ -87,6 +88,7 @@ struct WorldSettings {
     float minPieceVolume = 1e-6f;           // m^3; smaller pieces dissolve (mass to the ledger)
     bool separatePieces = true;             // section 4.3
     bool trackGas = true;                   // keep the H2 field (bubbles, fumes)
+    AcidSources sources;                    // baths and pours (chem/acid_sources.h)
 };
 
 // Problems found during a step; step() never throws.
@@ -105,6 +107,10 @@ struct WorldTotals {
     double dissolvedAcid = 0;  // mol HCl that went with them
     double acid = 0;           // mol HCl on the solids' chemical grids
     double acidInFlight = 0;   // mol HCl in projectiles
+    double acidDeposited = 0;  // mol HCl landed on solids from projectiles and pours
+    double acidFromBaths = 0;  // mol HCl, net, that baths added to the covered film
+    double acidPoured = 0;     // mol HCl that pours delivered (landed or spilled)
+    double acidSpilled = 0;    // mol HCl of pours that found no solid (or no film) to land on
     double acidConsumed = 0;   // mol HCl, since the start (eq 16)
     double metalRemoved = 0;   // kg of metal dissolved by the reaction (eq 15)
     double heat = 0;           // J released by the reaction since the start (eq 17)
@@ -159,6 +165,28 @@ public:
     Clock clock() const { return {mTime, mSteps, mNextId, mDissolvedMass}; }
     void restoreClock(const Clock& c);
 
+    // Everything World::step reads from one step to the next besides the bodies and the
+    // settings: with it and the bodies a checkpoint resumes bit for bit (scene/checkpoint.h).
+    // The rest of World is per-step output (profile, flags) or scratch rebuilt by every step.
+    struct State {
+        Clock clock;
+        double dissolvedAcid = 0.0;          // mol
+        double acidPoured = 0.0;             // mol
+        double acidSpilled = 0.0;            // mol
+        ChemLedger retiredLedger;            // bodies that split or dissolved
+        std::vector<BodyId> edited;          // markShapeChanged() calls for the next step
+        std::vector<Projectile> projectiles; // acid balls in flight
+        std::vector<Shot> pendingShots;      // fire() calls for the next step
+        Replay recorded;                     // every shot fired
+        Replay playback;                     // the replay being played
+        size_t playbackNext = 0;             // its next shot
+        std::vector<RigidSolver::CachedImpulse> warmStart;  // rigid contact forces, by body index
+    };
+    State saveState() const;
+    // Restores a saved state; the bodies (addBuiltBody) must be in the saved order, because the
+    // warm-start cache addresses them by index.
+    void loadState(State state);
+
     WorldSettings settings;
     struct Camera {
         Vec3 eye{3.0f, 2.0f, 4.0f};
@@ -173,6 +201,7 @@ private:
     void separate(size_t index);
     void stepRigid(float dt);
     void stepProjectiles(float dt);
+    void applyAcidSources(float dt);
 
     std::vector<Body> mBodies;
     std::vector<uint8_t> mShapeChanged;  // per body index, this step
@@ -182,6 +211,8 @@ private:
     int64_t mSteps = 0;
     double mDissolvedMass = 0.0;
     double mDissolvedAcid = 0.0;  // mol on pieces that dissolved
+    double mAcidPoured = 0.0;     // mol delivered by pours
+    double mAcidSpilled = 0.0;    // mol of pours that landed on nothing
     StepProfile mProfile;
     StepFlags mFlags;
     AdvectScratch mAdvectScratch;

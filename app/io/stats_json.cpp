@@ -79,6 +79,11 @@ std::string frameStatsLine(const World& world, const FrameRecord& r) {
     totals["metal_removed"] = num(t.metalRemoved);
     totals["heat"] = num(t.heat);
     totals["dissolved_mass"] = num(t.dissolvedMass);
+    totals["dissolved_acid"] = num(t.dissolvedAcid);
+    totals["acid_deposited"] = num(t.acidDeposited);
+    totals["acid_from_baths"] = num(t.acidFromBaths);
+    totals["acid_poured"] = num(t.acidPoured);
+    totals["acid_spilled"] = num(t.acidSpilled);
     j["totals"] = std::move(totals);
     j["triangles"] = world.triangleCount();
     ojson flags;

@@ -119,6 +119,7 @@ void accumulateTally(const ChemTally& add, ChemTally* into) {
     into->heatReleased += add.heatReleased;
     into->gasProduced += add.gasProduced;
     into->acidDeposited += add.acidDeposited;
+    into->acidFromBath += add.acidFromBath;
     into->geometryMassRemoved += add.geometryMassRemoved;
     into->reactingCells += add.reactingCells;
 }

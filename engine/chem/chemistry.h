@@ -145,7 +145,9 @@ struct ChemTally {
     double metalRemovedMass = 0.0;     // kg = metalRemoved * molarMass
     double heatReleased = 0.0;         // J = metalRemoved * reactionHeat (eq 17)
     double gasProduced = 0.0;          // mol H2 = metalRemoved
-    double acidDeposited = 0.0;        // mol added by depositAcid()
+    double acidDeposited = 0.0;        // mol added by depositAcid() (projectiles, pours)
+    double acidFromBath = 0.0;         // mol added (net; < 0: removed) by a bath holding the
+                                       // covered film at its concentration (chem/acid_sources.h)
     double geometryMassRemoved = 0.0;  // kg: the solid's mass drop measured on the grids after the
                                        // surface moved (density x sub-cell occupancy), corrodeSolid
     int reactingCells = 0;             // film cells that reacted (step only; summed in totals)

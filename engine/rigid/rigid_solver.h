@@ -133,6 +133,17 @@ public:
     // Forgets the impulses used to warm-start the next step.
     void resetWarmStart() { mCache.clear(); }
 
+    // The contact forces of the last step that warm-start the next one: the solver's only state
+    // carried between steps (checkpoints save and restore it). Sorted by pair (a, b).
+    struct CachedImpulse {
+        int a, b;
+        Vec3 localPointA;
+        float normalForce;  // N: impulse per sub-step / h, so a change of h keeps the force
+        Vec3 tangentForce;  // N, world
+    };
+    const std::vector<CachedImpulse>& warmStartCache() const { return mCache; }
+    void restoreWarmStart(std::vector<CachedImpulse> cache) { mCache = std::move(cache); }
+
     // Wakes every sleeping dynamic body whose world box, grown by margin (m), overlaps body
     // `index`'s. Call it when acid changes a body (static ones too): what rests on it may lose
     // its support.
@@ -158,13 +169,6 @@ private:
         float separation;
         uint32_t feature;
     };
-    struct CachedImpulse {
-        int a, b;
-        Vec3 localPointA;
-        float normalForce;  // N: impulse per sub-step / h, so a change of h keeps the force
-        Vec3 tangentForce;  // N, world
-    };
-
     void detect(const RigidSettings& settings, float dt, const std::vector<RigidShape>& shapes,
                 std::vector<RigidBody>* bodies, RigidStats* stats);
     struct PairScratch {  // reused between steps: no allocation once warmed up

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <tuple>
 
 #include "chem/chemistry.h"
 
@@ -133,20 +134,45 @@ bool readShape(Reader* r, GridShape* s) {
 // The checkpoint lists these structs field by field; a new field must be added here (and
 // kCheckpointVersion bumped), which these checks make impossible to forget.
 static_assert(sizeof(Material) == 6 * sizeof(float), "Material changed: update checkpoint.cpp");
-static_assert(sizeof(ChemTally) == 7 * sizeof(double) + sizeof(double),  // 7 doubles + int, padded
+static_assert(sizeof(ChemTally) == 8 * sizeof(double) + sizeof(double),  // 8 doubles + int, padded
               "ChemTally changed: update checkpoint.cpp");
 static_assert(sizeof(ChemLedger) == 2 * sizeof(ChemTally) + 2 * sizeof(double), "ChemLedger changed: update checkpoint.cpp");
+static_assert(sizeof(Transform) == 8 * sizeof(float), "Transform changed: update checkpoint.cpp");
+// RigidBody: pose, 2 velocities, 2 flags (padded to 4 bytes), sleep timer, restitution,
+// friction, and the private mass, local COM, inertia and its inverse (the inverse is rebuilt by
+// setMassProperties).
+static_assert(sizeof(RigidBody) == sizeof(Transform) + 6 * sizeof(float) + 4 + 3 * sizeof(float) + sizeof(float) +
+                                       3 * sizeof(float) + 2 * sizeof(Mat3),
+              "RigidBody changed: update checkpoint.cpp");
+static_assert(sizeof(MassProperties) == 2 * sizeof(double) + sizeof(Vec3d) + sizeof(Mat3d) + sizeof(int64_t),
+              "MassProperties changed: update checkpoint.cpp");
+static_assert(sizeof(Projectile) == 9 * sizeof(float), "Projectile changed: update checkpoint.cpp");
+static_assert(sizeof(ShotParams) == 3 * sizeof(float), "ShotParams changed: update checkpoint.cpp");
+static_assert(sizeof(Shot) == sizeof(double) + 6 * sizeof(float) + sizeof(ShotParams) + 4,  // padded to 8
+              "Shot changed: update checkpoint.cpp");
+static_assert(sizeof(RigidSolver::CachedImpulse) == 2 * sizeof(int) + 7 * sizeof(float),
+              "RigidSolver::CachedImpulse changed: update checkpoint.cpp");
+// Body members: saved here (id, name, color, levelSet, density, chem, material, ledger, rigid,
+// mass); rebuilt on load by World::addBuiltBody (mesher, meshVersion, contactPoints, localMin,
+// localMax); scratch (corrosionScratch). A member added or removed changes this size: say which
+// kind it is here, then update the number (libstdc++, 64-bit).
+static_assert(sizeof(void*) != 8 || sizeof(Body) == 2896, "Body changed: update writeBody / readBody in checkpoint.cpp");
+// World::State is listed field by field in writeState/readState: a field added to it must be
+// added there (a new World member is caught by the size check in engine/world_state.cpp).
+static_assert(sizeof(World::State) == sizeof(World::Clock) + 3 * sizeof(double) + sizeof(ChemLedger) +
+                                          4 * sizeof(std::vector<int>) + 2 * sizeof(Replay) + sizeof(size_t),
+              "World::State changed: update writeState / readState in checkpoint.cpp");
 
 void writeTally(Writer* w, const ChemTally& t) {
     for (double v : {t.acidConsumed, t.metalRemoved, t.metalRemovedMass, t.heatReleased, t.gasProduced, t.acidDeposited,
-                     t.geometryMassRemoved})
+                     t.acidFromBath, t.geometryMassRemoved})
         w->pod(v);
     w->pod(int32_t(t.reactingCells));
 }
 
 bool readTally(Reader* r, ChemTally* t) {
     for (double* v : {&t->acidConsumed, &t->metalRemoved, &t->metalRemovedMass, &t->heatReleased, &t->gasProduced,
-                      &t->acidDeposited, &t->geometryMassRemoved})
+                      &t->acidDeposited, &t->acidFromBath, &t->geometryMassRemoved})
         if (!r->pod(v)) return false;
     int32_t cells = 0;
     if (!r->pod(&cells)) return false;
@@ -287,6 +313,132 @@ bool readBody(Reader* r, Body* b, size_t index) {
     return true;
 }
 
+void writeLedger(Writer* w, const ChemLedger& l) {
+    writeTally(w, l.step);
+    writeTally(w, l.total);
+    w->pod(l.massDebt);
+    w->pod(l.motionSinceRedistance);
+}
+
+bool readLedger(Reader* r, ChemLedger* l) {
+    return readTally(r, &l->step) && readTally(r, &l->total) && r->pod(&l->massDebt) &&
+           r->pod(&l->motionSinceRedistance);
+}
+
+void writeShots(Writer* w, const std::vector<Shot>& shots) {
+    w->pod(uint32_t(shots.size()));
+    for (const Shot& s : shots) {
+        w->pod(s.time);
+        w->vec3(s.origin);
+        w->vec3(s.direction);
+        w->pod(s.params.speed);
+        w->pod(s.params.radius);
+        w->pod(s.params.acid);
+    }
+}
+
+// A count of records of `bytes` each, checked against what is left.
+bool readCount(Reader* r, size_t bytes, uint32_t* n) {
+    if (!r->pod(n)) return false;
+    if (uint64_t(*n) * bytes > r->left())
+        return r->fail(std::to_string(*n) + " records do not fit in the " + std::to_string(r->left()) + " bytes left");
+    return true;
+}
+
+bool readShots(Reader* r, std::vector<Shot>* shots) {
+    uint32_t n = 0;
+    if (!readCount(r, 8 + 4 * 9, &n)) return false;
+    shots->resize(n);
+    for (Shot& s : *shots)
+        if (!r->pod(&s.time) || !r->vec3(&s.origin) || !r->vec3(&s.direction) || !r->pod(&s.params.speed) ||
+            !r->pod(&s.params.radius) || !r->pod(&s.params.acid))
+            return false;
+    return true;
+}
+
+// World::State less its clock (the run header holds that), after the bodies.
+void writeState(Writer* w, const World::State& s) {
+    w->pod(s.dissolvedAcid);
+    w->pod(s.acidPoured);
+    w->pod(s.acidSpilled);
+    writeLedger(w, s.retiredLedger);
+    w->pod(uint32_t(s.edited.size()));
+    for (BodyId id : s.edited) w->pod(int32_t(id));
+    w->pod(uint32_t(s.projectiles.size()));
+    for (const Projectile& p : s.projectiles) {
+        w->vec3(p.position);
+        w->vec3(p.velocity);
+        w->pod(p.radius);
+        w->pod(p.acid);
+        w->pod(p.age);
+    }
+    writeShots(w, s.pendingShots);
+    writeShots(w, s.recorded.shots);
+    writeShots(w, s.playback.shots);
+    w->pod(uint64_t(s.playbackNext));
+    w->pod(uint32_t(s.warmStart.size()));
+    for (const RigidSolver::CachedImpulse& c : s.warmStart) {
+        w->pod(int32_t(c.a));
+        w->pod(int32_t(c.b));
+        w->vec3(c.localPointA);
+        w->pod(c.normalForce);
+        w->vec3(c.tangentForce);
+    }
+}
+
+bool readState(Reader* r, uint32_t bodyCount, World::State* s) {
+    r->what("world state: ledgers");
+    if (!r->pod(&s->dissolvedAcid) || !r->pod(&s->acidPoured) || !r->pod(&s->acidSpilled) ||
+        !readLedger(r, &s->retiredLedger))
+        return false;
+    r->what("world state: edited bodies");
+    uint32_t n = 0;
+    if (!readCount(r, 4, &n)) return false;
+    s->edited.resize(n);
+    for (BodyId& id : s->edited) {
+        int32_t v = 0;
+        if (!r->pod(&v)) return false;
+        id = v;
+    }
+    r->what("world state: projectiles");
+    if (!readCount(r, 9 * 4, &n)) return false;
+    s->projectiles.resize(n);
+    for (Projectile& p : s->projectiles) {
+        if (!r->vec3(&p.position) || !r->vec3(&p.velocity) || !r->pod(&p.radius) || !r->pod(&p.acid) || !r->pod(&p.age))
+            return false;
+        if (!std::isfinite(p.position.x + p.position.y + p.position.z + p.velocity.x + p.velocity.y + p.velocity.z) ||
+            !(p.radius > 0.0f) || !(p.acid >= 0.0f))
+            return r->fail("a projectile with a non-finite position or velocity, or a bad radius or acid");
+    }
+    r->what("world state: shots");
+    if (!readShots(r, &s->pendingShots) || !readShots(r, &s->recorded.shots) || !readShots(r, &s->playback.shots))
+        return false;
+    uint64_t next = 0;
+    if (!r->pod(&next)) return false;
+    if (next > s->playback.shots.size())
+        return r->fail("the replay position " + std::to_string(next) + " is past its " +
+                       std::to_string(s->playback.shots.size()) + " shots");
+    s->playbackNext = size_t(next);
+    r->what("world state: rigid warm start");
+    if (!readCount(r, 9 * 4, &n)) return false;
+    s->warmStart.resize(n);
+    for (size_t i = 0; i < s->warmStart.size(); ++i) {
+        RigidSolver::CachedImpulse& c = s->warmStart[i];
+        int32_t a = 0, b = 0;
+        if (!r->pod(&a) || !r->pod(&b) || !r->vec3(&c.localPointA) || !r->pod(&c.normalForce) ||
+            !r->vec3(&c.tangentForce))
+            return false;
+        c.a = a;
+        c.b = b;
+        if (a < 0 || uint32_t(a) >= bodyCount || b < RigidSolver::kGround || (b >= 0 && uint32_t(b) >= bodyCount))
+            return r->fail("a warm-start contact between bodies " + std::to_string(a) + " and " + std::to_string(b) +
+                           " of " + std::to_string(bodyCount));
+        if (i > 0 && std::tie(s->warmStart[i - 1].a, s->warmStart[i - 1].b) > std::tie(c.a, c.b))
+            return r->fail("the warm-start contacts are not sorted by pair");
+    }
+    return true;
+}
+
 }  // namespace
 
 std::string writeCheckpoint(const std::string& path, const CheckpointMeta& meta, const World& world) {
@@ -313,6 +465,7 @@ std::string writeCheckpoint(const std::string& path, const CheckpointMeta& meta,
     w.pod(c.dissolvedMass);
     w.pod(uint32_t(world.bodies().size()));
     for (const Body& b : world.bodies()) writeBody(&w, b);
+    writeState(&w, world.saveState());
     ok = ok && w.ok() && std::fwrite(kEnd, 1, 4, f) == 4;
     const uint64_t size = w.size(), hash = w.hash();
     ok = ok && std::fseek(f, 16, SEEK_SET) == 0 && std::fwrite(&size, 8, 1, f) == 1 && std::fwrite(&hash, 8, 1, f) == 1;
@@ -332,7 +485,7 @@ std::string writeCheckpoint(const std::string& path, const CheckpointMeta& meta,
 }
 
 std::string readCheckpoint(const std::string& path, CheckpointMeta* meta, std::vector<Body>* bodies,
-                           World::Clock* clock) {
+                           World::State* state) {
     const std::string who = "checkpoint " + path + ": ";
     std::error_code ec;
     if (!std::filesystem::is_regular_file(path, ec)) return who + "no such file";
@@ -361,7 +514,8 @@ std::string readCheckpoint(const std::string& path, CheckpointMeta* meta, std::v
 
     Reader r(f, payload, path);
     CheckpointMeta m;
-    World::Clock c;
+    World::State st;
+    World::Clock& c = st.clock;
     r.what("run header");
     int64_t frame = 0, steps = 0;
     int32_t nextId = 0;
@@ -379,7 +533,8 @@ std::string readCheckpoint(const std::string& path, CheckpointMeta* meta, std::v
     std::vector<Body> bs(count);
     for (uint32_t i = 0; i < count; ++i)
         if (!readBody(&r, &bs[i], i)) return r.error();
-    if (r.left() != 0) return who + std::to_string(r.left()) + " unread bytes after the last body";
+    if (!readState(&r, count, &st)) return r.error();
+    if (r.left() != 0) return who + std::to_string(r.left()) + " unread bytes after the world state";
     if (r.hash() != hash) return who + "checksum mismatch: the file is damaged";
     char end[4];
     if (std::fread(end, 1, 4, f) != 4 || std::memcmp(end, kEnd, 4) != 0) return who + "missing end tag";
@@ -388,13 +543,13 @@ std::string readCheckpoint(const std::string& path, CheckpointMeta* meta, std::v
             if (bs[i].id == bs[j].id) return who + "two bodies share the id " + std::to_string(bs[i].id);
     *meta = std::move(m);
     *bodies = std::move(bs);
-    *clock = c;
+    *state = std::move(st);
     return {};
 }
 
-void restoreCheckpoint(std::vector<Body> bodies, const World::Clock& clock, World* world) {
+void restoreCheckpoint(std::vector<Body> bodies, World::State state, World* world) {
     for (Body& b : bodies) world->addBuiltBody(std::move(b));
-    world->restoreClock(clock);
+    world->loadState(std::move(state));
 }
 
 }  // namespace corrode

@@ -2,22 +2,23 @@
 // Checkpoints: the full simulation state of a World in one binary file, so `corrode run --resume`
 // continues a run and writes the same statistics as a run that was never interrupted.
 //
-// What is saved: the World clock (time, step count, next body id, dissolved mass) and, for every
+// What is saved: the World clock (time, step count, next body id, dissolved mass), for every
 // body in bodies() order, its id, name and colour, the level set (grid shape, band, phi, brick
 // flags), the density grid, the chemical grids (acid, temperature, gas), the material and the
 // chemistry ledger, the rigid state (pose, velocities, static flag,
 // sleep state, friction, restitution, mass, local centre of mass, local inertia) and the measured
-// MassProperties; plus the run's frame counter and fps and the scene (its resolved JSON, name and
-// path), so a checkpoint is self-contained. Meshes and contact points are rebuilt on load
-// (World::addBuiltBody re-meshes from phi, which gives the same mesh as the incremental mesher).
+// MassProperties; then the rest of the World's state (World::State, engine/world_state.cpp): the
+// acid of dissolved pieces, poured and spilled acid, the ledger of bodies that split or
+// dissolved, pending markShapeChanged() ids, acid balls in flight, shots fired but not yet
+// flown, the recorded replay, the replay being played and its position, and the rigid solver's
+// warm-start contact forces; plus the run's frame counter and fps and the scene (its resolved
+// JSON, name and path), so a checkpoint is self-contained. The settings, gravity, camera and
+// acid sources come back from that scene (applySceneSettings). Meshes and contact points are
+// rebuilt on load (World::addBuiltBody re-meshes from phi, which gives the same mesh as the
+// incremental mesher). A resumed run is therefore bitwise the same as an uninterrupted one, in
+// contact, with balls in flight and after splits (tests/app/resume_test.sh).
 //
-// Not saved (World has no public access to them): the rigid solver's warm-start impulses, acid
-// balls in flight and shots pending or being replayed, and the ledger totals of bodies that split
-// or dissolved. A run resumed while bodies touch therefore starts its first step cold and may
-// differ in the last bits from an uninterrupted one; with "rigid": {"warm_starting": false}, or
-// while nothing touches, no ball flies and nothing has split, resume is bitwise exact.
-//
-// Format (version 1), little-endian:
+// Format (version 2), little-endian:
 //   "CRDCKPT\x1a"  u32 version  u32 0x01020304 (byte-order tag)  u64 payload bytes  u64 FNV-1a
 //   of the payload, then the payload, then "END!". Reading checks the magic, the version, the
 //   byte order, every size against the bytes left, the checksum and the end tag, and names what
@@ -31,7 +32,7 @@
 
 namespace corrode {
 
-constexpr uint32_t kCheckpointVersion = 1;
+constexpr uint32_t kCheckpointVersion = 2;
 
 struct CheckpointMeta {
     int64_t frame = 0;       // frames completed (the next frame to run)
@@ -45,12 +46,12 @@ struct CheckpointMeta {
 std::string writeCheckpoint(const std::string& path, const CheckpointMeta& meta, const World& world);
 
 // Reads and checks a checkpoint. On success fills *meta, *bodies (ready for addBuiltBody, in the
-// saved order) and *clock; on failure returns the message and leaves them untouched.
+// saved order) and *state; on failure returns the message and leaves them untouched.
 std::string readCheckpoint(const std::string& path, CheckpointMeta* meta, std::vector<Body>* bodies,
-                           World::Clock* clock);
+                           World::State* state);
 
-// Adds the bodies (World::addBuiltBody, in order) and restores the clock. Apply the scene's
-// settings (applySceneSettings) to *world first; *world must have no bodies.
-void restoreCheckpoint(std::vector<Body> bodies, const World::Clock& clock, World* world);
+// Adds the bodies (World::addBuiltBody, in order) and restores the state (World::loadState).
+// Apply the scene's settings (applySceneSettings) to *world first; *world must have no bodies.
+void restoreCheckpoint(std::vector<Body> bodies, World::State state, World* world);
 
 }  // namespace corrode

@@ -54,8 +54,34 @@ std::string addObjSolid(const SolidDef& s, World* world) {
 
 }  // namespace
 
+AcidSources sceneAcidSources(const SceneDef& scene) {
+    AcidSources out;
+    for (const AcidSourceDef& a : scene.acid) {
+        if (a.kind == AcidSourceKind::Bath) {
+            AcidBath b;
+            b.level = a.level;
+            b.concentration = a.concentration;
+            b.temperature = a.temperature;
+            out.baths.push_back(b);
+        } else if (a.kind == AcidSourceKind::Pour) {
+            AcidPour p;
+            p.position = a.position;
+            p.direction = a.direction;
+            p.radius = a.radius;
+            p.rate = a.rate;
+            p.concentration = a.concentration;
+            p.temperature = a.temperature;
+            p.start = a.start;
+            p.end = a.end;
+            out.pours.push_back(p);
+        }
+    }
+    return out;
+}
+
 void applySceneSettings(const SceneDef& scene, World* world) {
     world->settings = scene.settings;
+    world->settings.sources = sceneAcidSources(scene);
     world->gravity = scene.gravity;
     world->camera = scene.camera;
 }

@@ -11,8 +11,12 @@
 
 namespace corrode {
 
-// Copies the scene's world-level values (gravity, solver settings, camera) into *world; no bodies.
+// Copies the scene's world-level values (gravity, solver settings, camera, and the baths and
+// pours as WorldSettings::sources) into *world; no bodies.
 void applySceneSettings(const SceneDef& scene, World* world);
+
+// The scene's baths and pours (acid sources of type "bath" and "pour"), in file order.
+AcidSources sceneAcidSources(const SceneDef& scene);
 
 // Builds the scene into a fresh World and moves it into *world on success (returns ""); on
 // failure returns the message and leaves *world untouched.
@@ -25,9 +29,8 @@ std::string buildWorld(const SceneDef& scene, World* world);
 // The scene's scripted shots (acid sources of type "shot") as a replay, in time order, for
 // World::playReplay: a shot fires on the first step whose middle is past its time, from
 // `position` along `velocity` at |velocity| m/s, with `radius` and `moles` of acid. (Baths and
-// pours are kept in SceneDef::acid only; the World has no way to apply them yet.) Call
-// playReplay on the world that will run: World keeps a pointer to its own copy, so move the
-// world first, then play.
+// pours go to WorldSettings::sources, applySceneSettings.) World keeps its own copy of the
+// replay and only an index into it, so the world may be moved after playReplay.
 Replay sceneShots(const SceneDef& scene);
 
 // Loads a scene file (scene_json.h, no overrides) and builds it: for tests, benchmarks and the

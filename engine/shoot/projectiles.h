@@ -67,6 +67,8 @@ public:
               const std::vector<ProjectileTarget>& targets, std::vector<ProjectileHit>* hits);
     const std::vector<Projectile>& projectiles() const { return mBalls; }
     void clear() { mBalls.clear(); }
+    // Replaces the balls in flight (a restored checkpoint).
+    void restore(std::vector<Projectile> balls) { mBalls = std::move(balls); }
     double acidInFlight() const;  // mol
 
 private:

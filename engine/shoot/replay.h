@@ -31,6 +31,8 @@ public:
     void due(const Replay& replay, double time, std::vector<Shot>* out);
     bool finished(const Replay& replay) const { return mNext >= replay.shots.size(); }
     size_t next() const { return mNext; }
+    // Continues from shot `next` (a restored checkpoint).
+    void seek(size_t next) { mNext = next; }
 
 private:
     size_t mNext = 0;

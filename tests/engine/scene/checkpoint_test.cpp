@@ -92,8 +92,8 @@ TEST(Checkpoint, ResumeMatchesAnUninterruptedRun) {
 
     CheckpointMeta back;
     std::vector<Body> bodies;
-    World::Clock clock;
-    ASSERT_EQ(readCheckpoint(path, &back, &bodies, &clock), "");
+    World::State state;
+    ASSERT_EQ(readCheckpoint(path, &back, &bodies, &state), "");
     EXPECT_EQ(back.frame, 10);
     EXPECT_EQ(back.fps, 30.0);
     EXPECT_EQ(back.sceneName, "showcase");
@@ -105,13 +105,124 @@ TEST(Checkpoint, ResumeMatchesAnUninterruptedRun) {
     ASSERT_EQ(parseSceneText(back.sceneJson, "checkpoint", "", back.sceneName, lo, &again), "");
     World resumed;
     applySceneSettings(again, &resumed);
-    restoreCheckpoint(std::move(bodies), clock, &resumed);
+    restoreCheckpoint(std::move(bodies), std::move(state), &resumed);
     expectSameState(straight, resumed, "after restore");
     for (int s = 0; s < 20; ++s) {
         straight.step(dt);
         resumed.step(dt);
     }
     expectSameState(straight, resumed, "20 steps after restore");
+}
+
+void expectSameWarmStart(const std::vector<RigidSolver::CachedImpulse>& a,
+                         const std::vector<RigidSolver::CachedImpulse>& b, int step) {
+    ASSERT_EQ(a.size(), b.size()) << step;
+    for (size_t i = 0; i < a.size(); ++i) {
+        EXPECT_EQ(a[i].a, b[i].a) << step;
+        EXPECT_EQ(a[i].b, b[i].b) << step;
+        EXPECT_EQ(a[i].localPointA, b[i].localPointA) << step;
+        EXPECT_EQ(a[i].normalForce, b[i].normalForce) << step;
+        EXPECT_EQ(a[i].tangentForce, b[i].tangentForce) << step;
+    }
+}
+
+// Cuts the static block of the showcase in two (|x| < 10 cm of its middle, local: the coarse
+// grid's cells are 12 cm wide) and tells the world, which splits it at its next step.
+void cutBlock(World* w) {
+    Body& b = w->bodies()[1];
+    LevelSet& ls = b.levelSet;
+    const GridShape& g = ls.shape();
+    for (int k = 0; k < g.size.z; ++k)
+        for (int j = 0; j < g.size.y; ++j)
+            for (int i = 0; i < g.size.x; ++i) {
+                const float x = std::abs(g.cellCenter(i, j, k).x);
+                if (x < 0.1f) ls.phi.at(i, j, k) = std::max(ls.phi.at(i, j, k), 0.1f - x);
+            }
+    ls.bricks.setAll(BrickMask::Dirty);
+    w->markShapeChanged(b.id);
+}
+
+Shot slowShot(const Vec3& origin, const Vec3& direction) {
+    Shot s;
+    s.origin = origin;
+    s.direction = glm::normalize(direction);
+    s.params.speed = 20.0f;
+    s.params.radius = 0.04f;
+    s.params.acid = 0.5f;
+    return s;
+}
+
+// Everything World::step carries between steps, in one checkpoint: warm-started contacts (the
+// torus resting on the ground), a ball in flight, a shot fired but not flown, a pending
+// markShapeChanged() that splits the block at the next step, a replay half played, and the
+// retired ledger of the body that split. The restored world continues bit for bit.
+TEST(Checkpoint, FullStateResumesBitForBit) {
+    const SceneDef def = coarseShowcase(/*warmStarting=*/true);
+    const float dt = def.timeStep;
+    World straight, first;
+    ASSERT_EQ(buildWorld(def, &straight), "");
+    ASSERT_EQ(buildWorld(def, &first), "");
+    // Three shots at the block (~0.3 s of flight each): landed, in flight at the checkpoint
+    // (step 60, t = 1 s), and still to fire.
+    Replay replay;
+    for (double t : {0.15, 0.9, 1.3}) {
+        replay.shots.push_back(slowShot(Vec3(-1.3f - 0.05f * float(t), 0.3f, 6.0f), Vec3(0.0f, 0.08f, -1.0f)));
+        replay.shots.back().time = t;
+    }
+    straight.playReplay(replay);
+    first.playReplay(replay);
+    for (int s = 0; s < 60; ++s) {
+        if (s == 40) {  // the first split, and acid on the pieces
+            cutBlock(&straight);
+            cutBlock(&first);
+        }
+        straight.step(dt);
+        first.step(dt);
+    }
+    // The checkpoint, with a shot fired just before and a second cut pending.
+    const Shot extra = slowShot(Vec3(0.3f, 0.8f, 3.0f), Vec3(-0.1f, -0.2f, -1.0f));  // at the torus
+    straight.fire(extra);
+    first.fire(extra);
+    cutBlock(&straight);
+    cutBlock(&first);
+    const World::State saved = first.saveState();
+    ASSERT_FALSE(saved.warmStart.empty()) << "the case needs warm-started contacts";
+    ASSERT_FALSE(saved.projectiles.empty()) << "the case needs a ball in flight";
+    ASSERT_EQ(saved.pendingShots.size(), 1u);
+    ASSERT_EQ(saved.edited.size(), 1u);
+    ASSERT_EQ(saved.playbackNext, 2u);
+    ASSERT_GT(first.bodies().size(), 2u) << "the block should have split at step 40";
+    ASSERT_GT(saved.retiredLedger.total.acidDeposited, 0.0) << "the first shot should have hit the block";
+
+    CheckpointMeta meta;
+    meta.sceneName = def.name;
+    meta.sceneJson = def.resolvedJson;
+    const std::string path = tempPath("full.ckpt");
+    ASSERT_EQ(writeCheckpoint(path, meta, first), "");
+    std::vector<Body> bodies;
+    World::State state;
+    CheckpointMeta back;
+    ASSERT_EQ(readCheckpoint(path, &back, &bodies, &state), "");
+    World resumed;
+    applySceneSettings(def, &resumed);
+    restoreCheckpoint(std::move(bodies), std::move(state), &resumed);
+    expectSameState(straight, resumed, "after restore");
+    int hits = 0;
+    for (int s = 0; s < 40; ++s) {
+        straight.step(dt);
+        resumed.step(dt);
+        hits += straight.flags().projectileHits;
+        EXPECT_EQ(straight.flags().projectileHits, resumed.flags().projectileHits) << s;
+        EXPECT_EQ(straight.flags().piecesCreated, resumed.flags().piecesCreated) << s;
+        expectSameWarmStart(straight.saveState().warmStart, resumed.saveState().warmStart, s);
+    }
+    EXPECT_GE(hits, 2) << "the ball in flight, the pending shot and the last replayed shot should land";
+    expectSameState(straight, resumed, "40 steps after restore");
+    const WorldTotals ta = straight.totals(), tb = resumed.totals();
+    EXPECT_EQ(ta.acidDeposited, tb.acidDeposited);
+    EXPECT_EQ(ta.acidConsumed, tb.acidConsumed);
+    EXPECT_EQ(ta.acidInFlight, tb.acidInFlight);
+    EXPECT_EQ(straight.replay().shots.size(), resumed.replay().shots.size());
 }
 
 TEST(Checkpoint, DamagedFilesAreRefused) {
@@ -134,7 +245,7 @@ TEST(Checkpoint, DamagedFilesAreRefused) {
         CheckpointMeta m;
         m.frame = 77;
         std::vector<Body> b;
-        World::Clock c;
+        World::State c;
         const std::string err = readCheckpoint(p, &m, &b, &c);
         EXPECT_EQ(m.frame, 77) << "untouched on failure";
         return err;
@@ -151,7 +262,7 @@ TEST(Checkpoint, DamagedFilesAreRefused) {
     EXPECT_FALSE(err.empty());
     CheckpointMeta m;
     std::vector<Body> b;
-    World::Clock c;
+    World::State c;
     EXPECT_TRUE(contains(readCheckpoint(tempPath("absent.ckpt"), &m, &b, &c), "no such file"));
 }
 

@@ -1,0 +1,58 @@
+// World::saveState / loadState: the state World::step carries from one step to the next besides
+// the bodies, for checkpoints (scene/checkpoint.cpp). Kept apart from world.cpp so that a new
+// member of World is checked here in one place.
+//
+// World members, and where each goes:
+//   saved in State:  mNextId, mTime, mSteps, mDissolvedMass (clock); mDissolvedAcid,
+//                    mAcidPoured, mAcidSpilled, mRetiredLedger, mEdited, mProjectiles (balls),
+//                    mPendingShots, mRecorded, mPlayback, mPlayer (its next index),
+//                    mRigidSolver's warm-start cache
+//   saved per body:  mBodies (scene/checkpoint.cpp writeBody)
+//   from the scene:  settings, camera, gravity (public; applySceneSettings)
+//   per-step output: mProfile, mFlags (reset at the start of every step)
+//   scratch:         mShapeChanged (assigned every step), mAdvectScratch, mReinitScratch,
+//                    mComponents, mPieces, mRigidScratch, mShapeScratch, mHits, mTargets, and the
+//                    rigid solver's buffers other than its cache
+#include "world.h"
+
+namespace corrode {
+
+constexpr size_t kWorldSizeForStateCheck = 2160;
+// A World member added or removed changes this size: say above where it goes (State, a body,
+// the scene, or scratch), then update the number. (libstdc++, 64-bit.)
+static_assert(sizeof(void*) != 8 || sizeof(World) == kWorldSizeForStateCheck,
+              "World changed: decide whether the new member belongs in World::State (world_state.cpp)");
+
+World::State World::saveState() const {
+    State s;
+    s.clock = clock();
+    s.dissolvedAcid = mDissolvedAcid;
+    s.acidPoured = mAcidPoured;
+    s.acidSpilled = mAcidSpilled;
+    s.retiredLedger = mRetiredLedger;
+    s.edited = mEdited;
+    s.projectiles = mProjectiles.projectiles();
+    s.pendingShots = mPendingShots;
+    s.recorded = mRecorded;
+    s.playback = mPlayback;
+    s.playbackNext = mPlayer.next();
+    s.warmStart = mRigidSolver.warmStartCache();
+    return s;
+}
+
+void World::loadState(State s) {
+    restoreClock(s.clock);
+    mDissolvedAcid = s.dissolvedAcid;
+    mAcidPoured = s.acidPoured;
+    mAcidSpilled = s.acidSpilled;
+    mRetiredLedger = s.retiredLedger;
+    mEdited = std::move(s.edited);
+    mProjectiles.restore(std::move(s.projectiles));
+    mPendingShots = std::move(s.pendingShots);
+    mRecorded = std::move(s.recorded);
+    mPlayback = std::move(s.playback);
+    mPlayer.seek(s.playbackNext);
+    mRigidSolver.restoreWarmStart(std::move(s.warmStart));
+}
+
+}  // namespace corrode
