@@ -11,7 +11,10 @@
 //   totals           solid_volume (m^3), solid_mass (kg), acid (mol HCl on the solids),
 //                    acid_in_flight (mol, in acid balls), acid_consumed (mol, since the start),
 //                    metal_removed (kg, by the reaction), heat (J released), dissolved_mass (kg,
-//                    pieces too small to keep)
+//                    pieces too small to keep), dissolved_acid (mol that went with them),
+//                    acid_deposited (mol landed from balls and pours, since the start),
+//                    acid_from_baths (mol, net, baths added to the film), acid_poured (mol
+//                    delivered by pours), acid_spilled (mol of pours that landed on no solid)
 //   triangles        surface triangles of all bodies
 //   flags            substep_cap_hit, non_finite (any step of the frame), pieces_created,
 //                    pieces_dissolved, projectile_hits (summed over the frame's steps)

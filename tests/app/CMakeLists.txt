@@ -7,7 +7,8 @@ set_tests_properties(app.cli app.headless_fallback app.play_under_xvfb PROPERTIE
 
 # `corrode run`: scenes, malformed input, outputs, checkpoints/resume, determinism, signals.
 add_test(NAME app.run COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run_test.sh $<TARGET_FILE:corrode> ${CORRODE_ASSET_DIR})
-add_test(NAME app.resume_and_threads COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/resume_test.sh $<TARGET_FILE:corrode>)
+add_test(NAME app.resume_and_threads COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/resume_test.sh $<TARGET_FILE:corrode>
+         ${CMAKE_CURRENT_SOURCE_DIR}/scenes/resume_split.json)
 add_test(NAME app.signals COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/signal_test.sh $<TARGET_FILE:corrode>)
 set_tests_properties(app.run app.resume_and_threads app.signals PROPERTIES LABELS app TIMEOUT 300)
 
