@@ -5,6 +5,8 @@
 
 #include <cmath>
 
+#include "scene/scene_build.h"
+#include "scene/scene_json.h"
 #include "world.h"
 
 namespace corrode {
@@ -177,6 +179,36 @@ TEST(AcidSources, PourThatMissesEverySolidIsSpilled) {
     EXPECT_EQ(t.acidSpilled, t.acidPoured);
     EXPECT_EQ(t.acid, 0.0);
     EXPECT_EQ(t.acidDeposited, 0.0);
+}
+
+// Scene keys reach the World (applySceneSettings), with the documented defaults.
+TEST(AcidSources, SceneBathsAndPoursBecomeWorldSources) {
+    const std::string text = R"({
+      "solids": [ { "shape": { "type": "sphere", "radius": 0.3 }, "resolution": 24 } ],
+      "acid": [
+        { "type": "bath", "level": 0.2, "concentration": 800 },
+        { "type": "pour", "position": [0, 2, 0], "rate": 3, "start": 0.5, "end": 1.5, "direction": [0, -2, 0] },
+        { "type": "shot", "time": 0.1, "position": [0, 1, 2] },
+        { "type": "bath" }
+      ] })";
+    SceneDef def;
+    ASSERT_EQ(parseSceneText(text, "test.json", "", "test", SceneLoadOptions{}, &def), "");
+    World w;
+    ASSERT_EQ(buildWorld(def, &w), "");
+    const AcidSources& src = w.settings.sources;
+    ASSERT_EQ(src.baths.size(), 2u);
+    EXPECT_EQ(src.baths[0].level, 0.2f);
+    EXPECT_EQ(src.baths[0].concentration, 800.0f);
+    EXPECT_EQ(src.baths[1].level, 0.0f);
+    EXPECT_EQ(src.baths[1].concentration, 1000.0f);
+    EXPECT_EQ(src.baths[1].temperature, 293.15f);
+    ASSERT_EQ(src.pours.size(), 1u);
+    EXPECT_EQ(src.pours[0].rate, 3.0f);
+    EXPECT_EQ(src.pours[0].start, 0.5);
+    EXPECT_EQ(src.pours[0].end, 1.5);
+    EXPECT_EQ(src.pours[0].direction, Vec3(0, -1, 0));  // normalised on load
+    EXPECT_EQ(src.pours[0].radius, 0.05f);
+    EXPECT_EQ(validateAcidSources(src), "");
 }
 
 TEST(AcidSources, ValidationNamesTheSource) {
