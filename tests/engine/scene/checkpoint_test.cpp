@@ -25,9 +25,8 @@ struct ThreadGuard {
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 std::string tempPath(const std::string& name) { return (fs::path(::testing::TempDir()) / name).string(); }
 
-// The showcase on coarse grids, with warm starting off: checkpoints cannot hold the rigid
-// solver's warm-start impulses (scene/checkpoint.h), so this is the setting in which resume is
-// exact while bodies touch.
+// The showcase on coarse grids, with or without rigid warm starting (checkpoints hold the
+// warm-start cache, so resume is exact either way).
 SceneDef coarseShowcase(bool warmStarting) {
     std::string path;
     EXPECT_EQ(resolveScene("showcase", &path), "");
@@ -70,7 +69,7 @@ void expectSameState(const World& a, const World& b, const std::string& when) {
 }
 
 TEST(Checkpoint, ResumeMatchesAnUninterruptedRun) {
-    const SceneDef def = coarseShowcase(false);
+    const SceneDef def = coarseShowcase(/*warmStarting=*/false);
     const float dt = def.timeStep;
     World straight, first;
     ASSERT_EQ(buildWorld(def, &straight), "");
