@@ -17,10 +17,12 @@
 
 namespace corrode {
 
-constexpr size_t kWorldSizeForStateCheck = 2160;
+// World's size less its two level-set scratch buffers (whose own members are free to change).
+constexpr size_t kWorldSizeForStateCheck = 1376;
 // A World member added or removed changes this size: say above where it goes (State, a body,
 // the scene, or scratch), then update the number. (libstdc++, 64-bit.)
-static_assert(sizeof(void*) != 8 || sizeof(World) == kWorldSizeForStateCheck,
+static_assert(sizeof(void*) != 8 ||
+                  sizeof(World) - sizeof(AdvectScratch) - sizeof(ReinitScratch) == kWorldSizeForStateCheck,
               "World changed: decide whether the new member belongs in World::State (world_state.cpp)");
 
 World::State World::saveState() const {

@@ -155,8 +155,10 @@ static_assert(sizeof(RigidSolver::CachedImpulse) == 2 * sizeof(int) + 7 * sizeof
 // Body members: saved here (id, name, color, levelSet, density, chem, material, ledger, rigid,
 // mass); rebuilt on load by World::addBuiltBody (mesher, meshVersion, contactPoints, localMin,
 // localMax); scratch (corrosionScratch). A member added or removed changes this size: say which
-// kind it is here, then update the number (libstdc++, 64-bit).
-static_assert(sizeof(void*) != 8 || sizeof(Body) == 2896, "Body changed: update writeBody / readBody in checkpoint.cpp");
+// kind it is here, then update the number (libstdc++, 64-bit). The scratch's own members are
+// free to change, so its size is left out.
+static_assert(sizeof(void*) != 8 || sizeof(Body) - sizeof(CorrosionScratch) == 1352,
+              "Body changed: update writeBody / readBody in checkpoint.cpp");
 // World::State is listed field by field in writeState/readState: a field added to it must be
 // added there (a new World member is caught by the size check in engine/world_state.cpp).
 static_assert(sizeof(World::State) == sizeof(World::Clock) + 3 * sizeof(double) + sizeof(ChemLedger) +
