@@ -60,21 +60,6 @@ bool nearFlag(const BrickMask& mask, const std::vector<uint8_t>& flags, int64_t 
     return false;
 }
 
-// True when a brick in the 3x3x3 block around b has any bit of `bits`.
-bool nearFlag27(const BrickMask& mask, const std::vector<uint8_t>& flags, int64_t b, uint8_t bits) {
-    const Vec3i c = mask.brickCoord(b);
-    const Vec3i n = mask.bricks();
-    for (int dz = -1; dz <= 1; ++dz)
-        for (int dy = -1; dy <= 1; ++dy)
-            for (int dx = -1; dx <= 1; ++dx) {
-                const Vec3i q = c + Vec3i(dx, dy, dz);
-                if (q.x < 0 || q.y < 0 || q.z < 0 || q.x >= n.x || q.y >= n.y || q.z >= n.z)
-                    continue;
-                if (flags[size_t(mask.brickIndex(q.x, q.y, q.z))] & bits) return true;
-            }
-    return false;
-}
-
 // Substeps and per-substep alpha = D dt_sub / h^2 for an explicit diffusion of dt seconds.
 void diffusionSubsteps(float diffusion, float dt, float h, int cap, int* steps, float* alpha,
                        bool* capHit) {
