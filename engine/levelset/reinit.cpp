@@ -343,12 +343,26 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                     dn[0][x] = x > 0 ? dist[kB * r + x - 1] : dAt(-1, y, z);
                     dn[1][x] = x + 1 < kB ? dist[kB * r + x + 1] : dAt(kB, y, z);
                 }
-                for (int x = 0; x < kB; ++x) {
-                    dn[2][x] = dAt(x, y - 1, z);
-                    dn[3][x] = dAt(x, y + 1, z);
-                    dn[4][x] = dAt(x, y, z - 1);
-                    dn[5][x] = dAt(x, y, z + 1);
-                }
+                // The rows across y and z: a whole row of this slot or of a face neighbour's,
+                // else (no Active neighbour) |phi| cell by cell.
+                auto rowAt = [&](int yy, int zz, float* dst) {
+                    int f = -1;
+                    if (yy < 0) f = 2; else if (yy >= kB) f = 3;
+                    else if (zz < 0) f = 4; else if (zz >= kB) f = 5;
+                    if (f < 0) {
+                        std::memcpy(dst, dist + kB * (yy + kB * zz), sizeof(float) * kB);
+                    } else if (fs[f] >= 0) {
+                        const int wy = (yy + kB) % kB, wz = (zz + kB) % kB;
+                        std::memcpy(dst, s.out.data() + size_t(fs[f]) * kBrickCells + size_t(kB * (wy + kB * wz)),
+                                    sizeof(float) * kB);
+                    } else {
+                        for (int x = 0; x < kB; ++x) dst[x] = std::abs(src[x + sy * yy + sz * zz]);
+                    }
+                };
+                rowAt(y - 1, z, dn[2]);
+                rowAt(y + 1, z, dn[3]);
+                rowAt(y, z - 1, dn[4]);
+                rowAt(y, z + 1, dn[5]);
                 interfaceScaleRow(row, sy, sz, dist + kB * r, dn, w, value + kB * r);
             }
         }
