@@ -6,6 +6,7 @@ add_executable(corrode_bench
   bench_main.cpp
   bench_shapes.h bench_shapes.cpp
   levelset_bench.cpp
+  split_bench.cpp
   openvdb_bench.cpp)
 target_compile_options(corrode_bench PRIVATE ${CORRODE_WARNINGS})
 target_link_libraries(corrode_bench PRIVATE corrode_engine benchmark::benchmark OpenVDB::openvdb)

@@ -87,6 +87,10 @@ void World::remesh(Body* body) {
 
 void World::updateMassProperties(Body* body) {
     body->mass = computeMassProperties(body->levelSet, body->density, settings.volumeMethod);
+    setRigidMass(body);
+}
+
+void World::setRigidMass(Body* body) {
     const Mat3 inertia(body->mass.inertia);
     body->rigid.setMassProperties(float(body->mass.mass), Vec3(body->mass.centerOfMass), inertia);
 }
@@ -154,13 +158,24 @@ void World::step(float dt) {
         for (size_t i = 0; i < mBodies.size(); ++i)
             if (mShapeChanged[i]) remesh(&mBodies[i]);
     }
-    // 5. Volume, mass, centre of mass and inertia from the grids (eqs 3-5).
+    // 5. Volume, mass, centre of mass and inertia from the grids (eqs 3-5). A moving body that
+    //    the acid has eaten down below the piece threshold dissolves (it could have no mass left).
+    mRemoved.assign(mBodies.size(), 0);
     {
         ScopedTimer t(&mProfile.measures);
         for (size_t i = 0; i < mBodies.size(); ++i)
             if (mShapeChanged[i]) {
-                updateMassProperties(&mBodies[i]);
-                mBodies[i].rigid.wake();
+                Body& b = mBodies[i];
+                b.mass = computeMassProperties(b.levelSet, b.density, settings.volumeMethod);
+                if (b.dynamic() && (b.mass.volume < settings.minPieceVolume || !(b.mass.mass > 0.0))) {
+                    dissolve(b);
+                    accumulateTally(b.ledger.total, &mRetiredLedger.total);
+                    mRemoved[i] = 1;
+                    mShapeChanged[i] = 0;
+                    continue;
+                }
+                setRigidMass(&b);
+                b.rigid.wake();
             }
     }
     // 6. Pieces that broke apart become bodies of their own (section 4.3, eq 6).
@@ -170,6 +185,7 @@ void World::step(float dt) {
         for (size_t i = 0; i < n; ++i)
             if (mShapeChanged[i]) separate(i);
     }
+    removeDissolvedBodies();
     // 7. Rigid dynamics with contacts through the signed distance fields.
     {
         ScopedTimer t(&mProfile.rigid);
@@ -216,10 +232,12 @@ void World::separate(size_t index) {
         piece.chem.temperature = std::move(pieces[p].fields[1]);
         if (pieces[p].fields.size() > 2) piece.chem.gas = std::move(pieces[p].fields[2]);
         piece.mass = computeMassProperties(piece.levelSet, piece.density, settings.volumeMethod);
-        if (p != largest && piece.mass.volume < settings.minPieceVolume) {
-            mDissolvedMass += piece.mass.mass;  // counted, not lost
-            mDissolvedAcid += computeMoles(piece.chem.acid);  // its acid goes with it, counted
-            ++mFlags.piecesDissolved;
+        // Small pieces dissolve; the largest too if it would move (a static body stays, however
+        // little is left of it).
+        const bool small = piece.mass.volume < settings.minPieceVolume || !(piece.mass.mass > 0.0);
+        if (small && (p != largest || parentRigid.dynamic)) {
+            dissolve(piece);
+            if (p == largest) mRemoved[index] = 1;  // the body is gone (its ledger is retired)
             continue;
         }
         piece.rigid = makePieceBody(parentRigid, float(piece.mass.mass), Vec3(piece.mass.centerOfMass),
@@ -241,7 +259,29 @@ void World::separate(size_t index) {
     for (Body& b : created) {
         mBodies.push_back(std::move(b));
         mShapeChanged.push_back(0);
+        mRemoved.push_back(0);
     }
+}
+
+void World::dissolve(const Body& body) {
+    mDissolvedMass += body.mass.mass;              // counted, not lost
+    mDissolvedAcid += computeMoles(body.chem.acid);  // its acid goes with it, counted
+    ++mFlags.piecesDissolved;
+}
+
+void World::removeDissolvedBodies() {
+    size_t keep = 0;
+    for (size_t i = 0; i < mBodies.size(); ++i) {
+        if (mRemoved[i]) continue;
+        if (keep != i) {
+            mBodies[keep] = std::move(mBodies[i]);
+            mShapeChanged[keep] = mShapeChanged[i];
+        }
+        ++keep;
+    }
+    mBodies.resize(keep);
+    mShapeChanged.resize(keep);
+    mRemoved.assign(keep, 0);
 }
 
 void World::stepRigid(float dt) {

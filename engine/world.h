@@ -84,7 +84,8 @@ struct WorldSettings {
     AdvectSettings advect;                  // level-set motion (scheme, CFL, sub-step cap)
     RigidSettings rigid;                    // contacts, sleeping, ground
     VolumeMethod volumeMethod = VolumeMethod::SubCell;
-    float minPieceVolume = 1e-6f;           // m^3; smaller pieces dissolve (mass to the ledger)
+    float minPieceVolume = 1e-6f;           // m^3; smaller pieces, and moving bodies corroded
+                                            // below it, dissolve (mass and acid to the ledger)
     bool separatePieces = true;             // section 4.3
     bool trackGas = true;                   // keep the H2 field (bubbles, fumes)
 };
@@ -170,12 +171,16 @@ public:
 private:
     void remesh(Body* body);
     void updateMassProperties(Body* body);
+    void setRigidMass(Body* body);  // rigid mass, centre and inertia from body->mass
     void separate(size_t index);
+    void dissolve(const Body& body);  // adds its mass and acid to the dissolved totals
+    void removeDissolvedBodies();     // those marked in mRemoved
     void stepRigid(float dt);
     void stepProjectiles(float dt);
 
     std::vector<Body> mBodies;
     std::vector<uint8_t> mShapeChanged;  // per body index, this step
+    std::vector<uint8_t> mRemoved;       // per body index, this step: dissolved
     std::vector<BodyId> mEdited;         // from markShapeChanged, for the next step
     BodyId mNextId = 0;
     double mTime = 0.0;

@@ -37,17 +37,48 @@ struct GridShape {
     }
 };
 
+// Asks the OS to back [data, data + bytes) with huge pages where it can (Linux transparent huge
+// pages in "madvise" mode); a no-op elsewhere. A fresh grid of tens of MB is otherwise thousands of
+// 4 KiB first-touch page faults, which on the 2-core dev VM cost ~25 us each: a 128^3 body's five
+// grids took ~150 ms to fill for the first time, ~40 ms with huge pages.
+void adviseHugePages(void* data, size_t bytes);
+// Grids at least this large are allocated with adviseHugePages, with room for one more huge page
+// (2 MiB) so that the whole-huge-page blocks inside the allocation cover all of the grid but
+// its unaligned ends.
+constexpr size_t kHugePageGridBytes = size_t(2) << 20;
+
 template <class T>
 class Grid3 {
 public:
     Grid3() = default;
     explicit Grid3(const GridShape& shape, T fill = T{}) { reset(shape, fill); }
+    Grid3(const Grid3&) = default;
+    Grid3& operator=(const Grid3&) = default;
+    // A moved-from grid is empty, shape included: code that reuses a grid whose shape matches
+    // (extractPieces) must not mistake a moved-from one for storage it can write into.
+    Grid3(Grid3&& o) noexcept : mShape(o.mShape), mData(std::move(o.mData)) { o.clearAfterMove(); }
+    Grid3& operator=(Grid3&& o) noexcept {
+        if (this != &o) {
+            mShape = o.mShape;
+            mData = std::move(o.mData);
+            o.clearAfterMove();
+        }
+        return *this;
+    }
 
     void reset(const GridShape& shape, T fill = T{}) {
         CORRODE_ASSERT(shape.size.x >= 0 && shape.size.y >= 0 && shape.size.z >= 0, "grid size");
         CORRODE_ASSERT(shape.spacing > 0.0f, "grid spacing");
         mShape = shape;
-        mData.assign(static_cast<size_t>(shape.cellCount()), fill);
+        const size_t n = static_cast<size_t>(shape.cellCount());
+        if (n > mData.capacity() && n * sizeof(T) >= kHugePageGridBytes) {
+            // New storage, advised before its pages are first touched (assign below).
+            std::vector<T>().swap(mData);
+            const size_t slack = kHugePageGridBytes / sizeof(T);
+            mData.reserve(n + slack);
+            adviseHugePages(mData.data(), (n + slack) * sizeof(T));
+        }
+        mData.assign(n, fill);
     }
     void fill(T value) { std::fill(mData.begin(), mData.end(), value); }
 
@@ -91,6 +122,11 @@ public:
 
 private:
     GridShape mShape;
+    void clearAfterMove() {
+        mShape = GridShape{};
+        mData.clear();
+    }
+
     std::vector<T> mData;
 };
 

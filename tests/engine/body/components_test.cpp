@@ -248,6 +248,36 @@ TEST(Pieces, SplitBlockCarriesDensityAndStaysInPlace) {
     checkPiecesConserveMass(b, c, pieces);
 }
 
+// The World moves each piece's grids into a new body and keeps the Piece vector as scratch. The
+// next split of the same shape must not take the moved-from grids for storage of the right
+// shape (a crash in the pillars scene, when a body split on two steps in a row).
+TEST(Pieces, ScratchWhoseGridsWereMovedOutIsRebuilt) {
+    const SplitBody b = makeSplitBlock(32, 3.0f);
+    Components c;
+    findComponents(b.ls, &c);
+    ASSERT_EQ(c.count, 2);
+    std::vector<Piece> pieces;
+    extractPieces(b.ls, b.rho, {&b.temperature}, c, &pieces);
+    const std::vector<Piece> first = pieces;
+    std::vector<LevelSet> bodies;
+    for (Piece& p : pieces) {
+        bodies.push_back(std::move(p.levelSet));
+        ScalarGrid density = std::move(p.density);
+        ScalarGrid temperature = std::move(p.fields[0]);
+        EXPECT_EQ(p.levelSet.phi.cellCount(), 0);  // moved-from grids are empty, shape and all
+        EXPECT_EQ(p.density.shape().size, Vec3i(0));
+        EXPECT_EQ(density.shape(), first[size_t(p.component)].density.shape());
+    }
+    extractPieces(b.ls, b.rho, {&b.temperature}, c, &pieces);
+    ASSERT_EQ(pieces.size(), first.size());
+    for (size_t p = 0; p < pieces.size(); ++p) {
+        EXPECT_EQ(pieces[p].levelSet.phi.data(), first[p].levelSet.phi.data());
+        EXPECT_EQ(pieces[p].density.data(), first[p].density.data());
+        EXPECT_EQ(pieces[p].fields[0].data(), first[p].fields[0].data());
+        EXPECT_EQ(bodies[p].phi.data(), first[p].levelSet.phi.data());  // the moved grids intact
+    }
+}
+
 TEST(Pieces, NarrowGapMassIsCountedOnce) {
     // A one-cell-and-a-bit gap: outside cells in the gap are near both pieces; each is given to
     // one piece, so sub-cell masses still add up.

@@ -1,0 +1,138 @@
+// Separation (paper section 4.3, issue 6): a 128^3 body cut in two becomes two pieces on grids of
+// their own, the work World::separate does in the step that finds the cut:
+//   find the connected components of the interior (findComponents), crop the level set, density,
+//   acid, temperature and gas grids per piece (extractPieces), and measure each piece's mass,
+//   centre of mass and inertia (eqs 3-5, computeMassProperties).
+//
+// The body is a block filling most of the grid ([-0.85, 0.85]^3 m in a [-1, 1]^3 m grid, h = 2 /
+// resolution) with a slot |x| < 0.04 m cut through it: two pieces of about 60 x 113 x 113 cells.
+// Its acid film carries a few acid balls' worth of acid so the acid grid is not all zeros.
+//
+//   BM_Split_Corrode/128       the World's way: the pieces' grids are new storage every split
+//                              (the pieces become bodies and keep their grids), so the first touch
+//                              of their pages is part of the cost
+//   BM_Split_Corrode_Warm/128  the same with the piece grids kept between iterations: the
+//                              arithmetic alone, the floor of what reuse could give
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "body/components.h"
+#include "body/measures.h"
+#include "chem/chemistry.h"
+#include "levelset/level_set_fill.h"
+
+namespace {
+
+using namespace corrode;
+
+constexpr float kHalf = 0.85f;      // m, half extent of the block
+constexpr float kSlotHalf = 0.04f;  // m, half width of the cut
+
+struct SplitCase {
+    LevelSet levelSet;
+    ScalarGrid density;
+    ChemGrids chem;
+};
+
+SplitCase makeSplitCase(int resolution) {
+    SplitCase c;
+    const float h = 2.0f / float(resolution);
+    const GridShape g{Vec3i(resolution), Vec3(-1.0f), h};
+    c.levelSet.reset(g, 4.0f);  // the World's default band (BodyDef::bandCells)
+    fillFromSdf(
+        [](const Vec3& p) {
+            const Vec3 q = glm::abs(p) - Vec3(kHalf);
+            const float box = glm::length(glm::max(q, Vec3(0.0f))) +
+                              std::min(std::max(q.x, std::max(q.y, q.z)), 0.0f);
+            return std::max(box, kSlotHalf - std::abs(p.x));  // the block minus the slot
+        },
+        &c.levelSet);
+    c.density.reset(g, 1738.0f);
+    ChemistrySettings chemistry;
+    resetChemGrids(g, chemistry, /*withGas=*/true, &c.chem);
+    for (float y : {-0.5f, 0.0f, 0.5f}) {
+        depositAcid(Vec3(-kSlotHalf, y, 0.0f), 0.1f, 0.05, c.levelSet, &c.chem, nullptr);
+        depositAcid(Vec3(kSlotHalf, y, 0.0f), 0.1f, 0.05, c.levelSet, &c.chem, nullptr);
+    }
+    return c;
+}
+
+void split(const SplitCase& c, Components* comps, std::vector<Piece>* pieces,
+           std::vector<MassProperties>* measures) {
+    findComponents(c.levelSet, comps);
+    const std::vector<const ScalarGrid*> fields = {&c.chem.acid, &c.chem.temperature, &c.chem.gas};
+    extractPieces(c.levelSet, c.density, fields, *comps, pieces);
+    measures->resize(pieces->size());
+    for (size_t p = 0; p < pieces->size(); ++p)
+        (*measures)[p] = computeMassProperties((*pieces)[p].levelSet, (*pieces)[p].density,
+                                               VolumeMethod::SubCell);
+}
+
+void reportPieces(benchmark::State& state, const std::vector<Piece>& pieces,
+                  const std::vector<MassProperties>& measures) {
+    state.counters["pieces"] = double(pieces.size());
+    double cells = 0.0;
+    for (const Piece& p : pieces) cells += double(p.levelSet.shape().cellCount());
+    state.counters["piece_cells"] = cells;
+    if (!measures.empty()) state.counters["mass_kg"] = measures[0].mass;
+}
+
+void BM_Split_Corrode(benchmark::State& state) {
+    const SplitCase c = makeSplitCase(int(state.range(0)));
+    Components comps;  // the World keeps its component scratch across splits
+    std::vector<Piece> pieces;
+    std::vector<MassProperties> measures;
+    split(c, &comps, &pieces, &measures);  // warms the component scratch
+    for (auto _ : state) {
+        state.PauseTiming();
+        // The pieces went off to become bodies: the next split has no storage to reuse.
+        for (Piece& p : pieces) p = Piece{};
+        state.ResumeTiming();
+        split(c, &comps, &pieces, &measures);
+        if (pieces.size() != 2) state.SkipWithError("expected two pieces");
+    }
+    reportPieces(state, pieces, measures);
+}
+
+void BM_Split_Corrode_Warm(benchmark::State& state) {
+    const SplitCase c = makeSplitCase(int(state.range(0)));
+    Components comps;
+    std::vector<Piece> pieces;
+    std::vector<MassProperties> measures;
+    split(c, &comps, &pieces, &measures);
+    for (auto _ : state) {
+        split(c, &comps, &pieces, &measures);
+        if (pieces.size() != 2) state.SkipWithError("expected two pieces");
+    }
+    reportPieces(state, pieces, measures);
+}
+
+// The stages of the warm split, one at a time: 0 findComponents, 1 extractPieces, 2 the two
+// pieces' computeMassProperties.
+void BM_SplitStage_Corrode(benchmark::State& state) {
+    const SplitCase c = makeSplitCase(int(state.range(0)));
+    const int stage = int(state.range(1));
+    Components comps;
+    std::vector<Piece> pieces;
+    std::vector<MassProperties> measures;
+    split(c, &comps, &pieces, &measures);
+    const std::vector<const ScalarGrid*> fields = {&c.chem.acid, &c.chem.temperature, &c.chem.gas};
+    for (auto _ : state) {
+        if (stage == 0) findComponents(c.levelSet, &comps);
+        if (stage == 1) extractPieces(c.levelSet, c.density, fields, comps, &pieces);
+        if (stage == 2)
+            for (size_t p = 0; p < pieces.size(); ++p)
+                measures[p] = computeMassProperties(pieces[p].levelSet, pieces[p].density, VolumeMethod::SubCell);
+    }
+    state.SetLabel(stage == 0 ? "components" : stage == 1 ? "extract" : "measures");
+}
+
+BENCHMARK(BM_Split_Corrode)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Split_Corrode_Warm)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SplitStage_Corrode)
+    ->Args({128, 0})->Args({128, 1})->Args({128, 2})
+    ->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace

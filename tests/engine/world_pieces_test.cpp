@@ -1,0 +1,267 @@
+// World-level rigid dynamics and separation (issue 6): bodies built from level sets through
+// World::addBody and moved by World::step, checked against closed forms and ledgers. The solver
+// alone is tested on analytic boxes in tests/engine/rigid; here the masses, centres, inertias and
+// contact points come from the grids.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "world.h"
+
+namespace corrode {
+namespace {
+
+constexpr float kG = 9.81f;  // m/s^2
+
+BodyDef boxBody(const Vec3& half, const Vec3& at, int resolution) {
+    BodyDef d;
+    d.name = "box";
+    d.shape = box(half);
+    d.pose.translation = at;
+    d.resolution = resolution;
+    d.density.base = 1000.0f;
+    d.dynamic = true;
+    return d;
+}
+
+// Subtracts the region where s(local cell centre) < 0 from a body's solid (phi = max(phi, -s))
+// and tells the world, as a tool would.
+template <class Fn>
+void carve(World* w, BodyId id, const Fn& s) {
+    Body* b = w->findBody(id);
+    LevelSet& ls = b->levelSet;
+    const GridShape& g = ls.shape();
+    for (int k = 0; k < g.size.z; ++k)
+        for (int j = 0; j < g.size.y; ++j)
+            for (int i = 0; i < g.size.x; ++i)
+                ls.phi.at(i, j, k) = std::max(ls.phi.at(i, j, k), -s(g.cellCenter(i, j, k)));
+    ls.bricks.setAll(BrickMask::Dirty);
+    w->markShapeChanged(id);
+}
+
+// Semi-implicit Euler with sub-step h = dt / substeps gives y_n = y0 + v0 t - g t^2 / 2 - g t h / 2
+// (see FreeFall in rigid_solver_test.cpp); a level-set body in the World falls the same way.
+TEST(WorldRigid, FreeFallMatchesClosedFormAtSeveralSteps) {
+    const float y0 = 5.0f, v0 = 1.5f, vz = -0.4f;  // m, m/s, m/s
+    float errAtHalf[3] = {};
+    const float dts[3] = {1.0f / 30.0f, 1.0f / 60.0f, 1.0f / 240.0f};
+    for (int d = 0; d < 3; ++d) {
+        World w;
+        w.settings.rigid.ground = false;
+        BodyDef def = boxBody(Vec3(0.1f, 0.05f, 0.08f), Vec3(0.0f, y0, 0.0f), 24);
+        def.velocity = Vec3(0.0f, v0, vz);
+        def.angularVelocity = Vec3(0.0f);
+        BodyId id = -1;
+        ASSERT_EQ(w.addBody(def, &id), "");
+        const Vec3 c0 = w.findBody(id)->rigid.worldCom();
+        const float h = dts[d] / float(w.settings.rigid.substeps);
+        const int steps = int(std::lround(0.5f / dts[d]));
+        for (int n = 1; n <= steps; ++n) {
+            w.step(dts[d]);
+            const float t = float(n) * dts[d];
+            const Vec3 c = w.findBody(id)->rigid.worldCom();
+            const float exact = c0.y + v0 * t - 0.5f * kG * t * t;
+            // Float rounding of y ~ 5 m over at most 480 sub-steps.
+            ASSERT_NEAR(exact - c.y, 0.5f * kG * t * h, 3e-4f) << "dt " << dts[d] << " step " << n;
+            ASSERT_NEAR(c.z - c0.z, vz * t, 3e-4f);
+            ASSERT_NEAR(c.x, c0.x, 1e-5f);
+            if (n == steps) errAtHalf[d] = exact - c.y;
+        }
+        // No torque: it does not start turning.
+        EXPECT_LT(glm::length(w.findBody(id)->rigid.angularVelocity), 1e-5f);
+    }
+    // First order in the step.
+    EXPECT_NEAR(errAtHalf[0] / errAtHalf[1], 2.0f, 0.05f);
+    EXPECT_NEAR(errAtHalf[0] / errAtHalf[2], 8.0f, 0.4f);
+}
+
+// A level-set box placed on the ground (its lowest zero crossing at y = 0) stays within a tenth of
+// a voxel of where it was put, and without turning, over 1000 steps; sleeping is off so the
+// contacts carry it the whole time.
+TEST(WorldRigid, BoxRestingOnGroundStaysWithinATenthOfAVoxel) {
+    World w;
+    w.settings.rigid.allowSleep = false;
+    const Vec3 half(0.2f, 0.08f, 0.15f);
+    BodyId id = -1;
+    ASSERT_EQ(w.addBody(boxBody(half, Vec3(0.3f, half.y, -0.2f), 24), &id), "");
+    const Body* b = w.findBody(id);
+    const float h = b->levelSet.spacing();
+    ASSERT_GE(h, 0.02f);  // a voxel well above the solver's slop (2 mm)
+    const Vec3 c0 = b->rigid.worldCom();
+    float maxMove = 0.0f, maxTurn = 0.0f;
+    for (int n = 0; n < 1000; ++n) {
+        w.step(1.0f / 60.0f);
+        ASSERT_FALSE(w.flags().nonFinite);
+        b = w.findBody(id);
+        maxMove = std::max(maxMove, glm::length(b->rigid.worldCom() - c0));
+        maxTurn = std::max(maxTurn, 2.0f * std::acos(std::min(1.0f, std::abs(b->rigid.pose.rotation.w))));
+    }
+    EXPECT_LT(maxMove, 0.1f * h);
+    EXPECT_LT(maxTurn, 0.1f * h / glm::length(half));  // 0.1 voxel at the far corner
+}
+
+// The inertia a body gets from its grids, a box turned inside its own frame and posed at another
+// angle, is the closed form rotated by both: I = R R_s I_box R_s^T R^T.
+TEST(WorldRigid, RotatedBoxInertiaMatchesRotatedClosedForm) {
+    const Vec3 half(0.3f, 0.12f, 0.08f);
+    const Quat inShape = glm::angleAxis(0.5f, glm::normalize(Vec3(0.2f, 1.0f, 0.3f)));
+    const Quat posed = glm::angleAxis(1.1f, glm::normalize(Vec3(1.0f, -0.5f, 2.0f)));
+    BodyDef d = boxBody(half, Vec3(1.0f, 2.0f, 0.5f), 64);
+    d.shape = rotate(box(half), inShape);
+    d.pose.rotation = posed;
+    d.density.base = 2700.0f;
+    World w;
+    BodyId id = -1;
+    ASSERT_EQ(w.addBody(d, &id), "");
+    const RigidBody& rb = w.findBody(id)->rigid;
+
+    const double m = 2700.0 * 8.0 * half.x * half.y * half.z;
+    const Vec3d a(half);
+    Mat3d closed(0.0);
+    closed[0][0] = m * (a.y * a.y + a.z * a.z) / 3.0;
+    closed[1][1] = m * (a.x * a.x + a.z * a.z) / 3.0;
+    closed[2][2] = m * (a.x * a.x + a.y * a.y) / 3.0;
+    const Mat3d r = Mat3d(glm::mat3_cast(posed * inShape));
+    const Mat3d expect = r * closed * glm::transpose(r);
+    const Mat3d got = Mat3d(rb.worldInertia());
+    double err = 0.0;
+    for (int c = 0; c < 3; ++c)
+        for (int e = 0; e < 3; ++e) err = std::max(err, std::abs(got[c][e] - expect[c][e]));
+    // Sub-cell measures: ~0.1 % on a rotated box at this resolution (body/measures_test).
+    EXPECT_LT(err, 0.005 * closed[0][0]);
+    EXPECT_NEAR(rb.mass(), m, 0.002 * m);
+    // The centre of mass is the pose's translation (the box is centred in its frame).
+    EXPECT_LT(glm::length(rb.worldCom() - d.pose.translation), 0.01f * w.findBody(id)->levelSet.spacing());
+}
+
+// A spinning plate cut into quarters: each quarter leaves with v = v0 + w x d (eq 6) and keeps
+// that velocity in free flight, so its centre of mass moves on the straight line the cut gave it.
+TEST(WorldRigid, SpinningPlateCutInQuartersFliesOffWithEq6) {
+    World w;
+    w.gravity = Vec3(0.0f);
+    w.settings.rigid.ground = false;
+    BodyDef d = boxBody(Vec3(0.3f, 0.05f, 0.3f), Vec3(0.0f, 2.0f, 0.0f), 48);
+    const Vec3 v0(0.2f, -0.1f, 0.0f), omega(0.0f, 3.0f, 0.0f);
+    d.velocity = v0;
+    d.angularVelocity = omega;
+    BodyId id = -1;
+    ASSERT_EQ(w.addBody(d, &id), "");
+    const Vec3 com0 = w.findBody(id)->rigid.worldCom();
+    const float slot = 0.05f;  // m, half width of the two cuts
+    carve(&w, id, [&](const Vec3& p) { return std::min(std::abs(p.x), std::abs(p.z)) - slot; });
+    const float dtCut = 1e-5f;  // the cut step: the pieces barely move
+    w.step(dtCut);
+    ASSERT_EQ(w.bodies().size(), 4u);
+    EXPECT_EQ(w.flags().piecesCreated, 3);
+
+    std::vector<Vec3> start, vel;
+    for (const Body& piece : w.bodies()) {
+        const Vec3 c = piece.rigid.worldCom();
+        const Vec3 expect = v0 + glm::cross(omega, c - com0);
+        // |w x d| ~ 0.6 m/s: eq 6 to float rounding of the centres.
+        EXPECT_LT(glm::length(piece.rigid.linearVelocity - expect), 1e-4f) << piece.name;
+        EXPECT_LT(glm::length(piece.rigid.angularVelocity - omega), 1e-4f) << piece.name;
+        // The quarter's centre lies in its quadrant, off the axis by about (0.3 + slot) / 2 per axis.
+        EXPECT_NEAR(std::abs(c.x - com0.x), 0.5f * (0.3f + slot), 0.01f) << piece.name;
+        EXPECT_NEAR(std::abs(c.z - com0.z), 0.5f * (0.3f + slot), 0.01f) << piece.name;
+        start.push_back(c);
+        vel.push_back(piece.rigid.linearVelocity);
+    }
+    // Free flight for 0.25 s: the quarters move apart (w x d is tangential), nothing touches.
+    const float dt = 1.0f / 60.0f;
+    for (int n = 0; n < 15; ++n) w.step(dt);
+    for (size_t p = 0; p < w.bodies().size(); ++p) {
+        const Vec3 c = w.bodies()[p].rigid.worldCom();
+        const Vec3 expect = start[p] + vel[p] * (15.0f * dt);
+        EXPECT_LT(glm::length(c - expect), 1e-4f) << w.bodies()[p].name;
+    }
+}
+
+// A chip below WorldSettings::minPieceVolume dissolves when it breaks off: no body is made for it,
+// and its mass and acid go to the dissolved totals. Nothing reacts here (A = 0), so the ledger is
+// exact: mass before = solids + dissolved, acid before = acid on the grids + dissolved acid.
+TEST(WorldPieces, PieceBelowThresholdDissolvesAndTheLedgerBalances) {
+    World w;
+    w.gravity = Vec3(0.0f);
+    w.settings.rigid.ground = false;
+    const float chipRadius = 0.05f;  // m: 5.2e-4 m^3, below the threshold
+    w.settings.minPieceVolume = 1e-3f;
+    BodyDef d;
+    d.name = "rock";
+    d.shape = unite(sphere(0.3f), translate(sphere(chipRadius), Vec3(0.5f, 0.0f, 0.0f)));
+    d.resolution = 64;
+    d.density.base = 1738.0f;
+    d.material.arrheniusA = 0.0f;  // acid sits without reacting
+    d.dynamic = true;
+    d.pose.translation = Vec3(0.0f, 1.0f, 0.0f);
+    BodyId id = -1;
+    ASSERT_EQ(w.addBody(d, &id), "");
+    Body* b = w.findBody(id);
+    // Acid on the chip and on the big sphere.
+    const double onChip = depositAcid(Vec3(0.5f, chipRadius, 0.0f), 0.04f, 0.02, b->levelSet, &b->chem, &b->ledger);
+    const double onRock = depositAcid(Vec3(0.0f, 0.3f, 0.0f), 0.05f, 0.03, b->levelSet, &b->chem, &b->ledger);
+    ASSERT_GT(onChip, 0.019);
+    ASSERT_GT(onRock, 0.029);
+    const WorldTotals before = w.totals();
+    EXPECT_NEAR(before.acid, onChip + onRock, 1e-6);
+
+    // Two parts from the start; they separate the first time the shape is looked at.
+    w.markShapeChanged(id);
+    w.step(1.0f / 60.0f);
+    EXPECT_EQ(w.flags().piecesDissolved, 1);
+    EXPECT_EQ(w.flags().piecesCreated, 0);
+    ASSERT_EQ(w.bodies().size(), 1u);
+    EXPECT_EQ(w.bodies()[0].id, id);  // the big piece keeps the body's id
+
+    const WorldTotals after = w.totals();
+    const double chipMass = 1738.0 * 4.0 / 3.0 * kPi * std::pow(chipRadius, 3.0);
+    // The dissolved mass is the chip's (sub-cell measure of a 3-cell sphere: a few per cent).
+    EXPECT_NEAR(after.dissolvedMass, chipMass, 0.05 * chipMass);
+    // Counted, not lost: the pieces partition the cells, so the sum is exact to float rounding.
+    EXPECT_NEAR(after.solidMass + after.dissolvedMass, before.solidMass, 1e-6 * before.solidMass);
+    EXPECT_NEAR(after.dissolvedAcid, onChip, 1e-3 * onChip);  // diffusion stays on the chip
+    EXPECT_NEAR(after.acid + after.dissolvedAcid, before.acid, 1e-6 * before.acid);
+    EXPECT_EQ(after.acidConsumed, 0.0);
+
+    // Further steps keep the books: nothing more dissolves and nothing appears.
+    for (int n = 0; n < 10; ++n) w.step(1.0f / 60.0f);
+    const WorldTotals later = w.totals();
+    EXPECT_EQ(later.dissolvedMass, after.dissolvedMass);
+    // (Film acid diffusing below kAcidCutoff is consumed even with A = 0, and booked as such.)
+    EXPECT_NEAR(later.acid + later.dissolvedAcid + later.acidConsumed, before.acid, 1e-6 * before.acid);
+    EXPECT_NEAR(later.solidMass + later.dissolvedMass, before.solidMass, 1e-6 * before.solidMass);
+}
+
+// With the reaction on, the dissolved chip's acid no longer reacts, and every mol of acid put on
+// the body is on a grid, consumed, or dissolved with the chip.
+TEST(WorldPieces, DissolvedPieceAcidLedgerWithReaction) {
+    World w;
+    w.gravity = Vec3(0.0f);
+    w.settings.rigid.ground = false;
+    w.settings.minPieceVolume = 1e-3f;
+    BodyDef d;
+    d.name = "rock";
+    d.shape = unite(sphere(0.3f), translate(sphere(0.05f), Vec3(0.5f, 0.0f, 0.0f)));
+    d.resolution = 64;
+    d.density.base = 1738.0f;
+    d.dynamic = true;
+    BodyId id = -1;
+    ASSERT_EQ(w.addBody(d, &id), "");
+    Body* b = w.findBody(id);
+    const double deposited = depositAcid(Vec3(0.5f, 0.05f, 0.0f), 0.04f, 0.02, b->levelSet, &b->chem, &b->ledger) +
+                             depositAcid(Vec3(0.0f, 0.3f, 0.0f), 0.05f, 0.03, b->levelSet, &b->chem, &b->ledger);
+    w.markShapeChanged(id);
+    for (int n = 0; n < 30; ++n) {
+        w.step(1.0f / 60.0f);
+        const WorldTotals t = w.totals();
+        ASSERT_NEAR(t.acid + t.dissolvedAcid + t.acidConsumed, deposited, 1e-5 * deposited) << "step " << n;
+    }
+    const WorldTotals t = w.totals();
+    EXPECT_GT(t.acidConsumed, 0.0);
+    EXPECT_GT(t.dissolvedAcid, 0.0);
+    EXPECT_GT(t.dissolvedMass, 0.0);
+    ASSERT_EQ(w.bodies().size(), 1u);
+}
+
+}  // namespace
+}  // namespace corrode
