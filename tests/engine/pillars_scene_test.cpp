@@ -1,0 +1,105 @@
+// The block on two pillars (paper figure 2, issue 6), the bundled scene as `corrode run` runs it:
+// the scripted acid eats through the middle of the bar, the bar splits in two, the halves fall and
+// turn independently (opposite ways, each tipping over its pillar's inner edge) and come to rest
+// on the ground, and the mass is accounted for throughout.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "scene/scene_build.h"
+#include "scene/scene_json.h"
+#include "scene/scene_registry.h"
+#include "world.h"
+
+namespace corrode {
+namespace {
+
+float turnAngle(const Quat& q) { return 2.0f * std::acos(std::min(1.0f, std::abs(q.w))); }
+
+TEST(PillarsScene, BarSplitsInTwoHalvesThatFallTurnAndComeToRest) {
+    std::string path;
+    ASSERT_EQ(resolveScene("pillars", &path), "");
+    SceneDef def;
+    ASSERT_EQ(loadSceneFile(path, {}, &def), "");
+    World world;
+    ASSERT_EQ(buildWorld(def, &world), "");
+    world.playReplay(sceneShots(def));
+    ASSERT_EQ(world.bodies().size(), 3u);
+    const Body* bar = &world.bodies()[0];
+    ASSERT_TRUE(bar->dynamic());
+    const double mass0 = world.totals().solidMass;
+    const float barY = bar->rigid.worldCom().y;
+    const Vec3 barAt = bar->rigid.pose.translation;
+    const float h = bar->levelSet.spacing();
+
+    const double frameDt = 1.0 / def.fps;
+    const int steps = stepsPerFrame(frameDt, def.timeStep);
+    const float dt = float(frameDt / steps);
+    int splitFrame = -1, restFrame = -1;
+    float minY[2] = {1e9f, 1e9f}, maxTurn[2] = {0.0f, 0.0f}, spin[2] = {0.0f, 0.0f};
+    for (int frame = 1; frame <= def.frames && restFrame < 0; ++frame) {
+        for (int s = 0; s < steps; ++s) {
+            world.step(dt);
+            ASSERT_FALSE(world.flags().nonFinite) << "frame " << frame;
+        }
+        std::vector<const Body*> dyn;
+        for (const Body& b : world.bodies())
+            if (b.dynamic()) dyn.push_back(&b);
+        if (splitFrame < 0 && dyn.size() >= 2) splitFrame = frame;
+        if (splitFrame < 0) {
+            // Before the cut the bar rests on the pillars, still (its frame, not its centre of
+            // mass, which the acid moves).
+            ASSERT_LT(glm::length(dyn[0]->rigid.pose.translation - barAt), 0.1f * h) << "frame " << frame;
+            continue;
+        }
+        ASSERT_EQ(dyn.size(), 2u) << "frame " << frame << ": the bar broke into more than two pieces";
+        for (int p = 0; p < 2; ++p) {
+            // Halves in the order left, right.
+            const Body& b = *dyn[size_t(p) ^ size_t(dyn[0]->rigid.worldCom().x > dyn[1]->rigid.worldCom().x)];
+            minY[p] = std::min(minY[p], b.rigid.worldCom().y);
+            maxTurn[p] = std::max(maxTurn[p], turnAngle(b.rigid.pose.rotation));
+            if (std::abs(b.rigid.angularVelocity.z) > std::abs(spin[p])) spin[p] = b.rigid.angularVelocity.z;
+        }
+        if (dyn[0]->rigid.sleeping && dyn[1]->rigid.sleeping) restFrame = frame;
+    }
+    ASSERT_GT(splitFrame, 0) << "the bar did not split in " << def.frames << " frames";
+    std::printf("[ pillars ] split at frame %d, both halves asleep at frame %d\n", splitFrame, restFrame);
+    ASSERT_GT(restFrame, splitFrame) << "the halves did not come to rest in " << def.frames << " frames";
+
+    std::vector<const Body*> halves;
+    for (const Body& b : world.bodies())
+        if (b.dynamic()) halves.push_back(&b);
+    ASSERT_EQ(halves.size(), 2u);
+    for (int p = 0; p < 2; ++p) {
+        // Fell: from the pillar tops (y ~ 1.08 m) to the ground, i.e. by more than half a metre.
+        EXPECT_LT(minY[p], barY - 0.5f) << "half " << p;
+        // Turned: each tips over its pillar's inner edge, by more than 20 degrees.
+        EXPECT_GT(maxTurn[p], 0.35f) << "half " << p;
+    }
+    // Independently: the left half tips clockwise seen from +z (towards the middle), the right
+    // one anticlockwise.
+    EXPECT_LT(spin[0], -0.5f);
+    EXPECT_GT(spin[1], 0.5f);
+    // At rest on the ground or on a pillar, not sunk: every contact point is above the ground less
+    // the solver's slop.
+    for (const Body* b : halves) {
+        float lowest = 1e9f;
+        for (const Vec3& q : b->contactPoints) lowest = std::min(lowest, b->rigid.pose.toWorld(q).y);
+        EXPECT_GT(lowest, -0.2f * h) << b->name;
+        EXPECT_LT(lowest, 0.2f * h) << b->name << " is not on the ground";
+        EXPECT_LT(glm::length(b->rigid.linearVelocity), 0.05f) << b->name;
+        // Comparable halves: the cut is in the middle.
+        EXPECT_GT(b->mass.mass, 0.35 * (halves[0]->mass.mass + halves[1]->mass.mass)) << b->name;
+    }
+    // Mass: what the solids lost is the metal the acid removed (ledger), and nothing dissolved
+    // went unrecorded. The geometry follows the reaction to the mass debt of a few steps.
+    const WorldTotals t = world.totals();
+    EXPECT_NEAR(t.solidMass + t.dissolvedMass + t.metalRemoved, mass0, 2e-3 * mass0);
+    EXPECT_GT(t.metalRemoved, 0.0);
+    // The pillars never moved.
+    for (const Body& b : world.bodies())
+        if (!b.dynamic()) EXPECT_EQ(b.rigid.linearVelocity, Vec3(0.0f)) << b.name;
+}
+
+}  // namespace
+}  // namespace corrode
