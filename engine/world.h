@@ -95,7 +95,7 @@ struct StepFlags {
     bool substepCapHit = false;  // advection stopped at its sub-step cap
     bool nonFinite = false;      // a non-finite value was found and contained
     int piecesCreated = 0;       // bodies created by splitting this step
-    int piecesDissolved = 0;     // pieces below minPieceVolume this step
+    int piecesDissolved = 0;     // pieces (and moving bodies) below minPieceVolume this step
     int projectileHits = 0;      // acid balls that landed this step
 };
 

@@ -15,7 +15,8 @@
 // ~1.6 ms and extractPieces ~4 ms of CPU single-threaded, ~5.5 ms wall for both with 2 threads,
 // when Components and the Piece grids are reused (warm). Fresh allocations add the first-touch
 // cost of ~26 MB (labels, two pieces' phi and density), which on that VM is ~150 ms by itself:
-// keep a Components and a pool of Pieces alive across splits.
+// keep a Components and a pool of Pieces alive across splits. (Large grids now ask for huge pages,
+// grid/grid3.h, which cuts the first-touch cost about 4x; bench/split_bench.cpp measures both.)
 
 #include <cstdint>
 #include <vector>
