@@ -1,31 +1,38 @@
 #pragma once
-// Large dense buffers (the 256^3 level sets are 64 MiB each) are read brick by brick: an 8^3
-// brick with its halo spans a dozen z-planes, each on its own 4 KiB page, so with ordinary pages
-// nearly every row a kernel touches misses the TLB. Backing such buffers with 2 MiB transparent
-// huge pages removes those misses. This is only advice to the kernel: where it is not Linux, the
-// kernel's THP mode is "never", or the range is too small, nothing changes but speed.
+// Large dense buffers (a 128^3 body's grids are 8 MiB each, a 256^3 one's 64 MiB) are backed by
+// 2 MiB transparent huge pages where the kernel allows it. A fresh grid is otherwise thousands of
+// 4 KiB first-touch page faults, which on the 2-core dev VM cost ~25 us each (a 128^3 body's five
+// grids took ~150 ms to fill for the first time, ~40 ms with huge pages), and an 8^3 brick with
+// its halo spans a dozen z-planes, each on its own small page, for the TLB. This is only advice:
+// where it is not Linux, or the kernel's THP mode is "never", nothing changes but speed.
 
 #include <cstddef>
 #include <vector>
 
 namespace corrode {
 
-// Buffers of at least this many bytes are worth huge pages.
-constexpr size_t kHugePageMinBytes = size_t(4) << 20;
+// Buffers of at least this many bytes are worth huge pages (one huge page).
+constexpr size_t kHugePageMinBytes = size_t(2) << 20;
 
 // Advises the kernel to back the 2 MiB-aligned part of [data, data + bytes) with huge pages.
 // Call before the memory is first written, so the first touch already maps huge pages.
 void adviseHugePages(void* data, size_t bytes);
 
-// Gives `v` room for exactly `count` elements, on fresh memory advised for huge pages when it is
-// large, unless it already has room. Contents are kept only if no new memory was needed; callers
-// assign all elements afterwards.
+// Gives `v` room for at least `count` elements, on fresh memory advised for huge pages when it
+// is large, unless it already has room. A large buffer gets one huge page of slack, so that the
+// whole huge pages inside the allocation cover all of it but its unaligned ends. Contents are
+// kept only if no new memory was needed; callers assign all elements afterwards.
 template <class T>
 void reserveLarge(std::vector<T>* v, size_t count) {
     if (v->capacity() >= count) return;
     std::vector<T> fresh;
-    fresh.reserve(count);
-    if (count * sizeof(T) >= kHugePageMinBytes) adviseHugePages(fresh.data(), count * sizeof(T));
+    if (count * sizeof(T) >= kHugePageMinBytes) {
+        const size_t slack = kHugePageMinBytes / sizeof(T);
+        fresh.reserve(count + slack);
+        adviseHugePages(fresh.data(), (count + slack) * sizeof(T));
+    } else {
+        fresh.reserve(count);
+    }
     v->swap(fresh);
 }
 

@@ -52,8 +52,17 @@ public:
         }
         return *this;
     }
-    Grid3(Grid3&&) noexcept = default;
-    Grid3& operator=(Grid3&&) noexcept = default;
+    // A moved-from grid is empty, shape included: code that reuses a grid whose shape matches
+    // (extractPieces) must not mistake a moved-from one for storage it can write into.
+    Grid3(Grid3&& o) noexcept : mShape(o.mShape), mData(std::move(o.mData)) { o.clearAfterMove(); }
+    Grid3& operator=(Grid3&& o) noexcept {
+        if (this != &o) {
+            mShape = o.mShape;
+            mData = std::move(o.mData);
+            o.clearAfterMove();
+        }
+        return *this;
+    }
 
     void reset(const GridShape& shape, T fill = T{}) {
         CORRODE_ASSERT(shape.size.x >= 0 && shape.size.y >= 0 && shape.size.z >= 0, "grid size");
@@ -106,6 +115,11 @@ private:
     void copyValues(const Grid3& o) {
         reserveLarge(&mData, o.mData.size());
         mData.assign(o.mData.begin(), o.mData.end());
+    }
+
+    void clearAfterMove() {
+        mShape = GridShape{};
+        mData.clear();
     }
 
     GridShape mShape;
