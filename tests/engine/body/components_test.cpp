@@ -248,6 +248,29 @@ TEST(Pieces, SplitBlockCarriesDensityAndStaysInPlace) {
     checkPiecesConserveMass(b, c, pieces);
 }
 
+// World::separate moves the pieces' grids into new bodies and reuses the piece list on the next
+// split: a moved-out grid keeps its shape but has no cells, so it must be reallocated, not
+// written through (this crashed the wall preset when a second sliver broke off).
+TEST(Pieces, ScratchWhoseGridsWereMovedOutIsRefilled) {
+    const SplitBody b = makeSplitBlock(48, 6.0f);
+    Components c;
+    findComponents(b.ls, &c);
+    ASSERT_EQ(c.count, 2);
+    std::vector<Piece> pieces;
+    extractPieces(b.ls, b.rho, {&b.temperature}, c, &pieces);
+    ASSERT_EQ(pieces.size(), 2u);
+    std::vector<Piece> first = pieces;  // what a correct second extraction must reproduce
+    LevelSet taken = std::move(pieces[0].levelSet);
+    ScalarGrid takenDensity = std::move(pieces[0].density);
+    ScalarGrid takenField = std::move(pieces[0].fields[0]);
+    extractPieces(b.ls, b.rho, {&b.temperature}, c, &pieces);
+    ASSERT_EQ(pieces[0].levelSet.phi.data().size(), size_t(pieces[0].levelSet.shape().cellCount()));
+    EXPECT_EQ(pieces[0].levelSet.phi.data(), first[0].levelSet.phi.data());
+    EXPECT_EQ(pieces[0].density.data(), first[0].density.data());
+    EXPECT_EQ(pieces[0].fields[0].data(), first[0].fields[0].data());
+    EXPECT_EQ(pieces[1].levelSet.phi.data(), first[1].levelSet.phi.data());
+}
+
 TEST(Pieces, NarrowGapMassIsCountedOnce) {
     // A one-cell-and-a-bit gap: outside cells in the gap are near both pieces; each is given to
     // one piece, so sub-cell masses still add up.
