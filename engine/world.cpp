@@ -87,6 +87,8 @@ void World::remesh(Body* body) {
 
 void World::updateMassProperties(Body* body) {
     body->mass = computeMassProperties(body->levelSet, body->density, settings.volumeMethod);
+    // A dynamic piece corroded down to no mass keeps its last rigid state; step() dissolves it.
+    if (body->rigid.dynamic && !(float(body->mass.mass) > 0.0f)) return;
     const Mat3 inertia(body->mass.inertia);
     body->rigid.setMassProperties(float(body->mass.mass), Vec3(body->mass.centerOfMass), inertia);
 }
@@ -134,6 +136,11 @@ void World::step(float dt) {
 
     // 0. Acid balls fly; those that land hand their acid to the body they hit (section 6).
     stepProjectiles(dt);
+    if (!baths.empty()) {
+        ScopedTimer t(&mProfile.chemistry);
+        for (Body& b : mBodies)
+            for (const AcidBath& bath : baths) applyBath(bath, b.pose(), b.levelSet, &b.chem, &b.ledger);
+    }
 
     // 1-2. Chemistry (eqs 13-17) gives each surface its normal speed, and the surface moves
     //      along its normal, phi_t = F |grad phi| with F > 0 removing material (eq 2 with V = -F n), the acid following it
@@ -162,6 +169,19 @@ void World::step(float dt) {
                 updateMassProperties(&mBodies[i]);
                 mBodies[i].rigid.wake();
             }
+        // Dynamic pieces the acid ate below minPieceVolume (or to no mass) dissolve, as pieces
+        // that small do when they break off (step 6): counted in the totals, not lost.
+        for (size_t i = mBodies.size(); i-- > 0;) {
+            const Body& b = mBodies[i];
+            if (!mShapeChanged[i] || !b.dynamic()) continue;
+            if (b.mass.volume >= settings.minPieceVolume && float(b.mass.mass) > 0.0f) continue;
+            mDissolvedMass += std::max(0.0, b.mass.mass);
+            mDissolvedAcid += computeMoles(b.chem.acid);
+            accumulateTally(b.ledger.total, &mRetiredLedger.total);
+            ++mFlags.piecesDissolved;
+            mBodies.erase(mBodies.begin() + std::ptrdiff_t(i));
+            mShapeChanged.erase(mShapeChanged.begin() + std::ptrdiff_t(i));
+        }
     }
     // 6. Pieces that broke apart become bodies of their own (section 4.3, eq 6).
     if (settings.separatePieces) {
@@ -216,7 +236,8 @@ void World::separate(size_t index) {
         piece.chem.temperature = std::move(pieces[p].fields[1]);
         if (pieces[p].fields.size() > 2) piece.chem.gas = std::move(pieces[p].fields[2]);
         piece.mass = computeMassProperties(piece.levelSet, piece.density, settings.volumeMethod);
-        if (p != largest && piece.mass.volume < settings.minPieceVolume) {
+        // A sliver whose sub-cell weights sum to no mass cannot be a rigid body either.
+        if (p != largest && (piece.mass.volume < settings.minPieceVolume || !(float(piece.mass.mass) > 0.0f))) {
             mDissolvedMass += piece.mass.mass;  // counted, not lost
             mDissolvedAcid += computeMoles(piece.chem.acid);  // its acid goes with it, counted
             ++mFlags.piecesDissolved;

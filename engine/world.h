@@ -166,6 +166,9 @@ public:
         float fovDegrees = 45.0f;
     } camera;
     Vec3 gravity{0.0f, -9.81f, 0.0f};  // m/s^2
+    // Constant acid baths (scene "bath" sources): each step first tops up the film of every solid
+    // below the bath's level (chem/chemistry.h applyBath).
+    std::vector<AcidBath> baths;
 
 private:
     void remesh(Body* body);

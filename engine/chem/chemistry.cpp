@@ -593,6 +593,52 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
     return result;
 }
 
+double applyBath(const AcidBath& bath, const Transform& pose, const LevelSet& ls, ChemGrids* chem,
+                 ChemLedger* ledger) {
+    CORRODE_ASSERT(chem->acid.shape() == ls.shape(), "acid grid must match the level set");
+    if (!(bath.concentration > 0.0f)) return 0.0;
+    const BrickMask& mask = ls.bricks;
+    const GridShape& shape = ls.shape();
+    const float h = shape.spacing;
+    thread_local std::vector<int64_t> bricks;
+    thread_local std::vector<double> partial;
+    bricks.clear();
+    for (int64_t b = 0; b < mask.brickCount(); ++b)
+        if (mask.active(b)) bricks.push_back(b);
+    partial.assign(bricks.size(), 0.0);
+    // World y of a local point is affine in the local coordinates: y(x) = y0 + dot(gy, x).
+    const float y0 = pose.toWorld(Vec3(0.0f)).y;
+    const Vec3 grad(pose.toWorld(Vec3(1, 0, 0)).y - y0, pose.toWorld(Vec3(0, 1, 0)).y - y0,
+                    pose.toWorld(Vec3(0, 0, 1)).y - y0);
+    const float conc = bath.concentration;
+    forBricks(bricks, mask, [&](int64_t slot, int64_t, const Vec3i& lo, const Vec3i& hi) {
+        // Skip bricks wholly above the level (their lowest corner is above it).
+        const Vec3 a = shape.cellCenter(lo.x, lo.y, lo.z), c = shape.cellCenter(hi.x - 1, hi.y - 1, hi.z - 1);
+        float lowest = y0;
+        for (int axis = 0; axis < 3; ++axis) lowest += grad[axis] * (grad[axis] >= 0.0f ? a[axis] : c[axis]);
+        if (lowest > bath.level) return;
+        double added = 0.0;
+        for (int k = lo.z; k < hi.z; ++k)
+            for (int j = lo.y; j < hi.y; ++j)
+                for (int i = lo.x; i < hi.x; ++i) {
+                    const int64_t cell = ls.phi.index(i, j, k);
+                    if (!isAcidShell(ls.phi[cell], h)) continue;
+                    float& acid = chem->acid[cell];
+                    if (acid >= conc) continue;
+                    const Vec3 x = shape.cellCenter(i, j, k);
+                    if (y0 + glm::dot(grad, x) > bath.level) continue;
+                    added += double(conc) - double(acid);
+                    acid = conc;
+                }
+        partial[size_t(slot)] = added;
+    });
+    double moles = 0.0;
+    for (double p : partial) moles += p;
+    moles *= double(h) * h * h;
+    if (ledger) ledger->total.acidDeposited += moles;
+    return moles;
+}
+
 double depositAcid(const Vec3& localPoint, float radius, double moles, const LevelSet& ls,
                    ChemGrids* chem, ChemLedger* ledger) {
     CORRODE_ASSERT(chem->acid.shape() == ls.shape(), "acid grid must match the level set");

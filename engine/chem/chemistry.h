@@ -54,6 +54,7 @@
 #include "body/measures.h"
 #include "core/math.h"
 #include "grid/grid3.h"
+#include "grid/transform.h"
 #include "levelset/level_set.h"
 
 namespace corrode {
@@ -245,6 +246,22 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
                              const ScalarGrid& density, const LevelSet& ls, float dt,
                              ChemGrids* chem, ScalarGrid* normalSpeed, ChemScratch* scratch,
                              ChemLedger* ledger);
+
+// A constant acid bath (scene source "bath"): every film cell (isAcidShell) whose centre lies at
+// or below `level` (world y) is topped up to `concentration` at the start of each step, so the
+// surface under the bath always sees that much acid; what the reaction used is replaced. The
+// acid added counts as deposited (ChemTally::acidDeposited), so the ledger still balances.
+struct AcidBath {
+    float level = 0.0f;             // m, world y of the bath's free surface
+    float concentration = 1000.0f;  // mol/m^3, (0, 2e4] (1 mol/L = 1000)
+};
+
+// Tops the film of one solid (local frame, placed in the world by `pose`) up to the bath's
+// concentration over the level set's Active bricks. Returns the moles added; adds them to
+// ledger->total.acidDeposited (ledger may be null). Deterministic: per-brick sums combined in
+// brick order.
+double applyBath(const AcidBath& bath, const Transform& pose, const LevelSet& ls, ChemGrids* chem,
+                 ChemLedger* ledger);
 
 // Acid from a projectile hit: spreads `moles` over the film cells whose centres lie within
 // `radius` (m; raised to at least 1.5 h) of `localPoint` (grid frame, m), with Gaussian weights

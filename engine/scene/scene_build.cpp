@@ -58,6 +58,9 @@ void applySceneSettings(const SceneDef& scene, World* world) {
     world->settings = scene.settings;
     world->gravity = scene.gravity;
     world->camera = scene.camera;
+    world->baths.clear();
+    for (const AcidSourceDef& a : scene.acid)
+        if (a.kind == AcidSourceKind::Bath) world->baths.push_back(AcidBath{a.level, a.concentration});
 }
 
 std::string buildWorld(const SceneDef& scene, World* world) {

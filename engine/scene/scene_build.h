@@ -11,7 +11,8 @@
 
 namespace corrode {
 
-// Copies the scene's world-level values (gravity, solver settings, camera) into *world; no bodies.
+// Copies the scene's world-level values (gravity, solver settings, camera, acid baths) into
+// *world; no bodies.
 void applySceneSettings(const SceneDef& scene, World* world);
 
 // Builds the scene into a fresh World and moves it into *world on success (returns ""); on
@@ -24,8 +25,8 @@ std::string buildWorld(const SceneDef& scene, World* world);
 
 // The scene's scripted shots (acid sources of type "shot") as a replay, in time order, for
 // World::playReplay: a shot fires on the first step whose middle is past its time, from
-// `position` along `velocity` at |velocity| m/s, with `radius` and `moles` of acid. (Baths and
-// pours are kept in SceneDef::acid only; the World has no way to apply them yet.) Call
+// `position` along `velocity` at |velocity| m/s, with `radius` and `moles` of acid. (Baths go to
+// World::baths in applySceneSettings; pours are kept in SceneDef::acid only.) Call
 // playReplay on the world that will run: World keeps a pointer to its own copy, so move the
 // world first, then play.
 Replay sceneShots(const SceneDef& scene);

@@ -39,8 +39,8 @@ enum class AcidSourceKind : uint8_t {
            // sceneShots: played through World::playReplay)
 };
 
-// Acid sources. Shots are fired (scene_build.h sceneShots); baths and pours are kept as data for
-// the chemistry to use (the World has no way to apply them yet).
+// Acid sources. Shots are fired (scene_build.h sceneShots); baths become World::baths
+// (applySceneSettings); pours are kept as data (the World has no way to apply them yet).
 struct AcidSourceDef {
     AcidSourceKind kind = AcidSourceKind::Bath;
     std::string jsonPath;             // "acid[1]"
