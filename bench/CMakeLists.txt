@@ -5,6 +5,7 @@ find_package(OpenVDB REQUIRED)
 add_executable(corrode_bench
   bench_main.cpp
   bench_shapes.h bench_shapes.cpp
+  acid_bench.cpp
   levelset_bench.cpp
   openvdb_bench.cpp)
 target_compile_options(corrode_bench PRIVATE ${CORRODE_WARNINGS})
