@@ -3,6 +3,7 @@
 #include <glad/gl.h>
 
 #include <algorithm>
+#include <cmath>
 #include <vector>
 
 #include "mesh/primitive_mesh.h"
@@ -81,7 +82,7 @@ std::string Renderer::init() {
     mGround->set(ground);
     mDroplet = std::make_unique<GpuMesh>();
     mDroplet->set(makeSphereMesh(1.0f, 16, 8));  // unit sphere, scaled per ball
-    return {};
+    return fumes.init();
 }
 
 void Renderer::upload(const Body& body, GpuMesh* gpu) {
@@ -155,6 +156,19 @@ void Renderer::render(const World& world, const OrbitCamera& camera, int width, 
         drawMesh(*mDroplet, model, glm::vec3(0.25f, 0.6f, 0.1f), 0, settings.acidGlow);
     }
     glBindVertexArray(0);
+    // Fumes and sparks: advanced by the simulated time since the last frame, drawn last.
+    const double now = world.time();
+    if (now < mLastTime) fumes.clear();
+    const double gap = mLastTime < 0.0 || now < mLastTime ? 0.0 : std::min(now - mLastTime, 1.0);
+    mLastTime = now;
+    if (settings.drawFumes) {
+        fumes.settings.puffsPerMol = settings.fumesPerMol;
+        const int steps = gap > 0.0 ? std::max(1, int(std::ceil(gap * 60.0 - 1e-6))) : 0;
+        for (int s = 0; s < steps; ++s) fumes.update(world, float(gap / steps), settings.ambientTemperature);
+        fumes.draw(camera.projection(aspect) * camera.view(), camera.eye(), float(height), camera.fovY);
+    } else {
+        fumes.clear();
+    }
     glPolygonMode(GL_FRONT_AND_BACK, GL_FILL);
 }
 

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "render/camera.h"
+#include "render/fumes.h"
 #include "render/shader.h"
 
 #include <glm/gtc/matrix_transform.hpp>
@@ -24,6 +25,8 @@ struct RenderSettings {
     float acidStainConcentration = 200.0f;       // mol/m^3 of [HCl] that shows a full stain
     float ambientTemperature = 293.15f;          // K, no glow at or below it
     float glowTemperatureRise = 60.0f;           // K above ambient for a full heat glow
+    bool drawFumes = true;                       // fumes and sparks over reacting surfaces
+    float fumesPerMol = 4000.0f;                 // 1/mol: puffs per mol of surface H2 per second
 };
 
 class Renderer {
@@ -35,10 +38,13 @@ public:
 
     // Needs a current GL 4.5 context. Returns an empty string on success.
     std::string init();
-    // Draws into the bound framebuffer of size width x height.
+    // Draws into the bound framebuffer of size width x height. Advances the fumes by the
+    // simulated time since the last call (in steps of at most 1/60 s, over at most 1 s; a clock
+    // that went back, as after a reset, clears them).
     void render(const World& world, const OrbitCamera& camera, int width, int height);
 
     RenderSettings settings;
+    FumeSystem fumes;
 
 private:
     struct GpuMesh;
@@ -51,6 +57,7 @@ private:
     std::unique_ptr<GpuMesh> mDroplet;
     std::map<BodyId, std::unique_ptr<GpuMesh>> mBodies;
     std::vector<float> mFieldScratch;
+    double mLastTime = -1.0;  // s, the world time of the last render (fumes)
 };
 
 }  // namespace corrode

@@ -7,13 +7,19 @@
 #include <imgui_impl_opengl3.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <memory>
 
 #include "render/camera.h"
 #include "render/framebuffer.h"
 #include "render/gl_context_egl.h"
+#include "render/image.h"
 #include "render/renderer.h"
+#include "scene/scene_build.h"
+#include "scene/scene_json.h"
+#include "scene/scene_registry.h"
 #include "ui/panels.h"
 
 namespace corrode {
@@ -135,6 +141,120 @@ TEST_F(RenderTest, ShadersAreFoundFromAnotherWorkingDirectory) {
     const std::string err = other.init();
     ASSERT_EQ(chdir(cwd), 0);
     EXPECT_TRUE(err.empty()) << err;
+}
+
+// The wall preset (paper figure 7) after its scripted shots, seen from the shooter's side with a
+// bright sky behind the wall: where the acid burnt through, the sky shows through the wall. At
+// frame 0 the same pixels are wall. The scene runs at a lower resolution than the preset (the
+// shots are in world coordinates, so the replay is the same) to keep the test short.
+TEST_F(RenderTest, WallPresetShowsLightThroughTheHoleTheAcidMade) {
+    std::string path;
+    ASSERT_EQ(resolveScene("wall", &path), "");
+    SceneDef def;
+    SceneLoadOptions load;
+    load.overrides = {"solids[0].resolution=64"};
+    ASSERT_EQ(loadSceneFile(path, load, &def), "");
+    World world;
+    ASSERT_EQ(buildWorld(def, &world), "");
+    const Replay shots = sceneShots(def);
+    ASSERT_FALSE(shots.shots.empty());
+    world.playReplay(shots);
+
+    mRenderer.settings.drawGround = false;
+    mRenderer.settings.drawFumes = false;              // puffs in the hole would tint the sky
+    mRenderer.settings.background = glm::vec3(1.0f);  // the light behind the wall
+    const glm::vec3 bg = mRenderer.settings.background;
+    // Looking along -x at the middle of the wall's face, from 2.5 m: the wall (1.2 m square)
+    // fills the view.
+    const Vec3 face(0.0f, 0.8f, 0.0f);
+    const OrbitCamera cam = OrbitCamera::lookAt(face + Vec3(2.5f, 0.0f, 0.0f), face, 0.45f);
+    // Background pixels in the central window (a quarter of the image each way): the region the
+    // shots aim at.
+    auto skyInCentre = [&](const Image& img) {
+        int sky = 0;
+        for (int y = kH / 4; y < kH * 3 / 4; ++y)
+            for (int x = kW / 4; x < kW * 3 / 4; ++x) sky += isBackground(img, x, y, bg);
+        return sky;
+    };
+    const char* outDir = std::getenv("CORRODE_TEST_OUTPUT_DIR");
+    mRenderer.render(world, cam, kW, kH);
+    const Image before = readPixels(kW, kH);
+    if (outDir) writePng(std::string(outDir) + "/wall_frame0.png", before);
+    EXPECT_EQ(skyInCentre(before), 0) << "the intact wall covers the centre";
+
+    const int steps = stepsPerFrame(1.0 / def.fps, def.timeStep);
+    const float dt = float((1.0 / def.fps) / steps);
+    for (int f = 0; f < def.frames; ++f)
+        for (int s = 0; s < steps; ++s) world.step(dt);
+    EXPECT_FALSE(world.flags().nonFinite);
+    mRenderer.render(world, cam, kW, kH);
+    const Image after = readPixels(kW, kH);
+    if (outDir) writePng(std::string(outDir) + "/wall_burnt.png", after);
+    // The hole (about 15 cm across at this resolution) is hundreds of pixels here (6 mm per pixel
+    // at the wall); 200 is well above a stray pixel at the wall's edge.
+    const int sky = skyInCentre(after);
+    EXPECT_GT(sky, 200) << "no light through the wall after " << def.frames << " frames";
+    // Only a hole: most of the centre is still wall.
+    EXPECT_LT(sky, kW * kH / 4 / 2);
+}
+
+// Fumes come from where the gas is (the acid's reaction site), rise, and draw over the scene;
+// a solid without acid gives none.
+TEST_F(RenderTest, FumesRiseFromTheReactingSurfaceOnly) {
+    World world = sphereAt(Vec3(0.0f));
+    World dry = sphereAt(Vec3(0.0f));
+    Body& b = world.bodies().front();
+    const Vec3 top(0.0f, 0.3f, 0.0f);  // the sphere's top, local = world here
+    ASSERT_GT(depositAcid(top, 0.08f, 0.5, b.levelSet, &b.chem, &b.ledger), 0.49);
+    FumeSystem fumes, none;
+    const float dt = 1.0f / 60.0f;
+    float meanY0 = 0.0f;
+    for (int s = 0; s < 60; ++s) {
+        world.step(dt);
+        dry.step(dt);
+        fumes.update(world, dt, 293.15f);
+        none.update(dry, dt, 293.15f);
+        if (s == 20) {
+            ASSERT_FALSE(fumes.particles().empty());
+            for (const FumeParticle& p : fumes.particles()) meanY0 += p.position.y;
+            meanY0 /= float(fumes.particles().size());
+        }
+    }
+    EXPECT_TRUE(none.particles().empty());
+    ASSERT_GT(fumes.particles().size(), 20u);
+    float meanY = 0.0f;
+    for (const FumeParticle& p : fumes.particles()) {
+        meanY += p.position.y;
+        // Born within the acid's reach of the top (0.15 m) and carried up, not sideways far.
+        EXPECT_LT(glm::length(glm::vec2(p.position.x, p.position.z)), 0.4f);
+    }
+    meanY /= float(fumes.particles().size());
+    EXPECT_GT(meanY, 0.25f);  // above the surface, about where they were born or higher
+    EXPECT_GT(meanY, meanY0 - 0.05f);
+
+    // Drawn: over a dark background, the region above the sphere gets brighter with fumes.
+    mRenderer.settings.drawGround = false;
+    const OrbitCamera cam = OrbitCamera::lookAt(Vec3(0, 0.3f, 2.0f), Vec3(0, 0.3f, 0), 0.8f);
+    auto brightnessAbove = [&](const Image& img) {
+        long sum = 0;
+        const glm::ivec2 c = project(cam, Vec3(0.0f, 0.45f, 0.0f));
+        for (int y = std::max(0, c.y - 20); y < std::min(kH, c.y + 20); ++y)
+            for (int x = std::max(0, c.x - 20); x < std::min(kW, c.x + 20); ++x) sum += img.pixel(x, y)[1];
+        return sum;
+    };
+    mRenderer.settings.drawFumes = false;
+    mRenderer.render(world, cam, kW, kH);
+    const long plain = brightnessAbove(readPixels(kW, kH));
+    mRenderer.settings.drawFumes = true;
+    mRenderer.render(world, cam, kW, kH);  // first call: no time has passed, nothing emitted
+    world.step(dt);
+    for (int s = 0; s < 30; ++s) world.step(dt);
+    mRenderer.render(world, cam, kW, kH);  // 0.5 s of fumes caught up
+    const Image withFumes = readPixels(kW, kH);
+    if (const char* outDir = std::getenv("CORRODE_TEST_OUTPUT_DIR"))
+        writePng(std::string(outDir) + "/fumes.png", withFumes);
+    EXPECT_GT(mRenderer.fumes.particles().size(), 0u);
+    EXPECT_GT(brightnessAbove(withFumes), plain + 200);
 }
 
 TEST_F(RenderTest, ImGuiPanelIsDrawn) {
