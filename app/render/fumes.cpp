@@ -115,7 +115,7 @@ void FumeSystem::draw(const glm::mat4& viewProj, const glm::vec3&, float viewpor
             // Pale yellow-green fume (chlorine-tinged), growing and thinning out.
             v[3] = p.size * (1.0f + 2.0f * t);
             v[4] = 0.75f; v[5] = 0.85f; v[6] = 0.6f;
-            v[7] = 0.22f * (1.0f - t) * std::min(1.0f, 6.0f * t);
+            v[7] = 0.12f * (1.0f - t) * std::min(1.0f, 6.0f * t);
         }
     }
     glNamedBufferData(mVbo, GLsizeiptr(up.size() * sizeof(float)), up.data(), GL_STREAM_DRAW);

@@ -20,7 +20,7 @@ namespace corrode {
 
 struct FumeSettings {
     bool enabled = true;
-    float puffsPerMol = 4000.0f;     // 1/mol: puffs emitted per mol of H2 at the surface per second
+    float puffsPerMol = 2000.0f;     // 1/mol: puffs emitted per mol of H2 at the surface per second
     float gasThreshold = 0.5f;       // mol/m^3: surface gas below this emits nothing
     float strongFraction = 0.3f;     // [0, 1]: nor does gas below this fraction of the body's
                                      // strongest site (fumes mark where the reaction is strong)

@@ -26,7 +26,7 @@ struct RenderSettings {
     float ambientTemperature = 293.15f;          // K, no glow at or below it
     float glowTemperatureRise = 60.0f;           // K above ambient for a full heat glow
     bool drawFumes = true;                       // fumes and sparks over reacting surfaces
-    float fumesPerMol = 4000.0f;                 // 1/mol: puffs per mol of surface H2 per second
+    float fumesPerMol = 2000.0f;                 // 1/mol: puffs per mol of surface H2 per second
 };
 
 class Renderer {
