@@ -225,8 +225,9 @@ TEST_F(RenderTest, FumesRiseFromTheReactingSurfaceOnly) {
     float meanY = 0.0f;
     for (const FumeParticle& p : fumes.particles()) {
         meanY += p.position.y;
-        // Born within the acid's reach of the top (0.15 m) and carried up, not sideways far.
-        EXPECT_LT(glm::length(glm::vec2(p.position.x, p.position.z)), 0.4f);
+        // Puffs are born within the acid's reach of the top (0.15 m plus diffusion) and drift up to ~0.2 m
+        // sideways (sparks fly ballistically and may land anywhere).
+        if (!p.spark) EXPECT_LT(glm::length(glm::vec2(p.position.x, p.position.z)), 0.5f);
     }
     meanY /= float(fumes.particles().size());
     EXPECT_GT(meanY, 0.25f);  // above the surface, about where they were born or higher

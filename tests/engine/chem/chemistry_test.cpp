@@ -261,6 +261,62 @@ TEST(ChemCheck, FailsOnBadFields) {
 }
 
 // Determinism: the chemistry step gives bitwise-identical fields for 1 and 2 threads.
+// A bath wets the film below its level only, at its concentration, and replaces exactly what the
+// reaction used; the ledger counts the top-ups as deposited acid. Same on one and two threads.
+TEST(AcidBath, TopsUpTheFilmBelowItsLevel) {
+    ThreadGuard guard;
+    const int n = 32;
+    const float h = 0.01f;
+    const LevelSet ls = makeSphere(n, h, 10.3f * h);
+    Material mat;
+    const ChemistrySettings set;
+    const ScalarGrid density(ls.shape(), mat.density);
+    Transform pose;
+    pose.translation = Vec3(0.0f, 1.0f, 0.0f);  // the level is in world y
+    const float centreY = 1.0f + 0.5f * n * h;
+    const AcidBath bath{centreY, 800.0f};  // up to the sphere's equator
+    for (int threads : {1, 2}) {
+        setThreadCount(threads);
+        ChemGrids chem;
+        resetChemGrids(ls.shape(), set, true, &chem);
+        ChemLedger ledger;
+        const double added = applyBath(bath, pose, ls, &chem, &ledger);
+        int wetBelow = 0;
+        for (int k = 0; k < n; ++k)
+            for (int j = 0; j < n; ++j)
+                for (int i = 0; i < n; ++i) {
+                    const float a = chem.acid.at(i, j, k);
+                    const bool film = isAcidShell(ls.phi.at(i, j, k), h);
+                    const bool below = pose.toWorld(ls.shape().cellCenter(i, j, k)).y <= bath.level;
+                    if (film && below) {
+                        ASSERT_EQ(a, bath.concentration) << i << "," << j << "," << k;
+                        ++wetBelow;
+                    } else {
+                        ASSERT_EQ(a, 0.0f) << i << "," << j << "," << k;
+                    }
+                }
+        EXPECT_GT(wetBelow, 100);
+        // Moles: the count of wet cells times the concentration (float sums: 1e-6 relative).
+        EXPECT_NEAR(added, double(wetBelow) * bath.concentration * h * h * h, 1e-6 * added);
+        EXPECT_NEAR(computeMoles(chem.acid), added, 1e-6 * added);
+        EXPECT_EQ(ledger.total.acidDeposited, added);
+        // One reaction step, then the bath replaces what it used: back to the full film.
+        ChemScratch scratch;
+        ScalarGrid speed;
+        stepChemistry(mat, set, density, ls, 1.0f / 60.0f, &chem, &speed, &scratch, &ledger);
+        ASSERT_GT(ledger.step.acidConsumed, 0.0);
+        const double topUp = applyBath(bath, pose, ls, &chem, &ledger);
+        for (int64_t c = 0; c < ls.phi.cellCount(); ++c)
+            if (isAcidShell(ls.phi[c], h) && chem.acid[c] > 0.0f && chem.acid[c] < bath.concentration) {
+                const Vec3i q(int(c % n), int((c / n) % n), int(c / (int64_t(n) * n)));
+                ASSERT_GT(pose.toWorld(ls.shape().cellCenter(q.x, q.y, q.z)).y, bath.level);
+            }
+        // Diffusion moved some acid above the level (it stays there); the top-up replaced only
+        // the film below: what was consumed plus what diffused up.
+        EXPECT_GE(topUp, ledger.step.acidConsumed * (1.0 - 1e-6));
+    }
+}
+
 TEST(ChemThreads, OneAndTwoThreadsIdentical) {
     ThreadGuard guard;
     const int n = 40;

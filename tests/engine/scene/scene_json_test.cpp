@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <unistd.h>
 
 #include "scene/scene_build.h"
 #include "scene/scene_json.h"
@@ -15,7 +16,18 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string tempPath(const std::string& name) { return (fs::path(::testing::TempDir()) / name).string(); }
+// A folder of this test process's own: ctest -j runs these tests as parallel processes, and a
+// shared scene_test.json would be rewritten under another test's feet.
+std::string tempDir() {
+    static const std::string dir = [] {
+        const fs::path d = fs::path(::testing::TempDir()) / ("corrode_scene_test_" + std::to_string(::getpid()));
+        fs::create_directories(d);
+        return d.string();
+    }();
+    return dir;
+}
+
+std::string tempPath(const std::string& name) { return (fs::path(tempDir()) / name).string(); }
 
 std::string writeTemp(const std::string& name, const std::string& text) {
     const std::string path = tempPath(name);
@@ -175,7 +187,7 @@ TEST(SceneJson, ObjSolidsLoadScaledAndClosed) {
     // 2% leaves room for the coarse 24-cell grid).
     EXPECT_NEAR(world.bodies()[0].mass.volume, 0.125, 0.125 * 0.02);
     // Relative paths resolve against the scene file's folder.
-    const std::string rel = fs::relative(meshAsset("cube.obj"), ::testing::TempDir()).string();
+    const std::string rel = fs::relative(meshAsset("cube.obj"), tempDir()).string();
     ASSERT_EQ(load(sceneWith(R"({ "mesh": ")" + rel + R"(", "resolution": 24 })"), &def), "");
 }
 
