@@ -10,7 +10,8 @@
 //   advect_ms     speed extension and level-set motion (engine/levelset/advect)
 //   reinit_ms     redistancing (engine/levelset/reinit)
 //   remesh_ms     marching cubes of the changed bricks (engine/mesh)
-//   other_ms      projectiles, measures, pieces, rigid
+//   other_ms      projectiles, measures, pieces, rigid (the last three also on their own:
+//                 measures_ms, pieces_ms, rigid_ms)
 //   frame_ms      the whole World::step (the benchmark's own time is its mean)
 // Targets on 2 cores: frame_ms <= 4 at 128, <= 16 at 256. Run:
 //   build/bench/corrode_bench --benchmark_filter=AcidWall
@@ -84,7 +85,7 @@ void BM_AcidWall(benchmark::State& state) {
     };
     for (int i = 0; i < kWarmupFrames; ++i) stepFrame();
 
-    std::vector<double> chem, advect, reinit, mesh, other, total;
+    std::vector<double> chem, advect, reinit, mesh, other, total, measures, pieces, rigid;
     for (auto _ : state) {
         stepFrame();
         const StepProfile& p = world.profile();
@@ -93,6 +94,9 @@ void BM_AcidWall(benchmark::State& state) {
         reinit.push_back(p.reinit);
         mesh.push_back(p.mesh);
         other.push_back(p.total - p.chemistry - p.advect - p.reinit - p.mesh);
+        measures.push_back(p.measures);
+        pieces.push_back(p.pieces);
+        rigid.push_back(p.rigid);
         total.push_back(p.total);
     }
     const Body& wall = world.bodies().front();
@@ -102,6 +106,9 @@ void BM_AcidWall(benchmark::State& state) {
     state.counters["reinit_ms"] = median(reinit);
     state.counters["remesh_ms"] = median(mesh);
     state.counters["other_ms"] = median(other);
+    state.counters["measures_ms"] = median(measures);
+    state.counters["pieces_ms"] = median(pieces);
+    state.counters["rigid_ms"] = median(rigid);
     state.counters["frame_ms"] = median(total);
     state.counters["frame_max_ms"] = *std::max_element(total.begin(), total.end());
     state.counters["cells_M"] = double(n.x) * n.y * n.z * 1e-6;

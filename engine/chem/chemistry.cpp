@@ -600,8 +600,12 @@ double applyBath(const AcidBath& bath, const Transform& pose, const LevelSet& ls
     const BrickMask& mask = ls.bricks;
     const GridShape& shape = ls.shape();
     const float h = shape.spacing;
-    thread_local std::vector<int64_t> bricks;
-    thread_local std::vector<double> partial;
+    // Scratch of the calling thread, reused between calls. Named through references: the
+    // workers of forBricks must see the caller's vectors, not thread_locals of their own.
+    thread_local std::vector<int64_t> tlBricks;
+    thread_local std::vector<double> tlPartial;
+    std::vector<int64_t>& bricks = tlBricks;
+    std::vector<double>& partial = tlPartial;
     bricks.clear();
     for (int64_t b = 0; b < mask.brickCount(); ++b)
         if (mask.active(b)) bricks.push_back(b);
