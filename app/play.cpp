@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <algorithm>
+#include <filesystem>
 
 #include "cli.h"
 #include "core/parallel.h"
@@ -20,6 +21,7 @@
 #include "render/image.h"
 #include "render/renderer.h"
 #include "scene/scene_build.h"
+#include "scene/scene_json.h"
 #include "scene/scene_registry.h"
 #include "ui/panels.h"
 
@@ -97,21 +99,50 @@ void updateMouse(GLFWwindow* window, Input* in, World* world, double realDt) {
     }
 }
 
-// Loads a preset or scene file (scene_registry.h); on failure prints why and keeps *world.
-bool loadScene(const std::string& name, World* world, OrbitCamera* camera) {
+// The preset name of a scene argument (the file stem of a bundled scene, also when given by its
+// path), so the Scene panel can highlight it; other files keep their path.
+std::string presetName(const std::string& nameOrPath) {
+    std::string path;
+    if (!resolveScene(nameOrPath, &path).empty()) return nameOrPath;
+    std::error_code ec;
+    for (const SceneInfo& s : listScenes())
+        if (std::filesystem::equivalent(s.path, path, ec)) return s.name;
+    return nameOrPath;
+}
+
+// Loads a preset or scene file (scene_registry.h), with the first solid's grid at `resolution`
+// cells (0: the file's; other solids scale with it). On failure prints why and keeps *world.
+bool loadScene(const std::string& name, int resolution, World* world, OrbitCamera* camera, AppState* app) {
     std::string path;
     std::string err = resolveScene(name, &path);
-    World fresh;
     SceneDef def;
-    if (err.empty()) err = loadAndBuildScene(path, &fresh, &def);
+    if (err.empty()) err = loadSceneFile(path, SceneLoadOptions{}, &def);
+    if (err.empty() && resolution > 0 && !def.solids.empty() && def.solids[0].body.resolution != resolution) {
+        // Again with the resolutions overridden, so they are validated like the file's.
+        SceneLoadOptions opts;
+        const float f = float(resolution) / float(def.solids[0].body.resolution);
+        for (size_t i = 0; i < def.solids.size(); ++i) {
+            const int r = std::clamp(int(std::lround(float(def.solids[i].body.resolution) * f)), 16, 512);
+            opts.overrides.push_back("solids[" + std::to_string(i) + "].resolution=" + std::to_string(r));
+        }
+        SceneDef scaled;
+        err = loadSceneFile(path, opts, &scaled);
+        if (err.empty()) def = std::move(scaled);
+    }
+    World fresh;
+    if (err.empty()) err = buildWorld(def, &fresh);
     if (!err.empty()) {
         std::fprintf(stderr, "corrode play: %s\n", err.c_str());
+        app->status = err;
         return false;
     }
     *world = std::move(fresh);
     if (const Replay shots = sceneShots(def); !shots.shots.empty()) world->playReplay(shots);  // after the move
     *camera = OrbitCamera::lookAt(world->camera.eye, world->camera.target,
                                   glm::radians(world->camera.fovDegrees));
+    app->sceneResolution = def.solids.empty() ? 0 : def.solids[0].body.resolution;
+    app->gridResolution = app->sceneResolution;
+    app->status.clear();
     return true;
 }
 
@@ -146,9 +177,9 @@ int runWindow(const Options& o) {
 
     World world;
     AppState app;
-    app.sceneName = o.scene;
+    app.sceneName = presetName(o.scene);
     OrbitCamera camera;
-    if (!loadScene(o.scene, &world, &camera)) {
+    if (!loadScene(o.scene, 0, &world, &camera, &app)) {
         return kExitBadInput;
     }
     Renderer renderer;
@@ -188,12 +219,21 @@ int runWindow(const Options& o) {
 
         updateMouse(window, &input, &world, realDt);
         if (!app.requestedScene.empty()) {
-            if (loadScene(app.requestedScene, &world, &camera)) app.sceneName = app.requestedScene;
+            if (loadScene(app.requestedScene, 0, &world, &camera, &app)) app.sceneName = app.requestedScene;
             app.requestedScene.clear();
+            accumulator = 0.0;
         }
-        if (app.resetRequested) {
-            loadScene(app.sceneName, &world, &camera);
-            app.resetRequested = false;
+        if (app.resetRequested || app.rebuildRequested) {
+            // Reset keeps the grid resolution chosen in the Scene panel; so does a rebuild.
+            const int res = app.gridResolution;
+            const OrbitCamera keep = camera;
+            if (loadScene(app.sceneName, res, &world, &camera, &app)) {
+                app.gridResolution = res;
+                if (app.rebuildRequested)
+                    app.status = "rebuilt at " + std::to_string(res) + " cells along the first solid's longest axis";
+            }
+            if (app.rebuildRequested) camera = keep;  // same view at another resolution
+            app.resetRequested = app.rebuildRequested = false;
             accumulator = 0.0;
         }
         // Fixed steps; at most 4 per frame so a slow frame does not spiral.

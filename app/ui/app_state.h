@@ -35,9 +35,14 @@ struct AppState {
     ShotParams shot;               // speed m/s, radius m, acid mol per ball
     float fireRate = 10.0f;        // balls per second while the button is held
     double fireCooldown = 0.0;     // s until the next ball of a stream
-    // Scene
-    std::string sceneName = "showcase";
+    // Scene (configuration: changing it rebuilds the world)
+    std::string sceneName = "showcase";  // preset name (file stem), or the path of another file
     std::string requestedScene;    // set by the Scene panel; the app rebuilds the world
+    int sceneResolution = 0;       // cells along the longest axis of the scene's first solid, as
+                                   // the file says (0: no solid)
+    int gridResolution = 0;        // cells, what the Grid control asks for; 0: the file's
+    bool rebuildRequested = false; // gridResolution changed: rebuild the scene at it
+    float scenePanelBottom = 0.0f; // px, where the Scene panel ends (the Parameters panel goes below)
     // Timing
     History frameMs;
     History volumeHistory;       // m^3, one sample per simulation step

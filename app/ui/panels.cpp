@@ -2,7 +2,9 @@
 
 #include <imgui.h>
 
+#include <algorithm>
 #include <cfloat>
+#include <cstdio>
 
 #include "scene/scene_registry.h"
 
@@ -22,33 +24,70 @@ void helpMarker(const char* text) {
 
 void drawScenePanel(AppState* app) {
     ImGui::SetNextWindowPos(ImVec2(10, 10), ImGuiCond_FirstUseEver);
-    ImGui::SetNextWindowSize(ImVec2(300, 0), ImGuiCond_FirstUseEver);
-    if (!ImGui::Begin("Scene")) {
+    // Auto-resized to its contents: every preset is visible without scrolling.
+    if (!ImGui::Begin("Scene", nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
+        app->scenePanelBottom = ImGui::GetWindowPos().y + ImGui::GetWindowSize().y;
         ImGui::End();
         return;
     }
     static const std::vector<SceneInfo> scenes = listScenes();  // assets/scenes/*.json, read once
+    ImGui::TextDisabled("presets (assets/scenes)");
+    helpMarker("Click a preset to load it (rebuilds the world). The one running is highlighted; hover a name for its description.");
     for (const SceneInfo& s : scenes) {
-        if (ImGui::RadioButton(s.name.c_str(), app->sceneName == s.name)) app->requestedScene = s.name;
+        const bool current = app->sceneName == s.name;
+        if (current) ImGui::PushStyleColor(ImGuiCol_Header, ImVec4(0.26f, 0.59f, 0.98f, 0.55f));
+        if (ImGui::Selectable(s.name.c_str(), current, 0, ImVec2(280, 0)) && !current) app->requestedScene = s.name;
+        if (current) ImGui::PopStyleColor();
         if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s", s.description.c_str());
     }
+    bool known = false;
+    for (const SceneInfo& s : scenes) known |= app->sceneName == s.name;
+    if (!known) ImGui::TextWrapped("file: %s", app->sceneName.c_str());
+    ImGui::Separator();
+    // Grid resolution: a configuration value. The slider edits a pending value; the scene is
+    // rebuilt once the edit ends (not on every drag step: a rebuild allocates every grid).
+    if (app->gridResolution <= 0) app->gridResolution = app->sceneResolution;
+    ImGui::SetNextItemWidth(150);
+    ImGui::SliderInt("grid resolution", &app->gridResolution, 16, 256, "%d cells");
+    if (ImGui::IsItemDeactivatedAfterEdit()) app->rebuildRequested = true;
+    helpMarker("Cells along the longest axis of the first solid's grid (cells, 16-256); other solids scale with it. "
+               "A configuration value: releasing the slider rebuilds the scene (the grids are reallocated, the "
+               "simulation restarts). Cost grows about as the square of it (the surface), memory as the cube.");
+    ImGui::TextDisabled("scene file: %d cells", app->sceneResolution);
     ImGui::Separator();
     if (ImGui::Button(app->paused ? "Play (Space)" : "Pause (Space)")) app->paused = !app->paused;
+    if (ImGui::IsItemHovered()) ImGui::SetTooltip("Stop or resume simulated time.");
     ImGui::SameLine();
     if (ImGui::Button("Step (N)")) app->stepOnce = true;
+    if (ImGui::IsItemHovered()) ImGui::SetTooltip("Advance one fixed step (1 / step rate seconds).");
     ImGui::SameLine();
     if (ImGui::Button("Reset (R)")) app->resetRequested = true;
+    if (ImGui::IsItemHovered()) ImGui::SetTooltip("Rebuild the scene at the current grid resolution.");
     if (!app->status.empty()) ImGui::TextWrapped("%s", app->status.c_str());
+    app->scenePanelBottom = ImGui::GetWindowPos().y + ImGui::GetWindowSize().y;
     ImGui::End();
 }
 
 void drawParametersPanel(World* world, RenderSettings* render, AppState* app) {
-    ImGui::SetNextWindowPos(ImVec2(10, 190), ImGuiCond_FirstUseEver);
-    ImGui::SetNextWindowSize(ImVec2(300, 0), ImGuiCond_FirstUseEver);
+    // Below the Scene panel (whose height depends on the presets), down to the window's bottom.
+    static bool placed = false;
+    const float top = app->scenePanelBottom > 0.0f ? app->scenePanelBottom + 10.0f : 230.0f;
+    const ImVec2 display = ImGui::GetIO().DisplaySize;
+    // The auto-resized Scene panel has its size from its third frame on (hidden first frame,
+    // then fitted); until then the Parameters panel waits where it would not overlap much.
+    if (!placed && app->scenePanelBottom > 0.0f && ImGui::GetFrameCount() > 3) {
+        ImGui::SetNextWindowPos(ImVec2(10, top), ImGuiCond_Always);
+        ImGui::SetNextWindowSize(ImVec2(370, std::max(200.0f, display.y - top - 10.0f)), ImGuiCond_Always);
+        placed = true;
+    } else if (!placed) {
+        ImGui::SetNextWindowPos(ImVec2(10, top), ImGuiCond_Always);
+        ImGui::SetNextWindowSize(ImVec2(370, std::max(200.0f, display.y - top - 10.0f)), ImGuiCond_Always);
+    }
     if (!ImGui::Begin("Parameters")) {
         ImGui::End();
         return;
     }
+    ImGui::PushItemWidth(170);  // room for the labels and their (?) markers
     if (ImGui::CollapsingHeader("Time", ImGuiTreeNodeFlags_DefaultOpen)) {
         ImGui::SliderFloat("time scale", &app->timeScale, 0.01f, 10.0f, "%.2fx",
                            ImGuiSliderFlags_Logarithmic);
@@ -81,7 +120,9 @@ void drawParametersPanel(World* world, RenderSettings* render, AppState* app) {
         helpMarker("Heat released per mole of metal dissolved (eq 17), J/mol. Mg + 2HCl releases about 4.6e5.");
         if (changed)
             for (Body& b : world->bodies()) b.material = m;
-        ImGui::TextDisabled("density %.0f kg/m^3 (a configuration value: set in the scene)", m.density);
+        ImGui::PushStyleColor(ImGuiCol_Text, ImGui::GetStyleColorVec4(ImGuiCol_TextDisabled));
+        ImGui::TextWrapped("density %.0f kg/m^3 (a configuration value: set in the scene file)", m.density);
+        ImGui::PopStyleColor();
     }
     if (ImGui::CollapsingHeader("Acid and heat", ImGuiTreeNodeFlags_DefaultOpen)) {
         ChemistrySettings& c = world->settings.chemistry;
@@ -107,55 +148,86 @@ void drawParametersPanel(World* world, RenderSettings* render, AppState* app) {
         ImGui::Checkbox("wireframe", &render->wireframe);
         helpMarker("Draw triangle edges instead of filled surfaces.");
         ImGui::SliderFloat3("light direction", &render->lightDir.x, -1.0f, 1.0f);
-        helpMarker("Direction towards the key light (world axes, normalized when used).");
+        helpMarker("Direction towards the key light (world axes, dimensionless; normalized when used).");
+        ImGui::Checkbox("fumes and sparks", &render->drawFumes);
+        helpMarker("Puffs of fume rising where hydrogen is produced (the gas grid), sparks where the surface is hot. "
+                   "Visual only: nothing in the simulation reads them.");
+        ImGui::SliderFloat("fume density", &render->fumesPerMol, 100.0f, 1e5f, "%.0f puffs/mol", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Puffs emitted per mole of H2 in the film per second (1/mol). Higher: thicker fumes.");
+        ImGui::SliderFloat("acid stain", &render->acidStainConcentration, 1.0f, 5000.0f, "%.0f mol/m^3", ImGuiSliderFlags_Logarithmic);
+        helpMarker("[HCl] in the film that shows as a full acid stain on the surface (mol/m^3; 1000 = 1 mol/L).");
+        ImGui::SliderFloat("heat glow", &render->glowTemperatureRise, 1.0f, 200.0f, "%.0f K", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Temperature rise above ambient that shows as full heat glow (K).");
     }
+    ImGui::PopItemWidth();
     ImGui::End();
 }
 
 void drawStatsPanel(const World& world, AppState* app) {
     const ImVec2 size = ImGui::GetIO().DisplaySize;
-    ImGui::SetNextWindowPos(ImVec2(size.x - 310, 10), ImGuiCond_FirstUseEver);
-    ImGui::SetNextWindowSize(ImVec2(300, 0), ImGuiCond_FirstUseEver);
-    if (!ImGui::Begin("Stats")) {
+    ImGui::SetNextWindowPos(ImVec2(size.x - 390, 10), ImGuiCond_FirstUseEver);
+    // Auto-resized: every line and plot visible, no scrolling.
+    if (!ImGui::Begin("Stats", nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
         ImGui::End();
         return;
     }
+    auto tip = [](const char* text) {
+        if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s", text);
+    };
     ImGui::Text("frame    %6.2f ms (%4.0f fps)", app->lastFrameMs,
                 app->lastFrameMs > 0 ? 1000.0 / app->lastFrameMs : 0.0);
+    tip("Real time of the last frame (ms): simulation steps, drawing and the UI; fps = 1000 / ms.");
     ImGui::PlotLines("##frame", app->frameMs.values.data(), app->frameMs.count, app->frameMs.head,
-                     "frame time (ms)", 0.0f, 50.0f, ImVec2(0, 40));
+                     "frame time (ms)", 0.0f, 50.0f, ImVec2(360, 40));
+    tip("Frame time over the last 240 frames (ms, 0-50).");
     ImGui::Text("sim time %8.3f s   steps %lld", world.time(), (long long)world.stepCount());
+    tip("Simulated time since the scene was loaded (s) and the number of fixed steps taken.");
     ImGui::Text("bodies   %zu   triangles %zu", world.bodies().size(), world.triangleCount());
+    tip("Solids in the world (pieces that broke off count separately) and triangles of their surface meshes.");
     const WorldTotals t = world.totals();
     ImGui::Text("solid    %.4g m^3   %.4g kg", t.solidVolume, t.solidMass);
+    tip("Volume (m^3) and mass (kg) of all solids, from the level sets and density grids (eqs 3-5).");
     ImGui::Text("acid     %.4g mol on solids, %.4g in flight", t.acid, t.acidInFlight);
-    ImGui::Text("ledger   %.4g mol HCl used, %.4g kg metal, %.4g J", t.acidConsumed, t.metalRemoved, t.heat);
+    tip("HCl on the solids' acid films and in flying balls (mol).");
+    ImGui::Text("ledger   %.4g mol HCl used, %.4g kg metal", t.acidConsumed, t.metalRemoved);
+    tip("Since the start: acid consumed (mol HCl, eq 16) and metal dissolved (kg, eq 15). "
+        "Eq 12: 2 mol HCl per mol Mg (24.3 g).");
+    ImGui::Text("         %.4g J heat released", t.heat);
+    tip("Since the start: acid consumed (mol HCl, eq 16), metal dissolved (kg, eq 15) and heat released (J, eq 17). "
+        "Eq 12: 2 mol HCl per mol Mg (24.3 g).");
     if (world.stepCount() != app->lastPlottedStep) {
         app->volumeHistory.push(float(t.solidVolume));
         app->acidHistory.push(float(t.acid + t.acidInFlight));
         app->lastPlottedStep = world.stepCount();
     }
+    char label[64];
+    std::snprintf(label, sizeof label, "solid volume %.5g m^3", app->volumeHistory.latest());
     ImGui::PlotLines("##volume", app->volumeHistory.values.data(), app->volumeHistory.count,
-                     app->volumeHistory.head, "solid volume (m^3)", FLT_MAX, FLT_MAX, ImVec2(0, 40));
+                     app->volumeHistory.head, label, FLT_MAX, FLT_MAX, ImVec2(360, 40));
+    tip("Solid volume over the last 240 frames (m^3), auto-scaled: it falls as the acid eats the metal.");
+    std::snprintf(label, sizeof label, "acid %.4g mol", app->acidHistory.latest());
     ImGui::PlotLines("##acid", app->acidHistory.values.data(), app->acidHistory.count,
-                     app->acidHistory.head, "acid in the world (mol)", 0.0f, FLT_MAX, ImVec2(0, 40));
+                     app->acidHistory.head, label, 0.0f, FLT_MAX, ImVec2(360, 40));
+    tip("Acid in the world (mol HCl, on the solids and in flight) over the last 240 frames: "
+        "jumps when balls are fired, decays as it reacts.");
     const StepProfile& p = world.profile();
     if (ImGui::BeginTable("stages", 2, ImGuiTableFlags_RowBg)) {
-        auto row = [](const char* name, double ms) {
+        auto row = [](const char* name, double ms, const char* what) {
             ImGui::TableNextRow();
             ImGui::TableSetColumnIndex(0);
             ImGui::TextUnformatted(name);
+            if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s (ms of wall-clock time in the last step)", what);
             ImGui::TableSetColumnIndex(1);
             ImGui::Text("%7.3f ms", ms);
         };
-        row("step total", p.total);
-        row("chemistry", p.chemistry);
-        row("advect", p.advect);
-        row("reinit", p.reinit);
-        row("re-mesh", p.mesh);
-        row("measures", p.measures);
-        row("pieces", p.pieces);
-        row("rigid", p.rigid);
+        row("step total", p.total, "The whole World::step");
+        row("chemistry", p.chemistry, "Acid and heat transport, the Arrhenius reaction (eqs 13-17), mass ledger, acid carried with the surface");
+        row("advect", p.advect, "Speed extension and level-set motion along the normal");
+        row("reinit", p.reinit, "Redistancing of the level set");
+        row("re-mesh", p.mesh, "Marching cubes of the changed bricks");
+        row("measures", p.measures, "Volume, mass, centre of mass and inertia (eqs 3-5)");
+        row("pieces", p.pieces, "Connected components and splitting off pieces (section 4.3)");
+        row("rigid", p.rigid, "Rigid-body dynamics and contacts");
         ImGui::EndTable();
     }
     ImGui::End();
