@@ -174,6 +174,7 @@ std::string validateChemistrySettings(const ChemistrySettings& s) {
 
 void resetChemGrids(const GridShape& shape, const ChemistrySettings& settings, bool withGas,
                     ChemGrids* chem) {
+    ++chem->version;
     chem->acid.reset(shape, 0.0f);
     chem->temperature.reset(shape, settings.ambientTemperature);
     if (withGas) chem->gas.reset(shape, 0.0f);
@@ -239,6 +240,20 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
         s.speedBox.assign(size_t(brickCount), CellBox{});
         s.bricks.clear();
     }
+
+    // Quiet skip (ChemScratch::quiet): nothing to react, diffuse or cool, and nothing has
+    // touched the grids or moved the band since the last call found so.
+    uint64_t activeHash = 1469598103934665603ull;  // FNV-1a over the Active brick indices
+    for (int64_t b = 0; b < brickCount; ++b)
+        if (mask.active(b)) activeHash = (activeHash ^ uint64_t(b)) * 1099511628211ull;
+    if (s.quiet && s.quietVersion == chem->version && s.quietActiveHash == activeHash &&
+        s.quietPhi == ls.phi.data().data()) {
+        s.wetBricks.clear();
+        s.speedBricks.clear();
+        if (ledger) ledger->step = ChemTally{};
+        return result;
+    }
+    s.quiet = false;
 
     // Retire the previous call's bricks (keeps the invariants of brickFlags and reacted), and
     // clear the speed on bricks that left the band.
@@ -585,6 +600,14 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
         result.maxSpeed = std::max(result.maxSpeed, s.partialSpeed[size_t(slot)]);
     }
     stepTally.metalRemovedMass = stepTally.metalRemoved * molarMass;
+    // Quiet when no brick holds acid, gas or heat and nothing reacted: F is 0 everywhere, and the
+    // next call would find the same (unless something writes the grids or the band moves).
+    bool quiet = !result.nonFinite && stepTally.reactingCells == 0;
+    for (int64_t b : s.bricks) quiet &= (flags[size_t(b)] & (kHasAcid | kHasGas | kWarm | kReacted)) == 0;
+    s.quiet = quiet;
+    s.quietVersion = chem->version;
+    s.quietActiveHash = activeHash;
+    s.quietPhi = ls.phi.data().data();
     if (ledger) {
         ledger->step = stepTally;
         accumulateTally(stepTally, &ledger->total);
@@ -638,6 +661,7 @@ double applyBath(const AcidBath& bath, const Transform& pose, const LevelSet& ls
     });
     double moles = 0.0;
     for (double p : partial) moles += p;
+    if (moles > 0.0) ++chem->version;
     moles *= double(h) * h * h;
     if (ledger) ledger->total.acidDeposited += moles;
     return moles;
@@ -647,6 +671,7 @@ double depositAcid(const Vec3& localPoint, float radius, double moles, const Lev
                    ChemGrids* chem, ChemLedger* ledger) {
     CORRODE_ASSERT(chem->acid.shape() == ls.shape(), "acid grid must match the level set");
     if (!(moles > 0.0) || !std::isfinite(localPoint.x + localPoint.y + localPoint.z)) return 0.0;
+    ++chem->version;
     const GridShape& shape = ls.shape();
     const float h = shape.spacing;
     const float r = std::max(radius, kAcidShellCells * h);
@@ -764,6 +789,7 @@ double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* sc
     for (int64_t slot = 0; slot < slots; ++slot) s.carryCount[size_t(slot) + 1] += s.carryCount[size_t(slot)];
     const int64_t moves = s.carryCount[size_t(slots)];
     if (moves == 0) return 0.0;
+    ++chem->version;
     s.moveFrom.resize(size_t(moves));
     s.moveTo.resize(size_t(moves));
     forBricks(s.carryBricks, mask, [&](int64_t slot, int64_t, const Vec3i& lo, const Vec3i& hi) {

@@ -126,6 +126,11 @@ struct ChemGrids {
     ScalarGrid acid;         // [HCl], mol/m^3; non-zero only in the acid film (isAcidShell)
     ScalarGrid temperature;  // K, every cell
     ScalarGrid gas;          // H2, mol/m^3 in the film; optional (empty grid: not tracked)
+    // Bumped by every writer other than stepChemistry (resetChemGrids, depositAcid, applyBath,
+    // the acid carry). Code that writes the grids directly between stepChemistry calls that share
+    // a ChemScratch must bump it too: a quiet solid (no acid, no gas, ambient temperature after a
+    // step) is skipped while the version and its Active bricks stay the same.
+    uint64_t version = 0;
 };
 
 // Resets the grids to `shape`: no acid, ambient temperature, no gas (gas grid only if withGas).
@@ -221,6 +226,13 @@ struct ChemScratch {
     // holding a cell with F > 0 (speedBox bounds those cells; F is 0 elsewhere).
     std::vector<int64_t> wetBricks;
     std::vector<int64_t> speedBricks;
+    // Quiet skip: the last call left no acid, no gas and no warm cell on its Active bricks, and
+    // chem->version, the phi storage and the Active bricks (hashed) are as they were then; the
+    // next call returns at once, with F = 0 and an empty step tally.
+    bool quiet = false;
+    uint64_t quietVersion = 0;
+    uint64_t quietActiveHash = 0;
+    const float* quietPhi = nullptr;
     // carryAcidWithInterface
     std::vector<int64_t> carryBricks;
     std::vector<int64_t> carryCount;   // per carry brick: moves

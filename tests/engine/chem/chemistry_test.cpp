@@ -317,6 +317,41 @@ TEST(AcidBath, TopsUpTheFilmBelowItsLevel) {
     }
 }
 
+// A solid with nothing to do is skipped (ChemScratch::quiet) until a writer bumps the grids'
+// version: a deposit after quiet steps reacts on the very next step, exactly as on fresh scratch.
+TEST(ChemQuiet, QuietSolidWakesOnDeposit) {
+    const int n = 32;
+    const float h = 0.01f;
+    const LevelSet ls = makeSphere(n, h, 10.3f * h);
+    Material mat;
+    const ChemistrySettings set;
+    const ScalarGrid density(ls.shape(), mat.density);
+    const Vec3 top = Vec3(0.5f * n * h) + Vec3(0, 10.3f * h, 0);
+    auto run = [&](int quietSteps, ChemGrids* chem, ChemLedger* ledger) {
+        resetChemGrids(ls.shape(), set, true, chem);
+        ChemScratch scratch;
+        ScalarGrid speed;
+        for (int s = 0; s < quietSteps; ++s)
+            stepChemistry(mat, set, density, ls, 1.0f / 60.0f, chem, &speed, &scratch, ledger);
+        if (quietSteps > 0) EXPECT_TRUE(scratch.quiet);
+        depositAcid(top, 4.0f * h, 0.1, ls, chem, ledger);
+        ChemStepResult r;
+        for (int s = 0; s < 5; ++s)
+            r = stepChemistry(mat, set, density, ls, 1.0f / 60.0f, chem, &speed, &scratch, ledger);
+        EXPECT_FALSE(scratch.quiet);
+        return r.maxSpeed;
+    };
+    ChemGrids a, b;
+    ChemLedger la, lb;
+    const float fa = run(3, &a, &la);
+    const float fb = run(0, &b, &lb);
+    EXPECT_GT(fa, 0.0f);
+    EXPECT_EQ(fa, fb);
+    EXPECT_EQ(la.total.acidConsumed, lb.total.acidConsumed);
+    EXPECT_TRUE(bitwiseEqual(a.acid, b.acid));
+    EXPECT_TRUE(bitwiseEqual(a.temperature, b.temperature));
+}
+
 TEST(ChemThreads, OneAndTwoThreadsIdentical) {
     ThreadGuard guard;
     const int n = 40;
