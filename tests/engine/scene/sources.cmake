@@ -2,4 +2,5 @@ list(APPEND CORRODE_ENGINE_TESTS
   engine/scene/scene_json_test.cpp
   engine/scene/checkpoint_test.cpp
   engine/scene/probe_test.cpp
+  engine/scene/preset_test.cpp
 )

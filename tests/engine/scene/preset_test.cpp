@@ -1,0 +1,80 @@
+// The acid presets do what their descriptions say: the plate pits (paper figure 6). (The wall's
+// hole is checked by a render test, tests/render: light through it.)
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <vector>
+
+#include "scene/scene_build.h"
+#include "scene/scene_json.h"
+#include "scene/scene_registry.h"
+
+namespace corrode {
+namespace {
+
+// World y of the top surface of `body` above (x, z): the first sign change of phi going down from
+// `fromY`, interpolated linearly between samples h / 4 apart.
+float topSurfaceY(const Body& body, float x, float z, float fromY, float toY) {
+    const float step = 0.25f * body.levelSet.spacing();
+    float prevY = fromY;
+    float prev = body.levelSet.phi.sample(body.pose().toLocal(Vec3(x, fromY, z)));
+    for (float y = fromY - step; y >= toY; y -= step) {
+        const float v = body.levelSet.phi.sample(body.pose().toLocal(Vec3(x, y, z)));
+        if (prev > 0.0f && v <= 0.0f) return prevY + (y - prevY) * prev / (prev - v);
+        prev = v;
+        prevY = y;
+    }
+    return toY;
+}
+
+float median(std::vector<float> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+}
+
+// With a large B and little heat diffusion, the reaction runs away where the droplets first heat
+// the film and stays slow elsewhere: pits at the droplets, a barely touched top between. (The
+// pits stay shallow at most sites: the heat is not carried with the receding surface, so the
+// new film cells start at the cooler solid's temperature and the runaway dies out there.)
+TEST(Presets, PlatePitsWhereTheDropletsLand) {
+    std::string path;
+    ASSERT_EQ(resolveScene("plate", &path), "");
+    SceneDef def;
+    SceneLoadOptions load;
+    load.overrides = {"solids[0].resolution=96"};  // the preset's 128 is slower than a test
+    ASSERT_EQ(loadSceneFile(path, load, &def), "");
+    World world;
+    ASSERT_EQ(buildWorld(def, &world), "");
+    const Replay shots = sceneShots(def);
+    ASSERT_GE(shots.shots.size(), 5u);
+    world.playReplay(shots);
+    const int steps = stepsPerFrame(1.0 / def.fps, def.timeStep);
+    const float dt = float((1.0 / def.fps) / steps);
+    for (int f = 0; f < def.frames; ++f)
+        for (int s = 0; s < steps; ++s) world.step(dt);
+    ASSERT_FALSE(world.flags().nonFinite);
+    ASSERT_EQ(world.bodies().size(), 1u);
+    const Body& plate = world.bodies().front();
+    const float top0 = plate.pose().translation.y + 0.03f;  // the box's half height
+    std::vector<float> pits, between;
+    for (const Shot& s : shots.shots) pits.push_back(top0 - topSurfaceY(plate, s.origin.x, s.origin.z, 0.6f, 0.4f));
+    for (float x = -0.5f; x <= 0.5f; x += 0.05f)
+        for (float z = -0.32f; z <= 0.32f; z += 0.05f) {
+            bool far = true;
+            for (const Shot& s : shots.shots) far &= glm::length(glm::vec2(x - s.origin.x, z - s.origin.z)) > 0.1f;
+            if (far) between.push_back(top0 - topSurfaceY(plate, x, z, 0.6f, 0.4f));
+        }
+    ASSERT_GT(between.size(), 20u);
+    const float h = plate.levelSet.spacing();
+    std::printf("pit depth median %.4f m, between median %.4f m (h %.4f m)\n", median(pits), median(between), h);
+    // Measured at 96 cells (h = 1.4 cm): pits 1.4-12 mm deep (median 1.8 mm), the top between
+    // them < 0.05 mm. The bounds leave a factor of about 2 either way.
+    const float deepest = *std::max_element(pits.begin(), pits.end());
+    EXPECT_GT(median(pits), 0.06f * h) << "the droplet sites did not pit";
+    EXPECT_GT(deepest, 0.3f * h) << "no pit ran away";
+    EXPECT_LT(median(between), 0.01f * h) << "the plate corroded all over, not in pits";
+}
+
+}  // namespace
+}  // namespace corrode
