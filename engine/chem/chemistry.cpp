@@ -21,7 +21,8 @@ constexpr float kFloatMax = std::numeric_limits<float>::max();  // |T - ambient|
 
 // Per-brick bits in ChemScratch::brickFlags. Invariant between calls: non-zero only for bricks
 // in ChemScratch::bricks, and ChemScratch::reacted is zero outside bricks flagged kReacted.
-enum : uint8_t { kHasAcid = 1, kWarm = 2, kReacted = 4, kHasGas = 8, kWork = 16 };
+enum : uint8_t { kHasAcid = 1, kWarm = 2, kReacted = 4, kHasGas = 8, kWork = 16, kKept = 0x80 };
+constexpr int kFullScanCalls = 30;  // ChemScratch::keptFlags: a full scan at least this often
 
 struct BrickRange {
     Vec3i lo, hi;
@@ -281,11 +282,26 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
     ScalarGrid& temp = chem->temperature;
     std::vector<uint8_t>& flags = s.brickFlags;
 
-    // 0. Per-brick flags, and repair of non-finite values (flagged, never thrown).
+    // 0. Per-brick flags, and repair of non-finite values (flagged, never thrown). Bricks whose
+    //    flags were kept from the last call and that nothing has written since are not read.
+    if (s.keptFlags.size() != size_t(brickCount)) {
+        s.keptFlags.assign(size_t(brickCount), 0);
+        s.carried.assign(size_t(brickCount), 0);
+        s.keptBricks.clear();
+        s.keptValid = false;
+    }
+    const bool useKept = s.keptValid && s.keptVersion == chem->version &&
+                         s.keptPhi == ls.phi.data().data() && s.keptCalls < kFullScanCalls;
+    s.keptCalls = useKept ? s.keptCalls + 1 : 0;
     float* const acidData = acid.data().data();
     float* const tempData = temp.data().data();
     float* const gasData = withGas ? chem->gas.data().data() : nullptr;
     forBricks(s.bricks, mask, [&](int64_t slot, int64_t b, const Vec3i& lo, const Vec3i& hi) {
+        s.slotRepaired[size_t(slot)] = 0;
+        if (useKept && (s.keptFlags[size_t(b)] & kKept) && !s.carried[size_t(b)]) {
+            flags[size_t(b)] = uint8_t(s.keptFlags[size_t(b)] & (kHasAcid | kWarm | kHasGas));
+            return;
+        }
         bool anyAcid = false, anyWarm = false, anyGas = false, bad = false;
         const int len = hi.x - lo.x;
         for (int k = lo.z; k < hi.z; ++k)
@@ -600,6 +616,15 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
         result.maxSpeed = std::max(result.maxSpeed, s.partialSpeed[size_t(slot)]);
     }
     stepTally.metalRemovedMass = stepTally.metalRemoved * molarMass;
+    // Keep this call's final flags for the next call's scan.
+    for (int64_t b : s.keptBricks) s.keptFlags[size_t(b)] = 0;
+    for (int64_t b : s.bricks)
+        s.keptFlags[size_t(b)] = uint8_t(kKept | (flags[size_t(b)] & (kHasAcid | kWarm | kHasGas)));
+    s.keptBricks = s.bricks;
+    std::fill(s.carried.begin(), s.carried.end(), uint8_t(0));
+    s.keptVersion = chem->version;
+    s.keptPhi = ls.phi.data().data();
+    s.keptValid = !result.nonFinite;
     // Quiet when no brick holds acid, gas or heat and nothing reacted: F is 0 everywhere, and the
     // next call would find the same (unless something writes the grids or the band moves).
     bool quiet = !result.nonFinite && stepTally.reactingCells == 0;
@@ -789,7 +814,12 @@ double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* sc
     for (int64_t slot = 0; slot < slots; ++slot) s.carryCount[size_t(slot) + 1] += s.carryCount[size_t(slot)];
     const int64_t moves = s.carryCount[size_t(slots)];
     if (moves == 0) return 0.0;
+    // The grids change here: the kept flags stay usable if nothing else wrote since the last
+    // stepChemistry, with the bricks written into listed as carried.
+    const bool kept = s.keptValid && s.keptVersion == chem->version && s.carried.size() == size_t(mask.brickCount());
     ++chem->version;
+    if (kept) s.keptVersion = chem->version;
+    else s.keptValid = false;
     s.moveFrom.resize(size_t(moves));
     s.moveTo.resize(size_t(moves));
     forBricks(s.carryBricks, mask, [&](int64_t slot, int64_t, const Vec3i& lo, const Vec3i& hi) {
@@ -816,6 +846,11 @@ double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* sc
         }
         chem->acid[to] += chem->acid[from];
         chem->acid[from] = 0.0f;
+        if (kept) {
+            const int64_t nx = shape.size.x, ny = shape.size.y;
+            const int ti = int(to % nx), tj = int((to / nx) % ny), tk = int(to / (nx * ny));
+            s.carried[size_t(mask.brickIndex(ti / kBrickSize, tj / kBrickSize, tk / kBrickSize))] = 1;
+        }
         if (withGas) {
             chem->gas[to] += chem->gas[from];
             chem->gas[from] = 0.0f;

@@ -233,6 +233,17 @@ struct ChemScratch {
     uint64_t quietVersion = 0;
     uint64_t quietActiveHash = 0;
     const float* quietPhi = nullptr;
+    // Kept flags: the acid / warm / gas bits of each brick at the end of the last call (bit 0x80:
+    // it was Active then). The next call's scan (step 0) reuses them instead of reading the
+    // brick's cells when chem->version is unchanged apart from the acid carry, which lists the
+    // bricks it wrote into (carried); every kFullScanCalls calls it scans everything anyway.
+    std::vector<uint8_t> keptFlags;
+    std::vector<uint8_t> carried;
+    std::vector<int64_t> keptBricks;
+    uint64_t keptVersion = 0;
+    const float* keptPhi = nullptr;
+    bool keptValid = false;
+    int keptCalls = 0;
     // carryAcidWithInterface
     std::vector<int64_t> carryBricks;
     std::vector<int64_t> carryCount;   // per carry brick: moves

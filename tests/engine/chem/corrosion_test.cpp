@@ -370,3 +370,39 @@ TEST(ChemCorrosion, OneAndTwoThreadsIdentical) {
 
 }  // namespace
 }  // namespace corrode
+
+namespace corrode {
+namespace {
+
+// The scan of step 0 reuses the flags of bricks nothing wrote into since the last step
+// (ChemScratch::keptFlags); bumping ChemGrids::version before every step forces the full scan.
+// Both must give bitwise the same run, deposits mid-way and the acid carry included.
+TEST(ChemCorrosion, KeptFlagsGiveTheSameRunAsFullScans) {
+    const int n = 32;
+    const float h = 0.01f;
+    Material mat;
+    ChemistrySettings set;
+    set.heatLossRate = 0.2f;  // heat lingers on bricks the acid has left
+    auto run = [&](bool fullScans) {
+        Solid s = sphereSolid(n, h, 9.4f * h, mat, set);
+        const Vec3 c(0.5f * n * h);
+        depositAcid(c + Vec3(0, 9.4f * h, 0), 4.0f * h, 1.0, s.ls, &s.chem, &s.ledger);
+        for (int i = 0; i < 40; ++i) {
+            if (i == 12) depositAcid(c - Vec3(9.4f * h, 0, 0), 3.0f * h, 0.5, s.ls, &s.chem, &s.ledger);
+            if (fullScans) ++s.chem.version;
+            step(mat, set, &s);
+        }
+        return s;
+    };
+    const Solid a = run(false);
+    const Solid b = run(true);
+    EXPECT_GT(a.ledger.total.metalRemoved, 0.0);
+    EXPECT_TRUE(bitwiseEqual(a.ls.phi, b.ls.phi));
+    EXPECT_TRUE(bitwiseEqual(a.chem.acid, b.chem.acid));
+    EXPECT_TRUE(bitwiseEqual(a.chem.temperature, b.chem.temperature));
+    EXPECT_TRUE(bitwiseEqual(a.chem.gas, b.chem.gas));
+    EXPECT_EQ(a.ledger.total.metalRemoved, b.ledger.total.metalRemoved);
+}
+
+}  // namespace
+}  // namespace corrode
