@@ -41,6 +41,7 @@ double holdBath(const AcidBath& bath, const Transform& pose, const LevelSet& ls,
     const double cellVolume = double(h) * h * h;
     const BrickMask& mask = ls.bricks;
     double added = 0.0;  // summed in brick and cell order: the same on any thread count
+    bool covered = false;
     for (int64_t b = 0; b < mask.brickCount(); ++b) {
         if (!mask.active(b)) continue;
         Vec3i lo, hi;
@@ -50,12 +51,15 @@ double holdBath(const AcidBath& bath, const Transform& pose, const LevelSet& ls,
                 for (int i = lo.x; i < hi.x; ++i) {
                     if (!isAcidShell(ls.phi.at(i, j, k), h)) continue;
                     if (pose.toWorld(shape.cellCenter(i, j, k)).y > bath.level) continue;
+                    covered = true;
                     float& a = chem->acid.at(i, j, k);
+                    if (!bath.stirred && a >= bath.concentration) continue;
                     added += (double(bath.concentration) - double(a)) * cellVolume;
                     a = bath.concentration;
-                    chem->temperature.at(i, j, k) = bath.temperature;
+                    if (bath.stirred) chem->temperature.at(i, j, k) = bath.temperature;
                 }
     }
+    if (covered) ++chem->version;  // stepChemistry must not skip this solid as quiet
     if (ledger) ledger->total.acidFromBath += added;
     return added;
 }

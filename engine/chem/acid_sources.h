@@ -13,6 +13,10 @@
 //    there comes from shots, pours or diffusion along the film). The net moles this adds (or
 //    removes, where a shot left the film stronger than the bath) go to
 //    ChemLedger::total.acidFromBath.
+//    A still bath (stirred = false) only tops the covered film up to its concentration: acid
+//    that shots left stronger stays, and the temperature is left alone, so the reaction heat
+//    stays where it is made. That is the setting for pitting (paper figure 6): with a large
+//    Arrhenius B the reaction runs away where droplets heat the film.
 //  - Pour: a stream of acid from `position` along `direction` (straight, arriving within the
 //    step: the stream's flight is not simulated). During [start, end) it delivers rate * overlap
 //    moles per step, where overlap is the part of the step inside the interval, so a pour
@@ -35,7 +39,8 @@ namespace corrode {
 struct AcidBath {
     float level = 0.0f;              // m, world y of the free surface
     float concentration = 1000.0f;   // mol/m^3 (1 mol/L = 1000), (0, 2e4]
-    float temperature = 293.15f;     // K, [1, 1e4]
+    float temperature = 293.15f;     // K, [1, 1e4]; held only in a stirred bath
+    bool stirred = true;             // false: a still bath (tops up acid, leaves temperature)
 };
 
 struct AcidPour {
@@ -63,7 +68,8 @@ std::string validateAcidSources(const AcidSources& sources);
 double pourMoles(const AcidPour& pour, double t0, double dt);
 
 // Holds the film cells of one solid that lie at or below the bath's level (world y, through
-// `pose`) at the bath's concentration and temperature. Visits only the level set's Active bricks
+// `pose`) at the bath's concentration and temperature (a still bath: raises them to at least the
+// concentration, temperature untouched). Bumps chem->version when it covers any cell. Visits only the level set's Active bricks
 // (the film lies inside the band). Returns the net moles added to the acid grid (negative when
 // covered cells held more than the bath) and adds them to ledger->total.acidFromBath when a
 // ledger is given.

@@ -21,7 +21,8 @@ constexpr float kFloatMax = std::numeric_limits<float>::max();  // |T - ambient|
 
 // Per-brick bits in ChemScratch::brickFlags. Invariant between calls: non-zero only for bricks
 // in ChemScratch::bricks, and ChemScratch::reacted is zero outside bricks flagged kReacted.
-enum : uint8_t { kHasAcid = 1, kWarm = 2, kReacted = 4, kHasGas = 8, kWork = 16 };
+enum : uint8_t { kHasAcid = 1, kWarm = 2, kReacted = 4, kHasGas = 8, kWork = 16, kKept = 0x80 };
+constexpr int kFullScanCalls = 30;  // ChemScratch::keptFlags: a full scan at least this often
 
 struct BrickRange {
     Vec3i lo, hi;
@@ -160,6 +161,7 @@ std::string validateChemistrySettings(const ChemistrySettings& s) {
 
 void resetChemGrids(const GridShape& shape, const ChemistrySettings& settings, bool withGas,
                     ChemGrids* chem) {
+    ++chem->version;
     chem->acid.reset(shape, 0.0f);
     chem->temperature.reset(shape, settings.ambientTemperature);
     if (withGas) chem->gas.reset(shape, 0.0f);
@@ -226,6 +228,20 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
         s.bricks.clear();
     }
 
+    // Quiet skip (ChemScratch::quiet): nothing to react, diffuse or cool, and nothing has
+    // touched the grids or moved the band since the last call found so.
+    uint64_t activeHash = 1469598103934665603ull;  // FNV-1a over the Active brick indices
+    for (int64_t b = 0; b < brickCount; ++b)
+        if (mask.active(b)) activeHash = (activeHash ^ uint64_t(b)) * 1099511628211ull;
+    if (s.quiet && s.quietVersion == chem->version && s.quietActiveHash == activeHash &&
+        s.quietPhi == ls.phi.data().data()) {
+        s.wetBricks.clear();
+        s.speedBricks.clear();
+        if (ledger) ledger->step = ChemTally{};
+        return result;
+    }
+    s.quiet = false;
+
     // Retire the previous call's bricks (keeps the invariants of brickFlags and reacted), and
     // clear the speed on bricks that left the band.
     for (int64_t b : s.bricks) {
@@ -252,11 +268,26 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
     ScalarGrid& temp = chem->temperature;
     std::vector<uint8_t>& flags = s.brickFlags;
 
-    // 0. Per-brick flags, and repair of non-finite values (flagged, never thrown).
+    // 0. Per-brick flags, and repair of non-finite values (flagged, never thrown). Bricks whose
+    //    flags were kept from the last call and that nothing has written since are not read.
+    if (s.keptFlags.size() != size_t(brickCount)) {
+        s.keptFlags.assign(size_t(brickCount), 0);
+        s.carried.assign(size_t(brickCount), 0);
+        s.keptBricks.clear();
+        s.keptValid = false;
+    }
+    const bool useKept = s.keptValid && s.keptVersion == chem->version &&
+                         s.keptPhi == ls.phi.data().data() && s.keptCalls < kFullScanCalls;
+    s.keptCalls = useKept ? s.keptCalls + 1 : 0;
     float* const acidData = acid.data().data();
     float* const tempData = temp.data().data();
     float* const gasData = withGas ? chem->gas.data().data() : nullptr;
     forBricks(s.bricks, mask, [&](int64_t slot, int64_t b, const Vec3i& lo, const Vec3i& hi) {
+        s.slotRepaired[size_t(slot)] = 0;
+        if (useKept && (s.keptFlags[size_t(b)] & kKept) && !s.carried[size_t(b)]) {
+            flags[size_t(b)] = uint8_t(s.keptFlags[size_t(b)] & (kHasAcid | kWarm | kHasGas));
+            return;
+        }
         bool anyAcid = false, anyWarm = false, anyGas = false, bad = false;
         const int len = hi.x - lo.x;
         for (int k = lo.z; k < hi.z; ++k)
@@ -571,6 +602,23 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
         result.maxSpeed = std::max(result.maxSpeed, s.partialSpeed[size_t(slot)]);
     }
     stepTally.metalRemovedMass = stepTally.metalRemoved * molarMass;
+    // Keep this call's final flags for the next call's scan.
+    for (int64_t b : s.keptBricks) s.keptFlags[size_t(b)] = 0;
+    for (int64_t b : s.bricks)
+        s.keptFlags[size_t(b)] = uint8_t(kKept | (flags[size_t(b)] & (kHasAcid | kWarm | kHasGas)));
+    s.keptBricks = s.bricks;
+    std::fill(s.carried.begin(), s.carried.end(), uint8_t(0));
+    s.keptVersion = chem->version;
+    s.keptPhi = ls.phi.data().data();
+    s.keptValid = !result.nonFinite;
+    // Quiet when no brick holds acid, gas or heat and nothing reacted: F is 0 everywhere, and the
+    // next call would find the same (unless something writes the grids or the band moves).
+    bool quiet = !result.nonFinite && stepTally.reactingCells == 0;
+    for (int64_t b : s.bricks) quiet &= (flags[size_t(b)] & (kHasAcid | kHasGas | kWarm | kReacted)) == 0;
+    s.quiet = quiet;
+    s.quietVersion = chem->version;
+    s.quietActiveHash = activeHash;
+    s.quietPhi = ls.phi.data().data();
     if (ledger) {
         ledger->step = stepTally;
         accumulateTally(stepTally, &ledger->total);
@@ -579,10 +627,12 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
     return result;
 }
 
+
 double depositAcid(const Vec3& localPoint, float radius, double moles, const LevelSet& ls,
                    ChemGrids* chem, ChemLedger* ledger) {
     CORRODE_ASSERT(chem->acid.shape() == ls.shape(), "acid grid must match the level set");
     if (!(moles > 0.0) || !std::isfinite(localPoint.x + localPoint.y + localPoint.z)) return 0.0;
+    ++chem->version;
     const GridShape& shape = ls.shape();
     const float h = shape.spacing;
     const float r = std::max(radius, kAcidShellCells * h);
@@ -700,6 +750,12 @@ double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* sc
     for (int64_t slot = 0; slot < slots; ++slot) s.carryCount[size_t(slot) + 1] += s.carryCount[size_t(slot)];
     const int64_t moves = s.carryCount[size_t(slots)];
     if (moves == 0) return 0.0;
+    // The grids change here: the kept flags stay usable if nothing else wrote since the last
+    // stepChemistry, with the bricks written into listed as carried.
+    const bool kept = s.keptValid && s.keptVersion == chem->version && s.carried.size() == size_t(mask.brickCount());
+    ++chem->version;
+    if (kept) s.keptVersion = chem->version;
+    else s.keptValid = false;
     s.moveFrom.resize(size_t(moves));
     s.moveTo.resize(size_t(moves));
     forBricks(s.carryBricks, mask, [&](int64_t slot, int64_t, const Vec3i& lo, const Vec3i& hi) {
@@ -726,6 +782,11 @@ double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* sc
         }
         chem->acid[to] += chem->acid[from];
         chem->acid[from] = 0.0f;
+        if (kept) {
+            const int64_t nx = shape.size.x, ny = shape.size.y;
+            const int ti = int(to % nx), tj = int((to / nx) % ny), tk = int(to / (nx * ny));
+            s.carried[size_t(mask.brickIndex(ti / kBrickSize, tj / kBrickSize, tk / kBrickSize))] = 1;
+        }
         if (withGas) {
             chem->gas[to] += chem->gas[from];
             chem->gas[from] = 0.0f;

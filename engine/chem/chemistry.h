@@ -125,6 +125,11 @@ struct ChemGrids {
     ScalarGrid acid;         // [HCl], mol/m^3; non-zero only in the acid film (isAcidShell)
     ScalarGrid temperature;  // K, every cell
     ScalarGrid gas;          // H2, mol/m^3 in the film; optional (empty grid: not tracked)
+    // Bumped by every writer other than stepChemistry (resetChemGrids, depositAcid, holdBath
+    // in chem/acid_sources.h, the acid carry). Code that writes the grids directly between stepChemistry calls that share
+    // a ChemScratch must bump it too: a quiet solid (no acid, no gas, ambient temperature after a
+    // step) is skipped while the version and its Active bricks stay the same.
+    uint64_t version = 0;
 };
 
 // Resets the grids to `shape`: no acid, ambient temperature, no gas (gas grid only if withGas).
@@ -222,6 +227,24 @@ struct ChemScratch {
     // holding a cell with F > 0 (speedBox bounds those cells; F is 0 elsewhere).
     std::vector<int64_t> wetBricks;
     std::vector<int64_t> speedBricks;
+    // Quiet skip: the last call left no acid, no gas and no warm cell on its Active bricks, and
+    // chem->version, the phi storage and the Active bricks (hashed) are as they were then; the
+    // next call returns at once, with F = 0 and an empty step tally.
+    bool quiet = false;
+    uint64_t quietVersion = 0;
+    uint64_t quietActiveHash = 0;
+    const float* quietPhi = nullptr;
+    // Kept flags: the acid / warm / gas bits of each brick at the end of the last call (bit 0x80:
+    // it was Active then). The next call's scan (step 0) reuses them instead of reading the
+    // brick's cells when chem->version is unchanged apart from the acid carry, which lists the
+    // bricks it wrote into (carried); every kFullScanCalls calls it scans everything anyway.
+    std::vector<uint8_t> keptFlags;
+    std::vector<uint8_t> carried;
+    std::vector<int64_t> keptBricks;
+    uint64_t keptVersion = 0;
+    const float* keptPhi = nullptr;
+    bool keptValid = false;
+    int keptCalls = 0;
     // carryAcidWithInterface
     std::vector<int64_t> carryBricks;
     std::vector<int64_t> carryCount;   // per carry brick: moves

@@ -62,6 +62,7 @@ AcidSources sceneAcidSources(const SceneDef& scene) {
             b.level = a.level;
             b.concentration = a.concentration;
             b.temperature = a.temperature;
+            b.stirred = a.stirred;
             out.baths.push_back(b);
         } else if (a.kind == AcidSourceKind::Pour) {
             AcidPour p;

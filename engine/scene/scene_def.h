@@ -48,6 +48,8 @@ struct AcidSourceDef {
     float temperature = 293.15f;      // K, [1, 1e4]; temperature of the acid
     // Bath
     float level = 0.0f;               // m, world y of the bath's free surface
+    bool stirred = true;              // held at concentration and temperature (true), or
+                                      // still: only tops the film up to concentration (false)
     // Pour and shot
     Vec3 position{0.0f};              // m, world
     Vec3 direction{0.0f, -1.0f, 0.0f};  // pour: unit, world (normalised on load)

@@ -664,11 +664,12 @@ void parseAcid(Ctx* c, const json& j, const std::string& path, AcidSourceDef* a)
     const Range temp{1, 1e4, "K"};
     const Range pos{-kMaxCoordinate, kMaxCoordinate, "m"};
     if (type == "bath") {
-        Obj o(c, j, path, {"type", "level", "concentration", "temperature"});
+        Obj o(c, j, path, {"type", "level", "concentration", "temperature", "stirred"});
         a->kind = AcidSourceKind::Bath;
         o.number("level", &a->level, pos);
         o.number("concentration", &a->concentration, conc);
         o.number("temperature", &a->temperature, temp);
+        o.boolean("stirred", &a->stirred);
     } else if (type == "pour") {
         Obj o(c, j, path, {"type", "position", "direction", "radius", "rate", "concentration", "temperature", "start", "end"});
         a->kind = AcidSourceKind::Pour;
