@@ -77,11 +77,20 @@ private:
         for (auto& t : mThreads) t.join();
         mThreads.clear();
     }
+    // Claims chunks in shrinking batches (guided scheduling): a batch is 1 / (2 * threads) of
+    // what is left, so each thread touches the shared counter a few times per job instead of
+    // once per chunk (on a virtual machine a cache line moving between cores costs far more
+    // than a small chunk's work). Which thread runs a chunk still never changes its result.
     void drain() {
+        const int64_t threads = static_cast<int64_t>(mThreads.size()) + 1;
+        int64_t c = mNext.load(std::memory_order_relaxed);
         for (;;) {
-            const int64_t c = mNext.fetch_add(1, std::memory_order_relaxed);
             if (c >= mChunks) break;
-            (*mBody)(c);
+            const int64_t batch = std::max<int64_t>(1, (mChunks - c) / (2 * threads));
+            if (!mNext.compare_exchange_weak(c, c + batch, std::memory_order_relaxed)) continue;
+            const int64_t end = std::min(c + batch, mChunks);
+            for (int64_t i = c; i < end; ++i) (*mBody)(i);
+            c = mNext.load(std::memory_order_relaxed);
         }
     }
     // Waits until the generation differs from `seen`: spins for kSpin, then sleeps.
@@ -111,12 +120,15 @@ private:
     std::vector<std::thread> mThreads;
     std::mutex mRunMutex, mMutex;
     std::condition_variable mWake;
+    // The job (written by the caller before it bumps the generation, read by the workers after)
+    // and the counters each side spins on or claims from sit on cache lines of their own, so a
+    // spinning thread is not disturbed by writes to its neighbours.
+    alignas(64) std::atomic<uint64_t> mGeneration{0};
     const std::function<void(int64_t)>* mBody = nullptr;
     int64_t mChunks = 0;
-    std::atomic<int64_t> mNext{0};
-    std::atomic<int> mPending{0};
-    std::atomic<int> mSleepers{0};
-    std::atomic<uint64_t> mGeneration{0};
+    alignas(64) std::atomic<int64_t> mNext{0};
+    alignas(64) std::atomic<int> mPending{0};
+    alignas(64) std::atomic<int> mSleepers{0};
     std::atomic<bool> mQuit{false};
 };
 
