@@ -329,6 +329,8 @@ WorldTotals World::totals() const {
     t.acidSpilled = mAcidSpilled;
     t.acidConsumed = all.acidConsumed;
     t.metalRemoved = all.metalRemovedMass;
+    t.geometryRemoved = all.geometryMassRemoved;
+    t.massDebt = all.metalRemovedMass - all.geometryMassRemoved;
     t.heat = all.heatReleased;
     return t;
 }

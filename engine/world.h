@@ -114,6 +114,12 @@ struct WorldTotals {
     double acidSpilled = 0;    // mol HCl of pours that found no solid (or no film) to land on
     double acidConsumed = 0;   // mol HCl, since the start (eq 16)
     double metalRemoved = 0;   // kg of metal dissolved by the reaction (eq 15)
+    double geometryRemoved = 0;  // kg the surfaces' motion took off the solids' grids; the
+                                 // ledger: solidMass + dissolvedMass + geometryRemoved = the
+                                 // initial mass
+    double massDebt = 0;       // kg reacted but not (yet) taken off the grids: metalRemoved -
+                               // geometryRemoved (grows where the acid outruns the surface's
+                               // sub-step cap, ChemLedger::massDebt)
     double heat = 0;           // J released by the reaction since the start (eq 17)
 };
 

@@ -77,6 +77,8 @@ std::string frameStatsLine(const World& world, const FrameRecord& r) {
     totals["acid_in_flight"] = num(t.acidInFlight);
     totals["acid_consumed"] = num(t.acidConsumed);
     totals["metal_removed"] = num(t.metalRemoved);
+    totals["geometry_removed"] = num(t.geometryRemoved);
+    totals["mass_debt"] = num(t.massDebt);
     totals["heat"] = num(t.heat);
     totals["dissolved_mass"] = num(t.dissolvedMass);
     totals["dissolved_acid"] = num(t.dissolvedAcid);

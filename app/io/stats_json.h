@@ -10,7 +10,10 @@
 //                    velocity (m/s, of the COM), angular_velocity (rad/s, world)
 //   totals           solid_volume (m^3), solid_mass (kg), acid (mol HCl on the solids),
 //                    acid_in_flight (mol, in acid balls), acid_consumed (mol, since the start),
-//                    metal_removed (kg, by the reaction), heat (J released), dissolved_mass (kg,
+//                    metal_removed (kg, by the reaction), geometry_removed (kg the surfaces'
+//                    motion took off the grids: solid_mass + dissolved_mass + geometry_removed
+//                    is the initial mass), mass_debt (kg reacted, not yet taken off the grids:
+//                    metal_removed - geometry_removed), heat (J released), dissolved_mass (kg,
 //                    pieces too small to keep), dissolved_acid (mol that went with them),
 //                    acid_deposited (mol landed from balls and pours, since the start),
 //                    acid_from_baths (mol, net, baths added to the film), acid_poured (mol

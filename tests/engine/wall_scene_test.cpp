@@ -1,0 +1,64 @@
+// The wall burnt through by the player (paper figure 7, issues 4 and 6), the bundled scene as
+// `corrode run` runs it: the line of strong shots cuts the wall's top corner loose, the corner
+// falls out as a body of its own and comes to rest on the ground; the static wall stays where it
+// is, and the mass is accounted for throughout.
+#include <gtest/gtest.h>
+
+#include "scene/scene_build.h"
+#include "scene/scene_json.h"
+#include "scene/scene_registry.h"
+#include "world.h"
+
+namespace corrode {
+namespace {
+
+TEST(WallScene, CornerCutLooseFallsOutAndComesToRest) {
+    std::string path;
+    ASSERT_EQ(resolveScene("wall", &path), "");
+    SceneDef def;
+    ASSERT_EQ(loadSceneFile(path, {}, &def), "");
+    World world;
+    ASSERT_EQ(buildWorld(def, &world), "");
+    world.playReplay(sceneShots(def));
+    ASSERT_EQ(world.bodies().size(), 1u);
+    ASSERT_FALSE(world.bodies()[0].dynamic());
+    const Vec3 wallAt = world.bodies()[0].rigid.pose.translation;
+    const double mass0 = world.totals().solidMass;
+
+    const double frameDt = 1.0 / def.fps;
+    const int steps = stepsPerFrame(frameDt, def.timeStep);
+    const float dt = float(frameDt / steps);
+    int cutFrame = -1;
+    float startY = 0.0f;
+    const Body* chunk = nullptr;
+    for (int frame = 1; frame <= 120; ++frame) {
+        for (int s = 0; s < steps; ++s) world.step(dt);
+        ASSERT_FALSE(world.flags().nonFinite) << "frame " << frame;
+        chunk = nullptr;
+        for (const Body& b : world.bodies())
+            if (b.dynamic()) chunk = &b;
+        if (chunk && cutFrame < 0) {
+            cutFrame = frame;
+            startY = chunk->rigid.worldCom().y;
+        }
+    }
+    ASSERT_GT(cutFrame, 0) << "the corner never came loose";
+    ASSERT_NE(chunk, nullptr) << "the corner dissolved";
+    EXPECT_EQ(world.bodies().size(), 2u);
+    // Cut above 0.7 m (the corner's lower end), now lying on the ground (y = 0): fell out.
+    EXPECT_GT(startY, 0.7f);
+    EXPECT_LT(chunk->rigid.worldCom().y, 0.15f);
+    EXPECT_GT(chunk->mass.mass, 1.0) << "kg: a chunk, not a sliver";
+    EXPECT_LT(glm::length(chunk->rigid.linearVelocity), 0.05f) << "at rest";
+    EXPECT_EQ(world.bodies()[0].rigid.pose.translation, wallAt);
+    // Mass: what the surfaces' motion took off the grids, and what dissolved, is what the solids
+    // lost. The 100 mol shots react faster than the surface may move in a step (the sub-step
+    // cap), so part of the reacted metal is still owed to the geometry (the mass debt).
+    const WorldTotals t = world.totals();
+    EXPECT_NEAR(t.solidMass + t.dissolvedMass + t.geometryRemoved, mass0, 2e-3 * mass0);
+    EXPECT_NEAR(t.massDebt, t.metalRemoved - t.geometryRemoved, 1e-9);
+    EXPECT_LT(t.massDebt, 0.25 * t.metalRemoved);
+}
+
+}  // namespace
+}  // namespace corrode
