@@ -80,9 +80,68 @@ void World::remesh(Body* body) {
     body->mesher.update(&body->levelSet);
     if (body->mesher.remeshedBrickCount() == 0 && body->meshVersion > 0) return;
     ++body->meshVersion;
-    // Contact points: the surface thinned to about one per cell.
-    decimateSurfacePoints(body->mesh().positions, body->levelSet.spacing(), &body->contactPoints);
+    // Contact points are thinned from the mesh when a contact may need them (stepRigid).
+    body->contactPointsStale = true;
     computeBounds(body->mesh().positions, &body->localMin, &body->localMax);
+}
+
+namespace {
+
+// World-space box around a body's surface bounds (the 8 corners through its pose).
+void worldBounds(const Body& b, Vec3* lo, Vec3* hi) {
+    *lo = Vec3(1e30f);
+    *hi = Vec3(-1e30f);
+    for (int c = 0; c < 8; ++c) {
+        const Vec3 p((c & 1) ? b.localMax.x : b.localMin.x, (c & 2) ? b.localMax.y : b.localMin.y,
+                     (c & 4) ? b.localMax.z : b.localMin.z);
+        const Vec3 w = b.pose().toWorld(p);
+        *lo = glm::min(*lo, w);
+        *hi = glm::max(*hi, w);
+    }
+}
+
+}  // namespace
+
+void World::refreshContactPoints(float dt) {
+    // Points on a body's surface are tested against the other body's SDF (and a dynamic body's
+    // against the ground), so only pairs with a dynamic body ever use them. A dynamic body always
+    // may (the ground); a static one only while a dynamic body's box comes within a few cells of
+    // its own. Thinning is a sort of every mesh vertex, a large part of a re-mesh, and a static
+    // wall being corroded needs none of it.
+    bool anyDynamic = false;
+    for (size_t i = 0; i < mBodies.size(); ++i) {
+        Body& b = mBodies[i];
+        anyDynamic |= b.dynamic();
+        if (b.dynamic() && b.contactPointsStale) {
+            decimateSurfacePoints(b.mesh().positions, b.levelSet.spacing(), &b.contactPoints);
+            b.contactPointsStale = false;
+        }
+    }
+    if (!anyDynamic) return;
+    for (size_t i = 0; i < mBodies.size(); ++i) {
+        Body& b = mBodies[i];
+        if (b.dynamic() || !b.contactPointsStale) continue;
+        Vec3 lo, hi;
+        worldBounds(b, &lo, &hi);
+        bool near = false;
+        for (size_t j = 0; j < mBodies.size() && !near; ++j) {
+            const Body& d = mBodies[j];
+            if (!d.dynamic()) continue;
+            Vec3 dlo, dhi;
+            worldBounds(d, &dlo, &dhi);
+            // How far the dynamic body's surface may travel this step, plus the speculative gap
+            // and a few cells of either grid.
+            const float reach = dt * (glm::length(d.rigid.linearVelocity) +
+                                      glm::length(d.rigid.angularVelocity) * glm::length(dhi - dlo));
+            const float margin = settings.rigid.speculativeDistance + reach +
+                                 4.0f * std::max(b.levelSet.spacing(), d.levelSet.spacing());
+            near = glm::all(glm::lessThanEqual(lo - margin, dhi)) &&
+                   glm::all(glm::lessThanEqual(dlo, hi + margin));
+        }
+        if (!near) continue;
+        decimateSurfacePoints(b.mesh().positions, b.levelSet.spacing(), &b.contactPoints);
+        b.contactPointsStale = false;
+    }
 }
 
 void World::updateMassProperties(Body* body) {
@@ -287,6 +346,7 @@ void World::removeDissolvedBodies() {
 }
 
 void World::stepRigid(float dt) {
+    refreshContactPoints(dt);
     mRigidScratch.resize(mBodies.size());
     mShapeScratch.resize(mBodies.size());
     for (size_t i = 0; i < mBodies.size(); ++i) {

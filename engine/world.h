@@ -71,7 +71,9 @@ struct Body {
 
     BrickMesher mesher;          // marching cubes of the changed bricks
     uint64_t meshVersion = 0;    // bumped whenever mesh() changes
-    std::vector<Vec3> contactPoints;  // thinned surface points (local) for SDF contacts
+    std::vector<Vec3> contactPoints;  // thinned surface points (local) for SDF contacts; rebuilt
+                                      // from the mesh only when a contact may need them
+    bool contactPointsStale = true;   // the mesh changed since contactPoints were thinned
     Vec3 localMin{0.0f}, localMax{0.0f};  // bounds of the surface (local)
 
     const TriMesh& mesh() const { return mesher.mesh(); }
@@ -210,6 +212,7 @@ private:
     void dissolve(const Body& body);  // adds its mass and acid to the dissolved totals
     void removeDissolvedBodies();     // those marked in mRemoved
     void stepRigid(float dt);
+    void refreshContactPoints(float dt);  // thins the stale ones a contact may need this step
     void stepProjectiles(float dt);
     void applyAcidSources(float dt);
 
