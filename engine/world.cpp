@@ -77,6 +77,11 @@ Body* World::findBody(BodyId id) {
 }
 
 void World::remesh(Body* body) {
+    // The bricks whose phi changed are Dirty until the mesher has seen them: the mass sums of
+    // exactly those are redone (step 5).
+    const BrickMask& mask = body->levelSet.bricks;
+    for (int64_t b = 0; b < mask.brickCount(); ++b)
+        if (mask.dirty(b)) body->massDirty.push_back(b);
     body->mesher.update(&body->levelSet);
     if (body->mesher.remeshedBrickCount() == 0 && body->meshVersion > 0) return;
     ++body->meshVersion;
@@ -145,8 +150,17 @@ void World::refreshContactPoints(float dt) {
 }
 
 void World::updateMassProperties(Body* body) {
-    body->mass = computeMassProperties(body->levelSet, body->density, settings.volumeMethod);
+    body->mass = updateMassPropertiesOf(*body);
     setRigidMass(body);
+}
+
+MassProperties World::updateMassPropertiesOf(Body& body) {
+    // Every brick when the cache is new or the body was edited from outside (massDirty cannot
+    // know what changed), else the bricks collected since the last sum.
+    const MassProperties m = corrode::updateMassProperties(
+        body.levelSet, body.density, settings.volumeMethod, &body.massDirty, &body.massCache);
+    body.massDirty.clear();
+    return m;
 }
 
 void World::setRigidMass(Body* body) {
@@ -192,7 +206,10 @@ void World::step(float dt) {
     mShapeChanged.assign(mBodies.size(), 0);
     for (BodyId id : mEdited)
         for (size_t i = 0; i < mBodies.size(); ++i)
-            if (mBodies[i].id == id) mShapeChanged[i] = 1;
+            if (mBodies[i].id == id) {
+                mShapeChanged[i] = 1;
+                mBodies[i].massCache.valid = false;  // edited from outside: sum every brick
+            }
     mEdited.clear();
 
     // 0. Acid balls fly; those that land hand their acid to the body they hit (section 6).
@@ -227,7 +244,7 @@ void World::step(float dt) {
         for (size_t i = 0; i < mBodies.size(); ++i)
             if (mShapeChanged[i]) {
                 Body& b = mBodies[i];
-                b.mass = computeMassProperties(b.levelSet, b.density, settings.volumeMethod);
+                b.mass = updateMassPropertiesOf(b);
                 if (b.dynamic() && (b.mass.volume < settings.minPieceVolume || !(b.mass.mass > 0.0))) {
                     dissolve(b);
                     accumulateTally(b.ledger.total, &mRetiredLedger.total);
@@ -292,7 +309,7 @@ void World::separate(size_t index) {
         piece.chem.acid = std::move(pieces[p].fields[0]);
         piece.chem.temperature = std::move(pieces[p].fields[1]);
         if (pieces[p].fields.size() > 2) piece.chem.gas = std::move(pieces[p].fields[2]);
-        piece.mass = computeMassProperties(piece.levelSet, piece.density, settings.volumeMethod);
+        piece.mass = updateMassPropertiesOf(piece);
         // Small pieces dissolve; the largest too if it would move (a static body stays, however
         // little is left of it).
         const bool small = piece.mass.volume < settings.minPieceVolume || !(piece.mass.mass > 0.0);

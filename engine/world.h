@@ -68,6 +68,9 @@ struct Body {
 
     RigidBody rigid;             // pose, velocities, mass properties
     MassProperties mass;         // from the grids (eqs 3-5), local frame
+    MassCache massCache;         // per-brick sums behind `mass` (derived, never saved)
+    std::vector<int64_t> massDirty;  // bricks changed since `mass` was summed (from the mesher's
+                                     // Dirty flags, collected before each re-mesh)
 
     BrickMesher mesher;          // marching cubes of the changed bricks
     uint64_t meshVersion = 0;    // bumped whenever mesh() changes
@@ -207,6 +210,7 @@ public:
 private:
     void remesh(Body* body);
     void updateMassProperties(Body* body);
+    MassProperties updateMassPropertiesOf(Body& body);  // from its cache and massDirty
     void setRigidMass(Body* body);  // rigid mass, centre and inertia from body->mass
     void separate(size_t index);
     void dissolve(const Body& body);  // adds its mass and acid to the dissolved totals

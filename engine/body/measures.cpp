@@ -6,89 +6,79 @@
 namespace corrode {
 namespace {
 
-// Per-slice sums, relative to a reference point (the grid centre) to keep the second moments
-// well conditioned; combined in slice order.
-struct Moments {
-    double weight = 0.0;  // sum of w (cells)
-    double mass = 0.0;    // sum of w rho
-    double mx = 0.0, my = 0.0, mz = 0.0;                             // sum of w rho r
-    double sxx = 0.0, syy = 0.0, szz = 0.0, sxy = 0.0, sxz = 0.0, syz = 0.0;  // sum w rho r r^T
-    int64_t inside = 0;
-
-    Moments operator+(const Moments& o) const {
-        Moments r;
-        r.weight = weight + o.weight;
-        r.mass = mass + o.mass;
-        r.mx = mx + o.mx;
-        r.my = my + o.my;
-        r.mz = mz + o.mz;
-        r.sxx = sxx + o.sxx;
-        r.syy = syy + o.syy;
-        r.szz = szz + o.szz;
-        r.sxy = sxy + o.sxy;
-        r.sxz = sxz + o.sxz;
-        r.syz = syz + o.syz;
-        r.inside = inside + o.inside;
-        return r;
-    }
-};
-
 template <bool kWithDensity>
-Moments accumulate(const LevelSet& ls, const ScalarGrid* density, VolumeMethod method,
-                   const Vec3d& ref) {
+MassMoments brickMoments(const LevelSet& ls, const ScalarGrid* density, VolumeMethod method,
+                         const Vec3d& ref, int64_t brick) {
     const GridShape& s = ls.shape();
     const double h = s.spacing;
     const float hf = s.spacing;
     const float eps = kOccupancyWidthCells * hf;
     const bool subCell = method == VolumeMethod::SubCell;
-    return parallelReduce<Moments>(
-        0, s.size.z, 1, Moments{},
-        [&](int64_t k0, int64_t k1) {
-            Moments acc;
-            for (int k = int(k0); k < int(k1); ++k) {
-                const double z = double(s.origin.z) + (k + 0.5) * h - ref.z;
-                for (int j = 0; j < s.size.y; ++j) {
-                    const double y = double(s.origin.y) + (j + 0.5) * h - ref.y;
-                    const int64_t row = ls.phi.index(0, j, k);
-                    // Row sums of w, w rho, w rho x, w rho x^2; y and z are constant along the
-                    // row, so the other moments follow from these.
-                    double sw = 0.0, s0 = 0.0, s1 = 0.0, s2 = 0.0;
-                    for (int i = 0; i < s.size.x; ++i) {
-                        const float phi = ls.phi[row + i];
-                        if (phi < 0.0f) ++acc.inside;
-                        // Eq 3's set D: phi < 0 (cell count), or weighted by occupancy.
-                        float w;
-                        if (subCell) {
-                            if (phi >= eps) continue;
-                            w = phi <= -eps ? 1.0f : cellOccupancy(phi, hf);
-                        } else {
-                            if (phi >= 0.0f) continue;
-                            w = 1.0f;
-                        }
-                        sw += w;
-                        if (!kWithDensity) continue;
-                        const double m = double(w) * double((*density)[row + i]);
-                        const double x = double(s.origin.x) + (i + 0.5) * h - ref.x;
-                        s0 += m;
-                        s1 += m * x;
-                        s2 += m * x * x;
-                    }
-                    acc.weight += sw;
-                    acc.mass += s0;
-                    acc.mx += s1;
-                    acc.my += y * s0;
-                    acc.mz += z * s0;
-                    acc.sxx += s2;
-                    acc.syy += y * y * s0;
-                    acc.szz += z * z * s0;
-                    acc.sxy += y * s1;
-                    acc.sxz += z * s1;
-                    acc.syz += y * z * s0;
+    Vec3i lo, hi;
+    ls.bricks.cellRange(brick, &lo, &hi);
+    MassMoments acc;
+    for (int k = lo.z; k < hi.z; ++k) {
+        const double z = double(s.origin.z) + (k + 0.5) * h - ref.z;
+        for (int j = lo.y; j < hi.y; ++j) {
+            const double y = double(s.origin.y) + (j + 0.5) * h - ref.y;
+            const int64_t row = ls.phi.index(0, j, k);
+            // Row sums of w, w rho, w rho x, w rho x^2; y and z are constant along the row, so
+            // the other moments follow from these.
+            double sw = 0.0, s0 = 0.0, s1 = 0.0, s2 = 0.0;
+            for (int i = lo.x; i < hi.x; ++i) {
+                const float phi = ls.phi[row + i];
+                if (phi < 0.0f) ++acc.inside;
+                // Eq 3's set D: phi < 0 (cell count), or weighted by occupancy.
+                float w;
+                if (subCell) {
+                    if (phi >= eps) continue;
+                    w = phi <= -eps ? 1.0f : cellOccupancy(phi, hf);
+                } else {
+                    if (phi >= 0.0f) continue;
+                    w = 1.0f;
                 }
+                sw += w;
+                if (!kWithDensity) continue;
+                const double m = double(w) * double((*density)[row + i]);
+                const double x = double(s.origin.x) + (i + 0.5) * h - ref.x;
+                s0 += m;
+                s1 += m * x;
+                s2 += m * x * x;
             }
-            return acc;
-        },
-        [](const Moments& a, const Moments& b) { return a + b; });
+            acc.weight += sw;
+            acc.mass += s0;
+            acc.mx += s1;
+            acc.my += y * s0;
+            acc.mz += z * s0;
+            acc.sxx += s2;
+            acc.syy += y * y * s0;
+            acc.szz += z * z * s0;
+            acc.sxy += y * s1;
+            acc.sxz += z * s1;
+            acc.syz += y * z * s0;
+        }
+    }
+    return acc;
+}
+
+// Recomputes the listed bricks' moments (all of them when `bricks` is null) into cache->bricks.
+template <bool kWithDensity>
+void refreshBricks(const LevelSet& ls, const ScalarGrid* density, VolumeMethod method,
+                   const Vec3d& ref, const std::vector<int64_t>* bricks, MassCache* cache) {
+    const int64_t count = bricks ? int64_t(bricks->size()) : ls.bricks.brickCount();
+    parallelFor(0, count, 16, [&](int64_t b0, int64_t b1) {
+        for (int64_t q = b0; q < b1; ++q) {
+            const int64_t b = bricks ? (*bricks)[size_t(q)] : q;
+            cache->bricks[size_t(b)] = brickMoments<kWithDensity>(ls, density, method, ref, b);
+        }
+    });
+}
+
+// Sum of the cached bricks, in brick order (the same on any thread count).
+MassMoments sumBricks(const MassCache& cache) {
+    MassMoments m;
+    for (const MassMoments& b : cache.bricks) m += b;
+    return m;
 }
 
 Vec3d gridCenter(const GridShape& s) { return Vec3d(s.origin) + 0.5 * Vec3d(s.extent()); }
@@ -97,18 +87,37 @@ Vec3d gridCenter(const GridShape& s) { return Vec3d(s.origin) + 0.5 * Vec3d(s.ex
 
 double computeVolume(const LevelSet& levelSet, VolumeMethod method) {
     const double h = levelSet.spacing();
-    const Moments m = accumulate<false>(levelSet, nullptr, method, gridCenter(levelSet.shape()));
-    return m.weight * h * h * h;  // dV * #D (or sum of occupancies)
+    MassCache cache;
+    cache.bricks.assign(size_t(levelSet.bricks.brickCount()), MassMoments{});
+    refreshBricks<false>(levelSet, nullptr, method, gridCenter(levelSet.shape()), nullptr, &cache);
+    return sumBricks(cache).weight * h * h * h;  // dV * #D (or sum of occupancies)
 }
 
 MassProperties computeMassProperties(const LevelSet& levelSet, const ScalarGrid& density,
                                      VolumeMethod method) {
+    MassCache cache;
+    return updateMassProperties(levelSet, density, method, nullptr, &cache);
+}
+
+MassProperties updateMassProperties(const LevelSet& levelSet, const ScalarGrid& density,
+                                    VolumeMethod method, const std::vector<int64_t>* changed,
+                                    MassCache* cache) {
     CORRODE_ASSERT(density.shape() == levelSet.shape(), "density must share the level set's grid");
     const GridShape& s = levelSet.shape();
     const double h = s.spacing;
     const double dv = h * h * h;
     const Vec3d ref = gridCenter(s);
-    const Moments m = accumulate<true>(levelSet, &density, method, ref);
+    const bool reuse = cache->valid && cache->shape == s && cache->method == method &&
+                       cache->bricks.size() == size_t(levelSet.bricks.brickCount()) && changed;
+    if (!reuse) {
+        cache->bricks.assign(size_t(levelSet.bricks.brickCount()), MassMoments{});
+        cache->shape = s;
+        cache->method = method;
+        changed = nullptr;  // every brick
+    }
+    refreshBricks<true>(levelSet, &density, method, ref, changed, cache);
+    cache->valid = true;
+    const MassMoments m = sumBricks(*cache);
 
     MassProperties out;
     out.insideCells = m.inside;

@@ -1,9 +1,10 @@
 #pragma once
 // Rigid-body properties of a solid from its level set and co-located density (Wojtan et al.
 // 2007, section 4.2, eqs 3-5): volume, mass, centre of mass and inertia tensor. Everything is in
-// the body's local frame (the grids' frame), SI units, accumulated in double precision and
-// reduced in a fixed order (parallelReduce over z slices), so results are bitwise identical for
-// any thread count.
+// the body's local frame (the grids' frame), SI units, accumulated in double precision per brick
+// and summed in brick order, so results are bitwise identical for any thread count. The
+// per-brick sums can be kept (MassCache): after a step that moved the surface in a few bricks,
+// only those are summed again, and the result is bitwise what a full computation gives.
 //
 // Two ways to count a cell:
 // - VolumeMethod::CellCount, the paper's: a cell is in D when phi < 0 and counts fully
@@ -29,6 +30,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <vector>
 
 #include "core/math.h"
 #include "grid/grid3.h"
@@ -66,12 +68,54 @@ struct MassProperties {
     int64_t insideCells = 0;       // cells with phi < 0 (the paper's D), for either method
 };
 
+// Sums over the weighted cells of one brick, relative to the grid centre (which keeps the second
+// moments well conditioned).
+struct MassMoments {
+    double weight = 0.0;  // sum of w (cells)
+    double mass = 0.0;    // sum of w rho
+    double mx = 0.0, my = 0.0, mz = 0.0;                                      // sum of w rho r
+    double sxx = 0.0, syy = 0.0, szz = 0.0, sxy = 0.0, sxz = 0.0, syz = 0.0;  // sum w rho r r^T
+    int64_t inside = 0;
+
+    MassMoments& operator+=(const MassMoments& o) {
+        weight += o.weight;
+        mass += o.mass;
+        mx += o.mx;
+        my += o.my;
+        mz += o.mz;
+        sxx += o.sxx;
+        syy += o.syy;
+        szz += o.szz;
+        sxy += o.sxy;
+        sxz += o.sxz;
+        syz += o.syz;
+        inside += o.inside;
+        return *this;
+    }
+};
+
+// Per-brick moments of one solid, kept between updates (a body's derived state: never saved,
+// rebuilt by the first update).
+struct MassCache {
+    std::vector<MassMoments> bricks;  // per brick of the level set
+    GridShape shape;
+    VolumeMethod method = VolumeMethod::SubCell;
+    bool valid = false;
+};
+
 // Volume (m^3) only; no density needed.
 double computeVolume(const LevelSet& levelSet, VolumeMethod method);
 
 // Eqs 3-5 with `density` (kg/m^3, same GridShape as the level set).
 MassProperties computeMassProperties(const LevelSet& levelSet, const ScalarGrid& density,
                                      VolumeMethod method);
+
+// The same, summing again only the bricks in `changed` (the only ones whose phi or density
+// changed since the cache was filled) when *cache is valid for this grid and method; every brick
+// otherwise (also when `changed` is null). Bitwise equal to computeMassProperties.
+MassProperties updateMassProperties(const LevelSet& levelSet, const ScalarGrid& density,
+                                    VolumeMethod method, const std::vector<int64_t>* changed,
+                                    MassCache* cache);
 
 // Inertia tensor expressed in rotated axes: R I R^T (local -> world with the body's rotation).
 Mat3d rotateInertia(const Mat3d& inertia, const Mat3d& rotation);

@@ -156,10 +156,10 @@ static_assert(sizeof(RigidSolver::CachedImpulse) == 2 * sizeof(int) + 7 * sizeof
 // rigid, mass); not saved: chem.version (a change counter that only the body's own scratch
 // compares against, and the scratch starts afresh on load); rebuilt on load by
 // World::addBuiltBody (mesher, meshVersion, contactPoints and contactPointsStale, localMin,
-// localMax); scratch (corrosionScratch). A member added or removed changes this size: say which
+// localMax, massCache); scratch (corrosionScratch, massDirty). A member added or removed changes this size: say which
 // kind it is here, then update the number (libstdc++, 64-bit). The scratch's own members are
 // free to change, so its size is left out.
-static_assert(sizeof(void*) != 8 || sizeof(Body) - sizeof(CorrosionScratch) == 1368,
+static_assert(sizeof(void*) != 8 || sizeof(Body) - sizeof(CorrosionScratch) == 1448,
               "Body changed: update writeBody / readBody in checkpoint.cpp");
 // World::State is listed field by field in writeState/readState: a field added to it must be
 // added there (a new World member is caught by the size check in engine/world_state.cpp).

@@ -34,6 +34,17 @@ TEST(WallScene, CornerCutLooseFallsOutAndComesToRest) {
     for (int frame = 1; frame <= 120; ++frame) {
         for (int s = 0; s < steps; ++s) world.step(dt);
         ASSERT_FALSE(world.flags().nonFinite) << "frame " << frame;
+        // The World re-sums only the bricks the acid changed (MassCache): bitwise what summing
+        // every brick gives.
+        if (frame % 10 == 0)
+            for (const Body& b : world.bodies()) {
+                const MassProperties full =
+                    computeMassProperties(b.levelSet, b.density, world.settings.volumeMethod);
+                ASSERT_EQ(b.mass.mass, full.mass) << "frame " << frame << ", body " << b.id;
+                ASSERT_EQ(b.mass.volume, full.volume);
+                ASSERT_EQ(b.mass.centerOfMass, full.centerOfMass);
+                ASSERT_EQ(b.mass.inertia, full.inertia);
+            }
         chunk = nullptr;
         for (const Body& b : world.bodies())
             if (b.dynamic()) chunk = &b;
