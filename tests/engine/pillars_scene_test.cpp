@@ -6,10 +6,7 @@
 
 #include <cmath>
 
-#include "scene/scene_build.h"
-#include "scene/scene_json.h"
-#include "scene/scene_registry.h"
-#include "world.h"
+#include "engine/bundled_scene.h"
 
 namespace corrode {
 namespace {
@@ -17,13 +14,9 @@ namespace {
 float turnAngle(const Quat& q) { return 2.0f * std::acos(std::min(1.0f, std::abs(q.w))); }
 
 TEST(PillarsScene, BarSplitsInTwoHalvesThatFallTurnAndComeToRest) {
-    std::string path;
-    ASSERT_EQ(resolveScene("pillars", &path), "");
     SceneDef def;
-    ASSERT_EQ(loadSceneFile(path, {}, &def), "");
     World world;
-    ASSERT_EQ(buildWorld(def, &world), "");
-    world.playReplay(sceneShots(def));
+    ASSERT_EQ(buildBundledScene("pillars", &def, &world), "");
     ASSERT_EQ(world.bodies().size(), 3u);
     const Body* bar = &world.bodies()[0];
     ASSERT_TRUE(bar->dynamic());

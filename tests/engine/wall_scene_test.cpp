@@ -4,22 +4,15 @@
 // is, and the mass is accounted for throughout.
 #include <gtest/gtest.h>
 
-#include "scene/scene_build.h"
-#include "scene/scene_json.h"
-#include "scene/scene_registry.h"
-#include "world.h"
+#include "engine/bundled_scene.h"
 
 namespace corrode {
 namespace {
 
 TEST(WallScene, CornerCutLooseFallsOutAndComesToRest) {
-    std::string path;
-    ASSERT_EQ(resolveScene("wall", &path), "");
     SceneDef def;
-    ASSERT_EQ(loadSceneFile(path, {}, &def), "");
     World world;
-    ASSERT_EQ(buildWorld(def, &world), "");
-    world.playReplay(sceneShots(def));
+    ASSERT_EQ(buildBundledScene("wall", &def, &world), "");
     ASSERT_EQ(world.bodies().size(), 1u);
     ASSERT_FALSE(world.bodies()[0].dynamic());
     const Vec3 wallAt = world.bodies()[0].rigid.pose.translation;
