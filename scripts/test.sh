@@ -11,7 +11,9 @@ cmake_args=(-DCMAKE_BUILD_TYPE=Release)
 if [[ ${1:-} == --sanitize ]]; then
   shift
   build="$root/build-asan"
-  cmake_args=(-DCMAKE_BUILD_TYPE=RelWithDebInfo -DCORRODE_SANITIZE=ON -DCORRODE_BUILD_BENCH=OFF)
+  # -O1 -g1: the sanitizers' usual setting (line tables for the reports), quicker to build than -O2 -g.
+  cmake_args=(-DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1" -DCORRODE_SANITIZE=ON
+              -DCORRODE_BUILD_BENCH=OFF)
   # Mesa's llvmpipe keeps allocations alive until exit; leaks are not what this run looks for.
   export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=0:abort_on_error=1}
   export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}

@@ -12,7 +12,8 @@ namespace {
 TEST(WallScene, CornerCutLooseFallsOutAndComesToRest) {
     SceneDef def;
     World world;
-    ASSERT_EQ(buildBundledScene("wall", &def, &world), "");
+    // At 64 cells instead of the preset's 96, to keep the sanitizer run short.
+    ASSERT_EQ(buildBundledScene("wall", &def, &world, {"solids[0].resolution=64"}), "");
     ASSERT_EQ(world.bodies().size(), 1u);
     ASSERT_FALSE(world.bodies()[0].dynamic());
     const Vec3 wallAt = world.bodies()[0].rigid.pose.translation;
