@@ -113,18 +113,17 @@ void World::refreshContactPoints(float dt) {
     // may (the ground); a static one only while a dynamic body's box comes within a few cells of
     // its own. Thinning is a sort of every mesh vertex, a large part of a re-mesh, and a static
     // wall being corroded needs none of it.
+    auto thin = [](Body& b) {
+        decimateSurfacePoints(b.mesh().positions, b.levelSet.spacing(), &b.contactPoints);
+        b.contactPointsStale = false;
+    };
     bool anyDynamic = false;
-    for (size_t i = 0; i < mBodies.size(); ++i) {
-        Body& b = mBodies[i];
+    for (Body& b : mBodies) {
         anyDynamic |= b.dynamic();
-        if (b.dynamic() && b.contactPointsStale) {
-            decimateSurfacePoints(b.mesh().positions, b.levelSet.spacing(), &b.contactPoints);
-            b.contactPointsStale = false;
-        }
+        if (b.dynamic() && b.contactPointsStale) thin(b);
     }
     if (!anyDynamic) return;
-    for (size_t i = 0; i < mBodies.size(); ++i) {
-        Body& b = mBodies[i];
+    for (Body& b : mBodies) {
         if (b.dynamic() || !b.contactPointsStale) continue;
         Vec3 lo, hi;
         worldBounds(b, &lo, &hi);
@@ -143,18 +142,16 @@ void World::refreshContactPoints(float dt) {
             near = glm::all(glm::lessThanEqual(lo - margin, dhi)) &&
                    glm::all(glm::lessThanEqual(dlo, hi + margin));
         }
-        if (!near) continue;
-        decimateSurfacePoints(b.mesh().positions, b.levelSet.spacing(), &b.contactPoints);
-        b.contactPointsStale = false;
+        if (near) thin(b);
     }
 }
 
 void World::updateMassProperties(Body* body) {
-    body->mass = updateMassPropertiesOf(*body);
+    body->mass = measure(*body);
     setRigidMass(body);
 }
 
-MassProperties World::updateMassPropertiesOf(Body& body) {
+MassProperties World::measure(Body& body) {
     // Every brick when the cache is new or the body was edited from outside (massDirty cannot
     // know what changed), else the bricks collected since the last sum.
     const MassProperties m = corrode::updateMassProperties(
@@ -244,7 +241,7 @@ void World::step(float dt) {
         for (size_t i = 0; i < mBodies.size(); ++i)
             if (mShapeChanged[i]) {
                 Body& b = mBodies[i];
-                b.mass = updateMassPropertiesOf(b);
+                b.mass = measure(b);
                 if (b.dynamic() && (b.mass.volume < settings.minPieceVolume || !(b.mass.mass > 0.0))) {
                     dissolve(b);
                     accumulateTally(b.ledger.total, &mRetiredLedger.total);
@@ -309,7 +306,7 @@ void World::separate(size_t index) {
         piece.chem.acid = std::move(pieces[p].fields[0]);
         piece.chem.temperature = std::move(pieces[p].fields[1]);
         if (pieces[p].fields.size() > 2) piece.chem.gas = std::move(pieces[p].fields[2]);
-        piece.mass = updateMassPropertiesOf(piece);
+        piece.mass = measure(piece);
         // Small pieces dissolve; the largest too if it would move (a static body stays, however
         // little is left of it).
         const bool small = piece.mass.volume < settings.minPieceVolume || !(piece.mass.mass > 0.0);

@@ -210,7 +210,7 @@ public:
 private:
     void remesh(Body* body);
     void updateMassProperties(Body* body);
-    MassProperties updateMassPropertiesOf(Body& body);  // from its cache and massDirty
+    MassProperties measure(Body& body);  // eqs 3-5 from its MassCache and massDirty
     void setRigidMass(Body* body);  // rigid mass, centre and inertia from body->mass
     void separate(size_t index);
     void dissolve(const Body& body);  // adds its mass and acid to the dissolved totals

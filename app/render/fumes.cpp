@@ -44,8 +44,7 @@ void FumeSystem::update(const World& world, float dt, float ambientTemperature) 
     // also throw sparks.
     const size_t stride = 2;  // vertices are about one per cell face crossing: about one per cell
     for (const Body& b : world.bodies()) {
-        const ChemTally& got = b.ledger.total;
-        if (b.chem.gas.cellCount() == 0 || (got.acidDeposited <= 0.0 && got.acidFromBath == 0.0)) continue;
+        if (b.chem.gas.cellCount() == 0 || !receivedAcid(b.ledger.total)) continue;
         const TriMesh& m = b.mesh();
         const float h = b.levelSet.spacing();
         const double cellVolume = double(h) * h * h;

@@ -91,9 +91,7 @@ void Renderer::upload(const Body& body, GpuMesh* gpu) {
         gpu->version = body.meshVersion;
     }
     // Surface colour from the chemical grids: acid stain and heat glow at each vertex.
-    // (Bodies that never received acid, from balls, pours or baths, have nothing to show.)
-    const ChemTally& got = body.ledger.total;
-    if ((got.acidDeposited <= 0.0 && got.acidFromBath == 0.0) || body.chem.acid.cellCount() == 0) return;
+    if (!receivedAcid(body.ledger.total) || body.chem.acid.cellCount() == 0) return;
     const TriMesh& m = body.mesh();
     mFieldScratch.resize(m.positions.size() * 2);
     const float ambient = settings.ambientTemperature;

@@ -245,13 +245,9 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
         shape.origin = src.origin + Vec3(lo) * h;  // piece cells sit on the body's cell centres
         piece.component = c;
         piece.cellOffset = lo;
-        // Every value is written below, so storage of the right shape is reused as it is. A grid
-        // moved out of (World hands pieces' grids to new bodies) keeps its shape but not its
-        // cells, so the cell storage is checked too.
-        auto reusable = [&](const ScalarGrid& g) {
-            return g.shape() == shape && int64_t(g.data().size()) == shape.cellCount();
-        };
-        if (reusable(piece.levelSet.phi)) {  // phi and bricks are moved together
+        // Every value is written below, so storage of the right shape is reused as it is. (A grid
+        // moved out of, as the World does when pieces become bodies, is empty, shape included.)
+        if (piece.levelSet.phi.shape() == shape) {
             piece.levelSet.bandCells = band;
             piece.levelSet.bricks.setAll(BrickMask::Dirty);
         } else {
@@ -262,7 +258,7 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
         dstGrids.push_back(&piece.density);
         for (ScalarGrid& f : piece.fields) dstGrids.push_back(&f);
         for (ScalarGrid* g : dstGrids)
-            if (!reusable(*g)) g->reset(shape, 0.0f);
+            if (!(g->shape() == shape)) g->reset(shape, 0.0f);
 
         // Other components whose cells may be within kOwnerRadius of this piece's cells: only
         // there can an outside cell's weight belong to another piece.

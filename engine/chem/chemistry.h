@@ -161,6 +161,12 @@ struct ChemTally {
 // into += add, field by field.
 void accumulateTally(const ChemTally& add, ChemTally* into);
 
+// True once acid has reached the solid from outside (balls, pours or a bath): before that its
+// chemical grids hold nothing to show.
+inline bool receivedAcid(const ChemTally& total) {
+    return total.acidDeposited > 0.0 || total.acidFromBath != 0.0;
+}
+
 struct ChemLedger {
     ChemTally step;   // the last stepChemistry / corrodeSolid call (reset at its start)
     ChemTally total;  // everything since the ledger was made
