@@ -182,16 +182,24 @@ void World::stepProjectiles(float dt) {
     // Shots due from a replay: those timed before the middle of this step, so a replay recorded
     // at this step rate fires each shot on the very step it was fired on.
     mPlayer.due(mPlayback, mTime + 0.5 * dt, &mPendingShots);
-    for (const Shot& s : mPendingShots) mProjectiles.fire(s);
+    for (const Shot& s : mPendingShots) {
+        mProjectiles.fire(s);
+        mAcidFired += s.params.acid;
+    }
     mPendingShots.clear();
     mTargets.resize(mBodies.size());
-    for (size_t i = 0; i < mBodies.size(); ++i) mTargets[i] = {&mBodies[i].levelSet.phi, mBodies[i].pose()};
+    for (size_t i = 0; i < mBodies.size(); ++i)
+        mTargets[i] = {&mBodies[i].levelSet.phi, mBodies[i].pose(), mBodies[i].levelSet.bandWidth()};
     mHits.clear();
-    mProjectiles.step(dt, gravity, settings.projectiles, mTargets, &mHits);
+    mAcidMissed += mProjectiles.step(dt, gravity, settings.projectiles, mTargets, &mHits);
     mFlags.projectileHits = int(mHits.size());
     for (const ProjectileHit& h : mHits) {
         Body& b = mBodies[size_t(h.body)];
-        depositAcid(h.localPoint, h.radius, h.acid, b.levelSet, &b.chem, &b.ledger);
+        // The ball's radius in the body's frame, as pours do; acid that finds no film cell
+        // (a ball grazing the grid's edge) is spilled, not lost.
+        const double landed =
+            depositAcid(h.localPoint, h.radius / b.pose().scale, h.acid, b.levelSet, &b.chem, &b.ledger);
+        if (!(landed > 0.0)) mAcidSpilled += h.acid;
         b.rigid.wake();
     }
 }
@@ -399,6 +407,8 @@ WorldTotals World::totals() const {
     t.acidInFlight = mProjectiles.acidInFlight();
     t.acidDeposited = all.acidDeposited;
     t.acidFromBaths = all.acidFromBath;
+    t.acidFired = mAcidFired;
+    t.acidMissed = mAcidMissed;
     t.acidPoured = mAcidPoured;
     t.acidSpilled = mAcidSpilled;
     t.acidConsumed = all.acidConsumed;

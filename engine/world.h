@@ -115,8 +115,12 @@ struct WorldTotals {
     double acidInFlight = 0;   // mol HCl in projectiles
     double acidDeposited = 0;  // mol HCl landed on solids from projectiles and pours
     double acidFromBaths = 0;  // mol HCl, net, that baths added to the covered film
+    double acidFired = 0;      // mol HCl on the balls fired since the start
+    double acidMissed = 0;     // mol HCl on balls that hit nothing (too old, or below the floor)
     double acidPoured = 0;     // mol HCl that pours delivered (landed or spilled)
-    double acidSpilled = 0;    // mol HCl of pours that found no solid (or no film) to land on
+    double acidSpilled = 0;    // mol HCl of balls and pours that found no film to land on
+                               // the acid ledger: acidFired + acidPoured = acidInFlight +
+                               // acidDeposited + acidMissed + acidSpilled
     double acidConsumed = 0;   // mol HCl, since the start (eq 16)
     double metalRemoved = 0;   // kg of metal dissolved by the reaction (eq 15)
     double geometryRemoved = 0;  // kg the surfaces' motion took off the solids' grids; the
@@ -183,6 +187,8 @@ public:
     struct State {
         Clock clock;
         double dissolvedAcid = 0.0;          // mol
+        double acidFired = 0.0;              // mol
+        double acidMissed = 0.0;             // mol
         double acidPoured = 0.0;             // mol
         double acidSpilled = 0.0;            // mol
         ChemLedger retiredLedger;            // bodies that split or dissolved
@@ -229,8 +235,10 @@ private:
     int64_t mSteps = 0;
     double mDissolvedMass = 0.0;
     double mDissolvedAcid = 0.0;  // mol on pieces that dissolved
+    double mAcidFired = 0.0;      // mol on the balls fired
+    double mAcidMissed = 0.0;     // mol on balls removed without a hit
     double mAcidPoured = 0.0;     // mol delivered by pours
-    double mAcidSpilled = 0.0;    // mol of pours that landed on nothing
+    double mAcidSpilled = 0.0;    // mol of balls and pours that landed on no film
     StepProfile mProfile;
     StepFlags mFlags;
     AdvectScratch mAdvectScratch;

@@ -4,7 +4,7 @@
 //
 // World members, and where each goes:
 //   saved in State:  mNextId, mTime, mSteps, mDissolvedMass (clock); mDissolvedAcid,
-//                    mAcidPoured, mAcidSpilled, mRetiredLedger, mEdited, mProjectiles (balls),
+//                    mAcidFired, mAcidMissed, mAcidPoured, mAcidSpilled, mRetiredLedger, mEdited, mProjectiles (balls),
 //                    mPendingShots, mRecorded, mPlayback, mPlayer (its next index),
 //                    mRigidSolver's warm-start cache
 //   saved per body:  mBodies (scene/checkpoint.cpp writeBody)
@@ -18,7 +18,7 @@
 namespace corrode {
 
 // World's size less its two level-set scratch buffers (whose own members are free to change).
-constexpr size_t kWorldSizeForStateCheck = 1400;
+constexpr size_t kWorldSizeForStateCheck = 1416;  // 1400 + mAcidFired, mAcidMissed
 // A World member added or removed changes this size: say above where it goes (State, a body,
 // the scene, or scratch), then update the number. (libstdc++, 64-bit.)
 static_assert(sizeof(void*) != 8 ||
@@ -29,6 +29,8 @@ World::State World::saveState() const {
     State s;
     s.clock = clock();
     s.dissolvedAcid = mDissolvedAcid;
+    s.acidFired = mAcidFired;
+    s.acidMissed = mAcidMissed;
     s.acidPoured = mAcidPoured;
     s.acidSpilled = mAcidSpilled;
     s.retiredLedger = mRetiredLedger;
@@ -45,6 +47,8 @@ World::State World::saveState() const {
 void World::loadState(State s) {
     restoreClock(s.clock);
     mDissolvedAcid = s.dissolvedAcid;
+    mAcidFired = s.acidFired;
+    mAcidMissed = s.acidMissed;
     mAcidPoured = s.acidPoured;
     mAcidSpilled = s.acidSpilled;
     mRetiredLedger = s.retiredLedger;

@@ -84,6 +84,8 @@ std::string frameStatsLine(const World& world, const FrameRecord& r) {
     totals["dissolved_acid"] = num(t.dissolvedAcid);
     totals["acid_deposited"] = num(t.acidDeposited);
     totals["acid_from_baths"] = num(t.acidFromBaths);
+    totals["acid_fired"] = num(t.acidFired);
+    totals["acid_missed"] = num(t.acidMissed);
     totals["acid_poured"] = num(t.acidPoured);
     totals["acid_spilled"] = num(t.acidSpilled);
     j["totals"] = std::move(totals);

@@ -17,7 +17,10 @@
 //                    pieces too small to keep), dissolved_acid (mol that went with them),
 //                    acid_deposited (mol landed from balls and pours, since the start),
 //                    acid_from_baths (mol, net, baths added to the film), acid_poured (mol
-//                    delivered by pours), acid_spilled (mol of pours that landed on no solid)
+//                    delivered by pours), acid_fired (mol on the balls fired), acid_missed
+//                    (mol on balls that hit nothing), acid_spilled (mol of balls and pours
+//                    that landed on no film); acid_fired + acid_poured = acid_in_flight +
+//                    acid_deposited + acid_missed + acid_spilled
 //   triangles        surface triangles of all bodies
 //   flags            substep_cap_hit, non_finite (any step of the frame), pieces_created,
 //                    pieces_dissolved, projectile_hits (summed over the frame's steps)

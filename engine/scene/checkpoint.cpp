@@ -163,7 +163,7 @@ static_assert(sizeof(void*) != 8 || sizeof(Body) - sizeof(CorrosionScratch) == 1
               "Body changed: update writeBody / readBody in checkpoint.cpp");
 // World::State is listed field by field in writeState/readState: a field added to it must be
 // added there (a new World member is caught by the size check in engine/world_state.cpp).
-static_assert(sizeof(World::State) == sizeof(World::Clock) + 3 * sizeof(double) + sizeof(ChemLedger) +
+static_assert(sizeof(World::State) == sizeof(World::Clock) + 5 * sizeof(double) + sizeof(ChemLedger) +
                                           4 * sizeof(std::vector<int>) + 2 * sizeof(Replay) + sizeof(size_t),
               "World::State changed: update writeState / readState in checkpoint.cpp");
 
@@ -363,6 +363,8 @@ bool readShots(Reader* r, std::vector<Shot>* shots) {
 // World::State less its clock (the run header holds that), after the bodies.
 void writeState(Writer* w, const World::State& s) {
     w->pod(s.dissolvedAcid);
+    w->pod(s.acidFired);
+    w->pod(s.acidMissed);
     w->pod(s.acidPoured);
     w->pod(s.acidSpilled);
     writeLedger(w, s.retiredLedger);
@@ -392,7 +394,8 @@ void writeState(Writer* w, const World::State& s) {
 
 bool readState(Reader* r, uint32_t bodyCount, World::State* s) {
     r->what("world state: ledgers");
-    if (!r->pod(&s->dissolvedAcid) || !r->pod(&s->acidPoured) || !r->pod(&s->acidSpilled) ||
+    if (!r->pod(&s->dissolvedAcid) || !r->pod(&s->acidFired) || !r->pod(&s->acidMissed) ||
+        !r->pod(&s->acidPoured) || !r->pod(&s->acidSpilled) ||
         !readLedger(r, &s->retiredLedger))
         return false;
     r->what("world state: edited bodies");

@@ -32,7 +32,7 @@
 
 namespace corrode {
 
-constexpr uint32_t kCheckpointVersion = 2;
+constexpr uint32_t kCheckpointVersion = 3;  // 3: the acid-fired and -missed totals
 
 struct CheckpointMeta {
     int64_t frame = 0;       // frames completed (the next frame to run)

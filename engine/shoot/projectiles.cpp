@@ -37,7 +37,8 @@ float traceSphere(const ProjectileTarget& target, const Vec3& a, const Vec3& b, 
     const GridShape& s = target.phi->shape();
     const float scale = target.pose.scale;
     const Vec3 la = target.pose.toLocal(a), lb = target.pose.toLocal(b);
-    const float r = radius / scale;  // radius in local units
+    float r = radius / scale;  // radius in local units
+    if (target.bandWidth > 0.0f) r = std::min(r, target.bandWidth - 0.5f * s.spacing);
     const float length = glm::length(lb - la);
     const float minStep = 0.25f * s.spacing;
     float t = 0.0f;  // distance travelled along the path (local m)
@@ -56,9 +57,10 @@ float traceSphere(const ProjectileTarget& target, const Vec3& a, const Vec3& b, 
     return -1.0f;
 }
 
-void ProjectileSystem::step(float dt, const Vec3& gravity, const ProjectileSettings& settings,
+double ProjectileSystem::step(float dt, const Vec3& gravity, const ProjectileSettings& settings,
                             const std::vector<ProjectileTarget>& targets,
                             std::vector<ProjectileHit>* hits) {
+    double missed = 0.0;
     size_t keep = 0;
     for (size_t i = 0; i < mBalls.size(); ++i) {
         Projectile p = mBalls[i];
@@ -94,10 +96,14 @@ void ProjectileSystem::step(float dt, const Vec3& gravity, const ProjectileSetti
             continue;
         }
         p.position = b;
-        if (p.age > settings.maxAge || p.position.y < settings.floorHeight) continue;
+        if (p.age > settings.maxAge || p.position.y < settings.floorHeight) {
+            missed += p.acid;
+            continue;
+        }
         mBalls[keep++] = p;
     }
     mBalls.resize(keep);
+    return missed;
 }
 
 }  // namespace corrode

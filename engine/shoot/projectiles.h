@@ -52,6 +52,9 @@ struct ProjectileHit {
 struct ProjectileTarget {
     const ScalarGrid* phi = nullptr;  // local frame, phi < 0 inside; clamped values stay bounds
     Transform pose;                   // local -> world
+    // Half-width of the level set's narrow band (m, local): |phi| values at or past it are only
+    // bounds of the distance. 0 when every value is a distance (an analytic field).
+    float bandWidth = 0.0f;
 };
 
 struct ProjectileSettings {
@@ -63,8 +66,9 @@ class ProjectileSystem {
 public:
     void fire(const Shot& shot);
     // Moves every ball by dt under gravity and appends the hits of this step to *hits.
-    void step(float dt, const Vec3& gravity, const ProjectileSettings& settings,
-              const std::vector<ProjectileTarget>& targets, std::vector<ProjectileHit>* hits);
+    // Returns the mol of acid on balls removed without a hit (too old, or below the floor).
+    double step(float dt, const Vec3& gravity, const ProjectileSettings& settings,
+                const std::vector<ProjectileTarget>& targets, std::vector<ProjectileHit>* hits);
     const std::vector<Projectile>& projectiles() const { return mBalls; }
     void clear() { mBalls.clear(); }
     // Replaces the balls in flight (a restored checkpoint).
@@ -77,7 +81,10 @@ private:
 
 // First contact of a sphere of `radius` moving from a to b (world) with a target, as the path
 // parameter t in [0, 1], or a negative value when the path is clear. Sphere tracing in the
-// target's frame: steps by (phi - radius), never less than a quarter cell.
+// target's frame: steps by (phi - radius), never less than a quarter cell. Beyond the target's
+// narrow band phi is only a bound, so a ball wider than the band is tested with the radius the
+// band can resolve, bandWidth - h/2: it lands when its centre enters the band (its acid still
+// spreads over its own radius).
 float traceSphere(const ProjectileTarget& target, const Vec3& a, const Vec3& b, float radius);
 
 }  // namespace corrode

@@ -38,6 +38,39 @@ TEST(World, AcidBallLandsOnTheBodyItHitsNotTheOneBehind) {
     EXPECT_EQ(w.replay().shots.size(), 1u);
 }
 
+// Every mol fired is accounted for: in flight, landed, missed (the ball hit nothing) or spilled,
+// also for a ball wider than the body's narrow band (Projectiles.BallWiderThanTheBand...).
+TEST(World, AcidLedgerBalancesForBallsWiderThanTheBandAndBallsThatMiss) {
+    World w;
+    w.gravity = Vec3(0.0f);
+    w.settings.projectiles.maxAge = 0.3f;
+    BodyId id = -1;
+    ASSERT_EQ(w.addBody(sphereBody("target", Vec3(0, 1, 0), 0.2f), &id), "");
+    const float band = w.findBody(id)->levelSet.bandWidth();
+    Shot wide;
+    wide.origin = Vec3(0, 1, 2);
+    wide.direction = Vec3(0, 0, -1);
+    wide.params.speed = 20.0f;
+    wide.params.radius = 1.5f * band;
+    wide.params.acid = 0.02f;
+    w.fire(wide);
+    Shot away = wide;
+    away.direction = Vec3(0, 0, 1);
+    away.params.radius = 0.03f;
+    away.params.acid = 0.01f;
+    w.fire(away);
+    for (int i = 0; i < 30; ++i) w.step(1.0f / 60.0f);
+    EXPECT_TRUE(w.projectiles().projectiles().empty());
+    const WorldTotals t = w.totals();
+    EXPECT_NEAR(t.acidFired, 0.03, 1e-8);
+    EXPECT_NEAR(t.acidMissed, 0.01, 1e-8);
+    EXPECT_EQ(t.acidSpilled, 0.0);
+    EXPECT_NEAR(w.findBody(id)->ledger.total.acidDeposited, 0.02, 1e-8);
+    EXPECT_NEAR(t.acidFired + t.acidPoured,
+                t.acidInFlight + t.acidDeposited + t.acidMissed + t.acidSpilled, 1e-8);
+    EXPECT_EQ(checkChemistry(w.findBody(id)->chem, w.findBody(id)->levelSet, 1e-9), "");
+}
+
 TEST(World, SolidWithoutAcidKeepsItsShapeExactly) {
     World w;
     BodyDef d = sphereBody("still", Vec3(0, 1, 0), 0.3f);

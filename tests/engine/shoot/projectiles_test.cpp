@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <fstream>
 
@@ -60,6 +61,29 @@ TEST(Projectiles, HitsTheNearerBodyNotTheOneBehind) {
     EXPECT_NEAR(glm::length(hits[0].localPoint), 0.2f, 0.02f);
     EXPECT_GT(hits[0].localPoint.z, 0.15f);
     EXPECT_FLOAT_EQ(hits[0].acid, 0.5f);
+}
+
+// Beyond a level set's narrow band phi is clamped, a bound and not a distance. A ball wider than
+// the band must not take the clamped value for its distance (it would "hit" on entering the
+// grid, far from the surface): it lands where its centre enters the band, on the surface.
+TEST(Projectiles, BallWiderThanTheBandLandsOnTheSurface) {
+    const float h = 0.02f, band = 3.0f * h;
+    ScalarGrid field = sphereField(0.2f, 48, h);  // the grid reaches 0.28 m past the surface
+    for (float& v : field.data()) v = std::clamp(v, -band, band);
+    const ProjectileTarget target{&field, {}, band};
+    ProjectileSystem sys;
+    Shot s;
+    s.origin = Vec3(0.03f, 0.02f, 2.0f);
+    s.direction = Vec3(0, 0, -1);
+    s.params.speed = 30.0f;
+    s.params.radius = 2.5f * band;
+    s.params.acid = 0.5f;
+    sys.fire(s);
+    std::vector<ProjectileHit> hits;
+    for (int i = 0; i < 30 && hits.empty(); ++i) sys.step(1.0f / 60.0f, Vec3(0), {}, {target}, &hits);
+    ASSERT_EQ(hits.size(), 1u);
+    EXPECT_NEAR(glm::length(hits[0].localPoint), 0.2f, h);
+    EXPECT_GT(hits[0].localPoint.z, 0.19f);
 }
 
 TEST(Projectiles, HitsThroughARotatedScaledTransform) {
