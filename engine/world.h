@@ -40,8 +40,9 @@ struct BodyDef {
     Sdf shape;                  // in the body's local frame (m); ignored when objPath is set
     std::string objPath;        // closed triangle mesh, local frame (m)
     Transform pose;             // local -> world
-    int resolution = 64;        // cells along the longest axis of the shape's bounds, [8, 512]
-    float bandCells = 4.0f;     // narrow-band half width (cells)
+    int resolution = 64;        // cells along the longest axis, padding included, [2 p + 2, 512],
+                                // p = paddingCells(bandCells) (12 for the default band)
+    float bandCells = 4.0f;     // narrow-band half width (cells), [3, 8]
     DensityDef density;         // kg/m^3
     Material material;          // Arrhenius constants, heat (chem/chemistry.h); its density is
                                 // informational: the density field above is the truth

@@ -71,6 +71,23 @@ TEST(World, AcidLedgerBalancesForBallsWiderThanTheBandAndBallsThatMiss) {
     EXPECT_EQ(checkChemistry(w.findBody(id)->chem, w.findBody(id)->levelSet, 1e-9), "");
 }
 
+// A body built from code with a grid too coarse for its padding, or a band outside the range
+// the solvers support, gets an error naming the range instead of an assertion.
+TEST(World, BadResolutionOrBandGivesAClearError) {
+    World w;
+    BodyId id = -1;
+    BodyDef d = sphereBody("tiny", Vec3(0, 1, 0), 0.1f);
+    d.resolution = 8;  // the default band needs 5 cells of padding per side
+    EXPECT_EQ(w.addBody(d, &id), "body 'tiny': resolution 8 is outside [12, 512] (twice the padding of 5 cells, plus 2)");
+    d.resolution = 24;
+    d.bandCells = 2.0f;
+    EXPECT_NE(w.addBody(d, &id).find("band_cells 2.000000 is outside [3, 8]"), std::string::npos);
+    d.bandCells = 3.0f;
+    d.resolution = 10;  // padding 4: 10 is the smallest grid
+    EXPECT_EQ(w.addBody(d, &id), "");
+    EXPECT_EQ(w.bodies().size(), 1u);
+}
+
 TEST(World, SolidWithoutAcidKeepsItsShapeExactly) {
     World w;
     BodyDef d = sphereBody("still", Vec3(0, 1, 0), 0.3f);
