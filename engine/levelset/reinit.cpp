@@ -107,12 +107,24 @@ CORRODE_INLINE void sortPair(float* a0, float* b0, float* r0, float* a1, float* 
     *r0 = r;
 }
 
-// One Jacobi sweep of a row: out = sign * min(u, w) for free cells, phi for fixed cells; change
-// change receives |out - phi|. With `monotone` != 0 a free cell's |phi| never grows.
-CORRODE_KERNEL_CLONES void jacobiRow(const float* __restrict c, int64_t sy, int64_t sz,
-                                     const float* __restrict fixed, float h, float w,
-                                     float monotone, float* __restrict out,
-                                     float* __restrict change) {
+// Largest of the first `lanes` of 8 non-negative values.
+CORRODE_INLINE float rowMax(const float* v, int lanes) {
+    if (lanes == kB)
+        return std::max(std::max(std::max(v[0], v[1]), std::max(v[2], v[3])),
+                        std::max(std::max(v[4], v[5]), std::max(v[6], v[7])));
+    float m = 0.0f;
+    for (int x = 0; x < lanes; ++x) m = std::max(m, v[x]);
+    return m;
+}
+
+// One Jacobi sweep of a row: out = sign * min(u, w) for free cells, phi for fixed cells. Returns
+// the largest |out - phi| over the row's first `lanes` cells (the rest lie past the grid). With
+// `monotone` != 0 a free cell's |phi| never grows. Screening the row (rowNeedsSweep) and the
+// reduction live here, in the vectorized clone, so the row's changes never leave registers.
+CORRODE_KERNEL_CLONES float jacobiRow(const float* __restrict c, int64_t sy, int64_t sz,
+                                      const float* __restrict fixed, float h, float w,
+                                      float monotone, int lanes, float* __restrict out) {
+    float change[kB];
     for (int x = 0; x < kB; ++x) {
         const float* p = c + x;
         const float pc = p[0];
@@ -141,6 +153,7 @@ CORRODE_KERNEL_CLONES void jacobiRow(const float* __restrict c, int64_t sy, int6
         out[x] = o;
         change[x] = std::abs(o - pc);
     }
+    return rowMax(change, lanes);
 }
 
 // True when a sweep can change some cell of the row: a cell is inside the band, or a
@@ -155,16 +168,6 @@ CORRODE_INLINE bool rowNeedsSweep(const float* c, int64_t sy, int64_t sz, float 
         count += (own < w) | (nb < near);  // integer sum: vectorizes, a float one would not
     }
     return count != 0;
-}
-
-// Largest of the first `lanes` of 8 non-negative values.
-CORRODE_INLINE float rowMax(const float* v, int lanes) {
-    if (lanes == kB)
-        return std::max(std::max(std::max(v[0], v[1]), std::max(v[2], v[3])),
-                        std::max(std::max(v[4], v[5]), std::max(v[6], v[7])));
-    float m = 0.0f;
-    for (int x = 0; x < lanes; ++x) m = std::max(m, v[x]);
-    return m;
 }
 
 void copyBrickOut(const float* slotData, const BrickMask& mask, int64_t brick, const Vec3i& n,
@@ -440,9 +443,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                     const float* row = src + z * sz + y * sy;
                     if (screenAll && !rowNeedsSweep(row, sy, sz, h, w)) continue;
                     const int l0 = kB * r;
-                    float change[kB];
-                    jacobiRow(row, sy, sz, fixed + l0, h, w, monotone, out + l0, change);
-                    const float worst = rowMax(change, dim.x);
+                    const float worst = jacobiRow(row, sy, sz, fixed + l0, h, w, monotone, dim.x, out + l0);
                     slotWorst = std::max(slotWorst, worst);
                     if (worst > 0.0f) commit |= uint64_t(1) << r;
                     if (worst > tol) moved |= uint64_t(1) << r;
