@@ -400,7 +400,8 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
     //    from any change cost nothing and skipping them is exact up to the tolerance. After
     //    each sweep, a neighbour brick is added wherever a face cell of a changed brick came
     //    within w - h / sqrt(3) of the surface (the band spills over); its rows are swept next.
-    //    The first sweep of a brick screens out rows that cannot reach the band.
+    //    Every sweep screens out the rows that cannot change (no band cell, no neighbour near
+    //    the band: all their cells sit at +-w and stay there), also when a change marked them.
     const int maxSweeps = 3 * (int(std::ceil(1.7320508f * ls->bandCells)) + 3);
     const float tol = kReinitTolerance * h;
     const float nearFace = w - 0.57735f * h;
@@ -412,13 +413,12 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
     for (int sweep = 0; sweep < maxSweeps; ++sweep) {
         const int64_t slots = int64_t(s.bricks.size());
         const float monotone = sweep >= monotoneFrom ? 1.0f : 0.0f;
-        // Rows marked all at once (a slot's first sweep) are screened: skip those far from the
-        // band. Rows marked by a change always run.
+        // Rows that cannot change are skipped (exact: their cells are all at +-w and the update
+        // keeps them there).
         parallelFor(0, slots, kBrickGrain, [&](int64_t b0, int64_t b1) {
             float tile[kTileFloats];
             for (int64_t slot = b0; slot < b1; ++slot) {
                 uint64_t rows = s.dirty[size_t(slot)];
-                const bool screenAll = rows == ~uint64_t(0);
                 uint64_t commit = 0, moved = 0;
                 float slotWorst = 0.0f;
                 if (rows == 0) {
@@ -441,7 +441,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                     const int y = r % kB, z = r / kB;
                     if (y >= dim.y || z >= dim.z) continue;
                     const float* row = src + z * sz + y * sy;
-                    if (screenAll && !rowNeedsSweep(row, sy, sz, h, w)) continue;
+                    if (!rowNeedsSweep(row, sy, sz, h, w)) continue;
                     const int l0 = kB * r;
                     const float worst = jacobiRow(row, sy, sz, fixed + l0, h, w, monotone, dim.x, out + l0);
                     slotWorst = std::max(slotWorst, worst);
