@@ -53,7 +53,7 @@ enum class Stage { Euler, Rk1, Rk2, Rk3 };
 
 struct StageArgs {
     const float* phi = nullptr;    // stage input, dense
-    const float* speed = nullptr;  // F, dense
+    const float* speed = nullptr;  // F per brick slot (gatherSpeed), 512 cells each
     Vec3i n{0};
     const BrickMask* mask = nullptr;
     const int64_t* bricks = nullptr;
@@ -112,13 +112,12 @@ CORRODE_KERNEL_CLONES void rowGradient2Upwind(const float* q, int64_t sy, int64_
 // brick's first cell with strides 1, sy, sz, valid kPad cells past every face and 8 cells along
 // every row) and writes the brick's slot buffers.
 template <bool kWeno, Stage kStage>
-void stageRows(const StageArgs& a, int64_t slot, const Vec3i& lo, const Vec3i& dim,
+void stageRows(const StageArgs& a, int64_t slot, const Vec3i& dim,
                const float* src, int64_t sy, int64_t sz) {
     float* __restrict p0 = a.phi0 + slot * kCells;
     float* __restrict acc = a.accum + slot * kCells;
     float* __restrict out = a.out + slot * kCells;
-    const int64_t fsy = a.n.x, fsz = int64_t(a.n.x) * a.n.y;
-    const float* fBase = a.speed + (lo.x + fsy * lo.y + fsz * lo.z);
+    const float* __restrict fSlot = a.speed + slot * kCells;
     const float invH = 1.0f / a.h, w = a.w, dt = a.dt;
     constexpr bool kFirst = kStage == Stage::Euler || kStage == Stage::Rk1;
     constexpr bool kLast = kStage == Stage::Euler || kStage == Stage::Rk3;
@@ -142,10 +141,8 @@ void stageRows(const StageArgs& a, int64_t slot, const Vec3i& lo, const Vec3i& d
             } else {
                 if (!(rows & (uint64_t(1) << r))) continue;
             }
-            float f[kB] = {}, g2[kB];
-            const float* fRow = fBase + z * fsz + y * fsy;
-            if (dim.x == kB) std::memcpy(f, fRow, sizeof(f));
-            else std::memcpy(f, fRow, sizeof(float) * size_t(dim.x));
+            float f[kB], g2[kB];
+            std::memcpy(f, fSlot + l0, sizeof(f));
             if constexpr (kWeno) rowGradient2Weno(row, sy, sz, f, invH, g2);
             else rowGradient2Upwind(row, sy, sz, f, invH, g2);
             float diff = 0.0f;
@@ -187,7 +184,7 @@ void stageBrick(const StageArgs& a, int64_t slot) {
     float tile[kTile * kTile * kTile];
     int64_t sy, sz;
     const float* src = brickSource<kPad>(a.phi, a.n, lo, TileBorder::Clamp, 0.0f, tile, &sy, &sz);
-    stageRows<kWeno, kStage>(a, slot, lo, hi - lo, src, sy, sz);
+    stageRows<kWeno, kStage>(a, slot, hi - lo, src, sy, sz);
 }
 
 void stageBricks(const StageArgs& a, bool weno, int64_t b, int64_t e) {
@@ -248,7 +245,11 @@ void collectActive(const BrickMask& mask, std::vector<int64_t>* bricks) {
         if (mask.active(b)) bricks->push_back(b);
 }
 
-float maxBandSpeed(const LevelSet& ls, const ScalarGrid& speed, const std::vector<int64_t>& bricks) {
+// Copies F of the Active bricks into per-slot buffers (lanes past the grid border 0), so that
+// every stage reads it contiguously instead of from the dense grid, and returns max |F| over the
+// band cells (for the CFL limit).
+float gatherSpeed(const LevelSet& ls, const ScalarGrid& speed, const std::vector<int64_t>& bricks,
+                  float* slotSpeed) {
     const float w = ls.bandWidth();
     const Vec3i n = ls.shape().size;
     const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
@@ -262,18 +263,26 @@ float maxBandSpeed(const LevelSet& ls, const ScalarGrid& speed, const std::vecto
                 Vec3i lo, hi;
                 ls.bricks.cellRange(bricks[size_t(bi)], &lo, &hi);
                 const int nx = hi.x - lo.x;
+                float* dst = slotSpeed + bi * kCells;
+                if (hi - lo != Vec3i(kB)) std::fill(dst, dst + kCells, 0.0f);
                 for (int k = lo.z; k < hi.z; ++k)
                     for (int j = lo.y; j < hi.y; ++j) {
                         const float* p = phi + (lo.x + sy * j + sz * k);
                         const float* f = F + (lo.x + sy * j + sz * k);
+                        float* d = dst + kB * ((j - lo.y) + kB * (k - lo.z));
                         if (nx == kB) {
                             float v[kB];
-                            for (int x = 0; x < kB; ++x) v[x] = std::abs(p[x]) < w ? std::abs(f[x]) : 0.0f;
+                            for (int x = 0; x < kB; ++x) {
+                                d[x] = f[x];
+                                v[x] = std::abs(p[x]) < w ? std::abs(f[x]) : 0.0f;
+                            }
                             m = std::max(m, std::max(std::max(std::max(v[0], v[1]), std::max(v[2], v[3])),
                                                      std::max(std::max(v[4], v[5]), std::max(v[6], v[7]))));
                         } else {
-                            for (int x = 0; x < nx; ++x)
+                            for (int x = 0; x < nx; ++x) {
+                                d[x] = f[x];
                                 m = std::max(m, std::abs(p[x]) < w ? std::abs(f[x]) : 0.0f);
+                            }
                         }
                     }
             }
@@ -297,7 +306,8 @@ AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSetting
     const bool weno = settings.scheme == AdvectScheme::Weno5Rk3;
 
     collectActive(ls->bricks, &s.bricks);
-    const float maxF = maxBandSpeed(*ls, speed, s.bricks);
+    if (s.speed.size() < s.bricks.size() * kCells) s.speed.resize(s.bricks.size() * kCells);
+    const float maxF = gatherSpeed(*ls, speed, s.bricks, s.speed.data());
     if (!(maxF > 0.0f) || !std::isfinite(maxF)) return result;
 
     // CFL: dt_sub = cfl * h / max|F|; n = ceil(dt / dt_sub), capped. A dt computed in float as
@@ -327,6 +337,7 @@ AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSetting
             s.out.resize(slots * kCells);
             s.rows.resize(slots);
         }
+        if (s.speed.size() < slots * kCells) s.speed.resize(slots * kCells);
         s.changed.assign(slots, 0);
     };
     auto markDirty = [&] {
@@ -342,12 +353,13 @@ AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSetting
             reinitialize(ls, &s.reinit);
             collectActive(ls->bricks, &s.bricks);
             resize();
+            gatherSpeed(*ls, speed, s.bricks, s.speed.data());  // the new slots' F (same max)
             moved = 0.0f;
             ++result.retracks;
         }
         StageArgs a;
         a.phi = phi;
-        a.speed = speed.data().data();
+        a.speed = s.speed.data();
         a.n = ls->shape().size;
         a.mask = &ls->bricks;
         a.bricks = s.bricks.data();
