@@ -180,6 +180,22 @@ void World::fire(Shot shot) {
 
 void World::markShapeChanged(BodyId id) { mEdited.push_back(id); }
 
+void World::restoreLevelSet(Body* body) {
+    // An edit from outside may leave values past the band and a surface in bricks not flagged
+    // Active (the mesher and the solvers skip those: a stale flag breaks the mesh). Put the
+    // level set's conventions back (level_set.h): clamp to the band, flag, re-mesh everything.
+    // Neither changes a cell's occupancy, so the body's mass is what the edit made it. The
+    // field is not redistanced here (that would move mass a little, ~1e-5); the corrosion
+    // step redistances once the surface moves.
+    LevelSet& ls = body->levelSet;
+    const float w = ls.bandWidth();
+    for (float& v : ls.phi.data()) v = std::clamp(v, -w, w);
+    ls.updateActiveBricks();
+    ls.bricks.setAll(BrickMask::Dirty);
+    body->massCache.valid = false;  // sum every brick
+    body->contactPointsStale = true;
+}
+
 void World::playReplay(const Replay& replay) {
     mPlayback = replay;
     mPlayer.reset();
@@ -218,9 +234,9 @@ void World::step(float dt) {
     mShapeChanged.assign(mBodies.size(), 0);
     for (BodyId id : mEdited)
         for (size_t i = 0; i < mBodies.size(); ++i)
-            if (mBodies[i].id == id) {
+            if (mBodies[i].id == id && !mShapeChanged[i]) {
                 mShapeChanged[i] = 1;
-                mBodies[i].massCache.valid = false;  // edited from outside: sum every brick
+                restoreLevelSet(&mBodies[i]);
             }
     mEdited.clear();
 

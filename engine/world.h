@@ -154,7 +154,8 @@ public:
     void step(float dt);
 
     // Tells the world that a body's level set was edited from outside (a tool, a test): the next
-    // step re-meshes it, recomputes its measures and splits it into pieces if it broke apart.
+    // step restores the level set's conventions (values clamped to the band, Active flags),
+    // re-meshes it, recomputes its measures and splits it into pieces if it broke apart.
     void markShapeChanged(BodyId id);
 
     // Fires an acid ball at the start of the next step (shot.time is set to the current time)
@@ -217,6 +218,7 @@ public:
 private:
     void remesh(Body* body);
     void updateMassProperties(Body* body);
+    void restoreLevelSet(Body* body);  // after an edit from outside (markShapeChanged)
     MassProperties measure(Body& body);  // eqs 3-5 from its MassCache and massDirty
     void setRigidMass(Body* body);  // rigid mass, centre and inertia from body->mass
     void separate(size_t index);

@@ -6,6 +6,7 @@
 
 #include <cmath>
 
+#include "mesh/tri_mesh.h"
 #include "world.h"
 
 namespace corrode {
@@ -180,6 +181,31 @@ TEST(WorldRigid, SpinningPlateCutInQuartersFliesOffWithEq6) {
 // A chip below WorldSettings::minPieceVolume dissolves when it breaks off: no body is made for it,
 // and its mass and acid go to the dissolved totals. Nothing reacts here (A = 0), so the ledger is
 // exact: mass before = solids + dissolved, acid before = acid on the grids + dissolved acid.
+// A cut from outside through the middle of a thick block puts surface into bricks that were deep
+// inside (not Active). The World must restore the Active flags before it meshes: with stale
+// flags the mesher skipped those bricks and the step aborted ("edge vertex owned by a meshed
+// brick"). Each half is then one closed, oriented sphere-like surface, and the mass is kept.
+TEST(WorldPieces, CutThroughTheInteriorFromOutsideMeshesBothHalvesClosed) {
+    World w;
+    w.gravity = Vec3(0.0f);
+    w.settings.rigid.ground = false;
+    BodyId id = -1;
+    ASSERT_EQ(w.addBody(boxBody(Vec3(0.3f), Vec3(0.0f, 2.0f, 0.0f), 64), &id), "");
+    carve(&w, id, [](const Vec3& p) { return std::abs(p.x) - 0.03f; });
+    const Body* b = w.findBody(id);
+    const double carvedMass = computeMassProperties(b->levelSet, b->density, w.settings.volumeMethod).mass;
+    w.step(1e-5f);
+    ASSERT_EQ(w.bodies().size(), 2u);
+    double mass = 0.0;
+    for (const Body& piece : w.bodies()) {
+        const MeshTopology t = computeTopology(piece.mesh());
+        EXPECT_TRUE(t.closedAndOriented()) << piece.name;
+        EXPECT_EQ(t.eulerCharacteristic(), 2) << piece.name;
+        mass += piece.mass.mass;
+    }
+    EXPECT_NEAR(mass, carvedMass, 1e-6 * carvedMass);
+}
+
 TEST(WorldPieces, PieceBelowThresholdDissolvesAndTheLedgerBalances) {
     World w;
     w.gravity = Vec3(0.0f);
