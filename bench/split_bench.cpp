@@ -1,18 +1,28 @@
 // Separation (paper section 4.3, issue 6): a 128^3 body cut in two becomes two pieces on grids of
 // their own, the work World::separate does in the step that finds the cut:
 //   find the connected components of the interior (findComponents), crop the level set, density,
-//   acid, temperature and gas grids per piece (extractPieces), and measure each piece's mass,
-//   centre of mass and inertia (eqs 3-5, computeMassProperties).
+//   acid, temperature and gas grids per piece and make each piece's per-brick mass sums as it is
+//   cropped (extractPieces with PieceOptions::measure), then add them up into each piece's mass,
+//   centre of mass and inertia (eqs 3-5, updateMassProperties on the piece's MassCache).
 //
 // The body is a block filling most of the grid ([-0.85, 0.85]^3 m in a [-1, 1]^3 m grid, h = 2 /
 // resolution) with a slot |x| < 0.04 m cut through it: two pieces of about 60 x 113 x 113 cells.
 // Its acid film carries a few acid balls' worth of acid so the acid grid is not all zeros.
 //
-//   BM_Split_Corrode/128       the World's way: the pieces' grids are new storage every split
-//                              (the pieces become bodies and keep their grids), so the first touch
-//                              of their pages is part of the cost
-//   BM_Split_Corrode_Warm/128  the same with the piece grids kept between iterations: the
-//                              arithmetic alone, the floor of what reuse could give
+//   BM_Split_Corrode/128            the World's way: the pieces go off to become bodies (they
+//                                   keep their grids), and the parent body's five grids are
+//                                   given to the World's GridStoragePool once its pieces are
+//                                   built (World::separate, recycleGrids). So each split finds in
+//                                   the pool what the previous split's parent gave back (here:
+//                                   five grids of the parent's size, written before, given to the
+//                                   pool between iterations, untimed) and builds its pieces on it.
+//                                   A split that finds the pool empty is the next one.
+//   BM_Split_Corrode_EmptyPool/128  the first split in a World (nothing given back yet): the
+//                                   pieces' grids are fresh storage, and the first touch of their
+//                                   pages is part of the cost
+//   BM_Split_Corrode_Warm/128       the pieces' own grids kept between iterations (the Piece
+//                                   scratch reused in place): the arithmetic alone
+
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -21,6 +31,7 @@
 #include "body/components.h"
 #include "body/measures.h"
 #include "chem/chemistry.h"
+#include "grid/storage_pool.h"
 #include "levelset/level_set_fill.h"
 
 namespace {
@@ -59,15 +70,23 @@ SplitCase makeSplitCase(int resolution) {
     return c;
 }
 
-void split(const SplitCase& c, Components* comps, std::vector<Piece>* pieces,
+// What World::separate does with the body's grids, pool as the World's.
+void split(const SplitCase& c, GridStoragePool* pool, Components* comps, std::vector<Piece>* pieces,
            std::vector<MassProperties>* measures) {
     findComponents(c.levelSet, comps);
     const std::vector<const ScalarGrid*> fields = {&c.chem.acid, &c.chem.temperature, &c.chem.gas};
-    extractPieces(c.levelSet, c.density, fields, *comps, pieces);
+    PieceOptions options;
+    options.pool = pool;
+    options.measure = true;
+    options.method = VolumeMethod::SubCell;
+    extractPieces(c.levelSet, c.density, fields, *comps, pieces, options);
     measures->resize(pieces->size());
-    for (size_t p = 0; p < pieces->size(); ++p)
-        (*measures)[p] = computeMassProperties((*pieces)[p].levelSet, (*pieces)[p].density,
-                                               VolumeMethod::SubCell);
+    const std::vector<int64_t> none;  // the caches were just filled: nothing to redo
+    for (size_t p = 0; p < pieces->size(); ++p) {
+        Piece& piece = (*pieces)[p];
+        (*measures)[p] = updateMassProperties(piece.levelSet, piece.density, VolumeMethod::SubCell,
+                                              &none, &piece.massCache);
+    }
 }
 
 void reportPieces(benchmark::State& state, const std::vector<Piece>& pieces,
@@ -79,18 +98,48 @@ void reportPieces(benchmark::State& state, const std::vector<Piece>& pieces,
     if (!measures.empty()) state.counters["mass_kg"] = measures[0].mass;
 }
 
+// The pieces go off to become bodies: their grids leave with them (freed here, not pooled).
+void piecesBecomeBodies(std::vector<Piece>* pieces) {
+    for (Piece& p : *pieces) p = Piece{};
+}
+
 void BM_Split_Corrode(benchmark::State& state) {
     const SplitCase c = makeSplitCase(int(state.range(0)));
+    GridStoragePool pool;
     Components comps;  // the World keeps its component scratch across splits
     std::vector<Piece> pieces;
     std::vector<MassProperties> measures;
-    split(c, &comps, &pieces, &measures);  // warms the component scratch
+    split(c, &pool, &comps, &pieces, &measures);  // warms the component scratch
     for (auto _ : state) {
         state.PauseTiming();
-        // The pieces went off to become bodies: the next split has no storage to reuse.
-        for (Piece& p : pieces) p = Piece{};
+        piecesBecomeBodies(&pieces);
+        // The previous split's parent gave its five grids back once its pieces were built: copies
+        // of this body's grids stand in for them (storage written before, like a body's).
+        pool.clear();
+        for (const ScalarGrid* g : {&c.levelSet.phi, &c.density, &c.chem.acid, &c.chem.temperature, &c.chem.gas}) {
+            ScalarGrid parentGrid = *g;
+            pool.give(&parentGrid);
+        }
         state.ResumeTiming();
-        split(c, &comps, &pieces, &measures);
+        split(c, &pool, &comps, &pieces, &measures);
+        if (pieces.size() != 2) state.SkipWithError("expected two pieces");
+    }
+    reportPieces(state, pieces, measures);
+}
+
+void BM_Split_Corrode_EmptyPool(benchmark::State& state) {
+    const SplitCase c = makeSplitCase(int(state.range(0)));
+    GridStoragePool pool;
+    Components comps;
+    std::vector<Piece> pieces;
+    std::vector<MassProperties> measures;
+    split(c, &pool, &comps, &pieces, &measures);
+    for (auto _ : state) {
+        state.PauseTiming();
+        piecesBecomeBodies(&pieces);
+        pool.clear();
+        state.ResumeTiming();
+        split(c, &pool, &comps, &pieces, &measures);
         if (pieces.size() != 2) state.SkipWithError("expected two pieces");
     }
     reportPieces(state, pieces, measures);
@@ -98,38 +147,45 @@ void BM_Split_Corrode(benchmark::State& state) {
 
 void BM_Split_Corrode_Warm(benchmark::State& state) {
     const SplitCase c = makeSplitCase(int(state.range(0)));
+    GridStoragePool pool;
     Components comps;
     std::vector<Piece> pieces;
     std::vector<MassProperties> measures;
-    split(c, &comps, &pieces, &measures);
+    split(c, &pool, &comps, &pieces, &measures);
     for (auto _ : state) {
-        split(c, &comps, &pieces, &measures);
+        split(c, &pool, &comps, &pieces, &measures);
         if (pieces.size() != 2) state.SkipWithError("expected two pieces");
     }
     reportPieces(state, pieces, measures);
 }
 
-// The stages of the warm split, one at a time: 0 findComponents, 1 extractPieces, 2 the two
-// pieces' computeMassProperties.
+// The stages of the warm split, one at a time: 0 findComponents, 1 extractPieces (with the
+// per-brick mass sums), 2 the two pieces' mass properties from those sums.
 void BM_SplitStage_Corrode(benchmark::State& state) {
     const SplitCase c = makeSplitCase(int(state.range(0)));
     const int stage = int(state.range(1));
+    GridStoragePool pool;
     Components comps;
     std::vector<Piece> pieces;
     std::vector<MassProperties> measures;
-    split(c, &comps, &pieces, &measures);
+    split(c, &pool, &comps, &pieces, &measures);
     const std::vector<const ScalarGrid*> fields = {&c.chem.acid, &c.chem.temperature, &c.chem.gas};
+    PieceOptions options;
+    options.measure = true;
+    const std::vector<int64_t> none;
     for (auto _ : state) {
         if (stage == 0) findComponents(c.levelSet, &comps);
-        if (stage == 1) extractPieces(c.levelSet, c.density, fields, comps, &pieces);
+        if (stage == 1) extractPieces(c.levelSet, c.density, fields, comps, &pieces, options);
         if (stage == 2)
             for (size_t p = 0; p < pieces.size(); ++p)
-                measures[p] = computeMassProperties(pieces[p].levelSet, pieces[p].density, VolumeMethod::SubCell);
+                measures[p] = updateMassProperties(pieces[p].levelSet, pieces[p].density,
+                                                   VolumeMethod::SubCell, &none, &pieces[p].massCache);
     }
-    state.SetLabel(stage == 0 ? "components" : stage == 1 ? "extract" : "measures");
+    state.SetLabel(stage == 0 ? "components" : stage == 1 ? "extract+brick sums" : "measures");
 }
 
 BENCHMARK(BM_Split_Corrode)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Split_Corrode_EmptyPool)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Split_Corrode_Warm)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_SplitStage_Corrode)
     ->Args({128, 0})->Args({128, 1})->Args({128, 2})

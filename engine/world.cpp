@@ -281,8 +281,17 @@ void World::separate(size_t index) {
         const Body& parent = mBodies[index];
         std::vector<const ScalarGrid*> fields = {&parent.chem.acid, &parent.chem.temperature};
         if (parent.chem.gas.cellCount() > 0) fields.push_back(&parent.chem.gas);
-        extractPieces(parent.levelSet, parent.density, fields, comps, &pieces);
+        // The pieces' grids go on storage that earlier splits gave back where there is some, and
+        // each piece is measured (eqs 3-5, per brick) as it is cropped.
+        PieceOptions options;
+        options.pool = &mGridPool;
+        options.measure = true;
+        options.method = settings.volumeMethod;
+        extractPieces(parent.levelSet, parent.density, fields, comps, &pieces, options);
     }
+    // The parent's grids are not read again (the largest piece takes its place below): their
+    // storage is what the next split's pieces will be built on.
+    recycleGrids(&mBodies[index]);
     // The largest piece keeps the parent's id (and stays static if the parent was).
     size_t largest = 0;
     for (size_t p = 1; p < pieces.size(); ++p)
@@ -306,12 +315,16 @@ void World::separate(size_t index) {
         piece.chem.acid = std::move(pieces[p].fields[0]);
         piece.chem.temperature = std::move(pieces[p].fields[1]);
         if (pieces[p].fields.size() > 2) piece.chem.gas = std::move(pieces[p].fields[2]);
+        // The per-brick sums were made during the crop: measure() only adds them up (bitwise
+        // what summing every brick again would give).
+        piece.massCache = std::move(pieces[p].massCache);
         piece.mass = measure(piece);
         // Small pieces dissolve; the largest too if it would move (a static body stays, however
         // little is left of it).
         const bool small = piece.mass.volume < settings.minPieceVolume || !(piece.mass.mass > 0.0);
         if (small && (p != largest || parentRigid.dynamic)) {
             dissolve(piece);
+            recycleGrids(&piece);
             if (p == largest) mRemoved[index] = 1;  // the body is gone (its ledger is retired)
             continue;
         }
@@ -320,6 +333,9 @@ void World::separate(size_t index) {
         // Pieces cut from a static body fall, except the largest, which stays anchored.
         piece.rigid.dynamic = parentRigid.dynamic || p != largest;
         remesh(&piece);
+        // Every brick is Dirty for the mesher, but the mass sums were just made from these very
+        // grids: the next measure need only redo the bricks that change after this.
+        piece.massDirty.clear();
         if (p == largest) {
             piece.id = mBodies[index].id;
             piece.meshVersion = mBodies[index].meshVersion + 1;
@@ -344,10 +360,21 @@ void World::dissolve(const Body& body) {
     ++mFlags.piecesDissolved;
 }
 
+void World::recycleGrids(Body* body) {
+    mGridPool.give(&body->levelSet.phi);
+    mGridPool.give(&body->density);
+    mGridPool.give(&body->chem.acid);
+    mGridPool.give(&body->chem.temperature);
+    mGridPool.give(&body->chem.gas);
+}
+
 void World::removeDissolvedBodies() {
     size_t keep = 0;
     for (size_t i = 0; i < mBodies.size(); ++i) {
-        if (mRemoved[i]) continue;
+        if (mRemoved[i]) {
+            recycleGrids(&mBodies[i]);
+            continue;
+        }
         if (keep != i) {
             mBodies[keep] = std::move(mBodies[i]);
             mShapeChanged[keep] = mShapeChanged[i];

@@ -18,6 +18,7 @@
 #include "chem/corrosion.h"
 #include "core/math.h"
 #include "core/profile.h"
+#include "grid/storage_pool.h"
 #include "grid/transform.h"
 #include "levelset/advect.h"
 #include "levelset/level_set.h"
@@ -214,6 +215,7 @@ private:
     void setRigidMass(Body* body);  // rigid mass, centre and inertia from body->mass
     void separate(size_t index);
     void dissolve(const Body& body);  // adds its mass and acid to the dissolved totals
+    void recycleGrids(Body* body);    // gives its grids' storage to mGridPool
     void removeDissolvedBodies();     // those marked in mRemoved
     void stepRigid(float dt);
     void refreshContactPoints(float dt);  // thins the stale ones a contact may need this step
@@ -237,6 +239,8 @@ private:
     ReinitScratch mReinitScratch;
     Components mComponents;     // connected-component scratch
     std::vector<Piece> mPieces; // piece-extraction scratch
+    GridStoragePool mGridPool;  // storage of the grids of bodies that split or dissolved, for the
+                                // next pieces' grids (grid/storage_pool.h)
     ChemLedger mRetiredLedger;  // totals of bodies that split or dissolved
     RigidSolver mRigidSolver;
     std::vector<RigidBody> mRigidScratch;

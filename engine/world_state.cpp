@@ -11,14 +11,15 @@
 //   from the scene:  settings, camera, gravity (public; applySceneSettings)
 //   per-step output: mProfile, mFlags (reset at the start of every step)
 //   scratch:         mShapeChanged (assigned every step), mRemoved (per step), mAdvectScratch, mReinitScratch,
-//                    mComponents, mPieces, mRigidScratch, mShapeScratch, mHits, mTargets, and the
+//                    mComponents, mPieces, mGridPool (recycled grid storage, contents
+//                    meaningless), mRigidScratch, mShapeScratch, mHits, mTargets, and the
 //                    rigid solver's buffers other than its cache
 #include "world.h"
 
 namespace corrode {
 
 // World's size less its two level-set scratch buffers (whose own members are free to change).
-constexpr size_t kWorldSizeForStateCheck = 1400;
+constexpr size_t kWorldSizeForStateCheck = 1440;  // 1400 + mGridPool (scratch)
 // A World member added or removed changes this size: say above where it goes (State, a body,
 // the scene, or scratch), then update the number. (libstdc++, 64-bit.)
 static_assert(sizeof(void*) != 8 ||

@@ -8,6 +8,7 @@
 #include "core/assert.h"
 #include "core/parallel.h"
 #include "grid/bricks.h"
+#include "grid/storage_pool.h"
 
 namespace corrode {
 namespace {
@@ -214,7 +215,7 @@ void findComponents(const LevelSet& levelSet, Components* out) {
 
 void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
                    const std::vector<const ScalarGrid*>& fields, const Components& components,
-                   std::vector<Piece>* out) {
+                   std::vector<Piece>* out, const PieceOptions& options) {
     const GridShape& src = levelSet.shape();
     CORRODE_ASSERT(density.shape() == src, "density must share the level set's grid");
     for (const ScalarGrid* f : fields)
@@ -234,130 +235,161 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
     srcGrids.push_back(&density);
     srcGrids.insert(srcGrids.end(), fields.begin(), fields.end());
 
+    // Per piece: its box in body cells, its grids (density first, like srcGrids), and the other
+    // components whose cells may be within kOwnerRadius of its cells: only there can an outside
+    // cell's weight belong to another piece.
+    struct Job {
+        Vec3i lo, hi;
+        std::vector<ScalarGrid*> dstGrids;
+        std::vector<int> others;
+        int64_t firstLayer = 0;  // in the parallel loop below, which runs over every piece's layers
+    };
+    std::vector<Job> jobs(size_t(components.count));
+    int64_t layers = 0;
     out->resize(size_t(components.count));
     for (int c = 0; c < components.count; ++c) {
         Piece& piece = (*out)[size_t(c)];
-        const Vec3i lo = components.boxMin[size_t(c)] - pad;
-        const Vec3i hi = components.boxMax[size_t(c)] + pad;
+        Job& job = jobs[size_t(c)];
+        job.lo = components.boxMin[size_t(c)] - pad;
+        job.hi = components.boxMax[size_t(c)] + pad;
         GridShape shape;
-        shape.size = hi - lo + 1;
+        shape.size = job.hi - job.lo + 1;
         shape.spacing = h;
-        shape.origin = src.origin + Vec3(lo) * h;  // piece cells sit on the body's cell centres
+        shape.origin = src.origin + Vec3(job.lo) * h;  // piece cells sit on the body's cell centres
         piece.component = c;
-        piece.cellOffset = lo;
+        piece.cellOffset = job.lo;
         // Every value is written below, so storage of the right shape is reused as it is. (A grid
         // moved out of, as the World does when pieces become bodies, is empty, shape included.)
-        if (piece.levelSet.phi.shape() == shape) {
-            piece.levelSet.bandCells = band;
-            piece.levelSet.bricks.setAll(BrickMask::Dirty);
-        } else {
-            piece.levelSet.reset(shape, band);
-        }
+        // Other storage comes from the pool when there is one (and what a piece held of the wrong
+        // size goes back to it), else it is allocated.
         piece.fields.resize(fields.size());
-        std::vector<ScalarGrid*> dstGrids;
-        dstGrids.push_back(&piece.density);
-        for (ScalarGrid& f : piece.fields) dstGrids.push_back(&f);
-        for (ScalarGrid* g : dstGrids)
-            if (!(g->shape() == shape)) g->reset(shape, 0.0f);
+        job.dstGrids.clear();
+        job.dstGrids.push_back(&piece.levelSet.phi);
+        job.dstGrids.push_back(&piece.density);
+        for (ScalarGrid& f : piece.fields) job.dstGrids.push_back(&f);
+        for (ScalarGrid* g : job.dstGrids) {
+            if (g->shape() == shape) continue;
+            if (options.pool) options.pool->reshape(shape, g);
+            else g->reset(shape, 0.0f);
+        }
+        job.dstGrids.erase(job.dstGrids.begin());  // phi is written apart from the carried grids
+        piece.levelSet.bandCells = band;
+        piece.levelSet.bricks.reset(shape.size);
+        piece.levelSet.bricks.setAll(BrickMask::Dirty);
+        if (options.measure) prepareMassCache(piece.levelSet, options.method, &piece.massCache);
+        else piece.massCache.valid = false;
 
-        // Other components whose cells may be within kOwnerRadius of this piece's cells: only
-        // there can an outside cell's weight belong to another piece.
-        std::vector<int> others;
         for (int o = 0; o < components.count; ++o) {
             if (o == c) continue;
             const Vec3i olo = components.boxMin[size_t(o)] - kOwnerRadius;
             const Vec3i ohi = components.boxMax[size_t(o)] + kOwnerRadius;
-            if (glm::all(glm::lessThanEqual(olo, hi)) && glm::all(glm::lessThanEqual(lo, ohi)))
-                others.push_back(o);
+            if (glm::all(glm::lessThanEqual(olo, job.hi)) && glm::all(glm::lessThanEqual(job.lo, ohi)))
+                job.others.push_back(o);
         }
+        job.firstLayer = layers;
+        layers += piece.levelSet.bricks.bricks().z;
+    }
 
-        ScalarGrid& phi = piece.levelSet.phi;
-        BrickMask& bricks = piece.levelSet.bricks;
-        const Vec3i nb = bricks.bricks();
-        const int nx = shape.size.x;
-        // Piece columns [iA, iB) lie inside the body's grid.
-        const int iA = std::clamp(-lo.x, 0, nx), iB = std::clamp(src.size.x - lo.x, iA, nx);
-        // Chunks are whole brick layers, so each brick's Active flag is written by one chunk.
-        parallelFor(0, nb.z, 1, [&](int64_t b0, int64_t b1) {
-            std::vector<uint8_t> near(size_t(nb.x) * nb.y);
-            std::vector<Vec3i> spans;  // x ranges [lo, hi] (piece columns) near other pieces
-            for (int64_t bk = b0; bk < b1; ++bk) {
-                std::fill(near.begin(), near.end(), uint8_t(0));
-                const int kEnd = std::min(shape.size.z, int(bk + 1) * kBrickSize);
-                for (int k = int(bk) * kBrickSize; k < kEnd; ++k)
-                    for (int j = 0; j < shape.size.y; ++j) {
-                        const int sj = j + lo.y, sk = k + lo.z;
-                        const int64_t dst = phi.index(0, j, k);
-                        float* dphi = &phi[dst];
-                        const bool rowInside = sj >= 0 && sj < src.size.y && sk >= 0 && sk < src.size.z;
-                        if (!rowInside || iA == iB) {
-                            // Beyond the body's grid: outside, carried values from its border.
-                            std::fill(dphi, dphi + nx, w);
-                            for (size_t g = 0; g < srcGrids.size(); ++g)
-                                for (int i = 0; i < nx; ++i)
-                                    (*dstGrids[g])[dst + i] = srcGrids[g]->clamped(i + lo.x, sj, sk);
-                            continue;
-                        }
-                        const int64_t s0 = levelSet.phi.index(lo.x + iA, sj, sk);
-                        for (size_t g = 0; g < srcGrids.size(); ++g) {
-                            float* d = &(*dstGrids[g])[dst];
-                            const float* sg = &(*srcGrids[g])[s0];
-                            std::fill(d, d + iA, sg[0]);
-                            std::copy(sg, sg + (iB - iA), d + iA);
-                            std::fill(d + iB, d + nx, sg[iB - iA - 1]);
-                        }
-                        std::fill(dphi, dphi + iA, w);
-                        std::fill(dphi + iB, dphi + nx, w);
+    // One loop over the brick layers of all pieces (so the threads share out the pieces' work
+    // evenly). Chunks are whole brick layers, so each brick's Active flag and mass sums are
+    // written by one chunk, from values that chunk wrote.
+    parallelFor(0, layers, 1, [&](int64_t l0, int64_t l1) {
+        std::vector<uint8_t> near;
+        std::vector<Vec3i> spans;  // x ranges [lo, hi] (piece columns) near other pieces
+        for (int64_t layer = l0; layer < l1; ++layer) {
+            int c = 0;
+            while (c + 1 < components.count && jobs[size_t(c) + 1].firstLayer <= layer) ++c;
+            const Job& job = jobs[size_t(c)];
+            Piece& piece = (*out)[size_t(c)];
+            const int bk = int(layer - job.firstLayer);
+            const Vec3i lo = job.lo;
+            const std::vector<ScalarGrid*>& dstGrids = job.dstGrids;
+            ScalarGrid& phi = piece.levelSet.phi;
+            BrickMask& bricks = piece.levelSet.bricks;
+            const GridShape& shape = phi.shape();
+            const Vec3i nb = bricks.bricks();
+            const int nx = shape.size.x;
+            // Piece columns [iA, iB) lie inside the body's grid.
+            const int iA = std::clamp(-lo.x, 0, nx), iB = std::clamp(src.size.x - lo.x, iA, nx);
+            near.assign(size_t(nb.x) * nb.y, uint8_t(0));
+            const int kEnd = std::min(shape.size.z, (bk + 1) * kBrickSize);
+            for (int k = bk * kBrickSize; k < kEnd; ++k)
+                for (int j = 0; j < shape.size.y; ++j) {
+                    const int sj = j + lo.y, sk = k + lo.z;
+                    const int64_t dst = phi.index(0, j, k);
+                    float* dphi = &phi[dst];
+                    const bool rowInside = sj >= 0 && sj < src.size.y && sk >= 0 && sk < src.size.z;
+                    if (!rowInside || iA == iB) {
+                        // Beyond the body's grid: outside, carried values from its border.
+                        std::fill(dphi, dphi + nx, w);
+                        for (size_t g = 0; g < srcGrids.size(); ++g)
+                            for (int i = 0; i < nx; ++i)
+                                (*dstGrids[g])[dst + i] = srcGrids[g]->clamped(i + lo.x, sj, sk);
+                        continue;
+                    }
+                    const int64_t s0 = levelSet.phi.index(lo.x + iA, sj, sk);
+                    for (size_t g = 0; g < srcGrids.size(); ++g) {
+                        float* d = &(*dstGrids[g])[dst];
+                        const float* sg = &(*srcGrids[g])[s0];
+                        std::fill(d, d + iA, sg[0]);
+                        std::copy(sg, sg + (iB - iA), d + iA);
+                        std::fill(d + iB, d + nx, sg[iB - iA - 1]);
+                    }
+                    std::fill(dphi, dphi + iA, w);
+                    std::fill(dphi + iB, dphi + nx, w);
 
-                        spans.clear();
-                        for (int o : others) {
-                            const Vec3i olo = components.boxMin[size_t(o)] - kOwnerRadius;
-                            const Vec3i ohi = components.boxMax[size_t(o)] + kOwnerRadius;
-                            if (sj >= olo.y && sj <= ohi.y && sk >= olo.z && sk <= ohi.z)
-                                spans.push_back(Vec3i(olo.x - lo.x, ohi.x - lo.x, 0));
+                    spans.clear();
+                    for (int o : job.others) {
+                        const Vec3i olo = components.boxMin[size_t(o)] - kOwnerRadius;
+                        const Vec3i ohi = components.boxMax[size_t(o)] + kOwnerRadius;
+                        if (sj >= olo.y && sj <= ohi.y && sk >= olo.z && sk <= ohi.z)
+                            spans.push_back(Vec3i(olo.x - lo.x, ohi.x - lo.x, 0));
+                    }
+                    const float* sphi = &levelSet.phi[s0];
+                    const int32_t* slab = &labels[s0];
+                    if (spans.empty()) {
+                        // No other piece within reach of this row: own cells and outside
+                        // cells keep phi, other pieces' cells become outside.
+                        for (int i = iA; i < iB; ++i) {
+                            const int32_t l = slab[i - iA];
+                            dphi[i] = (l == c || l < 0) ? sphi[i - iA] : w;
                         }
-                        const float* sphi = &levelSet.phi[s0];
-                        const int32_t* slab = &labels[s0];
-                        if (spans.empty()) {
-                            // No other piece within reach of this row: own cells and outside
-                            // cells keep phi, other pieces' cells become outside.
-                            for (int i = iA; i < iB; ++i) {
-                                const int32_t l = slab[i - iA];
-                                dphi[i] = (l == c || l < 0) ? sphi[i - iA] : w;
-                            }
-                        } else {
-                            for (int i = iA; i < iB; ++i) {
-                                const int32_t l = slab[i - iA];
-                                float v = sphi[i - iA];
-                                if (l != c) {
-                                    if (l >= 0) {
-                                        v = w;  // another piece's inside: outside this one
-                                    } else if (v < eps) {
-                                        bool nearOther = false;
-                                        for (const Vec3i& sp : spans) nearOther |= i >= sp.x && i <= sp.y;
-                                        if (nearOther) {
-                                            const int32_t owner = ownerOf(labels, i + lo.x, sj, sk);
-                                            // Weight owned by another piece: none here.
-                                            if (owner >= 0 && owner != c) v = std::max(v, eps);
-                                        }
+                    } else {
+                        for (int i = iA; i < iB; ++i) {
+                            const int32_t l = slab[i - iA];
+                            float v = sphi[i - iA];
+                            if (l != c) {
+                                if (l >= 0) {
+                                    v = w;  // another piece's inside: outside this one
+                                } else if (v < eps) {
+                                    bool nearOther = false;
+                                    for (const Vec3i& sp : spans) nearOther |= i >= sp.x && i <= sp.y;
+                                    if (nearOther) {
+                                        const int32_t owner = ownerOf(labels, i + lo.x, sj, sk);
+                                        // Weight owned by another piece: none here.
+                                        if (owner >= 0 && owner != c) v = std::max(v, eps);
                                     }
                                 }
-                                dphi[i] = v;
                             }
+                            dphi[i] = v;
                         }
-                        uint8_t* nearRow = &near[size_t(nb.x) * size_t(j / kBrickSize)];
-                        for (int i = 0; i < nx; ++i)
-                            if (std::abs(dphi[i]) < w) nearRow[i / kBrickSize] = 1;
                     }
-                for (int bj = 0; bj < nb.y; ++bj)
-                    for (int bi = 0; bi < nb.x; ++bi) {
-                        const int64_t b = bricks.brickIndex(bi, bj, int(bk));
-                        if (near[size_t(bi + nb.x * bj)]) bricks.set(b, BrickMask::Active);
-                        else bricks.clear(b, BrickMask::Active);
-                    }
-            }
-        });
-    }
+                    uint8_t* nearRow = &near[size_t(nb.x) * size_t(j / kBrickSize)];
+                    for (int i = 0; i < nx; ++i)
+                        if (std::abs(dphi[i]) < w) nearRow[i / kBrickSize] = 1;
+                }
+            for (int bj = 0; bj < nb.y; ++bj)
+                for (int bi = 0; bi < nb.x; ++bi) {
+                    const int64_t b = bricks.brickIndex(bi, bj, bk);
+                    if (near[size_t(bi + nb.x * bj)]) bricks.set(b, BrickMask::Active);
+                    else bricks.clear(b, BrickMask::Active);
+                    // Eqs 3-5 of this brick while its cells are in cache.
+                    if (options.measure) fillMassCacheBrick(piece.levelSet, piece.density, b, &piece.massCache);
+                }
+        }
+    });
+    if (options.measure)
+        for (Piece& piece : *out) piece.massCache.valid = true;
 }
 
 }  // namespace corrode

@@ -21,6 +21,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "body/measures.h"
 #include "core/math.h"
 #include "grid/grid3.h"
 #include "levelset/level_set.h"
@@ -58,6 +59,21 @@ struct Piece {
     LevelSet levelSet;      // same spacing and band as the body; origin shifted by cellOffset * h
     ScalarGrid density;     // kg/m^3, cropped from the body's density
     std::vector<ScalarGrid> fields;  // the other carried grids, in the order given
+    MassCache massCache;    // per-brick sums of eqs 3-5 over levelSet and density, when measured
+};
+
+class GridStoragePool;
+
+// How extractPieces builds the pieces.
+struct PieceOptions {
+    // Where the pieces' grids get storage of a new shape (and where storage of the wrong shape that
+    // a piece held goes); null: fresh allocations.
+    GridStoragePool* pool = nullptr;
+    // Fill each piece's massCache as its bricks are written (valid on return), the per-brick sums
+    // updateMassProperties(..., method, ...) would make: the piece's mass properties are then
+    // just their sum, bitwise what computeMassProperties gives.
+    bool measure = false;
+    VolumeMethod method = VolumeMethod::SubCell;
 };
 
 // Builds one Piece per component (out->size() == components.count, in component order).
@@ -77,11 +93,13 @@ struct Piece {
 // distance next to it unchanged; values near where another piece was are not distances to this
 // piece (redistance the piece if they matter). With a single component the piece is the body's
 // field, cropped. Bricks: Active from the new phi, all Dirty. Pieces already in *out whose
-// grids have the right shape are overwritten in place (no allocation). `density` and every grid in
-// `fields` must share the level set's GridShape. Parallel over each piece's z slices.
+// grids have the right shape are overwritten in place (no allocation); others are built on
+// pooled storage when options.pool has some. `density` and every grid in `fields` must share the
+// level set's GridShape. Parallel over the brick layers (8 z slices) of all pieces together;
+// each piece's mass sums (options.measure) are made per brick right after the brick is written.
 void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
                    const std::vector<const ScalarGrid*>& fields, const Components& components,
-                   std::vector<Piece>* out);
+                   std::vector<Piece>* out, const PieceOptions& options = {});
 
 // Eq 6: linear velocity of a new piece, v = v0 + omega x d, with d from the original body's
 // centre of mass to the piece's (world frame, m and m/s). The angular velocity is unchanged.

@@ -145,6 +145,21 @@ MassProperties updateMassProperties(const LevelSet& levelSet, const ScalarGrid& 
     return out;
 }
 
+void prepareMassCache(const LevelSet& levelSet, VolumeMethod method, MassCache* cache) {
+    cache->bricks.resize(size_t(levelSet.bricks.brickCount()));
+    cache->shape = levelSet.shape();
+    cache->method = method;
+    cache->valid = false;
+}
+
+void fillMassCacheBrick(const LevelSet& levelSet, const ScalarGrid& density, int64_t brick,
+                        MassCache* cache) {
+    CORRODE_ASSERT(cache->shape == levelSet.shape() && density.shape() == levelSet.shape(),
+                   "cache, level set and density must share the grid");
+    cache->bricks[size_t(brick)] =
+        brickMoments<true>(levelSet, &density, cache->method, gridCenter(cache->shape), brick);
+}
+
 Mat3d rotateInertia(const Mat3d& inertia, const Mat3d& rotation) {
     return rotation * inertia * glm::transpose(rotation);
 }

@@ -117,6 +117,15 @@ MassProperties updateMassProperties(const LevelSet& levelSet, const ScalarGrid& 
                                     VolumeMethod method, const std::vector<int64_t>* changed,
                                     MassCache* cache);
 
+// Filling a cache brick by brick, where the grids are written (extractPieces measures each piece
+// as it crops it, while the bricks are still in cache): prepareMassCache sizes *cache for this
+// level set and method (valid = false); fillMassCacheBrick sums one brick's cells, exactly as
+// updateMassProperties does, so once every brick is filled and valid is set, the cache gives
+// bitwise what computeMassProperties gives. Bricks may be filled in parallel, each by one thread.
+void prepareMassCache(const LevelSet& levelSet, VolumeMethod method, MassCache* cache);
+void fillMassCacheBrick(const LevelSet& levelSet, const ScalarGrid& density, int64_t brick,
+                        MassCache* cache);
+
 // Inertia tensor expressed in rotated axes: R I R^T (local -> world with the body's rotation).
 Mat3d rotateInertia(const Mat3d& inertia, const Mat3d& rotation);
 Mat3d rotateInertia(const Mat3d& inertia, const Quat& rotation);

@@ -73,6 +73,25 @@ public:
     }
     void fill(T value) { std::fill(mData.begin(), mData.end(), value); }
 
+    // Takes `storage` (capacity of at least shape.cellCount()) as this grid's, with this shape.
+    // Values are unspecified (whatever the storage held; zeros past its old size): the caller
+    // writes every one. For recycled storage (grid/storage_pool.h), whose pages are already
+    // mapped.
+    void adopt(const GridShape& shape, std::vector<T>&& storage) {
+        CORRODE_ASSERT(shape.size.x >= 0 && shape.size.y >= 0 && shape.size.z >= 0, "grid size");
+        CORRODE_ASSERT(shape.spacing > 0.0f, "grid spacing");
+        CORRODE_ASSERT(storage.capacity() >= static_cast<size_t>(shape.cellCount()), "storage too small");
+        mShape = shape;
+        mData = std::move(storage);
+        mData.resize(static_cast<size_t>(shape.cellCount()));  // no write when it shrinks
+    }
+    // Hands over the storage (values and all); the grid is left empty, shape included.
+    std::vector<T> releaseStorage() {
+        std::vector<T> out = std::move(mData);
+        clearAfterMove();
+        return out;
+    }
+
     const GridShape& shape() const { return mShape; }
     const Vec3i& size() const { return mShape.size; }
     float spacing() const { return mShape.spacing; }

@@ -1,4 +1,5 @@
 list(APPEND CORRODE_ENGINE_SOURCES
   grid/grid3.h
   grid/transform.h
-  grid/bricks.h grid/bricks.cpp)
+  grid/bricks.h grid/bricks.cpp
+  grid/storage_pool.h grid/storage_pool.cpp)

@@ -1,0 +1,61 @@
+#pragma once
+// Recycled storage for large grids (issue 6). On the dev VM the first touch of fresh memory costs
+// ~1 ms per 2 MiB even with huge pages (core/memory.h), so a split that gave its pieces fresh
+// grids spent most of its time in page faults (a 128^3 body cut in two: ~57 ms, against ~14 ms
+// of arithmetic). Storage that the World no longer needs (the grids of a body that split or
+// dissolved) is given to a GridStoragePool instead of being freed, and the next pieces' grids
+// are built on it (extractPieces): memory that is already mapped, so writing it costs only the
+// writes.
+//
+// Only buffers of at least kHugePageMinBytes are kept (smaller ones are cheap to allocate), and
+// at most capacityBytes() in all: a buffer that would go past the cap pushes out the oldest ones,
+// and one larger than the cap is freed. A pooled buffer's contents are whatever its last grid
+// held: a grid built on one (Grid3::adopt) must have every value written by its caller.
+//
+// Not thread-safe: the World gives and takes between its parallel loops, on the stepping thread.
+
+#include <cstddef>
+#include <vector>
+
+#include "grid/grid3.h"
+
+namespace corrode {
+
+class GridStoragePool {
+public:
+    // 512 MiB: the five grids of a 256^3 body (64 MiB each), with room to spare; a 128^3 body's
+    // are 8 MiB each.
+    static constexpr size_t kDefaultCapacityBytes = size_t(512) << 20;
+
+    explicit GridStoragePool(size_t capacityBytes = kDefaultCapacityBytes) : mCap(capacityBytes) {}
+
+    // A buffer with room for at least `count` floats, or an empty vector when none is pooled.
+    // Best fit: the smallest buffer whose size() already covers count (it can be cut down to
+    // count without a write), else the smallest whose capacity does.
+    std::vector<float> take(size_t count);
+
+    // Keeps `storage` for a later take() (see the cap above); `storage` is left empty.
+    void give(std::vector<float>&& storage);
+    // Gives a grid's storage; the grid is left empty, shape and all.
+    void give(ScalarGrid* grid) { give(grid->releaseStorage()); }
+
+    // Builds `grid` with this shape on pooled storage when a buffer fits, else on its own storage
+    // if that is large enough, else on fresh storage (Grid3::reset). Values are unspecified: the
+    // caller writes every one. Storage the grid held that is not used goes to the pool.
+    void reshape(const GridShape& shape, ScalarGrid* grid);
+
+    size_t bufferCount() const { return mBuffers.size(); }
+    size_t bytes() const { return mBytes; }  // capacity held
+    size_t capacityBytes() const { return mCap; }
+    void setCapacityBytes(size_t bytes);  // frees the oldest buffers past the new cap
+    void clear();
+
+private:
+    void trimTo(size_t bytes);
+
+    std::vector<std::vector<float>> mBuffers;  // oldest first
+    size_t mBytes = 0;
+    size_t mCap;
+};
+
+}  // namespace corrode
