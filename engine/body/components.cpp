@@ -82,8 +82,27 @@ const OwnerOffsets kOwnerOffsets;
 // Component of the nearest inside cell within 2 cells of an outside cell, ties going to the first
 // in OwnerOffsets' fixed order; -1 when there is none. A pure function of the labels, so every
 // piece that asks about a cell gets the same answer.
-int32_t ownerOf(const LabelGrid& labels, int i, int j, int k) {
+// `deltas` are kOwnerOffsets as index offsets in `labels` (ownerDeltas): away from the grid's
+// border, where every offset is in the grid, the search is a walk of those.
+using OwnerDeltas = std::array<int64_t, 124>;
+
+OwnerDeltas ownerDeltas(const LabelGrid& labels) {
+    OwnerDeltas d;
+    for (size_t n = 0; n < d.size(); ++n) {
+        const Vec3i& o = kOwnerOffsets.offset[n];
+        d[n] = labels.index(o.x, o.y, o.z);  // linear in the offset (negative ones too)
+    }
+    return d;
+}
+
+int32_t ownerOf(const LabelGrid& labels, const OwnerDeltas& deltas, int i, int j, int k) {
     const GridShape& s = labels.shape();
+    if (i >= 2 && j >= 2 && k >= 2 && i < s.size.x - 2 && j < s.size.y - 2 && k < s.size.z - 2) {
+        const int32_t* cell = &labels[labels.index(i, j, k)];
+        for (const int64_t d : deltas)
+            if (cell[d] >= 0) return cell[d];
+        return -1;
+    }
     for (size_t n = 0; n < kOwnerOffsets.offset.size(); ++n) {
         const Vec3i q = Vec3i(i, j, k) + kOwnerOffsets.offset[n];
         if (!s.contains(q.x, q.y, q.z)) continue;
@@ -229,6 +248,7 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
     const int pad = int(std::ceil(band)) + 1;
     const LabelGrid& labels = components.labels;
     constexpr int kOwnerRadius = 2;  // ownerOf's search radius (cells)
+    const OwnerDeltas deltas = ownerDeltas(labels);
 
     // All carried grids, density first, so rows are copied in one loop.
     std::vector<const ScalarGrid*> srcGrids;
@@ -312,6 +332,19 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
             // Piece columns [iA, iB) lie inside the body's grid.
             const int iA = std::clamp(-lo.x, 0, nx), iB = std::clamp(src.size.x - lo.x, iA, nx);
             near.assign(size_t(nb.x) * nb.y, uint8_t(0));
+            MassMoments* moments = nullptr;  // this layer's bricks' mass sums
+            if (options.measure) {
+                moments = &piece.massCache.bricks[size_t(bricks.brickIndex(0, 0, bk))];
+                std::fill(moments, moments + int64_t(nb.x) * nb.y, MassMoments{});
+            }
+            // Eqs 3-5: a finished row's cells are added to their bricks' sums while in cache.
+            auto measureRow = [&](const float* dphi, const float* drho, int j, int k) {
+                if (!moments) return;
+                for (int bi = 0; bi < nb.x; ++bi)
+                    addRowMoments(piece.massCache, dphi, drho, bi * kBrickSize,
+                                  std::min(nx, (bi + 1) * kBrickSize), j, k,
+                                  &moments[size_t(bi + nb.x * (j / kBrickSize))]);
+            };
             const int kEnd = std::min(shape.size.z, (bk + 1) * kBrickSize);
             for (int k = bk * kBrickSize; k < kEnd; ++k)
                 for (int j = 0; j < shape.size.y; ++j) {
@@ -325,9 +358,23 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
                         for (size_t g = 0; g < srcGrids.size(); ++g)
                             for (int i = 0; i < nx; ++i)
                                 (*dstGrids[g])[dst + i] = srcGrids[g]->clamped(i + lo.x, sj, sk);
+                        measureRow(dphi, &piece.density[dst], j, k);
                         continue;
                     }
                     const int64_t s0 = levelSet.phi.index(lo.x + iA, sj, sk);
+                    // The body's next row (y + 1) of every grid read here is asked for now: rows
+                    // are read a part at a time, so the hardware sees no stream to prefetch.
+                    if (sj + 1 < src.size.y) {
+                        const int64_t next = s0 + src.size.x;
+                        const int64_t len = iB - iA;
+                        auto prefetchRow = [&](const void* row, int64_t bytes) {
+                            for (int64_t b = 0; b < bytes; b += 64)
+                                __builtin_prefetch(static_cast<const char*>(row) + b);
+                        };
+                        for (const ScalarGrid* g : srcGrids) prefetchRow(&(*g)[next], len * 4);
+                        prefetchRow(&levelSet.phi[next], len * 4);
+                        prefetchRow(&labels[next], len * 4);
+                    }
                     for (size_t g = 0; g < srcGrids.size(); ++g) {
                         float* d = &(*dstGrids[g])[dst];
                         const float* sg = &(*srcGrids[g])[s0];
@@ -365,7 +412,7 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
                                     bool nearOther = false;
                                     for (const Vec3i& sp : spans) nearOther |= i >= sp.x && i <= sp.y;
                                     if (nearOther) {
-                                        const int32_t owner = ownerOf(labels, i + lo.x, sj, sk);
+                                        const int32_t owner = ownerOf(labels, deltas, i + lo.x, sj, sk);
                                         // Weight owned by another piece: none here.
                                         if (owner >= 0 && owner != c) v = std::max(v, eps);
                                     }
@@ -377,14 +424,13 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
                     uint8_t* nearRow = &near[size_t(nb.x) * size_t(j / kBrickSize)];
                     for (int i = 0; i < nx; ++i)
                         if (std::abs(dphi[i]) < w) nearRow[i / kBrickSize] = 1;
+                    measureRow(dphi, &piece.density[dst], j, k);
                 }
             for (int bj = 0; bj < nb.y; ++bj)
                 for (int bi = 0; bi < nb.x; ++bi) {
                     const int64_t b = bricks.brickIndex(bi, bj, bk);
                     if (near[size_t(bi + nb.x * bj)]) bricks.set(b, BrickMask::Active);
                     else bricks.clear(b, BrickMask::Active);
-                    // Eqs 3-5 of this brick while its cells are in cache.
-                    if (options.measure) fillMassCacheBrick(piece.levelSet, piece.density, b, &piece.massCache);
                 }
         }
     });

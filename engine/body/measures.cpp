@@ -6,58 +6,69 @@
 namespace corrode {
 namespace {
 
+Vec3d gridCenter(const GridShape& s) { return Vec3d(s.origin) + 0.5 * Vec3d(s.extent()); }
+
+// Adds cells [i0, i1) of row (j, k) to acc. phiRow and densityRow point at the row's cell 0.
+// The one place cells are summed: a brick's moments are its rows added in order of k, then j,
+// whoever adds them (brickMoments, or addRowMoments while the grids are written).
 template <bool kWithDensity>
-MassMoments brickMoments(const LevelSet& ls, const ScalarGrid* density, VolumeMethod method,
-                         const Vec3d& ref, int64_t brick) {
-    const GridShape& s = ls.shape();
+void rowMoments(const GridShape& s, VolumeMethod method, const Vec3d& ref, const float* phiRow,
+                const float* densityRow, int i0, int i1, int j, int k, MassMoments* acc) {
     const double h = s.spacing;
     const float hf = s.spacing;
     const float eps = kOccupancyWidthCells * hf;
     const bool subCell = method == VolumeMethod::SubCell;
+    const double z = double(s.origin.z) + (k + 0.5) * h - ref.z;
+    const double y = double(s.origin.y) + (j + 0.5) * h - ref.y;
+    // Row sums of w, w rho, w rho x, w rho x^2; y and z are constant along the row, so
+    // the other moments follow from these.
+    double sw = 0.0, s0 = 0.0, s1 = 0.0, s2 = 0.0;
+    for (int i = i0; i < i1; ++i) {
+        const float phi = phiRow[i];
+        if (phi < 0.0f) ++acc->inside;
+        // Eq 3's set D: phi < 0 (cell count), or weighted by occupancy.
+        float w;
+        if (subCell) {
+            if (phi >= eps) continue;
+            w = phi <= -eps ? 1.0f : cellOccupancy(phi, hf);
+        } else {
+            if (phi >= 0.0f) continue;
+            w = 1.0f;
+        }
+        sw += w;
+        if (!kWithDensity) continue;
+        const double m = double(w) * double(densityRow[i]);
+        const double x = double(s.origin.x) + (i + 0.5) * h - ref.x;
+        s0 += m;
+        s1 += m * x;
+        s2 += m * x * x;
+    }
+    acc->weight += sw;
+    acc->mass += s0;
+    acc->mx += s1;
+    acc->my += y * s0;
+    acc->mz += z * s0;
+    acc->sxx += s2;
+    acc->syy += y * y * s0;
+    acc->szz += z * z * s0;
+    acc->sxy += y * s1;
+    acc->sxz += z * s1;
+    acc->syz += y * z * s0;
+}
+
+template <bool kWithDensity>
+MassMoments brickMoments(const LevelSet& ls, const ScalarGrid* density, VolumeMethod method,
+                         const Vec3d& ref, int64_t brick) {
+    const GridShape& s = ls.shape();
     Vec3i lo, hi;
     ls.bricks.cellRange(brick, &lo, &hi);
     MassMoments acc;
-    for (int k = lo.z; k < hi.z; ++k) {
-        const double z = double(s.origin.z) + (k + 0.5) * h - ref.z;
+    for (int k = lo.z; k < hi.z; ++k)
         for (int j = lo.y; j < hi.y; ++j) {
-            const double y = double(s.origin.y) + (j + 0.5) * h - ref.y;
             const int64_t row = ls.phi.index(0, j, k);
-            // Row sums of w, w rho, w rho x, w rho x^2; y and z are constant along the row, so
-            // the other moments follow from these.
-            double sw = 0.0, s0 = 0.0, s1 = 0.0, s2 = 0.0;
-            for (int i = lo.x; i < hi.x; ++i) {
-                const float phi = ls.phi[row + i];
-                if (phi < 0.0f) ++acc.inside;
-                // Eq 3's set D: phi < 0 (cell count), or weighted by occupancy.
-                float w;
-                if (subCell) {
-                    if (phi >= eps) continue;
-                    w = phi <= -eps ? 1.0f : cellOccupancy(phi, hf);
-                } else {
-                    if (phi >= 0.0f) continue;
-                    w = 1.0f;
-                }
-                sw += w;
-                if (!kWithDensity) continue;
-                const double m = double(w) * double((*density)[row + i]);
-                const double x = double(s.origin.x) + (i + 0.5) * h - ref.x;
-                s0 += m;
-                s1 += m * x;
-                s2 += m * x * x;
-            }
-            acc.weight += sw;
-            acc.mass += s0;
-            acc.mx += s1;
-            acc.my += y * s0;
-            acc.mz += z * s0;
-            acc.sxx += s2;
-            acc.syy += y * y * s0;
-            acc.szz += z * z * s0;
-            acc.sxy += y * s1;
-            acc.sxz += z * s1;
-            acc.syz += y * z * s0;
+            rowMoments<kWithDensity>(s, method, ref, &ls.phi[row],
+                                     kWithDensity ? &(*density)[row] : nullptr, lo.x, hi.x, j, k, &acc);
         }
-    }
     return acc;
 }
 
@@ -80,8 +91,6 @@ MassMoments sumBricks(const MassCache& cache) {
     for (const MassMoments& b : cache.bricks) m += b;
     return m;
 }
-
-Vec3d gridCenter(const GridShape& s) { return Vec3d(s.origin) + 0.5 * Vec3d(s.extent()); }
 
 }  // namespace
 
@@ -152,12 +161,10 @@ void prepareMassCache(const LevelSet& levelSet, VolumeMethod method, MassCache* 
     cache->valid = false;
 }
 
-void fillMassCacheBrick(const LevelSet& levelSet, const ScalarGrid& density, int64_t brick,
-                        MassCache* cache) {
-    CORRODE_ASSERT(cache->shape == levelSet.shape() && density.shape() == levelSet.shape(),
-                   "cache, level set and density must share the grid");
-    cache->bricks[size_t(brick)] =
-        brickMoments<true>(levelSet, &density, cache->method, gridCenter(cache->shape), brick);
+void addRowMoments(const MassCache& cache, const float* phiRow, const float* densityRow, int i0,
+                   int i1, int j, int k, MassMoments* brick) {
+    rowMoments<true>(cache.shape, cache.method, gridCenter(cache.shape), phiRow, densityRow, i0, i1,
+                     j, k, brick);
 }
 
 Mat3d rotateInertia(const Mat3d& inertia, const Mat3d& rotation) {
