@@ -167,6 +167,8 @@ public:
     const StepFlags& flags() const { return mFlags; }
     WorldTotals totals() const;
     size_t triangleCount() const;
+    // Storage given back by bodies that split or dissolved, which the next pieces are built on.
+    const GridStoragePool& gridPool() const { return mGridPool; }
 
     // Clock and counters, for checkpoints: what a restored world needs besides its bodies.
     struct Clock {

@@ -4,6 +4,7 @@
 // contact points come from the grids.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "world.h"
@@ -261,6 +262,81 @@ TEST(WorldPieces, DissolvedPieceAcidLedgerWithReaction) {
     EXPECT_GT(t.dissolvedAcid, 0.0);
     EXPECT_GT(t.dissolvedMass, 0.0);
     ASSERT_EQ(w.bodies().size(), 1u);
+}
+
+// Issue 6: a body that splits gives its grids' storage to the World's pool, and the pieces of the
+// next split are built on it. The pieces' measures are exact (bitwise the full sums of their
+// grids) and the solid mass is conserved through both splits.
+TEST(WorldPieces, SplitsReuseTheStorageOfTheBodyThatSplitBefore) {
+    World w;
+    w.gravity = Vec3(0.0f);
+    w.settings.rigid.ground = false;
+    // Grids of 2.7 MB: large enough to pool; the first pieces' of 1.3 MB are not. (A cube,
+    // boxBody(0.3) at 64-96 cells, or this slab at other resolutions, cut this way trips an
+    // assertion of the mesher, marching_cubes.cpp:500, on the code before the pool as well.)
+    BodyDef d = boxBody(Vec3(0.4f, 0.1f, 0.4f), Vec3(0.0f, 1.0f, 0.0f), 120);
+    d.velocity = Vec3(0.2f, 0.0f, -0.1f);
+    d.angularVelocity = Vec3(0.0f, 0.5f, 0.0f);
+    BodyId id = -1;
+    ASSERT_EQ(w.addBody(d, &id), "");
+    auto storage = [](const Body& b) {
+        return std::vector<const float*>{b.levelSet.phi.data().data(), b.density.data().data(),
+                                         b.chem.acid.data().data(), b.chem.temperature.data().data(),
+                                         b.chem.gas.data().data()};
+    };
+    const std::vector<const float*> first = storage(*w.findBody(id));
+    EXPECT_EQ(w.gridPool().bufferCount(), 0u);
+    const Vec3 momentum0 = float(w.findBody(id)->mass.mass) * w.findBody(id)->rigid.linearVelocity;
+    const double mass0 = w.totals().solidMass;
+
+    // Cut in two across x: the parent's five grids go to the pool, none is taken yet.
+    carve(&w, id, [](const Vec3& p) { return std::abs(p.x) - 0.05f; });
+    auto carvedMass = [&] {
+        const Body& b = *w.findBody(id);
+        return computeMassProperties(b.levelSet, b.density, w.settings.volumeMethod).mass;
+    };
+    const double cut1 = carvedMass();  // the slot's mass went with the cut
+    EXPECT_LT(cut1, mass0);
+    w.step(1.0f / 60.0f);
+    ASSERT_EQ(w.flags().piecesCreated, 1);
+    EXPECT_EQ(w.gridPool().bufferCount(), 5u);
+    EXPECT_NEAR(w.totals().solidMass, cut1, 1e-9 * cut1);  // the pieces share the carved body's
+    const double mass1 = w.totals().solidMass;
+    Vec3 momentum1(0.0f);
+    for (const Body& b : w.bodies()) momentum1 += float(b.mass.mass) * b.rigid.linearVelocity;
+
+    // The body that kept the id is cut again, across z: its pieces take the pooled storage.
+    const std::vector<const float*> second = storage(*w.findBody(id));
+    carve(&w, id, [](const Vec3& p) { return std::abs(p.z) - 0.05f; });
+    const double cut2 = mass1 - w.findBody(id)->mass.mass + carvedMass();
+    w.step(1.0f / 60.0f);
+    EXPECT_NEAR(w.totals().solidMass, cut2, 1e-9 * cut2);
+    ASSERT_EQ(w.flags().piecesCreated, 1);
+    ASSERT_EQ(w.bodies().size(), 3u);
+    int reused = 0;
+    for (const Body& b : w.bodies()) {
+        for (const float* p : storage(b)) {
+            reused += std::count(first.begin(), first.end(), p) > 0;
+            EXPECT_EQ(std::count(second.begin(), second.end(), p), 0);  // those went to the pool
+        }
+        // The pieces' measures (made while cropping) are what summing every cell gives.
+        const MassProperties full = computeMassProperties(b.levelSet, b.density, w.settings.volumeMethod);
+        EXPECT_EQ(b.mass.mass, full.mass);
+        EXPECT_EQ(b.mass.centerOfMass, full.centerOfMass);
+        EXPECT_EQ(b.mass.inertia, full.inertia);
+    }
+    EXPECT_EQ(reused, 5);  // the first parent's five grids, now a piece's
+    // The second parent's grids, under one huge page each, were freed rather than pooled.
+    EXPECT_EQ(w.gridPool().bufferCount(), 0u);
+    // The cut takes mass; what is left keeps the parent's motion (eq 6 about its centre).
+    Vec3 momentum2(0.0f);
+    double mass2 = 0.0;
+    for (const Body& b : w.bodies()) {
+        momentum2 += float(b.mass.mass) * b.rigid.linearVelocity;
+        mass2 += b.mass.mass;
+    }
+    EXPECT_LT(glm::length(momentum1 / float(mass1) - momentum0 / float(mass0)), 1e-4f);
+    EXPECT_LT(glm::length(momentum2 / float(mass2) - momentum1 / float(mass1)), 1e-2f);
 }
 
 }  // namespace

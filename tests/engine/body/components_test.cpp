@@ -1,11 +1,13 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
 #include "body/components.h"
 #include "body/measures.h"
 #include "core/parallel.h"
+#include "grid/storage_pool.h"
 #include "model/build.h"
 #include "model/density.h"
 #include "model/sdf.h"
@@ -333,6 +335,17 @@ TEST(Pieces, ComponentTouchingTheGridBorderGetsFullPadding) {
     EXPECT_EQ(p.levelSet.phi.at(0, 0, 0), p.levelSet.bandWidth());
     EXPECT_EQ(p.density.at(0, 0, 0), 1500.0f);
     EXPECT_EQ(p.levelSet.phi.at(3, 3, 3), -0.05f);
+    // Rows past the body's border are measured too (the piece's sums made while cropping).
+    PieceOptions options;
+    options.measure = true;
+    extractPieces(ls, rho, {}, c, &pieces, options);
+    const std::vector<int64_t> none;
+    const MassProperties cropped = updateMassProperties(pieces[0].levelSet, pieces[0].density,
+                                                        VolumeMethod::SubCell, &none, &pieces[0].massCache);
+    const MassProperties full = computeMassProperties(pieces[0].levelSet, pieces[0].density, VolumeMethod::SubCell);
+    EXPECT_EQ(cropped.mass, full.mass);
+    EXPECT_EQ(cropped.centerOfMass, full.centerOfMass);
+    EXPECT_GT(full.mass, 0.0);
 }
 
 TEST(Pieces, IdenticalForOneAndTwoThreads) {
@@ -354,6 +367,122 @@ TEST(Pieces, IdenticalForOneAndTwoThreads) {
         EXPECT_EQ(p1[i].density.data(), p2[i].density.data());
         EXPECT_EQ(p1[i].fields[0].data(), p2[i].fields[0].data());
     }
+}
+
+// Pieces built on recycled storage (the World's GridStoragePool) are the same, bit for bit, as
+// pieces on fresh storage: every value of every grid is written, whatever the storage held.
+TEST(Pieces, PooledStorageIsFullyOverwritten) {
+    const SplitBody b = makeSplitBlock(160, 3.0f);  // grids of 3.4 MB: large enough to pool
+    Components c;
+    findComponents(b.ls, &c);
+    ASSERT_EQ(c.count, 2);
+    std::vector<Piece> fresh;
+    extractPieces(b.ls, b.rho, {&b.temperature}, c, &fresh);
+
+    GridStoragePool pool;
+    std::vector<const float*> given;
+    for (int n = 0; n < 6; ++n) {  // two pieces' phi, density and temperature, full of NaN
+        std::vector<float> junk(size_t(b.ls.phi.cellCount()), std::nanf(""));
+        given.push_back(junk.data());
+        pool.give(std::move(junk));
+    }
+    ASSERT_EQ(pool.bufferCount(), 6u);
+    std::vector<Piece> pooled;
+    PieceOptions options;
+    options.pool = &pool;
+    extractPieces(b.ls, b.rho, {&b.temperature}, c, &pooled, options);
+    EXPECT_EQ(pool.bufferCount(), 0u);
+    ASSERT_EQ(pooled.size(), fresh.size());
+    for (size_t p = 0; p < pooled.size(); ++p) {
+        for (const ScalarGrid* g : {&pooled[p].levelSet.phi, &pooled[p].density, &pooled[p].fields[0]})
+            EXPECT_NE(std::find(given.begin(), given.end(), g->data().data()), given.end());
+        EXPECT_EQ(pooled[p].levelSet.shape(), fresh[p].levelSet.shape());
+        EXPECT_EQ(pooled[p].levelSet.phi.data(), fresh[p].levelSet.phi.data());
+        EXPECT_EQ(pooled[p].density.data(), fresh[p].density.data());
+        EXPECT_EQ(pooled[p].fields[0].data(), fresh[p].fields[0].data());
+        for (int64_t br = 0; br < fresh[p].levelSet.bricks.brickCount(); ++br)
+            EXPECT_EQ(pooled[p].levelSet.bricks.flags(br), fresh[p].levelSet.bricks.flags(br));
+    }
+}
+
+void expectSameMeasures(const MassProperties& a, const MassProperties& b) {
+    EXPECT_EQ(a.volume, b.volume);
+    EXPECT_EQ(a.mass, b.mass);
+    EXPECT_EQ(a.insideCells, b.insideCells);
+    for (int i = 0; i < 3; ++i) {
+        EXPECT_EQ(a.centerOfMass[i], b.centerOfMass[i]);
+        for (int j = 0; j < 3; ++j) EXPECT_EQ(a.inertia[i][j], b.inertia[i][j]);
+    }
+}
+
+// The per-brick sums made while cropping (PieceOptions::measure) are the ones
+// updateMassProperties makes: the pieces' measures from them are bitwise computeMassProperties',
+// for either method and any thread count, and a later update of a few bricks stays exact.
+TEST(Pieces, MeasuredWhileCroppedIsBitwiseComputeMassProperties) {
+    ThreadGuard guard;
+    const SplitBody b = makeSplitBlock(48, 2.0f);
+    for (VolumeMethod m : {VolumeMethod::CellCount, VolumeMethod::SubCell})
+        for (int threads : {1, 2}) {
+            setThreadCount(threads);
+            Components c;
+            findComponents(b.ls, &c);
+            ASSERT_EQ(c.count, 2);
+            std::vector<Piece> pieces;
+            PieceOptions options;
+            options.measure = true;
+            options.method = m;
+            extractPieces(b.ls, b.rho, {&b.temperature}, c, &pieces, options);
+            const std::vector<int64_t> none;
+            for (Piece& p : pieces) {
+                ASSERT_TRUE(p.massCache.valid);
+                const MassProperties full = computeMassProperties(p.levelSet, p.density, m);
+                expectSameMeasures(updateMassProperties(p.levelSet, p.density, m, &none, &p.massCache), full);
+                // A brick eaten away afterwards: updating just that brick is still exact.
+                const int64_t brick = p.levelSet.bricks.list(BrickMask::Active).front();
+                Vec3i lo, hi;
+                p.levelSet.bricks.cellRange(brick, &lo, &hi);
+                for (int k = lo.z; k < hi.z; ++k)
+                    for (int j = lo.y; j < hi.y; ++j)
+                        for (int i = lo.x; i < hi.x; ++i)
+                            p.levelSet.phi.at(i, j, k) += 0.3f * p.levelSet.spacing();
+                const std::vector<int64_t> changed = {brick};
+                expectSameMeasures(updateMassProperties(p.levelSet, p.density, m, &changed, &p.massCache),
+                                   computeMassProperties(p.levelSet, p.density, m));
+            }
+        }
+}
+
+// A moving body cut in two: the pieces (measured while cropped, eq 6 velocities) carry the body's
+// mass, linear momentum and angular momentum about its centre of mass.
+TEST(Pieces, PiecesConserveMassMomentumAndAngularMomentum) {
+    const SplitBody b = makeSplitBlock(64, 2.5f);
+    Components c;
+    findComponents(b.ls, &c);
+    ASSERT_EQ(c.count, 2);
+    std::vector<Piece> pieces;
+    PieceOptions options;
+    options.measure = true;
+    extractPieces(b.ls, b.rho, {&b.temperature}, c, &pieces, options);
+    const MassProperties whole = computeMassProperties(b.ls, b.rho, VolumeMethod::SubCell);
+    const Vec3d v0(0.3, -1.2, 0.5), omega(2.0, -0.7, 1.1);  // m/s, rad/s (local frame)
+
+    double mass = 0.0;
+    Vec3d momentum(0.0), angular(0.0);
+    const std::vector<int64_t> none;
+    for (Piece& p : pieces) {
+        const MassProperties mp =
+            updateMassProperties(p.levelSet, p.density, VolumeMethod::SubCell, &none, &p.massCache);
+        const Vec3d v(splitVelocity(Vec3(v0), Vec3(omega), Vec3(whole.centerOfMass), Vec3(mp.centerOfMass)));
+        const Vec3d d = mp.centerOfMass - whole.centerOfMass;
+        mass += mp.mass;
+        momentum += mp.mass * v;
+        angular += mp.inertia * omega + mp.mass * glm::cross(d, v);  // spin + orbit about the body's centre
+    }
+    const Vec3d wholeAngular = whole.inertia * omega;
+    EXPECT_NEAR(mass, whole.mass, 1e-9 * whole.mass);
+    // Float velocities (eq 6 in single precision): 1e-6 relative.
+    EXPECT_LT(glm::length(momentum - whole.mass * v0), 1e-6 * whole.mass * glm::length(v0));
+    EXPECT_LT(glm::length(angular - wholeAngular), 1e-5 * glm::length(wholeAngular));
 }
 
 TEST(Pieces, SplitVelocityIsEq6) {

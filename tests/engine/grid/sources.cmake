@@ -1,1 +1,1 @@
-list(APPEND CORRODE_ENGINE_TESTS engine/grid/grid3_test.cpp)
+list(APPEND CORRODE_ENGINE_TESTS engine/grid/grid3_test.cpp engine/grid/storage_pool_test.cpp)

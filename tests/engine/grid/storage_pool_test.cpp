@@ -1,0 +1,92 @@
+// GridStoragePool (grid/storage_pool.h): which buffer a take() gives, the cap, and grids built
+// on pooled storage.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "grid/storage_pool.h"
+
+namespace corrode {
+namespace {
+
+constexpr size_t kMiB = size_t(1) << 20;
+
+std::vector<float> buffer(size_t bytes, float value = 1.0f) {
+    return std::vector<float>(bytes / sizeof(float), value);
+}
+
+TEST(GridStoragePool, TakesTheSmallestBufferThatFitsWithoutWrites) {
+    GridStoragePool pool;
+    std::vector<float> a = buffer(8 * kMiB), b = buffer(3 * kMiB), c = buffer(4 * kMiB);
+    const float* pa = a.data();
+    const float* pc = c.data();
+    pool.give(std::move(a));
+    pool.give(std::move(b));
+    pool.give(std::move(c));
+    EXPECT_TRUE(a.empty());
+    EXPECT_EQ(pool.bufferCount(), 3u);
+    EXPECT_EQ(pool.bytes(), 15 * kMiB);
+    // 3.5 MiB: the 4 MiB buffer (the 3 MiB one is too small, the 8 MiB one larger).
+    std::vector<float> t = pool.take(7 * kMiB / 8);
+    EXPECT_EQ(t.data(), pc);
+    EXPECT_EQ(pool.bytes(), 11 * kMiB);
+    // Nothing fits 9 MiB: an empty vector, the pool unchanged.
+    EXPECT_EQ(pool.take(9 * kMiB / 4).capacity(), 0u);
+    EXPECT_EQ(pool.bufferCount(), 2u);
+    // A buffer whose size covers the count beats a smaller one that would need filling.
+    std::vector<float> grown;
+    grown.reserve(5 * kMiB / 4);  // 5 MiB of capacity, size 0
+    pool.give(std::move(grown));
+    EXPECT_EQ(pool.take(kMiB).data(), pa);  // 4 MiB asked: the 8 MiB buffer of size 8 MiB
+}
+
+TEST(GridStoragePool, KeepsOnlyLargeBuffersUpToItsCap) {
+    GridStoragePool pool(10 * kMiB);
+    pool.give(buffer(kMiB));  // below one huge page: freed
+    EXPECT_EQ(pool.bufferCount(), 0u);
+    pool.give(buffer(11 * kMiB));  // above the cap: freed
+    EXPECT_EQ(pool.bufferCount(), 0u);
+    std::vector<float> first = buffer(4 * kMiB), second = buffer(4 * kMiB);
+    const float* p2 = second.data();
+    pool.give(std::move(first));
+    pool.give(std::move(second));
+    pool.give(buffer(4 * kMiB));  // 12 MiB > 10: the oldest goes
+    EXPECT_EQ(pool.bufferCount(), 2u);
+    EXPECT_EQ(pool.bytes(), 8 * kMiB);
+    EXPECT_EQ(pool.take(kMiB / 4).data(), p2);  // the first is gone; the second is the older left
+    pool.setCapacityBytes(3 * kMiB);  // the last one no longer fits
+    EXPECT_EQ(pool.bufferCount(), 0u);
+    EXPECT_EQ(pool.bytes(), 0u);
+}
+
+TEST(GridStoragePool, ReshapeBuildsGridsOnPooledStorage) {
+    GridStoragePool pool;
+    ScalarGrid parent(GridShape{Vec3i(128), Vec3(0.0f), 0.1f}, 7.0f);  // 8 MiB
+    const float* storage = parent.data().data();
+    pool.give(&parent);
+    EXPECT_EQ(parent.cellCount(), 0);  // left empty, shape and all
+    EXPECT_EQ(parent.shape().size, Vec3i(0));
+    ASSERT_EQ(pool.bufferCount(), 1u);
+
+    const GridShape piece{Vec3i(70, 119, 119), Vec3(1.0f), 0.1f};
+    ScalarGrid g;
+    pool.reshape(piece, &g);
+    EXPECT_EQ(g.shape(), piece);
+    EXPECT_EQ(g.data().data(), storage);  // the parent's pages
+    EXPECT_EQ(g.data().size(), size_t(piece.cellCount()));
+    EXPECT_EQ(pool.bufferCount(), 0u);
+    // Its own storage is used when it is large enough; the pool is not asked.
+    pool.give(buffer(4 * kMiB));
+    pool.reshape(GridShape{Vec3i(60, 100, 100), Vec3(0.0f), 0.1f}, &g);
+    EXPECT_EQ(g.data().data(), storage);
+    EXPECT_EQ(pool.bufferCount(), 1u);
+    // Nothing pooled fits: fresh storage, and what the grid held goes to the pool.
+    pool.clear();
+    pool.reshape(GridShape{Vec3i(160), Vec3(0.0f), 0.1f}, &g);
+    EXPECT_EQ(g.cellCount(), 160 * 160 * 160);
+    ASSERT_EQ(pool.bufferCount(), 1u);
+    EXPECT_EQ(pool.take(1).data(), storage);
+}
+
+}  // namespace
+}  // namespace corrode
