@@ -339,11 +339,9 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
             }
             // Eqs 3-5: a finished row's cells are added to their bricks' sums while in cache.
             auto measureRow = [&](const float* dphi, const float* drho, int j, int k) {
-                if (!moments) return;
-                for (int bi = 0; bi < nb.x; ++bi)
-                    addRowMoments(piece.massCache, dphi, drho, bi * kBrickSize,
-                                  std::min(nx, (bi + 1) * kBrickSize), j, k,
-                                  &moments[size_t(bi + nb.x * (j / kBrickSize))]);
+                if (moments)
+                    addRowMoments(piece.massCache, dphi, drho, j, k,
+                                  &moments[size_t(nb.x) * size_t(j / kBrickSize)]);
             };
             const int kEnd = std::min(shape.size.z, (bk + 1) * kBrickSize);
             for (int k = bk * kBrickSize; k < kEnd; ++k)

@@ -1,5 +1,7 @@
 #include "body/measures.h"
 
+#include <algorithm>
+
 #include "core/assert.h"
 #include "core/parallel.h"
 
@@ -161,10 +163,13 @@ void prepareMassCache(const LevelSet& levelSet, VolumeMethod method, MassCache* 
     cache->valid = false;
 }
 
-void addRowMoments(const MassCache& cache, const float* phiRow, const float* densityRow, int i0,
-                   int i1, int j, int k, MassMoments* brick) {
-    rowMoments<true>(cache.shape, cache.method, gridCenter(cache.shape), phiRow, densityRow, i0, i1,
-                     j, k, brick);
+void addRowMoments(const MassCache& cache, const float* phiRow, const float* densityRow, int j,
+                   int k, MassMoments* rowBricks) {
+    const Vec3d ref = gridCenter(cache.shape);
+    const int nx = cache.shape.size.x;
+    for (int i0 = 0, b = 0; i0 < nx; i0 += kBrickSize, ++b)
+        rowMoments<true>(cache.shape, cache.method, ref, phiRow, densityRow, i0,
+                         std::min(nx, i0 + kBrickSize), j, k, &rowBricks[b]);
 }
 
 Mat3d rotateInertia(const Mat3d& inertia, const Mat3d& rotation) {

@@ -119,14 +119,15 @@ MassProperties updateMassProperties(const LevelSet& levelSet, const ScalarGrid& 
 
 // Filling a cache row by row where the grids are written (extractPieces measures each piece as
 // it crops it, while each row is still in cache): prepareMassCache sizes *cache for this level
-// set and method (valid = false); then each brick's moments start from MassMoments{} and
-// addRowMoments adds the brick's rows, cells [i0, i1) of row (j, k) (phiRow and densityRow point
-// at the row's cell 0), in order of k, then j. That is exactly how updateMassProperties sums a
+// set and method (valid = false); then each brick's moments start from MassMoments{}, and
+// addRowMoments adds row (j, k) (phiRow and densityRow point at its cell 0) to the bricks it
+// crosses, rowBricks[0 .. bricks().x) (the bricks (bi, j / kBrickSize, k / kBrickSize)), the rows
+// of a brick given in order of k, then j. That is exactly how updateMassProperties sums a
 // brick, so once every brick is filled and valid is set, the cache gives bitwise what
 // computeMassProperties gives. Different bricks may be filled in parallel.
 void prepareMassCache(const LevelSet& levelSet, VolumeMethod method, MassCache* cache);
-void addRowMoments(const MassCache& cache, const float* phiRow, const float* densityRow, int i0,
-                   int i1, int j, int k, MassMoments* brick);
+void addRowMoments(const MassCache& cache, const float* phiRow, const float* densityRow, int j,
+                   int k, MassMoments* rowBricks);
 
 // Inertia tensor expressed in rotated axes: R I R^T (local -> world with the body's rotation).
 Mat3d rotateInertia(const Mat3d& inertia, const Mat3d& rotation);
