@@ -85,7 +85,7 @@ struct PieceOptions {
 // - cells of another component get +bandWidth (positive: outside this piece);
 // - outside cells near the surface (phi < kOccupancyWidthCells * h, where the sub-cell measures
 //   give them weight) belong to the component with the nearest inside cell within 2 cells
-//   (ties to the lower index), and in other pieces are raised to kOccupancyWidthCells * h, so
+//   (Euclidean; ties broken by a fixed order of the offsets), and in other pieces are raised to kOccupancyWidthCells * h, so
 //   each such cell's mass is counted in exactly one piece and the pieces' masses add up to the
 //   body's (both VolumeMethods). A cell with no inside cell within 2 cells (a feature thinner
 //   than the grid) is kept by every piece whose grid holds it.
@@ -95,8 +95,9 @@ struct PieceOptions {
 // field, cropped. Bricks: Active from the new phi, all Dirty. Pieces already in *out whose
 // grids have the right shape are overwritten in place (no allocation); others are built on
 // pooled storage when options.pool has some. `density` and every grid in `fields` must share the
-// level set's GridShape. Parallel over the brick layers (8 z slices) of all pieces together;
-// each piece's mass sums (options.measure) are made per brick right after the brick is written.
+// level set's GridShape; `components` is findComponents' result for this level set (its labels
+// and its runs are read). Parallel over the brick layers (8 z slices) of all pieces together;
+// each piece's mass sums (options.measure) are made row by row as the rows are written.
 void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
                    const std::vector<const ScalarGrid*>& fields, const Components& components,
                    std::vector<Piece>* out, const PieceOptions& options = {});

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <random>
 
@@ -366,6 +367,69 @@ TEST(Pieces, IdenticalForOneAndTwoThreads) {
         EXPECT_EQ(p1[i].levelSet.phi.data(), p2[i].levelSet.phi.data());
         EXPECT_EQ(p1[i].density.data(), p2[i].density.data());
         EXPECT_EQ(p1[i].fields[0].data(), p2[i].fields[0].data());
+    }
+}
+
+// Brute-force owner of an outside cell: the nearest inside cell within Chebyshev radius 2, by the
+// key (squared distance, |dz|, |dy|, dz, dy, dx).
+int32_t referenceOwner(const LabelGrid& labels, int i, int j, int k) {
+    std::array<int, 6> best{};
+    int32_t owner = -1;
+    for (int dz = -2; dz <= 2; ++dz)
+        for (int dy = -2; dy <= 2; ++dy)
+            for (int dx = -2; dx <= 2; ++dx) {
+                if (!labels.shape().contains(i + dx, j + dy, k + dz)) continue;
+                const int32_t l = labels.at(i + dx, j + dy, k + dz);
+                if (l < 0) continue;
+                const std::array<int, 6> key = {dx * dx + dy * dy + dz * dz, std::abs(dz), std::abs(dy),
+                                                dz, dy, dx};
+                if (owner < 0 || key < best) {
+                    best = key;
+                    owner = l;
+                }
+            }
+    return owner;
+}
+
+// Random fields with hundreds of small components, most outside cells near several: every cell of
+// every piece is what the rules of extractPieces give with the brute-force owner.
+TEST(Pieces, ContestedCellsGoToTheNearestComponent) {
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+    for (int trial = 0; trial < 6; ++trial) {
+        const float h = 0.1f;
+        LevelSet ls(GridShape{Vec3i(20 + trial, 18, 16), Vec3(0.0f), h}, 2.0f);
+        for (float& v : ls.phi.data()) v = (u(rng) + 0.45f) * 2.0f * h;
+        ScalarGrid rho(ls.shape(), 1000.0f);
+        Components c;
+        findComponents(ls, &c);
+        ASSERT_GT(c.count, 20) << trial;
+        std::vector<Piece> pieces;
+        extractPieces(ls, rho, {}, c, &pieces);
+        const float w = ls.bandWidth(), eps = kOccupancyWidthCells * h;
+        int64_t raised = 0;
+        for (const Piece& p : pieces) {
+            const Vec3i n = p.levelSet.shape().size;
+            for (int k = 0; k < n.z; ++k)
+                for (int j = 0; j < n.y; ++j)
+                    for (int i = 0; i < n.x; ++i) {
+                        const Vec3i s = Vec3i(i, j, k) + p.cellOffset;
+                        if (!ls.shape().contains(s.x, s.y, s.z)) continue;
+                        const int32_t l = c.labels.at(s.x, s.y, s.z);
+                        float expect = ls.phi.at(s.x, s.y, s.z);
+                        if (l >= 0 && l != p.component) {
+                            expect = w;
+                        } else if (l < 0 && expect < eps) {
+                            const int32_t owner = referenceOwner(c.labels, s.x, s.y, s.z);
+                            if (owner >= 0 && owner != p.component) {
+                                expect = std::max(expect, eps);
+                                ++raised;
+                            }
+                        }
+                        ASSERT_EQ(p.levelSet.phi.at(i, j, k), expect) << trial << " piece " << p.component;
+                    }
+        }
+        EXPECT_GT(raised, 100) << trial;
     }
 }
 
