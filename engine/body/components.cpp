@@ -55,45 +55,61 @@ void uniteRows(const Components& c, int64_t rowA, int64_t rowB, std::vector<int3
     }
 }
 
-// Component of the nearest inside cell within Chebyshev radius 2 of an outside cell (i, j, k), -1
-// when there is none. "Nearest" is the smallest key (squared distance, |dz|, |dy|, dz, dy, dx)
-// over the offsets (dx, dy, dz): a fixed order, so ties go the same way for every piece that
-// asks, and a pure function of the labelling.
-//
-// Read from the rows' runs of inside cells (Components::runs) rather than the label grid: in each
-// of the 25 rows within 2 cells in y and z, the candidate is the inside cell nearest in x (within
-// 2; the one to the left on a tie, as the key orders by dx last); the candidates are then
-// compared by the key. A row's runs are a few consecutive entries, where a walk of the offsets
-// over the label grid would read up to 124 cells in five z planes 64 KB apart (at 128^3): this is
-// several times quicker where many cells are contested (a cut a few cells wide).
-int32_t ownerOf(const Components& c, int i, int j, int k) {
-    const Vec3i n = c.labels.size();
-    std::array<int, 6> best{};
-    int32_t owner = -1;
-    for (int dz = -2; dz <= 2; ++dz) {
-        const int kk = k + dz;
-        if (kk < 0 || kk >= n.z) continue;
-        for (int dy = -2; dy <= 2; ++dy) {
-            const int jj = j + dy;
-            if (jj < 0 || jj >= n.y) continue;
-            const int64_t row = jj + int64_t(n.y) * kk;
-            for (int64_t r = c.rowStart[size_t(row)]; r < c.rowStart[size_t(row) + 1]; ++r) {
-                const Run& run = c.runs[size_t(r)];
-                if (run.x1 <= i - 2) continue;
-                if (run.x0 > i + 2) break;
-                // The run's cell nearest to i (the run reaches within 2 of it).
-                const int dx = run.x0 > i ? run.x0 - i : run.x1 - 1 < i ? run.x1 - 1 - i : 0;
-                CORRODE_ASSERT(dx || dy || dz, "owner of an inside cell");
-                const std::array<int, 6> key = {dx * dx + dy * dy + dz * dz, std::abs(dz), std::abs(dy),
-                                                dz, dy, dx};
-                if (owner < 0 || key < best) {
-                    best = key;
-                    owner = c.runLabel[size_t(r)];
-                }
-            }
-        }
+// Offsets within Chebyshev radius 2, nearest first; within one distance, offsets that stay in
+// the same row, then the same slice, come first (they are in cache when rows are walked in order).
+struct OwnerOffsets {
+    std::array<Vec3i, 124> offset;
+    std::array<int, 124> dist2;
+    OwnerOffsets() {
+        int n = 0;
+        for (int dz = -2; dz <= 2; ++dz)
+            for (int dy = -2; dy <= 2; ++dy)
+                for (int dx = -2; dx <= 2; ++dx)
+                    if (dx || dy || dz) offset[size_t(n++)] = Vec3i(dx, dy, dz);
+        auto key = [](const Vec3i& o) {
+            return std::array<int, 6>{o.x * o.x + o.y * o.y + o.z * o.z, std::abs(o.z), std::abs(o.y),
+                                      o.z, o.y, o.x};
+        };
+        std::sort(offset.begin(), offset.end(),
+                  [&](const Vec3i& a, const Vec3i& b) { return key(a) < key(b); });
+        for (size_t i = 0; i < offset.size(); ++i)
+            dist2[i] = offset[i].x * offset[i].x + offset[i].y * offset[i].y +
+                       offset[i].z * offset[i].z;
     }
-    return owner;
+};
+const OwnerOffsets kOwnerOffsets;
+
+// Component of the nearest inside cell within 2 cells of an outside cell, ties going to the first
+// in OwnerOffsets' fixed order; -1 when there is none. A pure function of the labels, so every
+// piece that asks about a cell gets the same answer.
+// `deltas` are kOwnerOffsets as index offsets in `labels` (ownerDeltas): away from the grid's
+// border, where every offset is in the grid, the search is a walk of those.
+using OwnerDeltas = std::array<int64_t, 124>;
+
+OwnerDeltas ownerDeltas(const LabelGrid& labels) {
+    OwnerDeltas d;
+    for (size_t n = 0; n < d.size(); ++n) {
+        const Vec3i& o = kOwnerOffsets.offset[n];
+        d[n] = labels.index(o.x, o.y, o.z);  // linear in the offset (negative ones too)
+    }
+    return d;
+}
+
+int32_t ownerOf(const LabelGrid& labels, const OwnerDeltas& deltas, int i, int j, int k) {
+    const GridShape& s = labels.shape();
+    if (i >= 2 && j >= 2 && k >= 2 && i < s.size.x - 2 && j < s.size.y - 2 && k < s.size.z - 2) {
+        const int32_t* cell = &labels[labels.index(i, j, k)];
+        for (const int64_t d : deltas)
+            if (cell[d] >= 0) return cell[d];
+        return -1;
+    }
+    for (size_t n = 0; n < kOwnerOffsets.offset.size(); ++n) {
+        const Vec3i q = Vec3i(i, j, k) + kOwnerOffsets.offset[n];
+        if (!s.contains(q.x, q.y, q.z)) continue;
+        const int32_t l = labels.at(q.x, q.y, q.z);
+        if (l >= 0) return l;
+    }
+    return -1;
 }
 
 }  // namespace
@@ -232,6 +248,7 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
     const int pad = int(std::ceil(band)) + 1;
     const LabelGrid& labels = components.labels;
     constexpr int kOwnerRadius = 2;  // ownerOf's search radius (cells)
+    const OwnerDeltas deltas = ownerDeltas(labels);
 
     // All carried grids, density first, so rows are copied in one loop.
     std::vector<const ScalarGrid*> srcGrids;
@@ -393,7 +410,7 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
                                     bool nearOther = false;
                                     for (const Vec3i& sp : spans) nearOther |= i >= sp.x && i <= sp.y;
                                     if (nearOther) {
-                                        const int32_t owner = ownerOf(components, i + lo.x, sj, sk);
+                                        const int32_t owner = ownerOf(labels, deltas, i + lo.x, sj, sk);
                                         // Weight owned by another piece: none here.
                                         if (owner >= 0 && owner != c) v = std::max(v, eps);
                                     }

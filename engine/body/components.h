@@ -95,8 +95,7 @@ struct PieceOptions {
 // field, cropped. Bricks: Active from the new phi, all Dirty. Pieces already in *out whose
 // grids have the right shape are overwritten in place (no allocation); others are built on
 // pooled storage when options.pool has some. `density` and every grid in `fields` must share the
-// level set's GridShape; `components` is findComponents' result for this level set (its labels
-// and its runs are read). Parallel over the brick layers (8 z slices) of all pieces together;
+// level set's GridShape; `components` is findComponents' result for this level set. Parallel over the brick layers (8 z slices) of all pieces together;
 // each piece's mass sums (options.measure) are made row by row as the rows are written.
 void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
                    const std::vector<const ScalarGrid*>& fields, const Components& components,
