@@ -11,12 +11,13 @@
 // numbered in scan order. Labels, counts and boxes are therefore identical for any thread count:
 // component 0 holds the first inside cell in memory order (x fastest, then y, then z).
 //
-// Cost (a 128^3 block cut in two, pieces 68x128x128 each, on the 2-core dev VM): findComponents
-// ~1.6 ms and extractPieces ~4 ms of CPU single-threaded, ~5.5 ms wall for both with 2 threads,
-// when Components and the Piece grids are reused (warm). Fresh allocations add the first-touch
-// cost of ~26 MB (labels, two pieces' phi and density), which on that VM is ~150 ms by itself:
-// keep a Components and a pool of Pieces alive across splits. (Large grids now ask for huge pages,
-// grid/grid3.h, which cuts the first-touch cost about 4x; bench/split_bench.cpp measures both.)
+// Cost (bench/split_bench.cpp: a 128^3 block cut in two, pieces ~70x119x119 each, on the 2-core
+// dev VM, one thread, least of 40 runs): findComponents ~1.5 ms, extractPieces with the pieces'
+// mass sums ~15 ms (cropping alone was ~12 ms, and computeMassProperties of the two pieces another
+// ~10 ms). Fresh storage adds the first-touch cost of the pieces' grids (~1 ms per 2 MiB even
+// with huge pages): the World keeps a Components and the Piece scratch across splits, and builds
+// the pieces' grids on the storage of bodies that split before (GridStoragePool,
+// PieceOptions::pool).
 
 #include <cstdint>
 #include <vector>
