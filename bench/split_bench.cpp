@@ -10,14 +10,21 @@
 // Its acid film carries a few acid balls' worth of acid so the acid grid is not all zeros.
 //
 //   BM_Split_Corrode/128            the World's way: the pieces go off to become bodies (they
-//                                   keep their grids), and the parent body's five grids are
-//                                   given to the World's GridStoragePool once its pieces are
-//                                   built (World::separate, recycleGrids). So each split finds in
-//                                   the pool what the previous split's parent gave back (here:
-//                                   five grids of the parent's size, written before, given to the
-//                                   pool between iterations, untimed) and builds its pieces on it.
-//                                   A split that finds the pool empty is the next one.
-//   BM_Split_Corrode_EmptyPool/128  the first split in a World (nothing given back yet): the
+//                                   keep their grids), and the parent body's grids are given to
+//                                   the World's GridStoragePool once its pieces are built
+//                                   (World::separate, recycleGrids): its five grids and those of
+//                                   its corrosion scratch (chem/corrosion.h; sized by the
+//                                   corrosion step that runs before the split in every step: four
+//                                   grids once the acid has worked on the body, as it has on one
+//                                   the acid ate through). So each split finds in the pool what
+//                                   the previous split's parent gave back (here: nine grids of the
+//                                   parent's size, written before, given to the pool between
+//                                   iterations, untimed) and builds nine of its ten piece grids
+//                                   on them; one is fresh storage.
+//   BM_Split_Corrode_Uncorroded/128 the same after a parent the acid never touched (cut by a
+//                                   tool): its corrosion scratch holds three grids, so eight are
+//                                   given back and two of the pieces' grids are fresh
+//   BM_Split_Corrode_EmptyPool/128  the first split in a World (nothing given back yet): all the
 //                                   pieces' grids are fresh storage, and the first touch of their
 //                                   pages is part of the cost
 //   BM_Split_Corrode_Warm/128       the pieces' own grids kept between iterations (the Piece
@@ -103,7 +110,9 @@ void piecesBecomeBodies(std::vector<Piece>* pieces) {
     for (Piece& p : *pieces) p = Piece{};
 }
 
-void BM_Split_Corrode(benchmark::State& state) {
+// Splits with the pool holding, before each split, `given` grids the size of the body's
+// (storage written before, as a body's grids are).
+void splitAfterParentGaveBack(benchmark::State& state, int given) {
     const SplitCase c = makeSplitCase(int(state.range(0)));
     GridStoragePool pool;
     Components comps;  // the World keeps its component scratch across splits
@@ -113,11 +122,9 @@ void BM_Split_Corrode(benchmark::State& state) {
     for (auto _ : state) {
         state.PauseTiming();
         piecesBecomeBodies(&pieces);
-        // The previous split's parent gave its five grids back once its pieces were built: copies
-        // of this body's grids stand in for them (storage written before, like a body's).
         pool.clear();
-        for (const ScalarGrid* g : {&c.levelSet.phi, &c.density, &c.chem.acid, &c.chem.temperature, &c.chem.gas}) {
-            ScalarGrid parentGrid = *g;
+        for (int g = 0; g < given; ++g) {
+            ScalarGrid parentGrid = c.levelSet.phi;  // a copy: storage of its own, written
             pool.give(&parentGrid);
         }
         state.ResumeTiming();
@@ -126,6 +133,11 @@ void BM_Split_Corrode(benchmark::State& state) {
     }
     reportPieces(state, pieces, measures);
 }
+
+// The previous parent gave back its five grids and its corrosion scratch's four.
+void BM_Split_Corrode(benchmark::State& state) { splitAfterParentGaveBack(state, 9); }
+// The previous parent gave back its five grids and three of scratch (no acid had touched it).
+void BM_Split_Corrode_Uncorroded(benchmark::State& state) { splitAfterParentGaveBack(state, 8); }
 
 void BM_Split_Corrode_EmptyPool(benchmark::State& state) {
     const SplitCase c = makeSplitCase(int(state.range(0)));
@@ -185,6 +197,7 @@ void BM_SplitStage_Corrode(benchmark::State& state) {
 }
 
 BENCHMARK(BM_Split_Corrode)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Split_Corrode_Uncorroded)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Split_Corrode_EmptyPool)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Split_Corrode_Warm)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_SplitStage_Corrode)

@@ -290,7 +290,7 @@ void World::separate(size_t index) {
         extractPieces(parent.levelSet, parent.density, fields, comps, &pieces, options);
     }
     // The parent's grids are not read again (the largest piece takes its place below): their
-    // storage is what the next split's pieces will be built on.
+    // storage, and that of its corrosion scratch, is what the next split's pieces are built on.
     recycleGrids(&mBodies[index]);
     // The largest piece keeps the parent's id (and stays static if the parent was).
     size_t largest = 0;
@@ -366,6 +366,14 @@ void World::recycleGrids(Body* body) {
     mGridPool.give(&body->chem.acid);
     mGridPool.give(&body->chem.temperature);
     mGridPool.give(&body->chem.gas);
+    // A body the acid has worked on also holds four grids of its size in its corrosion scratch
+    // (sized on its first corroding step, chem/corrosion.h): the body is gone, so they are free
+    // too. (Only given here; the scratch of a live body is never taken from the pool.)
+    CorrosionScratch& scratch = body->corrosionScratch;
+    mGridPool.give(&scratch.before.phi);
+    mGridPool.give(&scratch.speed);
+    mGridPool.give(&scratch.chem.tmp);
+    mGridPool.give(&scratch.chem.reacted);
 }
 
 void World::removeDissolvedBodies() {

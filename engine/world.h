@@ -217,7 +217,8 @@ private:
     void setRigidMass(Body* body);  // rigid mass, centre and inertia from body->mass
     void separate(size_t index);
     void dissolve(const Body& body);  // adds its mass and acid to the dissolved totals
-    void recycleGrids(Body* body);    // gives its grids' storage to mGridPool
+    void recycleGrids(Body* body);    // gives its grids' (and corrosion scratch's) storage to
+                                      // mGridPool; for a body that is going away
     void removeDissolvedBodies();     // those marked in mRemoved
     void stepRigid(float dt);
     void refreshContactPoints(float dt);  // thins the stale ones a contact may need this step

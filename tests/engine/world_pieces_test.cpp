@@ -284,7 +284,14 @@ TEST(WorldPieces, SplitsReuseTheStorageOfTheBodyThatSplitBefore) {
                                          b.chem.acid.data().data(), b.chem.temperature.data().data(),
                                          b.chem.gas.data().data()};
     };
-    const std::vector<const float*> first = storage(*w.findBody(id));
+    // The grids of its corrosion scratch, which a body sizes on its first step.
+    auto scratch = [](const Body& b) {
+        const CorrosionScratch& s = b.corrosionScratch;
+        std::vector<const float*> out;
+        for (const ScalarGrid* g : {&s.before.phi, &s.speed, &s.chem.tmp, &s.chem.reacted})
+            if (g->cellCount() > 0) out.push_back(g->data().data());
+        return out;
+    };
     EXPECT_EQ(w.gridPool().bufferCount(), 0u);
     const Vec3 momentum0 = float(w.findBody(id)->mass.mass) * w.findBody(id)->rigid.linearVelocity;
     const double mass0 = w.totals().solidMass;
@@ -297,9 +304,14 @@ TEST(WorldPieces, SplitsReuseTheStorageOfTheBodyThatSplitBefore) {
     };
     const double cut1 = carvedMass();  // the slot's mass went with the cut
     EXPECT_LT(cut1, mass0);
+    const std::vector<const float*> first = storage(*w.findBody(id));
     w.step(1.0f / 60.0f);
     ASSERT_EQ(w.flags().piecesCreated, 1);
-    EXPECT_EQ(w.gridPool().bufferCount(), 5u);
+    // Its five grids, and the grids of its corrosion scratch (sized by the corrosion step that
+    // ran before the split in the same step), all given back.
+    EXPECT_GE(w.gridPool().bufferCount(), 5u);
+    EXPECT_LE(w.gridPool().bufferCount(), 9u);
+    for (const Body& b : w.bodies()) EXPECT_TRUE(scratch(b).empty());  // new bodies: none yet
     EXPECT_NEAR(w.totals().solidMass, cut1, 1e-9 * cut1);  // the pieces share the carved body's
     const double mass1 = w.totals().solidMass;
     Vec3 momentum1(0.0f);
@@ -325,8 +337,9 @@ TEST(WorldPieces, SplitsReuseTheStorageOfTheBodyThatSplitBefore) {
         EXPECT_EQ(b.mass.centerOfMass, full.centerOfMass);
         EXPECT_EQ(b.mass.inertia, full.inertia);
     }
-    EXPECT_EQ(reused, 5);  // the first parent's five grids, now a piece's
-    // The second parent's grids, under one huge page each, were freed rather than pooled.
+    EXPECT_EQ(reused, 5);  // the first parent's five grids, now pieces'
+    // The ten piece grids took every pooled buffer (each fits); the second parent's grids, under
+    // one huge page each, were freed rather than pooled.
     EXPECT_EQ(w.gridPool().bufferCount(), 0u);
     // The cut takes mass; what is left keeps the parent's motion (eq 6 about its centre).
     Vec3 momentum2(0.0f);
