@@ -10,6 +10,10 @@
 #include "grid/bricks.h"
 #include "grid/storage_pool.h"
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 namespace corrode {
 namespace {
 
@@ -112,6 +116,44 @@ int32_t ownerOf(const LabelGrid& labels, const OwnerDeltas& deltas, int i, int j
     return -1;
 }
 
+// Bit b set where row[b] < 0 (inside; false for NaN, like the comparison), for b < n <= 64.
+uint64_t insideBits(const float* row, int n) {
+    uint64_t bits = 0;
+    int b = 0;
+#if defined(__SSE2__)
+    const __m128 zero = _mm_setzero_ps();
+    for (; b + 4 <= n; b += 4)
+        bits |= uint64_t(_mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(row + b), zero))) << b;
+#endif
+    for (; b < n; ++b) bits |= uint64_t(row[b] < 0.0f) << b;
+    return bits;
+}
+
+// Appends the runs of inside cells of one row of n cells, in order. The row is read 64 cells at a
+// time into a bit mask (four compares per instruction), and the runs' ends are the mask's
+// transitions (count trailing zeros), instead of a compare and a branch per cell.
+void appendInsideRuns(const float* row, int n, std::vector<Run>* runs) {
+    bool inRun = false;
+    int x0 = 0;
+    for (int base = 0; base < n; base += 64) {
+        const uint64_t inside = insideBits(row + base, std::min(64, n - base));
+        int pos = 0;  // bits below pos are done
+        while (pos < 64) {
+            // In a run, look for its end (an outside cell; the bits past n count as outside),
+            // else for the next start.
+            uint64_t look = inRun ? ~inside : inside;
+            look &= ~uint64_t(0) << pos;
+            if (!look) break;
+            const int t = __builtin_ctzll(look);
+            if (inRun) runs->push_back(Run{x0, std::min(base + t, n)});
+            else x0 = base + t;
+            inRun = !inRun;
+            pos = t;
+        }
+    }
+    if (inRun) runs->push_back(Run{x0, n});
+}
+
 }  // namespace
 
 void findComponents(const LevelSet& levelSet, Components* out) {
@@ -129,16 +171,8 @@ void findComponents(const LevelSet& levelSet, Components* out) {
             std::vector<Run>& runs = c.sliceRuns[size_t(k)];
             runs.clear();
             for (int j = 0; j < ny; ++j) {
-                const float* row = &phi[phi.index(0, j, int(k))];
                 const size_t before = runs.size();
-                int i = 0;
-                while (i < nx) {
-                    while (i < nx && !(row[i] < 0.0f)) ++i;
-                    if (i == nx) break;
-                    const int x0 = i;
-                    while (i < nx && row[i] < 0.0f) ++i;
-                    runs.push_back(Run{x0, i});
-                }
+                appendInsideRuns(&phi[phi.index(0, j, int(k))], nx, &runs);
                 c.rowRunCount[size_t(j + int64_t(ny) * k)] = int32_t(runs.size() - before);
             }
         }

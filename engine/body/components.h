@@ -5,14 +5,15 @@
 // grid (extractPieces), cropped from the body's grids and placed so that it stays where it was
 // in the body's local frame, and its own rigid-body state (eq 6, splitVelocity).
 //
-// Labelling: runs of inside cells along x are found per z slice in parallel, joined to the runs
+// Labelling: runs of inside cells along x are found per z slice in parallel (from a bit mask of
+// 64 cells at a time), joined to the runs
 // they touch in the row below (y - 1) and the slice below (z - 1) with a union-find whose roots
 // are always the smallest run index (z slabs in parallel, then the slab seams serially), and
 // numbered in scan order. Labels, counts and boxes are therefore identical for any thread count:
 // component 0 holds the first inside cell in memory order (x fastest, then y, then z).
 //
 // Cost (bench/split_bench.cpp: a 128^3 block cut in two, pieces ~70x119x119 each, on the 2-core
-// dev VM, one thread, least of 40 runs): findComponents ~1.5 ms, extractPieces with the pieces'
+// dev VM, one thread, least of 40 runs): findComponents ~1.2 ms, extractPieces with the pieces'
 // mass sums ~15 ms (cropping alone was ~12 ms, and computeMassProperties of the two pieces another
 // ~10 ms). Fresh storage adds the first-touch cost of the pieces' grids (~1 ms per 2 MiB even
 // with huge pages): the World keeps a Components and the Piece scratch across splits, and builds

@@ -140,7 +140,9 @@ TEST(Components, MatchesFloodFillOnRandomFields) {
     for (int trial = 0; trial < 6; ++trial) {
         // Random signs with 30-55 % inside: many components with long, winding shapes that cross
         // the union-find slab seams; two sizes that do and do not divide into whole slabs.
-        const Vec3i n = trial % 2 ? Vec3i(24, 20, 33) : Vec3i(17, 23, 16);
+        // Rows of 24, 17 and 130 cells: runs are read 64 cells at a time, so some rows cross
+        // those word boundaries.
+        const Vec3i n = trial % 3 == 2 ? Vec3i(130, 9, 10) : trial % 2 ? Vec3i(24, 20, 33) : Vec3i(17, 23, 16);
         LevelSet ls(GridShape{n, Vec3(0.0f), 1.0f}, 2.0f);
         std::uniform_real_distribution<float> u(0.0f, 1.0f);
         const float p = 0.3f + 0.05f * trial;
@@ -154,6 +156,25 @@ TEST(Components, MatchesFloodFillOnRandomFields) {
             ASSERT_EQ(c.count, refCount) << trial;
             EXPECT_EQ(c.labels.data(), ref) << trial;
         }
+    }
+}
+
+// Runs that start or end on either side of the 64-cell words the rows are read in, and at the
+// row's ends, and NaN (outside, as phi < 0 is false for it).
+TEST(Components, RunsAcrossWordBoundaries) {
+    const int nx = 130;
+    LevelSet ls(GridShape{Vec3i(nx, 1, 1), Vec3(0.0f), 1.0f}, 2.0f);
+    const std::vector<std::pair<int, int>> runs = {{0, 1}, {3, 63}, {64, 64 + 1}, {66, 128}, {129, 130}};
+    for (const auto& r : runs)
+        for (int i = r.first; i < r.second; ++i) ls.phi.at(i, 0, 0) = -0.5f;
+    ls.phi.at(1, 0, 0) = std::nanf("");
+    Components c;
+    findComponents(ls, &c);
+    ASSERT_EQ(c.count, int(runs.size()));
+    for (size_t n = 0; n < runs.size(); ++n) {
+        EXPECT_EQ(c.boxMin[n].x, runs[n].first) << n;
+        EXPECT_EQ(c.boxMax[n].x, runs[n].second - 1) << n;
+        EXPECT_EQ(c.cellCounts[n], runs[n].second - runs[n].first) << n;
     }
 }
 
