@@ -6,9 +6,8 @@
 // in the body's local frame, and its own rigid-body state (eq 6, splitVelocity).
 //
 // Labelling: runs of inside cells along x are found per z slice in parallel (from a bit mask of
-// 64 cells at a time), joined to the runs
-// they touch in the row below (y - 1) and the slice below (z - 1) with a union-find whose roots
-// are always the smallest run index (z slabs in parallel, then the slab seams serially), and
+// 64 cells at a time), joined to the runs they touch in the row below (y - 1) and the slice below
+// (z - 1) with a union-find whose roots are always the smallest run index (z slabs in parallel, then the slab seams serially), and
 // numbered in scan order. Labels, counts and boxes are therefore identical for any thread count:
 // component 0 holds the first inside cell in memory order (x fastest, then y, then z).
 //
