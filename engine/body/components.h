@@ -8,8 +8,9 @@
 // Labelling: runs of inside cells along x are found per z slice in parallel (from a bit mask of
 // 64 cells at a time), joined to the runs they touch in the row below (y - 1) and the slice below
 // (z - 1) with a union-find whose roots are always the smallest run index (z slabs in parallel,
-// then the slab seams serially), and numbered in scan order. Labels, counts and boxes are therefore identical for any thread count:
-// component 0 holds the first inside cell in memory order (x fastest, then y, then z).
+// then the slab seams serially), and numbered in scan order. Labels, counts and boxes are
+// therefore identical for any thread count: component 0 holds the first inside cell in memory
+// order (x fastest, then y, then z).
 //
 // Cost (bench/split_bench.cpp: a 128^3 block cut in two, pieces ~70x119x119 each, on the 2-core
 // dev VM, one thread, least of 40 runs): findComponents ~1.2 ms, extractPieces with the pieces'
