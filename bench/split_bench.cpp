@@ -196,12 +196,20 @@ void BM_SplitStage_Corrode(benchmark::State& state) {
     state.SetLabel(stage == 0 ? "components" : stage == 1 ? "extract+brick sums" : "measures");
 }
 
-BENCHMARK(BM_Split_Corrode)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_Split_Corrode_Uncorroded)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_Split_Corrode_EmptyPool)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_Split_Corrode_Warm)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+// With --benchmark_repetitions, "min" reports the fastest repetition next to the median: on a
+// machine shared with other jobs the least disturbed figure.
+double fastest(const std::vector<double>& v) { return *std::min_element(v.begin(), v.end()); }
+
+BENCHMARK(BM_Split_Corrode)
+    ->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime()->ComputeStatistics("min", fastest);
+BENCHMARK(BM_Split_Corrode_Uncorroded)
+    ->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime()->ComputeStatistics("min", fastest);
+BENCHMARK(BM_Split_Corrode_EmptyPool)
+    ->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime()->ComputeStatistics("min", fastest);
+BENCHMARK(BM_Split_Corrode_Warm)
+    ->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime()->ComputeStatistics("min", fastest);
 BENCHMARK(BM_SplitStage_Corrode)
     ->Args({128, 0})->Args({128, 1})->Args({128, 2})
-    ->Unit(benchmark::kMillisecond)->UseRealTime();
+    ->Unit(benchmark::kMillisecond)->UseRealTime()->ComputeStatistics("min", fastest);
 
 }  // namespace
