@@ -34,6 +34,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "body/components.h"
 #include "body/measures.h"
