@@ -366,9 +366,9 @@ void World::recycleGrids(Body* body) {
     mGridPool.give(&body->chem.acid);
     mGridPool.give(&body->chem.temperature);
     mGridPool.give(&body->chem.gas);
-    // A body the acid has worked on also holds four grids of its size in its corrosion scratch
-    // (sized on its first corroding step, chem/corrosion.h): the body is gone, so they are free
-    // too. (Only given here; the scratch of a live body is never taken from the pool.)
+    // A body that has been stepped also holds grids of its size in its corrosion scratch
+    // (chem/corrosion.h: three, four once acid has worked on it): the body is gone, so they are
+    // free too. (Only given here; the scratch of a live body is never taken from the pool.)
     CorrosionScratch& scratch = body->corrosionScratch;
     mGridPool.give(&scratch.before.phi);
     mGridPool.give(&scratch.speed);
