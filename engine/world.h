@@ -18,6 +18,7 @@
 #include "chem/corrosion.h"
 #include "core/math.h"
 #include "core/profile.h"
+#include "grid/storage_pool.h"
 #include "grid/transform.h"
 #include "levelset/advect.h"
 #include "levelset/level_set.h"
@@ -172,6 +173,8 @@ public:
     const StepFlags& flags() const { return mFlags; }
     WorldTotals totals() const;
     size_t triangleCount() const;
+    // Storage given back by bodies that split or dissolved, which the next pieces are built on.
+    const GridStoragePool& gridPool() const { return mGridPool; }
 
     // Clock and counters, for checkpoints: what a restored world needs besides its bodies.
     struct Clock {
@@ -223,6 +226,8 @@ private:
     void setRigidMass(Body* body);  // rigid mass, centre and inertia from body->mass
     void separate(size_t index);
     void dissolve(const Body& body);  // adds its mass and acid to the dissolved totals
+    void recycleGrids(Body* body);    // gives its grids' (and corrosion scratch's) storage to
+                                      // mGridPool; for a body that is going away
     void removeDissolvedBodies();     // those marked in mRemoved
     void stepRigid(float dt);
     void refreshContactPoints(float dt);  // thins the stale ones a contact may need this step
@@ -248,6 +253,8 @@ private:
     ReinitScratch mReinitScratch;
     Components mComponents;     // connected-component scratch
     std::vector<Piece> mPieces; // piece-extraction scratch
+    GridStoragePool mGridPool;  // storage of the grids of bodies that split or dissolved, for the
+                                // next pieces' grids (grid/storage_pool.h)
     ChemLedger mRetiredLedger;  // totals of bodies that split or dissolved
     RigidSolver mRigidSolver;
     std::vector<RigidBody> mRigidScratch;

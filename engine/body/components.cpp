@@ -8,6 +8,11 @@
 #include "core/assert.h"
 #include "core/parallel.h"
 #include "grid/bricks.h"
+#include "grid/storage_pool.h"
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace corrode {
 namespace {
@@ -81,8 +86,27 @@ const OwnerOffsets kOwnerOffsets;
 // Component of the nearest inside cell within 2 cells of an outside cell, ties going to the first
 // in OwnerOffsets' fixed order; -1 when there is none. A pure function of the labels, so every
 // piece that asks about a cell gets the same answer.
-int32_t ownerOf(const LabelGrid& labels, int i, int j, int k) {
+// `deltas` are kOwnerOffsets as index offsets in `labels` (ownerDeltas): away from the grid's
+// border, where every offset is in the grid, the search is a walk of those.
+using OwnerDeltas = std::array<int64_t, 124>;
+
+OwnerDeltas ownerDeltas(const LabelGrid& labels) {
+    OwnerDeltas d;
+    for (size_t n = 0; n < d.size(); ++n) {
+        const Vec3i& o = kOwnerOffsets.offset[n];
+        d[n] = labels.index(o.x, o.y, o.z);  // linear in the offset (negative ones too)
+    }
+    return d;
+}
+
+int32_t ownerOf(const LabelGrid& labels, const OwnerDeltas& deltas, int i, int j, int k) {
     const GridShape& s = labels.shape();
+    if (i >= 2 && j >= 2 && k >= 2 && i < s.size.x - 2 && j < s.size.y - 2 && k < s.size.z - 2) {
+        const int32_t* cell = &labels[labels.index(i, j, k)];
+        for (const int64_t d : deltas)
+            if (cell[d] >= 0) return cell[d];
+        return -1;
+    }
     for (size_t n = 0; n < kOwnerOffsets.offset.size(); ++n) {
         const Vec3i q = Vec3i(i, j, k) + kOwnerOffsets.offset[n];
         if (!s.contains(q.x, q.y, q.z)) continue;
@@ -90,6 +114,44 @@ int32_t ownerOf(const LabelGrid& labels, int i, int j, int k) {
         if (l >= 0) return l;
     }
     return -1;
+}
+
+// Bit b set where row[b] < 0 (inside; false for NaN, like the comparison), for b < n <= 64.
+uint64_t insideBits(const float* row, int n) {
+    uint64_t bits = 0;
+    int b = 0;
+#if defined(__SSE2__)
+    const __m128 zero = _mm_setzero_ps();
+    for (; b + 4 <= n; b += 4)
+        bits |= uint64_t(_mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(row + b), zero))) << b;
+#endif
+    for (; b < n; ++b) bits |= uint64_t(row[b] < 0.0f) << b;
+    return bits;
+}
+
+// Appends the runs of inside cells of one row of n cells, in order. The row is read 64 cells at a
+// time into a bit mask (four compares per instruction), and the runs' ends are the mask's
+// transitions (count trailing zeros), instead of a compare and a branch per cell.
+void appendInsideRuns(const float* row, int n, std::vector<Run>* runs) {
+    bool inRun = false;
+    int x0 = 0;
+    for (int base = 0; base < n; base += 64) {
+        const uint64_t inside = insideBits(row + base, std::min(64, n - base));
+        int pos = 0;  // bits below pos are done
+        while (pos < 64) {
+            // In a run, look for its end (an outside cell; the bits past n count as outside),
+            // else for the next start.
+            uint64_t look = inRun ? ~inside : inside;
+            look &= ~uint64_t(0) << pos;
+            if (!look) break;
+            const int t = __builtin_ctzll(look);
+            if (inRun) runs->push_back(Run{x0, std::min(base + t, n)});
+            else x0 = base + t;
+            inRun = !inRun;
+            pos = t;
+        }
+    }
+    if (inRun) runs->push_back(Run{x0, n});
 }
 
 }  // namespace
@@ -109,16 +171,8 @@ void findComponents(const LevelSet& levelSet, Components* out) {
             std::vector<Run>& runs = c.sliceRuns[size_t(k)];
             runs.clear();
             for (int j = 0; j < ny; ++j) {
-                const float* row = &phi[phi.index(0, j, int(k))];
                 const size_t before = runs.size();
-                int i = 0;
-                while (i < nx) {
-                    while (i < nx && !(row[i] < 0.0f)) ++i;
-                    if (i == nx) break;
-                    const int x0 = i;
-                    while (i < nx && row[i] < 0.0f) ++i;
-                    runs.push_back(Run{x0, i});
-                }
+                appendInsideRuns(&phi[phi.index(0, j, int(k))], nx, &runs);
                 c.rowRunCount[size_t(j + int64_t(ny) * k)] = int32_t(runs.size() - before);
             }
         }
@@ -214,7 +268,7 @@ void findComponents(const LevelSet& levelSet, Components* out) {
 
 void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
                    const std::vector<const ScalarGrid*>& fields, const Components& components,
-                   std::vector<Piece>* out) {
+                   std::vector<Piece>* out, const PieceOptions& options) {
     const GridShape& src = levelSet.shape();
     CORRODE_ASSERT(density.shape() == src, "density must share the level set's grid");
     for (const ScalarGrid* f : fields)
@@ -228,136 +282,192 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
     const int pad = int(std::ceil(band)) + 1;
     const LabelGrid& labels = components.labels;
     constexpr int kOwnerRadius = 2;  // ownerOf's search radius (cells)
+    const OwnerDeltas deltas = ownerDeltas(labels);
 
     // All carried grids, density first, so rows are copied in one loop.
     std::vector<const ScalarGrid*> srcGrids;
     srcGrids.push_back(&density);
     srcGrids.insert(srcGrids.end(), fields.begin(), fields.end());
 
+    // Per piece: its box in body cells, its grids (density first, like srcGrids), and the other
+    // components whose cells may be within kOwnerRadius of its cells: only there can an outside
+    // cell's weight belong to another piece.
+    struct Job {
+        Vec3i lo, hi;
+        std::vector<ScalarGrid*> dstGrids;
+        std::vector<int> others;
+        int64_t firstLayer = 0;  // in the parallel loop below, which runs over every piece's layers
+    };
+    std::vector<Job> jobs(size_t(components.count));
+    int64_t layers = 0;
     out->resize(size_t(components.count));
     for (int c = 0; c < components.count; ++c) {
         Piece& piece = (*out)[size_t(c)];
-        const Vec3i lo = components.boxMin[size_t(c)] - pad;
-        const Vec3i hi = components.boxMax[size_t(c)] + pad;
+        Job& job = jobs[size_t(c)];
+        job.lo = components.boxMin[size_t(c)] - pad;
+        job.hi = components.boxMax[size_t(c)] + pad;
         GridShape shape;
-        shape.size = hi - lo + 1;
+        shape.size = job.hi - job.lo + 1;
         shape.spacing = h;
-        shape.origin = src.origin + Vec3(lo) * h;  // piece cells sit on the body's cell centres
+        shape.origin = src.origin + Vec3(job.lo) * h;  // piece cells sit on the body's cell centres
         piece.component = c;
-        piece.cellOffset = lo;
+        piece.cellOffset = job.lo;
         // Every value is written below, so storage of the right shape is reused as it is. (A grid
         // moved out of, as the World does when pieces become bodies, is empty, shape included.)
-        if (piece.levelSet.phi.shape() == shape) {
-            piece.levelSet.bandCells = band;
-            piece.levelSet.bricks.setAll(BrickMask::Dirty);
-        } else {
-            piece.levelSet.reset(shape, band);
-        }
+        // Other storage comes from the pool when there is one (and what a piece held of the wrong
+        // size goes back to it), else it is allocated.
         piece.fields.resize(fields.size());
-        std::vector<ScalarGrid*> dstGrids;
-        dstGrids.push_back(&piece.density);
-        for (ScalarGrid& f : piece.fields) dstGrids.push_back(&f);
-        for (ScalarGrid* g : dstGrids)
-            if (!(g->shape() == shape)) g->reset(shape, 0.0f);
+        job.dstGrids.clear();
+        job.dstGrids.push_back(&piece.levelSet.phi);
+        job.dstGrids.push_back(&piece.density);
+        for (ScalarGrid& f : piece.fields) job.dstGrids.push_back(&f);
+        for (ScalarGrid* g : job.dstGrids) {
+            if (g->shape() == shape) continue;
+            if (options.pool) options.pool->reshape(shape, g);
+            else g->reset(shape, 0.0f);
+        }
+        job.dstGrids.erase(job.dstGrids.begin());  // phi is written apart from the carried grids
+        piece.levelSet.bandCells = band;
+        piece.levelSet.bricks.reset(shape.size);
+        piece.levelSet.bricks.setAll(BrickMask::Dirty);
+        if (options.measure) prepareMassCache(piece.levelSet, options.method, &piece.massCache);
+        else piece.massCache.valid = false;
 
-        // Other components whose cells may be within kOwnerRadius of this piece's cells: only
-        // there can an outside cell's weight belong to another piece.
-        std::vector<int> others;
         for (int o = 0; o < components.count; ++o) {
             if (o == c) continue;
             const Vec3i olo = components.boxMin[size_t(o)] - kOwnerRadius;
             const Vec3i ohi = components.boxMax[size_t(o)] + kOwnerRadius;
-            if (glm::all(glm::lessThanEqual(olo, hi)) && glm::all(glm::lessThanEqual(lo, ohi)))
-                others.push_back(o);
+            if (glm::all(glm::lessThanEqual(olo, job.hi)) && glm::all(glm::lessThanEqual(job.lo, ohi)))
+                job.others.push_back(o);
         }
+        job.firstLayer = layers;
+        layers += piece.levelSet.bricks.bricks().z;
+    }
 
-        ScalarGrid& phi = piece.levelSet.phi;
-        BrickMask& bricks = piece.levelSet.bricks;
-        const Vec3i nb = bricks.bricks();
-        const int nx = shape.size.x;
-        // Piece columns [iA, iB) lie inside the body's grid.
-        const int iA = std::clamp(-lo.x, 0, nx), iB = std::clamp(src.size.x - lo.x, iA, nx);
-        // Chunks are whole brick layers, so each brick's Active flag is written by one chunk.
-        parallelFor(0, nb.z, 1, [&](int64_t b0, int64_t b1) {
-            std::vector<uint8_t> near(size_t(nb.x) * nb.y);
-            std::vector<Vec3i> spans;  // x ranges [lo, hi] (piece columns) near other pieces
-            for (int64_t bk = b0; bk < b1; ++bk) {
-                std::fill(near.begin(), near.end(), uint8_t(0));
-                const int kEnd = std::min(shape.size.z, int(bk + 1) * kBrickSize);
-                for (int k = int(bk) * kBrickSize; k < kEnd; ++k)
-                    for (int j = 0; j < shape.size.y; ++j) {
-                        const int sj = j + lo.y, sk = k + lo.z;
-                        const int64_t dst = phi.index(0, j, k);
-                        float* dphi = &phi[dst];
-                        const bool rowInside = sj >= 0 && sj < src.size.y && sk >= 0 && sk < src.size.z;
-                        if (!rowInside || iA == iB) {
-                            // Beyond the body's grid: outside, carried values from its border.
-                            std::fill(dphi, dphi + nx, w);
-                            for (size_t g = 0; g < srcGrids.size(); ++g)
-                                for (int i = 0; i < nx; ++i)
-                                    (*dstGrids[g])[dst + i] = srcGrids[g]->clamped(i + lo.x, sj, sk);
-                            continue;
-                        }
-                        const int64_t s0 = levelSet.phi.index(lo.x + iA, sj, sk);
-                        for (size_t g = 0; g < srcGrids.size(); ++g) {
-                            float* d = &(*dstGrids[g])[dst];
-                            const float* sg = &(*srcGrids[g])[s0];
-                            std::fill(d, d + iA, sg[0]);
-                            std::copy(sg, sg + (iB - iA), d + iA);
-                            std::fill(d + iB, d + nx, sg[iB - iA - 1]);
-                        }
-                        std::fill(dphi, dphi + iA, w);
-                        std::fill(dphi + iB, dphi + nx, w);
+    // One loop over the brick layers of all pieces (so the threads share out the pieces' work
+    // evenly). Chunks are whole brick layers, so each brick's Active flag and mass sums are
+    // written by one chunk, from values that chunk wrote.
+    parallelFor(0, layers, 1, [&](int64_t l0, int64_t l1) {
+        std::vector<uint8_t> near;
+        std::vector<Vec3i> spans;  // x ranges [lo, hi] (piece columns) near other pieces
+        for (int64_t layer = l0; layer < l1; ++layer) {
+            int c = 0;
+            while (c + 1 < components.count && jobs[size_t(c) + 1].firstLayer <= layer) ++c;
+            const Job& job = jobs[size_t(c)];
+            Piece& piece = (*out)[size_t(c)];
+            const int bk = int(layer - job.firstLayer);
+            const Vec3i lo = job.lo;
+            const std::vector<ScalarGrid*>& dstGrids = job.dstGrids;
+            ScalarGrid& phi = piece.levelSet.phi;
+            BrickMask& bricks = piece.levelSet.bricks;
+            const GridShape& shape = phi.shape();
+            const Vec3i nb = bricks.bricks();
+            const int nx = shape.size.x;
+            // Piece columns [iA, iB) lie inside the body's grid.
+            const int iA = std::clamp(-lo.x, 0, nx), iB = std::clamp(src.size.x - lo.x, iA, nx);
+            near.assign(size_t(nb.x) * nb.y, uint8_t(0));
+            MassMoments* moments = nullptr;  // this layer's bricks' mass sums
+            if (options.measure) {
+                moments = &piece.massCache.bricks[size_t(bricks.brickIndex(0, 0, bk))];
+                std::fill(moments, moments + int64_t(nb.x) * nb.y, MassMoments{});
+            }
+            // Eqs 3-5: a finished row's cells are added to their bricks' sums while in cache.
+            auto measureRow = [&](const float* dphi, const float* drho, int j, int k) {
+                if (moments)
+                    addRowMoments(piece.massCache, dphi, drho, j, k,
+                                  &moments[size_t(nb.x) * size_t(j / kBrickSize)]);
+            };
+            const int kEnd = std::min(shape.size.z, (bk + 1) * kBrickSize);
+            for (int k = bk * kBrickSize; k < kEnd; ++k)
+                for (int j = 0; j < shape.size.y; ++j) {
+                    const int sj = j + lo.y, sk = k + lo.z;
+                    const int64_t dst = phi.index(0, j, k);
+                    float* dphi = &phi[dst];
+                    const bool rowInside = sj >= 0 && sj < src.size.y && sk >= 0 && sk < src.size.z;
+                    if (!rowInside || iA == iB) {
+                        // Beyond the body's grid: outside, carried values from its border.
+                        std::fill(dphi, dphi + nx, w);
+                        for (size_t g = 0; g < srcGrids.size(); ++g)
+                            for (int i = 0; i < nx; ++i)
+                                (*dstGrids[g])[dst + i] = srcGrids[g]->clamped(i + lo.x, sj, sk);
+                        measureRow(dphi, &piece.density[dst], j, k);
+                        continue;
+                    }
+                    const int64_t s0 = levelSet.phi.index(lo.x + iA, sj, sk);
+                    // The body's next row (y + 1) of every grid read here is asked for now: rows
+                    // are read a part at a time, so the hardware sees no stream to prefetch.
+                    if (sj + 1 < src.size.y) {
+                        const int64_t next = s0 + src.size.x;
+                        const int64_t len = iB - iA;
+                        auto prefetchRow = [&](const void* row, int64_t bytes) {
+                            for (int64_t b = 0; b < bytes; b += 64)
+                                __builtin_prefetch(static_cast<const char*>(row) + b);
+                        };
+                        for (const ScalarGrid* g : srcGrids) prefetchRow(&(*g)[next], len * 4);
+                        prefetchRow(&levelSet.phi[next], len * 4);
+                        prefetchRow(&labels[next], len * 4);
+                    }
+                    for (size_t g = 0; g < srcGrids.size(); ++g) {
+                        float* d = &(*dstGrids[g])[dst];
+                        const float* sg = &(*srcGrids[g])[s0];
+                        std::fill(d, d + iA, sg[0]);
+                        std::copy(sg, sg + (iB - iA), d + iA);
+                        std::fill(d + iB, d + nx, sg[iB - iA - 1]);
+                    }
+                    std::fill(dphi, dphi + iA, w);
+                    std::fill(dphi + iB, dphi + nx, w);
 
-                        spans.clear();
-                        for (int o : others) {
-                            const Vec3i olo = components.boxMin[size_t(o)] - kOwnerRadius;
-                            const Vec3i ohi = components.boxMax[size_t(o)] + kOwnerRadius;
-                            if (sj >= olo.y && sj <= ohi.y && sk >= olo.z && sk <= ohi.z)
-                                spans.push_back(Vec3i(olo.x - lo.x, ohi.x - lo.x, 0));
+                    spans.clear();
+                    for (int o : job.others) {
+                        const Vec3i olo = components.boxMin[size_t(o)] - kOwnerRadius;
+                        const Vec3i ohi = components.boxMax[size_t(o)] + kOwnerRadius;
+                        if (sj >= olo.y && sj <= ohi.y && sk >= olo.z && sk <= ohi.z)
+                            spans.push_back(Vec3i(olo.x - lo.x, ohi.x - lo.x, 0));
+                    }
+                    const float* sphi = &levelSet.phi[s0];
+                    const int32_t* slab = &labels[s0];
+                    if (spans.empty()) {
+                        // No other piece within reach of this row: own cells and outside
+                        // cells keep phi, other pieces' cells become outside.
+                        for (int i = iA; i < iB; ++i) {
+                            const int32_t l = slab[i - iA];
+                            dphi[i] = (l == c || l < 0) ? sphi[i - iA] : w;
                         }
-                        const float* sphi = &levelSet.phi[s0];
-                        const int32_t* slab = &labels[s0];
-                        if (spans.empty()) {
-                            // No other piece within reach of this row: own cells and outside
-                            // cells keep phi, other pieces' cells become outside.
-                            for (int i = iA; i < iB; ++i) {
-                                const int32_t l = slab[i - iA];
-                                dphi[i] = (l == c || l < 0) ? sphi[i - iA] : w;
-                            }
-                        } else {
-                            for (int i = iA; i < iB; ++i) {
-                                const int32_t l = slab[i - iA];
-                                float v = sphi[i - iA];
-                                if (l != c) {
-                                    if (l >= 0) {
-                                        v = w;  // another piece's inside: outside this one
-                                    } else if (v < eps) {
-                                        bool nearOther = false;
-                                        for (const Vec3i& sp : spans) nearOther |= i >= sp.x && i <= sp.y;
-                                        if (nearOther) {
-                                            const int32_t owner = ownerOf(labels, i + lo.x, sj, sk);
-                                            // Weight owned by another piece: none here.
-                                            if (owner >= 0 && owner != c) v = std::max(v, eps);
-                                        }
+                    } else {
+                        for (int i = iA; i < iB; ++i) {
+                            const int32_t l = slab[i - iA];
+                            float v = sphi[i - iA];
+                            if (l != c) {
+                                if (l >= 0) {
+                                    v = w;  // another piece's inside: outside this one
+                                } else if (v < eps) {
+                                    bool nearOther = false;
+                                    for (const Vec3i& sp : spans) nearOther |= i >= sp.x && i <= sp.y;
+                                    if (nearOther) {
+                                        const int32_t owner = ownerOf(labels, deltas, i + lo.x, sj, sk);
+                                        // Weight owned by another piece: none here.
+                                        if (owner >= 0 && owner != c) v = std::max(v, eps);
                                     }
                                 }
-                                dphi[i] = v;
                             }
+                            dphi[i] = v;
                         }
-                        uint8_t* nearRow = &near[size_t(nb.x) * size_t(j / kBrickSize)];
-                        for (int i = 0; i < nx; ++i)
-                            if (std::abs(dphi[i]) < w) nearRow[i / kBrickSize] = 1;
                     }
-                for (int bj = 0; bj < nb.y; ++bj)
-                    for (int bi = 0; bi < nb.x; ++bi) {
-                        const int64_t b = bricks.brickIndex(bi, bj, int(bk));
-                        if (near[size_t(bi + nb.x * bj)]) bricks.set(b, BrickMask::Active);
-                        else bricks.clear(b, BrickMask::Active);
-                    }
-            }
-        });
-    }
+                    uint8_t* nearRow = &near[size_t(nb.x) * size_t(j / kBrickSize)];
+                    for (int i = 0; i < nx; ++i)
+                        if (std::abs(dphi[i]) < w) nearRow[i / kBrickSize] = 1;
+                    measureRow(dphi, &piece.density[dst], j, k);
+                }
+            for (int bj = 0; bj < nb.y; ++bj)
+                for (int bi = 0; bi < nb.x; ++bi) {
+                    const int64_t b = bricks.brickIndex(bi, bj, bk);
+                    if (near[size_t(bi + nb.x * bj)]) bricks.set(b, BrickMask::Active);
+                    else bricks.clear(b, BrickMask::Active);
+                }
+        }
+    });
+    if (options.measure)
+        for (Piece& piece : *out) piece.massCache.valid = true;
 }
 
 }  // namespace corrode

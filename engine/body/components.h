@@ -5,22 +5,25 @@
 // grid (extractPieces), cropped from the body's grids and placed so that it stays where it was
 // in the body's local frame, and its own rigid-body state (eq 6, splitVelocity).
 //
-// Labelling: runs of inside cells along x are found per z slice in parallel, joined to the runs
-// they touch in the row below (y - 1) and the slice below (z - 1) with a union-find whose roots
-// are always the smallest run index (z slabs in parallel, then the slab seams serially), and
-// numbered in scan order. Labels, counts and boxes are therefore identical for any thread count:
-// component 0 holds the first inside cell in memory order (x fastest, then y, then z).
+// Labelling: runs of inside cells along x are found per z slice in parallel (from a bit mask of
+// 64 cells at a time), joined to the runs they touch in the row below (y - 1) and the slice below
+// (z - 1) with a union-find whose roots are always the smallest run index (z slabs in parallel,
+// then the slab seams serially), and numbered in scan order. Labels, counts and boxes are
+// therefore identical for any thread count: component 0 holds the first inside cell in memory
+// order (x fastest, then y, then z).
 //
-// Cost (a 128^3 block cut in two, pieces 68x128x128 each, on the 2-core dev VM): findComponents
-// ~1.6 ms and extractPieces ~4 ms of CPU single-threaded, ~5.5 ms wall for both with 2 threads,
-// when Components and the Piece grids are reused (warm). Fresh allocations add the first-touch
-// cost of ~26 MB (labels, two pieces' phi and density), which on that VM is ~150 ms by itself:
-// keep a Components and a pool of Pieces alive across splits. (Large grids now ask for huge pages,
-// grid/grid3.h, which cuts the first-touch cost about 4x; bench/split_bench.cpp measures both.)
+// Cost (bench/split_bench.cpp: a 128^3 block cut in two, pieces ~70x119x119 each, on the 2-core
+// dev VM, one thread, least of 40 runs): findComponents ~1.2 ms, extractPieces with the pieces'
+// mass sums ~15 ms (cropping alone was ~12 ms, and computeMassProperties of the two pieces another
+// ~10 ms). Fresh storage adds the first-touch cost of the pieces' grids (~1 ms per 2 MiB even
+// with huge pages): the World keeps a Components and the Piece scratch across splits, and builds
+// the pieces' grids on the storage of bodies that split before (GridStoragePool,
+// PieceOptions::pool).
 
 #include <cstdint>
 #include <vector>
 
+#include "body/measures.h"
 #include "core/math.h"
 #include "grid/grid3.h"
 #include "levelset/level_set.h"
@@ -58,6 +61,21 @@ struct Piece {
     LevelSet levelSet;      // same spacing and band as the body; origin shifted by cellOffset * h
     ScalarGrid density;     // kg/m^3, cropped from the body's density
     std::vector<ScalarGrid> fields;  // the other carried grids, in the order given
+    MassCache massCache;    // per-brick sums of eqs 3-5 over levelSet and density, when measured
+};
+
+class GridStoragePool;
+
+// How extractPieces builds the pieces.
+struct PieceOptions {
+    // Where the pieces' grids get storage of a new shape (and where storage of the wrong shape that
+    // a piece held goes); null: fresh allocations.
+    GridStoragePool* pool = nullptr;
+    // Fill each piece's massCache as its bricks are written (valid on return), the per-brick sums
+    // updateMassProperties(..., method, ...) would make: the piece's mass properties are then
+    // just their sum, bitwise what computeMassProperties gives.
+    bool measure = false;
+    VolumeMethod method = VolumeMethod::SubCell;
 };
 
 // Builds one Piece per component (out->size() == components.count, in component order).
@@ -69,7 +87,7 @@ struct Piece {
 // - cells of another component get +bandWidth (positive: outside this piece);
 // - outside cells near the surface (phi < kOccupancyWidthCells * h, where the sub-cell measures
 //   give them weight) belong to the component with the nearest inside cell within 2 cells
-//   (ties to the lower index), and in other pieces are raised to kOccupancyWidthCells * h, so
+//   (Euclidean; ties broken by a fixed order of the offsets), and in other pieces are raised to kOccupancyWidthCells * h, so
 //   each such cell's mass is counted in exactly one piece and the pieces' masses add up to the
 //   body's (both VolumeMethods). A cell with no inside cell within 2 cells (a feature thinner
 //   than the grid) is kept by every piece whose grid holds it.
@@ -77,11 +95,13 @@ struct Piece {
 // distance next to it unchanged; values near where another piece was are not distances to this
 // piece (redistance the piece if they matter). With a single component the piece is the body's
 // field, cropped. Bricks: Active from the new phi, all Dirty. Pieces already in *out whose
-// grids have the right shape are overwritten in place (no allocation). `density` and every grid in
-// `fields` must share the level set's GridShape. Parallel over each piece's z slices.
+// grids have the right shape are overwritten in place (no allocation); others are built on
+// pooled storage when options.pool has some. `density` and every grid in `fields` must share the
+// level set's GridShape; `components` is findComponents' result for this level set. Parallel over the brick layers (8 z slices) of all pieces together;
+// each piece's mass sums (options.measure) are made row by row as the rows are written.
 void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
                    const std::vector<const ScalarGrid*>& fields, const Components& components,
-                   std::vector<Piece>* out);
+                   std::vector<Piece>* out, const PieceOptions& options = {});
 
 // Eq 6: linear velocity of a new piece, v = v0 + omega x d, with d from the original body's
 // centre of mass to the piece's (world frame, m and m/s). The angular velocity is unchanged.
