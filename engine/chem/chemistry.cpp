@@ -724,7 +724,8 @@ double carryAcidWithInterface(const LevelSet& before, const LevelSet& after, Che
     return carryAcidOnBricks(after, chem, &s);
 }
 
-double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* scratch) {
+double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* scratch,
+                         const ChemistrySettings* heat) {
     const GridShape& shape = after.shape();
     CORRODE_ASSERT(chem->acid.shape() == shape, "acid grid must match the level set");
     ChemScratch& s = *scratch;
@@ -774,6 +775,11 @@ double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* sc
     // rounding, and it is fixed.
     double stranded = 0.0;
     const double cellVolume = double(h) * h * h;
+    const int64_t nx = shape.size.x, ny = shape.size.y;
+    auto brickOf = [&](int64_t c) {
+        const int ci = int(c % nx), cj = int((c / nx) % ny), ck = int(c / (nx * ny));
+        return mask.brickIndex(ci / kBrickSize, cj / kBrickSize, ck / kBrickSize);
+    };
     for (int64_t m = 0; m < moves; ++m) {
         const int64_t from = s.moveFrom[size_t(m)], to = s.moveTo[size_t(m)];
         if (to < 0) {
@@ -782,10 +788,19 @@ double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* sc
         }
         chem->acid[to] += chem->acid[from];
         chem->acid[from] = 0.0f;
-        if (kept) {
-            const int64_t nx = shape.size.x, ny = shape.size.y;
-            const int ti = int(to % nx), tj = int((to / nx) % ny), tk = int(to / (nx * ny));
-            s.carried[size_t(mask.brickIndex(ti / kBrickSize, tj / kBrickSize, tk / kBrickSize))] = 1;
+        if (kept) s.carried[size_t(brickOf(to))] = 1;
+        if (heat) {
+            // The liquid's heat goes with it: same cell volume and heat capacity, so the
+            // temperature excess moves as it is (energy kept up to the boiling clamp).
+            float& tFrom = chem->temperature[from];
+            float& tTo = chem->temperature[to];
+            const float ta = heat->ambientTemperature;
+            const float excess = tFrom - ta;
+            if (excess != 0.0f) {
+                tTo = std::min(std::max(tTo + excess, 1.0f), heat->maxTemperature);
+                tFrom = ta;
+                if (kept) s.carried[size_t(brickOf(from))] = 1;  // its warm flag may clear
+            }
         }
         if (withGas) {
             chem->gas[to] += chem->gas[from];

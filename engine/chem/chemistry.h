@@ -297,6 +297,14 @@ double carryAcidWithInterface(const LevelSet& before, const LevelSet& after, Che
                               ChemScratch* scratch = nullptr);
 // The same, scanning only the bricks listed in scratch->carryBricks (increasing), which must
 // hold every cell with acid or gas (e.g. ChemScratch::wetBricks after stepChemistry).
-double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* scratch);
+// With `heat` (corrodeSolid passes its settings) the liquid that moves also takes its heat
+// along: the moved cell's temperature excess over heat->ambientTemperature is added to the
+// target's (clamped to heat->maxTemperature, like the reaction heat) and the cell left behind
+// drops to ambient, so the energy moves with the acid. This keeps a pit's hot film at the bottom
+// of the pit (paper figure 6): with little heat diffusion the film cells next to the receding
+// metal would otherwise stay cold while the hot ones drift out of the film, and the runaway of a
+// large Arrhenius B would die out within a cell of depth.
+double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* scratch,
+                         const ChemistrySettings* heat = nullptr);
 
 }  // namespace corrode

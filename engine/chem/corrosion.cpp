@@ -215,9 +215,9 @@ CorrosionStepResult corrodeSolid(const Material& material, const ChemistrySettin
         ledger->step.geometryMassRemoved = result.measuredMass;
         ledger->total.geometryMassRemoved += result.measuredMass;
         ledger->massDebt -= result.measuredMass;
-        // 7. Acid follows the surface.
+        // 7. Acid follows the surface, and takes its heat along.
         s.chem.carryBricks = s.chem.wetBricks;
-        result.strandedAcid = carryAcidOnBricks(*ls, chem, &s.chem);
+        result.strandedAcid = carryAcidOnBricks(*ls, chem, &s.chem, &settings);
     }
     return result;
 }

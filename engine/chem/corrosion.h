@@ -20,8 +20,9 @@
 //                             changed; the ledger's massDebt = reacted - measured carries what
 //                             step 3's first-order estimate missed (second-order terms,
 //                             redistancing) into the next step                 [chemistry]
-//   7. carry acid             acid left behind by the receding surface moves to the new film
-//                             (carryAcidOnBricks over the bricks holding acid)  [chemistry]
+//   7. carry acid             acid left behind by the receding surface moves to the new film,
+//                             with its heat (carryAcidOnBricks over the bricks holding acid)
+//                                                                              [chemistry]
 // Steps 2-7 are skipped when nothing reacted (F == 0 everywhere): a solid without acid keeps its
 // phi bitwise unchanged.
 //

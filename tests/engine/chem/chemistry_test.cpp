@@ -224,6 +224,50 @@ TEST(AcidCarry, FollowsInterfaceAndConserves) {
     EXPECT_TRUE(bitwiseEqual(copy, chem.acid));
 }
 
+// With the settings given, the carry takes the moved liquid's heat along (the pitting plate
+// relies on it): the heat above ambient is conserved (nothing near the boiling clamp), the cells
+// the acid left are back at ambient, and the heat now sits in the new film where the acid is.
+TEST(AcidCarry, TakesTheLiquidsHeatAlong) {
+    const int n = 40;
+    const float h = 0.01f;
+    const LevelSet before = makeSphere(n, h, 13.2f * h);
+    const LevelSet after = makeSphere(n, h, 10.2f * h);
+    ChemistrySettings set;
+    set.maxTemperature = 1e4f;
+    ChemGrids chem;
+    resetChemGrids(before.shape(), set, false, &chem);
+    const Vec3 centre(0.5f * n * h);
+    const double moles = depositAcid(centre + Vec3(13.2f * h, 0, 0), 4.0f * h, 1.0, before, &chem);
+    ASSERT_GT(moles, 0.9);
+    // The wet film is 40 K above ambient, everything else ambient.
+    const float ta = set.ambientTemperature;
+    for (int64_t c = 0; c < chem.acid.cellCount(); ++c)
+        if (chem.acid[c] > 0.0f) chem.temperature[c] = ta + 40.0f;
+    auto excess = [&](bool inNewFilm) {
+        double e = 0.0;
+        for (int64_t c = 0; c < chem.temperature.cellCount(); ++c)
+            if (!inNewFilm || isAcidShell(after.phi[c], h)) e += double(chem.temperature[c]) - ta;
+        return e;
+    };
+    const double heat0 = excess(false);
+    ASSERT_GT(heat0, 40.0 * 20);
+    ASSERT_LT(excess(true), 1e-3 * heat0);  // the old film lies 3 cells out: none of it is new film
+    ChemScratch scratch;
+    scratch.carryBricks.clear();
+    for (int64_t b = 0; b < after.bricks.brickCount(); ++b)
+        if (before.bricks.active(b) || after.bricks.active(b)) scratch.carryBricks.push_back(b);
+    EXPECT_EQ(carryAcidOnBricks(after, &chem, &scratch, &set), 0.0);
+    EXPECT_NEAR(excess(false), heat0, 1e-4 * heat0);  // float adds of 40 K excesses
+    EXPECT_GT(excess(true), 0.99 * heat0);             // all of it went with the acid
+    for (int64_t c = 0; c < chem.acid.cellCount(); ++c) {
+        if (chem.acid[c] > 0.0f) {
+            EXPECT_GE(chem.temperature[c], ta + 40.0f) << "cell " << c;
+        } else if (!isAcidShell(after.phi[c], h)) {
+            EXPECT_EQ(chem.temperature[c], ta) << "cell " << c;
+        }
+    }
+}
+
 // Deposition case: the solid grew over acid; the acid is pushed out into the new film.
 TEST(AcidCarry, PushedOutOfGrowingSolid) {
     const int n = 32;

@@ -34,9 +34,9 @@ float median(std::vector<float> v) {
 }
 
 // With a large B and little heat diffusion, the reaction runs away where the droplets first heat
-// the film and stays slow elsewhere: pits at the droplets, a barely touched top between. (The
-// pits stay shallow at most sites: the heat is not carried with the receding surface, so the
-// new film cells start at the cooler solid's temperature and the runaway dies out there.)
+// the film and stays slow elsewhere: pits at the droplets, a barely touched top between. The
+// heat rides down with the film (carryAcidOnBricks takes it along with the acid), so a pit keeps
+// sinking as long as the bath feeds it.
 TEST(Presets, PlatePitsWhereTheDropletsLand) {
     std::string path;
     ASSERT_EQ(resolveScene("plate", &path), "");
@@ -68,12 +68,15 @@ TEST(Presets, PlatePitsWhereTheDropletsLand) {
     ASSERT_GT(between.size(), 20u);
     const float h = plate.levelSet.spacing();
     std::printf("pit depth median %.4f m, between median %.4f m (h %.4f m)\n", median(pits), median(between), h);
-    // Measured at 96 cells (h = 1.4 cm): pits 1.4-12 mm deep (median 1.8 mm), the top between
-    // them < 0.05 mm. The bounds leave a factor of about 2 either way.
-    const float deepest = *std::max_element(pits.begin(), pits.end());
-    EXPECT_GT(median(pits), 0.06f * h) << "the droplet sites did not pit";
-    EXPECT_GT(deepest, 0.3f * h) << "no pit ran away";
-    EXPECT_LT(median(between), 0.01f * h) << "the plate corroded all over, not in pits";
+    // Measured at 96 cells (h = 1.4 cm), 10 s: pits 22.8-27.2 mm deep (median 25.6 mm, 1.8 h),
+    // the top between them 0.41 mm (0.03 h). Without the heat carried with the film the pits
+    // stall below one cell (median 12.9 mm, the hot film cells drift out of the film and the new
+    // ones next to the metal stay cold). The bounds leave some room either way.
+    const float shallowest = *std::min_element(pits.begin(), pits.end());
+    EXPECT_GT(shallowest, 1.0f * h) << "a droplet site did not pit";
+    EXPECT_GT(median(pits), 1.4f * h) << "the pits stalled";
+    EXPECT_LT(median(between), 0.1f * h) << "the plate corroded all over, not in pits";
+    EXPECT_GT(median(pits), 30.0f * median(between)) << "pits not distinct from the top";
 }
 
 }  // namespace
