@@ -117,6 +117,7 @@ bool loadScene(const std::string& name, int resolution, World* world, OrbitCamer
     std::string err = resolveScene(name, &path);
     SceneDef def;
     if (err.empty()) err = loadSceneFile(path, SceneLoadOptions{}, &def);
+    const int fileResolution = def.solids.empty() ? 0 : def.solids[0].body.resolution;
     if (err.empty() && resolution > 0 && !def.solids.empty() && def.solids[0].body.resolution != resolution) {
         // Again with the resolutions overridden, so they are validated like the file's.
         SceneLoadOptions opts;
@@ -140,8 +141,12 @@ bool loadScene(const std::string& name, int resolution, World* world, OrbitCamer
     if (const Replay shots = sceneShots(def); !shots.shots.empty()) world->playReplay(shots);  // after the move
     *camera = OrbitCamera::lookAt(world->camera.eye, world->camera.target,
                                   glm::radians(world->camera.fovDegrees));
-    app->sceneResolution = def.solids.empty() ? 0 : def.solids[0].body.resolution;
-    app->gridResolution = app->sceneResolution;
+    app->sceneResolution = fileResolution;  // the file's, also after a rebuild at another
+    app->gridResolution = def.solids.empty() ? 0 : def.solids[0].body.resolution;
+    // The plots restart with the new world (its step count starts again at 0).
+    app->volumeHistory = History{};
+    app->acidHistory = History{};
+    app->lastPlottedStep = -1;
     app->status.clear();
     return true;
 }
@@ -219,7 +224,10 @@ int runWindow(const Options& o) {
 
         updateMouse(window, &input, &world, realDt);
         if (!app.requestedScene.empty()) {
-            if (loadScene(app.requestedScene, 0, &world, &camera, &app)) app.sceneName = app.requestedScene;
+            if (loadScene(app.requestedScene, 0, &world, &camera, &app)) {
+                app.sceneName = app.requestedScene;
+                renderer.forgetWorld();
+            }
             app.requestedScene.clear();
             accumulator = 0.0;
         }
@@ -228,6 +236,7 @@ int runWindow(const Options& o) {
             const int res = app.gridResolution;
             const OrbitCamera keep = camera;
             if (loadScene(app.sceneName, res, &world, &camera, &app)) {
+                renderer.forgetWorld();
                 app.gridResolution = res;
                 if (app.rebuildRequested)
                     app.status = "rebuilt at " + std::to_string(res) + " cells along the first solid's longest axis";

@@ -85,8 +85,15 @@ std::string Renderer::init() {
     return fumes.init();
 }
 
+void Renderer::forgetWorld() {
+    mBodies.clear();
+    fumes.clear();
+    mLastTime = -1.0;
+}
+
 void Renderer::upload(const Body& body, GpuMesh* gpu) {
-    if (gpu->version != body.meshVersion) {
+    // The vertex count check also keeps setFields() below within the mesh it fills.
+    if (gpu->version != body.meshVersion || gpu->vertexCount != body.mesh().positions.size()) {
         gpu->set(body.mesh());
         gpu->version = body.meshVersion;
     }

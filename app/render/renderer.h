@@ -42,6 +42,10 @@ public:
     // simulated time since the last call (in steps of at most 1/60 s, over at most 1 s; a clock
     // that went back, as after a reset, clears them).
     void render(const World& world, const OrbitCamera& camera, int width, int height);
+    // Call when the World is replaced (a scene load, reset or grid-resolution rebuild): body ids
+    // and mesh versions start again there, so a cached GPU mesh could look current and the old
+    // surface would stay on screen. Drops the cached meshes and the fumes.
+    void forgetWorld();
 
     RenderSettings settings;
     FumeSystem fumes;
