@@ -1,5 +1,6 @@
-// extendSpeed skips the cells that no non-zero F can reach (levelset/extend_speed.cpp). These
-// tests check that the skipping changes nothing: the result is bitwise the one of a plain pass
+// extendSpeed skips the cells that no non-zero F can reach and does the others 8 to a vector where
+// the CPU has AVX2 (levelset/extend_speed.cpp). These tests check that neither changes anything:
+// the result is bitwise the one of a plain scalar pass
 // over every band cell of the Active bricks (the reference below, the method of advect.h as it
 // was written before the skipping), for a speed patch like the corrosion step leaves (non-zero
 // only where acid reacted), with stale non-zero values off the surface, and for a wide band.
