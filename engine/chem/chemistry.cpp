@@ -383,34 +383,40 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
     //    Newton cooling towards ambient: dT/dt = kappa lap T - lambda (T - Ta).
     diffusionSubsteps(settings.heatDiffusion, dt, h, settings.maxDiffusionSubsteps,
                       &result.heatSubsteps, &alpha, &result.diffusionCapHit);
-    auto activeCell = [&](int i, int j, int k) {
-        return mask.active(mask.brickIndex(i / kBrickSize, j / kBrickSize, k / kBrickSize));
-    };
     for (int step = 0; step < result.heatSubsteps; ++step) {
         markWork(mask, &s, kWarm);
         forBricks(s.bricks, mask, [&](int64_t, int64_t b, const Vec3i& lo, const Vec3i& hi) {
             if (!(flags[size_t(b)] & kWork)) return;
+            // Neighbours in the same brick are Active; across a face, the neighbour brick's
+            // flag (false past the grid border) decides for the whole face.
+            const Vec3i bc = mask.brickCoord(b);
+            const Vec3i nbr = mask.bricks();
+            auto faceActive = [&](int axis, int d) {
+                Vec3i q = bc;
+                q[axis] += d;
+                return q[axis] >= 0 && q[axis] < nbr[axis] && mask.active(mask.brickIndex(q.x, q.y, q.z));
+            };
+            const bool x0 = faceActive(0, -1), x1 = faceActive(0, 1);
+            const bool y0 = faceActive(1, -1), y1 = faceActive(1, 1);
+            const bool z0 = faceActive(2, -1), z1 = faceActive(2, 1);
+            float* const tmp = s.tmp.data().data();
             for (int k = lo.z; k < hi.z; ++k)
-                for (int j = lo.y; j < hi.y; ++j)
+                for (int j = lo.y; j < hi.y; ++j) {
+                    const bool inY0 = j > lo.y || y0, inY1 = j + 1 < hi.y || y1;
+                    const bool inZ0 = k > lo.z || z0, inZ1 = k + 1 < hi.z || z1;
                     for (int i = lo.x; i < hi.x; ++i) {
                         const int64_t c = temp.index(i, j, k);
-                        const float tc = temp[c];
+                        const float tc = tempData[c];
                         float sum = 0.0f;
-                        // Neighbours in the same brick are Active; others are looked up.
-                        const bool inX0 = i > lo.x, inX1 = i + 1 < hi.x;
-                        const bool inY0 = j > lo.y, inY1 = j + 1 < hi.y;
-                        const bool inZ0 = k > lo.z, inZ1 = k + 1 < hi.z;
-                        if (inX0 || (i > 0 && activeCell(i - 1, j, k))) sum += temp[c - 1] - tc;
-                        if (inX1 || (i + 1 < n.x && activeCell(i + 1, j, k)))
-                            sum += temp[c + 1] - tc;
-                        if (inY0 || (j > 0 && activeCell(i, j - 1, k))) sum += temp[c - sy] - tc;
-                        if (inY1 || (j + 1 < n.y && activeCell(i, j + 1, k)))
-                            sum += temp[c + sy] - tc;
-                        if (inZ0 || (k > 0 && activeCell(i, j, k - 1))) sum += temp[c - sz] - tc;
-                        if (inZ1 || (k + 1 < n.z && activeCell(i, j, k + 1)))
-                            sum += temp[c + sz] - tc;
-                        s.tmp[c] = tc + alpha * sum;
+                        if (i > lo.x || x0) sum += tempData[c - 1] - tc;
+                        if (i + 1 < hi.x || x1) sum += tempData[c + 1] - tc;
+                        if (inY0) sum += tempData[c - sy] - tc;
+                        if (inY1) sum += tempData[c + sy] - tc;
+                        if (inZ0) sum += tempData[c - sz] - tc;
+                        if (inZ1) sum += tempData[c + sz] - tc;
+                        tmp[c] = tc + alpha * sum;
                     }
+                }
         });
         forBricks(s.bricks, mask, [&](int64_t, int64_t b, const Vec3i& lo, const Vec3i& hi) {
             if (!(flags[size_t(b)] & kWork)) return;
