@@ -15,7 +15,7 @@ namespace {
 constexpr int64_t kGrain = 2;         // bricks per parallel chunk
 constexpr float kMaxAlpha = 0.16f;    // explicit 7-point diffusion is stable for D dt/h^2 <= 1/6
 constexpr float kSnapKelvin = 1e-4f;
-constexpr int kSpeedReachCells = 5;  // see the speed pass
+constexpr int kSpeedReachCells = 4;  // see the speed pass
 constexpr float kFloatMax = std::numeric_limits<float>::max();  // |T - ambient| below this snaps to ambient, so that
                                       // cooled bricks become exactly ambient and are skipped
 
@@ -544,8 +544,9 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
         CellBox& fbox = s.speedBox[size_t(b)];
         fbox = CellBox{};
         // Cells whose normal column can reach a reacted cell: the reacted boxes of this brick
-        // and its neighbours, grown by the column's reach (2.5 h past the surface, plus the
-        // trilinear stencil and the interface cell's own offset: 5 cells), clipped to the brick.
+        // and its neighbours, grown by the column's reach, clipped to the brick. The samples lie
+        // at (m - 0.5 - phi/h) cells along the unit normal, m = 0..3, |phi| < h: within 3.5
+        // cells of the cell along every axis, so their trilinear corners within 4 cells.
         CellBox work;
         const Vec3i bc = mask.brickCoord(b);
         for (int dz = -1; dz <= 1; ++dz)
