@@ -408,3 +408,45 @@ TEST(ChemCorrosion, KeptFlagsGiveTheSameRunAsFullScans) {
 
 }  // namespace
 }  // namespace corrode
+
+namespace corrode {
+namespace {
+
+// The speed pass runs on AVX2 rows where the CPU has them (chem/chemistry.cpp); with them turned
+// off it runs its scalar code. Both must give bitwise the same run: the speed on the first step
+// (acid hits on two sides of a sphere, so rows of every orientation and the border of the work
+// boxes are covered), then 30 steps of the whole corrosion.
+TEST(ChemCorrosion, VectorRowsGiveTheSameRunAsScalar) {
+    const int n = 32;
+    const float h = 0.01f;
+    Material mat;
+    ChemistrySettings set;
+    auto run = [&](bool vectorRows, ScalarGrid* firstSpeed) {
+        setChemistryVectorRows(vectorRows);
+        Solid s = sphereSolid(n, h, 9.4f * h, mat, set);
+        const Vec3 c(0.5f * n * h);
+        depositAcid(c + Vec3(0, 9.4f * h, 0), 4.0f * h, 1.0, s.ls, &s.chem, &s.ledger);
+        depositAcid(c - Vec3(6.6f * h, 0, 6.6f * h), 3.0f * h, 0.5, s.ls, &s.chem, &s.ledger);
+        for (int i = 0; i < 30; ++i) {
+            step(mat, set, &s);
+            if (i == 0) *firstSpeed = s.scratch.speed;
+        }
+        setChemistryVectorRows(true);
+        return s;
+    };
+    ScalarGrid speedA, speedB;
+    const Solid a = run(true, &speedA);
+    const Solid b = run(false, &speedB);
+    int64_t moving = 0;
+    for (float f : speedB.data()) moving += f > 0.0f;
+    EXPECT_GT(moving, 200);
+    EXPECT_TRUE(bitwiseEqual(speedA, speedB));
+    EXPECT_GT(a.ledger.total.metalRemoved, 0.0);
+    EXPECT_TRUE(bitwiseEqual(a.ls.phi, b.ls.phi));
+    EXPECT_TRUE(bitwiseEqual(a.chem.acid, b.chem.acid));
+    EXPECT_TRUE(bitwiseEqual(a.chem.temperature, b.chem.temperature));
+    EXPECT_EQ(a.ledger.total.metalRemoved, b.ledger.total.metalRemoved);
+}
+
+}  // namespace
+}  // namespace corrode
