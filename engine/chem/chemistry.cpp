@@ -1,7 +1,6 @@
 #include "chem/chemistry.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -10,15 +9,8 @@
 #include "core/assert.h"
 #include "core/parallel.h"
 
-#if defined(__GNUC__) && defined(__x86_64__)
-#include <immintrin.h>
-#define CORRODE_CHEM_AVX2 1
-#endif
-
 namespace corrode {
 namespace {
-
-std::atomic<bool> gVectorRows{true};  // setChemistryVectorRows
 
 constexpr int64_t kGrain = 2;         // bricks per parallel chunk
 constexpr float kMaxAlpha = 0.16f;    // explicit 7-point diffusion is stable for D dt/h^2 <= 1/6
@@ -104,106 +96,7 @@ void zeroBrick(const BrickMask& mask, int64_t b, ScalarGrid* g) {
             for (int i = r.lo.x; i < r.hi.x; ++i) g->at(i, j, k) = 0.0f;
 }
 
-#if CORRODE_CHEM_AVX2
-bool haveAvx2() {
-    static const bool yes = __builtin_cpu_supports("avx2");
-    return yes;
-}
-
-// The speed pass (stepChemistry step 4) for the cells i0 <= i < i1 (at most 8) of row (j, k),
-// one per lane: out[lane] = F, or 0. The scalar code's operations in its order, without FMA
-// (target "avx2" only), so the values are bitwise the same. Needs 1 <= i0, i1 <= n.x - 1,
-// 1 <= j <= n.y - 2, 1 <= k <= n.z - 2 (central differences everywhere, 8-float loads inside the
-// array) and fewer than 2^31 cells. Returns false, leaving the row to the scalar code, when a
-// sample's trilinear cube would leave the grid (the scalar code clamps there).
-#pragma GCC push_options
-#pragma GCC target("avx2")
-// a + (b - a) t, as the scalar sample writes it.
-inline __m256 lerp(__m256 a, __m256 b, __m256 t) { return _mm256_add_ps(a, _mm256_mul_ps(_mm256_sub_ps(b, a), t)); }
-
-bool speedRowAvx2(const float* phi, const float* reacted, const float* density, const Vec3i& n,
-                  int64_t sy, int64_t sz, float h, float floorDensity, float invDt, int i0, int i1,
-                  int j, int k, float* out) {
-    const int64_t c0 = i0 + sy * j + sz * k;
-    const float* pr = phi + c0;
-    const __m256 absMask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
-    const __m256 zero = _mm256_setzero_ps(), vh = _mm256_set1_ps(h);
-    const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-    const __m256 inRow = _mm256_castsi256_ps(_mm256_cmpgt_epi32(_mm256_set1_epi32(i1 - i0), lane));
-    const __m256 p = _mm256_loadu_ps(pr);
-    __m256 act = _mm256_and_ps(inRow, _mm256_cmp_ps(_mm256_and_ps(p, absMask), vh, _CMP_LT_OQ));
-    _mm256_storeu_ps(out, zero);
-    if (_mm256_movemask_ps(act) == 0) return true;
-    // gradientAt away from the border: (phi[+1] - phi[-1]) / (2 h) on every axis.
-    const __m256 twoH = _mm256_set1_ps(2.0f * h);
-    __m256 gx = _mm256_div_ps(_mm256_sub_ps(_mm256_loadu_ps(pr + 1), _mm256_loadu_ps(pr - 1)), twoH);
-    __m256 gy = _mm256_div_ps(_mm256_sub_ps(_mm256_loadu_ps(pr + sy), _mm256_loadu_ps(pr - sy)), twoH);
-    __m256 gz = _mm256_div_ps(_mm256_sub_ps(_mm256_loadu_ps(pr + sz), _mm256_loadu_ps(pr - sz)), twoH);
-    const __m256 len2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(gx, gx), _mm256_mul_ps(gy, gy)),
-                                      _mm256_mul_ps(gz, gz));
-    act = _mm256_and_ps(act, _mm256_cmp_ps(len2, _mm256_set1_ps(1e-12f), _CMP_GT_OQ));
-    if (_mm256_movemask_ps(act) == 0) return true;
-    const __m256 inv = _mm256_div_ps(_mm256_set1_ps(1.0f), _mm256_sqrt_ps(len2));
-    // Lanes not in use sample at their own cell (valid indices, result unused).
-    gx = _mm256_blendv_ps(zero, _mm256_mul_ps(gx, inv), act);
-    gy = _mm256_blendv_ps(zero, _mm256_mul_ps(gy, inv), act);
-    gz = _mm256_blendv_ps(zero, _mm256_mul_ps(gz, inv), act);
-    const __m256 qx = _mm256_cvtepi32_ps(_mm256_add_epi32(_mm256_set1_epi32(i0), lane));
-    const __m256 qy = _mm256_set1_ps(float(j)), qz = _mm256_set1_ps(float(k));
-    const __m256 pOverH = _mm256_div_ps(p, vh);
-    const __m256i limX = _mm256_set1_epi32(n.x - 1), limY = _mm256_set1_epi32(n.y - 1),
-                  limZ = _mm256_set1_epi32(n.z - 1);
-    const __m256i vsy = _mm256_set1_epi32(int(sy)), vsz = _mm256_set1_epi32(int(sz));
-    const __m256i one = _mm256_set1_epi32(1);
-    __m256 perArea = zero;
-    for (int m = 0; m < 4; ++m) {
-        const __m256 along = _mm256_sub_ps(_mm256_set1_ps(float(m) - 0.5f), pOverH);
-        const __m256 sx = _mm256_add_ps(qx, _mm256_mul_ps(along, gx));
-        const __m256 sy_ = _mm256_add_ps(qy, _mm256_mul_ps(along, gy));
-        const __m256 sz_ = _mm256_add_ps(qz, _mm256_mul_ps(along, gz));
-        const __m256 fx = _mm256_floor_ps(sx), fy = _mm256_floor_ps(sy_), fz = _mm256_floor_ps(sz_);
-        const __m256i cx = _mm256_cvttps_epi32(fx), cy = _mm256_cvttps_epi32(fy),
-                      cz = _mm256_cvttps_epi32(fz);
-        // c < 0 or c + 1 > n - 1 on any axis: the scalar code's clamped sample.
-        const __m256i bad = _mm256_or_si256(
-            _mm256_or_si256(_mm256_or_si256(_mm256_cmpgt_epi32(_mm256_setzero_si256(), cx),
-                                            _mm256_cmpgt_epi32(_mm256_setzero_si256(), cy)),
-                            _mm256_cmpgt_epi32(_mm256_setzero_si256(), cz)),
-            _mm256_or_si256(_mm256_or_si256(_mm256_cmpgt_epi32(_mm256_add_epi32(cx, one), limX),
-                                            _mm256_cmpgt_epi32(_mm256_add_epi32(cy, one), limY)),
-                            _mm256_cmpgt_epi32(_mm256_add_epi32(cz, one), limZ)));
-        if (_mm256_movemask_ps(_mm256_and_ps(_mm256_castsi256_ps(bad), act)) != 0) return false;
-        const __m256 tx = _mm256_sub_ps(sx, fx), ty = _mm256_sub_ps(sy_, fy), tz = _mm256_sub_ps(sz_, fz);
-        // Lanes not in use: index 0 (any valid cell).
-        const __m256i base = _mm256_and_si256(
-            _mm256_castps_si256(act),
-            _mm256_add_epi32(_mm256_add_epi32(cx, _mm256_mullo_epi32(vsy, cy)), _mm256_mullo_epi32(vsz, cz)));
-        auto at = [&](int off) {
-            return _mm256_i32gather_ps(reacted, _mm256_add_epi32(base, _mm256_set1_epi32(off)), 4);
-        };
-        const int isy = int(sy), isz = int(sz);
-        const __m256 c00 = lerp(at(0), at(1), tx);
-        const __m256 c10 = lerp(at(isy), at(isy + 1), tx);
-        const __m256 c01 = lerp(at(isz), at(isz + 1), tx);
-        const __m256 c11 = lerp(at(isz + isy), at(isz + isy + 1), tx);
-        const __m256 cy0 = lerp(c00, c10, ty), cy1 = lerp(c01, c11, ty);
-        perArea = _mm256_add_ps(perArea, lerp(cy0, cy1, tz));
-    }
-    perArea = _mm256_mul_ps(perArea, vh);
-    const __m256 pos = _mm256_and_ps(act, _mm256_cmp_ps(perArea, zero, _CMP_GT_OQ));
-    if (_mm256_movemask_ps(pos) == 0) return true;
-    const __m256 d = _mm256_loadu_ps(density + c0);
-    const __m256 rho = _mm256_blendv_ps(_mm256_set1_ps(floorDensity), d, _mm256_cmp_ps(d, zero, _CMP_GT_OQ));
-    const __m256 speed = _mm256_mul_ps(_mm256_div_ps(perArea, rho), _mm256_set1_ps(invDt));
-    _mm256_storeu_ps(out, _mm256_blendv_ps(zero, speed, pos));
-    return true;
-}
-#pragma GCC pop_options
-#endif
-
 }  // namespace
-
-void setChemistryVectorRows(bool on) { gVectorRows.store(on); }
 
 void accumulateTally(const ChemTally& add, ChemTally* into) {
     into->acidConsumed += add.acidConsumed;
@@ -642,9 +535,6 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
         return c0 + (c1 - c0) * t.z;
     };
     const Vec3i nb = mask.bricks();
-#if CORRODE_CHEM_AVX2
-    const bool vectorRows = gVectorRows.load() && haveAvx2() && phi.cellCount() < (int64_t(1) << 31);
-#endif
     forBricks(s.bricks, mask, [&](int64_t slot, int64_t b, const Vec3i& lo, const Vec3i& hi) {
         const int len = hi.x - lo.x;
         for (int k = lo.z; k < hi.z; ++k)
@@ -672,48 +562,36 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
         work.lo = glm::max(work.lo - kSpeedReachCells, lo);
         work.hi = glm::min(work.hi + kSpeedReachCells, hi);
         float maxF = 0.0f;
-        auto cellSpeed = [&](int i, int j, int k) {
-            const int64_t c = phi.index(i, j, k);
-            const float p = phiData[c];
-            if (!(std::abs(p) < h)) return 0.0f;
-            Vec3 g = gradientAt(phi, i, j, k);
-            const float len2 = glm::dot(g, g);
-            if (!(len2 > 1e-12f)) return 0.0f;
-            g *= 1.0f / std::sqrt(len2);
-            const Vec3 q{float(i), float(j), float(k)};
-            float perArea = 0.0f;
-            for (int m = 0; m < 4; ++m) {
-                const float along = float(m) - 0.5f - p / h;  // cells
-                perArea += sampleReacted(q + along * g);
-            }
-            perArea *= h;  // kg/m^2
-            if (!(perArea > 0.0f)) return 0.0f;
-            const float rho = density[c] > 0.0f ? density[c] : floorDensity;
-            return perArea / rho * invDt;
-        };
-        auto keep = [&](int i, int j, int k, float speed) {
-            if (!(speed > 0.0f)) return;
-            speedData[phi.index(i, j, k)] = speed;
-            maxF = std::max(maxF, speed);
-            fbox.add(i, j, k);
-        };
         for (int k = work.lo.z; k < work.hi.z; ++k)
-            for (int j = work.lo.y; j < work.hi.y; ++j) {
-                int i = work.lo.x;
-#if CORRODE_CHEM_AVX2
-                // AVX2 rows (bitwise the same values) away from the grid border.
-                if (vectorRows && i >= 1 && work.hi.x + 1 <= n.x && j >= 1 && j + 2 <= n.y &&
-                    k >= 1 && k + 2 <= n.z) {
-                    float out[8];
-                    if (speedRowAvx2(phiData, reacted, density.data().data(), n, sy, sz, h,
-                                     floorDensity, invDt, i, work.hi.x, j, k, out)) {
-                        for (int x = 0; x < work.hi.x - i; ++x) keep(i + x, j, k, out[x]);
-                        continue;
+            for (int j = work.lo.y; j < work.hi.y; ++j)
+                for (int i = work.lo.x; i < work.hi.x; ++i) {
+                    const int64_t c = phi.index(i, j, k);
+                    float speed = 0.0f;
+                    const float p = phiData[c];
+                    if (std::abs(p) < h) {
+                        Vec3 g = gradientAt(phi, i, j, k);
+                        const float len2 = glm::dot(g, g);
+                        if (len2 > 1e-12f) {
+                            g *= 1.0f / std::sqrt(len2);
+                            const Vec3 q{float(i), float(j), float(k)};
+                            float perArea = 0.0f;
+                            for (int m = 0; m < 4; ++m) {
+                                const float along = float(m) - 0.5f - p / h;  // cells
+                                perArea += sampleReacted(q + along * g);
+                            }
+                            perArea *= h;  // kg/m^2
+                            if (perArea > 0.0f) {
+                                const float rho = density[c] > 0.0f ? density[c] : floorDensity;
+                                speed = perArea / rho * invDt;
+                            }
+                        }
+                    }
+                    if (speed > 0.0f) {
+                        speedData[c] = speed;
+                        maxF = std::max(maxF, speed);
+                        fbox.add(i, j, k);
                     }
                 }
-#endif
-                for (; i < work.hi.x; ++i) keep(i, j, k, cellSpeed(i, j, k));
-            }
         s.partialSpeed[size_t(slot)] = maxF;
     });
 

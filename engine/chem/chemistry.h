@@ -277,10 +277,6 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
                              ChemGrids* chem, ScalarGrid* normalSpeed, ChemScratch* scratch,
                              ChemLedger* ledger);
 
-// Tests: false makes stepChemistry use its scalar code for the speed pass everywhere (default
-// true: AVX2 rows where the CPU has them, which give bitwise the same values).
-void setChemistryVectorRows(bool on);
-
 // Acid from a projectile hit: spreads `moles` over the film cells whose centres lie within
 // `radius` (m; raised to at least 1.5 h) of `localPoint` (grid frame, m), with Gaussian weights
 // exp(-d^2 / (2 (radius/2)^2)). Returns the moles actually added to the grid (sum of the applied
