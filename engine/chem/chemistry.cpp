@@ -15,7 +15,7 @@ namespace {
 constexpr int64_t kGrain = 2;         // bricks per parallel chunk
 constexpr float kMaxAlpha = 0.16f;    // explicit 7-point diffusion is stable for D dt/h^2 <= 1/6
 constexpr float kSnapKelvin = 1e-4f;
-constexpr int kSpeedReachCells = 5;  // see the speed pass
+constexpr int kSpeedReachCells = 4;  // see the speed pass
 constexpr float kFloatMax = std::numeric_limits<float>::max();  // |T - ambient| below this snaps to ambient, so that
                                       // cooled bricks become exactly ambient and are skipped
 
@@ -383,34 +383,40 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
     //    Newton cooling towards ambient: dT/dt = kappa lap T - lambda (T - Ta).
     diffusionSubsteps(settings.heatDiffusion, dt, h, settings.maxDiffusionSubsteps,
                       &result.heatSubsteps, &alpha, &result.diffusionCapHit);
-    auto activeCell = [&](int i, int j, int k) {
-        return mask.active(mask.brickIndex(i / kBrickSize, j / kBrickSize, k / kBrickSize));
-    };
     for (int step = 0; step < result.heatSubsteps; ++step) {
         markWork(mask, &s, kWarm);
         forBricks(s.bricks, mask, [&](int64_t, int64_t b, const Vec3i& lo, const Vec3i& hi) {
             if (!(flags[size_t(b)] & kWork)) return;
+            // Neighbours in the same brick are Active; across a face, the neighbour brick's
+            // flag (false past the grid border) decides for the whole face.
+            const Vec3i bc = mask.brickCoord(b);
+            const Vec3i nbr = mask.bricks();
+            auto faceActive = [&](int axis, int d) {
+                Vec3i q = bc;
+                q[axis] += d;
+                return q[axis] >= 0 && q[axis] < nbr[axis] && mask.active(mask.brickIndex(q.x, q.y, q.z));
+            };
+            const bool x0 = faceActive(0, -1), x1 = faceActive(0, 1);
+            const bool y0 = faceActive(1, -1), y1 = faceActive(1, 1);
+            const bool z0 = faceActive(2, -1), z1 = faceActive(2, 1);
+            float* const tmp = s.tmp.data().data();
             for (int k = lo.z; k < hi.z; ++k)
-                for (int j = lo.y; j < hi.y; ++j)
+                for (int j = lo.y; j < hi.y; ++j) {
+                    const bool inY0 = j > lo.y || y0, inY1 = j + 1 < hi.y || y1;
+                    const bool inZ0 = k > lo.z || z0, inZ1 = k + 1 < hi.z || z1;
                     for (int i = lo.x; i < hi.x; ++i) {
                         const int64_t c = temp.index(i, j, k);
-                        const float tc = temp[c];
+                        const float tc = tempData[c];
                         float sum = 0.0f;
-                        // Neighbours in the same brick are Active; others are looked up.
-                        const bool inX0 = i > lo.x, inX1 = i + 1 < hi.x;
-                        const bool inY0 = j > lo.y, inY1 = j + 1 < hi.y;
-                        const bool inZ0 = k > lo.z, inZ1 = k + 1 < hi.z;
-                        if (inX0 || (i > 0 && activeCell(i - 1, j, k))) sum += temp[c - 1] - tc;
-                        if (inX1 || (i + 1 < n.x && activeCell(i + 1, j, k)))
-                            sum += temp[c + 1] - tc;
-                        if (inY0 || (j > 0 && activeCell(i, j - 1, k))) sum += temp[c - sy] - tc;
-                        if (inY1 || (j + 1 < n.y && activeCell(i, j + 1, k)))
-                            sum += temp[c + sy] - tc;
-                        if (inZ0 || (k > 0 && activeCell(i, j, k - 1))) sum += temp[c - sz] - tc;
-                        if (inZ1 || (k + 1 < n.z && activeCell(i, j, k + 1)))
-                            sum += temp[c + sz] - tc;
-                        s.tmp[c] = tc + alpha * sum;
+                        if (i > lo.x || x0) sum += tempData[c - 1] - tc;
+                        if (i + 1 < hi.x || x1) sum += tempData[c + 1] - tc;
+                        if (inY0) sum += tempData[c - sy] - tc;
+                        if (inY1) sum += tempData[c + sy] - tc;
+                        if (inZ0) sum += tempData[c - sz] - tc;
+                        if (inZ1) sum += tempData[c + sz] - tc;
+                        tmp[c] = tc + alpha * sum;
                     }
+                }
         });
         forBricks(s.bricks, mask, [&](int64_t, int64_t b, const Vec3i& lo, const Vec3i& hi) {
             if (!(flags[size_t(b)] & kWork)) return;
@@ -538,8 +544,9 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
         CellBox& fbox = s.speedBox[size_t(b)];
         fbox = CellBox{};
         // Cells whose normal column can reach a reacted cell: the reacted boxes of this brick
-        // and its neighbours, grown by the column's reach (2.5 h past the surface, plus the
-        // trilinear stencil and the interface cell's own offset: 5 cells), clipped to the brick.
+        // and its neighbours, grown by the column's reach, clipped to the brick. The samples lie
+        // at (m - 0.5 - phi/h) cells along the unit normal, m = 0..3, |phi| < h: within 3.5
+        // cells of the cell along every axis, so their trilinear corners within 4 cells.
         CellBox work;
         const Vec3i bc = mask.brickCoord(b);
         for (int dz = -1; dz <= 1; ++dz)
@@ -724,7 +731,8 @@ double carryAcidWithInterface(const LevelSet& before, const LevelSet& after, Che
     return carryAcidOnBricks(after, chem, &s);
 }
 
-double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* scratch) {
+double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* scratch,
+                         const ChemistrySettings* heat) {
     const GridShape& shape = after.shape();
     CORRODE_ASSERT(chem->acid.shape() == shape, "acid grid must match the level set");
     ChemScratch& s = *scratch;
@@ -774,6 +782,11 @@ double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* sc
     // rounding, and it is fixed.
     double stranded = 0.0;
     const double cellVolume = double(h) * h * h;
+    const int64_t nx = shape.size.x, ny = shape.size.y;
+    auto brickOf = [&](int64_t c) {
+        const int ci = int(c % nx), cj = int((c / nx) % ny), ck = int(c / (nx * ny));
+        return mask.brickIndex(ci / kBrickSize, cj / kBrickSize, ck / kBrickSize);
+    };
     for (int64_t m = 0; m < moves; ++m) {
         const int64_t from = s.moveFrom[size_t(m)], to = s.moveTo[size_t(m)];
         if (to < 0) {
@@ -782,10 +795,19 @@ double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* sc
         }
         chem->acid[to] += chem->acid[from];
         chem->acid[from] = 0.0f;
-        if (kept) {
-            const int64_t nx = shape.size.x, ny = shape.size.y;
-            const int ti = int(to % nx), tj = int((to / nx) % ny), tk = int(to / (nx * ny));
-            s.carried[size_t(mask.brickIndex(ti / kBrickSize, tj / kBrickSize, tk / kBrickSize))] = 1;
+        if (kept) s.carried[size_t(brickOf(to))] = 1;
+        if (heat) {
+            // The liquid's heat goes with it: same cell volume and heat capacity, so the
+            // temperature excess moves as it is (energy kept up to the boiling clamp).
+            float& tFrom = chem->temperature[from];
+            float& tTo = chem->temperature[to];
+            const float ta = heat->ambientTemperature;
+            const float excess = tFrom - ta;
+            if (excess != 0.0f) {
+                tTo = std::min(std::max(tTo + excess, 1.0f), heat->maxTemperature);
+                tFrom = ta;
+                if (kept) s.carried[size_t(brickOf(from))] = 1;  // its warm flag may clear
+            }
         }
         if (withGas) {
             chem->gas[to] += chem->gas[from];
