@@ -36,4 +36,21 @@ void reserveLarge(std::vector<T>* v, size_t count) {
     v->swap(fresh);
 }
 
+// Resizes `v` to `count` elements keeping its contents, like std::vector::resize, but a buffer
+// that must grow and is large moves to fresh memory advised for huge pages (as reserveLarge).
+// For scratch that grows during a call: per-brick slot buffers of a 256^3 level set are tens of
+// MiB, and on 4 KiB pages their TLB misses made a step cost more than its cells' share.
+template <class T>
+void resizeLarge(std::vector<T>* v, size_t count) {
+    if (v->capacity() < count && count * sizeof(T) >= kHugePageMinBytes) {
+        std::vector<T> fresh;
+        const size_t slack = kHugePageMinBytes / sizeof(T);
+        fresh.reserve(count + slack);
+        adviseHugePages(fresh.data(), (count + slack) * sizeof(T));
+        fresh.assign(v->begin(), v->end());
+        v->swap(fresh);
+    }
+    v->resize(count);
+}
+
 }  // namespace corrode

@@ -5,6 +5,7 @@
 #include <cstring>
 
 #include "core/assert.h"
+#include "core/memory.h"
 #include "core/parallel.h"
 #include "levelset/brick_kernels.h"
 
@@ -306,7 +307,7 @@ AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSetting
     const bool weno = settings.scheme == AdvectScheme::Weno5Rk3;
 
     collectActive(ls->bricks, &s.bricks);
-    if (s.speed.size() < s.bricks.size() * kCells) s.speed.resize(s.bricks.size() * kCells);
+    if (s.speed.size() < s.bricks.size() * kCells) resizeLarge(&s.speed, s.bricks.size() * kCells);
     const float maxF = gatherSpeed(*ls, speed, s.bricks, s.speed.data());
     if (!(maxF > 0.0f) || !std::isfinite(maxF)) return result;
 
@@ -332,12 +333,12 @@ AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSetting
         // Grow-only: the contents are rewritten before use, so a warm scratch never allocates.
         const size_t slots = s.bricks.size();
         if (s.phi0.size() < slots * kCells) {
-            s.phi0.resize(slots * kCells);
-            s.accum.resize(slots * kCells);
-            s.out.resize(slots * kCells);
+            resizeLarge(&s.phi0, slots * kCells);
+            resizeLarge(&s.accum, slots * kCells);
+            resizeLarge(&s.out, slots * kCells);
             s.rows.resize(slots);
         }
-        if (s.speed.size() < slots * kCells) s.speed.resize(slots * kCells);
+        if (s.speed.size() < slots * kCells) resizeLarge(&s.speed, slots * kCells);
         s.changed.assign(slots, 0);
     };
     auto markDirty = [&] {

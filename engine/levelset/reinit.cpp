@@ -5,6 +5,7 @@
 #include <cstring>
 
 #include "core/assert.h"
+#include "core/memory.h"
 #include "core/parallel.h"
 #include "levelset/brick_kernels.h"
 
@@ -245,7 +246,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
     // Per-slot buffers only grow (their contents are rewritten before use), so a warm scratch
     // never allocates or clears.
     auto grow = [](auto& v, size_t size) {
-        if (v.size() < size) v.resize(size);
+        if (v.size() < size) resizeLarge(&v, size);
     };
     auto resizeSlots = [&](size_t slots) {
         grow(s.old, slots * kBrickCells);
@@ -309,7 +310,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             s.ifaceRows[size_t(slot)] = rows;
         }
     });
-    s.ifaceValue.resize(size_t(activeCount) * kBrickCells);
+    resizeLarge(&s.ifaceValue, size_t(activeCount) * kBrickCells);
     parallelFor(0, activeCount, kBrickGrain, [&](int64_t b0, int64_t b1) {
         float tile[kTileFloats];
         for (int64_t slot = b0; slot < b1; ++slot) {
