@@ -17,10 +17,10 @@ std::string World::addBody(const BodyDef& def, BodyId* id) {
     if (!(def.bandCells >= 3.0f && def.bandCells <= 8.0f))
         return "body '" + def.name + "': band_cells " + std::to_string(def.bandCells) +
                " is outside [3, 8]";
-    const int minResolution = 2 * paddingCells(def.bandCells) + 2;
-    if (def.resolution < minResolution || def.resolution > 512)
+    const int minRes = minResolution(def.bandCells);
+    if (def.resolution < minRes || def.resolution > 512)
         return "body '" + def.name + "': resolution " + std::to_string(def.resolution) +
-               " is outside [" + std::to_string(minResolution) + ", 512] (twice the padding of " +
+               " is outside [" + std::to_string(minRes) + ", 512] (twice the padding of " +
                std::to_string(paddingCells(def.bandCells)) + " cells, plus 2)";
     if (std::string err = validateDensity(def.density); !err.empty())
         return "body '" + def.name + "': density: " + err;

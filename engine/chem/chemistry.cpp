@@ -534,7 +534,6 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
         const float c0 = c00 + (c10 - c00) * t.y, c1 = c01 + (c11 - c01) * t.y;
         return c0 + (c1 - c0) * t.z;
     };
-    const Vec3i nb = mask.bricks();
     forBricks(s.bricks, mask, [&](int64_t slot, int64_t b, const Vec3i& lo, const Vec3i& hi) {
         const int len = hi.x - lo.x;
         for (int k = lo.z; k < hi.z; ++k)
@@ -548,16 +547,9 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
         // at (m - 0.5 - phi/h) cells along the unit normal, m = 0..3, |phi| < h: within 3.5
         // cells of the cell along every axis, so their trilinear corners within 4 cells.
         CellBox work;
-        const Vec3i bc = mask.brickCoord(b);
-        for (int dz = -1; dz <= 1; ++dz)
-            for (int dy = -1; dy <= 1; ++dy)
-                for (int dx = -1; dx <= 1; ++dx) {
-                    const Vec3i q = bc + Vec3i(dx, dy, dz);
-                    if (q.x < 0 || q.y < 0 || q.z < 0 || q.x >= nb.x || q.y >= nb.y || q.z >= nb.z)
-                        continue;
-                    const int64_t nbI = mask.brickIndex(q.x, q.y, q.z);
-                    if (flags[size_t(nbI)] & kReacted) work.merge(s.reactedBox[size_t(nbI)]);
-                }
+        forEachBrickAround(mask, b, [&](int64_t q) {
+            if (flags[size_t(q)] & kReacted) work.merge(s.reactedBox[size_t(q)]);
+        });
         if (work.empty()) return;
         work.lo = glm::max(work.lo - kSpeedReachCells, lo);
         work.hi = glm::min(work.hi + kSpeedReachCells, hi);

@@ -193,29 +193,6 @@ struct ChemStepResult {
 // ledger counts it like any other reacted acid.
 constexpr float kAcidCutoff = 1e-2f;
 
-// A box of cells [lo, hi) in grid indices; empty when any hi <= lo.
-struct CellBox {
-    Vec3i lo{0}, hi{0};
-    bool empty() const { return hi.x <= lo.x || hi.y <= lo.y || hi.z <= lo.z; }
-    void add(int i, int j, int k) {
-        if (empty()) {
-            lo = Vec3i(i, j, k);
-            hi = lo + 1;
-        } else {
-            lo = glm::min(lo, Vec3i(i, j, k));
-            hi = glm::max(hi, Vec3i(i + 1, j + 1, k + 1));
-        }
-    }
-    void merge(const CellBox& o) {
-        if (o.empty()) return;
-        if (empty()) *this = o;
-        else {
-            lo = glm::min(lo, o.lo);
-            hi = glm::max(hi, o.hi);
-        }
-    }
-};
-
 // Buffers reused between calls (no allocation once warm). One per concurrent caller; it holds
 // the last step's reacted mass field but no state that later calls depend on.
 struct ChemScratch {

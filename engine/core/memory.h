@@ -18,13 +18,11 @@ constexpr size_t kHugePageMinBytes = size_t(2) << 20;
 // Call before the memory is first written, so the first touch already maps huge pages.
 void adviseHugePages(void* data, size_t bytes);
 
-// Gives `v` room for at least `count` elements, on fresh memory advised for huge pages when it
-// is large, unless it already has room. A large buffer gets one huge page of slack, so that the
-// whole huge pages inside the allocation cover all of it but its unaligned ends. Contents are
-// kept only if no new memory was needed; callers assign all elements afterwards.
+// An empty vector with room for `count` elements, on fresh memory advised for huge pages when it
+// is large. A large buffer gets one huge page of slack, so that the whole huge pages inside the
+// allocation cover all of it but its unaligned ends.
 template <class T>
-void reserveLarge(std::vector<T>* v, size_t count) {
-    if (v->capacity() >= count) return;
+std::vector<T> freshLarge(size_t count) {
     std::vector<T> fresh;
     if (count * sizeof(T) >= kHugePageMinBytes) {
         const size_t slack = kHugePageMinBytes / sizeof(T);
@@ -33,20 +31,26 @@ void reserveLarge(std::vector<T>* v, size_t count) {
     } else {
         fresh.reserve(count);
     }
+    return fresh;
+}
+
+// Gives `v` room for at least `count` elements (freshLarge), unless it already has room.
+// Contents are kept only if no new memory was needed; callers assign all elements afterwards.
+template <class T>
+void reserveLarge(std::vector<T>* v, size_t count) {
+    if (v->capacity() >= count) return;
+    std::vector<T> fresh = freshLarge<T>(count);
     v->swap(fresh);
 }
 
 // Resizes `v` to `count` elements keeping its contents, like std::vector::resize, but a buffer
 // that must grow and is large moves to fresh memory advised for huge pages (as reserveLarge).
 // For scratch that grows during a call: per-brick slot buffers of a 256^3 level set are tens of
-// MiB, and on 4 KiB pages their TLB misses made a step cost more than its cells' share.
+// MiB, and on 4 KiB pages each brick touches its own pages (TLB misses).
 template <class T>
 void resizeLarge(std::vector<T>* v, size_t count) {
     if (v->capacity() < count && count * sizeof(T) >= kHugePageMinBytes) {
-        std::vector<T> fresh;
-        const size_t slack = kHugePageMinBytes / sizeof(T);
-        fresh.reserve(count + slack);
-        adviseHugePages(fresh.data(), (count + slack) * sizeof(T));
+        std::vector<T> fresh = freshLarge<T>(count);
         fresh.assign(v->begin(), v->end());
         v->swap(fresh);
     }

@@ -55,4 +55,42 @@ private:
     std::vector<uint8_t> mFlags;
 };
 
+// A box of cells [lo, hi) in grid indices; empty when any hi <= lo.
+struct CellBox {
+    Vec3i lo{0}, hi{0};
+    bool empty() const { return hi.x <= lo.x || hi.y <= lo.y || hi.z <= lo.z; }
+    void add(int i, int j, int k) {
+        if (empty()) {
+            lo = Vec3i(i, j, k);
+            hi = lo + 1;
+        } else {
+            lo = glm::min(lo, Vec3i(i, j, k));
+            hi = glm::max(hi, Vec3i(i + 1, j + 1, k + 1));
+        }
+    }
+    void merge(const CellBox& o) {
+        if (o.empty()) return;
+        if (empty()) *this = o;
+        else {
+            lo = glm::min(lo, o.lo);
+            hi = glm::max(hi, o.hi);
+        }
+    }
+};
+
+// Calls fn(q) for brick b and each of its 26 neighbours that lies inside the grid (z, then y,
+// then x ascending): the bricks whose cells are within one brick of b's.
+template <class Fn>
+void forEachBrickAround(const BrickMask& mask, int64_t b, Fn&& fn) {
+    const Vec3i c = mask.brickCoord(b), nb = mask.bricks();
+    for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+                const Vec3i q = c + Vec3i(dx, dy, dz);
+                if (q.x < 0 || q.y < 0 || q.z < 0 || q.x >= nb.x || q.y >= nb.y || q.z >= nb.z)
+                    continue;
+                fn(mask.brickIndex(q.x, q.y, q.z));
+            }
+}
+
 }  // namespace corrode

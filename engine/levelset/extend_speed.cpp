@@ -32,16 +32,11 @@ namespace corrode {
 namespace {
 
 // A box of cells [lo, hi); empty when any hi <= lo.
-struct Box {
-    Vec3i lo{0}, hi{0};
-    bool empty() const { return hi.x <= lo.x || hi.y <= lo.y || hi.z <= lo.z; }
-};
-
 // Per-brick boxes of non-zero F, reused between calls (one set per calling thread).
 struct ExtendScratch {
     std::vector<uint8_t> listed;     // per brick of the grid: in `scan`
     std::vector<int64_t> scan;       // Active bricks and their neighbours
-    std::vector<Box> nonZero;        // per brick of the grid (valid for bricks in `scan`)
+    std::vector<CellBox> nonZero;        // per brick of the grid (valid for bricks in `scan`)
 };
 
 void collectActiveBricks(const BrickMask& mask, std::vector<int64_t>* bricks) {
@@ -51,10 +46,10 @@ void collectActiveBricks(const BrickMask& mask, std::vector<int64_t>* bricks) {
 }
 
 // Bounding box of the cells of brick b whose F is not +0 (bit pattern 0).
-Box nonZeroBox(const BrickMask& mask, int64_t b, const float* F, int64_t sy, int64_t sz) {
+CellBox nonZeroBox(const BrickMask& mask, int64_t b, const float* F, int64_t sy, int64_t sz) {
     Vec3i lo, hi;
     mask.cellRange(b, &lo, &hi);
-    Box box;
+    CellBox box;
     box.lo = hi;
     box.hi = lo;
     const int len = hi.x - lo.x;
@@ -253,26 +248,16 @@ void extendSpeed(const LevelSet& ls, ScalarGrid* speed, ReinitScratch* scratch) 
     // Beyond a brick's width the neighbour boxes would not cover it: then every cell is visited.
     const int reach = int(std::ceil(ls.bandCells)) + 2;
     const bool skipZero = reach <= kBrickSize;
-    const Vec3i nb = mask.bricks();
     if (skipZero) {
         ex.listed.assign(size_t(mask.brickCount()), 0);
         ex.nonZero.resize(size_t(mask.brickCount()));
         ex.scan.clear();
-        for (int64_t b : s.bricks) {
-            const Vec3i c = mask.brickCoord(b);
-            for (int dz = -1; dz <= 1; ++dz)
-                for (int dy = -1; dy <= 1; ++dy)
-                    for (int dx = -1; dx <= 1; ++dx) {
-                        const Vec3i q = c + Vec3i(dx, dy, dz);
-                        if (q.x < 0 || q.y < 0 || q.z < 0 || q.x >= nb.x || q.y >= nb.y ||
-                            q.z >= nb.z)
-                            continue;
-                        const int64_t qi = mask.brickIndex(q.x, q.y, q.z);
-                        if (ex.listed[size_t(qi)]) continue;
-                        ex.listed[size_t(qi)] = 1;
-                        ex.scan.push_back(qi);
-                    }
-        }
+        for (int64_t b : s.bricks)
+            forEachBrickAround(mask, b, [&](int64_t q) {
+                if (ex.listed[size_t(q)]) return;
+                ex.listed[size_t(q)] = 1;
+                ex.scan.push_back(q);
+            });
         parallelFor(0, int64_t(ex.scan.size()), 8, [&](int64_t b0, int64_t b1) {
             for (int64_t q = b0; q < b1; ++q) {
                 const int64_t b = ex.scan[size_t(q)];
@@ -288,24 +273,8 @@ void extendSpeed(const LevelSet& ls, ScalarGrid* speed, ReinitScratch* scratch) 
             mask.cellRange(b, &lo, &hi);
             if (skipZero) {
                 // The cells within reach of a non-zero F: the grown neighbour boxes, clipped.
-                Box work;
-                const Vec3i c = mask.brickCoord(b);
-                for (int dz = -1; dz <= 1; ++dz)
-                    for (int dy = -1; dy <= 1; ++dy)
-                        for (int dx = -1; dx <= 1; ++dx) {
-                            const Vec3i q = c + Vec3i(dx, dy, dz);
-                            if (q.x < 0 || q.y < 0 || q.z < 0 || q.x >= nb.x || q.y >= nb.y ||
-                                q.z >= nb.z)
-                                continue;
-                            const Box& o = ex.nonZero[size_t(mask.brickIndex(q.x, q.y, q.z))];
-                            if (o.empty()) continue;
-                            if (work.empty()) {
-                                work = o;
-                            } else {
-                                work.lo = glm::min(work.lo, o.lo);
-                                work.hi = glm::max(work.hi, o.hi);
-                            }
-                        }
+                CellBox work;
+                forEachBrickAround(mask, b, [&](int64_t q) { work.merge(ex.nonZero[size_t(q)]); });
                 if (work.empty()) continue;  // F is +0 all around: nothing changes
                 lo = glm::max(lo, work.lo - reach);
                 hi = glm::min(hi, work.hi + reach);

@@ -10,6 +10,8 @@ namespace corrode {
 
 int paddingCells(float bandCells) { return int(std::ceil(bandCells)) + 1; }
 
+int minResolution(float bandCells) { return 2 * paddingCells(bandCells) + 2; }
+
 GridShape fitGridShape(const Aabb& bounds, int resolution, float bandCells) {
     CORRODE_ASSERT(bounds.finite() && !bounds.empty(), "fitGridShape needs finite, non-empty bounds");
     const int pad = paddingCells(bandCells);

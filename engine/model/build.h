@@ -14,6 +14,10 @@ namespace corrode {
 // so the band fits inside the grid and the outermost layer of cells is outside.
 int paddingCells(float bandCells);
 
+// The smallest `resolution` a body's grid may have (scene files and World::addBody check it):
+// twice the padding plus 2 cells, so that the shape gets at least 2 cells.
+int minResolution(float bandCells);
+
 // A cubic-celled grid around `bounds` (finite, non-empty): `resolution` cells along the longest
 // axis of the grid, counting the padding (so resolution = 64 gives a grid 64 cells long on that
 // axis), and paddingCells(bandCells) cells of margin on every side; the shorter axes get as many

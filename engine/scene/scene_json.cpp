@@ -592,7 +592,7 @@ void parseSolid(Ctx* c, const json& j, const std::string& path, size_t index, So
         return c->fail(o.path("name"), "expected 1 to 64 letters, digits, '_' or '-', found " + describe(*o.get("name")));
     o.number("band_cells", &b.bandCells, Range{3, 8, "cells"});
     if (!o.ok()) return;
-    const int minRes = 2 * paddingCells(b.bandCells) + 2;
+    const int minRes = minResolution(b.bandCells);
     o.integer("resolution", &b.resolution, minRes, 512);
     o.vec3("position", &b.pose.translation, Range{-kMaxCoordinate, kMaxCoordinate, "m"});
     if (const json* r = o.get("rotation")) parseRotation(c, *r, o.path("rotation"), &b.pose.rotation);
