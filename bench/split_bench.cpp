@@ -9,26 +9,24 @@
 // resolution) with a slot |x| < 0.04 m cut through it: two pieces of about 60 x 113 x 113 cells.
 // Its acid film carries a few acid balls' worth of acid so the acid grid is not all zeros.
 //
-//   BM_Split_Corrode/128            the World's way: the pieces go off to become bodies (they
-//                                   keep their grids), and the parent body's grids are given to
-//                                   the World's GridStoragePool once its pieces are built
-//                                   (World::separate, recycleGrids): its five grids and those of
-//                                   its corrosion scratch (chem/corrosion.h; sized by the
-//                                   corrosion step that runs before the split in every step: four
-//                                   grids once the acid has worked on the body, as it has on one
-//                                   the acid ate through). So each split finds in the pool what
-//                                   the previous split's parent gave back (here: nine grids of the
-//                                   parent's size, written before, given to the pool between
-//                                   iterations, untimed) and builds nine of its ten piece grids
-//                                   on them; one is fresh storage.
-//   BM_Split_Corrode_Uncorroded/128 the same after a parent the acid never touched (cut by a
-//                                   tool): its corrosion scratch holds three grids, so eight are
-//                                   given back and two of the pieces' grids are fresh
-//   BM_Split_Corrode_EmptyPool/128  the first split in a World (nothing given back yet): all the
-//                                   pieces' grids are fresh storage, and the first touch of their
-//                                   pages is part of the cost
-//   BM_Split_Corrode_Warm/128       the pieces' own grids kept between iterations (the Piece
+//   BM_Split_Corrode/128            the World's way: the largest piece stays on the body's own
+//                                   grids (keepPieceInPlace: the other piece's cells are made
+//                                   outside there, its acid and gas taken off, the changed bricks'
+//                                   mass sums redone), and only the other piece is cropped out,
+//                                   onto the storage the World mapped when the body was added
+//                                   (WorldSettings::reservePieceStorage: five grids of the body's
+//                                   size in its GridStoragePool, made again between iterations,
+//                                   untimed, as the pieces go off to become bodies)
+//   BM_Split_Corrode_EmptyPool/128  the same with nothing reserved: the cropped piece's grids are
+//                                   fresh storage, and the first touch of their pages is part of
+//                                   the cost
+//   BM_Split_Corrode_Warm/128       the cropped piece's grids kept between iterations (the Piece
 //                                   scratch reused in place): the arithmetic alone
+//   BM_SplitStage_Corrode/128/n     one stage of the warm split: 0 findComponents, 1 extractPieces
+//                                   (the smaller piece, with its mass sums), 2 keepPieceInPlace
+//
+// Every iteration starts from the uncut body's grids (copied back, untimed): the split edits them.
+// The body's mass sums are valid on entry, as the World's are (it measures before it separates).
 
 #include <benchmark/benchmark.h>
 
@@ -53,6 +51,7 @@ struct SplitCase {
     LevelSet levelSet;
     ScalarGrid density;
     ChemGrids chem;
+    MassCache massCache;  // the body's per-brick mass sums, valid for its grids
 };
 
 SplitCase makeSplitCase(int resolution) {
@@ -68,6 +67,7 @@ SplitCase makeSplitCase(int resolution) {
             return std::max(box, kSlotHalf - std::abs(p.x));  // the block minus the slot
         },
         &c.levelSet);
+    c.levelSet.bricks.clearAll(BrickMask::Dirty);
     c.density.reset(g, 1738.0f);
     ChemistrySettings chemistry;
     resetChemGrids(g, chemistry, /*withGas=*/true, &c.chem);
@@ -75,35 +75,47 @@ SplitCase makeSplitCase(int resolution) {
         depositAcid(Vec3(-kSlotHalf, y, 0.0f), 0.1f, 0.05, c.levelSet, &c.chem, nullptr);
         depositAcid(Vec3(kSlotHalf, y, 0.0f), 0.1f, 0.05, c.levelSet, &c.chem, nullptr);
     }
+    updateMassProperties(c.levelSet, c.density, VolumeMethod::SubCell, nullptr, &c.massCache);
     return c;
 }
 
-// What World::separate does with the body's grids, pool as the World's.
-void split(const SplitCase& c, GridStoragePool* pool, Components* comps, std::vector<Piece>* pieces,
+// What World::separate does with the body's grids (the body is left as its largest piece).
+void split(SplitCase* body, GridStoragePool* pool, Components* comps, std::vector<Piece>* pieces,
            std::vector<MassProperties>* measures) {
-    findComponents(c.levelSet, comps);
-    const std::vector<const ScalarGrid*> fields = {&c.chem.acid, &c.chem.temperature, &c.chem.gas};
+    findComponents(body->levelSet, comps);
+    int keep = 0;
+    for (int n = 1; n < comps->count; ++n)
+        if (comps->cellCounts[size_t(n)] > comps->cellCounts[size_t(keep)]) keep = n;
+    const std::vector<const ScalarGrid*> fields = {&body->chem.acid, &body->chem.temperature, &body->chem.gas};
     PieceOptions options;
     options.pool = pool;
     options.measure = true;
     options.method = VolumeMethod::SubCell;
-    extractPieces(c.levelSet, c.density, fields, *comps, pieces, options);
+    options.keep = keep;
+    options.amountFields = 0b101u;  // acid and gas
+    extractPieces(body->levelSet, body->density, fields, *comps, pieces, options);
     measures->resize(pieces->size());
     const std::vector<int64_t> none;  // the caches were just filled: nothing to redo
     for (size_t p = 0; p < pieces->size(); ++p) {
+        if (int(p) == keep) continue;
         Piece& piece = (*pieces)[p];
         (*measures)[p] = updateMassProperties(piece.levelSet, piece.density, VolumeMethod::SubCell,
                                               &none, &piece.massCache);
     }
+    (*measures)[size_t(keep)] =
+        keepPieceInPlace(*comps, keep, body->density, {&body->chem.acid, &body->chem.gas},
+                         VolumeMethod::SubCell, &body->levelSet, &body->massCache);
 }
 
 void reportPieces(benchmark::State& state, const std::vector<Piece>& pieces,
                   const std::vector<MassProperties>& measures) {
     state.counters["pieces"] = double(pieces.size());
-    double cells = 0.0;
+    double cells = 0.0;  // cells copied into cropped grids
     for (const Piece& p : pieces) cells += double(p.levelSet.shape().cellCount());
-    state.counters["piece_cells"] = cells;
-    if (!measures.empty()) state.counters["mass_kg"] = measures[0].mass;
+    state.counters["cropped_cells"] = cells;
+    double mass = 0.0;
+    for (const MassProperties& m : measures) mass += m.mass;
+    state.counters["mass_kg"] = mass;
 }
 
 // The pieces go off to become bodies: their grids leave with them (freed here, not pooled).
@@ -111,90 +123,89 @@ void piecesBecomeBodies(std::vector<Piece>* pieces) {
     for (Piece& p : *pieces) p = Piece{};
 }
 
-// Splits with the pool holding, before each split, `given` grids the size of the body's
-// (storage written before, as a body's grids are).
-void splitAfterParentGaveBack(benchmark::State& state, int given) {
+// The grids of the uncut body, copied back into the body's own storage (no new pages).
+void restore(const SplitCase& c, SplitCase* body) {
+    body->levelSet.phi.data() = c.levelSet.phi.data();
+    body->levelSet.bricks = c.levelSet.bricks;
+    body->chem.acid.data() = c.chem.acid.data();
+    body->chem.gas.data() = c.chem.gas.data();
+    body->massCache.bricks = c.massCache.bricks;
+}
+
+void splitCold(benchmark::State& state, bool reserve) {
     const SplitCase c = makeSplitCase(int(state.range(0)));
+    SplitCase body = c;
     GridStoragePool pool;
     Components comps;  // the World keeps its component scratch across splits
     std::vector<Piece> pieces;
     std::vector<MassProperties> measures;
-    split(c, &pool, &comps, &pieces, &measures);  // warms the component scratch
+    split(&body, &pool, &comps, &pieces, &measures);  // warms the component scratch
     for (auto _ : state) {
         state.PauseTiming();
         piecesBecomeBodies(&pieces);
         pool.clear();
-        for (int g = 0; g < given; ++g) {
-            ScalarGrid parentGrid = c.levelSet.phi;  // a copy: storage of its own, written
-            pool.give(&parentGrid);
-        }
+        if (reserve) pool.reserve(size_t(c.levelSet.phi.cellCount()), 5);  // World::addBody's
+        restore(c, &body);
         state.ResumeTiming();
-        split(c, &pool, &comps, &pieces, &measures);
+        split(&body, &pool, &comps, &pieces, &measures);
         if (pieces.size() != 2) state.SkipWithError("expected two pieces");
     }
     reportPieces(state, pieces, measures);
 }
 
-// The previous parent gave back its five grids and its corrosion scratch's four.
-void BM_Split_Corrode(benchmark::State& state) { splitAfterParentGaveBack(state, 9); }
-// The previous parent gave back its five grids and three of scratch (no acid had touched it).
-void BM_Split_Corrode_Uncorroded(benchmark::State& state) { splitAfterParentGaveBack(state, 8); }
-
-void BM_Split_Corrode_EmptyPool(benchmark::State& state) {
-    const SplitCase c = makeSplitCase(int(state.range(0)));
-    GridStoragePool pool;
-    Components comps;
-    std::vector<Piece> pieces;
-    std::vector<MassProperties> measures;
-    split(c, &pool, &comps, &pieces, &measures);
-    for (auto _ : state) {
-        state.PauseTiming();
-        piecesBecomeBodies(&pieces);
-        pool.clear();
-        state.ResumeTiming();
-        split(c, &pool, &comps, &pieces, &measures);
-        if (pieces.size() != 2) state.SkipWithError("expected two pieces");
-    }
-    reportPieces(state, pieces, measures);
-}
+void BM_Split_Corrode(benchmark::State& state) { splitCold(state, true); }
+void BM_Split_Corrode_EmptyPool(benchmark::State& state) { splitCold(state, false); }
 
 void BM_Split_Corrode_Warm(benchmark::State& state) {
     const SplitCase c = makeSplitCase(int(state.range(0)));
+    SplitCase body = c;
     GridStoragePool pool;
     Components comps;
     std::vector<Piece> pieces;
     std::vector<MassProperties> measures;
-    split(c, &pool, &comps, &pieces, &measures);
+    split(&body, &pool, &comps, &pieces, &measures);
     for (auto _ : state) {
-        split(c, &pool, &comps, &pieces, &measures);
+        state.PauseTiming();
+        restore(c, &body);
+        state.ResumeTiming();
+        split(&body, &pool, &comps, &pieces, &measures);
         if (pieces.size() != 2) state.SkipWithError("expected two pieces");
     }
     reportPieces(state, pieces, measures);
 }
 
-// The stages of the warm split, one at a time: 0 findComponents, 1 extractPieces (with the
-// per-brick mass sums), 2 the two pieces' mass properties from those sums.
 void BM_SplitStage_Corrode(benchmark::State& state) {
     const SplitCase c = makeSplitCase(int(state.range(0)));
     const int stage = int(state.range(1));
+    SplitCase body = c;
     GridStoragePool pool;
     Components comps;
     std::vector<Piece> pieces;
     std::vector<MassProperties> measures;
-    split(c, &pool, &comps, &pieces, &measures);
+    split(&body, &pool, &comps, &pieces, &measures);
+    restore(c, &body);
+    int keep = 0;
+    for (int n = 1; n < comps.count; ++n)
+        if (comps.cellCounts[size_t(n)] > comps.cellCounts[size_t(keep)]) keep = n;
     const std::vector<const ScalarGrid*> fields = {&c.chem.acid, &c.chem.temperature, &c.chem.gas};
     PieceOptions options;
     options.measure = true;
-    const std::vector<int64_t> none;
+    options.keep = keep;
+    options.amountFields = 0b101u;
     for (auto _ : state) {
         if (stage == 0) findComponents(c.levelSet, &comps);
         if (stage == 1) extractPieces(c.levelSet, c.density, fields, comps, &pieces, options);
-        if (stage == 2)
-            for (size_t p = 0; p < pieces.size(); ++p)
-                measures[p] = updateMassProperties(pieces[p].levelSet, pieces[p].density,
-                                                   VolumeMethod::SubCell, &none, &pieces[p].massCache);
+        if (stage == 2) {
+            state.PauseTiming();
+            restore(c, &body);
+            state.ResumeTiming();
+            benchmark::DoNotOptimize(keepPieceInPlace(comps, keep, body.density,
+                                                      {&body.chem.acid, &body.chem.gas},
+                                                      VolumeMethod::SubCell, &body.levelSet,
+                                                      &body.massCache));
+        }
     }
-    state.SetLabel(stage == 0 ? "components" : stage == 1 ? "extract+brick sums" : "measures");
+    state.SetLabel(stage == 0 ? "components" : stage == 1 ? "crop the smaller piece" : "keep the larger in place");
 }
 
 // With --benchmark_repetitions, "min" reports the fastest repetition next to the median: on a
@@ -202,8 +213,6 @@ void BM_SplitStage_Corrode(benchmark::State& state) {
 double fastest(const std::vector<double>& v) { return *std::min_element(v.begin(), v.end()); }
 
 BENCHMARK(BM_Split_Corrode)
-    ->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime()->ComputeStatistics("min", fastest);
-BENCHMARK(BM_Split_Corrode_Uncorroded)
     ->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime()->ComputeStatistics("min", fastest);
 BENCHMARK(BM_Split_Corrode_EmptyPool)
     ->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime()->ComputeStatistics("min", fastest);

@@ -55,6 +55,11 @@ std::string World::addBody(const BodyDef& def, BodyId* id) {
     body.rigid.angularVelocity = def.angularVelocity;
     remesh(&body);
 
+    // A split keeps its largest piece on the body's grids and copies the others out (separate):
+    // their storage is mapped now, at load, rather than in the frame the body breaks.
+    if (settings.reservePieceStorage)
+        mGridPool.reserve(size_t(body.levelSet.phi.cellCount()), settings.trackGas ? 5 : 4);
+
     body.id = mNextId++;
     if (id) *id = body.id;
     mBodies.push_back(std::move(body));
@@ -307,73 +312,88 @@ void World::separate(size_t index) {
     findComponents(mBodies[index].levelSet, &comps);
     if (comps.count <= 1) return;
 
+    // The largest piece stays on the body's own grids and keeps its id (and stays static if the
+    // body was): only the other pieces are copied out (a chunk cut from a wall costs the chunk's
+    // size, not the wall's).
+    int largest = 0;
+    for (int c = 1; c < comps.count; ++c)
+        if (comps.cellCounts[size_t(c)] > comps.cellCounts[size_t(largest)]) largest = c;
+
     std::vector<Piece>& pieces = mPieces;
+    Body& parent = mBodies[index];
+    const bool withGas = parent.chem.gas.cellCount() > 0;
     {
-        const Body& parent = mBodies[index];
         std::vector<const ScalarGrid*> fields = {&parent.chem.acid, &parent.chem.temperature};
-        if (parent.chem.gas.cellCount() > 0) fields.push_back(&parent.chem.gas);
-        // The pieces' grids go on storage that earlier splits gave back where there is some, and
-        // each piece is measured (eqs 3-5, per brick) as it is cropped.
+        if (withGas) fields.push_back(&parent.chem.gas);
+        // The pieces' grids go on storage that the World reserved or that bodies gone before gave
+        // back, and each piece is measured (eqs 3-5, per brick) as it is cropped. Acid and gas are
+        // amounts: each cell's goes to one piece (temperature is copied).
         PieceOptions options;
         options.pool = &mGridPool;
         options.measure = true;
         options.method = settings.volumeMethod;
+        options.keep = largest;
+        options.amountFields = 0b101u;  // acid and gas
         extractPieces(parent.levelSet, parent.density, fields, comps, &pieces, options);
     }
-    // The parent's grids are not read again (the largest piece takes its place below): their
-    // storage, and that of its corrosion scratch, is what the next split's pieces are built on.
-    recycleGrids(&mBodies[index]);
-    // The largest piece keeps the parent's id (and stays static if the parent was).
-    size_t largest = 0;
-    for (size_t p = 1; p < pieces.size(); ++p)
-        if (comps.cellCounts[size_t(pieces[p].component)] > comps.cellCounts[size_t(pieces[largest].component)])
-            largest = p;
+    std::vector<ScalarGrid*> amounts = {&parent.chem.acid};
+    if (withGas) amounts.push_back(&parent.chem.gas);
+    const MassProperties keptMass = keepPieceInPlace(comps, largest, parent.density, amounts,
+                                                     settings.volumeMethod, &parent.levelSet,
+                                                     &parent.massCache);
+    ++parent.chem.version;  // acid and gas left with the other pieces
 
-    const RigidBody parentRigid = mBodies[index].rigid;
-    const std::string parentName = mBodies[index].name;
-    const Vec3 parentColor = mBodies[index].color;
-    const Material parentMaterial = mBodies[index].material;
-    // The parent's ledger is kept whole (in the world's retired totals); pieces start afresh.
-    accumulateTally(mBodies[index].ledger.total, &mRetiredLedger.total);
+    const RigidBody parentRigid = parent.rigid;
+    // The parent's totals are kept whole (in the world's retired totals) and every piece's start
+    // afresh. The kept piece goes on owing the parent's mass debt (repaid as it corrodes) and
+    // counting its motion since the last redistancing: it is the same solid, less the pieces.
+    accumulateTally(parent.ledger.total, &mRetiredLedger.total);
+    parent.ledger.total = ChemTally{};
     std::vector<Body> created;
-    for (size_t p = 0; p < pieces.size(); ++p) {
-        Body piece;
-        piece.name = parentName;
-        piece.color = parentColor;
-        piece.levelSet = std::move(pieces[p].levelSet);
-        piece.density = std::move(pieces[p].density);
-        piece.material = parentMaterial;
-        piece.chem.acid = std::move(pieces[p].fields[0]);
-        piece.chem.temperature = std::move(pieces[p].fields[1]);
-        if (pieces[p].fields.size() > 2) piece.chem.gas = std::move(pieces[p].fields[2]);
-        // The per-brick sums were made during the crop: measure() only adds them up (bitwise
-        // what summing every brick again would give).
-        piece.massCache = std::move(pieces[p].massCache);
-        piece.mass = measure(piece);
+    for (int p = 0; p < comps.count; ++p) {
+        const bool kept = p == largest;
+        Body fresh;
+        Body& piece = kept ? mBodies[index] : fresh;
+        if (kept) {
+            // Its mass sums were brought up to date in place; its mesh is redone where it changed.
+            piece.mass = keptMass;
+        } else {
+            Piece& src = pieces[size_t(p)];
+            piece.name = parent.name;
+            piece.color = parent.color;
+            piece.material = parent.material;
+            piece.levelSet = std::move(src.levelSet);
+            piece.density = std::move(src.density);
+            piece.chem.acid = std::move(src.fields[0]);
+            piece.chem.temperature = std::move(src.fields[1]);
+            if (src.fields.size() > 2) piece.chem.gas = std::move(src.fields[2]);
+            // The per-brick sums were made during the crop: measure() only adds them up (bitwise
+            // what summing every brick again would give).
+            piece.massCache = std::move(src.massCache);
+            piece.mass = measure(piece);
+        }
         // Small pieces dissolve; the largest too if it would move (a static body stays, however
         // little is left of it).
         const bool small = piece.mass.volume < settings.minPieceVolume || !(piece.mass.mass > 0.0);
-        if (small && (p != largest || parentRigid.dynamic)) {
+        if (small && (!kept || parentRigid.dynamic)) {
             dissolve(piece);
-            recycleGrids(&piece);
-            if (p == largest) mRemoved[index] = 1;  // the body is gone (its ledger is retired)
+            if (kept) mRemoved[index] = 1;  // the body is gone (removeDissolvedBodies recycles it)
+            else recycleGrids(&piece);
             continue;
         }
         piece.rigid = makePieceBody(parentRigid, float(piece.mass.mass), Vec3(piece.mass.centerOfMass),
                                     Mat3(piece.mass.inertia));
         // Pieces cut from a static body fall, except the largest, which stays anchored.
-        piece.rigid.dynamic = parentRigid.dynamic || p != largest;
+        piece.rigid.dynamic = parentRigid.dynamic || !kept;
         remesh(&piece);
-        // Every brick is Dirty for the mesher, but the mass sums were just made from these very
-        // grids: the next measure need only redo the bricks that change after this.
+        // The mesher's Dirty bricks are those whose phi changed, but the mass sums were just made
+        // from these very grids: the next measure need only redo the bricks that change after this.
         piece.massDirty.clear();
-        if (p == largest) {
-            piece.id = mBodies[index].id;
-            piece.meshVersion = mBodies[index].meshVersion + 1;
-            mBodies[index] = std::move(piece);
+        if (kept) {
+            ++piece.meshVersion;  // a new body for the renderer even where no brick was re-meshed
         } else {
             piece.id = mNextId++;
-            piece.name = parentName + "." + std::to_string(piece.id);
+            piece.name = parent.name + "." + std::to_string(piece.id);
             ++mFlags.piecesCreated;
             created.push_back(std::move(piece));
         }

@@ -302,10 +302,33 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
     int64_t layers = 0;
     out->resize(size_t(components.count));
     for (int c = 0; c < components.count; ++c) {
-        Piece& piece = (*out)[size_t(c)];
         Job& job = jobs[size_t(c)];
         job.lo = components.boxMin[size_t(c)] - pad;
         job.hi = components.boxMax[size_t(c)] + pad;
+    }
+    const int keep = options.keep;
+    // Fields holding amounts (acid, gas): each cell's value goes to one piece only.
+    auto isAmount = [&](size_t g) {  // g: index in srcGrids (0 is density)
+        return g > 0 && g - 1 < 32 && ((options.amountFields >> (g - 1)) & 1u);
+    };
+    // The piece a cell's amount goes to (amountOwner in components.h).
+    auto amountOwner = [&](int32_t label, int i, int j, int k) -> int {
+        if (label >= 0) return label;
+        const int32_t o = ownerOf(labels, deltas, i, j, k);
+        if (o >= 0) return o;
+        if (keep >= 0) return keep;
+        const Vec3i q(i, j, k);
+        for (int p = 0; p < components.count; ++p)
+            if (glm::all(glm::lessThanEqual(jobs[size_t(p)].lo, q)) &&
+                glm::all(glm::lessThanEqual(q, jobs[size_t(p)].hi)))
+                return p;
+        return -1;
+    };
+    for (int c = 0; c < components.count; ++c) {
+        Piece& piece = (*out)[size_t(c)];
+        Job& job = jobs[size_t(c)];
+        job.firstLayer = layers;
+        if (c == keep) continue;  // stays on the body's grids (keepPieceInPlace)
         GridShape shape;
         shape.size = job.hi - job.lo + 1;
         shape.spacing = h;
@@ -340,7 +363,6 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
             if (glm::all(glm::lessThanEqual(olo, job.hi)) && glm::all(glm::lessThanEqual(job.lo, ohi)))
                 job.others.push_back(o);
         }
-        job.firstLayer = layers;
         layers += piece.levelSet.bricks.bricks().z;
     }
 
@@ -389,7 +411,8 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
                         std::fill(dphi, dphi + nx, w);
                         for (size_t g = 0; g < srcGrids.size(); ++g)
                             for (int i = 0; i < nx; ++i)
-                                (*dstGrids[g])[dst + i] = srcGrids[g]->clamped(i + lo.x, sj, sk);
+                                (*dstGrids[g])[dst + i] =
+                                    isAmount(g) ? 0.0f : srcGrids[g]->clamped(i + lo.x, sj, sk);
                         measureRow(dphi, &piece.density[dst], j, k);
                         continue;
                     }
@@ -407,12 +430,33 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
                         prefetchRow(&levelSet.phi[next], len * 4);
                         prefetchRow(&labels[next], len * 4);
                     }
+                    const float* sphi = &levelSet.phi[s0];
+                    const int32_t* slab = &labels[s0];
                     for (size_t g = 0; g < srcGrids.size(); ++g) {
                         float* d = &(*dstGrids[g])[dst];
                         const float* sg = &(*srcGrids[g])[s0];
-                        std::fill(d, d + iA, sg[0]);
-                        std::copy(sg, sg + (iB - iA), d + iA);
-                        std::fill(d + iB, d + nx, sg[iB - iA - 1]);
+                        if (!isAmount(g)) {
+                            std::fill(d, d + iA, sg[0]);
+                            std::copy(sg, sg + (iB - iA), d + iA);
+                            std::fill(d + iB, d + nx, sg[iB - iA - 1]);
+                            continue;
+                        }
+                        // An amount is taken only where this piece owns the cell. With a kept
+                        // piece, amounts in bricks without band cells stay with it (unread).
+                        std::fill(d, d + nx, 0.0f);
+                        for (int i = iA; i < iB;) {
+                            const int si = i + lo.x;
+                            const int segEnd = std::min(iB, (si / kBrickSize + 1) * kBrickSize - lo.x);
+                            if (keep >= 0 && !levelSet.bricks.active(levelSet.bricks.brickIndex(
+                                                 si / kBrickSize, sj / kBrickSize, sk / kBrickSize))) {
+                                i = segEnd;
+                                continue;
+                            }
+                            for (; i < segEnd; ++i) {
+                                const float a = sg[i - iA];
+                                if (a != 0.0f && amountOwner(slab[i - iA], i + lo.x, sj, sk) == c) d[i] = a;
+                            }
+                        }
                     }
                     std::fill(dphi, dphi + iA, w);
                     std::fill(dphi + iB, dphi + nx, w);
@@ -424,8 +468,6 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
                         if (sj >= olo.y && sj <= ohi.y && sk >= olo.z && sk <= ohi.z)
                             spans.push_back(Vec3i(olo.x - lo.x, ohi.x - lo.x, 0));
                     }
-                    const float* sphi = &levelSet.phi[s0];
-                    const int32_t* slab = &labels[s0];
                     if (spans.empty()) {
                         // No other piece within reach of this row: own cells and outside
                         // cells keep phi, other pieces' cells become outside.
@@ -467,7 +509,107 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
         }
     });
     if (options.measure)
-        for (Piece& piece : *out) piece.massCache.valid = true;
+        for (int c = 0; c < components.count; ++c)
+            if (c != keep) (*out)[size_t(c)].massCache.valid = true;
+}
+
+MassProperties keepPieceInPlace(const Components& components, int keep, const ScalarGrid& density,
+                                const std::vector<ScalarGrid*>& amounts, VolumeMethod method,
+                                LevelSet* levelSet, MassCache* cache) {
+    const GridShape& s = levelSet->shape();
+    CORRODE_ASSERT(components.labels.shape() == s, "components of another grid");
+    CORRODE_ASSERT(keep >= 0 && keep < components.count, "no such component");
+    for (const ScalarGrid* a : amounts)
+        CORRODE_ASSERT(a && a->shape() == s, "amount grids must share the level set's grid");
+    const LabelGrid& labels = components.labels;
+    const OwnerDeltas deltas = ownerDeltas(labels);
+    constexpr int kOwnerRadius = 2;  // ownerOf's search radius (cells)
+    const float h = s.spacing;
+    const float w = levelSet->bandWidth();
+    const float eps = kOccupancyWidthCells * h;
+    BrickMask& bricks = levelSet->bricks;
+    ScalarGrid& phi = levelSet->phi;
+
+    // Only the bricks within reach of another component can change.
+    std::vector<uint8_t> reach(size_t(bricks.brickCount()), uint8_t(0));
+    for (int o = 0; o < components.count; ++o) {
+        if (o == keep) continue;
+        const Vec3i lo = glm::max(components.boxMin[size_t(o)] - kOwnerRadius, Vec3i(0)) / kBrickSize;
+        const Vec3i hi = glm::min(components.boxMax[size_t(o)] + kOwnerRadius, s.size - 1) / kBrickSize;
+        for (int bk = lo.z; bk <= hi.z; ++bk)
+            for (int bj = lo.y; bj <= hi.y; ++bj)
+                for (int bi = lo.x; bi <= hi.x; ++bi) reach[size_t(bricks.brickIndex(bi, bj, bk))] = 1;
+    }
+    std::vector<int64_t> visit;
+    for (int64_t b = 0; b < bricks.brickCount(); ++b)
+        if (reach[size_t(b)]) visit.push_back(b);
+
+    enum : uint8_t { kSame = 0, kCleared = 1, kEdited = 2 };
+    std::vector<uint8_t> result(visit.size(), kSame);
+    parallelFor(0, int64_t(visit.size()), 4, [&](int64_t q0, int64_t q1) {
+        for (int64_t q = q0; q < q1; ++q) {
+            const int64_t b = visit[size_t(q)];
+            Vec3i lo, hi;
+            bricks.cellRange(b, &lo, &hi);
+            if (!bricks.active(b)) {
+                // No band cell: the whole brick is inside or outside (level_set.h), and an inside
+                // one belongs to one component. Another's becomes outside; amounts are zero here
+                // (the film lies in the band) and stay with this piece.
+                const int32_t l = labels.at(lo.x, lo.y, lo.z);
+                if (l < 0 || l == keep) continue;
+                for (int k = lo.z; k < hi.z; ++k)
+                    for (int j = lo.y; j < hi.y; ++j) {
+                        float* row = &phi[phi.index(0, j, k)];
+                        std::fill(row + lo.x, row + hi.x, w);
+                    }
+                result[size_t(q)] = kCleared;
+                bricks.set(b, BrickMask::Dirty);
+                continue;
+            }
+            bool changed = false, band = false;
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j)
+                    for (int i = lo.x; i < hi.x; ++i) {
+                        const int64_t n = phi.index(i, j, k);
+                        const int32_t l = labels[n];
+                        float v = phi[n];
+                        int owner = -2;  // not looked up yet
+                        if (l >= 0) {
+                            owner = l;
+                            if (l != keep) v = w;  // another piece's inside: outside this one
+                        } else if (v < eps) {
+                            owner = ownerOf(labels, deltas, i, j, k);
+                            // Weight owned by another piece: none here.
+                            if (owner >= 0 && owner != keep) v = std::max(v, eps);
+                        }
+                        if (v != phi[n]) {
+                            phi[n] = v;
+                            changed = true;
+                        }
+                        band |= std::abs(v) < w;
+                        for (ScalarGrid* a : amounts) {
+                            if ((*a)[n] == 0.0f) continue;
+                            if (owner == -2) owner = ownerOf(labels, deltas, i, j, k);
+                            if (owner >= 0 && owner != keep) (*a)[n] = 0.0f;  // gone with its piece
+                        }
+                    }
+            if (!band) bricks.clear(b, BrickMask::Active);
+            if (changed) {
+                bricks.set(b, BrickMask::Dirty);
+                result[size_t(q)] = kEdited;
+            }
+        }
+    });
+
+    // Mass sums: a cleared brick weighs nothing; an edited one is summed again.
+    std::vector<int64_t> edited;
+    const bool reuse = cache->valid && cache->shape == s && cache->method == method &&
+                       cache->bricks.size() == size_t(bricks.brickCount());
+    for (size_t q = 0; q < visit.size(); ++q) {
+        if (result[q] == kEdited) edited.push_back(visit[q]);
+        else if (result[q] == kCleared && reuse) cache->bricks[size_t(visit[q])] = MassMoments{};
+    }
+    return updateMassProperties(*levelSet, density, method, reuse ? &edited : nullptr, cache);
 }
 
 }  // namespace corrode

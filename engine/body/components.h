@@ -76,6 +76,14 @@ struct PieceOptions {
     // just their sum, bitwise what computeMassProperties gives.
     bool measure = false;
     VolumeMethod method = VolumeMethod::SubCell;
+    // The component that stays on the body's own grids (keepPieceInPlace, called after this
+    // with the same value): no piece is built for it, and its entry in *out is not written.
+    // -1: every component is cropped.
+    int keep = -1;
+    // Bit g set: fields[g] holds an amount (a concentration whose sum over the cells is conserved,
+    // as acid and gas are), which is split between the pieces rather than copied: each cell's
+    // value goes to its owner (below) and is 0 in every other piece.
+    uint32_t amountFields = 0;
 };
 
 // Builds one Piece per component (out->size() == components.count, in component order).
@@ -99,9 +107,31 @@ struct PieceOptions {
 // pooled storage when options.pool has some. `density` and every grid in `fields` must share the
 // level set's GridShape; `components` is findComponents' result for this level set. Parallel over the brick layers (8 z slices) of all pieces together;
 // each piece's mass sums (options.measure) are made row by row as the rows are written.
+//
+// Amounts (options.amountFields) are never duplicated: a cell's amount belongs to its component
+// if it is inside, else to the component of the nearest inside cell within 2 cells (as its
+// weight does), else to the kept piece (options.keep), else to the first piece whose grid holds
+// the cell; with a kept piece, amounts in bricks without band cells stay with it too (the acid
+// film lies in the band). Cells beyond the body's grid hold none. So with a kept piece the
+// amounts of all pieces add up exactly to the body's; without one, amounts of cells no piece's
+// grid holds (more than paddingCells from every inside cell) are dropped.
 void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
                    const std::vector<const ScalarGrid*>& fields, const Components& components,
                    std::vector<Piece>* out, const PieceOptions& options = {});
+
+// The other half of a split with a kept piece (PieceOptions::keep): turns the body's own grids
+// into those of component `keep`, with the rules extractPieces applies to a cropped piece:
+// cells of other components become outside (+bandWidth), outside cells near the surface whose
+// weight another piece owns are raised to kOccupancyWidthCells * h, and the amounts another piece
+// took are zeroed in `amounts`. Call it after extractPieces (which reads the unchanged grids),
+// with the same components. Only bricks within 2 cells of another component's box are visited:
+// the largest piece is not copied at all, and the work follows the other pieces' size. Changed
+// bricks are flagged Dirty, and Active where they still hold band cells. `cache` (the body's mass
+// sums, valid for the grids on entry; else every brick is summed) is brought up to date and the
+// piece's mass properties returned: bitwise what computeMassProperties gives for the result.
+MassProperties keepPieceInPlace(const Components& components, int keep, const ScalarGrid& density,
+                                const std::vector<ScalarGrid*>& amounts, VolumeMethod method,
+                                LevelSet* levelSet, MassCache* cache);
 
 // Eq 6: linear velocity of a new piece, v = v0 + omega x d, with d from the original body's
 // centre of mass to the piece's (world frame, m and m/s). The angular velocity is unchanged.

@@ -2,6 +2,8 @@
 
 #include <utility>
 
+#include "core/memory.h"
+
 namespace corrode {
 namespace {
 
@@ -49,6 +51,27 @@ void GridStoragePool::reshape(const GridShape& shape, ScalarGrid* grid) {
     give(grid);
     if (pooled.capacity() >= count) grid->adopt(shape, std::move(pooled));
     else grid->reset(shape);
+}
+
+int GridStoragePool::reserve(size_t count, int buffers) {
+    int have = 0;
+    for (const std::vector<float>& b : mBuffers) have += b.capacity() >= count;
+    int added = 0;
+    for (; have + added < buffers; ++added) {
+        std::vector<float> fresh = freshLarge<float>(count);
+        const size_t bytes = fresh.capacity() * sizeof(float);
+        if (bytes < kHugePageMinBytes || mBytes + bytes > mCap) break;
+        fresh.resize(count);  // the one write that maps its pages
+        mBytes += bytes;
+        mBuffers.push_back(std::move(fresh));
+    }
+    return added;
+}
+
+std::vector<const float*> GridStoragePool::bufferData() const {
+    std::vector<const float*> out;
+    for (const std::vector<float>& b : mBuffers) out.push_back(b.data());
+    return out;
 }
 
 void GridStoragePool::setCapacityBytes(size_t bytes) {

@@ -44,7 +44,15 @@ public:
     // caller writes every one. Storage the grid held that is not used goes to the pool.
     void reshape(const GridShape& shape, ScalarGrid* grid);
 
+    // Makes sure that at least `buffers` pooled buffers each have room for `count` floats, adding
+    // the missing ones on fresh memory that is written once here (so its pages are mapped: the
+    // page faults are paid now, not by the split that takes them). Within the cap: buffers that
+    // would not fit are not made. Returns how many buffers it added.
+    int reserve(size_t count, int buffers);
+
     size_t bufferCount() const { return mBuffers.size(); }
+    // Where each pooled buffer's storage starts (oldest first), for tests.
+    std::vector<const float*> bufferData() const;
     size_t bytes() const { return mBytes; }  // capacity held
     size_t capacityBytes() const { return mCap; }
     void setCapacityBytes(size_t bytes);  // frees the oldest buffers past the new cap

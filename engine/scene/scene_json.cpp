@@ -775,8 +775,9 @@ void parseTop(Ctx* c, const json& j, SceneDef* s) {
             if (const std::string err = validateChemistrySettings(cs); !err.empty()) return c->fail("chemistry", err);
     }
     if (const json* p = o.get("pieces")) {
-        Obj po(c, *p, "pieces", {"separate", "min_volume"});
+        Obj po(c, *p, "pieces", {"separate", "min_volume", "reserve_storage"});
         po.boolean("separate", &s->settings.separatePieces);
+        po.boolean("reserve_storage", &s->settings.reservePieceStorage);
         po.number("min_volume", &s->settings.minPieceVolume, Range{0, 1, "m^3"});
     }
     if (c->failed()) return;

@@ -58,11 +58,14 @@ TEST(WallScene, CornerCutLooseFallsOutAndComesToRest) {
     EXPECT_EQ(world.bodies()[0].rigid.pose.translation, wallAt);
     // Mass: what the surfaces' motion took off the grids, and what dissolved, is what the solids
     // lost. The 100 mol shots react faster than the surface may move in a step (the sub-step
-    // cap), so part of the reacted metal is still owed to the geometry (the mass debt).
+    // cap), so some reacted metal is owed to the geometry (the mass debt) and repaid as the
+    // surface goes on moving. The wall sheds slivers all along; each split used to forgive the
+    // wall's debt, which then grew to a fifth of the metal reacted (5.6 of 27 kg). The wall
+    // keeps its debt through a split now: 0.36 of 23 kg.
     const WorldTotals t = world.totals();
     EXPECT_NEAR(t.solidMass + t.dissolvedMass + t.geometryRemoved, mass0, 2e-3 * mass0);
     EXPECT_NEAR(t.massDebt, t.metalRemoved - t.geometryRemoved, 1e-9);
-    EXPECT_LT(t.massDebt, 0.25 * t.metalRemoved);
+    EXPECT_LT(t.massDebt, 0.05 * t.metalRemoved);
 }
 
 }  // namespace

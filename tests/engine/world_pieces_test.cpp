@@ -290,19 +290,19 @@ TEST(WorldPieces, DissolvedPieceAcidLedgerWithReaction) {
     ASSERT_EQ(w.bodies().size(), 1u);
 }
 
-// Issue 6: a body that splits gives its grids' storage to the World's pool, and the pieces of the
-// next split are built on it. The pieces' measures are exact (bitwise the full sums of their
-// grids) and the solid mass is conserved through both splits.
-TEST(WorldPieces, SplitsReuseTheStorageOfTheBodyThatSplitBefore) {
+// Issue 6: a body that splits keeps its largest piece on its own grids (nothing of it is copied),
+// and the other pieces are built on the storage the World mapped when the body was added. The
+// pieces' measures are exact (bitwise the full sums of their grids), and mass, momentum and acid
+// are conserved through two splits: the acid on the faces of the cut, which each piece's padded
+// grid sees, goes to one piece (it was copied into both before).
+TEST(WorldPieces, TheLargestPieceStaysOnTheBodysGridsTheOthersOnReservedStorage) {
     World w;
     w.gravity = Vec3(0.0f);
     w.settings.rigid.ground = false;
-    // Grids of 2.7 MB: large enough to pool; the first pieces' of 1.3 MB are not. (A cube,
-    // boxBody(0.3) at 64-96 cells, or this slab at other resolutions, cut this way trips an
-    // assertion of the mesher, marching_cubes.cpp:500, on the code before the pool as well.)
+    // Grids of 2.7 MB: large enough to pool.
     BodyDef d = boxBody(Vec3(0.4f, 0.1f, 0.4f), Vec3(0.0f, 1.0f, 0.0f), 120);
-    d.velocity = Vec3(0.2f, 0.0f, -0.1f);
-    d.angularVelocity = Vec3(0.0f, 0.5f, 0.0f);
+    d.velocity = Vec3(0.2f, 0.0f, -0.1f);  // no spin: the off-centre cut moves the centre of mass
+    d.material.arrheniusA = 0.0f;          // acid sits without reacting
     BodyId id = -1;
     ASSERT_EQ(w.addBody(d, &id), "");
     auto storage = [](const Body& b) {
@@ -310,69 +310,80 @@ TEST(WorldPieces, SplitsReuseTheStorageOfTheBodyThatSplitBefore) {
                                          b.chem.acid.data().data(), b.chem.temperature.data().data(),
                                          b.chem.gas.data().data()};
     };
-    // The grids of its corrosion scratch, which a body sizes on its first step.
-    auto scratch = [](const Body& b) {
-        const CorrosionScratch& s = b.corrosionScratch;
-        std::vector<const float*> out;
-        for (const ScalarGrid* g : {&s.before.phi, &s.speed, &s.chem.tmp, &s.chem.reacted})
-            if (g->cellCount() > 0) out.push_back(g->data().data());
-        return out;
-    };
-    EXPECT_EQ(w.gridPool().bufferCount(), 0u);
+    // The reserve: five buffers of the body's size, already mapped.
+    const size_t cells = size_t(w.findBody(id)->levelSet.phi.cellCount());
+    ASSERT_EQ(w.gridPool().bufferCount(), 5u);
+    EXPECT_GE(w.gridPool().bytes(), 5 * cells * sizeof(float));
+    const std::vector<const float*> reserved = w.gridPool().bufferData();
     const Vec3 momentum0 = float(w.findBody(id)->mass.mass) * w.findBody(id)->rigid.linearVelocity;
     const double mass0 = w.totals().solidMass;
 
-    // Cut in two across x: the parent's five grids go to the pool, none is taken yet.
-    carve(&w, id, [](const Vec3& p) { return std::abs(p.x) - 0.05f; });
+    // Cut across x off-centre (x in [0.06, 0.14]): the piece beyond it is the smaller one. Acid
+    // on both faces of the cut.
+    carve(&w, id, [](const Vec3& p) { return std::abs(p.x - 0.1f) - 0.04f; });
+    Body* b = w.findBody(id);
+    const double acid0 = depositAcid(Vec3(0.06f, 0.0f, 0.0f), 0.05f, 0.02, b->levelSet, &b->chem, &b->ledger) +
+                         depositAcid(Vec3(0.14f, 0.0f, 0.0f), 0.05f, 0.02, b->levelSet, &b->chem, &b->ledger);
+    ASSERT_GT(acid0, 0.039);
     auto carvedMass = [&] {
-        const Body& b = *w.findBody(id);
-        return computeMassProperties(b.levelSet, b.density, w.settings.volumeMethod).mass;
+        const Body& body = *w.findBody(id);
+        return computeMassProperties(body.levelSet, body.density, w.settings.volumeMethod).mass;
     };
     const double cut1 = carvedMass();  // the slot's mass went with the cut
     EXPECT_LT(cut1, mass0);
+    const GridShape bodyShape = w.findBody(id)->levelSet.shape();
     const std::vector<const float*> first = storage(*w.findBody(id));
     w.step(1.0f / 60.0f);
     ASSERT_EQ(w.flags().piecesCreated, 1);
-    // Its five grids, and the grids of its corrosion scratch (sized by the corrosion step that
-    // ran before the split in the same step), all given back.
-    EXPECT_GE(w.gridPool().bufferCount(), 5u);
-    EXPECT_LE(w.gridPool().bufferCount(), 9u);
-    for (const Body& b : w.bodies()) EXPECT_TRUE(scratch(b).empty());  // new bodies: none yet
+    ASSERT_EQ(w.bodies().size(), 2u);
+    // The body that kept the id is the larger piece, on the body's own grids.
+    const Body& kept = *w.findBody(id);
+    EXPECT_EQ(storage(kept), first);
+    EXPECT_EQ(kept.levelSet.shape(), bodyShape);
+    EXPECT_LT(kept.mass.centerOfMass.x, 0.0);
+    // The other one is cropped, on the reserved storage: the pool is empty now.
+    const Body& other = w.bodies()[1];
+    EXPECT_NE(other.id, id);
+    EXPECT_GT(other.mass.centerOfMass.x, 0.14);
+    EXPECT_LT(other.levelSet.shape().cellCount(), bodyShape.cellCount() / 2);
+    for (const float* p : storage(other))
+        EXPECT_EQ(std::count(reserved.begin(), reserved.end(), p), 1);
+    EXPECT_EQ(w.gridPool().bufferCount(), 0u);
+    auto expectExactMeasures = [&] {
+        for (const Body& body : w.bodies()) {
+            const MassProperties full = computeMassProperties(body.levelSet, body.density, w.settings.volumeMethod);
+            EXPECT_EQ(body.mass.mass, full.mass) << body.name;
+            EXPECT_EQ(body.mass.centerOfMass, full.centerOfMass) << body.name;
+            EXPECT_EQ(body.mass.inertia, full.inertia) << body.name;
+        }
+    };
+    expectExactMeasures();
     EXPECT_NEAR(w.totals().solidMass, cut1, 1e-9 * cut1);  // the pieces share the carved body's
+    // Acid: split, not copied; each face's film went with its piece. (It diffuses in the film
+    // meanwhile: float rounding, 1e-8.)
+    EXPECT_NEAR(w.totals().acid, acid0, 1e-7 * acid0);
+    for (const Body& body : w.bodies()) EXPECT_GT(computeMoles(body.chem.acid), 0.4 * acid0) << body.name;
     const double mass1 = w.totals().solidMass;
     Vec3 momentum1(0.0f);
-    for (const Body& b : w.bodies()) momentum1 += float(b.mass.mass) * b.rigid.linearVelocity;
+    for (const Body& body : w.bodies()) momentum1 += float(body.mass.mass) * body.rigid.linearVelocity;
 
-    // The body that kept the id is cut again, across z: its pieces take the pooled storage.
-    const std::vector<const float*> second = storage(*w.findBody(id));
-    carve(&w, id, [](const Vec3& p) { return std::abs(p.z) - 0.05f; });
+    // The kept body is cut again, across z: again it keeps its grids; its other piece goes on
+    // fresh storage (the reserve is spent).
+    carve(&w, id, [](const Vec3& p) { return std::abs(p.z - 0.1f) - 0.05f; });
     const double cut2 = mass1 - w.findBody(id)->mass.mass + carvedMass();
     w.step(1.0f / 60.0f);
-    EXPECT_NEAR(w.totals().solidMass, cut2, 1e-9 * cut2);
     ASSERT_EQ(w.flags().piecesCreated, 1);
     ASSERT_EQ(w.bodies().size(), 3u);
-    int reused = 0;
-    for (const Body& b : w.bodies()) {
-        for (const float* p : storage(b)) {
-            reused += std::count(first.begin(), first.end(), p) > 0;
-            EXPECT_EQ(std::count(second.begin(), second.end(), p), 0);  // those went to the pool
-        }
-        // The pieces' measures (made while cropping) are what summing every cell gives.
-        const MassProperties full = computeMassProperties(b.levelSet, b.density, w.settings.volumeMethod);
-        EXPECT_EQ(b.mass.mass, full.mass);
-        EXPECT_EQ(b.mass.centerOfMass, full.centerOfMass);
-        EXPECT_EQ(b.mass.inertia, full.inertia);
-    }
-    EXPECT_EQ(reused, 5);  // the first parent's five grids, now pieces'
-    // The ten piece grids took every pooled buffer (each fits); the second parent's grids, under
-    // one huge page each, were freed rather than pooled.
-    EXPECT_EQ(w.gridPool().bufferCount(), 0u);
-    // The cut takes mass; what is left keeps the parent's motion (eq 6 about its centre).
+    EXPECT_EQ(storage(*w.findBody(id)), first);
+    expectExactMeasures();
+    EXPECT_NEAR(w.totals().solidMass, cut2, 1e-9 * cut2);
+    EXPECT_NEAR(w.totals().acid, acid0, 1e-7 * acid0);
+    // The cut takes mass; what is left keeps the parent's motion.
     Vec3 momentum2(0.0f);
     double mass2 = 0.0;
-    for (const Body& b : w.bodies()) {
-        momentum2 += float(b.mass.mass) * b.rigid.linearVelocity;
-        mass2 += b.mass.mass;
+    for (const Body& body : w.bodies()) {
+        momentum2 += float(body.mass.mass) * body.rigid.linearVelocity;
+        mass2 += body.mass.mass;
     }
     EXPECT_LT(glm::length(momentum1 / float(mass1) - momentum0 / float(mass0)), 1e-4f);
     EXPECT_LT(glm::length(momentum2 / float(mass2) - momentum1 / float(mass1)), 1e-2f);

@@ -570,6 +570,165 @@ TEST(Pieces, PiecesConserveMassMomentumAndAngularMomentum) {
     EXPECT_LT(glm::length(angular - wholeAngular), 1e-5 * glm::length(wholeAngular));
 }
 
+// What keepPieceInPlace must leave in cell n of the body's phi for component `keep` (the rules
+// of extractPieces, with the brute-force owner).
+float expectedKeptPhi(const LevelSet& ls, const Components& c, int keep, int i, int j, int k) {
+    const float w = ls.bandWidth(), eps = kOccupancyWidthCells * ls.spacing();
+    const int32_t l = c.labels.at(i, j, k);
+    const float v = ls.phi.at(i, j, k);
+    if (l >= 0) return l == keep ? v : w;
+    if (v < eps) {
+        const int32_t owner = referenceOwner(c.labels, i, j, k);
+        if (owner >= 0 && owner != keep) return std::max(v, eps);
+    }
+    return v;
+}
+
+// The largest piece stays on the body's grids: every cell follows extractPieces' rules, the
+// flags follow the new field (Active exactly where band cells are, Dirty where phi changed), and
+// the measures made from the updated sums are bitwise computeMassProperties' of the result. With
+// the cropped pieces, the body's mass is kept. Hundreds of tiny components (contested cells
+// everywhere, every brick in reach) and a cut block (bricks with no band cell, cleared whole).
+TEST(Pieces, KeptPieceInPlaceFollowsTheRulesOfACroppedPiece) {
+    ThreadGuard guard;
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+    std::vector<SplitBody> bodies;
+    for (int trial = 0; trial < 2; ++trial) {
+        SplitBody b;
+        const float h = 0.1f;
+        b.ls = LevelSet(GridShape{Vec3i(21 + trial, 18, 17), Vec3(0.0f), h}, 2.0f);
+        for (float& v : b.ls.phi.data()) v = std::clamp((u(rng) + 0.45f) * 2.0f * h, -2.0f * h, 2.0f * h);
+        b.ls.updateActiveBricks();
+        b.rho = ScalarGrid(b.ls.shape(), 1000.0f);
+        bodies.push_back(std::move(b));
+    }
+    bodies.push_back(makeSplitBlock(64, 3.0f));
+    for (size_t t = 0; t < bodies.size(); ++t)
+        for (VolumeMethod m : {VolumeMethod::CellCount, VolumeMethod::SubCell})
+            for (int threads : {1, 2}) {
+                setThreadCount(threads);
+                const SplitBody& b = bodies[t];
+                Components c;
+                findComponents(b.ls, &c);
+                ASSERT_GE(c.count, 2) << t;
+                int keep = 0;
+                for (int n = 1; n < c.count; ++n)
+                    if (c.cellCounts[size_t(n)] > c.cellCounts[size_t(keep)]) keep = n;
+                std::vector<Piece> pieces;
+                PieceOptions options;
+                options.measure = true;
+                options.method = m;
+                options.keep = keep;
+                extractPieces(b.ls, b.rho, {}, c, &pieces, options);
+                EXPECT_EQ(pieces[size_t(keep)].levelSet.phi.cellCount(), 0);  // not built
+                LevelSet kept = b.ls;
+                kept.bricks.clearAll(BrickMask::Dirty);
+                MassCache cache;
+                updateMassProperties(kept, b.rho, m, nullptr, &cache);  // the body's sums
+                const MassProperties mp = keepPieceInPlace(c, keep, b.rho, {}, m, &kept, &cache);
+                expectSameMeasures(mp, computeMassProperties(kept, b.rho, m));
+                const Vec3i n = b.ls.shape().size;
+                int64_t changed = 0;
+                for (int k = 0; k < n.z; ++k)
+                    for (int j = 0; j < n.y; ++j)
+                        for (int i = 0; i < n.x; ++i) {
+                            const float e = expectedKeptPhi(b.ls, c, keep, i, j, k);
+                            ASSERT_EQ(kept.phi.at(i, j, k), e) << t << " " << i << " " << j << " " << k;
+                            if (e != b.ls.phi.at(i, j, k)) {
+                                ++changed;
+                                EXPECT_TRUE(kept.bricks.dirty(kept.bricks.brickIndex(
+                                    i / kBrickSize, j / kBrickSize, k / kBrickSize)));
+                            }
+                        }
+                EXPECT_GT(changed, 0) << t;
+                LevelSet flags = kept;
+                flags.updateActiveBricks();
+                for (int64_t br = 0; br < kept.bricks.brickCount(); ++br)
+                    ASSERT_EQ(kept.bricks.active(br), flags.bricks.active(br)) << t << " brick " << br;
+                // Mass: the kept piece and the cropped ones add up to the body.
+                double mass = mp.mass;
+                for (int p = 0; p < c.count; ++p)
+                    if (p != keep) mass += computeMassProperties(pieces[size_t(p)].levelSet,
+                                                                 pieces[size_t(p)].density, m).mass;
+                const double whole = computeMassProperties(b.ls, b.rho, m).mass;
+                EXPECT_NEAR(mass, whole, 1e-9 * whole) << t;
+            }
+}
+
+// Acid and gas are amounts: split between the pieces, never duplicated, with or without a kept
+// piece. Acid sits in the film around every piece, in the gap between them too, where each
+// piece's padded grid sees the other's film.
+TEST(Pieces, AmountsAreSplitNotDuplicated) {
+    SplitBody b = makeSplitBlock(64, 5.0f);
+    b.ls.updateActiveBricks();
+    const float h = b.ls.spacing();
+    ScalarGrid acid(b.ls.shape(), 0.0f);
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<float> u(0.5f, 2.0f);
+    for (int64_t n = 0; n < acid.cellCount(); ++n) {
+        const float v = b.ls.phi[n];
+        if (v > 0.0f && v <= 1.5f * h) acid[n] = u(rng);  // the film (chem/chemistry.h)
+    }
+    const double h3 = double(h) * h * h;
+    auto moles = [&](const ScalarGrid& g) {
+        double sum = 0.0;
+        for (float a : g.data()) sum += double(a) * h3;
+        return sum;
+    };
+    const double before = moles(acid);
+    Components c;
+    findComponents(b.ls, &c);
+    ASSERT_EQ(c.count, 2);
+    for (int keep : {-1, 0, 1}) {
+        std::vector<Piece> pieces;
+        PieceOptions options;
+        options.keep = keep;
+        options.amountFields = 0b10u;  // the second field: temperature is copied, acid split
+        extractPieces(b.ls, b.rho, {&b.temperature, &acid}, c, &pieces, options);
+        ScalarGrid keptAcid = acid;
+        double after = 0.0;
+        if (keep >= 0) {
+            LevelSet kept = b.ls;
+            MassCache cache;
+            keepPieceInPlace(c, keep, b.rho, {&keptAcid}, VolumeMethod::SubCell, &kept, &cache);
+            after += moles(keptAcid);
+        }
+        // Every film cell's acid is in exactly one piece, unchanged.
+        std::vector<int> holders(size_t(acid.cellCount()), 0);
+        for (int p = 0; p < c.count; ++p) {
+            if (p == keep) continue;
+            const Piece& piece = pieces[size_t(p)];
+            after += moles(piece.fields[1]);
+            const Vec3i n = piece.levelSet.shape().size;
+            for (int k = 0; k < n.z; ++k)
+                for (int j = 0; j < n.y; ++j)
+                    for (int i = 0; i < n.x; ++i) {
+                        const Vec3i s = Vec3i(i, j, k) + piece.cellOffset;
+                        const float a = piece.fields[1].at(i, j, k);
+                        EXPECT_EQ(piece.fields[0].at(i, j, k),
+                                  b.temperature.clamped(s.x, s.y, s.z));  // copied, clamped
+                        if (a == 0.0f) continue;
+                        ASSERT_TRUE(b.ls.shape().contains(s.x, s.y, s.z));
+                        ASSERT_EQ(a, acid.at(s.x, s.y, s.z));
+                        ++holders[size_t(acid.index(s.x, s.y, s.z))];
+                    }
+        }
+        for (int64_t n = 0; n < acid.cellCount(); ++n) {
+            if (acid[n] == 0.0f) continue;
+            if (keep >= 0 && keptAcid[n] != 0.0f) {
+                ASSERT_EQ(keptAcid[n], acid[n]);
+                ++holders[size_t(n)];
+            }
+            ASSERT_EQ(holders[size_t(n)], 1) << "keep " << keep << " cell " << n;
+        }
+        EXPECT_NEAR(after, before, 1e-9 * before) << keep;
+        // Both faces of the gap had acid: the pieces each took some.
+        for (int p = 0; p < c.count; ++p)
+            if (p != keep) EXPECT_GT(moles(pieces[size_t(p)].fields[1]), 0.2 * before) << keep;
+    }
+}
+
 TEST(Pieces, SplitVelocityIsEq6) {
     const Vec3 v = splitVelocity(Vec3(1.0f, 0.0f, 0.0f), Vec3(0.0f, 0.0f, 2.0f), Vec3(0.0f),
                                  Vec3(0.5f, 0.0f, 0.0f));
