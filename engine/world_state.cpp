@@ -19,7 +19,7 @@
 namespace corrode {
 
 // World's size less its two level-set scratch buffers (whose own members are free to change).
-constexpr size_t kWorldSizeForStateCheck = 1456;  // 1400 + mAcidFired, mAcidMissed + mGridPool (scratch)
+constexpr size_t kWorldSizeForStateCheck = 1480;  // 1400 + mAcidFired, mAcidMissed + mGridPool (scratch, +24: its zeroed flags)
 // A World member added or removed changes this size: say above where it goes (State, a body,
 // the scene, or scratch), then update the number. (libstdc++, 64-bit.)
 static_assert(sizeof(void*) != 8 ||

@@ -59,6 +59,10 @@ void uniteRows(const Components& c, int64_t rowA, int64_t rowB, std::vector<int3
     }
 }
 
+// Cells of margin a piece's grid gets around its component's box: its band fits, and its
+// border is outside (components.h; model/build.h's paddingCells for a body).
+int piecePadding(float bandCells) { return int(std::ceil(bandCells)) + 1; }
+
 // Offsets within Chebyshev radius 2, nearest first; within one distance, offsets that stay in
 // the same row, then the same slice, come first (they are in cache when rows are walked in order).
 struct OwnerOffsets {
@@ -279,7 +283,7 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
     const float band = levelSet.bandCells;
     const float w = levelSet.bandWidth();
     const float eps = kOccupancyWidthCells * h;
-    const int pad = int(std::ceil(band)) + 1;
+    const int pad = piecePadding(band);
     const LabelGrid& labels = components.labels;
     constexpr int kOwnerRadius = 2;  // ownerOf's search radius (cells)
     const OwnerDeltas deltas = ownerDeltas(labels);
@@ -295,6 +299,7 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
     struct Job {
         Vec3i lo, hi;
         std::vector<ScalarGrid*> dstGrids;
+        std::vector<uint8_t> zeroed;  // per dstGrid: all zeros on entry (amounts only)
         std::vector<int> others;
         int64_t firstLayer = 0;  // in the parallel loop below, which runs over every piece's layers
     };
@@ -344,12 +349,20 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
         job.dstGrids.push_back(&piece.levelSet.phi);
         job.dstGrids.push_back(&piece.density);
         for (ScalarGrid& f : piece.fields) job.dstGrids.push_back(&f);
-        for (ScalarGrid* g : job.dstGrids) {
-            if (g->shape() == shape) continue;
-            if (options.pool) options.pool->reshape(shape, g);
-            else g->reset(shape, 0.0f);
+        job.zeroed.assign(job.dstGrids.size(), 0);
+        for (size_t g = 0; g < job.dstGrids.size(); ++g) {
+            ScalarGrid* grid = job.dstGrids[g];
+            if (grid->shape() == shape) continue;
+            // An amount grid is built all zero when that costs no write (reserved storage, or a
+            // fresh grid, which is zero-filled anyway): then only its owned cells are written.
+            const bool amount = g > 0 && isAmount(g - 1);
+            if (!options.pool) grid->reset(shape, 0.0f);
+            else if (!amount) options.pool->reshape(shape, grid);
+            else job.zeroed[g] = options.pool->reshapeZeroed(shape, grid);
+            if (!options.pool && amount) job.zeroed[g] = 1;
         }
         job.dstGrids.erase(job.dstGrids.begin());  // phi is written apart from the carried grids
+        job.zeroed.erase(job.zeroed.begin());
         piece.levelSet.bandCells = band;
         piece.levelSet.bricks.reset(shape.size);
         piece.levelSet.bricks.setAll(BrickMask::Dirty);
@@ -409,10 +422,12 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
                     if (!rowInside || iA == iB) {
                         // Beyond the body's grid: outside, carried values from its border.
                         std::fill(dphi, dphi + nx, w);
-                        for (size_t g = 0; g < srcGrids.size(); ++g)
+                        for (size_t g = 0; g < srcGrids.size(); ++g) {
+                            if (isAmount(g) && job.zeroed[g]) continue;
                             for (int i = 0; i < nx; ++i)
                                 (*dstGrids[g])[dst + i] =
                                     isAmount(g) ? 0.0f : srcGrids[g]->clamped(i + lo.x, sj, sk);
+                        }
                         measureRow(dphi, &piece.density[dst], j, k);
                         continue;
                     }
@@ -443,12 +458,18 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
                         }
                         // An amount is taken only where this piece owns the cell. With a kept
                         // piece, amounts in bricks without band cells stay with it (unread).
-                        std::fill(d, d + nx, 0.0f);
+                        if (!job.zeroed[g]) std::fill(d, d + nx, 0.0f);
                         for (int i = iA; i < iB;) {
                             const int si = i + lo.x;
                             const int segEnd = std::min(iB, (si / kBrickSize + 1) * kBrickSize - lo.x);
                             if (keep >= 0 && !levelSet.bricks.active(levelSet.bricks.brickIndex(
                                                  si / kBrickSize, sj / kBrickSize, sk / kBrickSize))) {
+                                i = segEnd;
+                                continue;
+                            }
+                            bool any = false;  // most film cells hold none: one test for the part
+                            for (int q = i; q < segEnd; ++q) any |= sg[q - iA] != 0.0f;
+                            if (!any) {
                                 i = segEnd;
                                 continue;
                             }
@@ -468,36 +489,61 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
                         if (sj >= olo.y && sj <= ohi.y && sk >= olo.z && sk <= ohi.z)
                             spans.push_back(Vec3i(olo.x - lo.x, ohi.x - lo.x, 0));
                     }
-                    if (spans.empty()) {
-                        // No other piece within reach of this row: own cells and outside
-                        // cells keep phi, other pieces' cells become outside.
-                        for (int i = iA; i < iB; ++i) {
-                            const int32_t l = slab[i - iA];
-                            dphi[i] = (l == c || l < 0) ? sphi[i - iA] : w;
+                    for (int i = iA; i < iB;) {
+                        // One source brick's part of the row at a time.
+                        const int si = i + lo.x;
+                        const int segEnd = std::min(iB, (si / kBrickSize + 1) * kBrickSize - lo.x);
+                        if (keep >= 0 && !levelSet.bricks.active(levelSet.bricks.brickIndex(
+                                             si / kBrickSize, sj / kBrickSize, sk / kBrickSize))) {
+                            // No band cell in it (flags current, values at +-bandWidth): all
+                            // outside, or all inside one component, read from its first cell.
+                            const int32_t first = slab[i - iA];
+                            std::fill(dphi + i, dphi + segEnd, (first >= 0 && first != c) ? w : sphi[i - iA]);
+                            i = segEnd;
+                            continue;
                         }
-                    } else {
-                        for (int i = iA; i < iB; ++i) {
-                            const int32_t l = slab[i - iA];
-                            float v = sphi[i - iA];
-                            if (l != c) {
-                                if (l >= 0) {
-                                    v = w;  // another piece's inside: outside this one
-                                } else if (v < eps) {
-                                    bool nearOther = false;
-                                    for (const Vec3i& sp : spans) nearOther |= i >= sp.x && i <= sp.y;
-                                    if (nearOther) {
-                                        const int32_t owner = ownerOf(labels, deltas, i + lo.x, sj, sk);
-                                        // Weight owned by another piece: none here.
-                                        if (owner >= 0 && owner != c) v = std::max(v, eps);
+                        // ownerOf (amounts, contested cells) looks 2 cells around: the labels 3
+                        // rows ahead, in the 5 slices around this one, are asked for now.
+                        if (sj + 3 < src.size.y)
+                            for (int dk = -2; dk <= 2; ++dk)
+                                if (sk + dk >= 0 && sk + dk < src.size.z)
+                                    __builtin_prefetch(&labels[labels.index(si, sj + 3, sk + dk)]);
+                        if (spans.empty()) {
+                            // No other piece within reach of this row: own cells and outside
+                            // cells keep phi, other pieces' cells become outside.
+                            for (; i < segEnd; ++i) {
+                                const int32_t l = slab[i - iA];
+                                dphi[i] = (l == c || l < 0) ? sphi[i - iA] : w;
+                            }
+                        } else {
+                            for (; i < segEnd; ++i) {
+                                const int32_t l = slab[i - iA];
+                                float v = sphi[i - iA];
+                                if (l != c) {
+                                    if (l >= 0) {
+                                        v = w;  // another piece's inside: outside this one
+                                    } else if (v < eps) {
+                                        bool nearOther = false;
+                                        for (const Vec3i& sp : spans) nearOther |= i >= sp.x && i <= sp.y;
+                                        if (nearOther) {
+                                            const int32_t owner = ownerOf(labels, deltas, i + lo.x, sj, sk);
+                                            // Weight owned by another piece: none here.
+                                            if (owner >= 0 && owner != c) v = std::max(v, eps);
+                                        }
                                     }
                                 }
+                                dphi[i] = v;
                             }
-                            dphi[i] = v;
                         }
                     }
                     uint8_t* nearRow = &near[size_t(nb.x) * size_t(j / kBrickSize)];
-                    for (int i = 0; i < nx; ++i)
-                        if (std::abs(dphi[i]) < w) nearRow[i / kBrickSize] = 1;
+                    for (int b = 0; b < nb.x; ++b) {  // a brick with a band cell is Active
+                        if (nearRow[b]) continue;
+                        bool any = false;
+                        for (int i = b * kBrickSize, e = std::min(nx, i + kBrickSize); i < e; ++i)
+                            any |= std::abs(dphi[i]) < w;
+                        nearRow[b] = any;
+                    }
                     measureRow(dphi, &piece.density[dst], j, k);
                 }
             for (int bj = 0; bj < nb.y; ++bj)
@@ -540,66 +586,138 @@ MassProperties keepPieceInPlace(const Components& components, int keep, const Sc
             for (int bj = lo.y; bj <= hi.y; ++bj)
                 for (int bi = lo.x; bi <= hi.x; ++bi) reach[size_t(bricks.brickIndex(bi, bj, bk))] = 1;
     }
-    std::vector<int64_t> visit;
-    for (int64_t b = 0; b < bricks.brickCount(); ++b)
-        if (reach[size_t(b)]) visit.push_back(b);
+    // The kept piece's reach: its box grown by the padding a cropped piece's grid gets. Beyond
+    // it, as beyond a cropped piece's grid, everything is outside (+bandWidth).
+    const int pad = piecePadding(levelSet->bandCells);
+    const Vec3i keepLo = components.boxMin[size_t(keep)] - pad;
+    const Vec3i keepHi = components.boxMax[size_t(keep)] + pad;
 
-    enum : uint8_t { kSame = 0, kCleared = 1, kEdited = 2 };
-    std::vector<uint8_t> result(visit.size(), kSame);
-    parallelFor(0, int64_t(visit.size()), 4, [&](int64_t q0, int64_t q1) {
-        for (int64_t q = q0; q < q1; ++q) {
-            const int64_t b = visit[size_t(q)];
-            Vec3i lo, hi;
-            bricks.cellRange(b, &lo, &hi);
-            if (!bricks.active(b)) {
-                // No band cell: the whole brick is inside or outside (level_set.h), and an inside
-                // one belongs to one component. Another's becomes outside; amounts are zero here
-                // (the film lies in the band) and stay with this piece.
-                const int32_t l = labels.at(lo.x, lo.y, lo.z);
-                if (l < 0 || l == keep) continue;
-                for (int k = lo.z; k < hi.z; ++k)
-                    for (int j = lo.y; j < hi.y; ++j) {
-                        float* row = &phi[phi.index(0, j, k)];
-                        std::fill(row + lo.x, row + hi.x, w);
+    // Amounts another piece owns are zeroed (n: a cell of an Active brick, l: its label).
+    auto takeAmounts = [&](int64_t n, int32_t l, int i, int j, int k, int owner) {
+        for (ScalarGrid* a : amounts) {
+            if ((*a)[n] == 0.0f) continue;
+            if (owner == -2) owner = l >= 0 ? l : ownerOf(labels, deltas, i, j, k);
+            if (owner >= 0 && owner != keep) (*a)[n] = 0.0f;  // gone with its piece
+        }
+    };
+
+    // What a visited brick needs, decided on its first row (its lowest corner cell is read there):
+    enum : uint8_t {
+        kSkip,      // nothing can change (outside, or the kept piece's, without band cells)
+        kFill,      // another piece's inside without band cells: all outside now
+        kFillFilm,  // wholly past the kept piece's reach, with band cells: all outside, and the
+                    // amounts another piece owns taken off
+        kCells,     // band cells near the kept piece: cell by cell
+    };
+    // Per brick, from the cells: 1 changed, 2 band cell left, 4 weighted cell left.
+    constexpr uint8_t kChanged = 1, kBand = 2, kWeighted = 4;
+    const Vec3i nb = bricks.bricks();
+    std::vector<uint8_t> mode(size_t(bricks.brickCount()), kSkip);
+    std::vector<uint8_t> found(size_t(bricks.brickCount()), 0);
+    int bkLo = nb.z, bkHi = -1;
+    for (int64_t b = 0; b < bricks.brickCount(); ++b)
+        if (reach[size_t(b)]) {
+            bkLo = std::min(bkLo, int(b / (int64_t(nb.x) * nb.y)));
+            bkHi = std::max(bkHi, int(b / (int64_t(nb.x) * nb.y)));
+        }
+
+    // Row by row (contiguous: the hardware streams them), brick layers in parallel, so each
+    // brick's flags are made by one chunk.
+    parallelFor(bkLo, bkHi + 1, 1, [&](int64_t l0, int64_t l1) {
+        for (int64_t bk = l0; bk < l1; ++bk) {
+            const int kEnd = std::min(s.size.z, int(bk + 1) * kBrickSize);
+            for (int k = int(bk) * kBrickSize; k < kEnd; ++k)
+                for (int j = 0; j < s.size.y; ++j) {
+                    const int bj = j / kBrickSize;
+                    const int64_t row = phi.index(0, j, k);
+                    // The next row's parts in bricks with band cells are asked for now (they are
+                    // read a brick's width at a time: the hardware sees no stream to prefetch).
+                    if (j + 1 < s.size.y) {
+                        const int64_t next = row + s.size.x;
+                        for (int bi = 0; bi < nb.x; ++bi) {
+                            const int64_t b = bricks.brickIndex(bi, (j + 1) / kBrickSize, int(bk));
+                            if (!reach[size_t(b)] || !bricks.active(b)) continue;
+                            const int64_t n = next + bi * kBrickSize;
+                            __builtin_prefetch(&phi[n]);
+                            __builtin_prefetch(&labels[n]);
+                            for (const ScalarGrid* a : amounts) __builtin_prefetch(&(*a)[n]);
+                        }
                     }
-                result[size_t(q)] = kCleared;
-                bricks.set(b, BrickMask::Dirty);
-                continue;
-            }
-            bool changed = false, band = false;
-            for (int k = lo.z; k < hi.z; ++k)
-                for (int j = lo.y; j < hi.y; ++j)
-                    for (int i = lo.x; i < hi.x; ++i) {
-                        const int64_t n = phi.index(i, j, k);
-                        const int32_t l = labels[n];
-                        float v = phi[n];
-                        int owner = -2;  // not looked up yet
-                        if (l >= 0) {
-                            owner = l;
-                            if (l != keep) v = w;  // another piece's inside: outside this one
-                        } else if (v < eps) {
-                            owner = ownerOf(labels, deltas, i, j, k);
-                            // Weight owned by another piece: none here.
-                            if (owner >= 0 && owner != keep) v = std::max(v, eps);
+                    for (int bi = 0; bi < nb.x; ++bi) {
+                        const int64_t b = bricks.brickIndex(bi, bj, int(bk));
+                        if (!reach[size_t(b)]) continue;
+                        const int x0 = bi * kBrickSize, x1 = std::min(s.size.x, x0 + kBrickSize);
+                        if (k % kBrickSize == 0 && j % kBrickSize == 0) {
+                            const Vec3i lo(x0, j, k);
+                            const Vec3i hi(x1 - 1, std::min(s.size.y, j + kBrickSize) - 1, kEnd - 1);
+                            const bool beyond = glm::any(glm::lessThan(hi, keepLo)) || glm::any(glm::greaterThan(lo, keepHi));
+                            const int32_t l = labels[row + x0];
+                            const bool otherInside = l >= 0 && l != keep;
+                            if (!bricks.active(b))
+                                // No band cell: all inside one component or all outside
+                                // (level_set.h); amounts are zero here (the film lies in the
+                                // band) and stay with this piece.
+                                mode[size_t(b)] = otherInside ? kFill : kSkip;
+                            else
+                                mode[size_t(b)] = beyond ? kFillFilm : kCells;
                         }
-                        if (v != phi[n]) {
-                            phi[n] = v;
-                            changed = true;
+                        const uint8_t m = mode[size_t(b)];
+                        if (m == kSkip) continue;
+                        float* prow = &phi[row];
+                        if (m == kFill || m == kFillFilm) {
+                            if (m == kFillFilm)
+                                for (int i = x0; i < x1; ++i) takeAmounts(row + i, labels[row + i], i, j, k, -2);
+                            std::fill(prow + x0, prow + x1, w);
+                            found[size_t(b)] |= kChanged;
+                            continue;
                         }
-                        band |= std::abs(v) < w;
-                        for (ScalarGrid* a : amounts) {
-                            if ((*a)[n] == 0.0f) continue;
-                            if (owner == -2) owner = ownerOf(labels, deltas, i, j, k);
-                            if (owner >= 0 && owner != keep) (*a)[n] = 0.0f;  // gone with its piece
+                        // ownerOf looks 2 cells around: the labels 3 rows ahead, in the 5 slices
+                        // around this one, are asked for now.
+                        if (j + 3 < s.size.y)
+                            for (int dk = -2; dk <= 2; ++dk)
+                                if (k + dk >= 0 && k + dk < s.size.z)
+                                    __builtin_prefetch(&labels[labels.index(x0, j + 3, k + dk)]);
+                        uint8_t f = 0;
+                        for (int i = x0; i < x1; ++i) {
+                            const int64_t n = row + i;
+                            const int32_t l = labels[n];
+                            float v = prow[i];
+                            int owner = -2;  // not looked up yet
+                            if (l >= 0) {
+                                owner = l;
+                                if (l != keep) v = w;  // another piece's inside: outside this one
+                            } else if (v < eps) {
+                                owner = ownerOf(labels, deltas, i, j, k);
+                                // Weight owned by another piece: none here.
+                                if (owner >= 0 && owner != keep) v = std::max(v, eps);
+                            }
+                            if (v != prow[i]) {
+                                prow[i] = v;
+                                f |= kChanged;
+                            }
+                            if (std::abs(v) < w) f |= kBand;
+                            if (v < eps) f |= kWeighted;
+                            takeAmounts(n, l, i, j, k, owner);
                         }
+                        found[size_t(b)] |= f;
                     }
-            if (!band) bricks.clear(b, BrickMask::Active);
-            if (changed) {
-                bricks.set(b, BrickMask::Dirty);
-                result[size_t(q)] = kEdited;
-            }
+                }
         }
     });
+
+    std::vector<int64_t> visit;
+    enum : uint8_t { kCleared = 1, kEdited = 2 };
+    std::vector<uint8_t> result;  // per visited brick
+    for (int64_t b = 0; b < bricks.brickCount(); ++b) {
+        if (!reach[size_t(b)] || mode[size_t(b)] == kSkip) continue;
+        const uint8_t f = found[size_t(b)];
+        if (!(f & kBand)) bricks.clear(b, BrickMask::Active);
+        if (!(f & kChanged)) continue;
+        bricks.set(b, BrickMask::Dirty);
+        visit.push_back(b);
+        // No cell left with weight (phi >= 1.5 h: no occupancy, none inside): no mass.
+        result.push_back((f & kWeighted) ? kEdited : kCleared);
+    }
 
     // Mass sums: a cleared brick weighs nothing; an edited one is summed again.
     std::vector<int64_t> edited;

@@ -123,7 +123,9 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
 // into those of component `keep`, with the rules extractPieces applies to a cropped piece:
 // cells of other components become outside (+bandWidth), outside cells near the surface whose
 // weight another piece owns are raised to kOccupancyWidthCells * h, and the amounts another piece
-// took are zeroed in `amounts`. Call it after extractPieces (which reads the unchanged grids),
+// took are zeroed in `amounts`. Past the box a cropped grid of `keep` would have (its cells'
+// box grown by paddingCells) everything is outside (+bandWidth), as past a cropped grid, at
+// brick granularity: the bricks wholly past it that hold other pieces are simply cleared. Call it after extractPieces (which reads the unchanged grids),
 // with the same components. Only bricks within 2 cells of another component's box are visited:
 // the largest piece is not copied at all, and the work follows the other pieces' size. Changed
 // bricks are flagged Dirty, and Active where they still hold band cells. `cache` (the body's mass

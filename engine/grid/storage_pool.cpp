@@ -1,5 +1,7 @@
 #include "grid/storage_pool.h"
 
+#include <algorithm>
+#include <tuple>
 #include <utility>
 
 #include "core/memory.h"
@@ -11,24 +13,25 @@ size_t bytesOf(const std::vector<float>& v) { return v.capacity() * sizeof(float
 
 }  // namespace
 
-std::vector<float> GridStoragePool::take(size_t count) {
+std::pair<std::vector<float>, bool> GridStoragePool::takeBuffer(size_t count, bool zeroed) {
     size_t best = mBuffers.size();
-    bool bestSized = false;  // best's size() covers count: no write needed to use it
-    for (size_t n = 0; n < mBuffers.size(); ++n) {
+    // Rank of a fitting buffer, lower is better: the kind asked for first (zeros or not), then one
+    // whose size() covers count (no write needed to use it), then the smallest capacity.
+    auto rank = [&](size_t n) {
         const std::vector<float>& b = mBuffers[n];
-        if (b.capacity() < count) continue;
-        const bool sized = b.size() >= count;
-        if (best == mBuffers.size() || (sized && !bestSized) ||
-            (sized == bestSized && b.capacity() < mBuffers[best].capacity())) {
-            best = n;
-            bestSized = sized;
-        }
+        return std::make_tuple(bool(mZeroed[n]) != zeroed, b.size() < count, b.capacity());
+    };
+    for (size_t n = 0; n < mBuffers.size(); ++n) {
+        if (mBuffers[n].capacity() < count) continue;
+        if (best == mBuffers.size() || rank(n) < rank(best)) best = n;
     }
     if (best == mBuffers.size()) return {};
     std::vector<float> out = std::move(mBuffers[best]);
+    const bool isZero = mZeroed[best] && out.size() >= count;
     mBuffers.erase(mBuffers.begin() + std::ptrdiff_t(best));
+    mZeroed.erase(mZeroed.begin() + std::ptrdiff_t(best));
     mBytes -= bytesOf(out);
-    return out;
+    return {std::move(out), isZero};
 }
 
 void GridStoragePool::give(std::vector<float>&& storage) {
@@ -39,6 +42,7 @@ void GridStoragePool::give(std::vector<float>&& storage) {
     trimTo(mCap - bytes);
     mBytes += bytes;
     mBuffers.push_back(std::move(v));
+    mZeroed.push_back(0);
 }
 
 void GridStoragePool::reshape(const GridShape& shape, ScalarGrid* grid) {
@@ -53,6 +57,24 @@ void GridStoragePool::reshape(const GridShape& shape, ScalarGrid* grid) {
     else grid->reset(shape);
 }
 
+bool GridStoragePool::reshapeZeroed(const GridShape& shape, ScalarGrid* grid) {
+    const size_t count = size_t(shape.cellCount());
+    if (grid->data().capacity() < count) {
+        std::pair<std::vector<float>, bool> pooled = takeBuffer(count, true);
+        if (pooled.first.capacity() >= count) {
+            give(grid);
+            const bool zero = pooled.second;
+            grid->adopt(shape, std::move(pooled.first));
+            if (zero) return true;
+            std::fill(grid->data().begin(), grid->data().end(), 0.0f);
+            return false;
+        }
+    }
+    reshape(shape, grid);
+    std::fill(grid->data().begin(), grid->data().end(), 0.0f);
+    return false;
+}
+
 int GridStoragePool::reserve(size_t count, int buffers) {
     int have = 0;
     for (const std::vector<float>& b : mBuffers) have += b.capacity() >= count;
@@ -61,9 +83,10 @@ int GridStoragePool::reserve(size_t count, int buffers) {
         std::vector<float> fresh = freshLarge<float>(count);
         const size_t bytes = fresh.capacity() * sizeof(float);
         if (bytes < kHugePageMinBytes || mBytes + bytes > mCap) break;
-        fresh.resize(count);  // the one write that maps its pages
+        fresh.resize(count);  // the one write that maps its pages: zeros
         mBytes += bytes;
         mBuffers.push_back(std::move(fresh));
+        mZeroed.push_back(1);
     }
     return added;
 }
@@ -81,6 +104,7 @@ void GridStoragePool::setCapacityBytes(size_t bytes) {
 
 void GridStoragePool::clear() {
     mBuffers.clear();
+    mZeroed.clear();
     mBytes = 0;
 }
 
@@ -88,6 +112,7 @@ void GridStoragePool::trimTo(size_t bytes) {
     size_t drop = 0;
     while (drop < mBuffers.size() && mBytes > bytes) mBytes -= bytesOf(mBuffers[drop++]);
     mBuffers.erase(mBuffers.begin(), mBuffers.begin() + std::ptrdiff_t(drop));
+    mZeroed.erase(mZeroed.begin(), mZeroed.begin() + std::ptrdiff_t(drop));
 }
 
 }  // namespace corrode

@@ -32,7 +32,7 @@ public:
     // A buffer with room for at least `count` floats, or an empty vector when none is pooled.
     // Best fit: the smallest buffer whose size() already covers count (it can be cut down to
     // count without a write), else the smallest whose capacity does.
-    std::vector<float> take(size_t count);
+    std::vector<float> take(size_t count) { return takeBuffer(count, false).first; }
 
     // Keeps `storage` for a later take() (see the cap above); `storage` is left empty.
     void give(std::vector<float>&& storage);
@@ -41,8 +41,13 @@ public:
 
     // Builds `grid` with this shape on pooled storage when a buffer fits, else on its own storage
     // if that is large enough, else on fresh storage (Grid3::reset). Values are unspecified: the
-    // caller writes every one. Storage the grid held that is not used goes to the pool.
+    // caller writes every one. Storage the grid held that is not used goes to the pool. Buffers
+    // known to hold zeros (reserve's) are left for reshapeZeroed while others fit.
     void reshape(const GridShape& shape, ScalarGrid* grid);
+    // The same for a grid that must start all zero (an amount that is non-zero in a few cells):
+    // a reserved buffer, still all zeros, is taken as it is; any other storage is zero-filled
+    // (a write of every value). Returns true when the grid came zeroed without a write.
+    bool reshapeZeroed(const GridShape& shape, ScalarGrid* grid);
 
     // Makes sure that at least `buffers` pooled buffers each have room for `count` floats, adding
     // the missing ones on fresh memory that is written once here (so its pages are mapped: the
@@ -59,9 +64,13 @@ public:
     void clear();
 
 private:
+    // The best-fit buffer (see take), preferring, among those that fit, buffers whose contents are
+    // known zeros when `zeroed`, and others when not; second: whether it is zeros.
+    std::pair<std::vector<float>, bool> takeBuffer(size_t count, bool zeroed);
     void trimTo(size_t bytes);
 
     std::vector<std::vector<float>> mBuffers;  // oldest first
+    std::vector<uint8_t> mZeroed;              // per buffer: all size() values are 0 (reserve's)
     size_t mBytes = 0;
     size_t mCap;
 };

@@ -574,6 +574,19 @@ TEST(Pieces, PiecesConserveMassMomentumAndAngularMomentum) {
 // of extractPieces, with the brute-force owner).
 float expectedKeptPhi(const LevelSet& ls, const Components& c, int keep, int i, int j, int k) {
     const float w = ls.bandWidth(), eps = kOccupancyWidthCells * ls.spacing();
+    // A brick wholly past the kept piece's padded box (where its cropped grid would end), within
+    // reach of another piece (2 cells of its box): outside.
+    const int pad = paddingCells(ls.bandCells);
+    const Vec3i lo = Vec3i(i, j, k) / kBrickSize * kBrickSize;
+    const Vec3i hi = glm::min(lo + kBrickSize, ls.shape().size) - 1;
+    auto apart = [&](const Vec3i& a, const Vec3i& b) {  // the brick and the box [a, b] are apart
+        return glm::any(glm::lessThan(hi, a)) || glm::any(glm::greaterThan(lo, b));
+    };
+    bool reached = false;
+    for (int o = 0; o < c.count; ++o)
+        if (o != keep) reached |= !apart(c.boxMin[size_t(o)] - 2, c.boxMax[size_t(o)] + 2);
+    if (reached && apart(c.boxMin[size_t(keep)] - pad, c.boxMax[size_t(keep)] + pad))
+        return std::max(ls.phi.at(i, j, k), w);
     const int32_t l = c.labels.at(i, j, k);
     const float v = ls.phi.at(i, j, k);
     if (l >= 0) return l == keep ? v : w;
