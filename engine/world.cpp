@@ -55,10 +55,7 @@ std::string World::addBody(const BodyDef& def, BodyId* id) {
     body.rigid.angularVelocity = def.angularVelocity;
     remesh(&body);
 
-    // A split keeps its largest piece on the body's grids and copies the others out (separate):
-    // their storage is mapped now, at load, rather than in the frame the body breaks.
-    if (settings.reservePieceStorage)
-        mGridPool.reserve(size_t(body.levelSet.phi.cellCount()), settings.trackGas ? 5 : 4);
+    reservePieceStorage(body);
 
     body.id = mNextId++;
     if (id) *id = body.id;
@@ -66,7 +63,16 @@ std::string World::addBody(const BodyDef& def, BodyId* id) {
     return {};
 }
 
+void World::reservePieceStorage(const Body& body) {
+    // A split keeps its largest piece on the body's grids and copies the others out (separate):
+    // storage for one piece the body's size is mapped now, at load, rather than in the frame the
+    // body breaks (a later split finds what dissolved bodies gave back, or fresh memory).
+    if (settings.reservePieceStorage)
+        mGridPool.reserve(size_t(body.levelSet.phi.cellCount()), settings.trackGas ? 5 : 4);
+}
+
 void World::addBuiltBody(Body body) {
+    reservePieceStorage(body);
     body.mesher.clear();
     body.levelSet.bricks.setAll(BrickMask::Dirty);
     body.meshVersion = 0;

@@ -229,6 +229,7 @@ private:
     void setRigidMass(Body* body);  // rigid mass, centre and inertia from body->mass
     void separate(size_t index);
     void dissolve(const Body& body);  // adds its mass and acid to the dissolved totals
+    void reservePieceStorage(const Body& body);  // WorldSettings::reservePieceStorage
     void recycleGrids(Body* body);    // gives its grids' (and corrosion scratch's) storage to
                                       // mGridPool; for a body that is going away
     void removeDissolvedBodies();     // those marked in mRemoved
