@@ -17,6 +17,8 @@
 //                                   (WorldSettings::reservePieceStorage: five grids of the body's
 //                                   size in its GridStoragePool, made again between iterations,
 //                                   untimed, as the pieces go off to become bodies)
+//   BM_Split_Corrode_Chunk/128      the same with the cut at x = 0.6 m: a chunk of a fifth of the
+//                                   block comes off, as a corner cut from the wall does
 //   BM_Split_Corrode_EmptyPool/128  the same with nothing reserved: the cropped piece's grids are
 //                                   fresh storage, and the first touch of their pages is part of
 //                                   the cost
@@ -54,17 +56,17 @@ struct SplitCase {
     MassCache massCache;  // the body's per-brick mass sums, valid for its grids
 };
 
-SplitCase makeSplitCase(int resolution) {
+SplitCase makeSplitCase(int resolution, float slotAt = 0.0f) {
     SplitCase c;
     const float h = 2.0f / float(resolution);
     const GridShape g{Vec3i(resolution), Vec3(-1.0f), h};
     c.levelSet.reset(g, 4.0f);  // the World's default band (BodyDef::bandCells)
     fillFromSdf(
-        [](const Vec3& p) {
+        [slotAt](const Vec3& p) {
             const Vec3 q = glm::abs(p) - Vec3(kHalf);
             const float box = glm::length(glm::max(q, Vec3(0.0f))) +
                               std::min(std::max(q.x, std::max(q.y, q.z)), 0.0f);
-            return std::max(box, kSlotHalf - std::abs(p.x));  // the block minus the slot
+            return std::max(box, kSlotHalf - std::abs(p.x - slotAt));  // the block minus the slot
         },
         &c.levelSet);
     c.levelSet.bricks.clearAll(BrickMask::Dirty);
@@ -72,8 +74,8 @@ SplitCase makeSplitCase(int resolution) {
     ChemistrySettings chemistry;
     resetChemGrids(g, chemistry, /*withGas=*/true, &c.chem);
     for (float y : {-0.5f, 0.0f, 0.5f}) {
-        depositAcid(Vec3(-kSlotHalf, y, 0.0f), 0.1f, 0.05, c.levelSet, &c.chem, nullptr);
-        depositAcid(Vec3(kSlotHalf, y, 0.0f), 0.1f, 0.05, c.levelSet, &c.chem, nullptr);
+        depositAcid(Vec3(slotAt - kSlotHalf, y, 0.0f), 0.1f, 0.05, c.levelSet, &c.chem, nullptr);
+        depositAcid(Vec3(slotAt + kSlotHalf, y, 0.0f), 0.1f, 0.05, c.levelSet, &c.chem, nullptr);
     }
     updateMassProperties(c.levelSet, c.density, VolumeMethod::SubCell, nullptr, &c.massCache);
     return c;
@@ -132,8 +134,8 @@ void restore(const SplitCase& c, SplitCase* body) {
     body->massCache.bricks = c.massCache.bricks;
 }
 
-void splitCold(benchmark::State& state, bool reserve) {
-    const SplitCase c = makeSplitCase(int(state.range(0)));
+void splitCold(benchmark::State& state, bool reserve, float slotAt = 0.0f) {
+    const SplitCase c = makeSplitCase(int(state.range(0)), slotAt);
     SplitCase body = c;
     GridStoragePool pool;
     Components comps;  // the World keeps its component scratch across splits
@@ -155,6 +157,8 @@ void splitCold(benchmark::State& state, bool reserve) {
 
 void BM_Split_Corrode(benchmark::State& state) { splitCold(state, true); }
 void BM_Split_Corrode_EmptyPool(benchmark::State& state) { splitCold(state, false); }
+// The cut at x = 0.6 m: a chunk of a fifth of the block comes off (as from the wall).
+void BM_Split_Corrode_Chunk(benchmark::State& state) { splitCold(state, true, 0.6f); }
 
 void BM_Split_Corrode_Warm(benchmark::State& state) {
     const SplitCase c = makeSplitCase(int(state.range(0)));
@@ -213,6 +217,8 @@ void BM_SplitStage_Corrode(benchmark::State& state) {
 double fastest(const std::vector<double>& v) { return *std::min_element(v.begin(), v.end()); }
 
 BENCHMARK(BM_Split_Corrode)
+    ->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime()->ComputeStatistics("min", fastest);
+BENCHMARK(BM_Split_Corrode_Chunk)
     ->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime()->ComputeStatistics("min", fastest);
 BENCHMARK(BM_Split_Corrode_EmptyPool)
     ->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime()->ComputeStatistics("min", fastest);

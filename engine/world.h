@@ -257,8 +257,8 @@ private:
     ReinitScratch mReinitScratch;
     Components mComponents;     // connected-component scratch
     std::vector<Piece> mPieces; // piece-extraction scratch
-    GridStoragePool mGridPool;  // storage of the grids of bodies that split or dissolved, for the
-                                // next pieces' grids (grid/storage_pool.h)
+    GridStoragePool mGridPool;  // storage reserved at load and given back by bodies that
+                                // dissolved, for the grids of pieces (grid/storage_pool.h)
     ChemLedger mRetiredLedger;  // totals of bodies that split or dissolved
     RigidSolver mRigidSolver;
     std::vector<RigidBody> mRigidScratch;

@@ -12,13 +12,19 @@
 // therefore identical for any thread count: component 0 holds the first inside cell in memory
 // order (x fastest, then y, then z).
 //
-// Cost (bench/split_bench.cpp: a 128^3 block cut in two, pieces ~70x119x119 each, on the 2-core
-// dev VM, one thread, least of 40 runs): findComponents ~1.2 ms, extractPieces with the pieces'
-// mass sums ~15 ms (cropping alone was ~12 ms, and computeMassProperties of the two pieces another
-// ~10 ms). Fresh storage adds the first-touch cost of the pieces' grids (~1 ms per 2 MiB even
-// with huge pages): the World keeps a Components and the Piece scratch across splits, and builds
-// the pieces' grids on the storage of bodies that split before (GridStoragePool,
-// PieceOptions::pool).
+// A split that keeps its largest piece in place (PieceOptions::keep, keepPieceInPlace, as the
+// World does) copies only the other pieces: a chunk cut from a wall costs the chunk's size.
+//
+// Cost (bench/split_bench.cpp: a 128^3 block cut into two halves, the worst case for keeping
+// one in place, on the 2-core dev VM, median of 3 runs of 3): ~7.9 ms with the World's reserved
+// storage (findComponents ~1 ms, cropping the one piece with its mass sums ~4.5 ms,
+// keepPieceInPlace ~1.6 ms), where cropping both halves took ~15 ms in the same run. Fresh
+// storage adds the first touch of the cropped piece's pages (~1 ms per 2 MiB even with huge
+// pages): the World keeps a Components and the Piece scratch across splits, and builds the
+// pieces' grids on storage it reserved when the body was added (GridStoragePool,
+// PieceOptions::pool). Bricks are read row by row with the next rows asked for ahead: read a
+// brick at a time, a dense grid's rows are 32 bytes one grid row apart, and every one of them,
+// and every label ownerOf looks at 2 slices away, was a wait on memory.
 
 #include <cstdint>
 #include <vector>

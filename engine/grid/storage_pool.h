@@ -2,10 +2,13 @@
 // Recycled storage for large grids (issue 6). On the dev VM the first touch of fresh memory costs
 // ~1 ms per 2 MiB even with huge pages (core/memory.h), so a split that gave its pieces fresh
 // grids spent most of its time in page faults (a 128^3 body cut in two: ~57 ms, against ~14 ms
-// of arithmetic). Storage that the World no longer needs (the grids of a body that split or
-// dissolved) is given to a GridStoragePool instead of being freed, and the next pieces' grids
-// are built on it (extractPieces): memory that is already mapped, so writing it costs only the
-// writes.
+// of arithmetic). Storage that the World no longer needs (the grids of a body that dissolved, or
+// of a piece that did) is given to a GridStoragePool instead of being freed, and the World
+// reserves storage for one piece the size of each body when it is added (reserve: mapped and
+// zeroed at load); the pieces a split copies out are built on it (extractPieces): memory that
+// is already mapped, so writing it costs only the writes. A reserved buffer is known to hold
+// zeros until it is taken, so an amount grid (acid, gas: non-zero in a few film cells) built on
+// one need not be cleared (reshapeZeroed).
 //
 // Only buffers of at least kHugePageMinBytes are kept (smaller ones are cheap to allocate), and
 // at most capacityBytes() in all: a buffer that would go past the cap pushes out the oldest ones,
