@@ -738,7 +738,8 @@ TEST(Pieces, AmountsAreSplitNotDuplicated) {
         EXPECT_NEAR(after, before, 1e-9 * before) << keep;
         // Both faces of the gap had acid: the pieces each took some.
         for (int p = 0; p < c.count; ++p) {
-            if (p != keep) EXPECT_GT(moles(pieces[size_t(p)].fields[1]), 0.2 * before) << keep;
+            if (p == keep) continue;
+            EXPECT_GT(moles(pieces[size_t(p)].fields[1]), 0.2 * before) << keep;
         }
     }
 }
