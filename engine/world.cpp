@@ -67,8 +67,10 @@ void World::reservePieceStorage(const Body& body) {
     // A split keeps its largest piece on the body's grids and copies the others out (separate):
     // storage for one piece the body's size is mapped now, at load, rather than in the frame the
     // body breaks (a later split finds what dissolved bodies gave back, or fresh memory).
-    if (settings.reservePieceStorage)
-        mGridPool.reserve(size_t(body.levelSet.phi.cellCount()), settings.trackGas ? 5 : 4);
+    if (!settings.reservePieceStorage) return;
+    mReserveCells = std::max(mReserveCells, size_t(body.levelSet.phi.cellCount()));
+    mReserveBuffers = settings.trackGas ? 5 : 4;
+    mGridPool.reserve(mReserveCells, mReserveBuffers);
 }
 
 void World::addBuiltBody(Body body) {
@@ -308,6 +310,9 @@ void World::step(float dt) {
         ScopedTimer t(&mProfile.rigid);
         stepRigid(dt);
     }
+    // 8. A reserve that a split took is made again, a few pages a step (~1 ms on the dev VM),
+    //    for the next split.
+    if (mReserveCells > 0) mGridPool.reserve(mReserveCells, mReserveBuffers, kReserveBytesPerStep);
     mTime += dt;
     ++mSteps;
 }

@@ -259,6 +259,9 @@ private:
     std::vector<Piece> mPieces; // piece-extraction scratch
     GridStoragePool mGridPool;  // storage reserved at load and given back by bodies that
                                 // dissolved, for the grids of pieces (grid/storage_pool.h)
+    size_t mReserveCells = 0;   // the reserve kept in mGridPool: buffers of the largest body's
+    int mReserveBuffers = 0;    // cell count, one per grid of a piece (reservePieceStorage)
+    static constexpr size_t kReserveBytesPerStep = size_t(2) << 20;  // mapped again per step
     ChemLedger mRetiredLedger;  // totals of bodies that split or dissolved
     RigidSolver mRigidSolver;
     std::vector<RigidBody> mRigidScratch;

@@ -27,7 +27,8 @@ std::pair<std::vector<float>, bool> GridStoragePool::takeBuffer(size_t count, bo
     }
     if (best == mBuffers.size()) return {};
     std::vector<float> out = std::move(mBuffers[best]);
-    const bool isZero = mZeroed[best] && out.size() >= count;
+    // Zeros up to size(), and Grid3::adopt zero-fills past it: zeros up to count either way.
+    const bool isZero = mZeroed[best];
     mBuffers.erase(mBuffers.begin() + std::ptrdiff_t(best));
     mZeroed.erase(mZeroed.begin() + std::ptrdiff_t(best));
     mBytes -= bytesOf(out);
@@ -75,20 +76,29 @@ bool GridStoragePool::reshapeZeroed(const GridShape& shape, ScalarGrid* grid) {
     return false;
 }
 
-int GridStoragePool::reserve(size_t count, int buffers) {
+size_t GridStoragePool::reserve(size_t count, int buffers, size_t mapBytes) {
     int have = 0;
     for (const std::vector<float>& b : mBuffers) have += b.capacity() >= count;
-    int added = 0;
-    for (; have + added < buffers; ++added) {
-        std::vector<float> fresh = freshLarge<float>(count);
+    for (; have < buffers; ++have) {
+        std::vector<float> fresh = freshLarge<float>(count);  // address space only, no pages yet
         const size_t bytes = fresh.capacity() * sizeof(float);
         if (bytes < kHugePageMinBytes || mBytes + bytes > mCap) break;
-        fresh.resize(count);  // the one write that maps its pages: zeros
         mBytes += bytes;
         mBuffers.push_back(std::move(fresh));
-        mZeroed.push_back(1);
+        mZeroed.push_back(1);  // all of its size(), none yet, is zeros
     }
-    return added;
+    // Map the reserved buffers' pages, oldest first, by writing zeros (growing size() toward
+    // count), up to mapBytes in all.
+    size_t mapped = 0;
+    for (size_t n = 0; n < mBuffers.size() && mapped < mapBytes; ++n) {
+        std::vector<float>& b = mBuffers[n];
+        if (!mZeroed[n] || b.capacity() < count || b.size() >= count) continue;
+        const size_t grow = std::min(count - b.size(), (mapBytes - mapped) / sizeof(float));
+        if (grow == 0) break;
+        b.resize(b.size() + grow);
+        mapped += grow * sizeof(float);
+    }
+    return mapped;
 }
 
 std::vector<const float*> GridStoragePool::bufferData() const {

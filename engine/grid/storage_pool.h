@@ -53,10 +53,12 @@ public:
     bool reshapeZeroed(const GridShape& shape, ScalarGrid* grid);
 
     // Makes sure that at least `buffers` pooled buffers each have room for `count` floats, adding
-    // the missing ones on fresh memory that is written once here (so its pages are mapped: the
-    // page faults are paid now, not by the split that takes them). Within the cap: buffers that
-    // would not fit are not made. Returns how many buffers it added.
-    int reserve(size_t count, int buffers);
+    // the missing ones on fresh memory (within the cap: buffers that would not fit are not made),
+    // and maps up to `mapBytes` of the pages of those it added, here or in earlier calls, by
+    // writing zeros: the page faults are paid now, not by the split that takes them. Called
+    // once with no limit (a body added) and then every step with a small one, a reserve that a
+    // split took is made again a little at a time. Returns the bytes mapped by this call.
+    size_t reserve(size_t count, int buffers, size_t mapBytes = size_t(-1));
 
     size_t bufferCount() const { return mBuffers.size(); }
     // Where each pooled buffer's storage starts (oldest first), for tests.

@@ -348,7 +348,8 @@ TEST(WorldPieces, TheLargestPieceStaysOnTheBodysGridsTheOthersOnReservedStorage)
     EXPECT_LT(other.levelSet.shape().cellCount(), bodyShape.cellCount() / 2);
     for (const float* p : storage(other))
         EXPECT_EQ(std::count(reserved.begin(), reserved.end(), p), 1);
-    EXPECT_EQ(w.gridPool().bufferCount(), 0u);
+    // The step made a new reserve (its address space) and mapped its first 2 MiB.
+    EXPECT_EQ(w.gridPool().bufferCount(), 5u);
     auto expectExactMeasures = [&] {
         for (const Body& body : w.bodies()) {
             const MassProperties full = computeMassProperties(body.levelSet, body.density, w.settings.volumeMethod);
@@ -360,24 +361,32 @@ TEST(WorldPieces, TheLargestPieceStaysOnTheBodysGridsTheOthersOnReservedStorage)
     expectExactMeasures();
     EXPECT_NEAR(w.totals().solidMass, cut1, 1e-9 * cut1);  // the pieces share the carved body's
     // Acid: split, not copied; each face's film went with its piece. (It diffuses in the film
-    // meanwhile: float rounding, 1e-8.)
-    EXPECT_NEAR(w.totals().acid, acid0, 1e-7 * acid0);
+    // meanwhile, float rounding, and where it thins out below the cutoff it is consumed.)
+    auto acidAccounted = [&] { return w.totals().acid + w.totals().acidConsumed; };
+    EXPECT_NEAR(acidAccounted(), acid0, 1e-7 * acid0);
     for (const Body& body : w.bodies()) EXPECT_GT(computeMoles(body.chem.acid), 0.4 * acid0) << body.name;
     const double mass1 = w.totals().solidMass;
     Vec3 momentum1(0.0f);
     for (const Body& body : w.bodies()) momentum1 += float(body.mass.mass) * body.rigid.linearVelocity;
 
+    // The reserve is made again a few pages a step (2 MiB): five grids of 2.7 MB in 7 steps.
+    for (int n = 0; n < 7; ++n) w.step(1.0f / 60.0f);
+    const std::vector<const float*> again = w.gridPool().bufferData();
+    ASSERT_EQ(again.size(), 5u);
+    EXPECT_GE(w.gridPool().bytes(), 5 * cells * sizeof(float));
+
     // The kept body is cut again, across z: again it keeps its grids; its other piece goes on
-    // fresh storage (the reserve is spent).
+    // the new reserve.
     carve(&w, id, [](const Vec3& p) { return std::abs(p.z - 0.1f) - 0.05f; });
     const double cut2 = mass1 - w.findBody(id)->mass.mass + carvedMass();
     w.step(1.0f / 60.0f);
     ASSERT_EQ(w.flags().piecesCreated, 1);
     ASSERT_EQ(w.bodies().size(), 3u);
     EXPECT_EQ(storage(*w.findBody(id)), first);
+    for (const float* p : storage(w.bodies()[2])) EXPECT_EQ(std::count(again.begin(), again.end(), p), 1);
     expectExactMeasures();
     EXPECT_NEAR(w.totals().solidMass, cut2, 1e-9 * cut2);
-    EXPECT_NEAR(w.totals().acid, acid0, 1e-7 * acid0);
+    EXPECT_NEAR(acidAccounted(), acid0, 1e-7 * acid0);
     // The cut takes mass; what is left keeps the parent's motion.
     Vec3 momentum2(0.0f);
     double mass2 = 0.0;

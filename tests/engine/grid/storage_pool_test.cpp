@@ -88,5 +88,40 @@ TEST(GridStoragePool, ReshapeBuildsGridsOnPooledStorage) {
     EXPECT_EQ(pool.take(1).data(), storage);
 }
 
+// A reserve: buffers made at once, their pages mapped (zeros written) within a budget per call,
+// so that a reserve a split took is made again a little at a time. Zeroed grids come from it
+// without a write; other grids prefer buffers that are not zeros.
+TEST(GridStoragePool, ReserveMapsItsBuffersWithinABudgetAndHandsOutZeros) {
+    GridStoragePool pool;
+    const size_t count = 3 * kMiB / sizeof(float);  // 3 MiB buffers
+    EXPECT_EQ(pool.reserve(count, 2, kMiB), kMiB);  // two buffers, 1 MiB of the first mapped
+    ASSERT_EQ(pool.bufferCount(), 2u);
+    size_t mapped = kMiB, calls = 1;
+    while (size_t m = pool.reserve(count, 2, kMiB)) {
+        EXPECT_LE(m, kMiB);
+        mapped += m;
+        ++calls;
+    }
+    EXPECT_EQ(mapped, 2 * count * sizeof(float));  // all of both, once
+    EXPECT_EQ(calls, 6u);
+    EXPECT_EQ(pool.bufferCount(), 2u);  // enough buffers: none added
+    // A given-back buffer of the same size: used first for a grid that need not be zeros.
+    pool.give(buffer(3 * kMiB, 7.0f));
+    const GridShape shape{Vec3i(96, 96, 80), Vec3(0.0f), 0.01f};  // 2.8 MiB
+    ScalarGrid any, zeros;
+    pool.reshape(shape, &any);
+    EXPECT_EQ(any.data()[0], 7.0f);
+    EXPECT_TRUE(pool.reshapeZeroed(shape, &zeros));
+    for (float v : zeros.data()) ASSERT_EQ(v, 0.0f);
+    // Without a reserved buffer left of the kind, the zeros are written.
+    zeros.data()[5] = 3.0f;
+    pool.give(&zeros);
+    ScalarGrid again;
+    EXPECT_TRUE(pool.reshapeZeroed(shape, &again));  // the second reserved buffer
+    ScalarGrid last;
+    EXPECT_FALSE(pool.reshapeZeroed(shape, &last));  // the given-back one, cleared by writing
+    for (float v : last.data()) ASSERT_EQ(v, 0.0f);
+}
+
 }  // namespace
 }  // namespace corrode
