@@ -310,9 +310,14 @@ void World::step(float dt) {
         ScopedTimer t(&mProfile.rigid);
         stepRigid(dt);
     }
-    // 8. A reserve that a split took is made again, a few pages a step (~1 ms on the dev VM),
-    //    for the next split.
-    if (mReserveCells > 0) mGridPool.reserve(mReserveCells, mReserveBuffers, kReserveBytesPerStep);
+    // 8. A reserve that a split took (or one switched on since the bodies were added) is made
+    //    again, a few pages a step (~1 ms on the dev VM), for the next split.
+    if (settings.reservePieceStorage) {
+        if (mReserveCells == 0)
+            for (const Body& b : mBodies) mReserveCells = std::max(mReserveCells, size_t(b.levelSet.phi.cellCount()));
+        mReserveBuffers = settings.trackGas ? 5 : 4;
+        if (mReserveCells > 0) mGridPool.reserve(mReserveCells, mReserveBuffers, kReserveBytesPerStep);
+    }
     mTime += dt;
     ++mSteps;
 }

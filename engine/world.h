@@ -95,9 +95,10 @@ struct WorldSettings {
     float minPieceVolume = 1e-6f;           // m^3; smaller pieces, and moving bodies corroded
                                             // below it, dissolve (mass and acid to the ledger)
     bool separatePieces = true;             // section 4.3
-    bool reservePieceStorage = true;        // addBody maps storage for one piece's grids the size
-                                            // of the body (GridStoragePool::reserve): the first
-                                            // split pays no page faults
+    bool reservePieceStorage = true;        // keep storage mapped for one piece's grids the size
+                                            // of the largest body (GridStoragePool::reserve: at
+                                            // addBody, and again a little each step after a
+                                            // split took it): splits pay no page faults
     bool trackGas = true;                   // keep the H2 field (bubbles, fumes)
     AcidSources sources;                    // baths and pours (chem/acid_sources.h)
 };

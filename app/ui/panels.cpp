@@ -141,6 +141,8 @@ void drawParametersPanel(World* world, RenderSettings* render, AppState* app) {
         helpMarker("Vertical gravitational acceleration (m/s^2). Earth: -9.81.");
         ImGui::SliderFloat("min piece volume", &world->settings.minPieceVolume, 1e-9f, 1e-3f, "%.2e m^3", ImGuiSliderFlags_Logarithmic);
         helpMarker("Pieces that break off smaller than this dissolve (m^3); their mass is kept in the ledger.");
+        ImGui::Checkbox("reserve piece storage", &world->settings.reservePieceStorage);
+        helpMarker("Keep memory mapped for the grids of one piece the size of the largest solid (5 grids), made again a few MiB a step after a split takes it. A split then pays no page faults (tens of ms at 128^3 cells). Off: once a split has used it, it is not made again.");
     }
     if (ImGui::CollapsingHeader("Display", ImGuiTreeNodeFlags_DefaultOpen)) {
         ImGui::Checkbox("ground", &render->drawGround);
