@@ -171,6 +171,12 @@ CORRODE_INLINE bool rowNeedsSweep(const float* c, int64_t sy, int64_t sz, float 
     return count != 0;
 }
 
+// A brick row's cells: a copy of constant size (inlined) for a whole row, the usual case.
+CORRODE_INLINE void copyRow(float* dst, const float* src, size_t bytes) {
+    if (bytes == sizeof(float) * kB) std::memcpy(dst, src, sizeof(float) * kB);
+    else std::memcpy(dst, src, bytes);
+}
+
 void copyBrickOut(const float* slotData, const BrickMask& mask, int64_t brick, const Vec3i& n,
                   float* phi) {
     Vec3i lo, hi;
@@ -178,8 +184,8 @@ void copyBrickOut(const float* slotData, const BrickMask& mask, int64_t brick, c
     const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
     for (int z = 0; z < hi.z - lo.z; ++z)
         for (int y = 0; y < hi.y - lo.y; ++y)
-            std::memcpy(phi + (lo.x + sy * (lo.y + y) + sz * (lo.z + z)),
-                        slotData + kB * (y + kB * z), sizeof(float) * size_t(hi.x - lo.x));
+            copyRow(phi + (lo.x + sy * (lo.y + y) + sz * (lo.z + z)), slotData + kB * (y + kB * z),
+                    sizeof(float) * size_t(hi.x - lo.x));
 }
 
 void copyBrickIn(const float* phi, const BrickMask& mask, int64_t brick, const Vec3i& n,
@@ -189,9 +195,8 @@ void copyBrickIn(const float* phi, const BrickMask& mask, int64_t brick, const V
     const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
     for (int z = 0; z < hi.z - lo.z; ++z)
         for (int y = 0; y < hi.y - lo.y; ++y)
-            std::memcpy(slotData + kB * (y + kB * z),
-                        phi + (lo.x + sy * (lo.y + y) + sz * (lo.z + z)),
-                        sizeof(float) * size_t(hi.x - lo.x));
+            copyRow(slotData + kB * (y + kB * z), phi + (lo.x + sy * (lo.y + y) + sz * (lo.z + z)),
+                    sizeof(float) * size_t(hi.x - lo.x));
 }
 
 // Row masks: bit y + 8 z of a uint64_t stands for row (y, z) of a brick.
@@ -467,8 +472,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                 while (rows) {
                     const int r = __builtin_ctzll(rows);
                     rows &= rows - 1;
-                    std::memcpy(phi + (lo.x + gy * (lo.y + r % kB) + gz * (lo.z + r / kB)),
-                                out + kB * r, bytes);
+                    copyRow(phi + (lo.x + gy * (lo.y + r % kB) + gz * (lo.z + r / kB)), out + kB * r, bytes);
                 }
             }
         });
