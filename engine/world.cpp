@@ -55,7 +55,8 @@ std::string World::addBody(const BodyDef& def, BodyId* id) {
     body.rigid.angularVelocity = def.angularVelocity;
     remesh(&body);
 
-    reservePieceStorage(body);
+    mReserveCells = std::max(mReserveCells, size_t(body.levelSet.phi.cellCount()));
+    reservePieceStorage(size_t(-1));
 
     body.id = mNextId++;
     if (id) *id = body.id;
@@ -63,18 +64,18 @@ std::string World::addBody(const BodyDef& def, BodyId* id) {
     return {};
 }
 
-void World::reservePieceStorage(const Body& body) {
+void World::reservePieceStorage(size_t mapBytes) {
     // A split keeps its largest piece on the body's grids and copies the others out (separate):
-    // storage for one piece the body's size is mapped now, at load, rather than in the frame the
-    // body breaks (a later split finds what dissolved bodies gave back, or fresh memory).
-    if (!settings.reservePieceStorage) return;
-    mReserveCells = std::max(mReserveCells, size_t(body.levelSet.phi.cellCount()));
-    mReserveBuffers = settings.trackGas ? 5 : 4;
-    mGridPool.reserve(mReserveCells, mReserveBuffers);
+    // storage for one piece the size of the largest body (one buffer per grid of a piece) is
+    // mapped when a body is added, rather than in the frame it breaks, and made again a little
+    // each step once a split has taken it.
+    if (settings.reservePieceStorage && mReserveCells > 0)
+        mGridPool.reserve(mReserveCells, settings.trackGas ? 5 : 4, mapBytes);
 }
 
 void World::addBuiltBody(Body body) {
-    reservePieceStorage(body);
+    mReserveCells = std::max(mReserveCells, size_t(body.levelSet.phi.cellCount()));
+    reservePieceStorage(size_t(-1));
     body.mesher.clear();
     body.levelSet.bricks.setAll(BrickMask::Dirty);
     body.meshVersion = 0;
@@ -312,12 +313,7 @@ void World::step(float dt) {
     }
     // 8. A reserve that a split took (or one switched on since the bodies were added) is made
     //    again, a few pages a step (~1 ms on the dev VM), for the next split.
-    if (settings.reservePieceStorage) {
-        if (mReserveCells == 0)
-            for (const Body& b : mBodies) mReserveCells = std::max(mReserveCells, size_t(b.levelSet.phi.cellCount()));
-        mReserveBuffers = settings.trackGas ? 5 : 4;
-        if (mReserveCells > 0) mGridPool.reserve(mReserveCells, mReserveBuffers, kReserveBytesPerStep);
-    }
+    reservePieceStorage(kReserveBytesPerStep);
     mTime += dt;
     ++mSteps;
 }

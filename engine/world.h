@@ -230,7 +230,7 @@ private:
     void setRigidMass(Body* body);  // rigid mass, centre and inertia from body->mass
     void separate(size_t index);
     void dissolve(const Body& body);  // adds its mass and acid to the dissolved totals
-    void reservePieceStorage(const Body& body);  // WorldSettings::reservePieceStorage
+    void reservePieceStorage(size_t mapBytes);  // WorldSettings::reservePieceStorage
     void recycleGrids(Body* body);    // gives its grids' (and corrosion scratch's) storage to
                                       // mGridPool; for a body that is going away
     void removeDissolvedBodies();     // those marked in mRemoved
@@ -260,8 +260,8 @@ private:
     std::vector<Piece> mPieces; // piece-extraction scratch
     GridStoragePool mGridPool;  // storage reserved at load and given back by bodies that
                                 // dissolved, for the grids of pieces (grid/storage_pool.h)
-    size_t mReserveCells = 0;   // the reserve kept in mGridPool: buffers of the largest body's
-    int mReserveBuffers = 0;    // cell count, one per grid of a piece (reservePieceStorage)
+    size_t mReserveCells = 0;   // cells of the largest body added: the size of the buffers of
+                                // the reserve kept in mGridPool (reservePieceStorage)
     static constexpr size_t kReserveBytesPerStep = size_t(2) << 20;  // mapped again per step
     ChemLedger mRetiredLedger;  // totals of bodies that split or dissolved
     RigidSolver mRigidSolver;

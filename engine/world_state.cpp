@@ -12,15 +12,15 @@
 //   per-step output: mProfile, mFlags (reset at the start of every step)
 //   scratch:         mShapeChanged (assigned every step), mRemoved (per step), mAdvectScratch, mReinitScratch,
 //                    mComponents, mPieces, mGridPool (recycled grid storage, contents
-//                    meaningless), mReserveCells and mReserveBuffers (its reserve, made again
-//                    from the bodies when they are added), mRigidScratch, mShapeScratch, mHits, mTargets, and the
+//                    meaningless), mReserveCells (its reserve's size, made again from the
+//                    bodies when they are added), mRigidScratch, mShapeScratch, mHits, mTargets, and the
 //                    rigid solver's buffers other than its cache
 #include "world.h"
 
 namespace corrode {
 
 // World's size less its two level-set scratch buffers (whose own members are free to change).
-constexpr size_t kWorldSizeForStateCheck = 1496;  // 1400 + mAcidFired, mAcidMissed + mGridPool, mReserveCells, mReserveBuffers (scratch)
+constexpr size_t kWorldSizeForStateCheck = 1488;  // 1400 + mAcidFired, mAcidMissed + mGridPool, mReserveCells (scratch)
 // A World member added or removed changes this size: say above where it goes (State, a body,
 // the scene, or scratch), then update the number. (libstdc++, 64-bit.)
 static_assert(sizeof(void*) != 8 ||

@@ -120,6 +120,21 @@ int32_t ownerOf(const LabelGrid& labels, const OwnerDeltas& deltas, int i, int j
     return -1;
 }
 
+// The component a cell belongs to for the split's rules: its own if it is inside, else that of
+// the nearest inside cell within 2 cells (ownerOf); -1 when there is none.
+int32_t cellOwner(const LabelGrid& labels, const OwnerDeltas& deltas, int32_t label, int i, int j, int k) {
+    return label >= 0 ? label : ownerOf(labels, deltas, i, j, k);
+}
+
+// ownerOf looks 2 cells around (i, j, k): the labels 3 rows ahead in y, in the 5 slices around
+// this one, are asked for now, so that walking the rows in order finds them in cache.
+void prefetchOwnerLabels(const LabelGrid& labels, int i, int j, int k) {
+    const Vec3i n = labels.shape().size;
+    if (j + 3 >= n.y) return;
+    for (int dk = -2; dk <= 2; ++dk)
+        if (k + dk >= 0 && k + dk < n.z) __builtin_prefetch(&labels[labels.index(i, j + 3, k + dk)]);
+}
+
 // Bit b set where row[b] < 0 (inside; false for NaN, like the comparison), for b < n <= 64.
 uint64_t insideBits(const float* row, int n) {
     uint64_t bits = 0;
@@ -316,10 +331,9 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
     auto isAmount = [&](size_t g) {  // g: index in srcGrids (0 is density)
         return g > 0 && g - 1 < 32 && ((options.amountFields >> (g - 1)) & 1u);
     };
-    // The piece a cell's amount goes to (amountOwner in components.h).
+    // The piece a cell's amount goes to (see extractPieces in components.h).
     auto amountOwner = [&](int32_t label, int i, int j, int k) -> int {
-        if (label >= 0) return label;
-        const int32_t o = ownerOf(labels, deltas, i, j, k);
+        const int32_t o = cellOwner(labels, deltas, label, i, j, k);
         if (o >= 0) return o;
         if (keep >= 0) return keep;
         const Vec3i q(i, j, k);
@@ -356,10 +370,14 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
             // An amount grid is built all zero when that costs no write (reserved storage, or a
             // fresh grid, which is zero-filled anyway): then only its owned cells are written.
             const bool amount = g > 0 && isAmount(g - 1);
-            if (!options.pool) grid->reset(shape, 0.0f);
-            else if (!amount) options.pool->reshape(shape, grid);
-            else job.zeroed[g] = options.pool->reshapeZeroed(shape, grid);
-            if (!options.pool && amount) job.zeroed[g] = 1;
+            if (!options.pool) {
+                grid->reset(shape, 0.0f);
+                job.zeroed[g] = amount;
+            } else if (amount) {
+                job.zeroed[g] = options.pool->reshapeZeroed(shape, grid);
+            } else {
+                options.pool->reshape(shape, grid);
+            }
         }
         job.dstGrids.erase(job.dstGrids.begin());  // phi is written apart from the carried grids
         job.zeroed.erase(job.zeroed.begin());
@@ -502,12 +520,7 @@ void extractPieces(const LevelSet& levelSet, const ScalarGrid& density,
                             i = segEnd;
                             continue;
                         }
-                        // ownerOf (amounts, contested cells) looks 2 cells around: the labels 3
-                        // rows ahead, in the 5 slices around this one, are asked for now.
-                        if (sj + 3 < src.size.y)
-                            for (int dk = -2; dk <= 2; ++dk)
-                                if (sk + dk >= 0 && sk + dk < src.size.z)
-                                    __builtin_prefetch(&labels[labels.index(si, sj + 3, sk + dk)]);
+                        prefetchOwnerLabels(labels, si, sj, sk);  // for amounts, contested cells
                         if (spans.empty()) {
                             // No other piece within reach of this row: own cells and outside
                             // cells keep phi, other pieces' cells become outside.
@@ -596,7 +609,7 @@ MassProperties keepPieceInPlace(const Components& components, int keep, const Sc
     auto takeAmounts = [&](int64_t n, int32_t l, int i, int j, int k, int owner) {
         for (ScalarGrid* a : amounts) {
             if ((*a)[n] == 0.0f) continue;
-            if (owner == -2) owner = l >= 0 ? l : ownerOf(labels, deltas, i, j, k);
+            if (owner == -2) owner = cellOwner(labels, deltas, l, i, j, k);
             if (owner >= 0 && owner != keep) (*a)[n] = 0.0f;  // gone with its piece
         }
     };
@@ -671,12 +684,7 @@ MassProperties keepPieceInPlace(const Components& components, int keep, const Sc
                             found[size_t(b)] |= kChanged;
                             continue;
                         }
-                        // ownerOf looks 2 cells around: the labels 3 rows ahead, in the 5 slices
-                        // around this one, are asked for now.
-                        if (j + 3 < s.size.y)
-                            for (int dk = -2; dk <= 2; ++dk)
-                                if (k + dk >= 0 && k + dk < s.size.z)
-                                    __builtin_prefetch(&labels[labels.index(x0, j + 3, k + dk)]);
+                        prefetchOwnerLabels(labels, x0, j, k);
                         uint8_t f = 0;
                         for (int i = x0; i < x1; ++i) {
                             const int64_t n = row + i;
@@ -705,27 +713,19 @@ MassProperties keepPieceInPlace(const Components& components, int keep, const Sc
         }
     });
 
-    std::vector<int64_t> visit;
-    enum : uint8_t { kCleared = 1, kEdited = 2 };
-    std::vector<uint8_t> result;  // per visited brick
+    // Flags from what the cells hold now; mass sums: a changed brick with no cell left that
+    // weighs (phi >= 1.5 h: no occupancy, none inside) has none, any other is summed again.
+    const bool reuse = cache->valid && cache->shape == s && cache->method == method &&
+                       cache->bricks.size() == size_t(bricks.brickCount());
+    std::vector<int64_t> edited;
     for (int64_t b = 0; b < bricks.brickCount(); ++b) {
         if (!reach[size_t(b)] || mode[size_t(b)] == kSkip) continue;
         const uint8_t f = found[size_t(b)];
         if (!(f & kBand)) bricks.clear(b, BrickMask::Active);
         if (!(f & kChanged)) continue;
         bricks.set(b, BrickMask::Dirty);
-        visit.push_back(b);
-        // No cell left with weight (phi >= 1.5 h: no occupancy, none inside): no mass.
-        result.push_back((f & kWeighted) ? kEdited : kCleared);
-    }
-
-    // Mass sums: a cleared brick weighs nothing; an edited one is summed again.
-    std::vector<int64_t> edited;
-    const bool reuse = cache->valid && cache->shape == s && cache->method == method &&
-                       cache->bricks.size() == size_t(bricks.brickCount());
-    for (size_t q = 0; q < visit.size(); ++q) {
-        if (result[q] == kEdited) edited.push_back(visit[q]);
-        else if (result[q] == kCleared && reuse) cache->bricks[size_t(visit[q])] = MassMoments{};
+        if (f & kWeighted) edited.push_back(b);
+        else if (reuse) cache->bricks[size_t(b)] = MassMoments{};
     }
     return updateMassProperties(*levelSet, density, method, reuse ? &edited : nullptr, cache);
 }
