@@ -16,6 +16,8 @@ constexpr int kB = kBrickSize;
 constexpr int kHalo = 2;                          // the second-order update reads 2 cells out
 constexpr int kTileFloats = (kB + 2 * kHalo) * (kB + 2 * kHalo) * (kB + 2 * kHalo);
 constexpr int64_t kBrickGrain = 2;
+// The `fixed` flags of a row without interface cells.
+alignas(32) constexpr float kNoFixedCells[kBrickSize] = {};
 
 // ---- Step 1: interface cells -------------------------------------------------------------
 
@@ -80,12 +82,37 @@ CORRODE_KERNEL_CLONES void interfaceScaleRow(const float* __restrict c, int64_t 
     }
 }
 
+// Whether a row holds an interface cell: a cell with a 6-neighbour of the other sign (the
+// flag interfaceDistanceRow computes, without the distances).
+CORRODE_INLINE bool rowCrosses(const float* c, int64_t sy, int64_t sz) {
+    int count = 0;
+    for (int x = 0; x < kB; ++x) {
+        const bool in = c[x] < 0.0f;
+        count += ((c[x - 1] < 0.0f) != in) | ((c[x + 1] < 0.0f) != in) |
+                 ((c[x - sy] < 0.0f) != in) | ((c[x + sy] < 0.0f) != in) |
+                 ((c[x - sz] < 0.0f) != in) | ((c[x + sz] < 0.0f) != in);
+    }
+    return count != 0;  // integer sum: vectorizes
+}
+
+// Whether a row holds a cell inside the band (|phi| < w) and one past it (|phi| > w).
+struct RowRange {
+    bool inBand, pastBand;
+};
+CORRODE_INLINE RowRange rowRange(const float* c, float w) {
+    int in = 0, past = 0;
+    for (int x = 0; x < kB; ++x) {
+        in += std::abs(c[x]) < w;
+        past += std::abs(c[x]) > w;
+    }
+    return {in != 0, past != 0};
+}
+
 // ---- Step 2: Jacobi sweeps of the Godunov update -----------------------------------------
 
 // One axis of the update: upwind value u1 (the smaller of the two neighbours, relative to the
 // cell's side), and the second-order pair when the next cell on that side, u2 <= u1.
-CORRODE_INLINE void upwindAxis(const float* p, int64_t st, float s, float* alpha, float* beta,
-                               float* invSqrtAlpha) {
+CORRODE_INLINE void upwindAxis(const float* p, int64_t st, float s, float* alpha, float* beta) {
     const float vm1 = s * p[-st], vp1 = s * p[st];
     const float vm2 = s * p[-2 * st], vp2 = s * p[2 * st];
     const bool left = vm1 <= vp1;
@@ -94,18 +121,16 @@ CORRODE_INLINE void upwindAxis(const float* p, int64_t st, float s, float* alpha
     const bool second = u2 <= u1;
     *alpha = second ? 2.25f : 1.0f;  // ((3/2)^2: (3u - 4u1 + u2) / 2h = (3/2)(u - beta) / h)
     *beta = second ? (4.0f * u1 - u2) * (1.0f / 3.0f) : u1;
-    *invSqrtAlpha = second ? (2.0f / 3.0f) : 1.0f;
 }
 
-CORRODE_INLINE void sortPair(float* a0, float* b0, float* r0, float* a1, float* b1, float* r1) {
+// Orders two axes by beta (alpha travels along).
+CORRODE_INLINE void sortPair(float* a0, float* b0, float* a1, float* b1) {
     const bool swap = *b1 < *b0;
-    const float a = swap ? *a1 : *a0, b = swap ? *b1 : *b0, r = swap ? *r1 : *r0;
+    const float a = swap ? *a1 : *a0, b = swap ? *b1 : *b0;
     *a1 = swap ? *a0 : *a1;
     *b1 = swap ? *b0 : *b1;
-    *r1 = swap ? *r0 : *r1;
     *a0 = a;
     *b0 = b;
-    *r0 = r;
 }
 
 // Largest of the first `lanes` of 8 non-negative values.
@@ -130,16 +155,16 @@ CORRODE_KERNEL_CLONES float jacobiRow(const float* __restrict c, int64_t sy, int
         const float* p = c + x;
         const float pc = p[0];
         const float s = pc < 0.0f ? -1.0f : 1.0f;
-        float a0, b0, r0, a1, b1, r1, a2, b2, r2;
-        upwindAxis(p, 1, s, &a0, &b0, &r0);
-        upwindAxis(p, sy, s, &a1, &b1, &r1);
-        upwindAxis(p, sz, s, &a2, &b2, &r2);
-        sortPair(&a0, &b0, &r0, &a1, &b1, &r1);
-        sortPair(&a1, &b1, &r1, &a2, &b2, &r2);
-        sortPair(&a0, &b0, &r0, &a1, &b1, &r1);
+        float a0, b0, a1, b1, a2, b2;
+        upwindAxis(p, 1, s, &a0, &b0);
+        upwindAxis(p, sy, s, &a1, &b1);
+        upwindAxis(p, sz, s, &a2, &b2);
+        sortPair(&a0, &b0, &a1, &b1);
+        sortPair(&a1, &b1, &a2, &b2);
+        sortPair(&a0, &b0, &a1, &b1);
         // Solve sum_a alpha_a (u - beta_a)^2 = h^2 over the axes with beta_a < u (Godunov):
-        // one axis, then two, then three.
-        const float u1 = b0 + h * r0;
+        // one axis (u = beta + h / sqrt(alpha)), then two, then three.
+        const float u1 = b0 + h * (a0 != 1.0f ? (2.0f / 3.0f) : 1.0f);
         const float A2 = a0 + a1, B2 = a0 * b0 + a1 * b1;
         const float C2 = a0 * b0 * b0 + a1 * b1 * b1 - h * h;
         const float u2 = (B2 + std::sqrt(std::max(B2 * B2 - A2 * C2, 0.0f))) / A2;
@@ -288,6 +313,8 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
     //    estimate d (kept in `out` for now) and its interface flag, then the edge scale factors,
     //    which need the neighbours' d (interface neighbours lie in Active bricks too).
     s.ifaceRows.assign(size_t(activeCount), 0);
+    s.clampRows.assign(size_t(activeCount), 0);
+    s.liveRows.assign(size_t(activeCount), 0);
     parallelFor(0, activeCount, kBrickGrain, [&](int64_t b0, int64_t b1) {
         float tile[kTileFloats];
         for (int64_t slot = b0; slot < b1; ++slot) {
@@ -299,26 +326,36 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             float* old = s.old.data() + slot * kBrickCells;
             float* dist = s.out.data() + slot * kBrickCells;
             float* fixed = s.fixed.data() + slot * kBrickCells;
-            uint64_t rows = 0;
+            uint64_t rows = 0, clamped = 0, band = 0;
             for (int r = 0; r < kB * kB; ++r) {
                 const float* row = src + (r / kB) * sz + (r % kB) * sy;
-                float cross[kB];
-                interfaceDistanceRowK(row, sy, sz, h, dist + kB * r, cross);
-                float any = 0.0f;
-                for (int x = 0; x < kB; ++x) {
-                    old[kB * r + x] = row[x];
-                    fixed[kB * r + x] = cross[x];
-                    any += cross[x];
+                const int l0 = kB * r;
+                const uint64_t bit = uint64_t(1) << r;
+                const RowRange range = rowRange(row, w);
+                if (range.inBand) band |= bit;
+                if (range.pastBand) clamped |= bit;
+                std::memcpy(old + l0, row, sizeof(float) * kB);
+                if (rowCrosses(row, sy, sz)) {
+                    // Interface cells: their distance estimates (kept in `out` until the
+                    // scale step below has read them) and flags.
+                    interfaceDistanceRowK(row, sy, sz, h, dist + l0, fixed + l0);
+                    rows |= bit;
+                } else {
+                    // No interface cell: the row starts the sweeps from its clamped values.
+                    for (int x = 0; x < kB; ++x) dist[l0 + x] = std::clamp(row[x], -w, w);
                 }
-                if (any != 0.0f) rows |= uint64_t(1) << r;
             }
             s.ifaceRows[size_t(slot)] = rows;
+            s.clampRows[size_t(slot)] = clamped;
+            s.liveRows[size_t(slot)] = band;
         }
     });
     resizeLarge(&s.ifaceValue, size_t(activeCount) * kBrickCells);
     parallelFor(0, activeCount, kBrickGrain, [&](int64_t b0, int64_t b1) {
         float tile[kTileFloats];
         for (int64_t slot = b0; slot < b1; ++slot) {
+            uint64_t rows = s.ifaceRows[size_t(slot)];
+            if (rows == 0) continue;
             Vec3i lo, hi;
             mask.cellRange(s.bricks[size_t(slot)], &lo, &hi);
             int64_t sy, sz;
@@ -327,10 +364,10 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             const float* dist = s.out.data() + slot * kBrickCells;
             const int32_t* fs = s.faceSlot.data() + slot * 6;
             float* value = s.ifaceValue.data() + slot * kBrickCells;
-            uint64_t rows = s.ifaceRows[size_t(slot)];
             // d of cell (x, y, z) of this brick's neighbourhood; |phi| where the brick holding
             // it was not Active (then it is no interface cell and never a crossing neighbour
-            // of a healthy field).
+            // of a healthy field). Only the values of interface cells are used: the others
+            // hold their clamped phi here.
             auto dAt = [&](int x, int y, int z) {
                 int f = -1;
                 if (x < 0) f = 0; else if (x >= kB) f = 1;
@@ -376,29 +413,35 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             }
         }
     });
+    // The starting field: fixed interface values, everything else as it was (clamped). Only the
+    // rows holding interface cells or cells past the band differ from phi.
     parallelFor(0, activeCount, 4 * kBrickGrain, [&](int64_t b0, int64_t b1) {
+        const int64_t gy = n.x, gz = int64_t(n.x) * n.y;
         for (int64_t slot = b0; slot < b1; ++slot) {
+            const uint64_t iface = s.ifaceRows[size_t(slot)];
+            uint64_t rows = iface | s.clampRows[size_t(slot)];
+            if (rows == 0) continue;
             const float* old = s.old.data() + slot * kBrickCells;
             const float* value = s.ifaceValue.data() + slot * kBrickCells;
             const float* fixed = s.fixed.data() + slot * kBrickCells;
             float* out = s.out.data() + slot * kBrickCells;
-            const uint64_t rows = s.ifaceRows[size_t(slot)];
-            for (int r = 0; r < kB * kB; ++r) {
+            Vec3i lo, hi;
+            mask.cellRange(s.bricks[size_t(slot)], &lo, &hi);
+            const Vec3i dim = hi - lo;
+            const size_t bytes = sizeof(float) * size_t(dim.x);
+            while (rows) {
+                const int r = __builtin_ctzll(rows);
+                rows &= rows - 1;
                 const int l0 = kB * r;
-                if (rows & (uint64_t(1) << r)) {
+                if (iface & (uint64_t(1) << r))
                     for (int x = 0; x < kB; ++x)
                         out[l0 + x] = fixed[l0 + x] != 0.0f ? value[l0 + x]
                                                             : std::clamp(old[l0 + x], -w, w);
-                } else {
-                    for (int x = 0; x < kB; ++x) out[l0 + x] = std::clamp(old[l0 + x], -w, w);
-                }
+                const int y = r % kB, z = r / kB;
+                if (y < dim.y && z < dim.z)
+                    copyRow(phi + (lo.x + gy * (lo.y + y) + gz * (lo.z + z)), out + l0, bytes);
             }
         }
-    });
-    // The starting field: fixed interface values, everything else as it was.
-    parallelFor(0, activeCount, 4 * kBrickGrain, [&](int64_t b0, int64_t b1) {
-        for (int64_t slot = b0; slot < b1; ++slot)
-            copyBrickOut(s.out.data() + slot * kBrickCells, mask, s.bricks[size_t(slot)], n, phi);
     });
 
     // 2. Jacobi sweeps, driven by change: a row is swept again only when a value its update
@@ -440,20 +483,30 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                     brickSource<kHalo>(phi, n, lo, TileBorder::Far, 4.0f * w, tile, &sy, &sz);
                 float* out = s.out.data() + slot * kBrickCells;
                 const float* fixed = s.fixed.data() + slot * kBrickCells;
+                const uint64_t iface = s.ifaceRows[size_t(slot)];
+                uint64_t live = s.liveRows[size_t(slot)];
                 const Vec3i dim = hi - lo;
                 while (rows) {
                     const int r = __builtin_ctzll(rows);
+                    const uint64_t bit = rows & (~rows + 1);
                     rows &= rows - 1;
                     const int y = r % kB, z = r / kB;
                     if (y >= dim.y || z >= dim.z) continue;
                     const float* row = src + z * sz + y * sy;
-                    if (!rowNeedsSweep(row, sy, sz, h, w)) continue;
+                    // A row that once needed a sweep is not screened again: where it no longer
+                    // does, its cells sit at +-w and the sweep leaves them there.
+                    if (!(live & bit)) {
+                        if (!rowNeedsSweep(row, sy, sz, h, w)) continue;
+                        live |= bit;
+                    }
                     const int l0 = kB * r;
-                    const float worst = jacobiRow(row, sy, sz, fixed + l0, h, w, monotone, dim.x, out + l0);
+                    const float* rowFixed = (iface & bit) ? fixed + l0 : kNoFixedCells;
+                    const float worst = jacobiRow(row, sy, sz, rowFixed, h, w, monotone, dim.x, out + l0);
                     slotWorst = std::max(slotWorst, worst);
                     if (worst > 0.0f) commit |= uint64_t(1) << r;
                     if (worst > tol) moved |= uint64_t(1) << r;
                 }
+                s.liveRows[size_t(slot)] = live;
                 s.commitRows[size_t(slot)] = commit;
                 s.next[size_t(slot)] = moved;
                 s.slotChange[size_t(slot)] = slotWorst;
@@ -560,14 +613,14 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
         s.dirty.resize(size_t(after), ~uint64_t(0));
         s.next.resize(size_t(after), 0);
         s.commitRows.resize(size_t(after), 0);
+        s.ifaceRows.resize(size_t(after), 0);   // no interface cells outside Active bricks
+        s.liveRows.resize(size_t(after), 0);
         for (int64_t slot = before; slot < after; ++slot) {
             float* old = s.old.data() + slot * kBrickCells;
             std::fill(old, old + kBrickCells, w);
             copyBrickIn(phi, mask, s.bricks[size_t(slot)], n, old);
             float* out = s.out.data() + slot * kBrickCells;
             for (int l = 0; l < kBrickCells; ++l) out[l] = std::clamp(old[l], -w, w);
-            std::fill(s.fixed.data() + slot * kBrickCells,
-                      s.fixed.data() + (slot + 1) * kBrickCells, 0.0f);
             copyBrickOut(out, mask, s.bricks[size_t(slot)], n, phi);
         }
         linkSlots();
@@ -582,12 +635,11 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
 
     // 3. Flags: Active exactly where a band cell lies, Dirty where anything changed.
     parallelFor(0, slots, 4 * kBrickGrain, [&](int64_t b0, int64_t b1) {
-        float cur[kBrickCells];
         for (int64_t slot = b0; slot < b1; ++slot) {
             const int64_t brick = s.bricks[size_t(slot)];
             Vec3i lo, hi;
             mask.cellRange(brick, &lo, &hi);
-            copyBrickIn(phi, mask, brick, n, cur);
+            const float* cur = s.out.data() + slot * kBrickCells;  // equals phi (see the commit)
             const float* old = s.old.data() + slot * kBrickCells;
             int band = 0, changed = 0;
             const Vec3i dim = hi - lo;

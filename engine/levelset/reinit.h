@@ -68,11 +68,14 @@ struct ReinitScratch {
     std::vector<uint64_t> dirty;     // per slot: rows (bit y + 8 z) to sweep next
     std::vector<uint64_t> next;      // per slot: rows marked during this sweep
     std::vector<uint64_t> commitRows;  // per slot: rows whose values changed this sweep
-    std::vector<uint64_t> ifaceRows;   // per Active slot: rows holding interface cells
+    std::vector<uint64_t> ifaceRows;   // per slot: rows holding interface cells
+    std::vector<uint64_t> clampRows;   // per Active slot: rows holding cells past the band
+    std::vector<uint64_t> liveRows;    // per slot: rows known to need sweeping (not screened)
     std::vector<float> ifaceValue;     // per Active slot: interface cells' new values
     std::vector<float> old;          // per slot, 512 cells: phi on entry
     std::vector<float> out;          // per slot: the sweep's result
-    std::vector<float> fixed;        // per slot: 1 for interface cells, else 0
+    std::vector<float> fixed;        // per Active slot: 1 for interface cells, else 0 (set
+                                     // on the rows in ifaceRows only)
     std::vector<float> slotChange;   // per slot: largest change in the last sweep (cells)
     std::vector<uint8_t> slotFlags;  // per slot: bit 0 band cell present, bit 1 changed
     std::vector<uint8_t> spillFaces; // per slot: faces (bit f) the band spills across
