@@ -453,6 +453,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
     //    the band: all their cells sit at +-w and stay there), also when a change marked them.
     const int maxSweeps = 3 * (int(std::ceil(1.7320508f * ls->bandCells)) + 3);
     const float tol = kReinitTolerance * h;
+    const float settle = kReinitSettleCells * h;
     const float nearFace = w - 0.57735f * h;
     s.dirty.assign(size_t(activeCount), ~uint64_t(0));
     s.next.assign(size_t(activeCount), 0);
@@ -462,6 +463,10 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
     for (int sweep = 0; sweep < maxSweeps; ++sweep) {
         const int64_t slots = int64_t(s.bricks.size());
         const float monotone = sweep >= monotoneFrom ? 1.0f : 0.0f;
+        // Once the first settleSweeps sweeps are done, only rows still moving by more than half
+        // the settle limit drive further sweeps (see the early stop below): where a few cells
+        // settle slowly (seams of a union, the band's spill), the rest of the band stops.
+        const float rowTol = sweep + 1 >= settleSweeps ? 0.5f * settle : tol;
         // Rows that cannot change are skipped (exact: their cells are all at +-w and the update
         // keeps them there).
         parallelFor(0, slots, kBrickGrain, [&](int64_t b0, int64_t b1) {
@@ -504,7 +509,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                     const float worst = jacobiRow(row, sy, sz, rowFixed, h, w, monotone, dim.x, out + l0);
                     slotWorst = std::max(slotWorst, worst);
                     if (worst > 0.0f) commit |= uint64_t(1) << r;
-                    if (worst > tol) moved |= uint64_t(1) << r;
+                    if (worst > rowTol) moved |= uint64_t(1) << r;
                 }
                 s.liveRows[size_t(slot)] = live;
                 s.commitRows[size_t(slot)] = commit;

@@ -29,9 +29,10 @@
 //     alpha = 9/4, beta = (4 u1 - u2) / 3 second order), u = |phi|, keeping each cell's sign
 //     (no cell changes sign, so no crossing moves), clamped to w. A row is swept again only while
 //     a value its update reads changes by more than kReinitTolerance * h; after
-//     ceil(bandCells) + 1 sweeps, sweeping ends once no cell moves by more than
-//     kReinitSettleCells * h (a warm field, e.g. after one advection step, needs 4 sweeps for
-//     bandCells 3; a field far from a distance runs to convergence).
+//     ceil(bandCells) + 1 sweeps, only by more than kReinitSettleCells * h / 2, so sweeping
+//     goes on only where cells still move (a warm field, e.g. after one advection step, needs
+//     4 sweeps for bandCells 3, and a few rows one or two more; a field far from a distance
+//     runs to convergence). Sweeping ends once no cell moves by more than kReinitSettleCells * h.
 //  3. The bricks visited are the Active bricks plus, once the sweeps settle, any neighbour brick
 //     whose face cells came within w - h / sqrt(3) of the surface (where the band spills over
 //     after the surface moved); sweeping then resumes there. Active flags are rebuilt
@@ -52,9 +53,10 @@ namespace corrode {
 
 // A row is swept again only while a value it reads changes by more than this many cells.
 constexpr float kReinitTolerance = 1e-4f;
-// After ceil(bandCells) + 1 sweeps, sweeping stops once no cell moved by more than this many
+// After ceil(bandCells) + 1 sweeps, a row is swept again only while a value it reads moved by
+// more than half this many cells, and sweeping stops once no cell moved by more than this many
 // cells in the last sweep (a field already near a distance, as after an advection step: the
-// remaining difference to the converged values is about this size, below the scheme's own
+// remaining difference to the converged values is about half this size, below the scheme's own
 // O(h) error of a few hundredths of a cell). Fields far from a distance run to convergence.
 constexpr float kReinitSettleCells = 0.05f;
 
