@@ -147,7 +147,7 @@ CORRODE_INLINE float rowMax(const float* v, int lanes) {
 // the largest |out - phi| over the row's first `lanes` cells (the rest lie past the grid). With
 // `monotone` != 0 a free cell's |phi| never grows. Screening the row (rowNeedsSweep) and the
 // reduction live here, in the vectorized clone, so the row's changes never leave registers.
-CORRODE_KERNEL_CLONES float jacobiRow(const float* __restrict c, int64_t sy, int64_t sz,
+CORRODE_INLINE float jacobiRow(const float* __restrict c, int64_t sy, int64_t sz,
                                       const float* __restrict fixed, float h, float w,
                                       float monotone, int lanes, float* __restrict out) {
     float change[kB];
@@ -194,6 +194,49 @@ CORRODE_INLINE bool rowNeedsSweep(const float* c, int64_t sy, int64_t sz, float 
         count += (own < w) | (nb < near);  // integer sum: vectorizes, a float one would not
     }
     return count != 0;
+}
+
+// One sweep over the rows `rows` of a brick (src: the brick's first cell, strides 1, sy, sz,
+// valid kHalo cells past every face; dim: the brick's cells inside the grid). Rows outside
+// `live` are screened first (rowNeedsSweep) and join it when they pass; a row that once needed
+// a sweep is not screened again: where it no longer does, its cells sit at +-w and the sweep
+// leaves them there. `fixed` holds the interface flags of the rows in `iface`. Returns the rows
+// whose values changed, those that moved by more than rowTol, and the largest change. The whole
+// loop is one kernel (see brick_kernels.h), so its constants stay in registers from row to row.
+struct SweepResult {
+    uint64_t changed = 0, moved = 0, live = 0;
+    float worst = 0.0f;
+};
+CORRODE_KERNEL_CLONES SweepResult sweepRows(const float* src, int64_t sy, int64_t sz,
+                                            uint64_t rows, uint64_t live, uint64_t iface,
+                                            const float* fixed, int dimX, int dimY, int dimZ,
+                                            float h, float w, float monotone, float rowTol,
+                                            float* out) {
+    SweepResult result;
+    // Rows inside the grid: y < dimY in every z plane below dimZ.
+    const uint64_t yRows = (uint64_t(1) << dimY) - 1;
+    const uint64_t zRows = dimZ >= kB ? ~uint64_t(0) : (uint64_t(1) << (kB * dimZ)) - 1;
+    rows &= (yRows * 0x0101010101010101ull) & zRows;
+    // Screening and sweeping are separate loops: with the screen inside the sweep loop the
+    // compiler no longer vectorizes jacobiRow.
+    for (uint64_t screen = rows & ~live; screen; screen &= screen - 1) {
+        const int r = __builtin_ctzll(screen);
+        if (rowNeedsSweep(src + (r / kB) * sz + (r % kB) * sy, sy, sz, h, w))
+            live |= uint64_t(1) << r;
+    }
+    for (uint64_t todo = rows & live; todo; todo &= todo - 1) {
+        const int r = __builtin_ctzll(todo);
+        const uint64_t bit = uint64_t(1) << r;
+        const int l0 = kB * r;
+        const float* rowFixed = (iface & bit) ? fixed + l0 : kNoFixedCells;
+        const float worst = jacobiRow(src + (r / kB) * sz + (r % kB) * sy, sy, sz, rowFixed, h,
+                                      w, monotone, dimX, out + l0);
+        result.worst = std::max(result.worst, worst);
+        if (worst > 0.0f) result.changed |= bit;
+        if (worst > rowTol) result.moved |= bit;
+    }
+    result.live = live;
+    return result;
 }
 
 // A brick row's cells: a copy of constant size (inlined) for a whole row, the usual case.
@@ -472,9 +515,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
         parallelFor(0, slots, kBrickGrain, [&](int64_t b0, int64_t b1) {
             float tile[kTileFloats];
             for (int64_t slot = b0; slot < b1; ++slot) {
-                uint64_t rows = s.dirty[size_t(slot)];
-                uint64_t commit = 0, moved = 0;
-                float slotWorst = 0.0f;
+                const uint64_t rows = s.dirty[size_t(slot)];
                 if (rows == 0) {
                     s.slotChange[size_t(slot)] = 0.0f;
                     s.commitRows[size_t(slot)] = 0;
@@ -486,31 +527,13 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                 int64_t sy, sz;
                 const float* src =
                     brickSource<kHalo>(phi, n, lo, TileBorder::Far, 4.0f * w, tile, &sy, &sz);
-                float* out = s.out.data() + slot * kBrickCells;
-                const float* fixed = s.fixed.data() + slot * kBrickCells;
-                const uint64_t iface = s.ifaceRows[size_t(slot)];
-                uint64_t live = s.liveRows[size_t(slot)];
                 const Vec3i dim = hi - lo;
-                while (rows) {
-                    const int r = __builtin_ctzll(rows);
-                    const uint64_t bit = rows & (~rows + 1);
-                    rows &= rows - 1;
-                    const int y = r % kB, z = r / kB;
-                    if (y >= dim.y || z >= dim.z) continue;
-                    const float* row = src + z * sz + y * sy;
-                    // A row that once needed a sweep is not screened again: where it no longer
-                    // does, its cells sit at +-w and the sweep leaves them there.
-                    if (!(live & bit)) {
-                        if (!rowNeedsSweep(row, sy, sz, h, w)) continue;
-                        live |= bit;
-                    }
-                    const int l0 = kB * r;
-                    const float* rowFixed = (iface & bit) ? fixed + l0 : kNoFixedCells;
-                    const float worst = jacobiRow(row, sy, sz, rowFixed, h, w, monotone, dim.x, out + l0);
-                    slotWorst = std::max(slotWorst, worst);
-                    if (worst > 0.0f) commit |= uint64_t(1) << r;
-                    if (worst > rowTol) moved |= uint64_t(1) << r;
-                }
+                const SweepResult res =
+                    sweepRows(src, sy, sz, rows, s.liveRows[size_t(slot)], s.ifaceRows[size_t(slot)],
+                              s.fixed.data() + slot * kBrickCells, dim.x, dim.y, dim.z, h, w,
+                              monotone, rowTol, s.out.data() + slot * kBrickCells);
+                const uint64_t live = res.live, commit = res.changed, moved = res.moved;
+                const float slotWorst = res.worst;
                 s.liveRows[size_t(slot)] = live;
                 s.commitRows[size_t(slot)] = commit;
                 s.next[size_t(slot)] = moved;
