@@ -428,10 +428,11 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                 const int y = r % kB, z = r / kB;
                 const float* row = src + z * sz + y * sy;
                 float dn[6][kB];
-                for (int x = 0; x < kB; ++x) {
-                    dn[0][x] = x > 0 ? dist[kB * r + x - 1] : dAt(-1, y, z);
-                    dn[1][x] = x + 1 < kB ? dist[kB * r + x + 1] : dAt(kB, y, z);
-                }
+                // Along x: the row shifted by one, and the end cells from the x neighbours.
+                dn[0][0] = dAt(-1, y, z);
+                std::memcpy(dn[0] + 1, dist + kB * r, sizeof(float) * (kB - 1));
+                std::memcpy(dn[1], dist + kB * r + 1, sizeof(float) * (kB - 1));
+                dn[1][kB - 1] = dAt(kB, y, z);
                 // The rows across y and z: a whole row of this slot or of a face neighbour's,
                 // else (no Active neighbour) |phi| cell by cell.
                 auto rowAt = [&](int yy, int zz, float* dst) {
