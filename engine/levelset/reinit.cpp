@@ -503,7 +503,9 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
     s.next.assign(size_t(activeCount), 0);
     s.commitRows.assign(size_t(activeCount), 0);
     const int monotoneFrom = int(std::ceil(1.7320508f * ls->bandCells)) + 3;
-    const int settleSweeps = int(std::ceil(ls->bandCells)) + 1;
+    // Information travels one cell per sweep from the fixed interface cells: after
+    // ceil(bandCells) sweeps every cell within bandCells - 1 of the surface has heard from it.
+    const int settleSweeps = int(std::ceil(ls->bandCells));
     for (int sweep = 0; sweep < maxSweeps; ++sweep) {
         const int64_t slots = int64_t(s.bricks.size());
         const float monotone = sweep >= monotoneFrom ? 1.0f : 0.0f;
@@ -575,9 +577,11 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             sweepWorst = std::max(sweepWorst, s.slotChange[size_t(slot)]);
         }
         // Early stop for fields that are already near a distance (after an advection step):
-        // after `settleSweeps` sweeps the cells within bandCells - 1/2 of the surface have
-        // settled, and once no cell moved by more than kReinitSettleCells the rest differs from
-        // the converged values by about that much. Fields far from a distance keep moving by
+        // after `settleSweeps` sweeps the cells within bandCells - 1 of the surface have
+        // settled, the rows still moving by more than half the settle limit go on sweeping,
+        // and once no cell moved by more than kReinitSettleCells the rest differs from the
+        // converged values by less than about half that (in the outermost cell layer; a few
+        // thousandths of a cell nearer the surface). Fields far from a distance keep moving by
         // more and run to convergence.
         if (sweep + 1 >= settleSweeps && sweepWorst <= kReinitSettleCells * h) more = false;
         // Does the band spill into a brick not visited yet? Checked on the bricks that changed,

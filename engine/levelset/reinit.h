@@ -29,10 +29,12 @@
 //     alpha = 9/4, beta = (4 u1 - u2) / 3 second order), u = |phi|, keeping each cell's sign
 //     (no cell changes sign, so no crossing moves), clamped to w. A row is swept again only while
 //     a value its update reads changes by more than kReinitTolerance * h; after
-//     ceil(bandCells) + 1 sweeps, only by more than kReinitSettleCells * h / 2, so sweeping
-//     goes on only where cells still move (a warm field, e.g. after one advection step, needs
-//     4 sweeps for bandCells 3, and a few rows one or two more; a field far from a distance
-//     runs to convergence). Sweeping ends once no cell moves by more than kReinitSettleCells * h.
+//     ceil(bandCells) sweeps (by then every cell within bandCells - 1 of the surface has heard
+//     from the interface), only by more than kReinitSettleCells * h / 2, so sweeping goes on
+//     only where cells still move (a warm field, e.g. after one advection step, needs 3 sweeps
+//     for bandCells 3 and then a few thousand rows one or two more; a field far from a
+//     distance runs to convergence). Sweeping ends once no cell moves by more than
+//     kReinitSettleCells * h.
 //  3. The bricks visited are the Active bricks plus, once the sweeps settle, any neighbour brick
 //     whose face cells came within w - h / sqrt(3) of the surface (where the band spills over
 //     after the surface moved); sweeping then resumes there. Active flags are rebuilt
@@ -53,11 +55,12 @@ namespace corrode {
 
 // A row is swept again only while a value it reads changes by more than this many cells.
 constexpr float kReinitTolerance = 1e-4f;
-// After ceil(bandCells) + 1 sweeps, a row is swept again only while a value it reads moved by
-// more than half this many cells, and sweeping stops once no cell moved by more than this many
-// cells in the last sweep (a field already near a distance, as after an advection step: the
-// remaining difference to the converged values is about half this size, below the scheme's own
-// O(h) error of a few hundredths of a cell). Fields far from a distance run to convergence.
+// After ceil(bandCells) sweeps, a row is swept again only while a value it reads moved by more
+// than half this many cells, and sweeping stops once no cell moved by more than this many cells
+// in the last sweep (a field already near a distance, as after an advection step: the remaining
+// difference to the converged values is below about half this size in the outermost cell layer
+// of the band and a few thousandths of a cell nearer the surface, below the scheme's own O(h)
+// error of a few hundredths of a cell). Fields far from a distance run to convergence.
 constexpr float kReinitSettleCells = 0.05f;
 
 // Buffers kept between calls so that reinitialization does not allocate once warm. One scratch

@@ -189,10 +189,17 @@ TEST(Reinit, ActiveFlagsMatchUpdateActiveBricksAndDirtyFollowsChanges) {
     ls.bricks.clearAll(BrickMask::Dirty);
     const ScalarGrid once = ls.phi;
     reinitialize(&ls);
-    double maxChange = 0;
-    for (size_t e = 0; e < once.data().size(); ++e)
-        maxChange = std::max(maxChange, double(std::abs(once.data()[e] - ls.phi.data()[e])) / h);
+    double maxChange = 0, maxNearChange = 0;
+    for (size_t e = 0; e < once.data().size(); ++e) {
+        const double change = double(std::abs(once.data()[e] - ls.phi.data()[e])) / h;
+        maxChange = std::max(maxChange, change);
+        // Within bandCells - 1 of the surface the first pass had settled before it stopped.
+        if (std::abs(once.data()[e]) < ls.bandWidth() - h) maxNearChange = std::max(maxNearChange, change);
+    }
+    std::printf("second pass: max change %.4f cells, %.4f within bandCells - 1\n", maxChange,
+                maxNearChange);
     EXPECT_LT(maxChange, 0.05);  // the interface estimate is (nearly) a fixed point
+    EXPECT_LT(maxNearChange, 0.02);
     EXPECT_EQ(checkLevelSet(ls), "");
 }
 
