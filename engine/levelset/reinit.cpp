@@ -145,8 +145,8 @@ CORRODE_INLINE float rowMax(const float* v, int lanes) {
 
 // One Jacobi sweep of a row: out = sign * min(u, w) for free cells, phi for fixed cells. Returns
 // the largest |out - phi| over the row's first `lanes` cells (the rest lie past the grid). With
-// `monotone` != 0 a free cell's |phi| never grows. Screening the row (rowNeedsSweep) and the
-// reduction live here, in the vectorized clone, so the row's changes never leave registers.
+// `monotone` != 0 a free cell's |phi| never grows. Inlined into sweepRows (the vectorized
+// clone) with the reduction, so the row's changes never leave registers.
 CORRODE_INLINE float jacobiRow(const float* __restrict c, int64_t sy, int64_t sz,
                                       const float* __restrict fixed, float h, float w,
                                       float monotone, int lanes, float* __restrict out) {
