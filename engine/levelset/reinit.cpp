@@ -535,12 +535,10 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                     sweepRows(src, sy, sz, rows, s.liveRows[size_t(slot)], s.ifaceRows[size_t(slot)],
                               s.fixed.data() + slot * kBrickCells, dim.x, dim.y, dim.z, h, w,
                               monotone, rowTol, s.out.data() + slot * kBrickCells);
-                const uint64_t live = res.live, commit = res.changed, moved = res.moved;
-                const float slotWorst = res.worst;
-                s.liveRows[size_t(slot)] = live;
-                s.commitRows[size_t(slot)] = commit;
-                s.next[size_t(slot)] = moved;
-                s.slotChange[size_t(slot)] = slotWorst;
+                s.liveRows[size_t(slot)] = res.live;
+                s.commitRows[size_t(slot)] = res.changed;
+                s.next[size_t(slot)] = res.moved;
+                s.slotChange[size_t(slot)] = res.worst;
             }
         });
         ++s.sweeps;
@@ -583,7 +581,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
         // converged values by less than about half that (in the outermost cell layer; a few
         // thousandths of a cell nearer the surface). Fields far from a distance keep moving by
         // more and run to convergence.
-        if (sweep + 1 >= settleSweeps && sweepWorst <= kReinitSettleCells * h) more = false;
+        if (sweep + 1 >= settleSweeps && sweepWorst <= settle) more = false;
         // Does the band spill into a brick not visited yet? Checked on the bricks that changed,
         // across their faces toward unvisited bricks, on the slot's own copy of its values
         // (`out` always equals phi there after the commit): per slot in parallel, a bit per face.
