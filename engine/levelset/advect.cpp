@@ -90,13 +90,11 @@ CORRODE_INLINE float axisGradient2(const float* c, int64_t st, bool removal, flo
 template <bool kWeno>
 CORRODE_INLINE void rowGradient2(const float* __restrict q, int64_t sy, int64_t sz,
                          const float* __restrict f, float invH, float* __restrict g2) {
-    for (int x = 0; x < kB; ++x) {
-        const float* c = q + x;
-        const bool removal = f[x] > 0.0f;
-        g2[x] = axisGradient2<kWeno>(c, 1, removal, invH) +
-                axisGradient2<kWeno>(c, sy, removal, invH) +
-                axisGradient2<kWeno>(c, sz, removal, invH);
-    }
+    // One loop per axis (same sum order as ax + ay + az): each keeps few values live, so the
+    // vectorized loops do not spill.
+    for (int x = 0; x < kB; ++x) g2[x] = axisGradient2<kWeno>(q + x, 1, f[x] > 0.0f, invH);
+    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(q + x, sy, f[x] > 0.0f, invH);
+    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(q + x, sz, f[x] > 0.0f, invH);
 }
 
 // The row kernels (see brick_kernels.h for the two compiled variants).
