@@ -21,18 +21,20 @@ constexpr int64_t kBrickGrain = 2;
 // Fifth-order WENO approximation of a one-sided derivative from five consecutive differences
 // v1..v5 (Jiang-Peng 2000; Osher-Fedkiw 2003 eqs. 3.28-3.35), with the three nonlinear weights
 // w_k = a_k / sum a_k, a_k = c_k / (S_k + eps)^2, c = (0.1, 0.6, 0.3), folded into one division.
-// eps = 1e-6 (Jiang-Peng) in units of the differences, which are slopes of order 1 here.
-CORRODE_INLINE float weno5(float v1, float v2, float v3, float v4, float v5) {
+// The v are differences of phi (metres), h times the slopes that Jiang-Peng's eps = 1e-6 refers
+// to, so the smoothness indicators are scaled by invH2 = 1 / h^2 first: the scheme then does not
+// depend on the unit of length or the voxel size, and q1 q2 q3 stays far from float underflow.
+constexpr float kWenoEps = 1e-6f;
+CORRODE_INLINE float weno5(float v1, float v2, float v3, float v4, float v5, float invH2) {
     const float p1 = v1 * (1.0f / 3.0f) - v2 * (7.0f / 6.0f) + v3 * (11.0f / 6.0f);
     const float p2 = v2 * (-1.0f / 6.0f) + v3 * (5.0f / 6.0f) + v4 * (1.0f / 3.0f);
     const float p3 = v3 * (1.0f / 3.0f) + v4 * (5.0f / 6.0f) - v5 * (1.0f / 6.0f);
     const float a1 = v1 - 2.0f * v2 + v3, b1 = v1 - 4.0f * v2 + 3.0f * v3;
     const float a2 = v2 - 2.0f * v3 + v4, b2 = v2 - v4;
     const float a3 = v3 - 2.0f * v4 + v5, b3 = 3.0f * v3 - 4.0f * v4 + v5;
-    constexpr float kEps = 1e-6f;
-    const float s1 = (13.0f / 12.0f) * a1 * a1 + 0.25f * b1 * b1 + kEps;
-    const float s2 = (13.0f / 12.0f) * a2 * a2 + 0.25f * b2 * b2 + kEps;
-    const float s3 = (13.0f / 12.0f) * a3 * a3 + 0.25f * b3 * b3 + kEps;
+    const float s1 = ((13.0f / 12.0f) * a1 * a1 + 0.25f * b1 * b1) * invH2 + kWenoEps;
+    const float s2 = ((13.0f / 12.0f) * a2 * a2 + 0.25f * b2 * b2) * invH2 + kWenoEps;
+    const float s3 = ((13.0f / 12.0f) * a3 * a3 + 0.25f * b3 * b3) * invH2 + kWenoEps;
     const float q1 = s1 * s1, q2 = s2 * s2, q3 = s3 * s3;
     // a_k proportional to c_k / q_k; multiply through by q1 q2 q3.
     const float w1 = 0.1f * q2 * q3, w2 = 0.6f * q1 * q3, w3 = 0.3f * q1 * q2;
@@ -59,7 +61,6 @@ struct StageArgs {
     const BrickMask* mask = nullptr;
     const int64_t* bricks = nullptr;
     float* phi0 = nullptr;
-    float* accum = nullptr;
     float* out = nullptr;
     uint8_t* changed = nullptr;
     uint64_t* rows = nullptr;  // per slot: bit y + 8 z set for rows holding a band cell
@@ -69,14 +70,15 @@ struct StageArgs {
 
 // Godunov |grad phi|^2 term of one axis (stride st) at cell c.
 template <bool kWeno>
-CORRODE_INLINE float axisGradient2(const float* c, int64_t st, bool removal, float invH) {
+CORRODE_INLINE float axisGradient2(const float* c, int64_t st, bool removal, float invH,
+                                   float invH2) {
     float dm, dp;
     if constexpr (kWeno) {
         const float e0 = c[-2 * st] - c[-3 * st], e1 = c[-st] - c[-2 * st];
         const float e2 = c[0] - c[-st], e3 = c[st] - c[0];
         const float e4 = c[2 * st] - c[st], e5 = c[3 * st] - c[2 * st];
-        dm = weno5(e0, e1, e2, e3, e4) * invH;
-        dp = weno5(e5, e4, e3, e2, e1) * invH;
+        dm = weno5(e0, e1, e2, e3, e4, invH2) * invH;
+        dp = weno5(e5, e4, e3, e2, e1, invH2) * invH;
     } else {
         dm = (c[0] - c[-st]) * invH;
         dp = (c[st] - c[0]) * invH;
@@ -92,9 +94,9 @@ CORRODE_INLINE void rowGradient2(const float* __restrict q, int64_t sy, int64_t 
                          const float* __restrict f, float invH, float* __restrict g2) {
     // One loop per axis (same sum order as ax + ay + az): each keeps few values live, so the
     // vectorized loops do not spill.
-    for (int x = 0; x < kB; ++x) g2[x] = axisGradient2<kWeno>(q + x, 1, f[x] > 0.0f, invH);
-    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(q + x, sy, f[x] > 0.0f, invH);
-    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(q + x, sz, f[x] > 0.0f, invH);
+    for (int x = 0; x < kB; ++x) g2[x] = axisGradient2<kWeno>(q + x, 1, f[x] > 0.0f, invH, invH * invH);
+    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(q + x, sy, f[x] > 0.0f, invH, invH * invH);
+    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(q + x, sz, f[x] > 0.0f, invH, invH * invH);
 }
 
 // The row kernels (see brick_kernels.h for the two compiled variants).
@@ -114,7 +116,6 @@ template <bool kWeno, Stage kStage>
 void stageRows(const StageArgs& a, int64_t slot, const Vec3i& dim,
                const float* src, int64_t sy, int64_t sz) {
     float* __restrict p0 = a.phi0 + slot * kCells;
-    float* __restrict acc = a.accum + slot * kCells;
     float* __restrict out = a.out + slot * kCells;
     const float* __restrict fSlot = a.speed + slot * kCells;
     const float invH = 1.0f / a.h, w = a.w, dt = a.dt;
@@ -131,11 +132,11 @@ void stageRows(const StageArgs& a, int64_t slot, const Vec3i& dim,
             const float* row = src + z * sz + y * sy;
             if constexpr (kFirst) {
                 float inBand = 0.0f;
-                for (int x = 0; x < kB; ++x) {
-                    p0[l0 + x] = row[x];
-                    inBand += std::abs(row[x]) < w ? 1.0f : 0.0f;
-                }
+                for (int x = 0; x < kB; ++x) inBand += std::abs(row[x]) < w ? 1.0f : 0.0f;
                 if (inBand == 0.0f) continue;
+                // Only band rows are read again (by the later stages), so only they are kept:
+                // at 256^3 the slot buffers are far larger than the caches.
+                std::memcpy(p0 + l0, row, sizeof(float) * kB);
                 rows |= uint64_t(1) << r;
             } else {
                 if (!(rows & (uint64_t(1) << r))) continue;
@@ -153,16 +154,15 @@ void stageRows(const StageArgs& a, int64_t slot, const Vec3i& dim,
                 if constexpr (kStage == Stage::Euler) {
                     inc = k;
                 } else if constexpr (kStage == Stage::Rk1) {
-                    // Shu-Osher TVD RK3 written as increments of phi0 (in exact arithmetic
-                    // phi1 = phi0 + k0, phi2 = 3/4 phi0 + 1/4 (phi1 + k1),
-                    // phi3 = 1/3 phi0 + 2/3 (phi2 + k2)), so that zero speed changes nothing.
-                    acc[l0 + x] = k;
+                    // Shu-Osher TVD RK3, phi1 = phi0 + k0, phi2 = 3/4 phi0 + 1/4 (phi1 + k1),
+                    // phi3 = 1/3 phi0 + 2/3 (phi2 + k2), written as increments of phi0 from the
+                    // stage input (row: phi1, then phi2), so that zero speed changes nothing
+                    // and no sum of increments has to be kept per cell.
                     inc = k;
                 } else if constexpr (kStage == Stage::Rk2) {
-                    inc = 0.25f * (acc[l0 + x] + k);
-                    acc[l0 + x] += k;
+                    inc = 0.25f * ((row[x] - base) + k);
                 } else {
-                    inc = acc[l0 + x] * (1.0f / 6.0f) + k * (2.0f / 3.0f);
+                    inc = (2.0f / 3.0f) * ((row[x] - base) + k);
                 }
                 const float moved = std::min(std::max(base + inc, -w), w);
                 const float o = inc != 0.0f ? moved : base;
@@ -332,7 +332,6 @@ AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSetting
         const size_t slots = s.bricks.size();
         if (s.phi0.size() < slots * kCells) {
             resizeLarge(&s.phi0, slots * kCells);
-            resizeLarge(&s.accum, slots * kCells);
             resizeLarge(&s.out, slots * kCells);
             s.rows.resize(slots);
         }
@@ -363,7 +362,6 @@ AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSetting
         a.mask = &ls->bricks;
         a.bricks = s.bricks.data();
         a.phi0 = s.phi0.data();
-        a.accum = s.accum.data();
         a.out = s.out.data();
         a.changed = s.changed.data();
         a.rows = s.rows.data();

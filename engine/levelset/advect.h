@@ -65,7 +65,6 @@ struct AdvectResult {
 struct AdvectScratch {
     std::vector<int64_t> bricks;  // Active bricks
     std::vector<float> phi0;      // per brick slot, 512 cells: phi at the start of the sub-step
-    std::vector<float> accum;     // per brick slot: sum of Runge-Kutta increments so far
     std::vector<float> out;       // per brick slot: the stage result, copied back after the stage
     std::vector<uint8_t> changed; // per brick slot
     std::vector<uint64_t> rows;   // per brick slot: rows holding band cells

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "levelset/advect.h"
@@ -133,6 +134,150 @@ TEST(Advect, DirtyBricksOnlyWhereTheSurfaceMoves) {
                 for (int i = 0; i < half; ++i)
                     ASSERT_EQ(before.at(i, j, k), ls.phi.at(i, j, k)) << schemeName(s);
     }
+}
+
+// A textbook scalar version of one Weno5Rk3 sub-step (Osher-Fedkiw eqs. 3.28-3.35 with the
+// weights omega_k = alpha_k / sum alpha, alpha_k = c_k / (S_k + eps)^2; Shu-Osher RK3 with each
+// stage clamped to the band; only cells with |phi0| < w move; constant extrapolation past the
+// grid). The engine's kernels reorder the arithmetic; they must agree up to rounding.
+namespace reference {
+
+float weno5(float v1, float v2, float v3, float v4, float v5) {
+    const double p1 = v1 / 3.0 - 7.0 * v2 / 6.0 + 11.0 * v3 / 6.0;
+    const double p2 = -v2 / 6.0 + 5.0 * v3 / 6.0 + v4 / 3.0;
+    const double p3 = v3 / 3.0 + 5.0 * v4 / 6.0 - v5 / 6.0;
+    const double s1 = 13.0 / 12.0 * (v1 - 2.0 * v2 + v3) * (v1 - 2.0 * v2 + v3) +
+                      0.25 * (v1 - 4.0 * v2 + 3.0 * v3) * (v1 - 4.0 * v2 + 3.0 * v3);
+    const double s2 = 13.0 / 12.0 * (v2 - 2.0 * v3 + v4) * (v2 - 2.0 * v3 + v4) +
+                      0.25 * (v2 - v4) * (v2 - v4);
+    const double s3 = 13.0 / 12.0 * (v3 - 2.0 * v4 + v5) * (v3 - 2.0 * v4 + v5) +
+                      0.25 * (3.0 * v3 - 4.0 * v4 + v5) * (3.0 * v3 - 4.0 * v4 + v5);
+    const double eps = 1e-6;
+    const double a1 = 0.1 / ((s1 + eps) * (s1 + eps)), a2 = 0.6 / ((s2 + eps) * (s2 + eps)),
+                 a3 = 0.3 / ((s3 + eps) * (s3 + eps));
+    return float((a1 * p1 + a2 * p2 + a3 * p3) / (a1 + a2 + a3));
+}
+
+// F |grad phi| at (i, j, k) with the Godunov Hamiltonian.
+float rate(const ScalarGrid& phi, const ScalarGrid& F, int i, int j, int k) {
+    const float h = phi.spacing();
+    const float f = F.at(i, j, k);
+    double g2 = 0.0;
+    for (int axis = 0; axis < 3; ++axis) {
+        float v[7];
+        for (int o = -3; o <= 3; ++o) {
+            Vec3i c(i, j, k);
+            c[axis] += o;
+            v[o + 3] = phi.clamped(c.x, c.y, c.z);
+        }
+        float e[6];
+        for (int m = 0; m < 6; ++m) e[m] = (v[m + 1] - v[m]) / h;  // slopes
+        const double dm = weno5(e[0], e[1], e[2], e[3], e[4]);
+        const double dp = weno5(e[5], e[4], e[3], e[2], e[1]);
+        if (f > 0.0f)
+            g2 += std::max(std::pow(std::min(dm, 0.0), 2), std::pow(std::max(dp, 0.0), 2));
+        else
+            g2 += std::max(std::pow(std::max(dm, 0.0), 2), std::pow(std::min(dp, 0.0), 2));
+    }
+    return float(f * std::sqrt(g2));
+}
+
+void substep(const ScalarGrid& F, float dt, float w, ScalarGrid* phi) {
+    const ScalarGrid phi0 = *phi;
+    const Vec3i n = phi->size();
+    ScalarGrid cur = phi0;
+    for (int stage = 0; stage < 3; ++stage) {
+        ScalarGrid next = cur;
+        for (int k = 0; k < n.z; ++k)
+            for (int j = 0; j < n.y; ++j)
+                for (int i = 0; i < n.x; ++i) {
+                    const float base = phi0.at(i, j, k);
+                    if (!(std::abs(base) < w)) continue;
+                    const double kk = double(dt) * rate(cur, F, i, j, k);
+                    const double now = cur.at(i, j, k);
+                    double v;
+                    if (stage == 0) v = base + kk;
+                    else if (stage == 1) v = 0.75 * base + 0.25 * (now + kk);
+                    else v = base / 3.0 + 2.0 / 3.0 * (now + kk);
+                    next.at(i, j, k) = float(std::clamp(v, double(-w), double(w)));
+                }
+        cur = next;
+    }
+    *phi = cur;
+}
+
+}  // namespace reference
+
+// A bumpy sphere (not a distance, with cusps where the bumps meet the clamp) cut by a plane, on
+// a grid that is not a whole number of bricks, reaching the grid border, and a speed that
+// removes material on one side and deposits it on the other. Lengths scale with h (cells).
+struct BumpyCase {
+    LevelSet ls;
+    ScalarGrid F;
+    float dt = 0;  // one sub-step at the default CFL number 0.5
+};
+BumpyCase makeBumpyCase(float h) {
+    constexpr int kNx = 29, kNy = 22, kNz = 25;
+    BumpyCase c;
+    c.ls.reset(GridShape{Vec3i(kNx, kNy, kNz), Vec3(0.0f), h}, 3.0f);
+    const float w = c.ls.bandWidth();
+    c.F.reset(c.ls.shape(), 0.0f);
+    float maxF = 0.0f;
+    for (int k = 0; k < kNz; ++k)
+        for (int j = 0; j < kNy; ++j)
+            for (int i = 0; i < kNx; ++i) {
+                const Vec3 p = c.ls.shape().cellCenter(i, j, k) / h;  // in cells
+                const float ball = glm::length(p - Vec3(13.7f, 10.5f, 12.5f)) - 8.2f +
+                                   0.5f * std::sin(0.9f * p.x) * std::sin(0.7f * p.y + 0.1f * p.z);
+                const float d = std::max(ball, 5.0f - p.z) * h;  // cut by the plane z = 5 cells
+                c.ls.phi.at(i, j, k) = std::clamp(d, -w, w);
+                // Speed in cells per second times h: the same motion in cells at every scale.
+                const float f = 0.1f * (0.3f + std::sin(0.36f * p.x - 0.16f * p.y)) * h;
+                c.F.at(i, j, k) = f;
+                if (std::abs(d) < w) maxF = std::max(maxF, std::abs(f));
+            }
+    c.ls.updateActiveBricks();
+    c.dt = 0.45f * h / maxF;
+    return c;
+}
+
+TEST(Advect, Weno5Rk3MatchesATextbookScalarStep) {
+    constexpr float h = 0.04f;
+    BumpyCase c = makeBumpyCase(h);
+    ScalarGrid expected = c.ls.phi;
+    reference::substep(c.F, c.dt, c.ls.bandWidth(), &expected);
+    AdvectSettings settings;
+    settings.scheme = AdvectScheme::Weno5Rk3;
+    const AdvectResult res = advectNormal(c.F, c.dt, settings, &c.ls);
+    ASSERT_EQ(res.substeps, 1);
+    double worst = 0.0, moved = 0.0;
+    const std::vector<float>& got = c.ls.phi.data();
+    const std::vector<float>& want = expected.data();
+    const ScalarGrid start = makeBumpyCase(h).ls.phi;
+    for (size_t i = 0; i < got.size(); ++i) {
+        worst = std::max(worst, double(std::abs(got[i] - want[i])));
+        moved = std::max(moved, double(std::abs(want[i] - start.data()[i])));
+    }
+    std::printf("Weno5Rk3 against the scalar reference: max difference %.3g cells (largest move %.3f cells)\n",
+                worst / h, moved / h);
+    EXPECT_GT(moved, 0.3 * h);  // the step does move the surface
+    EXPECT_LT(worst, 1e-5 * h);
+}
+
+TEST(Advect, Weno5Rk3DoesNotDependOnTheUnitOfLength) {
+    // The same shape and motion in cells, with voxels of 4 cm and of 0.1 mm: the results in cells
+    // agree up to rounding (WENO's epsilon scales with the voxel).
+    AdvectSettings settings;
+    settings.scheme = AdvectScheme::Weno5Rk3;
+    BumpyCase big = makeBumpyCase(0.04f), small = makeBumpyCase(1e-4f);
+    advectNormal(big.F, big.dt, settings, &big.ls);
+    advectNormal(small.F, small.dt, settings, &small.ls);
+    double worst = 0.0;
+    for (size_t i = 0; i < big.ls.phi.data().size(); ++i)
+        worst = std::max(worst, std::abs(double(big.ls.phi.data()[i]) / 0.04 -
+                                         double(small.ls.phi.data()[i]) / 1e-4));
+    std::printf("Weno5Rk3 at 4 cm and 0.1 mm voxels: max difference %.3g cells\n", worst);
+    EXPECT_LT(worst, 1e-4);
 }
 
 TEST(Advect, IdenticalForOneAndTwoThreads) {
