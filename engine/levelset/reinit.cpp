@@ -289,6 +289,34 @@ inline uint64_t readersOf(uint64_t own, const uint64_t nbMask[6]) {
     return m;
 }
 
+// Whether a cell of brick face f (-x, +x, -y, +y, -z, +z) of a slot's values lies within
+// `near` of the surface; dim: the brick's cells inside the grid. Whole bricks count over the 64
+// face cells without a branch (vectorized).
+bool faceNear(const float* out, int f, const Vec3i& dim, float near) {
+    if (dim == Vec3i(kB)) {
+        int count = 0;
+        const int axis = f / 2, layer = (f & 1) ? kB - 1 : 0;
+        if (axis == 0) {
+            for (int r = 0; r < kB * kB; ++r) count += std::abs(out[layer + kB * r]) < near;
+        } else if (axis == 1) {
+            for (int z = 0; z < kB; ++z)
+                for (int x = 0; x < kB; ++x) count += std::abs(out[x + kB * (layer + kB * z)]) < near;
+        } else {
+            for (int c = 0; c < kB * kB; ++c) count += std::abs(out[c + kB * kB * layer]) < near;
+        }
+        return count != 0;
+    }
+    const int axis = f / 2;
+    Vec3i flo(0), fhi = dim;  // the face layer of this brick toward the face
+    if (f & 1) flo[axis] = dim[axis] - 1;
+    else fhi[axis] = 1;
+    for (int z = flo.z; z < fhi.z; ++z)
+        for (int y = flo.y; y < fhi.y; ++y)
+            for (int x = flo.x; x < fhi.x; ++x)
+                if (std::abs(out[x + kB * (y + kB * z)]) < near) return true;
+    return false;
+}
+
 }  // namespace
 
 void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
@@ -542,10 +570,14 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             }
         });
         ++s.sweeps;
+        // The changed rows go back to phi. While a changed slot's values are at hand: does the
+        // band spill across a face into a brick not visited yet (a bit per face)? Checked on
+        // the slot's own copy of its values (`out` equals phi there after the commit).
         parallelFor(0, slots, 4 * kBrickGrain, [&](int64_t b0, int64_t b1) {
             const int64_t gy = n.x, gz = int64_t(n.x) * n.y;
             for (int64_t slot = b0; slot < b1; ++slot) {
                 uint64_t rows = s.commitRows[size_t(slot)];
+                s.spillFaces[size_t(slot)] = 0;
                 if (rows == 0) continue;
                 Vec3i lo, hi;
                 mask.cellRange(s.bricks[size_t(slot)], &lo, &hi);
@@ -556,6 +588,16 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                     rows &= rows - 1;
                     copyRow(phi + (lo.x + gy * (lo.y + r % kB) + gz * (lo.z + r / kB)), out + kB * r, bytes);
                 }
+                const int32_t* fs = s.faceSlot.data() + slot * 6;
+                const Vec3i c = mask.brickCoord(s.bricks[size_t(slot)]);
+                uint8_t faces = 0;
+                for (int f = 0; f < 6; ++f) {
+                    if (fs[f] != -1) continue;
+                    const int q = c[f / 2] + ((f & 1) ? 1 : -1);
+                    if (q < 0 || q >= nb[f / 2]) continue;
+                    if (faceNear(out, f, hi - lo, nearFace)) faces |= uint8_t(1u << f);
+                }
+                s.spillFaces[size_t(slot)] = faces;
             }
         });
         // Next sweep's rows: those reading a row that moved by more than the tolerance, in this
@@ -582,41 +624,6 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
         // thousandths of a cell nearer the surface). Fields far from a distance keep moving by
         // more and run to convergence.
         if (sweep + 1 >= settleSweeps && sweepWorst <= settle) more = false;
-        // Does the band spill into a brick not visited yet? Checked on the bricks that changed,
-        // across their faces toward unvisited bricks, on the slot's own copy of its values
-        // (`out` always equals phi there after the commit): per slot in parallel, a bit per face.
-        parallelFor(0, slots, 4 * kBrickGrain, [&](int64_t b0, int64_t b1) {
-            for (int64_t slot = b0; slot < b1; ++slot) {
-                uint8_t faces = 0;
-                if (s.commitRows[size_t(slot)] != 0) {
-                    const int32_t* fs = s.faceSlot.data() + slot * 6;
-                    const Vec3i c = mask.brickCoord(s.bricks[size_t(slot)]);
-                    Vec3i lo, hi;
-                    mask.cellRange(s.bricks[size_t(slot)], &lo, &hi);
-                    const Vec3i dim = hi - lo;
-                    const float* out = s.out.data() + slot * kBrickCells;
-                    for (int f = 0; f < 6; ++f) {
-                        if (fs[f] != -1) continue;
-                        const int axis = f / 2;
-                        if (c[axis] + ((f & 1) ? 1 : -1) < 0 || c[axis] + ((f & 1) ? 1 : -1) >= nb[axis])
-                            continue;
-                        Vec3i flo(0), fhi = dim;  // the face layer of this brick toward the face
-                        if (f & 1) flo[axis] = dim[axis] - 1;
-                        else fhi[axis] = 1;
-                        bool near = false;
-                        for (int z = flo.z; z < fhi.z && !near; ++z)
-                            for (int y = flo.y; y < fhi.y && !near; ++y)
-                                for (int x = flo.x; x < fhi.x; ++x)
-                                    if (std::abs(out[x + kB * (y + kB * z)]) < nearFace) {
-                                        near = true;
-                                        break;
-                                    }
-                        if (near) faces |= uint8_t(1u << f);
-                    }
-                }
-                s.spillFaces[size_t(slot)] = faces;
-            }
-        });
         for (int64_t slot = 0; slot < slots; ++slot) {
             const uint8_t faces = s.spillFaces[size_t(slot)];
             if (faces == 0) continue;
