@@ -99,20 +99,59 @@ CORRODE_INLINE void rowGradient2(const float* __restrict q, int64_t sy, int64_t 
     for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(q + x, sz, f[x] > 0.0f, invH, invH * invH);
 }
 
-// The row kernels (see brick_kernels.h for the two compiled variants).
-CORRODE_KERNEL_CLONES void rowGradient2Weno(const float* q, int64_t sy, int64_t sz,
-                                            const float* f, float invH, float* g2) {
-    rowGradient2<true>(q, sy, sz, f, invH, g2);
+// One stage for the 8 cells of a row: Godunov |grad phi|^2 from the stage input q (the row's
+// first cell, valid kPad cells past every face, strides 1, sy, sz), then the increment of
+// equation (1) from the row's phi at the sub-step start p0 and its speed f, into out. Returns
+// the number of cells whose value differs from p0. Everything stays in registers from the
+// gradient to the store (the kernels below are its compiled variants, brick_kernels.h).
+template <bool kWeno, Stage kStage>
+CORRODE_INLINE float rowStage(const float* __restrict q, int64_t sy, int64_t sz,
+                              const float* __restrict f, const float* __restrict p0,
+                              float* __restrict out, float invH, float dt, float w) {
+    float g2[kB];
+    rowGradient2<kWeno>(q, sy, sz, f, invH, g2);
+    float diff = 0.0f;
+    for (int x = 0; x < kB; ++x) {
+        const float base = p0[x];
+        // Equation (1): one explicit increment dt * F * |grad phi|, inside the band.
+        const float k = std::abs(base) < w ? dt * f[x] * std::sqrt(g2[x]) : 0.0f;
+        float inc;
+        if constexpr (kStage == Stage::Euler || kStage == Stage::Rk1) {
+            inc = k;
+        } else if constexpr (kStage == Stage::Rk2) {
+            // Shu-Osher TVD RK3, phi1 = phi0 + k0, phi2 = 3/4 phi0 + 1/4 (phi1 + k1),
+            // phi3 = 1/3 phi0 + 2/3 (phi2 + k2), written as increments of phi0 from the stage
+            // input (q: phi1, then phi2), so that zero speed changes nothing and no sum of
+            // increments has to be kept per cell.
+            inc = 0.25f * ((q[x] - base) + k);
+        } else {
+            inc = (2.0f / 3.0f) * ((q[x] - base) + k);
+        }
+        const float moved = std::min(std::max(base + inc, -w), w);
+        const float o = inc != 0.0f ? moved : base;
+        out[x] = o;
+        diff += o != base ? 1.0f : 0.0f;
+    }
+    return diff;
 }
-CORRODE_KERNEL_CLONES void rowGradient2Upwind(const float* q, int64_t sy, int64_t sz,
-                                              const float* f, float invH, float* g2) {
-    rowGradient2<false>(q, sy, sz, f, invH, g2);
-}
+
+#define CORRODE_ROW_STAGE(name, weno, stage)                                                  \
+    CORRODE_KERNEL_CLONES float name(const float* q, int64_t sy, int64_t sz, const float* f,  \
+                                     const float* p0, float* out, float invH, float dt,       \
+                                     float w) {                                               \
+        return rowStage<weno, stage>(q, sy, sz, f, p0, out, invH, dt, w);                     \
+    }
+CORRODE_ROW_STAGE(rowStageWenoRk1, true, Stage::Rk1)
+CORRODE_ROW_STAGE(rowStageWenoRk2, true, Stage::Rk2)
+CORRODE_ROW_STAGE(rowStageWenoRk3, true, Stage::Rk3)
+CORRODE_ROW_STAGE(rowStageUpwindEuler, false, Stage::Euler)
+#undef CORRODE_ROW_STAGE
 
 // One stage on one brick: reads the stage input around the brick through `src` (a pointer to the
 // brick's first cell with strides 1, sy, sz, valid kPad cells past every face and 8 cells along
-// every row) and writes the brick's slot buffers.
-template <bool kWeno, Stage kStage>
+// every row) and writes the brick's slot buffers. The schemes run Euler (Upwind1) or
+// Rk1-Rk3 (Weno5Rk3).
+template <Stage kStage>
 void stageRows(const StageArgs& a, int64_t slot, const Vec3i& dim,
                const float* src, int64_t sy, int64_t sz) {
     float* __restrict p0 = a.phi0 + slot * kCells;
@@ -141,34 +180,12 @@ void stageRows(const StageArgs& a, int64_t slot, const Vec3i& dim,
             } else {
                 if (!(rows & (uint64_t(1) << r))) continue;
             }
-            float f[kB], g2[kB];
-            std::memcpy(f, fSlot + l0, sizeof(f));
-            if constexpr (kWeno) rowGradient2Weno(row, sy, sz, f, invH, g2);
-            else rowGradient2Upwind(row, sy, sz, f, invH, g2);
-            float diff = 0.0f;
-            for (int x = 0; x < kB; ++x) {
-                const float base = p0[l0 + x];
-                // Equation (1): one explicit increment dt * F * |grad phi|, inside the band.
-                const float k = std::abs(base) < w ? dt * f[x] * std::sqrt(g2[x]) : 0.0f;
-                float inc;
-                if constexpr (kStage == Stage::Euler) {
-                    inc = k;
-                } else if constexpr (kStage == Stage::Rk1) {
-                    // Shu-Osher TVD RK3, phi1 = phi0 + k0, phi2 = 3/4 phi0 + 1/4 (phi1 + k1),
-                    // phi3 = 1/3 phi0 + 2/3 (phi2 + k2), written as increments of phi0 from the
-                    // stage input (row: phi1, then phi2), so that zero speed changes nothing
-                    // and no sum of increments has to be kept per cell.
-                    inc = k;
-                } else if constexpr (kStage == Stage::Rk2) {
-                    inc = 0.25f * ((row[x] - base) + k);
-                } else {
-                    inc = (2.0f / 3.0f) * ((row[x] - base) + k);
-                }
-                const float moved = std::min(std::max(base + inc, -w), w);
-                const float o = inc != 0.0f ? moved : base;
-                out[l0 + x] = o;
-                diff += o != base ? 1.0f : 0.0f;
-            }
+            const float* f = fSlot + l0;
+            float diff;
+            if constexpr (kStage == Stage::Euler) diff = rowStageUpwindEuler(row, sy, sz, f, p0 + l0, out + l0, invH, dt, w);
+            else if constexpr (kStage == Stage::Rk1) diff = rowStageWenoRk1(row, sy, sz, f, p0 + l0, out + l0, invH, dt, w);
+            else if constexpr (kStage == Stage::Rk2) diff = rowStageWenoRk2(row, sy, sz, f, p0 + l0, out + l0, invH, dt, w);
+            else diff = rowStageWenoRk3(row, sy, sz, f, p0 + l0, out + l0, invH, dt, w);
             // Lanes past a partial row copy real cells (clamped tile), so they never differ.
             if constexpr (kLast) changed |= diff != 0.0f;
         }
@@ -176,42 +193,29 @@ void stageRows(const StageArgs& a, int64_t slot, const Vec3i& dim,
     if (kLast && changed) a.changed[slot] = 1;
 }
 
-template <bool kWeno, Stage kStage>
+template <Stage kStage>
 void stageBrick(const StageArgs& a, int64_t slot) {
     Vec3i lo, hi;
     a.mask->cellRange(a.bricks[slot], &lo, &hi);
     float tile[kTile * kTile * kTile];
     int64_t sy, sz;
     const float* src = brickSource<kPad>(a.phi, a.n, lo, TileBorder::Clamp, 0.0f, tile, &sy, &sz);
-    stageRows<kWeno, kStage>(a, slot, hi - lo, src, sy, sz);
+    stageRows<kStage>(a, slot, hi - lo, src, sy, sz);
 }
 
-void stageBricks(const StageArgs& a, bool weno, int64_t b, int64_t e) {
+void stageBricks(const StageArgs& a, int64_t b, int64_t e) {
     for (int64_t slot = b; slot < e; ++slot) {
         switch (a.stage) {
-            case Stage::Euler:
-                if (weno) stageBrick<true, Stage::Euler>(a, slot);
-                else stageBrick<false, Stage::Euler>(a, slot);
-                break;
-            case Stage::Rk1:
-                if (weno) stageBrick<true, Stage::Rk1>(a, slot);
-                else stageBrick<false, Stage::Rk1>(a, slot);
-                break;
-            case Stage::Rk2:
-                if (weno) stageBrick<true, Stage::Rk2>(a, slot);
-                else stageBrick<false, Stage::Rk2>(a, slot);
-                break;
-            case Stage::Rk3:
-                if (weno) stageBrick<true, Stage::Rk3>(a, slot);
-                else stageBrick<false, Stage::Rk3>(a, slot);
-                break;
+            case Stage::Euler: stageBrick<Stage::Euler>(a, slot); break;
+            case Stage::Rk1: stageBrick<Stage::Rk1>(a, slot); break;
+            case Stage::Rk2: stageBrick<Stage::Rk2>(a, slot); break;
+            case Stage::Rk3: stageBrick<Stage::Rk3>(a, slot); break;
         }
     }
 }
 
-void runStage(const StageArgs& a, int64_t slots, bool weno) {
-    parallelFor(0, slots, kBrickGrain,
-                [&a, weno](int64_t b, int64_t e) { stageBricks(a, weno, b, e); });
+void runStage(const StageArgs& a, int64_t slots) {
+    parallelFor(0, slots, kBrickGrain, [&a](int64_t b, int64_t e) { stageBricks(a, b, e); });
 }
 
 // Copies the stage results of the rows holding band cells back into the dense grid.
@@ -371,12 +375,12 @@ AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSetting
         const int64_t slots = int64_t(s.bricks.size());
         if (!weno) {
             a.stage = Stage::Euler;
-            runStage(a, slots, false);
+            runStage(a, slots);
             commitStage(a, slots, phi);
         } else {
             for (Stage st : {Stage::Rk1, Stage::Rk2, Stage::Rk3}) {
                 a.stage = st;
-                runStage(a, slots, true);
+                runStage(a, slots);
                 commitStage(a, slots, phi);
             }
         }
