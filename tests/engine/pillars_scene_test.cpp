@@ -29,7 +29,11 @@ TEST(PillarsScene, BarSplitsInTwoHalvesThatFallTurnAndComeToRest) {
     const int steps = stepsPerFrame(frameDt, def.timeStep);
     const float dt = float(frameDt / steps);
     int splitFrame = -1, restFrame = -1;
-    float minY[2] = {1e9f, 1e9f}, maxTurn[2] = {0.0f, 0.0f}, spin[2] = {0.0f, 0.0f};
+    // spin: the first angular velocity about z past 0.5 rad/s after the split (which way the half
+    // tips off its pillar; the bounces on the ground that follow are chaotic, and their spin
+    // can be larger either way); maxSpin: the largest, for the record.
+    float minY[2] = {1e9f, 1e9f}, maxTurn[2] = {0.0f, 0.0f}, spin[2] = {0.0f, 0.0f},
+          maxSpin[2] = {0.0f, 0.0f};
     for (int frame = 1; frame <= def.frames && restFrame < 0; ++frame) {
         for (int s = 0; s < steps; ++s) {
             world.step(dt);
@@ -51,12 +55,16 @@ TEST(PillarsScene, BarSplitsInTwoHalvesThatFallTurnAndComeToRest) {
             const Body& b = *dyn[size_t(p) ^ size_t(dyn[0]->rigid.worldCom().x > dyn[1]->rigid.worldCom().x)];
             minY[p] = std::min(minY[p], b.rigid.worldCom().y);
             maxTurn[p] = std::max(maxTurn[p], turnAngle(b.rigid.pose.rotation));
-            if (std::abs(b.rigid.angularVelocity.z) > std::abs(spin[p])) spin[p] = b.rigid.angularVelocity.z;
+            const float wz = b.rigid.angularVelocity.z;
+            if (spin[p] == 0.0f && std::abs(wz) > 0.5f) spin[p] = wz;
+            if (std::abs(wz) > std::abs(maxSpin[p])) maxSpin[p] = wz;
         }
         if (dyn[0]->rigid.sleeping && dyn[1]->rigid.sleeping) restFrame = frame;
     }
     ASSERT_GT(splitFrame, 0) << "the bar did not split in " << def.frames << " frames";
-    std::printf("[ pillars ] split at frame %d, both halves asleep at frame %d\n", splitFrame, restFrame);
+    std::printf("[ pillars ] split at frame %d, both halves asleep at frame %d; first spin %.2f, %.2f "
+                "rad/s, largest %.2f, %.2f; largest turn %.2f, %.2f rad\n",
+                splitFrame, restFrame, spin[0], spin[1], maxSpin[0], maxSpin[1], maxTurn[0], maxTurn[1]);
     ASSERT_GT(restFrame, splitFrame) << "the halves did not come to rest in " << def.frames << " frames";
 
     std::vector<const Body*> halves;
@@ -70,7 +78,7 @@ TEST(PillarsScene, BarSplitsInTwoHalvesThatFallTurnAndComeToRest) {
         EXPECT_GT(maxTurn[p], 0.35f) << "half " << p;
     }
     // Independently: the left half tips clockwise seen from +z (towards the middle), the right
-    // one anticlockwise.
+    // one anticlockwise, as they leave the pillars.
     EXPECT_LT(spin[0], -0.5f);
     EXPECT_GT(spin[1], 0.5f);
     // At rest on the ground or on a pillar, not sunk: every contact point is above the ground less
