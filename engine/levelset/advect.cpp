@@ -94,9 +94,10 @@ CORRODE_INLINE void rowGradient2(const float* __restrict q, int64_t sy, int64_t 
                          const float* __restrict f, float invH, float* __restrict g2) {
     // One loop per axis (same sum order as ax + ay + az): each keeps few values live, so the
     // vectorized loops do not spill.
-    for (int x = 0; x < kB; ++x) g2[x] = axisGradient2<kWeno>(q + x, 1, f[x] > 0.0f, invH, invH * invH);
-    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(q + x, sy, f[x] > 0.0f, invH, invH * invH);
-    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(q + x, sz, f[x] > 0.0f, invH, invH * invH);
+    const float invH2 = invH * invH;
+    for (int x = 0; x < kB; ++x) g2[x] = axisGradient2<kWeno>(q + x, 1, f[x] > 0.0f, invH, invH2);
+    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(q + x, sy, f[x] > 0.0f, invH, invH2);
+    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(q + x, sz, f[x] > 0.0f, invH, invH2);
 }
 
 // One stage for the 8 cells of a row: Godunov |grad phi|^2 from the stage input q (the row's
@@ -181,11 +182,11 @@ void stageRows(const StageArgs& a, int64_t slot, const Vec3i& dim,
                 if (!(rows & (uint64_t(1) << r))) continue;
             }
             const float* f = fSlot + l0;
-            float diff;
-            if constexpr (kStage == Stage::Euler) diff = rowStageUpwindEuler(row, sy, sz, f, p0 + l0, out + l0, invH, dt, w);
-            else if constexpr (kStage == Stage::Rk1) diff = rowStageWenoRk1(row, sy, sz, f, p0 + l0, out + l0, invH, dt, w);
-            else if constexpr (kStage == Stage::Rk2) diff = rowStageWenoRk2(row, sy, sz, f, p0 + l0, out + l0, invH, dt, w);
-            else diff = rowStageWenoRk3(row, sy, sz, f, p0 + l0, out + l0, invH, dt, w);
+            auto kernel = kStage == Stage::Euler ? rowStageUpwindEuler
+                          : kStage == Stage::Rk1 ? rowStageWenoRk1
+                          : kStage == Stage::Rk2 ? rowStageWenoRk2
+                                                 : rowStageWenoRk3;
+            const float diff = kernel(row, sy, sz, f, p0 + l0, out + l0, invH, dt, w);
             // Lanes past a partial row copy real cells (clamped tile), so they never differ.
             if constexpr (kLast) changed |= diff != 0.0f;
         }
