@@ -11,3 +11,8 @@ add_executable(corrode_bench
   openvdb_bench.cpp)
 target_compile_options(corrode_bench PRIVATE ${CORRODE_WARNINGS})
 target_link_libraries(corrode_bench PRIVATE corrode_engine benchmark::benchmark OpenVDB::openvdb)
+
+# The Step benchmark's work as a plain program: stage medians and a result hash for bitwise checks.
+add_executable(corrode_step_probe step_probe.cpp bench_shapes.h bench_shapes.cpp)
+target_compile_options(corrode_step_probe PRIVATE ${CORRODE_WARNINGS})
+target_link_libraries(corrode_step_probe PRIVATE corrode_engine)

@@ -1,0 +1,117 @@
+// corrode_step_probe: the benchmarks' whole-surface corrosion step (levelset_bench.cpp's Step),
+// run N times on a fresh copy of the start field, printing the median time of each stage and a
+// hash of the result (phi bit patterns and brick flags, FNV-1a), so that a refactor that must not
+// change results can be checked bitwise, and two builds timed in turn.
+//   corrode_step_probe [RESOLUTION=128] [THREADS=2] [sphere|blobs] [N=20]
+#include <algorithm>
+#include <chrono>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "bench_shapes.h"
+#include "core/parallel.h"
+#include "levelset/advect.h"
+#include "levelset/reinit.h"
+#include "mesh/marching_cubes.h"
+
+namespace {
+
+using namespace corrode;
+using namespace corrode::bench;
+
+double nowMs() {
+    return std::chrono::duration<double, std::milli>(
+               std::chrono::steady_clock::now().time_since_epoch())
+        .count();
+}
+
+double median(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+}
+
+uint64_t resultHash(const LevelSet& ls) {
+    uint64_t h = 1469598103934665603ull;
+    auto mix = [&h](uint32_t x) { h = (h ^ x) * 1099511628211ull; };
+    for (float v : ls.phi.data()) {
+        uint32_t bits;
+        std::memcpy(&bits, &v, sizeof(bits));
+        mix(bits);
+    }
+    for (int64_t b = 0; b < ls.bricks.brickCount(); ++b) mix(ls.bricks.flags(b));
+    return h;
+}
+
+int usage(const char* why) {
+    std::fprintf(stderr,
+                 "corrode_step_probe: %s\nusage: corrode_step_probe [RESOLUTION=128] [THREADS=2] "
+                 "[sphere|blobs] [N=20]\n",
+                 why);
+    return 2;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    const int res = argc > 1 ? std::atoi(argv[1]) : 128;
+    const int threads = argc > 2 ? std::atoi(argv[2]) : 2;
+    const std::string shapeArg = argc > 3 ? argv[3] : "sphere";
+    const int n = argc > 4 ? std::atoi(argv[4]) : 20;
+    if (res < 16 || res > 1024) return usage("RESOLUTION must be in [16, 1024]");
+    if (threads < 1 || threads > 64) return usage("THREADS must be in [1, 64]");
+    if (shapeArg != "sphere" && shapeArg != "blobs") return usage("the shape is sphere or blobs");
+    if (n < 1) return usage("N must be at least 1");
+    const Shape shape = shapeArg == "blobs" ? Shape::Blobs : Shape::Sphere;
+    setThreadCount(threads);
+
+    const LevelSet& proto = startField(shape, res);
+    const GridShape& g = proto.shape();
+    ScalarGrid speed(g, 0.0f);
+    for (int k = 0; k < res; ++k)
+        for (int j = 0; j < res; ++j)
+            for (int i = 0; i < res; ++i) speed.at(i, j, k) = corrosionSpeed(g.cellCenter(i, j, k));
+    LevelSet start = proto;
+    BrickMesher startMesher;
+    startMesher.update(&start);  // in sync with the start field, as in the benchmark
+
+    AdvectSettings settings;
+    settings.scheme = AdvectScheme::Weno5Rk3;
+    AdvectScratch advectScratch;
+    ReinitScratch reinitScratch;
+    std::vector<double> step, advect, reinit, mesh;
+    uint64_t hash = 0;
+    int sweeps = 0;
+    int64_t triangles = 0;
+    LevelSet ls = start;
+    BrickMesher mesher = startMesher;
+    for (int it = 0; it < n; ++it) {
+        ls = start;
+        mesher = startMesher;
+        const double t0 = nowMs();
+        advectNormal(speed, stepDt(res), settings, &ls, &advectScratch);
+        const double t1 = nowMs();
+        reinitialize(&ls, &reinitScratch);
+        const double t2 = nowMs();
+        mesher.update(&ls);
+        const double t3 = nowMs();
+        step.push_back(t3 - t0);
+        advect.push_back(t1 - t0);
+        reinit.push_back(t2 - t1);
+        mesh.push_back(t3 - t2);
+        if (it == 0) {
+            hash = resultHash(ls);
+            sweeps = reinitScratch.sweeps;
+            triangles = int64_t(mesher.mesh().triangleCount());
+        }
+    }
+    std::printf("%s %d^3, %d threads, %d runs: step %.2f ms (advect %.2f, reinit %.2f, mesh %.2f; "
+                "medians) | sweeps %d, triangles %lld, result hash %016llx\n",
+                shapeName(shape), res, threads, n, median(step), median(advect), median(reinit),
+                median(mesh), sweeps, static_cast<long long>(triangles),
+                static_cast<unsigned long long>(hash));
+    return 0;
+}
