@@ -8,6 +8,15 @@
 
 namespace corrode::bench {
 
+ScalarGrid corrosionSpeedGrid(const GridShape& shape) {
+    ScalarGrid speed(shape, 0.0f);
+    const Vec3i n = shape.size;
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i) speed.at(i, j, k) = corrosionSpeed(shape.cellCenter(i, j, k));
+    return speed;
+}
+
 const LevelSet& startField(Shape s, int resolution) {
     static std::map<std::pair<int, int>, LevelSet> cache;
     const auto key = std::make_pair(int(s), resolution);

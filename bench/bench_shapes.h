@@ -47,6 +47,8 @@ constexpr float kSpeedF0 = 0.05f;
 inline float corrosionSpeed(const Vec3& p) {
     return kSpeedF0 * (1.0f + 0.5f * std::sin(7.0f * p.x) * std::sin(5.0f * p.y) * std::sin(3.0f * p.z));
 }
+// corrosionSpeed at every cell centre of a grid of that shape (Corrode's speed field).
+ScalarGrid corrosionSpeedGrid(const GridShape& shape);
 // One step moves the surface about half a voxel at the fastest point, so every scheme needs
 // one CFL sub-step of its own: dt = 0.5 h / (1.5 F0).
 inline float stepDt(int resolution) { return 0.5f * voxelSize(resolution) / (1.5f * kSpeedF0); }

@@ -26,11 +26,7 @@ struct CorrodeCase {
 CorrodeCase makeCase(Shape s, int resolution) {
     CorrodeCase c;
     c.levelSet = startField(s, resolution);  // band half-width 3, as OpenVDB's default
-    const GridShape& g = c.levelSet.shape();
-    c.speed.reset(g, 0.0f);
-    for (int k = 0; k < resolution; ++k)
-        for (int j = 0; j < resolution; ++j)
-            for (int i = 0; i < resolution; ++i) c.speed.at(i, j, k) = corrosionSpeed(g.cellCenter(i, j, k));
+    c.speed = corrosionSpeedGrid(c.levelSet.shape());
     c.mesher.update(&c.levelSet);  // the mesher starts in sync with the surface
     return c;
 }

@@ -69,11 +69,7 @@ int main(int argc, char** argv) {
     setThreadCount(threads);
 
     const LevelSet& proto = startField(shape, res);
-    const GridShape& g = proto.shape();
-    ScalarGrid speed(g, 0.0f);
-    for (int k = 0; k < res; ++k)
-        for (int j = 0; j < res; ++j)
-            for (int i = 0; i < res; ++i) speed.at(i, j, k) = corrosionSpeed(g.cellCenter(i, j, k));
+    const ScalarGrid speed = corrosionSpeedGrid(proto.shape());
     LevelSet start = proto;
     BrickMesher startMesher;
     startMesher.update(&start);  // in sync with the start field, as in the benchmark

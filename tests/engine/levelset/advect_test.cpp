@@ -244,7 +244,8 @@ BumpyCase makeBumpyCase(float h) {
 TEST(Advect, Weno5Rk3MatchesATextbookScalarStep) {
     constexpr float h = 0.04f;
     BumpyCase c = makeBumpyCase(h);
-    ScalarGrid expected = c.ls.phi;
+    const ScalarGrid start = c.ls.phi;
+    ScalarGrid expected = start;
     reference::substep(c.F, c.dt, c.ls.bandWidth(), &expected);
     AdvectSettings settings;
     settings.scheme = AdvectScheme::Weno5Rk3;
@@ -253,7 +254,6 @@ TEST(Advect, Weno5Rk3MatchesATextbookScalarStep) {
     double worst = 0.0, moved = 0.0;
     const std::vector<float>& got = c.ls.phi.data();
     const std::vector<float>& want = expected.data();
-    const ScalarGrid start = makeBumpyCase(h).ls.phi;
     for (size_t i = 0; i < got.size(); ++i) {
         worst = std::max(worst, double(std::abs(got[i] - want[i])));
         moved = std::max(moved, double(std::abs(want[i] - start.data()[i])));
