@@ -572,10 +572,16 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
         ++s.sweeps;
         // The changed rows go back to phi. While a changed slot's values are at hand: does the
         // band spill across a face into a brick not visited yet (a bit per face)? Checked on
-        // the slot's own copy of its values (`out` equals phi there after the commit).
+        // the slot's own copy of its values (`out` equals phi there after the commit). And the
+        // next sweep's rows: those reading a row that moved by more than the tolerance, in this
+        // brick or across a face (s.next holds the moved rows of every slot by now).
         parallelFor(0, slots, 4 * kBrickGrain, [&](int64_t b0, int64_t b1) {
             const int64_t gy = n.x, gz = int64_t(n.x) * n.y;
             for (int64_t slot = b0; slot < b1; ++slot) {
+                const int32_t* fs = s.faceSlot.data() + slot * 6;
+                uint64_t nbMask[6];
+                for (int f = 0; f < 6; ++f) nbMask[f] = fs[f] >= 0 ? s.next[size_t(fs[f])] : 0;
+                s.dirty[size_t(slot)] = readersOf(s.next[size_t(slot)], nbMask);
                 uint64_t rows = s.commitRows[size_t(slot)];
                 s.spillFaces[size_t(slot)] = 0;
                 if (rows == 0) continue;
@@ -588,7 +594,6 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                     rows &= rows - 1;
                     copyRow(phi + (lo.x + gy * (lo.y + r % kB) + gz * (lo.z + r / kB)), out + kB * r, bytes);
                 }
-                const int32_t* fs = s.faceSlot.data() + slot * 6;
                 const Vec3i c = mask.brickCoord(s.bricks[size_t(slot)]);
                 uint8_t faces = 0;
                 for (int f = 0; f < 6; ++f) {
@@ -598,16 +603,6 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                     if (faceNear(out, f, hi - lo, nearFace)) faces |= uint8_t(1u << f);
                 }
                 s.spillFaces[size_t(slot)] = faces;
-            }
-        });
-        // Next sweep's rows: those reading a row that moved by more than the tolerance, in this
-        // brick or across a face (s.next holds the moved rows of each slot).
-        parallelFor(0, slots, 16 * kBrickGrain, [&](int64_t b0, int64_t b1) {
-            for (int64_t slot = b0; slot < b1; ++slot) {
-                const int32_t* fs = s.faceSlot.data() + slot * 6;
-                uint64_t nbMask[6];
-                for (int f = 0; f < 6; ++f) nbMask[f] = fs[f] >= 0 ? s.next[size_t(fs[f])] : 0;
-                s.dirty[size_t(slot)] = readersOf(s.next[size_t(slot)], nbMask);
             }
         });
         bool more = false;
