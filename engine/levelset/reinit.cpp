@@ -584,7 +584,10 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                 s.dirty[size_t(slot)] = readersOf(s.next[size_t(slot)], nbMask);
                 uint64_t rows = s.commitRows[size_t(slot)];
                 s.spillFaces[size_t(slot)] = 0;
-                if (rows == 0) continue;
+                // Every slot's faces are checked after the first sweep (the surface may have
+                // moved toward a brick before this call, leaving nothing to change in the
+                // sweeps), later only those of the slots whose values changed.
+                if (rows == 0 && sweep != 0) continue;
                 Vec3i lo, hi;
                 mask.cellRange(s.bricks[size_t(slot)], &lo, &hi);
                 const float* out = s.out.data() + slot * kBrickCells;
@@ -642,10 +645,11 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             if (!more) break;
             continue;
         }
-        resizeSlots(size_t(after));
-        s.dirty.resize(size_t(after), ~uint64_t(0));
-        s.next.resize(size_t(after), 0);
-        s.commitRows.resize(size_t(after), 0);
+        resizeSlots(size_t(after));  // grows the per-slot masks, with zeros
+        // The new slots are swept in full next, whatever moved around them.
+        std::fill(s.dirty.begin() + before, s.dirty.begin() + after, ~uint64_t(0));
+        std::fill(s.next.begin() + before, s.next.begin() + after, 0);
+        std::fill(s.commitRows.begin() + before, s.commitRows.begin() + after, 0);
         s.ifaceRows.resize(size_t(after), 0);   // no interface cells outside Active bricks
         s.liveRows.resize(size_t(after), 0);
         for (int64_t slot = before; slot < after; ++slot) {

@@ -35,9 +35,10 @@
 //     for bandCells 3 and then a few thousand rows one or two more; a field far from a
 //     distance runs to convergence). Sweeping ends once no cell moves by more than
 //     kReinitSettleCells * h.
-//  3. The bricks visited are the Active bricks plus, once the sweeps settle, any neighbour brick
-//     whose face cells came within w - h / sqrt(3) of the surface (where the band spills over
-//     after the surface moved); sweeping then resumes there. Active flags are rebuilt
+//  3. The bricks visited are the Active bricks plus any neighbour brick whose face cells came
+//     within w - h / sqrt(3) of the surface (where the band spills over after the surface moved;
+//     checked on every brick after the first sweep, then on the bricks that changed); a brick
+//     added is swept in full from the next sweep on. Active flags are rebuilt
 //     exactly as LevelSet::updateActiveBricks() would set them (a brick is Active iff it holds a
 //     cell with |phi| < w), from those bricks only, so the cost follows the band, not the
 //     volume. Bricks with any changed value are marked Dirty.
@@ -58,9 +59,10 @@ constexpr float kReinitTolerance = 1e-4f;
 // After ceil(bandCells) sweeps, a row is swept again only while a value it reads moved by more
 // than half this many cells, and sweeping stops once no cell moved by more than this many cells
 // in the last sweep (a field already near a distance, as after an advection step: the remaining
-// difference to the converged values is below about half this size in the outermost cell layer
-// of the band and a few thousandths of a cell nearer the surface, below the scheme's own O(h)
-// error of a few hundredths of a cell). Fields far from a distance run to convergence.
+// difference to the converged values is below about this size in the outermost cell layer of
+// the band and a few thousandths of a cell nearer the surface, below the scheme's own O(h) error
+// of a few hundredths of a cell; measured on the benchmarks' sphere at 128^3 over 20 steps: 0.048
+// and 0.004 cells). Fields far from a distance run to convergence.
 constexpr float kReinitSettleCells = 0.05f;
 
 // Buffers kept between calls so that reinitialization does not allocate once warm. One scratch

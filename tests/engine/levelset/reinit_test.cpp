@@ -203,6 +203,33 @@ TEST(Reinit, ActiveFlagsMatchUpdateActiveBricksAndDirtyFollowsChanges) {
     EXPECT_EQ(checkLevelSet(ls), "");
 }
 
+// A brick that the band spills into is swept in full from the sweep after it is added, also when
+// nothing else moves (there is then no neighbour's change to pull its rows in). A plane's exact
+// distance, with one brick below the interface wiped to -w and not Active, as a surface that moved
+// toward it would leave it: its top cell layer lies within the band and must come back.
+TEST(Reinit, BrickTheBandSpillsIntoIsSweptInFull) {
+    const int n = 32;
+    const float h = 1.0f / n;
+    const float y0 = 0.5f + 2.3f * h;  // cells j = 15 sit 2.8 cells below the plane
+    LevelSet ls(cubeShape(n, h), 3.0f);
+    fillFromSdf([&](const Vec3& p) { return p.y - y0; }, &ls);
+    const float w = ls.bandWidth();
+    const int64_t brick = ls.bricks.brickIndex(1, 1, 1);  // cells 8..15 on every axis
+    for (int k = 8; k < 16; ++k)
+        for (int j = 8; j < 16; ++j)
+            for (int i = 8; i < 16; ++i) ls.phi.at(i, j, k) = -w;
+    ls.bricks.clear(brick, BrickMask::Active);
+    reinitialize(&ls);
+    EXPECT_TRUE(ls.bricks.active(brick));
+    double worst = 0;
+    for (int k = 8; k < 16; ++k)
+        for (int i = 8; i < 16; ++i)
+            worst = std::max(worst, double(std::abs(ls.phi.at(i, 15, k) - (-2.8f * h))) / h);
+    std::printf("spilled brick: max error of its band cells %.4f cells\n", worst);
+    EXPECT_LT(worst, 0.01);
+    EXPECT_EQ(checkLevelSet(ls), "");
+}
+
 TEST(Reinit, IdenticalForOneAndTwoThreads) {
     ThreadGuard guard;
     const int n = 48;
