@@ -645,11 +645,10 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             if (!more) break;
             continue;
         }
-        resizeSlots(size_t(after));  // grows the per-slot masks, with zeros
-        // The new slots are swept in full next, whatever moved around them.
+        // The new slots are swept in full next, whatever moved around them (each sweep sets every
+        // slot's moved and changed rows itself).
+        resizeSlots(size_t(after));
         std::fill(s.dirty.begin() + before, s.dirty.begin() + after, ~uint64_t(0));
-        std::fill(s.next.begin() + before, s.next.begin() + after, 0);
-        std::fill(s.commitRows.begin() + before, s.commitRows.begin() + after, 0);
         s.ifaceRows.resize(size_t(after), 0);   // no interface cells outside Active bricks
         s.liveRows.resize(size_t(after), 0);
         for (int64_t slot = before; slot < after; ++slot) {
