@@ -9,6 +9,11 @@
 #include "core/parallel.h"
 #include "levelset/brick_kernels.h"
 
+#if defined(__SSE2__) || defined(_M_X64)
+#include <emmintrin.h>
+#define CORRODE_REINIT_SSE2 1
+#endif
+
 namespace corrode {
 namespace {
 
@@ -82,30 +87,77 @@ CORRODE_KERNEL_CLONES void interfaceScaleRow(const float* __restrict c, int64_t 
     }
 }
 
-// Whether a row holds an interface cell: a cell with a 6-neighbour of the other sign (the
-// flag interfaceDistanceRow computes, without the distances).
-CORRODE_INLINE bool rowCrosses(const float* c, int64_t sy, int64_t sz) {
-    int count = 0;
-    for (int x = 0; x < kB; ++x) {
-        const bool in = c[x] < 0.0f;
-        count += ((c[x - 1] < 0.0f) != in) | ((c[x + 1] < 0.0f) != in) |
-                 ((c[x - sy] < 0.0f) != in) | ((c[x + sy] < 0.0f) != in) |
-                 ((c[x - sz] < 0.0f) != in) | ((c[x + sz] < 0.0f) != in);
-    }
-    return count != 0;  // integer sum: vectorizes
+// Bit x set when c[x] < 0, for the 8 cells from c.
+CORRODE_INLINE uint32_t insideBits8(const float* c) {
+#if CORRODE_REINIT_SSE2
+    const __m128 zero = _mm_setzero_ps();
+    return uint32_t(_mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(c), zero))) |
+           (uint32_t(_mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(c + 4), zero))) << 4);
+#else
+    uint32_t bits = 0;
+    for (int x = 0; x < kB; ++x) bits |= uint32_t(c[x] < 0.0f) << x;
+    return bits;
+#endif
 }
 
-// Whether a row holds a cell inside the band (|phi| < w) and one past it (|phi| > w).
-struct RowRange {
-    bool inBand, pastBand;
-};
-CORRODE_INLINE RowRange rowRange(const float* c, float w) {
-    int in = 0, past = 0;
+// Bits x set when |c[x]| < w (in) and when |c[x]| > w (past), for the 8 cells from c.
+CORRODE_INLINE void rangeBits8(const float* c, float w, uint32_t* in, uint32_t* past) {
+#if CORRODE_REINIT_SSE2
+    const __m128 absMask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+    const __m128 wv = _mm_set1_ps(w);
+    const __m128 a0 = _mm_and_ps(_mm_loadu_ps(c), absMask);
+    const __m128 a1 = _mm_and_ps(_mm_loadu_ps(c + 4), absMask);
+    *in = uint32_t(_mm_movemask_ps(_mm_cmplt_ps(a0, wv))) |
+          (uint32_t(_mm_movemask_ps(_mm_cmplt_ps(a1, wv))) << 4);
+    *past = uint32_t(_mm_movemask_ps(_mm_cmpgt_ps(a0, wv))) |
+            (uint32_t(_mm_movemask_ps(_mm_cmpgt_ps(a1, wv))) << 4);
+#else
+    uint32_t i = 0, p = 0;
     for (int x = 0; x < kB; ++x) {
-        in += std::abs(c[x]) < w;
-        past += std::abs(c[x]) > w;
+        i |= uint32_t(std::abs(c[x]) < w) << x;
+        p |= uint32_t(std::abs(c[x]) > w) << x;
     }
-    return {in != 0, past != 0};
+    *in = i;
+    *past = p;
+#endif
+}
+
+// Row masks of a brick (bit y + 8 z), from its source rows (src: the brick's first cell, strides
+// 1, sy, sz, valid at least one cell past every face): `cross`, the rows holding an interface
+// cell (a cell with a 6-neighbour of the other sign); `band`, those holding a cell with
+// |phi| < w; `past`, those holding one with |phi| > w. Works on sign bits: each row and each
+// row next to the brick is read once.
+struct BrickRows {
+    uint64_t cross = 0, band = 0, past = 0;
+};
+CORRODE_INLINE BrickRows brickRows(const float* src, int64_t sy, int64_t sz, float w) {
+    // Inside bits of rows y, z in [-1, 8] (x in [0, 8)); the corner rows are never read.
+    uint32_t in[kB + 2][kB + 2];
+    for (int z = -1; z <= kB; ++z)
+        for (int y = -1; y <= kB; ++y) {
+            const bool edgeY = y < 0 || y >= kB, edgeZ = z < 0 || z >= kB;
+            if (edgeY && edgeZ) continue;
+            in[z + 1][y + 1] = insideBits8(src + z * sz + y * sy);
+        }
+    BrickRows r;
+    for (int z = 0; z < kB; ++z)
+        for (int y = 0; y < kB; ++y) {
+            const float* row = src + z * sz + y * sy;
+            const uint32_t own = in[z + 1][y + 1];
+            // The row's x neighbours: cells -1 .. 6 and 1 .. 8, as bits of the cells they border.
+            const uint32_t left = ((own << 1) | uint32_t(row[-1] < 0.0f)) & 0xffu;
+            const uint32_t right = (own >> 1) | (uint32_t(row[kB] < 0.0f) << (kB - 1));
+            const uint32_t other = (own ^ left) | (own ^ right) | (own ^ in[z + 1][y]) |
+                                   (own ^ in[z + 1][y + 2]) | (own ^ in[z][y + 1]) |
+                                   (own ^ in[z + 2][y + 1]);
+            uint32_t inBand, pastBand;
+            rangeBits8(row, w, &inBand, &pastBand);
+            const uint64_t bit = uint64_t(1) << (y + kB * z);
+            if (other) r.cross |= bit;
+            if (inBand) r.band |= bit;
+            if (pastBand) r.past |= bit;
+        }
+    return r;
 }
 
 // ---- Step 2: Jacobi sweeps of the Godunov update -----------------------------------------
@@ -397,28 +449,23 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             float* old = s.old.data() + slot * kBrickCells;
             float* dist = s.out.data() + slot * kBrickCells;
             float* fixed = s.fixed.data() + slot * kBrickCells;
-            uint64_t rows = 0, clamped = 0, band = 0;
+            const BrickRows masks = brickRows(src, sy, sz, w);
             for (int r = 0; r < kB * kB; ++r) {
                 const float* row = src + (r / kB) * sz + (r % kB) * sy;
                 const int l0 = kB * r;
-                const uint64_t bit = uint64_t(1) << r;
-                const RowRange range = rowRange(row, w);
-                if (range.inBand) band |= bit;
-                if (range.pastBand) clamped |= bit;
                 std::memcpy(old + l0, row, sizeof(float) * kB);
-                if (rowCrosses(row, sy, sz)) {
+                if (masks.cross & (uint64_t(1) << r)) {
                     // Interface cells: their distance estimates (kept in `out` until the
                     // scale step below has read them) and flags.
                     interfaceDistanceRowK(row, sy, sz, h, dist + l0, fixed + l0);
-                    rows |= bit;
                 } else {
                     // No interface cell: the row starts the sweeps from its clamped values.
                     for (int x = 0; x < kB; ++x) dist[l0 + x] = std::clamp(row[x], -w, w);
                 }
             }
-            s.ifaceRows[size_t(slot)] = rows;
-            s.clampRows[size_t(slot)] = clamped;
-            s.liveRows[size_t(slot)] = band;
+            s.ifaceRows[size_t(slot)] = masks.cross;
+            s.clampRows[size_t(slot)] = masks.past;
+            s.liveRows[size_t(slot)] = masks.band;
         }
     });
     resizeLarge(&s.ifaceValue, size_t(activeCount) * kBrickCells);
