@@ -171,9 +171,7 @@ void stageRows(const StageArgs& a, int64_t slot, const Vec3i& dim,
             const int l0 = kB * r;
             const float* row = src + z * sz + y * sy;
             if constexpr (kFirst) {
-                float inBand = 0.0f;
-                for (int x = 0; x < kB; ++x) inBand += std::abs(row[x]) < w ? 1.0f : 0.0f;
-                if (inBand == 0.0f) continue;
+                if (!inBandBits8(row, w)) continue;
                 // Only band rows are read again (by the later stages), so only they are kept:
                 // at 256^3 the slot buffers are far larger than the caches.
                 std::memcpy(p0 + l0, row, sizeof(float) * kB);
