@@ -1,7 +1,8 @@
 // corrode_step_probe: the benchmarks' whole-surface corrosion step (levelset_bench.cpp's Step),
-// run N times on a fresh copy of the start field, printing the median time of each stage and a
-// hash of the result (phi bit patterns and brick flags, FNV-1a), so that a refactor that must not
-// change results can be checked bitwise, and two builds timed in turn.
+// run N times on a fresh copy of the start field, printing the median time of each stage, a hash
+// of the result (phi bit patterns and brick flags, FNV-1a) and one of the mesh (positions,
+// normals, indices), so that a refactor that must not change results can be checked bitwise, and
+// two builds timed in turn.
 //   corrode_step_probe [RESOLUTION=128] [THREADS=2] [sphere|blobs] [N=20]
 #include <algorithm>
 #include <chrono>
@@ -46,6 +47,24 @@ uint64_t resultHash(const LevelSet& ls) {
     return h;
 }
 
+// FNV-1a of the mesh's positions, normals (bit patterns) and indices.
+uint64_t meshHash(const TriMesh& mesh) {
+    uint64_t h = 1469598103934665603ull;
+    auto mix = [&h](uint32_t x) { h = (h ^ x) * 1099511628211ull; };
+    auto mixVecs = [&mix](const std::vector<Vec3>& v) {
+        for (const Vec3& p : v)
+            for (int a = 0; a < 3; ++a) {
+                uint32_t bits;
+                std::memcpy(&bits, &p[a], sizeof(bits));
+                mix(bits);
+            }
+    };
+    mixVecs(mesh.positions);
+    mixVecs(mesh.normals);
+    for (uint32_t i : mesh.indices) mix(i);
+    return h;
+}
+
 int usage(const char* why) {
     std::fprintf(stderr,
                  "corrode_step_probe: %s\nusage: corrode_step_probe [RESOLUTION=128] [THREADS=2] "
@@ -79,7 +98,7 @@ int main(int argc, char** argv) {
     AdvectScratch advectScratch;
     ReinitScratch reinitScratch;
     std::vector<double> step, advect, reinit, mesh;
-    uint64_t hash = 0;
+    uint64_t hash = 0, meshHashValue = 0;
     int sweeps = 0;
     int64_t triangles = 0;
     LevelSet ls = start;
@@ -100,14 +119,16 @@ int main(int argc, char** argv) {
         mesh.push_back(t3 - t2);
         if (it == 0) {
             hash = resultHash(ls);
+            meshHashValue = meshHash(mesher.mesh());
             sweeps = reinitScratch.sweeps;
             triangles = int64_t(mesher.mesh().triangleCount());
         }
     }
     std::printf("%s %d^3, %d threads, %d runs: step %.2f ms (advect %.2f, reinit %.2f, mesh %.2f; "
-                "medians) | sweeps %d, triangles %lld, result hash %016llx\n",
+                "medians) | sweeps %d, triangles %lld, result hash %016llx, mesh hash %016llx\n",
                 shapeName(shape), res, threads, n, median(step), median(advect), median(reinit),
                 median(mesh), sweeps, static_cast<long long>(triangles),
-                static_cast<unsigned long long>(hash));
+                static_cast<unsigned long long>(hash),
+                static_cast<unsigned long long>(meshHashValue));
     return 0;
 }
