@@ -18,27 +18,45 @@ constexpr int kPad = 3;                   // WENO5 stencil half-width
 constexpr int kTile = kB + 2 * kPad;      // gathered tile edge for bricks near the grid border
 constexpr int64_t kBrickGrain = 2;
 
-// Fifth-order WENO approximation of a one-sided derivative from five consecutive differences
-// v1..v5 (Jiang-Peng 2000; Osher-Fedkiw 2003 eqs. 3.28-3.35), with the three nonlinear weights
-// w_k = a_k / sum a_k, a_k = c_k / (S_k + eps)^2, c = (0.1, 0.6, 0.3), folded into one division.
-// The v are differences of phi (metres), h times the slopes that Jiang-Peng's eps = 1e-6 refers
-// to, so the smoothness indicators are scaled by invH2 = 1 / h^2 first: the scheme then does not
-// depend on the unit of length or the voxel size, and q1 q2 q3 stays far from float underflow.
-constexpr float kWenoEps = 1e-6f;
-CORRODE_INLINE float weno5(float v1, float v2, float v3, float v4, float v5, float invH2) {
-    const float p1 = v1 * (1.0f / 3.0f) - v2 * (7.0f / 6.0f) + v3 * (11.0f / 6.0f);
-    const float p2 = v2 * (-1.0f / 6.0f) + v3 * (5.0f / 6.0f) + v4 * (1.0f / 3.0f);
-    const float p3 = v3 * (1.0f / 3.0f) + v4 * (5.0f / 6.0f) - v5 * (1.0f / 6.0f);
-    const float a1 = v1 - 2.0f * v2 + v3, b1 = v1 - 4.0f * v2 + 3.0f * v3;
-    const float a2 = v2 - 2.0f * v3 + v4, b2 = v2 - v4;
-    const float a3 = v3 - 2.0f * v4 + v5, b3 = 3.0f * v3 - 4.0f * v4 + v5;
-    const float s1 = ((13.0f / 12.0f) * a1 * a1 + 0.25f * b1 * b1) * invH2 + kWenoEps;
-    const float s2 = ((13.0f / 12.0f) * a2 * a2 + 0.25f * b2 * b2) * invH2 + kWenoEps;
-    const float s3 = ((13.0f / 12.0f) * a3 * a3 + 0.25f * b3 * b3) * invH2 + kWenoEps;
-    const float q1 = s1 * s1, q2 = s2 * s2, q3 = s3 * s3;
-    // a_k proportional to c_k / q_k; multiply through by q1 q2 q3.
-    const float w1 = 0.1f * q2 * q3, w2 = 0.6f * q1 * q3, w3 = 0.3f * q1 * q2;
-    return (w1 * p1 + w2 * p2 + w3 * p3) / (w1 + w2 + w3);
+// Fifth-order WENO approximations of both one-sided derivatives of one axis (Jiang-Peng 2000,
+// "Weighted ENO schemes for Hamilton-Jacobi equations", SIAM J. Sci. Comput. 21(6), eqs. 2.6-2.8;
+// the same scheme as Osher-Fedkiw 2003 eqs. 3.28-3.35, written so that D- and D+ share their
+// work): with the slopes e_k between cells k - 3 and k - 2 (k = 0..5, the cell at 3) and their
+// differences a_k = e_{k+1} - e_k,
+//     D- = C - Phi(a0, a1, a2, a3),   D+ = C + Phi(a4, a3, a2, a1),
+//     C = (-e1 + 7 e2 + 7 e3 - e4) / 12 (fourth-order central),
+//     Phi(a, b, c, d) = w0 (a - 2b + c) / 3 + (w2 - 1/2)(b - 2c + d) / 6,
+// with weights w_k = alpha_k / sum alpha, alpha = (1, 6, 3) / (eps + IS_k)^2, IS0 = 13 (a-b)^2 +
+// 3 (a-3b)^2, IS1 = 13 (b-c)^2 + 3 (b+c)^2, IS2 = 13 (c-d)^2 + 3 (3c-d)^2 (12 times Osher-Fedkiw's
+// S_k, so eps is 12 times their 1e-6). The two sides share C, the squares 13 (a1-a2)^2 and
+// 13 (a2-a3)^2 and the term b - 2c + d. Working in slopes (differences / h) makes the scheme
+// independent of the unit of length and the voxel size, and keeps the products of the squared
+// indicators far from float underflow.
+constexpr float kWenoEps = 12.0f * 1e-6f;
+CORRODE_INLINE float wenoPhi(float is0, float is1, float is2, float u, float v) {
+    const float r0 = is0 + kWenoEps, r1 = is1 + kWenoEps, r2 = is2 + kWenoEps;
+    const float q0 = r0 * r0, q1 = r1 * r1, q2 = r2 * r2;
+    // alpha_k proportional to c_k / q_k; multiply through by q0 q1 q2.
+    const float w0 = q1 * q2, w1 = 6.0f * q0 * q2, w2 = 3.0f * q0 * q1;
+    const float sum = w0 + w1 + w2;
+    return ((1.0f / 3.0f) * w0 * u + (1.0f / 6.0f) * (w2 - 0.5f * sum) * v) / sum;
+}
+// D- and D+ at cell c along stride st.
+CORRODE_INLINE void weno5Pair(const float* c, int64_t st, float invH, float* dm, float* dp) {
+    const float e0 = (c[-2 * st] - c[-3 * st]) * invH, e1 = (c[-st] - c[-2 * st]) * invH;
+    const float e2 = (c[0] - c[-st]) * invH, e3 = (c[st] - c[0]) * invH;
+    const float e4 = (c[2 * st] - c[st]) * invH, e5 = (c[3 * st] - c[2 * st]) * invH;
+    const float a0 = e1 - e0, a1 = e2 - e1, a2 = e3 - e2, a3 = e4 - e3, a4 = e5 - e4;
+    const float central = (7.0f / 12.0f) * (e2 + e3) - (1.0f / 12.0f) * (e1 + e4);
+    const float x01 = a0 - a1, x12 = a1 - a2, x23 = a2 - a3, x34 = a3 - a4;
+    const float s12 = 13.0f * x12 * x12, s23 = 13.0f * x23 * x23;
+    const float m0 = a0 - 3.0f * a1, m1 = a1 + a2, m2 = 3.0f * a2 - a3;
+    const float p0 = a4 - 3.0f * a3, p1 = a3 + a2, p2 = 3.0f * a2 - a1;
+    const float mid = x12 - x23;  // b - 2c + d of both sides
+    *dm = central - wenoPhi(13.0f * x01 * x01 + 3.0f * m0 * m0, s12 + 3.0f * m1 * m1,
+                            s23 + 3.0f * m2 * m2, x01 - x12, mid);
+    *dp = central + wenoPhi(13.0f * x34 * x34 + 3.0f * p0 * p0, s23 + 3.0f * p1 * p1,
+                            s12 + 3.0f * p2 * p2, x23 - x34, mid);
 }
 
 // Godunov |grad phi|^2 contribution of one axis from the one-sided derivatives dm = D-, dp = D+.
@@ -70,15 +88,10 @@ struct StageArgs {
 
 // Godunov |grad phi|^2 term of one axis (stride st) at cell c.
 template <bool kWeno>
-CORRODE_INLINE float axisGradient2(const float* c, int64_t st, bool removal, float invH,
-                                   float invH2) {
+CORRODE_INLINE float axisGradient2(const float* c, int64_t st, bool removal, float invH) {
     float dm, dp;
     if constexpr (kWeno) {
-        const float e0 = c[-2 * st] - c[-3 * st], e1 = c[-st] - c[-2 * st];
-        const float e2 = c[0] - c[-st], e3 = c[st] - c[0];
-        const float e4 = c[2 * st] - c[st], e5 = c[3 * st] - c[2 * st];
-        dm = weno5(e0, e1, e2, e3, e4, invH2) * invH;
-        dp = weno5(e5, e4, e3, e2, e1, invH2) * invH;
+        weno5Pair(c, st, invH, &dm, &dp);
     } else {
         dm = (c[0] - c[-st]) * invH;
         dp = (c[st] - c[0]) * invH;
@@ -94,10 +107,9 @@ CORRODE_INLINE void rowGradient2(const float* __restrict q, int64_t sy, int64_t 
                          const float* __restrict f, float invH, float* __restrict g2) {
     // One loop per axis (same sum order as ax + ay + az): each keeps few values live, so the
     // vectorized loops do not spill.
-    const float invH2 = invH * invH;
-    for (int x = 0; x < kB; ++x) g2[x] = axisGradient2<kWeno>(q + x, 1, f[x] > 0.0f, invH, invH2);
-    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(q + x, sy, f[x] > 0.0f, invH, invH2);
-    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(q + x, sz, f[x] > 0.0f, invH, invH2);
+    for (int x = 0; x < kB; ++x) g2[x] = axisGradient2<kWeno>(q + x, 1, f[x] > 0.0f, invH);
+    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(q + x, sy, f[x] > 0.0f, invH);
+    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(q + x, sz, f[x] > 0.0f, invH);
 }
 
 // One stage for the 8 cells of a row: Godunov |grad phi|^2 from the stage input q (the row's
