@@ -35,34 +35,32 @@ double median(std::vector<double> v) {
     return v[v.size() / 2];
 }
 
-uint64_t resultHash(const LevelSet& ls) {
+// FNV-1a over 32-bit words; floats by their bit patterns.
+struct Fnv {
     uint64_t h = 1469598103934665603ull;
-    auto mix = [&h](uint32_t x) { h = (h ^ x) * 1099511628211ull; };
-    for (float v : ls.phi.data()) {
+    void mix(uint32_t x) { h = (h ^ x) * 1099511628211ull; }
+    void mix(float v) {
         uint32_t bits;
         std::memcpy(&bits, &v, sizeof(bits));
         mix(bits);
     }
-    for (int64_t b = 0; b < ls.bricks.brickCount(); ++b) mix(ls.bricks.flags(b));
-    return h;
+};
+
+uint64_t resultHash(const LevelSet& ls) {
+    Fnv f;
+    for (float v : ls.phi.data()) f.mix(v);
+    for (int64_t b = 0; b < ls.bricks.brickCount(); ++b) f.mix(uint32_t(ls.bricks.flags(b)));
+    return f.h;
 }
 
-// FNV-1a of the mesh's positions, normals (bit patterns) and indices.
+// The mesh's positions, normals and indices.
 uint64_t meshHash(const TriMesh& mesh) {
-    uint64_t h = 1469598103934665603ull;
-    auto mix = [&h](uint32_t x) { h = (h ^ x) * 1099511628211ull; };
-    auto mixVecs = [&mix](const std::vector<Vec3>& v) {
-        for (const Vec3& p : v)
-            for (int a = 0; a < 3; ++a) {
-                uint32_t bits;
-                std::memcpy(&bits, &p[a], sizeof(bits));
-                mix(bits);
-            }
-    };
-    mixVecs(mesh.positions);
-    mixVecs(mesh.normals);
-    for (uint32_t i : mesh.indices) mix(i);
-    return h;
+    Fnv f;
+    for (const std::vector<Vec3>* v : {&mesh.positions, &mesh.normals})
+        for (const Vec3& p : *v)
+            for (int a = 0; a < 3; ++a) f.mix(p[a]);
+    for (uint32_t i : mesh.indices) f.mix(i);
+    return f.h;
 }
 
 int usage(const char* why) {

@@ -1,21 +1,16 @@
 #pragma once
 // Internal to engine/levelset: helpers for the per-brick kernels of advect.cpp and reinit.cpp.
-// Kernels work on the 8-cell rows of a brick, vectorized across the row (row masks from SSE2
-// compares where the target has them); each reads the field around its brick through a pointer
-// to the brick's first cell with strides (1, sy, sz), valid `halo` cells past every face: the
-// dense grid itself for bricks away from the grid border, or a padded tile gathered on the stack
-// for the others.
+// Kernels work on the 8-cell rows of a brick, vectorized across the row (row masks from
+// grid/row_bits.h); each reads the field around its brick through a pointer to the brick's first
+// cell with strides (1, sy, sz), valid `halo` cells past every face: the dense grid itself for
+// bricks away from the grid border, or a padded tile gathered on the stack for the others.
 
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 
 #include "grid/bricks.h"
-
-#if defined(__SSE2__) || defined(_M_X64)
-#include <emmintrin.h>
-#define CORRODE_BRICK_SSE2 1
-#endif
+#include "grid/row_bits.h"
 
 #if defined(__GNUC__)
 #define CORRODE_INLINE inline __attribute__((always_inline))
@@ -36,48 +31,6 @@
 namespace corrode {
 
 constexpr int kBrickCells = kBrickSize * kBrickSize * kBrickSize;
-
-// Bit x set when c[x] < 0, for the 8 cells from c.
-CORRODE_INLINE uint32_t insideBits8(const float* c) {
-#if CORRODE_BRICK_SSE2
-    const __m128 zero = _mm_setzero_ps();
-    return uint32_t(_mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(c), zero))) |
-           (uint32_t(_mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(c + 4), zero))) << 4);
-#else
-    uint32_t bits = 0;
-    for (int x = 0; x < kBrickSize; ++x) bits |= uint32_t(c[x] < 0.0f) << x;
-    return bits;
-#endif
-}
-
-// Bits x set when |c[x]| < w (in) and when |c[x]| > w (past), for the 8 cells from c.
-CORRODE_INLINE void rangeBits8(const float* c, float w, uint32_t* in, uint32_t* past) {
-#if CORRODE_BRICK_SSE2
-    const __m128 absMask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
-    const __m128 wv = _mm_set1_ps(w);
-    const __m128 a0 = _mm_and_ps(_mm_loadu_ps(c), absMask);
-    const __m128 a1 = _mm_and_ps(_mm_loadu_ps(c + 4), absMask);
-    *in = uint32_t(_mm_movemask_ps(_mm_cmplt_ps(a0, wv))) |
-          (uint32_t(_mm_movemask_ps(_mm_cmplt_ps(a1, wv))) << 4);
-    *past = uint32_t(_mm_movemask_ps(_mm_cmpgt_ps(a0, wv))) |
-            (uint32_t(_mm_movemask_ps(_mm_cmpgt_ps(a1, wv))) << 4);
-#else
-    uint32_t i = 0, p = 0;
-    for (int x = 0; x < kBrickSize; ++x) {
-        i |= uint32_t(std::abs(c[x]) < w) << x;
-        p |= uint32_t(std::abs(c[x]) > w) << x;
-    }
-    *in = i;
-    *past = p;
-#endif
-}
-
-// Bit x set when |c[x]| < w, for the 8 cells from c.
-CORRODE_INLINE uint32_t inBandBits8(const float* c, float w) {
-    uint32_t in, past;
-    rangeBits8(c, w, &in, &past);
-    return in;
-}
 
 // How cells past the grid border read in a gathered tile.
 enum class TileBorder {

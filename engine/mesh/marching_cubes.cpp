@@ -4,12 +4,9 @@
 #include <cmath>
 
 #include "core/parallel.h"
+#include "grid/row_bits.h"
 #include "mesh/marching_cubes_table.h"
 
-#if defined(__SSE2__) || defined(_M_X64)
-#include <emmintrin.h>
-#define CORRODE_MC_SSE2 1
-#endif
 
 namespace corrode {
 namespace {
@@ -63,14 +60,7 @@ const EdgeInfo* edgeInfo() {
 
 // Bit i set when p[i] < 0, for i < count (count <= 9).
 inline uint32_t insideBits(const float* p, int count) {
-#if CORRODE_MC_SSE2
-    if (count == kSpan) {
-        const __m128 zero = _mm_setzero_ps();
-        const uint32_t lo = uint32_t(_mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(p), zero)));
-        const uint32_t hi = uint32_t(_mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(p + 4), zero)));
-        return lo | (hi << 4) | (uint32_t(p[8] < 0.0f) << 8);
-    }
-#endif
+    if (count == kSpan) return insideBits8(p) | (uint32_t(p[8] < 0.0f) << 8);
     uint32_t bits = 0;
     for (int i = 0; i < count; ++i) bits |= uint32_t(p[i] < 0.0f) << i;
     return bits;
