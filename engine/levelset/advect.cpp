@@ -62,12 +62,13 @@ CORRODE_INLINE void weno5Pair(const float* c, int64_t st, float invH, float* dm,
 // Godunov |grad phi|^2 contribution of one axis from the one-sided derivatives dm = D-, dp = D+.
 // removal (F > 0, outward speed a = -F < 0): max(min(dm,0)^2, max(dp,0)^2)
 // deposition (F < 0, a > 0):                 max(max(dm,0)^2, min(dp,0)^2)
+// Both are the square of one non-negative number, max(-s dm, s dp, 0) with s = +1 for removal
+// and -1 for deposition (squaring and its rounding are monotonic on non-negative numbers, so the
+// square of the largest equals the largest square, bit for bit).
 CORRODE_INLINE float godunovAxis(float dm, float dp, bool removal) {
-    const float mNeg = std::min(dm, 0.0f), mPos = std::max(dm, 0.0f);
-    const float pNeg = std::min(dp, 0.0f), pPos = std::max(dp, 0.0f);
-    const float rem = std::max(mNeg * mNeg, pPos * pPos);
-    const float dep = std::max(mPos * mPos, pNeg * pNeg);
-    return removal ? rem : dep;
+    const float sdm = removal ? -dm : dm, sdp = removal ? dp : -dp;
+    const float m = std::max(std::max(sdm, sdp), 0.0f);
+    return m * m;
 }
 
 enum class Stage { Euler, Rk1, Rk2, Rk3 };
