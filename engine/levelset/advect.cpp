@@ -115,16 +115,18 @@ CORRODE_INLINE void rowGradient2(const float* __restrict q, int64_t sy, int64_t 
 
 // One stage for the 8 cells of a row: Godunov |grad phi|^2 from the stage input q (the row's
 // first cell, valid kPad cells past every face, strides 1, sy, sz), then the increment of
-// equation (1) from the row's phi at the sub-step start p0 and its speed f, into out. Returns
-// the number of cells whose value differs from p0. Everything stays in registers from the
-// gradient to the store (the kernels below are its compiled variants, brick_kernels.h).
+// equation (1) from the row's phi at the sub-step start p0 and its speed f, into out. The last
+// stage of a sub-step returns whether a cell's value differs from p0 (the others return 0).
+// Everything stays in registers from the gradient to the store (the kernels below are its
+// compiled variants, brick_kernels.h).
 template <bool kWeno, Stage kStage>
-CORRODE_INLINE float rowStage(const float* __restrict q, int64_t sy, int64_t sz,
+CORRODE_INLINE int rowStage(const float* __restrict q, int64_t sy, int64_t sz,
                               const float* __restrict f, const float* __restrict p0,
                               float* __restrict out, float invH, float dt, float w) {
     float g2[kB];
     rowGradient2<kWeno>(q, sy, sz, f, invH, g2);
-    float diff = 0.0f;
+    constexpr bool kLast = kStage == Stage::Euler || kStage == Stage::Rk3;
+    int differs = 0;
     for (int x = 0; x < kB; ++x) {
         const float base = p0[x];
         // Equation (1): one explicit increment dt * F * |grad phi|, inside the band.
@@ -144,13 +146,13 @@ CORRODE_INLINE float rowStage(const float* __restrict q, int64_t sy, int64_t sz,
         const float moved = std::min(std::max(base + inc, -w), w);
         const float o = inc != 0.0f ? moved : base;
         out[x] = o;
-        diff += o != base ? 1.0f : 0.0f;
+        if constexpr (kLast) differs |= o != base;
     }
-    return diff;
+    return differs;
 }
 
 #define CORRODE_ROW_STAGE(name, weno, stage)                                                  \
-    CORRODE_KERNEL_CLONES float name(const float* q, int64_t sy, int64_t sz, const float* f,  \
+    CORRODE_KERNEL_CLONES int name(const float* q, int64_t sy, int64_t sz, const float* f,    \
                                      const float* p0, float* out, float invH, float dt,       \
                                      float w) {                                               \
         return rowStage<weno, stage>(q, sy, sz, f, p0, out, invH, dt, w);                     \
@@ -197,9 +199,9 @@ void stageRows(const StageArgs& a, int64_t slot, const Vec3i& dim,
                           : kStage == Stage::Rk1 ? rowStageWenoRk1
                           : kStage == Stage::Rk2 ? rowStageWenoRk2
                                                  : rowStageWenoRk3;
-            const float diff = kernel(row, sy, sz, f, p0 + l0, out + l0, invH, dt, w);
+            const int differs = kernel(row, sy, sz, f, p0 + l0, out + l0, invH, dt, w);
             // Lanes past a partial row copy real cells (clamped tile), so they never differ.
-            if constexpr (kLast) changed |= diff != 0.0f;
+            if constexpr (kLast) changed |= differs != 0;
         }
     if constexpr (kFirst) a.rows[slot] = rows;
     if (kLast && changed) a.changed[slot] = 1;
