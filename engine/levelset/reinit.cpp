@@ -251,6 +251,19 @@ CORRODE_KERNEL_CLONES SweepResult sweepRows(const float* src, int64_t sy, int64_
     return result;
 }
 
+// clamp(src, -w, w) of a row's 8 cells into dst. The pointers never alias (restrict), so the
+// loop vectorizes; written inline in the passes below it stayed scalar.
+CORRODE_INLINE void clampRow(const float* __restrict src, float w, float* __restrict dst) {
+    for (int x = 0; x < kB; ++x) dst[x] = std::clamp(src[x], -w, w);
+}
+
+// A row of the starting field: the interface cells' values where `fixed`, elsewhere the entry
+// values clamped to the band.
+CORRODE_INLINE void startRow(const float* __restrict fixed, const float* __restrict value,
+                             const float* __restrict old, float w, float* __restrict out) {
+    for (int x = 0; x < kB; ++x) out[x] = fixed[x] != 0.0f ? value[x] : std::clamp(old[x], -w, w);
+}
+
 // A brick row's cells: a copy of constant size (inlined) for a whole row, the usual case.
 CORRODE_INLINE void copyRow(float* dst, const float* src, size_t bytes) {
     if (bytes == sizeof(float) * kB) std::memcpy(dst, src, sizeof(float) * kB);
@@ -420,7 +433,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                     interfaceDistanceRowK(row, sy, sz, h, dist + l0, fixed + l0);
                 } else {
                     // No interface cell: the row starts the sweeps from its clamped values.
-                    for (int x = 0; x < kB; ++x) dist[l0 + x] = std::clamp(row[x], -w, w);
+                    clampRow(row, w, dist + l0);
                 }
             }
             s.ifaceRows[size_t(slot)] = masks.cross;
@@ -513,9 +526,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                 rows &= rows - 1;
                 const int l0 = kB * r;
                 if (iface & (uint64_t(1) << r))
-                    for (int x = 0; x < kB; ++x)
-                        out[l0 + x] = fixed[l0 + x] != 0.0f ? value[l0 + x]
-                                                            : std::clamp(old[l0 + x], -w, w);
+                    startRow(fixed + l0, value + l0, old + l0, w, out + l0);
                 const int y = r % kB, z = r / kB;
                 if (y < dim.y && z < dim.z)
                     copyRow(phi + (lo.x + gy * (lo.y + y) + gz * (lo.z + z)), out + l0, bytes);
