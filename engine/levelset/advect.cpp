@@ -262,9 +262,9 @@ void collectActive(const BrickMask& mask, std::vector<int64_t>* bricks) {
         if (mask.active(b)) bricks->push_back(b);
 }
 
-// Copies F of the Active bricks into per-slot buffers (lanes past the grid border 0), so that
-// every stage reads it contiguously instead of from the dense grid, and returns max |F| over the
-// band cells (for the CFL limit).
+// Copies F of the band rows of the Active bricks (the rows holding a cell with |phi| < w) into
+// per-slot buffers (lanes past the grid border 0), so that every stage reads it contiguously
+// instead of from the dense grid, and returns max |F| over the band cells (for the CFL limit).
 float gatherSpeed(const LevelSet& ls, const ScalarGrid& speed, const std::vector<int64_t>& bricks,
                   float* slotSpeed) {
     const float w = ls.bandWidth();
@@ -288,6 +288,9 @@ float gatherSpeed(const LevelSet& ls, const ScalarGrid& speed, const std::vector
                         const float* f = F + (lo.x + sy * j + sz * k);
                         float* d = dst + kB * ((j - lo.y) + kB * (k - lo.z));
                         if (nx == kB) {
+                            // Rows without a band cell: no stage reads their F (the band only
+                            // shrinks between re-tracks, and a re-track gathers again).
+                            if (!inBandBits8(p, w)) continue;
                             float v[kB];
                             for (int x = 0; x < kB; ++x) {
                                 d[x] = f[x];
