@@ -121,8 +121,8 @@ CORRODE_INLINE void rowGradient2(const float* __restrict q, int64_t sy, int64_t 
 // compiled variants, brick_kernels.h).
 template <bool kWeno, Stage kStage>
 CORRODE_INLINE int rowStage(const float* __restrict q, int64_t sy, int64_t sz,
-                              const float* __restrict f, const float* __restrict p0,
-                              float* __restrict out, float invH, float dt, float w) {
+                            const float* __restrict f, const float* __restrict p0,
+                            float* __restrict out, float invH, float dt, float w) {
     float g2[kB];
     rowGradient2<kWeno>(q, sy, sz, f, invH, g2);
     constexpr bool kLast = kStage == Stage::Euler || kStage == Stage::Rk3;
@@ -153,8 +153,8 @@ CORRODE_INLINE int rowStage(const float* __restrict q, int64_t sy, int64_t sz,
 
 #define CORRODE_ROW_STAGE(name, weno, stage)                                                  \
     CORRODE_KERNEL_CLONES int name(const float* q, int64_t sy, int64_t sz, const float* f,    \
-                                     const float* p0, float* out, float invH, float dt,       \
-                                     float w) {                                               \
+                                   const float* p0, float* out, float invH, float dt,         \
+                                   float w) {                                                 \
         return rowStage<weno, stage>(q, sy, sz, f, p0, out, invH, dt, w);                     \
     }
 CORRODE_ROW_STAGE(rowStageWenoRk1, true, Stage::Rk1)
