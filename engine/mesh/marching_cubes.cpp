@@ -7,7 +7,6 @@
 #include "grid/row_bits.h"
 #include "mesh/marching_cubes_table.h"
 
-
 namespace corrode {
 namespace {
 
