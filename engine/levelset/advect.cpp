@@ -129,8 +129,11 @@ CORRODE_INLINE int rowStage(const float* __restrict q, int64_t sy, int64_t sz,
     int differs = 0;
     for (int x = 0; x < kB; ++x) {
         const float base = p0[x];
-        // Equation (1): one explicit increment dt * F * |grad phi|, inside the band.
-        const float k = std::abs(base) < w ? dt * f[x] * std::sqrt(g2[x]) : 0.0f;
+        // Equation (1): one explicit increment dt * F * |grad phi|, inside the band. Computed
+        // for every lane and then selected, so the loop vectorizes (a conditional square root
+        // stays a branch per lane).
+        const float kAll = dt * f[x] * std::sqrt(g2[x]);
+        const float k = std::abs(base) < w ? kAll : 0.0f;
         float inc;
         if constexpr (kStage == Stage::Euler || kStage == Stage::Rk1) {
             inc = k;

@@ -480,9 +480,10 @@ void BrickMesher::assemble() {
             }
             uint32_t* out = mMesh.indices.data() + mIndexStart[size_t(b)];
             const uint32_t* refs = c.refs.data();
-            // Own vertices first (a plain add, vectorised), then the few neighbour references.
-            const uint32_t own = first[0];
-            for (uint32_t i = 0; i < c.refCount; ++i) out[i] = own + refs[i];
+            // Own vertices first (a plain add, vectorised: the count is read once, as a store
+            // through `out` could otherwise change c.refCount), then the few neighbour references.
+            const uint32_t own = first[0], refCount = c.refCount;
+            for (uint32_t i = 0; i < refCount; ++i) out[i] = own + refs[i];
             for (uint32_t x = 0; x < c.crossCount; ++x) {
                 const uint32_t i = c.crossRefs[x];
                 const uint32_t o = refs[i] >> kOwnerShift;
