@@ -83,6 +83,7 @@ struct StageArgs {
     float* out = nullptr;
     uint8_t* changed = nullptr;
     uint64_t* rows = nullptr;  // per slot: bit y + 8 z set for rows holding a band cell
+    uint64_t* halves = nullptr;  // per slot: the lonely rows, low and high (stageRows)
     float dt = 0, h = 1, w = 1;
     Stage stage = Stage::Euler;
 };
@@ -100,31 +101,37 @@ CORRODE_INLINE float axisGradient2(const float* c, int64_t st, bool removal, flo
     return godunovAxis(dm, dp, removal);
 }
 
-// Godunov |grad phi|^2 for the 8 cells of a row; q points at the row's first cell, valid kPad
-// cells past every face, with strides 1, sy, sz. Fixed trip count and no branches, so the loop
-// vectorizes across the row.
-template <bool kWeno>
-CORRODE_INLINE void rowGradient2(const float* __restrict q, int64_t sy, int64_t sz,
-                         const float* __restrict f, float invH, float* __restrict g2) {
+// Godunov |grad phi|^2 for 8 cells. A brick row (kPacked false) reads the field through qx, the
+// row's first cell, valid kPad cells past every face, with strides 1, sy, sz (qy and qz unused).
+// A packed pair of half rows (kPacked true, packHalfRows) reads one small array per axis, qx,
+// qy and qz pointing at its centre line, with a stride of kB cells between stencil offsets.
+// Fixed trip count and no branches, so the loops vectorize across the 8 lanes.
+template <bool kWeno, bool kPacked>
+CORRODE_INLINE void rowGradient2(const float* __restrict qx, const float* __restrict qy,
+                                 const float* __restrict qz, int64_t sy, int64_t sz,
+                                 const float* __restrict f, float invH, float* __restrict g2) {
+    const float* cy = kPacked ? qy : qx;
+    const float* cz = kPacked ? qz : qx;
+    const int64_t stX = kPacked ? kB : 1, stY = kPacked ? kB : sy, stZ = kPacked ? kB : sz;
     // One loop per axis (same sum order as ax + ay + az): each keeps few values live, so the
     // vectorized loops do not spill.
-    for (int x = 0; x < kB; ++x) g2[x] = axisGradient2<kWeno>(q + x, 1, f[x] > 0.0f, invH);
-    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(q + x, sy, f[x] > 0.0f, invH);
-    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(q + x, sz, f[x] > 0.0f, invH);
+    for (int x = 0; x < kB; ++x) g2[x] = axisGradient2<kWeno>(qx + x, stX, f[x] > 0.0f, invH);
+    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(cy + x, stY, f[x] > 0.0f, invH);
+    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(cz + x, stZ, f[x] > 0.0f, invH);
 }
 
-// One stage for the 8 cells of a row: Godunov |grad phi|^2 from the stage input q (the row's
-// first cell, valid kPad cells past every face, strides 1, sy, sz), then the increment of
-// equation (1) from the row's phi at the sub-step start p0 and its speed f, into out. The last
-// stage of a sub-step returns whether a cell's value differs from p0 (the others return 0).
-// Everything stays in registers from the gradient to the store (the kernels below are its
-// compiled variants, brick_kernels.h).
-template <bool kWeno, Stage kStage>
-CORRODE_INLINE int rowStage(const float* __restrict q, int64_t sy, int64_t sz,
+// One stage for 8 cells: Godunov |grad phi|^2 from the stage input (qx, qy, qz, sy, sz as in
+// rowGradient2; qx[x] is the cell itself), then the increment of equation (1) from the cells'
+// phi at the sub-step start p0 and their speed f, into out. The last stage of a sub-step returns
+// whether a cell's value differs from p0 (the others return 0). Everything stays in registers
+// from the gradient to the store (the kernels below are its compiled variants, brick_kernels.h).
+template <bool kWeno, Stage kStage, bool kPacked>
+CORRODE_INLINE int rowStage(const float* __restrict qx, const float* __restrict qy,
+                            const float* __restrict qz, int64_t sy, int64_t sz,
                             const float* __restrict f, const float* __restrict p0,
                             float* __restrict out, float invH, float dt, float w) {
     float g2[kB];
-    rowGradient2<kWeno>(q, sy, sz, f, invH, g2);
+    rowGradient2<kWeno, kPacked>(qx, qy, qz, sy, sz, f, invH, g2);
     constexpr bool kLast = kStage == Stage::Euler || kStage == Stage::Rk3;
     int differs = 0;
     for (int x = 0; x < kB; ++x) {
@@ -140,11 +147,11 @@ CORRODE_INLINE int rowStage(const float* __restrict q, int64_t sy, int64_t sz,
         } else if constexpr (kStage == Stage::Rk2) {
             // Shu-Osher TVD RK3, phi1 = phi0 + k0, phi2 = 3/4 phi0 + 1/4 (phi1 + k1),
             // phi3 = 1/3 phi0 + 2/3 (phi2 + k2), written as increments of phi0 from the stage
-            // input (q: phi1, then phi2), so that zero speed changes nothing and no sum of
+            // input (qx: phi1, then phi2), so that zero speed changes nothing and no sum of
             // increments has to be kept per cell.
-            inc = 0.25f * ((q[x] - base) + k);
+            inc = 0.25f * ((qx[x] - base) + k);
         } else {
-            inc = (2.0f / 3.0f) * ((q[x] - base) + k);
+            inc = (2.0f / 3.0f) * ((qx[x] - base) + k);
         }
         const float moved = std::min(std::max(base + inc, -w), w);
         const float o = inc != 0.0f ? moved : base;
@@ -158,13 +165,44 @@ CORRODE_INLINE int rowStage(const float* __restrict q, int64_t sy, int64_t sz,
     CORRODE_KERNEL_CLONES int name(const float* q, int64_t sy, int64_t sz, const float* f,    \
                                    const float* p0, float* out, float invH, float dt,         \
                                    float w) {                                                 \
-        return rowStage<weno, stage>(q, sy, sz, f, p0, out, invH, dt, w);                     \
+        return rowStage<weno, stage, false>(q, q, q, sy, sz, f, p0, out, invH, dt, w);        \
     }
 CORRODE_ROW_STAGE(rowStageWenoRk1, true, Stage::Rk1)
 CORRODE_ROW_STAGE(rowStageWenoRk2, true, Stage::Rk2)
 CORRODE_ROW_STAGE(rowStageWenoRk3, true, Stage::Rk3)
 CORRODE_ROW_STAGE(rowStageUpwindEuler, false, Stage::Euler)
+#define CORRODE_PACKED_STAGE(name, stage)                                                     \
+    CORRODE_KERNEL_CLONES int name(const float* qx, const float* qy, const float* qz,         \
+                                   const float* f, const float* p0, float* out, float invH,   \
+                                   float dt, float w) {                                       \
+        return rowStage<true, stage, true>(qx, qy, qz, 0, 0, f, p0, out, invH, dt, w);        \
+    }
+CORRODE_PACKED_STAGE(packedStageWenoRk1, Stage::Rk1)
+CORRODE_PACKED_STAGE(packedStageWenoRk2, Stage::Rk2)
+CORRODE_PACKED_STAGE(packedStageWenoRk3, Stage::Rk3)
+#undef CORRODE_PACKED_STAGE
 #undef CORRODE_ROW_STAGE
+
+// Half rows: lanes 0-3 or 4-7 of a brick row. A band row whose band cells all lie in one half
+// is "lonely" (44% of the band rows of the benchmarks' sphere at 128^3): two lonely halves are
+// packed into one 8-lane kernel call (packHalfRows), so the WENO arithmetic is not spent on the
+// 4 lanes that never change, and the calls drop by a fifth. Each lane computes exactly what it
+// would in its own row, so the results are bitwise the same.
+constexpr int kHalf = kB / 2;
+
+// Gathers the WENO stencils of two half rows (each the pointer to its first cell, valid kPad
+// cells past every face, strides 1, sy, sz) into one array per axis: px[o + kPad] holds the 8
+// cells at offset o along x (lanes 0-3 the first half row's, 4-7 the second's), and so on.
+CORRODE_INLINE void packHalfRows(const float* const c[2], int64_t sy, int64_t sz,
+                                 float (*__restrict px)[kB], float (*__restrict py)[kB],
+                                 float (*__restrict pz)[kB]) {
+    for (int side = 0; side < 2; ++side)
+        for (int o = -kPad; o <= kPad; ++o) {
+            std::memcpy(&px[o + kPad][kHalf * side], c[side] + o, sizeof(float) * kHalf);
+            std::memcpy(&py[o + kPad][kHalf * side], c[side] + o * sy, sizeof(float) * kHalf);
+            std::memcpy(&pz[o + kPad][kHalf * side], c[side] + o * sz, sizeof(float) * kHalf);
+        }
+}
 
 // One stage on one brick: reads the stage input around the brick through `src` (a pointer to the
 // brick's first cell with strides 1, sy, sz, valid kPad cells past every face and 8 cells along
@@ -179,35 +217,81 @@ void stageRows(const StageArgs& a, int64_t slot, const Vec3i& dim,
     const float invH = 1.0f / a.h, w = a.w, dt = a.dt;
     constexpr bool kFirst = kStage == Stage::Euler || kStage == Stage::Rk1;
     constexpr bool kLast = kStage == Stage::Euler || kStage == Stage::Rk3;
+    constexpr bool kPack = kStage != Stage::Euler;  // the Upwind1 kernel is too cheap to pack
+    auto rowAt = [&](int r) { return src + (r / kB) * sz + (r % kB) * sy; };
     // Rows without a band cell never change: the first stage finds them, the others skip them,
-    // and commitStage copies back only the rows that hold band cells.
-    uint64_t rows = kFirst ? 0 : a.rows[slot];
-    bool changed = false;
-    for (int z = 0; z < dim.z; ++z)
-        for (int y = 0; y < dim.y; ++y) {
-            const int r = y + kB * z;
-            const int l0 = kB * r;
-            const float* row = src + z * sz + y * sy;
-            if constexpr (kFirst) {
-                if (!inBandBits8(row, w)) continue;
+    // and commitStage copies back only the rows that hold band cells. Lonely rows (band cells
+    // in one half only) are kept apart, low (lanes 0-3) and high (lanes 4-7).
+    uint64_t rows = 0, low = 0, high = 0;
+    if constexpr (kFirst) {
+        for (int z = 0; z < dim.z; ++z)
+            for (int y = 0; y < dim.y; ++y) {
+                const int r = y + kB * z;
+                const float* row = src + z * sz + y * sy;
+                const uint32_t band = inBandBits8(row, w);
+                if (!band) continue;
                 // Only band rows are read again (by the later stages), so only they are kept:
                 // at 256^3 the slot buffers are far larger than the caches.
-                std::memcpy(p0 + l0, row, sizeof(float) * kB);
-                rows |= uint64_t(1) << r;
-            } else {
-                if (!(rows & (uint64_t(1) << r))) continue;
+                std::memcpy(p0 + kB * r, row, sizeof(float) * kB);
+                const uint64_t bit = uint64_t(1) << r;
+                rows |= bit;
+                // Partial rows (bricks cut by the grid's end) are not packed.
+                if (kPack && dim.x == kB) {
+                    if (!(band >> kHalf)) low |= bit;
+                    else if (!(band & ((1u << kHalf) - 1))) high |= bit;
+                }
             }
-            const float* f = fSlot + l0;
-            auto kernel = kStage == Stage::Euler ? rowStageUpwindEuler
-                          : kStage == Stage::Rk1 ? rowStageWenoRk1
-                          : kStage == Stage::Rk2 ? rowStageWenoRk2
-                                                 : rowStageWenoRk3;
-            const int differs = kernel(row, sy, sz, f, p0 + l0, out + l0, invH, dt, w);
-            // Lanes past a partial row copy real cells (clamped tile), so they never differ.
-            if constexpr (kLast) changed |= differs != 0;
+        a.rows[slot] = rows;
+        a.halves[2 * slot] = low;
+        a.halves[2 * slot + 1] = high;
+    } else {
+        rows = a.rows[slot];
+        low = a.halves[2 * slot];
+        high = a.halves[2 * slot + 1];
+    }
+    auto kernel = kStage == Stage::Euler ? rowStageUpwindEuler
+                  : kStage == Stage::Rk1 ? rowStageWenoRk1
+                  : kStage == Stage::Rk2 ? rowStageWenoRk2
+                                         : rowStageWenoRk3;
+    auto packed = kStage == Stage::Rk2 ? packedStageWenoRk2
+                  : kStage == Stage::Rk3 ? packedStageWenoRk3
+                                         : packedStageWenoRk1;
+    int differs = 0;
+    auto wholeRow = [&](int r) {
+        const int l0 = kB * r;
+        differs |= kernel(rowAt(r), sy, sz, fSlot + l0, p0 + l0, out + l0, invH, dt, w);
+    };
+    for (uint64_t todo = rows & ~(low | high); todo; todo &= todo - 1)
+        wholeRow(__builtin_ctzll(todo));
+    // Lonely halves, as half-row ids 2 r + half, paired in order; an odd one out runs whole.
+    int lonely[2 * kB * kB];
+    int count = 0;
+    for (uint64_t todo = low; todo; todo &= todo - 1) lonely[count++] = 2 * __builtin_ctzll(todo);
+    for (uint64_t todo = high; todo; todo &= todo - 1) lonely[count++] = 2 * __builtin_ctzll(todo) + 1;
+    if (count & 1) wholeRow(lonely[--count] >> 1);
+    for (int i = 0; i < count; i += 2) {
+        const float* c[2];
+        int lane[2];  // slot index of each half row's first cell
+        float fp[kB], p0p[kB], op[kB];
+        for (int side = 0; side < 2; ++side) {
+            const int id = lonely[i + side], r = id >> 1, half = id & 1;
+            c[side] = rowAt(r) + kHalf * half;
+            lane[side] = kB * r + kHalf * half;
+            std::memcpy(fp + kHalf * side, fSlot + lane[side], sizeof(float) * kHalf);
+            std::memcpy(p0p + kHalf * side, p0 + lane[side], sizeof(float) * kHalf);
         }
-    if constexpr (kFirst) a.rows[slot] = rows;
-    if (kLast && changed) a.changed[slot] = 1;
+        float px[2 * kPad + 1][kB], py[2 * kPad + 1][kB], pz[2 * kPad + 1][kB];
+        packHalfRows(c, sy, sz, px, py, pz);
+        differs |= packed(px[kPad], py[kPad], pz[kPad], fp, p0p, op, invH, dt, w);
+        for (int side = 0; side < 2; ++side) {
+            std::memcpy(out + lane[side], op + kHalf * side, sizeof(float) * kHalf);
+            // The other half holds no band cell: it keeps its value (as the kernel would).
+            const int other = lane[side] ^ kHalf;
+            std::memcpy(out + other, p0 + other, sizeof(float) * kHalf);
+        }
+    }
+    // Lanes past a partial row copy real cells (clamped tile), so they never differ.
+    if (kLast && differs) a.changed[slot] = 1;
 }
 
 template <Stage kStage>
@@ -358,6 +442,7 @@ AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSetting
             resizeLarge(&s.phi0, slots * kCells);
             resizeLarge(&s.out, slots * kCells);
             s.rows.resize(slots);
+            s.halves.resize(2 * slots);
         }
         if (s.speed.size() < slots * kCells) resizeLarge(&s.speed, slots * kCells);
         s.changed.assign(slots, 0);
@@ -389,6 +474,7 @@ AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSetting
         a.out = s.out.data();
         a.changed = s.changed.data();
         a.rows = s.rows.data();
+        a.halves = s.halves.data();
         a.dt = dtSub;
         a.h = h;
         a.w = ls->bandWidth();
