@@ -216,6 +216,8 @@ void BrickMesher::meshBrick(const ScalarGrid& phi, int64_t brick) {
 
     const mc::CaseTable& table = mc::caseTable();
     const EdgeInfo* edges = edgeInfo();
+    uint16_t localDelta[12];  // per cube edge: its local edge id minus its cube's base id
+    for (int e = 0; e < 12; ++e) localDelta[e] = edges[e].localDelta;
     const uint32_t cubeMask = (1u << cubes.x) - 1u;
     for (int z = 0; z < cubes.z; ++z)
         for (int y = 0; y < cubes.y; ++y) {
@@ -279,6 +281,13 @@ void BrickMesher::meshBrick(const ScalarGrid& phi, int64_t brick) {
 
                 const bool inside = x + 1 < kB && y + 1 < kB && z + 1 < kB;
                 const int base = 3 * (x + kB * (y + kB * z));
+                if (inside && entry.centroidCount == 0) {
+                    // The common case: every corner is an edge vertex of this brick.
+                    const uint16_t* cubeVertex = localVertex + base;
+                    for (int s = 0; s < corners; ++s)
+                        out[s] = cubeVertex[localDelta[entry.triangles[s]]];
+                    continue;
+                }
                 for (int s = 0; s < corners; ++s) {
                     const int slot = entry.triangles[s];
                     if (slot >= mc::kCentroidSlot) {
