@@ -209,46 +209,16 @@ CORRODE_INLINE void packHalfRows(const float* const c[2], int64_t sy, int64_t sz
 // every row) and writes the brick's slot buffers. The schemes run Euler (Upwind1) or
 // Rk1-Rk3 (Weno5Rk3).
 template <Stage kStage>
-void stageRows(const StageArgs& a, int64_t slot, const Vec3i& dim,
-               const float* src, int64_t sy, int64_t sz) {
-    float* __restrict p0 = a.phi0 + slot * kCells;
+void stageRows(const StageArgs& a, int64_t slot, const float* src, int64_t sy, int64_t sz) {
+    const float* __restrict p0 = a.phi0 + slot * kCells;
     float* __restrict out = a.out + slot * kCells;
     const float* __restrict fSlot = a.speed + slot * kCells;
     const float invH = 1.0f / a.h, w = a.w, dt = a.dt;
-    constexpr bool kFirst = kStage == Stage::Euler || kStage == Stage::Rk1;
     constexpr bool kLast = kStage == Stage::Euler || kStage == Stage::Rk3;
-    constexpr bool kPack = kStage != Stage::Euler;  // the Upwind1 kernel is too cheap to pack
     auto rowAt = [&](int r) { return src + (r / kB) * sz + (r % kB) * sy; };
-    // Rows without a band cell never change: the first stage finds them, the others skip them,
-    // and commitStage copies back only the rows that hold band cells. Lonely rows (band cells
-    // in one half only) are kept apart, low (lanes 0-3) and high (lanes 4-7).
-    uint64_t rows = 0, low = 0, high = 0;
-    if constexpr (kFirst) {
-        for (int z = 0; z < dim.z; ++z)
-            for (int y = 0; y < dim.y; ++y) {
-                const int r = y + kB * z;
-                const float* row = src + z * sz + y * sy;
-                const uint32_t band = inBandBits8(row, w);
-                if (!band) continue;
-                // Only band rows are read again (by the later stages), so only they are kept:
-                // at 256^3 the slot buffers are far larger than the caches.
-                std::memcpy(p0 + kB * r, row, sizeof(float) * kB);
-                const uint64_t bit = uint64_t(1) << r;
-                rows |= bit;
-                // Partial rows (bricks cut by the grid's end) are not packed.
-                if (kPack && dim.x == kB) {
-                    if (!(band >> kHalf)) low |= bit;
-                    else if (!(band & ((1u << kHalf) - 1))) high |= bit;
-                }
-            }
-        a.rows[slot] = rows;
-        a.halves[2 * slot] = low;
-        a.halves[2 * slot + 1] = high;
-    } else {
-        rows = a.rows[slot];
-        low = a.halves[2 * slot];
-        high = a.halves[2 * slot + 1];
-    }
+    // The band rows and their lonely halves (gatherBand): rows without a band cell never change,
+    // and commitStage copies back only the rows that hold band cells.
+    const uint64_t rows = a.rows[slot], low = a.halves[2 * slot], high = a.halves[2 * slot + 1];
     auto kernel = kStage == Stage::Euler ? rowStageUpwindEuler
                   : kStage == Stage::Rk1 ? rowStageWenoRk1
                   : kStage == Stage::Rk2 ? rowStageWenoRk2
@@ -301,7 +271,7 @@ void stageBrick(const StageArgs& a, int64_t slot) {
     float tile[kTile * kTile * kTile];
     int64_t sy, sz;
     const float* src = brickSource<kPad>(a.phi, a.n, lo, TileBorder::Clamp, 0.0f, tile, &sy, &sz);
-    stageRows<kStage>(a, slot, hi - lo, src, sy, sz);
+    stageRows<kStage>(a, slot, src, sy, sz);
 }
 
 void stageBricks(const StageArgs& a, int64_t b, int64_t e) {
@@ -349,16 +319,21 @@ void collectActive(const BrickMask& mask, std::vector<int64_t>* bricks) {
         if (mask.active(b)) bricks->push_back(b);
 }
 
-// Copies F of the band rows of the Active bricks (the rows holding a cell with |phi| < w) into
-// per-slot buffers (lanes past the grid border 0), so that every stage reads it contiguously
-// instead of from the dense grid, and returns max |F| over the band cells (for the CFL limit).
-float gatherSpeed(const LevelSet& ls, const ScalarGrid& speed, const std::vector<int64_t>& bricks,
-                  float* slotSpeed) {
+// The band rows of the Active bricks at the start of a sub-step, into the per-slot buffers: the
+// rows holding a cell with |phi| < w (and their lonely halves when `pack`, see stageRows), their
+// phi (the sub-step's phi0; lanes past the grid's end repeat the row's last cell, as the clamped
+// tile reads them) and, when `speed` is given, their F (lanes past the grid's end 0), so that
+// every stage reads them contiguously instead of from the dense grid. The stages then read phi
+// from the dense grid only for the stencils. Returns max |F| over the band cells (for the CFL
+// limit; 0 without `speed`).
+float gatherBand(const LevelSet& ls, const ScalarGrid* speed, const std::vector<int64_t>& bricks,
+                 bool pack, AdvectScratch* scratch) {
     const float w = ls.bandWidth();
     const Vec3i n = ls.shape().size;
     const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
     const float* phi = ls.phi.data().data();
-    const float* F = speed.data().data();
+    const float* F = speed ? speed->data().data() : nullptr;
+    AdvectScratch& s = *scratch;
     return parallelReduce<float>(
         0, int64_t(bricks.size()), 8, 0.0f,
         [&](int64_t b, int64_t e) {
@@ -367,31 +342,53 @@ float gatherSpeed(const LevelSet& ls, const ScalarGrid& speed, const std::vector
                 Vec3i lo, hi;
                 ls.bricks.cellRange(bricks[size_t(bi)], &lo, &hi);
                 const int nx = hi.x - lo.x;
-                float* dst = slotSpeed + bi * kCells;
-                if (hi - lo != Vec3i(kB)) std::fill(dst, dst + kCells, 0.0f);
+                float* dstF = s.speed.data() + bi * kCells;
+                float* dstP = s.phi0.data() + bi * kCells;
+                if (F && hi - lo != Vec3i(kB)) std::fill(dstF, dstF + kCells, 0.0f);
+                uint64_t rows = 0, low = 0, high = 0;
                 for (int k = lo.z; k < hi.z; ++k)
                     for (int j = lo.y; j < hi.y; ++j) {
-                        const float* p = phi + (lo.x + sy * j + sz * k);
-                        const float* f = F + (lo.x + sy * j + sz * k);
-                        float* d = dst + kB * ((j - lo.y) + kB * (k - lo.z));
+                        const int64_t at = lo.x + sy * j + sz * k;
+                        const float* p = phi + at;
+                        const int r = (j - lo.y) + kB * (k - lo.z);
+                        float* dp = dstP + kB * r;
+                        float* df = dstF + kB * r;
+                        const uint64_t bit = uint64_t(1) << r;
                         if (nx == kB) {
-                            // Rows without a band cell: no stage reads their F (the band only
-                            // shrinks between re-tracks, and a re-track gathers again).
-                            if (!inBandBits8(p, w)) continue;
+                            // Rows without a band cell never change, and no stage reads them.
+                            const uint32_t band = inBandBits8(p, w);
+                            if (!band) continue;
+                            rows |= bit;
+                            if (pack && hi - lo == Vec3i(kB)) {
+                                if (!(band >> kHalf)) low |= bit;
+                                else if (!(band & ((1u << kHalf) - 1))) high |= bit;
+                            }
+                            std::memcpy(dp, p, sizeof(float) * kB);
+                            if (!F) continue;
+                            const float* f = F + at;
                             float v[kB];
                             for (int x = 0; x < kB; ++x) {
-                                d[x] = f[x];
+                                df[x] = f[x];
                                 v[x] = std::abs(p[x]) < w ? std::abs(f[x]) : 0.0f;
                             }
                             m = std::max(m, std::max(std::max(std::max(v[0], v[1]), std::max(v[2], v[3])),
                                                      std::max(std::max(v[4], v[5]), std::max(v[6], v[7]))));
                         } else {
-                            for (int x = 0; x < nx; ++x) {
-                                d[x] = f[x];
-                                m = std::max(m, std::abs(p[x]) < w ? std::abs(f[x]) : 0.0f);
-                            }
+                            bool band = false;
+                            for (int x = 0; x < nx; ++x) band |= std::abs(p[x]) < w;
+                            if (F)
+                                for (int x = 0; x < nx; ++x) {
+                                    df[x] = F[at + x];
+                                    m = std::max(m, std::abs(p[x]) < w ? std::abs(F[at + x]) : 0.0f);
+                                }
+                            if (!band) continue;
+                            rows |= bit;
+                            for (int x = 0; x < kB; ++x) dp[x] = p[std::min(x, nx - 1)];
                         }
                     }
+                s.rows[size_t(bi)] = rows;
+                s.halves[2 * size_t(bi)] = low;
+                s.halves[2 * size_t(bi) + 1] = high;
             }
             return m;
         },
@@ -412,9 +409,22 @@ AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSetting
     const int maxSub = std::max(settings.maxSubsteps, 1);
     const bool weno = settings.scheme == AdvectScheme::Weno5Rk3;
 
+    auto resize = [&] {
+        // Grow-only: the contents are rewritten before use, so a warm scratch never allocates.
+        const size_t slots = s.bricks.size();
+        if (s.phi0.size() < slots * kCells) {
+            resizeLarge(&s.phi0, slots * kCells);
+            resizeLarge(&s.out, slots * kCells);
+            s.rows.resize(slots);
+            s.halves.resize(2 * slots);
+        }
+        if (s.speed.size() < slots * kCells) resizeLarge(&s.speed, slots * kCells);
+        s.changed.assign(slots, 0);
+    };
     collectActive(ls->bricks, &s.bricks);
-    if (s.speed.size() < s.bricks.size() * kCells) resizeLarge(&s.speed, s.bricks.size() * kCells);
-    const float maxF = gatherSpeed(*ls, speed, s.bricks, s.speed.data());
+    resize();
+    // Lonely half rows are packed for the WENO kernels only: the Upwind1 one is too cheap.
+    const float maxF = gatherBand(*ls, &speed, s.bricks, weno, &s);
     if (!(maxF > 0.0f) || !std::isfinite(maxF)) return result;
 
     // CFL: dt_sub = cfl * h / max|F|; n = ceil(dt / dt_sub), capped. A dt computed in float as
@@ -435,23 +445,10 @@ AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSetting
     }
 
     float moved = 0.0f;  // cells the surface may have moved since the last (re)track
-    auto resize = [&] {
-        // Grow-only: the contents are rewritten before use, so a warm scratch never allocates.
-        const size_t slots = s.bricks.size();
-        if (s.phi0.size() < slots * kCells) {
-            resizeLarge(&s.phi0, slots * kCells);
-            resizeLarge(&s.out, slots * kCells);
-            s.rows.resize(slots);
-            s.halves.resize(2 * slots);
-        }
-        if (s.speed.size() < slots * kCells) resizeLarge(&s.speed, slots * kCells);
-        s.changed.assign(slots, 0);
-    };
     auto markDirty = [&] {
         for (size_t i = 0; i < s.bricks.size(); ++i)
             if (s.changed[i]) ls->bricks.set(s.bricks[i], BrickMask::Dirty);
     };
-    resize();
     float* phi = ls->phi.data().data();
     for (int step = 0; step < steps; ++step) {
         if (step > 0 && settings.retrackCells > 0.0f &&
@@ -460,9 +457,13 @@ AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSetting
             reinitialize(ls, &s.reinit);
             collectActive(ls->bricks, &s.bricks);
             resize();
-            gatherSpeed(*ls, speed, s.bricks, s.speed.data());  // the new slots' F (same max)
+            gatherBand(*ls, &speed, s.bricks, weno, &s);  // the new slots' F too (same max)
             moved = 0.0f;
             ++result.retracks;
+        } else if (step > 0) {
+            // The band of this sub-step's start: it only shrinks between re-tracks (no cell
+            // enters it), so the F gathered before covers it.
+            gatherBand(*ls, nullptr, s.bricks, weno, &s);
         }
         StageArgs a;
         a.phi = phi;
