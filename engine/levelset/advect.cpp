@@ -75,15 +75,15 @@ enum class Stage { Euler, Rk1, Rk2, Rk3 };
 
 struct StageArgs {
     const float* phi = nullptr;    // stage input, dense
-    const float* speed = nullptr;  // F per brick slot (gatherSpeed), 512 cells each
+    const float* speed = nullptr;  // F per brick slot (gatherBand), 512 cells each
     Vec3i n{0};
     const BrickMask* mask = nullptr;
     const int64_t* bricks = nullptr;
-    float* phi0 = nullptr;
+    const float* phi0 = nullptr;       // per slot: the band rows at the sub-step start (gatherBand)
     float* out = nullptr;
     uint8_t* changed = nullptr;
-    uint64_t* rows = nullptr;  // per slot: bit y + 8 z set for rows holding a band cell
-    uint64_t* halves = nullptr;  // per slot: the lonely rows, low and high (stageRows)
+    const uint64_t* rows = nullptr;    // per slot: bit y + 8 z set for rows holding a band cell
+    const uint64_t* halves = nullptr;  // per slot: the lonely rows, low and high (gatherBand)
     float dt = 0, h = 1, w = 1;
     Stage stage = Stage::Euler;
 };

@@ -68,7 +68,7 @@ struct AdvectScratch {
     std::vector<float> out;       // per brick slot: the stage result, copied back after the stage
     std::vector<uint8_t> changed; // per brick slot
     std::vector<uint64_t> rows;   // per brick slot: rows holding band cells
-    std::vector<uint64_t> halves; // per brick slot: rows whose band cells lie in one half
+    std::vector<uint64_t> halves; // per brick slot: band rows whose band cells lie in lanes 0-3, 4-7
     std::vector<float> speed;     // per brick slot: F on the band rows, gathered once per call
     ReinitScratch reinit;         // for re-tracking
 };
