@@ -57,6 +57,26 @@ const EdgeInfo* edgeInfo() {
     return table.e;
 }
 
+// Per cube edge and per `reach` (bit 0: the cube lies on its brick's x = 7 layer, bit 1: y = 7,
+// bit 2: z = 7): the step to the brick owning the edge's vertex (bit 0: +x, 1: +y, 2: +z), 0 for
+// the cube's own brick.
+const uint8_t (*edgeOwner())[12] {
+    static const auto table = [] {
+        struct T {
+            uint8_t o[8][12];
+        } t;
+        const EdgeInfo* edges = edgeInfo();
+        for (int reach = 0; reach < 8; ++reach)
+            for (int e = 0; e < 12; ++e) {
+                const EdgeInfo& d = edges[e];
+                t.o[reach][e] = uint8_t((reach & 1 & d.dx) | (((reach >> 1) & d.dy) << 1) |
+                                        (((reach >> 2) & d.dz) << 2));
+            }
+        return t;
+    }();
+    return table.o;
+}
+
 // Bit i set when p[i] < 0, for i < count (count <= 9).
 inline uint32_t insideBits(const float* p, int count) {
     if (count == kSpan) return insideBits8(p) | (uint32_t(p[8] < 0.0f) << 8);
@@ -216,6 +236,7 @@ void BrickMesher::meshBrick(const ScalarGrid& phi, int64_t brick) {
 
     const mc::CaseTable& table = mc::caseTable();
     const EdgeInfo* edges = edgeInfo();
+    const uint8_t(*owners)[12] = edgeOwner();
     uint16_t localDelta[12];  // per cube edge: its local edge id minus its cube's base id
     for (int e = 0; e < 12; ++e) localDelta[e] = edges[e].localDelta;
     const uint32_t cubeMask = (1u << cubes.x) - 1u;
@@ -279,34 +300,30 @@ void BrickMesher::meshBrick(const ScalarGrid& phi, int64_t brick) {
                     ++chunk.vertexCount;
                 }
 
-                const bool inside = x + 1 < kB && y + 1 < kB && z + 1 < kB;
-                const int base = 3 * (x + kB * (y + kB * z));
-                if (inside && entry.centroidCount == 0) {
+                // Cubes on the brick's x, y or z = 7 layer reach into the neighbours there.
+                const int reach = int(x == kB - 1) | (int(y == kB - 1) << 1) | (int(z == kB - 1) << 2);
+                const uint16_t* cubeVertex = localVertex + 3 * (x + kB * (y + kB * z));
+                if (reach == 0 && entry.centroidCount == 0) {
                     // The common case: every corner is an edge vertex of this brick.
-                    const uint16_t* cubeVertex = localVertex + base;
                     for (int s = 0; s < corners; ++s)
                         out[s] = cubeVertex[localDelta[entry.triangles[s]]];
                     continue;
                 }
+                const uint8_t* owner = owners[reach];
                 for (int s = 0; s < corners; ++s) {
                     const int slot = entry.triangles[s];
                     if (slot >= mc::kCentroidSlot) {
                         out[s] = centroid[slot - mc::kCentroidSlot];
-                    } else if (inside) {  // every edge of this cube is owned by this brick
-                        out[s] = localVertex[base + edges[slot].localDelta];
+                    } else if (owner[slot] == 0) {  // an edge owned by this brick
+                        out[s] = cubeVertex[localDelta[slot]];
                     } else {
                         const EdgeInfo& e = edges[slot];
                         const int ex = x + e.dx, ey = y + e.dy, ez = z + e.dz;  // in [0, 8]
-                        const int o = (ex >> 3) | ((ey >> 3) << 1) | ((ez >> 3) << 2);
-                        if (o == 0) {
-                            out[s] = localVertex[3 * (ex + kB * (ey + kB * ez)) + e.axis];
-                        } else {
-                            out[s] = (uint32_t(o) << kOwnerShift) |
-                                     uint32_t(layerSlot(ex & 7, ey & 7, ez & 7, e.axis));
-                            if (chunk.crossCount == chunk.crossRefs.size())
-                                chunk.crossRefs.resize(std::max<size_t>(64, 2 * chunk.crossRefs.size()));
-                            chunk.crossRefs[chunk.crossCount++] = first + uint32_t(s);
-                        }
+                        out[s] = (uint32_t(owner[slot]) << kOwnerShift) |
+                                 uint32_t(layerSlot(ex & 7, ey & 7, ez & 7, e.axis));
+                        if (chunk.crossCount == chunk.crossRefs.size())
+                            chunk.crossRefs.resize(std::max<size_t>(64, 2 * chunk.crossRefs.size()));
+                        chunk.crossRefs[chunk.crossCount++] = first + uint32_t(s);
                     }
                 }
             }
