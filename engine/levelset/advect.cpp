@@ -233,8 +233,9 @@ void stageRows(const StageArgs& a, int64_t slot, const float* src, int64_t sy, i
     };
     for (uint64_t todo = rows & ~(low | high); todo; todo &= todo - 1)
         wholeRow(__builtin_ctzll(todo));
-    // Lonely halves, as half-row ids 2 r + half, paired in order; an odd one out runs whole.
-    int lonely[2 * kB * kB];
+    // Lonely halves, as half-row ids 2 r + half (a row is low or high, never both), paired in
+    // order; an odd one out runs whole.
+    int lonely[kB * kB];
     int count = 0;
     for (uint64_t todo = low; todo; todo &= todo - 1) lonely[count++] = 2 * __builtin_ctzll(todo);
     for (uint64_t todo = high; todo; todo &= todo - 1) lonely[count++] = 2 * __builtin_ctzll(todo) + 1;
@@ -344,7 +345,9 @@ float gatherBand(const LevelSet& ls, const ScalarGrid* speed, const std::vector<
                 const int nx = hi.x - lo.x;
                 float* dstF = s.speed.data() + bi * kCells;
                 float* dstP = s.phi0.data() + bi * kCells;
-                if (F && hi - lo != Vec3i(kB)) std::fill(dstF, dstF + kCells, 0.0f);
+                const bool whole = hi - lo == Vec3i(kB);  // not cut by the grid's end
+                if (F && !whole) std::fill(dstF, dstF + kCells, 0.0f);
+                const bool packRows = pack && whole;  // partial bricks are not packed
                 uint64_t rows = 0, low = 0, high = 0;
                 for (int k = lo.z; k < hi.z; ++k)
                     for (int j = lo.y; j < hi.y; ++j) {
@@ -359,7 +362,7 @@ float gatherBand(const LevelSet& ls, const ScalarGrid* speed, const std::vector<
                             const uint32_t band = inBandBits8(p, w);
                             if (!band) continue;
                             rows |= bit;
-                            if (pack && hi - lo == Vec3i(kB)) {
+                            if (packRows) {
                                 if (!(band >> kHalf)) low |= bit;
                                 else if (!(band & ((1u << kHalf) - 1))) high |= bit;
                             }

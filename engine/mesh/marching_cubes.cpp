@@ -237,7 +237,10 @@ void BrickMesher::meshBrick(const ScalarGrid& phi, int64_t brick) {
     const mc::CaseTable& table = mc::caseTable();
     const EdgeInfo* edges = edgeInfo();
     const uint8_t(*owners)[12] = edgeOwner();
-    uint16_t localDelta[12];  // per cube edge: its local edge id minus its cube's base id
+    // Per cube edge: its local edge id minus its cube's base id (edges[e].localDelta). A local copy,
+    // so the compiler keeps it at hand across the stores of the corner loops (reading the static
+    // table there costs 4% of the mesher's instructions).
+    uint16_t localDelta[12];
     for (int e = 0; e < 12; ++e) localDelta[e] = edges[e].localDelta;
     const uint32_t cubeMask = (1u << cubes.x) - 1u;
     for (int z = 0; z < cubes.z; ++z)
