@@ -32,14 +32,21 @@ constexpr int64_t kBrickGrain = 2;
 // 13 (a2-a3)^2 and the term b - 2c + d. Working in slopes (differences / h) makes the scheme
 // independent of the unit of length and the voxel size, and keeps the products of the squared
 // indicators far from float underflow.
+//
+// The code carries r_k = (eps + IS_k) / 3, which scales every alpha_k by the same 9 and so leaves
+// the weights as they are: each r_k is then one fused multiply-add away from a square,
+// 13/3 (a-b)^2 + (a-3b)^2 + eps/3, and eps costs no addition of its own.
 constexpr float kWenoEps = 12.0f * 1e-6f;
-CORRODE_INLINE float wenoPhi(float is0, float is1, float is2, float u, float v) {
-    const float r0 = is0 + kWenoEps, r1 = is1 + kWenoEps, r2 = is2 + kWenoEps;
+constexpr float kThirdEps = kWenoEps / 3.0f;
+constexpr float kThirteenThirds = 13.0f / 3.0f;
+// Phi from r0, r1, r2 (see above), u3 = (a - 2b + c) / 3 and v6 = (b - 2c + d) / 6:
+// w0 u3 + (w2 - 1/2) v6 with w_k = alpha_k / sum, multiplied through by q0 q1 q2 (q_k = r_k^2):
+// alpha_0 -> q1 q2, alpha_1 -> 6 q0 q2, alpha_2 -> 3 q0 q1.
+CORRODE_INLINE float wenoPhi(float r0, float r1, float r2, float u3, float v6) {
     const float q0 = r0 * r0, q1 = r1 * r1, q2 = r2 * r2;
-    // alpha_k proportional to c_k / q_k; multiply through by q0 q1 q2.
-    const float w0 = q1 * q2, w1 = 6.0f * q0 * q2, w2 = 3.0f * q0 * q1;
-    const float sum = w0 + w1 + w2;
-    return ((1.0f / 3.0f) * w0 * u + (1.0f / 6.0f) * (w2 - 0.5f * sum) * v) / sum;
+    const float w0 = q1 * q2, b1 = q0 * q2, b2 = q0 * q1;
+    const float sum = w0 + 6.0f * b1 + 3.0f * b2;
+    return (w0 * u3 + (3.0f * b2 - 0.5f * sum) * v6) / sum;
 }
 // D- and D+ at cell c along stride st.
 CORRODE_INLINE void weno5Pair(const float* c, int64_t st, float invH, float* dm, float* dp) {
@@ -49,14 +56,15 @@ CORRODE_INLINE void weno5Pair(const float* c, int64_t st, float invH, float* dm,
     const float a0 = e1 - e0, a1 = e2 - e1, a2 = e3 - e2, a3 = e4 - e3, a4 = e5 - e4;
     const float central = (7.0f / 12.0f) * (e2 + e3) - (1.0f / 12.0f) * (e1 + e4);
     const float x01 = a0 - a1, x12 = a1 - a2, x23 = a2 - a3, x34 = a3 - a4;
-    const float s12 = 13.0f * x12 * x12, s23 = 13.0f * x23 * x23;
+    const float s12 = kThirteenThirds * x12 * x12 + kThirdEps;
+    const float s23 = kThirteenThirds * x23 * x23 + kThirdEps;
     const float m0 = a0 - 3.0f * a1, m1 = a1 + a2, m2 = 3.0f * a2 - a3;
     const float p0 = a4 - 3.0f * a3, p1 = a3 + a2, p2 = 3.0f * a2 - a1;
-    const float mid = x12 - x23;  // b - 2c + d of both sides
-    *dm = central - wenoPhi(13.0f * x01 * x01 + 3.0f * m0 * m0, s12 + 3.0f * m1 * m1,
-                            s23 + 3.0f * m2 * m2, x01 - x12, mid);
-    *dp = central + wenoPhi(13.0f * x34 * x34 + 3.0f * p0 * p0, s23 + 3.0f * p1 * p1,
-                            s12 + 3.0f * p2 * p2, x23 - x34, mid);
+    const float v6 = (1.0f / 6.0f) * (x12 - x23);  // (b - 2c + d) / 6 of both sides
+    *dm = central - wenoPhi(kThirteenThirds * x01 * x01 + (m0 * m0 + kThirdEps), m1 * m1 + s12,
+                            m2 * m2 + s23, (1.0f / 3.0f) * (x01 - x12), v6);
+    *dp = central + wenoPhi(kThirteenThirds * x34 * x34 + (p0 * p0 + kThirdEps), p1 * p1 + s23,
+                            p2 * p2 + s12, (1.0f / 3.0f) * (x23 - x34), v6);
 }
 
 // Godunov |grad phi|^2 contribution of one axis from the one-sided derivatives dm = D-, dp = D+.
