@@ -160,8 +160,8 @@ CORRODE_INLINE float rowMax(const float* v, int lanes) {
 // `monotone` != 0 a free cell's |phi| never grows. Inlined into sweepRows (the vectorized
 // clone) with the reduction, so the row's changes never leave registers.
 CORRODE_INLINE float jacobiRow(const float* __restrict c, int64_t sy, int64_t sz,
-                                      const float* __restrict fixed, float h, float w,
-                                      float monotone, int lanes, float* __restrict out) {
+                               const float* __restrict fixed, float h, float w, float monotone,
+                               int lanes, float* __restrict out) {
     float change[kB];
     for (int x = 0; x < kB; ++x) {
         const float* p = c + x;
@@ -175,14 +175,19 @@ CORRODE_INLINE float jacobiRow(const float* __restrict c, int64_t sy, int64_t sz
         sortPair(&a1, &b1, &a2, &b2);
         sortPair(&a0, &b0, &a1, &b1);
         // Solve sum_a alpha_a (u - beta_a)^2 = h^2 over the axes with beta_a < u (Godunov):
-        // one axis (u = beta + h / sqrt(alpha)), then two, then three.
+        // one axis (u = beta + h / sqrt(alpha)) where that stays below beta_1, else two where
+        // their root stays below beta_2, else three. The two-axis quadratic
+        // g(u) = A2 u^2 - 2 B2 u + C2 grows for u above beta_0 and beta_1, so its root is at most
+        // beta_2 exactly where g(beta_2) >= 0: the test needs no root, and each lane takes one
+        // square root and one division, for the quadratic it uses.
         const float u1 = b0 + h * (a0 != 1.0f ? (2.0f / 3.0f) : 1.0f);
         const float A2 = a0 + a1, B2 = a0 * b0 + a1 * b1;
         const float C2 = a0 * b0 * b0 + a1 * b1 * b1 - h * h;
-        const float u2 = (B2 + std::sqrt(std::max(B2 * B2 - A2 * C2, 0.0f))) / A2;
         const float A3 = A2 + a2, B3 = B2 + a2 * b2, C3 = C2 + a2 * b2 * b2;
-        const float u3 = (B3 + std::sqrt(std::max(B3 * B3 - A3 * C3, 0.0f))) / A3;
-        float u = std::min(u1 <= b1 ? u1 : (u2 <= b2 ? u2 : u3), w);
+        const bool two = (A2 * b2 - (B2 + B2)) * b2 + C2 >= 0.0f;
+        const float A = two ? A2 : A3, B = two ? B2 : B3, C = two ? C2 : C3;
+        const float un = (B + std::sqrt(std::max(B * B - A * C, 0.0f))) / A;
+        float u = std::min(u1 <= b1 ? u1 : un, w);
         // Late sweeps only lower values (|phi| = s phi here): a decreasing sequence bounded
         // below always settles, where second-order Jacobi updates can cycle.
         u = monotone != 0.0f ? std::min(u, s * pc) : u;
