@@ -169,28 +169,6 @@ CORRODE_INLINE int rowStage(const float* __restrict qx, const float* __restrict 
     return differs;
 }
 
-#define CORRODE_ROW_STAGE(name, weno, stage)                                                  \
-    CORRODE_KERNEL_CLONES int name(const float* q, int64_t sy, int64_t sz, const float* f,    \
-                                   const float* p0, float* out, float invH, float dt,         \
-                                   float w) {                                                 \
-        return rowStage<weno, stage, false>(q, q, q, sy, sz, f, p0, out, invH, dt, w);        \
-    }
-CORRODE_ROW_STAGE(rowStageWenoRk1, true, Stage::Rk1)
-CORRODE_ROW_STAGE(rowStageWenoRk2, true, Stage::Rk2)
-CORRODE_ROW_STAGE(rowStageWenoRk3, true, Stage::Rk3)
-CORRODE_ROW_STAGE(rowStageUpwindEuler, false, Stage::Euler)
-#define CORRODE_PACKED_STAGE(name, stage)                                                     \
-    CORRODE_KERNEL_CLONES int name(const float* qx, const float* qy, const float* qz,         \
-                                   const float* f, const float* p0, float* out, float invH,   \
-                                   float dt, float w) {                                       \
-        return rowStage<true, stage, true>(qx, qy, qz, 0, 0, f, p0, out, invH, dt, w);        \
-    }
-CORRODE_PACKED_STAGE(packedStageWenoRk1, Stage::Rk1)
-CORRODE_PACKED_STAGE(packedStageWenoRk2, Stage::Rk2)
-CORRODE_PACKED_STAGE(packedStageWenoRk3, Stage::Rk3)
-#undef CORRODE_PACKED_STAGE
-#undef CORRODE_ROW_STAGE
-
 // Half rows: lanes 0-3 or 4-7 of a brick row. A band row whose band cells all lie in one half
 // is "lonely" (44% of the band rows of the benchmarks' sphere at 128^3): two lonely halves are
 // packed into one 8-lane kernel call (packHalfRows), so the WENO arithmetic is not spent on the
@@ -212,6 +190,72 @@ CORRODE_INLINE void packHalfRows(const float* const c[2], int64_t sy, int64_t sz
         }
 }
 
+// The brick rows in `rows` (bit y + 8 z) in one call: src is the brick's first cell (strides 1,
+// sy, sz), f, p0 and out the slot's buffers. The loop over the rows is inside the kernel (and the
+// loop over the packed pairs inside theirs, below), so the constants stay in registers from row
+// to row and a row costs no call: 7% of the advection's instructions at 128^3.
+#define CORRODE_ROW_STAGE(name, weno, stage)                                                  \
+    CORRODE_KERNEL_CLONES int name(const float* src, int64_t sy, int64_t sz, uint64_t rows,   \
+                                   const float* f, const float* p0, float* out, float invH,   \
+                                   float dt, float w) {                                       \
+        int differs = 0;                                                                      \
+        for (; rows; rows &= rows - 1) {                                                      \
+            const int r = __builtin_ctzll(rows);                                              \
+            const float* q = src + (r / kB) * sz + (r % kB) * sy;                             \
+            const int l0 = kB * r;                                                            \
+            differs |= rowStage<weno, stage, false>(q, q, q, sy, sz, f + l0, p0 + l0,         \
+                                                    out + l0, invH, dt, w);                   \
+        }                                                                                     \
+        return differs;                                                                       \
+    }
+CORRODE_ROW_STAGE(rowsStageWenoRk1, true, Stage::Rk1)
+CORRODE_ROW_STAGE(rowsStageWenoRk2, true, Stage::Rk2)
+CORRODE_ROW_STAGE(rowsStageWenoRk3, true, Stage::Rk3)
+CORRODE_ROW_STAGE(rowsStageUpwindEuler, false, Stage::Euler)
+// The lonely half rows of a brick, paired in order: `lonely` holds `count` (even) half-row ids
+// 2 r + half. Each pair is packed (packHalfRows) and run as one 8-lane row; the other half of
+// each row keeps its value, as the kernel would leave it.
+template <Stage kStage>
+CORRODE_INLINE int packedPairs(const float* src, int64_t sy, int64_t sz, const int* lonely,
+                               int count, const float* __restrict f,
+                               const float* __restrict p0, float* __restrict out, float invH,
+                               float dt, float w) {
+    int differs = 0;
+    for (int i = 0; i < count; i += 2) {
+        const float* c[2];
+        int lane[2];  // slot index of each half row's first cell
+        float fp[kB], p0p[kB], op[kB];
+        for (int side = 0; side < 2; ++side) {
+            const int id = lonely[i + side], r = id >> 1, half = id & 1;
+            c[side] = src + (r / kB) * sz + (r % kB) * sy + kHalf * half;
+            lane[side] = kB * r + kHalf * half;
+            std::memcpy(fp + kHalf * side, f + lane[side], sizeof(float) * kHalf);
+            std::memcpy(p0p + kHalf * side, p0 + lane[side], sizeof(float) * kHalf);
+        }
+        float px[2 * kPad + 1][kB], py[2 * kPad + 1][kB], pz[2 * kPad + 1][kB];
+        packHalfRows(c, sy, sz, px, py, pz);
+        differs |= rowStage<true, kStage, true>(px[kPad], py[kPad], pz[kPad], 0, 0, fp, p0p, op,
+                                                invH, dt, w);
+        for (int side = 0; side < 2; ++side) {
+            std::memcpy(out + lane[side], op + kHalf * side, sizeof(float) * kHalf);
+            const int other = lane[side] ^ kHalf;
+            std::memcpy(out + other, p0 + other, sizeof(float) * kHalf);
+        }
+    }
+    return differs;
+}
+#define CORRODE_PACKED_STAGE(name, stage)                                                     \
+    CORRODE_KERNEL_CLONES int name(const float* src, int64_t sy, int64_t sz, const int* lonely, \
+                                   int count, const float* f, const float* p0, float* out,    \
+                                   float invH, float dt, float w) {                           \
+        return packedPairs<stage>(src, sy, sz, lonely, count, f, p0, out, invH, dt, w);       \
+    }
+CORRODE_PACKED_STAGE(packedPairsWenoRk1, Stage::Rk1)
+CORRODE_PACKED_STAGE(packedPairsWenoRk2, Stage::Rk2)
+CORRODE_PACKED_STAGE(packedPairsWenoRk3, Stage::Rk3)
+#undef CORRODE_PACKED_STAGE
+#undef CORRODE_ROW_STAGE
+
 // One stage on one brick: reads the stage input around the brick through `src` (a pointer to the
 // brick's first cell with strides 1, sy, sz, valid kPad cells past every face and 8 cells along
 // every row) and writes the brick's slot buffers. The schemes run Euler (Upwind1) or
@@ -223,52 +267,26 @@ void stageRows(const StageArgs& a, int64_t slot, const float* src, int64_t sy, i
     const float* __restrict fSlot = a.speed + slot * kCells;
     const float invH = 1.0f / a.h, w = a.w, dt = a.dt;
     constexpr bool kLast = kStage == Stage::Euler || kStage == Stage::Rk3;
-    auto rowAt = [&](int r) { return src + (r / kB) * sz + (r % kB) * sy; };
     // The band rows and their lonely halves (gatherBand): rows without a band cell never change,
     // and commitStage copies back only the rows that hold band cells.
     const uint64_t rows = a.rows[slot], low = a.halves[2 * slot], high = a.halves[2 * slot + 1];
-    auto kernel = kStage == Stage::Euler ? rowStageUpwindEuler
-                  : kStage == Stage::Rk1 ? rowStageWenoRk1
-                  : kStage == Stage::Rk2 ? rowStageWenoRk2
-                                         : rowStageWenoRk3;
-    auto packed = kStage == Stage::Rk2 ? packedStageWenoRk2
-                  : kStage == Stage::Rk3 ? packedStageWenoRk3
-                                         : packedStageWenoRk1;
-    int differs = 0;
-    auto wholeRow = [&](int r) {
-        const int l0 = kB * r;
-        differs |= kernel(rowAt(r), sy, sz, fSlot + l0, p0 + l0, out + l0, invH, dt, w);
-    };
-    for (uint64_t todo = rows & ~(low | high); todo; todo &= todo - 1)
-        wholeRow(__builtin_ctzll(todo));
+    auto kernel = kStage == Stage::Euler ? rowsStageUpwindEuler
+                  : kStage == Stage::Rk1 ? rowsStageWenoRk1
+                  : kStage == Stage::Rk2 ? rowsStageWenoRk2
+                                         : rowsStageWenoRk3;
+    auto packed = kStage == Stage::Rk2 ? packedPairsWenoRk2
+                  : kStage == Stage::Rk3 ? packedPairsWenoRk3
+                                         : packedPairsWenoRk1;
     // Lonely halves, as half-row ids 2 r + half (a row is low or high, never both), paired in
-    // order; an odd one out runs whole.
+    // order; an odd one out runs whole, with the rows that are not lonely.
+    uint64_t whole = rows & ~(low | high);
     int lonely[kB * kB];
     int count = 0;
     for (uint64_t todo = low; todo; todo &= todo - 1) lonely[count++] = 2 * __builtin_ctzll(todo);
     for (uint64_t todo = high; todo; todo &= todo - 1) lonely[count++] = 2 * __builtin_ctzll(todo) + 1;
-    if (count & 1) wholeRow(lonely[--count] >> 1);
-    for (int i = 0; i < count; i += 2) {
-        const float* c[2];
-        int lane[2];  // slot index of each half row's first cell
-        float fp[kB], p0p[kB], op[kB];
-        for (int side = 0; side < 2; ++side) {
-            const int id = lonely[i + side], r = id >> 1, half = id & 1;
-            c[side] = rowAt(r) + kHalf * half;
-            lane[side] = kB * r + kHalf * half;
-            std::memcpy(fp + kHalf * side, fSlot + lane[side], sizeof(float) * kHalf);
-            std::memcpy(p0p + kHalf * side, p0 + lane[side], sizeof(float) * kHalf);
-        }
-        float px[2 * kPad + 1][kB], py[2 * kPad + 1][kB], pz[2 * kPad + 1][kB];
-        packHalfRows(c, sy, sz, px, py, pz);
-        differs |= packed(px[kPad], py[kPad], pz[kPad], fp, p0p, op, invH, dt, w);
-        for (int side = 0; side < 2; ++side) {
-            std::memcpy(out + lane[side], op + kHalf * side, sizeof(float) * kHalf);
-            // The other half holds no band cell: it keeps its value (as the kernel would).
-            const int other = lane[side] ^ kHalf;
-            std::memcpy(out + other, p0 + other, sizeof(float) * kHalf);
-        }
-    }
+    if (count & 1) whole |= uint64_t(1) << (lonely[--count] >> 1);
+    int differs = kernel(src, sy, sz, whole, fSlot, p0, out, invH, dt, w);
+    if (count) differs |= packed(src, sy, sz, lonely, count, fSlot, p0, out, invH, dt, w);
     // Lanes past a partial row copy real cells (clamped tile), so they never differ.
     if (kLast && differs) a.changed[slot] = 1;
 }
