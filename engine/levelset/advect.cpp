@@ -201,7 +201,7 @@ CORRODE_INLINE void packHalfRows(const float* const c[2], int64_t sy, int64_t sz
         int differs = 0;                                                                      \
         for (; rows; rows &= rows - 1) {                                                      \
             const int r = __builtin_ctzll(rows);                                              \
-            const float* q = src + (r / kB) * sz + (r % kB) * sy;                             \
+            const float* q = brickRow(src, r, sy, sz);                                        \
             const int l0 = kB * r;                                                            \
             differs |= rowStage<weno, stage, false>(q, q, q, sy, sz, f + l0, p0 + l0,         \
                                                     out + l0, invH, dt, w);                   \
@@ -227,7 +227,7 @@ CORRODE_INLINE int packedPairs(const float* src, int64_t sy, int64_t sz, const i
         float fp[kB], p0p[kB], op[kB];
         for (int side = 0; side < 2; ++side) {
             const int id = lonely[i + side], r = id >> 1, half = id & 1;
-            c[side] = src + (r / kB) * sz + (r % kB) * sy + kHalf * half;
+            c[side] = brickRow(src, r, sy, sz) + kHalf * half;
             lane[side] = kB * r + kHalf * half;
             std::memcpy(fp + kHalf * side, f + lane[side], sizeof(float) * kHalf);
             std::memcpy(p0p + kHalf * side, p0 + lane[side], sizeof(float) * kHalf);

@@ -32,6 +32,12 @@ namespace corrode {
 
 constexpr int kBrickCells = kBrickSize * kBrickSize * kBrickSize;
 
+// The first cell of row r (bit r = y + 8 z of a row mask) of the brick whose first cell is src,
+// with strides 1, sy, sz.
+CORRODE_INLINE const float* brickRow(const float* src, int r, int64_t sy, int64_t sz) {
+    return src + (r / kBrickSize) * sz + (r % kBrickSize) * sy;
+}
+
 // How cells past the grid border read in a gathered tile.
 enum class TileBorder {
     Clamp,  // the nearest border cell (constant extrapolation, Grid3::clamped)

@@ -238,7 +238,7 @@ CORRODE_KERNEL_CLONES SweepResult sweepRows(const float* src, int64_t sy, int64_
     // compiler no longer vectorizes jacobiRow.
     for (uint64_t screen = rows & ~live; screen; screen &= screen - 1) {
         const int r = __builtin_ctzll(screen);
-        if (rowNeedsSweep(src + (r / kB) * sz + (r % kB) * sy, sy, sz, h, w))
+        if (rowNeedsSweep(brickRow(src, r, sy, sz), sy, sz, h, w))
             live |= uint64_t(1) << r;
     }
     for (uint64_t todo = rows & live; todo; todo &= todo - 1) {
@@ -246,8 +246,8 @@ CORRODE_KERNEL_CLONES SweepResult sweepRows(const float* src, int64_t sy, int64_
         const uint64_t bit = uint64_t(1) << r;
         const int l0 = kB * r;
         const float* rowFixed = (iface & bit) ? fixed + l0 : kNoFixedCells;
-        const float worst = jacobiRow(src + (r / kB) * sz + (r % kB) * sy, sy, sz, rowFixed, h,
-                                      w, monotone, dimX, out + l0);
+        const float worst = jacobiRow(brickRow(src, r, sy, sz), sy, sz, rowFixed, h, w,
+                                      monotone, dimX, out + l0);
         result.worst = std::max(result.worst, worst);
         if (worst > 0.0f) result.changed |= bit;
         if (worst > rowTol) result.moved |= bit;
@@ -429,7 +429,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             float* fixed = s.fixed.data() + slot * kBrickCells;
             const BrickRows masks = brickRows(src, sy, sz, w);
             for (int r = 0; r < kB * kB; ++r) {
-                const float* row = src + (r / kB) * sz + (r % kB) * sy;
+                const float* row = brickRow(src, r, sy, sz);
                 const int l0 = kB * r;
                 std::memcpy(old + l0, row, sizeof(float) * kB);
                 if (masks.cross & (uint64_t(1) << r)) {
