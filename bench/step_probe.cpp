@@ -18,6 +18,7 @@
 #include "bench_shapes.h"
 #include "core/parallel.h"
 #include "levelset/advect.h"
+#include "levelset/kernels.h"
 #include "levelset/reinit.h"
 #include "mesh/marching_cubes.h"
 
@@ -159,11 +160,12 @@ int main(int argc, char** argv) {
     for (const Case& c : cases)
         std::printf("%s %d^3, %d threads, %d runs: step %.2f ms (advect %.2f, reinit %.2f, mesh "
                     "%.2f; medians) | sweeps %d, triangles %lld, result hash %016llx, mesh hash "
-                    "%016llx\n",
+                    "%016llx, %s kernels\n",
                     shapeName(shape), c.res, threads, n, median(c.step), median(c.advect),
                     median(c.reinit), median(c.mesh), c.sweeps,
                     static_cast<long long>(c.triangles), static_cast<unsigned long long>(c.hash),
-                    static_cast<unsigned long long>(c.meshHashValue));
+                    static_cast<unsigned long long>(c.meshHashValue),
+                    wideKernelsEnabled() ? "16-lane" : "8-lane");
     if (cases.size() == 2) {
         const Case &a = cases[0], &b = cases[1];
         std::printf("%d^3 / %d^3, median of the paired runs' ratios: step %.2f (advect %.2f, "

@@ -114,18 +114,19 @@ CORRODE_INLINE float axisGradient2(const float* c, int64_t st, bool removal, flo
 // A packed pair of half rows (kPacked true, packHalfRows) reads one small array per axis, qx,
 // qy and qz pointing at its centre line, with a stride of kB cells between stencil offsets.
 // Fixed trip count and no branches, so the loops vectorize across the 8 lanes.
-template <bool kWeno, bool kPacked>
+template <bool kWeno, bool kPacked, int kLanes = kB>
 CORRODE_INLINE void rowGradient2(const float* __restrict qx, const float* __restrict qy,
                                  const float* __restrict qz, int64_t sy, int64_t sz,
                                  const float* __restrict f, float invH, float* __restrict g2) {
     const float* cy = kPacked ? qy : qx;
     const float* cz = kPacked ? qz : qx;
-    const int64_t stX = kPacked ? kB : 1, stY = kPacked ? kB : sy, stZ = kPacked ? kB : sz;
+    const int64_t stX = kPacked ? kLanes : 1, stY = kPacked ? kLanes : sy;
+    const int64_t stZ = kPacked ? kLanes : sz;
     // One loop per axis (same sum order as ax + ay + az): each keeps few values live, so the
     // vectorized loops do not spill.
-    for (int x = 0; x < kB; ++x) g2[x] = axisGradient2<kWeno>(qx + x, stX, f[x] > 0.0f, invH);
-    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(cy + x, stY, f[x] > 0.0f, invH);
-    for (int x = 0; x < kB; ++x) g2[x] += axisGradient2<kWeno>(cz + x, stZ, f[x] > 0.0f, invH);
+    for (int x = 0; x < kLanes; ++x) g2[x] = axisGradient2<kWeno>(qx + x, stX, f[x] > 0.0f, invH);
+    for (int x = 0; x < kLanes; ++x) g2[x] += axisGradient2<kWeno>(cy + x, stY, f[x] > 0.0f, invH);
+    for (int x = 0; x < kLanes; ++x) g2[x] += axisGradient2<kWeno>(cz + x, stZ, f[x] > 0.0f, invH);
 }
 
 // One stage for 8 cells: Godunov |grad phi|^2 from the stage input (qx, qy, qz, sy, sz as in
@@ -133,16 +134,16 @@ CORRODE_INLINE void rowGradient2(const float* __restrict qx, const float* __rest
 // phi at the sub-step start p0 and their speed f, into out. The last stage of a sub-step returns
 // whether a cell's value differs from p0 (the others return 0). Everything stays in registers
 // from the gradient to the store (the kernels below are its compiled variants, brick_kernels.h).
-template <bool kWeno, Stage kStage, bool kPacked>
+template <bool kWeno, Stage kStage, bool kPacked, int kLanes = kB>
 CORRODE_INLINE int rowStage(const float* __restrict qx, const float* __restrict qy,
                             const float* __restrict qz, int64_t sy, int64_t sz,
                             const float* __restrict f, const float* __restrict p0,
                             float* __restrict out, float invH, float dt, float w) {
-    float g2[kB];
-    rowGradient2<kWeno, kPacked>(qx, qy, qz, sy, sz, f, invH, g2);
+    float g2[kLanes];
+    rowGradient2<kWeno, kPacked, kLanes>(qx, qy, qz, sy, sz, f, invH, g2);
     constexpr bool kLast = kStage == Stage::Euler || kStage == Stage::Rk3;
     int differs = 0;
-    for (int x = 0; x < kB; ++x) {
+    for (int x = 0; x < kLanes; ++x) {
         const float base = p0[x];
         // Equation (1): one explicit increment dt * F * |grad phi|, inside the band. Computed
         // for every lane and then selected, so the loop vectorizes (a conditional square root
@@ -176,18 +177,18 @@ CORRODE_INLINE int rowStage(const float* __restrict qx, const float* __restrict 
 // would in its own row, so the results are bitwise the same.
 constexpr int kHalf = kB / 2;
 
-// Gathers the WENO stencils of two half rows (each the pointer to its first cell, valid kPad
-// cells past every face, strides 1, sy, sz) into one array per axis: px[o + kPad] holds the 8
-// cells at offset o along x (lanes 0-3 the first half row's, 4-7 the second's), and so on.
-CORRODE_INLINE void packHalfRows(const float* const c[2], int64_t sy, int64_t sz,
-                                 float (*__restrict px)[kB], float (*__restrict py)[kB],
-                                 float (*__restrict pz)[kB]) {
-    for (int side = 0; side < 2; ++side)
-        for (int o = -kPad; o <= kPad; ++o) {
-            std::memcpy(&px[o + kPad][kHalf * side], c[side] + o, sizeof(float) * kHalf);
-            std::memcpy(&py[o + kPad][kHalf * side], c[side] + o * sy, sizeof(float) * kHalf);
-            std::memcpy(&pz[o + kPad][kHalf * side], c[side] + o * sz, sizeof(float) * kHalf);
-        }
+// Gathers the WENO stencils of kLanes / kPiece pieces of rows (each the pointer to its first
+// cell, valid kPad cells past every face, strides 1, sy, sz) into one array per axis:
+// px[o + kPad] holds the kLanes cells at offset o along x (piece k in lanes kPiece k ..), and so on.
+template <int kPiece, int kLanes>
+CORRODE_INLINE void packPieces(const float* const* c, int64_t sy, int64_t sz,
+                               float (*__restrict px)[kLanes], float (*__restrict py)[kLanes],
+                               float (*__restrict pz)[kLanes]) {
+    for (int o = -kPad; o <= kPad; ++o) {
+        gatherLanes<kPiece, kLanes>(c, o, px[o + kPad]);
+        gatherLanes<kPiece, kLanes>(c, o * sy, py[o + kPad]);
+        gatherLanes<kPiece, kLanes>(c, o * sz, pz[o + kPad]);
+    }
 }
 
 // The brick rows in `rows` (bit y + 8 z) in one call: src is the brick's first cell (strides 1,
@@ -212,34 +213,43 @@ CORRODE_ROW_STAGE(rowsStageWenoRk1, true, Stage::Rk1)
 CORRODE_ROW_STAGE(rowsStageWenoRk2, true, Stage::Rk2)
 CORRODE_ROW_STAGE(rowsStageWenoRk3, true, Stage::Rk3)
 CORRODE_ROW_STAGE(rowsStageUpwindEuler, false, Stage::Euler)
-// The lonely half rows of a brick, paired in order: `lonely` holds `count` (even) half-row ids
-// 2 r + half. Each pair is packed (packHalfRows) and run as one 8-lane row; the other half of
-// each row keeps its value, as the kernel would leave it.
-template <Stage kStage>
-CORRODE_INLINE int packedPairs(const float* src, int64_t sy, int64_t sz, const int* lonely,
-                               int count, const float* __restrict f,
-                               const float* __restrict p0, float* __restrict out, float invH,
-                               float dt, float w) {
+// Pieces of the brick's rows packed kLanes / kPiece to a call: `ids` holds `count` (a multiple
+// of kLanes / kPiece) piece ids, kB / kPiece per row (half rows: 2 r + half; whole rows: r). Each
+// group is packed (packPieces) and run as one kLanes-lane row; the rest of a half row keeps its
+// value, as the kernel would leave it.
+template <Stage kStage, int kPiece, int kLanes>
+CORRODE_INLINE int packedGroups(const float* src, int64_t sy, int64_t sz, const int* ids,
+                                int count, const float* __restrict f,
+                                const float* __restrict p0, float* __restrict out, float invH,
+                                float dt, float w) {
+    constexpr int kPer = kLanes / kPiece, kPerRow = kB / kPiece;
     int differs = 0;
-    for (int i = 0; i < count; i += 2) {
-        const float* c[2];
-        int lane[2];  // slot index of each half row's first cell
-        float fp[kB], p0p[kB], op[kB];
-        for (int side = 0; side < 2; ++side) {
-            const int id = lonely[i + side], r = id >> 1, half = id & 1;
-            c[side] = brickRow(src, r, sy, sz) + kHalf * half;
-            lane[side] = kB * r + kHalf * half;
-            std::memcpy(fp + kHalf * side, f + lane[side], sizeof(float) * kHalf);
-            std::memcpy(p0p + kHalf * side, p0 + lane[side], sizeof(float) * kHalf);
+    for (int i = 0; i < count; i += kPer) {
+        const float* c[kPer];
+        const float* cf[kPer];
+        const float* cp[kPer];
+        int lane[kPer];  // slot index of each piece's first cell
+        alignas(64) float fp[kLanes], p0p[kLanes], op[kLanes];
+        for (int side = 0; side < kPer; ++side) {
+            const int id = ids[i + side], r = id / kPerRow, part = id % kPerRow;
+            c[side] = brickRow(src, r, sy, sz) + kPiece * part;
+            lane[side] = kB * r + kPiece * part;
+            cf[side] = f + lane[side];
+            cp[side] = p0 + lane[side];
         }
-        float px[2 * kPad + 1][kB], py[2 * kPad + 1][kB], pz[2 * kPad + 1][kB];
-        packHalfRows(c, sy, sz, px, py, pz);
-        differs |= rowStage<true, kStage, true>(px[kPad], py[kPad], pz[kPad], 0, 0, fp, p0p, op,
-                                                invH, dt, w);
-        for (int side = 0; side < 2; ++side) {
-            std::memcpy(out + lane[side], op + kHalf * side, sizeof(float) * kHalf);
-            const int other = lane[side] ^ kHalf;
-            std::memcpy(out + other, p0 + other, sizeof(float) * kHalf);
+        gatherLanes<kPiece, kLanes>(cf, 0, fp);
+        gatherLanes<kPiece, kLanes>(cp, 0, p0p);
+        alignas(64) float px[2 * kPad + 1][kLanes], py[2 * kPad + 1][kLanes],
+            pz[2 * kPad + 1][kLanes];
+        packPieces<kPiece, kLanes>(c, sy, sz, px, py, pz);
+        differs |= rowStage<true, kStage, true, kLanes>(px[kPad], py[kPad], pz[kPad], 0, 0, fp,
+                                                        p0p, op, invH, dt, w);
+        for (int side = 0; side < kPer; ++side) {
+            std::memcpy(out + lane[side], op + kPiece * side, sizeof(float) * kPiece);
+            if constexpr (kPiece == kHalf) {
+                const int other = lane[side] ^ kHalf;
+                std::memcpy(out + other, p0 + other, sizeof(float) * kHalf);
+            }
         }
     }
     return differs;
@@ -248,12 +258,30 @@ CORRODE_INLINE int packedPairs(const float* src, int64_t sy, int64_t sz, const i
     CORRODE_KERNEL_CLONES int name(const float* src, int64_t sy, int64_t sz, const int* lonely, \
                                    int count, const float* f, const float* p0, float* out,    \
                                    float invH, float dt, float w) {                           \
-        return packedPairs<stage>(src, sy, sz, lonely, count, f, p0, out, invH, dt, w);       \
+        return packedGroups<stage, kHalf, kB>(src, sy, sz, lonely, count, f, p0, out, invH, dt, w); \
     }
 CORRODE_PACKED_STAGE(packedPairsWenoRk1, Stage::Rk1)
 CORRODE_PACKED_STAGE(packedPairsWenoRk2, Stage::Rk2)
 CORRODE_PACKED_STAGE(packedPairsWenoRk3, Stage::Rk3)
 #undef CORRODE_PACKED_STAGE
+#if defined(CORRODE_WIDE_KERNELS)
+// 16-lane variants for AVX-512 (x86-64-v4 with 512-bit vectors): two whole rows or four lonely
+// half rows per call. Each lane computes exactly what it would in the 8-lane kernels.
+#define CORRODE_WIDE_STAGE(name, stage, piece)                                                \
+    CORRODE_WIDE_KERNEL int name(const float* src, int64_t sy, int64_t sz, const int* ids,   \
+                                 int count, const float* f, const float* p0, float* out,      \
+                                 float invH, float dt, float w) {                             \
+        return packedGroups<stage, piece, 2 * kB>(src, sy, sz, ids, count, f, p0, out, invH,  \
+                                                   dt, w);                                    \
+    }
+CORRODE_WIDE_STAGE(wideRowsWenoRk1, Stage::Rk1, kB)
+CORRODE_WIDE_STAGE(wideRowsWenoRk2, Stage::Rk2, kB)
+CORRODE_WIDE_STAGE(wideRowsWenoRk3, Stage::Rk3, kB)
+CORRODE_WIDE_STAGE(wideHalvesWenoRk1, Stage::Rk1, kHalf)
+CORRODE_WIDE_STAGE(wideHalvesWenoRk2, Stage::Rk2, kHalf)
+CORRODE_WIDE_STAGE(wideHalvesWenoRk3, Stage::Rk3, kHalf)
+#undef CORRODE_WIDE_STAGE
+#endif
 #undef CORRODE_ROW_STAGE
 
 // One stage on one brick: reads the stage input around the brick through `src` (a pointer to the
@@ -285,7 +313,31 @@ void stageRows(const StageArgs& a, int64_t slot, const float* src, int64_t sy, i
     for (uint64_t todo = low; todo; todo &= todo - 1) lonely[count++] = 2 * __builtin_ctzll(todo);
     for (uint64_t todo = high; todo; todo &= todo - 1) lonely[count++] = 2 * __builtin_ctzll(todo) + 1;
     if (count & 1) whole |= uint64_t(1) << (lonely[--count] >> 1);
-    int differs = kernel(src, sy, sz, whole, fSlot, p0, out, invH, dt, w);
+    int differs = 0;
+#if defined(CORRODE_WIDE_KERNELS)
+    if (kStage != Stage::Euler && wideKernelsEnabled()) {
+        auto wideRows = kStage == Stage::Rk2 ? wideRowsWenoRk2
+                        : kStage == Stage::Rk3 ? wideRowsWenoRk3
+                                               : wideRowsWenoRk1;
+        auto wideHalves = kStage == Stage::Rk2 ? wideHalvesWenoRk2
+                          : kStage == Stage::Rk3 ? wideHalvesWenoRk3
+                                                 : wideHalvesWenoRk1;
+        int ids[kB * kB];
+        int n = 0;
+        for (uint64_t todo = whole; todo; todo &= todo - 1) ids[n++] = __builtin_ctzll(todo);
+        const int pairs = n & ~1;
+        if (pairs) differs |= wideRows(src, sy, sz, ids, pairs, fSlot, p0, out, invH, dt, w);
+        whole = n & 1 ? uint64_t(1) << ids[n - 1] : 0;
+        const int quads = count & ~3;
+        if (quads) differs |= wideHalves(src, sy, sz, lonely, quads, fSlot, p0, out, invH, dt, w);
+        if (count - quads)
+            differs |= packed(src, sy, sz, lonely + quads, count - quads, fSlot, p0, out, invH, dt, w);
+        if (whole) differs |= kernel(src, sy, sz, whole, fSlot, p0, out, invH, dt, w);
+        if (kLast && differs) a.changed[slot] = 1;
+        return;
+    }
+#endif
+    differs |= kernel(src, sy, sz, whole, fSlot, p0, out, invH, dt, w);
     if (count) differs |= packed(src, sy, sz, lonely, count, fSlot, p0, out, invH, dt, w);
     // Lanes past a partial row copy real cells (clamped tile), so they never differ.
     if (kLast && differs) a.changed[slot] = 1;

@@ -8,9 +8,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 
 #include "grid/bricks.h"
 #include "grid/row_bits.h"
+#include "levelset/kernels.h"
 
 #if defined(__GNUC__)
 #define CORRODE_INLINE inline __attribute__((always_inline))
@@ -24,6 +26,11 @@
 // thread count.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
 #define CORRODE_KERNEL_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+// The 16-lane variants (kernels.h) are separate functions compiled for AVX-512 with 512-bit
+// vectors, run where wideKernelsEnabled().
+#define CORRODE_WIDE_KERNELS 1
+#define CORRODE_WIDE_KERNEL \
+    __attribute__((target("arch=x86-64-v4,prefer-vector-width=512"), noinline))
 #else
 #define CORRODE_KERNEL_CLONES
 #endif
@@ -31,6 +38,40 @@
 namespace corrode {
 
 constexpr int kBrickCells = kBrickSize * kBrickSize * kBrickSize;
+
+// Vectors of 4, 8 and 16 cells (GCC vector extensions), for joining pieces of rows in registers.
+using Lanes4 = float __attribute__((vector_size(16)));
+using Lanes8 = float __attribute__((vector_size(32)));
+using Lanes16 = float __attribute__((vector_size(64)));
+
+// Lanes of kPiece cells from kLanes / kPiece places (c[k] + offset), joined in registers and
+// stored at once: a vector load of dst then reads what one store wrote, where a store per piece
+// would stall it (a load spanning several stores cannot take their data from the store queue).
+template <int kPiece, int kLanes>
+CORRODE_INLINE void gatherLanes(const float* const* c, int64_t offset, float* __restrict dst) {
+    static_assert((kPiece == 4 || kPiece == 8) && (kLanes == 8 || kLanes == 16) && kPiece < kLanes);
+    if constexpr (kPiece == 4) {
+        Lanes4 q[kLanes / 4];
+        for (int k = 0; k < kLanes / 4; ++k) std::memcpy(&q[k], c[k] + offset, sizeof(Lanes4));
+        const Lanes8 lo = __builtin_shufflevector(q[0], q[1], 0, 1, 2, 3, 4, 5, 6, 7);
+        if constexpr (kLanes == 8) {
+            std::memcpy(dst, &lo, sizeof(lo));
+        } else {
+            const Lanes8 hi = __builtin_shufflevector(q[2], q[3], 0, 1, 2, 3, 4, 5, 6, 7);
+            const Lanes16 v = __builtin_shufflevector(lo, hi, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10,
+                                                      11, 12, 13, 14, 15);
+            std::memcpy(dst, &v, sizeof(v));
+        }
+    } else {
+        Lanes8 lo, hi;
+        std::memcpy(&lo, c[0] + offset, sizeof(lo));
+        std::memcpy(&hi, c[1] + offset, sizeof(hi));
+        const Lanes16 v =
+            __builtin_shufflevector(lo, hi, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+        std::memcpy(dst, &v, sizeof(v));
+    }
+}
+
 
 // The first cell of row r (bit r = y + 8 z of a row mask) of the brick whose first cell is src,
 // with strides 1, sy, sz.

@@ -57,12 +57,23 @@ CORRODE_KERNEL_CLONES void interfaceDistanceRowK(const float* __restrict c, int6
 }
 
 // Final values of the interface cells of a row: phi_c * mean over crossing edges of
-// s_e = (d_c + d_n) / (|phi_c| + |phi_n|), clamped to the band. d0: the row's estimates; dn:
-// the neighbours' in the order -x, +x, -y, +y, -z, +z.
+// s_e = (d_c + d_n) / (|phi_c| + |phi_n|), clamped to the band. d0: the row's estimates; dLeft,
+// dRight: those of the cells past its ends along x; dn: the rows across y and z (-y, +y, -z, +z).
 CORRODE_KERNEL_CLONES void interfaceScaleRow(const float* __restrict c, int64_t sy, int64_t sz,
-                                             const float* __restrict d0,
-                                             const float (*__restrict dn)[kB], float w,
+                                             const float* __restrict d0, float dLeft,
+                                             float dRight, const float* const* dn, float w,
                                              float* __restrict value) {
+    // The row's estimates shifted by one cell each way, joined in registers (a vector load of
+    // an array written piecewise would stall: see gatherLanes in advect.cpp).
+    Lanes8 row;
+    std::memcpy(&row, d0, sizeof(row));
+    const Lanes8 ends = {dLeft, dRight, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f};
+    const Lanes8 left = __builtin_shufflevector(row, ends, 8, 0, 1, 2, 3, 4, 5, 6);
+    const Lanes8 right = __builtin_shufflevector(row, ends, 1, 2, 3, 4, 5, 6, 7, 9);
+    alignas(32) float dl[kB], dr[kB];
+    std::memcpy(dl, &left, sizeof(dl));
+    std::memcpy(dr, &right, sizeof(dr));
+    const float* __restrict dd[6] = {dl, dr, dn[0], dn[1], dn[2], dn[3]};
     const int64_t off[6] = {-1, 1, -sy, sy, -sz, sz};
     for (int x = 0; x < kB; ++x) {
         const float pc = c[x];
@@ -73,7 +84,7 @@ CORRODE_KERNEL_CLONES void interfaceScaleRow(const float* __restrict c, int64_t 
             const float pn = c[x + off[dir]];
             const bool other = (pn < 0.0f) != inside;
             const float den = ac + std::abs(pn);
-            const float se = (d0[x] + dn[dir][x]) / (den > 0.0f ? den : 1.0f);
+            const float se = (d0[x] + dd[dir][x]) / (den > 0.0f ? den : 1.0f);
             sum += other ? se : 0.0f;
             count += other ? 1.0f : 0.0f;
         }
@@ -155,22 +166,27 @@ CORRODE_INLINE float rowMax(const float* v, int lanes) {
     return m;
 }
 
-// One Jacobi sweep of a row: out = sign * min(u, w) for free cells, phi for fixed cells. Returns
-// the largest |out - phi| over the row's first `lanes` cells (the rest lie past the grid). With
-// `monotone` != 0 a free cell's |phi| never grows. Inlined into sweepRows (the vectorized
-// clone) with the reduction, so the row's changes never leave registers.
-CORRODE_INLINE float jacobiRow(const float* __restrict c, int64_t sy, int64_t sz,
-                               const float* __restrict fixed, float h, float w, float monotone,
-                               int lanes, float* __restrict out) {
-    float change[kB];
-    for (int x = 0; x < kB; ++x) {
-        const float* p = c + x;
-        const float pc = p[0];
+// One Jacobi sweep of kLanes cells: out = sign * min(u, w) for free cells, phi for fixed cells,
+// and change = |out - phi|. With `monotone` != 0 a free cell's |phi| never grows. A brick row
+// (kPacked false) reads the field through qx, its first cell, with strides 1, sy, sz; packed
+// rows (kPacked true, packJacobi) read one array per axis, qx, qy and qz pointing at its centre
+// line, with a stride of kLanes cells between stencil offsets.
+template <int kLanes, bool kPacked>
+CORRODE_INLINE void jacobiLanes(const float* __restrict qx, const float* __restrict qy,
+                                const float* __restrict qz, int64_t sy, int64_t sz,
+                                const float* __restrict fixed, float h, float w, float monotone,
+                                float* __restrict out, float* __restrict change) {
+    const float* cy = kPacked ? qy : qx;
+    const float* cz = kPacked ? qz : qx;
+    const int64_t stX = kPacked ? kLanes : 1, stY = kPacked ? kLanes : sy;
+    const int64_t stZ = kPacked ? kLanes : sz;
+    for (int x = 0; x < kLanes; ++x) {
+        const float pc = qx[x];
         const float s = pc < 0.0f ? -1.0f : 1.0f;
         float a0, b0, a1, b1, a2, b2;
-        upwindAxis(p, 1, s, &a0, &b0);
-        upwindAxis(p, sy, s, &a1, &b1);
-        upwindAxis(p, sz, s, &a2, &b2);
+        upwindAxis(qx + x, stX, s, &a0, &b0);
+        upwindAxis(cy + x, stY, s, &a1, &b1);
+        upwindAxis(cz + x, stZ, s, &a2, &b2);
         sortPair(&a0, &b0, &a1, &b1);
         sortPair(&a1, &b1, &a2, &b2);
         sortPair(&a0, &b0, &a1, &b1);
@@ -196,6 +212,16 @@ CORRODE_INLINE float jacobiRow(const float* __restrict c, int64_t sy, int64_t sz
         out[x] = o;
         change[x] = std::abs(o - pc);
     }
+}
+
+// One Jacobi sweep of a brick row (see jacobiLanes). Returns the largest change over the row's
+// first `lanes` cells (the rest lie past the grid). Inlined into sweepRows (the vectorized
+// clone) with the reduction, so the row's changes never leave registers.
+CORRODE_INLINE float jacobiRow(const float* __restrict c, int64_t sy, int64_t sz,
+                               const float* __restrict fixed, float h, float w, float monotone,
+                               int lanes, float* __restrict out) {
+    float change[kB];
+    jacobiLanes<kB, false>(c, c, c, sy, sz, fixed, h, w, monotone, out, change);
     return rowMax(change, lanes);
 }
 
@@ -213,6 +239,25 @@ CORRODE_INLINE bool rowNeedsSweep(const float* c, int64_t sy, int64_t sz, float 
     return count != 0;
 }
 
+// The Jacobi sweeps of two whole rows at once in 16 lanes (the wide kernel): each row's stencil
+// (+-1, +-2 cells along each axis) packed into one array per axis, as packPieces does for the
+// advection's WENO stencils. Each lane computes exactly what it would in its own row.
+constexpr int kWide = 2 * kB;
+CORRODE_INLINE void jacobiPair(const float* const c[2], int64_t sy, int64_t sz,
+                               const float* const fixed[2], float h, float w, float monotone,
+                               float* __restrict o, float* __restrict change) {
+    alignas(64) float px[2 * kHalo + 1][kWide], py[2 * kHalo + 1][kWide],
+        pz[2 * kHalo + 1][kWide], fp[kWide];
+    for (int d = -kHalo; d <= kHalo; ++d) {
+        gatherLanes<kB, kWide>(c, d, px[d + kHalo]);
+        if (d == 0) continue;
+        gatherLanes<kB, kWide>(c, d * sy, py[d + kHalo]);
+        gatherLanes<kB, kWide>(c, d * sz, pz[d + kHalo]);
+    }
+    gatherLanes<kB, kWide>(fixed, 0, fp);
+    jacobiLanes<kWide, true>(px[kHalo], py[kHalo], pz[kHalo], 0, 0, fp, h, w, monotone, o, change);
+}
+
 // One sweep over the rows `rows` of a brick (src: the brick's first cell, strides 1, sy, sz,
 // valid kHalo cells past every face; dim: the brick's cells inside the grid). Rows outside
 // `live` are screened first (rowNeedsSweep) and join it when they pass; a row that once needed
@@ -224,11 +269,11 @@ struct SweepResult {
     uint64_t changed = 0, moved = 0, live = 0;
     float worst = 0.0f;
 };
-CORRODE_KERNEL_CLONES SweepResult sweepRows(const float* src, int64_t sy, int64_t sz,
-                                            uint64_t rows, uint64_t live, uint64_t iface,
-                                            const float* fixed, int dimX, int dimY, int dimZ,
-                                            float h, float w, float monotone, float rowTol,
-                                            float* out) {
+template <bool kPairs>
+CORRODE_INLINE SweepResult sweepRowsBody(const float* src, int64_t sy, int64_t sz, uint64_t rows,
+                                         uint64_t live, uint64_t iface, const float* fixed,
+                                         int dimX, int dimY, int dimZ, float h, float w,
+                                         float monotone, float rowTol, float* out) {
     SweepResult result;
     // Rows inside the grid: y < dimY in every z plane below dimZ.
     const uint64_t yRows = (uint64_t(1) << dimY) - 1;
@@ -241,20 +286,61 @@ CORRODE_KERNEL_CLONES SweepResult sweepRows(const float* src, int64_t sy, int64_
         if (rowNeedsSweep(brickRow(src, r, sy, sz), sy, sz, h, w))
             live |= uint64_t(1) << r;
     }
-    for (uint64_t todo = rows & live; todo; todo &= todo - 1) {
-        const int r = __builtin_ctzll(todo);
+    auto note = [&](int r, float worst) {
         const uint64_t bit = uint64_t(1) << r;
-        const int l0 = kB * r;
-        const float* rowFixed = (iface & bit) ? fixed + l0 : kNoFixedCells;
-        const float worst = jacobiRow(brickRow(src, r, sy, sz), sy, sz, rowFixed, h, w,
-                                      monotone, dimX, out + l0);
         result.worst = std::max(result.worst, worst);
         if (worst > 0.0f) result.changed |= bit;
         if (worst > rowTol) result.moved |= bit;
+    };
+    uint64_t todo = rows & live;
+    if constexpr (kPairs) {
+        // Whole rows two at a time; an odd one out (and partial rows) below, alone.
+        while (dimX == kB && (todo & (todo - 1))) {
+            int r[2];
+            const float* c[2];
+            const float* fx[2];
+            for (int k = 0; k < 2; ++k) {
+                r[k] = __builtin_ctzll(todo);
+                todo &= todo - 1;
+                c[k] = brickRow(src, r[k], sy, sz);
+                fx[k] = (iface >> r[k]) & 1 ? fixed + kB * r[k] : kNoFixedCells;
+            }
+            alignas(64) float o[kWide], change[kWide];
+            jacobiPair(c, sy, sz, fx, h, w, monotone, o, change);
+            for (int k = 0; k < 2; ++k) {
+                std::memcpy(out + kB * r[k], o + kB * k, sizeof(float) * kB);
+                note(r[k], rowMax(change + kB * k, kB));
+            }
+        }
+    }
+    for (; todo; todo &= todo - 1) {
+        const int r = __builtin_ctzll(todo);
+        const int l0 = kB * r;
+        const float* rowFixed = (iface >> r) & 1 ? fixed + l0 : kNoFixedCells;
+        note(r, jacobiRow(brickRow(src, r, sy, sz), sy, sz, rowFixed, h, w, monotone, dimX,
+                          out + l0));
     }
     result.live = live;
     return result;
 }
+CORRODE_KERNEL_CLONES SweepResult sweepRows(const float* src, int64_t sy, int64_t sz,
+                                            uint64_t rows, uint64_t live, uint64_t iface,
+                                            const float* fixed, int dimX, int dimY, int dimZ,
+                                            float h, float w, float monotone, float rowTol,
+                                            float* out) {
+    return sweepRowsBody<false>(src, sy, sz, rows, live, iface, fixed, dimX, dimY, dimZ, h, w,
+                                monotone, rowTol, out);
+}
+#if defined(CORRODE_WIDE_KERNELS)
+CORRODE_WIDE_KERNEL SweepResult sweepRowsWide(const float* src, int64_t sy, int64_t sz,
+                                              uint64_t rows, uint64_t live, uint64_t iface,
+                                              const float* fixed, int dimX, int dimY, int dimZ,
+                                              float h, float w, float monotone, float rowTol,
+                                              float* out) {
+    return sweepRowsBody<true>(src, sy, sz, rows, live, iface, fixed, dimX, dimY, dimZ, h, w,
+                               monotone, rowTol, out);
+}
+#endif
 
 // clamp(src, -w, w) of a row's 8 cells into dst. The pointers never alias (restrict), so the
 // loop vectorizes; written inline in the passes below it stayed scalar.
@@ -480,33 +566,26 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                 rows &= rows - 1;
                 const int y = r % kB, z = r / kB;
                 const float* row = src + z * sz + y * sy;
-                float dn[6][kB];
-                // Along x: the row shifted by one, and the end cells from the x neighbours.
-                dn[0][0] = dAt(-1, y, z);
-                std::memcpy(dn[0] + 1, dist + kB * r, sizeof(float) * (kB - 1));
-                std::memcpy(dn[1], dist + kB * r + 1, sizeof(float) * (kB - 1));
-                dn[1][kB - 1] = dAt(kB, y, z);
                 // The rows across y and z: a whole row of this slot or of a face neighbour's,
-                // else (no Active neighbour) |phi| cell by cell.
-                auto rowAt = [&](int yy, int zz, float* dst) {
+                // else (no Active neighbour) |phi| cell by cell, into `tmp`. Along x the kernel
+                // shifts the row itself, given the end cells from the x neighbours.
+                float tmp[4][kB];
+                auto rowAt = [&](int yy, int zz, float* dst) -> const float* {
                     int f = -1;
                     if (yy < 0) f = 2; else if (yy >= kB) f = 3;
                     else if (zz < 0) f = 4; else if (zz >= kB) f = 5;
-                    if (f < 0) {
-                        std::memcpy(dst, dist + kB * (yy + kB * zz), sizeof(float) * kB);
-                    } else if (fs[f] >= 0) {
+                    if (f < 0) return dist + kB * (yy + kB * zz);
+                    if (fs[f] >= 0) {
                         const int wy = (yy + kB) % kB, wz = (zz + kB) % kB;
-                        std::memcpy(dst, s.out.data() + size_t(fs[f]) * kBrickCells + size_t(kB * (wy + kB * wz)),
-                                    sizeof(float) * kB);
-                    } else {
-                        for (int x = 0; x < kB; ++x) dst[x] = std::abs(src[x + sy * yy + sz * zz]);
+                        return s.out.data() + size_t(fs[f]) * kBrickCells + size_t(kB * (wy + kB * wz));
                     }
+                    for (int x = 0; x < kB; ++x) dst[x] = std::abs(src[x + sy * yy + sz * zz]);
+                    return dst;
                 };
-                rowAt(y - 1, z, dn[2]);
-                rowAt(y + 1, z, dn[3]);
-                rowAt(y, z - 1, dn[4]);
-                rowAt(y, z + 1, dn[5]);
-                interfaceScaleRow(row, sy, sz, dist + kB * r, dn, w, value + kB * r);
+                const float* dn[4] = {rowAt(y - 1, z, tmp[0]), rowAt(y + 1, z, tmp[1]),
+                                      rowAt(y, z - 1, tmp[2]), rowAt(y, z + 1, tmp[3])};
+                interfaceScaleRow(row, sy, sz, dist + kB * r, dAt(-1, y, z), dAt(kB, y, z), dn, w,
+                                  value + kB * r);
             }
         }
     });
@@ -582,8 +661,12 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                 const float* src =
                     brickSource<kHalo>(phi, n, lo, TileBorder::Far, 4.0f * w, tile, &sy, &sz);
                 const Vec3i dim = hi - lo;
+                auto rowSweep = sweepRows;
+#if defined(CORRODE_WIDE_KERNELS)
+                if (wideKernelsEnabled()) rowSweep = sweepRowsWide;
+#endif
                 const SweepResult res =
-                    sweepRows(src, sy, sz, rows, s.liveRows[size_t(slot)], s.ifaceRows[size_t(slot)],
+                    rowSweep(src, sy, sz, rows, s.liveRows[size_t(slot)], s.ifaceRows[size_t(slot)],
                               s.fixed.data() + slot * kBrickCells, dim.x, dim.y, dim.z, h, w,
                               monotone, rowTol, s.out.data() + slot * kBrickCells);
                 s.liveRows[size_t(slot)] = res.live;

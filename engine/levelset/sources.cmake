@@ -1,7 +1,7 @@
 list(APPEND CORRODE_ENGINE_SOURCES
   levelset/level_set.h
   levelset/level_set_fill.h levelset/level_set_fill.cpp
-  levelset/brick_kernels.h
+  levelset/brick_kernels.h levelset/kernels.h levelset/kernels.cpp
   levelset/reinit.h levelset/reinit.cpp
   levelset/advect.h levelset/advect.cpp levelset/extend_speed.cpp
   levelset/diagnostics.h levelset/diagnostics.cpp

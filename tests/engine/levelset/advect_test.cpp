@@ -5,6 +5,7 @@
 
 #include "levelset/advect.h"
 #include "levelset/diagnostics.h"
+#include "levelset/kernels.h"
 #include "levelset/reinit.h"
 #include "level_set_test_util.h"
 
@@ -307,6 +308,42 @@ TEST(Advect, IdenticalForOneAndTwoThreads) {
         const LevelSet b = run(2);
         EXPECT_TRUE(bitwiseEqual(a.phi, b.phi)) << schemeName(scheme);
         EXPECT_EQ(brickFlags(a.bricks), brickFlags(b.bricks)) << schemeName(scheme);
+    }
+}
+
+// The 16-lane kernels (AVX-512, kernels.h) against the 8-lane ones, advection and
+// reinitialization together: every lane does the same arithmetic, so the fields agree bit for bit.
+TEST(Advect, WideKernelsMatchNarrow) {
+    if (!wideKernelsSupported()) GTEST_SKIP() << "this CPU has no AVX-512 (x86-64-v4)";
+    struct Restore {
+        bool was = wideKernelsEnabled();
+        ~Restore() { setWideKernels(was); }
+    } restore;
+    for (AdvectScheme scheme : {AdvectScheme::Upwind1, AdvectScheme::Weno5Rk3}) {
+        auto run = [&](bool wide) {
+            setWideKernels(wide);
+            // Off-centre, so that the band reaches the grid's border bricks (gathered tiles).
+            LevelSet ls = makeSphere(48, 1.0f / 48, Vec3(0.46f, 0.52f, 0.5f), 0.4f);
+            ScalarGrid F(ls.shape(), 0.0f);
+            AdvectSettings settings;
+            settings.scheme = scheme;
+            for (int step = 0; step < 3; ++step) {
+                for (int k = 0; k < 48; ++k)
+                    for (int j = 0; j < 48; ++j)
+                        for (int i = 0; i < 48; ++i) {
+                            const Vec3 p = ls.shape().cellCenter(i, j, k);
+                            F.at(i, j, k) = 0.1f * (1.0f + 0.8f * std::sin(13.0f * p.x + 7.0f * p.z));
+                        }
+                extendSpeed(ls, &F);
+                advectNormal(F, 0.15f, settings, &ls);
+                reinitialize(&ls);
+            }
+            return ls;
+        };
+        const LevelSet narrow = run(false);
+        const LevelSet wide = run(true);
+        EXPECT_TRUE(bitwiseEqual(narrow.phi, wide.phi)) << schemeName(scheme);
+        EXPECT_EQ(brickFlags(narrow.bricks), brickFlags(wide.bricks)) << schemeName(scheme);
     }
 }
 

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "levelset/diagnostics.h"
+#include "levelset/kernels.h"
 #include "levelset/reinit.h"
 #include "level_set_test_util.h"
 
@@ -252,6 +253,36 @@ TEST(Reinit, IdenticalForOneAndTwoThreads) {
     const LevelSet b = run(2);
     EXPECT_TRUE(bitwiseEqual(a.phi, b.phi));
     EXPECT_EQ(brickFlags(a.bricks), brickFlags(b.bricks));
+}
+
+// The 16-lane Jacobi sweeps (AVX-512, kernels.h) against the 8-lane ones, on a field far from a
+// distance (the sweeps run to convergence and spill into new bricks): bit for bit the same.
+TEST(Reinit, WideKernelsMatchNarrow) {
+    if (!wideKernelsSupported()) GTEST_SKIP() << "this CPU has no AVX-512 (x86-64-v4)";
+    struct Restore {
+        bool was = wideKernelsEnabled();
+        ~Restore() { setWideKernels(was); }
+    } restore;
+    const int n = 48;
+    const float h = 1.0f / n;
+    auto run = [&](bool wide) {
+        setWideKernels(wide);
+        LevelSet ls(cubeShape(n, h));
+        fillFromSdf(
+            [&](const Vec3& p) {
+                const float d = glm::length(p - Vec3(0.45f, 0.47f, 0.52f)) - 0.38f;
+                return d * (1.3f + 0.5f * std::sin(9.0f * p.y));
+            },
+            &ls);
+        reinitialize(&ls);
+        for (float& v : ls.phi.data()) v = std::clamp(v + 0.7f * h, -ls.bandWidth(), ls.bandWidth());
+        reinitialize(&ls);
+        return ls;
+    };
+    const LevelSet narrow = run(false);
+    const LevelSet wide = run(true);
+    EXPECT_TRUE(bitwiseEqual(narrow.phi, wide.phi));
+    EXPECT_EQ(brickFlags(narrow.bricks), brickFlags(wide.bricks));
 }
 
 }  // namespace
