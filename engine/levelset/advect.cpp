@@ -109,11 +109,11 @@ CORRODE_INLINE float axisGradient2(const float* c, int64_t st, bool removal, flo
     return godunovAxis(dm, dp, removal);
 }
 
-// Godunov |grad phi|^2 for 8 cells. A brick row (kPacked false) reads the field through qx, the
-// row's first cell, valid kPad cells past every face, with strides 1, sy, sz (qy and qz unused).
-// A packed pair of half rows (kPacked true, packHalfRows) reads one small array per axis, qx,
-// qy and qz pointing at its centre line, with a stride of kB cells between stencil offsets.
-// Fixed trip count and no branches, so the loops vectorize across the 8 lanes.
+// Godunov |grad phi|^2 for kLanes cells. A brick row (kPacked false, 8 lanes) reads the field
+// through qx, the row's first cell, valid kPad cells past every face, with strides 1, sy, sz (qy
+// and qz unused). Packed pieces of rows (kPacked true, packPieces) read one small array per axis,
+// qx, qy and qz pointing at its centre line, with a stride of kLanes cells between stencil
+// offsets. Fixed trip count and no branches, so the loops vectorize across the lanes.
 template <bool kWeno, bool kPacked, int kLanes = kB>
 CORRODE_INLINE void rowGradient2(const float* __restrict qx, const float* __restrict qy,
                                  const float* __restrict qz, int64_t sy, int64_t sz,
@@ -129,7 +129,7 @@ CORRODE_INLINE void rowGradient2(const float* __restrict qx, const float* __rest
     for (int x = 0; x < kLanes; ++x) g2[x] += axisGradient2<kWeno>(cz + x, stZ, f[x] > 0.0f, invH);
 }
 
-// One stage for 8 cells: Godunov |grad phi|^2 from the stage input (qx, qy, qz, sy, sz as in
+// One stage for kLanes cells: Godunov |grad phi|^2 from the stage input (qx, qy, qz, sy, sz as in
 // rowGradient2; qx[x] is the cell itself), then the increment of equation (1) from the cells'
 // phi at the sub-step start p0 and their speed f, into out. The last stage of a sub-step returns
 // whether a cell's value differs from p0 (the others return 0). Everything stays in registers
@@ -172,14 +172,15 @@ CORRODE_INLINE int rowStage(const float* __restrict qx, const float* __restrict 
 
 // Half rows: lanes 0-3 or 4-7 of a brick row. A band row whose band cells all lie in one half
 // is "lonely" (44% of the band rows of the benchmarks' sphere at 128^3): two lonely halves are
-// packed into one 8-lane kernel call (packHalfRows), so the WENO arithmetic is not spent on the
-// 4 lanes that never change, and the calls drop by a fifth. Each lane computes exactly what it
-// would in its own row, so the results are bitwise the same.
+// packed into one 8-lane kernel call (four into a 16-lane one: packPieces), so the WENO
+// arithmetic is not spent on the 4 lanes that never change, and the calls drop by a fifth. Each
+// lane computes exactly what it would in its own row, so the results are bitwise the same.
 constexpr int kHalf = kB / 2;
 
 // Gathers the WENO stencils of kLanes / kPiece pieces of rows (each the pointer to its first
 // cell, valid kPad cells past every face, strides 1, sy, sz) into one array per axis:
-// px[o + kPad] holds the kLanes cells at offset o along x (piece k in lanes kPiece k ..), and so on.
+// px[o + kPad] holds the kLanes cells at offset o along x (piece k in lanes from kPiece k), and
+// so on.
 template <int kPiece, int kLanes>
 CORRODE_INLINE void packPieces(const float* const* c, int64_t sy, int64_t sz,
                                float (*__restrict px)[kLanes], float (*__restrict py)[kLanes],
@@ -258,7 +259,8 @@ CORRODE_INLINE int packedGroups(const float* src, int64_t sy, int64_t sz, const 
     CORRODE_KERNEL_CLONES int name(const float* src, int64_t sy, int64_t sz, const int* lonely, \
                                    int count, const float* f, const float* p0, float* out,    \
                                    float invH, float dt, float w) {                           \
-        return packedGroups<stage, kHalf, kB>(src, sy, sz, lonely, count, f, p0, out, invH, dt, w); \
+        return packedGroups<stage, kHalf, kB>(src, sy, sz, lonely, count, f, p0, out, invH, \
+                                              dt, w);                                        \
     }
 CORRODE_PACKED_STAGE(packedPairsWenoRk1, Stage::Rk1)
 CORRODE_PACKED_STAGE(packedPairsWenoRk2, Stage::Rk2)
@@ -331,7 +333,8 @@ void stageRows(const StageArgs& a, int64_t slot, const float* src, int64_t sy, i
         const int quads = count & ~3;
         if (quads) differs |= wideHalves(src, sy, sz, lonely, quads, fSlot, p0, out, invH, dt, w);
         if (count - quads)
-            differs |= packed(src, sy, sz, lonely + quads, count - quads, fSlot, p0, out, invH, dt, w);
+            differs |= packed(src, sy, sz, lonely + quads, count - quads, fSlot, p0, out, invH,
+                              dt, w);
         if (whole) differs |= kernel(src, sy, sz, whole, fSlot, p0, out, invH, dt, w);
         if (kLast && differs) a.changed[slot] = 1;
         return;

@@ -72,7 +72,6 @@ CORRODE_INLINE void gatherLanes(const float* const* c, int64_t offset, float* __
     }
 }
 
-
 // The first cell of row r (bit r = y + 8 z of a row mask) of the brick whose first cell is src,
 // with strides 1, sy, sz.
 CORRODE_INLINE const float* brickRow(const float* src, int r, int64_t sy, int64_t sz) {

@@ -64,7 +64,7 @@ CORRODE_KERNEL_CLONES void interfaceScaleRow(const float* __restrict c, int64_t 
                                              float dRight, const float* const* dn, float w,
                                              float* __restrict value) {
     // The row's estimates shifted by one cell each way, joined in registers (a vector load of
-    // an array written piecewise would stall: see gatherLanes in advect.cpp).
+    // an array written piecewise would stall: see gatherLanes in brick_kernels.h).
     Lanes8 row;
     std::memcpy(&row, d0, sizeof(row));
     const Lanes8 ends = {dLeft, dRight, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f};
@@ -323,24 +323,20 @@ CORRODE_INLINE SweepResult sweepRowsBody(const float* src, int64_t sy, int64_t s
     result.live = live;
     return result;
 }
-CORRODE_KERNEL_CLONES SweepResult sweepRows(const float* src, int64_t sy, int64_t sz,
-                                            uint64_t rows, uint64_t live, uint64_t iface,
-                                            const float* fixed, int dimX, int dimY, int dimZ,
-                                            float h, float w, float monotone, float rowTol,
-                                            float* out) {
-    return sweepRowsBody<false>(src, sy, sz, rows, live, iface, fixed, dimX, dimY, dimZ, h, w,
-                                monotone, rowTol, out);
-}
+// The compiled variants: 8 lanes (AVX2 or the baseline), and 16 (AVX-512: kernels.h).
+#define CORRODE_SWEEP_KERNEL(attributes, name, pairs)                                           \
+    attributes SweepResult name(const float* src, int64_t sy, int64_t sz, uint64_t rows,        \
+                                uint64_t live, uint64_t iface, const float* fixed, int dimX,    \
+                                int dimY, int dimZ, float h, float w, float monotone,           \
+                                float rowTol, float* out) {                                     \
+        return sweepRowsBody<pairs>(src, sy, sz, rows, live, iface, fixed, dimX, dimY, dimZ, h, \
+                                    w, monotone, rowTol, out);                                  \
+    }
+CORRODE_SWEEP_KERNEL(CORRODE_KERNEL_CLONES, sweepRows, false)
 #if defined(CORRODE_WIDE_KERNELS)
-CORRODE_WIDE_KERNEL SweepResult sweepRowsWide(const float* src, int64_t sy, int64_t sz,
-                                              uint64_t rows, uint64_t live, uint64_t iface,
-                                              const float* fixed, int dimX, int dimY, int dimZ,
-                                              float h, float w, float monotone, float rowTol,
-                                              float* out) {
-    return sweepRowsBody<true>(src, sy, sz, rows, live, iface, fixed, dimX, dimY, dimZ, h, w,
-                               monotone, rowTol, out);
-}
+CORRODE_SWEEP_KERNEL(CORRODE_WIDE_KERNEL, sweepRowsWide, true)
 #endif
+#undef CORRODE_SWEEP_KERNEL
 
 // clamp(src, -w, w) of a row's 8 cells into dst. The pointers never alias (restrict), so the
 // loop vectorizes; written inline in the passes below it stayed scalar.
@@ -577,7 +573,8 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                     if (f < 0) return dist + kB * (yy + kB * zz);
                     if (fs[f] >= 0) {
                         const int wy = (yy + kB) % kB, wz = (zz + kB) % kB;
-                        return s.out.data() + size_t(fs[f]) * kBrickCells + size_t(kB * (wy + kB * wz));
+                        return s.out.data() + size_t(fs[f]) * kBrickCells +
+                               size_t(kB * (wy + kB * wz));
                     }
                     for (int x = 0; x < kB; ++x) dst[x] = std::abs(src[x + sy * yy + sz * zz]);
                     return dst;
@@ -667,8 +664,8 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
 #endif
                 const SweepResult res =
                     rowSweep(src, sy, sz, rows, s.liveRows[size_t(slot)], s.ifaceRows[size_t(slot)],
-                              s.fixed.data() + slot * kBrickCells, dim.x, dim.y, dim.z, h, w,
-                              monotone, rowTol, s.out.data() + slot * kBrickCells);
+                             s.fixed.data() + slot * kBrickCells, dim.x, dim.y, dim.z, h, w,
+                             monotone, rowTol, s.out.data() + slot * kBrickCells);
                 s.liveRows[size_t(slot)] = res.live;
                 s.commitRows[size_t(slot)] = res.changed;
                 s.next[size_t(slot)] = res.moved;

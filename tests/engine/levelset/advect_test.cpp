@@ -5,7 +5,6 @@
 
 #include "levelset/advect.h"
 #include "levelset/diagnostics.h"
-#include "levelset/kernels.h"
 #include "levelset/reinit.h"
 #include "level_set_test_util.h"
 
@@ -281,31 +280,35 @@ TEST(Advect, Weno5Rk3DoesNotDependOnTheUnitOfLength) {
     EXPECT_LT(worst, 1e-4);
 }
 
+// A sphere on 48^3 cells corroded for `steps` steps at a spatially varying speed (extended over
+// the band), each moving the surface by up to about 1.2 cells in 3 sub-steps, and reinitialized
+// after each.
+LevelSet corrodedSphere(AdvectScheme scheme, const Vec3& centre, float radius, int steps) {
+    LevelSet ls = makeSphere(48, 1.0f / 48, centre, radius);
+    ScalarGrid F(ls.shape(), 0.0f);
+    AdvectSettings settings;
+    settings.scheme = scheme;
+    for (int step = 0; step < steps; ++step) {
+        for (int k = 0; k < 48; ++k)
+            for (int j = 0; j < 48; ++j)
+                for (int i = 0; i < 48; ++i) {
+                    const Vec3 p = ls.shape().cellCenter(i, j, k);
+                    F.at(i, j, k) = 0.1f * (1.0f + 0.6f * std::sin(11.0f * p.x + 5.0f * p.y));
+                }
+        extendSpeed(ls, &F);
+        advectNormal(F, 0.15f, settings, &ls);
+        reinitialize(&ls);
+    }
+    return ls;
+}
+
 TEST(Advect, IdenticalForOneAndTwoThreads) {
     ThreadGuard guard;
     for (AdvectScheme scheme : {AdvectScheme::Upwind1, AdvectScheme::Weno5Rk3}) {
-        auto run = [&](int threads) {
-            setThreadCount(threads);
-            LevelSet ls = makeSphere(48, 1.0f / 48, Vec3(0.51f, 0.48f, 0.5f), 0.33f);
-            ScalarGrid F(ls.shape(), 0.0f);
-            AdvectSettings settings;
-            settings.scheme = scheme;
-            for (int step = 0; step < 4; ++step) {
-                // A spatially varying speed on the surface, extended over the band.
-                for (int k = 0; k < 48; ++k)
-                    for (int j = 0; j < 48; ++j)
-                        for (int i = 0; i < 48; ++i) {
-                            const Vec3 p = ls.shape().cellCenter(i, j, k);
-                            F.at(i, j, k) = 0.1f * (1.0f + 0.6f * std::sin(11.0f * p.x + 5.0f * p.y));
-                        }
-                extendSpeed(ls, &F);
-                advectNormal(F, 0.015f / 48 / 0.1f * 48, settings, &ls);  // ~1.5 cells: 3 sub-steps
-                reinitialize(&ls);
-            }
-            return ls;
-        };
-        const LevelSet a = run(1);
-        const LevelSet b = run(2);
+        setThreadCount(1);
+        const LevelSet a = corrodedSphere(scheme, Vec3(0.51f, 0.48f, 0.5f), 0.33f, 4);
+        setThreadCount(2);
+        const LevelSet b = corrodedSphere(scheme, Vec3(0.51f, 0.48f, 0.5f), 0.33f, 4);
         EXPECT_TRUE(bitwiseEqual(a.phi, b.phi)) << schemeName(scheme);
         EXPECT_EQ(brickFlags(a.bricks), brickFlags(b.bricks)) << schemeName(scheme);
     }
@@ -315,33 +318,13 @@ TEST(Advect, IdenticalForOneAndTwoThreads) {
 // reinitialization together: every lane does the same arithmetic, so the fields agree bit for bit.
 TEST(Advect, WideKernelsMatchNarrow) {
     if (!wideKernelsSupported()) GTEST_SKIP() << "this CPU has no AVX-512 (x86-64-v4)";
-    struct Restore {
-        bool was = wideKernelsEnabled();
-        ~Restore() { setWideKernels(was); }
-    } restore;
+    WideKernelsGuard guard;
     for (AdvectScheme scheme : {AdvectScheme::Upwind1, AdvectScheme::Weno5Rk3}) {
-        auto run = [&](bool wide) {
-            setWideKernels(wide);
-            // Off-centre, so that the band reaches the grid's border bricks (gathered tiles).
-            LevelSet ls = makeSphere(48, 1.0f / 48, Vec3(0.46f, 0.52f, 0.5f), 0.4f);
-            ScalarGrid F(ls.shape(), 0.0f);
-            AdvectSettings settings;
-            settings.scheme = scheme;
-            for (int step = 0; step < 3; ++step) {
-                for (int k = 0; k < 48; ++k)
-                    for (int j = 0; j < 48; ++j)
-                        for (int i = 0; i < 48; ++i) {
-                            const Vec3 p = ls.shape().cellCenter(i, j, k);
-                            F.at(i, j, k) = 0.1f * (1.0f + 0.8f * std::sin(13.0f * p.x + 7.0f * p.z));
-                        }
-                extendSpeed(ls, &F);
-                advectNormal(F, 0.15f, settings, &ls);
-                reinitialize(&ls);
-            }
-            return ls;
-        };
-        const LevelSet narrow = run(false);
-        const LevelSet wide = run(true);
+        // Off-centre, so that the band reaches the grid's border bricks (gathered tiles).
+        setWideKernels(false);
+        const LevelSet narrow = corrodedSphere(scheme, Vec3(0.46f, 0.52f, 0.5f), 0.4f, 3);
+        setWideKernels(true);
+        const LevelSet wide = corrodedSphere(scheme, Vec3(0.46f, 0.52f, 0.5f), 0.4f, 3);
         EXPECT_TRUE(bitwiseEqual(narrow.phi, wide.phi)) << schemeName(scheme);
         EXPECT_EQ(brickFlags(narrow.bricks), brickFlags(wide.bricks)) << schemeName(scheme);
     }

@@ -7,6 +7,7 @@
 
 #include "core/parallel.h"
 #include "levelset/level_set.h"
+#include "levelset/kernels.h"
 #include "levelset/level_set_fill.h"
 
 namespace corrode {
@@ -16,6 +17,12 @@ namespace testutil {
 struct ThreadGuard {
     int saved = threadCount();
     ~ThreadGuard() { setThreadCount(saved); }
+};
+
+// Restores the 16-lane kernel setting (levelset/kernels.h) when a test changes it.
+struct WideKernelsGuard {
+    bool saved = wideKernelsEnabled();
+    ~WideKernelsGuard() { setWideKernels(saved); }
 };
 
 inline GridShape cubeShape(int n, float h) { return GridShape{Vec3i(n), Vec3(0.0f), h}; }

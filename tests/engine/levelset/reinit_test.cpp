@@ -4,7 +4,6 @@
 #include <cmath>
 
 #include "levelset/diagnostics.h"
-#include "levelset/kernels.h"
 #include "levelset/reinit.h"
 #include "level_set_test_util.h"
 
@@ -231,56 +230,44 @@ TEST(Reinit, BrickTheBandSpillsIntoIsSweptInFull) {
     EXPECT_EQ(checkLevelSet(ls), "");
 }
 
-TEST(Reinit, IdenticalForOneAndTwoThreads) {
-    ThreadGuard guard;
+// A distorted sphere (|grad phi| from 0.8 to 1.8) on 48^3 cells, reinitialized, shifted by 0.7
+// cells and reinitialized again.
+LevelSet reinitializedTwice(const Vec3& centre, float radius) {
     const int n = 48;
     const float h = 1.0f / n;
-    auto run = [&](int threads) {
-        setThreadCount(threads);
-        LevelSet ls(cubeShape(n, h));
-        fillFromSdf(
-            [&](const Vec3& p) {
-                const float d = glm::length(p - Vec3(0.5f, 0.47f, 0.52f)) - 0.3f;
-                return d * (1.3f + 0.5f * std::sin(9.0f * p.y));
-            },
-            &ls);
-        reinitialize(&ls);
-        for (float& v : ls.phi.data()) v = std::clamp(v + 0.7f * h, -ls.bandWidth(), ls.bandWidth());
-        reinitialize(&ls);
-        return ls;
-    };
-    const LevelSet a = run(1);
-    const LevelSet b = run(2);
+    LevelSet ls(cubeShape(n, h));
+    fillFromSdf(
+        [&](const Vec3& p) {
+            const float d = glm::length(p - centre) - radius;
+            return d * (1.3f + 0.5f * std::sin(9.0f * p.y));
+        },
+        &ls);
+    reinitialize(&ls);
+    for (float& v : ls.phi.data()) v = std::clamp(v + 0.7f * h, -ls.bandWidth(), ls.bandWidth());
+    reinitialize(&ls);
+    return ls;
+}
+
+TEST(Reinit, IdenticalForOneAndTwoThreads) {
+    ThreadGuard guard;
+    setThreadCount(1);
+    const LevelSet a = reinitializedTwice(Vec3(0.5f, 0.47f, 0.52f), 0.3f);
+    setThreadCount(2);
+    const LevelSet b = reinitializedTwice(Vec3(0.5f, 0.47f, 0.52f), 0.3f);
     EXPECT_TRUE(bitwiseEqual(a.phi, b.phi));
     EXPECT_EQ(brickFlags(a.bricks), brickFlags(b.bricks));
 }
 
 // The 16-lane Jacobi sweeps (AVX-512, kernels.h) against the 8-lane ones, on a field far from a
-// distance (the sweeps run to convergence and spill into new bricks): bit for bit the same.
+// distance (the sweeps run to convergence and spill into new bricks; the band reaches the grid's
+// border bricks): bit for bit the same.
 TEST(Reinit, WideKernelsMatchNarrow) {
     if (!wideKernelsSupported()) GTEST_SKIP() << "this CPU has no AVX-512 (x86-64-v4)";
-    struct Restore {
-        bool was = wideKernelsEnabled();
-        ~Restore() { setWideKernels(was); }
-    } restore;
-    const int n = 48;
-    const float h = 1.0f / n;
-    auto run = [&](bool wide) {
-        setWideKernels(wide);
-        LevelSet ls(cubeShape(n, h));
-        fillFromSdf(
-            [&](const Vec3& p) {
-                const float d = glm::length(p - Vec3(0.45f, 0.47f, 0.52f)) - 0.38f;
-                return d * (1.3f + 0.5f * std::sin(9.0f * p.y));
-            },
-            &ls);
-        reinitialize(&ls);
-        for (float& v : ls.phi.data()) v = std::clamp(v + 0.7f * h, -ls.bandWidth(), ls.bandWidth());
-        reinitialize(&ls);
-        return ls;
-    };
-    const LevelSet narrow = run(false);
-    const LevelSet wide = run(true);
+    WideKernelsGuard guard;
+    setWideKernels(false);
+    const LevelSet narrow = reinitializedTwice(Vec3(0.45f, 0.47f, 0.52f), 0.38f);
+    setWideKernels(true);
+    const LevelSet wide = reinitializedTwice(Vec3(0.45f, 0.47f, 0.52f), 0.38f);
     EXPECT_TRUE(bitwiseEqual(narrow.phi, wide.phi));
     EXPECT_EQ(brickFlags(narrow.bricks), brickFlags(wide.bricks));
 }
