@@ -10,9 +10,16 @@
 namespace corrode {
 namespace {
 
-// A small persistent pool: workers wait for a job, then pull chunk indices from an atomic
-// counter. Chunks are fixed by (begin, end, grain), so which thread runs a chunk never changes
-// what the chunk computes.
+// A small persistent pool: workers wait for a job, then claim chunks. Chunks are fixed by
+// (begin, end, grain), so which thread runs a chunk never changes what the chunk computes.
+//
+// Each thread (the caller is thread 0, worker i thread i + 1) owns the same share of every job:
+// the t-th of `threads` equal runs of consecutive chunks, claimed from its front. A thread done
+// with its own run takes chunks from the back of the others'. A loop over bricks and the loop
+// after it over the same bricks (a stage and its commit) then run each brick on the same core
+// unless the load was uneven, so the data the first wrote is still in that core's cache for the
+// second: taking chunks from one shared counter, each brick had an even chance of moving to the
+// other core, whose reads of the first core's writes cost a cache-to-cache transfer each.
 //
 // A simulation step is a few dozen parallel loops of a fraction of a millisecond each, back to
 // back. Waking a sleeping thread through a condition variable takes tens of microseconds (more
@@ -34,15 +41,17 @@ public:
     void run(int64_t chunks, const std::function<void(int64_t)>& body) {
         std::lock_guard<std::mutex> runLock(mRunMutex);  // one job at a time
         mBody = &body;
-        mChunks = chunks;
-        mNext.store(0, std::memory_order_relaxed);
+        const int64_t threads = size();
+        for (int64_t t = 0; t < threads; ++t)
+            mRuns[size_t(t)].range.store(packRange(chunks * t / threads, chunks * (t + 1) / threads),
+                                         std::memory_order_relaxed);
         mPending.store(static_cast<int>(mThreads.size()), std::memory_order_relaxed);
         mGeneration.fetch_add(1, std::memory_order_seq_cst);  // publishes the job
         if (mSleepers.load(std::memory_order_seq_cst) > 0) {
             std::lock_guard<std::mutex> lock(mMutex);
             mWake.notify_all();
         }
-        drain();
+        drain(0);
         // The workers are finishing their last chunks: wait for them without sleeping.
         for (int spins = 0; mPending.load(std::memory_order_acquire) != 0; ++spins)
             if (spins > kSpinBeforeYield) std::this_thread::yield();
@@ -65,7 +74,8 @@ private:
         // The generation is read here, not in the new thread: a job published before the
         // thread first runs must still count as new to it.
         const uint64_t now = mGeneration.load(std::memory_order_acquire);
-        for (int i = 0; i < workers; ++i) mThreads.emplace_back([this, now] { workerLoop(now); });
+        for (int i = 0; i < workers; ++i)
+            mThreads.emplace_back([this, now, i] { workerLoop(now, i + 1); });
     }
     void stop() {
         mQuit.store(true);
@@ -77,20 +87,35 @@ private:
         for (auto& t : mThreads) t.join();
         mThreads.clear();
     }
-    // Claims chunks in shrinking batches (guided scheduling): a batch is 1 / (2 * threads) of
-    // what is left, so each thread touches the shared counter a few times per job instead of
-    // once per chunk (on a virtual machine a cache line moving between cores costs far more
-    // than a small chunk's work). Which thread runs a chunk still never changes its result.
-    void drain() {
-        const int64_t threads = static_cast<int64_t>(mThreads.size()) + 1;
-        int64_t c = mNext.load(std::memory_order_relaxed);
+    // A run of chunks [front, back) in one word, so that its owner (from the front) and the
+    // other threads (from the back) claim each chunk exactly once with one compare-and-swap.
+    // Each run has a cache line of its own, which stays with its owner until another thread
+    // comes to help: claiming a chunk from it costs no transfer between cores (on a virtual
+    // machine one costs far more than a small chunk's work).
+    struct alignas(64) Run {
+        std::atomic<uint64_t> range{0};
+    };
+    static uint64_t packRange(int64_t front, int64_t back) {
+        return (uint64_t(front) << 32) | uint64_t(back);
+    }
+    // Claims the front chunk of `run` (fromFront) or its back chunk; -1 when it is empty.
+    static int64_t claim(Run& run, bool fromFront) {
+        uint64_t r = run.range.load(std::memory_order_relaxed);
         for (;;) {
-            if (c >= mChunks) break;
-            const int64_t batch = std::max<int64_t>(1, (mChunks - c) / (2 * threads));
-            if (!mNext.compare_exchange_weak(c, c + batch, std::memory_order_relaxed)) continue;
-            const int64_t end = std::min(c + batch, mChunks);
-            for (int64_t i = c; i < end; ++i) (*mBody)(i);
-            c = mNext.load(std::memory_order_relaxed);
+            const int64_t front = int64_t(r >> 32), back = int64_t(r & 0xffffffffu);
+            if (front >= back) return -1;
+            const uint64_t next = fromFront ? packRange(front + 1, back) : packRange(front, back - 1);
+            if (run.range.compare_exchange_weak(r, next, std::memory_order_relaxed))
+                return fromFront ? front : back - 1;
+        }
+    }
+    // Thread `self` runs its own run, then helps with the others'.
+    void drain(int self) {
+        const int threads = size();
+        for (int64_t c; (c = claim(mRuns[size_t(self)], true)) >= 0;) (*mBody)(c);
+        for (int k = 1; k < threads; ++k) {
+            Run& other = mRuns[size_t((self + k) % threads)];
+            for (int64_t c; (c = claim(other, false)) >= 0;) (*mBody)(c);
         }
     }
     // Waits until the generation differs from `seen`: spins for kSpin, then sleeps.
@@ -108,11 +133,11 @@ private:
         mSleepers.fetch_sub(1, std::memory_order_relaxed);
         return mGeneration.load(std::memory_order_acquire);
     }
-    void workerLoop(uint64_t seen) {
+    void workerLoop(uint64_t seen, int self) {
         for (;;) {
             seen = awaitJob(seen);
             if (mQuit.load()) return;
-            drain();
+            drain(self);
             mPending.fetch_sub(1, std::memory_order_acq_rel);
         }
     }
@@ -125,8 +150,7 @@ private:
     // spinning thread is not disturbed by writes to its neighbours.
     alignas(64) std::atomic<uint64_t> mGeneration{0};
     const std::function<void(int64_t)>* mBody = nullptr;
-    int64_t mChunks = 0;
-    alignas(64) std::atomic<int64_t> mNext{0};
+    Run mRuns[64];  // per thread (setThreadCount allows at most 64)
     alignas(64) std::atomic<int> mPending{0};
     alignas(64) std::atomic<int> mSleepers{0};
     std::atomic<bool> mQuit{false};
@@ -167,13 +191,17 @@ void parallelFor(int64_t begin, int64_t end, int64_t grain,
         for (int64_t c = 0; c < chunks; ++c) chunk(c);
         return;
     }
-    const std::function<void(int64_t)> body = [&](int64_t c) {
-        const bool was = tInsideParallel;
-        tInsideParallel = true;
-        chunk(c);
-        tInsideParallel = was;
-    };
-    pool().run(chunks, body);
+    // The pool numbers a job's chunks in 32 bits: a longer loop runs as several jobs.
+    constexpr int64_t kJobChunks = int64_t(0xffffffffu);
+    for (int64_t first = 0; first < chunks; first += kJobChunks) {
+        const std::function<void(int64_t)> body = [&](int64_t c) {
+            const bool was = tInsideParallel;
+            tInsideParallel = true;
+            chunk(first + c);
+            tInsideParallel = was;
+        };
+        pool().run(std::min(kJobChunks, chunks - first), body);
+    }
 }
 
 }  // namespace corrode

@@ -1,6 +1,9 @@
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <chrono>
 #include <cmath>
+#include <thread>
 #include <vector>
 
 #include "core/parallel.h"
@@ -22,6 +25,37 @@ TEST(Parallel, VisitsEveryIndexOnce) {
             for (int64_t i = b; i < e; ++i) ++hits[size_t(i)];
         });
         for (int h : hits) ASSERT_EQ(h, 1) << threads << " threads";
+    }
+}
+
+// Each thread owns an equal run of consecutive chunks (the caller the first; here 40 each) and,
+// once done, takes chunks from the back of the others': with the caller's run slow, the other
+// threads run part of it, and every chunk still runs exactly once.
+TEST(Parallel, UnevenChunksAreShared) {
+    ThreadGuard guard;
+    for (int threads : {2, 3, 4}) {
+        setThreadCount(threads);
+        const int64_t chunks = 40 * threads;
+        const std::thread::id caller = std::this_thread::get_id();
+        const size_t count = static_cast<size_t>(chunks);
+        std::vector<std::thread::id> ranOn(count);
+        std::vector<std::atomic<int>> hits(count);
+        parallelFor(0, chunks, 1, [&](int64_t b, int64_t e) {
+            for (int64_t c = b; c < e; ++c) {
+                ++hits[size_t(c)];
+                ranOn[size_t(c)] = std::this_thread::get_id();
+                if (c < 40) std::this_thread::sleep_for(std::chrono::microseconds(500));
+            }
+        });
+        int helped = 0;
+        for (int64_t c = 0; c < chunks; ++c) {
+            ASSERT_EQ(hits[size_t(c)].load(), 1) << threads << " threads, chunk " << c;
+            if (c < 40 && ranOn[size_t(c)] != caller) ++helped;
+        }
+        EXPECT_EQ(ranOn[0], caller) << "the caller starts at the front of its own run";
+        EXPECT_NE(ranOn[size_t(chunks / threads)], caller)
+            << "worker 1 starts at the front of its own run, which the caller reaches last";
+        EXPECT_GT(helped, 0) << threads << " threads: nobody helped with the caller's slow run";
     }
 }
 
