@@ -16,7 +16,6 @@ constexpr int kB = kBrickSize;            // cells per brick edge
 constexpr int kCells = kBrickCells;       // cells per brick slot
 constexpr int kPad = 3;                   // WENO5 stencil half-width
 constexpr int kTile = kB + 2 * kPad;      // gathered tile edge for bricks near the grid border
-constexpr int64_t kBrickGrain = 2;
 
 // Fifth-order WENO approximations of both one-sided derivatives of one axis (Jiang-Peng 2000,
 // "Weighted ENO schemes for Hamilton-Jacobi equations", SIAM J. Sci. Comput. 21(6), eqs. 2.6-2.8;
@@ -368,12 +367,12 @@ void stageBricks(const StageArgs& a, int64_t b, int64_t e) {
 }
 
 void runStage(const StageArgs& a, int64_t slots) {
-    parallelFor(0, slots, kBrickGrain, [&a](int64_t b, int64_t e) { stageBricks(a, b, e); });
+    parallelFor(0, slots, brickGrain(slots), [&a](int64_t b, int64_t e) { stageBricks(a, b, e); });
 }
 
 // Copies the stage results of the rows holding band cells back into the dense grid.
 void commitStage(const StageArgs& a, int64_t slots, float* phi) {
-    parallelFor(0, slots, 4 * kBrickGrain, [&a, phi](int64_t b, int64_t e) {
+    parallelFor(0, slots, 4 * brickGrain(slots), [&a, phi](int64_t b, int64_t e) {
         const int64_t sy = a.n.x, sz = int64_t(a.n.x) * a.n.y;
         for (int64_t s = b; s < e; ++s) {
             uint64_t rows = a.rows[s];

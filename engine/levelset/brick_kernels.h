@@ -39,6 +39,12 @@ namespace corrode {
 
 constexpr int kBrickCells = kBrickSize * kBrickSize * kBrickSize;
 
+// Bricks per parallelFor chunk for a loop over `slots` brick slots: about 128 chunks, at least 2
+// bricks and at most 16. Each thread owns a run of consecutive chunks (core/parallel.cpp), so
+// fewer, larger chunks cost fewer calls without moving bricks between cores; enough remain for
+// a thread done early to take some of another's.
+inline int64_t brickGrain(int64_t slots) { return std::clamp<int64_t>(slots / 128, 2, 16); }
+
 // Vectors of 4, 8 and 16 cells (GCC vector extensions), for joining pieces of rows in registers.
 using Lanes4 = float __attribute__((vector_size(16)));
 using Lanes8 = float __attribute__((vector_size(32)));

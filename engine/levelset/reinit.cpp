@@ -15,7 +15,6 @@ namespace {
 constexpr int kB = kBrickSize;
 constexpr int kHalo = 2;                          // the second-order update reads 2 cells out
 constexpr int kTileFloats = (kB + 2 * kHalo) * (kB + 2 * kHalo) * (kB + 2 * kHalo);
-constexpr int64_t kBrickGrain = 2;
 // The `fixed` flags of a row without interface cells.
 alignas(32) constexpr float kNoFixedCells[kBrickSize] = {};
 
@@ -498,7 +497,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
     s.ifaceRows.assign(size_t(activeCount), 0);
     s.clampRows.assign(size_t(activeCount), 0);
     s.liveRows.assign(size_t(activeCount), 0);
-    parallelFor(0, activeCount, kBrickGrain, [&](int64_t b0, int64_t b1) {
+    parallelFor(0, activeCount, brickGrain(activeCount), [&](int64_t b0, int64_t b1) {
         float tile[kTileFloats];
         for (int64_t slot = b0; slot < b1; ++slot) {
             Vec3i lo, hi;
@@ -529,7 +528,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
         }
     });
     resizeLarge(&s.ifaceValue, size_t(activeCount) * kBrickCells);
-    parallelFor(0, activeCount, kBrickGrain, [&](int64_t b0, int64_t b1) {
+    parallelFor(0, activeCount, brickGrain(activeCount), [&](int64_t b0, int64_t b1) {
         float tile[kTileFloats];
         for (int64_t slot = b0; slot < b1; ++slot) {
             uint64_t rows = s.ifaceRows[size_t(slot)];
@@ -588,7 +587,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
     });
     // The starting field: fixed interface values, everything else as it was (clamped). Only the
     // rows holding interface cells or cells past the band differ from phi.
-    parallelFor(0, activeCount, 4 * kBrickGrain, [&](int64_t b0, int64_t b1) {
+    parallelFor(0, activeCount, 4 * brickGrain(activeCount), [&](int64_t b0, int64_t b1) {
         const int64_t gy = n.x, gz = int64_t(n.x) * n.y;
         for (int64_t slot = b0; slot < b1; ++slot) {
             const uint64_t iface = s.ifaceRows[size_t(slot)];
@@ -642,7 +641,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
         const float rowTol = sweep + 1 >= settleSweeps ? 0.5f * settle : tol;
         // Rows that cannot change are skipped (exact: their cells are all at +-w and the update
         // keeps them there).
-        parallelFor(0, slots, kBrickGrain, [&](int64_t b0, int64_t b1) {
+        parallelFor(0, slots, brickGrain(slots), [&](int64_t b0, int64_t b1) {
             float tile[kTileFloats];
             for (int64_t slot = b0; slot < b1; ++slot) {
                 const uint64_t rows = s.dirty[size_t(slot)];
@@ -678,7 +677,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
         // the slot's own copy of its values (`out` equals phi there after the commit). And the
         // next sweep's rows: those reading a row that moved by more than the tolerance, in this
         // brick or across a face (s.next holds the moved rows of every slot by now).
-        parallelFor(0, slots, 4 * kBrickGrain, [&](int64_t b0, int64_t b1) {
+        parallelFor(0, slots, 4 * brickGrain(slots), [&](int64_t b0, int64_t b1) {
             const int64_t gy = n.x, gz = int64_t(n.x) * n.y;
             for (int64_t slot = b0; slot < b1; ++slot) {
                 const int32_t* fs = s.faceSlot.data() + slot * 6;
@@ -773,7 +772,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
     const int64_t slots = int64_t(s.bricks.size());
 
     // 3. Flags: Active exactly where a band cell lies, Dirty where anything changed.
-    parallelFor(0, slots, 4 * kBrickGrain, [&](int64_t b0, int64_t b1) {
+    parallelFor(0, slots, 4 * brickGrain(slots), [&](int64_t b0, int64_t b1) {
         for (int64_t slot = b0; slot < b1; ++slot) {
             const int64_t brick = s.bricks[size_t(slot)];
             Vec3i lo, hi;
