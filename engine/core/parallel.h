@@ -17,7 +17,10 @@ int threadCount();
 // Sets the thread count (clamped to [1, 64]); 1 runs everything on the calling thread.
 void setThreadCount(int n);
 
-// Calls fn(chunkBegin, chunkEnd) over [begin, end) cut into chunks of `grain` indices.
+// Calls fn(chunkBegin, chunkEnd) over [begin, end) cut into chunks of `grain` indices. Thread t of
+// n first runs the t-th of n equal runs of consecutive chunks, then helps with the others': two
+// loops over the same range run mostly the same indices on the same thread (its cache still holds
+// what the first loop wrote), unless the work was uneven.
 void parallelFor(int64_t begin, int64_t end, int64_t grain,
                  const std::function<void(int64_t, int64_t)>& fn);
 
