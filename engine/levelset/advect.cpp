@@ -93,6 +93,7 @@ struct StageArgs {
     const uint64_t* halves = nullptr;  // per slot: the lonely rows, low and high (gatherBand)
     float dt = 0, h = 1, w = 1;
     Stage stage = Stage::Euler;
+    bool wide = false;  // the 16-lane kernels run (wideKernelsEnabled, read once per call)
 };
 
 // Godunov |grad phi|^2 term of one axis (stride st) at cell c.
@@ -315,8 +316,11 @@ void stageRows(const StageArgs& a, int64_t slot, const float* src, int64_t sy, i
     for (uint64_t todo = high; todo; todo &= todo - 1) lonely[count++] = 2 * __builtin_ctzll(todo) + 1;
     if (count & 1) whole |= uint64_t(1) << (lonely[--count] >> 1);
     int differs = 0;
+    const int* rest = lonely;  // the lonely halves left for the 8-lane pairs
 #if defined(CORRODE_WIDE_KERNELS)
-    if (kStage != Stage::Euler && wideKernelsEnabled()) {
+    if (kStage != Stage::Euler && a.wide) {
+        // Whole rows two to a call and lonely halves four; an odd row and a last pair of halves
+        // are left for the 8-lane kernels below.
         auto wideRows = kStage == Stage::Rk2 ? wideRowsWenoRk2
                         : kStage == Stage::Rk3 ? wideRowsWenoRk3
                                                : wideRowsWenoRk1;
@@ -331,16 +335,12 @@ void stageRows(const StageArgs& a, int64_t slot, const float* src, int64_t sy, i
         whole = n & 1 ? uint64_t(1) << ids[n - 1] : 0;
         const int quads = count & ~3;
         if (quads) differs |= wideHalves(src, sy, sz, lonely, quads, fSlot, p0, out, invH, dt, w);
-        if (count - quads)
-            differs |= packed(src, sy, sz, lonely + quads, count - quads, fSlot, p0, out, invH,
-                              dt, w);
-        if (whole) differs |= kernel(src, sy, sz, whole, fSlot, p0, out, invH, dt, w);
-        if (kLast && differs) a.changed[slot] = 1;
-        return;
+        rest += quads;
+        count -= quads;
     }
 #endif
     differs |= kernel(src, sy, sz, whole, fSlot, p0, out, invH, dt, w);
-    if (count) differs |= packed(src, sy, sz, lonely, count, fSlot, p0, out, invH, dt, w);
+    if (count) differs |= packed(src, sy, sz, rest, count, fSlot, p0, out, invH, dt, w);
     // Lanes past a partial row copy real cells (clamped tile), so they never differ.
     if (kLast && differs) a.changed[slot] = 1;
 }
@@ -562,6 +562,7 @@ AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSetting
         a.dt = dtSub;
         a.h = h;
         a.w = ls->bandWidth();
+        a.wide = wideKernelsEnabled();
         const int64_t slots = int64_t(s.bricks.size());
         if (!weno) {
             a.stage = Stage::Euler;

@@ -632,6 +632,10 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
     // Information travels one cell per sweep from the fixed interface cells: after
     // ceil(bandCells) sweeps every cell within bandCells - 1 of the surface has heard from it.
     const int settleSweeps = int(std::ceil(ls->bandCells));
+    auto rowSweep = sweepRows;  // the sweep kernel (kernels.h)
+#if defined(CORRODE_WIDE_KERNELS)
+    if (wideKernelsEnabled()) rowSweep = sweepRowsWide;
+#endif
     for (int sweep = 0; sweep < maxSweeps; ++sweep) {
         const int64_t slots = int64_t(s.bricks.size());
         const float monotone = sweep >= monotoneFrom ? 1.0f : 0.0f;
@@ -657,10 +661,6 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                 const float* src =
                     brickSource<kHalo>(phi, n, lo, TileBorder::Far, 4.0f * w, tile, &sy, &sz);
                 const Vec3i dim = hi - lo;
-                auto rowSweep = sweepRows;
-#if defined(CORRODE_WIDE_KERNELS)
-                if (wideKernelsEnabled()) rowSweep = sweepRowsWide;
-#endif
                 const SweepResult res =
                     rowSweep(src, sy, sz, rows, s.liveRows[size_t(slot)], s.ifaceRows[size_t(slot)],
                              s.fixed.data() + slot * kBrickCells, dim.x, dim.y, dim.z, h, w,
