@@ -4,6 +4,10 @@
 //   Advect  = advectNormal alone
 //   Reinit  = reinitialize alone (after one advection, so there is work to do)
 //   Mesh    = full marching cubes of the surface (every surface brick dirty)
+// Each benchmark does its work once before timing, as a simulation's first frame does: the
+// scratch buffers and meshes then have their size, and every timed iteration is a later frame
+// (Google Benchmark averages a repetition's iterations, and at 256^3 a repetition holds only
+// about 18, so one first frame's allocations and page faults would add several percent).
 #include <benchmark/benchmark.h>
 
 #include "bench_shapes.h"
@@ -45,6 +49,9 @@ void BM_Step_Corrode(benchmark::State& state, Shape s) {
     ReinitScratch reinitScratch;
     CorrodeCase c = proto;
     int64_t remeshed = 0;
+    advectNormal(c.speed, dt, stepSettings(), &c.levelSet, &advectScratch);  // the first frame
+    reinitialize(&c.levelSet, &reinitScratch);
+    c.mesher.update(&c.levelSet);
     for (auto _ : state) {
         state.PauseTiming();
         c.levelSet = proto.levelSet;  // same work every iteration
@@ -65,6 +72,7 @@ void BM_Advect_Corrode(benchmark::State& state, Shape s) {
     const float dt = stepDt(res);
     AdvectScratch scratch;
     LevelSet ls = proto.levelSet;
+    advectNormal(proto.speed, dt, stepSettings(), &ls, &scratch);  // the first frame
     for (auto _ : state) {
         state.PauseTiming();
         ls = proto.levelSet;
@@ -80,6 +88,7 @@ void BM_Reinit_Corrode(benchmark::State& state, Shape s) {
     advectNormal(proto.speed, stepDt(res), stepSettings(), &proto.levelSet);
     ReinitScratch scratch;
     LevelSet ls = proto.levelSet;
+    reinitialize(&ls, &scratch);  // the first frame
     for (auto _ : state) {
         state.PauseTiming();
         ls = proto.levelSet;
@@ -95,6 +104,11 @@ void BM_Mesh_Corrode(benchmark::State& state, Shape s) {
     const int res = int(state.range(0));
     const CorrodeCase proto = makeCase(s, res);
     BrickMesher mesher;
+    {
+        LevelSet ls = proto.levelSet;  // the first frame
+        ls.bricks.setAll(BrickMask::Dirty);
+        mesher.update(&ls);
+    }
     for (auto _ : state) {
         state.PauseTiming();
         LevelSet ls = proto.levelSet;

@@ -1,7 +1,8 @@
 // The same corrosion step with OpenVDB (Debian libopenvdb-dev), for comparison with
 // levelset_bench.cpp: LevelSetAdvection with the velocity -F n, LevelSetTracker (renormalise the
 // narrow band), volumeToMesh. Same starting field, voxel size and speed field (bench_shapes.h); OpenVDB
-// runs on TBB with the same two cores.
+// runs on TBB with the same two cores. Like Corrode's, each benchmark does its work once before
+// timing (TBB's threads and the allocator's pools are then warm).
 #include <benchmark/benchmark.h>
 
 #include <openvdb/openvdb.h>
@@ -101,6 +102,12 @@ void report(benchmark::State& state, const VdbCase& c) {
 void BM_Step_OpenVDB(benchmark::State& state, Shape s) {
     const int res = int(state.range(0));
     const float dt = stepDt(res);
+    {
+        VdbCase c = makeCase(s, res);  // the first frame
+        advect(c, dt);
+        track(c);
+        benchmark::DoNotOptimize(mesh(c));
+    }
     for (auto _ : state) {
         state.PauseTiming();
         VdbCase c = makeCase(s, res);  // fresh shape each iteration: same work every time
@@ -115,6 +122,10 @@ void BM_Advect_OpenVDB(benchmark::State& state, Shape s) {
     const int res = int(state.range(0));
     const float dt = stepDt(res);
     VdbCase proto = makeCase(s, res);
+    {
+        VdbCase c{proto.grid->deepCopy(), proto.velocity};  // the first frame
+        advect(c, dt);
+    }
     for (auto _ : state) {
         state.PauseTiming();
         VdbCase c{proto.grid->deepCopy(), proto.velocity};
@@ -127,6 +138,10 @@ void BM_Advect_OpenVDB(benchmark::State& state, Shape s) {
 void BM_Reinit_OpenVDB(benchmark::State& state, Shape s) {
     const int res = int(state.range(0));
     VdbCase proto = makeCase(s, res);
+    {
+        VdbCase c{proto.grid->deepCopy(), proto.velocity};  // the first frame
+        track(c);
+    }
     for (auto _ : state) {
         state.PauseTiming();
         VdbCase c{proto.grid->deepCopy(), proto.velocity};
@@ -138,7 +153,7 @@ void BM_Reinit_OpenVDB(benchmark::State& state, Shape s) {
 void BM_Mesh_OpenVDB(benchmark::State& state, Shape s) {
     const int res = int(state.range(0));
     VdbCase c = makeCase(s, res);
-    size_t tris = 0;
+    size_t tris = mesh(c);  // the first frame
     for (auto _ : state) tris = mesh(c);
     state.counters["triangles"] = double(tris);
 }
