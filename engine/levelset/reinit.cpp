@@ -475,18 +475,21 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
 
     // Slot neighbours across the 6 faces (-x, +x, -y, +y, -z, +z), -1 when not visited.
     auto linkSlots = [&]() {
-        s.faceSlot.resize(s.bricks.size() * 6);
-        for (int64_t slot = 0; slot < int64_t(s.bricks.size()); ++slot) {
-            const Vec3i c = mask.brickCoord(s.bricks[size_t(slot)]);
-            for (int f = 0; f < 6; ++f) {
-                Vec3i q = c;
-                q[f / 2] += (f & 1) ? 1 : -1;
-                int32_t v = -1;
-                if (q.x >= 0 && q.y >= 0 && q.z >= 0 && q.x < nb.x && q.y < nb.y && q.z < nb.z)
-                    v = std::max(s.slotOf[size_t(mask.brickIndex(q.x, q.y, q.z))], int32_t(-1));
-                s.faceSlot[size_t(slot) * 6 + f] = v;
+        const int64_t slots = int64_t(s.bricks.size());
+        s.faceSlot.resize(size_t(slots) * 6);
+        parallelFor(0, slots, 4 * brickGrain(slots), [&](int64_t b0, int64_t b1) {
+            for (int64_t slot = b0; slot < b1; ++slot) {
+                const Vec3i c = mask.brickCoord(s.bricks[size_t(slot)]);
+                for (int f = 0; f < 6; ++f) {
+                    Vec3i q = c;
+                    q[f / 2] += (f & 1) ? 1 : -1;
+                    int32_t v = -1;
+                    if (q.x >= 0 && q.y >= 0 && q.z >= 0 && q.x < nb.x && q.y < nb.y && q.z < nb.z)
+                        v = std::max(s.slotOf[size_t(mask.brickIndex(q.x, q.y, q.z))], int32_t(-1));
+                    s.faceSlot[size_t(slot) * 6 + f] = v;
+                }
             }
-        }
+        });
     };
     linkSlots();
 
@@ -733,15 +736,19 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                 Vec3i q = c;
                 q[f / 2] += (f & 1) ? 1 : -1;
                 const int64_t qb = mask.brickIndex(q.x, q.y, q.z);
-                if (s.slotOf[size_t(qb)] == -1) s.slotOf[size_t(qb)] = -2;  // to add
+                if (s.slotOf[size_t(qb)] == -1) {
+                    s.slotOf[size_t(qb)] = -2;  // to add (once)
+                    s.added.push_back(qb);
+                }
             }
         }
         const int64_t before = slots;
-        for (int64_t b = 0; b < brickCount; ++b)
-            if (s.slotOf[size_t(b)] == -2) {
-                s.slotOf[size_t(b)] = int32_t(s.bricks.size());
-                s.bricks.push_back(b);
-            }
+        std::sort(s.added.begin(), s.added.end());  // new slots in increasing brick order
+        for (int64_t b : s.added) {
+            s.slotOf[size_t(b)] = int32_t(s.bricks.size());
+            s.bricks.push_back(b);
+        }
+        s.added.clear();
         const int64_t after = int64_t(s.bricks.size());
         if (after == before) {
             if (!more) break;

@@ -71,6 +71,7 @@ struct ReinitScratch {
     std::vector<int64_t> bricks;     // bricks visited: the Active ones (increasing), then the
                                      // bricks the band spilled into, in the order added
     std::vector<int32_t> slotOf;     // per brick: slot in the per-slot buffers, or -1
+    std::vector<int64_t> added;      // bricks the band spills into in this sweep
     std::vector<int32_t> faceSlot;   // per slot: the slots across its 6 faces, or -1
     std::vector<uint64_t> dirty;     // per slot: rows (bit y + 8 z) to sweep next
     std::vector<uint64_t> next;      // per slot: rows marked during this sweep

@@ -353,26 +353,33 @@ void BrickMesher::prepare(const ScalarGrid& phi) {
 
 void BrickMesher::dilate(int below, int above, std::vector<uint8_t>* flags) {
     // Separable: three 1D passes, each ORing in the flag of the previous (below) and next
-    // (above) brick along one axis; x fastest so every pass streams through memory.
+    // (above) brick along one axis. Every pass works on whole rows of bricks along x, whose
+    // inner loops are plain byte ORs (vectorized).
     CORRODE_ASSERT(below >= 0 && below <= 1 && above >= 0 && above <= 1, "dilation reach");
     const Vec3i nb = mBricks.bricks();
-    const int64_t stride[3] = {1, int64_t(nb.x), int64_t(nb.x) * nb.y};
+    const int64_t nx = nb.x, stride[3] = {1, int64_t(nb.x), int64_t(nb.x) * nb.y};
     mDilateTmp.resize(flags->size());
     for (int axis = 0; axis < 3; ++axis) {
-        const uint8_t* src = flags->data();
-        uint8_t* dst = mDilateTmp.data();
-        const int64_t st = stride[axis];
+        const uint8_t* __restrict src = flags->data();
+        uint8_t* __restrict dst = mDilateTmp.data();
         for (int k = 0; k < nb.z; ++k)
             for (int j = 0; j < nb.y; ++j) {
                 const int64_t row = mBricks.brickIndex(0, j, k);
-                for (int i = 0; i < nb.x; ++i) {
-                    const int c = axis == 0 ? i : axis == 1 ? j : k;
-                    const int64_t b = row + i;
-                    uint8_t v = src[b];
-                    if (below && c > 0) v |= src[b - st];
-                    if (above && c + 1 < nb[axis]) v |= src[b + st];
-                    dst[b] = v;
+                const uint8_t* s = src + row;
+                uint8_t* d = dst + row;
+                if (axis == 0) {
+                    for (int64_t i = 0; i < nx; ++i) d[i] = s[i];
+                    if (below)
+                        for (int64_t i = 1; i < nx; ++i) d[i] |= s[i - 1];
+                    if (above)
+                        for (int64_t i = 0; i + 1 < nx; ++i) d[i] |= s[i + 1];
+                    continue;
                 }
+                const int c = axis == 1 ? j : k;
+                const int64_t st = stride[axis];
+                const uint8_t* lo = below && c > 0 ? s - st : s;
+                const uint8_t* hi = above && c + 1 < nb[axis] ? s + st : s;
+                for (int64_t i = 0; i < nx; ++i) d[i] = s[i] | lo[i] | hi[i];
             }
         flags->swap(mDilateTmp);
     }
