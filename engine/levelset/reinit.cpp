@@ -15,6 +15,9 @@ namespace {
 constexpr int kB = kBrickSize;
 constexpr int kHalo = 2;                          // the second-order update reads 2 cells out
 constexpr int kTileFloats = (kB + 2 * kHalo) * (kB + 2 * kHalo) * (kB + 2 * kHalo);
+// slotFlags bits: the slot holds a band cell (set by the flags pass at the end), and a write
+// changed one of its cells (the starting field, a sweep's commit, or the clamp of a new slot).
+constexpr uint8_t kSlotBand = 1, kSlotChanged = 2;
 // The `fixed` flags of a row without interface cells.
 alignas(32) constexpr float kNoFixedCells[kBrickSize] = {};
 
@@ -515,10 +518,10 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             for (int r = 0; r < kB * kB; ++r) {
                 const float* row = brickRow(src, r, sy, sz);
                 const int l0 = kB * r;
-                std::memcpy(old + l0, row, sizeof(float) * kB);
                 if (masks.cross & (uint64_t(1) << r)) {
-                    // Interface cells: their distance estimates (kept in `out` until the
-                    // scale step below has read them) and flags.
+                    // Interface cells: their entry values, distance estimates (kept in `out`
+                    // until the scale step below has read them) and flags.
+                    std::memcpy(old + l0, row, sizeof(float) * kB);
                     interfaceDistanceRowK(row, sy, sz, h, dist + l0, fixed + l0);
                 } else {
                     // No interface cell: the row starts the sweeps from its clamped values.
@@ -527,6 +530,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             }
             s.ifaceRows[size_t(slot)] = masks.cross;
             s.clampRows[size_t(slot)] = masks.past;
+            s.slotFlags[size_t(slot)] = 0;
             s.liveRows[size_t(slot)] = masks.band;
         }
     });
@@ -604,16 +608,22 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             mask.cellRange(s.bricks[size_t(slot)], &lo, &hi);
             const Vec3i dim = hi - lo;
             const size_t bytes = sizeof(float) * size_t(dim.x);
+            // Clamping changes a cell past the band; an interface row may keep its values.
+            bool changed = s.clampRows[size_t(slot)] != 0;
             while (rows) {
                 const int r = __builtin_ctzll(rows);
                 rows &= rows - 1;
                 const int l0 = kB * r;
-                if (iface & (uint64_t(1) << r))
-                    startRow(fixed + l0, value + l0, old + l0, w, out + l0);
                 const int y = r % kB, z = r / kB;
-                if (y < dim.y && z < dim.z)
+                const bool inside = y < dim.y && z < dim.z;
+                if (iface & (uint64_t(1) << r)) {
+                    startRow(fixed + l0, value + l0, old + l0, w, out + l0);
+                    for (int x = 0; inside && x < dim.x; ++x) changed |= out[l0 + x] != old[l0 + x];
+                }
+                if (inside)
                     copyRow(phi + (lo.x + gy * (lo.y + y) + gz * (lo.z + z)), out + l0, bytes);
             }
+            s.slotFlags[size_t(slot)] = changed ? kSlotChanged : 0;
         }
     });
 
@@ -689,6 +699,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                 s.dirty[size_t(slot)] = readersOf(s.next[size_t(slot)], nbMask);
                 uint64_t rows = s.commitRows[size_t(slot)];
                 s.spillFaces[size_t(slot)] = 0;
+                if (rows != 0) s.slotFlags[size_t(slot)] |= kSlotChanged;
                 // Every slot's faces are checked after the first sweep (the surface may have
                 // moved toward a brick before this call, leaving nothing to change in the
                 // sweeps), later only those of the slots whose values changed.
@@ -765,8 +776,13 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             std::fill(old, old + kBrickCells, w);
             copyBrickIn(phi, mask, s.bricks[size_t(slot)], n, old);
             float* out = s.out.data() + slot * kBrickCells;
-            for (int l = 0; l < kBrickCells; ++l) out[l] = std::clamp(old[l], -w, w);
+            int changed = 0;  // cells past the grid hold w in both
+            for (int l = 0; l < kBrickCells; ++l) {
+                out[l] = std::clamp(old[l], -w, w);
+                changed += out[l] != old[l];
+            }
             copyBrickOut(out, mask, s.bricks[size_t(slot)], n, phi);
+            s.slotFlags[size_t(slot)] = changed ? kSlotChanged : 0;
         }
         linkSlots();
         // Rows of visited bricks next to a new brick read it: sweep them again.
@@ -785,32 +801,25 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             Vec3i lo, hi;
             mask.cellRange(brick, &lo, &hi);
             const float* cur = s.out.data() + slot * kBrickCells;  // equals phi (see the commit)
-            const float* old = s.old.data() + slot * kBrickCells;
-            int band = 0, changed = 0;
+            int band = 0;
             const Vec3i dim = hi - lo;
             if (dim == Vec3i(kB)) {
-                for (int l = 0; l < kBrickCells; ++l) {  // integer counts: vectorizes
-                    band += std::abs(cur[l]) < w;
-                    changed += cur[l] != old[l];
-                }
+                for (int l = 0; l < kBrickCells; ++l) band += std::abs(cur[l]) < w;  // vectorizes
             } else {
                 for (int z = 0; z < dim.z; ++z)
                     for (int y = 0; y < dim.y; ++y)
-                        for (int x = 0; x < dim.x; ++x) {
-                            const int l = x + kB * (y + kB * z);
-                            band += std::abs(cur[l]) < w;
-                            changed += cur[l] != old[l];
-                        }
+                        for (int x = 0; x < dim.x; ++x)
+                            band += std::abs(cur[x + kB * (y + kB * z)]) < w;
             }
-            s.slotFlags[size_t(slot)] = uint8_t((band ? 1 : 0) | (changed ? 2 : 0));
+            s.slotFlags[size_t(slot)] |= band ? kSlotBand : 0;
         }
     });
     for (int64_t slot = 0; slot < slots; ++slot) {
         const int64_t brick = s.bricks[size_t(slot)];
         const uint8_t f = s.slotFlags[size_t(slot)];
-        if (f & 1) mask.set(brick, BrickMask::Active);
+        if (f & kSlotBand) mask.set(brick, BrickMask::Active);
         else mask.clear(brick, BrickMask::Active);
-        if (f & 2) mask.set(brick, BrickMask::Dirty);
+        if (f & kSlotChanged) mask.set(brick, BrickMask::Dirty);
     }
 }
 

@@ -41,7 +41,8 @@
 //     added is swept in full from the next sweep on. Active flags are rebuilt
 //     exactly as LevelSet::updateActiveBricks() would set them (a brick is Active iff it holds a
 //     cell with |phi| < w), from those bricks only, so the cost follows the band, not the
-//     volume. Bricks with any changed value are marked Dirty.
+//     volume. Bricks where a write changed a value (the starting field, a sweep, the clamp of a
+//     brick added) are marked Dirty.
 //
 // Preconditions: Active flags are current on entry (no cell with |phi| < w or a sign change lies
 // in a brick that is not Active: after updateActiveBricks(), or a previous reinitialize()
@@ -80,12 +81,13 @@ struct ReinitScratch {
     std::vector<uint64_t> clampRows;   // per Active slot: rows holding cells past the band
     std::vector<uint64_t> liveRows;    // per slot: rows known to need sweeping (not screened)
     std::vector<float> ifaceValue;     // per Active slot: interface cells' new values
-    std::vector<float> old;          // per slot, 512 cells: phi on entry
+    std::vector<float> old;          // per slot, 512 cells: phi on entry (on the rows in
+                                     // ifaceRows only, all of a slot the band spilled into)
     std::vector<float> out;          // per slot: the sweep's result
     std::vector<float> fixed;        // per Active slot: 1 for interface cells, else 0 (set
                                      // on the rows in ifaceRows only)
     std::vector<float> slotChange;   // per slot: largest change in the last sweep (cells)
-    std::vector<uint8_t> slotFlags;  // per slot: bit 0 band cell present, bit 1 changed
+    std::vector<uint8_t> slotFlags;  // per slot: bit 0 band cell present, bit 1 a cell changed
     std::vector<uint8_t> spillFaces; // per slot: faces (bit f) the band spills across
     int sweeps = 0;                  // Jacobi sweeps run by the last call (for tests/benchmarks)
 };

@@ -178,17 +178,33 @@ TEST(Reinit, ActiveFlagsMatchUpdateActiveBricksAndDirtyFollowsChanges) {
             for (int j = lo.y; j < hi.y; ++j)
                 for (int i = lo.x; i < hi.x; ++i) ls.phi.at(i, j, k) = grown.phi.at(i, j, k);
     }
+    // Dirty exactly on the bricks holding a cell whose value changed.
+    auto expectDirtyWhereChanged = [](const LevelSet& after, const ScalarGrid& before) {
+        for (int64_t b = 0; b < after.bricks.brickCount(); ++b) {
+            Vec3i lo, hi;
+            after.bricks.cellRange(b, &lo, &hi);
+            bool changed = false;
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j)
+                    for (int i = lo.x; i < hi.x; ++i)
+                        changed |= after.phi.at(i, j, k) != before.at(i, j, k);
+            ASSERT_EQ(after.bricks.dirty(b), changed) << "brick " << b;
+        }
+    };
     ls.bricks.clearAll(BrickMask::Dirty);
+    const ScalarGrid entry = ls.phi;
     reinitialize(&ls);
     LevelSet ref = ls;
     ref.updateActiveBricks();
     for (int64_t b = 0; b < ls.bricks.brickCount(); ++b)
         ASSERT_EQ(ls.bricks.active(b), ref.bricks.active(b)) << "brick " << b;
     EXPECT_GT(ls.bricks.count(BrickMask::Dirty), 0);
+    expectDirtyWhereChanged(ls, entry);
     // A second pass over an already reinitialized field changes almost nothing.
     ls.bricks.clearAll(BrickMask::Dirty);
     const ScalarGrid once = ls.phi;
     reinitialize(&ls);
+    expectDirtyWhereChanged(ls, once);
     double maxChange = 0, maxNearChange = 0;
     for (size_t e = 0; e < once.data().size(); ++e) {
         const double change = double(std::abs(once.data()[e] - ls.phi.data()[e])) / h;
