@@ -347,10 +347,19 @@ CORRODE_INLINE void clampRow(const float* __restrict src, float w, float* __rest
 }
 
 // A row of the starting field: the interface cells' values where `fixed`, elsewhere the entry
-// values clamped to the band.
-CORRODE_INLINE void startRow(const float* __restrict fixed, const float* __restrict value,
-                             const float* __restrict old, float w, float* __restrict out) {
-    for (int x = 0; x < kB; ++x) out[x] = fixed[x] != 0.0f ? value[x] : std::clamp(old[x], -w, w);
+// values clamped to the band. Returns how many of the first `lanes` cells differ from their
+// entry values (the rest lie past the grid). min/max (not std::clamp, the same values) and an
+// integer count keep the loop vectorized.
+CORRODE_KERNEL_CLONES int startRow(const float* __restrict fixed, const float* __restrict value,
+                                   const float* __restrict old, float w, int lanes,
+                                   float* __restrict out) {
+    int changed = 0;
+    for (int x = 0; x < kB; ++x) {
+        const float o = fixed[x] != 0.0f ? value[x] : std::min(std::max(old[x], -w), w);
+        out[x] = o;
+        changed += int(o != old[x]) & int(x < lanes);
+    }
+    return changed;
 }
 
 // A brick row's cells: a copy of constant size (inlined) for a whole row, the usual case.
@@ -616,10 +625,9 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
                 const int l0 = kB * r;
                 const int y = r % kB, z = r / kB;
                 const bool inside = y < dim.y && z < dim.z;
-                if (iface & (uint64_t(1) << r)) {
-                    startRow(fixed + l0, value + l0, old + l0, w, out + l0);
-                    for (int x = 0; inside && x < dim.x; ++x) changed |= out[l0 + x] != old[l0 + x];
-                }
+                if (iface & (uint64_t(1) << r))
+                    changed |= startRow(fixed + l0, value + l0, old + l0, w, inside ? dim.x : 0,
+                                        out + l0) != 0;
                 if (inside)
                     copyRow(phi + (lo.x + gy * (lo.y + y) + gz * (lo.z + z)), out + l0, bytes);
             }
