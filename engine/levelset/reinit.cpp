@@ -171,7 +171,7 @@ CORRODE_INLINE float rowMax(const float* v, int lanes) {
 // One Jacobi sweep of kLanes cells: out = sign * min(u, w) for free cells, phi for fixed cells,
 // and change = |out - phi|. With `monotone` != 0 a free cell's |phi| never grows. A brick row
 // (kPacked false) reads the field through qx, its first cell, with strides 1, sy, sz; packed
-// rows (kPacked true, packJacobi) read one array per axis, qx, qy and qz pointing at its centre
+// rows (kPacked true, jacobiPair) read one array per axis, qx, qy and qz pointing at its centre
 // line, with a stride of kLanes cells between stencil offsets.
 template <int kLanes, bool kPacked>
 CORRODE_INLINE void jacobiLanes(const float* __restrict qx, const float* __restrict qy,
@@ -340,8 +340,8 @@ CORRODE_SWEEP_KERNEL(CORRODE_WIDE_KERNEL, sweepRowsWide, true)
 #endif
 #undef CORRODE_SWEEP_KERNEL
 
-// clamp(src, -w, w) of a row's 8 cells into dst. The pointers never alias (restrict), so the
-// loop vectorizes; written inline in the passes below it stayed scalar.
+// clamp(src, -w, w) of a row's 8 cells into dst (the pointers never alias). It compiles to
+// scalar min/max in the passes below; a vectorized form measured no faster there.
 CORRODE_INLINE void clampRow(const float* __restrict src, float w, float* __restrict dst) {
     for (int x = 0; x < kB; ++x) dst[x] = std::clamp(src[x], -w, w);
 }
@@ -802,7 +802,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
     }
     const int64_t slots = int64_t(s.bricks.size());
 
-    // 3. Flags: Active exactly where a band cell lies, Dirty where anything changed.
+    // 3. Flags: Active exactly where a band cell lies, Dirty where a write changed a cell.
     parallelFor(0, slots, 4 * brickGrain(slots), [&](int64_t b0, int64_t b1) {
         for (int64_t slot = b0; slot < b1; ++slot) {
             const int64_t brick = s.bricks[size_t(slot)];
