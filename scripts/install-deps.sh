@@ -9,6 +9,7 @@ PACKAGES=(
   libglfw3-dev libglm-dev libimgui-dev libstb-dev python3-glad
   libegl-dev libgl-dev libopengl-dev libgl1-mesa-dri libegl-mesa0
   libopenvdb-dev libtbb-dev libboost-iostreams-dev libblosc-dev nlohmann-json3-dev
+  libeigen3-dev libcli11-dev
   xvfb xauth imagemagick xdotool
 )
 

@@ -1,0 +1,1 @@
+# fluid part: pressure (files listed here)

@@ -1,0 +1,1 @@
+# fluid part: solver (files listed here)

@@ -1,0 +1,1 @@
+# fluid part: surface (files listed here)

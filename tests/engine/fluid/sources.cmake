@@ -1,0 +1,3 @@
+include(engine/fluid/pressure.cmake)
+include(engine/fluid/surface.cmake)
+include(engine/fluid/solver.cmake)
