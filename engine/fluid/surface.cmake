@@ -1,1 +1,2 @@
 # fluid part: surface (files listed here)
+list(APPEND CORRODE_ENGINE_SOURCES fluid/liquid_surface.h)
