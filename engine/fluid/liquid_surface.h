@@ -150,7 +150,6 @@ private:
     void extendIntoSolid(const ScalarGrid& solid);
     void redistance();
     void reseed(const ScalarGrid* solid);
-    void countLive();
 
     LiquidSurfaceSettings mSettings;
     LevelSet mLs;                 // phi and its brick flags (for the redistancing)
@@ -173,6 +172,8 @@ private:
     std::vector<int32_t> mOrder;        // particles by cell
     std::vector<int32_t> mKeep;         // per cell: kept liquid, kept air, new liquid, new air
     std::vector<int64_t> mOutStart;     // per cell + 1: first slot of the rebuilt arrays
+    std::vector<int64_t> mFailedPerChunk;  // per cell chunk: seedings that failed
+    std::vector<uint8_t> mSolidState;   // per cell: 0 solid, 1 fluid or extended, 2 this layer
     LiquidParticles mNext;              // rebuilt arrays (swapped in)
     ReinitScratch mReinit;
 };
