@@ -1,0 +1,823 @@
+#include "fluid/pressure.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <utility>
+
+#include "core/parallel.h"
+
+// Hot row kernels are compiled for AVX2 + FMA (x86-64-v3) and for the baseline, chosen once at
+// load time (as in the level-set kernels). A machine always runs the same variant, so results
+// never depend on the thread count.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define CORRODE_PRESSURE_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define CORRODE_PRESSURE_CLONES
+#endif
+
+namespace corrode {
+
+void PoissonProblem::resize(Vec3i s) {
+    size = glm::max(s, Vec3i(0));
+    const size_t n = size_t(cellCount());
+    active.assign(n, 0);
+    diag.assign(n, 0.0f);
+    ax.assign(n, 0.0f);
+    ay.assign(n, 0.0f);
+    az.assign(n, 0.0f);
+    rhs.assign(n, 0.0f);
+}
+
+namespace {
+
+// Relative size of the Dirichlet part of a diagonal below which a cell counts as pure Neumann
+// (the fluid sums its weights in float: ~1e-7 relative rounding).
+constexpr float kDirichletRel = 1e-5f;
+// Damped Jacobi weight of the multigrid smoother (2/3 is the classic 3D 7-point choice).
+constexpr float kOmega = 2.0f / 3.0f;
+constexpr int kSmoothSweeps = 2;      // before and after the coarse correction
+constexpr int kCoarsestPairs = 12;    // symmetric Gauss-Seidel pairs on the coarsest level
+constexpr int kCoarsestCells = 512;   // stop coarsening at about this many cells
+constexpr int64_t kTargetChunks = 64; // parallel chunks per loop (fixed by the row count only)
+
+// A run of cells along x of one (j, k) row, covering every active cell of the row.
+struct Row {
+    int64_t base;  // padded index of the first cell of the run
+    int32_t len;   // cells
+    int32_t i0, j, k;
+};
+
+// One level of the hierarchy (level 0 is the problem itself). Arrays are padded by one cell on
+// every side, so the stencil needs no bounds checks: padded index (i+1) + sy (j+1) + sz (k+1).
+struct Level {
+    Vec3i n{0};
+    int64_t sy = 0, sz = 0, count = 0;
+    std::vector<float> diag, winv, dir, wx, wy, wz, mask;
+    std::vector<float> x, t, b;  // solution, ping-pong scratch, right-hand side
+    std::vector<Row> rows;
+    int64_t grain = 1;
+    int64_t activeCells = 0;
+
+    int64_t index(int i, int j, int k) const { return (i + 1) + sy * (j + 1) + sz * (k + 1); }
+    void allocate(Vec3i size) {
+        if (size != n || diag.empty()) {
+            n = size;
+            sy = n.x + 2;
+            sz = sy * (n.y + 2);
+            count = sz * (n.z + 2);
+            for (auto* v : {&diag, &winv, &dir, &wx, &wy, &wz, &mask, &x, &t, &b})
+                v->assign(size_t(count), 0.0f);
+            rows.reserve(size_t(n.y) * n.z);
+        } else {
+            for (auto* v : {&diag, &winv, &dir, &wx, &wy, &wz, &mask, &x, &t, &b})
+                std::fill(v->begin(), v->end(), 0.0f);
+        }
+        rows.clear();
+    }
+    // Rows and their runs from the mask; the chunk grain from the row count alone.
+    void buildRows() {
+        rows.clear();
+        activeCells = 0;
+        for (int k = 0; k < n.z; ++k)
+            for (int j = 0; j < n.y; ++j) {
+                const float* m = &mask[size_t(index(0, j, k))];
+                int first = -1, last = -1;
+                for (int i = 0; i < n.x; ++i)
+                    if (m[i] != 0.0f) {
+                        if (first < 0) first = i;
+                        last = i;
+                        ++activeCells;
+                    }
+                if (first >= 0) rows.push_back({index(first, j, k), last - first + 1, first, j, k});
+            }
+        grain = std::max<int64_t>(1, (int64_t(rows.size()) + kTargetChunks - 1) / kTargetChunks);
+        // Small levels run on one thread: a chunk of fewer than ~2k cells costs less than the
+        // hand-off.
+        if (activeCells < 4096) grain = std::max<int64_t>(grain, int64_t(rows.size()));
+    }
+    int64_t chunks() const { return (int64_t(rows.size()) + grain - 1) / grain; }
+};
+
+// ---- Row kernels -------------------------------------------------------------------------
+
+// dst = src + winv * (b - A src) over the rows [r0, r1) (damped Jacobi).
+CORRODE_PRESSURE_CLONES
+void jacobiRows(const Level& L, const float* __restrict src, const float* __restrict b,
+                float* __restrict dst, int64_t r0, int64_t r1) {
+    const float* __restrict d = L.diag.data();
+    const float* __restrict w = L.winv.data();
+    const float* __restrict wx = L.wx.data();
+    const float* __restrict wy = L.wy.data();
+    const float* __restrict wz = L.wz.data();
+    const int64_t sy = L.sy, sz = L.sz;
+    for (int64_t r = r0; r < r1; ++r) {
+        const int64_t c0 = L.rows[size_t(r)].base, c1 = c0 + L.rows[size_t(r)].len;
+        for (int64_t c = c0; c < c1; ++c) {
+            const float nb = wx[c] * src[c + 1] + wx[c - 1] * src[c - 1] + wy[c] * src[c + sy] +
+                             wy[c - sy] * src[c - sy] + wz[c] * src[c + sz] +
+                             wz[c - sz] * src[c - sz];
+            dst[c] = src[c] + w[c] * (b[c] - d[c] * src[c] + nb);
+        }
+    }
+}
+
+// dst = winv * b (the first Jacobi sweep from a zero guess).
+CORRODE_PRESSURE_CLONES
+void jacobiFirstRows(const Level& L, const float* __restrict b, float* __restrict dst, int64_t r0,
+                     int64_t r1) {
+    const float* __restrict w = L.winv.data();
+    for (int64_t r = r0; r < r1; ++r) {
+        const int64_t c0 = L.rows[size_t(r)].base, c1 = c0 + L.rows[size_t(r)].len;
+        for (int64_t c = c0; c < c1; ++c) dst[c] = w[c] * b[c];
+    }
+}
+
+// res = b - A x (float) over rows.
+CORRODE_PRESSURE_CLONES
+void residualRows(const Level& L, const float* __restrict x, const float* __restrict b,
+                  float* __restrict res, int64_t r0, int64_t r1) {
+    const float* __restrict d = L.diag.data();
+    const float* __restrict wx = L.wx.data();
+    const float* __restrict wy = L.wy.data();
+    const float* __restrict wz = L.wz.data();
+    const int64_t sy = L.sy, sz = L.sz;
+    for (int64_t r = r0; r < r1; ++r) {
+        const int64_t c0 = L.rows[size_t(r)].base, c1 = c0 + L.rows[size_t(r)].len;
+        for (int64_t c = c0; c < c1; ++c) {
+            const float nb = wx[c] * x[c + 1] + wx[c - 1] * x[c - 1] + wy[c] * x[c + sy] +
+                             wy[c - sy] * x[c - sy] + wz[c] * x[c + sz] + wz[c - sz] * x[c - sz];
+            res[c] = b[c] - d[c] * x[c] + nb;
+        }
+    }
+}
+
+// q = A d in double from float d, returning sum d q (double) over rows.
+CORRODE_PRESSURE_CLONES
+double matvecDotRows(const Level& L, const float* __restrict dv, double* __restrict q, int64_t r0,
+                     int64_t r1) {
+    const float* __restrict d = L.diag.data();
+    const float* __restrict wx = L.wx.data();
+    const float* __restrict wy = L.wy.data();
+    const float* __restrict wz = L.wz.data();
+    const int64_t sy = L.sy, sz = L.sz;
+    double acc[4] = {0, 0, 0, 0};
+    for (int64_t r = r0; r < r1; ++r) {
+        const int64_t c0 = L.rows[size_t(r)].base, len = L.rows[size_t(r)].len;
+        int64_t c = c0;
+        // Four independent accumulators (vector lanes); the order is fixed by the row alone.
+        for (; c + 4 <= c0 + len; c += 4)
+            for (int l = 0; l < 4; ++l) {
+                const int64_t e = c + l;
+                const double nb = double(wx[e]) * dv[e + 1] + double(wx[e - 1]) * dv[e - 1] +
+                                  double(wy[e]) * dv[e + sy] + double(wy[e - sy]) * dv[e - sy] +
+                                  double(wz[e]) * dv[e + sz] + double(wz[e - sz]) * dv[e - sz];
+                const double v = double(d[e]) * dv[e] - nb;
+                q[e] = v;
+                acc[l] += v * dv[e];
+            }
+        for (; c < c0 + len; ++c) {
+            const double nb = double(wx[c]) * dv[c + 1] + double(wx[c - 1]) * dv[c - 1] +
+                              double(wy[c]) * dv[c + sy] + double(wy[c - sy]) * dv[c - sy] +
+                              double(wz[c]) * dv[c + sz] + double(wz[c - sz]) * dv[c - sz];
+            const double v = double(d[c]) * dv[c] - nb;
+            q[c] = v;
+            acc[0] += v * dv[c];
+        }
+    }
+    return (acc[0] + acc[1]) + (acc[2] + acc[3]);
+}
+
+// x += alpha d; r -= alpha q; rf = float(r); returns max |r|.
+CORRODE_PRESSURE_CLONES
+double updateRows(const Level& L, double alpha, const float* __restrict d, const double* __restrict q,
+                  double* __restrict x, double* __restrict r, float* __restrict rf, int64_t r0,
+                  int64_t r1) {
+    double m = 0;
+    for (int64_t row = r0; row < r1; ++row) {
+        const int64_t c0 = L.rows[size_t(row)].base, c1 = c0 + L.rows[size_t(row)].len;
+        for (int64_t c = c0; c < c1; ++c) {
+            x[c] += alpha * d[c];
+            const double v = r[c] - alpha * q[c];
+            r[c] = v;
+            rf[c] = float(v);
+            m = std::max(m, std::fabs(v));
+        }
+    }
+    return m;
+}
+
+// sum r z over rows.
+CORRODE_PRESSURE_CLONES
+double dotRows(const Level& L, const double* __restrict r, const float* __restrict z, int64_t r0,
+               int64_t r1) {
+    double acc[4] = {0, 0, 0, 0};
+    for (int64_t row = r0; row < r1; ++row) {
+        const int64_t c0 = L.rows[size_t(row)].base, len = L.rows[size_t(row)].len;
+        int64_t c = c0;
+        for (; c + 4 <= c0 + len; c += 4)
+            for (int l = 0; l < 4; ++l) acc[l] += r[c + l] * z[c + l];
+        for (; c < c0 + len; ++c) acc[0] += r[c] * z[c];
+    }
+    return (acc[0] + acc[1]) + (acc[2] + acc[3]);
+}
+
+// d = z + beta d.
+CORRODE_PRESSURE_CLONES
+void directionRows(const Level& L, float beta, const float* __restrict z, float* __restrict d,
+                   int64_t r0, int64_t r1) {
+    for (int64_t row = r0; row < r1; ++row) {
+        const int64_t c0 = L.rows[size_t(row)].base, c1 = c0 + L.rows[size_t(row)].len;
+        for (int64_t c = c0; c < c1; ++c) d[c] = z[c] + beta * d[c];
+    }
+}
+
+// r = b - A x in double (x double), returns max |r|; rf = float(r).
+CORRODE_PRESSURE_CLONES
+double trueResidualRows(const Level& L, const double* __restrict x, const double* __restrict b,
+                        double* __restrict r, float* __restrict rf, int64_t r0, int64_t r1) {
+    const float* __restrict d = L.diag.data();
+    const float* __restrict wx = L.wx.data();
+    const float* __restrict wy = L.wy.data();
+    const float* __restrict wz = L.wz.data();
+    const int64_t sy = L.sy, sz = L.sz;
+    double m = 0;
+    for (int64_t row = r0; row < r1; ++row) {
+        const int64_t c0 = L.rows[size_t(row)].base, c1 = c0 + L.rows[size_t(row)].len;
+        for (int64_t c = c0; c < c1; ++c) {
+            const double nb = double(wx[c]) * x[c + 1] + double(wx[c - 1]) * x[c - 1] +
+                              double(wy[c]) * x[c + sy] + double(wy[c - sy]) * x[c - sy] +
+                              double(wz[c]) * x[c + sz] + double(wz[c - sz]) * x[c - sz];
+            const double v = b[c] - (double(d[c]) * x[c] - nb);
+            r[c] = v;
+            rf[c] = float(v);
+            m = std::max(m, std::fabs(v));
+        }
+    }
+    return m;
+}
+
+// Coarse b = sum of the fine residuals of the children (restriction, the transpose of the
+// piecewise-constant prolongation), over coarse rows.
+void restrictRows(const Level& F, const float* __restrict res, Level* C, int64_t r0, int64_t r1) {
+    float* __restrict cb = C->b.data();
+    for (int64_t r = r0; r < r1; ++r) {
+        const Row& row = C->rows[size_t(r)];
+        for (int dk = 0; dk < 2; ++dk)
+            for (int dj = 0; dj < 2; ++dj) {
+                const int j = 2 * row.j + dj, k = 2 * row.k + dk;
+                if (j >= F.n.y || k >= F.n.z) continue;
+                const float* fr = res + F.index(0, j, k);
+                for (int ci = 0; ci < row.len; ++ci) {
+                    const int i = 2 * (row.i0 + ci);
+                    float s = fr[i];
+                    if (i + 1 < F.n.x) s += fr[i + 1];
+                    if (dj == 0 && dk == 0) cb[row.base + ci] = s;
+                    else cb[row.base + ci] += s;
+                }
+            }
+    }
+}
+
+// x += P xc (piecewise constant: each active fine cell takes its parent's value), fine rows.
+CORRODE_PRESSURE_CLONES
+void prolongRows(const Level& F, const Level& C, float* __restrict x, int64_t r0, int64_t r1) {
+    const float* __restrict m = F.mask.data();
+    const float* __restrict xc = C.x.data();
+    for (int64_t r = r0; r < r1; ++r) {
+        const Row& row = F.rows[size_t(r)];
+        const float* __restrict pc = xc + C.index(0, row.j >> 1, row.k >> 1);
+        for (int ci = 0; ci < row.len; ++ci) {
+            const int i = row.i0 + ci;
+            x[row.base + ci] += m[row.base + ci] * pc[i >> 1];
+        }
+    }
+}
+
+}  // namespace
+
+// ---- The solver ---------------------------------------------------------------------------
+
+struct PressureSolver::Impl {
+    std::vector<Level> levels;  // levels[0] = the problem
+    int levelCount = 0;
+    // CG vectors on level 0's padded layout.
+    std::vector<double> x, r, q, b;
+    std::vector<float> rf, d;
+    // Deterministic reductions: one partial per chunk.
+    std::vector<double> partial;
+    // Components that touch no Dirichlet term (singular): per-cell id (-1 none), per id count.
+    std::vector<int32_t> comp;
+    std::vector<int64_t> stack;
+    std::vector<int64_t> compCount;
+    std::vector<double> compSum;
+    int singularCount = 0;
+    // MIC(0)
+    std::vector<float> micPrecon, micTmp;
+
+    Level& L0() { return levels[0]; }
+
+    template <class Fn>
+    void forRows(const Level& L, const Fn& fn) {
+        const int64_t rows = int64_t(L.rows.size());
+        if (rows == 0) return;
+        parallelFor(0, rows, L.grain, [&](int64_t a, int64_t e) { fn(a, e); });
+    }
+    // Sum of fn(r0, r1) over the level's chunks, combined in chunk order.
+    template <class Fn>
+    double sumRows(const Level& L, const Fn& fn) {
+        const int64_t rows = int64_t(L.rows.size());
+        if (rows == 0) return 0.0;
+        const int64_t chunks = L.chunks();
+        if (int64_t(partial.size()) < chunks) partial.resize(size_t(chunks));
+        parallelFor(0, rows, L.grain,
+                    [&](int64_t a, int64_t e) { partial[size_t(a / L.grain)] = fn(a, e); });
+        double s = 0;
+        for (int64_t c = 0; c < chunks; ++c) s += partial[size_t(c)];
+        return s;
+    }
+    template <class Fn>
+    double maxRows(const Level& L, const Fn& fn) {
+        const int64_t rows = int64_t(L.rows.size());
+        if (rows == 0) return 0.0;
+        const int64_t chunks = L.chunks();
+        if (int64_t(partial.size()) < chunks) partial.resize(size_t(chunks));
+        parallelFor(0, rows, L.grain,
+                    [&](int64_t a, int64_t e) { partial[size_t(a / L.grain)] = fn(a, e); });
+        double m = 0;
+        for (int64_t c = 0; c < chunks; ++c) m = std::max(m, partial[size_t(c)]);
+        return m;
+    }
+
+    void setupFine(const PoissonProblem& P);
+    void buildCoarse(int l);
+    void findSingularComponents();
+    template <class T>
+    void projectMean(T* v);
+    void vcycle(int l);
+    void coarsestSolve(Level& L);
+    void micSetup();
+    void micApply(const float* r, float* z);
+    void precondition(PressureSettings::Preconditioner pc);
+    template <class T>
+    PressureStats solve(const PoissonProblem& problem, const PressureSettings& settings,
+                        std::vector<T>* p);
+};
+
+void PressureSolver::Impl::setupFine(const PoissonProblem& P) {
+    if (levels.empty()) levels.resize(1);
+    Level& L = levels[0];
+    L.allocate(P.size);
+    const Vec3i n = P.size;
+    const int64_t cells = P.cellCount();
+    auto act = [&](int i, int j, int k) {
+        const int64_t s = i + int64_t(n.x) * (j + int64_t(n.y) * k);
+        return P.active[size_t(s)] != 0 && P.diag[size_t(s)] > 0.0f && std::isfinite(P.diag[size_t(s)]);
+    };
+    for (auto* v : {&x, &r, &q, &b}) v->assign(size_t(L.count), 0.0);
+    for (auto* v : {&rf, &d}) v->assign(size_t(L.count), 0.0f);
+    (void)cells;
+    // Sanitized copy: weights only between two active cells, inside the box.
+    parallelFor(0, int64_t(n.y) * n.z, std::max<int64_t>(1, int64_t(n.y) * n.z / kTargetChunks),
+                [&](int64_t a, int64_t e) {
+                    for (int64_t jk = a; jk < e; ++jk) {
+                        const int j = int(jk % n.y), k = int(jk / n.y);
+                        for (int i = 0; i < n.x; ++i) {
+                            if (!act(i, j, k)) continue;
+                            const int64_t s = i + int64_t(n.x) * (j + int64_t(n.y) * k);
+                            const int64_t c = L.index(i, j, k);
+                            L.mask[size_t(c)] = 1.0f;
+                            L.diag[size_t(c)] = P.diag[size_t(s)];
+                            auto w = [](float v) { return std::isfinite(v) && v > 0.0f ? v : 0.0f; };
+                            if (i + 1 < n.x && act(i + 1, j, k)) L.wx[size_t(c)] = w(P.ax[size_t(s)]);
+                            if (j + 1 < n.y && act(i, j + 1, k)) L.wy[size_t(c)] = w(P.ay[size_t(s)]);
+                            if (k + 1 < n.z && act(i, j, k + 1)) L.wz[size_t(c)] = w(P.az[size_t(s)]);
+                            b[size_t(c)] = P.rhs[size_t(s)];
+                        }
+                    }
+                });
+    L.buildRows();
+    // Dirichlet part of each diagonal, and the smoother's weights.
+    forRows(L, [&](int64_t r0, int64_t r1) {
+        for (int64_t rr = r0; rr < r1; ++rr) {
+            const Row& row = L.rows[size_t(rr)];
+            for (int64_t c = row.base; c < row.base + row.len; ++c) {
+                if (L.mask[size_t(c)] == 0.0f) continue;
+                const float sw = L.wx[size_t(c)] + L.wx[size_t(c - 1)] + L.wy[size_t(c)] +
+                                 L.wy[size_t(c - L.sy)] + L.wz[size_t(c)] + L.wz[size_t(c - L.sz)];
+                const float dv = L.diag[size_t(c)] - sw;
+                L.dir[size_t(c)] = dv > kDirichletRel * L.diag[size_t(c)] ? dv : 0.0f;
+                L.winv[size_t(c)] = kOmega / L.diag[size_t(c)];
+            }
+        }
+    });
+}
+
+void PressureSolver::Impl::buildCoarse(int l) {
+    const Level& F = levels[size_t(l - 1)];
+    Level& C = levels[size_t(l)];
+    const Vec3i n = (F.n + 1) / 2;
+    C.allocate(n);
+    // Mask and Dirichlet sums from the children, then face weights (half the sum of the fine
+    // weights over the coarse face: the doubled spacing), then the diagonal.
+    for (const Row& row : F.rows) {
+        for (int ci = 0; ci < row.len; ++ci) {
+            const int64_t f = row.base + ci;
+            if (F.mask[size_t(f)] == 0.0f) continue;
+            const int i = row.i0 + ci;
+            const int64_t c = C.index(i >> 1, row.j >> 1, row.k >> 1);
+            C.mask[size_t(c)] = 1.0f;
+            C.dir[size_t(c)] += 0.5f * F.dir[size_t(f)];
+            if (i & 1) C.wx[size_t(c)] += 0.5f * F.wx[size_t(f)];
+            if (row.j & 1) C.wy[size_t(c)] += 0.5f * F.wy[size_t(f)];
+            if (row.k & 1) C.wz[size_t(c)] += 0.5f * F.wz[size_t(f)];
+        }
+    }
+    C.buildRows();
+    for (const Row& row : C.rows)
+        for (int64_t c = row.base; c < row.base + row.len; ++c) {
+            if (C.mask[size_t(c)] == 0.0f) continue;
+            const float sw = C.wx[size_t(c)] + C.wx[size_t(c - 1)] + C.wy[size_t(c)] +
+                             C.wy[size_t(c - C.sy)] + C.wz[size_t(c)] + C.wz[size_t(c - C.sz)];
+            C.diag[size_t(c)] = sw + C.dir[size_t(c)];
+            C.winv[size_t(c)] = C.diag[size_t(c)] > 0.0f ? kOmega / C.diag[size_t(c)] : 0.0f;
+        }
+}
+
+void PressureSolver::Impl::findSingularComponents() {
+    Level& L = levels[0];
+    comp.assign(size_t(L.count), -1);
+    compCount.clear();
+    singularCount = 0;
+    // Flood fill each component through faces of nonzero weight; keep the ids of those
+    // without a Dirichlet cell.
+    std::vector<int32_t>& id = comp;
+    int32_t next = 0;
+    std::vector<uint8_t> dirichletOf;
+    dirichletOf.reserve(64);
+    for (const Row& row : L.rows)
+        for (int64_t c0 = row.base; c0 < row.base + row.len; ++c0) {
+            if (L.mask[size_t(c0)] == 0.0f || id[size_t(c0)] >= 0) continue;
+            const int32_t cur = next++;
+            bool dirichlet = false;
+            int64_t count = 0;
+            stack.clear();
+            stack.push_back(c0);
+            id[size_t(c0)] = cur;
+            while (!stack.empty()) {
+                const int64_t c = stack.back();
+                stack.pop_back();
+                ++count;
+                if (L.dir[size_t(c)] > 0.0f) dirichlet = true;
+                auto visit = [&](int64_t nb, float w) {
+                    if (w > 0.0f && id[size_t(nb)] < 0) {
+                        id[size_t(nb)] = cur;
+                        stack.push_back(nb);
+                    }
+                };
+                visit(c + 1, L.wx[size_t(c)]);
+                visit(c - 1, L.wx[size_t(c - 1)]);
+                visit(c + L.sy, L.wy[size_t(c)]);
+                visit(c - L.sy, L.wy[size_t(c - L.sy)]);
+                visit(c + L.sz, L.wz[size_t(c)]);
+                visit(c - L.sz, L.wz[size_t(c - L.sz)]);
+            }
+            dirichletOf.push_back(dirichlet ? 1 : 0);
+            compCount.push_back(count);
+        }
+    // Renumber: singular components 0..S-1, the others -1.
+    std::vector<int32_t> remap(size_t(next), -1);
+    std::vector<int64_t> counts;
+    for (int32_t c = 0; c < next; ++c)
+        if (!dirichletOf[size_t(c)]) {
+            remap[size_t(c)] = singularCount++;
+            counts.push_back(compCount[size_t(c)]);
+        }
+    compCount = counts;
+    compSum.assign(size_t(singularCount), 0.0);
+    if (singularCount == 0) return;
+    for (const Row& row : L.rows)
+        for (int64_t c = row.base; c < row.base + row.len; ++c)
+            if (id[size_t(c)] >= 0) id[size_t(c)] = remap[size_t(id[size_t(c)])];
+}
+
+template <class T>
+void PressureSolver::Impl::projectMean(T* v) {
+    if (singularCount == 0) return;
+    const Level& L = levels[0];
+    std::fill(compSum.begin(), compSum.end(), 0.0);
+    for (const Row& row : L.rows)
+        for (int64_t c = row.base; c < row.base + row.len; ++c)
+            if (comp[size_t(c)] >= 0) compSum[size_t(comp[size_t(c)])] += double(v[c]);
+    for (int s = 0; s < singularCount; ++s) compSum[size_t(s)] /= double(compCount[size_t(s)]);
+    for (const Row& row : L.rows)
+        for (int64_t c = row.base; c < row.base + row.len; ++c)
+            if (comp[size_t(c)] >= 0) v[c] = T(double(v[c]) - compSum[size_t(comp[size_t(c)])]);
+}
+
+// The coarsest level: a fixed number of symmetric Gauss-Seidel pairs (forward, then backward)
+// from zero: a fixed symmetric linear operator.
+void PressureSolver::Impl::coarsestSolve(Level& L) {
+    float* xv = L.x.data();
+    const float* bv = L.b.data();
+    std::fill(L.x.begin(), L.x.end(), 0.0f);
+    auto relax = [&](int64_t c) {
+        if (L.diag[size_t(c)] <= 0.0f) return;
+        const float nb = L.wx[size_t(c)] * xv[c + 1] + L.wx[size_t(c - 1)] * xv[c - 1] +
+                         L.wy[size_t(c)] * xv[c + L.sy] + L.wy[size_t(c - L.sy)] * xv[c - L.sy] +
+                         L.wz[size_t(c)] * xv[c + L.sz] + L.wz[size_t(c - L.sz)] * xv[c - L.sz];
+        xv[c] = (bv[c] + nb) / L.diag[size_t(c)];
+    };
+    for (int pass = 0; pass < kCoarsestPairs; ++pass) {
+        for (const Row& row : L.rows)
+            for (int64_t c = row.base; c < row.base + row.len; ++c) relax(c);
+        for (auto it = L.rows.rbegin(); it != L.rows.rend(); ++it)
+            for (int64_t c = it->base + it->len - 1; c >= it->base; --c) relax(c);
+    }
+}
+
+// One V-cycle on level l: levels[l].x = M^-1 levels[l].b.
+void PressureSolver::Impl::vcycle(int l) {
+    Level& L = levels[size_t(l)];
+    if (l == levelCount - 1) {
+        coarsestSolve(L);
+        return;
+    }
+    Level& C = levels[size_t(l + 1)];
+    // Pre-smoothing from zero.
+    forRows(L, [&](int64_t a, int64_t e) { jacobiFirstRows(L, L.b.data(), L.x.data(), a, e); });
+    for (int s = 1; s < kSmoothSweeps; ++s) {
+        forRows(L, [&](int64_t a, int64_t e) {
+            jacobiRows(L, L.x.data(), L.b.data(), L.t.data(), a, e);
+        });
+        L.x.swap(L.t);
+    }
+    // Residual, restricted to the coarse level.
+    forRows(L, [&](int64_t a, int64_t e) { residualRows(L, L.x.data(), L.b.data(), L.t.data(), a, e); });
+    forRows(C, [&](int64_t a, int64_t e) { restrictRows(L, L.t.data(), &C, a, e); });
+    vcycle(l + 1);
+    forRows(L, [&](int64_t a, int64_t e) { prolongRows(L, C, L.x.data(), a, e); });
+    for (int s = 0; s < kSmoothSweeps; ++s) {
+        forRows(L, [&](int64_t a, int64_t e) {
+            jacobiRows(L, L.x.data(), L.b.data(), L.t.data(), a, e);
+        });
+        L.x.swap(L.t);
+    }
+}
+
+// MIC(0) (Bridson, Fluid Simulation for Computer Graphics, 2nd ed., fig. 5.7/5.8), serial.
+void PressureSolver::Impl::micSetup() {
+    const Level& L = levels[0];
+    micPrecon.assign(size_t(L.count), 0.0f);
+    micTmp.assign(size_t(L.count), 0.0f);
+    constexpr double tau = 0.97, sigma = 0.25;
+    for (const Row& row : L.rows)
+        for (int64_t c = row.base; c < row.base + row.len; ++c) {
+            if (L.mask[size_t(c)] == 0.0f) continue;
+            const double px = micPrecon[size_t(c - 1)], py = micPrecon[size_t(c - L.sy)],
+                         pz = micPrecon[size_t(c - L.sz)];
+            const double ax = L.wx[size_t(c - 1)], ay = L.wy[size_t(c - L.sy)],
+                         az = L.wz[size_t(c - L.sz)];
+            // -A(i-1, i) = ax etc.; the modified terms move the dropped fill-in to the diagonal.
+            const double e0 = L.diag[size_t(c)];
+            double e = e0 - (ax * px) * (ax * px) - (ay * py) * (ay * py) - (az * pz) * (az * pz) -
+                       tau * (ax * (L.wy[size_t(c - 1)] + L.wz[size_t(c - 1)]) * px * px +
+                              ay * (L.wx[size_t(c - L.sy)] + L.wz[size_t(c - L.sy)]) * py * py +
+                              az * (L.wx[size_t(c - L.sz)] + L.wy[size_t(c - L.sz)]) * pz * pz);
+            if (e < sigma * e0) e = e0;
+            micPrecon[size_t(c)] = float(1.0 / std::sqrt(e));
+        }
+}
+
+void PressureSolver::Impl::micApply(const float* rv, float* z) {
+    const Level& L = levels[0];
+    float* qv = micTmp.data();
+    const float* pc = micPrecon.data();
+    // Solve L q = r.
+    for (const Row& row : L.rows)
+        for (int64_t c = row.base; c < row.base + row.len; ++c) {
+            if (L.mask[size_t(c)] == 0.0f) continue;
+            const float t = rv[c] + L.wx[size_t(c - 1)] * pc[c - 1] * qv[c - 1] +
+                            L.wy[size_t(c - L.sy)] * pc[c - L.sy] * qv[c - L.sy] +
+                            L.wz[size_t(c - L.sz)] * pc[c - L.sz] * qv[c - L.sz];
+            qv[c] = t * pc[c];
+        }
+    // Solve L^T z = q.
+    for (auto it = L.rows.rbegin(); it != L.rows.rend(); ++it)
+        for (int64_t c = it->base + it->len - 1; c >= it->base; --c) {
+            if (L.mask[size_t(c)] == 0.0f) {
+                z[c] = 0.0f;
+                continue;
+            }
+            const float t = qv[c] + L.wx[size_t(c)] * pc[c] * z[c + 1] +
+                            L.wy[size_t(c)] * pc[c] * z[c + L.sy] + L.wz[size_t(c)] * pc[c] * z[c + L.sz];
+            z[c] = t * pc[c];
+        }
+}
+
+// levels[0].x = M^-1 rf.
+void PressureSolver::Impl::precondition(PressureSettings::Preconditioner pc) {
+    Level& L = levels[0];
+    float* z = L.x.data();
+    switch (pc) {
+        case PressureSettings::Preconditioner::Jacobi:
+            forRows(L, [&](int64_t a, int64_t e) {
+                for (int64_t rr = a; rr < e; ++rr) {
+                    const Row& row = L.rows[size_t(rr)];
+                    for (int64_t c = row.base; c < row.base + row.len; ++c)
+                        z[c] = L.winv[size_t(c)] / kOmega * rf[size_t(c)];
+                }
+            });
+            break;
+        case PressureSettings::Preconditioner::IncompleteCholesky:
+            micApply(rf.data(), z);
+            break;
+        case PressureSettings::Preconditioner::Multigrid:
+            L.b.swap(rf);
+            vcycle(0);  // leaves the result in L.x (its buffer may have been swapped)
+            L.b.swap(rf);
+            break;
+    }
+}
+
+PressureSolver::PressureSolver() : mImpl(std::make_unique<Impl>()) {}
+PressureSolver::~PressureSolver() = default;
+PressureSolver::PressureSolver(PressureSolver&&) noexcept = default;
+PressureSolver& PressureSolver::operator=(PressureSolver&&) noexcept = default;
+
+PressureStats PressureSolver::solve(const PoissonProblem& problem, const PressureSettings& settings,
+                                    std::vector<float>* p) {
+    return mImpl->solve(problem, settings, p);
+}
+PressureStats PressureSolver::solve(const PoissonProblem& problem, const PressureSettings& settings,
+                                    std::vector<double>* p) {
+    return mImpl->solve(problem, settings, p);
+}
+
+template <class T>
+PressureStats PressureSolver::Impl::solve(const PoissonProblem& problem,
+                                          const PressureSettings& settings, std::vector<T>* p) {
+    PressureStats stats;
+    const int64_t cells = problem.cellCount();
+    const size_t n = size_t(std::max<int64_t>(cells, 0));
+    if (p->size() != n) p->assign(n, T(0));
+    const bool sized = problem.active.size() == n && problem.diag.size() == n &&
+                       problem.ax.size() == n && problem.ay.size() == n && problem.az.size() == n &&
+                       problem.rhs.size() == n;
+    if (!sized) {
+        std::fill(p->begin(), p->end(), T(0));
+        stats.residual = std::numeric_limits<double>::infinity();
+        return stats;
+    }
+    if (cells == 0) {
+        stats.converged = true;
+        return stats;
+    }
+    Impl& m = *this;
+    m.setupFine(problem);
+    Level& L = m.levels[0];
+    const Vec3i sz = problem.size;
+    if (L.activeCells == 0) {
+        std::fill(p->begin(), p->end(), T(0));
+        stats.converged = true;
+        return stats;
+    }
+    m.findSingularComponents();
+    m.projectMean(m.b.data());
+    const double bmax = m.maxRows(L, [&](int64_t a, int64_t e) {
+        double mx = 0;
+        for (int64_t rr = a; rr < e; ++rr) {
+            const Row& row = L.rows[size_t(rr)];
+            for (int64_t c = row.base; c < row.base + row.len; ++c) mx = std::max(mx, std::fabs(m.b[size_t(c)]));
+        }
+        return mx;
+    });
+    if (!(bmax > 0.0) || !std::isfinite(bmax)) {
+        std::fill(p->begin(), p->end(), T(0));
+        stats.converged = bmax == 0.0;
+        stats.residual = bmax == 0.0 ? 0.0 : std::numeric_limits<double>::infinity();
+        return stats;
+    }
+    const auto pc = settings.preconditioner;
+    if (pc == PressureSettings::Preconditioner::Multigrid) {
+        int l = 1;
+        while (m.levels[size_t(l - 1)].activeCells > kCoarsestCells &&
+               std::min({m.levels[size_t(l - 1)].n.x, m.levels[size_t(l - 1)].n.y,
+                         m.levels[size_t(l - 1)].n.z}) > 2) {
+            if (int(m.levels.size()) <= l) m.levels.emplace_back();
+            m.buildCoarse(l);
+            ++l;
+        }
+        m.levelCount = l;
+    } else if (pc == PressureSettings::Preconditioner::IncompleteCholesky) {
+        m.micSetup();
+    }
+    Level& F = m.levels[0];  // levels may have grown: refresh the reference
+    // Initial guess.
+    const T* pin = p->data();
+    for (const Row& row : F.rows)
+        for (int ci = 0; ci < row.len; ++ci) {
+            const int64_t c = row.base + ci;
+            const int64_t s = (row.i0 + ci) + int64_t(sz.x) * (row.j + int64_t(sz.y) * row.k);
+            const double v = double(pin[s]);
+            m.x[size_t(c)] = F.mask[size_t(c)] != 0.0f && std::isfinite(v) ? v : 0.0;
+        }
+    m.projectMean(m.x.data());
+    const double tol = settings.tolerance * bmax;
+    auto trueResidual = [&]() {
+        return m.maxRows(F, [&](int64_t a, int64_t e) {
+            return trueResidualRows(F, m.x.data(), m.b.data(), m.r.data(), m.rf.data(), a, e);
+        });
+    };
+    double rmax = trueResidual();
+    std::vector<float>& z = F.x;  // z = M^-1 r lives in level 0's x for every preconditioner
+    int it = 0;
+    bool converged = rmax <= tol;
+    const int maxIt = std::max(0, settings.maxIterations);
+    while (!converged && it < maxIt) {
+        // Restart: d = z = M^-1 r.
+        m.precondition(pc);
+        m.projectMean(z.data());
+        double rho = m.sumRows(F, [&](int64_t a, int64_t e) { return dotRows(F, m.r.data(), z.data(), a, e); });
+        std::memcpy(m.d.data(), z.data(), sizeof(float) * size_t(F.count));
+        bool restart = false;
+        while (it < maxIt) {
+            ++it;
+            const double dq = m.sumRows(F, [&](int64_t a, int64_t e) {
+                return matvecDotRows(F, m.d.data(), m.q.data(), a, e);
+            });
+            if (!(dq > 0.0) || !std::isfinite(dq)) break;
+            const double alpha = rho / dq;
+            rmax = m.maxRows(F, [&](int64_t a, int64_t e) {
+                return updateRows(F, alpha, m.d.data(), m.q.data(), m.x.data(), m.r.data(), m.rf.data(), a, e);
+            });
+            if (!std::isfinite(rmax)) break;
+            if (rmax <= tol) {
+                if (m.singularCount > 0) m.projectMean(m.x.data());
+                rmax = trueResidual();
+                if (rmax <= tol) {
+                    converged = true;
+                    break;
+                }
+                restart = true;
+                break;
+            }
+            m.precondition(pc);
+            m.projectMean(z.data());
+            const double rhoNew =
+                m.sumRows(F, [&](int64_t a, int64_t e) { return dotRows(F, m.r.data(), z.data(), a, e); });
+            const double beta = rhoNew / rho;
+            rho = rhoNew;
+            m.forRows(F, [&](int64_t a, int64_t e) { directionRows(F, float(beta), z.data(), m.d.data(), a, e); });
+        }
+        if (!restart) break;
+    }
+    // Output: p (float or double), and the residual of exactly that p.
+    m.projectMean(m.x.data());
+    T* pout = p->data();
+    std::fill(p->begin(), p->end(), T(0));
+    for (const Row& row : F.rows)
+        for (int ci = 0; ci < row.len; ++ci) {
+            const int64_t c = row.base + ci;
+            const int64_t s = (row.i0 + ci) + int64_t(sz.x) * (row.j + int64_t(sz.y) * row.k);
+            const T v = F.mask[size_t(c)] != 0.0f ? T(m.x[size_t(c)]) : T(0);
+            pout[s] = v;
+            m.x[size_t(c)] = double(v);
+        }
+    rmax = trueResidual();
+    stats.iterations = it;
+    stats.residual = rmax / bmax;
+    stats.converged = std::isfinite(rmax) && rmax <= tol;
+    return stats;
+}
+
+template <class T>
+double residualMax(const PoissonProblem& P, const std::vector<T>& p) {
+    const Vec3i n = P.size;
+    double m = 0;
+    auto at = [&](int i, int j, int k) { return i + int64_t(n.x) * (j + int64_t(n.y) * k); };
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i) {
+                const int64_t s = at(i, j, k);
+                if (!P.active[size_t(s)]) continue;
+                auto val = [&](int ii, int jj, int kk) {
+                    const int64_t t = at(ii, jj, kk);
+                    return P.active[size_t(t)] ? double(p[size_t(t)]) : 0.0;
+                };
+                double ap = double(P.diag[size_t(s)]) * p[size_t(s)];
+                if (i + 1 < n.x) ap -= double(P.ax[size_t(s)]) * val(i + 1, j, k);
+                if (i > 0) ap -= double(P.ax[size_t(at(i - 1, j, k))]) * val(i - 1, j, k);
+                if (j + 1 < n.y) ap -= double(P.ay[size_t(s)]) * val(i, j + 1, k);
+                if (j > 0) ap -= double(P.ay[size_t(at(i, j - 1, k))]) * val(i, j - 1, k);
+                if (k + 1 < n.z) ap -= double(P.az[size_t(s)]) * val(i, j, k + 1);
+                if (k > 0) ap -= double(P.az[size_t(at(i, j, k - 1))]) * val(i, j, k - 1);
+                m = std::max(m, std::fabs(double(P.rhs[size_t(s)]) - ap));
+            }
+    return m;
+}
+double pressureResidualMax(const PoissonProblem& P, const std::vector<float>& p) { return residualMax(P, p); }
+double pressureResidualMax(const PoissonProblem& P, const std::vector<double>& p) { return residualMax(P, p); }
+
+}  // namespace corrode
