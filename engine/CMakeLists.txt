@@ -12,6 +12,7 @@ include(shoot/sources.cmake)
 include(mesh/sources.cmake)
 include(scene/sources.cmake)
 include(fluid/sources.cmake)
+include(erosion/sources.cmake)
 list(APPEND CORRODE_ENGINE_SOURCES world.h world.cpp world_sources.cpp world_state.cpp)
 
 add_library(corrode_engine STATIC ${CORRODE_ENGINE_SOURCES})

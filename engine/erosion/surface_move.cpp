@@ -1,0 +1,296 @@
+#include "erosion/surface_move.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "body/measures.h"
+#include "chem/chemistry.h"
+#include "core/assert.h"
+#include "core/parallel.h"
+
+namespace corrode {
+namespace {
+
+constexpr int64_t kGrain = 2;
+
+// Copies phi on the given bricks from src to dst (same shape).
+void copyBricks(const std::vector<int64_t>& bricks, const BrickMask& mask, const ScalarGrid& src,
+                ScalarGrid* dst) {
+    parallelFor(0, int64_t(bricks.size()), kGrain, [&](int64_t s0, int64_t s1) {
+        for (int64_t s = s0; s < s1; ++s) {
+            Vec3i lo, hi;
+            mask.cellRange(bricks[size_t(s)], &lo, &hi);
+            const size_t row = size_t(hi.x - lo.x);
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j) {
+                    const int64_t c = src.index(lo.x, j, k);
+                    std::memcpy(&(*dst)[c], &src[c], row * sizeof(float));
+                }
+        }
+    });
+}
+
+// Calls fn(i, j, k, c) for every cell of brick b.
+template <class Fn>
+void forCells(const BrickMask& mask, const ScalarGrid& g, int64_t b, const Fn& fn) {
+    Vec3i lo, hi;
+    mask.cellRange(b, &lo, &hi);
+    for (int k = lo.z; k < hi.z; ++k)
+        for (int j = lo.y; j < hi.y; ++j)
+            for (int i = lo.x; i < hi.x; ++i) fn(i, j, k, g.index(i, j, k));
+}
+
+}  // namespace
+
+SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectSettings& settings,
+                              float redistanceCells, SurfaceMoveState* state, LevelSet* ls,
+                              ScalarGrid* speed, SurfaceMoveScratch* scratch) {
+    CORRODE_ASSERT(state && ls && speed && scratch, "moveSurface needs its outputs");
+    CORRODE_ASSERT(speed->shape() == ls->shape(), "speed grid must match the level set");
+    CORRODE_ASSERT(density.shape() == ls->shape(), "density grid must match the level set");
+    SurfaceMoveScratch& s = *scratch;
+    SurfaceMoveResult result;
+    state->step = SurfaceMassTally{};
+    s.sites.clear();
+    s.changed.clear();
+    s.moving.clear();
+    const GridShape& shape = ls->shape();
+    const float h = shape.spacing;
+    const double cellVolume = double(h) * h * h;
+    BrickMask& mask = ls->bricks;
+    s.bricks.clear();
+    for (int64_t b = 0; b < mask.brickCount(); ++b)
+        if (mask.active(b)) s.bricks.push_back(b);
+    const int64_t slots = int64_t(s.bricks.size());
+    s.partial.assign(size_t(slots) * 3, 0.0);
+    s.slotFlags.assign(size_t(slots), 0);
+    s.siteCount.assign(size_t(slots) + 1, 0);
+
+    // 0. Largest |F| on the interface cells (extendSpeed's sources).
+    {
+        const ScalarGrid& phi = ls->phi;
+        parallelFor(0, slots, kGrain, [&](int64_t s0, int64_t s1) {
+            for (int64_t q = s0; q < s1; ++q) {
+                float m = 0.0f;
+                forCells(mask, phi, s.bricks[size_t(q)], [&](int, int, int, int64_t c) {
+                    if (std::abs(phi[c]) < h) m = std::max(m, std::abs((*speed)[c]));
+                });
+                s.partial[size_t(q) * 3] = m;
+            }
+        });
+    }
+    float maxF = 0.0f;
+    for (int64_t q = 0; q < slots; ++q) maxF = std::max(maxF, float(s.partial[size_t(q) * 3]));
+    if (!(dt > 0.0f) || !(maxF > 0.0f) || !std::isfinite(maxF)) return result;
+    result.maxSpeed = maxF;
+
+    // 1. Snapshot of the Active bricks.
+    if (!(s.before.shape() == shape)) s.before.reset(shape, ls->bandCells);
+    s.before.bandCells = ls->bandCells;
+    s.before.bricks = mask;
+    copyBricks(s.bricks, mask, ls->phi, &s.before.phi);
+
+    // 2. F constant along the normals over the band.
+    extendSpeed(*ls, speed, &s.reinit);
+
+    // 3. Moving bricks, first-order mass, and the sites (count, prefix, fill: brick order).
+    const float w = ls->bandWidth();
+    const ScalarGrid& phi = ls->phi;
+    const ScalarGrid& F = *speed;
+    const float shareScale = float(cellVolume) * dt;
+    parallelFor(0, slots, kGrain, [&](int64_t s0, int64_t s1) {
+        for (int64_t q = s0; q < s1; ++q) {
+            bool movingBrick = false;
+            int64_t sites = 0;
+            double predicted = 0.0;
+            forCells(mask, phi, s.bricks[size_t(q)], [&](int, int, int, int64_t c) {
+                const float f = F[c];
+                if (f == 0.0f || !(std::abs(phi[c]) < w)) return;
+                movingBrick = true;
+                const float d = surfaceDelta(phi[c], h);
+                if (d == 0.0f) return;
+                predicted += double(density[c]) * double(d) * double(f);
+                if (d > 0.0f) ++sites;
+            });
+            s.slotFlags[size_t(q)] = movingBrick ? 1 : 0;
+            s.siteCount[size_t(q) + 1] = sites;
+            s.partial[size_t(q) * 3] = predicted;
+        }
+    });
+    double predicted = 0.0;
+    for (int64_t q = 0; q < slots; ++q) {
+        predicted += s.partial[size_t(q) * 3];
+        s.siteCount[size_t(q) + 1] += s.siteCount[size_t(q)];
+        if (s.slotFlags[size_t(q)] & 1) s.moving.push_back(s.bricks[size_t(q)]);
+    }
+    result.predictedMass = predicted * cellVolume * double(dt);
+    result.movingBricks = int64_t(s.moving.size());
+    s.sites.resize(size_t(s.siteCount[size_t(slots)]));
+    parallelFor(0, slots, kGrain, [&](int64_t s0, int64_t s1) {
+        for (int64_t q = s0; q < s1; ++q) {
+            SurfaceSite* out = s.sites.data() + s.siteCount[size_t(q)];
+            forCells(mask, phi, s.bricks[size_t(q)], [&](int i, int j, int k, int64_t c) {
+                const float f = F[c];
+                if (f == 0.0f || !(std::abs(phi[c]) < w)) return;
+                const float d = surfaceDelta(phi[c], h);
+                if (!(d > 0.0f)) return;
+                SurfaceSite site;
+                const Vec3 g = gradientAt(phi, i, j, k);
+                const float len = glm::length(g);
+                site.normal = len > 1e-12f ? g / len : Vec3(0.0f, 1.0f, 0.0f);
+                site.point = shape.cellCenter(i, j, k) - phi[c] * site.normal;
+                site.share = density[c] * d * f * shareScale;
+                *out++ = site;
+            });
+        }
+    });
+
+    // 4. Move the surface. The motion stays on the moving bricks unless it may re-track.
+    const bool restrict = !(settings.retrackCells > 0.0f && maxF * dt > settings.retrackCells * h);
+    AdvectSettings adv = settings;
+    if (restrict) {
+        s.savedMask = mask;
+        for (int64_t b : s.bricks) mask.clear(b, BrickMask::Active);
+        for (int64_t b : s.moving) mask.set(b, BrickMask::Active);
+        adv.retrackCells = 0.0f;  // never re-track on the restricted flags
+    }
+    result.advect = advectNormal(*speed, dt, adv, ls, &s.advect);
+    if (restrict) {
+        for (int64_t b = 0; b < mask.brickCount(); ++b) {
+            const uint8_t fl = uint8_t(s.savedMask.flags(b) | (mask.flags(b) & BrickMask::Dirty));
+            mask.clear(b, 0xff);
+            mask.set(b, fl);
+        }
+    }
+
+    // 5. Redistance when due; the bricks away from the motion keep their snapshot.
+    result.redistanced = result.advect.retracks > 0;
+    state->motionSinceRedistance += double(maxF) * double(result.advect.timeAdvanced);
+    if (state->motionSinceRedistance >= double(redistanceCells) * h) {
+        reinitialize(ls, &s.reinit);
+        state->motionSinceRedistance = 0.0;
+        result.redistanced = true;
+    }
+    if (result.redistanced) {
+        s.near.assign(size_t(mask.brickCount()), 0);
+        for (int64_t b : s.moving)
+            forEachBrickAround(mask, b, [&](int64_t n) {
+                if (s.near[size_t(n)] == 0) s.near[size_t(n)] = 2;
+            });
+        for (int64_t b : s.moving) s.near[size_t(b)] = 1;
+        s.changed.clear();  // reused below as the list of bricks to restore
+        for (int64_t b : s.bricks)
+            if (s.near[size_t(b)] == 0) s.changed.push_back(b);
+        copyBricks(s.changed, mask, s.before.phi, &ls->phi);
+        for (int64_t b : s.changed) {
+            mask.clear(b, 0xff);
+            mask.set(b, s.before.bricks.flags(b));
+        }
+        s.changed.clear();
+    }
+
+    // 6. The measured mass change over the snapshot bricks.
+    const ScalarGrid& before = s.before.phi;
+    parallelFor(0, slots, kGrain, [&](int64_t s0, int64_t s1) {
+        for (int64_t q = s0; q < s1; ++q) {
+            double lost = 0.0, gained = 0.0;
+            bool changed = false;
+            forCells(s.before.bricks, before, s.bricks[size_t(q)], [&](int, int, int, int64_t c) {
+                const float p0 = before[c], p1 = ls->phi[c];
+                if (p0 == p1) return;
+                changed = true;
+                const float dw = cellOccupancy(p0, h) - cellOccupancy(p1, h);
+                if (dw == 0.0f) return;
+                const double dm = double(density[c]) * double(dw);
+                if (dm > 0.0) lost += dm;
+                else gained -= dm;
+            });
+            s.partial[size_t(q) * 3 + 1] = lost;
+            s.partial[size_t(q) * 3 + 2] = gained;
+            if (changed) s.slotFlags[size_t(q)] |= 2;
+        }
+    });
+    double lost = 0.0, gained = 0.0;
+    for (int64_t q = 0; q < slots; ++q) {
+        lost += s.partial[size_t(q) * 3 + 1];
+        gained += s.partial[size_t(q) * 3 + 2];
+        if (s.slotFlags[size_t(q)] & 2) s.changed.push_back(s.bricks[size_t(q)]);
+    }
+    // Bricks the band spilled into (not in the snapshot): their cells were at least a band
+    // half-width from the surface, so their occupancy was 0 or 1 and must still be.
+    const float occWidth = kOccupancyWidthCells * h;
+    for (int64_t b = 0; b < mask.brickCount(); ++b) {
+        if (!mask.active(b) || s.before.bricks.active(b)) continue;
+        s.changed.push_back(b);
+        forCells(mask, ls->phi, b, [&](int, int, int, int64_t c) {
+            if (std::abs(ls->phi[c]) < occWidth) result.untracked = true;
+        });
+    }
+    std::sort(s.changed.begin(), s.changed.end());
+    result.erodedMass = lost * cellVolume;
+    result.depositedMass = gained * cellVolume;
+    result.moved = true;
+    state->step.erodedMass = result.erodedMass;
+    state->step.depositedMass = result.depositedMass;
+    state->total.erodedMass += result.erodedMass;
+    state->total.depositedMass += result.depositedMass;
+    return result;
+}
+
+int64_t fillDepositDensity(const LevelSet& ls, float depositDensity, ScalarGrid* density) {
+    CORRODE_ASSERT(density->shape() == ls.shape(), "density grid must match the level set");
+    const float h = ls.spacing();
+    const float occWidth = kOccupancyWidthCells * h;
+    std::vector<int64_t> bricks = ls.bricks.list(BrickMask::Active);
+    return parallelReduce(
+        0, int64_t(bricks.size()), kGrain, int64_t(0),
+        [&](int64_t s0, int64_t s1) {
+            int64_t n = 0;
+            for (int64_t q = s0; q < s1; ++q)
+                forCells(ls.bricks, ls.phi, bricks[size_t(q)], [&](int, int, int, int64_t c) {
+                    // Occupancy exactly 0 (cellOccupancy): the cell weighs nothing yet.
+                    if (ls.phi[c] >= occWidth && (*density)[c] != depositDensity) {
+                        (*density)[c] = depositDensity;
+                        ++n;
+                    }
+                });
+            return n;
+        },
+        [](int64_t a, int64_t b) { return a + b; });
+}
+
+double spreadSurfaceMass(const SurfaceMoveScratch& scratch, SurfaceSiteKind kind, double mass,
+                         const Transform& pose, float fluidCellSize,
+                         const std::function<void(const Vec3& world, double kg)>& sink) {
+    if (!(mass > 0.0) || scratch.sites.empty()) return 0.0;
+    const std::vector<SurfaceSite>& sites = scratch.sites;
+    float sign = kind == SurfaceSiteKind::Erosion ? 1.0f : -1.0f;
+    auto weightOf = [&](float share) { return std::max(0.0, double(sign * share)); };
+    auto totalWeight = [&]() {
+        double t = 0.0;
+        for (const SurfaceSite& site : sites) t += weightOf(site.share);
+        return t;
+    };
+    double total = totalWeight();
+    if (!(total > 0.0)) {
+        sign = -sign;  // only the other kind moved: it takes the redistancing's change
+        total = totalWeight();
+        if (!(total > 0.0)) return 0.0;
+    }
+    size_t last = 0;
+    for (size_t i = 0; i < sites.size(); ++i)
+        if (weightOf(sites[i].share) > 0.0) last = i;
+    double handed = 0.0;
+    for (size_t i = 0; i <= last; ++i) {
+        const double wgt = weightOf(sites[i].share);
+        if (!(wgt > 0.0)) continue;
+        const double kg = i == last ? mass - handed : mass * (wgt / total);
+        const Vec3 p = pose.toWorld(sites[i].point) + fluidCellSize * pose.dirToWorld(sites[i].normal);
+        sink(p, kg);
+        handed += kg;
+    }
+    return handed;
+}
+
+}  // namespace corrode

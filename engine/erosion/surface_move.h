@@ -1,0 +1,145 @@
+#pragma once
+// The surface step of erosion and deposition (Wojtan et al. 2007, sections 5.1-5.2, on the level
+// set of section 4, eq 2): the speed F from erosion/surface_speed.h moves the solid's level set,
+// and the mass the solid lost or gained is MEASURED on its grids, so the ledger books exactly what
+// the geometry did and nothing is created or lost. Unlike the acid's corrodeSolid
+// (chem/corrosion.h) the speed is not rescaled to a target mass: erosion has no reacted mass to
+// match; the measured mass is what goes into (or comes out of) the liquid's sediment.
+//
+// One step of one solid, moveSurface:
+//   0. F == 0 on every interface cell (|phi| < h) of the Active bricks, or dt <= 0: return at
+//      once; the level set stays bitwise untouched (the speed grid too).
+//   1. snapshot        phi and brick flags of the Active bricks (the cells whose occupancy can
+//                      change this step)
+//   2. extendSpeed     F constant along the normals over the band (levelset/advect.h)
+//   3. sites           every cell with delta(phi) > 0 and F != 0 records its closest surface
+//                      point, normal and first-order share  rho delta(phi) F h^3 dt  (kg; > 0
+//                      eroded, < 0 deposited), in brick order: where spreadSurfaceMass puts the
+//                      measured mass
+//   4. advectNormal    phi_t = F |grad phi|; only the bricks holding a band cell with F != 0
+//                      are Active while it runs (the "moving" bricks; flags restored after, Dirty
+//                      kept), unless the step may move more than AdvectSettings::retrackCells,
+//                      which then re-tracks on the whole band
+//   5. reinitialize    once the surface moved redistanceCells * h since the last time (the motion
+//                      is max|F| times the time advanced, kept in SurfaceMoveState). Bricks that
+//                      are neither moving nor next to a moving brick (26-neighbourhood) then get
+//                      their snapshot back, phi and flags: the surface did not move there, and a
+//                      redistancing would only shift curved crossings by ~1e-4 cell (a mass drift,
+//                      see chem/corrosion.h). So regions the speed never reaches (a protected part
+//                      of a tau_c map, the dry side of a body) keep their phi bitwise.
+//   6. measured mass   sum rho (w(phi_before) - w(phi_after)) h^3 over the snapshot bricks, with
+//                      w the sub-cell occupancy of body/measures.h (cellOccupancy) and rho the
+//                      density grid, the same values before and after: cells that lost occupancy
+//                      add to erodedMass, cells that gained it to depositedMass. This is exactly
+//                      the change computeMassProperties(SubCell) sees (up to float rounding).
+//
+// Deposits need density where the solid grows: call fillDepositDensity before moveSurface. It
+// writes the deposit density into the cells outside the surface whose occupancy is exactly 0
+// (phi >= 1.5 h), so the body's present mass does not change. Cells within the smoothing width
+// (0 < w < 1 outside, phi in (0, 1.5 h)) keep the density they have (the body's own, from its
+// density definition): the ledger stays exact because step 6 weighs the before and after
+// occupancy of each cell with the same density value; the first 1.5 cells of a deposit thus carry
+// that density instead of the deposit's (equal when the deposit density is the body's, as for a
+// ground that receives its own sand).
+//
+// Precondition: the surface moves less than (bandCells - 1.5) cells per call, so every cell whose
+// occupancy changes lies in a brick that was Active at the start (checked: untracked). bandCells
+// >= 3.
+
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "core/math.h"
+#include "grid/grid3.h"
+#include "grid/transform.h"
+#include "levelset/advect.h"
+#include "levelset/level_set.h"
+#include "levelset/reinit.h"
+
+namespace corrode {
+
+// kg moved through a solid's surface.
+struct SurfaceMassTally {
+    double erodedMass = 0.0;     // kg the solid lost (measured): into the liquid's sediment
+    double depositedMass = 0.0;  // kg the solid gained (measured): out of the liquid's sediment
+};
+
+// Per-solid state kept between steps (with the solid; not shared between solids).
+struct SurfaceMoveState {
+    double motionSinceRedistance = 0.0;  // m: largest surface motion since the last redistancing
+    SurfaceMassTally step;               // the last moveSurface call (reset at its start)
+    SurfaceMassTally total;              // since the state was made
+};
+
+struct SurfaceMoveResult {
+    AdvectResult advect;
+    bool moved = false;         // steps 1-6 ran (some F != 0)
+    bool redistanced = false;   // a reinitialization ran (step 5, or a re-track in step 4)
+    bool untracked = false;     // a brick outside the snapshot gained partial occupancy: the
+                                // surface moved too far for the measurement (see Precondition)
+    float maxSpeed = 0.0f;      // m/s (local units): largest |F| on the interface cells
+    double predictedMass = 0.0; // kg: first-order change sum rho delta F h^3 dt (> 0 lost)
+    double erodedMass = 0.0;    // kg: measured loss (step 6)
+    double depositedMass = 0.0; // kg: measured gain (step 6)
+    int64_t movingBricks = 0;   // bricks with a band cell of F != 0
+};
+
+// Where a step's measured mass enters or leaves the liquid: one per interface cell that moved.
+struct SurfaceSite {
+    Vec3 point{0.0f};     // m, local: the cell's closest surface point (before the move)
+    Vec3 normal{0.0f};    // local unit outward normal
+    float share = 0.0f;   // kg: first-order mass rho max(delta, 0) F h^3 dt (> 0 eroded,
+                          // < 0 deposited)
+};
+
+enum class SurfaceSiteKind : uint8_t {
+    Erosion,     // sites with share > 0
+    Deposition,  // sites with share < 0
+};
+
+// Buffers reused between steps (one per concurrently moving solid, or one used serially). After a
+// moveSurface call it holds that call's sites and changed bricks.
+struct SurfaceMoveScratch {
+    LevelSet before;                  // flags at entry; phi of the snapshot bricks
+    AdvectScratch advect;
+    ReinitScratch reinit;
+    std::vector<int64_t> bricks;      // Active bricks at entry (the snapshot), increasing
+    std::vector<int64_t> moving;      // bricks with a band cell of F != 0, increasing
+    std::vector<uint8_t> near;        // per brick of the grid: 1 moving, 2 next to a moving one
+    BrickMask savedMask;
+    std::vector<double> partial;      // per snapshot slot: 3 sums
+    std::vector<uint8_t> slotFlags;   // per snapshot slot: bit 0 moving, bit 1 phi changed
+    std::vector<int64_t> siteCount;   // per snapshot slot, then its prefix sum
+    std::vector<SurfaceSite> sites;   // step 3, in brick order
+    std::vector<int64_t> changed;     // bricks whose phi changed (for updateMassProperties)
+};
+
+// One surface step of dt seconds (file comment) with the speed F in *speed (m/s, local units; as
+// erosion/surface_speed.h writes it: > 0 erodes, < 0 deposits; extended in place). `density` is
+// the solid's co-located density grid (kg/m^3), read only. `state` receives the step's measured
+// masses (step tally reset, total accumulated) and the redistancing bookkeeping.
+// redistanceCells: cells, >= 0 (0 redistances every step; ChemistrySettings uses 0.5).
+SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectSettings& settings,
+                              float redistanceCells, SurfaceMoveState* state, LevelSet* ls,
+                              ScalarGrid* speed, SurfaceMoveScratch* scratch);
+
+// Writes depositDensity (kg/m^3) into the cells of the Active bricks whose sub-cell occupancy is 0
+// (phi >= 1.5 h), so the solid's mass does not change but a growing surface finds the deposit's
+// density (file comment). Returns the number of cells written (those that held another value).
+int64_t fillDepositDensity(const LevelSet& ls, float depositDensity, ScalarGrid* density);
+
+// Hands `mass` kg (> 0; a step's SurfaceMoveResult::erodedMass for Erosion, depositedMass for
+// Deposition) to sink(worldPos, kg) over the last step's sites of that kind, in proportion to
+// their first-order shares, at one fluid cell out along the normal:
+//     worldPos = pose.toWorld(point) + fluidCellSize * pose.dirToWorld(normal).
+// The last site gets the remainder, so the amounts sum to `mass` (to double rounding). When no
+// site of the kind has a positive share (a measured change from redistancing alone), the sites of
+// the other kind take it. The sink is called serially in site order (brick order): the receiver
+// need not be thread-safe and the result does not depend on the thread count. Returns the kg
+// handed over (0 when there is no site at all, or mass <= 0).
+double spreadSurfaceMass(const SurfaceMoveScratch& scratch, SurfaceSiteKind kind, double mass,
+                         const Transform& pose, float fluidCellSize,
+                         const std::function<void(const Vec3& world, double kg)>& sink);
+
+}  // namespace corrode

@@ -1,0 +1,191 @@
+#include "erosion/surface_speed.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/assert.h"
+#include "core/parallel.h"
+
+namespace corrode {
+namespace {
+
+constexpr int64_t kGrain = 2;
+
+// The closest surface point and unit normal of interface cell (i, j, k), local frame. False when
+// the gradient vanishes (no normal).
+bool surfacePoint(const ScalarGrid& phi, int i, int j, int k, Vec3* point, Vec3* normal) {
+    const Vec3 g = gradientAt(phi, i, j, k);
+    const float len = glm::length(g);
+    if (!(len > 1e-12f)) return false;
+    *normal = g / len;
+    *point = phi.shape().cellCenter(i, j, k) - phi.at(i, j, k) * *normal;
+    return true;
+}
+
+bool wetAt(const std::function<float(const Vec3&)>& liquidPhi, const Vec3& q, const Vec3& p) {
+    return !liquidPhi || liquidPhi(q) < 0.0f || liquidPhi(p) < 0.0f;
+}
+
+void prepare(const LevelSet& ls, ScalarGrid* speed, SurfaceSpeedScratch* s) {
+    if (!(speed->shape() == ls.shape())) speed->reset(ls.shape(), 0.0f);
+    s->bricks.clear();
+    for (int64_t b = 0; b < ls.bricks.brickCount(); ++b)
+        if (ls.bricks.active(b)) s->bricks.push_back(b);
+}
+
+// Writes value v of interface cell c (or 0 to a non-interface cell) under `mode`.
+inline void store(SpeedWrite mode, int64_t c, float v, ScalarGrid* speed) {
+    if (mode == SpeedWrite::Overwrite) (*speed)[c] = v;
+    else if (v != 0.0f) (*speed)[c] += v;
+}
+
+}  // namespace
+
+SurfaceShear shearAtSurface(const ErosionMaterial& material, const Vec3& p, const Vec3& nw,
+                            const RigidBody& body, const LiquidSampler& liquid) {
+    SurfaceShear out;
+    const float l = liquid.cellSize;
+    const Vec3 q = p + l * nw;  // one fluid cell out along the normal
+    if (!wetAt(liquid.liquidPhi, q, p)) return out;
+    out.wet = true;
+    const Vec3 rel = liquid.velocity(q) - body.velocityAt(p);  // eq 6: the surface's own motion
+    out.tangential = rel - glm::dot(rel, nw) * nw;
+    out.shearRate = glm::length(out.tangential) / l;           // eq 9
+    out.shearStress = shearStress(material, out.shearRate);    // eq 7
+    return out;
+}
+
+ErosionSpeedStats computeErosionSpeed(const ErosionMaterial& material, const LevelSet& ls,
+                                      const RigidBody& body, const LiquidSampler& liquid,
+                                      const ScalarGrid* criticalShear, SpeedWrite mode,
+                                      ScalarGrid* speed, SurfaceSpeedScratch* scratch) {
+    CORRODE_ASSERT(liquid.velocity != nullptr, "erosion needs a liquid velocity sampler");
+    CORRODE_ASSERT(liquid.cellSize > 0.0f, "LiquidSampler::cellSize must be positive");
+    CORRODE_ASSERT(!criticalShear || criticalShear->shape() == ls.shape(),
+                   "the critical shear map must be co-located with the level set");
+    SurfaceSpeedScratch local;
+    SurfaceSpeedScratch& s = scratch ? *scratch : local;
+    prepare(ls, speed, &s);
+    s.erosion.assign(s.bricks.size(), ErosionSpeedStats{});
+    const float h = ls.spacing();
+    const float invScale = 1.0f / body.pose.scale;
+    const ScalarGrid& phi = ls.phi;
+    parallelFor(0, int64_t(s.bricks.size()), kGrain, [&](int64_t s0, int64_t s1) {
+        for (int64_t slot = s0; slot < s1; ++slot) {
+            ErosionSpeedStats& st = s.erosion[size_t(slot)];
+            Vec3i lo, hi;
+            ls.bricks.cellRange(s.bricks[size_t(slot)], &lo, &hi);
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j)
+                    for (int i = lo.x; i < hi.x; ++i) {
+                        const int64_t c = phi.index(i, j, k);
+                        float f = 0.0f;
+                        Vec3 xs, n;
+                        if (std::abs(phi[c]) < h && surfacePoint(phi, i, j, k, &xs, &n)) {
+                            ++st.surfaceCells;
+                            const SurfaceShear sh =
+                                shearAtSurface(material, body.pose.toWorld(xs),
+                                               body.pose.dirToWorld(n), body, liquid);
+                            if (sh.wet) {
+                                ++st.wetCells;
+                                st.maxShearRate = std::max(st.maxShearRate, sh.shearRate);
+                                st.maxShearStress = std::max(st.maxShearStress, sh.shearStress);
+                                const float tauC = criticalShear ? (*criticalShear)[c]
+                                                                 : material.criticalShearStress;
+                                const float eps = erosionRate(material, sh.shearStress, tauC);
+                                if (eps > 0.0f) {  // eq 8; world m/s -> local units
+                                    f = eps * invScale;
+                                    ++st.erodingCells;
+                                    st.maxSpeed = std::max(st.maxSpeed, f);
+                                }
+                            }
+                        }
+                        store(mode, c, f, speed);
+                    }
+        }
+    });
+    ErosionSpeedStats total;
+    for (const ErosionSpeedStats& p : s.erosion) {
+        total.surfaceCells += p.surfaceCells;
+        total.wetCells += p.wetCells;
+        total.erodingCells += p.erodingCells;
+        total.maxShearRate = std::max(total.maxShearRate, p.maxShearRate);
+        total.maxShearStress = std::max(total.maxShearStress, p.maxShearStress);
+        total.maxSpeed = std::max(total.maxSpeed, p.maxSpeed);
+    }
+    return total;
+}
+
+DepositionStats computeDepositionSpeed(const SedimentSettings& sediment, const SettlingFluid& fluid,
+                                       const Vec3& gravity, float depositDensity,
+                                       const LevelSet& ls, const Transform& pose,
+                                       const SedimentSampler& sampler, SpeedWrite mode,
+                                       ScalarGrid* speed, SurfaceSpeedScratch* scratch) {
+    CORRODE_ASSERT(sampler.concentration != nullptr, "deposition needs a sediment sampler");
+    CORRODE_ASSERT(sampler.cellSize > 0.0f, "SedimentSampler::cellSize must be positive");
+    CORRODE_ASSERT(depositDensity > 0.0f, "the deposit density must be positive");
+    SurfaceSpeedScratch local;
+    SurfaceSpeedScratch& s = scratch ? *scratch : local;
+    prepare(ls, speed, &s);
+    s.deposition.assign(s.bricks.size(), DepositionStats{});
+    const float g = glm::length(gravity);
+    const float us = g > 0.0f ? stokesSettlingSpeed(sediment, fluid, g) : 0.0f;  // eq 10, f = 1
+    const Vec3 up = g > 0.0f ? -gravity / g : Vec3(0.0f, 1.0f, 0.0f);
+    const bool settles = us > 0.0f;
+    const float h = ls.spacing();
+    const float l = sampler.cellSize;
+    // F = -flux / (rho_ground s): eq 11 in local units.
+    const float toSpeed = 1.0f / (depositDensity * pose.scale);
+    const ScalarGrid& phi = ls.phi;
+    parallelFor(0, int64_t(s.bricks.size()), kGrain, [&](int64_t s0, int64_t s1) {
+        for (int64_t slot = s0; slot < s1; ++slot) {
+            DepositionStats& st = s.deposition[size_t(slot)];
+            Vec3i lo, hi;
+            ls.bricks.cellRange(s.bricks[size_t(slot)], &lo, &hi);
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j)
+                    for (int i = lo.x; i < hi.x; ++i) {
+                        const int64_t c = phi.index(i, j, k);
+                        float f = 0.0f;
+                        Vec3 xs, n;
+                        if (std::abs(phi[c]) < h && surfacePoint(phi, i, j, k, &xs, &n)) {
+                            ++st.surfaceCells;
+                            const Vec3 nw = pose.dirToWorld(n);
+                            const float facing = glm::dot(nw, up);
+                            const Vec3 p = pose.toWorld(xs);
+                            const Vec3 q = p + l * nw;
+                            if (settles && facing > 0.0f && wetAt(sampler.liquidPhi, q, p)) {
+                                ++st.wetCells;
+                                const float cs = sampler.concentration(q);
+                                if (cs > 0.0f) {
+                                    const float hinder =
+                                        hinderedSettling(sediment, sedimentFraction(sediment, cs));
+                                    const float flux = cs * us * hinder * facing;  // kg/m^2/s
+                                    f = -flux * toSpeed;  // eq 11: grows against gravity
+                                    if (f < 0.0f) {
+                                        ++st.depositingCells;
+                                        st.maxFlux = std::max(st.maxFlux, flux);
+                                        st.maxSpeed = std::max(st.maxSpeed, -f);
+                                    } else {
+                                        f = 0.0f;  // never -0
+                                    }
+                                }
+                            }
+                        }
+                        store(mode, c, f, speed);
+                    }
+        }
+    });
+    DepositionStats total;
+    total.settlingSpeed = us;
+    for (const DepositionStats& p : s.deposition) {
+        total.surfaceCells += p.surfaceCells;
+        total.wetCells += p.wetCells;
+        total.depositingCells += p.depositingCells;
+        total.maxFlux = std::max(total.maxFlux, p.maxFlux);
+        total.maxSpeed = std::max(total.maxSpeed, p.maxSpeed);
+    }
+    return total;
+}
+
+}  // namespace corrode
