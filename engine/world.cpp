@@ -470,6 +470,7 @@ void World::stepRigid(float dt) {
         s.surfacePoints = &b.contactPoints;
         s.localMin = b.localMin;
         s.localMax = b.localMax;
+        s.id = b.id;  // the warm-start cache follows the bodies when removeDissolvedBodies compacts
     }
     // Bodies whose shape changed may have lost what held up their neighbours.
     for (size_t i = 0; i < mShapeChanged.size() && i < mBodies.size(); ++i)

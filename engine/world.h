@@ -207,11 +207,11 @@ public:
         Replay recorded;                     // every shot fired
         Replay playback;                     // the replay being played
         size_t playbackNext = 0;             // its next shot
-        std::vector<RigidSolver::CachedImpulse> warmStart;  // rigid contact forces, by body index
+        std::vector<RigidSolver::CachedImpulse> warmStart;  // rigid contact forces, by body id
     };
     State saveState() const;
-    // Restores a saved state; the bodies (addBuiltBody) must be in the saved order, because the
-    // warm-start cache addresses them by index.
+    // Restores a saved state; the bodies (addBuiltBody) must be in the saved order (the rigid
+    // solver visits them in index order; its warm-start cache addresses them by id).
     void loadState(State state);
 
     WorldSettings settings;

@@ -34,6 +34,10 @@ struct RigidShape {
     // pair overlap test and for the ground test.
     Vec3 localMin{0.0f};
     Vec3 localMax{0.0f};
+    // The body's stable id (World's BodyId, >= 0): the contact forces cached for warm starting
+    // are keyed by it, so they follow a body when the list is compacted or reordered. -1 (the
+    // default): the body's index in the list, for callers whose list never changes.
+    int id = -1;
 };
 
 // Bounding box of points (m). Empty input gives min = max = 0.

@@ -131,7 +131,7 @@ void RigidSolver::step(const RigidSettings& settings, float dt, const Vec3& grav
     // 2-5. Sub-steps on the contacts found above (Box2D v3's soft step).
     const int substeps = std::clamp(settings.substeps, 1, 16);
     const float h = dt / float(substeps);
-    prepareContacts(settings, h, *bodies, &st);
+    prepareContacts(settings, h, shapes, *bodies, &st);
     for (int sub = 0; sub < substeps; ++sub) {
         integrateVelocities(settings, h, gravity, *bodies);
         warmStart();
@@ -180,8 +180,8 @@ void RigidSolver::step(const RigidSettings& settings, float dt, const Vec3& grav
     // Keep this step's contact forces (impulse per sub-step / h) to warm-start the next step.
     mCache.clear();
     for (const RigidContact& c : mContacts)
-        mCache.push_back(
-            {c.bodyA, c.bodyB, c.localPointA, c.normalImpulse / h, c.tangentImpulse / h});
+        mCache.push_back({idOf(shapes, c.bodyA), idOf(shapes, c.bodyB), c.localPointA, c.normalImpulse / h,
+                          c.tangentImpulse / h});
     std::stable_sort(mCache.begin(), mCache.end(),
                      [](const CachedImpulse& x, const CachedImpulse& y) {
                          return std::tie(x.a, x.b) < std::tie(y.a, y.b);
@@ -491,6 +491,7 @@ Softness makeSoft(float hertz, float zeta, float h) {
 }  // namespace
 
 void RigidSolver::prepareContacts(const RigidSettings& settings, float h,
+                                  const std::vector<RigidShape>& shapes,
                                   const std::vector<RigidBody>& bodies, RigidStats* stats) {
     static const SolverBody kGroundBody{};  // static: zero mass and velocity
     mCacheUsed.assign(mCache.size(), 0);
@@ -536,7 +537,8 @@ void RigidSolver::prepareContacts(const RigidSettings& settings, float h,
         c.tangentImpulse = Vec3(0.0f);
         if (settings.warmStarting) {
             // The nearest unused contact of the same pair from the last step, in A's frame.
-            const CachedImpulse key{c.bodyA, c.bodyB, Vec3(0.0f), 0.0f, Vec3(0.0f)};
+            const CachedImpulse key{idOf(shapes, c.bodyA), idOf(shapes, c.bodyB), Vec3(0.0f), 0.0f,
+                                    Vec3(0.0f)};
             const auto range = std::equal_range(
                 mCache.begin(), mCache.end(), key,
                 [](const CachedImpulse& x, const CachedImpulse& y) {

@@ -29,10 +29,12 @@
 //   6. sleep     - a body slower than both sleep speeds for sleepTime sleeps (velocities zeroed).
 // Impulses are warm-started from the last step's contact forces, matched to the nearest contact
 // of the same pair (in A's frame), so they survive changes in which surface point is chosen.
+// The cached forces are keyed by the pair's body ids (RigidShape::id), not by their indices, so
+// they follow the bodies when one is removed and the list is compacted, or the list reordered.
 //
-// Conventions: bodies[i] uses shapes[i]; body indices are the ids (warm starting matches by
-// index: call resetWarmStart() after removing or reordering bodies). Contact normals point from
-// B to A; bodyB == kGround is the plane y = groundHeight. Determinism: every loop runs in body /
+// Conventions: bodies[i] uses shapes[i]; contacts address bodies by index (bodyA, bodyB), the
+// warm-start cache by id. Contact normals point from B to A; bodyB == kGround is the plane
+// y = groundHeight. Determinism: every loop runs in body /
 // pair index order and the parallel narrow phase writes one buffer per pair, merged in pair
 // order, so results are identical for any thread count and on repeated runs.
 
@@ -136,7 +138,7 @@ public:
     // The contact forces of the last step that warm-start the next one: the solver's only state
     // carried between steps (checkpoints save and restore it). Sorted by pair (a, b).
     struct CachedImpulse {
-        int a, b;
+        int a, b;           // body ids (RigidShape::id) of the contact's A and B; b = kGround
         Vec3 localPointA;
         float normalForce;  // N: impulse per sub-step / h, so a change of h keeps the force
         Vec3 tangentForce;  // N, world
@@ -179,7 +181,7 @@ private:
     void detectPair(const RigidSettings& settings, const std::vector<RigidShape>& shapes,
                     const std::vector<RigidBody>& bodies, const Pair& pair, PairScratch* scratch,
                     std::vector<RigidContact>* out) const;
-    void prepareContacts(const RigidSettings& settings, float h,
+    void prepareContacts(const RigidSettings& settings, float h, const std::vector<RigidShape>& shapes,
                          const std::vector<RigidBody>& bodies, RigidStats* stats);
     void integrateVelocities(const RigidSettings& settings, float h, const Vec3& gravity,
                              const std::vector<RigidBody>& bodies);
@@ -189,6 +191,12 @@ private:
     void applyRestitution(const RigidSettings& settings);
     void applyImpulse(const RigidContact& c, const Vec3& impulse);
     Vec3 relativeVelocity(const RigidContact& c) const;
+    // The id of the body at `index` (kGround stays kGround): the warm-start key.
+    static int idOf(const std::vector<RigidShape>& shapes, int index) {
+        if (index == kGround) return kGround;
+        const int id = shapes[size_t(index)].id;
+        return id >= 0 ? id : index;
+    }
 
     std::vector<SolverBody> mSolverBodies;
     std::vector<Vec3> mWorldMin, mWorldMax;  // per body, m
@@ -196,7 +204,7 @@ private:
     std::vector<PairScratch> mPairScratch;                 // per pair
     std::vector<std::vector<RigidContact>> mPairContacts;  // per pair, reduced
     std::vector<RigidContact> mContacts;
-    std::vector<CachedImpulse> mCache;  // last step's impulses, sorted by pair (a, b)
+    std::vector<CachedImpulse> mCache;  // last step's impulses, sorted by pair of ids (a, b)
     std::vector<uint8_t> mCacheUsed;    // per cached impulse: already inherited this step
     std::vector<RigidBody> mBackup;     // pre-step state, restored for non-finite bodies
 };

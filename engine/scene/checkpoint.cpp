@@ -1,5 +1,6 @@
 #include "scene/checkpoint.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -392,7 +393,10 @@ void writeState(Writer* w, const World::State& s) {
     }
 }
 
-bool readState(Reader* r, uint32_t bodyCount, World::State* s) {
+// `version` is the file's: kCheckpointVersion, or 3, whose warm-start contacts name their bodies
+// by index in the saved order (converted here to the bodies' ids).
+bool readState(Reader* r, const std::vector<Body>& bodies, uint32_t version, World::State* s) {
+    const uint32_t bodyCount = uint32_t(bodies.size());
     r->what("world state: ledgers");
     if (!r->pod(&s->dissolvedAcid) || !r->pod(&s->acidFired) || !r->pod(&s->acidMissed) ||
         !r->pod(&s->acidPoured) || !r->pod(&s->acidSpilled) ||
@@ -435,14 +439,32 @@ bool readState(Reader* r, uint32_t bodyCount, World::State* s) {
         if (!r->pod(&a) || !r->pod(&b) || !r->vec3(&c.localPointA) || !r->pod(&c.normalForce) ||
             !r->vec3(&c.tangentForce))
             return false;
+        if (version == 3) {  // by index: to ids
+            if (a < 0 || uint32_t(a) >= bodyCount || b < RigidSolver::kGround || (b >= 0 && uint32_t(b) >= bodyCount))
+                return r->fail("a warm-start contact between bodies " + std::to_string(a) + " and " +
+                               std::to_string(b) + " of " + std::to_string(bodyCount));
+            a = bodies[size_t(a)].id;
+            if (b != RigidSolver::kGround) b = bodies[size_t(b)].id;
+        } else {
+            auto known = [&](int32_t id) {
+                for (const Body& body : bodies)
+                    if (body.id == id) return true;
+                return false;
+            };
+            if (!known(a) || (b != RigidSolver::kGround && !known(b)))
+                return r->fail("a warm-start contact between body ids " + std::to_string(a) + " and " +
+                               std::to_string(b) + ", which are not both among the saved bodies");
+            if (i > 0 && std::tie(s->warmStart[i - 1].a, s->warmStart[i - 1].b) > std::tie(a, b))
+                return r->fail("the warm-start contacts are not sorted by pair");
+        }
         c.a = a;
         c.b = b;
-        if (a < 0 || uint32_t(a) >= bodyCount || b < RigidSolver::kGround || (b >= 0 && uint32_t(b) >= bodyCount))
-            return r->fail("a warm-start contact between bodies " + std::to_string(a) + " and " + std::to_string(b) +
-                           " of " + std::to_string(bodyCount));
-        if (i > 0 && std::tie(s->warmStart[i - 1].a, s->warmStart[i - 1].b) > std::tie(c.a, c.b))
-            return r->fail("the warm-start contacts are not sorted by pair");
     }
+    if (version == 3)  // sorted by index; ids may order the pairs otherwise
+        std::stable_sort(s->warmStart.begin(), s->warmStart.end(),
+                         [](const RigidSolver::CachedImpulse& x, const RigidSolver::CachedImpulse& y) {
+                             return std::tie(x.a, x.b) < std::tie(y.a, y.b);
+                         });
     return true;
 }
 
@@ -512,8 +534,8 @@ std::string readCheckpoint(const std::string& path, CheckpointMeta* meta, std::v
         std::fread(&hash, 8, 1, f) != 1)
         return who + "truncated header";
     if (order != kByteOrder) return who + "written on a machine of the other byte order";
-    if (version != kCheckpointVersion)
-        return who + "format version " + std::to_string(version) + "; this build reads version " +
+    if (version != kCheckpointVersion && version != 3)
+        return who + "format version " + std::to_string(version) + "; this build reads versions 3 and " +
                std::to_string(kCheckpointVersion);
     if (payload + kHeaderBytes + 4 != fileSize)
         return who + "the file has " + std::to_string(fileSize) + " bytes but its header promises " +
@@ -540,7 +562,7 @@ std::string readCheckpoint(const std::string& path, CheckpointMeta* meta, std::v
     std::vector<Body> bs(count);
     for (uint32_t i = 0; i < count; ++i)
         if (!readBody(&r, &bs[i], i)) return r.error();
-    if (!readState(&r, count, &st)) return r.error();
+    if (!readState(&r, bs, version, &st)) return r.error();
     if (r.left() != 0) return who + std::to_string(r.left()) + " unread bytes after the world state";
     if (r.hash() != hash) return who + "checksum mismatch: the file is damaged";
     char end[4];

@@ -18,11 +18,13 @@
 // incremental mesher). A resumed run is therefore bitwise the same as an uninterrupted one, in
 // contact, with balls in flight and after splits (tests/app/resume_test.sh).
 //
-// Format (version 2), little-endian:
+// Format (version 4), little-endian:
 //   "CRDCKPT\x1a"  u32 version  u32 0x01020304 (byte-order tag)  u64 payload bytes  u64 FNV-1a
 //   of the payload, then the payload, then "END!". Reading checks the magic, the version, the
 //   byte order, every size against the bytes left, the checksum and the end tag, and names what
-//   was being read when it fails. Files are written to "<path>.tmp" and renamed.
+//   was being read when it fails. Files are written to "<path>.tmp" and renamed. Version 3 files
+//   (the same layout, with the warm-start contacts naming their bodies by index instead of id)
+//   are read and converted; older ones are refused with their version named.
 
 #include <cstdint>
 #include <string>
@@ -32,7 +34,8 @@
 
 namespace corrode {
 
-constexpr uint32_t kCheckpointVersion = 3;  // 3: the acid-fired and -missed totals
+// 3: the acid-fired and -missed totals; 4: the warm-start contacts name their bodies by id
+constexpr uint32_t kCheckpointVersion = 4;
 
 struct CheckpointMeta {
     int64_t frame = 0;       // frames completed (the next frame to run)

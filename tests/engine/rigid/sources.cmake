@@ -2,4 +2,5 @@ list(APPEND CORRODE_ENGINE_TESTS
   engine/rigid/rigid_test_boxes.h
   engine/rigid/rigid_body_test.cpp
   engine/rigid/rigid_solver_test.cpp
+  engine/rigid/warm_start_ids_test.cpp
 )

@@ -2,6 +2,7 @@
 // with a message saying what is wrong. Also: results do not depend on the thread count.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -263,6 +264,87 @@ TEST(Checkpoint, DamagedFilesAreRefused) {
     std::vector<Body> b;
     World::State c;
     EXPECT_TRUE(contains(readCheckpoint(tempPath("absent.ckpt"), &m, &b, &c), "no such file"));
+}
+
+// Three boxes resting on the ground; the first is emptied and dissolves, so the others' ids (1
+// and 2) are no longer their indices (0 and 1). The warm-start cache names bodies by id
+// (format 4): the checkpoint keeps it, and the resumed world continues bit for bit. A version 3
+// file (the same bytes with the cache naming the bodies by index) is read and converted to ids.
+TEST(Checkpoint, WarmStartByIdSurvivesARemovalAndVersion3Converts) {
+    auto boxAt = [](float x, float density) {
+        BodyDef d;
+        d.shape = box(Vec3(0.1f));
+        d.pose.translation = Vec3(x, 0.102f, 0.0f);
+        d.resolution = 24;
+        d.density.base = density;
+        d.dynamic = true;
+        return d;
+    };
+    const float dt = 1.0f / 60.0f;
+    World straight, first;
+    for (World* w : {&straight, &first}) {
+        w->settings.rigid.allowSleep = false;
+        ASSERT_EQ(w->addBody(boxAt(-1.0f, 8000.0f)), "");
+        ASSERT_EQ(w->addBody(boxAt(0.0f, 1000.0f)), "");
+        ASSERT_EQ(w->addBody(boxAt(1.0f, 1000.0f)), "");
+        for (int s = 0; s < 20; ++s) w->step(dt);
+        Body& gone = w->bodies()[0];
+        std::fill(gone.levelSet.phi.data().begin(), gone.levelSet.phi.data().end(), gone.levelSet.bandWidth());
+        w->markShapeChanged(gone.id);
+        for (int s = 0; s < 5; ++s) w->step(dt);
+        ASSERT_EQ(w->bodies().size(), 2u);
+        ASSERT_EQ(w->bodies()[0].id, 1);
+    }
+    const std::vector<RigidSolver::CachedImpulse> cache = first.saveState().warmStart;
+    ASSERT_FALSE(cache.empty());
+    for (const RigidSolver::CachedImpulse& c : cache) {
+        EXPECT_TRUE(c.a == 1 || c.a == 2) << "body id " << c.a;
+        EXPECT_EQ(c.b, RigidSolver::kGround);
+    }
+    CheckpointMeta meta;
+    const std::string path = tempPath("removal.ckpt");
+    ASSERT_EQ(writeCheckpoint(path, meta, first), "");
+    CheckpointMeta back;
+    std::vector<Body> bodies;
+    World::State state;
+    ASSERT_EQ(readCheckpoint(path, &back, &bodies, &state), "");
+    expectSameWarmStart(cache, state.warmStart, 0);
+    World resumed;
+    resumed.settings.rigid.allowSleep = false;
+    restoreCheckpoint(std::move(bodies), std::move(state), &resumed);
+    for (int s = 0; s < 10; ++s) {
+        straight.step(dt);
+        resumed.step(dt);
+    }
+    expectSameState(straight, resumed, "10 steps after the restore");
+
+    // The same file as version 3: ids 1, 2 -> indices 0, 1 in the cache (the payload's last
+    // 36-byte records), the checksum made again over the payload.
+    std::string bytes;
+    {
+        std::ifstream in(path, std::ios::binary);
+        bytes.assign(std::istreambuf_iterator<char>(in), {});
+    }
+    const size_t header = 32, end = bytes.size() - 4;
+    const uint32_t v3 = 3;
+    std::memcpy(&bytes[8], &v3, 4);
+    for (size_t i = 0; i < cache.size(); ++i) {
+        const size_t at = end - (cache.size() - i) * 36;
+        int32_t a = 0;
+        std::memcpy(&a, &bytes[at], 4);
+        ASSERT_EQ(a, cache[i].a);
+        a -= 1;  // id -> index
+        std::memcpy(&bytes[at], &a, 4);
+    }
+    uint64_t hash = 1469598103934665603ull;
+    for (size_t i = header; i < end; ++i) hash = (hash ^ uint8_t(bytes[i])) * 1099511628211ull;
+    std::memcpy(&bytes[24], &hash, 8);
+    const std::string old = tempPath("removal_v3.ckpt");
+    std::ofstream(old, std::ios::binary) << bytes;
+    std::vector<Body> oldBodies;
+    World::State oldState;
+    ASSERT_EQ(readCheckpoint(old, &back, &oldBodies, &oldState), "");
+    expectSameWarmStart(cache, oldState.warmStart, 3);
 }
 
 // parallelFor is deterministic by design: the same scene gives the same state on 1 and 2
