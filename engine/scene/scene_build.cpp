@@ -122,10 +122,19 @@ Replay sceneShots(const SceneDef& scene) {
     return r;
 }
 
+FrameSteps frameSteps(const SceneDef& scene, double fps) {
+    const double frameDt = 1.0 / (fps > 0.0 ? fps : scene.fps);
+    FrameSteps f;
+    f.steps = stepsPerFrame(frameDt, scene.timeStep);
+    f.dt = float(frameDt / f.steps);
+    return f;
+}
+
 std::string loadAndBuildScene(const std::string& path, World* world, SceneDef* def) {
     SceneDef scene;
     if (std::string err = loadSceneFile(path, SceneLoadOptions{}, &scene); !err.empty()) return err;
     if (std::string err = buildWorld(scene, world); !err.empty()) return path + ": " + err;
+    if (const Replay shots = sceneShots(scene); !shots.shots.empty()) world->playReplay(shots);
     if (def) *def = std::move(scene);
     return {};
 }

@@ -33,8 +33,17 @@ std::string buildWorld(const SceneDef& scene, World* world);
 // replay and only an index into it, so the world may be moved after playReplay.
 Replay sceneShots(const SceneDef& scene);
 
-// Loads a scene file (scene_json.h, no overrides) and builds it: for tests, benchmarks and the
-// Scene panel. Returns "" or the message.
+// How a frame of 1/fps seconds is stepped: `steps` World::step calls of `dt` each, the fewest
+// whose length is at most the scene's time_step (stepsPerFrame), so frames stay exact in time.
+// `corrode run` and `corrode play` step a scene this way. fps <= 0: the scene's own fps.
+struct FrameSteps {
+    int steps = 1;
+    float dt = 1.0f / 60.0f;  // s
+};
+FrameSteps frameSteps(const SceneDef& scene, double fps = 0.0);
+
+// Loads a scene file (scene_json.h, no overrides), builds it and plays its scripted shots: for
+// tests, benchmarks and the Scene panel. Returns "" or the message.
 std::string loadAndBuildScene(const std::string& path, World* world, SceneDef* def = nullptr);
 
 }  // namespace corrode

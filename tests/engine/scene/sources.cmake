@@ -3,4 +3,5 @@ list(APPEND CORRODE_ENGINE_TESTS
   engine/scene/checkpoint_test.cpp
   engine/scene/probe_test.cpp
   engine/scene/preset_test.cpp
+  engine/scene/scene_load_test.cpp
 )
