@@ -12,7 +12,7 @@ namespace corrode {
 struct HeadlessOptions {
     std::string scene = kDefaultSceneName;
     int frames = 60;          // simulated frames
-    double fps = 30.0;        // frames per simulated second
+    double fps = 30.0;        // frames per simulated second; <= 0: the scene's
     int renderEvery = 1;      // write a PNG every K frames (0: none)
     int width = 960, height = 540;
     std::string outDir = "corrode-out";

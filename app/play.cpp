@@ -139,6 +139,8 @@ bool loadScene(const std::string& name, int resolution, World* world, OrbitCamer
     }
     *world = std::move(fresh);
     if (const Replay shots = sceneShots(def); !shots.shots.empty()) world->playReplay(shots);  // after the move
+    // The scene's steps, as `corrode run` takes them (the Parameters panel may change the rate).
+    app->fixedDt = frameSteps(def).dt;
     *camera = OrbitCamera::lookAt(world->camera.eye, world->camera.target,
                                   glm::radians(world->camera.fovDegrees));
     app->sceneResolution = fileResolution;  // the file's, also after a rebuild at another
@@ -284,6 +286,13 @@ int runWindow(const Options& o) {
         glfwSwapBuffers(window);
         if (last_frame) break;
     }
+    if (o.maxFrames > 0) {
+        // What was simulated, measured on the world: the length of its steps is the scene's
+        // (frameSteps), as in `corrode run`.
+        const int64_t steps = world.stepCount();
+        std::printf("corrode play: %d frames, %lld steps of %.6g s, %.6g s simulated\n", frame,
+                    static_cast<long long>(steps), steps > 0 ? world.time() / double(steps) : 0.0, world.time());
+    }
 
     ImGui_ImplOpenGL3_Shutdown();
     ImGui_ImplGlfw_Shutdown();
@@ -335,6 +344,7 @@ int playCommand(int argc, char** argv) {
         HeadlessOptions h;
         h.scene = o.scene;
         h.frames = o.maxFrames > 0 ? o.maxFrames : 90;
+        h.fps = 0.0;  // the scene's, as `corrode run` (its frames are split into the scene's steps)
         h.outDir = p.get("out");
         h.width = std::min(o.width, 1280);
         h.height = std::min(o.height, 720);

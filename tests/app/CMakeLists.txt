@@ -3,7 +3,10 @@
 add_test(NAME app.cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:corrode>)
 add_test(NAME app.headless_fallback COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/headless_test.sh $<TARGET_FILE:corrode>)
 add_test(NAME app.play_under_xvfb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/xvfb_smoke_test.sh $<TARGET_FILE:corrode>)
-set_tests_properties(app.cli app.headless_fallback app.play_under_xvfb PROPERTIES LABELS app TIMEOUT 120)
+# `corrode play` steps a scene as `corrode run` does (its time_step and fps), window and headless.
+add_test(NAME app.play_timestep COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/play_timestep_test.sh $<TARGET_FILE:corrode>
+         ${CMAKE_CURRENT_SOURCE_DIR}/scenes/fine_steps.json)
+set_tests_properties(app.cli app.headless_fallback app.play_under_xvfb app.play_timestep PROPERTIES LABELS app TIMEOUT 120)
 # The Scene panel's grid-resolution slider driven with xdotool: rebuilds, and the new surface shows.
 add_test(NAME app.grid_slider_under_xvfb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/grid_slider_test.sh $<TARGET_FILE:corrode>)
 set_tests_properties(app.grid_slider_under_xvfb PROPERTIES LABELS app TIMEOUT 180 SKIP_RETURN_CODE 77)
