@@ -130,7 +130,7 @@ CORRODE_INLINE void rowGradient2(const float* __restrict qx, const float* __rest
 }
 
 // One stage for kLanes cells: Godunov |grad phi|^2 from the stage input (qx, qy, qz, sy, sz as in
-// rowGradient2; qx[x] is the cell itself), then the increment of equation (1) from the cells'
+// rowGradient2; qx[x] is the cell itself), then the increment of equation (2) from the cells'
 // phi at the sub-step start p0 and their speed f, into out. The last stage of a sub-step returns
 // whether a cell's value differs from p0 (the others return 0). Everything stays in registers
 // from the gradient to the store (the kernels below are its compiled variants, brick_kernels.h).
@@ -145,7 +145,7 @@ CORRODE_INLINE int rowStage(const float* __restrict qx, const float* __restrict 
     int differs = 0;
     for (int x = 0; x < kLanes; ++x) {
         const float base = p0[x];
-        // Equation (1): one explicit increment dt * F * |grad phi|, inside the band. Computed
+        // Equation (2): one explicit increment dt * F * |grad phi|, inside the band. Computed
         // for every lane and then selected, so the loop vectorizes (a conditional square root
         // stays a branch per lane).
         const float kAll = dt * f[x] * std::sqrt(g2[x]);

@@ -1,8 +1,8 @@
 #pragma once
-// Motion of a level set along its normal: the level-set equation (Wojtan et al. 2007, eq. 1,
+// Motion of a level set along its normal: the level-set equation (Wojtan et al. 2007, eq. 2,
 // phi_t + V . grad phi = 0) for a velocity along the normal, V = -F n with n = grad phi / |grad phi|:
 //
-//     phi_t = F |grad phi|                                                             (1)
+//     phi_t = F |grad phi|                                                             (2)
 //
 // F is a per-cell speed in m/s, positive where material is removed (the surface moves inward,
 // corrosion and erosion: Wojtan et al. sec. 5-6, u_interface = -(d[Mg]/dt) n) and negative where
@@ -73,7 +73,7 @@ struct AdvectScratch {
     ReinitScratch reinit;         // for re-tracking
 };
 
-// Advances ls->phi by dt seconds of equation (1) with speed F = speed (m/s). Returns the sub-step
+// Advances ls->phi by dt seconds of equation (2) with speed F = speed (m/s). Returns the sub-step
 // count and whether the cap was hit. F == 0 everywhere (or dt == 0) leaves phi bitwise unchanged.
 AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSettings& settings,
                           LevelSet* ls, AdvectScratch* scratch = nullptr);

@@ -26,7 +26,7 @@ struct SolidDef {
     BodyDef body;                // shape (SDF) or body.objPath (absolute), pose, grid, density,
                                  // material (Arrhenius A and B, molar mass, heat: chem/chemistry.h)
     float objScale = 1.0f;       // OBJ only: uniform scale applied to the mesh's vertices
-    float criticalShearStress = 0.0f;  // Pa, [0, 1e9]: erosion threshold (section 5.2; kept for
+    float criticalShearStress = 0.0f;  // Pa, [0, 1e9]: erosion threshold (section 5.1; kept for
                                        // the erosion issue, unused yet)
     std::string jsonPath;        // "solids[2]", for messages
     GridShape gridShape;         // the grid addBody will allocate (for the memory estimate)
