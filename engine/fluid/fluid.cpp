@@ -1,0 +1,1569 @@
+// The liquid's step (fluid.h): Bridson 2015 for the MAC grid, the projection and the
+// extrapolation; Selle et al. 2008 for MacCormack; Batty, Bertails, Bridson 2007 for the face
+// fractions; Gibou et al. 2002 for the ghost-fluid free surface.
+#include "fluid/fluid.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <sstream>
+
+#include "core/parallel.h"
+
+namespace corrode {
+namespace {
+
+constexpr float kFar = 1e6f;         // "no solid here" (m)
+constexpr int kExtrapolateLayers = 4;  // faces of velocity carried into air per projection
+
+double msSince(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Trilinear sampling of a grid with the coordinate clamped to the sample range (the same values
+// as Grid3::sample), and the range of the eight samples for the MacCormack limiter.
+struct Sampler {
+    const float* d = nullptr;
+    int nx = 0, ny = 0, nz = 0;
+    int64_t sy = 0, sz = 0;
+    Vec3 first{0.0f};  // position of sample (0, 0, 0)
+    float inv = 1.0f;
+
+    explicit Sampler(const ScalarGrid& g) {
+        d = g.data().data();
+        nx = g.size().x;
+        ny = g.size().y;
+        nz = g.size().z;
+        sy = nx;
+        sz = int64_t(nx) * ny;
+        first = g.shape().origin + 0.5f * g.spacing();
+        inv = 1.0f / g.spacing();
+    }
+    // Base index and weights of position p.
+    inline void locate(const Vec3& p, int64_t* base, float* tx, float* ty, float* tz, int64_t* ox,
+                       int64_t* oy, int64_t* oz) const {
+        auto axis = [](float g, int n, int* i, float* t) {
+            g = std::min(std::max(g, 0.0f), float(n - 1));
+            int ii = int(g);
+            if (ii > n - 2) ii = std::max(n - 2, 0);
+            *i = ii;
+            *t = g - float(ii);
+        };
+        int i, j, k;
+        axis((p.x - first.x) * inv, nx, &i, tx);
+        axis((p.y - first.y) * inv, ny, &j, ty);
+        axis((p.z - first.z) * inv, nz, &k, tz);
+        *base = i + sy * j + sz * k;
+        *ox = nx > 1 ? 1 : 0;
+        *oy = ny > 1 ? sy : 0;
+        *oz = nz > 1 ? sz : 0;
+    }
+    inline float operator()(const Vec3& p) const {
+        int64_t b, ox, oy, oz;
+        float tx, ty, tz;
+        locate(p, &b, &tx, &ty, &tz, &ox, &oy, &oz);
+        const float* c = d + b;
+        const float c00 = c[0] + (c[ox] - c[0]) * tx;
+        const float c10 = c[oy] + (c[oy + ox] - c[oy]) * tx;
+        const float c01 = c[oz] + (c[oz + ox] - c[oz]) * tx;
+        const float c11 = c[oz + oy] + (c[oz + oy + ox] - c[oz + oy]) * tx;
+        const float c0 = c00 + (c10 - c00) * ty;
+        const float c1 = c01 + (c11 - c01) * ty;
+        return c0 + (c1 - c0) * tz;
+    }
+    inline float sampleRange(const Vec3& p, float* lo, float* hi) const {
+        int64_t b, ox, oy, oz;
+        float tx, ty, tz;
+        locate(p, &b, &tx, &ty, &tz, &ox, &oy, &oz);
+        const float* c = d + b;
+        const float v[8] = {c[0],      c[ox],      c[oy],      c[oy + ox],
+                            c[oz],     c[oz + ox], c[oz + oy], c[oz + oy + ox]};
+        float mn = v[0], mx = v[0];
+        for (int n = 1; n < 8; ++n) {
+            mn = std::min(mn, v[n]);
+            mx = std::max(mx, v[n]);
+        }
+        *lo = mn;
+        *hi = mx;
+        const float c00 = v[0] + (v[1] - v[0]) * tx;
+        const float c10 = v[2] + (v[3] - v[2]) * tx;
+        const float c01 = v[4] + (v[5] - v[4]) * tx;
+        const float c11 = v[6] + (v[7] - v[6]) * tx;
+        const float c0 = c00 + (c10 - c00) * ty;
+        const float c1 = c01 + (c11 - c01) * ty;
+        return c0 + (c1 - c0) * tz;
+    }
+};
+
+struct VelocitySampler {
+    Sampler u, v, w;
+    explicit VelocitySampler(const MacGrid& m) : u(m.u), v(m.v), w(m.w) {}
+    inline Vec3 operator()(const Vec3& p) const { return Vec3(u(p), v(p), w(p)); }
+};
+
+// RK2 (midpoint) trace from p over time t (negative t: back-trace).
+inline Vec3 trace(const VelocitySampler& vel, const Vec3& p, const Vec3& v0, float t) {
+    const Vec3 mid = p + (0.5f * t) * v0;
+    return p + t * vel(mid);
+}
+
+// Fraction of the segment a-b (phi values at its ends) with phi < 0.
+inline float fractionInside(float a, float b) {
+    if (a < 0 && b < 0) return 1.0f;
+    if (a < 0) return a / (a - b);
+    if (b < 0) return b / (b - a);
+    return 0.0f;
+}
+
+// Fraction of a square with phi < 0, from its corners in cyclic order (marching squares with
+// straight crossings; the saddle is decided by the mean), after Batty, Bertails, Bridson 2007.
+float squareFractionInside(float p0, float p1, float p2, float p3) {
+    float c[4] = {p0, p1, p2, p3};
+    const int inside = (p0 < 0) + (p1 < 0) + (p2 < 0) + (p3 < 0);
+    auto rotate = [&c]() {
+        const float t = c[0];
+        c[0] = c[1];
+        c[1] = c[2];
+        c[2] = c[3];
+        c[3] = t;
+    };
+    if (inside == 4) return 1.0f;
+    if (inside == 0) return 0.0f;
+    if (inside == 1) {
+        while (!(c[0] < 0)) rotate();
+        return 0.5f * fractionInside(c[0], c[3]) * fractionInside(c[0], c[1]);
+    }
+    if (inside == 3) {
+        while (c[0] < 0) rotate();
+        return 1.0f - 0.5f * (1.0f - fractionInside(c[0], c[3])) * (1.0f - fractionInside(c[0], c[1]));
+    }
+    // Two inside.
+    while (!(c[0] < 0) || !(c[1] < 0 || c[2] < 0)) rotate();
+    if (c[1] < 0) return 0.5f * (fractionInside(c[0], c[3]) + fractionInside(c[1], c[2]));
+    const float mean = 0.25f * (c[0] + c[1] + c[2] + c[3]);
+    if (mean < 0) {
+        const float a = 0.5f * (1.0f - fractionInside(c[0], c[3])) * (1.0f - fractionInside(c[2], c[3]));
+        const float b = 0.5f * (1.0f - fractionInside(c[0], c[1])) * (1.0f - fractionInside(c[2], c[1]));
+        return 1.0f - a - b;
+    }
+    return 0.5f * fractionInside(c[0], c[1]) * fractionInside(c[0], c[3]) +
+           0.5f * fractionInside(c[2], c[1]) * fractionInside(c[2], c[3]);
+}
+
+float boxSdf(const Vec3& p, const Vec3& half) {
+    const Vec3 q = glm::abs(p) - half;
+    return glm::length(glm::max(q, Vec3(0.0f))) + std::min(std::max(q.x, std::max(q.y, q.z)), 0.0f);
+}
+
+// Runs fn(k) for every z-slice of an nz-deep grid in parallel (one slice per chunk).
+template <class Fn>
+void forSlices(int nz, const Fn& fn) {
+    parallelFor(0, nz, 1, [&](int64_t k0, int64_t k1) {
+        for (int64_t k = k0; k < k1; ++k) fn(int(k));
+    });
+}
+
+Vec3i axisStep(int axis) {
+    Vec3i e(0);
+    e[axis] = 1;
+    return e;
+}
+
+// ---- solids --------------------------------------------------------------------------------
+
+Vec3 nodePosition(const FluidState& s, int i, int j, int k) {
+    return s.cells.origin + Vec3(float(i), float(j), float(k)) * s.cells.spacing;
+}
+
+void sampleSolid(const std::function<float(const Vec3&)>& phi,
+                 const std::function<Vec3(const Vec3&)>& velocity, const Vec3& bmin,
+                 const Vec3& bmax, const FluidState& s, FluidSolidSamples* out) {
+    const float h = s.cells.spacing;
+    const Vec3i nodes = s.cells.size + 1;
+    for (int a = 0; a < 3; ++a) {
+        const float lo = std::floor((bmin[a] - s.cells.origin[a]) / h) - 2.0f;
+        const float hi = std::ceil((bmax[a] - s.cells.origin[a]) / h) + 3.0f;
+        out->lo[a] = int(std::clamp(lo, 0.0f, float(nodes[a])));
+        out->hi[a] = int(std::clamp(hi, 0.0f, float(nodes[a])));
+        if (out->hi[a] < out->lo[a]) out->hi[a] = out->lo[a];
+    }
+    const Vec3i n = out->hi - out->lo;
+    const size_t count = size_t(n.x) * n.y * n.z;
+    out->phi.assign(count, kFar);
+    out->velocity.assign(count, Vec3(0.0f));
+    if (count == 0) return;
+    const float band = 2.0f * h;
+    forSlices(n.z, [&](int kk) {
+        for (int jj = 0; jj < n.y; ++jj)
+            for (int ii = 0; ii < n.x; ++ii) {
+                const size_t idx = size_t(ii) + size_t(n.x) * (size_t(jj) + size_t(n.y) * kk);
+                const Vec3 p = nodePosition(s, out->lo.x + ii, out->lo.y + jj, out->lo.z + kk);
+                const float f = phi(p);
+                out->phi[idx] = f;
+                if (f < band && velocity) out->velocity[idx] = velocity(p);
+            }
+    });
+}
+
+// Composes the cached solids into the node level set, the face fractions and face velocities.
+void composeSolids(FluidState* s, std::vector<Vec3>* nodeVelocity) {
+    const Vec3i nn = s->cells.size + 1;
+    ScalarGrid& np = s->solidNodePhi;
+    np.fill(kFar);
+    nodeVelocity->assign(size_t(np.cellCount()), Vec3(0.0f));
+    auto add = [&](const FluidSolidSamples& c) {
+        const Vec3i n = c.hi - c.lo;
+        forSlices(n.z, [&](int kk) {
+            for (int jj = 0; jj < n.y; ++jj)
+                for (int ii = 0; ii < n.x; ++ii) {
+                    const size_t idx = size_t(ii) + size_t(n.x) * (size_t(jj) + size_t(n.y) * kk);
+                    const int64_t g = np.index(c.lo.x + ii, c.lo.y + jj, c.lo.z + kk);
+                    if (c.phi[idx] < np[g]) {
+                        np[g] = c.phi[idx];
+                        (*nodeVelocity)[size_t(g)] = c.velocity[idx];
+                    }
+                }
+        });
+    };
+    for (const FluidSolidSamples& c : s->solidCache) add(c);
+    for (const FluidSolidSamples& c : s->kinematicCache) add(c);
+    (void)nn;
+    // Faces: the liquid-side area fraction from the four corner nodes, the solid's normal
+    // velocity as the mean of the corners' (exact for rigid motion, which is linear in space).
+    for (int a = 0; a < 3; ++a) {
+        ScalarGrid& wgt = s->faceWeight[a];
+        ScalarGrid& vel = s->solidVelocity[a];
+        const Vec3i fs = wgt.size();
+        const int b = (a + 1) % 3, c = (a + 2) % 3;
+        const Vec3i eb = axisStep(b), ec = axisStep(c);
+        forSlices(fs.z, [&](int k) {
+            for (int j = 0; j < fs.y; ++j)
+                for (int i = 0; i < fs.x; ++i) {
+                    const Vec3i f(i, j, k);
+                    // Face (i,j,k) of axis a spans nodes f, f+eb, f+eb+ec, f+ec (in a cycle).
+                    const Vec3i n0 = f, n1 = f + eb, n2 = f + eb + ec, n3 = f + ec;
+                    const int64_t g0 = np.index(n0.x, n0.y, n0.z), g1 = np.index(n1.x, n1.y, n1.z),
+                                  g2 = np.index(n2.x, n2.y, n2.z), g3 = np.index(n3.x, n3.y, n3.z);
+                    float frac = 1.0f - squareFractionInside(np[g0], np[g1], np[g2], np[g3]);
+                    if (frac < 0.01f) frac = 0.0f;  // slivers: closed (no leak through a wall)
+                    if (frac > 0.99f) frac = 1.0f;
+                    const int64_t fi = wgt.index(i, j, k);
+                    wgt[fi] = frac;
+                    const Vec3& a0 = (*nodeVelocity)[size_t(g0)];
+                    const Vec3& a1 = (*nodeVelocity)[size_t(g1)];
+                    const Vec3& a2 = (*nodeVelocity)[size_t(g2)];
+                    const Vec3& a3 = (*nodeVelocity)[size_t(g3)];
+                    vel[fi] = frac < 1.0f ? 0.25f * (a0[a] + a1[a] + a2[a] + a3[a]) : 0.0f;
+                }
+        });
+    }
+    // Cells: the mean of the eight corners (for the surface and the open fractions).
+    const Vec3i n = s->cells.size;
+    forSlices(n.z, [&](int k) {
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i) {
+                float sum = 0;
+                for (int c = 0; c < 8; ++c) sum += np.at(i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2));
+                s->solidPhi.at(i, j, k) = std::min(0.125f * sum, kFar);
+            }
+    });
+    s->solidsDirty = false;
+}
+
+bool anySolid(const FluidState& s) { return !s.solidCache.empty() || !s.kinematicCache.empty(); }
+
+void updateKinematic(const FluidSettings& settings, double t, FluidState* s) {
+    if (settings.kinematicSolids.empty() && s->kinematicCache.empty()) return;
+    s->kinematicCache.resize(settings.kinematicSolids.size());
+    for (size_t n = 0; n < settings.kinematicSolids.size(); ++n) {
+        const FluidKinematicSolid& ks = settings.kinematicSolids[n];
+        FluidSolidSamples& c = s->kinematicCache[n];
+        c.id = -1 - int(n);
+        if (!ks.enabled) {
+            c.lo = c.hi = Vec3i(0);
+            c.phi.clear();
+            c.velocity.clear();
+            continue;
+        }
+        const Vec3 center = ks.center + ks.offset(t);
+        const Vec3 vel = ks.velocity(t);
+        const Vec3 half = ks.halfExtents;
+        sampleSolid([&](const Vec3& p) { return boxSdf(p - center, half); },
+                    [&](const Vec3&) { return vel; }, center - half, center + half, *s, &c);
+    }
+    s->solidsDirty = true;
+}
+
+// ---- boundaries ------------------------------------------------------------------------------
+
+// The domain faces' normal velocity and weight (walls closed, inflow closed with its velocity,
+// open faces keep the solids' fraction).
+void applyBorderFaces(const FluidSettings& settings, FluidState* s) {
+    for (int a = 0; a < 3; ++a) {
+        ScalarGrid& wgt = s->faceWeight[a];
+        ScalarGrid& sv = s->solidVelocity[a];
+        ScalarGrid& u = s->mac.component(a);
+        const Vec3i fs = wgt.size();
+        for (int side = 0; side < 2; ++side) {
+            const FluidBoundary& bc = settings.faces[2 * a + side];
+            const int fixed = side == 0 ? 0 : fs[a] - 1;
+            const int b = (a + 1) % 3, c = (a + 2) % 3;
+            for (int y = 0; y < fs[c]; ++y)
+                for (int x = 0; x < fs[b]; ++x) {
+                    Vec3i f(0);
+                    f[a] = fixed;
+                    f[b] = x;
+                    f[c] = y;
+                    const int64_t fi = wgt.index(f.x, f.y, f.z);
+                    if (bc.kind == FluidBoundary::Kind::Open) {
+                        // keep the composed fraction
+                    } else {
+                        const float vn = bc.kind == FluidBoundary::Kind::Inflow ? bc.velocity[a] : 0.0f;
+                        wgt[fi] = 0.0f;
+                        sv[fi] = vn;
+                        u[fi] = vn;
+                    }
+                }
+        }
+    }
+}
+
+}  // namespace
+
+// ---- kinematic solids -------------------------------------------------------------------------
+
+Vec3 FluidKinematicSolid::offset(double t) const {
+    if (!keyTimes.empty() && keyOffsets.size() == keyTimes.size()) {
+        if (t <= keyTimes.front()) return keyOffsets.front();
+        if (t >= keyTimes.back()) return keyOffsets.back();
+        size_t n = 1;
+        while (n < keyTimes.size() && keyTimes[n] < t) ++n;
+        const double t0 = keyTimes[n - 1], t1 = keyTimes[n];
+        const float f = t1 > t0 ? float((t - t0) / (t1 - t0)) : 1.0f;
+        return keyOffsets[n - 1] + f * (keyOffsets[n] - keyOffsets[n - 1]);
+    }
+    return amplitude * float(std::sin(2.0 * kPi * frequency * t + phase));
+}
+
+Vec3 FluidKinematicSolid::velocity(double t) const {
+    if (!keyTimes.empty() && keyOffsets.size() == keyTimes.size()) {
+        if (t < keyTimes.front() || t >= keyTimes.back()) return Vec3(0.0f);
+        size_t n = 1;
+        while (n < keyTimes.size() && keyTimes[n] <= t) ++n;
+        const double t0 = keyTimes[n - 1], t1 = keyTimes[n];
+        return t1 > t0 ? (keyOffsets[n] - keyOffsets[n - 1]) / float(t1 - t0) : Vec3(0.0f);
+    }
+    const double w = 2.0 * kPi * frequency;
+    return amplitude * float(w * std::cos(w * t + phase));
+}
+
+// ---- validation ------------------------------------------------------------------------------
+
+double estimateFluidBytes(const FluidConfig& config, const FluidSettings& settings) {
+    const double cells = double(std::max(config.resolution.x, 0)) * std::max(config.resolution.y, 0) *
+                         std::max(config.resolution.z, 0);
+    // Particles: about a fifth of the cells are band cells in a typical scene; 20 bytes each.
+    const double particles =
+        settings.surface.particles ? 0.2 * cells * settings.surface.particlesPerCell * 20.0 : 0.0;
+    return cells * kFluidBytesPerCell + particles;
+}
+
+std::string validate(const FluidConfig& config, const FluidSettings& settings) {
+    std::ostringstream e;
+    auto finite3 = [](const Vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); };
+    const char* axes = "xyz";
+    for (int a = 0; a < 3; ++a)
+        if (config.resolution[a] < 4) {
+            e << "config.resolution." << axes[a] << " must be >= 4 (got " << config.resolution[a] << ")";
+            return e.str();
+        }
+    if (!(config.spacing > 0.0f) || !std::isfinite(config.spacing)) {
+        e << "config.spacing must be > 0 m (got " << config.spacing << "): the domain has zero size";
+        return e.str();
+    }
+    if (!finite3(config.origin)) return "config.origin must be finite";
+    const double bytes = estimateFluidBytes(config, settings);
+    if (bytes > kFluidMemoryLimitBytes) {
+        e << "config.resolution " << config.resolution.x << "x" << config.resolution.y << "x"
+          << config.resolution.z << " needs about " << bytes / (1024.0 * 1024.0 * 1024.0)
+          << " GiB, over the fluid's limit of " << kFluidMemoryLimitBytes / (1024.0 * 1024.0 * 1024.0)
+          << " GiB";
+        return e.str();
+    }
+    if (!finite3(settings.gravity)) return "settings.gravity must be finite";
+    if (!(settings.density > 0.0f)) {
+        e << "settings.density must be > 0 kg/m^3 (got " << settings.density << ")";
+        return e.str();
+    }
+    if (!(settings.viscosity >= 0.0f) || !std::isfinite(settings.viscosity)) {
+        e << "settings.viscosity must be >= 0 Pa s (got " << settings.viscosity << ")";
+        return e.str();
+    }
+    if (!(settings.cfl > 0.0f && settings.cfl <= 5.0f)) {
+        e << "settings.cfl must be in (0, 5] (got " << settings.cfl << ")";
+        return e.str();
+    }
+    if (settings.maxSubsteps < 1) {
+        e << "settings.maxSubsteps must be >= 1 (got " << settings.maxSubsteps << ")";
+        return e.str();
+    }
+    if (settings.viscosityIterations < 1) {
+        e << "settings.viscosityIterations must be >= 1 (got " << settings.viscosityIterations << ")";
+        return e.str();
+    }
+    if (!(settings.pressure.tolerance > 0.0 && settings.pressure.tolerance < 1.0)) {
+        e << "settings.pressure.tolerance must be in (0, 1) (got " << settings.pressure.tolerance << ")";
+        return e.str();
+    }
+    if (settings.pressure.maxIterations < 1) {
+        e << "settings.pressure.maxIterations must be >= 1 (got " << settings.pressure.maxIterations << ")";
+        return e.str();
+    }
+    const LiquidSurfaceSettings& ss = settings.surface;
+    if (ss.particlesPerCell < 2 || ss.particlesPerCell > 256) {
+        e << "settings.surface.particlesPerCell must be in [2, 256] (got " << ss.particlesPerCell << ")";
+        return e.str();
+    }
+    if (ss.reseedEvery < 1) {
+        e << "settings.surface.reseedEvery must be >= 1 (got " << ss.reseedEvery << ")";
+        return e.str();
+    }
+    const float kappas[3] = {settings.kappaTemperature, settings.kappaAcid, settings.kappaSediment};
+    const char* kappaNames[3] = {"kappaTemperature", "kappaAcid", "kappaSediment"};
+    for (int n = 0; n < 3; ++n)
+        if (!(kappas[n] >= 0.0f) || !std::isfinite(kappas[n])) {
+            e << "settings." << kappaNames[n] << " must be >= 0 m^2/s (got " << kappas[n] << ")";
+            return e.str();
+        }
+    const Vec3 lo = config.origin, hi = config.origin + Vec3(config.resolution) * config.spacing;
+    for (int f = 0; f < 6; ++f)
+        if (!finite3(settings.faces[f].velocity)) {
+            e << "settings.faces[" << f << "].velocity must be finite";
+            return e.str();
+        }
+    for (size_t n = 0; n < settings.emitters.size(); ++n) {
+        const FluidEmitter& em = settings.emitters[n];
+        const Vec3& p = em.position;
+        if (!finite3(p) || p.x < lo.x || p.y < lo.y || p.z < lo.z || p.x > hi.x || p.y > hi.y || p.z > hi.z) {
+            e << "settings.emitters[" << n << "].position (" << p.x << ", " << p.y << ", " << p.z
+              << ") is outside the domain [" << lo.x << ", " << hi.x << "] x [" << lo.y << ", "
+              << hi.y << "] x [" << lo.z << ", " << hi.z << "] m";
+            return e.str();
+        }
+        if (!(em.radius > 0.0f)) {
+            e << "settings.emitters[" << n << "].radius must be > 0 m (got " << em.radius << ")";
+            return e.str();
+        }
+        if (!(em.speed >= 0.0f) || !(em.rate >= 0.0f)) {
+            e << "settings.emitters[" << n << "].speed and .rate must be >= 0";
+            return e.str();
+        }
+        if (!finite3(em.direction) || glm::length(em.direction) <= 0.0f) {
+            e << "settings.emitters[" << n << "].direction must be a non-zero vector";
+            return e.str();
+        }
+    }
+    for (size_t n = 0; n < settings.drains.size(); ++n)
+        if (!(settings.drains[n].radius > 0.0f) || !finite3(settings.drains[n].position)) {
+            e << "settings.drains[" << n << "].radius must be > 0 m (got " << settings.drains[n].radius << ")";
+            return e.str();
+        }
+    for (size_t n = 0; n < settings.kinematicSolids.size(); ++n) {
+        const FluidKinematicSolid& k = settings.kinematicSolids[n];
+        if (!(k.halfExtents.x > 0 && k.halfExtents.y > 0 && k.halfExtents.z > 0)) {
+            e << "settings.kinematicSolids[" << n << "].halfExtents must be > 0 m";
+            return e.str();
+        }
+        if (k.keyTimes.size() != k.keyOffsets.size()) {
+            e << "settings.kinematicSolids[" << n << "].keyOffsets must have one entry per key time";
+            return e.str();
+        }
+        for (size_t t = 1; t < k.keyTimes.size(); ++t)
+            if (!(k.keyTimes[t] > k.keyTimes[t - 1])) {
+                e << "settings.kinematicSolids[" << n << "].keyTimes must increase";
+                return e.str();
+            }
+    }
+    return "";
+}
+
+// ---- reset and solids --------------------------------------------------------------------------
+
+void resetFluid(const FluidConfig& config, const FluidSettings& settings,
+                const std::vector<std::function<float(const Vec3&)>>& initialLiquidShapes,
+                FluidState* s) {
+    s->config = config;
+    s->cells = GridShape{config.resolution, config.origin, config.spacing};
+    s->time = 0;
+    s->steps = 0;
+    s->mac.reset(s->cells);
+    s->macScratch.reset(s->cells);
+    s->macScratch2.reset(s->cells);
+    s->pressure.reset(s->cells, 0.0f);
+    s->scaledPressure.assign(size_t(s->cells.cellCount()), 0.0f);
+    s->temperature.reset(s->cells, 293.15f);
+    s->acid.reset(s->cells, 0.0f);
+    s->sediment.reset(s->cells, 0.0f);
+    s->scalarScratch.reset(s->cells);
+    s->scalarScratch2.reset(s->cells);
+    s->scalarScratch3.reset(s->cells);
+    for (ScalarGrid& g : s->scalarOut) g.reset(s->cells);
+    GridShape nodes = s->cells;
+    nodes.size += 1;
+    nodes.origin -= 0.5f * s->cells.spacing;
+    s->solidNodePhi.reset(nodes, kFar);
+    s->solidPhi.reset(s->cells, kFar);
+    for (int a = 0; a < 3; ++a) {
+        s->faceWeight[a].reset(faceShape(s->cells, a), 1.0f);
+        s->solidVelocity[a].reset(faceShape(s->cells, a), 0.0f);
+        s->faceValid[a].assign(size_t(s->faceWeight[a].cellCount()), 0);
+        s->faceValidNext[a].assign(size_t(s->faceWeight[a].cellCount()), 0);
+    }
+    s->liquidCell.assign(size_t(s->cells.cellCount()), 0);
+    s->solidCache.clear();
+    s->kinematicCache.clear();
+    s->views.clear();
+    s->nodeVelocity.clear();
+    s->solidsDirty = true;
+    s->problem.resize(s->cells.size);
+    const auto shapes = initialLiquidShapes;
+    s->surface.reset(
+        s->cells,
+        [&shapes](const Vec3& p) {
+            float d = kFar;
+            for (const auto& f : shapes) d = std::min(d, f(p));
+            return d;
+        },
+        settings.surface);
+    updateKinematic(settings, 0.0, s);
+    composeSolids(s, &s->nodeVelocity);
+}
+
+void updateSolids(const std::vector<FluidSolidView>& solids, FluidState* s) {
+    std::vector<FluidSolidSamples> next(solids.size());
+    bool changed = solids.size() != s->solidCache.size();
+    for (size_t n = 0; n < solids.size(); ++n) {
+        const FluidSolidView& v = solids[n];
+        auto it = std::find_if(s->solidCache.begin(), s->solidCache.end(),
+                               [&](const FluidSolidSamples& c) { return c.id == v.id; });
+        if (it != s->solidCache.end() && it->version == v.version) {
+            next[n] = std::move(*it);
+            if (size_t(it - s->solidCache.begin()) != n) changed = true;
+            it->id = std::numeric_limits<int>::min();  // taken
+            continue;
+        }
+        changed = true;
+        next[n].id = v.id;
+        next[n].version = v.version;
+        sampleSolid(v.phi, v.velocity, v.boundsMin, v.boundsMax, *s, &next[n]);
+    }
+    s->solidCache = std::move(next);
+    s->views = solids;
+    if (changed) s->solidsDirty = true;
+}
+
+// ---- the step's stages -------------------------------------------------------------------------
+
+namespace {
+
+// Liquid cells (phi < 0 and not buried in solid).
+void markLiquid(FluidState* s) {
+    const ScalarGrid& phi = s->surface.phi();
+    const int64_t n = s->cells.cellCount();
+    parallelFor(0, n, 4096, [&](int64_t b, int64_t e) {
+        for (int64_t c = b; c < e; ++c) s->liquidCell[size_t(c)] = phi[c] < 0.0f ? 1 : 0;
+    });
+}
+
+// MacCormack advection (Selle et al. 2008) of `count` fields sharing one grid shape, over the
+// samples where mask != 0 (the others copied): per sample, with x its position and v0 the
+// velocity there (v0At),
+//   back = x - dt v(x - dt/2 v0)   (RK2),   fwd = x + dt v(x + dt/2 v0)
+//   pass 1: hat = src(back), with [lo, hi] the range of the eight samples read
+//   pass 2: out = hat + (src(x) - hat(fwd)) / 2, or hat where that leaves [lo, hi]
+// The traces are computed once in pass 1 for all fields (fwd, lo, hi kept in scratch).
+struct AdvectScratchRefs {
+    std::vector<Vec3>* fwd;
+    std::vector<float>* lo;  // count ranges per sample
+    std::vector<float>* hi;
+};
+
+template <class V0>
+void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<uint8_t>& mask, float dt,
+                  int count, const ScalarGrid* const* src, ScalarGrid* const* hat, ScalarGrid* const* dst,
+                  const AdvectScratchRefs& sc) {
+    const GridShape& shape = src[0]->shape();
+    const Vec3i n = shape.size;
+    const int64_t total = shape.cellCount();
+    if (int64_t(sc.fwd->size()) < total) sc.fwd->resize(size_t(total));
+    if (int64_t(sc.lo->size()) < total * count) {
+        sc.lo->resize(size_t(total * count));
+        sc.hi->resize(size_t(total * count));
+    }
+    Sampler s0[3] = {Sampler(*src[0]), Sampler(*src[count > 1 ? 1 : 0]), Sampler(*src[count > 2 ? 2 : 0])};
+    forSlices(n.z, [&](int k) {
+        for (int j = 0; j < n.y; ++j) {
+            const int64_t row = shape.size.x * (int64_t(j) + int64_t(n.y) * k);
+            for (int i = 0; i < n.x; ++i) {
+                const int64_t idx = row + i;
+                if (!mask[size_t(idx)]) {
+                    for (int f = 0; f < count; ++f) (*hat[f])[idx] = (*src[f])[idx];
+                    continue;
+                }
+                const Vec3 x = shape.cellCenter(i, j, k);
+                const Vec3 v0 = v0At(i, j, k);
+                const Vec3 back = x - dt * vel(x - (0.5f * dt) * v0);
+                (*sc.fwd)[size_t(idx)] = x + dt * vel(x + (0.5f * dt) * v0);
+                for (int f = 0; f < count; ++f)
+                    (*hat[f])[idx] = s0[f].sampleRange(back, &(*sc.lo)[size_t(idx * count + f)],
+                                                       &(*sc.hi)[size_t(idx * count + f)]);
+            }
+        }
+    });
+    Sampler s1[3] = {Sampler(*hat[0]), Sampler(*hat[count > 1 ? 1 : 0]), Sampler(*hat[count > 2 ? 2 : 0])};
+    forSlices(n.z, [&](int k) {
+        for (int j = 0; j < n.y; ++j) {
+            const int64_t row = shape.size.x * (int64_t(j) + int64_t(n.y) * k);
+            for (int i = 0; i < n.x; ++i) {
+                const int64_t idx = row + i;
+                if (!mask[size_t(idx)]) {
+                    for (int f = 0; f < count; ++f) (*dst[f])[idx] = (*src[f])[idx];
+                    continue;
+                }
+                const Vec3 fwd = (*sc.fwd)[size_t(idx)];
+                for (int f = 0; f < count; ++f) {
+                    const float h0 = (*hat[f])[idx];
+                    const float corrected = h0 + 0.5f * ((*src[f])[idx] - s1[f](fwd));
+                    const float lo = (*sc.lo)[size_t(idx * count + f)], hi = (*sc.hi)[size_t(idx * count + f)];
+                    (*dst[f])[idx] = (corrected < lo || corrected > hi) ? h0 : corrected;
+                }
+            }
+        }
+    });
+}
+
+// Velocity extrapolation into air: kExtrapolateLayers layers of faces, each the mean of its
+// valid neighbours in the same face grid; then faces up to kExtrapolateLayers + cfl + 1 rows
+// further that are still invalid are set to 0 (older extrapolated values, which the liquid has
+// left). Faces closed by solids (weight 0) keep the solid's velocity. Each layer visits, per row
+// of faces, only the span that the valid faces of that row and the rows next to it reach
+// (ranges dilated by one face per layer), so the cost follows the liquid, not the box.
+void extrapolateVelocity(const FluidSettings& settings, FluidState* s) {
+    const int zeroLayers = kExtrapolateLayers + int(std::ceil(settings.cfl)) + 1;
+    for (int a = 0; a < 3; ++a) {
+        ScalarGrid& u = s->mac.component(a);
+        const ScalarGrid& wgt = s->faceWeight[a];
+        std::vector<uint8_t>& valid = s->faceValid[a];
+        std::vector<uint8_t>& next = s->faceValidNext[a];
+        const Vec3i n = u.size();
+        const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
+        const int rows = n.y * n.z;
+        std::vector<int>& lo = s->rowLo;
+        std::vector<int>& hi = s->rowHi;
+        std::vector<int>& lo2 = s->rowLo2;
+        std::vector<int>& hi2 = s->rowHi2;
+        lo.resize(size_t(rows));
+        hi.resize(size_t(rows));
+        lo2.resize(size_t(rows));
+        hi2.resize(size_t(rows));
+        parallelFor(0, rows, 64, [&](int64_t r0, int64_t r1) {
+            for (int64_t r = r0; r < r1; ++r) {
+                const uint8_t* v = valid.data() + r * sy;
+                int l = n.x, h = -1;
+                for (int i = 0; i < n.x; ++i)
+                    if (v[i]) {
+                        l = std::min(l, i);
+                        h = i;
+                    }
+                lo[size_t(r)] = l;
+                hi[size_t(r)] = h;
+            }
+        });
+        // Dilates the row spans by one face in i and one row in j and k.
+        auto dilate = [&]() {
+            parallelFor(0, rows, 64, [&](int64_t r0, int64_t r1) {
+                for (int64_t r = r0; r < r1; ++r) {
+                    const int j = int(r % n.y), k = int(r / n.y);
+                    int l = lo[size_t(r)] - 1, h = hi[size_t(r)] + 1;
+                    if (hi[size_t(r)] < lo[size_t(r)]) {
+                        l = n.x;
+                        h = -1;
+                    }
+                    auto take = [&](int jj, int kk) {
+                        if (jj < 0 || kk < 0 || jj >= n.y || kk >= n.z) return;
+                        const size_t q = size_t(jj + n.y * kk);
+                        if (hi[q] < lo[q]) return;
+                        l = std::min(l, lo[q]);
+                        h = std::max(h, hi[q]);
+                    };
+                    take(j - 1, k);
+                    take(j + 1, k);
+                    take(j, k - 1);
+                    take(j, k + 1);
+                    lo2[size_t(r)] = std::max(l, 0);
+                    hi2[size_t(r)] = std::min(h, n.x - 1);
+                }
+            });
+            lo.swap(lo2);
+            hi.swap(hi2);
+        };
+        for (int layer = 0; layer < kExtrapolateLayers; ++layer) {
+            dilate();
+            parallelFor(0, rows, 16, [&](int64_t r0, int64_t r1) {
+                for (int64_t r = r0; r < r1; ++r) {
+                    const int j = int(r % n.y), k = int(r / n.y);
+                    for (int i = lo[size_t(r)]; i <= hi[size_t(r)]; ++i) {
+                        const int64_t idx = r * sy + i;
+                        next[size_t(idx)] = valid[size_t(idx)];
+                        if (valid[size_t(idx)] || wgt[idx] == 0.0f) continue;
+                        float sum = 0;
+                        int cnt = 0;
+                        auto nb = [&](bool inside, int64_t o) {
+                            if (inside && valid[size_t(idx + o)]) {
+                                sum += u[idx + o];
+                                ++cnt;
+                            }
+                        };
+                        nb(i > 0, -1);
+                        nb(i < n.x - 1, 1);
+                        nb(j > 0, -sy);
+                        nb(j < n.y - 1, sy);
+                        nb(k > 0, -sz);
+                        nb(k < n.z - 1, sz);
+                        if (cnt > 0) {
+                            u[idx] = sum / float(cnt);
+                            next[size_t(idx)] = 1;
+                        }
+                    }
+                }
+            });
+            // Copies the new marks back over the visited spans only (the rest did not change).
+            parallelFor(0, rows, 16, [&](int64_t r0, int64_t r1) {
+                for (int64_t r = r0; r < r1; ++r)
+                    for (int i = lo[size_t(r)]; i <= hi[size_t(r)]; ++i)
+                        valid[size_t(r * sy + i)] = next[size_t(r * sy + i)];
+            });
+        }
+        for (int layer = kExtrapolateLayers; layer < zeroLayers; ++layer) dilate();
+        parallelFor(0, rows, 16, [&](int64_t r0, int64_t r1) {
+            for (int64_t r = r0; r < r1; ++r)
+                for (int i = lo[size_t(r)]; i <= hi[size_t(r)]; ++i) {
+                    const int64_t idx = r * sy + i;
+                    if (!valid[size_t(idx)] && wgt[idx] != 0.0f) u[idx] = 0.0f;
+                }
+        });
+    }
+}
+
+// Scalars: MacCormack advection of the three fields through the same traces, then diffusion.
+void diffuseScalar(const FluidState& s, float kappa, float dt, int iterations, ScalarGrid* f,
+                   ScalarGrid* tmp, ScalarGrid* tmp2) {
+    if (kappa <= 0.0f) return;
+    const float h = s.cells.spacing;
+    const float alpha = kappa * dt / (h * h);
+    const Vec3i n = s.cells.size;
+    const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
+    const std::vector<uint8_t>& liquid = s.liquidCell;
+    // One explicit pass when stable (alpha <= 1/8), else backward Euler by Jacobi iterations:
+    // (1 + alpha m) S_i = S0_i + alpha sum_nb S_nb over the m liquid neighbours (zero flux to
+    // air and solids).
+    const bool isExplicit = alpha <= 0.125f;
+    const int iters = isExplicit ? 1 : iterations;
+    *tmp = *f;  // S0
+    const ScalarGrid& s0 = *tmp;
+    for (int it = 0; it < iters; ++it) {
+        const ScalarGrid& cur = it == 0 ? s0 : *f;
+        ScalarGrid& out = *tmp2;
+        forSlices(n.z, [&](int k) {
+            for (int j = 0; j < n.y; ++j)
+                for (int i = 0; i < n.x; ++i) {
+                    const int64_t idx = cur.index(i, j, k);
+                    if (!liquid[size_t(idx)]) {
+                        out[idx] = cur[idx];
+                        continue;
+                    }
+                    float sum = 0;
+                    int m = 0;
+                    auto nb = [&](bool inside, int64_t o) {
+                        if (inside && liquid[size_t(idx + o)]) {
+                            sum += cur[idx + o];
+                            ++m;
+                        }
+                    };
+                    nb(i > 0, -1);
+                    nb(i < n.x - 1, 1);
+                    nb(j > 0, -sy);
+                    nb(j < n.y - 1, sy);
+                    nb(k > 0, -sz);
+                    nb(k < n.z - 1, sz);
+                    if (isExplicit) out[idx] = s0[idx] + alpha * (sum - float(m) * s0[idx]);
+                    else out[idx] = (s0[idx] + alpha * sum) / (1.0f + alpha * float(m));
+                }
+        });
+        f->data().swap(out.data());
+    }
+}
+
+// A field that holds one value everywhere stays so under advection and diffusion: skipped.
+bool uniformField(const ScalarGrid& g) {
+    const float v0 = g[0];
+    return parallelReduce(
+        int64_t(0), g.cellCount(), int64_t(16384), true,
+        [&](int64_t b, int64_t e) {
+            for (int64_t i = b; i < e; ++i)
+                if (g[i] != v0) return false;
+            return true;
+        },
+        [](bool a, bool b) { return a && b; });
+}
+
+void advectScalars(const FluidSettings& settings, float dt, FluidState* s) {
+    ScalarGrid* all[3] = {&s->temperature, &s->acid, &s->sediment};
+    ScalarGrid* hatAll[3] = {&s->scalarScratch, &s->scalarScratch2, &s->scalarScratch3};
+    const float kappasAll[3] = {settings.kappaTemperature, settings.kappaAcid, settings.kappaSediment};
+    const ScalarGrid* src[3];
+    ScalarGrid* fields[3];
+    float kappas[3];
+    int count = 0;
+    for (int f = 0; f < 3; ++f)
+        if (!uniformField(*all[f])) {
+            fields[count] = all[f];
+            src[count] = all[f];
+            kappas[count] = kappasAll[f];
+            ++count;
+        }
+    if (count == 0) return;
+    const VelocitySampler vel(s->mac);
+    const MacGrid& mac = s->mac;
+    auto v0 = [&mac](int i, int j, int k) { return mac.cellVelocity(i, j, k); };
+    ScalarGrid* dst[3] = {&s->scalarOut[0], &s->scalarOut[1], &s->scalarOut[2]};
+    advectFields(vel, v0, s->liquidCell, dt, count, src, hatAll, dst,
+                 AdvectScratchRefs{&s->advectFwd, &s->advectLo, &s->advectHi});
+    for (int f = 0; f < count; ++f) fields[f]->data().swap(dst[f]->data());
+    for (int f = 0; f < count; ++f)
+        diffuseScalar(*s, kappas[f], dt, settings.viscosityIterations, fields[f], &s->scalarScratch,
+                      &s->scalarScratch2);
+}
+
+// Velocity at face (i, j, k) of axis a: its own component, the others the mean of the four
+// faces around it (the trilinear value there, away from the border).
+inline Vec3 faceVelocity(const MacGrid& m, int a, int i, int j, int k) {
+    Vec3 v;
+    const Vec3i c(i, j, k);
+    for (int d = 0; d < 3; ++d) {
+        const ScalarGrid& g = m.component(d);
+        if (d == a) {
+            v[d] = g.at(i, j, k);
+            continue;
+        }
+        // Faces of axis d around face c of axis a: cells c - e_a and c (along a), faces c and c + e_d.
+        const Vec3i n = g.size();
+        Vec3i p0 = c, p1 = c;
+        p0[a] = std::max(c[a] - 1, 0);
+        p1[a] = std::min(c[a], n[a] - 1);
+        const Vec3i q = axisStep(d);
+        v[d] = 0.25f * (g.at(p0.x, p0.y, p0.z) + g.at(p1.x, p1.y, p1.z) +
+                        g.at(p0.x + q.x, p0.y + q.y, p0.z + q.z) + g.at(p1.x + q.x, p1.y + q.y, p1.z + q.z));
+    }
+    return v;
+}
+
+void advectVelocity(float dt, FluidState* s) {
+    const VelocitySampler vel(s->mac);
+    const MacGrid& mac = s->mac;
+    for (int a = 0; a < 3; ++a) {
+        auto v0 = [&mac, a](int i, int j, int k) { return faceVelocity(mac, a, i, j, k); };
+        const ScalarGrid* src[1] = {&s->mac.component(a)};
+        ScalarGrid* hat[1] = {&s->macScratch2.component(a)};
+        ScalarGrid* dst[1] = {&s->macScratch.component(a)};
+        advectFields(vel, v0, s->faceValid[a], dt, 1, src, hat, dst,
+                     AdvectScratchRefs{&s->advectFwd, &s->advectLo, &s->advectHi});
+    }
+    for (int a = 0; a < 3; ++a) s->mac.component(a).data().swap(s->macScratch.component(a).data());
+}
+
+// Faces the liquid touches (either side a liquid cell); weight-0 faces excluded.
+void markLiquidFaces(FluidState* s) {
+    const Vec3i cn = s->cells.size;
+    for (int a = 0; a < 3; ++a) {
+        const ScalarGrid& wgt = s->faceWeight[a];
+        std::vector<uint8_t>& valid = s->faceValid[a];
+        const Vec3i n = wgt.size();
+        const Vec3i e = axisStep(a);
+        forSlices(n.z, [&](int k) {
+            for (int j = 0; j < n.y; ++j)
+                for (int i = 0; i < n.x; ++i) {
+                    const int64_t idx = wgt.index(i, j, k);
+                    const Vec3i c(i, j, k), cm = c - e;
+                    bool liq = false;
+                    if (c[a] < cn[a] && s->liquidCell[size_t(i + int64_t(cn.x) * (j + int64_t(cn.y) * k))]) liq = true;
+                    if (cm[a] >= 0 &&
+                        s->liquidCell[size_t(cm.x + int64_t(cn.x) * (cm.y + int64_t(cn.y) * cm.z))])
+                        liq = true;
+                    valid[size_t(idx)] = (liq && wgt[idx] > 0.0f) ? 1 : 0;
+                }
+        });
+    }
+}
+
+void addGravity(const FluidSettings& settings, float dt, FluidState* s) {
+    for (int a = 0; a < 3; ++a) {
+        const float dv = settings.gravity[a] * dt;
+        if (dv == 0.0f) continue;
+        ScalarGrid& u = s->mac.component(a);
+        const ScalarGrid& wgt = s->faceWeight[a];
+        const int64_t n = u.cellCount();
+        parallelFor(0, n, 8192, [&](int64_t b, int64_t e) {
+            for (int64_t i = b; i < e; ++i)
+                if (wgt[i] > 0.0f) u[i] += dv;
+        });
+    }
+}
+
+// Viscosity nu lap u on the liquid faces. Neighbours: liquid faces their value; air faces the
+// face's own (traction-free); closed faces (solids) the solid velocity; across the domain border
+// the mirror 2 u_wall - u for no-slip and moving walls, the face's own for free-slip.
+void applyViscosity(const FluidSettings& settings, float dt, FluidState* s) {
+    const float nu = settings.viscosity / settings.density;
+    if (nu <= 0.0f) return;
+    const float h = s->cells.spacing;
+    const float alpha = nu * dt / (h * h);
+    const bool isExplicit = alpha <= 0.125f;
+    const int iters = isExplicit ? 1 : settings.viscosityIterations;
+    markLiquidFaces(s);
+    for (int a = 0; a < 3; ++a) {
+        ScalarGrid& u = s->mac.component(a);
+        ScalarGrid& u0 = s->macScratch.component(a);
+        ScalarGrid& out = s->macScratch2.component(a);
+        u0 = u;
+        const ScalarGrid& wgt = s->faceWeight[a];
+        const ScalarGrid& sv = s->solidVelocity[a];
+        const std::vector<uint8_t>& liquid = s->faceValid[a];
+        const Vec3i n = u.size();
+        const int64_t st[3] = {1, n.x, int64_t(n.x) * n.y};
+        for (int it = 0; it < iters; ++it) {
+            const ScalarGrid& cur = it == 0 ? u0 : u;
+            forSlices(n.z, [&](int k) {
+                for (int j = 0; j < n.y; ++j)
+                    for (int i = 0; i < n.x; ++i) {
+                        const int64_t idx = u.index(i, j, k);
+                        if (!liquid[size_t(idx)]) {
+                            out[idx] = cur[idx];
+                            continue;
+                        }
+                        const int c[3] = {i, j, k};
+                        float sum = 0;     // sum of neighbour values not depending on u_i
+                        float selfCoef = 0; // number of neighbour terms (the -m u_i) minus mirrors
+                        float m = 0;
+                        for (int d = 0; d < 3; ++d)
+                            for (int side = 0; side < 2; ++side) {
+                                const int cc = c[d] + (side ? 1 : -1);
+                                if (cc < 0 || cc >= n[d]) {
+                                    // Across the domain border (tangential direction d != a).
+                                    const FluidBoundary& bc = settings.faces[2 * d + side];
+                                    const bool slip = bc.kind == FluidBoundary::Kind::Open ||
+                                                      (bc.kind == FluidBoundary::Kind::Wall && !bc.noSlip);
+                                    if (slip) continue;
+                                    const float wall = bc.kind == FluidBoundary::Kind::Wall ? 0.0f : bc.velocity[a];
+                                    sum += 2.0f * wall;  // ghost = 2 wall - u_i
+                                    m += 1.0f;
+                                    selfCoef += 1.0f;   // the ghost's -u_i
+                                    continue;
+                                }
+                                const int64_t o = idx + (side ? st[d] : -st[d]);
+                                if (liquid[size_t(o)]) {
+                                    sum += cur[o];
+                                    m += 1.0f;
+                                } else if (wgt[o] == 0.0f) {
+                                    sum += sv[o];
+                                    m += 1.0f;
+                                }  // air: zero gradient, no term
+                            }
+                        // lap u_i h^2 = sum - (m + selfCoef) u_i
+                        if (isExplicit)
+                            out[idx] = u0[idx] + alpha * (sum - (m + selfCoef) * u0[idx]);
+                        else
+                            out[idx] = (u0[idx] + alpha * sum) / (1.0f + alpha * (m + selfCoef));
+                    }
+            });
+            u.data().swap(out.data());
+        }
+    }
+}
+
+void applyEmittersAndDrains(const FluidSettings& settings, float dt, FluidState* s) {
+    const float h = s->cells.spacing;
+    // Inflow faces that carry liquid: the border layer of cells becomes liquid with the inflow's
+    // scalars.
+    for (int f = 0; f < 6; ++f) {
+        const FluidBoundary& bc = settings.faces[f];
+        if (bc.kind != FluidBoundary::Kind::Inflow || !bc.inflowLiquid) continue;
+        const int a = f / 2, side = f % 2;
+        const float plane = side == 0 ? s->cells.origin[a] + h : s->cells.origin[a] + s->cells.extent()[a] - h;
+        Vec3 lo = s->cells.origin, hi = s->cells.origin + s->cells.extent();
+        if (side == 0) hi[a] = plane + h;
+        else lo[a] = plane - h;
+        s->surface.addLiquid(
+            [=](const Vec3& p) { return side == 0 ? p[a] - plane : plane - p[a]; }, lo, hi);
+        const Vec3i n = s->cells.size;
+        const int layer = side == 0 ? 0 : n[a] - 1;
+        for (int k = 0; k < n.z; ++k)
+            for (int j = 0; j < n.y; ++j)
+                for (int i = 0; i < n.x; ++i) {
+                    const Vec3i c(i, j, k);
+                    if (c[a] != layer) continue;
+                    s->temperature.at(i, j, k) = bc.inflowTemperature;
+                    s->acid.at(i, j, k) = bc.inflowAcid;
+                    s->sediment.at(i, j, k) = bc.inflowSediment;
+                }
+    }
+    for (const FluidEmitter& em : settings.emitters) {
+        if (!em.enabled) continue;
+        const Vec3 dir = glm::normalize(em.direction);
+        const float speed = em.speed > 0.0f ? em.speed
+                                            : (em.rate > 0.0f ? em.rate / float(kPi * em.radius * em.radius) : 0.0f);
+        const Vec3 c = em.position;
+        const float r = em.radius;
+        const Vec3 lo = c - Vec3(r + h), hi = c + Vec3(r + h);
+        s->surface.addLiquid([=](const Vec3& p) { return glm::length(p - c) - r; }, lo, hi);
+        // Velocity on the faces inside the ball, scalars in its cells.
+        for (int a = 0; a < 3; ++a) {
+            ScalarGrid& u = s->mac.component(a);
+            const GridShape& fs = u.shape();
+            const Vec3 i0 = glm::floor(fs.toIndex(lo)), i1 = glm::ceil(fs.toIndex(hi));
+            for (int k = std::max(0, int(i0.z)); k <= std::min(fs.size.z - 1, int(i1.z)); ++k)
+                for (int j = std::max(0, int(i0.y)); j <= std::min(fs.size.y - 1, int(i1.y)); ++j)
+                    for (int i = std::max(0, int(i0.x)); i <= std::min(fs.size.x - 1, int(i1.x)); ++i)
+                        if (glm::length(fs.cellCenter(i, j, k) - c) < r && s->faceWeight[a].at(i, j, k) > 0.0f)
+                            u.at(i, j, k) = speed * dir[a];
+        }
+        const Vec3 i0 = glm::floor(s->cells.toIndex(lo)), i1 = glm::ceil(s->cells.toIndex(hi));
+        for (int k = std::max(0, int(i0.z)); k <= std::min(s->cells.size.z - 1, int(i1.z)); ++k)
+            for (int j = std::max(0, int(i0.y)); j <= std::min(s->cells.size.y - 1, int(i1.y)); ++j)
+                for (int i = std::max(0, int(i0.x)); i <= std::min(s->cells.size.x - 1, int(i1.x)); ++i)
+                    if (glm::length(s->cells.cellCenter(i, j, k) - c) < r) {
+                        s->temperature.at(i, j, k) = em.temperature;
+                        s->acid.at(i, j, k) = em.acid;
+                        s->sediment.at(i, j, k) = em.sediment;
+                    }
+    }
+    for (const FluidDrain& d : settings.drains) {
+        const Vec3 c = d.position;
+        const float r = d.radius;
+        s->surface.removeLiquid([=](const Vec3& p) { return glm::length(p - c) - r; }, c - Vec3(r + h),
+                                c + Vec3(r + h));
+    }
+    (void)dt;
+}
+
+struct ProjectResult {
+    PressureStats stats;
+    double divBefore = 0, divAfter = 0;
+    int cells = 0;
+};
+
+// Weighted divergence h div u of cell c (m/s): sum_f s_f (w u + (1 - w) us).
+inline float cellDivergence(const FluidState& s, int i, int j, int k) {
+    float d = 0;
+    for (int a = 0; a < 3; ++a) {
+        const ScalarGrid& u = s.mac.component(a);
+        const ScalarGrid& w = s.faceWeight[a];
+        const ScalarGrid& sv = s.solidVelocity[a];
+        const Vec3i e = axisStep(a);
+        const int64_t lo = u.index(i, j, k), hi = u.index(i + e.x, j + e.y, k + e.z);
+        d += w[hi] * u[hi] + (1.0f - w[hi]) * sv[hi];
+        d -= w[lo] * u[lo] + (1.0f - w[lo]) * sv[lo];
+    }
+    return d;
+}
+
+inline float ghostTheta(float phiIn, float phiOut) {
+    return std::max(phiIn / (phiIn - phiOut), kThetaMin);
+}
+
+ProjectResult project(const FluidSettings& settings, float dt, FluidState* s) {
+    ProjectResult r;
+    PoissonProblem& pr = s->problem;
+    if (pr.size != s->cells.size) pr.resize(s->cells.size);
+    const Vec3i n = s->cells.size;
+    const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
+    const ScalarGrid& phi = s->surface.phi();
+    const std::vector<uint8_t>& liquid = s->liquidCell;
+    const bool open[6] = {settings.faces[0].kind == FluidBoundary::Kind::Open,
+                          settings.faces[1].kind == FluidBoundary::Kind::Open,
+                          settings.faces[2].kind == FluidBoundary::Kind::Open,
+                          settings.faces[3].kind == FluidBoundary::Kind::Open,
+                          settings.faces[4].kind == FluidBoundary::Kind::Open,
+                          settings.faces[5].kind == FluidBoundary::Kind::Open};
+    // Assemble (each cell's row written by its own slice).
+    forSlices(n.z, [&](int k) {
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i) {
+                const int64_t c = i + sy * j + sz * k;
+                pr.ax[size_t(c)] = pr.ay[size_t(c)] = pr.az[size_t(c)] = 0.0f;
+                pr.diag[size_t(c)] = 0.0f;
+                pr.rhs[size_t(c)] = 0.0f;
+                pr.active[size_t(c)] = 0;
+                if (!liquid[size_t(c)]) continue;
+                const int ci[3] = {i, j, k};
+                const int64_t st[3] = {1, sy, sz};
+                float diag = 0;
+                for (int a = 0; a < 3; ++a) {
+                    const ScalarGrid& w = s->faceWeight[a];
+                    const Vec3i e = axisStep(a);
+                    for (int side = 0; side < 2; ++side) {
+                        const float wf = side ? w.at(i + e.x, j + e.y, k + e.z) : w.at(i, j, k);
+                        if (wf <= 0.0f) continue;
+                        const int cc = ci[a] + (side ? 1 : -1);
+                        if (cc < 0 || cc >= n[a]) {
+                            if (open[2 * a + side]) diag += wf;  // p = 0 at the ghost cell centre
+                            continue;
+                        }
+                        const int64_t o = c + (side ? st[a] : -st[a]);
+                        if (liquid[size_t(o)]) {
+                            diag += wf;
+                            if (side) (a == 0 ? pr.ax : a == 1 ? pr.ay : pr.az)[size_t(c)] = wf;
+                        } else {
+                            diag += wf / ghostTheta(phi[c], phi[o]);
+                        }
+                    }
+                }
+                if (diag <= 0.0f) continue;  // sealed by solids: no unknown
+                pr.diag[size_t(c)] = diag;
+                pr.active[size_t(c)] = 1;
+                pr.rhs[size_t(c)] = -cellDivergence(*s, i, j, k);
+            }
+    });
+    // Couplings to a sealed neighbour are zero already (its face weights are all zero).
+    r.divBefore = parallelReduce(
+        int64_t(0), s->cells.cellCount(), int64_t(4096), 0.0,
+        [&](int64_t b, int64_t e) {
+            double m = 0;
+            for (int64_t c = b; c < e; ++c)
+                if (pr.active[size_t(c)]) m = std::max(m, double(std::abs(pr.rhs[size_t(c)])));
+            return m;
+        },
+        [](double x, double y) { return std::max(x, y); });
+    r.cells = int(parallelReduce(
+        int64_t(0), s->cells.cellCount(), int64_t(4096), int64_t(0),
+        [&](int64_t b, int64_t e) {
+            int64_t m = 0;
+            for (int64_t c = b; c < e; ++c) m += pr.active[size_t(c)];
+            return m;
+        },
+        [](int64_t x, int64_t y) { return x + y; }));
+    std::vector<float>& P = s->scaledPressure;
+    if (P.size() != size_t(s->cells.cellCount())) P.assign(size_t(s->cells.cellCount()), 0.0f);
+    if (r.cells > 0) r.stats = s->solver.solve(pr, settings.pressure, &P);
+    else {
+        r.stats.converged = true;
+        std::fill(P.begin(), P.end(), 0.0f);
+    }
+    // Velocity update u_f -= P_b - P_a with ghost values across the surface; closed faces take
+    // the solid's velocity. Marks the faces the liquid touches as valid for the extrapolation.
+    for (int a = 0; a < 3; ++a) {
+        ScalarGrid& u = s->mac.component(a);
+        const ScalarGrid& w = s->faceWeight[a];
+        const ScalarGrid& sv = s->solidVelocity[a];
+        std::vector<uint8_t>& valid = s->faceValid[a];
+        const Vec3i fs = u.size();
+        const int64_t st = a == 0 ? 1 : (a == 1 ? sy : sz);
+        forSlices(fs.z, [&](int k) {
+            for (int j = 0; j < fs.y; ++j)
+                for (int i = 0; i < fs.x; ++i) {
+                    const int64_t f = u.index(i, j, k);
+                    valid[size_t(f)] = 0;
+                    if (w[f] <= 0.0f) {
+                        u[f] = sv[f];
+                        continue;
+                    }
+                    const int cf[3] = {i, j, k};
+                    const bool hasA = cf[a] > 0, hasB = cf[a] < n[a];
+                    const int64_t cb = i + sy * j + sz * k;  // cell on the + side (when hasB)
+                    const int64_t ca = cb - st;              // cell on the - side (when hasA)
+                    const bool la = hasA && pr.active[size_t(ca)], lb = hasB && pr.active[size_t(cb)];
+                    if (!la && !lb) {
+                        // An open border face next to a liquid cell that is not a cell of the
+                        // solve cannot happen (sealed cells have no open face); air faces
+                        // are extrapolated.
+                        continue;
+                    }
+                    float pa, pb;
+                    if (la) pa = P[size_t(ca)];
+                    else if (!hasA) pa = 0.0f;  // open border ghost
+                    else pa = P[size_t(cb)] * (1.0f - 1.0f / ghostTheta(phi[cb], phi[ca]));
+                    if (lb) pb = P[size_t(cb)];
+                    else if (!hasB) pb = 0.0f;
+                    else pb = P[size_t(ca)] * (1.0f - 1.0f / ghostTheta(phi[ca], phi[cb]));
+                    u[f] -= pb - pa;
+                    valid[size_t(f)] = 1;
+                }
+        });
+    }
+    // Pressure in Pa: p = P rho h / dt.
+    const float toPa = settings.density * s->cells.spacing / dt;
+    parallelFor(0, s->cells.cellCount(), 4096, [&](int64_t b, int64_t e) {
+        for (int64_t c = b; c < e; ++c) s->pressure[c] = pr.active[size_t(c)] ? P[size_t(c)] * toPa : 0.0f;
+    });
+    // Divergence after (the solve's residual, up to rounding).
+    r.divAfter = parallelReduce(
+        int64_t(0), int64_t(n.z), int64_t(1), 0.0,
+        [&](int64_t k0, int64_t k1) {
+            double m = 0;
+            for (int64_t k = k0; k < k1; ++k)
+                for (int j = 0; j < n.y; ++j)
+                    for (int i = 0; i < n.x; ++i)
+                        if (pr.active[size_t(i + sy * j + sz * k)])
+                            m = std::max(m, double(std::abs(cellDivergence(*s, i, j, int(k)))));
+            return m;
+        },
+        [](double x, double y) { return std::max(x, y); });
+    return r;
+}
+
+double maxFaceSpeed(const FluidState& s) {
+    double m = 0;
+    for (int a = 0; a < 3; ++a) {
+        const ScalarGrid& u = s.mac.component(a);
+        const std::vector<uint8_t>& valid = s.faceValid[a];
+        m = std::max(m, parallelReduce(
+                            int64_t(0), u.cellCount(), int64_t(8192), 0.0,
+                            [&](int64_t b, int64_t e) {
+                                float x = 0;
+                                for (int64_t i = b; i < e; ++i)
+                                    if (valid[size_t(i)]) x = std::max(x, std::abs(u[i]));
+                                return double(x);
+                            },
+                            [](double x, double y) { return std::max(x, y); }));
+    }
+    return m;
+}
+
+}  // namespace
+
+FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
+    const auto tStep = std::chrono::steady_clock::now();
+    FluidStats st;
+    if (!(dt > 0.0f) || s->cells.cellCount() == 0) return st;
+    const float h = s->cells.spacing;
+    double emitterSpeed = 0;
+    for (const FluidEmitter& em : settings.emitters)
+        if (em.enabled)
+            emitterSpeed = std::max(emitterSpeed, double(em.speed > 0 ? em.speed : em.rate / (kPi * em.radius * em.radius)));
+    for (const FluidBoundary& bc : settings.faces)
+        if (bc.kind != FluidBoundary::Kind::Wall) emitterSpeed = std::max(emitterSpeed, double(glm::length(bc.velocity)));
+    for (const FluidKinematicSolid& k : settings.kinematicSolids)
+        if (k.enabled) {
+            const double w = 2.0 * kPi * k.frequency;
+            emitterSpeed = std::max(emitterSpeed, double(glm::length(k.amplitude)) * w);
+        }
+    double remaining = dt;
+    const double g = glm::length(settings.gravity);
+    while (remaining > 1e-12 && st.substeps < settings.maxSubsteps) {
+        // Sub-step: dt_sub = cfl h / (max speed + |g| dt_sub bound), the rest at the cap.
+        const double speed = std::max(maxFaceSpeed(*s), emitterSpeed) + g * remaining;
+        double sub = speed > 0 ? settings.cfl * h / speed : remaining;
+        if (sub >= remaining) sub = remaining;
+        else if (st.substeps == settings.maxSubsteps - 1) {
+            st.substepCapHit = true;
+            sub = remaining;
+        } else {
+            // Equal parts of what remains, so the last one is not a sliver.
+            const double parts = std::ceil(remaining / sub);
+            sub = remaining / parts;
+        }
+        const float dts = float(sub);
+        {
+            const auto t0 = std::chrono::steady_clock::now();
+            if (!settings.kinematicSolids.empty() || !s->kinematicCache.empty())
+                updateKinematic(settings, s->time + sub, s);
+            if (s->solidsDirty) composeSolids(s, &s->nodeVelocity);
+            applyBorderFaces(settings, s);
+            st.solidsMs += msSince(t0);
+        }
+        markLiquid(s);
+        markLiquidFaces(s);  // velocity is advected where the projection will read it
+        {
+            const auto t0 = std::chrono::steady_clock::now();
+            advectScalars(settings, dts, s);
+            st.scalarsMs += msSince(t0);
+        }
+        {
+            const auto t0 = std::chrono::steady_clock::now();
+            advectVelocity(dts, s);
+            st.advectMs += msSince(t0);
+        }
+        {
+            const auto t0 = std::chrono::steady_clock::now();
+            addGravity(settings, dts, s);
+            applyViscosity(settings, dts, s);
+            applyEmittersAndDrains(settings, dts, s);
+            applyBorderFaces(settings, s);
+            markLiquid(s);
+            st.forcesMs += msSince(t0);
+        }
+        {
+            const auto t0 = std::chrono::steady_clock::now();
+            const ProjectResult pr = project(settings, dts, s);
+            st.pressureIterations += pr.stats.iterations;
+            st.pressureResidual = std::max(st.pressureResidual, pr.stats.residual);
+            st.pressureConverged = st.pressureConverged && pr.stats.converged;
+            st.maxDivergence = pr.divAfter;
+            st.maxDivergenceBefore = pr.divBefore;
+            st.pressureCells = pr.cells;
+            st.projectMs += msSince(t0);
+        }
+        {
+            const auto t0 = std::chrono::steady_clock::now();
+            extrapolateVelocity(settings, s);
+            st.extrapolateMs += msSince(t0);
+        }
+        {
+            const auto t0 = std::chrono::steady_clock::now();
+            s->surface.advance(s->mac, anySolid(*s) ? s->solidPhi : ScalarGrid(), dts);
+            st.surfaceMs += msSince(t0);
+        }
+        remaining -= sub;
+        s->time += sub;
+        s->steps += 1;
+        st.substeps += 1;
+    }
+    // Measures.
+    markLiquid(s);
+    st.liquidVolume = s->surface.volume();
+    st.particles = s->surface.particleCount();
+    const Vec3i n = s->cells.size;
+    struct KE {
+        double e = 0, m = 0;
+    };
+    const double cellMass = double(settings.density) * double(h) * h * h;
+    const KE ke = parallelReduce(
+        int64_t(0), int64_t(n.z), int64_t(1), KE{},
+        [&](int64_t k0, int64_t k1) {
+            KE r;
+            for (int64_t k = k0; k < k1; ++k)
+                for (int j = 0; j < n.y; ++j)
+                    for (int i = 0; i < n.x; ++i)
+                        if (s->liquidCell[size_t(s->pressure.index(i, j, int(k)))]) {
+                            const Vec3 v = s->mac.cellVelocity(i, j, int(k));
+                            const double v2 = double(glm::dot(v, v));
+                            r.e += 0.5 * cellMass * v2;
+                            r.m = std::max(r.m, std::sqrt(v2));
+                        }
+            return r;
+        },
+        [](KE a, KE b) { return KE{a.e + b.e, std::max(a.m, b.m)}; });
+    st.kineticEnergy = ke.e;
+    st.maxSpeed = ke.m;
+    st.totalMs = msSince(tStep);
+    return st;
+}
+
+// ---- sampling ----------------------------------------------------------------------------------
+
+Vec3 velocityAt(const FluidState& s, const Vec3& p) { return s.mac.velocity(p); }
+float liquidPhiAt(const FluidState& s, const Vec3& p) { return s.surface.phi().sample(p); }
+float pressureAt(const FluidState& s, const Vec3& p) { return s.pressure.sample(p); }
+float scalarAt(const FluidState& s, FluidScalar which, const Vec3& p) {
+    switch (which) {
+        case FluidScalar::Temperature: return s.temperature.sample(p);
+        case FluidScalar::Acid: return s.acid.sample(p);
+        case FluidScalar::Sediment: return s.sediment.sample(p);
+    }
+    return 0.0f;
+}
+
+// ---- checkpoints -------------------------------------------------------------------------------
+
+namespace {
+
+constexpr uint32_t kFluidMagic = 0x444C4643u;  // "CFLD"
+constexpr uint32_t kFluidVersion = 1;
+
+struct Writer {
+    std::vector<uint8_t>* out;
+    void bytes(const void* p, size_t n) {
+        const uint8_t* b = static_cast<const uint8_t*>(p);
+        out->insert(out->end(), b, b + n);
+    }
+    template <class T>
+    void pod(const T& v) { bytes(&v, sizeof(T)); }
+    template <class T>
+    void vec(const std::vector<T>& v) {
+        pod(uint64_t(v.size()));
+        if (!v.empty()) bytes(v.data(), v.size() * sizeof(T));
+    }
+    void grid(const ScalarGrid& g) {
+        pod(g.shape());
+        vec(g.data());
+    }
+};
+
+struct Reader {
+    const uint8_t* p;
+    size_t left;
+    bool ok = true;
+    void bytes(void* dst, size_t n) {
+        if (!ok || n > left) {
+            ok = false;
+            return;
+        }
+        std::memcpy(dst, p, n);
+        p += n;
+        left -= n;
+    }
+    template <class T>
+    void pod(T* v) { bytes(v, sizeof(T)); }
+    template <class T>
+    void vec(std::vector<T>* v) {
+        uint64_t n = 0;
+        pod(&n);
+        if (!ok || n > left / std::max<size_t>(sizeof(T), 1)) {
+            ok = false;
+            return;
+        }
+        v->resize(size_t(n));
+        if (n) bytes(v->data(), size_t(n) * sizeof(T));
+    }
+    void grid(ScalarGrid* g) {
+        GridShape shape;
+        pod(&shape);
+        if (!ok || shape.size.x < 0 || shape.size.y < 0 || shape.size.z < 0 || !(shape.spacing > 0)) {
+            ok = false;
+            return;
+        }
+        std::vector<float> data;
+        vec(&data);
+        if (!ok || int64_t(data.size()) != shape.cellCount()) {
+            ok = false;
+            return;
+        }
+        g->reset(shape);
+        g->data() = std::move(data);
+    }
+};
+
+void writeSamples(Writer* w, const std::vector<FluidSolidSamples>& v) {
+    w->pod(uint64_t(v.size()));
+    for (const FluidSolidSamples& c : v) {
+        w->pod(c.id);
+        w->pod(c.version);
+        w->pod(c.lo);
+        w->pod(c.hi);
+        w->vec(c.phi);
+        w->vec(c.velocity);
+    }
+}
+
+void readSamples(Reader* r, std::vector<FluidSolidSamples>* v) {
+    uint64_t n = 0;
+    r->pod(&n);
+    if (!r->ok || n > r->left) {
+        r->ok = false;
+        return;
+    }
+    v->resize(size_t(n));
+    for (FluidSolidSamples& c : *v) {
+        r->pod(&c.id);
+        r->pod(&c.version);
+        r->pod(&c.lo);
+        r->pod(&c.hi);
+        r->vec(&c.phi);
+        r->vec(&c.velocity);
+    }
+}
+
+}  // namespace
+
+void saveFluid(const FluidState& s, std::vector<uint8_t>* out) {
+    out->clear();
+    Writer w{out};
+    w.pod(kFluidMagic);
+    w.pod(kFluidVersion);
+    w.pod(s.config.resolution);
+    w.pod(s.config.origin);
+    w.pod(s.config.spacing);
+    w.pod(s.config.pose);
+    w.pod(s.time);
+    w.pod(s.steps);
+    w.grid(s.mac.u);
+    w.grid(s.mac.v);
+    w.grid(s.mac.w);
+    w.grid(s.pressure);
+    w.vec(s.scaledPressure);
+    w.grid(s.temperature);
+    w.grid(s.acid);
+    w.grid(s.sediment);
+    w.grid(s.solidNodePhi);
+    w.grid(s.solidPhi);
+    for (int a = 0; a < 3; ++a) {
+        w.grid(s.faceWeight[a]);
+        w.grid(s.solidVelocity[a]);
+        w.vec(s.faceValid[a]);
+    }
+    w.vec(s.nodeVelocity);
+    writeSamples(&w, s.solidCache);
+    writeSamples(&w, s.kinematicCache);
+    w.pod(uint8_t(s.solidsDirty));
+    std::vector<uint8_t> surface;
+    s.surface.save(&surface);
+    w.vec(surface);
+}
+
+std::string loadFluid(const std::vector<uint8_t>& in, FluidState* s) {
+    Reader r{in.data(), in.size()};
+    uint32_t magic = 0, version = 0;
+    r.pod(&magic);
+    r.pod(&version);
+    if (!r.ok || magic != kFluidMagic) return "not a fluid checkpoint";
+    if (version != kFluidVersion) return "fluid checkpoint version " + std::to_string(version) + " (expected 1)";
+    FluidConfig config;
+    r.pod(&config.resolution);
+    r.pod(&config.origin);
+    r.pod(&config.spacing);
+    r.pod(&config.pose);
+    if (!r.ok || config.resolution.x < 1 || config.resolution.y < 1 || config.resolution.z < 1 || !(config.spacing > 0))
+        return "fluid checkpoint: bad configuration";
+    // Sizes everything (scratch included), then overwrites the state.
+    const std::vector<FluidSolidView> views = s->views;
+    resetFluid(config, FluidSettings{}, {}, s);
+    s->views = views;
+    r.pod(&s->time);
+    r.pod(&s->steps);
+    r.grid(&s->mac.u);
+    r.grid(&s->mac.v);
+    r.grid(&s->mac.w);
+    r.grid(&s->pressure);
+    r.vec(&s->scaledPressure);
+    r.grid(&s->temperature);
+    r.grid(&s->acid);
+    r.grid(&s->sediment);
+    r.grid(&s->solidNodePhi);
+    r.grid(&s->solidPhi);
+    for (int a = 0; a < 3; ++a) {
+        r.grid(&s->faceWeight[a]);
+        r.grid(&s->solidVelocity[a]);
+        r.vec(&s->faceValid[a]);
+    }
+    r.vec(&s->nodeVelocity);
+    readSamples(&r, &s->solidCache);
+    readSamples(&r, &s->kinematicCache);
+    uint8_t dirty = 0;
+    r.pod(&dirty);
+    s->solidsDirty = dirty != 0;
+    std::vector<uint8_t> surface;
+    r.vec(&surface);
+    if (!r.ok) return "fluid checkpoint: truncated or corrupt";
+    std::string err;
+    if (!s->surface.load(surface.data(), surface.size(), &err)) return "fluid checkpoint: surface: " + err;
+    const GridShape& cs = s->cells;
+    if (!(s->mac.u.shape() == faceShape(cs, 0)) || !(s->mac.v.shape() == faceShape(cs, 1)) ||
+        !(s->mac.w.shape() == faceShape(cs, 2)) || !(s->temperature.shape() == cs) ||
+        s->scaledPressure.size() != size_t(cs.cellCount()))
+        return "fluid checkpoint: grid sizes do not match the configuration";
+    return "";
+}
+
+}  // namespace corrode

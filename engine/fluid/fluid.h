@@ -1,0 +1,254 @@
+#pragma once
+// The liquid: an incompressible, viscous fluid with a free surface on a staggered MAC grid in a
+// box with its own frame (paper section 3; Bridson, "Fluid Simulation for Computer Graphics",
+// 2nd ed. 2015, for the MAC grid and the projection).
+//
+// One sub-step of stepFluid, in order (each timed into FluidStats):
+//   scalars   temperature, acid, sediment: MacCormack advection (Selle et al. 2008, limited) and
+//             diffusion, eq 1: dS/dt = -u . grad S + kappa lap S (explicit when stable, else
+//             backward Euler by Jacobi iterations), in liquid cells only
+//   advect    velocity: MacCormack on each face grid, RK2 back-traces through the MAC velocity,
+//             the corrected value clamped to the range of the samples the first pass used
+//   forces    gravity; viscosity mu/rho lap u (explicit when nu dt / h^2 <= 1/8, else backward
+//             Euler by Jacobi iterations, stable at any dt); domain boundaries (walls free-slip
+//             or no-slip, moving walls, inflow, open); emitters (nozzle velocity, liquid,
+//             scalars) and drains
+//   project   pressure: weighted 7-point Poisson system (Batty, Bertails, Bridson 2007 face
+//             fractions from the solids' level set at the grid nodes; ghost-fluid p = 0 at the
+//             liquid surface, Gibou et al. 2002), solved by PressureSolver (pressure.h);
+//             velocities then extrapolated into air
+//   surface   LiquidSurface::advance with the divergence-free velocity (liquid_surface.h)
+//
+// Scaling of the Poisson system. With P = p dt / (rho h) (m/s) a face velocity is corrected by
+// u_f -= P_b - P_a (face from cell a to cell b), and zero weighted divergence in cell i reads
+//     sum_f w_f (P_i - P_nb) = -sum_f s_f (w_f u*_f + (1 - w_f) us_f) = -D_i   (m/s)
+// with w_f the liquid-side area fraction of face f, us_f the solid's normal velocity there and
+// s_f = +1 on the cell's +axis faces, -1 on its -axis faces: the pressure equation
+// (dt / rho) lap p = div u* multiplied through by h dt^0 ... that is, by h (and p scaled by
+// dt / (rho h)), so weights are plain area fractions. An air neighbour adds w_f / theta to the
+// diagonal (theta = phi_i / (phi_i - phi_nb), clamped to >= kThetaMin). PressureSettings'
+// tolerance is therefore on max |D| after the solve relative to max |D| before (both m/s).
+//
+// Frames: every position here is in the fluid frame (metres); FluidConfig::pose maps it to the
+// world. Cells follow the engine's conventions (cell-centred, x fastest, phi < 0 inside solids;
+// for the liquid's level set phi < 0 inside the liquid).
+//
+// Threading: every loop is a parallelFor over z-slabs (or fixed chunks) with each output written
+// by one chunk and reductions combined in chunk order, so results are bitwise the same for any
+// thread count.
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "core/math.h"
+#include "fluid/liquid_surface.h"
+#include "fluid/mac_grid.h"
+#include "fluid/pressure.h"
+#include "grid/grid3.h"
+#include "grid/transform.h"
+
+namespace corrode {
+
+// Smallest ghost-fluid crossing fraction: keeps the diagonal at most w / kThetaMin.
+constexpr float kThetaMin = 0.01f;
+// validate() refuses a configuration whose estimated fluid memory exceeds this (bytes).
+constexpr double kFluidMemoryLimitBytes = 4.0 * 1024.0 * 1024.0 * 1024.0;
+// Estimated bytes per fluid cell (grids, solver hierarchy, scratch), used against the limit.
+// Particles come on top, counted from the surface settings' particles per cell.
+constexpr double kFluidBytesPerCell = 220.0;
+
+// One face of the domain box. Index order in FluidSettings::faces: -x, +x, -y, +y, -z, +z.
+struct FluidBoundary {
+    enum class Kind {
+        Wall,        // no flow through; tangential free-slip, or no-slip when noSlip
+        MovingWall,  // no flow through; the liquid at the wall moves with `velocity`'s tangential
+                     // part (through viscosity, as a no-slip wall that moves)
+        Inflow,      // flow in (or out) with `velocity`'s normal part; liquid when inflowLiquid
+        Open,        // outflow: p = 0 just outside the face, velocity free
+    };
+    Kind kind = Kind::Wall;
+    bool noSlip = false;       // Wall: tangential velocity 0 at the wall (else free-slip)
+    Vec3 velocity{0.0f};       // m/s, fluid frame: MovingWall (tangential part), Inflow (normal part)
+    bool inflowLiquid = true;  // Inflow: the entering fluid is liquid (the border cells are filled)
+    float inflowTemperature = 293.15f;  // K, Inflow scalars
+    float inflowAcid = 0.0f;            // mol/m^3
+    float inflowSediment = 0.0f;        // kg/m^3
+};
+
+// A nozzle: a ball of `radius` at `position` whose cells are filled with liquid moving at
+// `speed` along `direction`, carrying the given scalars. `rate` (m^3/s) sets the speed when
+// speed is 0 (speed = rate / (pi radius^2)); otherwise it is informational.
+struct FluidEmitter {
+    Vec3 position{0.0f};            // m, fluid frame; must be inside the domain
+    Vec3 direction{0.0f, -1.0f, 0.0f};  // normalised inside; any length > 0
+    float radius = 0.05f;           // m, > 0
+    float speed = 1.0f;             // m/s, >= 0
+    float rate = 0.0f;              // m^3/s, >= 0
+    float temperature = 293.15f;    // K
+    float acid = 0.0f;              // mol/m^3
+    float sediment = 0.0f;          // kg/m^3
+    bool enabled = true;
+};
+
+// A sink: liquid inside the ball is removed every sub-step.
+struct FluidDrain {
+    Vec3 position{0.0f};  // m, fluid frame
+    float radius = 0.05f; // m, > 0
+};
+
+// A kinematic solid with prescribed motion (a wave paddle): an axis-aligned box (fluid frame)
+// displaced by offset(t). Motion: a sine, offset = amplitude * sin(2 pi frequency t + phase), or,
+// when keyTimes is not empty, piecewise linear through (keyTimes[i], keyOffsets[i]) (held before
+// the first and after the last key). Rasterised into the solids every sub-step.
+struct FluidKinematicSolid {
+    Vec3 center{0.0f};       // m, at offset 0
+    Vec3 halfExtents{0.1f};  // m, > 0
+    Vec3 amplitude{0.0f};    // m
+    float frequency = 0.5f;  // Hz
+    float phase = 0.0f;      // rad
+    std::vector<float> keyTimes;  // s, increasing
+    std::vector<Vec3> keyOffsets; // m, one per key time
+    bool enabled = true;
+    Vec3 offset(double t) const;    // m
+    Vec3 velocity(double t) const;  // m/s
+};
+
+// Runtime values, read live every step.
+struct FluidSettings {
+    Vec3 gravity{0.0f, -9.81f, 0.0f};  // m/s^2, fluid frame
+    float density = 1000.0f;           // kg/m^3, > 0
+    float viscosity = 1e-3f;           // Pa s (dynamic), >= 0; water 1e-3, honey ~10
+    float cfl = 1.0f;                  // sub-step: dt_sub <= cfl h / max speed; (0, 5]
+    int maxSubsteps = 8;               // sub-steps per stepFluid call at most, >= 1
+    int viscosityIterations = 30;      // Jacobi iterations of implicit viscosity/diffusion, >= 1
+    PressureSettings pressure;         // tolerance: relative max-norm residual (see above)
+    LiquidSurfaceSettings surface;     // particle level set or plain level set
+    float kappaTemperature = 1.4e-7f;  // m^2/s, >= 0 (water's thermal diffusivity)
+    float kappaAcid = 1e-9f;           // m^2/s, >= 0
+    float kappaSediment = 0.0f;        // m^2/s, >= 0
+    FluidBoundary faces[6];            // -x, +x, -y, +y, -z, +z
+    std::vector<FluidEmitter> emitters;
+    std::vector<FluidDrain> drains;
+    std::vector<FluidKinematicSolid> kinematicSolids;
+};
+
+// Configuration: changing any of it rebuilds the fluid (resetFluid).
+struct FluidConfig {
+    Vec3i resolution{64, 32, 64};  // cells per axis, each >= 4
+    Vec3 origin{0.0f};             // m, min corner in the fluid frame
+    float spacing = 1.0f / 64.0f;  // m, cell width, > 0
+    Transform pose;                // fluid frame -> world
+};
+
+// A solid seen by the fluid, through callbacks the World provides (it samples the body's level
+// set through its pose). phi: signed distance (m, < 0 inside) at a fluid-frame position;
+// velocity: the body's rigid velocity there (m/s, fluid frame, eq 6). boundsMin/Max: a box
+// (fluid frame) outside which phi > 0; version: changes when the body moved or changed shape;
+// id: stable per body. Callbacks are called from worker threads and must be thread-safe.
+struct FluidSolidView {
+    std::function<float(const Vec3&)> phi;
+    std::function<Vec3(const Vec3&)> velocity;
+    Vec3 boundsMin{0.0f}, boundsMax{0.0f};
+    uint64_t version = 0;
+    int id = 0;  // >= 0 (negative ids are the kinematic solids')
+};
+
+// What one stepFluid call did. Volumes in m^3, energy in J, speeds in m/s, times in ms.
+struct FluidStats {
+    double liquidVolume = 0;     // LiquidSurface::volume() after the step
+    double kineticEnergy = 0;    // sum over liquid cells of rho |u|^2 / 2 h^3
+    double maxSpeed = 0;         // max |u| over liquid cells (cell-centred velocity)
+    int substeps = 0;            // sub-steps taken
+    bool substepCapHit = false;  // the CFL wanted more than maxSubsteps: dt_sub > cfl h / speed
+    int pressureIterations = 0;  // summed over sub-steps
+    double pressureResidual = 0; // worst relative residual over sub-steps
+    bool pressureConverged = true;  // every sub-step's solve converged
+    double maxDivergence = 0;        // max |div u| h over active cells after the last projection, m/s
+    double maxDivergenceBefore = 0;  // the same before it (the rhs), m/s
+    int64_t particles = 0;
+    int pressureCells = 0;       // unknowns of the last solve
+    double advectMs = 0, forcesMs = 0, projectMs = 0, surfaceMs = 0, scalarsMs = 0, solidsMs = 0,
+           extrapolateMs = 0, totalMs = 0;
+};
+
+// Cached samples of one solid (FluidSolidView or kinematic solid) over its node box.
+struct FluidSolidSamples {
+    int id = 0;
+    uint64_t version = 0;
+    Vec3i lo{0}, hi{0};          // node box [lo, hi)
+    std::vector<float> phi;      // at the nodes of the box, x fastest
+    std::vector<Vec3> velocity;  // at the same nodes (m/s)
+};
+
+// All fluid state; World owns one. Plain data apart from the solver and the surface.
+struct FluidState {
+    FluidConfig config;
+    GridShape cells;
+    double time = 0;          // s, fluid time (drives kinematic solids)
+    int64_t steps = 0;        // sub-steps done
+    MacGrid mac;              // velocity (m/s)
+    ScalarGrid pressure;      // Pa, cells (0 outside the liquid)
+    std::vector<float> scaledPressure;  // P = p dt / (rho h) of the last solve: the next guess
+    LiquidSurface surface;
+    ScalarGrid temperature, acid, sediment;  // K, mol/m^3, kg/m^3; meaningful in the liquid
+    // Solids, composed from every cached solid: node level set (cell corners: (n+1)^3 nodes,
+    // origin shifted by -h/2), cell-centred level set (for the surface), per face the liquid
+    // area fraction and the solids' velocity component.
+    ScalarGrid solidNodePhi, solidPhi;
+    ScalarGrid faceWeight[3];
+    ScalarGrid solidVelocity[3];
+    std::vector<Vec3> nodeVelocity;             // m/s at the nodes: the nearest solid's
+    std::vector<FluidSolidSamples> solidCache;  // external views, in the order given
+    std::vector<FluidSolidSamples> kinematicCache;
+    bool solidsDirty = true;
+    PressureSolver solver;
+    // Scratch (contents meaningless between steps).
+    MacGrid macScratch, macScratch2;
+    ScalarGrid scalarScratch, scalarScratch2, scalarScratch3, scalarOut[3];
+    std::vector<Vec3> advectFwd;
+    std::vector<int> rowLo, rowHi, rowLo2, rowHi2;
+    std::vector<float> advectLo, advectHi;
+    std::vector<uint8_t> faceValid[3], faceValidNext[3];
+    std::vector<uint8_t> liquidCell;
+    PoissonProblem problem;
+    std::vector<FluidSolidView> views;  // the last views given to updateSolids
+};
+
+// "" when the configuration and settings are usable, else what is wrong, naming the field
+// ("settings.viscosity must be >= 0 (got -1)").
+std::string validate(const FluidConfig& config, const FluidSettings& settings);
+
+// Estimated memory of a fluid of this configuration (bytes), as validate() counts it.
+double estimateFluidBytes(const FluidConfig& config, const FluidSettings& settings);
+
+// Rebuilds the fluid: grids at the configuration's size, velocity 0, liquid where any of
+// initialLiquidShapes is < 0 (signed distances in the fluid frame, metres), scalars at the
+// first emitter's/inflow's... at 293.15 K, 0, 0. Solids are cleared (call updateSolids).
+void resetFluid(const FluidConfig& config, const FluidSettings& settings,
+                const std::vector<std::function<float(const Vec3&)>>& initialLiquidShapes,
+                FluidState* state);
+
+// Gives the fluid the current solids. Views whose id and version match the cache are not
+// re-sampled; views absent from the list are removed.
+void updateSolids(const std::vector<FluidSolidView>& solids, FluidState* state);
+
+// Advances the fluid by dt (s) in equal CFL-limited sub-steps (at most settings.maxSubsteps).
+FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* state);
+
+// Sampling for the World (fluid frame positions, clamped at the border).
+Vec3 velocityAt(const FluidState& state, const Vec3& fluidPos);  // m/s
+float liquidPhiAt(const FluidState& state, const Vec3& fluidPos);  // m, < 0 in the liquid
+float pressureAt(const FluidState& state, const Vec3& fluidPos);   // Pa
+enum class FluidScalar { Temperature, Acid, Sediment };
+float scalarAt(const FluidState& state, FluidScalar which, const Vec3& fluidPos);
+inline const Transform& fluidPose(const FluidState& state) { return state.config.pose; }
+
+// Checkpoints: everything stepFluid carries (grids, particles, solids, the solver's guess);
+// loadFluid resumes bitwise. loadFluid returns "" or what is wrong; it keeps the state's
+// solid views (callbacks), which the caller gives again through updateSolids.
+void saveFluid(const FluidState& state, std::vector<uint8_t>* out);
+std::string loadFluid(const std::vector<uint8_t>& in, FluidState* state);
+
+}  // namespace corrode
