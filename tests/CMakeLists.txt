@@ -15,6 +15,7 @@ include(engine/scene/sources.cmake)
 include(engine/shoot/sources.cmake)
 include(engine/mesh/sources.cmake)
 include(engine/fluid/sources.cmake)
+include(engine/erosion/sources.cmake)
 list(APPEND CORRODE_ENGINE_TESTS engine/world_test.cpp engine/world_sources_test.cpp
      engine/world_pieces_test.cpp engine/pillars_scene_test.cpp engine/wall_scene_test.cpp)
 add_executable(corrode_engine_tests ${CORRODE_ENGINE_TESTS})

@@ -190,11 +190,14 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
         s.changed.clear();
     }
 
-    // 6. The measured mass change over the snapshot bricks.
+    // 6. The measured mass change over the snapshot bricks, split by the sign of each cell's
+    //    (extended) F: erosion, deposition, and cells the speed did not reach (changed only by
+    //    redistancing, which moves mass between neighbouring cells in both directions).
     const ScalarGrid& before = s.before.phi;
+    s.partial.assign(size_t(slots) * 3, 0.0);
     parallelFor(0, slots, kGrain, [&](int64_t s0, int64_t s1) {
         for (int64_t q = s0; q < s1; ++q) {
-            double lost = 0.0, gained = 0.0;
+            double sums[3] = {0.0, 0.0, 0.0};  // F > 0, F < 0, F == 0
             bool changed = false;
             forCells(s.before.bricks, before, s.bricks[size_t(q)], [&](int, int, int, int64_t c) {
                 const float p0 = before[c], p1 = ls->phi[c];
@@ -202,20 +205,37 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
                 changed = true;
                 const float dw = cellOccupancy(p0, h) - cellOccupancy(p1, h);
                 if (dw == 0.0f) return;
-                const double dm = double(density[c]) * double(dw);
-                if (dm > 0.0) lost += dm;
-                else gained -= dm;
+                const float f = std::abs(p0) < w ? F[c] : 0.0f;
+                sums[f > 0.0f ? 0 : (f < 0.0f ? 1 : 2)] += double(density[c]) * double(dw);
             });
-            s.partial[size_t(q) * 3 + 1] = lost;
-            s.partial[size_t(q) * 3 + 2] = gained;
+            for (int t = 0; t < 3; ++t) s.partial[size_t(q) * 3 + size_t(t)] = sums[t];
             if (changed) s.slotFlags[size_t(q)] |= 2;
         }
     });
-    double lost = 0.0, gained = 0.0;
+    double sums[3] = {0.0, 0.0, 0.0};
     for (int64_t q = 0; q < slots; ++q) {
-        lost += s.partial[size_t(q) * 3 + 1];
-        gained += s.partial[size_t(q) * 3 + 2];
+        for (int t = 0; t < 3; ++t) sums[t] += s.partial[size_t(q) * 3 + size_t(t)];
         if (s.slotFlags[size_t(q)] & 2) s.changed.push_back(s.bricks[size_t(q)]);
+    }
+    // Eroded = the loss of the eroding cells, deposited = the gain of the depositing cells; the
+    // cells F did not reach join the kind whose first-order mass is larger. A bucket that came
+    // out negative (a tiny motion drowned by redistancing) moves to the other side, so that
+    // eroded - deposited is always the measured net loss.
+    double erosionShare = 0.0, depositShare = 0.0;
+    for (const SurfaceSite& site : s.sites) {
+        if (site.share > 0.0f) erosionShare += site.share;
+        else depositShare -= site.share;
+    }
+    double lost = sums[0], gained = -sums[1];
+    if (erosionShare >= depositShare) lost += sums[2];
+    else gained -= sums[2];
+    if (lost < 0.0) {
+        gained -= lost;
+        lost = 0.0;
+    }
+    if (gained < 0.0) {
+        lost -= gained;
+        gained = 0.0;
     }
     // Bricks the band spilled into (not in the snapshot): their cells were at least a band
     // half-width from the surface, so their occupancy was 0 or 1 and must still be.

@@ -29,9 +29,15 @@
 //                      of a tau_c map, the dry side of a body) keep their phi bitwise.
 //   6. measured mass   sum rho (w(phi_before) - w(phi_after)) h^3 over the snapshot bricks, with
 //                      w the sub-cell occupancy of body/measures.h (cellOccupancy) and rho the
-//                      density grid, the same values before and after: cells that lost occupancy
-//                      add to erodedMass, cells that gained it to depositedMass. This is exactly
-//                      the change computeMassProperties(SubCell) sees (up to float rounding).
+//                      density grid, the same values before and after: exactly the change
+//                      computeMassProperties(SubCell) sees (up to float rounding). Split by the
+//                      sign of each cell's extended F: erodedMass is the net loss of the cells
+//                      with F > 0, depositedMass the net gain of those with F < 0; cells with
+//                      F == 0 (changed only by redistancing, which moves a little mass between
+//                      neighbouring cells both ways) join the kind with the larger first-order
+//                      mass, and a side that comes out negative moves to the other. So
+//                      erodedMass - depositedMass is always the measured net loss, and a solid
+//                      that only erodes reports no deposit (and the other way round).
 //
 // Deposits need density where the solid grows: call fillDepositDensity before moveSurface. It
 // writes the deposit density into the cells outside the surface whose occupancy is exactly 0

@@ -68,7 +68,7 @@ ErosionSpeedStats computeErosionSpeed(const ErosionMaterial& material, const Lev
     prepare(ls, speed, &s);
     s.erosion.assign(s.bricks.size(), ErosionSpeedStats{});
     const float h = ls.spacing();
-    const float invScale = 1.0f / body.pose.scale;
+    const float scale = body.pose.scale;
     const ScalarGrid& phi = ls.phi;
     parallelFor(0, int64_t(s.bricks.size()), kGrain, [&](int64_t s0, int64_t s1) {
         for (int64_t slot = s0; slot < s1; ++slot) {
@@ -94,7 +94,7 @@ ErosionSpeedStats computeErosionSpeed(const ErosionMaterial& material, const Lev
                                                                  : material.criticalShearStress;
                                 const float eps = erosionRate(material, sh.shearStress, tauC);
                                 if (eps > 0.0f) {  // eq 8; world m/s -> local units
-                                    f = eps * invScale;
+                                    f = eps / scale;
                                     ++st.erodingCells;
                                     st.maxSpeed = std::max(st.maxSpeed, f);
                                 }

@@ -1,0 +1,374 @@
+// The erosion and deposition surface step (erosion/surface_move.h) with the speed sources of
+// erosion/surface_speed.h on analytic flows: the measured mass is what the liquid receives or
+// gives, the body's own measured mass follows it, deposits grow at flux / rho_ground, protected
+// regions of a tau_c map keep their phi bitwise, the eroded depth converges in h and dt, and
+// results do not depend on the thread count.
+
+#include "erosion/surface_move.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <vector>
+
+#include "body/measures.h"
+#include "erosion/critical_shear.h"
+#include "erosion/surface_speed.h"
+#include "erosion_test_util.h"
+#include "model/density.h"
+#include "model/sdf.h"
+
+namespace corrode {
+namespace {
+
+using namespace erosiontest;
+
+struct Solid {
+    LevelSet ls;
+    ScalarGrid density;
+    ScalarGrid speed;
+    RigidBody body;
+    SurfaceMoveState state;
+    SurfaceMoveScratch scratch;
+    SurfaceSpeedScratch speedScratch;
+};
+
+// A uniform flow: tangential shear |v_t| / l wherever the surface is not normal to it.
+LiquidSampler uniformFlow(const Vec3& v, float l) {
+    LiquidSampler s;
+    s.velocity = [v](const Vec3&) { return v; };
+    s.cellSize = l;
+    return s;
+}
+
+struct Exchange {
+    double handed = 0.0;  // kg given to the liquid (addSediment)
+    double taken = 0.0;   // kg taken from it (takeSediment)
+    int handedCalls = 0;
+    std::vector<Vec3> where;
+};
+
+// One erosion step: speed, move, hand the measured masses to the liquid.
+SurfaceMoveResult erodeStep(const ErosionMaterial& mat, const LiquidSampler& liquid,
+                            const ScalarGrid* tauC, float dt, Solid* s, Exchange* ex,
+                            float redistanceCells = 0.5f) {
+    computeErosionSpeed(mat, s->ls, s->body, liquid, tauC, SpeedWrite::Overwrite, &s->speed,
+                        &s->speedScratch);
+    const SurfaceMoveResult r = moveSurface(s->density, dt, AdvectSettings{}, redistanceCells,
+                                            &s->state, &s->ls, &s->speed, &s->scratch);
+    EXPECT_FALSE(r.untracked);
+    ex->handed += spreadSurfaceMass(s->scratch, SurfaceSiteKind::Erosion, r.erodedMass,
+                                    s->body.pose, liquid.cellSize,
+                                    [&](const Vec3& p, double kg) {
+                                        EXPECT_GT(kg, 0.0);
+                                        ++ex->handedCalls;
+                                        ex->where.push_back(p);
+                                    });
+    // The sink above only counts; the sums are taken from the return values (the same numbers).
+    ex->taken += spreadSurfaceMass(s->scratch, SurfaceSiteKind::Deposition, r.depositedMass,
+                                   s->body.pose, liquid.cellSize, [](const Vec3&, double) {});
+    return r;
+}
+
+double bodyMass(const Solid& s) {
+    return computeMassProperties(s.ls, s.density, VolumeMethod::SubCell).mass;
+}
+
+Solid sphereSolid(int n, float h, float radius) {
+    Solid s;
+    const Vec3 c(0.5f * float(n) * h);
+    s.ls = makeLevelSet(gridOf(Vec3i(n), h), [&](const Vec3& p) { return glm::length(p - c) - radius; });
+    DensityDef layers;
+    layers.kind = DensityKind::Layers;
+    layers.axis = Vec3(1.0f, 0.0f, 0.0f);
+    layers.thickness = 3.0f * h;
+    layers.layerValues = {1500.0f, 2500.0f};
+    fillDensity(layers, s.ls.shape(), &s.density);
+    return s;
+}
+
+ErosionMaterial sand() {
+    ErosionMaterial mat;
+    mat.K = 1.0f;
+    mat.m = 0.5f;
+    mat.k = 1.0e-2f;
+    mat.a = 1.0f;
+    mat.criticalShearStress = 2.0f;
+    return mat;
+}
+
+// F == 0 everywhere (the flow is below tau_c): the solid is bitwise untouched.
+TEST(SurfaceMove, ZeroSpeedLeavesTheSolidBitwise) {
+    Solid s = sphereSolid(24, 0.01f, 7.0f * 0.01f);
+    const LevelSet before = s.ls;
+    // theta = 0.03 / 0.01 = 3 /s, tau = 1.73 Pa < tau_c = 2 Pa.
+    const LiquidSampler liquid = uniformFlow(Vec3(0.03f, 0.0f, 0.0f), 0.01f);
+    Exchange ex;
+    const SurfaceMoveResult r = erodeStep(sand(), liquid, nullptr, 0.05f, &s, &ex, 0.0f);
+    EXPECT_FALSE(r.moved);
+    EXPECT_EQ(r.erodedMass, 0.0);
+    EXPECT_EQ(ex.handedCalls, 0);
+    EXPECT_EQ(std::memcmp(before.phi.data().data(), s.ls.phi.data().data(),
+                          sizeof(float) * size_t(before.phi.cellCount())),
+              0);
+    for (int64_t b = 0; b < before.bricks.brickCount(); ++b)
+        EXPECT_EQ(before.bricks.flags(b), s.ls.bricks.flags(b));
+}
+
+// A sphere (layered density) under a uniform flow erodes around its equator; the measured mass
+// goes to the liquid exactly, and the body's measured mass drops by the same amount.
+TEST(SurfaceMove, ErosionRemovesTheMassHandedToTheLiquid) {
+    const float h = 0.01f;
+    Solid s = sphereSolid(32, h, 10.0f * h);
+    const double mass0 = bodyMass(s);
+    const LiquidSampler liquid = uniformFlow(Vec3(1.0f, 0.0f, 0.0f), 0.01f);
+    Exchange ex;
+    double eroded = 0.0, deposited = 0.0, predicted = 0.0;
+    int redistanced = 0;
+    for (int step = 0; step < 15; ++step) {
+        const SurfaceMoveResult r = erodeStep(sand(), liquid, nullptr, 0.02f, &s, &ex);
+        EXPECT_TRUE(r.moved);
+        eroded += r.erodedMass;
+        deposited += r.depositedMass;
+        predicted += r.predictedMass;
+        redistanced += r.redistanced;
+    }
+    const double mass1 = bodyMass(s);
+    const double drop = mass0 - mass1;
+    const double handedErr = std::abs(ex.handed - eroded) / eroded;
+    const double bodyErr = std::abs(drop - (eroded - deposited)) / (eroded - deposited);
+    std::printf("sphere erosion, 15 steps: measured eroded %.6e kg (first-order estimate %.6e), "
+                "deposited (redistancing) %.3e kg, %d redistancings\n"
+                "  handed to the liquid %.9e kg (rel diff %.2e, tolerance 1e-9) over %d calls; "
+                "body mass drop %.6e kg of %.4f (rel diff %.2e, tolerance 5e-3)\n",
+                eroded, predicted, deposited, redistanced, ex.handed, handedErr, ex.handedCalls,
+                drop, mass0, bodyErr);
+    EXPECT_GT(eroded, 0.01 * mass0);
+    EXPECT_LT(handedErr, 1e-9);
+    EXPECT_NEAR(ex.taken, deposited, 1e-9 * eroded);
+    EXPECT_LT(bodyErr, 5e-3);
+    EXPECT_NEAR(s.state.total.erodedMass, eroded, 1e-12 * eroded);
+    // The sediment enters the liquid outside the solid.
+    for (const Vec3& p : ex.where) EXPECT_GT(s.ls.phi.sample(p), 0.0f);
+}
+
+// A flat ground under a constant sediment concentration grows by the deposited mass, at
+// flux / rho_ground; the density is filled where it grows.
+TEST(SurfaceMove, DepositionGrowsTheGround) {
+    const float h = 0.01f;
+    const Vec3i n(16, 24, 16);
+    const float y0 = 8.3f * h, rhoGround = 1600.0f;
+    Solid s;
+    s.ls = makeLevelSet(gridOf(n, h), [&](const Vec3& p) { return p.y - y0; });
+    // The ground's density inside and in the smoothing layer (phi < 1.5 h); nothing (0) where the
+    // cells weigh nothing yet, so the growth must find the density fillDepositDensity writes.
+    s.density.reset(s.ls.shape(), 0.0f);
+    for (int64_t c = 0; c < s.density.cellCount(); ++c)
+        if (s.ls.phi[c] < kOccupancyWidthCells * h) s.density[c] = rhoGround;
+    const double mass0 = bodyMass(s);
+    const double volume0 = computeVolume(s.ls, VolumeMethod::SubCell);
+    SedimentSettings sed;
+    SettlingFluid fluid;
+    const float conc = 200.0f;
+    SedimentSampler sampler;
+    sampler.concentration = [&](const Vec3&) { return conc; };
+    sampler.cellSize = 0.02f;
+    const Vec3 gravity(0.0f, -9.81f, 0.0f);
+    const float dt = 0.25f;
+    const int steps = 20;
+    double deposited = 0.0, eroded = 0.0, taken = 0.0;
+    int64_t filled = 0;
+    for (int step = 0; step < steps; ++step) {
+        filled += fillDepositDensity(s.ls, rhoGround, &s.density);
+        computeDepositionSpeed(sed, fluid, gravity, rhoGround, s.ls, s.body.pose, sampler,
+                               SpeedWrite::Overwrite, &s.speed, &s.speedScratch);
+        const SurfaceMoveResult r = moveSurface(s.density, dt, AdvectSettings{}, 0.5f, &s.state,
+                                                &s.ls, &s.speed, &s.scratch);
+        EXPECT_TRUE(r.moved);
+        EXPECT_FALSE(r.untracked);
+        deposited += r.depositedMass;
+        eroded += r.erodedMass;
+        taken += spreadSurfaceMass(s.scratch, SurfaceSiteKind::Deposition, r.depositedMass,
+                                   s.body.pose, sampler.cellSize, [&](const Vec3& p, double kg) {
+                                       EXPECT_GT(kg, 0.0);
+                                       EXPECT_GT(p.y, y0);  // out of the liquid above
+                                   });
+    }
+    const double mass1 = bodyMass(s);
+    const double area = double(n.x) * h * double(n.z) * h;
+    const double growth = (computeVolume(s.ls, VolumeMethod::SubCell) - volume0) / area;
+    const float us = stokesSettlingSpeed(sed, fluid, 9.81f);
+    const double flux = conc * us * hinderedSettling(sed, conc / sed.particleDensity);
+    const double expectedGrowth = flux / rhoGround * dt * steps;
+    const double massErr = std::abs((mass1 - mass0) - (deposited - eroded)) / deposited;
+    const double growthErr = std::abs(growth - expectedGrowth) / expectedGrowth;
+    const double fluxMassErr = std::abs(deposited - eroded - flux * area * dt * steps) /
+                               (flux * area * dt * steps);
+    std::printf("deposition, %d steps of %.2f s: deposited %.6e kg (eroded by redistancing "
+                "%.2e), body mass growth %.6e kg (rel diff %.2e, tolerance 5e-3)\n"
+                "  height growth %.6f m vs flux / rho_ground * t = %.6f m (rel diff %.2e, "
+                "tolerance 3e-2); mass vs flux * area * t rel diff %.2e; taken from the liquid "
+                "%.9e kg; %lld density cells filled\n",
+                steps, dt, deposited, eroded, mass1 - mass0, massErr, growth, expectedGrowth,
+                growthErr, fluxMassErr, taken, (long long)filled);
+    EXPECT_LT(massErr, 5e-3);
+    EXPECT_LT(growthErr, 3e-2);
+    EXPECT_LT(fluxMassErr, 3e-2);
+    EXPECT_NEAR(taken, deposited, 1e-9 * deposited);
+    EXPECT_GT(filled, 0);
+}
+
+// A cylinder along x under a flow along its axis; the tau_c map protects x >= 20 h. The phi of
+// every cell two bricks past the region's edge (x >= 40 h, bricks neither moving nor next to a
+// moving one) stays bitwise; the surface cells between a band width past the edge and there
+// (24 h <= x < 40 h) move only by what redistancing does to them; the unprotected part erodes.
+TEST(SurfaceMove, ProtectedRegionKeepsItsShape) {
+    const float h = 0.01f;
+    const Vec3i n(64, 16, 16);
+    const float radius = 5.0f * h;
+    const Vec3 axis(0.0f, 8.0f * h, 8.0f * h);
+    Solid s;
+    s.ls = makeLevelSet(gridOf(n, h), [&](const Vec3& p) {
+        const float side = glm::length(Vec3(0.0f, p.y, p.z) - axis) - radius;
+        const float caps = std::abs(p.x - 32.0f * h) - 27.5f * h;
+        return std::max(side, caps);
+    });
+    s.density.reset(s.ls.shape(), 1800.0f);
+    CriticalShearDef def;
+    CriticalShearRegion region;
+    region.shape = translate(box(Vec3(1.0f)), Vec3(20.0f * h + 1.0f, 0.0f, 0.0f));  // x >= 20 h
+    region.value = 1.0e6f;
+    def.regions.push_back(region);
+    ASSERT_EQ(validateCriticalShear(def), "");
+    ScalarGrid tauC;
+    buildCriticalShearMap(def, s.ls.shape(), &tauC);
+    const LevelSet initial = s.ls;
+    const LiquidSampler liquid = uniformFlow(Vec3(1.0f, 0.0f, 0.0f), 0.01f);
+    Exchange ex;
+    int redistanced = 0;
+    for (int step = 0; step < 12; ++step)
+        redistanced += erodeStep(sand(), liquid, &tauC, 0.02f, &s, &ex).redistanced;
+    int64_t farChanged = 0, farCells = 0;
+    float nearChange = 0.0f, erodedDepth = 0.0f;
+    float profile[64] = {};
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i) {
+                const float p0 = initial.phi.at(i, j, k), p1 = s.ls.phi.at(i, j, k);
+                profile[i] = std::max(profile[i], std::abs(p1 - p0) / h);
+                if (i >= 40) {
+                    ++farCells;
+                    farChanged += std::memcmp(&p0, &p1, sizeof(float)) != 0;
+                } else if (i >= 24 && std::abs(p0) < 1.5f * h) {
+                    nearChange = std::max(nearChange, std::abs(p1 - p0));
+                } else if (i >= 8 && i < 16 && std::abs(p0) < 1.5f * h) {
+                    erodedDepth = std::max(erodedDepth, p1 - p0);
+                }
+            }
+    std::printf("protected region: %d redistancings; %lld of %lld cells at x >= 40 h changed "
+                "(expected 0); largest change of a surface cell (|phi| < 1.5 h) at 24 h <= x < 40 h "
+                "%.2e cells (tolerance 0.1); "
+                "eroded depth in 8 h <= x < 16 h %.3f cells; %.4e kg handed to the liquid\n",
+                redistanced, (long long)farChanged, (long long)farCells, nearChange / h,
+                erodedDepth / h, ex.handed);
+    std::printf("  largest |change| (cells) per x column:");
+    for (int i = 0; i < 64; ++i) std::printf("%s %.1e", i % 8 == 0 ? "\n   " : "", profile[i]);
+    std::printf("\n");
+    EXPECT_GT(redistanced, 0);
+    EXPECT_EQ(farChanged, 0);
+    for (int64_t b = 0; b < initial.bricks.brickCount(); ++b) {
+        if (initial.bricks.brickCoord(b).x < 5) continue;
+        EXPECT_EQ(initial.bricks.active(b), s.ls.bricks.active(b));
+    }
+    EXPECT_GT(erodedDepth, 1.0f * h);
+    // The first redistancing of the analytic field rescales the interface cells of this thin
+    // cylinder (radius 5 cells) by a few percent (measured 0.05 cells): bounded, not bitwise.
+    EXPECT_LT(nearChange, 0.1f * h);
+}
+
+// A slab under a constant shear erodes at the constant rate F: the eroded depth after 0.6 s
+// agrees with F t (and across two resolutions and two time steps) within 2 %.
+TEST(SurfaceMove, ErodedDepthConvergesInSpaceAndTime) {
+    ErosionMaterial mat = sand();
+    mat.k = 1.25e-3f;  // theta = 1 / 0.01 = 100 /s, tau = 10 Pa, F = 1.25e-3 * 8 = 0.01 m/s
+    const LiquidSampler liquid = uniformFlow(Vec3(1.0f, 0.0f, 0.0f), 0.01f);
+    const float T = 0.6f, F = 0.01f;
+    const float hs[] = {1.0e-3f, 0.5e-3f};
+    const float dts[] = {0.1f, 0.05f};
+    std::printf("eroded depth of a slab after %.2f s at F = %.3f m/s (exact %.4f mm):\n", T, F,
+                F * T * 1e3f);
+    std::printf("   h (mm)   dt (s)   depth (mm)   rel error   mass to liquid / measured - 1\n");
+    double depths[2][2];
+    for (int a = 0; a < 2; ++a)
+        for (int b = 0; b < 2; ++b) {
+            const float h = hs[a];
+            const Vec3i n(16, 24, 16);
+            const Vec3i size = a == 0 ? n : n * 2;
+            Solid s;
+            const float y0 = 15.3e-3f;
+            s.ls = makeLevelSet(gridOf(size, h), [&](const Vec3& p) { return p.y - y0; });
+            s.density.reset(s.ls.shape(), 2000.0f);
+            const double v0 = computeVolume(s.ls, VolumeMethod::SubCell);
+            Exchange ex;
+            double eroded = 0.0;
+            const int steps = int(std::lround(T / dts[b]));
+            for (int step = 0; step < steps; ++step)
+                eroded += erodeStep(mat, liquid, nullptr, dts[b], &s, &ex).erodedMass;
+            const double area = double(size.x) * h * double(size.z) * h;
+            const double depth = (v0 - computeVolume(s.ls, VolumeMethod::SubCell)) / area;
+            depths[a][b] = depth;
+            const double err = depth / (F * T) - 1.0;
+            std::printf("   %6.2f   %6.3f   %10.5f   %+9.2e   %+9.2e\n", h * 1e3f, dts[b],
+                        depth * 1e3, err, ex.handed / eroded - 1.0);
+            EXPECT_LT(std::abs(err), 2e-2);
+        }
+    for (int a = 0; a < 2; ++a)
+        for (int b = 0; b < 2; ++b) EXPECT_NEAR(depths[a][b], depths[0][0], 2e-2 * depths[0][0]);
+}
+
+// One and two threads give bitwise the same surface, masses and sediment hand-over.
+TEST(SurfaceMove, ThreadCountDoesNotChangeTheResult) {
+    ThreadGuard guard;
+    struct Run {
+        std::vector<float> phi;
+        double eroded = 0.0;
+        std::vector<Vec3> where;
+        std::vector<double> kg;
+    };
+    auto run = [](int threads) {
+        setThreadCount(threads);
+        Solid s = sphereSolid(32, 0.01f, 10.0f * 0.01f);
+        const LiquidSampler liquid = uniformFlow(Vec3(0.7f, 0.0f, 0.7f), 0.01f);
+        Run out;
+        for (int step = 0; step < 6; ++step) {
+            computeErosionSpeed(sand(), s.ls, s.body, liquid, nullptr, SpeedWrite::Overwrite,
+                                &s.speed, &s.speedScratch);
+            const SurfaceMoveResult r = moveSurface(s.density, 0.02f, AdvectSettings{}, 0.5f,
+                                                    &s.state, &s.ls, &s.speed, &s.scratch);
+            out.eroded += r.erodedMass;
+            spreadSurfaceMass(s.scratch, SurfaceSiteKind::Erosion, r.erodedMass, s.body.pose,
+                              0.01f, [&](const Vec3& p, double kg) {
+                                  out.where.push_back(p);
+                                  out.kg.push_back(kg);
+                              });
+        }
+        out.phi = s.ls.phi.data();
+        return out;
+    };
+    const Run one = run(1), two = run(2);
+    std::printf("threads 1 vs 2: eroded %.17g vs %.17g kg, %zu vs %zu sediment calls\n", one.eroded,
+                two.eroded, one.kg.size(), two.kg.size());
+    EXPECT_EQ(one.eroded, two.eroded);
+    ASSERT_EQ(one.phi.size(), two.phi.size());
+    EXPECT_EQ(std::memcmp(one.phi.data(), two.phi.data(), one.phi.size() * sizeof(float)), 0);
+    ASSERT_EQ(one.kg.size(), two.kg.size());
+    for (size_t i = 0; i < one.kg.size(); ++i) {
+        EXPECT_EQ(one.kg[i], two.kg[i]);
+        EXPECT_EQ(one.where[i], two.where[i]);
+    }
+}
+
+}  // namespace
+}  // namespace corrode

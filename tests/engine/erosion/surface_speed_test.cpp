@@ -1,0 +1,319 @@
+// The erosion and deposition speed sources (erosion/surface_speed.h) on analytic flows: a Couette
+// layer dragged over a flat solid (theta = U / H), moving and transformed solids (the rigid
+// velocity of eq 6 subtracted, frames and scale), and settling onto a ground.
+
+#include "erosion/surface_speed.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "erosion_test_util.h"
+
+namespace corrode {
+namespace {
+
+using namespace erosiontest;
+
+constexpr float kH = 0.01f;  // solid cell, m
+
+// A liquid layer of height H over the plane {x : dot(x - p0, n) = 0} (world), dragged by a wall
+// at height H moving with speed U along the unit tangent t: v = U d / H t, d = distance from the
+// plane, plus a uniform `carry` velocity (the solid's own motion). Analytic wall shear U / H.
+struct Couette {
+    Vec3 p0{0.0f}, n{0.0f, 1.0f, 0.0f}, t{1.0f, 0.0f, 0.0f};
+    float H = 0.1f, U = 0.5f;
+    std::function<Vec3(const Vec3&)> carry;  // extra velocity field (world), may be empty
+    std::function<float(const Vec3&)> drive; // U at a point, may be empty (then U)
+
+    LiquidSampler sampler(float l) const {
+        LiquidSampler s;
+        const Couette c = *this;
+        s.velocity = [c](const Vec3& q) {
+            const float d = glm::dot(q - c.p0, c.n);
+            const float u = c.drive ? c.drive(q) : c.U;
+            Vec3 v = u * d / c.H * c.t;
+            if (c.carry) v += c.carry(q);
+            return v;
+        };
+        s.liquidPhi = [c](const Vec3& q) { return glm::dot(q - c.p0, c.n) - c.H; };
+        s.cellSize = l;
+        return s;
+    }
+};
+
+// The shear the source sees at interface cell (i, j, k), recomputed the way the header describes.
+SurfaceShear cellShear(const ErosionMaterial& mat, const LevelSet& ls, const RigidBody& body,
+                       const LiquidSampler& liquid, int i, int j, int k) {
+    const Vec3 g = gradientAt(ls.phi, i, j, k);
+    const Vec3 n = g / glm::length(g);
+    const Vec3 xs = ls.shape().cellCenter(i, j, k) - ls.phi.at(i, j, k) * n;
+    return shearAtSurface(mat, body.pose.toWorld(xs), body.pose.dirToWorld(n), body, liquid);
+}
+
+struct ShearCheck {
+    int surface = 0, eroding = 0, still = 0;
+    double maxThetaError = 0.0;  // relative
+};
+
+// Every interface cell: theta within 5 % of U / H, F exactly erosionRate(tau, tau_c) / scale
+// (bitwise), 0 (bitwise +0) where tau <= tau_c; every other cell of the Active bricks 0.
+ShearCheck checkShear(const ErosionMaterial& mat, const LevelSet& ls, const RigidBody& body,
+                      const LiquidSampler& liquid, const ScalarGrid& speed,
+                      const std::function<float(const Vec3&)>& analyticTheta) {
+    ShearCheck out;
+    const float h = ls.spacing();
+    for (int64_t b : ls.bricks.list(BrickMask::Active)) {
+        Vec3i lo, hi;
+        ls.bricks.cellRange(b, &lo, &hi);
+        for (int k = lo.z; k < hi.z; ++k)
+            for (int j = lo.y; j < hi.y; ++j)
+                for (int i = lo.x; i < hi.x; ++i) {
+                    const float F = speed.at(i, j, k);
+                    if (!(std::abs(ls.phi.at(i, j, k)) < h)) {
+                        EXPECT_EQ(F, 0.0f);
+                        continue;
+                    }
+                    ++out.surface;
+                    const SurfaceShear sh = cellShear(mat, ls, body, liquid, i, j, k);
+                    EXPECT_TRUE(sh.wet);
+                    const Vec3 p = body.pose.toWorld(ls.shape().cellCenter(i, j, k));
+                    const double theta = analyticTheta(p);
+                    const double err = std::abs(sh.shearRate - theta) / theta;
+                    out.maxThetaError = std::max(out.maxThetaError, err);
+                    EXPECT_LT(err, 0.05) << i << " " << j << " " << k;
+                    EXPECT_EQ(sh.shearStress, shearStress(mat, sh.shearRate));
+                    const float expected =
+                        erosionRate(mat, sh.shearStress, mat.criticalShearStress) / body.pose.scale;
+                    EXPECT_EQ(F, expected) << i << " " << j << " " << k;
+                    if (sh.shearStress <= mat.criticalShearStress) {
+                        EXPECT_FALSE(std::signbit(F));
+                        EXPECT_EQ(F, 0.0f);
+                        ++out.still;
+                    } else {
+                        EXPECT_GT(F, 0.0f);
+                        ++out.eroding;
+                    }
+                }
+    }
+    return out;
+}
+
+ErosionMaterial couetteMaterial() {
+    ErosionMaterial mat;
+    mat.K = 1.0f;
+    mat.m = 0.5f;
+    mat.k = 2.0e-3f;
+    mat.a = 1.0f;
+    mat.criticalShearStress = 1.0f;
+    return mat;
+}
+
+// A flat slab (half-space below y0) under a Couette layer: theta = U / H at every interface cell,
+// and F = k (K theta^m - tau_c)^a exactly.
+TEST(ErosionSpeed, CouetteShearOnAFlatSlab) {
+    const ErosionMaterial mat = couetteMaterial();
+    const float y0 = 7.3f * kH;
+    LevelSet ls = makeLevelSet(gridOf(Vec3i(16), kH), [&](const Vec3& p) { return p.y - y0; });
+    Couette flow;
+    flow.p0 = Vec3(0.0f, y0, 0.0f);
+    const LiquidSampler liquid = flow.sampler(2.0f * kH);
+    RigidBody body;
+    body.dynamic = false;
+    ScalarGrid speed;
+    const ErosionSpeedStats st =
+        computeErosionSpeed(mat, ls, body, liquid, nullptr, SpeedWrite::Overwrite, &speed);
+    const float theta = flow.U / flow.H;
+    const ShearCheck c = checkShear(mat, ls, body, liquid, speed, [&](const Vec3&) { return theta; });
+    const float tauExact = mat.K * std::sqrt(theta);
+    std::printf("flat slab: %d interface cells, theta max %.6f /s vs U/H %.6f /s (max rel error "
+                "%.2e, tolerance 5e-2), tau %.6f Pa vs %.6f, F max %.6e m/s vs k(tau - tau_c) "
+                "%.6e\n",
+                c.surface, st.maxShearRate, theta, c.maxThetaError, st.maxShearStress, tauExact,
+                st.maxSpeed, mat.k * (tauExact - mat.criticalShearStress));
+    EXPECT_EQ(c.surface, 2 * 16 * 16);  // the cell layers just below and just above the plane
+    EXPECT_EQ(c.eroding, c.surface);
+    EXPECT_EQ(st.surfaceCells, c.surface);
+    EXPECT_EQ(st.wetCells, c.surface);
+    EXPECT_EQ(st.erodingCells, c.surface);
+    EXPECT_NEAR(st.maxShearRate, theta, 0.05 * theta);
+    EXPECT_NEAR(st.maxSpeed, mat.k * (tauExact - mat.criticalShearStress), 0.05 * st.maxSpeed);
+}
+
+// A tilted plane, and a wall speed that grows along z so that part of the surface stays below
+// tau_c: F == +0 bitwise there, exactly the formula above.
+TEST(ErosionSpeed, TiltedSlabWithAThreshold) {
+    const ErosionMaterial mat = couetteMaterial();
+    const Vec3 n = glm::normalize(Vec3(0.2f, 1.0f, 0.1f));
+    const Vec3 p0(0.08f, 0.083f, 0.08f);
+    LevelSet ls = makeLevelSet(gridOf(Vec3i(16), kH), [&](const Vec3& p) { return glm::dot(p - p0, n); });
+    Couette flow;
+    flow.p0 = p0;
+    flow.n = n;
+    flow.t = glm::normalize(glm::cross(n, Vec3(0.0f, 0.0f, 1.0f)));
+    flow.H = 0.1f;
+    // U from 0.02 m/s at z = 0 to 0.34 m/s at z = 0.16: tau = sqrt(U / H) crosses tau_c = 1 Pa at
+    // U = 0.1 m/s (z = 0.04 m).
+    flow.drive = [](const Vec3& q) { return 0.02f + 2.0f * q.z; };
+    const LiquidSampler liquid = flow.sampler(2.0f * kH);
+    RigidBody body;
+    ScalarGrid speed;
+    const ErosionSpeedStats st =
+        computeErosionSpeed(mat, ls, body, liquid, nullptr, SpeedWrite::Overwrite, &speed);
+    // The analytic shear at the cell's closest surface point: the drive varies along z, and the
+    // sample sits l along n (n.z = 0.1 / |.|), so compare against U(q) / H at q.
+    const ShearCheck c = checkShear(mat, ls, body, liquid, speed, [&](const Vec3& x) {
+        const Vec3 xs = x - glm::dot(x - p0, n) * n;
+        return flow.drive(xs + liquid.cellSize * n) / flow.H;
+    });
+    std::printf("tilted slab: %d interface cells, %d eroding, %d at or below tau_c (F == 0), "
+                "theta max rel error %.2e (tolerance 5e-2)\n",
+                c.surface, c.eroding, c.still, c.maxThetaError);
+    EXPECT_GT(c.eroding, 20);
+    EXPECT_GT(c.still, 20);
+    EXPECT_EQ(st.erodingCells, c.eroding);
+}
+
+// The solid's own motion is subtracted (eq 6): a slab translating with V, or spinning about its
+// normal, under a liquid that moves with it plus a Couette layer, sees theta = U / H.
+TEST(ErosionSpeed, MovingSolidSeesTheRelativeVelocity) {
+    const ErosionMaterial mat = couetteMaterial();
+    const float y0 = 7.3f * kH;
+    LevelSet ls = makeLevelSet(gridOf(Vec3i(16), kH), [&](const Vec3& p) { return p.y - y0; });
+    const float theta = 0.5f / 0.1f;
+    for (int motion = 0; motion < 2; ++motion) {
+        RigidBody body;
+        body.setMassProperties(2.0f, Vec3(0.08f, 0.03f, 0.08f), Mat3(0.01f));
+        if (motion == 0) body.linearVelocity = Vec3(0.4f, 0.0f, -0.3f);
+        else body.angularVelocity = Vec3(0.0f, 3.0f, 0.0f);  // about the surface normal
+        Couette flow;
+        flow.p0 = Vec3(0.0f, y0, 0.0f);
+        flow.carry = [body](const Vec3& q) { return body.velocityAt(q); };
+        const LiquidSampler liquid = flow.sampler(2.0f * kH);
+        ScalarGrid speed;
+        const ErosionSpeedStats st =
+            computeErosionSpeed(mat, ls, body, liquid, nullptr, SpeedWrite::Overwrite, &speed);
+        const ShearCheck c =
+            checkShear(mat, ls, body, liquid, speed, [&](const Vec3&) { return theta; });
+        // The same liquid over a solid at rest: the carried velocity would count as shear.
+        RigidBody still;
+        const ErosionSpeedStats wrong =
+            computeErosionSpeed(mat, ls, still, liquid, nullptr, SpeedWrite::Overwrite, &speed);
+        std::printf("%s: theta max %.6f /s vs U/H %.6f (max rel error %.2e, tolerance 5e-2); "
+                    "without subtracting the body's motion %.3f /s\n",
+                    motion == 0 ? "translating" : "spinning", st.maxShearRate, theta,
+                    c.maxThetaError, wrong.maxShearRate);
+        EXPECT_EQ(c.eroding, 2 * 16 * 16);
+        EXPECT_GT(wrong.maxShearRate, 2.0f * theta);
+    }
+}
+
+// A posed solid (rotated, scaled by 2): the normal, the sample point and the rigid velocity are in
+// world space, and F is the world erosion rate divided by the scale.
+TEST(ErosionSpeed, PoseRotatesAndScales) {
+    const ErosionMaterial mat = couetteMaterial();
+    const float y0 = 7.3f * kH;
+    LevelSet ls = makeLevelSet(gridOf(Vec3i(16), kH), [&](const Vec3& p) { return p.y - y0; });
+    RigidBody body;
+    body.pose.scale = 2.0f;
+    body.pose.rotation = glm::angleAxis(float(kPi / 2), Vec3(0.0f, 0.0f, 1.0f));  // y -> -x
+    body.pose.translation = Vec3(1.0f, 2.0f, 3.0f);
+    Couette flow;
+    flow.p0 = body.pose.toWorld(Vec3(0.0f, y0, 0.0f));
+    flow.n = body.pose.dirToWorld(Vec3(0.0f, 1.0f, 0.0f));
+    flow.t = body.pose.dirToWorld(Vec3(0.0f, 0.0f, 1.0f));
+    const LiquidSampler liquid = flow.sampler(0.03f);
+    ScalarGrid speed;
+    const ErosionSpeedStats st =
+        computeErosionSpeed(mat, ls, body, liquid, nullptr, SpeedWrite::Overwrite, &speed);
+    const float theta = flow.U / flow.H;
+    const ShearCheck c = checkShear(mat, ls, body, liquid, speed, [&](const Vec3&) { return theta; });
+    const float world = erosionRate(mat, mat.K * std::sqrt(theta), mat.criticalShearStress);
+    std::printf("posed slab: world normal (%.3f %.3f %.3f), theta %.6f vs %.6f, F local %.6e = "
+                "world %.6e / scale 2\n",
+                flow.n.x, flow.n.y, flow.n.z, st.maxShearRate, theta, st.maxSpeed, world);
+    EXPECT_EQ(c.eroding, 2 * 16 * 16);
+    EXPECT_NEAR(st.maxSpeed, world / 2.0f, 1e-3f * world);
+}
+
+// Dry surface (liquid only far above): nothing is wet, F == 0 everywhere. Add mode sums.
+TEST(ErosionSpeed, DryCellsAndAddMode) {
+    const ErosionMaterial mat = couetteMaterial();
+    const float y0 = 7.3f * kH;
+    LevelSet ls = makeLevelSet(gridOf(Vec3i(16), kH), [&](const Vec3& p) { return p.y - y0; });
+    Couette flow;
+    flow.p0 = Vec3(0.0f, y0, 0.0f);
+    LiquidSampler liquid = flow.sampler(2.0f * kH);
+    liquid.liquidPhi = [&](const Vec3& q) { return 0.05f - (q.y - y0); };  // liquid above y0 + 5 cm
+    RigidBody body;
+    ScalarGrid speed(ls.shape(), 7.0f);
+    const ErosionSpeedStats dry =
+        computeErosionSpeed(mat, ls, body, liquid, nullptr, SpeedWrite::Overwrite, &speed);
+    EXPECT_EQ(dry.wetCells, 0);
+    for (int64_t b : ls.bricks.list(BrickMask::Active)) {
+        Vec3i lo, hi;
+        ls.bricks.cellRange(b, &lo, &hi);
+        for (int k = lo.z; k < hi.z; ++k)
+            for (int j = lo.y; j < hi.y; ++j)
+                for (int i = lo.x; i < hi.x; ++i) EXPECT_EQ(speed.at(i, j, k), 0.0f);
+    }
+    // Add mode: twice the wet speed where the first call wrote it, the rest untouched.
+    const LiquidSampler wet = flow.sampler(2.0f * kH);
+    computeErosionSpeed(mat, ls, body, wet, nullptr, SpeedWrite::Overwrite, &speed);
+    ScalarGrid twice = speed;
+    computeErosionSpeed(mat, ls, body, wet, nullptr, SpeedWrite::Add, &twice);
+    for (int64_t c = 0; c < speed.cellCount(); ++c) EXPECT_EQ(twice[c], 2.0f * speed[c]);
+}
+
+// Deposition onto a sphere under a uniform sediment concentration: F = -c u_s f(c) (n . up) /
+// rho_ground on the upward-facing interface cells, 0 on the others.
+TEST(DepositionSpeed, SettlingFluxOnUpwardFaces) {
+    const int n = 24;
+    const Vec3 centre(0.5f * n * kH);
+    const float radius = 7.0f * kH;
+    LevelSet ls = makeLevelSet(gridOf(Vec3i(n), kH),
+                               [&](const Vec3& p) { return glm::length(p - centre) - radius; });
+    SedimentSettings sed;
+    SettlingFluid fluid;
+    const float conc = 200.0f, rhoGround = 1600.0f;
+    SedimentSampler sampler;
+    sampler.concentration = [&](const Vec3&) { return conc; };
+    sampler.cellSize = 0.02f;
+    const Vec3 gravity(0.0f, -9.81f, 0.0f);
+    ScalarGrid speed;
+    const DepositionStats st = computeDepositionSpeed(sed, fluid, gravity, rhoGround, ls,
+                                                      Transform{}, sampler, SpeedWrite::Overwrite,
+                                                      &speed);
+    const float us = stokesSettlingSpeed(sed, fluid, 9.81f);
+    const float hinder = hinderedSettling(sed, conc / sed.particleDensity);
+    int up = 0, down = 0;
+    double maxErr = 0.0;
+    for (int k = 0; k < n; ++k)
+        for (int j = 0; j < n; ++j)
+            for (int i = 0; i < n; ++i) {
+                if (!(std::abs(ls.phi.at(i, j, k)) < kH)) continue;
+                const Vec3 g = gradientAt(ls.phi, i, j, k);
+                const Vec3 nn = g / glm::length(g);
+                const float F = speed.at(i, j, k);
+                if (nn.y > 0.0f) {
+                    const double expected = -double(conc) * us * hinder * nn.y / rhoGround;
+                    maxErr = std::max(maxErr, std::abs(F - expected) / std::abs(expected));
+                    EXPECT_NEAR(F, expected, 1e-5 * std::abs(expected));
+                    ++up;
+                } else {
+                    EXPECT_EQ(F, 0.0f);
+                    EXPECT_FALSE(std::signbit(F));
+                    ++down;
+                }
+            }
+    std::printf("deposition: u_s %.6f m/s, f(c) %.6f, %d upward cells (max rel error %.2e, "
+                "tolerance 1e-5), %d others at 0, max flux %.4f kg/m^2/s\n",
+                us, hinder, up, maxErr, down, st.maxFlux);
+    EXPECT_EQ(st.depositingCells, up);
+    EXPECT_GT(down, 100);
+    EXPECT_NEAR(st.maxFlux, conc * us * hinder, 0.01 * conc * us * hinder);
+}
+
+}  // namespace
+}  // namespace corrode
