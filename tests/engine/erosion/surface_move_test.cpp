@@ -328,6 +328,73 @@ TEST(SurfaceMove, ErodedDepthConvergesInSpaceAndTime) {
         for (int b = 0; b < 2; ++b) EXPECT_NEAR(depths[a][b], depths[0][0], 2e-2 * depths[0][0]);
 }
 
+// The shore: one ground erodes upstream (a flow over x < 0.1 m) and receives sediment downstream
+// (x > 0.2 m) in the same steps (SpeedWrite::Add). Each kind's measured mass follows its own
+// rate, their difference is the body's mass change, and each goes to (or comes from) the liquid.
+TEST(SurfaceMove, ErosionAndDepositionOnOneSolid) {
+    const float h = 0.01f;
+    const Vec3i n(32, 16, 16);
+    const float y0 = 8.3f * h, rho = 1600.0f;
+    Solid s;
+    s.ls = makeLevelSet(gridOf(n, h), [&](const Vec3& p) { return p.y - y0; });
+    s.density.reset(s.ls.shape(), rho);
+    const double mass0 = bodyMass(s);
+    ErosionMaterial mat = sand();
+    mat.k = 1.25e-3f;  // F = 0.01 m/s under the flow
+    LiquidSampler liquid;
+    liquid.velocity = [](const Vec3& q) {
+        return q.x < 0.1f ? Vec3(1.0f, 0.0f, 0.0f) : Vec3(0.0f);
+    };
+    liquid.cellSize = 0.01f;
+    SedimentSettings sed;
+    SettlingFluid fluid;
+    SedimentSampler sampler;
+    sampler.concentration = [](const Vec3& q) { return q.x > 0.2f ? 200.0f : 0.0f; };
+    sampler.cellSize = 0.01f;
+    const float dt = 0.1f;
+    const int steps = 10;
+    double eroded = 0.0, deposited = 0.0, handed = 0.0, taken = 0.0;
+    for (int step = 0; step < steps; ++step) {
+        fillDepositDensity(s.ls, rho, &s.density);
+        computeErosionSpeed(mat, s.ls, s.body, liquid, nullptr, SpeedWrite::Overwrite, &s.speed,
+                            &s.speedScratch);
+        computeDepositionSpeed(sed, fluid, Vec3(0.0f, -9.81f, 0.0f), rho, s.ls, s.body.pose,
+                               sampler, SpeedWrite::Add, &s.speed, &s.speedScratch);
+        const SurfaceMoveResult r = moveSurface(s.density, dt, AdvectSettings{}, 0.5f, &s.state,
+                                                &s.ls, &s.speed, &s.scratch);
+        EXPECT_FALSE(r.untracked);
+        eroded += r.erodedMass;
+        deposited += r.depositedMass;
+        handed += spreadSurfaceMass(s.scratch, SurfaceSiteKind::Erosion, r.erodedMass,
+                                    s.body.pose, liquid.cellSize, [&](const Vec3& p, double) {
+                                        EXPECT_LT(p.x, 0.12f);  // where the flow erodes
+                                    });
+        taken += spreadSurfaceMass(s.scratch, SurfaceSiteKind::Deposition, r.depositedMass,
+                                   s.body.pose, sampler.cellSize, [&](const Vec3& p, double) {
+                                       EXPECT_GT(p.x, 0.18f);  // where the sediment settles
+                                   });
+    }
+    const double T = double(dt) * steps;
+    const double depth = 0.01 * T;  // F t
+    const double us = stokesSettlingSpeed(sed, fluid, 9.81f);
+    const double growth = 200.0 * us * hinderedSettling(sed, 200.0f / sed.particleDensity) / rho * T;
+    const double zArea = double(n.z) * h;
+    const double erodedExpected = rho * depth * 0.1 * zArea;    // x < 0.1 m
+    const double depositExpected = rho * growth * 0.12 * zArea;  // x > 0.2 m
+    const double bodyErr = std::abs((mass0 - bodyMass(s)) - (eroded - deposited)) / eroded;
+    std::printf("shore: eroded %.5f kg (F t rho area %.5f), deposited %.5f kg (flux t area %.5f); "
+                "body mass change vs deposited - eroded rel diff %.2e (tolerance 1e-6); handed "
+                "%.6f, taken %.6f\n",
+                eroded, erodedExpected, deposited, depositExpected, bodyErr, handed, taken);
+    // The patches' edges blur over about a cell (the speed extension, the WENO stencil) of the
+    // 10-12 cell patches; measured 1.2 % and 0.4 %.
+    EXPECT_NEAR(eroded, erodedExpected, 0.05 * erodedExpected);
+    EXPECT_NEAR(deposited, depositExpected, 0.05 * depositExpected);
+    EXPECT_LT(bodyErr, 1e-6);
+    EXPECT_NEAR(handed, eroded, 1e-9 * eroded);
+    EXPECT_NEAR(taken, deposited, 1e-9 * deposited);
+}
+
 // One and two threads give bitwise the same surface, masses and sediment hand-over.
 TEST(SurfaceMove, ThreadCountDoesNotChangeTheResult) {
     ThreadGuard guard;
