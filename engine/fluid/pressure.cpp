@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <array>
 #include <limits>
 #include <utility>
 
@@ -36,10 +37,14 @@ namespace {
 // (the fluid sums its weights in float: ~1e-7 relative rounding).
 constexpr float kDirichletRel = 1e-5f;
 // Damped Jacobi weight of the multigrid smoother (2/3 is the classic 3D 7-point choice).
-constexpr float kOmega = 2.0f / 3.0f;
-constexpr int kSmoothSweeps = 2;      // before and after the coarse correction
-constexpr int kCoarsestPairs = 12;    // symmetric Gauss-Seidel pairs on the coarsest level
-constexpr int kCoarsestCells = 512;   // stop coarsening at about this many cells
+#include <cstdlib>
+static float envf(const char* n, float d) { const char* v = std::getenv(n); return v ? float(std::atof(v)) : d; }
+static float kOmega = envf("P_OMEGA", 0.8f);
+static int kSmoothSweeps = int(envf("P_SWEEPS", 2));      // before and after the coarse correction
+static int kCoarsestPairs = int(envf("P_PAIRS", 4));    // symmetric Gauss-Seidel pairs on the coarsest level
+static int kGamma = int(envf("P_GAMMA", 2));
+static int kWFrom = int(envf("P_WFROM", 1));
+static int kCoarsestCells = int(envf("P_CCELLS", 64));   // stop coarsening at about this many cells
 constexpr int64_t kTargetChunks = 64; // parallel chunks per loop (fixed by the row count only)
 
 // A run of cells along x of one (j, k) row, covering every active cell of the row.
@@ -55,26 +60,34 @@ struct Level {
     Vec3i n{0};
     int64_t sy = 0, sz = 0, count = 0;
     std::vector<float> diag, winv, dir, wx, wy, wz, mask;
-    std::vector<float> x, t, b;  // solution, ping-pong scratch, right-hand side
+    std::vector<float> x, t, b, s;  // solution, ping-pong scratch, right-hand side, W-cycle save
     std::vector<Row> rows;
     int64_t grain = 1;
     int64_t activeCells = 0;
 
     int64_t index(int i, int j, int k) const { return (i + 1) + sy * (j + 1) + sz * (k + 1); }
+    // Sizes the arrays (zero-filled) when the size changed; otherwise zeroes what the last
+    // solve wrote (its rows' runs: nothing outside them is ever written), so a step costs no
+    // pass over the whole box.
     void allocate(Vec3i size) {
         if (size != n || diag.empty()) {
             n = size;
             sy = n.x + 2;
             sz = sy * (n.y + 2);
             count = sz * (n.z + 2);
-            for (auto* v : {&diag, &winv, &dir, &wx, &wy, &wz, &mask, &x, &t, &b})
-                v->assign(size_t(count), 0.0f);
+            for (auto* v : arrays()) v->assign(size_t(count), 0.0f);
             rows.reserve(size_t(n.y) * n.z);
         } else {
-            for (auto* v : {&diag, &winv, &dir, &wx, &wy, &wz, &mask, &x, &t, &b})
-                std::fill(v->begin(), v->end(), 0.0f);
+            for (auto* v : arrays()) clearRuns(v->data());
         }
         rows.clear();
+    }
+    std::array<std::vector<float>*, 11> arrays() {
+        return {&diag, &winv, &dir, &wx, &wy, &wz, &mask, &x, &t, &b, &s};
+    }
+    template <class T>
+    void clearRuns(T* v) const {
+        for (const Row& row : rows) std::fill(v + row.base, v + row.base + row.len, T(0));
     }
     // Rows and their runs from the mask; the chunk grain from the row count alone.
     void buildRows() {
@@ -308,8 +321,8 @@ struct PressureSolver::Impl {
     // Deterministic reductions: one partial per chunk.
     std::vector<double> partial;
     // Components that touch no Dirichlet term (singular): per-cell id (-1 none), per id count.
-    std::vector<int32_t> comp;
-    std::vector<int64_t> stack;
+    std::vector<int32_t> comp, parent, rootId;
+    std::vector<uint8_t> runDirichlet;
     std::vector<int64_t> compCount;
     std::vector<double> compSum;
     int singularCount = 0;
@@ -368,37 +381,64 @@ struct PressureSolver::Impl {
 void PressureSolver::Impl::setupFine(const PoissonProblem& P) {
     if (levels.empty()) levels.resize(1);
     Level& L = levels[0];
+    // The CG vectors share level 0's layout: clear what the last solve wrote, or size them.
+    if (L.n == P.size && !L.diag.empty() && x.size() == size_t(L.count)) {
+        for (auto* v : {&x, &r, &q, &b}) L.clearRuns(v->data());
+        for (auto* v : {&rf, &d}) L.clearRuns(v->data());
+        if (!micPrecon.empty()) L.clearRuns(micPrecon.data()), L.clearRuns(micTmp.data());
+    } else {
+        const size_t count = size_t(P.size.x + 2) * (P.size.y + 2) * (P.size.z + 2);
+        for (auto* v : {&x, &r, &q, &b}) v->assign(count, 0.0);
+        for (auto* v : {&rf, &d}) v->assign(count, 0.0f);
+        micPrecon.clear();
+        micTmp.clear();
+    }
     L.allocate(P.size);
     const Vec3i n = P.size;
-    const int64_t cells = P.cellCount();
-    auto act = [&](int i, int j, int k) {
-        const int64_t s = i + int64_t(n.x) * (j + int64_t(n.y) * k);
-        return P.active[size_t(s)] != 0 && P.diag[size_t(s)] > 0.0f && std::isfinite(P.diag[size_t(s)]);
-    };
-    for (auto* v : {&x, &r, &q, &b}) v->assign(size_t(L.count), 0.0);
-    for (auto* v : {&rf, &d}) v->assign(size_t(L.count), 0.0f);
-    (void)cells;
-    // Sanitized copy: weights only between two active cells, inside the box.
-    parallelFor(0, int64_t(n.y) * n.z, std::max<int64_t>(1, int64_t(n.y) * n.z / kTargetChunks),
-                [&](int64_t a, int64_t e) {
-                    for (int64_t jk = a; jk < e; ++jk) {
-                        const int j = int(jk % n.y), k = int(jk / n.y);
-                        for (int i = 0; i < n.x; ++i) {
-                            if (!act(i, j, k)) continue;
-                            const int64_t s = i + int64_t(n.x) * (j + int64_t(n.y) * k);
-                            const int64_t c = L.index(i, j, k);
-                            L.mask[size_t(c)] = 1.0f;
-                            L.diag[size_t(c)] = P.diag[size_t(s)];
-                            auto w = [](float v) { return std::isfinite(v) && v > 0.0f ? v : 0.0f; };
-                            if (i + 1 < n.x && act(i + 1, j, k)) L.wx[size_t(c)] = w(P.ax[size_t(s)]);
-                            if (j + 1 < n.y && act(i, j + 1, k)) L.wy[size_t(c)] = w(P.ay[size_t(s)]);
-                            if (k + 1 < n.z && act(i, j, k + 1)) L.wz[size_t(c)] = w(P.az[size_t(s)]);
-                            b[size_t(c)] = P.rhs[size_t(s)];
-                        }
-                    }
-                });
+    const int64_t planeRows = int64_t(n.y) * n.z;
+    const int64_t grain = std::max<int64_t>(1, planeRows / kTargetChunks);
+    // Pass 1: the mask (an unknown needs a positive, finite diagonal), the diagonal and b.
+    parallelFor(0, planeRows, grain, [&](int64_t a, int64_t e) {
+        for (int64_t jk = a; jk < e; ++jk) {
+            const int j = int(jk % n.y), k = int(jk / n.y);
+            const int64_t s0 = int64_t(n.x) * jk, c0 = L.index(0, j, k);
+            const uint8_t* act = P.active.data() + s0;
+            const float* dg = P.diag.data() + s0;
+            const float* rh = P.rhs.data() + s0;
+            float* m = L.mask.data() + c0;
+            float* d = L.diag.data() + c0;
+            double* bb = b.data() + c0;
+            for (int i = 0; i < n.x; ++i) {
+                const bool on = act[i] != 0 && dg[i] > 0.0f && dg[i] < std::numeric_limits<float>::infinity();
+                m[i] = on ? 1.0f : 0.0f;
+                d[i] = on ? dg[i] : 0.0f;
+                bb[i] = on ? double(rh[i]) : 0.0;
+            }
+        }
+    });
+    // Pass 2: face weights, kept only between two unknowns inside the box (finite, >= 0).
+    parallelFor(0, planeRows, grain, [&](int64_t a, int64_t e) {
+        auto clean = [](float w) { return w > 0.0f && w < std::numeric_limits<float>::infinity() ? w : 0.0f; };
+        for (int64_t jk = a; jk < e; ++jk) {
+            const int j = int(jk % n.y), k = int(jk / n.y);
+            const int64_t s0 = int64_t(n.x) * jk, c0 = L.index(0, j, k);
+            const float* m = L.mask.data() + c0;
+            const float* px = P.ax.data() + s0;
+            const float* py = P.ay.data() + s0;
+            const float* pz = P.az.data() + s0;
+            float* wx = L.wx.data() + c0;
+            float* wy = L.wy.data() + c0;
+            float* wz = L.wz.data() + c0;
+            for (int i = 0; i < n.x; ++i) {
+                // The padding holds mask 0, so the last cell of a row, column or layer gets 0.
+                wx[i] = i + 1 < n.x ? clean(px[i]) * m[i] * m[i + 1] : 0.0f;
+                wy[i] = j + 1 < n.y ? clean(py[i]) * m[i] * m[i + L.sy] : 0.0f;
+                wz[i] = k + 1 < n.z ? clean(pz[i]) * m[i] * m[i + L.sz] : 0.0f;
+            }
+        }
+    });
     L.buildRows();
-    // Dirichlet part of each diagonal, and the smoother's weights.
+    // The Dirichlet part of each diagonal, and the smoother's weights.
     forRows(L, [&](int64_t r0, int64_t r1) {
         for (int64_t rr = r0; rr < r1; ++rr) {
             const Row& row = L.rows[size_t(rr)];
@@ -445,61 +485,68 @@ void PressureSolver::Impl::buildCoarse(int l) {
         }
 }
 
+// Connected components through faces of nonzero weight, by union-find over runs of cells linked
+// along x: one pass over the cells. Components without a Dirichlet cell are singular.
 void PressureSolver::Impl::findSingularComponents() {
     Level& L = levels[0];
-    comp.assign(size_t(L.count), -1);
-    compCount.clear();
-    singularCount = 0;
-    // Flood fill each component through faces of nonzero weight; keep the ids of those
-    // without a Dirichlet cell.
-    std::vector<int32_t>& id = comp;
-    int32_t next = 0;
-    std::vector<uint8_t> dirichletOf;
-    dirichletOf.reserve(64);
-    for (const Row& row : L.rows)
-        for (int64_t c0 = row.base; c0 < row.base + row.len; ++c0) {
-            if (L.mask[size_t(c0)] == 0.0f || id[size_t(c0)] >= 0) continue;
-            const int32_t cur = next++;
-            bool dirichlet = false;
-            int64_t count = 0;
-            stack.clear();
-            stack.push_back(c0);
-            id[size_t(c0)] = cur;
-            while (!stack.empty()) {
-                const int64_t c = stack.back();
-                stack.pop_back();
-                ++count;
-                if (L.dir[size_t(c)] > 0.0f) dirichlet = true;
-                auto visit = [&](int64_t nb, float w) {
-                    if (w > 0.0f && id[size_t(nb)] < 0) {
-                        id[size_t(nb)] = cur;
-                        stack.push_back(nb);
-                    }
-                };
-                visit(c + 1, L.wx[size_t(c)]);
-                visit(c - 1, L.wx[size_t(c - 1)]);
-                visit(c + L.sy, L.wy[size_t(c)]);
-                visit(c - L.sy, L.wy[size_t(c - L.sy)]);
-                visit(c + L.sz, L.wz[size_t(c)]);
-                visit(c - L.sz, L.wz[size_t(c - L.sz)]);
+    if (comp.size() != size_t(L.count)) comp.assign(size_t(L.count), -1);
+    parent.clear();
+    runDirichlet.clear();
+    auto find = [&](int32_t a) {
+        while (parent[size_t(a)] != a) {
+            parent[size_t(a)] = parent[size_t(parent[size_t(a)])];
+            a = parent[size_t(a)];
+        }
+        return a;
+    };
+    auto unite = [&](int32_t a, int32_t b2) {
+        a = find(a);
+        b2 = find(b2);
+        if (a == b2) return;
+        if (a > b2) std::swap(a, b2);
+        parent[size_t(b2)] = a;
+        runDirichlet[size_t(a)] |= runDirichlet[size_t(b2)];
+    };
+    int32_t* id = comp.data();
+    const float* m = L.mask.data();
+    for (const Row& row : L.rows) {
+        int32_t cur = -1;
+        for (int64_t c = row.base; c < row.base + row.len; ++c) {
+            if (m[c] == 0.0f) {
+                id[c] = -1;
+                cur = -1;
+                continue;
             }
-            dirichletOf.push_back(dirichlet ? 1 : 0);
-            compCount.push_back(count);
+            if (cur < 0 || L.wx[size_t(c - 1)] == 0.0f) {  // a new run
+                cur = int32_t(parent.size());
+                parent.push_back(cur);
+                runDirichlet.push_back(0);
+            }
+            id[c] = cur;
+            if (L.dir[size_t(c)] > 0.0f) runDirichlet[size_t(cur)] = 1;
+            // Links to the rows below (already numbered); consecutive cells of a run mostly
+            // link to the same run, so skip repeats.
+            if (L.wy[size_t(c - L.sy)] > 0.0f) unite(cur, id[c - L.sy]);
+            if (L.wz[size_t(c - L.sz)] > 0.0f) unite(cur, id[c - L.sz]);
         }
-    // Renumber: singular components 0..S-1, the others -1.
-    std::vector<int32_t> remap(size_t(next), -1);
-    std::vector<int64_t> counts;
-    for (int32_t c = 0; c < next; ++c)
-        if (!dirichletOf[size_t(c)]) {
-            remap[size_t(c)] = singularCount++;
-            counts.push_back(compCount[size_t(c)]);
-        }
-    compCount = counts;
+    }
+    // Singular roots get ids 0..S-1.
+    singularCount = 0;
+    const int32_t runs = int32_t(parent.size());
+    rootId.assign(size_t(runs), -1);
+    for (int32_t a = 0; a < runs; ++a) {
+        const int32_t r0 = find(a);
+        if (r0 == a && !runDirichlet[size_t(a)]) rootId[size_t(a)] = singularCount++;
+    }
+    compCount.assign(size_t(singularCount), 0);
     compSum.assign(size_t(singularCount), 0.0);
     if (singularCount == 0) return;
     for (const Row& row : L.rows)
         for (int64_t c = row.base; c < row.base + row.len; ++c)
-            if (id[size_t(c)] >= 0) id[size_t(c)] = remap[size_t(id[size_t(c)])];
+            if (id[c] >= 0) {
+                id[c] = rootId[size_t(find(id[c]))];
+                if (id[c] >= 0) ++compCount[size_t(id[c])];
+            }
 }
 
 template <class T>
@@ -557,6 +604,20 @@ void PressureSolver::Impl::vcycle(int l) {
     forRows(L, [&](int64_t a, int64_t e) { residualRows(L, L.x.data(), L.b.data(), L.t.data(), a, e); });
     forRows(C, [&](int64_t a, int64_t e) { restrictRows(L, L.t.data(), &C, a, e); });
     vcycle(l + 1);
+    for (int g = 1; g < (l + 1 >= kWFrom ? kGamma : 1) && l + 1 < levelCount - 1; ++g) {
+        // Another coarse iteration (a W-cycle): x_c += V(b_c - A_c x_c), a symmetric operator
+        // since the iteration is.
+        C.s.swap(C.x);
+        forRows(C, [&](int64_t a, int64_t e) { residualRows(C, C.s.data(), C.b.data(), C.t.data(), a, e); });
+        C.b.swap(C.t);
+        vcycle(l + 1);
+        forRows(C, [&](int64_t a, int64_t e) {
+            for (int64_t rr = a; rr < e; ++rr) {
+                const Row& row = C.rows[size_t(rr)];
+                for (int64_t c = row.base; c < row.base + row.len; ++c) C.x[size_t(c)] += C.s[size_t(c)];
+            }
+        });
+    }
     forRows(L, [&](int64_t a, int64_t e) { prolongRows(L, C, L.x.data(), a, e); });
     for (int s = 0; s < kSmoothSweeps; ++s) {
         forRows(L, [&](int64_t a, int64_t e) {
@@ -569,8 +630,10 @@ void PressureSolver::Impl::vcycle(int l) {
 // MIC(0) (Bridson, Fluid Simulation for Computer Graphics, 2nd ed., fig. 5.7/5.8), serial.
 void PressureSolver::Impl::micSetup() {
     const Level& L = levels[0];
-    micPrecon.assign(size_t(L.count), 0.0f);
-    micTmp.assign(size_t(L.count), 0.0f);
+    if (micPrecon.size() != size_t(L.count)) {  // else setupFine cleared the last runs
+        micPrecon.assign(size_t(L.count), 0.0f);
+        micTmp.assign(size_t(L.count), 0.0f);
+    }
     constexpr double tau = 0.97, sigma = 0.25;
     for (const Row& row : L.rows)
         for (int64_t c = row.base; c < row.base + row.len; ++c) {
