@@ -20,8 +20,7 @@
 #include "render/framebuffer.h"
 #include "render/image.h"
 #include "render/renderer.h"
-#include "scene/scene_build.h"
-#include "scene/scene_json.h"
+#include "scene/scene_load.h"
 #include "scene/scene_registry.h"
 #include "ui/panels.h"
 
@@ -112,7 +111,7 @@ std::string presetName(const std::string& nameOrPath) {
 
 // Loads a preset or scene file (scene_registry.h), with the first solid's grid at `resolution`
 // cells (0: the file's; other solids scale with it). On failure prints why and keeps *world.
-bool loadScene(const std::string& name, int resolution, World* world, OrbitCamera* camera, AppState* app) {
+bool loadPlayScene(const std::string& name, int resolution, World* world, OrbitCamera* camera, AppState* app) {
     std::string path;
     std::string err = resolveScene(name, &path);
     SceneDef def;
@@ -130,15 +129,14 @@ bool loadScene(const std::string& name, int resolution, World* world, OrbitCamer
         err = loadSceneFile(path, opts, &scaled);
         if (err.empty()) def = std::move(scaled);
     }
-    World fresh;
-    if (err.empty()) err = buildWorld(def, &fresh);
+    // The scene as `corrode run` loads it (scene_load.h): settings, solids, scripted shots; on
+    // failure *world is kept.
+    if (err.empty()) err = loadScene(def, world);
     if (!err.empty()) {
         std::fprintf(stderr, "corrode play: %s\n", err.c_str());
         app->status = err;
         return false;
     }
-    *world = std::move(fresh);
-    if (const Replay shots = sceneShots(def); !shots.shots.empty()) world->playReplay(shots);  // after the move
     // The scene's steps, as `corrode run` takes them (the Parameters panel may change the rate).
     app->fixedDt = frameSteps(def).dt;
     *camera = OrbitCamera::lookAt(world->camera.eye, world->camera.target,
@@ -186,7 +184,7 @@ int runWindow(const Options& o) {
     AppState app;
     app.sceneName = presetName(o.scene);
     OrbitCamera camera;
-    if (!loadScene(o.scene, 0, &world, &camera, &app)) {
+    if (!loadPlayScene(o.scene, 0, &world, &camera, &app)) {
         return kExitBadInput;
     }
     Renderer renderer;
@@ -226,7 +224,7 @@ int runWindow(const Options& o) {
 
         updateMouse(window, &input, &world, realDt);
         if (!app.requestedScene.empty()) {
-            if (loadScene(app.requestedScene, 0, &world, &camera, &app)) {
+            if (loadPlayScene(app.requestedScene, 0, &world, &camera, &app)) {
                 app.sceneName = app.requestedScene;
                 renderer.forgetWorld();
             }
@@ -237,7 +235,7 @@ int runWindow(const Options& o) {
             // Reset keeps the grid resolution chosen in the Scene panel; so does a rebuild.
             const int res = app.gridResolution;
             const OrbitCamera keep = camera;
-            if (loadScene(app.sceneName, res, &world, &camera, &app)) {
+            if (loadPlayScene(app.sceneName, res, &world, &camera, &app)) {
                 renderer.forgetWorld();
                 app.gridResolution = res;
                 if (app.rebuildRequested)

@@ -23,7 +23,7 @@
 #include "render/image.h"
 #include "render/renderer.h"
 #include "scene/checkpoint.h"
-#include "scene/scene_build.h"
+#include "scene/scene_load.h"
 
 extern char** environ;
 
@@ -189,6 +189,7 @@ int runScene(const RunOptions& o) {
     int64_t startFrame = 0;
     double fps = o.fps;
     std::string scenePath;
+    size_t shotCount = 0;  // shots to fire: the scene's and --replay's (none listed on resume)
     if (!o.replay.empty()) {
         std::error_code ec;
         if (!fs::is_regular_file(o.replay, ec) || ::access(o.replay.c_str(), R_OK) != 0) {
@@ -230,22 +231,28 @@ int runScene(const RunOptions& o) {
         startFrame = meta.frame;
         scenePath = meta.scenePath;
     } else {
-        if (std::string err = resolveScene(o.scene, &scenePath); !err.empty()) {
-            std::fprintf(stderr, "corrode run: %s\n", err.c_str());
-            return kExitBadInput;
+        // The scene's shots and those of --replay, in time order. (A resumed run has them in its
+        // checkpoint: World::State holds the replay and its position.)
+        SceneBuildOptions build;
+        if (!o.replay.empty()) {
+            Replay file;
+            if (std::string err = file.load(o.replay); !err.empty()) {
+                std::fprintf(stderr, "corrode run: --replay: %s\n", err.c_str());
+                return kExitBadInput;
+            }
+            build.extraShots = std::move(file.shots);
         }
         SceneLoadOptions lo;
         lo.overrides = o.overrides;
         lo.maxGridBytes = o.maxGridBytes;
-        if (std::string err = loadSceneFile(scenePath, lo, &scene); !err.empty()) {
+        if (std::string err = loadNamedScene(o.scene, lo, build, &scene, &world); !err.empty()) {
             std::fprintf(stderr, "corrode run: %s\n", err.c_str());
             return kExitBadInput;
         }
-        if (std::string err = buildWorld(scene, &world); !err.empty()) {
-            std::fprintf(stderr, "corrode run: %s: %s\n", scenePath.c_str(), err.c_str());
-            return kExitBadInput;
-        }
+        scenePath = scene.path;
         if (fps <= 0.0) fps = scene.fps;
+        for (const AcidSourceDef& a : scene.acid) shotCount += a.kind == AcidSourceKind::Shot ? 1 : 0;
+        shotCount += build.extraShots.size();
     }
     const int64_t frames = o.frames > 0 ? o.frames : scene.frames;
     if (frames <= startFrame) {
@@ -253,25 +260,9 @@ int runScene(const RunOptions& o) {
                      static_cast<long long>(startFrame), static_cast<long long>(frames));
         return kExitBadInput;
     }
-    const double frameDt = 1.0 / fps;
-    const int steps = stepsPerFrame(frameDt, scene.timeStep);
-    const float dt = float(frameDt / steps);
-
-    // ---- Shots: the scene's scripted ones and those of --replay, in time order. A resumed run
-    //      has them in its checkpoint (World::State: the replay and its position).
-    Replay shots;
-    if (o.resume.empty()) shots = sceneShots(scene);
-    if (!o.replay.empty()) {
-        Replay file;
-        if (std::string err = file.load(o.replay); !err.empty()) {
-            std::fprintf(stderr, "corrode run: --replay: %s\n", err.c_str());
-            return kExitBadInput;
-        }
-        shots.shots.insert(shots.shots.end(), file.shots.begin(), file.shots.end());
-        std::stable_sort(shots.shots.begin(), shots.shots.end(),
-                         [](const Shot& a, const Shot& b) { return a.time < b.time; });
-    }
-    if (!shots.shots.empty()) world.playReplay(shots);
+    const FrameSteps stepping = frameSteps(scene, fps);
+    const int steps = stepping.steps;
+    const float dt = stepping.dt;
 
     // ---- The output folder.
     const fs::path out(o.outDir);
@@ -300,9 +291,9 @@ int runScene(const RunOptions& o) {
         const std::string path = (out / ("probe_" + std::to_string(n) + ".csv")).string();
         if (std::string err = probeLogs[n].open(path, header, keep, csvLineFrame); !err.empty()) return internal(err);
     }
-    if (!shots.shots.empty())
-        std::printf("corrode run: %zu acid shot%s to fire (scene%s)\n", shots.shots.size(),
-                    shots.shots.size() == 1 ? "" : "s", o.replay.empty() ? "" : " and --replay");
+    if (shotCount > 0)
+        std::printf("corrode run: %zu acid shot%s to fire (scene%s)\n", shotCount, shotCount == 1 ? "" : "s",
+                    o.replay.empty() ? "" : " and --replay");
 
     // ---- Rendering.
     EglContext gl;

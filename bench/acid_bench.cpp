@@ -22,7 +22,7 @@
 #include <vector>
 
 #include "core/parallel.h"
-#include "scene/scene_build.h"
+#include "scene/scene_load.h"
 #include "scene/scene_json.h"
 #include "scene/scene_registry.h"
 #include "world.h"
@@ -63,19 +63,17 @@ double median(std::vector<double> v) {
 void BM_AcidWall(benchmark::State& state) {
     const int res = int(state.range(0));
     setThreadCount(2);
-    std::string path;
-    std::string err = resolveScene("wall", &path);
     SceneDef def;
     SceneLoadOptions opts;
     opts.overrides.push_back("solids[0].resolution=" + std::to_string(res));
-    if (err.empty()) err = loadSceneFile(path, opts, &def);
+    // The preset's own scripted shots are not played: the benchmark fires its fixed stream.
+    SceneBuildOptions build;
+    build.playShots = false;
     World world;
-    if (err.empty()) err = buildWorld(def, &world);
-    if (!err.empty()) {
+    if (std::string err = loadNamedScene("wall", opts, build, &def, &world); !err.empty()) {
         state.SkipWithError(err.c_str());
         return;
     }
-    // The preset's own scripted shots are not played: the benchmark fires its fixed stream.
     const double volume0 = world.totals().solidVolume;
     int frame = 0, shots = 0;
     auto stepFrame = [&]() {

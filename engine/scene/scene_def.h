@@ -2,7 +2,7 @@
 // A scene as plain data: what a scene file (assets/scenes/*.json, docs/scene-format.md) says,
 // fully parsed and validated, before any grid is allocated. Loading is two-phase so a bad file
 // never half-loads: scene_json.h turns a file into a SceneDef (or an error naming the file and
-// the JSON path), then scene_build.h turns a SceneDef into a World (into a fresh World that
+// the JSON path), then scene_load.h loads a SceneDef into a World (into a fresh World that
 // replaces the caller's only on success).
 //
 // Units: SI throughout (m, s, kg, K, mol); angles in the file are degrees, here radians are
@@ -35,12 +35,12 @@ struct SolidDef {
 enum class AcidSourceKind : uint8_t {
     Bath,  // a constant bath: every surface point below `level` (world y) sees `concentration`
     Pour,  // a stream from `position` along `direction` between `start` and `end`
-    Shot,  // one acid ball fired at `time` from `position` with `velocity` (scene_build.h
-           // sceneShots: played through World::playReplay)
+    Shot,  // one acid ball fired at `time` from `position` with `velocity` (scene_load.h
+           // loadScene: played through World::playReplay)
 };
 
-// Acid sources. Shots are fired (scene_build.h sceneShots); baths and pours become
-// WorldSettings::sources (scene_build.h sceneAcidSources, chem/acid_sources.h).
+// Acid sources. Shots are fired (scene_load.h loadScene); baths and pours become
+// WorldSettings::sources (scene_load.h applySceneSettings, chem/acid_sources.h).
 struct AcidSourceDef {
     AcidSourceKind kind = AcidSourceKind::Bath;
     std::string jsonPath;             // "acid[1]"

@@ -4,9 +4,7 @@
 #include <string>
 #include <vector>
 
-#include "scene/scene_build.h"
-#include "scene/scene_json.h"
-#include "scene/scene_registry.h"
+#include "scene/scene_load.h"
 #include "world.h"
 
 namespace corrode {
@@ -15,14 +13,9 @@ namespace corrode {
 // `--set` style key.path=value strings.
 inline std::string buildBundledScene(const std::string& name, SceneDef* def, World* world,
                                      const std::vector<std::string>& overrides = {}) {
-    std::string path;
-    std::string err = resolveScene(name, &path);
     SceneLoadOptions load;
     load.overrides = overrides;
-    if (err.empty()) err = loadSceneFile(path, load, def);
-    if (err.empty()) err = buildWorld(*def, world);
-    if (err.empty()) world->playReplay(sceneShots(*def));
-    return err;
+    return loadNamedScene(name, load, SceneBuildOptions{}, def, world);
 }
 
 }  // namespace corrode

@@ -5,7 +5,7 @@
 
 #include <cmath>
 
-#include "scene/scene_build.h"
+#include "scene/scene_load.h"
 #include "scene/scene_json.h"
 #include "world.h"
 
@@ -194,7 +194,7 @@ TEST(AcidSources, SceneBathsAndPoursBecomeWorldSources) {
     SceneDef def;
     ASSERT_EQ(parseSceneText(text, "test.json", "", "test", SceneLoadOptions{}, &def), "");
     World w;
-    ASSERT_EQ(buildWorld(def, &w), "");
+    ASSERT_EQ(loadScene(def, &w), "");
     const AcidSources& src = w.settings.sources;
     ASSERT_EQ(src.baths.size(), 2u);
     EXPECT_EQ(src.baths[0].level, 0.2f);

@@ -17,7 +17,7 @@
 #include "render/gl_context_egl.h"
 #include "render/image.h"
 #include "render/renderer.h"
-#include "scene/scene_build.h"
+#include "scene/scene_load.h"
 #include "scene/scene_json.h"
 #include "scene/scene_registry.h"
 #include "ui/panels.h"
@@ -148,17 +148,13 @@ TEST_F(RenderTest, ShadersAreFoundFromAnotherWorkingDirectory) {
 // frame 0 the same pixels are wall. The scene runs at a lower resolution than the preset (the
 // shots are in world coordinates, so the replay is the same) to keep the test short.
 TEST_F(RenderTest, WallPresetShowsLightThroughTheHoleTheAcidMade) {
-    std::string path;
-    ASSERT_EQ(resolveScene("wall", &path), "");
     SceneDef def;
     SceneLoadOptions load;
     load.overrides = {"solids[0].resolution=64"};
-    ASSERT_EQ(loadSceneFile(path, load, &def), "");
     World world;
-    ASSERT_EQ(buildWorld(def, &world), "");
-    const Replay shots = sceneShots(def);
-    ASSERT_FALSE(shots.shots.empty());
-    world.playReplay(shots);
+    ASSERT_EQ(loadNamedScene("wall", load, SceneBuildOptions{}, &def, &world), "");
+    ASSERT_TRUE(std::any_of(def.acid.begin(), def.acid.end(),
+                            [](const AcidSourceDef& a) { return a.kind == AcidSourceKind::Shot; }));
 
     mRenderer.settings.drawGround = false;
     mRenderer.settings.drawFumes = false;              // puffs in the hole would tint the sky

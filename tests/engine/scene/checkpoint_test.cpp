@@ -9,7 +9,7 @@
 
 #include "core/parallel.h"
 #include "scene/checkpoint.h"
-#include "scene/scene_build.h"
+#include "scene/scene_load.h"
 #include "scene/scene_json.h"
 #include "scene/scene_registry.h"
 
@@ -73,8 +73,8 @@ TEST(Checkpoint, ResumeMatchesAnUninterruptedRun) {
     const SceneDef def = coarseShowcase(/*warmStarting=*/false);
     const float dt = def.timeStep;
     World straight, first;
-    ASSERT_EQ(buildWorld(def, &straight), "");
-    ASSERT_EQ(buildWorld(def, &first), "");
+    ASSERT_EQ(loadScene(def, &straight), "");
+    ASSERT_EQ(loadScene(def, &first), "");
     // 20 steps in: the torus is on the ground (contacts), 20 more after the restore.
     for (int s = 0; s < 20; ++s) {
         straight.step(dt);
@@ -160,8 +160,8 @@ TEST(Checkpoint, FullStateResumesBitForBit) {
     const SceneDef def = coarseShowcase(/*warmStarting=*/true);
     const float dt = def.timeStep;
     World straight, first;
-    ASSERT_EQ(buildWorld(def, &straight), "");
-    ASSERT_EQ(buildWorld(def, &first), "");
+    ASSERT_EQ(loadScene(def, &straight), "");
+    ASSERT_EQ(loadScene(def, &first), "");
     // Three shots at the block (~0.3 s of flight each): landed, in flight at the checkpoint
     // (step 60, t = 1 s), and still to fire.
     Replay replay;
@@ -228,7 +228,7 @@ TEST(Checkpoint, FullStateResumesBitForBit) {
 TEST(Checkpoint, DamagedFilesAreRefused) {
     const SceneDef def = coarseShowcase(true);
     World world;
-    ASSERT_EQ(buildWorld(def, &world), "");
+    ASSERT_EQ(loadScene(def, &world), "");
     world.step(def.timeStep);
     CheckpointMeta meta;
     meta.sceneJson = def.resolvedJson;
@@ -354,10 +354,10 @@ TEST(Determinism, OneAndTwoThreadsGiveTheSameWorld) {
     const SceneDef def = coarseShowcase(true);
     World one, two;
     setThreadCount(1);
-    ASSERT_EQ(buildWorld(def, &one), "");
+    ASSERT_EQ(loadScene(def, &one), "");
     for (int s = 0; s < 30; ++s) one.step(def.timeStep);
     setThreadCount(2);
-    ASSERT_EQ(buildWorld(def, &two), "");
+    ASSERT_EQ(loadScene(def, &two), "");
     for (int s = 0; s < 30; ++s) two.step(def.timeStep);
     expectSameState(one, two, "30 steps");
 }

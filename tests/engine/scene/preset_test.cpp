@@ -6,7 +6,7 @@
 #include <cstdio>
 #include <vector>
 
-#include "scene/scene_build.h"
+#include "scene/scene_load.h"
 #include "scene/scene_json.h"
 #include "scene/scene_registry.h"
 
@@ -38,19 +38,18 @@ float median(std::vector<float> v) {
 // heat rides down with the film (carryAcidOnBricks takes it along with the acid), so a pit keeps
 // sinking as long as the bath feeds it.
 TEST(Presets, PlatePitsWhereTheDropletsLand) {
-    std::string path;
-    ASSERT_EQ(resolveScene("plate", &path), "");
     SceneDef def;
     SceneLoadOptions load;
     load.overrides = {"solids[0].resolution=96"};  // the preset's 128 is slower than a test
-    ASSERT_EQ(loadSceneFile(path, load, &def), "");
     World world;
-    ASSERT_EQ(buildWorld(def, &world), "");
-    const Replay shots = sceneShots(def);
-    ASSERT_GE(shots.shots.size(), 5u);
-    world.playReplay(shots);
-    const int steps = stepsPerFrame(1.0 / def.fps, def.timeStep);
-    const float dt = float((1.0 / def.fps) / steps);
+    ASSERT_EQ(loadNamedScene("plate", load, SceneBuildOptions{}, &def, &world), "");
+    std::vector<Vec3> shotOrigins;  // where the scripted droplets start (right above their site)
+    for (const AcidSourceDef& a : def.acid)
+        if (a.kind == AcidSourceKind::Shot) shotOrigins.push_back(a.position);
+    ASSERT_GE(shotOrigins.size(), 5u);
+    const FrameSteps frame = frameSteps(def);
+    const int steps = frame.steps;
+    const float dt = frame.dt;
     for (int f = 0; f < def.frames; ++f)
         for (int s = 0; s < steps; ++s) world.step(dt);
     ASSERT_FALSE(world.flags().nonFinite);
@@ -58,11 +57,11 @@ TEST(Presets, PlatePitsWhereTheDropletsLand) {
     const Body& plate = world.bodies().front();
     const float top0 = plate.pose().translation.y + 0.03f;  // the box's half height
     std::vector<float> pits, between;
-    for (const Shot& s : shots.shots) pits.push_back(top0 - topSurfaceY(plate, s.origin.x, s.origin.z, 0.6f, 0.4f));
+    for (const Vec3& o : shotOrigins) pits.push_back(top0 - topSurfaceY(plate, o.x, o.z, 0.6f, 0.4f));
     for (float x = -0.5f; x <= 0.5f; x += 0.05f)
         for (float z = -0.32f; z <= 0.32f; z += 0.05f) {
             bool far = true;
-            for (const Shot& s : shots.shots) far &= glm::length(glm::vec2(x - s.origin.x, z - s.origin.z)) > 0.1f;
+            for (const Vec3& o : shotOrigins) far &= glm::length(glm::vec2(x - o.x, z - o.z)) > 0.1f;
             if (far) between.push_back(top0 - topSurfaceY(plate, x, z, 0.6f, 0.4f));
         }
     ASSERT_GT(between.size(), 20u);

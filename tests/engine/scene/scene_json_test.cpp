@@ -7,7 +7,7 @@
 #include <fstream>
 #include <unistd.h>
 
-#include "scene/scene_build.h"
+#include "scene/scene_load.h"
 #include "scene/scene_json.h"
 #include "scene/scene_registry.h"
 
@@ -84,7 +84,7 @@ TEST(SceneRegistry, EveryBundledSceneLoadsAndRuns) {
             o.overrides.push_back("solids[" + std::to_string(i) + "].resolution=24");
         ASSERT_EQ(loadSceneFile(info.path, o, &def), "") << info.name;
         World world;
-        ASSERT_EQ(buildWorld(def, &world), "") << info.name;
+        ASSERT_EQ(loadScene(def, &world), "") << info.name;
         EXPECT_EQ(world.bodies().size(), def.solids.size()) << info.name;
         for (int s = 0; s < 3; ++s) {
             world.step(def.timeStep);
@@ -181,7 +181,7 @@ TEST(SceneJson, ObjSolidsLoadScaledAndClosed) {
                               R"(", "scale": 0.5, "resolution": 24, "dynamic": true, "position": [0, 1, 0] })";
     ASSERT_EQ(load(sceneWith(solid), &def), "");
     World world;
-    ASSERT_EQ(buildWorld(def, &world), "");
+    ASSERT_EQ(loadScene(def, &world), "");
     ASSERT_EQ(world.bodies().size(), 1u);
     // A unit cube scaled by 0.5: 0.125 m^3 (sub-cell measures are within a fraction of a percent;
     // 2% leaves room for the coarse 24-cell grid).
@@ -312,7 +312,7 @@ TEST(SceneBuild, FailedBuildLeavesTheWorldUntouched) {
     keep.shape = sphere(0.2f);
     keep.resolution = 16;
     ASSERT_EQ(world.addBody(keep), "");
-    const std::string err = buildWorld(def, &world);
+    const std::string err = loadScene(def, &world);
     EXPECT_TRUE(contains(err, "no cell inside")) << err;
     EXPECT_EQ(world.bodies().size(), 1u);
 }
