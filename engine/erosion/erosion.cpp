@@ -34,7 +34,10 @@ std::string validateErosionMaterial(const ErosionMaterial& mat) {
 
 float shearStress(const ErosionMaterial& mat, float theta) {
     if (!(theta > 0.0f)) return 0.0f;
-    return mat.K * std::pow(theta, mat.m);  // eq 7
+    // Eq 7; the paper's m = 1/2 and the Newtonian m = 1 without pow (the same values).
+    if (mat.m == 0.5f) return mat.K * std::sqrt(theta);
+    if (mat.m == 1.0f) return mat.K * theta;
+    return mat.K * std::pow(theta, mat.m);
 }
 
 float erosionRate(const ErosionMaterial& mat, float tau, float tauC) {

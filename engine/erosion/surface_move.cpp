@@ -41,6 +41,33 @@ void forCells(const BrickMask& mask, const ScalarGrid& g, int64_t b, const Fn& f
             for (int i = lo.x; i < hi.x; ++i) fn(i, j, k, g.index(i, j, k));
 }
 
+// Calls fn(x0, j, k, c0, n) for every x-row of brick b: its first cell (x0, j, k) at index c0 and
+// its length n (<= kBrickSize).
+template <class Fn>
+void forRows(const BrickMask& mask, const ScalarGrid& g, int64_t b, const Fn& fn) {
+    Vec3i lo, hi;
+    mask.cellRange(b, &lo, &hi);
+    for (int k = lo.z; k < hi.z; ++k)
+        for (int j = lo.y; j < hi.y; ++j) fn(lo.x, j, k, g.index(lo.x, j, k), hi.x - lo.x);
+}
+
+// Unit normal of phi at cell (i, j, k), index c: central differences (gradientAt's, one-sided at
+// the border); +Y where the gradient vanishes.
+inline Vec3 cellNormal(const ScalarGrid& phi, int i, int j, int k, int64_t c) {
+    const Vec3i n = phi.size();
+    Vec3 g;
+    if (i > 0 && j > 0 && k > 0 && i < n.x - 1 && j < n.y - 1 && k < n.z - 1) {
+        const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
+        const float inv = 1.0f / (2.0f * phi.spacing());
+        g = Vec3((phi[c + 1] - phi[c - 1]) * inv, (phi[c + sy] - phi[c - sy]) * inv,
+                 (phi[c + sz] - phi[c - sz]) * inv);
+    } else {
+        g = gradientAt(phi, i, j, k);
+    }
+    const float len = glm::length(g);
+    return len > 1e-12f ? g / len : Vec3(0.0f, 1.0f, 0.0f);
+}
+
 }  // namespace
 
 SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectSettings& settings,
@@ -73,8 +100,11 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
         parallelFor(0, slots, kGrain, [&](int64_t s0, int64_t s1) {
             for (int64_t q = s0; q < s1; ++q) {
                 float m = 0.0f;
-                forCells(mask, phi, s.bricks[size_t(q)], [&](int, int, int, int64_t c) {
-                    if (std::abs(phi[c]) < h) m = std::max(m, std::abs((*speed)[c]));
+                forRows(mask, phi, s.bricks[size_t(q)], [&](int, int, int, int64_t c, int n) {
+                    const float* p = &phi[c];
+                    const float* f = &(*speed)[c];
+                    for (int x = 0; x < n; ++x)
+                        m = std::max(m, std::abs(p[x]) < h ? std::abs(f[x]) : 0.0f);
                 });
                 s.partial[size_t(q) * 3] = m;
             }
@@ -99,19 +129,30 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
     const ScalarGrid& phi = ls->phi;
     const ScalarGrid& F = *speed;
     const float shareScale = float(cellVolume) * dt;
+    const float occWidth = kOccupancyWidthCells * h;
     parallelFor(0, slots, kGrain, [&](int64_t s0, int64_t s1) {
         for (int64_t q = s0; q < s1; ++q) {
             bool movingBrick = false;
             int64_t sites = 0;
             double predicted = 0.0;
-            forCells(mask, phi, s.bricks[size_t(q)], [&](int, int, int, int64_t c) {
-                const float f = F[c];
-                if (f == 0.0f || !(std::abs(phi[c]) < w)) return;
-                movingBrick = true;
-                const float d = surfaceDelta(phi[c], h);
-                if (d == 0.0f) return;
-                predicted += double(density[c]) * double(d) * double(f);
-                if (d > 0.0f) ++sites;
+            forRows(mask, phi, s.bricks[size_t(q)], [&](int, int, int, int64_t c, int n) {
+                const float* p = &phi[c];
+                const float* f = &F[c];
+                int band = 0, near = 0;
+                for (int x = 0; x < n; ++x) {
+                    const bool moves = f[x] != 0.0f && std::abs(p[x]) < w;
+                    band |= moves;
+                    near |= moves && std::abs(p[x]) < occWidth;
+                }
+                movingBrick |= band != 0;
+                if (!near) return;
+                for (int x = 0; x < n; ++x) {
+                    if (f[x] == 0.0f) continue;
+                    const float d = surfaceDelta(p[x], h);  // 0 for |phi| >= 1.5 h
+                    if (d == 0.0f) continue;
+                    predicted += double(density[c + x]) * double(d) * double(f[x]);
+                    if (d > 0.0f) ++sites;
+                }
             });
             s.slotFlags[size_t(q)] = movingBrick ? 1 : 0;
             s.siteCount[size_t(q) + 1] = sites;
@@ -129,22 +170,33 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
     s.sites.resize(size_t(s.siteCount[size_t(slots)]));
     parallelFor(0, slots, kGrain, [&](int64_t s0, int64_t s1) {
         for (int64_t q = s0; q < s1; ++q) {
+            if (s.siteCount[size_t(q) + 1] == s.siteCount[size_t(q)]) continue;
             SurfaceSite* out = s.sites.data() + s.siteCount[size_t(q)];
-            forCells(mask, phi, s.bricks[size_t(q)], [&](int i, int j, int k, int64_t c) {
-                const float f = F[c];
-                if (f == 0.0f || !(std::abs(phi[c]) < w)) return;
-                const float d = surfaceDelta(phi[c], h);
-                if (!(d > 0.0f)) return;
-                SurfaceSite site;
-                const Vec3 g = gradientAt(phi, i, j, k);
-                const float len = glm::length(g);
-                site.normal = len > 1e-12f ? g / len : Vec3(0.0f, 1.0f, 0.0f);
-                site.point = shape.cellCenter(i, j, k) - phi[c] * site.normal;
-                site.share = density[c] * d * f * shareScale;
-                *out++ = site;
+            forRows(mask, phi, s.bricks[size_t(q)], [&](int x0, int j, int k, int64_t c0, int n) {
+                for (int x = 0; x < n; ++x) {
+                    const int64_t c = c0 + x;
+                    const float f = F[c];
+                    if (f == 0.0f || !(std::abs(phi[c]) < occWidth)) continue;
+                    const float d = surfaceDelta(phi[c], h);
+                    if (!(d > 0.0f)) continue;
+                    SurfaceSite site;
+                    site.normal = cellNormal(phi, x0 + x, j, k, c);
+                    site.point = shape.cellCenter(x0 + x, j, k) - phi[c] * site.normal;
+                    site.share = density[c] * d * f * shareScale;
+                    *out++ = site;
+                }
             });
         }
     });
+
+    // The bricks whose phi can change: moving ones (advection), and with them, when a redistancing
+    // runs, their neighbours (26-neighbourhood); the others get their snapshot back in step 5.
+    s.near.assign(size_t(mask.brickCount()), 0);
+    for (int64_t b : s.moving)
+        forEachBrickAround(mask, b, [&](int64_t nb) {
+            if (s.near[size_t(nb)] == 0) s.near[size_t(nb)] = 2;
+        });
+    for (int64_t b : s.moving) s.near[size_t(b)] = 1;
 
     // 4. Move the surface. The motion stays on the moving bricks unless it may re-track.
     const bool restrict = !(settings.retrackCells > 0.0f && maxF * dt > settings.retrackCells * h);
@@ -173,12 +225,6 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
         result.redistanced = true;
     }
     if (result.redistanced) {
-        s.near.assign(size_t(mask.brickCount()), 0);
-        for (int64_t b : s.moving)
-            forEachBrickAround(mask, b, [&](int64_t n) {
-                if (s.near[size_t(n)] == 0) s.near[size_t(n)] = 2;
-            });
-        for (int64_t b : s.moving) s.near[size_t(b)] = 1;
         s.changed.clear();  // reused below as the list of bricks to restore
         for (int64_t b : s.bricks)
             if (s.near[size_t(b)] == 0) s.changed.push_back(b);
@@ -197,16 +243,25 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
     s.partial.assign(size_t(slots) * 3, 0.0);
     parallelFor(0, slots, kGrain, [&](int64_t s0, int64_t s1) {
         for (int64_t q = s0; q < s1; ++q) {
+            const int64_t b = s.bricks[size_t(q)];
+            // Other bricks are bitwise as they were: F == 0 there, and restored if redistanced.
+            if (s.near[size_t(b)] == 0 || (!result.redistanced && s.near[size_t(b)] != 1)) continue;
             double sums[3] = {0.0, 0.0, 0.0};  // F > 0, F < 0, F == 0
             bool changed = false;
-            forCells(s.before.bricks, before, s.bricks[size_t(q)], [&](int, int, int, int64_t c) {
-                const float p0 = before[c], p1 = ls->phi[c];
-                if (p0 == p1) return;
+            forRows(s.before.bricks, before, b, [&](int, int, int, int64_t c, int n) {
+                const float* p0 = &before[c];
+                const float* p1 = &ls->phi[c];
+                int differs = 0;
+                for (int x = 0; x < n; ++x) differs |= p0[x] != p1[x];
+                if (!differs) return;
                 changed = true;
-                const float dw = cellOccupancy(p0, h) - cellOccupancy(p1, h);
-                if (dw == 0.0f) return;
-                const float f = std::abs(p0) < w ? F[c] : 0.0f;
-                sums[f > 0.0f ? 0 : (f < 0.0f ? 1 : 2)] += double(density[c]) * double(dw);
+                for (int x = 0; x < n; ++x) {
+                    if (p0[x] == p1[x]) continue;
+                    const float dw = cellOccupancy(p0[x], h) - cellOccupancy(p1[x], h);
+                    if (dw == 0.0f) continue;
+                    const float f = std::abs(p0[x]) < w ? F[c + x] : 0.0f;
+                    sums[f > 0.0f ? 0 : (f < 0.0f ? 1 : 2)] += double(density[c + x]) * double(dw);
+                }
             });
             for (int t = 0; t < 3; ++t) s.partial[size_t(q) * 3 + size_t(t)] = sums[t];
             if (changed) s.slotFlags[size_t(q)] |= 2;
@@ -239,7 +294,6 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
     }
     // Bricks the band spilled into (not in the snapshot): their cells were at least a band
     // half-width from the surface, so their occupancy was 0 or 1 and must still be.
-    const float occWidth = kOccupancyWidthCells * h;
     for (int64_t b = 0; b < mask.brickCount(); ++b) {
         if (!mask.active(b) || s.before.bricks.active(b)) continue;
         s.changed.push_back(b);

@@ -39,20 +39,34 @@ inline void store(SpeedWrite mode, int64_t c, float v, ScalarGrid* speed) {
     else if (v != 0.0f) (*speed)[c] += v;
 }
 
-}  // namespace
+// The body's rigid motion with its world centre of mass computed once (RigidBody::velocityAt
+// recomputes it per call).
+struct SolidMotion {
+    Vec3 v, w, com;
+    explicit SolidMotion(const RigidBody& b)
+        : v(b.linearVelocity), w(b.angularVelocity), com(b.worldCom()) {}
+    Vec3 at(const Vec3& p) const { return v + glm::cross(w, p - com); }  // eq 6
+};
 
-SurfaceShear shearAtSurface(const ErosionMaterial& material, const Vec3& p, const Vec3& nw,
-                            const RigidBody& body, const LiquidSampler& liquid) {
+SurfaceShear shear(const ErosionMaterial& material, const Vec3& p, const Vec3& nw,
+                   const SolidMotion& solid, const LiquidSampler& liquid) {
     SurfaceShear out;
     const float l = liquid.cellSize;
     const Vec3 q = p + l * nw;  // one fluid cell out along the normal
     if (!wetAt(liquid.liquidPhi, q, p)) return out;
     out.wet = true;
-    const Vec3 rel = liquid.velocity(q) - body.velocityAt(p);  // eq 6: the surface's own motion
+    const Vec3 rel = liquid.velocity(q) - solid.at(p);  // eq 6: the surface's own motion
     out.tangential = rel - glm::dot(rel, nw) * nw;
-    out.shearRate = glm::length(out.tangential) / l;           // eq 9
-    out.shearStress = shearStress(material, out.shearRate);    // eq 7
+    out.shearRate = glm::length(out.tangential) / l;         // eq 9
+    out.shearStress = shearStress(material, out.shearRate);  // eq 7
     return out;
+}
+
+}  // namespace
+
+SurfaceShear shearAtSurface(const ErosionMaterial& material, const Vec3& p, const Vec3& nw,
+                            const RigidBody& body, const LiquidSampler& liquid) {
+    return shear(material, p, nw, SolidMotion(body), liquid);
 }
 
 ErosionSpeedStats computeErosionSpeed(const ErosionMaterial& material, const LevelSet& ls,
@@ -69,6 +83,7 @@ ErosionSpeedStats computeErosionSpeed(const ErosionMaterial& material, const Lev
     s.erosion.assign(s.bricks.size(), ErosionSpeedStats{});
     const float h = ls.spacing();
     const float scale = body.pose.scale;
+    const SolidMotion solid(body);
     const ScalarGrid& phi = ls.phi;
     parallelFor(0, int64_t(s.bricks.size()), kGrain, [&](int64_t s0, int64_t s1) {
         for (int64_t slot = s0; slot < s1; ++slot) {
@@ -83,9 +98,8 @@ ErosionSpeedStats computeErosionSpeed(const ErosionMaterial& material, const Lev
                         Vec3 xs, n;
                         if (std::abs(phi[c]) < h && surfacePoint(phi, i, j, k, &xs, &n)) {
                             ++st.surfaceCells;
-                            const SurfaceShear sh =
-                                shearAtSurface(material, body.pose.toWorld(xs),
-                                               body.pose.dirToWorld(n), body, liquid);
+                            const SurfaceShear sh = shear(material, body.pose.toWorld(xs),
+                                                          body.pose.dirToWorld(n), solid, liquid);
                             if (sh.wet) {
                                 ++st.wetCells;
                                 st.maxShearRate = std::max(st.maxShearRate, sh.shearRate);
