@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 #include <array>
+#include <climits>
 #include <limits>
 #include <utility>
 
@@ -44,6 +45,7 @@ static int kSmoothSweeps = int(envf("P_SWEEPS", 2));      // before and after th
 static int kCoarsestPairs = int(envf("P_PAIRS", 4));    // symmetric Gauss-Seidel pairs on the coarsest level
 static int kGamma = int(envf("P_GAMMA", 2));
 static int kWFrom = int(envf("P_WFROM", 1));
+constexpr int kMaxLevels = 16;
 static int kCoarsestCells = int(envf("P_CCELLS", 64));   // stop coarsening at about this many cells
 constexpr int64_t kTargetChunks = 64; // parallel chunks per loop (fixed by the row count only)
 
@@ -62,6 +64,7 @@ struct Level {
     std::vector<float> diag, winv, dir, wx, wy, wz, mask;
     std::vector<float> x, t, b, s;  // solution, ping-pong scratch, right-hand side, W-cycle save
     std::vector<Row> rows;
+    std::vector<int32_t> rowOf;  // (j + ny k) -> index in rows, -1 for a row without unknowns
     int64_t grain = 1;
     int64_t activeCells = 0;
 
@@ -92,6 +95,7 @@ struct Level {
     // Rows and their runs from the mask; the chunk grain from the row count alone.
     void buildRows() {
         rows.clear();
+        rowOf.assign(size_t(n.y) * n.z, -1);
         activeCells = 0;
         for (int k = 0; k < n.z; ++k)
             for (int j = 0; j < n.y; ++j) {
@@ -103,7 +107,10 @@ struct Level {
                         last = i;
                         ++activeCells;
                     }
-                if (first >= 0) rows.push_back({index(first, j, k), last - first + 1, first, j, k});
+                if (first >= 0) {
+                    rowOf[size_t(j + int64_t(n.y) * k)] = int32_t(rows.size());
+                    rows.push_back({index(first, j, k), last - first + 1, first, j, k});
+                }
             }
         grain = std::max<int64_t>(1, (int64_t(rows.size()) + kTargetChunks - 1) / kTargetChunks);
         // Small levels run on one thread: a chunk of fewer than ~2k cells costs less than the
@@ -115,11 +122,11 @@ struct Level {
 
 // ---- Row kernels -------------------------------------------------------------------------
 
-// dst = src + winv * (b - A src) over the rows [r0, r1) (damped Jacobi).
+// dst = src + winv * (b - A src) over the rows [r0, r1) (damped Jacobi), written as
+// (1 - omega) src + winv * (b + sum_n w_n src_n) since winv * diag = omega (0 at inactive cells).
 CORRODE_PRESSURE_CLONES
-void jacobiRows(const Level& L, const float* __restrict src, const float* __restrict b,
+void jacobiRows(const Level& L, float om1, const float* __restrict src, const float* __restrict b,
                 float* __restrict dst, int64_t r0, int64_t r1) {
-    const float* __restrict d = L.diag.data();
     const float* __restrict w = L.winv.data();
     const float* __restrict wx = L.wx.data();
     const float* __restrict wy = L.wy.data();
@@ -131,7 +138,28 @@ void jacobiRows(const Level& L, const float* __restrict src, const float* __rest
             const float nb = wx[c] * src[c + 1] + wx[c - 1] * src[c - 1] + wy[c] * src[c + sy] +
                              wy[c - sy] * src[c - sy] + wz[c] * src[c + sz] +
                              wz[c - sz] * src[c - sz];
-            dst[c] = src[c] + w[c] * (b[c] - d[c] * src[c] + nb);
+            dst[c] = om1 * src[c] + w[c] * (b[c] + nb);
+        }
+    }
+}
+
+// The first two Jacobi sweeps from a zero guess in one pass: the first sweep's result
+// x1 = winv b is formed where the second reads it.
+CORRODE_PRESSURE_CLONES
+void jacobiFirstTwoRows(const Level& L, float om1, const float* __restrict b, float* __restrict dst,
+                        int64_t r0, int64_t r1) {
+    const float* __restrict w = L.winv.data();
+    const float* __restrict wx = L.wx.data();
+    const float* __restrict wy = L.wy.data();
+    const float* __restrict wz = L.wz.data();
+    const int64_t sy = L.sy, sz = L.sz;
+    for (int64_t r = r0; r < r1; ++r) {
+        const int64_t c0 = L.rows[size_t(r)].base, c1 = c0 + L.rows[size_t(r)].len;
+        for (int64_t c = c0; c < c1; ++c) {
+            const float nb = wx[c] * (w[c + 1] * b[c + 1]) + wx[c - 1] * (w[c - 1] * b[c - 1]) +
+                             wy[c] * (w[c + sy] * b[c + sy]) + wy[c - sy] * (w[c - sy] * b[c - sy]) +
+                             wz[c] * (w[c + sz] * b[c + sz]) + wz[c - sz] * (w[c - sz] * b[c - sz]);
+            dst[c] = om1 * (w[c] * b[c]) + w[c] * (b[c] + nb);
         }
     }
 }
@@ -144,6 +172,51 @@ void jacobiFirstRows(const Level& L, const float* __restrict b, float* __restric
     for (int64_t r = r0; r < r1; ++r) {
         const int64_t c0 = L.rows[size_t(r)].base, c1 = c0 + L.rows[size_t(r)].len;
         for (int64_t c = c0; c < c1; ++c) dst[c] = w[c] * b[c];
+    }
+}
+
+// b - A x (float) over the cells [c0, c1) of one row.
+CORRODE_PRESSURE_CLONES
+void residualRun(const Level& L, const float* __restrict x, const float* __restrict b,
+                 float* __restrict res, int64_t c0, int64_t c1) {
+    const float* __restrict d = L.diag.data();
+    const float* __restrict wx = L.wx.data();
+    const float* __restrict wy = L.wy.data();
+    const float* __restrict wz = L.wz.data();
+    const int64_t sy = L.sy, sz = L.sz;
+    for (int64_t c = c0; c < c1; ++c) {
+        const float nb = wx[c] * x[c + 1] + wx[c - 1] * x[c - 1] + wy[c] * x[c + sy] +
+                         wy[c - sy] * x[c - sy] + wz[c] * x[c + sz] + wz[c - sz] * x[c - sz];
+        res[c - c0] = b[c] - d[c] * x[c] + nb;
+    }
+}
+
+// Coarse b = the sum of the fine residuals b - A x of the children (the restriction, transpose
+// of the piecewise-constant prolongation), over coarse rows: the fine residual is formed a block
+// of a row at a time on the stack, never stored.
+void residualRestrictRows(const Level& F, const float* x, const float* b, Level* C, int64_t r0,
+                          int64_t r1) {
+    constexpr int kBlock = 64;  // fine cells per block
+    float res[kBlock];
+    float* __restrict cb = C->b.data();
+    for (int64_t r = r0; r < r1; ++r) {
+        const Row& row = C->rows[size_t(r)];
+        std::fill(cb + row.base, cb + row.base + row.len, 0.0f);
+        for (int dk = 0; dk < 2; ++dk)
+            for (int dj = 0; dj < 2; ++dj) {
+                const int j = 2 * row.j + dj, k = 2 * row.k + dk;
+                if (j >= F.n.y || k >= F.n.z) continue;
+                const int i0 = 2 * row.i0, i1 = std::min(2 * (row.i0 + row.len), F.n.x);
+                const int64_t f0 = F.index(0, j, k);
+                for (int ib = i0; ib < i1; ib += kBlock) {
+                    const int ie = std::min(ib + kBlock, i1);
+                    residualRun(F, x, b, res, f0 + ib, f0 + ie);
+                    float* out = cb + row.base + (ib - i0) / 2;
+                    const int m = ie - ib;
+                    for (int q = 0; q + 1 < m; q += 2) out[q / 2] += res[q] + res[q + 1];
+                    if (m & 1) out[m / 2] += res[m - 1];
+                }
+            }
     }
 }
 
@@ -271,28 +344,6 @@ double trueResidualRows(const Level& L, const double* __restrict x, const double
     return m;
 }
 
-// Coarse b = sum of the fine residuals of the children (restriction, the transpose of the
-// piecewise-constant prolongation), over coarse rows.
-void restrictRows(const Level& F, const float* __restrict res, Level* C, int64_t r0, int64_t r1) {
-    float* __restrict cb = C->b.data();
-    for (int64_t r = r0; r < r1; ++r) {
-        const Row& row = C->rows[size_t(r)];
-        for (int dk = 0; dk < 2; ++dk)
-            for (int dj = 0; dj < 2; ++dj) {
-                const int j = 2 * row.j + dj, k = 2 * row.k + dk;
-                if (j >= F.n.y || k >= F.n.z) continue;
-                const float* fr = res + F.index(0, j, k);
-                for (int ci = 0; ci < row.len; ++ci) {
-                    const int i = 2 * (row.i0 + ci);
-                    float s = fr[i];
-                    if (i + 1 < F.n.x) s += fr[i + 1];
-                    if (dj == 0 && dk == 0) cb[row.base + ci] = s;
-                    else cb[row.base + ci] += s;
-                }
-            }
-    }
-}
-
 // x += P xc (piecewise constant: each active fine cell takes its parent's value), fine rows.
 CORRODE_PRESSURE_CLONES
 void prolongRows(const Level& F, const Level& C, float* __restrict x, int64_t r0, int64_t r1) {
@@ -373,10 +424,29 @@ struct PressureSolver::Impl {
     void micSetup();
     void micApply(const float* r, float* z);
     void precondition(PressureSettings::Preconditioner pc);
+    void buildPreconditioner(PressureSettings::Preconditioner pc);
     template <class T>
     PressureStats solve(const PoissonProblem& problem, const PressureSettings& settings,
                         std::vector<T>* p);
 };
+
+// The multigrid hierarchy (coarsen while a level has more than kCoarsestCells unknowns) or the
+// MIC(0) factor; Jacobi needs nothing.
+void PressureSolver::Impl::buildPreconditioner(PressureSettings::Preconditioner pc) {
+    if (pc == PressureSettings::Preconditioner::Multigrid) {
+        int l = 1;
+        while (levels[size_t(l - 1)].activeCells > kCoarsestCells && l < kMaxLevels) {
+            const Vec3i n = levels[size_t(l - 1)].n;
+            if (std::max({n.x, n.y, n.z}) <= 1) break;
+            if (int(levels.size()) <= l) levels.emplace_back();
+            buildCoarse(l);
+            ++l;
+        }
+        levelCount = l;
+    } else if (pc == PressureSettings::Preconditioner::IncompleteCholesky) {
+        micSetup();
+    }
+}
 
 void PressureSolver::Impl::setupFine(const PoissonProblem& P) {
     if (levels.empty()) levels.resize(1);
@@ -459,30 +529,60 @@ void PressureSolver::Impl::buildCoarse(int l) {
     Level& C = levels[size_t(l)];
     const Vec3i n = (F.n + 1) / 2;
     C.allocate(n);
-    // Mask and Dirichlet sums from the children, then face weights (half the sum of the fine
-    // weights over the coarse face: the doubled spacing), then the diagonal.
-    for (const Row& row : F.rows) {
-        for (int ci = 0; ci < row.len; ++ci) {
-            const int64_t f = row.base + ci;
-            if (F.mask[size_t(f)] == 0.0f) continue;
-            const int i = row.i0 + ci;
-            const int64_t c = C.index(i >> 1, row.j >> 1, row.k >> 1);
-            C.mask[size_t(c)] = 1.0f;
-            C.dir[size_t(c)] += 0.5f * F.dir[size_t(f)];
-            if (i & 1) C.wx[size_t(c)] += 0.5f * F.wx[size_t(f)];
-            if (row.j & 1) C.wy[size_t(c)] += 0.5f * F.wy[size_t(f)];
-            if (row.k & 1) C.wz[size_t(c)] += 0.5f * F.wz[size_t(f)];
+    // Each coarse cell gathers from its (up to) eight children: active if any child is; the
+    // Dirichlet part and the face weights are half the sums of the children's (the sum over
+    // the coarse face, halved for the doubled spacing); then the diagonal.
+    const int64_t planeRows = int64_t(n.y) * n.z;
+    parallelFor(0, planeRows, std::max<int64_t>(1, planeRows / kTargetChunks), [&](int64_t a, int64_t e) {
+        for (int64_t jk = a; jk < e; ++jk) {
+            const int J = int(jk % n.y), K = int(jk / n.y);
+            int lo = INT32_MAX, hi = -1;  // coarse span from the children rows' runs
+            for (int dk = 0; dk < 2; ++dk)
+                for (int dj = 0; dj < 2; ++dj) {
+                    const int j = 2 * J + dj, k = 2 * K + dk;
+                    if (j >= F.n.y || k >= F.n.z) continue;
+                    const int32_t fr = F.rowOf[size_t(j + int64_t(F.n.y) * k)];
+                    if (fr < 0) continue;
+                    const Row& row = F.rows[size_t(fr)];
+                    lo = std::min(lo, row.i0 >> 1);
+                    hi = std::max(hi, (row.i0 + row.len - 1) >> 1);
+                }
+            for (int I = lo; I <= hi; ++I) {
+                float m = 0, dsum = 0, sx = 0, sy = 0, sz = 0;
+                for (int dk = 0; dk < 2; ++dk)
+                    for (int dj = 0; dj < 2; ++dj)
+                        for (int di = 0; di < 2; ++di) {
+                            const int i = 2 * I + di, j = 2 * J + dj, k = 2 * K + dk;
+                            if (i >= F.n.x || j >= F.n.y || k >= F.n.z) continue;
+                            const size_t f = size_t(F.index(i, j, k));
+                            m = std::max(m, F.mask[f]);
+                            dsum += F.dir[f];
+                            if (di) sx += F.wx[f];
+                            if (dj) sy += F.wy[f];
+                            if (dk) sz += F.wz[f];
+                        }
+                const size_t c = size_t(C.index(I, J, K));
+                C.mask[c] = m;
+                C.dir[c] = 0.5f * dsum;
+                C.wx[c] = 0.5f * sx;
+                C.wy[c] = 0.5f * sy;
+                C.wz[c] = 0.5f * sz;
+            }
         }
-    }
+    });
     C.buildRows();
-    for (const Row& row : C.rows)
-        for (int64_t c = row.base; c < row.base + row.len; ++c) {
-            if (C.mask[size_t(c)] == 0.0f) continue;
-            const float sw = C.wx[size_t(c)] + C.wx[size_t(c - 1)] + C.wy[size_t(c)] +
-                             C.wy[size_t(c - C.sy)] + C.wz[size_t(c)] + C.wz[size_t(c - C.sz)];
-            C.diag[size_t(c)] = sw + C.dir[size_t(c)];
-            C.winv[size_t(c)] = C.diag[size_t(c)] > 0.0f ? kOmega / C.diag[size_t(c)] : 0.0f;
+    forRows(C, [&](int64_t r0, int64_t r1) {
+        for (int64_t rr = r0; rr < r1; ++rr) {
+            const Row& row = C.rows[size_t(rr)];
+            for (int64_t c = row.base; c < row.base + row.len; ++c) {
+                if (C.mask[size_t(c)] == 0.0f) continue;
+                const float sw = C.wx[size_t(c)] + C.wx[size_t(c - 1)] + C.wy[size_t(c)] +
+                                 C.wy[size_t(c - C.sy)] + C.wz[size_t(c)] + C.wz[size_t(c - C.sz)];
+                C.diag[size_t(c)] = sw + C.dir[size_t(c)];
+                C.winv[size_t(c)] = C.diag[size_t(c)] > 0.0f ? kOmega / C.diag[size_t(c)] : 0.0f;
+            }
         }
+    });
 }
 
 // Connected components through faces of nonzero weight, by union-find over runs of cells linked
@@ -523,7 +623,8 @@ void PressureSolver::Impl::findSingularComponents() {
                 runDirichlet.push_back(0);
             }
             id[c] = cur;
-            if (L.dir[size_t(c)] > 0.0f) runDirichlet[size_t(cur)] = 1;
+            // (on the run's root: the run may have joined another already)
+            if (L.dir[size_t(c)] > 0.0f) runDirichlet[size_t(find(cur))] = 1;
             // Links to the rows below (already numbered); consecutive cells of a run mostly
             // link to the same run, so skip repeats.
             if (L.wy[size_t(c - L.sy)] > 0.0f) unite(cur, id[c - L.sy]);
@@ -593,16 +694,18 @@ void PressureSolver::Impl::vcycle(int l) {
     }
     Level& C = levels[size_t(l + 1)];
     // Pre-smoothing from zero.
-    forRows(L, [&](int64_t a, int64_t e) { jacobiFirstRows(L, L.b.data(), L.x.data(), a, e); });
-    for (int s = 1; s < kSmoothSweeps; ++s) {
-        forRows(L, [&](int64_t a, int64_t e) {
-            jacobiRows(L, L.x.data(), L.b.data(), L.t.data(), a, e);
-        });
-        L.x.swap(L.t);
+    const float om1 = 1.0f - kOmega;
+    if (kSmoothSweeps == 1) {
+        forRows(L, [&](int64_t a, int64_t e) { jacobiFirstRows(L, L.b.data(), L.x.data(), a, e); });
+    } else {
+        forRows(L, [&](int64_t a, int64_t e) { jacobiFirstTwoRows(L, om1, L.b.data(), L.x.data(), a, e); });
+        for (int s = 2; s < kSmoothSweeps; ++s) {
+            forRows(L, [&](int64_t a, int64_t e) { jacobiRows(L, om1, L.x.data(), L.b.data(), L.t.data(), a, e); });
+            L.x.swap(L.t);
+        }
     }
     // Residual, restricted to the coarse level.
-    forRows(L, [&](int64_t a, int64_t e) { residualRows(L, L.x.data(), L.b.data(), L.t.data(), a, e); });
-    forRows(C, [&](int64_t a, int64_t e) { restrictRows(L, L.t.data(), &C, a, e); });
+    forRows(C, [&](int64_t a, int64_t e) { residualRestrictRows(L, L.x.data(), L.b.data(), &C, a, e); });
     vcycle(l + 1);
     for (int g = 1; g < (l + 1 >= kWFrom ? kGamma : 1) && l + 1 < levelCount - 1; ++g) {
         // Another coarse iteration (a W-cycle): x_c += V(b_c - A_c x_c), a symmetric operator
@@ -620,9 +723,7 @@ void PressureSolver::Impl::vcycle(int l) {
     }
     forRows(L, [&](int64_t a, int64_t e) { prolongRows(L, C, L.x.data(), a, e); });
     for (int s = 0; s < kSmoothSweeps; ++s) {
-        forRows(L, [&](int64_t a, int64_t e) {
-            jacobiRows(L, L.x.data(), L.b.data(), L.t.data(), a, e);
-        });
+        forRows(L, [&](int64_t a, int64_t e) { jacobiRows(L, om1, L.x.data(), L.b.data(), L.t.data(), a, e); });
         L.x.swap(L.t);
     }
 }
@@ -763,29 +864,25 @@ PressureStats PressureSolver::Impl::solve(const PoissonProblem& problem,
         return stats;
     }
     const auto pc = settings.preconditioner;
-    if (pc == PressureSettings::Preconditioner::Multigrid) {
-        int l = 1;
-        while (m.levels[size_t(l - 1)].activeCells > kCoarsestCells &&
-               std::min({m.levels[size_t(l - 1)].n.x, m.levels[size_t(l - 1)].n.y,
-                         m.levels[size_t(l - 1)].n.z}) > 2) {
-            if (int(m.levels.size()) <= l) m.levels.emplace_back();
-            m.buildCoarse(l);
-            ++l;
-        }
-        m.levelCount = l;
-    } else if (pc == PressureSettings::Preconditioner::IncompleteCholesky) {
-        m.micSetup();
-    }
+    m.buildPreconditioner(pc);
     Level& F = m.levels[0];  // levels may have grown: refresh the reference
-    // Initial guess.
+    // Initial guess (non-finite entries count as 0).
     const T* pin = p->data();
-    for (const Row& row : F.rows)
-        for (int ci = 0; ci < row.len; ++ci) {
-            const int64_t c = row.base + ci;
-            const int64_t s = (row.i0 + ci) + int64_t(sz.x) * (row.j + int64_t(sz.y) * row.k);
-            const double v = double(pin[s]);
-            m.x[size_t(c)] = F.mask[size_t(c)] != 0.0f && std::isfinite(v) ? v : 0.0;
+    const double guessMax = m.maxRows(F, [&](int64_t a, int64_t e) {
+        double mx = 0;
+        for (int64_t rr = a; rr < e; ++rr) {
+            const Row& row = F.rows[size_t(rr)];
+            const T* src = pin + row.i0 + int64_t(sz.x) * (row.j + int64_t(sz.y) * row.k);
+            for (int ci = 0; ci < row.len; ++ci) {
+                const int64_t c = row.base + ci;
+                const double v = double(src[ci]);
+                const double u = F.mask[size_t(c)] != 0.0f && std::isfinite(v) ? v : 0.0;
+                m.x[size_t(c)] = u;
+                mx = std::max(mx, std::fabs(u));
+            }
         }
+        return mx;
+    });
     m.projectMean(m.x.data());
     const double tol = settings.tolerance * bmax;
     auto trueResidual = [&]() {
@@ -793,7 +890,22 @@ PressureStats PressureSolver::Impl::solve(const PoissonProblem& problem,
             return trueResidualRows(F, m.x.data(), m.b.data(), m.r.data(), m.rf.data(), a, e);
         });
     };
-    double rmax = trueResidual();
+    double rmax;
+    if (guessMax == 0.0) {  // r = b without a product
+        m.forRows(F, [&](int64_t a, int64_t e) {
+            for (int64_t rr = a; rr < e; ++rr) {
+                const Row& row = F.rows[size_t(rr)];
+                for (int64_t c = row.base; c < row.base + row.len; ++c) {
+                    m.r[size_t(c)] = m.b[size_t(c)];
+                    m.rf[size_t(c)] = float(m.b[size_t(c)]);
+                }
+            }
+        });
+        rmax = bmax;
+    } else {
+        rmax = trueResidual();
+    }
+    bool fresh = true;  // rmax is the true residual of the current x
     std::vector<float>& z = F.x;  // z = M^-1 r lives in level 0's x for every preconditioner
     int it = 0;
     bool converged = rmax <= tol;
@@ -812,6 +924,7 @@ PressureStats PressureSolver::Impl::solve(const PoissonProblem& problem,
             });
             if (!(dq > 0.0) || !std::isfinite(dq)) break;
             const double alpha = rho / dq;
+            fresh = false;
             rmax = m.maxRows(F, [&](int64_t a, int64_t e) {
                 return updateRows(F, alpha, m.d.data(), m.q.data(), m.x.data(), m.r.data(), m.rf.data(), a, e);
             });
@@ -819,6 +932,7 @@ PressureStats PressureSolver::Impl::solve(const PoissonProblem& problem,
             if (rmax <= tol) {
                 if (m.singularCount > 0) m.projectMean(m.x.data());
                 rmax = trueResidual();
+                fresh = true;
                 if (rmax <= tol) {
                     converged = true;
                     break;
@@ -837,22 +951,70 @@ PressureStats PressureSolver::Impl::solve(const PoissonProblem& problem,
         if (!restart) break;
     }
     // Output: p (float or double), and the residual of exactly that p.
-    m.projectMean(m.x.data());
+    if (!fresh) m.projectMean(m.x.data());
     T* pout = p->data();
-    std::fill(p->begin(), p->end(), T(0));
-    for (const Row& row : F.rows)
-        for (int ci = 0; ci < row.len; ++ci) {
-            const int64_t c = row.base + ci;
-            const int64_t s = (row.i0 + ci) + int64_t(sz.x) * (row.j + int64_t(sz.y) * row.k);
-            const T v = F.mask[size_t(c)] != 0.0f ? T(m.x[size_t(c)]) : T(0);
-            pout[s] = v;
-            m.x[size_t(c)] = double(v);
+    const bool rounds = sizeof(T) < sizeof(double);
+    const int64_t planeRows = int64_t(sz.y) * sz.z;
+    parallelFor(0, planeRows, std::max<int64_t>(1, planeRows / kTargetChunks), [&](int64_t a, int64_t e) {
+        for (int64_t jk = a; jk < e; ++jk) {
+            T* out = pout + int64_t(sz.x) * jk;
+            const int32_t ri = F.rowOf[size_t(jk)];
+            if (ri < 0) {
+                std::fill(out, out + sz.x, T(0));
+                continue;
+            }
+            const Row& row = F.rows[size_t(ri)];
+            std::fill(out, out + row.i0, T(0));
+            std::fill(out + row.i0 + row.len, out + sz.x, T(0));
+            for (int ci = 0; ci < row.len; ++ci) {
+                const int64_t c = row.base + ci;
+                const T v = F.mask[size_t(c)] != 0.0f ? T(m.x[size_t(c)]) : T(0);
+                out[row.i0 + ci] = v;
+                if (rounds) m.x[size_t(c)] = double(v);
+            }
         }
-    rmax = trueResidual();
+    });
+    if (rounds || !fresh) rmax = trueResidual();  // of the rounded p
     stats.iterations = it;
     stats.residual = rmax / bmax;
     stats.converged = std::isfinite(rmax) && rmax <= tol;
     return stats;
+}
+
+void PressureSolver::applyPreconditioner(const PoissonProblem& problem,
+                                         const PressureSettings& settings,
+                                         const std::vector<double>& r, std::vector<double>* z) {
+    Impl& m = *mImpl;
+    const size_t n = size_t(std::max<int64_t>(problem.cellCount(), 0));
+    z->assign(n, 0.0);
+    if (n == 0 || r.size() != n || problem.active.size() != n || problem.diag.size() != n ||
+        problem.ax.size() != n || problem.ay.size() != n || problem.az.size() != n ||
+        problem.rhs.size() != n)
+        return;
+    m.setupFine(problem);
+    Level& L = m.levels[0];
+    if (L.activeCells == 0) return;
+    m.findSingularComponents();
+    m.buildPreconditioner(settings.preconditioner);
+    Level& F = m.levels[0];
+    const Vec3i sz = problem.size;
+    for (const Row& row : F.rows)
+        for (int ci = 0; ci < row.len; ++ci) {
+            const int64_t c = row.base + ci;
+            const size_t s = size_t((row.i0 + ci) + int64_t(sz.x) * (row.j + int64_t(sz.y) * row.k));
+            m.rf[size_t(c)] = F.mask[size_t(c)] != 0.0f ? float(r[s]) : 0.0f;
+        }
+    m.projectMean(m.rf.data());
+    m.precondition(settings.preconditioner);
+    Level& G = m.levels[0];
+    m.projectMean(G.x.data());
+    for (const Row& row : G.rows)
+        for (int ci = 0; ci < row.len; ++ci) {
+            const int64_t c = row.base + ci;
+            const size_t s = size_t((row.i0 + ci) + int64_t(sz.x) * (row.j + int64_t(sz.y) * row.k));
+            (*z)[s] = G.mask[size_t(c)] != 0.0f ? double(G.x[size_t(c)]) : 0.0;
+        }
+    (void)L;
 }
 
 template <class T>

@@ -85,6 +85,12 @@ public:
     PressureStats solve(const PoissonProblem& problem, const PressureSettings& settings,
                         std::vector<double>* p);
 
+    // z = M^-1 r: one application of the preconditioner `settings` names, on the unknowns of
+    // `problem` (z is 0 elsewhere). For tests and diagnostics (M must be symmetric positive
+    // definite on the space CG works in: r projected to zero mean on singular components).
+    void applyPreconditioner(const PoissonProblem& problem, const PressureSettings& settings,
+                             const std::vector<double>& r, std::vector<double>* z);
+
     struct Impl;
 
 private:

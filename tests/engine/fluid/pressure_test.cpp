@@ -449,5 +449,173 @@ TEST(Pressure, ReuseAndWarmStart) {
     EXPECT_LE(pressureResidualMax(P, p) / maxAbs(P.rhs), 1e-6);
 }
 
+
+// Each preconditioner is a symmetric positive definite operator (CG needs it): for two random
+// vectors, r1 . M r2 = r2 . M r1 to float precision, and r . M r > 0. The multigrid cycle keeps
+// it through equal smoothing before and after, restriction = prolongation^T and a fixed
+// coarsest solve (a W-cycle's second coarse pass included).
+TEST(Pressure, PreconditionersAreSymmetric) {
+    TankProblemDef def;
+    def.size = Vec3i(40, 20, 36);
+    PoissonProblem P;
+    buildTankProblem(def, &P);
+    std::vector<double> r1(P.rhs.size()), r2(P.rhs.size());
+    for (size_t c = 0; c < r1.size(); ++c) {
+        r1[c] = P.active[c] ? std::sin(0.37 * double(c)) : 0.0;
+        r2[c] = P.active[c] ? std::cos(1.91 * double(c) + 0.3) : 0.0;
+    }
+    for (Pre pre : kAllPre) {
+        PressureSolver solver;
+        PressureSettings s;
+        s.preconditioner = pre;
+        std::vector<double> z1, z2;
+        solver.applyPreconditioner(P, s, r1, &z1);
+        solver.applyPreconditioner(P, s, r2, &z2);
+        double a = 0, b = 0, n1 = 0, scale = 0;
+        for (size_t c = 0; c < r1.size(); ++c) {
+            a += r1[c] * z2[c];
+            b += r2[c] * z1[c];
+            n1 += r1[c] * z1[c];
+            scale += std::fabs(r1[c] * z2[c]);
+        }
+        std::printf("%s: r1.Mr2 = %.9e, r2.Mr1 = %.9e (relative difference %.2e), r1.Mr1 = %.4e\n",
+                    preName(pre), a, b, std::fabs(a - b) / scale, n1);
+        // Float vectors inside: ~1e-7 of the terms' magnitudes; an unsymmetric cycle (one sweep
+        // fewer after than before) misses by far more than 1e-4 (checked by hand).
+        EXPECT_LT(std::fabs(a - b), 1e-4 * std::max(std::fabs(a), std::fabs(b))) << preName(pre);
+        EXPECT_GT(n1, 0.0);
+    }
+}
+
+// Two components in one box, split by a solid wall: the left one closed (singular), the right
+// one under air. The left gets zero mean and the projected b; the right is the same as when
+// solved alone.
+TEST(Pressure, ClosedAndOpenComponents) {
+    const Vec3i n(16, 8, 8);
+    PoissonProblem P;
+    P.resize(n);
+    const int wall = 7;
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i)
+                if (i != wall) P.active[size_t(at(P, i, j, k))] = 1;
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i) {
+                const int64_t c = at(P, i, j, k);
+                if (!P.active[size_t(c)]) continue;
+                auto act = [&](int ii, int jj, int kk) {
+                    return ii >= 0 && jj >= 0 && kk >= 0 && ii < n.x && jj < n.y && kk < n.z &&
+                           P.active[size_t(at(P, ii, jj, kk))];
+                };
+                if (act(i + 1, j, k)) P.ax[size_t(c)] = 1;
+                if (act(i, j + 1, k)) P.ay[size_t(c)] = 1;
+                if (act(i, j, k + 1)) P.az[size_t(c)] = 1;
+            }
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i) {
+                const int64_t c = at(P, i, j, k);
+                if (!P.active[size_t(c)]) continue;
+                float d = P.ax[size_t(c)] + P.ay[size_t(c)] + P.az[size_t(c)];
+                if (i > 0) d += P.ax[size_t(at(P, i - 1, j, k))];
+                if (j > 0) d += P.ay[size_t(at(P, i, j - 1, k))];
+                if (k > 0) d += P.az[size_t(at(P, i, j, k - 1))];
+                if (i > wall && j == n.y - 1) d += 1.0f / 0.3f;  // air above the right part only
+                P.diag[size_t(c)] = d;
+                P.rhs[size_t(c)] = std::cos(0.9f * float(i * 3 + j * 5 + k * 7)) + 0.2f;
+            }
+    PressureSolver solver;
+    PressureSettings s;
+    std::vector<double> p;
+    const PressureStats st = solver.solve(P, s, &p);
+    // Projected b: the left part's mean removed.
+    PoissonProblem Q = P;
+    double mean = 0, pmean = 0;
+    int count = 0;
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < wall; ++i) {
+                mean += P.rhs[size_t(at(P, i, j, k))];
+                pmean += p[size_t(at(P, i, j, k))];
+                ++count;
+            }
+    mean /= count;
+    pmean /= count;
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < wall; ++i) Q.rhs[size_t(at(Q, i, j, k))] -= float(mean);
+    const double res = pressureResidualMax(Q, p) / maxAbs(Q.rhs);
+    // The right part alone.
+    PoissonProblem R = P;
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i <= wall; ++i) {
+                const size_t c = size_t(at(R, i, j, k));
+                R.active[c] = 0;
+                R.rhs[c] = R.diag[c] = R.ax[c] = R.ay[c] = R.az[c] = 0;
+            }
+    std::vector<double> q;
+    solver.solve(R, s, &q);
+    double diff = 0;
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = wall + 1; i < n.x; ++i)
+                diff = std::max(diff, std::fabs(p[size_t(at(P, i, j, k))] - q[size_t(at(P, i, j, k))]));
+    std::printf("closed + open: %d iterations, residual vs projected b %.3e, left mean p %.2e, "
+                "right part vs alone %.2e (max |p| %.3f)\n",
+                st.iterations, res, pmean, diff, maxAbs(p));
+    EXPECT_TRUE(st.converged);
+    EXPECT_LE(res, 1.1e-6);
+    EXPECT_LT(std::fabs(pmean), 1e-9 * maxAbs(p));
+    EXPECT_LT(diff, 1e-5 * maxAbs(p));  // two solves, each to 1e-6 in the residual
+}
+
+// A dam-break shape (a column plus a floor layer under air): the components search must find
+// the air terms of long x-runs that joined other runs first (a run's Dirichlet flag lives on its
+// root); treating this system as singular would wreck it.
+TEST(Pressure, DamBreakShape) {
+    const Vec3i n(32, 16, 32);
+    PoissonProblem P;
+    P.resize(n);
+    auto liquid = [&](int i, int j, int k) {
+        return i >= 0 && j >= 0 && k >= 0 && i < n.x && j < n.y && k < n.z &&
+               (i < 10 || j < 3);
+    };
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i) {
+                const int64_t c = at(P, i, j, k);
+                if (!liquid(i, j, k)) continue;
+                P.active[size_t(c)] = 1;
+                float d = 0;
+                const int nb[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+                for (auto& o : nb) {
+                    const int ii = i + o[0], jj = j + o[1], kk = k + o[2];
+                    const bool inside = ii >= 0 && jj >= 0 && kk >= 0 && ii < n.x && jj < n.y && kk < n.z;
+                    if (!inside) continue;  // the tank's walls: Neumann
+                    d += liquid(ii, jj, kk) ? 1.0f : 2.0f;  // air: theta = 0.5
+                }
+                P.diag[size_t(c)] = d;
+                if (liquid(i + 1, j, k)) P.ax[size_t(c)] = 1;
+                if (liquid(i, j + 1, k)) P.ay[size_t(c)] = 1;
+                if (liquid(i, j, k + 1)) P.az[size_t(c)] = 1;
+                P.rhs[size_t(c)] = j == 0 ? 1.0f : 0.0f;  // a gravity impulse into the floor
+            }
+    for (Pre pre : {Pre::Multigrid, Pre::IncompleteCholesky}) {
+        PressureSolver solver;
+        PressureSettings s;
+        s.preconditioner = pre;
+        std::vector<double> p;
+        const PressureStats st = solver.solve(P, s, &p);
+        std::printf("dam break %s: %d iterations, residual %.3e\n", preName(pre), st.iterations, st.residual);
+        EXPECT_TRUE(st.converged);
+        EXPECT_LE(pressureResidualMax(P, p) / maxAbs(P.rhs), 1e-6);
+        if (pre == Pre::Multigrid) {
+            EXPECT_LE(st.iterations, 14);
+        }
+    }
+}
+
 }  // namespace
 }  // namespace corrode
