@@ -132,9 +132,10 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
     const float occWidth = kOccupancyWidthCells * h;
     parallelFor(0, slots, kGrain, [&](int64_t s0, int64_t s1) {
         for (int64_t q = s0; q < s1; ++q) {
+            // Counts candidate sites (F != 0 within the occupancy width); the fill below computes
+            // delta once and gives those with delta <= 0 a zero share.
             bool movingBrick = false;
             int64_t sites = 0;
-            double predicted = 0.0;
             forRows(mask, phi, s.bricks[size_t(q)], [&](int, int, int, int64_t c, int n) {
                 const float* p = &phi[c];
                 const float* f = &F[c];
@@ -142,52 +143,49 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
                 for (int x = 0; x < n; ++x) {
                     const bool moves = f[x] != 0.0f && std::abs(p[x]) < w;
                     band |= moves;
-                    near |= moves && std::abs(p[x]) < occWidth;
+                    near += moves && std::abs(p[x]) < occWidth;
                 }
                 movingBrick |= band != 0;
-                if (!near) return;
-                for (int x = 0; x < n; ++x) {
-                    if (f[x] == 0.0f) continue;
-                    const float d = surfaceDelta(p[x], h);  // 0 for |phi| >= 1.5 h
-                    if (d == 0.0f) continue;
-                    predicted += double(density[c + x]) * double(d) * double(f[x]);
-                    if (d > 0.0f) ++sites;
-                }
+                sites += near;
             });
             s.slotFlags[size_t(q)] = movingBrick ? 1 : 0;
             s.siteCount[size_t(q) + 1] = sites;
-            s.partial[size_t(q) * 3] = predicted;
         }
     });
-    double predicted = 0.0;
     for (int64_t q = 0; q < slots; ++q) {
-        predicted += s.partial[size_t(q) * 3];
         s.siteCount[size_t(q) + 1] += s.siteCount[size_t(q)];
         if (s.slotFlags[size_t(q)] & 1) s.moving.push_back(s.bricks[size_t(q)]);
     }
-    result.predictedMass = predicted * cellVolume * double(dt);
     result.movingBricks = int64_t(s.moving.size());
     s.sites.resize(size_t(s.siteCount[size_t(slots)]));
     parallelFor(0, slots, kGrain, [&](int64_t s0, int64_t s1) {
         for (int64_t q = s0; q < s1; ++q) {
+            s.partial[size_t(q) * 3] = 0.0;
             if (s.siteCount[size_t(q) + 1] == s.siteCount[size_t(q)]) continue;
             SurfaceSite* out = s.sites.data() + s.siteCount[size_t(q)];
+            double predicted = 0.0;
             forRows(mask, phi, s.bricks[size_t(q)], [&](int x0, int j, int k, int64_t c0, int n) {
                 for (int x = 0; x < n; ++x) {
                     const int64_t c = c0 + x;
                     const float f = F[c];
                     if (f == 0.0f || !(std::abs(phi[c]) < occWidth)) continue;
                     const float d = surfaceDelta(phi[c], h);
-                    if (!(d > 0.0f)) continue;
+                    predicted += double(density[c]) * double(d) * double(f);
                     SurfaceSite site;
                     site.normal = cellNormal(phi, x0 + x, j, k, c);
                     site.point = shape.cellCenter(x0 + x, j, k) - phi[c] * site.normal;
-                    site.share = density[c] * d * f * shareScale;
+                    // max(delta, 0): delta dips below 0 near |phi| = 1.5 h (a quadrature weight);
+                    // a share never changes sign.
+                    site.share = d > 0.0f ? density[c] * d * f * shareScale : 0.0f;
                     *out++ = site;
                 }
             });
+            s.partial[size_t(q) * 3] = predicted;
         }
     });
+    double predicted = 0.0;
+    for (int64_t q = 0; q < slots; ++q) predicted += s.partial[size_t(q) * 3];
+    result.predictedMass = predicted * cellVolume * double(dt);
 
     // The bricks whose phi can change: moving ones (advection), and with them, when a redistancing
     // runs, their neighbours (26-neighbourhood); the others get their snapshot back in step 5.

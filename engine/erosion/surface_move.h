@@ -12,10 +12,10 @@
 //   1. snapshot        phi and brick flags of the Active bricks (the cells whose occupancy can
 //                      change this step)
 //   2. extendSpeed     F constant along the normals over the band (levelset/advect.h)
-//   3. sites           every cell with delta(phi) > 0 and F != 0 records its closest surface
-//                      point, normal and first-order share  rho delta(phi) F h^3 dt  (kg; > 0
-//                      eroded, < 0 deposited), in brick order: where spreadSurfaceMass puts the
-//                      measured mass
+//   3. sites           every cell with |phi| < 1.5 h and F != 0 records its closest surface
+//                      point, normal and first-order share  rho max(delta(phi), 0) F h^3 dt
+//                      (kg; > 0 eroded, < 0 deposited), in brick order: where spreadSurfaceMass
+//                      puts the measured mass
 //   4. advectNormal    phi_t = F |grad phi|; only the bricks holding a band cell with F != 0
 //                      are Active while it runs (the "moving" bricks; flags restored after, Dirty
 //                      kept), unless the step may move more than AdvectSettings::retrackCells,
@@ -91,7 +91,8 @@ struct SurfaceMoveResult {
     int64_t movingBricks = 0;   // bricks with a band cell of F != 0
 };
 
-// Where a step's measured mass enters or leaves the liquid: one per interface cell that moved.
+// Where a step's measured mass enters or leaves the liquid: one per cell within the occupancy
+// width (|phi| < 1.5 h) with F != 0 (its share is 0 where delta(phi) <= 0).
 struct SurfaceSite {
     Vec3 point{0.0f};     // m, local: the cell's closest surface point (before the move)
     Vec3 normal{0.0f};    // local unit outward normal
