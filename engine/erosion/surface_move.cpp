@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <optional>
 
 #include "body/measures.h"
 #include "chem/chemistry.h"
@@ -72,8 +73,13 @@ inline Vec3 cellNormal(const ScalarGrid& phi, int i, int j, int k, int64_t c) {
 
 SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectSettings& settings,
                               float redistanceCells, SurfaceMoveState* state, LevelSet* ls,
-                              ScalarGrid* speed, SurfaceMoveScratch* scratch) {
+                              ScalarGrid* speed, SurfaceMoveScratch* scratch,
+                              StepProfile* profile) {
     CORRODE_ASSERT(state && ls && speed && scratch, "moveSurface needs its outputs");
+    StepProfile unused;
+    StepProfile& prof = profile ? *profile : unused;
+    std::optional<ScopedTimer> timer;
+    timer.emplace(&prof.advect);
     CORRODE_ASSERT(speed->shape() == ls->shape(), "speed grid must match the level set");
     CORRODE_ASSERT(density.shape() == ls->shape(), "density grid must match the level set");
     SurfaceMoveScratch& s = *scratch;
@@ -215,6 +221,7 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
     }
 
     // 5. Redistance when due; the bricks away from the motion keep their snapshot.
+    timer.emplace(&prof.reinit);
     result.redistanced = result.advect.retracks > 0;
     state->motionSinceRedistance += double(maxF) * double(result.advect.timeAdvanced);
     if (state->motionSinceRedistance >= double(redistanceCells) * h) {
@@ -234,6 +241,7 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
         s.changed.clear();
     }
 
+    timer.emplace(&prof.advect);
     // 6. The measured mass change over the snapshot bricks, split by the sign of each cell's
     //    (extended) F: erosion, deposition, and cells the speed did not reach (changed only by
     //    redistancing, which moves mass between neighbouring cells in both directions).

@@ -57,6 +57,7 @@
 #include <vector>
 
 #include "core/math.h"
+#include "core/profile.h"
 #include "grid/grid3.h"
 #include "grid/transform.h"
 #include "levelset/advect.h"
@@ -127,9 +128,12 @@ struct SurfaceMoveScratch {
 // the solid's co-located density grid (kg/m^3), read only. `state` receives the step's measured
 // masses (step tally reset, total accumulated) and the redistancing bookkeeping.
 // redistanceCells: cells, >= 0 (0 redistances every step; ChemistrySettings uses 0.5).
+// `profile` (may be null) receives milliseconds (added): steps 2-4 and 6 in `advect`, step 5 in
+// `reinit`.
 SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectSettings& settings,
                               float redistanceCells, SurfaceMoveState* state, LevelSet* ls,
-                              ScalarGrid* speed, SurfaceMoveScratch* scratch);
+                              ScalarGrid* speed, SurfaceMoveScratch* scratch,
+                              StepProfile* profile = nullptr);
 
 // Writes depositDensity (kg/m^3) into the cells of the Active bricks whose sub-cell occupancy is 0
 // (phi >= 1.5 h), so the solid's mass does not change but a growing surface finds the deposit's
