@@ -37,16 +37,18 @@ namespace {
 // Relative size of the Dirichlet part of a diagonal below which a cell counts as pure Neumann
 // (the fluid sums its weights in float: ~1e-7 relative rounding).
 constexpr float kDirichletRel = 1e-5f;
-// Damped Jacobi weight of the multigrid smoother (2/3 is the classic 3D 7-point choice).
-#include <cstdlib>
-static float envf(const char* n, float d) { const char* v = std::getenv(n); return v ? float(std::atof(v)) : d; }
-static float kOmega = envf("P_OMEGA", 0.8f);
-static int kSmoothSweeps = int(envf("P_SWEEPS", 2));      // before and after the coarse correction
-static int kCoarsestPairs = int(envf("P_PAIRS", 4));    // symmetric Gauss-Seidel pairs on the coarsest level
-static int kGamma = int(envf("P_GAMMA", 2));
-static int kWFrom = int(envf("P_WFROM", 1));
+// The multigrid cycle (tuned on the tank of pressure_tank.h at 64x32x64 and 128x64x128, where
+// these give 9 iterations to 1e-6 at both sizes; plain V-cycles took 15 and 16).
+constexpr float kOmega = 0.8f;       // damped Jacobi weight (< 1: the smoother stays convergent)
+constexpr int kSmoothSweeps = 2;     // Jacobi sweeps before and after each coarse correction
+constexpr int kGamma = 2;            // coarse corrections per level below the finest (W-cycle)
+constexpr int kCoarsestPairs = 4;    // symmetric Gauss-Seidel pairs on the coarsest level
+constexpr int kCoarsestCells = 64;   // coarsen while a level has more unknowns than this
 constexpr int kMaxLevels = 16;
-static int kCoarsestCells = int(envf("P_CCELLS", 64));   // stop coarsening at about this many cells
+// Levels with fewer unknowns run each pass on the calling thread: a pass over them takes a few
+// microseconds, less than handing half of it to another core (and a loaded machine makes every
+// hand-off wait for a time slice).
+constexpr int64_t kSerialCells = 16384;
 constexpr int64_t kTargetChunks = 64; // parallel chunks per loop (fixed by the row count only)
 
 // A run of cells along x of one (j, k) row, covering every active cell of the row.
@@ -113,9 +115,9 @@ struct Level {
                 }
             }
         grain = std::max<int64_t>(1, (int64_t(rows.size()) + kTargetChunks - 1) / kTargetChunks);
-        // Small levels run on one thread: a chunk of fewer than ~2k cells costs less than the
-        // hand-off.
-        if (activeCells < 4096) grain = std::max<int64_t>(grain, int64_t(rows.size()));
+        // Small levels run on the calling thread: a pass over fewer than kSerialCells cells
+        // (a few microseconds) costs less than handing half of it to another core.
+        if (activeCells < kSerialCells) grain = std::max<int64_t>(grain, int64_t(rows.size()));
     }
     int64_t chunks() const { return (int64_t(rows.size()) + grain - 1) / grain; }
 };
@@ -140,6 +142,80 @@ void jacobiRows(const Level& L, float om1, const float* __restrict src, const fl
                              wz[c - sz] * src[c - sz];
             dst[c] = om1 * src[c] + w[c] * (b[c] + nb);
         }
+    }
+}
+
+// jacobiRows, also returning sum r * dst (r in double): the last sweep of the preconditioner
+// forms CG's r . z as it writes z.
+CORRODE_PRESSURE_CLONES
+double jacobiDotRows(const Level& L, float om1, const float* __restrict src, const float* __restrict b,
+                     float* __restrict dst, const double* __restrict rv, int64_t r0, int64_t r1) {
+    const float* __restrict w = L.winv.data();
+    const float* __restrict wx = L.wx.data();
+    const float* __restrict wy = L.wy.data();
+    const float* __restrict wz = L.wz.data();
+    const int64_t sy = L.sy, sz = L.sz;
+    double acc[4] = {0, 0, 0, 0};
+    for (int64_t r = r0; r < r1; ++r) {
+        const int64_t c0 = L.rows[size_t(r)].base, len = L.rows[size_t(r)].len;
+        int64_t c = c0;
+        auto cell = [&](int64_t e) {
+            const float nb = wx[e] * src[e + 1] + wx[e - 1] * src[e - 1] + wy[e] * src[e + sy] +
+                             wy[e - sy] * src[e - sy] + wz[e] * src[e + sz] + wz[e - sz] * src[e - sz];
+            const float v = om1 * src[e] + w[e] * (b[e] + nb);
+            dst[e] = v;
+            return rv[e] * double(v);
+        };
+        for (; c + 4 <= c0 + len; c += 4)
+            for (int l = 0; l < 4; ++l) acc[l] += cell(c + l);
+        for (; c < c0 + len; ++c) acc[0] += cell(c);
+    }
+    return (acc[0] + acc[1]) + (acc[2] + acc[3]);
+}
+
+// q = A d in double from float d, returning sum d q (double) over rows.
+CORRODE_PRESSURE_CLONES
+double matvecDotRows(const Level& L, const float* __restrict dv, double* __restrict q, int64_t r0,
+                     int64_t r1) {
+    const float* __restrict d = L.diag.data();
+    const float* __restrict wx = L.wx.data();
+    const float* __restrict wy = L.wy.data();
+    const float* __restrict wz = L.wz.data();
+    const int64_t sy = L.sy, sz = L.sz;
+    double acc[4] = {0, 0, 0, 0};
+    for (int64_t r = r0; r < r1; ++r) {
+        const int64_t c0 = L.rows[size_t(r)].base, len = L.rows[size_t(r)].len;
+        int64_t c = c0;
+        // Four independent accumulators (vector lanes); the order is fixed by the row alone.
+        for (; c + 4 <= c0 + len; c += 4)
+            for (int l = 0; l < 4; ++l) {
+                const int64_t e = c + l;
+                const double nb = double(wx[e]) * dv[e + 1] + double(wx[e - 1]) * dv[e - 1] +
+                                  double(wy[e]) * dv[e + sy] + double(wy[e - sy]) * dv[e - sy] +
+                                  double(wz[e]) * dv[e + sz] + double(wz[e - sz]) * dv[e - sz];
+                const double v = double(d[e]) * dv[e] - nb;
+                q[e] = v;
+                acc[l] += v * dv[e];
+            }
+        for (; c < c0 + len; ++c) {
+            const double nb = double(wx[c]) * dv[c + 1] + double(wx[c - 1]) * dv[c - 1] +
+                              double(wy[c]) * dv[c + sy] + double(wy[c - sy]) * dv[c - sy] +
+                              double(wz[c]) * dv[c + sz] + double(wz[c - sz]) * dv[c - sz];
+            const double v = double(d[c]) * dv[c] - nb;
+            q[c] = v;
+            acc[0] += v * dv[c];
+        }
+    }
+    return (acc[0] + acc[1]) + (acc[2] + acc[3]);
+}
+
+// d = z + beta d.
+CORRODE_PRESSURE_CLONES
+void directionRows(const Level& L, float beta, const float* __restrict z, float* __restrict d,
+                   int64_t r0, int64_t r1) {
+    for (int64_t row = r0; row < r1; ++row) {
+        const int64_t c0 = L.rows[size_t(row)].base, c1 = c0 + L.rows[size_t(row)].len;
+        for (int64_t c = c0; c < c1; ++c) d[c] = z[c] + beta * d[c];
     }
 }
 
@@ -239,41 +315,6 @@ void residualRows(const Level& L, const float* __restrict x, const float* __rest
     }
 }
 
-// q = A d in double from float d, returning sum d q (double) over rows.
-CORRODE_PRESSURE_CLONES
-double matvecDotRows(const Level& L, const float* __restrict dv, double* __restrict q, int64_t r0,
-                     int64_t r1) {
-    const float* __restrict d = L.diag.data();
-    const float* __restrict wx = L.wx.data();
-    const float* __restrict wy = L.wy.data();
-    const float* __restrict wz = L.wz.data();
-    const int64_t sy = L.sy, sz = L.sz;
-    double acc[4] = {0, 0, 0, 0};
-    for (int64_t r = r0; r < r1; ++r) {
-        const int64_t c0 = L.rows[size_t(r)].base, len = L.rows[size_t(r)].len;
-        int64_t c = c0;
-        // Four independent accumulators (vector lanes); the order is fixed by the row alone.
-        for (; c + 4 <= c0 + len; c += 4)
-            for (int l = 0; l < 4; ++l) {
-                const int64_t e = c + l;
-                const double nb = double(wx[e]) * dv[e + 1] + double(wx[e - 1]) * dv[e - 1] +
-                                  double(wy[e]) * dv[e + sy] + double(wy[e - sy]) * dv[e - sy] +
-                                  double(wz[e]) * dv[e + sz] + double(wz[e - sz]) * dv[e - sz];
-                const double v = double(d[e]) * dv[e] - nb;
-                q[e] = v;
-                acc[l] += v * dv[e];
-            }
-        for (; c < c0 + len; ++c) {
-            const double nb = double(wx[c]) * dv[c + 1] + double(wx[c - 1]) * dv[c - 1] +
-                              double(wy[c]) * dv[c + sy] + double(wy[c - sy]) * dv[c - sy] +
-                              double(wz[c]) * dv[c + sz] + double(wz[c - sz]) * dv[c - sz];
-            const double v = double(d[c]) * dv[c] - nb;
-            q[c] = v;
-            acc[0] += v * dv[c];
-        }
-    }
-    return (acc[0] + acc[1]) + (acc[2] + acc[3]);
-}
 
 // x += alpha d; r -= alpha q; rf = float(r); returns max |r|.
 CORRODE_PRESSURE_CLONES
@@ -309,15 +350,6 @@ double dotRows(const Level& L, const double* __restrict r, const float* __restri
     return (acc[0] + acc[1]) + (acc[2] + acc[3]);
 }
 
-// d = z + beta d.
-CORRODE_PRESSURE_CLONES
-void directionRows(const Level& L, float beta, const float* __restrict z, float* __restrict d,
-                   int64_t r0, int64_t r1) {
-    for (int64_t row = r0; row < r1; ++row) {
-        const int64_t c0 = L.rows[size_t(row)].base, c1 = c0 + L.rows[size_t(row)].len;
-        for (int64_t c = c0; c < c1; ++c) d[c] = z[c] + beta * d[c];
-    }
-}
 
 // r = b - A x in double (x double), returns max |r|; rf = float(r).
 CORRODE_PRESSURE_CLONES
@@ -377,6 +409,9 @@ struct PressureSolver::Impl {
     std::vector<int64_t> compCount;
     std::vector<double> compSum;
     int singularCount = 0;
+    // The multigrid's last sweep forms r . z on request (no singular component to project z).
+    bool dotWanted = false;
+    double lastDot = 0;
     // MIC(0)
     std::vector<float> micPrecon, micTmp;
 
@@ -707,7 +742,7 @@ void PressureSolver::Impl::vcycle(int l) {
     // Residual, restricted to the coarse level.
     forRows(C, [&](int64_t a, int64_t e) { residualRestrictRows(L, L.x.data(), L.b.data(), &C, a, e); });
     vcycle(l + 1);
-    for (int g = 1; g < (l + 1 >= kWFrom ? kGamma : 1) && l + 1 < levelCount - 1; ++g) {
+    for (int g = 1; g < kGamma && l + 1 < levelCount - 1; ++g) {
         // Another coarse iteration (a W-cycle): x_c += V(b_c - A_c x_c), a symmetric operator
         // since the iteration is.
         C.s.swap(C.x);
@@ -723,7 +758,13 @@ void PressureSolver::Impl::vcycle(int l) {
     }
     forRows(L, [&](int64_t a, int64_t e) { prolongRows(L, C, L.x.data(), a, e); });
     for (int s = 0; s < kSmoothSweeps; ++s) {
-        forRows(L, [&](int64_t a, int64_t e) { jacobiRows(L, om1, L.x.data(), L.b.data(), L.t.data(), a, e); });
+        if (l == 0 && dotWanted && s == kSmoothSweeps - 1) {
+            lastDot = sumRows(L, [&](int64_t a, int64_t e) {
+                return jacobiDotRows(L, om1, L.x.data(), L.b.data(), L.t.data(), r.data(), a, e);
+            });
+        } else {
+            forRows(L, [&](int64_t a, int64_t e) { jacobiRows(L, om1, L.x.data(), L.b.data(), L.t.data(), a, e); });
+        }
         L.x.swap(L.t);
     }
 }
@@ -910,15 +951,26 @@ PressureStats PressureSolver::Impl::solve(const PoissonProblem& problem,
     int it = 0;
     bool converged = rmax <= tol;
     const int maxIt = std::max(0, settings.maxIterations);
-    while (!converged && it < maxIt) {
-        // Restart: d = z = M^-1 r.
+    // z . r: from the multigrid's last sweep, or a pass of its own.
+    const bool fusedDot = pc == PressureSettings::Preconditioner::Multigrid && m.singularCount == 0 &&
+                          m.levelCount > 1;
+    auto preconditionDot = [&]() {
+        m.dotWanted = fusedDot;
         m.precondition(pc);
+        m.dotWanted = false;
+        if (fusedDot) return m.lastDot;
         m.projectMean(z.data());
-        double rho = m.sumRows(F, [&](int64_t a, int64_t e) { return dotRows(F, m.r.data(), z.data(), a, e); });
-        std::memcpy(m.d.data(), z.data(), sizeof(float) * size_t(F.count));
+        return m.sumRows(F, [&](int64_t a, int64_t e) { return dotRows(F, m.r.data(), z.data(), a, e); });
+    };
+    while (!converged && it < maxIt) {
+        // (Re)start: d = z = M^-1 r (beta = 0).
+        double rho = preconditionDot();
+        double beta = 0.0;
         bool restart = false;
         while (it < maxIt) {
             ++it;
+            // d = z + beta d (beta = 0 on a (re)start: d = z).
+            m.forRows(F, [&](int64_t a, int64_t e) { directionRows(F, float(beta), z.data(), m.d.data(), a, e); });
             const double dq = m.sumRows(F, [&](int64_t a, int64_t e) {
                 return matvecDotRows(F, m.d.data(), m.q.data(), a, e);
             });
@@ -940,13 +992,9 @@ PressureStats PressureSolver::Impl::solve(const PoissonProblem& problem,
                 restart = true;
                 break;
             }
-            m.precondition(pc);
-            m.projectMean(z.data());
-            const double rhoNew =
-                m.sumRows(F, [&](int64_t a, int64_t e) { return dotRows(F, m.r.data(), z.data(), a, e); });
-            const double beta = rhoNew / rho;
+            const double rhoNew = preconditionDot();
+            beta = rhoNew / rho;
             rho = rhoNew;
-            m.forRows(F, [&](int64_t a, int64_t e) { directionRows(F, float(beta), z.data(), m.d.data(), a, e); });
         }
         if (!restart) break;
     }
