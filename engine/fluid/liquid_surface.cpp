@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstring>
 
+#include <immintrin.h>
+
 #include "core/assert.h"
 #include "core/memory.h"
 #include "core/parallel.h"
@@ -17,6 +19,9 @@ constexpr int64_t kRowGrain = 16;         // grid rows (fixed j, k) per parallel
 constexpr int64_t kCellGrain = 2048;      // cells per parallel chunk (reseed)
 constexpr int kAttractIterations = 5;     // Enright 2002 sec. 3.3: attraction steps per particle
 constexpr float kEdgeMargin = 1e-3f;      // particles stay this many cells inside the box
+// Particles within this many cells of escaping after advection are tested again after
+// redistancing (which keeps the zero crossings and moves phi near them by far less).
+constexpr float kRecheckCells = 0.5f;
 
 // Trilinear samples of a cell-centred grid at index coordinates (cell centre (i,j,k) = (i,j,k)),
 // constant past the border like Grid3::sample. At integer coordinates the value is the cell's
@@ -95,14 +100,46 @@ struct GridView {
     }
 };
 
-// The MAC velocity (m/s) at cell index coordinates g: each face grid's index coordinates are the
-// cell ones shifted by +1/2 along its axis.
-struct MacView {
-    GridView u, v, w;
-    explicit MacView(const MacGrid& m) : u(m.u), v(m.v), w(m.w) {}
-    Vec3 at(const Vec3& g) const {
-        return Vec3(u.sample(g.x + 0.5f, g.y, g.z), v.sample(g.x, g.y + 0.5f, g.z),
-                    w.sample(g.x, g.y, g.z + 0.5f));
+// Trilinear samples of a cell-centred grid of 4 floats per cell (the cell-centred velocity in
+// m/s and phi) at index coordinates: one weight computation and eight 16-byte loads give all
+// four. The grid has a layer of ghost cells all round holding copies of the border cells, so a
+// sample needs no clamp of its neighbours: coordinates are clamped into [-1, n - 1/1000], which
+// gives the same values as Grid3::sample's constant extrapolation.
+struct Vec4View {
+    const float* d = nullptr;  // ghost cell (-1, -1, -1)
+    float hx = 0, hy = 0, hz = 0;
+    int64_t sy = 0, sz = 0;  // in floats
+
+    Vec4View(const float* data, const Vec3i& n)
+        : d(data), hx(float(n.x) - 1e-3f), hy(float(n.y) - 1e-3f), hz(float(n.z) - 1e-3f),
+          sy(4 * int64_t(n.x + 2)), sz(4 * int64_t(n.x + 2) * (n.y + 2)) {}
+
+    __m128 sample(const Vec3& g) const {
+        const float x = std::min(std::max(g.x, -1.0f), hx) + 1.0f;
+        const float y = std::min(std::max(g.y, -1.0f), hy) + 1.0f;
+        const float z = std::min(std::max(g.z, -1.0f), hz) + 1.0f;
+        const int i = int(x), j = int(y), k = int(z);
+        const float* p = d + 4 * int64_t(i) + sy * j + sz * k;
+        const __m128 tx = _mm_set1_ps(x - float(i)), ty = _mm_set1_ps(y - float(j)),
+                     tz = _mm_set1_ps(z - float(k));
+        auto lerp = [](__m128 a, __m128 b, __m128 t) {
+            return _mm_add_ps(a, _mm_mul_ps(_mm_sub_ps(b, a), t));
+        };
+        const float* q = p + sz;
+        const __m128 c00 = lerp(_mm_loadu_ps(p), _mm_loadu_ps(p + 4), tx);
+        const __m128 c10 = lerp(_mm_loadu_ps(p + sy), _mm_loadu_ps(p + sy + 4), tx);
+        const __m128 c01 = lerp(_mm_loadu_ps(q), _mm_loadu_ps(q + 4), tx);
+        const __m128 c11 = lerp(_mm_loadu_ps(q + sy), _mm_loadu_ps(q + sy + 4), tx);
+        return lerp(lerp(c00, c10, ty), lerp(c01, c11, ty), tz);
+    }
+    Vec3 velocity(const Vec3& g) const {
+        alignas(16) float v[4];
+        _mm_store_ps(v, sample(g));
+        return Vec3(v[0], v[1], v[2]);
+    }
+    // Cell (i, j, k) of the grid proper.
+    const float* cell(int i, int j, int k) const {
+        return d + 4 * int64_t(i + 1) + sy * (j + 1) + sz * (k + 1);
     }
 };
 
@@ -197,7 +234,6 @@ void readShape(Reader* r, GridShape* s) {
 
 LiquidSurfaceSettings sanitized(LiquidSurfaceSettings s) {
     s.particlesPerCell = std::clamp(s.particlesPerCell, 2, 256);
-    s.particlesPerCell -= s.particlesPerCell % 2;
     s.seedBandCells = std::clamp(s.seedBandCells, 1.0f, 7.0f);
     s.bandCells = std::clamp(std::max(s.bandCells, s.seedBandCells + 1.0f), 1.0f, 8.0f);
     s.reseedEvery = std::max(s.reseedEvery, 1);
@@ -232,40 +268,95 @@ void LiquidSurface::reset(const GridShape& cells,
 }
 
 // ---------------------------------------------------------------------------------------------
-// Step 1: semi-Lagrangian advection of phi in the band (RK2 back-trace), optionally MacCormack.
+// The cell-centred velocity (the mean of each cell's two faces per axis, m/s) with phi in the
+// fourth lane: the particles and the back-traces sample all four with one set of weights.
 
-void LiquidSurface::advectPhi(const MacGrid& mac, float dt) {
+void LiquidSurface::buildVelocity(const MacGrid& mac) {
+    const GridShape& s = mLs.phi.shape();
+    const int nx = s.size.x, ny = s.size.y, nz = s.size.z;
+    const int px = nx + 2, py = ny + 2, pz = nz + 2;
+    mVel4.resize(size_t(px) * py * pz * 4);
+    float* out = mVel4.data();
+    const int64_t rows = int64_t(py) * pz;  // rows of the padded grid
+    parallelFor(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
+        for (int64_t r = r0; r < r1; ++r) {
+            const int j = std::clamp(int(r % py) - 1, 0, ny - 1);
+            const int k = std::clamp(int(r / py) - 1, 0, nz - 1);
+            float* o = out + 4 * r * px;
+            for (int pi = 0; pi < px; ++pi, o += 4) {
+                const int i = std::clamp(pi - 1, 0, nx - 1);
+                const Vec3 v = mac.cellVelocity(i, j, k);
+                o[0] = v.x;
+                o[1] = v.y;
+                o[2] = v.z;
+                o[3] = mLs.phi.at(i, j, k);
+            }
+        }
+    });
+}
+
+// The ghost cells' phi lanes again, after advectPhi wrote the new phi into the cells proper.
+void LiquidSurface::refreshGhostPhi() {
+    const GridShape& s = mLs.phi.shape();
+    const int nx = s.size.x, ny = s.size.y, nz = s.size.z;
+    const int px = nx + 2, py = ny + 2, pz = nz + 2;
+    float* out = mVel4.data();
+    const int64_t rows = int64_t(py) * pz;
+    parallelFor(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
+        for (int64_t r = r0; r < r1; ++r) {
+            const int pj = int(r % py), pk = int(r / py);
+            const int j = std::clamp(pj - 1, 0, ny - 1), k = std::clamp(pk - 1, 0, nz - 1);
+            float* o = out + 4 * r * px;
+            const bool ghostRow = pj == 0 || pk == 0 || pj == py - 1 || pk == pz - 1;
+            for (int pi = 0; pi < px; ++pi) {
+                if (!ghostRow && pi != 0 && pi != px - 1) continue;
+                o[4 * pi + 3] = mLs.phi.at(std::clamp(pi - 1, 0, nx - 1), j, k);
+            }
+        }
+    });
+}
+
+// ---------------------------------------------------------------------------------------------
+// Step 1: semi-Lagrangian advection of phi in the band (RK2 back-trace through the cell-centred
+// velocity), optionally MacCormack. Writes the new phi into the fourth lane of mVel4 too.
+
+void LiquidSurface::advectPhi(float dt) {
     const GridShape& s = mLs.phi.shape();
     const int nx = s.size.x, ny = s.size.y;
     const float w = mLs.bandWidth();
     const float step = dt / s.spacing;  // velocity (m/s) -> index units
-    const MacView vel(mac);
+    const Vec4View vel(mVel4.data(), s.size);
     mTmp.reset(s);  // same shape: no allocation once warm
     const int64_t rows = int64_t(ny) * s.size.z;
 
-    // Back-trace of cell (i,j,k) over `h` (index units per m/s, signed).
+    // Back-trace of cell (i,j,k) over hstep (index units per m/s, signed): midpoint rule.
     auto trace = [&](int i, int j, int k, float hstep) {
         const Vec3 g = Vec3(float(i), float(j), float(k));
-        const Vec3 u0 = mac.cellVelocity(i, j, k);
-        const Vec3 mid = g - (0.5f * hstep) * u0;
-        return g - hstep * vel.at(mid);
+        const float* c = vel.cell(i, j, k);
+        const Vec3 mid = g - (0.5f * hstep) * Vec3(c[0], c[1], c[2]);
+        return g - hstep * vel.velocity(mid);
     };
 
+    const bool mc = mSettings.macCormack;
     {
         const GridView src(mLs.phi);
         parallelFor(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
             for (int64_t r = r0; r < r1; ++r) {
                 const int j = int(r % ny), k = int(r / ny);
                 const int64_t base = r * nx;
+                float* laneRow = const_cast<float*>(vel.cell(0, j, k));
                 for (int i = 0; i < nx; ++i) {
                     const float p = mLs.phi[base + i];
-                    mTmp[base + i] = std::abs(p) < w ? src.sample(trace(i, j, k, step)) : p;
+                    const float v = std::abs(p) < w ? src.sample(trace(i, j, k, step)) : p;
+                    mTmp[base + i] = v;
+                    if (!mc) laneRow[4 * i + 3] = v;
                 }
             }
         });
     }
-    if (!mSettings.macCormack) {
+    if (!mc) {
         std::swap(mLs.phi, mTmp);
+        refreshGhostPhi();
         return;
     }
     // MacCormack (Selle et al. 2008): back-advect the forward result, correct by half the round
@@ -277,67 +368,72 @@ void LiquidSurface::advectPhi(const MacGrid& mac, float dt) {
         for (int64_t r = r0; r < r1; ++r) {
             const int j = int(r % ny), k = int(r / ny);
             const int64_t base = r * nx;
+            float* laneRow = const_cast<float*>(vel.cell(0, j, k));
             for (int i = 0; i < nx; ++i) {
                 const float p = mLs.phi[base + i];
-                if (!(std::abs(p) < w)) {
-                    mTmp2[base + i] = p;
-                    continue;
+                float v = p;
+                if (std::abs(p) < w) {
+                    const float f = mTmp[base + i];
+                    const float back = fwd.sample(trace(i, j, k, -step));
+                    v = f + 0.5f * (p - back);
+                    float lo, hi;
+                    orig.range(trace(i, j, k, step), &lo, &hi);
+                    if (v < lo || v > hi) v = f;
                 }
-                const float f = mTmp[base + i];
-                const float back = fwd.sample(trace(i, j, k, -step));
-                float v = f + 0.5f * (p - back);
-                float lo, hi;
-                orig.range(trace(i, j, k, step), &lo, &hi);
-                if (v < lo || v > hi) v = f;
                 mTmp2[base + i] = v;
+                laneRow[4 * i + 3] = v;
             }
         }
     });
     std::swap(mLs.phi, mTmp2);
+    refreshGhostPhi();
 }
 
 // ---------------------------------------------------------------------------------------------
-// Step 2: particle advection (with the escape test of step 3 on the advected phi).
+// Step 2: particle advection, with the escape test of step 3 on the advected phi (mVel4's fourth
+// lane) and the radii of the particles that did not escape. Particles within kRecheckCells of
+// escaping are listed for the test after redistancing (step 6).
 
-void LiquidSurface::advectParticles(const MacGrid& mac, const ScalarGrid* solid, float dt) {
+void LiquidSurface::advectParticles(const ScalarGrid* solid, float dt) {
     const GridShape& s = mLs.phi.shape();
     const float invH = 1.0f / s.spacing, h = s.spacing;
     const float step = dt * invH;
     const Vec3 o = s.origin;
     const Vec3 lo(-0.5f + kEdgeMargin), hi = Vec3(s.size) - 0.5f - kEdgeMargin;
-    const MacView vel(mac);
-    const GridView phi(mLs.phi);
+    const Vec4View vel(mVel4.data(), s.size);
     const bool rk3 = mSettings.particleRk == 3;
+    const float rMin = mSettings.particleRadiusMin * h, rMax = mSettings.particleRadiusMax * h;
+    const float recheck = kRecheckCells * h;
     const int64_t n = int64_t(mParticles.size());
     const int64_t chunks = (n + kParticleGrain - 1) / kParticleGrain;
     mEscaped.resize(size_t(n));
+    mNear.resize(size_t(n));
     mEscapedCount.assign(size_t(chunks), 0);
+    mNearCount.assign(size_t(chunks), 0);
     Vec3* pos = mParticles.position.data();
-    const float* rad = mParticles.radius.data();
+    float* rad = mParticles.radius.data();
     const int8_t* sign = mParticles.sign.data();
+    const GridView solidView = solid ? GridView(*solid) : GridView(mLs.phi);
     parallelFor(0, chunks, 1, [&](int64_t c0, int64_t c1) {
-        const GridView* sv = nullptr;
-        GridView solidView = solid ? GridView(*solid) : GridView(mLs.phi);
-        if (solid) sv = &solidView;
         for (int64_t c = c0; c < c1; ++c) {
             const int64_t b = c * kParticleGrain, e = std::min(b + kParticleGrain, n);
-            int32_t count = 0;
+            int32_t escaped = 0, near = 0;
             for (int64_t p = b; p < e; ++p) {
                 if (sign[p] == 0) continue;
                 const Vec3 g = (pos[p] - o) * invH - 0.5f;
                 Vec3 g1;
                 if (!rk3) {
-                    const Vec3 mid = g + (0.5f * step) * vel.at(g);
-                    g1 = g + step * vel.at(mid);
+                    const Vec3 mid = g + (0.5f * step) * vel.velocity(g);
+                    g1 = g + step * vel.velocity(mid);
                 } else {
-                    const Vec3 a = g + step * vel.at(g);
-                    const Vec3 bb = 0.75f * g + 0.25f * (a + step * vel.at(a));
-                    g1 = (1.0f / 3.0f) * g + (2.0f / 3.0f) * (bb + step * vel.at(bb));
+                    const Vec3 a = g + step * vel.velocity(g);
+                    const Vec3 bb = 0.75f * g + 0.25f * (a + step * vel.velocity(a));
+                    g1 = (1.0f / 3.0f) * g + (2.0f / 3.0f) * (bb + step * vel.velocity(bb));
                 }
                 g1 = glm::clamp(g1, lo, hi);
-                if (sv) {
+                if (solid) {
                     Vec3 grad;
-                    const float sp = sv->sampleGrad(g1, &grad);
+                    const float sp = solidView.sampleGrad(g1, &grad);
                     if (sp < 0.0f) {
                         // One Newton step onto solidPhi = 0 (sp in m, grad in m per index
                         // unit), then a hundredth of a cell further out.
@@ -349,40 +445,45 @@ void LiquidSurface::advectParticles(const MacGrid& mac, const ScalarGrid* solid,
                     }
                 }
                 pos[p] = o + (g1 + 0.5f) * h;
-                const float f = phi.sample(g1);
-                if (float(sign[p]) * f < -rad[p]) mEscaped[size_t(b + count++)] = int32_t(p);
+                alignas(16) float v[4];
+                _mm_store_ps(v, vel.sample(g1));
+                const float sp = float(sign[p]) * v[3];
+                if (sp < -rad[p]) {
+                    mEscaped[size_t(b + escaped++)] = int32_t(p);
+                    mNear[size_t(b + near++)] = int32_t(p);
+                    continue;
+                }
+                rad[p] = std::clamp(sp, rMin, rMax);
+                if (sp < recheck) mNear[size_t(b + near++)] = int32_t(p);
             }
-            mEscapedCount[size_t(c)] = count;
+            mEscapedCount[size_t(c)] = escaped;
+            mNearCount[size_t(c)] = near;
         }
     });
 }
 
-// Escape test on the current phi (step 6) and the radii of the particles that did not escape.
-void LiquidSurface::findEscaped(bool adjustRadii) {
+// Step 6: the escape test on the redistanced phi, for the particles listed near escaping in
+// step 2 (the others are more than kRecheckCells inside their side, further than redistancing
+// moves phi), and the radii of those that did not escape.
+void LiquidSurface::recheckEscaped() {
     const GridShape& s = mLs.phi.shape();
     const float invH = 1.0f / s.spacing, h = s.spacing;
     const Vec3 o = s.origin;
     const GridView phi(mLs.phi);
     const float rMin = mSettings.particleRadiusMin * h, rMax = mSettings.particleRadiusMax * h;
-    const int64_t n = int64_t(mParticles.size());
-    const int64_t chunks = (n + kParticleGrain - 1) / kParticleGrain;
-    mEscaped.resize(size_t(n));
-    mEscapedCount.assign(size_t(chunks), 0);
+    const int64_t chunks = int64_t(mNearCount.size());
     const Vec3* pos = mParticles.position.data();
     float* rad = mParticles.radius.data();
     const int8_t* sign = mParticles.sign.data();
     parallelFor(0, chunks, 1, [&](int64_t c0, int64_t c1) {
         for (int64_t c = c0; c < c1; ++c) {
-            const int64_t b = c * kParticleGrain, e = std::min(b + kParticleGrain, n);
+            const int64_t b = c * kParticleGrain;
             int32_t count = 0;
-            for (int64_t p = b; p < e; ++p) {
-                if (sign[p] == 0) continue;
+            for (int32_t q = 0; q < mNearCount[size_t(c)]; ++q) {
+                const int32_t p = mNear[size_t(b + q)];
                 const float sp = float(sign[p]) * phi.sample((pos[p] - o) * invH - 0.5f);
-                if (sp < -rad[p]) {
-                    mEscaped[size_t(b + count++)] = int32_t(p);
-                } else if (adjustRadii) {
-                    rad[p] = std::clamp(sp, rMin, rMax);
-                }
+                if (sp < -rad[p]) mEscaped[size_t(b + count++)] = p;
+                else rad[p] = std::clamp(sp, rMin, rMax);
             }
             mEscapedCount[size_t(c)] = count;
         }
@@ -508,14 +609,16 @@ void LiquidSurface::reseed(const ScalarGrid* solid) {
     const int nx = s.size.x, ny = s.size.y;
     const int64_t cells = s.cellCount();
     const GridView phi(mLs.phi);
-    const float seedBand = mSettings.seedBandCells * h, keepBand = seedBand + h;
+    const float seedBand = mSettings.seedBandCells * h;
     const float rMin = mSettings.particleRadiusMin * h, rMax = mSettings.particleRadiusMax * h;
-    const int target = mSettings.particlesPerCell / 2;
+    const int target = mSettings.particlesPerCell;
     const int64_t n = int64_t(mParticles.size());
     const Vec3 lo(-0.5f + kEdgeMargin), hi = Vec3(s.size) - 0.5f - kEdgeMargin;
 
-    // A. Each particle's cell, or -1 for the deleted: dead slots, escaped by more than 1.5 r.
+    // A. Each particle's cell (-1 for a dead slot), and whether it escaped: escaped particles are
+    // kept first where a cell holds too many (they carry what the grid lost, Enright 2002).
     mCellOf.resize(size_t(n));
+    mEscapedFlag.resize(size_t(n));
     parallelFor(0, n, kParticleGrain, [&](int64_t a, int64_t b) {
         for (int64_t p = a; p < b; ++p) {
             const int8_t sg = mParticles.sign[size_t(p)];
@@ -525,15 +628,12 @@ void LiquidSurface::reseed(const ScalarGrid* solid) {
             }
             const Vec3 g = (mParticles.position[size_t(p)] - o) * invH - 0.5f;
             const float sp = float(sg) * phi.sample(g);
-            if (sp < -1.5f * mParticles.radius[size_t(p)]) {
-                mCellOf[size_t(p)] = -1;
-                continue;
-            }
+            mEscapedFlag[size_t(p)] = sp < -mParticles.radius[size_t(p)];
             const Vec3i c = glm::clamp(Vec3i(glm::floor(g + 0.5f)), Vec3i(0), s.size - 1);
             mCellOf[size_t(p)] = int32_t(c.x + int64_t(nx) * (c.y + int64_t(ny) * c.z));
         }
     });
-    // B. Counting sort by cell (serial).
+    // B. Counting sort by cell (serial), the escaped particles of a cell first.
     mCellStart.assign(size_t(cells + 1), 0);
     for (int64_t p = 0; p < n; ++p)
         if (mCellOf[size_t(p)] >= 0) ++mCellStart[size_t(mCellOf[size_t(p)]) + 1];
@@ -542,41 +642,41 @@ void LiquidSurface::reseed(const ScalarGrid* solid) {
     mOrder.resize(size_t(sorted));
     {
         // mKeep's first `cells` entries serve as the scatter cursors here.
-        mKeep.resize(size_t(cells) * 4);
+        mKeep.resize(size_t(cells) * 2);
         for (int64_t c = 0; c < cells; ++c) mKeep[size_t(c)] = mCellStart[size_t(c)];
-        for (int64_t p = 0; p < n; ++p) {
-            const int32_t c = mCellOf[size_t(p)];
-            if (c >= 0) mOrder[size_t(mKeep[size_t(c)]++)] = int32_t(p);
-        }
+        for (int pass = 0; pass < 2; ++pass)
+            for (int64_t p = 0; p < n; ++p) {
+                const int32_t c = mCellOf[size_t(p)];
+                if (c >= 0 && mEscapedFlag[size_t(p)] == (pass == 0))
+                    mOrder[size_t(mKeep[size_t(c)]++)] = int32_t(p);
+            }
     }
-    // C. Per cell: kept liquid, kept air, new liquid, new air.
-    const GridView* sv = nullptr;
-    GridView solidView = solid ? GridView(*solid) : GridView(mLs.phi);
-    if (solid) sv = &solidView;
+    // C. Per cell: particles kept (at most particlesPerCell, the first in slot order) and new.
+    const GridView solidView = solid ? GridView(*solid) : GridView(mLs.phi);
     mOutStart.resize(size_t(cells + 1));
     parallelFor(0, cells, kCellGrain, [&](int64_t a, int64_t b) {
         for (int64_t c = a; c < b; ++c) {
             const float pc = std::abs(mLs.phi[c]);
-            const bool open = !sv || (*solid)[c] >= 0.0f;
+            const bool open = !solid || (*solid)[c] >= 0.0f;
             const bool seedCell = open && pc < seedBand;
-            const bool keepCell = pc < keepBand;
-            int neg = 0, pos = 0;
-            for (int32_t q = mCellStart[size_t(c)]; q < mCellStart[size_t(c + 1)]; ++q)
-                (mParticles.sign[size_t(mOrder[size_t(q)])] < 0 ? neg : pos) += 1;
-            const int keepNeg = keepCell ? std::min(neg, target) : 0;
-            const int keepPos = keepCell ? std::min(pos, target) : 0;
-            int32_t* k = mKeep.data() + 4 * c;
-            k[0] = keepNeg;
-            k[1] = keepPos;
-            k[2] = seedCell ? target - keepNeg : 0;
-            k[3] = seedCell ? target - keepPos : 0;
+            const bool keepCell = seedCell;
+            const int count = mCellStart[size_t(c + 1)] - mCellStart[size_t(c)];
+            const int keep = keepCell ? std::min(count, target) : 0;
+            mKeep[size_t(2 * c)] = keep;
+            // No new particles where an escaped one sits: there the grid's sign is the one the
+            // particles dispute, and a new particle of the grid's side would fight them.
+            const bool escaped =
+                count > 0 && mEscapedFlag[size_t(mOrder[size_t(mCellStart[size_t(c)])])];
+            mKeep[size_t(2 * c + 1)] = seedCell && !escaped ? target - keep : 0;
         }
     });
-    // mKeep's cursors (entries < cells) were overwritten by the loop above only after their use.
+    // The scatter cursors above (mKeep's first `cells` entries) were used up before C.
     mOutStart[0] = 0;
+    int64_t kept = 0, fresh = 0;
     for (int64_t c = 0; c < cells; ++c) {
-        const int32_t* k = mKeep.data() + 4 * c;
-        mOutStart[size_t(c + 1)] = mOutStart[size_t(c)] + k[0] + k[1] + k[2] + k[3];
+        kept += mKeep[size_t(2 * c)];
+        fresh += mKeep[size_t(2 * c + 1)];
+        mOutStart[size_t(c + 1)] = mOutStart[size_t(c)] + mKeep[size_t(2 * c)] + mKeep[size_t(2 * c + 1)];
     }
     const int64_t total = mOutStart[size_t(cells)];
     auto grow = [&](auto* v) {
@@ -587,7 +687,10 @@ void LiquidSurface::reseed(const ScalarGrid* solid) {
     grow(&mNext.radius);
     grow(&mNext.sign);
 
-    // D. Write the kept particles and seed the new ones, cell by cell.
+    // D. Write the kept particles and seed the new ones, cell by cell. A new particle starts at
+    // a random point of its cell and takes the side it lands on (so the band fills evenly, half
+    // on each side); where it lies closer to the surface than rMin or past the seeding band it
+    // is attracted along the normal (Enright 2002 sec. 3.3) to a random phi inside the range.
     const int64_t reseedIndex = mReseedCount;
     const uint64_t seed = mSettings.seed;
     const int64_t chunks = (cells + kCellGrain - 1) / kCellGrain;
@@ -598,43 +701,42 @@ void LiquidSurface::reseed(const ScalarGrid* solid) {
             int64_t fails = 0;
             const int64_t cb = ch * kCellGrain, ce = std::min(cb + kCellGrain, cells);
             for (int64_t c = cb; c < ce; ++c) {
-                const int32_t* k = mKeep.data() + 4 * c;
+                const int keep = mKeep[size_t(2 * c)], add = mKeep[size_t(2 * c + 1)];
                 int64_t out = mOutStart[size_t(c)];
-                int negLeft = k[0], posLeft = k[1];
-                for (int32_t q = mCellStart[size_t(c)]; q < mCellStart[size_t(c + 1)]; ++q) {
+                const int32_t first = mCellStart[size_t(c)];
+                for (int32_t q = first; q < first + keep; ++q, ++out) {
                     const int32_t p = mOrder[size_t(q)];
-                    const int8_t sg = mParticles.sign[size_t(p)];
-                    int& left = sg < 0 ? negLeft : posLeft;
-                    if (left == 0) continue;
-                    --left;
                     mNext.position[size_t(out)] = mParticles.position[size_t(p)];
                     mNext.radius[size_t(out)] = mParticles.radius[size_t(p)];
-                    mNext.sign[size_t(out)] = sg;
-                    ++out;
+                    mNext.sign[size_t(out)] = mParticles.sign[size_t(p)];
                 }
-                const int fresh = k[2] + k[3];
-                if (fresh == 0) continue;
+                if (add == 0) continue;
                 const int ci = int(c % nx), cj = int((c / nx) % ny), ck = int(c / (int64_t(nx) * ny));
                 const Vec3 corner(float(ci) - 0.5f, float(cj) - 0.5f, float(ck) - 0.5f);
-                for (int m = 0; m < fresh; ++m, ++out) {
-                    const int8_t sg = m < k[2] ? -1 : 1;
+                for (int m = 0; m < add; ++m, ++out) {
                     Rng rng(seed, reseedIndex, c, m);
                     Vec3 g = corner + Vec3(rng.uniform(), rng.uniform(), rng.uniform());
-                    const float goal = float(sg) * (rMin + rng.uniform() * (seedBand - rMin));
-                    float lambda = 1.0f;
-                    bool ok = false;
-                    float value = 0.0f;
-                    for (int it = 0; it < kAttractIterations && !ok; ++it) {
-                        Vec3 grad;
-                        const float v = phi.sampleGrad(g, &grad) ;
-                        const float len = glm::length(grad);
-                        if (len < 1e-12f) break;
-                        g = glm::clamp(g + (lambda * (goal - v) * invH / len) * grad, lo, hi);
-                        value = float(sg) * phi.sample(g);
-                        ok = value >= rMin && value <= seedBand;
-                        lambda *= 0.5f;
+                    const float u = rng.uniform();
+                    float v = phi.sample(g);
+                    const int8_t sg = v < 0.0f ? -1 : 1;
+                    float value = float(sg) * v;
+                    bool ok = value >= rMin && value <= seedBand;
+                    if (!ok) {
+                        const float goal =
+                            float(sg) * (value < rMin ? rMin + u * 0.5f * h : seedBand - u * 0.5f * h);
+                        float lambda = 1.0f;
+                        for (int it = 0; it < kAttractIterations && !ok; ++it) {
+                            Vec3 grad;
+                            v = phi.sampleGrad(g, &grad);
+                            const float len = glm::length(grad);
+                            if (len < 1e-12f) break;
+                            g = glm::clamp(g + (lambda * (goal - v) * invH / len) * grad, lo, hi);
+                            value = float(sg) * phi.sample(g);
+                            ok = value >= rMin && value <= seedBand;
+                            lambda *= 0.5f;
+                        }
                     }
-                    if (ok && sv && sv->sample(g) < 0.0f) ok = false;
+                    if (ok && solid && solidView.sample(g) < 0.0f) ok = false;
                     if (!ok) {
                         mNext.position[size_t(out)] = o + (corner + 1.0f) * h;
                         mNext.radius[size_t(out)] = 0.0f;
@@ -650,12 +752,8 @@ void LiquidSurface::reseed(const ScalarGrid* solid) {
             failed[size_t(ch)] = fails;
         }
     });
-    int64_t fails = 0, kept = 0, fresh = 0;
+    int64_t fails = 0;
     for (const int64_t f : failed) fails += f;
-    for (int64_t c = 0; c < cells; ++c) {
-        kept += mKeep[size_t(4 * c)] + mKeep[size_t(4 * c + 1)];
-        fresh += mKeep[size_t(4 * c + 2)] + mKeep[size_t(4 * c + 3)];
-    }
     const int64_t liveBefore = mLive;
     std::swap(mParticles.position, mNext.position);
     std::swap(mParticles.radius, mNext.radius);
@@ -685,13 +783,14 @@ void LiquidSurface::advance(const MacGrid& mac, const ScalarGrid& solidPhi, floa
         ScopedTimer t(&st.total);
         {
             ScopedTimer t1(&st.advectPhi);
-            advectPhi(mac, dt);
+            buildVelocity(mac);
+            advectPhi(dt);
         }
         const bool pls = mSettings.particles;
         if (pls) {
             {
                 ScopedTimer t1(&st.advectParticles);
-                advectParticles(mac, solid, dt);
+                advectParticles(solid, dt);
             }
             for (const int32_t c : mEscapedCount) st.escaped += c;
             ScopedTimer t1(&st.correct);
@@ -708,7 +807,7 @@ void LiquidSurface::advance(const MacGrid& mac, const ScalarGrid& solidPhi, floa
         if (pls) {
             {
                 ScopedTimer t1(&st.radii);
-                findEscaped(true);
+                recheckEscaped();
             }
             for (const int32_t c : mEscapedCount) st.escapedAfterReinit += c;
             {

@@ -11,26 +11,35 @@
 //
 // One advance(mac, solidPhi, dt), Enright 2002 sec. 3 (settings.particles == false skips every
 // particle stage: the plain level set, kept to show the volume it loses):
-//  1. phi is advected semi-Lagrangian (RK2 back-trace through the MAC velocity, trilinear phi;
-//     optionally MacCormack with the min/max limiter of Selle et al. 2008) in the band only.
-//  2. Particles move with the MAC velocity (RK2 midpoint, or RK3 of Shu-Osher), are kept inside
-//     the box and pushed out of solids (to solidPhi = 0 along its gradient).
+//  1. phi is advected in the band by a semi-Lagrangian step (RK2 back-trace through the
+//     cell-centred velocity, trilinear phi), corrected by default to MacCormack with the min/max
+//     limiter of Selle et al. 2008 (the plain semi-Lagrangian step loses the whole LeVeque sphere
+//     at 64^3, see the tests).
+//  2. Particles move with the velocity (RK2 midpoint, or RK3 of Shu-Osher), are kept inside the
+//     box and pushed out of solids (to solidPhi = 0 along its gradient). Velocity is sampled
+//     trilinearly from the cell-centred average of the faces (one set of weights for the three
+//     components, second order like the face interpolation).
 //  3. Escaped particles (on the wrong side by more than their radius, s_p phi(x_p) < -r_p) correct
 //     phi on the 8 cell centres around them: phi+ = max(phi+, +(r_p - |x - x_p|)) for air
 //     particles, phi- = min(phi-, -(r_p - |x - x_p|)) for liquid ones, and phi takes whichever of
-//     phi+ and phi- is smaller in magnitude (Enright's merge, eq 13-15).
+//     phi+ and phi- is smaller in magnitude (Enright's merge). The radii of the others are set to
+//     clamp(s_p phi(x_p), rMin, rMax).
 //  4. With solids, phi is extended into the solid cells next to the fluid (the mean of the
 //     non-solid neighbours, two layers), so the surface meets a wall across it, not along it.
 //  5. phi is redistanced in the band (levelset/reinit.h: the interface cells keep their zero
 //     crossings, Jacobi sweeps of the Godunov update elsewhere) and clamped past it.
-//  6. Escaped particles correct phi again; the others' radii are set to
-//     clamp(s_p phi(x_p), rMin, rMax) (from phi after step 5).
-//  7. Every reseedEvery steps (and on reset): particles far past the band, escaped by more than
-//     1.5 r, or inside solids are deleted; every band cell (|phi| < seedBandCells * h at its
-//     centre, outside solids) is filled up to particlesPerCell / 2 particles per side (extras
-//     deleted) with new ones placed at random in the cell and attracted along the normal to a
-//     random phi in s * [rMin, seedBandCells] cells (Enright 2002 sec. 3.3); the particle arrays
-//     are rebuilt in cell order (the advection then walks the grids in memory order).
+//  6. The particles within half a cell of escaping after step 3 are tested again on the
+//     redistanced phi (redistancing keeps the crossings and moves phi far less than that near
+//     them); the escaped ones correct phi again, the others' radii are set again.
+//  7. Every reseedEvery steps (and on reset) the particle arrays are rebuilt in cell order
+//     (Enright 2002 sec. 3.3): particles in cells outside the seeding band (|phi| >=
+//     seedBandCells * h at the centre, or inside a solid) are deleted; a cell keeps at most
+//     particlesPerCell, its escaped particles first (they carry what the grid lost; Enright keeps
+//     them, and deleting them doubled the LeVeque test's loss); a band cell with fewer, and no
+//     escaped particle (there the grid's sign is in dispute), is filled up with new particles at
+//     random points of the cell, each taking the side it lands on (so the band fills evenly, half
+//     on each side), attracted along the normal into s * [rMin, seedBandCells * h] when it lies
+//     outside that range.
 //
 // Determinism: every parallel loop runs through core/parallel.h with chunk boundaries fixed by
 // the sizes, the escaped particles correct phi in particle order on one thread (max and min are
@@ -55,14 +64,17 @@ namespace corrode {
 // Configuration of the liquid surface (read by reset(); a changed value takes effect on reset).
 struct LiquidSurfaceSettings {
     bool particles = true;          // particle level set; false = plain level set (comparison)
-    int particlesPerCell = 16;      // per band cell, half on each side; 2..256
+    int particlesPerCell = 8;       // per band cell (both sides together); 2..256. 8, not 16:
+                                    // the same volume loss in the tests (LeVeque 2.4% at 64^3
+                                    // with 8 and with 16), half the cost
     float seedBandCells = 3.0f;     // particles are seeded in cells with |phi| < this many cells
     int reseedEvery = 20;           // steps between reseeds (Enright 2002); >= 1
     float particleRadiusMin = 0.1f; // cells
     float particleRadiusMax = 0.5f; // cells
     float bandCells = 5.0f;         // phi is a distance within this many cells, clamped past it;
                                     // seedBandCells + 1 .. 8
-    bool macCormack = false;        // second-order phi advection (limited MacCormack)
+    bool macCormack = true;         // second-order phi advection (limited MacCormack); false =
+                                    // plain semi-Lagrangian (far more diffusive at 64^3)
     int particleRk = 2;             // particle time integration: 2 (midpoint) or 3 (RK3)
     uint64_t seed = 1;              // deterministic seeding
 };
@@ -143,9 +155,11 @@ public:
 private:
     void editLiquid(const std::function<float(const Vec3&)>& shapePhi, const Vec3& lo,
                     const Vec3& hi, bool add);
-    void advectPhi(const MacGrid& mac, float dt);
-    void advectParticles(const MacGrid& mac, const ScalarGrid* solid, float dt);
-    void findEscaped(bool adjustRadii);
+    void buildVelocity(const MacGrid& mac);
+    void advectPhi(float dt);
+    void refreshGhostPhi();
+    void advectParticles(const ScalarGrid* solid, float dt);
+    void recheckEscaped();
     void correct();
     void extendIntoSolid(const ScalarGrid& solid);
     void redistance();
@@ -167,7 +181,11 @@ private:
     std::vector<int32_t> mTouchedList;  // cells touched by the correction
     std::vector<int32_t> mEscaped;      // per particle chunk: its escaped particles
     std::vector<int32_t> mEscapedCount; // per particle chunk
+    std::vector<int32_t> mNear;         // per particle chunk: particles near escaping
+    std::vector<int32_t> mNearCount;    // per particle chunk
+    std::vector<float> mVel4;           // per cell and a ghost layer: velocity (m/s) and phi
     std::vector<int32_t> mCellOf;       // per particle: its cell, or -1 (deleted)
+    std::vector<uint8_t> mEscapedFlag;  // per particle: escaped (reseed)
     std::vector<int32_t> mCellStart;    // per cell + 1: first particle in mOrder
     std::vector<int32_t> mOrder;        // particles by cell
     std::vector<int32_t> mKeep;         // per cell: kept liquid, kept air, new liquid, new air

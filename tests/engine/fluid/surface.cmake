@@ -1,1 +1,2 @@
 # fluid tests: surface
+list(APPEND CORRODE_ENGINE_TESTS engine/fluid/liquid_surface_test.cpp)
