@@ -15,6 +15,7 @@
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <vector>
 
 #include "core/parallel.h"
@@ -54,6 +55,9 @@ FluidScene benchScene(int res) {
 void BM_FluidStep_DamBreak(benchmark::State& state) {
     const int res = int(state.range(0));
     if (!std::getenv("CORRODE_BENCH_THREADS")) setThreadCount(2);
+    // CORRODE_FLUID_CPU_TIMERS=1 (with CORRODE_BENCH_THREADS=1): the counters are the thread's
+    // CPU time, steadier than wall time on a shared machine.
+    setFluidTimerClock(std::getenv("CORRODE_FLUID_CPU_TIMERS") != nullptr);
     const FluidScene sc = benchScene(res);
     FluidState fluid;
     auto rebuild = [&]() {

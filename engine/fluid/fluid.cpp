@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <ctime>
 #include <limits>
 #include <sstream>
 
@@ -16,11 +17,26 @@ namespace corrode {
 namespace {
 
 constexpr float kFar = 1e6f;         // "no solid here" (m)
-constexpr int kExtrapolateLayers = 4;  // faces of velocity carried into air per projection
+constexpr int kExtrapolateLayers = 4;
+constexpr float kSolidBias = 0.01f;    // cells: the solid surface, moved out, for face fractions  // faces of velocity carried into air per projection
 
-double msSince(std::chrono::steady_clock::time_point t0) {
-    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
+bool gThreadCpuTimers = false;
+
+// Stage clock: wall time, or the calling thread's CPU time (setFluidTimerClock).
+struct StageClock {
+    static double nowMs() {
+        if (gThreadCpuTimers) {
+            timespec ts;
+            clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+            return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
+        }
+        return std::chrono::duration<double, std::milli>(
+                   std::chrono::steady_clock::now().time_since_epoch())
+            .count();
+    }
+};
+using TimePoint = double;
+double msSince(TimePoint t0) { return StageClock::nowMs() - t0; }
 
 // Trilinear sampling of a grid with the coordinate clamped to the sample range (the same values
 // as Grid3::sample), and the range of the eight samples for the MacCormack limiter.
@@ -207,6 +223,17 @@ void sampleSolid(const std::function<float(const Vec3&)>& phi,
     });
 }
 
+// Liquid-side area fraction of a face from the solid's phi at its four corners (in a cycle). A
+// node on the solid's surface counts as inside (bias kSolidBias h), so a wall one cell thick
+// whose faces lie on its surfaces closes them; slivers under 1% are closed, over 99% opened.
+float openFraction(float p0, float p1, float p2, float p3, float h) {
+    const float bias = kSolidBias * h;
+    float frac = 1.0f - squareFractionInside(p0 - bias, p1 - bias, p2 - bias, p3 - bias);
+    if (frac < 0.01f) frac = 0.0f;
+    if (frac > 0.99f) frac = 1.0f;
+    return frac;
+}
+
 // Composes the cached solids into the node level set, the face fractions and face velocities.
 void composeSolids(FluidState* s, std::vector<Vec3>* nodeVelocity) {
     const Vec3i nn = s->cells.size + 1;
@@ -246,9 +273,7 @@ void composeSolids(FluidState* s, std::vector<Vec3>* nodeVelocity) {
                     const Vec3i n0 = f, n1 = f + eb, n2 = f + eb + ec, n3 = f + ec;
                     const int64_t g0 = np.index(n0.x, n0.y, n0.z), g1 = np.index(n1.x, n1.y, n1.z),
                                   g2 = np.index(n2.x, n2.y, n2.z), g3 = np.index(n3.x, n3.y, n3.z);
-                    float frac = 1.0f - squareFractionInside(np[g0], np[g1], np[g2], np[g3]);
-                    if (frac < 0.01f) frac = 0.0f;  // slivers: closed (no leak through a wall)
-                    if (frac > 0.99f) frac = 1.0f;
+                    const float frac = openFraction(np[g0], np[g1], np[g2], np[g3], s->cells.spacing);
                     const int64_t fi = wgt.index(i, j, k);
                     wgt[fi] = frac;
                     const Vec3& a0 = (*nodeVelocity)[size_t(g0)];
@@ -318,7 +343,13 @@ void applyBorderFaces(const FluidSettings& settings, FluidState* s) {
                     f[c] = y;
                     const int64_t fi = wgt.index(f.x, f.y, f.z);
                     if (bc.kind == FluidBoundary::Kind::Open) {
-                        // keep the composed fraction
+                        // The solids' fraction (the face may have been a wall a step ago).
+                        const ScalarGrid& np = s->solidNodePhi;
+                        const Vec3i eb = axisStep(b), ec = axisStep(c);
+                        const Vec3i n0 = f, n1 = f + eb, n2 = f + eb + ec, n3 = f + ec;
+                        wgt[fi] = openFraction(np.at(n0.x, n0.y, n0.z), np.at(n1.x, n1.y, n1.z),
+                                               np.at(n2.x, n2.y, n2.z), np.at(n3.x, n3.y, n3.z),
+                                               s->cells.spacing);
                     } else {
                         const float vn = bc.kind == FluidBoundary::Kind::Inflow ? bc.velocity[a] : 0.0f;
                         wgt[fi] = 0.0f;
@@ -331,6 +362,8 @@ void applyBorderFaces(const FluidSettings& settings, FluidState* s) {
 }
 
 }  // namespace
+
+void setFluidTimerClock(bool threadCpu) { gThreadCpuTimers = threadCpu; }
 
 // ---- kinematic solids -------------------------------------------------------------------------
 
@@ -580,7 +613,7 @@ void markLiquid(FluidState* s) {
 // MacCormack advection (Selle et al. 2008) of `count` fields sharing one grid shape, over the
 // samples where mask != 0 (the others copied): per sample, with x its position and v0 the
 // velocity there (v0At),
-//   back = x - dt v(x - dt/2 v0)   (RK2),   fwd = x + dt v(x + dt/2 v0)
+//   back = x - dt v(x - dt/2 v0)   (RK2),   fwd = 2 x - back (the back-trace reflected)
 //   pass 1: hat = src(back), with [lo, hi] the range of the eight samples read
 //   pass 2: out = hat + (src(x) - hat(fwd)) / 2, or hat where that leaves [lo, hi]
 // The traces are computed once in pass 1 for all fields (fwd, lo, hi kept in scratch).
@@ -615,7 +648,10 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
                 const Vec3 x = shape.cellCenter(i, j, k);
                 const Vec3 v0 = v0At(i, j, k);
                 const Vec3 back = x - dt * vel(x - (0.5f * dt) * v0);
-                (*sc.fwd)[size_t(idx)] = x + dt * vel(x + (0.5f * dt) * v0);
+                // The forward trace reflects the back-trace through x: the inverse of the
+                // back-trace map up to O(dt^2 |u| |grad u|), which the limiter bounds; it saves
+                // a velocity evaluation (three trilinear samples) per sample.
+                (*sc.fwd)[size_t(idx)] = 2.0f * x - back;
                 for (int f = 0; f < count; ++f)
                     (*hat[f])[idx] = s0[f].sampleRange(back, &(*sc.lo)[size_t(idx * count + f)],
                                                        &(*sc.hi)[size_t(idx * count + f)]);
@@ -887,23 +923,27 @@ void advectVelocity(float dt, FluidState* s) {
 // Faces the liquid touches (either side a liquid cell); weight-0 faces excluded.
 void markLiquidFaces(FluidState* s) {
     const Vec3i cn = s->cells.size;
+    const int64_t csy = cn.x, csz = int64_t(cn.x) * cn.y;
+    const uint8_t* liquid = s->liquidCell.data();
     for (int a = 0; a < 3; ++a) {
         const ScalarGrid& wgt = s->faceWeight[a];
-        std::vector<uint8_t>& valid = s->faceValid[a];
+        uint8_t* valid = s->faceValid[a].data();
         const Vec3i n = wgt.size();
-        const Vec3i e = axisStep(a);
+        const int64_t step = a == 0 ? 1 : (a == 1 ? csy : csz);
         forSlices(n.z, [&](int k) {
-            for (int j = 0; j < n.y; ++j)
+            for (int j = 0; j < n.y; ++j) {
+                const int64_t frow = wgt.index(0, j, k);
+                const int64_t crow = csy * j + csz * k;  // cell (0, j, k) (may be past the end along a)
+                const bool hasBRow = (a == 1 ? j < cn.y : a == 2 ? k < cn.z : true);
+                const bool hasARow = (a == 1 ? j > 0 : a == 2 ? k > 0 : true);
                 for (int i = 0; i < n.x; ++i) {
-                    const int64_t idx = wgt.index(i, j, k);
-                    const Vec3i c(i, j, k), cm = c - e;
-                    bool liq = false;
-                    if (c[a] < cn[a] && s->liquidCell[size_t(i + int64_t(cn.x) * (j + int64_t(cn.y) * k))]) liq = true;
-                    if (cm[a] >= 0 &&
-                        s->liquidCell[size_t(cm.x + int64_t(cn.x) * (cm.y + int64_t(cn.y) * cm.z))])
-                        liq = true;
-                    valid[size_t(idx)] = (liq && wgt[idx] > 0.0f) ? 1 : 0;
+                    const bool hasB = a == 0 ? i < cn.x : hasBRow;
+                    const bool hasA = a == 0 ? i > 0 : hasARow;
+                    const int64_t c = crow + i;
+                    const bool liq = (hasB && liquid[c]) || (hasA && liquid[c - step]);
+                    valid[frow + i] = (liq && wgt[frow + i] > 0.0f) ? 1 : 0;
                 }
+            }
         });
     }
 }
@@ -913,11 +953,11 @@ void addGravity(const FluidSettings& settings, float dt, FluidState* s) {
         const float dv = settings.gravity[a] * dt;
         if (dv == 0.0f) continue;
         ScalarGrid& u = s->mac.component(a);
-        const ScalarGrid& wgt = s->faceWeight[a];
+        const std::vector<uint8_t>& liquid = s->faceValid[a];  // the projection reads only these
         const int64_t n = u.cellCount();
         parallelFor(0, n, 8192, [&](int64_t b, int64_t e) {
             for (int64_t i = b; i < e; ++i)
-                if (wgt[i] > 0.0f) u[i] += dv;
+                if (liquid[size_t(i)]) u[i] += dv;
         });
     }
 }
@@ -932,7 +972,7 @@ void applyViscosity(const FluidSettings& settings, float dt, FluidState* s) {
     const float alpha = nu * dt / (h * h);
     const bool isExplicit = alpha <= 0.125f;
     const int iters = isExplicit ? 1 : settings.viscosityIterations;
-    markLiquidFaces(s);
+    // faceValid still holds the liquid faces marked before the advection.
     for (int a = 0; a < 3; ++a) {
         ScalarGrid& u = s->mac.component(a);
         ScalarGrid& u0 = s->macScratch.component(a);
@@ -1244,7 +1284,7 @@ double maxFaceSpeed(const FluidState& s) {
 }  // namespace
 
 FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
-    const auto tStep = std::chrono::steady_clock::now();
+    const TimePoint tStep = StageClock::nowMs();
     FluidStats st;
     if (!(dt > 0.0f) || s->cells.cellCount() == 0) return st;
     const float h = s->cells.spacing;
@@ -1276,7 +1316,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
         }
         const float dts = float(sub);
         {
-            const auto t0 = std::chrono::steady_clock::now();
+            const TimePoint t0 = StageClock::nowMs();
             if (!settings.kinematicSolids.empty() || !s->kinematicCache.empty())
                 updateKinematic(settings, s->time + sub, s);
             if (s->solidsDirty) composeSolids(s, &s->nodeVelocity);
@@ -1286,17 +1326,17 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
         markLiquid(s);
         markLiquidFaces(s);  // velocity is advected where the projection will read it
         {
-            const auto t0 = std::chrono::steady_clock::now();
+            const TimePoint t0 = StageClock::nowMs();
             advectScalars(settings, dts, s);
             st.scalarsMs += msSince(t0);
         }
         {
-            const auto t0 = std::chrono::steady_clock::now();
+            const TimePoint t0 = StageClock::nowMs();
             advectVelocity(dts, s);
             st.advectMs += msSince(t0);
         }
         {
-            const auto t0 = std::chrono::steady_clock::now();
+            const TimePoint t0 = StageClock::nowMs();
             addGravity(settings, dts, s);
             applyViscosity(settings, dts, s);
             applyEmittersAndDrains(settings, dts, s);
@@ -1305,7 +1345,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             st.forcesMs += msSince(t0);
         }
         {
-            const auto t0 = std::chrono::steady_clock::now();
+            const TimePoint t0 = StageClock::nowMs();
             const ProjectResult pr = project(settings, dts, s);
             st.pressureIterations += pr.stats.iterations;
             st.pressureResidual = std::max(st.pressureResidual, pr.stats.residual);
@@ -1316,12 +1356,12 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             st.projectMs += msSince(t0);
         }
         {
-            const auto t0 = std::chrono::steady_clock::now();
+            const TimePoint t0 = StageClock::nowMs();
             extrapolateVelocity(settings, s);
             st.extrapolateMs += msSince(t0);
         }
         {
-            const auto t0 = std::chrono::steady_clock::now();
+            const TimePoint t0 = StageClock::nowMs();
             s->surface.advance(s->mac, anySolid(*s) ? s->solidPhi : ScalarGrid(), dts);
             st.surfaceMs += msSince(t0);
         }

@@ -7,27 +7,33 @@
 //   scalars   temperature, acid, sediment: MacCormack advection (Selle et al. 2008, limited) and
 //             diffusion, eq 1: dS/dt = -u . grad S + kappa lap S (explicit when stable, else
 //             backward Euler by Jacobi iterations), in liquid cells only
-//   advect    velocity: MacCormack on each face grid, RK2 back-traces through the MAC velocity,
-//             the corrected value clamped to the range of the samples the first pass used
-//   forces    gravity; viscosity mu/rho lap u (explicit when nu dt / h^2 <= 1/8, else backward
+//   advect    velocity: MacCormack on each face grid over the faces the liquid touches (the
+//             ones the projection reads), RK2 back-traces through the MAC velocity, the forward
+//             trace the back-trace reflected through the sample, the corrected value reverted
+//             to the first pass's where it leaves the range of the eight samples that pass read
+//   forces    gravity (on the liquid faces); viscosity mu/rho lap u (explicit when nu dt / h^2 <= 1/8, else backward
 //             Euler by Jacobi iterations, stable at any dt); domain boundaries (walls free-slip
 //             or no-slip, moving walls, inflow, open); emitters (nozzle velocity, liquid,
 //             scalars) and drains
 //   project   pressure: weighted 7-point Poisson system (Batty, Bertails, Bridson 2007 face
 //             fractions from the solids' level set at the grid nodes; ghost-fluid p = 0 at the
 //             liquid surface, Gibou et al. 2002), solved by PressureSolver (pressure.h);
-//             velocities then extrapolated into air
+//             velocities then extrapolated into air (4 layers of faces, each the mean of its
+//             valid neighbours; a few layers further out set to 0)
 //   surface   LiquidSurface::advance with the divergence-free velocity (liquid_surface.h)
 //
-// Scaling of the Poisson system. With P = p dt / (rho h) (m/s) a face velocity is corrected by
-// u_f -= P_b - P_a (face from cell a to cell b), and zero weighted divergence in cell i reads
+// Scaling of the Poisson system. The pressure equation (dt / rho) div(w grad p) = div(w u* +
+// (1 - w) us), discretised with spacing h and multiplied through by h, becomes, with the scaled
+// unknown P = p dt / (rho h) (m/s),
 //     sum_f w_f (P_i - P_nb) = -sum_f s_f (w_f u*_f + (1 - w_f) us_f) = -D_i   (m/s)
-// with w_f the liquid-side area fraction of face f, us_f the solid's normal velocity there and
-// s_f = +1 on the cell's +axis faces, -1 on its -axis faces: the pressure equation
-// (dt / rho) lap p = div u* multiplied through by h dt^0 ... that is, by h (and p scaled by
-// dt / (rho h)), so weights are plain area fractions. An air neighbour adds w_f / theta to the
-// diagonal (theta = phi_i / (phi_i - phi_nb), clamped to >= kThetaMin). PressureSettings'
-// tolerance is therefore on max |D| after the solve relative to max |D| before (both m/s).
+// where w_f is the liquid-side area fraction of face f, us_f the solid's normal velocity there
+// and s_f = +1 on the cell's +axis faces, -1 on its -axis faces; a face from cell a to cell b is
+// then corrected by u_f -= P_b - P_a, and p = P rho h / dt (Pa) is stored in FluidState::pressure.
+// An air neighbour adds w_f / theta to the diagonal (theta = phi_i / (phi_i - phi_nb), clamped
+// to >= kThetaMin) and stands for the ghost value P_i (1 - 1 / theta); an open domain face adds
+// w_f (p = 0 at the ghost cell centre outside). The residual of the solve is minus the weighted
+// divergence after the update, so the tolerance (relative max-norm residual) bounds max |D|
+// after the projection by tolerance * max |D| before (FluidStats::maxDivergence / Before).
 //
 // Frames: every position here is in the fluid frame (metres); FluidConfig::pose maps it to the
 // world. Cells follow the engine's conventions (cell-centred, x fastest, phi < 0 inside solids;
@@ -115,6 +121,12 @@ struct FluidKinematicSolid {
     Vec3 velocity(double t) const;  // m/s
 };
 
+inline PressureSettings fluidPressureDefaults() {
+    PressureSettings p;
+    p.tolerance = 1e-5;
+    return p;
+}
+
 // Runtime values, read live every step.
 struct FluidSettings {
     Vec3 gravity{0.0f, -9.81f, 0.0f};  // m/s^2, fluid frame
@@ -123,7 +135,12 @@ struct FluidSettings {
     float cfl = 1.0f;                  // sub-step: dt_sub <= cfl h / max speed; (0, 5]
     int maxSubsteps = 8;               // sub-steps per stepFluid call at most, >= 1
     int viscosityIterations = 30;      // Jacobi iterations of implicit viscosity/diffusion, >= 1
-    PressureSettings pressure;         // tolerance: relative max-norm residual (see above)
+    // Pressure solve; tolerance is the relative max-norm residual (see above). The default here
+    // is 1e-5, not PressureSettings' 1e-6: the solve iterates in float, and in a tank of depth d
+    // cells with a warm start the residual's rounding floor is about 6 d 6e-8 of max |b| (a
+    // 16-cell-deep tank at rest stalls near 2e-6), so 1e-6 would be flagged as not converged
+    // at rest.
+    PressureSettings pressure = fluidPressureDefaults();
     LiquidSurfaceSettings surface;     // particle level set or plain level set
     float kappaTemperature = 1.4e-7f;  // m^2/s, >= 0 (water's thermal diffusivity)
     float kappaAcid = 1e-9f;           // m^2/s, >= 0
@@ -224,8 +241,9 @@ std::string validate(const FluidConfig& config, const FluidSettings& settings);
 double estimateFluidBytes(const FluidConfig& config, const FluidSettings& settings);
 
 // Rebuilds the fluid: grids at the configuration's size, velocity 0, liquid where any of
-// initialLiquidShapes is < 0 (signed distances in the fluid frame, metres), scalars at the
-// first emitter's/inflow's... at 293.15 K, 0, 0. Solids are cleared (call updateSolids).
+// initialLiquidShapes is < 0 (signed distances in the fluid frame, metres), scalars 293.15 K,
+// 0 mol/m^3 and 0 kg/m^3 everywhere (write FluidState's grids to start otherwise), the
+// kinematic solids at t = 0. External solids are cleared (call updateSolids).
 void resetFluid(const FluidConfig& config, const FluidSettings& settings,
                 const std::vector<std::function<float(const Vec3&)>>& initialLiquidShapes,
                 FluidState* state);
@@ -244,6 +262,10 @@ float pressureAt(const FluidState& state, const Vec3& fluidPos);   // Pa
 enum class FluidScalar { Temperature, Acid, Sediment };
 float scalarAt(const FluidState& state, FluidScalar which, const Vec3& fluidPos);
 inline const Transform& fluidPose(const FluidState& state) { return state.config.pose; }
+
+// Stage timers (FluidStats' *Ms): wall time (default), or the calling thread's CPU time, for
+// benchmarks on a shared machine run with one thread, where wall time counts other jobs too.
+void setFluidTimerClock(bool threadCpu);
 
 // Checkpoints: everything stepFluid carries (grids, particles, solids, the solver's guess);
 // loadFluid resumes bitwise. loadFluid returns "" or what is wrong; it keeps the state's
