@@ -95,24 +95,47 @@ struct Level {
         for (const Row& row : rows) std::fill(v + row.base, v + row.base + row.len, T(0));
     }
     // Rows and their runs from the mask; the chunk grain from the row count alone.
+    // Per (j + ny k) line: the first and last unknown's i (first > last: none) and the count,
+    // filled in parallel by the passes that write the mask.
+    std::vector<int32_t> lineFirst, lineLast, lineCount;
+    void sizeLines() {
+        const size_t lines = size_t(n.y) * n.z;
+        if (lineFirst.size() != lines) {
+            lineFirst.resize(lines);
+            lineLast.resize(lines);
+            lineCount.resize(lines);
+        }
+    }
+    // The runs of line `jk` from its mask row.
+    void scanLine(int64_t jk) {
+        const int j = int(jk % n.y), k = int(jk / n.y);
+        const float* m = &mask[size_t(index(0, j, k))];
+        int first = n.x, last = -1, count = 0;
+        for (int i = 0; i < n.x; ++i) {
+            const bool on = m[i] != 0.0f;
+            count += on;
+            if (on) last = i;
+        }
+        if (count > 0)
+            for (first = 0; m[first] == 0.0f; ++first) {
+            }
+        lineFirst[size_t(jk)] = first;
+        lineLast[size_t(jk)] = last;
+        lineCount[size_t(jk)] = count;
+    }
+    // Rows and their runs from the lines; the chunk grain from the row count alone.
     void buildRows() {
         rows.clear();
         rowOf.assign(size_t(n.y) * n.z, -1);
         activeCells = 0;
         for (int k = 0; k < n.z; ++k)
             for (int j = 0; j < n.y; ++j) {
-                const float* m = &mask[size_t(index(0, j, k))];
-                int first = -1, last = -1;
-                for (int i = 0; i < n.x; ++i)
-                    if (m[i] != 0.0f) {
-                        if (first < 0) first = i;
-                        last = i;
-                        ++activeCells;
-                    }
-                if (first >= 0) {
-                    rowOf[size_t(j + int64_t(n.y) * k)] = int32_t(rows.size());
-                    rows.push_back({index(first, j, k), last - first + 1, first, j, k});
-                }
+                const size_t jk = size_t(j + int64_t(n.y) * k);
+                if (lineCount[jk] == 0) continue;
+                activeCells += lineCount[jk];
+                rowOf[jk] = int32_t(rows.size());
+                const int first = lineFirst[jk];
+                rows.push_back({index(first, j, k), lineLast[jk] - first + 1, first, j, k});
             }
         grain = std::max<int64_t>(1, (int64_t(rows.size()) + kTargetChunks - 1) / kTargetChunks);
         // Small levels run on the calling thread: a pass over fewer than kSerialCells cells
@@ -121,6 +144,96 @@ struct Level {
     }
     int64_t chunks() const { return (int64_t(rows.size()) + grain - 1) / grain; }
 };
+
+// ---- Setup kernels (one (j, k) line of the box each) ---------------------------------------
+
+// Level 0's mask (an unknown needs a positive, finite diagonal), diagonal and b of one line.
+CORRODE_PRESSURE_CLONES
+void fineLine(int nx, const uint8_t* __restrict act, const float* __restrict dg,
+              const float* __restrict rh, float* __restrict m, float* __restrict d,
+              double* __restrict bb) {
+    for (int i = 0; i < nx; ++i) {
+        const bool on = act[i] != 0 && dg[i] > 0.0f && dg[i] < std::numeric_limits<float>::infinity();
+        m[i] = on ? 1.0f : 0.0f;
+        d[i] = on ? dg[i] : 0.0f;
+        bb[i] = on ? double(rh[i]) : 0.0;
+    }
+}
+
+// Level 0's face weights of one line, kept only between two unknowns (finite, > 0); hasY/hasZ
+// say whether the line has a +y/+z neighbour line inside the box. m points at the line's mask
+// in the padded layout (the +x neighbour of the last cell is padding: mask 0).
+CORRODE_PRESSURE_CLONES
+void weightLine(int nx, bool hasY, bool hasZ, int64_t sy, int64_t sz, const float* __restrict m,
+                const float* __restrict px, const float* __restrict py, const float* __restrict pz,
+                float* __restrict wx, float* __restrict wy, float* __restrict wz) {
+    constexpr float inf = std::numeric_limits<float>::infinity();
+    const float fy = hasY ? 1.0f : 0.0f, fz = hasZ ? 1.0f : 0.0f;
+    for (int i = 0; i < nx; ++i) {
+        const float ux = px[i] > 0.0f && px[i] < inf ? px[i] : 0.0f;
+        const float uy = py[i] > 0.0f && py[i] < inf ? py[i] : 0.0f;
+        const float uz = pz[i] > 0.0f && pz[i] < inf ? pz[i] : 0.0f;
+        wx[i] = ux * m[i] * m[i + 1];
+        wy[i] = uy * fy * m[i] * m[i + sy];
+        wz[i] = uz * fz * m[i] * m[i + sz];
+    }
+    wx[nx - 1] = 0.0f;
+}
+
+// Level 0: the Dirichlet part of each diagonal (diag minus the face weights; 0 when below
+// kDirichletRel of the diagonal) and the smoother's omega / diag, over the cells [c0, c1).
+CORRODE_PRESSURE_CLONES
+void fineDiagRun(float omega, int64_t sy, int64_t sz, const float* __restrict m,
+                 const float* __restrict dg, const float* __restrict wx, const float* __restrict wy,
+                 const float* __restrict wz, float* __restrict dir, float* __restrict winv,
+                 int64_t c0, int64_t c1) {
+    for (int64_t c = c0; c < c1; ++c) {
+        const float sw = wx[c] + wx[c - 1] + wy[c] + wy[c - sy] + wz[c] + wz[c - sz];
+        const float dv = dg[c] - sw;
+        const bool on = m[c] != 0.0f;
+        dir[c] = on && dv > kDirichletRel * dg[c] ? dv : 0.0f;
+        winv[c] = on ? omega / (on ? dg[c] : 1.0f) : 0.0f;
+    }
+}
+
+// A coarse level: diag = its face weights + the carried Dirichlet part, and omega / diag.
+CORRODE_PRESSURE_CLONES
+void coarseDiagRun(float omega, int64_t sy, int64_t sz, const float* __restrict wx,
+                   const float* __restrict wy, const float* __restrict wz,
+                   const float* __restrict dir, float* __restrict dg, float* __restrict winv,
+                   int64_t c0, int64_t c1) {
+    for (int64_t c = c0; c < c1; ++c) {
+        const float d = wx[c] + wx[c - 1] + wy[c] + wy[c - sy] + wz[c] + wz[c - sz] + dir[c];
+        dg[c] = d;
+        winv[c] = d > 0.0f ? omega / (d > 0.0f ? d : 1.0f) : 0.0f;
+    }
+}
+
+// One coarse line (J, K) over the coarse cells [I0, I1] gathered from the four fine lines of
+// its children (lines past the fine box are padding: zero). Mask: any child; Dirichlet part
+// and face weights: half the children's sums over the coarse cell / its + faces.
+CORRODE_PRESSURE_CLONES
+void coarseLine(int I0, int I1, const float* const fm[4], const float* const fdir[4],
+                const float* const fwx[4], const float* const fwy[4], const float* const fwz[4],
+                float* __restrict m, float* __restrict dir, float* __restrict wx,
+                float* __restrict wy, float* __restrict wz) {
+    for (int I = I0; I <= I1; ++I) {
+        const int f = 2 * I;
+        float mm = 0, ds = 0, sx = 0, sy = 0, sz = 0;
+        for (int q = 0; q < 4; ++q) {  // q = dj + 2 dk
+            mm = std::max(mm, std::max(fm[q][f], fm[q][f + 1]));
+            ds += fdir[q][f] + fdir[q][f + 1];
+            sx += fwx[q][f + 1];
+            if (q & 1) sy += fwy[q][f] + fwy[q][f + 1];
+            if (q & 2) sz += fwz[q][f] + fwz[q][f + 1];
+        }
+        m[I] = mm;
+        dir[I] = 0.5f * ds;
+        wx[I] = 0.5f * sx;
+        wy[I] = 0.5f * sy;
+        wz[I] = 0.5f * sz;
+    }
+}
 
 // ---- Row kernels -------------------------------------------------------------------------
 
@@ -502,44 +615,24 @@ void PressureSolver::Impl::setupFine(const PoissonProblem& P) {
     const Vec3i n = P.size;
     const int64_t planeRows = int64_t(n.y) * n.z;
     const int64_t grain = std::max<int64_t>(1, planeRows / kTargetChunks);
-    // Pass 1: the mask (an unknown needs a positive, finite diagonal), the diagonal and b.
+    L.sizeLines();
+    // Pass 1: the mask, the diagonal, b, and each line's span.
     parallelFor(0, planeRows, grain, [&](int64_t a, int64_t e) {
         for (int64_t jk = a; jk < e; ++jk) {
-            const int j = int(jk % n.y), k = int(jk / n.y);
-            const int64_t s0 = int64_t(n.x) * jk, c0 = L.index(0, j, k);
-            const uint8_t* act = P.active.data() + s0;
-            const float* dg = P.diag.data() + s0;
-            const float* rh = P.rhs.data() + s0;
-            float* m = L.mask.data() + c0;
-            float* d = L.diag.data() + c0;
-            double* bb = b.data() + c0;
-            for (int i = 0; i < n.x; ++i) {
-                const bool on = act[i] != 0 && dg[i] > 0.0f && dg[i] < std::numeric_limits<float>::infinity();
-                m[i] = on ? 1.0f : 0.0f;
-                d[i] = on ? dg[i] : 0.0f;
-                bb[i] = on ? double(rh[i]) : 0.0;
-            }
+            const int64_t s0 = int64_t(n.x) * jk, c0 = L.index(0, int(jk % n.y), int(jk / n.y));
+            fineLine(n.x, P.active.data() + s0, P.diag.data() + s0, P.rhs.data() + s0,
+                     L.mask.data() + c0, L.diag.data() + c0, b.data() + c0);
+            L.scanLine(jk);
         }
     });
-    // Pass 2: face weights, kept only between two unknowns inside the box (finite, >= 0).
+    // Pass 2: the face weights.
     parallelFor(0, planeRows, grain, [&](int64_t a, int64_t e) {
-        auto clean = [](float w) { return w > 0.0f && w < std::numeric_limits<float>::infinity() ? w : 0.0f; };
         for (int64_t jk = a; jk < e; ++jk) {
             const int j = int(jk % n.y), k = int(jk / n.y);
             const int64_t s0 = int64_t(n.x) * jk, c0 = L.index(0, j, k);
-            const float* m = L.mask.data() + c0;
-            const float* px = P.ax.data() + s0;
-            const float* py = P.ay.data() + s0;
-            const float* pz = P.az.data() + s0;
-            float* wx = L.wx.data() + c0;
-            float* wy = L.wy.data() + c0;
-            float* wz = L.wz.data() + c0;
-            for (int i = 0; i < n.x; ++i) {
-                // The padding holds mask 0, so the last cell of a row, column or layer gets 0.
-                wx[i] = i + 1 < n.x ? clean(px[i]) * m[i] * m[i + 1] : 0.0f;
-                wy[i] = j + 1 < n.y ? clean(py[i]) * m[i] * m[i + L.sy] : 0.0f;
-                wz[i] = k + 1 < n.z ? clean(pz[i]) * m[i] * m[i + L.sz] : 0.0f;
-            }
+            weightLine(n.x, j + 1 < n.y, k + 1 < n.z, L.sy, L.sz, L.mask.data() + c0,
+                       P.ax.data() + s0, P.ay.data() + s0, P.az.data() + s0, L.wx.data() + c0,
+                       L.wy.data() + c0, L.wz.data() + c0);
         }
     });
     L.buildRows();
@@ -547,14 +640,8 @@ void PressureSolver::Impl::setupFine(const PoissonProblem& P) {
     forRows(L, [&](int64_t r0, int64_t r1) {
         for (int64_t rr = r0; rr < r1; ++rr) {
             const Row& row = L.rows[size_t(rr)];
-            for (int64_t c = row.base; c < row.base + row.len; ++c) {
-                if (L.mask[size_t(c)] == 0.0f) continue;
-                const float sw = L.wx[size_t(c)] + L.wx[size_t(c - 1)] + L.wy[size_t(c)] +
-                                 L.wy[size_t(c - L.sy)] + L.wz[size_t(c)] + L.wz[size_t(c - L.sz)];
-                const float dv = L.diag[size_t(c)] - sw;
-                L.dir[size_t(c)] = dv > kDirichletRel * L.diag[size_t(c)] ? dv : 0.0f;
-                L.winv[size_t(c)] = kOmega / L.diag[size_t(c)];
-            }
+            fineDiagRun(kOmega, L.sy, L.sz, L.mask.data(), L.diag.data(), L.wx.data(), L.wy.data(),
+                        L.wz.data(), L.dir.data(), L.winv.data(), row.base, row.base + row.len);
         }
     });
 }
@@ -568,54 +655,40 @@ void PressureSolver::Impl::buildCoarse(int l) {
     // Dirichlet part and the face weights are half the sums of the children's (the sum over
     // the coarse face, halved for the doubled spacing); then the diagonal.
     const int64_t planeRows = int64_t(n.y) * n.z;
+    C.sizeLines();
     parallelFor(0, planeRows, std::max<int64_t>(1, planeRows / kTargetChunks), [&](int64_t a, int64_t e) {
         for (int64_t jk = a; jk < e; ++jk) {
             const int J = int(jk % n.y), K = int(jk / n.y);
-            int lo = INT32_MAX, hi = -1;  // coarse span from the children rows' runs
-            for (int dk = 0; dk < 2; ++dk)
-                for (int dj = 0; dj < 2; ++dj) {
-                    const int j = 2 * J + dj, k = 2 * K + dk;
-                    if (j >= F.n.y || k >= F.n.z) continue;
-                    const int32_t fr = F.rowOf[size_t(j + int64_t(F.n.y) * k)];
-                    if (fr < 0) continue;
-                    const Row& row = F.rows[size_t(fr)];
-                    lo = std::min(lo, row.i0 >> 1);
-                    hi = std::max(hi, (row.i0 + row.len - 1) >> 1);
-                }
-            for (int I = lo; I <= hi; ++I) {
-                float m = 0, dsum = 0, sx = 0, sy = 0, sz = 0;
-                for (int dk = 0; dk < 2; ++dk)
-                    for (int dj = 0; dj < 2; ++dj)
-                        for (int di = 0; di < 2; ++di) {
-                            const int i = 2 * I + di, j = 2 * J + dj, k = 2 * K + dk;
-                            if (i >= F.n.x || j >= F.n.y || k >= F.n.z) continue;
-                            const size_t f = size_t(F.index(i, j, k));
-                            m = std::max(m, F.mask[f]);
-                            dsum += F.dir[f];
-                            if (di) sx += F.wx[f];
-                            if (dj) sy += F.wy[f];
-                            if (dk) sz += F.wz[f];
-                        }
-                const size_t c = size_t(C.index(I, J, K));
-                C.mask[c] = m;
-                C.dir[c] = 0.5f * dsum;
-                C.wx[c] = 0.5f * sx;
-                C.wy[c] = 0.5f * sy;
-                C.wz[c] = 0.5f * sz;
+            int lo = INT32_MAX, hi = -1;  // the coarse span from the children lines' spans
+            const float *fm[4], *fdir[4], *fwx[4], *fwy[4], *fwz[4];
+            for (int q = 0; q < 4; ++q) {
+                const int j = 2 * J + (q & 1), k = 2 * K + (q >> 1);
+                const size_t f0 = size_t(F.index(0, j, k));  // a padding line past the box: zeros
+                fm[q] = F.mask.data() + f0;
+                fdir[q] = F.dir.data() + f0;
+                fwx[q] = F.wx.data() + f0;
+                fwy[q] = F.wy.data() + f0;
+                fwz[q] = F.wz.data() + f0;
+                if (j >= F.n.y || k >= F.n.z) continue;
+                const size_t fl = size_t(j + int64_t(F.n.y) * k);
+                if (F.lineCount[fl] == 0) continue;
+                lo = std::min(lo, F.lineFirst[fl] >> 1);
+                hi = std::max(hi, F.lineLast[fl] >> 1);
             }
+            if (hi >= lo) {
+                const size_t c0 = size_t(C.index(0, J, K));
+                coarseLine(lo, hi, fm, fdir, fwx, fwy, fwz, C.mask.data() + c0, C.dir.data() + c0,
+                           C.wx.data() + c0, C.wy.data() + c0, C.wz.data() + c0);
+            }
+            C.scanLine(jk);
         }
     });
     C.buildRows();
     forRows(C, [&](int64_t r0, int64_t r1) {
         for (int64_t rr = r0; rr < r1; ++rr) {
             const Row& row = C.rows[size_t(rr)];
-            for (int64_t c = row.base; c < row.base + row.len; ++c) {
-                if (C.mask[size_t(c)] == 0.0f) continue;
-                const float sw = C.wx[size_t(c)] + C.wx[size_t(c - 1)] + C.wy[size_t(c)] +
-                                 C.wy[size_t(c - C.sy)] + C.wz[size_t(c)] + C.wz[size_t(c - C.sz)];
-                C.diag[size_t(c)] = sw + C.dir[size_t(c)];
-                C.winv[size_t(c)] = C.diag[size_t(c)] > 0.0f ? kOmega / C.diag[size_t(c)] : 0.0f;
-            }
+            coarseDiagRun(kOmega, C.sy, C.sz, C.wx.data(), C.wy.data(), C.wz.data(), C.dir.data(),
+                          C.diag.data(), C.winv.data(), row.base, row.base + row.len);
         }
     });
 }
@@ -644,26 +717,36 @@ void PressureSolver::Impl::findSingularComponents() {
     };
     int32_t* id = comp.data();
     const float* m = L.mask.data();
+    const float* wx = L.wx.data();
+    const float* wy = L.wy.data();
+    const float* wz = L.wz.data();
+    const float* dr = L.dir.data();
     for (const Row& row : L.rows) {
-        int32_t cur = -1;
+        int32_t cur = -1, lastY = -1, lastZ = -1;
+        bool curDirichlet = false;
         for (int64_t c = row.base; c < row.base + row.len; ++c) {
             if (m[c] == 0.0f) {
                 id[c] = -1;
                 cur = -1;
                 continue;
             }
-            if (cur < 0 || L.wx[size_t(c - 1)] == 0.0f) {  // a new run
+            if (cur < 0 || wx[c - 1] == 0.0f) {  // a new run
                 cur = int32_t(parent.size());
                 parent.push_back(cur);
                 runDirichlet.push_back(0);
+                lastY = lastZ = -1;
+                curDirichlet = false;
             }
             id[c] = cur;
-            // (on the run's root: the run may have joined another already)
-            if (L.dir[size_t(c)] > 0.0f) runDirichlet[size_t(find(cur))] = 1;
-            // Links to the rows below (already numbered); consecutive cells of a run mostly
-            // link to the same run, so skip repeats.
-            if (L.wy[size_t(c - L.sy)] > 0.0f) unite(cur, id[c - L.sy]);
-            if (L.wz[size_t(c - L.sz)] > 0.0f) unite(cur, id[c - L.sz]);
+            // The flag goes to the run's root (the run may have joined another already), once.
+            if (!curDirichlet && dr[c] > 0.0f) {
+                runDirichlet[size_t(find(cur))] = 1;
+                curDirichlet = true;
+            }
+            // Links to the rows below (numbered already); consecutive cells of a run mostly
+            // link to the same run there, so repeats are skipped.
+            if (wy[c - L.sy] > 0.0f && id[c - L.sy] != lastY) unite(cur, lastY = id[c - L.sy]);
+            if (wz[c - L.sz] > 0.0f && id[c - L.sz] != lastZ) unite(cur, lastZ = id[c - L.sz]);
         }
     }
     // Singular roots get ids 0..S-1.
