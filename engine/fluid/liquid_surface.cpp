@@ -18,6 +18,7 @@ constexpr int64_t kParticleGrain = 4096;  // particles per parallel chunk
 constexpr int64_t kRowGrain = 16;         // grid rows (fixed j, k) per parallel chunk
 constexpr int64_t kCellGrain = 2048;      // cells per parallel chunk (reseed)
 constexpr int kAttractIterations = 5;     // Enright 2002 sec. 3.3: attraction steps per particle
+constexpr int kMaxRow = 4096;           // cells per grid row at most (reset() checks)
 constexpr float kEdgeMargin = 1e-3f;      // particles stay this many cells inside the box
 // Particles within this many cells of escaping after advection are tested again after
 // redistancing (which keeps the zero crossings and moves phi near them by far less).
@@ -248,6 +249,9 @@ LiquidSurfaceSettings sanitized(LiquidSurfaceSettings s) {
 void LiquidSurface::reset(const GridShape& cells,
                           const std::function<float(const Vec3&)>& initialPhi,
                           const LiquidSurfaceSettings& settings) {
+    CORRODE_ASSERT(cells.size.x >= 1 && cells.size.x <= kMaxRow && cells.size.y >= 1 &&
+                       cells.size.z >= 1 && cells.cellCount() < (int64_t(1) << 31),
+                   "liquid surface: grid size");
     mSettings = sanitized(settings);
     mLs.reset(cells, mSettings.bandCells);
     const float w = mLs.bandWidth();
@@ -326,30 +330,50 @@ void LiquidSurface::advectPhi(float dt) {
     const float w = mLs.bandWidth();
     const float step = dt / s.spacing;  // velocity (m/s) -> index units
     const Vec4View vel(mVel4.data(), s.size);
-    mTmp.reset(s);  // same shape: no allocation once warm
+    if (!(mTmp.shape() == s)) mTmp.reset(s);  // every value is written below
     const int64_t rows = int64_t(ny) * s.size.z;
 
-    // Back-trace of cell (i,j,k) over hstep (index units per m/s, signed): midpoint rule.
-    auto trace = [&](int i, int j, int k, float hstep) {
-        const Vec3 g = Vec3(float(i), float(j), float(k));
-        const float* c = vel.cell(i, j, k);
-        const Vec3 mid = g - (0.5f * hstep) * Vec3(c[0], c[1], c[2]);
-        return g - hstep * vel.velocity(mid);
-    };
-
+    // Each row's band cells are listed first and then traced in batches of kBatch, stage by
+    // stage, so that the core overlaps the latencies of independent cells.
+    constexpr int kBatch = 8;
     const bool mc = mSettings.macCormack;
+    if (mc) mSrc.resize(size_t(s.cellCount()));
     {
         const GridView src(mLs.phi);
         parallelFor(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
+            int band[kMaxRow];
             for (int64_t r = r0; r < r1; ++r) {
                 const int j = int(r % ny), k = int(r / ny);
                 const int64_t base = r * nx;
                 float* laneRow = const_cast<float*>(vel.cell(0, j, k));
+                int count = 0;
                 for (int i = 0; i < nx; ++i) {
                     const float p = mLs.phi[base + i];
-                    const float v = std::abs(p) < w ? src.sample(trace(i, j, k, step)) : p;
-                    mTmp[base + i] = v;
-                    if (!mc) laneRow[4 * i + 3] = v;
+                    mTmp[base + i] = p;
+                    if (!mc) laneRow[4 * i + 3] = p;
+                    if (std::abs(p) < w) band[count++] = i;
+                }
+                for (int q0 = 0; q0 < count; q0 += kBatch) {
+                    const int m = std::min(kBatch, count - q0);
+                    Vec3 mid[kBatch], from[kBatch];
+                    float v[kBatch];
+                    for (int q = 0; q < kBatch; ++q) {
+                        const int i = band[q0 + std::min(q, m - 1)];
+                        const float* c = vel.cell(i, j, k);
+                        mid[q] = Vec3(float(i), float(j), float(k)) -
+                                 (0.5f * step) * Vec3(c[0], c[1], c[2]);
+                    }
+                    for (int q = 0; q < kBatch; ++q) {
+                        const int i = band[q0 + std::min(q, m - 1)];
+                        from[q] = Vec3(float(i), float(j), float(k)) - step * vel.velocity(mid[q]);
+                    }
+                    for (int q = 0; q < kBatch; ++q) v[q] = src.sample(from[q]);
+                    for (int q = 0; q < m; ++q) {
+                        const int i = band[q0 + q];
+                        mTmp[base + i] = v[q];
+                        if (mc) mSrc[size_t(base + i)] = from[q];
+                        else laneRow[4 * i + 3] = v[q];
+                    }
                 }
             }
         });
@@ -362,26 +386,46 @@ void LiquidSurface::advectPhi(float dt) {
     // MacCormack (Selle et al. 2008): back-advect the forward result, correct by half the round
     // trip's error, and fall back to the forward value where that leaves the range of the values
     // the forward sample interpolated.
-    mTmp2.reset(s);
+    if (!(mTmp2.shape() == s)) mTmp2.reset(s);
     const GridView orig(mLs.phi), fwd(mTmp);
     parallelFor(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
+        int band[kMaxRow];
         for (int64_t r = r0; r < r1; ++r) {
             const int j = int(r % ny), k = int(r / ny);
             const int64_t base = r * nx;
             float* laneRow = const_cast<float*>(vel.cell(0, j, k));
+            int count = 0;
             for (int i = 0; i < nx; ++i) {
                 const float p = mLs.phi[base + i];
-                float v = p;
-                if (std::abs(p) < w) {
-                    const float f = mTmp[base + i];
-                    const float back = fwd.sample(trace(i, j, k, -step));
-                    v = f + 0.5f * (p - back);
-                    float lo, hi;
-                    orig.range(trace(i, j, k, step), &lo, &hi);
-                    if (v < lo || v > hi) v = f;
+                mTmp2[base + i] = p;
+                laneRow[4 * i + 3] = p;
+                if (std::abs(p) < w) band[count++] = i;
+            }
+            for (int q0 = 0; q0 < count; q0 += kBatch) {
+                const int m = std::min(kBatch, count - q0);
+                Vec3 mid[kBatch], to[kBatch];
+                float back[kBatch];
+                for (int q = 0; q < kBatch; ++q) {
+                    const int i = band[q0 + std::min(q, m - 1)];
+                    const float* c = vel.cell(i, j, k);
+                    mid[q] = Vec3(float(i), float(j), float(k)) +
+                             (0.5f * step) * Vec3(c[0], c[1], c[2]);
                 }
-                mTmp2[base + i] = v;
-                laneRow[4 * i + 3] = v;
+                for (int q = 0; q < kBatch; ++q) {
+                    const int i = band[q0 + std::min(q, m - 1)];
+                    to[q] = Vec3(float(i), float(j), float(k)) + step * vel.velocity(mid[q]);
+                }
+                for (int q = 0; q < kBatch; ++q) back[q] = fwd.sample(to[q]);
+                for (int q = 0; q < m; ++q) {
+                    const int i = band[q0 + q];
+                    const float p = mLs.phi[base + i], f = mTmp[base + i];
+                    float v = f + 0.5f * (p - back[q]);
+                    float lo, hi;
+                    orig.range(mSrc[size_t(base + i)], &lo, &hi);
+                    if (v < lo || v > hi) v = f;
+                    mTmp2[base + i] = v;
+                    laneRow[4 * i + 3] = v;
+                }
             }
         }
     });
@@ -414,47 +458,65 @@ void LiquidSurface::advectParticles(const ScalarGrid* solid, float dt) {
     float* rad = mParticles.radius.data();
     const int8_t* sign = mParticles.sign.data();
     const GridView solidView = solid ? GridView(*solid) : GridView(mLs.phi);
+    // Particles go through in batches of kBatch, each stage for the whole batch before the next:
+    // one particle's stages depend on each other, and the batch gives the core independent work
+    // to overlap their latencies (a dead slot in a batch is computed and not stored).
+    constexpr int kBatch = 8;
+    auto advect = [&](const Vec3& g) {
+        if (!rk3) {
+            const Vec3 mid = g + (0.5f * step) * vel.velocity(g);
+            return g + step * vel.velocity(mid);
+        }
+        const Vec3 a = g + step * vel.velocity(g);
+        const Vec3 bb = 0.75f * g + 0.25f * (a + step * vel.velocity(a));
+        return (1.0f / 3.0f) * g + (2.0f / 3.0f) * (bb + step * vel.velocity(bb));
+    };
     parallelFor(0, chunks, 1, [&](int64_t c0, int64_t c1) {
         for (int64_t c = c0; c < c1; ++c) {
             const int64_t b = c * kParticleGrain, e = std::min(b + kParticleGrain, n);
             int32_t escaped = 0, near = 0;
-            for (int64_t p = b; p < e; ++p) {
-                if (sign[p] == 0) continue;
-                const Vec3 g = (pos[p] - o) * invH - 0.5f;
-                Vec3 g1;
+            for (int64_t p0 = b; p0 < e; p0 += kBatch) {
+                const int m = int(std::min<int64_t>(kBatch, e - p0));
+                Vec3 g[kBatch], g1[kBatch];
+                for (int q = 0; q < kBatch; ++q)
+                    g[q] = (pos[p0 + std::min(q, m - 1)] - o) * invH - 0.5f;
                 if (!rk3) {
-                    const Vec3 mid = g + (0.5f * step) * vel.velocity(g);
-                    g1 = g + step * vel.velocity(mid);
+                    Vec3 mid[kBatch];
+                    for (int q = 0; q < kBatch; ++q) mid[q] = g[q] + (0.5f * step) * vel.velocity(g[q]);
+                    for (int q = 0; q < kBatch; ++q) g1[q] = g[q] + step * vel.velocity(mid[q]);
                 } else {
-                    const Vec3 a = g + step * vel.velocity(g);
-                    const Vec3 bb = 0.75f * g + 0.25f * (a + step * vel.velocity(a));
-                    g1 = (1.0f / 3.0f) * g + (2.0f / 3.0f) * (bb + step * vel.velocity(bb));
+                    for (int q = 0; q < kBatch; ++q) g1[q] = advect(g[q]);
                 }
-                g1 = glm::clamp(g1, lo, hi);
-                if (solid) {
+                for (int q = 0; q < kBatch; ++q) {
+                    g1[q] = glm::clamp(g1[q], lo, hi);
+                    if (!solid) continue;
                     Vec3 grad;
-                    const float sp = solidView.sampleGrad(g1, &grad);
+                    const float sp = solidView.sampleGrad(g1[q], &grad);
                     if (sp < 0.0f) {
                         // One Newton step onto solidPhi = 0 (sp in m, grad in m per index
                         // unit), then a hundredth of a cell further out.
                         const float g2 = glm::dot(grad, grad);
                         if (g2 > 1e-12f) {
-                            g1 += (0.01f / std::sqrt(g2) - sp / g2) * grad;
-                            g1 = glm::clamp(g1, lo, hi);
+                            g1[q] += (0.01f / std::sqrt(g2) - sp / g2) * grad;
+                            g1[q] = glm::clamp(g1[q], lo, hi);
                         }
                     }
                 }
-                pos[p] = o + (g1 + 0.5f) * h;
-                alignas(16) float v[4];
-                _mm_store_ps(v, vel.sample(g1));
-                const float sp = float(sign[p]) * v[3];
-                if (sp < -rad[p]) {
-                    mEscaped[size_t(b + escaped++)] = int32_t(p);
-                    mNear[size_t(b + near++)] = int32_t(p);
-                    continue;
+                alignas(16) float v[kBatch][4];
+                for (int q = 0; q < kBatch; ++q) _mm_store_ps(v[q], vel.sample(g1[q]));
+                for (int q = 0; q < m; ++q) {
+                    const int64_t p = p0 + q;
+                    if (sign[p] == 0) continue;
+                    pos[p] = o + (g1[q] + 0.5f) * h;
+                    const float sp = float(sign[p]) * v[q][3];
+                    if (sp < -rad[p]) {
+                        mEscaped[size_t(b + escaped++)] = int32_t(p);
+                        mNear[size_t(b + near++)] = int32_t(p);
+                        continue;
+                    }
+                    rad[p] = std::clamp(sp, rMin, rMax);
+                    if (sp < recheck) mNear[size_t(b + near++)] = int32_t(p);
                 }
-                rad[p] = std::clamp(sp, rMin, rMax);
-                if (sp < recheck) mNear[size_t(b + near++)] = int32_t(p);
             }
             mEscapedCount[size_t(c)] = escaped;
             mNearCount[size_t(c)] = near;

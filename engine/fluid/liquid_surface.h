@@ -71,7 +71,7 @@ struct LiquidSurfaceSettings {
     int reseedEvery = 20;           // steps between reseeds (Enright 2002); >= 1
     float particleRadiusMin = 0.1f; // cells
     float particleRadiusMax = 0.5f; // cells
-    float bandCells = 5.0f;         // phi is a distance within this many cells, clamped past it;
+    float bandCells = 4.0f;         // phi is a distance within this many cells, clamped past it;
                                     // seedBandCells + 1 .. 8
     bool macCormack = true;         // second-order phi advection (limited MacCormack); false =
                                     // plain semi-Lagrangian (far more diffusive at 64^3)
@@ -176,6 +176,7 @@ private:
 
     // Scratch (no state between steps).
     ScalarGrid mTmp, mTmp2;       // advection buffers
+    std::vector<Vec3> mSrc;       // per band cell: the forward back-trace's foot (MacCormack)
     ScalarGrid mPlus, mMinus;     // phi+ and phi- on the cells an escaped particle touched
     std::vector<uint8_t> mTouched;      // per cell: in mTouchedList
     std::vector<int32_t> mTouchedList;  // cells touched by the correction
