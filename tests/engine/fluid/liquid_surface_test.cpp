@@ -301,6 +301,67 @@ TEST(LiquidSurface, AddAndRemoveLiquidChangeVolumeByTheShape) {
     EXPECT_NEAR(v1 - v2, ball, 0.03 * ball);
 }
 
+// Liquid around a solid pillar at rest: the volume leaves the solid out, phi is extended into the
+// solid so the surface meets the pillar across it (no dent or gap along the wall), and no
+// particle sits inside the solid (as the grid of solid phi, trilinear, has it).
+TEST(LiquidSurface, LiquidMeetsASolidWithoutAGap) {
+    const GridShape shape{Vec3i(32), Vec3(0.0f), 1.0f / 32.0f};  // 1 m cube
+    const float h = shape.spacing, level = 0.4f;
+    auto pillar = [](const Vec3& p) {
+        return std::max(std::abs(p.x - 0.5f) - 0.1f, std::abs(p.z - 0.5f) - 0.1f);
+    };
+    ScalarGrid solid(shape);
+    for (int k = 0; k < 32; ++k)
+        for (int j = 0; j < 32; ++j)
+            for (int i = 0; i < 32; ++i) solid.at(i, j, k) = pillar(shape.cellCenter(i, j, k));
+    LiquidSurface surf;
+    surf.reset(shape, [&](const Vec3& p) { return p.y - level; }, LiquidSurfaceSettings());
+    MacGrid mac;
+    mac.reset(shape);
+    for (int s = 0; s < 30; ++s) surf.advance(mac, solid, 0.01f);  // reseeds at 20
+    const double exact = (1.0 - 0.2 * 0.2) * level;
+    const double v = surf.volume();
+    // Inside the pillar, one and two cells from its face: liquid below the level, air above.
+    int wrong = 0, checked = 0;
+    for (int k = 0; k < 32; ++k)
+        for (int j = 0; j < 32; ++j)
+            for (int i = 0; i < 32; ++i) {
+                const float sp = solid.at(i, j, k);
+                if (!(sp < 0.0f && sp > -2.0f * h)) continue;
+                const float y = shape.cellCenter(i, j, k).y;
+                if (std::abs(y - level) < 1.5f * h) continue;
+                ++checked;
+                wrong += (surf.phi().at(i, j, k) < 0.0f) != (y < level);
+            }
+    // The water level in the columns next to the pillar's faces (zero crossing along y).
+    float worstLevel = 0.0f;
+    for (int k = 0; k < 32; ++k)
+        for (int i = 0; i < 32; ++i) {
+            const float sp = solid.at(i, 16, k);
+            if (!(sp > 0.0f && sp < h)) continue;
+            for (int j = 0; j + 1 < 32; ++j) {
+                const float a = surf.phi().at(i, j, k), b = surf.phi().at(i, j + 1, k);
+                if ((a < 0.0f) == (b < 0.0f)) continue;
+                const float y = shape.cellCenter(i, j, k).y + h * a / (a - b);
+                worstLevel = std::max(worstLevel, std::abs(y - level));
+            }
+        }
+    float deepest = 0.0f;
+    const auto& parts = surf.particles();
+    for (size_t p = 0; p < parts.size(); ++p)
+        if (parts.sign[p] != 0) deepest = std::min(deepest, solid.sample(parts.position[p]));
+    std::printf("pillar in a tank: volume %.6f, exact %.6f (%+.3f%%); %d of %d solid cells near "
+                "the wall on the wrong side; level next to the wall off by %.3g cells; deepest "
+                "particle %.3g cells inside the solid (%lld particles)\n",
+                v, exact, 100 * (v / exact - 1), wrong, checked, worstLevel / h, -deepest / h,
+                (long long)surf.particleCount());
+    EXPECT_NEAR(v, exact, 0.005 * exact);
+    EXPECT_GT(checked, 100);
+    EXPECT_EQ(wrong, 0);
+    EXPECT_LT(worstLevel, 0.05f * h);
+    EXPECT_GT(deepest, -0.01f * h);
+}
+
 // The live size: a half-full 64x32x64 tank sloshing; prints the cost of one advance().
 TEST(LiquidSurface, LiveSizeCost) {
     const GridShape shape{Vec3i(64, 32, 64), Vec3(0.0f), 1.0f / 32.0f};
