@@ -28,7 +28,7 @@ namespace corrode {
 namespace {
 
 struct Options {
-    std::string scene = "showcase";
+    std::string scene = kDefaultSceneName;
     int width = 1280, height = 720;
     int maxFrames = 0;            // 0: run until closed
     std::string screenshotPath;   // written after the last frame when --frames is given
@@ -149,6 +149,25 @@ bool loadPlayScene(const std::string& name, int resolution, World* world, OrbitC
     app->lastPlottedStep = -1;
     app->status.clear();
     return true;
+}
+
+// After the headless fallback: what was rendered, where, and how to watch it in a window.
+void printHeadlessSummary(const HeadlessOptions& h) {
+    std::string path, description, error;
+    const std::string name = presetName(h.scene);
+    if (resolveScene(h.scene, &path).empty()) readSceneDescription(path, &description, &error);
+    const std::string mark = " (default)";  // what `corrode list` shows; not needed here
+    if (description.size() > mark.size() && description.compare(description.size() - mark.size(), mark.size(), mark) == 0)
+        description.resize(description.size() - mark.size());
+    const std::string where = std::filesystem::absolute(h.outDir).lexically_normal().string();
+    std::printf("\ncorrode play: rendered %d frames of the scene '%s'%s%s\n", h.frames, name.c_str(),
+                description.empty() ? "" : ": ", description.c_str());
+    std::printf("corrode play: the pictures are %s/frame_00000.png to frame_%05d.png (and video.mp4 there when "
+                "ffmpeg is on PATH)\n",
+                where.c_str(), h.frames - 1);
+    std::printf("corrode play: to play it interactively (shoot acid with the left mouse button, orbit with the "
+                "right), run where there is a display:\n    corrode play --scene %s    (or ./scripts/demo.sh --scene %s)\n",
+                name.c_str(), name.c_str());
 }
 
 int runWindow(const Options& o) {
@@ -304,7 +323,7 @@ int runWindow(const Options& o) {
 
 int playCommand(int argc, char** argv) {
     ArgParser p("corrode play", "The interactive demo. Without a display, renders the scene headlessly to PNG frames.");
-    p.option("scene", "NAME", "scene to load; 'corrode list' shows them", "showcase");
+    p.option("scene", "NAME", "scene to load; 'corrode list' shows them", kDefaultSceneName);
     p.option("size", "WxH", "window size in pixels", "1280x720");
     p.option("frames", "N", "quit after N frames (0: run until closed)", "0");
     p.option("screenshot", "FILE", "with --frames: save the last frame to FILE (PNG)");
@@ -347,7 +366,9 @@ int playCommand(int argc, char** argv) {
         h.width = std::min(o.width, 1280);
         h.height = std::min(o.height, 720);
         h.renderEvery = 1;
-        return runHeadless(h);
+        const int rc = runHeadless(h);
+        if (rc == kExitOk) printHeadlessSummary(h);
+        return rc;
     }
     return runWindow(o);
 }

@@ -9,7 +9,7 @@
 namespace corrode {
 
 // The scene the app opens and `corrode run` runs without --scene.
-constexpr const char* kDefaultSceneName = "showcase";
+constexpr const char* kDefaultSceneName = "corner";
 
 struct SceneInfo {
     std::string name;         // file stem, what --scene takes

@@ -20,7 +20,7 @@ ckpt() { printf '%s/checkpoints/frame_%05d.ckpt' "$1" "$2"; }
 line() { sed -n "$(($2 + 1))p" "$1"; }
 field() { sed -n "s/.*\"$1\":\([^,}]*\).*/\1/p"; }
 nonzero() { [[ ! $1 =~ ^-?0(\.0*)?$ ]]; }
-coarse=(--set solids[0].resolution=32 --set solids[1].resolution=24)
+coarse=(--scene showcase --set solids[0].resolution=32 --set solids[1].resolution=24)
 
 # The showcase while the torus falls freely, then on the ground (contacts, warm starting on).
 run "${coarse[@]}" --frames 40 --out "$tmp/a"

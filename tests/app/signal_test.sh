@@ -8,7 +8,7 @@ tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 for sig in INT TERM; do
     out="$tmp/$sig"
-    "$corrode" run --no-progress --render-every 0 --frames 100000 --checkpoint-every 1000 --mesh-every 1 \
+    "$corrode" run --scene showcase --no-progress --render-every 0 --frames 100000 --checkpoint-every 1000 --mesh-every 1 \
         --set solids[0].resolution=24 --set solids[1].resolution=16 --out "$out" > "$tmp/$sig.log" 2>&1 &
     pid=$!
     for i in $(seq 1 200); do  # wait for a few frames
