@@ -18,6 +18,7 @@
 #else
 #define CORRODE_PRESSURE_CLONES
 #endif
+#define CORRODE_INLINE_P static inline __attribute__((always_inline))
 
 namespace corrode {
 
@@ -258,70 +259,6 @@ void jacobiRows(const Level& L, float om1, const float* __restrict src, const fl
     }
 }
 
-// jacobiRows, also returning sum r * dst (r in double): the last sweep of the preconditioner
-// forms CG's r . z as it writes z.
-CORRODE_PRESSURE_CLONES
-double jacobiDotRows(const Level& L, float om1, const float* __restrict src, const float* __restrict b,
-                     float* __restrict dst, const double* __restrict rv, int64_t r0, int64_t r1) {
-    const float* __restrict w = L.winv.data();
-    const float* __restrict wx = L.wx.data();
-    const float* __restrict wy = L.wy.data();
-    const float* __restrict wz = L.wz.data();
-    const int64_t sy = L.sy, sz = L.sz;
-    double acc[4] = {0, 0, 0, 0};
-    for (int64_t r = r0; r < r1; ++r) {
-        const int64_t c0 = L.rows[size_t(r)].base, len = L.rows[size_t(r)].len;
-        int64_t c = c0;
-        auto cell = [&](int64_t e) {
-            const float nb = wx[e] * src[e + 1] + wx[e - 1] * src[e - 1] + wy[e] * src[e + sy] +
-                             wy[e - sy] * src[e - sy] + wz[e] * src[e + sz] + wz[e - sz] * src[e - sz];
-            const float v = om1 * src[e] + w[e] * (b[e] + nb);
-            dst[e] = v;
-            return rv[e] * double(v);
-        };
-        for (; c + 4 <= c0 + len; c += 4)
-            for (int l = 0; l < 4; ++l) acc[l] += cell(c + l);
-        for (; c < c0 + len; ++c) acc[0] += cell(c);
-    }
-    return (acc[0] + acc[1]) + (acc[2] + acc[3]);
-}
-
-// q = A d in double from float d, returning sum d q (double) over rows.
-CORRODE_PRESSURE_CLONES
-double matvecDotRows(const Level& L, const float* __restrict dv, double* __restrict q, int64_t r0,
-                     int64_t r1) {
-    const float* __restrict d = L.diag.data();
-    const float* __restrict wx = L.wx.data();
-    const float* __restrict wy = L.wy.data();
-    const float* __restrict wz = L.wz.data();
-    const int64_t sy = L.sy, sz = L.sz;
-    double acc[4] = {0, 0, 0, 0};
-    for (int64_t r = r0; r < r1; ++r) {
-        const int64_t c0 = L.rows[size_t(r)].base, len = L.rows[size_t(r)].len;
-        int64_t c = c0;
-        // Four independent accumulators (vector lanes); the order is fixed by the row alone.
-        for (; c + 4 <= c0 + len; c += 4)
-            for (int l = 0; l < 4; ++l) {
-                const int64_t e = c + l;
-                const double nb = double(wx[e]) * dv[e + 1] + double(wx[e - 1]) * dv[e - 1] +
-                                  double(wy[e]) * dv[e + sy] + double(wy[e - sy]) * dv[e - sy] +
-                                  double(wz[e]) * dv[e + sz] + double(wz[e - sz]) * dv[e - sz];
-                const double v = double(d[e]) * dv[e] - nb;
-                q[e] = v;
-                acc[l] += v * dv[e];
-            }
-        for (; c < c0 + len; ++c) {
-            const double nb = double(wx[c]) * dv[c + 1] + double(wx[c - 1]) * dv[c - 1] +
-                              double(wy[c]) * dv[c + sy] + double(wy[c - sy]) * dv[c - sy] +
-                              double(wz[c]) * dv[c + sz] + double(wz[c - sz]) * dv[c - sz];
-            const double v = double(d[c]) * dv[c] - nb;
-            q[c] = v;
-            acc[0] += v * dv[c];
-        }
-    }
-    return (acc[0] + acc[1]) + (acc[2] + acc[3]);
-}
-
 // d = z + beta d.
 CORRODE_PRESSURE_CLONES
 void directionRows(const Level& L, float beta, const float* __restrict z, float* __restrict d,
@@ -429,65 +366,6 @@ void residualRows(const Level& L, const float* __restrict x, const float* __rest
 }
 
 
-// x += alpha d; r -= alpha q; rf = float(r); returns max |r|.
-CORRODE_PRESSURE_CLONES
-double updateRows(const Level& L, double alpha, const float* __restrict d, const double* __restrict q,
-                  double* __restrict x, double* __restrict r, float* __restrict rf, int64_t r0,
-                  int64_t r1) {
-    double m = 0;
-    for (int64_t row = r0; row < r1; ++row) {
-        const int64_t c0 = L.rows[size_t(row)].base, c1 = c0 + L.rows[size_t(row)].len;
-        for (int64_t c = c0; c < c1; ++c) {
-            x[c] += alpha * d[c];
-            const double v = r[c] - alpha * q[c];
-            r[c] = v;
-            rf[c] = float(v);
-            m = std::max(m, std::fabs(v));
-        }
-    }
-    return m;
-}
-
-// sum r z over rows.
-CORRODE_PRESSURE_CLONES
-double dotRows(const Level& L, const double* __restrict r, const float* __restrict z, int64_t r0,
-               int64_t r1) {
-    double acc[4] = {0, 0, 0, 0};
-    for (int64_t row = r0; row < r1; ++row) {
-        const int64_t c0 = L.rows[size_t(row)].base, len = L.rows[size_t(row)].len;
-        int64_t c = c0;
-        for (; c + 4 <= c0 + len; c += 4)
-            for (int l = 0; l < 4; ++l) acc[l] += r[c + l] * z[c + l];
-        for (; c < c0 + len; ++c) acc[0] += r[c] * z[c];
-    }
-    return (acc[0] + acc[1]) + (acc[2] + acc[3]);
-}
-
-
-// r = b - A x in double (x double), returns max |r|; rf = float(r).
-CORRODE_PRESSURE_CLONES
-double trueResidualRows(const Level& L, const double* __restrict x, const double* __restrict b,
-                        double* __restrict r, float* __restrict rf, int64_t r0, int64_t r1) {
-    const float* __restrict d = L.diag.data();
-    const float* __restrict wx = L.wx.data();
-    const float* __restrict wy = L.wy.data();
-    const float* __restrict wz = L.wz.data();
-    const int64_t sy = L.sy, sz = L.sz;
-    double m = 0;
-    for (int64_t row = r0; row < r1; ++row) {
-        const int64_t c0 = L.rows[size_t(row)].base, c1 = c0 + L.rows[size_t(row)].len;
-        for (int64_t c = c0; c < c1; ++c) {
-            const double nb = double(wx[c]) * x[c + 1] + double(wx[c - 1]) * x[c - 1] +
-                              double(wy[c]) * x[c + sy] + double(wy[c - sy]) * x[c - sy] +
-                              double(wz[c]) * x[c + sz] + double(wz[c - sz]) * x[c - sz];
-            const double v = b[c] - (double(d[c]) * x[c] - nb);
-            r[c] = v;
-            rf[c] = float(v);
-            m = std::max(m, std::fabs(v));
-        }
-    }
-    return m;
-}
 
 // x += P xc (piecewise constant: each active fine cell takes its parent's value), fine rows.
 CORRODE_PRESSURE_CLONES
@@ -502,6 +380,186 @@ void prolongRows(const Level& F, const Level& C, float* __restrict x, int64_t r0
             x[row.base + ci] += m[row.base + ci] * pc[i >> 1];
         }
     }
+}
+
+// (The helpers are always inlined: no vector crosses a call, so -Wpsabi's ABI note is moot.)
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wpsabi"
+#endif
+// Four lanes of double (GCC vector extensions; the AVX2 clone keeps each in one register).
+// The double kernels below are written on them by hand: GCC does not vectorize double
+// reductions (sums, maxima) without -ffast-math. A cell's lane is its offset in its row mod 4,
+// so the sums' order depends on the rows alone, never on the thread count.
+typedef double D4 __attribute__((vector_size(32)));
+typedef float F4 __attribute__((vector_size(16)));
+CORRODE_INLINE_P D4 ld4(const double* p) {
+    D4 v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
+}
+CORRODE_INLINE_P D4 ld4f(const float* p) {
+    F4 v;
+    std::memcpy(&v, p, sizeof v);
+    return __builtin_convertvector(v, D4);
+}
+CORRODE_INLINE_P void st4(double* p, D4 v) { std::memcpy(p, &v, sizeof v); }
+CORRODE_INLINE_P void st4f(float* p, D4 v) {
+    const F4 f = __builtin_convertvector(v, F4);
+    std::memcpy(p, &f, sizeof f);
+}
+CORRODE_INLINE_P D4 abs4(D4 v) { return v < 0.0 ? -v : v; }
+CORRODE_INLINE_P D4 max4(D4 a, D4 b) { return a > b ? a : b; }
+CORRODE_INLINE_P double hsum(D4 v) { return (v[0] + v[1]) + (v[2] + v[3]); }
+CORRODE_INLINE_P double hmax(D4 v) { return std::max(std::max(v[0], v[1]), std::max(v[2], v[3])); }
+
+// A v at the cells c..c+3 (D4) and at one cell, for float or double v, in double.
+template <class T>
+CORRODE_INLINE_P D4 ld4any(const T* p) {
+    if constexpr (sizeof(T) == sizeof(float)) return ld4f(reinterpret_cast<const float*>(p));
+    else return ld4(reinterpret_cast<const double*>(p));
+}
+template <class T>
+CORRODE_INLINE_P D4 stencil4(const Level& L, const T* __restrict v, int64_t c) {
+    const int64_t sy = L.sy, sz = L.sz;
+    const float* wx = L.wx.data();
+    const float* wy = L.wy.data();
+    const float* wz = L.wz.data();
+    const D4 nb = ld4f(wx + c) * ld4any(v + c + 1) + ld4f(wx + c - 1) * ld4any(v + c - 1) +
+                  ld4f(wy + c) * ld4any(v + c + sy) + ld4f(wy + c - sy) * ld4any(v + c - sy) +
+                  ld4f(wz + c) * ld4any(v + c + sz) + ld4f(wz + c - sz) * ld4any(v + c - sz);
+    return ld4f(L.diag.data() + c) * ld4any(v + c) - nb;
+}
+template <class T>
+CORRODE_INLINE_P double stencil1(const Level& L, const T* __restrict v, int64_t c) {
+    const int64_t sy = L.sy, sz = L.sz;
+    const float* wx = L.wx.data();
+    const float* wy = L.wy.data();
+    const float* wz = L.wz.data();
+    const double nb = double(wx[c]) * double(v[c + 1]) + double(wx[c - 1]) * double(v[c - 1]) +
+                      double(wy[c]) * double(v[c + sy]) + double(wy[c - sy]) * double(v[c - sy]) +
+                      double(wz[c]) * double(v[c + sz]) + double(wz[c - sz]) * double(v[c - sz]);
+    return double(L.diag[size_t(c)]) * double(v[c]) - nb;
+}
+
+// sum r z over the cells [c0, c1) of a row into acc (lanes) and tail.
+CORRODE_INLINE_P void dotRun(const double* __restrict r, const float* __restrict z, int64_t c0,
+                             int64_t c1, D4* acc, double* tail) {
+    int64_t c = c0;
+    for (; c + 4 <= c1; c += 4) *acc += ld4(r + c) * ld4f(z + c);
+    for (; c < c1; ++c) *tail += r[c] * double(z[c]);
+}
+
+// jacobiRows, also returning sum r * dst (in double): the last sweep of the preconditioner
+// forms CG's r . z as it writes z (each row's products are taken while it is in L1).
+CORRODE_PRESSURE_CLONES
+double jacobiDotRows(const Level& L, float om1, const float* __restrict src, const float* __restrict b,
+                     float* __restrict dst, const double* __restrict rv, int64_t r0, int64_t r1) {
+    const float* __restrict w = L.winv.data();
+    const float* __restrict wx = L.wx.data();
+    const float* __restrict wy = L.wy.data();
+    const float* __restrict wz = L.wz.data();
+    const int64_t sy = L.sy, sz = L.sz;
+    D4 acc = {0, 0, 0, 0};
+    double tail = 0;
+    for (int64_t r = r0; r < r1; ++r) {
+        const int64_t c0 = L.rows[size_t(r)].base, c1 = c0 + L.rows[size_t(r)].len;
+        for (int64_t c = c0; c < c1; ++c) {
+            const float nb = wx[c] * src[c + 1] + wx[c - 1] * src[c - 1] + wy[c] * src[c + sy] +
+                             wy[c - sy] * src[c - sy] + wz[c] * src[c + sz] + wz[c - sz] * src[c - sz];
+            dst[c] = om1 * src[c] + w[c] * (b[c] + nb);
+        }
+        dotRun(rv, dst, c0, c1, &acc, &tail);
+    }
+    return hsum(acc) + tail;
+}
+
+// q = A d in double from float d, returning sum d q (double) over rows.
+CORRODE_PRESSURE_CLONES
+double matvecDotRows(const Level& L, const float* __restrict dv, double* __restrict q, int64_t r0,
+                     int64_t r1) {
+    D4 acc = {0, 0, 0, 0};
+    double tail = 0;
+    for (int64_t r = r0; r < r1; ++r) {
+        const int64_t c0 = L.rows[size_t(r)].base, c1 = c0 + L.rows[size_t(r)].len;
+        int64_t c = c0;
+        for (; c + 4 <= c1; c += 4) {
+            const D4 v = stencil4(L, dv, c);
+            st4(q + c, v);
+            acc += v * ld4f(dv + c);
+        }
+        for (; c < c1; ++c) {
+            const double v = stencil1(L, dv, c);
+            q[c] = v;
+            tail += v * dv[c];
+        }
+    }
+    return hsum(acc) + tail;
+}
+
+// x += alpha d; r -= alpha q; rf = float(r); returns max |r|.
+CORRODE_PRESSURE_CLONES
+double updateRows(const Level& L, double alpha, const float* __restrict d, const double* __restrict q,
+                  double* __restrict x, double* __restrict r, float* __restrict rf, int64_t r0,
+                  int64_t r1) {
+    D4 m4 = {0, 0, 0, 0};
+    double m = 0;
+    for (int64_t row = r0; row < r1; ++row) {
+        const int64_t c0 = L.rows[size_t(row)].base, c1 = c0 + L.rows[size_t(row)].len;
+        int64_t c = c0;
+        for (; c + 4 <= c1; c += 4) {
+            st4(x + c, ld4(x + c) + alpha * ld4f(d + c));
+            const D4 v = ld4(r + c) - alpha * ld4(q + c);
+            st4(r + c, v);
+            st4f(rf + c, v);
+            m4 = max4(m4, abs4(v));
+        }
+        for (; c < c1; ++c) {
+            x[c] += alpha * d[c];
+            const double v = r[c] - alpha * q[c];
+            r[c] = v;
+            rf[c] = float(v);
+            m = std::max(m, std::fabs(v));
+        }
+    }
+    return std::max(m, hmax(m4));
+}
+
+// sum r z over rows.
+CORRODE_PRESSURE_CLONES
+double dotRows(const Level& L, const double* __restrict r, const float* __restrict z, int64_t r0,
+               int64_t r1) {
+    D4 acc = {0, 0, 0, 0};
+    double tail = 0;
+    for (int64_t row = r0; row < r1; ++row) {
+        const int64_t c0 = L.rows[size_t(row)].base;
+        dotRun(r, z, c0, c0 + L.rows[size_t(row)].len, &acc, &tail);
+    }
+    return hsum(acc) + tail;
+}
+
+// r = b - A x in double (x double), returns max |r|; rf = float(r).
+CORRODE_PRESSURE_CLONES
+double trueResidualRows(const Level& L, const double* __restrict x, const double* __restrict b,
+                        double* __restrict r, float* __restrict rf, int64_t r0, int64_t r1) {
+    D4 m4 = {0, 0, 0, 0};
+    double m = 0;
+    for (int64_t row = r0; row < r1; ++row) {
+        const int64_t c0 = L.rows[size_t(row)].base, c1 = c0 + L.rows[size_t(row)].len;
+        int64_t c = c0;
+        for (; c + 4 <= c1; c += 4) {
+            const D4 v = ld4(b + c) - stencil4(L, x, c);
+            st4(r + c, v);
+            st4f(rf + c, v);
+            m4 = max4(m4, abs4(v));
+        }
+        for (; c < c1; ++c) {
+            const double v = b[c] - stencil1(L, x, c);
+            r[c] = v;
+            rf[c] = float(v);
+            m = std::max(m, std::fabs(v));
+        }
+    }
+    return std::max(m, hmax(m4));
 }
 
 }  // namespace
