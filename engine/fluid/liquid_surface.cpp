@@ -4,7 +4,6 @@
 #include <cmath>
 #include <cstring>
 
-#include <immintrin.h>
 
 #include "core/assert.h"
 #include "core/memory.h"
@@ -101,6 +100,26 @@ struct GridView {
     }
 };
 
+// The 8-lane type is only ever used inside always-inlined functions (no ABI crosses a call).
+#pragma GCC diagnostic ignored "-Wpsabi"
+typedef float V8 __attribute__((vector_size(32)));
+typedef float V4 __attribute__((vector_size(16)));
+#define CORRODE_INLINE inline __attribute__((always_inline))
+inline __attribute__((always_inline)) V8 load8(const float* p) {
+    V8 v;
+    __builtin_memcpy(&v, p, sizeof(v));
+    return v;
+}
+
+// The particle loop is built for the baseline and for AVX2 (x86-64-v3), chosen at run time like
+// the level-set kernels (levelset/brick_kernels.h); a machine always runs the same one, so the
+// results do not depend on the thread count (the two may differ in the last bit: FMA).
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define CORRODE_SURFACE_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define CORRODE_SURFACE_CLONES
+#endif
+
 // Trilinear samples of a cell-centred grid of 4 floats per cell (the cell-centred velocity in
 // m/s and phi) at index coordinates: one weight computation and eight 16-byte loads give all
 // four. The grid has a layer of ghost cells all round holding copies of the border cells, so a
@@ -115,27 +134,29 @@ struct Vec4View {
         : d(data), hx(float(n.x) - 1e-3f), hy(float(n.y) - 1e-3f), hz(float(n.z) - 1e-3f),
           sy(4 * int64_t(n.x + 2)), sz(4 * int64_t(n.x + 2) * (n.y + 2)) {}
 
-    __m128 sample(const Vec3& g) const {
+    // Lerps along y and z on two cells at once (8 lanes: x0's four values, then x1's), then
+    // along x. Written with GCC vector types: 256-bit operations in the AVX2 clones of the
+    // callers, pairs of SSE operations elsewhere.
+    CORRODE_INLINE V4 sample(const Vec3& g) const {
         const float x = std::min(std::max(g.x, -1.0f), hx) + 1.0f;
         const float y = std::min(std::max(g.y, -1.0f), hy) + 1.0f;
         const float z = std::min(std::max(g.z, -1.0f), hz) + 1.0f;
         const int i = int(x), j = int(y), k = int(z);
         const float* p = d + 4 * int64_t(i) + sy * j + sz * k;
-        const __m128 tx = _mm_set1_ps(x - float(i)), ty = _mm_set1_ps(y - float(j)),
-                     tz = _mm_set1_ps(z - float(k));
-        auto lerp = [](__m128 a, __m128 b, __m128 t) {
-            return _mm_add_ps(a, _mm_mul_ps(_mm_sub_ps(b, a), t));
-        };
         const float* q = p + sz;
-        const __m128 c00 = lerp(_mm_loadu_ps(p), _mm_loadu_ps(p + 4), tx);
-        const __m128 c10 = lerp(_mm_loadu_ps(p + sy), _mm_loadu_ps(p + sy + 4), tx);
-        const __m128 c01 = lerp(_mm_loadu_ps(q), _mm_loadu_ps(q + 4), tx);
-        const __m128 c11 = lerp(_mm_loadu_ps(q + sy), _mm_loadu_ps(q + sy + 4), tx);
-        return lerp(lerp(c00, c10, ty), lerp(c01, c11, ty), tz);
+        const float fx = x - float(i), fy = y - float(j), fz = z - float(k);
+        const V8 ty = {fy, fy, fy, fy, fy, fy, fy, fy}, tz = {fz, fz, fz, fz, fz, fz, fz, fz};
+        const V4 tx = {fx, fx, fx, fx};
+        const V8 r00 = load8(p), r10 = load8(p + sy), r01 = load8(q), r11 = load8(q + sy);
+        const V8 a = r00 + (r10 - r00) * ty;
+        const V8 b = r01 + (r11 - r01) * ty;
+        const V8 c = a + (b - a) * tz;
+        const V4 c0 = __builtin_shufflevector(c, c, 0, 1, 2, 3);
+        const V4 c1 = __builtin_shufflevector(c, c, 4, 5, 6, 7);
+        return c0 + (c1 - c0) * tx;
     }
-    Vec3 velocity(const Vec3& g) const {
-        alignas(16) float v[4];
-        _mm_store_ps(v, sample(g));
+    CORRODE_INLINE Vec3 velocity(const Vec3& g) const {
+        const V4 v = sample(g);
         return Vec3(v[0], v[1], v[2]);
     }
     // Cell (i, j, k) of the grid proper.
@@ -242,6 +263,83 @@ LiquidSurfaceSettings sanitized(LiquidSurfaceSettings s) {
     s.particleRadiusMax = std::clamp(s.particleRadiusMax, s.particleRadiusMin, 2.0f);
     s.particleRk = s.particleRk == 3 ? 3 : 2;
     return s;
+}
+
+// Inputs of one particle step (LiquidSurface::advectParticles).
+struct ParticleStep {
+    Vec4View vel;
+    const GridView* solid;  // null: none
+    Vec3 o, lo, hi;         // grid origin (m); the box in index coordinates
+    float invH, h, step, rMin, rMax, recheck;
+    bool rk3;
+    Vec3* pos;
+    float* rad;
+    const int8_t* sign;
+    int64_t n;
+    int32_t* escaped;  // per chunk's range
+    int32_t* near;
+};
+
+// Particles go through in batches of kBatch, each stage for the whole batch before the next: one
+// particle's stages depend on each other, and the batch gives the core independent work to
+// overlap their latencies (a dead slot in a batch is computed and not stored).
+CORRODE_SURFACE_CLONES
+void advectParticleChunk(const ParticleStep& a, int64_t c, int32_t* escapedCount,
+                         int32_t* nearCount) {
+    constexpr int kBatch = 8;
+    const int64_t b = c * kParticleGrain, e = std::min(b + kParticleGrain, a.n);
+    const float step = a.step;
+    int32_t escaped = 0, near = 0;
+    for (int64_t p0 = b; p0 < e; p0 += kBatch) {
+        const int m = int(std::min<int64_t>(kBatch, e - p0));
+        Vec3 g[kBatch], g1[kBatch];
+        for (int q = 0; q < kBatch; ++q) g[q] = (a.pos[p0 + std::min(q, m - 1)] - a.o) * a.invH - 0.5f;
+        if (!a.rk3) {
+            Vec3 mid[kBatch];
+            for (int q = 0; q < kBatch; ++q) mid[q] = g[q] + (0.5f * step) * a.vel.velocity(g[q]);
+            for (int q = 0; q < kBatch; ++q) g1[q] = g[q] + step * a.vel.velocity(mid[q]);
+        } else {
+            Vec3 s1[kBatch], s2[kBatch];
+            for (int q = 0; q < kBatch; ++q) s1[q] = g[q] + step * a.vel.velocity(g[q]);
+            for (int q = 0; q < kBatch; ++q)
+                s2[q] = 0.75f * g[q] + 0.25f * (s1[q] + step * a.vel.velocity(s1[q]));
+            for (int q = 0; q < kBatch; ++q)
+                g1[q] = (1.0f / 3.0f) * g[q] +
+                        (2.0f / 3.0f) * (s2[q] + step * a.vel.velocity(s2[q]));
+        }
+        for (int q = 0; q < kBatch; ++q) {
+            g1[q] = glm::clamp(g1[q], a.lo, a.hi);
+            if (!a.solid) continue;
+            Vec3 grad;
+            const float sp = a.solid->sampleGrad(g1[q], &grad);
+            if (sp < 0.0f) {
+                // One Newton step onto solidPhi = 0 (sp in m, grad in m per index unit), then a
+                // hundredth of a cell further out.
+                const float g2 = glm::dot(grad, grad);
+                if (g2 > 1e-12f) {
+                    g1[q] += (0.01f / std::sqrt(g2) - sp / g2) * grad;
+                    g1[q] = glm::clamp(g1[q], a.lo, a.hi);
+                }
+            }
+        }
+        float f[kBatch];
+        for (int q = 0; q < kBatch; ++q) f[q] = a.vel.sample(g1[q])[3];
+        for (int q = 0; q < m; ++q) {
+            const int64_t p = p0 + q;
+            if (a.sign[p] == 0) continue;
+            a.pos[p] = a.o + (g1[q] + 0.5f) * a.h;
+            const float sp = float(a.sign[p]) * f[q];
+            if (sp < -a.rad[p]) {
+                a.escaped[size_t(b + escaped++)] = int32_t(p);
+                a.near[size_t(b + near++)] = int32_t(p);
+                continue;
+            }
+            a.rad[p] = std::clamp(sp, a.rMin, a.rMax);
+            if (sp < a.recheck) a.near[size_t(b + near++)] = int32_t(p);
+        }
+    }
+    *escapedCount = escaped;
+    *nearCount = near;
 }
 
 }  // namespace
@@ -458,69 +556,11 @@ void LiquidSurface::advectParticles(const ScalarGrid* solid, float dt) {
     float* rad = mParticles.radius.data();
     const int8_t* sign = mParticles.sign.data();
     const GridView solidView = solid ? GridView(*solid) : GridView(mLs.phi);
-    // Particles go through in batches of kBatch, each stage for the whole batch before the next:
-    // one particle's stages depend on each other, and the batch gives the core independent work
-    // to overlap their latencies (a dead slot in a batch is computed and not stored).
-    constexpr int kBatch = 8;
-    auto advect = [&](const Vec3& g) {
-        if (!rk3) {
-            const Vec3 mid = g + (0.5f * step) * vel.velocity(g);
-            return g + step * vel.velocity(mid);
-        }
-        const Vec3 a = g + step * vel.velocity(g);
-        const Vec3 bb = 0.75f * g + 0.25f * (a + step * vel.velocity(a));
-        return (1.0f / 3.0f) * g + (2.0f / 3.0f) * (bb + step * vel.velocity(bb));
-    };
+    ParticleStep a{vel,   solid ? &solidView : nullptr, o,   lo,      hi,      invH, h, step, rMin,
+                   rMax,  recheck, rk3,  pos, rad, sign, n, mEscaped.data(), mNear.data()};
     parallelFor(0, chunks, 1, [&](int64_t c0, int64_t c1) {
-        for (int64_t c = c0; c < c1; ++c) {
-            const int64_t b = c * kParticleGrain, e = std::min(b + kParticleGrain, n);
-            int32_t escaped = 0, near = 0;
-            for (int64_t p0 = b; p0 < e; p0 += kBatch) {
-                const int m = int(std::min<int64_t>(kBatch, e - p0));
-                Vec3 g[kBatch], g1[kBatch];
-                for (int q = 0; q < kBatch; ++q)
-                    g[q] = (pos[p0 + std::min(q, m - 1)] - o) * invH - 0.5f;
-                if (!rk3) {
-                    Vec3 mid[kBatch];
-                    for (int q = 0; q < kBatch; ++q) mid[q] = g[q] + (0.5f * step) * vel.velocity(g[q]);
-                    for (int q = 0; q < kBatch; ++q) g1[q] = g[q] + step * vel.velocity(mid[q]);
-                } else {
-                    for (int q = 0; q < kBatch; ++q) g1[q] = advect(g[q]);
-                }
-                for (int q = 0; q < kBatch; ++q) {
-                    g1[q] = glm::clamp(g1[q], lo, hi);
-                    if (!solid) continue;
-                    Vec3 grad;
-                    const float sp = solidView.sampleGrad(g1[q], &grad);
-                    if (sp < 0.0f) {
-                        // One Newton step onto solidPhi = 0 (sp in m, grad in m per index
-                        // unit), then a hundredth of a cell further out.
-                        const float g2 = glm::dot(grad, grad);
-                        if (g2 > 1e-12f) {
-                            g1[q] += (0.01f / std::sqrt(g2) - sp / g2) * grad;
-                            g1[q] = glm::clamp(g1[q], lo, hi);
-                        }
-                    }
-                }
-                alignas(16) float v[kBatch][4];
-                for (int q = 0; q < kBatch; ++q) _mm_store_ps(v[q], vel.sample(g1[q]));
-                for (int q = 0; q < m; ++q) {
-                    const int64_t p = p0 + q;
-                    if (sign[p] == 0) continue;
-                    pos[p] = o + (g1[q] + 0.5f) * h;
-                    const float sp = float(sign[p]) * v[q][3];
-                    if (sp < -rad[p]) {
-                        mEscaped[size_t(b + escaped++)] = int32_t(p);
-                        mNear[size_t(b + near++)] = int32_t(p);
-                        continue;
-                    }
-                    rad[p] = std::clamp(sp, rMin, rMax);
-                    if (sp < recheck) mNear[size_t(b + near++)] = int32_t(p);
-                }
-            }
-            mEscapedCount[size_t(c)] = escaped;
-            mNearCount[size_t(c)] = near;
-        }
+        for (int64_t c = c0; c < c1; ++c)
+            advectParticleChunk(a, c, &mEscapedCount[size_t(c)], &mNearCount[size_t(c)]);
     });
 }
 
