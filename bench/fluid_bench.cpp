@@ -8,7 +8,8 @@
 // the three scalars (kappa on) and water's viscosity are on. Frames 10..40 of the run are timed
 // (the collapse and the first run-up, when the most liquid moves); after the window the run is
 // rebuilt untimed. Counters are per-frame medians in ms: advect_ms, scalars_ms, forces_ms,
-// project_ms, extrapolate_ms, surface_ms, solids_ms, frame_ms (the whole stepFluid), and
+// project_ms (solve_ms of it inside PressureSolver::solve), extrapolate_ms, surface_ms,
+// solids_ms, frame_ms (the whole stepFluid), and
 // substeps, per-substep ms (substep_ms = frame_ms / substeps), pressure iterations per solve.
 // Target on 2 cores: a sub-step at 64 <= 16 ms, at 128 <= 9x the 64 one. Run:
 //   build/bench/corrode_bench --benchmark_filter=FluidStep
@@ -76,7 +77,7 @@ void BM_FluidStep_DamBreak(benchmark::State& state) {
     };
     rebuild();
     std::vector<double> frame, advect, scalars, forces, project, extrap, surface, solids, subs, iters,
-        sub;
+        sub, solve;
     int inWindow = 0;
     for (auto _ : state) {
         const FluidStats st = stepFluid(sc.settings, kDt, &fluid);
@@ -85,6 +86,7 @@ void BM_FluidStep_DamBreak(benchmark::State& state) {
         scalars.push_back(st.scalarsMs);
         forces.push_back(st.forcesMs);
         project.push_back(st.projectMs);
+        solve.push_back(st.pressureSolveMs);
         extrap.push_back(st.extrapolateMs);
         surface.push_back(st.surfaceMs);
         solids.push_back(st.solidsMs);
@@ -104,6 +106,7 @@ void BM_FluidStep_DamBreak(benchmark::State& state) {
     state.counters["scalars_ms"] = median(scalars);
     state.counters["forces_ms"] = median(forces);
     state.counters["project_ms"] = median(project);
+    state.counters["solve_ms"] = median(solve);
     state.counters["extrapolate_ms"] = median(extrap);
     state.counters["surface_ms"] = median(surface);
     state.counters["solids_ms"] = median(solids);

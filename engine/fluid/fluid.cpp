@@ -1102,6 +1102,7 @@ struct ProjectResult {
     PressureStats stats;
     double divBefore = 0, divAfter = 0;
     int cells = 0;
+    double solveMs = 0;
 };
 
 // Weighted divergence h div u of cell c (m/s): sum_f s_f (w u + (1 - w) us).
@@ -1196,11 +1197,13 @@ ProjectResult project(const FluidSettings& settings, float dt, FluidState* s) {
         [](int64_t x, int64_t y) { return x + y; }));
     std::vector<float>& P = s->scaledPressure;
     if (P.size() != size_t(s->cells.cellCount())) P.assign(size_t(s->cells.cellCount()), 0.0f);
+    const TimePoint tSolve = StageClock::nowMs();
     if (r.cells > 0) r.stats = s->solver.solve(pr, settings.pressure, &P);
     else {
         r.stats.converged = true;
         std::fill(P.begin(), P.end(), 0.0f);
     }
+    r.solveMs = msSince(tSolve);
     // Velocity update u_f -= P_b - P_a with ghost values across the surface; closed faces take
     // the solid's velocity. Marks the faces the liquid touches as valid for the extrapolation.
     for (int a = 0; a < 3; ++a) {
@@ -1353,6 +1356,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             st.maxDivergence = pr.divAfter;
             st.maxDivergenceBefore = pr.divBefore;
             st.pressureCells = pr.cells;
+            st.pressureSolveMs += pr.solveMs;
             st.projectMs += msSince(t0);
         }
         {

@@ -61,9 +61,12 @@ namespace corrode {
 constexpr float kThetaMin = 0.01f;
 // validate() refuses a configuration whose estimated fluid memory exceeds this (bytes).
 constexpr double kFluidMemoryLimitBytes = 4.0 * 1024.0 * 1024.0 * 1024.0;
-// Estimated bytes per fluid cell (grids, solver hierarchy, scratch), used against the limit.
+// Estimated bytes per fluid cell, used against the limit: about 45 floats of FluidState (MAC
+// grid and two scratch copies, pressure, three scalars with six scratch grids, solids' node and
+// face grids, the Poisson problem, the advection's traces and limiter ranges), ~6 floats of the
+// surface's grids and ~9 of the solver's vectors and multigrid levels, plus byte masks.
 // Particles come on top, counted from the surface settings' particles per cell.
-constexpr double kFluidBytesPerCell = 220.0;
+constexpr double kFluidBytesPerCell = 260.0;
 
 // One face of the domain box. Index order in FluidSettings::faces: -x, +x, -y, +y, -z, +z.
 struct FluidBoundary {
@@ -188,6 +191,7 @@ struct FluidStats {
     int pressureCells = 0;       // unknowns of the last solve
     double advectMs = 0, forcesMs = 0, projectMs = 0, surfaceMs = 0, scalarsMs = 0, solidsMs = 0,
            extrapolateMs = 0, totalMs = 0;
+    double pressureSolveMs = 0;  // the part of projectMs inside PressureSolver::solve
 };
 
 // Cached samples of one solid (FluidSolidView or kinematic solid) over its node box.

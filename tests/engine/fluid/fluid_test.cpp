@@ -392,5 +392,37 @@ TEST(Fluid, SaveLoadResumesBitwise) {
     EXPECT_NE(loadFluid(cut, &c), "");
 }
 
+TEST(Fluid, ViscosityIsStableAtTheLiveStep) {
+    dbgThreads();
+    // A column slumping at the live spacing (h = 1/64 m) and step (1/60 s, one sub-step while
+    // slow): water, 1 Pa s (explicit: nu dt / h^2 = 0.07) and 20 Pa s (implicit: 1.4). Stable
+    // means finite and no faster than twice the dam-break front's speed 2 sqrt(g H) (Ritter; an
+    // instability grows without bound); more viscous liquid spreads more slowly (front at 0.2 s).
+    double front[3];
+    const float mus[3] = {1e-3f, 1.0f, 20.0f};
+    for (int n = 0; n < 3; ++n) {
+        FluidScene sc = damBreakScene(Vec3i(32, 16, 4), 8, 8.0f / 64.0f);
+        sc.settings.viscosity = mus[n];
+        sc.settings.faces[2].noSlip = true;  // the floor
+        FluidState s;
+        resetFluid(sc.config, sc.settings, sc.liquid, &s);
+        double maxSpeed = 0;
+        bool finite = true;
+        for (int f = 0; f < 30; ++f) {
+            const FluidStats st = stepFluid(sc.settings, kDt, &s);
+            maxSpeed = std::max(maxSpeed, st.maxSpeed);
+            finite = finite && std::isfinite(st.kineticEnergy);
+            if (f == 11) front[n] = frontPosition(s);
+        }
+        const double bound = 2 * 2 * std::sqrt(9.81 * 0.25);
+        std::printf("viscosity %g Pa s: max speed over 0.5 s %.3f m/s (bound %.3f), front at 0.2 s %.3f m\n",
+                    mus[n], maxSpeed, bound, front[n]);
+        EXPECT_TRUE(finite);
+        EXPECT_LT(maxSpeed, bound);
+    }
+    EXPECT_LT(front[1], front[0]);
+    EXPECT_LT(front[2], front[1]);
+}
+
 }  // namespace
 }  // namespace corrode
