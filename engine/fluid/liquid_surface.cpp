@@ -1097,7 +1097,12 @@ bool LiquidSurface::load(const uint8_t* data, size_t size, std::string* error) {
         if (error) *error = "liquid surface: truncated or inconsistent checkpoint";
         return false;
     }
-    if (!(sanitized(s).particlesPerCell == s.particlesPerCell)) {
+    const LiquidSurfaceSettings clean = sanitized(s);
+    if (clean.particlesPerCell != s.particlesPerCell || clean.seedBandCells != s.seedBandCells ||
+        clean.bandCells != s.bandCells || clean.reseedEvery != s.reseedEvery ||
+        clean.particleRadiusMin != s.particleRadiusMin ||
+        clean.particleRadiusMax != s.particleRadiusMax || clean.particleRk != s.particleRk ||
+        shape.size.x > kMaxRow) {
         if (error) *error = "liquid surface: bad settings in checkpoint";
         return false;
     }

@@ -48,7 +48,11 @@
 // so a loaded surface resumes bit for bit.
 //
 // Cost: nothing is allocated in advance() once the particle buffers have grown to their working
-// size (they keep their capacity).
+// size (they keep their capacity), apart from what parallelFor's std::function takes. Measured at
+// 64x32x64 (a wavy half-full tank, tests' LiveSizeCost and a probe, one thread of the 2-core dev
+// VM, Release): plain level set 2.7 ms per advance; particle level set with 8 per cell (275k
+// particles) 8 ms, with 16 (551k) 13 ms, the particle loop about 17 ns per particle, plus a
+// reseed every reseedEvery steps (about 6 ms for 275k particles, the counting sort is serial).
 
 #include <cstdint>
 #include <functional>
