@@ -2,16 +2,25 @@
 // The fluid's pressure projection solve (paper section 3): A p = b for a symmetric positive
 // (semi)definite 7-point system on a box of cells.
 //
-// Method: conjugate gradients preconditioned by one geometric multigrid V-cycle (McAdams,
-// Sifakis, Teran 2010, "A parallel multigrid Poisson solver for fluids simulation on large
-// grids"). The V-cycle is kept symmetric (damped Jacobi, the same number of sweeps before and
-// after, restriction the transpose of prolongation, a fixed coarsest-level smoother), so CG
-// stays CG. Coarse levels halve each axis (odd sizes round up); a coarse cell is active when any
-// of its eight children is; coarse face weights are the sum of the fine face weights over the
-// coarse face, halved for the doubled spacing, and the Dirichlet (ghost-fluid) part of each
-// child's diagonal is carried the same way, so fractional faces (Batty, Bertails, Bridson 2007)
-// and free surfaces shape the coarse operators too. Bridson's MIC(0) (Fluid Simulation for
-// Computer Graphics, 2nd ed., section 5.4; serial) and plain Jacobi are kept as options.
+// Method: conjugate gradients preconditioned by one geometric multigrid cycle (McAdams, Sifakis,
+// Teran 2010, "A parallel multigrid Poisson solver for fluids simulation on large grids"). The
+// cycle is kept symmetric positive definite so CG stays CG: damped Jacobi (omega 0.8), two
+// sweeps before and two after each coarse correction, restriction = the transpose of the
+// prolongation (piecewise constant: each child takes its parent's value), a fixed number of
+// symmetric Gauss-Seidel pairs on the coarsest level, and below the finest level two coarse
+// corrections per level (a W-cycle: the piecewise-constant transfer needs it to keep the
+// iteration count flat as levels are added). Coarse levels halve each axis (odd sizes round up)
+// until a level has at most 64 unknowns; a coarse cell is active when any of its eight
+// children is; a coarse face weight is half the sum of the fine face weights over the coarse
+// face (the doubled spacing), and the Dirichlet (ghost-fluid) part of each child's diagonal is
+// carried the same way, so fractional faces (Batty, Bertails, Bridson 2007) and free surfaces
+// shape the coarse operators too. Bridson's MIC(0) (Fluid Simulation for Computer Graphics, 2nd
+// ed., section 5.4; serial) and plain Jacobi are kept as options for comparison.
+//
+// Precision: the iterate, b and the residual are double; the search direction, the multigrid's
+// vectors and the operator's coefficients are float; dot products and norms accumulate in
+// double. An active cell needs diag > 0 (finite); one without is treated as inactive (p = 0).
+// Non-finite or negative face weights count as 0.
 //
 // Stopping rule: max_i |b - A p|_i <= tolerance * max_i |b_i| (relative residual in the max
 // norm), checked on the true residual recomputed in double from the iterate.
