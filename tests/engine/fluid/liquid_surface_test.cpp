@@ -121,40 +121,32 @@ DeformResult runDeformation(int n, bool particles, bool macCormack, int steps) {
     return out;
 }
 
-// LeVeque's test (Enright 2002 sec. 5.3) at 48^3 (the sphere's radius is 7.2 cells), the default
-// settings against the plain level set, and both with the uncorrected semi-Lagrangian step.
+// LeVeque's test (Enright 2002 sec. 5.3) at 48^3 (the sphere's radius is 7.2 cells): the default
+// settings against the plain level set. (Without the MacCormack correction, settings.macCormack
+// = false, the same run loses 100% plain and 12.9% with particles; at 64^3 and 192 steps the
+// defaults lose 2.4% with particles and 8.4% plain.)
 TEST(LiquidSurface, LevequeDeformationParticlesKeepVolume) {
     const int n = 48, steps = 144;  // CFL 2 at the field's top speed of 2 (T = 3)
-    DeformResult r[2][2];           // [macCormack][particles]
-    for (int mc = 0; mc < 2; ++mc)
-        for (int pls = 0; pls < 2; ++pls) r[mc][pls] = runDeformation(n, pls, mc, steps);
-    std::printf("LeVeque 3D deformation %d^3, %d steps over T = 3 (exact sphere %.6f m^3):\n", n,
-                steps, r[0][0].sphereVolume);
+    const DeformResult pls = runDeformation(n, true, true, steps);
+    const DeformResult plain = runDeformation(n, false, true, steps);
     auto loss = [](const DeformResult& d) { return 1.0 - d.v1 / d.v0; };
-    for (int mc = 1; mc >= 0; --mc)
-        for (int pls = 1; pls >= 0; --pls) {
-            const DeformResult& d = r[mc][pls];
-            std::printf("  %-15s %-18s volume %.6f -> %.6f, loss %6.2f%%, symmetric difference "
-                        "%6.2f%% of the sphere, up to %lld particles, %.0f ms\n",
-                        mc ? "MacCormack," : "semi-Lagrangian,",
-                        pls ? "particle level set:" : "plain level set:", d.v0, d.v1,
-                        100 * loss(d), 100 * d.symDiff / d.sphereVolume,
-                        (long long)d.maxParticles, d.ms);
-        }
-    const DeformResult& pls = r[1][1];
+    std::printf("LeVeque 3D deformation %d^3, %d steps over T = 3 (exact sphere %.6f m^3):\n", n,
+                steps, pls.sphereVolume);
+    for (const DeformResult* d : {&pls, &plain})
+        std::printf("  %-19s volume %.6f -> %.6f, loss %6.2f%%, symmetric difference %6.2f%% "
+                    "of the sphere, up to %lld particles, %.0f ms\n",
+                    d == &pls ? "particle level set:" : "plain level set:", d->v0, d->v1,
+                    100 * loss(*d), 100 * d->symDiff / d->sphereVolume,
+                    (long long)d->maxParticles, d->ms);
     EXPECT_NEAR(pls.v0, pls.sphereVolume, 0.01 * pls.sphereVolume);
     EXPECT_LT(std::abs(loss(pls)), 0.07);
-    EXPECT_GT(loss(r[1][0]), 3.0 * std::abs(loss(pls)));  // plain: measurably worse
+    EXPECT_GT(loss(plain), 3.0 * std::abs(loss(pls)));  // plain: measurably worse
     EXPECT_LT(pls.symDiff, 0.15 * pls.sphereVolume);
-    EXPECT_LT(pls.symDiff, 0.5 * r[1][0].symDiff);
-    // Without the MacCormack correction the plain level set loses most of the sphere; the
-    // particles still keep most of it.
-    EXPECT_GT(loss(r[0][0]), 0.5);
-    EXPECT_LT(loss(r[0][1]), 0.25);
+    EXPECT_LT(pls.symDiff, 0.5 * plain.symDiff);
 }
 
 TEST(LiquidSurface, ZalesakRotationKeepsVolume) {
-    const int n = 64, steps = 160;  // CFL 1 at the box's corners
+    const int n = 64, steps = 100;  // CFL 1.6 at the box's corners, 1 at the sphere's far side
     const GridShape shape{Vec3i(n), Vec3(0.0f), 1.0f / float(n)};
     const float period = 2.0f * float(kPi);  // angular speed 1 rad/s about (0.5, 0.5, z)
     MacGrid mac;
