@@ -961,6 +961,52 @@ double LiquidSurface::computeVolume() const {
 
 // ---------------------------------------------------------------------------------------------
 
+double LiquidSurface::correctVolume(double targetVolume, float maxShiftCells) {
+    ScalarGrid& phi = mLs.phi;
+    const GridShape& s = phi.shape();
+    if (s.cellCount() == 0) return 0.0;
+    const float h = s.spacing, invH = 1.0f / h, w = mLs.bandWidth();
+    const bool solid = mSolid.cellCount() == s.cellCount();
+    const int64_t rows = int64_t(s.size.y) * s.size.z;
+    const int nx = s.size.x;
+    double total = 0.0;
+    for (int it = 0; it < 3; ++it) {
+        const double v = computeVolume();
+        // dV/d(offset): cells on the estimator's ramp, weighted by their open fraction.
+        const double ramp = parallelReduce(
+            int64_t(0), rows, kRowGrain, 0.0,
+            [&](int64_t r0, int64_t r1) {
+                double acc = 0.0;
+                for (int64_t r = r0; r < r1; ++r)
+                    for (int i = 0; i < nx; ++i) {
+                        const int64_t c = r * nx + i;
+                        if (!(std::abs(phi[c]) < 0.5f * h)) continue;
+                        acc += solid ? double(std::clamp(0.5f + mSolid[c] * invH, 0.0f, 1.0f))
+                                     : 1.0;
+                    }
+                return acc;
+            },
+            [](double a, double b) { return a + b; });
+        if (ramp <= 0.0) break;
+        const double hd = h;
+        double shift = (targetVolume - v) / (ramp * hd * hd);
+        const double limit = double(maxShiftCells) * hd - std::abs(total);
+        if (limit <= 0.0) break;
+        shift = std::clamp(shift, -limit, limit);
+        if (std::abs(shift) < 1e-7 * hd) break;
+        const float d = float(shift);
+        parallelFor(0, s.cellCount(), 8192, [&](int64_t a, int64_t b) {
+            for (int64_t c = a; c < b; ++c)
+                if (std::abs(phi[c]) < w) phi[c] = std::clamp(phi[c] - d, -w, w) + 0.0f;
+        });
+        total += shift;
+    }
+    mLs.bricks.setAll(BrickMask::Dirty);
+    return total;
+}
+
+// ---------------------------------------------------------------------------------------------
+
 void LiquidSurface::editLiquid(const std::function<float(const Vec3&)>& shapePhi, const Vec3& lo,
                                const Vec3& hi, bool add) {
     ScalarGrid& phi = mLs.phi;

@@ -139,6 +139,14 @@ public:
     double volume() const { return computeVolume(); }
     int64_t particleCount() const { return mLive; }
 
+    // Optional volume correction, for callers that keep a ledger (initial + emitted - drained):
+    // offsets phi in the band by one uniform distance so that computeVolume() returns
+    // `targetVolume` (Newton on the estimator, whose derivative is h^2 times the open fraction
+    // of each cell with |phi| < h / 2; at most maxShiftCells per call). Not part of Enright's
+    // method and not called by advance(): the particle level set's own drift is what the tests
+    // measure. Returns the offset applied (m, > 0 adds liquid).
+    double correctVolume(double targetVolume, float maxShiftCells = 0.25f);
+
     // Adds liquid: phi = min(phi, shapePhi) (emitters, hoses); the new liquid is seeded on the
     // next reseed, and air particles inside the shape (shapePhi < r) are deleted so they do not
     // carve it back. Only cells and particles inside the box [lo, hi] (fluid frame, m) are

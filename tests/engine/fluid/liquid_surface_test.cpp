@@ -354,6 +354,28 @@ TEST(LiquidSurface, LiquidMeetsASolidWithoutAGap) {
     EXPECT_GT(deepest, -0.01f * h);
 }
 
+// The optional volume correction brings a deformed shape back to a ledger's volume.
+TEST(LiquidSurface, CorrectVolumeMeetsTheTarget) {
+    const int n = 48;
+    const GridShape shape{Vec3i(n), Vec3(0.0f), 1.0f / float(n)};
+    LiquidSurface surf;
+    surf.reset(shape, zalesakSdf, LiquidSurfaceSettings());
+    const double v0 = surf.volume();
+    MacGrid mac;
+    mac.reset(shape);
+    fillMac(&mac, [](const Vec3& p) { return Vec3(0.5f - p.y, p.x - 0.5f, 0.0f); });
+    double worst = 0.0, shifted = 0.0;
+    for (int step = 0; step < 50; ++step) {
+        surf.advance(mac, ScalarGrid(), 0.05f);
+        shifted += surf.correctVolume(v0);
+        worst = std::max(worst, std::abs(surf.volume() / v0 - 1));
+    }
+    std::printf("Zalesak %d^3, 50 steps with correctVolume: worst volume error %.2e, total offset "
+                "%.3f cells\n",
+                n, worst, shifted / shape.spacing);
+    EXPECT_LT(worst, 1e-4);
+}
+
 // The live size: a half-full 64x32x64 tank sloshing; prints the cost of one advance().
 TEST(LiquidSurface, LiveSizeCost) {
     const GridShape shape{Vec3i(64, 32, 64), Vec3(0.0f), 1.0f / 32.0f};
