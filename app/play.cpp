@@ -50,6 +50,9 @@ void onKey(GLFWwindow* window, int key, int, int action, int) {
         case GLFW_KEY_N: in->app->stepOnce = true; break;
         case GLFW_KEY_R: in->app->resetRequested = true; break;
         case GLFW_KEY_F12: in->takeScreenshot = true; break;
+        case GLFW_KEY_F: in->app->fluidToggleRequested = true; break;
+        case GLFW_KEY_H: in->app->tool = in->app->tool == Tool::Hose ? Tool::AcidGun : Tool::Hose; break;
+        case GLFW_KEY_W: in->app->waveRequested = true; break;
         case GLFW_KEY_ESCAPE: glfwSetWindowShouldClose(window, GLFW_TRUE); break;
         default: break;
     }
@@ -83,6 +86,20 @@ void updateMouse(GLFWwindow* window, Input* in, World* world, double realDt) {
     app.fireCooldown -= realDt;
     const bool pressed = left && !in->leftWasDown;
     in->leftWasDown = left;
+    if (app.tool == Tool::Hose) {
+        // The hose pours from just in front of the eye along the cursor's ray while held.
+        app.hoseOn = left;
+        if (left) {
+            int w, h;
+            glfwGetWindowSize(window, &w, &h);
+            Vec3 origin, dir;
+            in->camera->ray(float(x), float(y), float(w), float(h), &origin, &dir);
+            app.hosePoint = origin + dir * 0.3f;
+            app.hoseDir = dir;
+        }
+        return;
+    }
+    app.hoseOn = false;
     if (left && (pressed || app.fireCooldown <= 0.0)) {
         int w, h;
         glfwGetWindowSize(window, &w, &h);
@@ -264,6 +281,37 @@ int runWindow(const Options& o) {
             app.resetRequested = app.rebuildRequested = false;
             accumulator = 0.0;
         }
+        // The liquid: switched on or off (a scene without one gets an empty tank), the hose, the
+        // paddles, and a rebuild at another resolution.
+        if (app.fluidToggleRequested || (app.hoseOn && !world.fluid().enabled)) {
+            const bool on = app.fluidToggleRequested ? !world.fluid().enabled : true;
+            std::string err = on ? world.ensureFluidDomain() : std::string();
+            if (err.empty()) world.setFluidEnabled(on);
+            app.status = err.empty() ? std::string("liquid ") + (world.fluid().enabled ? "on" : "off") : "fluid: " + err;
+            app.fluidToggleRequested = false;
+        }
+        if (app.waveRequested) {
+            bool any = false;
+            for (const FluidKinematicSolid& k : world.fluid().settings.kinematicSolids) any |= k.enabled;
+            for (FluidKinematicSolid& k : world.fluid().settings.kinematicSolids) k.enabled = !any;
+            app.waveRequested = false;
+        }
+        if (app.fluidRebuildRequested && world.fluid().present) {
+            FluidConfig c = world.fluid().config;
+            const Vec3 extent = Vec3(c.resolution) * c.spacing;
+            const float longest = std::max(extent.x, std::max(extent.y, extent.z));
+            c.spacing = longest / float(std::max(app.fluidResolution, 8));
+            for (int a = 0; a < 3; ++a) c.resolution[a] = std::max(4, int(std::lround(extent[a] / c.spacing)));
+            FluidPart& f = world.fluid();
+            std::string err = validate(c, f.settings);
+            if (err.empty()) {
+                f.config = c;
+                err = world.rebuildFluid();
+            }
+            app.status = err.empty() ? "fluid rebuilt at " + std::to_string(app.fluidResolution) + " cells" : "fluid: " + err;
+            app.fluidRebuildRequested = false;
+        }
+        world.setHose(app.hoseOn && world.fluid().enabled, app.hosePoint, app.hoseDir, app.hoseSpeed, app.hoseRadius);
         // Fixed steps; at most 4 per frame so a slow frame does not spiral.
         if (!app.paused) accumulator += std::min(realDt, 0.1) * app.timeScale;
         int steps = 0;

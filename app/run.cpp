@@ -227,7 +227,13 @@ int runScene(const RunOptions& o) {
         }
         fps = meta.fps;
         applySceneSettings(scene, &world);
-        restoreCheckpoint(std::move(bodies), std::move(state), &world);
+        std::string err = restoreCheckpoint(std::move(bodies), std::move(state), &world, [&](World* w) {
+            return applySceneFluid(scene, w);
+        });
+        if (!err.empty()) {
+            std::fprintf(stderr, "corrode run: %s: %s\n", o.resume.c_str(), err.c_str());
+            return kExitBadInput;
+        }
         startFrame = meta.frame;
         scenePath = meta.scenePath;
     } else {
@@ -336,7 +342,7 @@ int runScene(const RunOptions& o) {
         rec.frame = f;
         for (int s = 0; s < steps; ++s) {
             world.step(dt);
-            rec.add(world.profile(), world.flags());
+            rec.add(world);
         }
         if (std::string err = stats.append(frameStatsLine(world, rec) + "\n"); !err.empty()) return internal(err);
         if (rendering && f % o.renderEvery == 0) {
@@ -351,6 +357,12 @@ int runScene(const RunOptions& o) {
             for (const Body& b : world.bodies()) {
                 const std::string name = frameName("frame_", f, ("_" + safeFileName(b.name) + ext).c_str());
                 if (std::string err = writeBodyMesh(b, o.meshFormat, (out / "meshes" / name).string()); !err.empty())
+                    return internal(err);
+                ++counts.meshes;
+            }
+            if (world.fluid().enabled) {
+                const std::string name = frameName("frame_", f, (std::string("_liquid") + ext).c_str());
+                if (std::string err = writeLiquidMesh(world, o.meshFormat, (out / "meshes" / name).string()); !err.empty())
                     return internal(err);
                 ++counts.meshes;
             }

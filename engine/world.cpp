@@ -258,6 +258,9 @@ void World::step(float dt) {
     stepProjectiles(dt);
     //    Baths hold the film they cover at their concentration; pours add acid where they land.
     applyAcidSources(dt);
+    //    The liquid (section 3): the solids as it sees them through their poses (4.1), then its
+    //    step (advect, forces, project, free surface, scalars: eq 1). Off unless switched on.
+    stepFluidStage(dt);
 
     // 1-2. Chemistry (eqs 13-17) gives each surface its normal speed, and the surface moves
     //      along its normal, phi_t = F |grad phi| with F > 0 removing material (eq 2 with V = -F n), the acid following it

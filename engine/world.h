@@ -18,6 +18,7 @@
 #include "chem/corrosion.h"
 #include "core/math.h"
 #include "core/profile.h"
+#include "fluid/fluid.h"
 #include "grid/storage_pool.h"
 #include "grid/transform.h"
 #include "levelset/advect.h"
@@ -86,6 +87,33 @@ struct Body {
     bool dynamic() const { return rigid.dynamic; }
 };
 
+// The liquid (paper section 3): a coarse incompressible fluid with a free surface on its own
+// MAC grid and frame (fluid/fluid.h). It is off unless the scene or the app switches it on;
+// switching it off keeps its state, and the solids' state is never touched by the switch.
+struct FluidPart {
+    bool enabled = false;            // runtime: World::step runs the fluid stage when true
+    bool present = false;            // a fluid is configured (scene section or the app)
+    FluidConfig config;              // configuration: World::rebuildFluid() applies a change
+    FluidSettings settings;          // runtime: read every step (gravity follows World::gravity)
+    std::vector<Sdf> initialLiquid;  // liquid regions at the start, world frame (m)
+    FluidState state;
+    bool built = false;              // state matches config (rebuildFluid ran)
+    FluidStats stats;                // the last step's
+    double initialVolume = 0.0;      // m^3 of liquid when built (the volume ledger's start)
+    TriMesh surfaceMesh;             // the liquid's surface, world coordinates, re-meshed each step
+    bool hoseOn = false;             // runtime: the app's hose pours this step (an extra emitter)
+    FluidEmitter hose;               // the hose's nozzle, fluid frame
+    uint64_t surfaceVersion = 0;     // bumped whenever surfaceMesh changes
+};
+
+// The liquid's scalars at a world position (clamped at the fluid's border).
+struct FluidScalars {
+    float temperature = 293.15f;  // K
+    float acid = 0.0f;            // mol/m^3
+    float sediment = 0.0f;        // kg/m^3
+};
+FluidScalars fluidScalarsAt(const FluidPart& fluid, const Vec3& world);
+
 struct WorldSettings {
     ChemistrySettings chemistry;            // diffusion, heat loss, ambient temperature
     ProjectileSettings projectiles;
@@ -110,6 +138,8 @@ struct StepFlags {
     int piecesCreated = 0;       // bodies created by splitting this step
     int piecesDissolved = 0;     // pieces (and moving bodies) below minPieceVolume this step
     int projectileHits = 0;      // acid balls that landed this step
+    bool fluidSubstepCapHit = false;    // the fluid's CFL wanted more sub-steps than its cap
+    bool pressureNotConverged = false;  // a pressure solve stopped above its tolerance
 };
 
 struct WorldTotals {
@@ -167,6 +197,23 @@ public:
     // and records it in replay(). Shots of a loaded replay fire by themselves (playReplay).
     void fire(Shot shot);
     const ProjectileSystem& projectiles() const { return mProjectiles; }
+
+    // The fluid. configureFluid validates and builds it (returns "" or what is wrong, naming
+    // the field); setFluidEnabled switches it live; rebuildFluid starts it again from its
+    // initial liquid (after a configuration change, or to reset the water alone).
+    std::string configureFluid(const FluidConfig& config, const FluidSettings& settings,
+                               std::vector<Sdf> initialLiquid, bool enabled);
+    std::string rebuildFluid();
+    void setFluidEnabled(bool on);
+    // Configures a fluid for a scene that has none: a box around the bodies from the ground up
+    // (walls at the sides, open at the top), `resolution` cells along its longest axis, empty of
+    // liquid (the hose fills it). Does nothing when a fluid is configured.
+    std::string ensureFluidDomain(int resolution = 64);
+    // The hose: pours liquid from `worldPos` along `worldDir` at `speed` (m/s) through a nozzle of
+    // `radius` (m) during the next steps; the nozzle is moved inside the fluid's box.
+    void setHose(bool on, const Vec3& worldPos, const Vec3& worldDir, float speed, float radius);
+    const FluidPart& fluid() const { return mFluid; }
+    FluidPart& fluid() { return mFluid; }
     const Replay& replay() const { return mRecorded; }
     // Plays `replay` back: each shot fires at the first step starting at or after its time.
     void playReplay(const Replay& replay);
@@ -208,11 +255,17 @@ public:
         Replay playback;                     // the replay being played
         size_t playbackNext = 0;             // its next shot
         std::vector<RigidSolver::CachedImpulse> warmStart;  // rigid contact forces, by body id
+        // The fluid (saveFluid's bytes: grids, particles, solids, the solver's guess), empty when
+        // none is built; its configuration and settings come back from the scene.
+        bool fluidEnabled = false;
+        double fluidInitialVolume = 0.0;
+        std::vector<uint8_t> fluid;
     };
     State saveState() const;
     // Restores a saved state; the bodies (addBuiltBody) must be in the saved order (the rigid
-    // solver visits them in index order; its warm-start cache addresses them by id).
-    void loadState(State state);
+    // solver visits them in index order; its warm-start cache addresses them by id). Returns ""
+    // or what is wrong (a fluid that does not match the scene's).
+    std::string loadState(State state);
 
     WorldSettings settings;
     struct Camera {
@@ -238,6 +291,8 @@ private:
     void refreshContactPoints(float dt);  // thins the stale ones a contact may need this step
     void stepProjectiles(float dt);
     void applyAcidSources(float dt);
+    void stepFluidStage(float dt);    // solids into the fluid (4.1), the fluid step (3), its surface mesh
+    void meshLiquidSurface();         // FluidPart::surfaceMesh from the liquid's level set
 
     std::vector<Body> mBodies;
     std::vector<uint8_t> mShapeChanged;  // per body index, this step
@@ -274,6 +329,9 @@ private:
     ReplayPlayer mPlayer;
     std::vector<ProjectileHit> mHits;
     std::vector<ProjectileTarget> mTargets;
+    FluidPart mFluid;
+    std::vector<FluidSolidView> mFluidViews;  // scratch, rebuilt each fluid step
+    ScalarGrid mFluidMeshPhi;                 // scratch: the padded liquid level set meshed
 };
 
 }  // namespace corrode

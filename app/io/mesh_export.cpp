@@ -22,6 +22,11 @@ std::string writeBodyMesh(const Body& body, MeshFormat format, const std::string
     return format == MeshFormat::Ply ? writePly(w, path) : writeObj(w, path);
 }
 
+std::string writeLiquidMesh(const World& world, MeshFormat format, const std::string& path) {
+    const TriMesh& m = world.fluid().surfaceMesh;
+    return format == MeshFormat::Ply ? writePly(m, path) : writeObj(m, path);
+}
+
 std::string safeFileName(const std::string& name) {
     std::string s = name.empty() ? std::string("body") : name;
     for (char& c : s)

@@ -18,6 +18,9 @@ void worldMesh(const Body& body, TriMesh* out);
 // Returns "" or a message naming the path.
 std::string writeBodyMesh(const Body& body, MeshFormat format, const std::string& path);
 
+// Writes the liquid's surface (FluidPart::surfaceMesh, already in world coordinates).
+std::string writeLiquidMesh(const World& world, MeshFormat format, const std::string& path);
+
 // A file-name-safe version of a body name: letters, digits, '_', '-' and '.' kept, others '_'.
 std::string safeFileName(const std::string& name);
 

@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -42,11 +43,47 @@ void FrameRecord::add(const StepProfile& p, const StepFlags& f) {
     profile.measures += p.measures;
     profile.pieces += p.pieces;
     profile.rigid += p.rigid;
+    profile.fluid += p.fluid;
     substepCapHit |= f.substepCapHit;
     nonFinite |= f.nonFinite;
     piecesCreated += f.piecesCreated;
     piecesDissolved += f.piecesDissolved;
     projectileHits += f.projectileHits;
+}
+
+void FrameRecord::add(const World& world) {
+    add(world.profile(), world.flags());
+    const FluidPart& f = world.fluid();
+    if (!f.enabled) return;
+    const FluidStats& s = f.stats;
+    const int substeps = fluid.substeps + s.substeps, iterations = fluid.pressureIterations + s.pressureIterations;
+    const double residual = std::max(fluid.pressureResidual, s.pressureResidual);
+    const bool converged = (fluidSteps == 0 || fluid.pressureConverged) && s.pressureConverged;
+    const bool capHit = fluid.substepCapHit || s.substepCapHit;
+    FluidStats sum = fluid;
+    sum.advectMs += s.advectMs;
+    sum.forcesMs += s.forcesMs;
+    sum.projectMs += s.projectMs;
+    sum.surfaceMs += s.surfaceMs;
+    sum.scalarsMs += s.scalarsMs;
+    sum.solidsMs += s.solidsMs;
+    sum.extrapolateMs += s.extrapolateMs;
+    sum.totalMs += s.totalMs;
+    fluid = s;
+    fluid.substeps = substeps;
+    fluid.pressureIterations = iterations;
+    fluid.pressureResidual = residual;
+    fluid.pressureConverged = converged;
+    fluid.substepCapHit = capHit;
+    fluid.advectMs = sum.advectMs;
+    fluid.forcesMs = sum.forcesMs;
+    fluid.projectMs = sum.projectMs;
+    fluid.surfaceMs = sum.surfaceMs;
+    fluid.scalarsMs = sum.scalarsMs;
+    fluid.solidsMs = sum.solidsMs;
+    fluid.extrapolateMs = sum.extrapolateMs;
+    fluid.totalMs = sum.totalMs;
+    ++fluidSteps;
 }
 
 std::string frameStatsLine(const World& world, const FrameRecord& r) {
@@ -97,6 +134,24 @@ std::string frameStatsLine(const World& world, const FrameRecord& r) {
     flags["pieces_dissolved"] = r.piecesDissolved;
     flags["projectile_hits"] = r.projectileHits;
     j["flags"] = std::move(flags);
+    const FluidPart& fp = world.fluid();
+    if (fp.present) {
+        ojson fl;
+        const FluidStats& s = r.fluidSteps > 0 ? r.fluid : fp.stats;
+        fl["enabled"] = fp.enabled;
+        fl["liquid_volume"] = num(s.liquidVolume);
+        fl["liquid_volume_drift"] = num(fp.initialVolume > 0.0 ? s.liquidVolume / fp.initialVolume - 1.0 : 0.0);
+        fl["kinetic_energy"] = num(s.kineticEnergy);
+        fl["max_speed"] = num(s.maxSpeed);
+        fl["substeps"] = r.fluidSteps > 0 ? s.substeps : 0;
+        fl["substep_cap_hit"] = r.fluidSteps > 0 && s.substepCapHit;
+        fl["pressure_iterations"] = r.fluidSteps > 0 ? s.pressureIterations : 0;
+        fl["pressure_residual"] = num(s.pressureResidual);
+        fl["pressure_converged"] = s.pressureConverged;
+        fl["max_divergence"] = num(s.maxDivergence);
+        fl["particles"] = s.particles;
+        j["fluid"] = std::move(fl);
+    }
     ojson tm;
     const StepProfile& p = r.profile;
     tm["total"] = num(float(p.total));
@@ -107,6 +162,17 @@ std::string frameStatsLine(const World& world, const FrameRecord& r) {
     tm["measures"] = num(float(p.measures));
     tm["pieces"] = num(float(p.pieces));
     tm["rigid"] = num(float(p.rigid));
+    if (fp.present) {
+        tm["fluid"] = num(float(p.fluid));
+        const FluidStats& s = r.fluid;  // flat keys: the stats stay one level deep
+        tm["fluid_advect"] = num(float(s.advectMs));
+        tm["fluid_forces"] = num(float(s.forcesMs));
+        tm["fluid_project"] = num(float(s.projectMs));
+        tm["fluid_surface"] = num(float(s.surfaceMs));
+        tm["fluid_scalars"] = num(float(s.scalarsMs));
+        tm["fluid_solids"] = num(float(s.solidsMs));
+        tm["fluid_extrapolate"] = num(float(s.extrapolateMs));
+    }
     j["timings_ms"] = std::move(tm);
     return j.dump();
 }

@@ -24,7 +24,15 @@
 //   triangles        surface triangles of all bodies
 //   flags            substep_cap_hit, non_finite (any step of the frame), pieces_created,
 //                    pieces_dissolved, projectile_hits (summed over the frame's steps)
-//   timings_ms       StepProfile stages summed over the frame's steps
+//   fluid            only when the scene has a fluid: enabled, liquid_volume (m^3, the liquid
+//                    level set's), liquid_volume_drift (relative to the volume when it was built),
+//                    kinetic_energy (J), max_speed (m/s), substeps (summed over the frame's
+//                    steps), substep_cap_hit, pressure_iterations (summed), pressure_residual
+//                    (worst relative max-norm residual), pressure_converged (every solve),
+//                    max_divergence (m/s: max |div u| h after the last projection), particles
+//   timings_ms       StepProfile stages summed over the frame's steps; with a fluid, also
+//                    fluid (the whole stage) and its parts fluid_advect, fluid_forces,
+//                    fluid_project, fluid_surface, fluid_scalars, fluid_solids, fluid_extrapolate
 
 #include <cstdint>
 #include <string>
@@ -44,8 +52,13 @@ struct FrameRecord {
     int piecesDissolved = 0;
     int projectileHits = 0;
 
-    // Adds one step's profile and flags.
+    // The fluid's, over the frame's steps (FluidStats of the last step, counters summed).
+    FluidStats fluid;
+    int fluidSteps = 0;
+
+    // Adds one step's profile and flags (and the fluid's stats when it ran).
     void add(const StepProfile& p, const StepFlags& f);
+    void add(const World& world);  // the profile, flags and fluid stats of the world's last step
 };
 
 // The frame's JSON object on one line (no trailing newline).

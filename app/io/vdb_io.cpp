@@ -19,9 +19,8 @@ void initOpenVdb() {
 }
 
 // Index space of the body's grids -> world, as an OpenVDB linear transform.
-openvdb::math::Transform::Ptr bodyTransform(const Body& body) {
-    const GridShape& s = body.levelSet.shape();
-    const Transform& pose = body.pose();
+// Index space of a cell-centred grid `s` posed by `pose` (a body's grids, or the fluid's).
+openvdb::math::Transform::Ptr gridTransform(const GridShape& s, const Transform& pose) {
     // world = T + R (scale (origin + (ijk + 0.5) h)): column-vector matrix A, in double.
     glm::dmat4 a(1.0);
     a = glm::translate(a, glm::dvec3(pose.translation));
@@ -34,6 +33,9 @@ openvdb::math::Transform::Ptr bodyTransform(const Body& body) {
     for (int r = 0; r < 4; ++r)
         for (int c = 0; c < 4; ++c) m(r, c) = a[r][c];
     return openvdb::math::Transform::createLinearTransform(m);
+}
+openvdb::math::Transform::Ptr bodyTransform(const Body& body) {
+    return gridTransform(body.levelSet.shape(), body.pose());
 }
 
 }  // namespace
@@ -77,6 +79,58 @@ std::string writeWorldVdb(const World& world, const std::string& path) {
         rho->insertMeta("units", openvdb::StringMetadata("kg/m^3"));
         grids.push_back(phi);
         grids.push_back(rho);
+    }
+    const FluidPart& fluid = world.fluid();
+    if (fluid.built) {
+        // The fluid's cell-centred grids, posed by the fluid's frame: liquid phi (a level set),
+        // velocity (vec3 at the cell centres, world axes), pressure, and each scalar.
+        const FluidState& fs = fluid.state;
+        const GridShape& c = fs.cells;
+        const Transform& pose = fluidPose(fs);
+        const openvdb::math::Transform::Ptr xf = gridTransform(c, pose);
+        const float bandPhi = 3.0f * c.spacing;
+        openvdb::FloatGrid::Ptr lphi = openvdb::FloatGrid::create(bandPhi * pose.scale);
+        openvdb::FloatGrid::Ptr pres = openvdb::FloatGrid::create(0.0f);
+        openvdb::FloatGrid::Ptr temp = openvdb::FloatGrid::create(0.0f);
+        openvdb::FloatGrid::Ptr acid = openvdb::FloatGrid::create(0.0f);
+        openvdb::FloatGrid::Ptr sed = openvdb::FloatGrid::create(0.0f);
+        openvdb::Vec3SGrid::Ptr vel = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.0f));
+        {
+            auto la = lphi->getAccessor();
+            auto pa = pres->getAccessor();
+            auto ta = temp->getAccessor();
+            auto aa = acid->getAccessor();
+            auto sa = sed->getAccessor();
+            auto va = vel->getAccessor();
+            const ScalarGrid& phi = fs.surface.phi();
+            for (int k = 0; k < c.size.z; ++k)
+                for (int j = 0; j < c.size.y; ++j)
+                    for (int i = 0; i < c.size.x; ++i) {
+                        const openvdb::Coord q(i, j, k);
+                        const float v = phi.at(i, j, k);
+                        if (std::abs(v) < bandPhi) la.setValue(q, v * pose.scale);
+                        if (v >= 0.0f) continue;
+                        pa.setValue(q, fs.pressure.at(i, j, k));
+                        ta.setValue(q, fs.temperature.at(i, j, k));
+                        aa.setValue(q, fs.acid.at(i, j, k));
+                        sa.setValue(q, fs.sediment.at(i, j, k));
+                        const Vec3 u = pose.dirToWorld(fs.mac.cellVelocity(i, j, k));
+                        va.setValue(q, openvdb::Vec3s(u.x, u.y, u.z));
+                    }
+        }
+        openvdb::tools::signedFloodFill(lphi->tree());
+        lphi->setGridClass(openvdb::GRID_LEVEL_SET);
+        vel->setVectorType(openvdb::VEC_CONTRAVARIANT_RELATIVE);
+        const std::pair<openvdb::GridBase::Ptr, const char*> named[] = {
+            {lphi, "liquid_phi"}, {vel, "velocity"}, {pres, "pressure"}, {temp, "liquid_temperature"},
+            {acid, "liquid_acid"}, {sed, "sediment"}};
+        const char* units[] = {"m", "m/s", "Pa", "K", "mol/m^3", "kg/m^3"};
+        for (size_t n = 0; n < 6; ++n) {
+            named[n].first->setTransform(xf->copy());
+            named[n].first->setName(named[n].second);
+            named[n].first->insertMeta("units", openvdb::StringMetadata(units[n]));
+            grids.push_back(named[n].first);
+        }
     }
     const std::string tmp = path + ".tmp";
     try {

@@ -69,7 +69,10 @@ struct Renderer::GpuMesh {
 };
 
 Renderer::Renderer() = default;
-Renderer::~Renderer() = default;
+Renderer::~Renderer() {
+    if (mDepthFbo) glDeleteFramebuffers(1, &mDepthFbo);
+    if (mDepthTex) glDeleteTextures(1, &mDepthTex);
+}
 
 std::string Renderer::init() {
     if (std::string err = mMeshShader.load("mesh.vert", "mesh.frag"); !err.empty()) return err;
@@ -82,11 +85,29 @@ std::string Renderer::init() {
     mGround->set(ground);
     mDroplet = std::make_unique<GpuMesh>();
     mDroplet->set(makeSphereMesh(1.0f, 16, 8));  // unit sphere, scaled per ball
+    if (std::string err = mWaterShader.load("water.vert", "water.frag"); !err.empty()) return err;
+    mLiquid = std::make_unique<GpuMesh>();
+    mBoxEdges = std::make_unique<GpuMesh>();
+    mUnitBox = std::make_unique<GpuMesh>();
+    mUnitBox->set(makeBoxMesh(Vec3(1.0f)));
+    {
+        TriMesh cube;  // corners of [0,1]^3; "indices" are line pairs here
+        for (int c = 0; c < 8; ++c) cube.positions.push_back(Vec3(float(c & 1), float((c >> 1) & 1), float((c >> 2) & 1)));
+        cube.normals.assign(8, Vec3(0, 1, 0));
+        for (int c = 0; c < 8; ++c)
+            for (int a = 0; a < 3; ++a)
+                if (!(c & (1 << a))) {
+                    cube.indices.push_back(uint32_t(c));
+                    cube.indices.push_back(uint32_t(c | (1 << a)));
+                }
+        mBoxEdges->set(cube);
+    }
     return fumes.init();
 }
 
 void Renderer::forgetWorld() {
     mBodies.clear();
+    if (mLiquid) mLiquid->version = ~uint64_t(0);
     fumes.clear();
     mLastTime = -1.0;
 }
@@ -163,6 +184,27 @@ void Renderer::render(const World& world, const OrbitCamera& camera, int width, 
         drawMesh(*mDroplet, model, glm::vec3(0.25f, 0.6f, 0.1f), 0, settings.acidGlow);
     }
     glBindVertexArray(0);
+    if (settings.drawFluidBox && world.fluid().enabled && world.fluid().built) {
+        // The fluid's box: its edges, faint, so walls the water stops at are seen.
+        const FluidPart& f = world.fluid();
+        const Vec3 lo = f.config.origin, ext = Vec3(f.config.resolution) * f.config.spacing;
+        const glm::mat4 model = f.config.pose.matrix() * glm::scale(glm::translate(glm::mat4(1.0f), lo), ext);
+        mMeshShader.set("uEmissive", glm::vec3(0.25f, 0.32f, 0.38f));
+        mMeshShader.set("uModel", model);
+        mMeshShader.set("uNormalMatrix", glm::mat3(1.0f));
+        mMeshShader.set("uColor", glm::vec3(0.0f));
+        mMeshShader.set("uChecker", 0);
+        glBindVertexArray(mBoxEdges->vao);
+        glDrawElements(GL_LINES, mBoxEdges->indexCount, GL_UNSIGNED_INT, nullptr);
+        glBindVertexArray(0);
+        // The wave paddles (kinematic solids), where they are now.
+        for (const FluidKinematicSolid& k : f.settings.kinematicSolids) {
+            const Vec3 c = k.center + k.offset(f.state.time);
+            const glm::mat4 m = f.config.pose.matrix() * glm::scale(glm::translate(glm::mat4(1.0f), c), k.halfExtents);
+            drawMesh(*mUnitBox, m, glm::vec3(0.55f, 0.42f, 0.3f), 0);
+        }
+    }
+    if (settings.drawLiquid && world.fluid().enabled) drawLiquid(world, camera, width, height);
     // Fumes and sparks: advanced by the simulated time since the last frame, drawn last.
     const double now = world.time();
     if (now < mLastTime) fumes.clear();
@@ -177,6 +219,68 @@ void Renderer::render(const World& world, const OrbitCamera& camera, int width, 
         fumes.clear();
     }
     glPolygonMode(GL_FRONT_AND_BACK, GL_FILL);
+}
+
+void Renderer::drawLiquid(const World& world, const OrbitCamera& camera, int width, int height) {
+    const FluidPart& fluid = world.fluid();
+    const TriMesh& mesh = fluid.surfaceMesh;
+    if (mesh.indices.empty() || width <= 0 || height <= 0) return;
+    if (mLiquid->version != fluid.surfaceVersion || mLiquid->vertexCount != mesh.positions.size()) {
+        mLiquid->set(mesh);
+        mLiquid->version = fluid.surfaceVersion;
+        // Tints from the liquid's scalars at each vertex: acid greenish, sediment muddy.
+        mFieldScratch.resize(mesh.positions.size() * 2);
+        for (size_t i = 0; i < mesh.positions.size(); ++i) {
+            const Vec3 p = mesh.positions[i] - mesh.normals[i] * (0.5f * fluid.config.spacing);
+            const FluidScalars s = fluidScalarsAt(fluid, p);
+            mFieldScratch[i * 2] = std::clamp(s.acid / settings.acidTintConcentration, 0.0f, 1.0f);
+            mFieldScratch[i * 2 + 1] = std::clamp(s.sediment / settings.sedimentTintDensity, 0.0f, 1.0f);
+        }
+        mLiquid->setFields(mFieldScratch.data());
+    }
+    // Copy the opaque pass's depth (the bound framebuffer's) into a texture the water reads.
+    GLint drawFb = 0;
+    glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &drawFb);
+    if (mDepthWidth != width || mDepthHeight != height || !mDepthTex) {
+        if (mDepthFbo) glDeleteFramebuffers(1, &mDepthFbo);
+        if (mDepthTex) glDeleteTextures(1, &mDepthTex);
+        glCreateTextures(GL_TEXTURE_2D, 1, &mDepthTex);
+        glTextureStorage2D(mDepthTex, 1, GL_DEPTH24_STENCIL8, width, height);
+        glTextureParameteri(mDepthTex, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+        glTextureParameteri(mDepthTex, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+        glTextureParameteri(mDepthTex, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+        glTextureParameteri(mDepthTex, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+        glCreateFramebuffers(1, &mDepthFbo);
+        glNamedFramebufferTexture(mDepthFbo, GL_DEPTH_STENCIL_ATTACHMENT, mDepthTex, 0);
+        mDepthWidth = width;
+        mDepthHeight = height;
+    }
+    glBlitNamedFramebuffer(GLuint(drawFb), mDepthFbo, 0, 0, width, height, 0, 0, width, height,
+                           GL_DEPTH_BUFFER_BIT, GL_NEAREST);
+    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, GLuint(drawFb));
+
+    const float aspect = float(width) / float(height);
+    mWaterShader.use();
+    mWaterShader.set("uViewProj", camera.projection(aspect) * camera.view());
+    mWaterShader.set("uEye", camera.eye());
+    mWaterShader.set("uLightDir", glm::normalize(settings.lightDir));
+    mWaterShader.set("uBackground", settings.background);
+    mWaterShader.set("uViewport", glm::vec4(float(width), float(height), 0.0f, 0.0f));
+    mWaterShader.set("uNear", camera.nearPlane);
+    mWaterShader.set("uFar", camera.farPlane);
+    mWaterShader.set("uAbsorption", settings.waterAbsorption);
+    mWaterShader.set("uSceneDepth", 0);
+    glBindTextureUnit(0, mDepthTex);
+    glEnable(GL_BLEND);
+    glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+    glDepthMask(GL_FALSE);  // the surface does not hide what is behind it from later passes
+    glBindVertexArray(mLiquid->vao);
+    glDrawElements(GL_TRIANGLES, mLiquid->indexCount, GL_UNSIGNED_INT, nullptr);
+    glBindVertexArray(0);
+    glDepthMask(GL_TRUE);
+    glDisable(GL_BLEND);
+    glBindTextureUnit(0, 0);
+    mMeshShader.use();
 }
 
 }  // namespace corrode

@@ -27,6 +27,12 @@ struct RenderSettings {
     float glowTemperatureRise = 60.0f;           // K above ambient for a full heat glow
     bool drawFumes = true;                       // fumes and sparks over reacting surfaces
     float fumesPerMol = 2000.0f;                 // 1/mol: puffs per mol of surface H2 per second
+    bool drawLiquid = true;                      // the fluid's liquid surface, when the fluid is on
+    bool drawFluidBox = true;                    // the edges of the fluid's box (its walls)
+    glm::vec3 waterAbsorption{7.0f, 2.6f, 1.3f};  // 1/m per channel (red goes first), exaggerated
+                                                  // so a tank of 0.2 m already looks blue
+    float acidTintConcentration = 500.0f;        // mol/m^3 of acid in the liquid for a full green tint
+    float sedimentTintDensity = 20.0f;           // kg/m^3 of suspended sediment for full murk
 };
 
 class Renderer {
@@ -55,10 +61,18 @@ private:
     void upload(const Body& body, GpuMesh* gpu);
     void drawMesh(const GpuMesh& mesh, const glm::mat4& model, const glm::vec3& color, int checker,
                   const glm::vec3& emissive = glm::vec3(0.0f));
+    // The liquid, translucent, over the opaque scene already drawn (whose depth it copies).
+    void drawLiquid(const World& world, const OrbitCamera& camera, int width, int height);
 
     ShaderProgram mMeshShader;
     std::unique_ptr<GpuMesh> mGround;
     std::unique_ptr<GpuMesh> mDroplet;
+    ShaderProgram mWaterShader;
+    std::unique_ptr<GpuMesh> mLiquid;
+    std::unique_ptr<GpuMesh> mBoxEdges;  // a unit cube's 12 edges (line indices)
+    std::unique_ptr<GpuMesh> mUnitBox;   // [-1, 1]^3, for the fluid's paddles
+    unsigned mDepthFbo = 0, mDepthTex = 0;  // copy of the opaque pass's depth, for the water's thickness
+    int mDepthWidth = 0, mDepthHeight = 0;
     std::map<BodyId, std::unique_ptr<GpuMesh>> mBodies;
     std::vector<float> mFieldScratch;
     double mLastTime = -1.0;  // s, the world time of the last render (fumes)

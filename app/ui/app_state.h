@@ -24,6 +24,12 @@ struct History {
     float latest() const { return count ? values[size_t((head + kSize - 1) % kSize)] : 0.0f; }
 };
 
+// What the left mouse button does.
+enum class Tool {
+    AcidGun,  // fires acid balls (section 6)
+    Hose,     // pours liquid where the cursor points (switches the fluid on)
+};
+
 struct AppState {
     // Simulation control
     bool paused = false;
@@ -35,6 +41,18 @@ struct AppState {
     ShotParams shot;               // speed m/s, radius m, acid mol per ball
     float fireRate = 10.0f;        // balls per second while the button is held
     double fireCooldown = 0.0;     // s until the next ball of a stream
+    Tool tool = Tool::AcidGun;
+    float hoseSpeed = 2.0f;        // m/s, speed of the water leaving the hose
+    float hoseRadius = 0.04f;      // m, radius of the hose's jet
+    bool hoseOn = false;           // the hose is pouring this frame
+    Vec3 hosePoint{0.0f}, hoseDir{0.0f, -1.0f, 0.0f};  // world: nozzle and direction
+    bool fluidToggleRequested = false;   // F key
+    bool waveRequested = false;          // W key / Wave button: start or stop the paddles
+    int fluidResolution = 0;       // cells along the fluid box's longest axis (configuration)
+    bool fluidRebuildRequested = false;
+    History liquidVolumeHistory;   // m^3
+    History kineticHistory;        // J
+    int64_t lastFluidPlottedStep = -1;
     // Scene (configuration: changing it rebuilds the world)
     std::string sceneName = "showcase";  // preset name (file stem), or the path of another file
     std::string requestedScene;    // set by the Scene panel; the app rebuilds the world

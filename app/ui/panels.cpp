@@ -230,8 +230,139 @@ void drawStatsPanel(const World& world, AppState* app) {
         row("measures", p.measures, "Volume, mass, centre of mass and inertia (eqs 3-5)");
         row("pieces", p.pieces, "Connected components and splitting off pieces (section 4.3)");
         row("rigid", p.rigid, "Rigid-body dynamics and contacts");
+        row("fluid", p.fluid, "The liquid: solids sampled into it, its step, its surface mesh (details in the Fluid panel)");
         ImGui::EndTable();
     }
+    ImGui::End();
+}
+
+void drawFluidPanel(World* world, AppState* app) {
+    const ImVec2 size = ImGui::GetIO().DisplaySize;
+    ImGui::SetNextWindowPos(ImVec2(size.x - 390, size.y - 30), ImGuiCond_FirstUseEver, ImVec2(0.0f, 1.0f));
+    ImGui::SetNextWindowCollapsed(!world->fluid().enabled, ImGuiCond_FirstUseEver);
+    if (!ImGui::Begin("Fluid", nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
+        ImGui::End();
+        return;
+    }
+    FluidPart& f = world->fluid();
+    bool on = f.enabled;
+    if (ImGui::Checkbox("liquid on (F)", &on)) app->fluidToggleRequested = true;
+    helpMarker("Switch the coarse incompressible liquid on or off, live (paper section 3). The solids keep their state; "
+               "switching off freezes the water where it is. A scene without a fluid section gets an empty tank "
+               "around its solids: fill it with the hose.");
+    ImGui::SameLine();
+    int tool = int(app->tool);
+    ImGui::RadioButton("acid gun", &tool, int(Tool::AcidGun));
+    ImGui::SameLine();
+    ImGui::RadioButton("hose (H)", &tool, int(Tool::Hose));
+    app->tool = Tool(tool);
+    if (!f.present) {
+        ImGui::TextDisabled("no fluid configured in this scene");
+        ImGui::End();
+        return;
+    }
+    ImGui::PushItemWidth(170);
+    FluidSettings& s = f.settings;
+    if (ImGui::CollapsingHeader("Liquid", ImGuiTreeNodeFlags_DefaultOpen)) {
+        ImGui::SliderFloat("viscosity", &s.viscosity, 1e-4f, 100.0f, "%.2e Pa s", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Dynamic viscosity mu (Pa s). Water 1e-3, olive oil 0.08, honey about 10. Implicit above the explicit limit, so any value is stable.");
+        ImGui::SliderFloat("density", &s.density, 100.0f, 5000.0f, "%.0f kg/m^3");
+        helpMarker("Liquid density rho (kg/m^3). Water 1000. Scales the pressure; the motion of a free-surface flow under gravity alone does not depend on it.");
+        ImGui::SliderFloat("hose speed", &app->hoseSpeed, 0.1f, 10.0f, "%.2f m/s", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Speed of the water leaving the hose (m/s).");
+        ImGui::SliderFloat("hose radius", &app->hoseRadius, 0.01f, 0.3f, "%.3f m", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Radius of the hose's jet (m); at least about one fluid cell.");
+        bool paddles = false;
+        for (const FluidKinematicSolid& k : s.kinematicSolids) paddles |= k.enabled;
+        if (!s.kinematicSolids.empty() && ImGui::Button(paddles ? "stop waves (W)" : "make waves (W)")) app->waveRequested = true;
+        if (!s.kinematicSolids.empty()) helpMarker("Start or stop the scene's wave paddles.");
+        if (ImGui::Button("reset water")) world->rebuildFluid();
+        helpMarker("Put the liquid back to the scene's starting regions (the solids are not reset).");
+    }
+    if (ImGui::CollapsingHeader("Solver")) {
+        ImGui::SliderFloat("CFL", &s.cfl, 0.1f, 5.0f, "%.2f");
+        helpMarker("Sub-step size: at most CFL cells per sub-step at the fastest liquid speed (dimensionless).");
+        ImGui::SliderInt("max sub-steps", &s.maxSubsteps, 1, 64);
+        helpMarker("Sub-steps per step at most; when the CFL wants more, the cap is hit and reported (Stats, stats.jsonl).");
+        float tol = float(s.pressure.tolerance);
+        if (ImGui::SliderFloat("pressure tolerance", &tol, 1e-9f, 1e-2f, "%.1e", ImGuiSliderFlags_Logarithmic))
+            s.pressure.tolerance = tol;
+        helpMarker("The pressure solve stops when max |b - A p| <= tolerance max |b| (relative residual, max norm; dimensionless).");
+        ImGui::SliderInt("max iterations", &s.pressure.maxIterations, 5, 1000);
+        helpMarker("Conjugate-gradient iterations per solve at most; a solve that stops above the tolerance is flagged.");
+        ImGui::Checkbox("particle level set", &s.surface.particles);
+        helpMarker("Marker particles correct the liquid's level set (Enright et al. 2002): far less volume loss than the plain level set.");
+        ImGui::SliderInt("particles per cell", &s.surface.particlesPerCell, 2, 64);
+        helpMarker("Marker particles seeded per cell near the surface (count; applies from the next reseed).");
+        ImGui::SliderFloat("heat diffusion", &s.kappaTemperature, 1e-9f, 1e-2f, "%.2e m^2/s", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Thermal diffusivity kappa of the liquid's temperature (eq 1), m^2/s. Water 1.4e-7.");
+        ImGui::SliderFloat("acid diffusion", &s.kappaAcid, 1e-10f, 1e-2f, "%.2e m^2/s", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Diffusion coefficient kappa of the acid in the liquid (eq 1), m^2/s. HCl in water about 3e-9.");
+        ImGui::SliderFloat("sediment diffusion", &s.kappaSediment, 0.0f, 1e-2f, "%.2e m^2/s", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Diffusion coefficient kappa of suspended sediment (eq 1), m^2/s; the paper assumes it small.");
+        if (app->fluidResolution <= 0) {
+            const Vec3i r = f.config.resolution;
+            app->fluidResolution = std::max(r.x, std::max(r.y, r.z));
+        }
+        ImGui::SliderInt("resolution", &app->fluidResolution, 8, 192, "%d cells");
+        if (ImGui::IsItemDeactivatedAfterEdit()) app->fluidRebuildRequested = true;
+        helpMarker("Cells along the fluid box's longest axis (configuration: releasing the slider rebuilds the fluid from its starting liquid). Cost grows about as its cube.");
+    }
+    ImGui::PopItemWidth();
+    const FluidStats& st = f.stats;
+    const double drift = f.initialVolume > 0.0 ? st.liquidVolume / f.initialVolume - 1.0 : 0.0;
+    ImGui::Text("liquid   %.4g m^3 (drift %+.2f%%)", st.liquidVolume, 100.0 * drift);
+    if (ImGui::IsItemHovered())
+        ImGui::SetTooltip("Volume of liquid (m^3) from the liquid's level set, and its change since the fluid was built "
+                          "(emitters and the hose add, drains and open faces remove).");
+    ImGui::Text("energy   %.4g J   max speed %.3g m/s", st.kineticEnergy, st.maxSpeed);
+    ImGui::Text("sub-steps %d%s   pressure %d it, residual %.1e%s", st.substeps, st.substepCapHit ? " (cap hit)" : "",
+                st.pressureIterations, st.pressureResidual, st.pressureConverged ? "" : " NOT CONVERGED");
+    if (ImGui::IsItemHovered())
+        ImGui::SetTooltip("CFL sub-steps in the last step; pressure: CG iterations summed over them and the worst relative max-norm residual.");
+    ImGui::Text("particles %lld   max div %.1e m/s", (long long)st.particles, st.maxDivergence);
+    if (world->stepCount() != app->lastFluidPlottedStep) {
+        app->liquidVolumeHistory.push(float(st.liquidVolume));
+        app->kineticHistory.push(float(st.kineticEnergy));
+        app->lastFluidPlottedStep = world->stepCount();
+    }
+    char label[64];
+    std::snprintf(label, sizeof label, "liquid volume %.5g m^3", app->liquidVolumeHistory.latest());
+    ImGui::PlotLines("##lvol", app->liquidVolumeHistory.values.data(), app->liquidVolumeHistory.count,
+                     app->liquidVolumeHistory.head, label, FLT_MAX, FLT_MAX, ImVec2(360, 40));
+    std::snprintf(label, sizeof label, "kinetic energy %.4g J", app->kineticHistory.latest());
+    ImGui::PlotLines("##ke", app->kineticHistory.values.data(), app->kineticHistory.count, app->kineticHistory.head,
+                     label, 0.0f, FLT_MAX, ImVec2(360, 40));
+    if (ImGui::BeginTable("fluidstages", 2, ImGuiTableFlags_RowBg)) {
+        auto row = [](const char* name, double ms) {
+            ImGui::TableNextRow();
+            ImGui::TableSetColumnIndex(0);
+            ImGui::TextUnformatted(name);
+            ImGui::TableSetColumnIndex(1);
+            ImGui::Text("%7.3f ms", ms);
+        };
+        row("solids", st.solidsMs);
+        row("advect", st.advectMs);
+        row("forces", st.forcesMs);
+        row("project", st.projectMs);
+        row("extrapolate", st.extrapolateMs);
+        row("surface", st.surfaceMs);
+        row("scalars", st.scalarsMs);
+        row("fluid total", st.totalMs);
+        ImGui::EndTable();
+    }
+    ImGui::End();
+}
+
+void drawToolLabel(const World& world, const AppState& app) {
+    const ImVec2 size = ImGui::GetIO().DisplaySize;
+    ImGui::SetNextWindowPos(ImVec2(size.x * 0.5f, 10), ImGuiCond_Always, ImVec2(0.5f, 0.0f));
+    ImGui::SetNextWindowBgAlpha(0.45f);
+    ImGui::Begin("##tool", nullptr,
+                 ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoInputs |
+                     ImGuiWindowFlags_NoFocusOnAppearing | ImGuiWindowFlags_NoNav);
+    ImGui::Text("tool: %s   (H switches)   liquid %s (F)", app.tool == Tool::Hose ? "water hose" : "acid gun",
+                world.fluid().enabled ? "on" : "off");
     ImGui::End();
 }
 
@@ -246,7 +377,7 @@ void drawControlsHint(double t, AppState* app) {
                      ImGuiWindowFlags_NoNav);
     ImGui::TextUnformatted(
         "Left click: shoot acid (hold: stream)   Right drag: orbit   Middle drag: pan   Wheel: zoom\n"
-        "Space: pause   N: step   R: reset   F12: screenshot   Esc: quit");
+        "Space: pause   N: step   R: reset   F: liquid on/off   H: hose/acid gun   W: waves   F12: screenshot   Esc: quit");
     ImGui::End();
 }
 
@@ -254,6 +385,8 @@ void drawAllPanels(World* world, RenderSettings* render, AppState* app, double t
     drawScenePanel(app);
     drawParametersPanel(world, render, app);
     drawStatsPanel(*world, app);
+    drawFluidPanel(world, app);
+    drawToolLabel(*world, *app);
     drawControlsHint(t, app);
 }
 

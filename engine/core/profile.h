@@ -15,6 +15,7 @@ struct StepProfile {
     double measures = 0;   // volume, mass, centre of mass, inertia
     double pieces = 0;     // connected components and splitting
     double rigid = 0;      // rigid-body dynamics and contacts
+    double fluid = 0;      // the liquid: solids sampled into it, its step, its surface mesh
 };
 
 // Adds the elapsed time of its scope to a millisecond counter.

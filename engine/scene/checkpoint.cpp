@@ -164,8 +164,9 @@ static_assert(sizeof(void*) != 8 || sizeof(Body) - sizeof(CorrosionScratch) == 1
               "Body changed: update writeBody / readBody in checkpoint.cpp");
 // World::State is listed field by field in writeState/readState: a field added to it must be
 // added there (a new World member is caught by the size check in engine/world_state.cpp).
-static_assert(sizeof(World::State) == sizeof(World::Clock) + 5 * sizeof(double) + sizeof(ChemLedger) +
-                                          4 * sizeof(std::vector<int>) + 2 * sizeof(Replay) + sizeof(size_t),
+static_assert(sizeof(World::State) == sizeof(World::Clock) + 6 * sizeof(double) + sizeof(ChemLedger) +
+                                          5 * sizeof(std::vector<int>) + 2 * sizeof(Replay) + sizeof(size_t) +
+                                          8 /* fluidEnabled, padded */,
               "World::State changed: update writeState / readState in checkpoint.cpp");
 
 void writeTally(Writer* w, const ChemTally& t) {
@@ -391,9 +392,13 @@ void writeState(Writer* w, const World::State& s) {
         w->pod(c.normalForce);
         w->vec3(c.tangentForce);
     }
+    w->pod(uint8_t(s.fluidEnabled ? 1 : 0));
+    w->pod(s.fluidInitialVolume);
+    w->pod(uint64_t(s.fluid.size()));
+    w->bytes(s.fluid.data(), s.fluid.size());
 }
 
-// `version` is the file's: kCheckpointVersion, or 3, whose warm-start contacts name their bodies
+// `version` is the file's: kCheckpointVersion, 4 (no fluid section), or 3, whose warm-start contacts name their bodies
 // by index in the saved order (converted here to the bodies' ids).
 bool readState(Reader* r, const std::vector<Body>& bodies, uint32_t version, World::State* s) {
     const uint32_t bodyCount = uint32_t(bodies.size());
@@ -465,7 +470,17 @@ bool readState(Reader* r, const std::vector<Body>& bodies, uint32_t version, Wor
                          [](const RigidSolver::CachedImpulse& x, const RigidSolver::CachedImpulse& y) {
                              return std::tie(x.a, x.b) < std::tie(y.a, y.b);
                          });
-    return true;
+    if (version < 5) return true;  // no fluid before version 5
+    r->what("world state: fluid");
+    uint8_t enabled = 0;
+    uint64_t bytes = 0;
+    if (!r->pod(&enabled) || !r->pod(&s->fluidInitialVolume) || !r->pod(&bytes)) return false;
+    if (enabled > 1 || !std::isfinite(s->fluidInitialVolume) || s->fluidInitialVolume < 0.0)
+        return r->fail("a bad fluid switch or starting volume");
+    if (bytes > r->left()) return r->fail("a fluid of " + std::to_string(bytes) + " bytes does not fit");
+    s->fluidEnabled = enabled == 1;
+    s->fluid.resize(size_t(bytes));
+    return r->bytes(s->fluid.data(), size_t(bytes));
 }
 
 }  // namespace
@@ -534,8 +549,8 @@ std::string readCheckpoint(const std::string& path, CheckpointMeta* meta, std::v
         std::fread(&hash, 8, 1, f) != 1)
         return who + "truncated header";
     if (order != kByteOrder) return who + "written on a machine of the other byte order";
-    if (version != kCheckpointVersion && version != 3)
-        return who + "format version " + std::to_string(version) + "; this build reads versions 3 and " +
+    if (version != kCheckpointVersion && version != 3 && version != 4)
+        return who + "format version " + std::to_string(version) + "; this build reads versions 3, 4 and " +
                std::to_string(kCheckpointVersion);
     if (payload + kHeaderBytes + 4 != fileSize)
         return who + "the file has " + std::to_string(fileSize) + " bytes but its header promises " +
@@ -576,9 +591,12 @@ std::string readCheckpoint(const std::string& path, CheckpointMeta* meta, std::v
     return {};
 }
 
-void restoreCheckpoint(std::vector<Body> bodies, World::State state, World* world) {
+std::string restoreCheckpoint(std::vector<Body> bodies, World::State state, World* world,
+                              const std::function<std::string(World*)>& beforeState) {
     for (Body& b : bodies) world->addBuiltBody(std::move(b));
-    world->loadState(std::move(state));
+    if (beforeState)
+        if (std::string err = beforeState(world); !err.empty()) return err;
+    return world->loadState(std::move(state));
 }
 
 }  // namespace corrode

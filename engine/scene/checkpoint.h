@@ -27,6 +27,7 @@
 //   are read and converted; older ones are refused with their version named.
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -34,8 +35,9 @@
 
 namespace corrode {
 
-// 3: the acid-fired and -missed totals; 4: the warm-start contacts name their bodies by id
-constexpr uint32_t kCheckpointVersion = 4;
+// 3: the acid-fired and -missed totals; 4: the warm-start contacts name their bodies by id;
+// 5: the fluid
+constexpr uint32_t kCheckpointVersion = 5;
 
 struct CheckpointMeta {
     int64_t frame = 0;       // frames completed (the next frame to run)
@@ -55,6 +57,10 @@ std::string readCheckpoint(const std::string& path, CheckpointMeta* meta, std::v
 
 // Adds the bodies (World::addBuiltBody, in order) and restores the state (World::loadState).
 // Apply the scene's settings (applySceneSettings) to *world first; *world must have no bodies.
-void restoreCheckpoint(std::vector<Body> bodies, World::State state, World* world);
+// Returns "" or what is wrong.
+// `beforeState` (may be empty) runs between the two, when the bodies are in: the scene's fluid
+// is built there (applySceneFluid) before the saved fluid state replaces it.
+std::string restoreCheckpoint(std::vector<Body> bodies, World::State state, World* world,
+                              const std::function<std::string(World*)>& beforeState = {});
 
 }  // namespace corrode

@@ -43,12 +43,21 @@ const char* probeFieldName(ProbeField f) {
         case ProbeField::Density: return "density";
         case ProbeField::Acid: return "acid";
         case ProbeField::Temperature: return "temperature";
+        case ProbeField::U: return "u";
+        case ProbeField::V: return "v";
+        case ProbeField::W: return "w";
+        case ProbeField::Pressure: return "pressure";
+        case ProbeField::LiquidPhi: return "liquid_phi";
+        case ProbeField::LiquidTemperature: return "liquid_temperature";
+        case ProbeField::LiquidAcid: return "liquid_acid";
+        case ProbeField::Sediment: return "sediment";
     }
     return "?";
 }
 
 std::string parseProbe(const std::string& text, ProbeSpec* out) {
-    const std::string want = "--probe " + text + ": expected FIELD:x0,y0,z0:x1,y1,z1:N with FIELD phi, density, acid or temperature, " +
+    const std::string want = "--probe " + text + ": expected FIELD:x0,y0,z0:x1,y1,z1:N with FIELD phi, density, acid, temperature (the solids') or " +
+                             "u, v, w, pressure, liquid_phi, liquid_temperature, liquid_acid, sediment (the fluid's), " +
                              "coordinates in metres (world, |x| <= 1e4) and N points in [1, 100000]";
     const std::vector<std::string> p = split(text, ':');
     if (p.size() != 4) return want;
@@ -58,6 +67,14 @@ std::string parseProbe(const std::string& text, ProbeSpec* out) {
     else if (p[0] == "density") s.field = ProbeField::Density;
     else if (p[0] == "acid") s.field = ProbeField::Acid;
     else if (p[0] == "temperature") s.field = ProbeField::Temperature;
+    else if (p[0] == "u") s.field = ProbeField::U;
+    else if (p[0] == "v") s.field = ProbeField::V;
+    else if (p[0] == "w") s.field = ProbeField::W;
+    else if (p[0] == "pressure") s.field = ProbeField::Pressure;
+    else if (p[0] == "liquid_phi") s.field = ProbeField::LiquidPhi;
+    else if (p[0] == "liquid_temperature") s.field = ProbeField::LiquidTemperature;
+    else if (p[0] == "liquid_acid") s.field = ProbeField::LiquidAcid;
+    else if (p[0] == "sediment") s.field = ProbeField::Sediment;
     else return want + " (unknown field '" + p[0] + "')";
     if (!parseVec3(p[1], &s.from)) return want + " (bad start point '" + p[1] + "')";
     if (!parseVec3(p[2], &s.to)) return want + " (bad end point '" + p[2] + "')";
@@ -78,6 +95,34 @@ Vec3 probePoint(const ProbeSpec& spec, int i) {
 void sampleProbe(const ProbeSpec& spec, const World& world, std::vector<ProbeSample>* out) {
     out->assign(size_t(spec.count), ProbeSample{});
     const std::vector<Body>& bodies = world.bodies();
+    if (isFluidField(spec.field)) {
+        const FluidPart& f = world.fluid();
+        for (int i = 0; i < spec.count; ++i) {
+            ProbeSample& s = (*out)[size_t(i)];
+            s.position = probePoint(spec, i);
+            if (!f.built) {
+                s.value = std::numeric_limits<float>::quiet_NaN();
+                continue;
+            }
+            const Transform& pose = fluidPose(f.state);
+            const Vec3 p = pose.toLocal(s.position);
+            switch (spec.field) {
+                case ProbeField::U:
+                case ProbeField::V:
+                case ProbeField::W: {
+                    const Vec3 u = pose.dirToWorld(velocityAt(f.state, p));
+                    s.value = u[int(spec.field) - int(ProbeField::U)];
+                    break;
+                }
+                case ProbeField::Pressure: s.value = pressureAt(f.state, p); break;
+                case ProbeField::LiquidPhi: s.value = liquidPhiAt(f.state, p) * pose.scale; break;
+                case ProbeField::LiquidTemperature: s.value = scalarAt(f.state, FluidScalar::Temperature, p); break;
+                case ProbeField::LiquidAcid: s.value = scalarAt(f.state, FluidScalar::Acid, p); break;
+                default: s.value = scalarAt(f.state, FluidScalar::Sediment, p); break;
+            }
+        }
+        return;
+    }
     for (int i = 0; i < spec.count; ++i) {
         ProbeSample& s = (*out)[size_t(i)];
         s.position = probePoint(spec, i);

@@ -20,7 +20,12 @@
 
 namespace corrode {
 
-enum class ProbeField { Phi, Density, Acid, Temperature };
+// Phi, Density, Acid, Temperature: the solids' grids (the first body whose solid holds the point,
+// else the first body). The fluid's (NaN without a fluid): U, V, W (m/s, world axes), Pressure
+// (Pa), LiquidPhi (m, < 0 in the liquid), LiquidTemperature (K), LiquidAcid (mol/m^3),
+// Sediment (kg/m^3).
+enum class ProbeField { Phi, Density, Acid, Temperature, U, V, W, Pressure, LiquidPhi, LiquidTemperature, LiquidAcid, Sediment };
+inline bool isFluidField(ProbeField f) { return f >= ProbeField::U; }
 
 struct ProbeSpec {
     ProbeField field = ProbeField::Phi;

@@ -64,6 +64,16 @@ struct AcidSourceDef {
     float moles = 0.02f;              // mol of HCl in the ball, (0, 100]
 };
 
+// The liquid (the file's "fluid" section, docs/scene-format.md): a box in the world, its
+// resolution, the liquid's constants and boundaries, and the liquid regions at the start.
+struct FluidDef {
+    bool present = false;        // the file has a fluid section
+    bool enabled = true;         // the fluid runs from the start (false: the app can switch it on)
+    FluidConfig config;          // resolution, spacing, pose (the box's min corner in the world)
+    FluidSettings settings;      // gravity is set from the scene's at load
+    std::vector<Sdf> liquid;     // initial liquid regions, fluid frame (m)
+};
+
 struct SceneDef {
     std::string name;           // the file's stem ("showcase")
     std::string description;    // one line
@@ -72,6 +82,7 @@ struct SceneDef {
 
     std::vector<SolidDef> solids;
     std::vector<AcidSourceDef> acid;
+    FluidDef fluid;
 
     Vec3 gravity{0.0f, -9.81f, 0.0f};  // m/s^2
     float timeStep = 1.0f / 60.0f;     // s, (0, 1]: the longest World::step; a frame of 1/fps is

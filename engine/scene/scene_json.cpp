@@ -708,12 +708,171 @@ void parseAcid(Ctx* c, const json& j, const std::string& path, AcidSourceDef* a)
     }
 }
 
+// --------------------------------------------------------------------------------------- fluid
+
+// One face of the fluid's box ("x_min" ... "z_max").
+void parseBoundary(Ctx* c, const json& j, const std::string& path, FluidBoundary* b) {
+    Obj o(c, j, path, {"type", "no_slip", "velocity", "liquid", "temperature", "acid", "sediment"});
+    if (!o.ok()) return;
+    std::string type = "wall";
+    o.string("type", &type);
+    if (type == "wall") b->kind = FluidBoundary::Kind::Wall;
+    else if (type == "moving_wall") b->kind = FluidBoundary::Kind::MovingWall;
+    else if (type == "inflow") b->kind = FluidBoundary::Kind::Inflow;
+    else if (type == "open") b->kind = FluidBoundary::Kind::Open;
+    else return c->fail(o.path("type"), "expected wall, moving_wall, inflow or open, found \"" + type + "\"");
+    o.boolean("no_slip", &b->noSlip);
+    o.vec3("velocity", &b->velocity, Range{-100, 100, "m/s"});
+    o.boolean("liquid", &b->inflowLiquid);
+    o.number("temperature", &b->inflowTemperature, Range{1, 1e4, "K"});
+    o.number("acid", &b->inflowAcid, Range{0, 2e4, "mol/m^3"});
+    o.number("sediment", &b->inflowSediment, Range{0, 1e4, "kg/m^3"});
+}
+
+void parseFluid(Ctx* c, const json& j, SceneDef* scene) {
+    FluidDef& f = scene->fluid;
+    f.present = true;
+    Obj o(c, j, "fluid",
+          {"enabled", "min", "max", "resolution", "density", "viscosity", "cfl", "max_substeps", "pressure", "surface",
+           "diffusion", "boundaries", "liquid", "emitters", "drains", "paddles"});
+    if (!o.ok()) return;
+    const Range pos{-kMaxCoordinate, kMaxCoordinate, "m"};
+    o.boolean("enabled", &f.enabled);
+    Vec3 lo(-0.5f, 0.0f, -0.5f), hi(0.5f, 0.5f, 0.5f);
+    o.vec3("min", &lo, pos);
+    o.vec3("max", &hi, pos);
+    int resolution = 64;
+    o.integer("resolution", &resolution, 4, 1024);
+    if (!o.ok()) return;
+    for (int a = 0; a < 3; ++a)
+        if (!(hi[a] > lo[a]))
+            return c->fail(o.path("max"), "expected a box of non-zero size: max must exceed min on every axis (axis " +
+                                              std::string(1, "xyz"[a]) + ": " + fmtNum(lo[a]) + " to " + fmtNum(hi[a]) + ")");
+    const Vec3 extent = hi - lo;
+    const float longest = std::max(extent.x, std::max(extent.y, extent.z));
+    f.config.spacing = longest / float(resolution);
+    for (int a = 0; a < 3; ++a) f.config.resolution[a] = std::max(4, int(std::lround(extent[a] / f.config.spacing)));
+    f.config.origin = Vec3(0.0f);
+    f.config.pose = Transform{};
+    f.config.pose.translation = lo;
+    FluidSettings& fs = f.settings;
+    o.number("density", &fs.density, Range{1, 1e5, "kg/m^3"});
+    o.number("viscosity", &fs.viscosity, Range{0, 1e4, "Pa s"});
+    o.number("cfl", &fs.cfl, Range{0, 5, "", true});
+    o.integer("max_substeps", &fs.maxSubsteps, 1, 1000);
+    if (const json* pr = o.get("pressure")) {
+        Obj po(c, *pr, o.path("pressure"), {"tolerance", "max_iterations", "preconditioner"});
+        po.number("tolerance", &fs.pressure.tolerance, Range{1e-12, 1, "relative max-norm residual"});
+        po.integer("max_iterations", &fs.pressure.maxIterations, 1, 100000);
+        std::string pc = "multigrid";
+        po.string("preconditioner", &pc);
+        if (!po.ok()) return;
+        if (pc == "multigrid") fs.pressure.preconditioner = PressureSettings::Preconditioner::Multigrid;
+        else if (pc == "incomplete_cholesky") fs.pressure.preconditioner = PressureSettings::Preconditioner::IncompleteCholesky;
+        else if (pc == "jacobi") fs.pressure.preconditioner = PressureSettings::Preconditioner::Jacobi;
+        else return c->fail(po.path("preconditioner"), "expected multigrid, incomplete_cholesky or jacobi, found \"" + pc + "\"");
+    }
+    if (const json* su = o.get("surface")) {
+        Obj so(c, *su, o.path("surface"), {"particles", "particles_per_cell", "reseed_every", "seed"});
+        so.boolean("particles", &fs.surface.particles);
+        so.integer("particles_per_cell", &fs.surface.particlesPerCell, 2, 256);
+        so.integer("reseed_every", &fs.surface.reseedEvery, 1, 100000);
+        int seed = 1;
+        so.integer("seed", &seed, 0, 2147483647);
+        fs.surface.seed = uint64_t(seed);
+    }
+    if (const json* d = o.get("diffusion")) {
+        Obj dd(c, *d, o.path("diffusion"), {"temperature", "acid", "sediment"});
+        dd.number("temperature", &fs.kappaTemperature, Range{0, 1, "m^2/s"});
+        dd.number("acid", &fs.kappaAcid, Range{0, 1, "m^2/s"});
+        dd.number("sediment", &fs.kappaSediment, Range{0, 1, "m^2/s"});
+    }
+    // The top is open by default (air above a tank), the other faces walls.
+    fs.faces[3].kind = FluidBoundary::Kind::Open;
+    if (const json* b = o.get("boundaries")) {
+        static const char* kFaces[6] = {"x_min", "x_max", "y_min", "y_max", "z_min", "z_max"};
+        Obj bo(c, *b, o.path("boundaries"), {kFaces[0], kFaces[1], kFaces[2], kFaces[3], kFaces[4], kFaces[5]});
+        for (int i = 0; i < 6 && bo.ok(); ++i)
+            if (const json* face = bo.get(kFaces[i])) parseBoundary(c, *face, bo.path(kFaces[i]), &fs.faces[i]);
+    }
+    if (c->failed()) return;
+    if (const json* liquid = o.get("liquid")) {
+        if (!liquid->is_array()) return c->fail(o.path("liquid"), "expected an array of shapes, found " + describe(*liquid));
+        for (size_t i = 0; i < liquid->size(); ++i) {
+            const std::string p = joinIndex(o.path("liquid"), i);
+            Nodes nodes;
+            const int32_t root = parseShape(c, (*liquid)[i], p, &nodes);
+            if (root < 0 || c->failed()) return;
+            std::string err;
+            std::optional<Sdf> sdf = Sdf::fromNodes(std::move(nodes.v), &err);
+            if (!sdf) return c->fail(p, err);
+            f.liquid.push_back(std::move(*sdf));
+        }
+    }
+    const Vec3 toFluid = -lo;  // world -> fluid frame (the box's min corner is the fluid's origin)
+    if (const json* em = o.get("emitters")) {
+        if (!em->is_array()) return c->fail(o.path("emitters"), "expected an array of emitters, found " + describe(*em));
+        for (size_t i = 0; i < em->size(); ++i) {
+            FluidEmitter e;
+            Obj eo(c, (*em)[i], joinIndex(o.path("emitters"), i),
+                   {"position", "direction", "radius", "speed", "rate", "temperature", "acid", "sediment", "enabled"});
+            eo.vec3("position", &e.position, pos);
+            eo.vec3("direction", &e.direction, Range{-1e3, 1e3});
+            eo.number("radius", &e.radius, Range{0, 100, "m", true});
+            eo.number("speed", &e.speed, Range{0, 100, "m/s"});
+            eo.number("rate", &e.rate, Range{0, 1e3, "m^3/s"});
+            eo.number("temperature", &e.temperature, Range{1, 1e4, "K"});
+            eo.number("acid", &e.acid, Range{0, 2e4, "mol/m^3"});
+            eo.number("sediment", &e.sediment, Range{0, 1e4, "kg/m^3"});
+            eo.boolean("enabled", &e.enabled);
+            if (!eo.ok()) return;
+            if (!(glm::length(e.direction) > 1e-6f)) return c->fail(eo.path("direction"), "expected a non-zero direction");
+            e.position += toFluid;
+            fs.emitters.push_back(e);
+        }
+    }
+    if (const json* dr = o.get("drains")) {
+        if (!dr->is_array()) return c->fail(o.path("drains"), "expected an array of drains, found " + describe(*dr));
+        for (size_t i = 0; i < dr->size(); ++i) {
+            FluidDrain d;
+            Obj d0(c, (*dr)[i], joinIndex(o.path("drains"), i), {"position", "radius"});
+            d0.vec3("position", &d.position, pos);
+            d0.number("radius", &d.radius, Range{0, 100, "m", true});
+            if (!d0.ok()) return;
+            d.position += toFluid;
+            fs.drains.push_back(d);
+        }
+    }
+    if (const json* pa = o.get("paddles")) {
+        if (!pa->is_array()) return c->fail(o.path("paddles"), "expected an array of paddles, found " + describe(*pa));
+        for (size_t i = 0; i < pa->size(); ++i) {
+            FluidKinematicSolid k;
+            Obj ko(c, (*pa)[i], joinIndex(o.path("paddles"), i),
+                   {"center", "half_extents", "amplitude", "frequency", "phase", "enabled"});
+            ko.vec3("center", &k.center, pos);
+            ko.vec3("half_extents", &k.halfExtents, Range{0, 1e3, "m", true});
+            ko.vec3("amplitude", &k.amplitude, Range{-1e3, 1e3, "m"});
+            ko.number("frequency", &k.frequency, Range{0, 100, "Hz"});
+            float phaseDeg = 0.0f;
+            ko.number("phase", &phaseDeg, Range{-360, 360, "degrees"});
+            ko.boolean("enabled", &k.enabled);
+            if (!ko.ok()) return;
+            k.phase = glm::radians(phaseDeg);
+            k.center += toFluid;
+            fs.kinematicSolids.push_back(k);
+        }
+    }
+    if (c->failed()) return;
+    fs.gravity = scene->gravity;
+    if (const std::string err = validate(f.config, fs); !err.empty()) return c->fail("fluid", err);
+}
+
 // ----------------------------------------------------------------------------------- the scene
 
 void parseTop(Ctx* c, const json& j, SceneDef* s) {
     Obj o(c, j, "",
           {"format", "description", "gravity", "time_step", "frames", "fps", "camera", "ground", "rigid", "chemistry",
-           "pieces", "solids", "acid"});
+           "pieces", "solids", "acid", "fluid"});
     if (!o.ok()) return;
     int format = kSceneFormatVersion;
     if (const json* f = o.get("format"); f && f->is_number() && f->get<double>() > kSceneFormatVersion)
@@ -803,6 +962,11 @@ void parseTop(Ctx* c, const json& j, SceneDef* s) {
             if (c->failed()) return;
             s->acid.push_back(a);
         }
+    }
+
+    if (const json* fl = o.get("fluid")) {
+        parseFluid(c, *fl, s);
+        if (c->failed()) return;
     }
 
     // The grids, before anything is allocated.

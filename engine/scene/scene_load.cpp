@@ -134,7 +134,18 @@ std::string loadScene(const SceneDef& scene, World* world, const SceneBuildOptio
                          [](const Shot& a, const Shot& b) { return a.time < b.time; });
     }
     if (!shots.shots.empty()) fresh.playReplay(shots);  // World keeps its own copy: fresh may move
+    if (std::string err = applySceneFluid(scene, &fresh); !err.empty()) return err;
     *world = std::move(fresh);
+    return {};
+}
+
+std::string applySceneFluid(const SceneDef& scene, World* world) {
+    if (!scene.fluid.present) return {};
+    FluidSettings fs = scene.fluid.settings;
+    fs.gravity = scene.gravity;
+    if (std::string err = world->configureFluid(scene.fluid.config, fs, scene.fluid.liquid, scene.fluid.enabled);
+        !err.empty())
+        return "fluid: " + err;
     return {};
 }
 

@@ -46,6 +46,11 @@ std::string loadNamedScene(const std::string& nameOrPath, const SceneLoadOptions
 // pours as WorldSettings::sources) into *world; no bodies. For a world restored from a
 // checkpoint (scene/checkpoint.h restoreCheckpoint), whose bodies and shots come from the file.
 void applySceneSettings(const SceneDef& scene, World* world);
+// Configures and builds the scene's fluid (nothing without a fluid section), after the bodies are
+// in (the starting liquid volume counts only the liquid outside them); loadScene calls it last,
+// and a resumed run between restoring the bodies and the state (restoreCheckpoint), whose fluid
+// state then replaces the fresh one. Returns "" or what is wrong.
+std::string applySceneFluid(const SceneDef& scene, World* world);
 
 // How a frame of 1/fps seconds is stepped: `steps` World::step calls of `dt` each, the fewest
 // whose length is at most the scene's time_step (stepsPerFrame), so frames stay exact in time.

@@ -23,3 +23,7 @@ add_executable(corrode_app_io_tests io_test.cpp)
 target_compile_options(corrode_app_io_tests PRIVATE ${CORRODE_WARNINGS})
 target_link_libraries(corrode_app_io_tests PRIVATE corrode_io GTest::gtest_main)
 gtest_discover_tests(corrode_app_io_tests PROPERTIES LABELS app DISCOVERY_TIMEOUT 60)
+
+# The fluid through `corrode run`: bad input, outputs, resume, threads.
+add_test(NAME app.fluid_run COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fluid_run_test.sh $<TARGET_FILE:corrode>)
+set_tests_properties(app.fluid_run PROPERTIES LABELS app TIMEOUT 300)

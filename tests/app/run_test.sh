@@ -57,7 +57,7 @@ expect 2 "--set solids[3].resolution=32: solids has 1 element" -- run --scene "$
 expect 2 "is not a key path" -- run --scene "$tmp/ok.json" --set 'solids[x]=1' $q
 expect 2 "solids[0].resolutoin: unknown key; did you mean 'resolution'?" -- run --scene "$tmp/ok.json" --set solids[0].resolutoin=32 $q
 expect 2 "--probe phi:0,0:1,1,1:4: expected FIELD:x0,y0,z0:x1,y1,z1:N" -- run --scene "$tmp/ok.json" --probe phi:0,0:1,1,1:4 $q
-expect 2 "unknown field 'pressure'" -- run --scene "$tmp/ok.json" --probe pressure:0,0,0:1,1,1:4 $q
+expect 2 "unknown field 'vorticity'" -- run --scene "$tmp/ok.json" --probe vorticity:0,0,0:1,1,1:4 $q
 expect 2 "--replay $tmp/none.replay: no such readable file" -- run --scene "$tmp/ok.json" --replay "$tmp/none.replay" $q
 scene target '{ "name": "target", "shape": { "type": "sphere", "radius": 0.3 }, "resolution": 24, "position": [0, 2, 0] }'
 printf 'corrode-replay 1\n0.0 2 2 0 -1 0 0 10 0.03 0.05\n' > "$tmp/hit.replay"

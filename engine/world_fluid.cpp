@@ -1,0 +1,245 @@
+// World's fluid stage (paper sections 3 and 4.1): each body's level set is seen by the fluid
+// through its pose, the fluid steps, and its liquid surface is meshed for the renderer and the
+// exporters.
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include "core/assert.h"
+#include "core/parallel.h"
+#include "mesh/marching_cubes.h"
+#include "world.h"
+
+namespace corrode {
+
+namespace {
+
+// The world box of a body's local box [lo, hi] seen through `pose`, then taken into the frame
+// of `frame` (its 8 corners, each transformed).
+void boxThroughPoses(const Vec3& lo, const Vec3& hi, const Transform& pose, const Transform& frame,
+                     Vec3* outLo, Vec3* outHi) {
+    Vec3 mn(std::numeric_limits<float>::max()), mx(-std::numeric_limits<float>::max());
+    for (int c = 0; c < 8; ++c) {
+        const Vec3 p((c & 1) ? hi.x : lo.x, (c & 2) ? hi.y : lo.y, (c & 4) ? hi.z : lo.z);
+        const Vec3 q = frame.toLocal(pose.toWorld(p));
+        mn = glm::min(mn, q);
+        mx = glm::max(mx, q);
+    }
+    *outLo = mn;
+    *outHi = mx;
+}
+
+uint64_t mix64(uint64_t h, uint64_t v) {
+    h ^= v + 0x9e3779b97f4a7c15ull + (h << 6) + (h >> 2);
+    return h;
+}
+uint64_t floatBits(float f) {
+    uint32_t u;
+    std::memcpy(&u, &f, sizeof u);
+    return u;
+}
+
+}  // namespace
+
+FluidScalars fluidScalarsAt(const FluidPart& fluid, const Vec3& world) {
+    FluidScalars s;
+    if (!fluid.built) return s;
+    const Vec3 p = fluidPose(fluid.state).toLocal(world);
+    s.temperature = scalarAt(fluid.state, FluidScalar::Temperature, p);
+    s.acid = scalarAt(fluid.state, FluidScalar::Acid, p);
+    s.sediment = scalarAt(fluid.state, FluidScalar::Sediment, p);
+    return s;
+}
+
+std::string World::configureFluid(const FluidConfig& config, const FluidSettings& settings,
+                                  std::vector<Sdf> initialLiquid, bool enabled) {
+    if (std::string err = validate(config, settings); !err.empty()) return err;
+    mFluid.config = config;
+    mFluid.settings = settings;
+    mFluid.initialLiquid = std::move(initialLiquid);
+    mFluid.present = true;
+    if (std::string err = rebuildFluid(); !err.empty()) return err;
+    mFluid.enabled = enabled;
+    return "";
+}
+
+std::string World::rebuildFluid() {
+    if (!mFluid.present) return "no fluid is configured";
+    if (std::string err = validate(mFluid.config, mFluid.settings); !err.empty()) return err;
+    std::vector<std::function<float(const Vec3&)>> shapes;
+    const Transform frame = mFluid.config.pose;  // the shapes are in the world: distances kept (scale 1)
+    for (const Sdf& s : mFluid.initialLiquid)
+        shapes.push_back([&s, frame](const Vec3& p) { return s.eval(frame.toWorld(p)) / frame.scale; });
+    resetFluid(mFluid.config, mFluid.settings, shapes, &mFluid.state);
+    mFluid.built = true;
+    mFluid.stats = FluidStats{};
+    // The solids first, so the starting volume counts only the liquid outside them.
+    mFluidViews.clear();
+    for (const Body& b : mBodies) {
+        FluidSolidView v;
+        const Body* body = &b;
+        const Transform fluidFrame = mFluid.config.pose;
+        v.phi = [body, fluidFrame](const Vec3& fp) {
+            const Vec3 local = body->pose().toLocal(fluidFrame.toWorld(fp));
+            return body->levelSet.phi.sample(local) * body->pose().scale;
+        };
+        v.velocity = [](const Vec3&) { return Vec3(0.0f); };
+        boxThroughPoses(b.localMin, b.localMax, b.pose(), fluidFrame, &v.boundsMin, &v.boundsMax);
+        v.version = 0;
+        v.id = b.id;
+        mFluidViews.push_back(std::move(v));
+    }
+    updateSolids(mFluidViews, &mFluid.state);
+    mFluid.initialVolume = mFluid.state.surface.volume();
+    mFluid.stats.liquidVolume = mFluid.initialVolume;
+    meshLiquidSurface();
+    return "";
+}
+
+void World::setFluidEnabled(bool on) {
+    if (on && !mFluid.built && mFluid.present) rebuildFluid();
+    mFluid.enabled = on && mFluid.built;
+}
+
+std::string World::ensureFluidDomain(int resolution) {
+    if (mFluid.present) return "";
+    Vec3 lo(-0.5f, 0.0f, -0.5f), hi(0.5f, 0.5f, 0.5f);
+    if (!mBodies.empty()) {
+        lo = Vec3(std::numeric_limits<float>::max());
+        hi = -lo;
+        for (const Body& b : mBodies) {
+            Vec3 a, c;
+            boxThroughPoses(b.localMin, b.localMax, b.pose(), Transform{}, &a, &c);
+            lo = glm::min(lo, a);
+            hi = glm::max(hi, c);
+        }
+        const Vec3 pad = 0.3f * (hi - lo) + Vec3(0.1f);
+        lo -= Vec3(pad.x, 0.0f, pad.z);
+        hi += Vec3(pad.x, pad.y, pad.z);
+    }
+    if (settings.rigid.ground) lo.y = settings.rigid.groundHeight;
+    FluidConfig config;
+    const Vec3 extent = hi - lo;
+    const float longest = std::max(extent.x, std::max(extent.y, extent.z));
+    config.spacing = longest / float(std::max(resolution, 8));
+    for (int a = 0; a < 3; ++a) config.resolution[a] = std::max(4, int(std::lround(extent[a] / config.spacing)));
+    config.pose.translation = lo;
+    FluidSettings fs;
+    fs.faces[3].kind = FluidBoundary::Kind::Open;
+    fs.gravity = gravity;
+    return configureFluid(config, fs, {}, mFluid.enabled);
+}
+
+void World::setHose(bool on, const Vec3& worldPos, const Vec3& worldDir, float speed, float radius) {
+    mFluid.hoseOn = on && mFluid.built;
+    if (!mFluid.hoseOn) return;
+    const Transform& frame = mFluid.config.pose;
+    FluidEmitter& e = mFluid.hose;
+    const float h = mFluid.config.spacing;
+    const Vec3 lo = mFluid.config.origin + Vec3(radius + 1.5f * h);
+    const Vec3 hi = mFluid.config.origin + Vec3(mFluid.config.resolution) * h - Vec3(radius + 1.5f * h);
+    e.direction = glm::length(worldDir) > 0.0f ? glm::normalize(frame.dirToLocal(worldDir)) : Vec3(0, -1, 0);
+    // A nozzle outside the box moves along its ray to where the ray enters the box (slabs).
+    Vec3 p = frame.toLocal(worldPos);
+    float tIn = 0.0f, tOut = std::numeric_limits<float>::max();
+    for (int a = 0; a < 3; ++a) {
+        if (std::abs(e.direction[a]) < 1e-8f) {
+            if (p[a] < lo[a] || p[a] > hi[a]) tOut = -1.0f;
+            continue;
+        }
+        float t0 = (lo[a] - p[a]) / e.direction[a], t1 = (hi[a] - p[a]) / e.direction[a];
+        if (t0 > t1) std::swap(t0, t1);
+        tIn = std::max(tIn, t0);
+        tOut = std::min(tOut, t1);
+    }
+    if (tIn <= tOut) p += e.direction * tIn;
+    e.position = glm::clamp(p, lo, glm::max(lo, hi));
+    e.speed = speed;
+    e.radius = std::max(radius, 0.75f * h);
+    e.enabled = true;
+}
+
+void World::stepFluidStage(float dt) {
+    if (!mFluid.enabled || !mFluid.built) return;
+    ScopedTimer timer(&mProfile.fluid);
+    FluidState& fs = mFluid.state;
+    const Transform fluidFrame = mFluid.config.pose;
+    // 4.1: each body as the fluid sees it, through its pose. A body is sampled again only when
+    // its version changes: its pose (rigid motion) or its surface (a new mesh).
+    mFluidViews.clear();
+    mFluidViews.reserve(mBodies.size());
+    for (const Body& b : mBodies) {
+        FluidSolidView v;
+        const Body* body = &b;
+        v.phi = [body, fluidFrame](const Vec3& fp) {
+            const Vec3 local = body->pose().toLocal(fluidFrame.toWorld(fp));
+            return body->levelSet.phi.sample(local) * body->pose().scale;
+        };
+        v.velocity = [body, fluidFrame](const Vec3& fp) {
+            return fluidFrame.dirToLocal(body->rigid.velocityAt(fluidFrame.toWorld(fp)));
+        };
+        boxThroughPoses(b.localMin, b.localMax, b.pose(), fluidFrame, &v.boundsMin, &v.boundsMax);
+        uint64_t h = mix64(0, b.meshVersion);
+        const Transform& p = b.pose();
+        for (float f : {p.translation.x, p.translation.y, p.translation.z, p.rotation.w, p.rotation.x,
+                        p.rotation.y, p.rotation.z, p.scale})
+            h = mix64(h, floatBits(f));
+        if (b.dynamic() && !b.rigid.sleeping)
+            for (float f : {b.rigid.linearVelocity.x, b.rigid.linearVelocity.y, b.rigid.linearVelocity.z,
+                            b.rigid.angularVelocity.x, b.rigid.angularVelocity.y, b.rigid.angularVelocity.z})
+                h = mix64(h, floatBits(f));
+        v.version = h;
+        v.id = b.id;
+        mFluidViews.push_back(std::move(v));
+    }
+    updateSolids(mFluidViews, &fs);
+    // Gravity is the world's, in the fluid's frame.
+    mFluid.settings.gravity = fluidFrame.dirToLocal(gravity);
+    if (mFluid.hoseOn) {
+        FluidSettings withHose = mFluid.settings;
+        withHose.emitters.push_back(mFluid.hose);
+        mFluid.stats = stepFluid(withHose, dt, &fs);
+    } else {
+        mFluid.stats = stepFluid(mFluid.settings, dt, &fs);
+    }
+    mFlags.fluidSubstepCapHit |= mFluid.stats.substepCapHit;
+    mFlags.pressureNotConverged |= !mFluid.stats.pressureConverged;
+    meshLiquidSurface();
+}
+
+void World::meshLiquidSurface() {
+    // The surface, meshed in the fluid frame and taken to the world. The liquid's level set is
+    // padded by one outside cell so the water closes against the domain's walls, and cut half a
+    // cell inside the solids (it is extended into them), where the solid hides it.
+    const FluidState& fs = mFluid.state;
+    const Transform fluidFrame = mFluid.config.pose;
+    const ScalarGrid& phi = fs.surface.phi();
+    const GridShape& c = phi.shape();
+    GridShape padded = c;
+    padded.size += 2;
+    padded.origin -= c.spacing;
+    if (!(mFluidMeshPhi.shape() == padded)) mFluidMeshPhi.reset(padded);
+    const float h = c.spacing;
+    const bool solids = fs.solidPhi.cellCount() == phi.cellCount();
+    parallelFor(0, padded.size.z, 1, [&](int64_t k0, int64_t k1) {
+        for (int k = int(k0); k < int(k1); ++k)
+            for (int j = 0; j < padded.size.y; ++j)
+                for (int i = 0; i < padded.size.x; ++i) {
+                    const int ci = i - 1, cj = j - 1, ck = k - 1;
+                    float v = h;
+                    if (c.contains(ci, cj, ck)) {
+                        v = phi.at(ci, cj, ck);
+                        if (solids) v = std::max(v, -fs.solidPhi.at(ci, cj, ck) - 0.5f * h);
+                    }
+                    mFluidMeshPhi.at(i, j, k) = v;
+                }
+    });
+    marchingCubes(mFluidMeshPhi, &mFluid.surfaceMesh);
+    for (Vec3& q : mFluid.surfaceMesh.positions) q = fluidFrame.toWorld(q);
+    for (Vec3& n : mFluid.surfaceMesh.normals) n = fluidFrame.dirToWorld(n);
+    ++mFluid.surfaceVersion;
+}
+
+}  // namespace corrode
