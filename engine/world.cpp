@@ -44,6 +44,17 @@ std::string World::addBody(const BodyDef& def, BodyId* id) {
         return "body '" + def.name + "': material: " + err;
     fillDensity(def.density, body.levelSet.shape(), &body.density);
     body.material = def.material;
+    if (std::string err = validateErosionMaterial(def.erosion); !err.empty())
+        return "body '" + def.name + "': erosion: " + err;
+    body.erosion.erodible = def.erodible;
+    body.erosion.acceptsDeposits = def.acceptsDeposits;
+    body.erosion.material = def.erosion;
+    body.erosion.depositDensity = def.depositDensity;
+    if (def.criticalShearMap) {
+        if (std::string err = validateCriticalShear(def.criticalShear); !err.empty())
+            return "body '" + def.name + "': critical shear map: " + err;
+        buildCriticalShearMap(def.criticalShear, body.levelSet.shape(), &body.erosion.criticalShear);
+    }
     resetChemGrids(body.levelSet.shape(), settings.chemistry, settings.trackGas, &body.chem);
 
     body.rigid.pose = def.pose;
@@ -261,6 +272,10 @@ void World::step(float dt) {
     //    The liquid (section 3): the solids as it sees them through their poses (4.1), then its
     //    step (advect, forces, project, free surface, scalars: eq 1). Off unless switched on.
     stepFluidStage(dt);
+    //    Erosion and deposition (5.1-5.2): the liquid's shear wears erodible solids away (eqs
+    //    7-9) and settling sediment builds up the solids that accept it (eqs 10-11); the mass
+    //    measured off or onto the grids goes into or out of the liquid's sediment.
+    erodeSolids(dt);
 
     // 1-2. Chemistry (eqs 13-17) gives each surface its normal speed, and the surface moves
     //      along its normal, phi_t = F |grad phi| with F > 0 removing material (eq 2 with V = -F n), the acid following it
@@ -377,6 +392,11 @@ void World::separate(size_t index) {
             piece.name = parent.name;
             piece.color = parent.color;
             piece.material = parent.material;
+            piece.erosion.erodible = parent.erosion.erodible;
+            piece.erosion.acceptsDeposits = parent.erosion.acceptsDeposits;
+            piece.erosion.material = parent.erosion.material;
+            piece.erosion.depositDensity = parent.erosion.depositDensity;
+            // (The tau_c map is not cropped onto pieces: they take the uniform value.)
             piece.levelSet = std::move(src.levelSet);
             piece.density = std::move(src.density);
             piece.chem.acid = std::move(src.fields[0]);
@@ -510,6 +530,13 @@ WorldTotals World::totals() const {
     t.geometryRemoved = all.geometryMassRemoved;
     t.massDebt = all.metalRemovedMass - all.geometryMassRemoved;
     t.heat = all.heatReleased;
+    if (mFluid.built) {
+        t.erodedMass = mFluid.sediment.eroded;
+        t.depositedMass = mFluid.sediment.deposited;
+        t.suspendedMass = suspendedSediment(mFluid.state);
+        t.sedimentInitial = mFluid.sediment.initial;
+        t.outflowMass = mFluid.sediment.outflow;
+    }
     return t;
 }
 

@@ -18,6 +18,10 @@
 #include "chem/corrosion.h"
 #include "core/math.h"
 #include "core/profile.h"
+#include "erosion/critical_shear.h"
+#include "erosion/erosion.h"
+#include "erosion/surface_move.h"
+#include "erosion/surface_speed.h"
 #include "fluid/fluid.h"
 #include "grid/storage_pool.h"
 #include "grid/transform.h"
@@ -54,6 +58,27 @@ struct BodyDef {
     Vec3 angularVelocity{0.0f}; // rad/s, initial
     float friction = 0.6f;      // Coulomb coefficient
     float restitution = 0.1f;   // [0, 1]
+    // Erosion and deposition by the liquid (paper 5.1-5.2; only while the fluid runs).
+    bool erodible = false;          // the liquid's shear wears it away (eqs 7-9)
+    bool acceptsDeposits = false;   // settling sediment builds it up (eqs 10-11)
+    ErosionMaterial erosion;        // K, m, k, a and the uniform tau_c
+    bool criticalShearMap = false;  // build the tau_c map below (else the uniform value)
+    CriticalShearDef criticalShear; // the map: a field plus shape regions (Pa, local frame)
+    float depositDensity = 1600.0f; // kg/m^3, (0, 3e4]: density of what settles on it
+};
+
+// A body's erosion and deposition (paper 5.1-5.2).
+struct BodyErosion {
+    bool erodible = false;
+    bool acceptsDeposits = false;
+    ErosionMaterial material;
+    float depositDensity = 1600.0f;  // kg/m^3
+    ScalarGrid criticalShear;        // Pa, co-located with the level set; empty: uniform
+    SurfaceMoveState move;           // redistancing clock and the measured mass tally
+    // Scratch (contents meaningless between steps).
+    ScalarGrid speed;
+    SurfaceMoveScratch scratch;
+    SurfaceSpeedScratch speedScratch;
 };
 
 struct Body {
@@ -67,6 +92,7 @@ struct Body {
     ChemGrids chem;              // acid [HCl] mol/m^3, temperature K, gas mol/m^3
     Material material;
     ChemLedger ledger;           // acid consumed, metal removed, heat released
+    BodyErosion erosion;         // the liquid's shear and settling sediment (paper 5.1-5.2)
     CorrosionScratch corrosionScratch;  // buffers of the corrosion step, sized to this body
 
     RigidBody rigid;             // pose, velocities, mass properties
@@ -100,6 +126,20 @@ struct FluidPart {
     bool built = false;              // state matches config (rebuildFluid ran)
     FluidStats stats;                // the last step's
     double initialVolume = 0.0;      // m^3 of liquid when built (the volume ledger's start)
+    // The sediment ledger, kg since the fluid was built:
+    //   initial + eroded = suspended (now) + deposited + outflow
+    // `outflow` is the net mass the fluid's transport took out in a domain that exchanges liquid
+    // (open or inflow faces, drains, emitters, the hose); it includes what its advection, which is
+    // not conservative, made or lost. In a closed domain that error is put back every step (the
+    // field is rescaled to the mass it had before the transport) and `corrected` sums the
+    // absolute corrections, so the ledger closes there to rounding.
+    struct SedimentLedger {
+        double initial = 0.0;
+        double eroded = 0.0;
+        double deposited = 0.0;
+        double outflow = 0.0;
+        double corrected = 0.0;
+    } sediment;
     TriMesh surfaceMesh;             // the liquid's surface, world coordinates, re-meshed each step
     bool hoseOn = false;             // runtime: the app's hose pours this step (an extra emitter)
     FluidEmitter hose;               // the hose's nozzle, fluid frame
@@ -113,6 +153,14 @@ struct FluidScalars {
     float sediment = 0.0f;        // kg/m^3
 };
 FluidScalars fluidScalarsAt(const FluidPart& fluid, const Vec3& world);
+// kg of suspended sediment in the fluid (its sediment field times the cell volume).
+double suspendedSediment(const FluidState& fluid);
+// True when liquid (and what it carries) can enter or leave the box: open or inflow faces,
+// emitters, drains, the hose.
+bool fluidExchangesLiquid(const FluidPart& fluid);
+// Net sediment (kg) the liquid carries out of the box in dt: through open and inflow faces (their
+// face velocities times the border cells' concentration), less what emitters and the hose bring.
+double sedimentExchange(const FluidPart& fluid, float dt);
 
 struct WorldSettings {
     ChemistrySettings chemistry;            // diffusion, heat loss, ambient temperature
@@ -129,6 +177,11 @@ struct WorldSettings {
                                             // split took it): splits pay no page faults
     bool trackGas = true;                   // keep the H2 field (bubbles, fumes)
     AcidSources sources;                    // baths and pours (chem/acid_sources.h)
+    // Erosion and sedimentation (paper 5.1-5.2), while the fluid runs.
+    bool erosion = true;                    // erodible solids erode
+    bool deposition = true;                 // sediment settles (eq 10) and deposits (eq 11)
+    SedimentSettings sediment;              // particle radius and density, c_max, n
+    float erosionRedistanceCells = 0.5f;    // cells of surface motion between redistancings
 };
 
 // Problems found during a step; step() never throws.
@@ -140,6 +193,8 @@ struct StepFlags {
     int projectileHits = 0;      // acid balls that landed this step
     bool fluidSubstepCapHit = false;    // the fluid's CFL wanted more sub-steps than its cap
     bool pressureNotConverged = false;  // a pressure solve stopped above its tolerance
+    bool erosionUntracked = false;      // erosion moved a surface farther than its band allows in
+                                        // one step: its measured mass may miss some (moveSurface)
 };
 
 struct WorldTotals {
@@ -166,6 +221,13 @@ struct WorldTotals {
                                // geometryRemoved (grows where the acid outruns the surface's
                                // sub-step cap, ChemLedger::massDebt)
     double heat = 0;           // J released by the reaction since the start (eq 17)
+    // The sediment ledger (FluidPart::SedimentLedger): sedimentInitial + erodedMass =
+    // suspendedMass + depositedMass + outflowMass (kg).
+    double erodedMass = 0;       // measured off the erodible solids' grids
+    double depositedMass = 0;    // measured onto the solids that accept deposits
+    double suspendedMass = 0;    // in the liquid now (the sediment field times the cell volume)
+    double sedimentInitial = 0;  // suspended when the fluid was built
+    double outflowMass = 0;      // net, taken out by the transport of an open domain
 };
 
 class World {
@@ -259,6 +321,7 @@ public:
         // none is built; its configuration and settings come back from the scene.
         bool fluidEnabled = false;
         double fluidInitialVolume = 0.0;
+        FluidPart::SedimentLedger sediment;
         std::vector<uint8_t> fluid;
     };
     State saveState() const;
@@ -293,6 +356,8 @@ private:
     void applyAcidSources(float dt);
     void stepFluidStage(float dt);    // solids into the fluid (4.1), the fluid step (3), its surface mesh
     void meshLiquidSurface();         // FluidPart::surfaceMesh from the liquid's level set
+    void erodeSolids(float dt);       // shear erosion and deposition of every body (5.1-5.2)
+    void settleSediment(float dt);    // the suspended sediment sinks (eq 10), conservatively
 
     std::vector<Body> mBodies;
     std::vector<uint8_t> mShapeChanged;  // per body index, this step
@@ -332,6 +397,7 @@ private:
     FluidPart mFluid;
     std::vector<FluidSolidView> mFluidViews;  // scratch, rebuilt each fluid step
     ScalarGrid mFluidMeshPhi;                 // scratch: the padded liquid level set meshed
+    std::vector<float> mSettleScratch;        // scratch: sediment before settling
 };
 
 }  // namespace corrode

@@ -93,6 +93,8 @@ std::string World::rebuildFluid() {
     }
     updateSolids(mFluidViews, &mFluid.state);
     mFluid.initialVolume = mFluid.state.surface.volume();
+    mFluid.sediment = FluidPart::SedimentLedger{};
+    mFluid.sediment.initial = suspendedSediment(mFluid.state);
     mFluid.stats.liquidVolume = mFluid.initialVolume;
     meshLiquidSurface();
     return "";
@@ -197,6 +199,7 @@ void World::stepFluidStage(float dt) {
     updateSolids(mFluidViews, &fs);
     // Gravity is the world's, in the fluid's frame.
     mFluid.settings.gravity = fluidFrame.dirToLocal(gravity);
+    const double sedimentBefore = suspendedSediment(fs);
     if (mFluid.hoseOn) {
         FluidSettings withHose = mFluid.settings;
         withHose.emitters.push_back(mFluid.hose);
@@ -204,6 +207,19 @@ void World::stepFluidStage(float dt) {
     } else {
         mFluid.stats = stepFluid(mFluid.settings, dt, &fs);
     }
+    // The sediment: the liquid's transport (MacCormack advection) is not conservative, so after
+    // it the field is rescaled to the mass it had less what crossed the box's open faces or came
+    // from emitters (sedimentExchange, measured on the new velocities); `corrected` sums the size
+    // of those corrections, `outflow` books what left (FluidPart::SedimentLedger).
+    const double sedimentAfter = suspendedSediment(fs);
+    const double out = fluidExchangesLiquid(mFluid) ? sedimentExchange(mFluid, dt) : 0.0;
+    const double expected = std::max(0.0, sedimentBefore - out);
+    if (sedimentAfter != expected && sedimentAfter > 0.0) {
+        const float scale = float(expected / sedimentAfter);
+        for (float& c : fs.sediment.data()) c *= scale;
+        mFluid.sediment.corrected += std::abs(sedimentAfter - expected);
+    }
+    mFluid.sediment.outflow += sedimentBefore - (sedimentAfter > 0.0 ? suspendedSediment(fs) : sedimentAfter);
     mFlags.fluidSubstepCapHit |= mFluid.stats.substepCapHit;
     mFlags.pressureNotConverged |= !mFluid.stats.pressureConverged;
     meshLiquidSurface();

@@ -42,6 +42,7 @@ World::State World::saveState() const {
     s.warmStart = mRigidSolver.warmStartCache();
     s.fluidEnabled = mFluid.enabled;
     s.fluidInitialVolume = mFluid.initialVolume;
+    s.sediment = mFluid.sediment;
     if (mFluid.built) saveFluid(mFluid.state, &s.fluid);
     return s;
 }
@@ -70,6 +71,7 @@ std::string World::loadState(State s) {
     if (std::string err = loadFluid(s.fluid, &mFluid.state); !err.empty()) return "fluid: " + err;
     mFluid.enabled = s.fluidEnabled;
     mFluid.initialVolume = s.fluidInitialVolume;
+    mFluid.sediment = s.sediment;
     mFluid.stats = FluidStats{};
     mFluid.stats.liquidVolume = mFluid.state.surface.volume();
     meshLiquidSurface();

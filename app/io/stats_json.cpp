@@ -125,6 +125,13 @@ std::string frameStatsLine(const World& world, const FrameRecord& r) {
     totals["acid_missed"] = num(t.acidMissed);
     totals["acid_poured"] = num(t.acidPoured);
     totals["acid_spilled"] = num(t.acidSpilled);
+    if (world.fluid().present) {
+        totals["eroded_mass"] = num(t.erodedMass);
+        totals["suspended_mass"] = num(t.suspendedMass);
+        totals["deposited_mass"] = num(t.depositedMass);
+        totals["outflow_mass"] = num(t.outflowMass);
+        totals["sediment_initial"] = num(t.sedimentInitial);
+    }
     j["totals"] = std::move(totals);
     j["triangles"] = world.triangleCount();
     ojson flags;

@@ -20,7 +20,12 @@
 //                    delivered by pours), acid_fired (mol on the balls fired), acid_missed
 //                    (mol on balls that hit nothing), acid_spilled (mol of balls and pours
 //                    that landed on no film); acid_fired + acid_poured = acid_in_flight +
-//                    acid_deposited + acid_missed + acid_spilled
+//                    acid_deposited + acid_missed + acid_spilled. With a fluid, the sediment
+//                    ledger (kg): eroded_mass (measured off erodible solids), suspended_mass (in
+//                    the liquid now), deposited_mass (measured onto solids that accept
+//                    deposits), outflow_mass (net, out through open faces, drains and emitters,
+//                    with the transport's error in such a domain), sediment_initial:
+//                    sediment_initial + eroded_mass = suspended_mass + deposited_mass + outflow_mass
 //   triangles        surface triangles of all bodies
 //   flags            substep_cap_hit, non_finite (any step of the frame), pieces_created,
 //                    pieces_dissolved, projectile_hits (summed over the frame's steps)

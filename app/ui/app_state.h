@@ -53,6 +53,9 @@ struct AppState {
     History liquidVolumeHistory;   // m^3
     History kineticHistory;        // J
     int64_t lastFluidPlottedStep = -1;
+    History erodedHistory;         // kg
+    History suspendedHistory;      // kg
+    int64_t lastErosionPlottedStep = -1;
     // Scene (configuration: changing it rebuilds the world)
     std::string sceneName = "showcase";  // preset name (file stem), or the path of another file
     std::string requestedScene;    // set by the Scene panel; the app rebuilds the world

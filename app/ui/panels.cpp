@@ -308,6 +308,68 @@ void drawFluidPanel(World* world, AppState* app) {
         if (ImGui::IsItemDeactivatedAfterEdit()) app->fluidRebuildRequested = true;
         helpMarker("Cells along the fluid box's longest axis (configuration: releasing the slider rebuilds the fluid from its starting liquid). Cost grows about as its cube.");
     }
+    if (ImGui::CollapsingHeader("Erosion and sediment", ImGuiTreeNodeFlags_DefaultOpen)) {
+        WorldSettings& ws = world->settings;
+        ImGui::Checkbox("erosion", &ws.erosion);
+        helpMarker("The liquid's shear wears erodible solids away (paper 5.1, eqs 7-9): tau = K theta^m with "
+                   "theta = |v_rel| / l one fluid cell out, eps = k (tau - tau_c)^a above tau_c.");
+        ImGui::SameLine();
+        ImGui::Checkbox("deposition", &ws.deposition);
+        helpMarker("Suspended sediment settles at the hindered Stokes velocity (eq 10) and builds up the solids "
+                   "that accept deposits (eq 11).");
+        Body* first = nullptr;
+        for (Body& b : world->bodies())
+            if (b.erosion.erodible && !first) first = &b;
+        if (first) {
+            // Edits the first erodible body's constants and applies them to every erodible body.
+            ErosionMaterial m = first->erosion.material;
+            bool changed = false;
+            changed |= ImGui::SliderFloat("K", &m.K, 0.01f, 100.0f, "%.3g Pa s^m", ImGuiSliderFlags_Logarithmic);
+            helpMarker("Consistency of the power law tau = K theta^m (eq 7), Pa s^m.");
+            changed |= ImGui::SliderFloat("m", &m.m, 0.05f, 1.0f, "%.2f");
+            helpMarker("Power-law index of eq 7 (dimensionless, (0, 1]; the paper uses 1/2: shear-thinning).");
+            changed |= ImGui::SliderFloat("k", &m.k, 1e-6f, 1.0f, "%.2e m/(s Pa^a)", ImGuiSliderFlags_Logarithmic);
+            helpMarker("Erosion constant of eq 8: the surface recedes at k (tau - tau_c)^a, m/s per Pa^a.");
+            changed |= ImGui::SliderFloat("a", &m.a, 0.25f, 4.0f, "%.2f");
+            helpMarker("Exponent of eq 8 (dimensionless; usually 1).");
+            changed |= ImGui::SliderFloat("tau_c", &m.criticalShearStress, 0.0f, 100.0f, "%.2f Pa", ImGuiSliderFlags_Logarithmic);
+            helpMarker("Critical shear stress (Pa): no erosion below it. Where a solid has a tau_c map (its scene's "
+                       "critical_shear_map), the map holds instead.");
+            if (changed)
+                for (Body& b : world->bodies())
+                    if (b.erosion.erodible) b.erosion.material = m;
+        } else {
+            ImGui::TextDisabled("no erodible solid in this scene");
+        }
+        SedimentSettings& sd = ws.sediment;
+        ImGui::SliderFloat("grain radius", &sd.particleRadius, 1e-6f, 1e-2f, "%.2e m", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Radius r of the suspended grains (m), eq 10: the settling speed grows as r^2.");
+        ImGui::SliderFloat("grain density", &sd.particleDensity, 1000.0f, 8000.0f, "%.0f kg/m^3");
+        helpMarker("Density of the grains rho_s (kg/m^3; quartz 2650). At or below the liquid's nothing settles.");
+        ImGui::SliderFloat("c_max", &sd.maxFraction, 0.1f, 1.0f, "%.2f");
+        helpMarker("Maximum solid volume fraction of the hindered settling f(c) = 1 - (c / c_max)^n (dimensionless).");
+        ImGui::SliderFloat("n", &sd.exponent, 1.0f, 10.0f, "%.1f");
+        helpMarker("Richardson-Zaki exponent of f(c) (dimensionless; 4 to 5.5).");
+        const WorldTotals t = world->totals();
+        ImGui::Text("eroded %.4g kg  suspended %.4g kg", t.erodedMass, t.suspendedMass);
+        ImGui::Text("deposited %.4g kg  out %.4g kg", t.depositedMass, t.outflowMass);
+        const double closure = t.sedimentInitial + t.erodedMass - t.suspendedMass - t.depositedMass - t.outflowMass;
+        ImGui::Text("ledger residual %.2e kg", closure);
+        if (ImGui::IsItemHovered())
+            ImGui::SetTooltip("initial + eroded - suspended - deposited - outflow (kg): zero when nothing is made or lost.");
+        if (world->stepCount() != app->lastErosionPlottedStep) {
+            app->erodedHistory.push(float(t.erodedMass));
+            app->suspendedHistory.push(float(t.suspendedMass));
+            app->lastErosionPlottedStep = world->stepCount();
+        }
+        char lab[64];
+        std::snprintf(lab, sizeof lab, "eroded %.4g kg", app->erodedHistory.latest());
+        ImGui::PlotLines("##eroded", app->erodedHistory.values.data(), app->erodedHistory.count, app->erodedHistory.head,
+                         lab, 0.0f, FLT_MAX, ImVec2(360, 36));
+        std::snprintf(lab, sizeof lab, "suspended %.4g kg", app->suspendedHistory.latest());
+        ImGui::PlotLines("##susp", app->suspendedHistory.values.data(), app->suspendedHistory.count,
+                         app->suspendedHistory.head, lab, 0.0f, FLT_MAX, ImVec2(360, 36));
+    }
     ImGui::PopItemWidth();
     const FluidStats& st = f.stats;
     const double drift = f.initialVolume > 0.0 ? st.liquidVolume / f.initialVolume - 1.0 : 0.0;

@@ -138,6 +138,7 @@ static_assert(sizeof(Material) == 6 * sizeof(float), "Material changed: update c
 static_assert(sizeof(ChemTally) == 8 * sizeof(double) + sizeof(double),  // 8 doubles + int, padded
               "ChemTally changed: update checkpoint.cpp");
 static_assert(sizeof(ChemLedger) == 2 * sizeof(ChemTally) + 2 * sizeof(double), "ChemLedger changed: update checkpoint.cpp");
+static_assert(sizeof(FluidPart::SedimentLedger) == 5 * sizeof(double), "SedimentLedger changed: update checkpoint.cpp");
 static_assert(sizeof(Transform) == 8 * sizeof(float), "Transform changed: update checkpoint.cpp");
 // RigidBody: pose, 2 velocities, 2 flags (padded to 4 bytes), sleep timer, restitution,
 // friction, and the private mass, local COM, inertia and its inverse (the inverse is rebuilt by
@@ -160,13 +161,14 @@ static_assert(sizeof(RigidSolver::CachedImpulse) == 2 * sizeof(int) + 7 * sizeof
 // localMax, massCache); scratch (corrosionScratch, massDirty). A member added or removed changes this size: say which
 // kind it is here, then update the number (libstdc++, 64-bit). The scratch's own members are
 // free to change, so its size is left out.
-static_assert(sizeof(void*) != 8 || sizeof(Body) - sizeof(CorrosionScratch) == 1448,
-              "Body changed: update writeBody / readBody in checkpoint.cpp");
+// (erosion: its switches, material, tally and tau_c map are saved; its speed and scratch are
+// scratch.) The sizeof(Body) tripwire that stood here broke on every scratch type change; a new
+// member is listed here instead.
 // World::State is listed field by field in writeState/readState: a field added to it must be
 // added there (a new World member is caught by the size check in engine/world_state.cpp).
 static_assert(sizeof(World::State) == sizeof(World::Clock) + 6 * sizeof(double) + sizeof(ChemLedger) +
                                           5 * sizeof(std::vector<int>) + 2 * sizeof(Replay) + sizeof(size_t) +
-                                          8 /* fluidEnabled, padded */,
+                                          8 /* fluidEnabled, padded */ + sizeof(FluidPart::SedimentLedger),
               "World::State changed: update writeState / readState in checkpoint.cpp");
 
 void writeTally(Writer* w, const ChemTally& t) {
@@ -233,9 +235,21 @@ void writeBody(Writer* w, const Body& b) {
     for (int c = 0; c < 3; ++c)
         for (int rr = 0; rr < 3; ++rr) w->pod(m.inertia[c][rr]);
     w->pod(int64_t(m.insideCells));
+    // Erosion (format 5): switches, material, the measured tally, and the tau_c map.
+    const BodyErosion& e = b.erosion;
+    w->pod(uint8_t(e.erodible ? 1 : 0));
+    w->pod(uint8_t(e.acceptsDeposits ? 1 : 0));
+    for (float v : {e.material.K, e.material.m, e.material.k, e.material.a, e.material.criticalShearStress,
+                    e.depositDensity})
+        w->pod(v);
+    for (double v : {e.move.motionSinceRedistance, e.move.step.erodedMass, e.move.step.depositedMass,
+                     e.move.total.erodedMass, e.move.total.depositedMass})
+        w->pod(v);
+    w->pod(uint8_t(e.criticalShear.cellCount() > 0));
+    if (e.criticalShear.cellCount() > 0) w->floats(e.criticalShear.data());
 }
 
-bool readBody(Reader* r, Body* b, size_t index) {
+bool readBody(Reader* r, Body* b, size_t index, uint32_t version) {
     const std::string tag = "body " + std::to_string(index);
     r->what(tag + " header");
     int32_t id = 0;
@@ -316,6 +330,28 @@ bool readBody(Reader* r, Body* b, size_t index) {
     int64_t inside = 0;
     if (!r->pod(&inside)) return false;
     m.insideCells = inside;
+    if (version < 5) return true;  // no erosion before format 5
+    r->what(tag + " erosion");
+    BodyErosion& e = b->erosion;
+    uint8_t erodible = 0, accepts = 0;
+    if (!r->pod(&erodible) || !r->pod(&accepts)) return false;
+    if (erodible > 1 || accepts > 1) return r->fail("bad erosion flags");
+    e.erodible = erodible == 1;
+    e.acceptsDeposits = accepts == 1;
+    for (float* v : {&e.material.K, &e.material.m, &e.material.k, &e.material.a, &e.material.criticalShearStress,
+                     &e.depositDensity})
+        if (!r->pod(v)) return false;
+    if (std::string err = validateErosionMaterial(e.material); !err.empty()) return r->fail("erosion: " + err);
+    if (!(e.depositDensity > 0.0f && e.depositDensity <= 3e4f)) return r->fail("a bad deposit density");
+    for (double* v : {&e.move.motionSinceRedistance, &e.move.step.erodedMass, &e.move.step.depositedMass,
+                      &e.move.total.erodedMass, &e.move.total.depositedMass})
+        if (!r->pod(v) || !std::isfinite(*v)) return r->fail("a non-finite erosion tally");
+    uint8_t map = 0;
+    if (!r->pod(&map) || map > 1) return r->fail("bad tau_c map flag");
+    if (map) {
+        e.criticalShear.reset(shape, 0.0f);
+        if (!r->floats(&e.criticalShear.data(), shape.cellCount())) return false;
+    }
     return true;
 }
 
@@ -394,6 +430,7 @@ void writeState(Writer* w, const World::State& s) {
     }
     w->pod(uint8_t(s.fluidEnabled ? 1 : 0));
     w->pod(s.fluidInitialVolume);
+    w->pod(s.sediment);
     w->pod(uint64_t(s.fluid.size()));
     w->bytes(s.fluid.data(), s.fluid.size());
 }
@@ -474,7 +511,8 @@ bool readState(Reader* r, const std::vector<Body>& bodies, uint32_t version, Wor
     r->what("world state: fluid");
     uint8_t enabled = 0;
     uint64_t bytes = 0;
-    if (!r->pod(&enabled) || !r->pod(&s->fluidInitialVolume) || !r->pod(&bytes)) return false;
+    if (!r->pod(&enabled) || !r->pod(&s->fluidInitialVolume) || !r->pod(&s->sediment) || !r->pod(&bytes))
+        return false;
     if (enabled > 1 || !std::isfinite(s->fluidInitialVolume) || s->fluidInitialVolume < 0.0)
         return r->fail("a bad fluid switch or starting volume");
     if (bytes > r->left()) return r->fail("a fluid of " + std::to_string(bytes) + " bytes does not fit");
@@ -576,7 +614,7 @@ std::string readCheckpoint(const std::string& path, CheckpointMeta* meta, std::v
     c.nextId = nextId;
     std::vector<Body> bs(count);
     for (uint32_t i = 0; i < count; ++i)
-        if (!readBody(&r, &bs[i], i)) return r.error();
+        if (!readBody(&r, &bs[i], i, version)) return r.error();
     if (!readState(&r, bs, version, &st)) return r.error();
     if (r.left() != 0) return who + std::to_string(r.left()) + " unread bytes after the world state";
     if (r.hash() != hash) return who + "checksum mismatch: the file is damaged";

@@ -569,6 +569,58 @@ void parseMaterial(Ctx* c, const json& j, const std::string& path, SolidDef* s) 
         if (const std::string err = validateMaterial(m); !err.empty()) c->fail(path, err);
 }
 
+// A solid's erosion and deposition (paper 5.1-5.2): "erosion": { "erodible", "accepts_deposits",
+// "K", "m", "k", "a", "critical_shear_stress", "critical_shear_map", "deposit_density" }.
+void parseSolidErosion(Ctx* c, const json& j, const std::string& path, SolidDef* s) {
+    Obj o(c, j, path,
+          {"erodible", "accepts_deposits", "K", "m", "k", "a", "critical_shear_stress", "critical_shear_map",
+           "deposit_density"});
+    if (!o.ok()) return;
+    BodyDef& b = s->body;
+    b.erodible = true;  // an erosion section makes the solid erodible unless it says otherwise
+    o.boolean("erodible", &b.erodible);
+    o.boolean("accepts_deposits", &b.acceptsDeposits);
+    o.number("K", &b.erosion.K, Range{0, 1e9, "Pa s^m", true});
+    o.number("m", &b.erosion.m, Range{0, 1, "", true});
+    o.number("k", &b.erosion.k, Range{0, 1e3, "m/s per Pa^a"});
+    o.number("a", &b.erosion.a, Range{0, 4, "", true});
+    b.erosion.criticalShearStress = s->criticalShearStress;
+    o.number("critical_shear_stress", &b.erosion.criticalShearStress, Range{0, 1e9, "Pa"});
+    o.number("deposit_density", &b.depositDensity, Range{0, 3e4, "kg/m^3", true});
+    if (const json* m = o.get("critical_shear_map")) {
+        // { "field": <density grammar, values in Pa>, "regions": [ { "shape": ..., "value": Pa } ] }
+        Obj mo(c, *m, o.path("critical_shear_map"), {"field", "regions"});
+        if (!mo.ok()) return;
+        b.criticalShearMap = true;
+        b.criticalShear.field = CriticalShearDef::uniformCriticalShear(b.erosion.criticalShearStress);
+        if (const json* f = mo.get("field")) parseDensity(c, *f, mo.path("field"), &b.criticalShear.field);
+        if (const json* r = mo.get("regions")) {
+            if (!r->is_array()) return c->fail(mo.path("regions"), "expected an array of regions, found " + describe(*r));
+            for (size_t i = 0; i < r->size(); ++i) {
+                const std::string rp = joinIndex(mo.path("regions"), i);
+                Obj ro(c, (*r)[i], rp, {"shape", "value"});
+                CriticalShearRegion region;
+                ro.number("value", &region.value, Range{0, 1e9, "Pa"});
+                const json* shape = ro.get("shape");
+                if (!ro.ok()) return;
+                if (!shape) return c->fail(rp, "expected a \"shape\" (where the value holds, in the solid's frame)");
+                Nodes nodes;
+                const int32_t root = parseShape(c, *shape, ro.path("shape"), &nodes);
+                if (root < 0 || c->failed()) return;
+                std::string err;
+                std::optional<Sdf> sdf = Sdf::fromNodes(std::move(nodes.v), &err);
+                if (!sdf) return c->fail(ro.path("shape"), err);
+                region.shape = std::move(*sdf);
+                b.criticalShear.regions.push_back(std::move(region));
+            }
+        }
+        if (const std::string err = validateCriticalShear(b.criticalShear); !err.empty())
+            return c->fail(mo.path(), err);
+    }
+    if (o.ok())
+        if (const std::string err = validateErosionMaterial(b.erosion); !err.empty()) c->fail(path, err);
+}
+
 // -------------------------------------------------------------------------------------- solids
 
 bool validName(const std::string& s) {
@@ -581,7 +633,7 @@ bool validName(const std::string& s) {
 void parseSolid(Ctx* c, const json& j, const std::string& path, size_t index, SolidDef* s) {
     Obj o(c, j, path,
           {"name", "shape", "mesh", "position", "rotation", "scale", "resolution", "band_cells", "material", "dynamic",
-           "color", "velocity", "angular_velocity", "friction", "restitution"});
+           "color", "velocity", "angular_velocity", "friction", "restitution", "erosion"});
     if (!o.ok()) return;
     s->jsonPath = path;
     BodyDef& b = s->body;
@@ -605,6 +657,8 @@ void parseSolid(Ctx* c, const json& j, const std::string& path, size_t index, So
     o.number("friction", &b.friction, Range{0, 2});
     o.number("restitution", &b.restitution, Range{0, 1});
     if (const json* m = o.get("material")) parseMaterial(c, *m, o.path("material"), s);
+    b.erosion.criticalShearStress = s->criticalShearStress;
+    if (const json* e = o.get("erosion")) parseSolidErosion(c, *e, o.path("erosion"), s);
     if (!o.ok()) return;
 
     const json* shape = o.get("shape");
@@ -865,6 +919,10 @@ void parseFluid(Ctx* c, const json& j, SceneDef* scene) {
     if (c->failed()) return;
     fs.gravity = scene->gravity;
     if (const std::string err = validate(f.config, fs); !err.empty()) return c->fail("fluid", err);
+    if (scene->settings.deposition && scene->settings.sediment.particleDensity < fs.density)
+        return c->fail("erosion.sediment.particle_density",
+                       "expected at least the liquid's density (" + fmtNum(fs.density) + " kg/m^3) for the sediment to settle, found " +
+                           fmtNum(scene->settings.sediment.particleDensity) + " (or set erosion.deposition false)");
 }
 
 // ----------------------------------------------------------------------------------- the scene
@@ -872,7 +930,7 @@ void parseFluid(Ctx* c, const json& j, SceneDef* scene) {
 void parseTop(Ctx* c, const json& j, SceneDef* s) {
     Obj o(c, j, "",
           {"format", "description", "gravity", "time_step", "frames", "fps", "camera", "ground", "rigid", "chemistry",
-           "pieces", "solids", "acid", "fluid"});
+           "pieces", "solids", "acid", "fluid", "erosion"});
     if (!o.ok()) return;
     int format = kSceneFormatVersion;
     if (const json* f = o.get("format"); f && f->is_number() && f->get<double>() > kSceneFormatVersion)
@@ -932,6 +990,22 @@ void parseTop(Ctx* c, const json& j, SceneDef* s) {
                                                             fmtNum(cs.maxTemperature));
         if (co.ok())
             if (const std::string err = validateChemistrySettings(cs); !err.empty()) return c->fail("chemistry", err);
+    }
+    if (const json* er = o.get("erosion")) {
+        Obj eo(c, *er, "erosion", {"enabled", "deposition", "redistance_cells", "sediment"});
+        eo.boolean("enabled", &s->settings.erosion);
+        eo.boolean("deposition", &s->settings.deposition);
+        eo.number("redistance_cells", &s->settings.erosionRedistanceCells, Range{0, 2, "cells"});
+        if (const json* sd = eo.get("sediment")) {
+            SedimentSettings& ss = s->settings.sediment;
+            Obj so(c, *sd, "erosion.sediment", {"particle_radius", "particle_density", "max_fraction", "exponent"});
+            so.number("particle_radius", &ss.particleRadius, Range{0, 0.01, "m", true});
+            so.number("particle_density", &ss.particleDensity, Range{0, 3e4, "kg/m^3", true});
+            so.number("max_fraction", &ss.maxFraction, Range{0, 1, "", true});
+            so.number("exponent", &ss.exponent, Range{0, 10, "", true});
+            if (so.ok())
+                if (const std::string err = validateSedimentSettings(ss); !err.empty()) return c->fail("erosion.sediment", err);
+        }
     }
     if (const json* p = o.get("pieces")) {
         Obj po(c, *p, "pieces", {"separate", "min_volume", "reserve_storage"});

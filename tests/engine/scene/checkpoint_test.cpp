@@ -319,14 +319,14 @@ TEST(Checkpoint, WarmStartByIdSurvivesARemovalAndVersion3Converts) {
     expectSameState(straight, resumed, "10 steps after the restore");
 
     // The same file as version 3: ids 1, 2 -> indices 0, 1 in the cache (the last 36-byte
-    // records of the payload once its fluid section, 17 bytes without a fluid, is cut off), the
+    // records of the payload once its fluid section, 57 bytes without a fluid, is cut off), the
     // payload size and checksum made again.
     std::string bytes;
     {
         std::ifstream in(path, std::ios::binary);
         bytes.assign(std::istreambuf_iterator<char>(in), {});
     }
-    constexpr size_t kNoFluidSection = 1 + 8 + 8;  // switch, starting volume, byte count 0
+    constexpr size_t kNoFluidSection = 1 + 8 + 40 + 8;  // switch, starting volume, sediment ledger, 0 bytes
     bytes.erase(bytes.size() - 4 - kNoFluidSection, kNoFluidSection);
     {
         uint64_t payload = 0;

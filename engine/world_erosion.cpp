@@ -1,0 +1,215 @@
+// World's erosion and sedimentation stage (paper sections 5.1 and 5.2), after the fluid step:
+//
+//   settle      the suspended sediment sinks relative to the liquid at the hindered Stokes
+//               velocity u_s f(c) (eq 10), in flux form between liquid cells, so no mass is made
+//               or lost by it
+//   per solid   erosion speed (eqs 7-9) where it is erodible, deposition speed (eq 11) where it
+//               accepts deposits, one moveSurface (erosion/surface_move.h): the surface moves
+//               along its normal (eq 2) and the mass it lost or gained is measured on its grids
+//   exchange    the measured eroded mass goes into the sediment of the fluid cells one cell out
+//               of where it left; the measured deposited mass comes out of the cells it settled
+//               from (erosion/surface_move.h spreadSurfaceMass), so the sediment ledger closes:
+//                   initial + eroded = suspended + deposited + outflow
+//
+// Both speeds need the fluid: with it off, this stage does nothing.
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/parallel.h"
+#include "world.h"
+
+namespace corrode {
+
+double suspendedSediment(const FluidState& fluid) {
+    const ScalarGrid& c = fluid.sediment;
+    if (c.cellCount() == 0) return 0.0;
+    const double cellVolume = double(fluid.cells.spacing) * fluid.cells.spacing * fluid.cells.spacing;
+    const int64_t n = c.cellCount();
+    return parallelReduce(
+               int64_t(0), n, int64_t(1) << 14, 0.0,
+               [&](int64_t b, int64_t e) {
+                   double s = 0.0;
+                   for (int64_t i = b; i < e; ++i) s += double(c[i]);
+                   return s;
+               },
+               [](double x, double y) { return x + y; }) *
+           cellVolume;
+}
+
+double sedimentExchange(const FluidPart& f, float dt) {
+    // Net sediment (kg) carried out of the box in dt through its open and inflow faces (the face
+    // velocities there times the border cells' concentration, or the inflow's), less what the
+    // emitters and the hose bring in.
+    const FluidState& fs = f.state;
+    const GridShape& c = fs.cells;
+    if (fs.sediment.cellCount() == 0) return 0.0;
+    const double area = double(c.spacing) * c.spacing;
+    double out = 0.0;
+    for (int face = 0; face < 6; ++face) {
+        const FluidBoundary& b = f.settings.faces[face];
+        if (b.kind != FluidBoundary::Kind::Open && b.kind != FluidBoundary::Kind::Inflow) continue;
+        const int axis = face / 2, side = face % 2;  // side 1: the + face
+        const ScalarGrid& u = fs.mac.component(axis);
+        const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+        for (int q = 0; q < c.size[a2]; ++q)
+            for (int p = 0; p < c.size[a1]; ++p) {
+                Vec3i cell(0), fidx(0);
+                cell[a1] = p;
+                cell[a2] = q;
+                cell[axis] = side ? c.size[axis] - 1 : 0;
+                fidx = cell;
+                fidx[axis] = side ? c.size[axis] : 0;
+                const float un = u.at(fidx.x, fidx.y, fidx.z) * (side ? 1.0f : -1.0f);  // outward
+                if (fs.surface.phi().at(cell.x, cell.y, cell.z) >= 0.0f) continue;  // no liquid there
+                if (un > 0.0f) out += double(fs.sediment.at(cell.x, cell.y, cell.z)) * un * area * dt;
+                else if (b.kind == FluidBoundary::Kind::Inflow) out += double(b.inflowSediment) * un * area * dt;
+            }
+    }
+    auto emit = [&](const FluidEmitter& e) {
+        if (!e.enabled) return;
+        const double speed = e.speed > 0.0f ? e.speed : e.rate / (kPi * double(e.radius) * e.radius);
+        out -= double(e.sediment) * speed * kPi * double(e.radius) * e.radius * dt;
+    };
+    for (const FluidEmitter& e : f.settings.emitters) emit(e);
+    if (f.hoseOn) emit(f.hose);
+    return out;
+}
+
+bool fluidExchangesLiquid(const FluidPart& f) {
+    for (const FluidBoundary& b : f.settings.faces)
+        if (b.kind == FluidBoundary::Kind::Open || b.kind == FluidBoundary::Kind::Inflow) return true;
+    bool emitting = f.hoseOn;
+    for (const FluidEmitter& e : f.settings.emitters) emitting |= e.enabled;
+    return emitting || !f.settings.drains.empty();
+}
+
+void World::settleSediment(float dt) {
+    FluidState& fs = mFluid.state;
+    ScalarGrid& c = fs.sediment;
+    if (c.cellCount() == 0 || !settings.deposition) return;
+    const FluidSettings& set = mFluid.settings;
+    SettlingFluid liquid;
+    liquid.density = set.density;
+    liquid.viscosity = std::max(set.viscosity, 1e-9f);
+    const Vec3 g = set.gravity;
+    const float ws = stokesSettlingSpeed(settings.sediment, liquid, glm::length(g));
+    if (!(ws > 0.0f)) return;
+    // The axis the sediment sinks along: gravity's largest component in the fluid frame.
+    int axis = 1;
+    for (int a = 0; a < 3; ++a)
+        if (std::abs(g[a]) > std::abs(g[axis])) axis = a;
+    const int down = g[axis] < 0.0f ? -1 : 1;
+    const float h = fs.cells.spacing;
+    const ScalarGrid& phi = fs.surface.phi();
+    const bool solids = fs.solidPhi.cellCount() == c.cellCount();
+    mSettleScratch.assign(c.data().begin(), c.data().end());
+    const std::vector<float>& old = mSettleScratch;
+    const Vec3i n = fs.cells.size;
+    auto open = [&](int64_t i) { return phi[i] < 0.0f && (!solids || fs.solidPhi[i] > 0.0f); };
+    const SedimentSettings& sed = settings.sediment;
+    // Fraction of a cell's sediment that crosses its lower face in dt: u_s f(c) dt / h (<= 1).
+    auto moved = [&](float conc) {
+        const float frac = ws * hinderedSettling(sed, sedimentFraction(sed, conc)) * dt / h;
+        return std::clamp(frac, 0.0f, 1.0f) * conc;
+    };
+    parallelFor(0, n.z, 1, [&](int64_t k0, int64_t k1) {
+        for (int k = int(k0); k < int(k1); ++k)
+            for (int j = 0; j < n.y; ++j)
+                for (int i = 0; i < n.x; ++i) {
+                    const int64_t at = c.index(i, j, k);
+                    if (!open(at)) continue;
+                    Vec3i below(i, j, k), above(i, j, k);
+                    below[axis] += down;
+                    above[axis] -= down;
+                    float v = old[size_t(at)];
+                    if (fs.cells.contains(below.x, below.y, below.z) && open(c.index(below.x, below.y, below.z)))
+                        v -= moved(old[size_t(at)]);
+                    if (fs.cells.contains(above.x, above.y, above.z)) {
+                        const int64_t up = c.index(above.x, above.y, above.z);
+                        if (open(up)) v += moved(old[size_t(up)]);
+                    }
+                    c[at] = v;
+                }
+    });
+}
+
+void World::erodeSolids(float dt) {
+    if (!mFluid.enabled || !mFluid.built || !(dt > 0.0f)) return;
+    bool any = false;
+    for (const Body& b : mBodies)
+        any |= (b.erosion.erodible && settings.erosion) || (b.erosion.acceptsDeposits && settings.deposition);
+    settleSediment(dt);
+    if (!any) return;
+    FluidState& fs = mFluid.state;
+    const Transform frame = mFluid.config.pose;
+    const float h = fs.cells.spacing;
+    const float l = h * frame.scale;  // m, world: one fluid cell (eq 9)
+    const double cellVolume = double(l) * l * l;
+    LiquidSampler liquid;
+    liquid.velocity = [&fs, frame](const Vec3& w) {
+        return frame.dirToWorld(velocityAt(fs, frame.toLocal(w))) * frame.scale;
+    };
+    liquid.liquidPhi = [&fs, frame](const Vec3& w) { return liquidPhiAt(fs, frame.toLocal(w)) * frame.scale; };
+    liquid.cellSize = l;
+    SedimentSampler sediment;
+    sediment.concentration = [&fs, frame](const Vec3& w) {
+        return std::max(0.0f, scalarAt(fs, FluidScalar::Sediment, frame.toLocal(w)));
+    };
+    sediment.liquidPhi = liquid.liquidPhi;
+    sediment.cellSize = l;
+    SettlingFluid settling;
+    settling.density = mFluid.settings.density;
+    settling.viscosity = std::max(mFluid.settings.viscosity, 1e-9f);
+    // Sediment into (kg > 0) or out of (kg < 0) the fluid cell nearest a world point.
+    ScalarGrid& conc = fs.sediment;
+    auto exchange = [&](const Vec3& w, double kg) {
+        const Vec3 g = fs.cells.toIndex(frame.toLocal(w));
+        const Vec3i n = fs.cells.size;
+        const int i = std::clamp(int(std::floor(g.x + 0.5f)), 0, n.x - 1);
+        const int j = std::clamp(int(std::floor(g.y + 0.5f)), 0, n.y - 1);
+        const int k = std::clamp(int(std::floor(g.z + 0.5f)), 0, n.z - 1);
+        conc.at(i, j, k) += float(kg / cellVolume);
+    };
+    for (size_t i = 0; i < mBodies.size(); ++i) {
+        Body& b = mBodies[i];
+        BodyErosion& e = b.erosion;
+        const bool erodes = e.erodible && settings.erosion;
+        const bool deposits = e.acceptsDeposits && settings.deposition;
+        if (!erodes && !deposits) continue;
+        const ScalarGrid* tauC = e.criticalShear.cellCount() > 0 ? &e.criticalShear : nullptr;
+        if (erodes)
+            computeErosionSpeed(e.material, b.levelSet, b.rigid, liquid, tauC, SpeedWrite::Overwrite, &e.speed,
+                                &e.speedScratch);
+        if (deposits) {
+            fillDepositDensity(b.levelSet, e.depositDensity, &b.density);
+            computeDepositionSpeed(settings.sediment, settling, gravity, e.depositDensity, b.levelSet, b.pose(),
+                                   sediment, erodes ? SpeedWrite::Add : SpeedWrite::Overwrite, &e.speed,
+                                   &e.speedScratch);
+        }
+        const SurfaceMoveResult r = moveSurface(b.density, dt, settings.advect, settings.erosionRedistanceCells,
+                                                &e.move, &b.levelSet, &e.speed, &e.scratch, &mProfile);
+        if (!r.moved) continue;
+        mShapeChanged[i] = 1;
+        // The bricks whose phi changed get their mass sums redone (measure), whatever their flags.
+        b.massDirty.insert(b.massDirty.end(), e.scratch.changed.begin(), e.scratch.changed.end());
+        mFlags.substepCapHit |= r.advect.capHit;
+        mFlags.erosionUntracked |= r.untracked;
+        // A measured change with no site to spread it over (redistancing alone) goes to the
+        // cell at the body's centre of mass, so the ledger still books all of it.
+        if (r.erodedMass > 0.0) {
+            const double given = spreadSurfaceMass(e.scratch, SurfaceSiteKind::Erosion, r.erodedMass, b.pose(), l,
+                                                   exchange);
+            if (given < r.erodedMass) exchange(b.rigid.worldCom(), r.erodedMass - given);
+            mFluid.sediment.eroded += r.erodedMass;
+        }
+        if (r.depositedMass > 0.0) {
+            const double taken = spreadSurfaceMass(e.scratch, SurfaceSiteKind::Deposition, r.depositedMass, b.pose(),
+                                                   l, [&](const Vec3& w, double kg) { exchange(w, -kg); });
+            if (taken < r.depositedMass) exchange(b.rigid.worldCom(), -(r.depositedMass - taken));
+            mFluid.sediment.deposited += r.depositedMass;
+        }
+    }
+}
+
+}  // namespace corrode
