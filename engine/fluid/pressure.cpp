@@ -562,6 +562,14 @@ double trueResidualRows(const Level& L, const double* __restrict x, const double
     return std::max(m, hmax(m4));
 }
 
+// parallelFor with the loop body held by reference: the std::function it builds holds one
+// pointer (small-buffer storage), so a pass costs no heap allocation. (parallelReduce would
+// allocate its partials per call; the solver keeps its own, reused.)
+template <class Fn>
+void parallelRange(int64_t begin, int64_t end, int64_t grain, const Fn& fn) {
+    parallelFor(begin, end, grain, [&fn](int64_t a, int64_t e) { fn(a, e); });
+}
+
 }  // namespace
 
 // ---- The solver ---------------------------------------------------------------------------
@@ -592,29 +600,32 @@ struct PressureSolver::Impl {
     void forRows(const Level& L, const Fn& fn) {
         const int64_t rows = int64_t(L.rows.size());
         if (rows == 0) return;
-        parallelFor(0, rows, L.grain, [&](int64_t a, int64_t e) { fn(a, e); });
+        parallelRange(0, rows, L.grain, fn);
     }
-    // Sum of fn(r0, r1) over the level's chunks, combined in chunk order.
+    // fn(r0, r1) per chunk of the level's rows into partial[chunk]; returns the chunk count.
     template <class Fn>
-    double sumRows(const Level& L, const Fn& fn) {
+    int64_t partialRows(const Level& L, const Fn& fn) {
         const int64_t rows = int64_t(L.rows.size());
-        if (rows == 0) return 0.0;
+        if (rows == 0) return 0;
         const int64_t chunks = L.chunks();
         if (int64_t(partial.size()) < chunks) partial.resize(size_t(chunks));
-        parallelFor(0, rows, L.grain,
-                    [&](int64_t a, int64_t e) { partial[size_t(a / L.grain)] = fn(a, e); });
+        double* out = partial.data();
+        const int64_t grain = L.grain;
+        parallelRange(0, rows, grain, [&](int64_t a, int64_t e) { out[a / grain] = fn(a, e); });
+        return chunks;
+    }
+    // Sum of fn(r0, r1) over the level's chunks, combined in chunk order (the result does not
+    // depend on the thread count: the chunks are fixed by the row count).
+    template <class Fn>
+    double sumRows(const Level& L, const Fn& fn) {
+        const int64_t chunks = partialRows(L, fn);
         double s = 0;
         for (int64_t c = 0; c < chunks; ++c) s += partial[size_t(c)];
         return s;
     }
     template <class Fn>
     double maxRows(const Level& L, const Fn& fn) {
-        const int64_t rows = int64_t(L.rows.size());
-        if (rows == 0) return 0.0;
-        const int64_t chunks = L.chunks();
-        if (int64_t(partial.size()) < chunks) partial.resize(size_t(chunks));
-        parallelFor(0, rows, L.grain,
-                    [&](int64_t a, int64_t e) { partial[size_t(a / L.grain)] = fn(a, e); });
+        const int64_t chunks = partialRows(L, fn);
         double m = 0;
         for (int64_t c = 0; c < chunks; ++c) m = std::max(m, partial[size_t(c)]);
         return m;
@@ -675,7 +686,7 @@ void PressureSolver::Impl::setupFine(const PoissonProblem& P) {
     const int64_t grain = std::max<int64_t>(1, planeRows / kTargetChunks);
     L.sizeLines();
     // Pass 1: the mask, the diagonal, b, and each line's span.
-    parallelFor(0, planeRows, grain, [&](int64_t a, int64_t e) {
+    parallelRange(0, planeRows, grain, [&](int64_t a, int64_t e) {
         for (int64_t jk = a; jk < e; ++jk) {
             const int64_t s0 = int64_t(n.x) * jk, c0 = L.index(0, int(jk % n.y), int(jk / n.y));
             fineLine(n.x, P.active.data() + s0, P.diag.data() + s0, P.rhs.data() + s0,
@@ -684,7 +695,7 @@ void PressureSolver::Impl::setupFine(const PoissonProblem& P) {
         }
     });
     // Pass 2: the face weights.
-    parallelFor(0, planeRows, grain, [&](int64_t a, int64_t e) {
+    parallelRange(0, planeRows, grain, [&](int64_t a, int64_t e) {
         for (int64_t jk = a; jk < e; ++jk) {
             const int j = int(jk % n.y), k = int(jk / n.y);
             const int64_t s0 = int64_t(n.x) * jk, c0 = L.index(0, j, k);
@@ -714,7 +725,7 @@ void PressureSolver::Impl::buildCoarse(int l) {
     // the coarse face, halved for the doubled spacing); then the diagonal.
     const int64_t planeRows = int64_t(n.y) * n.z;
     C.sizeLines();
-    parallelFor(0, planeRows, std::max<int64_t>(1, planeRows / kTargetChunks), [&](int64_t a, int64_t e) {
+    parallelRange(0, planeRows, std::max<int64_t>(1, planeRows / kTargetChunks), [&](int64_t a, int64_t e) {
         for (int64_t jk = a; jk < e; ++jk) {
             const int J = int(jk % n.y), K = int(jk / n.y);
             int lo = INT32_MAX, hi = -1;  // the coarse span from the children lines' spans
@@ -1144,7 +1155,7 @@ PressureStats PressureSolver::Impl::solve(const PoissonProblem& problem,
     T* pout = p->data();
     const bool rounds = sizeof(T) < sizeof(double);
     const int64_t planeRows = int64_t(sz.y) * sz.z;
-    parallelFor(0, planeRows, std::max<int64_t>(1, planeRows / kTargetChunks), [&](int64_t a, int64_t e) {
+    parallelRange(0, planeRows, std::max<int64_t>(1, planeRows / kTargetChunks), [&](int64_t a, int64_t e) {
         for (int64_t jk = a; jk < e; ++jk) {
             T* out = pout + int64_t(sz.x) * jk;
             const int32_t ri = F.rowOf[size_t(jk)];
@@ -1204,6 +1215,31 @@ void PressureSolver::applyPreconditioner(const PoissonProblem& problem,
             (*z)[s] = G.mask[size_t(c)] != 0.0f ? double(G.x[size_t(c)]) : 0.0;
         }
     (void)L;
+}
+
+void PressureSolver::applyOperator(const PoissonProblem& problem, const std::vector<float>& d,
+                                   std::vector<double>* q) {
+    Impl& m = *mImpl;
+    const size_t n = size_t(std::max<int64_t>(problem.cellCount(), 0));
+    q->assign(n, 0.0);
+    if (n == 0 || d.size() != n || problem.active.size() != n || problem.diag.size() != n ||
+        problem.ax.size() != n || problem.ay.size() != n || problem.az.size() != n ||
+        problem.rhs.size() != n)
+        return;
+    m.setupFine(problem);
+    Level& F = m.levels[0];
+    const Vec3i sz = problem.size;
+    auto cellOf = [&](const Row& row, int ci) {
+        return size_t((row.i0 + ci) + int64_t(sz.x) * (row.j + int64_t(sz.y) * row.k));
+    };
+    for (const Row& row : F.rows)
+        for (int ci = 0; ci < row.len; ++ci) {
+            const int64_t c = row.base + ci;
+            m.d[size_t(c)] = F.mask[size_t(c)] != 0.0f ? d[cellOf(row, ci)] : 0.0f;
+        }
+    m.sumRows(F, [&](int64_t a, int64_t e) { return matvecDotRows(F, m.d.data(), m.x.data(), a, e); });
+    for (const Row& row : F.rows)
+        for (int ci = 0; ci < row.len; ++ci) (*q)[cellOf(row, ci)] = m.x[size_t(row.base + ci)];
 }
 
 template <class T>

@@ -100,6 +100,11 @@ public:
     void applyPreconditioner(const PoissonProblem& problem, const PressureSettings& settings,
                              const std::vector<double>& r, std::vector<double>* z);
 
+    // q = A d with the solver's own (vectorized) operator kernel, on the unknowns of `problem`
+    // (q is 0 elsewhere); for tests against a plain loop.
+    void applyOperator(const PoissonProblem& problem, const std::vector<float>& d,
+                       std::vector<double>* q);
+
     struct Impl;
 
 private:

@@ -188,7 +188,9 @@ TEST(Pressure, ReportedResidualIsHonest) {
                         preName(pre), tol, st.iterations, st.residual, mine2);
             EXPECT_TRUE(st.converged);
             EXPECT_LE(st.residual, tol);
-            EXPECT_NEAR(st.residual, mine2, 1e-3 * mine2 + 1e-12);
+            // The solver's (vectorized) residual kernel against the plain loop here: both in
+            // double, different summation order only.
+            EXPECT_NEAR(st.residual, mine2, 1e-9 * mine2 + 1e-15);
             EXPECT_NEAR(mine, mine2, 1e-9 * mine2 + 1e-15);
         }
     }
@@ -615,6 +617,39 @@ TEST(Pressure, DamBreakShape) {
             EXPECT_LE(st.iterations, 14);
         }
     }
+}
+
+// The solver's vectorized operator kernel (four double lanes per row, float inputs) against a
+// plain loop: A d for a rough d on the tank, cut faces and ghost terms included, on every row
+// length (the tank's rows start and end anywhere: the kernels' scalar tails run too).
+TEST(Pressure, OperatorKernelMatchesPlainLoop) {
+    TankProblemDef def;
+    def.size = Vec3i(37, 19, 23);  // odd sizes: rows of every length mod 4
+    PoissonProblem P;
+    buildTankProblem(def, &P);
+    std::vector<float> d(P.rhs.size());
+    for (size_t c = 0; c < d.size(); ++c) d[c] = float(std::sin(0.77 * double(c)) * 3.0);
+    PressureSolver solver;
+    std::vector<double> q;
+    solver.applyOperator(P, d, &q);
+    // Plain reference: residualAt with b = 0 is -(A d).
+    PoissonProblem Z = P;
+    std::fill(Z.rhs.begin(), Z.rhs.end(), 0.0f);
+    double worst = 0, scale = 0;
+    for (int k = 0; k < P.size.z; ++k)
+        for (int j = 0; j < P.size.y; ++j)
+            for (int i = 0; i < P.size.x; ++i) {
+                const size_t c = size_t(at(P, i, j, k));
+                if (!P.active[c]) {
+                    EXPECT_EQ(q[c], 0.0);
+                    continue;
+                }
+                const double ref = -residualAt(Z, d, i, j, k);
+                worst = std::max(worst, std::fabs(q[c] - ref));
+                scale = std::max(scale, std::fabs(ref));
+            }
+    std::printf("operator kernel vs plain loop: max difference %.3e (max |A d| %.3f)\n", worst, scale);
+    EXPECT_LT(worst, 1e-12 * scale);  // exact float products summed in double: order only
 }
 
 }  // namespace
