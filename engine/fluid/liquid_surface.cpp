@@ -4,7 +4,6 @@
 #include <cmath>
 #include <cstring>
 
-
 #include "core/assert.h"
 #include "core/memory.h"
 #include "core/parallel.h"
@@ -17,7 +16,7 @@ constexpr int64_t kParticleGrain = 4096;  // particles per parallel chunk
 constexpr int64_t kRowGrain = 16;         // grid rows (fixed j, k) per parallel chunk
 constexpr int64_t kCellGrain = 2048;      // cells per parallel chunk (reseed)
 constexpr int kAttractIterations = 5;     // Enright 2002 sec. 3.3: attraction steps per particle
-constexpr int kMaxRow = 4096;           // cells per grid row at most (reset() checks)
+constexpr int kMaxRow = 4096;             // cells per grid row at most (reset() checks)
 constexpr float kEdgeMargin = 1e-3f;      // particles stay this many cells inside the box
 // Particles within this many cells of escaping after advection are tested again after
 // redistancing (which keeps the zero crossings and moves phi near them by far less).
@@ -32,7 +31,11 @@ struct GridView {
     int64_t sy = 0, sz = 0;
 
     explicit GridView(const ScalarGrid& g)
-        : d(g.data().data()), nx(g.size().x), ny(g.size().y), nz(g.size().z), sy(g.size().x),
+        : d(g.data().data()),
+          nx(g.size().x),
+          ny(g.size().y),
+          nz(g.size().z),
+          sy(g.size().x),
           sz(int64_t(g.size().x) * g.size().y) {}
 
     struct Corner {
@@ -77,8 +80,8 @@ struct GridView {
         const float c00 = lerp(v000, v100, c.tx), c10 = lerp(v010, v110, c.tx);
         const float c01 = lerp(v001, v101, c.tx), c11 = lerp(v011, v111, c.tx);
         const float y0 = lerp(c00, c10, c.ty), y1 = lerp(c01, c11, c.ty);
-        const float dx = lerp(lerp(v100 - v000, v110 - v010, c.ty),
-                              lerp(v101 - v001, v111 - v011, c.ty), c.tz);
+        const float dx =
+            lerp(lerp(v100 - v000, v110 - v010, c.ty), lerp(v101 - v001, v111 - v011, c.ty), c.tz);
         const float dy = lerp(c10 - c00, c11 - c01, c.tz);
         const float dz = y1 - y0;
         *grad = Vec3(c.ox ? dx : 0.0f, c.oy ? dy : 0.0f, c.oz ? dz : 0.0f);
@@ -131,8 +134,12 @@ struct Vec4View {
     int64_t sy = 0, sz = 0;  // in floats
 
     Vec4View(const float* data, const Vec3i& n)
-        : d(data), hx(float(n.x) - 1e-3f), hy(float(n.y) - 1e-3f), hz(float(n.z) - 1e-3f),
-          sy(4 * int64_t(n.x + 2)), sz(4 * int64_t(n.x + 2) * (n.y + 2)) {}
+        : d(data),
+          hx(float(n.x) - 1e-3f),
+          hy(float(n.y) - 1e-3f),
+          hz(float(n.z) - 1e-3f),
+          sy(4 * int64_t(n.x + 2)),
+          sz(4 * int64_t(n.x + 2) * (n.y + 2)) {}
 
     // Lerps along y and z on two cells at once (8 lanes: x0's four values, then x1's), then
     // along x. Written with GCC vector types: 256-bit operations in the AVX2 clones of the
@@ -293,7 +300,8 @@ void advectParticleChunk(const ParticleStep& a, int64_t c, int32_t* escapedCount
     for (int64_t p0 = b; p0 < e; p0 += kBatch) {
         const int m = int(std::min<int64_t>(kBatch, e - p0));
         Vec3 g[kBatch], g1[kBatch];
-        for (int q = 0; q < kBatch; ++q) g[q] = (a.pos[p0 + std::min(q, m - 1)] - a.o) * a.invH - 0.5f;
+        for (int q = 0; q < kBatch; ++q)
+            g[q] = (a.pos[p0 + std::min(q, m - 1)] - a.o) * a.invH - 0.5f;
         if (!a.rk3) {
             Vec3 mid[kBatch];
             for (int q = 0; q < kBatch; ++q) mid[q] = g[q] + (0.5f * step) * a.vel.velocity(g[q]);
@@ -304,8 +312,8 @@ void advectParticleChunk(const ParticleStep& a, int64_t c, int32_t* escapedCount
             for (int q = 0; q < kBatch; ++q)
                 s2[q] = 0.75f * g[q] + 0.25f * (s1[q] + step * a.vel.velocity(s1[q]));
             for (int q = 0; q < kBatch; ++q)
-                g1[q] = (1.0f / 3.0f) * g[q] +
-                        (2.0f / 3.0f) * (s2[q] + step * a.vel.velocity(s2[q]));
+                g1[q] =
+                    (1.0f / 3.0f) * g[q] + (2.0f / 3.0f) * (s2[q] + step * a.vel.velocity(s2[q]));
         }
         for (int q = 0; q < kBatch; ++q) {
             g1[q] = glm::clamp(g1[q], a.lo, a.hi);
@@ -469,8 +477,10 @@ void LiquidSurface::advectPhi(float dt) {
                     for (int q = 0; q < m; ++q) {
                         const int i = band[q0 + q];
                         mTmp[base + i] = v[q];
-                        if (mc) mSrc[size_t(base + i)] = from[q];
-                        else laneRow[4 * i + 3] = v[q];
+                        if (mc)
+                            mSrc[size_t(base + i)] = from[q];
+                        else
+                            laneRow[4 * i + 3] = v[q];
                     }
                 }
             }
@@ -506,8 +516,8 @@ void LiquidSurface::advectPhi(float dt) {
                 for (int q = 0; q < kBatch; ++q) {
                     const int i = band[q0 + std::min(q, m - 1)];
                     const float* c = vel.cell(i, j, k);
-                    mid[q] = Vec3(float(i), float(j), float(k)) +
-                             (0.5f * step) * Vec3(c[0], c[1], c[2]);
+                    mid[q] =
+                        Vec3(float(i), float(j), float(k)) + (0.5f * step) * Vec3(c[0], c[1], c[2]);
                 }
                 for (int q = 0; q < kBatch; ++q) {
                     const int i = band[q0 + std::min(q, m - 1)];
@@ -556,8 +566,24 @@ void LiquidSurface::advectParticles(const ScalarGrid* solid, float dt) {
     float* rad = mParticles.radius.data();
     const int8_t* sign = mParticles.sign.data();
     const GridView solidView = solid ? GridView(*solid) : GridView(mLs.phi);
-    ParticleStep a{vel,   solid ? &solidView : nullptr, o,   lo,      hi,      invH, h, step, rMin,
-                   rMax,  recheck, rk3,  pos, rad, sign, n, mEscaped.data(), mNear.data()};
+    ParticleStep a{vel,
+                   solid ? &solidView : nullptr,
+                   o,
+                   lo,
+                   hi,
+                   invH,
+                   h,
+                   step,
+                   rMin,
+                   rMax,
+                   recheck,
+                   rk3,
+                   pos,
+                   rad,
+                   sign,
+                   n,
+                   mEscaped.data(),
+                   mNear.data()};
     parallelFor(0, chunks, 1, [&](int64_t c0, int64_t c1) {
         for (int64_t c = c0; c < c1; ++c)
             advectParticleChunk(a, c, &mEscapedCount[size_t(c)], &mNearCount[size_t(c)]);
@@ -584,8 +610,10 @@ void LiquidSurface::recheckEscaped() {
             for (int32_t q = 0; q < mNearCount[size_t(c)]; ++q) {
                 const int32_t p = mNear[size_t(b + q)];
                 const float sp = float(sign[p]) * phi.sample((pos[p] - o) * invH - 0.5f);
-                if (sp < -rad[p]) mEscaped[size_t(b + count++)] = p;
-                else rad[p] = std::clamp(sp, rMin, rMax);
+                if (sp < -rad[p])
+                    mEscaped[size_t(b + count++)] = p;
+                else
+                    rad[p] = std::clamp(sp, rMin, rMax);
             }
             mEscapedCount[size_t(c)] = count;
         }
@@ -632,8 +660,10 @@ void LiquidSurface::correct() {
                         }
                         const float d = glm::length(g - Vec3(float(i), float(j), float(k))) * h;
                         const float sphere = float(sg) * (r - d) + 0.0f;
-                        if (sg > 0) mPlus[cell] = std::max(mPlus[cell], sphere);
-                        else mMinus[cell] = std::min(mMinus[cell], sphere);
+                        if (sg > 0)
+                            mPlus[cell] = std::max(mPlus[cell], sphere);
+                        else
+                            mMinus[cell] = std::min(mMinus[cell], sphere);
                     }
         }
     }
@@ -778,7 +808,8 @@ void LiquidSurface::reseed(const ScalarGrid* solid) {
     for (int64_t c = 0; c < cells; ++c) {
         kept += mKeep[size_t(2 * c)];
         fresh += mKeep[size_t(2 * c + 1)];
-        mOutStart[size_t(c + 1)] = mOutStart[size_t(c)] + mKeep[size_t(2 * c)] + mKeep[size_t(2 * c + 1)];
+        mOutStart[size_t(c + 1)] =
+            mOutStart[size_t(c)] + mKeep[size_t(2 * c)] + mKeep[size_t(2 * c + 1)];
     }
     const int64_t total = mOutStart[size_t(cells)];
     auto grow = [&](auto* v) {
@@ -813,7 +844,8 @@ void LiquidSurface::reseed(const ScalarGrid* solid) {
                     mNext.sign[size_t(out)] = mParticles.sign[size_t(p)];
                 }
                 if (add == 0) continue;
-                const int ci = int(c % nx), cj = int((c / nx) % ny), ck = int(c / (int64_t(nx) * ny));
+                const int ci = int(c % nx), cj = int((c / nx) % ny),
+                          ck = int(c / (int64_t(nx) * ny));
                 const Vec3 corner(float(ci) - 0.5f, float(cj) - 0.5f, float(ck) - 0.5f);
                 for (int m = 0; m < add; ++m, ++out) {
                     Rng rng(seed, reseedIndex, c, m);
@@ -824,8 +856,8 @@ void LiquidSurface::reseed(const ScalarGrid* solid) {
                     float value = float(sg) * v;
                     bool ok = value >= rMin && value <= seedBand;
                     if (!ok) {
-                        const float goal =
-                            float(sg) * (value < rMin ? rMin + u * 0.5f * h : seedBand - u * 0.5f * h);
+                        const float goal = float(sg) * (value < rMin ? rMin + u * 0.5f * h
+                                                                     : seedBand - u * 0.5f * h);
                         float lambda = 1.0f;
                         for (int it = 0; it < kAttractIterations && !ok; ++it) {
                             Vec3 grad;
@@ -981,8 +1013,8 @@ double LiquidSurface::correctVolume(double targetVolume, float maxShiftCells) {
                     for (int i = 0; i < nx; ++i) {
                         const int64_t c = r * nx + i;
                         if (!(std::abs(phi[c]) < 0.5f * h)) continue;
-                        acc += solid ? double(std::clamp(0.5f + mSolid[c] * invH, 0.0f, 1.0f))
-                                     : 1.0;
+                        acc +=
+                            solid ? double(std::clamp(0.5f + mSolid[c] * invH, 0.0f, 1.0f)) : 1.0;
                     }
                 return acc;
             },
@@ -1054,8 +1086,8 @@ void LiquidSurface::removeLiquid(const std::function<float(const Vec3&)>& shapeP
     const GridShape& s = mLs.phi.shape();
     editLiquid(shapePhi, s.origin - s.spacing, s.origin + s.extent() + s.spacing, false);
 }
-void LiquidSurface::removeLiquid(const std::function<float(const Vec3&)>& shapePhi,
-                                 const Vec3& lo, const Vec3& hi) {
+void LiquidSurface::removeLiquid(const std::function<float(const Vec3&)>& shapePhi, const Vec3& lo,
+                                 const Vec3& hi) {
     editLiquid(shapePhi, lo, hi, false);
 }
 
@@ -1099,8 +1131,9 @@ bool LiquidSurface::load(const uint8_t* data, size_t size, std::string* error) {
         return false;
     }
     if (version != kVersion) {
-        if (error) *error = "liquid surface: checkpoint version " + std::to_string(version) +
-                            ", expected " + std::to_string(kVersion);
+        if (error)
+            *error = "liquid surface: checkpoint version " + std::to_string(version) +
+                     ", expected " + std::to_string(kVersion);
         return false;
     }
     LiquidSurfaceSettings s;
@@ -1136,8 +1169,7 @@ bool LiquidSurface::load(const uint8_t* data, size_t size, std::string* error) {
                g.cellCount() < (int64_t(1) << 31);
     };
     if (!r.ok || !shapeOk(shape) || !shapeOk(solidShape) ||
-        phi.size() != size_t(shape.cellCount()) ||
-        solid.size() != size_t(solidShape.cellCount()) ||
+        phi.size() != size_t(shape.cellCount()) || solid.size() != size_t(solidShape.cellCount()) ||
         (solid.size() && !(solidShape == shape)) || parts.radius.size() != parts.position.size() ||
         parts.sign.size() != parts.position.size()) {
         if (error) *error = "liquid surface: truncated or inconsistent checkpoint";

@@ -49,10 +49,11 @@
 //
 // Cost: nothing is allocated in advance() once the particle buffers have grown to their working
 // size (they keep their capacity), apart from what parallelFor's std::function takes. Measured at
-// 64x32x64 (a wavy half-full tank, tests' LiveSizeCost and a probe, one thread of the 2-core dev
-// VM, Release): plain level set 2.7 ms per advance; particle level set with 8 per cell (275k
-// particles) 8 ms, with 16 (551k) 13 ms, the particle loop about 17 ns per particle, plus a
-// reseed every reseedEvery steps (about 6 ms for 275k particles, the counting sort is serial).
+// 64x32x64 on the 2-core dev VM (Release, a wavy half-full tank under a swirl, mean over 60 steps
+// with the reseeds): particle level set with 8 particles per cell (275k particles) 4.0 ms per
+// advance on 2 threads (7.8 ms on 1), with 16 (551k) 6.1 ms; plain level set 1.9 ms. About
+// 1.7 ms of the 4.0 are the particle loop, 1.3 ms phi's MacCormack advection, 0.6 ms the
+// redistancing; a reseed step costs about 4 ms more (its counting sort is serial).
 
 #include <cstdint>
 #include <functional>
@@ -67,20 +68,20 @@ namespace corrode {
 
 // Configuration of the liquid surface (read by reset(); a changed value takes effect on reset).
 struct LiquidSurfaceSettings {
-    bool particles = true;          // particle level set; false = plain level set (comparison)
-    int particlesPerCell = 8;       // per band cell (both sides together); 2..256. 8, not 16:
-                                    // the same volume loss in the tests (LeVeque 2.4% at 64^3
-                                    // with 8 and with 16), half the cost
-    float seedBandCells = 3.0f;     // particles are seeded in cells with |phi| < this many cells
-    int reseedEvery = 20;           // steps between reseeds (Enright 2002); >= 1
-    float particleRadiusMin = 0.1f; // cells
-    float particleRadiusMax = 0.5f; // cells
-    float bandCells = 4.0f;         // phi is a distance within this many cells, clamped past it;
-                                    // seedBandCells + 1 .. 8
-    bool macCormack = true;         // second-order phi advection (limited MacCormack); false =
-                                    // plain semi-Lagrangian (far more diffusive at 64^3)
-    int particleRk = 2;             // particle time integration: 2 (midpoint) or 3 (RK3)
-    uint64_t seed = 1;              // deterministic seeding
+    bool particles = true;           // particle level set; false = plain level set (comparison)
+    int particlesPerCell = 8;        // per band cell (both sides together); 2..256. 8, not 16:
+                                     // the same volume loss in the tests (LeVeque 2.4% at 64^3
+                                     // with 8 and with 16), half the cost
+    float seedBandCells = 3.0f;      // particles are seeded in cells with |phi| < this many cells
+    int reseedEvery = 20;            // steps between reseeds (Enright 2002); >= 1
+    float particleRadiusMin = 0.1f;  // cells
+    float particleRadiusMax = 0.5f;  // cells
+    float bandCells = 4.0f;          // phi is a distance within this many cells, clamped past it;
+                                     // seedBandCells + 1 .. 8
+    bool macCormack = true;          // second-order phi advection (limited MacCormack); false =
+                                     // plain semi-Lagrangian (far more diffusive at 64^3)
+    int particleRk = 2;              // particle time integration: 2 (midpoint) or 3 (RK3)
+    uint64_t seed = 1;               // deterministic seeding
 };
 
 // Marker particles, structure of arrays (fluid frame, metres). A slot with sign 0 is dead (a
@@ -94,18 +95,18 @@ struct LiquidParticles {
 
 // Counts and timings of the last advance() (milliseconds).
 struct LiquidSurfaceStats {
-    int64_t particles = 0;   // live particles after the step
-    int64_t escaped = 0;     // escaped particles found after advection (step 3)
+    int64_t particles = 0;           // live particles after the step
+    int64_t escaped = 0;             // escaped particles found after advection (step 3)
     int64_t escapedAfterReinit = 0;  // escaped particles found after redistancing (step 6)
-    int64_t seeded = 0;      // particles added by a reseed this step (0 when none ran)
-    int64_t deleted = 0;     // particles deleted by a reseed this step
+    int64_t seeded = 0;              // particles added by a reseed this step (0 when none ran)
+    int64_t deleted = 0;             // particles deleted by a reseed this step
     bool reseeded = false;
-    double advectPhi = 0;    // step 1
+    double advectPhi = 0;        // step 1
     double advectParticles = 0;  // step 2 (with the escape test of step 3)
-    double correct = 0;      // steps 3 and 6 (the corrections) and 4
-    double reinit = 0;       // step 5
-    double radii = 0;        // the escape test of step 6 and the radii
-    double reseed = 0;       // step 7
+    double correct = 0;          // steps 3 and 6 (the corrections) and 4
+    double reinit = 0;           // step 5
+    double radii = 0;            // the escape test of step 6 and the radii
+    double reseed = 0;           // step 7
     double total = 0;
 };
 
@@ -178,34 +179,34 @@ private:
     void reseed(const ScalarGrid* solid);
 
     LiquidSurfaceSettings mSettings;
-    LevelSet mLs;                 // phi and its brick flags (for the redistancing)
-    ScalarGrid mSolid;            // the solid phi of the last advance (empty: none)
+    LevelSet mLs;       // phi and its brick flags (for the redistancing)
+    ScalarGrid mSolid;  // the solid phi of the last advance (empty: none)
     LiquidParticles mParticles;
-    int64_t mStep = 0;            // steps since reset
-    int64_t mReseedCount = 0;     // reseeds since reset (feeds the random numbers)
-    int64_t mLive = 0;            // live particles
+    int64_t mStep = 0;         // steps since reset
+    int64_t mReseedCount = 0;  // reseeds since reset (feeds the random numbers)
+    int64_t mLive = 0;         // live particles
     LiquidSurfaceStats mStats;
 
     // Scratch (no state between steps).
-    ScalarGrid mTmp, mTmp2;       // advection buffers
-    std::vector<Vec3> mSrc;       // per band cell: the forward back-trace's foot (MacCormack)
-    ScalarGrid mPlus, mMinus;     // phi+ and phi- on the cells an escaped particle touched
+    ScalarGrid mTmp, mTmp2;             // advection buffers
+    std::vector<Vec3> mSrc;             // per band cell: the forward back-trace's foot (MacCormack)
+    ScalarGrid mPlus, mMinus;           // phi+ and phi- on the cells an escaped particle touched
     std::vector<uint8_t> mTouched;      // per cell: in mTouchedList
     std::vector<int32_t> mTouchedList;  // cells touched by the correction
     std::vector<int32_t> mEscaped;      // per particle chunk: its escaped particles
-    std::vector<int32_t> mEscapedCount; // per particle chunk
-    std::vector<int32_t> mNear;         // per particle chunk: particles near escaping
-    std::vector<int32_t> mNearCount;    // per particle chunk
-    std::vector<float> mVel4;           // per cell and a ghost layer: velocity (m/s) and phi
-    std::vector<int32_t> mCellOf;       // per particle: its cell, or -1 (deleted)
-    std::vector<uint8_t> mEscapedFlag;  // per particle: escaped (reseed)
-    std::vector<int32_t> mCellStart;    // per cell + 1: first particle in mOrder
-    std::vector<int32_t> mOrder;        // particles by cell
-    std::vector<int32_t> mKeep;         // per cell: kept liquid, kept air, new liquid, new air
-    std::vector<int64_t> mOutStart;     // per cell + 1: first slot of the rebuilt arrays
+    std::vector<int32_t> mEscapedCount;    // per particle chunk
+    std::vector<int32_t> mNear;            // per particle chunk: particles near escaping
+    std::vector<int32_t> mNearCount;       // per particle chunk
+    std::vector<float> mVel4;              // per cell and a ghost layer: velocity (m/s) and phi
+    std::vector<int32_t> mCellOf;          // per particle: its cell, or -1 (deleted)
+    std::vector<uint8_t> mEscapedFlag;     // per particle: escaped (reseed)
+    std::vector<int32_t> mCellStart;       // per cell + 1: first particle in mOrder
+    std::vector<int32_t> mOrder;           // particles by cell
+    std::vector<int32_t> mKeep;            // per cell: kept liquid, kept air, new liquid, new air
+    std::vector<int64_t> mOutStart;        // per cell + 1: first slot of the rebuilt arrays
     std::vector<int64_t> mFailedPerChunk;  // per cell chunk: seedings that failed
-    std::vector<uint8_t> mSolidState;   // per cell: 0 solid, 1 fluid or extended, 2 this layer
-    LiquidParticles mNext;              // rebuilt arrays (swapped in)
+    std::vector<uint8_t> mSolidState;      // per cell: 0 solid, 1 fluid or extended, 2 this layer
+    LiquidParticles mNext;                 // rebuilt arrays (swapped in)
     ReinitScratch mReinit;
 };
 

@@ -33,7 +33,9 @@ void scaleMac(const MacGrid& base, float scale, MacGrid* mac) {
     }
 }
 
-float sphereSdf(const Vec3& p, const Vec3& c, float r) { return glm::length(p - c) - r; }
+float sphereSdf(const Vec3& p, const Vec3& c, float r) {
+    return glm::length(p - c) - r;
+}
 
 // Zalesak's slotted sphere (Enright 2002 sec. 5.2, scaled to the unit cube): radius 0.15 at
 // (0.5, 0.75, 0.5), a slot 0.05 wide (x) cut from the bottom up to 0.125 below the top... the
@@ -60,7 +62,9 @@ double symmetricDifference(const ScalarGrid& a, const ScalarGrid& b) {
     return sum * h * h * h;
 }
 
-bool sameBits(const void* a, const void* b, size_t bytes) { return std::memcmp(a, b, bytes) == 0; }
+bool sameBits(const void* a, const void* b, size_t bytes) {
+    return std::memcmp(a, b, bytes) == 0;
+}
 
 bool sameState(const LiquidSurface& x, const LiquidSurface& y) {
     const auto& px = x.particles();
@@ -114,7 +118,8 @@ DeformResult runDeformation(int n, bool particles, bool macCormack, int steps) {
         surf.advance(mac, ScalarGrid(), dt);
         out.maxParticles = std::max(out.maxParticles, surf.particleCount());
     }
-    out.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    out.ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     out.v1 = surf.volume();
     out.symDiff = symmetricDifference(surf.phi(), phi0);
     out.sphereVolume = 4.0 / 3.0 * kPi * r * r * r;
@@ -133,11 +138,11 @@ TEST(LiquidSurface, LevequeDeformationParticlesKeepVolume) {
     std::printf("LeVeque 3D deformation %d^3, %d steps over T = 3 (exact sphere %.6f m^3):\n", n,
                 steps, pls.sphereVolume);
     for (const DeformResult* d : {&pls, &plain})
-        std::printf("  %-19s volume %.6f -> %.6f, loss %6.2f%%, symmetric difference %6.2f%% "
-                    "of the sphere, up to %lld particles, %.0f ms\n",
-                    d == &pls ? "particle level set:" : "plain level set:", d->v0, d->v1,
-                    100 * loss(*d), 100 * d->symDiff / d->sphereVolume,
-                    (long long)d->maxParticles, d->ms);
+        std::printf(
+            "  %-19s volume %.6f -> %.6f, loss %6.2f%%, symmetric difference %6.2f%% "
+            "of the sphere, up to %lld particles, %.0f ms\n",
+            d == &pls ? "particle level set:" : "plain level set:", d->v0, d->v1, 100 * loss(*d),
+            100 * d->symDiff / d->sphereVolume, (long long)d->maxParticles, d->ms);
     EXPECT_NEAR(pls.v0, pls.sphereVolume, 0.01 * pls.sphereVolume);
     EXPECT_LT(std::abs(loss(pls)), 0.07);
     EXPECT_GT(loss(plain), 3.0 * std::abs(loss(pls)));  // plain: measurably worse
@@ -163,10 +168,11 @@ TEST(LiquidSurface, ZalesakRotationKeepsVolume) {
         for (int step = 0; step < steps; ++step) surf.advance(mac, ScalarGrid(), period / steps);
         const double v1 = surf.volume();
         const double diff = symmetricDifference(surf.phi(), phi0);
-        std::printf("Zalesak %d^3, one revolution in %d steps, %s: volume %.6f -> %.6f (%+.2f%%), "
-                    "symmetric difference %.2f%% of the volume\n",
-                    n, steps, s.particles ? "particles" : "plain    ", v0, v1,
-                    100 * (v1 / v0 - 1), 100 * diff / v0);
+        std::printf(
+            "Zalesak %d^3, one revolution in %d steps, %s: volume %.6f -> %.6f (%+.2f%%), "
+            "symmetric difference %.2f%% of the volume\n",
+            n, steps, s.particles ? "particles" : "plain    ", v0, v1, 100 * (v1 / v0 - 1),
+            100 * diff / v0);
         loss[mode] = 1.0 - v1 / v0;
         sym[mode] = diff / v0;
     }
@@ -179,13 +185,14 @@ TEST(LiquidSurface, ZalesakRotationKeepsVolume) {
 // A level surface at rest: nothing moves, reseeding and redistancing included.
 TEST(LiquidSurface, StillSurfaceStaysPut) {
     const GridShape shape{Vec3i(64, 32, 64), Vec3(0.0f), 1.0f / 32.0f};  // 2 x 1 x 2 m
-    const float level = 0.5f + 0.3f / 32.0f;  // off the cell centres
+    const float level = 0.5f + 0.3f / 32.0f;                             // off the cell centres
     LiquidSurface surf;
-    surf.reset(shape, [&](const Vec3& p) { return p.y - level; }, LiquidSurfaceSettings());
+    surf.reset(
+        shape, [&](const Vec3& p) { return p.y - level; }, LiquidSurfaceSettings());
     const double exact = 2.0 * 2.0 * double(level);
     const double v0 = surf.volume();
-    std::printf("half-full box: volume %.6f m^3, exact %.6f (%+.4f%%), %lld particles\n", v0,
-                exact, 100 * (v0 / exact - 1), (long long)surf.particleCount());
+    std::printf("half-full box: volume %.6f m^3, exact %.6f (%+.4f%%), %lld particles\n", v0, exact,
+                100 * (v0 / exact - 1), (long long)surf.particleCount());
     EXPECT_NEAR(v0, exact, 0.005 * exact);
     const ScalarGrid phi0 = surf.phi();
     MacGrid mac;
@@ -218,16 +225,19 @@ struct Swirl {
         for (int k = 0; k < shape.size.z; ++k)
             for (int j = 0; j < shape.size.y; ++j)
                 for (int i = 0; i < shape.size.x; ++i)  // a pillar
-                    solid.at(i, j, k) =
-                        std::hypot(shape.cellCenter(i, j, k).x - 0.7f,
-                                   shape.cellCenter(i, j, k).z - 0.5f) - 0.08f;
+                    solid.at(i, j, k) = std::hypot(shape.cellCenter(i, j, k).x - 0.7f,
+                                                   shape.cellCenter(i, j, k).z - 0.5f) -
+                                        0.08f;
     }
     void reset(LiquidSurface* surf) const {
         LiquidSurfaceSettings s;
         s.reseedEvery = 5;
-        surf->reset(shape, [](const Vec3& p) { return std::min(p.y - 0.3f,
-                                                          sphereSdf(p, Vec3(0.4f, 0.5f, 0.5f), 0.15f)); },
-                    s);
+        surf->reset(
+            shape,
+            [](const Vec3& p) {
+                return std::min(p.y - 0.3f, sphereSdf(p, Vec3(0.4f, 0.5f, 0.5f), 0.15f));
+            },
+            s);
     }
 };
 
@@ -272,7 +282,8 @@ TEST(LiquidSurface, CheckpointResumesBitwise) {
 TEST(LiquidSurface, AddAndRemoveLiquidChangeVolumeByTheShape) {
     const GridShape shape{Vec3i(64, 32, 64), Vec3(0.0f), 1.0f / 32.0f};
     LiquidSurface surf;
-    surf.reset(shape, [](const Vec3& p) { return p.y - 0.4f; }, LiquidSurfaceSettings());
+    surf.reset(
+        shape, [](const Vec3& p) { return p.y - 0.4f; }, LiquidSurfaceSettings());
     MacGrid mac;
     mac.reset(shape);
     const double v0 = surf.volume();
@@ -286,9 +297,10 @@ TEST(LiquidSurface, AddAndRemoveLiquidChangeVolumeByTheShape) {
                       below + (r + 0.05f));
     for (int s = 0; s < 25; ++s) surf.advance(mac, ScalarGrid(), 0.01f);
     const double v2 = surf.volume();
-    std::printf("add a ball of %.6f m^3: volume %.6f -> %.6f (%+.2f%% of the ball); remove one "
-                "(a bubble): -> %.6f (%+.2f%%)\n",
-                ball, v0, v1, 100 * ((v1 - v0) / ball - 1), v2, 100 * ((v1 - v2) / ball - 1));
+    std::printf(
+        "add a ball of %.6f m^3: volume %.6f -> %.6f (%+.2f%% of the ball); remove one "
+        "(a bubble): -> %.6f (%+.2f%%)\n",
+        ball, v0, v1, 100 * ((v1 - v0) / ball - 1), v2, 100 * ((v1 - v2) / ball - 1));
     EXPECT_NEAR(v1 - v0, ball, 0.03 * ball);
     EXPECT_NEAR(v1 - v2, ball, 0.03 * ball);
 }
@@ -307,7 +319,8 @@ TEST(LiquidSurface, LiquidMeetsASolidWithoutAGap) {
         for (int j = 0; j < 32; ++j)
             for (int i = 0; i < 32; ++i) solid.at(i, j, k) = pillar(shape.cellCenter(i, j, k));
     LiquidSurface surf;
-    surf.reset(shape, [&](const Vec3& p) { return p.y - level; }, LiquidSurfaceSettings());
+    surf.reset(
+        shape, [&](const Vec3& p) { return p.y - level; }, LiquidSurfaceSettings());
     MacGrid mac;
     mac.reset(shape);
     for (int s = 0; s < 30; ++s) surf.advance(mac, solid, 0.01f);  // reseeds at 20
@@ -342,11 +355,12 @@ TEST(LiquidSurface, LiquidMeetsASolidWithoutAGap) {
     const auto& parts = surf.particles();
     for (size_t p = 0; p < parts.size(); ++p)
         if (parts.sign[p] != 0) deepest = std::min(deepest, solid.sample(parts.position[p]));
-    std::printf("pillar in a tank: volume %.6f, exact %.6f (%+.3f%%); %d of %d solid cells near "
-                "the wall on the wrong side; level next to the wall off by %.3g cells; deepest "
-                "particle %.3g cells inside the solid (%lld particles)\n",
-                v, exact, 100 * (v / exact - 1), wrong, checked, worstLevel / h, -deepest / h,
-                (long long)surf.particleCount());
+    std::printf(
+        "pillar in a tank: volume %.6f, exact %.6f (%+.3f%%); %d of %d solid cells near "
+        "the wall on the wrong side; level next to the wall off by %.3g cells; deepest "
+        "particle %.3g cells inside the solid (%lld particles)\n",
+        v, exact, 100 * (v / exact - 1), wrong, checked, worstLevel / h, -deepest / h,
+        (long long)surf.particleCount());
     EXPECT_NEAR(v, exact, 0.005 * exact);
     EXPECT_GT(checked, 100);
     EXPECT_EQ(wrong, 0);
@@ -370,9 +384,10 @@ TEST(LiquidSurface, CorrectVolumeMeetsTheTarget) {
         shifted += surf.correctVolume(v0);
         worst = std::max(worst, std::abs(surf.volume() / v0 - 1));
     }
-    std::printf("Zalesak %d^3, 50 steps with correctVolume: worst volume error %.2e, total offset "
-                "%.3f cells\n",
-                n, worst, shifted / shape.spacing);
+    std::printf(
+        "Zalesak %d^3, 50 steps with correctVolume: worst volume error %.2e, total offset "
+        "%.3f cells\n",
+        n, worst, shifted / shape.spacing);
     EXPECT_LT(worst, 1e-4);
 }
 
@@ -389,8 +404,8 @@ TEST(LiquidSurface, LiveSizeCost) {
         LiquidSurfaceSettings s;
         s.particles = mode == 0;
         LiquidSurface surf;
-        surf.reset(shape, [](const Vec3& p) { return p.y - 0.5f + 0.1f * std::sin(3.0f * p.x); },
-                   s);
+        surf.reset(
+            shape, [](const Vec3& p) { return p.y - 0.5f + 0.1f * std::sin(3.0f * p.x); }, s);
         const double v0 = surf.volume();
         LiquidSurfaceStats sum;
         const int steps = 40;
@@ -411,16 +426,17 @@ TEST(LiquidSurface, LiveSizeCost) {
             sum.deleted += st.deleted;
         }
         const double cpu = double(std::clock() - cpu0) / CLOCKS_PER_SEC * 1000.0;
-        std::printf("64x32x64 %s, %d threads: %.2f ms per advance (phi %.2f, particles %.2f, "
-                    "correct %.2f, reinit %.2f, radii %.2f, reseed %.2f), %lld particles, %.1f "
-                    "escaped per step (%.1f after reinit), %lld seeded and %lld deleted in %d "
-                    "steps, volume %+.3f%%; process CPU time %.2f ms per advance\n",
-                    s.particles ? "particles" : "plain", threadCount(), sum.total / steps,
-                    sum.advectPhi / steps, sum.advectParticles / steps, sum.correct / steps,
-                    sum.reinit / steps, sum.radii / steps, sum.reseed / steps,
-                    (long long)surf.particleCount(), double(sum.escaped) / steps,
-                    double(sum.escapedAfterReinit) / steps, (long long)sum.seeded,
-                    (long long)sum.deleted, steps, 100 * (surf.volume() / v0 - 1), cpu / steps);
+        std::printf(
+            "64x32x64 %s, %d threads: %.2f ms per advance (phi %.2f, particles %.2f, "
+            "correct %.2f, reinit %.2f, radii %.2f, reseed %.2f), %lld particles, %.1f "
+            "escaped per step (%.1f after reinit), %lld seeded and %lld deleted in %d "
+            "steps, volume %+.3f%%; process CPU time %.2f ms per advance\n",
+            s.particles ? "particles" : "plain", threadCount(), sum.total / steps,
+            sum.advectPhi / steps, sum.advectParticles / steps, sum.correct / steps,
+            sum.reinit / steps, sum.radii / steps, sum.reseed / steps,
+            (long long)surf.particleCount(), double(sum.escaped) / steps,
+            double(sum.escapedAfterReinit) / steps, (long long)sum.seeded, (long long)sum.deleted,
+            steps, 100 * (surf.volume() / v0 - 1), cpu / steps);
     }
 }
 
