@@ -172,6 +172,13 @@ struct Vec4View {
     }
 };
 
+// parallelFor through a lambda that holds one reference: it fits std::function's own storage,
+// so a loop allocates nothing (the bodies below capture many locals).
+template <class F>
+void forChunks(int64_t begin, int64_t end, int64_t grain, const F& body) {
+    parallelFor(begin, end, grain, [&body](int64_t a, int64_t b) { body(a, b); });
+}
+
 uint64_t splitmix(uint64_t x) {
     x += 0x9E3779B97F4A7C15ull;
     x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
@@ -388,7 +395,7 @@ void LiquidSurface::buildVelocity(const MacGrid& mac) {
     mVel4.resize(size_t(px) * py * pz * 4);
     float* out = mVel4.data();
     const int64_t rows = int64_t(py) * pz;  // rows of the padded grid
-    parallelFor(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
+    forChunks(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
         for (int64_t r = r0; r < r1; ++r) {
             const int j = std::clamp(int(r % py) - 1, 0, ny - 1);
             const int k = std::clamp(int(r / py) - 1, 0, nz - 1);
@@ -412,7 +419,7 @@ void LiquidSurface::refreshGhostPhi() {
     const int px = nx + 2, py = ny + 2, pz = nz + 2;
     float* out = mVel4.data();
     const int64_t rows = int64_t(py) * pz;
-    parallelFor(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
+    forChunks(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
         for (int64_t r = r0; r < r1; ++r) {
             const int pj = int(r % py), pk = int(r / py);
             const int j = std::clamp(pj - 1, 0, ny - 1), k = std::clamp(pk - 1, 0, nz - 1);
@@ -446,7 +453,7 @@ void LiquidSurface::advectPhi(float dt) {
     if (mc) mSrc.resize(size_t(s.cellCount()));
     {
         const GridView src(mLs.phi);
-        parallelFor(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
+        forChunks(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
             int band[kMaxRow];
             for (int64_t r = r0; r < r1; ++r) {
                 const int j = int(r % ny), k = int(r / ny);
@@ -496,7 +503,7 @@ void LiquidSurface::advectPhi(float dt) {
     // the forward sample interpolated.
     if (!(mTmp2.shape() == s)) mTmp2.reset(s);
     const GridView orig(mLs.phi), fwd(mTmp);
-    parallelFor(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
+    forChunks(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
         int band[kMaxRow];
         for (int64_t r = r0; r < r1; ++r) {
             const int j = int(r % ny), k = int(r / ny);
@@ -584,7 +591,7 @@ void LiquidSurface::advectParticles(const ScalarGrid* solid, float dt) {
                    n,
                    mEscaped.data(),
                    mNear.data()};
-    parallelFor(0, chunks, 1, [&](int64_t c0, int64_t c1) {
+    forChunks(0, chunks, 1, [&](int64_t c0, int64_t c1) {
         for (int64_t c = c0; c < c1; ++c)
             advectParticleChunk(a, c, &mEscapedCount[size_t(c)], &mNearCount[size_t(c)]);
     });
@@ -603,7 +610,7 @@ void LiquidSurface::recheckEscaped() {
     const Vec3* pos = mParticles.position.data();
     float* rad = mParticles.radius.data();
     const int8_t* sign = mParticles.sign.data();
-    parallelFor(0, chunks, 1, [&](int64_t c0, int64_t c1) {
+    forChunks(0, chunks, 1, [&](int64_t c0, int64_t c1) {
         for (int64_t c = c0; c < c1; ++c) {
             const int64_t b = c * kParticleGrain;
             int32_t count = 0;
@@ -685,12 +692,12 @@ void LiquidSurface::extendIntoSolid(const ScalarGrid& solid) {
     const int64_t cells = s.cellCount(), rows = int64_t(ny) * nz;
     mSolidState.resize(size_t(cells));
     uint8_t* state = mSolidState.data();
-    parallelFor(0, cells, 8192, [&](int64_t a, int64_t b) {
+    forChunks(0, cells, 8192, [&](int64_t a, int64_t b) {
         for (int64_t c = a; c < b; ++c) state[c] = solid[c] < 0.0f ? 0 : 1;
     });
     const int64_t sy = nx, sz = int64_t(nx) * ny;
     for (int layer = 0; layer < 2; ++layer) {
-        parallelFor(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
+        forChunks(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
             for (int64_t r = r0; r < r1; ++r) {
                 const int j = int(r % ny), k = int(r / ny);
                 const int64_t base = r * nx;
@@ -718,7 +725,7 @@ void LiquidSurface::extendIntoSolid(const ScalarGrid& solid) {
                 }
             }
         });
-        parallelFor(0, cells, 8192, [&](int64_t a, int64_t b) {
+        forChunks(0, cells, 8192, [&](int64_t a, int64_t b) {
             for (int64_t c = a; c < b; ++c)
                 if (state[c] == 2) state[c] = 1;
         });
@@ -751,7 +758,7 @@ void LiquidSurface::reseed(const ScalarGrid* solid) {
     // kept first where a cell holds too many (they carry what the grid lost, Enright 2002).
     mCellOf.resize(size_t(n));
     mEscapedFlag.resize(size_t(n));
-    parallelFor(0, n, kParticleGrain, [&](int64_t a, int64_t b) {
+    forChunks(0, n, kParticleGrain, [&](int64_t a, int64_t b) {
         for (int64_t p = a; p < b; ++p) {
             const int8_t sg = mParticles.sign[size_t(p)];
             if (sg == 0) {
@@ -786,7 +793,7 @@ void LiquidSurface::reseed(const ScalarGrid* solid) {
     // C. Per cell: particles kept (at most particlesPerCell, the first in slot order) and new.
     const GridView solidView = solid ? GridView(*solid) : GridView(mLs.phi);
     mOutStart.resize(size_t(cells + 1));
-    parallelFor(0, cells, kCellGrain, [&](int64_t a, int64_t b) {
+    forChunks(0, cells, kCellGrain, [&](int64_t a, int64_t b) {
         for (int64_t c = a; c < b; ++c) {
             const float pc = std::abs(mLs.phi[c]);
             const bool open = !solid || (*solid)[c] >= 0.0f;
@@ -829,7 +836,7 @@ void LiquidSurface::reseed(const ScalarGrid* solid) {
     const int64_t chunks = (cells + kCellGrain - 1) / kCellGrain;
     std::vector<int64_t>& failed = mFailedPerChunk;
     failed.assign(size_t(chunks), 0);
-    parallelFor(0, chunks, 1, [&](int64_t c0, int64_t c1) {
+    forChunks(0, chunks, 1, [&](int64_t c0, int64_t c1) {
         for (int64_t ch = c0; ch < c1; ++ch) {
             int64_t fails = 0;
             const int64_t cb = ch * kCellGrain, ce = std::min(cb + kCellGrain, cells);
@@ -1027,7 +1034,7 @@ double LiquidSurface::correctVolume(double targetVolume, float maxShiftCells) {
         shift = std::clamp(shift, -limit, limit);
         if (std::abs(shift) < 1e-7 * hd) break;
         const float d = float(shift);
-        parallelFor(0, s.cellCount(), 8192, [&](int64_t a, int64_t b) {
+        forChunks(0, s.cellCount(), 8192, [&](int64_t a, int64_t b) {
             for (int64_t c = a; c < b; ++c)
                 if (std::abs(phi[c]) < w) phi[c] = std::clamp(phi[c] - d, -w, w) + 0.0f;
         });

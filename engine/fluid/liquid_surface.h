@@ -47,8 +47,9 @@
 // for any thread count, bit for bit. save()/load() hold every member that the next steps read,
 // so a loaded surface resumes bit for bit.
 //
-// Cost: nothing is allocated in advance() once the particle buffers have grown to their working
-// size (they keep their capacity), apart from what parallelFor's std::function takes. Measured at
+// Cost: this file's code allocates nothing in advance() once the particle buffers have grown to
+// their working size (they keep their capacity; counted with a replaced operator new: the 14
+// allocations of a warm step all come from levelset's reinitialize()). Measured at
 // 64x32x64 on the 2-core dev VM (Release, a wavy half-full tank under a swirl, mean over 60 steps
 // with the reseeds): particle level set with 8 particles per cell (275k particles) 4.0 ms per
 // advance on 2 threads (7.8 ms on 1), with 16 (551k) 6.1 ms; plain level set 1.9 ms. About
