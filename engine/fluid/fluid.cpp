@@ -113,10 +113,61 @@ struct Sampler {
     }
 };
 
+// The MAC velocity at a position: the three components' trilinear samples (as Sampler), with
+// each axis located once for the faces' grid of that axis and once, half a cell over, for the
+// other two.
 struct VelocitySampler {
-    Sampler u, v, w;
-    explicit VelocitySampler(const MacGrid& m) : u(m.u), v(m.v), w(m.w) {}
-    inline Vec3 operator()(const Vec3& p) const { return Vec3(u(p), v(p), w(p)); }
+    const float* d[3];
+    int64_t sy[3], sz[3];
+    Vec3i cells{0};
+    Vec3 origin{0.0f};
+    float inv = 1.0f;
+
+    explicit VelocitySampler(const MacGrid& m) {
+        cells = m.cells.size;
+        origin = m.cells.origin;
+        inv = 1.0f / m.cells.spacing;
+        for (int a = 0; a < 3; ++a) {
+            const ScalarGrid& g = m.component(a);
+            d[a] = g.data().data();
+            sy[a] = g.size().x;
+            sz[a] = int64_t(g.size().x) * g.size().y;
+        }
+    }
+    // Index and weight of coordinate g on a sample line of n samples (n >= 2), clamped.
+    static inline void axis(float g, int n, int* i, float* t) {
+        g = std::min(std::max(g, 0.0f), float(n - 1));
+        int ii = int(g);
+        if (ii > n - 2) ii = n - 2;
+        *i = ii;
+        *t = g - float(ii);
+    }
+    static inline float tri(const float* c, int64_t sy, int64_t sz, float tx, float ty, float tz) {
+        const float c00 = c[0] + (c[1] - c[0]) * tx;
+        const float c10 = c[sy] + (c[sy + 1] - c[sy]) * tx;
+        const float c01 = c[sz] + (c[sz + 1] - c[sz]) * tx;
+        const float c11 = c[sz + sy] + (c[sz + sy + 1] - c[sz + sy]) * tx;
+        const float c0 = c00 + (c10 - c00) * ty;
+        const float c1 = c01 + (c11 - c01) * ty;
+        return c0 + (c1 - c0) * tz;
+    }
+    inline Vec3 operator()(const Vec3& p) const {
+        int full[3], half[3];
+        float tf[3], th[3];
+        for (int a = 0; a < 3; ++a) {
+            const float g = (p[a] - origin[a]) * inv;  // face index coordinate along a
+            axis(g, cells[a] + 1, &full[a], &tf[a]);
+            axis(g - 0.5f, cells[a], &half[a], &th[a]);
+        }
+        Vec3 v;
+        for (int a = 0; a < 3; ++a) {
+            const int i = a == 0 ? full[0] : half[0], j = a == 1 ? full[1] : half[1],
+                      k = a == 2 ? full[2] : half[2];
+            const float tx = a == 0 ? tf[0] : th[0], ty = a == 1 ? tf[1] : th[1], tz = a == 2 ? tf[2] : th[2];
+            v[a] = tri(d[a] + i + sy[a] * j + sz[a] * k, sy[a], sz[a], tx, ty, tz);
+        }
+        return v;
+    }
 };
 
 // RK2 (midpoint) trace from p over time t (negative t: back-trace).
@@ -799,6 +850,10 @@ void diffuseScalar(const FluidState& s, float kappa, float dt, int iterations, S
     if (kappa <= 0.0f) return;
     const float h = s.cells.spacing;
     const float alpha = kappa * dt / (h * h);
+    // Below this, one step changes a value by less than 1e-7 of its neighbours' difference: the
+    // float update is (nearly) lost to rounding, so the pass is skipped (acid's 1e-9 m^2/s at
+    // h = 1/64 m, dt = 2.4 ms gives 1e-8).
+    if (alpha < 1e-7f) return;
     const Vec3i n = s.cells.size;
     const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
     const std::vector<uint8_t>& liquid = s.liquidCell;

@@ -226,7 +226,7 @@ TEST(Fluid, ProjectionReachesToleranceAndNoLeakThroughThinWall) {
             }
     std::printf("thin wall: liquid past the wall after 10 s %.4f%% of the liquid (limit 0.1%%); "
                 "volume drift %.3f%%\n", 100 * right / total, 100 * r.drift);
-    std::printf("projection: max over steps of div after / (tolerance * div before) = %.3f (limit 1.01); "
+    std::printf("projection: max over steps of div after / (tolerance * div before) = %.3f (limit 3); "
                 "%d of 600 frames flagged not converged, worst residual %.3g (tolerance %.3g, limit 3x)\n",
                 r.worstDivRatio, r.unconverged, r.worstResidual, sc.settings.pressure.tolerance);
     EXPECT_LT(right / total, 1e-3);
