@@ -732,13 +732,11 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
 }
 
 // Velocity extrapolation into air: kExtrapolateLayers layers of faces, each the mean of its
-// valid neighbours in the same face grid; then faces up to kExtrapolateLayers + cfl + 1 rows
-// further that are still invalid are set to 0 (older extrapolated values, which the liquid has
-// left). Faces closed by solids (weight 0) keep the solid's velocity. Each layer visits, per row
+// valid neighbours in the same face grid; then every face still invalid is set to 0 (older
+// extrapolated values, which the liquid has left). Faces closed by solids (weight 0) keep the solid's velocity. Each layer visits, per row
 // of faces, only the span that the valid faces of that row and the rows next to it reach
 // (ranges dilated by one face per layer), so the cost follows the liquid, not the box.
-void extrapolateVelocity(const FluidSettings& settings, FluidState* s) {
-    const int zeroLayers = kExtrapolateLayers + int(std::ceil(settings.cfl)) + 1;
+void extrapolateVelocity(FluidState* s) {
     for (int a = 0; a < 3; ++a) {
         ScalarGrid& u = s->mac.component(a);
         const ScalarGrid& wgt = s->faceWeight[a];
@@ -833,13 +831,11 @@ void extrapolateVelocity(const FluidSettings& settings, FluidState* s) {
                         valid[size_t(r * sy + i)] = next[size_t(r * sy + i)];
             });
         }
-        for (int layer = kExtrapolateLayers; layer < zeroLayers; ++layer) dilate();
-        parallelFor(0, rows, 16, [&](int64_t r0, int64_t r1) {
-            for (int64_t r = r0; r < r1; ++r)
-                for (int i = lo[size_t(r)]; i <= hi[size_t(r)]; ++i) {
-                    const int64_t idx = r * sy + i;
-                    if (!valid[size_t(idx)] && wgt[idx] != 0.0f) u[idx] = 0.0f;
-                }
+        // Every face still invalid is set to 0 (older extrapolated values the liquid has left,
+        // anywhere in the box: a splash leaves them behind).
+        parallelFor(0, u.cellCount(), 16384, [&](int64_t b, int64_t e) {
+            for (int64_t idx = b; idx < e; ++idx)
+                if (!valid[size_t(idx)] && wgt[idx] != 0.0f) u[idx] = 0.0f;
         });
     }
 }
@@ -1416,7 +1412,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
         }
         {
             const TimePoint t0 = StageClock::nowMs();
-            extrapolateVelocity(settings, s);
+            extrapolateVelocity(s);
             st.extrapolateMs += msSince(t0);
         }
         {

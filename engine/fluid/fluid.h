@@ -19,7 +19,7 @@
 //             fractions from the solids' level set at the grid nodes; ghost-fluid p = 0 at the
 //             liquid surface, Gibou et al. 2002), solved by PressureSolver (pressure.h);
 //             velocities then extrapolated into air (4 layers of faces, each the mean of its
-//             valid neighbours; a few layers further out set to 0)
+//             valid neighbours; every face further out set to 0)
 //   surface   LiquidSurface::advance with the divergence-free velocity (liquid_surface.h)
 //
 // Scaling of the Poisson system. The pressure equation (dt / rho) div(w grad p) = div(w u* +

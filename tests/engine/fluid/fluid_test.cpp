@@ -424,5 +424,46 @@ TEST(Fluid, ViscosityIsStableAtTheLiveStep) {
     EXPECT_LT(front[2], front[1]);
 }
 
+TEST(Fluid, OpenFaceDrainsAndEmitterFills) {
+    dbgThreads();
+    // (1) A half-full tank whose +x face is open: the liquid runs out (and stays put behind a
+    // wall). (2) An emitter in an empty tank adds about pi r^2 speed of liquid per second.
+    const Vec3i res(24, 16, 4);
+    double left[2];
+    for (int open = 0; open < 2; ++open) {
+        FluidScene sc = tankScene(res, 1.0f / 24.0f, 0.5f);
+        if (open) sc.settings.faces[1].kind = FluidBoundary::Kind::Open;
+        FluidState s;
+        resetFluid(sc.config, sc.settings, sc.liquid, &s);
+        const double v0 = s.surface.volume();
+        FluidStats st;
+        for (int f = 0; f < 120; ++f) st = stepFluid(sc.settings, kDt, &s);
+        left[open] = st.liquidVolume / v0;
+        std::printf("tank with the +x face %s: %.1f%% of the liquid left after 2 s\n", open ? "open" : "a wall",
+                    100 * left[open]);
+    }
+    EXPECT_GT(left[0], 0.97);
+    EXPECT_LT(left[1], 0.7);
+
+    FluidScene sc = tankScene(Vec3i(24, 24, 24), 1.0f / 24.0f, 0.0f);
+    sc.liquid.clear();
+    FluidEmitter em;
+    em.position = Vec3(0.5f, 0.7f, 0.5f);
+    em.direction = Vec3(0, -1, 0);
+    em.radius = 0.1f;
+    em.speed = 1.0f;
+    sc.settings.emitters.push_back(em);
+    FluidState s;
+    resetFluid(sc.config, sc.settings, sc.liquid, &s);
+    FluidStats st;
+    for (int f = 0; f < 30; ++f) st = stepFluid(sc.settings, kDt, &s);
+    // Past the nozzle's own ball (4/3 pi r^3), liquid leaves it at about pi r^2 speed.
+    const double expect = kPi * em.radius * em.radius * em.speed * 0.5 + 4.0 / 3.0 * kPi * std::pow(em.radius, 3);
+    std::printf("emitter: %.4f m^3 after 0.5 s, about %.4f expected (ball + pi r^2 v t; limit +-50%%)\n",
+                st.liquidVolume, expect);
+    EXPECT_GT(st.liquidVolume, 0.5 * expect);
+    EXPECT_LT(st.liquidVolume, 1.5 * expect);
+}
+
 }  // namespace
 }  // namespace corrode
