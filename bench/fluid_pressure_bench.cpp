@@ -21,11 +21,11 @@
 // engine's pool (CORRODE_BENCH_THREADS).
 #include <benchmark/benchmark.h>
 
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/PoissonSolver.h>
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/Sparse>
 #include <cmath>
-#include <openvdb/openvdb.h>
-#include <openvdb/tools/PoissonSolver.h>
 #include <vector>
 
 #include "fluid/pressure.h"
@@ -110,7 +110,8 @@ EigenSystem eigenSystem(const PoissonProblem& P) {
         t.emplace_back(int(u), int(u), P.diag[size_t(c)]);
         s.b[Eigen::Index(u)] = P.rhs[size_t(c)];
         auto link = [&](bool inside, int64_t nb, float w) {
-            if (inside && w != 0.0f && id[size_t(nb)] >= 0) t.emplace_back(int(u), int(id[size_t(nb)]), -double(w));
+            if (inside && w != 0.0f && id[size_t(nb)] >= 0)
+                t.emplace_back(int(u), int(id[size_t(nb)]), -double(w));
         };
         link(i + 1 < n.x, c + sx, P.ax[size_t(c)]);
         link(i > 0, c - sx, i > 0 ? P.ax[size_t(c - sx)] : 0.0f);
@@ -124,8 +125,9 @@ EigenSystem eigenSystem(const PoissonProblem& P) {
     return s;
 }
 
-using EigenCG = Eigen::ConjugateGradient<Eigen::SparseMatrix<double, Eigen::RowMajor>,
-                                         Eigen::Lower | Eigen::Upper, Eigen::IncompleteCholesky<double>>;
+using EigenCG =
+    Eigen::ConjugateGradient<Eigen::SparseMatrix<double, Eigen::RowMajor>,
+                             Eigen::Lower | Eigen::Upper, Eigen::IncompleteCholesky<double>>;
 
 double eigenResidual(const PoissonProblem& P, const EigenSystem& s, const Eigen::VectorXd& x) {
     std::vector<double> p(P.active.size(), 0.0);
@@ -165,7 +167,8 @@ void BM_Pressure_Eigen(benchmark::State& state) {
 struct TankBoundaryOp {
     const std::vector<double>* share;  // per cell: Dirichlet part / exterior neighbour count
     Vec3i n;
-    void operator()(const openvdb::Coord& ijk, const openvdb::Coord&, double&, double& diagonal) const {
+    void operator()(const openvdb::Coord& ijk, const openvdb::Coord&, double&,
+                    double& diagonal) const {
         diagonal -= (*share)[size_t(ijk.x() + int64_t(n.x) * (ijk.y() + int64_t(n.y) * ijk.z()))];
     }
 };
@@ -174,7 +177,9 @@ void BM_Pressure_OpenVDB(benchmark::State& state) {
     openvdb::initialize();
     const PoissonProblem P = tank(int(state.range(0)), true);
     const Vec3i n = P.size;
-    auto at = [&](int i, int j, int k) { return size_t(i + int64_t(n.x) * (j + int64_t(n.y) * k)); };
+    auto at = [&](int i, int j, int k) {
+        return size_t(i + int64_t(n.x) * (j + int64_t(n.y) * k));
+    };
     auto act = [&](int i, int j, int k) {
         return i >= 0 && j >= 0 && k >= 0 && i < n.x && j < n.y && k < n.z && P.active[at(i, j, k)];
     };
@@ -186,7 +191,8 @@ void BM_Pressure_OpenVDB(benchmark::State& state) {
                 if (!act(i, j, k)) continue;
                 const size_t c = at(i, j, k);
                 int inner = 0;
-                const int nb[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+                const int nb[6][3] = {{1, 0, 0},  {-1, 0, 0}, {0, 1, 0},
+                                      {0, -1, 0}, {0, 0, 1},  {0, 0, -1}};
                 for (auto& o : nb) inner += act(i + o[0], j + o[1], k + o[2]) ? 1 : 0;
                 share[c] = (double(P.diag[c]) - inner) / double(6 - inner > 0 ? 6 - inner : 1);
                 source.setValueOn(openvdb::Coord(i, j, k), -double(P.rhs[c]));  // L p = -b, L = -A
@@ -200,9 +206,11 @@ void BM_Pressure_OpenVDB(benchmark::State& state) {
         st.relativeError = kTolerance;
         st.absoluteError = 0.0;
         openvdb::util::NullInterrupter interrupter;
-        openvdb::DoubleTree::Ptr x = openvdb::tools::poisson::solveWithBoundaryConditionsAndPreconditioner<
-            openvdb::math::pcg::IncompleteCholeskyPreconditioner<openvdb::tools::poisson::LaplacianMatrix>>(
-            source, op, st, interrupter, /*staggered=*/true);
+        openvdb::DoubleTree::Ptr x =
+            openvdb::tools::poisson::solveWithBoundaryConditionsAndPreconditioner<
+                openvdb::math::pcg::IncompleteCholeskyPreconditioner<
+                    openvdb::tools::poisson::LaplacianMatrix>>(source, op, st, interrupter,
+                                                               /*staggered=*/true);
         result = st;
         return x;
     };

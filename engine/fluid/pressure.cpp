@@ -1,10 +1,10 @@
 #include "fluid/pressure.h"
 
 #include <algorithm>
-#include <cmath>
-#include <cstring>
 #include <array>
 #include <climits>
+#include <cmath>
+#include <cstring>
 #include <limits>
 #include <utility>
 
@@ -40,17 +40,17 @@ namespace {
 constexpr float kDirichletRel = 1e-5f;
 // The multigrid cycle (tuned on the tank of pressure_tank.h at 64x32x64 and 128x64x128, where
 // these give 9 iterations to 1e-6 at both sizes; plain V-cycles took 15 and 16).
-constexpr float kOmega = 0.8f;       // damped Jacobi weight (< 1: the smoother stays convergent)
-constexpr int kSmoothSweeps = 2;     // Jacobi sweeps before and after each coarse correction
-constexpr int kGamma = 2;            // coarse corrections per level below the finest (W-cycle)
-constexpr int kCoarsestPairs = 4;    // symmetric Gauss-Seidel pairs on the coarsest level
-constexpr int kCoarsestCells = 64;   // coarsen while a level has more unknowns than this
+constexpr float kOmega = 0.8f;      // damped Jacobi weight (< 1: the smoother stays convergent)
+constexpr int kSmoothSweeps = 2;    // Jacobi sweeps before and after each coarse correction
+constexpr int kGamma = 2;           // coarse corrections per level below the finest (W-cycle)
+constexpr int kCoarsestPairs = 4;   // symmetric Gauss-Seidel pairs on the coarsest level
+constexpr int kCoarsestCells = 64;  // coarsen while a level has more unknowns than this
 constexpr int kMaxLevels = 16;
 // Levels with fewer unknowns run each pass on the calling thread: a pass over them takes a few
 // microseconds, less than handing half of it to another core (and a loaded machine makes every
 // hand-off wait for a time slice).
 constexpr int64_t kSerialCells = 16384;
-constexpr int64_t kTargetChunks = 64; // parallel chunks per loop (fixed by the row count only)
+constexpr int64_t kTargetChunks = 64;  // parallel chunks per loop (fixed by the row count only)
 
 // A run of cells along x of one (j, k) row, covering every active cell of the row.
 struct Row {
@@ -154,7 +154,8 @@ void fineLine(int nx, const uint8_t* __restrict act, const float* __restrict dg,
               const float* __restrict rh, float* __restrict m, float* __restrict d,
               double* __restrict bb) {
     for (int i = 0; i < nx; ++i) {
-        const bool on = act[i] != 0 && dg[i] > 0.0f && dg[i] < std::numeric_limits<float>::infinity();
+        const bool on =
+            act[i] != 0 && dg[i] > 0.0f && dg[i] < std::numeric_limits<float>::infinity();
         m[i] = on ? 1.0f : 0.0f;
         d[i] = on ? dg[i] : 0.0f;
         bb[i] = on ? double(rh[i]) : 0.0;
@@ -283,7 +284,8 @@ void jacobiFirstTwoRows(const Level& L, float om1, const float* __restrict b, fl
         const int64_t c0 = L.rows[size_t(r)].base, c1 = c0 + L.rows[size_t(r)].len;
         for (int64_t c = c0; c < c1; ++c) {
             const float nb = wx[c] * (w[c + 1] * b[c + 1]) + wx[c - 1] * (w[c - 1] * b[c - 1]) +
-                             wy[c] * (w[c + sy] * b[c + sy]) + wy[c - sy] * (w[c - sy] * b[c - sy]) +
+                             wy[c] * (w[c + sy] * b[c + sy]) +
+                             wy[c - sy] * (w[c - sy] * b[c - sy]) +
                              wz[c] * (w[c + sz] * b[c + sz]) + wz[c - sz] * (w[c - sz] * b[c - sz]);
             dst[c] = om1 * (w[c] * b[c]) + w[c] * (b[c] + nb);
         }
@@ -365,8 +367,6 @@ void residualRows(const Level& L, const float* __restrict x, const float* __rest
     }
 }
 
-
-
 // x += P xc (piecewise constant: each active fine cell takes its parent's value), fine rows.
 CORRODE_PRESSURE_CLONES
 void prolongRows(const Level& F, const Level& C, float* __restrict x, int64_t r0, int64_t r1) {
@@ -402,21 +402,33 @@ CORRODE_INLINE_P D4 ld4f(const float* p) {
     std::memcpy(&v, p, sizeof v);
     return __builtin_convertvector(v, D4);
 }
-CORRODE_INLINE_P void st4(double* p, D4 v) { std::memcpy(p, &v, sizeof v); }
-CORRODE_INLINE_P void st4f(float* p, D4 v) {
+CORRODE_INLINE_P void st4(double* p, const D4& v) {
+    std::memcpy(p, &v, sizeof v);
+}
+CORRODE_INLINE_P void st4f(float* p, const D4& v) {
     const F4 f = __builtin_convertvector(v, F4);
     std::memcpy(p, &f, sizeof f);
 }
-CORRODE_INLINE_P D4 abs4(D4 v) { return v < 0.0 ? -v : v; }
-CORRODE_INLINE_P D4 max4(D4 a, D4 b) { return a > b ? a : b; }
-CORRODE_INLINE_P double hsum(D4 v) { return (v[0] + v[1]) + (v[2] + v[3]); }
-CORRODE_INLINE_P double hmax(D4 v) { return std::max(std::max(v[0], v[1]), std::max(v[2], v[3])); }
+CORRODE_INLINE_P D4 abs4(const D4& v) {
+    return v < 0.0 ? -v : v;
+}
+CORRODE_INLINE_P D4 max4(const D4& a, const D4& b) {
+    return a > b ? a : b;
+}
+CORRODE_INLINE_P double hsum(const D4& v) {
+    return (v[0] + v[1]) + (v[2] + v[3]);
+}
+CORRODE_INLINE_P double hmax(const D4& v) {
+    return std::max(std::max(v[0], v[1]), std::max(v[2], v[3]));
+}
 
 // A v at the cells c..c+3 (D4) and at one cell, for float or double v, in double.
 template <class T>
 CORRODE_INLINE_P D4 ld4any(const T* p) {
-    if constexpr (sizeof(T) == sizeof(float)) return ld4f(reinterpret_cast<const float*>(p));
-    else return ld4(reinterpret_cast<const double*>(p));
+    if constexpr (sizeof(T) == sizeof(float))
+        return ld4f(reinterpret_cast<const float*>(p));
+    else
+        return ld4(reinterpret_cast<const double*>(p));
 }
 template <class T>
 CORRODE_INLINE_P D4 stencil4(const Level& L, const T* __restrict v, int64_t c) {
@@ -452,8 +464,9 @@ CORRODE_INLINE_P void dotRun(const double* __restrict r, const float* __restrict
 // jacobiRows, also returning sum r * dst (in double): the last sweep of the preconditioner
 // forms CG's r . z as it writes z (each row's products are taken while it is in L1).
 CORRODE_PRESSURE_CLONES
-double jacobiDotRows(const Level& L, float om1, const float* __restrict src, const float* __restrict b,
-                     float* __restrict dst, const double* __restrict rv, int64_t r0, int64_t r1) {
+double jacobiDotRows(const Level& L, float om1, const float* __restrict src,
+                     const float* __restrict b, float* __restrict dst, const double* __restrict rv,
+                     int64_t r0, int64_t r1) {
     const float* __restrict w = L.winv.data();
     const float* __restrict wx = L.wx.data();
     const float* __restrict wy = L.wy.data();
@@ -465,7 +478,8 @@ double jacobiDotRows(const Level& L, float om1, const float* __restrict src, con
         const int64_t c0 = L.rows[size_t(r)].base, c1 = c0 + L.rows[size_t(r)].len;
         for (int64_t c = c0; c < c1; ++c) {
             const float nb = wx[c] * src[c + 1] + wx[c - 1] * src[c - 1] + wy[c] * src[c + sy] +
-                             wy[c - sy] * src[c - sy] + wz[c] * src[c + sz] + wz[c - sz] * src[c - sz];
+                             wy[c - sy] * src[c - sy] + wz[c] * src[c + sz] +
+                             wz[c - sz] * src[c - sz];
             dst[c] = om1 * src[c] + w[c] * (b[c] + nb);
         }
         dotRun(rv, dst, c0, c1, &acc, &tail);
@@ -498,9 +512,9 @@ double matvecDotRows(const Level& L, const float* __restrict dv, double* __restr
 
 // x += alpha d; r -= alpha q; rf = float(r); returns max |r|.
 CORRODE_PRESSURE_CLONES
-double updateRows(const Level& L, double alpha, const float* __restrict d, const double* __restrict q,
-                  double* __restrict x, double* __restrict r, float* __restrict rf, int64_t r0,
-                  int64_t r1) {
+double updateRows(const Level& L, double alpha, const float* __restrict d,
+                  const double* __restrict q, double* __restrict x, double* __restrict r,
+                  float* __restrict rf, int64_t r0, int64_t r1) {
     D4 m4 = {0, 0, 0, 0};
     double m = 0;
     for (int64_t row = r0; row < r1; ++row) {
@@ -725,33 +739,36 @@ void PressureSolver::Impl::buildCoarse(int l) {
     // the coarse face, halved for the doubled spacing); then the diagonal.
     const int64_t planeRows = int64_t(n.y) * n.z;
     C.sizeLines();
-    parallelRange(0, planeRows, std::max<int64_t>(1, planeRows / kTargetChunks), [&](int64_t a, int64_t e) {
-        for (int64_t jk = a; jk < e; ++jk) {
-            const int J = int(jk % n.y), K = int(jk / n.y);
-            int lo = INT32_MAX, hi = -1;  // the coarse span from the children lines' spans
-            const float *fm[4], *fdir[4], *fwx[4], *fwy[4], *fwz[4];
-            for (int q = 0; q < 4; ++q) {
-                const int j = 2 * J + (q & 1), k = 2 * K + (q >> 1);
-                const size_t f0 = size_t(F.index(0, j, k));  // a padding line past the box: zeros
-                fm[q] = F.mask.data() + f0;
-                fdir[q] = F.dir.data() + f0;
-                fwx[q] = F.wx.data() + f0;
-                fwy[q] = F.wy.data() + f0;
-                fwz[q] = F.wz.data() + f0;
-                if (j >= F.n.y || k >= F.n.z) continue;
-                const size_t fl = size_t(j + int64_t(F.n.y) * k);
-                if (F.lineCount[fl] == 0) continue;
-                lo = std::min(lo, F.lineFirst[fl] >> 1);
-                hi = std::max(hi, F.lineLast[fl] >> 1);
+    parallelRange(
+        0, planeRows, std::max<int64_t>(1, planeRows / kTargetChunks), [&](int64_t a, int64_t e) {
+            for (int64_t jk = a; jk < e; ++jk) {
+                const int J = int(jk % n.y), K = int(jk / n.y);
+                int lo = INT32_MAX, hi = -1;  // the coarse span from the children lines' spans
+                const float *fm[4], *fdir[4], *fwx[4], *fwy[4], *fwz[4];
+                for (int q = 0; q < 4; ++q) {
+                    const int j = 2 * J + (q & 1), k = 2 * K + (q >> 1);
+                    const size_t f0 =
+                        size_t(F.index(0, j, k));  // a padding line past the box: zeros
+                    fm[q] = F.mask.data() + f0;
+                    fdir[q] = F.dir.data() + f0;
+                    fwx[q] = F.wx.data() + f0;
+                    fwy[q] = F.wy.data() + f0;
+                    fwz[q] = F.wz.data() + f0;
+                    if (j >= F.n.y || k >= F.n.z) continue;
+                    const size_t fl = size_t(j + int64_t(F.n.y) * k);
+                    if (F.lineCount[fl] == 0) continue;
+                    lo = std::min(lo, F.lineFirst[fl] >> 1);
+                    hi = std::max(hi, F.lineLast[fl] >> 1);
+                }
+                if (hi >= lo) {
+                    const size_t c0 = size_t(C.index(0, J, K));
+                    coarseLine(lo, hi, fm, fdir, fwx, fwy, fwz, C.mask.data() + c0,
+                               C.dir.data() + c0, C.wx.data() + c0, C.wy.data() + c0,
+                               C.wz.data() + c0);
+                }
+                C.scanLine(jk);
             }
-            if (hi >= lo) {
-                const size_t c0 = size_t(C.index(0, J, K));
-                coarseLine(lo, hi, fm, fdir, fwx, fwy, fwz, C.mask.data() + c0, C.dir.data() + c0,
-                           C.wx.data() + c0, C.wy.data() + c0, C.wz.data() + c0);
-            }
-            C.scanLine(jk);
-        }
-    });
+        });
     C.buildRows();
     forRows(C, [&](int64_t r0, int64_t r1) {
         for (int64_t rr = r0; rr < r1; ++rr) {
@@ -885,26 +902,35 @@ void PressureSolver::Impl::vcycle(int l) {
     if (kSmoothSweeps == 1) {
         forRows(L, [&](int64_t a, int64_t e) { jacobiFirstRows(L, L.b.data(), L.x.data(), a, e); });
     } else {
-        forRows(L, [&](int64_t a, int64_t e) { jacobiFirstTwoRows(L, om1, L.b.data(), L.x.data(), a, e); });
+        forRows(L, [&](int64_t a, int64_t e) {
+            jacobiFirstTwoRows(L, om1, L.b.data(), L.x.data(), a, e);
+        });
         for (int s = 2; s < kSmoothSweeps; ++s) {
-            forRows(L, [&](int64_t a, int64_t e) { jacobiRows(L, om1, L.x.data(), L.b.data(), L.t.data(), a, e); });
+            forRows(L, [&](int64_t a, int64_t e) {
+                jacobiRows(L, om1, L.x.data(), L.b.data(), L.t.data(), a, e);
+            });
             L.x.swap(L.t);
         }
     }
     // Residual, restricted to the coarse level.
-    forRows(C, [&](int64_t a, int64_t e) { residualRestrictRows(L, L.x.data(), L.b.data(), &C, a, e); });
+    forRows(C, [&](int64_t a, int64_t e) {
+        residualRestrictRows(L, L.x.data(), L.b.data(), &C, a, e);
+    });
     vcycle(l + 1);
     for (int g = 1; g < kGamma && l + 1 < levelCount - 1; ++g) {
         // Another coarse iteration (a W-cycle): x_c += V(b_c - A_c x_c), a symmetric operator
         // since the iteration is.
         C.s.swap(C.x);
-        forRows(C, [&](int64_t a, int64_t e) { residualRows(C, C.s.data(), C.b.data(), C.t.data(), a, e); });
+        forRows(C, [&](int64_t a, int64_t e) {
+            residualRows(C, C.s.data(), C.b.data(), C.t.data(), a, e);
+        });
         C.b.swap(C.t);
         vcycle(l + 1);
         forRows(C, [&](int64_t a, int64_t e) {
             for (int64_t rr = a; rr < e; ++rr) {
                 const Row& row = C.rows[size_t(rr)];
-                for (int64_t c = row.base; c < row.base + row.len; ++c) C.x[size_t(c)] += C.s[size_t(c)];
+                for (int64_t c = row.base; c < row.base + row.len; ++c)
+                    C.x[size_t(c)] += C.s[size_t(c)];
             }
         });
     }
@@ -915,7 +941,9 @@ void PressureSolver::Impl::vcycle(int l) {
                 return jacobiDotRows(L, om1, L.x.data(), L.b.data(), L.t.data(), r.data(), a, e);
             });
         } else {
-            forRows(L, [&](int64_t a, int64_t e) { jacobiRows(L, om1, L.x.data(), L.b.data(), L.t.data(), a, e); });
+            forRows(L, [&](int64_t a, int64_t e) {
+                jacobiRows(L, om1, L.x.data(), L.b.data(), L.t.data(), a, e);
+            });
         }
         L.x.swap(L.t);
     }
@@ -968,7 +996,8 @@ void PressureSolver::Impl::micApply(const float* rv, float* z) {
                 continue;
             }
             const float t = qv[c] + L.wx[size_t(c)] * pc[c] * z[c + 1] +
-                            L.wy[size_t(c)] * pc[c] * z[c + L.sy] + L.wz[size_t(c)] * pc[c] * z[c + L.sz];
+                            L.wy[size_t(c)] * pc[c] * z[c + L.sy] +
+                            L.wz[size_t(c)] * pc[c] * z[c + L.sz];
             z[c] = t * pc[c];
         }
 }
@@ -1046,7 +1075,8 @@ PressureStats PressureSolver::Impl::solve(const PoissonProblem& problem,
         double mx = 0;
         for (int64_t rr = a; rr < e; ++rr) {
             const Row& row = L.rows[size_t(rr)];
-            for (int64_t c = row.base; c < row.base + row.len; ++c) mx = std::max(mx, std::fabs(m.b[size_t(c)]));
+            for (int64_t c = row.base; c < row.base + row.len; ++c)
+                mx = std::max(mx, std::fabs(m.b[size_t(c)]));
         }
         return mx;
     });
@@ -1098,21 +1128,22 @@ PressureStats PressureSolver::Impl::solve(const PoissonProblem& problem,
     } else {
         rmax = trueResidual();
     }
-    bool fresh = true;  // rmax is the true residual of the current x
+    bool fresh = true;            // rmax is the true residual of the current x
     std::vector<float>& z = F.x;  // z = M^-1 r lives in level 0's x for every preconditioner
     int it = 0;
     bool converged = rmax <= tol;
     const int maxIt = std::max(0, settings.maxIterations);
     // z . r: from the multigrid's last sweep, or a pass of its own.
-    const bool fusedDot = pc == PressureSettings::Preconditioner::Multigrid && m.singularCount == 0 &&
-                          m.levelCount > 1;
+    const bool fusedDot = pc == PressureSettings::Preconditioner::Multigrid &&
+                          m.singularCount == 0 && m.levelCount > 1;
     auto preconditionDot = [&]() {
         m.dotWanted = fusedDot;
         m.precondition(pc);
         m.dotWanted = false;
         if (fusedDot) return m.lastDot;
         m.projectMean(z.data());
-        return m.sumRows(F, [&](int64_t a, int64_t e) { return dotRows(F, m.r.data(), z.data(), a, e); });
+        return m.sumRows(
+            F, [&](int64_t a, int64_t e) { return dotRows(F, m.r.data(), z.data(), a, e); });
     };
     while (!converged && it < maxIt) {
         // (Re)start: d = z = M^-1 r (beta = 0).
@@ -1122,7 +1153,9 @@ PressureStats PressureSolver::Impl::solve(const PoissonProblem& problem,
         while (it < maxIt) {
             ++it;
             // d = z + beta d (beta = 0 on a (re)start: d = z).
-            m.forRows(F, [&](int64_t a, int64_t e) { directionRows(F, float(beta), z.data(), m.d.data(), a, e); });
+            m.forRows(F, [&](int64_t a, int64_t e) {
+                directionRows(F, float(beta), z.data(), m.d.data(), a, e);
+            });
             const double dq = m.sumRows(F, [&](int64_t a, int64_t e) {
                 return matvecDotRows(F, m.d.data(), m.q.data(), a, e);
             });
@@ -1130,7 +1163,8 @@ PressureStats PressureSolver::Impl::solve(const PoissonProblem& problem,
             const double alpha = rho / dq;
             fresh = false;
             rmax = m.maxRows(F, [&](int64_t a, int64_t e) {
-                return updateRows(F, alpha, m.d.data(), m.q.data(), m.x.data(), m.r.data(), m.rf.data(), a, e);
+                return updateRows(F, alpha, m.d.data(), m.q.data(), m.x.data(), m.r.data(),
+                                  m.rf.data(), a, e);
             });
             if (!std::isfinite(rmax)) break;
             if (rmax <= tol) {
@@ -1155,25 +1189,26 @@ PressureStats PressureSolver::Impl::solve(const PoissonProblem& problem,
     T* pout = p->data();
     const bool rounds = sizeof(T) < sizeof(double);
     const int64_t planeRows = int64_t(sz.y) * sz.z;
-    parallelRange(0, planeRows, std::max<int64_t>(1, planeRows / kTargetChunks), [&](int64_t a, int64_t e) {
-        for (int64_t jk = a; jk < e; ++jk) {
-            T* out = pout + int64_t(sz.x) * jk;
-            const int32_t ri = F.rowOf[size_t(jk)];
-            if (ri < 0) {
-                std::fill(out, out + sz.x, T(0));
-                continue;
-            }
-            const Row& row = F.rows[size_t(ri)];
-            std::fill(out, out + row.i0, T(0));
-            std::fill(out + row.i0 + row.len, out + sz.x, T(0));
-            for (int ci = 0; ci < row.len; ++ci) {
-                const int64_t c = row.base + ci;
-                const T v = F.mask[size_t(c)] != 0.0f ? T(m.x[size_t(c)]) : T(0);
-                out[row.i0 + ci] = v;
-                if (rounds) m.x[size_t(c)] = double(v);
-            }
-        }
-    });
+    parallelRange(0, planeRows, std::max<int64_t>(1, planeRows / kTargetChunks),
+                  [&](int64_t a, int64_t e) {
+                      for (int64_t jk = a; jk < e; ++jk) {
+                          T* out = pout + int64_t(sz.x) * jk;
+                          const int32_t ri = F.rowOf[size_t(jk)];
+                          if (ri < 0) {
+                              std::fill(out, out + sz.x, T(0));
+                              continue;
+                          }
+                          const Row& row = F.rows[size_t(ri)];
+                          std::fill(out, out + row.i0, T(0));
+                          std::fill(out + row.i0 + row.len, out + sz.x, T(0));
+                          for (int ci = 0; ci < row.len; ++ci) {
+                              const int64_t c = row.base + ci;
+                              const T v = F.mask[size_t(c)] != 0.0f ? T(m.x[size_t(c)]) : T(0);
+                              out[row.i0 + ci] = v;
+                              if (rounds) m.x[size_t(c)] = double(v);
+                          }
+                      }
+                  });
     if (rounds || !fresh) rmax = trueResidual();  // of the rounded p
     stats.iterations = it;
     stats.residual = rmax / bmax;
@@ -1201,7 +1236,8 @@ void PressureSolver::applyPreconditioner(const PoissonProblem& problem,
     for (const Row& row : F.rows)
         for (int ci = 0; ci < row.len; ++ci) {
             const int64_t c = row.base + ci;
-            const size_t s = size_t((row.i0 + ci) + int64_t(sz.x) * (row.j + int64_t(sz.y) * row.k));
+            const size_t s =
+                size_t((row.i0 + ci) + int64_t(sz.x) * (row.j + int64_t(sz.y) * row.k));
             m.rf[size_t(c)] = F.mask[size_t(c)] != 0.0f ? float(r[s]) : 0.0f;
         }
     m.projectMean(m.rf.data());
@@ -1211,7 +1247,8 @@ void PressureSolver::applyPreconditioner(const PoissonProblem& problem,
     for (const Row& row : G.rows)
         for (int ci = 0; ci < row.len; ++ci) {
             const int64_t c = row.base + ci;
-            const size_t s = size_t((row.i0 + ci) + int64_t(sz.x) * (row.j + int64_t(sz.y) * row.k));
+            const size_t s =
+                size_t((row.i0 + ci) + int64_t(sz.x) * (row.j + int64_t(sz.y) * row.k));
             (*z)[s] = G.mask[size_t(c)] != 0.0f ? double(G.x[size_t(c)]) : 0.0;
         }
     (void)L;
@@ -1237,7 +1274,8 @@ void PressureSolver::applyOperator(const PoissonProblem& problem, const std::vec
             const int64_t c = row.base + ci;
             m.d[size_t(c)] = F.mask[size_t(c)] != 0.0f ? d[cellOf(row, ci)] : 0.0f;
         }
-    m.sumRows(F, [&](int64_t a, int64_t e) { return matvecDotRows(F, m.d.data(), m.x.data(), a, e); });
+    m.sumRows(F,
+              [&](int64_t a, int64_t e) { return matvecDotRows(F, m.d.data(), m.x.data(), a, e); });
     for (const Row& row : F.rows)
         for (int ci = 0; ci < row.len; ++ci) (*q)[cellOf(row, ci)] = m.x[size_t(row.base + ci)];
 }
@@ -1267,7 +1305,11 @@ double residualMax(const PoissonProblem& P, const std::vector<T>& p) {
             }
     return m;
 }
-double pressureResidualMax(const PoissonProblem& P, const std::vector<float>& p) { return residualMax(P, p); }
-double pressureResidualMax(const PoissonProblem& P, const std::vector<double>& p) { return residualMax(P, p); }
+double pressureResidualMax(const PoissonProblem& P, const std::vector<float>& p) {
+    return residualMax(P, p);
+}
+double pressureResidualMax(const PoissonProblem& P, const std::vector<double>& p) {
+    return residualMax(P, p);
+}
 
 }  // namespace corrode

@@ -46,25 +46,30 @@ namespace corrode {
 // A symmetric positive (semi)definite 7-point system on a box of cells, x fastest
 // (index i + nx * (j + ny * k)).
 struct PoissonProblem {
-    Vec3i size{0};                  // cells
-    std::vector<uint8_t> active;    // 1 = an unknown (a liquid cell); 0 = not solved (air or solid), its p is 0 and ignored
-    std::vector<float> diag;        // A_ii (> 0 for active cells): sum of face weights plus ghost-fluid terms (weight / theta) for air neighbours
-    std::vector<float> ax, ay, az;  // face weights to the +x/+y/+z neighbour: A(i, i+x) = -ax[i]; 0 unless both cells are active
-    std::vector<float> rhs;         // b (for the fluid: -divergence scaled the same way as the weights)
-    void resize(Vec3i s);           // sizes every array, zero-filled
+    Vec3i size{0};                // cells
+    std::vector<uint8_t> active;  // 1 = an unknown (a liquid cell); 0 = not solved (air or solid),
+                                  // its p is 0 and ignored
+    std::vector<float> diag;  // A_ii (> 0 for active cells): sum of face weights plus ghost-fluid
+                              // terms (weight / theta) for air neighbours
+    std::vector<float> ax, ay, az;  // face weights to the +x/+y/+z neighbour: A(i, i+x) = -ax[i]; 0
+                                    // unless both cells are active
+    std::vector<float> rhs;  // b (for the fluid: -divergence scaled the same way as the weights)
+    void resize(Vec3i s);    // sizes every array, zero-filled
     int64_t cellCount() const { return int64_t(size.x) * size.y * size.z; }
 };
 
 struct PressureSettings {
-    double tolerance = 1e-6;  // stop when max|b - A p| <= tolerance * max|b| (relative residual, max norm)
+    double tolerance =
+        1e-6;  // stop when max|b - A p| <= tolerance * max|b| (relative residual, max norm)
     int maxIterations = 200;  // CG iterations at most
     enum class Preconditioner { Multigrid, IncompleteCholesky, Jacobi };
     Preconditioner preconditioner = Preconditioner::Multigrid;
 };
 
 struct PressureStats {
-    int iterations = 0;      // CG iterations done
-    double residual = 0;     // max|b - A p| / max|b| of the returned p (b projected on singular components)
+    int iterations = 0;  // CG iterations done
+    double residual =
+        0;  // max|b - A p| / max|b| of the returned p (b projected on singular components)
     bool converged = false;  // residual <= tolerance
 };
 

@@ -35,7 +35,9 @@ void buildTankProblem(const TankProblemDef& def, PoissonProblem* P) {
                x.z > 0.4f * nf.z && x.z < 0.65f * nf.z;
     };
     auto centre = [](int i, int j, int k) { return Vec3(i + 0.5f, j + 0.5f, k + 0.5f); };
-    auto idx = [&](int i, int j, int k) { return size_t(i + int64_t(n.x) * (j + int64_t(n.y) * k)); };
+    auto idx = [&](int i, int j, int k) {
+        return size_t(i + int64_t(n.x) * (j + int64_t(n.y) * k));
+    };
     // 0 liquid, 1 air, 2 solid (outside the box counts as solid).
     auto kind = [&](int i, int j, int k) {
         if (i < 0 || j < 0 || k < 0 || i >= n.x || k >= n.z) return 2;
@@ -56,7 +58,8 @@ void buildTankProblem(const TankProblemDef& def, PoissonProblem* P) {
         return std::clamp(spherePhi(f) + 0.5f, 0.0f, 1.0f);
     };
     auto faceVel = [&](int i, int j, int k, int axis) {  // the face on the - side of cell (i,j,k)
-        const float v = 0.3f * noise(def.seed, uint32_t(i + 1), uint32_t(j + 1), uint32_t(k + 1), uint32_t(axis));
+        const float v = 0.3f * noise(def.seed, uint32_t(i + 1), uint32_t(j + 1), uint32_t(k + 1),
+                                     uint32_t(axis));
         return axis == 1 ? v - 0.5f : v;
     };
     for (int k = 0; k < n.z; ++k)
@@ -72,7 +75,8 @@ void buildTankProblem(const TankProblemDef& def, PoissonProblem* P) {
                         const int kn = kind(nb.x, nb.y, nb.z);
                         if (kn == 2) continue;  // solid: no flux, no term
                         const float w = faceWeight(i, j, k, axis, s);
-                        const float u = s > 0 ? faceVel(nb.x, nb.y, nb.z, axis) : faceVel(i, j, k, axis);
+                        const float u =
+                            s > 0 ? faceVel(nb.x, nb.y, nb.z, axis) : faceVel(i, j, k, axis);
                         div += float(s) * w * u;
                         if (kn == 0) {
                             diag += w;

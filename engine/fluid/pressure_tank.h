@@ -19,9 +19,10 @@ namespace corrode {
 
 struct TankProblemDef {
     Vec3i size{64, 32, 64};  // cells
-    bool unitWeights = false;  // every open face weight 1 (no sphere cut fractions; the sphere's cells stay solid)
-    uint32_t seed = 1;         // velocity noise
-    bool closed = false;       // no air: the tank full to the lid (a singular, all-Neumann system)
+    bool unitWeights =
+        false;  // every open face weight 1 (no sphere cut fractions; the sphere's cells stay solid)
+    uint32_t seed = 1;    // velocity noise
+    bool closed = false;  // no air: the tank full to the lid (a singular, all-Neumann system)
 };
 
 void buildTankProblem(const TankProblemDef& def, PoissonProblem* problem);

@@ -124,8 +124,9 @@ TEST(Pressure, ManufacturedDirichlet) {
     for (int k = 0; k < n; ++k)
         for (int j = 0; j < n; ++j)
             for (int i = 0; i < n; ++i)
-                exact[size_t(at(P, i, j, k))] =
-                    std::sin(kPi * (i + 1) * h) * std::sin(kPi * (j + 1) * h) * std::sin(kPi * (k + 1) * h);
+                exact[size_t(at(P, i, j, k))] = std::sin(kPi * (i + 1) * h) *
+                                                std::sin(kPi * (j + 1) * h) *
+                                                std::sin(kPi * (k + 1) * h);
     // b = A exact (double), so the discrete solution is exact up to the float rounding of b.
     for (int k = 0; k < n; ++k)
         for (int j = 0; j < n; ++j)
@@ -134,8 +135,8 @@ TEST(Pressure, ManufacturedDirichlet) {
                     if (ii < 0 || jj < 0 || kk < 0 || ii >= n || jj >= n || kk >= n) return 0.0;
                     return exact[size_t(at(P, ii, jj, kk))];
                 };
-                const double ap = 6 * e(i, j, k) - e(i + 1, j, k) - e(i - 1, j, k) - e(i, j + 1, k) -
-                                  e(i, j - 1, k) - e(i, j, k + 1) - e(i, j, k - 1);
+                const double ap = 6 * e(i, j, k) - e(i + 1, j, k) - e(i - 1, j, k) -
+                                  e(i, j + 1, k) - e(i, j - 1, k) - e(i, j, k + 1) - e(i, j, k - 1);
                 P.rhs[size_t(at(P, i, j, k))] = float(ap);
             }
     for (Pre pre : kAllPre) {
@@ -149,9 +150,10 @@ TEST(Pressure, ManufacturedDirichlet) {
         // The continuous solution of -lap p = 3 pi^2 p h^-2 ... the discrete eigenvalue is
         // 6 - 6 cos(pi h) per h^2 against 3 pi^2: relative O(h^2) = (pi h)^2 / 12 ~ 1.3e-3.
         const double lam = 6.0 - 6.0 * std::cos(kPi * h), lamC = 3.0 * kPi * kPi * h * h;
-        std::printf("manufactured %d^3 %s: %d iterations, residual %.2e, max error vs discrete %.2e "
-                    "(eigenvalue ratio discrete/continuous %.5f)\n",
-                    n, preName(pre), st.iterations, st.residual, err, lam / lamC);
+        std::printf(
+            "manufactured %d^3 %s: %d iterations, residual %.2e, max error vs discrete %.2e "
+            "(eigenvalue ratio discrete/continuous %.5f)\n",
+            n, preName(pre), st.iterations, st.residual, err, lam / lamC);
         EXPECT_TRUE(st.converged) << preName(pre);
         EXPECT_LE(st.residual, 1e-6);
         // Error <= residual * ||A^-1||_inf * max|b| with ||A^-1||_inf ~ 1 / (8 h^2)... use the
@@ -184,8 +186,9 @@ TEST(Pressure, ReportedResidualIsHonest) {
                         if (P.active[size_t(at(P, i, j, k))])
                             mine2 = std::max(mine2, std::fabs(residualAt(P, p, i, j, k)));
             mine2 /= maxAbs(P.rhs);
-            std::printf("tank 32x16x32 %s tol %.0e: %d iterations, reported %.3e, recomputed %.3e\n",
-                        preName(pre), tol, st.iterations, st.residual, mine2);
+            std::printf(
+                "tank 32x16x32 %s tol %.0e: %d iterations, reported %.3e, recomputed %.3e\n",
+                preName(pre), tol, st.iterations, st.residual, mine2);
             EXPECT_TRUE(st.converged);
             EXPECT_LE(st.residual, tol);
             // The solver's (vectorized) residual kernel against the plain loop here: both in
@@ -216,8 +219,8 @@ TEST(Pressure, ReportedResidualIsHonest) {
     std::vector<double> p;
     const PressureStats st = solver.solve(P, s, &p);
     const double mine = pressureResidualMax(P, p) / maxAbs(P.rhs);
-    std::printf("2 Jacobi iterations: converged %d, residual %.3e (recomputed %.3e)\n", st.converged,
-                st.residual, mine);
+    std::printf("2 Jacobi iterations: converged %d, residual %.3e (recomputed %.3e)\n",
+                st.converged, st.residual, mine);
     EXPECT_FALSE(st.converged);
     EXPECT_EQ(st.iterations, 2);
     EXPECT_NEAR(st.residual, mine, 1e-6 * mine);
@@ -283,9 +286,10 @@ TEST(Pressure, SingularNeumann) {
         for (size_t c = 0; c < P.rhs.size(); ++c)
             if (P.active[c]) Q.rhs[c] = float(P.rhs[c] - bm);
         const double res = pressureResidualMax(Q, p) / maxAbs(Q.rhs);
-        std::printf("closed tank %s: %d iterations, reported %.3e, recomputed vs projected b %.3e, "
-                    "mean p %.2e (max |p| %.3f)\n",
-                    preName(pre), st.iterations, st.residual, res, pm, maxAbs(p));
+        std::printf(
+            "closed tank %s: %d iterations, reported %.3e, recomputed vs projected b %.3e, "
+            "mean p %.2e (max |p| %.3f)\n",
+            preName(pre), st.iterations, st.residual, res, pm, maxAbs(p));
         EXPECT_TRUE(st.converged) << preName(pre);
         EXPECT_LE(res, 1.5e-6);  // float rounding of the projected b
         EXPECT_LT(std::fabs(pm), 1e-5 * maxAbs(p));
@@ -319,7 +323,9 @@ TEST(Pressure, FractionalWeightsAndThinWall) {
                     return ii >= 0 && jj >= 0 && kk >= 0 && ii < n.x && jj < n.y && kk < n.z &&
                            P.active[size_t(at(P, ii, jj, kk))];
                 };
-                auto frac = [&](int a, int b, int cc) { return 0.2f + 0.8f * float((a * 7 + b * 3 + cc * 5) % 5) / 4.0f; };
+                auto frac = [&](int a, int b, int cc) {
+                    return 0.2f + 0.8f * float((a * 7 + b * 3 + cc * 5) % 5) / 4.0f;
+                };
                 if (act(i + 1, j, k)) P.ax[size_t(c)] = frac(i, j, k);
                 if (act(i, j + 1, k)) P.ay[size_t(c)] = frac(j, k, i);
                 if (act(i, j, k + 1)) P.az[size_t(c)] = frac(k, i, j);
@@ -346,11 +352,13 @@ TEST(Pressure, FractionalWeightsAndThinWall) {
         double other = 0, mine = 0;
         for (int k = 0; k < n.z; ++k)
             for (int j = 0; j < n.y; ++j)
-                for (int i = wall + 1; i < n.x; ++i) other = std::max(other, std::fabs(double(p[size_t(at(P, i, j, k))])));
+                for (int i = wall + 1; i < n.x; ++i)
+                    other = std::max(other, std::fabs(double(p[size_t(at(P, i, j, k))])));
         mine = pressureResidualMax(P, p) / maxAbs(P.rhs);
-        std::printf("thin wall %s: %d iterations, residual %.3e, max |p| beyond the wall %.3e "
-                    "(max |p| %.3f)\n",
-                    preName(pre), st.iterations, mine, other, maxAbs(p));
+        std::printf(
+            "thin wall %s: %d iterations, residual %.3e, max |p| beyond the wall %.3e "
+            "(max |p| %.3f)\n",
+            preName(pre), st.iterations, mine, other, maxAbs(p));
         EXPECT_TRUE(st.converged);
         EXPECT_LE(mine, 1e-6);
         EXPECT_EQ(other, 0.0) << preName(pre);
@@ -365,7 +373,8 @@ TEST(Pressure, FractionalWeightsAndThinWall) {
         for (int k = 0; k < n.z; ++k)
             for (int j = 0; j < n.y; ++j)
                 for (int i = 0; i < wall; ++i)
-                    diff = std::max(diff, std::fabs(double(p[size_t(at(P, i, j, k))]) - q[size_t(at(P, i, j, k))]));
+                    diff = std::max(diff, std::fabs(double(p[size_t(at(P, i, j, k))]) -
+                                                    q[size_t(at(P, i, j, k))]));
         std::printf("   change on this side from a source beyond the wall: %.3e\n", diff);
         EXPECT_LT(diff, 2e-6 * maxAbs(p)) << preName(pre);  // two solves, each to 1e-6
     }
@@ -388,7 +397,8 @@ TEST(Pressure, ThreadCountDeterminism) {
         setThreadCount(2);
         PressureSolver b;
         const PressureStats s2 = b.solve(P, s, &p2);
-        const bool same = p1.size() == p2.size() && std::memcmp(p1.data(), p2.data(), p1.size() * sizeof(double)) == 0;
+        const bool same = p1.size() == p2.size() &&
+                          std::memcmp(p1.data(), p2.data(), p1.size() * sizeof(double)) == 0;
         std::printf("%s: 1 thread %d it %.6e, 2 threads %d it %.6e, p bitwise same: %d\n",
                     preName(pre), s1.iterations, s1.residual, s2.iterations, s2.residual, same);
         EXPECT_TRUE(same);
@@ -450,7 +460,6 @@ TEST(Pressure, ReuseAndWarmStart) {
     EXPECT_TRUE(c.converged);
     EXPECT_LE(pressureResidualMax(P, p) / maxAbs(P.rhs), 1e-6);
 }
-
 
 // Each preconditioner is a symmetric positive definite operator (CG needs it): for two random
 // vectors, r1 . M r2 = r2 . M r1 to float precision, and r . M r > 0. The multigrid cycle keeps
@@ -563,10 +572,12 @@ TEST(Pressure, ClosedAndOpenComponents) {
     for (int k = 0; k < n.z; ++k)
         for (int j = 0; j < n.y; ++j)
             for (int i = wall + 1; i < n.x; ++i)
-                diff = std::max(diff, std::fabs(p[size_t(at(P, i, j, k))] - q[size_t(at(P, i, j, k))]));
-    std::printf("closed + open: %d iterations, residual vs projected b %.3e, left mean p %.2e, "
-                "right part vs alone %.2e (max |p| %.3f)\n",
-                st.iterations, res, pmean, diff, maxAbs(p));
+                diff = std::max(diff,
+                                std::fabs(p[size_t(at(P, i, j, k))] - q[size_t(at(P, i, j, k))]));
+    std::printf(
+        "closed + open: %d iterations, residual vs projected b %.3e, left mean p %.2e, "
+        "right part vs alone %.2e (max |p| %.3f)\n",
+        st.iterations, res, pmean, diff, maxAbs(p));
     EXPECT_TRUE(st.converged);
     EXPECT_LE(res, 1.1e-6);
     EXPECT_LT(std::fabs(pmean), 1e-9 * maxAbs(p));
@@ -581,8 +592,7 @@ TEST(Pressure, DamBreakShape) {
     PoissonProblem P;
     P.resize(n);
     auto liquid = [&](int i, int j, int k) {
-        return i >= 0 && j >= 0 && k >= 0 && i < n.x && j < n.y && k < n.z &&
-               (i < 10 || j < 3);
+        return i >= 0 && j >= 0 && k >= 0 && i < n.x && j < n.y && k < n.z && (i < 10 || j < 3);
     };
     for (int k = 0; k < n.z; ++k)
         for (int j = 0; j < n.y; ++j)
@@ -591,11 +601,13 @@ TEST(Pressure, DamBreakShape) {
                 if (!liquid(i, j, k)) continue;
                 P.active[size_t(c)] = 1;
                 float d = 0;
-                const int nb[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+                const int nb[6][3] = {{1, 0, 0},  {-1, 0, 0}, {0, 1, 0},
+                                      {0, -1, 0}, {0, 0, 1},  {0, 0, -1}};
                 for (auto& o : nb) {
                     const int ii = i + o[0], jj = j + o[1], kk = k + o[2];
-                    const bool inside = ii >= 0 && jj >= 0 && kk >= 0 && ii < n.x && jj < n.y && kk < n.z;
-                    if (!inside) continue;  // the tank's walls: Neumann
+                    const bool inside =
+                        ii >= 0 && jj >= 0 && kk >= 0 && ii < n.x && jj < n.y && kk < n.z;
+                    if (!inside) continue;                  // the tank's walls: Neumann
                     d += liquid(ii, jj, kk) ? 1.0f : 2.0f;  // air: theta = 0.5
                 }
                 P.diag[size_t(c)] = d;
@@ -610,7 +622,8 @@ TEST(Pressure, DamBreakShape) {
         s.preconditioner = pre;
         std::vector<double> p;
         const PressureStats st = solver.solve(P, s, &p);
-        std::printf("dam break %s: %d iterations, residual %.3e\n", preName(pre), st.iterations, st.residual);
+        std::printf("dam break %s: %d iterations, residual %.3e\n", preName(pre), st.iterations,
+                    st.residual);
         EXPECT_TRUE(st.converged);
         EXPECT_LE(pressureResidualMax(P, p) / maxAbs(P.rhs), 1e-6);
         if (pre == Pre::Multigrid) {
@@ -648,7 +661,8 @@ TEST(Pressure, OperatorKernelMatchesPlainLoop) {
                 worst = std::max(worst, std::fabs(q[c] - ref));
                 scale = std::max(scale, std::fabs(ref));
             }
-    std::printf("operator kernel vs plain loop: max difference %.3e (max |A d| %.3f)\n", worst, scale);
+    std::printf("operator kernel vs plain loop: max difference %.3e (max |A d| %.3f)\n", worst,
+                scale);
     EXPECT_LT(worst, 1e-12 * scale);  // exact float products summed in double: order only
 }
 
