@@ -6,7 +6,9 @@
 // One sub-step of stepFluid, in order (each timed into FluidStats):
 //   scalars   temperature, acid, sediment: MacCormack advection (Selle et al. 2008, limited) and
 //             diffusion, eq 1: dS/dt = -u . grad S + kappa lap S (explicit when stable, else
-//             backward Euler by Jacobi iterations), in liquid cells only
+//             backward Euler by Jacobi iterations), in liquid cells only; a field that holds
+//             one value everywhere is skipped (it stays so), as is a diffusion pass with
+//             kappa dt / h^2 < 1e-7 (below float resolution)
 //   advect    velocity: MacCormack on each face grid over the faces the liquid touches (the
 //             ones the projection reads), RK2 back-traces through the MAC velocity, the forward
 //             trace the back-trace reflected through the sample, the corrected value reverted
@@ -135,7 +137,11 @@ struct FluidSettings {
     Vec3 gravity{0.0f, -9.81f, 0.0f};  // m/s^2, fluid frame
     float density = 1000.0f;           // kg/m^3, > 0
     float viscosity = 1e-3f;           // Pa s (dynamic), >= 0; water 1e-3, honey ~10
-    float cfl = 1.0f;                  // sub-step: dt_sub <= cfl h / max speed; (0, 5]
+    // Sub-steps: dt_sub = cfl h / (max |u| over the liquid's and extrapolated faces, or the
+    // fastest emitter, inflow, moving wall or paddle, + |g| times the time left), the time left
+    // cut into equal parts; the last sub-step allowed takes all that is left and sets
+    // FluidStats::substepCapHit when that exceeds the CFL step. cfl in (0, 5].
+    float cfl = 1.0f;
     int maxSubsteps = 8;               // sub-steps per stepFluid call at most, >= 1
     int viscosityIterations = 30;      // Jacobi iterations of implicit viscosity/diffusion, >= 1
     // Pressure solve; tolerance is the relative max-norm residual (see above). The default here
@@ -144,7 +150,8 @@ struct FluidSettings {
     // 16-cell-deep tank at rest stalls near 2e-6), so 1e-6 would be flagged as not converged
     // at rest.
     PressureSettings pressure = fluidPressureDefaults();
-    LiquidSurfaceSettings surface;     // particle level set or plain level set
+    LiquidSurfaceSettings surface;     // particle or plain level set: configuration, read by
+                                       // resetFluid only (LiquidSurface::reset)
     float kappaTemperature = 1.4e-7f;  // m^2/s, >= 0 (water's thermal diffusivity)
     float kappaAcid = 1e-9f;           // m^2/s, >= 0
     float kappaSediment = 0.0f;        // m^2/s, >= 0
