@@ -459,6 +459,28 @@ TEST(Pressure, ReuseAndWarmStart) {
     const PressureStats c = solver.solve(P, s, &p);
     EXPECT_TRUE(c.converged);
     EXPECT_LE(pressureResidualMax(P, p) / maxAbs(P.rhs), 1e-6);
+    // Same size, other liquid (the solver clears only what its last solve wrote): the answer is
+    // bitwise that of a fresh solver, for each preconditioner, after a closed (singular) tank.
+    def.size = Vec3i(24, 12, 20);
+    PoissonProblem first, second;
+    def.closed = true;
+    buildTankProblem(def, &first);
+    def.closed = false;
+    def.seed = 7;
+    buildTankProblem(def, &second);
+    for (Pre pre : kAllPre) {
+        PressureSettings t;
+        t.preconditioner = pre;
+        PressureSolver reused, fresh;
+        std::vector<double> pa, pb;
+        reused.solve(first, t, &pa);
+        pa.assign(pa.size(), 0.0);
+        const PressureStats sa = reused.solve(second, t, &pa);
+        const PressureStats sb = fresh.solve(second, t, &pb);
+        EXPECT_EQ(sa.iterations, sb.iterations) << preName(pre);
+        EXPECT_TRUE(std::memcmp(pa.data(), pb.data(), pa.size() * sizeof(double)) == 0)
+            << preName(pre);
+    }
 }
 
 // Each preconditioner is a symmetric positive definite operator (CG needs it): for two random
