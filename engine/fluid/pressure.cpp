@@ -608,8 +608,6 @@ struct PressureSolver::Impl {
     // MIC(0)
     std::vector<float> micPrecon, micTmp;
 
-    Level& L0() { return levels[0]; }
-
     template <class Fn>
     void forRows(const Level& L, const Fn& fn) {
         const int64_t rows = int64_t(L.rows.size());
@@ -1227,8 +1225,7 @@ void PressureSolver::applyPreconditioner(const PoissonProblem& problem,
         problem.rhs.size() != n)
         return;
     m.setupFine(problem);
-    Level& L = m.levels[0];
-    if (L.activeCells == 0) return;
+    if (m.levels[0].activeCells == 0) return;
     m.findSingularComponents();
     m.buildPreconditioner(settings.preconditioner);
     Level& F = m.levels[0];
@@ -1251,7 +1248,6 @@ void PressureSolver::applyPreconditioner(const PoissonProblem& problem,
                 size_t((row.i0 + ci) + int64_t(sz.x) * (row.j + int64_t(sz.y) * row.k));
             (*z)[s] = G.mask[size_t(c)] != 0.0f ? double(G.x[size_t(c)]) : 0.0;
         }
-    (void)L;
 }
 
 void PressureSolver::applyOperator(const PoissonProblem& problem, const std::vector<float>& d,
