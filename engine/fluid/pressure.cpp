@@ -737,36 +737,36 @@ void PressureSolver::Impl::buildCoarse(int l) {
     // the coarse face, halved for the doubled spacing); then the diagonal.
     const int64_t planeRows = int64_t(n.y) * n.z;
     C.sizeLines();
-    parallelRange(
-        0, planeRows, std::max<int64_t>(1, planeRows / kTargetChunks), [&](int64_t a, int64_t e) {
-            for (int64_t jk = a; jk < e; ++jk) {
-                const int J = int(jk % n.y), K = int(jk / n.y);
-                int lo = INT32_MAX, hi = -1;  // the coarse span from the children lines' spans
-                const float *fm[4], *fdir[4], *fwx[4], *fwy[4], *fwz[4];
-                for (int q = 0; q < 4; ++q) {
-                    const int j = 2 * J + (q & 1), k = 2 * K + (q >> 1);
-                    const size_t f0 =
-                        size_t(F.index(0, j, k));  // a padding line past the box: zeros
-                    fm[q] = F.mask.data() + f0;
-                    fdir[q] = F.dir.data() + f0;
-                    fwx[q] = F.wx.data() + f0;
-                    fwy[q] = F.wy.data() + f0;
-                    fwz[q] = F.wz.data() + f0;
-                    if (j >= F.n.y || k >= F.n.z) continue;
-                    const size_t fl = size_t(j + int64_t(F.n.y) * k);
-                    if (F.lineCount[fl] == 0) continue;
-                    lo = std::min(lo, F.lineFirst[fl] >> 1);
-                    hi = std::max(hi, F.lineLast[fl] >> 1);
-                }
-                if (hi >= lo) {
-                    const size_t c0 = size_t(C.index(0, J, K));
-                    coarseLine(lo, hi, fm, fdir, fwx, fwy, fwz, C.mask.data() + c0,
-                               C.dir.data() + c0, C.wx.data() + c0, C.wy.data() + c0,
-                               C.wz.data() + c0);
-                }
-                C.scanLine(jk);
+    // (On one thread when the fine level is small itself, as its passes are.)
+    const int64_t gatherGrain =
+        F.activeCells < kSerialCells ? planeRows : std::max<int64_t>(1, planeRows / kTargetChunks);
+    parallelRange(0, planeRows, gatherGrain, [&](int64_t a, int64_t e) {
+        for (int64_t jk = a; jk < e; ++jk) {
+            const int J = int(jk % n.y), K = int(jk / n.y);
+            int lo = INT32_MAX, hi = -1;  // the coarse span from the children lines' spans
+            const float *fm[4], *fdir[4], *fwx[4], *fwy[4], *fwz[4];
+            for (int q = 0; q < 4; ++q) {
+                const int j = 2 * J + (q & 1), k = 2 * K + (q >> 1);
+                const size_t f0 = size_t(F.index(0, j, k));  // a padding line past the box: zeros
+                fm[q] = F.mask.data() + f0;
+                fdir[q] = F.dir.data() + f0;
+                fwx[q] = F.wx.data() + f0;
+                fwy[q] = F.wy.data() + f0;
+                fwz[q] = F.wz.data() + f0;
+                if (j >= F.n.y || k >= F.n.z) continue;
+                const size_t fl = size_t(j + int64_t(F.n.y) * k);
+                if (F.lineCount[fl] == 0) continue;
+                lo = std::min(lo, F.lineFirst[fl] >> 1);
+                hi = std::max(hi, F.lineLast[fl] >> 1);
             }
-        });
+            if (hi >= lo) {
+                const size_t c0 = size_t(C.index(0, J, K));
+                coarseLine(lo, hi, fm, fdir, fwx, fwy, fwz, C.mask.data() + c0, C.dir.data() + c0,
+                           C.wx.data() + c0, C.wy.data() + c0, C.wz.data() + c0);
+            }
+            C.scanLine(jk);
+        }
+    });
     C.buildRows();
     forRows(C, [&](int64_t r0, int64_t r1) {
         for (int64_t rr = r0; rr < r1; ++rr) {
