@@ -18,15 +18,23 @@ namespace corrode {
 namespace {
 
 constexpr float kDt = 1.0f / 60.0f;
-// FLUID_THREADS=n runs the tests that call this on n threads (1 on a busy machine: the pool's
-// spinning threads lose their time slices there, and wall time balloons).
-void dbgThreads() {
-    if (const char* e = std::getenv("FLUID_THREADS")) setThreadCount(std::atoi(e));
-}
 
 struct ThreadGuard {
     int saved = threadCount();
     ~ThreadGuard() { setThreadCount(saved); }
+};
+
+// The tests run on one thread (FLUID_THREADS=n to change it), all but
+// DeterministicAcrossThreadCounts, which runs 1 and 2: they are thousands of parallel loops of
+// a few microseconds on small grids, and on a machine shared with other jobs the pool's second
+// thread loses its time slice in the middle of such loops, so the wall time grows tenfold.
+// Results do not depend on the thread count (that test).
+struct OneThread {
+    ThreadGuard guard;
+    OneThread() {
+        setThreadCount(1);
+        if (const char* e = std::getenv("FLUID_THREADS")) setThreadCount(std::atoi(e));
+    }
 };
 
 // The liquid's front along +x on the bottom row of cells: the furthest zero crossing of phi,
@@ -54,7 +62,7 @@ double frontPosition(const FluidState& s) {
 
 TEST(Fluid, HydrostaticTankStaysAtRest) {
     // 16^3 tank of 1 m, half full (H = 0.5 m), 1000 steps of 1/60 s with the particle level set.
-    dbgThreads();
+    OneThread one;
     FluidScene sc = tankScene(Vec3i(16), 1.0f / 16.0f, 0.5f);
     FluidState s;
     resetFluid(sc.config, sc.settings, sc.liquid, &s);
@@ -98,7 +106,7 @@ TEST(Fluid, DamBreakFrontAgainstMartinMoyce) {
     // error): the lead is made before T = 2, after which the front's speed matches theirs. The
     // test asserts the position within 20% for T <= 3 and the speed over T in [2, 3.35] within
     // 10%, and prints every interval.
-    dbgThreads();
+    OneThread one;
     const int a = 16;
     FluidScene sc = damBreakScene(Vec3i(a * 11 / 2, a * 5 / 2, 4), a, 0.1f);
     FluidState s;
@@ -172,7 +180,7 @@ FluidScene sloshScene(const Vec3i& res) {
 }
 
 TEST(Fluid, VolumeDriftOverTenSecondsParticlesAgainstPlain) {
-    dbgThreads();
+    OneThread one;
     const int frames = 600;  // 10 s
     double drift[2][2];
     for (int scene = 0; scene < 2; ++scene)
@@ -194,7 +202,7 @@ TEST(Fluid, VolumeDriftOverTenSecondsParticlesAgainstPlain) {
 }
 
 TEST(Fluid, ProjectionReachesToleranceAndNoLeakThroughThinWall) {
-    dbgThreads();
+    OneThread one;
     // A one-cell-thick wall (a static solid) across the middle of a sloshing tank, full height;
     // liquid only on its -x side, 10 s.
     const Vec3i res(24, 16, 4);
@@ -238,7 +246,7 @@ TEST(Fluid, ProjectionReachesToleranceAndNoLeakThroughThinWall) {
 }
 
 TEST(Fluid, MovingSolidPushesLiquidAsideAndConservesVolume) {
-    dbgThreads();
+    OneThread one;
     // A box 0.2 m wide crossing a half-full tank along +x at 0.4 m/s, through the surface.
     const Vec3i res(32, 16, 8);
     FluidScene sc = tankScene(res, 1.0f / 32.0f, 0.5f);
@@ -371,7 +379,7 @@ TEST(Fluid, DeterministicAcrossThreadCounts) {
 }
 
 TEST(Fluid, SaveLoadResumesBitwise) {
-    dbgThreads();
+    OneThread one;
     const FluidScene sc = busyScene();
     FluidState a;
     resetFluid(sc.config, sc.settings, sc.liquid, &a);
@@ -393,7 +401,7 @@ TEST(Fluid, SaveLoadResumesBitwise) {
 }
 
 TEST(Fluid, ViscosityIsStableAtTheLiveStep) {
-    dbgThreads();
+    OneThread one;
     // A column slumping at the live spacing (h = 1/64 m) and step (1/60 s, one sub-step while
     // slow): water, 1 Pa s (explicit: nu dt / h^2 = 0.07) and 20 Pa s (implicit: 1.4). Stable
     // means finite and no faster than twice the dam-break front's speed 2 sqrt(g H) (Ritter; an
@@ -425,7 +433,7 @@ TEST(Fluid, ViscosityIsStableAtTheLiveStep) {
 }
 
 TEST(Fluid, OpenFaceDrainsAndEmitterFills) {
-    dbgThreads();
+    OneThread one;
     // (1) A half-full tank whose +x face is open: the liquid runs out (and stays put behind a
     // wall). (2) An emitter in an empty tank adds about pi r^2 speed of liquid per second.
     const Vec3i res(24, 16, 4);
