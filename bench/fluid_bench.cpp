@@ -43,9 +43,8 @@ FluidScene benchScene(int res) {
     sc.config.resolution = Vec3i(res, res / 2, res);
     sc.config.spacing = 1.0f / float(res);
     const float H = 0.5f;
-    sc.liquid.push_back([H](const Vec3& p) {
-        return boxDistance(p, Vec3(-1.0f), Vec3(0.3f, 0.8f * H, 2.0f));
-    });
+    sc.liquid.push_back(
+        [H](const Vec3& p) { return boxDistance(p, Vec3(-1.0f), Vec3(0.3f, 0.8f * H, 2.0f)); });
     sc.settings.kappaTemperature = 1.4e-7f;
     sc.settings.kappaAcid = 1e-9f;
     sc.settings.kappaSediment = 1e-9f;
@@ -76,8 +75,8 @@ void BM_FluidStep_DamBreak(benchmark::State& state) {
         for (int f = 0; f < kWarmupFrames; ++f) stepFluid(sc.settings, kDt, &fluid);
     };
     rebuild();
-    std::vector<double> frame, advect, scalars, forces, project, extrap, surface, solids, subs, iters,
-        sub, solve;
+    std::vector<double> frame, advect, scalars, forces, project, extrap, surface, solids, subs,
+        iters, sub, solve;
     int inWindow = 0;
     for (auto _ : state) {
         const FluidStats st = stepFluid(sc.settings, kDt, &fluid);
@@ -113,6 +112,11 @@ void BM_FluidStep_DamBreak(benchmark::State& state) {
     state.counters["substeps"] = median(subs);
     state.counters["pressure_iters"] = median(iters);
 }
-BENCHMARK(BM_FluidStep_DamBreak)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond)->Iterations(kTimedFrames)->UseRealTime();
+BENCHMARK(BM_FluidStep_DamBreak)
+    ->Arg(64)
+    ->Arg(128)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(kTimedFrames)
+    ->UseRealTime();
 
 }  // namespace

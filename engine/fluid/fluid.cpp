@@ -16,9 +16,10 @@
 namespace corrode {
 namespace {
 
-constexpr float kFar = 1e6f;         // "no solid here" (m)
+constexpr float kFar = 1e6f;  // "no solid here" (m)
 constexpr int kExtrapolateLayers = 4;
-constexpr float kSolidBias = 0.01f;    // cells: the solid surface, moved out, for face fractions  // faces of velocity carried into air per projection
+constexpr float kSolidBias = 0.01f;  // cells: the solid surface, moved out, for face fractions  //
+                                     // faces of velocity carried into air per projection
 
 bool gThreadCpuTimers = false;
 
@@ -36,7 +37,9 @@ struct StageClock {
     }
 };
 using TimePoint = double;
-double msSince(TimePoint t0) { return StageClock::nowMs() - t0; }
+double msSince(TimePoint t0) {
+    return StageClock::nowMs() - t0;
+}
 
 // Trilinear sampling of a grid with the coordinate clamped to the sample range (the same values
 // as Grid3::sample), and the range of the eight samples for the MacCormack limiter.
@@ -94,8 +97,8 @@ struct Sampler {
         float tx, ty, tz;
         locate(p, &b, &tx, &ty, &tz, &ox, &oy, &oz);
         const float* c = d + b;
-        const float v[8] = {c[0],      c[ox],      c[oy],      c[oy + ox],
-                            c[oz],     c[oz + ox], c[oz + oy], c[oz + oy + ox]};
+        const float v[8] = {c[0],  c[ox],      c[oy],      c[oy + ox],
+                            c[oz], c[oz + ox], c[oz + oy], c[oz + oy + ox]};
         float mn = v[0], mx = v[0];
         for (int n = 1; n < 8; ++n) {
             mn = std::min(mn, v[n]);
@@ -163,7 +166,8 @@ struct VelocitySampler {
         for (int a = 0; a < 3; ++a) {
             const int i = a == 0 ? full[0] : half[0], j = a == 1 ? full[1] : half[1],
                       k = a == 2 ? full[2] : half[2];
-            const float tx = a == 0 ? tf[0] : th[0], ty = a == 1 ? tf[1] : th[1], tz = a == 2 ? tf[2] : th[2];
+            const float tx = a == 0 ? tf[0] : th[0], ty = a == 1 ? tf[1] : th[1],
+                        tz = a == 2 ? tf[2] : th[2];
             v[a] = tri(d[a] + i + sy[a] * j + sz[a] * k, sy[a], sz[a], tx, ty, tz);
         }
         return v;
@@ -204,15 +208,18 @@ float squareFractionInside(float p0, float p1, float p2, float p3) {
     }
     if (inside == 3) {
         while (c[0] < 0) rotate();
-        return 1.0f - 0.5f * (1.0f - fractionInside(c[0], c[3])) * (1.0f - fractionInside(c[0], c[1]));
+        return 1.0f -
+               0.5f * (1.0f - fractionInside(c[0], c[3])) * (1.0f - fractionInside(c[0], c[1]));
     }
     // Two inside.
     while (!(c[0] < 0) || !(c[1] < 0 || c[2] < 0)) rotate();
     if (c[1] < 0) return 0.5f * (fractionInside(c[0], c[3]) + fractionInside(c[1], c[2]));
     const float mean = 0.25f * (c[0] + c[1] + c[2] + c[3]);
     if (mean < 0) {
-        const float a = 0.5f * (1.0f - fractionInside(c[0], c[3])) * (1.0f - fractionInside(c[2], c[3]));
-        const float b = 0.5f * (1.0f - fractionInside(c[0], c[1])) * (1.0f - fractionInside(c[2], c[1]));
+        const float a =
+            0.5f * (1.0f - fractionInside(c[0], c[3])) * (1.0f - fractionInside(c[2], c[3]));
+        const float b =
+            0.5f * (1.0f - fractionInside(c[0], c[1])) * (1.0f - fractionInside(c[2], c[1]));
         return 1.0f - a - b;
     }
     return 0.5f * fractionInside(c[0], c[1]) * fractionInside(c[0], c[3]) +
@@ -324,7 +331,8 @@ void composeSolids(FluidState* s, std::vector<Vec3>* nodeVelocity) {
                     const Vec3i n0 = f, n1 = f + eb, n2 = f + eb + ec, n3 = f + ec;
                     const int64_t g0 = np.index(n0.x, n0.y, n0.z), g1 = np.index(n1.x, n1.y, n1.z),
                                   g2 = np.index(n2.x, n2.y, n2.z), g3 = np.index(n3.x, n3.y, n3.z);
-                    const float frac = openFraction(np[g0], np[g1], np[g2], np[g3], s->cells.spacing);
+                    const float frac =
+                        openFraction(np[g0], np[g1], np[g2], np[g3], s->cells.spacing);
                     const int64_t fi = wgt.index(i, j, k);
                     wgt[fi] = frac;
                     const Vec3& a0 = (*nodeVelocity)[size_t(g0)];
@@ -341,14 +349,17 @@ void composeSolids(FluidState* s, std::vector<Vec3>* nodeVelocity) {
         for (int j = 0; j < n.y; ++j)
             for (int i = 0; i < n.x; ++i) {
                 float sum = 0;
-                for (int c = 0; c < 8; ++c) sum += np.at(i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2));
+                for (int c = 0; c < 8; ++c)
+                    sum += np.at(i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2));
                 s->solidPhi.at(i, j, k) = std::min(0.125f * sum, kFar);
             }
     });
     s->solidsDirty = false;
 }
 
-bool anySolid(const FluidState& s) { return !s.solidCache.empty() || !s.kinematicCache.empty(); }
+bool anySolid(const FluidState& s) {
+    return !s.solidCache.empty() || !s.kinematicCache.empty();
+}
 
 void updateKinematic(const FluidSettings& settings, double t, FluidState* s) {
     if (settings.kinematicSolids.empty() && s->kinematicCache.empty()) return;
@@ -402,7 +413,8 @@ void applyBorderFaces(const FluidSettings& settings, FluidState* s) {
                                                np.at(n2.x, n2.y, n2.z), np.at(n3.x, n3.y, n3.z),
                                                s->cells.spacing);
                     } else {
-                        const float vn = bc.kind == FluidBoundary::Kind::Inflow ? bc.velocity[a] : 0.0f;
+                        const float vn =
+                            bc.kind == FluidBoundary::Kind::Inflow ? bc.velocity[a] : 0.0f;
                         wgt[fi] = 0.0f;
                         sv[fi] = vn;
                         u[fi] = vn;
@@ -414,7 +426,9 @@ void applyBorderFaces(const FluidSettings& settings, FluidState* s) {
 
 }  // namespace
 
-void setFluidTimerClock(bool threadCpu) { gThreadCpuTimers = threadCpu; }
+void setFluidTimerClock(bool threadCpu) {
+    gThreadCpuTimers = threadCpu;
+}
 
 // ---- kinematic solids -------------------------------------------------------------------------
 
@@ -446,8 +460,8 @@ Vec3 FluidKinematicSolid::velocity(double t) const {
 // ---- validation ------------------------------------------------------------------------------
 
 double estimateFluidBytes(const FluidConfig& config, const FluidSettings& settings) {
-    const double cells = double(std::max(config.resolution.x, 0)) * std::max(config.resolution.y, 0) *
-                         std::max(config.resolution.z, 0);
+    const double cells = double(std::max(config.resolution.x, 0)) *
+                         std::max(config.resolution.y, 0) * std::max(config.resolution.z, 0);
     // Particles: about a fifth of the cells are band cells in a typical scene; 20 bytes each.
     const double particles =
         settings.surface.particles ? 0.2 * cells * settings.surface.particlesPerCell * 20.0 : 0.0;
@@ -456,15 +470,19 @@ double estimateFluidBytes(const FluidConfig& config, const FluidSettings& settin
 
 std::string validate(const FluidConfig& config, const FluidSettings& settings) {
     std::ostringstream e;
-    auto finite3 = [](const Vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); };
+    auto finite3 = [](const Vec3& v) {
+        return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
+    };
     const char* axes = "xyz";
     for (int a = 0; a < 3; ++a)
         if (config.resolution[a] < 4) {
-            e << "config.resolution." << axes[a] << " must be >= 4 (got " << config.resolution[a] << ")";
+            e << "config.resolution." << axes[a] << " must be >= 4 (got " << config.resolution[a]
+              << ")";
             return e.str();
         }
     if (!(config.spacing > 0.0f) || !std::isfinite(config.spacing)) {
-        e << "config.spacing must be > 0 m (got " << config.spacing << "): the domain has zero size";
+        e << "config.spacing must be > 0 m (got " << config.spacing
+          << "): the domain has zero size";
         return e.str();
     }
     if (!finite3(config.origin)) return "config.origin must be finite";
@@ -472,8 +490,8 @@ std::string validate(const FluidConfig& config, const FluidSettings& settings) {
     if (bytes > kFluidMemoryLimitBytes) {
         e << "config.resolution " << config.resolution.x << "x" << config.resolution.y << "x"
           << config.resolution.z << " needs about " << bytes / (1024.0 * 1024.0 * 1024.0)
-          << " GiB, over the fluid's limit of " << kFluidMemoryLimitBytes / (1024.0 * 1024.0 * 1024.0)
-          << " GiB";
+          << " GiB, over the fluid's limit of "
+          << kFluidMemoryLimitBytes / (1024.0 * 1024.0 * 1024.0) << " GiB";
         return e.str();
     }
     if (!finite3(settings.gravity)) return "settings.gravity must be finite";
@@ -494,20 +512,24 @@ std::string validate(const FluidConfig& config, const FluidSettings& settings) {
         return e.str();
     }
     if (settings.viscosityIterations < 1) {
-        e << "settings.viscosityIterations must be >= 1 (got " << settings.viscosityIterations << ")";
+        e << "settings.viscosityIterations must be >= 1 (got " << settings.viscosityIterations
+          << ")";
         return e.str();
     }
     if (!(settings.pressure.tolerance > 0.0 && settings.pressure.tolerance < 1.0)) {
-        e << "settings.pressure.tolerance must be in (0, 1) (got " << settings.pressure.tolerance << ")";
+        e << "settings.pressure.tolerance must be in (0, 1) (got " << settings.pressure.tolerance
+          << ")";
         return e.str();
     }
     if (settings.pressure.maxIterations < 1) {
-        e << "settings.pressure.maxIterations must be >= 1 (got " << settings.pressure.maxIterations << ")";
+        e << "settings.pressure.maxIterations must be >= 1 (got " << settings.pressure.maxIterations
+          << ")";
         return e.str();
     }
     const LiquidSurfaceSettings& ss = settings.surface;
     if (ss.particlesPerCell < 2 || ss.particlesPerCell > 256) {
-        e << "settings.surface.particlesPerCell must be in [2, 256] (got " << ss.particlesPerCell << ")";
+        e << "settings.surface.particlesPerCell must be in [2, 256] (got " << ss.particlesPerCell
+          << ")";
         return e.str();
     }
     if (ss.reseedEvery < 1) {
@@ -530,7 +552,8 @@ std::string validate(const FluidConfig& config, const FluidSettings& settings) {
     for (size_t n = 0; n < settings.emitters.size(); ++n) {
         const FluidEmitter& em = settings.emitters[n];
         const Vec3& p = em.position;
-        if (!finite3(p) || p.x < lo.x || p.y < lo.y || p.z < lo.z || p.x > hi.x || p.y > hi.y || p.z > hi.z) {
+        if (!finite3(p) || p.x < lo.x || p.y < lo.y || p.z < lo.z || p.x > hi.x || p.y > hi.y ||
+            p.z > hi.z) {
             e << "settings.emitters[" << n << "].position (" << p.x << ", " << p.y << ", " << p.z
               << ") is outside the domain [" << lo.x << ", " << hi.x << "] x [" << lo.y << ", "
               << hi.y << "] x [" << lo.z << ", " << hi.z << "] m";
@@ -551,7 +574,8 @@ std::string validate(const FluidConfig& config, const FluidSettings& settings) {
     }
     for (size_t n = 0; n < settings.drains.size(); ++n)
         if (!(settings.drains[n].radius > 0.0f) || !finite3(settings.drains[n].position)) {
-            e << "settings.drains[" << n << "].radius must be > 0 m (got " << settings.drains[n].radius << ")";
+            e << "settings.drains[" << n << "].radius must be > 0 m (got "
+              << settings.drains[n].radius << ")";
             return e.str();
         }
     for (size_t n = 0; n < settings.kinematicSolids.size(); ++n) {
@@ -561,7 +585,8 @@ std::string validate(const FluidConfig& config, const FluidSettings& settings) {
             return e.str();
         }
         if (k.keyTimes.size() != k.keyOffsets.size()) {
-            e << "settings.kinematicSolids[" << n << "].keyOffsets must have one entry per key time";
+            e << "settings.kinematicSolids[" << n
+              << "].keyOffsets must have one entry per key time";
             return e.str();
         }
         for (size_t t = 1; t < k.keyTimes.size(); ++t)
@@ -675,9 +700,9 @@ struct AdvectScratchRefs {
 };
 
 template <class V0>
-void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<uint8_t>& mask, float dt,
-                  int count, const ScalarGrid* const* src, ScalarGrid* const* hat, ScalarGrid* const* dst,
-                  const AdvectScratchRefs& sc) {
+void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<uint8_t>& mask,
+                  float dt, int count, const ScalarGrid* const* src, ScalarGrid* const* hat,
+                  ScalarGrid* const* dst, const AdvectScratchRefs& sc) {
     const GridShape& shape = src[0]->shape();
     const Vec3i n = shape.size;
     const int64_t total = shape.cellCount();
@@ -686,7 +711,8 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
         sc.lo->resize(size_t(total * count));
         sc.hi->resize(size_t(total * count));
     }
-    Sampler s0[3] = {Sampler(*src[0]), Sampler(*src[count > 1 ? 1 : 0]), Sampler(*src[count > 2 ? 2 : 0])};
+    Sampler s0[3] = {Sampler(*src[0]), Sampler(*src[count > 1 ? 1 : 0]),
+                     Sampler(*src[count > 2 ? 2 : 0])};
     forSlices(n.z, [&](int k) {
         for (int j = 0; j < n.y; ++j) {
             const int64_t row = shape.size.x * (int64_t(j) + int64_t(n.y) * k);
@@ -709,7 +735,8 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
             }
         }
     });
-    Sampler s1[3] = {Sampler(*hat[0]), Sampler(*hat[count > 1 ? 1 : 0]), Sampler(*hat[count > 2 ? 2 : 0])};
+    Sampler s1[3] = {Sampler(*hat[0]), Sampler(*hat[count > 1 ? 1 : 0]),
+                     Sampler(*hat[count > 2 ? 2 : 0])};
     forSlices(n.z, [&](int k) {
         for (int j = 0; j < n.y; ++j) {
             const int64_t row = shape.size.x * (int64_t(j) + int64_t(n.y) * k);
@@ -723,7 +750,8 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
                 for (int f = 0; f < count; ++f) {
                     const float h0 = (*hat[f])[idx];
                     const float corrected = h0 + 0.5f * ((*src[f])[idx] - s1[f](fwd));
-                    const float lo = (*sc.lo)[size_t(idx * count + f)], hi = (*sc.hi)[size_t(idx * count + f)];
+                    const float lo = (*sc.lo)[size_t(idx * count + f)],
+                                hi = (*sc.hi)[size_t(idx * count + f)];
                     (*dst[f])[idx] = (corrected < lo || corrected > hi) ? h0 : corrected;
                 }
             }
@@ -733,9 +761,10 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
 
 // Velocity extrapolation into air: kExtrapolateLayers layers of faces, each the mean of its
 // valid neighbours in the same face grid; then every face still invalid is set to 0 (older
-// extrapolated values, which the liquid has left). Faces closed by solids (weight 0) keep the solid's velocity. Each layer visits, per row
-// of faces, only the span that the valid faces of that row and the rows next to it reach
-// (ranges dilated by one face per layer), so the cost follows the liquid, not the box.
+// extrapolated values, which the liquid has left). Faces closed by solids (weight 0) keep the
+// solid's velocity. Each layer visits, per row of faces, only the span that the valid faces of that
+// row and the rows next to it reach (ranges dilated by one face per layer), so the cost follows the
+// liquid, not the box.
 void extrapolateVelocity(FluidState* s) {
     for (int a = 0; a < 3; ++a) {
         ScalarGrid& u = s->mac.component(a);
@@ -885,8 +914,10 @@ void diffuseScalar(const FluidState& s, float kappa, float dt, int iterations, S
                     nb(j < n.y - 1, sy);
                     nb(k > 0, -sz);
                     nb(k < n.z - 1, sz);
-                    if (isExplicit) out[idx] = s0[idx] + alpha * (sum - float(m) * s0[idx]);
-                    else out[idx] = (s0[idx] + alpha * sum) / (1.0f + alpha * float(m));
+                    if (isExplicit)
+                        out[idx] = s0[idx] + alpha * (sum - float(m) * s0[idx]);
+                    else
+                        out[idx] = (s0[idx] + alpha * sum) / (1.0f + alpha * float(m));
                 }
         });
         f->data().swap(out.data());
@@ -909,7 +940,8 @@ bool uniformField(const ScalarGrid& g) {
 void advectScalars(const FluidSettings& settings, float dt, FluidState* s) {
     ScalarGrid* all[3] = {&s->temperature, &s->acid, &s->sediment};
     ScalarGrid* hatAll[3] = {&s->scalarScratch, &s->scalarScratch2, &s->scalarScratch3};
-    const float kappasAll[3] = {settings.kappaTemperature, settings.kappaAcid, settings.kappaSediment};
+    const float kappasAll[3] = {settings.kappaTemperature, settings.kappaAcid,
+                                settings.kappaSediment};
     const ScalarGrid* src[3];
     ScalarGrid* fields[3];
     float kappas[3];
@@ -945,14 +977,16 @@ inline Vec3 faceVelocity(const MacGrid& m, int a, int i, int j, int k) {
             v[d] = g.at(i, j, k);
             continue;
         }
-        // Faces of axis d around face c of axis a: cells c - e_a and c (along a), faces c and c + e_d.
+        // Faces of axis d around face c of axis a: cells c - e_a and c (along a), faces c and c +
+        // e_d.
         const Vec3i n = g.size();
         Vec3i p0 = c, p1 = c;
         p0[a] = std::max(c[a] - 1, 0);
         p1[a] = std::min(c[a], n[a] - 1);
         const Vec3i q = axisStep(d);
         v[d] = 0.25f * (g.at(p0.x, p0.y, p0.z) + g.at(p1.x, p1.y, p1.z) +
-                        g.at(p0.x + q.x, p0.y + q.y, p0.z + q.z) + g.at(p1.x + q.x, p1.y + q.y, p1.z + q.z));
+                        g.at(p0.x + q.x, p0.y + q.y, p0.z + q.z) +
+                        g.at(p1.x + q.x, p1.y + q.y, p1.z + q.z));
     }
     return v;
 }
@@ -984,7 +1018,8 @@ void markLiquidFaces(FluidState* s) {
         forSlices(n.z, [&](int k) {
             for (int j = 0; j < n.y; ++j) {
                 const int64_t frow = wgt.index(0, j, k);
-                const int64_t crow = csy * j + csz * k;  // cell (0, j, k) (may be past the end along a)
+                const int64_t crow =
+                    csy * j + csz * k;  // cell (0, j, k) (may be past the end along a)
                 const bool hasBRow = (a == 1 ? j < cn.y : a == 2 ? k < cn.z : true);
                 const bool hasARow = (a == 1 ? j > 0 : a == 2 ? k > 0 : true);
                 for (int i = 0; i < n.x; ++i) {
@@ -1045,8 +1080,8 @@ void applyViscosity(const FluidSettings& settings, float dt, FluidState* s) {
                             continue;
                         }
                         const int c[3] = {i, j, k};
-                        float sum = 0;     // sum of neighbour values not depending on u_i
-                        float selfCoef = 0; // number of neighbour terms (the -m u_i) minus mirrors
+                        float sum = 0;       // sum of neighbour values not depending on u_i
+                        float selfCoef = 0;  // number of neighbour terms (the -m u_i) minus mirrors
                         float m = 0;
                         for (int d = 0; d < 3; ++d)
                             for (int side = 0; side < 2; ++side) {
@@ -1054,13 +1089,16 @@ void applyViscosity(const FluidSettings& settings, float dt, FluidState* s) {
                                 if (cc < 0 || cc >= n[d]) {
                                     // Across the domain border (tangential direction d != a).
                                     const FluidBoundary& bc = settings.faces[2 * d + side];
-                                    const bool slip = bc.kind == FluidBoundary::Kind::Open ||
-                                                      (bc.kind == FluidBoundary::Kind::Wall && !bc.noSlip);
+                                    const bool slip =
+                                        bc.kind == FluidBoundary::Kind::Open ||
+                                        (bc.kind == FluidBoundary::Kind::Wall && !bc.noSlip);
                                     if (slip) continue;
-                                    const float wall = bc.kind == FluidBoundary::Kind::Wall ? 0.0f : bc.velocity[a];
+                                    const float wall = bc.kind == FluidBoundary::Kind::Wall
+                                                           ? 0.0f
+                                                           : bc.velocity[a];
                                     sum += 2.0f * wall;  // ghost = 2 wall - u_i
                                     m += 1.0f;
-                                    selfCoef += 1.0f;   // the ghost's -u_i
+                                    selfCoef += 1.0f;  // the ghost's -u_i
                                     continue;
                                 }
                                 const int64_t o = idx + (side ? st[d] : -st[d]);
@@ -1092,12 +1130,15 @@ void applyEmittersAndDrains(const FluidSettings& settings, float dt, FluidState*
         const FluidBoundary& bc = settings.faces[f];
         if (bc.kind != FluidBoundary::Kind::Inflow || !bc.inflowLiquid) continue;
         const int a = f / 2, side = f % 2;
-        const float plane = side == 0 ? s->cells.origin[a] + h : s->cells.origin[a] + s->cells.extent()[a] - h;
+        const float plane =
+            side == 0 ? s->cells.origin[a] + h : s->cells.origin[a] + s->cells.extent()[a] - h;
         Vec3 lo = s->cells.origin, hi = s->cells.origin + s->cells.extent();
-        if (side == 0) hi[a] = plane + h;
-        else lo[a] = plane - h;
-        s->surface.addLiquid(
-            [=](const Vec3& p) { return side == 0 ? p[a] - plane : plane - p[a]; }, lo, hi);
+        if (side == 0)
+            hi[a] = plane + h;
+        else
+            lo[a] = plane - h;
+        s->surface.addLiquid([=](const Vec3& p) { return side == 0 ? p[a] - plane : plane - p[a]; },
+                             lo, hi);
         const Vec3i n = s->cells.size;
         const int layer = side == 0 ? 0 : n[a] - 1;
         for (int k = 0; k < n.z; ++k)
@@ -1113,8 +1154,10 @@ void applyEmittersAndDrains(const FluidSettings& settings, float dt, FluidState*
     for (const FluidEmitter& em : settings.emitters) {
         if (!em.enabled) continue;
         const Vec3 dir = glm::normalize(em.direction);
-        const float speed = em.speed > 0.0f ? em.speed
-                                            : (em.rate > 0.0f ? em.rate / float(kPi * em.radius * em.radius) : 0.0f);
+        const float speed =
+            em.speed > 0.0f
+                ? em.speed
+                : (em.rate > 0.0f ? em.rate / float(kPi * em.radius * em.radius) : 0.0f);
         const Vec3 c = em.position;
         const float r = em.radius;
         const Vec3 lo = c - Vec3(r + h), hi = c + Vec3(r + h);
@@ -1126,14 +1169,17 @@ void applyEmittersAndDrains(const FluidSettings& settings, float dt, FluidState*
             const Vec3 i0 = glm::floor(fs.toIndex(lo)), i1 = glm::ceil(fs.toIndex(hi));
             for (int k = std::max(0, int(i0.z)); k <= std::min(fs.size.z - 1, int(i1.z)); ++k)
                 for (int j = std::max(0, int(i0.y)); j <= std::min(fs.size.y - 1, int(i1.y)); ++j)
-                    for (int i = std::max(0, int(i0.x)); i <= std::min(fs.size.x - 1, int(i1.x)); ++i)
-                        if (glm::length(fs.cellCenter(i, j, k) - c) < r && s->faceWeight[a].at(i, j, k) > 0.0f)
+                    for (int i = std::max(0, int(i0.x)); i <= std::min(fs.size.x - 1, int(i1.x));
+                         ++i)
+                        if (glm::length(fs.cellCenter(i, j, k) - c) < r &&
+                            s->faceWeight[a].at(i, j, k) > 0.0f)
                             u.at(i, j, k) = speed * dir[a];
         }
         const Vec3 i0 = glm::floor(s->cells.toIndex(lo)), i1 = glm::ceil(s->cells.toIndex(hi));
         for (int k = std::max(0, int(i0.z)); k <= std::min(s->cells.size.z - 1, int(i1.z)); ++k)
             for (int j = std::max(0, int(i0.y)); j <= std::min(s->cells.size.y - 1, int(i1.y)); ++j)
-                for (int i = std::max(0, int(i0.x)); i <= std::min(s->cells.size.x - 1, int(i1.x)); ++i)
+                for (int i = std::max(0, int(i0.x)); i <= std::min(s->cells.size.x - 1, int(i1.x));
+                     ++i)
                     if (glm::length(s->cells.cellCenter(i, j, k) - c) < r) {
                         s->temperature.at(i, j, k) = em.temperature;
                         s->acid.at(i, j, k) = em.acid;
@@ -1143,8 +1189,8 @@ void applyEmittersAndDrains(const FluidSettings& settings, float dt, FluidState*
     for (const FluidDrain& d : settings.drains) {
         const Vec3 c = d.position;
         const float r = d.radius;
-        s->surface.removeLiquid([=](const Vec3& p) { return glm::length(p - c) - r; }, c - Vec3(r + h),
-                                c + Vec3(r + h));
+        s->surface.removeLiquid([=](const Vec3& p) { return glm::length(p - c) - r; },
+                                c - Vec3(r + h), c + Vec3(r + h));
     }
     (void)dt;
 }
@@ -1249,7 +1295,8 @@ ProjectResult project(const FluidSettings& settings, float dt, FluidState* s) {
     std::vector<float>& P = s->scaledPressure;
     if (P.size() != size_t(s->cells.cellCount())) P.assign(size_t(s->cells.cellCount()), 0.0f);
     const TimePoint tSolve = StageClock::nowMs();
-    if (r.cells > 0) r.stats = s->solver.solve(pr, settings.pressure, &P);
+    if (r.cells > 0)
+        r.stats = s->solver.solve(pr, settings.pressure, &P);
     else {
         r.stats.converged = true;
         std::fill(P.begin(), P.end(), 0.0f);
@@ -1277,7 +1324,8 @@ ProjectResult project(const FluidSettings& settings, float dt, FluidState* s) {
                     const bool hasA = cf[a] > 0, hasB = cf[a] < n[a];
                     const int64_t cb = i + sy * j + sz * k;  // cell on the + side (when hasB)
                     const int64_t ca = cb - st;              // cell on the - side (when hasA)
-                    const bool la = hasA && pr.active[size_t(ca)], lb = hasB && pr.active[size_t(cb)];
+                    const bool la = hasA && pr.active[size_t(ca)],
+                               lb = hasB && pr.active[size_t(cb)];
                     if (!la && !lb) {
                         // An open border face next to a liquid cell that is not a cell of the
                         // solve cannot happen (sealed cells have no open face); air faces
@@ -1285,12 +1333,18 @@ ProjectResult project(const FluidSettings& settings, float dt, FluidState* s) {
                         continue;
                     }
                     float pa, pb;
-                    if (la) pa = P[size_t(ca)];
-                    else if (!hasA) pa = 0.0f;  // open border ghost
-                    else pa = P[size_t(cb)] * (1.0f - 1.0f / ghostTheta(phi[cb], phi[ca]));
-                    if (lb) pb = P[size_t(cb)];
-                    else if (!hasB) pb = 0.0f;
-                    else pb = P[size_t(ca)] * (1.0f - 1.0f / ghostTheta(phi[ca], phi[cb]));
+                    if (la)
+                        pa = P[size_t(ca)];
+                    else if (!hasA)
+                        pa = 0.0f;  // open border ghost
+                    else
+                        pa = P[size_t(cb)] * (1.0f - 1.0f / ghostTheta(phi[cb], phi[ca]));
+                    if (lb)
+                        pb = P[size_t(cb)];
+                    else if (!hasB)
+                        pb = 0.0f;
+                    else
+                        pb = P[size_t(ca)] * (1.0f - 1.0f / ghostTheta(phi[ca], phi[cb]));
                     u[f] -= pb - pa;
                     valid[size_t(f)] = 1;
                 }
@@ -1299,7 +1353,8 @@ ProjectResult project(const FluidSettings& settings, float dt, FluidState* s) {
     // Pressure in Pa: p = P rho h / dt.
     const float toPa = settings.density * s->cells.spacing / dt;
     parallelFor(0, s->cells.cellCount(), 4096, [&](int64_t b, int64_t e) {
-        for (int64_t c = b; c < e; ++c) s->pressure[c] = pr.active[size_t(c)] ? P[size_t(c)] * toPa : 0.0f;
+        for (int64_t c = b; c < e; ++c)
+            s->pressure[c] = pr.active[size_t(c)] ? P[size_t(c)] * toPa : 0.0f;
     });
     // Divergence after (the solve's residual, up to rounding).
     r.divAfter = parallelReduce(
@@ -1345,9 +1400,12 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
     double emitterSpeed = 0;
     for (const FluidEmitter& em : settings.emitters)
         if (em.enabled)
-            emitterSpeed = std::max(emitterSpeed, double(em.speed > 0 ? em.speed : em.rate / (kPi * em.radius * em.radius)));
+            emitterSpeed =
+                std::max(emitterSpeed,
+                         double(em.speed > 0 ? em.speed : em.rate / (kPi * em.radius * em.radius)));
     for (const FluidBoundary& bc : settings.faces)
-        if (bc.kind != FluidBoundary::Kind::Wall) emitterSpeed = std::max(emitterSpeed, double(glm::length(bc.velocity)));
+        if (bc.kind != FluidBoundary::Kind::Wall)
+            emitterSpeed = std::max(emitterSpeed, double(glm::length(bc.velocity)));
     for (const FluidKinematicSolid& k : settings.kinematicSolids)
         if (k.enabled) {
             const double w = 2.0 * kPi * k.frequency;
@@ -1359,7 +1417,8 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
         // Sub-step: dt_sub = cfl h / (max speed + |g| dt_sub bound), the rest at the cap.
         const double speed = std::max(maxFaceSpeed(*s), emitterSpeed) + g * remaining;
         double sub = speed > 0 ? settings.cfl * h / speed : remaining;
-        if (sub >= remaining) sub = remaining;
+        if (sub >= remaining)
+            sub = remaining;
         else if (st.substeps == settings.maxSubsteps - 1) {
             st.substepCapHit = true;
             sub = remaining;
@@ -1449,7 +1508,9 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
                         }
             return r;
         },
-        [](KE a, KE b) { return KE{a.e + b.e, std::max(a.m, b.m)}; });
+        [](KE a, KE b) {
+            return KE{a.e + b.e, std::max(a.m, b.m)};
+        });
     st.kineticEnergy = ke.e;
     st.maxSpeed = ke.m;
     st.totalMs = msSince(tStep);
@@ -1458,14 +1519,23 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
 
 // ---- sampling ----------------------------------------------------------------------------------
 
-Vec3 velocityAt(const FluidState& s, const Vec3& p) { return s.mac.velocity(p); }
-float liquidPhiAt(const FluidState& s, const Vec3& p) { return s.surface.phi().sample(p); }
-float pressureAt(const FluidState& s, const Vec3& p) { return s.pressure.sample(p); }
+Vec3 velocityAt(const FluidState& s, const Vec3& p) {
+    return s.mac.velocity(p);
+}
+float liquidPhiAt(const FluidState& s, const Vec3& p) {
+    return s.surface.phi().sample(p);
+}
+float pressureAt(const FluidState& s, const Vec3& p) {
+    return s.pressure.sample(p);
+}
 float scalarAt(const FluidState& s, FluidScalar which, const Vec3& p) {
     switch (which) {
-        case FluidScalar::Temperature: return s.temperature.sample(p);
-        case FluidScalar::Acid: return s.acid.sample(p);
-        case FluidScalar::Sediment: return s.sediment.sample(p);
+        case FluidScalar::Temperature:
+            return s.temperature.sample(p);
+        case FluidScalar::Acid:
+            return s.acid.sample(p);
+        case FluidScalar::Sediment:
+            return s.sediment.sample(p);
     }
     return 0.0f;
 }
@@ -1484,7 +1554,9 @@ struct Writer {
         out->insert(out->end(), b, b + n);
     }
     template <class T>
-    void pod(const T& v) { bytes(&v, sizeof(T)); }
+    void pod(const T& v) {
+        bytes(&v, sizeof(T));
+    }
     template <class T>
     void vec(const std::vector<T>& v) {
         pod(uint64_t(v.size()));
@@ -1510,7 +1582,9 @@ struct Reader {
         left -= n;
     }
     template <class T>
-    void pod(T* v) { bytes(v, sizeof(T)); }
+    void pod(T* v) {
+        bytes(v, sizeof(T));
+    }
     template <class T>
     void vec(std::vector<T>* v) {
         uint64_t n = 0;
@@ -1525,7 +1599,8 @@ struct Reader {
     void grid(ScalarGrid* g) {
         GridShape shape;
         pod(&shape);
-        if (!ok || shape.size.x < 0 || shape.size.y < 0 || shape.size.z < 0 || !(shape.spacing > 0)) {
+        if (!ok || shape.size.x < 0 || shape.size.y < 0 || shape.size.z < 0 ||
+            !(shape.spacing > 0)) {
             ok = false;
             return;
         }
@@ -1613,13 +1688,15 @@ std::string loadFluid(const std::vector<uint8_t>& in, FluidState* s) {
     r.pod(&magic);
     r.pod(&version);
     if (!r.ok || magic != kFluidMagic) return "not a fluid checkpoint";
-    if (version != kFluidVersion) return "fluid checkpoint version " + std::to_string(version) + " (expected 1)";
+    if (version != kFluidVersion)
+        return "fluid checkpoint version " + std::to_string(version) + " (expected 1)";
     FluidConfig config;
     r.pod(&config.resolution);
     r.pod(&config.origin);
     r.pod(&config.spacing);
     r.pod(&config.pose);
-    if (!r.ok || config.resolution.x < 1 || config.resolution.y < 1 || config.resolution.z < 1 || !(config.spacing > 0))
+    if (!r.ok || config.resolution.x < 1 || config.resolution.y < 1 || config.resolution.z < 1 ||
+        !(config.spacing > 0))
         return "fluid checkpoint: bad configuration";
     // Sizes everything (scratch included), then overwrites the state.
     const std::vector<FluidSolidView> views = s->views;
@@ -1652,7 +1729,8 @@ std::string loadFluid(const std::vector<uint8_t>& in, FluidState* s) {
     r.vec(&surface);
     if (!r.ok) return "fluid checkpoint: truncated or corrupt";
     std::string err;
-    if (!s->surface.load(surface.data(), surface.size(), &err)) return "fluid checkpoint: surface: " + err;
+    if (!s->surface.load(surface.data(), surface.size(), &err))
+        return "fluid checkpoint: surface: " + err;
     const GridShape& cs = s->cells;
     if (!(s->mac.u.shape() == faceShape(cs, 0)) || !(s->mac.v.shape() == faceShape(cs, 1)) ||
         !(s->mac.w.shape() == faceShape(cs, 2)) || !(s->temperature.shape() == cs) ||

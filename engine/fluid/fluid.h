@@ -13,7 +13,8 @@
 //             ones the projection reads), RK2 back-traces through the MAC velocity, the forward
 //             trace the back-trace reflected through the sample, the corrected value reverted
 //             to the first pass's where it leaves the range of the eight samples that pass read
-//   forces    gravity (on the liquid faces); viscosity mu/rho lap u (explicit when nu dt / h^2 <= 1/8, else backward
+//   forces    gravity (on the liquid faces); viscosity mu/rho lap u (explicit when nu dt / h^2 <=
+//   1/8, else backward
 //             Euler by Jacobi iterations, stable at any dt); domain boundaries (walls free-slip
 //             or no-slip, moving walls, inflow, open); emitters (nozzle velocity, liquid,
 //             scalars) and drains
@@ -80,8 +81,8 @@ struct FluidBoundary {
         Open,        // outflow: p = 0 just outside the face, velocity free
     };
     Kind kind = Kind::Wall;
-    bool noSlip = false;       // Wall: tangential velocity 0 at the wall (else free-slip)
-    Vec3 velocity{0.0f};       // m/s, fluid frame: MovingWall (tangential part), Inflow (normal part)
+    bool noSlip = false;  // Wall: tangential velocity 0 at the wall (else free-slip)
+    Vec3 velocity{0.0f};  // m/s, fluid frame: MovingWall (tangential part), Inflow (normal part)
     bool inflowLiquid = true;  // Inflow: the entering fluid is liquid (the border cells are filled)
     float inflowTemperature = 293.15f;  // K, Inflow scalars
     float inflowAcid = 0.0f;            // mol/m^3
@@ -92,21 +93,21 @@ struct FluidBoundary {
 // `speed` along `direction`, carrying the given scalars. `rate` (m^3/s) sets the speed when
 // speed is 0 (speed = rate / (pi radius^2)); otherwise it is informational.
 struct FluidEmitter {
-    Vec3 position{0.0f};            // m, fluid frame; must be inside the domain
+    Vec3 position{0.0f};                // m, fluid frame; must be inside the domain
     Vec3 direction{0.0f, -1.0f, 0.0f};  // normalised inside; any length > 0
-    float radius = 0.05f;           // m, > 0
-    float speed = 1.0f;             // m/s, >= 0
-    float rate = 0.0f;              // m^3/s, >= 0
-    float temperature = 293.15f;    // K
-    float acid = 0.0f;              // mol/m^3
-    float sediment = 0.0f;          // kg/m^3
+    float radius = 0.05f;               // m, > 0
+    float speed = 1.0f;                 // m/s, >= 0
+    float rate = 0.0f;                  // m^3/s, >= 0
+    float temperature = 293.15f;        // K
+    float acid = 0.0f;                  // mol/m^3
+    float sediment = 0.0f;              // kg/m^3
     bool enabled = true;
 };
 
 // A sink: liquid inside the ball is removed every sub-step.
 struct FluidDrain {
-    Vec3 position{0.0f};  // m, fluid frame
-    float radius = 0.05f; // m, > 0
+    Vec3 position{0.0f};   // m, fluid frame
+    float radius = 0.05f;  // m, > 0
 };
 
 // A kinematic solid with prescribed motion (a wave paddle): an axis-aligned box (fluid frame)
@@ -114,13 +115,13 @@ struct FluidDrain {
 // when keyTimes is not empty, piecewise linear through (keyTimes[i], keyOffsets[i]) (held before
 // the first and after the last key). Rasterised into the solids every sub-step.
 struct FluidKinematicSolid {
-    Vec3 center{0.0f};       // m, at offset 0
-    Vec3 halfExtents{0.1f};  // m, > 0
-    Vec3 amplitude{0.0f};    // m
-    float frequency = 0.5f;  // Hz
-    float phase = 0.0f;      // rad
-    std::vector<float> keyTimes;  // s, increasing
-    std::vector<Vec3> keyOffsets; // m, one per key time
+    Vec3 center{0.0f};             // m, at offset 0
+    Vec3 halfExtents{0.1f};        // m, > 0
+    Vec3 amplitude{0.0f};          // m
+    float frequency = 0.5f;        // Hz
+    float phase = 0.0f;            // rad
+    std::vector<float> keyTimes;   // s, increasing
+    std::vector<Vec3> keyOffsets;  // m, one per key time
     bool enabled = true;
     Vec3 offset(double t) const;    // m
     Vec3 velocity(double t) const;  // m/s
@@ -142,8 +143,8 @@ struct FluidSettings {
     // cut into equal parts; the last sub-step allowed takes all that is left and sets
     // FluidStats::substepCapHit when that exceeds the CFL step. cfl in (0, 5].
     float cfl = 1.0f;
-    int maxSubsteps = 8;               // sub-steps per stepFluid call at most, >= 1
-    int viscosityIterations = 30;      // Jacobi iterations of implicit viscosity/diffusion, >= 1
+    int maxSubsteps = 8;           // sub-steps per stepFluid call at most, >= 1
+    int viscosityIterations = 30;  // Jacobi iterations of implicit viscosity/diffusion, >= 1
     // Pressure solve; tolerance is the relative max-norm residual (see above). The default here
     // is 1e-5, not PressureSettings' 1e-6: the solve iterates in float, and in a tank of depth d
     // cells with a warm start the residual's rounding floor is about 6 d 6e-8 of max |b| (a
@@ -184,18 +185,18 @@ struct FluidSolidView {
 
 // What one stepFluid call did. Volumes in m^3, energy in J, speeds in m/s, times in ms.
 struct FluidStats {
-    double liquidVolume = 0;     // LiquidSurface::volume() after the step
-    double kineticEnergy = 0;    // sum over liquid cells of rho |u|^2 / 2 h^3
-    double maxSpeed = 0;         // max |u| over liquid cells (cell-centred velocity)
-    int substeps = 0;            // sub-steps taken
-    bool substepCapHit = false;  // the CFL wanted more than maxSubsteps: dt_sub > cfl h / speed
-    int pressureIterations = 0;  // summed over sub-steps
-    double pressureResidual = 0; // worst relative residual over sub-steps
+    double liquidVolume = 0;        // LiquidSurface::volume() after the step
+    double kineticEnergy = 0;       // sum over liquid cells of rho |u|^2 / 2 h^3
+    double maxSpeed = 0;            // max |u| over liquid cells (cell-centred velocity)
+    int substeps = 0;               // sub-steps taken
+    bool substepCapHit = false;     // the CFL wanted more than maxSubsteps: dt_sub > cfl h / speed
+    int pressureIterations = 0;     // summed over sub-steps
+    double pressureResidual = 0;    // worst relative residual over sub-steps
     bool pressureConverged = true;  // every sub-step's solve converged
-    double maxDivergence = 0;        // max |div u| h over active cells after the last projection, m/s
+    double maxDivergence = 0;  // max |div u| h over active cells after the last projection, m/s
     double maxDivergenceBefore = 0;  // the same before it (the rhs), m/s
     int64_t particles = 0;
-    int pressureCells = 0;       // unknowns of the last solve
+    int pressureCells = 0;  // unknowns of the last solve
     double advectMs = 0, forcesMs = 0, projectMs = 0, surfaceMs = 0, scalarsMs = 0, solidsMs = 0,
            extrapolateMs = 0, totalMs = 0;
     double pressureSolveMs = 0;  // the part of projectMs inside PressureSolver::solve
@@ -214,10 +215,10 @@ struct FluidSolidSamples {
 struct FluidState {
     FluidConfig config;
     GridShape cells;
-    double time = 0;          // s, fluid time (drives kinematic solids)
-    int64_t steps = 0;        // sub-steps done
-    MacGrid mac;              // velocity (m/s)
-    ScalarGrid pressure;      // Pa, cells (0 outside the liquid)
+    double time = 0;                    // s, fluid time (drives kinematic solids)
+    int64_t steps = 0;                  // sub-steps done
+    MacGrid mac;                        // velocity (m/s)
+    ScalarGrid pressure;                // Pa, cells (0 outside the liquid)
     std::vector<float> scaledPressure;  // P = p dt / (rho h) of the last solve: the next guess
     LiquidSurface surface;
     ScalarGrid temperature, acid, sediment;  // K, mol/m^3, kg/m^3; meaningful in the liquid
@@ -267,12 +268,14 @@ void updateSolids(const std::vector<FluidSolidView>& solids, FluidState* state);
 FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* state);
 
 // Sampling for the World (fluid frame positions, clamped at the border).
-Vec3 velocityAt(const FluidState& state, const Vec3& fluidPos);  // m/s
+Vec3 velocityAt(const FluidState& state, const Vec3& fluidPos);    // m/s
 float liquidPhiAt(const FluidState& state, const Vec3& fluidPos);  // m, < 0 in the liquid
 float pressureAt(const FluidState& state, const Vec3& fluidPos);   // Pa
 enum class FluidScalar { Temperature, Acid, Sediment };
 float scalarAt(const FluidState& state, FluidScalar which, const Vec3& fluidPos);
-inline const Transform& fluidPose(const FluidState& state) { return state.config.pose; }
+inline const Transform& fluidPose(const FluidState& state) {
+    return state.config.pose;
+}
 
 // Stage timers (FluidStats' *Ms): wall time (default), or the calling thread's CPU time, for
 // benchmarks on a shared machine run with one thread, where wall time counts other jobs too.

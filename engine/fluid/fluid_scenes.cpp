@@ -17,7 +17,8 @@ FluidScene damBreakScene(const Vec3i& resolution, int columnCells, float a) {
     s.config.origin = Vec3(0.0f);
     const float h = s.config.spacing;
     const Vec3 hi(a, 2.0f * a, float(resolution.z) * h + h);  // through the whole z depth
-    s.liquid.push_back([hi](const Vec3& p) { return boxDistance(p, Vec3(-1.0f, -1.0f, -1.0f), hi); });
+    s.liquid.push_back(
+        [hi](const Vec3& p) { return boxDistance(p, Vec3(-1.0f, -1.0f, -1.0f), hi); });
     return s;
 }
 

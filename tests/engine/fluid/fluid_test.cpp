@@ -74,8 +74,10 @@ TEST(Fluid, HydrostaticTankStaysAtRest) {
         maxSpeed = std::max(maxSpeed, st.maxSpeed);
     }
     const double limit = 1e-3 * std::sqrt(g * H);
-    std::printf("hydrostatic: max |u| over 1000 steps %.3g m/s (limit %.3g), pressure iterations %d, converged %d\n",
-                maxSpeed, limit, st.pressureIterations, int(st.pressureConverged));
+    std::printf(
+        "hydrostatic: max |u| over 1000 steps %.3g m/s (limit %.3g), pressure iterations %d, "
+        "converged %d\n",
+        maxSpeed, limit, st.pressureIterations, int(st.pressureConverged));
     EXPECT_LT(maxSpeed, limit);
     EXPECT_TRUE(st.pressureConverged);
     // Pressure against rho g (level - y), the level from phi's crossing in each column.
@@ -86,12 +88,14 @@ TEST(Fluid, HydrostaticTankStaysAtRest) {
             float level = 0;
             for (int j = 0; j + 1 < n.y; ++j) {
                 const float a = s.surface.phi().at(i, j, k), b = s.surface.phi().at(i, j + 1, k);
-                if (a < 0 && b >= 0) level = s.cells.cellCenter(i, j, k).y + a / (a - b) * s.cells.spacing;
+                if (a < 0 && b >= 0)
+                    level = s.cells.cellCenter(i, j, k).y + a / (a - b) * s.cells.spacing;
             }
             for (int j = 0; j < n.y; ++j) {
                 if (s.surface.phi().at(i, j, k) >= 0) continue;
                 const double expect = 1000.0 * g * (level - s.cells.cellCenter(i, j, k).y);
-                worst = std::max(worst, std::abs(s.pressure.at(i, j, k) - expect) / (1000.0 * g * H));
+                worst =
+                    std::max(worst, std::abs(s.pressure.at(i, j, k) - expect) / (1000.0 * g * H));
             }
         }
     std::printf("hydrostatic: max |p - rho g depth| / (rho g H) = %.3g (limit 1e-4)\n", worst);
@@ -125,8 +129,9 @@ TEST(Fluid, DamBreakFrontAgainstMartinMoyce) {
         if (s.time >= target - 1e-7) {
             Z[next] = frontPosition(s) / A;
             const double err = std::abs(Z[next] - Zs[next]) / Zs[next];
-            std::printf("dam break: T = %.3f  Z = %.3f  Martin-Moyce %.3f  position error %.1f%%%s\n",
-                        Ts[next], Z[next], Zs[next], 100 * err, Ts[next] <= 3 ? " (limit 20%)" : "");
+            std::printf(
+                "dam break: T = %.3f  Z = %.3f  Martin-Moyce %.3f  position error %.1f%%%s\n",
+                Ts[next], Z[next], Zs[next], 100 * err, Ts[next] <= 3 ? " (limit 20%)" : "");
             if (Ts[next] <= 3) worst = std::max(worst, err);
             ++next;
         }
@@ -136,8 +141,10 @@ TEST(Fluid, DamBreakFrontAgainstMartinMoyce) {
         const double ours = (Z[n] - Z[n - 1]) / (Ts[n] - Ts[n - 1]);
         const double theirs = (Zs[n] - Zs[n - 1]) / (Ts[n] - Ts[n - 1]);
         const double err = std::abs(ours - theirs) / theirs;
-        std::printf("dam break: front speed dZ/dT over T in [%.3f, %.3f]: %.3f, Martin-Moyce %.3f, error %.1f%%%s\n",
-                    Ts[n - 1], Ts[n], ours, theirs, 100 * err, n >= 3 ? " (limit 10%)" : "");
+        std::printf(
+            "dam break: front speed dZ/dT over T in [%.3f, %.3f]: %.3f, Martin-Moyce %.3f, error "
+            "%.1f%%%s\n",
+            Ts[n - 1], Ts[n], ours, theirs, 100 * err, n >= 3 ? " (limit 10%)" : "");
         if (n >= 3) worstSpeed = std::max(worstSpeed, err);
     }
     EXPECT_LT(worst, 0.20);
@@ -148,7 +155,8 @@ TEST(Fluid, DamBreakFrontAgainstMartinMoyce) {
 // checks every projection's divergence against the solver's tolerance.
 struct RunResult {
     double drift = 0;
-    double worstDivRatio = 0;  // max over steps of maxDivergence / (tolerance * maxDivergenceBefore)
+    double worstDivRatio =
+        0;  // max over steps of maxDivergence / (tolerance * maxDivergenceBefore)
     bool converged = true;
     double worstResidual = 0;  // relative, over steps
     int unconverged = 0;       // steps whose solve did not reach the tolerance
@@ -161,8 +169,9 @@ RunResult runFrames(const FluidSettings& settings, int frames, FluidState* s) {
         const FluidStats st = stepFluid(settings, kDt, s);
         r.drift = std::max(r.drift, std::abs(st.liquidVolume - v0) / v0);
         if (st.maxDivergenceBefore > 0)
-            r.worstDivRatio = std::max(r.worstDivRatio, st.maxDivergence / (settings.pressure.tolerance *
-                                                                             st.maxDivergenceBefore));
+            r.worstDivRatio =
+                std::max(r.worstDivRatio,
+                         st.maxDivergence / (settings.pressure.tolerance * st.maxDivergenceBefore));
         r.converged = r.converged && st.pressureConverged;
         r.worstResidual = std::max(r.worstResidual, st.pressureResidual);
         r.unconverged += st.pressureConverged ? 0 : 1;
@@ -175,7 +184,8 @@ FluidScene sloshScene(const Vec3i& res) {
     FluidScene sc = tankScene(res, 1.0f / float(res.x), 0.0f);
     const float H = float(res.y) / float(res.x);
     sc.liquid.clear();
-    sc.liquid.push_back([H](const Vec3& p) { return (p.y - (0.45f * H + 0.3f * H * (p.x - 0.5f))) * 0.95f; });
+    sc.liquid.push_back(
+        [H](const Vec3& p) { return (p.y - (0.45f * H + 0.3f * H * (p.x - 0.5f))) * 0.95f; });
     return sc;
 }
 
@@ -185,15 +195,17 @@ TEST(Fluid, VolumeDriftOverTenSecondsParticlesAgainstPlain) {
     double drift[2][2];
     for (int scene = 0; scene < 2; ++scene)
         for (int plain = 0; plain < 2; ++plain) {
-            FluidScene sc = scene == 0 ? damBreakScene(Vec3i(24, 24, 4), 8, 0.1f) : sloshScene(Vec3i(24, 16, 4));
+            FluidScene sc = scene == 0 ? damBreakScene(Vec3i(24, 24, 4), 8, 0.1f)
+                                       : sloshScene(Vec3i(24, 16, 4));
             sc.settings.surface.particles = plain == 0;
             FluidState s;
             resetFluid(sc.config, sc.settings, sc.liquid, &s);
             const RunResult r = runFrames(sc.settings, frames, &s);
             drift[scene][plain] = r.drift;
-            std::printf("%s, %s: max volume drift over 10 s %.3f%% (limit 1%% with particles)\n",
-                        scene == 0 ? "dam break 24x24x4 (a = 8 cells, tank 3 a long)" : "sloshing 24x16x4",
-                        plain ? "plain level set" : "particle level set", 100 * r.drift);
+            std::printf(
+                "%s, %s: max volume drift over 10 s %.3f%% (limit 1%% with particles)\n",
+                scene == 0 ? "dam break 24x24x4 (a = 8 cells, tank 3 a long)" : "sloshing 24x16x4",
+                plain ? "plain level set" : "particle level set", 100 * r.drift);
         }
     for (int scene = 0; scene < 2; ++scene) {
         EXPECT_LT(drift[scene][0], 0.01);
@@ -209,7 +221,9 @@ TEST(Fluid, ProjectionReachesToleranceAndNoLeakThroughThinWall) {
     FluidScene sc = sloshScene(res);
     const float h = 1.0f / 24.0f;
     const float x0 = 12.5f * h;  // the wall is cell column 12: [12 h, 13 h]
-    sc.liquid[0] = [f = sc.liquid[0], x0, h](const Vec3& p) { return std::max(f(p), p.x - (x0 - 0.5f * h)); };
+    sc.liquid[0] = [f = sc.liquid[0], x0, h](const Vec3& p) {
+        return std::max(f(p), p.x - (x0 - 0.5f * h));
+    };
     FluidState s;
     resetFluid(sc.config, sc.settings, sc.liquid, &s);
     FluidSolidView wall;
@@ -232,11 +246,14 @@ TEST(Fluid, ProjectionReachesToleranceAndNoLeakThroughThinWall) {
                 total += f;
                 if (i > 12) right += f;
             }
-    std::printf("thin wall: liquid past the wall after 10 s %.4f%% of the liquid (limit 0.1%%); "
-                "volume drift %.3f%%\n", 100 * right / total, 100 * r.drift);
-    std::printf("projection: max over steps of div after / (tolerance * div before) = %.3f (limit 3); "
-                "%d of 600 frames flagged not converged, worst residual %.3g (tolerance %.3g, limit 3x)\n",
-                r.worstDivRatio, r.unconverged, r.worstResidual, sc.settings.pressure.tolerance);
+    std::printf(
+        "thin wall: liquid past the wall after 10 s %.4f%% of the liquid (limit 0.1%%); "
+        "volume drift %.3f%%\n",
+        100 * right / total, 100 * r.drift);
+    std::printf(
+        "projection: max over steps of div after / (tolerance * div before) = %.3f (limit 3); "
+        "%d of 600 frames flagged not converged, worst residual %.3g (tolerance %.3g, limit 3x)\n",
+        r.worstDivRatio, r.unconverged, r.worstResidual, sc.settings.pressure.tolerance);
     EXPECT_LT(right / total, 1e-3);
     // max |div| after = the solve's residual (fluid.h), so it is bounded by the stopping rule up
     // to the float rounding of the velocity update; a solve that stalls at float precision is
@@ -285,8 +302,10 @@ TEST(Fluid, MovingSolidPushesLiquidAsideAndConservesVolume) {
             ++cnt;
         }
     ahead /= cnt;
-    std::printf("moving solid: volume drift %.3f%% over 1 s (limit 3%%); liquid ahead of the box moves at "
-                "%.3f m/s (box %.2f m/s, want > 0.2 of it)\n", 100 * drift, ahead, speed);
+    std::printf(
+        "moving solid: volume drift %.3f%% over 1 s (limit 3%%); liquid ahead of the box moves at "
+        "%.3f m/s (box %.2f m/s, want > 0.2 of it)\n",
+        100 * drift, ahead, speed);
     // 3%: at 32 cells across, the box's faces cut the surface on about 7 cells of a 16-cell-deep
     // column, and the liquid it displaces is resolved by the level set to a fraction of a cell.
     EXPECT_LT(drift, 0.03);
@@ -315,8 +334,8 @@ TEST(Fluid, ValidateNamesTheField) {
     FluidConfig huge = c;
     huge.resolution = Vec3i(2048, 1024, 2048);
     e = validate(huge, st);
-    std::printf("validate: %s (estimate %.3g bytes, limit %.3g)\n", e.c_str(), estimateFluidBytes(huge, st),
-                kFluidMemoryLimitBytes);
+    std::printf("validate: %s (estimate %.3g bytes, limit %.3g)\n", e.c_str(),
+                estimateFluidBytes(huge, st), kFluidMemoryLimitBytes);
     EXPECT_NE(e.find("config.resolution"), std::string::npos);
     EXPECT_NE(e.find("limit"), std::string::npos);
     FluidSettings em = st;
@@ -335,8 +354,9 @@ bool sameState(const FluidState& a, const FluidState& b) {
     };
     const LiquidParticles& pa = a.surface.particles();
     const LiquidParticles& pb = b.surface.particles();
-    const bool particles = pa.size() == pb.size() &&
-                           std::memcmp(pa.position.data(), pb.position.data(), pa.size() * sizeof(Vec3)) == 0;
+    const bool particles =
+        pa.size() == pb.size() &&
+        std::memcmp(pa.position.data(), pb.position.data(), pa.size() * sizeof(Vec3)) == 0;
     return same(a.mac.u, b.mac.u) && same(a.mac.v, b.mac.v) && same(a.mac.w, b.mac.w) &&
            same(a.pressure, b.pressure) && same(a.surface.phi(), b.surface.phi()) &&
            same(a.temperature, b.temperature) && particles && a.time == b.time;
@@ -392,8 +412,8 @@ TEST(Fluid, SaveLoadResumesBitwise) {
     ASSERT_EQ(err, "");
     for (int f = 0; f < 10; ++f) stepFluid(sc.settings, kDt, &b);
     const bool same = sameState(a, b);
-    std::printf("checkpoint: %zu bytes; resumed run bitwise the same after 10 frames: %d\n", bytes.size(),
-                int(same));
+    std::printf("checkpoint: %zu bytes; resumed run bitwise the same after 10 frames: %d\n",
+                bytes.size(), int(same));
     EXPECT_TRUE(same);
     std::vector<uint8_t> cut(bytes.begin(), bytes.begin() + bytes.size() / 2);
     FluidState c;
@@ -423,8 +443,10 @@ TEST(Fluid, ViscosityIsStableAtTheLiveStep) {
             if (f == 11) front[n] = frontPosition(s);
         }
         const double bound = 2 * 2 * std::sqrt(9.81 * 0.25);
-        std::printf("viscosity %g Pa s: max speed over 0.5 s %.3f m/s (bound %.3f), front at 0.2 s %.3f m\n",
-                    mus[n], maxSpeed, bound, front[n]);
+        std::printf(
+            "viscosity %g Pa s: max speed over 0.5 s %.3f m/s (bound %.3f), front at 0.2 s %.3f "
+            "m\n",
+            mus[n], maxSpeed, bound, front[n]);
         EXPECT_TRUE(finite);
         EXPECT_LT(maxSpeed, bound);
     }
@@ -447,8 +469,8 @@ TEST(Fluid, OpenFaceDrainsAndEmitterFills) {
         FluidStats st;
         for (int f = 0; f < 120; ++f) st = stepFluid(sc.settings, kDt, &s);
         left[open] = st.liquidVolume / v0;
-        std::printf("tank with the +x face %s: %.1f%% of the liquid left after 2 s\n", open ? "open" : "a wall",
-                    100 * left[open]);
+        std::printf("tank with the +x face %s: %.1f%% of the liquid left after 2 s\n",
+                    open ? "open" : "a wall", 100 * left[open]);
     }
     EXPECT_GT(left[0], 0.97);
     EXPECT_LT(left[1], 0.7);
@@ -466,9 +488,11 @@ TEST(Fluid, OpenFaceDrainsAndEmitterFills) {
     FluidStats st;
     for (int f = 0; f < 30; ++f) st = stepFluid(sc.settings, kDt, &s);
     // Past the nozzle's own ball (4/3 pi r^3), liquid leaves it at about pi r^2 speed.
-    const double expect = kPi * em.radius * em.radius * em.speed * 0.5 + 4.0 / 3.0 * kPi * std::pow(em.radius, 3);
-    std::printf("emitter: %.4f m^3 after 0.5 s, about %.4f expected (ball + pi r^2 v t; limit +-50%%)\n",
-                st.liquidVolume, expect);
+    const double expect =
+        kPi * em.radius * em.radius * em.speed * 0.5 + 4.0 / 3.0 * kPi * std::pow(em.radius, 3);
+    std::printf(
+        "emitter: %.4f m^3 after 0.5 s, about %.4f expected (ball + pi r^2 v t; limit +-50%%)\n",
+        st.liquidVolume, expect);
     EXPECT_GT(st.liquidVolume, 0.5 * expect);
     EXPECT_LT(st.liquidVolume, 1.5 * expect);
 }
