@@ -238,9 +238,12 @@ void drawStatsPanel(const World& world, AppState* app) {
 
 void drawFluidPanel(World* world, AppState* app) {
     const ImVec2 size = ImGui::GetIO().DisplaySize;
-    ImGui::SetNextWindowPos(ImVec2(size.x - 390, size.y - 30), ImGuiCond_FirstUseEver, ImVec2(0.0f, 1.0f));
-    ImGui::SetNextWindowCollapsed(!world->fluid().enabled, ImGuiCond_FirstUseEver);
-    if (!ImGui::Begin("Fluid", nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
+    // Right, below the Stats panel; collapsed at first so the scene stays in view (its title bar
+    // says whether the liquid is on).
+    ImGui::SetNextWindowPos(ImVec2(size.x - 390, std::min(size.y - 40.0f, 470.0f)), ImGuiCond_FirstUseEver);
+    ImGui::SetNextWindowCollapsed(true, ImGuiCond_FirstUseEver);
+    const char* title = world->fluid().enabled ? "Fluid (liquid on)###Fluid" : "Fluid (liquid off)###Fluid";
+    if (!ImGui::Begin(title, nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
         ImGui::End();
         return;
     }

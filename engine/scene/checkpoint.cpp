@@ -188,7 +188,7 @@ bool readTally(Reader* r, ChemTally* t) {
     return true;
 }
 
-void writeBody(Writer* w, const Body& b) {
+void writeBody(Writer* w, const Body& b, uint32_t version) {
     w->pod(int32_t(b.id));
     w->str(b.name);
     w->vec3(b.color);
@@ -235,6 +235,7 @@ void writeBody(Writer* w, const Body& b) {
     for (int c = 0; c < 3; ++c)
         for (int rr = 0; rr < 3; ++rr) w->pod(m.inertia[c][rr]);
     w->pod(int64_t(m.insideCells));
+    if (version < 5) return;
     // Erosion (format 5): switches, material, the measured tally, and the tau_c map.
     const BodyErosion& e = b.erosion;
     w->pod(uint8_t(e.erodible ? 1 : 0));
@@ -399,7 +400,7 @@ bool readShots(Reader* r, std::vector<Shot>* shots) {
 }
 
 // World::State less its clock (the run header holds that), after the bodies.
-void writeState(Writer* w, const World::State& s) {
+void writeState(Writer* w, const World::State& s, uint32_t version) {
     w->pod(s.dissolvedAcid);
     w->pod(s.acidFired);
     w->pod(s.acidMissed);
@@ -428,6 +429,7 @@ void writeState(Writer* w, const World::State& s) {
         w->pod(c.normalForce);
         w->vec3(c.tangentForce);
     }
+    if (version < 5) return;
     w->pod(uint8_t(s.fluidEnabled ? 1 : 0));
     w->pod(s.fluidInitialVolume);
     w->pod(s.sediment);
@@ -523,14 +525,17 @@ bool readState(Reader* r, const std::vector<Body>& bodies, uint32_t version, Wor
 
 }  // namespace
 
-std::string writeCheckpoint(const std::string& path, const CheckpointMeta& meta, const World& world) {
+std::string writeCheckpoint(const std::string& path, const CheckpointMeta& meta, const World& world,
+                            uint32_t formatVersion) {
+    if (formatVersion != kCheckpointVersion && formatVersion != 4)
+        return "checkpoint " + path + ": cannot write format version " + std::to_string(formatVersion);
     if (!hostIsLittleEndian()) return "checkpoint " + path + ": only little-endian hosts write checkpoints";
     const std::string tmp = path + ".tmp";
     FILE* f = std::fopen(tmp.c_str(), "wb");
     if (!f) return "checkpoint " + path + ": cannot create " + tmp + ": " + std::strerror(errno);
     // Header with a placeholder size and hash, patched once the payload is written.
     bool ok = std::fwrite(kMagic, 1, 8, f) == 8;
-    const uint32_t version = kCheckpointVersion, order = kByteOrder;
+    const uint32_t version = formatVersion, order = kByteOrder;
     uint64_t zero = 0;
     ok = ok && std::fwrite(&version, 4, 1, f) == 1 && std::fwrite(&order, 4, 1, f) == 1 &&
          std::fwrite(&zero, 8, 1, f) == 1 && std::fwrite(&zero, 8, 1, f) == 1;
@@ -546,8 +551,8 @@ std::string writeCheckpoint(const std::string& path, const CheckpointMeta& meta,
     w.pod(int32_t(c.nextId));
     w.pod(c.dissolvedMass);
     w.pod(uint32_t(world.bodies().size()));
-    for (const Body& b : world.bodies()) writeBody(&w, b);
-    writeState(&w, world.saveState());
+    for (const Body& b : world.bodies()) writeBody(&w, b, version);
+    writeState(&w, world.saveState(), version);
     ok = ok && w.ok() && std::fwrite(kEnd, 1, 4, f) == 4;
     const uint64_t size = w.size(), hash = w.hash();
     ok = ok && std::fseek(f, 16, SEEK_SET) == 0 && std::fwrite(&size, 8, 1, f) == 1 && std::fwrite(&hash, 8, 1, f) == 1;

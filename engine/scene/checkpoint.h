@@ -48,7 +48,10 @@ struct CheckpointMeta {
 };
 
 // Returns an empty string on success, else a message naming the path.
-std::string writeCheckpoint(const std::string& path, const CheckpointMeta& meta, const World& world);
+// formatVersion: kCheckpointVersion, or 4 (no erosion or fluid sections: for the tests of the
+// older formats' readers).
+std::string writeCheckpoint(const std::string& path, const CheckpointMeta& meta, const World& world,
+                            uint32_t formatVersion = kCheckpointVersion);
 
 // Reads and checks a checkpoint. On success fills *meta, *bodies (ready for addBuiltBody, in the
 // saved order) and *state; on failure returns the message and leaves them untouched.

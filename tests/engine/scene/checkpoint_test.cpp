@@ -318,21 +318,21 @@ TEST(Checkpoint, WarmStartByIdSurvivesARemovalAndVersion3Converts) {
     }
     expectSameState(straight, resumed, "10 steps after the restore");
 
-    // The same file as version 3: ids 1, 2 -> indices 0, 1 in the cache (the last 36-byte
-    // records of the payload once its fluid section, 57 bytes without a fluid, is cut off), the
-    // payload size and checksum made again.
+    // The same world as version 3: written in format 4 (no erosion or fluid sections), then ids
+    // 1, 2 -> indices 0, 1 in the cache (the payload's last 36-byte records), the checksum made
+    // again over the payload.
+    const std::string v4 = tempPath("removal_v4.ckpt");
+    ASSERT_EQ(writeCheckpoint(v4, meta, first, 4), "");
+    {
+        std::vector<Body> v4Bodies;
+        World::State v4State;
+        ASSERT_EQ(readCheckpoint(v4, &back, &v4Bodies, &v4State), "") << "format 4 files are still read";
+        expectSameWarmStart(cache, v4State.warmStart, 4);
+    }
     std::string bytes;
     {
-        std::ifstream in(path, std::ios::binary);
+        std::ifstream in(v4, std::ios::binary);
         bytes.assign(std::istreambuf_iterator<char>(in), {});
-    }
-    constexpr size_t kNoFluidSection = 1 + 8 + 40 + 8;  // switch, starting volume, sediment ledger, 0 bytes
-    bytes.erase(bytes.size() - 4 - kNoFluidSection, kNoFluidSection);
-    {
-        uint64_t payload = 0;
-        std::memcpy(&payload, &bytes[16], 8);
-        payload -= kNoFluidSection;
-        std::memcpy(&bytes[16], &payload, 8);
     }
     const size_t header = 32, end = bytes.size() - 4;
     const uint32_t v3 = 3;

@@ -21,7 +21,7 @@ TEST(Probe, ParsesAndRejects) {
     ASSERT_EQ(parseProbe("density:0,0,0:0,0,0:1", &s), "");
     EXPECT_EQ(s.field, ProbeField::Density);
     ASSERT_EQ(parseProbe("temperature:0,0,0:0,1,0:3", &s), "");
-    EXPECT_TRUE(contains(parseProbe("pressure:0,0,0:1,1,1:4", &s), "unknown field 'pressure'"));
+    EXPECT_TRUE(contains(parseProbe("vorticity:0,0,0:1,1,1:4", &s), "unknown field 'vorticity'"));
     EXPECT_TRUE(contains(parseProbe("phi:0,0:1,1,1:4", &s), "bad start point"));
     EXPECT_TRUE(contains(parseProbe("phi:0,0,0:1,1,nan:4", &s), "bad end point"));
     EXPECT_TRUE(contains(parseProbe("phi:0,0,0:1,1,1:0", &s), "bad count"));
