@@ -45,17 +45,28 @@ public:
         for (int64_t t = 0; t < threads; ++t)
             mRuns[size_t(t)].range.store(packRange(chunks * t / threads, chunks * (t + 1) / threads),
                                          std::memory_order_relaxed);
-        mPending.store(static_cast<int>(mThreads.size()), std::memory_order_relaxed);
-        mGeneration.fetch_add(1, std::memory_order_seq_cst);  // publishes the job
+        const uint64_t g = mGeneration.fetch_add(1, std::memory_order_seq_cst) + 1;  // publishes the job
         if (mSleepers.load(std::memory_order_seq_cst) > 0) {
             std::lock_guard<std::mutex> lock(mMutex);
             mWake.notify_all();
         }
         drain(0);
-        // The workers are finishing their last chunks: wait for them without sleeping.
-        for (int spins = 0; mPending.load(std::memory_order_acquire) != 0; ++spins)
-            if (spins > kSpinBeforeYield) std::this_thread::yield();
-            else cpuRelax();
+        // Every chunk has been claimed. A worker that has started this job may still be running
+        // its last chunks: wait for it without sleeping. A worker that has not started it (not
+        // scheduled yet: the machine is busy with other programs) is told to skip it, so the
+        // caller never waits for a thread that has no work left to do.
+        for (size_t w = 0; w < mThreads.size(); ++w) {
+            std::atomic<uint64_t>& slot = mSlots[w].state;
+            for (int spins = 0;; ++spins) {
+                uint64_t st = slot.load(std::memory_order_acquire);
+                if (st == slotState(g, kDone) || st == slotState(g, kSkipped)) break;
+                if (st / 4 < g &&
+                    slot.compare_exchange_strong(st, slotState(g, kSkipped), std::memory_order_acq_rel))
+                    break;
+                if (spins > kSpinBeforeYield) std::this_thread::yield();
+                else cpuRelax();
+            }
+        }
         mBody = nullptr;
     }
 
@@ -134,13 +145,28 @@ private:
         return mGeneration.load(std::memory_order_acquire);
     }
     void workerLoop(uint64_t seen, int self) {
+        std::atomic<uint64_t>& slot = mSlots[size_t(self - 1)].state;
         for (;;) {
             seen = awaitJob(seen);
             if (mQuit.load()) return;
+            // Start job `seen` unless the caller has already finished it without this thread.
+            // (A slot already at this job or a later one means the caller skipped this thread: a
+            // job it finished alone, and possibly the next ones.)
+            uint64_t st = slot.load(std::memory_order_acquire);
+            if (st / 4 >= seen) continue;
+            if (!slot.compare_exchange_strong(st, slotState(seen, kStarted), std::memory_order_acq_rel)) continue;
             drain(self);
-            mPending.fetch_sub(1, std::memory_order_acq_rel);
+            slot.store(slotState(seen, kDone), std::memory_order_release);
         }
     }
+    // A worker's progress through job g: started it, done with it, or skipped (the caller
+    // finished it alone first). One word per worker, changed by compare-and-swap so a worker
+    // either starts a job before the caller gives up on it or never touches that job's body.
+    enum SlotPhase : uint64_t { kSkipped = 0, kStarted = 1, kDone = 2 };
+    static uint64_t slotState(uint64_t generation, SlotPhase phase) { return generation * 4 + phase; }
+    struct alignas(64) Slot {
+        std::atomic<uint64_t> state{0};
+    };
 
     std::vector<std::thread> mThreads;
     std::mutex mRunMutex, mMutex;
@@ -151,7 +177,7 @@ private:
     alignas(64) std::atomic<uint64_t> mGeneration{0};
     const std::function<void(int64_t)>* mBody = nullptr;
     Run mRuns[64];  // per thread (setThreadCount allows at most 64)
-    alignas(64) std::atomic<int> mPending{0};
+    Slot mSlots[64];  // per worker
     alignas(64) std::atomic<int> mSleepers{0};
     std::atomic<bool> mQuit{false};
 };
