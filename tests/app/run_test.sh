@@ -29,6 +29,7 @@ for s in $("$corrode" list | awk '{print $1}'); do
     n=$(grep -c '"name"' "$assets/scenes/$s.json")
     sets=()
     for ((i = 0; i < n; i++)); do sets+=(--set "solids[$i].resolution=24"); done
+    grep -q '"fluid"' "$assets/scenes/$s.json" && sets+=(--set fluid.resolution=24)
     expect 0 "wrote 3 frames of scene '$s'" -- run --scene "$s" "${sets[@]}" --render-every 0 --no-progress --frames 3 --out "$tmp/s_$s"
     lines=$(wc -l < "$tmp/s_$s/stats.jsonl")
     [[ $lines -eq 3 ]] || { echo "FAIL: $s: $lines stats lines, want 3"; fail=1; }

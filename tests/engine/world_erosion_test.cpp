@@ -120,3 +120,57 @@ TEST(WorldErosion, NothingErodesWithTheFluidOffAndResultsMatchForOneAndTwoThread
 
 }  // namespace
 }  // namespace corrode
+
+namespace corrode {
+namespace {
+
+// A dilute sediment cloud in still water sinks at Stokes' velocity (eq 10, f(c) ~ 1): its centre
+// falls u_s t within 1%, and the settling (flux form) neither makes nor loses sediment.
+TEST(WorldErosion, ADiluteCloudSettlesAtStokesVelocity) {
+    World w;
+    w.settings.rigid.ground = false;
+    BodyDef anchor;  // a World needs no body, but a small inert one keeps the scene realistic
+    anchor.name = "pebble";
+    anchor.shape = sphere(0.01f);
+    anchor.pose.translation = Vec3(0.02f, 0.02f, 0.02f);
+    anchor.resolution = 26;
+    anchor.material.arrheniusA = 0.0f;
+    ASSERT_EQ(w.addBody(anchor), "");
+    FluidConfig c;
+    c.resolution = Vec3i(12, 48, 12);
+    c.spacing = 0.01f;
+    FluidSettings s;  // every face a wall: the tank is full and closed, the water at rest
+    std::vector<Sdf> liquid{translate(box(Vec3(0.06f, 0.24f, 0.06f)), Vec3(0.06f, 0.24f, 0.06f))};
+    ASSERT_EQ(w.configureFluid(c, s, liquid, true), "");
+    // Grains whose Stokes velocity is 2 cm/s: r^2 = 9 mu u / (2 (rho_s - rho_f) g).
+    SedimentSettings& sd = w.settings.sediment;
+    const double us = 0.02;
+    sd.particleRadius = float(std::sqrt(9.0 * 1e-3 * us / (2.0 * (sd.particleDensity - 1000.0) * 9.81)));
+    ScalarGrid& sed = w.fluid().state.sediment;
+    for (int k = 4; k < 8; ++k)
+        for (int j = 32; j < 36; ++j)
+            for (int i = 4; i < 8; ++i) sed.at(i, j, k) = 1.0f;  // kg/m^3: c = 4e-4, f(c) = 1 - 1e-13
+    auto centre = [&]() {
+        double m = 0.0, my = 0.0;
+        for (int k = 0; k < sed.size().z; ++k)
+            for (int j = 0; j < sed.size().y; ++j)
+                for (int i = 0; i < sed.size().x; ++i) {
+                    m += sed.at(i, j, k);
+                    my += double(sed.at(i, j, k)) * (j + 0.5) * c.spacing;
+                }
+        return std::make_pair(m, my / m);
+    };
+    const auto [m0, y0] = centre();
+    const float dt = 1.0f / 60.0f;
+    const int steps = 60;
+    for (int i = 0; i < steps; ++i) w.step(dt);
+    const auto [m1, y1] = centre();
+    const double drop = y0 - y1, expected = us * steps * dt;
+    std::printf("cloud centre fell %.6f m in %.2f s (Stokes %.6f m, %+.3f%%); sediment %.9g -> %.9g kg/m^3 cells\n",
+                drop, steps * dt, expected, 100.0 * (drop / expected - 1.0), m0, m1);
+    EXPECT_NEAR(drop, expected, 0.01 * expected);
+    EXPECT_NEAR(m1, m0, 1e-5 * m0);
+}
+
+}  // namespace
+}  // namespace corrode
