@@ -66,6 +66,7 @@ struct Renderer::GpuMesh {
                           vertexCount ? fields : nullptr, GL_DYNAMIC_DRAW);
     }
     size_t vertexCount = 0;
+    bool overlay = false;  // the fields hold the tau_c overlay, not acid and heat
 };
 
 Renderer::Renderer() = default;
@@ -118,6 +119,28 @@ void Renderer::upload(const Body& body, GpuMesh* gpu) {
         gpu->set(body.mesh());
         gpu->version = body.meshVersion;
     }
+    // The tau_c overlay: field x is log(tau_c) on the ramp's [0, 1], y unused.
+    if (settings.showCriticalShear && body.erosion.erodible) {
+        const TriMesh& m = body.mesh();
+        mFieldScratch.resize(m.positions.size() * 2);
+        const float lo = std::log(std::max(settings.criticalShearMin, 1e-6f));
+        const float hi = std::log(std::max(settings.criticalShearMax, settings.criticalShearMin * 1.01f));
+        const bool map = body.erosion.criticalShear.cellCount() > 0;
+        for (size_t i = 0; i < m.positions.size(); ++i) {
+            const float tau = map ? body.erosion.criticalShear.sample(m.positions[i])
+                                  : body.erosion.material.criticalShearStress;
+            mFieldScratch[i * 2] = std::clamp((std::log(std::max(tau, 1e-6f)) - lo) / (hi - lo), 0.0f, 1.0f);
+            mFieldScratch[i * 2 + 1] = 0.0f;
+        }
+        gpu->setFields(mFieldScratch.data());
+        gpu->overlay = true;
+        return;
+    }
+    if (gpu->overlay) {  // the overlay was switched off: back to the chemical fields
+        gpu->overlay = false;
+        gpu->setFields(nullptr);
+        gpu->version = ~uint64_t(0);
+    }
     // Surface colour from the chemical grids: acid stain and heat glow at each vertex.
     if (!receivedAcid(body.ledger.total) || body.chem.acid.cellCount() == 0) return;
     const TriMesh& m = body.mesh();
@@ -135,8 +158,9 @@ void Renderer::upload(const Body& body, GpuMesh* gpu) {
 }
 
 void Renderer::drawMesh(const GpuMesh& mesh, const glm::mat4& model, const glm::vec3& color,
-                        int checker, const glm::vec3& emissive) {
+                        int checker, const glm::vec3& emissive, int overlay) {
     if (mesh.indexCount == 0) return;
+    mMeshShader.set("uOverlay", overlay);
     mMeshShader.set("uEmissive", emissive);
     mMeshShader.set("uModel", model);
     mMeshShader.set("uNormalMatrix", glm::mat3(glm::transpose(glm::inverse(model))));
@@ -176,7 +200,7 @@ void Renderer::render(const World& world, const OrbitCamera& camera, int width, 
         auto& gpu = mBodies[b.id];
         if (!gpu) gpu = std::make_unique<GpuMesh>();
         upload(b, gpu.get());
-        drawMesh(*gpu, b.pose().matrix(), b.color, 0);
+        drawMesh(*gpu, b.pose().matrix(), b.color, 0, glm::vec3(0.0f), gpu->overlay ? 1 : 0);
     }
     // Acid balls in flight: small glowing droplets.
     for (const Projectile& p : world.projectiles().projectiles()) {

@@ -29,6 +29,9 @@ struct RenderSettings {
     float fumesPerMol = 2000.0f;                 // 1/mol: puffs per mol of surface H2 per second
     bool drawLiquid = true;                      // the fluid's liquid surface, when the fluid is on
     bool drawFluidBox = true;                    // the edges of the fluid's box (its walls)
+    bool showCriticalShear = false;              // colour erodible solids by their tau_c (blue:
+                                                 // erodes easily, red: resists; log scale)
+    float criticalShearMin = 0.1f, criticalShearMax = 100.0f;  // Pa, the ends of the colour ramp
     glm::vec3 waterAbsorption{7.0f, 2.6f, 1.3f};  // 1/m per channel (red goes first), exaggerated
                                                   // so a tank of 0.2 m already looks blue
     float acidTintConcentration = 500.0f;        // mol/m^3 of acid in the liquid for a full green tint
@@ -60,7 +63,7 @@ private:
     struct GpuMesh;
     void upload(const Body& body, GpuMesh* gpu);
     void drawMesh(const GpuMesh& mesh, const glm::mat4& model, const glm::vec3& color, int checker,
-                  const glm::vec3& emissive = glm::vec3(0.0f));
+                  const glm::vec3& emissive = glm::vec3(0.0f), int overlay = 0);
     // The liquid, translucent, over the opaque scene already drawn (whose depth it copies).
     void drawLiquid(const World& world, const OrbitCamera& camera, int width, int height);
 

@@ -56,6 +56,7 @@ struct AppState {
     History erodedHistory;         // kg
     History suspendedHistory;      // kg
     int64_t lastErosionPlottedStep = -1;
+    bool showCriticalShear = false;  // the tau_c overlay (RenderSettings::showCriticalShear)
     // Scene (configuration: changing it rebuilds the world)
     std::string sceneName = "showcase";  // preset name (file stem), or the path of another file
     std::string requestedScene;    // set by the Scene panel; the app rebuilds the world

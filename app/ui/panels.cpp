@@ -236,7 +236,7 @@ void drawStatsPanel(const World& world, AppState* app) {
     ImGui::End();
 }
 
-void drawFluidPanel(World* world, AppState* app) {
+void drawFluidPanel(World* world, RenderSettings* render, AppState* app) {
     const ImVec2 size = ImGui::GetIO().DisplaySize;
     // Right, below the Stats panel; collapsed at first so the scene stays in view (its title bar
     // says whether the liquid is on).
@@ -344,6 +344,9 @@ void drawFluidPanel(World* world, AppState* app) {
         } else {
             ImGui::TextDisabled("no erodible solid in this scene");
         }
+        ImGui::Checkbox("show tau_c", &app->showCriticalShear);
+        helpMarker("Colour the erodible solids by their critical shear stress tau_c (log scale from 0.1 Pa, blue: "
+                   "erodes easily, to 100 Pa, red: resists; the beach under a castle shows red).");
         SedimentSettings& sd = ws.sediment;
         ImGui::SliderFloat("grain radius", &sd.particleRadius, 1e-6f, 1e-2f, "%.2e m", ImGuiSliderFlags_Logarithmic);
         helpMarker("Radius r of the suspended grains (m), eq 10: the settling speed grows as r^2.");
@@ -450,7 +453,8 @@ void drawAllPanels(World* world, RenderSettings* render, AppState* app, double t
     drawScenePanel(app);
     drawParametersPanel(world, render, app);
     drawStatsPanel(*world, app);
-    drawFluidPanel(world, app);
+    drawFluidPanel(world, render, app);
+    render->showCriticalShear = app->showCriticalShear;
     drawToolLabel(*world, *app);
     drawControlsHint(t, app);
 }

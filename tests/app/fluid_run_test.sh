@@ -29,6 +29,12 @@ expect 2 "fluid.*(memory|GiB|bytes)" -- "${bad[@]}" --set fluid.resolution=1024
 expect 2 "fluid.*emitters\[0\].*(outside|inside)" -- run --scene wall_hose --frames 1 --render-every 0 --no-progress \
     --out "$tmp/bad" --set 'fluid.emitters[0].position=[9,9,9]'
 expect 2 "fluid\.boundaries\.x_min\.type" -- "${bad[@]}" --set fluid.boundaries.x_min.type=lava
+castle=(run --scene sand_castle --frames 1 --render-every 0 --no-progress --out "$tmp/bad" --set fluid.resolution=24)
+expect 2 "solids\[0\]\.erosion\.m" -- "${castle[@]}" --set 'solids[0].erosion.m=1.5'
+expect 2 "solids\[0\]\.erosion\.critical_shear_stress" -- "${castle[@]}" --set 'solids[0].erosion.critical_shear_stress=-1'
+expect 2 "erosion\.sediment\.particle_density.*liquid" -- "${castle[@]}" --set erosion.sediment.particle_density=900
+expect 2 "critical_shear_map\.regions\[0\]\.value" -- "${castle[@]}" \
+    --set 'solids[0].erosion.critical_shear_map.regions[0].value=-3'
 
 coarse=(--scene dam_break --set fluid.resolution=32 --render-every 0 --no-progress)
 "$corrode" run "${coarse[@]}" --frames 12 --mesh-every 6 --vdb-every 11 --probe u:0.05,0.1,0.12:0.95,0.1,0.12:8 \
