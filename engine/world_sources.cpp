@@ -24,7 +24,7 @@ void World::applyAcidSources(float dt) {
             }
             // The film reaches 1.5 cells beyond the surface (times the pose's scale).
             if (lowest - 2.0f * b.levelSet.spacing() * b.pose().scale > bath.level) continue;
-            holdBath(bath, b.pose(), b.levelSet, &b.chem, &b.ledger);
+            holdBath(bath, b.pose(), b.levelSet, settings.chemistry.filmThickness, &b.chem, &b.ledger);
         }
     // Pours: this step's share of rate * duration lands where the stream first meets a solid.
     for (const AcidPour& pour : src.pours) {

@@ -32,36 +32,55 @@ double pourMoles(const AcidPour& pour, double t0, double dt) {
     return hi > lo ? double(pour.rate) * (hi - lo) : 0.0;
 }
 
-double holdBath(const AcidBath& bath, const Transform& pose, const LevelSet& ls, ChemGrids* chem,
-                ChemLedger* ledger) {
+double holdBath(const AcidBath& bath, const Transform& pose, const LevelSet& ls, float filmThickness,
+                ChemGrids* chem, ChemLedger* ledger) {
     CORRODE_ASSERT(chem->acid.shape() == ls.shape(), "acid grid must match the level set");
     CORRODE_ASSERT(chem->temperature.shape() == ls.shape(), "temperature grid must match the level set");
+    CORRODE_ASSERT(filmThickness > 0.0f, "the bath's film thickness must be > 0");
     const GridShape& shape = ls.shape();
     const float h = shape.spacing;
     const double cellVolume = double(h) * h * h;
     const BrickMask& mask = ls.bricks;
+    // sigma_b: mol/m^2 of HCl in the bath's film of thickness delta; the grid film (L = 1.5 h)
+    // holds it as sigma_b / L per cell volume.
+    const float sigma = bath.concentration * filmThickness;
+    const float held = sigma / (kAcidShellCells * h);
+    if (!(chem->bath.shape() == shape)) {
+        chem->bath.reset(shape, 0.0f);
+        chem->bathBricks.clear();
+    }
     double added = 0.0;  // summed in brick and cell order: the same on any thread count
     bool covered = false;
     for (int64_t b = 0; b < mask.brickCount(); ++b) {
         if (!mask.active(b)) continue;
         Vec3i lo, hi;
         mask.cellRange(b, &lo, &hi);
+        bool brickCovered = false;
         for (int k = lo.z; k < hi.z; ++k)
             for (int j = lo.y; j < hi.y; ++j)
                 for (int i = lo.x; i < hi.x; ++i) {
-                    if (!isAcidShell(ls.phi.at(i, j, k), h)) continue;
+                    const float p = ls.phi.at(i, j, k);
+                    if (!(p > -h && p <= kAcidShellCells * h)) continue;  // interface or film
                     if (pose.toWorld(shape.cellCenter(i, j, k)).y > bath.level) continue;
-                    covered = true;
-                    float& a = chem->acid.at(i, j, k);
-                    if (!bath.stirred && a >= bath.concentration) continue;
-                    added += (double(bath.concentration) - double(a)) * cellVolume;
-                    a = bath.concentration;
+                    covered = brickCovered = true;
+                    chem->bath.at(i, j, k) = sigma;
                     if (bath.stirred) chem->temperature.at(i, j, k) = bath.temperature;
+                    if (!(p > 0.0f)) continue;  // the solid's side of the interface holds no acid
+                    float& a = chem->acid.at(i, j, k);
+                    if (!bath.stirred && a >= held) continue;
+                    added += (double(held) - double(a)) * cellVolume;
+                    a = held;
                 }
+        if (brickCovered) chem->bathBricks.push_back(b);
     }
     if (covered) ++chem->version;  // stepChemistry must not skip this solid as quiet
     if (ledger) ledger->total.acidFromBath += added;
     return added;
+}
+
+double holdBath(const AcidBath& bath, const Transform& pose, const LevelSet& ls, ChemGrids* chem,
+                ChemLedger* ledger) {
+    return holdBath(bath, pose, ls, ChemistrySettings{}.filmThickness, chem, ledger);
 }
 
 }  // namespace corrode

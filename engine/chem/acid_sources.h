@@ -67,12 +67,22 @@ std::string validateAcidSources(const AcidSources& sources);
 // Moles a pour delivers during the step [t0, t0 + dt]: rate * |[t0, t0 + dt] n [start, end)|.
 double pourMoles(const AcidPour& pour, double t0, double dt);
 
-// Holds the film cells of one solid that lie at or below the bath's level (world y, through
-// `pose`) at the bath's concentration and temperature (a still bath: raises them to at least the
-// concentration, temperature untouched). Bumps chem->version when it covers any cell. Visits only the level set's Active bricks
-// (the film lies inside the band). Returns the net moles added to the acid grid (negative when
-// covered cells held more than the bath) and adds them to ledger->total.acidFromBath when a
-// ledger is given.
+// Covers the surface of one solid below the bath's level (world y, through `pose`) for the next
+// stepChemistry (docs/corrosion-model.md). Every cell with -h < phi <= 1.5 h whose centre lies at
+// or below the level is marked in chem->bath with the surface density the bath holds there,
+// sigma_b = concentration * filmThickness (mol/m^2; filmThickness is ChemistrySettings::
+// filmThickness, the bath's reacting film), and stepChemistry reacts it per unit area at
+// k sigma_b, exactly over the step (the bath never runs dry). The covered acid film cells are set
+// to sigma_b / (1.5 h), the same amount spread over the grid's film (for transport and display;
+// a still bath only raises them to it, and stronger acid left by shots reacts on top). A stirred
+// bath also holds those cells at its temperature. Bumps chem->version when it covers any cell.
+// Visits only the level set's Active bricks (the film lies inside the band). Returns the net
+// moles this added to the acid grid (negative when covered cells held more than the bath) and
+// adds them to ledger->total.acidFromBath when a ledger is given; stepChemistry adds the acid
+// the bath's reaction consumes there as well.
+double holdBath(const AcidBath& bath, const Transform& pose, const LevelSet& ls, float filmThickness,
+                ChemGrids* chem, ChemLedger* ledger = nullptr);
+// The same with the default ChemistrySettings::filmThickness.
 double holdBath(const AcidBath& bath, const Transform& pose, const LevelSet& ls, ChemGrids* chem,
                 ChemLedger* ledger = nullptr);
 

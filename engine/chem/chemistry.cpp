@@ -21,7 +21,7 @@ constexpr float kFloatMax = std::numeric_limits<float>::max();  // |T - ambient|
 
 // Per-brick bits in ChemScratch::brickFlags. Invariant between calls: non-zero only for bricks
 // in ChemScratch::bricks, and ChemScratch::reacted is zero outside bricks flagged kReacted.
-enum : uint8_t { kHasAcid = 1, kWarm = 2, kReacted = 4, kHasGas = 8, kWork = 16, kKept = 0x80 };
+enum : uint8_t { kHasAcid = 1, kWarm = 2, kReacted = 4, kHasGas = 8, kWork = 16, kBath = 32, kKept = 0x80 };
 constexpr int kFullScanCalls = 30;  // ChemScratch::keptFlags: a full scan at least this often
 
 struct BrickRange {
@@ -153,6 +153,9 @@ std::string validateChemistrySettings(const ChemistrySettings& s) {
     if (s.maxDiffusionSubsteps < 1 || s.maxDiffusionSubsteps > 1000)
         e << "ChemistrySettings.maxDiffusionSubsteps: expected [1, 1000], got "
           << s.maxDiffusionSubsteps << "\n";
+    if (!(in(s.filmThickness, 0.0f, 1.0f) && s.filmThickness > 0.0f))
+        e << "ChemistrySettings.filmThickness: expected m in (0, 1], got " << s.filmThickness
+          << "\n";
     if (!in(s.redistanceCells, 0.0f, 2.0f))
         e << "ChemistrySettings.redistanceCells: expected cells in [0, 2], got "
           << s.redistanceCells << "\n";
@@ -441,11 +444,21 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
     const double heatCapacity = double(material.heatCapacity) * cellVolume;  // J/K per cell
     const double molarMass = material.molarMass;
     const float maxT = settings.maxTemperature;
+    // Bath coverage (holdBath): the covered film holds sigma_b / L, L = kAcidShellCells h (the
+    // grid film's thickness), of which only acid above that reacts through the film; the bath's
+    // own reaction is per unit area of the covered surface (below).
+    const bool withBath = !chem->bathBricks.empty() && chem->bath.shape() == shape;
+    const float* const bathData = withBath ? chem->bath.data().data() : nullptr;
+    const float invFilm = 1.0f / (kAcidShellCells * h);
+    if (withBath)
+        for (int64_t b : chem->bathBricks)
+            if (mask.active(b)) flags[size_t(b)] |= kBath;
     forBricks(s.bricks, mask, [&](int64_t slot, int64_t b, const Vec3i& lo, const Vec3i& hi) {
         uint8_t& f = flags[size_t(b)];
         ChemTally& tally = s.partial[size_t(slot)];
         CellBox& box = s.reactedBox[size_t(b)];
         box = CellBox{};
+        const bool bathBrick = (f & kBath) != 0;
         if (f & kHasAcid) {
             bool anyAcid = false;
             for (int k = lo.z; k < hi.z; ++k)
@@ -458,10 +471,17 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
                             anyAcid = true;  // acid off the film stays (carry moves it)
                             continue;
                         }
+                        // The part a bath holds here reacts as the bath's (per area, below).
+                        const float held = bathBrick ? bathData[c] * invFilm : 0.0f;
+                        if (a0 <= held) {
+                            anyAcid = true;
+                            continue;
+                        }
                         const float t = temp[c];
                         const float rate = arrA * std::exp(-arrB / t);   // k, eq 14 (1/s)
-                        float a1 = a0 * std::exp(-2.0f * rate * dt);  // eq 16, exact
-                        if (a1 < kAcidCutoff) a1 = 0.0f;  // the tail reacts completely
+                        float e1 = (a0 - held) * std::exp(-2.0f * rate * dt);  // eq 16, exact
+                        if (e1 < kAcidCutoff) e1 = 0.0f;  // the tail reacts completely
+                        const float a1 = held + e1;
                         anyAcid |= a1 > 0.0f;
                         if (a1 == a0) continue;
                         acid[c] = a1;
@@ -481,6 +501,45 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
                         box.add(i, j, k);
                     }
             if (!anyAcid) f &= uint8_t(~kHasAcid);
+        }
+        if (bathBrick) {
+            // The bath's reaction per unit area of the covered surface: the paper's volumetric
+            // rate (13) integrated across the bath's film of thickness delta,
+            //   r_A = k [HCl]_bath delta = k sigma_b   (mol Mg / m^2 / s),
+            // with the surface area carried by the interface cells through the smoothed delta
+            // w(phi) = (1 + cos(pi phi / h)) / (2 h), |phi| < h (a partition of unity along any
+            // grid line: exact area for grid-aligned planes, O(h^2) on curved ones). The bath
+            // holds sigma_b over the step, so the consumption k sigma_b A dt is exact for any dt.
+            const double dtd = double(dt);
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j)
+                    for (int i = lo.x; i < hi.x; ++i) {
+                        const int64_t c = acid.index(i, j, k);
+                        const float sb = bathData[c];
+                        if (!(sb > 0.0f)) continue;
+                        const float p = phi[c];
+                        if (!(std::abs(p) < h)) continue;
+                        const double w = 0.5 * (1.0 + std::cos(kPi * double(p) / double(h))) / double(h);
+                        const double area = w * cellVolume;  // m^2
+                        const float t = temp[c];
+                        const double rate = double(arrA) * std::exp(-double(arrB) / double(t));  // eq 14
+                        const double dMetal = rate * double(sb) * area * dtd;  // mol Mg, eq 15
+                        if (!(dMetal > 0.0)) continue;
+                        const double dAcid = dMetal * kAcidPerMetal;  // mol HCl from the bath, eq 16
+                        const double dq = dMetal * heatPerMol;        // J, eq 17
+                        temp[c] = std::min(float(double(t) + dq / heatCapacity), maxT);
+                        if (withGas) chem->gas[c] += float(dMetal * kGasPerMetal / cellVolume);
+                        s.reacted[c] += float(dMetal * molarMass / cellVolume);  // kg/m^3
+                        tally.acidConsumed += dAcid;
+                        tally.acidFromBath += dAcid;
+                        tally.metalRemoved += dMetal;
+                        tally.heatReleased += dq;
+                        tally.gasProduced += dMetal * kGasPerMetal;
+                        ++tally.reactingCells;
+                        f |= kReacted | kWarm;
+                        if (withGas) f |= kHasGas;
+                        box.add(i, j, k);
+                    }
         }
         if ((f & kWarm) && cooling != 1.0f) {
             bool warm = false;
@@ -507,6 +566,15 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
             if (!any) f &= uint8_t(~kHasGas);
         }
     });
+
+    // The bath coverage is for this step only (holdBath sets it again before the next).
+    if (withBath) {
+        for (int64_t b : chem->bathBricks) {
+            zeroBrick(mask, b, &chem->bath);
+            if (size_t(b) < flags.size()) flags[size_t(b)] &= uint8_t(~kBath);
+        }
+    }
+    chem->bathBricks.clear();
 
     // 4. Normal speed on the interface cells: the reacted mass per area under the surface point
     //    x - phi n is the integral of `reacted` (kg/m^3) along the normal across the film. With

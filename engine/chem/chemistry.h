@@ -109,6 +109,11 @@ struct ChemistrySettings {
                                     // is reduced to fit (flagged in ChemStepResult)
     bool massCorrection = true;     // corrodeSolid: fold the measured mass debt into the next
                                     // step's speed (see ChemLedger::massDebt)
+    float filmThickness = 0.01f;    // m, (0, 1]: delta, the reacting liquid film (diffusion
+                                    // boundary layer) a bath holds at its concentration: a bath
+                                    // eats k [HCl] delta mol of metal per m^2 and s, whatever the
+                                    // grid (docs/corrosion-model.md). A stirred real bath has
+                                    // ~1e-4 m; 1 cm is demo-scale, like acidDiffusion
     float redistanceCells = 0.5f;   // cells, [0, 2]: corrodeSolid redistances (reinitialize) once
                                     // the surface has moved this far since it last did; 0 = every
                                     // step. Each redistancing moves a curved zero crossing by
@@ -125,6 +130,12 @@ struct ChemGrids {
     ScalarGrid acid;         // [HCl], mol/m^3; non-zero only in the acid film (isAcidShell)
     ScalarGrid temperature;  // K, every cell
     ScalarGrid gas;          // H2, mol/m^3 in the film; optional (empty grid: not tracked)
+    // Bath coverage for the next stepChemistry, written by holdBath (chem/acid_sources.h) and
+    // cleared by stepChemistry: on the covered cells with -h < phi <= 1.5 h, the surface density
+    // sigma_b = [HCl]_bath * filmThickness (mol/m^2) the bath holds there; 0 elsewhere. Empty
+    // until a bath first covers the solid. bathBricks lists the bricks holding such cells.
+    ScalarGrid bath;
+    std::vector<int64_t> bathBricks;
     // Bumped by every writer other than stepChemistry (resetChemGrids, depositAcid, holdBath
     // in chem/acid_sources.h, the acid carry). Code that writes the grids directly between stepChemistry calls that share
     // a ChemScratch must bump it too: a quiet solid (no acid, no gas, ambient temperature after a

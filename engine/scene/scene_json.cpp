@@ -973,7 +973,8 @@ void parseTop(Ctx* c, const json& j, SceneDef* s) {
         ChemistrySettings& cs = s->settings.chemistry;
         Obj co(c, *ch, "chemistry",
                {"acid_diffusion", "heat_diffusion", "heat_loss_rate", "ambient_temperature", "max_temperature",
-                "gas_vent_rate", "max_diffusion_substeps", "mass_correction", "redistance_cells", "track_gas"});
+                "gas_vent_rate", "max_diffusion_substeps", "mass_correction", "redistance_cells", "track_gas",
+                "film_thickness"});
         co.number("acid_diffusion", &cs.acidDiffusion, Range{0, 1e-2, "m^2/s"});
         co.number("heat_diffusion", &cs.heatDiffusion, Range{0, 1e-2, "m^2/s"});
         co.number("heat_loss_rate", &cs.heatLossRate, Range{0, 1e3, "1/s"});
@@ -983,6 +984,7 @@ void parseTop(Ctx* c, const json& j, SceneDef* s) {
         co.integer("max_diffusion_substeps", &cs.maxDiffusionSubsteps, 1, 1000);
         co.boolean("mass_correction", &cs.massCorrection);
         co.number("redistance_cells", &cs.redistanceCells, Range{0, 2, "cells"});
+        co.number("film_thickness", &cs.filmThickness, Range{0, 1, "m", true});
         co.boolean("track_gas", &s->settings.trackGas);
         if (co.ok() && cs.maxTemperature < cs.ambientTemperature)
             return c->fail("chemistry.max_temperature", "expected at least ambient_temperature (" +

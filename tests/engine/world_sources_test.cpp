@@ -62,6 +62,8 @@ TEST(AcidSources, BathHoldsTheCoveredFilmAtItsConcentration) {
     const Body& b = *w.findBody(id);
     const GridShape& g = b.levelSet.shape();
     const float h = g.spacing;
+    // The bath's film, concentration x filmThickness mol/m^2, spread over the grid's 1.5 h film.
+    const float held = bath.concentration * w.settings.chemistry.filmThickness / (kAcidShellCells * h);
     int covered = 0, dry = 0;
     for (int k = 0; k < g.size.z; ++k)
         for (int j = 0; j < g.size.y; ++j)
@@ -72,7 +74,7 @@ TEST(AcidSources, BathHoldsTheCoveredFilmAtItsConcentration) {
                     continue;
                 }
                 if (b.pose().toWorld(g.cellCenter(i, j, k)).y <= bath.level) {
-                    EXPECT_EQ(a, bath.concentration);
+                    EXPECT_EQ(a, held);
                     // Held at the start of the step, then one step of heat diffusion and cooling.
                     EXPECT_NEAR(b.chem.temperature.at(i, j, k), bath.temperature, 0.2f);
                     ++covered;
@@ -85,7 +87,7 @@ TEST(AcidSources, BathHoldsTheCoveredFilmAtItsConcentration) {
     EXPECT_GT(dry, 100);
     // The ledger counts the bath's acid once (later steps found the film already full).
     const double onGrid = computeMoles(b.chem.acid);
-    EXPECT_NEAR(onGrid, covered * double(bath.concentration) * h * h * h, 1e-6 * onGrid);
+    EXPECT_NEAR(onGrid, covered * double(held) * h * h * h, 1e-6 * onGrid);
     EXPECT_NEAR(ledgerSum(w, &ChemTally::acidFromBath), onGrid, 1e-6 * onGrid);
     EXPECT_NEAR(w.totals().acidFromBaths, onGrid, 1e-6 * onGrid);
     EXPECT_EQ(w.findBody(id)->mass.volume, b.mass.volume);
@@ -109,8 +111,9 @@ TEST(AcidSources, BathCorrodesOnlyTheSubmergedPart) {
     const WorldTotals t = w.totals();
     EXPECT_GT(t.acidConsumed, 0.0);
     // The submerged part lost metal: the bath never runs dry, so it keeps eating at its rate.
-    // (At 1 mol/L the film eats ~0.2 mm/s: 0.1 mm over 0.4 m^2 in these 0.5 s, 0.2 %.)
-    EXPECT_LT(below1, below0 * 0.999) << below0 << " -> " << below1;
+    // (At 1 mol/L and the default 1 cm film the bath eats ~0.15 mm/s: 0.075 mm over 0.4 m^2
+    // in these 0.5 s, 0.09 %.)
+    EXPECT_LT(below1, below0 * 0.9995) << below0 << " -> " << below1;
     // ... and what it lost is the metal the reaction removed (mass correction, corrosion.h).
     EXPECT_NEAR(below0 - below1, t.metalRemoved / 1738.0, 0.05 * (below0 - below1));
     // The dry part did not corrode (redistancing moves flat faces by far less than 1e-5).

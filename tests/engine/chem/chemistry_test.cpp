@@ -329,7 +329,9 @@ TEST(AcidBath, StillBathTopsUpTheFilmBelowItsLevel) {
         ChemGrids chem;
         resetChemGrids(ls.shape(), set, true, &chem);
         ChemLedger ledger;
-        const double added = holdBath(bath, pose, ls, &chem, &ledger);
+        const double added = holdBath(bath, pose, ls, set.filmThickness, &chem, &ledger);
+        // The bath's film, sigma_b = [HCl] delta mol/m^2, spread over the grid's 1.5 h film.
+        const float held = bath.concentration * set.filmThickness / (kAcidShellCells * h);
         int wetBelow = 0;
         for (int k = 0; k < n; ++k)
             for (int j = 0; j < n; ++j)
@@ -338,7 +340,7 @@ TEST(AcidBath, StillBathTopsUpTheFilmBelowItsLevel) {
                     const bool film = isAcidShell(ls.phi.at(i, j, k), h);
                     const bool below = pose.toWorld(ls.shape().cellCenter(i, j, k)).y <= bath.level;
                     if (film && below) {
-                        ASSERT_EQ(a, bath.concentration) << i << "," << j << "," << k;
+                        ASSERT_EQ(a, held) << i << "," << j << "," << k;
                         ++wetBelow;
                     } else {
                         ASSERT_EQ(a, 0.0f) << i << "," << j << "," << k;
@@ -346,23 +348,29 @@ TEST(AcidBath, StillBathTopsUpTheFilmBelowItsLevel) {
                 }
         EXPECT_GT(wetBelow, 100);
         // Moles: the count of wet cells times the concentration (float sums: 1e-6 relative).
-        EXPECT_NEAR(added, double(wetBelow) * bath.concentration * h * h * h, 1e-6 * added);
+        EXPECT_NEAR(added, double(wetBelow) * held * h * h * h, 1e-6 * added);
         EXPECT_NEAR(computeMoles(chem.acid), added, 1e-6 * added);
         EXPECT_EQ(ledger.total.acidFromBath, added);
-        // One reaction step, then the bath replaces what it used: back to the full film.
+        // One reaction step (the bath's, per area of the covered surface, from its reservoir),
+        // then the bath tops its film up again.
         ChemScratch scratch;
         ScalarGrid speed;
         stepChemistry(mat, set, density, ls, 1.0f / 60.0f, &chem, &speed, &scratch, &ledger);
         ASSERT_GT(ledger.step.acidConsumed, 0.0);
-        const double topUp = holdBath(bath, pose, ls, &chem, &ledger);
+        // Nearly all of it from the reservoir; the rest is acid that diffused above the level.
+        EXPECT_LE(ledger.step.acidFromBath, ledger.step.acidConsumed);
+        EXPECT_GT(ledger.step.acidFromBath, 0.9 * ledger.step.acidConsumed);
+        const double topUp = holdBath(bath, pose, ls, set.filmThickness, &chem, &ledger);
         for (int64_t c = 0; c < ls.phi.cellCount(); ++c)
-            if (isAcidShell(ls.phi[c], h) && chem.acid[c] > 0.0f && chem.acid[c] < bath.concentration) {
+            if (isAcidShell(ls.phi[c], h) && chem.acid[c] > 0.0f && chem.acid[c] < held) {
                 const Vec3i q(int(c % n), int((c / n) % n), int(c / (int64_t(n) * n)));
                 ASSERT_GT(pose.toWorld(ls.shape().cellCenter(q.x, q.y, q.z)).y, bath.level);
             }
-        // Diffusion moved some acid above the level (it stays there); the top-up replaced only
-        // the film below: what was consumed plus what diffused up.
-        EXPECT_GE(topUp, ledger.step.acidConsumed * (1.0 - 1e-6));
+        // Diffusion moved some acid above the level (it stays there); the top-up replaced it.
+        EXPECT_GT(topUp, 0.0);
+        // Balance: what the bath supplied = what is on the film + what reacted.
+        EXPECT_NEAR(ledger.total.acidFromBath, computeMoles(chem.acid) + ledger.total.acidConsumed,
+                    1e-5 * ledger.total.acidFromBath);
     }
 }
 

@@ -2,4 +2,5 @@ list(APPEND CORRODE_ENGINE_TESTS
   engine/chem/chem_test_util.h
   engine/chem/chemistry_test.cpp
   engine/chem/corrosion_test.cpp
+  engine/chem/convergence_test.cpp
 )
