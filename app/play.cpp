@@ -22,6 +22,7 @@
 #include "render/renderer.h"
 #include "scene/scene_load.h"
 #include "scene/scene_registry.h"
+#include "shoot/aim.h"
 #include "ui/panels.h"
 
 namespace corrode {
@@ -39,8 +40,16 @@ struct Input {
     AppState* app = nullptr;
     bool takeScreenshot = false;
     bool leftWasDown = false;
+    int pendingClicks = 0;        // left presses since the last frame (the press callback counts
+                                  // them, so a click shorter than a frame still fires one ball)
     double lastX = 0, lastY = 0;
 };
+
+void onMouseButton(GLFWwindow* window, int button, int action, int) {
+    auto* in = static_cast<Input*>(glfwGetWindowUserPointer(window));
+    if (button == GLFW_MOUSE_BUTTON_LEFT && action == GLFW_PRESS && !ImGui::GetIO().WantCaptureMouse)
+        ++in->pendingClicks;
+}
 
 void onKey(GLFWwindow* window, int key, int, int action, int) {
     auto* in = static_cast<Input*>(glfwGetWindowUserPointer(window));
@@ -100,16 +109,35 @@ void updateMouse(GLFWwindow* window, Input* in, World* world, double realDt) {
         return;
     }
     app.hoseOn = false;
-    if (left && (pressed || app.fireCooldown <= 0.0)) {
+    // One ball per click (counted by the press callback, however short the click), and a stream
+    // while the button is held.
+    const int clicks = in->pendingClicks;
+    in->pendingClicks = 0;
+    (void)pressed;
+    const bool stream = left && !clicks && app.fireCooldown <= 0.0;
+    for (int n = 0; n < (stream ? 1 : clicks); ++n) {
         int w, h;
         glfwGetWindowSize(window, &w, &h);
         Vec3 origin, dir;
         in->camera->ray(float(x), float(y), float(w), float(h), &origin, &dir);
+        // The muzzle sits to the right of and below the eye, so the balls arc across the view
+        // instead of hiding the spot they hit; the launch follows the ballistic arc to the point
+        // under the cursor (engine/shoot/aim.h).
+        const Vec3 eye = in->camera->eye();
+        const Vec3 forward = glm::normalize(in->camera->target - eye);
+        const Vec3 right = glm::normalize(glm::cross(forward, Vec3(0, 1, 0)));
+        const Vec3 muzzle = eye + right * 0.12f - Vec3(0.0f, 0.08f, 0.0f);
+        std::vector<ProjectileTarget> targets;
+        for (const Body& b : world->bodies()) targets.push_back({&b.levelSet.phi, b.pose(), b.levelSet.bandWidth()});
+        const RigidSettings& rs = world->settings.rigid;
         Shot shot;
-        shot.origin = in->camera->eye() - Vec3(0.0f, 0.05f, 0.0f);  // from just below the eye
-        // Aim so that the ball passes through the point under the cursor, 3 m out.
-        shot.direction = glm::normalize(origin + dir * 3.0f - shot.origin);
-        shot.params = app.shot;
+        RayHit hit;
+        const bool reach = aimShot(targets, rs.ground, rs.groundHeight, origin, dir, muzzle, app.shot, world->gravity,
+                                   &shot, &hit);
+        if (hit.hit && !reach)
+            app.status = "out of reach at " + std::to_string(int(app.shot.speed)) + " m/s: raise the ball speed";
+        app.lastAim = hit.point;
+        app.lastAimValid = hit.hit;
         world->fire(shot);
         app.fireCooldown = 1.0 / std::max(app.fireRate, 0.1f);
     }
@@ -239,6 +267,11 @@ int runWindow(const Options& o) {
     imguiKey = glfwSetKeyCallback(window, [](GLFWwindow* w, int k, int s, int a, int m) {
         if (imguiKey) imguiKey(w, k, s, a, m);
         onKey(w, k, s, a, m);
+    });
+    static GLFWmousebuttonfun imguiButton = nullptr;
+    imguiButton = glfwSetMouseButtonCallback(window, [](GLFWwindow* w, int b, int a, int m) {
+        if (imguiButton) imguiButton(w, b, a, m);
+        onMouseButton(w, b, a, m);
     });
     imguiScroll = glfwSetScrollCallback(window, [](GLFWwindow* w, double x, double y) {
         if (imguiScroll) imguiScroll(w, x, y);

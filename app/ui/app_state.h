@@ -42,6 +42,8 @@ struct AppState {
     float fireRate = 10.0f;        // balls per second while the button is held
     double fireCooldown = 0.0;     // s until the next ball of a stream
     Tool tool = Tool::AcidGun;
+    Vec3 lastAim{0.0f};            // world: where the last ball was aimed (the impact marker)
+    bool lastAimValid = false;
     float hoseSpeed = 2.0f;        // m/s, speed of the water leaving the hose
     float hoseRadius = 0.04f;      // m, radius of the hose's jet
     bool hoseOn = false;           // the hose is pouring this frame

@@ -423,6 +423,18 @@ void drawFluidPanel(World* world, RenderSettings* render, AppState* app) {
 }
 
 void drawToolLabel(const World& world, const AppState& app) {
+    // A crosshair at the cursor while the gun is the tool (not over a panel).
+    const ImGuiIO& io = ImGui::GetIO();
+    if (!io.WantCaptureMouse && io.MousePos.x >= 0.0f) {
+        ImDrawList* dl = ImGui::GetForegroundDrawList();
+        const ImVec2 c = io.MousePos;
+        const ImU32 col = app.tool == Tool::Hose ? IM_COL32(120, 190, 255, 220) : IM_COL32(170, 255, 80, 220);
+        dl->AddLine(ImVec2(c.x - 12, c.y), ImVec2(c.x - 4, c.y), col, 2.0f);
+        dl->AddLine(ImVec2(c.x + 4, c.y), ImVec2(c.x + 12, c.y), col, 2.0f);
+        dl->AddLine(ImVec2(c.x, c.y - 12), ImVec2(c.x, c.y - 4), col, 2.0f);
+        dl->AddLine(ImVec2(c.x, c.y + 4), ImVec2(c.x, c.y + 12), col, 2.0f);
+        dl->AddCircle(c, 7.0f, col, 16, 1.0f);
+    }
     const ImVec2 size = ImGui::GetIO().DisplaySize;
     ImGui::SetNextWindowPos(ImVec2(size.x * 0.5f, 10), ImGuiCond_Always, ImVec2(0.5f, 0.0f));
     ImGui::SetNextWindowBgAlpha(0.45f);

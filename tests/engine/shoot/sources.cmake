@@ -1,1 +1,1 @@
-list(APPEND CORRODE_ENGINE_TESTS engine/shoot/projectiles_test.cpp)
+list(APPEND CORRODE_ENGINE_TESTS engine/shoot/projectiles_test.cpp engine/shoot/aim_test.cpp)
