@@ -96,6 +96,36 @@ void zeroBrick(const BrickMask& mask, int64_t b, ScalarGrid* g) {
             for (int i = r.lo.x; i < r.hi.x; ++i) g->at(i, j, k) = 0.0f;
 }
 
+int64_t carryTarget(const LevelSet& after, int i, int j, int k);
+
+// The film cell at the surface next to interface cell (i, j, k) where a bath's reaction there
+// takes its temperature from and leaves its heat (3b-3c): the hottest of the film cells nearest
+// to the points 0.25, 0.75 and 1.25 h out from the surface along the normal (the liquid across
+// the film; the hottest, so a hot spot keeps heating itself while the surface recedes through
+// it, as the film cells did when they reacted on their own); failing those, the cell the acid
+// carry would send the cell's contents to; -1 when there is none.
+int64_t bathReactionCell(const LevelSet& ls, const ScalarGrid& temp, int i, int j, int k) {
+    const ScalarGrid& phi = ls.phi;
+    const float h = ls.spacing();
+    const float p = phi.at(i, j, k) / h;  // cells
+    Vec3 g = gradientAt(phi, i, j, k);
+    const float len = glm::length(g);
+    int64_t best = -1;
+    if (len > 0.5f) {
+        g /= len;
+        const Vec3i size = ls.shape().size;
+        for (float out : {0.25f, 0.75f, 1.25f}) {
+            const Vec3 q = Vec3(float(i), float(j), float(k)) + (out - p) * g;
+            const Vec3i c(glm::floor(q + 0.5f));
+            if (c.x < 0 || c.y < 0 || c.z < 0 || c.x >= size.x || c.y >= size.y || c.z >= size.z) continue;
+            const int64_t idx = phi.index(c.x, c.y, c.z);
+            if (!isAcidShell(phi[idx], h)) continue;
+            if (best < 0 || temp[idx] > temp[best]) best = idx;
+        }
+    }
+    return best >= 0 ? best : carryTarget(ls, i, j, k);
+}
+
 }  // namespace
 
 void accumulateTally(const ChemTally& add, ChemTally* into) {
@@ -502,45 +532,6 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
                     }
             if (!anyAcid) f &= uint8_t(~kHasAcid);
         }
-        if (bathBrick) {
-            // The bath's reaction per unit area of the covered surface: the paper's volumetric
-            // rate (13) integrated across the bath's film of thickness delta,
-            //   r_A = k [HCl]_bath delta = k sigma_b   (mol Mg / m^2 / s),
-            // with the surface area carried by the interface cells through the smoothed delta
-            // w(phi) = (1 + cos(pi phi / h)) / (2 h), |phi| < h (a partition of unity along any
-            // grid line: exact area for grid-aligned planes, O(h^2) on curved ones). The bath
-            // holds sigma_b over the step, so the consumption k sigma_b A dt is exact for any dt.
-            const double dtd = double(dt);
-            for (int k = lo.z; k < hi.z; ++k)
-                for (int j = lo.y; j < hi.y; ++j)
-                    for (int i = lo.x; i < hi.x; ++i) {
-                        const int64_t c = acid.index(i, j, k);
-                        const float sb = bathData[c];
-                        if (!(sb > 0.0f)) continue;
-                        const float p = phi[c];
-                        if (!(std::abs(p) < h)) continue;
-                        const double w = 0.5 * (1.0 + std::cos(kPi * double(p) / double(h))) / double(h);
-                        const double area = w * cellVolume;  // m^2
-                        const float t = temp[c];
-                        const double rate = double(arrA) * std::exp(-double(arrB) / double(t));  // eq 14
-                        const double dMetal = rate * double(sb) * area * dtd;  // mol Mg, eq 15
-                        if (!(dMetal > 0.0)) continue;
-                        const double dAcid = dMetal * kAcidPerMetal;  // mol HCl from the bath, eq 16
-                        const double dq = dMetal * heatPerMol;        // J, eq 17
-                        temp[c] = std::min(float(double(t) + dq / heatCapacity), maxT);
-                        if (withGas) chem->gas[c] += float(dMetal * kGasPerMetal / cellVolume);
-                        s.reacted[c] += float(dMetal * molarMass / cellVolume);  // kg/m^3
-                        tally.acidConsumed += dAcid;
-                        tally.acidFromBath += dAcid;
-                        tally.metalRemoved += dMetal;
-                        tally.heatReleased += dq;
-                        tally.gasProduced += dMetal * kGasPerMetal;
-                        ++tally.reactingCells;
-                        f |= kReacted | kWarm;
-                        if (withGas) f |= kHasGas;
-                        box.add(i, j, k);
-                    }
-        }
         if ((f & kWarm) && cooling != 1.0f) {
             bool warm = false;
             for (int k = lo.z; k < hi.z; ++k)
@@ -567,6 +558,87 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
         }
     });
 
+    // 3b. The bath's reaction per unit area of the covered surface: the paper's volumetric rate
+    //     (13) integrated across the bath's film of thickness delta,
+    //       r_A = k [HCl]_bath delta = k sigma_b   (mol Mg / m^2 / s),
+    //     with the surface area carried by the interface cells through the smoothed delta
+    //     w(phi) = (1 + cos(pi phi / h)) / (2 h), |phi| < h (a partition of unity along any grid
+    //     line: exact area for grid-aligned planes, O(h^2) on curved ones). The bath holds
+    //     sigma_b over the step, so the consumption k sigma_b A dt is exact for any dt. The
+    //     reaction runs at the temperature of the liquid at the surface: the film cell L(c) that
+    //     the acid carry would send the cell to (the film's middle along the normal), and its
+    //     heat and gas go there (3c), so a still bath's hot spots heat themselves as the film
+    //     cells did (pitting). Per brick in parallel, reading T; chem->bath[c] keeps the mol of
+    //     metal reacted at c for 3c.
+    if (withBath) {
+        const double dtd = double(dt);
+        forBricks(s.bricks, mask, [&](int64_t slot, int64_t b, const Vec3i& lo, const Vec3i& hi) {
+            uint8_t& f = flags[size_t(b)];
+            if (!(f & kBath)) return;
+            ChemTally& tally = s.partial[size_t(slot)];
+            CellBox& box = s.reactedBox[size_t(b)];
+            float* const bathCells = chem->bath.data().data();
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j)
+                    for (int i = lo.x; i < hi.x; ++i) {
+                        const int64_t c = acid.index(i, j, k);
+                        const float sb = bathCells[c];
+                        if (!(sb > 0.0f)) continue;
+                        bathCells[c] = 0.0f;
+                        const float p = phi[c];
+                        if (!(std::abs(p) < h)) continue;
+                        const double w = 0.5 * (1.0 + std::cos(kPi * double(p) / double(h))) / double(h);
+                        const double area = w * cellVolume;  // m^2
+                        const int64_t target = bathReactionCell(ls, temp, i, j, k);
+                        const float t = temp[target >= 0 ? target : c];
+                        const double rate = double(arrA) * std::exp(-double(arrB) / double(t));  // eq 14
+                        const double dMetal = rate * double(sb) * area * dtd;  // mol Mg, eq 15
+                        if (!(dMetal > 0.0)) continue;
+                        const double dAcid = dMetal * kAcidPerMetal;  // mol HCl from the bath, eq 16
+                        s.reacted[c] += float(dMetal * molarMass / cellVolume);  // kg/m^3
+                        bathCells[c] = float(dMetal);
+                        tally.acidConsumed += dAcid;
+                        tally.acidFromBath += dAcid;
+                        tally.metalRemoved += dMetal;
+                        tally.heatReleased += dMetal * heatPerMol;  // J, eq 17
+                        tally.gasProduced += dMetal * kGasPerMetal;
+                        ++tally.reactingCells;
+                        f |= kReacted;
+                        box.add(i, j, k);
+                    }
+        });
+        // 3c. Heat and gas of 3b into the film cells at the surface, serially in brick and cell
+        //     order (the targets may lie in a neighbouring brick).
+        const int64_t nxy = int64_t(n.x) * n.y;
+        for (int64_t b : chem->bathBricks) {
+            if (!(flags[size_t(b)] & kBath)) continue;
+            flags[size_t(b)] &= uint8_t(~kBath);  // listed twice when two baths cover it
+            const BrickRange r = rangeOf(mask, b);
+            for (int k = r.lo.z; k < r.hi.z; ++k)
+                for (int j = r.lo.y; j < r.hi.y; ++j)
+                    for (int i = r.lo.x; i < r.hi.x; ++i) {
+                        const int64_t c = acid.index(i, j, k);
+                        const float dMetal = chem->bath[c];
+                        if (!(dMetal > 0.0f)) continue;
+                        chem->bath[c] = 0.0f;
+                        int64_t target = bathReactionCell(ls, temp, i, j, k);
+                        int64_t tb = b;
+                        if (target >= 0) {
+                            const int ti = int(target % n.x), tj = int((target / n.x) % n.y), tk = int(target / nxy);
+                            tb = mask.brickIndex(ti / kBrickSize, tj / kBrickSize, tk / kBrickSize);
+                            if (!mask.active(tb)) target = -1, tb = b;
+                        }
+                        if (target < 0) target = c;
+                        const double dq = double(dMetal) * heatPerMol;  // J, eq 17
+                        temp[target] = std::min(float(double(temp[target]) + dq / heatCapacity), maxT);
+                        flags[size_t(tb)] |= kWarm;
+                        if (withGas) {
+                            chem->gas[target] += float(double(dMetal) * kGasPerMetal / cellVolume);
+                            flags[size_t(tb)] |= kHasGas;
+                        }
+                    }
+        }
+    }
     // The bath coverage is for this step only (holdBath sets it again before the next).
     if (withBath) {
         for (int64_t b : chem->bathBricks) {

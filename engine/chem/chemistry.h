@@ -25,7 +25,16 @@
 //    any surface.
 //    The reaction rate per cell is k * (moles in the cell), so the total rate depends on how many
 //    moles sit on the surface, not on how many cells the film happens to span where it crosses
-//    the grid.
+//    the grid. The acid grid is thus a surface density in disguise: sigma = (moles per area) is
+//    what is physical, the grid holds sigma / (film thickness on the grid) per cell volume, and
+//    the paper's volumetric rate (13) integrated across the liquid film gives r = k sigma per
+//    unit area, whatever the film's real thickness (docs/corrosion-model.md).
+//  - A bath (chem/acid_sources.h holdBath) is a reservoir: it holds sigma_b = [HCl]_bath * delta
+//    on the surface it covers (delta = ChemistrySettings::filmThickness, a physical film in
+//    metres), and its reaction is per unit AREA of that surface, r = k sigma_b, with the area
+//    carried by the interface cells (|phi| < h) through a smoothed delta; the consumption
+//    k sigma_b A dt is exact over the step because the bath never runs dry. So neither the cell
+//    size nor the step changes what a bath eats (tests/engine/chem/convergence_test.cpp).
 //  - Temperature lives in every cell (solid and liquid alike: one diffusivity for both) but is
 //    advanced only in the level set's Active bricks (the narrow band), so the cost follows the
 //    surface. Cells outside the Active bricks keep their value and act as an insulating (no-flux)
@@ -251,10 +260,14 @@ struct ChemScratch {
 //     T = Ta + (T - Ta) exp(-heatLossRate dt),
 //  3. reaction in every film cell with acid, with T of the cell:
 //       k = A exp(-B/T)                                       (14)
-//       [HCl] *= exp(-2 k dt)   (eq 16 integrated exactly: unconditionally stable)
+//       [HCl] *= exp(-2 k dt)   (eq 16 integrated exactly: unconditionally stable; in a cell a
+//                                bath covers, only the acid above the bath's held value)
 //       dn_Mg = (old - new [HCl]) h^3 / 2                     (12, 15)
 //       T += dn_Mg * reactionHeat / (heatCapacity h^3)        (17), clamped to maxTemperature
 //       gas += dn_Mg / h^3;  gas *= exp(-gasVentRate dt)
+//     and, on the interface cells a bath covers (chem->bath, then cleared), the bath's reaction
+//       dn_Mg = k sigma_b w(phi) h^3 dt,  w = (1 + cos(pi phi / h)) / (2 h), |phi| < h
+//     (acid consumed 2 dn_Mg, counted also as acidFromBath; heat, gas and reacted mass as above)
 //  4. normal speed F on the interface cells (|phi| < h) from the reacted mass (file comment);
 //     0 on the other cells of the Active bricks; cells outside them are not written.
 // `density` (kg/m^3) is read, never written. The ledger's `step` is reset and filled, `total`
