@@ -1476,6 +1476,9 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
         }
         {
             const TimePoint t0 = StageClock::nowMs();
+            bool open[6];
+            for (int f = 0; f < 6; ++f) open[f] = settings.faces[f].kind == FluidBoundary::Kind::Open;
+            s->surface.setOpenFaces(open);
             s->surface.advance(s->mac, anySolid(*s) ? s->solidPhi : ScalarGrid(), dts);
             st.surfaceMs += msSince(t0);
         }

@@ -17,6 +17,7 @@ constexpr int64_t kRowGrain = 16;         // grid rows (fixed j, k) per parallel
 constexpr int64_t kCellGrain = 2048;      // cells per parallel chunk (reseed)
 constexpr int kAttractIterations = 5;     // Enright 2002 sec. 3.3: attraction steps per particle
 constexpr int kMaxRow = 4096;             // cells per grid row at most (reset() checks)
+constexpr int kOpenRows = 3;  // cells by an open face advected outside the band too
 constexpr float kEdgeMargin = 1e-3f;      // particles stay this many cells inside the box
 // Particles within this many cells of escaping after advection are tested again after
 // redistancing (which keeps the zero crossings and moves phi near them by far less).
@@ -288,10 +289,13 @@ struct ParticleStep {
     bool rk3;
     Vec3* pos;
     float* rad;
-    const int8_t* sign;
+    int8_t* sign;
     int64_t n;
     int32_t* escaped;  // per chunk's range
     int32_t* near;
+    const bool* open;  // the box's faces (-x, +x, -y, +y, -z, +z) that are open: a particle
+                       // that crosses one has left the liquid's box and is removed
+    Vec3 faceLo, faceHi;  // the box's faces in index coordinates (-0.5, n - 0.5)
 };
 
 // Particles go through in batches of kBatch, each stage for the whole batch before the next: one
@@ -299,11 +303,11 @@ struct ParticleStep {
 // overlap their latencies (a dead slot in a batch is computed and not stored).
 CORRODE_SURFACE_CLONES
 void advectParticleChunk(const ParticleStep& a, int64_t c, int32_t* escapedCount,
-                         int32_t* nearCount) {
+                         int32_t* nearCount, int32_t* deadCount) {
     constexpr int kBatch = 8;
     const int64_t b = c * kParticleGrain, e = std::min(b + kParticleGrain, a.n);
     const float step = a.step;
-    int32_t escaped = 0, near = 0;
+    int32_t escaped = 0, near = 0, dead = 0;
     for (int64_t p0 = b; p0 < e; p0 += kBatch) {
         const int m = int(std::min<int64_t>(kBatch, e - p0));
         Vec3 g[kBatch], g1[kBatch];
@@ -322,7 +326,12 @@ void advectParticleChunk(const ParticleStep& a, int64_t c, int32_t* escapedCount
                 g1[q] =
                     (1.0f / 3.0f) * g[q] + (2.0f / 3.0f) * (s2[q] + step * a.vel.velocity(s2[q]));
         }
+        bool out[kBatch];
         for (int q = 0; q < kBatch; ++q) {
+            out[q] = false;
+            for (int d = 0; d < 3; ++d)
+                out[q] = out[q] || (a.open[2 * d] && g1[q][d] < a.faceLo[d]) ||
+                         (a.open[2 * d + 1] && g1[q][d] > a.faceHi[d]);
             g1[q] = glm::clamp(g1[q], a.lo, a.hi);
             if (!a.solid) continue;
             Vec3 grad;
@@ -343,6 +352,11 @@ void advectParticleChunk(const ParticleStep& a, int64_t c, int32_t* escapedCount
             const int64_t p = p0 + q;
             if (a.sign[p] == 0) continue;
             a.pos[p] = a.o + (g1[q] + 0.5f) * a.h;
+            if (out[q]) {
+                a.sign[p] = 0;
+                ++dead;
+                continue;
+            }
             const float sp = float(a.sign[p]) * f[q];
             if (sp < -a.rad[p]) {
                 a.escaped[size_t(b + escaped++)] = int32_t(p);
@@ -355,6 +369,7 @@ void advectParticleChunk(const ParticleStep& a, int64_t c, int32_t* escapedCount
     }
     *escapedCount = escaped;
     *nearCount = near;
+    *deadCount = dead;
 }
 
 }  // namespace
@@ -451,12 +466,49 @@ void LiquidSurface::advectPhi(float dt) {
     constexpr int kBatch = 8;
     const bool mc = mSettings.macCormack;
     if (mc) mSrc.resize(size_t(s.cellCount()));
+    // Outside an open face there is air. A foot t cells past the last cell centre towards an
+    // open face reads the border value v blended to |v| (the ghost cell behind the face is air,
+    // and a liquid border cell has its surface on the face), plus a cell per cell further: so
+    // inflow through an open face brings air, not the border cells' liquid (the clamped sample
+    // made an open ceiling an endless source of liquid).
+    const bool anyOpen =
+        mOpen[0] || mOpen[1] || mOpen[2] || mOpen[3] || mOpen[4] || mOpen[5];
+    const Vec3 lastCentre = Vec3(s.size) - 1.0f;
+    const float hh = s.spacing;
+    auto pastOpen = [&](const Vec3& g) {
+        float t = 0.0f;
+        for (int a = 0; a < 3; ++a) {
+            if (mOpen[2 * a]) t = std::max(t, -g[a]);
+            if (mOpen[2 * a + 1]) t = std::max(t, g[a] - lastCentre[a]);
+        }
+        return t;
+    };
+    auto ghostSample = [&](float v, const Vec3& g) {
+        const float t = pastOpen(g);
+        if (t <= 0.0f) return v;
+        const float b = std::min(t, 1.0f);
+        const float ghost = std::max(std::abs(v), v + hh);  // air behind the face
+        return v + b * (ghost - v) + std::max(t - 1.0f, 0.0f) * hh;
+    };
+    // Cells within kOpenRows of an open face are advected even outside the band (a liquid that
+    // fills the box up to an open face has its surface there, which phi does not hold).
+    const int nz = s.size.z;
+    auto nearOpenX = [&](int i) {
+        return (mOpen[0] && i < kOpenRows) || (mOpen[1] && i >= nx - kOpenRows);
+    };
+    auto openRow = [&](int j, int k) {
+        if (mOpen[2] && j < kOpenRows) return true;
+        if (mOpen[3] && j >= ny - kOpenRows) return true;
+        if (mOpen[4] && k < kOpenRows) return true;
+        return mOpen[5] && k >= nz - kOpenRows;
+    };
     {
         const GridView src(mLs.phi);
         forChunks(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
             int band[kMaxRow];
             for (int64_t r = r0; r < r1; ++r) {
                 const int j = int(r % ny), k = int(r / ny);
+                const bool rowOpen = openRow(j, k);
                 const int64_t base = r * nx;
                 float* laneRow = const_cast<float*>(vel.cell(0, j, k));
                 int count = 0;
@@ -464,7 +516,7 @@ void LiquidSurface::advectPhi(float dt) {
                     const float p = mLs.phi[base + i];
                     mTmp[base + i] = p;
                     if (!mc) laneRow[4 * i + 3] = p;
-                    if (std::abs(p) < w) band[count++] = i;
+                    if (std::abs(p) < w || rowOpen || nearOpenX(i)) band[count++] = i;
                 }
                 for (int q0 = 0; q0 < count; q0 += kBatch) {
                     const int m = std::min(kBatch, count - q0);
@@ -481,6 +533,8 @@ void LiquidSurface::advectPhi(float dt) {
                         from[q] = Vec3(float(i), float(j), float(k)) - step * vel.velocity(mid[q]);
                     }
                     for (int q = 0; q < kBatch; ++q) v[q] = src.sample(from[q]);
+                    if (anyOpen)
+                        for (int q = 0; q < m; ++q) v[q] = ghostSample(v[q], from[q]);
                     for (int q = 0; q < m; ++q) {
                         const int i = band[q0 + q];
                         mTmp[base + i] = v[q];
@@ -496,6 +550,7 @@ void LiquidSurface::advectPhi(float dt) {
     if (!mc) {
         std::swap(mLs.phi, mTmp);
         refreshGhostPhi();
+        keepOpenRows(kOpenRows);
         return;
     }
     // MacCormack (Selle et al. 2008): back-advect the forward result, correct by half the round
@@ -507,6 +562,7 @@ void LiquidSurface::advectPhi(float dt) {
         int band[kMaxRow];
         for (int64_t r = r0; r < r1; ++r) {
             const int j = int(r % ny), k = int(r / ny);
+            const bool rowOpen = openRow(j, k);
             const int64_t base = r * nx;
             float* laneRow = const_cast<float*>(vel.cell(0, j, k));
             int count = 0;
@@ -514,7 +570,7 @@ void LiquidSurface::advectPhi(float dt) {
                 const float p = mLs.phi[base + i];
                 mTmp2[base + i] = p;
                 laneRow[4 * i + 3] = p;
-                if (std::abs(p) < w) band[count++] = i;
+                if (std::abs(p) < w || rowOpen || nearOpenX(i)) band[count++] = i;
             }
             for (int q0 = 0; q0 < count; q0 += kBatch) {
                 const int m = std::min(kBatch, count - q0);
@@ -538,6 +594,8 @@ void LiquidSurface::advectPhi(float dt) {
                     float lo, hi;
                     orig.range(mSrc[size_t(base + i)], &lo, &hi);
                     if (v < lo || v > hi) v = f;
+                    if (anyOpen && (pastOpen(mSrc[size_t(base + i)]) > 0.0f || pastOpen(to[q]) > 0.0f))
+                        v = f;  // the first pass's ghost value (no correction at open faces)
                     mTmp2[base + i] = v;
                     laneRow[4 * i + 3] = v;
                 }
@@ -546,6 +604,34 @@ void LiquidSurface::advectPhi(float dt) {
     });
     std::swap(mLs.phi, mTmp2);
     refreshGhostPhi();
+    keepOpenRows(kOpenRows);
+}
+
+// The advected phi of the cells within `rows` of an open face, kept for restoreOpenRows: a
+// surface that has just left an open face lies between the border cells and the air behind the
+// face, with no zero crossing inside the grid yet, which the redistancing would erase.
+void LiquidSurface::keepOpenRows(int rows) {
+    mOpenKeep.clear();
+    if (!(mOpen[0] || mOpen[1] || mOpen[2] || mOpen[3] || mOpen[4] || mOpen[5])) return;
+    const Vec3i n = mLs.phi.shape().size;
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i) {
+                const bool near = (mOpen[0] && i < rows) || (mOpen[1] && i >= n.x - rows) ||
+                                  (mOpen[2] && j < rows) || (mOpen[3] && j >= n.y - rows) ||
+                                  (mOpen[4] && k < rows) || (mOpen[5] && k >= n.z - rows);
+                if (!near) continue;
+                const int64_t c = mLs.phi.index(i, j, k);
+                mOpenKeep.push_back({int32_t(c), mLs.phi[c]});
+            }
+}
+
+// After the redistancing: a kept cell takes its advected value where that is nearer the surface.
+void LiquidSurface::restoreOpenRows() {
+    for (const auto& kv : mOpenKeep) {
+        float& p = mLs.phi[kv.first];
+        if (std::abs(kv.second) < std::abs(p)) p = kv.second;
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -571,7 +657,8 @@ void LiquidSurface::advectParticles(const ScalarGrid* solid, float dt) {
     mNearCount.assign(size_t(chunks), 0);
     Vec3* pos = mParticles.position.data();
     float* rad = mParticles.radius.data();
-    const int8_t* sign = mParticles.sign.data();
+    int8_t* sign = mParticles.sign.data();
+    mDeadCount.assign(size_t(chunks), 0);
     const GridView solidView = solid ? GridView(*solid) : GridView(mLs.phi);
     ParticleStep a{vel,
                    solid ? &solidView : nullptr,
@@ -590,11 +677,16 @@ void LiquidSurface::advectParticles(const ScalarGrid* solid, float dt) {
                    sign,
                    n,
                    mEscaped.data(),
-                   mNear.data()};
+                   mNear.data(),
+                   mOpen,
+                   Vec3(-0.5f),
+                   Vec3(s.size) - 0.5f};
     forChunks(0, chunks, 1, [&](int64_t c0, int64_t c1) {
         for (int64_t c = c0; c < c1; ++c)
-            advectParticleChunk(a, c, &mEscapedCount[size_t(c)], &mNearCount[size_t(c)]);
+            advectParticleChunk(a, c, &mEscapedCount[size_t(c)], &mNearCount[size_t(c)],
+                                &mDeadCount[size_t(c)]);
     });
+    for (const int32_t d : mDeadCount) mLive -= d;
 }
 
 // Step 6: the escape test on the redistanced phi, for the particles listed near escaping in
@@ -944,6 +1036,7 @@ void LiquidSurface::advance(const MacGrid& mac, const ScalarGrid& solidPhi, floa
         {
             ScopedTimer t1(&st.reinit);
             redistance();
+            restoreOpenRows();
         }
         if (pls) {
             {

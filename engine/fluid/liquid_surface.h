@@ -59,6 +59,7 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "fluid/mac_grid.h"
@@ -123,6 +124,13 @@ public:
     // empty grid (cellCount() == 0) means no solids. A copy of it is kept for volume().
     void advance(const MacGrid& mac, const ScalarGrid& solidPhi, float dt);
 
+    // The box's faces (-x, +x, -y, +y, -z, +z) that are open (outside them is air): phi's
+    // back-traces that leave through one read air, particles that cross one are removed. Not
+    // state (the fluid sets it before every advance from its boundary settings); default none.
+    void setOpenFaces(const bool open[6]) {
+        for (int f = 0; f < 6; ++f) mOpen[f] = open[f];
+    }
+
     // The liquid level set (see the file comment). Code that edits it through the non-const
     // accessor keeps the sign convention; values past the band are clamped on the next step.
     const ScalarGrid& phi() const { return mLs.phi; }
@@ -177,6 +185,8 @@ private:
     void correct();
     void extendIntoSolid(const ScalarGrid& solid);
     void redistance();
+    void keepOpenRows(int rows);
+    void restoreOpenRows();
     void reseed(const ScalarGrid* solid);
 
     LiquidSurfaceSettings mSettings;
@@ -198,6 +208,9 @@ private:
     std::vector<int32_t> mEscapedCount;    // per particle chunk
     std::vector<int32_t> mNear;            // per particle chunk: particles near escaping
     std::vector<int32_t> mNearCount;       // per particle chunk
+    std::vector<int32_t> mDeadCount;       // per particle chunk: removed at open faces
+    bool mOpen[6] = {false, false, false, false, false, false};
+    std::vector<std::pair<int32_t, float>> mOpenKeep;  // keepOpenRows' cells and values
     std::vector<float> mVel4;              // per cell and a ghost layer: velocity (m/s) and phi
     std::vector<int32_t> mCellOf;          // per particle: its cell, or -1 (deleted)
     std::vector<uint8_t> mEscapedFlag;     // per particle: escaped (reseed)

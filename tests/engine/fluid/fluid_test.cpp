@@ -312,6 +312,50 @@ TEST(Fluid, MovingSolidPushesLiquidAsideAndConservesVolume) {
     EXPECT_GT(ahead, 0.2 * speed);
 }
 
+TEST(Fluid, NoLiquidEntersThroughAnOpenFace) {
+    OneThread one;
+    // A slab of liquid touching the open top of a tank falls to the floor: nothing may come in
+    // through the open face (outside it is air), so the volume stays and the top rows drain.
+    // (Found in the bundled scenes, whose top is open: the clamped back-trace and the particles
+    // kept inside the box made the open ceiling an endless source of falling liquid.)
+    const Vec3i res(16, 24, 4);
+    const float h = 1.0f / 16.0f;
+    FluidScene sc = tankScene(res, h, 0.0f);
+    sc.settings.faces[3].kind = FluidBoundary::Kind::Open;
+    const float top = res.y * h;
+    sc.liquid.clear();
+    sc.liquid.push_back([top](const Vec3& p) { return (top - 0.4f) - p.y; });  // y > top - 0.4
+    for (int plain = 0; plain < 2; ++plain) {
+        sc.settings.surface.particles = plain == 0;
+        FluidState s;
+        resetFluid(sc.config, sc.settings, sc.liquid, &s);
+        const double v0 = s.surface.volume();
+        double worst = 0;
+        FluidStats st;
+        for (int f = 0; f < 90; ++f) {
+            st = stepFluid(sc.settings, kDt, &s);
+            worst = std::max(worst, std::abs(st.liquidVolume / v0 - 1));
+            if (std::getenv("FLUID_VERBOSE") && f % 10 == 0)
+                std::printf("  f %d volume %+.2f%% max speed %.2f\n", f,
+                            100 * (st.liquidVolume / v0 - 1), st.maxSpeed);
+        }
+        double topLiquid = 0;  // liquid cells' fraction in the top 4 rows
+        for (int k = 0; k < res.z; ++k)
+            for (int j = res.y - 4; j < res.y; ++j)
+                for (int i = 0; i < res.x; ++i)
+                    topLiquid += std::clamp(0.5f - s.surface.phi().at(i, j, k) / h, 0.0f, 1.0f);
+        std::printf(
+            "open top, %s: volume drift after 1.5 s %.2f%% (limit 3%%, plain 6%%), worst on the way %.2f%% "
+            "(limit 20%%: while the surface leaves the face, before phi holds a crossing), liquid "
+            "left in the top 4 rows %.2f cells (limit 1), max speed at the end %.2f m/s\n",
+            plain ? "plain" : "particles", 100 * (st.liquidVolume / v0 - 1), 100 * worst,
+            topLiquid, st.maxSpeed);
+        EXPECT_LT(std::abs(st.liquidVolume / v0 - 1), plain ? 0.06 : 0.03);
+        EXPECT_LT(worst, 0.2);
+        EXPECT_LT(topLiquid, 1.0);
+    }
+}
+
 TEST(Fluid, ValidateNamesTheField) {
     FluidConfig c;
     FluidSettings st;
