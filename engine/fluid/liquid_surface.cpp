@@ -412,12 +412,24 @@ void LiquidSurface::buildVelocity(const MacGrid& mac) {
     const int64_t rows = int64_t(py) * pz;  // rows of the padded grid
     forChunks(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
         for (int64_t r = r0; r < r1; ++r) {
-            const int j = std::clamp(int(r % py) - 1, 0, ny - 1);
-            const int k = std::clamp(int(r / py) - 1, 0, nz - 1);
+            const int pj = int(r % py), pk = int(r / py);
+            const int j = std::clamp(pj - 1, 0, ny - 1);
+            const int k = std::clamp(pk - 1, 0, nz - 1);
             float* o = out + 4 * r * px;
             for (int pi = 0; pi < px; ++pi, o += 4) {
                 const int i = std::clamp(pi - 1, 0, nx - 1);
-                const Vec3 v = mac.cellVelocity(i, j, k);
+                Vec3 v = mac.cellVelocity(i, j, k);
+                // Behind a closed face (wall, inflow) the ghost's normal component mirrors the
+                // cell's through the face's own value, so the interpolated normal velocity is
+                // the face's at the face: a back-trace from a border cell then cannot read
+                // "beyond" a wall (clamped, the border cell's own phi), which made a film on a
+                // wall or ceiling feed itself and fall for ever. Open faces keep the clamp.
+                if (pi == 0 && !mOpen[0]) v.x = 2.0f * mac.u.at(0, j, k) - v.x;
+                if (pi == px - 1 && !mOpen[1]) v.x = 2.0f * mac.u.at(nx, j, k) - v.x;
+                if (pj == 0 && !mOpen[2]) v.y = 2.0f * mac.v.at(i, 0, k) - v.y;
+                if (pj == py - 1 && !mOpen[3]) v.y = 2.0f * mac.v.at(i, ny, k) - v.y;
+                if (pk == 0 && !mOpen[4]) v.z = 2.0f * mac.w.at(i, j, 0) - v.z;
+                if (pk == pz - 1 && !mOpen[5]) v.z = 2.0f * mac.w.at(i, j, nz) - v.z;
                 o[0] = v.x;
                 o[1] = v.y;
                 o[2] = v.z;
