@@ -141,6 +141,14 @@ struct FluidPart {
         double corrected = 0.0;
     } sediment;
     TriMesh surfaceMesh;             // the liquid's surface, world coordinates, re-meshed each step
+    bool twoWay = true;              // runtime: the liquid pushes dynamic bodies (pressure over their
+                                     // surface, and drag); false: one-way, bodies only push the liquid
+    float dragCoefficient = 1.0f;    // runtime, [0, 10]: C_d of the drag 1/2 rho C_d A |v| v on the
+                                     // submerged area (A: the submerged surface over 4)
+    float damping = 3.0f;            // runtime, 1/s, [0, 100]: the rate at which the liquid takes a
+                                     // submerged body's velocity relative to it (times the wetted
+                                     // fraction): the wave radiation and added mass a coarse grid
+                                     // misses, so a floating body comes to rest
     bool hoseOn = false;             // runtime: the app's hose pours this step (an extra emitter)
     FluidEmitter hose;               // the hose's nozzle, fluid frame
     uint64_t surfaceVersion = 0;     // bumped whenever surfaceMesh changes
@@ -356,6 +364,7 @@ private:
     void applyAcidSources(float dt);
     void stepFluidStage(float dt);    // solids into the fluid (4.1), the fluid step (3), its surface mesh
     void meshLiquidSurface();         // FluidPart::surfaceMesh from the liquid's level set
+    void pushBodies(float dt);        // the liquid's pressure and drag on dynamic bodies (two-way)
     void erodeSolids(float dt);       // shear erosion and deposition of every body (5.1-5.2)
     void settleSediment(float dt);    // the suspended sediment sinks (eq 10), conservatively
 
@@ -397,6 +406,8 @@ private:
     FluidPart mFluid;
     std::vector<FluidSolidView> mFluidViews;  // scratch, rebuilt each fluid step
     ScalarGrid mFluidMeshPhi;                 // scratch: the padded liquid level set meshed
+    std::vector<float> mSurfaceHeight;        // scratch: the free surface's height per fluid column
+    std::vector<float> mSurfaceFill;          // scratch: the same while columns under solids fill in
     std::vector<float> mSettleScratch;        // scratch: sediment before settling
 };
 

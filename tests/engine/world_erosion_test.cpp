@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 
 #include "core/parallel.h"
 #include "world.h"
@@ -170,6 +171,67 @@ TEST(WorldErosion, ADiluteCloudSettlesAtStokesVelocity) {
                 drop, steps * dt, expected, 100.0 * (drop / expected - 1.0), m0, m1);
     EXPECT_NEAR(drop, expected, 0.01 * expected);
     EXPECT_NEAR(m1, m0, 1e-5 * m0);
+}
+
+}  // namespace
+}  // namespace corrode
+
+namespace corrode {
+namespace {
+
+// Two-way coupling: a box of density 500 kg/m^3 dropped into water floats with half its height
+// under the surface (Archimedes) and comes to rest.
+TEST(WorldFluid, ABoxOfHalfTheWatersDensityFloatsHalfSubmerged) {
+    World w;
+    w.settings.rigid.ground = true;  // the tank's floor, so the box cannot fall out of the water
+    w.settings.rigid.groundHeight = 0.0f;
+    w.settings.rigid.allowSleep = false;
+    BodyDef boxDef;
+    boxDef.name = "float";
+    boxDef.shape = box(Vec3(0.05f));
+    boxDef.pose.translation = Vec3(0.2f, 0.22f, 0.2f);  // bottom 2 cm below the water line
+    boxDef.resolution = 32;
+    boxDef.density.base = 500.0f;
+    boxDef.material.arrheniusA = 0.0f;
+    boxDef.dynamic = true;
+    ASSERT_EQ(w.addBody(boxDef), "");
+    FluidConfig c;
+    c.resolution = Vec3i(32, 32, 32);
+    c.spacing = 0.4f / 32.0f;
+    FluidSettings s;
+    s.faces[3].kind = FluidBoundary::Kind::Open;
+    if (std::getenv("FLOAT_PLAIN")) s.surface.particles = false;
+    std::vector<Sdf> water{translate(box(Vec3(0.2f, 0.1f, 0.2f)), Vec3(0.2f, 0.1f, 0.2f))};  // 20 cm deep
+    ASSERT_EQ(w.configureFluid(c, s, water, true), "");
+    const float dt = 1.0f / 60.0f;
+    float lowest = 1e9f, highest = -1e9f;
+    const int steps = 360;
+    for (int i = 0; i < steps; ++i) {
+        w.step(dt);
+        const float y = w.bodies()[0].rigid.worldCom().y;
+        if (i % 60 == 0) std::printf("t %.1f s: centre %.4f m, vy %+.4f m/s\n", i * dt, y, w.bodies()[0].rigid.linearVelocity.y);
+        if (i >= steps - 60) {
+            lowest = std::min(lowest, y);
+            highest = std::max(highest, y);
+        }
+    }
+    const Body& b = w.bodies()[0];
+    // The water line, away from the box: where the liquid's level set crosses zero in a corner.
+    float surface = 0.0f;
+    for (float y = 0.1f; y < 0.35f; y += 1e-4f)
+        if (liquidPhiAt(w.fluid().state, Vec3(0.04f, y, 0.04f)) >= 0.0f) {
+            surface = y;
+            break;
+        }
+    const float submerged = surface - (b.rigid.worldCom().y - 0.05f);
+    std::printf("floating box: water line %.4f m, centre %.4f m, submerged %.4f m of 0.1 (want 0.05), speed %.4f m/s, "
+                "centre range over the last second %.4f m; liquid drift %.3f%%\n",
+                surface, b.rigid.worldCom().y, submerged, glm::length(b.rigid.linearVelocity), highest - lowest,
+                100.0 * (w.fluid().stats.liquidVolume / w.fluid().initialVolume - 1.0));
+    EXPECT_NEAR(submerged, 0.05f, 0.05f * 0.05f + 0.5f * c.spacing) << "within 5% and half a fluid cell";
+    // At rest up to the liquid's own jitter at 32 cells (its surface moves by millimetres).
+    EXPECT_LT(highest - lowest, 0.01f) << "comes to rest: the centre moved this much over the last second";
+    EXPECT_LT(glm::length(b.rigid.linearVelocity), 0.05f);
 }
 
 }  // namespace
