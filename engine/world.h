@@ -145,7 +145,7 @@ struct FluidPart {
                                      // surface, and drag); false: one-way, bodies only push the liquid
     float dragCoefficient = 1.0f;    // runtime, [0, 10]: C_d of the drag 1/2 rho C_d A |v| v on the
                                      // submerged area (A: the submerged surface over 4)
-    float damping = 3.0f;            // runtime, 1/s, [0, 100]: the rate at which the liquid takes a
+    float damping = 5.0f;            // runtime, 1/s, [0, 100]: the rate at which the liquid takes a
                                      // submerged body's velocity relative to it (times the wetted
                                      // fraction): the wave radiation and added mass a coarse grid
                                      // misses, so a floating body comes to rest

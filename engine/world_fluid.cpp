@@ -357,9 +357,6 @@ void World::pushBodies(float dt) {
             wetCentre += Vec3d(mid) * area;
         }
         if (!(wetArea > 0.0)) continue;
-        if (std::getenv("CORRODE_DEBUG_PUSH"))
-            std::fprintf(stderr, "push: wet %.4g m^2, pressure force (%.3g, %.3g, %.3g) N, weight %.3g N\n", wetArea,
-                         pressureForce.x, pressureForce.y, pressureForce.z, m0 * g);
         b.rigid.applyImpulse(Vec3(pressureForce) * dt, b.rigid.worldCom());
         b.rigid.angularVelocity += b.rigid.worldInverseInertia() * (Vec3(pressureTorque) * dt);
         const Vec3d vRel = wetVelocity / wetArea;
