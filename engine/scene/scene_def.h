@@ -72,6 +72,9 @@ struct FluidDef {
     FluidConfig config;          // resolution, spacing, pose (the box's min corner in the world)
     FluidSettings settings;      // gravity is set from the scene's at load
     std::vector<Sdf> liquid;     // initial liquid regions, fluid frame (m)
+    bool twoWay = true;          // the liquid pushes dynamic bodies (FluidPart::twoWay)
+    float dragCoefficient = 1.0f;
+    float damping = 5.0f;        // 1/s
 };
 
 struct SceneDef {

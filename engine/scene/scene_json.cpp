@@ -788,7 +788,7 @@ void parseFluid(Ctx* c, const json& j, SceneDef* scene) {
     f.present = true;
     Obj o(c, j, "fluid",
           {"enabled", "min", "max", "resolution", "density", "viscosity", "cfl", "max_substeps", "pressure", "surface",
-           "diffusion", "boundaries", "liquid", "emitters", "drains", "paddles"});
+           "diffusion", "boundaries", "liquid", "emitters", "drains", "paddles", "coupling"});
     if (!o.ok()) return;
     const Range pos{-kMaxCoordinate, kMaxCoordinate, "m"};
     o.boolean("enabled", &f.enabled);
@@ -825,6 +825,12 @@ void parseFluid(Ctx* c, const json& j, SceneDef* scene) {
         else if (pc == "incomplete_cholesky") fs.pressure.preconditioner = PressureSettings::Preconditioner::IncompleteCholesky;
         else if (pc == "jacobi") fs.pressure.preconditioner = PressureSettings::Preconditioner::Jacobi;
         else return c->fail(po.path("preconditioner"), "expected multigrid, incomplete_cholesky or jacobi, found \"" + pc + "\"");
+    }
+    if (const json* cp = o.get("coupling")) {
+        Obj co(c, *cp, o.path("coupling"), {"two_way", "drag_coefficient", "damping"});
+        co.boolean("two_way", &f.twoWay);
+        co.number("drag_coefficient", &f.dragCoefficient, Range{0, 10, ""});
+        co.number("damping", &f.damping, Range{0, 100, "1/s"});
     }
     if (const json* su = o.get("surface")) {
         Obj so(c, *su, o.path("surface"), {"particles", "particles_per_cell", "reseed_every", "seed"});

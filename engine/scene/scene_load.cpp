@@ -146,6 +146,9 @@ std::string applySceneFluid(const SceneDef& scene, World* world) {
     if (std::string err = world->configureFluid(scene.fluid.config, fs, scene.fluid.liquid, scene.fluid.enabled);
         !err.empty())
         return "fluid: " + err;
+    world->fluid().twoWay = scene.fluid.twoWay;
+    world->fluid().dragCoefficient = scene.fluid.dragCoefficient;
+    world->fluid().damping = scene.fluid.damping;
     return {};
 }
 
