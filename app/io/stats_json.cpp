@@ -51,38 +51,35 @@ void FrameRecord::add(const StepProfile& p, const StepFlags& f) {
     projectileHits += f.projectileHits;
 }
 
+namespace {
+// The fluid's stage timings: summed over a frame's steps, written as timings_ms.fluid_<name>.
+struct FluidStage {
+    const char* name;
+    double FluidStats::*ms;
+};
+constexpr FluidStage kFluidStages[] = {
+    {"fluid_advect", &FluidStats::advectMs},   {"fluid_forces", &FluidStats::forcesMs},
+    {"fluid_project", &FluidStats::projectMs}, {"fluid_surface", &FluidStats::surfaceMs},
+    {"fluid_scalars", &FluidStats::scalarsMs}, {"fluid_solids", &FluidStats::solidsMs},
+    {"fluid_extrapolate", &FluidStats::extrapolateMs}, {nullptr, &FluidStats::totalMs}};
+}  // namespace
+
 void FrameRecord::add(const World& world) {
     add(world.profile(), world.flags());
     const FluidPart& f = world.fluid();
     if (!f.enabled) return;
-    const FluidStats& s = f.stats;
-    const int substeps = fluid.substeps + s.substeps, iterations = fluid.pressureIterations + s.pressureIterations;
-    const double residual = std::max(fluid.pressureResidual, s.pressureResidual);
-    const bool converged = (fluidSteps == 0 || fluid.pressureConverged) && s.pressureConverged;
-    const bool capHit = fluid.substepCapHit || s.substepCapHit;
-    FluidStats sum = fluid;
-    sum.advectMs += s.advectMs;
-    sum.forcesMs += s.forcesMs;
-    sum.projectMs += s.projectMs;
-    sum.surfaceMs += s.surfaceMs;
-    sum.scalarsMs += s.scalarsMs;
-    sum.solidsMs += s.solidsMs;
-    sum.extrapolateMs += s.extrapolateMs;
-    sum.totalMs += s.totalMs;
-    fluid = s;
-    fluid.substeps = substeps;
-    fluid.pressureIterations = iterations;
-    fluid.pressureResidual = residual;
-    fluid.pressureConverged = converged;
-    fluid.substepCapHit = capHit;
-    fluid.advectMs = sum.advectMs;
-    fluid.forcesMs = sum.forcesMs;
-    fluid.projectMs = sum.projectMs;
-    fluid.surfaceMs = sum.surfaceMs;
-    fluid.scalarsMs = sum.scalarsMs;
-    fluid.solidsMs = sum.solidsMs;
-    fluid.extrapolateMs = sum.extrapolateMs;
-    fluid.totalMs = sum.totalMs;
+    // The last step's state (volume, energy, ...), with the counters summed over the frame,
+    // the worst residual, and the flags of any step.
+    FluidStats next = f.stats;
+    if (fluidSteps > 0) {
+        next.substeps += fluid.substeps;
+        next.pressureIterations += fluid.pressureIterations;
+        next.pressureResidual = std::max(fluid.pressureResidual, next.pressureResidual);
+        next.pressureConverged = fluid.pressureConverged && next.pressureConverged;
+        next.substepCapHit = fluid.substepCapHit || next.substepCapHit;
+        for (const FluidStage& st : kFluidStages) next.*st.ms += fluid.*st.ms;
+    }
+    fluid = next;
     ++fluidSteps;
 }
 
@@ -171,14 +168,8 @@ std::string frameStatsLine(const World& world, const FrameRecord& r) {
     tm["rigid"] = num(float(p.rigid));
     if (fp.present) {
         tm["fluid"] = num(float(p.fluid));
-        const FluidStats& s = r.fluid;  // flat keys: the stats stay one level deep
-        tm["fluid_advect"] = num(float(s.advectMs));
-        tm["fluid_forces"] = num(float(s.forcesMs));
-        tm["fluid_project"] = num(float(s.projectMs));
-        tm["fluid_surface"] = num(float(s.surfaceMs));
-        tm["fluid_scalars"] = num(float(s.scalarsMs));
-        tm["fluid_solids"] = num(float(s.solidsMs));
-        tm["fluid_extrapolate"] = num(float(s.extrapolateMs));
+        for (const FluidStage& st : kFluidStages)  // flat keys: the stats stay one level deep
+            if (st.name) tm[st.name] = num(float(r.fluid.*st.ms));
     }
     j["timings_ms"] = std::move(tm);
     return j.dump();
