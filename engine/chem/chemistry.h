@@ -123,6 +123,12 @@ struct ChemistrySettings {
                                     // eats k [HCl] delta mol of metal per m^2 and s, whatever the
                                     // grid (docs/corrosion-model.md). A stirred real bath has
                                     // ~1e-4 m; 1 cm is demo-scale, like acidDiffusion
+    bool normalShift = true;        // corrodeSolid moves the surface by phi += F dt
+                                    // (AdvectScheme::NormalShift: exact for the normal-extended F
+                                    // on a distance, one pass per step whatever F dt / h) on the
+                                    // steps that would need more than one CFL sub-step of the
+                                    // World's AdvectSettings scheme (strong shots); slower steps,
+                                    // and all with false, use that scheme
     float redistanceCells = 0.5f;   // cells, [0, 2]: corrodeSolid redistances (reinitialize) once
                                     // the surface has moved this far since it last did; 0 = every
                                     // step. Each redistancing moves a curved zero crossing by

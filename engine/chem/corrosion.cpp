@@ -159,6 +159,11 @@ CorrosionStepResult corrodeSolid(const Material& material, const ChemistrySettin
             });
             // 4. Move the surface: phi_t = F |grad phi|.
             AdvectSettings adv = advectSettings;
+            // A step that would need more than one CFL sub-step moves by phi += F dt instead
+            // (one pass, exact for the normal-extended F); slower steps keep the scheme.
+            const float cflMotion = std::clamp(adv.cfl, 1e-3f, 1.0f) * h;
+            if (settings.normalShift && result.chemistry.maxSpeed * fs * dt > cflMotion)
+                adv.scheme = AdvectScheme::NormalShift;
             if (restrict) adv.retrackCells = 0.0f;  // never re-track on the restricted flags
             result.advect = advectNormal(s.speed, dt, adv, ls, &s.advect);
         }

@@ -480,6 +480,99 @@ float gatherBand(const LevelSet& ls, const ScalarGrid* speed, const std::vector<
 
 }  // namespace
 
+namespace {
+
+// AdvectScheme::NormalShift: phi += F dt on the band cells of the Active bricks.
+AdvectResult shiftAlongNormal(const ScalarGrid& speed, float dt, const AdvectSettings& settings,
+                              LevelSet* ls, AdvectScratch* scratch) {
+    AdvectScratch& s = *scratch;
+    AdvectResult result;
+    const float h = ls->spacing();
+    const float* F = speed.data().data();
+    float* phi = ls->phi.data().data();
+    collectActive(ls->bricks, &s.bricks);
+    auto maxSpeed = [&] {
+        const float w = ls->bandWidth();
+        return parallelReduce<float>(
+            0, int64_t(s.bricks.size()), 8, 0.0f,
+            [&](int64_t b, int64_t e) {
+                float m = 0.0f;
+                for (int64_t bi = b; bi < e; ++bi) {
+                    Vec3i lo, hi;
+                    ls->bricks.cellRange(s.bricks[size_t(bi)], &lo, &hi);
+                    for (int k = lo.z; k < hi.z; ++k)
+                        for (int j = lo.y; j < hi.y; ++j) {
+                            const int64_t row = ls->phi.index(lo.x, j, k);
+                            for (int i = 0; i < hi.x - lo.x; ++i)
+                                if (std::abs(phi[row + i]) < w) m = std::max(m, std::abs(F[row + i]));
+                        }
+                }
+                return m;
+            },
+            [](float a, float b) { return std::max(a, b); });
+    };
+    const float maxF = maxSpeed();
+    if (!(maxF > 0.0f) || !std::isfinite(maxF)) return result;
+    int chunks = 1;
+    float dtChunk = dt;
+    if (settings.retrackCells > 0.0f) {
+        const float chunkCells = std::max(settings.retrackCells, ls->bandCells - 1.5f);
+        const double dtMax = double(chunkCells) * h / maxF;
+        const double wanted = std::max(std::ceil(double(dt) / dtMax * (1.0 - 1e-5)), 1.0);
+        const int maxSub = std::max(settings.maxSubsteps, 1);
+        if (wanted > maxSub) {
+            chunks = maxSub;
+            dtChunk = float(dtMax);
+            result.capHit = true;
+        } else {
+            chunks = int(wanted);
+            dtChunk = float(double(dt) / chunks);
+        }
+    }
+    auto markDirty = [&] {
+        for (size_t i = 0; i < s.bricks.size(); ++i)
+            if (s.changed[i]) ls->bricks.set(s.bricks[i], BrickMask::Dirty);
+    };
+    for (int c = 0; c < chunks; ++c) {
+        if (c > 0) {
+            markDirty();
+            reinitialize(ls, &s.reinit);
+            collectActive(ls->bricks, &s.bricks);
+            ++result.retracks;
+        }
+        s.changed.assign(s.bricks.size(), 0);
+        const float w = ls->bandWidth();
+        parallelFor(0, int64_t(s.bricks.size()), 4, [&](int64_t b, int64_t e) {
+            for (int64_t bi = b; bi < e; ++bi) {
+                Vec3i lo, hi;
+                ls->bricks.cellRange(s.bricks[size_t(bi)], &lo, &hi);
+                bool changed = false;
+                for (int k = lo.z; k < hi.z; ++k)
+                    for (int j = lo.y; j < hi.y; ++j) {
+                        const int64_t row = ls->phi.index(lo.x, j, k);
+                        for (int i = 0; i < hi.x - lo.x; ++i) {
+                            const float p = phi[row + i];
+                            if (!(std::abs(p) < w)) continue;
+                            const float f = F[row + i];
+                            if (f == 0.0f) continue;
+                            const float v = std::clamp(p + f * dtChunk, -w, w);
+                            changed |= v != p;
+                            phi[row + i] = v;
+                        }
+                    }
+                s.changed[size_t(bi)] = changed;
+            }
+        });
+        ++result.substeps;
+        result.timeAdvanced += dtChunk;
+    }
+    markDirty();
+    if (!result.capHit) result.timeAdvanced = dt;
+    return result;
+}
+
+}  // namespace
+
 AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSettings& settings,
                           LevelSet* ls, AdvectScratch* scratch) {
     thread_local AdvectScratch tScratch;
@@ -487,6 +580,7 @@ AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSetting
     CORRODE_ASSERT(speed.size() == ls->shape().size, "speed grid must match the level set");
     AdvectResult result;
     if (!(dt > 0.0f) || ls->shape().cellCount() == 0) return result;
+    if (settings.scheme == AdvectScheme::NormalShift) return shiftAlongNormal(speed, dt, settings, ls, &s);
     const float h = ls->spacing();
     const float cfl = std::clamp(settings.cfl, 1e-3f, 1.0f);
     const int maxSub = std::max(settings.maxSubsteps, 1);

@@ -42,6 +42,13 @@ namespace corrode {
 enum class AdvectScheme {
     Upwind1,   // first-order upwind differences, forward Euler: cheap, diffusive
     Weno5Rk3,  // fifth-order WENO differences, third-order TVD Runge-Kutta
+    // phi += F dt on every band cell, no CFL sub-steps: the exact solution of (2) while phi is a
+    // signed distance (|grad phi| = 1) and F is constant along the normals (extendSpeed), until
+    // characteristics cross; the redistancing that follows (reinitialize) settles those. A
+    // motion larger than max(retrackCells, bandCells - 1.5) cells is split into that many cells'
+    // worth of shifts with a re-track between (not re-extending F); retrackCells <= 0 never
+    // splits. Cost: one pass over the band per call, whatever F dt / h.
+    NormalShift,
 };
 
 struct AdvectSettings {

@@ -113,6 +113,25 @@ TEST(ChemConvergence, BathMetalRemovedIndependentOfResolution) {
     for (size_t i = 1; i < got.size(); ++i) EXPECT_NEAR(got[i], got[0], 0.05 * got[0]) << "resolution index " << i;
 }
 
+// The bath's reaction (per brick in parallel, heat deposited serially) gives bitwise the same
+// result on 1 and 2 threads.
+TEST(ChemConvergence, BathIdenticalOnOneAndTwoThreads) {
+    ThreadGuard guard;
+    Material mat = bathMetal();
+    mat.reactionHeat = 4.6e5f;  // the heat's serial deposit too
+    ChemistrySettings set;
+    AcidBath bath = stirredBath(set);
+    bath.stirred = false;
+    bath.level = 0.05f;  // a waterline across the octant
+    double metal[2];
+    for (int threads : {1, 2}) {
+        setThreadCount(threads);
+        metal[threads - 1] = runBath(48, 1.0f / 60.0f, 0.5, mat, set, bath).metal;
+    }
+    EXPECT_GT(metal[0], 0.0);
+    EXPECT_EQ(metal[0], metal[1]);
+}
+
 TEST(ChemConvergence, BathMetalRemovedIndependentOfTimeStep) {
     const Material mat = bathMetal();
     const ChemistrySettings set;

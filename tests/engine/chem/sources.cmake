@@ -3,4 +3,5 @@ list(APPEND CORRODE_ENGINE_TESTS
   engine/chem/chemistry_test.cpp
   engine/chem/corrosion_test.cpp
   engine/chem/convergence_test.cpp
+  engine/chem/normal_shift_test.cpp
 )

@@ -1,0 +1,80 @@
+// The corrosion step's surface motion without CFL sub-steps (issue 23 part 2,
+// AdvectScheme::NormalShift in levelset/advect.h): phi += F dt is the exact solution of
+// phi_t = F |grad phi| while phi is a distance and F is constant along the normals. A sphere
+// shrinking at constant speed keeps the analytic radius R0 - v t within 1 % at 64, 128 and 256
+// cells, in one pass per step where the WENO scheme needs F dt / (0.5 h) sub-steps of three
+// stages each. (The WENO kernels keep their own reference tests in tests/engine/levelset.)
+//
+// Print the table: corrode_engine_tests --gtest_filter='NormalShift.*'
+
+#include "levelset/advect.h"
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+#include "chem_test_util.h"
+#include "levelset/reinit.h"
+
+namespace corrode {
+namespace {
+
+using namespace chemtest;
+
+constexpr float kR0 = 0.1f;    // m
+constexpr float kSpan = 0.25f; // m, the full sphere's grid (an octant is stored)
+
+struct ShrinkRun {
+    double radius = 0.0;  // m, from the sub-cell volume
+    int substeps = 0;     // advection passes, all steps
+    double ms = 0.0;      // advection + redistancing, all steps
+};
+
+ShrinkRun shrink(int resolution, AdvectScheme scheme, float speed, float dt, int steps) {
+    const float h = kSpan / float(resolution);
+    LevelSet ls = makeLevelSet(cube(resolution / 2 + 2, h), [](const Vec3& p) { return glm::length(p) - kR0; });
+    ScalarGrid f(ls.shape(), speed);  // constant: already extended along the normals
+    AdvectSettings adv;
+    adv.scheme = scheme;
+    AdvectScratch scratch;
+    ReinitScratch reinit;
+    ShrinkRun r;
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int s = 0; s < steps; ++s) {
+        r.substeps += advectNormal(f, dt, adv, &ls, &scratch).substeps;
+        reinitialize(&ls, &reinit);
+    }
+    r.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    const double volume = 8.0 * subCellVolume(ls);
+    r.radius = std::cbrt(3.0 * volume / (4.0 * kPi));
+    return r;
+}
+
+TEST(NormalShift, ShrinkingSphereKeepsTheAnalyticRadius) {
+    const float speed = 0.3f;  // m/s: 5 mm per step of 1/60 s, 1.3 to 5 cells
+    const float dt = 1.0f / 60.0f;
+    const int steps = 6;       // 0.1 s: the radius goes from 0.1 to 0.07 m
+    const double expected = kR0 - double(speed) * dt * steps;
+    std::printf("sphere shrinking at %.2f m/s for %d steps of 1/60 s: radius (m), analytic %.5f\n", speed,
+                steps, expected);
+    std::printf("  %-5s %-8s %-10s %-9s %-7s %-9s\n", "res", "h (mm)", "scheme", "radius", "error", "passes");
+    for (int res : {64, 128, 256}) {
+        const ShrinkRun shift = shrink(res, AdvectScheme::NormalShift, speed, dt, steps);
+        std::printf("  %-5d %-8.3f %-10s %-9.5f %+6.2f%% %-9d\n", res, 1e3 * kSpan / res, "shift", shift.radius,
+                    100.0 * (shift.radius / expected - 1.0), shift.substeps);
+        EXPECT_NEAR(shift.radius, expected, 0.01 * expected) << "resolution " << res;
+        // One pass per step while a step moves less than the band (4 cells) minus 1.5 cells.
+        const float cells = speed * dt / (kSpan / res);
+        if (cells < 2.5f) EXPECT_EQ(shift.substeps, steps) << "resolution " << res;
+        if (res <= 128) {  // the WENO scheme for comparison (at 256 it is the slow case)
+            const ShrinkRun weno = shrink(res, AdvectScheme::Weno5Rk3, speed, dt, steps);
+            std::printf("  %-5d %-8.3f %-10s %-9.5f %+6.2f%% %-9d\n", res, 1e3 * kSpan / res, "weno5rk3",
+                        weno.radius, 100.0 * (weno.radius / expected - 1.0), weno.substeps);
+        }
+    }
+}
+
+}  // namespace
+}  // namespace corrode
