@@ -1372,6 +1372,43 @@ ProjectResult project(const FluidSettings& settings, float dt, FluidState* s) {
     return r;
 }
 
+// Liquid volume (m^3) leaving through the open and inflow faces of the box in dt: per border
+// face u_n w h^2 dt (u_n outward) times the border cell's liquid fraction; at an open face only
+// outflow carries liquid (what comes in is air), at an inflow face the border cell's liquid.
+double borderOutflow(const FluidSettings& settings, float dt, const FluidState& s) {
+    const Vec3i n = s.cells.size;
+    const float h = s.cells.spacing;
+    const ScalarGrid& phi = s.surface.phi();
+    double out = 0;
+    for (int a = 0; a < 3; ++a)
+        for (int side = 0; side < 2; ++side) {
+            const FluidBoundary& bc = settings.faces[2 * a + side];
+            const bool isOpen = bc.kind == FluidBoundary::Kind::Open;
+            if (!isOpen && bc.kind != FluidBoundary::Kind::Inflow) continue;
+            const ScalarGrid& u = s.mac.component(a);
+            const ScalarGrid& w = s.faceWeight[a];
+            const ScalarGrid& sv = s.solidVelocity[a];
+            const int b = (a + 1) % 3, c = (a + 2) % 3;
+            const float sgn = side ? 1.0f : -1.0f;
+            for (int y = 0; y < n[c]; ++y)
+                for (int x = 0; x < n[b]; ++x) {
+                    Vec3i f(0), cell(0);
+                    f[a] = side ? n[a] : 0;
+                    cell[a] = side ? n[a] - 1 : 0;
+                    f[b] = cell[b] = x;
+                    f[c] = cell[c] = y;
+                    const float wf = w.at(f.x, f.y, f.z);
+                    const float un =
+                        sgn * (isOpen ? wf * u.at(f.x, f.y, f.z) : sv.at(f.x, f.y, f.z));
+                    if (isOpen && un <= 0.0f) continue;
+                    const float frac =
+                        std::clamp(0.5f - phi.at(cell.x, cell.y, cell.z) / h, 0.0f, 1.0f);
+                    out += double(un) * frac * h * h * dt;
+                }
+        }
+    return out;
+}
+
 double maxFaceSpeed(const FluidState& s) {
     double m = 0;
     for (int a = 0; a < 3; ++a) {
@@ -1479,7 +1516,12 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             bool open[6];
             for (int f = 0; f < 6; ++f) open[f] = settings.faces[f].kind == FluidBoundary::Kind::Open;
             s->surface.setOpenFaces(open);
+            const double before = settings.conserveVolume ? s->surface.volume() : 0.0;
+            const double exchanged =
+                settings.conserveVolume ? borderOutflow(settings, dts, *s) : 0.0;
             s->surface.advance(s->mac, anySolid(*s) ? s->solidPhi : ScalarGrid(), dts);
+            if (settings.conserveVolume)
+                st.volumeCorrection += s->surface.correctVolume(before - exchanged);
             st.surfaceMs += msSince(t0);
         }
         remaining -= sub;

@@ -151,6 +151,13 @@ struct FluidSettings {
     // 16-cell-deep tank at rest stalls near 2e-6), so 1e-6 would be flagged as not converged
     // at rest.
     PressureSettings pressure = fluidPressureDefaults();
+    // Volume ledger: after each surface advance, phi in the band is offset by one uniform
+    // distance (LiquidSurface::correctVolume, at most a quarter cell per sub-step) so that the
+    // liquid volume is what it was before the advance less what left through open and inflow
+    // faces (emitters, drains and solids change it outside the advance and are kept). Not part
+    // of Enright's method: off shows the surface's own drift (the plain and the particle level
+    // set lose or gain volume in splashing flows at these resolutions; see the tests).
+    bool conserveVolume = true;
     LiquidSurfaceSettings surface;     // particle or plain level set: configuration, read by
                                        // resetFluid only (LiquidSurface::reset)
     float kappaTemperature = 1.4e-7f;  // m^2/s, >= 0 (water's thermal diffusivity)
@@ -197,6 +204,7 @@ struct FluidStats {
     double maxDivergenceBefore = 0;  // the same before it (the rhs), m/s
     int64_t particles = 0;
     int pressureCells = 0;  // unknowns of the last solve
+    double volumeCorrection = 0;  // m, sum of the ledger's offsets of phi (conserveVolume)
     double advectMs = 0, forcesMs = 0, projectMs = 0, surfaceMs = 0, scalarsMs = 0, solidsMs = 0,
            extrapolateMs = 0, totalMs = 0;
     double pressureSolveMs = 0;  // the part of projectMs inside PressureSolver::solve

@@ -17,7 +17,7 @@ constexpr int64_t kRowGrain = 16;         // grid rows (fixed j, k) per parallel
 constexpr int64_t kCellGrain = 2048;      // cells per parallel chunk (reseed)
 constexpr int kAttractIterations = 5;     // Enright 2002 sec. 3.3: attraction steps per particle
 constexpr int kMaxRow = 4096;             // cells per grid row at most (reset() checks)
-constexpr int kOpenRows = 3;  // cells by an open face advected outside the band too
+constexpr int kOpenRows = 3;              // cells by an open face advected outside the band too
 constexpr float kEdgeMargin = 1e-3f;      // particles stay this many cells inside the box
 // Particles within this many cells of escaping after advection are tested again after
 // redistancing (which keeps the zero crossings and moves phi near them by far less).
