@@ -321,6 +321,12 @@ int runWindow(const Options& o) {
             std::string err = on ? world.ensureFluidDomain() : std::string();
             if (err.empty()) world.setFluidEnabled(on);
             app.status = err.empty() ? std::string("liquid ") + (world.fluid().enabled ? "on" : "off") : "fluid: " + err;
+            if (world.fluid().enabled) {
+                const Vec3i r = world.fluid().config.resolution;
+                app.status += " (" + std::to_string(r.x) + "x" + std::to_string(r.y) + "x" + std::to_string(r.z) + " cells)";
+            }
+            std::printf("corrode play: %s\n", app.status.c_str());
+            std::fflush(stdout);
             app.fluidToggleRequested = false;
         }
         if (app.waveRequested) {

@@ -119,9 +119,12 @@ std::string World::ensureFluidDomain(int resolution) {
             lo = glm::min(lo, a);
             hi = glm::max(hi, c);
         }
-        const Vec3 pad = 0.3f * (hi - lo) + Vec3(0.1f);
-        lo -= Vec3(pad.x, 0.0f, pad.z);
-        hi += Vec3(pad.x, pad.y, pad.z);
+        // Room around the solids on every side (as much across a thin wall as along it), and
+        // above them for the water to fall from.
+        const Vec3 e = hi - lo;
+        const float side = 0.25f * std::max(e.x, e.z) + 0.1f;
+        lo -= Vec3(side, 0.0f, side);
+        hi += Vec3(side, 0.3f * e.y + 0.1f, side);
     }
     if (settings.rigid.ground) lo.y = settings.rigid.groundHeight;
     FluidConfig config;

@@ -27,3 +27,7 @@ gtest_discover_tests(corrode_app_io_tests PROPERTIES LABELS app DISCOVERY_TIMEOU
 # The fluid through `corrode run`: bad input, outputs, resume, threads.
 add_test(NAME app.fluid_run COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fluid_run_test.sh $<TARGET_FILE:corrode>)
 set_tests_properties(app.fluid_run PROPERTIES LABELS app TIMEOUT 300)
+# The liquid switched on live with F, the hose poured with the mouse, switched off again.
+add_test(NAME app.hose_under_xvfb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hose_under_xvfb_test.sh $<TARGET_FILE:corrode>
+         ${CMAKE_CURRENT_SOURCE_DIR}/scenes/dry_block.json)
+set_tests_properties(app.hose_under_xvfb PROPERTIES LABELS app TIMEOUT 180 SKIP_RETURN_CODE 77)
