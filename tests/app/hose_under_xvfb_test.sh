@@ -16,6 +16,7 @@ out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 cat > "$out/session.sh" <<SH
 set -u
+cd "$out"   # a fresh working directory: no imgui.ini from an earlier run moves the panels
 "$corrode" play --scene "$scene" --size 1280x720 > "$out/play.log" 2>&1 &
 pid=\$!
 shot() {  # the 3D view between the panels
@@ -33,7 +34,14 @@ sleep 0.3; xdotool key f; sleep 1; alive "liquid on"
 xdotool key h; sleep 0.5
 xdotool mousedown 1; sleep 4; xdotool mouseup 1   # pour for 4 s of real time
 sleep 1; alive "after pouring"; shot poured
-xdotool key f; sleep 1.5; alive "liquid off"; shot off
+xdotool key f
+poured=\$(compare -metric AE -fuzz 8% "$out/start.png" "$out/poured.png" null: 2>&1 || true)
+for i in \$(seq 1 30); do   # a slow frame may still show the water: wait for one without it
+    sleep 0.5; alive "liquid off"
+    shot off || continue
+    left=\$(compare -metric AE -fuzz 8% "$out/start.png" "$out/off.png" null: 2>&1 || true)
+    [ "\${left%.*}" -lt \$(( \${poured%.*} / 3 )) ] 2>/dev/null && break
+done
 xdotool key Escape
 for i in \$(seq 1 20); do kill -0 \$pid 2>/dev/null || break; sleep 0.5; done
 wait \$pid; rc=\$?
