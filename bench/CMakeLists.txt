@@ -7,6 +7,7 @@ add_executable(corrode_bench
   bench_main.cpp
   bench_shapes.h bench_shapes.cpp
   acid_bench.cpp
+  wall_shots_bench.cpp
   levelset_bench.cpp
   split_bench.cpp
   openvdb_bench.cpp

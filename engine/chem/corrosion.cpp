@@ -12,6 +12,7 @@ namespace {
 
 constexpr int64_t kGrain = 2;
 constexpr float kMaxSpeedScale = 2.0f;
+constexpr int kMaxShiftPasses = 4;  // AdvectScheme::NormalShift passes per step
 
 // Sum over bricks of fn(lo, hi) -> double, per brick in parallel, combined in brick order.
 template <class Fn>
@@ -83,9 +84,16 @@ CorrosionStepResult corrodeSolid(const Material& material, const ChemistrySettin
     // (keeping the Dirty bits advectNormal set). A step that may move more than
     // advectSettings.retrackCells runs on the whole band instead, because the advection then
     // re-tracks, which rebuilds the Active flags.
-    const float maxMotion = result.chemistry.maxSpeed * kMaxSpeedScale * dt;
-    const bool restrict = !(advectSettings.retrackCells > 0.0f &&
-                            maxMotion > advectSettings.retrackCells * h);
+    // With normalShift a step moves by phi += F dt, exact within the band: it needs no re-track
+    // while it moves less than the band minus the film (bandCells - 1.5 cells). The mass scale
+    // of step 3 is ~1 (at most kMaxSpeedScale): the shift's estimate takes 1.25, since a step
+    // that then moves a little farther still lies inside the band (the redistancing follows).
+    const float maxMotion =
+        result.chemistry.maxSpeed * (settings.normalShift ? 1.25f : kMaxSpeedScale) * dt;
+    const float trackCells = settings.normalShift
+                                 ? std::max(advectSettings.retrackCells, ls->bandCells - 1.5f)
+                                 : advectSettings.retrackCells;
+    const bool restrict = !(advectSettings.retrackCells > 0.0f && maxMotion > trackCells * h);
     s.moving.clear();
     if (restrict) {
         // Bricks overlapping a speed box grown by the band half-width (+1 for rounding).
@@ -162,8 +170,13 @@ CorrosionStepResult corrodeSolid(const Material& material, const ChemistrySettin
             // A step that would need more than one CFL sub-step moves by phi += F dt instead
             // (one pass, exact for the normal-extended F); slower steps keep the scheme.
             const float cflMotion = std::clamp(adv.cfl, 1e-3f, 1.0f) * h;
-            if (settings.normalShift && result.chemistry.maxSpeed * fs * dt > cflMotion)
+            if (settings.normalShift && result.chemistry.maxSpeed * fs * dt > cflMotion) {
                 adv.scheme = AdvectScheme::NormalShift;
+                // At most four shifts (three re-tracks): a step moves at most 4 (bandCells - 1.5)
+                // cells; what the acid ate beyond that stays in the mass debt and is repaid by
+                // the next steps (the sub-step cap's rule), so no step costs more than that.
+                adv.maxSubsteps = std::min(adv.maxSubsteps, kMaxShiftPasses);
+            }
             if (restrict) adv.retrackCells = 0.0f;  // never re-track on the restricted flags
             result.advect = advectNormal(s.speed, dt, adv, ls, &s.advect);
         }
