@@ -32,7 +32,8 @@ struct ShrinkRun {
     double ms = 0.0;      // advection + redistancing, all steps
 };
 
-ShrinkRun shrink(int resolution, AdvectScheme scheme, float speed, float dt, int steps) {
+ShrinkRun shrink(int resolution, AdvectScheme scheme, float speed, float dt, int steps,
+                 ScalarGrid* phiOut = nullptr) {
     const float h = kSpan / float(resolution);
     LevelSet ls = makeLevelSet(cube(resolution / 2 + 2, h), [](const Vec3& p) { return glm::length(p) - kR0; });
     ScalarGrid f(ls.shape(), speed);  // constant: already extended along the normals
@@ -47,6 +48,7 @@ ShrinkRun shrink(int resolution, AdvectScheme scheme, float speed, float dt, int
         reinitialize(&ls, &reinit);
     }
     r.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    if (phiOut) *phiOut = ls.phi;
     const double volume = 8.0 * subCellVolume(ls);
     r.radius = std::cbrt(3.0 * volume / (4.0 * kPi));
     return r;
@@ -74,6 +76,17 @@ TEST(NormalShift, ShrinkingSphereKeepsTheAnalyticRadius) {
                         weno.radius, 100.0 * (weno.radius / expected - 1.0), weno.substeps);
         }
     }
+}
+
+// Bitwise the same on 1 and 2 threads, with the split into passes and re-tracks (5 cells a step).
+TEST(NormalShift, OneAndTwoThreadsIdentical) {
+    ThreadGuard guard;
+    ScalarGrid phi[2];
+    for (int threads : {1, 2}) {
+        setThreadCount(threads);
+        shrink(128, AdvectScheme::NormalShift, 0.6f, 1.0f / 60.0f, 3, &phi[threads - 1]);
+    }
+    EXPECT_TRUE(bitwiseEqual(phi[0], phi[1]));
 }
 
 }  // namespace
