@@ -191,7 +191,7 @@ void shotTable(const Material& mat, const char* label, bool assertAnalytic, size
         int rate;
     };
     std::vector<std::vector<double>> rows;
-    for (const Case c : {Case{64, 60}, Case{128, 60}, Case{256, 60}, Case{128, 120}, Case{128, 240}}) {
+    for (const Case c : {Case{64, 60}, Case{128, 60}, Case{256, 60}, Case{64, 120}, Case{64, 240}}) {
         rows.push_back(runShot(c.res, 1.0f / float(c.rate), times, mat, set, moles));
         std::printf("  res %-3d dt 1/%-3d", c.res, c.rate);
         for (double m : rows.back()) std::printf(" %-9.4f", m);
@@ -199,7 +199,7 @@ void shotTable(const Material& mat, const char* label, bool assertAnalytic, size
     }
     for (size_t r = 0; r < rows.size(); ++r)
         for (size_t i = firstTime; i < times.size(); ++i) {
-            EXPECT_NEAR(rows[r][i], rows[1][i], 0.05 * rows[1][i]) << label << " case " << r << " t " << times[i];
+            EXPECT_NEAR(rows[r][i], rows[0][i], 0.05 * rows[0][i]) << label << " case " << r << " t " << times[i];
             if (assertAnalytic) {
                 EXPECT_NEAR(rows[r][i], analytic[i], 0.05 * analytic[i]) << label << " case " << r << " t " << times[i];
             }
