@@ -19,6 +19,7 @@ constexpr int kAttractIterations = 5;     // Enright 2002 sec. 3.3: attraction s
 constexpr int kMaxRow = 4096;             // cells per grid row at most (reset() checks)
 constexpr int kOpenRows = 3;              // cells by an open face advected outside the band too
 constexpr float kEdgeMargin = 1e-3f;      // particles stay this many cells inside the box
+constexpr float kMaxSolidPush = 3.0f;     // cells: the longest push out of a solid
 // Particles within this many cells of escaping after advection are tested again after
 // redistancing (which keeps the zero crossings and moves phi near them by far less).
 constexpr float kRecheckCells = 0.5f;
@@ -338,10 +339,16 @@ void advectParticleChunk(const ParticleStep& a, int64_t c, int32_t* escapedCount
             const float sp = a.solid->sampleGrad(g1[q], &grad);
             if (sp < 0.0f) {
                 // One Newton step onto solidPhi = 0 (sp in m, grad in m per index unit), then a
-                // hundredth of a cell further out.
+                // hundredth of a cell further out. A particle deeper than that can push in one
+                // step (more than kMaxSolidPush cells, or a flat phi: a body's narrow band
+                // clamps its phi inside) is removed: the step on a nearly flat phi threw it
+                // across the box, where it escaped and made spray (the sand castle at frame 0).
                 const float g2 = glm::dot(grad, grad);
-                if (g2 > 1e-12f) {
-                    g1[q] += (0.01f / std::sqrt(g2) - sp / g2) * grad;
+                const Vec3 push = g2 > 1e-12f ? (0.01f / std::sqrt(g2) - sp / g2) * grad : Vec3(0.0f);
+                if (!(g2 > 1e-12f) || glm::dot(push, push) > kMaxSolidPush * kMaxSolidPush) {
+                    out[q] = true;
+                } else {
+                    g1[q] += push;
                     g1[q] = glm::clamp(g1[q], a.lo, a.hi);
                 }
             }

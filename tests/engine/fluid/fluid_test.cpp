@@ -365,6 +365,43 @@ TEST(Fluid, NoLiquidEntersThroughAnOpenFace) {
     }
 }
 
+TEST(Fluid, LiquidStartingInsideANarrowBandSolidMakesNoSpray) {
+    OneThread one;
+    // The initial liquid covers a thick slab whose level set is a narrow band (clamped to 0.8
+    // cell, as the bodies' finer grids are): the particles seeded inside it, pushed out by a Newton
+    // step on a nearly flat phi, were thrown metres through the air (the sand castle's spray at
+    // frame 0). Nothing may be liquid well above the layer after a few frames.
+    const Vec3i res(16, 24, 8);
+    const float h = 1.0f / 16.0f;
+    FluidScene sc = tankScene(res, h, 0.0f);
+    sc.liquid.clear();
+    sc.liquid.push_back([](const Vec3& p) { return p.y - 0.45f; });  // y < 0.45
+    FluidSolidView slab;
+    const Vec3 lo(0.1f, -1.0f, -1.0f), hi(0.9f, 0.4f, 2.0f);
+    slab.phi = [lo, hi, h](const Vec3& p) {
+        // (plus a slight slope: a body's sampled grid is never exactly flat)
+        const float d = boxDistance(p, lo, hi);
+        return std::clamp(d, -0.8f * h, 0.8f * h) + 0.01f * d;
+    };
+    slab.velocity = [](const Vec3&) { return Vec3(0.0f); };
+    slab.boundsMin = lo;
+    slab.boundsMax = hi;
+    slab.id = 3;
+    slab.version = 1;
+    FluidState s;
+    resetFluid(sc.config, sc.settings, sc.liquid, &s);
+    updateSolids({slab}, &s);
+    for (int f = 0; f < 6; ++f) stepFluid(sc.settings, kDt, &s);
+    int high = 0;  // liquid cells above y = 0.75 (the layer's surface is at 0.45)
+    for (int k = 0; k < res.z; ++k)
+        for (int j = 12; j < res.y; ++j)
+            for (int i = 0; i < res.x; ++i) high += s.surface.phi().at(i, j, k) < 0.0f;
+    std::printf("liquid over a narrow-band solid: %d liquid cells above y = 0.75 m after 0.1 s "
+                "(limit 0)\n",
+                high);
+    EXPECT_EQ(high, 0);
+}
+
 TEST(Fluid, ValidateNamesTheField) {
     FluidConfig c;
     FluidSettings st;
