@@ -648,6 +648,7 @@ void resetFluid(const FluidConfig& config, const FluidSettings& settings,
         settings.surface);
     updateKinematic(settings, 0.0, s);
     composeSolids(s, &s->nodeVelocity);
+    if (anySolid(*s)) s->surface.setVolumeSolid(s->solidPhi);
 }
 
 void updateSolids(const std::vector<FluidSolidView>& solids, FluidState* s) {
@@ -671,6 +672,13 @@ void updateSolids(const std::vector<FluidSolidView>& solids, FluidState* s) {
     s->solidCache = std::move(next);
     s->views = solids;
     if (changed) s->solidsDirty = true;
+    // Before the first step, the volume counts the liquid outside these solids at once (the
+    // starting volume a caller measures, and the ledger's first "before"); afterwards the
+    // surface's solid is the one of its last advance.
+    if (changed && s->steps == 0) {
+        composeSolids(s, &s->nodeVelocity);
+        if (anySolid(*s)) s->surface.setVolumeSolid(s->solidPhi);
+    }
 }
 
 // ---- the step's stages -------------------------------------------------------------------------

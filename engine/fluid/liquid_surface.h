@@ -131,6 +131,10 @@ public:
         for (int f = 0; f < 6; ++f) mOpen[f] = open[f];
     }
 
+    // The solid that volume() counts until the next advance (before the first one: the liquid
+    // given at reset that lies inside solids is not counted).
+    void setVolumeSolid(const ScalarGrid& solidPhi) { mSolid = solidPhi; }
+
     // The liquid level set (see the file comment). Code that edits it through the non-const
     // accessor keeps the sign convention; values past the band are clamped on the next step.
     const ScalarGrid& phi() const { return mLs.phi; }
