@@ -136,6 +136,9 @@ std::string World::ensureFluidDomain(int resolution) {
     FluidSettings fs;
     fs.faces[3].kind = FluidBoundary::Kind::Open;
     fs.gravity = gravity;
+    // The plain level set with the volume ledger: the particle level set still builds sheets of
+    // liquid in the air in splashing flows (escaped particles), see the bundled scenes.
+    fs.surface.particles = false;
     return configureFluid(config, fs, {}, mFluid.enabled);
 }
 
