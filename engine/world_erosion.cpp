@@ -136,6 +136,7 @@ void World::settleSediment(float dt) {
 
 void World::erodeSolids(float dt) {
     if (!mFluid.enabled || !mFluid.built || !(dt > 0.0f)) return;
+    ScopedTimer timer(&mProfile.erosion);
     bool any = false;
     for (const Body& b : mBodies)
         any |= (b.erosion.erodible && settings.erosion) || (b.erosion.acceptsDeposits && settings.deposition);
@@ -188,7 +189,7 @@ void World::erodeSolids(float dt) {
                                    &e.speedScratch);
         }
         const SurfaceMoveResult r = moveSurface(b.density, dt, settings.advect, settings.erosionRedistanceCells,
-                                                &e.move, &b.levelSet, &e.speed, &e.scratch, &mProfile);
+                                                &e.move, &b.levelSet, &e.speed, &e.scratch);
         if (!r.moved) continue;
         mShapeChanged[i] = 1;
         // The bricks whose phi changed get their mass sums redone (measure), whatever their flags.

@@ -44,6 +44,7 @@ void FrameRecord::add(const StepProfile& p, const StepFlags& f) {
     profile.pieces += p.pieces;
     profile.rigid += p.rigid;
     profile.fluid += p.fluid;
+    profile.erosion += p.erosion;
     substepCapHit |= f.substepCapHit;
     nonFinite |= f.nonFinite;
     piecesCreated += f.piecesCreated;
@@ -168,6 +169,7 @@ std::string frameStatsLine(const World& world, const FrameRecord& r) {
     tm["rigid"] = num(float(p.rigid));
     if (fp.present) {
         tm["fluid"] = num(float(p.fluid));
+        tm["erosion"] = num(float(p.erosion));
         for (const FluidStage& st : kFluidStages)  // flat keys: the stats stay one level deep
             if (st.name) tm[st.name] = num(float(r.fluid.*st.ms));
     }

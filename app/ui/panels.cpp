@@ -231,6 +231,7 @@ void drawStatsPanel(const World& world, AppState* app) {
         row("pieces", p.pieces, "Connected components and splitting off pieces (section 4.3)");
         row("rigid", p.rigid, "Rigid-body dynamics and contacts");
         row("fluid", p.fluid, "The liquid: solids sampled into it, its step, its surface mesh (details in the Fluid panel)");
+        row("erosion", p.erosion, "Settling, erosion and deposition (eqs 7-11): the speeds, the surface motion, the sediment exchange");
         ImGui::EndTable();
     }
     ImGui::End();

@@ -16,6 +16,8 @@ struct StepProfile {
     double pieces = 0;     // connected components and splitting
     double rigid = 0;      // rigid-body dynamics and contacts
     double fluid = 0;      // the liquid: solids sampled into it, its step, its surface mesh
+    double erosion = 0;    // settling, erosion and deposition speeds, their surface motion, the
+                           // exchange with the liquid's sediment (paper 5.1-5.2)
 };
 
 // Adds the elapsed time of its scope to a millisecond counter.
