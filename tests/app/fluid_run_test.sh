@@ -36,7 +36,7 @@ expect 2 "erosion\.sediment\.particle_density.*liquid" -- "${castle[@]}" --set e
 expect 2 "critical_shear_map\.regions\[0\]\.value" -- "${castle[@]}" \
     --set 'solids[0].erosion.critical_shear_map.regions[0].value=-3'
 
-coarse=(--scene dam_break --set fluid.resolution=32 --render-every 0 --no-progress)
+coarse=(--scene dam_break --set fluid.resolution=32 --set fluid.surface.particles=true --render-every 0 --no-progress)
 "$corrode" run "${coarse[@]}" --frames 12 --mesh-every 6 --vdb-every 11 --probe u:0.05,0.1,0.12:0.95,0.1,0.12:8 \
     --checkpoint-every 6 --out "$tmp/a" > /dev/null || { echo "FAIL: dam break run"; fail=1; }
 python3 - "$tmp/a/stats.jsonl" <<'PY' || fail=1
