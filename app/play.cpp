@@ -40,6 +40,8 @@ struct Input {
     AppState* app = nullptr;
     bool takeScreenshot = false;
     bool leftWasDown = false;
+    bool ground = true;           // the scene's ground plane, which the camera stays above
+    float groundHeight = 0.0f;
     int pendingClicks = 0;        // left presses since the last frame (the press callback counts
                                   // them, so a click shorter than a frame still fires one ball)
     double lastX = 0, lastY = 0;
@@ -71,11 +73,14 @@ void onScroll(GLFWwindow* window, double, double dy) {
     auto* in = static_cast<Input*>(glfwGetWindowUserPointer(window));
     if (ImGui::GetIO().WantCaptureMouse) return;
     in->camera->zoom(dy > 0 ? 0.9f : 1.0f / 0.9f);
+    if (in->ground) in->camera->keepAbove(in->groundHeight);
 }
 
 // Mouse: left button shoots (a click fires one ball, holding fires a stream), right drag orbits,
 // middle drag pans. Nothing reaches the camera or the gun while ImGui wants the mouse.
 void updateMouse(GLFWwindow* window, Input* in, World* world, double realDt) {
+    in->ground = world->settings.rigid.ground;
+    in->groundHeight = world->settings.rigid.groundHeight;
     double x, y;
     glfwGetCursorPos(window, &x, &y);
     const double dx = x - in->lastX, dy = y - in->lastY;
@@ -91,6 +96,7 @@ void updateMouse(GLFWwindow* window, Input* in, World* world, double realDt) {
         in->camera->orbit(float(-dx) * 0.008f, float(dy) * 0.008f);
     else if (glfwGetMouseButton(window, GLFW_MOUSE_BUTTON_MIDDLE) == GLFW_PRESS)
         in->camera->pan(float(dx) * 0.0015f, float(dy) * 0.0015f);
+    if (in->ground) in->camera->keepAbove(in->groundHeight);  // never under the ground
 
     app.fireCooldown -= realDt;
     const bool pressed = left && !in->leftWasDown;

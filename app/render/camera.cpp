@@ -43,6 +43,13 @@ void OrbitCamera::pan(float dx, float dy) {
     target += distance * (-dx * right + dy * up);
 }
 
+void OrbitCamera::keepAbove(float height, float clearance) {
+    target.y = std::max(target.y, height);
+    const float need = height + clearance - target.y;  // eye.y - target.y must be at least this
+    if (distance > 0.0f && distance * std::sin(pitch) < need)
+        pitch = std::clamp(std::asin(std::clamp(need / distance, -1.0f, 1.0f)), -1.5f, 1.5f);
+}
+
 void OrbitCamera::ray(float px, float py, float width, float height, glm::vec3* origin,
                       glm::vec3* dir) const {
     const glm::mat4 inv = glm::inverse(projection(width / height) * view());

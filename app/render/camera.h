@@ -22,6 +22,9 @@ struct OrbitCamera {
     void orbit(float dYaw, float dPitch);
     void zoom(float factor);              // distance *= factor
     void pan(float dx, float dy);         // in units of the distance, in the view plane
+    // Keeps the target at or above y = height and the eye at least `clearance` above it (raises
+    // the pitch): orbit and pan never take the view under the ground.
+    void keepAbove(float height, float clearance = 0.05f);
     // World-space ray through a pixel (x right, y down, in [0,w) x [0,h)).
     void ray(float px, float py, float width, float height, glm::vec3* origin, glm::vec3* dir) const;
 };

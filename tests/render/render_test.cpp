@@ -72,6 +72,17 @@ protected:
 std::unique_ptr<EglContext> RenderTest::sContext;
 std::string RenderTest::sError;
 
+TEST(OrbitCameraTest, OrbitAndPanNeverTakeTheEyeUnderTheGround) {
+    OrbitCamera cam = OrbitCamera::lookAt(glm::vec3(3, 1, 3), glm::vec3(0, 0.5f, 0), 0.8f);
+    for (int i = 0; i < 20; ++i) {  // drags downward: the pitch falls below the horizon
+        cam.orbit(0.1f, -0.3f);
+        cam.pan(0.0f, -0.5f);
+        cam.keepAbove(0.0f);
+        EXPECT_GE(cam.eye().y, 0.05f - 1e-4f) << "drag " << i;
+        EXPECT_GE(cam.target.y, 0.0f);
+    }
+}
+
 TEST_F(RenderTest, ContextIsCoreProfile45) {
     GLint major = 0, minor = 0, mask = 0;
     glGetIntegerv(GL_MAJOR_VERSION, &major);
