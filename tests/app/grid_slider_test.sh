@@ -54,7 +54,11 @@ for i in \$(seq 1 60); do   # the fine wall: differs from the coarse one
     [ "\$(compare -metric AE -fuzz 5% "$out/coarse.png" "$out/fine.png" null: 2>&1)" -gt 5000 ] 2>/dev/null && break
 done
 sleep 1; alive "after the rebuilds"
-kill \$pid; wait \$pid 2>/dev/null
+# A crash before the end, or one on the way out, fails the test: the program must still be
+# running here, and end by the signal (143) or cleanly (0), not by another one.
+kill -0 \$pid 2>/dev/null || { echo "corrode play died before the end"; cat "$out/play.log" 2>/dev/null; exit 1; }
+kill \$pid; wait \$pid; rc=\$?
+[ \$rc -eq 143 ] || [ \$rc -eq 0 ] || { echo "corrode play ended with status \$rc"; exit 1; }
 exit 0
 SH
 xvfb-run -a -s "-screen 0 1280x720x24" bash "$out/session.sh" 2>&1

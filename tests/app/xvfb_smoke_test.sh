@@ -17,7 +17,11 @@ for i in \$(seq 1 40); do   # up to 20 s for the first frame (llvmpipe JIT on a 
     import -window root "$out/x.png" 2>/dev/null || continue
     [ "\$(identify -format %k "$out/x.png")" -gt 100 ] && break
 done
-kill \$pid; wait \$pid 2>/dev/null
+# A crash before the end, or one on the way out, fails the test: the program must still be
+# running here, and end by the signal (143) or cleanly (0), not by another one.
+kill -0 \$pid 2>/dev/null || { echo "corrode play died before the end"; cat "$out/play.log" 2>/dev/null; exit 1; }
+kill \$pid; wait \$pid; rc=\$?
+[ \$rc -eq 143 ] || [ \$rc -eq 0 ] || { echo "corrode play ended with status \$rc"; exit 1; }
 exit 0
 SH
 xvfb-run -a -s "-screen 0 1280x720x24" bash "$out/session.sh" 2>&1
