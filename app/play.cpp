@@ -344,9 +344,7 @@ int runWindow(const Options& o) {
         if (app.fluidRebuildRequested && world.fluid().present) {
             FluidConfig c = world.fluid().config;
             const Vec3 extent = Vec3(c.resolution) * c.spacing;
-            const float longest = std::max(extent.x, std::max(extent.y, extent.z));
-            c.spacing = longest / float(std::max(app.fluidResolution, 8));
-            for (int a = 0; a < 3; ++a) c.resolution[a] = std::max(4, int(std::lround(extent[a] / c.spacing)));
+            fitFluidCells(extent, std::max(app.fluidResolution, 8), &c);
             FluidPart& f = world.fluid();
             std::string err = validate(c, f.settings);
             if (err.empty()) {

@@ -161,6 +161,9 @@ struct FluidScalars {
     float sediment = 0.0f;        // kg/m^3
 };
 FluidScalars fluidScalarsAt(const FluidPart& fluid, const Vec3& world);
+// Cubic cells for a fluid box of `extent` (m): `cellsAlongLongest` along its longest axis, the
+// others rounded to the same spacing (at least 4 cells each).
+void fitFluidCells(const Vec3& extent, int cellsAlongLongest, FluidConfig* config);
 // kg of suspended sediment in the fluid (its sediment field times the cell volume).
 double suspendedSediment(const FluidState& fluid);
 // True when liquid (and what it carries) can enter or leave the box: open or inflow faces,
@@ -364,6 +367,7 @@ private:
     void applyAcidSources(float dt);
     void stepFluidStage(float dt);    // solids into the fluid (4.1), the fluid step (3), its surface mesh
     void meshLiquidSurface();         // FluidPart::surfaceMesh from the liquid's level set
+    FluidSolidView fluidView(const Body& body) const;  // the body as the fluid sees it (no version)
     void pushBodies(float dt);        // the liquid's pressure and drag on dynamic bodies (two-way)
     void erodeSolids(float dt);       // shear erosion and deposition of every body (5.1-5.2)
     void settleSediment(float dt);    // the suspended sediment sinks (eq 10), conservatively

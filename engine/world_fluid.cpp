@@ -45,6 +45,29 @@ uint64_t floatBits(float f) {
 
 }  // namespace
 
+void fitFluidCells(const Vec3& extent, int cellsAlongLongest, FluidConfig* config) {
+    const float longest = std::max(extent.x, std::max(extent.y, extent.z));
+    config->spacing = longest / float(cellsAlongLongest);
+    for (int a = 0; a < 3; ++a) config->resolution[a] = std::max(4, int(std::lround(extent[a] / config->spacing)));
+}
+
+FluidSolidView World::fluidView(const Body& b) const {
+    // The body's level set and rigid velocity (eq 6) at a fluid-frame point, through both poses.
+    FluidSolidView v;
+    const Body* body = &b;
+    const Transform fluidFrame = mFluid.config.pose;
+    v.phi = [body, fluidFrame](const Vec3& fp) {
+        const Vec3 local = body->pose().toLocal(fluidFrame.toWorld(fp));
+        return body->levelSet.phi.sample(local) * body->pose().scale;
+    };
+    v.velocity = [body, fluidFrame](const Vec3& fp) {
+        return fluidFrame.dirToLocal(body->rigid.velocityAt(fluidFrame.toWorld(fp)));
+    };
+    boxThroughPoses(b.localMin, b.localMax, b.pose(), fluidFrame, &v.boundsMin, &v.boundsMax);
+    v.id = b.id;
+    return v;
+}
+
 FluidScalars fluidScalarsAt(const FluidPart& fluid, const Vec3& world) {
     FluidScalars s;
     if (!fluid.built) return s;
@@ -80,17 +103,8 @@ std::string World::rebuildFluid() {
     // The solids first, so the starting volume counts only the liquid outside them.
     mFluidViews.clear();
     for (const Body& b : mBodies) {
-        FluidSolidView v;
-        const Body* body = &b;
-        const Transform fluidFrame = mFluid.config.pose;
-        v.phi = [body, fluidFrame](const Vec3& fp) {
-            const Vec3 local = body->pose().toLocal(fluidFrame.toWorld(fp));
-            return body->levelSet.phi.sample(local) * body->pose().scale;
-        };
-        v.velocity = [](const Vec3&) { return Vec3(0.0f); };
-        boxThroughPoses(b.localMin, b.localMax, b.pose(), fluidFrame, &v.boundsMin, &v.boundsMax);
+        FluidSolidView v = fluidView(b);
         v.version = 0;
-        v.id = b.id;
         mFluidViews.push_back(std::move(v));
     }
     updateSolids(mFluidViews, &mFluid.state);
@@ -128,10 +142,7 @@ std::string World::ensureFluidDomain(int resolution) {
     }
     if (settings.rigid.ground) lo.y = settings.rigid.groundHeight;
     FluidConfig config;
-    const Vec3 extent = hi - lo;
-    const float longest = std::max(extent.x, std::max(extent.y, extent.z));
-    config.spacing = longest / float(std::max(resolution, 8));
-    for (int a = 0; a < 3; ++a) config.resolution[a] = std::max(4, int(std::lround(extent[a] / config.spacing)));
+    fitFluidCells(hi - lo, std::max(resolution, 8), &config);
     config.pose.translation = lo;
     FluidSettings fs;
     fs.faces[3].kind = FluidBoundary::Kind::Open;
@@ -181,16 +192,7 @@ void World::stepFluidStage(float dt) {
     mFluidViews.clear();
     mFluidViews.reserve(mBodies.size());
     for (const Body& b : mBodies) {
-        FluidSolidView v;
-        const Body* body = &b;
-        v.phi = [body, fluidFrame](const Vec3& fp) {
-            const Vec3 local = body->pose().toLocal(fluidFrame.toWorld(fp));
-            return body->levelSet.phi.sample(local) * body->pose().scale;
-        };
-        v.velocity = [body, fluidFrame](const Vec3& fp) {
-            return fluidFrame.dirToLocal(body->rigid.velocityAt(fluidFrame.toWorld(fp)));
-        };
-        boxThroughPoses(b.localMin, b.localMax, b.pose(), fluidFrame, &v.boundsMin, &v.boundsMax);
+        FluidSolidView v = fluidView(b);
         uint64_t h = mix64(0, b.meshVersion);
         const Transform& p = b.pose();
         for (float f : {p.translation.x, p.translation.y, p.translation.z, p.rotation.w, p.rotation.x,

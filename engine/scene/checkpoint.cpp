@@ -339,14 +339,14 @@ bool readBody(Reader* r, Body* b, size_t index, uint32_t version) {
     if (erodible > 1 || accepts > 1) return r->fail("bad erosion flags");
     e.erodible = erodible == 1;
     e.acceptsDeposits = accepts == 1;
-    for (float* v : {&e.material.K, &e.material.m, &e.material.k, &e.material.a, &e.material.criticalShearStress,
+    for (float* field : {&e.material.K, &e.material.m, &e.material.k, &e.material.a, &e.material.criticalShearStress,
                      &e.depositDensity})
-        if (!r->pod(v)) return false;
+        if (!r->pod(field)) return false;
     if (std::string err = validateErosionMaterial(e.material); !err.empty()) return r->fail("erosion: " + err);
     if (!(e.depositDensity > 0.0f && e.depositDensity <= 3e4f)) return r->fail("a bad deposit density");
-    for (double* v : {&e.move.motionSinceRedistance, &e.move.step.erodedMass, &e.move.step.depositedMass,
+    for (double* tally : {&e.move.motionSinceRedistance, &e.move.step.erodedMass, &e.move.step.depositedMass,
                       &e.move.total.erodedMass, &e.move.total.depositedMass})
-        if (!r->pod(v) || !std::isfinite(*v)) return r->fail("a non-finite erosion tally");
+        if (!r->pod(tally) || !std::isfinite(*tally)) return r->fail("a non-finite erosion tally");
     uint8_t map = 0;
     if (!r->pod(&map) || map > 1) return r->fail("bad tau_c map flag");
     if (map) {

@@ -803,9 +803,7 @@ void parseFluid(Ctx* c, const json& j, SceneDef* scene) {
             return c->fail(o.path("max"), "expected a box of non-zero size: max must exceed min on every axis (axis " +
                                               std::string(1, "xyz"[a]) + ": " + fmtNum(lo[a]) + " to " + fmtNum(hi[a]) + ")");
     const Vec3 extent = hi - lo;
-    const float longest = std::max(extent.x, std::max(extent.y, extent.z));
-    f.config.spacing = longest / float(resolution);
-    for (int a = 0; a < 3; ++a) f.config.resolution[a] = std::max(4, int(std::lround(extent[a] / f.config.spacing)));
+    fitFluidCells(extent, resolution, &f.config);
     f.config.origin = Vec3(0.0f);
     f.config.pose = Transform{};
     f.config.pose.translation = lo;
