@@ -32,7 +32,8 @@
 //
 // Measured agreement (tests/engine/chem/corrosion_test.cpp, 40^3 sphere, three acid hits, 40
 // steps): the solid's mass change measured with body/measures.h agrees with the ledger's metal
-// removed to 0.02 % without the correction and to < 1e-4 % with it; redistancing every step
+// removed to 0.1 % without the correction and to 2.4e-4 % with it (the debt still owed after the
+// last step; reacted - debt matches the grids to float rounding); redistancing every step
 // instead costs 1.2 % (the drift above), which the correction holds back by pausing the motion.
 //
 // Cost: every pass visits only the level set's Active bricks, and brick-level flags skip bricks

@@ -95,7 +95,11 @@ TEST(PillarsScene, BarSplitsInTwoHalvesThatFallTurnAndComeToRest) {
     // Mass: what the solids lost is the metal the acid removed (ledger), and nothing dissolved
     // went unrecorded. The geometry follows the reaction to the mass debt of a few steps.
     const WorldTotals t = world.totals();
-    EXPECT_NEAR(t.solidMass + t.dissolvedMass + t.metalRemoved, mass0, 2e-3 * mass0);
+    std::printf("[ pillars ] mass0 %.6f kg, solids %.6f, dissolved %.6f, metal removed %.6f; "
+                "residual %.3e kg\n", mass0, t.solidMass, t.dissolvedMass, t.metalRemoved,
+                t.solidMass + t.dissolvedMass + t.metalRemoved - mass0);
+    // A millionth of the metal removed (observed ~1e-8 kg of ~18 kg): a 1 g leak fails it.
+    EXPECT_NEAR(t.solidMass + t.dissolvedMass + t.metalRemoved, mass0, 1e-6 * t.metalRemoved);
     EXPECT_GT(t.metalRemoved, 0.0);
     // The pillars never moved.
     for (const Body& b : world.bodies()) {

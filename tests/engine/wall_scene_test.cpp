@@ -63,8 +63,17 @@ TEST(WallScene, CornerCutLooseFallsOutAndComesToRest) {
     // wall's debt, which then grew to a fifth of the metal reacted (5.6 of 27 kg). The wall
     // keeps its debt through a split now: 0.36 of 23 kg.
     const WorldTotals t = world.totals();
-    EXPECT_NEAR(t.solidMass + t.dissolvedMass + t.geometryRemoved, mass0, 2e-3 * mass0);
-    EXPECT_NEAR(t.massDebt, t.metalRemoved - t.geometryRemoved, 1e-9);
+    double measured = 0.0;  // kg in the bodies now, summed from their grids (eq 4), not the ledger
+    for (const Body& b : world.bodies())
+        measured += computeMassProperties(b.levelSet, b.density, world.settings.volumeMethod).mass;
+    std::printf("[ wall ] mass0 %.6f kg, measured %.6f, dissolved %.6f, geometry removed %.6f, "
+                "metal reacted %.6f, debt %.6f; residual %.3e kg\n",
+                mass0, measured, t.dissolvedMass, t.geometryRemoved, t.metalRemoved, t.massDebt,
+                measured + t.dissolvedMass + t.geometryRemoved - mass0);
+    // The bound is a millionth of the mass that moved (observed: ~2e-9 kg of ~23 kg): a leak of
+    // a gram fails it. The bodies' mass is re-measured from their grids, not read off the ledger.
+    EXPECT_NEAR(measured + t.dissolvedMass + t.geometryRemoved, mass0, 1e-6 * t.geometryRemoved);
+    EXPECT_NEAR(t.solidMass, measured, 1e-9 * mass0) << "the World's mass cache against the grids";
     EXPECT_LT(t.massDebt, 0.05 * t.metalRemoved);
 }
 

@@ -83,16 +83,30 @@ TEST(LedgerCorrosion, MeasuredMassMatchesAcidConsumed) {
         const double ledgerMol = s.ledger.total.metalRemoved;
         const double rel = std::abs(measuredMol - ledgerMol) / ledgerMol;
         std::printf("[ledger] correction %d, redistance %.1f: metal removed ledger %.5f mol, grids %.5f mol, "
-                    "relative difference %.3f %%, debt %.3g kg, %d redistancings\n",
-                    int(correction), redistance, ledgerMol, measuredMol, 100.0 * rel, s.ledger.massDebt,
+                    "relative difference %.2e, debt %.3g kg, %d redistancings\n",
+                    int(correction), redistance, ledgerMol, measuredMol, rel, s.ledger.massDebt,
                     redistanced);
         // The corroded volume is real: several cells' worth.
         EXPECT_GT(ledgerMol * mat.molarMass / mat.density, 10.0 * h * h * h);
         // Eq 12: acid consumed = 2 x metal removed, the metal measured on the grids. 2 % is the
         // brief's bound; with the correction the residual is about one step's error (observed
         // 0.000 %, and 1.2 % when redistancing every step); without it 0.02-0.09 %.
-        if (correction) EXPECT_LT(rel, 0.02);
-        else EXPECT_LT(rel, 0.10);  // first-order estimate alone
+        // The default (correction on, redistancing every half cell) agrees to ~2e-6 (observed
+        // 2.4e-6: the debt still outstanding after the last step); the first-order estimate
+        // alone misses by ~1e-3, so a disabled correction fails the first bound; redistancing
+        // every step drifts ~1.2 %.
+        if (correction && redistance > 0.0f) {
+            EXPECT_LT(rel, 1e-5);
+            // What the grids lost is what reacted less what is still owed, to float rounding.
+            const double owed = (ledgerMol * mat.molarMass - s.ledger.massDebt) - (mass0 - mass1);
+            std::printf("[ledger] reacted - debt - measured: %.3e kg of %.4f kg\n", owed, mass0 - mass1);
+            EXPECT_LT(std::abs(owed), 1e-9 * (mass0 - mass1));
+        }
+        else if (correction) EXPECT_LT(rel, 0.02);
+        else {
+            EXPECT_LT(rel, 0.10);  // first-order estimate alone
+            EXPECT_GT(rel, 1e-4) << "the correction should matter in this test";
+        }
         EXPECT_NEAR(s.ledger.total.acidConsumed, 2.0 * measuredMol,
                     (correction ? 0.02 : 0.10) * s.ledger.total.acidConsumed);
         // The ledger's own record of the measured change is the full-grid difference (1e-6:
