@@ -51,7 +51,8 @@ TEST(Advect, ShrinkingSphereUpwind1) {
 TEST(Advect, ShrinkingSphereWeno5Rk3) {
     const double err = sphereRadiusError(AdvectScheme::Weno5Rk3, 16.0f, 10.0f, 0.5f, 0.1f);
     std::printf("Weno5Rk3 shrink 16 -> 6 cells: radius error %+.4f cells\n", err);
-    EXPECT_LT(std::abs(err), 0.5);  // the brief's bound: half a voxel after 10 voxels of travel
+    // WENO5's own bound (observed -0.14 cell); first-order upwind misses by -0.45 and fails it.
+    EXPECT_LT(std::abs(err), 0.2);
 }
 
 TEST(Advect, GrowingSphereBothSchemes) {
@@ -59,7 +60,8 @@ TEST(Advect, GrowingSphereBothSchemes) {
     for (AdvectScheme s : {AdvectScheme::Upwind1, AdvectScheme::Weno5Rk3}) {
         const double err = sphereRadiusError(s, 6.0f, 8.0f, 0.5f, -0.1f);
         std::printf("%s grow 6 -> 14 cells: radius error %+.4f cells\n", schemeName(s), err);
-        EXPECT_LT(std::abs(err), 0.5) << schemeName(s);
+        // Observed -0.37 (upwind) and -0.10 (WENO5): each scheme its own bound.
+        EXPECT_LT(std::abs(err), s == AdvectScheme::Upwind1 ? 0.5 : 0.2) << schemeName(s);
     }
 }
 
@@ -72,7 +74,7 @@ TEST(Advect, SeveralSubstepsPerCallRetrackTheBand) {
     EXPECT_EQ(res.substeps, 6);
     EXPECT_GT(res.retracks, 0);
     EXPECT_FALSE(res.capHit);
-    EXPECT_LT(std::abs(err), 0.5);
+    EXPECT_LT(std::abs(err), 0.2);  // observed -0.07
 }
 
 TEST(Advect, SubstepCapIsReported) {
@@ -366,6 +368,58 @@ TEST(Advect, ExtendSpeedIsConstantAlongNormals) {
     // came from e * 12 cells sideways. Observed 0.03 (a third of a cell at the band edge, from
     // first-order upwind averaging); 0.05 keeps that below two thirds of a cell.
     EXPECT_LT(worst, 0.05);
+}
+
+}  // namespace
+}  // namespace corrode
+
+namespace corrode {
+namespace {
+
+// Order of accuracy on a smooth problem (issue 30): a signed-distance sphere moved by a constant
+// normal speed stays a signed distance, phi(x, t) = phi0(x) + F t (F > 0 removes material), with
+// no re-tracking (retrackCells 0) so only the scheme's error is measured. The max error over the
+// cells within 1.5 h of the surface falls by the scheme's order when h halves: ~2 for first-order
+// upwind, much more for WENO5 + RK3 (5th order in space, 3rd in time at a fixed CFL).
+double smoothSphereError(AdvectScheme scheme, int n) {
+    const float h = 1.0f / float(n);
+    const Vec3 c(0.5f + 0.13f * h, 0.5f - 0.21f * h, 0.5f + 0.07f * h);
+    const float r0 = 0.2f, speed = 0.1f, time = 0.4f;  // 4 cm of travel, radius 20 -> 16 cm
+    LevelSet ls = makeSphere(n, h, c, r0, 6.0f);
+    ScalarGrid F(ls.shape(), speed);
+    AdvectSettings settings;
+    settings.scheme = scheme;
+    settings.cfl = 0.5f;
+    settings.maxSubsteps = 1000;
+    settings.retrackCells = 0.0f;
+    const AdvectResult res = advectNormal(F, time, settings, &ls);
+    EXPECT_FALSE(res.capHit);
+    double worst = 0.0;
+    const GridShape& s = ls.shape();
+    for (int k = 0; k < s.size.z; ++k)
+        for (int j = 0; j < s.size.y; ++j)
+            for (int i = 0; i < s.size.x; ++i) {
+                const Vec3 p = s.cellCenter(i, j, k);
+                const double exact = double(glm::length(p - c)) - r0 + double(speed) * time;
+                if (std::abs(exact) > 1.5 * h) continue;
+                worst = std::max(worst, std::abs(double(ls.phi.at(i, j, k)) - exact));
+            }
+    return worst;
+}
+
+TEST(Advect, OrderOfAccuracyOnASmoothSphere) {
+    for (AdvectScheme scheme : {AdvectScheme::Upwind1, AdvectScheme::Weno5Rk3}) {
+        const double e32 = smoothSphereError(scheme, 24), e64 = smoothSphereError(scheme, 48);  // 4.8 and 9.6 cells of radius
+        const double order = std::log2(e32 / e64);
+        std::printf("%s: max error near the surface %.3e m at 24 cells, %.3e m at 48; observed order %.2f\n",
+                    schemeName(scheme), e32, e64, order);
+        if (scheme == AdvectScheme::Upwind1) {
+            EXPECT_GT(order, 0.7);
+            EXPECT_LT(order, 1.5);
+        } else {
+            EXPECT_GT(order, 3.5) << "WENO5 + RK3 degraded towards first order";  // observed 4.95
+        }
+    }
 }
 
 }  // namespace
