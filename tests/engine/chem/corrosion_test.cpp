@@ -186,19 +186,49 @@ TEST(ArrheniusCorrosion, HotSpotCorrodesFaster) {
                 s.chem.temperature.at(i, j, k) = s.ls.shape().cellCenter(i, j, k).x > mid ? 360.0f
                                                                                          : 293.15f;
     const LevelSet before = s.ls;
-    for (int i = 0; i < 20; ++i) step(mat, set, &s);
+    // Each half is measured 4 cells away from the seam: at the seam the hot half's faster
+    // recession bares a step whose film takes some of the hot acid to the cold side.
+    auto half = [&](int i, int j, int k) {
+        const float x = s.ls.shape().cellCenter(i, j, k).x;
+        return std::abs(x - mid) < 4.0f * h ? -1 : int(x > mid);
+    };
+    double acid0[2] = {0.0, 0.0};  // mol on the cold and hot halves' films at the start
+    for (int k = 0; k < n; ++k)
+        for (int j = 0; j < n; ++j)
+            for (int i = 0; i < n; ++i)
+                if (half(i, j, k) >= 0) acid0[half(i, j, k)] += s.chem.acid.at(i, j, k) * h * h * h;
+    const int steps = 20;
+    for (int i = 0; i < steps; ++i) step(mat, set, &s);
     double hot = 0.0, cold = 0.0;
     for (int k = 0; k < n; ++k)
         for (int j = 0; j < n; ++j)
             for (int i = 0; i < n; ++i) {
                 const double dw = subCellOccupancy(before.phi.at(i, j, k), h) -
                                   subCellOccupancy(s.ls.phi.at(i, j, k), h);
-                (s.ls.shape().cellCenter(i, j, k).x > mid ? hot : cold) += dw;
+                if (half(i, j, k) >= 0) (half(i, j, k) == 1 ? hot : cold) += dw;
             }
-    std::printf("[hot spot] removed cells: hot %.2f, cold %.2f\n", hot, cold);
-    // Expected ratio ~1.8: k(360)/k(293) = 3.6 at first, less as the hot acid runs out.
+    // Closed form: no diffusion, no heat, the film's acid decays first order at 2k (eq 16,
+    // k = A exp(-B/T), eq 14), so after t the metal removed is (acid0 / 2)(1 - exp(-2 k t)) mol
+    // (eq 12: 2 HCl per Mg), in cells of volume M / (rho h^3) per mol. The k ratio (3.55) holds
+    // only at the start; the hot film runs out first.
+    const double t = steps * double(kDt);
+    auto expectedCells = [&](int half, double temperature) {
+        const double k = mat.arrheniusA * std::exp(-mat.arrheniusB / temperature);
+        return acid0[half] / kAcidPerMetal * (1.0 - std::exp(-2.0 * k * t)) * mat.molarMass /
+               (mat.density * double(h) * h * h);
+    };
+    const double coldExpected = expectedCells(0, 293.15), hotExpected = expectedCells(1, 360.0);
+    std::printf("[hot spot] removed cells: hot %.2f (closed form %.2f), cold %.2f (%.2f); ratio %.3f "
+                "(closed form %.3f; k ratio %.2f)\n",
+                hot, hotExpected, cold, coldExpected, hot / cold, hotExpected / coldExpected,
+                std::exp(-mat.arrheniusB / 360.0) / std::exp(-mat.arrheniusB / 293.15));
     EXPECT_GT(cold, 1.0);
-    EXPECT_GT(hot, 1.4 * cold);
+    // Observed: hot 2.8 % under, cold 5.5 % over the closed form (ratio 1.94 against 2.10): the
+    // film's acid is carried onto the receding surface a step late and the first-order mass
+    // estimate's debt lags. A rate off by 10 % (or B ignored: ratio 1) fails.
+    EXPECT_NEAR(hot, hotExpected, 0.08 * hotExpected);
+    EXPECT_NEAR(cold, coldExpected, 0.08 * coldExpected);
+    EXPECT_NEAR(hot / cold, hotExpected / coldExpected, 0.10 * hotExpected / coldExpected);
 }
 
 // Denser metal recedes slower for the same acid: a top layer twice as dense loses half the
