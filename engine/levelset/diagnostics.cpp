@@ -9,11 +9,11 @@ namespace {
 // Fraction of checked cells allowed outside the |grad phi| range: ridge (medial-axis) cells and
 // the cells next to clamped corners of a healthy field stay well below it.
 constexpr double kGradFailFraction = 0.01;
-constexpr float kGradMin = 0.5f, kGradMax = 1.5f;
 
 }  // namespace
 
-std::string checkLevelSet(const LevelSet& ls) {
+std::string checkLevelSet(const LevelSet& ls, float gradTolerance) {
+    const float kGradMin = 1.0f - gradTolerance, kGradMax = 1.0f + gradTolerance;
     std::ostringstream msg;
     const ScalarGrid& phi = ls.phi;
     const Vec3i n = phi.size();

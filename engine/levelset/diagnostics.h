@@ -13,7 +13,7 @@
 //  - band thickness: bandCells >= 2, and every interface cell (a 6-neighbour has the other sign)
 //    has its same-sign neighbours inside the band, i.e. at least two band cells on each side of
 //    the interface;
-//  - signed distance: |grad phi| within [0.5, 1.5] for non-interface band cells with
+//  - signed distance: |grad phi| within [1 - gradTolerance, 1 + gradTolerance] (default 0.5) for non-interface band cells with
 //    |phi| < w - h/2, using the upwind (Godunov) norm of |phi|, sqrt(sum_axes max(u - u_min,0)^2)/h,
 //    which is exactly 1 for a signed distance to a plane and stays meaningful on the medial axis.
 //    Fails when more than 1% of those cells are out of range (a few ridge cells are normal).
@@ -24,6 +24,8 @@
 
 namespace corrode {
 
-std::string checkLevelSet(const LevelSet& ls);
+// gradTolerance: the eikonal tolerance above; the default suits any healthy field after motion,
+// the reinitialization tests ask for much tighter right after a redistancing.
+std::string checkLevelSet(const LevelSet& ls, float gradTolerance = 0.5f);
 
 }  // namespace corrode
