@@ -101,7 +101,7 @@ TEST(Reinit, SphereZeroCrossingDoesNotMove) {
     EXPECT_LT(std::abs(mean1), 0.005);
     EXPECT_LT(shift100, 0.15);
     EXPECT_LT(std::abs(mean100), 0.03);
-    EXPECT_EQ(checkLevelSet(ls, 0.1f), "")  // observed |grad phi| 0.93 .. 1.06;
+    EXPECT_EQ(checkLevelSet(ls, 0.1f), "");  // observed |grad phi| 0.93 .. 1.06
 }
 
 TEST(Reinit, RestoresSignedDistanceFromDistortedField) {
@@ -119,7 +119,7 @@ TEST(Reinit, RestoresSignedDistanceFromDistortedField) {
         &ls);
     EXPECT_NE(checkLevelSet(ls), "");
     reinitialize(&ls);
-    EXPECT_EQ(checkLevelSet(ls, 0.1f), "")  // observed |grad phi| 0.93 .. 1.06;
+    EXPECT_EQ(checkLevelSet(ls, 0.1f), "");  // observed |grad phi| 0.93 .. 1.06
     double worst = 0;
     const float w = ls.bandWidth();
     for (int k = 0; k < n; ++k)
@@ -216,7 +216,7 @@ TEST(Reinit, ActiveFlagsMatchUpdateActiveBricksAndDirtyFollowsChanges) {
                 maxNearChange);
     EXPECT_LT(maxChange, 0.05);  // the interface estimate is (nearly) a fixed point
     EXPECT_LT(maxNearChange, 0.02);
-    EXPECT_EQ(checkLevelSet(ls, 0.1f), "")  // observed |grad phi| 0.93 .. 1.06;
+    EXPECT_EQ(checkLevelSet(ls, 0.1f), "");  // observed |grad phi| 0.93 .. 1.06
 }
 
 // A brick that the band spills into is swept in full from the sweep after it is added, also when
@@ -243,7 +243,7 @@ TEST(Reinit, BrickTheBandSpillsIntoIsSweptInFull) {
             worst = std::max(worst, double(std::abs(ls.phi.at(i, 15, k) - (-2.8f * h))) / h);
     std::printf("spilled brick: max error of its band cells %.4f cells\n", worst);
     EXPECT_LT(worst, 0.01);
-    EXPECT_EQ(checkLevelSet(ls, 0.1f), "")  // observed |grad phi| 0.93 .. 1.06;
+    EXPECT_EQ(checkLevelSet(ls, 0.1f), "");  // observed |grad phi| 0.93 .. 1.06
 }
 
 // A distorted sphere (|grad phi| from 0.8 to 1.8) on 48^3 cells, reinitialized, shifted by 0.7
