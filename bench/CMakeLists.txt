@@ -11,6 +11,7 @@ add_executable(corrode_bench
   levelset_bench.cpp
   split_bench.cpp
   openvdb_bench.cpp
+  levelset_pipelines.h levelset_pipelines.cpp
   fluid_bench.cpp
   erosion_bench.cpp
   fluid_pressure_bench.cpp)
@@ -22,3 +23,14 @@ target_link_libraries(corrode_bench PRIVATE corrode_engine benchmark::benchmark 
 add_executable(corrode_step_probe step_probe.cpp bench_shapes.h bench_shapes.cpp)
 target_compile_options(corrode_step_probe PRIVATE ${CORRODE_WARNINGS})
 target_link_libraries(corrode_step_probe PRIVATE corrode_engine)
+
+# The two level-set pipelines agree and are accurate (issue 30): a unit test that needs OpenVDB.
+if(CORRODE_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  add_executable(corrode_vdb_agreement_test openvdb_agreement_test.cpp levelset_pipelines.h
+                 levelset_pipelines.cpp bench_shapes.h bench_shapes.cpp)
+  target_compile_options(corrode_vdb_agreement_test PRIVATE ${CORRODE_WARNINGS})
+  target_link_libraries(corrode_vdb_agreement_test PRIVATE corrode_engine OpenVDB::openvdb GTest::gtest_main)
+  gtest_discover_tests(corrode_vdb_agreement_test PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+endif()

@@ -1,7 +1,9 @@
 // Corrode's whole-surface corrosion step and each of its stages, for comparison with
 // openvdb_bench.cpp on the same starting field, voxel size and speed field (bench_shapes.h):
 //   Step    = advect (WENO5 + TVD-RK3, CFL sub-steps) + reinitialize + re-mesh the changed bricks
-//   Advect  = advectNormal alone
+//   Advect  = advectNormal alone (no OpenVDB pair: OpenVDB's advection always tracks)
+//   AdvectTracked = advectNormal + reinitialize (pairs with OpenVDB's advection, which
+//             renormalises its band itself)
 //   Reinit  = reinitialize alone (after one advection, so there is work to do)
 //   Mesh    = full marching cubes of the surface (every surface brick dirty)
 // Each benchmark does its work once before timing, as a simulation's first frame does: the
@@ -11,6 +13,7 @@
 #include <benchmark/benchmark.h>
 
 #include "bench_shapes.h"
+#include "levelset_pipelines.h"
 #include "core/parallel.h"
 #include "levelset/advect.h"
 #include "levelset/reinit.h"
@@ -82,6 +85,37 @@ void BM_Advect_Corrode(benchmark::State& state, Shape s) {
     state.counters["active_bricks"] = double(proto.levelSet.bricks.count(BrickMask::Active));
 }
 
+void BM_AdvectTracked_Corrode(benchmark::State& state, Shape s) {
+    const int res = int(state.range(0));
+    const CorrodeCase proto = makeCase(s, res);
+    const float dt = stepDt(res);
+    AdvectScratch scratch;
+    ReinitScratch reinitScratch;
+    LevelSet ls = proto.levelSet;
+    advectNormal(proto.speed, dt, stepSettings(), &ls, &scratch);  // the first frame
+    reinitialize(&ls, &reinitScratch);
+    for (auto _ : state) {
+        state.PauseTiming();
+        ls = proto.levelSet;
+        state.ResumeTiming();
+        advectNormal(proto.speed, dt, stepSettings(), &ls, &scratch);
+        reinitialize(&ls, &reinitScratch);
+    }
+}
+
+// 40 steps of a sphere shrinking at a constant speed (levelset_pipelines.h), with the accuracy
+// beside the time: pairs with BM_Accuracy40_OpenVDB.
+void BM_Accuracy40_Corrode(benchmark::State& state) {
+    const int res = int(state.range(0));
+    ScalarGrid phi;
+    for (auto _ : state) phi = runCorrode(Shape::Sphere, res, Speed::Constant, 40);
+    const Accuracy a = measureAccuracy(phi, Shape::Sphere, Speed::Constant, 40);
+    state.counters["radius_err_cells"] = a.radiusError;
+    state.counters["eikonal_mean"] = a.eikonalMean;
+    state.counters["eikonal_p95"] = a.eikonalP95;
+}
+BENCHMARK(BM_Accuracy40_Corrode)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 void BM_Reinit_Corrode(benchmark::State& state, Shape s) {
     const int res = int(state.range(0));
     CorrodeCase proto = makeCase(s, res);
@@ -127,6 +161,8 @@ CORRODE_LS_BENCH(BM_Step_Corrode, Shape::Sphere, sphere);
 CORRODE_LS_BENCH(BM_Step_Corrode, Shape::Blobs, blobs);
 CORRODE_LS_BENCH(BM_Advect_Corrode, Shape::Sphere, sphere);
 CORRODE_LS_BENCH(BM_Advect_Corrode, Shape::Blobs, blobs);
+CORRODE_LS_BENCH(BM_AdvectTracked_Corrode, Shape::Sphere, sphere);
+CORRODE_LS_BENCH(BM_AdvectTracked_Corrode, Shape::Blobs, blobs);
 CORRODE_LS_BENCH(BM_Reinit_Corrode, Shape::Sphere, sphere);
 CORRODE_LS_BENCH(BM_Reinit_Corrode, Shape::Blobs, blobs);
 CORRODE_LS_BENCH(BM_Mesh_Corrode, Shape::Sphere, sphere);

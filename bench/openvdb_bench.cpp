@@ -13,12 +13,14 @@
 #include <openvdb/tools/VolumeToMesh.h>
 
 #include "bench_shapes.h"
+#include "levelset_pipelines.h"
 
 namespace {
 
 using namespace corrode::bench;
 using openvdb::FloatGrid;
 using openvdb::Vec3SGrid;
+using corrode::ScalarGrid;
 
 struct VdbCase {
     FloatGrid::Ptr grid;
@@ -102,10 +104,11 @@ void report(benchmark::State& state, const VdbCase& c) {
 void BM_Step_OpenVDB(benchmark::State& state, Shape s) {
     const int res = int(state.range(0));
     const float dt = stepDt(res);
+    // advect() renormalises the band after its sub-steps itself (its tracker); a second
+    // renormalisation after it would be work Corrode's step does not do.
     {
         VdbCase c = makeCase(s, res);  // the first frame
         advect(c, dt);
-        track(c);
         benchmark::DoNotOptimize(mesh(c));
     }
     for (auto _ : state) {
@@ -113,12 +116,13 @@ void BM_Step_OpenVDB(benchmark::State& state, Shape s) {
         VdbCase c = makeCase(s, res);  // fresh shape each iteration: same work every time
         state.ResumeTiming();
         advect(c, dt);
-        track(c);
         benchmark::DoNotOptimize(mesh(c));
     }
 }
 
-void BM_Advect_OpenVDB(benchmark::State& state, Shape s) {
+// Advection with its own tracking (OpenVDB cannot advect without it): paired with
+// BM_AdvectTracked_Corrode, Corrode's advection plus its reinitialization.
+void BM_AdvectTracked_OpenVDB(benchmark::State& state, Shape s) {
     const int res = int(state.range(0));
     const float dt = stepDt(res);
     VdbCase proto = makeCase(s, res);
@@ -135,9 +139,11 @@ void BM_Advect_OpenVDB(benchmark::State& state, Shape s) {
     report(state, proto);
 }
 
+// One renormalisation of the field after one advection, as BM_Reinit_Corrode.
 void BM_Reinit_OpenVDB(benchmark::State& state, Shape s) {
     const int res = int(state.range(0));
     VdbCase proto = makeCase(s, res);
+    advect(proto, stepDt(res));
     {
         VdbCase c{proto.grid->deepCopy(), proto.velocity};  // the first frame
         track(c);
@@ -158,14 +164,27 @@ void BM_Mesh_OpenVDB(benchmark::State& state, Shape s) {
     state.counters["triangles"] = double(tris);
 }
 
+// 40 steps of a sphere shrinking at a constant speed, with the accuracy beside the time (pairs
+// with BM_Accuracy40_Corrode): radius error against r0 - F t and eikonal error, in cells.
+void BM_Accuracy40_OpenVDB(benchmark::State& state) {
+    const int res = int(state.range(0));
+    ScalarGrid phi;
+    for (auto _ : state) phi = runOpenVdb(Shape::Sphere, res, Speed::Constant, 40);
+    const Accuracy a = measureAccuracy(phi, Shape::Sphere, Speed::Constant, 40);
+    state.counters["radius_err_cells"] = a.radiusError;
+    state.counters["eikonal_mean"] = a.eikonalMean;
+    state.counters["eikonal_p95"] = a.eikonalP95;
+}
+BENCHMARK(BM_Accuracy40_OpenVDB)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 #define CORRODE_VDB_BENCH(fn, shape, label)                                       \
     BENCHMARK_CAPTURE(fn, label, shape)->Arg(64)->Arg(128)->Arg(256)              \
         ->Unit(benchmark::kMillisecond)->UseRealTime()
 
 CORRODE_VDB_BENCH(BM_Step_OpenVDB, Shape::Sphere, sphere);
 CORRODE_VDB_BENCH(BM_Step_OpenVDB, Shape::Blobs, blobs);
-CORRODE_VDB_BENCH(BM_Advect_OpenVDB, Shape::Sphere, sphere);
-CORRODE_VDB_BENCH(BM_Advect_OpenVDB, Shape::Blobs, blobs);
+CORRODE_VDB_BENCH(BM_AdvectTracked_OpenVDB, Shape::Sphere, sphere);
+CORRODE_VDB_BENCH(BM_AdvectTracked_OpenVDB, Shape::Blobs, blobs);
 CORRODE_VDB_BENCH(BM_Reinit_OpenVDB, Shape::Sphere, sphere);
 CORRODE_VDB_BENCH(BM_Reinit_OpenVDB, Shape::Blobs, blobs);
 CORRODE_VDB_BENCH(BM_Mesh_OpenVDB, Shape::Sphere, sphere);
