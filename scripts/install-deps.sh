@@ -11,6 +11,7 @@ PACKAGES=(
   libopenvdb-dev libtbb-dev libboost-iostreams-dev libblosc-dev nlohmann-json3-dev
   libeigen3-dev libcli11-dev
   xvfb xauth imagemagick xdotool
+  ffmpeg
 )
 
 missing=()

@@ -103,4 +103,12 @@ SH
 chmod +x "$tmp/bin/ffmpeg"
 PATH="$tmp/bin:$PATH" expect 0 "2 images + video.mp4" -- run --scene "$tmp/ok.json" --frames 2 --size 64x36 --no-progress --out "$tmp/video"
 [[ -s "$tmp/video/video.mp4" && ! -e "$tmp/video/video.mp4.tmp" ]] || { echo "FAIL: video.mp4"; fail=1; }
+# The real encoder (scripts/install-deps.sh installs ffmpeg): a playable MP4 of the 2 frames.
+if command -v ffmpeg >/dev/null && command -v ffprobe >/dev/null; then
+    expect 0 "2 images + video.mp4" -- run --scene "$tmp/ok.json" --frames 2 --size 64x36 --no-progress --out "$tmp/realvideo"
+    frames=$(ffprobe -v error -select_streams v:0 -count_frames -show_entries stream=nb_read_frames,width,height -of csv=p=0 "$tmp/realvideo/video.mp4" 2>&1)
+    [[ "$frames" == "64,36,2" ]] || { echo "FAIL: video.mp4 by ffmpeg: ffprobe says '$frames', want 64,36,2"; fail=1; }
+else
+    echo "note: no ffmpeg on PATH, the real encoding is not checked"
+fi
 exit $fail
