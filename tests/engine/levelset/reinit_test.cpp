@@ -290,3 +290,175 @@ TEST(Reinit, WideKernelsMatchNarrow) {
 
 }  // namespace
 }  // namespace corrode
+
+namespace corrode {
+namespace {
+
+// A plain scalar reference of reinitialize() (reinit.h steps 1 and 2), written from the header's
+// description over the whole grid, cell by cell, with none of the brick, row or lane machinery:
+// the interface cells' distance estimates and common edge scale factors, then Jacobi sweeps of
+// the second-order Godunov update (monotone after ceil(bandCells) sweeps) run to convergence.
+// The vectorized kernels are checked against it.
+ScalarGrid plainReinit(const LevelSet& ls) {
+    const ScalarGrid& phi = ls.phi;
+    const Vec3i n = phi.size();
+    const float h = ls.spacing(), w = ls.bandWidth();
+    auto at = [&](const ScalarGrid& g, int i, int j, int k) {
+        return g.at(std::clamp(i, 0, n.x - 1), std::clamp(j, 0, n.y - 1), std::clamp(k, 0, n.z - 1));
+    };
+    const int off[6][3] = {{-1, 0, 0}, {1, 0, 0}, {0, -1, 0}, {0, 1, 0}, {0, 0, -1}, {0, 0, 1}};
+    // Step 1: d = |phi| h / sqrt(sum over axes of the steeper one-sided descent toward the
+    // interface, squared), on interface cells.
+    ScalarGrid d(phi.shape(), 0.0f);
+    std::vector<uint8_t> iface(size_t(phi.cellCount()), 0);
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i) {
+                const float pc = phi.at(i, j, k), ac = std::abs(pc);
+                const bool inside = pc < 0.0f;
+                float g2 = 0.0f;
+                bool cross = false;
+                for (int a = 0; a < 3; ++a) {
+                    const float pm = at(phi, i - (a == 0), j - (a == 1), k - (a == 2));
+                    const float pp = at(phi, i + (a == 0), j + (a == 1), k + (a == 2));
+                    const bool om = (pm < 0.0f) != inside, op = (pp < 0.0f) != inside;
+                    const float dm = om ? ac + std::abs(pm) : ac - std::abs(pm);
+                    const float dp = op ? ac + std::abs(pp) : ac - std::abs(pp);
+                    const float best = std::max(std::max(dm, dp), 0.0f);
+                    g2 += best * best;
+                    cross = cross || om || op;
+                }
+                if (!cross) continue;
+                iface[size_t(phi.index(i, j, k))] = 1;
+                d.at(i, j, k) = g2 > 0.0f ? ac * h / std::sqrt(g2) : 0.0f;
+            }
+    ScalarGrid out = phi;
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i) {
+                if (!iface[size_t(phi.index(i, j, k))]) {
+                    const float v = std::min(std::abs(phi.at(i, j, k)), w);
+                    out.at(i, j, k) = phi.at(i, j, k) < 0.0f ? -v : v;
+                    continue;
+                }
+                const float pc = phi.at(i, j, k), ac = std::abs(pc);
+                float sum = 0.0f, count = 0.0f;
+                for (const auto& o : off) {
+                    const int a = i + o[0], b = j + o[1], c = k + o[2];
+                    const float pn = at(phi, a, b, c);
+                    if ((pn < 0.0f) == (pc < 0.0f)) continue;
+                    const float den = ac + std::abs(pn);
+                    sum += (d.at(i, j, k) + at(d, a, b, c)) / (den > 0.0f ? den : 1.0f);
+                    count += 1.0f;
+                }
+                const float v = std::min(ac * sum / std::max(count, 1.0f), w);
+                out.at(i, j, k) = pc < 0.0f ? -v : v;
+            }
+    // Step 2: Jacobi sweeps of sum_a alpha_a (u - beta_a)^2 = h^2 over the upwind axes, u = |phi|.
+    const int monotoneAfter = int(std::ceil(ls.bandCells));
+    for (int sweep = 0; sweep < 1000; ++sweep) {
+        ScalarGrid next = out;
+        float moved = 0.0f;
+        for (int k = 0; k < n.z; ++k)
+            for (int j = 0; j < n.y; ++j)
+                for (int i = 0; i < n.x; ++i) {
+                    if (iface[size_t(phi.index(i, j, k))]) continue;
+                    const float pc = out.at(i, j, k);
+                    const float s = pc < 0.0f ? -1.0f : 1.0f;
+                    float alpha[3], beta[3];
+                    for (int a = 0; a < 3; ++a) {
+                        const int di = a == 0, dj = a == 1, dk = a == 2;
+                        const float m1 = s * at(out, i - di, j - dj, k - dk), p1 = s * at(out, i + di, j + dj, k + dk);
+                        const float m2 = s * at(out, i - 2 * di, j - 2 * dj, k - 2 * dk);
+                        const float p2 = s * at(out, i + 2 * di, j + 2 * dj, k + 2 * dk);
+                        const float u1 = m1 <= p1 ? m1 : p1, u2 = m1 <= p1 ? m2 : p2;
+                        const bool second = u2 <= u1;
+                        alpha[a] = second ? 2.25f : 1.0f;
+                        beta[a] = second ? (4.0f * u1 - u2) / 3.0f : u1;
+                    }
+                    // Sort the axes by beta, then add them while the root stays above the next.
+                    int order[3] = {0, 1, 2};
+                    std::sort(order, order + 3, [&](int x, int y) { return beta[x] < beta[y]; });
+                    double A = 0.0, B = 0.0, C = -double(h) * h, u = 0.0;
+                    for (int m = 0; m < 3; ++m) {
+                        const int a = order[m];
+                        A += alpha[a];
+                        B += double(alpha[a]) * beta[a];
+                        C += double(alpha[a]) * beta[a] * beta[a];
+                        u = (B + std::sqrt(std::max(B * B - A * C, 0.0))) / A;
+                        if (m == 2 || u <= beta[order[m + 1]]) break;
+                    }
+                    float v = std::min(float(u), w);
+                    if (sweep >= monotoneAfter) v = std::min(v, s * pc);
+                    next.at(i, j, k) = s * v;
+                    moved = std::max(moved, std::abs(s * v - pc));
+                }
+        out = next;
+        if (moved < 1e-6f * h) break;
+    }
+    return out;
+}
+
+TEST(Reinit, MatchesAPlainScalarReference) {
+    // A distorted, off-centre sphere (|grad phi| 0.6 .. 2.4, same zero set) and a box: smooth and
+    // sharp features.
+    const int n = 32;
+    const float h = 1.0f / n;
+    const Vec3 c(0.5f + 0.13f * h, 0.5f - 0.2f * h, 0.5f + 0.3f * h);
+    for (int shape = 0; shape < 2; ++shape) {
+        LevelSet ls(cubeShape(n, h), 3.0f);
+        fillFromSdf(
+            [&](const Vec3& p) {
+                if (shape == 0)
+                    return (glm::length(p - c) - 9.0f * h) * (1.5f + 0.9f * std::sin(7.0f * p.x + 3.0f * p.z));
+                const Vec3 q = glm::abs(p - c) - Vec3(7.3f * h, 5.6f * h, 8.2f * h);
+                return glm::length(glm::max(q, Vec3(0.0f))) + std::min(std::max(q.x, std::max(q.y, q.z)), 0.0f);
+            },
+            &ls);
+        const ScalarGrid ref = plainReinit(ls);
+        reinitialize(&ls);
+        const float w = ls.bandWidth();
+        // Differences (cells) by the reference's distance: within a cell (the interface cells,
+        // fixed by step 1, and their neighbours), 1 to 1.5 cells, 1.5 cells to w - h.
+        double worst[3] = {0, 0, 0}, sum[3] = {0, 0, 0};
+        int64_t count[3] = {0, 0, 0}, off[3] = {0, 0, 0};
+        double lowest = 0.0;  // most negative engine - reference: the engine never nearer
+        for (int k = 0; k < n; ++k)
+            for (int j = 0; j < n; ++j)
+                for (int i = 0; i < n; ++i) {
+                    const float r = ref.at(i, j, k);
+                    const float a = std::abs(r);
+                    if (a >= w - h) continue;
+                    const int layer = a < h ? 0 : a < 1.5f * h ? 1 : 2;
+                    const double e = (std::abs(double(ls.phi.at(i, j, k))) - a) / h;
+                    worst[layer] = std::max(worst[layer], std::abs(e));
+                    sum[layer] += std::abs(e);
+                    ++count[layer];
+                    off[layer] += std::abs(e) > 0.05;
+                    lowest = std::min(lowest, e);
+                }
+        const char* name = shape == 0 ? "distorted sphere" : "box";
+        for (int l = 0; l < 3; ++l)
+            std::printf("[reinit reference] %s, layer %d: %lld cells, mean |difference| %.2e cells, "
+                        "largest %.2e, %lld off by more than 0.05\n",
+                        name, l, (long long)count[l], sum[l] / double(std::max<int64_t>(count[l], 1)),
+                        worst[l], (long long)off[l]);
+        // Within a cell of the surface the kernels reproduce the reference to float rounding
+        // (observed 2e-5 and 6e-4 cells).
+        EXPECT_LT(worst[0], 2e-3) << name;
+        EXPECT_LT(sum[1] / double(count[1]), 0.02) << name;
+        // Farther out the engine and the converged reference part at convex edges and corners:
+        // the engine's values there are farther than the reference's (never nearer by more than
+        // 0.07 cell), by up to 1.1 cells 1.5-2 cells from the box's edges (16 % of that layer's
+        // cells off by more than 0.05; the sphere 3 %). A second pass does not close it, so it
+        // is not the early stop (kReinitSettleCells) but a different fixed point of the sweeps
+        // near the band's edge: a known gap, bounded here so that it cannot grow unnoticed.
+        EXPECT_GT(lowest, -0.1) << name;
+        EXPECT_LT(double(off[1]), 0.08 * double(count[1])) << name;
+        EXPECT_LT(double(off[2]), 0.25 * double(count[2])) << name;
+        EXPECT_LT(worst[2], 1.5) << name;
+    }
+}
+
+}  // namespace
+}  // namespace corrode
