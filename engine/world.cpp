@@ -441,7 +441,9 @@ void World::separate(size_t index) {
 }
 
 void World::dissolve(const Body& body) {
+#ifndef CORRODE_MUTANT_LEDGER_TERM_DROPPED  // mutant: the dissolved mass left out of the ledger
     mDissolvedMass += body.mass.mass;              // counted, not lost
+#endif
     mDissolvedAcid += computeMoles(body.chem.acid);  // its acid goes with it, counted
     ++mFlags.piecesDissolved;
 }

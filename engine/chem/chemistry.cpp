@@ -469,8 +469,16 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
     const float vent = std::exp(-settings.gasVentRate * dt);
 
     // 3. Reaction in the film (eqs 13-17), then cooling and gas venting, brick by brick.
+#ifdef CORRODE_MUTANT_ARRHENIUS_B_IGNORED
+    const float arrA = material.arrheniusA, arrB = 0.0f;  // mutant: Arrhenius B ignored
+#else
     const float arrA = material.arrheniusA, arrB = material.arrheniusB;
+#endif
+#ifdef CORRODE_MUTANT_HEAT_HALVED
+    const double heatPerMol = 0.5 * material.reactionHeat;  // mutant: the reaction heat halved
+#else
     const double heatPerMol = material.reactionHeat;
+#endif
     const double heatCapacity = double(material.heatCapacity) * cellVolume;  // J/K per cell
     const double molarMass = material.molarMass;
     const float maxT = settings.maxTemperature;

@@ -148,8 +148,12 @@ CorrosionStepResult corrodeSolid(const Material& material, const ChemistrySettin
         extendSpeed(*ls, &s.speed, &s.reinit);
         // 3. Normalise to the target mass.
         const double predicted = predictedMass();
+#ifdef CORRODE_MUTANT_MASS_CORRECTION_OFF
+        result.targetMass = ledger->step.metalRemovedMass;  // mutant: the mass correction off
+#else
         result.targetMass = settings.massCorrection ? ledger->massDebt
                                                     : ledger->step.metalRemovedMass;
+#endif
         double scale = 0.0;
         if (predicted > 0.0 && result.targetMass > 0.0)
             scale = std::min(result.targetMass / predicted, double(kMaxSpeedScale));

@@ -584,7 +584,11 @@ AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSetting
     const float h = ls->spacing();
     const float cfl = std::clamp(settings.cfl, 1e-3f, 1.0f);
     const int maxSub = std::max(settings.maxSubsteps, 1);
+#ifdef CORRODE_MUTANT_WENO_UPWIND
+    const bool weno = false;  // mutant (scripts/mutants.sh): WENO5 replaced by first-order upwind
+#else
     const bool weno = settings.scheme == AdvectScheme::Weno5Rk3;
+#endif
 
     auto resize = [&] {
         // Grow-only: the contents are rewritten before use, so a warm scratch never allocates.

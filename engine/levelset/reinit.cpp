@@ -445,6 +445,10 @@ bool faceNear(const float* out, int f, const Vec3i& dim, float near) {
 void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
     thread_local ReinitScratch tScratch;
     ReinitScratch& s = scratch ? *scratch : tScratch;
+#ifdef CORRODE_MUTANT_REINIT_SKIPPED
+    (void)s;
+    return;  // mutant (scripts/mutants.sh): reinitialization skipped
+#endif
     CORRODE_ASSERT(ls->bandCells >= 1.0f && ls->bandCells <= 8.0f,
                    "reinitialize needs 1 <= bandCells <= 8");
     const GridShape& shape = ls->shape();
