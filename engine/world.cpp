@@ -280,10 +280,13 @@ void World::step(float dt) {
     // 1-2. Chemistry (eqs 13-17) gives each surface its normal speed, and the surface moves
     //      along its normal, phi_t = F |grad phi| with F > 0 removing material (eq 2 with V = -F n), the acid following it
     //      (section 6). A solid with no acid is left bitwise untouched.
+    //      With gas tracked, the films keep their gas here and stepBubbles vents it (step 9).
+    ChemistrySettings filmChemistry = settings.chemistry;
+    if (settings.trackGas) filmChemistry.gasVentRate = 0.0f;
     for (size_t i = 0; i < mBodies.size(); ++i) {
         Body& b = mBodies[i];
         const CorrosionStepResult r =
-            corrodeSolid(b.material, settings.chemistry, settings.advect, b.density, dt, &b.levelSet,
+            corrodeSolid(b.material, filmChemistry, settings.advect, b.density, dt, &b.levelSet,
                          &b.chem, &b.corrosionScratch, &b.ledger, &mProfile);
         mFlags.substepCapHit |= r.advect.capHit;
         mFlags.nonFinite |= r.chemistry.nonFinite;
@@ -332,6 +335,8 @@ void World::step(float dt) {
     // 8. A reserve that a split took (or one switched on since the bodies were added) is made
     //    again, a few pages a step (~1 ms on the dev VM), for the next split.
     reservePieceStorage(kReserveBytesPerStep);
+    // 9. The films' gas vents: bubbles under the liquid (figure 1), the air elsewhere.
+    stepBubbles(dt);
     mTime += dt;
     ++mSteps;
 }
@@ -443,6 +448,7 @@ void World::separate(size_t index) {
 void World::dissolve(const Body& body) {
     mDissolvedMass += body.mass.mass;              // counted, not lost
     mDissolvedAcid += computeMoles(body.chem.acid);  // its acid goes with it, counted
+    mBubbles.gasDissolved += computeMoles(body.chem.gas);  // and its gas
     ++mFlags.piecesDissolved;
 }
 
@@ -537,6 +543,7 @@ WorldTotals World::totals() const {
         t.sedimentInitial = mFluid.sediment.initial;
         t.outflowMass = mFluid.sediment.outflow;
     }
+    addGasTotals(all, &t);
     return t;
 }
 

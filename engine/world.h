@@ -22,6 +22,7 @@
 #include "erosion/erosion.h"
 #include "erosion/surface_move.h"
 #include "erosion/surface_speed.h"
+#include "fluid/bubbles.h"
 #include "fluid/fluid.h"
 #include "grid/storage_pool.h"
 #include "grid/transform.h"
@@ -154,6 +155,36 @@ struct FluidPart {
     uint64_t surfaceVersion = 0;     // bumped whenever surfaceMesh changes
 };
 
+// Bubbles (paper figure 1; fluid/bubbles.h) and where the gas leaves the films. With gas tracked
+// (WorldSettings::trackGas) the World, not the chemistry, vents each film cell's gas at
+// ChemistrySettings::gasVentRate (World::stepBubbles, engine/world_bubbles.cpp, after the rigid
+// step): from a cell under the liquid (fluid on, liquid phi < 0 there) the gas becomes bubbles,
+// BubbleSettings::molesPerBubble each (what is left below one bubble waits in `pending`, per
+// body); from any other cell it goes to the air (the fumes). The gas ledger, mol since the start:
+//   produced = in films + in bubbles (alive + pending) + popped + to air + dissolved
+struct BubblePart {
+    BubbleSettings settings;  // runtime
+    BubbleSystem system;
+    BubbleStats stats;        // the last step's
+    double gasPopped = 0.0;     // mol released at the free surface (and by bubbles leaving the box)
+    double gasToAir = 0.0;      // mol vented where there is no liquid, or with the system full
+    double gasDissolved = 0.0;  // mol on the films of pieces that dissolved
+    int64_t spawnedTotal = 0, poppedTotal = 0;  // bubbles since the start
+    struct Pending {
+        int body = -1;        // BodyId
+        double moles = 0.0;   // vented under the liquid, not yet a whole bubble
+    };
+    std::vector<Pending> pending;  // by increasing body id
+    double pendingGas() const {
+        double s = 0.0;
+        for (const Pending& p : pending) s += p.moles;
+        return s;
+    }
+};
+// Checkpoint bytes of a BubblePart: its ledger, pending gas and bubbles (not settings or stats).
+void saveBubblePart(const BubblePart& part, std::vector<uint8_t>* out);
+std::string loadBubblePart(const std::vector<uint8_t>& in, BubblePart* part);
+
 // The liquid's scalars at a world position (clamped at the fluid's border).
 struct FluidScalars {
     float temperature = 293.15f;  // K
@@ -239,6 +270,16 @@ struct WorldTotals {
     double suspendedMass = 0;    // in the liquid now (the sediment field times the cell volume)
     double sedimentInitial = 0;  // suspended when the fluid was built
     double outflowMass = 0;      // net, taken out by the transport of an open domain
+    // The gas ledger (BubblePart), mol: gasProduced = gasInFilms + gasInBubbles + gasPopped +
+    // gasToAir + gasDissolved.
+    double gasProduced = 0;      // by the reaction, one mol H2 per mol of metal (ChemTally)
+    double gasInFilms = 0;       // on the solids' gas grids now
+    double gasInBubbles = 0;     // in the bubbles alive, and vented under the liquid but short
+                                 // of a whole bubble (BubblePart::pending)
+    double gasPopped = 0;        // released by bubbles at the free surface
+    double gasToAir = 0;         // vented where no liquid covers the film (the fumes)
+    double gasDissolved = 0;     // with pieces that dissolved
+    int64_t bubbles = 0;         // alive now
 };
 
 class World {
@@ -287,6 +328,8 @@ public:
     void setHose(bool on, const Vec3& worldPos, const Vec3& worldDir, float speed, float radius);
     const FluidPart& fluid() const { return mFluid; }
     FluidPart& fluid() { return mFluid; }
+    const BubblePart& bubbles() const { return mBubbles; }
+    BubblePart& bubbles() { return mBubbles; }
     const Replay& replay() const { return mRecorded; }
     // Plays `replay` back: each shot fires at the first step starting at or after its time.
     void playReplay(const Replay& replay);
@@ -334,6 +377,7 @@ public:
         double fluidInitialVolume = 0.0;
         FluidPart::SedimentLedger sediment;
         std::vector<uint8_t> fluid;
+        std::vector<uint8_t> bubbles;  // saveBubblePart's bytes (engine/world_bubbles.cpp)
     };
     State saveState() const;
     // Restores a saved state; the bodies (addBuiltBody) must be in the saved order (the rigid
@@ -371,6 +415,8 @@ private:
     void pushBodies(float dt);        // the liquid's pressure and drag on dynamic bodies (two-way)
     void erodeSolids(float dt);       // shear erosion and deposition of every body (5.1-5.2)
     void settleSediment(float dt);    // the suspended sediment sinks (eq 10), conservatively
+    void stepBubbles(float dt);       // the films' gas vents: bubbles under the liquid, else air
+    void addGasTotals(const ChemTally& all, WorldTotals* t) const;  // the gas ledger's terms
 
     std::vector<Body> mBodies;
     std::vector<uint8_t> mShapeChanged;  // per body index, this step
@@ -413,6 +459,13 @@ private:
     std::vector<float> mSurfaceHeight;        // scratch: the free surface's height per fluid column
     std::vector<float> mSurfaceFill;          // scratch: the same while columns under solids fill in
     std::vector<float> mSettleScratch;        // scratch: sediment before settling
+    BubblePart mBubbles;                      // bubbles and the gas ledger (world_bubbles.cpp)
+    struct GasVent {
+        int64_t cell;  // index in the body's grid
+        double moles;  // mol vented from it this step
+    };
+    std::vector<std::vector<GasVent>> mVentScratch;  // scratch: per brick slot, under the liquid
+    std::vector<double> mVentAir;                    // scratch: per brick slot, mol to the air
 };
 
 }  // namespace corrode

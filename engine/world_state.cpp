@@ -11,12 +11,14 @@
 //   from the scene:  settings, camera, gravity (public; applySceneSettings)
 //                    mFluid's state, switch and starting volume (its config and settings, and the
 //                    hose, come from the scene and the app)
+//   saved in State:  mBubbles' bubbles, pending gas and gas ledger (saveBubblePart; its settings
+//                    come from the scene, its stats are per step)
 //   per-step output: mProfile, mFlags (reset at the start of every step)
 //   scratch:         mShapeChanged (assigned every step), mRemoved (per step), mAdvectScratch, mReinitScratch,
 //                    mComponents, mPieces, mGridPool (recycled grid storage, contents
 //                    meaningless), mReserveCells (its reserve's size, made again from the
 //                    bodies when they are added), mRigidScratch, mShapeScratch, mHits, mTargets, mFluidViews, mFluidMeshPhi, and the
-//                    rigid solver's buffers other than its cache
+//                    rigid solver's buffers other than its cache, mVentScratch, mVentAir
 #include "world.h"
 
 namespace corrode {
@@ -44,6 +46,7 @@ World::State World::saveState() const {
     s.fluidInitialVolume = mFluid.initialVolume;
     s.sediment = mFluid.sediment;
     if (mFluid.built) saveFluid(mFluid.state, &s.fluid);
+    saveBubblePart(mBubbles, &s.bubbles);
     return s;
 }
 
@@ -62,6 +65,12 @@ std::string World::loadState(State s) {
     mPlayback = std::move(s.playback);
     mPlayer.seek(s.playbackNext);
     mRigidSolver.restoreWarmStart(std::move(s.warmStart));
+    // Bubbles (format 6; older checkpoints hold none).
+    const BubbleSettings bubbleSettings = mBubbles.settings;
+    mBubbles = BubblePart{};
+    mBubbles.settings = bubbleSettings;
+    if (!s.bubbles.empty())
+        if (std::string err = loadBubblePart(s.bubbles, &mBubbles); !err.empty()) return err;
     if (s.fluid.empty()) {
         mFluid.enabled = false;
         return "";

@@ -167,7 +167,7 @@ static_assert(sizeof(RigidSolver::CachedImpulse) == 2 * sizeof(int) + 7 * sizeof
 // World::State is listed field by field in writeState/readState: a field added to it must be
 // added there (a new World member is caught by the size check in engine/world_state.cpp).
 static_assert(sizeof(World::State) == sizeof(World::Clock) + 6 * sizeof(double) + sizeof(ChemLedger) +
-                                          5 * sizeof(std::vector<int>) + 2 * sizeof(Replay) + sizeof(size_t) +
+                                          6 * sizeof(std::vector<int>) + 2 * sizeof(Replay) + sizeof(size_t) +
                                           8 /* fluidEnabled, padded */ + sizeof(FluidPart::SedimentLedger),
               "World::State changed: update writeState / readState in checkpoint.cpp");
 
@@ -435,6 +435,9 @@ void writeState(Writer* w, const World::State& s, uint32_t version) {
     w->pod(s.sediment);
     w->pod(uint64_t(s.fluid.size()));
     w->bytes(s.fluid.data(), s.fluid.size());
+    if (version < 6) return;
+    w->pod(uint64_t(s.bubbles.size()));  // saveBubblePart's bytes (engine/world_bubbles.cpp)
+    w->bytes(s.bubbles.data(), s.bubbles.size());
 }
 
 // `version` is the file's: kCheckpointVersion, 4 (no fluid section), or 3, whose warm-start contacts name their bodies
@@ -520,14 +523,20 @@ bool readState(Reader* r, const std::vector<Body>& bodies, uint32_t version, Wor
     if (bytes > r->left()) return r->fail("a fluid of " + std::to_string(bytes) + " bytes does not fit");
     s->fluidEnabled = enabled == 1;
     s->fluid.resize(size_t(bytes));
-    return r->bytes(s->fluid.data(), size_t(bytes));
+    if (!r->bytes(s->fluid.data(), size_t(bytes))) return false;
+    if (version < 6) return true;  // no bubbles before version 6
+    r->what("world state: bubbles");
+    if (!r->pod(&bytes)) return false;
+    if (bytes > r->left()) return r->fail("bubbles of " + std::to_string(bytes) + " bytes do not fit");
+    s->bubbles.resize(size_t(bytes));
+    return r->bytes(s->bubbles.data(), size_t(bytes));
 }
 
 }  // namespace
 
 std::string writeCheckpoint(const std::string& path, const CheckpointMeta& meta, const World& world,
                             uint32_t formatVersion) {
-    if (formatVersion != kCheckpointVersion && formatVersion != 4)
+    if (formatVersion != kCheckpointVersion && formatVersion != 5 && formatVersion != 4)
         return "checkpoint " + path + ": cannot write format version " + std::to_string(formatVersion);
     if (!hostIsLittleEndian()) return "checkpoint " + path + ": only little-endian hosts write checkpoints";
     const std::string tmp = path + ".tmp";
@@ -592,8 +601,8 @@ std::string readCheckpoint(const std::string& path, CheckpointMeta* meta, std::v
         std::fread(&hash, 8, 1, f) != 1)
         return who + "truncated header";
     if (order != kByteOrder) return who + "written on a machine of the other byte order";
-    if (version != kCheckpointVersion && version != 3 && version != 4)
-        return who + "format version " + std::to_string(version) + "; this build reads versions 3, 4 and " +
+    if (version != kCheckpointVersion && version != 3 && version != 4 && version != 5)
+        return who + "format version " + std::to_string(version) + "; this build reads versions 3, 4, 5 and " +
                std::to_string(kCheckpointVersion);
     if (payload + kHeaderBytes + 4 != fileSize)
         return who + "the file has " + std::to_string(fileSize) + " bytes but its header promises " +

@@ -18,7 +18,7 @@
 // incremental mesher). A resumed run is therefore bitwise the same as an uninterrupted one, in
 // contact, with balls in flight and after splits (tests/app/resume_test.sh).
 //
-// Format (version 4), little-endian:
+// Format (version 6: version 5 and the bubbles section after the fluid), little-endian:
 //   "CRDCKPT\x1a"  u32 version  u32 0x01020304 (byte-order tag)  u64 payload bytes  u64 FNV-1a
 //   of the payload, then the payload, then "END!". Reading checks the magic, the version, the
 //   byte order, every size against the bytes left, the checksum and the end tag, and names what
@@ -36,8 +36,8 @@
 namespace corrode {
 
 // 3: the acid-fired and -missed totals; 4: the warm-start contacts name their bodies by id;
-// 5: the fluid
-constexpr uint32_t kCheckpointVersion = 5;
+// 5: the fluid; 6: the bubbles and the gas ledger (World::State::bubbles)
+constexpr uint32_t kCheckpointVersion = 6;
 
 struct CheckpointMeta {
     int64_t frame = 0;       // frames completed (the next frame to run)
@@ -48,8 +48,8 @@ struct CheckpointMeta {
 };
 
 // Returns an empty string on success, else a message naming the path.
-// formatVersion: kCheckpointVersion, or 4 (no erosion or fluid sections: for the tests of the
-// older formats' readers).
+// formatVersion: kCheckpointVersion, 5 (no bubbles section) or 4 (no erosion or fluid sections
+// either): for the tests of the older formats' readers.
 std::string writeCheckpoint(const std::string& path, const CheckpointMeta& meta, const World& world,
                             uint32_t formatVersion = kCheckpointVersion);
 
