@@ -5,43 +5,58 @@
 #include <cstring>
 #include <sstream>
 
+#include "core/assert.h"
 #include "core/parallel.h"
 
 namespace corrode {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr int64_t kChunk = 1024;  // bubbles per parallelFor chunk
 
-// Trilinear sample of a cell-centred grid at a local position, indices clamped at the border
-// (Grid3::sample's convention, with the clamps done once per axis).
-struct Trilinear {
-    const float* data;
+// Trilinear sampling with indices clamped at the border (Grid3::sample's convention), the clamps
+// and weights done once per axis and shared by the grids that sample the same point: the cell
+// grids (pressure, liquid and solid phi) and, staggered by half a cell along their axis, the face
+// grids of the MAC velocity.
+struct Axis {
+    int i0, i1;
+    float t;
+};
+inline Axis axisAt(float g, int n) {
+    const float f = std::floor(g);
+    const int c = int(f);
+    return {std::clamp(c, 0, n - 1), std::clamp(c + 1, 0, n - 1), g - f};
+}
+inline float trilinear(const float* d, const Axis& x, const Axis& y, const Axis& z, int64_t sy, int64_t sz) {
+    const int64_t y0 = y.i0 * sy, y1 = y.i1 * sy, z0 = z.i0 * sz, z1 = z.i1 * sz;
+    auto lx = [&](int64_t row) { return d[row + x.i0] + (d[row + x.i1] - d[row + x.i0]) * x.t; };
+    const float c00 = lx(y0 + z0), c10 = lx(y1 + z0), c01 = lx(y0 + z1), c11 = lx(y1 + z1);
+    const float c0 = c00 + (c10 - c00) * y.t, c1 = c01 + (c11 - c01) * y.t;
+    return c0 + (c1 - c0) * z.t;
+}
+struct CellAxes {
+    Axis a[3];
+};
+struct Sampler {
     Vec3 origin;
     float invH;
-    int nx, ny, nz;
+    int n[3];
     int64_t sy, sz;
-    explicit Trilinear(const ScalarGrid& g)
-        : data(g.data().data()), origin(g.shape().origin), invH(1.0f / g.shape().spacing), nx(g.shape().size.x),
-          ny(g.shape().size.y), nz(g.shape().size.z), sy(nx), sz(int64_t(nx) * ny) {}
-    float operator()(const Vec3& p) const {
+    CellAxes cell(const Vec3& p) const {
         const Vec3 g = (p - origin) * invH - 0.5f;
-        int i[3], j[3];
-        float t[3];
-        const int n[3] = {nx, ny, nz};
-        for (int a = 0; a < 3; ++a) {
-            const float f = std::floor(g[a]);
-            const int c = int(f);
-            t[a] = g[a] - f;
-            i[a] = std::clamp(c, 0, n[a] - 1);
-            j[a] = std::clamp(c + 1, 0, n[a] - 1);
-        }
-        const int64_t y0 = i[1] * sy, y1 = j[1] * sy, z0 = i[2] * sz, z1 = j[2] * sz;
-        auto lx = [&](int64_t row) { return data[row + i[0]] + (data[row + j[0]] - data[row + i[0]]) * t[0]; };
-        const float c00 = lx(y0 + z0), c10 = lx(y1 + z0), c01 = lx(y0 + z1), c11 = lx(y1 + z1);
-        const float c0 = c00 + (c10 - c00) * t[1], c1 = c01 + (c11 - c01) * t[1];
-        return c0 + (c1 - c0) * t[2];
+        return {{axisAt(g.x, n[0]), axisAt(g.y, n[1]), axisAt(g.z, n[2])}};
+    }
+    float at(const float* d, const CellAxes& c) const { return trilinear(d, c.a[0], c.a[1], c.a[2], sy, sz); }
+    float at(const float* d, const Vec3& p) const { return at(d, cell(p)); }
+    // The velocity: each face grid is the cell grid with one more sample along its axis, its
+    // origin half a cell back.
+    Vec3 velocity(const MacGrid& mac, const Vec3& p, const CellAxes& c) const {
+        const Vec3 g = (p - origin) * invH;  // = the face grids' index along their own axis
+        const Axis fx = axisAt(g.x, n[0] + 1), fy = axisAt(g.y, n[1] + 1), fz = axisAt(g.z, n[2] + 1);
+        const int64_t nx = n[0], ny = n[1];
+        return Vec3(trilinear(mac.u.data().data(), fx, c.a[1], c.a[2], nx + 1, (nx + 1) * ny),
+                    trilinear(mac.v.data().data(), c.a[0], fy, c.a[2], nx, nx * (ny + 1)),
+                    trilinear(mac.w.data().data(), c.a[0], c.a[1], fz, nx, nx * ny));
     }
 };
 
@@ -122,8 +137,10 @@ void RiseTable::build(float d, float v, float gg, float s, float gd) {
         speed[size_t(i)] = terminalRiseSpeed(std::exp(logMin + step * float(i)), d, v, gg, s, gd);
 }
 
-float RiseTable::lookup(float radius) const {
-    const float x = (std::log(std::max(radius, 1e-30f)) - logMin) * invStep;
+float RiseTable::lookup(float radius) const { return lookupLog(std::log(std::max(radius, 1e-30f))); }
+
+float RiseTable::lookupLog(float logRadius) const {
+    const float x = (logRadius - logMin) * invStep;
     if (!(x > 0.0f)) return speed.front();
     if (x >= float(kEntries - 1)) return speed.back();
     const int i = int(x);
@@ -165,38 +182,48 @@ BubbleStats BubbleSystem::step(const BubbleSettings& settings, const FluidSettin
         return stats;
     }
     const Vec3 up = gLen > 0.0f ? -fluid.gravity / gLen : Vec3(0.0f, 1.0f, 0.0f);
-    const Trilinear phiL(state.surface.phi());
-    const Trilinear pressure(state.pressure);
-    const Trilinear u(state.mac.u), v(state.mac.v), w(state.mac.w);
-    const bool solids = state.solidPhi.cellCount() == state.cells.cellCount() && state.cells.cellCount() > 0;
-    const Trilinear* solid = nullptr;
-    Trilinear solidSampler = solids ? Trilinear(state.solidPhi) : Trilinear(state.surface.phi());
-    if (solids) solid = &solidSampler;
-    const float h = state.cells.spacing;
-    const Vec3 boxLo = state.cells.origin, boxHi = state.cells.origin + Vec3(state.cells.size) * h;
+    const GridShape& cells = state.cells;
+    Sampler sm;
+    sm.origin = cells.origin;
+    sm.invH = 1.0f / cells.spacing;
+    for (int a = 0; a < 3; ++a) sm.n[a] = cells.size[a];
+    sm.sy = cells.size.x;
+    sm.sz = int64_t(cells.size.x) * cells.size.y;
+    CORRODE_ASSERT(state.surface.phi().shape() == cells && state.pressure.shape() == cells,
+                   "the liquid's level set and pressure live on the fluid's cells");
+    const float* phiL = state.surface.phi().data().data();
+    const float* pressure = state.pressure.data().data();
+    const bool solids = state.solidPhi.shape() == cells && state.solidPhi.cellCount() > 0;
+    const float* solid = solids ? state.solidPhi.data().data() : nullptr;
+    const float h = cells.spacing;
+    const Vec3 boxLo = cells.origin, boxHi = cells.origin + Vec3(cells.size) * h;
     const double pAtm = settings.atmosphericPressure;
+    // r = (3 n R T / (4 pi p))^(1/3), as log r for the table.
+    const float logShape = float(std::log(3.0 * kGasConstant / (4.0 * kPi)));
     popped.resize(size_t(n));
     parallelFor(0, n, kChunk, [&](int64_t b0, int64_t b1) {
         for (int64_t i = b0; i < b1; ++i) {
             const size_t s = size_t(i);
             const Vec3 x = position[s];
+            const CellAxes c = sm.cell(x);
             // Radius at the liquid's pressure here (ideal gas), then the rise speed.
-            const double p = pAtm + std::max(0.0, double(pressure(x)));
-            const float r = bubbleRadius(moles[s], temperature[s], p);
-            radius[s] = r;
-            const float rise = table.lookup(r);
-            const Vec3 target = Vec3(u(x), v(x), w(x)) + rise * up;
+            const float p = float(pAtm) + std::max(0.0f, sm.at(pressure, c));
+            const float logR = (std::log(moles[s] * temperature[s] / p) + logShape) * (1.0f / 3.0f);
+            radius[s] = std::exp(logR);
+            const float rise = table.lookupLog(logR);
+            const Vec3 target = sm.velocity(state.mac, x, c) + rise * up;
             const float tau = std::max(rise / (2.0f * std::max(gLen, 1e-6f)), 1e-6f);
             const float e = std::exp(-dt / tau);
             const Vec3 dv = velocity[s] - target;
             Vec3 vNew = target + dv * e;
             Vec3 d = target * dt + dv * (tau * (1.0f - e));  // integral of v over the step
             Vec3 xNew = x + d;
-            if (solid && (*solid)(xNew) < 0.0f) {
+            CellAxes cn = sm.cell(xNew);
+            if (solid && sm.at(solid, cn) < 0.0f) {
                 // Into a solid: drop the motion along its inward normal (slide along it).
-                const Vec3 gr((*solid)(xNew + Vec3(h, 0, 0)) - (*solid)(xNew - Vec3(h, 0, 0)),
-                              (*solid)(xNew + Vec3(0, h, 0)) - (*solid)(xNew - Vec3(0, h, 0)),
-                              (*solid)(xNew + Vec3(0, 0, h)) - (*solid)(xNew - Vec3(0, 0, h)));
+                const Vec3 gr(sm.at(solid, xNew + Vec3(h, 0, 0)) - sm.at(solid, xNew - Vec3(h, 0, 0)),
+                              sm.at(solid, xNew + Vec3(0, h, 0)) - sm.at(solid, xNew - Vec3(0, h, 0)),
+                              sm.at(solid, xNew + Vec3(0, 0, h)) - sm.at(solid, xNew - Vec3(0, 0, h)));
                 const float len = glm::length(gr);
                 if (len > 0.0f) {
                     const Vec3 nrm = gr / len;
@@ -205,10 +232,11 @@ BubbleStats BubbleSystem::step(const BubbleSettings& settings, const FluidSettin
                     const float vn = glm::dot(vNew, nrm);
                     if (vn < 0.0f) vNew -= vn * nrm;
                     xNew = x + d;
+                    cn = sm.cell(xNew);
                 }
             }
             const bool outside = glm::any(glm::lessThan(xNew, boxLo)) || glm::any(glm::greaterThan(xNew, boxHi));
-            popped[s] = uint8_t(outside || !(phiL(xNew) < 0.0f) || !std::isfinite(xNew.x + xNew.y + xNew.z));
+            popped[s] = uint8_t(outside || !(sm.at(phiL, cn) < 0.0f) || !std::isfinite(xNew.x + xNew.y + xNew.z));
             position[s] = xNew;
             velocity[s] = vNew;
         }

@@ -84,6 +84,7 @@ struct RiseTable {
     bool matches(float density, float viscosity, float g, float surfaceTension, float gasDensity) const;
     void build(float density, float viscosity, float g, float surfaceTension, float gasDensity);
     float lookup(float radius) const;
+    float lookupLog(float logRadius) const;  // the same at log(radius)
 };
 
 // What one BubbleSystem::step did.
