@@ -29,6 +29,7 @@ add_library(corrode_render STATIC
   render/framebuffer.h render/framebuffer.cpp
   render/renderer.h render/renderer.cpp
   render/fumes.h render/fumes.cpp
+  render/bubble_sprites.h render/bubble_sprites.cpp
   render/camera.h render/camera.cpp
   render/image.h render/image.cpp)
 target_include_directories(corrode_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

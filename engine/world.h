@@ -163,8 +163,7 @@ struct FluidPart {
 // body); from any other cell it goes to the air (the fumes). The gas ledger, mol since the start:
 //   produced = in films + in bubbles (alive + pending) + popped + to air + dissolved
 struct BubblePart {
-    BubbleSettings settings;  // runtime
-    BubbleSystem system;
+    BubbleSystem system;       // (its settings: WorldSettings::bubbles)
     BubbleStats stats;        // the last step's
     double gasPopped = 0.0;     // mol released at the free surface (and by bubbles leaving the box)
     double gasToAir = 0.0;      // mol vented where there is no liquid, or with the system full
@@ -181,7 +180,7 @@ struct BubblePart {
         return s;
     }
 };
-// Checkpoint bytes of a BubblePart: its ledger, pending gas and bubbles (not settings or stats).
+// Checkpoint bytes of a BubblePart: its ledger, pending gas and bubbles (not its stats).
 void saveBubblePart(const BubblePart& part, std::vector<uint8_t>* out);
 std::string loadBubblePart(const std::vector<uint8_t>& in, BubblePart* part);
 
@@ -224,6 +223,7 @@ struct WorldSettings {
     bool deposition = true;                 // sediment settles (eq 10) and deposits (eq 11)
     SedimentSettings sediment;              // particle radius and density, c_max, n
     float erosionRedistanceCells = 0.5f;    // cells of surface motion between redistancings
+    BubbleSettings bubbles;                 // gas under the liquid as bubbles (fluid/bubbles.h)
 };
 
 // Problems found during a step; step() never throws.

@@ -48,12 +48,13 @@ void World::stepBubbles(float dt) {
     BubblePart& bp = mBubbles;
     bp.stats = BubbleStats{};
     const auto start = std::chrono::steady_clock::now();
-    const bool liquid = mFluid.enabled && mFluid.built && bp.settings.enabled;
+    const BubbleSettings& bs = settings.bubbles;
+    const bool liquid = mFluid.enabled && mFluid.built && bs.enabled;
     const FluidState& fs = mFluid.state;
 
     // 1. The bubbles rise and pop; without the liquid they all pop.
     if (liquid) {
-        const BubbleStats s = bp.system.step(bp.settings, mFluid.settings, fs, dt);
+        const BubbleStats s = bp.system.step(bs, mFluid.settings, fs, dt);
         bp.stats.popped = s.popped;
         bp.stats.gasPopped = s.gasPopped;
     } else if (bp.system.size() > 0) {
@@ -82,7 +83,7 @@ void World::stepBubbles(float dt) {
         const Transform fluidFrame = mFluid.config.pose;
         const Vec3 boxLo = fs.cells.origin;
         const Vec3 boxHi = fs.cells.origin + Vec3(fs.cells.size) * fs.cells.spacing;
-        const float bubbleMoles = float(bp.settings.molesPerBubble);
+        const float bubbleMoles = float(bs.molesPerBubble);
         for (Body& b : mBodies) {
             ScalarGrid& gas = b.chem.gas;
             const BrickMask& mask = b.levelSet.bricks;
@@ -147,7 +148,7 @@ void World::stepBubbles(float dt) {
                         const Vec3 local = shape.cellCenter(i, j, k) + jitter * shape.spacing;
                         const Vec3 fp = fluidFrame.toLocal(pose.toWorld(local));
                         const float t = scalarAt(fs, FluidScalar::Temperature, fp);
-                        if (!bp.system.spawn(bp.settings, mFluid.settings, fs, fp, bubbleMoles,
+                        if (!bp.system.spawn(bs, mFluid.settings, fs, fp, bubbleMoles,
                                              t > 0.0f ? t : 293.15f)) {
                             bp.gasToAir += pend->moles;  // full: to the air
                             pend->moles = 0.0;
@@ -177,7 +178,7 @@ void World::addGasTotals(const ChemTally& all, WorldTotals* t) const {
 }
 
 // The bubble part's state for checkpoints (World::State::bubbles): the ledger, the pending gas
-// and the bubbles (saveBubbles). Settings come from the scene; stats are per step.
+// and the bubbles (saveBubbles). Settings come from the scene (WorldSettings); stats are per step.
 void saveBubblePart(const BubblePart& bp, std::vector<uint8_t>* out) {
     out->clear();
     auto put = [out](const void* p, size_t n) {

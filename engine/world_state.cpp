@@ -12,7 +12,7 @@
 //                    mFluid's state, switch and starting volume (its config and settings, and the
 //                    hose, come from the scene and the app)
 //   saved in State:  mBubbles' bubbles, pending gas and gas ledger (saveBubblePart; its settings
-//                    come from the scene, its stats are per step)
+//                    come from the scene: WorldSettings::bubbles; its stats are per step)
 //   per-step output: mProfile, mFlags (reset at the start of every step)
 //   scratch:         mShapeChanged (assigned every step), mRemoved (per step), mAdvectScratch, mReinitScratch,
 //                    mComponents, mPieces, mGridPool (recycled grid storage, contents
@@ -66,9 +66,7 @@ std::string World::loadState(State s) {
     mPlayer.seek(s.playbackNext);
     mRigidSolver.restoreWarmStart(std::move(s.warmStart));
     // Bubbles (format 6; older checkpoints hold none).
-    const BubbleSettings bubbleSettings = mBubbles.settings;
     mBubbles = BubblePart{};
-    mBubbles.settings = bubbleSettings;
     if (!s.bubbles.empty())
         if (std::string err = loadBubblePart(s.bubbles, &mBubbles); !err.empty()) return err;
     if (s.fluid.empty()) {

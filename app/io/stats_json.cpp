@@ -130,6 +130,15 @@ std::string frameStatsLine(const World& world, const FrameRecord& r) {
         totals["outflow_mass"] = num(t.outflowMass);
         totals["sediment_initial"] = num(t.sedimentInitial);
     }
+    // The gas ledger (WorldTotals): gas_produced = gas_in_films + gas_in_bubbles + gas_popped +
+    // gas_to_air + gas_dissolved (mol).
+    totals["gas_produced"] = num(t.gasProduced);
+    totals["gas_in_films"] = num(t.gasInFilms);
+    totals["gas_in_bubbles"] = num(t.gasInBubbles);
+    totals["gas_popped"] = num(t.gasPopped);
+    totals["gas_to_air"] = num(t.gasToAir);
+    totals["gas_dissolved"] = num(t.gasDissolved);
+    totals["bubbles"] = t.bubbles;
     j["totals"] = std::move(totals);
     j["triangles"] = world.triangleCount();
     ojson flags;

@@ -43,6 +43,17 @@ void FumeSystem::update(const World& world, float dt, float ambientTemperature) 
     // body's strongest site emit puffs at a rate proportional to the moles there. Hot vertices
     // also throw sparks.
     const size_t stride = 2;  // vertices are about one per cell face crossing: about one per cell
+    // Under the liquid the gas leaves as bubbles (World::stepBubbles), not as fumes.
+    const FluidPart& fluid = world.fluid();
+    const bool bubbling = fluid.enabled && fluid.built && world.settings.bubbles.enabled;
+    auto underLiquid = [&](const Vec3& w) {
+        if (!bubbling) return false;
+        const Vec3 fp = fluid.config.pose.toLocal(w);
+        const GridShape& c = fluid.state.cells;
+        const Vec3 hi = c.origin + Vec3(c.size) * c.spacing;
+        return glm::all(glm::greaterThanEqual(fp, c.origin)) && glm::all(glm::lessThanEqual(fp, hi)) &&
+               liquidPhiAt(fluid.state, fp) < 0.0f;
+    };
     for (const Body& b : world.bodies()) {
         if (b.chem.gas.cellCount() == 0 || !receivedAcid(b.ledger.total)) continue;
         const TriMesh& m = b.mesh();
@@ -64,6 +75,7 @@ void FumeSystem::update(const World& world, float dt, float ambientTemperature) 
             if (random() >= rate * dt) continue;
             const Vec3 local = m.positions[i] + m.normals[i] * (0.75f * h);
             const Vec3 world0 = b.pose().toWorld(local);
+            if (underLiquid(world0)) continue;
             const Vec3 n = b.pose().dirToWorld(m.normals[i]);
             const float temp = b.chem.temperature.sample(m.positions[i]);
             FumeParticle p;

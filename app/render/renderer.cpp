@@ -103,6 +103,7 @@ std::string Renderer::init() {
                 }
         mBoxEdges->set(cube);
     }
+    if (std::string err = bubbles.init(); !err.empty()) return err;
     return fumes.init();
 }
 
@@ -227,6 +228,11 @@ void Renderer::render(const World& world, const OrbitCamera& camera, int width, 
             const glm::mat4 m = f.config.pose.matrix() * glm::scale(glm::translate(glm::mat4(1.0f), c), k.halfExtents);
             drawMesh(*mUnitBox, m, glm::vec3(0.55f, 0.42f, 0.3f), 0);
         }
+    }
+    // Bubbles in the liquid, before its surface (which tints what lies under it).
+    if (settings.drawBubbles && world.fluid().enabled) {
+        bubbles.settings.sizeScale = settings.bubbleScale;
+        bubbles.draw(world, camera.projection(aspect) * camera.view(), settings.lightDir, float(height), camera.fovY);
     }
     if (settings.drawLiquid && world.fluid().enabled) drawLiquid(world, camera, width, height);
     // Fumes and sparks: advanced by the simulated time since the last frame, drawn last.

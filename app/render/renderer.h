@@ -6,6 +6,7 @@
 #include <memory>
 #include <string>
 
+#include "render/bubble_sprites.h"
 #include "render/camera.h"
 #include "render/fumes.h"
 #include "render/shader.h"
@@ -36,6 +37,8 @@ struct RenderSettings {
                                                   // so a tank of 0.2 m already looks blue
     float acidTintConcentration = 500.0f;        // mol/m^3 of acid in the liquid for a full green tint
     float sedimentTintDensity = 20.0f;           // kg/m^3 of suspended sediment for full murk
+    bool drawBubbles = true;                     // the bubbles in the liquid (figure 1)
+    float bubbleScale = 2.5f;                    // [1, 20]: drawn radius / physical radius
 };
 
 class Renderer {
@@ -58,6 +61,7 @@ public:
 
     RenderSettings settings;
     FumeSystem fumes;
+    BubbleSprites bubbles;
 
 private:
     struct GpuMesh;

@@ -160,6 +160,10 @@ void drawParametersPanel(World* world, RenderSettings* render, AppState* app) {
         helpMarker("[HCl] in the film that shows as a full acid stain on the surface (mol/m^3; 1000 = 1 mol/L).");
         ImGui::SliderFloat("heat glow", &render->glowTemperatureRise, 1.0f, 200.0f, "%.0f K", ImGuiSliderFlags_Logarithmic);
         helpMarker("Temperature rise above ambient that shows as full heat glow (K).");
+        ImGui::Checkbox("bubbles", &render->drawBubbles);
+        helpMarker("Draw the bubbles rising from the reaction under the liquid (figure 1), as small refracting spheres.");
+        ImGui::SliderFloat("bubble size", &render->bubbleScale, 1.0f, 20.0f, "%.1fx", ImGuiSliderFlags_Logarithmic);
+        helpMarker("Drawn radius over the bubble's physical radius (about 1 mm at 2e-7 mol): larger shows them from afar.");
     }
     ImGui::PopItemWidth();
     ImGui::End();
@@ -197,6 +201,15 @@ void drawStatsPanel(const World& world, AppState* app) {
     ImGui::Text("         %.4g J heat released", t.heat);
     tip("Since the start: acid consumed (mol HCl, eq 16), metal dissolved (kg, eq 15) and heat released (J, eq 17). "
         "Eq 12: 2 mol HCl per mol Mg (24.3 g).");
+    ImGui::Text("gas      %.4g mol made, %.4g in films", t.gasProduced, t.gasInFilms);
+    tip("Gas (H2) since the start: made by the reaction (1 mol per mol of metal, eq 12) and still on the solids' films "
+        "(mol). The films vent it at the chemistry's gas vent rate.");
+    ImGui::Text("bubbles  %lld   %.4g mol in them, %.4g popped", (long long)t.bubbles, t.gasInBubbles, t.gasPopped);
+    tip("Bubbles alive in the liquid now and the gas in them (mol, with what waits for a whole bubble), and the gas "
+        "released where they popped at the free surface (mol). One bubble per molesPerBubble vented under the liquid.");
+    ImGui::Text("         %.4g mol to the air (fumes)", t.gasToAir);
+    tip("Gas vented from films not covered by the liquid (or with the fluid off): the fumes (mol). "
+        "Ledger: made = in films + in bubbles + popped + to air + dissolved pieces'.");
     if (world.stepCount() != app->lastPlottedStep) {
         app->volumeHistory.push(float(t.solidVolume));
         app->acidHistory.push(float(t.acid + t.acidInFlight));
@@ -232,6 +245,7 @@ void drawStatsPanel(const World& world, AppState* app) {
         row("rigid", p.rigid, "Rigid-body dynamics and contacts");
         row("fluid", p.fluid, "The liquid: solids sampled into it, its step, its surface mesh (details in the Fluid panel)");
         row("erosion", p.erosion, "Settling, erosion and deposition (eqs 7-11): the speeds, the surface motion, the sediment exchange");
+        row("bubbles", world.bubbles().stats.ms, "The films' gas venting, bubbles spawned under the liquid, their rise and popping");
         ImGui::EndTable();
     }
     ImGui::End();

@@ -934,7 +934,7 @@ void parseFluid(Ctx* c, const json& j, SceneDef* scene) {
 void parseTop(Ctx* c, const json& j, SceneDef* s) {
     Obj o(c, j, "",
           {"format", "description", "gravity", "time_step", "frames", "fps", "camera", "ground", "rigid", "chemistry",
-           "pieces", "solids", "acid", "fluid", "erosion"});
+           "pieces", "solids", "acid", "fluid", "erosion", "bubbles"});
     if (!o.ok()) return;
     int format = kSceneFormatVersion;
     if (const json* f = o.get("format"); f && f->is_number() && f->get<double>() > kSceneFormatVersion)
@@ -996,6 +996,21 @@ void parseTop(Ctx* c, const json& j, SceneDef* s) {
                                                             fmtNum(cs.maxTemperature));
         if (co.ok())
             if (const std::string err = validateChemistrySettings(cs); !err.empty()) return c->fail("chemistry", err);
+    }
+    if (const json* bu = o.get("bubbles")) {
+        BubbleSettings& bs = s->settings.bubbles;
+        Obj bo(c, *bu, "bubbles",
+               {"enabled", "moles_per_bubble", "max_bubbles", "surface_tension", "atmospheric_pressure", "min_viscosity",
+                "gas_density"});
+        bo.boolean("enabled", &bs.enabled);
+        bo.number("moles_per_bubble", &bs.molesPerBubble, Range{1e-12, 1, "mol"});
+        bo.integer("max_bubbles", &bs.maxBubbles, 0, 10000000);
+        bo.number("surface_tension", &bs.surfaceTension, Range{0, 1, "N/m", true});
+        bo.number("atmospheric_pressure", &bs.atmosphericPressure, Range{0, 1e7, "Pa", true});
+        bo.number("min_viscosity", &bs.minViscosity, Range{0, 1, "Pa s", true});
+        bo.number("gas_density", &bs.gasDensity, Range{0, 100, "kg/m^3"});
+        if (bo.ok())
+            if (const std::string err = validateBubbleSettings(bs); !err.empty()) return c->fail("bubbles", err);
     }
     if (const json* er = o.get("erosion")) {
         Obj eo(c, *er, "erosion", {"enabled", "deposition", "redistance_cells", "sediment"});

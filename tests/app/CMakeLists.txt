@@ -31,3 +31,7 @@ set_tests_properties(app.fluid_run PROPERTIES LABELS app TIMEOUT 300)
 add_test(NAME app.hose_under_xvfb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hose_under_xvfb_test.sh $<TARGET_FILE:corrode>
          ${CMAKE_CURRENT_SOURCE_DIR}/scenes/dry_block.json)
 set_tests_properties(app.hose_under_xvfb PROPERTIES LABELS app TIMEOUT 180 SKIP_RETURN_CODE 77)
+# Bubbles (issue 26): a bath under water through `corrode run`: the gas ledger, resume, threads.
+add_test(NAME app.bubbles_run COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bubbles_run_test.sh $<TARGET_FILE:corrode>
+         ${CMAKE_CURRENT_SOURCE_DIR}/scenes/bubbles_bath.json)
+set_tests_properties(app.bubbles_run PROPERTIES LABELS app TIMEOUT 300)

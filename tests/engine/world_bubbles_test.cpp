@@ -19,7 +19,7 @@ constexpr float kLevel = 0.2f;  // m, the water's surface
 
 void tankSettings(World* w) {
     w->settings.rigid.ground = true;
-    w->bubbles().settings.molesPerBubble = 2e-7;
+    w->settings.bubbles.molesPerBubble = 2e-7;
 }
 
 void tankFluid(World* w) {
