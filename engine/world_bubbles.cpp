@@ -45,6 +45,7 @@ BubblePart::Pending* pendingFor(std::vector<BubblePart::Pending>* list, int body
 }  // namespace
 
 void World::stepBubbles(float dt) {
+    ScopedTimer timer(&mProfile.bubbles);
     BubblePart& bp = mBubbles;
     bp.stats = BubbleStats{};
     const auto start = std::chrono::steady_clock::now();
@@ -97,6 +98,14 @@ void World::stepBubbles(float dt) {
             const GridShape& shape = gas.shape();
             const double cellVolume = double(shape.spacing) * shape.spacing * shape.spacing;
             const Transform pose = b.pose();
+            // Cell (i, j, k) of the body is at base + i ex + j ey + k ez in the fluid's frame
+            // (the two poses compose to an affine map).
+            const Vec3 base = fluidFrame.toLocal(pose.toWorld(shape.cellCenter(0, 0, 0)));
+            const Vec3 ex = fluidFrame.toLocal(pose.toWorld(shape.cellCenter(1, 0, 0))) - base;
+            const Vec3 ey = fluidFrame.toLocal(pose.toWorld(shape.cellCenter(0, 1, 0))) - base;
+            const Vec3 ez = fluidFrame.toLocal(pose.toWorld(shape.cellCenter(0, 0, 1))) - base;
+            const FluidCellSampler sampler(fs.cells);
+            const float* liquidPhi = liquid ? fs.surface.phi().data().data() : nullptr;
             parallelFor(0, slots, 4, [&](int64_t s0, int64_t s1) {
                 for (int64_t slot = s0; slot < s1; ++slot) {
                     std::vector<GasVent>& under = mVentScratch[size_t(slot)];
@@ -116,10 +125,10 @@ void World::stepBubbles(float dt) {
                                 const double moles = (double(g0) - double(g1)) * cellVolume;
                                 if (!(moles > 0.0)) continue;
                                 if (liquid) {
-                                    const Vec3 fp = fluidFrame.toLocal(pose.toWorld(shape.cellCenter(i, j, k)));
+                                    const Vec3 fp = base + float(i) * ex + float(j) * ey + float(k) * ez;
                                     const bool inBox = glm::all(glm::greaterThanEqual(fp, boxLo)) &&
                                                        glm::all(glm::lessThanEqual(fp, boxHi));
-                                    if (inBox && liquidPhiAt(fs, fp) < 0.0f) {
+                                    if (inBox && sampler.at(liquidPhi, fp) < 0.0f) {
                                         under.push_back({c, moles});
                                         continue;
                                     }

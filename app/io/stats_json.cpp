@@ -45,6 +45,7 @@ void FrameRecord::add(const StepProfile& p, const StepFlags& f) {
     profile.rigid += p.rigid;
     profile.fluid += p.fluid;
     profile.erosion += p.erosion;
+    profile.bubbles += p.bubbles;
     substepCapHit |= f.substepCapHit;
     nonFinite |= f.nonFinite;
     piecesCreated += f.piecesCreated;
@@ -179,6 +180,7 @@ std::string frameStatsLine(const World& world, const FrameRecord& r) {
     if (fp.present) {
         tm["fluid"] = num(float(p.fluid));
         tm["erosion"] = num(float(p.erosion));
+        tm["bubbles"] = num(float(p.bubbles));
         for (const FluidStage& st : kFluidStages)  // flat keys: the stats stay one level deep
             if (st.name) tm[st.name] = num(float(r.fluid.*st.ms));
     }

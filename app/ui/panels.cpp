@@ -245,7 +245,7 @@ void drawStatsPanel(const World& world, AppState* app) {
         row("rigid", p.rigid, "Rigid-body dynamics and contacts");
         row("fluid", p.fluid, "The liquid: solids sampled into it, its step, its surface mesh (details in the Fluid panel)");
         row("erosion", p.erosion, "Settling, erosion and deposition (eqs 7-11): the speeds, the surface motion, the sediment exchange");
-        row("bubbles", world.bubbles().stats.ms, "The films' gas venting, bubbles spawned under the liquid, their rise and popping");
+        row("bubbles", p.bubbles, "The films' gas venting, bubbles spawned under the liquid, their rise and popping");
         ImGui::EndTable();
     }
     ImGui::End();

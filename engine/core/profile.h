@@ -18,6 +18,7 @@ struct StepProfile {
     double fluid = 0;      // the liquid: solids sampled into it, its step, its surface mesh
     double erosion = 0;    // settling, erosion and deposition speeds, their surface motion, the
                            // exchange with the liquid's sediment (paper 5.1-5.2)
+    double bubbles = 0;    // the films' gas venting, bubbles spawned, risen and popped (figure 1)
 };
 
 // Adds the elapsed time of its scope to a millisecond counter.

@@ -14,52 +14,6 @@ namespace {
 
 constexpr int64_t kChunk = 1024;  // bubbles per parallelFor chunk
 
-// Trilinear sampling with indices clamped at the border (Grid3::sample's convention), the clamps
-// and weights done once per axis and shared by the grids that sample the same point: the cell
-// grids (pressure, liquid and solid phi) and, staggered by half a cell along their axis, the face
-// grids of the MAC velocity.
-struct Axis {
-    int i0, i1;
-    float t;
-};
-inline Axis axisAt(float g, int n) {
-    const float f = std::floor(g);
-    const int c = int(f);
-    return {std::clamp(c, 0, n - 1), std::clamp(c + 1, 0, n - 1), g - f};
-}
-inline float trilinear(const float* d, const Axis& x, const Axis& y, const Axis& z, int64_t sy, int64_t sz) {
-    const int64_t y0 = y.i0 * sy, y1 = y.i1 * sy, z0 = z.i0 * sz, z1 = z.i1 * sz;
-    auto lx = [&](int64_t row) { return d[row + x.i0] + (d[row + x.i1] - d[row + x.i0]) * x.t; };
-    const float c00 = lx(y0 + z0), c10 = lx(y1 + z0), c01 = lx(y0 + z1), c11 = lx(y1 + z1);
-    const float c0 = c00 + (c10 - c00) * y.t, c1 = c01 + (c11 - c01) * y.t;
-    return c0 + (c1 - c0) * z.t;
-}
-struct CellAxes {
-    Axis a[3];
-};
-struct Sampler {
-    Vec3 origin;
-    float invH;
-    int n[3];
-    int64_t sy, sz;
-    CellAxes cell(const Vec3& p) const {
-        const Vec3 g = (p - origin) * invH - 0.5f;
-        return {{axisAt(g.x, n[0]), axisAt(g.y, n[1]), axisAt(g.z, n[2])}};
-    }
-    float at(const float* d, const CellAxes& c) const { return trilinear(d, c.a[0], c.a[1], c.a[2], sy, sz); }
-    float at(const float* d, const Vec3& p) const { return at(d, cell(p)); }
-    // The velocity: each face grid is the cell grid with one more sample along its axis, its
-    // origin half a cell back.
-    Vec3 velocity(const MacGrid& mac, const Vec3& p, const CellAxes& c) const {
-        const Vec3 g = (p - origin) * invH;  // = the face grids' index along their own axis
-        const Axis fx = axisAt(g.x, n[0] + 1), fy = axisAt(g.y, n[1] + 1), fz = axisAt(g.z, n[2] + 1);
-        const int64_t nx = n[0], ny = n[1];
-        return Vec3(trilinear(mac.u.data().data(), fx, c.a[1], c.a[2], nx + 1, (nx + 1) * ny),
-                    trilinear(mac.v.data().data(), c.a[0], fy, c.a[2], nx, nx * (ny + 1)),
-                    trilinear(mac.w.data().data(), c.a[0], c.a[1], fz, nx, nx * ny));
-    }
-};
-
 template <class T>
 void put(std::vector<uint8_t>* out, const T& v) {
     const uint8_t* b = reinterpret_cast<const uint8_t*>(&v);
@@ -183,12 +137,7 @@ BubbleStats BubbleSystem::step(const BubbleSettings& settings, const FluidSettin
     }
     const Vec3 up = gLen > 0.0f ? -fluid.gravity / gLen : Vec3(0.0f, 1.0f, 0.0f);
     const GridShape& cells = state.cells;
-    Sampler sm;
-    sm.origin = cells.origin;
-    sm.invH = 1.0f / cells.spacing;
-    for (int a = 0; a < 3; ++a) sm.n[a] = cells.size[a];
-    sm.sy = cells.size.x;
-    sm.sz = int64_t(cells.size.x) * cells.size.y;
+    const FluidCellSampler sm(cells);
     CORRODE_ASSERT(state.surface.phi().shape() == cells && state.pressure.shape() == cells,
                    "the liquid's level set and pressure live on the fluid's cells");
     const float* phiL = state.surface.phi().data().data();
@@ -205,7 +154,7 @@ BubbleStats BubbleSystem::step(const BubbleSettings& settings, const FluidSettin
         for (int64_t i = b0; i < b1; ++i) {
             const size_t s = size_t(i);
             const Vec3 x = position[s];
-            const CellAxes c = sm.cell(x);
+            const FluidCellSampler::Axes c = sm.cell(x);
             // Radius at the liquid's pressure here (ideal gas), then the rise speed.
             const float p = float(pAtm) + std::max(0.0f, sm.at(pressure, c));
             const float logR = (std::log(moles[s] * temperature[s] / p) + logShape) * (1.0f / 3.0f);
@@ -218,7 +167,7 @@ BubbleStats BubbleSystem::step(const BubbleSettings& settings, const FluidSettin
             Vec3 vNew = target + dv * e;
             Vec3 d = target * dt + dv * (tau * (1.0f - e));  // integral of v over the step
             Vec3 xNew = x + d;
-            CellAxes cn = sm.cell(xNew);
+            FluidCellSampler::Axes cn = sm.cell(xNew);
             if (solid && sm.at(solid, cn) < 0.0f) {
                 // Into a solid: drop the motion along its inward normal (slide along it).
                 const Vec3 gr(sm.at(solid, xNew + Vec3(h, 0, 0)) - sm.at(solid, xNew - Vec3(h, 0, 0)),

@@ -36,6 +36,7 @@
 // of popped bubbles is serial in index order, so the result is bitwise the same for any thread
 // count.
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <string>
@@ -117,6 +118,59 @@ struct BubbleSystem {
                      float dt);
     // mol of gas in all bubbles, summed in index order in double.
     double gas() const;
+};
+
+// Trilinear samples of the fluid's cell-centred grids (liquid and solid phi, pressure) and of
+// its MAC velocity at fluid-frame points, indices clamped at the border (Grid3::sample's
+// convention), the clamps and weights done once per axis and shared by every grid sampled at
+// the same point; the face grids are the cell grid with one more sample along their axis and
+// their origin half a cell back. For the bubbles' hot loops (a few times Grid3::sample's speed).
+class FluidCellSampler {
+public:
+    struct Axis {
+        int i0, i1;
+        float t;
+    };
+    struct Axes {
+        Axis a[3];
+    };
+    explicit FluidCellSampler(const GridShape& cells)
+        : mOrigin(cells.origin), mInvH(1.0f / cells.spacing), mN{cells.size.x, cells.size.y, cells.size.z},
+          mSy(cells.size.x), mSz(int64_t(cells.size.x) * cells.size.y) {}
+    Axes cell(const Vec3& p) const {
+        const Vec3 g = (p - mOrigin) * mInvH - 0.5f;
+        return {{axisAt(g.x, mN[0]), axisAt(g.y, mN[1]), axisAt(g.z, mN[2])}};
+    }
+    // data: a grid of the cells' shape (x fastest).
+    float at(const float* data, const Axes& c) const { return trilinear(data, c.a[0], c.a[1], c.a[2], mSy, mSz); }
+    float at(const float* data, const Vec3& p) const { return at(data, cell(p)); }
+    // The MAC velocity at p, whose cell axes are c (= cell(p)).
+    Vec3 velocity(const MacGrid& mac, const Vec3& p, const Axes& c) const {
+        const Vec3 g = (p - mOrigin) * mInvH;  // the face grids' index along their own axis
+        const Axis fx = axisAt(g.x, mN[0] + 1), fy = axisAt(g.y, mN[1] + 1), fz = axisAt(g.z, mN[2] + 1);
+        const int64_t nx = mN[0], ny = mN[1];
+        return Vec3(trilinear(mac.u.data().data(), fx, c.a[1], c.a[2], nx + 1, (nx + 1) * ny),
+                    trilinear(mac.v.data().data(), c.a[0], fy, c.a[2], nx, nx * (ny + 1)),
+                    trilinear(mac.w.data().data(), c.a[0], c.a[1], fz, nx, nx * ny));
+    }
+
+private:
+    static Axis axisAt(float g, int n) {
+        const float f = std::floor(g);
+        const int c = int(f);
+        return {std::clamp(c, 0, n - 1), std::clamp(c + 1, 0, n - 1), g - f};
+    }
+    static float trilinear(const float* d, const Axis& x, const Axis& y, const Axis& z, int64_t sy, int64_t sz) {
+        const int64_t y0 = y.i0 * sy, y1 = y.i1 * sy, z0 = z.i0 * sz, z1 = z.i1 * sz;
+        auto lx = [&](int64_t row) { return d[row + x.i0] + (d[row + x.i1] - d[row + x.i0]) * x.t; };
+        const float c00 = lx(y0 + z0), c10 = lx(y1 + z0), c01 = lx(y0 + z1), c11 = lx(y1 + z1);
+        const float c0 = c00 + (c10 - c00) * y.t, c1 = c01 + (c11 - c01) * y.t;
+        return c0 + (c1 - c0) * z.t;
+    }
+    Vec3 mOrigin;
+    float mInvH;
+    int mN[3];
+    int64_t mSy, mSz;
 };
 
 // The radius (m) of n mol at temperature t (K) and pressure p (Pa).
