@@ -202,14 +202,13 @@ void drawStatsPanel(const World& world, AppState* app) {
     tip("Since the start: acid consumed (mol HCl, eq 16), metal dissolved (kg, eq 15) and heat released (J, eq 17). "
         "Eq 12: 2 mol HCl per mol Mg (24.3 g).");
     ImGui::Text("gas      %.4g mol made, %.4g in films", t.gasProduced, t.gasInFilms);
-    tip("Gas (H2) since the start: made by the reaction (1 mol per mol of metal, eq 12) and still on the solids' films "
-        "(mol). The films vent it at the chemistry's gas vent rate.");
+    tip("Gas (H2) since the start (mol): made by the reaction (1 mol per mol of metal, eq 12), still on the solids' "
+        "films. The films vent at the chemistry's gas vent rate. Ledger: made = in films + in bubbles + popped + to air + dissolved pieces'.");
+    ImGui::Text("         %.4g mol to the air (fumes)", t.gasToAir);
+    tip("Gas vented where no liquid covers the film, or with the fluid off (mol): the fumes.");
     ImGui::Text("bubbles  %lld   %.4g mol in them, %.4g popped", (long long)t.bubbles, t.gasInBubbles, t.gasPopped);
     tip("Bubbles alive in the liquid now and the gas in them (mol, with what waits for a whole bubble), and the gas "
         "released where they popped at the free surface (mol). One bubble per molesPerBubble vented under the liquid.");
-    ImGui::Text("         %.4g mol to the air (fumes)", t.gasToAir);
-    tip("Gas vented from films not covered by the liquid (or with the fluid off): the fumes (mol). "
-        "Ledger: made = in films + in bubbles + popped + to air + dissolved pieces'.");
     if (world.stepCount() != app->lastPlottedStep) {
         app->volumeHistory.push(float(t.solidVolume));
         app->acidHistory.push(float(t.acid + t.acidInFlight));
@@ -255,7 +254,7 @@ void drawFluidPanel(World* world, RenderSettings* render, AppState* app) {
     const ImVec2 size = ImGui::GetIO().DisplaySize;
     // Right, below the Stats panel; collapsed at first so the scene stays in view (its title bar
     // says whether the liquid is on).
-    ImGui::SetNextWindowPos(ImVec2(size.x - 390, std::min(size.y - 40.0f, 470.0f)), ImGuiCond_FirstUseEver);
+    ImGui::SetNextWindowPos(ImVec2(size.x - 390, std::min(size.y - 40.0f, 545.0f)), ImGuiCond_FirstUseEver);
     ImGui::SetNextWindowCollapsed(true, ImGuiCond_FirstUseEver);
     const char* title = world->fluid().enabled ? "Fluid (liquid on)###Fluid" : "Fluid (liquid off)###Fluid";
     if (!ImGui::Begin(title, nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
