@@ -11,7 +11,8 @@
 // acid of dissolved pieces, poured and spilled acid, the ledger of bodies that split or
 // dissolved, pending markShapeChanged() ids, acid balls in flight, shots fired but not yet
 // flown, the recorded replay, the replay being played and its position, and the rigid solver's
-// warm-start contact forces; plus the run's frame counter and fps and the scene (its resolved
+// warm-start contact forces, the fluid's state and the bubbles with the gas ledger (format 6);
+// plus the run's frame counter and fps and the scene (its resolved
 // JSON, name and path), so a checkpoint is self-contained. The settings, gravity, camera and
 // acid sources come back from that scene (applySceneSettings). Meshes and contact points are
 // rebuilt on load (World::addBuiltBody re-meshes from phi, which gives the same mesh as the
