@@ -45,6 +45,7 @@ void FrameRecord::add(const StepProfile& p, const StepFlags& f) {
     profile.rigid += p.rigid;
     profile.fluid += p.fluid;
     profile.erosion += p.erosion;
+    profile.bubbles += p.bubbles;
     substepCapHit |= f.substepCapHit;
     nonFinite |= f.nonFinite;
     piecesCreated += f.piecesCreated;
@@ -130,6 +131,15 @@ std::string frameStatsLine(const World& world, const FrameRecord& r) {
         totals["outflow_mass"] = num(t.outflowMass);
         totals["sediment_initial"] = num(t.sedimentInitial);
     }
+    // The gas ledger (WorldTotals): gas_produced = gas_in_films + gas_in_bubbles + gas_popped +
+    // gas_to_air + gas_dissolved (mol).
+    totals["gas_produced"] = num(t.gasProduced);
+    totals["gas_in_films"] = num(t.gasInFilms);
+    totals["gas_in_bubbles"] = num(t.gasInBubbles);
+    totals["gas_popped"] = num(t.gasPopped);
+    totals["gas_to_air"] = num(t.gasToAir);
+    totals["gas_dissolved"] = num(t.gasDissolved);
+    totals["bubbles"] = t.bubbles;
     j["totals"] = std::move(totals);
     j["triangles"] = world.triangleCount();
     ojson flags;
@@ -170,6 +180,7 @@ std::string frameStatsLine(const World& world, const FrameRecord& r) {
     if (fp.present) {
         tm["fluid"] = num(float(p.fluid));
         tm["erosion"] = num(float(p.erosion));
+        tm["bubbles"] = num(float(p.bubbles));
         for (const FluidStage& st : kFluidStages)  // flat keys: the stats stay one level deep
             if (st.name) tm[st.name] = num(float(r.fluid.*st.ms));
     }
