@@ -14,6 +14,7 @@ include(scene/sources.cmake)
 include(fluid/sources.cmake)
 include(erosion/sources.cmake)
 list(APPEND CORRODE_ENGINE_SOURCES world.h world.cpp world_sources.cpp world_state.cpp world_fluid.cpp world_erosion.cpp)
+list(APPEND CORRODE_ENGINE_SOURCES world_liquid_chem.cpp)
 
 add_library(corrode_engine STATIC ${CORRODE_ENGINE_SOURCES})
 target_include_directories(corrode_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

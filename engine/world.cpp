@@ -271,11 +271,17 @@ void World::step(float dt) {
     applyAcidSources(dt);
     //    The liquid (section 3): the solids as it sees them through their poses (4.1), then its
     //    step (advect, forces, project, free surface, scalars: eq 1). Off unless switched on.
+    beginLiquidAcid(dt);  // acid in the liquid (world_liquid_chem.cpp): pours as emitters
     stepFluidStage(dt);
+    endLiquidAcid(dt);         // the acid's transport rescaled, its outflow booked
+    dissolveBallsInLiquid();   // balls inside the liquid dissolve into it
     //    Erosion and deposition (5.1-5.2): the liquid's shear wears erodible solids away (eqs
     //    7-9) and settling sediment builds up the solids that accept it (eqs 10-11); the mass
     //    measured off or onto the grids goes into or out of the liquid's sediment.
     erodeSolids(dt);
+    //    Acid in the liquid: films under it dissolve, and the solids' reaction draws its acid
+    //    from the liquid, its heat going into the liquid's temperature (world_liquid_chem.cpp).
+    reactWithLiquid(dt);
 
     // 1-2. Chemistry (eqs 13-17) gives each surface its normal speed, and the surface moves
     //      along its normal, phi_t = F |grad phi| with F > 0 removing material (eq 2 with V = -F n), the acid following it
@@ -537,6 +543,18 @@ WorldTotals World::totals() const {
         t.sedimentInitial = mFluid.sediment.initial;
         t.outflowMass = mFluid.sediment.outflow;
     }
+    const FluidPart::LiquidAcidLedger& la = mFluid.liquidAcid;
+    t.acidInLiquid = liquidAcidMoles(mFluid);
+    t.acidLiquidInitial = la.initial;
+    t.acidOutflow = la.outflow;
+    t.acidDiscarded = la.discarded;
+    t.acidFromLiquid = all.acidFromLiquid;
+    t.acidBallsDissolved = la.fromBalls;
+    t.acidFilmsDissolved = la.fromFilms;
+    t.acidCorrected = la.corrected;
+    t.acidLedgerError = (t.acidFired + t.acidPoured + t.acidFromBaths + t.acidLiquidInitial) -
+                        (t.acidInFlight + t.acidInLiquid + t.acid + t.acidConsumed + t.acidOutflow + t.acidMissed +
+                         t.acidSpilled + t.dissolvedAcid + t.acidDiscarded);
     return t;
 }
 

@@ -152,6 +152,23 @@ struct FluidPart {
     bool hoseOn = false;             // runtime: the app's hose pours this step (an extra emitter)
     FluidEmitter hose;               // the hose's nozzle, fluid frame
     uint64_t surfaceVersion = 0;     // bumped whenever surfaceMesh changes
+    // The acid in the liquid (WorldSettings::acidInLiquid; world_liquid_chem.cpp), mol since the
+    // World was made (a rebuild of the fluid books what it held as discarded):
+    //   initial + poured = (in the liquid now) + consumed + outflow + discarded
+    //                      - fromBalls - fromFilms
+    // `outflow`: net acid the transport took out through open and inflow faces; like the
+    // sediment, the field is rescaled after the fluid's (not conservative) transport to what it
+    // held plus what emitters brought less that, and `corrected` sums the absolute corrections.
+    struct LiquidAcidLedger {
+        double initial = 0.0;    // put in by acid regions (baths) when the fluid was built
+        double poured = 0.0;     // brought by acid emitters, pours and the hose
+        double outflow = 0.0;    // net, out through open and inflow faces
+        double corrected = 0.0;  // sum of |rescale corrections| of the transport
+        double fromBalls = 0.0;  // acid balls that dissolved in the liquid
+        double fromFilms = 0.0;  // film acid that dissolved where the liquid covers a film
+        double consumed = 0.0;   // taken by the solids' reaction (ChemTally::acidFromLiquid)
+        double discarded = 0.0;  // in the liquid when the fluid was rebuilt
+    } liquidAcid;
 };
 
 // The liquid's scalars at a world position (clamped at the fluid's border).
@@ -166,6 +183,8 @@ FluidScalars fluidScalarsAt(const FluidPart& fluid, const Vec3& world);
 void fitFluidCells(const Vec3& extent, int cellsAlongLongest, FluidConfig* config);
 // kg of suspended sediment in the fluid (its sediment field times the cell volume).
 double suspendedSediment(const FluidState& fluid);
+// mol of acid in the fluid (its acid field times the cell volume, world units; 0 when not built).
+double liquidAcidMoles(const FluidPart& fluid);
 // True when liquid (and what it carries) can enter or leave the box: open or inflow faces,
 // emitters, drains, the hose.
 bool fluidExchangesLiquid(const FluidPart& fluid);
@@ -187,6 +206,12 @@ struct WorldSettings {
                                             // addBody, and again a little each step after a
                                             // split took it): splits pay no page faults
     bool trackGas = true;                   // keep the H2 field (bubbles, fumes)
+    // Where the acid lives while the fluid runs (scene key chemistry.acid_mode): false ("film"),
+    // on the solids' films only (the liquid carries none; fluid on or off alike); true
+    // ("liquid"), in the fluid's acid field, with the reaction drawing from it and its heat
+    // going into the liquid's temperature (world_liquid_chem.cpp). With the fluid off, both run
+    // the film model.
+    bool acidInLiquid = false;
     AcidSources sources;                    // baths and pours (chem/acid_sources.h)
     // Erosion and sedimentation (paper 5.1-5.2), while the fluid runs.
     bool erosion = true;                    // erodible solids erode
@@ -239,6 +264,22 @@ struct WorldTotals {
     double suspendedMass = 0;    // in the liquid now (the sediment field times the cell volume)
     double sedimentInitial = 0;  // suspended when the fluid was built
     double outflowMass = 0;      // net, taken out by the transport of an open domain
+    // The acid ledger across the films and the liquid (mol):
+    //   acidFired + acidPoured + acidFromBaths + acidLiquidInitial =
+    //     acidInFlight + acidInLiquid + acid (films) + acidConsumed + acidOutflow + acidMissed +
+    //     acidSpilled + dissolvedAcid + acidDiscarded
+    // (acidPoured includes acid liquid from emitters, pours and the hose; acidConsumed the acid
+    // the reaction drew from the liquid, acidFromLiquid of it). acidLedgerError is the left side
+    // less the right.
+    double acidInLiquid = 0;       // in the fluid's acid field now
+    double acidLiquidInitial = 0;  // in the liquid's acid regions when the fluid was built
+    double acidOutflow = 0;        // net, carried out of the fluid's box by its transport
+    double acidDiscarded = 0;      // in the liquid when it was rebuilt
+    double acidFromLiquid = 0;     // of acidConsumed: drawn from the liquid by the reaction
+    double acidBallsDissolved = 0; // of the balls fired: dissolved where they entered the liquid
+    double acidFilmsDissolved = 0; // film acid that dissolved into the liquid covering it
+    double acidCorrected = 0;      // sum of |rescale corrections| of the liquid's transport
+    double acidLedgerError = 0;    // the ledger's left side less its right
 };
 
 class World {
@@ -334,6 +375,7 @@ public:
         double fluidInitialVolume = 0.0;
         FluidPart::SedimentLedger sediment;
         std::vector<uint8_t> fluid;
+        FluidPart::LiquidAcidLedger liquidAcid;
     };
     State saveState() const;
     // Restores a saved state; the bodies (addBuiltBody) must be in the saved order (the rigid
@@ -371,6 +413,14 @@ private:
     void pushBodies(float dt);        // the liquid's pressure and drag on dynamic bodies (two-way)
     void erodeSolids(float dt);       // shear erosion and deposition of every body (5.1-5.2)
     void settleSediment(float dt);    // the suspended sediment sinks (eq 10), conservatively
+    // Acid and heat in the liquid (world_liquid_chem.cpp; WorldSettings::acidInLiquid).
+    bool liquidAcidOn() const;        // the setting, with the fluid enabled and built
+    void beginLiquidAcid(float dt);   // before the fluid stage: emitters of acid pours, moles
+    void endLiquidAcid(float dt);     // after it: the transport's rescale, the outflow
+    void dissolveBallsInLiquid();     // balls inside the liquid give it their acid
+    void reactWithLiquid(float dt);   // films under the liquid dissolve; the reaction draws acid
+    void fillLiquidAcid();            // rebuildFluid: the baths' regions of acid liquid
+    void discardLiquidAcid();         // rebuildFluid: the acid the old liquid held, booked
 
     std::vector<Body> mBodies;
     std::vector<uint8_t> mShapeChanged;  // per body index, this step
@@ -413,6 +463,17 @@ private:
     std::vector<float> mSurfaceHeight;        // scratch: the free surface's height per fluid column
     std::vector<float> mSurfaceFill;          // scratch: the same while columns under solids fill in
     std::vector<float> mSettleScratch;        // scratch: sediment before settling
+    std::vector<FluidEmitter> mAcidEmitters;  // this step's emitters of acid pours (liquid mode)
+    double mLiquidAcidBefore = 0.0;           // mol in the liquid before the fluid stage
+    double mLiquidPouredStep = 0.0;           // mol the emitters bring this step
+    struct LiquidContact {                    // scratch of reactWithLiquid: one interface cell
+        int body;
+        int64_t cell;       // in the body's grids
+        int64_t fluidCell;  // the liquid cell it draws from
+        double demand;      // m^3/s: nu_acid k delta A
+    };
+    std::vector<LiquidContact> mLiquidContacts;
+    std::vector<double> mLiquidDemand;        // m^3/s per fluid cell
 };
 
 }  // namespace corrode

@@ -97,6 +97,7 @@ std::string World::rebuildFluid() {
     const Transform frame = mFluid.config.pose;  // the shapes are in the world: distances kept (scale 1)
     for (const Sdf& s : mFluid.initialLiquid)
         shapes.push_back([&s, frame](const Vec3& p) { return s.eval(frame.toWorld(p)) / frame.scale; });
+    discardLiquidAcid();
     resetFluid(mFluid.config, mFluid.settings, shapes, &mFluid.state);
     mFluid.built = true;
     mFluid.stats = FluidStats{};
@@ -108,6 +109,7 @@ std::string World::rebuildFluid() {
         mFluidViews.push_back(std::move(v));
     }
     updateSolids(mFluidViews, &mFluid.state);
+    fillLiquidAcid();  // the baths' acid liquid (world_liquid_chem.cpp)
     mFluid.initialVolume = mFluid.state.surface.volume();
     mFluid.sediment = FluidPart::SedimentLedger{};
     mFluid.sediment.initial = suspendedSediment(mFluid.state);
@@ -210,9 +212,10 @@ void World::stepFluidStage(float dt) {
     // Gravity is the world's, in the fluid's frame.
     mFluid.settings.gravity = fluidFrame.dirToLocal(gravity);
     const double sedimentBefore = suspendedSediment(fs);
-    if (mFluid.hoseOn) {
+    if (mFluid.hoseOn || !mAcidEmitters.empty()) {
         FluidSettings withHose = mFluid.settings;
-        withHose.emitters.push_back(mFluid.hose);
+        if (mFluid.hoseOn) withHose.emitters.push_back(mFluid.hose);
+        withHose.emitters.insert(withHose.emitters.end(), mAcidEmitters.begin(), mAcidEmitters.end());
         mFluid.stats = stepFluid(withHose, dt, &fs);
     } else {
         mFluid.stats = stepFluid(mFluid.settings, dt, &fs);

@@ -11,6 +11,9 @@ constexpr float kPourReach = 100.0f;  // m: how far a stream can fall before it 
 }  // namespace
 
 void World::applyAcidSources(float dt) {
+    // With the acid in the liquid, baths are its initial acid regions and pours its emitters
+    // (world_liquid_chem.cpp).
+    if (liquidAcidOn()) return;
     const AcidSources& src = settings.sources;
     // Baths: every covered film cell at the bath's concentration and temperature.
     for (const AcidBath& bath : src.baths)

@@ -43,6 +43,7 @@ World::State World::saveState() const {
     s.fluidEnabled = mFluid.enabled;
     s.fluidInitialVolume = mFluid.initialVolume;
     s.sediment = mFluid.sediment;
+    s.liquidAcid = mFluid.liquidAcid;
     if (mFluid.built) saveFluid(mFluid.state, &s.fluid);
     return s;
 }
@@ -72,6 +73,7 @@ std::string World::loadState(State s) {
     mFluid.enabled = s.fluidEnabled;
     mFluid.initialVolume = s.fluidInitialVolume;
     mFluid.sediment = s.sediment;
+    mFluid.liquidAcid = s.liquidAcid;
     mFluid.stats = FluidStats{};
     mFluid.stats.liquidVolume = mFluid.state.surface.volume();
     meshLiquidSurface();

@@ -129,6 +129,15 @@ std::string frameStatsLine(const World& world, const FrameRecord& r) {
         totals["deposited_mass"] = num(t.depositedMass);
         totals["outflow_mass"] = num(t.outflowMass);
         totals["sediment_initial"] = num(t.sedimentInitial);
+        totals["acid_in_liquid"] = num(t.acidInLiquid);
+        totals["acid_liquid_initial"] = num(t.acidLiquidInitial);
+        totals["acid_outflow"] = num(t.acidOutflow);
+        totals["acid_discarded"] = num(t.acidDiscarded);
+        totals["acid_from_liquid"] = num(t.acidFromLiquid);
+        totals["acid_balls_dissolved"] = num(t.acidBallsDissolved);
+        totals["acid_films_dissolved"] = num(t.acidFilmsDissolved);
+        totals["acid_corrected"] = num(t.acidCorrected);
+        totals["acid_ledger_error"] = num(t.acidLedgerError);
     }
     j["totals"] = std::move(totals);
     j["triangles"] = world.triangleCount();

@@ -25,7 +25,19 @@
 //                    the liquid now), deposited_mass (measured onto solids that accept
 //                    deposits), outflow_mass (net, out through open faces, drains and emitters,
 //                    with the transport's error in such a domain), sediment_initial:
-//                    sediment_initial + eroded_mass = suspended_mass + deposited_mass + outflow_mass
+//                    sediment_initial + eroded_mass = suspended_mass + deposited_mass + outflow_mass.
+//                    With a fluid, the acid ledger across films and liquid (mol; WorldTotals):
+//                    acid_in_liquid (in the fluid's acid field now), acid_liquid_initial (put in
+//                    by baths as acid liquid when the fluid was built), acid_outflow (net, out
+//                    through open and inflow faces), acid_discarded (in the liquid when it was
+//                    rebuilt), acid_from_liquid (of acid_consumed, drawn from the liquid),
+//                    acid_balls_dissolved and acid_films_dissolved (balls and film acid that
+//                    went into the liquid: internal moves), acid_corrected (sum of the
+//                    transport's |rescale|), acid_ledger_error: acid_fired + acid_poured +
+//                    acid_from_baths + acid_liquid_initial - (acid_in_flight + acid_in_liquid +
+//                    acid + acid_consumed + acid_outflow + acid_missed + acid_spilled +
+//                    dissolved_acid + acid_discarded); acid_poured includes acid liquid from
+//                    emitters, pours and the hose
 //   triangles        surface triangles of all bodies
 //   flags            substep_cap_hit, non_finite (any step of the frame), pieces_created,
 //                    pieces_dissolved, projectile_hits (summed over the frame's steps)

@@ -291,6 +291,20 @@ void drawFluidPanel(World* world, RenderSettings* render, AppState* app) {
         if (ImGui::Button("reset water")) world->rebuildFluid();
         helpMarker("Put the liquid back to the scene's starting regions (the solids are not reset).");
     }
+    if (ImGui::CollapsingHeader("Acid in the liquid", ImGuiTreeNodeFlags_DefaultOpen)) {
+        ImGui::Checkbox("acid in the liquid", &world->settings.acidInLiquid);
+        helpMarker("Scene key chemistry.acid_mode: on (\"liquid\"), while the liquid runs the acid is the fluid's acid "
+                   "field: films under it dissolve, the solids react with the liquid that touches them and heat it, "
+                   "balls dissolve in it, pours and the hose pour acid liquid. Off (\"film\"): acid lives on the "
+                   "solids' films only (the model without the fluid).");
+        ImGui::SliderFloat("hose acid", &f.hose.acid, 0.0f, 5000.0f, "%.0f mol/m^3");
+        helpMarker("Acid concentration of the hose's liquid (mol/m^3; 1000 = 1 mol/L), with the acid in the liquid on.");
+        const WorldTotals t = world->totals();
+        ImGui::Text("in the liquid %.4g mol, consumed from it %.4g mol", t.acidInLiquid, t.acidFromLiquid);
+        ImGui::Text("acid ledger error %.3g mol", t.acidLedgerError);
+        helpMarker("fired + poured + baths + initial liquid - (in flight + in the liquid + on films + consumed + "
+                   "flowed out + missed + spilled + dissolved + discarded), mol.");
+    }
     if (ImGui::CollapsingHeader("Solver")) {
         ImGui::SliderFloat("CFL", &s.cfl, 0.1f, 5.0f, "%.2f");
         helpMarker("Sub-step size: at most CFL cells per sub-step at the fastest liquid speed (dimensionless).");

@@ -136,6 +136,7 @@ void accumulateTally(const ChemTally& add, ChemTally* into) {
     into->gasProduced += add.gasProduced;
     into->acidDeposited += add.acidDeposited;
     into->acidFromBath += add.acidFromBath;
+    into->acidFromLiquid += add.acidFromLiquid;
     into->geometryMassRemoved += add.geometryMassRemoved;
     into->reactingCells += add.reactingCells;
 }
@@ -154,8 +155,12 @@ std::string validateMaterial(const Material& m) {
     if (!in(m.heatCapacity, 1e3f, 1e8f))
         e << "Material.heatCapacity: expected J/(m^3 K) in [1e3, 1e8], got " << m.heatCapacity
           << "\n";
-    if (!in(m.reactionHeat, 0.0f, 1e7f))
-        e << "Material.reactionHeat: expected J/mol in [0, 1e7], got " << m.reactionHeat << "\n";
+    if (!in(m.reactionHeat, -1e7f, 1e7f))
+        e << "Material.reactionHeat: expected J/mol in [-1e7, 1e7], got " << m.reactionHeat << "\n";
+    if (!(in(m.acidPerSolid, 0.0f, 100.0f) && m.acidPerSolid > 0.0f))
+        e << "Material.acidPerSolid: expected mol/mol in (0, 100], got " << m.acidPerSolid << "\n";
+    if (!in(m.gasPerSolid, 0.0f, 100.0f))
+        e << "Material.gasPerSolid: expected mol/mol in [0, 100], got " << m.gasPerSolid << "\n";
     return e.str();
 }
 
@@ -186,6 +191,9 @@ std::string validateChemistrySettings(const ChemistrySettings& s) {
     if (!(in(s.filmThickness, 0.0f, 1.0f) && s.filmThickness > 0.0f))
         e << "ChemistrySettings.filmThickness: expected m in (0, 1], got " << s.filmThickness
           << "\n";
+    if (!in(s.liquidHeatCapacity, 1e3f, 1e8f))
+        e << "ChemistrySettings.liquidHeatCapacity: expected J/(m^3 K) in [1e3, 1e8], got "
+          << s.liquidHeatCapacity << "\n";
     if (!in(s.redistanceCells, 0.0f, 2.0f))
         e << "ChemistrySettings.redistanceCells: expected cells in [0, 2], got "
           << s.redistanceCells << "\n";
@@ -470,9 +478,9 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
 
     // 3. Reaction in the film (eqs 13-17), then cooling and gas venting, brick by brick.
     const float arrA = material.arrheniusA, arrB = material.arrheniusB;
-    const double heatPerMol = material.reactionHeat;
     const double heatCapacity = double(material.heatCapacity) * cellVolume;  // J/K per cell
     const double molarMass = material.molarMass;
+    const float nuAcid = material.acidPerSolid;  // eq 16's 2 for Mg
     const float maxT = settings.maxTemperature;
     // Bath coverage (holdBath): the covered film holds sigma_b / L, L = kAcidShellCells h (the
     // grid film's thickness), of which only acid above that reacts through the film; the bath's
@@ -509,22 +517,23 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
                         }
                         const float t = temp[c];
                         const float rate = arrA * std::exp(-arrB / t);   // k, eq 14 (1/s)
-                        float e1 = (a0 - held) * std::exp(-2.0f * rate * dt);  // eq 16, exact
+                        float e1 = (a0 - held) * std::exp(-nuAcid * rate * dt);  // eq 16, exact
                         if (e1 < kAcidCutoff) e1 = 0.0f;  // the tail reacts completely
                         const float a1 = held + e1;
                         anyAcid |= a1 > 0.0f;
                         if (a1 == a0) continue;
                         acid[c] = a1;
                         const double dAcid = (double(a0) - double(a1)) * cellVolume;  // mol HCl
-                        const double dMetal = dAcid / kAcidPerMetal;  // mol Mg, eqs 12, 15
-                        const double dq = dMetal * heatPerMol;        // J, eq 17
-                        temp[c] = std::min(float(double(t) + dq / heatCapacity), maxT);
-                        if (withGas) chem->gas[c] += float(dMetal * kGasPerMetal / cellVolume);
+                        const double dMetal = dAcid / double(nuAcid);  // mol Mg, eqs 12, 15
+                        const ReactionProducts made = reactionProducts(material, dMetal);
+                        const double dq = made.heat;  // J, eq 17
+                        temp[c] = std::max(std::min(float(double(t) + dq / heatCapacity), maxT), 1.0f);
+                        if (withGas) chem->gas[c] += float(made.gas / cellVolume);
                         s.reacted[c] = float(dMetal * molarMass / cellVolume);  // kg/m^3
                         tally.acidConsumed += dAcid;
                         tally.metalRemoved += dMetal;
                         tally.heatReleased += dq;
-                        tally.gasProduced += dMetal * kGasPerMetal;
+                        tally.gasProduced += made.gas;
                         ++tally.reactingCells;
                         f |= kReacted | kWarm;
                         if (withGas) f |= kHasGas;
@@ -594,14 +603,15 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
                         const double rate = double(arrA) * std::exp(-double(arrB) / double(t));  // eq 14
                         const double dMetal = rate * double(sb) * area * dtd;  // mol Mg, eq 15
                         if (!(dMetal > 0.0)) continue;
-                        const double dAcid = dMetal * kAcidPerMetal;  // mol HCl from the bath, eq 16
+                        const ReactionProducts made = reactionProducts(material, dMetal);
+                        const double dAcid = made.acid;  // mol HCl from the bath, eq 16
                         s.reacted[c] += float(dMetal * molarMass / cellVolume);  // kg/m^3
                         bathCells[c] = float(dMetal);
                         tally.acidConsumed += dAcid;
                         tally.acidFromBath += dAcid;
                         tally.metalRemoved += dMetal;
-                        tally.heatReleased += dMetal * heatPerMol;  // J, eq 17
-                        tally.gasProduced += dMetal * kGasPerMetal;
+                        tally.heatReleased += made.heat;  // J, eq 17
+                        tally.gasProduced += made.gas;
                         ++tally.reactingCells;
                         f |= kReacted;
                         box.add(i, j, k);
@@ -629,15 +639,62 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
                             if (!mask.active(tb)) target = -1, tb = b;
                         }
                         if (target < 0) target = c;
-                        const double dq = double(dMetal) * heatPerMol;  // J, eq 17
-                        temp[target] = std::min(float(double(temp[target]) + dq / heatCapacity), maxT);
+                        const ReactionProducts made = reactionProducts(material, double(dMetal));
+                        const double dq = made.heat;  // J, eq 17
+                        temp[target] = std::max(std::min(float(double(temp[target]) + dq / heatCapacity), maxT), 1.0f);
                         flags[size_t(tb)] |= kWarm;
                         if (withGas) {
-                            chem->gas[target] += float(double(dMetal) * kGasPerMetal / cellVolume);
+                            chem->gas[target] += float(made.gas / cellVolume);
                             flags[size_t(tb)] |= kHasGas;
                         }
                     }
         }
+    }
+    // 3d. The liquid's reaction (World's liquid mode, ChemGrids::liquidReacted): the World drew
+    //     the acid from the fluid's cells and put the heat into the liquid's temperature; here
+    //     the solid reacted is booked like the bath's (tally, reacted mass for the speed) and its
+    //     gas goes into the film cell at the surface (bathReactionCell), serially in brick and
+    //     cell order.
+    if (!chem->liquidBricks.empty() && chem->liquidReacted.shape() == shape) {
+        const int64_t nxy = int64_t(n.x) * n.y;
+        ChemTally liquidTally;
+        for (int64_t b : chem->liquidBricks) {
+            const BrickRange r = rangeOf(mask, b);
+            const bool active = mask.active(b);
+            for (int k = r.lo.z; k < r.hi.z; ++k)
+                for (int j = r.lo.y; j < r.hi.y; ++j)
+                    for (int i = r.lo.x; i < r.hi.x; ++i) {
+                        const int64_t c = acid.index(i, j, k);
+                        const float dMetal = chem->liquidReacted[c];
+                        if (!(dMetal > 0.0f)) continue;
+                        chem->liquidReacted[c] = 0.0f;
+                        const ReactionProducts made = reactionProducts(material, double(dMetal));
+                        liquidTally.acidConsumed += made.acid;
+                        liquidTally.acidFromLiquid += made.acid;
+                        liquidTally.metalRemoved += double(dMetal);
+                        liquidTally.heatReleased += made.heat;  // J, in the liquid's temperature
+                        liquidTally.gasProduced += made.gas;
+                        ++liquidTally.reactingCells;
+                        if (!active) continue;  // (the World writes only Active bricks)
+                        s.reacted[c] += float(made.mass / cellVolume);  // kg/m^3
+                        flags[size_t(b)] |= kReacted;
+                        s.reactedBox[size_t(b)].add(i, j, k);
+                        if (!withGas) continue;
+                        int64_t target = bathReactionCell(ls, temp, i, j, k);
+                        int64_t tb = b;
+                        if (target >= 0) {
+                            const int ti = int(target % n.x), tj = int((target / n.x) % n.y), tk = int(target / nxy);
+                            tb = mask.brickIndex(ti / kBrickSize, tj / kBrickSize, tk / kBrickSize);
+                            if (!mask.active(tb)) target = -1, tb = b;
+                        }
+                        if (target < 0) target = c;
+                        chem->gas[target] += float(made.gas / cellVolume);
+                        flags[size_t(tb)] |= kHasGas;
+                    }
+        }
+        chem->liquidBricks.clear();
+        if (slots > 0) accumulateTally(liquidTally, &s.partial[0]);
+        else if (ledger) accumulateTally(liquidTally, &ledger->total);
     }
     // The bath coverage is for this step only (holdBath sets it again before the next).
     if (withBath) {

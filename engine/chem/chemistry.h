@@ -69,7 +69,8 @@ namespace corrode {
 
 // Outer edge of the acid film, in cells: shell cells have 0 < phi <= kAcidShellCells * h.
 constexpr float kAcidShellCells = 1.5f;
-// Eq 12 stoichiometry: mol HCl consumed and mol H2 released per mol of metal.
+// Eq 12 stoichiometry of magnesium: mol HCl consumed and mol H2 released per mol of metal (the
+// defaults of Material::acidPerSolid and gasPerSolid; each material names its own reaction).
 constexpr double kAcidPerMetal = 2.0;
 constexpr double kGasPerMetal = 1.0;
 
@@ -99,9 +100,34 @@ struct Material {
                                  // very temperature-dependent (pitting, paper fig 6)
     float heatCapacity = 4.0e6f; // J/(m^3 K), [1e3, 1e8]: volumetric heat capacity of a cell's
                                  // contents (water 4.2e6, Mg 1.8e6)
-    float reactionHeat = 4.6e5f; // J/mol, [0, 1e7]: heat released per mol of metal (Mg + 2 HCl:
-                                 // 4.6e5); Delta q of eq 17 in joules is this times the moles
+    float reactionHeat = 4.6e5f; // J/mol, [-1e7, 1e7]: heat released per mol of metal (Mg + 2 HCl:
+                                 // 4.6e5); Delta q of eq 17 in joules is this times the moles;
+                                 // < 0: an endothermic reaction (NaHCO3 + HCl: -1.2e4)
+    // The reaction, per mol of solid (paper eq 12 for Mg; 5.3: "dissolving effervescent baking
+    // soda tablets obey similar chemical equations"): Mg + 2 HCl -> MgCl2 + H2 (2, 1);
+    // NaHCO3 + HCl -> NaCl + H2O + CO2 (1, 1). The rate stays first order in the acid (eq 13):
+    // d[acid] = -acidPerSolid k [acid] dt, d[solid] = -k [acid] dt.
+    float acidPerSolid = 2.0f;   // mol acid consumed per mol of solid, (0, 100]
+    float gasPerSolid = 1.0f;    // mol gas released per mol of solid, [0, 100]
 };
+
+// What dn mol of solid reacting makes (per the material's reaction). The one place that turns
+// solid reacted into acid consumed, gas, heat and mass: the film, the bath and the liquid's
+// reaction all go through it, so a gas consumer (bubbles) sees the material's stoichiometry.
+struct ReactionProducts {
+    double acid = 0.0;  // mol acid consumed
+    double gas = 0.0;   // mol gas released
+    double heat = 0.0;  // J released (eq 17)
+    double mass = 0.0;  // kg of solid
+};
+inline ReactionProducts reactionProducts(const Material& m, double solidMoles) {
+    ReactionProducts p;
+    p.acid = solidMoles * double(m.acidPerSolid);
+    p.gas = solidMoles * double(m.gasPerSolid);
+    p.heat = solidMoles * double(m.reactionHeat);
+    p.mass = solidMoles * double(m.molarMass);
+    return p;
+}
 
 // Runtime settings, read every step.
 struct ChemistrySettings {
@@ -129,6 +155,9 @@ struct ChemistrySettings {
                                     // steps that would need more than one CFL sub-step of the
                                     // World's AdvectSettings scheme (strong shots); slower steps,
                                     // and all with false, use that scheme
+    float liquidHeatCapacity = 4.18e6f;  // J/(m^3 K), [1e3, 1e8]: rho c_p of the fluid's liquid
+                                    // (water 4.18e6): the liquid mode's reaction heat raises a
+                                    // fluid cell's temperature by dq / (rho c_p V)
     float redistanceCells = 0.5f;   // cells, [0, 2]: corrodeSolid redistances (reinitialize) once
                                     // the surface has moved this far since it last did; 0 = every
                                     // step. Each redistancing moves a curved zero crossing by
@@ -151,6 +180,13 @@ struct ChemGrids {
     // until a bath first covers the solid. bathBricks lists the bricks holding such cells.
     ScalarGrid bath;
     std::vector<int64_t> bathBricks;
+    // The liquid's reaction for the next stepChemistry (World's liquid mode, world_liquid_chem.cpp):
+    // mol of solid reacted this step at each interface cell (|phi| < h) with acid drawn from the
+    // fluid's acid field; stepChemistry books it (tally, reacted mass, gas into the film cell at
+    // the surface) and clears it. Its heat went into the liquid's temperature, not into
+    // `temperature`. Empty until the liquid first reacts; liquidBricks lists the bricks written.
+    ScalarGrid liquidReacted;
+    std::vector<int64_t> liquidBricks;
     // Bumped by every writer other than stepChemistry (resetChemGrids, depositAcid, holdBath
     // in chem/acid_sources.h, the acid carry). Code that writes the grids directly between stepChemistry calls that share
     // a ChemScratch must bump it too: a quiet solid (no acid, no gas, ambient temperature after a
@@ -179,6 +215,8 @@ struct ChemTally {
     double acidDeposited = 0.0;        // mol added by depositAcid() (projectiles, pours)
     double acidFromBath = 0.0;         // mol added (net; < 0: removed) by a bath holding the
                                        // covered film at its concentration (chem/acid_sources.h)
+    double acidFromLiquid = 0.0;       // mol the reaction took from the fluid's acid (World's
+                                       // liquid mode, ChemGrids::liquidReacted); in acidConsumed
     double geometryMassRemoved = 0.0;  // kg: the solid's mass drop measured on the grids after the
                                        // surface moved (density x sub-cell occupancy), corrodeSolid
     int reactingCells = 0;             // film cells that reacted (step only; summed in totals)

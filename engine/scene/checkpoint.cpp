@@ -134,8 +134,8 @@ bool readShape(Reader* r, GridShape* s) {
 
 // The checkpoint lists these structs field by field; a new field must be added here (and
 // kCheckpointVersion bumped), which these checks make impossible to forget.
-static_assert(sizeof(Material) == 6 * sizeof(float), "Material changed: update checkpoint.cpp");
-static_assert(sizeof(ChemTally) == 8 * sizeof(double) + sizeof(double),  // 8 doubles + int, padded
+static_assert(sizeof(Material) == 8 * sizeof(float), "Material changed: update checkpoint.cpp");
+static_assert(sizeof(ChemTally) == 9 * sizeof(double) + sizeof(double),  // 9 doubles + int, padded
               "ChemTally changed: update checkpoint.cpp");
 static_assert(sizeof(ChemLedger) == 2 * sizeof(ChemTally) + 2 * sizeof(double), "ChemLedger changed: update checkpoint.cpp");
 static_assert(sizeof(FluidPart::SedimentLedger) == 5 * sizeof(double), "SedimentLedger changed: update checkpoint.cpp");
@@ -168,7 +168,8 @@ static_assert(sizeof(RigidSolver::CachedImpulse) == 2 * sizeof(int) + 7 * sizeof
 // added there (a new World member is caught by the size check in engine/world_state.cpp).
 static_assert(sizeof(World::State) == sizeof(World::Clock) + 6 * sizeof(double) + sizeof(ChemLedger) +
                                           5 * sizeof(std::vector<int>) + 2 * sizeof(Replay) + sizeof(size_t) +
-                                          8 /* fluidEnabled, padded */ + sizeof(FluidPart::SedimentLedger),
+                                          8 /* fluidEnabled, padded */ + sizeof(FluidPart::SedimentLedger) +
+                                          sizeof(FluidPart::LiquidAcidLedger),
               "World::State changed: update writeState / readState in checkpoint.cpp");
 
 void writeTally(Writer* w, const ChemTally& t) {
@@ -248,6 +249,12 @@ void writeBody(Writer* w, const Body& b, uint32_t version) {
         w->pod(v);
     w->pod(uint8_t(e.criticalShear.cellCount() > 0));
     if (e.criticalShear.cellCount() > 0) w->floats(e.criticalShear.data());
+    if (version < 6) return;
+    // Format 6: the material's reaction (acid and gas per mol) and the acid drawn from the liquid.
+    w->pod(mat.acidPerSolid);
+    w->pod(mat.gasPerSolid);
+    w->pod(b.ledger.step.acidFromLiquid);
+    w->pod(b.ledger.total.acidFromLiquid);
 }
 
 bool readBody(Reader* r, Body* b, size_t index, uint32_t version) {
@@ -353,6 +360,12 @@ bool readBody(Reader* r, Body* b, size_t index, uint32_t version) {
         e.criticalShear.reset(shape, 0.0f);
         if (!r->floats(&e.criticalShear.data(), shape.cellCount())) return false;
     }
+    if (version < 6) return true;  // magnesium's reaction before format 6
+    r->what(tag + " reaction");
+    if (!r->pod(&mat.acidPerSolid) || !r->pod(&mat.gasPerSolid) || !r->pod(&b->ledger.step.acidFromLiquid) ||
+        !r->pod(&b->ledger.total.acidFromLiquid))
+        return false;
+    if (const std::string err = validateMaterial(mat); !err.empty()) return r->fail("material: " + err);
     return true;
 }
 
@@ -435,6 +448,9 @@ void writeState(Writer* w, const World::State& s, uint32_t version) {
     w->pod(s.sediment);
     w->pod(uint64_t(s.fluid.size()));
     w->bytes(s.fluid.data(), s.fluid.size());
+    if (version < 6) return;
+    w->pod(s.liquidAcid);
+    w->pod(s.retiredLedger.total.acidFromLiquid);
 }
 
 // `version` is the file's: kCheckpointVersion, 4 (no fluid section), or 3, whose warm-start contacts name their bodies
@@ -520,7 +536,10 @@ bool readState(Reader* r, const std::vector<Body>& bodies, uint32_t version, Wor
     if (bytes > r->left()) return r->fail("a fluid of " + std::to_string(bytes) + " bytes does not fit");
     s->fluidEnabled = enabled == 1;
     s->fluid.resize(size_t(bytes));
-    return r->bytes(s->fluid.data(), size_t(bytes));
+    if (!r->bytes(s->fluid.data(), size_t(bytes))) return false;
+    if (version < 6) return true;  // no acid in the liquid before version 6
+    r->what("world state: acid in the liquid");
+    return r->pod(&s->liquidAcid) && r->pod(&s->retiredLedger.total.acidFromLiquid);
 }
 
 }  // namespace
@@ -592,8 +611,8 @@ std::string readCheckpoint(const std::string& path, CheckpointMeta* meta, std::v
         std::fread(&hash, 8, 1, f) != 1)
         return who + "truncated header";
     if (order != kByteOrder) return who + "written on a machine of the other byte order";
-    if (version != kCheckpointVersion && version != 3 && version != 4)
-        return who + "format version " + std::to_string(version) + "; this build reads versions 3, 4 and " +
+    if (version != kCheckpointVersion && version != 3 && version != 4 && version != 5)
+        return who + "format version " + std::to_string(version) + "; this build reads versions 3, 4, 5 and " +
                std::to_string(kCheckpointVersion);
     if (payload + kHeaderBytes + 4 != fileSize)
         return who + "the file has " + std::to_string(fileSize) + " bytes but its header promises " +

@@ -36,8 +36,8 @@
 namespace corrode {
 
 // 3: the acid-fired and -missed totals; 4: the warm-start contacts name their bodies by id;
-// 5: the fluid
-constexpr uint32_t kCheckpointVersion = 5;
+// 5: the fluid; 6: the materials' reactions and the acid in the liquid
+constexpr uint32_t kCheckpointVersion = 6;
 
 struct CheckpointMeta {
     int64_t frame = 0;       // frames completed (the next frame to run)

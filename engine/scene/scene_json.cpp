@@ -554,7 +554,8 @@ void parseDensity(Ctx* c, const json& j, const std::string& path, DensityDef* d)
 }
 
 void parseMaterial(Ctx* c, const json& j, const std::string& path, SolidDef* s) {
-    Obj o(c, j, path, {"density", "molar_mass", "A", "B", "heat_capacity", "reaction_heat", "critical_shear_stress"});
+    Obj o(c, j, path, {"density", "molar_mass", "A", "B", "heat_capacity", "reaction_heat", "critical_shear_stress",
+                       "acid_per_mol", "gas_per_mol"});
     if (!o.ok()) return;
     if (const json* d = o.get("density")) parseDensity(c, *d, o.path("density"), &s->body.density);
     Material& m = s->body.material;
@@ -563,7 +564,9 @@ void parseMaterial(Ctx* c, const json& j, const std::string& path, SolidDef* s) 
     o.number("A", &m.arrheniusA, Range{0, 1e9, "1/s"});
     o.number("B", &m.arrheniusB, Range{0, 1e5, "K"});
     o.number("heat_capacity", &m.heatCapacity, Range{1e3, 1e8, "J/(m^3 K)"});
-    o.number("reaction_heat", &m.reactionHeat, Range{0, 1e7, "J/mol"});
+    o.number("reaction_heat", &m.reactionHeat, Range{-1e7, 1e7, "J/mol"});
+    o.number("acid_per_mol", &m.acidPerSolid, Range{0, 100, "mol acid per mol of solid", true});
+    o.number("gas_per_mol", &m.gasPerSolid, Range{0, 100, "mol gas per mol of solid"});
     o.number("critical_shear_stress", &s->criticalShearStress, Range{0, 1e9, "Pa"});
     if (o.ok())
         if (const std::string err = validateMaterial(m); !err.empty()) c->fail(path, err);
@@ -978,7 +981,7 @@ void parseTop(Ctx* c, const json& j, SceneDef* s) {
         Obj co(c, *ch, "chemistry",
                {"acid_diffusion", "heat_diffusion", "heat_loss_rate", "ambient_temperature", "max_temperature",
                 "gas_vent_rate", "max_diffusion_substeps", "mass_correction", "redistance_cells", "track_gas",
-                "film_thickness"});
+                "film_thickness", "acid_mode", "liquid_heat_capacity"});
         co.number("acid_diffusion", &cs.acidDiffusion, Range{0, 1e-2, "m^2/s"});
         co.number("heat_diffusion", &cs.heatDiffusion, Range{0, 1e-2, "m^2/s"});
         co.number("heat_loss_rate", &cs.heatLossRate, Range{0, 1e3, "1/s"});
@@ -990,6 +993,13 @@ void parseTop(Ctx* c, const json& j, SceneDef* s) {
         co.number("redistance_cells", &cs.redistanceCells, Range{0, 2, "cells"});
         co.number("film_thickness", &cs.filmThickness, Range{0, 1, "m", true});
         co.boolean("track_gas", &s->settings.trackGas);
+        co.number("liquid_heat_capacity", &cs.liquidHeatCapacity, Range{1e3, 1e8, "J/(m^3 K)"});
+        std::string mode = s->settings.acidInLiquid ? "liquid" : "film";
+        co.string("acid_mode", &mode);
+        if (!co.ok()) return;
+        if (mode == "film") s->settings.acidInLiquid = false;
+        else if (mode == "liquid") s->settings.acidInLiquid = true;
+        else return c->fail("chemistry.acid_mode", "expected \"film\" or \"liquid\", found \"" + mode + "\"");
         if (co.ok() && cs.maxTemperature < cs.ambientTemperature)
             return c->fail("chemistry.max_temperature", "expected at least ambient_temperature (" +
                                                             fmtNum(cs.ambientTemperature) + " K), found " +

@@ -1,0 +1,355 @@
+// Acid and heat in the liquid (paper 5.3 with the fluid of section 3; WorldSettings::acidInLiquid,
+// scene key chemistry.acid_mode "liquid"). While the fluid runs, the acid concentration and the
+// temperature of the liquid are the fluid's scalars (eq 1: advected, diffused with their own
+// kappas), and each solid reacts with the liquid that touches it:
+//
+//  - The film at the interface. The reacting liquid is the diffusion boundary layer of thickness
+//    delta = ChemistrySettings::filmThickness next to the surface, as for a bath
+//    (docs/corrosion-model.md): it holds sigma = C delta mol/m^2, C the concentration of the
+//    liquid cell one fluid cell out from the surface point, and reacts per unit AREA at
+//    r_A = k(T) C delta (mol of solid / m^2 / s), k = A exp(-B / T) (eq 14) at the temperature T
+//    of that liquid cell. The area is carried by the solid's interface cells (|phi| < h) with the
+//    smoothed delta w(phi) = (1 + cos(pi phi / h)) / (2 h): A_c = w(phi) h^3.
+//  - The exchange. All contacts drawing from one fluid cell f (volume V) take, over the step,
+//       dC/dt = -C D_f / V,  D_f = sum_c nu_c k_c delta A_c   (m^3/s; nu: mol acid per mol solid)
+//    integrated exactly: the cell gives C V (1 - exp(-D_f dt / V)) mol of acid, shared among its
+//    contacts in proportion to nu_c k_c delta A_c, each reacting its share / nu_c mol of solid
+//    (ChemGrids::liquidReacted, booked by stepChemistry with the material's gas). The rate is
+//    thus per area (independent of the solid's cell size), first order and unconditionally
+//    stable in dt, and the liquid can never go negative; what the liquid gives is exactly what
+//    the solids' ledgers consume (to float rounding of the grids).
+//  - Heat. The reaction heat dq = (mol solid) x reactionHeat goes into the same liquid cell:
+//    dT = dq / (rho c_p V), rho c_p = ChemistrySettings::liquidHeatCapacity (no boiling clamp in
+//    the liquid).
+//  - Films under the liquid dissolve: acid on a film cell whose liquid sample is liquid (a ball
+//    that landed before the liquid rose) goes, whole, into that liquid cell.
+//  - Acid balls whose centre is inside the liquid dissolve into the cell they are in.
+//  - Pours become emitters of acid liquid: concentration C_p, volume flow rate / C_p through the
+//    stream's radius, from where the stream enters the fluid's box; the hose pours acid liquid
+//    when its emitter carries acid. A bath becomes an initial region of acid liquid (the liquid
+//    cells below its level at its concentration and temperature) when the fluid is built.
+//  - The transport. The fluid's MacCormack advection is not conservative, so (like the
+//    sediment) the acid field is rescaled after the fluid stage to what it held plus what the
+//    emitters brought less what left through open and inflow faces (FluidPart::LiquidAcidLedger).
+//
+// Everything here is serial, in body, brick and cell order: the same on any thread count.
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "world.h"
+
+namespace corrode {
+
+namespace {
+
+double worldCellVolume(const FluidState& fs) {
+    const double l = double(fs.cells.spacing) * fs.config.pose.scale;
+    return l * l * l;
+}
+
+// Net acid (mol) the transport carries out of the box in dt through open and inflow faces (face
+// velocities times the border cells' concentration, or the inflow's). Emitters are booked apart.
+double acidFaceExchange(const FluidPart& f, float dt) {
+    const FluidState& fs = f.state;
+    const GridShape& c = fs.cells;
+    if (fs.acid.cellCount() == 0) return 0.0;
+    const double s = f.config.pose.scale;
+    const double area = double(c.spacing) * c.spacing * s * s;
+    double out = 0.0;
+    for (int face = 0; face < 6; ++face) {
+        const FluidBoundary& b = f.settings.faces[face];
+        if (b.kind != FluidBoundary::Kind::Open && b.kind != FluidBoundary::Kind::Inflow) continue;
+        const int axis = face / 2, side = face % 2;
+        const ScalarGrid& u = fs.mac.component(axis);
+        const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+        for (int q = 0; q < c.size[a2]; ++q)
+            for (int p = 0; p < c.size[a1]; ++p) {
+                Vec3i cell(0);
+                cell[a1] = p;
+                cell[a2] = q;
+                cell[axis] = side ? c.size[axis] - 1 : 0;
+                Vec3i fidx = cell;
+                fidx[axis] = side ? c.size[axis] : 0;
+                const double un = double(u.at(fidx.x, fidx.y, fidx.z)) * (side ? 1.0 : -1.0) * s;  // outward
+                if (fs.surface.phi().at(cell.x, cell.y, cell.z) >= 0.0f) continue;
+                if (un > 0.0) out += double(fs.acid.at(cell.x, cell.y, cell.z)) * un * area * dt;
+                else if (b.kind == FluidBoundary::Kind::Inflow) out += double(b.inflowAcid) * un * area * dt;
+            }
+    }
+    return out;
+}
+
+// The fluid cell (index) whose liquid touches the solid at local cell (i, j, k) of body b: the
+// cell one fluid cell out from the surface point along the normal; -1 when that is not a liquid
+// cell (air, a solid, or outside the box).
+int64_t liquidCellAt(const Body& b, const FluidState& fs, int i, int j, int k, float outWorld) {
+    const LevelSet& ls = b.levelSet;
+    const float p = ls.phi.at(i, j, k);
+    Vec3 g = gradientAt(ls.phi, i, j, k);
+    const float len = glm::length(g);
+    if (!(len > 0.5f)) return -1;
+    g /= len;
+    const Vec3 x = ls.shape().cellCenter(i, j, k);
+    const Vec3 local = x + g * (outWorld / b.pose().scale - p);
+    const Vec3 fp = fs.config.pose.toLocal(b.pose().toWorld(local));
+    const Vec3 q = fs.cells.toIndex(fp);
+    const Vec3i c(glm::floor(q + 0.5f));
+    if (!fs.cells.contains(c.x, c.y, c.z)) return -1;
+    const int64_t f = fs.acid.index(c.x, c.y, c.z);
+    if (!(fs.surface.phi()[f] < 0.0f)) return -1;
+    if (fs.solidPhi.cellCount() == fs.acid.cellCount() && !(fs.solidPhi[f] > 0.0f)) return -1;
+    return f;
+}
+
+}  // namespace
+
+double liquidAcidMoles(const FluidPart& fluid) {
+    if (!fluid.built || fluid.state.acid.cellCount() == 0) return 0.0;
+    double sum = 0.0;
+    for (float c : fluid.state.acid.data()) sum += double(c);
+    return sum * worldCellVolume(fluid.state);
+}
+
+bool World::liquidAcidOn() const { return settings.acidInLiquid && mFluid.enabled && mFluid.built; }
+
+void World::discardLiquidAcid() {
+    mFluid.liquidAcid.discarded += liquidAcidMoles(mFluid);
+}
+
+void World::fillLiquidAcid() {
+    if (!settings.acidInLiquid) return;
+    FluidState& fs = mFluid.state;
+    const Transform& frame = fs.config.pose;
+    const bool solids = fs.solidPhi.cellCount() == fs.acid.cellCount();
+    const double v = worldCellVolume(fs);
+    double added = 0.0;
+    for (const AcidBath& bath : settings.sources.baths)
+        for (int k = 0; k < fs.cells.size.z; ++k)
+            for (int j = 0; j < fs.cells.size.y; ++j)
+                for (int i = 0; i < fs.cells.size.x; ++i) {
+                    const int64_t f = fs.acid.index(i, j, k);
+                    if (!(fs.surface.phi()[f] < 0.0f) || (solids && !(fs.solidPhi[f] > 0.0f))) continue;
+                    if (frame.toWorld(fs.cells.cellCenter(i, j, k)).y > bath.level) continue;
+                    added += (double(bath.concentration) - double(fs.acid[f])) * v;
+                    fs.acid[f] = bath.concentration;
+                    fs.temperature[f] = bath.temperature;
+                }
+    mFluid.liquidAcid.initial += added;
+}
+
+void World::beginLiquidAcid(float dt) {
+    mAcidEmitters.clear();
+    mLiquidPouredStep = 0.0;
+    if (!liquidAcidOn()) return;
+    const FluidState& fs = mFluid.state;
+    const Transform& frame = mFluid.config.pose;
+    const float h = mFluid.config.spacing;
+    for (const AcidPour& pour : settings.sources.pours) {
+        const double moles = pourMoles(pour, mTime, dt);
+        if (!(moles > 0.0) || !(dt > 0.0f)) continue;
+        FluidEmitter e;
+        e.direction = glm::normalize(frame.dirToLocal(pour.direction));
+        e.radius = std::max(pour.radius / frame.scale, 0.75f * h);
+        // The stream enters the box where its ray does (slabs), a nozzle's width inside.
+        const Vec3 lo = fs.cells.origin + Vec3(e.radius + 1.5f * h);
+        const Vec3 hi = fs.cells.origin + fs.cells.extent() - Vec3(e.radius + 1.5f * h);
+        Vec3 p = frame.toLocal(pour.position);
+        float tIn = 0.0f, tOut = std::numeric_limits<float>::max();
+        for (int a = 0; a < 3; ++a) {
+            if (std::abs(e.direction[a]) < 1e-8f) {
+                if (p[a] < lo[a] || p[a] > hi[a]) tOut = -1.0f;
+                continue;
+            }
+            float t0 = (lo[a] - p[a]) / e.direction[a], t1 = (hi[a] - p[a]) / e.direction[a];
+            if (t0 > t1) std::swap(t0, t1);
+            tIn = std::max(tIn, t0);
+            tOut = std::min(tOut, t1);
+        }
+        if (tIn <= tOut) p += e.direction * tIn;
+        e.position = glm::clamp(p, lo, glm::max(lo, hi));
+        // Volume flow (world m^3/s) = rate / concentration over this step's share, through the
+        // nozzle's disc: the speed in the fluid's frame.
+        const double flow = moles / double(dt) / double(pour.concentration);
+        const double discWorld = kPi * double(e.radius) * e.radius * double(frame.scale) * frame.scale;
+        e.speed = float(flow / discWorld / frame.scale);
+        e.acid = pour.concentration;
+        e.temperature = pour.temperature;
+        mAcidEmitters.push_back(e);
+        mLiquidPouredStep += moles;
+    }
+    auto emitted = [&](const FluidEmitter& e) {
+        if (!e.enabled || !(e.acid > 0.0f)) return 0.0;
+        const double speed = e.speed > 0.0f ? e.speed : e.rate / (kPi * double(e.radius) * e.radius);
+        const double s = frame.scale;
+        return double(e.acid) * speed * s * kPi * double(e.radius) * e.radius * s * s * dt;
+    };
+    for (const FluidEmitter& e : mFluid.settings.emitters) mLiquidPouredStep += emitted(e);
+    if (mFluid.hoseOn) mLiquidPouredStep += emitted(mFluid.hose);
+    mLiquidAcidBefore = liquidAcidMoles(mFluid);
+}
+
+void World::endLiquidAcid(float dt) {
+    if (!liquidAcidOn()) return;
+    FluidPart::LiquidAcidLedger& led = mFluid.liquidAcid;
+    FluidState& fs = mFluid.state;
+    const double after = liquidAcidMoles(mFluid);
+    const double out = acidFaceExchange(mFluid, dt);
+    const double expected = std::max(0.0, mLiquidAcidBefore + mLiquidPouredStep - out);
+    double now = after;
+    if (after > 0.0 && after != expected) {
+        const float scale = float(expected / after);
+        for (float& c : fs.acid.data()) c *= scale;
+        now = liquidAcidMoles(mFluid);
+        led.corrected += std::abs(after - expected);
+    }
+    led.poured += mLiquidPouredStep;
+    mAcidPoured += mLiquidPouredStep;
+    led.outflow += mLiquidAcidBefore + mLiquidPouredStep - now;
+}
+
+void World::dissolveBallsInLiquid() {
+    if (!liquidAcidOn() || mProjectiles.projectiles().empty()) return;
+    FluidState& fs = mFluid.state;
+    const double v = worldCellVolume(fs);
+    const bool solids = fs.solidPhi.cellCount() == fs.acid.cellCount();
+    std::vector<Projectile> kept;
+    bool any = false;
+    for (const Projectile& p : mProjectiles.projectiles()) {
+        const Vec3 q = fs.cells.toIndex(fs.config.pose.toLocal(p.position));
+        const Vec3i c(glm::floor(q + 0.5f));
+        bool in = fs.cells.contains(c.x, c.y, c.z);
+        int64_t f = -1;
+        if (in) {
+            f = fs.acid.index(c.x, c.y, c.z);
+            in = fs.surface.phi()[f] < 0.0f && (!solids || fs.solidPhi[f] > 0.0f);
+        }
+        if (!in) {
+            kept.push_back(p);
+            continue;
+        }
+        any = true;
+        const float before = fs.acid[f];
+        fs.acid[f] = float(double(before) + double(p.acid) / v);
+        mFluid.liquidAcid.fromBalls += (double(fs.acid[f]) - double(before)) * v;
+    }
+    if (any) mProjectiles.restore(std::move(kept));
+}
+
+void World::reactWithLiquid(float dt) {
+    if (!liquidAcidOn() || !(dt > 0.0f)) return;
+    FluidState& fs = mFluid.state;
+    FluidPart::LiquidAcidLedger& led = mFluid.liquidAcid;
+    const double vf = worldCellVolume(fs);
+    const float outWorld = fs.cells.spacing * fs.config.pose.scale;  // one fluid cell out
+    const double delta = settings.chemistry.filmThickness;
+    mLiquidDemand.assign(size_t(fs.acid.cellCount()), 0.0);
+    mLiquidContacts.clear();
+    const Vec3 boxLo = fs.config.pose.toWorld(fs.cells.origin);
+    const Vec3 boxHi = fs.config.pose.toWorld(fs.cells.origin + fs.cells.extent());
+    for (size_t bi = 0; bi < mBodies.size(); ++bi) {
+        Body& b = mBodies[bi];
+        // Quick reject: the body's surface box misses the fluid's box.
+        Vec3 lo(std::numeric_limits<float>::max()), hi(-std::numeric_limits<float>::max());
+        for (int c = 0; c < 8; ++c) {
+            const Vec3 p((c & 1) ? b.localMax.x : b.localMin.x, (c & 2) ? b.localMax.y : b.localMin.y,
+                         (c & 4) ? b.localMax.z : b.localMin.z);
+            const Vec3 w = b.pose().toWorld(p);
+            lo = glm::min(lo, w);
+            hi = glm::max(hi, w);
+        }
+        const Vec3 pad(2.0f * outWorld + 2.0f * b.levelSet.spacing() * b.pose().scale);
+        if (glm::any(glm::lessThan(hi + pad, glm::min(boxLo, boxHi))) ||
+            glm::any(glm::greaterThan(lo - pad, glm::max(boxLo, boxHi))))
+            continue;
+        const LevelSet& ls = b.levelSet;
+        const float h = ls.spacing();
+        const double cellVolume = double(h) * h * h;  // local m^3 (the chemistry's moles)
+        const double s2 = double(b.pose().scale) * b.pose().scale;
+        const Material& m = b.material;
+        const BrickMask& mask = ls.bricks;
+        bool filmsMoved = false;
+        for (int64_t brick = 0; brick < mask.brickCount(); ++brick) {
+            if (!mask.active(brick)) continue;
+            Vec3i blo, bhi;
+            mask.cellRange(brick, &blo, &bhi);
+            for (int k = blo.z; k < bhi.z; ++k)
+                for (int j = blo.y; j < bhi.y; ++j)
+                    for (int i = blo.x; i < bhi.x; ++i) {
+                        const int64_t c = ls.phi.index(i, j, k);
+                        const float p = ls.phi[c];
+                        const bool film = isAcidShell(p, h) && b.chem.acid[c] > 0.0f;
+                        const bool interface = std::abs(p) < h;
+                        if (!film && !interface) continue;
+                        const int64_t f = liquidCellAt(b, fs, i, j, k, outWorld);
+                        if (f < 0) continue;
+                        if (film) {  // the film's acid dissolves into the liquid over it
+                            const double moles = double(b.chem.acid[c]) * cellVolume;
+                            b.chem.acid[c] = 0.0f;
+                            const float before = fs.acid[f];
+                            fs.acid[f] = float(double(before) + moles / vf);
+                            led.fromFilms += (double(fs.acid[f]) - double(before)) * vf;
+                            filmsMoved = true;
+                        }
+                        if (!interface) continue;
+                        const double w = 0.5 * (1.0 + std::cos(kPi * double(p) / double(h))) / double(h);
+                        const double area = w * cellVolume * s2;  // world m^2
+                        const double t = fs.temperature[f];
+                        const double k14 = double(m.arrheniusA) * std::exp(-double(m.arrheniusB) / t);  // eq 14
+                        const double demand = double(m.acidPerSolid) * k14 * delta * area;  // m^3/s
+                        if (!(demand > 0.0)) continue;
+                        mLiquidContacts.push_back({int(bi), c, f, demand});
+                        mLiquidDemand[size_t(f)] += demand;
+                    }
+        }
+        if (filmsMoved) ++b.chem.version;
+    }
+    if (mLiquidContacts.empty()) return;
+    // Each contact's share of its cell's exact decay over the step; the acid and heat per fluid
+    // cell are summed in contact order and applied after (mLiquidDemand is reused for the acid).
+    const double cv = settings.chemistry.liquidHeatCapacity;
+    std::vector<double>& removed = mLiquidDemand;
+    // The fraction each cell gives: computed from the demand before `removed` overwrites it.
+    for (LiquidContact& lc : mLiquidContacts) {
+        const double d = mLiquidDemand[size_t(lc.fluidCell)];
+        if (d > 0.0) lc.demand = lc.demand / d * (1.0 - std::exp(-d * double(dt) / vf));  // share
+    }
+    for (LiquidContact& lc : mLiquidContacts) removed[size_t(lc.fluidCell)] = 0.0;
+    for (const LiquidContact& lc : mLiquidContacts) {
+        Body& b = mBodies[size_t(lc.body)];
+        const Material& m = b.material;
+        const double available = double(fs.acid[lc.fluidCell]) * vf;  // mol, before this step's removal
+        const float dSolid = float(available * lc.demand / double(m.acidPerSolid));
+        if (!(dSolid > 0.0f)) continue;
+        ChemGrids& chem = b.chem;
+        if (!(chem.liquidReacted.shape() == b.levelSet.shape())) {
+            chem.liquidReacted.reset(b.levelSet.shape(), 0.0f);
+            chem.liquidBricks.clear();
+        }
+        const ReactionProducts made = reactionProducts(m, double(dSolid));
+        chem.liquidReacted[lc.cell] += dSolid;
+        removed[size_t(lc.fluidCell)] += made.acid;
+        // Heat into the liquid cell: dT = dq / (rho c_p V).
+        fs.temperature[lc.fluidCell] =
+            float(double(fs.temperature[lc.fluidCell]) + made.heat / (cv * vf));
+        const Vec3i n = b.levelSet.shape().size;
+        const int ci = int(lc.cell % n.x), cj = int((lc.cell / n.x) % n.y), ck = int(lc.cell / (int64_t(n.x) * n.y));
+        const int64_t brick = b.levelSet.bricks.brickIndex(ci / kBrickSize, cj / kBrickSize, ck / kBrickSize);
+        if (chem.liquidBricks.empty() || chem.liquidBricks.back() != brick) {
+            if (std::find(chem.liquidBricks.begin(), chem.liquidBricks.end(), brick) == chem.liquidBricks.end())
+                chem.liquidBricks.push_back(brick);
+        }
+        ++chem.version;
+    }
+    for (const LiquidContact& lc : mLiquidContacts) {
+        double& r = removed[size_t(lc.fluidCell)];
+        if (!(r > 0.0)) continue;
+        fs.acid[lc.fluidCell] = std::max(0.0f, float(double(fs.acid[lc.fluidCell]) - r / vf));
+        led.consumed += r;
+        r = 0.0;
+    }
+    for (Body& b : mBodies) std::sort(b.chem.liquidBricks.begin(), b.chem.liquidBricks.end());
+}
+
+}  // namespace corrode
