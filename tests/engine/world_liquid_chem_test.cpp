@@ -1,0 +1,263 @@
+// Acid and heat in the liquid (engine/world_liquid_chem.cpp, WorldSettings::acidInLiquid): the
+// exchange at the interface conserves acid, the reaction rate converges with the fluid's and the
+// solid's grids and the step, the heat released is the heat in the liquid's temperature change,
+// the acid ledger across films and liquid closes, and with the fluid off nothing changes.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "scene/scene_json.h"
+#include "world.h"
+
+namespace corrode {
+namespace {
+
+struct TankOptions {
+    int fluidCells = 16;         // along x and z (0.4 m); y 0.4 m too
+    int solidResolution = 32;    // the cube's grid
+    float arrheniusA = 2e4f;     // 1/s (k = 21.6 /s at 293.15 K with B = 2000)
+    float reactionHeat = 0.0f;   // J/mol
+    float filmThickness = 2e-5f; // m: a thin film keeps the liquid's depletion small
+    float acidPerSolid = 2.0f, gasPerSolid = 1.0f;
+    float concentration = 1000.0f;  // mol/m^3 in the tank
+    bool openTop = false;
+};
+
+// A static 0.16 m magnesium cube centred at (0.2, 0.18, 0.2), under acid liquid up to y = 0.32
+// in a 0.4 m box (walls all round; air above the liquid). No gravity on the bodies' side matters:
+// the cube is static.
+void buildTank(const TankOptions& o, World* w) {
+    w->settings.rigid.ground = false;
+    w->settings.acidInLiquid = true;
+    w->settings.chemistry.filmThickness = o.filmThickness;
+    BodyDef d;
+    d.name = "cube";
+    d.shape = box(Vec3(0.08f));
+    d.pose.translation = Vec3(0.2f, 0.18f, 0.2f);
+    d.resolution = o.solidResolution;
+    d.density.base = 1738.0f;
+    d.material.arrheniusA = o.arrheniusA;
+    d.material.reactionHeat = o.reactionHeat;
+    d.material.acidPerSolid = o.acidPerSolid;
+    d.material.gasPerSolid = o.gasPerSolid;
+    ASSERT_EQ(w->addBody(d), "");
+    AcidBath bath;
+    bath.level = 0.32f;
+    bath.concentration = o.concentration;
+    w->settings.sources.baths.push_back(bath);
+    FluidConfig c;
+    c.resolution = Vec3i(o.fluidCells);
+    c.spacing = 0.4f / float(o.fluidCells);
+    FluidSettings s;
+    if (o.openTop) s.faces[3].kind = FluidBoundary::Kind::Open;
+    s.surface.particles = false;
+    std::vector<Sdf> liquid;
+    liquid.push_back(translate(box(Vec3(0.2f, 0.16f, 0.2f)), Vec3(0.2f, 0.16f, 0.2f)));
+    ASSERT_EQ(w->configureFluid(c, s, liquid, true), "");
+}
+
+double filmAcid(const World& w) {
+    double s = 0.0;
+    for (const Body& b : w.bodies()) s += computeMoles(b.chem.acid);
+    return s;
+}
+
+TEST(LiquidChem, TheExchangeConservesAcid) {
+    World w;
+    TankOptions o;
+    o.arrheniusA = 2e5f;  // strong, so each step moves a visible amount
+    o.filmThickness = 1e-3f;
+    buildTank(o, &w);
+    // Film acid on the cube's top (it dissolves into the liquid over it in the first step).
+    Body& b = w.bodies()[0];
+    ASSERT_GT(depositAcid(Vec3(0.0f, 0.08f, 0.0f), 0.03f, 0.5, b.levelSet, &b.chem, &b.ledger), 0.49);
+    double worst = 0.0;
+    for (int i = 0; i < 20; ++i) {
+        const WorldTotals t0 = w.totals();
+        w.step(1.0f / 60.0f);
+        const WorldTotals t1 = w.totals();
+        // Closed box: the transport keeps the total (rescaled); the exchange moves film acid into
+        // the liquid and the reaction consumes from it, all booked.
+        const double before = t0.acidInLiquid + t0.acid;
+        const double after = t1.acidInLiquid + t1.acid + (t1.acidConsumed - t0.acidConsumed);
+        worst = std::max(worst, std::abs(after - before) / before);
+    }
+    const WorldTotals t = w.totals();
+    std::printf("exchange: film acid dissolved %.6f mol, consumed from the liquid %.6f mol (ledger %.6f), worst "
+                "relative imbalance per step %.2e (want < 1e-6)\n",
+                t.acidFilmsDissolved, t.acidFromLiquid, w.fluid().liquidAcid.consumed, worst);
+    EXPECT_GT(t.acidFilmsDissolved, 0.49);
+    EXPECT_GT(t.acidFromLiquid, 1e-3);
+    EXPECT_NEAR(t.acidFromLiquid, w.fluid().liquidAcid.consumed, 1e-9 * t.acidFromLiquid + 1e-12);
+    EXPECT_LT(worst, 1e-6);
+}
+
+// Metal removed in `seconds` against the per-area rate k C delta A (A: the cube's 6 faces).
+double metalRemoved(const TankOptions& o, float dt, float seconds, double* analytic) {
+    World w;
+    buildTank(o, &w);
+    const int steps = int(std::lround(seconds / dt));
+    for (int i = 0; i < steps; ++i) w.step(dt);
+    const double k = double(o.arrheniusA) * std::exp(-2000.0 / 293.15);
+    *analytic = k * o.concentration * o.filmThickness * 6.0 * 0.16 * 0.16 * seconds;
+    double m = 0.0;
+    for (const Body& b : w.bodies()) m += b.ledger.total.metalRemoved;
+    return m;
+}
+
+TEST(LiquidChem, TheReactionRateConvergesWithGridsAndStep) {
+    struct Row {
+        int fluid, solid;
+        float dt;
+    };
+    const Row rows[] = {{16, 32, 1.0f / 60}, {32, 32, 1.0f / 60}, {16, 64, 1.0f / 60}, {16, 32, 1.0f / 120}};
+    std::printf("| fluid cells | solid resolution | dt (s) | metal removed (mol) | / k C delta A t |\n");
+    std::printf("|---|---|---|---|---|\n");
+    double first = 0.0;
+    for (const Row& r : rows) {
+        TankOptions o;
+        o.fluidCells = r.fluid;
+        o.solidResolution = r.solid;
+        double analytic = 0.0;
+        const double m = metalRemoved(o, r.dt, 0.5f, &analytic);
+        std::printf("| %d | %d | 1/%d | %.5f | %.4f |\n", r.fluid, r.solid, int(std::lround(1.0 / r.dt)), m,
+                    m / analytic);
+        if (first == 0.0) first = m;
+        // The liquid next to the cube depletes a little over 0.5 s (k delta / h_f ~ 2 % at 16
+        // cells), the cube's edges count a little area: within 5 % of the analytic rate, and
+        // within 3 % of the first row.
+        EXPECT_NEAR(m / analytic, 1.0, 0.05);
+        EXPECT_NEAR(m / first, 1.0, 0.03);
+    }
+}
+
+TEST(LiquidChem, TheReactionHeatIsTheLiquidsTemperatureChange) {
+    World w;
+    TankOptions o;
+    o.arrheniusA = 2e5f;
+    o.filmThickness = 1e-3f;
+    o.reactionHeat = 4.6e5f;
+    buildTank(o, &w);
+    auto liquidHeat = [&]() {
+        const FluidState& fs = w.fluid().state;
+        const double v = std::pow(double(fs.cells.spacing), 3.0);
+        double e = 0.0;
+        for (float t : fs.temperature.data()) e += double(t) - 293.15;
+        return e * v * w.settings.chemistry.liquidHeatCapacity;  // rho c_p V dT, J
+    };
+    for (int i = 0; i < 30; ++i) w.step(1.0f / 60.0f);
+    const double released = w.totals().heat;
+    const double inLiquid = liquidHeat();
+    std::printf("heat: released %.1f J, in the liquid (rho c_p V dT) %.1f J, ratio %.5f (want 1 within 1 %%)\n",
+                released, inLiquid, inLiquid / released);
+    EXPECT_GT(released, 100.0);
+    EXPECT_NEAR(inLiquid / released, 1.0, 0.01);
+}
+
+TEST(LiquidChem, TheAcidLedgerClosesAcrossFilmsAndLiquid) {
+    World w;
+    TankOptions o;
+    o.arrheniusA = 2e4f;
+    o.filmThickness = 1e-3f;
+    o.openTop = true;
+    o.acidPerSolid = 1.0f;  // another stoichiometry on the way
+    buildTank(o, &w);
+    w.gravity = Vec3(0.0f, -9.81f, 0.0f);
+    // Balls dropped into the liquid beside the cube (they dissolve where they enter it) and one
+    // onto the cube (its film is under the liquid: it dissolves too).
+    for (int i = 0; i < 3; ++i) {
+        Shot s;
+        s.origin = Vec3(0.05f + 0.15f * float(i), 0.5f, 0.05f + 0.15f * float(i));
+        s.direction = Vec3(0.0f, -1.0f, 0.0f);
+        s.params.acid = 0.5f;
+        s.params.speed = 3.0f;
+        w.fire(s);
+    }
+    // A pour of acid liquid from above, for half a second.
+    AcidPour pour;
+    pour.position = Vec3(0.3f, 0.6f, 0.3f);
+    pour.direction = Vec3(0.0f, -1.0f, 0.0f);
+    pour.radius = 0.03f;
+    pour.rate = 2.0f;
+    pour.concentration = 2000.0f;
+    pour.end = 0.5;
+    w.settings.sources.pours.push_back(pour);
+    for (int i = 0; i < 60; ++i) w.step(1.0f / 60.0f);
+    const WorldTotals t = w.totals();
+    const double in = t.acidFired + t.acidPoured + t.acidFromBaths + t.acidLiquidInitial;
+    std::printf("ledger: fired %.4f + poured %.4f + initial %.4f = in flight %.4f + liquid %.4f + films %.4f + "
+                "consumed %.4f + outflow %.4f + missed %.4f + spilled %.4f; balls dissolved %.4f; error %.2e "
+                "(%.2e of the acid; want < 1e-3); transport corrections %.4f\n",
+                t.acidFired, t.acidPoured, t.acidLiquidInitial, t.acidInFlight, t.acidInLiquid, t.acid,
+                t.acidConsumed, t.acidOutflow, t.acidMissed, t.acidSpilled, t.acidBallsDissolved,
+                t.acidLedgerError, std::abs(t.acidLedgerError) / in, t.acidCorrected);
+    EXPECT_NEAR(t.acidPoured, 1.0, 1e-4);
+    EXPECT_NEAR(t.acidFired, 1.5, 1e-6);
+    EXPECT_GT(t.acidBallsDissolved, 0.99);  // the two beside the cube
+    EXPECT_GT(t.acidFromLiquid, 0.0);
+    EXPECT_LT(std::abs(t.acidLedgerError), 1e-3 * in);
+    // The gas follows the material's stoichiometry (1 mol per mol of solid).
+    double gas = 0.0, metal = 0.0;
+    for (const Body& b : w.bodies()) gas += b.ledger.total.gasProduced, metal += b.ledger.total.metalRemoved;
+    EXPECT_NEAR(gas, metal, 1e-9 * metal);
+}
+
+// Shots at a cube for a second; with the fluid configured but off, the liquid mode changes
+// nothing (bitwise), and the default material is today's magnesium.
+TEST(LiquidChem, WithTheFluidOffTheFilmModelIsUnchanged) {
+    auto run = [](bool liquidMode, std::vector<float>* phi, ChemTally* tally) {
+        World w;
+        TankOptions o;
+        o.arrheniusA = 1000.0f;
+        buildTank(o, &w);
+        w.settings.acidInLiquid = liquidMode;
+        w.settings.sources.baths.clear();
+        w.setFluidEnabled(false);
+        for (int i = 0; i < 3; ++i) {
+            Shot s;
+            s.origin = Vec3(0.2f, 0.18f + 0.03f * float(i), 0.6f);
+            s.params.acid = 1.0f;
+            w.fire(s);
+        }
+        for (int i = 0; i < 60; ++i) w.step(1.0f / 60.0f);
+        *phi = w.bodies()[0].levelSet.phi.data();
+        *tally = w.bodies()[0].ledger.total;
+    };
+    std::vector<float> a, b;
+    ChemTally ta, tb;
+    run(false, &a, &ta);
+    run(true, &b, &tb);
+    std::printf("fluid off: metal removed %.6f mol (film mode) vs %.6f mol (liquid mode)\n", ta.metalRemoved,
+                tb.metalRemoved);
+    EXPECT_GT(ta.metalRemoved, 0.1);
+    EXPECT_EQ(ta.metalRemoved, tb.metalRemoved);
+    EXPECT_EQ(ta.acidConsumed, 2.0 * ta.metalRemoved);
+    EXPECT_TRUE(a == b);
+    Material m;
+    EXPECT_EQ(m.acidPerSolid, 2.0f);
+    EXPECT_EQ(m.gasPerSolid, 1.0f);
+}
+
+TEST(LiquidChem, SceneKeysAreValidatedWithTheirPath) {
+    auto parse = [](const std::string& extra, const std::string& material) {
+        const std::string text = R"({"format": 1, )" + extra +
+                                 R"("solids": [{"shape": {"type": "box", "half_extents": [0.1, 0.1, 0.1]},
+                                 "resolution": 32, "material": {)" + material + "}}]}";
+        SceneDef def;
+        return parseSceneText(text, "test.json", "", "test", SceneLoadOptions{}, &def);
+    };
+    EXPECT_EQ(parse("", R"("acid_per_mol": 1, "gas_per_mol": 1, "molar_mass": 0.084, "reaction_heat": -1.2e4)"), "");
+    const std::string e1 = parse("", R"("acid_per_mol": 0)");
+    EXPECT_NE(e1.find("solids[0].material.acid_per_mol"), std::string::npos) << e1;
+    const std::string e2 = parse("", R"("gas_per_mol": -1)");
+    EXPECT_NE(e2.find("solids[0].material.gas_per_mol"), std::string::npos) << e2;
+    const std::string e3 = parse(R"("chemistry": {"acid_mode": "bath"}, )", "");
+    EXPECT_NE(e3.find("chemistry.acid_mode"), std::string::npos) << e3;
+    const std::string e4 = parse(R"("chemistry": {"liquid_heat_capacity": 0}, )", "");
+    EXPECT_NE(e4.find("chemistry.liquid_heat_capacity"), std::string::npos) << e4;
+    EXPECT_EQ(parse(R"("chemistry": {"acid_mode": "liquid"}, )", ""), "");
+}
+
+}  // namespace
+}  // namespace corrode
