@@ -19,8 +19,9 @@
 //    stable in dt, and the liquid can never go negative; what the liquid gives is exactly what
 //    the solids' ledgers consume (to float rounding of the grids).
 //  - Heat. The reaction heat dq = (mol solid) x reactionHeat goes into the same liquid cell:
-//    dT = dq / (rho c_p V), rho c_p = ChemistrySettings::liquidHeatCapacity (no boiling clamp in
-//    the liquid).
+//    dT = dq / (rho c_p V), rho c_p = ChemistrySettings::liquidHeatCapacity, clamped at
+//    ChemistrySettings::maxTemperature (the liquid boils there; the excess leaves as steam and is
+//    not tracked, as in the film).
 //  - Films under the liquid dissolve: acid on a film cell whose liquid sample is liquid (a ball
 //    that landed before the liquid rose) goes, whole, into that liquid cell.
 //  - Acid balls whose centre is inside the liquid dissolve into the cell they are in.
@@ -309,6 +310,7 @@ void World::reactWithLiquid(float dt) {
     // Each contact's share of its cell's exact decay over the step; the acid and heat per fluid
     // cell are summed in contact order and applied after (mLiquidDemand is reused for the acid).
     const double cv = settings.chemistry.liquidHeatCapacity;
+    const float maxT = settings.chemistry.maxTemperature;  // the liquid boils here
     std::vector<double>& removed = mLiquidDemand;
     // The fraction each cell gives: computed from the demand before `removed` overwrites it.
     for (LiquidContact& lc : mLiquidContacts) {
@@ -331,8 +333,8 @@ void World::reactWithLiquid(float dt) {
         chem.liquidReacted[lc.cell] += dSolid;
         removed[size_t(lc.fluidCell)] += made.acid;
         // Heat into the liquid cell: dT = dq / (rho c_p V).
-        fs.temperature[lc.fluidCell] =
-            float(double(fs.temperature[lc.fluidCell]) + made.heat / (cv * vf));
+        fs.temperature[lc.fluidCell] = std::clamp(
+            float(double(fs.temperature[lc.fluidCell]) + made.heat / (cv * vf)), 1.0f, maxT);
         const Vec3i n = b.levelSet.shape().size;
         const int ci = int(lc.cell % n.x), cj = int((lc.cell / n.x) % n.y), ck = int(lc.cell / (int64_t(n.x) * n.y));
         const int64_t brick = b.levelSet.bricks.brickIndex(ci / kBrickSize, cj / kBrickSize, ck / kBrickSize);
