@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "engine/bundled_scene.h"
 #include "scene/scene_json.h"
 #include "world.h"
 
@@ -257,6 +258,41 @@ TEST(LiquidChem, SceneKeysAreValidatedWithTheirPath) {
     const std::string e4 = parse(R"("chemistry": {"liquid_heat_capacity": 0}, )", "");
     EXPECT_NE(e4.find("chemistry.liquid_heat_capacity"), std::string::npos) << e4;
     EXPECT_EQ(parse(R"("chemistry": {"acid_mode": "liquid"}, )", ""), "");
+}
+
+}  // namespace
+}  // namespace corrode
+
+namespace corrode {
+namespace {
+
+// The tablet scene (paper figure 1), coarse: the baking-soda tablet sinks into the acid and
+// dissolves; the CO2 made is one mol per mol of NaHCO3 reacted, and the solid's measured mass
+// loss is the reacted mass.
+TEST(LiquidChem, TheTabletDissolvesAndMakesGasInProportion) {
+    SceneDef def;
+    World w;
+    ASSERT_EQ(buildBundledScene("tablet", &def, &w, {"solids[0].resolution=40", "fluid.resolution=24"}), "");
+    ASSERT_TRUE(w.settings.acidInLiquid);
+    const double mass0 = w.totals().solidMass;
+    for (int i = 0; i < 60; ++i) w.step(def.timeStep);
+    const WorldTotals t = w.totals();
+    double gas = 0.0, solid = 0.0, acid = 0.0;
+    for (const Body& b : w.bodies()) {
+        gas += b.ledger.total.gasProduced;
+        solid += b.ledger.total.metalRemoved;
+        acid += b.ledger.total.acidConsumed;
+    }
+    const double lost = mass0 - t.solidMass - t.dissolvedMass;
+    std::printf("tablet after 1 s: %.2f %% of %.4f kg dissolved; NaHCO3 reacted %.5f mol, CO2 %.5f mol, HCl %.5f "
+                "mol; measured mass loss %.5f kg vs reacted %.5f kg; ledger error %.2e mol\n",
+                100.0 * (mass0 - t.solidMass) / mass0, mass0, solid, gas, acid, lost, t.metalRemoved,
+                t.acidLedgerError);
+    EXPECT_GT(mass0 - t.solidMass, 0.03 * mass0);
+    EXPECT_NEAR(gas, solid, 1e-9 * solid);   // gas_per_mol 1
+    EXPECT_NEAR(acid, solid, 1e-9 * solid);  // acid_per_mol 1
+    EXPECT_NEAR(lost, t.metalRemoved, 0.05 * t.metalRemoved);
+    EXPECT_LT(std::abs(t.acidLedgerError), 1e-3 * (t.acidLiquidInitial + t.acidPoured + t.acidFired));
 }
 
 }  // namespace
