@@ -30,8 +30,11 @@
 //    when its emitter carries acid. A bath becomes an initial region of acid liquid (the liquid
 //    cells below its level at its concentration and temperature) when the fluid is built.
 //  - The transport. The fluid's MacCormack advection is not conservative, so (like the
-//    sediment) the acid field is rescaled after the fluid stage to what it held plus what the
-//    emitters brought less what left through open and inflow faces (FluidPart::LiquidAcidLedger).
+//    sediment) the acid field is rescaled after the fluid stage to what it held less what left
+//    through open and inflow faces (FluidPart::LiquidAcidLedger); in steps where acid emitters
+//    run, what they brought is measured instead (the change plus what left) and booked as poured
+//    (the nominal rate x time is kept apart: a nozzle a few cells wide does not deliver its
+//    nominal volume flow).
 //
 // Everything here is serial, in body, brick and cell order: the same on any thread count.
 
@@ -197,7 +200,13 @@ void World::endLiquidAcid(float dt) {
     FluidState& fs = mFluid.state;
     const double after = liquidAcidMoles(mFluid);
     const double out = acidFaceExchange(mFluid, dt);
-    const double expected = std::max(0.0, mLiquidAcidBefore + mLiquidPouredStep - out);
+    // With acid emitters running, what they brought is measured: the change over the stage plus
+    // what left (their volume flow on the coarse grid is not their nominal rate: a nozzle of a
+    // few cells refills its ball every sub-step), and the transport's own error in those steps
+    // is counted in it. Without, the field is rescaled to what it held less what left.
+    const bool emitting = mLiquidPouredStep > 0.0;
+    const double brought = emitting ? std::max(0.0, after - mLiquidAcidBefore + out) : 0.0;
+    const double expected = std::max(0.0, mLiquidAcidBefore + brought - out);
     double now = after;
     if (after > 0.0 && after != expected) {
         const float scale = float(expected / after);
@@ -205,9 +214,10 @@ void World::endLiquidAcid(float dt) {
         now = liquidAcidMoles(mFluid);
         led.corrected += std::abs(after - expected);
     }
-    led.poured += mLiquidPouredStep;
-    mAcidPoured += mLiquidPouredStep;
-    led.outflow += mLiquidAcidBefore + mLiquidPouredStep - now;
+    led.poured += brought;
+    led.pouredNominal += mLiquidPouredStep;
+    mAcidPoured += brought;
+    led.outflow += mLiquidAcidBefore + brought - now;
 }
 
 void World::dissolveBallsInLiquid() {

@@ -169,7 +169,7 @@ static_assert(sizeof(RigidSolver::CachedImpulse) == 2 * sizeof(int) + 7 * sizeof
 static_assert(sizeof(World::State) == sizeof(World::Clock) + 6 * sizeof(double) + sizeof(ChemLedger) +
                                           5 * sizeof(std::vector<int>) + 2 * sizeof(Replay) + sizeof(size_t) +
                                           8 /* fluidEnabled, padded */ + sizeof(FluidPart::SedimentLedger) +
-                                          sizeof(FluidPart::LiquidAcidLedger),
+                                          sizeof(FluidPart::LiquidAcidLedger),  // pod
               "World::State changed: update writeState / readState in checkpoint.cpp");
 
 void writeTally(Writer* w, const ChemTally& t) {
