@@ -299,3 +299,56 @@ TEST(LiquidChem, TheTabletDissolvesAndMakesGasInProportion) {
 
 }  // namespace
 }  // namespace corrode
+
+#include <filesystem>
+
+#include "scene/checkpoint.h"
+
+namespace corrode {
+namespace {
+
+// A checkpoint of the tablet (acid in the liquid) resumes bit for bit: the material's reaction,
+// the liquid's acid and temperature and its ledger come back.
+TEST(LiquidChem, ACheckpointOfTheTabletResumesBitForBit) {
+    SceneDef def;
+    World straight, first;
+    const std::vector<std::string> coarse = {"solids[0].resolution=32", "fluid.resolution=20"};
+    ASSERT_EQ(buildBundledScene("tablet", &def, &straight, coarse), "");
+    ASSERT_EQ(buildBundledScene("tablet", &def, &first, coarse), "");
+    for (int s = 0; s < 40; ++s) {
+        straight.step(def.timeStep);
+        first.step(def.timeStep);
+    }
+    CheckpointMeta meta;
+    meta.sceneName = def.name;
+    meta.sceneJson = def.resolvedJson;
+    const std::string path = (std::filesystem::path(::testing::TempDir()) / "tablet.ckpt").string();
+    ASSERT_EQ(writeCheckpoint(path, meta, first), "");
+    std::vector<Body> bodies;
+    World::State state;
+    CheckpointMeta back;
+    ASSERT_EQ(readCheckpoint(path, &back, &bodies, &state), "");
+    World resumed;
+    applySceneSettings(def, &resumed);
+    ASSERT_EQ(restoreCheckpoint(std::move(bodies), std::move(state), &resumed,
+                                [&](World* w) { return applySceneFluid(def, w); }),
+              "");
+    ASSERT_EQ(resumed.bodies()[0].material.acidPerSolid, 1.0f);
+    for (int s = 0; s < 20; ++s) {
+        straight.step(def.timeStep);
+        resumed.step(def.timeStep);
+    }
+    const WorldTotals a = straight.totals(), b = resumed.totals();
+    std::printf("resumed tablet: acid in the liquid %.9f vs %.9f mol, consumed %.9f vs %.9f mol\n", a.acidInLiquid,
+                b.acidInLiquid, a.acidConsumed, b.acidConsumed);
+    EXPECT_EQ(straight.bodies()[0].levelSet.phi.data(), resumed.bodies()[0].levelSet.phi.data());
+    EXPECT_EQ(straight.fluid().state.acid.data(), resumed.fluid().state.acid.data());
+    EXPECT_EQ(straight.fluid().state.temperature.data(), resumed.fluid().state.temperature.data());
+    EXPECT_EQ(a.acidInLiquid, b.acidInLiquid);
+    EXPECT_EQ(a.acidConsumed, b.acidConsumed);
+    EXPECT_EQ(a.acidLedgerError, b.acidLedgerError);
+    EXPECT_EQ(a.acidLiquidInitial, b.acidLiquidInitial);
+}
+
+}  // namespace
+}  // namespace corrode
