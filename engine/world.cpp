@@ -552,7 +552,6 @@ WorldTotals World::totals() const {
     t.acidBallsDissolved = la.fromBalls;
     t.acidFilmsDissolved = la.fromFilms;
     t.acidCorrected = la.corrected;
-    t.acidPouredNominal = la.pouredNominal;
     t.acidLedgerError = (t.acidFired + t.acidPoured + t.acidFromBaths + t.acidLiquidInitial) -
                         (t.acidInFlight + t.acidInLiquid + t.acid + t.acidConsumed + t.acidOutflow + t.acidMissed +
                          t.acidSpilled + t.dissolvedAcid + t.acidDiscarded);

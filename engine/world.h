@@ -161,8 +161,7 @@ struct FluidPart {
     // held plus what emitters brought less that, and `corrected` sums the absolute corrections.
     struct LiquidAcidLedger {
         double initial = 0.0;    // put in by acid regions (baths) when the fluid was built
-        double poured = 0.0;     // brought by acid emitters, pours and the hose (measured)
-        double pouredNominal = 0.0;  // their nominal concentration x volume flow x time
+        double poured = 0.0;     // brought by acid emitters, pours and the hose (nominal)
         double outflow = 0.0;    // net, out through open and inflow faces
         double corrected = 0.0;  // sum of |rescale corrections| of the transport
         double fromBalls = 0.0;  // acid balls that dissolved in the liquid
@@ -280,9 +279,6 @@ struct WorldTotals {
     double acidBallsDissolved = 0; // of the balls fired: dissolved where they entered the liquid
     double acidFilmsDissolved = 0; // film acid that dissolved into the liquid covering it
     double acidCorrected = 0;      // sum of |rescale corrections| of the liquid's transport
-    double acidPouredNominal = 0;  // acid liquid's nominal amount (rate x time of the pours, the
-                                   // emitters' concentration x volume flow x time); acidPoured
-                                   // books what the emitters measurably brought
     double acidLedgerError = 0;    // the ledger's left side less its right
 };
 

@@ -31,10 +31,11 @@
 //    cells below its level at its concentration and temperature) when the fluid is built.
 //  - The transport. The fluid's MacCormack advection is not conservative, so (like the
 //    sediment) the acid field is rescaled after the fluid stage to what it held less what left
-//    through open and inflow faces (FluidPart::LiquidAcidLedger); in steps where acid emitters
-//    run, what they brought is measured instead (the change plus what left) and booked as poured
-//    (the nominal rate x time is kept apart: a nozzle a few cells wide does not deliver its
-//    nominal volume flow).
+//    through open and inflow faces plus what the emitters brought (their concentration x nominal
+//    volume flow x time: a pour's rate x time), after the cells the stage left as air or solid
+//    are emptied of acid (acid is in the liquid only). The corrections are summed
+//    (LiquidAcidLedger::corrected): large where a concentrated jet falls through air cells on a
+//    coarse grid, since the emitter's ball refills every sub-step and the jet's cells come and go.
 //
 // Everything here is serial, in body, brick and cell order: the same on any thread count.
 
@@ -198,14 +199,16 @@ void World::endLiquidAcid(float dt) {
     if (!liquidAcidOn()) return;
     FluidPart::LiquidAcidLedger& led = mFluid.liquidAcid;
     FluidState& fs = mFluid.state;
+    // Acid is in the liquid only: cells the stage left as air or inside a solid hold none (their
+    // stale values would otherwise count, and come back where the surface returns: a jet
+    // flickering across cells copied its acid). What they held is part of the correction below.
+    const bool solids = fs.solidPhi.cellCount() == fs.acid.cellCount();
+    const ScalarGrid& lphi = fs.surface.phi();
+    for (int64_t f = 0; f < fs.acid.cellCount(); ++f)
+        if (!(lphi[f] < 0.0f) || (solids && !(fs.solidPhi[f] > 0.0f))) fs.acid[f] = 0.0f;
     const double after = liquidAcidMoles(mFluid);
     const double out = acidFaceExchange(mFluid, dt);
-    // With acid emitters running, what they brought is measured: the change over the stage plus
-    // what left (their volume flow on the coarse grid is not their nominal rate: a nozzle of a
-    // few cells refills its ball every sub-step), and the transport's own error in those steps
-    // is counted in it. Without, the field is rescaled to what it held less what left.
-    const bool emitting = mLiquidPouredStep > 0.0;
-    const double brought = emitting ? std::max(0.0, after - mLiquidAcidBefore + out) : 0.0;
+    const double brought = mLiquidPouredStep;
     const double expected = std::max(0.0, mLiquidAcidBefore + brought - out);
     double now = after;
     if (after > 0.0 && after != expected) {
@@ -215,7 +218,6 @@ void World::endLiquidAcid(float dt) {
         led.corrected += std::abs(after - expected);
     }
     led.poured += brought;
-    led.pouredNominal += mLiquidPouredStep;
     mAcidPoured += brought;
     led.outflow += mLiquidAcidBefore + brought - now;
 }

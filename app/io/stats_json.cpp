@@ -137,7 +137,6 @@ std::string frameStatsLine(const World& world, const FrameRecord& r) {
         totals["acid_balls_dissolved"] = num(t.acidBallsDissolved);
         totals["acid_films_dissolved"] = num(t.acidFilmsDissolved);
         totals["acid_corrected"] = num(t.acidCorrected);
-        totals["acid_poured_nominal"] = num(t.acidPouredNominal);
         totals["acid_ledger_error"] = num(t.acidLedgerError);
     }
     j["totals"] = std::move(totals);

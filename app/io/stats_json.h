@@ -37,8 +37,8 @@
 //                    acid_from_baths + acid_liquid_initial - (acid_in_flight + acid_in_liquid +
 //                    acid + acid_consumed + acid_outflow + acid_missed + acid_spilled +
 //                    dissolved_acid + acid_discarded); acid_poured includes acid liquid from
-//                    emitters, pours and the hose, as measured in the liquid (its nominal
-//                    amount, rate x time, is acid_poured_nominal)
+//                    emitters, pours (rate x time) and the hose (concentration x volume flow x
+//                    time)
 //   triangles        surface triangles of all bodies
 //   flags            substep_cap_hit, non_finite (any step of the frame), pieces_created,
 //                    pieces_dissolved, projectile_hits (summed over the frame's steps)

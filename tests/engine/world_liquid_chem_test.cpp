@@ -193,9 +193,7 @@ TEST(LiquidChem, TheAcidLedgerClosesAcrossFilmsAndLiquid) {
                 t.acidFired, t.acidPoured, t.acidLiquidInitial, t.acidInFlight, t.acidInLiquid, t.acid,
                 t.acidConsumed, t.acidOutflow, t.acidMissed, t.acidSpilled, t.acidBallsDissolved,
                 t.acidLedgerError, std::abs(t.acidLedgerError) / in, t.acidCorrected);
-    std::printf("poured: nominal %.4f mol, measured in the liquid %.4f mol\n", t.acidPouredNominal, t.acidPoured);
-    EXPECT_NEAR(t.acidPouredNominal, 1.0, 1e-4);
-    EXPECT_GT(t.acidPoured, 0.2);
+    EXPECT_NEAR(t.acidPoured, 1.0, 1e-4);
     EXPECT_NEAR(t.acidFired, 1.5, 1e-6);
     EXPECT_GT(t.acidBallsDissolved, 0.99);  // the two beside the cube
     EXPECT_GT(t.acidFromLiquid, 0.0);
