@@ -552,8 +552,11 @@ WorldTotals World::totals() const {
     t.acidBallsDissolved = la.fromBalls;
     t.acidFilmsDissolved = la.fromFilms;
     t.acidCorrected = la.corrected;
+    // (In the film mode the liquid's acid, which only a scene's emitters or the hose can put
+    // there, takes no part in the chemistry and stays out of the ledger.)
+    const double inLiquid = settings.acidInLiquid ? t.acidInLiquid : 0.0;
     t.acidLedgerError = (t.acidFired + t.acidPoured + t.acidFromBaths + t.acidLiquidInitial) -
-                        (t.acidInFlight + t.acidInLiquid + t.acid + t.acidConsumed + t.acidOutflow + t.acidMissed +
+                        (t.acidInFlight + inLiquid + t.acid + t.acidConsumed + t.acidOutflow + t.acidMissed +
                          t.acidSpilled + t.dissolvedAcid + t.acidDiscarded);
     return t;
 }

@@ -120,7 +120,7 @@ double liquidAcidMoles(const FluidPart& fluid) {
 bool World::liquidAcidOn() const { return settings.acidInLiquid && mFluid.enabled && mFluid.built; }
 
 void World::discardLiquidAcid() {
-    mFluid.liquidAcid.discarded += liquidAcidMoles(mFluid);
+    if (settings.acidInLiquid) mFluid.liquidAcid.discarded += liquidAcidMoles(mFluid);
 }
 
 void World::fillLiquidAcid() {
