@@ -180,6 +180,7 @@ void World::beginLiquidAcid(float dt) {
         const double discWorld = kPi * double(e.radius) * e.radius * double(frame.scale) * frame.scale;
         e.speed = float(flow / discWorld / frame.scale);
         e.acid = pour.concentration;
+
         e.temperature = pour.temperature;
         mAcidEmitters.push_back(e);
         mLiquidPouredStep += moles;
@@ -197,6 +198,7 @@ void World::beginLiquidAcid(float dt) {
 
 void World::endLiquidAcid(float dt) {
     if (!liquidAcidOn()) return;
+    ScopedTimer timer(&mProfile.fluid);  // the acid's transport correction
     FluidPart::LiquidAcidLedger& led = mFluid.liquidAcid;
     FluidState& fs = mFluid.state;
     // Acid is in the liquid only: cells the stage left as air or inside a solid hold none (their
@@ -252,6 +254,7 @@ void World::dissolveBallsInLiquid() {
 
 void World::reactWithLiquid(float dt) {
     if (!liquidAcidOn() || !(dt > 0.0f)) return;
+    ScopedTimer timer(&mProfile.chemistry);  // the reaction's exchange with the liquid
     FluidState& fs = mFluid.state;
     FluidPart::LiquidAcidLedger& led = mFluid.liquidAcid;
     const double vf = worldCellVolume(fs);

@@ -184,7 +184,10 @@ TEST(LiquidChem, TheAcidLedgerClosesAcrossFilmsAndLiquid) {
     pour.concentration = 2000.0f;
     pour.end = 0.5;
     w.settings.sources.pours.push_back(pour);
+    const double volume0 = w.fluid().state.surface.volume();
     for (int i = 0; i < 60; ++i) w.step(1.0f / 60.0f);
+    std::printf("the pour's liquid: %.2e m^3 nominal (rate x time / concentration), the liquid grew by %.2e m^3\n",
+                1.0 / 2000.0, w.fluid().state.surface.volume() - volume0);
     const WorldTotals t = w.totals();
     const double in = t.acidFired + t.acidPoured + t.acidFromBaths + t.acidLiquidInitial;
     std::printf("ledger: fired %.4f + poured %.4f + initial %.4f = in flight %.4f + liquid %.4f + films %.4f + "
