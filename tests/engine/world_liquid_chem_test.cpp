@@ -58,12 +58,6 @@ void buildTank(const TankOptions& o, World* w) {
     ASSERT_EQ(w->configureFluid(c, s, liquid, true), "");
 }
 
-double filmAcid(const World& w) {
-    double s = 0.0;
-    for (const Body& b : w.bodies()) s += computeMoles(b.chem.acid);
-    return s;
-}
-
 TEST(LiquidChem, TheExchangeConservesAcid) {
     World w;
     TankOptions o;
@@ -293,6 +287,13 @@ TEST(LiquidChem, TheTabletDissolvesAndMakesGasInProportion) {
                 t.acidLedgerError);
     EXPECT_GT(mass0 - t.solidMass, 0.03 * mass0);
     EXPECT_NEAR(gas, solid, 1e-9 * solid);   // gas_per_mol 1
+    // The gas is on the film cells at the surface (the gas grid, venting at gas_vent_rate),
+    // where the bubbles take it.
+    double onFilm = 0.0;
+    for (const Body& b : w.bodies()) onFilm += computeMoles(b.chem.gas);
+    std::printf("tablet: CO2 on the film now %.5f mol (of %.5f made)\n", onFilm, gas);
+    EXPECT_GT(onFilm, 0.0);
+    EXPECT_LT(onFilm, gas);
     EXPECT_NEAR(acid, solid, 1e-9 * solid);  // acid_per_mol 1
     EXPECT_NEAR(lost, t.metalRemoved, 0.05 * t.metalRemoved);
     EXPECT_LT(std::abs(t.acidLedgerError), 1e-3 * (t.acidLiquidInitial + t.acidPoured + t.acidFired));
