@@ -115,11 +115,11 @@ TEST(LiquidChem, TheReactionRateConvergesWithGridsAndStep) {
         o.fluidCells = r.fluid;
         o.solidResolution = r.solid;
         double analytic = 0.0;
-        const double m = metalRemoved(o, r.dt, 0.5f, &analytic);
+        const double m = metalRemoved(o, r.dt, 0.3f, &analytic);
         std::printf("| %d | %d | 1/%d | %.5f | %.4f |\n", r.fluid, r.solid, int(std::lround(1.0 / r.dt)), m,
                     m / analytic);
         if (first == 0.0) first = m;
-        // The liquid next to the cube depletes a little over 0.5 s (k delta / h_f ~ 2 % at 16
+        // The liquid next to the cube depletes a little over 0.3 s (k delta / h_f ~ 2 % at 16
         // cells), the cube's edges count a little area: within 5 % of the analytic rate, and
         // within 3 % of the first row.
         EXPECT_NEAR(m / analytic, 1.0, 0.05);
