@@ -354,3 +354,35 @@ TEST(LiquidChem, ACheckpointOfTheTabletResumesBitForBit) {
 
 }  // namespace
 }  // namespace corrode
+
+#include "core/parallel.h"
+
+namespace corrode {
+namespace {
+
+TEST(LiquidChem, OneAndTwoThreadsGiveTheSameTablet) {
+    const int saved = threadCount();
+    auto run = [](int threads, std::vector<float>* phi, std::vector<float>* acid, double* consumed) {
+        setThreadCount(threads);
+        SceneDef def;
+        World w;
+        ASSERT_EQ(buildBundledScene("tablet", &def, &w, {"solids[0].resolution=32", "fluid.resolution=20"}), "");
+        for (int s = 0; s < 40; ++s) w.step(def.timeStep);
+        *phi = w.bodies()[0].levelSet.phi.data();
+        *acid = w.fluid().state.acid.data();
+        *consumed = w.totals().acidConsumed;
+    };
+    std::vector<float> p1, p2, a1, a2;
+    double c1 = 0.0, c2 = 0.0;
+    run(1, &p1, &a1, &c1);
+    run(2, &p2, &a2, &c2);
+    setThreadCount(saved);
+    std::printf("threads: acid consumed %.9f (1) vs %.9f (2) mol\n", c1, c2);
+    EXPECT_GT(c1, 0.0);
+    EXPECT_EQ(c1, c2);
+    EXPECT_TRUE(p1 == p2);
+    EXPECT_TRUE(a1 == a2);
+}
+
+}  // namespace
+}  // namespace corrode
