@@ -14,7 +14,7 @@ include(scene/sources.cmake)
 include(fluid/sources.cmake)
 include(erosion/sources.cmake)
 list(APPEND CORRODE_ENGINE_SOURCES world.h world.cpp world_sources.cpp world_state.cpp world_fluid.cpp world_erosion.cpp
-     world_bubbles.cpp)
+     world_bubbles.cpp world_liquid_chem.cpp)
 
 add_library(corrode_engine STATIC ${CORRODE_ENGINE_SOURCES})
 

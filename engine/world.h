@@ -153,6 +153,23 @@ struct FluidPart {
     bool hoseOn = false;             // runtime: the app's hose pours this step (an extra emitter)
     FluidEmitter hose;               // the hose's nozzle, fluid frame
     uint64_t surfaceVersion = 0;     // bumped whenever surfaceMesh changes
+    // The acid in the liquid (WorldSettings::acidInLiquid; world_liquid_chem.cpp), mol since the
+    // World was made (a rebuild of the fluid books what it held as discarded):
+    //   initial + poured = (in the liquid now) + consumed + outflow + discarded
+    //                      - fromBalls - fromFilms
+    // `outflow`: net acid the transport took out through open and inflow faces; like the
+    // sediment, the field is rescaled after the fluid's (not conservative) transport to what it
+    // held plus what emitters brought less that, and `corrected` sums the absolute corrections.
+    struct LiquidAcidLedger {
+        double initial = 0.0;    // put in by acid regions (baths) when the fluid was built
+        double poured = 0.0;     // brought by acid emitters, pours and the hose (nominal)
+        double outflow = 0.0;    // net, out through open and inflow faces
+        double corrected = 0.0;  // sum of |rescale corrections| of the transport
+        double fromBalls = 0.0;  // acid balls that dissolved in the liquid
+        double fromFilms = 0.0;  // film acid that dissolved where the liquid covers a film
+        double consumed = 0.0;   // taken by the solids' reaction (ChemTally::acidFromLiquid)
+        double discarded = 0.0;  // in the liquid when the fluid was rebuilt
+    } liquidAcid;
 };
 
 // Bubbles (paper figure 1; fluid/bubbles.h) and where the gas leaves the films. With gas tracked
@@ -196,6 +213,8 @@ FluidScalars fluidScalarsAt(const FluidPart& fluid, const Vec3& world);
 void fitFluidCells(const Vec3& extent, int cellsAlongLongest, FluidConfig* config);
 // kg of suspended sediment in the fluid (its sediment field times the cell volume).
 double suspendedSediment(const FluidState& fluid);
+// mol of acid in the fluid (its acid field times the cell volume, world units; 0 when not built).
+double liquidAcidMoles(const FluidPart& fluid);
 // True when liquid (and what it carries) can enter or leave the box: open or inflow faces,
 // emitters, drains, the hose.
 bool fluidExchangesLiquid(const FluidPart& fluid);
@@ -217,6 +236,12 @@ struct WorldSettings {
                                             // addBody, and again a little each step after a
                                             // split took it): splits pay no page faults
     bool trackGas = true;                   // keep the H2 field (bubbles, fumes)
+    // Where the acid lives while the fluid runs (scene key chemistry.acid_mode): false ("film"),
+    // on the solids' films only (the liquid carries none; fluid on or off alike); true
+    // ("liquid"), in the fluid's acid field, with the reaction drawing from it and its heat
+    // going into the liquid's temperature (world_liquid_chem.cpp). With the fluid off, both run
+    // the film model.
+    bool acidInLiquid = false;
     AcidSources sources;                    // baths and pours (chem/acid_sources.h)
     // Erosion and sedimentation (paper 5.1-5.2), while the fluid runs.
     bool erosion = true;                    // erodible solids erode
@@ -280,6 +305,22 @@ struct WorldTotals {
     double gasToAir = 0;         // vented where no liquid covers the film (the fumes)
     double gasDissolved = 0;     // with pieces that dissolved
     int64_t bubbles = 0;         // alive now
+    // The acid ledger across the films and the liquid (mol):
+    //   acidFired + acidPoured + acidFromBaths + acidLiquidInitial =
+    //     acidInFlight + acidInLiquid + acid (films) + acidConsumed + acidOutflow + acidMissed +
+    //     acidSpilled + dissolvedAcid + acidDiscarded
+    // (acidPoured includes acid liquid from emitters, pours and the hose; acidConsumed the acid
+    // the reaction drew from the liquid, acidFromLiquid of it). acidLedgerError is the left side
+    // less the right.
+    double acidInLiquid = 0;       // in the fluid's acid field now
+    double acidLiquidInitial = 0;  // in the liquid's acid regions when the fluid was built
+    double acidOutflow = 0;        // net, carried out of the fluid's box by its transport
+    double acidDiscarded = 0;      // in the liquid when it was rebuilt
+    double acidFromLiquid = 0;     // of acidConsumed: drawn from the liquid by the reaction
+    double acidBallsDissolved = 0; // of the balls fired: dissolved where they entered the liquid
+    double acidFilmsDissolved = 0; // film acid that dissolved into the liquid covering it
+    double acidCorrected = 0;      // sum of |rescale corrections| of the liquid's transport
+    double acidLedgerError = 0;    // the ledger's left side less its right
 };
 
 class World {
@@ -378,6 +419,7 @@ public:
         FluidPart::SedimentLedger sediment;
         std::vector<uint8_t> fluid;
         std::vector<uint8_t> bubbles;  // saveBubblePart's bytes (engine/world_bubbles.cpp)
+        FluidPart::LiquidAcidLedger liquidAcid;
     };
     State saveState() const;
     // Restores a saved state; the bodies (addBuiltBody) must be in the saved order (the rigid
@@ -417,6 +459,14 @@ private:
     void settleSediment(float dt);    // the suspended sediment sinks (eq 10), conservatively
     void stepBubbles(float dt);       // the films' gas vents: bubbles under the liquid, else air
     void addGasTotals(const ChemTally& all, WorldTotals* t) const;  // the gas ledger's terms
+    // Acid and heat in the liquid (world_liquid_chem.cpp; WorldSettings::acidInLiquid).
+    bool liquidAcidOn() const;        // the setting, with the fluid enabled and built
+    void beginLiquidAcid(float dt);   // before the fluid stage: emitters of acid pours, moles
+    void endLiquidAcid(float dt);     // after it: the transport's rescale, the outflow
+    void dissolveBallsInLiquid();     // balls inside the liquid give it their acid
+    void reactWithLiquid(float dt);   // films under the liquid dissolve; the reaction draws acid
+    void fillLiquidAcid();            // rebuildFluid: the baths' regions of acid liquid
+    void discardLiquidAcid();         // rebuildFluid: the acid the old liquid held, booked
 
     std::vector<Body> mBodies;
     std::vector<uint8_t> mShapeChanged;  // per body index, this step
@@ -466,6 +516,17 @@ private:
     };
     std::vector<std::vector<GasVent>> mVentScratch;  // scratch: per brick slot, under the liquid
     std::vector<double> mVentAir;                    // scratch: per brick slot, mol to the air
+    std::vector<FluidEmitter> mAcidEmitters;  // this step's emitters of acid pours (liquid mode)
+    double mLiquidAcidBefore = 0.0;           // mol in the liquid before the fluid stage
+    double mLiquidPouredStep = 0.0;           // mol the emitters bring this step
+    struct LiquidContact {                    // scratch of reactWithLiquid: one interface cell
+        int body;
+        int64_t cell;       // in the body's grids
+        int64_t fluidCell;  // the liquid cell it draws from
+        double demand;      // m^3/s: nu_acid k delta A
+    };
+    std::vector<LiquidContact> mLiquidContacts;
+    std::vector<double> mLiquidDemand;        // m^3/s per fluid cell
 };
 
 }  // namespace corrode

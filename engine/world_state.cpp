@@ -45,6 +45,7 @@ World::State World::saveState() const {
     s.fluidEnabled = mFluid.enabled;
     s.fluidInitialVolume = mFluid.initialVolume;
     s.sediment = mFluid.sediment;
+    s.liquidAcid = mFluid.liquidAcid;
     if (mFluid.built) saveFluid(mFluid.state, &s.fluid);
     saveBubblePart(mBubbles, &s.bubbles);
     return s;
@@ -79,6 +80,7 @@ std::string World::loadState(State s) {
     mFluid.enabled = s.fluidEnabled;
     mFluid.initialVolume = s.fluidInitialVolume;
     mFluid.sediment = s.sediment;
+    mFluid.liquidAcid = s.liquidAcid;
     mFluid.stats = FluidStats{};
     mFluid.stats.liquidVolume = mFluid.state.surface.volume();
     meshLiquidSurface();

@@ -37,7 +37,8 @@
 namespace corrode {
 
 // 3: the acid-fired and -missed totals; 4: the warm-start contacts name their bodies by id;
-// 5: the fluid; 6: the bubbles and the gas ledger (World::State::bubbles)
+// 5: the fluid; 6: the bubbles and the gas ledger (World::State::bubbles), the materials'
+// reactions and the acid in the liquid
 constexpr uint32_t kCheckpointVersion = 6;
 
 struct CheckpointMeta {
