@@ -1,8 +1,10 @@
 // The liquid's step cost (issue 24): a dam break in a closed tank, timed one stepFluid of 1/60 s
 // (one demo frame, CFL sub-steps inside) per iteration while the column collapses.
 //
-//   BM_FluidStep_DamBreak/64    64 x 32 x 64 cells (the live size), h = 1/64 m
-//   BM_FluidStep_DamBreak/128   128 x 64 x 128 cells, h = 1/128 m (the same tank)
+//   BM_FluidStep_DamBreak/64/0    64 x 32 x 64 cells (the live size), h = 1/64 m, default cfl
+//   BM_FluidStep_DamBreak/64/10   the same at cfl 1 (the default before: 6-8 sub-steps a frame)
+//   BM_FluidStep_DamBreak/128/0   128 x 64 x 128 cells, h = 1/128 m (the same tank)
+// Each iteration is a whole World frame of the fluid (frame_ms: every sub-step of 1/60 s).
 //
 // The column fills x < 0.3 of the tank, y < 0.8 of its height, all of z; the particle level set,
 // the three scalars (kappa on) and water's viscosity are on. Frames 10..40 of the run are timed
@@ -58,7 +60,9 @@ void BM_FluidStep_DamBreak(benchmark::State& state) {
     // CORRODE_FLUID_CPU_TIMERS=1 (with CORRODE_BENCH_THREADS=1): the counters are the thread's
     // CPU time, steadier than wall time on a shared machine.
     setFluidTimerClock(std::getenv("CORRODE_FLUID_CPU_TIMERS") != nullptr);
-    const FluidScene sc = benchScene(res);
+    FluidScene sc = benchScene(res);
+    // Second argument: cfl times 10 (0: the default), so the old cfl 1 runs beside it.
+    if (state.range(1) > 0) sc.settings.cfl = float(state.range(1)) / 10.0f;
     FluidState fluid;
     auto rebuild = [&]() {
         resetFluid(sc.config, sc.settings, sc.liquid, &fluid);
@@ -113,8 +117,9 @@ void BM_FluidStep_DamBreak(benchmark::State& state) {
     state.counters["pressure_iters"] = median(iters);
 }
 BENCHMARK(BM_FluidStep_DamBreak)
-    ->Arg(64)
-    ->Arg(128)
+    ->Args({64, 0})
+    ->Args({64, 10})
+    ->Args({128, 0})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(kTimedFrames)
     ->UseRealTime();

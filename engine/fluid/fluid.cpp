@@ -17,9 +17,16 @@ namespace corrode {
 namespace {
 
 constexpr float kFar = 1e6f;  // "no solid here" (m)
+// Faces of velocity carried into air per projection: at least this many, and at least
+// ceil(cfl) + 1, so that every sample the next sub-step's traces read (a back-trace from a liquid
+// face ends at most cfl cells away; its trilinear sample reads one face further) is liquid or
+// extrapolated, never a stale 0.
 constexpr int kExtrapolateLayers = 4;
-constexpr float kSolidBias = 0.01f;  // cells: the solid surface, moved out, for face fractions  //
-                                     // faces of velocity carried into air per projection
+constexpr float kSolidBias = 0.01f;  // cells: the solid surface, moved out, for face fractions
+
+int extrapolateLayers(float cfl) {
+    return std::max(kExtrapolateLayers, int(std::ceil(cfl)) + 1);
+}
 
 bool gThreadCpuTimers = false;
 
@@ -773,7 +780,7 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
 // solid's velocity. Each layer visits, per row of faces, only the span that the valid faces of that
 // row and the rows next to it reach (ranges dilated by one face per layer), so the cost follows the
 // liquid, not the box.
-void extrapolateVelocity(FluidState* s) {
+void extrapolateVelocity(int layers, FluidState* s) {
     for (int a = 0; a < 3; ++a) {
         ScalarGrid& u = s->mac.component(a);
         const ScalarGrid& wgt = s->faceWeight[a];
@@ -831,7 +838,7 @@ void extrapolateVelocity(FluidState* s) {
             lo.swap(lo2);
             hi.swap(hi2);
         };
-        for (int layer = 0; layer < kExtrapolateLayers; ++layer) {
+        for (int layer = 0; layer < layers; ++layer) {
             dilate();
             parallelFor(0, rows, 16, [&](int64_t r0, int64_t r1) {
                 for (int64_t r = r0; r < r1; ++r) {
@@ -1229,7 +1236,9 @@ inline float ghostTheta(float phiIn, float phiOut) {
     return std::max(phiIn / (phiIn - phiOut), kThetaMin);
 }
 
-ProjectResult project(const FluidSettings& settings, float dt, FluidState* s) {
+// divAfter is measured only when `measure` (the step's last sub-step, whose value FluidStats
+// reports).
+ProjectResult project(const FluidSettings& settings, float dt, bool measure, FluidState* s) {
     ProjectResult r;
     PoissonProblem& pr = s->problem;
     if (pr.size != s->cells.size) pr.resize(s->cells.size);
@@ -1365,6 +1374,7 @@ ProjectResult project(const FluidSettings& settings, float dt, FluidState* s) {
             s->pressure[c] = pr.active[size_t(c)] ? P[size_t(c)] * toPa : 0.0f;
     });
     // Divergence after (the solve's residual, up to rounding).
+    if (!measure) return r;
     r.divAfter = parallelReduce(
         int64_t(0), int64_t(n.z), int64_t(1), 0.0,
         [&](int64_t k0, int64_t k1) {
@@ -1504,7 +1514,10 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
         }
         {
             const TimePoint t0 = StageClock::nowMs();
-            const ProjectResult pr = project(settings, dts, s);
+            // The last sub-step (the loop's condition below after `remaining -= sub`).
+            const bool last =
+                !(remaining - sub > 1e-12) || st.substeps + 1 >= settings.maxSubsteps;
+            const ProjectResult pr = project(settings, dts, last, s);
             st.pressureIterations += pr.stats.iterations;
             st.pressureResidual = std::max(st.pressureResidual, pr.stats.residual);
             st.pressureConverged = st.pressureConverged && pr.stats.converged;
@@ -1516,7 +1529,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
         }
         {
             const TimePoint t0 = StageClock::nowMs();
-            extrapolateVelocity(s);
+            extrapolateVelocity(extrapolateLayers(settings.cfl), s);
             st.extrapolateMs += msSince(t0);
         }
         {

@@ -21,8 +21,8 @@
 //   project   pressure: weighted 7-point Poisson system (Batty, Bertails, Bridson 2007 face
 //             fractions from the solids' level set at the grid nodes; ghost-fluid p = 0 at the
 //             liquid surface, Gibou et al. 2002), solved by PressureSolver (pressure.h);
-//             velocities then extrapolated into air (4 layers of faces, each the mean of its
-//             valid neighbours; every face further out set to 0)
+//             velocities then extrapolated into air (max(4, ceil(cfl) + 1) layers of faces, each
+//             the mean of its valid neighbours; every face further out set to 0)
 //   surface   LiquidSurface::advance with the divergence-free velocity (liquid_surface.h)
 //
 // Scaling of the Poisson system. The pressure equation (dt / rho) div(w grad p) = div(w u* +
@@ -141,8 +141,11 @@ struct FluidSettings {
     // Sub-steps: dt_sub = cfl h / (max |u| over the liquid's and extrapolated faces, or the
     // fastest emitter, inflow, moving wall or paddle, + |g| times the time left), the time left
     // cut into equal parts; the last sub-step allowed takes all that is left and sets
-    // FluidStats::substepCapHit when that exceeds the CFL step. cfl in (0, 5].
-    float cfl = 1.0f;
+    // FluidStats::substepCapHit when that exceeds the CFL step. cfl in (0, 5]. 3 by default:
+    // the semi-Lagrangian traces are stable past 1 cell (the velocity is extrapolated far enough
+    // for them), and a 1/60 s frame of a dam break takes about 2 sub-steps instead of 6-8 at
+    // cfl 1 with the front within ~5% (Fluid.DamBreakAtTheDefaultCflMatchesCflOne).
+    float cfl = 3.0f;
     int maxSubsteps = 8;           // sub-steps per stepFluid call at most, >= 1
     int viscosityIterations = 30;  // Jacobi iterations of implicit viscosity/diffusion, >= 1
     // Pressure solve; tolerance is the relative max-norm residual (see above). The default here
