@@ -728,26 +728,49 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
     }
     Sampler s0[3] = {Sampler(*src[0]), Sampler(*src[count > 1 ? 1 : 0]),
                      Sampler(*src[count > 2 ? 2 : 0])};
+    // Pass 1 goes through the masked samples of a row in batches of kBatch, each stage for the
+    // whole batch before the next: one sample's stages depend on each other, and the batch gives
+    // the core independent work to overlap their latencies (a padding slot of a short batch is
+    // computed and not stored). The arithmetic per sample is the same as one at a time.
+    constexpr int kBatch = 8;
     forSlices(n.z, [&](int k) {
+        int is[kBatch];
+        auto run = [&](int j, int64_t row, int m) {
+            Vec3 x[kBatch], mid[kBatch], back[kBatch];
+            for (int q = 0; q < kBatch; ++q) {
+                const int i = is[std::min(q, m - 1)];
+                x[q] = shape.cellCenter(i, j, k);
+                mid[q] = x[q] - (0.5f * dt) * v0At(i, j, k);
+            }
+            for (int q = 0; q < kBatch; ++q) back[q] = x[q] - dt * vel(mid[q]);
+            for (int q = 0; q < m; ++q) {
+                const int64_t idx = row + is[q];
+                // The forward trace reflects the back-trace through x: the inverse of the
+                // back-trace map up to O(dt^2 |u| |grad u|), which the limiter bounds; it saves
+                // a velocity evaluation (three trilinear samples) per sample.
+                (*sc.fwd)[size_t(idx)] = 2.0f * x[q] - back[q];
+                for (int f = 0; f < count; ++f)
+                    (*hat[f])[idx] =
+                        s0[f].sampleRange(back[q], &(*sc.lo)[size_t(idx * count + f)],
+                                          &(*sc.hi)[size_t(idx * count + f)]);
+            }
+        };
         for (int j = 0; j < n.y; ++j) {
             const int64_t row = shape.size.x * (int64_t(j) + int64_t(n.y) * k);
+            int m = 0;
             for (int i = 0; i < n.x; ++i) {
                 const int64_t idx = row + i;
                 if (!mask[size_t(idx)]) {
                     for (int f = 0; f < count; ++f) (*hat[f])[idx] = (*src[f])[idx];
                     continue;
                 }
-                const Vec3 x = shape.cellCenter(i, j, k);
-                const Vec3 v0 = v0At(i, j, k);
-                const Vec3 back = x - dt * vel(x - (0.5f * dt) * v0);
-                // The forward trace reflects the back-trace through x: the inverse of the
-                // back-trace map up to O(dt^2 |u| |grad u|), which the limiter bounds; it saves
-                // a velocity evaluation (three trilinear samples) per sample.
-                (*sc.fwd)[size_t(idx)] = 2.0f * x - back;
-                for (int f = 0; f < count; ++f)
-                    (*hat[f])[idx] = s0[f].sampleRange(back, &(*sc.lo)[size_t(idx * count + f)],
-                                                       &(*sc.hi)[size_t(idx * count + f)]);
+                is[m++] = i;
+                if (m == kBatch) {
+                    run(j, row, m);
+                    m = 0;
+                }
             }
+            if (m > 0) run(j, row, m);
         }
     });
     Sampler s1[3] = {Sampler(*hat[0]), Sampler(*hat[count > 1 ? 1 : 0]),
