@@ -124,9 +124,12 @@ TEST(Fluid, DamBreakFrontAgainstMartinMoyce) {
     int next = 0;
     double worst = 0;
     const float dt = 1.0f / 600.0f;  // short frames, to read the front at the table's times
+    std::vector<double> runT{0.0}, runZ{frontPosition(s) / A};  // the whole run, for the shift
     while (next < 5) {
         const double target = Ts[next] * tScale;
         stepFluid(sc.settings, std::min(dt, float(target - s.time)), &s);
+        runT.push_back(s.time / tScale);
+        runZ.push_back(frontPosition(s) / A);
         if (s.time >= target - 1e-7) {
             Z[next] = frontPosition(s) / A;
             const double err = std::abs(Z[next] - Zs[next]) / Zs[next];
@@ -148,8 +151,46 @@ TEST(Fluid, DamBreakFrontAgainstMartinMoyce) {
             Ts[n - 1], Ts[n], ours, theirs, 100 * err, n >= 3 ? " (limit 10%)" : "");
         if (n >= 3) worstSpeed = std::max(worstSpeed, err);
     }
+    // Where the lead comes from: the run is converged in h (at a = 32 the front is 1-2% further
+    // ahead) and in dt (cfl 0.5 with frames of 1/1200 s moves it by under 1%), and a front taken
+    // where the liquid is 0.1 a deep instead of at the bottom row still leads by 6-10%, so it is
+    // neither resolution, time step nor the front's definition. One constant time offset
+    // (the run's clock minus dT, the experiment's time origin: their gate took time to open)
+    // brings every point of the table within a few percent, so the lead is made at the release.
+    // The best dT over [0, 0.6] (steps of 0.005) and the worst error with it; asserted within 5%
+    // at a dT below 0.4 (t = 0.4 sqrt(a / 2g): 22 ms for their a = 2.25 in).
+    auto zAt = [&](double T) {
+        if (T <= runT.front()) return runZ.front();
+        for (size_t n = 1; n < runT.size(); ++n)
+            if (runT[n] >= T) {
+                const double f = (T - runT[n - 1]) / (runT[n] - runT[n - 1]);
+                return runZ[n - 1] + f * (runZ[n] - runZ[n - 1]);
+            }
+        return runZ.back();
+    };
+    double bestShift = 0, bestErr = 1e9;
+    for (int m = 0; m <= 120; ++m) {
+        const double shift = 0.005 * m;
+        double e = 0;
+        for (int n = 0; n < 5; ++n)
+            e = std::max(e, std::abs(zAt(Ts[n] - shift) - Zs[n]) / Zs[n]);
+        if (e < bestErr) {
+            bestErr = e;
+            bestShift = shift;
+        }
+    }
+    std::printf(
+        "dam break: with the time origin shifted by dT = %.3f (t = %.1f ms at their a = 2.25 "
+        "in):",
+        bestShift, 1e3 * bestShift * std::sqrt(0.05715 / (2 * g)));
+    for (int n = 0; n < 5; ++n)
+        std::printf("  T %.3f: %.1f%%", Ts[n],
+                    100 * (zAt(Ts[n] - bestShift) - Zs[n]) / Zs[n]);
+    std::printf("  worst %.1f%% (limit 5%%, dT limit 0.4)\n", 100 * bestErr);
     EXPECT_LT(worst, 0.20);
     EXPECT_LT(worstSpeed, 0.10);
+    EXPECT_LT(bestErr, 0.05);
+    EXPECT_LT(bestShift, 0.4);
 }
 
 TEST(Fluid, DamBreakAtTheDefaultCflMatchesCflOne) {
