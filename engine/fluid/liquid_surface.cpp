@@ -521,6 +521,12 @@ void LiquidSurface::advectPhi(float dt) {
         if (mOpen[4] && k < kOpenRows) return true;
         return mOpen[5] && k >= nz - kOpenRows;
     };
+    // A cell whose own (cell-centred) velocity is exactly 0 keeps its value in both passes: its
+    // midpoint, foot and forward trace are its centre, where the trilinear samples return its
+    // own value exactly (and the centre is never past an open face), so it is copied, not
+    // traced. In the rows by an open face that are advected outside the band, that is nearly
+    // every cell away from the liquid (the extrapolated velocity is 0 there).
+    auto moves = [](const float* c) { return c[0] != 0.0f || c[1] != 0.0f || c[2] != 0.0f; };
     {
         const GridView src(mLs.phi);
         forChunks(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
@@ -535,7 +541,8 @@ void LiquidSurface::advectPhi(float dt) {
                     const float p = mLs.phi[base + i];
                     mTmp[base + i] = p;
                     if (!mc) laneRow[4 * i + 3] = p;
-                    if (std::abs(p) < w || rowOpen || nearOpenX(i)) band[count++] = i;
+                    if ((std::abs(p) < w || rowOpen || nearOpenX(i)) && moves(laneRow + 4 * i))
+                        band[count++] = i;
                 }
                 for (int q0 = 0; q0 < count; q0 += kBatch) {
                     const int m = std::min(kBatch, count - q0);
@@ -589,7 +596,8 @@ void LiquidSurface::advectPhi(float dt) {
                 const float p = mLs.phi[base + i];
                 mTmp2[base + i] = p;
                 laneRow[4 * i + 3] = p;
-                if (std::abs(p) < w || rowOpen || nearOpenX(i)) band[count++] = i;
+                if ((std::abs(p) < w || rowOpen || nearOpenX(i)) && moves(laneRow + 4 * i))
+                    band[count++] = i;
             }
             for (int q0 = 0; q0 < count; q0 += kBatch) {
                 const int m = std::min(kBatch, count - q0);
