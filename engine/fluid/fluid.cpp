@@ -404,29 +404,32 @@ void applyBorderFaces(const FluidSettings& settings, FluidState* s) {
             const FluidBoundary& bc = settings.faces[2 * a + side];
             const int fixed = side == 0 ? 0 : fs[a] - 1;
             const int b = (a + 1) % 3, c = (a + 2) % 3;
-            for (int y = 0; y < fs[c]; ++y)
-                for (int x = 0; x < fs[b]; ++x) {
-                    Vec3i f(0);
-                    f[a] = fixed;
-                    f[b] = x;
-                    f[c] = y;
-                    const int64_t fi = wgt.index(f.x, f.y, f.z);
-                    if (bc.kind == FluidBoundary::Kind::Open) {
-                        // The solids' fraction (the face may have been a wall a step ago).
-                        const ScalarGrid& np = s->solidNodePhi;
-                        const Vec3i eb = axisStep(b), ec = axisStep(c);
-                        const Vec3i n0 = f, n1 = f + eb, n2 = f + eb + ec, n3 = f + ec;
-                        wgt[fi] = openFraction(np.at(n0.x, n0.y, n0.z), np.at(n1.x, n1.y, n1.z),
-                                               np.at(n2.x, n2.y, n2.z), np.at(n3.x, n3.y, n3.z),
-                                               s->cells.spacing);
-                    } else {
-                        const float vn =
-                            bc.kind == FluidBoundary::Kind::Inflow ? bc.velocity[a] : 0.0f;
-                        wgt[fi] = 0.0f;
-                        sv[fi] = vn;
-                        u[fi] = vn;
+            // Each face of the side is written by the chunk of its line y only.
+            parallelFor(0, fs[c], 8, [&](int64_t y0, int64_t y1) {
+                for (int y = int(y0); y < int(y1); ++y)
+                    for (int x = 0; x < fs[b]; ++x) {
+                        Vec3i f(0);
+                        f[a] = fixed;
+                        f[b] = x;
+                        f[c] = y;
+                        const int64_t fi = wgt.index(f.x, f.y, f.z);
+                        if (bc.kind == FluidBoundary::Kind::Open) {
+                            // The solids' fraction (the face may have been a wall a step ago).
+                            const ScalarGrid& np = s->solidNodePhi;
+                            const Vec3i eb = axisStep(b), ec = axisStep(c);
+                            const Vec3i n0 = f, n1 = f + eb, n2 = f + eb + ec, n3 = f + ec;
+                            wgt[fi] = openFraction(
+                                np.at(n0.x, n0.y, n0.z), np.at(n1.x, n1.y, n1.z),
+                                np.at(n2.x, n2.y, n2.z), np.at(n3.x, n3.y, n3.z), s->cells.spacing);
+                        } else {
+                            const float vn =
+                                bc.kind == FluidBoundary::Kind::Inflow ? bc.velocity[a] : 0.0f;
+                            wgt[fi] = 0.0f;
+                            sv[fi] = vn;
+                            u[fi] = vn;
+                        }
                     }
-                }
+            });
         }
     }
 }

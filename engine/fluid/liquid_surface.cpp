@@ -1128,24 +1128,36 @@ double LiquidSurface::correctVolume(double targetVolume, float maxShiftCells) {
     const bool solid = mSolid.cellCount() == s.cellCount();
     const int64_t rows = int64_t(s.size.y) * s.size.z;
     const int nx = s.size.x;
+    const bool volumeSolid = solid && s.cellCount() > 0;  // computeVolume()'s test
     double total = 0.0;
     for (int it = 0; it < 3; ++it) {
-        const double v = computeVolume();
-        // dV/d(offset): cells on the estimator's ramp, weighted by their open fraction.
-        const double ramp = parallelReduce(
-            int64_t(0), rows, kRowGrain, 0.0,
+        // One pass for both sums, each accumulated as computeVolume() and the ramp's own pass
+        // accumulate them (the same chunks, order and operations: the same values bitwise).
+        // v: the volume (computeVolume() / h^3); ramp: dV/d(offset), the cells on the
+        // estimator's ramp weighted by their open fraction.
+        struct Sums {
+            double v = 0.0, ramp = 0.0;
+        };
+        const Sums sums = parallelReduce(
+            int64_t(0), rows, kRowGrain, Sums{},
             [&](int64_t r0, int64_t r1) {
-                double acc = 0.0;
+                Sums acc;
                 for (int64_t r = r0; r < r1; ++r)
                     for (int i = 0; i < nx; ++i) {
                         const int64_t c = r * nx + i;
+                        float f = std::clamp(0.5f - phi[c] * invH, 0.0f, 1.0f);
+                        if (volumeSolid) f *= std::clamp(0.5f + mSolid[c] * invH, 0.0f, 1.0f);
+                        acc.v += double(f);
                         if (!(std::abs(phi[c]) < 0.5f * h)) continue;
-                        acc +=
+                        acc.ramp +=
                             solid ? double(std::clamp(0.5f + mSolid[c] * invH, 0.0f, 1.0f)) : 1.0;
                     }
                 return acc;
             },
-            [](double a, double b) { return a + b; });
+            [](Sums a, Sums b) { return Sums{a.v + b.v, a.ramp + b.ramp}; });
+        const double hv = s.spacing;
+        const double v = sums.v * hv * hv * hv;
+        const double ramp = sums.ramp;
         if (ramp <= 0.0) break;
         const double hd = h;
         double shift = (targetVolume - v) / (ramp * hd * hd);
