@@ -10,6 +10,7 @@
 #include <ctime>
 #include <limits>
 #include <sstream>
+#include <type_traits>
 
 #include "core/parallel.h"
 
@@ -1347,7 +1348,9 @@ ProjectResult project(const FluidSettings& settings, float dt, bool measure, Flu
     r.solveMs = msSince(tSolve);
     // Velocity update u_f -= P_b - P_a with ghost values across the surface; closed faces take
     // the solid's velocity. Marks the faces the liquid touches as valid for the extrapolation.
-    for (int a = 0; a < 3; ++a) {
+    // The axis is a compile-time constant and the row's indices are hoisted (the same values).
+    auto update = [&](auto axis) {
+        constexpr int a = decltype(axis)::value;
         ScalarGrid& u = s->mac.component(a);
         const ScalarGrid& w = s->faceWeight[a];
         const ScalarGrid& sv = s->solidVelocity[a];
@@ -1355,18 +1358,22 @@ ProjectResult project(const FluidSettings& settings, float dt, bool measure, Flu
         const Vec3i fs = u.size();
         const int64_t st = a == 0 ? 1 : (a == 1 ? sy : sz);
         forSlices(fs.z, [&](int k) {
-            for (int j = 0; j < fs.y; ++j)
+            for (int j = 0; j < fs.y; ++j) {
+                const int64_t frow = u.index(0, j, k);
+                const int64_t crow = sy * j + sz * k;  // cell (0, j, k) (may be past the end)
+                const bool hasARow = a == 1 ? j > 0 : (a == 2 ? k > 0 : true);
+                const bool hasBRow = a == 1 ? j < n.y : (a == 2 ? k < n.z : true);
                 for (int i = 0; i < fs.x; ++i) {
-                    const int64_t f = u.index(i, j, k);
+                    const int64_t f = frow + i;
                     valid[size_t(f)] = 0;
                     if (w[f] <= 0.0f) {
                         u[f] = sv[f];
                         continue;
                     }
-                    const int cf[3] = {i, j, k};
-                    const bool hasA = cf[a] > 0, hasB = cf[a] < n[a];
-                    const int64_t cb = i + sy * j + sz * k;  // cell on the + side (when hasB)
-                    const int64_t ca = cb - st;              // cell on the - side (when hasA)
+                    const bool hasA = a == 0 ? i > 0 : hasARow;
+                    const bool hasB = a == 0 ? i < n.x : hasBRow;
+                    const int64_t cb = crow + i;  // cell on the + side (when hasB)
+                    const int64_t ca = cb - st;   // cell on the - side (when hasA)
                     const bool la = hasA && pr.active[size_t(ca)],
                                lb = hasB && pr.active[size_t(cb)];
                     if (!la && !lb) {
@@ -1391,8 +1398,12 @@ ProjectResult project(const FluidSettings& settings, float dt, bool measure, Flu
                     u[f] -= pb - pa;
                     valid[size_t(f)] = 1;
                 }
+            }
         });
-    }
+    };
+    update(std::integral_constant<int, 0>());
+    update(std::integral_constant<int, 1>());
+    update(std::integral_constant<int, 2>());
     // Pressure in Pa: p = P rho h / dt.
     const float toPa = settings.density * s->cells.spacing / dt;
     parallelFor(0, s->cells.cellCount(), 4096, [&](int64_t b, int64_t e) {
