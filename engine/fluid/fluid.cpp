@@ -698,10 +698,11 @@ namespace {
 
 // Liquid cells (phi < 0 and not buried in solid).
 void markLiquid(FluidState* s) {
-    const ScalarGrid& phi = s->surface.phi();
+    const float* phi = s->surface.phi().data().data();
+    uint8_t* liquid = s->liquidCell.data();
     const int64_t n = s->cells.cellCount();
-    parallelFor(0, n, 4096, [&](int64_t b, int64_t e) {
-        for (int64_t c = b; c < e; ++c) s->liquidCell[size_t(c)] = phi[c] < 0.0f ? 1 : 0;
+    parallelFor(0, n, 4096, [phi, liquid](int64_t b, int64_t e) {
+        for (int64_t c = b; c < e; ++c) liquid[c] = phi[c] < 0.0f ? 1 : 0;
     });
 }
 
@@ -1052,7 +1053,9 @@ void markLiquidFaces(FluidState* s) {
     const Vec3i cn = s->cells.size;
     const int64_t csy = cn.x, csz = int64_t(cn.x) * cn.y;
     const uint8_t* liquid = s->liquidCell.data();
-    for (int a = 0; a < 3; ++a) {
+    // The axis is a compile-time constant (the same values).
+    auto mark = [&](auto axis) {
+        constexpr int a = decltype(axis)::value;
         const ScalarGrid& wgt = s->faceWeight[a];
         uint8_t* valid = s->faceValid[a].data();
         const Vec3i n = wgt.size();
@@ -1073,7 +1076,10 @@ void markLiquidFaces(FluidState* s) {
                 }
             }
         });
-    }
+    };
+    mark(std::integral_constant<int, 0>());
+    mark(std::integral_constant<int, 1>());
+    mark(std::integral_constant<int, 2>());
 }
 
 void addGravity(const FluidSettings& settings, float dt, FluidState* s) {
@@ -1469,12 +1475,14 @@ double maxFaceSpeed(const FluidState& s) {
     for (int a = 0; a < 3; ++a) {
         const ScalarGrid& u = s.mac.component(a);
         const std::vector<uint8_t>& valid = s.faceValid[a];
+        const float* ud = u.data().data();
+        const uint8_t* vd = valid.data();
         m = std::max(m, parallelReduce(
                             int64_t(0), u.cellCount(), int64_t(8192), 0.0,
-                            [&](int64_t b, int64_t e) {
+                            [ud, vd](int64_t b, int64_t e) {
                                 float x = 0;
                                 for (int64_t i = b; i < e; ++i)
-                                    if (valid[size_t(i)]) x = std::max(x, std::abs(u[i]));
+                                    x = std::max(x, vd[i] ? std::abs(ud[i]) : 0.0f);
                                 return double(x);
                             },
                             [](double x, double y) { return std::max(x, y); }));
