@@ -10,6 +10,7 @@
 #include <ctime>
 #include <limits>
 #include <sstream>
+#include <type_traits>
 
 #include "core/parallel.h"
 
@@ -17,9 +18,16 @@ namespace corrode {
 namespace {
 
 constexpr float kFar = 1e6f;  // "no solid here" (m)
+// Faces of velocity carried into air per projection: at least this many, and at least
+// ceil(cfl) + 1, so that every sample the next sub-step's traces read (a back-trace from a liquid
+// face ends at most cfl cells away; its trilinear sample reads one face further) is liquid or
+// extrapolated, never a stale 0.
 constexpr int kExtrapolateLayers = 4;
-constexpr float kSolidBias = 0.01f;  // cells: the solid surface, moved out, for face fractions  //
-                                     // faces of velocity carried into air per projection
+constexpr float kSolidBias = 0.01f;  // cells: the solid surface, moved out, for face fractions
+
+int extrapolateLayers(float cfl) {
+    return std::max(kExtrapolateLayers, int(std::ceil(cfl)) + 1);
+}
 
 bool gThreadCpuTimers = false;
 
@@ -397,29 +405,32 @@ void applyBorderFaces(const FluidSettings& settings, FluidState* s) {
             const FluidBoundary& bc = settings.faces[2 * a + side];
             const int fixed = side == 0 ? 0 : fs[a] - 1;
             const int b = (a + 1) % 3, c = (a + 2) % 3;
-            for (int y = 0; y < fs[c]; ++y)
-                for (int x = 0; x < fs[b]; ++x) {
-                    Vec3i f(0);
-                    f[a] = fixed;
-                    f[b] = x;
-                    f[c] = y;
-                    const int64_t fi = wgt.index(f.x, f.y, f.z);
-                    if (bc.kind == FluidBoundary::Kind::Open) {
-                        // The solids' fraction (the face may have been a wall a step ago).
-                        const ScalarGrid& np = s->solidNodePhi;
-                        const Vec3i eb = axisStep(b), ec = axisStep(c);
-                        const Vec3i n0 = f, n1 = f + eb, n2 = f + eb + ec, n3 = f + ec;
-                        wgt[fi] = openFraction(np.at(n0.x, n0.y, n0.z), np.at(n1.x, n1.y, n1.z),
-                                               np.at(n2.x, n2.y, n2.z), np.at(n3.x, n3.y, n3.z),
-                                               s->cells.spacing);
-                    } else {
-                        const float vn =
-                            bc.kind == FluidBoundary::Kind::Inflow ? bc.velocity[a] : 0.0f;
-                        wgt[fi] = 0.0f;
-                        sv[fi] = vn;
-                        u[fi] = vn;
+            // Each face of the side is written by the chunk of its line y only.
+            parallelFor(0, fs[c], 8, [&](int64_t y0, int64_t y1) {
+                for (int y = int(y0); y < int(y1); ++y)
+                    for (int x = 0; x < fs[b]; ++x) {
+                        Vec3i f(0);
+                        f[a] = fixed;
+                        f[b] = x;
+                        f[c] = y;
+                        const int64_t fi = wgt.index(f.x, f.y, f.z);
+                        if (bc.kind == FluidBoundary::Kind::Open) {
+                            // The solids' fraction (the face may have been a wall a step ago).
+                            const ScalarGrid& np = s->solidNodePhi;
+                            const Vec3i eb = axisStep(b), ec = axisStep(c);
+                            const Vec3i n0 = f, n1 = f + eb, n2 = f + eb + ec, n3 = f + ec;
+                            wgt[fi] = openFraction(
+                                np.at(n0.x, n0.y, n0.z), np.at(n1.x, n1.y, n1.z),
+                                np.at(n2.x, n2.y, n2.z), np.at(n3.x, n3.y, n3.z), s->cells.spacing);
+                        } else {
+                            const float vn =
+                                bc.kind == FluidBoundary::Kind::Inflow ? bc.velocity[a] : 0.0f;
+                            wgt[fi] = 0.0f;
+                            sv[fi] = vn;
+                            u[fi] = vn;
+                        }
                     }
-                }
+            });
         }
     }
 }
@@ -687,10 +698,11 @@ namespace {
 
 // Liquid cells (phi < 0 and not buried in solid).
 void markLiquid(FluidState* s) {
-    const ScalarGrid& phi = s->surface.phi();
+    const float* phi = s->surface.phi().data().data();
+    uint8_t* liquid = s->liquidCell.data();
     const int64_t n = s->cells.cellCount();
-    parallelFor(0, n, 4096, [&](int64_t b, int64_t e) {
-        for (int64_t c = b; c < e; ++c) s->liquidCell[size_t(c)] = phi[c] < 0.0f ? 1 : 0;
+    parallelFor(0, n, 4096, [phi, liquid](int64_t b, int64_t e) {
+        for (int64_t c = b; c < e; ++c) liquid[c] = phi[c] < 0.0f ? 1 : 0;
     });
 }
 
@@ -721,26 +733,49 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
     }
     Sampler s0[3] = {Sampler(*src[0]), Sampler(*src[count > 1 ? 1 : 0]),
                      Sampler(*src[count > 2 ? 2 : 0])};
+    // Pass 1 goes through the masked samples of a row in batches of kBatch, each stage for the
+    // whole batch before the next: one sample's stages depend on each other, and the batch gives
+    // the core independent work to overlap their latencies (a padding slot of a short batch is
+    // computed and not stored). The arithmetic per sample is the same as one at a time.
+    constexpr int kBatch = 8;
     forSlices(n.z, [&](int k) {
+        int is[kBatch];
+        auto run = [&](int j, int64_t row, int m) {
+            Vec3 x[kBatch], mid[kBatch], back[kBatch];
+            for (int q = 0; q < kBatch; ++q) {
+                const int i = is[std::min(q, m - 1)];
+                x[q] = shape.cellCenter(i, j, k);
+                mid[q] = x[q] - (0.5f * dt) * v0At(i, j, k);
+            }
+            for (int q = 0; q < kBatch; ++q) back[q] = x[q] - dt * vel(mid[q]);
+            for (int q = 0; q < m; ++q) {
+                const int64_t idx = row + is[q];
+                // The forward trace reflects the back-trace through x: the inverse of the
+                // back-trace map up to O(dt^2 |u| |grad u|), which the limiter bounds; it saves
+                // a velocity evaluation (three trilinear samples) per sample.
+                (*sc.fwd)[size_t(idx)] = 2.0f * x[q] - back[q];
+                for (int f = 0; f < count; ++f)
+                    (*hat[f])[idx] =
+                        s0[f].sampleRange(back[q], &(*sc.lo)[size_t(idx * count + f)],
+                                          &(*sc.hi)[size_t(idx * count + f)]);
+            }
+        };
         for (int j = 0; j < n.y; ++j) {
             const int64_t row = shape.size.x * (int64_t(j) + int64_t(n.y) * k);
+            int m = 0;
             for (int i = 0; i < n.x; ++i) {
                 const int64_t idx = row + i;
                 if (!mask[size_t(idx)]) {
                     for (int f = 0; f < count; ++f) (*hat[f])[idx] = (*src[f])[idx];
                     continue;
                 }
-                const Vec3 x = shape.cellCenter(i, j, k);
-                const Vec3 v0 = v0At(i, j, k);
-                const Vec3 back = x - dt * vel(x - (0.5f * dt) * v0);
-                // The forward trace reflects the back-trace through x: the inverse of the
-                // back-trace map up to O(dt^2 |u| |grad u|), which the limiter bounds; it saves
-                // a velocity evaluation (three trilinear samples) per sample.
-                (*sc.fwd)[size_t(idx)] = 2.0f * x - back;
-                for (int f = 0; f < count; ++f)
-                    (*hat[f])[idx] = s0[f].sampleRange(back, &(*sc.lo)[size_t(idx * count + f)],
-                                                       &(*sc.hi)[size_t(idx * count + f)]);
+                is[m++] = i;
+                if (m == kBatch) {
+                    run(j, row, m);
+                    m = 0;
+                }
             }
+            if (m > 0) run(j, row, m);
         }
     });
     Sampler s1[3] = {Sampler(*hat[0]), Sampler(*hat[count > 1 ? 1 : 0]),
@@ -773,7 +808,7 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
 // solid's velocity. Each layer visits, per row of faces, only the span that the valid faces of that
 // row and the rows next to it reach (ranges dilated by one face per layer), so the cost follows the
 // liquid, not the box.
-void extrapolateVelocity(FluidState* s) {
+void extrapolateVelocity(int layers, FluidState* s) {
     for (int a = 0; a < 3; ++a) {
         ScalarGrid& u = s->mac.component(a);
         const ScalarGrid& wgt = s->faceWeight[a];
@@ -831,7 +866,7 @@ void extrapolateVelocity(FluidState* s) {
             lo.swap(lo2);
             hi.swap(hi2);
         };
-        for (int layer = 0; layer < kExtrapolateLayers; ++layer) {
+        for (int layer = 0; layer < layers; ++layer) {
             dilate();
             parallelFor(0, rows, 16, [&](int64_t r0, int64_t r1) {
                 for (int64_t r = r0; r < r1; ++r) {
@@ -1018,7 +1053,9 @@ void markLiquidFaces(FluidState* s) {
     const Vec3i cn = s->cells.size;
     const int64_t csy = cn.x, csz = int64_t(cn.x) * cn.y;
     const uint8_t* liquid = s->liquidCell.data();
-    for (int a = 0; a < 3; ++a) {
+    // The axis is a compile-time constant (the same values).
+    auto mark = [&](auto axis) {
+        constexpr int a = decltype(axis)::value;
         const ScalarGrid& wgt = s->faceWeight[a];
         uint8_t* valid = s->faceValid[a].data();
         const Vec3i n = wgt.size();
@@ -1039,7 +1076,10 @@ void markLiquidFaces(FluidState* s) {
                 }
             }
         });
-    }
+    };
+    mark(std::integral_constant<int, 0>());
+    mark(std::integral_constant<int, 1>());
+    mark(std::integral_constant<int, 2>());
 }
 
 void addGravity(const FluidSettings& settings, float dt, FluidState* s) {
@@ -1229,7 +1269,9 @@ inline float ghostTheta(float phiIn, float phiOut) {
     return std::max(phiIn / (phiIn - phiOut), kThetaMin);
 }
 
-ProjectResult project(const FluidSettings& settings, float dt, FluidState* s) {
+// divAfter is measured only when `measure` (the step's last sub-step, whose value FluidStats
+// reports).
+ProjectResult project(const FluidSettings& settings, float dt, bool measure, FluidState* s) {
     ProjectResult r;
     PoissonProblem& pr = s->problem;
     if (pr.size != s->cells.size) pr.resize(s->cells.size);
@@ -1312,7 +1354,9 @@ ProjectResult project(const FluidSettings& settings, float dt, FluidState* s) {
     r.solveMs = msSince(tSolve);
     // Velocity update u_f -= P_b - P_a with ghost values across the surface; closed faces take
     // the solid's velocity. Marks the faces the liquid touches as valid for the extrapolation.
-    for (int a = 0; a < 3; ++a) {
+    // The axis is a compile-time constant and the row's indices are hoisted (the same values).
+    auto update = [&](auto axis) {
+        constexpr int a = decltype(axis)::value;
         ScalarGrid& u = s->mac.component(a);
         const ScalarGrid& w = s->faceWeight[a];
         const ScalarGrid& sv = s->solidVelocity[a];
@@ -1320,18 +1364,22 @@ ProjectResult project(const FluidSettings& settings, float dt, FluidState* s) {
         const Vec3i fs = u.size();
         const int64_t st = a == 0 ? 1 : (a == 1 ? sy : sz);
         forSlices(fs.z, [&](int k) {
-            for (int j = 0; j < fs.y; ++j)
+            for (int j = 0; j < fs.y; ++j) {
+                const int64_t frow = u.index(0, j, k);
+                const int64_t crow = sy * j + sz * k;  // cell (0, j, k) (may be past the end)
+                const bool hasARow = a == 1 ? j > 0 : (a == 2 ? k > 0 : true);
+                const bool hasBRow = a == 1 ? j < n.y : (a == 2 ? k < n.z : true);
                 for (int i = 0; i < fs.x; ++i) {
-                    const int64_t f = u.index(i, j, k);
+                    const int64_t f = frow + i;
                     valid[size_t(f)] = 0;
                     if (w[f] <= 0.0f) {
                         u[f] = sv[f];
                         continue;
                     }
-                    const int cf[3] = {i, j, k};
-                    const bool hasA = cf[a] > 0, hasB = cf[a] < n[a];
-                    const int64_t cb = i + sy * j + sz * k;  // cell on the + side (when hasB)
-                    const int64_t ca = cb - st;              // cell on the - side (when hasA)
+                    const bool hasA = a == 0 ? i > 0 : hasARow;
+                    const bool hasB = a == 0 ? i < n.x : hasBRow;
+                    const int64_t cb = crow + i;  // cell on the + side (when hasB)
+                    const int64_t ca = cb - st;   // cell on the - side (when hasA)
                     const bool la = hasA && pr.active[size_t(ca)],
                                lb = hasB && pr.active[size_t(cb)];
                     if (!la && !lb) {
@@ -1356,8 +1404,12 @@ ProjectResult project(const FluidSettings& settings, float dt, FluidState* s) {
                     u[f] -= pb - pa;
                     valid[size_t(f)] = 1;
                 }
+            }
         });
-    }
+    };
+    update(std::integral_constant<int, 0>());
+    update(std::integral_constant<int, 1>());
+    update(std::integral_constant<int, 2>());
     // Pressure in Pa: p = P rho h / dt.
     const float toPa = settings.density * s->cells.spacing / dt;
     parallelFor(0, s->cells.cellCount(), 4096, [&](int64_t b, int64_t e) {
@@ -1365,6 +1417,7 @@ ProjectResult project(const FluidSettings& settings, float dt, FluidState* s) {
             s->pressure[c] = pr.active[size_t(c)] ? P[size_t(c)] * toPa : 0.0f;
     });
     // Divergence after (the solve's residual, up to rounding).
+    if (!measure) return r;
     r.divAfter = parallelReduce(
         int64_t(0), int64_t(n.z), int64_t(1), 0.0,
         [&](int64_t k0, int64_t k1) {
@@ -1422,12 +1475,14 @@ double maxFaceSpeed(const FluidState& s) {
     for (int a = 0; a < 3; ++a) {
         const ScalarGrid& u = s.mac.component(a);
         const std::vector<uint8_t>& valid = s.faceValid[a];
+        const float* ud = u.data().data();
+        const uint8_t* vd = valid.data();
         m = std::max(m, parallelReduce(
                             int64_t(0), u.cellCount(), int64_t(8192), 0.0,
-                            [&](int64_t b, int64_t e) {
+                            [ud, vd](int64_t b, int64_t e) {
                                 float x = 0;
                                 for (int64_t i = b; i < e; ++i)
-                                    if (valid[size_t(i)]) x = std::max(x, std::abs(u[i]));
+                                    x = std::max(x, vd[i] ? std::abs(ud[i]) : 0.0f);
                                 return double(x);
                             },
                             [](double x, double y) { return std::max(x, y); }));
@@ -1504,7 +1559,10 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
         }
         {
             const TimePoint t0 = StageClock::nowMs();
-            const ProjectResult pr = project(settings, dts, s);
+            // The last sub-step (the loop's condition below after `remaining -= sub`).
+            const bool last =
+                !(remaining - sub > 1e-12) || st.substeps + 1 >= settings.maxSubsteps;
+            const ProjectResult pr = project(settings, dts, last, s);
             st.pressureIterations += pr.stats.iterations;
             st.pressureResidual = std::max(st.pressureResidual, pr.stats.residual);
             st.pressureConverged = st.pressureConverged && pr.stats.converged;
@@ -1516,7 +1574,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
         }
         {
             const TimePoint t0 = StageClock::nowMs();
-            extrapolateVelocity(s);
+            extrapolateVelocity(extrapolateLayers(settings.cfl), s);
             st.extrapolateMs += msSince(t0);
         }
         {

@@ -521,6 +521,12 @@ void LiquidSurface::advectPhi(float dt) {
         if (mOpen[4] && k < kOpenRows) return true;
         return mOpen[5] && k >= nz - kOpenRows;
     };
+    // A cell whose own (cell-centred) velocity is exactly 0 keeps its value in both passes: its
+    // midpoint, foot and forward trace are its centre, where the trilinear samples return its
+    // own value exactly (and the centre is never past an open face), so it is copied, not
+    // traced. In the rows by an open face that are advected outside the band, that is nearly
+    // every cell away from the liquid (the extrapolated velocity is 0 there).
+    auto moves = [](const float* c) { return c[0] != 0.0f || c[1] != 0.0f || c[2] != 0.0f; };
     {
         const GridView src(mLs.phi);
         forChunks(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
@@ -535,7 +541,8 @@ void LiquidSurface::advectPhi(float dt) {
                     const float p = mLs.phi[base + i];
                     mTmp[base + i] = p;
                     if (!mc) laneRow[4 * i + 3] = p;
-                    if (std::abs(p) < w || rowOpen || nearOpenX(i)) band[count++] = i;
+                    if ((std::abs(p) < w || rowOpen || nearOpenX(i)) && moves(laneRow + 4 * i))
+                        band[count++] = i;
                 }
                 for (int q0 = 0; q0 < count; q0 += kBatch) {
                     const int m = std::min(kBatch, count - q0);
@@ -589,7 +596,8 @@ void LiquidSurface::advectPhi(float dt) {
                 const float p = mLs.phi[base + i];
                 mTmp2[base + i] = p;
                 laneRow[4 * i + 3] = p;
-                if (std::abs(p) < w || rowOpen || nearOpenX(i)) band[count++] = i;
+                if ((std::abs(p) < w || rowOpen || nearOpenX(i)) && moves(laneRow + 4 * i))
+                    band[count++] = i;
             }
             for (int q0 = 0; q0 < count; q0 += kBatch) {
                 const int m = std::min(kBatch, count - q0);
@@ -1120,24 +1128,36 @@ double LiquidSurface::correctVolume(double targetVolume, float maxShiftCells) {
     const bool solid = mSolid.cellCount() == s.cellCount();
     const int64_t rows = int64_t(s.size.y) * s.size.z;
     const int nx = s.size.x;
+    const bool volumeSolid = solid && s.cellCount() > 0;  // computeVolume()'s test
     double total = 0.0;
     for (int it = 0; it < 3; ++it) {
-        const double v = computeVolume();
-        // dV/d(offset): cells on the estimator's ramp, weighted by their open fraction.
-        const double ramp = parallelReduce(
-            int64_t(0), rows, kRowGrain, 0.0,
+        // One pass for both sums, each accumulated as computeVolume() and the ramp's own pass
+        // accumulate them (the same chunks, order and operations: the same values bitwise).
+        // v: the volume (computeVolume() / h^3); ramp: dV/d(offset), the cells on the
+        // estimator's ramp weighted by their open fraction.
+        struct Sums {
+            double v = 0.0, ramp = 0.0;
+        };
+        const Sums sums = parallelReduce(
+            int64_t(0), rows, kRowGrain, Sums{},
             [&](int64_t r0, int64_t r1) {
-                double acc = 0.0;
+                Sums acc;
                 for (int64_t r = r0; r < r1; ++r)
                     for (int i = 0; i < nx; ++i) {
                         const int64_t c = r * nx + i;
+                        float f = std::clamp(0.5f - phi[c] * invH, 0.0f, 1.0f);
+                        if (volumeSolid) f *= std::clamp(0.5f + mSolid[c] * invH, 0.0f, 1.0f);
+                        acc.v += double(f);
                         if (!(std::abs(phi[c]) < 0.5f * h)) continue;
-                        acc +=
+                        acc.ramp +=
                             solid ? double(std::clamp(0.5f + mSolid[c] * invH, 0.0f, 1.0f)) : 1.0;
                     }
                 return acc;
             },
-            [](double a, double b) { return a + b; });
+            [](Sums a, Sums b) { return Sums{a.v + b.v, a.ramp + b.ramp}; });
+        const double hv = s.spacing;
+        const double v = sums.v * hv * hv * hv;
+        const double ramp = sums.ramp;
         if (ramp <= 0.0) break;
         const double hd = h;
         double shift = (targetVolume - v) / (ramp * hd * hd);
