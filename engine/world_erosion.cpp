@@ -147,17 +147,17 @@ void World::erodeSolids(float dt) {
     const float h = fs.cells.spacing;
     const float l = h * frame.scale;  // m, world: one fluid cell (eq 9)
     const double cellVolume = double(l) * l * l;
+    // The fluid's grids sampled directly (erosion/surface_speed.h LiquidGrids).
+    LiquidGrids grids;
+    for (int a = 0; a < 3; ++a) grids.velocity[a] = &fs.mac.component(a);
+    grids.liquidPhi = &fs.surface.phi();
+    grids.concentration = &fs.sediment;
+    grids.frame = frame;
     LiquidSampler liquid;
-    liquid.velocity = [&fs, frame](const Vec3& w) {
-        return frame.dirToWorld(velocityAt(fs, frame.toLocal(w))) * frame.scale;
-    };
-    liquid.liquidPhi = [&fs, frame](const Vec3& w) { return liquidPhiAt(fs, frame.toLocal(w)) * frame.scale; };
+    liquid.grids = &grids;
     liquid.cellSize = l;
     SedimentSampler sediment;
-    sediment.concentration = [&fs, frame](const Vec3& w) {
-        return std::max(0.0f, scalarAt(fs, FluidScalar::Sediment, frame.toLocal(w)));
-    };
-    sediment.liquidPhi = liquid.liquidPhi;
+    sediment.grids = &grids;
     sediment.cellSize = l;
     SettlingFluid settling;
     settling.density = mFluid.settings.density;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "core/assert.h"
 #include "core/parallel.h"
@@ -22,8 +23,60 @@ bool surfacePoint(const ScalarGrid& phi, int i, int j, int k, Vec3* point, Vec3*
     return true;
 }
 
-bool wetAt(const std::function<float(const Vec3&)>& liquidPhi, const Vec3& q, const Vec3& p) {
-    return !liquidPhi || liquidPhi(q) < 0.0f || liquidPhi(p) < 0.0f;
+// Grid3::sample without its per-corner clamping calls: the same corners, the same arithmetic.
+inline float trilinear(const ScalarGrid& g, const Vec3& local) {
+    const GridShape& shape = g.shape();
+    const Vec3 x = shape.toIndex(local);
+    const Vec3 f = glm::floor(x);
+    const int i = int(f.x), j = int(f.y), k = int(f.z);
+    const float tx = x.x - f.x, ty = x.y - f.y, tz = x.z - f.z;
+    const Vec3i n = shape.size;
+    const int64_t i0 = std::clamp(i, 0, n.x - 1), i1 = std::clamp(i + 1, 0, n.x - 1);
+    const int64_t j0 = std::clamp(j, 0, n.y - 1) * n.x, j1 = std::clamp(j + 1, 0, n.y - 1) * n.x;
+    const int64_t sz = int64_t(n.x) * n.y;
+    const int64_t k0 = std::clamp(k, 0, n.z - 1) * sz, k1 = std::clamp(k + 1, 0, n.z - 1) * sz;
+    const float* d = g.data().data();
+    auto lerp = [](float a, float b, float t) { return a + (b - a) * t; };
+    const float c00 = lerp(d[i0 + j0 + k0], d[i1 + j0 + k0], tx);
+    const float c10 = lerp(d[i0 + j1 + k0], d[i1 + j1 + k0], tx);
+    const float c01 = lerp(d[i0 + j0 + k1], d[i1 + j0 + k1], tx);
+    const float c11 = lerp(d[i0 + j1 + k1], d[i1 + j1 + k1], tx);
+    return lerp(lerp(c00, c10, ty), lerp(c01, c11, ty), tz);
+}
+
+// The liquid, through the callbacks or directly on its grids (LiquidGrids).
+struct Liquid {
+    const std::function<Vec3(const Vec3&)>* velocityFn = nullptr;
+    const std::function<float(const Vec3&)>* phiFn = nullptr;
+    const std::function<float(const Vec3&)>* concentrationFn = nullptr;
+    const LiquidGrids* grids = nullptr;
+    Quat toLocalRotation{1.0f, 0.0f, 0.0f, 0.0f};
+    Liquid(const std::function<Vec3(const Vec3&)>* v, const std::function<float(const Vec3&)>* phi,
+           const std::function<float(const Vec3&)>* conc, const LiquidGrids* g)
+        : velocityFn(v), phiFn(phi), concentrationFn(conc), grids(g) {
+        if (grids) toLocalRotation = glm::inverse(grids->frame.rotation);
+    }
+    Vec3 local(const Vec3& w) const {
+        return (toLocalRotation * (w - grids->frame.translation)) / grids->frame.scale;
+    }
+    bool hasPhi() const { return grids ? grids->liquidPhi != nullptr : (phiFn && *phiFn); }
+    float phi(const Vec3& w) const {
+        return grids ? trilinear(*grids->liquidPhi, local(w)) * grids->frame.scale : (*phiFn)(w);
+    }
+    Vec3 velocity(const Vec3& w) const {
+        if (!grids) return (*velocityFn)(w);
+        const Vec3 x = local(w);
+        const Vec3 v(trilinear(*grids->velocity[0], x), trilinear(*grids->velocity[1], x),
+                     trilinear(*grids->velocity[2], x));
+        return grids->frame.dirToWorld(v) * grids->frame.scale;
+    }
+    float concentration(const Vec3& w) const {
+        return grids ? std::max(0.0f, trilinear(*grids->concentration, local(w))) : (*concentrationFn)(w);
+    }
+};
+
+bool wetAt(const Liquid& liquid, const Vec3& q, const Vec3& p) {
+    return !liquid.hasPhi() || liquid.phi(q) < 0.0f || liquid.phi(p) < 0.0f;
 }
 
 void prepare(const LevelSet& ls, ScalarGrid* speed, SurfaceSpeedScratch* s) {
@@ -49,11 +102,10 @@ struct SolidMotion {
 };
 
 SurfaceShear shear(const ErosionMaterial& material, const Vec3& p, const Vec3& nw,
-                   const SolidMotion& solid, const LiquidSampler& liquid) {
+                   const SolidMotion& solid, const Liquid& liquid, float l) {
     SurfaceShear out;
-    const float l = liquid.cellSize;
     const Vec3 q = p + l * nw;  // one fluid cell out along the normal
-    if (!wetAt(liquid.liquidPhi, q, p)) return out;
+    if (!wetAt(liquid, q, p)) return out;
     out.wet = true;
     const Vec3 rel = liquid.velocity(q) - solid.at(p);  // eq 6: the surface's own motion
     out.tangential = rel - glm::dot(rel, nw) * nw;
@@ -66,14 +118,17 @@ SurfaceShear shear(const ErosionMaterial& material, const Vec3& p, const Vec3& n
 
 SurfaceShear shearAtSurface(const ErosionMaterial& material, const Vec3& p, const Vec3& nw,
                             const RigidBody& body, const LiquidSampler& liquid) {
-    return shear(material, p, nw, SolidMotion(body), liquid);
+    const Liquid fluid(&liquid.velocity, &liquid.liquidPhi, nullptr, liquid.grids);
+    return shear(material, p, nw, SolidMotion(body), fluid, liquid.cellSize);
 }
 
 ErosionSpeedStats computeErosionSpeed(const ErosionMaterial& material, const LevelSet& ls,
                                       const RigidBody& body, const LiquidSampler& liquid,
                                       const ScalarGrid* criticalShear, SpeedWrite mode,
                                       ScalarGrid* speed, SurfaceSpeedScratch* scratch) {
-    CORRODE_ASSERT(liquid.velocity != nullptr, "erosion needs a liquid velocity sampler");
+    CORRODE_ASSERT(liquid.velocity != nullptr || (liquid.grids && liquid.grids->velocity[0] &&
+                                                   liquid.grids->velocity[1] && liquid.grids->velocity[2]),
+                   "erosion needs a liquid velocity sampler");
     CORRODE_ASSERT(liquid.cellSize > 0.0f, "LiquidSampler::cellSize must be positive");
     CORRODE_ASSERT(!criticalShear || criticalShear->shape() == ls.shape(),
                    "the critical shear map must be co-located with the level set");
@@ -84,6 +139,26 @@ ErosionSpeedStats computeErosionSpeed(const ErosionMaterial& material, const Lev
     const float h = ls.spacing();
     const float scale = body.pose.scale;
     const SolidMotion solid(body);
+    const Liquid fluid(&liquid.velocity, &liquid.liquidPhi, nullptr, liquid.grids);
+    // With the liquid's grids, the largest stress the flow can exert anywhere: trilinear samples
+    // stay within each component's range, so |v_rel| <= |v|max + the solid's fastest point.
+    // A cell whose tau_c is at or above it cannot erode (eq 8 gives exactly 0): not sampled.
+    float tauBound = std::numeric_limits<float>::infinity();
+    if (liquid.grids && criticalShear) {
+        float v2 = 0.0f;
+        for (int a = 0; a < 3; ++a) {
+            float m = 0.0f;
+            for (float u : liquid.grids->velocity[a]->data()) m = std::max(m, std::abs(u));
+            v2 += m * m;
+        }
+        const Vec3 half = 0.5f * ls.shape().extent() * scale;
+        const float reach = glm::length(body.pose.toWorld(ls.shape().origin + 0.5f * ls.shape().extent()) -
+                                        solid.com) +
+                            glm::length(half);
+        const float vmax = std::sqrt(v2) * liquid.grids->frame.scale + glm::length(solid.v) +
+                           glm::length(solid.w) * reach;
+        tauBound = 1.001f * shearStress(material, vmax / liquid.cellSize) + 1e-6f;
+    }
     const ScalarGrid& phi = ls.phi;
     parallelFor(0, int64_t(s.bricks.size()), kGrain, [&](int64_t s0, int64_t s1) {
         for (int64_t slot = s0; slot < s1; ++slot) {
@@ -96,10 +171,13 @@ ErosionSpeedStats computeErosionSpeed(const ErosionMaterial& material, const Lev
                         const int64_t c = phi.index(i, j, k);
                         float f = 0.0f;
                         Vec3 xs, n;
-                        if (std::abs(phi[c]) < h && surfacePoint(phi, i, j, k, &xs, &n)) {
+                        if (criticalShear && (*criticalShear)[c] >= tauBound && std::abs(phi[c]) < h) {
+                            ++st.surfaceCells;  // protected: cannot erode
+                        } else if (std::abs(phi[c]) < h && surfacePoint(phi, i, j, k, &xs, &n)) {
                             ++st.surfaceCells;
                             const SurfaceShear sh = shear(material, body.pose.toWorld(xs),
-                                                          body.pose.dirToWorld(n), solid, liquid);
+                                                          body.pose.dirToWorld(n), solid, fluid,
+                                                          liquid.cellSize);
                             if (sh.wet) {
                                 ++st.wetCells;
                                 st.maxShearRate = std::max(st.maxShearRate, sh.shearRate);
@@ -135,7 +213,8 @@ DepositionStats computeDepositionSpeed(const SedimentSettings& sediment, const S
                                        const LevelSet& ls, const Transform& pose,
                                        const SedimentSampler& sampler, SpeedWrite mode,
                                        ScalarGrid* speed, SurfaceSpeedScratch* scratch) {
-    CORRODE_ASSERT(sampler.concentration != nullptr, "deposition needs a sediment sampler");
+    CORRODE_ASSERT(sampler.concentration != nullptr || (sampler.grids && sampler.grids->concentration),
+                   "deposition needs a sediment sampler");
     CORRODE_ASSERT(sampler.cellSize > 0.0f, "SedimentSampler::cellSize must be positive");
     CORRODE_ASSERT(depositDensity > 0.0f, "the deposit density must be positive");
     SurfaceSpeedScratch local;
@@ -150,6 +229,7 @@ DepositionStats computeDepositionSpeed(const SedimentSettings& sediment, const S
     const float l = sampler.cellSize;
     // F = -flux / (rho_ground s): eq 11 in local units.
     const float toSpeed = 1.0f / (depositDensity * pose.scale);
+    const Liquid liq(nullptr, &sampler.liquidPhi, &sampler.concentration, sampler.grids);
     const ScalarGrid& phi = ls.phi;
     parallelFor(0, int64_t(s.bricks.size()), kGrain, [&](int64_t s0, int64_t s1) {
         for (int64_t slot = s0; slot < s1; ++slot) {
@@ -168,9 +248,9 @@ DepositionStats computeDepositionSpeed(const SedimentSettings& sediment, const S
                             const float facing = glm::dot(nw, up);
                             const Vec3 p = pose.toWorld(xs);
                             const Vec3 q = p + l * nw;
-                            if (settles && facing > 0.0f && wetAt(sampler.liquidPhi, q, p)) {
+                            if (settles && facing > 0.0f && wetAt(liq, q, p)) {
                                 ++st.wetCells;
-                                const float cs = sampler.concentration(q);
+                                const float cs = liq.concentration(q);
                                 if (cs > 0.0f) {
                                     const float hinder =
                                         hinderedSettling(sediment, sedimentFraction(sediment, cs));

@@ -1,8 +1,13 @@
 #pragma once
 // Speed sources of erosion (paper 5.1, eqs 6-9) and deposition (5.2, eqs 10-11): the normal speed
 // F of a solid's level set on its interface cells, from the liquid around it. The liquid reaches
-// these functions only through plain callbacks (samplers) in world coordinates, so they work on
-// any fluid (engine/fluid, analytic flows in tests) and know nothing of its grids.
+// these functions through plain callbacks (samplers) in world coordinates, so they work on any
+// fluid (analytic flows in tests), or, faster, as plain grids in a frame (LiquidGrids: the
+// World's fluid, sampled directly, no callback per sample).
+//
+// With LiquidGrids and a tau_c map, a cell whose tau_c is at or above the largest stress the flow
+// can exert anywhere (K ((|u|max + the solid's fastest point) / l)^m) is not sampled: eq 8 gives
+// 0 there anyway (a protected beach costs nothing); it counts in surfaceCells, not wetCells.
 //
 // Frames: the level set lives in the body's local frame; `pose` (body.pose for erosion) maps it to
 // the world, with a uniform scale s. At an interface cell x (|phi| < h, local) with unit normal n
@@ -43,12 +48,25 @@
 
 namespace corrode {
 
+// The liquid as grids in a frame, sampled directly (no callbacks): each grid trilinearly at
+// frame.toLocal(world), clamped at its border, exactly as Grid3::sample; velocities and phi
+// scaled to the world (frame.dirToWorld(v) frame.scale, phi frame.scale). The fluid's own grids
+// (FluidState::mac, surface.phi(), sediment) fit here.
+struct LiquidGrids {
+    const ScalarGrid* velocity[3] = {nullptr, nullptr, nullptr};  // m/s per axis, frame units
+    const ScalarGrid* liquidPhi = nullptr;      // frame metres, < 0 in the liquid; null: all wet
+    const ScalarGrid* concentration = nullptr;  // kg/m^3 of sediment (deposition; negatives
+                                                // read as 0)
+    Transform frame;                            // the grids' frame -> world
+};
+
 // The liquid as erosion sees it.
 struct LiquidSampler {
     std::function<Vec3(const Vec3& world)> velocity;    // m/s, world; required
     std::function<float(const Vec3& world)> liquidPhi;  // m, < 0 in the liquid; empty: the solid
                                                         // is under liquid everywhere
     float cellSize = 0.01f;  // m, > 0: l of eq 9, one fluid cell
+    const LiquidGrids* grids = nullptr;  // when set: sampled directly, the callbacks unused
 };
 
 // The suspended sediment as deposition sees it.
@@ -56,6 +74,7 @@ struct SedimentSampler {
     std::function<float(const Vec3& world)> concentration;  // kg/m^3 of suspended sediment, >= 0
     std::function<float(const Vec3& world)> liquidPhi;      // as LiquidSampler::liquidPhi
     float cellSize = 0.01f;  // m, > 0: the sample sits one fluid cell out along the normal
+    const LiquidGrids* grids = nullptr;  // when set: sampled directly, the callbacks unused
 };
 
 enum class SpeedWrite : uint8_t {

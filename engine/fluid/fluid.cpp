@@ -945,6 +945,24 @@ bool uniformField(const ScalarGrid& g) {
         [](bool a, bool b) { return a && b; });
 }
 
+// The sediment, a mass density, moves in flux form so none is made or lost
+// (conservative_transport.h); returns the kg carried out of the border.
+double advectSediment(const FluidSettings& settings, float dt, FluidState* s) {
+    if (uniformField(s->sediment) && s->sediment[0] == 0.0f) return 0.0;
+    TransportBorder border;
+    for (int f = 0; f < 6; ++f) {
+        const FluidBoundary& b = settings.faces[f];
+        border.passes[f] = b.kind == FluidBoundary::Kind::Open || b.kind == FluidBoundary::Kind::Inflow;
+        border.inflow[f] = b.kind == FluidBoundary::Kind::Inflow ? b.inflowSediment : 0.0f;
+    }
+    const ScalarGrid* weights[3] = {&s->faceWeight[0], &s->faceWeight[1], &s->faceWeight[2]};
+    const double out = advectConservative(s->mac, s->liquidCell, s->solidPhi, weights, border, dt,
+                                          &s->sediment, &s->sedimentTransport);
+    diffuseScalar(*s, settings.kappaSediment, dt, settings.viscosityIterations, &s->sediment,
+                  &s->scalarScratch, &s->scalarScratch2);
+    return out;
+}
+
 void advectScalars(const FluidSettings& settings, float dt, FluidState* s) {
     ScalarGrid* all[3] = {&s->temperature, &s->acid, &s->sediment};
     ScalarGrid* hatAll[3] = {&s->scalarScratch, &s->scalarScratch2, &s->scalarScratch3};
@@ -954,7 +972,7 @@ void advectScalars(const FluidSettings& settings, float dt, FluidState* s) {
     ScalarGrid* fields[3];
     float kappas[3];
     int count = 0;
-    for (int f = 0; f < 3; ++f)
+    for (int f = 0; f < 2; ++f)  // the sediment: advectSediment
         if (!uniformField(*all[f])) {
             fields[count] = all[f];
             src[count] = all[f];
@@ -1486,6 +1504,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
         {
             const TimePoint t0 = StageClock::nowMs();
             advectScalars(settings, dts, s);
+            st.sedimentOutflow += advectSediment(settings, dts, s);
             st.scalarsMs += msSince(t0);
         }
         {

@@ -9,6 +9,8 @@
 //             backward Euler by Jacobi iterations), in liquid cells only; a field that holds
 //             one value everywhere is skipped (it stays so), as is a diffusion pass with
 //             kappa dt / h^2 < 1e-7 (below float resolution)
+//             The sediment (a mass density) is moved in flux form instead, so none is made or
+//             lost (conservative_transport.h; FluidStats::sedimentOutflow what left the box)
 //   advect    velocity: MacCormack on each face grid over the faces the liquid touches (the
 //             ones the projection reads), RK2 back-traces through the MAC velocity, the forward
 //             trace the back-trace reflected through the sample, the corrected value reverted
@@ -52,6 +54,7 @@
 #include <vector>
 
 #include "core/math.h"
+#include "fluid/conservative_transport.h"
 #include "fluid/liquid_surface.h"
 #include "fluid/mac_grid.h"
 #include "fluid/pressure.h"
@@ -208,6 +211,8 @@ struct FluidStats {
     double advectMs = 0, forcesMs = 0, projectMs = 0, surfaceMs = 0, scalarsMs = 0, solidsMs = 0,
            extrapolateMs = 0, totalMs = 0;
     double pressureSolveMs = 0;  // the part of projectMs inside PressureSolver::solve
+    double sedimentOutflow = 0;  // kg of sediment its transport carried out of the open and
+                                 // inflow faces (net; conservative_transport.h)
 };
 
 // Cached samples of one solid (FluidSolidView or kinematic solid) over its node box.
@@ -251,6 +256,7 @@ struct FluidState {
     std::vector<uint8_t> liquidCell;
     PoissonProblem problem;
     std::vector<FluidSolidView> views;  // the last views given to updateSolids
+    ConservativeTransportScratch sedimentTransport;  // the sediment's flux-form transport
 };
 
 // "" when the configuration and settings are usable, else what is wrong, naming the field
