@@ -536,6 +536,7 @@ WorldTotals World::totals() const {
         t.suspendedMass = suspendedSediment(mFluid.state);
         t.sedimentInitial = mFluid.sediment.initial;
         t.outflowMass = mFluid.sediment.outflow;
+        t.sedimentCorrected = mFluid.sediment.corrected;
     }
     return t;
 }

@@ -128,11 +128,12 @@ struct FluidPart {
     double initialVolume = 0.0;      // m^3 of liquid when built (the volume ledger's start)
     // The sediment ledger, kg since the fluid was built:
     //   initial + eroded = suspended (now) + deposited + outflow
-    // `outflow` is the net mass the fluid's transport took out in a domain that exchanges liquid
-    // (open or inflow faces, drains, emitters, the hose); it includes what its advection, which is
-    // not conservative, made or lost. In a closed domain that error is put back every step (the
-    // field is rescaled to the mass it had before the transport) and `corrected` sums the
-    // absolute corrections, so the ledger closes there to rounding.
+    // `outflow` is the net mass the fluid's transport carried out of the box's open and inflow
+    // faces (its flux form, fluid/conservative_transport.h), and with emitters, inflow faces,
+    // drains or the hose the field's whole net change in the fluid step (their writes). Nothing
+    // is rescaled: `corrected` (signed, kg) is what the transport made (> 0) or lost beyond that,
+    // float rounding, ~1e-7 of the mass (booked only without emitters, inflows, drains, hose),
+    // so initial + eroded + corrected = suspended + deposited + outflow.
     struct SedimentLedger {
         double initial = 0.0;
         double eroded = 0.0;
@@ -239,6 +240,7 @@ struct WorldTotals {
     double suspendedMass = 0;    // in the liquid now (the sediment field times the cell volume)
     double sedimentInitial = 0;  // suspended when the fluid was built
     double outflowMass = 0;      // net, taken out by the transport of an open domain
+    double sedimentCorrected = 0;  // the transport's rounding (FluidPart::SedimentLedger::corrected)
 };
 
 class World {

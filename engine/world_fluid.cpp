@@ -217,19 +217,22 @@ void World::stepFluidStage(float dt) {
     } else {
         mFluid.stats = stepFluid(mFluid.settings, dt, &fs);
     }
-    // The sediment: the liquid's transport (MacCormack advection) is not conservative, so after
-    // it the field is rescaled to the mass it had less what crossed the box's open faces or came
-    // from emitters (sedimentExchange, measured on the new velocities); `corrected` sums the size
-    // of those corrections, `outflow` books what left (FluidPart::SedimentLedger).
+    // The sediment: the liquid's transport is conservative (fluid/conservative_transport.h) and
+    // reports what crossed the box's open and inflow faces; nothing is rescaled. Without
+    // emitters, inflow faces, drains or the hose that is all that left (`outflow`), and what the
+    // field changed by beyond it is the transport's float rounding (`corrected`, signed, ~1e-7
+    // of the mass). With them, their writes into the field are booked as outflow too (less what
+    // they brought in), so `outflow` is the field's net change (FluidPart::SedimentLedger).
     const double sedimentAfter = suspendedSediment(fs);
-    const double out = fluidExchangesLiquid(mFluid) ? sedimentExchange(mFluid, dt) : 0.0;
-    const double expected = std::max(0.0, sedimentBefore - out);
-    if (sedimentAfter != expected && sedimentAfter > 0.0) {
-        const float scale = float(expected / sedimentAfter);
-        for (float& c : fs.sediment.data()) c *= scale;
-        mFluid.sediment.corrected += std::abs(sedimentAfter - expected);
+    bool sources = mFluid.hoseOn || !mFluid.settings.drains.empty();
+    for (const FluidEmitter& e : mFluid.settings.emitters) sources |= e.enabled;
+    for (const FluidBoundary& b : mFluid.settings.faces) sources |= b.kind == FluidBoundary::Kind::Inflow;
+    if (sources) {
+        mFluid.sediment.outflow += sedimentBefore - sedimentAfter;
+    } else {
+        mFluid.sediment.outflow += mFluid.stats.sedimentOutflow;
+        mFluid.sediment.corrected += sedimentAfter - (sedimentBefore - mFluid.stats.sedimentOutflow);
     }
-    mFluid.sediment.outflow += sedimentBefore - (sedimentAfter > 0.0 ? suspendedSediment(fs) : sedimentAfter);
     if (mFluid.twoWay) pushBodies(dt);
     mFlags.fluidSubstepCapHit |= mFluid.stats.substepCapHit;
     mFlags.pressureNotConverged |= !mFluid.stats.pressureConverged;

@@ -129,6 +129,7 @@ std::string frameStatsLine(const World& world, const FrameRecord& r) {
         totals["deposited_mass"] = num(t.depositedMass);
         totals["outflow_mass"] = num(t.outflowMass);
         totals["sediment_initial"] = num(t.sedimentInitial);
+        totals["sediment_corrected"] = num(t.sedimentCorrected);
     }
     j["totals"] = std::move(totals);
     j["triangles"] = world.triangleCount();

@@ -26,6 +26,8 @@
 //                    deposits), outflow_mass (net, out through open faces, drains and emitters,
 //                    with the transport's error in such a domain), sediment_initial:
 //                    sediment_initial + eroded_mass = suspended_mass + deposited_mass + outflow_mass
+//                    (+ sediment_corrected, the flux-form transport's float rounding, ~0, on the
+//                    left)
 //   triangles        surface triangles of all bodies
 //   flags            substep_cap_hit, non_finite (any step of the frame), pieces_created,
 //                    pieces_dissolved, projectile_hits (summed over the frame's steps)

@@ -20,14 +20,14 @@ struct Tank {
     double barMass0 = 0, floorMass0 = 0;
 };
 
-void buildTank(Tank* t, bool closed) {
+void buildTank(Tank* t, bool closed, int fluidCells = 32, int barCells = 32, int floorCells = 48) {
     World& w = t->world;
     w.settings.rigid.ground = false;
     BodyDef bar;
     bar.name = "bar";
     bar.shape = box(Vec3(0.05f, 0.05f, 0.12f));
     bar.pose.translation = Vec3(0.55f, 0.1f, 0.15f);
-    bar.resolution = 32;
+    bar.resolution = barCells;
     bar.density.base = 1600.0f;
     bar.material.arrheniusA = 0.0f;
     bar.erodible = true;
@@ -38,15 +38,15 @@ void buildTank(Tank* t, bool closed) {
     floor.name = "floor";
     floor.shape = box(Vec3(0.4f, 0.025f, 0.15f));
     floor.pose.translation = Vec3(0.4f, 0.025f, 0.15f);
-    floor.resolution = 48;
+    floor.resolution = floorCells;
     floor.density.base = 1600.0f;
     floor.material.arrheniusA = 0.0f;
     floor.acceptsDeposits = true;
     floor.depositDensity = 1600.0f;
     ASSERT_EQ(w.addBody(floor, &t->floor), "");
     FluidConfig c;
-    c.resolution = Vec3i(32, 16, 12);
-    c.spacing = 0.8f / 32.0f;
+    c.resolution = Vec3i(fluidCells, fluidCells / 2, fluidCells * 3 / 8);
+    c.spacing = 0.8f / float(fluidCells);
     FluidSettings s;
     s.faces[3].kind = FluidBoundary::Kind::Open;  // air above
     if (!closed) s.faces[1].kind = FluidBoundary::Kind::Open;
@@ -92,6 +92,29 @@ TEST(WorldErosion, ADamBreakWearsABarAwayAndTheSedimentLedgerCloses) {
     ASSERT_EQ(w.bodies().size(), 2u);
     EXPECT_NEAR(barLoss, tot.erodedMass - 0.0, 1e-4 * tot.erodedMass + 1e-7);
     EXPECT_NEAR(floorGain, tot.depositedMass, 1e-4 * tot.erodedMass + 1e-7);
+}
+
+// Issue 25: the ledger eroded = suspended + deposited + outflow closes within 0.1% over 1000
+// steps, with nothing rescaled (the sediment moves in flux form): closed, and with an open side
+// that the sediment leaves through (then `outflow` is what the transport carried out).
+TEST(WorldErosion, TheSedimentLedgerClosesOver1000StepsWithoutRescaling) {
+    for (bool closed : {true, false}) {
+        Tank t;
+        buildTank(&t, closed, 16, 16, 24);
+        World& w = t.world;
+        for (int i = 0; i < 1000; ++i) w.step(1.0f / 60.0f);
+        const WorldTotals tot = w.totals();
+        const double residual =
+            tot.sedimentInitial + tot.erodedMass - tot.suspendedMass - tot.depositedMass - tot.outflowMass;
+        std::printf("%s, 1000 steps: eroded %.6g kg, suspended %.6g, deposited %.6g, out %.4g, residual %.3g kg "
+                    "(%.2g of eroded), corrected %.3g kg\n",
+                    closed ? "closed" : "open side", tot.erodedMass, tot.suspendedMass, tot.depositedMass,
+                    tot.outflowMass, residual, residual / tot.erodedMass, tot.sedimentCorrected);
+        EXPECT_GT(tot.erodedMass, 1e-3);
+        EXPECT_LT(std::abs(residual), 1e-3 * tot.erodedMass) << "the ledger must close within 0.1%";
+        EXPECT_LT(std::abs(tot.sedimentCorrected), 1e-4 * tot.erodedMass) << "the transport conserves";
+        if (!closed) EXPECT_GT(tot.outflowMass, 0.0) << "some sediment should leave by the open side";
+    }
 }
 
 TEST(WorldErosion, NothingErodesWithTheFluidOffAndResultsMatchForOneAndTwoThreads) {

@@ -3,4 +3,5 @@ list(APPEND CORRODE_ENGINE_TESTS
   engine/erosion/surface_speed_test.cpp
   engine/erosion/surface_move_test.cpp
   engine/erosion/critical_shear_test.cpp
+  engine/erosion/sediment_transport_test.cpp
 )
