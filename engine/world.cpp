@@ -441,7 +441,7 @@ void World::separate(size_t index) {
 }
 
 void World::dissolve(const Body& body) {
-    mDissolvedMass += body.mass.mass;              // counted, not lost
+    if (!dissolveIntoSediment(body)) mDissolvedMass += body.mass.mass;  // counted, not lost
     mDissolvedAcid += computeMoles(body.chem.acid);  // its acid goes with it, counted
     ++mFlags.piecesDissolved;
 }

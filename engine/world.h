@@ -194,6 +194,13 @@ struct WorldSettings {
     bool deposition = true;                 // sediment settles (eq 10) and deposits (eq 11)
     SedimentSettings sediment;              // particle radius and density, c_max, n
     float erosionRedistanceCells = 0.5f;    // cells of surface motion between redistancings
+    int erosionInterval = 2;                // steps, [1, 8]: the erosion and deposition speeds are
+                                            // sampled and the surfaces moved (with the mass
+                                            // exchange) once every this many steps, by that many
+                                            // steps' time (the step count decides, so a resumed
+                                            // run keeps the phase). The surfaces move ~0.05 cells a
+                                            // step, far inside one level-set CFL step; settling
+                                            // runs every step
 };
 
 // Problems found during a step; step() never throws.
@@ -373,6 +380,8 @@ private:
     void pushBodies(float dt);        // the liquid's pressure and drag on dynamic bodies (two-way)
     void erodeSolids(float dt);       // shear erosion and deposition of every body (5.1-5.2)
     void settleSediment(float dt);    // the suspended sediment sinks (eq 10), conservatively
+    bool dissolveIntoSediment(const Body& body);  // an eroding piece too small to keep: its mass
+                                                  // into the liquid's sediment, booked as eroded
 
     std::vector<Body> mBodies;
     std::vector<uint8_t> mShapeChanged;  // per body index, this step

@@ -134,6 +134,25 @@ void World::settleSediment(float dt) {
     });
 }
 
+bool World::dissolveIntoSediment(const Body& body) {
+    // A piece of an erodible solid under the liquid that falls below the piece threshold: the
+    // liquid takes what is left of it as sediment, in the fluid cell nearest its centre of mass,
+    // so the sediment ledger (and the solids' measured masses) still close.
+    if (!mFluid.enabled || !mFluid.built || !settings.erosion || !body.erosion.erodible) return false;
+    FluidState& fs = mFluid.state;
+    if (fs.sediment.cellCount() == 0 || !(body.mass.mass > 0.0)) return false;
+    const Transform frame = mFluid.config.pose;
+    const double l = double(fs.cells.spacing) * frame.scale;
+    const Vec3 g = fs.cells.toIndex(frame.toLocal(body.rigid.worldCom()));
+    const Vec3i n = fs.cells.size;
+    const int i = std::clamp(int(std::floor(g.x + 0.5f)), 0, n.x - 1);
+    const int j = std::clamp(int(std::floor(g.y + 0.5f)), 0, n.y - 1);
+    const int k = std::clamp(int(std::floor(g.z + 0.5f)), 0, n.z - 1);
+    fs.sediment.at(i, j, k) += float(body.mass.mass / (l * l * l));
+    mFluid.sediment.eroded += body.mass.mass;
+    return true;
+}
+
 void World::erodeSolids(float dt) {
     if (!mFluid.enabled || !mFluid.built || !(dt > 0.0f)) return;
     ScopedTimer timer(&mProfile.erosion);
@@ -142,6 +161,10 @@ void World::erodeSolids(float dt) {
         any |= (b.erosion.erodible && settings.erosion) || (b.erosion.acceptsDeposits && settings.deposition);
     settleSediment(dt);
     if (!any) return;
+    // The surfaces step once per interval, by the interval's time (WorldSettings::erosionInterval).
+    const int interval = std::clamp(settings.erosionInterval, 1, 8);
+    if ((mSteps + 1) % interval != 0) return;
+    dt *= float(interval);
     FluidState& fs = mFluid.state;
     const Transform frame = mFluid.config.pose;
     const float h = fs.cells.spacing;

@@ -127,8 +127,19 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
     s.before.bricks = mask;
     copyBricks(s.bricks, mask, ls->phi, &s.before.phi);
 
-    // 2. F constant along the normals over the band.
+    // 2. F constant along the normals over the band. Bricks that neither hold a source with
+    //    F != 0 nor touch one keep F == 0 on their band (every cell's closest point and its
+    //    stencil lie in its own or a neighbouring brick): step 3 skips them.
     extendSpeed(*ls, speed, &s.reinit);
+    // (extendSpeed's reach, bandCells + 2 cells, within a brick; else every brick is scanned).
+    const bool skipFar = int(std::ceil(ls->bandCells)) + 2 <= kBrickSize;
+    s.near.assign(size_t(mask.brickCount()), skipFar ? 0 : 1);
+    for (int64_t q = 0; q < slots && skipFar; ++q)
+        if (s.partial[size_t(q) * 3] > 0.0) {
+            const int64_t b = s.bricks[size_t(q)];
+            forEachBrickAround(mask, b, [&](int64_t nb) { s.near[size_t(nb)] = 1; });
+            s.near[size_t(b)] = 1;
+        }
 
     // 3. Moving bricks, first-order mass, and the sites (count, prefix, fill: brick order).
     const float w = ls->bandWidth();
@@ -142,6 +153,11 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
             // delta once and gives those with delta <= 0 a zero share.
             bool movingBrick = false;
             int64_t sites = 0;
+            if (!s.near[size_t(s.bricks[size_t(q)])]) {
+                s.slotFlags[size_t(q)] = 0;
+                s.siteCount[size_t(q) + 1] = 0;
+                continue;
+            }
             forRows(mask, phi, s.bricks[size_t(q)], [&](int, int, int, int64_t c, int n) {
                 const float* p = &phi[c];
                 const float* f = &F[c];

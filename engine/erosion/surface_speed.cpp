@@ -70,6 +70,22 @@ struct Liquid {
                      trilinear(*grids->velocity[2], x));
         return grids->frame.dirToWorld(v) * grids->frame.scale;
     }
+    // Wet at q or p (as wetAt); then *v = velocity(q). One frame change for q with the grids.
+    bool wetVelocity(const Vec3& q, const Vec3& p, Vec3* v) const {
+        if (!grids) {
+            if (hasPhi() && !((*phiFn)(q) < 0.0f) && !((*phiFn)(p) < 0.0f)) return false;
+            *v = (*velocityFn)(q);
+            return true;
+        }
+        const Vec3 x = local(q);
+        if (grids->liquidPhi && !(trilinear(*grids->liquidPhi, x) * grids->frame.scale < 0.0f) &&
+            !(phi(p) < 0.0f))
+            return false;
+        const Vec3 u(trilinear(*grids->velocity[0], x), trilinear(*grids->velocity[1], x),
+                     trilinear(*grids->velocity[2], x));
+        *v = grids->frame.dirToWorld(u) * grids->frame.scale;
+        return true;
+    }
     float concentration(const Vec3& w) const {
         return grids ? std::max(0.0f, trilinear(*grids->concentration, local(w))) : (*concentrationFn)(w);
     }
@@ -105,9 +121,10 @@ SurfaceShear shear(const ErosionMaterial& material, const Vec3& p, const Vec3& n
                    const SolidMotion& solid, const Liquid& liquid, float l) {
     SurfaceShear out;
     const Vec3 q = p + l * nw;  // one fluid cell out along the normal
-    if (!wetAt(liquid, q, p)) return out;
+    Vec3 vq;
+    if (!liquid.wetVelocity(q, p, &vq)) return out;
     out.wet = true;
-    const Vec3 rel = liquid.velocity(q) - solid.at(p);  // eq 6: the surface's own motion
+    const Vec3 rel = vq - solid.at(p);  // eq 6: the surface's own motion
     out.tangential = rel - glm::dot(rel, nw) * nw;
     out.shearRate = glm::length(out.tangential) / l;         // eq 9
     out.shearStress = shearStress(material, out.shearRate);  // eq 7

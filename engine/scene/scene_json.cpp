@@ -998,10 +998,11 @@ void parseTop(Ctx* c, const json& j, SceneDef* s) {
             if (const std::string err = validateChemistrySettings(cs); !err.empty()) return c->fail("chemistry", err);
     }
     if (const json* er = o.get("erosion")) {
-        Obj eo(c, *er, "erosion", {"enabled", "deposition", "redistance_cells", "sediment"});
+        Obj eo(c, *er, "erosion", {"enabled", "deposition", "redistance_cells", "interval", "sediment"});
         eo.boolean("enabled", &s->settings.erosion);
         eo.boolean("deposition", &s->settings.deposition);
         eo.number("redistance_cells", &s->settings.erosionRedistanceCells, Range{0, 2, "cells"});
+        eo.integer("interval", &s->settings.erosionInterval, 1, 8);
         if (const json* sd = eo.get("sediment")) {
             SedimentSettings& ss = s->settings.sediment;
             Obj so(c, *sd, "erosion.sediment", {"particle_radius", "particle_density", "max_fraction", "exponent"});

@@ -64,10 +64,14 @@ TEST(WorldErosion, ADamBreakWearsABarAwayAndTheSedimentLedgerCloses) {
     buildTank(&t, true);
     World& w = t.world;
     bool untracked = false;
+    int dissolved = 0, created = 0;
     for (int i = 0; i < 90; ++i) {
         w.step(1.0f / 60.0f);
         untracked |= w.flags().erosionUntracked;
+        dissolved += w.flags().piecesDissolved;
+        created += w.flags().piecesCreated;
     }
+    std::printf("pieces created %d, dissolved %d\n", created, dissolved);
     EXPECT_FALSE(untracked);
     const WorldTotals tot = w.totals();
     const double barLoss = t.barMass0 - w.findBody(t.bar)->mass.mass;
@@ -79,7 +83,9 @@ TEST(WorldErosion, ADamBreakWearsABarAwayAndTheSedimentLedgerCloses) {
                 w.fluid().sediment.corrected);
     EXPECT_GT(tot.erodedMass, 1e-3) << "the wave should erode the bar";
     EXPECT_GT(tot.depositedMass, 0.0) << "some sediment should settle on the floor";
-    EXPECT_LT(std::abs(tot.outflowMass), 1e-3 * tot.erodedMass) << "only splashes leave through the open top";
+    // A corner of the bar breaks off, rolls and dissolves (its rest booked as eroded,
+    // World::dissolveIntoSediment); its splash takes ~1% of the sediment out of the open top.
+    EXPECT_LT(std::abs(tot.outflowMass), 2e-2 * tot.erodedMass) << "only splashes leave through the open top";
     {
         const Body& b = *w.findBody(t.bar);
         const MassProperties direct = computeMassProperties(b.levelSet, b.density, w.settings.volumeMethod);
@@ -87,8 +93,8 @@ TEST(WorldErosion, ADamBreakWearsABarAwayAndTheSedimentLedgerCloses) {
     }
     // The ledger closes to float rounding of the sediment field (1e-6 of what moved).
     EXPECT_LT(std::abs(residual), 1e-5 * tot.erodedMass + 1e-9);
-    // Each solid's measured mass (eqs 3-5 on its grids) moved by what the ledger booked. Pieces
-    // that broke off the bar would carry mass away: none here (checked).
+    // Each solid's measured mass (eqs 3-5 on its grids) moved by what the ledger booked: the
+    // piece that broke off eroded (booked) and dissolved (booked), so the bar's loss is all eroded.
     ASSERT_EQ(w.bodies().size(), 2u);
     EXPECT_NEAR(barLoss, tot.erodedMass - 0.0, 1e-4 * tot.erodedMass + 1e-7);
     EXPECT_NEAR(floorGain, tot.depositedMass, 1e-4 * tot.erodedMass + 1e-7);
