@@ -3,7 +3,9 @@
 // 1/60 s per iteration after 30 warm-up steps, with erosion and deposition on (/1) or off (/0).
 // Counters (medians over the timed steps, ms): fluid_ms (the fluid stage), erosion_ms (settling,
 // the speeds, the surface motion, the exchange), step_ms (the whole step), and
-// erosion_share_pct = erosion / fluid. Target on 2 cores: erosion adds at most 20% to the fluid
+// erosion_share_pct = erosion / fluid; the same as means and as the median over frames (see the
+// counters' comment below). Arg(2): erosion on with the surfaces stepped every step
+// (erosionInterval 1), the cost before sub-cycling. Target on 2 cores: erosion adds at most 20% to the fluid
 // step; the castle live at most 33 ms per step. Run:
 //   build/bench/corrode_bench --benchmark_filter=CastleErosion
 #include <benchmark/benchmark.h>
@@ -37,6 +39,7 @@ void BM_CastleErosion(benchmark::State& state) {
         return;
     }
     world.settings.erosion = world.settings.deposition = state.range(0) != 0;
+    if (state.range(0) == 2) world.settings.erosionInterval = 1;
     for (int i = 0; i < 30; ++i) world.step(def.timeStep);
     std::vector<double> fluid, erosion, total;
     for (auto _ : state) {
@@ -50,9 +53,24 @@ void BM_CastleErosion(benchmark::State& state) {
     state.counters["erosion_ms"] = medianOf(erosion);
     state.counters["step_ms"] = medianOf(total);
     state.counters["erosion_share_pct"] = 100.0 * medianOf(erosion) / std::max(medianOf(fluid), 1e-9);
+    // The surfaces step every WorldSettings::erosionInterval steps (2): per step the erosion
+    // stage alternates between settling alone and settling + the surface step, so the median
+    // step above shows the full surface step; the means and the medians over frames (two steps,
+    // the scene's 30 fps at 1/60 s) show its cost per step of simulated time.
+    double fSum = 0.0, eSum = 0.0;
+    std::vector<double> frameShare;
+    for (size_t i = 0; i < fluid.size(); ++i) {
+        fSum += fluid[i];
+        eSum += erosion[i];
+        if (i % 2 == 1) frameShare.push_back(100.0 * (erosion[i] + erosion[i - 1]) / std::max(fluid[i] + fluid[i - 1], 1e-9));
+    }
+    state.counters["erosion_mean_ms"] = eSum / std::max<size_t>(erosion.size(), 1);
+    state.counters["fluid_mean_ms"] = fSum / std::max<size_t>(fluid.size(), 1);
+    state.counters["erosion_share_mean_pct"] = 100.0 * eSum / std::max(fSum, 1e-9);
+    state.counters["erosion_share_frame_median_pct"] = medianOf(frameShare);
     state.counters["eroded_kg"] = world.totals().erodedMass;
 }
 
-BENCHMARK(BM_CastleErosion)->Arg(1)->Arg(0)->Iterations(30)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_CastleErosion)->Arg(1)->Arg(2)->Arg(0)->Iterations(30)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace

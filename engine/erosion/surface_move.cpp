@@ -241,6 +241,11 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
     result.redistanced = result.advect.retracks > 0;
     state->motionSinceRedistance += double(maxF) * double(result.advect.timeAdvanced);
     if (state->motionSinceRedistance >= double(redistanceCells) * h) {
+        // Only the bricks that keep their result are redistanced: the others (near == 0) get
+        // their snapshot back below, so they stay out of the sweeps (inactive while it runs;
+        // their phi is read as it is where a swept brick's stencil reaches them).
+        for (int64_t b : s.bricks)
+            if (s.near[size_t(b)] == 0) mask.clear(b, BrickMask::Active);
         reinitialize(ls, &s.reinit);
         state->motionSinceRedistance = 0.0;
         result.redistanced = true;
