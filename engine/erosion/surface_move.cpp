@@ -241,11 +241,12 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
     result.redistanced = result.advect.retracks > 0;
     state->motionSinceRedistance += double(maxF) * double(result.advect.timeAdvanced);
     if (state->motionSinceRedistance >= double(redistanceCells) * h) {
-        // Only the bricks that keep their result are redistanced: the others (near == 0) get
-        // their snapshot back below, so they stay out of the sweeps (inactive while it runs;
-        // their phi is read as it is where a swept brick's stencil reaches them).
+        // Only the moving bricks are redistanced: the others (near != 1) hold F == 0 on their
+        // band, the surface did not move there, and they get their snapshot back below, so they
+        // stay out of the sweeps (inactive while it runs; their phi is read as it is where a
+        // swept brick's stencil reaches them).
         for (int64_t b : s.bricks)
-            if (s.near[size_t(b)] == 0) mask.clear(b, BrickMask::Active);
+            if (s.near[size_t(b)] != 1) mask.clear(b, BrickMask::Active);
         reinitialize(ls, &s.reinit);
         state->motionSinceRedistance = 0.0;
         result.redistanced = true;
@@ -253,7 +254,7 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
     if (result.redistanced) {
         s.changed.clear();  // reused below as the list of bricks to restore
         for (int64_t b : s.bricks)
-            if (s.near[size_t(b)] == 0) s.changed.push_back(b);
+            if (s.near[size_t(b)] != 1) s.changed.push_back(b);
         copyBricks(s.changed, mask, s.before.phi, &ls->phi);
         for (int64_t b : s.changed) {
             mask.clear(b, 0xff);
@@ -272,7 +273,7 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
         for (int64_t q = s0; q < s1; ++q) {
             const int64_t b = s.bricks[size_t(q)];
             // Other bricks are bitwise as they were: F == 0 there, and restored if redistanced.
-            if (s.near[size_t(b)] == 0 || (!result.redistanced && s.near[size_t(b)] != 1)) continue;
+            if (s.near[size_t(b)] != 1) continue;
             double sums[3] = {0.0, 0.0, 0.0};  // F > 0, F < 0, F == 0
             bool changed = false;
             forRows(s.before.bricks, before, b, [&](int, int, int, int64_t c, int n) {
