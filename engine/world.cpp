@@ -453,7 +453,7 @@ void World::separate(size_t index) {
 
 void World::dissolve(const Body& body) {
 #ifndef CORRODE_MUTANT_LEDGER_TERM_DROPPED  // mutant: the dissolved mass left out of the ledger
-    mDissolvedMass += body.mass.mass;              // counted, not lost
+    if (!dissolveIntoSediment(body)) mDissolvedMass += body.mass.mass;  // counted, not lost
 #endif
     mDissolvedAcid += computeMoles(body.chem.acid);  // its acid goes with it, counted
     mBubbles.gasDissolved += computeMoles(body.chem.gas);  // and its gas
@@ -550,6 +550,7 @@ WorldTotals World::totals() const {
         t.suspendedMass = suspendedSediment(mFluid.state);
         t.sedimentInitial = mFluid.sediment.initial;
         t.outflowMass = mFluid.sediment.outflow;
+        t.sedimentCorrected = mFluid.sediment.corrected;
     }
     addGasTotals(all, &t);
     const FluidPart::LiquidAcidLedger& la = mFluid.liquidAcid;

@@ -129,11 +129,12 @@ struct FluidPart {
     double initialVolume = 0.0;      // m^3 of liquid when built (the volume ledger's start)
     // The sediment ledger, kg since the fluid was built:
     //   initial + eroded = suspended (now) + deposited + outflow
-    // `outflow` is the net mass the fluid's transport took out in a domain that exchanges liquid
-    // (open or inflow faces, drains, emitters, the hose); it includes what its advection, which is
-    // not conservative, made or lost. In a closed domain that error is put back every step (the
-    // field is rescaled to the mass it had before the transport) and `corrected` sums the
-    // absolute corrections, so the ledger closes there to rounding.
+    // `outflow` is the net mass the fluid's transport carried out of the box's open and inflow
+    // faces (its flux form, fluid/conservative_transport.h), and with emitters, inflow faces,
+    // drains or the hose the field's whole net change in the fluid step (their writes). Nothing
+    // is rescaled: `corrected` (signed, kg) is what the transport made (> 0) or lost beyond that,
+    // float rounding, ~1e-7 of the mass (booked only without emitters, inflows, drains, hose),
+    // so initial + eroded + corrected = suspended + deposited + outflow.
     struct SedimentLedger {
         double initial = 0.0;
         double eroded = 0.0;
@@ -249,6 +250,13 @@ struct WorldSettings {
     SedimentSettings sediment;              // particle radius and density, c_max, n
     float erosionRedistanceCells = 0.5f;    // cells of surface motion between redistancings
     BubbleSettings bubbles;                 // gas under the liquid as bubbles (fluid/bubbles.h)
+    int erosionInterval = 2;                // steps, [1, 8]: the erosion and deposition speeds are
+                                            // sampled and the surfaces moved (with the mass
+                                            // exchange) once every this many steps, by that many
+                                            // steps' time (the step count decides, so a resumed
+                                            // run keeps the phase). The surfaces move ~0.05 cells a
+                                            // step, far inside one level-set CFL step; settling
+                                            // runs every step
 };
 
 // Problems found during a step; step() never throws.
@@ -321,6 +329,7 @@ struct WorldTotals {
     double acidFilmsDissolved = 0; // film acid that dissolved into the liquid covering it
     double acidCorrected = 0;      // sum of |rescale corrections| of the liquid's transport
     double acidLedgerError = 0;    // the ledger's left side less its right
+    double sedimentCorrected = 0;  // the transport's rounding (FluidPart::SedimentLedger::corrected)
 };
 
 class World {
@@ -467,6 +476,8 @@ private:
     void reactWithLiquid(float dt);   // films under the liquid dissolve; the reaction draws acid
     void fillLiquidAcid();            // rebuildFluid: the baths' regions of acid liquid
     void discardLiquidAcid();         // rebuildFluid: the acid the old liquid held, booked
+    bool dissolveIntoSediment(const Body& body);  // an eroding piece too small to keep: its mass
+                                                  // into the liquid's sediment, booked as eroded
 
     std::vector<Body> mBodies;
     std::vector<uint8_t> mShapeChanged;  // per body index, this step

@@ -139,6 +139,7 @@ std::string frameStatsLine(const World& world, const FrameRecord& r) {
         totals["acid_films_dissolved"] = num(t.acidFilmsDissolved);
         totals["acid_corrected"] = num(t.acidCorrected);
         totals["acid_ledger_error"] = num(t.acidLedgerError);
+        totals["sediment_corrected"] = num(t.sedimentCorrected);
     }
     // The gas ledger (WorldTotals): gas_produced = gas_in_films + gas_in_bubbles + gas_popped +
     // gas_to_air + gas_dissolved (mol).

@@ -39,6 +39,9 @@
 //                    dissolved_acid + acid_discarded); acid_poured includes acid liquid from
 //                    emitters, pours (rate x time) and the hose (concentration x volume flow x
 //                    time)
+//                    sediment_initial + eroded_mass = suspended_mass + deposited_mass + outflow_mass
+//                    (+ sediment_corrected, the flux-form transport's float rounding, ~0, on the
+//                    left)
 //   triangles        surface triangles of all bodies
 //   flags            substep_cap_hit, non_finite (any step of the frame), pieces_created,
 //                    pieces_dissolved, projectile_hits (summed over the frame's steps)

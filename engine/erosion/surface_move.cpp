@@ -127,8 +127,19 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
     s.before.bricks = mask;
     copyBricks(s.bricks, mask, ls->phi, &s.before.phi);
 
-    // 2. F constant along the normals over the band.
+    // 2. F constant along the normals over the band. Bricks that neither hold a source with
+    //    F != 0 nor touch one keep F == 0 on their band (every cell's closest point and its
+    //    stencil lie in its own or a neighbouring brick): step 3 skips them.
     extendSpeed(*ls, speed, &s.reinit);
+    // (extendSpeed's reach, bandCells + 2 cells, within a brick; else every brick is scanned).
+    const bool skipFar = int(std::ceil(ls->bandCells)) + 2 <= kBrickSize;
+    s.near.assign(size_t(mask.brickCount()), skipFar ? 0 : 1);
+    for (int64_t q = 0; q < slots && skipFar; ++q)
+        if (s.partial[size_t(q) * 3] > 0.0) {
+            const int64_t b = s.bricks[size_t(q)];
+            forEachBrickAround(mask, b, [&](int64_t nb) { s.near[size_t(nb)] = 1; });
+            s.near[size_t(b)] = 1;
+        }
 
     // 3. Moving bricks, first-order mass, and the sites (count, prefix, fill: brick order).
     const float w = ls->bandWidth();
@@ -142,6 +153,11 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
             // delta once and gives those with delta <= 0 a zero share.
             bool movingBrick = false;
             int64_t sites = 0;
+            if (!s.near[size_t(s.bricks[size_t(q)])]) {
+                s.slotFlags[size_t(q)] = 0;
+                s.siteCount[size_t(q) + 1] = 0;
+                continue;
+            }
             forRows(mask, phi, s.bricks[size_t(q)], [&](int, int, int, int64_t c, int n) {
                 const float* p = &phi[c];
                 const float* f = &F[c];
@@ -225,6 +241,12 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
     result.redistanced = result.advect.retracks > 0;
     state->motionSinceRedistance += double(maxF) * double(result.advect.timeAdvanced);
     if (state->motionSinceRedistance >= double(redistanceCells) * h) {
+        // Only the moving bricks are redistanced: the others (near != 1) hold F == 0 on their
+        // band, the surface did not move there, and they get their snapshot back below, so they
+        // stay out of the sweeps (inactive while it runs; their phi is read as it is where a
+        // swept brick's stencil reaches them).
+        for (int64_t b : s.bricks)
+            if (s.near[size_t(b)] != 1) mask.clear(b, BrickMask::Active);
         reinitialize(ls, &s.reinit);
         state->motionSinceRedistance = 0.0;
         result.redistanced = true;
@@ -232,7 +254,7 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
     if (result.redistanced) {
         s.changed.clear();  // reused below as the list of bricks to restore
         for (int64_t b : s.bricks)
-            if (s.near[size_t(b)] == 0) s.changed.push_back(b);
+            if (s.near[size_t(b)] != 1) s.changed.push_back(b);
         copyBricks(s.changed, mask, s.before.phi, &ls->phi);
         for (int64_t b : s.changed) {
             mask.clear(b, 0xff);
@@ -251,7 +273,7 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
         for (int64_t q = s0; q < s1; ++q) {
             const int64_t b = s.bricks[size_t(q)];
             // Other bricks are bitwise as they were: F == 0 there, and restored if redistanced.
-            if (s.near[size_t(b)] == 0 || (!result.redistanced && s.near[size_t(b)] != 1)) continue;
+            if (s.near[size_t(b)] != 1) continue;
             double sums[3] = {0.0, 0.0, 0.0};  // F > 0, F < 0, F == 0
             bool changed = false;
             forRows(s.before.bricks, before, b, [&](int, int, int, int64_t c, int n) {
