@@ -499,7 +499,7 @@ void World::stepRigid(float dt) {
     for (size_t i = 0; i < mShapeChanged.size() && i < mBodies.size(); ++i)
         if (mShapeChanged[i])
             RigidSolver::wakeTouching(mShapeScratch, int(i), mBodies[i].levelSet.spacing(), &mRigidScratch);
-    RigidStats stats;
+    RigidStats& stats = mRigidStats;
     mRigidSolver.step(settings.rigid, dt, gravity, mShapeScratch, &mRigidScratch, &stats);
     mFlags.nonFinite |= stats.nonFinite;
     for (size_t i = 0; i < mBodies.size(); ++i) mBodies[i].rigid = mRigidScratch[i];

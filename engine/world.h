@@ -294,6 +294,8 @@ public:
     double time() const { return mTime; }
     int64_t stepCount() const { return mSteps; }
     const StepProfile& profile() const { return mProfile; }
+    // What the last step's rigid solver did (bodies awake and asleep, pairs, contacts).
+    const RigidStats& rigidStats() const { return mRigidStats; }
     const StepFlags& flags() const { return mFlags; }
     WorldTotals totals() const;
     size_t triangleCount() const;
@@ -398,6 +400,7 @@ private:
     static constexpr size_t kReserveBytesPerStep = size_t(2) << 20;  // mapped again per step
     ChemLedger mRetiredLedger;  // totals of bodies that split or dissolved
     RigidSolver mRigidSolver;
+    RigidStats mRigidStats;  // of the last step
     std::vector<RigidBody> mRigidScratch;
     std::vector<RigidShape> mShapeScratch;
     ProjectileSystem mProjectiles;

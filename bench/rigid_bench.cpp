@@ -1,0 +1,154 @@
+// Many rigid bodies (issue 29): spheres of radius 5 cm at 24 cells (BodyDef::resolution) dropped
+// in a cubic lattice onto the ground, one World::step of 1/60 s per iteration; the counters are
+// the rigid stage's time (StepProfile::rigid, ms) over the steps:
+//   rigid_ms, rigid_p99_ms, rigid_max_ms   median, p99 and largest rigid step
+//   bodies, pairs_max, contacts_max        the scene and its busiest step
+// BM_RigidLattice/side:n drops n^3 spheres and runs 240 steps (4 s: the fall, the pile, the
+// settling). BM_RigidPileAtRest/side:n drops them, steps until every body sleeps (at most 20 s;
+// untimed) and then times 240 steps of the sleeping pile; its counters:
+//   land_s    the time the last sphere first hit something (its fall speed dropped by 0.5 m/s)
+//   asleep_s  the time every sphere was asleep; settle_s = asleep_s - land_s
+//   rigid_ms, rigid_p99_ms  the rigid step of the sleeping pile
+// Targets (2 cores, issue 29): 216 bodies median <= 2 ms and p99 <= 4 ms; 1000 bodies median
+// <= 8 ms and p99 <= 16 ms; a pile at rest asleep within 3 s of landing, then <= 0.2 ms a step.
+// Run:
+//   build/bench/corrode_bench --benchmark_filter=Rigid
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "core/parallel.h"
+#include "model/sdf.h"
+#include "world.h"
+
+namespace {
+
+using namespace corrode;
+
+constexpr float kDt = 1.0f / 60.0f;  // s
+constexpr int kSteps = 240;          // 4 s
+constexpr float kRadius = 0.05f;     // m
+constexpr float kPitch = 0.12f;      // m, lattice spacing (2 cm gaps)
+
+double quantile(std::vector<double> v, double q) {
+    if (v.empty()) return 0.0;
+    std::sort(v.begin(), v.end());
+    const size_t i = std::min(v.size() - 1, size_t(q * double(v.size() - 1) + 0.5));
+    return v[i];
+}
+
+// A deterministic jitter in [-1, 1] so that the columns of the lattice topple into a pile.
+float jitter(int i, int salt) {
+    uint32_t h = uint32_t(i) * 2654435761u ^ uint32_t(salt) * 40503u;
+    h ^= h >> 13;
+    h *= 0x5bd1e995u;
+    h ^= h >> 15;
+    return float(h & 0xffff) / 32767.5f - 1.0f;
+}
+
+// n^3 spheres, the lowest layer 10 cm above the ground.
+bool buildLattice(int n, World* world, std::string* err) {
+    world->settings.rigid.groundHeight = 0.0f;
+    int k = 0;
+    for (int y = 0; y < n; ++y)
+        for (int z = 0; z < n; ++z)
+            for (int x = 0; x < n; ++x, ++k) {
+                BodyDef def;
+                def.name = "ball" + std::to_string(k);
+                def.shape = sphere(kRadius);
+                def.resolution = 24;
+                def.dynamic = true;
+                def.density.base = 2000.0f;
+                const float c = 0.5f * float(n - 1) * kPitch;
+                def.pose.translation = Vec3(float(x) * kPitch - c + 0.01f * jitter(k, 1),
+                                            0.1f + kRadius + float(y) * kPitch,
+                                            float(z) * kPitch - c + 0.01f * jitter(k, 2));
+                if (std::string e = world->addBody(def); !e.empty()) {
+                    *err = e;
+                    return false;
+                }
+            }
+    return true;
+}
+
+void BM_RigidLattice(benchmark::State& state) {
+    const int n = int(state.range(0));
+    setThreadCount(2);
+    World world;
+    std::string err;
+    if (!buildLattice(n, &world, &err)) {
+        state.SkipWithError(err.c_str());
+        return;
+    }
+    std::vector<double> rigid;
+    int pairsMax = 0, contactsMax = 0, asleep = 0;
+    for (auto _ : state) {
+        world.step(kDt);
+        rigid.push_back(world.profile().rigid);
+        const RigidStats& s = world.rigidStats();
+        pairsMax = std::max(pairsMax, s.pairsOverlapping);
+        contactsMax = std::max(contactsMax, s.contacts);
+        asleep = s.sleepingBodies;
+    }
+    state.counters["rigid_ms"] = quantile(rigid, 0.5);
+    state.counters["rigid_p99_ms"] = quantile(rigid, 0.99);
+    state.counters["rigid_max_ms"] = quantile(rigid, 1.0);
+    state.counters["bodies"] = double(world.bodies().size());
+    state.counters["pairs_max"] = pairsMax;
+    state.counters["contacts_max"] = contactsMax;
+    state.counters["asleep_end"] = asleep;
+}
+
+BENCHMARK(BM_RigidLattice)
+    ->ArgNames({"side"})
+    ->Arg(6)->Arg(10)
+    ->Iterations(kSteps)
+    ->Unit(benchmark::kMillisecond);
+
+void BM_RigidPileAtRest(benchmark::State& state) {
+    const int n = int(state.range(0));
+    setThreadCount(2);
+    World world;
+    std::string err;
+    if (!buildLattice(n, &world, &err)) {
+        state.SkipWithError(err.c_str());
+        return;
+    }
+    const size_t count = world.bodies().size();
+    std::vector<float> landed(count, -1.0f), lastVy(count, 0.0f);
+    float asleepAt = -1.0f;
+    for (int step = 1; step <= 1200 && asleepAt < 0.0f; ++step) {
+        world.step(kDt);
+        const float t = float(step) * kDt;
+        for (size_t i = 0; i < count; ++i) {
+            const float vy = world.bodies()[i].rigid.linearVelocity.y;
+            if (landed[i] < 0.0f && vy - lastVy[i] > 0.5f) landed[i] = t;
+            lastVy[i] = vy;
+        }
+        if (world.rigidStats().sleepingBodies == int(count)) asleepAt = t;
+    }
+    float landAt = 0.0f;
+    for (float l : landed) landAt = std::max(landAt, l);
+    std::vector<double> rigid;
+    for (auto _ : state) {
+        world.step(kDt);
+        rigid.push_back(world.profile().rigid);
+    }
+    state.counters["land_s"] = landAt;
+    state.counters["asleep_s"] = asleepAt;
+    state.counters["settle_s"] = asleepAt < 0.0f ? -1.0 : double(asleepAt - landAt);
+    state.counters["rigid_ms"] = quantile(rigid, 0.5);
+    state.counters["rigid_p99_ms"] = quantile(rigid, 0.99);
+    state.counters["bodies"] = double(count);
+}
+
+BENCHMARK(BM_RigidPileAtRest)
+    ->ArgNames({"side"})
+    ->Arg(6)->Arg(10)
+    ->Iterations(kSteps)
+    ->Unit(benchmark::kMillisecond);
+
+}  // namespace
