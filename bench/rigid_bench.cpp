@@ -2,6 +2,7 @@
 // in a cubic lattice onto the ground, one World::step of 1/60 s per iteration; the counters are
 // the rigid stage's time (StepProfile::rigid, ms) over the steps:
 //   rigid_ms, rigid_p99_ms, rigid_max_ms   median, p99 and largest rigid step
+//   detect_ms, solve_ms                    medians of the solver's detection and solve
 //   bodies, pairs_max, contacts_max        the scene and its busiest step
 // BM_RigidLattice/side:n drops n^3 spheres and runs 240 steps (4 s: the fall, the pile, the
 // settling). BM_RigidPileAtRest/side:n drops them, steps until every body sleeps (at most 20 s;
@@ -83,12 +84,14 @@ void BM_RigidLattice(benchmark::State& state) {
         state.SkipWithError(err.c_str());
         return;
     }
-    std::vector<double> rigid;
+    std::vector<double> rigid, detect, solve;
     int pairsMax = 0, contactsMax = 0, asleep = 0;
     for (auto _ : state) {
         world.step(kDt);
         rigid.push_back(world.profile().rigid);
         const RigidStats& s = world.rigidStats();
+        detect.push_back(s.detectMs);
+        solve.push_back(s.solveMs);
         pairsMax = std::max(pairsMax, s.pairsOverlapping);
         contactsMax = std::max(contactsMax, s.contacts);
         asleep = s.sleepingBodies;
@@ -96,6 +99,8 @@ void BM_RigidLattice(benchmark::State& state) {
     state.counters["rigid_ms"] = quantile(rigid, 0.5);
     state.counters["rigid_p99_ms"] = quantile(rigid, 0.99);
     state.counters["rigid_max_ms"] = quantile(rigid, 1.0);
+    state.counters["detect_ms"] = quantile(detect, 0.5);
+    state.counters["solve_ms"] = quantile(solve, 0.5);
     state.counters["bodies"] = double(world.bodies().size());
     state.counters["pairs_max"] = pairsMax;
     state.counters["contacts_max"] = contactsMax;

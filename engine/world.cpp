@@ -494,6 +494,7 @@ void World::stepRigid(float dt) {
         s.localMin = b.localMin;
         s.localMax = b.localMax;
         s.id = b.id;  // the warm-start cache follows the bodies when removeDissolvedBodies compacts
+        s.version = b.meshVersion;  // reused contacts are dropped when the shape changes
     }
     // Bodies whose shape changed may have lost what held up their neighbours.
     for (size_t i = 0; i < mShapeChanged.size() && i < mBodies.size(); ++i)

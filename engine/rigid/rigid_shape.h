@@ -11,6 +11,7 @@
 //
 // Everything is in the body's local frame (the grids' frame), metres.
 
+#include <cstdint>
 #include <limits>
 #include <vector>
 
@@ -38,6 +39,10 @@ struct RigidShape {
     // are keyed by it, so they follow a body when the list is compacted or reordered. -1 (the
     // default): the body's index in the list, for callers whose list never changes.
     int id = -1;
+    // Bumped by the caller whenever phi or the surface points change (World: the mesh version).
+    // Contacts the solver keeps for a resting pair (RigidSettings::reuseContacts) are dropped
+    // when either body's version changes.
+    uint64_t version = 0;
 };
 
 // Bounding box of points (m). Empty input gives min = max = 0.

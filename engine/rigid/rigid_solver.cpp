@@ -160,22 +160,8 @@ void RigidSolver::step(const RigidSettings& settings, float dt, const Vec3& grav
         }
     }
 
-    // 6. Sleeping.
-    for (size_t i = 0; i < n; ++i) {
-        RigidBody& b = (*bodies)[i];
-        if (!b.dynamic) continue;
-        if (mSolverBodies[i].active) {
-            const bool slow = glm::length(b.linearVelocity) < settings.sleepLinearSpeed &&
-                              glm::length(b.angularVelocity) < settings.sleepAngularSpeed;
-            b.sleepTimer = slow ? b.sleepTimer + dt : 0.0f;
-            if (settings.allowSleep && b.sleepTimer >= settings.sleepTime) {
-                b.sleeping = true;
-                b.linearVelocity = Vec3(0.0f);
-                b.angularVelocity = Vec3(0.0f);
-            }
-        }
-        if (b.sleeping) ++st.sleepingBodies;
-    }
+    // 6. Sleeping, by islands.
+    sleepIslands(settings, dt, shapes, bodies, &st);
 
     // Keep this step's contact forces (impulse per sub-step / h) to warm-start the next step.
     mCache.clear();
@@ -188,15 +174,220 @@ void RigidSolver::step(const RigidSettings& settings, float dt, const Vec3& grav
                      });
 }
 
+namespace {
+
+// Slow: the centre of mass below sleepLinearSpeed and the rotation either below
+// sleepAngularSpeed or moving the body's farthest point (radius r, m) slower than
+// sleepLinearSpeed (Box2D v3's rule, so that small pieces can sleep).
+bool slowMotion(const RigidSettings& s, const Vec3& v, const Vec3& w, float r) {
+    const float wl = glm::length(w);
+    return glm::length(v) < s.sleepLinearSpeed && (wl < s.sleepAngularSpeed || wl * r < s.sleepLinearSpeed);
+}
+
+// How far a slow body's points may move in a step (m/s).
+float slowSpeedBound(const RigidSettings& s, float r) {
+    return s.sleepLinearSpeed + std::max(s.sleepLinearSpeed, s.sleepAngularSpeed * r);
+}
+
+// A body that may use reused contacts: static, asleep, or awake but slow at the end of the last
+// step (sleepTimer > 0) and still now.
+bool restingBody(const RigidSettings& s, const RigidBody& b, const RigidShape& shape) {
+    if (!b.dynamic || b.sleeping) return true;
+    return b.sleepTimer > 0.0f &&
+           slowMotion(s, b.linearVelocity, b.angularVelocity, boundingRadius(b, shape));
+}
+
+// Snaps a relative pose (rotation q, position t) to the reuse lattice: key[0..2] = round(t / d),
+// key[3..6] = round(q / step) with w >= 0 and step = angle / 2 (a quaternion component moves by
+// about half the angle). False when the position is too far out for 32-bit keys.
+bool snapPose(const Quat& q, const Vec3& t, float dist, float angle, int32_t key[7], Quat* qs,
+              Vec3* ts) {
+    const Quat c = q.w < 0.0f ? Quat(-q.w, -q.x, -q.y, -q.z) : q;
+    const float step = 0.5f * angle;
+    const float v[7] = {t.x / dist, t.y / dist, t.z / dist, c.w / step, c.x / step, c.y / step, c.z / step};
+    for (int k = 0; k < 7; ++k) {
+        if (!(std::abs(v[k]) < 1e9f)) return false;
+        key[k] = int32_t(std::lround(v[k]));
+    }
+    *ts = Vec3(float(key[0]), float(key[1]), float(key[2])) * dist;
+    const Quat r(float(key[3]) * step, float(key[4]) * step, float(key[5]) * step, float(key[6]) * step);
+    *qs = glm::normalize(r);
+    return true;
+}
+
+bool sameKey(const int32_t a[7], const int32_t b[7]) {
+    for (int k = 0; k < 7; ++k)
+        if (a[k] != b[k]) return false;
+    return true;
+}
+
+}  // namespace
+
+int RigidSolver::findRoot(int i) {
+    while (mParent[size_t(i)] != i) {
+        mParent[size_t(i)] = mParent[size_t(mParent[size_t(i)])];
+        i = mParent[size_t(i)];
+    }
+    return i;
+}
+
+void RigidSolver::broadPhase(const RigidSettings& settings, const std::vector<RigidBody>& bs,
+                             RigidStats* stats) {
+    const size_t n = bs.size();
+    const float spec = settings.speculativeDistance;
+    auto active = [&](size_t i) { return bs[i].dynamic && !bs[i].sleeping; };
+    // Sweep order: low x of the box grown by half the pair margin, ties by index. An insertion
+    // sort from last step's order costs about n when the bodies moved little; either way the
+    // order is the sort of the current boxes, a function of them alone.
+    mSweepLo.resize(n);
+    for (size_t i = 0; i < n; ++i) mSweepLo[i] = mWorldMin[i].x - (0.5f * spec + mReach[i]);
+    auto before = [&](int x, int y) {
+        return mSweepLo[size_t(x)] < mSweepLo[size_t(y)] ||
+               (mSweepLo[size_t(x)] == mSweepLo[size_t(y)] && x < y);
+    };
+    if (mOrder.size() != n) {
+        mOrder.resize(n);
+        for (size_t i = 0; i < n; ++i) mOrder[i] = int(i);
+        std::sort(mOrder.begin(), mOrder.end(), before);
+    } else {
+        for (size_t k = 1; k < n; ++k) {
+            const int v = mOrder[k];
+            size_t m = k;
+            while (m > 0 && before(v, mOrder[m - 1])) {
+                mOrder[m] = mOrder[m - 1];
+                --m;
+            }
+            mOrder[m] = v;
+        }
+    }
+    mPairs.clear();
+    for (size_t oi = 0; oi < n; ++oi) {
+        const size_t i = size_t(mOrder[oi]);
+        const bool ai = active(i);
+        // 10 um of slack: the exact test below decides.
+        const float hiX = mWorldMax[i].x + 0.5f * spec + mReach[i] + 1e-5f;
+        for (size_t oj = oi + 1; oj < n && mSweepLo[size_t(mOrder[oj])] <= hiX; ++oj) {
+            const size_t j = size_t(mOrder[oj]);
+            if (!ai && !active(j)) continue;
+            const size_t a = std::min(i, j), b = std::max(i, j);
+            ++stats->pairsTested;
+            const float margin = spec + mReach[a] + mReach[b];
+            if (boxesOverlap(mWorldMin[a], mWorldMax[a], mWorldMin[b], mWorldMax[b], margin))
+                mPairs.push_back({int(a), int(b), margin});
+        }
+        if (settings.ground && ai) {
+            ++stats->pairsTested;
+            const float margin = spec + mReach[i];
+            if (mWorldMin[i].y <= settings.groundHeight + margin) mPairs.push_back({int(i), kGround, margin});
+        }
+    }
+    // Index order, the ground first for each body (the order the solver sweeps the contacts in).
+    std::sort(mPairs.begin(), mPairs.end(), [](const Pair& x, const Pair& y) {
+        return std::tie(x.a, x.b) < std::tie(y.a, y.b);
+    });
+}
+
+void RigidSolver::narrowPhase(const RigidSettings& settings, float dt,
+                              const std::vector<RigidShape>& shapes,
+                              const std::vector<RigidBody>& bs, size_t firstPair) {
+    // One output buffer per pair, so the result does not depend on threads.
+    if (mPairScratch.size() < mPairs.size()) mPairScratch.resize(mPairs.size());
+    if (mPairContacts.size() < mPairs.size()) mPairContacts.resize(mPairs.size());
+    parallelFor(int64_t(firstPair), int64_t(mPairs.size()), 1, [&](int64_t p0, int64_t p1) {
+        for (int64_t p = p0; p < p1; ++p)
+            pairContacts(settings, dt, shapes, bs, mPairs[size_t(p)], &mPairScratch[size_t(p)],
+                         &mPairContacts[size_t(p)]);
+    });
+}
+
+void RigidSolver::wakeIslands(const std::vector<RigidBody>& bs, std::vector<uint8_t>* woken) {
+    // Links between sleeping (or just woken) dynamic bodies whose boxes, grown by the speculative
+    // distance, touch: a woken body wakes every body of its sleeping island.
+    const size_t n = bs.size();
+    auto member = [&](size_t i) { return bs[i].dynamic && (bs[i].sleeping || (*woken)[i]); };
+    mParent.resize(n);
+    for (size_t i = 0; i < n; ++i) mParent[i] = int(i);
+    for (size_t oi = 0; oi < n; ++oi) {
+        const size_t i = size_t(mOrder[oi]);
+        if (!member(i)) continue;
+        const float hiX = mWorldMax[i].x + 0.5f * mSweepPad + mReach[i] + 1e-5f;
+        for (size_t oj = oi + 1; oj < n && mSweepLo[size_t(mOrder[oj])] <= hiX; ++oj) {
+            const size_t j = size_t(mOrder[oj]);
+            if (!member(j)) continue;
+            if (!boxesOverlap(mWorldMin[i], mWorldMax[i], mWorldMin[j], mWorldMax[j], mSweepPad)) continue;
+            const int ri = findRoot(int(i)), rj = findRoot(int(j));
+            if (ri != rj) mParent[size_t(std::max(ri, rj))] = std::min(ri, rj);
+        }
+    }
+    mIslandReady.assign(n, 0);
+    for (size_t i = 0; i < n; ++i)
+        if ((*woken)[i]) mIslandReady[size_t(findRoot(int(i)))] = 1;
+    for (size_t i = 0; i < n; ++i)
+        if (bs[i].dynamic && bs[i].sleeping && mIslandReady[size_t(findRoot(int(i)))]) (*woken)[i] = 1;
+}
+
+void RigidSolver::sleepIslands(const RigidSettings& settings, float dt,
+                               const std::vector<RigidShape>& shapes,
+                               std::vector<RigidBody>* bodies, RigidStats* stats) {
+    std::vector<RigidBody>& bs = *bodies;
+    const size_t n = bs.size();
+    mParent.resize(n);
+    for (size_t i = 0; i < n; ++i) mParent[i] = int(i);
+    for (size_t i = 0; i < n; ++i) {
+        RigidBody& b = bs[i];
+        if (!b.dynamic || !mSolverBodies[i].active) continue;
+        const bool slow = slowMotion(settings, b.linearVelocity, b.angularVelocity,
+                                     boundingRadius(b, shapes[i]));
+        b.sleepTimer = slow ? b.sleepTimer + dt : 0.0f;
+    }
+    // Islands: awake bodies joined by this step's contacts, in pair order.
+    for (size_t p = 0; p < mPairs.size(); ++p) {
+        const Pair& pair = mPairs[p];
+        if (pair.b == kGround || mPairContacts[p].empty()) continue;
+        if (!mSolverBodies[size_t(pair.a)].active || !mSolverBodies[size_t(pair.b)].active) continue;
+        const int ra = findRoot(pair.a), rb = findRoot(pair.b);
+        if (ra != rb) mParent[size_t(std::max(ra, rb))] = std::min(ra, rb);
+    }
+    mIslandReady.assign(n, 1);
+    for (size_t i = 0; i < n; ++i) {
+        if (!mSolverBodies[i].active) continue;
+        const size_t r = size_t(findRoot(int(i)));
+        if (r == i) ++stats->islands;
+        if (!(bs[i].sleepTimer >= settings.sleepTime)) mIslandReady[r] = 0;
+    }
+    for (size_t i = 0; i < n; ++i) {
+        RigidBody& b = bs[i];
+        if (!b.dynamic) continue;
+        if (mSolverBodies[i].active && settings.allowSleep && mIslandReady[size_t(findRoot(int(i)))]) {
+            b.sleeping = true;
+            b.linearVelocity = Vec3(0.0f);
+            b.angularVelocity = Vec3(0.0f);
+        }
+        if (b.sleeping) ++stats->sleepingBodies;
+    }
+}
+
 void RigidSolver::detect(const RigidSettings& settings, float dt,
                          const std::vector<RigidShape>& shapes, std::vector<RigidBody>* bodies,
                          RigidStats* stats) {
     const size_t n = bodies->size();
     std::vector<RigidBody>& bs = *bodies;
+    mPairs.clear();
+    mContacts.clear();
+    mNextManifolds.clear();
+    mNextManifoldContacts.clear();
+    bool anyActive = false;
+    for (const RigidBody& b : bs) anyActive |= b.dynamic && !b.sleeping;
+    if (!anyActive) {  // a world at rest: nothing to find
+        mManifolds.clear();
+        mManifoldContacts.clear();
+        return;
+    }
     mWorldMin.resize(n);
     mWorldMax.resize(n);
+    mReach.resize(n);
+    mSweepPad = settings.speculativeDistance;
     for (size_t i = 0; i < n; ++i) worldBox(bs[i], shapes[i], &mWorldMin[i], &mWorldMax[i]);
-
     // Speculative margin of a body: how far its points may move towards another in one step.
     auto reach = [&](size_t i) {
         const RigidBody& b = bs[i];
@@ -204,79 +395,185 @@ void RigidSolver::detect(const RigidSettings& settings, float dt,
         return dt * (glm::length(b.linearVelocity) +
                      glm::length(b.angularVelocity) * boundingRadius(b, shapes[i]));
     };
-    auto active = [&](size_t i) { return bs[i].dynamic && !bs[i].sleeping; };
+    for (size_t i = 0; i < n; ++i) mReach[i] = reach(i);
 
-    // Broad phase: all pairs in index order, ground first for each body.
-    mPairs.clear();
-    for (size_t i = 0; i < n; ++i) {
-        if (settings.ground && active(i)) {
-            ++stats->pairsTested;
-            const float margin = settings.speculativeDistance + reach(i);
-            if (mWorldMin[i].y <= settings.groundHeight + margin)
-                mPairs.push_back({int(i), kGround, margin});
+    std::vector<uint8_t>& woken = mWoken;
+    for (int pass = 0; pass < 2; ++pass) {
+        RigidStats passStats;
+        broadPhase(settings, bs, &passStats);
+        stats->pairsTested += passStats.pairsTested;
+        narrowPhase(settings, dt, shapes, bs, 0);
+        if (pass == 1) break;
+        // A sleeping body touched by a moving awake body wakes, with its island. "Moving" uses
+        // the velocities at the start of the step, so a body resting on a sleeper does not wake it.
+        woken.assign(n, 0);
+        bool any = false;
+        auto moving = [&](int i) {
+            const RigidBody& body = bs[size_t(i)];
+            return body.dynamic && !body.sleeping &&
+                   !slowMotion(settings, body.linearVelocity, body.angularVelocity,
+                               boundingRadius(body, shapes[size_t(i)]));
+        };
+        for (size_t p = 0; p < mPairs.size(); ++p) {
+            const Pair& pair = mPairs[p];
+            if (pair.b == kGround || mPairContacts[p].empty()) continue;
+            const RigidBody& a = bs[size_t(pair.a)];
+            const RigidBody& b = bs[size_t(pair.b)];
+            if (a.dynamic && a.sleeping && moving(pair.b)) {
+                woken[size_t(pair.a)] = 1;
+                any = true;
+            } else if (b.dynamic && b.sleeping && moving(pair.a)) {
+                woken[size_t(pair.b)] = 1;
+                any = true;
+            }
         }
-        for (size_t j = i + 1; j < n; ++j) {
-            if (!active(i) && !active(j)) continue;
-            ++stats->pairsTested;
-            const float margin = settings.speculativeDistance + reach(i) + reach(j);
-            if (boxesOverlap(mWorldMin[i], mWorldMax[i], mWorldMin[j], mWorldMax[j], margin))
-                mPairs.push_back({int(i), int(j), margin});
-        }
+        if (!any) break;
+        wakeIslands(bs, &woken);
+        for (size_t i = 0; i < n; ++i)
+            if (woken[i]) {
+                bs[i].wake();
+                ++stats->wokenByContact;
+            }
+        // The woken bodies' pairs (with each other, static bodies and the ground) now count.
     }
     stats->pairsOverlapping = int(mPairs.size());
 
-    // Narrow phase: one output buffer per pair, so the result does not depend on threads.
-    if (mPairScratch.size() < mPairs.size()) mPairScratch.resize(mPairs.size());
-    if (mPairContacts.size() < mPairs.size()) mPairContacts.resize(mPairs.size());
-    parallelFor(0, int64_t(mPairs.size()), 1, [&](int64_t p0, int64_t p1) {
-        for (int64_t p = p0; p < p1; ++p)
-            detectPair(settings, shapes, bs, mPairs[size_t(p)], &mPairScratch[size_t(p)],
-                       &mPairContacts[size_t(p)]);
-    });
-
-    // Merge in pair order; a sleeping body touched by a moving awake body wakes. "Moving" uses
-    // the velocities at the start of the step, so a body resting on a sleeper does not wake it.
-    mContacts.clear();
+    // Merge in pair order; keep the reusable contacts for the next step.
     for (size_t p = 0; p < mPairs.size(); ++p) {
-        const Pair& pair = mPairs[p];
-        stats->candidatePoints += int(mPairScratch[p].candidates.size());
-        const std::vector<RigidContact>& cs = mPairContacts[p];
-        if (cs.empty()) continue;
-        if (pair.b != kGround) {
-            RigidBody& a = bs[size_t(pair.a)];
-            RigidBody& b = bs[size_t(pair.b)];
-            auto moving = [&](const RigidBody& body) {
-                return body.dynamic && !body.sleeping &&
-                       (glm::length(body.linearVelocity) >= settings.sleepLinearSpeed ||
-                        glm::length(body.angularVelocity) >= settings.sleepAngularSpeed);
-            };
-            if (a.dynamic && a.sleeping && moving(b)) {
-                a.wake();
-                ++stats->wokenByContact;
-            } else if (b.dynamic && b.sleeping && moving(a)) {
-                b.wake();
-                ++stats->wokenByContact;
-            }
+        PairScratch& ps = mPairScratch[p];
+        stats->candidatePoints += ps.candidateCount;
+        if (ps.reused) ++stats->pairsReused;
+        if (ps.keep) {
+            Manifold m = ps.manifold;
+            m.first = uint32_t(mNextManifoldContacts.size());
+            m.count = uint32_t(ps.local.size());
+            mNextManifoldContacts.insert(mNextManifoldContacts.end(), ps.local.begin(), ps.local.end());
+            mNextManifolds.push_back(m);
         }
-        for (const RigidContact& c : cs) {
+        for (const RigidContact& c : mPairContacts[p]) {
             mContacts.push_back(c);
             stats->maxPenetration = std::max(stats->maxPenetration, -c.separation);
         }
     }
+    std::sort(mNextManifolds.begin(), mNextManifolds.end(), [](const Manifold& x, const Manifold& y) {
+        return std::tie(x.a, x.b) < std::tie(y.a, y.b);
+    });
+    std::swap(mManifolds, mNextManifolds);
+    std::swap(mManifoldContacts, mNextManifoldContacts);
     stats->contacts = int(mContacts.size());
 }
 
-void RigidSolver::detectPair(const RigidSettings& settings, const std::vector<RigidShape>& shapes,
-                             const std::vector<RigidBody>& bodies, const Pair& pair,
-                             PairScratch* scratch, std::vector<RigidContact>* out) const {
+void RigidSolver::pairContacts(const RigidSettings& settings, float dt,
+                               const std::vector<RigidShape>& shapes,
+                               const std::vector<RigidBody>& bodies, const Pair& pair,
+                               PairScratch* scratch, std::vector<RigidContact>* out) const {
+    scratch->reused = false;
+    scratch->keep = false;
+    const size_t ia = size_t(pair.a);
+    const RigidBody& a = bodies[ia];
+    const RigidShape& sa = shapes[ia];
+    const bool ground = pair.b == kGround;
+    const RigidBody* b = ground ? nullptr : &bodies[size_t(pair.b)];
+    const RigidShape* sb = ground ? nullptr : &shapes[size_t(pair.b)];
+    const size_t ib = ground ? ia : size_t(pair.b);
+    Manifold m;
+    Quat qs;
+    Vec3 ts;
+    bool snap = settings.reuseContacts && settings.reuseDistance > 0.0f && settings.reuseAngle > 0.0f &&
+                restingBody(settings, a, sa) && (ground || restingBody(settings, *b, *sb));
+    if (snap) {
+        // A's pose in B's frame (the ground's: the world).
+        const Quat qRel = ground ? a.pose.rotation : glm::inverse(b->pose.rotation) * a.pose.rotation;
+        const Vec3 tRel = ground ? a.pose.translation : b->pose.toLocal(a.pose.translation);
+        snap = snapPose(qRel, tRel, settings.reuseDistance, settings.reuseAngle, m.key, &qs, &ts);
+    }
+    if (!snap) {
+        detectPair(settings, a, sa, mWorldMin[ia], mWorldMax[ia], b, sb, mWorldMin[ib], mWorldMax[ib],
+                   pair.a, pair.b, pair.margin, scratch, out);
+        scratch->candidateCount = int(scratch->candidates.size());
+        return;
+    }
+    m.a = idOf(shapes, pair.a);
+    m.b = idOf(shapes, pair.b);
+    m.versionA = sa.version;
+    m.versionB = ground ? 0 : sb->version;
+    m.pointsA = sa.surfacePoints ? sa.surfacePoints->size() : 0;
+    m.pointsB = ground || !sb->surfacePoints ? 0 : sb->surfacePoints->size();
+    // Resting bodies move less than the sleep speeds allow in a step; the snap adds its own.
+    const float ra = boundingRadius(a, sa), rb = ground ? 0.0f : boundingRadius(*b, *sb);
+    m.margin = settings.speculativeDistance + 2.0f * settings.reuseDistance +
+               dt * (slowSpeedBound(settings, ra) + (ground ? 0.0f : slowSpeedBound(settings, rb)));
+    const auto it = std::lower_bound(mManifolds.begin(), mManifolds.end(), m,
+                                     [](const Manifold& x, const Manifold& y) {
+                                         return std::tie(x.a, x.b) < std::tie(y.a, y.b);
+                                     });
+    if (it != mManifolds.end() && it->a == m.a && it->b == m.b && sameKey(it->key, m.key) &&
+        it->versionA == m.versionA && it->versionB == m.versionB && it->pointsA == m.pointsA &&
+        it->pointsB == m.pointsB && it->margin == m.margin) {
+        scratch->reused = true;
+        m.candidates = it->candidates;
+        scratch->local.assign(mManifoldContacts.begin() + std::ptrdiff_t(it->first),
+                              mManifoldContacts.begin() + std::ptrdiff_t(it->first + it->count));
+    } else {
+        // The contacts at the snapped pose, in a frame where B sits at its own origin: a function
+        // of the snapped pose and the shapes alone.
+        RigidBody va = a, vb;
+        if (ground) {
+            va.pose.rotation = qs;
+            va.pose.translation = ts;
+        } else {
+            vb = *b;
+            vb.pose.translation = Vec3(0.0f);
+            vb.pose.rotation = Quat(1.0f, 0.0f, 0.0f, 0.0f);
+            va.pose.rotation = qs;
+            va.pose.translation = vb.pose.toWorld(ts);
+        }
+        Vec3 loA, hiA, loB(0.0f), hiB(0.0f);
+        worldBox(va, sa, &loA, &hiA);
+        if (!ground) worldBox(vb, *sb, &loB, &hiB);
+        detectPair(settings, va, sa, loA, hiA, ground ? nullptr : &vb, sb, loB, hiB, pair.a, pair.b,
+                   m.margin, scratch, out);
+        m.candidates = int(scratch->candidates.size());
+        scratch->local.clear();
+        for (const RigidContact& c : *out) {
+            const Vec3 pa = c.point + 0.5f * c.separation * c.normal;
+            const Vec3 pb = c.point - 0.5f * c.separation * c.normal;
+            scratch->local.push_back({va.pose.toLocal(pa), ground ? pb : vb.pose.toLocal(pb),
+                                      ground ? c.normal : vb.pose.dirToLocal(c.normal), c.feature});
+        }
+    }
+    scratch->keep = true;
+    scratch->manifold = m;
+    scratch->candidateCount = m.candidates;
+    // At the actual poses: the same material points, their separation measured along the normal.
+    out->clear();
+    for (const LocalContact& lc : scratch->local) {
+        const Vec3 pa = a.pose.toWorld(lc.localA);
+        const Vec3 pb = ground ? lc.localB : b->pose.toWorld(lc.localB);
+        const Vec3 normal = ground ? lc.localNormal : b->pose.dirToWorld(lc.localNormal);
+        RigidContact rc;
+        rc.bodyA = pair.a;
+        rc.bodyB = pair.b;
+        rc.feature = lc.feature;
+        rc.separation = glm::dot(pa - pb, normal);
+        rc.point = pa - 0.5f * rc.separation * normal;
+        rc.localPointA = a.pose.toLocal(rc.point);
+        rc.normal = normal;
+        out->push_back(rc);
+    }
+}
+
+void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
+                             const RigidShape& shapeA, const Vec3& loA, const Vec3& hiA,
+                             const RigidBody* bp, const RigidShape* shapeBp, const Vec3& loB,
+                             const Vec3& hiB, int ia, int ib, float margin, PairScratch* scratch,
+                             std::vector<RigidContact>* out) const {
     std::vector<Candidate>* candidates = &scratch->candidates;
     candidates->clear();
     out->clear();
-    const RigidBody& a = bodies[size_t(pair.a)];
-    const RigidShape& shapeA = shapes[size_t(pair.a)];
-    const float margin = pair.margin;
+    const Pair pair{ia, ib, margin};
 
-    if (pair.b == kGround) {
+    if (!bp) {
         // Points of A against the plane y = groundHeight: s = y - h, normal +Y.
         if (shapeA.surfacePoints) {
             const std::vector<Vec3>& pts = *shapeA.surfacePoints;
@@ -289,11 +586,11 @@ void RigidSolver::detectPair(const RigidSettings& settings, const std::vector<Ri
             }
         }
     } else {
-        const RigidBody& b = bodies[size_t(pair.b)];
-        const RigidShape& shapeB = shapes[size_t(pair.b)];
+        const RigidBody& b = *bp;
+        const RigidShape& shapeB = *shapeBp;
         // Points of `pb` (P) against the field of `fb` (F). flip: P is body B of the pair.
         auto test = [&](const RigidBody& pb, const RigidShape& ps, const RigidBody& fb,
-                        const RigidShape& fs, size_t fIndex, bool flip) {
+                        const RigidShape& fs, const Vec3& fLo, const Vec3& fHi, bool flip) {
             if (!ps.surfacePoints || !fs.phi) return;
             const ScalarGrid& grid = *fs.phi;
             const GridShape& g = grid.shape();
@@ -305,14 +602,25 @@ void RigidSolver::detectPair(const RigidSettings& settings, const std::vector<Ri
             // Reject P's points outside F's grown world box, in P's local frame.
             Vec3 boxLo(std::numeric_limits<float>::max()), boxHi(-boxLo);
             for (int c = 0; c < 8; ++c) {
-                const Vec3 wc((c & 1) ? mWorldMax[fIndex].x + margin : mWorldMin[fIndex].x - margin,
-                              (c & 2) ? mWorldMax[fIndex].y + margin : mWorldMin[fIndex].y - margin,
-                              (c & 4) ? mWorldMax[fIndex].z + margin : mWorldMin[fIndex].z - margin);
+                const Vec3 wc((c & 1) ? fHi.x + margin : fLo.x - margin,
+                              (c & 2) ? fHi.y + margin : fLo.y - margin,
+                              (c & 4) ? fHi.z + margin : fLo.z - margin);
                 const Vec3 lc = pb.pose.toLocal(wc);
                 boxLo = glm::min(boxLo, lc);
                 boxHi = glm::max(boxHi, lc);
             }
             // P local -> F local: q = M p + t.
+            // F's bounding sphere (around its local box), grown by the margin, in P's frame:
+            // a point outside it is farther than the margin from F's surface.
+            const Vec3 fCenter = 0.5f * (fs.localMin + fs.localMax);
+            const Vec3 sphereC = pb.pose.toLocal(fb.pose.toWorld(fCenter));
+            const float sphereR =
+                (0.5f * glm::length(fs.localMax - fs.localMin) * fb.pose.scale + margin) / pb.pose.scale;
+            const float sphereR2 = sphereR * sphereR;
+            // phi is a distance (1-Lipschitz) clamped to the band: trilinear values within a
+            // cell differ from the nearest sample by at most sqrt(3) h, so a nearest sample above
+            // phiLimit + 2 h rules the point out without the 8-sample interpolation.
+            const float nearLimit = phiLimit + 2.0f * h;
             const Quat rel = glm::inverse(fb.pose.rotation) * pb.pose.rotation;
             const Mat3 m = glm::mat3_cast(rel) * (pb.pose.scale / fb.pose.scale);
             const Vec3 t = fb.pose.toLocal(pb.pose.translation);
@@ -322,10 +630,14 @@ void RigidSolver::detectPair(const RigidSettings& settings, const std::vector<Ri
                 if (p.x < boxLo.x || p.y < boxLo.y || p.z < boxLo.z || p.x > boxHi.x ||
                     p.y > boxHi.y || p.z > boxHi.z)
                     continue;
+                const Vec3 dc = p - sphereC;
+                if (glm::dot(dc, dc) > sphereR2) continue;
                 const Vec3 q = m * p + t;
                 if (q.x < gridLo.x || q.y < gridLo.y || q.z < gridLo.z || q.x > gridHi.x ||
                     q.y > gridHi.y || q.z > gridHi.z)
                     continue;  // outside the grid: no contact
+                const Vec3 gi = glm::round(g.toIndex(q));
+                if (grid.clamped(int(gi.x), int(gi.y), int(gi.z)) > nearLimit) continue;
                 const float phi = grid.sample(q);
                 if (!(phi < phiLimit)) continue;
                 // Normal: the field's gradient. It is shorter than 1 near an edge or corner of
@@ -360,8 +672,8 @@ void RigidSolver::detectPair(const RigidSettings& settings, const std::vector<Ri
                 candidates->push_back({w - 0.5f * s * nF, normal, s, feature});
             }
         };
-        test(a, shapeA, b, shapeB, size_t(pair.b), false);
-        test(b, shapeB, a, shapeA, size_t(pair.a), true);
+        test(a, shapeA, b, shapeB, loB, hiB, false);
+        test(b, shapeB, a, shapeA, loA, hiA, true);
     }
     if (candidates->empty()) return;
 

@@ -2,16 +2,31 @@
 // Rigid-body dynamics of the solids: gravity, contacts through the solids' signed distance fields
 // (Wojtan et al. 2007, 4.1: the grids never move inside a body, the pose does), a static ground
 // plane, sub-stepped sequential impulses with Coulomb friction, restitution and soft position
-// correction, sleeping. The caller provides, per body, a RigidBody (pose, mass properties from
-// body/measures, material) and a RigidShape borrowing its phi grid and thinned surface points.
+// correction, sleeping by islands. The caller provides, per body, a RigidBody (pose, mass
+// properties from body/measures, material) and a RigidShape borrowing its phi grid and thinned
+// surface points.
 //
 // One step (RigidSolver::step), in this order:
-//   1. detect    - pair overlap test on world boxes (all pairs, by index), then for each pair the
-//                  surface points of one body against the other's phi (both ways) and against
-//                  the ground plane; candidates within a speculative margin are reduced to at most
+//   1. detect    - broad phase: sweep and prune on x (the bodies kept sorted by the low x of
+//                  their world boxes, grown by their speculative margin; an insertion sort from
+//                  last step's order), so its cost follows the overlapping pairs; the pairs
+//                  are then sorted by (a, b) body index, ground first. A pair of two sleeping
+//                  or static bodies is skipped. Narrow phase, per pair: the surface points of
+//                  one body against the other's phi (both ways) or against the ground plane;
+//                  candidates within a speculative margin are reduced to at most
 //                  maxContactsPerPair (deepest; farthest; largest triangle; largest area on the
 //                  other side; then farthest-point spread, all weighted towards deep points).
-//                  A sleeping body hit by a moving awake body wakes.
+//                  Contact reuse (Jolt's body-pair cache): when both bodies of a pair are slow
+//                  (below the sleep speeds, sleepTimer > 0, or static), the pair's contacts are
+//                  found at its relative pose snapped to a lattice (reuseDistance, reuseAngle)
+//                  and kept in the bodies' frames; while the snapped pose stays the same they
+//                  are reused, their separation re-measured at the actual poses, without
+//                  touching a surface point. They depend only on the snapped pose and the
+//                  shapes, so a run resumed from a checkpoint (which does not hold them) finds
+//                  the same contacts.
+//                  Waking: a sleeping body hit by a moving awake body wakes, and with it its
+//                  island (the sleeping bodies whose grown boxes touch it, transitively); the
+//                  woken bodies' pairs are then detected in the same step.
 //   then `substeps` sub-steps of h = dt / substeps on those contacts (Box2D v3 "soft step",
 //   Catto 2024), each:
 //   2. velocity  - v += g h; angular velocity by the implicit gyroscopic step (Catto 2015,
@@ -26,7 +41,10 @@
 //                  velocity behind (resting bodies neither sink nor jitter).
 //   after the sub-steps: restitution (v_n -> -e v_n0 where a contact approached faster than the
 //   threshold and took an impulse), then
-//   6. sleep     - a body slower than both sleep speeds for sleepTime sleeps (velocities zeroed).
+//   6. sleep     - islands: awake dynamic bodies joined by this step's contacts (union-find in
+//                  pair order; static and sleeping bodies do not join islands). A slow body
+//                  (RigidSettings::sleepAngularSpeed) accumulates sleepTimer; an island whose every body has
+//                  sleepTimer >= sleepTime sleeps as a whole (velocities zeroed).
 // Impulses are warm-started from the last step's contact forces, matched to the nearest contact
 // of the same pair (in A's frame), so they survive changes in which surface point is chosen.
 // The cached forces are keyed by the pair's body ids (RigidShape::id), not by their indices, so
@@ -34,9 +52,9 @@
 //
 // Conventions: bodies[i] uses shapes[i]; contacts address bodies by index (bodyA, bodyB), the
 // warm-start cache by id. Contact normals point from B to A; bodyB == kGround is the plane
-// y = groundHeight. Determinism: every loop runs in body /
-// pair index order and the parallel narrow phase writes one buffer per pair, merged in pair
-// order, so results are identical for any thread count and on repeated runs.
+// y = groundHeight. Determinism: every loop runs in body / pair index order and the parallel
+// narrow phase writes one buffer per pair, merged in pair order, so results are identical for
+// any thread count and on repeated runs; the broad phase's order is a function of the boxes alone.
 
 #include <cstdint>
 #include <vector>
@@ -73,21 +91,29 @@ struct RigidSettings {
     // Sleeping.
     bool allowSleep = true;
     float sleepLinearSpeed = 0.05f;     // m/s
-    float sleepAngularSpeed = 0.05f;    // rad/s
+    float sleepAngularSpeed = 0.05f;    // rad/s; a body is slow when |v| < sleepLinearSpeed and
+                                        // |w| < sleepAngularSpeed or |w| r < sleepLinearSpeed
+                                        // (r: its bounding radius about the COM; Box2D v3)
     float sleepTime = 0.5f;             // s below both speeds before sleeping
     // Ground: the static plane y = groundHeight, normal +Y.
     bool ground = true;
     float groundHeight = 0.0f;          // m
     float groundFriction = 0.6f;        // Coulomb coefficient, combined as sqrt(mu_body mu_ground)
     float groundRestitution = 0.0f;     // combined as max(e_body, e_ground)
+    // Contact reuse between resting bodies (see the header comment).
+    bool reuseContacts = true;
+    float reuseDistance = 0.001f;       // m, lattice of the snapped relative position, (0, 0.01]
+    float reuseAngle = 0.002f;          // rad, about the lattice of the snapped rotation, (0, 0.05]
 };
 
 // What a step did; reset by every step.
 struct RigidStats {
     int awakeBodies = 0;        // dynamic bodies integrated this step
     int sleepingBodies = 0;     // dynamic bodies asleep after the step
-    int pairsTested = 0;        // box overlap tests (ground included)
-    int pairsOverlapping = 0;   // pairs whose boxes overlap (narrow phase run)
+    int pairsTested = 0;        // box overlap tests (ground included) of the sweep
+    int pairsOverlapping = 0;   // pairs whose boxes overlap (narrow phase run or reused)
+    int pairsReused = 0;        // of those, pairs whose contacts were reused (no point tested)
+    int islands = 0;            // islands of awake bodies (a lone awake body is one)
     int candidatePoints = 0;    // surface points within the speculative margin, before reduction
     int contacts = 0;           // contacts solved after reduction
     int warmStarted = 0;        // contacts that inherited last step's impulses
@@ -133,7 +159,11 @@ public:
     // Contacts of the last step, with their impulses (for debug drawing and tests).
     const std::vector<RigidContact>& contacts() const { return mContacts; }
     // Forgets the impulses used to warm-start the next step.
-    void resetWarmStart() { mCache.clear(); }
+    void resetWarmStart() {
+        mCache.clear();
+        mManifolds.clear();
+        mManifoldContacts.clear();
+    }
 
     // The contact forces of the last step that warm-start the next one: the solver's only state
     // carried between steps (checkpoints save and restore it). Sorted by pair (a, b).
@@ -144,7 +174,12 @@ public:
         Vec3 tangentForce;  // N, world
     };
     const std::vector<CachedImpulse>& warmStartCache() const { return mCache; }
-    void restoreWarmStart(std::vector<CachedImpulse> cache) { mCache = std::move(cache); }
+    // The reused contacts are derived state (a function of the poses and shapes): dropped here.
+    void restoreWarmStart(std::vector<CachedImpulse> cache) {
+        mCache = std::move(cache);
+        mManifolds.clear();
+        mManifoldContacts.clear();
+    }
 
     // Wakes every sleeping dynamic body whose world box, grown by margin (m), overlaps body
     // `index`'s. Call it when acid changes a body (static ones too): what rests on it may lose
@@ -171,16 +206,51 @@ private:
         float separation;
         uint32_t feature;
     };
-    void detect(const RigidSettings& settings, float dt, const std::vector<RigidShape>& shapes,
-                std::vector<RigidBody>* bodies, RigidStats* stats);
+    // A contact kept for reuse: the material points on A and B in their local frames (B's:
+    // world for the ground) and the normal in B's frame.
+    struct LocalContact {
+        Vec3 localA, localB, localNormal;
+        uint32_t feature;
+    };
+    // The reusable contacts of a pair of resting bodies, found at the snapped relative pose.
+    struct Manifold {
+        int a = -1, b = -1;      // body ids, b = kGround
+        int32_t key[7] = {};     // snapped relative pose: position / reuseDistance, rotation
+        uint64_t versionA = 0, versionB = 0;
+        size_t pointsA = 0, pointsB = 0;
+        float margin = 0.0f;
+        int candidates = 0;
+        uint32_t first = 0, count = 0;  // in the contact array
+    };
     struct PairScratch {  // reused between steps: no allocation once warmed up
         std::vector<Candidate> candidates;
         std::vector<float> dist2;
         std::vector<size_t> kept;
+        int candidateCount = 0;
+        bool reused = false;
+        bool keep = false;  // `manifold` and `local` go to the next step's reuse cache
+        Manifold manifold;
+        std::vector<LocalContact> local;
     };
-    void detectPair(const RigidSettings& settings, const std::vector<RigidShape>& shapes,
-                    const std::vector<RigidBody>& bodies, const Pair& pair, PairScratch* scratch,
-                    std::vector<RigidContact>* out) const;
+    void detect(const RigidSettings& settings, float dt, const std::vector<RigidShape>& shapes,
+                std::vector<RigidBody>* bodies, RigidStats* stats);
+    void broadPhase(const RigidSettings& settings, const std::vector<RigidBody>& bodies,
+                    RigidStats* stats);
+    void narrowPhase(const RigidSettings& settings, float dt, const std::vector<RigidShape>& shapes,
+                     const std::vector<RigidBody>& bodies, size_t firstPair);
+    void pairContacts(const RigidSettings& settings, float dt, const std::vector<RigidShape>& shapes,
+                      const std::vector<RigidBody>& bodies, const Pair& pair, PairScratch* scratch,
+                      std::vector<RigidContact>* out) const;
+    // Contacts of body a (index ia) against body b (ib, or the ground when b is null) at the
+    // given poses and world boxes (lo, hi).
+    void detectPair(const RigidSettings& settings, const RigidBody& a, const RigidShape& shapeA,
+                    const Vec3& loA, const Vec3& hiA, const RigidBody* b, const RigidShape* shapeB,
+                    const Vec3& loB, const Vec3& hiB, int ia, int ib, float margin,
+                    PairScratch* scratch, std::vector<RigidContact>* out) const;
+    void wakeIslands(const std::vector<RigidBody>& bodies, std::vector<uint8_t>* woken);
+    void sleepIslands(const RigidSettings& settings, float dt, const std::vector<RigidShape>& shapes,
+                      std::vector<RigidBody>* bodies, RigidStats* stats);
+    int findRoot(int i);
     void prepareContacts(const RigidSettings& settings, float h, const std::vector<RigidShape>& shapes,
                          const std::vector<RigidBody>& bodies, RigidStats* stats);
     void integrateVelocities(const RigidSettings& settings, float h, const Vec3& gravity,
@@ -200,7 +270,19 @@ private:
 
     std::vector<SolverBody> mSolverBodies;
     std::vector<Vec3> mWorldMin, mWorldMax;  // per body, m
+    std::vector<float> mReach;               // per body, m: speculative reach this step
+    std::vector<float> mSweepLo;             // per body: low x of the grown box
+    std::vector<int> mOrder;                 // bodies by (mSweepLo, index): the sweep's order
     std::vector<Pair> mPairs;
+    std::vector<Pair> mSleepLinks;           // sleeping dynamic pairs whose grown boxes touch
+    std::vector<int> mParent;                // union-find over bodies (islands)
+    std::vector<int> mIslandReady;           // per island root: 1 while every body may sleep
+    std::vector<uint8_t> mWoken;             // per body: woken by a contact this step
+    float mSweepPad = 0.0f;                  // m, box growth of the sleeping islands' links
+    std::vector<Manifold> mManifolds;        // reusable contacts of last step, sorted by (a, b)
+    std::vector<LocalContact> mManifoldContacts;
+    std::vector<Manifold> mNextManifolds;
+    std::vector<LocalContact> mNextManifoldContacts;
     std::vector<PairScratch> mPairScratch;                 // per pair
     std::vector<std::vector<RigidContact>> mPairContacts;  // per pair, reduced
     std::vector<RigidContact> mContacts;
