@@ -223,6 +223,51 @@ bool sameKey(const int32_t a[7], const int32_t b[7]) {
 
 }  // namespace
 
+void RigidSolver::updatePointIndex(const RigidShape& shape, PointIndex* ix) const {
+    const Vec3* data = shape.surfacePoints ? shape.surfacePoints->data() : nullptr;
+    const size_t size = shape.surfacePoints ? shape.surfacePoints->size() : 0;
+    if (ix->id == shape.id && ix->version == shape.version && ix->data == data && ix->size == size) return;
+    ix->id = shape.id;
+    ix->version = shape.version;
+    ix->data = data;
+    ix->size = size;
+    ix->order.clear();
+    ix->start.clear();
+    if (size == 0) {
+        ix->dims = Vec3i(0);
+        ix->radius = 0.0f;
+        return;
+    }
+    Vec3 lo = data[0], hi = data[0];
+    for (size_t k = 0; k < size; ++k) {
+        lo = glm::min(lo, data[k]);
+        hi = glm::max(hi, data[k]);
+    }
+    ix->center = 0.5f * (lo + hi);
+    float r2 = 0.0f;
+    for (size_t k = 0; k < size; ++k) {
+        const Vec3 d = data[k] - ix->center;
+        r2 = std::max(r2, glm::dot(d, d));
+    }
+    ix->radius = std::sqrt(r2);
+    const Vec3 ext = hi - lo;
+    const float longest = std::max({ext.x, ext.y, ext.z});
+    ix->cell = longest > 0.0f ? longest / 8.0f : 1.0f;
+    ix->lo = lo;
+    ix->dims = glm::clamp(Vec3i(glm::floor(ext / ix->cell)) + 1, Vec3i(1), Vec3i(16));
+    auto bucketOf = [&](const Vec3& p) {
+        const Vec3i c = glm::clamp(Vec3i(glm::floor((p - ix->lo) / ix->cell)), Vec3i(0), ix->dims - 1);
+        return size_t(c.x + ix->dims.x * (c.y + ix->dims.y * c.z));
+    };
+    const size_t buckets = size_t(ix->dims.x) * size_t(ix->dims.y) * size_t(ix->dims.z);
+    ix->start.assign(buckets + 1, 0);
+    for (size_t k = 0; k < size; ++k) ++ix->start[bucketOf(data[k]) + 1];
+    for (size_t b = 0; b < buckets; ++b) ix->start[b + 1] += ix->start[b];
+    ix->order.resize(size);
+    std::vector<uint32_t> fill(ix->start.begin(), ix->start.end() - 1);
+    for (size_t k = 0; k < size; ++k) ix->order[fill[bucketOf(data[k])]++] = uint32_t(k);
+}
+
 int RigidSolver::findRoot(int i) {
     while (mParent[size_t(i)] != i) {
         mParent[size_t(i)] = mParent[size_t(mParent[size_t(i)])];
@@ -396,6 +441,10 @@ void RigidSolver::detect(const RigidSettings& settings, float dt,
                      glm::length(b.angularVelocity) * boundingRadius(b, shapes[i]));
     };
     for (size_t i = 0; i < n; ++i) mReach[i] = reach(i);
+    mPointIndex.resize(n);
+    parallelFor(0, int64_t(n), 16, [&](int64_t i0, int64_t i1) {
+        for (int64_t i = i0; i < i1; ++i) updatePointIndex(shapes[size_t(i)], &mPointIndex[size_t(i)]);
+    });
 
     std::vector<uint8_t>& woken = mWoken;
     for (int pass = 0; pass < 2; ++pass) {
@@ -574,23 +623,41 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
     const Pair pair{ia, ib, margin};
 
     if (!bp) {
-        // Points of A against the plane y = groundHeight: s = y - h, normal +Y.
+        // Points of A against the plane y = groundHeight: s = y - h, normal +Y; buckets whose
+        // lowest corner is above the margin are skipped.
         if (shapeA.surfacePoints) {
             const std::vector<Vec3>& pts = *shapeA.surfacePoints;
-            for (size_t k = 0; k < pts.size(); ++k) {
-                const Vec3 w = a.pose.toWorld(pts[k]);
-                const float s = w.y - settings.groundHeight;
-                if (s < margin)
-                    candidates->push_back({w - Vec3(0.0f, 0.5f * s, 0.0f), Vec3(0, 1, 0), s,
-                                           uint32_t(k)});
-            }
+            const PointIndex& ix = mPointIndex[size_t(ia)];
+            const Mat3 r = glm::mat3_cast(a.pose.rotation);
+            const Vec3 rowY = a.pose.scale * Vec3(r[0][1], r[1][1], r[2][1]);
+            const Vec3 absY = glm::abs(rowY);
+            const Vec3 half(0.5f * ix.cell);
+            for (int bz = 0; bz < ix.dims.z; ++bz)
+                for (int by = 0; by < ix.dims.y; ++by)
+                    for (int bx = 0; bx < ix.dims.x; ++bx) {
+                        const size_t bucket = size_t(bx + ix.dims.x * (by + ix.dims.y * bz));
+                        if (ix.start[bucket] == ix.start[bucket + 1]) continue;
+                        const Vec3 bc = ix.lo + (Vec3(float(bx), float(by), float(bz)) + 0.5f) * ix.cell;
+                        // Points may sit on the clamped outer faces of the end buckets.
+                        const float low = a.pose.toWorld(bc).y - glm::dot(absY, half) - 1e-4f;
+                        if (low - settings.groundHeight >= margin + ix.cell) continue;
+                        for (uint32_t o = ix.start[bucket]; o < ix.start[bucket + 1]; ++o) {
+                            const size_t k = ix.order[o];
+                            const Vec3 w = a.pose.toWorld(pts[k]);
+                            const float s = w.y - settings.groundHeight;
+                            if (s < margin)
+                                candidates->push_back({w - Vec3(0.0f, 0.5f * s, 0.0f), Vec3(0, 1, 0), s,
+                                                       uint32_t(k)});
+                        }
+                    }
         }
     } else {
         const RigidBody& b = *bp;
         const RigidShape& shapeB = *shapeBp;
         // Points of `pb` (P) against the field of `fb` (F). flip: P is body B of the pair.
-        auto test = [&](const RigidBody& pb, const RigidShape& ps, const RigidBody& fb,
-                        const RigidShape& fs, const Vec3& fLo, const Vec3& fHi, bool flip) {
+        auto test = [&](const RigidBody& pb, const RigidShape& ps, const PointIndex& pix,
+                        const RigidBody& fb, const RigidShape& fs, const PointIndex& fix,
+                        const Vec3& fLo, const Vec3& fHi, bool flip) {
             if (!ps.surfacePoints || !fs.phi) return;
             const ScalarGrid& grid = *fs.phi;
             const GridShape& g = grid.shape();
@@ -612,10 +679,14 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
             // P local -> F local: q = M p + t.
             // F's bounding sphere (around its local box), grown by the margin, in P's frame:
             // a point outside it is farther than the margin from F's surface.
-            const Vec3 fCenter = 0.5f * (fs.localMin + fs.localMax);
+            // Its radius: the farthest surface point, plus a cell for the thinning (the kept
+            // points are a subset of the surface's vertices, one per cell); else the box's half
+            // diagonal.
+            const bool tight = fix.size > 0;
+            const Vec3 fCenter = tight ? fix.center : 0.5f * (fs.localMin + fs.localMax);
+            const float fRadius = tight ? fix.radius + h : 0.5f * glm::length(fs.localMax - fs.localMin);
             const Vec3 sphereC = pb.pose.toLocal(fb.pose.toWorld(fCenter));
-            const float sphereR =
-                (0.5f * glm::length(fs.localMax - fs.localMin) * fb.pose.scale + margin) / pb.pose.scale;
+            const float sphereR = (fRadius * fb.pose.scale + margin) / pb.pose.scale;
             const float sphereR2 = sphereR * sphereR;
             // phi is a distance (1-Lipschitz) clamped to the band: trilinear values within a
             // cell differ from the nearest sample by at most sqrt(3) h, so a nearest sample above
@@ -625,7 +696,24 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
             const Mat3 m = glm::mat3_cast(rel) * (pb.pose.scale / fb.pose.scale);
             const Vec3 t = fb.pose.toLocal(pb.pose.translation);
             const std::vector<Vec3>& pts = *ps.surfacePoints;
-            for (size_t k = 0; k < pts.size(); ++k) {
+            // The buckets of P that meet both F's box and F's sphere (in P's frame).
+            const Vec3 qLo = glm::max(boxLo, sphereC - sphereR), qHi = glm::min(boxHi, sphereC + sphereR);
+            if (pix.size == 0 || qLo.x > qHi.x || qLo.y > qHi.y || qLo.z > qHi.z) return;
+            const Vec3i bLo = glm::clamp(Vec3i(glm::floor((qLo - pix.lo) / pix.cell)), Vec3i(0), pix.dims - 1);
+            const Vec3i bHi = glm::clamp(Vec3i(glm::floor((qHi - pix.lo) / pix.cell)), Vec3i(0), pix.dims - 1);
+            const float pad = 0.5f * pix.cell * 1.7321f + 1e-4f;  // bucket's half diagonal
+            for (int bz = bLo.z; bz <= bHi.z; ++bz)
+            for (int by = bLo.y; by <= bHi.y; ++by)
+            for (int bx = bLo.x; bx <= bHi.x; ++bx) {
+            const size_t bucket = size_t(bx + pix.dims.x * (by + pix.dims.y * bz));
+            if (pix.start[bucket] == pix.start[bucket + 1]) continue;
+            const Vec3 bc = pix.lo + (Vec3(float(bx), float(by), float(bz)) + 0.5f) * pix.cell;
+            // End buckets hold the points clamped into them: use the full test there.
+            const bool end = bx == 0 || by == 0 || bz == 0 || bx == pix.dims.x - 1 ||
+                             by == pix.dims.y - 1 || bz == pix.dims.z - 1;
+            if (!end && glm::length(bc - sphereC) > sphereR + pad) continue;
+            for (uint32_t o = pix.start[bucket]; o < pix.start[bucket + 1]; ++o) {
+                const size_t k = pix.order[o];
                 const Vec3& p = pts[k];
                 if (p.x < boxLo.x || p.y < boxLo.y || p.z < boxLo.z || p.x > boxHi.x ||
                     p.y > boxHi.y || p.z > boxHi.z)
@@ -671,11 +759,16 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
                 const uint32_t feature = uint32_t(k) | (flip ? kFeatureOfB : 0u);
                 candidates->push_back({w - 0.5f * s * nF, normal, s, feature});
             }
+            }
         };
-        test(a, shapeA, b, shapeB, loB, hiB, false);
-        test(b, shapeB, a, shapeA, loA, hiA, true);
+        test(a, shapeA, mPointIndex[size_t(ia)], b, shapeB, mPointIndex[size_t(ib)], loB, hiB, false);
+        test(b, shapeB, mPointIndex[size_t(ib)], a, shapeA, mPointIndex[size_t(ia)], loA, hiA, true);
     }
     if (candidates->empty()) return;
+    // The buckets visit points out of index order: back to it (A's points, then B's), on which
+    // the reduction's tie-breaks rely.
+    std::sort(candidates->begin(), candidates->end(),
+              [](const Candidate& x, const Candidate& y) { return x.feature < y.feature; });
 
     // Reduction to at most maxContactsPerPair contacts that span the patch (the usual 4-point
     // manifold reduction, then farthest-point spread):
@@ -976,10 +1069,11 @@ void RigidSolver::solveContacts(const RigidSettings& settings, float h, bool use
             const float delta = total - c.normalImpulse;
             c.normalImpulse = total;
             c.maxNormalImpulse = std::max(c.maxNormalImpulse, total);
-            applyImpulse(c, c.normal * delta);
+            if (delta != 0.0f) applyImpulse(c, c.normal * delta);
         }
-        // Friction: impulse in the tangent plane, clamped to the disc mu * lambda_n.
-        {
+        // Friction: impulse in the tangent plane, clamped to the disc mu * lambda_n. A contact
+        // that pushes nothing holds no friction (a speculative one, still apart): nothing to do.
+        if (c.normalImpulse > 0.0f || c.tangentImpulse != Vec3(0.0f)) {
             const Vec3 dv = relativeVelocity(c);
             const float l1 = -c.tangentMass1 * glm::dot(dv, c.tangent1);
             const float l2 = -c.tangentMass2 * glm::dot(dv, c.tangent2);
@@ -989,7 +1083,7 @@ void RigidSolver::solveContacts(const RigidSettings& settings, float h, bool use
             if (len > maxF) total *= len > 0.0f ? maxF / len : 0.0f;
             const Vec3 delta = total - c.tangentImpulse;
             c.tangentImpulse = total;
-            applyImpulse(c, delta);
+            if (delta != Vec3(0.0f)) applyImpulse(c, delta);
         }
     }
 }

@@ -222,6 +222,22 @@ private:
         int candidates = 0;
         uint32_t first = 0, count = 0;  // in the contact array
     };
+    // A body's surface points bucketed on a coarse grid of its local frame (rebuilt when the
+    // shape's id, version or point array changes), and their bounding sphere.
+    struct PointIndex {
+        int id = -2;
+        uint64_t version = 0;
+        const Vec3* data = nullptr;
+        size_t size = 0;
+        Vec3 lo{0.0f};        // m, local: corner of bucket (0, 0, 0)
+        float cell = 1.0f;    // m, bucket side
+        Vec3i dims{0};
+        std::vector<uint32_t> start;  // per bucket (x fastest), then the end
+        std::vector<uint32_t> order;  // point indices by bucket, ascending within one
+        Vec3 center{0.0f};    // m, local
+        float radius = 0.0f;  // m, local: farthest point from center
+    };
+    void updatePointIndex(const RigidShape& shape, PointIndex* index) const;
     struct PairScratch {  // reused between steps: no allocation once warmed up
         std::vector<Candidate> candidates;
         std::vector<float> dist2;
@@ -271,6 +287,7 @@ private:
     std::vector<SolverBody> mSolverBodies;
     std::vector<Vec3> mWorldMin, mWorldMax;  // per body, m
     std::vector<float> mReach;               // per body, m: speculative reach this step
+    std::vector<PointIndex> mPointIndex;     // per body
     std::vector<float> mSweepLo;             // per body: low x of the grown box
     std::vector<int> mOrder;                 // bodies by (mSweepLo, index): the sweep's order
     std::vector<Pair> mPairs;
