@@ -1022,8 +1022,8 @@ void parseTop(Ctx* c, const json& j, SceneDef* s) {
     if (c->failed()) return;
 
     const json* solids = o.get("solids");
-    if (!solids || !solids->is_array() || solids->empty() || solids->size() > 256)
-        return c->fail("solids", "expected an array of 1 to 256 solids, found " +
+    if (!solids || !solids->is_array() || solids->empty() || solids->size() > 4096)
+        return c->fail("solids", "expected an array of 1 to 4096 solids, found " +
                                      (solids ? describe(*solids) : std::string("nothing")));
     std::set<std::string> names;
     for (size_t i = 0; i < solids->size(); ++i) {

@@ -3,4 +3,5 @@ list(APPEND CORRODE_ENGINE_TESTS
   engine/rigid/rigid_body_test.cpp
   engine/rigid/rigid_solver_test.cpp
   engine/rigid/warm_start_ids_test.cpp
+  engine/rigid/rigid_many_test.cpp
 )

@@ -254,7 +254,7 @@ TEST(SceneJson, MalformedInputsAreRejectedWithTheirMessage) {
         {"rounding too large", sceneWith(R"({ "shape": { "type": "round_box", "half_extents": [0.1, 0.2, 0.3], "rounding": 0.5 } })"), {},
          {"solids[0].shape.rounding: expected a number in [0, 0.1]"}},
         {"shape and mesh", sceneWith(R"({ "shape": { "type": "sphere" }, "mesh": "a.obj" })"), {}, {"not both"}},
-        {"no solids", R"({ "description": "x" })", {}, {"solids: expected an array of 1 to 256 solids, found nothing"}},
+        {"no solids", R"({ "description": "x" })", {}, {"solids: expected an array of 1 to 4096 solids, found nothing"}},
         {"a newer format", "{ \"format\": 7, \"solids\": [" + std::string(kSphere) + "] }", {}, {"format: this file uses scene format 7"}},
         {"bad colour", sceneWith(R"({ "shape": { "type": "sphere" }, "color": [1, 2, 0] })"), {},
          {"solids[0].color[1]: expected a number in [0, 1] (linear RGB), found 2"}},

@@ -1,0 +1,214 @@
+// Many bodies (issue 29): stacking, piles, islands, contact reuse, determinism and resume.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <vector>
+
+#include "core/parallel.h"
+#include "rigid/rigid_solver.h"
+#include "rigid_test_boxes.h"
+#include "scene/scene_def.h"
+#include "scene/scene_json.h"
+
+namespace corrode {
+namespace {
+
+using testing_boxes::lowestY;
+using testing_boxes::TestBox;
+
+constexpr float kDensity = 1000.0f;  // kg/m^3
+const Vec3 kGravity(0.0f, -9.81f, 0.0f);
+constexpr float kDt = 1.0f / 60.0f;
+
+float highestY(const TestBox& box, const RigidBody& b) {
+    float y = -1e30f;
+    for (int c = 0; c < 8; ++c) {
+        const Vec3 s((c & 1) ? 1.0f : -1.0f, (c & 2) ? 1.0f : -1.0f, (c & 4) ? 1.0f : -1.0f);
+        y = std::max(y, b.pose.toWorld(box.center + s * box.half).y);
+    }
+    return y;
+}
+
+// A deterministic value in [-1, 1].
+float jitter(int i, int salt) {
+    uint32_t h = uint32_t(i) * 2654435761u ^ uint32_t(salt) * 40503u;
+    h ^= h >> 13;
+    h *= 0x5bd1e995u;
+    h ^= h >> 15;
+    return float(h & 0xffff) / 32767.5f - 1.0f;
+}
+
+// 27 boxes in a 3 x 3 x 3 lattice, a little turned and shifted, above the ground.
+std::vector<RigidBody> pileStart(const TestBox& box) {
+    std::vector<RigidBody> bodies;
+    for (int k = 0; k < 27; ++k) {
+        const int x = k % 3, z = (k / 3) % 3, y = k / 9;
+        const Quat q = glm::angleAxis(0.3f * jitter(k, 3), glm::normalize(Vec3(jitter(k, 4), 1.0f, jitter(k, 5))));
+        bodies.push_back(box.body(kDensity, Vec3(0.17f * float(x) + 0.01f * jitter(k, 1), 0.15f + 0.16f * float(y),
+                                                 0.17f * float(z) + 0.01f * jitter(k, 2)),
+                                  q));
+    }
+    return bodies;
+}
+
+// Ten boxes (20 x 10 x 16 cm, 2 cm cells) stacked exactly, sleep off, for 10 s: the largest
+// sideways drift of any box and the deepest sink of a box into the one below (or the ground).
+void runTower(int substeps, bool reuse, float* drift, float* sink, float* topRise) {
+    const TestBox box(Vec3(0.0f), Vec3(0.1f, 0.05f, 0.08f), 0.02f);
+    const std::vector<RigidShape> shapes(10, box.shape());
+    RigidSettings settings;
+    settings.allowSleep = false;
+    settings.substeps = substeps;
+    settings.reuseContacts = reuse;
+    std::vector<RigidBody> bodies;
+    for (int k = 0; k < 10; ++k) bodies.push_back(box.body(kDensity, Vec3(0.0f, 0.05f + 0.1f * float(k), 0.0f)));
+    const std::vector<RigidBody> start = bodies;
+    RigidSolver solver;
+    RigidStats stats;
+    *drift = *sink = 0.0f;
+    for (int n = 0; n < 600; ++n) {
+        solver.step(settings, kDt, kGravity, shapes, &bodies, &stats);
+        ASSERT_FALSE(stats.nonFinite);
+        for (int k = 0; k < 10; ++k) {
+            const Vec3 d = bodies[k].worldCom() - start[k].worldCom();
+            *drift = std::max(*drift, std::hypot(d.x, d.z));
+            const float below = k == 0 ? 0.0f : highestY(box, bodies[k - 1]);
+            *sink = std::max(*sink, below - lowestY(box, bodies[k]));
+        }
+    }
+    *topRise = bodies[9].worldCom().y - start[9].worldCom().y;
+}
+
+TEST(RigidStacking, TowerOfTenBoxesStandsTenSecondsWithinTwoMillimetres) {
+    // A tower this tall needs more sub-steps than the default 4: with 4 the sequential impulses
+    // let it lean within the first steps (printed; about 27 mm with contact reuse, 42 mm without).
+    const float halfCell = 0.5f * 0.02f;
+    float drift = 0, sink = 0, rise = 0;
+    for (bool reuse : {false, true}) {
+        runTower(4, reuse, &drift, &sink, &rise);
+        std::printf("tower, 4 sub-steps, reuse %d: drift %.3g mm, sink %.3g mm (not checked)\n", int(reuse),
+                    1e3 * drift, 1e3 * sink);
+    }
+    runTower(12, true, &drift, &sink, &rise);
+    std::printf("tower, 12 sub-steps: largest sideways drift %.3g mm (limit 2), deepest sink %.3g mm "
+                "(limit %.3g), top box moved %.3g mm vertically\n",
+                1e3 * drift, 1e3 * sink, 1e3 * halfCell, 1e3 * rise);
+    EXPECT_LT(drift, 0.002f);
+    EXPECT_LT(sink, halfCell);
+    EXPECT_GT(rise, -halfCell);
+}
+
+TEST(RigidIslands, PileSleepsAsAWholeWakesTogetherAndNeverSinksHalfACell) {
+    const TestBox box(Vec3(0.0f), Vec3(0.07f, 0.05f, 0.06f), 0.02f);
+    const std::vector<RigidShape> shapes(28, box.shape());
+    RigidSettings settings;
+    std::vector<RigidBody> bodies = pileStart(box);
+    // Body 27 is parked far away, static, until it is dropped on the pile.
+    bodies.push_back(box.body(kDensity, Vec3(10.0f, 0.05f, 0.0f)));
+    bodies[27].dynamic = false;
+    RigidSolver solver;
+    RigidStats stats;
+    float deepest = 0.0f;
+    int asleepStep = -1, reused = 0, maxIslands = 0;
+    for (int n = 0; n < 480 && asleepStep < 0; ++n) {
+        solver.step(settings, kDt, kGravity, shapes, &bodies, &stats);
+        ASSERT_FALSE(stats.nonFinite);
+        reused += stats.pairsReused;
+        maxIslands = std::max(maxIslands, stats.islands);
+        if (n > 120)
+            for (const RigidContact& c : solver.contacts()) deepest = std::max(deepest, -c.separation);
+        if (stats.sleepingBodies == 27) asleepStep = n;
+    }
+    std::printf("pile: asleep at %.2f s, %d islands at most, %d pair-steps reused, deepest contact "
+                "after 2 s %.3g mm (limit %.3g)\n",
+                float(asleepStep + 1) * kDt, maxIslands, reused, 1e3 * deepest, 1e3 * 0.5f * box.spacing);
+    ASSERT_GE(asleepStep, 0) << "the pile never fell asleep in 8 s";
+    EXPECT_GT(reused, 0);
+    EXPECT_LT(deepest, 0.5f * box.spacing);
+    for (int k = 0; k < 27; ++k) EXPECT_GT(lowestY(box, bodies[k]), -0.5f * box.spacing) << "box " << k;
+    // Asleep, nothing is tested.
+    solver.step(settings, kDt, kGravity, shapes, &bodies, &stats);
+    EXPECT_EQ(stats.pairsTested, 0);
+    EXPECT_EQ(stats.awakeBodies, 0);
+
+    // A box dropped on the pile wakes the whole island it lands on (more than the box it hits).
+    bodies[27].dynamic = true;
+    bodies[27].wake();
+    bodies[27].setWorldCom(Vec3(0.17f, 0.9f, 0.17f));
+    int woken = 0;
+    for (int n = 0; n < 60; ++n) {
+        solver.step(settings, kDt, kGravity, shapes, &bodies, &stats);
+        woken += stats.wokenByContact;
+    }
+    std::printf("pile: %d bodies woken by the dropped box\n", woken);
+    EXPECT_GT(woken, 1);
+    for (int n = 0; n < 480 && stats.sleepingBodies < 28; ++n)
+        solver.step(settings, kDt, kGravity, shapes, &bodies, &stats);
+    EXPECT_EQ(stats.sleepingBodies, 28);
+}
+
+// Runs the pile for `steps` with `threads`; optionally hands the state to a fresh solver (what a
+// checkpoint holds: the bodies and the warm-start cache) after `resumeAt` steps.
+std::vector<RigidBody> runPile(int threads, int steps, int resumeAt, bool reuse) {
+    const TestBox box(Vec3(0.0f), Vec3(0.07f, 0.05f, 0.06f), 0.02f);
+    const std::vector<RigidShape> shapes(27, box.shape());
+    const int saved = threadCount();
+    setThreadCount(threads);
+    RigidSettings settings;
+    settings.reuseContacts = reuse;
+    std::vector<RigidBody> bodies = pileStart(box);
+    RigidSolver solver;
+    for (int n = 0; n < steps; ++n) {
+        if (n == resumeAt) {
+            RigidSolver fresh;
+            fresh.restoreWarmStart(solver.warmStartCache());
+            solver = std::move(fresh);
+        }
+        solver.step(settings, kDt, kGravity, shapes, &bodies, nullptr);
+    }
+    setThreadCount(saved);
+    return bodies;
+}
+
+TEST(RigidReuse, SameResultsForOneAndTwoThreadsAndAfterAResume) {
+    // 3 s: the pile lands, settles (contacts reused) and partly sleeps.
+    const std::vector<RigidBody> a = runPile(1, 180, -1, true), b = runPile(2, 180, -1, true),
+                                 c = runPile(2, 180, 150, true);
+    for (size_t k = 0; k < a.size(); ++k) {
+        EXPECT_EQ(std::memcmp(&a[k].pose, &b[k].pose, sizeof(Transform)), 0) << "body " << k;
+        EXPECT_EQ(std::memcmp(&a[k].pose, &c[k].pose, sizeof(Transform)), 0) << "body " << k << " (resumed)";
+        EXPECT_EQ(a[k].linearVelocity, c[k].linearVelocity);
+        EXPECT_EQ(a[k].sleeping, c[k].sleeping);
+    }
+    // Reuse changes where contacts are measured by at most the snap (1 mm): the pile ends within
+    // a few millimetres of the one without reuse... or anywhere chaotic; it must at least rest
+    // on the ground, not in it.
+    const TestBox box(Vec3(0.0f), Vec3(0.07f, 0.05f, 0.06f), 0.02f);
+    const std::vector<RigidBody> off = runPile(1, 180, -1, false);
+    for (size_t k = 0; k < a.size(); ++k) {
+        EXPECT_GT(lowestY(box, a[k]), -0.5f * box.spacing);
+        EXPECT_GT(lowestY(box, off[k]), -0.5f * box.spacing);
+    }
+}
+
+TEST(RigidScene, FourThousandNinetySixSolidsParseAndOneMoreIsRefused) {
+    auto scene = [](int count) {
+        std::string text = "{ \"solids\": [";
+        for (int i = 0; i < count; ++i)
+            text += std::string(i ? "," : "") + "{ \"shape\": { \"type\": \"sphere\", \"radius\": 0.05 }, " +
+                    "\"resolution\": 16, \"dynamic\": true, \"position\": [" + std::to_string(0.2 * (i % 64)) +
+                    ", 0.1, " + std::to_string(0.2 * (i / 64)) + "] }";
+        return text + "] }";
+    };
+    SceneDef def;
+    EXPECT_EQ(parseSceneText(scene(4096), "many.json", ".", "many", SceneLoadOptions{}, &def), "");
+    EXPECT_EQ(def.solids.size(), 4096u);
+    SceneDef tooMany;
+    const std::string err = parseSceneText(scene(4097), "many.json", ".", "many", SceneLoadOptions{}, &tooMany);
+    EXPECT_NE(err.find("1 to 4096 solids"), std::string::npos) << err;
+}
+
+}  // namespace
+}  // namespace corrode
