@@ -139,6 +139,17 @@ std::string frameStatsLine(const World& world, const FrameRecord& r) {
     flags["pieces_dissolved"] = r.piecesDissolved;
     flags["projectile_hits"] = r.projectileHits;
     j["flags"] = std::move(flags);
+    {  // the rigid solver's last step (issue 29)
+        const RigidStats& rs = world.rigidStats();
+        ojson rigid;
+        rigid["awake"] = rs.awakeBodies;
+        rigid["asleep"] = rs.sleepingBodies;
+        rigid["islands"] = rs.islands;
+        rigid["pairs"] = rs.pairsOverlapping;
+        rigid["pairs_reused"] = rs.pairsReused;
+        rigid["contacts"] = rs.contacts;
+        j["rigid"] = std::move(rigid);
+    }
     const FluidPart& fp = world.fluid();
     if (fp.present) {
         ojson fl;

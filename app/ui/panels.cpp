@@ -186,6 +186,15 @@ void drawStatsPanel(const World& world, AppState* app) {
     tip("Simulated time since the scene was loaded (s) and the number of fixed steps taken.");
     ImGui::Text("bodies   %zu   triangles %zu", world.bodies().size(), world.triangleCount());
     tip("Solids in the world (pieces that broke off count separately) and triangles of their surface meshes.");
+    {
+        const RigidStats& rs = world.rigidStats();
+        ImGui::Text("rigid    %d awake  %d asleep  %d islands", rs.awakeBodies, rs.sleepingBodies, rs.islands);
+        tip("Dynamic bodies integrated in the last step, those asleep (islands of touching bodies sleep and wake "
+            "together), and the islands of awake bodies.");
+        ImGui::Text("pairs    %d (%d reused)  contacts %d", rs.pairsOverlapping, rs.pairsReused, rs.contacts);
+        tip("Body pairs whose boxes overlap (sweep and prune), those whose contacts were reused because the "
+            "bodies rest, and the contact points solved.");
+    }
     const WorldTotals t = world.totals();
     ImGui::Text("solid    %.4g m^3   %.4g kg", t.solidVolume, t.solidMass);
     tip("Volume (m^3) and mass (kg) of all solids, from the level sets and density grids (eqs 3-5).");
