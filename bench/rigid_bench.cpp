@@ -4,8 +4,10 @@
 //   rigid_ms, rigid_p99_ms, rigid_max_ms   median, p99 and largest rigid step
 //   detect_ms, solve_ms                    medians of the solver's detection and solve
 //   bodies, pairs_max, contacts_max        the scene and its busiest step
+//   step_cpu_ms, step_cpu_p99_ms           CPU time of the whole World::step, all threads
+//                                          (the machine's load inflates the wall times above)
 // BM_RigidLattice/side:n drops n^3 spheres and runs 240 steps (4 s: the fall, the pile, the
-// settling). BM_RigidPileAtRest/side:n drops them, steps until every body sleeps (at most 20 s;
+// settling). BM_RigidPileAtRest/side:n drops them, steps until every body sleeps (at most 12 s;
 // untimed) and then times 240 steps of the sleeping pile; its counters:
 //   land_s    the time the last sphere first hit something (its fall speed dropped by 0.5 m/s)
 //   asleep_s  the time every sphere was asleep; settle_s = asleep_s - land_s
@@ -15,6 +17,8 @@
 // Run:
 //   build/bench/corrode_bench --benchmark_filter=Rigid
 #include <benchmark/benchmark.h>
+
+#include <time.h>
 
 #include <algorithm>
 #include <cmath>
@@ -31,6 +35,7 @@ using namespace corrode;
 
 constexpr float kDt = 1.0f / 60.0f;  // s
 constexpr int kSteps = 240;          // 4 s
+constexpr int kSettleSteps = 720;    // 12 s at most for the pile to fall asleep
 constexpr float kRadius = 0.05f;     // m
 constexpr float kPitch = 0.12f;      // m, lattice spacing (2 cm gaps)
 
@@ -39,6 +44,14 @@ double quantile(std::vector<double> v, double q) {
     std::sort(v.begin(), v.end());
     const size_t i = std::min(v.size() - 1, size_t(q * double(v.size() - 1) + 0.5));
     return v[i];
+}
+
+// CPU time of the whole process (all threads), ms: on a shared machine the wall-clock stage
+// times grow with the load, this much less. The bench's steps do little besides the rigid stage.
+double processCpuMs() {
+    timespec ts{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return 1e3 * double(ts.tv_sec) + 1e-6 * double(ts.tv_nsec);
 }
 
 // A deterministic jitter in [-1, 1] so that the columns of the lattice topple into a pile.
@@ -84,10 +97,12 @@ void BM_RigidLattice(benchmark::State& state) {
         state.SkipWithError(err.c_str());
         return;
     }
-    std::vector<double> rigid, detect, solve;
+    std::vector<double> rigid, detect, solve, cpu;
     int pairsMax = 0, contactsMax = 0, asleep = 0;
     for (auto _ : state) {
+        const double c0 = processCpuMs();
         world.step(kDt);
+        cpu.push_back(processCpuMs() - c0);
         rigid.push_back(world.profile().rigid);
         const RigidStats& s = world.rigidStats();
         detect.push_back(s.detectMs);
@@ -99,6 +114,8 @@ void BM_RigidLattice(benchmark::State& state) {
     state.counters["rigid_ms"] = quantile(rigid, 0.5);
     state.counters["rigid_p99_ms"] = quantile(rigid, 0.99);
     state.counters["rigid_max_ms"] = quantile(rigid, 1.0);
+    state.counters["step_cpu_ms"] = quantile(cpu, 0.5);
+    state.counters["step_cpu_p99_ms"] = quantile(cpu, 0.99);
     state.counters["detect_ms"] = quantile(detect, 0.5);
     state.counters["solve_ms"] = quantile(solve, 0.5);
     state.counters["bodies"] = double(world.bodies().size());
@@ -125,7 +142,7 @@ void BM_RigidPileAtRest(benchmark::State& state) {
     const size_t count = world.bodies().size();
     std::vector<float> landed(count, -1.0f), lastVy(count, 0.0f);
     float asleepAt = -1.0f;
-    for (int step = 1; step <= 1200 && asleepAt < 0.0f; ++step) {
+    for (int step = 1; step <= kSettleSteps && asleepAt < 0.0f; ++step) {
         world.step(kDt);
         const float t = float(step) * kDt;
         for (size_t i = 0; i < count; ++i) {
@@ -137,11 +154,14 @@ void BM_RigidPileAtRest(benchmark::State& state) {
     }
     float landAt = 0.0f;
     for (float l : landed) landAt = std::max(landAt, l);
-    std::vector<double> rigid;
+    std::vector<double> rigid, cpu;
     for (auto _ : state) {
+        const double c0 = processCpuMs();
         world.step(kDt);
+        cpu.push_back(processCpuMs() - c0);
         rigid.push_back(world.profile().rigid);
     }
+    state.counters["step_cpu_ms"] = quantile(cpu, 0.5);
     state.counters["land_s"] = landAt;
     state.counters["asleep_s"] = asleepAt;
     state.counters["settle_s"] = asleepAt < 0.0f ? -1.0 : double(asleepAt - landAt);

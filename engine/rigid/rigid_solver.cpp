@@ -334,14 +334,36 @@ void RigidSolver::broadPhase(const RigidSettings& settings, const std::vector<Ri
 
 void RigidSolver::narrowPhase(const RigidSettings& settings, float dt,
                               const std::vector<RigidShape>& shapes,
-                              const std::vector<RigidBody>& bs, size_t firstPair) {
+                              const std::vector<RigidBody>& bs, const std::vector<uint8_t>* woken) {
     // One output buffer per pair, so the result does not depend on threads.
     if (mPairScratch.size() < mPairs.size()) mPairScratch.resize(mPairs.size());
     if (mPairContacts.size() < mPairs.size()) mPairContacts.resize(mPairs.size());
-    parallelFor(int64_t(firstPair), int64_t(mPairs.size()), 1, [&](int64_t p0, int64_t p1) {
-        for (int64_t p = p0; p < p1; ++p)
-            pairContacts(settings, dt, shapes, bs, mPairs[size_t(p)], &mPairScratch[size_t(p)],
-                         &mPairContacts[size_t(p)]);
+    mTodo.clear();
+    if (!woken) {
+        for (size_t p = 0; p < mPairs.size(); ++p) mTodo.push_back(uint32_t(p));
+    } else {
+        // After a wake: a pair of the first pass whose bodies were not woken has the same inputs,
+        // so its result is moved over rather than found again (both lists sorted by (a, b)).
+        size_t q = 0;
+        for (size_t p = 0; p < mPairs.size(); ++p) {
+            const Pair& np = mPairs[p];
+            auto less = [](const Pair& x, const Pair& y) { return std::tie(x.a, x.b) < std::tie(y.a, y.b); };
+            while (q < mPrevPairs.size() && less(mPrevPairs[q], np)) ++q;
+            const bool same = q < mPrevPairs.size() && mPrevPairs[q].a == np.a && mPrevPairs[q].b == np.b;
+            const bool touched = (*woken)[size_t(np.a)] || (np.b != kGround && (*woken)[size_t(np.b)]);
+            if (same && !touched) {
+                std::swap(mPairScratch[p], mPrevScratch[q]);
+                std::swap(mPairContacts[p], mPrevContacts[q]);
+            } else {
+                mTodo.push_back(uint32_t(p));
+            }
+        }
+    }
+    parallelFor(0, int64_t(mTodo.size()), 1, [&](int64_t t0, int64_t t1) {
+        for (int64_t t = t0; t < t1; ++t) {
+            const size_t p = mTodo[size_t(t)];
+            pairContacts(settings, dt, shapes, bs, mPairs[p], &mPairScratch[p], &mPairContacts[p]);
+        }
     });
 }
 
@@ -449,9 +471,18 @@ void RigidSolver::detect(const RigidSettings& settings, float dt,
     std::vector<uint8_t>& woken = mWoken;
     for (int pass = 0; pass < 2; ++pass) {
         RigidStats passStats;
+        if (pass == 1) {  // keep the first pass's results: most of them stay valid
+            std::swap(mPrevPairs, mPairs);
+            if (mPrevScratch.size() < mPrevPairs.size()) mPrevScratch.resize(mPrevPairs.size());
+            if (mPrevContacts.size() < mPrevPairs.size()) mPrevContacts.resize(mPrevPairs.size());
+            for (size_t p = 0; p < mPrevPairs.size(); ++p) {
+                std::swap(mPrevScratch[p], mPairScratch[p]);
+                std::swap(mPrevContacts[p], mPairContacts[p]);
+            }
+        }
         broadPhase(settings, bs, &passStats);
         stats->pairsTested += passStats.pairsTested;
-        narrowPhase(settings, dt, shapes, bs, 0);
+        narrowPhase(settings, dt, shapes, bs, pass == 1 ? &woken : nullptr);
         if (pass == 1) break;
         // A sleeping body touched by a moving awake body wakes, with its island. "Moving" uses
         // the velocities at the start of the step, so a body resting on a sleeper does not wake it.

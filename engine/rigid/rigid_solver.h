@@ -252,8 +252,10 @@ private:
                 std::vector<RigidBody>* bodies, RigidStats* stats);
     void broadPhase(const RigidSettings& settings, const std::vector<RigidBody>& bodies,
                     RigidStats* stats);
+    // Contacts of every pair; after a wake (woken set) only of the pairs that are new or touch a
+    // woken body, the others moved over from the first pass.
     void narrowPhase(const RigidSettings& settings, float dt, const std::vector<RigidShape>& shapes,
-                     const std::vector<RigidBody>& bodies, size_t firstPair);
+                     const std::vector<RigidBody>& bodies, const std::vector<uint8_t>* woken);
     void pairContacts(const RigidSettings& settings, float dt, const std::vector<RigidShape>& shapes,
                       const std::vector<RigidBody>& bodies, const Pair& pair, PairScratch* scratch,
                       std::vector<RigidContact>* out) const;
@@ -301,6 +303,10 @@ private:
     std::vector<Manifold> mNextManifolds;
     std::vector<LocalContact> mNextManifoldContacts;
     std::vector<PairScratch> mPairScratch;                 // per pair
+    std::vector<Pair> mPrevPairs;                          // the first pass's, after a wake
+    std::vector<PairScratch> mPrevScratch;
+    std::vector<std::vector<RigidContact>> mPrevContacts;
+    std::vector<uint32_t> mTodo;                           // pairs to detect
     std::vector<std::vector<RigidContact>> mPairContacts;  // per pair, reduced
     std::vector<RigidContact> mContacts;
     std::vector<CachedImpulse> mCache;  // last step's impulses, sorted by pair of ids (a, b)
