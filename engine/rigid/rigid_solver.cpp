@@ -565,7 +565,17 @@ void RigidSolver::pairContacts(const RigidSettings& settings, float dt,
         // A's pose in B's frame (the ground's: the world).
         const Quat qRel = ground ? a.pose.rotation : glm::inverse(b->pose.rotation) * a.pose.rotation;
         const Vec3 tRel = ground ? a.pose.translation : b->pose.toLocal(a.pose.translation);
-        snap = snapPose(qRel, tRel, settings.reuseDistance, settings.reuseAngle, m.key, &qs, &ts);
+        // The rotation lattice moves A's farthest point (from its local origin, about which the
+        // snapped rotation turns it) by about reuseDistance, at most reuseAngle.
+        float far2 = 0.0f;
+        for (int c = 0; c < 8; ++c) {
+            const Vec3 p((c & 1) ? sa.localMax.x : sa.localMin.x, (c & 2) ? sa.localMax.y : sa.localMin.y,
+                         (c & 4) ? sa.localMax.z : sa.localMin.z);
+            far2 = std::max(far2, glm::dot(p, p));
+        }
+        const float far = std::sqrt(far2) * a.pose.scale;
+        const float angle = far > 0.0f ? std::min(settings.reuseAngle, settings.reuseDistance / far) : settings.reuseAngle;
+        snap = snapPose(qRel, tRel, settings.reuseDistance, angle, m.key, &qs, &ts);
     }
     if (!snap) {
         detectPair(settings, a, sa, mWorldMin[ia], mWorldMax[ia], b, sb, mWorldMin[ib], mWorldMax[ib],

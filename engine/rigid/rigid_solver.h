@@ -103,7 +103,9 @@ struct RigidSettings {
     // Contact reuse between resting bodies (see the header comment).
     bool reuseContacts = true;
     float reuseDistance = 0.001f;       // m, lattice of the snapped relative position, (0, 0.01]
-    float reuseAngle = 0.002f;          // rad, about the lattice of the snapped rotation, (0, 0.05]
+    float reuseAngle = 0.02f;           // rad, the coarsest lattice of the snapped rotation, (0, 0.05];
+                                        // finer for large bodies: reuseDistance / (A's reach
+                                        // from its local origin)
 };
 
 // What a step did; reset by every step.
