@@ -508,12 +508,13 @@ void World::stepRigid(float dt) {
         s.localMin = b.localMin;
         s.localMax = b.localMax;
         s.id = b.id;  // the warm-start cache follows the bodies when removeDissolvedBodies compacts
+        s.version = b.meshVersion;  // reused contacts are dropped when the shape changes
     }
     // Bodies whose shape changed may have lost what held up their neighbours.
     for (size_t i = 0; i < mShapeChanged.size() && i < mBodies.size(); ++i)
         if (mShapeChanged[i])
             RigidSolver::wakeTouching(mShapeScratch, int(i), mBodies[i].levelSet.spacing(), &mRigidScratch);
-    RigidStats stats;
+    RigidStats& stats = mRigidStats;
     mRigidSolver.step(settings.rigid, dt, gravity, mShapeScratch, &mRigidScratch, &stats);
     mFlags.nonFinite |= stats.nonFinite;
     for (size_t i = 0; i < mBodies.size(); ++i) mBodies[i].rigid = mRigidScratch[i];
