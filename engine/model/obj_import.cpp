@@ -10,6 +10,7 @@
 #include <sstream>
 #include <unordered_map>
 
+#include "core/file_check.h"
 #include "core/parallel.h"
 
 namespace corrode {
@@ -18,26 +19,36 @@ namespace {
 // Slices per parallel chunk of the distance and sign passes (fixed: results never depend on
 // the thread count, and each chunk writes only its own slices).
 constexpr int64_t kSlabSlices = 4;
+// Hostile input (issue 28): the largest OBJ file read (a mesh of ~10M triangles), and the
+// largest vertex coordinate accepted (m; the scene's positions stay within 1e4 m as well).
+constexpr int64_t kMaxObjFileBytes = int64_t(1) << 30;
+constexpr float kMaxObjCoordinate = 1.0e4f;
 
 bool readFile(const std::string& path, std::string* text, std::string* error) {
-    errno = 0;
-    FILE* f = std::fopen(path.c_str(), "rb");
-    if (!f) {
-        *error = "cannot open OBJ file '" + path + "': " + std::strerror(errno);
-        return false;
+    std::string reason;
+    if (readRegularFile(path, kMaxObjFileBytes, "an OBJ file", text, &reason)) return true;
+    *error = "cannot open OBJ file '" + path + "': " + reason;
+    return false;
+}
+
+// A line or token for a message: printable ASCII as it is, other bytes as \xNN (a binary file
+// must not write raw bytes to the terminal), at most 80 characters.
+std::string printable(const std::string& text) {
+    std::string out;
+    for (unsigned char ch : text) {
+        if (out.size() >= 80) {
+            out += "...";
+            break;
+        }
+        if (ch >= 0x20 && ch < 0x7f) {
+            out += char(ch);
+        } else {
+            char buf[8];
+            std::snprintf(buf, sizeof buf, "\\x%02x", ch);
+            out += buf;
+        }
     }
-    text->clear();
-    char buf[1 << 16];
-    size_t n;
-    while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) text->append(buf, n);
-    const bool bad = std::ferror(f) != 0;
-    const int err = errno;
-    std::fclose(f);
-    if (bad) {
-        *error = "cannot read OBJ file '" + path + "': " + std::strerror(err ? err : EIO);
-        return false;
-    }
-    return true;
+    return out;
 }
 
 bool parseFloat(const std::string& tok, float* out) {
@@ -225,16 +236,19 @@ ObjResult loadObj(const std::string& path, ObjMesh* mesh) {
             Vec3 p;
             if (tok.size() < 4 || !parseFloat(tok[1], &p.x) || !parseFloat(tok[2], &p.y) ||
                 !parseFloat(tok[3], &p.z))
-                return fail(lineNo, "malformed vertex line (expected 'v x y z' with three finite numbers): '" + line + "'");
+                return fail(lineNo, "malformed vertex line (expected 'v x y z' with three finite numbers): '" + printable(line) + "'");
+            if (!(std::abs(p.x) <= kMaxObjCoordinate && std::abs(p.y) <= kMaxObjCoordinate &&
+                  std::abs(p.z) <= kMaxObjCoordinate))
+                return fail(lineNo, "vertex coordinate beyond +-1e4 m: '" + printable(line) + "'");
             raw.push_back(p);
         } else if (key == "f") {
             if (tok.size() < 4)
-                return fail(lineNo, "malformed face line (a face needs at least 3 vertices): '" + line + "'");
+                return fail(lineNo, "malformed face line (a face needs at least 3 vertices): '" + printable(line) + "'");
             corners.clear();
             for (size_t c = 1; c < tok.size(); ++c) {
                 long v;
                 if (!parseCorner(tok[c], &v))
-                    return fail(lineNo, "malformed face vertex '" + tok[c] + "' (expected i, i/t, i//n or i/t/n with a non-zero integer i)");
+                    return fail(lineNo, "malformed face vertex '" + printable(tok[c]) + "' (expected i, i/t, i//n or i/t/n with a non-zero integer i)");
                 if (v < 0) {
                     const long resolved = long(raw.size()) + v;
                     if (resolved < 0)
@@ -248,7 +262,7 @@ ObjResult loadObj(const std::string& path, ObjMesh* mesh) {
             for (size_t c = 1; c + 1 < corners.size(); ++c)  // fan triangulation
                 tris.push_back(Tri{{corners[0], corners[c], corners[c + 1]}, lineNo});
         } else if (!ignoredKeyword(key)) {
-            return fail(lineNo, "malformed line: unknown statement '" + key + "'");
+            return fail(lineNo, "malformed line: unknown statement '" + printable(key) + "'");
         }
     }
     r.fileVertices = int64_t(raw.size());
@@ -323,6 +337,25 @@ ObjResult loadObj(const std::string& path, ObjMesh* mesh) {
               << " shared by more than two triangles";
         r.error = e.str();
         return r;
+    }
+    // A closed surface that encloses nothing (flat, or folded onto itself) has no inside: it
+    // would make a body with no cell inside it (issue 28). The signed volume is exact for a
+    // consistently oriented mesh; with misoriented edges the scene loader's inside-cell check
+    // still catches it.
+    if (r.misorientedEdges == 0) {
+        double volume = 0.0;
+        for (const glm::uvec3& t : m.triangles) {
+            const glm::dvec3 a(m.positions[t.x]), b(m.positions[t.y]), c(m.positions[t.z]);
+            volume += glm::dot(a, glm::cross(b, c)) / 6.0;
+        }
+        const double diag = glm::length(glm::dvec3(m.bounds.max) - glm::dvec3(m.bounds.min));
+        if (!(std::abs(volume) > 1e-9 * diag * diag * diag)) {
+            std::ostringstream e;
+            e << path << ": the closed mesh encloses no volume (" << volume
+              << " m^3: flat or folded onto itself); a solid needs an inside";
+            r.error = e.str();
+            return r;
+        }
     }
     r.triangles = int64_t(m.triangles.size());
     r.ok = true;

@@ -9,6 +9,8 @@
 #include <tuple>
 
 #include "chem/chemistry.h"
+#include "core/file_check.h"
+#include "shoot/replay.h"
 
 namespace corrode {
 namespace {
@@ -86,10 +88,17 @@ public:
     }
     bool vec3(Vec3* v) { return bytes(&(*v)[0], sizeof(float) * 3); }
     bool floats(std::vector<float>* v, int64_t n) {
-        if (uint64_t(n) * sizeof(float) > mLeft)
+        if (n < 0 || uint64_t(n) > mLeft / sizeof(float))
             return fail(std::to_string(n) + " values do not fit in the " + std::to_string(mLeft) + " bytes left");
         v->resize(size_t(n));
         return bytes(v->data(), size_t(n) * sizeof(float));
+    }
+    // Whether n values of `bytes` each can still be read: checked before anything of that size
+    // is allocated (issue 28: a damaged size made the loader allocate 8 GB first).
+    bool fits(int64_t n, size_t bytes) {
+        if (n >= 0 && uint64_t(n) <= mLeft / bytes) return true;
+        return fail(std::to_string(n) + " values of " + std::to_string(bytes) + " bytes do not fit in the " +
+                    std::to_string(mLeft) + " bytes left");
     }
     bool fail(const std::string& msg) {
         if (mError.empty())
@@ -110,6 +119,24 @@ private:
     uint64_t mHash = kFnvOffset;
     uint64_t mOffset = 0;
 };
+
+// Range checks on load (issue 28: a checksum that passes does not make the values valid).
+bool allWithin(const std::vector<float>& v, float lo, float hi) {
+    for (float x : v)
+        if (!(x >= lo && x <= hi)) return false;  // also NaN
+    return true;
+}
+bool finiteVec(const Vec3& v, float limit) {
+    return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z) && std::abs(v.x) <= limit &&
+           std::abs(v.y) <= limit && std::abs(v.z) <= limit;
+}
+// Positions (m) and speeds (m/s, rad/s) a saved body may have: far beyond any scene's, so only
+// garbage is refused.
+constexpr float kMaxSavedPosition = 1e6f;
+constexpr float kMaxSavedSpeed = 1e5f;
+// The least a saved body takes (id, empty name, colour, grid shape, band, brick count, grid
+// flags, material, ledger, rigid state, mass properties): a body count is checked against it.
+constexpr size_t kMinBodyBytes = 4 + 8 + 12 + 28 + 4 + 8 + 4 + 24 + 2 * 72 + 16 + 100 + 128;
 
 void writeShape(Writer* w, const GridShape& s) {
     w->pod(int32_t(s.size.x));
@@ -181,7 +208,7 @@ void writeTally(Writer* w, const ChemTally& t) {
 bool readTally(Reader* r, ChemTally* t) {
     for (double* v : {&t->acidConsumed, &t->metalRemoved, &t->metalRemovedMass, &t->heatReleased, &t->gasProduced,
                       &t->acidDeposited, &t->acidFromBath, &t->geometryMassRemoved})
-        if (!r->pod(v)) return false;
+        if (!r->pod(v) || !std::isfinite(*v)) return r->fail("a ledger value is not finite");
     int32_t cells = 0;
     if (!r->pod(&cells)) return false;
     t->reactingCells = cells;
@@ -262,8 +289,13 @@ bool readBody(Reader* r, Body* b, size_t index, uint32_t version) {
     float band = 0.0f;
     if (!readShape(r, &shape) || !r->pod(&band)) return false;
     if (!(band >= 1.0f && band <= 64.0f)) return r->fail("band of " + std::to_string(band) + " cells is outside [1, 64]");
+    if (!r->fits(shape.cellCount(), sizeof(float))) return false;
     b->levelSet.reset(shape, band);
     if (!r->floats(&b->levelSet.phi.data(), shape.cellCount())) return false;
+    // phi is clamped to the band (+-band cells); a little slack for the values an advection leaves.
+    const float phiLimit = 4.0f * band * shape.spacing;
+    if (!allWithin(b->levelSet.phi.data(), -phiLimit, phiLimit))
+        return r->fail("a phi value is not finite or lies beyond 4 bands (" + std::to_string(phiLimit) + " m)");
     uint64_t bricks = 0;
     if (!r->pod(&bricks)) return false;
     if (int64_t(bricks) != b->levelSet.bricks.brickCount())
@@ -282,8 +314,13 @@ bool readBody(Reader* r, Body* b, size_t index, uint32_t version) {
         if (!r->pod(&present)) return false;
         if (present > 1) return r->fail("bad grid flag");
         if (present) {
+            if (!r->fits(shape.cellCount(), sizeof(float))) return false;
             grids[g]->reset(shape, 0.0f);
             if (!r->floats(&grids[g]->data(), shape.cellCount())) return false;
+            // density in kg/m^3, acid in mol/m^3, temperature in K, gas: non-negative and finite.
+            const float hi = g == 2 ? 1e5f : 1e30f;
+            if (!allWithin(grids[g]->data(), g == 2 ? 1e-3f : 0.0f, hi))
+                return r->fail(std::string("a") + gridNames[g] + " value is not finite or out of range");
         } else if (g < 3) {
             return r->fail("the grid is missing");
         }
@@ -310,6 +347,18 @@ bool readBody(Reader* r, Body* b, size_t index, uint32_t version) {
         return false;
     if (dynamic > 1 || sleeping > 1) return r->fail("bad flag");
     if (!std::isfinite(mass) || (dynamic && !(mass > 0.0f))) return r->fail("a dynamic body needs a finite positive mass");
+    {
+        const float qn = std::sqrt(q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z);
+        if (!finiteVec(rb.pose.translation, kMaxSavedPosition) || !(std::abs(qn - 1.0f) < 1e-3f) ||
+            !(rb.pose.scale > 0.0f && rb.pose.scale <= 1e4f))
+            return r->fail("the pose is not finite, its rotation not a unit quaternion or its scale not in (0, 1e4]");
+        if (!finiteVec(rb.linearVelocity, kMaxSavedSpeed) || !finiteVec(rb.angularVelocity, kMaxSavedSpeed))
+            return r->fail("a velocity is not finite or beyond 1e5 m/s (rad/s)");
+        if (!std::isfinite(rb.sleepTimer) || !(rb.restitution >= 0.0f && rb.restitution <= 1.0f) ||
+            !(rb.friction >= 0.0f && rb.friction <= 2.0f) || !(mass >= 0.0f) || !finiteVec(com, kMaxSavedPosition) ||
+            !finiteVec(inertia[0], 1e30f) || !finiteVec(inertia[1], 1e30f) || !finiteVec(inertia[2], 1e30f))
+            return r->fail("the sleep timer, restitution, friction, mass, centre of mass or inertia is out of range");
+    }
     rb.pose.rotation = q;
     rb.dynamic = dynamic != 0;
     rb.sleeping = sleeping != 0;
@@ -331,6 +380,15 @@ bool readBody(Reader* r, Body* b, size_t index, uint32_t version) {
     int64_t inside = 0;
     if (!r->pod(&inside)) return false;
     m.insideCells = inside;
+    {
+        bool ok = std::isfinite(m.volume) && m.volume >= 0.0 && std::isfinite(m.mass) && m.mass >= 0.0 && inside >= 0 &&
+                  inside <= shape.cellCount();
+        for (int c = 0; c < 3; ++c) {
+            ok = ok && std::isfinite(m.centerOfMass[c]);
+            for (int rr = 0; rr < 3; ++rr) ok = ok && std::isfinite(m.inertia[c][rr]);
+        }
+        if (!ok) return r->fail("the mass properties are not finite or out of range");
+    }
     if (version < 5) return true;  // no erosion before format 5
     r->what(tag + " erosion");
     BodyErosion& e = b->erosion;
@@ -350,8 +408,10 @@ bool readBody(Reader* r, Body* b, size_t index, uint32_t version) {
     uint8_t map = 0;
     if (!r->pod(&map) || map > 1) return r->fail("bad tau_c map flag");
     if (map) {
+        if (!r->fits(shape.cellCount(), sizeof(float))) return false;
         e.criticalShear.reset(shape, 0.0f);
         if (!r->floats(&e.criticalShear.data(), shape.cellCount())) return false;
+        if (!allWithin(e.criticalShear.data(), 0.0f, 1e9f)) return r->fail("a tau_c value is not finite or outside [0, 1e9] Pa");
     }
     return true;
 }
@@ -392,10 +452,12 @@ bool readShots(Reader* r, std::vector<Shot>* shots) {
     uint32_t n = 0;
     if (!readCount(r, 8 + 4 * 9, &n)) return false;
     shots->resize(n);
-    for (Shot& s : *shots)
+    for (Shot& s : *shots) {
         if (!r->pod(&s.time) || !r->vec3(&s.origin) || !r->vec3(&s.direction) || !r->pod(&s.params.speed) ||
             !r->pod(&s.params.radius) || !r->pod(&s.params.acid))
             return false;
+        if (const std::string err = validateShot(s); !err.empty()) return r->fail("a shot out of range: " + err);
+    }
     return true;
 }
 
@@ -446,6 +508,9 @@ bool readState(Reader* r, const std::vector<Body>& bodies, uint32_t version, Wor
         !r->pod(&s->acidPoured) || !r->pod(&s->acidSpilled) ||
         !readLedger(r, &s->retiredLedger))
         return false;
+    for (double v : {s->dissolvedAcid, s->acidFired, s->acidMissed, s->acidPoured, s->acidSpilled,
+                     s->retiredLedger.massDebt, s->retiredLedger.motionSinceRedistance})
+        if (!std::isfinite(v)) return r->fail("a ledger value is not finite");
     r->what("world state: edited bodies");
     uint32_t n = 0;
     if (!readCount(r, 4, &n)) return false;
@@ -462,7 +527,8 @@ bool readState(Reader* r, const std::vector<Body>& bodies, uint32_t version, Wor
         if (!r->vec3(&p.position) || !r->vec3(&p.velocity) || !r->pod(&p.radius) || !r->pod(&p.acid) || !r->pod(&p.age))
             return false;
         if (!std::isfinite(p.position.x + p.position.y + p.position.z + p.velocity.x + p.velocity.y + p.velocity.z) ||
-            !(p.radius > 0.0f) || !(p.acid >= 0.0f))
+            !finiteVec(p.position, kMaxSavedPosition) || !finiteVec(p.velocity, kMaxSavedSpeed) ||
+            !(p.radius > 0.0f && p.radius <= 1.0f) || !(p.acid >= 0.0f && p.acid <= 100.0f) || !std::isfinite(p.age))
             return r->fail("a projectile with a non-finite position or velocity, or a bad radius or acid");
     }
     r->what("world state: shots");
@@ -574,11 +640,11 @@ std::string writeCheckpoint(const std::string& path, const CheckpointMeta& meta,
 std::string readCheckpoint(const std::string& path, CheckpointMeta* meta, std::vector<Body>* bodies,
                            World::State* state) {
     const std::string who = "checkpoint " + path + ": ";
-    std::error_code ec;
-    if (!std::filesystem::is_regular_file(path, ec)) return who + "no such file";
-    const uint64_t fileSize = std::filesystem::file_size(path, ec);
-    FILE* f = std::fopen(path.c_str(), "rb");
-    if (!f) return who + "cannot open: " + std::strerror(errno);
+    int64_t bytes = 0;
+    std::string reason;
+    FILE* f = openRegularFile(path, int64_t(1) << 40, "a checkpoint file", &bytes, &reason);
+    if (!f) return who + reason;
+    const uint64_t fileSize = uint64_t(bytes);
     struct Closer {
         FILE* f;
         ~Closer() { std::fclose(f); }
@@ -610,10 +676,12 @@ std::string readCheckpoint(const std::string& path, CheckpointMeta* meta, std::v
     if (!r.pod(&frame) || !r.pod(&m.fps) || !r.str(&m.sceneName) || !r.str(&m.scenePath) || !r.str(&m.sceneJson) ||
         !r.pod(&c.time) || !r.pod(&steps) || !r.pod(&nextId) || !r.pod(&c.dissolvedMass) || !r.pod(&count))
         return r.error();
-    if (frame < 0 || !(m.fps > 0.0) || !std::isfinite(m.fps) || !std::isfinite(c.time) || steps < 0 || nextId < 0)
+    if (frame < 0 || !(m.fps > 0.0 && m.fps <= 1e4) || !std::isfinite(c.time) || c.time < 0.0 || steps < 0 ||
+        nextId < 0 || !std::isfinite(c.dissolvedMass))
         return who + "the run header holds impossible values (frame " + std::to_string(frame) + ", steps " +
                std::to_string(steps) + ")";
     if (count > kMaxBodies) return who + std::to_string(count) + " bodies is more than a checkpoint may hold";
+    if (!r.fits(count, kMinBodyBytes)) return r.error();  // before the bodies are allocated
     m.frame = frame;
     c.steps = steps;
     c.nextId = nextId;

@@ -96,9 +96,15 @@ struct SceneDef {
     WorldSettings settings;            // ground, rigid solver, pieces, chemistry
 };
 
+// The most World::step calls one frame may take: the scene loader rejects a time_step (and
+// `corrode run` an --fps) that would need more (issue 28: a tiny time_step overflowed the count).
+constexpr int kMaxStepsPerFrame = 100000;
+
 // Number of World::step calls per frame and their length, so frames stay exact in time.
+// Saturates at kMaxStepsPerFrame + 1 (never overflows), so callers can tell "too many".
 inline int stepsPerFrame(double frameDt, double timeStep) {
     const double n = std::ceil(frameDt / timeStep - 1e-9);
+    if (!(n < double(kMaxStepsPerFrame) + 1.0)) return kMaxStepsPerFrame + 1;  // also NaN
     return n < 1.0 ? 1 : int(n);
 }
 

@@ -14,6 +14,7 @@
 #include <sstream>
 
 #include "chem/chemistry.h"
+#include "core/file_check.h"
 #include "model/build.h"
 #include "model/obj_import.h"
 
@@ -26,6 +27,14 @@ namespace fs = std::filesystem;
 constexpr int64_t kMaxSceneFileBytes = int64_t(16) << 20;
 constexpr double kMaxLength = 1000.0;     // m, radii, half extents
 constexpr double kMaxCoordinate = 1.0e4;  // m, positions
+// Hostile input (issue 28): a file may nest objects and arrays at most kMaxJsonDepth deep (the
+// deepest legitimate path, a shape kMaxShapeDepth CSG levels down inside a solid's erosion map, is
+// about 2 * kMaxShapeDepth + 8), CSG operations nest at most kMaxShapeDepth deep and one shape
+// tree holds at most kMaxShapeNodes nodes (its evaluation recurses once per node of a chain).
+// The limits keep parsing linear in the file's size and the stack bounded.
+constexpr size_t kMaxJsonDepth = 100;
+constexpr int kMaxShapeDepth = 32;
+constexpr size_t kMaxShapeNodes = 4096;
 
 // ---------------------------------------------------------------------------------- formatting
 
@@ -310,7 +319,7 @@ struct Nodes {
     }
 };
 
-int32_t parseShape(Ctx* c, const json& j, const std::string& path, Nodes* nodes);
+int32_t parseShape(Ctx* c, const json& j, const std::string& path, Nodes* nodes, int depth = 0);
 
 // position / rotation / scale on a shape node (applied as scale, then rotation, then position).
 int32_t wrapTransform(const Obj& o, int32_t child, Nodes* nodes) {
@@ -346,8 +355,18 @@ int32_t wrapTransform(const Obj& o, int32_t child, Nodes* nodes) {
     return c->failed() ? -1 : child;
 }
 
-int32_t parseShape(Ctx* c, const json& j, const std::string& path, Nodes* nodes) {
+int32_t parseShape(Ctx* c, const json& j, const std::string& path, Nodes* nodes, int depth) {
     if (c->failed()) return -1;
+    if (depth > kMaxShapeDepth) {
+        c->fail(path, "CSG shapes nest more than " + std::to_string(kMaxShapeDepth) +
+                          " levels deep (union, difference, intersection and smooth_union inside one another)");
+        return -1;
+    }
+    if (nodes->v.size() > kMaxShapeNodes) {
+        c->fail(path, "the shape has more than " + std::to_string(kMaxShapeNodes) +
+                          " nodes (primitives, CSG operations and transforms); split it into several solids");
+        return -1;
+    }
     static const std::vector<const char*> kTypes = {"sphere", "box", "round_box", "cylinder", "capsule", "torus",
                                                     "plane", "union", "difference", "intersection", "smooth_union"};
     if (!j.is_object()) {
@@ -448,7 +467,7 @@ int32_t parseShape(Ctx* c, const json& j, const std::string& path, Nodes* nodes)
         if (smooth) o.number("blend_radius", &blend, len);
         int32_t acc = -1;
         for (size_t i = 0; i < shapes->size(); ++i) {
-            const int32_t child = parseShape(c, (*shapes)[i], joinIndex(o.path("shapes"), i), nodes);
+            const int32_t child = parseShape(c, (*shapes)[i], joinIndex(o.path("shapes"), i), nodes, depth + 1);
             if (child < 0) return -1;
             if (acc < 0) {
                 acc = child;
@@ -948,6 +967,11 @@ void parseTop(Ctx* c, const json& j, SceneDef* s) {
     o.number("time_step", &s->timeStep, Range{0, 1, "s", true});
     o.integer("frames", &s->frames, 1, 10000000);
     o.number("fps", &s->fps, Range{0.01, 1e4, "frames per second"});
+    if (o.ok() && stepsPerFrame(1.0 / s->fps, double(s->timeStep)) > kMaxStepsPerFrame)
+        return c->fail(o.has("time_step") ? "time_step" : "fps",
+                       "a frame of 1/fps = " + fmtNum(1.0 / s->fps) + " s in steps of time_step = " + fmtNum(s->timeStep) +
+                           " s needs more than " + std::to_string(kMaxStepsPerFrame) +
+                           " steps; raise time_step or fps");
     if (const json* cam = o.get("camera")) {
         Obj co(c, *cam, "camera", {"eye", "target", "fov"});
         co.vec3("eye", &s->camera.eye, Range{-kMaxCoordinate, kMaxCoordinate, "m"});
@@ -1077,6 +1101,8 @@ bool parseJson(const std::string& text, const std::string& label, json* out, std
     };
     std::vector<Frame> stack;
     std::string dup;
+    struct TooDeep {};
+    std::string deepPath;
     auto pathOf = [&](const std::string& key) {
         std::string p;
         for (size_t i = 0; i + 1 < stack.size(); ++i)
@@ -1088,6 +1114,11 @@ bool parseJson(const std::string& text, const std::string& label, json* out, std
             case json::parse_event_t::object_start:
             case json::parse_event_t::array_start:
                 if (!stack.empty() && stack.back().array) ++stack.back().index;
+                if (stack.size() >= kMaxJsonDepth) {  // stop before the document grows deeper
+                    for (const Frame& f : stack)
+                        deepPath = f.array ? joinIndex(deepPath, size_t(std::max(0L, f.index))) : joinKey(deepPath, f.key);
+                    throw TooDeep{};
+                }
                 stack.push_back(Frame{ev == json::parse_event_t::array_start});
                 break;
             case json::parse_event_t::object_end:
@@ -1110,6 +1141,11 @@ bool parseJson(const std::string& text, const std::string& label, json* out, std
     };
     try {
         *out = json::parse(text, cb);
+    } catch (const TooDeep&) {
+        *error = label + ": " + (deepPath.empty() ? std::string("top level") : deepPath) +
+                 ": objects and arrays nest more than " + std::to_string(kMaxJsonDepth) +
+                 " levels deep (CSG shapes may nest at most " + std::to_string(kMaxShapeDepth) + ")";
+        return false;
     } catch (const json::exception& e) {
         std::string what = e.what();
         if (what.rfind("[json.exception.", 0) == 0) {
@@ -1172,11 +1208,31 @@ bool parseOverridePath(const std::string& p, std::vector<PathToken>* out) {
     return !out->empty() && !out->front().index;
 }
 
-json overrideValue(const std::string& v) {
-    try {
-        return json::parse(v);
-    } catch (const json::exception&) {
+// The default of a vector-valued key that a scene may leave out, for `--set key[n]=...`.
+std::optional<json> defaultVector(const std::string& path) {
+    auto arr = [](const Vec3& v) { return json::array({double(v.x), double(v.y), double(v.z)}); };
+    const SceneDef scene;
+    const BodyDef body;
+    if (path == "gravity") return arr(scene.gravity);
+    if (path == "camera.eye") return arr(scene.camera.eye);
+    if (path == "camera.target") return arr(scene.camera.target);
+    if (startsWith(path, "solids[")) {
+        const size_t close = path.find("].");
+        if (close == std::string::npos || path.find('.', close + 2) != std::string::npos) return std::nullopt;
+        const std::string key = path.substr(close + 2);
+        if (key == "position") return arr(Vec3(0.0f));
+        if (key == "velocity") return arr(body.velocity);
+        if (key == "angular_velocity") return arr(body.angularVelocity);
+        if (key == "color") return arr(body.color);
     }
+    return std::nullopt;
+}
+
+json overrideValue(const std::string& v, std::string* tooDeep) {
+    json parsed;
+    std::string error;
+    if (parseJson(v, "value", &parsed, &error)) return parsed;
+    if (error.find("nest more than") != std::string::npos) *tooDeep = error;
     // nan, inf and friends are numbers to the user: let validation report them as such.
     char* end = nullptr;
     const double x = std::strtod(v.c_str(), &end);
@@ -1193,7 +1249,9 @@ std::string applyOverride(const std::string& spec, json* doc, std::string* canon
     if (!parseOverridePath(path, &toks))
         return "--set " + spec + ": '" + path + "' is not a key path (keys joined by '.', array elements as [n], " +
                "for example solids[0].material.B)";
-    json value = overrideValue(spec.substr(eq + 1));
+    std::string tooDeep;
+    json value = overrideValue(spec.substr(eq + 1), &tooDeep);
+    if (!tooDeep.empty()) return "--set " + spec.substr(0, std::min<size_t>(spec.size(), 80)) + "...: " + tooDeep;
     json* cur = doc;
     std::string walked;
     for (size_t t = 0; t < toks.size(); ++t) {
@@ -1216,10 +1274,16 @@ std::string applyOverride(const std::string& spec, json* doc, std::string* canon
                 (*cur)[tok.key] = value;
             } else {
                 if (!cur->contains(tok.key)) {
-                    if (toks[t + 1].index)
+                    // A vector the scene leaves at its default: start from that default, so
+                    // `gravity[1]=-3.7` works on a scene that does not set gravity.
+                    if (!toks[t + 1].index) {
+                        (*cur)[tok.key] = json::object();
+                    } else if (std::optional<json> d = defaultVector(walked)) {
+                        (*cur)[tok.key] = std::move(*d);
+                    } else {
                         return "--set " + spec + ": the scene has no array '" + walked + "' to index; set it whole (" +
                                walked + "=[...])";
-                    (*cur)[tok.key] = json::object();
+                    }
                 }
                 cur = &(*cur)[tok.key];
             }
@@ -1230,29 +1294,10 @@ std::string applyOverride(const std::string& spec, json* doc, std::string* canon
 }
 
 bool readFile(const std::string& path, std::string* text, std::string* error) {
-    std::error_code ec;
-    if (!fs::exists(path, ec)) {
-        *error = path + ": no such file";
-        return false;
-    }
-    if (fs::is_directory(path, ec)) {
-        *error = path + ": is a folder, not a scene file";
-        return false;
-    }
-    const auto size = fs::file_size(path, ec);
-    if (!ec && int64_t(size) > kMaxSceneFileBytes) {
-        *error = path + ": " + std::to_string(size) + " bytes is larger than a scene file may be (16 MiB)";
-        return false;
-    }
-    std::ifstream in(path, std::ios::binary);
-    if (!in) {
-        *error = path + ": cannot be read";
-        return false;
-    }
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    *text = ss.str();
-    return true;
+    std::string reason;
+    if (readRegularFile(path, kMaxSceneFileBytes, "a scene file", text, &reason)) return true;
+    *error = path + ": " + reason;
+    return false;
 }
 
 }  // namespace

@@ -41,9 +41,12 @@ std::string addObjSolid(const SolidDef& s, World* world) {
     body.rigid.friction = def.friction;
     body.rigid.restitution = def.restitution;
     body.mass = computeMassProperties(body.levelSet, body.density, world->settings.volumeMethod);
-    if (def.dynamic && !(body.mass.mass > 0.0))
-        return s.jsonPath + ": the dynamic solid '" + def.name + "' has no cell inside its mesh at resolution " +
-               std::to_string(def.resolution) + "; raise the resolution";
+    // Static solids too (issue 28): a mesh with no cell inside would be an invisible body with
+    // mass (no surface to mesh, a smeared volume from the band).
+    if (!(body.mass.mass > 0.0) || body.mass.insideCells == 0)
+        return s.jsonPath + ": the " + (def.dynamic ? "dynamic " : "") + "solid '" + def.name +
+               "' has no cell inside its mesh at resolution " + std::to_string(def.resolution) +
+               "; raise the resolution";
     body.rigid.setMassProperties(float(body.mass.mass), Vec3(body.mass.centerOfMass), Mat3(body.mass.inertia));
     body.rigid.linearVelocity = def.velocity;
     body.rigid.angularVelocity = def.angularVelocity;

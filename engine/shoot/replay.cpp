@@ -1,5 +1,7 @@
 #include "shoot/replay.h"
 
+#include "core/file_check.h"
+
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -26,9 +28,42 @@ std::string Replay::save(const std::string& path) const {
     return {};
 }
 
+std::string validateShot(const Shot& s) {
+    auto within = [](float v, float lim) { return std::isfinite(v) && std::abs(v) <= lim; };
+    char buf[160];
+    if (!(std::isfinite(s.time) && s.time >= 0.0 && s.time <= 1e7)) {
+        std::snprintf(buf, sizeof buf, "time %g s is outside [0, 1e7]", s.time);
+        return buf;
+    }
+    for (int a = 0; a < 3; ++a)
+        if (!within(s.origin[a], 1e4f)) {
+            std::snprintf(buf, sizeof buf, "origin %c = %g m is outside [-1e4, 1e4]", "xyz"[a], double(s.origin[a]));
+            return buf;
+        }
+    const float len = glm::length(s.direction);
+    if (!within(s.direction.x, 1e3f) || !within(s.direction.y, 1e3f) || !within(s.direction.z, 1e3f) ||
+        !(len > 1e-6f))
+        return "the direction is not a finite non-zero vector";
+    if (!(s.params.speed > 0.0f && s.params.speed <= 100.0f)) {
+        std::snprintf(buf, sizeof buf, "speed %g m/s is outside (0, 100]", double(s.params.speed));
+        return buf;
+    }
+    if (!(s.params.radius > 0.0f && s.params.radius <= 1.0f)) {
+        std::snprintf(buf, sizeof buf, "radius %g m is outside (0, 1]", double(s.params.radius));
+        return buf;
+    }
+    if (!(s.params.acid > 0.0f && s.params.acid <= 100.0f)) {
+        std::snprintf(buf, sizeof buf, "acid %g mol is outside (0, 100]", double(s.params.acid));
+        return buf;
+    }
+    return {};
+}
+
 std::string Replay::load(const std::string& path) {
-    std::ifstream f(path);
-    if (!f) return "cannot open replay " + path;
+    std::string text, reason;
+    if (!readRegularFile(path, int64_t(64) << 20, "a replay file", &text, &reason))
+        return "cannot open replay " + path + ": " + reason;
+    std::istringstream f(text);
     std::string header;
     std::getline(f, header);
     if (header != "corrode-replay 1")
@@ -44,13 +79,10 @@ std::string Replay::load(const std::string& path) {
         std::string extra;
         if (!is || (is >> extra))
             return path + ":" + std::to_string(n) + ": expected 10 numbers (time, origin xyz, direction xyz, speed, radius, acid)";
-        const bool finite = std::isfinite(s.time) && std::isfinite(s.params.speed) &&
-                            std::isfinite(s.params.radius) && std::isfinite(s.params.acid) &&
-                            std::isfinite(glm::length(s.origin)) && std::isfinite(glm::length(s.direction));
-        if (!finite || s.time < 0 || s.params.speed <= 0 || s.params.radius <= 0 ||
-            s.params.acid < 0 || glm::length(s.direction) == 0.0f)
-            return path + ":" + std::to_string(n) +
-                   ": values out of range (time >= 0, speed > 0, radius > 0, acid >= 0, direction non-zero)";
+        if (const std::string err = validateShot(s); !err.empty())
+            return path + ":" + std::to_string(n) + ": values out of range: " + err +
+                   " (time [0, 1e7] s, origin within 1e4 m, direction non-zero, speed (0, 100] m/s, radius (0, 1] m, "
+                   "acid (0, 100] mol)";
         if (!loaded.empty() && s.time < loaded.back().time)
             return path + ":" + std::to_string(n) + ": shots must be in time order";
         loaded.push_back(s);

@@ -17,10 +17,17 @@ namespace corrode {
 struct Replay {
     std::vector<Shot> shots;  // in firing order (non-decreasing time)
 
-    // Returns an empty string on success, else a message naming the path (and line).
+    // Returns an empty string on success, else a message naming the path (and line). load reads
+    // only a regular file of at most 64 MiB and checks each shot with validateShot.
     std::string save(const std::string& path) const;
     std::string load(const std::string& path);
 };
+
+// Empty when the shot is within the limits a scene's shots have (scene_json.cpp "shot": time in
+// [0, 1e7] s, origin within 1e4 m, a non-zero direction, speed (0, 100] m/s, radius (0, 1] m,
+// acid (0, 100] mol), all finite; otherwise what is wrong. Replay files and checkpoints check
+// their shots with it (issue 28: a replay shot of 3e38 mol was accepted).
+std::string validateShot(const Shot& shot);
 
 // Fires, in order, the shots whose time falls before `time` (s) and after the last one fired.
 // Holds only its position, so the owner of the Replay may move (a World is movable).

@@ -169,7 +169,7 @@ TEST(ObjImport, MissingFileNamesThePath) {
     const ObjResult r = loadObj(path, &mesh);
     EXPECT_FALSE(r.ok);
     EXPECT_TRUE(contains(r.error, "cannot open OBJ file '" + path + "'")) << r.error;
-    EXPECT_TRUE(contains(r.error, "No such file")) << r.error;
+    EXPECT_TRUE(contains(r.error, "no such file")) << r.error;
 }
 
 TEST(ObjImport, UnreadableFile) {

@@ -241,7 +241,7 @@ TEST(SceneJson, MalformedInputsAreRejectedWithTheirMessage) {
          {"solids[0].mesh:", "open_cube.obj", "boundary edge"}},
         {"bad --set path", sceneWith(kSphere), {"solids[3].resolution=32"}, {"--set solids[3].resolution=32: solids has 1 element"}},
         {"bad --set syntax", sceneWith(kSphere), {"solids..x=1"}, {"is not a key path"}},
-        {"--set into a missing array", sceneWith(kSphere), {"gravity[1]=3"}, {"no array 'gravity' to index; set it whole (gravity=[...])"}},
+        {"--set into a missing array", sceneWith(kSphere), {"solids[0].shape.half_extents[1]=3"}, {"no array 'solids[0].shape.half_extents' to index; set it whole (solids[0].shape.half_extents=[...])"}},
         {"--set without a value", sceneWith(kSphere), {"solids[0].resolution"}, {"expected KEY.PATH=VALUE"}},
         {"--set through a number", sceneWith(kSphere), {"solids[0].resolution.x=3"}, {"'solids[0].resolution' is 24, not an object"}},
         {"--set of an unknown key", sceneWith(kSphere), {"solids[0].resolutoin=32"},
