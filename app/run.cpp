@@ -6,15 +6,20 @@
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <cerrno>
+#include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include "cli.h"
+#include "core/file_check.h"
 #include "io/stats_json.h"
 #include "io/vdb_io.h"
 #include "render/camera.h"
@@ -75,14 +80,18 @@ std::string writeTextAtomically(const std::string& path, const std::string& text
         std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
         out << text;
         out.flush();
-        if (!out) {
+        out.close();
+        if (out.fail()) {
             std::remove(tmp.c_str());
-            return "cannot write " + path;
+            return "cannot write " + path + " (disk full?)";
         }
     }
     std::error_code ec;
     fs::rename(tmp, path, ec);
-    if (ec) return "cannot rename " + tmp + " to " + path + ": " + ec.message();
+    if (ec) {
+        std::remove(tmp.c_str());
+        return "cannot rename " + tmp + " to " + path + ": " + ec.message();
+    }
     return {};
 }
 
@@ -114,9 +123,16 @@ public:
         if (!mFile) return "cannot open " + path + " for appending";
         return {};
     }
+    // On a failed write (a full disk) the file is cut back to its last whole record, so it never
+    // ends in half a line (issue 28).
     std::string append(const std::string& text) {
-        if (std::fwrite(text.data(), 1, text.size(), mFile) != text.size() || std::fflush(mFile) != 0)
-            return "cannot append to " + mPath + " (disk full?)";
+        const long before = std::ftell(mFile);
+        if (std::fwrite(text.data(), 1, text.size(), mFile) != text.size() || std::fflush(mFile) != 0) {
+            const int err = errno;
+            std::clearerr(mFile);
+            if (before >= 0 && ::ftruncate(fileno(mFile), off_t(before)) == 0) std::fseek(mFile, before, SEEK_SET);
+            return "cannot append to " + mPath + ": " + std::strerror(err) + " (the file keeps its whole lines)";
+        }
         return {};
     }
     void close() {
@@ -176,6 +192,29 @@ std::string encodeVideo(const std::string& ffmpeg, const std::string& dir, doubl
     return {};
 }
 
+// What in the world's reported state is not finite ("" when all is): each body's pose, velocities,
+// volume and mass, and the world's totals, the values stats.jsonl reports.
+std::string nonFiniteState(const World& world) {
+    auto finite3 = [](const Vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); };
+    for (const Body& b : world.bodies()) {
+        const RigidBody& r = b.rigid;
+        const char* what = !finite3(r.pose.translation) || !std::isfinite(r.pose.rotation.w) ||
+                                   !std::isfinite(r.pose.rotation.x) || !std::isfinite(r.pose.rotation.y) ||
+                                   !std::isfinite(r.pose.rotation.z)
+                               ? "pose"
+                           : !finite3(r.linearVelocity) || !finite3(r.angularVelocity) ? "velocity"
+                           : !std::isfinite(b.mass.volume) || !std::isfinite(b.mass.mass) ? "volume or mass"
+                           : !finite3(r.worldCom())                                        ? "centre of mass"
+                                                                                           : nullptr;
+        if (what) return "body " + std::to_string(b.id) + " ('" + b.name + "') has a non-finite " + what;
+    }
+    const WorldTotals t = world.totals();
+    for (double v : {t.solidVolume, t.solidMass, t.acid, t.acidInFlight, t.acidConsumed, t.metalRemoved, t.heat,
+                     t.dissolvedMass, t.dissolvedAcid})
+        if (!std::isfinite(v)) return "the world's totals are not finite";
+    return {};
+}
+
 struct Counts {
     int images = 0, meshes = 0, vdbs = 0, probes = 0, checkpoints = 0;
 };
@@ -193,7 +232,11 @@ int runScene(const RunOptions& o) {
     if (!o.replay.empty()) {
         std::error_code ec;
         if (!fs::is_regular_file(o.replay, ec) || ::access(o.replay.c_str(), R_OK) != 0) {
-            std::fprintf(stderr, "corrode run: --replay %s: no such readable file\n", o.replay.c_str());
+            const std::string kind = describePathKind(o.replay);
+            if (!kind.empty() && kind != "a regular file")
+                std::fprintf(stderr, "corrode run: --replay %s: is %s, not a replay file\n", o.replay.c_str(), kind.c_str());
+            else
+                std::fprintf(stderr, "corrode run: --replay %s: no such readable file\n", o.replay.c_str());
             return kExitBadInput;
         }
     }
@@ -264,6 +307,11 @@ int runScene(const RunOptions& o) {
     if (frames <= startFrame) {
         std::fprintf(stderr, "corrode run: the checkpoint is at frame %lld; --frames %lld must be larger to run on\n",
                      static_cast<long long>(startFrame), static_cast<long long>(frames));
+        return kExitBadInput;
+    }
+    if (stepsPerFrame(1.0 / fps, double(scene.timeStep)) > kMaxStepsPerFrame) {
+        std::fprintf(stderr, "corrode run: --fps %g with the scene's time_step %g s needs more than %d steps a frame\n",
+                     fps, double(scene.timeStep), kMaxStepsPerFrame);
         return kExitBadInput;
     }
     const FrameSteps stepping = frameSteps(scene, fps);
@@ -344,6 +392,17 @@ int runScene(const RunOptions& o) {
             world.step(dt);
             rec.add(world);
         }
+        // Test hook (tests/app/hostile_run_test.sh): CORRODE_TEST_POISON_FRAME=N makes the first
+        // body's mass NaN after frame N's steps, standing in for any state gone non-finite.
+        if (const char* poison = std::getenv("CORRODE_TEST_POISON_FRAME");
+            poison && std::atoll(poison) == f && !world.bodies().empty())
+            world.bodies()[0].mass.mass = std::numeric_limits<double>::quiet_NaN();
+        // A non-finite state ends the run (issue 28): nothing after it would mean anything, and
+        // stats.jsonl would hold nulls. The frame's line is not written.
+        if (const std::string bad = nonFiniteState(world); !bad.empty())
+            return internal("frame " + std::to_string(f) + " (t = " + std::to_string(world.time()) + " s): " + bad +
+                            "; the simulation went non-finite, so the run stops (the files in " + o.outDir +
+                            " hold the frames before)");
         if (std::string err = stats.append(frameStatsLine(world, rec) + "\n"); !err.empty()) return internal(err);
         if (rendering && f % o.renderEvery == 0) {
             fbo.bind();

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <mutex>
 
 namespace corrode {
@@ -20,6 +21,16 @@ void initOpenVdb() {
 
 // Index space of the body's grids -> world, as an OpenVDB linear transform.
 // Index space of a cell-centred grid `s` posed by `pose` (a body's grids, or the fluid's).
+// Writes exactly what openvdb::io::File::write writes (a seekable archive), but into a stream
+// that this file checks afterwards: File::write never looks at its stream's state, so a full
+// disk left truncated VDB files under their final names (issue 28).
+class CheckedVdbArchive : public openvdb::io::Archive {
+public:
+    void writeTo(std::ostream& os, const openvdb::GridPtrVec& grids, const openvdb::MetaMap& meta) const {
+        Archive::write(os, grids, /*seekable=*/true, meta);
+    }
+};
+
 openvdb::math::Transform::Ptr gridTransform(const GridShape& s, const Transform& pose) {
     // world = T + R (scale (origin + (ijk + 0.5) h)): column-vector matrix A, in double.
     glm::dmat4 a(1.0);
@@ -134,11 +145,20 @@ std::string writeWorldVdb(const World& world, const std::string& path) {
     }
     const std::string tmp = path + ".tmp";
     try {
-        openvdb::io::File file(tmp);
+        std::ofstream os(tmp, std::ios::binary | std::ios::trunc);
+        if (!os) {
+            std::remove(tmp.c_str());
+            return "cannot write " + path + ": cannot create " + tmp;
+        }
         openvdb::MetaMap meta;
         meta.insertMeta("corrode_time", openvdb::DoubleMetadata(world.time()));
-        file.write(grids, meta);
-        file.close();
+        CheckedVdbArchive().writeTo(os, grids, meta);
+        os.flush();
+        os.close();
+        if (os.fail()) {
+            std::remove(tmp.c_str());
+            return "cannot write " + path + ": writing " + tmp + " failed (disk full?)";
+        }
     } catch (const std::exception& e) {
         std::remove(tmp.c_str());
         return "cannot write " + path + ": " + e.what();

@@ -512,8 +512,12 @@ int32_t parseShape(Ctx* c, const json& j, const std::string& path, Nodes* nodes,
 
 // ------------------------------------------------------------------------------------- density
 
-void parseDensity(Ctx* c, const json& j, const std::string& path, DensityDef* d) {
-    const Range rho{0, 3e4, "kg/m^3", true};
+// kMinDensity: the lightest solid the rigid solver honours (issue 28: a density near 0 made a
+// body's inverse inertia overflow). A tau_c field (isDensity false) keeps (0, 3e4].
+constexpr double kMinDensity = 1.0;  // kg/m^3, about the lightest aerogels
+
+void parseDensity(Ctx* c, const json& j, const std::string& path, DensityDef* d, bool isDensity = true) {
+    const Range rho = isDensity ? Range{kMinDensity, 3e4, "kg/m^3"} : Range{0, 3e4, "kg/m^3", true};
     if (j.is_number()) {
         double x;
         if (readNumber(c, j, path, rho, &x)) {
@@ -562,7 +566,11 @@ void parseDensity(Ctx* c, const json& j, const std::string& path, DensityDef* d)
             o.number("vein_width", &d->veinWidth, Range{0, 1, "noise units", true});
         } else if (o.ok()) {
             d->amplitude = std::min(d->amplitude, 0.5f * d->base);
-            o.number("amplitude", &d->amplitude, Range{0, d->base, "kg/m^3, below base so the density stays positive", false, true});
+            if (isDensity)
+                o.number("amplitude", &d->amplitude,
+                         Range{0, d->base - kMinDensity, "kg/m^3, so that base - amplitude is at least 1 kg/m^3"});
+            else
+                o.number("amplitude", &d->amplitude, Range{0, d->base, "kg/m^3, below base so the density stays positive", false, true});
         }
     } else {
         return c->fail(joinKey(path, "type"), "expected a density type (uniform, layers, noise, veins), found " +
@@ -605,14 +613,14 @@ void parseSolidErosion(Ctx* c, const json& j, const std::string& path, SolidDef*
     o.number("a", &b.erosion.a, Range{0, 4, "", true});
     b.erosion.criticalShearStress = s->criticalShearStress;
     o.number("critical_shear_stress", &b.erosion.criticalShearStress, Range{0, 1e9, "Pa"});
-    o.number("deposit_density", &b.depositDensity, Range{0, 3e4, "kg/m^3", true});
+    o.number("deposit_density", &b.depositDensity, Range{kMinDensity, 3e4, "kg/m^3"});
     if (const json* m = o.get("critical_shear_map")) {
         // { "field": <density grammar, values in Pa>, "regions": [ { "shape": ..., "value": Pa } ] }
         Obj mo(c, *m, o.path("critical_shear_map"), {"field", "regions"});
         if (!mo.ok()) return;
         b.criticalShearMap = true;
         b.criticalShear.field = CriticalShearDef::uniformCriticalShear(b.erosion.criticalShearStress);
-        if (const json* f = mo.get("field")) parseDensity(c, *f, mo.path("field"), &b.criticalShear.field);
+        if (const json* f = mo.get("field")) parseDensity(c, *f, mo.path("field"), &b.criticalShear.field, false);
         if (const json* r = mo.get("regions")) {
             if (!r->is_array()) return c->fail(mo.path("regions"), "expected an array of regions, found " + describe(*r));
             for (size_t i = 0; i < r->size(); ++i) {

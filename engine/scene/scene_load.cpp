@@ -1,6 +1,7 @@
 #include "scene/scene_load.h"
 
 #include <algorithm>
+#include <cstdio>
 
 #include "chem/chemistry.h"
 #include "model/build.h"
@@ -17,6 +18,20 @@ bool hasInsideCell(const Sdf& sdf, const GridShape& shape) {
             for (int i = 0; i < shape.size.x; ++i)
                 if (sdf.eval(shape.cellCenter(i, j, k)) < 0.0f) return true;
     return false;
+}
+
+// A dynamic body the rigid solver can move: at least 1 mg and 1e-15 kg m^2 about every axis, so
+// its inverse mass and inertia stay finite in float (issue 28).
+std::string checkDynamicMass(const SolidDef& s, const Body& b) {
+    if (!b.dynamic()) return {};
+    const Mat3& I = b.rigid.inertiaLocal();
+    const double m = b.mass.mass;
+    if (m >= 1e-6 && I[0][0] >= 1e-15f && I[1][1] >= 1e-15f && I[2][2] >= 1e-15f) return {};
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "the dynamic solid '%s' weighs %.3g kg (inertia %.3g, %.3g, %.3g kg m^2): too light "
+                  "for the rigid solver (at least 1e-6 kg); raise its density or size, or make it static",
+                  s.body.name.c_str(), m, double(I[0][0]), double(I[1][1]), double(I[2][2]));
+    return s.jsonPath + ": " + buf;
 }
 
 std::string addObjSolid(const SolidDef& s, World* world) {
@@ -50,6 +65,7 @@ std::string addObjSolid(const SolidDef& s, World* world) {
     body.rigid.setMassProperties(float(body.mass.mass), Vec3(body.mass.centerOfMass), Mat3(body.mass.inertia));
     body.rigid.linearVelocity = def.velocity;
     body.rigid.angularVelocity = def.angularVelocity;
+    if (std::string err = checkDynamicMass(s, body); !err.empty()) return err;
     body.id = world->clock().nextId;
     world->addBuiltBody(std::move(body));
     return {};
@@ -113,6 +129,7 @@ std::string buildBodies(const SceneDef& scene, World* fresh) {
             return s.jsonPath + ": the dynamic solid '" + s.body.name + "' has no cell inside its shape at resolution " +
                    std::to_string(s.body.resolution) + "; raise the resolution";
         if (std::string err = fresh->addBody(s.body); !err.empty()) return s.jsonPath + ": " + err;
+        if (std::string err = checkDynamicMass(s, fresh->bodies().back()); !err.empty()) return err;
     }
     return {};
 }

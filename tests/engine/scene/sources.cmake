@@ -5,4 +5,5 @@ list(APPEND CORRODE_ENGINE_TESTS
   engine/scene/preset_test.cpp
   engine/scene/scene_load_test.cpp
   engine/scene/default_scene_test.cpp
+  engine/scene/hostile_input_test.cpp
 )
