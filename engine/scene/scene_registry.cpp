@@ -5,6 +5,7 @@
 #include <filesystem>
 
 #include "scene/scene_json.h"
+#include "core/file_check.h"
 
 namespace corrode {
 namespace fs = std::filesystem;
@@ -38,7 +39,11 @@ std::string resolveScene(const std::string& nameOrPath, std::string* path) {
                                (nameOrPath.size() > 5 && nameOrPath.compare(nameOrPath.size() - 5, 5, ".json") == 0);
     std::error_code ec;
     if (looksLikePath) {
-        if (!fs::is_regular_file(nameOrPath, ec)) return "scene file '" + nameOrPath + "' does not exist";
+        if (!fs::is_regular_file(nameOrPath, ec)) {
+            const std::string kind = describePathKind(nameOrPath);  // issue 28: say what it is
+            if (!kind.empty()) return nameOrPath + ": is " + kind + ", not a scene file";
+            return "scene file '" + nameOrPath + "' does not exist";
+        }
         *path = nameOrPath;
         return {};
     }

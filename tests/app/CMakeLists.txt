@@ -31,3 +31,8 @@ set_tests_properties(app.fluid_run PROPERTIES LABELS app TIMEOUT 300)
 add_test(NAME app.hose_under_xvfb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hose_under_xvfb_test.sh $<TARGET_FILE:corrode>
          ${CMAKE_CURRENT_SOURCE_DIR}/scenes/dry_block.json)
 set_tests_properties(app.hose_under_xvfb PROPERTIES LABELS app TIMEOUT 180 SKIP_RETURN_CODE 77)
+
+# Hostile input and a full disk through `corrode run` (issue 28): nesting, special files, ranges,
+# replays, a non-finite state, full filesystems (RLIMIT_FSIZE, and a tmpfs where one can be mounted).
+add_test(NAME app.hostile_run COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hostile_run_test.sh $<TARGET_FILE:corrode>)
+set_tests_properties(app.hostile_run PROPERTIES LABELS app TIMEOUT 300)
