@@ -13,9 +13,19 @@ option(CORRODE_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitize
 option(CORRODE_BUILD_APP "Build the app and renderer (needs GLFW, ImGui, EGL)" ON)
 option(CORRODE_BUILD_TESTS "Build the tests" ON)
 option(CORRODE_BUILD_BENCH "Build the benchmarks (needs Google Benchmark, OpenVDB)" ON)
+option(CORRODE_FUZZ "Build the libFuzzer harnesses in tests/fuzz (needs clang; see scripts/fuzz.sh)" OFF)
 
 if(CORRODE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+if(CORRODE_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "CORRODE_FUZZ needs clang (-DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_C_COMPILER=clang-14)")
+  endif()
+  # Coverage for libFuzzer and the sanitizers in everything the harnesses link.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -38,4 +48,7 @@ if(CORRODE_BUILD_TESTS)
 endif()
 if(CORRODE_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+if(CORRODE_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()

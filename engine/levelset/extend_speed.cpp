@@ -141,6 +141,9 @@ bool haveAvx2() {
 // that the lambdas inside get the target too.)
 #pragma GCC push_options
 #pragma GCC target("avx2")
+#if defined(__clang__)  // clang ignores the GCC pragma (the fuzz build, tests/fuzz, uses clang)
+#pragma clang attribute push(__attribute__((target("avx2"))), apply_to = function)
+#endif
 // glm::clamp(x, lo, hi) lane by lane (see above).
 inline __m256 clampTo(__m256 x, __m256 lo, __m256 hi) { return _mm256_min_ps(hi, _mm256_max_ps(lo, x)); }
 
@@ -218,6 +221,9 @@ void extendRowAvx2(const float* phi, float* F, const Vec3i& n,
     const __m256 value = _mm256_blendv_ps(_mm256_div_ps(sumWF, sumW), lo0, _mm256_cmp_ps(lo0, hi0, _CMP_EQ_OQ));
     _mm256_maskstore_ps(F + id0, _mm256_castps_si256(done), value);
 }
+#if defined(__clang__)
+#pragma clang attribute pop
+#endif
 #pragma GCC pop_options
 #endif
 
