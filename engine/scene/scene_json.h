@@ -25,7 +25,9 @@ namespace corrode {
 // plus acid, temperature and gas (12) reserved for the chemistry. The largest solid is counted
 // once more for the advection and redistancing scratch (kScratchBytesPerCell).
 constexpr int64_t kGridBytesPerCell = 24;
-constexpr int64_t kScratchBytesPerCell = 8;
+// 8 bytes for that scratch and 3 measured beyond it (issue 28: a 512^3 sphere, estimated at
+// 4.00 GiB with 8, peaked at 4.30 GiB, 34.4 bytes per cell, after one frame of `corrode run`).
+constexpr int64_t kScratchBytesPerCell = 11;
 // Default limit on the estimated grid memory of a scene: 4 GiB.
 constexpr int64_t kDefaultMaxGridBytes = int64_t(4) << 30;
 

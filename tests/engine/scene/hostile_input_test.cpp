@@ -146,6 +146,21 @@ TEST(HostileInput, DensitiesAndMassesAreOnesTheRigidSolverHonours) {
     EXPECT_TRUE(contains(e, "too light for the rigid solver")) << e;
 }
 
+// The memory estimate covers what a solid was measured to take: one 512^3 sphere peaked at
+// 4503852 KiB (4.30 GiB, /usr/bin/time -v corrode run, one frame, this machine) and was
+// estimated at 4.00 GiB before.
+TEST(HostileInput, TheGridMemoryEstimateCoversTheMeasuredPeak) {
+    SceneLoadOptions o;
+    o.maxGridBytes = int64_t(64) << 30;
+    SceneDef def;
+    ASSERT_EQ(parseSceneText(sphereScene(nestedUnion(0)), "big.json", "", "big", o, &def), "");
+    def.solids[0].gridShape.size = Vec3i(512);
+    const int64_t measuredPeak = int64_t(4503852) * 1024;
+    std::printf("512^3: estimated %.3f GiB, measured peak %.3f GiB\n", double(estimateGridBytes(def)) / (1 << 30),
+                double(measuredPeak) / (1 << 30));
+    EXPECT_GE(estimateGridBytes(def), measuredPeak);
+}
+
 // ---------------------------------------------------------------------- special files
 
 // A folder, a FIFO (no writer: opening it to read would block) and a character device that
