@@ -149,7 +149,9 @@ void writeShape(Writer* w, const GridShape& s) {
 bool readShape(Reader* r, GridShape* s) {
     int32_t n[3];
     if (!r->pod(&n[0]) || !r->pod(&n[1]) || !r->pod(&n[2]) || !r->vec3(&s->origin) || !r->pod(&s->spacing)) return false;
-    if (n[0] < 1 || n[1] < 1 || n[2] < 1 || int64_t(n[0]) * n[1] * n[2] > kMaxCells)
+    // (The pairwise product first: three dimensions near 2^31 overflowed int64, found by
+    // tests/fuzz/fuzz_checkpoint.cpp.)
+    if (n[0] < 1 || n[1] < 1 || n[2] < 1 || int64_t(n[0]) * n[1] > kMaxCells || int64_t(n[0]) * n[1] * n[2] > kMaxCells)
         return r->fail("grid size " + std::to_string(n[0]) + "x" + std::to_string(n[1]) + "x" + std::to_string(n[2]) +
                        " is not a valid grid (1 to 2^31 cells)");
     if (!(std::isfinite(s->spacing) && s->spacing > 0.0f) || !std::isfinite(s->origin.x) ||

@@ -350,6 +350,37 @@ TEST(HostileInput, DamagedCheckpointSizesAreCheckedBeforeAllocating) {
     fs::remove(path);
 }
 
+// Found by the checkpoint fuzzer (tests/fuzz/corpus/checkpoint/grid_dims_overflow.ckpt): three
+// grid dimensions near 2^31 overflowed the cell count's int64 product (undefined behaviour;
+// wrapped, it could pass the check). Each combination of huge dimensions is refused as such.
+TEST(HostileInput, HugeGridDimensionsInACheckpointAreRefusedWithoutOverflow) {
+    World w = smallWorld();
+    const std::string path = tempPath("hostile_dims.ckpt");
+    CheckpointMeta meta;
+    meta.sceneName = "t";
+    meta.sceneJson = "{}";
+    ASSERT_EQ(writeCheckpoint(path, meta, w), "");
+    std::string good;
+    {
+        std::ifstream in(path, std::ios::binary);
+        good.assign(std::istreambuf_iterator<char>(in), {});
+    }
+    const Vec3i n = w.bodies()[0].levelSet.shape().size;
+    const int32_t dims[3] = {n.x, n.y, n.z};
+    const size_t at = good.find(std::string(reinterpret_cast<const char*>(dims), 12));
+    ASSERT_NE(at, std::string::npos);
+    const int32_t huge = 0x7fffffff, big = 1 << 16;
+    const int32_t cases[][3] = {{huge, huge, huge}, {huge, huge, 1}, {1, huge, huge}, {big, big, big}, {huge, 2, 2}};
+    for (const auto& c : cases) {
+        std::string bad = good;
+        std::memcpy(&bad[at], c, 12);
+        resign(&bad);
+        const std::string e = readBack(path, bad);
+        EXPECT_TRUE(contains(e, "is not a valid grid (1 to 2^31 cells)")) << c[0] << "x" << c[1] << "x" << c[2] << ": " << e;
+    }
+    fs::remove(path);
+}
+
 // Values that pass the checksum (written by this build, from a world put into that state) but
 // cannot be a state: refused with what is wrong.
 TEST(HostileInput, CheckpointValuesAreRangeCheckedOnLoad) {
