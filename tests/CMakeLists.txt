@@ -29,3 +29,8 @@ if(CORRODE_BUILD_APP)
   add_subdirectory(render)
   add_subdirectory(app)
 endif()
+
+# The libFuzzer harnesses' seed corpora, replayed without libFuzzer (tests/fuzz, issue 28).
+if(NOT CORRODE_FUZZ)
+  include(fuzz/seeds.cmake)
+endif()
