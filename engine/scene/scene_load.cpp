@@ -20,17 +20,23 @@ bool hasInsideCell(const Sdf& sdf, const GridShape& shape) {
     return false;
 }
 
-// A dynamic body the rigid solver can move: at least 1 mg and 1e-15 kg m^2 about every axis, so
-// its inverse mass and inertia stay finite in float (issue 28).
+// A dynamic body the rigid solver can move: 1 mg to 1e20 kg and 1e-15 to 1e30 kg m^2 about every
+// axis, so its mass, inertia and their inverses stay finite in float (issue 28).
 std::string checkDynamicMass(const SolidDef& s, const Body& b) {
     if (!b.dynamic()) return {};
     const Mat3& I = b.rigid.inertiaLocal();
     const double m = b.mass.mass;
-    if (m >= 1e-6 && I[0][0] >= 1e-15f && I[1][1] >= 1e-15f && I[2][2] >= 1e-15f) return {};
-    char buf[200];
-    std::snprintf(buf, sizeof buf, "the dynamic solid '%s' weighs %.3g kg (inertia %.3g, %.3g, %.3g kg m^2): too light "
-                  "for the rigid solver (at least 1e-6 kg); raise its density or size, or make it static",
-                  s.body.name.c_str(), m, double(I[0][0]), double(I[1][1]), double(I[2][2]));
+    auto inRange = [](double v, double lo, double hi) { return v >= lo && v <= hi; };  // false for NaN, inf
+    if (inRange(m, 1e-6, 1e20) && inRange(I[0][0], 1e-15, 1e30) && inRange(I[1][1], 1e-15, 1e30) &&
+        inRange(I[2][2], 1e-15, 1e30))
+        return {};
+    const bool light = !(m >= 1e-6) || !(I[0][0] >= 1e-15f) || !(I[1][1] >= 1e-15f) || !(I[2][2] >= 1e-15f);
+    char buf[260];
+    std::snprintf(buf, sizeof buf, "the dynamic solid '%s' weighs %.3g kg (inertia %.3g, %.3g, %.3g kg m^2): too %s "
+                  "for the rigid solver (from 1e-6 to 1e20 kg, inertia 1e-15 to 1e30 kg m^2); %s its density or size, "
+                  "or make it static",
+                  s.body.name.c_str(), m, double(I[0][0]), double(I[1][1]), double(I[2][2]), light ? "light" : "heavy",
+                  light ? "raise" : "lower");
     return s.jsonPath + ": " + buf;
 }
 

@@ -144,6 +144,14 @@ TEST(HostileInput, DensitiesAndMassesAreOnesTheRigidSolverHonours) {
     World world;
     const std::string e = loadScene(def, &world);
     EXPECT_TRUE(contains(e, "too light for the rigid solver")) << e;
+    // And the heaviest: a 2e7 m box (scale 1e4 of 1 km) whose inertia overflows float.
+    ASSERT_EQ(parse(with("1738"), {"solids[0].shape={\"type\":\"box\",\"half_extents\":[1000,1000,1000]}",
+                                   "solids[0].scale=1e4"},
+                    &def),
+              "");
+    World heavy;
+    const std::string eh = loadScene(def, &heavy);
+    EXPECT_TRUE(contains(eh, "too heavy for the rigid solver")) << eh;
 }
 
 // The memory estimate covers what a solid was measured to take: one 512^3 sphere peaked at
