@@ -3,11 +3,11 @@
 #include <glad/gl.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
-#include <cerrno>
-#include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -212,6 +212,10 @@ std::string nonFiniteState(const World& world) {
     for (double v : {t.solidVolume, t.solidMass, t.acid, t.acidInFlight, t.acidConsumed, t.metalRemoved, t.heat,
                      t.dissolvedMass, t.dissolvedAcid})
         if (!std::isfinite(v)) return "the world's totals are not finite";
+    const FluidPart& fp = world.fluid();
+    if (fp.present && fp.enabled &&
+        !(std::isfinite(fp.stats.liquidVolume) && std::isfinite(fp.stats.kineticEnergy) && std::isfinite(fp.stats.maxSpeed)))
+        return "the liquid's volume, kinetic energy or speed is not finite";
     return {};
 }
 
