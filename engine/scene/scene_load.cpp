@@ -1,6 +1,7 @@
 #include "scene/scene_load.h"
 
 #include <algorithm>
+#include <cstdio>
 
 #include "chem/chemistry.h"
 #include "model/build.h"
@@ -17,6 +18,26 @@ bool hasInsideCell(const Sdf& sdf, const GridShape& shape) {
             for (int i = 0; i < shape.size.x; ++i)
                 if (sdf.eval(shape.cellCenter(i, j, k)) < 0.0f) return true;
     return false;
+}
+
+// A dynamic body the rigid solver can move: 1 mg to 1e20 kg and 1e-15 to 1e30 kg m^2 about every
+// axis, so its mass, inertia and their inverses stay finite in float (issue 28).
+std::string checkDynamicMass(const SolidDef& s, const Body& b) {
+    if (!b.dynamic()) return {};
+    const Mat3& I = b.rigid.inertiaLocal();
+    const double m = b.mass.mass;
+    auto inRange = [](double v, double lo, double hi) { return v >= lo && v <= hi; };  // false for NaN, inf
+    if (inRange(m, 1e-6, 1e20) && inRange(I[0][0], 1e-15, 1e30) && inRange(I[1][1], 1e-15, 1e30) &&
+        inRange(I[2][2], 1e-15, 1e30))
+        return {};
+    const bool light = !(m >= 1e-6) || !(I[0][0] >= 1e-15f) || !(I[1][1] >= 1e-15f) || !(I[2][2] >= 1e-15f);
+    char buf[260];
+    std::snprintf(buf, sizeof buf, "the dynamic solid '%s' weighs %.3g kg (inertia %.3g, %.3g, %.3g kg m^2): too %s "
+                  "for the rigid solver (from 1e-6 to 1e20 kg, inertia 1e-15 to 1e30 kg m^2); %s its density or size, "
+                  "or make it static",
+                  s.body.name.c_str(), m, double(I[0][0]), double(I[1][1]), double(I[2][2]), light ? "light" : "heavy",
+                  light ? "raise" : "lower");
+    return s.jsonPath + ": " + buf;
 }
 
 std::string addObjSolid(const SolidDef& s, World* world) {
@@ -41,12 +62,16 @@ std::string addObjSolid(const SolidDef& s, World* world) {
     body.rigid.friction = def.friction;
     body.rigid.restitution = def.restitution;
     body.mass = computeMassProperties(body.levelSet, body.density, world->settings.volumeMethod);
-    if (def.dynamic && !(body.mass.mass > 0.0))
-        return s.jsonPath + ": the dynamic solid '" + def.name + "' has no cell inside its mesh at resolution " +
-               std::to_string(def.resolution) + "; raise the resolution";
+    // Static solids too (issue 28): a mesh with no cell inside would be an invisible body with
+    // mass (no surface to mesh, a smeared volume from the band).
+    if (!(body.mass.mass > 0.0) || body.mass.insideCells == 0)
+        return s.jsonPath + ": the " + (def.dynamic ? "dynamic " : "") + "solid '" + def.name +
+               "' has no cell inside its mesh at resolution " + std::to_string(def.resolution) +
+               "; raise the resolution";
     body.rigid.setMassProperties(float(body.mass.mass), Vec3(body.mass.centerOfMass), Mat3(body.mass.inertia));
     body.rigid.linearVelocity = def.velocity;
     body.rigid.angularVelocity = def.angularVelocity;
+    if (std::string err = checkDynamicMass(s, body); !err.empty()) return err;
     body.id = world->clock().nextId;
     world->addBuiltBody(std::move(body));
     return {};
@@ -110,6 +135,7 @@ std::string buildBodies(const SceneDef& scene, World* fresh) {
             return s.jsonPath + ": the dynamic solid '" + s.body.name + "' has no cell inside its shape at resolution " +
                    std::to_string(s.body.resolution) + "; raise the resolution";
         if (std::string err = fresh->addBody(s.body); !err.empty()) return s.jsonPath + ": " + err;
+        if (std::string err = checkDynamicMass(s, fresh->bodies().back()); !err.empty()) return err;
     }
     return {};
 }
