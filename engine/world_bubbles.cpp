@@ -225,6 +225,10 @@ std::string loadBubblePart(const std::vector<uint8_t>& in, BubblePart* bp) {
     if (!get(&r.gasPopped, 8) || !get(&r.gasToAir, 8) || !get(&r.gasDissolved, 8) || !get(&r.spawnedTotal, 8) ||
         !get(&r.poppedTotal, 8) || !get(&n, 8))
         return "bubbles: truncated ledger";
+    for (double v : {r.gasPopped, r.gasToAir, r.gasDissolved})
+        if (!(v >= 0.0 && v < 1e30)) return "bubbles: gas ledger value out of range";
+    if (r.spawnedTotal < 0 || r.poppedTotal < 0 || r.poppedTotal > r.spawnedTotal)
+        return "bubbles: bubble counts out of range";
     if (n > (in.size() - at) / 12) return "bubbles: " + std::to_string(n) + " pending entries do not fit";
     r.pending.resize(size_t(n));
     for (BubblePart::Pending& p : r.pending) {

@@ -614,7 +614,12 @@ bool readState(Reader* r, const std::vector<Body>& bodies, uint32_t version, Wor
     s->bubbles.resize(size_t(bytes));
     if (!r->bytes(s->bubbles.data(), size_t(bytes))) return false;
     r->what("world state: acid in the liquid");
-    return r->pod(&s->liquidAcid) && r->pod(&s->retiredLedger.total.acidFromLiquid);
+    if (!r->pod(&s->liquidAcid) || !r->pod(&s->retiredLedger.total.acidFromLiquid)) return false;
+    const FluidPart::LiquidAcidLedger& la = s->liquidAcid;
+    for (double v : {la.initial, la.poured, la.outflow, la.corrected, la.fromBalls, la.fromFilms, la.consumed,
+                     la.discarded, s->retiredLedger.total.acidFromLiquid})
+        if (!(std::abs(v) < 1e30)) return r->fail("a liquid acid ledger value out of range");
+    return true;
 }
 
 }  // namespace
