@@ -141,14 +141,12 @@ struct FluidPart {
         double corrected = 0.0;
     } sediment;
     TriMesh surfaceMesh;             // the liquid's surface, world coordinates, re-meshed each step
-    bool twoWay = true;              // runtime: the liquid pushes dynamic bodies (pressure over their
-                                     // surface, and drag); false: one-way, bodies only push the liquid
-    float dragCoefficient = 1.0f;    // runtime, [0, 10]: C_d of the drag 1/2 rho C_d A |v| v on the
-                                     // submerged area (A: the submerged surface over 4)
-    float damping = 5.0f;            // runtime, 1/s, [0, 100]: the rate at which the liquid takes a
-                                     // submerged body's velocity relative to it (times the wetted
-                                     // fraction): the wave radiation and added mass a coarse grid
-                                     // misses, so a floating body comes to rest
+    bool twoWay = true;              // runtime: dynamic bodies and the liquid are coupled both ways
+                                     // (rigid fluid, fluid/rigid_coupling.h: pressure and viscous
+                                     // stress move the body); false: one-way, bodies only push the liquid
+    float damping = 0.0f;            // runtime, 1/s, [0, 100]: an extra rate at which a coupled body
+                                     // takes the liquid's velocity (times its submerged fraction);
+                                     // 0: the coupling alone
     bool hoseOn = false;             // runtime: the app's hose pours this step (an extra emitter)
     FluidEmitter hose;               // the hose's nozzle, fluid frame
     uint64_t surfaceVersion = 0;     // bumped whenever surfaceMesh changes
@@ -368,7 +366,8 @@ private:
     void stepFluidStage(float dt);    // solids into the fluid (4.1), the fluid step (3), its surface mesh
     void meshLiquidSurface();         // FluidPart::surfaceMesh from the liquid's level set
     FluidSolidView fluidView(const Body& body) const;  // the body as the fluid sees it (no version)
-    void pushBodies(float dt);        // the liquid's pressure and drag on dynamic bodies (two-way)
+    void coupleBodies();              // the dynamic bodies the fluid step couples (two-way)
+    void pushBodies(float dt);        // their change of velocity from the liquid (two-way)
     void erodeSolids(float dt);       // shear erosion and deposition of every body (5.1-5.2)
     void settleSediment(float dt);    // the suspended sediment sinks (eq 10), conservatively
 
@@ -410,8 +409,6 @@ private:
     FluidPart mFluid;
     std::vector<FluidSolidView> mFluidViews;  // scratch, rebuilt each fluid step
     ScalarGrid mFluidMeshPhi;                 // scratch: the padded liquid level set meshed
-    std::vector<float> mSurfaceHeight;        // scratch: the free surface's height per fluid column
-    std::vector<float> mSurfaceFill;          // scratch: the same while columns under solids fill in
     std::vector<float> mSettleScratch;        // scratch: sediment before settling
 };
 

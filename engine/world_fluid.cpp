@@ -207,6 +207,7 @@ void World::stepFluidStage(float dt) {
         mFluidViews.push_back(std::move(v));
     }
     updateSolids(mFluidViews, &fs);
+    coupleBodies();
     // Gravity is the world's, in the fluid's frame.
     mFluid.settings.gravity = fluidFrame.dirToLocal(gravity);
     const double sedimentBefore = suspendedSediment(fs);
@@ -230,162 +231,63 @@ void World::stepFluidStage(float dt) {
         mFluid.sediment.corrected += std::abs(sedimentAfter - expected);
     }
     mFluid.sediment.outflow += sedimentBefore - (sedimentAfter > 0.0 ? suspendedSediment(fs) : sedimentAfter);
-    if (mFluid.twoWay) pushBodies(dt);
+    if (!fs.coupling.bodies.empty()) pushBodies(dt);
     mFlags.fluidSubstepCapHit |= mFluid.stats.substepCapHit;
     mFlags.pressureNotConverged |= !mFluid.stats.pressureConverged;
     meshLiquidSurface();
 }
 
-void World::pushBodies(float dt) {
-    // The liquid pushes back (two-way coupling), as buoyancy and drag:
-    //  - buoyancy: the hydrostatic pressure rho g d over the wetted surface (the triangles whose
-    //    outside, one and a half fluid cells out, is liquid), F = -sum p n dA and its torque about
-    //    the centre of mass, d each triangle's depth below the free surface over its column:
-    //    Archimedes' rho g V_submerged in still water, with the righting torque (the fluid
-    //    frame's y axis is taken as up);
-    //  - drag: 1/2 rho C_d A |v_rel| v_rel, v_rel the liquid's velocity one and a half fluid cells
-    //    out from the wetted surface minus the body's own there (eq 6), averaged over the wetted
-    //    triangles, A a quarter of the wetted area (a sphere's frontal area); applied at the
-    //    wetted centre, its impulse capped at what stops the relative motion in the step;
-    //  - damping (FluidPart::damping) of the motion relative to the liquid, times the wetted
-    //    fraction of the surface.
-    // The liquid's dynamic pressure is not integrated over the surface: with an explicit,
-    // partitioned step it feeds energy into light bodies (a floating box bobbed without end).
+void World::coupleBodies() {
+    // Two-way coupling, the rigid fluid method (fluid/rigid_coupling.h): every dynamic body
+    // awake in the fluid's box takes part in the projection as fluid of its own density, and
+    // the liquid's pressure and viscous stress on it come back as a change of its velocity.
+    RigidCouplingState& cs = mFluid.state.coupling;
+    cs.bodies.clear();
+    if (!mFluid.twoWay) return;
     const FluidState& fs = mFluid.state;
     const Transform frame = mFluid.config.pose;
-    const float l = fs.cells.spacing * frame.scale;
-    const float rho = mFluid.settings.density;
     const Vec3 lo = frame.toWorld(fs.cells.origin), hi = frame.toWorld(fs.cells.origin + fs.cells.extent());
-    // The free surface's height over each column of the fluid grid (fluid frame, along its y
-    // axis): the crossing of the liquid's level set below the highest air cell over liquid. The
-    // level set is a distance only near the surface (clamped past its band), so depths come from
-    // these heights, not from the level set's values.
-    const Vec3i n = fs.cells.size;
-    const ScalarGrid& lphi = fs.surface.phi();
-    mSurfaceHeight.assign(size_t(n.x) * n.z, -std::numeric_limits<float>::max());
-    bool anyBody = false;
-    for (const Body& b : mBodies) anyBody |= b.dynamic() && !b.rigid.sleeping;
-    if (!anyBody) return;
-    // A column that passes through a solid before it meets liquid (a floating body, a roof) takes
-    // the height of the free surface around it: its neighbours' mean, filled in a few passes.
-    const bool solids = fs.solidPhi.cellCount() == lphi.cellCount();
-    constexpr float kUnknown = -std::numeric_limits<float>::max();
-    for (int k = 0; k < n.z; ++k)
-        for (int i = 0; i < n.x; ++i) {
-            bool blocked = false;
-            for (int j = n.y - 1; j >= 0; --j) {
-                if (solids && fs.solidPhi.at(i, j, k) < 0.0f) {
-                    blocked = true;
-                    continue;
-                }
-                const float v = lphi.at(i, j, k);
-                if (v >= 0.0f) continue;
-                if (blocked) break;
-                float y = fs.cells.cellCenter(i, j, k).y;
-                if (j + 1 < n.y) {  // the crossing between this cell and the air cell above
-                    const float a = lphi.at(i, j + 1, k);
-                    y += fs.cells.spacing * std::clamp(-v / (a - v), 0.0f, 1.0f);
-                } else {
-                    y += 0.5f * fs.cells.spacing;
-                }
-                mSurfaceHeight[size_t(i) + size_t(n.x) * k] = y;
-                break;
-            }
-        }
-    for (int pass = 0; pass < 16; ++pass) {
-        bool missing = false;
-        mSurfaceFill = mSurfaceHeight;
-        for (int k = 0; k < n.z; ++k)
-            for (int i = 0; i < n.x; ++i) {
-                float& h = mSurfaceFill[size_t(i) + size_t(n.x) * k];
-                if (h != kUnknown) continue;
-                double sum = 0.0;
-                int count = 0;
-                for (int dk = -1; dk <= 1; ++dk)
-                    for (int di = -1; di <= 1; ++di) {
-                        const int ii = i + di, kk = k + dk;
-                        if (ii < 0 || kk < 0 || ii >= n.x || kk >= n.z) continue;
-                        const float v = mSurfaceHeight[size_t(ii) + size_t(n.x) * kk];
-                        if (v != kUnknown) sum += v, ++count;
-                    }
-                if (count > 0) h = float(sum / count);
-                else missing = true;
-            }
-        mSurfaceHeight.swap(mSurfaceFill);
-        if (!missing) break;
-    }
-    auto surfaceAt = [&](const Vec3& fp) {  // bilinear over the columns
-        const Vec3 g = fs.cells.toIndex(fp);
-        const int i0 = std::clamp(int(std::floor(g.x)), 0, n.x - 1), k0 = std::clamp(int(std::floor(g.z)), 0, n.z - 1);
-        const int i1 = std::min(i0 + 1, n.x - 1), k1 = std::min(k0 + 1, n.z - 1);
-        const float tx = std::clamp(g.x - float(i0), 0.0f, 1.0f), tz = std::clamp(g.z - float(k0), 0.0f, 1.0f);
-        auto h = [&](int i, int k) { return mSurfaceHeight[size_t(i) + size_t(n.x) * k]; };
-        const float a = h(i0, k0), b = h(i1, k0), c = h(i0, k1), d = h(i1, k1);
-        if (std::min(std::min(a, b), std::min(c, d)) < -1e30f) return std::max(std::max(a, b), std::max(c, d));
-        return (a * (1 - tx) + b * tx) * (1 - tz) + (c * (1 - tx) + d * tx) * tz;
-    };
-    for (Body& b : mBodies) {
+    const Mat3 toFluid = glm::mat3_cast(glm::inverse(frame.rotation));
+    for (const Body& b : mBodies) {
         if (!b.dynamic() || b.rigid.sleeping) continue;
-        const float m0 = b.rigid.mass();
-        if (!(m0 > 0.0f)) continue;
+        const float m = b.rigid.mass();
+        if (!(m > 0.0f) || !(b.mass.volume > 0.0)) continue;
         Vec3 blo, bhi;
         boxThroughPoses(b.localMin, b.localMax, b.pose(), Transform{}, &blo, &bhi);
         if (glm::any(glm::lessThan(bhi, glm::min(lo, hi))) || glm::any(glm::greaterThan(blo, glm::max(lo, hi))))
             continue;
-        const Transform& pose = b.pose();
-        const Vec3 up = glm::length(gravity) > 0.0f ? -glm::normalize(gravity) : Vec3(0, 1, 0);
-        const float g = glm::length(gravity);
-        // Drag over the wetted surface.
-        const TriMesh& m = b.mesh();
-        double wetArea = 0.0;
-        Vec3d wetVelocity(0.0), wetCentre(0.0), pressureForce(0.0), pressureTorque(0.0);
-        const Vec3 com = b.rigid.worldCom();
-        for (size_t t = 0; t + 2 < m.indices.size(); t += 3) {
-            const Vec3 a = pose.toWorld(m.positions[m.indices[t]]);
-            const Vec3 bb = pose.toWorld(m.positions[m.indices[t + 1]]);
-            const Vec3 c = pose.toWorld(m.positions[m.indices[t + 2]]);
-            const Vec3 cross = glm::cross(bb - a, c - a);
-            const float area2 = glm::length(cross);
-            if (!(area2 > 0.0f)) continue;
-            const Vec3 n = cross / area2;  // outward (counter-clockwise seen from outside)
-            const double area = 0.5 * area2;
-            const Vec3 mid = (a + bb + c) / 3.0f;
-            const Vec3 out = frame.toLocal(mid + n * (1.5f * l));
-            const float outPhi = liquidPhiAt(fs, out) * frame.scale;
-            if (outPhi >= 0.0f) continue;
-            // Hydrostatic pressure at the triangle: its depth below the free surface over it.
-            const Vec3 fm = frame.toLocal(mid);
-            const float depth = std::max(0.0f, (surfaceAt(fm) - fm.y) * frame.scale);
-            const Vec3 f = -float(rho * g * depth * area) * n;
-            pressureForce += Vec3d(f);
-            pressureTorque += Vec3d(glm::cross(mid - com, f));
-            const Vec3 rel = frame.dirToWorld(velocityAt(fs, out)) * frame.scale - b.rigid.velocityAt(mid);
-            wetArea += area;
-            wetVelocity += Vec3d(rel) * area;
-            wetCentre += Vec3d(mid) * area;
-        }
-        if (!(wetArea > 0.0)) continue;
-        b.rigid.applyImpulse(Vec3(pressureForce) * dt, b.rigid.worldCom());
-        b.rigid.angularVelocity += b.rigid.worldInverseInertia() * (Vec3(pressureTorque) * dt);
-        const Vec3d vRel = wetVelocity / wetArea;
-        const double speed = glm::length(vRel);
-        Vec3d drag = 0.5 * double(rho) * mFluid.dragCoefficient * (0.25 * wetArea) * speed * vRel * double(dt);
-        const double cap = double(m0) * speed;
-        if (glm::length(drag) > cap && speed > 0.0) drag *= cap / glm::length(drag);
-        b.rigid.applyImpulse(Vec3(drag), Vec3(wetCentre / wetArea));
-        // Damping toward the liquid's motion, in proportion to the wetted fraction (linear and
-        // angular, exact decay over the step).
-        double totalArea = 0.0;
-        for (size_t t = 0; t + 2 < m.indices.size(); t += 3)
-            totalArea += 0.5 * glm::length(glm::cross(m.positions[m.indices[t + 1]] - m.positions[m.indices[t]],
-                                                      m.positions[m.indices[t + 2]] - m.positions[m.indices[t]])) *
-                         double(pose.scale) * pose.scale;
-        const float wetFraction = totalArea > 0.0 ? float(std::min(1.0, wetArea / totalArea)) : 0.0f;
-        const float keep = std::exp(-mFluid.damping * wetFraction * dt);
-        const Vec3 liquidVelocity = b.rigid.linearVelocity + Vec3(vRel);
-        b.rigid.linearVelocity = liquidVelocity + (b.rigid.linearVelocity - liquidVelocity) * keep;
-        b.rigid.angularVelocity *= keep;
+        CoupledBody c;
+        c.id = b.id;
+        c.mass = m;
+        c.density = float(b.mass.mass / b.mass.volume);
+        c.com = frame.toLocal(b.rigid.worldCom());
+        c.inverseInertia = toFluid * b.rigid.worldInverseInertia() * glm::transpose(toFluid);
+        c.velocity = frame.dirToLocal(b.rigid.linearVelocity);
+        c.angularVelocity = frame.dirToLocal(b.rigid.angularVelocity);
+        cs.bodies.push_back(c);
     }
+}
+
+void World::pushBodies(float dt) {
+    // The change of velocity the coupling gave each body (gravity excluded: stepRigid adds it),
+    // and the damping of FluidPart::damping (0 by default), times the body's submerged fraction.
+    const RigidCouplingState& cs = mFluid.state.coupling;
+    const Transform frame = mFluid.config.pose;
+    const float h = mFluid.state.cells.spacing * frame.scale;
+    for (const CoupledBody& c : cs.bodies)
+        for (Body& b : mBodies) {
+            if (b.id != c.id) continue;
+            b.rigid.linearVelocity += frame.dirToWorld(c.deltaVelocity);
+            b.rigid.angularVelocity += frame.dirToWorld(c.deltaAngularVelocity);
+            if (mFluid.damping > 0.0f && b.mass.volume > 0.0) {
+                const float wet = std::min(1.0f, float(double(c.submergedCells) * h * h * h / b.mass.volume));
+                const float keep = std::exp(-mFluid.damping * wet * dt);
+                const Vec3 liquid = frame.dirToWorld(c.liquidVelocity);
+                b.rigid.linearVelocity = liquid + (b.rigid.linearVelocity - liquid) * keep;
+                b.rigid.angularVelocity *= keep;
+            }
+            break;
+        }
 }
 
 void World::meshLiquidSurface() {

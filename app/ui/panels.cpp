@@ -281,13 +281,12 @@ void drawFluidPanel(World* world, RenderSettings* render, AppState* app) {
         if (!s.kinematicSolids.empty() && ImGui::Button(paddles ? "stop waves (W)" : "make waves (W)")) app->waveRequested = true;
         if (!s.kinematicSolids.empty()) helpMarker("Start or stop the scene's wave paddles.");
         ImGui::Checkbox("liquid pushes bodies", &f.twoWay);
-        helpMarker("Two-way coupling: the liquid's hydrostatic pressure over a dynamic body's wetted surface (buoyancy), "
-                   "drag and damping act on it. Off: one-way, bodies push the liquid only (the paper's pillars).");
-        ImGui::SliderFloat("drag C_d", &f.dragCoefficient, 0.0f, 5.0f, "%.2f");
-        helpMarker("Drag coefficient of 1/2 rho C_d A |v| v on a body's submerged area (dimensionless).");
+        helpMarker("Two-way coupling (rigid fluid, Carlson et al. 2004): a dynamic body is fluid of its own density in the "
+                   "pressure solve, and the liquid's pressure and viscous stress move it (buoyancy, drag, splashes). "
+                   "Off: one-way, bodies push the liquid only (the paper's pillars).");
         ImGui::SliderFloat("damping", &f.damping, 0.0f, 50.0f, "%.1f 1/s");
-        helpMarker("Rate (1/s) at which a submerged body takes the liquid's velocity, times its wetted fraction: "
-                   "the wave radiation a coarse grid misses, so floating bodies come to rest.");
+        helpMarker("Extra rate (1/s) at which a submerged body takes the liquid's velocity, times its submerged "
+                   "fraction (0: none, the coupling alone).");
         if (ImGui::Button("reset water")) world->rebuildFluid();
         helpMarker("Put the liquid back to the scene's starting regions (the solids are not reset).");
     }

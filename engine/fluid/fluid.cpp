@@ -1457,6 +1457,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             emitterSpeed = std::max(emitterSpeed, double(glm::length(k.amplitude)) * w);
         }
     double remaining = dt;
+    s->coupling.ms = 0.0;
     const double g = glm::length(settings.gravity);
     while (remaining > 1e-12 && st.substeps < settings.maxSubsteps) {
         // Sub-step: dt_sub = cfl h / (max speed + |g| dt_sub bound), the rest at the cap.
@@ -1504,7 +1505,9 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
         }
         {
             const TimePoint t0 = StageClock::nowMs();
+            coupleBodiesBeforeProjection(settings, dts, s);  // rigid_coupling.h
             const ProjectResult pr = project(settings, dts, s);
+            coupleBodiesAfterProjection(settings, dts, s);
             st.pressureIterations += pr.stats.iterations;
             st.pressureResidual = std::max(st.pressureResidual, pr.stats.residual);
             st.pressureConverged = st.pressureConverged && pr.stats.converged;

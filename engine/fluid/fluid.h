@@ -55,6 +55,7 @@
 #include "fluid/liquid_surface.h"
 #include "fluid/mac_grid.h"
 #include "fluid/pressure.h"
+#include "fluid/rigid_coupling.h"
 #include "grid/grid3.h"
 #include "grid/transform.h"
 
@@ -251,6 +252,9 @@ struct FluidState {
     std::vector<uint8_t> liquidCell;
     PoissonProblem problem;
     std::vector<FluidSolidView> views;  // the last views given to updateSolids
+    // Two-way coupled bodies (rigid_coupling.h): set by the caller before each stepFluid call;
+    // not saved (the caller rebuilds it every step from its bodies).
+    RigidCouplingState coupling;
 };
 
 // "" when the configuration and settings are usable, else what is wrong, naming the field

@@ -73,8 +73,7 @@ struct FluidDef {
     FluidSettings settings;      // gravity is set from the scene's at load
     std::vector<Sdf> liquid;     // initial liquid regions, fluid frame (m)
     bool twoWay = true;          // the liquid pushes dynamic bodies (FluidPart::twoWay)
-    float dragCoefficient = 1.0f;
-    float damping = 5.0f;        // 1/s
+    float damping = 0.0f;        // 1/s (FluidPart::damping)
 };
 
 struct SceneDef {

@@ -825,9 +825,8 @@ void parseFluid(Ctx* c, const json& j, SceneDef* scene) {
         else return c->fail(po.path("preconditioner"), "expected multigrid, incomplete_cholesky or jacobi, found \"" + pc + "\"");
     }
     if (const json* cp = o.get("coupling")) {
-        Obj co(c, *cp, o.path("coupling"), {"two_way", "drag_coefficient", "damping"});
+        Obj co(c, *cp, o.path("coupling"), {"two_way", "damping"});
         co.boolean("two_way", &f.twoWay);
-        co.number("drag_coefficient", &f.dragCoefficient, Range{0, 10, ""});
         co.number("damping", &f.damping, Range{0, 100, "1/s"});
     }
     if (const json* su = o.get("surface")) {

@@ -147,7 +147,6 @@ std::string applySceneFluid(const SceneDef& scene, World* world) {
         !err.empty())
         return "fluid: " + err;
     world->fluid().twoWay = scene.fluid.twoWay;
-    world->fluid().dragCoefficient = scene.fluid.dragCoefficient;
     world->fluid().damping = scene.fluid.damping;
     return {};
 }

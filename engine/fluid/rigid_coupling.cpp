@@ -1,0 +1,393 @@
+// Rigid fluid coupling (rigid_coupling.h; Carlson, Mucha, Turk 2004).
+
+#include "fluid/rigid_coupling.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include "fluid/fluid.h"
+
+namespace corrode {
+
+namespace {
+
+constexpr float kFarPhi = 1e6f;          // "no solid here" (as the fluid's composed solids)
+constexpr float kBias = 0.01f;           // cells: a node this close counts inside (fluid.cpp)
+constexpr float kNoHeight = -1e30f;      // a dry column: no liquid under it
+constexpr float kUnknownHeight = -2e30f; // not found yet
+
+Vec3i axisStep(int a) {
+    return Vec3i(a == 0 ? 1 : 0, a == 1 ? 1 : 0, a == 2 ? 1 : 0);
+}
+
+const FluidSolidSamples* findSamples(const FluidState& s, int id) {
+    for (const FluidSolidSamples& c : s.solidCache)
+        if (c.id == id) return &c;
+    return nullptr;
+}
+
+struct NodeBox {
+    Vec3i lo{0}, hi{0};
+    Vec3i size() const { return hi - lo; }
+    size_t index(int i, int j, int k) const {
+        const Vec3i n = size();
+        return size_t(i - lo.x) + size_t(n.x) * (size_t(j - lo.y) + size_t(n.y) * size_t(k - lo.z));
+    }
+};
+
+// The free surface's height (fluid frame y) over the columns [i0, i1) x [k0, k1): the crossing of
+// the liquid's level set under the highest air above liquid; a column whose first non-air cell
+// from the top is a solid takes the mean of its neighbours (filled inwards); a column without
+// liquid is dry.
+void columnHeights(const FluidState& s, int i0, int i1, int k0, int k1, RigidCouplingState* cs) {
+    const Vec3i n = s.cells.size;
+    const int nx = i1 - i0, nz = k1 - k0;
+    const ScalarGrid& phi = s.surface.phi();
+    const bool solids = s.solidPhi.cellCount() == phi.cellCount();
+    cs->height.assign(size_t(nx) * nz, kUnknownHeight);
+    for (int k = k0; k < k1; ++k)
+        for (int i = i0; i < i1; ++i) {
+            bool blocked = false, found = false;
+            float y = kNoHeight;
+            for (int j = n.y - 1; j >= 0; --j) {
+                if (solids && s.solidPhi.at(i, j, k) < 0.0f) {
+                    blocked = true;
+                    continue;
+                }
+                const float v = phi.at(i, j, k);
+                if (v >= 0.0f) continue;
+                found = true;
+                if (blocked) break;
+                y = s.cells.cellCenter(i, j, k).y;
+                if (j + 1 < n.y) {
+                    const float a = phi.at(i, j + 1, k);
+                    y += s.cells.spacing * std::clamp(-v / (a - v), 0.0f, 1.0f);
+                } else {
+                    y += 0.5f * s.cells.spacing;
+                }
+                break;
+            }
+            float& h = cs->height[size_t(i - i0) + size_t(nx) * (k - k0)];
+            if (!found) h = kNoHeight;
+            else if (!blocked) h = y;
+        }
+    for (int pass = 0; pass < 4 * std::max(nx, nz); ++pass) {
+        bool missing = false;
+        cs->heightFill = cs->height;
+        for (int k = 0; k < nz; ++k)
+            for (int i = 0; i < nx; ++i) {
+                float& h = cs->heightFill[size_t(i) + size_t(nx) * k];
+                if (h != kUnknownHeight) continue;
+                double sum = 0.0;
+                int count = 0, dry = 0;
+                for (int dk = -1; dk <= 1; ++dk)
+                    for (int di = -1; di <= 1; ++di) {
+                        const int ii = i + di, kk = k + dk;
+                        if (ii < 0 || kk < 0 || ii >= nx || kk >= nz) continue;
+                        const float v = cs->height[size_t(ii) + size_t(nx) * kk];
+                        if (v == kNoHeight) ++dry;
+                        else if (v != kUnknownHeight) sum += v, ++count;
+                    }
+                if (count > 0) h = float(sum / count);
+                else if (dry > 0) h = kNoHeight;
+                else missing = true;
+            }
+        cs->height.swap(cs->heightFill);
+        if (!missing) break;
+    }
+    for (float& h : cs->height)
+        if (h == kUnknownHeight) h = kNoHeight;
+}
+
+Vec3 rigidVelocity(const CoupledBody& b, const Vec3& p) {
+    return b.velocity + glm::cross(b.angularVelocity, p - b.com);
+}
+
+double msNow() {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch())
+        .count();
+}
+
+}  // namespace
+
+void coupleBodiesBeforeProjection(const FluidSettings& settings, float dt, FluidState* s) {
+    RigidCouplingState& cs = s->coupling;
+    cs.faces.clear();
+    cs.cells.clear();
+    cs.firstFace.assign(cs.bodies.size() + 1, 0);
+    cs.firstCell.assign(cs.bodies.size() + 1, 0);
+    if (cs.bodies.empty()) return;
+    const double t0 = msNow();
+    const float h = s->cells.spacing;
+    const Vec3i n = s->cells.size;
+    const float rhoF = settings.density;
+    const float nu = settings.viscosity / settings.density;
+    const float alpha = nu * dt / (h * h);
+    const Vec3 g = settings.gravity;
+    ScalarGrid& phi = s->surface.phi();
+    for (size_t bi = 0; bi < cs.bodies.size(); ++bi) {
+        cs.firstFace[bi] = cs.faces.size();
+        cs.firstCell[bi] = cs.cells.size();
+        CoupledBody& body = cs.bodies[bi];
+        body.submergedCells = 0;
+        const FluidSolidSamples* c = findSamples(*s, body.id);
+        if (!c || !(body.mass > 0.0f) || !(body.density > 0.0f)) continue;
+        NodeBox box{c->lo, c->hi};
+        const Vec3i bn = box.size();
+        if (bn.x < 2 || bn.y < 2 || bn.z < 2) continue;
+        auto bodyPhi = [&](int i, int j, int k) { return c->phi[box.index(i, j, k)]; };
+        // The other solids' level set over the box (static pillars, a tank's floor, other bodies).
+        cs.otherPhi.assign(size_t(bn.x) * bn.y * bn.z, kFarPhi);
+        auto addOther = [&](const FluidSolidSamples& o) {
+            if (&o == c || o.phi.empty()) return;
+            const Vec3i lo = glm::max(o.lo, box.lo), hi = glm::min(o.hi, box.hi);
+            if (glm::any(glm::greaterThanEqual(lo, hi))) return;
+            const Vec3i on = o.hi - o.lo;
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j)
+                    for (int i = lo.x; i < hi.x; ++i) {
+                        const size_t oi = size_t(i - o.lo.x) + size_t(on.x) * (size_t(j - o.lo.y) + size_t(on.y) * (k - o.lo.z));
+                        float& d = cs.otherPhi[box.index(i, j, k)];
+                        d = std::min(d, o.phi[oi]);
+                    }
+        };
+        for (const FluidSolidSamples& o : s->solidCache) addOther(o);
+        for (const FluidSolidSamples& o : s->kinematicCache) addOther(o);
+        const float cellVolume = h * h * h;
+        // 1. The viscous reaction: liquid faces next to the body's closed faces (the viscosity
+        //    step's neighbours that hold the solid's velocity).
+        Vec3 jv(0.0f), lv(0.0f);
+        if (alpha > 0.0f) {
+            for (int a = 0; a < 3; ++a) {
+                const ScalarGrid& u = s->mac.component(a);
+                const ScalarGrid& w = s->faceWeight[a];
+                const ScalarGrid& sv = s->solidVelocity[a];
+                const std::vector<uint8_t>& valid = s->faceValid[a];
+                const Vec3i fs = u.size();
+                const int b = (a + 1) % 3, cc = (a + 2) % 3;
+                const Vec3i eb = axisStep(b), ec = axisStep(cc);
+                const int64_t st[3] = {1, fs.x, int64_t(fs.x) * fs.y};
+                Vec3i flo = box.lo, fhi = box.hi;
+                fhi[b] -= 1;
+                fhi[cc] -= 1;
+                for (int k = flo.z; k < fhi.z; ++k)
+                    for (int j = flo.y; j < fhi.y; ++j)
+                        for (int i = flo.x; i < fhi.x; ++i) {
+                            const int64_t o = u.index(i, j, k);
+                            if (valid[size_t(o)] || w[o] != 0.0f) continue;
+                            const Vec3i f(i, j, k);
+                            const float mean = 0.25f * (bodyPhi(f.x, f.y, f.z) + bodyPhi(f.x + eb.x, f.y + eb.y, f.z + eb.z) +
+                                                        bodyPhi(f.x + eb.x + ec.x, f.y + eb.y + ec.y, f.z + eb.z + ec.z) +
+                                                        bodyPhi(f.x + ec.x, f.y + ec.y, f.z + ec.z));
+                            if (!(mean < 0.0f)) continue;
+                            const int fc[3] = {i, j, k};
+                            float sum = 0.0f;
+                            for (int d = 0; d < 3; ++d)
+                                for (int side = 0; side < 2; ++side) {
+                                    const int x = fc[d] + (side ? 1 : -1);
+                                    if (x < 0 || x >= fs[d]) continue;
+                                    const int64_t q = o + (side ? st[d] : -st[d]);
+                                    if (valid[size_t(q)]) sum += u[q] - sv[o];
+                                }
+                            if (sum == 0.0f) continue;
+                            const float imp = rhoF * cellVolume * alpha * sum;
+                            Vec3 e(0.0f);
+                            e[a] = imp;
+                            jv += e;
+                            lv += glm::cross(u.shape().cellCenter(i, j, k) - body.com, e);
+                        }
+            }
+        }
+        body.viscousImpulse += jv;
+        // 2. The body's cells under the free surface become liquid cells of the solve, their level
+        //    set the depth under the surface over their column.
+        const Vec3i clo = box.lo, chi = glm::min(box.hi - 1, n);
+        const int margin = 3;
+        const int i0 = std::max(0, clo.x - margin), i1 = std::min(n.x, chi.x + margin);
+        const int k0 = std::max(0, clo.z - margin), k1 = std::min(n.z, chi.z + margin);
+        columnHeights(*s, i0, i1, k0, k1, &cs);
+        // Per cell of the box: 0 not the body's, 1 the body's above the surface, 2 under it.
+        cs.cellClass.assign(size_t(bn.x) * bn.y * bn.z, 0);
+        for (int k = clo.z; k < chi.z; ++k)
+            for (int j = clo.y; j < chi.y; ++j)
+                for (int i = clo.x; i < chi.x; ++i) {
+                    float sum = 0.0f;
+                    for (int q = 0; q < 8; ++q) sum += bodyPhi(i + (q & 1), j + ((q >> 1) & 1), k + (q >> 2));
+                    if (!(sum < 0.0f)) continue;
+                    float other = 0.0f;
+                    for (int q = 0; q < 8; ++q)
+                        other += cs.otherPhi[box.index(i + (q & 1), j + ((q >> 1) & 1), k + (q >> 2))];
+                    if (other < 0.0f) continue;  // inside another solid too: stays sealed
+                    const int64_t ci = phi.index(i, j, k);
+                    cs.cells.push_back({ci, phi[ci], s->liquidCell[size_t(ci)]});
+                    const float top = cs.height[size_t(i - i0) + size_t(i1 - i0) * (k - k0)];
+                    const float depthPhi =
+                        top == kNoHeight ? 3.0f * h : std::clamp(s->cells.cellCenter(i, j, k).y - top, -3.0f * h, 3.0f * h);
+                    phi[ci] = depthPhi;
+                    s->liquidCell[size_t(ci)] = depthPhi < 0.0f ? 1 : 0;
+                    body.submergedCells += depthPhi < 0.0f;
+                    cs.cellClass[box.index(i, j, k)] = depthPhi < 0.0f ? 2 : 1;
+                }
+        // 3. The faces the body closes open; inside it they carry its rigid velocity plus g dt at
+        //    its own density (weight beta, velocity u* / beta, solid velocity 0).
+        for (int a = 0; a < 3; ++a) {
+            ScalarGrid& u = s->mac.component(a);
+            ScalarGrid& w = s->faceWeight[a];
+            ScalarGrid& sv = s->solidVelocity[a];
+            const int b = (a + 1) % 3, cc = (a + 2) % 3;
+            const Vec3i eb = axisStep(b), ec = axisStep(cc);
+            Vec3i flo = box.lo, fhi = box.hi;
+            fhi[b] -= 1;
+            fhi[cc] -= 1;
+            for (int k = flo.z; k < fhi.z; ++k)
+                for (int j = flo.y; j < fhi.y; ++j)
+                    for (int i = flo.x; i < fhi.x; ++i) {
+                        const int64_t fi = u.index(i, j, k);
+                        const float w0 = w[fi];
+                        if (w0 >= 1.0f) continue;
+                        const Vec3i f(i, j, k);
+                        const Vec3i q[4] = {f, f + eb, f + eb + ec, f + ec};
+                        float mean = 0.0f, minBody = kFarPhi, minOther = kFarPhi;
+                        for (const Vec3i& p : q) {
+                            const float v = bodyPhi(p.x, p.y, p.z);
+                            mean += 0.25f * v;
+                            minBody = std::min(minBody, v);
+                            minOther = std::min(minOther, cs.otherPhi[box.index(p.x, p.y, p.z)]);
+                        }
+                        if (minBody >= kBias * h) continue;  // the body does not reach this face
+                        // The cells on either side: a face between the body's dry part and
+                        // anything but the body stays a wall moving with it (as one-way).
+                        const Vec3i ea = axisStep(a);
+                        const Vec3i ca = f - ea, cb = f;
+                        auto classOf = [&](const Vec3i& q) -> int {
+                            if (glm::any(glm::lessThan(q, box.lo)) || glm::any(glm::greaterThanEqual(q, box.hi - 1))) return 0;
+                            return cs.cellClass[box.index(q.x, q.y, q.z)];
+                        };
+                        const int ka = classOf(ca), kb = classOf(cb);
+                        if ((ka == 1 && kb == 0) || (ka == 0 && kb == 1)) continue;
+                        const float wOther = minOther >= h ? 1.0f : w0;
+                        const bool inside = mean < 0.0f;
+                        const Vec3 x = u.shape().cellCenter(i, j, k);
+                        const float target = rigidVelocity(body, x)[a] + g[a] * dt;
+                        RigidCouplingState::FaceEdit e;
+                        e.index = fi;
+                        e.position = x;
+                        e.weight = w0;
+                        e.solid = sv[fi];
+                        e.target = target;
+                        e.axis = uint8_t(a);
+                        e.inside = inside ? 1 : 0;
+                        e.body = int16_t(bi);
+                        e.open = wOther;
+                        cs.faces.push_back(e);
+                    }
+        }
+        // The body's mass per face of each axis: its own mass over its faces of that axis, so
+        // that the solve's body (faces times that mass) weighs what the body weighs, and the
+        // density the solve sees, beta = rho_f h^3 / that mass.
+        int inside[3] = {0, 0, 0};
+        for (size_t e = cs.firstFace[bi]; e < cs.faces.size(); ++e) inside[cs.faces[e].axis] += cs.faces[e].inside;
+        for (int a = 0; a < 3; ++a) body.faceMass[a] = inside[a] > 0 ? body.mass / float(inside[a]) : 0.0f;
+        for (size_t e = cs.firstFace[bi]; e < cs.faces.size(); ++e) {
+            const RigidCouplingState::FaceEdit& fe = cs.faces[e];
+            ScalarGrid& u = s->mac.component(fe.axis);
+            ScalarGrid& w = s->faceWeight[fe.axis];
+            if (fe.inside) {
+                const float beta = rhoF * cellVolume / body.faceMass[fe.axis];
+                w[fe.index] = beta * fe.open;
+                u[fe.index] = fe.target / beta;
+                s->solidVelocity[fe.axis][fe.index] = 0.0f;
+            } else {
+                w[fe.index] = fe.open;
+                u[fe.index] = fe.weight * u[fe.index] + (1.0f - fe.weight) * fe.target;
+            }
+        }
+        // The viscous reaction changes the body's velocity now (its faces above hold the motion
+        // the body had when the viscosity step ran).
+        body.velocity += jv / body.mass;
+        body.angularVelocity += body.inverseInertia * lv;
+        body.deltaVelocity += jv / body.mass;
+        body.deltaAngularVelocity += body.inverseInertia * lv;
+    }
+    cs.firstFace[cs.bodies.size()] = cs.faces.size();
+    cs.firstCell[cs.bodies.size()] = cs.cells.size();
+    cs.ms += msNow() - t0;
+}
+
+void coupleBodiesAfterProjection(const FluidSettings& settings, float dt, FluidState* s) {
+    RigidCouplingState& cs = s->coupling;
+    if (cs.bodies.empty()) return;
+    const double t0 = msNow();
+    const float h = s->cells.spacing;
+    const Vec3 g = settings.gravity;
+    const float rhoF = settings.density;
+    // 1. The momentum the projection gave each body's faces, at the body's density.
+    for (size_t bi = 0; bi < cs.bodies.size(); ++bi) {
+        CoupledBody& body = cs.bodies[bi];
+        Vec3d jp(0.0), lp(0.0);
+        for (size_t e = cs.firstFace[bi]; e < cs.firstFace[bi + 1]; ++e) {
+            const RigidCouplingState::FaceEdit& fe = cs.faces[e];
+            // Only the faces the projection updated (the dry part keeps u*: no pressure there).
+            if (!fe.inside || !s->faceValid[fe.axis][size_t(fe.index)]) continue;
+            const ScalarGrid& u = s->mac.component(fe.axis);
+            const float m = body.faceMass[fe.axis];
+            const float beta = rhoF * h * h * h / m;
+            const float delta = beta * u[fe.index] - fe.target;
+            Vec3 imp(0.0f);
+            imp[fe.axis] = m * delta;
+            jp += Vec3d(imp);
+            lp += Vec3d(glm::cross(fe.position - body.com, imp));
+        }
+        const Vec3 dv = Vec3(jp) / body.mass;
+        const Vec3 dw = body.inverseInertia * Vec3(lp);
+        body.pressureImpulse += Vec3(jp);
+        body.deltaVelocity += dv;
+        body.deltaAngularVelocity += dw;
+        body.velocity += dv + g * dt;
+        body.angularVelocity += dw;
+    }
+    // The flow around each body: the mean of the liquid faces in its box that are not its own.
+    for (size_t bi = 0; bi < cs.bodies.size(); ++bi) {
+        CoupledBody& body = cs.bodies[bi];
+        const FluidSolidSamples* c = findSamples(*s, body.id);
+        if (!c) continue;
+        for (int a = 0; a < 3; ++a) {
+            const ScalarGrid& u = s->mac.component(a);
+            const ScalarGrid& w = s->faceWeight[a];
+            const std::vector<uint8_t>& valid = s->faceValid[a];
+            Vec3i hi = glm::min(c->hi, u.size());
+            double sum = 0.0;
+            int count = 0;
+            for (int k = c->lo.z; k < hi.z; ++k)
+                for (int j = c->lo.y; j < hi.y; ++j)
+                    for (int i = c->lo.x; i < hi.x; ++i) {
+                        const int64_t f = u.index(i, j, k);
+                        if (valid[size_t(f)] && w[f] >= 1.0f) sum += u[f], ++count;
+                    }
+            body.liquidVelocity[a] = count > 0 ? float(sum / count) : 0.0f;
+        }
+    }
+    // 2. The velocity inside each body becomes its rigid motion; weights and level set restored
+    //    (in reverse order, so overlapping boxes give back the first values).
+    for (size_t e = cs.faces.size(); e-- > 0;) {
+        const RigidCouplingState::FaceEdit& fe = cs.faces[e];
+        const CoupledBody& body = cs.bodies[size_t(fe.body)];
+        ScalarGrid& u = s->mac.component(fe.axis);
+        const float rigid = rigidVelocity(body, fe.position)[fe.axis];
+        s->faceWeight[fe.axis][fe.index] = fe.weight;
+        s->solidVelocity[fe.axis][fe.index] = fe.weight < 1.0f ? rigid : fe.solid;
+        if (fe.inside || fe.weight <= 0.0f) u[fe.index] = rigid;
+        if (fe.weight <= 0.0f) s->faceValid[fe.axis][size_t(fe.index)] = 0;
+    }
+    ScalarGrid& phi = s->surface.phi();
+    for (size_t e = cs.cells.size(); e-- > 0;) {
+        const RigidCouplingState::CellEdit& ce = cs.cells[e];
+        phi[ce.index] = ce.phi;
+        s->liquidCell[size_t(ce.index)] = ce.liquid;
+    }
+    cs.ms += msNow() - t0;
+}
+
+}  // namespace corrode

@@ -1,0 +1,109 @@
+#pragma once
+// Two-way coupling of rigid bodies and the liquid: the rigid fluid method (Carlson, Mucha, Turk
+// 2004, "Rigid Fluid"), paper section 2.1.
+//
+// Each sub-step of stepFluid, for every coupled body (a FluidSolidView whose id is listed in
+// RigidCouplingState::bodies), around the projection:
+//
+//   before  (after the forces, before the projection)
+//     viscous reaction: the viscosity step saw the body as a wall moving with it (its closed faces
+//       hold its velocity us); each liquid face u next to one of them took nu dt / h^2 (us - u)
+//       from it, so the body takes the opposite, rho_f h^3 nu dt / h^2 (u - us), with its torque;
+//     the body's cells become fluid: its faces open (weight 1, or what the other solids leave),
+//       hold its rigid velocity plus g dt, and its cells under the free surface are liquid cells
+//       of the solve (the surface's height over each column, found above the body or, where the
+//       body is the first thing a column meets, from the columns around it; the cell's level set
+//       there is its height under that surface, so the water line crosses the body level). The
+//       body has its own density: a face inside it is given weight beta = rho_f / rho_b and
+//       velocity u* / beta (solid velocity 0), which turns the solver's constant-density system
+//       sum_f w_f (P_i - P_nb) = -div(w u) into the variable-density one sum_f beta_f dP = -div u*,
+//       and its update u_f -= dP into the true velocity beta u_f = u* - beta dP.
+//   project (the fluid's, unchanged): liquid and body as one incompressible fluid of two densities.
+//   after
+//     the body's momentum change is summed over its faces with its own density,
+//       J = rho_b h^3 sum_f (u_f - u*_f) e_a,   L = rho_b h^3 sum_f (x_f - c) x (u_f - u*_f) e_a,
+//     (the pressure impulse; gravity is the g dt inside u*), plus the viscous reaction; the body's
+//     velocity becomes v + J / M + g dt and its spin w + I^-1 L (M and I the body's own mass and
+//     inertia); the velocity inside it is replaced by that rigid motion, the faces and cells are
+//     given back their weights and level set.
+//
+// Buoyancy (Archimedes), form drag, added mass and splashes come out of the projection; with
+// rho_b = rho_f a body moves exactly with the liquid it replaces. The World applies the summed
+// change of velocity (gravity excluded: the rigid solver adds it) to the body after stepFluid.
+//
+// Approximations: the body does not move during one stepFluid call (its samples are the ones of
+// updateSolids; its velocity changes between sub-steps); a face that another solid (a tank's
+// floor) touches keeps the weight it had (closed where the body and that solid both close it);
+// the body's density is uniform (its mass over its volume) in the solve, while its mass and
+// inertia are its own (eqs 3-5); the fluid frame's scale is taken as 1 for velocities (as
+// FluidSolidView's are).
+//
+// Thread count: the loops run over the body's box in a fixed order on the calling thread, so the
+// results do not depend on the number of threads.
+
+#include <cstdint>
+#include <vector>
+
+#include "core/math.h"
+
+namespace corrode {
+
+struct FluidSettings;
+struct FluidState;
+
+// One coupled body, fluid frame. The caller fills the inputs before stepFluid; the step updates
+// velocity, angularVelocity and the deltas.
+struct CoupledBody {
+    int id = 0;                   // the FluidSolidView (and its cached samples) that is the body
+    float mass = 1.0f;            // kg, > 0
+    float density = 1000.0f;      // kg/m^3, > 0 (mass / volume)
+    Vec3 com{0.0f};               // m, centre of mass
+    Mat3 inverseInertia{0.0f};    // 1/(kg m^2), about the centre of mass, fluid axes
+    Vec3 velocity{0.0f};          // m/s, of the centre of mass
+    Vec3 angularVelocity{0.0f};   // rad/s
+    // Outputs, summed over the sub-steps of one stepFluid call (reset by the caller).
+    Vec3 deltaVelocity{0.0f};         // m/s, from the liquid (pressure and viscosity), no gravity
+    Vec3 deltaAngularVelocity{0.0f};  // rad/s
+    Vec3 pressureImpulse{0.0f};       // N s, the pressure part of M deltaVelocity
+    Vec3 viscousImpulse{0.0f};        // N s, the viscous part
+    Vec3 faceMass{0.0f};              // kg: the body's mass over its faces of each axis (the solve's
+                                      // density is rho_f h^3 / faceMass)
+    int submergedCells = 0;           // body cells in the last solve (under the free surface)
+    Vec3 liquidVelocity{0.0f};        // m/s, mean over the liquid faces of the body's box outside
+                                      // it, after the last projection (the flow around the body)
+};
+
+struct RigidCouplingState {
+    std::vector<CoupledBody> bodies;  // coupled this step; empty: every solid is one-way
+    double ms = 0.0;                  // time spent in the coupling during the last stepFluid call
+
+    // Scratch (contents meaningless between sub-steps).
+    struct FaceEdit {
+        int64_t index = 0;
+        Vec3 position{0.0f};  // m, the face's centre
+        float weight = 0.0f;  // the face's weight and solid velocity before the edit
+        float solid = 0.0f;
+        float target = 0.0f;  // the true u* (rigid velocity + g dt)
+        float open = 1.0f;    // the weight the other solids leave the face
+        uint8_t axis = 0;
+        uint8_t inside = 0;
+        int16_t body = 0;
+    };
+    struct CellEdit {
+        int64_t index = 0;
+        float phi = 0.0f;
+        uint8_t liquid = 0;
+    };
+    std::vector<FaceEdit> faces;
+    std::vector<CellEdit> cells;
+    std::vector<size_t> firstFace, firstCell;  // per body: where its edits start
+    std::vector<float> otherPhi;               // other solids' node phi over a body's box
+    std::vector<uint8_t> cellClass;            // per cell of a body's box: 0, 1 dry, 2 submerged
+    std::vector<float> height, heightFill;     // free-surface height per column of a body's box
+};
+
+// The two hooks stepFluid calls around its projection (see above); no-ops without coupled bodies.
+void coupleBodiesBeforeProjection(const FluidSettings& settings, float dt, FluidState* state);
+void coupleBodiesAfterProjection(const FluidSettings& settings, float dt, FluidState* state);
+
+}  // namespace corrode
