@@ -19,6 +19,7 @@ include(engine/erosion/sources.cmake)
 list(APPEND CORRODE_ENGINE_TESTS engine/world_test.cpp engine/world_sources_test.cpp
      engine/world_pieces_test.cpp engine/pillars_scene_test.cpp engine/wall_scene_test.cpp
      engine/world_erosion_test.cpp)
+list(APPEND CORRODE_ENGINE_TESTS engine/world_coupling_test.cpp)
 add_executable(corrode_engine_tests ${CORRODE_ENGINE_TESTS})
 target_compile_options(corrode_engine_tests PRIVATE ${CORRODE_WARNINGS})
 target_include_directories(corrode_engine_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

@@ -281,6 +281,7 @@ void coupleBodiesBeforeProjection(const FluidSettings& settings, float dt, Fluid
                         e.inside = inside ? 1 : 0;
                         e.body = int16_t(bi);
                         e.open = wOther;
+                        e.liquid = u[fi];
                         cs.faces.push_back(e);
                     }
         }
@@ -330,13 +331,19 @@ void coupleBodiesAfterProjection(const FluidSettings& settings, float dt, FluidS
         for (size_t e = cs.firstFace[bi]; e < cs.firstFace[bi + 1]; ++e) {
             const RigidCouplingState::FaceEdit& fe = cs.faces[e];
             // Only the faces the projection updated (the dry part keeps u*: no pressure there).
-            if (!fe.inside || !s->faceValid[fe.axis][size_t(fe.index)]) continue;
+            if (!s->faceValid[fe.axis][size_t(fe.index)]) continue;
             const ScalarGrid& u = s->mac.component(fe.axis);
-            const float m = body.faceMass[fe.axis];
-            const float beta = rhoF * h * h * h / m;
-            const float delta = beta * u[fe.index] - fe.target;
             Vec3 imp(0.0f);
-            imp[fe.axis] = m * delta;
+            if (fe.inside) {
+                const float m = body.faceMass[fe.axis];
+                const float beta = rhoF * h * h * h / m;
+                imp[fe.axis] = m * (beta * u[fe.index] - fe.target);
+            } else {
+                // A face the body covers in part (1 - w): the solve moved it as liquid from
+                // w u + (1 - w) u*; its liquid part keeps the new value, the body's part is the
+                // body's, so the body takes that part's change from its own u*.
+                imp[fe.axis] = rhoF * h * h * h * (1.0f - fe.weight) * (u[fe.index] - fe.target);
+            }
             jp += Vec3d(imp);
             lp += Vec3d(glm::cross(fe.position - body.com, imp));
         }
@@ -379,6 +386,7 @@ void coupleBodiesAfterProjection(const FluidSettings& settings, float dt, FluidS
         s->faceWeight[fe.axis][fe.index] = fe.weight;
         s->solidVelocity[fe.axis][fe.index] = fe.weight < 1.0f ? rigid : fe.solid;
         if (fe.inside || fe.weight <= 0.0f) u[fe.index] = rigid;
+        else if (!s->faceValid[fe.axis][size_t(fe.index)]) u[fe.index] = fe.liquid;  // not solved
         if (fe.weight <= 0.0f) s->faceValid[fe.axis][size_t(fe.index)] = 0;
     }
     ScalarGrid& phi = s->surface.phi();

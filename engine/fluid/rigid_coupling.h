@@ -85,6 +85,7 @@ struct RigidCouplingState {
         float solid = 0.0f;
         float target = 0.0f;  // the true u* (rigid velocity + g dt)
         float open = 1.0f;    // the weight the other solids leave the face
+        float liquid = 0.0f;  // its velocity before the edit
         uint8_t axis = 0;
         uint8_t inside = 0;
         int16_t body = 0;

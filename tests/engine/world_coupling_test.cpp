@@ -1,0 +1,254 @@
+// Two-way rigid-fluid coupling (Carlson, Mucha, Turk 2004; fluid/rigid_coupling.h, issue 26):
+// momentum is shared between the liquid and the bodies, a heavy sphere sinks at a terminal
+// velocity near Stokes' in a viscous liquid, and coupled bodies resume bitwise from a checkpoint
+// and give the same world on one and two threads. (Archimedes: world_erosion_test.cpp.)
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include "core/parallel.h"
+#include "scene/checkpoint.h"
+#include "scene/scene_json.h"
+#include "scene/scene_load.h"
+#include "scene/scene_registry.h"
+#include "world.h"
+
+namespace corrode {
+namespace {
+
+struct ThreadGuard {
+    int saved = threadCount();
+    ~ThreadGuard() { setThreadCount(saved); }
+};
+
+// Linear momentum of the liquid (kg m/s, fluid frame): rho h^3 u over the faces of the MAC grid,
+// each times its liquid fraction (the mean of its two cells' clamp(1/2 - phi / h, 0, 1)) and its
+// open weight; a face whose centre is inside a body (the mean of its cells' solid level set < 0)
+// holds the body's rigid motion and is counted with the body.
+Vec3d liquidMomentum(const FluidPart& f) {
+    const FluidState& s = f.state;
+    const Vec3i n = s.cells.size;
+    const float h = s.cells.spacing;
+    const ScalarGrid& phi = s.surface.phi();
+    const double cell = double(f.settings.density) * h * h * h;
+    auto frac = [&](int i, int j, int k) { return std::clamp(0.5f - phi.at(i, j, k) / h, 0.0f, 1.0f); };
+    Vec3d p(0.0);
+    for (int a = 0; a < 3; ++a) {
+        const ScalarGrid& u = s.mac.component(a);
+        const Vec3i e(a == 0, a == 1, a == 2);
+        for (int k = 0; k < n.z; ++k)
+            for (int j = 0; j < n.y; ++j)
+                for (int i = 0; i < n.x; ++i) {
+                    const Vec3i c(i, j, k), b = c - e;
+                    if (b[a] < 0) continue;
+                    // A face whose centre is inside a body is the body's (its rigid motion).
+                    if (s.solidPhi.at(c.x, c.y, c.z) + s.solidPhi.at(b.x, b.y, b.z) < 0.0f) continue;
+                    const float liquid = 0.5f * (frac(c.x, c.y, c.z) + frac(b.x, b.y, b.z)) * s.faceWeight[a].at(i, j, k);
+                    p[a] += cell * liquid * u.at(i, j, k);
+                }
+    }
+    return p;
+}
+
+// A ball of light wood (500 kg/m^3) thrown at 0.5 m/s through a ball of still water floating in a
+// closed box without gravity: nothing outside acts on liquid + body, so their momentum stays
+// what the throw gave, while the body hands part of it to the water (it slows, the water moves).
+// The coupling itself (the projection with the body as fluid and the rigid replacement) conserves
+// it: the first step, where the water is still at rest before it (nothing to advect), is held to
+// 1% (measured 0.05%). Later steps add the liquid's semi-Lagrangian (MacCormack) advection, which
+// is not conservative and reads the body's rigid faces next to the liquid: the total then drifts by
+// up to 6.3% over 0.3 s at this grid (32 cells, the body 3.2 cells in radius); held to 8%.
+TEST(WorldCoupling, LiquidAndBodyConserveMomentumWithoutGravity) {
+    World w;
+    w.gravity = Vec3(0.0f);
+    w.settings.rigid.ground = false;
+    w.settings.rigid.allowSleep = false;
+    BodyDef ball;
+    ball.name = "ball";
+    ball.shape = sphere(0.04f);
+    ball.pose.translation = Vec3(0.17f, 0.2f, 0.2f);
+    ball.resolution = 24;
+    ball.density.base = 500.0f;
+    ball.material.arrheniusA = 0.0f;
+    ball.dynamic = true;
+    ball.velocity = Vec3(0.5f, 0.0f, 0.0f);
+    ASSERT_EQ(w.addBody(ball), "");
+    FluidConfig c;
+    c.resolution = Vec3i(32, 32, 32);
+    c.spacing = 0.4f / 32.0f;
+    FluidSettings s;  // closed walls on every side
+    s.surface.particles = false;
+    s.gravity = Vec3(0.0f);
+    std::vector<Sdf> water{translate(sphere(0.15f), Vec3(0.2f, 0.2f, 0.2f))};
+    ASSERT_EQ(w.configureFluid(c, s, water, true), "");
+    if (std::getenv("MOM_WATER")) {
+        w.bodies()[0].rigid.linearVelocity = Vec3(0.0f);
+        for (float& x : w.fluid().state.mac.u.data()) x = 0.5f;
+    }
+    const Body& b = w.bodies()[0];
+    const double mass = b.rigid.mass();
+    const Vec3d p0 = mass * Vec3d(b.rigid.linearVelocity) + liquidMomentum(w.fluid());
+    double worst = 0.0, first = 0.0;
+    const float dt = 1.0f / 60.0f;
+    for (int i = 0; i < 18; ++i) {
+        w.step(dt);
+        const Vec3d pb = mass * Vec3d(w.bodies()[0].rigid.linearVelocity);
+        const Vec3d pl = liquidMomentum(w.fluid());
+        const double err = glm::length(pb + pl - p0) / glm::length(p0);
+        worst = std::max(worst, err);
+        if (i == 0) first = err;
+        if (i % 3 == 2 || i == 0)
+            std::printf("t %.3f s: body %.5f, liquid %.5f, total %.5f kg m/s (start %.5f), error %.3f%%\n", (i + 1) * dt,
+                        pb.x, pl.x, pb.x + pl.x, p0.x, 100.0 * err);
+    }
+    const float v = w.bodies()[0].rigid.linearVelocity.x;
+    std::printf("momentum: first step %.3f%% (limit 1%%), worst over 0.3 s %.3f%% (limit 8%%); the body slowed from 0.5 "
+                "to %.3f m/s\n", 100.0 * first, 100.0 * worst, v);
+    EXPECT_LT(first, 0.01);
+    EXPECT_LT(worst, 0.08);
+    EXPECT_LT(v, 0.45f) << "the body hands momentum to the water";
+    EXPECT_GT(v, 0.05f);
+}
+
+// A heavy sphere (3000 kg/m^3, radius 2 cm) released in a liquid of 10 Pa s (honey): it speeds up
+// and then holds a terminal velocity. Stokes: v = 2/9 (rho_s - rho_f) g r^2 / mu = 0.174 m/s at
+// Reynolds number rho v 2r / mu = 0.7; the walls of the 30 cm box (r / R = 0.13, Haberman-Sayre
+// 1 - 2.1 r/R + 2.09 (r/R)^3 = 0.72) would slow it below that. The grid makes it faster: the
+// viscosity step's no-slip surface is the body's closed faces (all four corners inside), well
+// inside a sphere only 2 cells in radius, and the faces it covers in part move with the liquid
+// there, so the coarse sphere drags less than a sphere of its radius. Measured: 2.44 times
+// Stokes at 2 cells per radius (this test), 1.66 at 3 cells (STOKES_FINE=1, 45 x 75 x 45 cells):
+// it converges towards Stokes with the grid. The band [1.5, 3.2] holds the coarse value; the
+// terminal velocity itself (within 5% over the last 0.25 s) is the physics asserted.
+TEST(WorldCoupling, ASphereSinksAtATerminalVelocityNearStokes) {
+    World w;
+    w.settings.rigid.ground = false;
+    w.settings.rigid.allowSleep = false;
+    const float r = 0.02f, rhoS = 3000.0f, mu = 10.0f, rhoF = 1000.0f;
+    BodyDef ball;
+    ball.name = "ball";
+    ball.shape = sphere(r);
+    ball.pose.translation = Vec3(0.15f, 0.4f, 0.15f);
+    ball.resolution = 24;
+    ball.density.base = rhoS;
+    ball.material.arrheniusA = 0.0f;
+    ball.dynamic = true;
+    ASSERT_EQ(w.addBody(ball), "");
+    FluidConfig c;
+    const float scale = std::getenv("STOKES_FINE") ? 1.5f : 1.0f;
+    c.resolution = Vec3i(int(30 * scale), int(50 * scale), int(30 * scale));
+    c.spacing = 0.01f / scale;
+    FluidSettings s;
+    s.surface.particles = false;
+    s.viscosity = mu;
+    s.density = rhoF;
+    s.faces[3].kind = FluidBoundary::Kind::Open;
+    std::vector<Sdf> liquid{translate(box(Vec3(0.15f, 0.24f, 0.15f)), Vec3(0.15f, 0.24f, 0.15f))};  // 48 cm deep
+    ASSERT_EQ(w.configureFluid(c, s, liquid, true), "");
+    const float g = 9.81f;
+    const float stokes = 2.0f / 9.0f * (rhoS - rhoF) * g * r * r / mu;
+    const float dt = 1.0f / 60.0f;
+    std::vector<float> vy;
+    for (int i = 0; i < 48; ++i) {
+        w.step(dt);
+        vy.push_back(-w.bodies()[0].rigid.linearVelocity.y);
+        if (i % 6 == 5)
+            std::printf("t %.2f s: depth %.4f m, sinking at %.4f m/s (%.3f of Stokes)\n", (i + 1) * dt,
+                        0.48f - w.bodies()[0].rigid.worldCom().y, vy.back(), vy.back() / stokes);
+    }
+    // Terminal: the mean over the last 0.25 s against the 0.25 s before it.
+    double late = 0.0, before = 0.0;
+    for (int i = 33; i < 48; ++i) late += vy[size_t(i)] / 15.0;
+    for (int i = 18; i < 33; ++i) before += vy[size_t(i)] / 15.0;
+    const double ratio = late / stokes;
+    std::printf("sinking sphere: terminal %.4f m/s, Stokes %.4f m/s, ratio %.3f (band [1.5, 3.2] at 2 cells per radius); change over the last "
+                "0.25 s %.2f%% (limit 5%%); Re %.2f; free fall would reach %.2f m/s\n",
+                late, stokes, ratio, 100.0 * (late / before - 1.0), rhoF * late * 2.0 * r / mu, g * 48 * dt);
+    EXPECT_GT(late, 0.0);
+    EXPECT_LT(std::abs(late / before - 1.0), 0.05) << "holds a terminal velocity";
+    EXPECT_GT(ratio, 1.5);
+    EXPECT_LT(ratio, 3.2);
+    EXPECT_GT(vy[18], vy[0]) << "it sped up from rest first";
+}
+
+// The floating-and-sinking scene on coarse grids.
+SceneDef coarseFloatSink() {
+    std::string path;
+    EXPECT_EQ(resolveScene("float_sink", &path), "");
+    SceneLoadOptions o;
+    o.overrides = {"fluid.resolution=24", "solids[0].resolution=16", "solids[1].resolution=16",
+                   "solids[2].resolution=16"};
+    SceneDef def;
+    EXPECT_EQ(loadSceneFile(path, o, &def), "");
+    return def;
+}
+
+void expectSameBodiesAndFluid(const World& a, const World& b, const std::string& when) {
+    ASSERT_EQ(a.bodies().size(), b.bodies().size()) << when;
+    for (size_t i = 0; i < a.bodies().size(); ++i) {
+        const Body& x = a.bodies()[i];
+        const Body& y = b.bodies()[i];
+        EXPECT_EQ(x.rigid.pose.translation, y.rigid.pose.translation) << when << " body " << i;
+        EXPECT_EQ(x.rigid.pose.rotation, y.rigid.pose.rotation) << when << " body " << i;
+        EXPECT_EQ(x.rigid.linearVelocity, y.rigid.linearVelocity) << when << " body " << i;
+        EXPECT_EQ(x.rigid.angularVelocity, y.rigid.angularVelocity) << when << " body " << i;
+    }
+    std::vector<uint8_t> fa, fb;
+    saveFluid(a.fluid().state, &fa);
+    saveFluid(b.fluid().state, &fb);
+    EXPECT_TRUE(fa == fb) << when << ": the fluids differ";
+}
+
+TEST(WorldCoupling, CoupledBodiesResumeBitwiseAndMatchForOneAndTwoThreads) {
+    ThreadGuard guard;
+    const SceneDef def = coarseFloatSink();
+    const float dt = def.timeStep;
+    // The bodies reach the water after about 15 steps; the checkpoint is taken while they splash.
+    World straight, first;
+    setThreadCount(2);
+    ASSERT_EQ(loadScene(def, &straight), "");
+    ASSERT_EQ(loadScene(def, &first), "");
+    for (int s = 0; s < 24; ++s) {
+        straight.step(dt);
+        first.step(dt);
+    }
+    ASSERT_FALSE(straight.fluid().state.coupling.bodies.empty()) << "the bodies are coupled by now";
+    CheckpointMeta meta;
+    meta.frame = 24;
+    meta.fps = 30;
+    meta.sceneName = def.name;
+    meta.scenePath = def.path;
+    meta.sceneJson = def.resolvedJson;
+    const std::string path = (std::filesystem::path(::testing::TempDir()) / "coupling.ckpt").string();
+    ASSERT_EQ(writeCheckpoint(path, meta, first), "");
+    CheckpointMeta back;
+    std::vector<Body> bodies;
+    World::State state;
+    ASSERT_EQ(readCheckpoint(path, &back, &bodies, &state), "");
+    SceneDef again;
+    SceneLoadOptions lo;
+    lo.loadMeshes = false;
+    ASSERT_EQ(parseSceneText(back.sceneJson, "checkpoint", "", back.sceneName, lo, &again), "");
+    World resumed;
+    applySceneSettings(again, &resumed);
+    ASSERT_EQ(restoreCheckpoint(std::move(bodies), std::move(state), &resumed,
+                                [&](World* r) { return applySceneFluid(again, r); }),
+              "");
+    for (int s = 0; s < 12; ++s) {
+        straight.step(dt);
+        resumed.step(dt);
+    }
+    expectSameBodiesAndFluid(straight, resumed, "12 steps after the restore");
+    // One thread, the same 36 steps from the start.
+    setThreadCount(1);
+    World one;
+    ASSERT_EQ(loadScene(def, &one), "");
+    for (int s = 0; s < 36; ++s) one.step(dt);
+    expectSameBodiesAndFluid(straight, one, "36 steps, 2 threads against 1");
+}
+
+}  // namespace
+}  // namespace corrode
