@@ -13,7 +13,8 @@ add_executable(corrode_bench
   openvdb_bench.cpp
   fluid_bench.cpp
   erosion_bench.cpp
-  fluid_pressure_bench.cpp)
+  fluid_pressure_bench.cpp
+  coupling_bench.cpp)
 target_compile_options(corrode_bench PRIVATE ${CORRODE_WARNINGS})
 target_link_libraries(corrode_bench PRIVATE corrode_engine benchmark::benchmark OpenVDB::openvdb
                       Eigen3::Eigen)

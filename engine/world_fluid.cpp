@@ -279,6 +279,23 @@ void World::pushBodies(float dt) {
             if (b.id != c.id) continue;
             b.rigid.linearVelocity += frame.dirToWorld(c.deltaVelocity);
             b.rigid.angularVelocity += frame.dirToWorld(c.deltaAngularVelocity);
+            // The fluid box's walls hold the coupled bodies in (the liquid cannot follow a body
+            // through them): a body whose box would pass a wall this step loses its velocity
+            // through it (fluid frame).
+            Vec3 flo, fhi;
+            boxThroughPoses(b.localMin, b.localMax, b.pose(), frame, &flo, &fhi);
+            Vec3 v = frame.dirToLocal(b.rigid.linearVelocity);
+            const Vec3 wlo = mFluid.state.cells.origin, whi = wlo + mFluid.state.cells.extent();
+            bool held = false;
+            for (int a = 0; a < 3; ++a) {
+                if (mFluid.settings.faces[2 * a].kind != FluidBoundary::Kind::Open && v[a] < 0.0f &&
+                    flo[a] + v[a] * dt < wlo[a])
+                    v[a] = 0.0f, held = true;
+                if (mFluid.settings.faces[2 * a + 1].kind != FluidBoundary::Kind::Open && v[a] > 0.0f &&
+                    fhi[a] + v[a] * dt > whi[a])
+                    v[a] = 0.0f, held = true;
+            }
+            if (held) b.rigid.linearVelocity = frame.dirToWorld(v);
             if (mFluid.damping > 0.0f && b.mass.volume > 0.0) {
                 const float wet = std::min(1.0f, float(double(c.submergedCells) * h * h * h / b.mass.volume));
                 const float keep = std::exp(-mFluid.damping * wet * dt);

@@ -244,10 +244,11 @@ void coupleBodiesBeforeProjection(const FluidSettings& settings, float dt, Fluid
             for (int k = flo.z; k < fhi.z; ++k)
                 for (int j = flo.y; j < fhi.y; ++j)
                     for (int i = flo.x; i < fhi.x; ++i) {
+                        const Vec3i f(i, j, k);
+                        if (f[a] == 0 || f[a] >= n[a]) continue;  // the domain's walls stay as they are
                         const int64_t fi = u.index(i, j, k);
                         const float w0 = w[fi];
                         if (w0 >= 1.0f) continue;
-                        const Vec3i f(i, j, k);
                         const Vec3i q[4] = {f, f + eb, f + eb + ec, f + ec};
                         float mean = 0.0f, minBody = kFarPhi, minOther = kFarPhi;
                         for (const Vec3i& p : q) {

@@ -60,7 +60,8 @@ Vec3d liquidMomentum(const FluidPart& f) {
 // it: the first step, where the water is still at rest before it (nothing to advect), is held to
 // 1% (measured 0.05%). Later steps add the liquid's semi-Lagrangian (MacCormack) advection, which
 // is not conservative and reads the body's rigid faces next to the liquid: the total then drifts by
-// up to 6.3% over 0.3 s at this grid (32 cells, the body 3.2 cells in radius); held to 8%.
+// up to 6.3% over 0.3 s at this grid (32 cells, the body 3.2 cells in radius); held to 8%. The
+// issue's 1% over the whole run is not met.
 TEST(WorldCoupling, LiquidAndBodyConserveMomentumWithoutGravity) {
     World w;
     w.gravity = Vec3(0.0f);
