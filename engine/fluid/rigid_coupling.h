@@ -9,27 +9,42 @@
 //     viscous reaction: the viscosity step saw the body as a wall moving with it (its closed faces
 //       hold its velocity us); each liquid face u next to one of them took nu dt / h^2 (us - u)
 //       from it, so the body takes the opposite, rho_f h^3 nu dt / h^2 (u - us), with its torque;
-//     the body's cells become fluid: its faces open (weight 1, or what the other solids leave),
-//       hold its rigid velocity plus g dt, and its cells under the free surface are liquid cells
+//     the body's cells become fluid: its faces open (weight 1, or what the other solids leave;
+//       never the domain's border faces, and not a face between its dry part and anything but
+//       itself, which stays a wall moving with it), hold its rigid velocity plus g dt (a face it
+//       covers in part, weight w, holds w u + (1 - w) u*), and its cells under the free surface are liquid cells
 //       of the solve (the surface's height over each column, found above the body or, where the
 //       body is the first thing a column meets, from the columns around it; the cell's level set
 //       there is its height under that surface, so the water line crosses the body level). The
-//       body has its own density: a face inside it is given weight beta = rho_f / rho_b and
+//       body has its own density: a face inside it is given weight beta = rho_f / rho_b (below) and
 //       velocity u* / beta (solid velocity 0), which turns the solver's constant-density system
 //       sum_f w_f (P_i - P_nb) = -div(w u) into the variable-density one sum_f beta_f dP = -div u*,
-//       and its update u_f -= dP into the true velocity beta u_f = u* - beta dP.
+//       and its update u_f -= dP into the true velocity beta u_f = u* - beta dP. The body's mass
+//       per face of axis a is M / N_a (N_a its faces of that axis), so beta = rho_f h^3 N_a / M:
+//       the solve's body weighs what the body weighs (else its response is amplified: a 10 cm
+//       box on a 1.25 cm grid has 12% more faces than its volume, and gained energy each step).
 //   project (the fluid's, unchanged): liquid and body as one incompressible fluid of two densities.
 //   after
 //     the body's momentum change is summed over its faces with its own density,
-//       J = rho_b h^3 sum_f (u_f - u*_f) e_a,   L = rho_b h^3 sum_f (x_f - c) x (u_f - u*_f) e_a,
-//     (the pressure impulse; gravity is the g dt inside u*), plus the viscous reaction; the body's
+//       J = sum_f (M / N_a) (u_f - u*_f) e_a,   L = sum_f (M / N_a) (x_f - c) x (u_f - u*_f) e_a,
+//     over the faces the solve updated (the pressure impulse; gravity is the g dt inside u*), plus
+//     rho_f h^3 (1 - w)(u_f - u*_f) for each face it covers in part (its share of the face, which
+//     the solve moved as liquid: this keeps the step's momentum, 0.05% in the test), plus the
+//     viscous reaction; the body's
 //     velocity becomes v + J / M + g dt and its spin w + I^-1 L (M and I the body's own mass and
 //     inertia); the velocity inside it is replaced by that rigid motion, the faces and cells are
 //     given back their weights and level set.
 //
 // Buoyancy (Archimedes), form drag, added mass and splashes come out of the projection; with
 // rho_b = rho_f a body moves exactly with the liquid it replaces. The World applies the summed
-// change of velocity (gravity excluded: the rigid solver adds it) to the body after stepFluid.
+// change of velocity (gravity excluded: the rigid solver adds it) to the body after stepFluid, and
+// holds it inside the box's closed faces (a body there loses its velocity through them).
+//
+// Known limits (issue 26 tests, world_coupling_test.cpp): the liquid's semi-Lagrangian advection
+// is not conservative next to the body (the total momentum drifts by ~6% over 0.3 s at 32 cells);
+// the viscosity step's no-slip surface is the body's closed faces, so a sphere 2 cells in radius
+// sinks 2.4x faster than Stokes (1.7x at 3 cells); with the particle level set the tank of the
+// Archimedes test gains kinetic energy with or without coupling (use the plain level set).
 //
 // Approximations: the body does not move during one stepFluid call (its samples are the ones of
 // updateSolids; its velocity changes between sub-steps); a face that another solid (a tank's
