@@ -1530,6 +1530,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             emitterSpeed = std::max(emitterSpeed, double(glm::length(k.amplitude)) * w);
         }
     double remaining = dt;
+    s->coupling.ms = 0.0;
     const double g = glm::length(settings.gravity);
     while (remaining > 1e-12 && st.substeps < settings.maxSubsteps) {
         // Sub-step: dt_sub = cfl h / (max speed + |g| dt_sub bound), the rest at the cap.
@@ -1581,7 +1582,9 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             // The last sub-step (the loop's condition below after `remaining -= sub`).
             const bool last =
                 !(remaining - sub > 1e-12) || st.substeps + 1 >= settings.maxSubsteps;
+            coupleBodiesBeforeProjection(settings, dts, s);  // rigid_coupling.h
             const ProjectResult pr = project(settings, dts, last, s);
+            coupleBodiesAfterProjection(settings, dts, s);
             st.pressureIterations += pr.stats.iterations;
             st.pressureResidual = std::max(st.pressureResidual, pr.stats.residual);
             st.pressureConverged = st.pressureConverged && pr.stats.converged;

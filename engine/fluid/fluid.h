@@ -58,6 +58,7 @@
 #include "fluid/liquid_surface.h"
 #include "fluid/mac_grid.h"
 #include "fluid/pressure.h"
+#include "fluid/rigid_coupling.h"
 #include "grid/grid3.h"
 #include "grid/transform.h"
 
@@ -260,6 +261,9 @@ struct FluidState {
     PoissonProblem problem;
     std::vector<FluidSolidView> views;  // the last views given to updateSolids
     ConservativeTransportScratch sedimentTransport;  // the sediment's flux-form transport
+    // Two-way coupled bodies (rigid_coupling.h): set by the caller before each stepFluid call;
+    // not saved (the caller rebuilds it every step from its bodies).
+    RigidCouplingState coupling;
 };
 
 // "" when the configuration and settings are usable, else what is wrong, naming the field
