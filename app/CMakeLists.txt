@@ -30,12 +30,25 @@ add_library(corrode_render STATIC
   render/renderer.h render/renderer.cpp
   render/fumes.h render/fumes.cpp
   render/camera.h render/camera.cpp
-  render/image.h render/image.cpp)
+  render/image.h render/image.cpp
+  render/shadow_map.h render/shadow_map.cpp
+  render/simplify.h render/simplify.cpp)
 target_include_directories(corrode_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_options(corrode_render PRIVATE ${CORRODE_WARNINGS})
 target_compile_definitions(corrode_render PUBLIC CORRODE_SHADER_DIR="${CORRODE_SHADER_DIR}")
 target_include_directories(corrode_render PRIVATE /usr/include/stb)
 target_link_libraries(corrode_render PUBLIC corrode_engine corrode_glad OpenGL::EGL PkgConfig::IMGUI ${CMAKE_DL_LIBS})
+# meshoptimizer (libmeshoptimizer-dev): simplified meshes for drawing. Debian's 0.18 ships a CMake
+# config; find_path/find_library cover a build without it.
+find_package(meshoptimizer QUIET CONFIG)
+if(TARGET meshoptimizer::meshoptimizer)
+  target_link_libraries(corrode_render PRIVATE meshoptimizer::meshoptimizer)
+else()
+  find_path(MESHOPT_INCLUDE_DIR meshoptimizer.h REQUIRED)
+  find_library(MESHOPT_LIBRARY meshoptimizer REQUIRED)
+  target_include_directories(corrode_render SYSTEM PRIVATE ${MESHOPT_INCLUDE_DIR})
+  target_link_libraries(corrode_render PRIVATE ${MESHOPT_LIBRARY})
+endif()
 
 # ImGui panels and the frame of the app (no window system): used by the program and the tests.
 add_library(corrode_ui STATIC

@@ -10,6 +10,7 @@ PACKAGES=(
   libegl-dev libgl-dev libopengl-dev libgl1-mesa-dri libegl-mesa0
   libopenvdb-dev libtbb-dev libboost-iostreams-dev libblosc-dev nlohmann-json3-dev
   libeigen3-dev libcli11-dev
+  libmeshoptimizer-dev
   xvfb xauth imagemagick xdotool
   ffmpeg
 )

@@ -3,10 +3,12 @@
 #include <glad/gl.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <vector>
 
 #include "mesh/primitive_mesh.h"
+#include "render/simplify.h"
 
 namespace corrode {
 
@@ -14,7 +16,43 @@ struct Renderer::GpuMesh {
     GLuint vao = 0, vbo = 0, ebo = 0, fieldVbo = 0;
     GLsizei indexCount = 0;
     uint64_t version = ~uint64_t(0);
+    // The simplified mesh for drawing (render/simplify.h): its own index list over the same
+    // positions and fields, with normals recomputed from the simplified triangles (the full
+    // mesh's normals, interpolated over a large simplified triangle, would streak).
+    GLuint simpVao = 0, simpEbo = 0, simpNormals = 0;
+    GLsizei simpCount = 0;
+    uint64_t simpVersion = ~uint64_t(0);
+    float simpError = -1.0f;   // local units, the target it was made for
+    bool useSimplified = false;
+    GLsizei drawCount() const { return useSimplified ? simpCount : indexCount; }
+    GLuint drawVao() const { return useSimplified ? simpVao : vao; }
+    void setSimplified(const std::vector<uint32_t>& indices, const std::vector<Vec3>& normals) {
+        if (!simpVao) {
+            glCreateVertexArrays(1, &simpVao);
+            glCreateBuffers(1, &simpEbo);
+            glCreateBuffers(1, &simpNormals);
+            glVertexArrayElementBuffer(simpVao, simpEbo);
+            glVertexArrayVertexBuffer(simpVao, 0, vbo, 0, sizeof(float) * 6);  // positions
+            glVertexArrayVertexBuffer(simpVao, 2, simpNormals, 0, sizeof(float) * 3);
+            glVertexArrayVertexBuffer(simpVao, 1, fieldVbo, 0, sizeof(float) * 2);
+            const GLuint binding[3] = {0, 2, 1};
+            const GLint size[3] = {3, 3, 2};
+            for (GLuint a = 0; a < 3; ++a) {
+                glEnableVertexArrayAttrib(simpVao, a);
+                glVertexArrayAttribFormat(simpVao, a, size[a], GL_FLOAT, GL_FALSE, 0);
+                glVertexArrayAttribBinding(simpVao, a, binding[a]);
+            }
+        }
+        glNamedBufferData(simpEbo, GLsizeiptr(indices.size() * sizeof(uint32_t)),
+                          indices.empty() ? nullptr : indices.data(), GL_DYNAMIC_DRAW);
+        glNamedBufferData(simpNormals, GLsizeiptr(normals.size() * sizeof(Vec3)),
+                          normals.empty() ? nullptr : normals.data(), GL_DYNAMIC_DRAW);
+        simpCount = GLsizei(indices.size());
+    }
     ~GpuMesh() {
+        if (simpVao) glDeleteVertexArrays(1, &simpVao);
+        if (simpEbo) glDeleteBuffers(1, &simpEbo);
+        if (simpNormals) glDeleteBuffers(1, &simpNormals);
         if (vao) glDeleteVertexArrays(1, &vao);
         if (vbo) glDeleteBuffers(1, &vbo);
         if (ebo) glDeleteBuffers(1, &ebo);
@@ -76,7 +114,7 @@ Renderer::~Renderer() {
 }
 
 std::string Renderer::init() {
-    if (std::string err = mMeshShader.load("mesh.vert", "mesh.frag"); !err.empty()) return err;
+    if (std::string err = mMeshShader.load("mesh.vert", "pbr.frag"); !err.empty()) return err;
     mGround = std::make_unique<GpuMesh>();
     TriMesh ground;
     const float s = 1.0f;  // unit quad, scaled by the model matrix
@@ -159,18 +197,146 @@ void Renderer::upload(const Body& body, GpuMesh* gpu) {
 
 void Renderer::drawMesh(const GpuMesh& mesh, const glm::mat4& model, const glm::vec3& color,
                         int checker, const glm::vec3& emissive, int overlay) {
-    if (mesh.indexCount == 0) return;
+    if (mesh.drawCount() == 0) return;
     mMeshShader.set("uOverlay", overlay);
     mMeshShader.set("uEmissive", emissive);
     mMeshShader.set("uModel", model);
     mMeshShader.set("uNormalMatrix", glm::mat3(glm::transpose(glm::inverse(model))));
     mMeshShader.set("uColor", color);
     mMeshShader.set("uChecker", checker);
-    glBindVertexArray(mesh.vao);
-    glDrawElements(GL_TRIANGLES, mesh.indexCount, GL_UNSIGNED_INT, nullptr);
+    glBindVertexArray(mesh.drawVao());
+    glDrawElements(GL_TRIANGLES, mesh.drawCount(), GL_UNSIGNED_INT, nullptr);
+}
+
+void Renderer::setMaterial(float metallic, float roughness, float alpha) {
+    mMeshShader.set("uMetallic", metallic);
+    mMeshShader.set("uRoughness", roughness);
+    mMeshShader.set("uAlpha", alpha);
+}
+
+void Renderer::updateDrawIndices(const Body& body, GpuMesh* gpu, const OrbitCamera& camera, int height) {
+    constexpr GLsizei kMinIndices = 3 * 2000;  // small meshes are drawn as they are
+    gpu->useSimplified = false;
+    if (!settings.simplifyMeshes || gpu->indexCount < kMinIndices || height <= 0) return;
+    // About simplifyPixels at the body's nearest point to the eye, in the mesh's (local) units.
+    WorldBounds wb;
+    wb.addBox(body.pose().matrix(), body.localMin, body.localMax);
+    const glm::vec3 eye = camera.eye();
+    const float dist = std::max(glm::length(eye - glm::clamp(eye, wb.lo, wb.hi)), camera.nearPlane);
+    const float err = worldErrorForPixels(settings.simplifyPixels, dist, camera.fovY, height) /
+                      std::max(body.pose().scale, 1e-6f);
+    // Again when the mesh changed, or when the camera moved enough to change the target by 1.5x.
+    const bool stale = gpu->simpVersion != gpu->version || gpu->simpError <= 0.0f ||
+                       err < gpu->simpError / 1.5f || err > gpu->simpError * 1.5f;
+    if (stale) {
+        const auto t0 = std::chrono::steady_clock::now();
+        simplifyForDrawing(body.mesh(), err, &mIndexScratch);
+        simplifiedNormals(body.mesh(), mIndexScratch, &mNormalScratch);
+        gpu->setSimplified(mIndexScratch, mNormalScratch);
+        gpu->simpVersion = gpu->version;
+        gpu->simpError = err;
+        stats.simplifyMs += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+        ++stats.simplified;
+    }
+    gpu->useSimplified = true;
+}
+
+void Renderer::drawDepthPasses(const World& world) {
+    mShadowOn = mContactOn = false;
+    WorldBounds casters;
+    for (const Body& b : world.bodies()) {
+        const auto it = mBodies.find(b.id);
+        if (it != mBodies.end() && it->second->drawCount() > 0)
+            casters.addBox(b.pose().matrix(), b.localMin, b.localMax);
+    }
+    for (const Projectile& p : world.projectiles().projectiles()) {
+        casters.add(p.position - glm::vec3(p.radius));
+        casters.add(p.position + glm::vec3(p.radius));
+    }
+    if (casters.empty()) return;
+    const float groundY = 0.0f;
+    auto drawCasters = [&](const DepthPass& pass) {
+        for (const Body& b : world.bodies()) {
+            const GpuMesh& g = *mBodies[b.id];
+            pass.draw(g.drawVao(), g.drawCount(), b.pose().matrix());
+        }
+        for (const Projectile& p : world.projectiles().projectiles())
+            pass.draw(mDroplet->vao, mDroplet->indexCount,
+                      glm::scale(glm::translate(glm::mat4(1.0f), p.position), glm::vec3(p.radius)));
+    };
+    if (settings.shadows) {
+        if (mShadow.size() != std::max(16, settings.shadowMapSize)) {
+            if (!mShadow.init(settings.shadowMapSize, true).empty()) return;
+        }
+        // Receivers: the casters and the ground their shadows fall on (each box corner carried
+        // along the light down to the ground).
+        const glm::vec3 l = glm::normalize(settings.lightDir);
+        WorldBounds fit = casters;
+        if (settings.drawGround && l.y > 0.05f) {
+            for (int c = 0; c < 8; ++c) {
+                const glm::vec3 p((c & 1) ? casters.hi.x : casters.lo.x, (c & 2) ? casters.hi.y : casters.lo.y,
+                                  (c & 4) ? casters.hi.z : casters.lo.z);
+                fit.add(p - l * (std::max(p.y - groundY, 0.0f) / l.y));
+            }
+        }
+        mShadow.begin(fitSunProjection(fit, l, mShadow.size(), &mShadowTexel), 2.0f, 4.0f);
+        drawCasters(mShadow);
+        mShadow.end();
+        mShadowOn = true;
+    }
+    if (settings.contactShadows && settings.drawGround && casters.lo.y < groundY + 4.0f * settings.contactRadius) {
+        if (mContact.size() == 0 && !mContact.init(256, false).empty()) return;
+        mContactHeight = std::max(0.5f, 6.0f * settings.contactRadius);
+        mContact.begin(fitContactProjection(casters, groundY, 3.0f * settings.contactRadius, mContactHeight), 0.0f, 0.0f);
+        drawCasters(mContact);
+        mContact.end();
+        mContactOn = true;
+    }
+}
+
+void Renderer::setLightingUniforms() {
+    ShaderProgram& s = mMeshShader;
+    s.set("uShadowMap", 1);
+    s.set("uContactMap", 2);
+    s.set("uShadows", mShadowOn ? 1 : 0);
+    s.set("uContact", mContactOn ? 1 : 0);
+    if (mShadowOn) {
+        glBindTextureUnit(1, mShadow.texture());
+        s.set("uLightViewProj", mShadow.viewProj());
+        s.set("uShadowTexel", mShadowTexel);
+        s.set("uShadowSoftness", settings.shadowSoftness);
+    }
+    if (mContactOn) {
+        glBindTextureUnit(2, mContact.texture());
+        s.set("uContactViewProj", mContact.viewProj());
+        s.set("uContactHeight", mContactHeight);
+        s.set("uContactRadius", settings.contactRadius);
+        s.set("uContactStrength", settings.contactStrength);
+    }
+    s.set("uGroundY", 0.0f);
+    s.set("uSunColor", glm::vec3(1.0f, 0.97f, 0.92f) * 1.1f);
+    s.set("uSkyZenith", glm::vec3(0.22f, 0.30f, 0.42f));
+    s.set("uSkyHorizon", glm::vec3(0.52f, 0.55f, 0.60f));
+    s.set("uGroundBounce", glm::vec3(0.26f, 0.25f, 0.23f));
 }
 
 void Renderer::render(const World& world, const OrbitCamera& camera, int width, int height) {
+    // Drop GPU meshes of bodies that no longer exist, upload changed ones, pick what to draw.
+    stats = RenderStats{};
+    for (auto it = mBodies.begin(); it != mBodies.end();) {
+        bool alive = false;
+        for (const Body& b : world.bodies()) alive |= (b.id == it->first);
+        it = alive ? std::next(it) : mBodies.erase(it);
+    }
+    for (const Body& b : world.bodies()) {
+        auto& gpu = mBodies[b.id];
+        if (!gpu) gpu = std::make_unique<GpuMesh>();
+        upload(b, gpu.get());
+        updateDrawIndices(b, gpu.get(), camera, height);
+        stats.bodyTrianglesFull += size_t(gpu->indexCount / 3);
+        stats.bodyTrianglesDrawn += size_t(gpu->drawCount() / 3);
+    }
+    drawDepthPasses(world);
     glViewport(0, 0, width, height);
     glClearColor(settings.background.x, settings.background.y, settings.background.z, 1.0f);
     glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
@@ -184,29 +350,32 @@ void Renderer::render(const World& world, const OrbitCamera& camera, int width, 
     mMeshShader.set("uEye", camera.eye());
     mMeshShader.set("uLightDir", glm::normalize(settings.lightDir));
     mMeshShader.set("uBackground", settings.background);
+    setLightingUniforms();
 
     if (settings.drawGround) {
         const glm::mat4 model = glm::scale(glm::mat4(1.0f), glm::vec3(settings.groundHalfSize, 1, settings.groundHalfSize));
+        setMaterial(0.0f, 0.85f);
         drawMesh(*mGround, model, glm::vec3(0.42f, 0.40f, 0.37f), 1);
     }
-
-    // Drop GPU meshes of bodies that no longer exist, upload changed ones, draw.
-    for (auto it = mBodies.begin(); it != mBodies.end();) {
-        bool alive = false;
-        for (const Body& b : world.bodies()) alive |= (b.id == it->first);
-        it = alive ? std::next(it) : mBodies.erase(it);
-    }
     for (const Body& b : world.bodies()) {
-        auto& gpu = mBodies[b.id];
-        if (!gpu) gpu = std::make_unique<GpuMesh>();
-        upload(b, gpu.get());
-        drawMesh(*gpu, b.pose().matrix(), b.color, 0, glm::vec3(0.0f), gpu->overlay ? 1 : 0);
+        const GpuMesh& gpu = *mBodies[b.id];
+        setMaterial(b.erosion.erodible ? 0.0f : 1.0f, b.erosion.erodible ? settings.erodibleRoughness : settings.metalRoughness);
+        drawMesh(gpu, b.pose().matrix(), b.color, 0, glm::vec3(0.0f), gpu.overlay ? 1 : 0);
     }
-    // Acid balls in flight: small glowing droplets.
-    for (const Projectile& p : world.projectiles().projectiles()) {
-        const glm::mat4 model = glm::scale(glm::translate(glm::mat4(1.0f), p.position), glm::vec3(p.radius));
-        drawMesh(*mDroplet, model, glm::vec3(0.25f, 0.6f, 0.1f), 0, settings.acidGlow);
+    // Acid balls in flight: glossy, translucent, faintly glowing droplets over the opaque scene.
+    if (!world.projectiles().projectiles().empty()) {
+        glEnable(GL_BLEND);
+        glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);  // premultiplied
+        glEnable(GL_CULL_FACE);  // the near side only: the far side would show through in bands
+        setMaterial(0.0f, 0.08f, settings.acidBallOpacity);
+        for (const Projectile& p : world.projectiles().projectiles()) {
+            const glm::mat4 model = glm::scale(glm::translate(glm::mat4(1.0f), p.position), glm::vec3(p.radius));
+            drawMesh(*mDroplet, model, glm::vec3(0.25f, 0.6f, 0.1f), 0, settings.acidGlow * 0.35f);
+        }
+        glDisable(GL_BLEND);
+        glDisable(GL_CULL_FACE);
     }
+    setMaterial(0.0f, 0.6f);
     glBindVertexArray(0);
     if (settings.drawFluidBox && world.fluid().enabled && world.fluid().built) {
         // The fluid's box: its edges, faint, so walls the water stops at are seen.

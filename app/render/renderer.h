@@ -9,6 +9,7 @@
 #include "render/camera.h"
 #include "render/fumes.h"
 #include "render/shader.h"
+#include "render/shadow_map.h"
 
 #include <glm/gtc/matrix_transform.hpp>
 #include "world.h"
@@ -36,6 +37,26 @@ struct RenderSettings {
                                                   // so a tank of 0.2 m already looks blue
     float acidTintConcentration = 500.0f;        // mol/m^3 of acid in the liquid for a full green tint
     float sedimentTintDensity = 20.0f;           // kg/m^3 of suspended sediment for full murk
+    // Shadows, materials and drawing detail (issue 27; render/shadow_map.h, render/simplify.h).
+    bool shadows = true;                 // the sun's shadow map: bodies and balls cast, all receive
+    int shadowMapSize = 2048;            // texels per side
+    float shadowSoftness = 1.5f;         // PCF tap spread, texels
+    bool contactShadows = true;          // ground occlusion under bodies that touch it or sit low
+    float contactRadius = 0.1f;          // m, reach of that occlusion
+    float contactStrength = 0.75f;       // [0, 1]
+    float metalRoughness = 0.3f;         // solids are metals (colour = F0)...
+    float erodibleRoughness = 0.8f;      // ...except erodible ones (sand, rock: rough dielectrics)
+    float acidBallOpacity = 0.45f;       // acid balls: glossy, translucent (opacity face-on)
+    bool simplifyMeshes = true;          // draw each body simplified to about simplifyPixels of
+    float simplifyPixels = 1.0f;         // screen-space error (exports keep the full mesh)
+};
+
+// What the last render() drew (for benchmarks and the Stats panel).
+struct RenderStats {
+    size_t bodyTrianglesFull = 0;   // the bodies' full meshes
+    size_t bodyTrianglesDrawn = 0;  // what was drawn (simplified where it was)
+    int simplified = 0;             // bodies re-simplified this frame
+    double simplifyMs = 0.0;        // wall time of those simplifications
 };
 
 class Renderer {
@@ -58,6 +79,7 @@ public:
 
     RenderSettings settings;
     FumeSystem fumes;
+    RenderStats stats;
 
 private:
     struct GpuMesh;
@@ -66,6 +88,11 @@ private:
                   const glm::vec3& emissive = glm::vec3(0.0f), int overlay = 0);
     // The liquid, translucent, over the opaque scene already drawn (whose depth it copies).
     void drawLiquid(const World& world, const OrbitCamera& camera, int width, int height);
+    // Shadows and simplification (issue 27).
+    void updateDrawIndices(const Body& body, GpuMesh* gpu, const OrbitCamera& camera, int height);
+    void drawDepthPasses(const World& world);  // the sun's shadow map and the ground's contact map
+    void setLightingUniforms();                // binds those maps and sets the sky and sun
+    void setMaterial(float metallic, float roughness, float alpha = 1.0f);
 
     ShaderProgram mMeshShader;
     std::unique_ptr<GpuMesh> mGround;
@@ -79,6 +106,11 @@ private:
     std::map<BodyId, std::unique_ptr<GpuMesh>> mBodies;
     std::vector<float> mFieldScratch;
     double mLastTime = -1.0;  // s, the world time of the last render (fumes)
+    DepthPass mShadow, mContact;
+    bool mShadowOn = false, mContactOn = false;  // this frame's maps hold something
+    float mShadowTexel = 0.0f, mContactHeight = 1.0f;
+    std::vector<uint32_t> mIndexScratch;
+    std::vector<Vec3> mNormalScratch;
 };
 
 }  // namespace corrode
