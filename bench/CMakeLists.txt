@@ -24,6 +24,14 @@ add_executable(corrode_step_probe step_probe.cpp bench_shapes.h bench_shapes.cpp
 target_compile_options(corrode_step_probe PRIVATE ${CORRODE_WARNINGS})
 target_link_libraries(corrode_step_probe PRIVATE corrode_engine)
 
+# The renderer's frame cost with shadows, full against simplified meshes (issue 27); needs the app's
+# renderer library and an EGL context (Mesa llvmpipe runs it headless).
+if(CORRODE_BUILD_APP)
+  add_executable(corrode_render_bench render_bench.cpp)
+  target_compile_options(corrode_render_bench PRIVATE ${CORRODE_WARNINGS})
+  target_link_libraries(corrode_render_bench PRIVATE corrode_render benchmark::benchmark)
+endif()
+
 # The two level-set pipelines agree and are accurate (issue 30): a unit test that needs OpenVDB.
 if(CORRODE_BUILD_TESTS)
   find_package(GTest REQUIRED)

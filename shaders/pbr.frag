@@ -2,7 +2,7 @@
 // Physically based shading of the solids, the ground and the acid balls: GGX microfacets with
 // Smith visibility and Fresnel-Schlick for the sun, a sky/ground environment for reflections
 // (split-sum with an analytic environment BRDF), the sun's shadow map with PCF, and contact
-// occlusion on the ground from the bodies just above it. Solids are metals (their colour is F0)
+// darkening near the ground (the ground itself: ground.frag). Solids are metals (their colour is F0)
 // unless uMetallic says otherwise; the acid stain turns the surface into a rough, dark dielectric
 // corrosion product; the heat glow is emitted.
 in vec3 vWorldPos;
@@ -13,7 +13,6 @@ uniform vec3 uColor;      // albedo (dielectric) or F0 (metal), linear
 uniform vec3 uEye;
 uniform vec3 uLightDir;   // unit, towards the light
 uniform vec3 uBackground; // clear colour, a display value
-uniform int uChecker;     // 1: the ground (checker, fade, contact occlusion)
 uniform vec3 uEmissive;
 uniform int uOverlay;
 uniform float uMetallic;  // 0..1
@@ -25,12 +24,6 @@ uniform sampler2DShadow uShadowMap;
 uniform mat4 uLightViewProj;
 uniform float uShadowTexel;            // world size of one shadow texel (normal offset)
 uniform float uShadowSoftness;         // PCF tap spread in texels
-uniform int uContact;                  // 0: no contact map
-uniform sampler2D uContactMap;         // depth: (height above the ground) / uContactHeight
-uniform mat4 uContactViewProj;
-uniform float uContactHeight;          // m, the map's depth range
-uniform float uContactRadius;          // m, blur radius of the ground occlusion
-uniform float uContactStrength;        // 0..1
 uniform float uGroundY;
 
 uniform vec3 uSunColor;
@@ -67,33 +60,11 @@ float sunShadow(vec3 n) {
     vec4 c = uLightViewProj * vec4(p, 1.0);
     vec3 s = c.xyz / c.w * 0.5 + 0.5;
     if (s.z >= 1.0) return 1.0;
-    vec2 t = vec2(uShadowSoftness / float(textureSize(uShadowMap, 0).x));
-    float lit = texture(uShadowMap, s);
-    lit += texture(uShadowMap, vec3(s.xy + vec2(-t.x, -t.y), s.z));
-    lit += texture(uShadowMap, vec3(s.xy + vec2(t.x, -t.y), s.z));
-    lit += texture(uShadowMap, vec3(s.xy + vec2(-t.x, t.y), s.z));
-    lit += texture(uShadowMap, vec3(s.xy + vec2(t.x, t.y), s.z));
-    return lit / 5.0;
-}
-
-float groundOcclusion() {
-    if (uContact == 0 || uChecker == 0) return 1.0;
-    // Height of the lowest surface above a few points around this one: the lower and the closer,
-    // the darker.
-    float occ = 0.0;
-    const vec2 taps[8] = vec2[8](vec2(1, 0), vec2(-1, 0), vec2(0, 1), vec2(0, -1),
-                                 vec2(0.7, 0.7), vec2(-0.7, 0.7), vec2(0.7, -0.7), vec2(-0.7, -0.7));
-    vec4 c = uContactViewProj * vec4(vWorldPos.x, uGroundY, vWorldPos.z, 1.0);
-    vec2 uv = c.xy * 0.5 + 0.5;
-    vec2 scale = vec2(uContactViewProj[0][0], uContactViewProj[2][1]) * 0.5;  // world -> uv
-    float h0 = texture(uContactMap, uv).r * uContactHeight;
-    occ += 2.0 * (1.0 - smoothstep(0.0, uContactRadius, h0));
-    for (int i = 0; i < 8; ++i) {
-        float r = (i < 4 ? 0.45 : 1.0) * uContactRadius;
-        float h = texture(uContactMap, uv + taps[i] * r * scale).r * uContactHeight;
-        occ += 1.0 - smoothstep(0.0, uContactRadius * 1.5, h + 0.5 * r);
-    }
-    return 1.0 - uContactStrength * clamp(occ / 10.0, 0.0, 1.0);
+    float t = 0.5 * uShadowSoftness / float(textureSize(uShadowMap, 0).x);
+    return 0.25 * (texture(uShadowMap, vec3(s.xy + vec2(-t, -t), s.z)) +
+                   texture(uShadowMap, vec3(s.xy + vec2(t, -t), s.z)) +
+                   texture(uShadowMap, vec3(s.xy + vec2(-t, t), s.z)) +
+                   texture(uShadowMap, vec3(s.xy + vec2(t, t), s.z)));
 }
 
 void main() {
@@ -116,11 +87,6 @@ void main() {
         metallic *= 1.0 - 0.8 * stain;
         rough = mix(rough, 0.85, stain);
     }
-    if (uChecker == 1) {
-        vec2 cell = floor(vWorldPos.xz / 0.5);
-        float c = mod(cell.x + cell.y, 2.0);
-        base *= mix(0.85, 1.1, c);
-    }
     rough = clamp(rough, 0.04, 1.0);
     float a = rough * rough;
     vec3 f0 = mix(vec3(0.04), base, metallic);
@@ -138,11 +104,9 @@ void main() {
     float vis = 0.25 / ((nl * (1.0 - k) + k) * (nv * (1.0 - k) + k));
     vec3 f = f0 + (1.0 - f0) * pow(1.0 - vh, 5.0);
     float shadow = sunShadow(n);
-    float ao = groundOcclusion();
-    if (uChecker == 0) {  // bodies: a little contact darkening close to the ground
-        float low = smoothstep(0.0, 0.12, vWorldPos.y - uGroundY);
-        ao *= mix(0.55, 1.0, max(low, 0.5 + 0.5 * n.y));
-    }
+    // A little contact darkening close to the ground, most on faces that look down at it.
+    float low = smoothstep(0.0, 0.12, vWorldPos.y - uGroundY);
+    float ao = mix(0.55, 1.0, max(low, 0.5 + 0.5 * n.y));
     // uSunColor is the irradiance of a surface facing the sun (pi times the radiance).
     vec3 direct = (diffuseColor + PI * d * vis * f) * uSunColor * nl * shadow;
     direct *= mix(1.0, ao, 0.3);
@@ -160,9 +124,5 @@ void main() {
         alpha = clamp(mix(uAlpha, 1.0, fv), 0.0, 1.0);
     }
     vec3 display = pow(max(color, vec3(0.0)), vec3(1.0 / 2.2));
-    if (uChecker == 1) {  // fade into the clear colour, which is already a display value
-        float fade = smoothstep(3.0, 6.0, length(vWorldPos.xz));
-        display = mix(display, uBackground, fade);
-    }
     fragColor = vec4(display * (uAlpha < 1.0 ? alpha : 1.0), alpha);
 }

@@ -17,42 +17,37 @@ struct Renderer::GpuMesh {
     GLsizei indexCount = 0;
     uint64_t version = ~uint64_t(0);
     // The simplified mesh for drawing (render/simplify.h): its own index list over the same
-    // positions and fields, with normals recomputed from the simplified triangles (the full
-    // mesh's normals, interpolated over a large simplified triangle, would streak).
-    GLuint simpVao = 0, simpEbo = 0, simpNormals = 0;
+    // vertices (positions, the full mesh's normals, fields).
+    GLuint simpVao = 0, simpEbo = 0;
     GLsizei simpCount = 0;
     uint64_t simpVersion = ~uint64_t(0);
     float simpError = -1.0f;   // local units, the target it was made for
     bool useSimplified = false;
     GLsizei drawCount() const { return useSimplified ? simpCount : indexCount; }
     GLuint drawVao() const { return useSimplified ? simpVao : vao; }
-    void setSimplified(const std::vector<uint32_t>& indices, const std::vector<Vec3>& normals) {
+    void setSimplified(const std::vector<uint32_t>& indices) {
         if (!simpVao) {
             glCreateVertexArrays(1, &simpVao);
             glCreateBuffers(1, &simpEbo);
-            glCreateBuffers(1, &simpNormals);
             glVertexArrayElementBuffer(simpVao, simpEbo);
-            glVertexArrayVertexBuffer(simpVao, 0, vbo, 0, sizeof(float) * 6);  // positions
-            glVertexArrayVertexBuffer(simpVao, 2, simpNormals, 0, sizeof(float) * 3);
-            glVertexArrayVertexBuffer(simpVao, 1, fieldVbo, 0, sizeof(float) * 2);
-            const GLuint binding[3] = {0, 2, 1};
-            const GLint size[3] = {3, 3, 2};
-            for (GLuint a = 0; a < 3; ++a) {
+            glVertexArrayVertexBuffer(simpVao, 0, vbo, 0, sizeof(float) * 6);
+            for (GLuint a = 0; a < 2; ++a) {
                 glEnableVertexArrayAttrib(simpVao, a);
-                glVertexArrayAttribFormat(simpVao, a, size[a], GL_FLOAT, GL_FALSE, 0);
-                glVertexArrayAttribBinding(simpVao, a, binding[a]);
+                glVertexArrayAttribFormat(simpVao, a, 3, GL_FLOAT, GL_FALSE, a * 3 * sizeof(float));
+                glVertexArrayAttribBinding(simpVao, a, 0);
             }
+            glVertexArrayVertexBuffer(simpVao, 1, fieldVbo, 0, sizeof(float) * 2);
+            glEnableVertexArrayAttrib(simpVao, 2);
+            glVertexArrayAttribFormat(simpVao, 2, 2, GL_FLOAT, GL_FALSE, 0);
+            glVertexArrayAttribBinding(simpVao, 2, 1);
         }
         glNamedBufferData(simpEbo, GLsizeiptr(indices.size() * sizeof(uint32_t)),
                           indices.empty() ? nullptr : indices.data(), GL_DYNAMIC_DRAW);
-        glNamedBufferData(simpNormals, GLsizeiptr(normals.size() * sizeof(Vec3)),
-                          normals.empty() ? nullptr : normals.data(), GL_DYNAMIC_DRAW);
         simpCount = GLsizei(indices.size());
     }
     ~GpuMesh() {
         if (simpVao) glDeleteVertexArrays(1, &simpVao);
         if (simpEbo) glDeleteBuffers(1, &simpEbo);
-        if (simpNormals) glDeleteBuffers(1, &simpNormals);
         if (vao) glDeleteVertexArrays(1, &vao);
         if (vbo) glDeleteBuffers(1, &vbo);
         if (ebo) glDeleteBuffers(1, &ebo);
@@ -115,6 +110,7 @@ Renderer::~Renderer() {
 
 std::string Renderer::init() {
     if (std::string err = mMeshShader.load("mesh.vert", "pbr.frag"); !err.empty()) return err;
+    if (std::string err = mGroundShader.load("mesh.vert", "ground.frag"); !err.empty()) return err;
     mGround = std::make_unique<GpuMesh>();
     TriMesh ground;
     const float s = 1.0f;  // unit quad, scaled by the model matrix
@@ -230,9 +226,9 @@ void Renderer::updateDrawIndices(const Body& body, GpuMesh* gpu, const OrbitCame
                        err < gpu->simpError / 1.5f || err > gpu->simpError * 1.5f;
     if (stale) {
         const auto t0 = std::chrono::steady_clock::now();
-        simplifyForDrawing(body.mesh(), err, &mIndexScratch);
-        simplifiedNormals(body.mesh(), mIndexScratch, &mNormalScratch);
-        gpu->setSimplified(mIndexScratch, mNormalScratch);
+        simplifyForDrawing(body.mesh(), err, &mIndexScratch, &mSimplifyScratch, settings.simplifyFeatureCurvature,
+                           settings.simplifyFeatureError);
+        gpu->setSimplified(mIndexScratch);
         gpu->simpVersion = gpu->version;
         gpu->simpError = err;
         stats.simplifyMs += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -285,33 +281,40 @@ void Renderer::drawDepthPasses(const World& world) {
         mShadowOn = true;
     }
     if (settings.contactShadows && settings.drawGround && casters.lo.y < groundY + 4.0f * settings.contactRadius) {
-        if (mContact.size() == 0 && !mContact.init(256, false).empty()) return;
+        if (mContact.size() == 0 && !mContact.init(256, false, true).empty()) return;
         mContactHeight = std::max(0.5f, 6.0f * settings.contactRadius);
         mContact.begin(fitContactProjection(casters, groundY, 3.0f * settings.contactRadius, mContactHeight), 0.0f, 0.0f);
         drawCasters(mContact);
         mContact.end();
+        // Read the mip whose texels are about the radius wide (2 / m[0][0] m span `size` texels).
+        const float texel = 2.0f / mContact.viewProj()[0][0] / float(mContact.size());
+        mContact.selectHeightLevel(int(std::lround(std::log2(std::max(settings.contactRadius / texel, 1.0f)))));
         mContactOn = true;
     }
 }
 
 void Renderer::setLightingUniforms() {
-    ShaderProgram& s = mMeshShader;
+    for (ShaderProgram* p : {&mMeshShader, &mGroundShader}) setLightingUniforms(*p);
+    if (mShadowOn) glBindTextureUnit(1, mShadow.texture());
+    if (mContactOn) glBindTextureUnit(2, mContact.heightTexture());
+}
+
+void Renderer::setLightingUniforms(const ShaderProgram& s) {
     s.set("uShadowMap", 1);
     s.set("uContactMap", 2);
     s.set("uShadows", mShadowOn ? 1 : 0);
     s.set("uContact", mContactOn ? 1 : 0);
     if (mShadowOn) {
-        glBindTextureUnit(1, mShadow.texture());
         s.set("uLightViewProj", mShadow.viewProj());
         s.set("uShadowTexel", mShadowTexel);
         s.set("uShadowSoftness", settings.shadowSoftness);
     }
     if (mContactOn) {
-        glBindTextureUnit(2, mContact.texture());
         s.set("uContactViewProj", mContact.viewProj());
         s.set("uContactHeight", mContactHeight);
         s.set("uContactRadius", settings.contactRadius);
         s.set("uContactStrength", settings.contactStrength);
+
     }
     s.set("uGroundY", 0.0f);
     s.set("uSunColor", glm::vec3(1.0f, 0.97f, 0.92f) * 1.1f);
@@ -354,8 +357,16 @@ void Renderer::render(const World& world, const OrbitCamera& camera, int width, 
 
     if (settings.drawGround) {
         const glm::mat4 model = glm::scale(glm::mat4(1.0f), glm::vec3(settings.groundHalfSize, 1, settings.groundHalfSize));
-        setMaterial(0.0f, 0.85f);
-        drawMesh(*mGround, model, glm::vec3(0.42f, 0.40f, 0.37f), 1);
+        mGroundShader.use();
+        mGroundShader.set("uViewProj", camera.projection(aspect) * camera.view());
+        mGroundShader.set("uModel", model);
+        mGroundShader.set("uNormalMatrix", glm::mat3(1.0f));
+        mGroundShader.set("uColor", glm::vec3(0.42f, 0.40f, 0.37f));
+        mGroundShader.set("uLightDir", glm::normalize(settings.lightDir));
+        mGroundShader.set("uBackground", settings.background);
+        glBindVertexArray(mGround->vao);
+        glDrawElements(GL_TRIANGLES, mGround->indexCount, GL_UNSIGNED_INT, nullptr);
+        mMeshShader.use();
     }
     for (const Body& b : world.bodies()) {
         const GpuMesh& gpu = *mBodies[b.id];

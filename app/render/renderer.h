@@ -10,6 +10,7 @@
 #include "render/fumes.h"
 #include "render/shader.h"
 #include "render/shadow_map.h"
+#include "render/simplify.h"
 
 #include <glm/gtc/matrix_transform.hpp>
 #include "world.h"
@@ -39,7 +40,7 @@ struct RenderSettings {
     float sedimentTintDensity = 20.0f;           // kg/m^3 of suspended sediment for full murk
     // Shadows, materials and drawing detail (issue 27; render/shadow_map.h, render/simplify.h).
     bool shadows = true;                 // the sun's shadow map: bodies and balls cast, all receive
-    int shadowMapSize = 2048;            // texels per side
+    int shadowMapSize = 1024;            // texels per side (2048 costs ~20 ms more under llvmpipe)
     float shadowSoftness = 1.5f;         // PCF tap spread, texels
     bool contactShadows = true;          // ground occlusion under bodies that touch it or sit low
     float contactRadius = 0.1f;          // m, reach of that occlusion
@@ -48,7 +49,9 @@ struct RenderSettings {
     float erodibleRoughness = 0.8f;      // ...except erodible ones (sand, rock: rough dielectrics)
     float acidBallOpacity = 0.45f;       // acid balls: glossy, translucent (opacity face-on)
     bool simplifyMeshes = true;          // draw each body simplified to about simplifyPixels of
-    float simplifyPixels = 1.0f;         // screen-space error (exports keep the full mesh)
+    float simplifyPixels = 1.0f;         // screen-space error (exports keep the full mesh);
+    float simplifyFeatureCurvature = 5.0f;   // rad/m (local): triangles whose normals turn faster...
+    float simplifyFeatureError = 0.1f;       // ...are simplified to this fraction of the error
 };
 
 // What the last render() drew (for benchmarks and the Stats panel).
@@ -92,6 +95,7 @@ private:
     void updateDrawIndices(const Body& body, GpuMesh* gpu, const OrbitCamera& camera, int height);
     void drawDepthPasses(const World& world);  // the sun's shadow map and the ground's contact map
     void setLightingUniforms();                // binds those maps and sets the sky and sun
+    void setLightingUniforms(const ShaderProgram& program);
     void setMaterial(float metallic, float roughness, float alpha = 1.0f);
 
     ShaderProgram mMeshShader;
@@ -107,10 +111,11 @@ private:
     std::vector<float> mFieldScratch;
     double mLastTime = -1.0;  // s, the world time of the last render (fumes)
     DepthPass mShadow, mContact;
+    ShaderProgram mGroundShader;  // ground.frag: the cheap lit checker
     bool mShadowOn = false, mContactOn = false;  // this frame's maps hold something
     float mShadowTexel = 0.0f, mContactHeight = 1.0f;
     std::vector<uint32_t> mIndexScratch;
-    std::vector<Vec3> mNormalScratch;
+    SimplifyScratch mSimplifyScratch;
 };
 
 }  // namespace corrode

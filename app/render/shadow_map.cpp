@@ -22,11 +22,14 @@ DepthPass::~DepthPass() {
     if (mTex) glDeleteTextures(1, &mTex);
 }
 
-std::string DepthPass::init(int size, bool compare) {
+std::string DepthPass::init(int size, bool compare, bool heightMap) {
     if (mFbo) glDeleteFramebuffers(1, &mFbo);
     if (mTex) glDeleteTextures(1, &mTex);
-    mFbo = mTex = 0;
-    if (std::string err = mShader.load("depth_only.vert", "depth_only.frag"); !err.empty()) return err;
+    if (mColor) glDeleteTextures(1, &mColor);
+    mFbo = mTex = mColor = 0;
+    if (std::string err = mShader.load("depth_only.vert", heightMap ? "contact_height.frag" : "depth_only.frag");
+        !err.empty())
+        return err;
     mSize = std::max(16, size);
     glCreateTextures(GL_TEXTURE_2D, 1, &mTex);
     glTextureStorage2D(mTex, 1, GL_DEPTH_COMPONENT24, mSize, mSize);
@@ -43,7 +46,21 @@ std::string DepthPass::init(int size, bool compare) {
     }
     glCreateFramebuffers(1, &mFbo);
     glNamedFramebufferTexture(mFbo, GL_DEPTH_ATTACHMENT, mTex, 0);
-    glNamedFramebufferDrawBuffer(mFbo, GL_NONE);
+    mLevels = 1;
+    if (heightMap) {
+        while ((mSize >> mLevels) >= 4) ++mLevels;
+        glCreateTextures(GL_TEXTURE_2D, 1, &mColor);
+        glTextureStorage2D(mColor, mLevels, GL_R16F, mSize, mSize);
+        glTextureParameteri(mColor, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+        glTextureParameteri(mColor, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+        glTextureParameteri(mColor, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_BORDER);
+        glTextureParameteri(mColor, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_BORDER);
+        glTextureParameterfv(mColor, GL_TEXTURE_BORDER_COLOR, border);
+        glNamedFramebufferTexture(mFbo, GL_COLOR_ATTACHMENT0, mColor, 0);
+        glNamedFramebufferDrawBuffer(mFbo, GL_COLOR_ATTACHMENT0);
+    } else {
+        glNamedFramebufferDrawBuffer(mFbo, GL_NONE);
+    }
     glNamedFramebufferReadBuffer(mFbo, GL_NONE);
     if (glCheckNamedFramebufferStatus(mFbo, GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
         mSize = 0;
@@ -58,6 +75,10 @@ void DepthPass::begin(const glm::mat4& viewProj, float slopeBias, float constant
     mViewProj = viewProj;
     glBindFramebuffer(GL_FRAMEBUFFER, mFbo);
     glViewport(0, 0, mSize, mSize);
+    if (mColor) {
+        const float far[4] = {1.0f, 1.0f, 1.0f, 1.0f};
+        glClearNamedFramebufferfv(mFbo, GL_COLOR, 0, far);
+    }
     glClear(GL_DEPTH_BUFFER_BIT);
     glEnable(GL_DEPTH_TEST);
     glDisable(GL_CULL_FACE);
@@ -79,9 +100,17 @@ void DepthPass::draw(unsigned vao, int indexCount, const glm::mat4& model) const
 
 void DepthPass::end() {
     glBindVertexArray(0);
+    if (mColor) {
+        glTextureParameteri(mColor, GL_TEXTURE_BASE_LEVEL, 0);  // the mips are made from the base
+        glGenerateTextureMipmap(mColor);
+    }
     glDisable(GL_POLYGON_OFFSET_FILL);
     glBindFramebuffer(GL_FRAMEBUFFER, GLuint(mSavedFbo));
     glViewport(mSavedViewport[0], mSavedViewport[1], mSavedViewport[2], mSavedViewport[3]);
+}
+
+void DepthPass::selectHeightLevel(int level) const {
+    if (mColor) glTextureParameteri(mColor, GL_TEXTURE_BASE_LEVEL, std::clamp(level, 0, mLevels - 1));
 }
 
 glm::mat4 fitSunProjection(const WorldBounds& bounds, const glm::vec3& towardsLight, int size,

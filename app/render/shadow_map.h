@@ -39,7 +39,9 @@ public:
     DepthPass& operator=(const DepthPass&) = delete;
 
     // size: texels per side. compare: a shadow sampler (GL_COMPARE_REF_TO_TEXTURE) else plain depth.
-    std::string init(int size, bool compare);
+    // heightMap: also a mipmapped R16F colour target holding the depth (contact_height.frag),
+    // whose coarser levels are box blurs of it: one trilinear tap reads a blurred neighbourhood.
+    std::string init(int size, bool compare, bool heightMap = false);
     // Binds the target (saving the caller's framebuffer and viewport), clears it, sets up `viewProj`.
     void begin(const glm::mat4& viewProj, float slopeBias, float constantBias);
     // Draws the triangles of `vao` (its element buffer, 32-bit indices) with `model`.
@@ -48,13 +50,18 @@ public:
     void end();
 
     unsigned texture() const { return mTex; }
+    unsigned heightTexture() const { return mColor; }  // 0 unless init(..., heightMap = true)
+    // Makes mip `level` of the height map the one a plain bilinear tap reads (a blur over 2^level
+    // texels for the price of one tap; trilinear costs twice that under llvmpipe).
+    void selectHeightLevel(int level) const;
+    int levels() const { return mLevels; }
     int size() const { return mSize; }
     const glm::mat4& viewProj() const { return mViewProj; }
 
 private:
     ShaderProgram mShader;
-    unsigned mFbo = 0, mTex = 0;
-    int mSize = 0;
+    unsigned mFbo = 0, mTex = 0, mColor = 0;
+    int mSize = 0, mLevels = 1;
     glm::mat4 mViewProj{1.0f};
     int mSavedFbo = 0, mSavedViewport[4] = {0, 0, 0, 0};
 };

@@ -1,7 +1,10 @@
 #pragma once
 // Mesh simplification for drawing (meshoptimizer): a body's surface reduced to what the screen
 // resolves, as a second index list over the same vertices (so per-vertex fields and the full
-// mesh, which exports keep using, stay as they are).
+// mesh, which exports keep using, stay as they are). The simplified triangles are shaded with the
+// full mesh's normals: they are the true surface's at each kept vertex and interpolate smoothly
+// over a large triangle on a curved patch. Tried and dropped: normals recomputed from the
+// simplified triangles (faceted highlights on curved metal). Feature triangles get a tighter error (below).
 
 #include <cstdint>
 #include <vector>
@@ -15,16 +18,24 @@ namespace corrode {
 float worldErrorForPixels(float pixels, float distance, float fovY, int heightPx);
 
 struct SimplifyResult {
-    size_t triangles = 0;   // in *indices
-    float error = 0.0f;     // m, the deviation meshoptimizer reports (absolute)
+    size_t triangles = 0;      // in *indices
+    size_t featureTriangles = 0;  // of those, from the feature part (at the end)
+    float error = 0.0f;        // m, the deviation meshoptimizer reports for the rest (absolute)
+};
+
+struct SimplifyScratch {
+    std::vector<uint32_t> smooth, detailed;
 };
 
 // Writes into *indices the triangles of `mesh` simplified so that no surface point moves more than
-// about `targetError` metres (meshopt_simplify, quadric error, borders free). `scratch` is reused.
-SimplifyResult simplifyForDrawing(const TriMesh& mesh, float targetError, std::vector<uint32_t>* indices);
-
-// Area-weighted vertex normals of the triangles `indices` over mesh.positions (one per vertex;
-// vertices no triangle uses keep the mesh's own normal).
-void simplifiedNormals(const TriMesh& mesh, const std::vector<uint32_t>& indices, std::vector<Vec3>* normals);
+// about `targetError` (mesh units; meshopt_simplify's quadric error) where the surface is smooth.
+// Triangles whose normals turn faster than featureCurvature (rad per mesh unit: the angle between
+// their vertex normals over their longest edge; 5 rad/m is a radius of curvature of 20 cm) are
+// simplified apart to featureErrorScale times the target (after the others): position-only
+// simplification would flatten the shading of pits and cut edges shallower than a pixel, and large
+// triangles meeting a rounded rim would streak with the rim's normals.
+SimplifyResult simplifyForDrawing(const TriMesh& mesh, float targetError, std::vector<uint32_t>* indices,
+                                  SimplifyScratch* scratch, float featureCurvature = 5.0f,
+                                  float featureErrorScale = 0.1f);
 
 }  // namespace corrode

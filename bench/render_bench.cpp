@@ -1,0 +1,218 @@
+// corrode_render_bench: the renderer's frame cost under the machine's GL (EGL surfaceless; Mesa
+// llvmpipe on the project's machines) at 1280x720 with shadows on, for the wall and the showcase
+// presets at 256 cells, drawing the bodies' full meshes against the simplified ones
+// (render/simplify.h), and an image comparison of the two at the scene's camera.
+//   corrode_render_bench [--out DIR] [--resolution N] [--size WxH] [benchmark flags]
+// Google Benchmark times BM_RenderFrame/<scene>/<full|simplified> (glFinish per frame; the world
+// is still, so the simplified meshes are made once, before the timing, and their cost is printed
+// apart). DIR gets <scene>_full.png, <scene>_simplified.png and <scene>_diff.png (|full -
+// simplified| x 8) and a summary line per scene: triangles, mean absolute pixel difference
+// (0-255, over RGB), the share of pixels differing by more than 8 and by more than 32.
+#include <benchmark/benchmark.h>
+#include <glad/gl.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "render/camera.h"
+#include "render/framebuffer.h"
+#include "render/gl_context_egl.h"
+#include "render/image.h"
+#include "render/renderer.h"
+#include "scene/scene_def.h"
+#include "scene/scene_load.h"
+
+namespace {
+
+using namespace corrode;
+
+struct Case {
+    std::string scene;
+    int frames = 0;  // simulated before rendering, so the scene shows its event
+    World world;
+    OrbitCamera camera;
+};
+
+int gWidth = 1280, gHeight = 720;
+Framebuffer* gFbo = nullptr;
+Renderer* gRenderer = nullptr;
+float gPixels = 1.0f;     // the simplification's screen-space error
+float gFeatureError = 0.1f;       // RenderSettings::simplifyFeatureError
+float gFeatureCurvature = 5.0f;   // rad/m, RenderSettings::simplifyFeatureCurvature
+bool gVariants = false;   // also time the simplified frame without shadows, without contact map
+
+std::string prepare(Case* c, int resolution) {
+    SceneDef def;
+    SceneLoadOptions load;
+    for (int i = 0; i < 8; ++i) load.overrides.push_back("solids[" + std::to_string(i) + "].resolution=" + std::to_string(resolution));
+    // Overrides of solids the scene lacks are errors: retry with fewer until it loads.
+    std::string err;
+    while (!load.overrides.empty()) {
+        c->world = World();
+        err = loadNamedScene(c->scene, load, SceneBuildOptions{}, &def, &c->world);
+        if (err.empty()) break;
+        load.overrides.pop_back();
+    }
+    if (!err.empty()) return err;
+    const int steps = stepsPerFrame(1.0 / def.fps, def.timeStep);
+    const float dt = float((1.0 / def.fps) / steps);
+    for (int f = 0; f < c->frames; ++f)
+        for (int s = 0; s < steps; ++s) c->world.step(dt);
+    const World::Camera& wc = c->world.camera;
+    c->camera = OrbitCamera::lookAt(wc.eye, wc.target, glm::radians(wc.fovDegrees));
+    return "";
+}
+
+void renderOnce(const Case& c, bool simplified) {
+    gRenderer->settings.simplifyMeshes = simplified;
+    gFbo->bind();
+    gRenderer->render(c.world, c.camera, gWidth, gHeight);
+    glFinish();
+}
+
+void BM_RenderFrame(benchmark::State& state, const Case* c, bool simplified, bool shadows, bool contact) {
+    gRenderer->settings.shadows = shadows;
+    gRenderer->settings.contactShadows = contact;
+    gRenderer->forgetWorld();
+    renderOnce(*c, simplified);  // upload, simplify, shader JIT
+    const double simplifyMs = gRenderer->stats.simplifyMs;
+    for (auto _ : state) {
+        const auto t0 = std::chrono::steady_clock::now();
+        renderOnce(*c, simplified);
+        state.SetIterationTime(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    }
+    state.counters["tris_drawn"] = double(gRenderer->stats.bodyTrianglesDrawn);
+    state.counters["tris_full"] = double(gRenderer->stats.bodyTrianglesFull);
+    state.counters["simplify_ms"] = simplifyMs;
+    gRenderer->settings.shadows = true;
+    gRenderer->settings.contactShadows = true;
+}
+
+Image capture(const Case& c, bool simplified) {
+    gRenderer->forgetWorld();
+    renderOnce(c, simplified);
+    return readPixels(gWidth, gHeight);
+}
+
+void compare(const Case& c, const std::string& outDir) {
+    const Image full = capture(c, false);
+    const size_t trisFull = gRenderer->stats.bodyTrianglesFull;
+    const Image simp = capture(c, true);
+    const size_t trisDrawn = gRenderer->stats.bodyTrianglesDrawn;
+    Image diff = full;
+    double sum = 0.0;
+    size_t over8 = 0, over32 = 0;
+    const size_t pixels = size_t(full.width) * full.height;
+    for (size_t i = 0; i < pixels; ++i) {
+        int worst = 0;
+        for (int ch = 0; ch < 3; ++ch) {
+            const int d = std::abs(int(full.rgba[i * 4 + ch]) - int(simp.rgba[i * 4 + ch]));
+            sum += d;
+            worst = std::max(worst, d);
+            diff.rgba[i * 4 + ch] = uint8_t(std::min(255, d * 8));
+        }
+        diff.rgba[i * 4 + 3] = 255;
+        over8 += worst > 8;
+        over32 += worst > 32;
+    }
+    const double mad = sum / double(pixels * 3);
+    writePng(outDir + "/" + c.scene + "_full.png", full);
+    writePng(outDir + "/" + c.scene + "_simplified.png", simp);
+    writePng(outDir + "/" + c.scene + "_diff.png", diff);
+    std::printf("image %-9s triangles full %zu simplified %zu (%.1f%%)  mean |diff| %.3f /255  "
+                "pixels >8: %.3f%%  >32: %.3f%%\n",
+                c.scene.c_str(), trisFull, trisDrawn, 100.0 * double(trisDrawn) / double(std::max<size_t>(trisFull, 1)),
+                mad, 100.0 * double(over8) / double(pixels), 100.0 * double(over32) / double(pixels));
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    std::string outDir = "render-bench-out";
+    int resolution = 256;
+    std::vector<char*> rest{argv[0]};
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        if (a == "--out" && i + 1 < argc) outDir = argv[++i];
+        else if (a == "--resolution" && i + 1 < argc) resolution = std::atoi(argv[++i]);
+        else if (a == "--pixels" && i + 1 < argc) gPixels = float(std::atof(argv[++i]));
+        else if (a == "--variants") gVariants = true;
+        else if (a == "--feature-error" && i + 1 < argc) gFeatureError = float(std::atof(argv[++i]));
+        else if (a == "--feature-curvature" && i + 1 < argc) gFeatureCurvature = float(std::atof(argv[++i]));
+        else if (a == "--size" && i + 1 < argc) std::sscanf(argv[++i], "%dx%d", &gWidth, &gHeight);
+        else rest.push_back(argv[i]);
+    }
+    int rc = int(rest.size());
+    benchmark::Initialize(&rc, rest.data());
+    std::filesystem::create_directories(outDir);
+
+    EglContext ctx;
+    if (std::string err = ctx.create(); !err.empty()) {
+        std::fprintf(stderr, "corrode_render_bench: %s\n", err.c_str());
+        return 1;
+    }
+    Framebuffer fbo;
+    if (!fbo.create(gWidth, gHeight)) return 1;
+    Renderer renderer;
+    if (std::string err = renderer.init(); !err.empty()) {
+        std::fprintf(stderr, "corrode_render_bench: %s\n", err.c_str());
+        return 1;
+    }
+    renderer.settings.shadows = true;
+    renderer.settings.simplifyPixels = gPixels;
+    renderer.settings.simplifyFeatureCurvature = gFeatureCurvature;
+    renderer.settings.simplifyFeatureError = gFeatureError;
+    renderer.settings.drawFumes = false;  // the world is still: no puffs either way
+    gFbo = &fbo;
+    gRenderer = &renderer;
+    std::printf("GL_RENDERER %s, %dx%d, solids at %d cells, shadows on, simplified to %.2f px\n",
+                ctx.renderer().c_str(), gWidth, gHeight, resolution, gPixels);
+
+    // The wall after its first shots have eaten into it; the showcase's torus on the ground.
+    std::vector<std::unique_ptr<Case>> cases;
+    for (auto [scene, frames] : {std::pair<const char*, int>{"wall", 30}, {"showcase", 45}}) {
+        auto c = std::make_unique<Case>();
+        c->scene = scene;
+        c->frames = frames;
+        const auto t0 = std::chrono::steady_clock::now();
+        if (std::string err = prepare(c.get(), resolution); !err.empty()) {
+            std::fprintf(stderr, "corrode_render_bench: %s\n", err.c_str());
+            return 1;
+        }
+        std::printf("scene %s: %d frames simulated in %.1f s\n", scene, frames,
+                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+        cases.push_back(std::move(c));
+    }
+    for (const auto& c : cases) {
+        for (bool simplified : {false, true}) {
+            benchmark::RegisterBenchmark(("BM_RenderFrame/" + c->scene + (simplified ? "/simplified" : "/full")).c_str(),
+                                         BM_RenderFrame, c.get(), simplified, true, true)
+                ->UseManualTime()
+                ->Unit(benchmark::kMillisecond)
+                ->MinTime(1.0);
+        }
+        if (gVariants) {
+            benchmark::RegisterBenchmark(("BM_RenderFrame/" + c->scene + "/simplified_noshadow").c_str(),
+                                         BM_RenderFrame, c.get(), true, false, true)
+                ->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(1.0);
+            benchmark::RegisterBenchmark(("BM_RenderFrame/" + c->scene + "/simplified_nocontact").c_str(),
+                                         BM_RenderFrame, c.get(), true, true, false)
+                ->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(1.0);
+            benchmark::RegisterBenchmark(("BM_RenderFrame/" + c->scene + "/simplified_neither").c_str(),
+                                         BM_RenderFrame, c.get(), true, false, false)
+                ->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(1.0);
+        }
+    }
+    benchmark::RunSpecifiedBenchmarks();
+    for (const auto& c : cases) compare(*c, outDir);
+    std::printf("images in %s\n", outDir.c_str());
+    benchmark::Shutdown();
+    return 0;
+}
