@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <memory>
 
@@ -17,6 +18,7 @@
 #include "render/gl_context_egl.h"
 #include "render/image.h"
 #include "render/renderer.h"
+#include "render/shadow_map.h"
 #include "scene/scene_load.h"
 #include "scene/scene_json.h"
 #include "scene/scene_registry.h"
@@ -265,6 +267,98 @@ TEST_F(RenderTest, FumesRiseFromTheReactingSurfaceOnly) {
         writePng(std::string(outDir) + "/fumes.png", withFumes);
     EXPECT_GT(mRenderer.fumes.particles().size(), 0u);
     EXPECT_GT(brightnessAbove(withFumes), plain + 200);
+}
+
+// The showcase preset once its torus has landed, captured headless with the preset's camera: the
+// ground the sun cannot see past a body (a ray from the ground point towards the sun enters a
+// level set) is darker than the same pixels drawn without the bodies, and the ground far from every
+// body is not (issue 27: shadows, so bodies no longer float).
+TEST_F(RenderTest, ShowcasePresetCastsAShadowUnderTheBodyOnTheGround) {
+    SceneDef def;
+    World world;
+    ASSERT_EQ(loadNamedScene("showcase", SceneLoadOptions{}, SceneBuildOptions{}, &def, &world), "");
+    const int steps = stepsPerFrame(1.0 / def.fps, def.timeStep);
+    const float dt = float((1.0 / def.fps) / steps);
+    for (int f = 0; f < 45; ++f)
+        for (int s = 0; s < steps; ++s) world.step(dt);
+    // The torus touches the ground.
+    const Body& torus = world.bodies().front();
+    float lowest = 1e9f;
+    for (const Vec3& p : torus.mesh().positions) lowest = std::min(lowest, torus.pose().toWorld(p).y);
+    ASSERT_LT(lowest, 0.02f) << "the torus has not landed";
+
+    mRenderer.settings.drawFumes = false;
+    const OrbitCamera cam =
+        OrbitCamera::lookAt(world.camera.eye, world.camera.target, glm::radians(world.camera.fovDegrees));
+    mRenderer.render(world, cam, kW, kH);
+    const Image lit = readPixels(kW, kH);
+    mRenderer.settings.shadows = false;
+    mRenderer.settings.contactShadows = false;
+    mRenderer.render(world, cam, kW, kH);
+    const Image unshadowed = readPixels(kW, kH);
+    World empty;
+    mRenderer.render(empty, cam, kW, kH);
+    const Image ground = readPixels(kW, kH);
+    if (const char* outDir = std::getenv("CORRODE_TEST_OUTPUT_DIR")) {
+        writePng(std::string(outDir) + "/showcase_shadow.png", lit);
+        writePng(std::string(outDir) + "/showcase_noshadow.png", unshadowed);
+    }
+
+    const glm::vec3 towardsSun = glm::normalize(mRenderer.settings.lightDir);
+    auto inShadow = [&](const Vec3& g) {  // the sun's ray from g enters a body
+        for (const Body& b : world.bodies())
+            for (float t = 0.005f; t < 3.0f; t += 0.005f) {
+                const Vec3 local = b.pose().toLocal(g + t * towardsSun);
+                if (glm::all(glm::greaterThan(local, b.localMin)) && glm::all(glm::lessThan(local, b.localMax)) &&
+                    b.levelSet.phi.sample(local) < 0.0f)
+                    return true;
+            }
+        return false;
+    };
+    auto distanceToBodies = [&](const Vec3& g) {
+        float d = 1e9f;
+        for (const Body& b : world.bodies()) {
+            WorldBounds wb;
+            wb.addBox(b.pose().matrix(), b.localMin, b.localMax);
+            const glm::vec2 q = glm::clamp(glm::vec2(g.x, g.z), glm::vec2(wb.lo.x, wb.lo.z), glm::vec2(wb.hi.x, wb.hi.z));
+            d = std::min(d, glm::length(q - glm::vec2(g.x, g.z)));
+        }
+        return d;
+    };
+    auto brightness = [](const Image& img, int x, int y) {
+        const uint8_t* p = img.pixel(x, y);
+        return float(p[0]) + float(p[1]) + float(p[2]);
+    };
+    double shadowSum = 0.0, farSum = 0.0;
+    int shadowCount = 0, farCount = 0;
+    for (int y = 0; y < kH; ++y)
+        for (int x = 0; x < kW; ++x) {
+            glm::vec3 o, d;
+            cam.ray(float(x) + 0.5f, float(y) + 0.5f, float(kW), float(kH), &o, &d);
+            if (d.y > -1e-3f) continue;
+            const Vec3 g = o + d * (-o.y / d.y);
+            if (glm::length(glm::vec2(g.x, g.z)) > 2.5f) continue;  // before the fade into the sky
+            // Ground pixels only: no body drawn over them.
+            const uint8_t *a = unshadowed.pixel(x, y), *b = ground.pixel(x, y);
+            if (std::abs(int(a[0]) - int(b[0])) + std::abs(int(a[1]) - int(b[1])) + std::abs(int(a[2]) - int(b[2])) > 3)
+                continue;
+            const float ratio = brightness(lit, x, y) / std::max(brightness(ground, x, y), 1.0f);
+            if (inShadow(g)) {
+                shadowSum += ratio;
+                ++shadowCount;
+            } else if (distanceToBodies(g) > 0.6f) {
+                farSum += ratio;
+                ++farCount;
+            }
+        }
+    ASSERT_GT(shadowCount, 100) << "too few ground pixels in the sun's shadow are in view";
+    ASSERT_GT(farCount, 1000);
+    const double shadowMean = shadowSum / shadowCount, farMean = farSum / farCount;
+    std::printf("[ shadow ] %d shadowed ground pixels at %.3f of their unshadowed brightness, %d far ones at %.3f\n",
+                shadowCount, shadowMean, farCount, farMean);
+    EXPECT_LT(shadowMean, 0.8) << "the ground in the body's shadow is not darker";
+    EXPECT_GT(farMean, 0.98) << "the ground away from the bodies got darker";
+    EXPECT_LT(shadowMean, farMean - 0.15);
 }
 
 TEST_F(RenderTest, ImGuiPanelIsDrawn) {
