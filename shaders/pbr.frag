@@ -8,6 +8,7 @@
 in vec3 vWorldPos;
 in vec3 vNormal;
 in vec2 vFields;  // x: acid stain (or the tau_c ramp with uOverlay), y: heat glow
+in float vEtch;   // where acid has worked (kept after it is gone): darker, rougher, duller
 
 uniform vec3 uColor;      // albedo (dielectric) or F0 (metal), linear
 uniform vec3 uEye;
@@ -82,6 +83,9 @@ void main() {
         rough = 0.7;
     } else {
         // Fresh metal -> dark green-brown, rough acid stain (a dielectric corrosion product).
+        float etch = clamp(vEtch, 0.0, 1.0);
+        base *= 1.0 - 0.45 * etch;
+        rough = mix(rough, 0.75, etch);
         float stain = vFields.x;
         base = mix(base, vec3(0.16, 0.22, 0.08), 0.85 * stain);
         metallic *= 1.0 - 0.8 * stain;

@@ -24,6 +24,35 @@ struct Renderer::GpuMesh {
     float simpError = -1.0f;   // local units, the target it was made for
     bool useSimplified = false;
     GLsizei drawCount() const { return useSimplified ? simpCount : indexCount; }
+    // The etch (issue 27): where acid or its heat has worked on the surface, kept by the renderer
+    // as a coarse grid in the body's frame (the running maximum of what the vertices showed), so
+    // the marks stay once the acid is used up. Attribute 3, its own buffer; absent: 0.
+    ScalarGrid etch;
+    GLuint etchVbo = 0;
+    bool etchValid = false;  // etchVbo matches the current vertices
+    double fieldTime = -1.0;                 // world time the fields were sampled at
+    uint64_t fieldVersion = ~uint64_t(0);    // mesh version they were sampled for
+    void setEtch(const std::vector<float>& perVertex) {
+        if (!etchVbo) glCreateBuffers(1, &etchVbo);
+        glNamedBufferData(etchVbo, GLsizeiptr(perVertex.size() * sizeof(float)),
+                          perVertex.empty() ? nullptr : perVertex.data(), GL_DYNAMIC_DRAW);
+        for (GLuint v : {vao, simpVao}) enableEtch(v);
+        etchValid = true;
+    }
+    void enableEtch(GLuint v) const {
+        if (!v || !etchVbo) return;
+        glVertexArrayVertexBuffer(v, 2, etchVbo, 0, sizeof(float));
+        glEnableVertexArrayAttrib(v, 3);
+        glVertexArrayAttribFormat(v, 3, 1, GL_FLOAT, GL_FALSE, 0);
+        glVertexArrayAttribBinding(v, 3, 2);
+    }
+    // A new mesh: the etch buffer no longer matches the vertices until setEtch (attribute 3 off
+    // reads the constant 0).
+    void disableEtch() {
+        for (GLuint v : {vao, simpVao})
+            if (v) glDisableVertexArrayAttrib(v, 3);
+        etchValid = false;
+    }
     GLuint drawVao() const { return useSimplified ? simpVao : vao; }
     void setSimplified(const std::vector<uint32_t>& indices) {
         if (!simpVao) {
@@ -40,6 +69,7 @@ struct Renderer::GpuMesh {
             glEnableVertexArrayAttrib(simpVao, 2);
             glVertexArrayAttribFormat(simpVao, 2, 2, GL_FLOAT, GL_FALSE, 0);
             glVertexArrayAttribBinding(simpVao, 2, 1);
+            if (etchValid) enableEtch(simpVao);
         }
         glNamedBufferData(simpEbo, GLsizeiptr(indices.size() * sizeof(uint32_t)),
                           indices.empty() ? nullptr : indices.data(), GL_DYNAMIC_DRAW);
@@ -47,6 +77,7 @@ struct Renderer::GpuMesh {
     }
     ~GpuMesh() {
         if (simpVao) glDeleteVertexArrays(1, &simpVao);
+        if (etchVbo) glDeleteBuffers(1, &etchVbo);
         if (simpEbo) glDeleteBuffers(1, &simpEbo);
         if (vao) glDeleteVertexArrays(1, &vao);
         if (vbo) glDeleteBuffers(1, &vbo);
@@ -87,6 +118,7 @@ struct Renderer::GpuMesh {
         indexCount = GLsizei(m.indices.size());
         vertexCount = m.positions.size();
         setFields(nullptr);
+        disableEtch();
     }
     // fields: 2 floats per vertex, or null for none (zeros).
     void setFields(const float* fields) {
@@ -177,6 +209,10 @@ void Renderer::upload(const Body& body, GpuMesh* gpu) {
     }
     // Surface colour from the chemical grids: acid stain and heat glow at each vertex.
     if (!receivedAcid(body.ledger.total) || body.chem.acid.cellCount() == 0) return;
+    // Nothing to resample while the world stands still (a paused app, a benchmark).
+    if (gpu->fieldTime == mRenderTime && gpu->fieldVersion == gpu->version) return;
+    gpu->fieldTime = mRenderTime;
+    gpu->fieldVersion = gpu->version;
     const TriMesh& m = body.mesh();
     mFieldScratch.resize(m.positions.size() * 2);
     const float ambient = settings.ambientTemperature;
@@ -189,6 +225,39 @@ void Renderer::upload(const Body& body, GpuMesh* gpu) {
         mFieldScratch[i * 2 + 1] = std::clamp((temp - ambient) / settings.glowTemperatureRise, 0.0f, 1.0f);
     }
     gpu->setFields(mFieldScratch.data());
+    if (settings.etch) updateEtch(body, gpu);
+}
+
+void Renderer::updateEtch(const Body& body, GpuMesh* gpu) {
+    // A grid 4 times coarser than the level set, so the mark covers the surface that the acid
+    // uncovers under where it was (the surface moves inwards as metal goes).
+    const GridShape& fine = body.levelSet.shape();
+    GridShape coarse;
+    coarse.spacing = 4.0f * fine.spacing;
+    coarse.origin = fine.origin;
+    coarse.size = (fine.size + Vec3i(3)) / 4;
+    if (gpu->etch.shape().size != coarse.size || gpu->etch.shape().spacing != coarse.spacing ||
+        gpu->etch.shape().origin != coarse.origin)
+        gpu->etch.reset(coarse, 0.0f);
+    const TriMesh& m = body.mesh();
+    // Record: the strongest stain or glow seen at each vertex, into the cells around it.
+    for (size_t i = 0; i < m.positions.size(); ++i) {
+        const float mark = std::max(mFieldScratch[i * 2], 0.7f * mFieldScratch[i * 2 + 1]);
+        if (mark <= 0.02f) continue;
+        const Vec3 c = coarse.toIndex(m.positions[i]);
+        const Vec3i lo = glm::clamp(Vec3i(glm::floor(c)), Vec3i(0), coarse.size - 1);
+        const Vec3i hi = glm::clamp(lo + 1, Vec3i(0), coarse.size - 1);
+        for (int k = lo.z; k <= hi.z; ++k)
+            for (int j = lo.y; j <= hi.y; ++j)
+                for (int ii = lo.x; ii <= hi.x; ++ii) {
+                    float& e = gpu->etch.at(ii, j, k);
+                    e = std::max(e, std::min(1.0f, 1.5f * mark));
+                }
+    }
+    // Read back at every vertex (trilinear, smooth over the coarse cells).
+    mEtchScratch.resize(m.positions.size());
+    for (size_t i = 0; i < m.positions.size(); ++i) mEtchScratch[i] = gpu->etch.sample(m.positions[i]);
+    gpu->setEtch(mEtchScratch);
 }
 
 void Renderer::drawMesh(const GpuMesh& mesh, const glm::mat4& model, const glm::vec3& color,
@@ -326,6 +395,7 @@ void Renderer::setLightingUniforms(const ShaderProgram& s) {
 void Renderer::render(const World& world, const OrbitCamera& camera, int width, int height) {
     // Drop GPU meshes of bodies that no longer exist, upload changed ones, pick what to draw.
     stats = RenderStats{};
+    mRenderTime = world.time();
     for (auto it = mBodies.begin(); it != mBodies.end();) {
         bool alive = false;
         for (const Body& b : world.bodies()) alive |= (b.id == it->first);

@@ -52,6 +52,8 @@ struct RenderSettings {
     float simplifyPixels = 1.0f;         // screen-space error (exports keep the full mesh);
     float simplifyFeatureCurvature = 5.0f;   // rad/m (local): triangles whose normals turn faster...
     float simplifyFeatureError = 0.1f;       // ...are simplified to this fraction of the error
+    bool etch = true;                    // keep a darker, rougher mark where acid or its heat has
+                                         // been (renderer-side history; pieces start clean)
 };
 
 // What the last render() drew (for benchmarks and the Stats panel).
@@ -97,6 +99,7 @@ private:
     void setLightingUniforms();                // binds those maps and sets the sky and sun
     void setLightingUniforms(const ShaderProgram& program);
     void setMaterial(float metallic, float roughness, float alpha = 1.0f);
+    void updateEtch(const Body& body, GpuMesh* gpu);  // after the fields of `body` were sampled
 
     ShaderProgram mMeshShader;
     std::unique_ptr<GpuMesh> mGround;
@@ -116,6 +119,8 @@ private:
     float mShadowTexel = 0.0f, mContactHeight = 1.0f;
     std::vector<uint32_t> mIndexScratch;
     SimplifyScratch mSimplifyScratch;
+    std::vector<float> mEtchScratch;
+    double mRenderTime = 0.0;  // s, world time of the frame being drawn
 };
 
 }  // namespace corrode
