@@ -190,6 +190,13 @@ int main(int argc, char** argv) {
                     std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
         cases.push_back(std::move(c));
     }
+    // The floor: the same frame with no bodies (ground, sky, clear), at the wall's camera: what this
+    // machine's GL costs now, whatever the bodies (the machine is shared: compare with it).
+    auto emptyCase = std::make_unique<Case>();
+    emptyCase->scene = "ground_only";
+    emptyCase->camera = cases.front()->camera;
+    benchmark::RegisterBenchmark("BM_RenderFrame/ground_only", BM_RenderFrame, emptyCase.get(), false, true, true)
+        ->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(1.0);
     for (const auto& c : cases) {
         for (bool simplified : {false, true}) {
             benchmark::RegisterBenchmark(("BM_RenderFrame/" + c->scene + (simplified ? "/simplified" : "/full")).c_str(),

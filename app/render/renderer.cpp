@@ -54,6 +54,26 @@ struct Renderer::GpuMesh {
         etchValid = false;
     }
     GLuint drawVao() const { return useSimplified ? simpVao : vao; }
+    // What the depth passes draw: the drawn triangles simplified again, by position only (only
+    // silhouettes matter there), when the body is drawn simplified.
+    GLuint casterVao = 0, casterEbo = 0;
+    GLsizei casterCount = 0;
+    GLuint castVao() const { return useSimplified && casterCount > 0 ? casterVao : drawVao(); }
+    GLsizei castCount() const { return useSimplified && casterCount > 0 ? casterCount : drawCount(); }
+    void setCaster(const std::vector<uint32_t>& indices) {
+        if (!casterVao) {
+            glCreateVertexArrays(1, &casterVao);
+            glCreateBuffers(1, &casterEbo);
+            glVertexArrayElementBuffer(casterVao, casterEbo);
+            glVertexArrayVertexBuffer(casterVao, 0, vbo, 0, sizeof(float) * 6);
+            glEnableVertexArrayAttrib(casterVao, 0);
+            glVertexArrayAttribFormat(casterVao, 0, 3, GL_FLOAT, GL_FALSE, 0);
+            glVertexArrayAttribBinding(casterVao, 0, 0);
+        }
+        glNamedBufferData(casterEbo, GLsizeiptr(indices.size() * sizeof(uint32_t)),
+                          indices.empty() ? nullptr : indices.data(), GL_DYNAMIC_DRAW);
+        casterCount = GLsizei(indices.size());
+    }
     void setSimplified(const std::vector<uint32_t>& indices) {
         if (!simpVao) {
             glCreateVertexArrays(1, &simpVao);
@@ -77,6 +97,8 @@ struct Renderer::GpuMesh {
     }
     ~GpuMesh() {
         if (simpVao) glDeleteVertexArrays(1, &simpVao);
+        if (casterVao) glDeleteVertexArrays(1, &casterVao);
+        if (casterEbo) glDeleteBuffers(1, &casterEbo);
         if (etchVbo) glDeleteBuffers(1, &etchVbo);
         if (simpEbo) glDeleteBuffers(1, &simpEbo);
         if (vao) glDeleteVertexArrays(1, &vao);
@@ -298,6 +320,8 @@ void Renderer::updateDrawIndices(const Body& body, GpuMesh* gpu, const OrbitCame
         simplifyForDrawing(body.mesh(), err, &mIndexScratch, &mSimplifyScratch, settings.simplifyFeatureCurvature,
                            settings.simplifyFeatureError);
         gpu->setSimplified(mIndexScratch);
+        simplifyForCasting(body.mesh(), mIndexScratch, settings.casterErrorScale * err, &mCasterScratch);
+        gpu->setCaster(mCasterScratch);
         gpu->simpVersion = gpu->version;
         gpu->simpError = err;
         stats.simplifyMs += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -323,7 +347,7 @@ void Renderer::drawDepthPasses(const World& world) {
     auto drawCasters = [&](const DepthPass& pass) {
         for (const Body& b : world.bodies()) {
             const GpuMesh& g = *mBodies[b.id];
-            pass.draw(g.drawVao(), g.drawCount(), b.pose().matrix());
+            pass.draw(g.castVao(), g.castCount(), b.pose().matrix());
         }
         for (const Projectile& p : world.projectiles().projectiles())
             pass.draw(mDroplet->vao, mDroplet->indexCount,

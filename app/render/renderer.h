@@ -52,6 +52,8 @@ struct RenderSettings {
     float simplifyPixels = 1.0f;         // screen-space error (exports keep the full mesh);
     float simplifyFeatureCurvature = 5.0f;   // rad/m (local): triangles whose normals turn faster...
     float simplifyFeatureError = 0.1f;       // ...are simplified to this fraction of the error
+    float casterErrorScale = 1.0f;       // the depth passes' meshes: this times the drawn error,
+                                         // position only, from the drawn triangles
     bool etch = true;                    // keep a darker, rougher mark where acid or its heat has
                                          // been (renderer-side history; pieces start clean)
 };
@@ -120,6 +122,7 @@ private:
     std::vector<uint32_t> mIndexScratch;
     SimplifyScratch mSimplifyScratch;
     std::vector<float> mEtchScratch;
+    std::vector<uint32_t> mCasterScratch;
     double mRenderTime = 0.0;  // s, world time of the frame being drawn
 };
 

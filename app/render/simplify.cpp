@@ -63,4 +63,20 @@ SimplifyResult simplifyForDrawing(const TriMesh& mesh, float targetError, std::v
     return r;
 }
 
+size_t simplifyForCasting(const TriMesh& mesh, const std::vector<uint32_t>& drawIndices, float targetError,
+                          std::vector<uint32_t>* indices) {
+    indices->resize(drawIndices.size());
+    if (drawIndices.empty() || mesh.positions.empty()) {
+        indices->clear();
+        return 0;
+    }
+    const float* pos = &mesh.positions[0].x;
+    const size_t stride = sizeof(mesh.positions[0]);
+    const float scale = std::max(meshopt_simplifyScale(pos, mesh.positions.size(), stride), 1e-9f);
+    const size_t n = meshopt_simplify(indices->data(), drawIndices.data(), drawIndices.size(), pos,
+                                      mesh.positions.size(), stride, 0, targetError / scale, 0, nullptr);
+    indices->resize(n);
+    return n / 3;
+}
+
 }  // namespace corrode

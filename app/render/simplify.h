@@ -38,4 +38,10 @@ SimplifyResult simplifyForDrawing(const TriMesh& mesh, float targetError, std::v
                                   SimplifyScratch* scratch, float featureCurvature = 5.0f,
                                   float featureErrorScale = 0.1f);
 
+// The triangles `drawIndices` (over mesh.positions) simplified again by position only to about
+// `targetError`, for passes that see silhouettes only (the shadow and contact maps). Returns the
+// triangle count.
+size_t simplifyForCasting(const TriMesh& mesh, const std::vector<uint32_t>& drawIndices, float targetError,
+                          std::vector<uint32_t>* indices);
+
 }  // namespace corrode
