@@ -26,6 +26,8 @@
 #include "render/gl_context_egl.h"
 #include "render/image.h"
 #include "render/renderer.h"
+#include "render/simplify.h"
+#include "core/parallel.h"
 #include "scene/scene_def.h"
 #include "scene/scene_load.h"
 
@@ -46,7 +48,8 @@ Renderer* gRenderer = nullptr;
 float gPixels = 1.0f;     // the simplification's screen-space error
 float gFeatureError = 0.1f;       // RenderSettings::simplifyFeatureError
 float gFeatureCurvature = 5.0f;   // rad/m, RenderSettings::simplifyFeatureCurvature
-bool gVariants = false;   // also time the simplified frame without shadows, without contact map
+bool gVariants = false;
+bool gSimplifyTiming = false;  // time simplifyForDrawing itself   // also time the simplified frame without shadows, without contact map
 
 std::string prepare(Case* c, int resolution) {
     SceneDef def;
@@ -144,6 +147,7 @@ int main(int argc, char** argv) {
         else if (a == "--resolution" && i + 1 < argc) resolution = std::atoi(argv[++i]);
         else if (a == "--pixels" && i + 1 < argc) gPixels = float(std::atof(argv[++i]));
         else if (a == "--variants") gVariants = true;
+        else if (a == "--simplify-timing") gSimplifyTiming = true;
         else if (a == "--feature-error" && i + 1 < argc) gFeatureError = float(std::atof(argv[++i]));
         else if (a == "--feature-curvature" && i + 1 < argc) gFeatureCurvature = float(std::atof(argv[++i]));
         else if (a == "--size" && i + 1 < argc) std::sscanf(argv[++i], "%dx%d", &gWidth, &gHeight);
@@ -216,6 +220,31 @@ int main(int argc, char** argv) {
                                          BM_RenderFrame, c.get(), true, false, false)
                 ->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(1.0);
         }
+    }
+    // The simplification's own cost on the scenes' meshes (the 1 px target at 3 m): one slab (one
+    // thread's work) against the default slabs on 1 and 2 threads; per-thread CPU time too.
+    if (gSimplifyTiming) {
+        SimplifyScratch scratch;
+        std::vector<uint32_t> out;
+        for (const auto& c : cases)
+            for (const Body& b : c->world.bodies()) {
+                const float err = worldErrorForPixels(1.0f, 3.0f, c->camera.fovY, gHeight);
+                for (auto [slabs, threads] : {std::pair<int, int>{1, 1}, {4, 1}, {4, 2}}) {
+                    setThreadCount(threads);
+                    std::vector<double> ms;
+                    SimplifyResult r;
+                    for (int rep = 0; rep < 5; ++rep) {
+                        const auto t0 = std::chrono::steady_clock::now();
+                        r = simplifyForDrawing(b.mesh(), err, &out, &scratch, 5.0f, 0.1f, slabs);
+                        ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+                    }
+                    std::sort(ms.begin(), ms.end());
+                    std::printf("simplify %-9s %-6s %7zu -> %6zu triangles  max slabs %d, %d thread(s): median %.1f ms (min %.1f)\n",
+                                c->scene.c_str(), b.name.c_str(), b.mesh().triangleCount(), r.triangles, slabs,
+                                threads, ms[2], ms[0]);
+                }
+            }
+        setThreadCount(2);
     }
     benchmark::RunSpecifiedBenchmarks();
     for (const auto& c : cases) compare(*c, outDir);

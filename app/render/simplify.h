@@ -24,11 +24,19 @@ struct SimplifyResult {
 };
 
 struct SimplifyScratch {
-    std::vector<uint32_t> smooth, detailed;
+    struct Part {  // one slab's smooth or feature triangles (reused between calls)
+        std::vector<uint32_t> indices, vertices, local, result;
+        std::vector<Vec3> positions;
+        float error = 0.0f;
+    };
+    std::vector<Part> parts;
 };
 
 // Writes into *indices the triangles of `mesh` simplified so that no surface point moves more than
 // about `targetError` (mesh units; meshopt_simplify's quadric error) where the surface is smooth.
+// The work is split into parts (slabs along the longest axis, smooth and feature triangles), run
+// with parallelFor (one slab per 60k triangles, at most maxSlabs); the result does not depend on
+// the thread count.
 // Triangles whose normals turn faster than featureCurvature (rad per mesh unit: the angle between
 // their vertex normals over their longest edge; 5 rad/m is a radius of curvature of 20 cm) are
 // simplified apart to featureErrorScale times the target (after the others): position-only
@@ -36,7 +44,7 @@ struct SimplifyScratch {
 // triangles meeting a rounded rim would streak with the rim's normals.
 SimplifyResult simplifyForDrawing(const TriMesh& mesh, float targetError, std::vector<uint32_t>* indices,
                                   SimplifyScratch* scratch, float featureCurvature = 5.0f,
-                                  float featureErrorScale = 0.1f);
+                                  float featureErrorScale = 0.1f, int maxSlabs = 4);
 
 // The triangles `drawIndices` (over mesh.positions) simplified again by position only to about
 // `targetError`, for passes that see silhouettes only (the shadow and contact maps). Returns the
