@@ -112,21 +112,23 @@ void main() {
     float low = smoothstep(0.0, 0.12, vWorldPos.y - uGroundY);
     float ao = mix(0.55, 1.0, max(low, 0.5 + 0.5 * n.y));
     // uSunColor is the irradiance of a surface facing the sun (pi times the radiance).
-    vec3 direct = (diffuseColor + PI * d * vis * f) * uSunColor * nl * shadow;
-    direct *= mix(1.0, ao, 0.3);
-
+    vec3 sun = uSunColor * nl * shadow * mix(1.0, ao, 0.3);
     vec3 irradiance = mix(uGroundBounce, mix(uSkyHorizon, uSkyZenith, 0.6), 0.5 + 0.5 * n.y);
     vec2 ab = envBrdf(nv, rough);
     vec3 specEnv = sky(reflect(-v, n), rough) * (f0 * ab.x + ab.y);
     // Reflections of the sky are partly shadowed too (what shadows the sun shadows the sky).
-    vec3 ambient = (diffuseColor * irradiance + specEnv * mix(0.6, 1.0, shadow)) * ao;
-    vec3 color = direct + ambient + uEmissive;
-    if (uOverlay == 0) color += vec3(1.0, 0.35, 0.08) * 2.0 * vFields.y * vFields.y;  // heat glow
-    float alpha = 1.0;
-    if (uAlpha < 1.0) {
-        float fv = 0.04 + 0.96 * pow(1.0 - nv, 5.0);
-        alpha = clamp(mix(uAlpha, 1.0, fv), 0.0, 1.0);
+    vec3 specular = PI * d * vis * f * sun + specEnv * mix(0.6, 1.0, shadow) * ao;
+    vec3 diffuse = diffuseColor * (sun + irradiance * ao) + uEmissive;
+    if (uOverlay == 0) diffuse += vec3(1.0, 0.35, 0.08) * 2.0 * vFields.y * vFields.y;  // heat glow
+    if (uAlpha >= 1.0) {
+        fragColor = vec4(pow(max(diffuse + specular, vec3(0.0)), vec3(1.0 / 2.2)), 1.0);
+        return;
     }
-    vec3 display = pow(max(color, vec3(0.0)), vec3(1.0 / 2.2));
-    fragColor = vec4(display * (uAlpha < 1.0 ? alpha : 1.0), alpha);
+    // Translucent (acid balls; premultiplied): what is behind shows through the body, less at
+    // grazing angles (Fresnel), and the surface reflection lies on top at full strength.
+    float fv = 0.04 + 0.96 * pow(1.0 - nv, 5.0);
+    float alpha = clamp(mix(uAlpha, 1.0, fv), 0.0, 1.0);
+    vec3 display = pow(max(diffuse, vec3(0.0)), vec3(1.0 / 2.2)) * alpha +
+                   pow(max(specular, vec3(0.0)), vec3(1.0 / 2.2));
+    fragColor = vec4(min(display, vec3(1.0)), alpha);
 }

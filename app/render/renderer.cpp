@@ -472,10 +472,10 @@ void Renderer::render(const World& world, const OrbitCamera& camera, int width, 
         glEnable(GL_BLEND);
         glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);  // premultiplied
         glEnable(GL_CULL_FACE);  // the near side only: the far side would show through in bands
-        setMaterial(0.0f, 0.08f, settings.acidBallOpacity);
+        setMaterial(0.0f, 0.12f, settings.acidBallOpacity);
         for (const Projectile& p : world.projectiles().projectiles()) {
             const glm::mat4 model = glm::scale(glm::translate(glm::mat4(1.0f), p.position), glm::vec3(p.radius));
-            drawMesh(*mDroplet, model, glm::vec3(0.25f, 0.6f, 0.1f), 0, settings.acidGlow * 0.35f);
+            drawMesh(*mDroplet, model, glm::vec3(0.25f, 0.6f, 0.1f), 0, settings.acidGlow * 0.5f);
         }
         glDisable(GL_BLEND);
         glDisable(GL_CULL_FACE);
