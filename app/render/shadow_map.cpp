@@ -27,9 +27,11 @@ std::string DepthPass::init(int size, bool compare, bool heightMap) {
     if (mTex) glDeleteTextures(1, &mTex);
     if (mColor) glDeleteTextures(1, &mColor);
     mFbo = mTex = mColor = 0;
-    if (std::string err = mShader.load("depth_only.vert", heightMap ? "contact_height.frag" : "depth_only.frag");
-        !err.empty())
-        return err;
+    if (mShader.id() == 0) {  // a resize keeps the program
+        if (std::string err = mShader.load("depth_only.vert", heightMap ? "contact_height.frag" : "depth_only.frag");
+            !err.empty())
+            return err;
+    }
     mSize = std::max(16, size);
     glCreateTextures(GL_TEXTURE_2D, 1, &mTex);
     glTextureStorage2D(mTex, 1, GL_DEPTH_COMPONENT24, mSize, mSize);
