@@ -55,7 +55,8 @@ struct RenderSettings {
     float casterErrorScale = 1.0f;       // the depth passes' meshes: this times the drawn error,
                                          // position only, from the drawn triangles
     bool etch = true;                    // keep a darker, rougher mark where acid or its heat has
-                                         // been (renderer-side history; pieces start clean)
+                                         // been (renderer-side history, recorded at the frames
+                                         // drawn; pieces that split off start clean)
 };
 
 // What the last render() drew (for benchmarks and the Stats panel).
