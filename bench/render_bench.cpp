@@ -5,7 +5,8 @@
 //   corrode_render_bench [--out DIR] [--resolution N] [--size WxH] [benchmark flags]
 // Google Benchmark times BM_RenderFrame/<scene>/<full|simplified> (glFinish per frame; the world
 // is still, so the simplified meshes are made once, before the timing, and their cost is printed
-// apart). DIR gets <scene>_full.png, <scene>_simplified.png and <scene>_diff.png (|full -
+// apart; counter proc_cpu_ms: the process's CPU time per frame, llvmpipe's threads included, which
+// a busy machine hardly changes, unlike the wall time). DIR gets <scene>_full.png, <scene>_simplified.png and <scene>_diff.png (|full -
 // simplified| x 8) and a summary line per scene: triangles, mean absolute pixel difference
 // (0-255, over RGB), the share of pixels differing by more than 8 and by more than 32.
 #include <benchmark/benchmark.h>
@@ -16,6 +17,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <memory>
 #include <string>
@@ -73,6 +75,12 @@ std::string prepare(Case* c, int resolution) {
     return "";
 }
 
+double processCpuMs() {
+    timespec ts{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
+}
+
 void renderOnce(const Case& c, bool simplified) {
     gRenderer->settings.simplifyMeshes = simplified;
     gFbo->bind();
@@ -86,6 +94,9 @@ void BM_RenderFrame(benchmark::State& state, const Case* c, bool simplified, boo
     gRenderer->forgetWorld();
     renderOnce(*c, simplified);  // upload, simplify, shader JIT
     const double simplifyMs = gRenderer->stats.simplifyMs;
+    // CPU time of the whole process (llvmpipe's threads included) per frame: the work, which a
+    // busy machine stretches in wall time but hardly changes.
+    const double cpu0 = processCpuMs();
     for (auto _ : state) {
         const auto t0 = std::chrono::steady_clock::now();
         renderOnce(*c, simplified);
@@ -94,6 +105,7 @@ void BM_RenderFrame(benchmark::State& state, const Case* c, bool simplified, boo
     state.counters["tris_drawn"] = double(gRenderer->stats.bodyTrianglesDrawn);
     state.counters["tris_full"] = double(gRenderer->stats.bodyTrianglesFull);
     state.counters["simplify_ms"] = simplifyMs;
+    state.counters["proc_cpu_ms"] = (processCpuMs() - cpu0) / double(std::max<int64_t>(state.iterations(), 1));
     gRenderer->settings.shadows = true;
     gRenderer->settings.contactShadows = true;
 }
