@@ -3,10 +3,12 @@
 #include <glad/gl.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <vector>
 
 #include "mesh/primitive_mesh.h"
+#include "render/simplify.h"
 
 namespace corrode {
 
@@ -14,7 +16,91 @@ struct Renderer::GpuMesh {
     GLuint vao = 0, vbo = 0, ebo = 0, fieldVbo = 0;
     GLsizei indexCount = 0;
     uint64_t version = ~uint64_t(0);
+    // The simplified mesh for drawing (render/simplify.h): its own index list over the same
+    // vertices (positions, the full mesh's normals, fields).
+    GLuint simpVao = 0, simpEbo = 0;
+    GLsizei simpCount = 0;
+    uint64_t simpVersion = ~uint64_t(0);
+    float simpError = -1.0f;   // local units, the target it was made for
+    bool useSimplified = false;
+    GLsizei drawCount() const { return useSimplified ? simpCount : indexCount; }
+    // The etch (issue 27): where acid or its heat has worked on the surface, kept by the renderer
+    // as a coarse grid in the body's frame (the running maximum of what the vertices showed), so
+    // the marks stay once the acid is used up. Attribute 3, its own buffer; absent: 0.
+    ScalarGrid etch;
+    GLuint etchVbo = 0;
+    bool etchValid = false;  // etchVbo matches the current vertices
+    double fieldTime = -1.0;                 // world time the fields were sampled at
+    uint64_t fieldVersion = ~uint64_t(0);    // mesh version they were sampled for
+    void setEtch(const std::vector<float>& perVertex) {
+        if (!etchVbo) glCreateBuffers(1, &etchVbo);
+        glNamedBufferData(etchVbo, GLsizeiptr(perVertex.size() * sizeof(float)),
+                          perVertex.empty() ? nullptr : perVertex.data(), GL_DYNAMIC_DRAW);
+        for (GLuint v : {vao, simpVao}) enableEtch(v);
+        etchValid = true;
+    }
+    void enableEtch(GLuint v) const {
+        if (!v || !etchVbo) return;
+        glVertexArrayVertexBuffer(v, 2, etchVbo, 0, sizeof(float));
+        glEnableVertexArrayAttrib(v, 3);
+        glVertexArrayAttribFormat(v, 3, 1, GL_FLOAT, GL_FALSE, 0);
+        glVertexArrayAttribBinding(v, 3, 2);
+    }
+    // A new mesh: the etch buffer no longer matches the vertices until setEtch (attribute 3 off
+    // reads the constant 0).
+    void disableEtch() {
+        for (GLuint v : {vao, simpVao})
+            if (v) glDisableVertexArrayAttrib(v, 3);
+        etchValid = false;
+    }
+    GLuint drawVao() const { return useSimplified ? simpVao : vao; }
+    // What the depth passes draw: the drawn triangles simplified again, by position only (only
+    // silhouettes matter there), when the body is drawn simplified.
+    GLuint casterVao = 0, casterEbo = 0;
+    GLsizei casterCount = 0;
+    GLuint castVao() const { return useSimplified && casterCount > 0 ? casterVao : drawVao(); }
+    GLsizei castCount() const { return useSimplified && casterCount > 0 ? casterCount : drawCount(); }
+    void setCaster(const std::vector<uint32_t>& indices) {
+        if (!casterVao) {
+            glCreateVertexArrays(1, &casterVao);
+            glCreateBuffers(1, &casterEbo);
+            glVertexArrayElementBuffer(casterVao, casterEbo);
+            glVertexArrayVertexBuffer(casterVao, 0, vbo, 0, sizeof(float) * 6);
+            glEnableVertexArrayAttrib(casterVao, 0);
+            glVertexArrayAttribFormat(casterVao, 0, 3, GL_FLOAT, GL_FALSE, 0);
+            glVertexArrayAttribBinding(casterVao, 0, 0);
+        }
+        glNamedBufferData(casterEbo, GLsizeiptr(indices.size() * sizeof(uint32_t)),
+                          indices.empty() ? nullptr : indices.data(), GL_DYNAMIC_DRAW);
+        casterCount = GLsizei(indices.size());
+    }
+    void setSimplified(const std::vector<uint32_t>& indices) {
+        if (!simpVao) {
+            glCreateVertexArrays(1, &simpVao);
+            glCreateBuffers(1, &simpEbo);
+            glVertexArrayElementBuffer(simpVao, simpEbo);
+            glVertexArrayVertexBuffer(simpVao, 0, vbo, 0, sizeof(float) * 6);
+            for (GLuint a = 0; a < 2; ++a) {
+                glEnableVertexArrayAttrib(simpVao, a);
+                glVertexArrayAttribFormat(simpVao, a, 3, GL_FLOAT, GL_FALSE, a * 3 * sizeof(float));
+                glVertexArrayAttribBinding(simpVao, a, 0);
+            }
+            glVertexArrayVertexBuffer(simpVao, 1, fieldVbo, 0, sizeof(float) * 2);
+            glEnableVertexArrayAttrib(simpVao, 2);
+            glVertexArrayAttribFormat(simpVao, 2, 2, GL_FLOAT, GL_FALSE, 0);
+            glVertexArrayAttribBinding(simpVao, 2, 1);
+            if (etchValid) enableEtch(simpVao);
+        }
+        glNamedBufferData(simpEbo, GLsizeiptr(indices.size() * sizeof(uint32_t)),
+                          indices.empty() ? nullptr : indices.data(), GL_DYNAMIC_DRAW);
+        simpCount = GLsizei(indices.size());
+    }
     ~GpuMesh() {
+        if (simpVao) glDeleteVertexArrays(1, &simpVao);
+        if (casterVao) glDeleteVertexArrays(1, &casterVao);
+        if (casterEbo) glDeleteBuffers(1, &casterEbo);
+        if (etchVbo) glDeleteBuffers(1, &etchVbo);
+        if (simpEbo) glDeleteBuffers(1, &simpEbo);
         if (vao) glDeleteVertexArrays(1, &vao);
         if (vbo) glDeleteBuffers(1, &vbo);
         if (ebo) glDeleteBuffers(1, &ebo);
@@ -54,6 +140,7 @@ struct Renderer::GpuMesh {
         indexCount = GLsizei(m.indices.size());
         vertexCount = m.positions.size();
         setFields(nullptr);
+        disableEtch();
     }
     // fields: 2 floats per vertex, or null for none (zeros).
     void setFields(const float* fields) {
@@ -76,7 +163,8 @@ Renderer::~Renderer() {
 }
 
 std::string Renderer::init() {
-    if (std::string err = mMeshShader.load("mesh.vert", "mesh.frag"); !err.empty()) return err;
+    if (std::string err = mMeshShader.load("mesh.vert", "pbr.frag"); !err.empty()) return err;
+    if (std::string err = mGroundShader.load("mesh.vert", "ground.frag"); !err.empty()) return err;
     mGround = std::make_unique<GpuMesh>();
     TriMesh ground;
     const float s = 1.0f;  // unit quad, scaled by the model matrix
@@ -144,6 +232,10 @@ void Renderer::upload(const Body& body, GpuMesh* gpu) {
     }
     // Surface colour from the chemical grids: acid stain and heat glow at each vertex.
     if (!receivedAcid(body.ledger.total) || body.chem.acid.cellCount() == 0) return;
+    // Nothing to resample while the world stands still (a paused app, a benchmark).
+    if (gpu->fieldTime == mRenderTime && gpu->fieldVersion == gpu->version) return;
+    gpu->fieldTime = mRenderTime;
+    gpu->fieldVersion = gpu->version;
     const TriMesh& m = body.mesh();
     mFieldScratch.resize(m.positions.size() * 2);
     const float ambient = settings.ambientTemperature;
@@ -156,22 +248,193 @@ void Renderer::upload(const Body& body, GpuMesh* gpu) {
         mFieldScratch[i * 2 + 1] = std::clamp((temp - ambient) / settings.glowTemperatureRise, 0.0f, 1.0f);
     }
     gpu->setFields(mFieldScratch.data());
+    if (settings.etch) updateEtch(body, gpu);
+}
+
+void Renderer::updateEtch(const Body& body, GpuMesh* gpu) {
+    // A grid 4 times coarser than the level set, so the mark covers the surface that the acid
+    // uncovers under where it was (the surface moves inwards as metal goes).
+    const GridShape& fine = body.levelSet.shape();
+    GridShape coarse;
+    coarse.spacing = 4.0f * fine.spacing;
+    coarse.origin = fine.origin;
+    coarse.size = (fine.size + Vec3i(3)) / 4;
+    if (gpu->etch.shape().size != coarse.size || gpu->etch.shape().spacing != coarse.spacing ||
+        gpu->etch.shape().origin != coarse.origin)
+        gpu->etch.reset(coarse, 0.0f);
+    const TriMesh& m = body.mesh();
+    // Record: the strongest stain or glow seen at each vertex, into the cells around it.
+    for (size_t i = 0; i < m.positions.size(); ++i) {
+        const float mark = std::max(mFieldScratch[i * 2], 0.7f * mFieldScratch[i * 2 + 1]);
+        if (mark <= 0.02f) continue;
+        const Vec3 c = coarse.toIndex(m.positions[i]);
+        const Vec3i lo = glm::clamp(Vec3i(glm::floor(c)), Vec3i(0), coarse.size - 1);
+        const Vec3i hi = glm::clamp(lo + 1, Vec3i(0), coarse.size - 1);
+        for (int k = lo.z; k <= hi.z; ++k)
+            for (int j = lo.y; j <= hi.y; ++j)
+                for (int ii = lo.x; ii <= hi.x; ++ii) {
+                    float& e = gpu->etch.at(ii, j, k);
+                    e = std::max(e, std::min(1.0f, 1.5f * mark));
+                }
+    }
+    // Read back at every vertex (trilinear, smooth over the coarse cells).
+    mEtchScratch.resize(m.positions.size());
+    for (size_t i = 0; i < m.positions.size(); ++i) mEtchScratch[i] = gpu->etch.sample(m.positions[i]);
+    gpu->setEtch(mEtchScratch);
 }
 
 void Renderer::drawMesh(const GpuMesh& mesh, const glm::mat4& model, const glm::vec3& color,
                         int checker, const glm::vec3& emissive, int overlay) {
-    if (mesh.indexCount == 0) return;
+    if (mesh.drawCount() == 0) return;
     mMeshShader.set("uOverlay", overlay);
     mMeshShader.set("uEmissive", emissive);
     mMeshShader.set("uModel", model);
     mMeshShader.set("uNormalMatrix", glm::mat3(glm::transpose(glm::inverse(model))));
     mMeshShader.set("uColor", color);
     mMeshShader.set("uChecker", checker);
-    glBindVertexArray(mesh.vao);
-    glDrawElements(GL_TRIANGLES, mesh.indexCount, GL_UNSIGNED_INT, nullptr);
+    glBindVertexArray(mesh.drawVao());
+    glDrawElements(GL_TRIANGLES, mesh.drawCount(), GL_UNSIGNED_INT, nullptr);
+}
+
+void Renderer::setMaterial(float metallic, float roughness, float alpha) {
+    mMeshShader.set("uMetallic", metallic);
+    mMeshShader.set("uRoughness", roughness);
+    mMeshShader.set("uAlpha", alpha);
+}
+
+void Renderer::updateDrawIndices(const Body& body, GpuMesh* gpu, const OrbitCamera& camera, int height) {
+    constexpr GLsizei kMinIndices = 3 * 2000;  // small meshes are drawn as they are
+    gpu->useSimplified = false;
+    if (!settings.simplifyMeshes || gpu->indexCount < kMinIndices || height <= 0) return;
+    // About simplifyPixels at the body's nearest point to the eye, in the mesh's (local) units.
+    WorldBounds wb;
+    wb.addBox(body.pose().matrix(), body.localMin, body.localMax);
+    const glm::vec3 eye = camera.eye();
+    const float dist = std::max(glm::length(eye - glm::clamp(eye, wb.lo, wb.hi)), camera.nearPlane);
+    const float err = worldErrorForPixels(settings.simplifyPixels, dist, camera.fovY, height) /
+                      std::max(body.pose().scale, 1e-6f);
+    // Again when the mesh changed, or when the camera moved enough to change the target by 1.5x.
+    const bool stale = gpu->simpVersion != gpu->version || gpu->simpError <= 0.0f ||
+                       err < gpu->simpError / 1.5f || err > gpu->simpError * 1.5f;
+    if (stale) {
+        const auto t0 = std::chrono::steady_clock::now();
+        simplifyForDrawing(body.mesh(), err, &mIndexScratch, &mSimplifyScratch, settings.simplifyFeatureCurvature,
+                           settings.simplifyFeatureError);
+        gpu->setSimplified(mIndexScratch);
+        simplifyForCasting(body.mesh(), mIndexScratch, settings.casterErrorScale * err, &mCasterScratch);
+        gpu->setCaster(mCasterScratch);
+        gpu->simpVersion = gpu->version;
+        gpu->simpError = err;
+        stats.simplifyMs += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+        ++stats.simplified;
+    }
+    gpu->useSimplified = true;
+}
+
+void Renderer::drawDepthPasses(const World& world) {
+    mShadowOn = mContactOn = false;
+    WorldBounds casters;
+    for (const Body& b : world.bodies()) {
+        const auto it = mBodies.find(b.id);
+        if (it != mBodies.end() && it->second->drawCount() > 0)
+            casters.addBox(b.pose().matrix(), b.localMin, b.localMax);
+    }
+    for (const Projectile& p : world.projectiles().projectiles()) {
+        casters.add(p.position - glm::vec3(p.radius));
+        casters.add(p.position + glm::vec3(p.radius));
+    }
+    if (casters.empty()) return;
+    const float groundY = 0.0f;
+    auto drawCasters = [&](const DepthPass& pass) {
+        for (const Body& b : world.bodies()) {
+            const GpuMesh& g = *mBodies[b.id];
+            pass.draw(g.castVao(), g.castCount(), b.pose().matrix());
+        }
+        for (const Projectile& p : world.projectiles().projectiles())
+            pass.draw(mDroplet->vao, mDroplet->indexCount,
+                      glm::scale(glm::translate(glm::mat4(1.0f), p.position), glm::vec3(p.radius)));
+    };
+    if (settings.shadows) {
+        if (mShadow.size() != std::max(16, settings.shadowMapSize)) {
+            if (!mShadow.init(settings.shadowMapSize, true).empty()) return;
+        }
+        // Receivers: the casters and the ground their shadows fall on (each box corner carried
+        // along the light down to the ground).
+        const glm::vec3 l = glm::normalize(settings.lightDir);
+        WorldBounds fit = casters;
+        if (settings.drawGround && l.y > 0.05f) {
+            for (int c = 0; c < 8; ++c) {
+                const glm::vec3 p((c & 1) ? casters.hi.x : casters.lo.x, (c & 2) ? casters.hi.y : casters.lo.y,
+                                  (c & 4) ? casters.hi.z : casters.lo.z);
+                fit.add(p - l * (std::max(p.y - groundY, 0.0f) / l.y));
+            }
+        }
+        mShadow.begin(fitSunProjection(fit, l, mShadow.size(), &mShadowTexel), 2.0f, 4.0f);
+        drawCasters(mShadow);
+        mShadow.end();
+        mShadowOn = true;
+    }
+    if (settings.contactShadows && settings.drawGround && casters.lo.y < groundY + 4.0f * settings.contactRadius) {
+        if (mContact.size() == 0 && !mContact.init(256, false, true).empty()) return;
+        mContactHeight = std::max(0.5f, 6.0f * settings.contactRadius);
+        mContact.begin(fitContactProjection(casters, groundY, 3.0f * settings.contactRadius, mContactHeight), 0.0f, 0.0f);
+        drawCasters(mContact);
+        mContact.end();
+        // Read the mip whose texels are about the radius wide (2 / m[0][0] m span `size` texels).
+        const float texel = 2.0f / mContact.viewProj()[0][0] / float(mContact.size());
+        mContact.selectHeightLevel(int(std::lround(std::log2(std::max(settings.contactRadius / texel, 1.0f)))));
+        mContactOn = true;
+    }
+}
+
+void Renderer::setLightingUniforms() {
+    for (ShaderProgram* p : {&mMeshShader, &mGroundShader}) setLightingUniforms(*p);
+    if (mShadowOn) glBindTextureUnit(1, mShadow.texture());
+    if (mContactOn) glBindTextureUnit(2, mContact.heightTexture());
+}
+
+void Renderer::setLightingUniforms(const ShaderProgram& s) {
+    s.set("uShadowMap", 1);
+    s.set("uContactMap", 2);
+    s.set("uShadows", mShadowOn ? 1 : 0);
+    s.set("uContact", mContactOn ? 1 : 0);
+    if (mShadowOn) {
+        s.set("uLightViewProj", mShadow.viewProj());
+        s.set("uShadowTexel", mShadowTexel);
+        s.set("uShadowSoftness", settings.shadowSoftness);
+    }
+    if (mContactOn) {
+        s.set("uContactViewProj", mContact.viewProj());
+        s.set("uContactHeight", mContactHeight);
+        s.set("uContactRadius", settings.contactRadius);
+        s.set("uContactStrength", settings.contactStrength);
+
+    }
+    s.set("uGroundY", 0.0f);
+    s.set("uSunColor", glm::vec3(1.0f, 0.97f, 0.92f) * 1.1f);
+    s.set("uSkyZenith", glm::vec3(0.22f, 0.30f, 0.42f));
+    s.set("uSkyHorizon", glm::vec3(0.52f, 0.55f, 0.60f));
+    s.set("uGroundBounce", glm::vec3(0.26f, 0.25f, 0.23f));
 }
 
 void Renderer::render(const World& world, const OrbitCamera& camera, int width, int height) {
+    // Drop GPU meshes of bodies that no longer exist, upload changed ones, pick what to draw.
+    stats = RenderStats{};
+    mRenderTime = world.time();
+    for (auto it = mBodies.begin(); it != mBodies.end();) {
+        bool alive = false;
+        for (const Body& b : world.bodies()) alive |= (b.id == it->first);
+        it = alive ? std::next(it) : mBodies.erase(it);
+    }
+    for (const Body& b : world.bodies()) {
+        auto& gpu = mBodies[b.id];
+        if (!gpu) gpu = std::make_unique<GpuMesh>();
+        upload(b, gpu.get());
+        updateDrawIndices(b, gpu.get(), camera, height);
+        stats.bodyTrianglesFull += size_t(gpu->indexCount / 3);
+        stats.bodyTrianglesDrawn += size_t(gpu->drawCount() / 3);
+    }
+    drawDepthPasses(world);
     glViewport(0, 0, width, height);
     glClearColor(settings.background.x, settings.background.y, settings.background.z, 1.0f);
     glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
@@ -185,29 +448,40 @@ void Renderer::render(const World& world, const OrbitCamera& camera, int width, 
     mMeshShader.set("uEye", camera.eye());
     mMeshShader.set("uLightDir", glm::normalize(settings.lightDir));
     mMeshShader.set("uBackground", settings.background);
+    setLightingUniforms();
 
     if (settings.drawGround) {
         const glm::mat4 model = glm::scale(glm::mat4(1.0f), glm::vec3(settings.groundHalfSize, 1, settings.groundHalfSize));
-        drawMesh(*mGround, model, glm::vec3(0.42f, 0.40f, 0.37f), 1);
-    }
-
-    // Drop GPU meshes of bodies that no longer exist, upload changed ones, draw.
-    for (auto it = mBodies.begin(); it != mBodies.end();) {
-        bool alive = false;
-        for (const Body& b : world.bodies()) alive |= (b.id == it->first);
-        it = alive ? std::next(it) : mBodies.erase(it);
+        mGroundShader.use();
+        mGroundShader.set("uViewProj", camera.projection(aspect) * camera.view());
+        mGroundShader.set("uModel", model);
+        mGroundShader.set("uNormalMatrix", glm::mat3(1.0f));
+        mGroundShader.set("uColor", glm::vec3(0.42f, 0.40f, 0.37f));
+        mGroundShader.set("uLightDir", glm::normalize(settings.lightDir));
+        mGroundShader.set("uBackground", settings.background);
+        glBindVertexArray(mGround->vao);
+        glDrawElements(GL_TRIANGLES, mGround->indexCount, GL_UNSIGNED_INT, nullptr);
+        mMeshShader.use();
     }
     for (const Body& b : world.bodies()) {
-        auto& gpu = mBodies[b.id];
-        if (!gpu) gpu = std::make_unique<GpuMesh>();
-        upload(b, gpu.get());
-        drawMesh(*gpu, b.pose().matrix(), b.color, 0, glm::vec3(0.0f), gpu->overlay ? 1 : 0);
+        const GpuMesh& gpu = *mBodies[b.id];
+        setMaterial(b.erosion.erodible ? 0.0f : 1.0f, b.erosion.erodible ? settings.erodibleRoughness : settings.metalRoughness);
+        drawMesh(gpu, b.pose().matrix(), b.color, 0, glm::vec3(0.0f), gpu.overlay ? 1 : 0);
     }
-    // Acid balls in flight: small glowing droplets.
-    for (const Projectile& p : world.projectiles().projectiles()) {
-        const glm::mat4 model = glm::scale(glm::translate(glm::mat4(1.0f), p.position), glm::vec3(p.radius));
-        drawMesh(*mDroplet, model, glm::vec3(0.25f, 0.6f, 0.1f), 0, settings.acidGlow);
+    // Acid balls in flight: glossy, translucent, faintly glowing droplets over the opaque scene.
+    if (!world.projectiles().projectiles().empty()) {
+        glEnable(GL_BLEND);
+        glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);  // premultiplied
+        glEnable(GL_CULL_FACE);  // the near side only: the far side would show through in bands
+        setMaterial(0.0f, 0.12f, settings.acidBallOpacity);
+        for (const Projectile& p : world.projectiles().projectiles()) {
+            const glm::mat4 model = glm::scale(glm::translate(glm::mat4(1.0f), p.position), glm::vec3(p.radius));
+            drawMesh(*mDroplet, model, glm::vec3(0.25f, 0.6f, 0.1f), 0, settings.acidGlow * 0.5f);
+        }
+        glDisable(GL_BLEND);
+        glDisable(GL_CULL_FACE);
     }
+    setMaterial(0.0f, 0.6f);
     glBindVertexArray(0);
     if (settings.drawFluidBox && world.fluid().enabled && world.fluid().built) {
         // The fluid's box: its edges, faint, so walls the water stops at are seen.

@@ -10,6 +10,8 @@
 #include "render/camera.h"
 #include "render/fumes.h"
 #include "render/shader.h"
+#include "render/shadow_map.h"
+#include "render/simplify.h"
 
 #include <glm/gtc/matrix_transform.hpp>
 #include "world.h"
@@ -39,6 +41,33 @@ struct RenderSettings {
     float sedimentTintDensity = 20.0f;           // kg/m^3 of suspended sediment for full murk
     bool drawBubbles = true;                     // the bubbles in the liquid (figure 1)
     float bubbleScale = 2.5f;                    // [1, 20]: drawn radius / physical radius
+    // Shadows, materials and drawing detail (issue 27; render/shadow_map.h, render/simplify.h).
+    bool shadows = true;                 // the sun's shadow map: bodies and balls cast, all receive
+    int shadowMapSize = 1024;            // texels per side (2048 costs ~20 ms more under llvmpipe)
+    float shadowSoftness = 1.5f;         // PCF tap spread, texels
+    bool contactShadows = true;          // ground occlusion under bodies that touch it or sit low
+    float contactRadius = 0.1f;          // m, reach of that occlusion
+    float contactStrength = 0.75f;       // [0, 1]
+    float metalRoughness = 0.3f;         // solids are metals (colour = F0)...
+    float erodibleRoughness = 0.8f;      // ...except erodible ones (sand, rock: rough dielectrics)
+    float acidBallOpacity = 0.45f;       // acid balls: glossy, translucent (opacity face-on)
+    bool simplifyMeshes = true;          // draw each body simplified to about simplifyPixels of
+    float simplifyPixels = 1.0f;         // screen-space error (exports keep the full mesh);
+    float simplifyFeatureCurvature = 5.0f;   // rad/m (local): triangles whose normals turn faster...
+    float simplifyFeatureError = 0.1f;       // ...are simplified to this fraction of the error
+    float casterErrorScale = 1.0f;       // the depth passes' meshes: this times the drawn error,
+                                         // position only, from the drawn triangles
+    bool etch = true;                    // keep a darker, rougher mark where acid or its heat has
+                                         // been (renderer-side history, recorded at the frames
+                                         // drawn; pieces that split off start clean)
+};
+
+// What the last render() drew (for benchmarks and the Stats panel).
+struct RenderStats {
+    size_t bodyTrianglesFull = 0;   // the bodies' full meshes
+    size_t bodyTrianglesDrawn = 0;  // what was drawn (simplified where it was)
+    int simplified = 0;             // bodies re-simplified this frame
+    double simplifyMs = 0.0;        // wall time of those simplifications
 };
 
 class Renderer {
@@ -62,6 +91,7 @@ public:
     RenderSettings settings;
     FumeSystem fumes;
     BubbleSprites bubbles;
+    RenderStats stats;
 
 private:
     struct GpuMesh;
@@ -70,6 +100,13 @@ private:
                   const glm::vec3& emissive = glm::vec3(0.0f), int overlay = 0);
     // The liquid, translucent, over the opaque scene already drawn (whose depth it copies).
     void drawLiquid(const World& world, const OrbitCamera& camera, int width, int height);
+    // Shadows and simplification (issue 27).
+    void updateDrawIndices(const Body& body, GpuMesh* gpu, const OrbitCamera& camera, int height);
+    void drawDepthPasses(const World& world);  // the sun's shadow map and the ground's contact map
+    void setLightingUniforms();                // binds those maps and sets the sky and sun
+    void setLightingUniforms(const ShaderProgram& program);
+    void setMaterial(float metallic, float roughness, float alpha = 1.0f);
+    void updateEtch(const Body& body, GpuMesh* gpu);  // after the fields of `body` were sampled
 
     ShaderProgram mMeshShader;
     std::unique_ptr<GpuMesh> mGround;
@@ -83,6 +120,15 @@ private:
     std::map<BodyId, std::unique_ptr<GpuMesh>> mBodies;
     std::vector<float> mFieldScratch;
     double mLastTime = -1.0;  // s, the world time of the last render (fumes)
+    DepthPass mShadow, mContact;
+    ShaderProgram mGroundShader;  // ground.frag: the cheap lit checker
+    bool mShadowOn = false, mContactOn = false;  // this frame's maps hold something
+    float mShadowTexel = 0.0f, mContactHeight = 1.0f;
+    std::vector<uint32_t> mIndexScratch;
+    SimplifyScratch mSimplifyScratch;
+    std::vector<float> mEtchScratch;
+    std::vector<uint32_t> mCasterScratch;
+    double mRenderTime = 0.0;  // s, world time of the frame being drawn
 };
 
 }  // namespace corrode
