@@ -28,7 +28,9 @@ set(CORRODE_MUTANTS
     mass_correction_off:chem/corrosion.cpp
     heat_halved:chem/chemistry.cpp
     arrhenius_b_ignored:chem/chemistry.cpp
-    ledger_term_dropped:world.cpp)
+    ledger_term_dropped:world.cpp
+    friction_off:rigid/rigid_solver.cpp
+    projection_skipped:fluid/fluid.cpp)
 set_property(GLOBAL PROPERTY CORRODE_MUTANT_NAMES "")
 foreach(pair ${CORRODE_MUTANTS})
   string(REPLACE ":" ";" parts ${pair})

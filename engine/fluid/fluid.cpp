@@ -1291,6 +1291,10 @@ inline float ghostTheta(float phiIn, float phiOut) {
 // reports).
 ProjectResult project(const FluidSettings& settings, float dt, bool measure, FluidState* s) {
     ProjectResult r;
+#ifdef CORRODE_MUTANT_PROJECTION_SKIPPED
+    r.stats.converged = true;
+    return r;  // mutant (scripts/mutants.sh): the pressure projection skipped
+#endif
     PoissonProblem& pr = s->problem;
     if (pr.size != s->cells.size) pr.resize(s->cells.size);
     const Vec3i n = s->cells.size;

@@ -1119,7 +1119,11 @@ void RigidSolver::solveContacts(const RigidSettings& settings, float h, bool use
             const float l1 = -c.tangentMass1 * glm::dot(dv, c.tangent1);
             const float l2 = -c.tangentMass2 * glm::dot(dv, c.tangent2);
             Vec3 total = c.tangentImpulse + l1 * c.tangent1 + l2 * c.tangent2;
+#ifdef CORRODE_MUTANT_FRICTION_OFF
+            const float maxF = 0.0f;  // mutant (scripts/mutants.sh): no friction
+#else
             const float maxF = c.friction * c.normalImpulse;
+#endif
             const float len = glm::length(total);
             if (len > maxF) total *= len > 0.0f ? maxF / len : 0.0f;
             const Vec3 delta = total - c.tangentImpulse;
