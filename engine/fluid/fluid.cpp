@@ -1027,42 +1027,57 @@ void advectScalars(const FluidSettings& settings, float dt, FluidState* s) {
                       &s->scalarScratch2);
 }
 
-// Velocity at face (i, j, k) of axis a: its own component, the others the mean of the four
-// faces around it (the trilinear value there, away from the border).
-inline Vec3 faceVelocity(const MacGrid& m, int a, int i, int j, int k) {
-    Vec3 v;
-    const Vec3i c(i, j, k);
-    for (int d = 0; d < 3; ++d) {
-        const ScalarGrid& g = m.component(d);
-        if (d == a) {
-            v[d] = g.at(i, j, k);
-            continue;
+// Velocity at face (i, j, k) of axis A: its own component, the others the mean of the four
+// faces around it (the trilinear value there, away from the border): faces of axis d around face
+// c of axis A are cells c - e_A and c (along A, clamped), faces c and c + e_d. The axis is a
+// compile-time constant and the indexing raw, the sums in a fixed order.
+template <int A>
+struct FaceVelocityAt {
+    const float* g[3];
+    int64_t sy[3], sz[3];
+    int last[3];  // along axis A, the last index of component d's grid (d != A)
+    explicit FaceVelocityAt(const MacGrid& m) {
+        for (int d = 0; d < 3; ++d) {
+            const ScalarGrid& c = m.component(d);
+            g[d] = c.data().data();
+            sy[d] = c.size().x;
+            sz[d] = int64_t(c.size().x) * c.size().y;
+            last[d] = c.size()[A] - 1;
         }
-        // Faces of axis d around face c of axis a: cells c - e_a and c (along a), faces c and c +
-        // e_d.
-        const Vec3i n = g.size();
-        Vec3i p0 = c, p1 = c;
-        p0[a] = std::max(c[a] - 1, 0);
-        p1[a] = std::min(c[a], n[a] - 1);
-        const Vec3i q = axisStep(d);
-        v[d] = 0.25f * (g.at(p0.x, p0.y, p0.z) + g.at(p1.x, p1.y, p1.z) +
-                        g.at(p0.x + q.x, p0.y + q.y, p0.z + q.z) +
-                        g.at(p1.x + q.x, p1.y + q.y, p1.z + q.z));
     }
-    return v;
-}
+    inline Vec3 operator()(int i, int j, int k) const {
+        Vec3 v;
+        const int c[3] = {i, j, k};
+        for (int d = 0; d < 3; ++d) {
+            if (d == A) {
+                v[d] = g[d][i + sy[d] * j + sz[d] * k];
+                continue;
+            }
+            int p0[3] = {i, j, k}, p1[3] = {i, j, k};
+            p0[A] = std::max(c[A] - 1, 0);
+            p1[A] = std::min(c[A], last[d]);
+            const int64_t q = d == 0 ? 1 : (d == 1 ? sy[d] : sz[d]);
+            const float* b0 = g[d] + p0[0] + sy[d] * p0[1] + sz[d] * p0[2];
+            const float* b1 = g[d] + p1[0] + sy[d] * p1[1] + sz[d] * p1[2];
+            v[d] = 0.25f * (b0[0] + b1[0] + b0[q] + b1[q]);
+        }
+        return v;
+    }
+};
 
 void advectVelocity(float dt, FluidState* s) {
     const VelocitySampler vel(s->mac);
     const MacGrid& mac = s->mac;
-    for (int a = 0; a < 3; ++a) {
-        auto v0 = [&mac, a](int i, int j, int k) { return faceVelocity(mac, a, i, j, k); };
+    auto one = [&](int a, const auto& v0) {
         const ScalarGrid* src[1] = {&s->mac.component(a)};
         ScalarGrid* hat[1] = {&s->macScratch2.component(a)};
         ScalarGrid* dst[1] = {&s->macScratch.component(a)};
         advectFields(vel, v0, s->faceValid[a], dt, 1, src, hat, dst,
                      AdvectScratchRefs{&s->advectFwd, &s->advectLo, &s->advectHi});
-    }
+    };
+    one(0, FaceVelocityAt<0>(mac));
+    one(1, FaceVelocityAt<1>(mac));
+    one(2, FaceVelocityAt<2>(mac));
     for (int a = 0; a < 3; ++a) s->mac.component(a).data().swap(s->macScratch.component(a).data());
 }
 
