@@ -57,6 +57,7 @@ struct Sampler {
     int64_t sy = 0, sz = 0;
     Vec3 first{0.0f};  // position of sample (0, 0, 0)
     float inv = 1.0f;
+    int64_t ox = 0, oy = 0, oz = 0;  // offsets of the next sample per axis (0 on a flat axis)
 
     explicit Sampler(const ScalarGrid& g) {
         d = g.data().data();
@@ -67,10 +68,12 @@ struct Sampler {
         sz = int64_t(nx) * ny;
         first = g.shape().origin + 0.5f * g.spacing();
         inv = 1.0f / g.spacing();
+        ox = nx > 1 ? 1 : 0;
+        oy = ny > 1 ? sy : 0;
+        oz = nz > 1 ? sz : 0;
     }
     // Base index and weights of position p.
-    inline void locate(const Vec3& p, int64_t* base, float* tx, float* ty, float* tz, int64_t* ox,
-                       int64_t* oy, int64_t* oz) const {
+    inline void locate(const Vec3& p, int64_t* base, float* tx, float* ty, float* tz) const {
         auto axis = [](float g, int n, int* i, float* t) {
             g = std::min(std::max(g, 0.0f), float(n - 1));
             int ii = int(g);
@@ -83,14 +86,11 @@ struct Sampler {
         axis((p.y - first.y) * inv, ny, &j, ty);
         axis((p.z - first.z) * inv, nz, &k, tz);
         *base = i + sy * j + sz * k;
-        *ox = nx > 1 ? 1 : 0;
-        *oy = ny > 1 ? sy : 0;
-        *oz = nz > 1 ? sz : 0;
     }
     inline float operator()(const Vec3& p) const {
-        int64_t b, ox, oy, oz;
+        int64_t b;
         float tx, ty, tz;
-        locate(p, &b, &tx, &ty, &tz, &ox, &oy, &oz);
+        locate(p, &b, &tx, &ty, &tz);
         const float* c = d + b;
         const float c00 = c[0] + (c[ox] - c[0]) * tx;
         const float c10 = c[oy] + (c[oy + ox] - c[oy]) * tx;
@@ -101,9 +101,9 @@ struct Sampler {
         return c0 + (c1 - c0) * tz;
     }
     inline float sampleRange(const Vec3& p, float* lo, float* hi) const {
-        int64_t b, ox, oy, oz;
+        int64_t b;
         float tx, ty, tz;
-        locate(p, &b, &tx, &ty, &tz, &ox, &oy, &oz);
+        locate(p, &b, &tx, &ty, &tz);
         const float* c = d + b;
         const float v[8] = {c[0],  c[ox],      c[oy],      c[oy + ox],
                             c[oz], c[oz + ox], c[oz + oy], c[oz + oy + ox]};
@@ -738,6 +738,20 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
     // the core independent work to overlap their latencies (a padding slot of a short batch is
     // computed and not stored). The arithmetic per sample is the same as one at a time.
     constexpr int kBatch = 8;
+    // Raw pointers (the stores through them are floats and Vec3s, so the compiler need not reload
+    // the vectors' data pointers after each).
+    const float* srcD[3];
+    float* hatD[3];
+    float* dstD[3];
+    for (int f = 0; f < count; ++f) {
+        srcD[f] = src[f]->data().data();
+        hatD[f] = hat[f]->data().data();
+        dstD[f] = dst[f]->data().data();
+    }
+    Vec3* fwdD = sc.fwd->data();
+    float* loD = sc.lo->data();
+    float* hiD = sc.hi->data();
+    const uint8_t* maskD = mask.data();
     forSlices(n.z, [&](int k) {
         int is[kBatch];
         auto run = [&](int j, int64_t row, int m) {
@@ -753,11 +767,10 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
                 // The forward trace reflects the back-trace through x: the inverse of the
                 // back-trace map up to O(dt^2 |u| |grad u|), which the limiter bounds; it saves
                 // a velocity evaluation (three trilinear samples) per sample.
-                (*sc.fwd)[size_t(idx)] = 2.0f * x[q] - back[q];
+                fwdD[idx] = 2.0f * x[q] - back[q];
                 for (int f = 0; f < count; ++f)
-                    (*hat[f])[idx] =
-                        s0[f].sampleRange(back[q], &(*sc.lo)[size_t(idx * count + f)],
-                                          &(*sc.hi)[size_t(idx * count + f)]);
+                    hatD[f][idx] = s0[f].sampleRange(back[q], &loD[idx * count + f],
+                                                     &hiD[idx * count + f]);
             }
         };
         for (int j = 0; j < n.y; ++j) {
@@ -765,8 +778,8 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
             int m = 0;
             for (int i = 0; i < n.x; ++i) {
                 const int64_t idx = row + i;
-                if (!mask[size_t(idx)]) {
-                    for (int f = 0; f < count; ++f) (*hat[f])[idx] = (*src[f])[idx];
+                if (!maskD[idx]) {
+                    for (int f = 0; f < count; ++f) hatD[f][idx] = srcD[f][idx];
                     continue;
                 }
                 is[m++] = i;
@@ -785,17 +798,16 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
             const int64_t row = shape.size.x * (int64_t(j) + int64_t(n.y) * k);
             for (int i = 0; i < n.x; ++i) {
                 const int64_t idx = row + i;
-                if (!mask[size_t(idx)]) {
-                    for (int f = 0; f < count; ++f) (*dst[f])[idx] = (*src[f])[idx];
+                if (!maskD[idx]) {
+                    for (int f = 0; f < count; ++f) dstD[f][idx] = srcD[f][idx];
                     continue;
                 }
-                const Vec3 fwd = (*sc.fwd)[size_t(idx)];
+                const Vec3 fwd = fwdD[idx];
                 for (int f = 0; f < count; ++f) {
-                    const float h0 = (*hat[f])[idx];
-                    const float corrected = h0 + 0.5f * ((*src[f])[idx] - s1[f](fwd));
-                    const float lo = (*sc.lo)[size_t(idx * count + f)],
-                                hi = (*sc.hi)[size_t(idx * count + f)];
-                    (*dst[f])[idx] = (corrected < lo || corrected > hi) ? h0 : corrected;
+                    const float h0 = hatD[f][idx];
+                    const float corrected = h0 + 0.5f * (srcD[f][idx] - s1[f](fwd));
+                    const float lo = loD[idx * count + f], hi = hiD[idx * count + f];
+                    dstD[f][idx] = (corrected < lo || corrected > hi) ? h0 : corrected;
                 }
             }
         }
@@ -1016,8 +1028,20 @@ void advectScalars(const FluidSettings& settings, float dt, FluidState* s) {
         }
     if (count == 0) return;
     const VelocitySampler vel(s->mac);
-    const MacGrid& mac = s->mac;
-    auto v0 = [&mac](int i, int j, int k) { return mac.cellVelocity(i, j, k); };
+    // MacGrid::cellVelocity with raw indexing (the same sums).
+    const float* gu = s->mac.u.data().data();
+    const float* gv = s->mac.v.data().data();
+    const float* gw = s->mac.w.data().data();
+    const Vec3i cn = s->cells.size;
+    const int64_t usy = cn.x + 1, usz = int64_t(cn.x + 1) * cn.y;
+    const int64_t vsy = cn.x, vsz = int64_t(cn.x) * (cn.y + 1);
+    const int64_t wsy = cn.x, wsz = int64_t(cn.x) * cn.y;
+    auto v0 = [=](int i, int j, int k) {
+        const float* pu = gu + i + usy * j + usz * k;
+        const float* pv = gv + i + vsy * j + vsz * k;
+        const float* pw = gw + i + wsy * j + wsz * k;
+        return 0.5f * Vec3(pu[0] + pu[1], pv[0] + pv[vsy], pw[0] + pw[wsz]);
+    };
     ScalarGrid* dst[3] = {&s->scalarOut[0], &s->scalarOut[1], &s->scalarOut[2]};
     advectFields(vel, v0, s->liquidCell, dt, count, src, hatAll, dst,
                  AdvectScratchRefs{&s->advectFwd, &s->advectLo, &s->advectHi});
