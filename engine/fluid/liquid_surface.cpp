@@ -417,14 +417,33 @@ void LiquidSurface::buildVelocity(const MacGrid& mac) {
     mVel4.resize(size_t(px) * py * pz * 4);
     float* out = mVel4.data();
     const int64_t rows = int64_t(py) * pz;  // rows of the padded grid
+    // Raw face and phi rows for the cells away from the ghost layer (MacGrid::cellVelocity's sums).
+    const float* gu = mac.u.data().data();
+    const float* gv = mac.v.data().data();
+    const float* gw = mac.w.data().data();
+    const float* gp = mLs.phi.data().data();
+    const int64_t usy = nx + 1, usz = int64_t(nx + 1) * ny;
+    const int64_t vsy = nx, vsz = int64_t(nx) * (ny + 1);
+    const int64_t wsy = nx, wsz = int64_t(nx) * ny;
     forChunks(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
         for (int64_t r = r0; r < r1; ++r) {
             const int pj = int(r % py), pk = int(r / py);
             const int j = std::clamp(pj - 1, 0, ny - 1);
             const int k = std::clamp(pk - 1, 0, nz - 1);
             float* o = out + 4 * r * px;
+            const bool inner = pj > 0 && pk > 0 && pj < py - 1 && pk < pz - 1;
             for (int pi = 0; pi < px; ++pi, o += 4) {
                 const int i = std::clamp(pi - 1, 0, nx - 1);
+                if (inner && pi > 0 && pi < px - 1) {
+                    const float* pu = gu + i + usy * j + usz * k;
+                    const float* pv = gv + i + vsy * j + vsz * k;
+                    const float* pw = gw + i + wsy * j + wsz * k;
+                    o[0] = 0.5f * (pu[0] + pu[1]);
+                    o[1] = 0.5f * (pv[0] + pv[vsy]);
+                    o[2] = 0.5f * (pw[0] + pw[wsz]);
+                    o[3] = gp[i + int64_t(nx) * (j + int64_t(ny) * k)];
+                    continue;
+                }
                 Vec3 v = mac.cellVelocity(i, j, k);
                 // Behind a closed face (wall, inflow) the ghost's normal component mirrors the
                 // cell's through the face's own value, so the interpolated normal velocity is
@@ -1107,7 +1126,9 @@ double LiquidSurface::computeVolume() const {
             for (int64_t r = r0; r < r1; ++r)
                 for (int i = 0; i < nx; ++i) {
                     const int64_t c = r * nx + i;
-                    float f = std::clamp(0.5f - phi[c] * invH, 0.0f, 1.0f);
+                    const float t = 0.5f - phi[c] * invH;
+                    if (t <= 0.0f) continue;  // air: adds +0 (skipped, the same sum)
+                    float f = std::clamp(t, 0.0f, 1.0f);
                     if (solid) f *= std::clamp(0.5f + mSolid[c] * invH, 0.0f, 1.0f);
                     acc += double(f);
                 }
@@ -1145,10 +1166,15 @@ double LiquidSurface::correctVolume(double targetVolume, float maxShiftCells) {
                 for (int64_t r = r0; r < r1; ++r)
                     for (int i = 0; i < nx; ++i) {
                         const int64_t c = r * nx + i;
-                        float f = std::clamp(0.5f - phi[c] * invH, 0.0f, 1.0f);
+                        const float t = 0.5f - phi[c] * invH;
+                        const bool onRamp = std::abs(phi[c]) < 0.5f * h;
+                        // Air off the ramp adds +0 to both sums (skipped: the same values,
+                        // without the adds' latency chain over the air).
+                        if (t <= 0.0f && !onRamp) continue;
+                        float f = std::clamp(t, 0.0f, 1.0f);
                         if (volumeSolid) f *= std::clamp(0.5f + mSolid[c] * invH, 0.0f, 1.0f);
                         acc.v += double(f);
-                        if (!(std::abs(phi[c]) < 0.5f * h)) continue;
+                        if (!onRamp) continue;
                         acc.ramp +=
                             solid ? double(std::clamp(0.5f + mSolid[c] * invH, 0.0f, 1.0f)) : 1.0;
                     }
