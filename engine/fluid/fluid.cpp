@@ -719,6 +719,13 @@ struct AdvectScratchRefs {
     std::vector<float>* hi;
 };
 
+// Whether any of the n bytes at m is non-zero (a branch-free OR, vectorized).
+inline bool anyMarked(const uint8_t* m, int n) {
+    uint8_t any = 0;
+    for (int i = 0; i < n; ++i) any |= m[i];
+    return any != 0;
+}
+
 template <class V0>
 void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<uint8_t>& mask,
                   float dt, int count, const ScalarGrid* const* src, ScalarGrid* const* hat,
@@ -775,6 +782,11 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
         };
         for (int j = 0; j < n.y; ++j) {
             const int64_t row = shape.size.x * (int64_t(j) + int64_t(n.y) * k);
+            if (!anyMarked(maskD + row, n.x)) {  // a row with no sample to trace: copied
+                for (int f = 0; f < count; ++f)
+                    std::memcpy(hatD[f] + row, srcD[f] + row, sizeof(float) * size_t(n.x));
+                continue;
+            }
             int m = 0;
             for (int i = 0; i < n.x; ++i) {
                 const int64_t idx = row + i;
@@ -796,6 +808,11 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
     forSlices(n.z, [&](int k) {
         for (int j = 0; j < n.y; ++j) {
             const int64_t row = shape.size.x * (int64_t(j) + int64_t(n.y) * k);
+            if (!anyMarked(maskD + row, n.x)) {
+                for (int f = 0; f < count; ++f)
+                    std::memcpy(dstD[f] + row, srcD[f] + row, sizeof(float) * size_t(n.x));
+                continue;
+            }
             for (int i = 0; i < n.x; ++i) {
                 const int64_t idx = row + i;
                 if (!maskD[idx]) {

@@ -546,6 +546,32 @@ void LiquidSurface::advectPhi(float dt) {
     // traced. In the rows by an open face that are advected outside the band, that is nearly
     // every cell away from the liquid (the extrapolated velocity is 0 there).
     auto moves = [](const float* c) { return c[0] != 0.0f || c[1] != 0.0f || c[2] != 0.0f; };
+    // The row's cells to trace, in order: (|phi| < w, or the row or the cell by an open face)
+    // and moving. A row with no band cell (a vectorized test first) lists only the cells by an
+    // open x face: the same list without the per-cell test over the air.
+    const int openLoEnd = mOpen[0] ? std::min(kOpenRows, nx) : 0;
+    const int openHiBegin = std::max(mOpen[1] ? std::max(nx - kOpenRows, 0) : nx, openLoEnd);
+    auto listBand = [&](const float* phiRow, const float* laneRow, bool rowOpen, int* band,
+                        int* count) {
+        bool anyBand = rowOpen;
+        if (!anyBand) {
+            int inBand = 0;
+            for (int i = 0; i < nx; ++i) inBand |= std::abs(phiRow[i]) < w ? 1 : 0;
+            anyBand = inBand != 0;
+        }
+        int c = 0;
+        if (anyBand) {
+            for (int i = 0; i < nx; ++i)
+                if ((std::abs(phiRow[i]) < w || rowOpen || nearOpenX(i)) && moves(laneRow + 4 * i))
+                    band[c++] = i;
+        } else {
+            for (int i = 0; i < openLoEnd; ++i)
+                if (moves(laneRow + 4 * i)) band[c++] = i;
+            for (int i = openHiBegin; i < nx; ++i)
+                if (moves(laneRow + 4 * i)) band[c++] = i;
+        }
+        *count = c;
+    };
     {
         const GridView src(mLs.phi);
         forChunks(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
@@ -556,13 +582,11 @@ void LiquidSurface::advectPhi(float dt) {
                 const int64_t base = r * nx;
                 float* laneRow = const_cast<float*>(vel.cell(0, j, k));
                 int count = 0;
-                for (int i = 0; i < nx; ++i) {
-                    const float p = mLs.phi[base + i];
-                    mTmp[base + i] = p;
-                    if (!mc) laneRow[4 * i + 3] = p;
-                    if ((std::abs(p) < w || rowOpen || nearOpenX(i)) && moves(laneRow + 4 * i))
-                        band[count++] = i;
-                }
+                const float* phiRow = mLs.phi.data().data() + base;
+                std::memcpy(mTmp.data().data() + base, phiRow, sizeof(float) * size_t(nx));
+                if (!mc)
+                    for (int i = 0; i < nx; ++i) laneRow[4 * i + 3] = phiRow[i];
+                listBand(phiRow, laneRow, rowOpen, band, &count);
                 for (int q0 = 0; q0 < count; q0 += kBatch) {
                     const int m = std::min(kBatch, count - q0);
                     Vec3 mid[kBatch], from[kBatch];
@@ -611,13 +635,10 @@ void LiquidSurface::advectPhi(float dt) {
             const int64_t base = r * nx;
             float* laneRow = const_cast<float*>(vel.cell(0, j, k));
             int count = 0;
-            for (int i = 0; i < nx; ++i) {
-                const float p = mLs.phi[base + i];
-                mTmp2[base + i] = p;
-                laneRow[4 * i + 3] = p;
-                if ((std::abs(p) < w || rowOpen || nearOpenX(i)) && moves(laneRow + 4 * i))
-                    band[count++] = i;
-            }
+            const float* phiRow = mLs.phi.data().data() + base;
+            std::memcpy(mTmp2.data().data() + base, phiRow, sizeof(float) * size_t(nx));
+            for (int i = 0; i < nx; ++i) laneRow[4 * i + 3] = phiRow[i];
+            listBand(phiRow, laneRow, rowOpen, band, &count);
             for (int q0 = 0; q0 < count; q0 += kBatch) {
                 const int m = std::min(kBatch, count - q0);
                 Vec3 mid[kBatch], to[kBatch];
