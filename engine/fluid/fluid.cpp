@@ -858,11 +858,13 @@ void extrapolateVelocity(int layers, FluidState* s) {
             for (int64_t r = r0; r < r1; ++r) {
                 const uint8_t* v = valid.data() + r * sy;
                 int l = n.x, h = -1;
-                for (int i = 0; i < n.x; ++i)
-                    if (v[i]) {
-                        l = std::min(l, i);
-                        h = i;
-                    }
+                if (anyMarked(v, n.x)) {
+                    for (int i = 0; i < n.x; ++i)
+                        if (v[i]) {
+                            l = std::min(l, i);
+                            h = i;
+                        }
+                }
                 lo[size_t(r)] = l;
                 hi[size_t(r)] = h;
             }
@@ -934,9 +936,24 @@ void extrapolateVelocity(int layers, FluidState* s) {
         }
         // Every face still invalid is set to 0 (older extrapolated values the liquid has left,
         // anywhere in the box: a splash leaves them behind).
-        parallelFor(0, u.cellCount(), 16384, [&](int64_t b, int64_t e) {
-            for (int64_t idx = b; idx < e; ++idx)
-                if (!valid[size_t(idx)] && wgt[idx] != 0.0f) u[idx] = 0.0f;
+        // Rows without a valid face whose values are all +0 already are skipped (the same
+        // values; a -0 goes the per-face way).
+        parallelFor(0, rows, 64, [&](int64_t r0, int64_t r1) {
+            for (int64_t r = r0; r < r1; ++r) {
+                const int64_t b = r * sy, e = b + sy;
+                if (!anyMarked(valid.data() + b, n.x)) {
+                    uint32_t bits = 0;
+                    const float* ur = u.data().data() + b;
+                    for (int i = 0; i < n.x; ++i) {
+                        uint32_t x;
+                        std::memcpy(&x, ur + i, sizeof(x));
+                        bits |= x;
+                    }
+                    if (bits == 0) continue;
+                }
+                for (int64_t idx = b; idx < e; ++idx)
+                    if (!valid[size_t(idx)] && wgt[idx] != 0.0f) u[idx] = 0.0f;
+            }
         });
     }
 }
@@ -1141,6 +1158,16 @@ void markLiquidFaces(FluidState* s) {
                     csy * j + csz * k;  // cell (0, j, k) (may be past the end along a)
                 const bool hasBRow = (a == 1 ? j < cn.y : a == 2 ? k < cn.z : true);
                 const bool hasARow = (a == 1 ? j > 0 : a == 2 ? k > 0 : true);
+                // No liquid cell in the cell rows beside this face row: no face is marked.
+                if (a != 0 && !(hasBRow && anyMarked(liquid + crow, cn.x)) &&
+                    !(hasARow && anyMarked(liquid + crow - step, cn.x))) {
+                    std::memset(valid + frow, 0, size_t(n.x));
+                    continue;
+                }
+                if (a == 0 && !anyMarked(liquid + crow, cn.x)) {
+                    std::memset(valid + frow, 0, size_t(n.x));
+                    continue;
+                }
                 for (int i = 0; i < n.x; ++i) {
                     const bool hasB = a == 0 ? i < cn.x : hasBRow;
                     const bool hasA = a == 0 ? i > 0 : hasARow;
@@ -1361,7 +1388,18 @@ ProjectResult project(const FluidSettings& settings, float dt, bool measure, Flu
                           settings.faces[5].kind == FluidBoundary::Kind::Open};
     // Assemble (each cell's row written by its own slice).
     forSlices(n.z, [&](int k) {
-        for (int j = 0; j < n.y; ++j)
+        for (int j = 0; j < n.y; ++j) {
+            const int64_t row = sy * j + sz * k;
+            if (!anyMarked(liquid.data() + row, n.x)) {  // no unknown in the row
+                const size_t bytes = sizeof(float) * size_t(n.x);
+                std::memset(pr.ax.data() + row, 0, bytes);
+                std::memset(pr.ay.data() + row, 0, bytes);
+                std::memset(pr.az.data() + row, 0, bytes);
+                std::memset(pr.diag.data() + row, 0, bytes);
+                std::memset(pr.rhs.data() + row, 0, bytes);
+                std::memset(pr.active.data() + row, 0, size_t(n.x) * sizeof(pr.active[0]));
+                continue;
+            }
             for (int i = 0; i < n.x; ++i) {
                 const int64_t c = i + sy * j + sz * k;
                 pr.ax[size_t(c)] = pr.ay[size_t(c)] = pr.az[size_t(c)] = 0.0f;
@@ -1397,6 +1435,7 @@ ProjectResult project(const FluidSettings& settings, float dt, bool measure, Flu
                 pr.active[size_t(c)] = 1;
                 pr.rhs[size_t(c)] = -cellDivergence(*s, i, j, k);
             }
+        }
     });
     // Couplings to a sealed neighbour are zero already (its face weights are all zero).
     r.divBefore = parallelReduce(
@@ -1443,6 +1482,17 @@ ProjectResult project(const FluidSettings& settings, float dt, bool measure, Flu
                 const int64_t crow = sy * j + sz * k;  // cell (0, j, k) (may be past the end)
                 const bool hasARow = a == 1 ? j > 0 : (a == 2 ? k > 0 : true);
                 const bool hasBRow = a == 1 ? j < n.y : (a == 2 ? k < n.z : true);
+                // No unknown in the cell rows beside this face row (for a = 0, its own cell
+                // row): the faces are not valid, the closed ones take the solid's velocity.
+                const bool anyA = a == 0 ? true : hasARow && anyMarked(pr.active.data() + crow - st, n.x);
+                const bool anyB = a == 0 ? anyMarked(pr.active.data() + crow, n.x)
+                                         : hasBRow && anyMarked(pr.active.data() + crow, n.x);
+                if ((a == 0 && !anyB) || (a != 0 && !anyA && !anyB)) {
+                    std::memset(valid.data() + frow, 0, size_t(fs.x));
+                    for (int i = 0; i < fs.x; ++i)
+                        if (w[frow + i] <= 0.0f) u[frow + i] = sv[frow + i];
+                    continue;
+                }
                 for (int i = 0; i < fs.x; ++i) {
                     const int64_t f = frow + i;
                     valid[size_t(f)] = 0;
