@@ -395,7 +395,10 @@ void updateKinematic(const FluidSettings& settings, double t, FluidState* s) {
 
 // The domain faces' normal velocity and weight (walls closed, inflow closed with its velocity,
 // open faces keep the solids' fraction).
-void applyBorderFaces(const FluidSettings& settings, FluidState* s) {
+// openWeights false: the open faces' weights are left as they are (they depend only on the
+// solids' node phi, so a second call in the same sub-step, after the forces, would write the
+// same values again).
+void applyBorderFaces(const FluidSettings& settings, FluidState* s, bool openWeights = true) {
     for (int a = 0; a < 3; ++a) {
         ScalarGrid& wgt = s->faceWeight[a];
         ScalarGrid& sv = s->solidVelocity[a];
@@ -405,6 +408,7 @@ void applyBorderFaces(const FluidSettings& settings, FluidState* s) {
             const FluidBoundary& bc = settings.faces[2 * a + side];
             const int fixed = side == 0 ? 0 : fs[a] - 1;
             const int b = (a + 1) % 3, c = (a + 2) % 3;
+            if (!openWeights && bc.kind == FluidBoundary::Kind::Open) continue;
             // Each face of the side is written by the chunk of its line y only.
             parallelFor(0, fs[c], 8, [&](int64_t y0, int64_t y1) {
                 for (int y = int(y0); y < int(y1); ++y)
@@ -1605,6 +1609,8 @@ double maxFaceSpeed(const FluidState& s) {
                             int64_t(0), u.cellCount(), int64_t(8192), 0.0,
                             [ud, vd](int64_t b, int64_t e) {
                                 float x = 0;
+                                // No valid face in the chunk: max(0, 0...) (the same value).
+                                if (!anyMarked(vd + b, int(e - b))) return double(x);
                                 for (int64_t i = b; i < e; ++i)
                                     x = std::max(x, vd[i] ? std::abs(ud[i]) : 0.0f);
                                 return double(x);
@@ -1679,7 +1685,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             addGravity(settings, dts, s);
             applyViscosity(settings, dts, s);
             applyEmittersAndDrains(settings, dts, s);
-            applyBorderFaces(settings, s);
+            applyBorderFaces(settings, s, false);  // the weights were set at the sub-step's start
             markLiquid(s);
             st.forcesMs += msSince(t0);
         }
