@@ -1225,7 +1225,13 @@ void applyViscosity(const FluidSettings& settings, float dt, FluidState* s) {
         for (int it = 0; it < iters; ++it) {
             const ScalarGrid& cur = it == 0 ? u0 : u;
             forSlices(n.z, [&](int k) {
-                for (int j = 0; j < n.y; ++j)
+                for (int j = 0; j < n.y; ++j) {
+                    const int64_t row = u.index(0, j, k);
+                    if (!anyMarked(liquid.data() + row, n.x)) {  // no liquid face: copied
+                        std::memcpy(out.data().data() + row, cur.data().data() + row,
+                                    sizeof(float) * size_t(n.x));
+                        continue;
+                    }
                     for (int i = 0; i < n.x; ++i) {
                         const int64_t idx = u.index(i, j, k);
                         if (!liquid[size_t(idx)]) {
@@ -1269,6 +1275,7 @@ void applyViscosity(const FluidSettings& settings, float dt, FluidState* s) {
                         else
                             out[idx] = (u0[idx] + alpha * sum) / (1.0f + alpha * (m + selfCoef));
                     }
+                }
             });
             u.data().swap(out.data());
         }

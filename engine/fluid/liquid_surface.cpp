@@ -681,16 +681,24 @@ void LiquidSurface::keepOpenRows(int rows) {
     mOpenKeep.clear();
     if (!(mOpen[0] || mOpen[1] || mOpen[2] || mOpen[3] || mOpen[4] || mOpen[5])) return;
     const Vec3i n = mLs.phi.shape().size;
+    // In cell order: a whole row by an open y or z face, else the cells by an open x face.
+    const int loEnd = mOpen[0] ? std::min(rows, n.x) : 0;
+    const int hiBegin = std::max(mOpen[1] ? std::max(n.x - rows, 0) : n.x, loEnd);
+    auto keep = [&](int i, int j, int k) {
+        const int64_t c = mLs.phi.index(i, j, k);
+        mOpenKeep.push_back({int32_t(c), mLs.phi[c]});
+    };
     for (int k = 0; k < n.z; ++k)
-        for (int j = 0; j < n.y; ++j)
-            for (int i = 0; i < n.x; ++i) {
-                const bool near = (mOpen[0] && i < rows) || (mOpen[1] && i >= n.x - rows) ||
-                                  (mOpen[2] && j < rows) || (mOpen[3] && j >= n.y - rows) ||
-                                  (mOpen[4] && k < rows) || (mOpen[5] && k >= n.z - rows);
-                if (!near) continue;
-                const int64_t c = mLs.phi.index(i, j, k);
-                mOpenKeep.push_back({int32_t(c), mLs.phi[c]});
+        for (int j = 0; j < n.y; ++j) {
+            const bool nearRow = (mOpen[2] && j < rows) || (mOpen[3] && j >= n.y - rows) ||
+                                 (mOpen[4] && k < rows) || (mOpen[5] && k >= n.z - rows);
+            if (nearRow) {
+                for (int i = 0; i < n.x; ++i) keep(i, j, k);
+                continue;
             }
+            for (int i = 0; i < loEnd; ++i) keep(i, j, k);
+            for (int i = hiBegin; i < n.x; ++i) keep(i, j, k);
+        }
 }
 
 // After the redistancing: a kept cell takes its advected value where that is nearer the surface.
@@ -1214,8 +1222,11 @@ double LiquidSurface::correctVolume(double targetVolume, float maxShiftCells) {
         if (std::abs(shift) < 1e-7 * hd) break;
         const float d = float(shift);
         forChunks(0, s.cellCount(), 8192, [&](int64_t a, int64_t b) {
-            for (int64_t c = a; c < b; ++c)
-                if (std::abs(phi[c]) < w) phi[c] = std::clamp(phi[c] - d, -w, w) + 0.0f;
+            // A select, not a branch (the same values; vectorized).
+            for (int64_t c = a; c < b; ++c) {
+                const float p = phi[c];
+                phi[c] = std::abs(p) < w ? std::clamp(p - d, -w, w) + 0.0f : p;
+            }
         });
         total += shift;
     }
