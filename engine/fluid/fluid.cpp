@@ -1023,9 +1023,9 @@ bool uniformField(const ScalarGrid& g) {
     return parallelReduce(
         int64_t(0), g.cellCount(), int64_t(16384), true,
         [&](int64_t b, int64_t e) {
-            for (int64_t i = b; i < e; ++i)
-                if (g[i] != v0) return false;
-            return true;
+            int differ = 0;  // an OR over the chunk, not an early exit (vectorized)
+            for (int64_t i = b; i < e; ++i) differ |= g[i] != v0 ? 1 : 0;
+            return differ == 0;
         },
         [](bool a, bool b) { return a && b; });
 }
@@ -1615,12 +1615,20 @@ double maxFaceSpeed(const FluidState& s) {
         m = std::max(m, parallelReduce(
                             int64_t(0), u.cellCount(), int64_t(8192), 0.0,
                             [ud, vd](int64_t b, int64_t e) {
-                                float x = 0;
-                                // No valid face in the chunk: max(0, 0...) (the same value).
-                                if (!anyMarked(vd + b, int(e - b))) return double(x);
-                                for (int64_t i = b; i < e; ++i)
-                                    x = std::max(x, vd[i] ? std::abs(ud[i]) : 0.0f);
-                                return double(x);
+                                // max over the valid faces of |u| as the bits of |u|: for
+                                // non-negative floats their order is the integers' (vectorized);
+                                // a NaN (bits past +inf) counts as 0, as std::max skipped it.
+                                int32_t x = 0;
+                                for (int64_t i = b; i < e; ++i) {
+                                    const float a = std::abs(ud[i]);
+                                    int32_t bits;
+                                    std::memcpy(&bits, &a, sizeof(bits));
+                                    bits = (vd[i] && bits <= 0x7f800000) ? bits : 0;
+                                    x = std::max(x, bits);
+                                }
+                                float r;
+                                std::memcpy(&r, &x, sizeof(r));
+                                return double(r);
                             },
                             [](double x, double y) { return std::max(x, y); }));
     }
