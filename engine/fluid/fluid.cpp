@@ -91,6 +91,10 @@ struct Sampler {
         int64_t b;
         float tx, ty, tz;
         locate(p, &b, &tx, &ty, &tz);
+        return at(b, tx, ty, tz);
+    }
+    // The sample at a located position (locate's outputs; the same grid shape).
+    inline float at(int64_t b, float tx, float ty, float tz) const {
         const float* c = d + b;
         const float c00 = c[0] + (c[ox] - c[0]) * tx;
         const float c10 = c[oy] + (c[oy + ox] - c[oy]) * tx;
@@ -104,6 +108,9 @@ struct Sampler {
         int64_t b;
         float tx, ty, tz;
         locate(p, &b, &tx, &ty, &tz);
+        return rangeAt(b, tx, ty, tz, lo, hi);
+    }
+    inline float rangeAt(int64_t b, float tx, float ty, float tz, float* lo, float* hi) const {
         const float* c = d + b;
         const float v[8] = {c[0],  c[ox],      c[oy],      c[oy + ox],
                             c[oz], c[oz + ox], c[oz + oy], c[oz + oy + ox]};
@@ -779,9 +786,13 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
                 // back-trace map up to O(dt^2 |u| |grad u|), which the limiter bounds; it saves
                 // a velocity evaluation (three trilinear samples) per sample.
                 fwdD[idx] = 2.0f * x[q] - back[q];
+                // The fields share one grid shape: located once for all.
+                int64_t b;
+                float tx, ty, tz;
+                s0[0].locate(back[q], &b, &tx, &ty, &tz);
                 for (int f = 0; f < count; ++f)
-                    hatD[f][idx] = s0[f].sampleRange(back[q], &loD[idx * count + f],
-                                                     &hiD[idx * count + f]);
+                    hatD[f][idx] = s0[f].rangeAt(b, tx, ty, tz, &loD[idx * count + f],
+                                                 &hiD[idx * count + f]);
             }
         };
         for (int j = 0; j < n.y; ++j) {
@@ -824,9 +835,12 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
                     continue;
                 }
                 const Vec3 fwd = fwdD[idx];
+                int64_t b;
+                float tx, ty, tz;
+                s1[0].locate(fwd, &b, &tx, &ty, &tz);
                 for (int f = 0; f < count; ++f) {
                     const float h0 = hatD[f][idx];
-                    const float corrected = h0 + 0.5f * (srcD[f][idx] - s1[f](fwd));
+                    const float corrected = h0 + 0.5f * (srcD[f][idx] - s1[f].at(b, tx, ty, tz));
                     const float lo = loD[idx * count + f], hi = hiD[idx * count + f];
                     dstD[f][idx] = (corrected < lo || corrected > hi) ? h0 : corrected;
                 }
