@@ -637,7 +637,8 @@ void LiquidSurface::advectPhi(float dt) {
             int count = 0;
             const float* phiRow = mLs.phi.data().data() + base;
             std::memcpy(mTmp2.data().data() + base, phiRow, sizeof(float) * size_t(nx));
-            for (int i = 0; i < nx; ++i) laneRow[4 * i + 3] = phiRow[i];
+            // The fourth lanes hold this phi already (buildVelocity; the first pass left them
+            // with MacCormack on): only the band cells' new values are written below.
             listBand(phiRow, laneRow, rowOpen, band, &count);
             for (int q0 = 0; q0 < count; q0 += kBatch) {
                 const int m = std::min(kBatch, count - q0);
