@@ -869,6 +869,9 @@ void LiquidSurface::extendIntoSolid(const ScalarGrid& solid) {
             for (int64_t r = r0; r < r1; ++r) {
                 const int j = int(r % ny), k = int(r / ny);
                 const int64_t base = r * nx;
+                int anySolid = 0;  // a row without a solid cell to fill is skipped
+                for (int i = 0; i < nx; ++i) anySolid |= state[base + i] == 0 ? 1 : 0;
+                if (!anySolid) continue;
                 for (int i = 0; i < nx; ++i) {
                     const int64_t c = base + i;
                     if (state[c] != 0) continue;
