@@ -57,6 +57,7 @@ struct Sampler {
     int64_t sy = 0, sz = 0;
     Vec3 first{0.0f};  // position of sample (0, 0, 0)
     float inv = 1.0f;
+    int64_t ox = 0, oy = 0, oz = 0;  // offsets of the next sample per axis (0 on a flat axis)
 
     explicit Sampler(const ScalarGrid& g) {
         d = g.data().data();
@@ -67,10 +68,12 @@ struct Sampler {
         sz = int64_t(nx) * ny;
         first = g.shape().origin + 0.5f * g.spacing();
         inv = 1.0f / g.spacing();
+        ox = nx > 1 ? 1 : 0;
+        oy = ny > 1 ? sy : 0;
+        oz = nz > 1 ? sz : 0;
     }
     // Base index and weights of position p.
-    inline void locate(const Vec3& p, int64_t* base, float* tx, float* ty, float* tz, int64_t* ox,
-                       int64_t* oy, int64_t* oz) const {
+    inline void locate(const Vec3& p, int64_t* base, float* tx, float* ty, float* tz) const {
         auto axis = [](float g, int n, int* i, float* t) {
             g = std::min(std::max(g, 0.0f), float(n - 1));
             int ii = int(g);
@@ -83,14 +86,15 @@ struct Sampler {
         axis((p.y - first.y) * inv, ny, &j, ty);
         axis((p.z - first.z) * inv, nz, &k, tz);
         *base = i + sy * j + sz * k;
-        *ox = nx > 1 ? 1 : 0;
-        *oy = ny > 1 ? sy : 0;
-        *oz = nz > 1 ? sz : 0;
     }
     inline float operator()(const Vec3& p) const {
-        int64_t b, ox, oy, oz;
+        int64_t b;
         float tx, ty, tz;
-        locate(p, &b, &tx, &ty, &tz, &ox, &oy, &oz);
+        locate(p, &b, &tx, &ty, &tz);
+        return at(b, tx, ty, tz);
+    }
+    // The sample at a located position (locate's outputs; the same grid shape).
+    inline float at(int64_t b, float tx, float ty, float tz) const {
         const float* c = d + b;
         const float c00 = c[0] + (c[ox] - c[0]) * tx;
         const float c10 = c[oy] + (c[oy + ox] - c[oy]) * tx;
@@ -101,9 +105,12 @@ struct Sampler {
         return c0 + (c1 - c0) * tz;
     }
     inline float sampleRange(const Vec3& p, float* lo, float* hi) const {
-        int64_t b, ox, oy, oz;
+        int64_t b;
         float tx, ty, tz;
-        locate(p, &b, &tx, &ty, &tz, &ox, &oy, &oz);
+        locate(p, &b, &tx, &ty, &tz);
+        return rangeAt(b, tx, ty, tz, lo, hi);
+    }
+    inline float rangeAt(int64_t b, float tx, float ty, float tz, float* lo, float* hi) const {
         const float* c = d + b;
         const float v[8] = {c[0],  c[ox],      c[oy],      c[oy + ox],
                             c[oz], c[oz + ox], c[oz + oy], c[oz + oy + ox]};
@@ -395,7 +402,10 @@ void updateKinematic(const FluidSettings& settings, double t, FluidState* s) {
 
 // The domain faces' normal velocity and weight (walls closed, inflow closed with its velocity,
 // open faces keep the solids' fraction).
-void applyBorderFaces(const FluidSettings& settings, FluidState* s) {
+// openWeights false: the open faces' weights are left as they are (they depend only on the
+// solids' node phi, so a second call in the same sub-step, after the forces, would write the
+// same values again).
+void applyBorderFaces(const FluidSettings& settings, FluidState* s, bool openWeights = true) {
     for (int a = 0; a < 3; ++a) {
         ScalarGrid& wgt = s->faceWeight[a];
         ScalarGrid& sv = s->solidVelocity[a];
@@ -405,6 +415,7 @@ void applyBorderFaces(const FluidSettings& settings, FluidState* s) {
             const FluidBoundary& bc = settings.faces[2 * a + side];
             const int fixed = side == 0 ? 0 : fs[a] - 1;
             const int b = (a + 1) % 3, c = (a + 2) % 3;
+            if (!openWeights && bc.kind == FluidBoundary::Kind::Open) continue;
             // Each face of the side is written by the chunk of its line y only.
             parallelFor(0, fs[c], 8, [&](int64_t y0, int64_t y1) {
                 for (int y = int(y0); y < int(y1); ++y)
@@ -719,6 +730,13 @@ struct AdvectScratchRefs {
     std::vector<float>* hi;
 };
 
+// Whether any of the n bytes at m is non-zero (a branch-free OR, vectorized).
+inline bool anyMarked(const uint8_t* m, int n) {
+    uint8_t any = 0;
+    for (int i = 0; i < n; ++i) any |= m[i];
+    return any != 0;
+}
+
 template <class V0>
 void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<uint8_t>& mask,
                   float dt, int count, const ScalarGrid* const* src, ScalarGrid* const* hat,
@@ -738,6 +756,20 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
     // the core independent work to overlap their latencies (a padding slot of a short batch is
     // computed and not stored). The arithmetic per sample is the same as one at a time.
     constexpr int kBatch = 8;
+    // Raw pointers (the stores through them are floats and Vec3s, so the compiler need not reload
+    // the vectors' data pointers after each).
+    const float* srcD[3];
+    float* hatD[3];
+    float* dstD[3];
+    for (int f = 0; f < count; ++f) {
+        srcD[f] = src[f]->data().data();
+        hatD[f] = hat[f]->data().data();
+        dstD[f] = dst[f]->data().data();
+    }
+    Vec3* fwdD = sc.fwd->data();
+    float* loD = sc.lo->data();
+    float* hiD = sc.hi->data();
+    const uint8_t* maskD = mask.data();
     forSlices(n.z, [&](int k) {
         int is[kBatch];
         auto run = [&](int j, int64_t row, int m) {
@@ -753,20 +785,28 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
                 // The forward trace reflects the back-trace through x: the inverse of the
                 // back-trace map up to O(dt^2 |u| |grad u|), which the limiter bounds; it saves
                 // a velocity evaluation (three trilinear samples) per sample.
-                (*sc.fwd)[size_t(idx)] = 2.0f * x[q] - back[q];
+                fwdD[idx] = 2.0f * x[q] - back[q];
+                // The fields share one grid shape: located once for all.
+                int64_t b;
+                float tx, ty, tz;
+                s0[0].locate(back[q], &b, &tx, &ty, &tz);
                 for (int f = 0; f < count; ++f)
-                    (*hat[f])[idx] =
-                        s0[f].sampleRange(back[q], &(*sc.lo)[size_t(idx * count + f)],
-                                          &(*sc.hi)[size_t(idx * count + f)]);
+                    hatD[f][idx] = s0[f].rangeAt(b, tx, ty, tz, &loD[idx * count + f],
+                                                 &hiD[idx * count + f]);
             }
         };
         for (int j = 0; j < n.y; ++j) {
             const int64_t row = shape.size.x * (int64_t(j) + int64_t(n.y) * k);
+            if (!anyMarked(maskD + row, n.x)) {  // a row with no sample to trace: copied
+                for (int f = 0; f < count; ++f)
+                    std::memcpy(hatD[f] + row, srcD[f] + row, sizeof(float) * size_t(n.x));
+                continue;
+            }
             int m = 0;
             for (int i = 0; i < n.x; ++i) {
                 const int64_t idx = row + i;
-                if (!mask[size_t(idx)]) {
-                    for (int f = 0; f < count; ++f) (*hat[f])[idx] = (*src[f])[idx];
+                if (!maskD[idx]) {
+                    for (int f = 0; f < count; ++f) hatD[f][idx] = srcD[f][idx];
                     continue;
                 }
                 is[m++] = i;
@@ -783,19 +823,26 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
     forSlices(n.z, [&](int k) {
         for (int j = 0; j < n.y; ++j) {
             const int64_t row = shape.size.x * (int64_t(j) + int64_t(n.y) * k);
+            if (!anyMarked(maskD + row, n.x)) {
+                for (int f = 0; f < count; ++f)
+                    std::memcpy(dstD[f] + row, srcD[f] + row, sizeof(float) * size_t(n.x));
+                continue;
+            }
             for (int i = 0; i < n.x; ++i) {
                 const int64_t idx = row + i;
-                if (!mask[size_t(idx)]) {
-                    for (int f = 0; f < count; ++f) (*dst[f])[idx] = (*src[f])[idx];
+                if (!maskD[idx]) {
+                    for (int f = 0; f < count; ++f) dstD[f][idx] = srcD[f][idx];
                     continue;
                 }
-                const Vec3 fwd = (*sc.fwd)[size_t(idx)];
+                const Vec3 fwd = fwdD[idx];
+                int64_t b;
+                float tx, ty, tz;
+                s1[0].locate(fwd, &b, &tx, &ty, &tz);
                 for (int f = 0; f < count; ++f) {
-                    const float h0 = (*hat[f])[idx];
-                    const float corrected = h0 + 0.5f * ((*src[f])[idx] - s1[f](fwd));
-                    const float lo = (*sc.lo)[size_t(idx * count + f)],
-                                hi = (*sc.hi)[size_t(idx * count + f)];
-                    (*dst[f])[idx] = (corrected < lo || corrected > hi) ? h0 : corrected;
+                    const float h0 = hatD[f][idx];
+                    const float corrected = h0 + 0.5f * (srcD[f][idx] - s1[f].at(b, tx, ty, tz));
+                    const float lo = loD[idx * count + f], hi = hiD[idx * count + f];
+                    dstD[f][idx] = (corrected < lo || corrected > hi) ? h0 : corrected;
                 }
             }
         }
@@ -829,11 +876,13 @@ void extrapolateVelocity(int layers, FluidState* s) {
             for (int64_t r = r0; r < r1; ++r) {
                 const uint8_t* v = valid.data() + r * sy;
                 int l = n.x, h = -1;
-                for (int i = 0; i < n.x; ++i)
-                    if (v[i]) {
-                        l = std::min(l, i);
-                        h = i;
-                    }
+                if (anyMarked(v, n.x)) {
+                    for (int i = 0; i < n.x; ++i)
+                        if (v[i]) {
+                            l = std::min(l, i);
+                            h = i;
+                        }
+                }
                 lo[size_t(r)] = l;
                 hi[size_t(r)] = h;
             }
@@ -905,9 +954,24 @@ void extrapolateVelocity(int layers, FluidState* s) {
         }
         // Every face still invalid is set to 0 (older extrapolated values the liquid has left,
         // anywhere in the box: a splash leaves them behind).
-        parallelFor(0, u.cellCount(), 16384, [&](int64_t b, int64_t e) {
-            for (int64_t idx = b; idx < e; ++idx)
-                if (!valid[size_t(idx)] && wgt[idx] != 0.0f) u[idx] = 0.0f;
+        // Rows without a valid face whose values are all +0 already are skipped (the same
+        // values; a -0 goes the per-face way).
+        parallelFor(0, rows, 64, [&](int64_t r0, int64_t r1) {
+            for (int64_t r = r0; r < r1; ++r) {
+                const int64_t b = r * sy, e = b + sy;
+                if (!anyMarked(valid.data() + b, n.x)) {
+                    uint32_t bits = 0;
+                    const float* ur = u.data().data() + b;
+                    for (int i = 0; i < n.x; ++i) {
+                        uint32_t x;
+                        std::memcpy(&x, ur + i, sizeof(x));
+                        bits |= x;
+                    }
+                    if (bits == 0) continue;
+                }
+                for (int64_t idx = b; idx < e; ++idx)
+                    if (!valid[size_t(idx)] && wgt[idx] != 0.0f) u[idx] = 0.0f;
+            }
         });
     }
 }
@@ -973,9 +1037,9 @@ bool uniformField(const ScalarGrid& g) {
     return parallelReduce(
         int64_t(0), g.cellCount(), int64_t(16384), true,
         [&](int64_t b, int64_t e) {
-            for (int64_t i = b; i < e; ++i)
-                if (g[i] != v0) return false;
-            return true;
+            int differ = 0;  // an OR over the chunk, not an early exit (vectorized)
+            for (int64_t i = b; i < e; ++i) differ |= g[i] != v0 ? 1 : 0;
+            return differ == 0;
         },
         [](bool a, bool b) { return a && b; });
 }
@@ -1016,8 +1080,20 @@ void advectScalars(const FluidSettings& settings, float dt, FluidState* s) {
         }
     if (count == 0) return;
     const VelocitySampler vel(s->mac);
-    const MacGrid& mac = s->mac;
-    auto v0 = [&mac](int i, int j, int k) { return mac.cellVelocity(i, j, k); };
+    // MacGrid::cellVelocity with raw indexing (the same sums).
+    const float* gu = s->mac.u.data().data();
+    const float* gv = s->mac.v.data().data();
+    const float* gw = s->mac.w.data().data();
+    const Vec3i cn = s->cells.size;
+    const int64_t usy = cn.x + 1, usz = int64_t(cn.x + 1) * cn.y;
+    const int64_t vsy = cn.x, vsz = int64_t(cn.x) * (cn.y + 1);
+    const int64_t wsy = cn.x, wsz = int64_t(cn.x) * cn.y;
+    auto v0 = [=](int i, int j, int k) {
+        const float* pu = gu + i + usy * j + usz * k;
+        const float* pv = gv + i + vsy * j + vsz * k;
+        const float* pw = gw + i + wsy * j + wsz * k;
+        return 0.5f * Vec3(pu[0] + pu[1], pv[0] + pv[vsy], pw[0] + pw[wsz]);
+    };
     ScalarGrid* dst[3] = {&s->scalarOut[0], &s->scalarOut[1], &s->scalarOut[2]};
     advectFields(vel, v0, s->liquidCell, dt, count, src, hatAll, dst,
                  AdvectScratchRefs{&s->advectFwd, &s->advectLo, &s->advectHi});
@@ -1027,42 +1103,57 @@ void advectScalars(const FluidSettings& settings, float dt, FluidState* s) {
                       &s->scalarScratch2);
 }
 
-// Velocity at face (i, j, k) of axis a: its own component, the others the mean of the four
-// faces around it (the trilinear value there, away from the border).
-inline Vec3 faceVelocity(const MacGrid& m, int a, int i, int j, int k) {
-    Vec3 v;
-    const Vec3i c(i, j, k);
-    for (int d = 0; d < 3; ++d) {
-        const ScalarGrid& g = m.component(d);
-        if (d == a) {
-            v[d] = g.at(i, j, k);
-            continue;
+// Velocity at face (i, j, k) of axis A: its own component, the others the mean of the four
+// faces around it (the trilinear value there, away from the border): faces of axis d around face
+// c of axis A are cells c - e_A and c (along A, clamped), faces c and c + e_d. The axis is a
+// compile-time constant and the indexing raw, the sums in a fixed order.
+template <int A>
+struct FaceVelocityAt {
+    const float* g[3];
+    int64_t sy[3], sz[3];
+    int last[3];  // along axis A, the last index of component d's grid (d != A)
+    explicit FaceVelocityAt(const MacGrid& m) {
+        for (int d = 0; d < 3; ++d) {
+            const ScalarGrid& c = m.component(d);
+            g[d] = c.data().data();
+            sy[d] = c.size().x;
+            sz[d] = int64_t(c.size().x) * c.size().y;
+            last[d] = c.size()[A] - 1;
         }
-        // Faces of axis d around face c of axis a: cells c - e_a and c (along a), faces c and c +
-        // e_d.
-        const Vec3i n = g.size();
-        Vec3i p0 = c, p1 = c;
-        p0[a] = std::max(c[a] - 1, 0);
-        p1[a] = std::min(c[a], n[a] - 1);
-        const Vec3i q = axisStep(d);
-        v[d] = 0.25f * (g.at(p0.x, p0.y, p0.z) + g.at(p1.x, p1.y, p1.z) +
-                        g.at(p0.x + q.x, p0.y + q.y, p0.z + q.z) +
-                        g.at(p1.x + q.x, p1.y + q.y, p1.z + q.z));
     }
-    return v;
-}
+    inline Vec3 operator()(int i, int j, int k) const {
+        Vec3 v;
+        const int c[3] = {i, j, k};
+        for (int d = 0; d < 3; ++d) {
+            if (d == A) {
+                v[d] = g[d][i + sy[d] * j + sz[d] * k];
+                continue;
+            }
+            int p0[3] = {i, j, k}, p1[3] = {i, j, k};
+            p0[A] = std::max(c[A] - 1, 0);
+            p1[A] = std::min(c[A], last[d]);
+            const int64_t q = d == 0 ? 1 : (d == 1 ? sy[d] : sz[d]);
+            const float* b0 = g[d] + p0[0] + sy[d] * p0[1] + sz[d] * p0[2];
+            const float* b1 = g[d] + p1[0] + sy[d] * p1[1] + sz[d] * p1[2];
+            v[d] = 0.25f * (b0[0] + b1[0] + b0[q] + b1[q]);
+        }
+        return v;
+    }
+};
 
 void advectVelocity(float dt, FluidState* s) {
     const VelocitySampler vel(s->mac);
     const MacGrid& mac = s->mac;
-    for (int a = 0; a < 3; ++a) {
-        auto v0 = [&mac, a](int i, int j, int k) { return faceVelocity(mac, a, i, j, k); };
+    auto one = [&](int a, const auto& v0) {
         const ScalarGrid* src[1] = {&s->mac.component(a)};
         ScalarGrid* hat[1] = {&s->macScratch2.component(a)};
         ScalarGrid* dst[1] = {&s->macScratch.component(a)};
         advectFields(vel, v0, s->faceValid[a], dt, 1, src, hat, dst,
                      AdvectScratchRefs{&s->advectFwd, &s->advectLo, &s->advectHi});
-    }
+    };
+    one(0, FaceVelocityAt<0>(mac));
+    one(1, FaceVelocityAt<1>(mac));
+    one(2, FaceVelocityAt<2>(mac));
     for (int a = 0; a < 3; ++a) s->mac.component(a).data().swap(s->macScratch.component(a).data());
 }
 
@@ -1085,6 +1176,16 @@ void markLiquidFaces(FluidState* s) {
                     csy * j + csz * k;  // cell (0, j, k) (may be past the end along a)
                 const bool hasBRow = (a == 1 ? j < cn.y : a == 2 ? k < cn.z : true);
                 const bool hasARow = (a == 1 ? j > 0 : a == 2 ? k > 0 : true);
+                // No liquid cell in the cell rows beside this face row: no face is marked.
+                if (a != 0 && !(hasBRow && anyMarked(liquid + crow, cn.x)) &&
+                    !(hasARow && anyMarked(liquid + crow - step, cn.x))) {
+                    std::memset(valid + frow, 0, size_t(n.x));
+                    continue;
+                }
+                if (a == 0 && !anyMarked(liquid + crow, cn.x)) {
+                    std::memset(valid + frow, 0, size_t(n.x));
+                    continue;
+                }
                 for (int i = 0; i < n.x; ++i) {
                     const bool hasB = a == 0 ? i < cn.x : hasBRow;
                     const bool hasA = a == 0 ? i > 0 : hasARow;
@@ -1138,7 +1239,13 @@ void applyViscosity(const FluidSettings& settings, float dt, FluidState* s) {
         for (int it = 0; it < iters; ++it) {
             const ScalarGrid& cur = it == 0 ? u0 : u;
             forSlices(n.z, [&](int k) {
-                for (int j = 0; j < n.y; ++j)
+                for (int j = 0; j < n.y; ++j) {
+                    const int64_t row = u.index(0, j, k);
+                    if (!anyMarked(liquid.data() + row, n.x)) {  // no liquid face: copied
+                        std::memcpy(out.data().data() + row, cur.data().data() + row,
+                                    sizeof(float) * size_t(n.x));
+                        continue;
+                    }
                     for (int i = 0; i < n.x; ++i) {
                         const int64_t idx = u.index(i, j, k);
                         if (!liquid[size_t(idx)]) {
@@ -1182,6 +1289,7 @@ void applyViscosity(const FluidSettings& settings, float dt, FluidState* s) {
                         else
                             out[idx] = (u0[idx] + alpha * sum) / (1.0f + alpha * (m + selfCoef));
                     }
+                }
             });
             u.data().swap(out.data());
         }
@@ -1309,7 +1417,18 @@ ProjectResult project(const FluidSettings& settings, float dt, bool measure, Flu
                           settings.faces[5].kind == FluidBoundary::Kind::Open};
     // Assemble (each cell's row written by its own slice).
     forSlices(n.z, [&](int k) {
-        for (int j = 0; j < n.y; ++j)
+        for (int j = 0; j < n.y; ++j) {
+            const int64_t row = sy * j + sz * k;
+            if (!anyMarked(liquid.data() + row, n.x)) {  // no unknown in the row
+                const size_t bytes = sizeof(float) * size_t(n.x);
+                std::memset(pr.ax.data() + row, 0, bytes);
+                std::memset(pr.ay.data() + row, 0, bytes);
+                std::memset(pr.az.data() + row, 0, bytes);
+                std::memset(pr.diag.data() + row, 0, bytes);
+                std::memset(pr.rhs.data() + row, 0, bytes);
+                std::memset(pr.active.data() + row, 0, size_t(n.x) * sizeof(pr.active[0]));
+                continue;
+            }
             for (int i = 0; i < n.x; ++i) {
                 const int64_t c = i + sy * j + sz * k;
                 pr.ax[size_t(c)] = pr.ay[size_t(c)] = pr.az[size_t(c)] = 0.0f;
@@ -1345,6 +1464,7 @@ ProjectResult project(const FluidSettings& settings, float dt, bool measure, Flu
                 pr.active[size_t(c)] = 1;
                 pr.rhs[size_t(c)] = -cellDivergence(*s, i, j, k);
             }
+        }
     });
     // Couplings to a sealed neighbour are zero already (its face weights are all zero).
     r.divBefore = parallelReduce(
@@ -1391,6 +1511,17 @@ ProjectResult project(const FluidSettings& settings, float dt, bool measure, Flu
                 const int64_t crow = sy * j + sz * k;  // cell (0, j, k) (may be past the end)
                 const bool hasARow = a == 1 ? j > 0 : (a == 2 ? k > 0 : true);
                 const bool hasBRow = a == 1 ? j < n.y : (a == 2 ? k < n.z : true);
+                // No unknown in the cell rows beside this face row (for a = 0, its own cell
+                // row): the faces are not valid, the closed ones take the solid's velocity.
+                const bool anyA = a == 0 ? true : hasARow && anyMarked(pr.active.data() + crow - st, n.x);
+                const bool anyB = a == 0 ? anyMarked(pr.active.data() + crow, n.x)
+                                         : hasBRow && anyMarked(pr.active.data() + crow, n.x);
+                if ((a == 0 && !anyB) || (a != 0 && !anyA && !anyB)) {
+                    std::memset(valid.data() + frow, 0, size_t(fs.x));
+                    for (int i = 0; i < fs.x; ++i)
+                        if (w[frow + i] <= 0.0f) u[frow + i] = sv[frow + i];
+                    continue;
+                }
                 for (int i = 0; i < fs.x; ++i) {
                     const int64_t f = frow + i;
                     valid[size_t(f)] = 0;
@@ -1502,10 +1633,20 @@ double maxFaceSpeed(const FluidState& s) {
         m = std::max(m, parallelReduce(
                             int64_t(0), u.cellCount(), int64_t(8192), 0.0,
                             [ud, vd](int64_t b, int64_t e) {
-                                float x = 0;
-                                for (int64_t i = b; i < e; ++i)
-                                    x = std::max(x, vd[i] ? std::abs(ud[i]) : 0.0f);
-                                return double(x);
+                                // max over the valid faces of |u| as the bits of |u|: for
+                                // non-negative floats their order is the integers' (vectorized);
+                                // a NaN (bits past +inf) counts as 0, as std::max skipped it.
+                                int32_t x = 0;
+                                for (int64_t i = b; i < e; ++i) {
+                                    const float a = std::abs(ud[i]);
+                                    int32_t bits;
+                                    std::memcpy(&bits, &a, sizeof(bits));
+                                    bits = (vd[i] && bits <= 0x7f800000) ? bits : 0;
+                                    x = std::max(x, bits);
+                                }
+                                float r;
+                                std::memcpy(&r, &x, sizeof(r));
+                                return double(r);
                             },
                             [](double x, double y) { return std::max(x, y); }));
     }
@@ -1577,7 +1718,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             addGravity(settings, dts, s);
             applyViscosity(settings, dts, s);
             applyEmittersAndDrains(settings, dts, s);
-            applyBorderFaces(settings, s);
+            applyBorderFaces(settings, s, false);  // the weights were set at the sub-step's start
             markLiquid(s);
             st.forcesMs += msSince(t0);
         }

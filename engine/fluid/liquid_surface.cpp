@@ -417,14 +417,33 @@ void LiquidSurface::buildVelocity(const MacGrid& mac) {
     mVel4.resize(size_t(px) * py * pz * 4);
     float* out = mVel4.data();
     const int64_t rows = int64_t(py) * pz;  // rows of the padded grid
+    // Raw face and phi rows for the cells away from the ghost layer (MacGrid::cellVelocity's sums).
+    const float* gu = mac.u.data().data();
+    const float* gv = mac.v.data().data();
+    const float* gw = mac.w.data().data();
+    const float* gp = mLs.phi.data().data();
+    const int64_t usy = nx + 1, usz = int64_t(nx + 1) * ny;
+    const int64_t vsy = nx, vsz = int64_t(nx) * (ny + 1);
+    const int64_t wsy = nx, wsz = int64_t(nx) * ny;
     forChunks(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
         for (int64_t r = r0; r < r1; ++r) {
             const int pj = int(r % py), pk = int(r / py);
             const int j = std::clamp(pj - 1, 0, ny - 1);
             const int k = std::clamp(pk - 1, 0, nz - 1);
             float* o = out + 4 * r * px;
+            const bool inner = pj > 0 && pk > 0 && pj < py - 1 && pk < pz - 1;
             for (int pi = 0; pi < px; ++pi, o += 4) {
                 const int i = std::clamp(pi - 1, 0, nx - 1);
+                if (inner && pi > 0 && pi < px - 1) {
+                    const float* pu = gu + i + usy * j + usz * k;
+                    const float* pv = gv + i + vsy * j + vsz * k;
+                    const float* pw = gw + i + wsy * j + wsz * k;
+                    o[0] = 0.5f * (pu[0] + pu[1]);
+                    o[1] = 0.5f * (pv[0] + pv[vsy]);
+                    o[2] = 0.5f * (pw[0] + pw[wsz]);
+                    o[3] = gp[i + int64_t(nx) * (j + int64_t(ny) * k)];
+                    continue;
+                }
                 Vec3 v = mac.cellVelocity(i, j, k);
                 // Behind a closed face (wall, inflow) the ghost's normal component mirrors the
                 // cell's through the face's own value, so the interpolated normal velocity is
@@ -527,6 +546,32 @@ void LiquidSurface::advectPhi(float dt) {
     // traced. In the rows by an open face that are advected outside the band, that is nearly
     // every cell away from the liquid (the extrapolated velocity is 0 there).
     auto moves = [](const float* c) { return c[0] != 0.0f || c[1] != 0.0f || c[2] != 0.0f; };
+    // The row's cells to trace, in order: (|phi| < w, or the row or the cell by an open face)
+    // and moving. A row with no band cell (a vectorized test first) lists only the cells by an
+    // open x face: the same list without the per-cell test over the air.
+    const int openLoEnd = mOpen[0] ? std::min(kOpenRows, nx) : 0;
+    const int openHiBegin = std::max(mOpen[1] ? std::max(nx - kOpenRows, 0) : nx, openLoEnd);
+    auto listBand = [&](const float* phiRow, const float* laneRow, bool rowOpen, int* band,
+                        int* count) {
+        bool anyBand = rowOpen;
+        if (!anyBand) {
+            int inBand = 0;
+            for (int i = 0; i < nx; ++i) inBand |= std::abs(phiRow[i]) < w ? 1 : 0;
+            anyBand = inBand != 0;
+        }
+        int c = 0;
+        if (anyBand) {
+            for (int i = 0; i < nx; ++i)
+                if ((std::abs(phiRow[i]) < w || rowOpen || nearOpenX(i)) && moves(laneRow + 4 * i))
+                    band[c++] = i;
+        } else {
+            for (int i = 0; i < openLoEnd; ++i)
+                if (moves(laneRow + 4 * i)) band[c++] = i;
+            for (int i = openHiBegin; i < nx; ++i)
+                if (moves(laneRow + 4 * i)) band[c++] = i;
+        }
+        *count = c;
+    };
     {
         const GridView src(mLs.phi);
         forChunks(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
@@ -537,13 +582,11 @@ void LiquidSurface::advectPhi(float dt) {
                 const int64_t base = r * nx;
                 float* laneRow = const_cast<float*>(vel.cell(0, j, k));
                 int count = 0;
-                for (int i = 0; i < nx; ++i) {
-                    const float p = mLs.phi[base + i];
-                    mTmp[base + i] = p;
-                    if (!mc) laneRow[4 * i + 3] = p;
-                    if ((std::abs(p) < w || rowOpen || nearOpenX(i)) && moves(laneRow + 4 * i))
-                        band[count++] = i;
-                }
+                const float* phiRow = mLs.phi.data().data() + base;
+                std::memcpy(mTmp.data().data() + base, phiRow, sizeof(float) * size_t(nx));
+                if (!mc)
+                    for (int i = 0; i < nx; ++i) laneRow[4 * i + 3] = phiRow[i];
+                listBand(phiRow, laneRow, rowOpen, band, &count);
                 for (int q0 = 0; q0 < count; q0 += kBatch) {
                     const int m = std::min(kBatch, count - q0);
                     Vec3 mid[kBatch], from[kBatch];
@@ -592,13 +635,11 @@ void LiquidSurface::advectPhi(float dt) {
             const int64_t base = r * nx;
             float* laneRow = const_cast<float*>(vel.cell(0, j, k));
             int count = 0;
-            for (int i = 0; i < nx; ++i) {
-                const float p = mLs.phi[base + i];
-                mTmp2[base + i] = p;
-                laneRow[4 * i + 3] = p;
-                if ((std::abs(p) < w || rowOpen || nearOpenX(i)) && moves(laneRow + 4 * i))
-                    band[count++] = i;
-            }
+            const float* phiRow = mLs.phi.data().data() + base;
+            std::memcpy(mTmp2.data().data() + base, phiRow, sizeof(float) * size_t(nx));
+            // The fourth lanes hold this phi already (buildVelocity; the first pass left them
+            // with MacCormack on): only the band cells' new values are written below.
+            listBand(phiRow, laneRow, rowOpen, band, &count);
             for (int q0 = 0; q0 < count; q0 += kBatch) {
                 const int m = std::min(kBatch, count - q0);
                 Vec3 mid[kBatch], to[kBatch];
@@ -641,16 +682,24 @@ void LiquidSurface::keepOpenRows(int rows) {
     mOpenKeep.clear();
     if (!(mOpen[0] || mOpen[1] || mOpen[2] || mOpen[3] || mOpen[4] || mOpen[5])) return;
     const Vec3i n = mLs.phi.shape().size;
+    // In cell order: a whole row by an open y or z face, else the cells by an open x face.
+    const int loEnd = mOpen[0] ? std::min(rows, n.x) : 0;
+    const int hiBegin = std::max(mOpen[1] ? std::max(n.x - rows, 0) : n.x, loEnd);
+    auto keep = [&](int i, int j, int k) {
+        const int64_t c = mLs.phi.index(i, j, k);
+        mOpenKeep.push_back({int32_t(c), mLs.phi[c]});
+    };
     for (int k = 0; k < n.z; ++k)
-        for (int j = 0; j < n.y; ++j)
-            for (int i = 0; i < n.x; ++i) {
-                const bool near = (mOpen[0] && i < rows) || (mOpen[1] && i >= n.x - rows) ||
-                                  (mOpen[2] && j < rows) || (mOpen[3] && j >= n.y - rows) ||
-                                  (mOpen[4] && k < rows) || (mOpen[5] && k >= n.z - rows);
-                if (!near) continue;
-                const int64_t c = mLs.phi.index(i, j, k);
-                mOpenKeep.push_back({int32_t(c), mLs.phi[c]});
+        for (int j = 0; j < n.y; ++j) {
+            const bool nearRow = (mOpen[2] && j < rows) || (mOpen[3] && j >= n.y - rows) ||
+                                 (mOpen[4] && k < rows) || (mOpen[5] && k >= n.z - rows);
+            if (nearRow) {
+                for (int i = 0; i < n.x; ++i) keep(i, j, k);
+                continue;
             }
+            for (int i = 0; i < loEnd; ++i) keep(i, j, k);
+            for (int i = hiBegin; i < n.x; ++i) keep(i, j, k);
+        }
 }
 
 // After the redistancing: a kept cell takes its advected value where that is nearer the surface.
@@ -820,6 +869,9 @@ void LiquidSurface::extendIntoSolid(const ScalarGrid& solid) {
             for (int64_t r = r0; r < r1; ++r) {
                 const int j = int(r % ny), k = int(r / ny);
                 const int64_t base = r * nx;
+                int anySolid = 0;  // a row without a solid cell to fill is skipped
+                for (int i = 0; i < nx; ++i) anySolid |= state[base + i] == 0 ? 1 : 0;
+                if (!anySolid) continue;
                 for (int i = 0; i < nx; ++i) {
                     const int64_t c = base + i;
                     if (state[c] != 0) continue;
@@ -1107,7 +1159,9 @@ double LiquidSurface::computeVolume() const {
             for (int64_t r = r0; r < r1; ++r)
                 for (int i = 0; i < nx; ++i) {
                     const int64_t c = r * nx + i;
-                    float f = std::clamp(0.5f - phi[c] * invH, 0.0f, 1.0f);
+                    const float t = 0.5f - phi[c] * invH;
+                    if (t <= 0.0f) continue;  // air: adds +0 (skipped, the same sum)
+                    float f = std::clamp(t, 0.0f, 1.0f);
                     if (solid) f *= std::clamp(0.5f + mSolid[c] * invH, 0.0f, 1.0f);
                     acc += double(f);
                 }
@@ -1145,10 +1199,15 @@ double LiquidSurface::correctVolume(double targetVolume, float maxShiftCells) {
                 for (int64_t r = r0; r < r1; ++r)
                     for (int i = 0; i < nx; ++i) {
                         const int64_t c = r * nx + i;
-                        float f = std::clamp(0.5f - phi[c] * invH, 0.0f, 1.0f);
+                        const float t = 0.5f - phi[c] * invH;
+                        const bool onRamp = std::abs(phi[c]) < 0.5f * h;
+                        // Air off the ramp adds +0 to both sums (skipped: the same values,
+                        // without the adds' latency chain over the air).
+                        if (t <= 0.0f && !onRamp) continue;
+                        float f = std::clamp(t, 0.0f, 1.0f);
                         if (volumeSolid) f *= std::clamp(0.5f + mSolid[c] * invH, 0.0f, 1.0f);
                         acc.v += double(f);
-                        if (!(std::abs(phi[c]) < 0.5f * h)) continue;
+                        if (!onRamp) continue;
                         acc.ramp +=
                             solid ? double(std::clamp(0.5f + mSolid[c] * invH, 0.0f, 1.0f)) : 1.0;
                     }
@@ -1167,8 +1226,11 @@ double LiquidSurface::correctVolume(double targetVolume, float maxShiftCells) {
         if (std::abs(shift) < 1e-7 * hd) break;
         const float d = float(shift);
         forChunks(0, s.cellCount(), 8192, [&](int64_t a, int64_t b) {
-            for (int64_t c = a; c < b; ++c)
-                if (std::abs(phi[c]) < w) phi[c] = std::clamp(phi[c] - d, -w, w) + 0.0f;
+            // A select, not a branch (the same values; vectorized).
+            for (int64_t c = a; c < b; ++c) {
+                const float p = phi[c];
+                phi[c] = std::abs(p) < w ? std::clamp(p - d, -w, w) + 0.0f : p;
+            }
         });
         total += shift;
     }
