@@ -7,7 +7,12 @@
 #include <imgui_impl_glfw.h>
 #include <imgui_impl_opengl3.h>
 
+#include <atomic>
 #include <chrono>
+#include <condition_variable>
+#include <memory>
+#include <mutex>
+#include <thread>
 #include <cstdio>
 #include <cstdlib>
 #include <algorithm>
@@ -39,6 +44,8 @@ struct Input {
     OrbitCamera* camera = nullptr;
     AppState* app = nullptr;
     bool takeScreenshot = false;
+    bool screenshotWithoutUi = false;  // Shift+F12: the 3D view alone
+    bool focusRequested = false;       // Z: frame what was hit or what broke off
     bool leftWasDown = false;
     bool ground = true;           // the scene's ground plane, which the camera stays above
     float groundHeight = 0.0f;
@@ -53,14 +60,19 @@ void onMouseButton(GLFWwindow* window, int button, int action, int) {
         ++in->pendingClicks;
 }
 
-void onKey(GLFWwindow* window, int key, int, int action, int) {
+void onKey(GLFWwindow* window, int key, int, int action, int mods) {
     auto* in = static_cast<Input*>(glfwGetWindowUserPointer(window));
     if (action != GLFW_PRESS || ImGui::GetIO().WantCaptureKeyboard) return;
     switch (key) {
         case GLFW_KEY_SPACE: in->app->paused = !in->app->paused; break;
         case GLFW_KEY_N: in->app->stepOnce = true; break;
         case GLFW_KEY_R: in->app->resetRequested = true; break;
-        case GLFW_KEY_F12: in->takeScreenshot = true; break;
+        case GLFW_KEY_F12:
+            in->takeScreenshot = true;
+            in->screenshotWithoutUi = (mods & GLFW_MOD_SHIFT) != 0;
+            break;
+        case GLFW_KEY_U: in->app->uiHidden = !in->app->uiHidden; break;
+        case GLFW_KEY_Z: in->focusRequested = true; break;
         case GLFW_KEY_F: in->app->fluidToggleRequested = true; break;
         case GLFW_KEY_H: in->app->tool = in->app->tool == Tool::Hose ? Tool::AcidGun : Tool::Hose; break;
         case GLFW_KEY_W: in->app->waveRequested = true; break;
@@ -78,7 +90,7 @@ void onScroll(GLFWwindow* window, double, double dy) {
 
 // Mouse: left button shoots (a click fires one ball, holding fires a stream), right drag orbits,
 // middle drag pans. Nothing reaches the camera or the gun while ImGui wants the mouse.
-void updateMouse(GLFWwindow* window, Input* in, World* world, double realDt) {
+void updateMouse(GLFWwindow* window, Input* in, const World* world, double realDt, std::vector<Shot>* fired) {
     in->ground = world->settings.rigid.ground;
     in->groundHeight = world->settings.rigid.groundHeight;
     double x, y;
@@ -144,9 +156,198 @@ void updateMouse(GLFWwindow* window, Input* in, World* world, double realDt) {
             app.status = "out of reach at " + std::to_string(int(app.shot.speed)) + " m/s: raise the ball speed";
         app.lastAim = hit.point;
         app.lastAimValid = hit.hit;
-        world->fire(shot);
+        fired->push_back(shot);  // to the simulation thread, which fires it before its next step
         app.fireCooldown = 1.0 / std::max(app.fireRate, 0.1f);
     }
+}
+
+// ---- The simulation thread (play only; `corrode run` and the headless fallback step on the
+// main thread, so their results do not change). The simulation thread owns the World it steps;
+// the render thread draws a snapshot of it (bodies, balls, liquid surface, ledgers), made by the
+// simulation thread between steps when the render thread has taken the last one. Inputs (shots,
+// pause, time scale, step) are queued to it; scene loads, resets and panel edits take the world's
+// lock, which the simulation thread holds only while it steps or copies.
+struct SimShared {
+    std::mutex world;                 // held while the sim world is stepped, copied or edited
+    std::atomic<int> editorsWaiting{0};  // the render thread waits for `world`: the sim yields
+    std::mutex mx;                    // guards the rest
+    std::condition_variable wake;
+    bool running = true;
+    // render -> sim
+    std::vector<Shot> shots;
+    bool paused = false;
+    float timeScale = 1.0f;
+    float dt = 1.0f / 60.0f;
+    int stepOnce = 0;
+    bool wantSnapshot = true;
+    bool clockReset = false;          // a scene load or reset: forget the backlog
+    // sim -> render
+    std::unique_ptr<World> snapshot;
+    uint64_t generation = 0;          // bumped by scene loads and resets (body ids restart)
+    uint64_t snapshotGeneration = 0;
+    StepProfile profile;
+    RigidStats rigid;
+    double speed = 1.0, wanted = 1.0, stepMs = 0.0;
+};
+
+// What the renderer and the panels read of a world, copied (the World itself is not copyable).
+std::unique_ptr<World> displayCopy(const World& w) {
+    auto d = std::make_unique<World>();
+    d->settings = w.settings;
+    d->gravity = w.gravity;
+    d->camera = w.camera;
+    d->bodies() = w.bodies();
+    World::State st = w.saveState();
+    st.fluid.clear();   // the liquid's grids stay on the sim side; its surface is copied below
+    st.bubbles.clear();
+    st.recorded = Replay{};
+    st.playback = Replay{};
+    d->loadState(std::move(st));
+    const FluidPart& f = w.fluid();
+    FluidPart& g = d->fluid();
+    g.enabled = f.enabled;
+    g.present = f.present;
+    g.config = f.config;
+    g.settings = f.settings;
+    g.built = f.built;
+    g.stats = f.stats;
+    g.initialVolume = f.initialVolume;
+    g.sediment = f.sediment;
+    g.surfaceMesh = f.surfaceMesh;
+    g.twoWay = f.twoWay;
+    g.damping = f.damping;
+    g.hose = f.hose;
+    g.surfaceVersion = f.surfaceVersion;
+    g.liquidAcid = f.liquidAcid;
+    g.state.time = f.state.time;
+    if (f.enabled && f.built) {  // what the fumes read (liquidPhiAt: under the liquid, bubbles, not fumes)
+        g.state.config = f.state.config;
+        g.state.cells = f.state.cells;
+        g.state.surface = f.state.surface;
+        // What the ledgers (World::totals: sediment and acid in the liquid) and the panels read.
+        g.state.steps = f.state.steps;
+        g.state.mac = f.state.mac;
+        g.state.pressure = f.state.pressure;
+        g.state.temperature = f.state.temperature;
+        g.state.acid = f.state.acid;
+        g.state.sediment = f.state.sediment;
+        g.state.solidPhi = f.state.solidPhi;
+        g.state.solidNodePhi = f.state.solidNodePhi;
+        for (int a = 0; a < 3; ++a) g.state.faceWeight[a] = f.state.faceWeight[a];
+    }
+    d->bubbles() = w.bubbles();
+    return d;
+}
+
+// The panels' runtime edits of the display copy, given to the sim world.
+void applyPanelEdits(const World& d, World* w) {
+    w->settings = d.settings;
+    w->gravity = d.gravity;
+    for (Body& b : w->bodies())
+        for (const Body& e : d.bodies())
+            if (e.id == b.id) {
+                b.material = e.material;
+                b.erosion.material = e.erosion.material;
+            }
+    FluidPart& f = w->fluid();
+    const FluidPart& g = d.fluid();
+    f.settings = g.settings;
+    f.twoWay = g.twoWay;
+    f.damping = g.damping;
+    f.hose.acid = g.hose.acid;
+}
+
+void simThread(SimShared* sh, World* world) {
+    using clock = std::chrono::steady_clock;
+    auto last = clock::now(), windowStart = last;
+    double accumulator = 0.0, windowSim = 0.0, windowWanted = 0.0;
+    bool stepped = true;
+    for (;;) {
+        std::vector<Shot> shots;
+        bool paused, wantSnapshot, stepOnce = false;
+        float timeScale, dt;
+        {
+            std::lock_guard<std::mutex> lk(sh->mx);
+            if (!sh->running) return;
+            shots.swap(sh->shots);
+            paused = sh->paused;
+            timeScale = sh->timeScale;
+            dt = sh->dt;
+            if (sh->stepOnce > 0) {
+                --sh->stepOnce;
+                stepOnce = true;
+            }
+            wantSnapshot = sh->wantSnapshot;
+            if (sh->clockReset) {
+                accumulator = 0.0;
+                sh->clockReset = false;
+                stepped = true;
+            }
+        }
+        const auto now = clock::now();
+        const double realDt = std::chrono::duration<double>(now - last).count();
+        last = now;
+        if (!paused) {
+            accumulator += realDt * timeScale;
+            windowWanted += realDt * timeScale;
+        }
+        // A backlog of more than 0.25 s of simulated time is dropped: the simulation runs
+        // slower than real time (measured below) instead of spiralling.
+        accumulator = std::min(accumulator, std::max(0.25 * timeScale, double(dt)));
+        const bool doStep = (!paused && accumulator >= dt) || stepOnce || !shots.empty();
+        if (doStep) {
+            while (sh->editorsWaiting.load() > 0) std::this_thread::yield();
+            std::lock_guard<std::mutex> wl(sh->world);
+            for (Shot& s : shots) world->fire(s);
+            if ((!paused && accumulator >= dt) || stepOnce) {
+                const auto t0 = clock::now();
+                world->step(dt);
+                const double ms = std::chrono::duration<double, std::milli>(clock::now() - t0).count();
+                if (!stepOnce) accumulator -= dt;
+                windowSim += dt;
+                std::lock_guard<std::mutex> lk(sh->mx);
+                sh->profile = world->profile();
+                sh->rigid = world->rigidStats();
+                sh->stepMs = ms;
+            }
+            stepped = true;
+        }
+        const double window = std::chrono::duration<double>(clock::now() - windowStart).count();
+        if (window >= 1.0) {
+            std::lock_guard<std::mutex> lk(sh->mx);
+            sh->speed = windowSim / window;
+            sh->wanted = windowWanted / window;
+            windowStart = clock::now();
+            windowSim = windowWanted = 0.0;
+        }
+        if (wantSnapshot && stepped) {
+            while (sh->editorsWaiting.load() > 0) std::this_thread::yield();
+            std::unique_ptr<World> copy;
+            uint64_t gen;
+            {
+                std::lock_guard<std::mutex> wl(sh->world);
+                copy = displayCopy(*world);
+                std::lock_guard<std::mutex> lk(sh->mx);
+                gen = sh->generation;
+            }
+            std::lock_guard<std::mutex> lk(sh->mx);
+            sh->snapshot = std::move(copy);
+            sh->snapshotGeneration = gen;
+            sh->wantSnapshot = false;
+            stepped = false;
+        }
+        if (!doStep) {
+            std::unique_lock<std::mutex> lk(sh->mx);
+            sh->wake.wait_for(lk, std::chrono::milliseconds(1));
+        }
+    }
+}
+
+// Frames a world box (lo, hi) from the camera's current direction.
+void frameBox(OrbitCamera* camera, const Vec3& lo, const Vec3& hi) {
+    camera->target = 0.5f * (lo + hi);
+    const float radius = std::max(0.5f * glm::length(hi - lo), 0.05f);
+    camera->distance = std::clamp(radius / std::sin(0.5f * camera->fovY) * 1.3f, 0.15f, 50.0f);
 }
 
 // The preset name of a scene argument (the file stem of a bundled scene, also when given by its
@@ -250,7 +451,7 @@ int runWindow(const Options& o) {
     ImGui_ImplGlfw_InitForOpenGL(window, true);  // installs its callbacks, chaining ours below
     ImGui_ImplOpenGL3_Init("#version 450");
 
-    World world;
+    World world;  // the simulation's: stepped by the simulation thread from here on
     AppState app;
     app.sceneName = presetName(o.scene);
     OrbitCamera camera;
@@ -284,9 +485,29 @@ int runWindow(const Options& o) {
         onScroll(w, x, y);
     });
 
+    // The simulation on its own thread; this thread draws `display`, a copy of the sim world.
+    SimShared sim;
+    sim.dt = app.fixedDt;
+    std::unique_ptr<World> display = displayCopy(world);
+    uint64_t displayGeneration = 0;
+    BodyId sceneMaxId = 0, focusedPiece = 0;
+    auto noteSceneIds = [&](const World& w) {
+        sceneMaxId = 0;
+        for (const Body& b : w.bodies()) sceneMaxId = std::max(sceneMaxId, b.id);
+        focusedPiece = sceneMaxId;
+    };
+    noteSceneIds(world);
+    std::thread simulation(simThread, &sim, &world);
+    app.simThreaded = true;
+    StepProfile shownProfile;
+    RigidStats shownRigid;
+    app.simProfile = &shownProfile;
+    app.simRigid = &shownRigid;
+    bool uiWasActive = false;
+    bool hoseWasOn = false;
+
     const auto start = std::chrono::steady_clock::now();
     auto last = start;
-    double accumulator = 0.0;
     int frame = 0;
     while (!glfwWindowShouldClose(window)) {
         glfwPollEvents();
@@ -297,103 +518,199 @@ int runWindow(const Options& o) {
         app.frameMs.push(float(app.lastFrameMs));
         const double t = std::chrono::duration<double>(now - start).count();
 
-        updateMouse(window, &input, &world, realDt);
-        if (!app.requestedScene.empty()) {
-            if (loadPlayScene(app.requestedScene, 0, &world, &camera, &app)) {
-                app.sceneName = app.requestedScene;
-                renderer.forgetWorld();
+        // The newest snapshot, and the inputs for the simulation thread.
+        std::vector<Shot> fired;
+        updateMouse(window, &input, display.get(), realDt, &fired);
+        {
+            std::lock_guard<std::mutex> lk(sim.mx);
+            if (sim.snapshot && sim.snapshotGeneration == sim.generation) {
+                display = std::move(sim.snapshot);
+                if (sim.snapshotGeneration != displayGeneration) {
+                    renderer.forgetWorld();  // body ids and mesh versions start again
+                    displayGeneration = sim.snapshotGeneration;
+                }
+                sim.wantSnapshot = true;
             }
-            app.requestedScene.clear();
-            accumulator = 0.0;
-        }
-        if (app.resetRequested || app.rebuildRequested) {
-            // Reset keeps the grid resolution chosen in the Scene panel; so does a rebuild.
-            const int res = app.gridResolution;
-            const OrbitCamera keep = camera;
-            if (loadPlayScene(app.sceneName, res, &world, &camera, &app)) {
-                renderer.forgetWorld();
-                app.gridResolution = res;
-                if (app.rebuildRequested)
-                    app.status = "rebuilt at " + std::to_string(res) + " cells along the first solid's longest axis";
-            }
-            if (app.rebuildRequested) camera = keep;  // same view at another resolution
-            app.resetRequested = app.rebuildRequested = false;
-            accumulator = 0.0;
-        }
-        // The liquid: switched on or off (a scene without one gets an empty tank), the hose, the
-        // paddles, and a rebuild at another resolution.
-        if (app.fluidToggleRequested || (app.hoseOn && !world.fluid().enabled)) {
-            const bool on = app.fluidToggleRequested ? !world.fluid().enabled : true;
-            std::string err = on ? world.ensureFluidDomain() : std::string();
-            if (err.empty()) world.setFluidEnabled(on);
-            app.status = err.empty() ? std::string("liquid ") + (world.fluid().enabled ? "on" : "off") : "fluid: " + err;
-            if (world.fluid().enabled) {
-                const Vec3i r = world.fluid().config.resolution;
-                app.status += " (" + std::to_string(r.x) + "x" + std::to_string(r.y) + "x" + std::to_string(r.z) + " cells)";
-            }
-            std::printf("corrode play: %s\n", app.status.c_str());
-            std::fflush(stdout);
-            app.fluidToggleRequested = false;
-        }
-        if (app.waveRequested) {
-            bool any = false;
-            for (const FluidKinematicSolid& k : world.fluid().settings.kinematicSolids) any |= k.enabled;
-            for (FluidKinematicSolid& k : world.fluid().settings.kinematicSolids) k.enabled = !any;
-            app.waveRequested = false;
-        }
-        if (app.fluidRebuildRequested && world.fluid().present) {
-            FluidConfig c = world.fluid().config;
-            const Vec3 extent = Vec3(c.resolution) * c.spacing;
-            fitFluidCells(extent, std::max(app.fluidResolution, 8), &c);
-            FluidPart& f = world.fluid();
-            std::string err = validate(c, f.settings);
-            if (err.empty()) {
-                f.config = c;
-                err = world.rebuildFluid();
-            }
-            app.status = err.empty() ? "fluid rebuilt at " + std::to_string(app.fluidResolution) + " cells" : "fluid: " + err;
-            app.fluidRebuildRequested = false;
-        }
-        world.setHose(app.hoseOn && world.fluid().enabled, app.hosePoint, app.hoseDir, app.hoseSpeed, app.hoseRadius);
-        // Fixed steps; at most 4 per frame so a slow frame does not spiral.
-        if (!app.paused) accumulator += std::min(realDt, 0.1) * app.timeScale;
-        int steps = 0;
-        while (accumulator >= app.fixedDt && steps < 4) {
-            world.step(app.fixedDt);
-            accumulator -= app.fixedDt;
-            ++steps;
-        }
-        if (steps == 4) accumulator = 0.0;
-        if (app.stepOnce) {
-            world.step(app.fixedDt);
+            sim.snapshot.reset();
+            for (Shot& s : fired) sim.shots.push_back(s);
+            sim.paused = app.paused;
+            sim.timeScale = app.timeScale;
+            sim.dt = app.fixedDt;
+            if (app.stepOnce) ++sim.stepOnce;
             app.stepOnce = false;
+            shownProfile = sim.profile;
+            shownRigid = sim.rigid;
+            app.simSpeed = sim.speed;
+            app.simWanted = app.paused ? 0.0 : sim.wanted;
+            app.simStepMs = sim.stepMs;
+        }
+        sim.wake.notify_one();
+
+        // Focus (Z): the newest piece that broke off since the last focus, else the last hit.
+        if (input.focusRequested) {
+            input.focusRequested = false;
+            const Body* piece = nullptr;
+            for (const Body& b : display->bodies())
+                if (b.id > focusedPiece && (!piece || b.id > piece->id)) piece = &b;
+            if (piece) {
+                const Transform& p = piece->pose();
+                Vec3 lo(1e30f), hi(-1e30f);
+                for (int c = 0; c < 8; ++c) {
+                    const Vec3 l((c & 1) ? piece->localMax.x : piece->localMin.x,
+                                 (c & 2) ? piece->localMax.y : piece->localMin.y,
+                                 (c & 4) ? piece->localMax.z : piece->localMin.z);
+                    const Vec3 wpt = p.toWorld(l);
+                    lo = glm::min(lo, wpt);
+                    hi = glm::max(hi, wpt);
+                }
+                frameBox(&camera, lo, hi);
+                focusedPiece = piece->id;
+                app.status = "focus: the piece that broke off (body " + std::to_string(piece->id) + ")";
+            } else if (app.lastAimValid) {
+                frameBox(&camera, app.lastAim - Vec3(0.12f), app.lastAim + Vec3(0.12f));
+                app.status = "focus: where the last ball was aimed";
+            } else {
+                app.status = "focus (Z): nothing hit and nothing broke off yet";
+            }
+            if (input.ground) camera.keepAbove(input.groundHeight);
         }
 
+        // Panels, on the display copy; their runtime edits go to the sim world below.
         ImGui_ImplOpenGL3_NewFrame();
         ImGui_ImplGlfw_NewFrame();
         ImGui::NewFrame();
-        drawAllPanels(&world, &renderer.settings, &app, t);
+        if (!app.uiHidden) drawAllPanels(display.get(), &renderer.settings, &app, t);
+        const bool uiActive = ImGui::IsAnyItemActive();
+        const bool uiEdited = uiActive || uiWasActive;  // a release frame applies the last value too
+        uiWasActive = uiActive;
         ImGui::Render();
+
+        const bool edits = uiEdited || !app.requestedScene.empty() || app.resetRequested || app.rebuildRequested ||
+                           app.fluidToggleRequested || (app.hoseOn && !display->fluid().enabled) ||
+                           app.waveRequested || app.fluidRebuildRequested || app.fluidResetRequested ||
+                           app.hoseOn || hoseWasOn;
+        hoseWasOn = app.hoseOn;
+        if (edits) {
+            // Waits for the step in progress (the simulation thread yields to us).
+            ++sim.editorsWaiting;
+            std::unique_lock<std::mutex> wl(sim.world);
+            --sim.editorsWaiting;
+            bool newWorld = false;
+            if (uiEdited) applyPanelEdits(*display, &world);
+            if (!app.requestedScene.empty()) {
+                if (loadPlayScene(app.requestedScene, 0, &world, &camera, &app)) {
+                    app.sceneName = app.requestedScene;
+                    app.materialEdited = false;  // another scene: its own material
+                    newWorld = true;
+                }
+                app.requestedScene.clear();
+            }
+            if (app.resetRequested || app.rebuildRequested) {
+                // Reset keeps the grid resolution chosen in the Scene panel; so does a rebuild.
+                const int res = app.gridResolution;
+                const OrbitCamera keep = camera;
+                if (loadPlayScene(app.sceneName, res, &world, &camera, &app)) {
+                    newWorld = true;
+                    app.gridResolution = res;
+                    if (app.rebuildRequested)
+                        app.status = "rebuilt at " + std::to_string(res) + " cells along the first solid's longest axis";
+                    if (app.materialEdited) {
+                        for (Body& b : world.bodies()) b.material = app.material;
+                        app.status += std::string(app.status.empty() ? "" : "; ") +
+                                      "material sliders kept (Parameters: \"scene's values\" restores the file's)";
+                    }
+                }
+                if (app.rebuildRequested) camera = keep;  // same view at another resolution
+                app.resetRequested = app.rebuildRequested = false;
+            }
+            // The liquid: switched on or off (a scene without one gets an empty tank), the hose,
+            // the paddles, and a rebuild at another resolution.
+            if (app.fluidToggleRequested || (app.hoseOn && !world.fluid().enabled)) {
+                const bool on = app.fluidToggleRequested ? !world.fluid().enabled : true;
+                std::string err = on ? world.ensureFluidDomain() : std::string();
+                if (err.empty()) world.setFluidEnabled(on);
+                app.status = err.empty() ? std::string("liquid ") + (world.fluid().enabled ? "on" : "off") : "fluid: " + err;
+                if (world.fluid().enabled) {
+                    const Vec3i r = world.fluid().config.resolution;
+                    app.status += " (" + std::to_string(r.x) + "x" + std::to_string(r.y) + "x" + std::to_string(r.z) + " cells)";
+                }
+                std::printf("corrode play: %s\n", app.status.c_str());
+                std::fflush(stdout);
+                app.fluidToggleRequested = false;
+            }
+            if (app.waveRequested) {
+                bool any = false;
+                for (const FluidKinematicSolid& k : world.fluid().settings.kinematicSolids) any |= k.enabled;
+                for (FluidKinematicSolid& k : world.fluid().settings.kinematicSolids) k.enabled = !any;
+                app.waveRequested = false;
+            }
+            if (app.fluidResetRequested) {
+                if (world.fluid().present) world.rebuildFluid();
+                app.fluidResetRequested = false;
+            }
+            if (app.fluidRebuildRequested && world.fluid().present) {
+                FluidConfig c = world.fluid().config;
+                const Vec3 extent = Vec3(c.resolution) * c.spacing;
+                fitFluidCells(extent, std::max(app.fluidResolution, 8), &c);
+                FluidPart& f = world.fluid();
+                std::string err = validate(c, f.settings);
+                if (err.empty()) {
+                    f.config = c;
+                    err = world.rebuildFluid();
+                }
+                app.status = err.empty() ? "fluid rebuilt at " + std::to_string(app.fluidResolution) + " cells" : "fluid: " + err;
+                app.fluidRebuildRequested = false;
+            }
+            world.setHose(app.hoseOn && world.fluid().enabled, app.hosePoint, app.hoseDir, app.hoseSpeed, app.hoseRadius);
+            std::lock_guard<std::mutex> lk(sim.mx);
+            if (newWorld) {
+                ++sim.generation;
+                sim.clockReset = true;
+                sim.dt = app.fixedDt;
+                noteSceneIds(world);
+                // Show the new world at once (this frame), not after the next step.
+                display = displayCopy(world);
+                renderer.forgetWorld();
+                displayGeneration = sim.generation;
+                sim.snapshot.reset();
+                sim.wantSnapshot = true;
+            } else if (!sim.snapshot) {
+                sim.wantSnapshot = true;
+            }
+        }
 
         int fbw, fbh;
         glfwGetFramebufferSize(window, &fbw, &fbh);
         glBindFramebuffer(GL_FRAMEBUFFER, 0);
-        renderer.render(world, camera, fbw, fbh);
-        ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
-
+        renderer.render(*display, camera, fbw, fbh);
         ++frame;
         const bool last_frame = o.maxFrames > 0 && frame >= o.maxFrames;
-        if (input.takeScreenshot || (last_frame && !o.screenshotPath.empty())) {
-            const std::string path = input.takeScreenshot ? timestampedName("corrode") : o.screenshotPath;
+        auto save = [&](const std::string& path) {
             glReadBuffer(GL_BACK);
             const std::string err = writePng(path, readPixels(fbw, fbh));
             app.status = err.empty() ? "saved screenshot " + path : err;
             std::printf("corrode: %s\n", app.status.c_str());
+            std::fflush(stdout);
+        };
+        // Shift+F12: the 3D view alone (before the UI is drawn over it).
+        if (input.takeScreenshot && input.screenshotWithoutUi) {
+            save(timestampedName("corrode"));
+            input.takeScreenshot = false;
+        }
+        ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+        if (input.takeScreenshot || (last_frame && !o.screenshotPath.empty())) {
+            save(input.takeScreenshot ? timestampedName("corrode") : o.screenshotPath);
             input.takeScreenshot = false;
         }
         glfwSwapBuffers(window);
         if (last_frame) break;
     }
+    {
+        std::lock_guard<std::mutex> lk(sim.mx);
+        sim.running = false;
+    }
+    sim.wake.notify_one();
+    simulation.join();
     if (o.maxFrames > 0) {
         // What was simulated, measured on the world: the length of its steps is the scene's
         // (frameSteps), as in `corrode run`.
@@ -401,7 +718,6 @@ int runWindow(const Options& o) {
         std::printf("corrode play: %d frames, %lld steps of %.6g s, %.6g s simulated\n", frame,
                     static_cast<long long>(steps), steps > 0 ? world.time() / double(steps) : 0.0, world.time());
     }
-
     ImGui_ImplOpenGL3_Shutdown();
     ImGui_ImplGlfw_Shutdown();
     ImGui::DestroyContext();

@@ -73,6 +73,21 @@ struct AppState {
     History acidHistory;         // mol
     int64_t lastPlottedStep = -1;
     double lastFrameMs = 0.0;
+    // The simulation thread of `corrode play` (its World is stepped there; the panels see a
+    // snapshot): the last step's profile and rigid statistics (null: the World's own), and how
+    // fast simulated time advanced over the last second against what was asked.
+    const StepProfile* simProfile = nullptr;
+    const RigidStats* simRigid = nullptr;
+    bool simThreaded = false;
+    double simSpeed = 1.0;          // simulated s per real s, measured over about 1 s
+    double simWanted = 1.0;         // what the time scale asked for (0 while paused)
+    double simStepMs = 0.0;         // ms of wall-clock time of the last step
+    bool fluidResetRequested = false;  // the Fluid panel's "reset water" (applied to the sim world)
+    // Material sliders: once changed, kept across reset and rebuild (the scene file's values
+    // otherwise come back with the rebuilt bodies).
+    bool materialEdited = false;
+    Material material;
+    bool uiHidden = false;          // U: the panels, the hint and the crosshair are hidden
     // Display
     bool showHint = true;
     double hintUntil = 8.0;         // seconds since start the controls hint stays up

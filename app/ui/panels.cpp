@@ -118,8 +118,20 @@ void drawParametersPanel(World* world, RenderSettings* render, AppState* app) {
         helpMarker("Volumetric heat capacity of a cell, J/(m^3 K). Smaller: the reaction heats the surface more.");
         changed |= ImGui::SliderFloat("reaction heat", &m.reactionHeat, 0.0f, 5e6f, "%.3g J/mol", ImGuiSliderFlags_Logarithmic);
         helpMarker("Heat released per mole of metal dissolved (eq 17), J/mol. Mg + 2HCl releases about 4.6e5.");
-        if (changed)
+        if (changed) {
             for (Body& b : world->bodies()) b.material = m;
+            app->materialEdited = true;  // kept across reset and rebuild (play applies it again)
+            app->material = m;
+        }
+        if (app->materialEdited) {
+            ImGui::TextDisabled("edited: kept across reset and rebuild");
+            ImGui::SameLine();
+            if (ImGui::SmallButton("scene's values")) {
+                app->materialEdited = false;
+                app->resetRequested = true;
+            }
+            if (ImGui::IsItemHovered()) ImGui::SetTooltip("Reset the scene with the material of its file.");
+        }
         ImGui::PushStyleColor(ImGuiCol_Text, ImGui::GetStyleColorVec4(ImGuiCol_TextDisabled));
         ImGui::TextWrapped("density %.0f kg/m^3 (a configuration value: set in the scene file)", m.density);
         ImGui::PopStyleColor();
@@ -186,12 +198,25 @@ void drawStatsPanel(const World& world, AppState* app) {
     ImGui::PlotLines("##frame", app->frameMs.values.data(), app->frameMs.count, app->frameMs.head,
                      "frame time (ms)", 0.0f, 50.0f, ImVec2(360, 40));
     tip("Frame time over the last 240 frames (ms, 0-50).");
+    if (app->simThreaded) {
+        // The simulation runs on its own thread: the view and the UI keep the display's rate.
+        const bool behind = app->simWanted > 0.0 && app->simSpeed < 0.95 * app->simWanted;
+        if (behind)
+            ImGui::TextColored(ImVec4(1.0f, 0.6f, 0.3f, 1.0f), "simulation %.2fx real time: %.1fx slower than asked",
+                               app->simSpeed, app->simWanted / std::max(app->simSpeed, 1e-3));
+        else
+            ImGui::Text("simulation %.2fx real time%s", app->simSpeed, app->simWanted > 0.0 ? "" : " (paused)");
+        tip("Simulated seconds per real second over the last second, from the simulation thread. When a step costs "
+            "more than its share of real time the simulation falls behind (orange: by how much); the camera, the "
+            "panels and the aim keep the display's frame rate.");
+        ImGui::Text("last step %.1f ms", app->simStepMs);
+    }
     ImGui::Text("sim time %8.3f s   steps %lld", world.time(), (long long)world.stepCount());
     tip("Simulated time since the scene was loaded (s) and the number of fixed steps taken.");
     ImGui::Text("bodies   %zu   triangles %zu", world.bodies().size(), world.triangleCount());
     tip("Solids in the world (pieces that broke off count separately) and triangles of their surface meshes.");
     {
-        const RigidStats& rs = world.rigidStats();
+        const RigidStats& rs = app->simRigid ? *app->simRigid : world.rigidStats();
         ImGui::Text("rigid    %d awake  %d asleep  %d islands", rs.awakeBodies, rs.sleepingBodies, rs.islands);
         tip("Dynamic bodies integrated in the last step, those asleep (islands of touching bodies sleep and wake "
             "together), and the islands of awake bodies.");
@@ -233,7 +258,7 @@ void drawStatsPanel(const World& world, AppState* app) {
                      app->acidHistory.head, label, 0.0f, FLT_MAX, ImVec2(360, 40));
     tip("Acid in the world (mol HCl, on the solids and in flight) over the last 240 frames: "
         "jumps when balls are fired, decays as it reacts.");
-    const StepProfile& p = world.profile();
+    const StepProfile& p = app->simProfile ? *app->simProfile : world.profile();
     if (ImGui::BeginTable("stages", 2, ImGuiTableFlags_RowBg)) {
         auto row = [](const char* name, double ms, const char* what) {
             ImGui::TableNextRow();
@@ -309,7 +334,7 @@ void drawFluidPanel(World* world, RenderSettings* render, AppState* app) {
         ImGui::SliderFloat("damping", &f.damping, 0.0f, 50.0f, "%.1f 1/s");
         helpMarker("Extra rate (1/s) at which a submerged body takes the liquid's velocity, times its submerged "
                    "fraction (0: none, the coupling alone).");
-        if (ImGui::Button("reset water")) world->rebuildFluid();
+        if (ImGui::Button("reset water")) app->fluidResetRequested = true;
         helpMarker("Put the liquid back to the scene's starting regions (the solids are not reset).");
     }
     if (ImGui::CollapsingHeader("Acid in the liquid", ImGuiTreeNodeFlags_DefaultOpen)) {
