@@ -38,6 +38,8 @@ struct Options {
     int width = 1280, height = 720;
     int maxFrames = 0;            // 0: run until closed
     std::string screenshotPath;   // written after the last frame when --frames is given
+    bool sandbox = false;         // the scene's scripted shots off
+    bool logShots = false;        // print each shot's aim point and where its ball lands (tests)
 };
 
 struct Input {
@@ -46,6 +48,7 @@ struct Input {
     bool takeScreenshot = false;
     bool screenshotWithoutUi = false;  // Shift+F12: the 3D view alone
     bool focusRequested = false;       // Z: frame what was hit or what broke off
+    bool logShots = false;             // --log-shots
     bool leftWasDown = false;
     bool ground = true;           // the scene's ground plane, which the camera stays above
     float groundHeight = 0.0f;
@@ -152,11 +155,26 @@ void updateMouse(GLFWwindow* window, Input* in, const World* world, double realD
         RayHit hit;
         const bool reach = aimShot(targets, rs.ground, rs.groundHeight, origin, dir, muzzle, app.shot, world->gravity,
                                    &shot, &hit);
+        if (reach) {
+            // The balls move by semi-implicit Euler steps of fixedDt (velocity, then position):
+            // after n steps a ball is at x0 + v0 t + g t^2 / 2 + g dt t / 2, the parabola of a
+            // launch at v0 + g dt / 2. So launch at the ballistic solution less g dt / 2 and the
+            // ball passes through the aim point (at its steps) instead of ~g dt t / 2 below it
+            // (3 cm at the wall's range and 60 Hz).
+            const Vec3 v = shot.direction * shot.params.speed - world->gravity * (0.5f * app.fixedDt);
+            shot.params.speed = glm::length(v);
+            shot.direction = v / shot.params.speed;
+        }
         if (hit.hit && !reach)
             app.status = "out of reach at " + std::to_string(int(app.shot.speed)) + " m/s: raise the ball speed";
         app.lastAim = hit.point;
         app.lastAimValid = hit.hit;
         fired->push_back(shot);  // to the simulation thread, which fires it before its next step
+        if (in->logShots) {
+            std::printf("corrode play: shot fired (click at %.0f, %.0f px; last frame %.0f ms), aimed at (%.4f, %.4f, %.4f) m%s\n",
+                        x, y, realDt * 1000.0, hit.point.x, hit.point.y, hit.point.z, hit.hit ? "" : " (nothing under the cursor)");
+            std::fflush(stdout);
+        }
         app.fireCooldown = 1.0 / std::max(app.fireRate, 0.1f);
     }
 }
@@ -181,6 +199,7 @@ struct SimShared {
     int stepOnce = 0;
     bool wantSnapshot = true;
     bool clockReset = false;          // a scene load or reset: forget the backlog
+    bool logShots = false;            // --log-shots: print where each ball lands
     // sim -> render
     std::unique_ptr<World> snapshot;
     uint64_t generation = 0;          // bumped by scene loads and resets (body ids restart)
@@ -262,6 +281,7 @@ void simThread(SimShared* sh, World* world) {
     auto last = clock::now(), windowStart = last;
     double accumulator = 0.0, windowSim = 0.0, windowWanted = 0.0;
     bool stepped = true;
+    std::vector<Shot> unprobed;  // fired, not yet stepped (--log-shots)
     for (;;) {
         std::vector<Shot> shots;
         bool paused, wantSnapshot, stepOnce = false;
@@ -299,9 +319,33 @@ void simThread(SimShared* sh, World* world) {
             while (sh->editorsWaiting.load() > 0) std::this_thread::yield();
             std::lock_guard<std::mutex> wl(sh->world);
             for (Shot& s : shots) world->fire(s);
+            if (sh->logShots) unprobed.insert(unprobed.end(), shots.begin(), shots.end());
             if ((!paused && accumulator >= dt) || stepOnce) {
+                // --log-shots: the balls' paths of this step traced as World::step traces them
+                // (the same ProjectileSystem on a copy of its balls, against the bodies' level
+                // sets), to print where each ball lands.
+                std::vector<ProjectileHit> hits;
+                if (sh->logShots) {
+                    ProjectileSystem probe;
+                    probe.restore(world->projectiles().projectiles());
+                    for (const Shot& s : unprobed) probe.fire(s);
+                    unprobed.clear();
+                    std::vector<ProjectileTarget> targets;
+                    for (const Body& b : world->bodies())
+                        targets.push_back({&b.levelSet.phi, b.pose(), b.levelSet.bandWidth()});
+                    probe.step(dt, world->gravity, world->settings.projectiles, targets, &hits);
+                }
                 const auto t0 = clock::now();
                 world->step(dt);
+                if (sh->logShots) {
+                    for (const ProjectileHit& h : hits)
+                        std::printf("corrode play: ball landed on body %d at (%.4f, %.4f, %.4f) m (step %lld)\n", h.body,
+                                    h.worldPoint.x, h.worldPoint.y, h.worldPoint.z, (long long)world->stepCount());
+                    if (int(hits.size()) != world->flags().projectileHits)
+                        std::printf("corrode play: %d hits traced, the step counted %d\n", int(hits.size()),
+                                    world->flags().projectileHits);
+                    std::fflush(stdout);
+                }
                 const double ms = std::chrono::duration<double, std::milli>(clock::now() - t0).count();
                 if (!stepOnce) accumulator -= dt;
                 windowSim += dt;
@@ -383,7 +427,9 @@ bool loadPlayScene(const std::string& name, int resolution, World* world, OrbitC
     }
     // The scene as `corrode run` loads it (scene_load.h): settings, solids, scripted shots; on
     // failure *world is kept.
-    if (err.empty()) err = loadScene(def, world);
+    SceneBuildOptions build;
+    build.playShots = !app->sandbox;  // sandbox: the player does the damage alone
+    if (err.empty()) err = loadScene(def, world, build);
     if (!err.empty()) {
         std::fprintf(stderr, "corrode play: %s\n", err.c_str());
         app->status = err;
@@ -454,6 +500,7 @@ int runWindow(const Options& o) {
     World world;  // the simulation's: stepped by the simulation thread from here on
     AppState app;
     app.sceneName = presetName(o.scene);
+    app.sandbox = o.sandbox;
     OrbitCamera camera;
     if (!loadPlayScene(o.scene, 0, &world, &camera, &app)) {
         return kExitBadInput;
@@ -467,6 +514,7 @@ int runWindow(const Options& o) {
     Input input;
     input.camera = &camera;
     input.app = &app;
+    input.logShots = o.logShots;
     glfwSetWindowUserPointer(window, &input);
     // GLFW keeps one callback per event: ours run after ImGui's (installed above) by chaining.
     static GLFWkeyfun imguiKey = nullptr;
@@ -488,6 +536,7 @@ int runWindow(const Options& o) {
     // The simulation on its own thread; this thread draws `display`, a copy of the sim world.
     SimShared sim;
     sim.dt = app.fixedDt;
+    sim.logShots = o.logShots;
     std::unique_ptr<World> display = displayCopy(world);
     uint64_t displayGeneration = 0;
     BodyId sceneMaxId = 0, focusedPiece = 0;
@@ -588,7 +637,7 @@ int runWindow(const Options& o) {
         const bool edits = uiEdited || !app.requestedScene.empty() || app.resetRequested || app.rebuildRequested ||
                            app.fluidToggleRequested || (app.hoseOn && !display->fluid().enabled) ||
                            app.waveRequested || app.fluidRebuildRequested || app.fluidResetRequested ||
-                           app.hoseOn || hoseWasOn;
+                           app.hoseOn || hoseWasOn || app.sandboxChanged;
         hoseWasOn = app.hoseOn;
         if (edits) {
             // Waits for the step in progress (the simulation thread yields to us).
@@ -643,6 +692,15 @@ int runWindow(const Options& o) {
                 for (const FluidKinematicSolid& k : world.fluid().settings.kinematicSolids) any |= k.enabled;
                 for (FluidKinematicSolid& k : world.fluid().settings.kinematicSolids) k.enabled = !any;
                 app.waveRequested = false;
+            }
+            if (app.sandboxChanged) {
+                app.sandboxChanged = false;
+                if (app.sandbox) {
+                    world.playReplay(Replay{});  // the scene's scripted shots stop; the damage stays
+                    app.status = "sandbox: the scene's scripted shots are off (R resets the scene without them)";
+                } else {
+                    app.status = "scripted shots on: from the next reset (R)";
+                }
             }
             if (app.fluidResetRequested) {
                 if (world.fluid().present) world.rebuildFluid();
@@ -737,6 +795,8 @@ int playCommand(int argc, char** argv) {
     p.option("out", "DIR", "headless fallback: folder for the PNG frames", "corrode-frames");
     p.option("threads", "T", "simulation threads", "2");
     p.flag("headless", "render PNG frames even when a display is available");
+    p.flag("sandbox", "window: the scene's scripted shots are off (the Scene panel toggles it)");
+    p.flag("log-shots", "window: print each shot's aim point and where its ball lands (for tests)");
     if (std::string err = p.parse(std::vector<std::string>(argv, argv + argc)); !err.empty()) {
         std::fprintf(stderr, "%s\n", err.c_str());
         return kExitBadInput;
@@ -757,6 +817,8 @@ int playCommand(int argc, char** argv) {
         return kExitBadInput;
     }
     o.screenshotPath = p.get("screenshot");
+    o.logShots = p.has("log-shots");
+    o.sandbox = p.has("sandbox");
     setThreadCount(threads);
 
     const char* display = std::getenv("DISPLAY");

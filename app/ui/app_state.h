@@ -87,6 +87,8 @@ struct AppState {
     // otherwise come back with the rebuilt bodies).
     bool materialEdited = false;
     Material material;
+    bool sandbox = false;           // the scene's scripted shots are off (the player alone)
+    bool sandboxChanged = false;
     bool uiHidden = false;          // U: the panels, the hint and the crosshair are hidden
     // Display
     bool showHint = true;

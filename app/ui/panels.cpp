@@ -36,7 +36,8 @@ void drawScenePanel(AppState* app) {
     for (const SceneInfo& s : scenes) {
         const bool current = app->sceneName == s.name;
         if (current) ImGui::PushStyleColor(ImGuiCol_Header, ImVec4(0.26f, 0.59f, 0.98f, 0.55f));
-        if (ImGui::Selectable(s.name.c_str(), current, 0, ImVec2(280, 0)) && !current) app->requestedScene = s.name;
+        const std::string label = s.name == kDefaultSceneName ? s.name + "  (default)" : s.name;
+        if (ImGui::Selectable(label.c_str(), current, 0, ImVec2(280, 0)) && !current) app->requestedScene = s.name;
         if (current) ImGui::PopStyleColor();
         if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s", s.description.c_str());
     }
@@ -63,7 +64,9 @@ void drawScenePanel(AppState* app) {
     ImGui::SameLine();
     if (ImGui::Button("Reset (R)")) app->resetRequested = true;
     if (ImGui::IsItemHovered()) ImGui::SetTooltip("Rebuild the scene at the current grid resolution.");
-    if (!app->status.empty()) ImGui::TextWrapped("%s", app->status.c_str());
+    if (ImGui::Checkbox("sandbox", &app->sandbox)) app->sandboxChanged = true;
+    helpMarker("Sandbox: the scene's scripted shots are off, so the damage is yours alone. Switching it on stops "
+               "the shots still to come; switching it off brings them back at the next reset (R).");
     app->scenePanelBottom = ImGui::GetWindowPos().y + ImGui::GetWindowSize().y;
     ImGui::End();
 }
@@ -78,10 +81,12 @@ void drawParametersPanel(World* world, RenderSettings* render, AppState* app) {
     if (!placed && app->scenePanelBottom > 0.0f && ImGui::GetFrameCount() > 3) {
         ImGui::SetNextWindowPos(ImVec2(10, top), ImGuiCond_Always);
         ImGui::SetNextWindowSize(ImVec2(370, std::max(200.0f, display.y - top - 10.0f)), ImGuiCond_Always);
+        ImGui::SetNextWindowCollapsed(true, ImGuiCond_Always);  // collapsed at start: the stage stays in view
         placed = true;
     } else if (!placed) {
         ImGui::SetNextWindowPos(ImVec2(10, top), ImGuiCond_Always);
         ImGui::SetNextWindowSize(ImVec2(370, std::max(200.0f, display.y - top - 10.0f)), ImGuiCond_Always);
+        ImGui::SetNextWindowCollapsed(true, ImGuiCond_Always);
     }
     if (!ImGui::Begin("Parameters")) {
         ImGui::End();
@@ -195,9 +200,10 @@ void drawStatsPanel(const World& world, AppState* app) {
     ImGui::Text("frame    %6.2f ms (%4.0f fps)", app->lastFrameMs,
                 app->lastFrameMs > 0 ? 1000.0 / app->lastFrameMs : 0.0);
     tip("Real time of the last frame (ms): simulation steps, drawing and the UI; fps = 1000 / ms.");
+    ImGui::TextUnformatted("frame time (ms, 0-250)");  // the title above the plot, not over its curve
     ImGui::PlotLines("##frame", app->frameMs.values.data(), app->frameMs.count, app->frameMs.head,
-                     "frame time (ms)", 0.0f, 50.0f, ImVec2(360, 40));
-    tip("Frame time over the last 240 frames (ms, 0-50).");
+                     nullptr, 0.0f, 250.0f, ImVec2(360, 40));
+    tip("Frame time over the last 240 frames (ms, 0-250).");
     if (app->simThreaded) {
         // The simulation runs on its own thread: the view and the UI keep the display's rate.
         const bool behind = app->simWanted > 0.0 && app->simSpeed < 0.95 * app->simWanted;
@@ -250,16 +256,20 @@ void drawStatsPanel(const World& world, AppState* app) {
     }
     char label[64];
     std::snprintf(label, sizeof label, "solid volume %.5g m^3", app->volumeHistory.latest());
+    ImGui::TextUnformatted(label);  // the title above the plot, not over its curve
     ImGui::PlotLines("##volume", app->volumeHistory.values.data(), app->volumeHistory.count,
-                     app->volumeHistory.head, label, FLT_MAX, FLT_MAX, ImVec2(360, 40));
+                     app->volumeHistory.head, nullptr, FLT_MAX, FLT_MAX, ImVec2(360, 40));
     tip("Solid volume over the last 240 frames (m^3), auto-scaled: it falls as the acid eats the metal.");
     std::snprintf(label, sizeof label, "acid %.4g mol", app->acidHistory.latest());
+    ImGui::TextUnformatted(label);  // the title above the plot, not over its curve
     ImGui::PlotLines("##acid", app->acidHistory.values.data(), app->acidHistory.count,
-                     app->acidHistory.head, label, 0.0f, FLT_MAX, ImVec2(360, 40));
+                     app->acidHistory.head, nullptr, 0.0f, FLT_MAX, ImVec2(360, 40));
     tip("Acid in the world (mol HCl, on the solids and in flight) over the last 240 frames: "
         "jumps when balls are fired, decays as it reacts.");
     const StepProfile& p = app->simProfile ? *app->simProfile : world.profile();
-    if (ImGui::BeginTable("stages", 2, ImGuiTableFlags_RowBg)) {
+    // The stages, closed at first so the panel stays short and the scene in view.
+    ImGui::Text("step total %7.3f ms", p.total);
+    if (ImGui::CollapsingHeader("step stages (ms)") && ImGui::BeginTable("stages", 2, ImGuiTableFlags_RowBg)) {
         auto row = [](const char* name, double ms, const char* what) {
             ImGui::TableNextRow();
             ImGui::TableSetColumnIndex(0);
@@ -439,11 +449,13 @@ void drawFluidPanel(World* world, RenderSettings* render, AppState* app) {
         }
         char lab[64];
         std::snprintf(lab, sizeof lab, "eroded %.4g kg", app->erodedHistory.latest());
+        ImGui::TextUnformatted(lab);
         ImGui::PlotLines("##eroded", app->erodedHistory.values.data(), app->erodedHistory.count, app->erodedHistory.head,
-                         lab, 0.0f, FLT_MAX, ImVec2(360, 36));
+                         nullptr, 0.0f, FLT_MAX, ImVec2(360, 36));
         std::snprintf(lab, sizeof lab, "suspended %.4g kg", app->suspendedHistory.latest());
+        ImGui::TextUnformatted(lab);
         ImGui::PlotLines("##susp", app->suspendedHistory.values.data(), app->suspendedHistory.count,
-                         app->suspendedHistory.head, lab, 0.0f, FLT_MAX, ImVec2(360, 36));
+                         app->suspendedHistory.head, nullptr, 0.0f, FLT_MAX, ImVec2(360, 36));
     }
     ImGui::PopItemWidth();
     const FluidStats& st = f.stats;
@@ -465,11 +477,13 @@ void drawFluidPanel(World* world, RenderSettings* render, AppState* app) {
     }
     char label[64];
     std::snprintf(label, sizeof label, "liquid volume %.5g m^3", app->liquidVolumeHistory.latest());
+    ImGui::TextUnformatted(label);  // the title above the plot, not over its curve
     ImGui::PlotLines("##lvol", app->liquidVolumeHistory.values.data(), app->liquidVolumeHistory.count,
-                     app->liquidVolumeHistory.head, label, FLT_MAX, FLT_MAX, ImVec2(360, 40));
+                     app->liquidVolumeHistory.head, nullptr, FLT_MAX, FLT_MAX, ImVec2(360, 40));
     std::snprintf(label, sizeof label, "kinetic energy %.4g J", app->kineticHistory.latest());
+    ImGui::TextUnformatted(label);
     ImGui::PlotLines("##ke", app->kineticHistory.values.data(), app->kineticHistory.count, app->kineticHistory.head,
-                     label, 0.0f, FLT_MAX, ImVec2(360, 40));
+                     nullptr, 0.0f, FLT_MAX, ImVec2(360, 40));
     if (ImGui::BeginTable("fluidstages", 2, ImGuiTableFlags_RowBg)) {
         auto row = [](const char* name, double ms) {
             ImGui::TableNextRow();
@@ -510,8 +524,10 @@ void drawToolLabel(const World& world, const AppState& app) {
     ImGui::Begin("##tool", nullptr,
                  ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoInputs |
                      ImGuiWindowFlags_NoFocusOnAppearing | ImGuiWindowFlags_NoNav);
-    ImGui::Text("tool: %s   (H switches)   liquid %s (F)", app.tool == Tool::Hose ? "water hose" : "acid gun",
-                world.fluid().enabled ? "on" : "off");
+    ImGui::Text("tool: %s   (H switches)   liquid %s (F)%s", app.tool == Tool::Hose ? "water hose" : "acid gun",
+                world.fluid().enabled ? "on" : "off", app.sandbox ? "   sandbox" : "");
+    // The last message (screenshot saved, rebuilt, out of reach...), whole: this window grows to fit.
+    if (!app.status.empty()) ImGui::TextUnformatted(app.status.c_str());
     ImGui::End();
 }
 
@@ -524,9 +540,12 @@ void drawControlsHint(double t, AppState* app) {
                  ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_AlwaysAutoResize |
                      ImGuiWindowFlags_NoInputs | ImGuiWindowFlags_NoFocusOnAppearing |
                      ImGuiWindowFlags_NoNav);
+    // Narrow enough to sit between the Parameters and Stats panels at 1280 px.
     ImGui::TextUnformatted(
-        "Left click: shoot acid (hold: stream)   Right drag: orbit   Middle drag: pan   Wheel: zoom\n"
-        "Space: pause   N: step   R: reset   F: liquid on/off   H: hose/acid gun   W: waves   F12: screenshot   Esc: quit");
+        "Left click: shoot acid (hold: stream)   Right drag: orbit\n"
+        "Middle drag: pan   Wheel: zoom   Z: focus on the hit   U: hide UI\n"
+        "Space: pause   N: step   R: reset   F: liquid   H: hose   W: waves\n"
+        "F12: screenshot (Shift+F12: without the UI)   Esc: quit");
     ImGui::End();
 }
 

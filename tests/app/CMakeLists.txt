@@ -50,3 +50,7 @@ set_tests_properties(app.hostile_run PROPERTIES LABELS app TIMEOUT 300)
 add_test(NAME soak.short COMMAND ${CMAKE_SOURCE_DIR}/scripts/soak.sh --corrode $<TARGET_FILE:corrode>
          --frames 240 --resolution 24 --window 80 --seed 2)
 set_tests_properties(soak.short PROPERTIES LABELS soak_short TIMEOUT 120)
+# Issue 27: clicks through xdotool (the mouse's path): a ball lands within 2 cm of the point
+# clicked on the wall, and a click shorter than a frame fires exactly one ball.
+add_test(NAME app.click_aim_under_xvfb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/click_aim_under_xvfb_test.sh $<TARGET_FILE:corrode>)
+set_tests_properties(app.click_aim_under_xvfb PROPERTIES LABELS app TIMEOUT 180 SKIP_RETURN_CODE 77)
