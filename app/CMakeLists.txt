@@ -33,6 +33,8 @@ add_library(corrode_render STATIC
   render/camera.h render/camera.cpp
   render/image.h render/image.cpp)
 target_include_directories(corrode_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+# A scene's acid baths drawn as translucent liquid (issue 27), apart from the renderer.
+target_sources(corrode_render PRIVATE render/bath.h render/bath.cpp)
 target_compile_options(corrode_render PRIVATE ${CORRODE_WARNINGS})
 target_compile_definitions(corrode_render PUBLIC CORRODE_SHADER_DIR="${CORRODE_SHADER_DIR}")
 target_include_directories(corrode_render PRIVATE /usr/include/stb)

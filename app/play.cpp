@@ -21,6 +21,7 @@
 #include "cli.h"
 #include "core/parallel.h"
 #include "headless.h"
+#include "render/bath.h"
 #include "render/camera.h"
 #include "render/framebuffer.h"
 #include "render/image.h"
@@ -147,7 +148,11 @@ void updateMouse(GLFWwindow* window, Input* in, const World* world, double realD
         const Vec3 eye = in->camera->eye();
         const Vec3 forward = glm::normalize(in->camera->target - eye);
         const Vec3 right = glm::normalize(glm::cross(forward, Vec3(0, 1, 0)));
-        const Vec3 muzzle = eye + right * 0.12f - Vec3(0.0f, 0.08f, 0.0f);
+        // Scaled with the view: a quarter of the way to the target, off to the lower right, so a
+        // ball enters from the screen's lower right corner and arcs across to the aim point.
+        const float d = std::clamp(in->camera->distance, 0.3f, 10.0f);
+        const Vec3 up = glm::normalize(glm::cross(right, forward));
+        const Vec3 muzzle = eye + forward * (0.22f * d) + right * (0.2f * d) - up * (0.1f * d);
         std::vector<ProjectileTarget> targets;
         for (const Body& b : world->bodies()) targets.push_back({&b.levelSet.phi, b.pose(), b.levelSet.bandWidth()});
         const RigidSettings& rs = world->settings.rigid;
@@ -511,6 +516,13 @@ int runWindow(const Options& o) {
         return kExitInternal;
     }
 
+    BathDrawer bath;  // the scene's acid baths, translucent over the scene
+    if (std::string err = bath.init(); !err.empty()) {
+        std::fprintf(stderr, "corrode play: bath: %s\n", err.c_str());
+        return kExitInternal;
+    }
+    bath.fit(world);
+
     Input input;
     input.camera = &camera;
     input.app = &app;
@@ -729,6 +741,7 @@ int runWindow(const Options& o) {
                 // Show the new world at once (this frame), not after the next step.
                 display = displayCopy(world);
                 renderer.forgetWorld();
+                bath.fit(world);
                 displayGeneration = sim.generation;
                 sim.snapshot.reset();
                 sim.wantSnapshot = true;
@@ -741,6 +754,7 @@ int runWindow(const Options& o) {
         glfwGetFramebufferSize(window, &fbw, &fbh);
         glBindFramebuffer(GL_FRAMEBUFFER, 0);
         renderer.render(*display, camera, fbw, fbh);
+        bath.draw(*display, camera, fbw, fbh);
         ++frame;
         const bool last_frame = o.maxFrames > 0 && frame >= o.maxFrames;
         auto save = [&](const std::string& path) {

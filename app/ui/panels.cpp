@@ -37,7 +37,7 @@ void drawScenePanel(AppState* app) {
         const bool current = app->sceneName == s.name;
         if (current) ImGui::PushStyleColor(ImGuiCol_Header, ImVec4(0.26f, 0.59f, 0.98f, 0.55f));
         const std::string label = s.name == kDefaultSceneName ? s.name + "  (default)" : s.name;
-        if (ImGui::Selectable(label.c_str(), current, 0, ImVec2(280, 0)) && !current) app->requestedScene = s.name;
+        if (ImGui::Selectable(label.c_str(), current, 0, ImVec2(200, 0)) && !current) app->requestedScene = s.name;
         if (current) ImGui::PopStyleColor();
         if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s", s.description.c_str());
     }
@@ -189,7 +189,9 @@ void drawParametersPanel(World* world, RenderSettings* render, AppState* app) {
 void drawStatsPanel(const World& world, AppState* app) {
     const ImVec2 size = ImGui::GetIO().DisplaySize;
     ImGui::SetNextWindowPos(ImVec2(size.x - 390, 10), ImGuiCond_FirstUseEver);
-    // Auto-resized: every line and plot visible, no scrolling.
+    // Collapsed at start so the stage stays in view (the tool label says when the simulation
+    // falls behind real time). Auto-resized: every line and plot visible, no scrolling.
+    ImGui::SetNextWindowCollapsed(true, ImGuiCond_FirstUseEver);
     if (!ImGui::Begin("Stats", nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
         ImGui::End();
         return;
@@ -526,6 +528,9 @@ void drawToolLabel(const World& world, const AppState& app) {
                      ImGuiWindowFlags_NoFocusOnAppearing | ImGuiWindowFlags_NoNav);
     ImGui::Text("tool: %s   (H switches)   liquid %s (F)%s", app.tool == Tool::Hose ? "water hose" : "acid gun",
                 world.fluid().enabled ? "on" : "off", app.sandbox ? "   sandbox" : "");
+    if (app.simThreaded && app.simWanted > 0.0 && app.simSpeed < 0.95 * app.simWanted)
+        ImGui::TextColored(ImVec4(1.0f, 0.6f, 0.3f, 1.0f), "simulation at %.2fx real time (%.1fx slower than asked; Stats)",
+                           app.simSpeed, app.simWanted / std::max(app.simSpeed, 1e-3));
     // The last message (screenshot saved, rebuilt, out of reach...), whole: this window grows to fit.
     if (!app.status.empty()) ImGui::TextUnformatted(app.status.c_str());
     ImGui::End();
