@@ -76,6 +76,13 @@ void onKey(GLFWwindow* window, int key, int, int action, int mods) {
             in->screenshotWithoutUi = (mods & GLFW_MOD_SHIFT) != 0;
             break;
         case GLFW_KEY_U: in->app->uiHidden = !in->app->uiHidden; break;
+        case GLFW_KEY_1:
+        case GLFW_KEY_2:
+        case GLFW_KEY_3:
+            in->app->acidPreset = key - GLFW_KEY_1;
+            in->app->shot = kAcidPresets[in->app->acidPreset].shot;
+            in->app->status = std::string("acid: ") + kAcidPresets[in->app->acidPreset].name;
+            break;
         case GLFW_KEY_Z: in->focusRequested = true; break;
         case GLFW_KEY_F: in->app->fluidToggleRequested = true; break;
         case GLFW_KEY_H: in->app->tool = in->app->tool == Tool::Hose ? Tool::AcidGun : Tool::Hose; break;
@@ -287,6 +294,7 @@ void simThread(SimShared* sh, World* world) {
     double accumulator = 0.0, windowSim = 0.0, windowWanted = 0.0;
     bool stepped = true;
     std::vector<Shot> unprobed;  // fired, not yet stepped (--log-shots)
+    auto lastSnapshot = last - std::chrono::seconds(1);
     for (;;) {
         std::vector<Shot> shots;
         bool paused, wantSnapshot, stepOnce = false;
@@ -369,7 +377,10 @@ void simThread(SimShared* sh, World* world) {
             windowStart = clock::now();
             windowSim = windowWanted = 0.0;
         }
-        if (wantSnapshot && stepped) {
+        // A copy at most every 30 ms (about what the eye needs; copying a big world costs the
+        // simulation time), and only of a world that changed.
+        if (wantSnapshot && stepped && clock::now() - lastSnapshot >= std::chrono::milliseconds(30)) {
+            lastSnapshot = clock::now();
             while (sh->editorsWaiting.load() > 0) std::this_thread::yield();
             std::unique_ptr<World> copy;
             uint64_t gen;

@@ -30,6 +30,18 @@ enum class Tool {
     Hose,     // pours liquid where the cursor points (switches the fluid on)
 };
 
+// The acid gun's presets (keys 1-3 and the Scene panel's buttons).
+struct AcidPreset {
+    const char* name;
+    ShotParams shot;  // speed m/s, radius m, acid mol
+    const char* what;
+};
+inline constexpr AcidPreset kAcidPresets[3] = {
+    {"drip", {5.0f, 0.015f, 0.6f}, "small slow drops: a faint etch that spreads"},
+    {"splash", {8.0f, 0.04f, 5.0f}, "the default: a pit you can see from the default camera"},
+    {"strong", {12.0f, 0.06f, 25.0f}, "a big dose: a deep crater, glowing, that cuts thin parts loose"},
+};
+
 struct AppState {
     // Simulation control
     bool paused = false;
@@ -38,7 +50,8 @@ struct AppState {
     float timeScale = 1.0f;        // simulated seconds per real second
     float fixedDt = 1.0f / 60.0f;  // s, one simulation step
     // Shooting
-    ShotParams shot;               // speed m/s, radius m, acid mol per ball
+    ShotParams shot{8.0f, 0.04f, 5.0f};  // speed m/s, radius m, acid mol per ball: the "splash"
+                                         // preset, whose pit shows from the default camera
     float fireRate = 10.0f;        // balls per second while the button is held
     double fireCooldown = 0.0;     // s until the next ball of a stream
     Tool tool = Tool::AcidGun;
@@ -89,7 +102,8 @@ struct AppState {
     Material material;
     bool sandbox = false;           // the scene's scripted shots are off (the player alone)
     bool sandboxChanged = false;
-    bool uiHidden = false;          // U: the panels, the hint and the crosshair are hidden
+    bool uiHidden = false;
+    int acidPreset = 1;             // the gun's preset last picked (kAcidPresets; -1: sliders edited)          // U: the panels, the hint and the crosshair are hidden
     // Display
     bool showHint = true;
     double hintUntil = 8.0;         // seconds since start the controls hint stays up

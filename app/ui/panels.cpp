@@ -64,6 +64,22 @@ void drawScenePanel(AppState* app) {
     ImGui::SameLine();
     if (ImGui::Button("Reset (R)")) app->resetRequested = true;
     if (ImGui::IsItemHovered()) ImGui::SetTooltip("Rebuild the scene at the current grid resolution.");
+    ImGui::TextUnformatted("acid:");
+    for (int i = 0; i < 3; ++i) {
+        ImGui::SameLine();
+        const bool on = app->acidPreset == i;
+        if (on) ImGui::PushStyleColor(ImGuiCol_Button, ImVec4(0.26f, 0.59f, 0.98f, 0.8f));
+        char label[32];
+        std::snprintf(label, sizeof label, "%s (%d)", kAcidPresets[i].name, i + 1);
+        if (ImGui::SmallButton(label)) {
+            app->shot = kAcidPresets[i].shot;
+            app->acidPreset = i;
+        }
+        if (on) ImGui::PopStyleColor();
+        if (ImGui::IsItemHovered())
+            ImGui::SetTooltip("%s: %.0f m/s, radius %.3f m, %.2g mol HCl per ball", kAcidPresets[i].what,
+                              kAcidPresets[i].shot.speed, kAcidPresets[i].shot.radius, kAcidPresets[i].shot.acid);
+    }
     if (ImGui::Checkbox("sandbox", &app->sandbox)) app->sandboxChanged = true;
     helpMarker("Sandbox: the scene's scripted shots are off, so the damage is yours alone. Switching it on stops "
                "the shots still to come; switching it off brings them back at the next reset (R).");
@@ -102,12 +118,15 @@ void drawParametersPanel(World* world, RenderSettings* render, AppState* app) {
         helpMarker("Fixed simulation steps per simulated second (Hz). Higher is more accurate and slower.");
     }
     if (ImGui::CollapsingHeader("Acid balls", ImGuiTreeNodeFlags_DefaultOpen)) {
+        const ShotParams before = app->shot;
         ImGui::SliderFloat("ball speed", &app->shot.speed, 1.0f, 40.0f, "%.1f m/s");
         helpMarker("Muzzle speed of an acid ball (m/s). Balls then fall under gravity.");
         ImGui::SliderFloat("ball radius", &app->shot.radius, 0.005f, 0.2f, "%.3f m", ImGuiSliderFlags_Logarithmic);
         helpMarker("Radius of an acid ball (m); the acid spreads over about this radius where it lands.");
         ImGui::SliderFloat("acid per ball", &app->shot.acid, 1e-3f, 50.0f, "%.3f mol", ImGuiSliderFlags_Logarithmic);
         helpMarker("Moles of HCl a ball carries (mol). Each mole of magnesium dissolved consumes two (eq 12).");
+        if (before.speed != app->shot.speed || before.radius != app->shot.radius || before.acid != app->shot.acid)
+            app->acidPreset = -1;  // the sliders' own values: no preset highlighted
         ImGui::SliderFloat("rate of fire", &app->fireRate, 1.0f, 60.0f, "%.0f balls/s", ImGuiSliderFlags_Logarithmic);
         helpMarker("Balls per second while the left mouse button is held (1/s).");
     }
@@ -550,7 +569,8 @@ void drawControlsHint(double t, AppState* app) {
         "Left click: shoot acid (hold: stream)   Right drag: orbit\n"
         "Middle drag: pan   Wheel: zoom   Z: focus on the hit   U: hide UI\n"
         "Space: pause   N: step   R: reset   F: liquid   H: hose   W: waves\n"
-        "F12: screenshot (Shift+F12: without the UI)   Esc: quit");
+        "1/2/3: acid drip/splash/strong   F12: screenshot (Shift+F12: no UI)\n"
+        "Esc: quit");
     ImGui::End();
 }
 
