@@ -15,7 +15,7 @@ void main() {
     float fresnel = 0.02 + 0.98 * pow(1.0 - max(dot(n, v), 0.0), 5.0);
     vec3 h = normalize(normalize(uLightDir) + v);
     float spec = pow(max(dot(n, h), 0.0), 120.0) * (n.y > 0.5 ? 1.0 : 0.0);
-    float alpha = clamp(uOpacity + 0.6 * fresnel, 0.0, 0.9);
+    float alpha = clamp(uOpacity + 0.35 * fresnel, 0.0, 0.6);
     vec3 c = uColor * (0.55 + 0.45 * max(dot(n, normalize(uLightDir)), 0.0));
     fragColor = vec4(c * alpha + vec3(spec), alpha);
 }

@@ -46,7 +46,8 @@ void BathDrawer::fit(const World& world, float margin) {
 
 void BathDrawer::draw(const World& world, const OrbitCamera& camera, int width, int height) {
     const std::vector<AcidBath>& baths = world.settings.sources.baths;
-    if (baths.empty() || !mFitted || width <= 0 || height <= 0) return;
+    // With a fluid the baths are its initial acid liquid, which the renderer draws itself.
+    if (baths.empty() || !mFitted || world.fluid().present || width <= 0 || height <= 0) return;
     const RigidSettings& rs = world.settings.rigid;
     const float floor = rs.ground ? rs.groundHeight : mLo.y;
     float level = floor;
@@ -69,7 +70,7 @@ void BathDrawer::draw(const World& world, const OrbitCamera& camera, int width, 
     mShader.set("uEye", camera.eye());
     mShader.set("uLightDir", glm::normalize(glm::vec3(0.4f, 1.0f, 0.3f)));
     mShader.set("uColor", glm::vec3(0.45f, 0.85f, 0.35f));
-    mShader.set("uOpacity", 0.28f);
+    mShader.set("uOpacity", 0.12f);
     glEnable(GL_DEPTH_TEST);
     glEnable(GL_BLEND);
     glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
