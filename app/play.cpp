@@ -800,6 +800,13 @@ int runWindow(const Options& o) {
         const int64_t steps = world.stepCount();
         std::printf("corrode play: %d frames, %lld steps of %.6g s, %.6g s simulated\n", frame,
                     static_cast<long long>(steps), steps > 0 ? world.time() / double(steps) : 0.0, world.time());
+        // The view's rate against the simulation's (its own thread): median frame time of the
+        // last frames, the last step's cost and the simulated seconds per real second.
+        std::vector<float> ms(app.frameMs.values.begin(), app.frameMs.values.begin() + app.frameMs.count);
+        std::sort(ms.begin(), ms.end());
+        std::printf("corrode play: frame time median %.1f ms over the last %d frames; last step %.1f ms; simulation "
+                    "%.2fx real time\n",
+                    ms.empty() ? 0.0 : double(ms[ms.size() / 2]), int(ms.size()), sim.stepMs, sim.speed);
     }
     ImGui_ImplOpenGL3_Shutdown();
     ImGui_ImplGlfw_Shutdown();
