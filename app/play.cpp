@@ -200,6 +200,8 @@ void updateMouse(GLFWwindow* window, Input* in, const World* world, double realD
 struct SimShared {
     std::mutex world;                 // held while the sim world is stepped, copied or edited
     std::atomic<int> editorsWaiting{0};  // the render thread waits for `world`: the sim yields
+    std::atomic<bool> syncWanted{false};  // the render thread wants `world` between two steps for a
+                                          // panel edit or the hose, without waiting for a step
     std::mutex mx;                    // guards the rest
     std::condition_variable wake;
     bool running = true;
@@ -329,6 +331,9 @@ void simThread(SimShared* sh, World* world) {
         accumulator = std::min(accumulator, std::max(0.25 * timeScale, double(dt)));
         const bool doStep = (!paused && accumulator >= dt) || stepOnce || !shots.empty();
         if (doStep) {
+            // A panel edit or the hose: the render thread takes the world before this step (it
+            // tries once a frame, so wait up to about a slow frame).
+            for (int i = 0; i < 250 && sh->syncWanted.load(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(1));
             while (sh->editorsWaiting.load() > 0) std::this_thread::yield();
             std::lock_guard<std::mutex> wl(sh->world);
             for (Shot& s : shots) world->fire(s);
@@ -577,6 +582,7 @@ int runWindow(const Options& o) {
     app.simRigid = &shownRigid;
     bool uiWasActive = false;
     bool hoseWasOn = false;
+    bool pendingSync = false;  // a panel edit or hose change not yet given to the sim world
 
     const auto start = std::chrono::steady_clock::now();
     auto last = start;
@@ -595,7 +601,8 @@ int runWindow(const Options& o) {
         updateMouse(window, &input, display.get(), realDt, &fired);
         {
             std::lock_guard<std::mutex> lk(sim.mx);
-            if (sim.snapshot && sim.snapshotGeneration == sim.generation) {
+            // Not while a panel edit waits to reach the sim world: the display copy holds it.
+            if (sim.snapshot && sim.snapshotGeneration == sim.generation && !pendingSync) {
                 display = std::move(sim.snapshot);
                 if (sim.snapshotGeneration != displayGeneration) {
                     renderer.forgetWorld();  // body ids and mesh versions start again
@@ -657,18 +664,30 @@ int runWindow(const Options& o) {
         uiWasActive = uiActive;
         ImGui::Render();
 
-        const bool edits = uiEdited || !app.requestedScene.empty() || app.resetRequested || app.rebuildRequested ||
-                           app.fluidToggleRequested || (app.hoseOn && !display->fluid().enabled) ||
-                           app.waveRequested || app.fluidRebuildRequested || app.fluidResetRequested ||
-                           app.hoseOn || hoseWasOn || app.sandboxChanged;
+        // Requests that rebuild or switch something wait for the step in progress; panel edits
+        // and the hose do not: they are applied between two steps (the simulation thread waits
+        // for them), and the display copy keeps the edited values until then.
+        const bool blocking = !app.requestedScene.empty() || app.resetRequested || app.rebuildRequested ||
+                              app.fluidToggleRequested || (app.hoseOn && !display->fluid().enabled) ||
+                              app.waveRequested || app.fluidRebuildRequested || app.fluidResetRequested ||
+                              app.sandboxChanged;
+        // The hose's nozzle follows the cursor: given to the sim world every few frames.
+        const bool light = uiEdited || pendingSync || app.hoseOn != hoseWasOn || (app.hoseOn && frame % 3 == 0);
         hoseWasOn = app.hoseOn;
-        if (edits) {
-            // Waits for the step in progress (the simulation thread yields to us).
-            ++sim.editorsWaiting;
-            std::unique_lock<std::mutex> wl(sim.world);
+        std::unique_lock<std::mutex> wl(sim.world, std::defer_lock);
+        if (blocking) {
+            ++sim.editorsWaiting;  // the simulation thread yields to us
+            wl.lock();
             --sim.editorsWaiting;
+        } else if (light && !wl.try_lock()) {
+            pendingSync = true;
+            sim.syncWanted = true;
+        }
+        if (wl.owns_lock()) {
             bool newWorld = false;
-            if (uiEdited) applyPanelEdits(*display, &world);
+            if (uiEdited || pendingSync) applyPanelEdits(*display, &world);
+            pendingSync = false;
+            sim.syncWanted = false;
             if (!app.requestedScene.empty()) {
                 if (loadPlayScene(app.requestedScene, 0, &world, &camera, &app)) {
                     app.sceneName = app.requestedScene;
@@ -759,6 +778,7 @@ int runWindow(const Options& o) {
             } else if (!sim.snapshot) {
                 sim.wantSnapshot = true;
             }
+            wl.unlock();
         }
 
         int fbw, fbh;
