@@ -36,7 +36,8 @@ void drawScenePanel(AppState* app) {
     for (const SceneInfo& s : scenes) {
         const bool current = app->sceneName == s.name;
         if (current) ImGui::PushStyleColor(ImGuiCol_Header, ImVec4(0.26f, 0.59f, 0.98f, 0.55f));
-        if (ImGui::Selectable(s.name.c_str(), current, 0, ImVec2(280, 0)) && !current) app->requestedScene = s.name;
+        const std::string label = s.name == kDefaultSceneName ? s.name + "  (default)" : s.name;
+        if (ImGui::Selectable(label.c_str(), current, 0, ImVec2(200, 0)) && !current) app->requestedScene = s.name;
         if (current) ImGui::PopStyleColor();
         if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s", s.description.c_str());
     }
@@ -63,7 +64,25 @@ void drawScenePanel(AppState* app) {
     ImGui::SameLine();
     if (ImGui::Button("Reset (R)")) app->resetRequested = true;
     if (ImGui::IsItemHovered()) ImGui::SetTooltip("Rebuild the scene at the current grid resolution.");
-    if (!app->status.empty()) ImGui::TextWrapped("%s", app->status.c_str());
+    ImGui::TextUnformatted("acid:");
+    for (int i = 0; i < 3; ++i) {
+        ImGui::SameLine();
+        const bool on = app->acidPreset == i;
+        if (on) ImGui::PushStyleColor(ImGuiCol_Button, ImVec4(0.26f, 0.59f, 0.98f, 0.8f));
+        char label[32];
+        std::snprintf(label, sizeof label, "%s (%d)", kAcidPresets[i].name, i + 1);
+        if (ImGui::SmallButton(label)) {
+            app->shot = kAcidPresets[i].shot;
+            app->acidPreset = i;
+        }
+        if (on) ImGui::PopStyleColor();
+        if (ImGui::IsItemHovered())
+            ImGui::SetTooltip("%s: %.0f m/s, radius %.3f m, %.2g mol HCl per ball", kAcidPresets[i].what,
+                              kAcidPresets[i].shot.speed, kAcidPresets[i].shot.radius, kAcidPresets[i].shot.acid);
+    }
+    if (ImGui::Checkbox("sandbox", &app->sandbox)) app->sandboxChanged = true;
+    helpMarker("Sandbox: the scene's scripted shots are off, so the damage is yours alone. Switching it on stops "
+               "the shots still to come; switching it off brings them back at the next reset (R).");
     app->scenePanelBottom = ImGui::GetWindowPos().y + ImGui::GetWindowSize().y;
     ImGui::End();
 }
@@ -78,10 +97,12 @@ void drawParametersPanel(World* world, RenderSettings* render, AppState* app) {
     if (!placed && app->scenePanelBottom > 0.0f && ImGui::GetFrameCount() > 3) {
         ImGui::SetNextWindowPos(ImVec2(10, top), ImGuiCond_Always);
         ImGui::SetNextWindowSize(ImVec2(370, std::max(200.0f, display.y - top - 10.0f)), ImGuiCond_Always);
+        ImGui::SetNextWindowCollapsed(true, ImGuiCond_Always);  // collapsed at start: the stage stays in view
         placed = true;
     } else if (!placed) {
         ImGui::SetNextWindowPos(ImVec2(10, top), ImGuiCond_Always);
         ImGui::SetNextWindowSize(ImVec2(370, std::max(200.0f, display.y - top - 10.0f)), ImGuiCond_Always);
+        ImGui::SetNextWindowCollapsed(true, ImGuiCond_Always);
     }
     if (!ImGui::Begin("Parameters")) {
         ImGui::End();
@@ -97,12 +118,15 @@ void drawParametersPanel(World* world, RenderSettings* render, AppState* app) {
         helpMarker("Fixed simulation steps per simulated second (Hz). Higher is more accurate and slower.");
     }
     if (ImGui::CollapsingHeader("Acid balls", ImGuiTreeNodeFlags_DefaultOpen)) {
+        const ShotParams before = app->shot;
         ImGui::SliderFloat("ball speed", &app->shot.speed, 1.0f, 40.0f, "%.1f m/s");
         helpMarker("Muzzle speed of an acid ball (m/s). Balls then fall under gravity.");
         ImGui::SliderFloat("ball radius", &app->shot.radius, 0.005f, 0.2f, "%.3f m", ImGuiSliderFlags_Logarithmic);
         helpMarker("Radius of an acid ball (m); the acid spreads over about this radius where it lands.");
         ImGui::SliderFloat("acid per ball", &app->shot.acid, 1e-3f, 50.0f, "%.3f mol", ImGuiSliderFlags_Logarithmic);
         helpMarker("Moles of HCl a ball carries (mol). Each mole of magnesium dissolved consumes two (eq 12).");
+        if (before.speed != app->shot.speed || before.radius != app->shot.radius || before.acid != app->shot.acid)
+            app->acidPreset = -1;  // the sliders' own values: no preset highlighted
         ImGui::SliderFloat("rate of fire", &app->fireRate, 1.0f, 60.0f, "%.0f balls/s", ImGuiSliderFlags_Logarithmic);
         helpMarker("Balls per second while the left mouse button is held (1/s).");
     }
@@ -118,8 +142,20 @@ void drawParametersPanel(World* world, RenderSettings* render, AppState* app) {
         helpMarker("Volumetric heat capacity of a cell, J/(m^3 K). Smaller: the reaction heats the surface more.");
         changed |= ImGui::SliderFloat("reaction heat", &m.reactionHeat, 0.0f, 5e6f, "%.3g J/mol", ImGuiSliderFlags_Logarithmic);
         helpMarker("Heat released per mole of metal dissolved (eq 17), J/mol. Mg + 2HCl releases about 4.6e5.");
-        if (changed)
+        if (changed) {
             for (Body& b : world->bodies()) b.material = m;
+            app->materialEdited = true;  // kept across reset and rebuild (play applies it again)
+            app->material = m;
+        }
+        if (app->materialEdited) {
+            ImGui::TextDisabled("edited: kept across reset and rebuild");
+            ImGui::SameLine();
+            if (ImGui::SmallButton("scene's values")) {
+                app->materialEdited = false;
+                app->resetRequested = true;
+            }
+            if (ImGui::IsItemHovered()) ImGui::SetTooltip("Reset the scene with the material of its file.");
+        }
         ImGui::PushStyleColor(ImGuiCol_Text, ImGui::GetStyleColorVec4(ImGuiCol_TextDisabled));
         ImGui::TextWrapped("density %.0f kg/m^3 (a configuration value: set in the scene file)", m.density);
         ImGui::PopStyleColor();
@@ -172,7 +208,9 @@ void drawParametersPanel(World* world, RenderSettings* render, AppState* app) {
 void drawStatsPanel(const World& world, AppState* app) {
     const ImVec2 size = ImGui::GetIO().DisplaySize;
     ImGui::SetNextWindowPos(ImVec2(size.x - 390, 10), ImGuiCond_FirstUseEver);
-    // Auto-resized: every line and plot visible, no scrolling.
+    // Collapsed at start so the stage stays in view (the tool label says when the simulation
+    // falls behind real time). Auto-resized: every line and plot visible, no scrolling.
+    ImGui::SetNextWindowCollapsed(true, ImGuiCond_FirstUseEver);
     if (!ImGui::Begin("Stats", nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
         ImGui::End();
         return;
@@ -183,15 +221,29 @@ void drawStatsPanel(const World& world, AppState* app) {
     ImGui::Text("frame    %6.2f ms (%4.0f fps)", app->lastFrameMs,
                 app->lastFrameMs > 0 ? 1000.0 / app->lastFrameMs : 0.0);
     tip("Real time of the last frame (ms): simulation steps, drawing and the UI; fps = 1000 / ms.");
+    ImGui::TextUnformatted("frame time (ms, 0-250)");  // the title above the plot, not over its curve
     ImGui::PlotLines("##frame", app->frameMs.values.data(), app->frameMs.count, app->frameMs.head,
-                     "frame time (ms)", 0.0f, 50.0f, ImVec2(360, 40));
-    tip("Frame time over the last 240 frames (ms, 0-50).");
+                     nullptr, 0.0f, 250.0f, ImVec2(360, 40));
+    tip("Frame time over the last 240 frames (ms, 0-250).");
+    if (app->simThreaded) {
+        // The simulation runs on its own thread: the view and the UI keep the display's rate.
+        const bool behind = app->simWanted > 0.0 && app->simSpeed < 0.95 * app->simWanted;
+        if (behind)
+            ImGui::TextColored(ImVec4(1.0f, 0.6f, 0.3f, 1.0f), "simulation %.2fx real time: %.1fx slower than asked",
+                               app->simSpeed, app->simWanted / std::max(app->simSpeed, 1e-3));
+        else
+            ImGui::Text("simulation %.2fx real time%s", app->simSpeed, app->simWanted > 0.0 ? "" : " (paused)");
+        tip("Simulated seconds per real second over the last second, from the simulation thread. When a step costs "
+            "more than its share of real time the simulation falls behind (orange: by how much); the camera, the "
+            "panels and the aim keep the display's frame rate.");
+        ImGui::Text("last step %.1f ms", app->simStepMs);
+    }
     ImGui::Text("sim time %8.3f s   steps %lld", world.time(), (long long)world.stepCount());
     tip("Simulated time since the scene was loaded (s) and the number of fixed steps taken.");
     ImGui::Text("bodies   %zu   triangles %zu", world.bodies().size(), world.triangleCount());
     tip("Solids in the world (pieces that broke off count separately) and triangles of their surface meshes.");
     {
-        const RigidStats& rs = world.rigidStats();
+        const RigidStats& rs = app->simRigid ? *app->simRigid : world.rigidStats();
         ImGui::Text("rigid    %d awake  %d asleep  %d islands", rs.awakeBodies, rs.sleepingBodies, rs.islands);
         tip("Dynamic bodies integrated in the last step, those asleep (islands of touching bodies sleep and wake "
             "together), and the islands of awake bodies.");
@@ -225,16 +277,20 @@ void drawStatsPanel(const World& world, AppState* app) {
     }
     char label[64];
     std::snprintf(label, sizeof label, "solid volume %.5g m^3", app->volumeHistory.latest());
+    ImGui::TextUnformatted(label);  // the title above the plot, not over its curve
     ImGui::PlotLines("##volume", app->volumeHistory.values.data(), app->volumeHistory.count,
-                     app->volumeHistory.head, label, FLT_MAX, FLT_MAX, ImVec2(360, 40));
+                     app->volumeHistory.head, nullptr, FLT_MAX, FLT_MAX, ImVec2(360, 40));
     tip("Solid volume over the last 240 frames (m^3), auto-scaled: it falls as the acid eats the metal.");
     std::snprintf(label, sizeof label, "acid %.4g mol", app->acidHistory.latest());
+    ImGui::TextUnformatted(label);  // the title above the plot, not over its curve
     ImGui::PlotLines("##acid", app->acidHistory.values.data(), app->acidHistory.count,
-                     app->acidHistory.head, label, 0.0f, FLT_MAX, ImVec2(360, 40));
+                     app->acidHistory.head, nullptr, 0.0f, FLT_MAX, ImVec2(360, 40));
     tip("Acid in the world (mol HCl, on the solids and in flight) over the last 240 frames: "
         "jumps when balls are fired, decays as it reacts.");
-    const StepProfile& p = world.profile();
-    if (ImGui::BeginTable("stages", 2, ImGuiTableFlags_RowBg)) {
+    const StepProfile& p = app->simProfile ? *app->simProfile : world.profile();
+    // The stages, closed at first so the panel stays short and the scene in view.
+    ImGui::Text("step total %7.3f ms", p.total);
+    if (ImGui::CollapsingHeader("step stages (ms)") && ImGui::BeginTable("stages", 2, ImGuiTableFlags_RowBg)) {
         auto row = [](const char* name, double ms, const char* what) {
             ImGui::TableNextRow();
             ImGui::TableSetColumnIndex(0);
@@ -309,7 +365,7 @@ void drawFluidPanel(World* world, RenderSettings* render, AppState* app) {
         ImGui::SliderFloat("damping", &f.damping, 0.0f, 50.0f, "%.1f 1/s");
         helpMarker("Extra rate (1/s) at which a submerged body takes the liquid's velocity, times its submerged "
                    "fraction (0: none, the coupling alone).");
-        if (ImGui::Button("reset water")) world->rebuildFluid();
+        if (ImGui::Button("reset water")) app->fluidResetRequested = true;
         helpMarker("Put the liquid back to the scene's starting regions (the solids are not reset).");
     }
     if (ImGui::CollapsingHeader("Acid in the liquid", ImGuiTreeNodeFlags_DefaultOpen)) {
@@ -414,11 +470,13 @@ void drawFluidPanel(World* world, RenderSettings* render, AppState* app) {
         }
         char lab[64];
         std::snprintf(lab, sizeof lab, "eroded %.4g kg", app->erodedHistory.latest());
+        ImGui::TextUnformatted(lab);
         ImGui::PlotLines("##eroded", app->erodedHistory.values.data(), app->erodedHistory.count, app->erodedHistory.head,
-                         lab, 0.0f, FLT_MAX, ImVec2(360, 36));
+                         nullptr, 0.0f, FLT_MAX, ImVec2(360, 36));
         std::snprintf(lab, sizeof lab, "suspended %.4g kg", app->suspendedHistory.latest());
+        ImGui::TextUnformatted(lab);
         ImGui::PlotLines("##susp", app->suspendedHistory.values.data(), app->suspendedHistory.count,
-                         app->suspendedHistory.head, lab, 0.0f, FLT_MAX, ImVec2(360, 36));
+                         app->suspendedHistory.head, nullptr, 0.0f, FLT_MAX, ImVec2(360, 36));
     }
     ImGui::PopItemWidth();
     const FluidStats& st = f.stats;
@@ -440,11 +498,13 @@ void drawFluidPanel(World* world, RenderSettings* render, AppState* app) {
     }
     char label[64];
     std::snprintf(label, sizeof label, "liquid volume %.5g m^3", app->liquidVolumeHistory.latest());
+    ImGui::TextUnformatted(label);  // the title above the plot, not over its curve
     ImGui::PlotLines("##lvol", app->liquidVolumeHistory.values.data(), app->liquidVolumeHistory.count,
-                     app->liquidVolumeHistory.head, label, FLT_MAX, FLT_MAX, ImVec2(360, 40));
+                     app->liquidVolumeHistory.head, nullptr, FLT_MAX, FLT_MAX, ImVec2(360, 40));
     std::snprintf(label, sizeof label, "kinetic energy %.4g J", app->kineticHistory.latest());
+    ImGui::TextUnformatted(label);
     ImGui::PlotLines("##ke", app->kineticHistory.values.data(), app->kineticHistory.count, app->kineticHistory.head,
-                     label, 0.0f, FLT_MAX, ImVec2(360, 40));
+                     nullptr, 0.0f, FLT_MAX, ImVec2(360, 40));
     if (ImGui::BeginTable("fluidstages", 2, ImGuiTableFlags_RowBg)) {
         auto row = [](const char* name, double ms) {
             ImGui::TableNextRow();
@@ -485,8 +545,13 @@ void drawToolLabel(const World& world, const AppState& app) {
     ImGui::Begin("##tool", nullptr,
                  ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoInputs |
                      ImGuiWindowFlags_NoFocusOnAppearing | ImGuiWindowFlags_NoNav);
-    ImGui::Text("tool: %s   (H switches)   liquid %s (F)", app.tool == Tool::Hose ? "water hose" : "acid gun",
-                world.fluid().enabled ? "on" : "off");
+    ImGui::Text("tool: %s   (H switches)   liquid %s (F)%s", app.tool == Tool::Hose ? "water hose" : "acid gun",
+                world.fluid().enabled ? "on" : "off", app.sandbox ? "   sandbox" : "");
+    if (app.simThreaded && app.simWanted > 0.0 && app.simSpeed < 0.95 * app.simWanted)
+        ImGui::TextColored(ImVec4(1.0f, 0.6f, 0.3f, 1.0f), "simulation at %.2fx real time (%.1fx slower than asked; Stats)",
+                           app.simSpeed, app.simWanted / std::max(app.simSpeed, 1e-3));
+    // The last message (screenshot saved, rebuilt, out of reach...), whole: this window grows to fit.
+    if (!app.status.empty()) ImGui::TextUnformatted(app.status.c_str());
     ImGui::End();
 }
 
@@ -499,9 +564,13 @@ void drawControlsHint(double t, AppState* app) {
                  ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_AlwaysAutoResize |
                      ImGuiWindowFlags_NoInputs | ImGuiWindowFlags_NoFocusOnAppearing |
                      ImGuiWindowFlags_NoNav);
+    // Narrow enough to sit between the Parameters and Stats panels at 1280 px.
     ImGui::TextUnformatted(
-        "Left click: shoot acid (hold: stream)   Right drag: orbit   Middle drag: pan   Wheel: zoom\n"
-        "Space: pause   N: step   R: reset   F: liquid on/off   H: hose/acid gun   W: waves   F12: screenshot   Esc: quit");
+        "Left click: shoot acid (hold: stream)   Right drag: orbit\n"
+        "Middle drag: pan   Wheel: zoom   Z: focus on the hit   U: hide UI\n"
+        "Space: pause   N: step   R: reset   F: liquid   H: hose   W: waves\n"
+        "1/2/3: acid drip/splash/strong   F12: screenshot (Shift+F12: no UI)\n"
+        "Esc: quit");
     ImGui::End();
 }
 
