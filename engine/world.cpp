@@ -273,7 +273,7 @@ void World::step(float dt) {
     //    step (advect, forces, project, free surface, scalars: eq 1). Off unless switched on.
     beginLiquidAcid(dt);  // acid in the liquid (world_liquid_chem.cpp): pours as emitters
     stepFluidStage(dt);
-    endLiquidAcid(dt);         // the acid's transport rescaled, its outflow booked
+    endLiquidAcid(dt);         // the acid the emitters brought and the outflow booked
     dissolveBallsInLiquid();   // balls inside the liquid dissolve into it
     //    Erosion and deposition (5.1-5.2): the liquid's shear wears erodible solids away (eqs
     //    7-9) and settling sediment builds up the solids that accept it (eqs 10-11); the mass

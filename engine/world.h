@@ -156,14 +156,14 @@ struct FluidPart {
     // World was made (a rebuild of the fluid books what it held as discarded):
     //   initial + poured = (in the liquid now) + consumed + outflow + discarded
     //                      - fromBalls - fromFilms
-    // `outflow`: net acid the transport took out through open and inflow faces; like the
-    // sediment, the field is rescaled after the fluid's (not conservative) transport to what it
-    // held plus what emitters brought less that, and `corrected` sums the absolute corrections.
+    // `outflow`: net acid the transport took out through open and inflow faces and drains; the
+    // acid moves in flux form (as the sediment), `poured` is what the emitters delivered (their
+    // rate x time), and `corrected` sums the float rounding beyond that (nothing is rescaled).
     struct LiquidAcidLedger {
         double initial = 0.0;    // put in by acid regions (baths) when the fluid was built
-        double poured = 0.0;     // brought by acid emitters, pours and the hose (nominal)
-        double outflow = 0.0;    // net, out through open and inflow faces
-        double corrected = 0.0;  // sum of |rescale corrections| of the transport
+        double poured = 0.0;     // brought by acid emitters, pours and the hose (delivered)
+        double outflow = 0.0;    // net, out through open and inflow faces and drains
+        double corrected = 0.0;  // sum of |float rounding| of the (flux-form) transport
         double fromBalls = 0.0;  // acid balls that dissolved in the liquid
         double fromFilms = 0.0;  // film acid that dissolved where the liquid covers a film
         double consumed = 0.0;   // taken by the solids' reaction (ChemTally::acidFromLiquid)
@@ -535,8 +535,11 @@ private:
         int64_t cell;       // in the body's grids
         int64_t fluidCell;  // the liquid cell it draws from
         double demand;      // m^3/s: nu_acid k delta A
+        double filmMoles = 0.0;  // mol of film acid that dissolves into fluidCell (gather only)
     };
     std::vector<LiquidContact> mLiquidContacts;
+    std::vector<std::vector<LiquidContact>> mLiquidChunks;  // scratch: per chunk of bricks
+    std::vector<int64_t> mLiquidBricks;                      // scratch: a body's active bricks
     std::vector<double> mLiquidDemand;        // m^3/s per fluid cell
 };
 

@@ -29,20 +29,21 @@
 //    stream's radius, from where the stream enters the fluid's box; the hose pours acid liquid
 //    when its emitter carries acid. A bath becomes an initial region of acid liquid (the liquid
 //    cells below its level at its concentration and temperature) when the fluid is built.
-//  - The transport. The fluid's MacCormack advection is not conservative, so (like the
-//    sediment) the acid field is rescaled after the fluid stage to what it held less what left
-//    through open and inflow faces plus what the emitters brought (their concentration x nominal
-//    volume flow x time: a pour's rate x time), after the cells the stage left as air or solid
-//    are emptied of acid (acid is in the liquid only). The corrections are summed
-//    (LiquidAcidLedger::corrected): large where a concentrated jet falls through air cells on a
-//    coarse grid, since the emitter's ball refills every sub-step and the jet's cells come and go.
+//  - The transport. The acid moves in the fluid's flux form (fluid/conservative_transport.h, as the
+//    sediment): none is made or lost by it. Emitters (pours, the hose) are sources of acid x
+//    speed x pi r^2 x dt each sub-step (their rate x time, not a refill of their ball), drains
+//    and open faces sinks; the fluid reports both (FluidStats::acidEmitted, acidOutflow) and
+//    LiquidAcidLedger::corrected sums what the field changed by beyond them (float rounding).
 //
-// Everything here is serial, in body, brick and cell order: the same on any thread count.
+// The exchange's gather (the interface cells' contacts) runs on parallelReduce's fixed chunks of
+// bricks; everything that writes the liquid is serial, in body, brick and cell order: the same on
+// any thread count.
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
 
+#include "core/parallel.h"
 #include "world.h"
 
 namespace corrode {
@@ -52,38 +53,6 @@ namespace {
 double worldCellVolume(const FluidState& fs) {
     const double l = double(fs.cells.spacing) * fs.config.pose.scale;
     return l * l * l;
-}
-
-// Net acid (mol) the transport carries out of the box in dt through open and inflow faces (face
-// velocities times the border cells' concentration, or the inflow's). Emitters are booked apart.
-double acidFaceExchange(const FluidPart& f, float dt) {
-    const FluidState& fs = f.state;
-    const GridShape& c = fs.cells;
-    if (fs.acid.cellCount() == 0) return 0.0;
-    const double s = f.config.pose.scale;
-    const double area = double(c.spacing) * c.spacing * s * s;
-    double out = 0.0;
-    for (int face = 0; face < 6; ++face) {
-        const FluidBoundary& b = f.settings.faces[face];
-        if (b.kind != FluidBoundary::Kind::Open && b.kind != FluidBoundary::Kind::Inflow) continue;
-        const int axis = face / 2, side = face % 2;
-        const ScalarGrid& u = fs.mac.component(axis);
-        const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
-        for (int q = 0; q < c.size[a2]; ++q)
-            for (int p = 0; p < c.size[a1]; ++p) {
-                Vec3i cell(0);
-                cell[a1] = p;
-                cell[a2] = q;
-                cell[axis] = side ? c.size[axis] - 1 : 0;
-                Vec3i fidx = cell;
-                fidx[axis] = side ? c.size[axis] : 0;
-                const double un = double(u.at(fidx.x, fidx.y, fidx.z)) * (side ? 1.0 : -1.0) * s;  // outward
-                if (fs.surface.phi().at(cell.x, cell.y, cell.z) >= 0.0f) continue;
-                if (un > 0.0) out += double(fs.acid.at(cell.x, cell.y, cell.z)) * un * area * dt;
-                else if (b.kind == FluidBoundary::Kind::Inflow) out += double(b.inflowAcid) * un * area * dt;
-            }
-    }
-    return out;
 }
 
 // The fluid cell (index) whose liquid touches the solid at local cell (i, j, k) of body b: the
@@ -198,30 +167,21 @@ void World::beginLiquidAcid(float dt) {
 
 void World::endLiquidAcid(float dt) {
     if (!liquidAcidOn()) return;
-    ScopedTimer timer(&mProfile.fluid);  // the acid's transport correction
+    (void)dt;
     FluidPart::LiquidAcidLedger& led = mFluid.liquidAcid;
-    FluidState& fs = mFluid.state;
-    // Acid is in the liquid only: cells the stage left as air or inside a solid hold none (their
-    // stale values would otherwise count, and come back where the surface returns: a jet
-    // flickering across cells copied its acid). What they held is part of the correction below.
-    const bool solids = fs.solidPhi.cellCount() == fs.acid.cellCount();
-    const ScalarGrid& lphi = fs.surface.phi();
-    for (int64_t f = 0; f < fs.acid.cellCount(); ++f)
-        if (!(lphi[f] < 0.0f) || (solids && !(fs.solidPhi[f] > 0.0f))) fs.acid[f] = 0.0f;
+    // The fluid moved the acid in flux form (fluid/conservative_transport.h) and reports what its
+    // emitters and inflow layers brought and what left through open faces and drains: nothing is
+    // rescaled, and what the field changed by beyond them is float rounding (`corrected`).
+    // Acid the liquid left behind (stranded in a cell that became air or solid) stays counted
+    // where it is: the next transport gives it to the open neighbours.
+    const double s = mFluid.config.pose.scale, s3 = s * s * s;
     const double after = liquidAcidMoles(mFluid);
-    const double out = acidFaceExchange(mFluid, dt);
-    const double brought = mLiquidPouredStep;
-    const double expected = std::max(0.0, mLiquidAcidBefore + brought - out);
-    double now = after;
-    if (after > 0.0 && after != expected) {
-        const float scale = float(expected / after);
-        for (float& c : fs.acid.data()) c *= scale;
-        now = liquidAcidMoles(mFluid);
-        led.corrected += std::abs(after - expected);
-    }
+    const double brought = mFluid.stats.acidEmitted * s3;
+    const double out = mFluid.stats.acidOutflow * s3;
+    led.corrected += std::abs(after - (mLiquidAcidBefore + brought - out));
     led.poured += brought;
     mAcidPoured += brought;
-    led.outflow += mLiquidAcidBefore + brought - now;
+    led.outflow += mLiquidAcidBefore + brought - after;
 }
 
 void World::dissolveBallsInLiquid() {
@@ -285,40 +245,67 @@ void World::reactWithLiquid(float dt) {
         const double s2 = double(b.pose().scale) * b.pose().scale;
         const Material& m = b.material;
         const BrickMask& mask = ls.bricks;
+        // The gather runs in parallel over chunks of kChunk active bricks (boundaries independent
+        // of the thread count); each chunk lists its contacts and film moves in cell order, and
+        // they are applied below serially in chunk order: the same as one serial pass.
+        constexpr int64_t kChunk = 4;
+        mLiquidBricks.clear();
+        for (int64_t brick = 0; brick < mask.brickCount(); ++brick)
+            if (mask.active(brick)) mLiquidBricks.push_back(brick);
+        const int64_t bricks = int64_t(mLiquidBricks.size());
+        const int64_t chunks = (bricks + kChunk - 1) / kChunk;
+        if (int64_t(mLiquidChunks.size()) < chunks) mLiquidChunks.resize(size_t(chunks));
+        ChemGrids& chem = b.chem;
+        parallelReduce(
+            int64_t(0), bricks, kChunk, 0,
+            [&](int64_t b0, int64_t b1) {
+                std::vector<LiquidContact>& out = mLiquidChunks[size_t(b0 / kChunk)];
+                out.clear();
+                for (int64_t bi2 = b0; bi2 < b1; ++bi2) {
+                    Vec3i blo, bhi;
+                    mask.cellRange(mLiquidBricks[size_t(bi2)], &blo, &bhi);
+                    for (int k = blo.z; k < bhi.z; ++k)
+                        for (int j = blo.y; j < bhi.y; ++j)
+                            for (int i = blo.x; i < bhi.x; ++i) {
+                                const int64_t c = ls.phi.index(i, j, k);
+                                const float p = ls.phi[c];
+                                const bool film = isAcidShell(p, h) && chem.acid[c] > 0.0f;
+                                const bool interface = std::abs(p) < h;
+                                if (!film && !interface) continue;
+                                const int64_t f = liquidCellAt(b, fs, i, j, k, outWorld);
+                                if (f < 0) continue;
+                                LiquidContact lc{int(bi), c, f, 0.0, 0.0};
+                                if (film) {  // the film's acid dissolves into the liquid over it
+                                    lc.filmMoles = double(chem.acid[c]) * cellVolume;
+                                    chem.acid[c] = 0.0f;  // this cell is this chunk's alone
+                                }
+                                if (interface) {
+                                    const double w = 0.5 * (1.0 + std::cos(kPi * double(p) / double(h))) / double(h);
+                                    const double area = w * cellVolume * s2;  // world m^2
+                                    const double t = fs.temperature[f];
+                                    const double k14 = double(m.arrheniusA) * std::exp(-double(m.arrheniusB) / t);  // eq 14
+                                    lc.demand = double(m.acidPerSolid) * k14 * delta * area;  // m^3/s
+                                }
+                                if (lc.filmMoles > 0.0 || lc.demand > 0.0) out.push_back(lc);
+                            }
+                }
+                return 0;
+            },
+            [](int x, int y) { return x + y; });
         bool filmsMoved = false;
-        for (int64_t brick = 0; brick < mask.brickCount(); ++brick) {
-            if (!mask.active(brick)) continue;
-            Vec3i blo, bhi;
-            mask.cellRange(brick, &blo, &bhi);
-            for (int k = blo.z; k < bhi.z; ++k)
-                for (int j = blo.y; j < bhi.y; ++j)
-                    for (int i = blo.x; i < bhi.x; ++i) {
-                        const int64_t c = ls.phi.index(i, j, k);
-                        const float p = ls.phi[c];
-                        const bool film = isAcidShell(p, h) && b.chem.acid[c] > 0.0f;
-                        const bool interface = std::abs(p) < h;
-                        if (!film && !interface) continue;
-                        const int64_t f = liquidCellAt(b, fs, i, j, k, outWorld);
-                        if (f < 0) continue;
-                        if (film) {  // the film's acid dissolves into the liquid over it
-                            const double moles = double(b.chem.acid[c]) * cellVolume;
-                            b.chem.acid[c] = 0.0f;
-                            const float before = fs.acid[f];
-                            fs.acid[f] = float(double(before) + moles / vf);
-                            led.fromFilms += (double(fs.acid[f]) - double(before)) * vf;
-                            filmsMoved = true;
-                        }
-                        if (!interface) continue;
-                        const double w = 0.5 * (1.0 + std::cos(kPi * double(p) / double(h))) / double(h);
-                        const double area = w * cellVolume * s2;  // world m^2
-                        const double t = fs.temperature[f];
-                        const double k14 = double(m.arrheniusA) * std::exp(-double(m.arrheniusB) / t);  // eq 14
-                        const double demand = double(m.acidPerSolid) * k14 * delta * area;  // m^3/s
-                        if (!(demand > 0.0)) continue;
-                        mLiquidContacts.push_back({int(bi), c, f, demand});
-                        mLiquidDemand[size_t(f)] += demand;
-                    }
-        }
+        for (int64_t ch = 0; ch < chunks; ++ch)
+            for (const LiquidContact& lc : mLiquidChunks[size_t(ch)]) {
+                const int64_t f = lc.fluidCell;
+                if (lc.filmMoles > 0.0) {
+                    const float before = fs.acid[f];
+                    fs.acid[f] = float(double(before) + lc.filmMoles / vf);
+                    led.fromFilms += (double(fs.acid[f]) - double(before)) * vf;
+                    filmsMoved = true;
+                }
+                if (!(lc.demand > 0.0)) continue;
+                mLiquidContacts.push_back({lc.body, lc.cell, f, lc.demand, 0.0});
+                mLiquidDemand[size_t(f)] += lc.demand;
+            }
         if (filmsMoved) ++b.chem.version;
     }
     if (mLiquidContacts.empty()) return;

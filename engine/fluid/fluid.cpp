@@ -998,6 +998,24 @@ double advectSediment(const FluidSettings& settings, float dt, FluidState* s) {
     return out;
 }
 
+// The acid, a mol/m^3 density, moves in the same flux form (scratch shared with the sediment);
+// returns what its transport carried out of the border (mol/m^3 x m^3).
+double advectAcid(const FluidSettings& settings, float dt, FluidState* s) {
+    if (uniformField(s->acid) && s->acid[0] == 0.0f) return 0.0;
+    TransportBorder border;
+    for (int f = 0; f < 6; ++f) {
+        const FluidBoundary& b = settings.faces[f];
+        border.passes[f] = b.kind == FluidBoundary::Kind::Open || b.kind == FluidBoundary::Kind::Inflow;
+        border.inflow[f] = b.kind == FluidBoundary::Kind::Inflow ? b.inflowAcid : 0.0f;
+    }
+    const ScalarGrid* weights[3] = {&s->faceWeight[0], &s->faceWeight[1], &s->faceWeight[2]};
+    const double out = advectConservative(s->mac, s->liquidCell, s->solidPhi, weights, border, dt,
+                                          &s->acid, &s->sedimentTransport);
+    diffuseScalar(*s, settings.kappaAcid, dt, settings.viscosityIterations, &s->acid,
+                  &s->scalarScratch, &s->scalarScratch2);
+    return out;
+}
+
 void advectScalars(const FluidSettings& settings, float dt, FluidState* s) {
     ScalarGrid* all[3] = {&s->temperature, &s->acid, &s->sediment};
     ScalarGrid* hatAll[3] = {&s->scalarScratch, &s->scalarScratch2, &s->scalarScratch3};
@@ -1007,7 +1025,7 @@ void advectScalars(const FluidSettings& settings, float dt, FluidState* s) {
     ScalarGrid* fields[3];
     float kappas[3];
     int count = 0;
-    for (int f = 0; f < 2; ++f)  // the sediment: advectSediment
+    for (int f = 0; f < 1; ++f)  // the acid and the sediment: advectAcid, advectSediment
         if (!uniformField(*all[f])) {
             fields[count] = all[f];
             src[count] = all[f];
@@ -1188,8 +1206,10 @@ void applyViscosity(const FluidSettings& settings, float dt, FluidState* s) {
     }
 }
 
-void applyEmittersAndDrains(const FluidSettings& settings, float dt, FluidState* s) {
+void applyEmittersAndDrains(const FluidSettings& settings, float dt, FluidState* s,
+                            FluidStats* st) {
     const float h = s->cells.spacing;
+    const double cellVolume = double(h) * h * h;
     // Inflow faces that carry liquid: the border layer of cells becomes liquid with the inflow's
     // scalars.
     for (int f = 0; f < 6; ++f) {
@@ -1213,6 +1233,7 @@ void applyEmittersAndDrains(const FluidSettings& settings, float dt, FluidState*
                     const Vec3i c(i, j, k);
                     if (c[a] != layer) continue;
                     s->temperature.at(i, j, k) = bc.inflowTemperature;
+                    st->acidEmitted += (double(bc.inflowAcid) - s->acid.at(i, j, k)) * cellVolume;
                     s->acid.at(i, j, k) = bc.inflowAcid;
                     s->sediment.at(i, j, k) = bc.inflowSediment;
                 }
@@ -1227,6 +1248,7 @@ void applyEmittersAndDrains(const FluidSettings& settings, float dt, FluidState*
         const Vec3 c = em.position;
         const float r = em.radius;
         const Vec3 lo = c - Vec3(r + h), hi = c + Vec3(r + h);
+        const double emAcid = double(em.acid) * speed * kPi * double(r) * r * dt;  // mol/m^3 x m^3
         s->surface.addLiquid([=](const Vec3& p) { return glm::length(p - c) - r; }, lo, hi);
         // Velocity on the faces inside the ball, scalars in its cells.
         for (int a = 0; a < 3; ++a) {
@@ -1242,19 +1264,44 @@ void applyEmittersAndDrains(const FluidSettings& settings, float dt, FluidState*
                             u.at(i, j, k) = speed * dir[a];
         }
         const Vec3 i0 = glm::floor(s->cells.toIndex(lo)), i1 = glm::ceil(s->cells.toIndex(hi));
+        int ballCells = 0;
+        for (int pass = 0; pass < 2; ++pass)
         for (int k = std::max(0, int(i0.z)); k <= std::min(s->cells.size.z - 1, int(i1.z)); ++k)
             for (int j = std::max(0, int(i0.y)); j <= std::min(s->cells.size.y - 1, int(i1.y)); ++j)
                 for (int i = std::max(0, int(i0.x)); i <= std::min(s->cells.size.x - 1, int(i1.x));
                      ++i)
                     if (glm::length(s->cells.cellCenter(i, j, k) - c) < r) {
-                        s->temperature.at(i, j, k) = em.temperature;
-                        s->acid.at(i, j, k) = em.acid;
-                        s->sediment.at(i, j, k) = em.sediment;
+                        if (pass == 0) {
+                            s->temperature.at(i, j, k) = em.temperature;
+                            s->sediment.at(i, j, k) = em.sediment;
+                            ++ballCells;
+                        } else if (em.acid > 0.0f) {
+                            // The acid is a source, not a refill: the ball's cells share
+                            // acid x (speed pi r^2 dt) (the transport carries it on), so what the
+                            // emitter delivers is its rate x time.
+                            s->acid.at(i, j, k) += float(emAcid / (double(ballCells) * cellVolume));
+                        }
                     }
+        if (em.acid > 0.0f) {
+            const Vec3i near = glm::clamp(Vec3i(glm::floor(s->cells.toIndex(c) + 0.5f)), Vec3i(0),
+                                          s->cells.size - Vec3i(1));
+            if (ballCells == 0)  // a ball smaller than a cell: its nearest cell
+                s->acid.at(near.x, near.y, near.z) += float(emAcid / cellVolume);
+            st->acidEmitted += emAcid;
+        }
     }
     for (const FluidDrain& d : settings.drains) {
         const Vec3 c = d.position;
         const float r = d.radius;
+        // What the drain swallows leaves with its acid (else it would be stranded and spread).
+        const Vec3 i0 = glm::floor(s->cells.toIndex(c - Vec3(r))), i1 = glm::ceil(s->cells.toIndex(c + Vec3(r)));
+        for (int k = std::max(0, int(i0.z)); k <= std::min(s->cells.size.z - 1, int(i1.z)); ++k)
+            for (int j = std::max(0, int(i0.y)); j <= std::min(s->cells.size.y - 1, int(i1.y)); ++j)
+                for (int i = std::max(0, int(i0.x)); i <= std::min(s->cells.size.x - 1, int(i1.x)); ++i)
+                    if (glm::length(s->cells.cellCenter(i, j, k) - c) < r && s->acid.at(i, j, k) != 0.0f) {
+                        st->acidOutflow += double(s->acid.at(i, j, k)) * cellVolume;
+                        s->acid.at(i, j, k) = 0.0f;
+                    }
         s->surface.removeLiquid([=](const Vec3& p) { return glm::length(p - c) - r; },
                                 c - Vec3(r + h), c + Vec3(r + h));
     }
@@ -1561,6 +1608,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             const TimePoint t0 = StageClock::nowMs();
             advectScalars(settings, dts, s);
             st.sedimentOutflow += advectSediment(settings, dts, s);
+            st.acidOutflow += advectAcid(settings, dts, s);
             st.scalarsMs += msSince(t0);
         }
         {
@@ -1572,7 +1620,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             const TimePoint t0 = StageClock::nowMs();
             addGravity(settings, dts, s);
             applyViscosity(settings, dts, s);
-            applyEmittersAndDrains(settings, dts, s);
+            applyEmittersAndDrains(settings, dts, s, &st);
             applyBorderFaces(settings, s);
             markLiquid(s);
             st.forcesMs += msSince(t0);

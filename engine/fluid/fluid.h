@@ -217,6 +217,10 @@ struct FluidStats {
     double pressureSolveMs = 0;  // the part of projectMs inside PressureSolver::solve
     double sedimentOutflow = 0;  // kg of sediment its transport carried out of the open and
                                  // inflow faces (net; conservative_transport.h)
+    // The acid moves in the same flux form (it is a mol/m^3 density; the ledger must close).
+    // Both in mol/m^3 x (fluid-frame) m^3: multiply by scale^3 for world mol.
+    double acidOutflow = 0;  // carried out of the open and inflow faces and by drains (net)
+    double acidEmitted = 0;  // brought by emitters (acid x speed x pi r^2 x dt each) and inflow layers
 };
 
 // Cached samples of one solid (FluidSolidView or kinematic solid) over its node box.

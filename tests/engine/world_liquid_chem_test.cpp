@@ -23,6 +23,7 @@ struct TankOptions {
     float acidPerSolid = 2.0f, gasPerSolid = 1.0f;
     float concentration = 1000.0f;  // mol/m^3 in the tank
     bool openTop = false;
+    std::vector<FluidEmitter> emitters;  // fluid frame (the world's: pose identity)
 };
 
 // A static 0.16 m magnesium cube centred at (0.2, 0.18, 0.2), under acid liquid up to y = 0.32
@@ -53,6 +54,7 @@ void buildTank(const TankOptions& o, World* w) {
     FluidSettings s;
     if (o.openTop) s.faces[3].kind = FluidBoundary::Kind::Open;
     s.surface.particles = false;
+    s.emitters = o.emitters;
     std::vector<Sdf> liquid;
     liquid.push_back(translate(box(Vec3(0.2f, 0.16f, 0.2f)), Vec3(0.2f, 0.16f, 0.2f)));
     ASSERT_EQ(w->configureFluid(c, s, liquid, true), "");
@@ -195,10 +197,43 @@ TEST(LiquidChem, TheAcidLedgerClosesAcrossFilmsAndLiquid) {
     EXPECT_GT(t.acidBallsDissolved, 0.99);  // the two beside the cube
     EXPECT_GT(t.acidFromLiquid, 0.0);
     EXPECT_LT(std::abs(t.acidLedgerError), 1e-3 * in);
+    // The transport is in flux form: the ledger closes without corrections (float rounding).
+    EXPECT_LT(t.acidCorrected, 1e-5 * in);
     // The gas follows the material's stoichiometry (1 mol per mol of solid).
     double gas = 0.0, metal = 0.0;
     for (const Body& b : w.bodies()) gas += b.ledger.total.gasProduced, metal += b.ledger.total.metalRemoved;
     EXPECT_NEAR(gas, metal, 1e-9 * metal);
+}
+
+// A concentrated jet from an emitter (the hose's and the pours' path) falls through air into the
+// tank, whose top is open: the emitter delivers its acid x speed x pi r^2 x time (not a refill of
+// its ball every sub-step), and the flux-form transport closes the ledger with no correction.
+TEST(LiquidChem, AnEmitterDeliversItsRateTimesTimeAndTheTransportConservesAcid) {
+    World w;
+    TankOptions o;
+    o.openTop = true;
+    o.concentration = 100.0f;
+    FluidEmitter e;
+    e.position = Vec3(0.06f, 0.37f, 0.06f);
+    e.direction = Vec3(0.0f, -1.0f, 0.0f);
+    e.radius = 0.03f;
+    e.speed = 1.5f;
+    e.acid = 4000.0f;
+    o.emitters.push_back(e);
+    buildTank(o, &w);
+    w.gravity = Vec3(0.0f, -9.81f, 0.0f);
+    const int steps = 30;
+    for (int i = 0; i < steps; ++i) w.step(1.0f / 60.0f);
+    const double nominal = double(e.acid) * e.speed * kPi * double(e.radius) * e.radius * steps / 60.0;
+    const WorldTotals t = w.totals();
+    const double in = t.acidPoured + t.acidLiquidInitial;
+    std::printf("emitter: delivered %.6f mol vs acid x speed x pi r^2 x t %.6f mol (rel %.2e, want < 1e-4); "
+                "transport corrections %.3e mol (%.2e of the acid, want < 1e-5); ledger error %.2e\n",
+                t.acidPoured, nominal, std::abs(t.acidPoured - nominal) / nominal, t.acidCorrected,
+                t.acidCorrected / in, t.acidLedgerError);
+    EXPECT_NEAR(t.acidPoured, nominal, 1e-4 * nominal);
+    EXPECT_LT(t.acidCorrected, 1e-5 * in);
+    EXPECT_LT(std::abs(t.acidLedgerError), 1e-5 * in);
 }
 
 // Shots at a cube for a second; with the fluid configured but off, the liquid mode changes
