@@ -63,6 +63,7 @@ void onKey(GLFWwindow* window, int key, int, int action, int) {
         case GLFW_KEY_F12: in->takeScreenshot = true; break;
         case GLFW_KEY_F: in->app->fluidToggleRequested = true; break;
         case GLFW_KEY_H: in->app->tool = in->app->tool == Tool::Hose ? Tool::AcidGun : Tool::Hose; break;
+        case GLFW_KEY_T: in->app->tool = in->app->tool == Tool::Tablet ? Tool::AcidGun : Tool::Tablet; break;
         case GLFW_KEY_W: in->app->waveRequested = true; break;
         case GLFW_KEY_ESCAPE: glfwSetWindowShouldClose(window, GLFW_TRUE); break;
         default: break;
@@ -115,6 +116,48 @@ void updateMouse(GLFWwindow* window, Input* in, World* world, double realDt) {
         return;
     }
     app.hoseOn = false;
+    if (app.tool == Tool::Tablet) {
+        // A click drops a tablet just above where the cursor's ray first meets the liquid (its
+        // level set, marched at half a fluid cell), inside the fluid's box; without liquid on the
+        // ray, at the box's mid-height under the cursor; without a fluid, 0.5 m along the ray.
+        const int clicks = in->pendingClicks;
+        in->pendingClicks = 0;
+        if (clicks > 0) {
+            int w, h;
+            glfwGetWindowSize(window, &w, &h);
+            Vec3 origin, dir;
+            in->camera->ray(float(x), float(y), float(w), float(h), &origin, &dir);
+            Vec3 p = origin + dir * 0.5f;
+            const FluidPart& f = world->fluid();
+            if (f.present) {
+                const Transform& fr = f.config.pose;
+                const Vec3 extent = Vec3(f.config.resolution) * f.config.spacing;
+                const Vec3 a = fr.toWorld(f.config.origin), b = fr.toWorld(f.config.origin + extent);
+                const Vec3 lo = glm::min(a, b), hi = glm::max(a, b);
+                const float planeY = 0.5f * (lo.y + hi.y);
+                if (std::abs(dir.y) > 1e-4f) {
+                    const float t = (planeY - origin.y) / dir.y;
+                    if (t > 0.0f) p = origin + dir * t;
+                }
+                const ScalarGrid& phi = f.state.surface.phi();
+                const float step = 0.5f * f.config.spacing * fr.scale;
+                if (f.enabled && f.built && phi.cellCount() > 0 && step > 0.0f)
+                    for (float t = 0.0f; t < 10.0f; t += step) {
+                        const Vec3 q = origin + dir * t;
+                        if (glm::any(glm::lessThan(q, lo)) || glm::any(glm::greaterThan(q, hi))) continue;
+                        if (phi.sample(fr.toLocal(q)) < 0.0f) {
+                            p = q + Vec3(0.0f, 0.03f, 0.0f);
+                            break;
+                        }
+                    }
+                const Vec3 margin = 0.1f * (hi - lo);
+                p = glm::clamp(p, lo + margin, hi - margin);
+            }
+            app.tabletPoint = p;
+            app.tabletRequested = true;
+        }
+        return;
+    }
     // One ball per click (counted by the press callback, however short the click), and a stream
     // while the button is held.
     const int clicks = in->pendingClicks;
@@ -188,6 +231,23 @@ bool loadPlayScene(const std::string& name, int resolution, World* world, OrbitC
         app->status = err;
         return false;
     }
+    // The tablet tool's solid: the scene's "tablet", else the tablet scene's first solid.
+    app->tabletValid = false;
+    for (const SolidDef& s : def.solids)
+        if (s.body.name == "tablet") {
+            app->tabletDef = s.body;
+            app->tabletValid = true;
+        }
+    if (!app->tabletValid) {
+        std::string tabletPath;
+        SceneDef tablet;
+        if (resolveScene("tablet", &tabletPath).empty() &&
+            loadSceneFile(tabletPath, SceneLoadOptions{}, &tablet).empty() && !tablet.solids.empty()) {
+            app->tabletDef = tablet.solids[0].body;
+            app->tabletValid = true;
+        }
+    }
+    app->tabletsDropped = 0;
     // The scene's steps, as `corrode run` takes them (the Parameters panel may change the rate).
     app->fixedDt = frameSteps(def).dt;
     *camera = OrbitCamera::lookAt(world->camera.eye, world->camera.target,
@@ -354,6 +414,17 @@ int runWindow(const Options& o) {
             app.status = err.empty() ? "fluid rebuilt at " + std::to_string(app.fluidResolution) + " cells" : "fluid: " + err;
             app.fluidRebuildRequested = false;
         }
+        if (app.tabletRequested && app.tabletValid) {
+            BodyDef d = app.tabletDef;
+            d.pose.translation = app.tabletPoint;
+            d.name = "tablet " + std::to_string(++app.tabletsDropped);
+            const std::string err = world.addBody(d);
+            app.status = err.empty() ? "tablet dropped" : "tablet: " + err;
+            std::printf("corrode play: %s at (%.3f, %.3f, %.3f)\n", app.status.c_str(), app.tabletPoint.x,
+                        app.tabletPoint.y, app.tabletPoint.z);
+            std::fflush(stdout);
+        }
+        app.tabletRequested = false;
         world.setHose(app.hoseOn && world.fluid().enabled, app.hosePoint, app.hoseDir, app.hoseSpeed, app.hoseRadius);
         // Fixed steps; at most 4 per frame so a slow frame does not spiral.
         if (!app.paused) accumulator += std::min(realDt, 0.1) * app.timeScale;

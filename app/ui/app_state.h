@@ -28,6 +28,7 @@ struct History {
 enum class Tool {
     AcidGun,  // fires acid balls (section 6)
     Hose,     // pours liquid where the cursor points (switches the fluid on)
+    Tablet,   // drops a baking-soda tablet into the liquid where the cursor aims (T)
 };
 
 struct AppState {
@@ -48,6 +49,13 @@ struct AppState {
     float hoseRadius = 0.04f;      // m, radius of the hose's jet
     bool hoseOn = false;           // the hose is pouring this frame
     Vec3 hosePoint{0.0f}, hoseDir{0.0f, -1.0f, 0.0f};  // world: nozzle and direction
+    // The tablet tool: the scene's solid named "tablet" if it has one, else the tablet scene's
+    // (assets/scenes/tablet.json); a click drops a copy at tabletPoint (world).
+    BodyDef tabletDef;
+    bool tabletValid = false;
+    bool tabletRequested = false;
+    Vec3 tabletPoint{0.0f};
+    int tabletsDropped = 0;
     bool fluidToggleRequested = false;   // F key
     bool waveRequested = false;          // W key / Wave button: start or stop the paddles
     int fluidResolution = 0;       // cells along the fluid box's longest axis (configuration)

@@ -281,6 +281,8 @@ void drawFluidPanel(World* world, RenderSettings* render, AppState* app) {
     ImGui::RadioButton("acid gun", &tool, int(Tool::AcidGun));
     ImGui::SameLine();
     ImGui::RadioButton("hose (H)", &tool, int(Tool::Hose));
+    ImGui::SameLine();
+    ImGui::RadioButton("tablet (T)", &tool, int(Tool::Tablet));
     app->tool = Tool(tool);
     if (!f.present) {
         ImGui::TextDisabled("no fluid configured in this scene");
@@ -472,7 +474,9 @@ void drawToolLabel(const World& world, const AppState& app) {
     if (!io.WantCaptureMouse && io.MousePos.x >= 0.0f) {
         ImDrawList* dl = ImGui::GetForegroundDrawList();
         const ImVec2 c = io.MousePos;
-        const ImU32 col = app.tool == Tool::Hose ? IM_COL32(120, 190, 255, 220) : IM_COL32(170, 255, 80, 220);
+        const ImU32 col = app.tool == Tool::Hose     ? IM_COL32(120, 190, 255, 220)
+                          : app.tool == Tool::Tablet ? IM_COL32(245, 245, 235, 220)
+                                                     : IM_COL32(170, 255, 80, 220);
         dl->AddLine(ImVec2(c.x - 12, c.y), ImVec2(c.x - 4, c.y), col, 2.0f);
         dl->AddLine(ImVec2(c.x + 4, c.y), ImVec2(c.x + 12, c.y), col, 2.0f);
         dl->AddLine(ImVec2(c.x, c.y - 12), ImVec2(c.x, c.y - 4), col, 2.0f);
@@ -485,7 +489,8 @@ void drawToolLabel(const World& world, const AppState& app) {
     ImGui::Begin("##tool", nullptr,
                  ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoInputs |
                      ImGuiWindowFlags_NoFocusOnAppearing | ImGuiWindowFlags_NoNav);
-    ImGui::Text("tool: %s   (H switches)   liquid %s (F)", app.tool == Tool::Hose ? "water hose" : "acid gun",
+    ImGui::Text("tool: %s   (H hose, T tablet)   liquid %s (F)",
+                app.tool == Tool::Hose ? "water hose" : app.tool == Tool::Tablet ? "tablet" : "acid gun",
                 world.fluid().enabled ? "on" : "off");
     ImGui::End();
 }

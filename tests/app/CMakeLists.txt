@@ -50,3 +50,7 @@ set_tests_properties(app.hostile_run PROPERTIES LABELS app TIMEOUT 300)
 add_test(NAME soak.short COMMAND ${CMAKE_SOURCE_DIR}/scripts/soak.sh --corrode $<TARGET_FILE:corrode>
          --frames 240 --resolution 24 --window 80 --seed 2)
 set_tests_properties(soak.short PROPERTIES LABELS soak_short TIMEOUT 120)
+# The tablet tool (issue 26): T, a click over a glass of acid drops a fizzing tablet.
+add_test(NAME app.tablet_under_xvfb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tablet_under_xvfb_test.sh $<TARGET_FILE:corrode>
+         ${CMAKE_CURRENT_SOURCE_DIR}/scenes/acid_glass.json)
+set_tests_properties(app.tablet_under_xvfb PROPERTIES LABELS app TIMEOUT 180 SKIP_RETURN_CODE 77)
