@@ -10,7 +10,9 @@
 //             one value everywhere is skipped (it stays so), as is a diffusion pass with
 //             kappa dt / h^2 < 1e-7 (below float resolution)
 //             The sediment (a mass density) is moved in flux form instead, so none is made or
-//             lost (conservative_transport.h; FluidStats::sedimentOutflow what left the box)
+//             lost (conservative_transport.h; FluidStats::sedimentOutflow what left the box),
+//             and so is the acid (mol/m^3; FluidStats::acidOutflow, acidEmitted: emitters add
+//             acid x speed x pi r^2 x dt to their ball, drains take their cells' acid)
 //   advect    velocity: MacCormack on each face grid over the faces the liquid touches (the
 //             ones the projection reads), RK2 back-traces through the MAC velocity, the forward
 //             trace the back-trace reflected through the sample, the corrected value reverted
