@@ -10,7 +10,9 @@
 //             one value everywhere is skipped (it stays so), as is a diffusion pass with
 //             kappa dt / h^2 < 1e-7 (below float resolution)
 //             The sediment (a mass density) is moved in flux form instead, so none is made or
-//             lost (conservative_transport.h; FluidStats::sedimentOutflow what left the box)
+//             lost (conservative_transport.h; FluidStats::sedimentOutflow what left the box),
+//             and so is the acid (mol/m^3; FluidStats::acidOutflow, acidEmitted: emitters add
+//             acid x speed x pi r^2 x dt to their ball, drains take their cells' acid)
 //   advect    velocity: MacCormack on each face grid over the faces the liquid touches (the
 //             ones the projection reads), RK2 back-traces through the MAC velocity, the forward
 //             trace the back-trace reflected through the sample, the corrected value reverted
@@ -217,6 +219,10 @@ struct FluidStats {
     double pressureSolveMs = 0;  // the part of projectMs inside PressureSolver::solve
     double sedimentOutflow = 0;  // kg of sediment its transport carried out of the open and
                                  // inflow faces (net; conservative_transport.h)
+    // The acid moves in the same flux form (it is a mol/m^3 density; the ledger must close).
+    // Both in mol/m^3 x (fluid-frame) m^3: multiply by scale^3 for world mol.
+    double acidOutflow = 0;  // carried out of the open and inflow faces and by drains (net)
+    double acidEmitted = 0;  // brought by emitters (acid x speed x pi r^2 x dt each) and inflow layers
 };
 
 // Cached samples of one solid (FluidSolidView or kinematic solid) over its node box.

@@ -54,3 +54,7 @@ set_tests_properties(soak.short PROPERTIES LABELS soak_short TIMEOUT 120)
 # clicked on the wall, and a click shorter than a frame fires exactly one ball.
 add_test(NAME app.click_aim_under_xvfb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/click_aim_under_xvfb_test.sh $<TARGET_FILE:corrode>)
 set_tests_properties(app.click_aim_under_xvfb PROPERTIES LABELS app TIMEOUT 180 SKIP_RETURN_CODE 77)
+# The tablet tool (issue 26): T, a click over a glass of acid drops a fizzing tablet.
+add_test(NAME app.tablet_under_xvfb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tablet_under_xvfb_test.sh $<TARGET_FILE:corrode>
+         ${CMAKE_CURRENT_SOURCE_DIR}/scenes/acid_glass.json)
+set_tests_properties(app.tablet_under_xvfb PROPERTIES LABELS app TIMEOUT 180 SKIP_RETURN_CODE 77)
