@@ -93,12 +93,21 @@ CorrosionStepResult corrodeSolid(const Material& material, const ChemistrySettin
     const float trackCells = settings.normalShift
                                  ? std::max(advectSettings.retrackCells, ls->bandCells - 1.5f)
                                  : advectSettings.retrackCells;
-    const bool restrict = !(advectSettings.retrackCells > 0.0f && maxMotion > trackCells * h);
+    // With normalShift a strong step (one that re-tracks between its shifts) stays restricted
+    // too: the bricks are grown by the farthest the shifts may carry the surface (at most
+    // kMaxShiftPasses chunks), and the re-tracks and the redistancing of step 5 run on those
+    // bricks only (issue 23: a strong shot no longer redistances the whole band).
+    const bool bigMotion = advectSettings.retrackCells > 0.0f && maxMotion > trackCells * h;
+    const bool restrict = !bigMotion || settings.normalShift;
+    int motionCells = 0;
+    if (bigMotion && settings.normalShift)
+        motionCells = int(std::ceil(std::min(result.chemistry.maxSpeed * kMaxSpeedScale * dt / h,
+                                             float(kMaxShiftPasses) * trackCells)));
     s.moving.clear();
     if (restrict) {
         // Bricks overlapping a speed box grown by the band half-width (+1 for rounding).
         s.near.assign(size_t(mask.brickCount()), 0);
-        const int grow = int(std::ceil(ls->bandCells)) + 1;
+        const int grow = int(std::ceil(ls->bandCells)) + 1 + motionCells;
         const Vec3i nb = mask.bricks();
         for (int64_t b : s.chem.speedBricks) {
             const CellBox& box = s.chem.speedBox[size_t(b)];
@@ -113,8 +122,8 @@ CorrosionStepResult corrodeSolid(const Material& material, const ChemistrySettin
     } else {
         s.moving = s.bricks;
     }
-    // Snapshot of the surface before it moves: brick flags, and phi on the moving bricks (the
-    // other Active bricks are copied only if step 5 redistances, which changes them).
+    // Snapshot of the surface before it moves: brick flags, and phi on the moving bricks (a
+    // restricted pass holds the other Active bricks, ReinitScratch::held, so only these change).
     if (!(s.before.shape() == shape)) s.before.reset(shape, ls->bandCells);
     s.before.bandCells = ls->bandCells;
     s.before.bricks = mask;
@@ -124,6 +133,26 @@ CorrosionStepResult corrodeSolid(const Material& material, const ChemistrySettin
         for (int64_t b : s.bricks) mask.clear(b, BrickMask::Active);
         for (int64_t b : s.moving) mask.set(b, BrickMask::Active);
     }
+    // The Active bricks outside the restricted ones, held by a redistancing on those.
+    auto holdRest = [&](ReinitScratch* r) {
+        r->held.assign(size_t(mask.brickCount()), 0);
+        for (int64_t b : s.bricks)
+            if (s.near[size_t(b)] != 1) r->held[size_t(b)] = 1;
+    };
+    // Restores the full flags after a restricted pass: the moving bricks keep the flags the pass
+    // left (a re-track or redistancing rebuilt them exactly), the others their saved flags, plus
+    // Active where a redistancing spilled into them (bricks outside the band), and Dirty
+    // wherever it was set.
+    auto restoreFlags = [&] {
+        for (int64_t b = 0; b < mask.brickCount(); ++b) {
+            const uint8_t now = mask.flags(b);
+            const uint8_t f = s.near[size_t(b)] == 1
+                                  ? uint8_t(now | (s.savedMask.flags(b) & BrickMask::Dirty))
+                                  : uint8_t(s.savedMask.flags(b) | now);
+            mask.clear(b, 0xff);
+            mask.set(b, f);
+        }
+    };
     auto predictedMass = [&]() {
         // First-order mass change of advecting by F for dt: sum rho delta(phi) h^3 F dt.
         return sumBricks(s.moving, mask, &s.partial, [&](const Vec3i& lo, const Vec3i& hi) {
@@ -181,15 +210,22 @@ CorrosionStepResult corrodeSolid(const Material& material, const ChemistrySettin
                 // the next steps (the sub-step cap's rule), so no step costs more than that.
                 adv.maxSubsteps = std::min(adv.maxSubsteps, kMaxShiftPasses);
             }
-            if (restrict) adv.retrackCells = 0.0f;  // never re-track on the restricted flags
+            // A restricted step re-tracks (on the restricted flags) only when it was grown for it.
+            if (restrict && !bigMotion) adv.retrackCells = 0.0f;
+            if (restrict && bigMotion) holdRest(&s.advect.reinit);
             result.advect = advectNormal(s.speed, dt, adv, ls, &s.advect);
+            s.advect.reinit.held.clear();
         }
-        if (restrict) {
+        const bool retracked = result.advect.retracks > 0;
+        if (restrict && !retracked) {
+            // No re-track: the Active flags stay as they were on entry.
             for (int64_t b = 0; b < mask.brickCount(); ++b) {
                 const uint8_t f = uint8_t(s.savedMask.flags(b) | (mask.flags(b) & BrickMask::Dirty));
                 mask.clear(b, 0xff);
                 mask.set(b, f);
             }
+        } else if (restrict) {
+            restoreFlags();
         }
         if (scale <= 0.0) return result;
     }
@@ -199,14 +235,21 @@ CorrosionStepResult corrodeSolid(const Material& material, const ChemistrySettin
         ledger->motionSinceRedistance +=
             double(result.chemistry.maxSpeed) * result.speedScale * result.advect.timeAdvanced;
         if (ledger->motionSinceRedistance >= double(settings.redistanceCells) * h) {
-            if (s.moving.size() != s.bricks.size()) {
-                // The bricks that did not move still hold their phi: complete the snapshot.
-                s.still.clear();
-                for (int64_t b : s.bricks)
-                    if (!s.near[size_t(b)]) s.still.push_back(b);
-                copyBricks(s.still, mask, ls->phi, &s.before.phi);
+            if (restrict) {
+                // Only the bricks that moved this step are redistanced (the others moved less
+                // than redistanceCells since their last one, or not at all): the Active flags are
+                // narrowed to them again, and restored as after a re-track.
+                s.savedMask = mask;
+                for (int64_t b : s.bricks) mask.clear(b, BrickMask::Active);
+                for (int64_t b : s.moving)
+                    if (s.savedMask.active(b)) mask.set(b, BrickMask::Active);
+                holdRest(&s.reinit);
+                reinitialize(ls, &s.reinit);
+                s.reinit.held.clear();
+                restoreFlags();
+            } else {
+                reinitialize(ls, &s.reinit);
             }
-            reinitialize(ls, &s.reinit);
             ledger->motionSinceRedistance = 0.0;
             result.redistanced = true;
         }
@@ -218,7 +261,8 @@ CorrosionStepResult corrodeSolid(const Material& material, const ChemistrySettin
         //    step 5 redistanced; the surface moves less than a band width per step, so no other
         //    cell's occupancy changed).
         const ScalarGrid& before = s.before.phi;
-        const std::vector<int64_t>& changed = result.redistanced ? s.bricks : s.moving;
+        // (A restricted pass changed only the moving bricks: the rest of the band was held.)
+        const std::vector<int64_t>& changed = result.redistanced && !restrict ? s.bricks : s.moving;
         result.measuredMass =
             sumBricks(changed, s.before.bricks, &s.partial, [&](const Vec3i& lo, const Vec3i& hi) {
                 double m = 0.0;

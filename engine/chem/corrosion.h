@@ -71,7 +71,7 @@ struct CorrosionScratch {
     std::vector<int64_t> bricks;      // Active bricks at the start of the step
     std::vector<int64_t> moving;      // bricks that extendSpeed / advectNormal visit
     std::vector<int64_t> still;       // the other Active bricks
-    std::vector<uint8_t> near;        // per brick of the grid
+    std::vector<uint8_t> near;        // per brick of the grid: 1 where moving
     BrickMask savedMask;              // the level set's flags while they are restricted
     std::vector<double> partial;      // per brick slot
 };

@@ -470,6 +470,10 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
             s.slotOf[size_t(b)] = int32_t(s.bricks.size());
             s.bricks.push_back(b);
         }
+    // Held bricks (ReinitScratch::held): read as they are, never visited or added.
+    if (int64_t(s.held.size()) == brickCount)
+        for (int64_t b = 0; b < brickCount; ++b)
+            if (s.held[size_t(b)] && s.slotOf[size_t(b)] == -1) s.slotOf[size_t(b)] = -3;
     const int64_t activeCount = int64_t(s.bricks.size());
     // Per-slot buffers only grow (their contents are rewritten before use), so a warm scratch
     // never allocates or clears.

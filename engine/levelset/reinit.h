@@ -90,6 +90,12 @@ struct ReinitScratch {
     std::vector<uint8_t> slotFlags;  // per slot: bit 0 band cell present, bit 1 a cell changed
     std::vector<uint8_t> spillFaces; // per slot: faces (bit f) the band spills across
     int sweeps = 0;                  // Jacobi sweeps run by the last call (for tests/benchmarks)
+    // Optional input, per brick of the grid (empty: none). A non-zero brick that is not Active
+    // is held: its phi is read as it is (a neighbour's values across a face) and it is never
+    // visited, swept or added where the band spills. A partial redistancing (the Active flags
+    // narrowed to the bricks that moved) holds the rest of the band, which is already a
+    // distance, so that the band does not spill into it and its interface cells stay put.
+    std::vector<uint8_t> held;
 };
 
 // Reinitializes ls->phi in place (see the file comment). Uses `scratch` when given, else a
