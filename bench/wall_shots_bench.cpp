@@ -6,6 +6,8 @@
 //   step_ms, step_p99_ms, step_max_ms       the whole World::step
 //   chemistry_ms, advect_ms, reinit_ms, remesh_ms, other_ms   per-stage medians
 //   advect_max_ms                          the largest advection time of a step
+//   cpu_ms, cpu_p99_ms, cpu_max_ms         the process CPU time of a step (all threads): the
+//                                          figure to compare builds by on a loaded machine
 // Second argument: 1 = ChemistrySettings::normalShift (the default: a step that would need CFL
 // sub-steps moves the surface by phi += F dt), 0 = always the WENO scheme with CFL sub-steps
 // (what the engine did before issue 23; the preset's shots give the same results otherwise).
@@ -13,6 +15,8 @@
 // Run:
 //   build/bench/corrode_bench --benchmark_filter=WallShots
 #include <benchmark/benchmark.h>
+
+#include <time.h>
 
 #include <algorithm>
 #include <string>
@@ -29,6 +33,15 @@ using namespace corrode;
 
 constexpr float kDt = 1.0f / 60.0f;  // s
 constexpr int kSteps = 600;          // the preset's first 10 s
+
+// CPU seconds of the whole process (all threads): on a loaded machine the wall-clock time of a
+// step mostly measures the other processes; this measures the step's own work (plus the pool's
+// spin-waiting), comparable between builds run under different loads.
+double processCpuMs() {
+    timespec t{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+    return double(t.tv_sec) * 1e3 + double(t.tv_nsec) * 1e-6;
+}
 
 double quantile(std::vector<double> v, double q) {
     if (v.empty()) return 0.0;
@@ -49,9 +62,11 @@ void BM_WallShots(benchmark::State& state) {
         return;
     }
     world.settings.chemistry.normalShift = state.range(1) != 0;
-    std::vector<double> total, chem, advect, reinit, mesh, other;
+    std::vector<double> total, chem, advect, reinit, mesh, other, cpu;
     for (auto _ : state) {
+        const double c0 = processCpuMs();
         world.step(kDt);
+        cpu.push_back(processCpuMs() - c0);
         const StepProfile& p = world.profile();
         total.push_back(p.total);
         chem.push_back(p.chemistry);
@@ -71,12 +86,16 @@ void BM_WallShots(benchmark::State& state) {
     state.counters["chemistry_max_ms"] = quantile(chem, 1.0);
     state.counters["remesh_ms"] = quantile(mesh, 0.5);
     state.counters["other_ms"] = quantile(other, 0.5);
+    state.counters["cpu_ms"] = quantile(cpu, 0.5);
+    state.counters["cpu_p99_ms"] = quantile(cpu, 0.99);
+    state.counters["cpu_max_ms"] = quantile(cpu, 1.0);
     state.counters["bodies"] = double(world.bodies().size());
 }
 
 BENCHMARK(BM_WallShots)
     ->ArgNames({"res", "shift"})
     ->Args({96, 1})->Args({96, 0})->Args({128, 1})->Args({128, 0})->Args({256, 1})->Args({256, 0})
+    ->Args({512, 1})
     ->Iterations(kSteps)
     ->Unit(benchmark::kMillisecond)->UseRealTime();
 
