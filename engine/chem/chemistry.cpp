@@ -31,7 +31,11 @@ constexpr float kFloatMax = std::numeric_limits<float>::max();  // |T - ambient|
 
 // Per-brick bits in ChemScratch::brickFlags. Invariant between calls: non-zero only for bricks
 // in ChemScratch::bricks, and ChemScratch::reacted is zero outside bricks flagged kReacted.
-enum : uint8_t { kHasAcid = 1, kWarm = 2, kReacted = 4, kHasGas = 8, kWork = 16, kBath = 32, kKept = 0x80 };
+enum : uint8_t {
+    kHasAcid = 1, kWarm = 2, kReacted = 4, kHasGas = 8, kWork = 16, kBath = 32,
+    kCooled = 64,  // step 2 applied this step's Newton cooling already (a brick without acid)
+    kKept = 0x80
+};
 constexpr int kFullScanCalls = 30;  // ChemScratch::keptFlags: a full scan at least this often
 
 struct BrickRange {
@@ -434,7 +438,12 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
     //    Newton cooling towards ambient: dT/dt = kappa lap T - lambda (T - Ta).
     diffusionSubsteps(settings.heatDiffusion, dt, h, settings.maxDiffusionSubsteps,
                       &result.heatSubsteps, &alpha, &result.diffusionCapHit);
+    const float cooling = std::exp(-settings.heatLossRate * dt);
+    const float vent = std::exp(-settings.gasVentRate * dt);
     for (int step = 0; step < result.heatSubsteps; ++step) {
+        // The last sub-step's commit also cools the bricks without acid (nothing reacts there
+        // before step 3 would cool them): the same arithmetic in one pass instead of two.
+        const bool coolHere = step + 1 == result.heatSubsteps && cooling != 1.0f;
         markWork(mask, &s, kWarm);
         forBricks(s.bricks, mask, [&](int64_t, int64_t b, const Vec3i& lo, const Vec3i& hi) {
             if (!(flags[size_t(b)] & kWork)) return;
@@ -472,19 +481,33 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
         forBricks(s.bricks, mask, [&](int64_t, int64_t b, const Vec3i& lo, const Vec3i& hi) {
             if (!(flags[size_t(b)] & kWork)) return;
             bool warm = false;
-            for (int k = lo.z; k < hi.z; ++k)
-                for (int j = lo.y; j < hi.y; ++j)
-                    for (int i = lo.x; i < hi.x; ++i) {
-                        const int64_t c = temp.index(i, j, k);
-                        temp[c] = s.tmp[c];
-                        warm |= temp[c] != ta;
+            const float* const tmp = s.tmp.data().data();
+            if (coolHere && !(flags[size_t(b)] & kHasAcid)) {
+                for (int k = lo.z; k < hi.z; ++k)
+                    for (int j = lo.y; j < hi.y; ++j) {
+                        const int64_t row = temp.index(lo.x, j, k);
+                        for (int x = 0; x < hi.x - lo.x; ++x) {
+                            const float d = (tmp[row + x] - ta) * cooling;  // as in step 3
+                            const float t = std::abs(d) < kSnapKelvin ? ta : ta + d;
+                            tempData[row + x] = t;
+                            warm |= t != ta;
+                        }
                     }
+                flags[size_t(b)] |= kCooled;
+            } else {
+                for (int k = lo.z; k < hi.z; ++k)
+                    for (int j = lo.y; j < hi.y; ++j) {
+                        const int64_t row = temp.index(lo.x, j, k);
+                        for (int x = 0; x < hi.x - lo.x; ++x) {
+                            tempData[row + x] = tmp[row + x];
+                            warm |= tmp[row + x] != ta;
+                        }
+                    }
+            }
             if (warm) flags[size_t(b)] |= kWarm;
             else flags[size_t(b)] &= uint8_t(~kWarm);
         });
     }
-    const float cooling = std::exp(-settings.heatLossRate * dt);
-    const float vent = std::exp(-settings.gasVentRate * dt);
 
     // 3. Reaction in the film (eqs 13-17), then cooling and gas venting, brick by brick.
 #ifdef CORRODE_MUTANT_ARRHENIUS_B_IGNORED
@@ -555,7 +578,9 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
                     }
             if (!anyAcid) f &= uint8_t(~kHasAcid);
         }
-        if ((f & kWarm) && cooling != 1.0f) {
+        const bool cooled = (f & kCooled) != 0;
+        f &= uint8_t(~kCooled);
+        if ((f & kWarm) && cooling != 1.0f && !cooled) {
             bool warm = false;
             for (int k = lo.z; k < hi.z; ++k)
                 for (int j = lo.y; j < hi.y; ++j)
