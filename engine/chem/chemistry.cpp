@@ -24,10 +24,17 @@ ReactionProducts productsOf(const Material& material, double solidMoles) {
 
 constexpr int64_t kGrain = 2;         // bricks per parallel chunk
 constexpr float kMaxAlpha = 0.16f;    // explicit 7-point diffusion is stable for D dt/h^2 <= 1/6
+// A cell's temperature excess below these snaps to ambient, so that cooled bricks become exactly
+// ambient and are skipped: kSnapKelvin in bricks holding acid (where the reaction reads the
+// temperature), kIdleSnapKelvin in the others (issue 27: the cost of a cooling solid ends with
+// its warmth). 0.01 K: the Arrhenius rate (eq 14) of a later reaction there is off by at most
+// B dT / T^2, 2.3e-4 of itself for the presets' B = 2000 K at 293 K, and the heat glow by 1.7e-4
+// of its range (60 K); cooling at 0.5 /s from the boiling clamp (80 K above ambient) then ends
+// after 18 s instead of 27 s.
 constexpr float kSnapKelvin = 1e-4f;
+constexpr float kIdleSnapKelvin = 1e-2f;
 constexpr int kSpeedReachCells = 4;  // see the speed pass
-constexpr float kFloatMax = std::numeric_limits<float>::max();  // |T - ambient| below this snaps to ambient, so that
-                                      // cooled bricks become exactly ambient and are skipped
+constexpr float kFloatMax = std::numeric_limits<float>::max();  // finite-value checks
 
 // Per-brick bits in ChemScratch::brickFlags. Invariant between calls: non-zero only for bricks
 // in ChemScratch::bricks, and ChemScratch::reacted is zero outside bricks flagged kReacted.
@@ -442,7 +449,8 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
     const float vent = std::exp(-settings.gasVentRate * dt);
     for (int step = 0; step < result.heatSubsteps; ++step) {
         // The last sub-step's commit also cools the bricks without acid (nothing reacts there
-        // before step 3 would cool them): the same arithmetic in one pass instead of two.
+        // before step 3 would cool them): the same arithmetic in one pass instead of two, with
+        // the snap of a brick without acid (kIdleSnapKelvin).
         const bool coolHere = step + 1 == result.heatSubsteps && cooling != 1.0f;
         markWork(mask, &s, kWarm);
         forBricks(s.bricks, mask, [&](int64_t, int64_t b, const Vec3i& lo, const Vec3i& hi) {
@@ -488,7 +496,7 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
                         const int64_t row = temp.index(lo.x, j, k);
                         for (int x = 0; x < hi.x - lo.x; ++x) {
                             const float d = (tmp[row + x] - ta) * cooling;  // as in step 3
-                            const float t = std::abs(d) < kSnapKelvin ? ta : ta + d;
+                            const float t = std::abs(d) < kIdleSnapKelvin ? ta : ta + d;
                             tempData[row + x] = t;
                             warm |= t != ta;
                         }
