@@ -16,7 +16,10 @@
 //                             exact for the normal-extended F, one pass whatever F dt / h
 //                                                                              [advect]
 //   5. reinitialize           only once the surface has moved
-//                             ChemistrySettings::redistanceCells since the last time:
+//                             ChemistrySettings::redistanceCells since the last time, on the
+//                             bricks that moved this step only (the rest of the band is held,
+//                             ReinitScratch::held: it moved less than that since its own last
+//                             redistancing, or not at all):
 //                             advectNormal with a normal-constant F keeps phi close to a distance
 //                             over such small motions, and each redistancing moves a curved
 //                             surface by ~1e-4 cell everywhere (a mass drift)   [reinit]
@@ -40,7 +43,10 @@
 // without acid or heat, so it follows the surface, not the volume. Steps 2-4 visit only the
 // bricks within a band half-width of a cell with F > 0: while they run, the Active flags are
 // narrowed to those bricks and restored afterwards (Dirty bits kept), so the level-set tools'
-// cost follows the acid. Other bricks' phi is untouched between redistancings. No heap
+// cost follows the acid. Other bricks' phi is untouched between redistancings. With normalShift
+// a strong step (one whose shifts re-track between them) stays restricted as well: its bricks
+// are grown by the farthest the shifts may carry the surface, and its re-tracks hold the rest
+// of the band like step 5 (issue 23: a strong shot no longer redistances the whole band). No heap
 // allocation once the scratch is warm (beyond what parallelFor's std::function may do).
 
 #include "chem/chemistry.h"
