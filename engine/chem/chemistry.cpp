@@ -24,14 +24,25 @@ ReactionProducts productsOf(const Material& material, double solidMoles) {
 
 constexpr int64_t kGrain = 2;         // bricks per parallel chunk
 constexpr float kMaxAlpha = 0.16f;    // explicit 7-point diffusion is stable for D dt/h^2 <= 1/6
+// A cell's temperature excess below these snaps to ambient, so that cooled bricks become exactly
+// ambient and are skipped: kSnapKelvin in bricks holding acid (where the reaction reads the
+// temperature), kIdleSnapKelvin in the others (issue 27: the cost of a cooling solid ends with
+// its warmth). 0.01 K: the Arrhenius rate (eq 14) of a later reaction there is off by at most
+// B dT / T^2, 2.3e-4 of itself for the presets' B = 2000 K at 293 K, and the heat glow by 1.7e-4
+// of its range (60 K); cooling at 0.5 /s from the boiling clamp (80 K above ambient) then ends
+// after 18 s instead of 27 s.
 constexpr float kSnapKelvin = 1e-4f;
+constexpr float kIdleSnapKelvin = 1e-2f;
 constexpr int kSpeedReachCells = 4;  // see the speed pass
-constexpr float kFloatMax = std::numeric_limits<float>::max();  // |T - ambient| below this snaps to ambient, so that
-                                      // cooled bricks become exactly ambient and are skipped
+constexpr float kFloatMax = std::numeric_limits<float>::max();  // finite-value checks
 
 // Per-brick bits in ChemScratch::brickFlags. Invariant between calls: non-zero only for bricks
 // in ChemScratch::bricks, and ChemScratch::reacted is zero outside bricks flagged kReacted.
-enum : uint8_t { kHasAcid = 1, kWarm = 2, kReacted = 4, kHasGas = 8, kWork = 16, kBath = 32, kKept = 0x80 };
+enum : uint8_t {
+    kHasAcid = 1, kWarm = 2, kReacted = 4, kHasGas = 8, kWork = 16, kBath = 32,
+    kCooled = 64,  // step 2 applied this step's Newton cooling already (a brick without acid)
+    kKept = 0x80
+};
 constexpr int kFullScanCalls = 30;  // ChemScratch::keptFlags: a full scan at least this often
 
 struct BrickRange {
@@ -434,7 +445,13 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
     //    Newton cooling towards ambient: dT/dt = kappa lap T - lambda (T - Ta).
     diffusionSubsteps(settings.heatDiffusion, dt, h, settings.maxDiffusionSubsteps,
                       &result.heatSubsteps, &alpha, &result.diffusionCapHit);
+    const float cooling = std::exp(-settings.heatLossRate * dt);
+    const float vent = std::exp(-settings.gasVentRate * dt);
     for (int step = 0; step < result.heatSubsteps; ++step) {
+        // The last sub-step's commit also cools the bricks without acid (nothing reacts there
+        // before step 3 would cool them): the same arithmetic in one pass instead of two, with
+        // the snap of a brick without acid (kIdleSnapKelvin).
+        const bool coolHere = step + 1 == result.heatSubsteps && cooling != 1.0f;
         markWork(mask, &s, kWarm);
         forBricks(s.bricks, mask, [&](int64_t, int64_t b, const Vec3i& lo, const Vec3i& hi) {
             if (!(flags[size_t(b)] & kWork)) return;
@@ -472,19 +489,33 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
         forBricks(s.bricks, mask, [&](int64_t, int64_t b, const Vec3i& lo, const Vec3i& hi) {
             if (!(flags[size_t(b)] & kWork)) return;
             bool warm = false;
-            for (int k = lo.z; k < hi.z; ++k)
-                for (int j = lo.y; j < hi.y; ++j)
-                    for (int i = lo.x; i < hi.x; ++i) {
-                        const int64_t c = temp.index(i, j, k);
-                        temp[c] = s.tmp[c];
-                        warm |= temp[c] != ta;
+            const float* const tmp = s.tmp.data().data();
+            if (coolHere && !(flags[size_t(b)] & kHasAcid)) {
+                for (int k = lo.z; k < hi.z; ++k)
+                    for (int j = lo.y; j < hi.y; ++j) {
+                        const int64_t row = temp.index(lo.x, j, k);
+                        for (int x = 0; x < hi.x - lo.x; ++x) {
+                            const float d = (tmp[row + x] - ta) * cooling;  // as in step 3
+                            const float t = std::abs(d) < kIdleSnapKelvin ? ta : ta + d;
+                            tempData[row + x] = t;
+                            warm |= t != ta;
+                        }
                     }
+                flags[size_t(b)] |= kCooled;
+            } else {
+                for (int k = lo.z; k < hi.z; ++k)
+                    for (int j = lo.y; j < hi.y; ++j) {
+                        const int64_t row = temp.index(lo.x, j, k);
+                        for (int x = 0; x < hi.x - lo.x; ++x) {
+                            tempData[row + x] = tmp[row + x];
+                            warm |= tmp[row + x] != ta;
+                        }
+                    }
+            }
             if (warm) flags[size_t(b)] |= kWarm;
             else flags[size_t(b)] &= uint8_t(~kWarm);
         });
     }
-    const float cooling = std::exp(-settings.heatLossRate * dt);
-    const float vent = std::exp(-settings.gasVentRate * dt);
 
     // 3. Reaction in the film (eqs 13-17), then cooling and gas venting, brick by brick.
 #ifdef CORRODE_MUTANT_ARRHENIUS_B_IGNORED
@@ -555,7 +586,9 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
                     }
             if (!anyAcid) f &= uint8_t(~kHasAcid);
         }
-        if ((f & kWarm) && cooling != 1.0f) {
+        const bool cooled = (f & kCooled) != 0;
+        f &= uint8_t(~kCooled);
+        if ((f & kWarm) && cooling != 1.0f && !cooled) {
             bool warm = false;
             for (int k = lo.z; k < hi.z; ++k)
                 for (int j = lo.y; j < hi.y; ++j)
