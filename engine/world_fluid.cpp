@@ -210,6 +210,10 @@ void World::stepFluidStage(float dt) {
     }
     updateSolids(mFluidViews, &fs);
     coupleBodies();
+    // The coupled bodies moved with their velocity for one step since the last call (the rigid
+    // stage runs after this one), none before the first.
+    if (fs.steps > 0)
+        for (CoupledBody& c : fs.coupling.bodies) c.movedFor = dt;
     // Gravity is the world's, in the fluid's frame.
     mFluid.settings.gravity = fluidFrame.dirToLocal(gravity);
     const double sedimentBefore = suspendedSediment(fs);

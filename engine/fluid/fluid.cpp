@@ -1554,6 +1554,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             if (s->solidsDirty) composeSolids(s, &s->nodeVelocity);
             applyBorderFaces(settings, s);
             st.solidsMs += msSince(t0);
+            if (s->stageProbe) s->stageProbe("solids", *s);
         }
         markLiquid(s);
         markLiquidFaces(s);  // velocity is advected where the projection will read it
@@ -1567,15 +1568,19 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             const TimePoint t0 = StageClock::nowMs();
             advectVelocity(dts, s);
             st.advectMs += msSince(t0);
+            if (s->stageProbe) s->stageProbe("advect", *s);
         }
         {
             const TimePoint t0 = StageClock::nowMs();
             addGravity(settings, dts, s);
+            closeCoveredFaces(settings, dts, s);  // rigid_coupling.h
             applyViscosity(settings, dts, s);
+            reopenCoveredFaces(settings, dts, s);
             applyEmittersAndDrains(settings, dts, s);
             applyBorderFaces(settings, s);
             markLiquid(s);
             st.forcesMs += msSince(t0);
+            if (s->stageProbe) s->stageProbe("forces", *s);
         }
         {
             const TimePoint t0 = StageClock::nowMs();
@@ -1593,11 +1598,13 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             st.pressureCells = pr.cells;
             st.pressureSolveMs += pr.solveMs;
             st.projectMs += msSince(t0);
+            if (s->stageProbe) s->stageProbe("project", *s);
         }
         {
             const TimePoint t0 = StageClock::nowMs();
             extrapolateVelocity(extrapolateLayers(settings.cfl), s);
             st.extrapolateMs += msSince(t0);
+            if (s->stageProbe) s->stageProbe("extrapolate", *s);
         }
         {
             const TimePoint t0 = StageClock::nowMs();
@@ -1611,6 +1618,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             if (settings.conserveVolume)
                 st.volumeCorrection += s->surface.correctVolume(before - exchanged);
             st.surfaceMs += msSince(t0);
+            if (s->stageProbe) s->stageProbe("surface", *s);
         }
         remaining -= sub;
         s->time += sub;

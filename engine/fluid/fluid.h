@@ -264,6 +264,9 @@ struct FluidState {
     // Two-way coupled bodies (rigid_coupling.h): set by the caller before each stepFluid call;
     // not saved (the caller rebuilds it every step from its bodies).
     RigidCouplingState coupling;
+    // Diagnostics: when set, stepFluid calls it after each stage of each sub-step ("solids",
+    // "advect", "forces", "project" (with the coupling hooks), "extrapolate", "surface"). Not saved.
+    std::function<void(const char* stage, const FluidState& state)> stageProbe;
 };
 
 // "" when the configuration and settings are usable, else what is wrong, naming the field

@@ -292,6 +292,72 @@ void coupleBodiesBeforeProjection(const FluidSettings& settings, float dt, Fluid
         int inside[3] = {0, 0, 0};
         for (size_t e = cs.firstFace[bi]; e < cs.faces.size(); ++e) inside[cs.faces[e].axis] += cs.faces[e].inside;
         for (int a = 0; a < 3; ++a) body.faceMass[a] = inside[a] > 0 ? body.mass / float(inside[a]) : 0.0f;
+        // The liquid the body moved over since the last call: a face inside it now that was not
+        // inside it at its last pose (the point moved with the body back by movedFor) and that
+        // the projection reached last (weight 0 since, so neither advected nor extrapolated)
+        // holds that liquid's velocity. The liquid there is no longer counted: its momentum
+        // beyond the body's motion goes to the body (else the body deletes the liquid's momentum
+        // ahead of it). The faces it left hold its motion and become liquid: that momentum is
+        // taken from the body (their liquid has had this sub-step's gravity already: compared
+        // with the body's motion plus g dt).
+        Vec3 jc(0.0f), lc(0.0f);
+        const float T = body.movedFor;
+        body.movedFor = 0.0f;
+        auto wasInside = [&](const Vec3& x) {
+            const Vec3 p = x + (body.velocity + glm::cross(body.angularVelocity, x - body.com)) * T;
+            const Vec3 g0 = (p - s->cells.origin) / h;
+            const Vec3i n0 = Vec3i(glm::floor(g0));
+            const Vec3 f = g0 - Vec3(n0);
+            if (glm::any(glm::lessThan(n0, box.lo)) || glm::any(glm::greaterThanEqual(n0 + 1, box.hi))) return false;
+            float v = 0.0f;
+            for (int q = 0; q < 8; ++q) {
+                const int dx = q & 1, dy = (q >> 1) & 1, dz = q >> 2;
+                v += (dx ? f.x : 1 - f.x) * (dy ? f.y : 1 - f.y) * (dz ? f.z : 1 - f.z) * bodyPhi(n0.x + dx, n0.y + dy, n0.z + dz);
+            }
+            return v < 0.0f;
+        };
+        // The liquid's share of a face (the body's cells hold their depth under the surface).
+        auto liquidShare = [&](const Vec3& x) { return std::clamp(0.5f - phi.sample(x) / h, 0.0f, 1.0f); };
+        if (T > 0.0f) {
+            for (size_t e = cs.firstFace[bi]; e < cs.faces.size(); ++e) {
+                const RigidCouplingState::FaceEdit& fe = cs.faces[e];
+                if (!fe.inside || wasInside(fe.position)) continue;
+                const float du = fe.liquid - rigidVelocity(body, fe.position)[fe.axis];
+                if (du == 0.0f) continue;
+                Vec3 imp(0.0f);
+                imp[fe.axis] = rhoF * cellVolume * fe.open * liquidShare(fe.position) * du;
+                jc += imp;
+                lc += glm::cross(fe.position - body.com, imp);
+            }
+            for (int a = 0; a < 3; ++a) {
+                const ScalarGrid& u = s->mac.component(a);
+                const ScalarGrid& w = s->faceWeight[a];
+                const std::vector<uint8_t>& valid = s->faceValid[a];
+                const int b = (a + 1) % 3, cc = (a + 2) % 3;
+                const Vec3i eb = axisStep(b), ec = axisStep(cc);
+                Vec3i fhi = box.hi;
+                fhi[b] -= 1;
+                fhi[cc] -= 1;
+                for (int k = box.lo.z; k < fhi.z; ++k)
+                    for (int j = box.lo.y; j < fhi.y; ++j)
+                        for (int i = box.lo.x; i < fhi.x; ++i) {
+                            const int64_t o = u.index(i, j, k);
+                            if (!valid[size_t(o)] || !(w[o] > 0.0f)) continue;
+                            const Vec3i f(i, j, k);
+                            const float mean = 0.25f * (bodyPhi(f.x, f.y, f.z) + bodyPhi(f.x + eb.x, f.y + eb.y, f.z + eb.z) +
+                                                        bodyPhi(f.x + eb.x + ec.x, f.y + eb.y + ec.y, f.z + eb.z + ec.z) +
+                                                        bodyPhi(f.x + ec.x, f.y + ec.y, f.z + ec.z));
+                            if (mean < 0.0f) continue;
+                            const Vec3 x = u.shape().cellCenter(i, j, k);
+                            if (!wasInside(x)) continue;
+                            Vec3 imp(0.0f);
+                            imp[a] = -rhoF * cellVolume * w[o] * liquidShare(x) * (u[o] - rigidVelocity(body, x)[a] - g[a] * dt);
+                            jc += imp;
+                            lc += glm::cross(x - body.com, imp);
+                        }
+            }
+        }
+        body.pressureImpulse += jc;
         for (size_t e = cs.firstFace[bi]; e < cs.faces.size(); ++e) {
             const RigidCouplingState::FaceEdit& fe = cs.faces[e];
             ScalarGrid& u = s->mac.component(fe.axis);
@@ -308,6 +374,8 @@ void coupleBodiesBeforeProjection(const FluidSettings& settings, float dt, Fluid
         }
         // The viscous reaction changes the body's velocity now (its faces above hold the motion
         // the body had when the viscosity step ran).
+        jv += jc;
+        lv += lc;
         body.velocity += jv / body.mass;
         body.angularVelocity += body.inverseInertia * lv;
         body.deltaVelocity += jv / body.mass;
@@ -397,6 +465,91 @@ void coupleBodiesAfterProjection(const FluidSettings& settings, float dt, FluidS
         s->liquidCell[size_t(ce.index)] = ce.liquid;
     }
     cs.ms += msNow() - t0;
+}
+
+void closeCoveredFaces(const FluidSettings& settings, float dt, FluidState* s) {
+    RigidCouplingState& cs = s->coupling;
+    cs.closed.clear();
+    if (cs.bodies.empty() || !(settings.viscosity > 0.0f)) return;
+    const float h = s->cells.spacing;
+    const Vec3i n = s->cells.size;
+    for (size_t bi = 0; bi < cs.bodies.size(); ++bi) {
+        const CoupledBody& body = cs.bodies[bi];
+        const FluidSolidSamples* c = findSamples(*s, body.id);
+        if (!c || !(body.mass > 0.0f)) continue;
+        NodeBox box{c->lo, c->hi};
+        for (int a = 0; a < 3; ++a) {
+            ScalarGrid& w = s->faceWeight[a];
+            ScalarGrid& sv = s->solidVelocity[a];
+            std::vector<uint8_t>& valid = s->faceValid[a];
+            const int b = (a + 1) % 3, cc = (a + 2) % 3;
+            const Vec3i eb = axisStep(b), ec = axisStep(cc);
+            Vec3i fhi = box.hi;
+            fhi[b] -= 1;
+            fhi[cc] -= 1;
+            for (int k = box.lo.z; k < fhi.z; ++k)
+                for (int j = box.lo.y; j < fhi.y; ++j)
+                    for (int i = box.lo.x; i < fhi.x; ++i) {
+                        const Vec3i f(i, j, k);
+                        if (f[a] == 0 || f[a] >= n[a]) continue;
+                        const int64_t o = w.index(i, j, k);
+                        if (!valid[size_t(o)] || !(w[o] < 0.5f)) continue;
+                        float minBody = kFarPhi;
+                        for (const Vec3i& q : {f, f + eb, f + eb + ec, f + ec})
+                            minBody = std::min(minBody, c->phi[box.index(q.x, q.y, q.z)]);
+                        if (minBody >= kBias * h) continue;
+                        cs.closed.push_back({o, w[o], sv[o], uint8_t(a), int16_t(bi)});
+                        w[o] = 0.0f;
+                        valid[size_t(o)] = 0;
+                        sv[o] = rigidVelocity(body, w.shape().cellCenter(i, j, k))[a] + settings.gravity[a] * dt;
+                    }
+        }
+    }
+}
+
+void reopenCoveredFaces(const FluidSettings& settings, float dt, FluidState* s) {
+    RigidCouplingState& cs = s->coupling;
+    if (cs.closed.empty()) return;
+    const float h = s->cells.spacing;
+    const float alpha = settings.viscosity / settings.density * dt / (h * h);
+    const float cellVolume = h * h * h;
+    // The reaction, as for the closed faces (coupleBodiesBeforeProjection): each liquid neighbour
+    // took alpha (us - u) from the face; the body takes the opposite.
+    for (const RigidCouplingState::ClosedFace& cf : cs.closed) {
+        CoupledBody& body = cs.bodies[size_t(cf.body)];
+        const ScalarGrid& u = s->mac.component(cf.axis);
+        const ScalarGrid& sv = s->solidVelocity[cf.axis];
+        const std::vector<uint8_t>& valid = s->faceValid[cf.axis];
+        const Vec3i fs = u.size();
+        const int64_t st[3] = {1, fs.x, int64_t(fs.x) * fs.y};
+        const int64_t o = cf.index;
+        const int fc[3] = {int(o % fs.x), int((o / fs.x) % fs.y), int(o / (int64_t(fs.x) * fs.y))};
+        float sum = 0.0f;
+        for (int d = 0; d < 3; ++d)
+            for (int side = 0; side < 2; ++side) {
+                const int x = fc[d] + (side ? 1 : -1);
+                if (x < 0 || x >= fs[d]) continue;
+                const int64_t q = o + (side ? st[d] : -st[d]);
+                if (valid[size_t(q)]) sum += u[q] - sv[o];
+            }
+        if (sum == 0.0f) continue;
+        Vec3 e(0.0f);
+        e[cf.axis] = settings.density * cellVolume * alpha * sum;
+        const Vec3 x = u.shape().cellCenter(fc[0], fc[1], fc[2]);
+        const Vec3 dw = body.inverseInertia * glm::cross(x - body.com, e);
+        body.viscousImpulse += e;
+        body.velocity += e / body.mass;
+        body.deltaVelocity += e / body.mass;
+        body.angularVelocity += dw;
+        body.deltaAngularVelocity += dw;
+    }
+    for (size_t e = cs.closed.size(); e-- > 0;) {
+        const RigidCouplingState::ClosedFace& cf = cs.closed[e];
+        s->faceWeight[cf.axis][cf.index] = cf.weight;
+        s->solidVelocity[cf.axis][cf.index] = cf.solid;
+        s->faceValid[cf.axis][size_t(cf.index)] = 1;
+    }
+    cs.closed.clear();
 }
 
 }  // namespace corrode

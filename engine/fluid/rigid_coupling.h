@@ -5,7 +5,16 @@
 // Each sub-step of stepFluid, for every coupled body (a FluidSolidView whose id is listed in
 // RigidCouplingState::bodies), around the projection:
 //
+//   around the viscosity step: the liquid faces the body covers by more than half (open weight
+//     < 1/2) are closed (holding its velocity plus g dt), so its no-slip surface is its faces
+//     more than half inside it, not only its fully closed faces; their viscous reaction is the
+//     body's;
 //   before  (after the forces, before the projection)
+//     the liquid the body moved over since the last call (its faces now inside it that were not
+//       at its last pose, found by moving the face back with the body's motion for movedFor)
+//       gives the body its momentum beyond the body's motion, and the faces it left (now liquid)
+//       take theirs from it, rho_f h^3 (liquid share) (u - u_body): else the body's move deletes
+//       the momentum of the liquid ahead of it and makes its wake move with it;
 //     viscous reaction: the viscosity step saw the body as a wall moving with it (its closed faces
 //       hold its velocity us); each liquid face u next to one of them took nu dt / h^2 (us - u)
 //       from it, so the body takes the opposite, rho_f h^3 nu dt / h^2 (u - us), with its torque;
@@ -40,11 +49,14 @@
 // change of velocity (gravity excluded: the rigid solver adds it) to the body after stepFluid, and
 // holds it inside the box's closed faces (a body there loses its velocity through them).
 //
-// Known limits (issue 26 tests, world_coupling_test.cpp): the liquid's semi-Lagrangian advection
-// is not conservative next to the body (the total momentum drifts by ~6% over 0.3 s at 32 cells);
-// the viscosity step's no-slip surface is the body's closed faces, so a sphere 2 cells in radius
-// sinks 2.4x faster than Stokes (1.7x at 3 cells); with the particle level set the tank of the
-// Archimedes test gains kinetic energy with or without coupling (use the plain level set).
+// Known limits (issue 26 tests, world_coupling_test.cpp): a sphere 2 cells in radius sinks 1.86x
+// faster than Stokes (2.44x with only its fully closed faces as the no-slip surface); a box of
+// half the water's density floats 4.15 cm deep instead of 5 (world_erosion_test.cpp); the total
+// momentum still drifts by
+// ~3.8% over 0.3 s at 32 cells (was 6.3% before the moved-over booking; the count of liquid faces
+// around the moving body changes by whole faces, and the semi-Lagrangian advection is not
+// conservative); with the particle level set the tank of the Archimedes test gains kinetic energy
+// with or without coupling (use the plain level set).
 //
 // Approximations: the body does not move during one stepFluid call (its samples are the ones of
 // updateSolids; its velocity changes between sub-steps); a face that another solid (a tank's
@@ -76,6 +88,9 @@ struct CoupledBody {
     Mat3 inverseInertia{0.0f};    // 1/(kg m^2), about the centre of mass, fluid axes
     Vec3 velocity{0.0f};          // m/s, of the centre of mass
     Vec3 angularVelocity{0.0f};   // rad/s
+    float movedFor = 0.0f;        // s: the body moved with velocity and angularVelocity this long
+                                  // since the last stepFluid call (the caller's step; 0 the first
+                                  // time); the first sub-step books the liquid it moved over
     // Outputs, summed over the sub-steps of one stepFluid call (reset by the caller).
     Vec3 deltaVelocity{0.0f};         // m/s, from the liquid (pressure and viscosity), no gravity
     Vec3 deltaAngularVelocity{0.0f};  // rad/s
@@ -116,10 +131,23 @@ struct RigidCouplingState {
     std::vector<float> otherPhi;               // other solids' node phi over a body's box
     std::vector<uint8_t> cellClass;            // per cell of a body's box: 0, 1 dry, 2 submerged
     std::vector<float> height, heightFill;     // free-surface height per column of a body's box
+    struct ClosedFace {
+        int64_t index = 0;
+        float weight = 0.0f, solid = 0.0f;
+        uint8_t axis = 0;
+        int16_t body = 0;
+    };
+    std::vector<ClosedFace> closed;            // closed for the viscosity step
 };
 
 // The two hooks stepFluid calls around its projection (see above); no-ops without coupled bodies.
 void coupleBodiesBeforeProjection(const FluidSettings& settings, float dt, FluidState* state);
 void coupleBodiesAfterProjection(const FluidSettings& settings, float dt, FluidState* state);
+// Around the viscosity step: the liquid faces a coupled body covers by more than half (open
+// weight < 1/2) are closed for it (its no-slip surface, holding the body's velocity plus g dt, as
+// the liquid has had its gravity), then given back; the viscous stress they took is the body's
+// (no-ops without viscosity or bodies).
+void closeCoveredFaces(const FluidSettings& settings, float dt, FluidState* state);
+void reopenCoveredFaces(const FluidSettings& settings, float dt, FluidState* state);
 
 }  // namespace corrode

@@ -8,6 +8,9 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "core/parallel.h"
 #include "scene/checkpoint.h"
@@ -26,14 +29,35 @@ struct ThreadGuard {
 
 // Linear momentum of the liquid (kg m/s, fluid frame): rho h^3 u over the faces of the MAC grid,
 // each times its liquid fraction (the mean of its two cells' clamp(1/2 - phi / h, 0, 1)) and its
-// open weight; a face whose centre is inside a body (the mean of its cells' solid level set < 0)
-// holds the body's rigid motion and is counted with the body.
-Vec3d liquidMomentum(const FluidPart& f) {
-    const FluidState& s = f.state;
+// open weight; a face whose centre is inside a body (the mean of its cells' solid level set < 0,
+// or of the body's level set at its four nodes, as the coupling sees it) holds the body's rigid
+// motion and is counted with the body.
+// Whether face c of axis a is inside a body as the coupling sees it (rigid_coupling.cpp: the
+// mean of the body's level set at the face's four nodes < 0).
+bool insideBody(const FluidState& s, int a, const Vec3i& c) {
+    const Vec3i eb(a == 2, a == 0, a == 1), ec(a == 1, a == 2, a == 0);
+    for (const FluidSolidSamples& o : s.solidCache) {
+        const Vec3i on = o.hi - o.lo;
+        float mean = 0.0f;
+        bool in = true;
+        for (const Vec3i& q : {c, c + eb, c + eb + ec, c + ec}) {
+            const Vec3i l = q - o.lo;
+            if (glm::any(glm::lessThan(l, Vec3i(0))) || glm::any(glm::greaterThanEqual(l, on))) {
+                in = false;
+                break;
+            }
+            mean += 0.25f * o.phi[size_t(l.x) + size_t(on.x) * (size_t(l.y) + size_t(on.y) * size_t(l.z))];
+        }
+        if (in && mean < 0.0f) return true;
+    }
+    return false;
+}
+
+Vec3d liquidMomentum(const FluidState& s, float density) {
     const Vec3i n = s.cells.size;
     const float h = s.cells.spacing;
     const ScalarGrid& phi = s.surface.phi();
-    const double cell = double(f.settings.density) * h * h * h;
+    const double cell = double(density) * h * h * h;
     auto frac = [&](int i, int j, int k) { return std::clamp(0.5f - phi.at(i, j, k) / h, 0.0f, 1.0f); };
     Vec3d p(0.0);
     for (int a = 0; a < 3; ++a) {
@@ -46,22 +70,50 @@ Vec3d liquidMomentum(const FluidPart& f) {
                     if (b[a] < 0) continue;
                     // A face whose centre is inside a body is the body's (its rigid motion).
                     if (s.solidPhi.at(c.x, c.y, c.z) + s.solidPhi.at(b.x, b.y, b.z) < 0.0f) continue;
+                    if (insideBody(s, a, c)) continue;
                     const float liquid = 0.5f * (frac(c.x, c.y, c.z) + frac(b.x, b.y, b.z)) * s.faceWeight[a].at(i, j, k);
                     p[a] += cell * liquid * u.at(i, j, k);
                 }
     }
     return p;
 }
+Vec3d liquidMomentum(const FluidPart& f) {
+    return liquidMomentum(f.state, f.settings.density);
+}
+
+// The momentum ledger of the closed box (MOM_LEDGER=1): the change of liquid + body momentum (x)
+// booked to each stage of stepFluid (FluidState::stageProbe) and to the world's step between two
+// stepFluid calls (the body's move and the rigid solver), summed over the run.
+struct MomentumLedger {
+    std::vector<std::pair<std::string, double>> stages;
+    double last = 0.0;
+    bool started = false;
+    void book(const char* stage, double total) {
+        if (started) {
+            auto it = std::find_if(stages.begin(), stages.end(), [&](const auto& x) { return x.first == stage; });
+            if (it == stages.end()) stages.emplace_back(stage, 0.0), it = stages.end() - 1;
+            it->second += total - last;
+        }
+        last = total;
+        started = true;
+    }
+};
 
 // A ball of light wood (500 kg/m^3) thrown at 0.5 m/s through a ball of still water floating in a
 // closed box without gravity: nothing outside acts on liquid + body, so their momentum stays
 // what the throw gave, while the body hands part of it to the water (it slows, the water moves).
 // The coupling itself (the projection with the body as fluid and the rigid replacement) conserves
 // it: the first step, where the water is still at rest before it (nothing to advect), is held to
-// 1% (measured 0.05%). Later steps add the liquid's semi-Lagrangian (MacCormack) advection, which
-// is not conservative and reads the body's rigid faces next to the liquid: the total then drifts by
-// up to 6.3% over 0.3 s at this grid (32 cells, the body 3.2 cells in radius); held to 8%. The
-// issue's 1% over the whole run is not met.
+// 1% (measured 0.05%). Later steps add the body's move over the grid and the liquid's
+// semi-Lagrangian (MacCormack) advection. The ledger (MOM_LEDGER=1) books each stage: before the
+// coupling booked the liquid the body moves over (rigid_coupling.cpp), the body's move deleted the
+// momentum of the liquid it covered (the faces ahead, slower than the body, became the body's) and
+// made its trailing faces liquid moving with it: the total drifted by up to 5.8% (6.3% with the
+// faces counted as the composed level set sees them); with that booked, 3.8% (stages over the
+// run: the move +16.5%, advection -13.2%, projection with the booking -6.8%, extrapolation +0.7%,
+// the surface's move -0.6%). What is left is the grid's count of liquid faces around the body
+// changing as it moves (about 1% of the start per face) and the advection; held to 5%. The issue's
+// 1% over the whole run is not met.
 TEST(WorldCoupling, LiquidAndBodyConserveMomentumWithoutGravity) {
     World w;
     w.gravity = Vec3(0.0f);
@@ -92,6 +144,17 @@ TEST(WorldCoupling, LiquidAndBodyConserveMomentumWithoutGravity) {
     const Body& b = w.bodies()[0];
     const double mass = b.rigid.mass();
     const Vec3d p0 = mass * Vec3d(b.rigid.linearVelocity) + liquidMomentum(w.fluid());
+    MomentumLedger ledger;
+    const bool booking = std::getenv("MOM_LEDGER") != nullptr;
+    if (booking) {
+        ledger.book("start", p0.x);
+        const float density = w.fluid().settings.density;
+        w.fluid().state.stageProbe = [&ledger, mass, density](const char* stage, const FluidState& fs) {
+            const double pb = fs.coupling.bodies.empty() ? 0.0 : mass * fs.coupling.bodies[0].velocity.x;
+            // The first stage of a step also holds the world's part (the move, the rigid step).
+            ledger.book(stage, pb + liquidMomentum(fs, density).x);
+        };
+    }
     double worst = 0.0, first = 0.0;
     const float dt = 1.0f / 60.0f;
     for (int i = 0; i < 18; ++i) {
@@ -105,11 +168,17 @@ TEST(WorldCoupling, LiquidAndBodyConserveMomentumWithoutGravity) {
             std::printf("t %.3f s: body %.5f, liquid %.5f, total %.5f kg m/s (start %.5f), error %.3f%%\n", (i + 1) * dt,
                         pb.x, pl.x, pb.x + pl.x, p0.x, 100.0 * err);
     }
+    if (booking) {
+        const Vec3d end = mass * Vec3d(w.bodies()[0].rigid.linearVelocity) + liquidMomentum(w.fluid());
+        ledger.book("world", end.x);
+        for (const auto& x : ledger.stages)
+            std::printf("ledger %-12s %+.3f%% of the start\n", x.first.c_str(), 100.0 * x.second / p0.x);
+    }
     const float v = w.bodies()[0].rigid.linearVelocity.x;
-    std::printf("momentum: first step %.3f%% (limit 1%%), worst over 0.3 s %.3f%% (limit 8%%); the body slowed from 0.5 "
+    std::printf("momentum: first step %.3f%% (limit 1%%), worst over 0.3 s %.3f%% (limit 5%%); the body slowed from 0.5 "
                 "to %.3f m/s\n", 100.0 * first, 100.0 * worst, v);
     EXPECT_LT(first, 0.01);
-    EXPECT_LT(worst, 0.08);
+    EXPECT_LT(worst, 0.05);
     EXPECT_LT(v, 0.45f) << "the body hands momentum to the water";
     EXPECT_GT(v, 0.05f);
 }

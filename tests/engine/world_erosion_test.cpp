@@ -237,13 +237,14 @@ TEST(WorldFluid, ABoxOfHalfTheWatersDensityFloatsHalfSubmerged) {
     std::vector<Sdf> water{translate(box(Vec3(0.2f, 0.1f, 0.2f)), Vec3(0.2f, 0.1f, 0.2f))};  // 20 cm deep
     ASSERT_EQ(w.configureFluid(c, s, water, true), "");
     const float dt = 1.0f / 60.0f;
-    float lowest = 1e9f, highest = -1e9f;
+    float lowest = 1e9f, highest = -1e9f, meanCentre = 0.0f;
     const int steps = 240;
     for (int i = 0; i < steps; ++i) {
         w.step(dt);
         const float y = w.bodies()[0].rigid.worldCom().y;
         if (i % 60 == 0) std::printf("t %.1f s: centre %.4f m, vy %+.4f m/s\n", i * dt, y, w.bodies()[0].rigid.linearVelocity.y);
         if (i >= steps - 60) {
+            meanCentre += y / 60.0f;
             lowest = std::min(lowest, y);
             highest = std::max(highest, y);
         }
@@ -256,7 +257,10 @@ TEST(WorldFluid, ABoxOfHalfTheWatersDensityFloatsHalfSubmerged) {
             surface = y;
             break;
         }
-    const float submerged = surface - (b.rigid.worldCom().y - 0.05f);
+    // The box's rest height: its centre's mean over the last second (it still bobs by millimetres).
+    const float submerged = surface - (meanCentre - 0.05f);
+    std::printf("floating box: submerged %.4f m at the last step, %.4f m for the mean centre\n",
+                surface - (b.rigid.worldCom().y - 0.05f), submerged);
     std::printf("floating box: water line %.4f m, centre %.4f m, submerged %.4f m of 0.1 (want 0.05), speed %.4f m/s, "
                 "centre range over the last second %.4f m; liquid drift %.3f%%\n",
                 surface, b.rigid.worldCom().y, submerged, glm::length(b.rigid.linearVelocity), highest - lowest,
