@@ -97,7 +97,7 @@ void BM_RigidLattice(benchmark::State& state) {
         state.SkipWithError(err.c_str());
         return;
     }
-    std::vector<double> rigid, detect, solve, cpu;
+    std::vector<double> rigid, detect, solve, cpu, cands;
     int pairsMax = 0, contactsMax = 0, asleep = 0;
     for (auto _ : state) {
         const double c0 = processCpuMs();
@@ -107,6 +107,7 @@ void BM_RigidLattice(benchmark::State& state) {
         const RigidStats& s = world.rigidStats();
         detect.push_back(s.detectMs);
         solve.push_back(s.solveMs);
+        cands.push_back(double(s.candidatePoints));
         pairsMax = std::max(pairsMax, s.pairsOverlapping);
         contactsMax = std::max(contactsMax, s.contacts);
         asleep = s.sleepingBodies;
@@ -118,6 +119,7 @@ void BM_RigidLattice(benchmark::State& state) {
     state.counters["step_cpu_p99_ms"] = quantile(cpu, 0.99);
     state.counters["detect_ms"] = quantile(detect, 0.5);
     state.counters["solve_ms"] = quantile(solve, 0.5);
+    state.counters["candidates"] = quantile(cands, 0.5);  // median candidate points a step
     state.counters["bodies"] = double(world.bodies().size());
     state.counters["pairs_max"] = pairsMax;
     state.counters["contacts_max"] = contactsMax;

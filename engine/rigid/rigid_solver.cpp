@@ -73,6 +73,35 @@ float boundingRadius(const RigidBody& body, const RigidShape& shape) {
     return std::sqrt(r2) * body.pose.scale;
 }
 
+// Trilinear value and its analytic gradient (per local metre) at a local position, from one
+// gather of the 8 corner values (the points tested lie between the first and last cell centres;
+// indices are clamped so the last cell's far face is reached with t = 1). The gradient is that of
+// the trilinear interpolant inside the cell: exact for a linear field, a cell's worth of smoothing
+// like the central difference of samples half a cell apart, at an eighth of the loads.
+float sampleGradient(const ScalarGrid& grid, const Vec3& local, Vec3* outGradient) {
+    const GridShape& g = grid.shape();
+    const Vec3 x = g.toIndex(local);
+    const Vec3i hi = glm::max(g.size - 2, Vec3i(0));
+    const Vec3i c = glm::clamp(Vec3i(glm::floor(x)), Vec3i(0), hi);
+    const Vec3 t = glm::clamp(x - Vec3(c), Vec3(0.0f), Vec3(1.0f));
+    const Vec3i c1 = glm::min(c + 1, g.size - 1);
+    const float v000 = grid.at(c.x, c.y, c.z), v100 = grid.at(c1.x, c.y, c.z);
+    const float v010 = grid.at(c.x, c1.y, c.z), v110 = grid.at(c1.x, c1.y, c.z);
+    const float v001 = grid.at(c.x, c.y, c1.z), v101 = grid.at(c1.x, c.y, c1.z);
+    const float v011 = grid.at(c.x, c1.y, c1.z), v111 = grid.at(c1.x, c1.y, c1.z);
+    // Along x on the four edges, then y, then z.
+    const float dx00 = v100 - v000, dx10 = v110 - v010, dx01 = v101 - v001, dx11 = v111 - v011;
+    const float e00 = v000 + t.x * dx00, e10 = v010 + t.x * dx10;
+    const float e01 = v001 + t.x * dx01, e11 = v011 + t.x * dx11;
+    const float f0 = e00 + t.y * (e10 - e00), f1 = e01 + t.y * (e11 - e01);
+    const float uy = 1.0f - t.y, uz = 1.0f - t.z;
+    const float gx = uz * (uy * dx00 + t.y * dx10) + t.z * (uy * dx01 + t.y * dx11);
+    const float gy = uz * (e10 - e00) + t.z * (e11 - e01);
+    const float gz = f1 - f0;
+    *outGradient = Vec3(gx, gy, gz) / g.spacing;
+    return f0 + t.z * (f1 - f0);
+}
+
 bool boxesOverlap(const Vec3& aMin, const Vec3& aMax, const Vec3& bMin, const Vec3& bMax,
                   float margin) {
     return aMin.x <= bMax.x + margin && bMin.x <= aMax.x + margin && aMin.y <= bMax.y + margin &&
@@ -132,16 +161,28 @@ void RigidSolver::step(const RigidSettings& settings, float dt, const Vec3& grav
     const int substeps = std::clamp(settings.substeps, 1, 16);
     const float h = dt / float(substeps);
     prepareContacts(settings, h, shapes, *bodies, &st);
-    for (int sub = 0; sub < substeps; ++sub) {
-        integrateVelocities(settings, h, gravity, *bodies);
-        warmStart();
-        for (int it = 0; it < settings.velocityIterations; ++it)
-            solveContacts(settings, h, /*useBias=*/true);
-        integratePositions(h);
-        for (int it = 0; it < settings.relaxIterations; ++it)
-            solveContacts(settings, h, /*useBias=*/false);
-    }
-    applyRestitution(settings);
+    // Islands of the awake bodies joined by these contacts share no awake body, so each is
+    // solved on its own, in parallel; within one the bodies and contacts keep index order, so
+    // the result is the same as one sweep over all contacts, for any thread count.
+    buildSolveIslands();
+    parallelFor(0, int64_t(mSolveIslandCount), 1, [&](int64_t i0, int64_t i1) {
+        for (int64_t isl = i0; isl < i1; ++isl) {
+            const uint32_t* bodyIdx = mIslandBodies.data() + mIslandBodyStart[size_t(isl)];
+            const size_t nb = mIslandBodyStart[size_t(isl) + 1] - mIslandBodyStart[size_t(isl)];
+            const uint32_t* contactIdx = mIslandContacts.data() + mIslandContactStart[size_t(isl)];
+            const size_t nc = mIslandContactStart[size_t(isl) + 1] - mIslandContactStart[size_t(isl)];
+            for (int sub = 0; sub < substeps; ++sub) {
+                integrateVelocities(settings, h, gravity, *bodies, bodyIdx, nb);
+                warmStart(contactIdx, nc);
+                for (int it = 0; it < settings.velocityIterations; ++it)
+                    solveContacts(settings, h, /*useBias=*/true, contactIdx, nc);
+                integratePositions(h, bodyIdx, nb);
+                for (int it = 0; it < settings.relaxIterations; ++it)
+                    solveContacts(settings, h, /*useBias=*/false, contactIdx, nc);
+            }
+            applyRestitution(settings, contactIdx, nc);
+        }
+    });
 
     // Write back: pose.translation follows from the COM so the grid keeps its place in the body.
     for (size_t i = 0; i < n; ++i) {
@@ -767,7 +808,8 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
                     continue;  // outside the grid: no contact
                 const Vec3 gi = glm::round(g.toIndex(q));
                 if (grid.clamped(int(gi.x), int(gi.y), int(gi.z)) > nearLimit) continue;
-                const float phi = grid.sample(q);
+                Vec3 gradQ;
+                const float phi = sampleGradient(grid, q, &gradQ);
                 if (!(phi < phiLimit)) continue;
                 // Normal: the field's gradient. It is shorter than 1 near an edge or corner of
                 // the solid (central differences straddle the kink), where its direction is
@@ -775,13 +817,15 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
                 // is blended with the point owner's own surface normal, each weighted by how close
                 // to unit length it is (w = 0 at |g| <= 0.86, about an edge's, 1 at |g| >= 0.96),
                 // so a face normal wins over an edge's and coincident edges give their bisector.
-                const Vec3 gF = fb.pose.dirToWorld(gradient(grid, q));
+                const Vec3 gF = fb.pose.dirToWorld(gradQ);
                 const float lenF = glm::length(gF);
                 if (!(lenF > 0.1f)) continue;  // clamped or medial-axis region: no usable normal
                 Vec3 nF = gF / lenF;  // out of F, towards P
                 const float wF = std::clamp((lenF - 0.86f) * 10.0f, 0.0f, 1.0f);
                 if (wF < 1.0f && ps.phi) {  // F's normal is ambiguous here: ask P's surface
-                    const Vec3 gP = pb.pose.dirToWorld(gradient(*ps.phi, p));
+                    Vec3 gradP;
+                    sampleGradient(*ps.phi, p, &gradP);
+                    const Vec3 gP = pb.pose.dirToWorld(gradP);
                     const float lenP = glm::length(gP);
                     if (lenP > 0.1f) {
                         float wP = std::clamp((lenP - 0.86f) * 10.0f, 0.0f, 1.0f);
@@ -1013,9 +1057,62 @@ void RigidSolver::prepareContacts(const RigidSettings& settings, float h,
     }
 }
 
+void RigidSolver::buildSolveIslands() {
+    // Union-find over the awake bodies joined by a contact (roots: the lowest index); a contact
+    // belongs to the island of its awake body; one with no awake body is not solved.
+    const size_t n = mSolverBodies.size();
+    mParent.resize(n);
+    for (size_t i = 0; i < n; ++i) mParent[i] = int(i);
+    for (const RigidContact& c : mContacts) {
+        if (c.bodyB == kGround) continue;
+        if (!mSolverBodies[size_t(c.bodyA)].active || !mSolverBodies[size_t(c.bodyB)].active) continue;
+        const int ra = findRoot(c.bodyA), rb = findRoot(c.bodyB);
+        if (ra != rb) mParent[size_t(std::max(ra, rb))] = std::min(ra, rb);
+    }
+    // Islands numbered by their lowest body index; counting sorts keep index order inside.
+    mIslandOf.assign(n, -1);
+    mSolveIslandCount = 0;
+    for (size_t i = 0; i < n; ++i) {
+        if (!mSolverBodies[i].active) continue;
+        const size_t r = size_t(findRoot(int(i)));
+        if (r == i) mIslandOf[i] = mSolveIslandCount++;
+        else mIslandOf[i] = mIslandOf[r];
+    }
+    const size_t k = size_t(mSolveIslandCount);
+    mIslandBodyStart.assign(k + 1, 0);
+    mIslandContactStart.assign(k + 1, 0);
+    auto islandOfContact = [&](const RigidContact& c) {
+        if (mSolverBodies[size_t(c.bodyA)].active) return mIslandOf[size_t(c.bodyA)];
+        if (c.bodyB != kGround && mSolverBodies[size_t(c.bodyB)].active) return mIslandOf[size_t(c.bodyB)];
+        return -1;
+    };
+    for (size_t i = 0; i < n; ++i)
+        if (mIslandOf[i] >= 0) ++mIslandBodyStart[size_t(mIslandOf[i]) + 1];
+    for (const RigidContact& c : mContacts) {
+        const int isl = islandOfContact(c);
+        if (isl >= 0) ++mIslandContactStart[size_t(isl) + 1];
+    }
+    for (size_t j = 0; j < k; ++j) {
+        mIslandBodyStart[j + 1] += mIslandBodyStart[j];
+        mIslandContactStart[j + 1] += mIslandContactStart[j];
+    }
+    mIslandBodies.resize(mIslandBodyStart[k]);
+    mIslandContacts.resize(mIslandContactStart[k]);
+    mIslandFill.assign(mIslandBodyStart.begin(), mIslandBodyStart.end() - 1);
+    for (size_t i = 0; i < n; ++i)
+        if (mIslandOf[i] >= 0) mIslandBodies[mIslandFill[size_t(mIslandOf[i])]++] = uint32_t(i);
+    mIslandFill.assign(mIslandContactStart.begin(), mIslandContactStart.end() - 1);
+    for (size_t ci = 0; ci < mContacts.size(); ++ci) {
+        const int isl = islandOfContact(mContacts[ci]);
+        if (isl >= 0) mIslandContacts[mIslandFill[size_t(isl)]++] = uint32_t(ci);
+    }
+}
+
 void RigidSolver::integrateVelocities(const RigidSettings& settings, float h,
-                                      const Vec3& gravity, const std::vector<RigidBody>& bodies) {
-    for (size_t i = 0; i < mSolverBodies.size(); ++i) {
+                                      const Vec3& gravity, const std::vector<RigidBody>& bodies,
+                                      const uint32_t* bodyIdx, size_t count) {
+    for (size_t bi = 0; bi < count; ++bi) {
+        const size_t i = bodyIdx[bi];
         SolverBody& sb = mSolverBodies[i];
         if (!sb.active) continue;
         sb.v += gravity * h;
@@ -1039,8 +1136,9 @@ void RigidSolver::integrateVelocities(const RigidSettings& settings, float h,
     }
 }
 
-void RigidSolver::integratePositions(float h) {
-    for (SolverBody& sb : mSolverBodies) {
+void RigidSolver::integratePositions(float h, const uint32_t* bodyIdx, size_t count) {
+    for (size_t bi = 0; bi < count; ++bi) {
+        SolverBody& sb = mSolverBodies[bodyIdx[bi]];
         if (!sb.active) continue;
         sb.com += sb.v * h;
         sb.rotation = rotateBy(sb.rotation, sb.w * h);
@@ -1048,10 +1146,14 @@ void RigidSolver::integratePositions(float h) {
 }
 
 void RigidSolver::applyImpulse(const RigidContact& c, const Vec3& p) {
+    // Only awake bodies are written (the others have no inverse mass): a static or sleeping body
+    // touches several islands, which are solved in parallel.
     SolverBody& a = mSolverBodies[size_t(c.bodyA)];
-    a.v += a.invMass * p;
-    a.w += a.invInertia * glm::cross(c.armA, p);
-    if (c.bodyB != kGround) {
+    if (a.active) {
+        a.v += a.invMass * p;
+        a.w += a.invInertia * glm::cross(c.armA, p);
+    }
+    if (c.bodyB != kGround && mSolverBodies[size_t(c.bodyB)].active) {
         SolverBody& b = mSolverBodies[size_t(c.bodyB)];
         b.v -= b.invMass * p;
         b.w -= b.invInertia * glm::cross(c.armB, p);
@@ -1068,16 +1170,19 @@ Vec3 RigidSolver::relativeVelocity(const RigidContact& c) const {
     return dv;
 }
 
-void RigidSolver::warmStart() {
-    for (const RigidContact& c : mContacts) {
+void RigidSolver::warmStart(const uint32_t* contactIdx, size_t count) {
+    for (size_t ci = 0; ci < count; ++ci) {
+        const RigidContact& c = mContacts[contactIdx[ci]];
         const Vec3 p = c.normal * c.normalImpulse + c.tangentImpulse;
         if (p != Vec3(0.0f)) applyImpulse(c, p);
     }
 }
 
-void RigidSolver::solveContacts(const RigidSettings& settings, float h, bool useBias) {
+void RigidSolver::solveContacts(const RigidSettings& settings, float h, bool useBias,
+                                const uint32_t* contactIdx, size_t count) {
     const float invH = 1.0f / h;
-    for (RigidContact& c : mContacts) {
+    for (size_t ci = 0; ci < count; ++ci) {
+        RigidContact& c = mContacts[contactIdx[ci]];
         const SolverBody& a = mSolverBodies[size_t(c.bodyA)];
         const bool bActive = c.bodyB != kGround && mSolverBodies[size_t(c.bodyB)].active;
         if (!a.active && !bActive) continue;
@@ -1129,11 +1234,13 @@ void RigidSolver::solveContacts(const RigidSettings& settings, float h, bool use
     }
 }
 
-void RigidSolver::applyRestitution(const RigidSettings& settings) {
+void RigidSolver::applyRestitution(const RigidSettings& settings, const uint32_t* contactIdx,
+                                   size_t count) {
     // Contacts that approached faster than the threshold and took an impulse bounce to
     // v_n = -e v_n0 (Box2D v3); a few sweeps share the bounce between simultaneous contacts.
     for (int it = 0; it < settings.restitutionIterations; ++it) {
-        for (RigidContact& c : mContacts) {
+        for (size_t ci = 0; ci < count; ++ci) {
+            RigidContact& c = mContacts[contactIdx[ci]];
             if (c.restitution <= 0.0f || c.approachSpeed > -settings.restitutionThreshold ||
                 c.maxNormalImpulse <= 0.0f)
                 continue;

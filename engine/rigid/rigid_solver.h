@@ -273,12 +273,17 @@ private:
     int findRoot(int i);
     void prepareContacts(const RigidSettings& settings, float h, const std::vector<RigidShape>& shapes,
                          const std::vector<RigidBody>& bodies, RigidStats* stats);
+    // Solve islands: the awake bodies joined by contacts, each with its bodies and contacts in
+    // index order (mIslandBodies / mIslandContacts, ranges by island).
+    void buildSolveIslands();
     void integrateVelocities(const RigidSettings& settings, float h, const Vec3& gravity,
-                             const std::vector<RigidBody>& bodies);
-    void integratePositions(float h);
-    void warmStart();
-    void solveContacts(const RigidSettings& settings, float h, bool useBias);
-    void applyRestitution(const RigidSettings& settings);
+                             const std::vector<RigidBody>& bodies, const uint32_t* bodyIdx,
+                             size_t count);
+    void integratePositions(float h, const uint32_t* bodyIdx, size_t count);
+    void warmStart(const uint32_t* contactIdx, size_t count);
+    void solveContacts(const RigidSettings& settings, float h, bool useBias,
+                       const uint32_t* contactIdx, size_t count);
+    void applyRestitution(const RigidSettings& settings, const uint32_t* contactIdx, size_t count);
     void applyImpulse(const RigidContact& c, const Vec3& impulse);
     Vec3 relativeVelocity(const RigidContact& c) const;
     // The id of the body at `index` (kGround stays kGround): the warm-start key.
@@ -298,6 +303,11 @@ private:
     std::vector<Pair> mSleepLinks;           // sleeping dynamic pairs whose grown boxes touch
     std::vector<int> mParent;                // union-find over bodies (islands)
     std::vector<int> mIslandReady;           // per island root: 1 while every body may sleep
+    std::vector<int> mIslandOf;              // per body: solve island, -1 when not awake
+    int mSolveIslandCount = 0;
+    std::vector<uint32_t> mIslandBodies, mIslandBodyStart;
+    std::vector<uint32_t> mIslandContacts, mIslandContactStart;
+    std::vector<uint32_t> mIslandFill;
     std::vector<uint8_t> mWoken;             // per body: woken by a contact this step
     float mSweepPad = 0.0f;                  // m, box growth of the sleeping islands' links
     std::vector<Manifold> mManifolds;        // reusable contacts of last step, sorted by (a, b)
