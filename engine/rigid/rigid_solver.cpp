@@ -1025,6 +1025,10 @@ void RigidSolver::prepareContacts(const RigidSettings& settings, float h,
         c.normalImpulse = 0.0f;
         c.maxNormalImpulse = 0.0f;
         c.tangentImpulse = Vec3(0.0f);
+        c.rollingImpulse = Vec3(0.0f);
+        // The rolling radius: the COM's height over the contact along the normal (a sphere's R;
+        // a box on a face, half its height).
+        c.rollingRadius = std::abs(glm::dot(c.armA, c.normal));
         if (settings.warmStarting) {
             // The nearest unused contact of the same pair from the last step, in A's frame.
             const CachedImpulse key{idOf(shapes, c.bodyA), idOf(shapes, c.bodyB), Vec3(0.0f), 0.0f,
@@ -1160,6 +1164,15 @@ void RigidSolver::applyImpulse(const RigidContact& c, const Vec3& p) {
     }
 }
 
+void RigidSolver::applyAngularImpulse(const RigidContact& c, const Vec3& l) {
+    SolverBody& a = mSolverBodies[size_t(c.bodyA)];
+    if (a.active) a.w += a.invInertia * l;
+    if (c.bodyB != kGround && mSolverBodies[size_t(c.bodyB)].active) {
+        SolverBody& b = mSolverBodies[size_t(c.bodyB)];
+        b.w -= b.invInertia * l;
+    }
+}
+
 Vec3 RigidSolver::relativeVelocity(const RigidContact& c) const {
     const SolverBody& a = mSolverBodies[size_t(c.bodyA)];
     Vec3 dv = a.v + glm::cross(a.w, c.armA);
@@ -1175,6 +1188,7 @@ void RigidSolver::warmStart(const uint32_t* contactIdx, size_t count) {
         const RigidContact& c = mContacts[contactIdx[ci]];
         const Vec3 p = c.normal * c.normalImpulse + c.tangentImpulse;
         if (p != Vec3(0.0f)) applyImpulse(c, p);
+        if (c.rollingImpulse != Vec3(0.0f)) applyAngularImpulse(c, c.rollingImpulse);
     }
 }
 
@@ -1230,6 +1244,26 @@ void RigidSolver::solveContacts(const RigidSettings& settings, float h, bool use
             const Vec3 delta = total - c.tangentImpulse;
             c.tangentImpulse = total;
             if (delta != Vec3(0.0f)) applyImpulse(c, delta);
+        }
+        // Rolling resistance: an angular impulse against the relative rotation, clamped to the
+        // ball |L| <= c_rr r lambda_n (accumulated over the sub-step like the friction).
+        if (settings.rollingResistance > 0.0f && (c.normalImpulse > 0.0f || c.rollingImpulse != Vec3(0.0f))) {
+            const SolverBody& b = c.bodyB == kGround ? a : mSolverBodies[size_t(c.bodyB)];
+            const bool hasB = c.bodyB != kGround && b.active;
+            const Vec3 wRel = a.w - (hasB ? b.w : Vec3(0.0f));
+            const float len = glm::length(wRel);
+            Vec3 total = c.rollingImpulse;
+            if (len > 0.0f) {
+                const Vec3 d = wRel / len;
+                const float k = glm::dot(d, a.invInertia * d) + (hasB ? glm::dot(d, b.invInertia * d) : 0.0f);
+                if (k > 0.0f) total -= (len / k) * d;
+            }
+            const float maxL = settings.rollingResistance * c.rollingRadius * c.normalImpulse;
+            const float tl = glm::length(total);
+            if (tl > maxL) total *= tl > 0.0f ? maxL / tl : 0.0f;
+            const Vec3 delta = total - c.rollingImpulse;
+            c.rollingImpulse = total;
+            if (delta != Vec3(0.0f)) applyAngularImpulse(c, delta);
         }
     }
 }

@@ -86,6 +86,19 @@ struct RigidSettings {
                                         // of the same pair within this distance (in A's frame)
     bool gyroscopic = true;             // implicit gyroscopic step; false: w kept constant
     float maxAngularSpeed = 100.0f;     // rad/s, clamp for stability
+    float rollingResistance = 0.05f;    // c_rr, [0, 0.2]: at each contact a torque opposing the
+                                        // bodies' relative rotation, at most c_rr r lambda_n
+                                        // (r: A's COM height over the contact along the normal;
+                                        // Box2D v3's rolling resistance). Real solids roll with
+                                        // c_rr ~ 0.001 (steel on steel) to 0.01-0.1 (rubber,
+                                        // stone or wood on soft ground); without it a sphere or
+                                        // rounded piece rolls forever on flat ground and its
+                                        // pile never sleeps. A solid sphere rolling on the
+                                        // ground decelerates at 5/7 c_rr g. 0.05: the lattice
+                                        // pile of 216 spheres sleeps 2.5-3.3 s after landing
+                                        // (0: ~4.4 s, 0.02: ~3.5 s, 0.06: ~2.1 s; chaotic, one
+                                        // run each); above it the 10-box tower at 12 sub-steps
+                                        // drifts past 2 mm (0.06: 9.8 mm).
     float linearDamping = 0.0f;         // 1/s, v *= 1 / (1 + h c)
     float angularDamping = 0.0f;        // 1/s
     // Sleeping.
@@ -138,6 +151,8 @@ struct RigidContact {
     float normalImpulse = 0.0f;    // N s, accumulated over the last sub-step (and restitution)
     float maxNormalImpulse = 0.0f; // N s, largest normalImpulse during the step
     Vec3 tangentImpulse{0.0f};     // N s, world, accumulated over the last sub-step
+    Vec3 rollingImpulse{0.0f};     // N m s, world: angular impulse of the rolling resistance
+    float rollingRadius = 0.0f;    // m, |(point - A's COM) . normal|: lever of the rolling resistance
     // Solver data.
     Vec3 armA{0.0f}, armB{0.0f};        // m, point - COM, world, at detection
     Vec3 localArmA{0.0f}, localArmB{0.0f};  // the same arms in body axes (scaled)
@@ -285,6 +300,7 @@ private:
                        const uint32_t* contactIdx, size_t count);
     void applyRestitution(const RigidSettings& settings, const uint32_t* contactIdx, size_t count);
     void applyImpulse(const RigidContact& c, const Vec3& impulse);
+    void applyAngularImpulse(const RigidContact& c, const Vec3& angularImpulse);  // N m s, world, +A -B
     Vec3 relativeVelocity(const RigidContact& c) const;
     // The id of the body at `index` (kGround stays kGround): the warm-start key.
     static int idOf(const std::vector<RigidShape>& shapes, int index) {
