@@ -63,8 +63,8 @@ add_executable(corrode
   cli.h cli.cpp
   play.h play.cpp
   headless.h headless.cpp
-  run.h run.cpp
-  run_command.cpp)
+  run.h run.cpp)
 target_compile_options(corrode PRIVATE ${CORRODE_WARNINGS})
-target_link_libraries(corrode PRIVATE corrode_ui corrode_io glfw)
+find_package(CLI11 CONFIG REQUIRED)  # the command line (cli.cpp); Debian libcli11-dev
+target_link_libraries(corrode PRIVATE corrode_ui corrode_io glfw CLI11::CLI11)
 set_target_properties(corrode PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

@@ -1,10 +1,12 @@
 #pragma once
-// A small command-line parser for the subcommands: declared options with help text, values
-// checked at the boundary, errors that name the option and what was expected.
+// The command line of every subcommand (`play`, `run`, `list`) in one place, on CLI11: the
+// options with their help, values checked at the boundary (typed ranges), repeatable options,
+// and errors that name the option and what was expected (exit code 2).
 
-#include <map>
 #include <string>
-#include <vector>
+
+#include "play.h"
+#include "run.h"
 
 namespace corrode {
 
@@ -13,36 +15,19 @@ constexpr int kExitOk = 0;
 constexpr int kExitInternal = 1;
 constexpr int kExitBadInput = 2;
 
-class ArgParser {
-public:
-    ArgParser(std::string command, std::string summary);
+enum class Subcommand { Play, Run, List };
 
-    // A flag takes no value; an option takes one (`--name VALUE` or `--name=VALUE`).
-    void flag(const std::string& name, const std::string& help);
-    void option(const std::string& name, const std::string& valueName, const std::string& help,
-                const std::string& defaultValue = "");
-
-    // Returns an empty string on success, else the message to print (exit code 2).
-    std::string parse(const std::vector<std::string>& args);
-    std::string usage() const;
-
-    bool has(const std::string& name) const;
-    std::string get(const std::string& name) const;
-    // Typed accessors: set *error (and return 0) when the value is not a number in [lo, hi].
-    long getInt(const std::string& name, long lo, long hi, std::string* error) const;
-    double getDouble(const std::string& name, double lo, double hi, std::string* error) const;
-    // "WxH" -> width, height; error when malformed or outside [1, maxSide].
-    bool getSize(const std::string& name, int maxSide, int* w, int* h, std::string* error) const;
-
-private:
-    struct Spec {
-        std::string name, valueName, help, defaultValue;
-        bool takesValue = false;
-    };
-    std::string mCommand, mSummary;
-    std::vector<Spec> mSpecs;
-    std::map<std::string, std::string> mValues;
-    const Spec* find(const std::string& name) const;
+// What the command line asked for.
+struct CommandLine {
+    Subcommand command = Subcommand::Play;
+    PlayArgs play;    // command == Play
+    RunOptions run;   // command == Run
+    int threads = 2;  // simulation threads (results do not depend on it)
 };
+
+// Parses `corrode [SUBCOMMAND] [options]` (argv[0] is the program). With no subcommand, or
+// options first, it is `play`. Returns -1 with *out filled when the command is to run; else the
+// exit code, having printed the help (kExitOk, on stdout) or the problem (kExitBadInput, on stderr).
+int parseCommandLine(int argc, const char* const* argv, CommandLine* out);
 
 }  // namespace corrode

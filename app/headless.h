@@ -22,8 +22,4 @@ struct HeadlessOptions {
 // Returns an exit code (kExitOk, kExitBadInput, kExitInternal) and prints its own messages.
 int runHeadless(const HeadlessOptions& options);
 
-// `corrode run ...` and `corrode list` (run_command.cpp).
-int runCommand(int argc, char** argv);
-int listCommand(int argc, char** argv);
-
 }  // namespace corrode

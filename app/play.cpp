@@ -412,48 +412,25 @@ int runWindow(const Options& o) {
 
 }  // namespace
 
-int playCommand(int argc, char** argv) {
-    ArgParser p("corrode play", "The interactive demo. Without a display, renders the scene headlessly to PNG frames.");
-    p.option("scene", "NAME", "scene to load; 'corrode list' shows them", kDefaultSceneName);
-    p.option("size", "WxH", "window size in pixels", "1280x720");
-    p.option("frames", "N", "quit after N frames (0: run until closed)", "0");
-    p.option("screenshot", "FILE", "with --frames: save the last frame to FILE (PNG)");
-    p.option("out", "DIR", "headless fallback: folder for the PNG frames", "corrode-frames");
-    p.option("threads", "T", "simulation threads", "2");
-    p.flag("headless", "render PNG frames even when a display is available");
-    if (std::string err = p.parse(std::vector<std::string>(argv, argv + argc)); !err.empty()) {
-        std::fprintf(stderr, "%s\n", err.c_str());
-        return kExitBadInput;
-    }
-    if (p.has("help")) {
-        std::printf("%s", p.usage().c_str());
-        return kExitOk;
-    }
+int playCommand(const PlayArgs& args) {
     Options o;
-    std::string err;
-    o.scene = p.get("scene");
-    p.getSize("size", 8192, &o.width, &o.height, &err);
-    if (err.empty()) o.maxFrames = int(p.getInt("frames", 0, 100000000, &err));
-    int threads = 2;
-    if (err.empty()) threads = int(p.getInt("threads", 1, 64, &err));
-    if (!err.empty()) {
-        std::fprintf(stderr, "%s\n", err.c_str());
-        return kExitBadInput;
-    }
-    o.screenshotPath = p.get("screenshot");
-    setThreadCount(threads);
+    o.scene = args.scene;
+    o.width = args.width;
+    o.height = args.height;
+    o.maxFrames = args.frames;
+    o.screenshotPath = args.screenshot;
 
     const char* display = std::getenv("DISPLAY");
     const char* wayland = std::getenv("WAYLAND_DISPLAY");
     const bool hasDisplay = (display && *display) || (wayland && *wayland);
-    if (p.has("headless") || !hasDisplay) {
-        if (!p.has("headless"))
+    if (args.headless || !hasDisplay) {
+        if (!args.headless)
             std::printf("corrode play: no display found; rendering scene '%s' headlessly instead\n", o.scene.c_str());
         HeadlessOptions h;
         h.scene = o.scene;
         h.frames = o.maxFrames > 0 ? o.maxFrames : 90;
         h.fps = 0.0;  // the scene's, as `corrode run` (its frames are split into the scene's steps)
-        h.outDir = p.get("out");
+        h.outDir = args.outDir;
         h.width = std::min(o.width, 1280);
         h.height = std::min(o.height, 720);
         h.renderEvery = 1;
