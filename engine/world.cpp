@@ -125,17 +125,7 @@ void World::remesh(Body* body) {
 namespace {
 
 // World-space box around a body's surface bounds (the 8 corners through its pose).
-void worldBounds(const Body& b, Vec3* lo, Vec3* hi) {
-    *lo = Vec3(1e30f);
-    *hi = Vec3(-1e30f);
-    for (int c = 0; c < 8; ++c) {
-        const Vec3 p((c & 1) ? b.localMax.x : b.localMin.x, (c & 2) ? b.localMax.y : b.localMin.y,
-                     (c & 4) ? b.localMax.z : b.localMin.z);
-        const Vec3 w = b.pose().toWorld(p);
-        *lo = glm::min(*lo, w);
-        *hi = glm::max(*hi, w);
-    }
-}
+void worldBounds(const Body& b, Vec3* lo, Vec3* hi) { boxToWorld(b.localMin, b.localMax, b.pose(), lo, hi); }
 
 }  // namespace
 

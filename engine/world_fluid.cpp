@@ -18,21 +18,6 @@ namespace corrode {
 
 namespace {
 
-// The world box of a body's local box [lo, hi] seen through `pose`, then taken into the frame
-// of `frame` (its 8 corners, each transformed).
-void boxThroughPoses(const Vec3& lo, const Vec3& hi, const Transform& pose, const Transform& frame,
-                     Vec3* outLo, Vec3* outHi) {
-    Vec3 mn(std::numeric_limits<float>::max()), mx(-std::numeric_limits<float>::max());
-    for (int c = 0; c < 8; ++c) {
-        const Vec3 p((c & 1) ? hi.x : lo.x, (c & 2) ? hi.y : lo.y, (c & 4) ? hi.z : lo.z);
-        const Vec3 q = frame.toLocal(pose.toWorld(p));
-        mn = glm::min(mn, q);
-        mx = glm::max(mx, q);
-    }
-    *outLo = mn;
-    *outHi = mx;
-}
-
 uint64_t mix64(uint64_t h, uint64_t v) {
     h ^= v + 0x9e3779b97f4a7c15ull + (h << 6) + (h >> 2);
     return h;

@@ -267,14 +267,8 @@ void World::reactWithLiquid(float dt) {
     for (size_t bi = 0; bi < mBodies.size(); ++bi) {
         Body& b = mBodies[bi];
         // Quick reject: the body's surface box misses the fluid's box.
-        Vec3 lo(std::numeric_limits<float>::max()), hi(-std::numeric_limits<float>::max());
-        for (int c = 0; c < 8; ++c) {
-            const Vec3 p((c & 1) ? b.localMax.x : b.localMin.x, (c & 2) ? b.localMax.y : b.localMin.y,
-                         (c & 4) ? b.localMax.z : b.localMin.z);
-            const Vec3 w = b.pose().toWorld(p);
-            lo = glm::min(lo, w);
-            hi = glm::max(hi, w);
-        }
+        Vec3 lo, hi;
+        boxToWorld(b.localMin, b.localMax, b.pose(), &lo, &hi);
         const Vec3 pad(2.0f * outWorld + 2.0f * b.levelSet.spacing() * b.pose().scale);
         if (glm::any(glm::lessThan(hi + pad, glm::min(boxLo, boxHi))) ||
             glm::any(glm::greaterThan(lo - pad, glm::max(boxLo, boxHi))))

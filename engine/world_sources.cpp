@@ -19,12 +19,9 @@ void World::applyAcidSources(float dt) {
     for (const AcidBath& bath : src.baths)
         for (Body& b : mBodies) {
             // Quick reject: the surface's world box lies above the bath.
-            float lowest = std::numeric_limits<float>::max();
-            for (int c = 0; c < 8; ++c) {
-                const Vec3 p((c & 1) ? b.localMax.x : b.localMin.x, (c & 2) ? b.localMax.y : b.localMin.y,
-                             (c & 4) ? b.localMax.z : b.localMin.z);
-                lowest = std::min(lowest, b.pose().toWorld(p).y);
-            }
+            Vec3 lo, hi;
+            boxToWorld(b.localMin, b.localMax, b.pose(), &lo, &hi);
+            const float lowest = lo.y;
             // The film reaches 1.5 cells beyond the surface (times the pose's scale).
             if (lowest - 2.0f * b.levelSet.spacing() * b.pose().scale > bath.level) continue;
             holdBath(bath, b.pose(), b.levelSet, settings.chemistry.filmThickness, &b.chem, &b.ledger);

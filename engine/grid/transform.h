@@ -3,6 +3,8 @@
 // world: world = translation + rotation * (scale * local). Paper 4.1: each solid's grids have
 // their own resolution and pose; rigid motion changes the pose, never the grids.
 
+#include <limits>
+
 #include "core/math.h"
 
 namespace corrode {
@@ -30,5 +32,31 @@ struct Transform {
         return m;
     }
 };
+
+// The axis-aligned box around the 8 corners of the box [lo, hi], each mapped by f (a Vec3 -> Vec3
+// function): the box of a body's local box in the world, or in another body's frame. The one
+// place that does this (bounds, broad phases, quick rejects).
+template <class F>
+void mapBoxCorners(const Vec3& lo, const Vec3& hi, const F& f, Vec3* outLo, Vec3* outHi) {
+    Vec3 mn(std::numeric_limits<float>::max()), mx(-std::numeric_limits<float>::max());
+    for (int c = 0; c < 8; ++c) {
+        const Vec3 q = f(Vec3((c & 1) ? hi.x : lo.x, (c & 2) ? hi.y : lo.y, (c & 4) ? hi.z : lo.z));
+        mn = glm::min(mn, q);
+        mx = glm::max(mx, q);
+    }
+    *outLo = mn;
+    *outHi = mx;
+}
+
+// The world box (m) of the local box [lo, hi] through `pose`.
+inline void boxToWorld(const Vec3& lo, const Vec3& hi, const Transform& pose, Vec3* outLo, Vec3* outHi) {
+    mapBoxCorners(lo, hi, [&](const Vec3& p) { return pose.toWorld(p); }, outLo, outHi);
+}
+
+// The box, in the local frame of `frame`, of the local box [lo, hi] seen through `pose`.
+inline void boxThroughPoses(const Vec3& lo, const Vec3& hi, const Transform& pose, const Transform& frame,
+                            Vec3* outLo, Vec3* outHi) {
+    mapBoxCorners(lo, hi, [&](const Vec3& p) { return frame.toLocal(pose.toWorld(p)); }, outLo, outHi);
+}
 
 }  // namespace corrode

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "core/assert.h"
+#include "grid/transform.h"
 
 namespace corrode {
 namespace {
@@ -29,11 +30,7 @@ template <class F>
 Aabb mapCorners(const Aabb& b, const F& f) {
     if (b.empty() || !b.finite()) return b.empty() ? b : Aabb::everything();
     Aabb out;
-    for (int c = 0; c < 8; ++c) {
-        const Vec3 p((c & 1) ? b.max.x : b.min.x, (c & 2) ? b.max.y : b.min.y,
-                     (c & 4) ? b.max.z : b.min.z);
-        out.expand(f(p));
-    }
+    mapBoxCorners(b.min, b.max, f, &out.min, &out.max);
     return out;
 }
 

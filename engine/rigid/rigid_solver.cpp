@@ -47,17 +47,7 @@ Quat rotateBy(const Quat& q, const Vec3& theta) {
 
 // World box of a body's local box (m): the 8 corners moved by the pose.
 void worldBox(const RigidBody& body, const RigidShape& shape, Vec3* outMin, Vec3* outMax) {
-    Vec3 lo(std::numeric_limits<float>::max()), hi(-std::numeric_limits<float>::max());
-    for (int c = 0; c < 8; ++c) {
-        const Vec3 p((c & 1) ? shape.localMax.x : shape.localMin.x,
-                     (c & 2) ? shape.localMax.y : shape.localMin.y,
-                     (c & 4) ? shape.localMax.z : shape.localMin.z);
-        const Vec3 w = body.pose.toWorld(p);
-        lo = glm::min(lo, w);
-        hi = glm::max(hi, w);
-    }
-    *outMin = lo;
-    *outMax = hi;
+    boxToWorld(shape.localMin, shape.localMax, body.pose, outMin, outMax);
 }
 
 // Largest distance (m, world) from the centre of mass to a corner of the local box.
@@ -708,15 +698,9 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
             const Vec3 gridHi = g.origin + g.extent() - 0.5f * h;
             const float phiLimit = std::min(margin / fb.pose.scale, fs.band - h);
             // Reject P's points outside F's grown world box, in P's local frame.
-            Vec3 boxLo(std::numeric_limits<float>::max()), boxHi(-boxLo);
-            for (int c = 0; c < 8; ++c) {
-                const Vec3 wc((c & 1) ? fHi.x + margin : fLo.x - margin,
-                              (c & 2) ? fHi.y + margin : fLo.y - margin,
-                              (c & 4) ? fHi.z + margin : fLo.z - margin);
-                const Vec3 lc = pb.pose.toLocal(wc);
-                boxLo = glm::min(boxLo, lc);
-                boxHi = glm::max(boxHi, lc);
-            }
+            Vec3 boxLo, boxHi;
+            mapBoxCorners(fLo - Vec3(margin), fHi + Vec3(margin),
+                          [&](const Vec3& wc) { return pb.pose.toLocal(wc); }, &boxLo, &boxHi);
             // P local -> F local: q = M p + t.
             // F's bounding sphere (around its local box), grown by the margin, in P's frame:
             // a point outside it is farther than the margin from F's surface.

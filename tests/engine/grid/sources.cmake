@@ -1,1 +1,2 @@
-list(APPEND CORRODE_ENGINE_TESTS engine/grid/grid3_test.cpp engine/grid/storage_pool_test.cpp)
+list(APPEND CORRODE_ENGINE_TESTS engine/grid/grid3_test.cpp engine/grid/storage_pool_test.cpp
+     engine/grid/transform_test.cpp)
