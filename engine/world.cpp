@@ -4,12 +4,24 @@
 #include <cmath>
 
 #include "body/components.h"
+#include "body_fields.h"
 #include "levelset/reinit.h"
 #include "model/build.h"
 #include "model/obj_import.h"
 #include "rigid/rigid_shape.h"
 
 namespace corrode {
+
+namespace {
+
+// Grids a piece of this body is cropped onto: phi and its co-located fields that it has.
+int pieceGridCount(const Body& b) {
+    int n = 1;
+    for (const BodyField& f : kBodyFields) n += f.in(b).cellCount() > 0 ? 1 : 0;
+    return n;
+}
+
+}  // namespace
 
 std::string World::addBody(const BodyDef& def, BodyId* id) {
     // The same ranges the scene format documents (docs/scene-format.md), so that a body built
@@ -67,6 +79,7 @@ std::string World::addBody(const BodyDef& def, BodyId* id) {
     remesh(&body);
 
     mReserveCells = std::max(mReserveCells, size_t(body.levelSet.phi.cellCount()));
+    mReserveGrids = std::max(mReserveGrids, pieceGridCount(body));
     reservePieceStorage(size_t(-1));
 
     body.id = mNextId++;
@@ -80,12 +93,15 @@ void World::reservePieceStorage(size_t mapBytes) {
     // storage for one piece the size of the largest body (one buffer per grid of a piece) is
     // mapped when a body is added, rather than in the frame it breaks, and made again a little
     // each step once a split has taken it.
+    // One buffer for phi and one per co-located field (body_fields.h) a body has or will have
+    // (the gas once tracked).
     if (settings.reservePieceStorage && mReserveCells > 0)
-        mGridPool.reserve(mReserveCells, settings.trackGas ? 5 : 4, mapBytes);
+        mGridPool.reserve(mReserveCells, std::max(mReserveGrids, settings.trackGas ? 5 : 4), mapBytes);
 }
 
 void World::addBuiltBody(Body body) {
     mReserveCells = std::max(mReserveCells, size_t(body.levelSet.phi.cellCount()));
+    mReserveGrids = std::max(mReserveGrids, pieceGridCount(body));
     reservePieceStorage(size_t(-1));
     body.mesher.clear();
     body.levelSet.bricks.setAll(BrickMask::Dirty);
@@ -352,23 +368,32 @@ void World::separate(size_t index) {
 
     std::vector<Piece>& pieces = mPieces;
     Body& parent = mBodies[index];
-    const bool withGas = parent.chem.gas.cellCount() > 0;
+    // Every co-located field the parent has (body_fields.h) is cropped onto the pieces: density
+    // with phi (the pieces are measured from it), the others as carried fields, in list order.
+    std::vector<size_t> carried;  // kBodyFields indices of the carried fields
     {
-        std::vector<const ScalarGrid*> fields = {&parent.chem.acid, &parent.chem.temperature};
-        if (withGas) fields.push_back(&parent.chem.gas);
-        // The pieces' grids go on storage that the World reserved or that bodies gone before gave
-        // back, and each piece is measured (eqs 3-5, per brick) as it is cropped. Acid and gas are
-        // amounts: each cell's goes to one piece (temperature is copied).
+        std::vector<const ScalarGrid*> fields;
         PieceOptions options;
+        for (size_t f = 0; f < kBodyFields.size(); ++f) {
+            const ScalarGrid& g = kBodyFields[f].in(parent);
+            if (f == kDensityField || g.cellCount() == 0) continue;
+            // Amounts (acid, gas): each cell's goes to one piece; the others (temperature, tau_c)
+            // are copied.
+            if (kBodyFields[f].amount) options.amountFields |= 1u << fields.size();
+            carried.push_back(f);
+            fields.push_back(&g);
+        }
+        // The pieces' grids go on storage that the World reserved or that bodies gone before gave
+        // back, and each piece is measured (eqs 3-5, per brick) as it is cropped.
         options.pool = &mGridPool;
         options.measure = true;
         options.method = settings.volumeMethod;
         options.keep = largest;
-        options.amountFields = 0b101u;  // acid and gas
         extractPieces(parent.levelSet, parent.density, fields, comps, &pieces, options);
     }
-    std::vector<ScalarGrid*> amounts = {&parent.chem.acid};
-    if (withGas) amounts.push_back(&parent.chem.gas);
+    std::vector<ScalarGrid*> amounts;
+    for (size_t f : carried)
+        if (kBodyFields[f].amount) amounts.push_back(&kBodyFields[f].in(parent));
     const MassProperties keptMass = keepPieceInPlace(comps, largest, parent.density, amounts,
                                                      settings.volumeMethod, &parent.levelSet,
                                                      &parent.massCache);
@@ -397,12 +422,9 @@ void World::separate(size_t index) {
             piece.erosion.acceptsDeposits = parent.erosion.acceptsDeposits;
             piece.erosion.material = parent.erosion.material;
             piece.erosion.depositDensity = parent.erosion.depositDensity;
-            // (The tau_c map is not cropped onto pieces: they take the uniform value.)
             piece.levelSet = std::move(src.levelSet);
             piece.density = std::move(src.density);
-            piece.chem.acid = std::move(src.fields[0]);
-            piece.chem.temperature = std::move(src.fields[1]);
-            if (src.fields.size() > 2) piece.chem.gas = std::move(src.fields[2]);
+            for (size_t k = 0; k < carried.size(); ++k) kBodyFields[carried[k]].in(piece) = std::move(src.fields[k]);
             // The per-brick sums were made during the crop: measure() only adds them up (bitwise
             // what summing every brick again would give).
             piece.massCache = std::move(src.massCache);
@@ -452,10 +474,7 @@ void World::dissolve(const Body& body) {
 
 void World::recycleGrids(Body* body) {
     mGridPool.give(&body->levelSet.phi);
-    mGridPool.give(&body->density);
-    mGridPool.give(&body->chem.acid);
-    mGridPool.give(&body->chem.temperature);
-    mGridPool.give(&body->chem.gas);
+    for (const BodyField& f : kBodyFields) mGridPool.give(&f.in(*body));
     // A body that has been stepped also holds grids of its size in its corrosion scratch
     // (chem/corrosion.h: three, four once acid has worked on it): the body is gone, so they are
     // free too. (Only given here; the scratch of a live body is never taken from the pool.)

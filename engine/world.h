@@ -503,6 +503,8 @@ private:
                                 // dissolved, for the grids of pieces (grid/storage_pool.h)
     size_t mReserveCells = 0;   // cells of the largest body added: the size of the buffers of
                                 // the reserve kept in mGridPool (reservePieceStorage)
+    int mReserveGrids = 0;      // buffers per piece in that reserve: phi and the co-located
+                                // fields (body_fields.h) of the body with the most
     static constexpr size_t kReserveBytesPerStep = size_t(2) << 20;  // mapped again per step
     ChemLedger mRetiredLedger;  // totals of bodies that split or dissolved
     RigidSolver mRigidSolver;

@@ -6,8 +6,10 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <sstream>
 #include <tuple>
 
+#include "body_fields.h"
 #include "chem/chemistry.h"
 #include "core/file_check.h"
 #include "shoot/replay.h"
@@ -218,6 +220,41 @@ bool readTally(Reader* r, ChemTally* t) {
     return true;
 }
 
+// A body's co-located fields of one checkpoint section, in list order (body_fields.h): for
+// each, a present flag and, when present, its values (the level set's shape: World invariant).
+void writeFields(Writer* w, const Body& b, CheckpointSection section) {
+    for (const BodyField& f : kBodyFields) {
+        if (f.section != section) continue;
+        const ScalarGrid& g = f.in(b);
+        w->pod(uint8_t(g.cellCount() > 0));
+        if (g.cellCount() > 0) w->floats(g.data());
+    }
+}
+
+bool readFields(Reader* r, const std::string& tag, const GridShape& shape, CheckpointSection section, Body* b) {
+    for (const BodyField& f : kBodyFields) {
+        if (f.section != section) continue;
+        r->what(tag + " " + f.name);
+        uint8_t present = 0;
+        if (!r->pod(&present)) return false;
+        if (present > 1) return r->fail(std::string("bad ") + f.name + " grid flag");
+        if (!present) {
+            if (!f.optional) return r->fail("the grid is missing");
+            continue;
+        }
+        if (!r->fits(shape.cellCount(), sizeof(float))) return false;
+        ScalarGrid& g = f.in(*b);
+        g.reset(shape, 0.0f);
+        if (!r->floats(&g.data(), shape.cellCount())) return false;
+        if (!allWithin(g.data(), f.lo, f.hi)) {
+            std::ostringstream m;
+            m << "a " << f.name << " value is not finite or outside [" << f.lo << ", " << f.hi << "]";
+            return r->fail(m.str());
+        }
+    }
+    return true;
+}
+
 void writeBody(Writer* w, const Body& b, uint32_t version) {
     w->pod(int32_t(b.id));
     w->str(b.name);
@@ -230,10 +267,7 @@ void writeBody(Writer* w, const Body& b, uint32_t version) {
     for (int64_t i = 0; i < bm.brickCount(); ++i) w->pod(bm.flags(i));
     // Density and the chemical grids share the level set's shape (World invariant), or are
     // empty (the gas grid when it is not tracked): a flag says which.
-    for (const ScalarGrid* g : {&b.density, &b.chem.acid, &b.chem.temperature, &b.chem.gas}) {
-        w->pod(uint8_t(g->cellCount() > 0));
-        if (g->cellCount() > 0) w->floats(g->data());
-    }
+    writeFields(w, b, CheckpointSection::Grids);
     const Material& mat = b.material;
     for (float v : {mat.density, mat.molarMass, mat.arrheniusA, mat.arrheniusB, mat.heatCapacity, mat.reactionHeat})
         w->pod(v);
@@ -276,8 +310,7 @@ void writeBody(Writer* w, const Body& b, uint32_t version) {
     for (double v : {e.move.motionSinceRedistance, e.move.step.erodedMass, e.move.step.depositedMass,
                      e.move.total.erodedMass, e.move.total.depositedMass})
         w->pod(v);
-    w->pod(uint8_t(e.criticalShear.cellCount() > 0));
-    if (e.criticalShear.cellCount() > 0) w->floats(e.criticalShear.data());
+    writeFields(w, b, CheckpointSection::Erosion);  // the tau_c map
     if (version < 6) return;
     // Format 6: the material's reaction (acid and gas per mol) and the acid drawn from the liquid.
     w->pod(mat.acidPerSolid);
@@ -315,25 +348,7 @@ bool readBody(Reader* r, Body* b, size_t index, uint32_t version) {
         if (!r->pod(&f)) return false;
         b->levelSet.bricks.set(i, f);
     }
-    const char* gridNames[4] = {" density", " acid", " temperature", " gas"};
-    ScalarGrid* grids[4] = {&b->density, &b->chem.acid, &b->chem.temperature, &b->chem.gas};
-    for (int g = 0; g < 4; ++g) {
-        r->what(tag + gridNames[g]);
-        uint8_t present = 0;
-        if (!r->pod(&present)) return false;
-        if (present > 1) return r->fail("bad grid flag");
-        if (present) {
-            if (!r->fits(shape.cellCount(), sizeof(float))) return false;
-            grids[g]->reset(shape, 0.0f);
-            if (!r->floats(&grids[g]->data(), shape.cellCount())) return false;
-            // density in kg/m^3, acid in mol/m^3, temperature in K, gas: non-negative and finite.
-            const float hi = g == 2 ? 1e5f : 1e30f;
-            if (!allWithin(grids[g]->data(), g == 2 ? 1e-3f : 0.0f, hi))
-                return r->fail(std::string("a") + gridNames[g] + " value is not finite or out of range");
-        } else if (g < 3) {
-            return r->fail("the grid is missing");
-        }
-    }
+    if (!readFields(r, tag, shape, CheckpointSection::Grids, b)) return false;
     r->what(tag + " material and ledger");
     Material& mat = b->material;
     for (float* v : {&mat.density, &mat.molarMass, &mat.arrheniusA, &mat.arrheniusB, &mat.heatCapacity, &mat.reactionHeat})
@@ -414,14 +429,7 @@ bool readBody(Reader* r, Body* b, size_t index, uint32_t version) {
     for (double* tally : {&e.move.motionSinceRedistance, &e.move.step.erodedMass, &e.move.step.depositedMass,
                       &e.move.total.erodedMass, &e.move.total.depositedMass})
         if (!r->pod(tally) || !std::isfinite(*tally)) return r->fail("a non-finite erosion tally");
-    uint8_t map = 0;
-    if (!r->pod(&map) || map > 1) return r->fail("bad tau_c map flag");
-    if (map) {
-        if (!r->fits(shape.cellCount(), sizeof(float))) return false;
-        e.criticalShear.reset(shape, 0.0f);
-        if (!r->floats(&e.criticalShear.data(), shape.cellCount())) return false;
-        if (!allWithin(e.criticalShear.data(), 0.0f, 1e9f)) return r->fail("a tau_c value is not finite or outside [0, 1e9] Pa");
-    }
+    if (!readFields(r, tag, shape, CheckpointSection::Erosion, b)) return false;  // the tau_c map
     if (version < 6) return true;  // magnesium's reaction before format 6
     r->what(tag + " reaction");
     if (!r->pod(&mat.acidPerSolid) || !r->pod(&mat.gasPerSolid) || !r->pod(&b->ledger.step.acidFromLiquid) ||

@@ -13,6 +13,7 @@
 #include <set>
 #include <sstream>
 
+#include "body_fields.h"
 #include "chem/chemistry.h"
 #include "core/file_check.h"
 #include "model/build.h"
@@ -1349,11 +1350,13 @@ int editDistance(const std::string& a, const std::string& b) {
     return prev[b.size()];
 }
 
+static_assert(gridBytesPerCell(false) == kGridBytesPerCell, "kGridBytesPerCell: the list of body_fields.h");
+
 int64_t estimateGridBytes(const SceneDef& scene) {
     int64_t total = 0, largest = 0;
     for (const SolidDef& s : scene.solids) {
         const int64_t n = s.gridShape.cellCount();
-        total += n * kGridBytesPerCell;
+        total += n * gridBytesPerCell(s.body.criticalShearMap);  // kGridBytesPerCell without a map
         largest = std::max(largest, n);
     }
     return total + largest * kScratchBytesPerCell;

@@ -22,7 +22,8 @@
 namespace corrode {
 
 // Bytes of grid memory per cell that a solid costs: phi, density and normal speed today (12),
-// plus acid, temperature and gas (12) reserved for the chemistry. The largest solid is counted
+// plus acid, temperature and gas (12) reserved for the chemistry; a solid with a tau_c map costs
+// 4 more (gridBytesPerCell, body_fields.h). The largest solid is counted
 // once more for the advection and redistancing scratch (kScratchBytesPerCell).
 constexpr int64_t kGridBytesPerCell = 24;
 // 8 bytes for that scratch and 3 measured beyond it (issue 28: a 512^3 sphere, estimated at

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "mesh/tri_mesh.h"
 #include "world.h"
@@ -396,6 +397,67 @@ TEST(WorldPieces, TheLargestPieceStaysOnTheBodysGridsTheOthersOnReservedStorage)
     }
     EXPECT_LT(glm::length(momentum1 / float(mass1) - momentum0 / float(mass0)), 1e-4f);
     EXPECT_LT(glm::length(momentum2 / float(mass2) - momentum1 / float(mass1)), 1e-2f);
+}
+
+}  // namespace
+}  // namespace corrode
+
+namespace corrode {
+namespace {
+
+// A piece split off an erodible solid with a tau_c map keeps its tau_c values (body_fields.h:
+// the split crops every co-located field; before issue 22 the map stayed behind and the pieces
+// took the uniform value). Every cell of the piece inside the parent's grid has the value of the
+// parent's cell at the same place, and the map has the piece's grid shape.
+TEST(WorldPieces, APieceSplitOffAnErodibleSolidKeepsItsCriticalShearMap) {
+    World w;
+    w.gravity = Vec3(0.0f);
+    w.settings.rigid.ground = false;
+    BodyDef d = boxBody(Vec3(0.3f, 0.1f, 0.2f), Vec3(0.0f, 1.0f, 0.0f), 48);
+    d.erodible = true;
+    d.criticalShearMap = true;
+    BodyId id = -1;
+    ASSERT_EQ(w.addBody(d, &id), "");
+    // A map that differs in every cell: 1 Pa + 10 Pa/m along x + 3 Pa/m along y + cell parity.
+    Body* b = w.findBody(id);
+    ScalarGrid& tau = b->erosion.criticalShear;
+    ASSERT_EQ(tau.shape(), b->levelSet.shape());
+    const GridShape g = tau.shape();
+    for (int k = 0; k < g.size.z; ++k)
+        for (int j = 0; j < g.size.y; ++j)
+            for (int i = 0; i < g.size.x; ++i) {
+                const Vec3 p = g.cellCenter(i, j, k);
+                tau.at(i, j, k) = 1.0f + 10.0f * (p.x + 0.4f) + 3.0f * (p.y + 0.2f) + 0.01f * float((i + j + k) % 2);
+            }
+    const ScalarGrid parentTau = tau;
+    // Cut across x off-centre: the piece beyond x = 0.14 breaks off.
+    carve(&w, id, [](const Vec3& p) { return std::abs(p.x - 0.1f) - 0.04f; });
+    w.step(1e-5f);
+    ASSERT_EQ(w.bodies().size(), 2u);
+    const Body& kept = *w.findBody(id);
+    const Body& piece = w.bodies()[1];
+    EXPECT_TRUE(piece.erosion.erodible);
+    ASSERT_EQ(piece.erosion.criticalShear.shape(), piece.levelSet.shape())
+        << "the piece's tau_c map (" << piece.erosion.criticalShear.cellCount() << " cells) is not on its grid ("
+        << piece.levelSet.phi.cellCount() << " cells)";
+    EXPECT_EQ(kept.erosion.criticalShear.data(), parentTau.data());  // the kept piece: untouched
+    const GridShape ps = piece.levelSet.shape();
+    const Vec3 shift = (ps.origin - g.origin) / g.spacing;
+    const Vec3i off(int(std::lround(shift.x)), int(std::lround(shift.y)), int(std::lround(shift.z)));
+    int64_t compared = 0, differing = 0;
+    for (int k = 0; k < ps.size.z; ++k)
+        for (int j = 0; j < ps.size.y; ++j)
+            for (int i = 0; i < ps.size.x; ++i) {
+                const int pi = i + off.x, pj = j + off.y, pk = k + off.z;
+                if (pi < 0 || pj < 0 || pk < 0 || pi >= g.size.x || pj >= g.size.y || pk >= g.size.z) continue;
+                ++compared;
+                if (piece.erosion.criticalShear.at(i, j, k) != parentTau.at(pi, pj, pk)) ++differing;
+            }
+    std::printf("piece of %lld cells: %lld inside the parent's grid compared, %lld differ\n",
+                static_cast<long long>(ps.cellCount()), static_cast<long long>(compared),
+                static_cast<long long>(differing));
+    EXPECT_GT(compared, ps.cellCount() / 2);
+    EXPECT_EQ(differing, 0);
 }
 
 }  // namespace
