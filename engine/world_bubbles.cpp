@@ -214,7 +214,7 @@ std::string loadBubblePart(const std::vector<uint8_t>& in, BubblePart* bp) {
     size_t at = 0;
     auto get = [&](void* dst, size_t n) {
         if (n > in.size() - at) return false;
-        std::memcpy(dst, in.data() + at, n);
+        if (n > 0) std::memcpy(dst, in.data() + at, n);  // an empty vector's data() may be null
         at += n;
         return true;
     };

@@ -237,7 +237,7 @@ std::string loadBubbles(const std::vector<uint8_t>& in, BubbleSystem* b) {
     size_t at = 0;
     auto get = [&](void* dst, size_t bytes) {
         if (bytes > in.size() - at) return false;
-        std::memcpy(dst, in.data() + at, bytes);
+        if (bytes > 0) std::memcpy(dst, in.data() + at, bytes);  // an empty vector's data() may be null
         at += bytes;
         return true;
     };
