@@ -353,7 +353,15 @@ TEST(HostileInput, DamagedCheckpointSizesAreCheckedBeforeAllocating) {
     const int64_t grewMiB = (maxRssKiB() - rssBefore) / 1024;
     std::printf("%zu offsets: %d refused, %d loaded; peak RSS grew %lld MiB (file %zu bytes)\n",
                 offsets.size(), refused, loaded, static_cast<long long>(grewMiB), good.size());
-    EXPECT_LT(grewMiB, 64) << "a damaged field made the loader allocate before checking";
+    // AddressSanitizer keeps freed blocks in its quarantine (256 MiB by default), so there the
+    // peak grows by what ~1000 loads allocated and freed (observed 97 MiB); a damaged size that
+    // allocates before checking costs gigabytes, which both bounds catch.
+#if defined(__SANITIZE_ADDRESS__)
+    const int64_t allowedMiB = 512;
+#else
+    const int64_t allowedMiB = 64;
+#endif
+    EXPECT_LT(grewMiB, allowedMiB) << "a damaged field made the loader allocate before checking";
     EXPECT_GT(refused, int(offsets.size()) / 2);
     fs::remove(path);
 }
