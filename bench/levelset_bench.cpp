@@ -44,6 +44,13 @@ AdvectSettings stepSettings() {
     return a;
 }
 
+// The eikonal error of a benchmark's last result, as counters (the same measure on both sides).
+void reportAccuracy(benchmark::State& state, const ScalarGrid& phi, Shape s) {
+    const Accuracy a = measureAccuracy(phi, s, Speed::Varying, 1);
+    state.counters["eikonal_mean"] = a.eikonalMean;
+    state.counters["eikonal_p95"] = a.eikonalP95;
+}
+
 void BM_Step_Corrode(benchmark::State& state, Shape s) {
     const int res = int(state.range(0));
     const CorrodeCase proto = makeCase(s, res);
@@ -67,6 +74,7 @@ void BM_Step_Corrode(benchmark::State& state, Shape s) {
     }
     state.counters["remeshed_bricks"] = double(remeshed);
     state.counters["triangles"] = double(c.mesher.mesh().triangleCount());
+    reportAccuracy(state, c.levelSet.phi, s);  // accuracy beside the time
 }
 
 void BM_Advect_Corrode(benchmark::State& state, Shape s) {
@@ -101,6 +109,7 @@ void BM_AdvectTracked_Corrode(benchmark::State& state, Shape s) {
         advectNormal(proto.speed, dt, stepSettings(), &ls, &scratch);
         reinitialize(&ls, &reinitScratch);
     }
+    reportAccuracy(state, ls.phi, s);
 }
 
 // 40 steps of a sphere shrinking at a constant speed (levelset_pipelines.h), with the accuracy
@@ -129,6 +138,7 @@ void BM_Reinit_Corrode(benchmark::State& state, Shape s) {
         state.ResumeTiming();
         reinitialize(&ls, &scratch);
     }
+    reportAccuracy(state, ls.phi, s);
     state.counters["sweeps"] = double(scratch.sweeps);
     state.counters["visited_bricks"] = double(scratch.bricks.size());
     state.counters["active_bricks"] = double(proto.levelSet.bricks.count(BrickMask::Active));

@@ -78,8 +78,13 @@ ScalarGrid runOpenVdb(Shape s, int resolution, Speed speed, int steps) {
         advection.setTrackerTemporalScheme(openvdb::math::TVD_RK1);
         advection.advect(0.0f, dt);
     }
-    ScalarGrid out(start.shape());
-    FloatGrid::ConstAccessor acc = grid->getConstAccessor();
+    return vdbToGrid(*grid, start.shape());
+}
+
+ScalarGrid vdbToGrid(const openvdb::FloatGrid& grid, const GridShape& shape) {
+    ScalarGrid out(shape);
+    openvdb::FloatGrid::ConstAccessor acc = grid.getConstAccessor();
+    const Vec3i n = shape.size;
     for (int k = 0; k < n.z; ++k)
         for (int j = 0; j < n.y; ++j)
             for (int i = 0; i < n.x; ++i) out.at(i, j, k) = acc.getValue(openvdb::Coord(i, j, k));

@@ -13,6 +13,8 @@
 
 #include <vector>
 
+#include <openvdb/openvdb.h>
+
 #include "bench_shapes.h"
 
 namespace corrode::bench {
@@ -34,6 +36,9 @@ struct Accuracy {
 // voxels (cells outside its band read +-background).
 ScalarGrid runCorrode(Shape s, int resolution, Speed speed, int steps);
 ScalarGrid runOpenVdb(Shape s, int resolution, Speed speed, int steps);
+
+// An OpenVDB level set read back at Corrode's cells (voxel (i, j, k) = cell (i, j, k)).
+ScalarGrid vdbToGrid(const openvdb::FloatGrid& grid, const GridShape& shape);
 
 Accuracy measureAccuracy(const ScalarGrid& phi, Shape s, Speed speed, int steps);
 // Largest |phi_a - phi_b| (cells) over the cells where either is within one cell of the surface.

@@ -101,6 +101,13 @@ void report(benchmark::State& state, const VdbCase& c) {
     state.counters["band_voxels"] = double(c.grid->activeVoxelCount());
 }
 
+// The eikonal error of a benchmark's last result, as counters (the same measure on both sides).
+void reportAccuracy(benchmark::State& state, const openvdb::FloatGrid& grid, Shape s, int res) {
+    const Accuracy a = measureAccuracy(vdbToGrid(grid, startField(s, res).shape()), s, Speed::Varying, 1);
+    state.counters["eikonal_mean"] = a.eikonalMean;
+    state.counters["eikonal_p95"] = a.eikonalP95;
+}
+
 void BM_Step_OpenVDB(benchmark::State& state, Shape s) {
     const int res = int(state.range(0));
     const float dt = stepDt(res);
@@ -111,13 +118,18 @@ void BM_Step_OpenVDB(benchmark::State& state, Shape s) {
         advect(c, dt);
         benchmark::DoNotOptimize(mesh(c));
     }
+    VdbCase last;
     for (auto _ : state) {
         state.PauseTiming();
         VdbCase c = makeCase(s, res);  // fresh shape each iteration: same work every time
         state.ResumeTiming();
         advect(c, dt);
         benchmark::DoNotOptimize(mesh(c));
+        state.PauseTiming();
+        last = std::move(c);
+        state.ResumeTiming();
     }
+    reportAccuracy(state, *last.grid, s, res);  // accuracy beside the time
 }
 
 // Advection with its own tracking (OpenVDB cannot advect without it): paired with
@@ -130,13 +142,18 @@ void BM_AdvectTracked_OpenVDB(benchmark::State& state, Shape s) {
         VdbCase c{proto.grid->deepCopy(), proto.velocity};  // the first frame
         advect(c, dt);
     }
+    VdbCase last;
     for (auto _ : state) {
         state.PauseTiming();
         VdbCase c{proto.grid->deepCopy(), proto.velocity};
         state.ResumeTiming();
         advect(c, dt);
+        state.PauseTiming();
+        last = std::move(c);
+        state.ResumeTiming();
     }
     report(state, proto);
+    reportAccuracy(state, *last.grid, s, res);
 }
 
 // One renormalisation of the field after one advection, as BM_Reinit_Corrode.
@@ -148,12 +165,17 @@ void BM_Reinit_OpenVDB(benchmark::State& state, Shape s) {
         VdbCase c{proto.grid->deepCopy(), proto.velocity};  // the first frame
         track(c);
     }
+    VdbCase last;
     for (auto _ : state) {
         state.PauseTiming();
         VdbCase c{proto.grid->deepCopy(), proto.velocity};
         state.ResumeTiming();
         track(c);
+        state.PauseTiming();
+        last = std::move(c);
+        state.ResumeTiming();
     }
+    reportAccuracy(state, *last.grid, s, res);
 }
 
 void BM_Mesh_OpenVDB(benchmark::State& state, Shape s) {
