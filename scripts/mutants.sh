@@ -10,6 +10,8 @@
 set -uo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 build="$root/build-mutants"
+log="$build/mutants-build.log"
+mkdir -p "$build"
 launcher=()
 command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
 all=$(sed -n '/^set(CORRODE_MUTANTS/,/)/p' "$root/engine/CMakeLists.txt" | grep -o '[a-z_0-9]*:' | tr -d :)
@@ -19,9 +21,9 @@ survived=0
 for m in "${names[@]}"; do
     start=$(date +%s)
     if ! cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=Release "${launcher[@]}" -DCORRODE_BUILD_APP=OFF \
-         -DCORRODE_BUILD_BENCH=OFF -DCORRODE_MUTANT="$m" >"$build.log" 2>&1 ||
-       ! cmake --build "$build" --target corrode_engine_tests -j"$(nproc)" >>"$build.log" 2>&1; then
-        echo "[mutants] $m: BUILD FAILED (see $build.log)"; exit 2
+         -DCORRODE_BUILD_BENCH=OFF -DCORRODE_MUTANT="$m" >"$log" 2>&1 ||
+       ! cmake --build "$build" --target corrode_engine_tests -j"$(nproc)" >>"$log" 2>&1; then
+        echo "[mutants] $m: BUILD FAILED (see $log)"; exit 2
     fi
     out=$("$build/tests/corrode_engine_tests" --gtest_fail_fast --gtest_brief=1 2>&1)
     rc=$?
