@@ -71,6 +71,7 @@ struct RigidBody {
     }
 
 private:
+    friend void checkpointNamedMembers(const RigidBody&);  // scene/checkpoint.cpp names every member
     float mMass = 1.0f;            // kg
     Vec3 mComLocal{0.0f};          // m, local frame
     Mat3 mInertia{1.0f};           // kg m^2, about COM, local axes

@@ -163,45 +163,80 @@ bool readShape(Reader* r, GridShape* s) {
     return true;
 }
 
-// The checkpoint lists these structs field by field; a new field must be added here (and
-// kCheckpointVersion bumped), which these checks make impossible to forget.
-static_assert(sizeof(Material) == 8 * sizeof(float), "Material changed: update checkpoint.cpp");
-static_assert(sizeof(ChemTally) == 9 * sizeof(double) + sizeof(double),  // 9 doubles + int, padded
-              "ChemTally changed: update checkpoint.cpp");
-static_assert(sizeof(ChemLedger) == 2 * sizeof(ChemTally) + 2 * sizeof(double), "ChemLedger changed: update checkpoint.cpp");
-static_assert(sizeof(FluidPart::SedimentLedger) == 5 * sizeof(double), "SedimentLedger changed: update checkpoint.cpp");
-static_assert(sizeof(Transform) == 8 * sizeof(float), "Transform changed: update checkpoint.cpp");
-// RigidBody: pose, 2 velocities, 2 flags (padded to 4 bytes), sleep timer, restitution,
-// friction, and the private mass, local COM, inertia and its inverse (the inverse is rebuilt by
-// setMassProperties).
-static_assert(sizeof(RigidBody) == sizeof(Transform) + 6 * sizeof(float) + 4 + 3 * sizeof(float) + sizeof(float) +
-                                       3 * sizeof(float) + 2 * sizeof(Mat3),
-              "RigidBody changed: update checkpoint.cpp");
-static_assert(sizeof(MassProperties) == 2 * sizeof(double) + sizeof(Vec3d) + sizeof(Mat3d) + sizeof(int64_t),
-              "MassProperties changed: update checkpoint.cpp");
-static_assert(sizeof(Projectile) == 9 * sizeof(float), "Projectile changed: update checkpoint.cpp");
-static_assert(sizeof(ShotParams) == 3 * sizeof(float), "ShotParams changed: update checkpoint.cpp");
-static_assert(sizeof(Shot) == sizeof(double) + 6 * sizeof(float) + sizeof(ShotParams) + 4,  // padded to 8
-              "Shot changed: update checkpoint.cpp");
-static_assert(sizeof(RigidSolver::CachedImpulse) == 2 * sizeof(int) + 7 * sizeof(float),
-              "RigidSolver::CachedImpulse changed: update checkpoint.cpp");
-// Body members: saved here (id, name, color, levelSet, density, chem's grids, material, ledger,
-// rigid, mass); not saved: chem.version (a change counter that only the body's own scratch
-// compares against, and the scratch starts afresh on load); rebuilt on load by
-// World::addBuiltBody (mesher, meshVersion, contactPoints and contactPointsStale, localMin,
-// localMax, massCache); scratch (corrosionScratch, massDirty). A member added or removed changes this size: say which
-// kind it is here, then update the number (libstdc++, 64-bit). The scratch's own members are
-// free to change, so its size is left out.
-// (erosion: its switches, material, tally and tau_c map are saved; its speed and scratch are
-// scratch.) The sizeof(Body) tripwire that stood here broke on every scratch type change; a new
-// member is listed here instead.
-// World::State is listed field by field in writeState/readState: a field added to it must be
-// added there (a new World member is caught by the size check in engine/world_state.cpp).
-static_assert(sizeof(World::State) == sizeof(World::Clock) + 6 * sizeof(double) + sizeof(ChemLedger) +
-                                          6 * sizeof(std::vector<int>) + 2 * sizeof(Replay) + sizeof(size_t) +
-                                          8 /* fluidEnabled, padded */ + sizeof(FluidPart::SedimentLedger) +
-                                          sizeof(FluidPart::LiquidAcidLedger),  // pod
-              "World::State changed: update writeState / readState in checkpoint.cpp");
+// The checkpoint lists these structs field by field. Each one's members are named here, all of
+// them: a member added or removed stops this from compiling ("N names provided for structured
+// binding" of M members), so it cannot be forgotten. Save the new member in the writer and the
+// reader below (or say here why it is not saved), bump kCheckpointVersion, and add its name.
+// Padding and the members' types do not matter here, only that each one is accounted for.
+[[maybe_unused]] void namedMembers(const Material& x) {
+    [[maybe_unused]] const auto& [density, molarMass, arrheniusA, arrheniusB, heatCapacity, reactionHeat,
+                                  acidPerSolid, gasPerSolid] = x;
+}
+[[maybe_unused]] void namedMembers(const ChemTally& x) {
+    [[maybe_unused]] const auto& [acidConsumed, metalRemoved, metalRemovedMass, heatReleased, gasProduced,
+                                  acidDeposited, acidFromBath, acidFromLiquid, geometryMassRemoved,
+                                  reactingCells] = x;
+}
+[[maybe_unused]] void namedMembers(const ChemLedger& x) {
+    [[maybe_unused]] const auto& [step, total, massDebt, motionSinceRedistance] = x;
+}
+// Saved whole (pod): a member is saved with it, but older files then do not match.
+[[maybe_unused]] void namedMembers(const FluidPart::SedimentLedger& x) {
+    [[maybe_unused]] const auto& [initial, eroded, deposited, outflow, corrected] = x;
+}
+[[maybe_unused]] void namedMembers(const FluidPart::LiquidAcidLedger& x) {
+    [[maybe_unused]] const auto& [initial, poured, outflow, corrected, fromBalls, fromFilms, consumed, discarded] = x;
+}
+[[maybe_unused]] void namedMembers(const Transform& x) {
+    [[maybe_unused]] const auto& [translation, rotation, scale] = x;
+}
+[[maybe_unused]] void namedMembers(const MassProperties& x) {
+    [[maybe_unused]] const auto& [volume, mass, centerOfMass, inertia, insideCells] = x;
+}
+[[maybe_unused]] void namedMembers(const Projectile& x) {
+    [[maybe_unused]] const auto& [position, velocity, radius, acid, age] = x;
+}
+[[maybe_unused]] void namedMembers(const ShotParams& x) {
+    [[maybe_unused]] const auto& [speed, radius, acid] = x;
+}
+[[maybe_unused]] void namedMembers(const Shot& x) {
+    [[maybe_unused]] const auto& [time, origin, direction, params] = x;
+}
+[[maybe_unused]] void namedMembers(const RigidSolver::CachedImpulse& x) {
+    [[maybe_unused]] const auto& [a, b, localPointA, normalForce, tangentForce] = x;
+}
+[[maybe_unused]] void namedMembers(const World::Clock& x) {
+    [[maybe_unused]] const auto& [time, steps, nextId, dissolvedMass] = x;
+}
+// World::State is listed field by field in writeState/readState (the clock in the run header).
+[[maybe_unused]] void namedMembers(const World::State& x) {
+    [[maybe_unused]] const auto& [clock, dissolvedAcid, acidFired, acidMissed, acidPoured, acidSpilled,
+                                  retiredLedger, edited, projectiles, pendingShots, recorded, playback,
+                                  playbackNext, warmStart, fluidEnabled, fluidInitialVolume, sediment, fluid,
+                                  bubbles, liquidAcid] = x;
+}
+}  // namespace
+
+// RigidBody: pose, the two velocities, the two flags, the sleep timer, restitution, friction,
+// and the private mass, local COM, inertia and its inverse (not saved: setMassProperties rebuilds
+// it). A friend of RigidBody, so that it may name the private members.
+[[maybe_unused]] void checkpointNamedMembers(const RigidBody& x) {
+    [[maybe_unused]] const auto& [pose, linearVelocity, angularVelocity, dynamic, sleeping, sleepTimer, restitution,
+                                  friction, mMass, mComLocal, mInertia, mInvInertia] = x;
+}
+
+namespace {
+// Body: saved (id, name, color, levelSet, density, chem's grids, material, ledger, erosion's
+// switches, material, tally and tau_c map, rigid, mass); not saved: chem.version (a change
+// counter only the body's own scratch compares against; the scratch starts afresh on load) and
+// erosion's speed and scratch; rebuilt on load by World::addBuiltBody (massCache, mesher,
+// meshVersion, contactPoints, contactPointsStale, localMin, localMax); scratch
+// (corrosionScratch, massDirty). A member added to Body: say here which kind it is.
+[[maybe_unused]] void namedMembers(const Body& x) {
+    [[maybe_unused]] const auto& [id, name, color, levelSet, density, chem, material, ledger, erosion, corrosionScratch,
+                                  rigid, mass, massCache, massDirty, mesher, meshVersion, contactPoints,
+                                  contactPointsStale, localMin, localMax] = x;
+}
 
 void writeTally(Writer* w, const ChemTally& t) {
     for (double v : {t.acidConsumed, t.metalRemoved, t.metalRemovedMass, t.heatReleased, t.gasProduced, t.acidDeposited,
