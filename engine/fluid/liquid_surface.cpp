@@ -1281,6 +1281,14 @@ void LiquidSurface::advance(const MacGrid& mac, const ScalarGrid& solidPhi, floa
     {
         ScopedTimer t(&st.total);
         mEscapedDeleted = 0;
+        // Diagnostics: the volume's change over each stage (setMeasureStageVolumes).
+        double vMark = mMeasureStageVolumes ? computeVolume() : 0.0;
+        auto dv = [&](double* out) {
+            if (!mMeasureStageVolumes) return;
+            const double v = computeVolume();
+            *out += v - vMark;
+            vMark = v;
+        };
         const MacGrid* vel = &mac;
         if (mSettings.airProjectionIterations > 0) {
             ScopedTimer t1(&st.airProjection);
@@ -1291,6 +1299,7 @@ void LiquidSurface::advance(const MacGrid& mac, const ScalarGrid& solidPhi, floa
             buildVelocity(*vel);
             advectPhi(dt);
         }
+        dv(&st.dvAdvectPhi);
         const bool pls = mSettings.particles;
         if (pls) {
             {
@@ -1301,15 +1310,18 @@ void LiquidSurface::advance(const MacGrid& mac, const ScalarGrid& solidPhi, floa
             ScopedTimer t1(&st.correct);
             correct();
         }
+        dv(&st.dvCorrect);
         if (solid) {
             ScopedTimer t1(&st.correct);
             extendIntoSolid(*solid);
         }
+        dv(&st.dvExtend);
         {
             ScopedTimer t1(&st.reinit);
             redistance();
             restoreOpenRows();
         }
+        dv(&st.dvRedistance);
         if (pls) {
             {
                 ScopedTimer t1(&st.radii);
@@ -1320,6 +1332,7 @@ void LiquidSurface::advance(const MacGrid& mac, const ScalarGrid& solidPhi, floa
                 ScopedTimer t1(&st.correct);
                 correct();
             }
+            dv(&st.dvRecorrect);
             ++mStep;
             if (mStep % mSettings.reseedEvery == 0) {
                 ScopedTimer t1(&st.reseed);

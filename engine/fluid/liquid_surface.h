@@ -143,6 +143,13 @@ struct LiquidSurfaceStats {
     double reseed = 0;           // step 7
     double airProjection = 0;    // projectAirBand (before step 1)
     double total = 0;
+    // The liquid volume's change (m^3, computeVolume()) over each stage of this step, measured
+    // only when setMeasureStageVolumes(true) (diagnostics: each costs a pass over the grid).
+    double dvAdvectPhi = 0;     // step 1
+    double dvCorrect = 0;       // step 3
+    double dvExtend = 0;        // step 4
+    double dvRedistance = 0;    // step 5
+    double dvRecorrect = 0;     // step 6
 };
 
 class LiquidSurface {
@@ -178,6 +185,8 @@ public:
     const LiquidSurfaceSettings& settings() const { return mSettings; }
     const LiquidSurfaceStats& stats() const { return mStats; }
     int64_t stepCount() const { return mStep; }
+    // Diagnostics, not state: LiquidSurfaceStats::dv* measured per stage (default off).
+    void setMeasureStageVolumes(bool on) { mMeasureStageVolumes = on; }
 
     // Liquid volume (m^3): the sum over cells of the liquid fraction clamp(1/2 - phi / h, 0, 1)
     // (exact for a level plane) times the open fraction clamp(1/2 + solidPhi / h, 0, 1) of the
@@ -236,6 +245,7 @@ private:
     int64_t mLive = 0;         // live particles
     int64_t mEscapedDeleted = 0;  // this step's escaped particles deleted (stats)
     LiquidSurfaceStats mStats;
+    bool mMeasureStageVolumes = false;  // diagnostics (not state)
 
     // Scratch (no state between steps).
     ScalarGrid mTmp, mTmp2;             // advection buffers

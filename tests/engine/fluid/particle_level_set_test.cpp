@@ -58,16 +58,33 @@ void applyMode(Mode m, FluidSettings* s) {
 struct Drift {
     double worst = 0, last = 0;  // max |V / V0 - 1| over the run; V / V0 - 1 at its end
     double surfaceMs = 0;        // mean per frame
+    // The volume's change over each surface stage summed over the run, over V0
+    // (LiquidSurfaceStats::dv*): advection, correction, redistancing, correction after it.
+    double advect = 0, correct = 0, redistance = 0, recorrect = 0;
+    int64_t escaped = 0, escapedDeleted = 0;  // over the run
 };
 Drift run(const FluidSettings& settings, int frames, FluidState* s) {
     Drift d;
     const double v0 = s->surface.volume();
+    s->surface.setMeasureStageVolumes(true);
+    s->stageProbe = [&d, v0](const char* stage, const FluidState& st) {
+        if (std::strcmp(stage, "surface") != 0) return;  // once per sub-step
+        const LiquidSurfaceStats& ls = st.surface.stats();
+        d.advect += ls.dvAdvectPhi / v0;
+        d.correct += (ls.dvCorrect + ls.dvExtend) / v0;
+        d.redistance += ls.dvRedistance / v0;
+        d.recorrect += ls.dvRecorrect / v0;
+        d.escaped += ls.escaped;
+        d.escapedDeleted += ls.escapedDeleted;
+    };
     for (int f = 0; f < frames; ++f) {
         const FluidStats st = stepFluid(settings, kDt, s);
         d.last = st.liquidVolume / v0 - 1;
         d.worst = std::max(d.worst, std::abs(d.last));
         d.surfaceMs += st.surfaceMs / frames;
     }
+    s->stageProbe = nullptr;
+    s->surface.setMeasureStageVolumes(false);
     return d;
 }
 
@@ -172,11 +189,15 @@ TEST(ParticleLevelSet, VolumeDriftOverTenSecondsSideBySide) {
             FluidState s;
             resetFluid(sc.config, sc.settings, sc.liquid, &s);
             d[scene][m] = run(sc.settings, frames, &s);
+            const Drift& r = d[scene][m];
             std::printf(
                 "%s, %s: volume at 10 s %+.2f%%, worst |drift| %.2f%% (goal with particles 1%%), "
-                "surface %.2f ms per frame\n",
+                "surface %.2f ms per frame; by stage: advect %+.2f%%, correct %+.2f%%, "
+                "redistance %+.2f%%, correct after it %+.2f%%; escapes %lld (deleted %lld)\n",
                 scene == 0 ? "dam break 24x24x4" : "sloshing 24x16x4", modeName(modes[m]),
-                100 * d[scene][m].last, 100 * d[scene][m].worst, d[scene][m].surfaceMs);
+                100 * r.last, 100 * r.worst, r.surfaceMs, 100 * r.advect, 100 * r.correct,
+                100 * r.redistance, 100 * r.recorrect, (long long)r.escaped,
+                (long long)r.escapedDeleted);
         }
     EXPECT_LT(d[1][2].worst, 0.5 * d[1][0].worst);
     EXPECT_LT(d[1][3].worst, 0.5 * d[1][1].worst);
