@@ -405,6 +405,8 @@ TEST(Fluid, VolumeDriftOverTenSecondsParticlesAgainstPlain) {
     // escaped particles over-correct, and the sloshing tank loses a steady ~0.5% per second in
     // both modes with no particle escaping (a drift below the particles' radii). The particle
     // level set is therefore not asserted better than the plain one here: it is not, yet.
+    // Where the volume goes, stage by stage: ParticleLevelSet.VolumeDriftOverTenSecondsSideBySide
+    // (particle_level_set_test.cpp; advection, through the extrapolated air velocity).
     const int frames = 600;  // 10 s
     double drift[2][3];
     const char* names[3] = {"particle level set + volume ledger", "particle level set, no ledger",

@@ -177,6 +177,26 @@ TEST(ParticleLevelSet, VolumeDriftOverTenSecondsSideBySide) {
     //  - the dam break (a = 8 cells) loses 15-80% in every mode: the run-up sheet on the far
     //    wall and the plunging wave are thinner than a cell. Printed only (chaotic: one run
     //    says little).
+    // Session 18, the change per stage (printed; LiquidSurfaceStats::dv*):
+    //  - advection is the loss in every mode (sloshing: -5.2% of -5.3%; dam break plain -48% of
+    //    -77%, redistancing the other -29%). Surface tracers moved by RK2 through the fluid's own
+    //    velocity lose more than phi (-7.07% against -5.28% at 10 s, the DISABLED_ test below):
+    //    the transporting velocity itself loses the volume, and the particles, which move with
+    //    it, cannot give it back.
+    //  - with the air projection the same tracers (through the projected copy) lose -1.07%
+    //    while phi gains +1.52%: the rest is the level set's own transport (MacCormack and the
+    //    redistancing each step), an offset of about 0.18 cells over 10 s that the particles
+    //    never see (a particle escapes only once past its radius, >= 0.1 cell, and the radii
+    //    follow phi every step, Enright's rule): 7 escapes in 10 s, particles = plain. It is
+    //    spatial (+0.58% at 48 cells across; +1.71% with frames of 1/240 s); moving phi and
+    //    the particles with the staggered interpolant instead of the cell-centred one: +1.53 /
+    //    +1.44%. A converged air projection (1000 sweeps; band 1, 2, 3, all air) gives sloshing
+    //    +2.0, +1.4, +1.7, +2.5% and dam break -28, -26, -15, -15%.
+    //  - the dam break loses in bursts at the splashes (0.55-0.8 s: -17% in 15 frames with the
+    //    converged projection, all in advection) and is chaotic (cfl 1: +3.2%; 48 cells: -18%).
+    //    Without the far-escape deletion the particles and the redistancing fight (correct
+    //    +7%, redistance -22%, correct after it +9%; with a converged projection +413%, -1426%,
+    //    +1199%: stranded particles re-correct every step what the redistancing removes).
     OneThread one;
     const int frames = 600;
     const Mode modes[4] = {Mode::Plain, Mode::Particles, Mode::PlainAir, Mode::ParticlesAir};
@@ -293,6 +313,56 @@ TEST(ParticleLevelSet, OptionsGiveTheSameBitsForOneAndTwoThreads) {
     EXPECT_TRUE(phi);
     EXPECT_TRUE(particles);
     EXPECT_TRUE(vel);
+}
+
+}  // namespace
+}  // namespace corrode
+
+namespace corrode {
+namespace {
+
+// Diagnostics (run by name with --gtest_also_run_disabled_tests): the sloshing tank of
+// VolumeDriftOverTenSecondsSideBySide, plain level set, no ledger, with 241 tracer points on the
+// initial surface (z = 2 cells) moved by RK2 through the fluid's own velocity (the MAC grid's
+// interpolant, the field the surface is moved with): the area under the tracers' polyline against
+// the level set's volume. Session 18: tracers -7.10% at 10 s, phi -5.28%: the transport velocity
+// itself (the extrapolated air velocity, not divergence-free) loses the volume, so particles that
+// move with it cannot restore it.
+TEST(ParticleLevelSet, DISABLED_SurfaceTracersAgainstThePlainLevelSet) {
+    OneThread one;
+    FluidScene sc = sloshScene(Vec3i(24, 16, 4));
+    applyMode(Mode::Plain, &sc.settings);
+    FluidState s;
+    resetFluid(sc.config, sc.settings, sc.liquid, &s);
+    const double v0 = s.surface.volume();
+    const float h = s.cells.spacing, L = 24 * h, H = 16.0f / 24.0f;
+    const int nt = 240;
+    std::vector<Vec3> tr;
+    for (int q = 0; q <= nt; ++q) {
+        const float x = std::clamp(float(q) * L / float(nt), 1e-4f, L - 1e-4f);
+        tr.push_back(Vec3(x, 0.45f * H + 0.3f * H * (x - 0.5f), 2 * h));
+    }
+    auto area = [&]() {
+        double a = 0;
+        for (int q = 0; q < nt; ++q)
+            a += 0.5 * double(tr[size_t(q)].y + tr[size_t(q + 1)].y) *
+                 double(tr[size_t(q + 1)].x - tr[size_t(q)].x);
+        return a;
+    };
+    const double a0 = area();
+    for (int f = 0; f < 600; ++f) {
+        const FluidStats st = stepFluid(sc.settings, kDt, &s);
+        EXPECT_EQ(st.substeps, 1);  // the tracers take the frame's one velocity
+        for (Vec3& p : tr) {
+            const Vec3 mid = p + 0.5f * kDt * s.mac.velocity(p);
+            p += kDt * s.mac.velocity(mid);
+            p.x = std::clamp(p.x, 1e-4f, L - 1e-4f);
+            p.z = 2 * h;
+        }
+        if ((f + 1) % 120 == 0)
+            std::printf("t %.0f s: tracers %+.2f%%, level set %+.2f%%\n", (f + 1) * kDt,
+                        100 * (area() / a0 - 1), 100 * (s.surface.volume() / v0 - 1));
+    }
 }
 
 }  // namespace
