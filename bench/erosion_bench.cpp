@@ -99,11 +99,17 @@ void BM_CastleErosionOverhead(benchmark::State& state) {
         for (int i = 0; i < 30; ++i) world[w].step(def[w].timeStep);
     }
     std::vector<double> total[2], fluid[2];
+    double stages[2][4] = {};  // erosion, mesh, measures, pieces (sums, ms)
     for (auto _ : state)
         for (int w = 0; w < 2; ++w) {
             world[w].step(def[w].timeStep);
-            total[w].push_back(world[w].profile().total);
-            fluid[w].push_back(world[w].profile().fluid);
+            const StepProfile& p = world[w].profile();
+            total[w].push_back(p.total);
+            fluid[w].push_back(p.fluid);
+            stages[w][0] += p.erosion;
+            stages[w][1] += p.mesh;
+            stages[w][2] += p.measures;
+            stages[w][3] += p.pieces;
         }
     auto mean = [](const std::vector<double>& v) {
         double t = 0.0;
@@ -125,6 +131,10 @@ void BM_CastleErosionOverhead(benchmark::State& state) {
     state.counters["overhead_median_pct"] = pct(medianOf(total[0]), medianOf(total[1]));
     state.counters["overhead_mean_pct"] = pct(mean(total[0]), mean(total[1]));
     state.counters["overhead_frame_median_pct"] = pct(medianOf(frames(total[0])), medianOf(frames(total[1])));
+    // The other stages' extra cost per step (means, on - off, ms): where the overhead goes.
+    const double steps = double(std::max<size_t>(total[0].size(), 1));
+    const char* names[4] = {"d_erosion_ms", "d_mesh_ms", "d_measures_ms", "d_pieces_ms"};
+    for (int t = 0; t < 4; ++t) state.counters[names[t]] = (stages[0][t] - stages[1][t]) / steps;
     state.counters["eroded_kg"] = world[0].totals().erodedMass;
 }
 
