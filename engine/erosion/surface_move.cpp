@@ -252,35 +252,30 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
     state->motionSinceRedistance += double(maxF) * double(result.advect.timeAdvanced);
     if (state->motionSinceRedistance >= double(redistanceCells) * h) {
         // Only the moving bricks are redistanced: the others (near != 1) hold F == 0 on their
-        // band, the surface did not move there, and they get their snapshot back below, so they
-        // stay out of the sweeps (inactive while it runs; their phi is read as it is where a
-        // swept brick's stencil reaches them).
-        if (restrict) {
-            // The bricks off the motion still hold their entry phi: their snapshot, before the
-            // sweeps can reach them.
-            s.changed.clear();
-            for (int64_t b : s.bricks)
-                if (s.near[size_t(b)] != 1) s.changed.push_back(b);
-            copyBricks(s.changed, mask, ls->phi, &s.before.phi);
-        }
+        // band, the surface did not move there, and they keep (or get back below) their
+        // snapshot, so they stay out of the sweeps: held (ReinitScratch::held), their phi is
+        // read as it is where a swept brick's stencil reaches them and the band never spills
+        // into them (a spilled brick has no fixed interface cells: its values would climb for
+        // the sweeps' whole budget, to be thrown away). With the motion restricted they still
+        // hold their entry phi, so their snapshot needs no copy.
+        s.reinit.held.assign(size_t(mask.brickCount()), 0);
         for (int64_t b : s.bricks)
-            if (s.near[size_t(b)] != 1) mask.clear(b, BrickMask::Active);
+            if (s.near[size_t(b)] != 1) {
+                mask.clear(b, BrickMask::Active);
+                s.reinit.held[size_t(b)] = 1;
+            }
         reinitialize(ls, &s.reinit);
+        s.reinit.held.clear();
         state->motionSinceRedistance = 0.0;
         result.redistanced = true;
     }
     if (result.redistanced) {
         s.changed.clear();  // reused below as the list of bricks to restore
-        if (restrict) {
-            // Only the moving bricks were advected, and the sweeps wrote only the bricks they
-            // visited (ReinitScratch::bricks): of those, the snapshot bricks off the motion get
-            // their entry phi back (the others still hold it).
-            for (int64_t b : s.reinit.bricks)
-                if (s.near[size_t(b)] != 1 && s.before.bricks.active(b)) s.changed.push_back(b);
-        } else {
+        // Restricted, only the moving bricks were advected and the sweeps held the others: they
+        // still hold their entry phi. Else the advection may have re-tracked them all.
+        if (!restrict)
             for (int64_t b : s.bricks)
                 if (s.near[size_t(b)] != 1) s.changed.push_back(b);
-        }
         copyBricks(s.changed, mask, s.before.phi, &ls->phi);
         for (int64_t b : s.bricks)
             if (s.near[size_t(b)] != 1) {

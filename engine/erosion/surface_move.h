@@ -22,8 +22,9 @@
 //                      which then re-tracks on the whole band
 //   5. reinitialize    once the surface moved redistanceCells * h since the last time (the motion
 //                      is max|F| times the time advanced, kept in SurfaceMoveState). Bricks that
-//                      are not moving (F == 0 on their band) are left out of it and get
-//                      their snapshot back, phi and flags: the surface did not move there, and a
+//                      are not moving (F == 0 on their band) are left out of it (held: read,
+//                      never swept, never spilled into) and get their snapshot back, phi and
+//                      flags: the surface did not move there, and a
 //                      redistancing would only shift curved crossings by ~1e-4 cell (a mass drift,
 //                      see chem/corrosion.h). So regions the speed never reaches (a protected part
 //                      of a tau_c map, the dry side of a body) keep their phi bitwise. Within the
