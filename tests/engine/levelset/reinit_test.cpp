@@ -246,6 +246,74 @@ TEST(Reinit, BrickTheBandSpillsIntoIsSweptInFull) {
     EXPECT_EQ(checkLevelSet(ls, 0.1f), "");  // observed |grad phi| 0.93 .. 1.06
 }
 
+// ReinitScratch::held (a partial redistancing, as moveSurface and the acid's restricted steps
+// run it): a tilted plane distorted (|grad phi| 1.6) on the bricks x < 16 only, the band's other
+// bricks held and not Active. The held bricks keep their phi and flags bitwise, are never
+// visited nor spilled into (without held the band spills into 15 bricks there), and the swept
+// half, reading the held half's values across the face, comes back to the plane's distance.
+TEST(Reinit, HeldBricksAreReadButNeverWrittenOrSpilledInto) {
+    const int n = 32;
+    const float h = 1.0f / n;
+    const Vec3 normal = glm::normalize(Vec3(0.15f, 1.0f, 0.1f));
+    const float d0 = 0.5f + 0.3f * h;
+    auto plane = [&](const Vec3& p) { return glm::dot(normal, p) - d0; };
+    for (int hold = 0; hold < 2; ++hold) {
+        LevelSet ls(cubeShape(n, h), 3.0f);
+        fillFromSdf(plane, &ls);
+        ls.updateActiveBricks();
+        for (int k = 0; k < n; ++k)
+            for (int j = 0; j < n; ++j)
+                for (int i = 0; i < 16; ++i) ls.phi.at(i, j, k) *= 1.6f;
+        const ScalarGrid entry = ls.phi;
+        ReinitScratch scratch;
+        scratch.held.assign(size_t(ls.bricks.brickCount()), 0);
+        int64_t heldCount = 0;
+        for (int64_t b = 0; b < ls.bricks.brickCount(); ++b) {
+            if (!ls.bricks.active(b) || ls.bricks.brickCoord(b).x < 2) continue;
+            ls.bricks.clear(b, BrickMask::Active | BrickMask::Dirty);
+            scratch.held[size_t(b)] = uint8_t(hold);
+            ++heldCount;
+        }
+        const BrickMask flags = ls.bricks;
+        reinitialize(&ls, &scratch);
+        int64_t visited = 0;  // bricks x >= 16 the sweeps visited
+        for (int64_t b : scratch.bricks) visited += ls.bricks.brickCoord(b).x >= 2;
+        int64_t changed = 0;  // cells x >= 16 whose phi changed
+        double worst = 0.0, seam = 0.0;  // cells x < 13 / 13..15 within 2 cells of the plane: error, cells
+        for (int k = 0; k < n; ++k)
+            for (int j = 0; j < n; ++j)
+                for (int i = 0; i < n; ++i) {
+                    const float v = ls.phi.at(i, j, k);
+                    if (i >= 16) {
+                        changed += v != entry.at(i, j, k);
+                        continue;
+                    }
+                    const float d = plane(ls.shape().cellCenter(i, j, k));
+                    if (std::abs(d) < 2.0f * h && i > 0 && k > 0 && k < n - 1) {
+                        double& e = i < 13 ? worst : seam;
+                        e = std::max(e, double(std::abs(v - d)) / h);
+                    }
+                }
+        std::printf("held %d: %lld band bricks x >= 16, %lld visited, %lld cells changed there; "
+                    "swept half's largest error within 2 cells %.4f cells (x < 13), %.4f (x 13..15)\n",
+                    hold, (long long)heldCount, (long long)visited, (long long)changed, worst, seam);
+        if (hold) {
+            // (At the seam the interface cells' gradients straddle the distortion's step.)
+            EXPECT_LT(worst, 0.01);
+            EXPECT_LT(seam, 0.15);
+            EXPECT_EQ(visited, 0);
+            EXPECT_EQ(changed, 0);
+            for (int64_t b = 0; b < ls.bricks.brickCount(); ++b) {
+                if (ls.bricks.brickCoord(b).x >= 2) {
+                    ASSERT_EQ(ls.bricks.flags(b), flags.flags(b)) << b;
+                }
+            }
+        } else {
+            EXPECT_GT(visited, 0);  // what held prevents: the band spills into them
+        }
+    }
+}
+
 // A distorted sphere (|grad phi| from 0.8 to 1.8) on 48^3 cells, reinitialized, shifted by 0.7
 // cells and reinitialized again.
 LevelSet reinitializedTwice(const Vec3& centre, float radius) {
