@@ -41,6 +41,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 
 #include "core/parallel.h"
@@ -244,6 +246,12 @@ void World::reactWithLiquid(float dt) {
             [&](int64_t b0, int64_t b1) {
                 std::vector<LiquidContact>& out = mLiquidChunks[size_t(b0 / kChunk)];
                 out.clear();
+                // eq 14's rate depends only on the liquid's temperature, which neighbouring
+                // interface cells share (they touch the same fluid cell): computed once per value.
+                // (Keyed on the value's bits: -0 and +0 differ here, a NaN never matches.)
+                uint32_t lastBits = 0;
+                bool have = false;
+                double lastK14 = 0.0;
                 for (int64_t bi2 = b0; bi2 < b1; ++bi2) {
                     Vec3i blo, bhi;
                     mask.cellRange(mLiquidBricks[size_t(bi2)], &blo, &bhi);
@@ -265,8 +273,16 @@ void World::reactWithLiquid(float dt) {
                                 if (interface) {
                                     const double w = 0.5 * (1.0 + std::cos(kPi * double(p) / double(h))) / double(h);
                                     const double area = w * cellVolume * s2;  // world m^2
-                                    const double t = fs.temperature[f];
-                                    const double k14 = double(m.arrheniusA) * std::exp(-double(m.arrheniusB) / t);  // eq 14
+                                    const float tf = fs.temperature[f];
+                                    uint32_t bits;
+                                    std::memcpy(&bits, &tf, 4);
+                                    if (!have || bits != lastBits) {
+                                        const double t = tf;
+                                        lastK14 = double(m.arrheniusA) * std::exp(-double(m.arrheniusB) / t);  // eq 14
+                                        lastBits = bits;
+                                        have = true;
+                                    }
+                                    const double k14 = lastK14;
                                     lc.demand = double(m.acidPerSolid) * k14 * delta * area;  // m^3/s
                                 }
                                 if (lc.filmMoles > 0.0 || lc.demand > 0.0) out.push_back(lc);
