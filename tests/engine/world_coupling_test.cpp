@@ -373,6 +373,57 @@ TEST(WorldCoupling, CoupledBodiesResumeBitwiseAndMatchForOneAndTwoThreads) {
     expectSameBodiesAndFluid(straight, one, "36 steps, 2 threads against 1");
 }
 
+// The pillars_acid preset (paper figure 2, acid in the liquid), coarse (fluid 48 cells, bar 48):
+// the acid liquid poured on the middle of the bar eats through it, and the two halves fall off
+// the pillars, turning, into the pool. Before the pour was three streams across the bar's depth
+// (one stream 18 cm wide at 10 M, fbc380a and after) the stream drilled a hole through the
+// middle and then fell through it, touching no metal: the bar never split in the 450 frames
+// (acid consumed stopped at 298 of 840 mol poured by frame 215). Measured: split at frame ~135
+// here, the halves turning at up to ~5-7 rad/s and in the pool within 30 frames (at the
+// preset's 64 fluid / 96 bar cells: split at frame ~197 of 450, both halves at rest in the pool by 255).
+TEST(WorldCoupling, PillarsAcidBarSplitsAndTheHalvesFallIntoThePool) {
+    std::string path;
+    ASSERT_EQ(resolveScene("pillars_acid", &path), "");
+    SceneLoadOptions o;
+    o.overrides = {"fluid.resolution=48", "solids[0].resolution=48"};
+    SceneDef def;
+    ASSERT_EQ(loadSceneFile(path, o, &def), "");
+    World w;
+    ASSERT_EQ(loadScene(def, &w), "");
+    const int perFrame = stepsPerFrame(1.0 / def.fps, def.timeStep);
+    const float dt = float(1.0 / def.fps / perFrame);
+    auto halves = [&w]() {
+        std::vector<const Body*> out;
+        for (const Body& b : w.bodies())
+            if (b.dynamic() && b.rigid.mass() > 10.0f) out.push_back(&b);
+        return out;
+    };
+    const int limit = 225;  // frames of 1/30 s (the preset runs 450)
+    int split = -1;
+    float spin = 0.0f, lowest = 10.0f;
+    for (int f = 0; f < limit; ++f) {
+        for (int k = 0; k < perFrame; ++k) w.step(dt);
+        const std::vector<const Body*> h = halves();
+        if (split < 0 && h.size() >= 2) split = f;
+        if (split >= 0) {
+            float top = 0.0f;
+            for (const Body* b : h) {
+                spin = std::max(spin, glm::length(b->rigid.angularVelocity));
+                top = std::max(top, b->rigid.worldCom().y);
+            }
+            lowest = std::min(lowest, top);
+            if (f >= split + 30) break;
+        }
+    }
+    std::printf("pillars_acid (fluid 48, bar 48): split at frame %d (limit %d), halves %zu, fastest spin %.2f rad/s (want > 1), "
+                "the higher half's centre down to %.3f m within 30 frames (1 s) (want < 0.6 m: in the pool, the pillars' top at 1 m)\n",
+                split, limit, halves().size(), spin, lowest);
+    ASSERT_GE(split, 0) << "the bar never split";
+    EXPECT_EQ(halves().size(), 2u);
+    EXPECT_GT(spin, 1.0f) << "the halves turn as they leave the pillars";
+    EXPECT_LT(lowest, 0.6f) << "both halves fell into the pool";
+}
+
 }  // namespace
 }  // namespace corrode
 
