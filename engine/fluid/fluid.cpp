@@ -2003,7 +2003,17 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             const bool last =
                 !(remaining - sub > 1e-12) || st.substeps + 1 >= settings.maxSubsteps;
             coupleBodiesBeforeProjection(settings, dts, s);  // rigid_coupling.h
-            const ProjectResult pr = project(settings, dts, last, s);
+            // With coupled bodies, more passes: each makes the bodies rigid and projects again.
+            const int passes = s->coupling.bodies.empty() ? 1 : std::clamp(settings.couplingPasses, 1, 16);
+            ProjectResult pr = project(settings, dts, last && passes == 1, s);
+            for (int pass = 1; pass < passes; ++pass) {
+                coupleBodiesBetweenProjections(settings, dts, s);
+                const ProjectResult again = project(settings, dts, last && pass + 1 == passes, s);
+                pr.stats.iterations += again.stats.iterations;
+                pr.stats.converged = pr.stats.converged && again.stats.converged;
+                pr.solveMs += again.solveMs;
+                pr.divAfter = again.divAfter;
+            }
             releaseEmitterFaces(s);
             coupleBodiesAfterProjection(settings, dts, s);
             st.pressureIterations += pr.stats.iterations;

@@ -179,6 +179,9 @@ struct FluidSettings {
     std::vector<FluidEmitter> emitters;
     std::vector<FluidDrain> drains;
     std::vector<FluidKinematicSolid> kinematicSolids;
+    // Two-way coupling (fluid/rigid_coupling.h): projections per sub-step while a body is coupled,
+    // [1, 16]; each after the first projects again from the field with the bodies made rigid.
+    int couplingPasses = 2;
 };
 
 // Configuration: changing any of it rebuilds the fluid (resetFluid).

@@ -159,6 +159,7 @@ void coupleBodiesBeforeProjection(const FluidSettings& settings, float dt, Fluid
     cs.cells.clear();
     cs.firstFace.assign(cs.bodies.size() + 1, 0);
     cs.firstCell.assign(cs.bodies.size() + 1, 0);
+    cs.pass = 0;
     if (cs.bodies.empty()) return;
     const double t0 = msNow();
     const float h = s->cells.spacing;
@@ -350,14 +351,17 @@ void coupleBodiesBeforeProjection(const FluidSettings& settings, float dt, Fluid
     cs.ms += msNow() - t0;
 }
 
-void coupleBodiesAfterProjection(const FluidSettings& settings, float dt, FluidState* s) {
+namespace {
+
+// The momentum the last projection gave each body's faces, at the body's density, moves the body
+// (the first pass also adds the sub-step's gravity, which its faces' u* held).
+void takeImpulses(const FluidSettings& settings, float dt, bool firstPass, FluidState* s) {
     RigidCouplingState& cs = s->coupling;
-    if (cs.bodies.empty()) return;
-    const double t0 = msNow();
     const float h = s->cells.spacing;
-    const Vec3 g = settings.gravity;
+    const Vec3 g = firstPass ? settings.gravity : Vec3(0.0f);
     const float rhoF = settings.density;
-    // 1. The momentum the projection gave each body's faces, at the body's density.
+    const ScalarGrid& phi = s->surface.phi();
+    const Vec3i n = s->cells.size;
     for (size_t bi = 0; bi < cs.bodies.size(); ++bi) {
         CoupledBody& body = cs.bodies[bi];
         Vec3d jp(0.0), lp(0.0);
@@ -366,6 +370,28 @@ void coupleBodiesAfterProjection(const FluidSettings& settings, float dt, FluidS
             // Only the faces the projection updated (the dry part keeps u*: no pressure there).
             if (!s->faceValid[fe.axis][size_t(fe.index)]) continue;
             const ScalarGrid& u = s->mac.component(fe.axis);
+            // A face at the free surface (one cell of the solve, one air): the solve's jump P /
+            // theta is the gradient over the liquid's part theta h of the face's length; the
+            // body's momentum there is taken over that part only (theta, the ghost fluid's
+            // crossing), so the pressure force on it is P_liquid - 0 at the surface. (Over the
+            // whole face it added the ghost's negative pressure above the water line: the
+            // buoyancy of half a cell more depth on average, a box floated ~h/2 high.)
+            float surfaceShare = 1.0f;
+            {
+                const Vec3i fs = u.size();
+                const int64_t o = fe.index;
+                Vec3i cb(int(o % fs.x), int((o / fs.x) % fs.y), int(o / (int64_t(fs.x) * fs.y)));
+                Vec3i ca = cb;
+                ca[fe.axis] -= 1;
+                if (ca[fe.axis] >= 0 && cb[fe.axis] < n[fe.axis]) {
+                    const int64_t ia = phi.index(ca.x, ca.y, ca.z), ib = phi.index(cb.x, cb.y, cb.z);
+                    const bool la = s->liquidCell[size_t(ia)] != 0, lb = s->liquidCell[size_t(ib)] != 0;
+                    if (la != lb) {
+                        const float pin = la ? phi[ia] : phi[ib], pout = la ? phi[ib] : phi[ia];
+                        surfaceShare = std::max(pin / (pin - pout), kThetaMin);
+                    }
+                }
+            }
             Vec3 imp(0.0f);
             if (fe.inside) {
                 const float m = body.faceMass[fe.axis];
@@ -377,6 +403,7 @@ void coupleBodiesAfterProjection(const FluidSettings& settings, float dt, FluidS
                 // body's, so the body takes that part's change from its own u*.
                 imp[fe.axis] = rhoF * h * h * h * (1.0f - fe.weight) * (u[fe.index] - fe.target);
             }
+            imp *= surfaceShare;
             jp += Vec3d(imp);
             lp += Vec3d(glm::cross(fe.position - body.com, imp));
         }
@@ -388,6 +415,55 @@ void coupleBodiesAfterProjection(const FluidSettings& settings, float dt, FluidS
         body.velocity += dv + g * dt;
         body.angularVelocity += dw;
     }
+}
+
+}  // namespace
+
+void coupleBodiesBetweenProjections(const FluidSettings& settings, float dt, FluidState* s) {
+    RigidCouplingState& cs = s->coupling;
+    if (cs.bodies.empty()) return;
+    const double t0 = msNow();
+    takeImpulses(settings, dt, cs.pass == 0, s);
+    // The pressure so far is kept; the next solve finds the correction from 0.
+    std::vector<float>& P = s->scaledPressure;
+    if (cs.pass == 0) cs.pressureSum.assign(P.begin(), P.end());
+    else
+        for (size_t c = 0; c < P.size(); ++c) cs.pressureSum[c] += P[c];
+    std::fill(P.begin(), P.end(), 0.0f);
+    ++cs.pass;
+    // Each body made rigid: its faces hold its new rigid motion (at its density), the faces it
+    // covers in part their liquid's velocity and its part that motion; the liquid keeps the
+    // projected field.
+    const float cellVolume = s->cells.spacing * s->cells.spacing * s->cells.spacing;
+    for (RigidCouplingState::FaceEdit& fe : cs.faces) {
+        const CoupledBody& body = cs.bodies[size_t(fe.body)];
+        ScalarGrid& u = s->mac.component(fe.axis);
+        const float rigid = rigidVelocity(body, fe.position)[fe.axis];
+        fe.target = rigid;
+        if (fe.inside) {
+            u[fe.index] = rigid * body.faceMass[fe.axis] / (settings.density * cellVolume);
+        } else {
+            u[fe.index] = fe.weight * u[fe.index] + (1.0f - fe.weight) * rigid;
+        }
+    }
+    cs.ms += msNow() - t0;
+}
+
+void coupleBodiesAfterProjection(const FluidSettings& settings, float dt, FluidState* s) {
+    RigidCouplingState& cs = s->coupling;
+    if (cs.bodies.empty()) return;
+    const double t0 = msNow();
+    takeImpulses(settings, dt, cs.pass == 0, s);
+    if (cs.pass > 0) {
+        // The step's pressure is the sum of the passes' (the next solve's guess, and in Pa).
+        std::vector<float>& P = s->scaledPressure;
+        const float toPa = settings.density * s->cells.spacing / dt;
+        for (size_t c = 0; c < P.size(); ++c) {
+            P[c] += cs.pressureSum[c];
+            s->pressure[int64_t(c)] = P[c] * toPa;
+        }
+    }
+    cs.pass = 0;
     // The flow around each body: the mean of the liquid faces in its box that are not its own.
     for (size_t bi = 0; bi < cs.bodies.size(); ++bi) {
         CoupledBody& body = cs.bodies[bi];

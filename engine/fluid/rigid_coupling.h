@@ -36,10 +36,25 @@
 //       the solve's body weighs what the body weighs (else its response is amplified: a 10 cm
 //       box on a 1.25 cm grid has 12% more faces than its volume, and gained energy each step).
 //   project (the fluid's, unchanged): liquid and body as one incompressible fluid of two densities.
+//   between (FluidSettings::couplingPasses > 1, default 2): the body takes that projection's
+//     impulse (as `after` below), its faces are made rigid at its new motion (u = v_rigid / beta;
+//     the faces it covers in part w u + (1 - w) v_rigid), the pressure so far is kept, and the
+//     fluid projects again from P = 0 (the correction). The first solve moves the body's faces
+//     as a fluid of its density would (a light one rises through its middle, the liquid beside it
+//     sinks); made rigid, the liquid beside it kept that flow, and the next sub-step's solve read
+//     it as pressure on the body: a box held at rest in still water drove a flow of 0.003 J and
+//     felt ~15% more than its buoyancy. Each pass is an orthogonal projection in the mass-weighted
+//     norm (divergence-free fields; fields rigid on the bodies), so alternating them converges
+//     to the coupled solution; 2 passes: 0.0003 J. Costs one more pressure solve per pass.
 //   after
 //     the body's momentum change is summed over its faces with its own density,
 //       J = sum_f (M / N_a) (u_f - u*_f) e_a,   L = sum_f (M / N_a) (x_f - c) x (u_f - u*_f) e_a,
-//     over the faces the solve updated (the pressure impulse; gravity is the g dt inside u*), plus
+//     over the faces the solve updated (the pressure impulse; gravity is the g dt inside u*; a
+//     face at the free surface, one cell of the solve and one air, counts its liquid part theta
+//     only, the ghost fluid's crossing: the solve's jump P / theta there is the gradient over
+//     theta h, so the force is P - 0 at the water line, where over the whole face it added the
+//     ghost's negative pressure above it, half a cell of depth on average: a box of half the
+//     water's density floated 4.47 cm deep of 5, now 4.92), plus
 //     rho_f h^3 (1 - w)(u_f - u*_f) for each face it covers in part (its share of the face, which
 //     the solve moved as liquid: this keeps the step's momentum, 0.05% in the test), plus the
 //     viscous reaction; the body's
@@ -52,11 +67,12 @@
 // change of velocity (gravity excluded: the rigid solver adds it) to the body after stepFluid, and
 // holds it inside the box's closed faces (a body there loses its velocity through them).
 //
-// Known limits (issue 26 tests, world_coupling_test.cpp): a sphere 2, 3, 4 cells in radius
-// sinks 1.21, 1.15, 1.06 times Stokes (converging from above); a box of half the water's density
-// floats 0.45-0.6 cm (about half a 1.25 cm cell) high, 4.47 cm deep instead of 5
-// (world_erosion_test.cpp); the total momentum still drifts by ~3.8% over 0.3 s at 32 cells
-// (was 6.3% before the moved-over booking; the count of liquid faces around the moving body
+// Known limits (issue 26 tests, world_coupling_test.cpp): a sphere 2 cells in radius sinks 1.17
+// times Stokes (1.21 with one pass; 1.21, 1.15, 1.06 at 2, 3, 4 cells with one pass, converging
+// from above); a box of half the water's density floats 4.92 cm deep of 5 (world_erosion_test.cpp),
+// its buoyancy a staircase over the grid (held at 3 to 5 cells deep: 0.94-1.08 of rho g A d,
+// mean 1.01); the total momentum still drifts by ~2.6% over 0.3 s at 32 cells (3.8% with one
+// pass, 6.3% before the moved-over booking; the count of liquid faces around the moving body
 // changes by whole faces, and the semi-Lagrangian advection is not conservative); with the
 // particle level set the tank of the Archimedes test gains kinetic energy with or without
 // coupling (use the plain level set).
@@ -145,11 +161,17 @@ struct RigidCouplingState {
         uint8_t wasValid = 0;  // a liquid face the body covers by more than half (else one it closes)
     };
     std::vector<ClosedFace> closed;            // closed for the viscosity step
+    int pass = 0;                              // projections done this sub-step, less one
+    std::vector<float> pressureSum;            // the scaled pressure of the passes before
 };
 
 // The two hooks stepFluid calls around its projection (see above); no-ops without coupled bodies.
 void coupleBodiesBeforeProjection(const FluidSettings& settings, float dt, FluidState* state);
 void coupleBodiesAfterProjection(const FluidSettings& settings, float dt, FluidState* state);
+// Between two projections of one sub-step (FluidSettings::couplingPasses > 1): the bodies take
+// the last projection's impulse and are made rigid, and the pressure is kept, so that the next
+// projection corrects the liquid around the rigid bodies (and them) from 0.
+void coupleBodiesBetweenProjections(const FluidSettings& settings, float dt, FluidState* state);
 // Around the viscosity step: the liquid faces a coupled body covers by more than half (open
 // weight < 1/2) are closed for it (its no-slip surface, holding the body's velocity plus g dt, as
 // the liquid has had its gravity), then given back; the viscous stress they took is the body's

@@ -856,9 +856,10 @@ void parseFluid(Ctx* c, const json& j, SceneDef* scene) {
         else return c->fail(po.path("preconditioner"), "expected multigrid, incomplete_cholesky or jacobi, found \"" + pc + "\"");
     }
     if (const json* cp = o.get("coupling")) {
-        Obj co(c, *cp, o.path("coupling"), {"two_way", "damping"});
+        Obj co(c, *cp, o.path("coupling"), {"two_way", "damping", "passes"});
         co.boolean("two_way", &f.twoWay);
         co.number("damping", &f.damping, Range{0, 100, "1/s"});
+        co.integer("passes", &fs.couplingPasses, 1, 16);
     }
     if (const json* su = o.get("surface")) {
         Obj so(c, *su, o.path("surface"), {"particles", "particles_per_cell", "reseed_every", "seed",

@@ -112,9 +112,13 @@ struct MomentumLedger {
 // made its trailing faces liquid moving with it: the total drifted by up to 5.8% (6.3% with the
 // faces counted as the composed level set sees them); with that booked, 3.8% (stages over the
 // run: the move +16.5%, advection -13.2%, projection with the booking -6.8%, extrapolation +0.7%,
-// the surface's move -0.6%). What is left is the grid's count of liquid faces around the body
-// changing as it moves (about 1% of the start per face) and the advection; held to 5%. The issue's
-// 1% over the whole run is not met.
+// the surface's move -0.6%). With two projections per sub-step (FluidSettings::couplingPasses,
+// the liquid around the body made to flow as around a rigid body), 2.6% (the move +11.6%,
+// advection -10.4%, projection -3.2%, extrapolation +0.7%, surface -0.6%; 3 passes: 2.5%, the
+// projection -0.8%). What is left is the grid's count of liquid faces around the body changing
+// as it moves (about 1% of the start per face) against the advection of the faces it left (the
+// semi-Lagrangian advection is not conservative); held to 5%. The 1% over the whole run
+// is not met. COUPLING_PASSES=N runs N passes.
 TEST(WorldCoupling, LiquidAndBodyConserveMomentumWithoutGravity) {
     World w;
     w.gravity = Vec3(0.0f);
@@ -136,6 +140,7 @@ TEST(WorldCoupling, LiquidAndBodyConserveMomentumWithoutGravity) {
     FluidSettings s;  // closed walls on every side
     s.surface.particles = false;
     s.gravity = Vec3(0.0f);
+    if (const char* p = std::getenv("COUPLING_PASSES")) s.couplingPasses = std::atoi(p);
     std::vector<Sdf> water{translate(sphere(0.15f), Vec3(0.2f, 0.2f, 0.2f))};
     ASSERT_EQ(w.configureFluid(c, s, water, true), "");
     if (std::getenv("MOM_WATER")) {
@@ -218,6 +223,7 @@ Sinking sinkSphere(float cellsPerRadius, int viscosityIterations, bool print) {
     s.density = rhoF;
     s.viscosityIterations = viscosityIterations;
     s.faces[3].kind = FluidBoundary::Kind::Open;
+    if (const char* p = std::getenv("COUPLING_PASSES")) s.couplingPasses = std::atoi(p);
     std::vector<Sdf> liquid{translate(box(Vec3(0.15f, 0.24f, 0.15f)), Vec3(0.15f, 0.24f, 0.15f))};  // 48 cm deep
     EXPECT_EQ(w.configureFluid(c, s, liquid, true), "");
     const float g = 9.81f;
@@ -257,8 +263,9 @@ Sinking sinkSphere(float cellsPerRadius, int viscosityIterations, bool print) {
 // the run (0.8 s) is also shorter than the tank's viscous time (L^2 / nu ~ 2 s), so the far flow
 // is still developing. The body's viscous drag is the reaction the viscosity solve itself
 // applied to the liquid faces next to every face the body closed for it (reopenCoveredFaces).
-// Measured (speed from the centre's move per step, terminal the mean over the last 0.25 s;
-// STOKES_TABLE=1 runs the three, 4 cells take ~90 s on the loaded machine):
+// Measured with one projection per sub-step (COUPLING_PASSES=1; speed from the centre's move
+// per step, terminal the mean over the last 0.25 s; STOKES_TABLE=1 runs the three, 4 cells take
+// ~90 s on the loaded machine; the default two passes: 1.166 at 2 cells):
 //   cells per radius   2      3      4
 //   terminal / Stokes  1.212  1.150  1.056
 // (before the reaction came from the solve: 1.86, 2.65 at 2, 3 cells, getting worse with the

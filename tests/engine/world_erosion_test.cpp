@@ -249,6 +249,7 @@ TEST(WorldFluid, ABoxOfHalfTheWatersDensityFloatsHalfSubmerged) {
     // the particle level set's own liquid gains kinetic energy without end (0.006 J to 3 J in 4 s
     // even with the box one-way, resting on the floor), FLOAT_PARTICLES=1 runs it.
     s.surface.particles = std::getenv("FLOAT_PARTICLES") != nullptr;
+    if (const char* p = std::getenv("COUPLING_PASSES")) s.couplingPasses = std::atoi(p);
     std::vector<Sdf> water{translate(box(Vec3(0.2f, 0.1f, 0.2f)), Vec3(0.2f, 0.1f, 0.2f))};  // 20 cm deep
     ASSERT_EQ(w.configureFluid(c, s, water, true), "");
     const float dt = 1.0f / 60.0f;
@@ -282,19 +283,96 @@ TEST(WorldFluid, ABoxOfHalfTheWatersDensityFloatsHalfSubmerged) {
                 "centre range over the last second %.4f m; liquid drift %.3f%%\n",
                 surface, b.rigid.worldCom().y, submerged, glm::length(b.rigid.linearVelocity), highest - lowest,
                 100.0 * (w.fluid().stats.liquidVolume / w.fluid().initialVolume - 1.0));
-    // Issue 26 asks for half its height within 5%. Not met: the cube floats 0.45-0.6 cm high (4.47 cm
-    // of 5 submerged, 10.6%), and so does a flat box 5 cm tall (FLOAT_FLAT=1: 1.92-2.06 of 2.5 cm),
-    // the same offset of about half a 1.25 cm fluid cell at both heights. A cube of relative
-    // density 1/2 is unstable flat (metacentric height -a/12): it tips over after ~1 s and
-    // settles edge up (tilt 45 deg, which by symmetry also puts its centre on the water line), so
-    // its spin is physics; the flat box is stable and rocks by 4-9 deg. Bounded at one fluid cell
-    // so that it cannot get worse unseen.
-    EXPECT_NEAR(submerged, 0.05f, c.spacing) << "within one fluid cell (the issue's 5% is not met)";
-    // At rest up to the liquid's own jitter at 32 cells (its surface moves by millimetres).
+    // Issue 26 asks for half its height within 5% (2.5 mm). Measured: 4.92 cm of 5 (1.6%; the
+    // flat box, FLOAT_FLAT=1: 2.48 of 2.5). It floated 0.45-0.6 cm high (4.47 cm, 10.6%; flat 1.92-
+    // 2.06), the same offset of about half a 1.25 cm cell at both heights: the body's faces at the
+    // free surface took the ghost fluid's jump over their whole length, the negative pressure
+    // above the water line included (the held box below: the buoyancy of half a cell more depth).
+    // A cube of relative density 1/2 is unstable flat (metacentric height -a/12): it tips over
+    // after ~1 s and settles edge up (tilt 45 or 135 deg, which by symmetry also puts its centre
+    // on the water line), so its turn is physics; then it rocks with the tank's sloshing (the
+    // corners' water line moves by ~3 mm, no viscosity), by 0.3-0.5 rad/s.
+    EXPECT_NEAR(submerged, 0.05f, 0.0025f) << "half its height within 5%";
+    // At rest up to the tank's sloshing at 32 cells (its surface moves by millimetres).
     EXPECT_LT(highest - lowest, 0.01f) << "comes to rest: the centre moved this much over the last second";
-    EXPECT_LT(glm::length(b.rigid.linearVelocity), 0.1f);
+    // At rest the rigid velocity after a step is the rigid stage's gravity lag g dt (S - 1) / (2 S)
+    // (world_fluid.cpp: the coupling sees it as 0), 6 cm/s here.
+    const int S = w.settings.rigid.substeps;
+    const Vec3 lag = w.gravity * (dt * float(S - 1) / float(2 * S));
+    std::printf("floating box: speed less the gravity lag %.4f m/s (limit 0.05)\n", glm::length(b.rigid.linearVelocity - lag));
+    EXPECT_LT(glm::length(b.rigid.linearVelocity - lag), 0.05f);
 }
 
+// Static Archimedes: the box of the test above held at rest (its pose and velocity put back
+// before each step, the velocity the coupling then sees 0) at depths from 3 to 5 cells, in 16
+// steps each; the vertical pressure force on it over the last 8 against rho_f g A d. Measured:
+// the force is a staircase over the grid (the box's lowest faces inside it jump a row at whole
+// cells), F / (rho g A d) in [0.94, 1.08], mean 1.01. Before the body's faces at the free surface
+// took their momentum change over their liquid part only (rigid_coupling.cpp, surfaceShare), the
+// ghost fluid's negative pressure above the water line pushed too: [1.05, 1.24], mean 1.13 (a
+// floating box half a cell high); before the extra projections (FluidSettings::couplingPasses)
+// the liquid around the held box kept a flow of its own (kinetic energy 0.003 J against 0.0003).
+// FLOAT_SWEEP=1 prints each depth.
+TEST(WorldFluid, ABoxHeldAtRestFeelsTheWeightOfTheWaterItDisplaces) {
+    const float halfH = 0.05f, h = 0.4f / 32.0f;
+    const bool print = std::getenv("FLOAT_SWEEP") != nullptr;
+    double sum = 0.0, lo = 1e9, hi = -1e9;
+    int count = 0;
+    for (int q = 0; q <= 8; ++q) {
+        const float d = (3.0f + 0.25f * float(q)) * h;  // the box's depth under the water line, m
+        World w;
+        w.settings.rigid.ground = true;
+        w.settings.rigid.groundHeight = 0.0f;
+        w.settings.rigid.allowSleep = false;
+        BodyDef boxDef;
+        boxDef.name = "float";
+        boxDef.shape = box(Vec3(0.05f, halfH, 0.05f));
+        boxDef.pose.translation = Vec3(0.2f, 0.2f - d + halfH, 0.2f);
+        boxDef.resolution = 32;
+        boxDef.density.base = 500.0f;
+        boxDef.material.arrheniusA = 0.0f;
+        boxDef.dynamic = true;
+        ASSERT_EQ(w.addBody(boxDef), "");
+        FluidConfig c;
+        c.resolution = Vec3i(32, 32, 32);
+        c.spacing = h;
+        FluidSettings s;
+        s.faces[3].kind = FluidBoundary::Kind::Open;
+        s.surface.particles = false;
+        std::vector<Sdf> water{translate(box(Vec3(0.2f, 0.1f, 0.2f)), Vec3(0.2f, 0.1f, 0.2f))};  // 20 cm deep
+        ASSERT_EQ(w.configureFluid(c, s, water, true), "");
+        const float dt = 1.0f / 60.0f;
+        const Transform pose0 = w.bodies()[0].rigid.pose;
+        // The rigid velocity whose gravity lag the World takes off (world_fluid.cpp): seen as 0.
+        const int S = w.settings.rigid.substeps;
+        const Vec3 lag = w.gravity * (dt * float(S - 1) / float(2 * S));
+        const int steps = 16;
+        double F = 0.0;
+        for (int it = 0; it < steps; ++it) {
+            w.bodies()[0].rigid.pose = pose0;
+            w.bodies()[0].rigid.linearVelocity = lag;
+            w.bodies()[0].rigid.angularVelocity = Vec3(0.0f);
+            w.step(dt);
+            ASSERT_FALSE(w.fluid().state.coupling.bodies.empty());
+            if (it >= steps / 2) F += w.fluid().state.coupling.bodies[0].pressureImpulse.y / dt / double(steps - steps / 2);
+        }
+        const double archimedes = double(s.density) * 9.81 * 0.1 * 0.1 * d;
+        const double ratio = F / archimedes;
+        sum += ratio;
+        ++count;
+        lo = std::min(lo, ratio);
+        hi = std::max(hi, ratio);
+        if (print)
+            std::printf("held box at depth %.4f m (%.2f cells): force %.4f N, rho g A d %.4f N, ratio %.4f; liquid kinetic energy %.6f J\n",
+                        d, d / h, F, archimedes, ratio, w.fluid().stats.kineticEnergy);
+    }
+    const double mean = sum / count;
+    std::printf("held box, depths 3 to 5 cells: pressure force / (rho g A d) from %.3f to %.3f (limits 0.9, 1.1), mean %.4f (limit 1 +- "
+                "0.03)\n", lo, hi, mean);
+    EXPECT_GT(lo, 0.9);
+    EXPECT_LT(hi, 1.1);
+    EXPECT_NEAR(mean, 1.0, 0.03);
+}
 }  // namespace
 }  // namespace corrode
 
