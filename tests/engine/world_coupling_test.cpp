@@ -112,9 +112,13 @@ struct MomentumLedger {
 // made its trailing faces liquid moving with it: the total drifted by up to 5.8% (6.3% with the
 // faces counted as the composed level set sees them); with that booked, 3.8% (stages over the
 // run: the move +16.5%, advection -13.2%, projection with the booking -6.8%, extrapolation +0.7%,
-// the surface's move -0.6%). What is left is the grid's count of liquid faces around the body
-// changing as it moves (about 1% of the start per face) and the advection; held to 5%. The issue's
-// 1% over the whole run is not met.
+// the surface's move -0.6%). With two projections per sub-step (FluidSettings::couplingPasses,
+// the liquid around the body made to flow as around a rigid body), 2.6% (the move +11.6%,
+// advection -10.4%, projection -3.2%, extrapolation +0.7%, surface -0.6%; 3 passes: 2.5%, the
+// projection -0.8%). What is left is the grid's count of liquid faces around the body changing
+// as it moves (about 1% of the start per face) against the advection of the faces it left (the
+// semi-Lagrangian advection is not conservative); held to 5%. The 1% over the whole run
+// is not met. COUPLING_PASSES=N runs N passes.
 TEST(WorldCoupling, LiquidAndBodyConserveMomentumWithoutGravity) {
     World w;
     w.gravity = Vec3(0.0f);
@@ -136,6 +140,7 @@ TEST(WorldCoupling, LiquidAndBodyConserveMomentumWithoutGravity) {
     FluidSettings s;  // closed walls on every side
     s.surface.particles = false;
     s.gravity = Vec3(0.0f);
+    if (const char* p = std::getenv("COUPLING_PASSES")) s.couplingPasses = std::atoi(p);
     std::vector<Sdf> water{translate(sphere(0.15f), Vec3(0.2f, 0.2f, 0.2f))};
     ASSERT_EQ(w.configureFluid(c, s, water, true), "");
     if (std::getenv("MOM_WATER")) {
@@ -218,6 +223,7 @@ Sinking sinkSphere(float cellsPerRadius, int viscosityIterations, bool print) {
     s.density = rhoF;
     s.viscosityIterations = viscosityIterations;
     s.faces[3].kind = FluidBoundary::Kind::Open;
+    if (const char* p = std::getenv("COUPLING_PASSES")) s.couplingPasses = std::atoi(p);
     std::vector<Sdf> liquid{translate(box(Vec3(0.15f, 0.24f, 0.15f)), Vec3(0.15f, 0.24f, 0.15f))};  // 48 cm deep
     EXPECT_EQ(w.configureFluid(c, s, liquid, true), "");
     const float g = 9.81f;
@@ -257,8 +263,9 @@ Sinking sinkSphere(float cellsPerRadius, int viscosityIterations, bool print) {
 // the run (0.8 s) is also shorter than the tank's viscous time (L^2 / nu ~ 2 s), so the far flow
 // is still developing. The body's viscous drag is the reaction the viscosity solve itself
 // applied to the liquid faces next to every face the body closed for it (reopenCoveredFaces).
-// Measured (speed from the centre's move per step, terminal the mean over the last 0.25 s;
-// STOKES_TABLE=1 runs the three, 4 cells take ~90 s on the loaded machine):
+// Measured with one projection per sub-step (COUPLING_PASSES=1; speed from the centre's move
+// per step, terminal the mean over the last 0.25 s; STOKES_TABLE=1 runs the three, 4 cells take
+// ~90 s on the loaded machine; the default two passes: 1.166 at 2 cells):
 //   cells per radius   2      3      4
 //   terminal / Stokes  1.212  1.150  1.056
 // (before the reaction came from the solve: 1.86, 2.65 at 2, 3 cells, getting worse with the
@@ -371,6 +378,57 @@ TEST(WorldCoupling, CoupledBodiesResumeBitwiseAndMatchForOneAndTwoThreads) {
     ASSERT_EQ(loadScene(def, &one), "");
     for (int s = 0; s < 36; ++s) one.step(dt);
     expectSameBodiesAndFluid(straight, one, "36 steps, 2 threads against 1");
+}
+
+// The pillars_acid preset (paper figure 2, acid in the liquid), coarse (fluid 48 cells, bar 48):
+// the acid liquid poured on the middle of the bar eats through it, and the two halves fall off
+// the pillars, turning, into the pool. Before the pour was three streams across the bar's depth
+// (one stream 18 cm wide at 10 M, fbc380a and after) the stream drilled a hole through the
+// middle and then fell through it, touching no metal: the bar never split in the 450 frames
+// (acid consumed stopped at 298 of 840 mol poured by frame 215). Measured: split at frame ~135
+// here, the halves turning at up to ~5-7 rad/s and in the pool within 30 frames (at the
+// preset's 64 fluid / 96 bar cells: split at frame ~197 of 450, both halves at rest in the pool by 255).
+TEST(WorldCoupling, PillarsAcidBarSplitsAndTheHalvesFallIntoThePool) {
+    std::string path;
+    ASSERT_EQ(resolveScene("pillars_acid", &path), "");
+    SceneLoadOptions o;
+    o.overrides = {"fluid.resolution=48", "solids[0].resolution=48"};
+    SceneDef def;
+    ASSERT_EQ(loadSceneFile(path, o, &def), "");
+    World w;
+    ASSERT_EQ(loadScene(def, &w), "");
+    const int perFrame = stepsPerFrame(1.0 / def.fps, def.timeStep);
+    const float dt = float(1.0 / def.fps / perFrame);
+    auto halves = [&w]() {
+        std::vector<const Body*> out;
+        for (const Body& b : w.bodies())
+            if (b.dynamic() && b.rigid.mass() > 10.0f) out.push_back(&b);
+        return out;
+    };
+    const int limit = 225;  // frames of 1/30 s (the preset runs 450)
+    int split = -1;
+    float spin = 0.0f, lowest = 10.0f;
+    for (int f = 0; f < limit; ++f) {
+        for (int k = 0; k < perFrame; ++k) w.step(dt);
+        const std::vector<const Body*> h = halves();
+        if (split < 0 && h.size() >= 2) split = f;
+        if (split >= 0) {
+            float top = 0.0f;
+            for (const Body* b : h) {
+                spin = std::max(spin, glm::length(b->rigid.angularVelocity));
+                top = std::max(top, b->rigid.worldCom().y);
+            }
+            lowest = std::min(lowest, top);
+            if (f >= split + 30) break;
+        }
+    }
+    std::printf("pillars_acid (fluid 48, bar 48): split at frame %d (limit %d), halves %zu, fastest spin %.2f rad/s (want > 1), "
+                "the higher half's centre down to %.3f m within 30 frames (1 s) (want < 0.6 m: in the pool, the pillars' top at 1 m)\n",
+                split, limit, halves().size(), spin, lowest);
+    ASSERT_GE(split, 0) << "the bar never split";
+    EXPECT_EQ(halves().size(), 2u);
+    EXPECT_GT(spin, 1.0f) << "the halves turn as they leave the pillars";
+    EXPECT_LT(lowest, 0.6f) << "both halves fell into the pool";
 }
 
 }  // namespace
