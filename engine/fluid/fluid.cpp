@@ -1905,13 +1905,16 @@ double maxFaceSpeed(const FluidState& s) {
                                 // max over the valid faces of |u| as the bits of |u|: for
                                 // non-negative floats their order is the integers' (vectorized);
                                 // a NaN (bits past +inf) counts as 0, as std::max skipped it.
+                                // The test is a mask without a branch (a && short-circuit
+                                // kept the loop scalar).
                                 int32_t x = 0;
                                 for (int64_t i = b; i < e; ++i) {
-                                    const float a = std::abs(ud[i]);
+                                    const float au = std::abs(ud[i]);
                                     int32_t bits;
-                                    std::memcpy(&bits, &a, sizeof(bits));
-                                    bits = (vd[i] && bits <= 0x7f800000) ? bits : 0;
-                                    x = std::max(x, bits);
+                                    std::memcpy(&bits, &au, sizeof(bits));
+                                    const int32_t keep =
+                                        -(int32_t(vd[i] != 0) & int32_t(bits <= 0x7f800000));
+                                    x = std::max(x, bits & keep);
                                 }
                                 float r;
                                 std::memcpy(&r, &x, sizeof(r));
@@ -2030,7 +2033,8 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             const double before = settings.conserveVolume ? s->surface.volume() : 0.0;
             const double exchanged =
                 settings.conserveVolume ? borderOutflow(settings, dts, *s) : 0.0;
-            s->surface.advance(s->mac, anySolid(*s) ? s->solidPhi : ScalarGrid(), dts);
+            static const ScalarGrid kNoSolid;  // both arms lvalues: no copy of solidPhi
+            s->surface.advance(s->mac, anySolid(*s) ? s->solidPhi : kNoSolid, dts);
             if (settings.conserveVolume)
                 st.volumeCorrection += s->surface.correctVolume(before - exchanged);
             st.surfaceMs += msSince(t0);

@@ -44,6 +44,13 @@ inline void extrapolateRun(float* u, const uint8_t* valid, const float* wgt, uin
     int q = 0;
     for (; q + 4 <= count; q += 4) {
         const int64_t idx = b + q;
+        // Four valid faces (the liquid's inside) keep u and are marked: nothing to gather.
+        uint32_t vb;
+        std::memcpy(&vb, valid + idx, sizeof(vb));
+        if (((vb - 0x01010101u) & ~vb & 0x80808080u) == 0) {
+            std::memset(next + idx, 1, 4);
+            continue;
+        }
         F4 sum = zero;
         I4 cnt = izero;
         for (int n = 0; n < 6; ++n) {
@@ -392,6 +399,38 @@ inline F4 sampleLanes4(const float* d, int64_t sy, int64_t sz, float hx, float h
     const F4 ba = r01a + (r11a - r01a) * ty, bb = r01b + (r11b - r01b) * ty;
     const F4 c0 = aa + (ba - aa) * tz, c1 = ab + (bb - ab) * tz;
     return c0 + (c1 - c0) * tx;
+}
+
+// LiquidSurface::buildVelocity's cells away from the ghost layer: for `count` cells of one row,
+// out[4 q .. 4 q + 3] = the cell-centred velocity (0.5 (u[q] + u[q + 1]), 0.5 (v[q] + v[q + vsy]),
+// 0.5 (w[q] + w[q + wsz])) and phi[q] (u, v, w, phi at the row's first cell). Four cells at a
+// time: the same adds and halvings per value, the four components transposed into place.
+inline void cellVelocityRun(const float* u, const float* v, const float* w, const float* phi,
+                            int64_t vsy, int64_t wsz, int count, float* out) {
+    const F4 half = {0.5f, 0.5f, 0.5f, 0.5f};
+    int q = 0;
+    for (; q + 4 <= count; q += 4) {
+        const F4 cu = half * (load4(u + q) + load4(u + q + 1));
+        const F4 cv = half * (load4(v + q) + load4(v + q + vsy));
+        const F4 cw = half * (load4(w + q) + load4(w + q + wsz));
+        const F4 cp = load4(phi + q);
+        // Transpose: lanes (u, v, w, phi) per cell.
+        const F4 t0 = __builtin_shufflevector(cu, cv, 0, 4, 1, 5);  // u0 v0 u1 v1
+        const F4 t1 = __builtin_shufflevector(cu, cv, 2, 6, 3, 7);  // u2 v2 u3 v3
+        const F4 t2 = __builtin_shufflevector(cw, cp, 0, 4, 1, 5);  // w0 p0 w1 p1
+        const F4 t3 = __builtin_shufflevector(cw, cp, 2, 6, 3, 7);  // w2 p2 w3 p3
+        store4(out + 4 * q, __builtin_shufflevector(t0, t2, 0, 1, 4, 5));
+        store4(out + 4 * q + 4, __builtin_shufflevector(t0, t2, 2, 3, 6, 7));
+        store4(out + 4 * q + 8, __builtin_shufflevector(t1, t3, 0, 1, 4, 5));
+        store4(out + 4 * q + 12, __builtin_shufflevector(t1, t3, 2, 3, 6, 7));
+    }
+    for (; q < count; ++q) {
+        float* o = out + 4 * q;
+        o[0] = 0.5f * (u[q] + u[q + 1]);
+        o[1] = 0.5f * (v[q] + v[q + vsy]);
+        o[2] = 0.5f * (w[q] + w[q + wsz]);
+        o[3] = phi[q];
+    }
 }
 
 }  // namespace fluidkernels

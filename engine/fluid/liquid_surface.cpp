@@ -467,16 +467,16 @@ void LiquidSurface::buildVelocity(const MacGrid& mac) {
             const int k = std::clamp(pk - 1, 0, nz - 1);
             float* o = out + 4 * r * px;
             const bool inner = pj > 0 && pk > 0 && pj < py - 1 && pk < pz - 1;
+            if (inner)  // the row's cells proper, four at a time (the same values)
+                fluidkernels::cellVelocityRun(gu + usy * j + usz * k, gv + vsy * j + vsz * k,
+                                              gw + wsy * j + wsz * k,
+                                              gp + int64_t(nx) * (j + int64_t(ny) * k), vsy, wsz,
+                                              nx, o + 4);
             for (int pi = 0; pi < px; ++pi, o += 4) {
                 const int i = std::clamp(pi - 1, 0, nx - 1);
                 if (inner && pi > 0 && pi < px - 1) {
-                    const float* pu = gu + i + usy * j + usz * k;
-                    const float* pv = gv + i + vsy * j + vsz * k;
-                    const float* pw = gw + i + wsy * j + wsz * k;
-                    o[0] = 0.5f * (pu[0] + pu[1]);
-                    o[1] = 0.5f * (pv[0] + pv[vsy]);
-                    o[2] = 0.5f * (pw[0] + pw[wsz]);
-                    o[3] = gp[i + int64_t(nx) * (j + int64_t(ny) * k)];
+                    pi = px - 2;  // written above
+                    o += 4 * int64_t(nx - 1);
                     continue;
                 }
                 Vec3 v = mac.cellVelocity(i, j, k);
@@ -1350,7 +1350,11 @@ double LiquidSurface::computeVolume() const {
         int64_t(0), rows, kRowGrain, 0.0,
         [&](int64_t r0, int64_t r1) {
             double acc = 0.0;
-            for (int64_t r = r0; r < r1; ++r)
+            for (int64_t r = r0; r < r1; ++r) {
+                // A row of air only adds nothing: a vectorized test first.
+                int any = 0;
+                for (int i = 0; i < nx; ++i) any |= !(0.5f - phi[r * nx + i] * invH <= 0.0f);
+                if (!any) continue;
                 for (int i = 0; i < nx; ++i) {
                     const int64_t c = r * nx + i;
                     const float t = 0.5f - phi[c] * invH;
@@ -1359,6 +1363,7 @@ double LiquidSurface::computeVolume() const {
                     if (solid) f *= std::clamp(0.5f + mSolid[c] * invH, 0.0f, 1.0f);
                     acc += double(f);
                 }
+            }
             return acc;
         },
         [](double a, double b) { return a + b; });
@@ -1390,7 +1395,14 @@ double LiquidSurface::correctVolume(double targetVolume, float maxShiftCells) {
             int64_t(0), rows, kRowGrain, Sums{},
             [&](int64_t r0, int64_t r1) {
                 Sums acc;
-                for (int64_t r = r0; r < r1; ++r)
+                for (int64_t r = r0; r < r1; ++r) {
+                    // A row of air off the ramp only adds nothing: a vectorized test first.
+                    int any = 0;
+                    for (int i = 0; i < nx; ++i) {
+                        const float p = phi[r * nx + i];
+                        any |= !(0.5f - p * invH <= 0.0f) | (std::abs(p) < 0.5f * h);
+                    }
+                    if (!any) continue;
                     for (int i = 0; i < nx; ++i) {
                         const int64_t c = r * nx + i;
                         const float t = 0.5f - phi[c] * invH;
@@ -1405,6 +1417,7 @@ double LiquidSurface::correctVolume(double targetVolume, float maxShiftCells) {
                         acc.ramp +=
                             solid ? double(std::clamp(0.5f + mSolid[c] * invH, 0.0f, 1.0f)) : 1.0;
                     }
+                }
                 return acc;
             },
             [](Sums a, Sums b) { return Sums{a.v + b.v, a.ramp + b.ramp}; });
