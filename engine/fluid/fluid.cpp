@@ -816,12 +816,22 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
                 // back-trace map up to O(dt^2 |u| |grad u|), which the limiter bounds; it saves
                 // a velocity evaluation (three trilinear samples) per sample.
                 fwdD[idx] = 2.0f * x[q] - back[q];
-                // The fields share one grid shape: located once for all.
-                const float wx = tx[q / 4][q % 4], wy = ty[q / 4][q % 4], wz = tz[q / 4][q % 4];
-                for (int f = 0; f < count; ++f)
-                    hatD[f][idx] = s0[f].rangeAt(b[q], wx, wy, wz, &loD[idx * count + f],
-                                                 &hiD[idx * count + f]);
             }
+            // The fields share one grid shape: located once for all; s0[f].rangeAt four samples
+            // at a time (fluidkernels::tri4, the same arithmetic per sample).
+            for (int h = 0; h * 4 < m; ++h)
+                for (int f = 0; f < count; ++f) {
+                    fluidkernels::F4 lo, hi;
+                    const fluidkernels::F4 v =
+                        fluidkernels::tri4(s0[f].d, b + 4 * h, s0[f].ox, s0[f].oy, s0[f].oz,
+                                           tx[h], ty[h], tz[h], &lo, &hi);
+                    for (int l = 0; l < 4 && 4 * h + l < m; ++l) {
+                        const int64_t idx = row + is[4 * h + l];
+                        hatD[f][idx] = v[l];
+                        loD[idx * count + f] = lo[l];
+                        hiD[idx * count + f] = hi[l];
+                    }
+                }
         };
         for (int j = 0; j < n.y; ++j) {
             const int64_t row = shape.size.x * (int64_t(j) + int64_t(n.y) * k);
@@ -868,12 +878,15 @@ void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<
                 }
                 int64_t b[4];
                 fluidkernels::locate4(cellLoc, p, b, &tx, &ty, &tz);
+                // s1[f].at per lane, four at a time (fluidkernels::tri4).
+                fluidkernels::F4 at[3];
+                for (int f = 0; f < count; ++f)
+                    at[f] = fluidkernels::tri4(s1[f].d, b, s1[f].ox, s1[f].oy, s1[f].oz, tx, ty, tz);
                 for (int l = 0; l < cnt; ++l) {
                     const int64_t idx = row + is[l];
                     for (int f = 0; f < count; ++f) {
                         const float h0 = hatD[f][idx];
-                        const float corrected =
-                            h0 + 0.5f * (srcD[f][idx] - s1[f].at(b[l], tx[l], ty[l], tz[l]));
+                        const float corrected = h0 + 0.5f * (srcD[f][idx] - at[f][l]);
                         const float lo = loD[idx * count + f], hi = hiD[idx * count + f];
                         dstD[f][idx] = (corrected < lo || corrected > hi) ? h0 : corrected;
                     }
@@ -1791,7 +1804,33 @@ ProjectResult project(const FluidSettings& settings, float dt, bool measure, Flu
                         if (w[frow + i] <= 0.0f) u[frow + i] = sv[frow + i];
                     continue;
                 }
-                for (int i = 0; i < fs.x; ++i) {
+                // Faces with both cells unknowns and open (w > 0): u -= P_b - P_a, valid,
+                // four at a time where all four are such faces (the same values); the rest
+                // and the borders one by one below.
+                const bool bothRows = a == 0 || (hasARow && hasBRow);
+                const int fastLo = a == 0 ? 1 : 0, fastHi = a == 0 ? n.x - 1 : fs.x - 1;
+                int i = 0;
+                for (; i < fs.x; ++i) {
+                    if (bothRows && i >= fastLo && i + 3 <= fastHi) {
+                        const int64_t cb = crow + i, ca = cb - st;
+                        uint32_t ma, mb;
+                        std::memcpy(&ma, pr.active.data() + ca, sizeof(ma));
+                        std::memcpy(&mb, pr.active.data() + cb, sizeof(mb));
+                        const fluidkernels::F4 w4 = fluidkernels::load4(w.data().data() + frow + i);
+                        const fluidkernels::F4 zero = {0.0f, 0.0f, 0.0f, 0.0f};
+                        const fluidkernels::I4 open4 = w4 > zero;
+                        if (((ma - 0x01010101u) & ~ma & 0x80808080u) == 0 &&
+                            ((mb - 0x01010101u) & ~mb & 0x80808080u) == 0 && open4[0] &&
+                            open4[1] && open4[2] && open4[3]) {
+                            float* uf = u.data().data() + frow + i;
+                            fluidkernels::store4(uf, fluidkernels::load4(uf) -
+                                                         (fluidkernels::load4(P.data() + cb) -
+                                                          fluidkernels::load4(P.data() + ca)));
+                            std::memset(valid.data() + frow + i, 1, 4);
+                            i += 3;
+                            continue;
+                        }
+                    }
                     const int64_t f = frow + i;
                     valid[size_t(f)] = 0;
                     if (w[f] <= 0.0f) {

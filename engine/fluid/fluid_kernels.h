@@ -270,6 +270,38 @@ inline float tri1(const float* c, int64_t sy, int64_t sz, float tx, float ty, fl
     return c0 + (c1 - c0) * tz;
 }
 
+// Four values of d, lane l at b[l] + off.
+inline F4 gather4(const float* d, const int64_t b[4], int64_t off) {
+    return F4{d[b[0] + off], d[b[1] + off], d[b[2] + off], d[b[3] + off]};
+}
+
+// Trilinear samples at four cells: lane l interpolates the eight values at b[l] + {0, ox} +
+// {0, oy} + {0, oz} with weights (tx, ty, tz)[l], the lerps of tri1 (and of fluid.cpp's
+// Sampler::at) in the same order, four lanes per operation. With lo and hi: also the min and max
+// of the eight values, taken in Sampler::rangeAt's order with std::min / std::max's selects.
+inline F4 tri4(const float* d, const int64_t b[4], int64_t ox, int64_t oy, int64_t oz, F4 tx,
+               F4 ty, F4 tz, F4* lo = nullptr, F4* hi = nullptr) {
+    const F4 v[8] = {gather4(d, b, 0),       gather4(d, b, ox),      gather4(d, b, oy),
+                     gather4(d, b, oy + ox), gather4(d, b, oz),      gather4(d, b, oz + ox),
+                     gather4(d, b, oz + oy), gather4(d, b, oz + oy + ox)};
+    if (lo) {
+        F4 mn = v[0], mx = v[0];
+        for (int n = 1; n < 8; ++n) {
+            mn = v[n] < mn ? v[n] : mn;  // std::min(mn, v[n])
+            mx = mx < v[n] ? v[n] : mx;  // std::max(mx, v[n])
+        }
+        *lo = mn;
+        *hi = mx;
+    }
+    const F4 c00 = v[0] + (v[1] - v[0]) * tx;
+    const F4 c10 = v[2] + (v[3] - v[2]) * tx;
+    const F4 c01 = v[4] + (v[5] - v[4]) * tx;
+    const F4 c11 = v[6] + (v[7] - v[6]) * tx;
+    const F4 c0 = c00 + (c10 - c00) * ty;
+    const F4 c1 = c01 + (c11 - c01) * ty;
+    return c0 + (c1 - c0) * tz;
+}
+
 inline void macVelocity4(const MacView& m, const F4 p[3], F4 out[3]) {
     I4 full[3], half[3];
     F4 tf[3], th[3];
@@ -283,9 +315,9 @@ inline void macVelocity4(const MacView& m, const F4 p[3], F4 out[3]) {
                  kk = a == 2 ? full[2] : half[2];
         const F4 tx = a == 0 ? tf[0] : th[0], ty = a == 1 ? tf[1] : th[1],
                  tz = a == 2 ? tf[2] : th[2];
-        for (int l = 0; l < 4; ++l)
-            out[a][l] = tri1(m.d[a] + ii[l] + m.sy[a] * jj[l] + m.sz[a] * kk[l], m.sy[a], m.sz[a],
-                             tx[l], ty[l], tz[l]);
+        int64_t b[4];
+        for (int l = 0; l < 4; ++l) b[l] = ii[l] + m.sy[a] * jj[l] + m.sz[a] * kk[l];
+        out[a] = tri4(m.d[a], b, 1, m.sy[a], m.sz[a], tx, ty, tz);  // tri1 per lane
     }
 }
 

@@ -16,6 +16,8 @@
 //   against liquid_surface.cpp's GridView sample and range (verbatim).
 //   VelocityLaneSample: fluidkernels::sampleLanes4 (advectPhi's velocity at the midpoints) against
 //   liquid_surface.cpp's Vec4View::sample (verbatim, 8-lane vectors).
+//   TrilinearFour: fluidkernels::tri4 (advectFields' field samples and ranges, four at a time)
+//   against fluid.cpp's Sampler::at and rangeAt (verbatim), flat axes included.
 //   CellVelocityRun: fluidkernels::cellVelocityRun (LiquidSurface::buildVelocity's inner cells)
 //   against the per-cell loop it replaced, runs of every length and start, -0 and large values.
 #include <gtest/gtest.h>
@@ -940,6 +942,95 @@ TEST(FluidKernels, CellVelocityRunMatchesThePlainLoopBitForBit) {
     std::printf("cell velocity run: %d runs checked, %d differ (want 0)\n", checked, differ);
     EXPECT_EQ(differ, 0);
     EXPECT_GT(checked, 100);
+}
+
+// ---- reference: fluid.cpp's Sampler::at and Sampler::rangeAt, one sample at a time ----------
+
+struct ReferenceSamplerAt {
+    const float* d = nullptr;
+    int64_t ox = 0, oy = 0, oz = 0;
+    inline float at(int64_t b, float tx, float ty, float tz) const {
+        const float* c = d + b;
+        const float c00 = c[0] + (c[ox] - c[0]) * tx;
+        const float c10 = c[oy] + (c[oy + ox] - c[oy]) * tx;
+        const float c01 = c[oz] + (c[oz + ox] - c[oz]) * tx;
+        const float c11 = c[oz + oy] + (c[oz + oy + ox] - c[oz + oy]) * tx;
+        const float c0 = c00 + (c10 - c00) * ty;
+        const float c1 = c01 + (c11 - c01) * ty;
+        return c0 + (c1 - c0) * tz;
+    }
+    inline float rangeAt(int64_t b, float tx, float ty, float tz, float* lo, float* hi) const {
+        const float* c = d + b;
+        const float v[8] = {c[0],  c[ox],      c[oy],      c[oy + ox],
+                            c[oz], c[oz + ox], c[oz + oy], c[oz + oy + ox]};
+        float mn = v[0], mx = v[0];
+        for (int n = 1; n < 8; ++n) {
+            mn = std::min(mn, v[n]);
+            mx = std::max(mx, v[n]);
+        }
+        *lo = mn;
+        *hi = mx;
+        const float c00 = v[0] + (v[1] - v[0]) * tx;
+        const float c10 = v[2] + (v[3] - v[2]) * tx;
+        const float c01 = v[4] + (v[5] - v[4]) * tx;
+        const float c11 = v[6] + (v[7] - v[6]) * tx;
+        const float c0 = c00 + (c10 - c00) * ty;
+        const float c1 = c01 + (c11 - c01) * ty;
+        return c0 + (c1 - c0) * tz;
+    }
+};
+
+// tri4 (advectFields' samples of the fields, four at a time) against Sampler::at and rangeAt:
+// random cells and weights (0, 1, -0 included; 4 x 3000 x 4 samples), values with -0 and ties, flat axes (offset 0).
+TEST(FluidKernels, TrilinearFourMatchesThePlainSamplerBitForBit) {
+    const int nx = 9, ny = 6, nz = 5;
+    std::vector<float> g(size_t(nx * ny * nz + 8));
+    for (size_t c = 0; c < g.size(); ++c)
+        g[c] = c % 13 == 0 ? -0.0f : (c % 17 == 5 ? 0.0f : rnd(70, int64_t(c), -4.0f, 4.0f));
+    int checked = 0, differ = 0;
+    for (int flat = 0; flat < 4; ++flat) {
+        ReferenceSamplerAt ref;
+        ref.d = g.data();
+        ref.ox = flat == 1 ? 0 : 1;
+        ref.oy = flat == 2 ? 0 : nx;
+        ref.oz = flat == 3 ? 0 : int64_t(nx) * ny;
+        for (int64_t q = 0; q < 3000; ++q) {
+            int64_t b[4];
+            fluidkernels::F4 t[3];
+            for (int l = 0; l < 4; ++l) {
+                const int64_t r = int64_t(mix(uint64_t(q * 4 + l) + 911u * uint64_t(flat)) %
+                                          uint64_t((nx - 1) * (ny - 1) * (nz - 1)));
+                const int i = int(r % (nx - 1)), j = int(r / (nx - 1) % (ny - 1)),
+                          k = int(r / ((nx - 1) * (ny - 1)));
+                b[l] = i + int64_t(nx) * (j + int64_t(ny) * k);
+                for (int a = 0; a < 3; ++a) {
+                    float w = rnd(uint64_t(80 + a), q * 4 + l, 0.0f, 1.0f);
+                    if ((q + a) % 7 == 0) w = 0.0f;
+                    if ((q + a) % 7 == 1) w = 1.0f;
+                    if ((q + a) % 7 == 2) w = -0.0f;
+                    t[a][l] = w;
+                }
+            }
+            fluidkernels::F4 lo, hi;
+            const fluidkernels::F4 v =
+                fluidkernels::tri4(g.data(), b, ref.ox, ref.oy, ref.oz, t[0], t[1], t[2], &lo, &hi);
+            const fluidkernels::F4 v2 =
+                fluidkernels::tri4(g.data(), b, ref.ox, ref.oy, ref.oz, t[0], t[1], t[2]);
+            for (int l = 0; l < 4; ++l) {
+                float rl, rh;
+                const float rv = ref.rangeAt(b[l], t[0][l], t[1][l], t[2][l], &rl, &rh);
+                const float ra = ref.at(b[l], t[0][l], t[1][l], t[2][l]);
+                ++checked;
+                if (!sameBits(rv, v[l]) || !sameBits(rl, lo[l]) || !sameBits(rh, hi[l]) ||
+                    !sameBits(ra, v2[l]))
+                    ++differ;
+            }
+        }
+    }
+    std::printf("trilinear four: %d samples checked (at and rangeAt), %d differ (want 0)\n",
+                checked, differ);
+    EXPECT_EQ(differ, 0);
+    EXPECT_EQ(checked, 48000);
 }
 
 }  // namespace
