@@ -110,6 +110,7 @@ struct GridView {
 #pragma GCC diagnostic ignored "-Wpsabi"
 typedef float V8 __attribute__((vector_size(32)));
 typedef float V4 __attribute__((vector_size(16)));
+typedef int32_t I8 __attribute__((vector_size(32)));
 #define CORRODE_INLINE inline __attribute__((always_inline))
 inline __attribute__((always_inline)) V8 load8(const float* p) {
     V8 v;
@@ -153,8 +154,41 @@ struct Vec4View {
         const float z = std::min(std::max(g.z, -1.0f), hz) + 1.0f;
         const int i = int(x), j = int(y), k = int(z);
         const float* p = d + 4 * int64_t(i) + sy * j + sz * k;
-        const float* q = p + sz;
         const float fx = x - float(i), fy = y - float(j), fz = z - float(k);
+        return interp(p, fx, fy, fz);
+    }
+    // sample() at eight positions: the clamps, cells and weights eight lanes at a time (the same
+    // selects as std::max / std::min, truncation and subtraction per lane), then interp per
+    // position: the same values as eight calls of sample().
+    CORRODE_INLINE void sample8(const Vec3* g, V4* out) const {
+        // Built from the values (not lane by lane through memory: a store-forwarding stall).
+        const V8 cx = {g[0].x, g[1].x, g[2].x, g[3].x, g[4].x, g[5].x, g[6].x, g[7].x};
+        const V8 cy = {g[0].y, g[1].y, g[2].y, g[3].y, g[4].y, g[5].y, g[6].y, g[7].y};
+        const V8 cz = {g[0].z, g[1].z, g[2].z, g[3].z, g[4].z, g[5].z, g[6].z, g[7].z};
+        alignas(32) float t[3][8];
+        alignas(32) int32_t cell[3][8];
+        auto axis = [](V8 x, float top, float* tOut, int32_t* cellOut) {
+            const V8 lo = {-1.0f, -1.0f, -1.0f, -1.0f, -1.0f, -1.0f, -1.0f, -1.0f};
+            const V8 hi = {top, top, top, top, top, top, top, top};
+            x = x < lo ? lo : x;  // std::max(g, -1.0f)
+            x = hi < x ? hi : x;  // std::min(., top)
+            x = x + 1.0f;
+            const I8 ci = __builtin_convertvector(x, I8);
+            const V8 tw = x - __builtin_convertvector(ci, V8);
+            __builtin_memcpy(tOut, &tw, sizeof(tw));
+            __builtin_memcpy(cellOut, &ci, sizeof(ci));
+        };
+        axis(cx, hx, t[0], cell[0]);
+        axis(cy, hy, t[1], cell[1]);
+        axis(cz, hz, t[2], cell[2]);
+        for (int l = 0; l < 8; ++l)
+            out[l] = interp(d + 4 * int64_t(cell[0][l]) + sy * cell[1][l] + sz * cell[2][l],
+                            t[0][l], t[1][l], t[2][l]);
+    }
+    // The trilinear blend of the eight cells from p (cell (i, j, k) of the padded grid) with
+    // weights fx, fy, fz.
+    CORRODE_INLINE V4 interp(const float* p, float fx, float fy, float fz) const {
+        const float* q = p + sz;
         const V8 ty = {fy, fy, fy, fy, fy, fy, fy, fy}, tz = {fz, fz, fz, fz, fz, fz, fz, fz};
         const V4 tx = {fx, fx, fx, fx};
         const V8 r00 = load8(p), r10 = load8(p + sy), r01 = load8(q), r11 = load8(q + sy);
@@ -350,9 +384,14 @@ void advectParticleChunk(const ParticleStep& a, int64_t c, int32_t* escapedCount
                             (2.0f / 3.0f) * (s2[q] + step * mv.velocity(s2[q]));
             }
         } else if (!a.rk3) {
+            // a.vel.velocity at the batch's eight positions (Vec4View::sample8).
             Vec3 mid[kBatch];
-            for (int q = 0; q < kBatch; ++q) mid[q] = g[q] + (0.5f * step) * a.vel.velocity(g[q]);
-            for (int q = 0; q < kBatch; ++q) g1[q] = g[q] + step * a.vel.velocity(mid[q]);
+            V4 v[kBatch];
+            a.vel.sample8(g, v);
+            for (int q = 0; q < kBatch; ++q)
+                mid[q] = g[q] + (0.5f * step) * Vec3(v[q][0], v[q][1], v[q][2]);
+            a.vel.sample8(mid, v);
+            for (int q = 0; q < kBatch; ++q) g1[q] = g[q] + step * Vec3(v[q][0], v[q][1], v[q][2]);
         } else {
             Vec3 s1[kBatch], s2[kBatch];
             for (int q = 0; q < kBatch; ++q) s1[q] = g[q] + step * a.vel.velocity(g[q]);
@@ -389,7 +428,11 @@ void advectParticleChunk(const ParticleStep& a, int64_t c, int32_t* escapedCount
             }
         }
         float f[kBatch];
-        for (int q = 0; q < kBatch; ++q) f[q] = a.vel.sample(g1[q])[3];
+        {
+            V4 v[kBatch];
+            a.vel.sample8(g1, v);  // a.vel.sample(g1[q])
+            for (int q = 0; q < kBatch; ++q) f[q] = v[q][3];
+        }
         for (int q = 0; q < m; ++q) {
             const int64_t p = p0 + q;
             if (a.sign[p] == 0) continue;
