@@ -725,7 +725,11 @@ void markLiquid(FluidState* s) {
     uint8_t* liquid = s->liquidCell.data();
     const int64_t n = s->cells.cellCount();
     parallelFor(0, n, 4096, [phi, liquid](int64_t b, int64_t e) {
-        for (int64_t c = b; c < e; ++c) liquid[c] = phi[c] < 0.0f ? 1 : 0;
+        // Local restrict pointers: a byte store may alias the captured pointers, which kept the
+        // loop scalar (each reloaded per cell).
+        const float* __restrict ph = phi;
+        uint8_t* __restrict lq = liquid;
+        for (int64_t c = b; c < e; ++c) lq[c] = ph[c] < 0.0f ? 1 : 0;
     });
 }
 
@@ -1044,8 +1048,20 @@ void extrapolateVelocity(int layers, FluidState* s) {
                     }
                     if (bits == 0) continue;
                 }
-                for (int64_t idx = b; idx < e; ++idx)
-                    if (!valid[size_t(idx)] && wgt[idx] != 0.0f) u[idx] = 0.0f;
+                // A select, not a branch, four at a time (the same values).
+                float* ur = u.data().data();
+                const float* wr = wgt.data().data();
+                const uint8_t* vr = valid.data();
+                int64_t idx = b;
+                const fluidkernels::F4 zero = {0.0f, 0.0f, 0.0f, 0.0f};
+                const fluidkernels::I4 izero = {0, 0, 0, 0};
+                for (; idx + 4 <= e; idx += 4) {
+                    const fluidkernels::I4 clear = (fluidkernels::load4(vr + idx) == izero) &
+                                                   (fluidkernels::load4(wr + idx) != zero);
+                    fluidkernels::store4(ur + idx, clear ? zero : fluidkernels::load4(ur + idx));
+                }
+                for (; idx < e; ++idx)
+                    if (!vr[idx] && wr[idx] != 0.0f) ur[idx] = 0.0f;
             }
         });
     }
@@ -1819,6 +1835,15 @@ ProjectResult project(const FluidSettings& settings, float dt, bool measure, Flu
                         const fluidkernels::F4 w4 = fluidkernels::load4(w.data().data() + frow + i);
                         const fluidkernels::F4 zero = {0.0f, 0.0f, 0.0f, 0.0f};
                         const fluidkernels::I4 open4 = w4 > zero;
+                        if (ma == 0 && mb == 0) {
+                            // No unknown on either side of the four: not valid, the closed ones
+                            // take the solid's velocity (the per-face path's values).
+                            std::memset(valid.data() + frow + i, 0, 4);
+                            for (int l = 0; l < 4; ++l)
+                                if (w4[l] <= 0.0f) u[frow + i + l] = sv[frow + i + l];
+                            i += 3;
+                            continue;
+                        }
                         if (((ma - 0x01010101u) & ~ma & 0x80808080u) == 0 &&
                             ((mb - 0x01010101u) & ~mb & 0x80808080u) == 0 && open4[0] &&
                             open4[1] && open4[2] && open4[3]) {

@@ -1426,19 +1426,28 @@ double LiquidSurface::correctVolume(double targetVolume, float maxShiftCells) {
     const int nx = s.size.x;
     const bool volumeSolid = solid && s.cellCount() > 0;  // computeVolume()'s test
     double total = 0.0;
-    for (int it = 0; it < 3; ++it) {
-        // One pass for both sums, each accumulated as computeVolume() and the ramp's own pass
-        // accumulate them (the same chunks, order and operations: the same values bitwise).
-        // v: the volume (computeVolume() / h^3); ramp: dV/d(offset), the cells on the
-        // estimator's ramp weighted by their open fraction.
-        struct Sums {
-            double v = 0.0, ramp = 0.0;
-        };
-        const Sums sums = parallelReduce(
+    // One pass for both sums, each accumulated as computeVolume() and the ramp's own pass
+    // accumulate them (the same chunks, order and operations: the same values bitwise).
+    // v: the volume (computeVolume() / h^3); ramp: dV/d(offset), the cells on the estimator's
+    // ramp weighted by their open fraction. The offset of one Newton step and the sums for the
+    // next go in one pass (each row offset, then summed: a row's sums read only that row).
+    struct Sums {
+        double v = 0.0, ramp = 0.0;
+    };
+    auto applyRow = [&](int64_t r, float d) {
+        // A select, not a branch (the same values; vectorized).
+        for (int64_t c = r * nx; c < (r + 1) * nx; ++c) {
+            const float p = phi[c];
+            phi[c] = std::abs(p) < w ? std::clamp(p - d, -w, w) + 0.0f : p;
+        }
+    };
+    auto sumsPass = [&](bool apply, float d) {
+        return parallelReduce(
             int64_t(0), rows, kRowGrain, Sums{},
             [&](int64_t r0, int64_t r1) {
                 Sums acc;
                 for (int64_t r = r0; r < r1; ++r) {
+                    if (apply) applyRow(r, d);
                     // A row of air off the ramp only adds nothing: a vectorized test first.
                     int any = 0;
                     for (int i = 0; i < nx; ++i) {
@@ -1464,6 +1473,10 @@ double LiquidSurface::correctVolume(double targetVolume, float maxShiftCells) {
                 return acc;
             },
             [](Sums a, Sums b) { return Sums{a.v + b.v, a.ramp + b.ramp}; });
+    };
+    constexpr int kIterations = 3;
+    Sums sums = sumsPass(false, 0.0f);
+    for (int it = 0; it < kIterations; ++it) {
         const double hv = s.spacing;
         const double v = sums.v * hv * hv * hv;
         const double ramp = sums.ramp;
@@ -1475,13 +1488,12 @@ double LiquidSurface::correctVolume(double targetVolume, float maxShiftCells) {
         shift = std::clamp(shift, -limit, limit);
         if (std::abs(shift) < 1e-7 * hd) break;
         const float d = float(shift);
-        forChunks(0, s.cellCount(), 8192, [&](int64_t a, int64_t b) {
-            // A select, not a branch (the same values; vectorized).
-            for (int64_t c = a; c < b; ++c) {
-                const float p = phi[c];
-                phi[c] = std::abs(p) < w ? std::clamp(p - d, -w, w) + 0.0f : p;
-            }
-        });
+        if (it + 1 < kIterations)
+            sums = sumsPass(true, d);  // offset, and the next step's sums
+        else
+            forChunks(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
+                for (int64_t r = r0; r < r1; ++r) applyRow(r, d);
+            });
         total += shift;
     }
     mLs.bricks.setAll(BrickMask::Dirty);
