@@ -902,29 +902,48 @@ void LiquidSurface::keepOpenRows(int rows) {
     // In cell order: a whole row by an open y or z face, else the cells by an open x face.
     const int loEnd = mOpen[0] ? std::min(rows, n.x) : 0;
     const int hiBegin = std::max(mOpen[1] ? std::max(n.x - rows, 0) : n.x, loEnd);
-    auto keep = [&](int i, int j, int k) {
-        const int64_t c = mLs.phi.index(i, j, k);
-        mOpenKeep.push_back({int32_t(c), mLs.phi[c]});
+    auto nearRow = [&](int j, int k) {
+        return (mOpen[2] && j < rows) || (mOpen[3] && j >= n.y - rows) ||
+               (mOpen[4] && k < rows) || (mOpen[5] && k >= n.z - rows);
     };
-    for (int k = 0; k < n.z; ++k)
-        for (int j = 0; j < n.y; ++j) {
-            const bool nearRow = (mOpen[2] && j < rows) || (mOpen[3] && j >= n.y - rows) ||
-                                 (mOpen[4] && k < rows) || (mOpen[5] && k >= n.z - rows);
-            if (nearRow) {
-                for (int i = 0; i < n.x; ++i) keep(i, j, k);
+    // Each row's count is known, so the rows fill their own ranges (in parallel; the same list).
+    const int64_t nRows = int64_t(n.y) * n.z;
+    const int64_t sideCount = int64_t(loEnd) + (n.x - hiBegin);
+    mOpenRowStart.resize(size_t(nRows + 1));
+    mOpenRowStart[0] = 0;
+    for (int64_t r = 0; r < nRows; ++r)
+        mOpenRowStart[size_t(r + 1)] =
+            mOpenRowStart[size_t(r)] + (nearRow(int(r % n.y), int(r / n.y)) ? n.x : sideCount);
+    mOpenKeep.resize(size_t(mOpenRowStart[size_t(nRows)]));
+    const float* phi = mLs.phi.data().data();
+    std::pair<int32_t, float>* out = mOpenKeep.data();
+    forChunks(0, nRows, kRowGrain, [&](int64_t r0, int64_t r1) {
+        for (int64_t r = r0; r < r1; ++r) {
+            std::pair<int32_t, float>* o = out + mOpenRowStart[size_t(r)];
+            const int64_t b = r * n.x;
+            auto keep = [&](int i) { *o++ = {int32_t(b + i), phi[b + i]}; };
+            if (nearRow(int(r % n.y), int(r / n.y))) {
+                for (int i = 0; i < n.x; ++i) keep(i);
                 continue;
             }
-            for (int i = 0; i < loEnd; ++i) keep(i, j, k);
-            for (int i = hiBegin; i < n.x; ++i) keep(i, j, k);
+            for (int i = 0; i < loEnd; ++i) keep(i);
+            for (int i = hiBegin; i < n.x; ++i) keep(i);
         }
+    });
 }
 
-// After the redistancing: a kept cell takes its advected value where that is nearer the surface.
+// After the redistancing: a kept cell takes its advected value where that is nearer the surface
+// (each cell listed once: in parallel, the same values).
 void LiquidSurface::restoreOpenRows() {
-    for (const auto& kv : mOpenKeep) {
-        float& p = mLs.phi[kv.first];
-        if (std::abs(kv.second) < std::abs(p)) p = kv.second;
-    }
+    const int64_t count = int64_t(mOpenKeep.size());
+    float* phi = mLs.phi.data().data();
+    const std::pair<int32_t, float>* keep = mOpenKeep.data();
+    forChunks(0, count, 4096, [&](int64_t a, int64_t b) {
+        for (int64_t e = a; e < b; ++e) {
+            float& p = phi[keep[e].first];
+            if (std::abs(keep[e].second) < std::abs(p)) p = keep[e].second;
+        }
+    });
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -992,6 +1011,7 @@ void LiquidSurface::recheckEscaped() {
     const float invH = 1.0f / s.spacing, h = s.spacing;
     const Vec3 o = s.origin;
     const GridView phi(mLs.phi);
+    const fluidkernels::ClampedGrid grid{phi.d, {phi.nx, phi.ny, phi.nz}, phi.sy, phi.sz};
     const float rMin = mSettings.particleRadiusMin * h, rMax = mSettings.particleRadiusMax * h;
     const int64_t chunks = int64_t(mNearCount.size());
     const Vec3* pos = mParticles.position.data();
@@ -1001,13 +1021,28 @@ void LiquidSurface::recheckEscaped() {
         for (int64_t c = c0; c < c1; ++c) {
             const int64_t b = c * kParticleGrain;
             int32_t count = 0;
-            for (int32_t q = 0; q < mNearCount[size_t(c)]; ++q) {
-                const int32_t p = mNear[size_t(b + q)];
-                const float sp = float(sign[p]) * phi.sample((pos[p] - o) * invH - 0.5f);
-                if (sp < -rad[p])
-                    mEscaped[size_t(b + count++)] = p;
-                else
-                    rad[p] = std::clamp(sp, rMin, rMax);
+            const int32_t near = mNearCount[size_t(c)];
+            // phi.sample four particles at a time (fluidkernels::sampleClamped4, the same
+            // arithmetic as GridView::sample), then each in turn in list order.
+            for (int32_t q0 = 0; q0 < near; q0 += 4) {
+                const int m = int(std::min<int32_t>(4, near - q0));
+                int32_t ps[4];
+                fluidkernels::F4 g4[3];
+                for (int l = 0; l < 4; ++l) {
+                    ps[l] = mNear[size_t(b + q0 + std::min(l, m - 1))];
+                    const Vec3 g = (pos[ps[l]] - o) * invH - 0.5f;
+                    for (int a = 0; a < 3; ++a) g4[a][l] = g[a];
+                }
+                float f[4];
+                fluidkernels::sampleClamped4(grid, g4, f);
+                for (int l = 0; l < m; ++l) {
+                    const int32_t p = ps[l];
+                    const float sp = float(sign[p]) * f[l];
+                    if (sp < -rad[p])
+                        mEscaped[size_t(b + count++)] = p;
+                    else
+                        rad[p] = std::clamp(sp, rMin, rMax);
+                }
             }
             mEscapedCount[size_t(c)] = count;
         }

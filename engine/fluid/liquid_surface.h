@@ -250,6 +250,7 @@ private:
     std::vector<int32_t> mDeadCount;       // per particle chunk: removed at open faces
     bool mOpen[6] = {false, false, false, false, false, false};
     std::vector<std::pair<int32_t, float>> mOpenKeep;  // keepOpenRows' cells and values
+    std::vector<int64_t> mOpenRowStart;  // keepOpenRows: each cell row's first entry
     std::vector<float> mVel4;              // per cell and a ghost layer: velocity (m/s) and phi
     std::vector<int32_t> mCellOf;          // per particle: its cell, or -1 (deleted)
     std::vector<uint8_t> mEscapedFlag;     // per particle: escaped (reseed)
