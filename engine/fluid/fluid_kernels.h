@@ -375,39 +375,48 @@ inline void corner4(const ClampedGrid& g, const F4 p[3], Corner4* c) {
     }
 }
 
+// The lerps four lanes at a time (the corners gathered per lane; the same a + (b - a) t per lane).
 inline void sampleClamped4(const ClampedGrid& g, const F4 p[3], float out[4]) {
     Corner4 c;
     corner4(g, p, &c);
-    auto lerp = [](float a, float b, float t) { return a + (b - a) * t; };
-    for (int l = 0; l < 4; ++l) {
-        const float* q = g.d + c.base[l];
-        const int64_t ox = c.ox[l], oy = c.oy[l], oz = c.oz[l];
-        const float tx = c.t[0][l], ty = c.t[1][l], tz = c.t[2][l];
-        const float c00 = lerp(q[0], q[ox], tx);
-        const float c10 = lerp(q[oy], q[oy + ox], tx);
-        const float c01 = lerp(q[oz], q[oz + ox], tx);
-        const float c11 = lerp(q[oz + oy], q[oz + oy + ox], tx);
-        out[l] = lerp(lerp(c00, c10, ty), lerp(c01, c11, ty), tz);
-    }
+    const float* q[4] = {g.d + c.base[0], g.d + c.base[1], g.d + c.base[2], g.d + c.base[3]};
+    auto at = [&](int dx, int dy, int dz) {
+        F4 v;
+        for (int l = 0; l < 4; ++l)
+            v[l] = q[l][(dx ? c.ox[l] : 0) + (dy ? c.oy[l] : 0) + (dz ? c.oz[l] : 0)];
+        return v;
+    };
+    auto lerp = [](F4 a, F4 b, F4 t) { return a + (b - a) * t; };
+    const F4 tx = c.t[0], ty = c.t[1], tz = c.t[2];
+    const F4 c00 = lerp(at(0, 0, 0), at(1, 0, 0), tx);
+    const F4 c10 = lerp(at(0, 1, 0), at(1, 1, 0), tx);
+    const F4 c01 = lerp(at(0, 0, 1), at(1, 0, 1), tx);
+    const F4 c11 = lerp(at(0, 1, 1), at(1, 1, 1), tx);
+    store4(out, lerp(lerp(c00, c10, ty), lerp(c01, c11, ty), tz));
 }
 
 // GridView::range at four positions: min and max of the eight values each sample interpolates.
+// Four lanes at a time: the corners gathered per lane, then std::min / std::max's selects in the
+// same order per lane.
 inline void rangeClamped4(const ClampedGrid& g, const F4 p[3], float lo[4], float hi[4]) {
     Corner4 c;
     corner4(g, p, &c);
-    for (int l = 0; l < 4; ++l) {
-        const float* q = g.d + c.base[l];
-        const int64_t ox = c.ox[l], oy = c.oy[l], oz = c.oz[l];
-        const float v[8] = {q[0],  q[ox],      q[oy],      q[oy + ox],
-                            q[oz], q[oz + ox], q[oz + oy], q[oz + oy + ox]};
-        float a = v[0], b = v[0];
-        for (int n = 1; n < 8; ++n) {
-            a = std::min(a, v[n]);
-            b = std::max(b, v[n]);
-        }
-        lo[l] = a;
-        hi[l] = b;
+    const float* q[4] = {g.d + c.base[0], g.d + c.base[1], g.d + c.base[2], g.d + c.base[3]};
+    auto at = [&](int dx, int dy, int dz) {
+        F4 v;
+        for (int l = 0; l < 4; ++l)
+            v[l] = q[l][(dx ? c.ox[l] : 0) + (dy ? c.oy[l] : 0) + (dz ? c.oz[l] : 0)];
+        return v;
+    };
+    const F4 v[8] = {at(0, 0, 0), at(1, 0, 0), at(0, 1, 0), at(1, 1, 0),
+                     at(0, 0, 1), at(1, 0, 1), at(0, 1, 1), at(1, 1, 1)};
+    F4 a = v[0], b = v[0];
+    for (int n = 1; n < 8; ++n) {
+        a = v[n] < a ? v[n] : a;  // std::min(a, v[n])
+        b = b < v[n] ? v[n] : b;  // std::max(b, v[n])
     }
+    store4(lo, a);
+    store4(hi, b);
 }
 
 // liquid_surface.cpp's Vec4View::sample (a grid of 4 floats per cell with a ghost layer, d at the
