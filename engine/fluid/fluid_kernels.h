@@ -44,6 +44,13 @@ inline void extrapolateRun(float* u, const uint8_t* valid, const float* wgt, uin
     int q = 0;
     for (; q + 4 <= count; q += 4) {
         const int64_t idx = b + q;
+        // Four valid faces (the liquid's inside) keep u and are marked: nothing to gather.
+        uint32_t vb;
+        std::memcpy(&vb, valid + idx, sizeof(vb));
+        if (((vb - 0x01010101u) & ~vb & 0x80808080u) == 0) {
+            std::memset(next + idx, 1, 4);
+            continue;
+        }
         F4 sum = zero;
         I4 cnt = izero;
         for (int n = 0; n < 6; ++n) {
@@ -263,6 +270,38 @@ inline float tri1(const float* c, int64_t sy, int64_t sz, float tx, float ty, fl
     return c0 + (c1 - c0) * tz;
 }
 
+// Four values of d, lane l at b[l] + off.
+inline F4 gather4(const float* d, const int64_t b[4], int64_t off) {
+    return F4{d[b[0] + off], d[b[1] + off], d[b[2] + off], d[b[3] + off]};
+}
+
+// Trilinear samples at four cells: lane l interpolates the eight values at b[l] + {0, ox} +
+// {0, oy} + {0, oz} with weights (tx, ty, tz)[l], the lerps of tri1 (and of fluid.cpp's
+// Sampler::at) in the same order, four lanes per operation. With lo and hi: also the min and max
+// of the eight values, taken in Sampler::rangeAt's order with std::min / std::max's selects.
+inline F4 tri4(const float* d, const int64_t b[4], int64_t ox, int64_t oy, int64_t oz, F4 tx,
+               F4 ty, F4 tz, F4* lo = nullptr, F4* hi = nullptr) {
+    const F4 v[8] = {gather4(d, b, 0),       gather4(d, b, ox),      gather4(d, b, oy),
+                     gather4(d, b, oy + ox), gather4(d, b, oz),      gather4(d, b, oz + ox),
+                     gather4(d, b, oz + oy), gather4(d, b, oz + oy + ox)};
+    if (lo) {
+        F4 mn = v[0], mx = v[0];
+        for (int n = 1; n < 8; ++n) {
+            mn = v[n] < mn ? v[n] : mn;  // std::min(mn, v[n])
+            mx = mx < v[n] ? v[n] : mx;  // std::max(mx, v[n])
+        }
+        *lo = mn;
+        *hi = mx;
+    }
+    const F4 c00 = v[0] + (v[1] - v[0]) * tx;
+    const F4 c10 = v[2] + (v[3] - v[2]) * tx;
+    const F4 c01 = v[4] + (v[5] - v[4]) * tx;
+    const F4 c11 = v[6] + (v[7] - v[6]) * tx;
+    const F4 c0 = c00 + (c10 - c00) * ty;
+    const F4 c1 = c01 + (c11 - c01) * ty;
+    return c0 + (c1 - c0) * tz;
+}
+
 inline void macVelocity4(const MacView& m, const F4 p[3], F4 out[3]) {
     I4 full[3], half[3];
     F4 tf[3], th[3];
@@ -276,9 +315,9 @@ inline void macVelocity4(const MacView& m, const F4 p[3], F4 out[3]) {
                  kk = a == 2 ? full[2] : half[2];
         const F4 tx = a == 0 ? tf[0] : th[0], ty = a == 1 ? tf[1] : th[1],
                  tz = a == 2 ? tf[2] : th[2];
-        for (int l = 0; l < 4; ++l)
-            out[a][l] = tri1(m.d[a] + ii[l] + m.sy[a] * jj[l] + m.sz[a] * kk[l], m.sy[a], m.sz[a],
-                             tx[l], ty[l], tz[l]);
+        int64_t b[4];
+        for (int l = 0; l < 4; ++l) b[l] = ii[l] + m.sy[a] * jj[l] + m.sz[a] * kk[l];
+        out[a] = tri4(m.d[a], b, 1, m.sy[a], m.sz[a], tx, ty, tz);  // tri1 per lane
     }
 }
 
@@ -336,39 +375,48 @@ inline void corner4(const ClampedGrid& g, const F4 p[3], Corner4* c) {
     }
 }
 
+// The lerps four lanes at a time (the corners gathered per lane; the same a + (b - a) t per lane).
 inline void sampleClamped4(const ClampedGrid& g, const F4 p[3], float out[4]) {
     Corner4 c;
     corner4(g, p, &c);
-    auto lerp = [](float a, float b, float t) { return a + (b - a) * t; };
-    for (int l = 0; l < 4; ++l) {
-        const float* q = g.d + c.base[l];
-        const int64_t ox = c.ox[l], oy = c.oy[l], oz = c.oz[l];
-        const float tx = c.t[0][l], ty = c.t[1][l], tz = c.t[2][l];
-        const float c00 = lerp(q[0], q[ox], tx);
-        const float c10 = lerp(q[oy], q[oy + ox], tx);
-        const float c01 = lerp(q[oz], q[oz + ox], tx);
-        const float c11 = lerp(q[oz + oy], q[oz + oy + ox], tx);
-        out[l] = lerp(lerp(c00, c10, ty), lerp(c01, c11, ty), tz);
-    }
+    const float* q[4] = {g.d + c.base[0], g.d + c.base[1], g.d + c.base[2], g.d + c.base[3]};
+    auto at = [&](int dx, int dy, int dz) {
+        F4 v;
+        for (int l = 0; l < 4; ++l)
+            v[l] = q[l][(dx ? c.ox[l] : 0) + (dy ? c.oy[l] : 0) + (dz ? c.oz[l] : 0)];
+        return v;
+    };
+    auto lerp = [](F4 a, F4 b, F4 t) { return a + (b - a) * t; };
+    const F4 tx = c.t[0], ty = c.t[1], tz = c.t[2];
+    const F4 c00 = lerp(at(0, 0, 0), at(1, 0, 0), tx);
+    const F4 c10 = lerp(at(0, 1, 0), at(1, 1, 0), tx);
+    const F4 c01 = lerp(at(0, 0, 1), at(1, 0, 1), tx);
+    const F4 c11 = lerp(at(0, 1, 1), at(1, 1, 1), tx);
+    store4(out, lerp(lerp(c00, c10, ty), lerp(c01, c11, ty), tz));
 }
 
 // GridView::range at four positions: min and max of the eight values each sample interpolates.
+// Four lanes at a time: the corners gathered per lane, then std::min / std::max's selects in the
+// same order per lane.
 inline void rangeClamped4(const ClampedGrid& g, const F4 p[3], float lo[4], float hi[4]) {
     Corner4 c;
     corner4(g, p, &c);
-    for (int l = 0; l < 4; ++l) {
-        const float* q = g.d + c.base[l];
-        const int64_t ox = c.ox[l], oy = c.oy[l], oz = c.oz[l];
-        const float v[8] = {q[0],  q[ox],      q[oy],      q[oy + ox],
-                            q[oz], q[oz + ox], q[oz + oy], q[oz + oy + ox]};
-        float a = v[0], b = v[0];
-        for (int n = 1; n < 8; ++n) {
-            a = std::min(a, v[n]);
-            b = std::max(b, v[n]);
-        }
-        lo[l] = a;
-        hi[l] = b;
+    const float* q[4] = {g.d + c.base[0], g.d + c.base[1], g.d + c.base[2], g.d + c.base[3]};
+    auto at = [&](int dx, int dy, int dz) {
+        F4 v;
+        for (int l = 0; l < 4; ++l)
+            v[l] = q[l][(dx ? c.ox[l] : 0) + (dy ? c.oy[l] : 0) + (dz ? c.oz[l] : 0)];
+        return v;
+    };
+    const F4 v[8] = {at(0, 0, 0), at(1, 0, 0), at(0, 1, 0), at(1, 1, 0),
+                     at(0, 0, 1), at(1, 0, 1), at(0, 1, 1), at(1, 1, 1)};
+    F4 a = v[0], b = v[0];
+    for (int n = 1; n < 8; ++n) {
+        a = v[n] < a ? v[n] : a;  // std::min(a, v[n])
+        b = b < v[n] ? v[n] : b;  // std::max(b, v[n])
     }
+    store4(lo, a);
+    store4(hi, b);
 }
 
 // liquid_surface.cpp's Vec4View::sample (a grid of 4 floats per cell with a ghost layer, d at the
@@ -392,6 +440,38 @@ inline F4 sampleLanes4(const float* d, int64_t sy, int64_t sz, float hx, float h
     const F4 ba = r01a + (r11a - r01a) * ty, bb = r01b + (r11b - r01b) * ty;
     const F4 c0 = aa + (ba - aa) * tz, c1 = ab + (bb - ab) * tz;
     return c0 + (c1 - c0) * tx;
+}
+
+// LiquidSurface::buildVelocity's cells away from the ghost layer: for `count` cells of one row,
+// out[4 q .. 4 q + 3] = the cell-centred velocity (0.5 (u[q] + u[q + 1]), 0.5 (v[q] + v[q + vsy]),
+// 0.5 (w[q] + w[q + wsz])) and phi[q] (u, v, w, phi at the row's first cell). Four cells at a
+// time: the same adds and halvings per value, the four components transposed into place.
+inline void cellVelocityRun(const float* u, const float* v, const float* w, const float* phi,
+                            int64_t vsy, int64_t wsz, int count, float* out) {
+    const F4 half = {0.5f, 0.5f, 0.5f, 0.5f};
+    int q = 0;
+    for (; q + 4 <= count; q += 4) {
+        const F4 cu = half * (load4(u + q) + load4(u + q + 1));
+        const F4 cv = half * (load4(v + q) + load4(v + q + vsy));
+        const F4 cw = half * (load4(w + q) + load4(w + q + wsz));
+        const F4 cp = load4(phi + q);
+        // Transpose: lanes (u, v, w, phi) per cell.
+        const F4 t0 = __builtin_shufflevector(cu, cv, 0, 4, 1, 5);  // u0 v0 u1 v1
+        const F4 t1 = __builtin_shufflevector(cu, cv, 2, 6, 3, 7);  // u2 v2 u3 v3
+        const F4 t2 = __builtin_shufflevector(cw, cp, 0, 4, 1, 5);  // w0 p0 w1 p1
+        const F4 t3 = __builtin_shufflevector(cw, cp, 2, 6, 3, 7);  // w2 p2 w3 p3
+        store4(out + 4 * q, __builtin_shufflevector(t0, t2, 0, 1, 4, 5));
+        store4(out + 4 * q + 4, __builtin_shufflevector(t0, t2, 2, 3, 6, 7));
+        store4(out + 4 * q + 8, __builtin_shufflevector(t1, t3, 0, 1, 4, 5));
+        store4(out + 4 * q + 12, __builtin_shufflevector(t1, t3, 2, 3, 6, 7));
+    }
+    for (; q < count; ++q) {
+        float* o = out + 4 * q;
+        o[0] = 0.5f * (u[q] + u[q + 1]);
+        o[1] = 0.5f * (v[q] + v[q + vsy]);
+        o[2] = 0.5f * (w[q] + w[q + wsz]);
+        o[3] = phi[q];
+    }
 }
 
 }  // namespace fluidkernels

@@ -110,6 +110,7 @@ struct GridView {
 #pragma GCC diagnostic ignored "-Wpsabi"
 typedef float V8 __attribute__((vector_size(32)));
 typedef float V4 __attribute__((vector_size(16)));
+typedef int32_t I8 __attribute__((vector_size(32)));
 #define CORRODE_INLINE inline __attribute__((always_inline))
 inline __attribute__((always_inline)) V8 load8(const float* p) {
     V8 v;
@@ -153,8 +154,41 @@ struct Vec4View {
         const float z = std::min(std::max(g.z, -1.0f), hz) + 1.0f;
         const int i = int(x), j = int(y), k = int(z);
         const float* p = d + 4 * int64_t(i) + sy * j + sz * k;
-        const float* q = p + sz;
         const float fx = x - float(i), fy = y - float(j), fz = z - float(k);
+        return interp(p, fx, fy, fz);
+    }
+    // sample() at eight positions: the clamps, cells and weights eight lanes at a time (the same
+    // selects as std::max / std::min, truncation and subtraction per lane), then interp per
+    // position: the same values as eight calls of sample().
+    CORRODE_INLINE void sample8(const Vec3* g, V4* out) const {
+        // Built from the values (not lane by lane through memory: a store-forwarding stall).
+        const V8 cx = {g[0].x, g[1].x, g[2].x, g[3].x, g[4].x, g[5].x, g[6].x, g[7].x};
+        const V8 cy = {g[0].y, g[1].y, g[2].y, g[3].y, g[4].y, g[5].y, g[6].y, g[7].y};
+        const V8 cz = {g[0].z, g[1].z, g[2].z, g[3].z, g[4].z, g[5].z, g[6].z, g[7].z};
+        alignas(32) float t[3][8];
+        alignas(32) int32_t cell[3][8];
+        auto axis = [](V8 x, float top, float* tOut, int32_t* cellOut) {
+            const V8 lo = {-1.0f, -1.0f, -1.0f, -1.0f, -1.0f, -1.0f, -1.0f, -1.0f};
+            const V8 hi = {top, top, top, top, top, top, top, top};
+            x = x < lo ? lo : x;  // std::max(g, -1.0f)
+            x = hi < x ? hi : x;  // std::min(., top)
+            x = x + 1.0f;
+            const I8 ci = __builtin_convertvector(x, I8);
+            const V8 tw = x - __builtin_convertvector(ci, V8);
+            __builtin_memcpy(tOut, &tw, sizeof(tw));
+            __builtin_memcpy(cellOut, &ci, sizeof(ci));
+        };
+        axis(cx, hx, t[0], cell[0]);
+        axis(cy, hy, t[1], cell[1]);
+        axis(cz, hz, t[2], cell[2]);
+        for (int l = 0; l < 8; ++l)
+            out[l] = interp(d + 4 * int64_t(cell[0][l]) + sy * cell[1][l] + sz * cell[2][l],
+                            t[0][l], t[1][l], t[2][l]);
+    }
+    // The trilinear blend of the eight cells from p (cell (i, j, k) of the padded grid) with
+    // weights fx, fy, fz.
+    CORRODE_INLINE V4 interp(const float* p, float fx, float fy, float fz) const {
+        const float* q = p + sz;
         const V8 ty = {fy, fy, fy, fy, fy, fy, fy, fy}, tz = {fz, fz, fz, fz, fz, fz, fz, fz};
         const V4 tx = {fx, fx, fx, fx};
         const V8 r00 = load8(p), r10 = load8(p + sy), r01 = load8(q), r11 = load8(q + sy);
@@ -350,9 +384,14 @@ void advectParticleChunk(const ParticleStep& a, int64_t c, int32_t* escapedCount
                             (2.0f / 3.0f) * (s2[q] + step * mv.velocity(s2[q]));
             }
         } else if (!a.rk3) {
+            // a.vel.velocity at the batch's eight positions (Vec4View::sample8).
             Vec3 mid[kBatch];
-            for (int q = 0; q < kBatch; ++q) mid[q] = g[q] + (0.5f * step) * a.vel.velocity(g[q]);
-            for (int q = 0; q < kBatch; ++q) g1[q] = g[q] + step * a.vel.velocity(mid[q]);
+            V4 v[kBatch];
+            a.vel.sample8(g, v);
+            for (int q = 0; q < kBatch; ++q)
+                mid[q] = g[q] + (0.5f * step) * Vec3(v[q][0], v[q][1], v[q][2]);
+            a.vel.sample8(mid, v);
+            for (int q = 0; q < kBatch; ++q) g1[q] = g[q] + step * Vec3(v[q][0], v[q][1], v[q][2]);
         } else {
             Vec3 s1[kBatch], s2[kBatch];
             for (int q = 0; q < kBatch; ++q) s1[q] = g[q] + step * a.vel.velocity(g[q]);
@@ -389,7 +428,11 @@ void advectParticleChunk(const ParticleStep& a, int64_t c, int32_t* escapedCount
             }
         }
         float f[kBatch];
-        for (int q = 0; q < kBatch; ++q) f[q] = a.vel.sample(g1[q])[3];
+        {
+            V4 v[kBatch];
+            a.vel.sample8(g1, v);  // a.vel.sample(g1[q])
+            for (int q = 0; q < kBatch; ++q) f[q] = v[q][3];
+        }
         for (int q = 0; q < m; ++q) {
             const int64_t p = p0 + q;
             if (a.sign[p] == 0) continue;
@@ -467,16 +510,16 @@ void LiquidSurface::buildVelocity(const MacGrid& mac) {
             const int k = std::clamp(pk - 1, 0, nz - 1);
             float* o = out + 4 * r * px;
             const bool inner = pj > 0 && pk > 0 && pj < py - 1 && pk < pz - 1;
+            if (inner)  // the row's cells proper, four at a time (the same values)
+                fluidkernels::cellVelocityRun(gu + usy * j + usz * k, gv + vsy * j + vsz * k,
+                                              gw + wsy * j + wsz * k,
+                                              gp + int64_t(nx) * (j + int64_t(ny) * k), vsy, wsz,
+                                              nx, o + 4);
             for (int pi = 0; pi < px; ++pi, o += 4) {
                 const int i = std::clamp(pi - 1, 0, nx - 1);
                 if (inner && pi > 0 && pi < px - 1) {
-                    const float* pu = gu + i + usy * j + usz * k;
-                    const float* pv = gv + i + vsy * j + vsz * k;
-                    const float* pw = gw + i + wsy * j + wsz * k;
-                    o[0] = 0.5f * (pu[0] + pu[1]);
-                    o[1] = 0.5f * (pv[0] + pv[vsy]);
-                    o[2] = 0.5f * (pw[0] + pw[wsz]);
-                    o[3] = gp[i + int64_t(nx) * (j + int64_t(ny) * k)];
+                    pi = px - 2;  // written above
+                    o += 4 * int64_t(nx - 1);
                     continue;
                 }
                 Vec3 v = mac.cellVelocity(i, j, k);
@@ -859,29 +902,48 @@ void LiquidSurface::keepOpenRows(int rows) {
     // In cell order: a whole row by an open y or z face, else the cells by an open x face.
     const int loEnd = mOpen[0] ? std::min(rows, n.x) : 0;
     const int hiBegin = std::max(mOpen[1] ? std::max(n.x - rows, 0) : n.x, loEnd);
-    auto keep = [&](int i, int j, int k) {
-        const int64_t c = mLs.phi.index(i, j, k);
-        mOpenKeep.push_back({int32_t(c), mLs.phi[c]});
+    auto nearRow = [&](int j, int k) {
+        return (mOpen[2] && j < rows) || (mOpen[3] && j >= n.y - rows) ||
+               (mOpen[4] && k < rows) || (mOpen[5] && k >= n.z - rows);
     };
-    for (int k = 0; k < n.z; ++k)
-        for (int j = 0; j < n.y; ++j) {
-            const bool nearRow = (mOpen[2] && j < rows) || (mOpen[3] && j >= n.y - rows) ||
-                                 (mOpen[4] && k < rows) || (mOpen[5] && k >= n.z - rows);
-            if (nearRow) {
-                for (int i = 0; i < n.x; ++i) keep(i, j, k);
+    // Each row's count is known, so the rows fill their own ranges (in parallel; the same list).
+    const int64_t nRows = int64_t(n.y) * n.z;
+    const int64_t sideCount = int64_t(loEnd) + (n.x - hiBegin);
+    mOpenRowStart.resize(size_t(nRows + 1));
+    mOpenRowStart[0] = 0;
+    for (int64_t r = 0; r < nRows; ++r)
+        mOpenRowStart[size_t(r + 1)] =
+            mOpenRowStart[size_t(r)] + (nearRow(int(r % n.y), int(r / n.y)) ? n.x : sideCount);
+    mOpenKeep.resize(size_t(mOpenRowStart[size_t(nRows)]));
+    const float* phi = mLs.phi.data().data();
+    std::pair<int32_t, float>* out = mOpenKeep.data();
+    forChunks(0, nRows, kRowGrain, [&](int64_t r0, int64_t r1) {
+        for (int64_t r = r0; r < r1; ++r) {
+            std::pair<int32_t, float>* o = out + mOpenRowStart[size_t(r)];
+            const int64_t b = r * n.x;
+            auto keep = [&](int i) { *o++ = {int32_t(b + i), phi[b + i]}; };
+            if (nearRow(int(r % n.y), int(r / n.y))) {
+                for (int i = 0; i < n.x; ++i) keep(i);
                 continue;
             }
-            for (int i = 0; i < loEnd; ++i) keep(i, j, k);
-            for (int i = hiBegin; i < n.x; ++i) keep(i, j, k);
+            for (int i = 0; i < loEnd; ++i) keep(i);
+            for (int i = hiBegin; i < n.x; ++i) keep(i);
         }
+    });
 }
 
-// After the redistancing: a kept cell takes its advected value where that is nearer the surface.
+// After the redistancing: a kept cell takes its advected value where that is nearer the surface
+// (each cell listed once: in parallel, the same values).
 void LiquidSurface::restoreOpenRows() {
-    for (const auto& kv : mOpenKeep) {
-        float& p = mLs.phi[kv.first];
-        if (std::abs(kv.second) < std::abs(p)) p = kv.second;
-    }
+    const int64_t count = int64_t(mOpenKeep.size());
+    float* phi = mLs.phi.data().data();
+    const std::pair<int32_t, float>* keep = mOpenKeep.data();
+    forChunks(0, count, 4096, [&](int64_t a, int64_t b) {
+        for (int64_t e = a; e < b; ++e) {
+            float& p = phi[keep[e].first];
+            if (std::abs(keep[e].second) < std::abs(p)) p = keep[e].second;
+        }
+    });
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -949,6 +1011,7 @@ void LiquidSurface::recheckEscaped() {
     const float invH = 1.0f / s.spacing, h = s.spacing;
     const Vec3 o = s.origin;
     const GridView phi(mLs.phi);
+    const fluidkernels::ClampedGrid grid{phi.d, {phi.nx, phi.ny, phi.nz}, phi.sy, phi.sz};
     const float rMin = mSettings.particleRadiusMin * h, rMax = mSettings.particleRadiusMax * h;
     const int64_t chunks = int64_t(mNearCount.size());
     const Vec3* pos = mParticles.position.data();
@@ -958,13 +1021,28 @@ void LiquidSurface::recheckEscaped() {
         for (int64_t c = c0; c < c1; ++c) {
             const int64_t b = c * kParticleGrain;
             int32_t count = 0;
-            for (int32_t q = 0; q < mNearCount[size_t(c)]; ++q) {
-                const int32_t p = mNear[size_t(b + q)];
-                const float sp = float(sign[p]) * phi.sample((pos[p] - o) * invH - 0.5f);
-                if (sp < -rad[p])
-                    mEscaped[size_t(b + count++)] = p;
-                else
-                    rad[p] = std::clamp(sp, rMin, rMax);
+            const int32_t near = mNearCount[size_t(c)];
+            // phi.sample four particles at a time (fluidkernels::sampleClamped4, the same
+            // arithmetic as GridView::sample), then each in turn in list order.
+            for (int32_t q0 = 0; q0 < near; q0 += 4) {
+                const int m = int(std::min<int32_t>(4, near - q0));
+                int32_t ps[4];
+                fluidkernels::F4 g4[3];
+                for (int l = 0; l < 4; ++l) {
+                    ps[l] = mNear[size_t(b + q0 + std::min(l, m - 1))];
+                    const Vec3 g = (pos[ps[l]] - o) * invH - 0.5f;
+                    for (int a = 0; a < 3; ++a) g4[a][l] = g[a];
+                }
+                float f[4];
+                fluidkernels::sampleClamped4(grid, g4, f);
+                for (int l = 0; l < m; ++l) {
+                    const int32_t p = ps[l];
+                    const float sp = float(sign[p]) * f[l];
+                    if (sp < -rad[p])
+                        mEscaped[size_t(b + count++)] = p;
+                    else
+                        rad[p] = std::clamp(sp, rMin, rMax);
+                }
             }
             mEscapedCount[size_t(c)] = count;
         }
@@ -1363,7 +1441,11 @@ double LiquidSurface::computeVolume() const {
         int64_t(0), rows, kRowGrain, 0.0,
         [&](int64_t r0, int64_t r1) {
             double acc = 0.0;
-            for (int64_t r = r0; r < r1; ++r)
+            for (int64_t r = r0; r < r1; ++r) {
+                // A row of air only adds nothing: a vectorized test first.
+                int any = 0;
+                for (int i = 0; i < nx; ++i) any |= !(0.5f - phi[r * nx + i] * invH <= 0.0f);
+                if (!any) continue;
                 for (int i = 0; i < nx; ++i) {
                     const int64_t c = r * nx + i;
                     const float t = 0.5f - phi[c] * invH;
@@ -1372,6 +1454,7 @@ double LiquidSurface::computeVolume() const {
                     if (solid) f *= std::clamp(0.5f + mSolid[c] * invH, 0.0f, 1.0f);
                     acc += double(f);
                 }
+            }
             return acc;
         },
         [](double a, double b) { return a + b; });
@@ -1391,19 +1474,35 @@ double LiquidSurface::correctVolume(double targetVolume, float maxShiftCells) {
     const int nx = s.size.x;
     const bool volumeSolid = solid && s.cellCount() > 0;  // computeVolume()'s test
     double total = 0.0;
-    for (int it = 0; it < 3; ++it) {
-        // One pass for both sums, each accumulated as computeVolume() and the ramp's own pass
-        // accumulate them (the same chunks, order and operations: the same values bitwise).
-        // v: the volume (computeVolume() / h^3); ramp: dV/d(offset), the cells on the
-        // estimator's ramp weighted by their open fraction.
-        struct Sums {
-            double v = 0.0, ramp = 0.0;
-        };
-        const Sums sums = parallelReduce(
+    // One pass for both sums, each accumulated as computeVolume() and the ramp's own pass
+    // accumulate them (the same chunks, order and operations: the same values bitwise).
+    // v: the volume (computeVolume() / h^3); ramp: dV/d(offset), the cells on the estimator's
+    // ramp weighted by their open fraction. The offset of one Newton step and the sums for the
+    // next go in one pass (each row offset, then summed: a row's sums read only that row).
+    struct Sums {
+        double v = 0.0, ramp = 0.0;
+    };
+    auto applyRow = [&](int64_t r, float d) {
+        // A select, not a branch (the same values; vectorized).
+        for (int64_t c = r * nx; c < (r + 1) * nx; ++c) {
+            const float p = phi[c];
+            phi[c] = std::abs(p) < w ? std::clamp(p - d, -w, w) + 0.0f : p;
+        }
+    };
+    auto sumsPass = [&](bool apply, float d) {
+        return parallelReduce(
             int64_t(0), rows, kRowGrain, Sums{},
             [&](int64_t r0, int64_t r1) {
                 Sums acc;
-                for (int64_t r = r0; r < r1; ++r)
+                for (int64_t r = r0; r < r1; ++r) {
+                    if (apply) applyRow(r, d);
+                    // A row of air off the ramp only adds nothing: a vectorized test first.
+                    int any = 0;
+                    for (int i = 0; i < nx; ++i) {
+                        const float p = phi[r * nx + i];
+                        any |= !(0.5f - p * invH <= 0.0f) | (std::abs(p) < 0.5f * h);
+                    }
+                    if (!any) continue;
                     for (int i = 0; i < nx; ++i) {
                         const int64_t c = r * nx + i;
                         const float t = 0.5f - phi[c] * invH;
@@ -1418,9 +1517,14 @@ double LiquidSurface::correctVolume(double targetVolume, float maxShiftCells) {
                         acc.ramp +=
                             solid ? double(std::clamp(0.5f + mSolid[c] * invH, 0.0f, 1.0f)) : 1.0;
                     }
+                }
                 return acc;
             },
             [](Sums a, Sums b) { return Sums{a.v + b.v, a.ramp + b.ramp}; });
+    };
+    constexpr int kIterations = 3;
+    Sums sums = sumsPass(false, 0.0f);
+    for (int it = 0; it < kIterations; ++it) {
         const double hv = s.spacing;
         const double v = sums.v * hv * hv * hv;
         const double ramp = sums.ramp;
@@ -1432,13 +1536,12 @@ double LiquidSurface::correctVolume(double targetVolume, float maxShiftCells) {
         shift = std::clamp(shift, -limit, limit);
         if (std::abs(shift) < 1e-7 * hd) break;
         const float d = float(shift);
-        forChunks(0, s.cellCount(), 8192, [&](int64_t a, int64_t b) {
-            // A select, not a branch (the same values; vectorized).
-            for (int64_t c = a; c < b; ++c) {
-                const float p = phi[c];
-                phi[c] = std::abs(p) < w ? std::clamp(p - d, -w, w) + 0.0f : p;
-            }
-        });
+        if (it + 1 < kIterations)
+            sums = sumsPass(true, d);  // offset, and the next step's sums
+        else
+            forChunks(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
+                for (int64_t r = r0; r < r1; ++r) applyRow(r, d);
+            });
         total += shift;
     }
     mLs.bricks.setAll(BrickMask::Dirty);
