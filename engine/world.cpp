@@ -422,7 +422,12 @@ void World::separate(size_t index) {
     const MassProperties keptMass = keepPieceInPlace(comps, largest, parent.density, amounts,
                                                      settings.volumeMethod, &parent.levelSet,
                                                      &parent.massCache);
-    ++parent.chem.version;  // acid and gas left with the other pieces
+    // Acid and gas left with the other pieces: keepPieceInPlace wrote only within 2 cells
+    // (its owner search) of their boxes.
+    for (int c = 0; c < comps.count; ++c)
+        if (c != largest)
+            noteListedWrite(parent.levelSet.bricks, comps.boxMin[size_t(c)] - 2, comps.boxMax[size_t(c)] + 2,
+                            &parent.chem);
 
     const RigidBody parentRigid = parent.rigid;
     // The parent's totals are kept whole (in the world's retired totals) and every piece's start

@@ -221,6 +221,24 @@ std::string validateChemistrySettings(const ChemistrySettings& s) {
     return e.str();
 }
 
+void noteListedWrite(const BrickMask& bricks, const Vec3i& lo, const Vec3i& hi, ChemGrids* chem) {
+    ++chem->version;
+    const Vec3i blo = glm::max(lo, Vec3i(0)) / kBrickSize;
+    const Vec3i bhi = glm::min(hi / kBrickSize, bricks.bricks() - 1);
+    if (glm::any(glm::lessThan(bhi, blo))) {
+        ++chem->listedWrites;  // no cell of the grid
+        return;
+    }
+    const Vec3i span = bhi - blo + 1;
+    constexpr size_t kMaxListed = size_t(1) << 16;
+    if (chem->writtenBricks.size() + size_t(span.x) * size_t(span.y) * size_t(span.z) > kMaxListed)
+        return;  // unlisted: the next stepChemistry scans every brick
+    ++chem->listedWrites;
+    for (int k = blo.z; k <= bhi.z; ++k)
+        for (int j = blo.y; j <= bhi.y; ++j)
+            for (int i = blo.x; i <= bhi.x; ++i) chem->writtenBricks.push_back(bricks.brickIndex(i, j, k));
+}
+
 void resetChemGrids(const GridShape& shape, const ChemistrySettings& settings, bool withGas,
                     ChemGrids* chem) {
     ++chem->version;
@@ -424,9 +442,15 @@ void ChemPass::scanBricks() {
         s.keptBricks.clear();
         s.keptValid = false;
     }
-    const bool useKept = s.keptValid && s.keptVersion == chem->version &&
-                         s.keptPhi == ls.phi.data().data() && s.keptCalls < kFullScanCalls;
+    // Every write since the kept flags were taken is a listed one (ChemGrids::writtenBricks):
+    // those bricks are read again, like the carried ones.
+    const bool onlyListed = chem->version - s.keptVersion == chem->listedWrites - s.keptListed;
+    const bool useKept = s.keptValid && onlyListed && s.keptPhi == ls.phi.data().data() &&
+                         s.keptCalls < kFullScanCalls;
     s.keptCalls = useKept ? s.keptCalls + 1 : 0;
+    if (useKept)
+        for (int64_t b : chem->writtenBricks)
+            if (b >= 0 && b < brickCount) s.carried[size_t(b)] = 1;
     forBricks(s.bricks, mask, [&](int64_t slot, int64_t b, const Vec3i& lo, const Vec3i& hi) {
         s.slotRepaired[size_t(slot)] = 0;
         if (useKept && (s.keptFlags[size_t(b)] & kKept) && !s.carried[size_t(b)]) {
@@ -924,6 +948,8 @@ void ChemPass::finish() {
     s.keptBricks = s.bricks;
     std::fill(s.carried.begin(), s.carried.end(), uint8_t(0));
     s.keptVersion = chem->version;
+    s.keptListed = chem->listedWrites;
+    chem->writtenBricks.clear();
     s.keptPhi = ls.phi.data().data();
     s.keptValid = !result.nonFinite;
     // Quiet when no brick holds acid, gas or heat and nothing reacted: F is 0 everywhere, and the
@@ -981,7 +1007,6 @@ double depositAcid(const Vec3& localPoint, float radius, double moles, const Lev
                    ChemGrids* chem, ChemLedger* ledger) {
     CORRODE_ASSERT(chem->acid.shape() == ls.shape(), "acid grid must match the level set");
     if (!(moles > 0.0) || !std::isfinite(localPoint.x + localPoint.y + localPoint.z)) return 0.0;
-    ++chem->version;
     const GridShape& shape = ls.shape();
     const float h = shape.spacing;
     const float r = std::max(radius, kAcidShellCells * h);
@@ -990,6 +1015,7 @@ double depositAcid(const Vec3& localPoint, float radius, double moles, const Lev
     const float rc = r / h;
     const Vec3i lo = glm::max(Vec3i(glm::floor(g - rc)), Vec3i(0));
     const Vec3i hi = glm::min(Vec3i(glm::ceil(g + rc)), shape.size - 1);
+    noteListedWrite(ls.bricks, lo, hi, chem);  // the acid written below lies in [lo, hi]
     auto weight = [&](int i, int j, int k) {
         if (!isAcidShell(ls.phi.at(i, j, k), h)) return 0.0;
         const Vec3 d = shape.cellCenter(i, j, k) - localPoint;

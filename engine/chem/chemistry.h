@@ -192,7 +192,18 @@ struct ChemGrids {
     // a ChemScratch must bump it too: a quiet solid (no acid, no gas, ambient temperature after a
     // step) is skipped while the version and its Active bricks stay the same.
     uint64_t version = 0;
+    // Writes that list the bricks they touched (noteListedWrite: depositAcid, a split's kept
+    // piece): each bumps `version` and `listedWrites` together and appends its bricks to
+    // `writtenBricks`, so stepChemistry's kept flags (ChemScratch) stay usable with only those
+    // bricks read again. stepChemistry clears the list.
+    uint64_t listedWrites = 0;
+    std::vector<int64_t> writtenBricks;
 };
+
+// Books a write into the cells [lo, hi] (inclusive, clipped to the grid) of grids on `bricks`:
+// bumps chem->version, and lists the bricks overlapping the box (at most a few thousand bricks
+// wait listed; past that the write is left unlisted and the next stepChemistry scans them all).
+void noteListedWrite(const BrickMask& bricks, const Vec3i& lo, const Vec3i& hi, ChemGrids* chem);
 
 // Resets the grids to `shape`: no acid, ambient temperature, no gas (gas grid only if withGas).
 void resetChemGrids(const GridShape& shape, const ChemistrySettings& settings, bool withGas,
@@ -284,11 +295,13 @@ struct ChemScratch {
     // Kept flags: the acid / warm / gas bits of each brick at the end of the last call (bit 0x80:
     // it was Active then). The next call's scan (step 0) reuses them instead of reading the
     // brick's cells when chem->version is unchanged apart from the acid carry, which lists the
-    // bricks it wrote into (carried); every kFullScanCalls calls it scans everything anyway.
+    // bricks it wrote into (carried), and the listed writes (ChemGrids::writtenBricks); every
+    // kFullScanCalls calls it scans everything anyway.
     std::vector<uint8_t> keptFlags;
     std::vector<uint8_t> carried;
     std::vector<int64_t> keptBricks;
     uint64_t keptVersion = 0;
+    uint64_t keptListed = 0;         // chem->listedWrites when keptVersion was taken
     const float* keptPhi = nullptr;
     bool keptValid = false;
     int keptCalls = 0;
