@@ -68,6 +68,8 @@ std::string World::addBody(const BodyDef& def, BodyId* id) {
         buildCriticalShearMap(def.criticalShear, body.levelSet.shape(), &body.erosion.criticalShear);
     }
     resetChemGrids(body.levelSet.shape(), settings.chemistry, settings.trackGas, &body.chem);
+    // The chemistry's buffers are mapped now, not in the body's first step.
+    prepareChemScratch(body.levelSet, &body.corrosionScratch.speed, &body.corrosionScratch.chem);
 
     body.rigid.pose = def.pose;
     body.rigid.dynamic = def.dynamic;

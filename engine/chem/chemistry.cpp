@@ -403,17 +403,7 @@ bool ChemPass::quietSkip() {
     return false;
 }
 
-void ChemPass::sizeScratch(ScalarGrid* normalSpeed) {
-    if (!(normalSpeed->shape() == shape)) normalSpeed->reset(shape, 0.0f);
-    if (!(s.reacted.shape() == shape) || int64_t(s.brickFlags.size()) != brickCount) {
-        s.reacted.reset(shape, 0.0f);
-        s.tmp.reset(shape, 0.0f);
-        s.brickFlags.assign(size_t(brickCount), 0);
-        s.reactedBox.assign(size_t(brickCount), CellBox{});
-        s.speedBox.assign(size_t(brickCount), CellBox{});
-        s.bricks.clear();
-    }
-}
+void ChemPass::sizeScratch(ScalarGrid* normalSpeed) { prepareChemScratch(ls, normalSpeed, &s); }
 
 void ChemPass::retireBricks(ScalarGrid* normalSpeed) {
     // Retire the previous call's bricks (keeps the invariants of brickFlags and reacted), and
@@ -968,6 +958,21 @@ void ChemPass::finish() {
 }
 
 }  // namespace
+
+void prepareChemScratch(const LevelSet& ls, ScalarGrid* normalSpeed, ChemScratch* scratch) {
+    ChemScratch& s = *scratch;
+    const GridShape& shape = ls.shape();
+    const int64_t brickCount = ls.bricks.brickCount();
+    if (!(normalSpeed->shape() == shape)) normalSpeed->reset(shape, 0.0f);
+    if (!(s.reacted.shape() == shape) || int64_t(s.brickFlags.size()) != brickCount) {
+        s.reacted.reset(shape, 0.0f);
+        s.tmp.reset(shape, 0.0f);
+        s.brickFlags.assign(size_t(brickCount), 0);
+        s.reactedBox.assign(size_t(brickCount), CellBox{});
+        s.speedBox.assign(size_t(brickCount), CellBox{});
+        s.bricks.clear();
+    }
+}
 
 // The paper's section 5.3 on the film, step by step (ChemPass's stages; chemistry.h).
 ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& settings,

@@ -335,6 +335,11 @@ ChemStepResult stepChemistry(const Material& material, const ChemistrySettings& 
                              ChemGrids* chem, ScalarGrid* normalSpeed, ChemScratch* scratch,
                              ChemLedger* ledger);
 
+// Sizes normalSpeed and the scratch's grids to ls (zeroed) as stepChemistry's first call with
+// them would: a body's buffers can be mapped when it is made rather than in its first step (at
+// 256 cells they are tens of MB, a 50 ms hitch). No effect when they already fit.
+void prepareChemScratch(const LevelSet& ls, ScalarGrid* normalSpeed, ChemScratch* scratch);
+
 // Acid from a projectile hit: spreads `moles` over the film cells whose centres lie within
 // `radius` (m; raised to at least 1.5 h) of `localPoint` (grid frame, m), with Gaussian weights
 // exp(-d^2 / (2 (radius/2)^2)). Returns the moles actually added to the grid (sum of the applied

@@ -450,5 +450,48 @@ TEST(ChemCorrosion, KeptFlagsGiveTheSameRunAsFullScans) {
     EXPECT_EQ(a.ledger.total.metalRemoved, b.ledger.total.metalRemoved);
 }
 
+// Listed writes (ChemGrids::writtenBricks: depositAcid, noteListedWrite) keep the kept flags in
+// use, only their bricks read again: a deposit every third step, and a direct write booked with
+// noteListedWrite, give bitwise the run of full scans. An unlisted write (a bare version bump)
+// still forces the full scan.
+TEST(ChemCorrosion, ListedWritesKeepTheKeptFlagsAndGiveTheSameRun) {
+    const int n = 32;
+    const float h = 0.01f;
+    Material mat;
+    ChemistrySettings set;
+    set.heatLossRate = 0.2f;
+    int keptScans = 0;
+    auto run = [&](bool fullScans) {
+        Solid s = sphereSolid(n, h, 9.4f * h, mat, set);
+        const Vec3 c(0.5f * n * h);
+        depositAcid(c + Vec3(0, 9.4f * h, 0), 4.0f * h, 1.0, s.ls, &s.chem, &s.ledger);
+        for (int i = 0; i < 40; ++i) {
+            if (i % 3 == 1)
+                depositAcid(c + Vec3(9.4f * h * std::cos(0.7f * i), 0, 9.4f * h * std::sin(0.7f * i)),
+                            3.0f * h, 0.2, s.ls, &s.chem, &s.ledger);
+            if (i == 20) {
+                // A direct write into a film cell's acid, booked as a listed write.
+                const Vec3i cell(n / 2, n / 2 + 10, n / 2);
+                s.chem.acid.at(cell.x, cell.y, cell.z) += 5.0f;
+                noteListedWrite(s.ls.bricks, cell, cell, &s.chem);
+            }
+            if (fullScans) ++s.chem.version;
+            step(mat, set, &s);
+            if (!fullScans && i % 3 == 1 && s.scratch.chem.keptCalls > 0) ++keptScans;
+        }
+        return s;
+    };
+    const Solid a = run(false);
+    const Solid b = run(true);
+    std::printf("steps right after a deposit that used the kept flags: %d of 13\n", keptScans);
+    EXPECT_GE(keptScans, 11);  // deposits no longer force the full scan (one in 30 scans all)
+    EXPECT_GT(a.ledger.total.metalRemoved, 0.0);
+    EXPECT_TRUE(bitwiseEqual(a.ls.phi, b.ls.phi));
+    EXPECT_TRUE(bitwiseEqual(a.chem.acid, b.chem.acid));
+    EXPECT_TRUE(bitwiseEqual(a.chem.temperature, b.chem.temperature));
+    EXPECT_TRUE(bitwiseEqual(a.chem.gas, b.chem.gas));
+    EXPECT_EQ(a.ledger.total.metalRemoved, b.ledger.total.metalRemoved);
+}
+
 }  // namespace
 }  // namespace corrode
