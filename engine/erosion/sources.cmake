@@ -5,4 +5,5 @@ list(APPEND CORRODE_ENGINE_SOURCES
   erosion/surface_speed.h erosion/surface_speed.cpp
   erosion/surface_move.h erosion/surface_move.cpp
   erosion/critical_shear.h erosion/critical_shear.cpp
+  erosion/trilinear4.h
 )

@@ -6,6 +6,7 @@
 
 #include "core/assert.h"
 #include "core/parallel.h"
+#include "erosion/trilinear4.h"
 
 namespace corrode {
 namespace {
@@ -23,26 +24,7 @@ bool surfacePoint(const ScalarGrid& phi, int i, int j, int k, Vec3* point, Vec3*
     return true;
 }
 
-// Grid3::sample without its per-corner clamping calls: the same corners, the same arithmetic.
-inline float trilinear(const ScalarGrid& g, const Vec3& local) {
-    const GridShape& shape = g.shape();
-    const Vec3 x = shape.toIndex(local);
-    const Vec3 f = glm::floor(x);
-    const int i = int(f.x), j = int(f.y), k = int(f.z);
-    const float tx = x.x - f.x, ty = x.y - f.y, tz = x.z - f.z;
-    const Vec3i n = shape.size;
-    const int64_t i0 = std::clamp(i, 0, n.x - 1), i1 = std::clamp(i + 1, 0, n.x - 1);
-    const int64_t j0 = std::clamp(j, 0, n.y - 1) * n.x, j1 = std::clamp(j + 1, 0, n.y - 1) * n.x;
-    const int64_t sz = int64_t(n.x) * n.y;
-    const int64_t k0 = std::clamp(k, 0, n.z - 1) * sz, k1 = std::clamp(k + 1, 0, n.z - 1) * sz;
-    const float* d = g.data().data();
-    auto lerp = [](float a, float b, float t) { return a + (b - a) * t; };
-    const float c00 = lerp(d[i0 + j0 + k0], d[i1 + j0 + k0], tx);
-    const float c10 = lerp(d[i0 + j1 + k0], d[i1 + j1 + k0], tx);
-    const float c01 = lerp(d[i0 + j0 + k1], d[i1 + j0 + k1], tx);
-    const float c11 = lerp(d[i0 + j1 + k1], d[i1 + j1 + k1], tx);
-    return lerp(lerp(c00, c10, ty), lerp(c01, c11, ty), tz);
-}
+inline float trilinear(const ScalarGrid& g, const Vec3& local) { return trilinearScalar(g, local); }
 
 // True when every liquid phi value that a trilinear sample of the liquid grid can read at a
 // world point within `reach` of the world box of the brick's cell centres is >= 0 (the corners of
@@ -96,10 +78,17 @@ struct Liquid {
     const std::function<float(const Vec3&)>* concentrationFn = nullptr;
     const LiquidGrids* grids = nullptr;
     Quat toLocalRotation{1.0f, 0.0f, 0.0f, 0.0f};
+    // Lanes: liquid phi (velocity[0] again when there is none, unread), velocity x, y, z.
+    Trilinear4 phiVelocity;
     Liquid(const std::function<Vec3(const Vec3&)>* v, const std::function<float(const Vec3&)>* phi,
            const std::function<float(const Vec3&)>* conc, const LiquidGrids* g)
         : velocityFn(v), phiFn(phi), concentrationFn(conc), grids(g) {
         if (grids) toLocalRotation = glm::inverse(grids->frame.rotation);
+        if (grids && grids->velocity[0] && grids->velocity[1] && grids->velocity[2]) {
+            const ScalarGrid* lanes[4] = {grids->liquidPhi ? grids->liquidPhi : grids->velocity[0],
+                                          grids->velocity[0], grids->velocity[1], grids->velocity[2]};
+            phiVelocity = Trilinear4(lanes);
+        }
     }
     Vec3 local(const Vec3& w) const {
         return (toLocalRotation * (w - grids->frame.translation)) / grids->frame.scale;
@@ -122,12 +111,10 @@ struct Liquid {
             *v = (*velocityFn)(q);
             return true;
         }
-        const Vec3 x = local(q);
-        if (grids->liquidPhi && !(trilinear(*grids->liquidPhi, x) * grids->frame.scale < 0.0f) &&
-            !(phi(p) < 0.0f))
-            return false;
-        const Vec3 u(trilinear(*grids->velocity[0], x), trilinear(*grids->velocity[1], x),
-                     trilinear(*grids->velocity[2], x));
+        // (the four samples at q at once: the velocity read even where it is not used)
+        const tri4::F4 r = phiVelocity.sample(local(q));
+        if (grids->liquidPhi && !(r[0] * grids->frame.scale < 0.0f) && !(phi(p) < 0.0f)) return false;
+        const Vec3 u(r[1], r[2], r[3]);
         *v = grids->frame.dirToWorld(u) * grids->frame.scale;
         return true;
     }

@@ -4,4 +4,5 @@ list(APPEND CORRODE_ENGINE_TESTS
   engine/erosion/surface_move_test.cpp
   engine/erosion/critical_shear_test.cpp
   engine/erosion/sediment_transport_test.cpp
+  engine/erosion/trilinear4_test.cpp
 )

@@ -1,0 +1,138 @@
+#pragma once
+// Four trilinear samples at one point, one per grid (issue 25, Performance): the erosion speed
+// reads the liquid's phi and its three MAC velocity components one fluid cell out of every
+// surface point (erosion/surface_speed.cpp), four grids of different shapes at the same local
+// point. Trilinear4 does the four as the lanes of GCC vectors: each lane gives the same bits as
+// trilinearScalar (Grid3::sample without its per-corner clamping calls: the same corners, the
+// same arithmetic in the same order; x86-64 has no FMA to contract), which
+// tests/engine/erosion/trilinear4_test.cpp keeps and compares with it.
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+
+#include "core/assert.h"
+#include "core/math.h"
+#include "grid/grid3.h"
+
+namespace corrode {
+
+// The reference: one grid, clamped at its border.
+inline float trilinearScalar(const ScalarGrid& g, const Vec3& local) {
+    const GridShape& shape = g.shape();
+    const Vec3 x = shape.toIndex(local);
+    const Vec3 f = glm::floor(x);
+    const int i = int(f.x), j = int(f.y), k = int(f.z);
+    const float tx = x.x - f.x, ty = x.y - f.y, tz = x.z - f.z;
+    const Vec3i n = shape.size;
+    const int64_t i0 = std::clamp(i, 0, n.x - 1), i1 = std::clamp(i + 1, 0, n.x - 1);
+    const int64_t j0 = std::clamp(j, 0, n.y - 1) * n.x, j1 = std::clamp(j + 1, 0, n.y - 1) * n.x;
+    const int64_t sz = int64_t(n.x) * n.y;
+    const int64_t k0 = std::clamp(k, 0, n.z - 1) * sz, k1 = std::clamp(k + 1, 0, n.z - 1) * sz;
+    const float* d = g.data().data();
+    auto lerp = [](float a, float b, float t) { return a + (b - a) * t; };
+    const float c00 = lerp(d[i0 + j0 + k0], d[i1 + j0 + k0], tx);
+    const float c10 = lerp(d[i0 + j1 + k0], d[i1 + j1 + k0], tx);
+    const float c01 = lerp(d[i0 + j0 + k1], d[i1 + j0 + k1], tx);
+    const float c11 = lerp(d[i0 + j1 + k1], d[i1 + j1 + k1], tx);
+    return lerp(lerp(c00, c10, ty), lerp(c01, c11, ty), tz);
+}
+
+namespace tri4 {
+typedef float F4 __attribute__((vector_size(16)));
+typedef int32_t I4 __attribute__((vector_size(16)));
+
+// std::floor, lane by lane, bit for bit: below 2^23 in magnitude through the integers (the sign
+// of x kept, so floor(-0) = -0 and floor(0.5) = +0); at or above it (or NaN, inf) x itself.
+inline F4 floor4(F4 x) {
+    I4 bits;
+    std::memcpy(&bits, &x, sizeof(bits));
+    const I4 sign = bits & I4{INT32_MIN, INT32_MIN, INT32_MIN, INT32_MIN};
+    const I4 absBits = bits & I4{INT32_MAX, INT32_MAX, INT32_MAX, INT32_MAX};
+    F4 ax;
+    std::memcpy(&ax, &absBits, sizeof(ax));
+    const F4 big = {8388608.0f, 8388608.0f, 8388608.0f, 8388608.0f};
+    const I4 small = ax < big;  // false for NaN
+    const I4 ti = __builtin_convertvector(small ? x : F4{0.0f, 0.0f, 0.0f, 0.0f}, I4);
+    F4 t = __builtin_convertvector(ti, F4);
+    t = t > x ? t - F4{1.0f, 1.0f, 1.0f, 1.0f} : t;
+    I4 tb;
+    std::memcpy(&tb, &t, sizeof(tb));
+    tb |= sign;
+    std::memcpy(&t, &tb, sizeof(t));
+    return small ? t : x;
+}
+
+inline I4 clamp4(I4 v, I4 hi) {
+    const I4 zero = {0, 0, 0, 0};
+    v = v < zero ? zero : v;
+    return hi < v ? hi : v;
+}
+}  // namespace tri4
+
+// Four grids sampled at one local point (lane l: grid l). The grids must outlive it, each with
+// fewer than 2^31 cells.
+struct Trilinear4 {
+    tri4::F4 ox{}, oy{}, oz{}, sp{};     // origins and spacings
+    tri4::I4 nxm{}, nym{}, nzm{};        // size - 1 per axis
+    tri4::I4 sy{}, sz{};                 // strides
+    const float* data[4] = {nullptr, nullptr, nullptr, nullptr};
+
+    Trilinear4() = default;
+    explicit Trilinear4(const ScalarGrid* const grids[4]) {
+        for (int l = 0; l < 4; ++l) {
+            const GridShape& s = grids[l]->shape();
+            CORRODE_ASSERT(s.cellCount() < (int64_t(1) << 31), "Trilinear4: grid too large");
+            ox[l] = s.origin.x;
+            oy[l] = s.origin.y;
+            oz[l] = s.origin.z;
+            sp[l] = s.spacing;
+            nxm[l] = s.size.x - 1;
+            nym[l] = s.size.y - 1;
+            nzm[l] = s.size.z - 1;
+            sy[l] = s.size.x;
+            sz[l] = s.size.x * s.size.y;
+            data[l] = grids[l]->data().data();
+        }
+    }
+
+    // Lane l: trilinearScalar(grid l, local), bit for bit.
+    tri4::F4 sample(const Vec3& local) const {
+        using tri4::F4;
+        using tri4::I4;
+        const F4 half = {0.5f, 0.5f, 0.5f, 0.5f};
+        const F4 xx = (F4{local.x, local.x, local.x, local.x} - ox) / sp - half;
+        const F4 xy = (F4{local.y, local.y, local.y, local.y} - oy) / sp - half;
+        const F4 xz = (F4{local.z, local.z, local.z, local.z} - oz) / sp - half;
+        const F4 fx = tri4::floor4(xx), fy = tri4::floor4(xy), fz = tri4::floor4(xz);
+        const I4 i = __builtin_convertvector(fx, I4), j = __builtin_convertvector(fy, I4),
+                 k = __builtin_convertvector(fz, I4);
+        const F4 tx = xx - fx, ty = xy - fy, tz = xz - fz;
+        const I4 one = {1, 1, 1, 1};
+        const I4 i0 = tri4::clamp4(i, nxm), i1 = tri4::clamp4(i + one, nxm);
+        const I4 j0 = tri4::clamp4(j, nym) * sy, j1 = tri4::clamp4(j + one, nym) * sy;
+        const I4 k0 = tri4::clamp4(k, nzm) * sz, k1 = tri4::clamp4(k + one, nzm) * sz;
+        const I4 a00 = j0 + k0, a10 = j1 + k0, a01 = j0 + k1, a11 = j1 + k1;
+        F4 d000, d100, d010, d110, d001, d101, d011, d111;
+        for (int l = 0; l < 4; ++l) {
+            const float* d = data[l];
+            d000[l] = d[i0[l] + a00[l]];
+            d100[l] = d[i1[l] + a00[l]];
+            d010[l] = d[i0[l] + a10[l]];
+            d110[l] = d[i1[l] + a10[l]];
+            d001[l] = d[i0[l] + a01[l]];
+            d101[l] = d[i1[l] + a01[l]];
+            d011[l] = d[i0[l] + a11[l]];
+            d111[l] = d[i1[l] + a11[l]];
+        }
+        auto lerp = [](F4 a, F4 b, F4 t) { return a + (b - a) * t; };
+        const F4 c00 = lerp(d000, d100, tx);
+        const F4 c10 = lerp(d010, d110, tx);
+        const F4 c01 = lerp(d001, d101, tx);
+        const F4 c11 = lerp(d011, d111, tx);
+        return lerp(lerp(c00, c10, ty), lerp(c01, c11, ty), tz);
+    }
+};
+
+}  // namespace corrode
