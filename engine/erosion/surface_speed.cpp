@@ -199,8 +199,7 @@ ErosionSpeedStats computeErosionSpeed(const ErosionMaterial& material, const Lev
     if (liquid.grids && criticalShear) {
         float v2 = 0.0f;
         for (int a = 0; a < 3; ++a) {
-            float m = 0.0f;
-            for (float u : liquid.grids->velocity[a]->data()) m = std::max(m, std::abs(u));
+            const float m = tri4::maxAbs(liquid.grids->velocity[a]->data());
             v2 += m * m;
         }
         const Vec3 half = 0.5f * ls.shape().extent() * scale;

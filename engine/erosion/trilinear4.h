@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <vector>
 
 #include "core/assert.h"
 #include "core/math.h"
@@ -68,6 +69,25 @@ inline I4 clamp4(I4 v, I4 hi) {
     const I4 zero = {0, 0, 0, 0};
     v = v < zero ? zero : v;
     return hi < v ? hi : v;
+}
+// max(0, |u| over v), NaNs skipped: the loop m = std::max(m, std::abs(u)) four lanes at a time
+// (the maximum of values >= +0 does not depend on the order; std::max keeps m on a NaN).
+inline float maxAbs(const std::vector<float>& v) {
+    const I4 absMask = {INT32_MAX, INT32_MAX, INT32_MAX, INT32_MAX};
+    F4 m4 = {0.0f, 0.0f, 0.0f, 0.0f};
+    size_t n = 0;
+    for (; n + 4 <= v.size(); n += 4) {
+        I4 b;
+        std::memcpy(&b, &v[n], sizeof(b));
+        b &= absMask;
+        F4 a;
+        std::memcpy(&a, &b, sizeof(a));
+        m4 = m4 < a ? a : m4;
+    }
+    float m = 0.0f;
+    for (int l = 0; l < 4; ++l) m = std::max(m, m4[l]);
+    for (; n < v.size(); ++n) m = std::max(m, std::abs(v[n]));
+    return m;
 }
 }  // namespace tri4
 

@@ -81,3 +81,31 @@ TEST(Trilinear4Test, FloorMatchesStdFloorBitwise) {
 
 }  // namespace
 }  // namespace corrode
+
+namespace corrode {
+namespace {
+
+TEST(Trilinear4Test, MaxAbsMatchesTheScalarLoop) {
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> val(-3.0f, 3.0f);
+    int mismatches = 0;
+    for (size_t n : {size_t(0), size_t(1), size_t(3), size_t(4), size_t(7), size_t(1001)}) {
+        for (int withNan = 0; withNan < 2; ++withNan) {
+            std::vector<float> v(n);
+            for (float& x : v) x = val(rng);
+            if (withNan && n > 2) v[n / 2] = NAN, v[0] = -NAN, v[n - 1] = -0.0f;
+            float ref = 0.0f;
+            for (float u : v) ref = std::max(ref, std::abs(u));
+            const float got = tri4::maxAbs(v);
+            if (bitsOf(got) != bitsOf(ref)) {
+                ++mismatches;
+                std::printf("  maxAbs of %zu values (NaN %d): %a vs %a\n", n, withNan, got, ref);
+            }
+        }
+    }
+    std::printf("  maxAbs: %d mismatches (want 0)\n", mismatches);
+    EXPECT_EQ(mismatches, 0);
+}
+
+}  // namespace
+}  // namespace corrode
