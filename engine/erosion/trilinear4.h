@@ -131,21 +131,32 @@ struct Trilinear4 {
         const F4 tx = xx - fx, ty = xy - fy, tz = xz - fz;
         const I4 one = {1, 1, 1, 1};
         const I4 i0 = tri4::clamp4(i, nxm), i1 = tri4::clamp4(i + one, nxm);
-        const I4 j0 = tri4::clamp4(j, nym) * sy, j1 = tri4::clamp4(j + one, nym) * sy;
-        const I4 k0 = tri4::clamp4(k, nzm) * sz, k1 = tri4::clamp4(k + one, nzm) * sz;
-        const I4 a00 = j0 + k0, a10 = j1 + k0, a01 = j0 + k1, a11 = j1 + k1;
-        F4 d000, d100, d010, d110, d001, d101, d011, d111;
+        const I4 j0 = tri4::clamp4(j, nym), j1 = tri4::clamp4(j + one, nym);
+        const I4 k0 = tri4::clamp4(k, nzm), k1 = tri4::clamp4(k + one, nzm);
+        // The corners lane by lane (scalar products: SSE2 has no 32-bit vector multiply).
+        alignas(16) float c[8][4];
         for (int l = 0; l < 4; ++l) {
             const float* d = data[l];
-            d000[l] = d[i0[l] + a00[l]];
-            d100[l] = d[i1[l] + a00[l]];
-            d010[l] = d[i0[l] + a10[l]];
-            d110[l] = d[i1[l] + a10[l]];
-            d001[l] = d[i0[l] + a01[l]];
-            d101[l] = d[i1[l] + a01[l]];
-            d011[l] = d[i0[l] + a11[l]];
-            d111[l] = d[i1[l] + a11[l]];
+            const int32_t a00 = j0[l] * sy[l] + k0[l] * sz[l], a10 = j1[l] * sy[l] + k0[l] * sz[l];
+            const int32_t a01 = j0[l] * sy[l] + k1[l] * sz[l], a11 = j1[l] * sy[l] + k1[l] * sz[l];
+            c[0][l] = d[i0[l] + a00];
+            c[1][l] = d[i1[l] + a00];
+            c[2][l] = d[i0[l] + a10];
+            c[3][l] = d[i1[l] + a10];
+            c[4][l] = d[i0[l] + a01];
+            c[5][l] = d[i1[l] + a01];
+            c[6][l] = d[i0[l] + a11];
+            c[7][l] = d[i1[l] + a11];
         }
+        F4 d000, d100, d010, d110, d001, d101, d011, d111;
+        std::memcpy(&d000, c[0], sizeof(F4));
+        std::memcpy(&d100, c[1], sizeof(F4));
+        std::memcpy(&d010, c[2], sizeof(F4));
+        std::memcpy(&d110, c[3], sizeof(F4));
+        std::memcpy(&d001, c[4], sizeof(F4));
+        std::memcpy(&d101, c[5], sizeof(F4));
+        std::memcpy(&d011, c[6], sizeof(F4));
+        std::memcpy(&d111, c[7], sizeof(F4));
         auto lerp = [](F4 a, F4 b, F4 t) { return a + (b - a) * t; };
         const F4 c00 = lerp(d000, d100, tx);
         const F4 c10 = lerp(d010, d110, tx);
