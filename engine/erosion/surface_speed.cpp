@@ -16,7 +16,17 @@ constexpr int64_t kGrain = 2;
 // The closest surface point and unit normal of interface cell (i, j, k), local frame. False when
 // the gradient vanishes (no normal).
 bool surfacePoint(const ScalarGrid& phi, int i, int j, int k, Vec3* point, Vec3* normal) {
-    const Vec3 g = gradientAt(phi, i, j, k);
+    const Vec3i n = phi.size();
+    Vec3 g;
+    if (i > 0 && j > 0 && k > 0 && i < n.x - 1 && j < n.y - 1 && k < n.z - 1) {
+        // gradientAt away from the border: its central differences without the clamps
+        const int64_t c = phi.index(i, j, k), sy = n.x, sz = int64_t(n.x) * n.y;
+        const float d = 2.0f * phi.spacing();
+        g = Vec3((phi[c + 1] - phi[c - 1]) / d, (phi[c + sy] - phi[c - sy]) / d,
+                 (phi[c + sz] - phi[c - sz]) / d);
+    } else {
+        g = gradientAt(phi, i, j, k);
+    }
     const float len = glm::length(g);
     if (!(len > 1e-12f)) return false;
     *normal = g / len;
