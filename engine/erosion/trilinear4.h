@@ -98,6 +98,7 @@ struct Trilinear4 {
     tri4::I4 nxm{}, nym{}, nzm{};        // size - 1 per axis
     tri4::I4 sy{}, sz{};                 // strides
     const float* data[4] = {nullptr, nullptr, nullptr, nullptr};
+    int32_t strideY[4] = {0, 0, 0, 0}, strideZ[4] = {0, 0, 0, 0};
 
     Trilinear4() = default;
     explicit Trilinear4(const ScalarGrid* const grids[4]) {
@@ -114,6 +115,8 @@ struct Trilinear4 {
             sy[l] = s.size.x;
             sz[l] = s.size.x * s.size.y;
             data[l] = grids[l]->data().data();
+            strideY[l] = s.size.x;
+            strideZ[l] = s.size.x * s.size.y;
         }
     }
 
@@ -134,19 +137,31 @@ struct Trilinear4 {
         const I4 j0 = tri4::clamp4(j, nym), j1 = tri4::clamp4(j + one, nym);
         const I4 k0 = tri4::clamp4(k, nzm), k1 = tri4::clamp4(k + one, nzm);
         // The corners lane by lane (scalar products: SSE2 has no 32-bit vector multiply).
+        alignas(16) int32_t ix[6][4];
+        std::memcpy(ix[0], &i0, sizeof(I4));
+        std::memcpy(ix[1], &i1, sizeof(I4));
+        std::memcpy(ix[2], &j0, sizeof(I4));
+        std::memcpy(ix[3], &j1, sizeof(I4));
+        std::memcpy(ix[4], &k0, sizeof(I4));
+        std::memcpy(ix[5], &k1, sizeof(I4));
         alignas(16) float c[8][4];
         for (int l = 0; l < 4; ++l) {
             const float* d = data[l];
-            const int32_t a00 = j0[l] * sy[l] + k0[l] * sz[l], a10 = j1[l] * sy[l] + k0[l] * sz[l];
-            const int32_t a01 = j0[l] * sy[l] + k1[l] * sz[l], a11 = j1[l] * sy[l] + k1[l] * sz[l];
-            c[0][l] = d[i0[l] + a00];
-            c[1][l] = d[i1[l] + a00];
-            c[2][l] = d[i0[l] + a10];
-            c[3][l] = d[i1[l] + a10];
-            c[4][l] = d[i0[l] + a01];
-            c[5][l] = d[i1[l] + a01];
-            c[6][l] = d[i0[l] + a11];
-            c[7][l] = d[i1[l] + a11];
+            const int32_t y0 = ix[2][l] * strideY[l], y1 = ix[3][l] * strideY[l];
+            const int32_t z0 = ix[4][l] * strideZ[l], z1 = ix[5][l] * strideZ[l];
+            const float* r00 = d + (y0 + z0);
+            const float* r10 = d + (y1 + z0);
+            const float* r01 = d + (y0 + z1);
+            const float* r11 = d + (y1 + z1);
+            const int32_t x0 = ix[0][l], x1 = ix[1][l];
+            c[0][l] = r00[x0];
+            c[1][l] = r00[x1];
+            c[2][l] = r10[x0];
+            c[3][l] = r10[x1];
+            c[4][l] = r01[x0];
+            c[5][l] = r01[x1];
+            c[6][l] = r11[x0];
+            c[7][l] = r11[x1];
         }
         F4 d000, d100, d010, d110, d001, d101, d011, d111;
         std::memcpy(&d000, c[0], sizeof(F4));
