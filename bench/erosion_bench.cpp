@@ -13,10 +13,12 @@
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
+#include <cmath>
 #include <string>
 #include <vector>
 
 #include "core/parallel.h"
+#include "erosion/surface_speed.h"
 #include "scene/scene_load.h"
 #include "scene/scene_json.h"
 #include "world.h"
@@ -147,5 +149,68 @@ BENCHMARK(BM_CastleErosionOverhead)
     ->Iterations(60)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
+
+// computeErosionSpeed alone on a wet sphere (issue 25): a 112^3 level set (radius 0.3 m, about
+// 29k interface cells, all wet and eroding), the liquid as 64^3 MAC grids of a smooth flow with
+// a tau_c map (the velocity-bound cut-off runs). Arg: threads. For instruction counts (callgrind)
+// and A/B of the shear sampling, free of the fluid step.
+void BM_ErosionSpeedWetSphere(benchmark::State& state) {
+    setThreadCount(int(state.range(0)));
+    const int n = 112;
+    const GridShape shape{Vec3i(n), Vec3(0.0f), 1.0f / float(n)};
+    LevelSet ls(shape, 4.0f);
+    const float w = ls.bandWidth();
+    for (int k = 0; k < n; ++k)
+        for (int j = 0; j < n; ++j)
+            for (int i = 0; i < n; ++i)
+                ls.phi.at(i, j, k) =
+                    std::clamp(glm::length(shape.cellCenter(i, j, k) - Vec3(0.5f)) - 0.3f, -w, w);
+    ls.updateActiveBricks();
+    const int m = 64;
+    const float fh = 1.2f / float(m);
+    const Vec3 fo(-0.1f);
+    ScalarGrid u[3], phi(GridShape{Vec3i(m), fo, fh}, -0.1f);
+    LiquidGrids grids;
+    for (int a = 0; a < 3; ++a) {
+        Vec3i size(m);
+        size[a] += 1;
+        Vec3 o = fo;
+        o[a] -= 0.5f * fh;
+        u[a].reset(GridShape{size, o, fh}, 0.0f);
+        for (int k = 0; k < size.z; ++k)
+            for (int j = 0; j < size.y; ++j)
+                for (int i = 0; i < size.x; ++i) {
+                    const Vec3 p = u[a].shape().cellCenter(i, j, k);
+                    u[a].at(i, j, k) = 0.5f * std::sin(3.0f * p[(a + 1) % 3] + float(a)) *
+                                       std::cos(2.0f * p[(a + 2) % 3]);
+                }
+        grids.velocity[a] = &u[a];
+    }
+    grids.liquidPhi = &phi;
+    LiquidSampler liquid;
+    liquid.cellSize = fh;
+    liquid.grids = &grids;
+    const ScalarGrid tauC(shape, 1.0f);
+    ErosionMaterial mat;
+    mat.K = 1.0f;
+    mat.m = 0.5f;
+    mat.k = 4e-3f;
+    mat.a = 1.0f;
+    mat.criticalShearStress = 1.0f;
+    RigidBody body;
+    body.dynamic = false;
+    ScalarGrid speed;
+    SurfaceSpeedScratch scratch;
+    ErosionSpeedStats st;
+    for (auto _ : state) {
+        st = computeErosionSpeed(mat, ls, body, liquid, &tauC, SpeedWrite::Overwrite, &speed,
+                                 &scratch);
+        benchmark::DoNotOptimize(speed.data().data());
+    }
+    state.counters["wet_cells"] = double(st.wetCells);
+    state.counters["eroding_cells"] = double(st.erodingCells);
+}
+
+BENCHMARK(BM_ErosionSpeedWetSphere)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace

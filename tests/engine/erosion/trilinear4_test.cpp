@@ -54,7 +54,8 @@ TEST(Trilinear4Test, EveryLaneMatchesTheScalarReferenceBitwise) {
             const float ref = trilinearScalar(g[l], p);
             const bool same = bitsOf(r[l]) == bitsOf(ref) || (std::isnan(r[l]) && std::isnan(ref));
             if (!same && mismatches++ < 5)
-                std::printf("  mismatch lane %d at (%g, %g, %g): %a vs %a\n", l, p.x, p.y, p.z, r[l], ref);
+                std::printf("  mismatch lane %d at (%g, %g, %g): %a vs %a\n", l, p.x, p.y, p.z, r[l],
+                            ref);
         }
     }
     std::printf("  %zu points x 4 lanes: %d mismatches (want 0)\n", points.size(), mismatches);
@@ -68,7 +69,8 @@ TEST(Trilinear4Test, FloorMatchesStdFloorBitwise) {
     int mismatches = 0;
     for (float x : xs) {
         const tri4::F4 f = tri4::floor4(tri4::F4{x, -x, x * 0.5f, x * 3.0f});
-        const float ref[4] = {std::floor(x), std::floor(-x), std::floor(x * 0.5f), std::floor(x * 3.0f)};
+        const float ref[4] = {std::floor(x), std::floor(-x), std::floor(x * 0.5f),
+                              std::floor(x * 3.0f)};
         for (int l = 0; l < 4; ++l)
             if (bitsOf(f[l]) != bitsOf(ref[l])) {
                 ++mismatches;
