@@ -15,7 +15,7 @@ option(CORRODE_BUILD_TESTS "Build the tests" ON)
 option(CORRODE_BUILD_BENCH "Build the benchmarks (needs Google Benchmark, OpenVDB)" ON)
 option(CORRODE_FUZZ "Build the libFuzzer harnesses in tests/fuzz (needs clang; see scripts/fuzz.sh)" OFF)
 
-if(CORRODE_SANITIZE)
+if(CORRODE_SANITIZE OR CORRODE_FUZZ)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
@@ -24,9 +24,10 @@ if(CORRODE_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
     message(FATAL_ERROR "CORRODE_FUZZ needs clang (-DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_C_COMPILER=clang-14)")
   endif()
-  # Coverage for libFuzzer and the sanitizers in everything the harnesses link.
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -g)
-  add_link_options(-fsanitize=address,undefined)
+  # libFuzzer's coverage in everything the harnesses link, on top of the sanitizers. The same
+  # objects link into the ordinary tests too (the sanitizer runtime stubs the coverage hooks), so
+  # `scripts/test.sh --sanitize` builds the engine once for its tests and the fuzzers.
+  add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
 set(CORRODE_WARNINGS -Wall -Wextra -Wshadow=local -Wno-missing-field-initializers)

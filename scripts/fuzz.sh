@@ -3,7 +3,8 @@
 #
 #   scripts/fuzz.sh [SECONDS] [NAME...]     (default 60 s each; names: scene obj checkpoint replay)
 #
-# Builds them first in build-fuzz/ with clang-14 and -DCORRODE_FUZZ=ON (ccache when present).
+# Builds them first in build-fuzz/ with clang-14 and -DCORRODE_FUZZ=ON (ccache when present). CI runs
+# each for 20 s in the sanitizer build instead (scripts/test.sh --sanitize, ctest -L fuzz).
 # Each fuzzer starts from its seed corpus tests/fuzz/corpus/NAME (read only: new inputs go to
 # build-fuzz/corpus/NAME, which later runs reuse) under a 2 GiB RSS limit, one job at a time.
 # A crash, a leak, a timeout (10 s for one input) or the RSS limit stops that fuzzer and leaves
@@ -18,7 +19,9 @@ names=("$@")
 build=$root/build-fuzz
 launcher=()
 command -v ccache > /dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
-cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=Release -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
+# -O2 with assertions and line tables (an assertion a hostile input reaches is a finding too).
+cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 -g1" \
+    "-DCMAKE_C_FLAGS_RELWITHDEBINFO=-O2 -g1" -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
     -DCORRODE_FUZZ=ON -DCORRODE_BUILD_APP=OFF -DCORRODE_BUILD_TESTS=OFF -DCORRODE_BUILD_BENCH=OFF "${launcher[@]}" > /dev/null ||
     { echo "fuzz.sh: cmake failed"; exit 2; }
 targets=()

@@ -13,6 +13,7 @@ PACKAGES=(
   libmeshoptimizer-dev
   xvfb xauth imagemagick xdotool
   ffmpeg
+  clang-14 libclang-rt-14-dev   # the sanitizer suite and the libFuzzer harnesses (its runtime is only a Recommends)
 )
 
 missing=()

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "chem_test_util.h"
+#include "quick_tests.h"
 
 namespace corrode {
 namespace {
@@ -101,7 +102,10 @@ TEST(ChemConvergence, BathMetalRemovedIndependentOfResolution) {
     std::printf("bath, 2 s, dt 1/60 s: metal removed (mol) by resolution, analytic %.4f\n", expected);
     std::printf("  %-5s %-9s %-12s %-9s %-12s\n", "res", "h (mm)", "metal (mol)", "/ analyt", "grid kg/ledg");
     std::vector<double> got;
-    for (int res : {64, 128, 256}) {
+    const std::vector<int> resolutions = quickTestsSkipping("resolution 256")
+                                             ? std::vector<int>{64, 128}
+                                             : std::vector<int>{64, 128, 256};
+    for (int res : resolutions) {
         const BathRun r = runBath(res, 1.0f / 60.0f, seconds, mat, set, bath);
         got.push_back(r.metal);
         std::printf("  %-5d %-9.3f %-12.4f %-9.4f %-12.4f\n", res, 1e3 * kSpan / res, r.metal, r.metal / expected,
@@ -191,7 +195,9 @@ void shotTable(const Material& mat, const char* label, bool assertAnalytic, size
         int rate;
     };
     std::vector<std::vector<double>> rows;
-    for (const Case c : {Case{64, 60}, Case{128, 60}, Case{256, 60}, Case{64, 120}, Case{64, 240}}) {
+    std::vector<Case> cases{Case{64, 60}, Case{128, 60}, Case{256, 60}, Case{64, 120}, Case{64, 240}};
+    if (quickTestsSkipping("the case at resolution 256")) cases.erase(cases.begin() + 2);
+    for (const Case c : cases) {
         rows.push_back(runShot(c.res, 1.0f / float(c.rate), times, mat, set, moles));
         std::printf("  res %-3d dt 1/%-3d", c.res, c.rate);
         for (double m : rows.back()) std::printf(" %-9.4f", m);

@@ -15,6 +15,7 @@
 #include "core/parallel.h"
 #include "fluid/fluid_scenes.h"
 #include "fluid/ray_box.h"
+#include "quick_tests.h"
 
 namespace corrode {
 namespace {
@@ -409,8 +410,9 @@ TEST(Fluid, VolumeDriftOverTenSecondsParticlesAgainstPlain) {
     double drift[2][3];
     const char* names[3] = {"particle level set + volume ledger", "particle level set, no ledger",
                             "plain level set, no ledger"};
+    const int modes = quickTestsSkipping("the two printed modes without the ledger") ? 1 : 3;
     for (int scene = 0; scene < 2; ++scene)
-        for (int mode = 0; mode < 3; ++mode) {
+        for (int mode = 0; mode < modes; ++mode) {
             FluidScene sc = scene == 0 ? damBreakScene(Vec3i(24, 24, 4), 8, 0.1f)
                                        : sloshScene(Vec3i(24, 16, 4));
             sc.settings.surface.particles = mode < 2;

@@ -16,6 +16,7 @@
 #include "fluid/fluid.h"
 #include "fluid/fluid_scenes.h"
 #include "../bundled_scene.h"
+#include "quick_tests.h"
 
 namespace corrode {
 namespace {
@@ -164,7 +165,8 @@ TEST(ParticleLevelSet, VolumeDriftOverTenSecondsSideBySide) {
     const int frames = 600;
     const Mode modes[4] = {Mode::Plain, Mode::Particles, Mode::PlainAir, Mode::ParticlesAir};
     Drift d[2][4];
-    for (int scene = 0; scene < 2; ++scene)
+    const int firstScene = quickTestsSkipping("the dam break (printed only)") ? 1 : 0;
+    for (int scene = firstScene; scene < 2; ++scene)
         for (int m = 0; m < 4; ++m) {
             FluidScene sc = scene == 0 ? damBreakScene(Vec3i(24, 24, 4), 8, 0.1f)
                                        : sloshScene(Vec3i(24, 16, 4));

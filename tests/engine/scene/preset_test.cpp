@@ -9,6 +9,7 @@
 #include "scene/scene_load.h"
 #include "scene/scene_json.h"
 #include "scene/scene_registry.h"
+#include "quick_tests.h"
 
 namespace corrode {
 namespace {
@@ -41,6 +42,8 @@ TEST(Presets, PlatePitsWhereTheDropletsLand) {
     SceneDef def;
     SceneLoadOptions load;
     load.overrides = {"solids[0].resolution=96"};  // the preset's 128 is slower than a test
+    const bool quick = quickTestsSkipping("the pit bounds (measured at 96 cells): 48 cells, a finite state");
+    if (quick) load.overrides = {"solids[0].resolution=48"};
     World world;
     ASSERT_EQ(loadNamedScene("plate", load, SceneBuildOptions{}, &def, &world), "");
     std::vector<Vec3> shotOrigins;  // where the scripted droplets start (right above their site)
@@ -67,6 +70,7 @@ TEST(Presets, PlatePitsWhereTheDropletsLand) {
     ASSERT_GT(between.size(), 20u);
     const float h = plate.levelSet.spacing();
     std::printf("pit depth median %.4f m, between median %.4f m (h %.4f m)\n", median(pits), median(between), h);
+    if (quick) return;
     // Measured at 96 cells (h = 1.4 cm), 10 s: pits 22.8-27.2 mm deep (median 25.6 mm, 1.8 h),
     // the top between them 0.41 mm (0.03 h). Without the heat carried with the film the pits
     // stall below one cell (median 12.9 mm, the hot film cells drift out of the film and the new
