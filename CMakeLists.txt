@@ -24,13 +24,17 @@ if(CORRODE_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
     message(FATAL_ERROR "CORRODE_FUZZ needs clang (-DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_C_COMPILER=clang-14)")
   endif()
-  # libFuzzer's coverage in everything the harnesses link, on top of the sanitizers. The same
-  # objects link into the ordinary tests too (the sanitizer runtime stubs the coverage hooks), so
-  # `scripts/test.sh --sanitize` builds the engine once for its tests and the fuzzers.
-  add_compile_options(-fsanitize=fuzzer-no-link)
+  # The harnesses link the sanitized engine that the engine tests link too, so `scripts/test.sh
+  # --sanitize` builds it once for both. libFuzzer's coverage (-fsanitize=fuzzer-no-link, below:
+  # the sanitizer runtime stubs its hooks where libFuzzer is not linked) goes only into the
+  # readers the harnesses drive: its comparison hooks made the solvers' hot loops in the tests
+  # several times slower.
 endif()
 
 set(CORRODE_WARNINGS -Wall -Wextra -Wshadow=local -Wno-missing-field-initializers)
+if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")  # the sanitizer build: clang has no -Wshadow=local
+  set(CORRODE_WARNINGS -Wall -Wextra -Wno-missing-field-initializers)
+endif()
 
 find_package(Threads REQUIRED)
 find_package(glm REQUIRED)
@@ -40,6 +44,12 @@ set(CORRODE_SHADER_DIR "${CMAKE_CURRENT_SOURCE_DIR}/shaders")
 set(CORRODE_ASSET_DIR "${CMAKE_CURRENT_SOURCE_DIR}/assets")
 
 add_subdirectory(engine)
+if(CORRODE_FUZZ)
+  set(CORRODE_FUZZ_COVERED engine/scene/scene_json.cpp engine/scene/checkpoint.cpp engine/model/obj_import.cpp
+      engine/model/build.cpp engine/shoot/replay.cpp)
+  list(TRANSFORM CORRODE_FUZZ_COVERED PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/)
+  set_property(SOURCE ${CORRODE_FUZZ_COVERED} DIRECTORY engine APPEND PROPERTY COMPILE_OPTIONS -fsanitize=fuzzer-no-link)
+endif()
 if(CORRODE_BUILD_APP)
   add_subdirectory(app)
 endif()

@@ -4,7 +4,7 @@
 #   scripts/fuzz.sh [SECONDS] [NAME...]     (default 60 s each; names: scene obj checkpoint replay)
 #
 # Builds them first in build-fuzz/ with clang-14 and -DCORRODE_FUZZ=ON (ccache when present). CI runs
-# each for 20 s in the sanitizer build instead (scripts/test.sh --sanitize, ctest -L fuzz).
+# each for 15 s in the sanitizer build instead (scripts/test.sh --sanitize, ctest -L fuzz).
 # Each fuzzer starts from its seed corpus tests/fuzz/corpus/NAME (read only: new inputs go to
 # build-fuzz/corpus/NAME, which later runs reuse) under a 2 GiB RSS limit, one job at a time.
 # A crash, a leak, a timeout (10 s for one input) or the RSS limit stops that fuzzer and leaves

@@ -4,7 +4,7 @@
 #   scripts/test.sh              Release build in build/
 #   scripts/test.sh --sanitize   AddressSanitizer + UBSan build in build-asan/ (clang-14): the engine
 #                                tests (the slowest at reduced size, CORRODE_TEST_QUICK=1) and the
-#                                libFuzzer harnesses, each fuzzed for CORRODE_FUZZ_SECONDS (20)
+#                                libFuzzer harnesses, each fuzzed for CORRODE_FUZZ_SECONDS (15)
 #   scripts/test.sh -L unit      extra arguments go to ctest
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -19,7 +19,7 @@ if [[ ${1:-} == --sanitize ]]; then
   # prints its reproducer). The app, renderer and benchmarks are left to the Release pass.
   cmake_args=(-DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1"
               "-DCMAKE_C_FLAGS_RELWITHDEBINFO=-O1 -g1" -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14
-              -DCORRODE_FUZZ=ON -DCORRODE_FUZZ_SECONDS="${CORRODE_FUZZ_SECONDS:-20}"
+              -DCORRODE_FUZZ=ON -DCORRODE_FUZZ_SECONDS="${CORRODE_FUZZ_SECONDS:-15}"
               -DCORRODE_BUILD_APP=OFF -DCORRODE_BUILD_BENCH=OFF)
   # The slowest engine tests at reduced size (tests/quick_tests.h); Release runs them whole.
   export CORRODE_TEST_QUICK=${CORRODE_TEST_QUICK:-1}

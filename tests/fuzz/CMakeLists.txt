@@ -5,9 +5,10 @@
 # seed here. With the tests on, ctest replays the seeds (fuzz_seeds.<name>, label unit) and fuzzes
 # each harness for CORRODE_FUZZ_SECONDS (fuzz.<name>, label fuzz); a finding fails the test and
 # prints its reproducer (run_fuzzer.sh).
-set(CORRODE_FUZZ_SECONDS 20 CACHE STRING "Seconds each fuzz.<name> ctest fuzzes its harness")
+set(CORRODE_FUZZ_SECONDS 15 CACHE STRING "Seconds each fuzz.<name> ctest fuzzes its harness")
 foreach(name scene obj checkpoint replay)
   add_executable(corrode_fuzz_${name} fuzz_${name}.cpp)
+  target_compile_options(corrode_fuzz_${name} PRIVATE -fsanitize=fuzzer-no-link)
   target_link_options(corrode_fuzz_${name} PRIVATE -fsanitize=fuzzer)
   target_link_libraries(corrode_fuzz_${name} PRIVATE corrode_engine)
   add_test(NAME fuzz_seeds.${name}

@@ -356,7 +356,12 @@ TEST(HostileInput, DamagedCheckpointSizesAreCheckedBeforeAllocating) {
     // AddressSanitizer keeps freed blocks in its quarantine (256 MiB by default), so there the
     // peak grows by what ~1000 loads allocated and freed (observed 97 MiB); a damaged size that
     // allocates before checking costs gigabytes, which both bounds catch.
-#if defined(__SANITIZE_ADDRESS__)
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer)  // clang's spelling (clang 14 has no __SANITIZE_ADDRESS__)
+#define CORRODE_TEST_ASAN 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__) || defined(CORRODE_TEST_ASAN)
     const int64_t allowedMiB = 512;
 #else
     const int64_t allowedMiB = 64;
