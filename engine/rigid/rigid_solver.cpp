@@ -139,6 +139,7 @@ void RigidSolver::step(const RigidSettings& settings, float dt, const Vec3& grav
         SolverBody& sb = mSolverBodies[i];
         sb.com = b.worldCom();
         sb.rotation = b.pose.rotation;
+        sb.rotationMatrix = glm::mat3_cast(sb.rotation);
         sb.active = b.dynamic && !b.sleeping;
         sb.v = sb.active ? b.linearVelocity : Vec3(0.0f);
         sb.w = sb.active ? b.angularVelocity : Vec3(0.0f);
@@ -220,14 +221,6 @@ float slowSpeedBound(const RigidSettings& s, float r) {
     return s.sleepLinearSpeed + std::max(s.sleepLinearSpeed, s.sleepAngularSpeed * r);
 }
 
-// A body that may use reused contacts: static, asleep, or awake but slow at the end of the last
-// step (sleepTimer > 0) and still now.
-bool restingBody(const RigidSettings& s, const RigidBody& b, const RigidShape& shape) {
-    if (!b.dynamic || b.sleeping) return true;
-    return b.sleepTimer > 0.0f &&
-           slowMotion(s, b.linearVelocity, b.angularVelocity, boundingRadius(b, shape));
-}
-
 // Snaps a relative pose (rotation q, position t) to the reuse lattice: key[0..2] = round(t / d),
 // key[3..6] = round(q / step) with w >= 0 and step = angle / 2 (a quaternion component moves by
 // about half the angle). False when the position is too far out for 32-bit keys.
@@ -264,6 +257,9 @@ void RigidSolver::updatePointIndex(const RigidShape& shape, PointIndex* ix) cons
     ix->size = size;
     ix->order.clear();
     ix->start.clear();
+    ix->points.clear();
+    ix->bucketLo.clear();
+    ix->bucketHi.clear();
     if (size == 0) {
         ix->dims = Vec3i(0);
         ix->radius = 0.0f;
@@ -297,6 +293,15 @@ void RigidSolver::updatePointIndex(const RigidShape& shape, PointIndex* ix) cons
     ix->order.resize(size);
     std::vector<uint32_t> fill(ix->start.begin(), ix->start.end() - 1);
     for (size_t k = 0; k < size; ++k) ix->order[fill[bucketOf(data[k])]++] = uint32_t(k);
+    ix->points.resize(size);
+    for (size_t o = 0; o < size; ++o) ix->points[o] = data[ix->order[o]];
+    ix->bucketLo.assign(buckets, Vec3(std::numeric_limits<float>::max()));
+    ix->bucketHi.assign(buckets, Vec3(-std::numeric_limits<float>::max()));
+    for (size_t b = 0; b < buckets; ++b)
+        for (uint32_t o = ix->start[b]; o < ix->start[b + 1]; ++o) {
+            ix->bucketLo[b] = glm::min(ix->bucketLo[b], ix->points[o]);
+            ix->bucketHi[b] = glm::max(ix->bucketHi[b], ix->points[o]);
+        }
 }
 
 int RigidSolver::findRoot(int i) {
@@ -347,13 +352,18 @@ void RigidSolver::broadPhase(const RigidSettings& settings, const std::vector<Ri
             if (!ai && !active(j)) continue;
             const size_t a = std::min(i, j), b = std::max(i, j);
             ++stats->pairsTested;
-            const float margin = spec + mReach[a] + mReach[b];
+            // The pair's margin follows the bodies' relative motion: two bodies falling side by
+            // side do not approach each other, however fast they fall (the sweep above used each
+            // body's own reach, an upper bound of this).
+            const Vec3 dDisp = mStepDisp[a] - mStepDisp[b];
+            const float margin = spec + glm::length(dDisp) + mStepSpin[a] + mStepSpin[b];
             if (boxesOverlap(mWorldMin[a], mWorldMax[a], mWorldMin[b], mWorldMax[b], margin))
                 mPairs.push_back({int(a), int(b), margin});
         }
         if (settings.ground && ai) {
             ++stats->pairsTested;
-            const float margin = spec + mReach[i];
+            // Only a downward motion approaches the plane.
+            const float margin = spec + std::max(0.0f, -mStepDisp[i].y) + mStepSpin[i];
             if (mWorldMin[i].y <= settings.groundHeight + margin) mPairs.push_back({int(i), kGround, margin});
         }
     }
@@ -366,6 +376,14 @@ void RigidSolver::broadPhase(const RigidSettings& settings, const std::vector<Ri
 void RigidSolver::narrowPhase(const RigidSettings& settings, float dt,
                               const std::vector<RigidShape>& shapes,
                               const std::vector<RigidBody>& bs, const std::vector<uint8_t>* woken) {
+    // Which bodies may use reused contacts: static, asleep, or awake but slow at the end of the
+    // last step (sleepTimer > 0) and still now (a body woken by the first pass no longer is).
+    mResting.resize(bs.size());
+    for (size_t i = 0; i < bs.size(); ++i) {
+        const RigidBody& b = bs[i];
+        mResting[i] = !b.dynamic || b.sleeping ||
+                      (b.sleepTimer > 0.0f && slowMotion(settings, b.linearVelocity, b.angularVelocity, mRadius[i]));
+    }
     // One output buffer per pair, so the result does not depend on threads.
     if (mPairScratch.size() < mPairs.size()) mPairScratch.resize(mPairs.size());
     if (mPairContacts.size() < mPairs.size()) mPairContacts.resize(mPairs.size());
@@ -486,14 +504,37 @@ void RigidSolver::detect(const RigidSettings& settings, float dt,
     mReach.resize(n);
     mSweepPad = settings.speculativeDistance;
     for (size_t i = 0; i < n; ++i) worldBox(bs[i], shapes[i], &mWorldMin[i], &mWorldMax[i]);
+    // Per body: its bounding radius about the COM and the reach of its local box from the local
+    // origin (m, world; the reuse lattice's).
+    mRadius.resize(n);
+    mFar.resize(n);
+    for (size_t i = 0; i < n; ++i) {
+        mRadius[i] = boundingRadius(bs[i], shapes[i]);
+        const RigidShape& sh = shapes[i];
+        float far2 = 0.0f;
+        for (int c = 0; c < 8; ++c) {
+            const Vec3 p((c & 1) ? sh.localMax.x : sh.localMin.x, (c & 2) ? sh.localMax.y : sh.localMin.y,
+                         (c & 4) ? sh.localMax.z : sh.localMin.z);
+            far2 = std::max(far2, glm::dot(p, p));
+        }
+        mFar[i] = std::sqrt(far2) * bs[i].pose.scale;
+    }
     // Speculative margin of a body: how far its points may move towards another in one step.
     auto reach = [&](size_t i) {
         const RigidBody& b = bs[i];
         if (!b.dynamic || b.sleeping) return 0.0f;
-        return dt * (glm::length(b.linearVelocity) +
-                     glm::length(b.angularVelocity) * boundingRadius(b, shapes[i]));
+        return dt * (glm::length(b.linearVelocity) + glm::length(b.angularVelocity) * mRadius[i]);
     };
     for (size_t i = 0; i < n; ++i) mReach[i] = reach(i);
+    // Its parts: the centre's displacement and the rotation's reach over the step (m).
+    mStepDisp.resize(n);
+    mStepSpin.resize(n);
+    for (size_t i = 0; i < n; ++i) {
+        const RigidBody& b = bs[i];
+        const bool moves = b.dynamic && !b.sleeping;
+        mStepDisp[i] = moves ? dt * b.linearVelocity : Vec3(0.0f);
+        mStepSpin[i] = moves ? dt * glm::length(b.angularVelocity) * mRadius[i] : 0.0f;
+    }
     mPointIndex.resize(n);
     parallelFor(0, int64_t(n), 16, [&](int64_t i0, int64_t i1) {
         for (int64_t i = i0; i < i1; ++i) updatePointIndex(shapes[size_t(i)], &mPointIndex[size_t(i)]);
@@ -591,26 +632,20 @@ void RigidSolver::pairContacts(const RigidSettings& settings, float dt,
     Quat qs;
     Vec3 ts;
     bool snap = settings.reuseContacts && settings.reuseDistance > 0.0f && settings.reuseAngle > 0.0f &&
-                restingBody(settings, a, sa) && (ground || restingBody(settings, *b, *sb));
+                mResting[ia] && (ground || mResting[size_t(pair.b)]);
     if (snap) {
         // A's pose in B's frame (the ground's: the world).
         const Quat qRel = ground ? a.pose.rotation : glm::inverse(b->pose.rotation) * a.pose.rotation;
         const Vec3 tRel = ground ? a.pose.translation : b->pose.toLocal(a.pose.translation);
         // The rotation lattice moves A's farthest point (from its local origin, about which the
         // snapped rotation turns it) by about reuseDistance, at most reuseAngle.
-        float far2 = 0.0f;
-        for (int c = 0; c < 8; ++c) {
-            const Vec3 p((c & 1) ? sa.localMax.x : sa.localMin.x, (c & 2) ? sa.localMax.y : sa.localMin.y,
-                         (c & 4) ? sa.localMax.z : sa.localMin.z);
-            far2 = std::max(far2, glm::dot(p, p));
-        }
-        const float far = std::sqrt(far2) * a.pose.scale;
+        const float far = mFar[ia];
         const float angle = far > 0.0f ? std::min(settings.reuseAngle, settings.reuseDistance / far) : settings.reuseAngle;
         snap = snapPose(qRel, tRel, settings.reuseDistance, angle, m.key, &qs, &ts);
     }
     if (!snap) {
         detectPair(settings, a, sa, mWorldMin[ia], mWorldMax[ia], b, sb, mWorldMin[ib], mWorldMax[ib],
-                   pair.a, pair.b, pair.margin, scratch, out);
+                   pair.a, pair.b, pair.margin, dt, scratch, out);
         scratch->candidateCount = int(scratch->candidates.size());
         return;
     }
@@ -621,7 +656,7 @@ void RigidSolver::pairContacts(const RigidSettings& settings, float dt,
     m.pointsA = sa.surfacePoints ? sa.surfacePoints->size() : 0;
     m.pointsB = ground || !sb->surfacePoints ? 0 : sb->surfacePoints->size();
     // Resting bodies move less than the sleep speeds allow in a step; the snap adds its own.
-    const float ra = boundingRadius(a, sa), rb = ground ? 0.0f : boundingRadius(*b, *sb);
+    const float ra = mRadius[ia], rb = ground ? 0.0f : mRadius[size_t(pair.b)];
     m.margin = settings.speculativeDistance + 2.0f * settings.reuseDistance +
                dt * (slowSpeedBound(settings, ra) + (ground ? 0.0f : slowSpeedBound(settings, rb)));
     const auto it = std::lower_bound(mManifolds.begin(), mManifolds.end(), m,
@@ -653,7 +688,7 @@ void RigidSolver::pairContacts(const RigidSettings& settings, float dt,
         worldBox(va, sa, &loA, &hiA);
         if (!ground) worldBox(vb, *sb, &loB, &hiB);
         detectPair(settings, va, sa, loA, hiA, ground ? nullptr : &vb, sb, loB, hiB, pair.a, pair.b,
-                   m.margin, scratch, out);
+                   m.margin, 0.0f, scratch, out);
         m.candidates = int(scratch->candidates.size());
         scratch->local.clear();
         for (const RigidContact& c : *out) {
@@ -687,8 +722,8 @@ void RigidSolver::pairContacts(const RigidSettings& settings, float dt,
 void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
                              const RigidShape& shapeA, const Vec3& loA, const Vec3& hiA,
                              const RigidBody* bp, const RigidShape* shapeBp, const Vec3& loB,
-                             const Vec3& hiB, int ia, int ib, float margin, PairScratch* scratch,
-                             std::vector<RigidContact>* out) const {
+                             const Vec3& hiB, int ia, int ib, float margin, float motionDt,
+                             PairScratch* scratch, std::vector<RigidContact>* out) const {
     std::vector<Candidate>* candidates = &scratch->candidates;
     candidates->clear();
     out->clear();
@@ -698,30 +733,28 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
         // Points of A against the plane y = groundHeight: s = y - h, normal +Y; buckets whose
         // lowest corner is above the margin are skipped.
         if (shapeA.surfacePoints) {
-            const std::vector<Vec3>& pts = *shapeA.surfacePoints;
             const PointIndex& ix = mPointIndex[size_t(ia)];
             const Mat3 r = glm::mat3_cast(a.pose.rotation);
             const Vec3 rowY = a.pose.scale * Vec3(r[0][1], r[1][1], r[2][1]);
             const Vec3 absY = glm::abs(rowY);
-            const Vec3 half(0.5f * ix.cell);
-            for (int bz = 0; bz < ix.dims.z; ++bz)
-                for (int by = 0; by < ix.dims.y; ++by)
-                    for (int bx = 0; bx < ix.dims.x; ++bx) {
-                        const size_t bucket = size_t(bx + ix.dims.x * (by + ix.dims.y * bz));
-                        if (ix.start[bucket] == ix.start[bucket + 1]) continue;
-                        const Vec3 bc = ix.lo + (Vec3(float(bx), float(by), float(bz)) + 0.5f) * ix.cell;
-                        // Points may sit on the clamped outer faces of the end buckets.
-                        const float low = a.pose.toWorld(bc).y - glm::dot(absY, half) - 1e-4f;
-                        if (low - settings.groundHeight >= margin + ix.cell) continue;
-                        for (uint32_t o = ix.start[bucket]; o < ix.start[bucket + 1]; ++o) {
-                            const size_t k = ix.order[o];
-                            const Vec3 w = a.pose.toWorld(pts[k]);
-                            const float s = w.y - settings.groundHeight;
-                            if (s < margin)
-                                candidates->push_back({w - Vec3(0.0f, 0.5f * s, 0.0f), Vec3(0, 1, 0), s,
-                                                       uint32_t(k)});
-                        }
-                    }
+            const size_t buckets = ix.bucketLo.size();
+            for (size_t bucket = 0; bucket < buckets; ++bucket) {
+                if (ix.start[bucket] == ix.start[bucket + 1]) continue;
+                // The lowest point of the box of the bucket's points (10 um of slack).
+                const Vec3 bc = 0.5f * (ix.bucketLo[bucket] + ix.bucketHi[bucket]);
+                const Vec3 half = 0.5f * (ix.bucketHi[bucket] - ix.bucketLo[bucket]);
+                const float low = glm::dot(rowY, bc) + a.pose.translation.y - glm::dot(absY, half) - 1e-5f;
+                if (low - settings.groundHeight >= margin) continue;
+                for (uint32_t o = ix.start[bucket]; o < ix.start[bucket + 1]; ++o) {
+                    const Vec3& p = ix.points[o];
+                    const float s = glm::dot(rowY, p) + a.pose.translation.y - settings.groundHeight;
+                    if (!(s < margin)) continue;
+                    const Vec3 w = a.pose.toWorld(p);
+                    const float sw = w.y - settings.groundHeight;
+                    if (sw < margin)
+                        candidates->push_back({w - Vec3(0.0f, 0.5f * sw, 0.0f), Vec3(0, 1, 0), sw, ix.order[o]});
+                }
+            }
         }
     } else {
         const RigidBody& b = *bp;
@@ -758,43 +791,68 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
             // cell differ from the nearest sample by at most sqrt(3) h, so a nearest sample above
             // phiLimit + 2 h rules the point out without the 8-sample interpolation.
             const float nearLimit = phiLimit + 2.0f * h;
+            // With motion, each point's own margin: the speculative distance plus how far it moves
+            // relative to F in the step, dt |v_rel(x)|, with v_rel(x) = c + (wP - wF) x x in the
+            // world; in P's local frame |v_rel| = |u + w x p| (m/s). A point beyond it would be
+            // dropped as not closing (below), so testing it is skipped.
+            const bool perPoint = motionDt > 0.0f;
+            Vec3 relU(0.0f), relW(0.0f);
+            if (perPoint) {
+                const Vec3 dw = pb.angularVelocity - fb.angularVelocity;
+                const Vec3 c0 = pb.linearVelocity - fb.linearVelocity - glm::cross(pb.angularVelocity, pb.worldCom()) +
+                                glm::cross(fb.angularVelocity, fb.worldCom()) + glm::cross(dw, pb.pose.translation);
+                relU = pb.pose.dirToLocal(c0);
+                relW = pb.pose.scale * pb.pose.dirToLocal(dw);
+            }
+            const float invScaleF = 1.0f / fb.pose.scale, invScaleP = 1.0f / pb.pose.scale;
             const Quat rel = glm::inverse(fb.pose.rotation) * pb.pose.rotation;
             const Mat3 m = glm::mat3_cast(rel) * (pb.pose.scale / fb.pose.scale);
             const Vec3 t = fb.pose.toLocal(pb.pose.translation);
-            const std::vector<Vec3>& pts = *ps.surfacePoints;
             // The buckets of P that meet both F's box and F's sphere (in P's frame).
             const Vec3 qLo = glm::max(boxLo, sphereC - sphereR), qHi = glm::min(boxHi, sphereC + sphereR);
             if (pix.size == 0 || qLo.x > qHi.x || qLo.y > qHi.y || qLo.z > qHi.z) return;
             const Vec3i bLo = glm::clamp(Vec3i(glm::floor((qLo - pix.lo) / pix.cell)), Vec3i(0), pix.dims - 1);
             const Vec3i bHi = glm::clamp(Vec3i(glm::floor((qHi - pix.lo) / pix.cell)), Vec3i(0), pix.dims - 1);
-            const float pad = 0.5f * pix.cell * 1.7321f + 1e-4f;  // bucket's half diagonal
             for (int bz = bLo.z; bz <= bHi.z; ++bz)
             for (int by = bLo.y; by <= bHi.y; ++by)
             for (int bx = bLo.x; bx <= bHi.x; ++bx) {
             const size_t bucket = size_t(bx + pix.dims.x * (by + pix.dims.y * bz));
             if (pix.start[bucket] == pix.start[bucket + 1]) continue;
-            const Vec3 bc = pix.lo + (Vec3(float(bx), float(by), float(bz)) + 0.5f) * pix.cell;
-            // End buckets hold the points clamped into them: use the full test there.
-            const bool end = bx == 0 || by == 0 || bz == 0 || bx == pix.dims.x - 1 ||
-                             by == pix.dims.y - 1 || bz == pix.dims.z - 1;
-            if (!end && glm::length(bc - sphereC) > sphereR + pad) continue;
+            // The box of the bucket's points against the query box and F's sphere.
+            const Vec3& pLo = pix.bucketLo[bucket];
+            const Vec3& pHi = pix.bucketHi[bucket];
+            if (pLo.x > qHi.x || pLo.y > qHi.y || pLo.z > qHi.z || pHi.x < qLo.x || pHi.y < qLo.y ||
+                pHi.z < qLo.z)
+                continue;
+            const Vec3 nearest = glm::clamp(sphereC, pLo, pHi) - sphereC;
+            if (glm::dot(nearest, nearest) > sphereR2) continue;
             for (uint32_t o = pix.start[bucket]; o < pix.start[bucket + 1]; ++o) {
                 const size_t k = pix.order[o];
-                const Vec3& p = pts[k];
+                const Vec3& p = pix.points[o];
                 if (p.x < boxLo.x || p.y < boxLo.y || p.z < boxLo.z || p.x > boxHi.x ||
                     p.y > boxHi.y || p.z > boxHi.z)
                     continue;
                 const Vec3 dc = p - sphereC;
                 if (glm::dot(dc, dc) > sphereR2) continue;
+                float pointLimit = phiLimit, pointNear = nearLimit;
+                if (perPoint) {
+                    const float mk = settings.speculativeDistance + motionDt * glm::length(relU + glm::cross(relW, p));
+                    if (mk < margin) {
+                        const float rk = (fRadius * fb.pose.scale + mk) * invScaleP;
+                        if (glm::dot(dc, dc) > rk * rk) continue;
+                        pointLimit = std::min(mk * invScaleF, fs.band - h);
+                        pointNear = pointLimit + 2.0f * h;
+                    }
+                }
                 const Vec3 q = m * p + t;
                 if (q.x < gridLo.x || q.y < gridLo.y || q.z < gridLo.z || q.x > gridHi.x ||
                     q.y > gridHi.y || q.z > gridHi.z)
                     continue;  // outside the grid: no contact
-                const Vec3 gi = glm::round(g.toIndex(q));
-                if (grid.clamped(int(gi.x), int(gi.y), int(gi.z)) > nearLimit) continue;
+                const Vec3 gi = glm::floor(g.toIndex(q) + 0.5f);  // nearest sample
+                if (grid.clamped(int(gi.x), int(gi.y), int(gi.z)) > pointNear) continue;
                 Vec3 gradQ;
                 const float phi = sampleGradient(grid, q, &gradQ);
-                if (!(phi < phiLimit)) continue;
+                if (!(phi < pointLimit)) continue;
                 // Normal: the field's gradient. It is shorter than 1 near an edge or corner of
                 // the solid (central differences straddle the kink), where its direction is
                 // ambiguous (a point on P's face over F's edge would be pushed sideways). There it
@@ -838,36 +896,90 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
     // the reduction's tie-breaks rely.
     std::sort(candidates->begin(), candidates->end(),
               [](const Candidate& x, const Candidate& y) { return x.feature < y.feature; });
+    // Closing speed of each candidate (m/s, > 0: its gap shrinks) from the bodies' velocities at
+    // the start of the step; motionDt = 0 (contacts kept for reuse, a function of the poses alone)
+    // takes the bodies as still. With motion, a gap that cannot close within the step, even at
+    // the speculative distance's allowance for the step's changes of velocity, is dropped: the
+    // pair's margin bounds every point's approach, this is each point's own.
+    std::vector<float>& closing = scratch->closing;
+    closing.assign(candidates->size(), 0.0f);
+    if (motionDt > 0.0f) {
+        const Vec3 comA = a.worldCom();
+        const Vec3 comB = bp ? bp->worldCom() : Vec3(0.0f);
+        size_t kept = 0;
+        for (size_t k = 0; k < candidates->size(); ++k) {
+            const Candidate& c = (*candidates)[k];
+            Vec3 vRel = a.linearVelocity + glm::cross(a.angularVelocity, c.point - comA);
+            if (bp) vRel -= bp->linearVelocity + glm::cross(bp->angularVelocity, c.point - comB);
+            const float approach = std::max(0.0f, -glm::dot(vRel, c.normal));
+            if (c.separation > settings.speculativeDistance + motionDt * approach) continue;
+            closing[kept] = approach;
+            (*candidates)[kept++] = c;
+        }
+        candidates->resize(kept);
+        closing.resize(kept);
+        if (candidates->empty()) return;
+    }
 
     // Reduction to at most maxContactsPerPair contacts that span the patch (the usual 4-point
     // manifold reduction, then farthest-point spread):
     //   1. the deepest (the lowest index among those within slop/4 of the deepest, so that float
     //      noise between near-equal points does not flip the choice from step to step);
     //   2. the farthest from it; 3. the largest triangle with 1-2; 4. the largest triangle on
-    //      the other side of 1-2; 5+. the farthest from all kept.
+    //      the other side of 1-2; 5+. the farthest from all kept;
+    //   2-5+ only among the candidates that support the deepest: within slop/2 of its depth
+    //      (of touching, when it penetrates), or closing faster than it by what the step can
+    //      close, and at least a cell (the finer grid's) from every kept one; so a sphere's
+    //      contact is its deepest point, not the rim of the speculative cap nor the other
+    //      body's point beside it, and a flat face keeps its corners.
     // Distances and areas are measured in the tangent plane of the deepest contact and weighted
     // by w(s) = 1 / (1 + ((s - s_min) / slop)^2), which prefers the deepest point of each
     // footprint (a bottom corner over the side-face point above it). Ties: the lower index.
     const std::vector<Candidate>& cands = *candidates;
     const int maxContacts = std::max(1, settings.maxContactsPerPair);
+    // A cell of the finer grid (m, world): contacts closer than this add no support.
+    float minSpread = shapeA.phi ? shapeA.phi->shape().spacing * a.pose.scale : 0.0f;
+    if (bp && shapeBp->phi) {
+        const float cellB = shapeBp->phi->shape().spacing * bp->pose.scale;
+        minSpread = minSpread > 0.0f ? std::min(minSpread, cellB) : cellB;
+    }
     const float slop = std::max(settings.slop, 1e-5f);
     float sMin = cands[0].separation;
     for (const Candidate& c : cands) sMin = std::min(sMin, c.separation);
     size_t first = 0;
     while (cands[first].separation > sMin + 0.25f * slop) ++first;
     const Vec3 n0 = cands[first].normal;
+    const float closingFirst = closing[first];
     auto weight = [&](size_t k) {
         const float e = (cands[k].separation - sMin) / slop;
+        // Not a support within this step: farther than slop/2 beyond the deepest's depth (or
+        // beyond touching, when the deepest penetrates) and not closing faster than it.
+        const float tol = 0.5f * slop + motionDt * std::max(0.0f, closing[k] - closingFirst);
+        if (cands[k].separation - std::max(sMin, 0.0f) > tol) return 0.0f;
         return 1.0f / (1.0f + e * e);
     };
     auto planar = [&](const Vec3& d) { return d - n0 * glm::dot(d, n0); };
     std::vector<size_t>& kept = scratch->kept;  // at most maxContacts
     kept.clear();
-    kept.push_back(first);
+    // dist2[k]: squared planar distance from candidate k to the nearest kept contact. A candidate
+    // within minSpread of a kept one adds no support (A's and B's deepest points of one contact
+    // sit a few millimetres apart): it is never chosen.
+    std::vector<float>& dist2 = scratch->dist2;
+    dist2.assign(cands.size(), std::numeric_limits<float>::max());
+    const float minSpread2 = minSpread * minSpread;
+    auto keep = [&](size_t j) {
+        kept.push_back(j);
+        for (size_t i = 0; i < cands.size(); ++i) {
+            const Vec3 d = planar(cands[i].point - cands[j].point);
+            dist2[i] = std::min(dist2[i], glm::dot(d, d));
+        }
+    };
+    keep(first);
     auto argmax = [&](auto score) {
         float best = 0.0f;
         size_t next = cands.size();
         for (size_t k = 0; k < cands.size(); ++k) {
+            if (dist2[k] < minSpread2) continue;
             const float v = score(k) * weight(k);
             if (v > best) {
                 best = v;
@@ -878,12 +990,9 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
     };
     const Vec3 p0 = cands[first].point;
     if (maxContacts >= 2) {
-        const size_t k1 = argmax([&](size_t k) {
-            const Vec3 d = planar(cands[k].point - p0);
-            return glm::dot(d, d);
-        });
+        const size_t k1 = argmax([&](size_t k) { return dist2[k]; });
         if (k1 < cands.size()) {
-            kept.push_back(k1);
+            keep(k1);
             const Vec3 edge = cands[k1].point - p0;
             auto signedArea = [&](size_t k) {
                 return glm::dot(glm::cross(edge, cands[k].point - p0), n0);
@@ -891,32 +1000,21 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
             if (maxContacts >= 3) {
                 const size_t k2 = argmax([&](size_t k) { return std::abs(signedArea(k)); });
                 if (k2 < cands.size()) {
-                    kept.push_back(k2);
+                    keep(k2);
                     const float side = signedArea(k2) > 0.0f ? 1.0f : -1.0f;
                     if (maxContacts >= 4) {
                         const size_t k3 = argmax([&](size_t k) { return -side * signedArea(k); });
-                        if (k3 < cands.size()) kept.push_back(k3);
+                        if (k3 < cands.size()) keep(k3);
                     }
                 }
             }
         }
     }
-    if (int(kept.size()) < maxContacts && kept.size() >= 4) {
-        std::vector<float>& dist2 = scratch->dist2;
-        dist2.assign(cands.size(), std::numeric_limits<float>::max());
-        for (size_t k = 0; k < cands.size(); ++k)
-            for (size_t j : kept) {
-                const Vec3 d = planar(cands[k].point - cands[j].point);
-                dist2[k] = std::min(dist2[k], glm::dot(d, d));
-            }
+    if (kept.size() >= 4) {
         while (int(kept.size()) < maxContacts) {
             const size_t k = argmax([&](size_t i) { return dist2[i]; });
             if (k >= cands.size()) break;  // every footprint coincides with a kept one
-            kept.push_back(k);
-            for (size_t i = 0; i < cands.size(); ++i) {
-                const Vec3 d = planar(cands[i].point - cands[k].point);
-                dist2[i] = std::min(dist2[i], glm::dot(d, d));
-            }
+            keep(k);
         }
     }
     // One normal per flat patch: contacts within ~20 degrees of the deepest's normal share the
@@ -927,7 +1025,10 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
     Vec3 patchNormal(0.0f);
     const float cosCone = 0.94f;  // cos 20 degrees
     for (size_t k = 0; k < cands.size(); ++k)
-        if (glm::dot(cands[k].normal, n0) > cosCone) patchNormal += weight(k) * cands[k].normal;
+        if (glm::dot(cands[k].normal, n0) > cosCone) {
+            const float e = (cands[k].separation - sMin) / slop;
+            patchNormal += cands[k].normal / (1.0f + e * e);
+        }
     patchNormal = glm::normalize(patchNormal);
     for (size_t k : kept) {
         const Candidate& c = cands[k];
@@ -1130,6 +1231,7 @@ void RigidSolver::integratePositions(float h, const uint32_t* bodyIdx, size_t co
         if (!sb.active) continue;
         sb.com += sb.v * h;
         sb.rotation = rotateBy(sb.rotation, sb.w * h);
+        sb.rotationMatrix = glm::mat3_cast(sb.rotation);
     }
 }
 
@@ -1186,11 +1288,11 @@ void RigidSolver::solveContacts(const RigidSettings& settings, float h, bool use
         if (!a.active && !bActive) continue;
         // Current separation, linearised about detection: the material points that met at
         // `point` have moved apart by (pA - pB) since.
-        const Vec3 pA = a.com + a.rotation * c.localArmA;
+        const Vec3 pA = a.com + a.rotationMatrix * c.localArmA;
         Vec3 pB = c.point;
         if (c.bodyB != kGround) {
             const SolverBody& b = mSolverBodies[size_t(c.bodyB)];
-            pB = b.com + b.rotation * c.localArmB;
+            pB = b.com + b.rotationMatrix * c.localArmB;
         }
         const float s = c.separation + glm::dot(c.normal, pA - pB);
         // Normal: a gap s > 0 may close within the sub-step (speculative: v_n >= -s/h); within

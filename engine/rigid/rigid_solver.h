@@ -11,11 +11,19 @@
 //                  their world boxes, grown by their speculative margin; an insertion sort from
 //                  last step's order), so its cost follows the overlapping pairs; the pairs
 //                  are then sorted by (a, b) body index, ground first. A pair of two sleeping
-//                  or static bodies is skipped. Narrow phase, per pair: the surface points of
-//                  one body against the other's phi (both ways) or against the ground plane;
-//                  candidates within a speculative margin are reduced to at most
-//                  maxContactsPerPair (deepest; farthest; largest triangle; largest area on the
-//                  other side; then farthest-point spread, all weighted towards deep points).
+//                  or static bodies is skipped. A pair's margin is speculativeDistance plus
+//                  the bodies' relative motion over the step (|dt (vA - vB)| + dt |w| r of each;
+//                  against the ground only a downward motion counts), so bodies falling side by
+//                  side are no pair. Narrow phase, per pair: the surface points of one body
+//                  against the other's phi (both ways) or against the ground plane; a point is
+//                  sampled only within its own margin (speculativeDistance + dt |v_rel| at that
+//                  point) and kept as a candidate when its gap could close within the step
+//                  (gap <= speculativeDistance + dt * its closing speed). Candidates are reduced
+//                  to at most maxContactsPerPair (deepest; farthest; largest triangle; largest
+//                  area on the other side; then farthest-point spread, all weighted towards deep
+//                  points), choosing beyond the deepest only points that support it (within
+//                  slop/2 of its depth, or of touching when it penetrates, or closing on it
+//                  within the step) and a cell apart: a sphere's contact is one point.
 //                  Contact reuse (Jolt's body-pair cache): when both bodies of a pair are slow
 //                  (below the sleep speeds, sleepTimer > 0, or static), the pair's contacts are
 //                  found at its relative pose snapped to a lattice (reuseDistance, reuseAngle)
@@ -96,6 +104,8 @@ struct RigidSettings {
                                         // pile never sleeps. A solid sphere rolling on the
                                         // ground decelerates at 5/7 c_rr g. 0.05: the lattice
                                         // pile of 216 spheres sleeps 2.5-3.3 s after landing
+                                        // (2.1 s with one contact per sphere pair, the support
+                                        // rule of the narrow phase; the figures below are older)
                                         // (0: ~4.4 s, 0.02: ~3.5 s, 0.06: ~2.1 s; chaotic, one
                                         // run each); above it the 10-box tower at 12 sub-steps
                                         // drifts past 2 mm (0.06: 9.8 mm).
@@ -208,6 +218,7 @@ private:
     struct SolverBody {
         Vec3 com{0.0f};     // m, world
         Quat rotation{1.0f, 0.0f, 0.0f, 0.0f};
+        Mat3 rotationMatrix{1.0f};  // of `rotation`, kept with it (the contacts' arms)
         Vec3 v{0.0f}, w{0.0f};
         float invMass = 0.0f;
         Mat3 invInertia{0.0f};  // world, fixed during the step
@@ -251,6 +262,8 @@ private:
         Vec3i dims{0};
         std::vector<uint32_t> start;  // per bucket (x fastest), then the end
         std::vector<uint32_t> order;  // point indices by bucket, ascending within one
+        std::vector<Vec3> points;     // m, local: the points in that order (read in sequence)
+        std::vector<Vec3> bucketLo, bucketHi;  // m, local: per bucket, its points' box
         Vec3 center{0.0f};    // m, local
         float radius = 0.0f;  // m, local: farthest point from center
     };
@@ -258,6 +271,7 @@ private:
     struct PairScratch {  // reused between steps: no allocation once warmed up
         std::vector<Candidate> candidates;
         std::vector<float> dist2;
+        std::vector<float> closing;  // m/s, per candidate
         std::vector<size_t> kept;
         int candidateCount = 0;
         bool reused = false;
@@ -277,10 +291,11 @@ private:
                       const std::vector<RigidBody>& bodies, const Pair& pair, PairScratch* scratch,
                       std::vector<RigidContact>* out) const;
     // Contacts of body a (index ia) against body b (ib, or the ground when b is null) at the
-    // given poses and world boxes (lo, hi).
+    // given poses and world boxes (lo, hi). motionDt (s): the step over which the bodies'
+    // velocities may close a gap (candidates that cannot are dropped); 0: the bodies taken as still.
     void detectPair(const RigidSettings& settings, const RigidBody& a, const RigidShape& shapeA,
                     const Vec3& loA, const Vec3& hiA, const RigidBody* b, const RigidShape* shapeB,
-                    const Vec3& loB, const Vec3& hiB, int ia, int ib, float margin,
+                    const Vec3& loB, const Vec3& hiB, int ia, int ib, float margin, float motionDt,
                     PairScratch* scratch, std::vector<RigidContact>* out) const;
     void wakeIslands(const std::vector<RigidBody>& bodies, std::vector<uint8_t>* woken);
     void sleepIslands(const RigidSettings& settings, float dt, const std::vector<RigidShape>& shapes,
@@ -312,6 +327,11 @@ private:
     std::vector<SolverBody> mSolverBodies;
     std::vector<Vec3> mWorldMin, mWorldMax;  // per body, m
     std::vector<float> mReach;               // per body, m: speculative reach this step
+    std::vector<float> mRadius;              // per body, m: bounding radius about the COM
+    std::vector<float> mFar;                 // per body, m: farthest local-box corner from the origin
+    std::vector<uint8_t> mResting;           // per body: may use reused contacts
+    std::vector<Vec3> mStepDisp;             // per body, m: dt * linear velocity (0 at rest)
+    std::vector<float> mStepSpin;            // per body, m: dt * |w| * bounding radius
     std::vector<PointIndex> mPointIndex;     // per body
     std::vector<float> mSweepLo;             // per body: low x of the grown box
     std::vector<int> mOrder;                 // bodies by (mSweepLo, index): the sweep's order

@@ -193,6 +193,42 @@ TEST(RigidReuse, SameResultsForOneAndTwoThreadsAndAfterAResume) {
     }
 }
 
+TEST(RigidMargins, BodiesFallingSideBySideAreNoPairAndAFastFallIsStillCaught) {
+    // The pair margin follows the relative motion: two boxes 3 cm apart falling together at
+    // 3 m/s (5 cm a step each, more than the gap) do not approach each other: no pair.
+    const TestBox box(Vec3(0.0f), Vec3(0.1f, 0.05f, 0.08f), 0.02f);
+    const std::vector<RigidShape> shapes(2, box.shape());
+    RigidSettings settings;
+    settings.ground = false;
+    std::vector<RigidBody> bodies = {box.body(kDensity, Vec3(0.0f, 1.0f, 0.0f)),
+                                     box.body(kDensity, Vec3(0.23f, 1.0f, 0.0f))};
+    for (RigidBody& b : bodies) b.linearVelocity = Vec3(0.0f, -3.0f, 0.0f);
+    RigidSolver solver;
+    RigidStats stats;
+    solver.step(settings, kDt, kGravity, shapes, &bodies, &stats);
+    std::printf("side by side at 3 m/s, 3 cm apart: %d pairs (0 expected; each body reaches 5 cm)\n", stats.pairsOverlapping);
+    EXPECT_EQ(stats.pairsOverlapping, 0);
+
+    // A box approaching a static one at 3 m/s from 4 cm above (closer than one step's travel):
+    // its own closing speed keeps the speculative contacts, it lands on top, not in it.
+    bodies = {box.body(kDensity, Vec3(0.0f, 0.05f, 0.0f)), box.body(kDensity, Vec3(0.01f, 0.19f, 0.0f))};
+    bodies[0].dynamic = false;
+    bodies[1].linearVelocity = Vec3(0.0f, -3.0f, 0.0f);
+    float deepest = 0.0f;
+    for (int n = 0; n < 60; ++n) {
+        solver.step(settings, kDt, kGravity, shapes, &bodies, &stats);
+        ASSERT_FALSE(stats.nonFinite);
+        deepest = std::max(deepest, stats.maxPenetration);
+    }
+    const float gap = lowestY(box, bodies[1]) - highestY(box, bodies[0]);
+    std::printf("fast landing on a static box: deepest contact %.3g mm, resting gap %.3g mm (limits: half a "
+                "cell, %.3g mm)\n", 1e3 * deepest, 1e3 * gap, 1e3 * 0.5f * box.spacing);
+    EXPECT_LT(deepest, 0.5f * box.spacing);
+    EXPECT_GT(gap, -0.5f * box.spacing);
+    EXPECT_LT(gap, 0.5f * box.spacing);
+    EXPECT_LT(glm::length(bodies[1].linearVelocity), 0.05f);
+}
+
 TEST(RigidScene, FourThousandNinetySixSolidsParseAndOneMoreIsRefused) {
     auto scene = [](int count) {
         std::string text = "{ \"solids\": [";
