@@ -248,3 +248,36 @@ TEST(RigidScene, FourThousandNinetySixSolidsParseAndOneMoreIsRefused) {
 
 }  // namespace
 }  // namespace corrode
+
+namespace corrode {
+namespace {
+using namespace testing_boxes;
+
+// Rolling resistance's lever is the moving body's (issue 29): a 10 cm cube whose centre of mass
+// overhangs the edge of a tall static slab (body 0, the pair's A) by 1 cm tips over the edge and
+// falls off. With the lever taken from A's COM (the slab's, 40 cm under the contact) the
+// resistance, c_rr * 0.4 m * N, outweighed gravity's torque (1 cm * N) and held the cube on the
+// edge, as it held WallScene's corner on two contacts in the notch.
+TEST(RigidRolling, CubeOverhangingAStaticSlabTipsOff) {
+    const TestBox slab(Vec3(0.0f), Vec3(0.3f, 0.4f, 0.3f), 0.02f);
+    const TestBox cube(Vec3(0.0f), Vec3(0.05f), 0.01f);
+    const std::vector<RigidShape> shapes{slab.shape(), cube.shape()};
+    RigidSettings settings;
+    settings.allowSleep = false;
+    std::vector<RigidBody> bodies{slab.body(kDensity, Vec3(0.0f, 0.4f, 0.0f)),
+                                  cube.body(kDensity, Vec3(0.31f, 0.851f, 0.0f))};
+    bodies[0].dynamic = false;
+    RigidSolver solver;
+    RigidStats stats;
+    for (int n = 0; n < 90; ++n) {  // 1.5 s
+        solver.step(settings, kDt, kGravity, shapes, &bodies, &stats);
+        ASSERT_FALSE(stats.nonFinite);
+    }
+    const float y = bodies[1].worldCom().y;
+    std::printf("cube over the slab's edge: COM y %.3f m after 1.5 s (slab top 0.8 m; must be below)\n", y);
+    EXPECT_LT(y, 0.75f) << "the cube stayed on the edge";
+    EXPECT_EQ(bodies[0].pose.translation, Vec3(0.0f, 0.4f, 0.0f));
+}
+
+}  // namespace
+}  // namespace corrode
