@@ -96,8 +96,10 @@ struct RigidSettings {
     float maxAngularSpeed = 100.0f;     // rad/s, clamp for stability
     float rollingResistance = 0.05f;    // c_rr, [0, 0.2]: at each contact a torque opposing the
                                         // bodies' relative rotation, at most c_rr r lambda_n
-                                        // (r: A's COM height over the contact along the normal;
-                                        // Box2D v3's rolling resistance). Real solids roll with
+                                        // (r: the moving body's COM height over the contact
+                                        // along the normal, the smaller of the two when both
+                                        // move; a static A's far COM would hold a piece on a
+                                        // two-point hinge; Box2D v3's rolling resistance). Real solids roll with
                                         // c_rr ~ 0.001 (steel on steel) to 0.01-0.1 (rubber,
                                         // stone or wood on soft ground); without it a sphere or
                                         // rounded piece rolls forever on flat ground and its
