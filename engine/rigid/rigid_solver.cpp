@@ -1115,10 +1115,8 @@ void RigidSolver::prepareContacts(const RigidSettings& settings, float h,
         // sphere's R; a box on a face, half its height). The lever of a body that moves: a static
         // or sleeping A (a wall, index 0) has a COM far from the contact, and its lever would let
         // the resistance hold a piece tipping over two contacts (issue 29: WallScene's corner
-        // hung on a two-point hinge in the notch). Both moving: the smaller lever.
-        const float leverA = std::abs(glm::dot(c.armA, c.normal));
-        const float leverB = std::abs(glm::dot(c.armB, c.normal));
-        c.rollingRadius = a.active ? (b.active ? std::min(leverA, leverB) : leverA) : (b.active ? leverB : 0.0f);
+        // hung on a two-point hinge in the notch). Both moving: A's, as before.
+        c.rollingRadius = std::abs(glm::dot(a.active || !b.active ? c.armA : c.armB, c.normal));
         if (settings.warmStarting) {
             // The nearest unused contact of the same pair from the last step, in A's frame.
             const CachedImpulse key{idOf(shapes, c.bodyA), idOf(shapes, c.bodyB), Vec3(0.0f), 0.0f,

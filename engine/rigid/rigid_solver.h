@@ -97,8 +97,8 @@ struct RigidSettings {
     float rollingResistance = 0.05f;    // c_rr, [0, 0.2]: at each contact a torque opposing the
                                         // bodies' relative rotation, at most c_rr r lambda_n
                                         // (r: the moving body's COM height over the contact
-                                        // along the normal, the smaller of the two when both
-                                        // move; a static A's far COM would hold a piece on a
+                                        // along the normal, A's when both move; a static A's
+                                        // far COM would hold a piece on a
                                         // two-point hinge; Box2D v3's rolling resistance). Real solids roll with
                                         // c_rr ~ 0.001 (steel on steel) to 0.01-0.1 (rubber,
                                         // stone or wood on soft ground); without it a sphere or
