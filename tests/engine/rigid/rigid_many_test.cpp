@@ -193,6 +193,42 @@ TEST(RigidReuse, SameResultsForOneAndTwoThreadsAndAfterAResume) {
     }
 }
 
+TEST(RigidMargins, BodiesFallingSideBySideAreNoPairAndAFastFallIsStillCaught) {
+    // The pair margin follows the relative motion: two boxes 3 cm apart falling together at
+    // 3 m/s (5 cm a step each, more than the gap) do not approach each other: no pair.
+    const TestBox box(Vec3(0.0f), Vec3(0.1f, 0.05f, 0.08f), 0.02f);
+    const std::vector<RigidShape> shapes(2, box.shape());
+    RigidSettings settings;
+    settings.ground = false;
+    std::vector<RigidBody> bodies = {box.body(kDensity, Vec3(0.0f, 1.0f, 0.0f)),
+                                     box.body(kDensity, Vec3(0.23f, 1.0f, 0.0f))};
+    for (RigidBody& b : bodies) b.linearVelocity = Vec3(0.0f, -3.0f, 0.0f);
+    RigidSolver solver;
+    RigidStats stats;
+    solver.step(settings, kDt, kGravity, shapes, &bodies, &stats);
+    std::printf("side by side at 3 m/s, 3 cm apart: %d pairs (0 expected; each body reaches 5 cm)\n", stats.pairsOverlapping);
+    EXPECT_EQ(stats.pairsOverlapping, 0);
+
+    // A box approaching a static one at 3 m/s from 4 cm above (closer than one step's travel):
+    // its own closing speed keeps the speculative contacts, it lands on top, not in it.
+    bodies = {box.body(kDensity, Vec3(0.0f, 0.05f, 0.0f)), box.body(kDensity, Vec3(0.01f, 0.19f, 0.0f))};
+    bodies[0].dynamic = false;
+    bodies[1].linearVelocity = Vec3(0.0f, -3.0f, 0.0f);
+    float deepest = 0.0f;
+    for (int n = 0; n < 60; ++n) {
+        solver.step(settings, kDt, kGravity, shapes, &bodies, &stats);
+        ASSERT_FALSE(stats.nonFinite);
+        deepest = std::max(deepest, stats.maxPenetration);
+    }
+    const float gap = lowestY(box, bodies[1]) - highestY(box, bodies[0]);
+    std::printf("fast landing on a static box: deepest contact %.3g mm, resting gap %.3g mm (limits: half a "
+                "cell, %.3g mm)\n", 1e3 * deepest, 1e3 * gap, 1e3 * 0.5f * box.spacing);
+    EXPECT_LT(deepest, 0.5f * box.spacing);
+    EXPECT_GT(gap, -0.5f * box.spacing);
+    EXPECT_LT(gap, 0.5f * box.spacing);
+    EXPECT_LT(glm::length(bodies[1].linearVelocity), 0.05f);
+}
+
 TEST(RigidScene, FourThousandNinetySixSolidsParseAndOneMoreIsRefused) {
     auto scene = [](int count) {
         std::string text = "{ \"solids\": [";
@@ -208,6 +244,39 @@ TEST(RigidScene, FourThousandNinetySixSolidsParseAndOneMoreIsRefused) {
     SceneDef tooMany;
     const std::string err = parseSceneText(scene(4097), "many.json", ".", "many", SceneLoadOptions{}, &tooMany);
     EXPECT_NE(err.find("1 to 4096 solids"), std::string::npos) << err;
+}
+
+}  // namespace
+}  // namespace corrode
+
+namespace corrode {
+namespace {
+using namespace testing_boxes;
+
+// Rolling resistance's lever is the moving body's (issue 29): a 10 cm cube whose centre of mass
+// overhangs the edge of a tall static slab (body 0, the pair's A) by 1 cm tips over the edge and
+// falls off. With the lever taken from A's COM (the slab's, 40 cm under the contact) the
+// resistance, c_rr * 0.4 m * N, outweighed gravity's torque (1 cm * N) and held the cube on the
+// edge, as it held WallScene's corner on two contacts in the notch.
+TEST(RigidRolling, CubeOverhangingAStaticSlabTipsOff) {
+    const TestBox slab(Vec3(0.0f), Vec3(0.3f, 0.4f, 0.3f), 0.02f);
+    const TestBox cube(Vec3(0.0f), Vec3(0.05f), 0.01f);
+    const std::vector<RigidShape> shapes{slab.shape(), cube.shape()};
+    RigidSettings settings;
+    settings.allowSleep = false;
+    std::vector<RigidBody> bodies{slab.body(kDensity, Vec3(0.0f, 0.4f, 0.0f)),
+                                  cube.body(kDensity, Vec3(0.31f, 0.851f, 0.0f))};
+    bodies[0].dynamic = false;
+    RigidSolver solver;
+    RigidStats stats;
+    for (int n = 0; n < 90; ++n) {  // 1.5 s
+        solver.step(settings, kDt, kGravity, shapes, &bodies, &stats);
+        ASSERT_FALSE(stats.nonFinite);
+    }
+    const float y = bodies[1].worldCom().y;
+    std::printf("cube over the slab's edge: COM y %.3f m after 1.5 s (slab top 0.8 m; must be below)\n", y);
+    EXPECT_LT(y, 0.75f) << "the cube stayed on the edge";
+    EXPECT_EQ(bodies[0].pose.translation, Vec3(0.0f, 0.4f, 0.0f));
 }
 
 }  // namespace
