@@ -84,7 +84,7 @@ std::string World::addBody(const BodyDef& def, BodyId* id) {
     mSplit.reserveGrids = std::max(mSplit.reserveGrids, pieceGridCount(body));
     reservePieceStorage(size_t(-1));
 
-    body.id = mNextId++;
+    body.id = mClock.nextId++;
     if (id) *id = body.id;
     mBodies.push_back(std::move(body));
     return {};
@@ -109,14 +109,14 @@ void World::addBuiltBody(Body body) {
     body.levelSet.bricks.setAll(BrickMask::Dirty);
     body.meshVersion = 0;
     remesh(&body);
-    mNextId = std::max(mNextId, body.id + 1);
+    mClock.nextId = std::max(mClock.nextId, body.id + 1);
     mBodies.push_back(std::move(body));
 }
 
 void World::restoreClock(const Clock& c) {
-    mTime = c.time;
-    mSteps = c.steps;
-    mNextId = std::max(c.nextId, mNextId);
+    mClock.time = c.time;
+    mClock.steps = c.steps;
+    mClock.nextId = std::max(c.nextId, mClock.nextId);
     mLedger.dissolvedMass = c.dissolvedMass;
 }
 
@@ -199,7 +199,7 @@ void World::setRigidMass(Body* body) {
 }
 
 void World::fire(Shot shot) {
-    shot.time = mTime;
+    shot.time = mClock.time;
     mShots.pending.push_back(shot);
     mShots.recorded.shots.push_back(shot);
 }
@@ -230,7 +230,7 @@ void World::playReplay(const Replay& replay) {
 void World::stepProjectiles(float dt) {
     // Shots due from a replay: those timed before the middle of this step, so a replay recorded
     // at this step rate fires each shot on the very step it was fired on.
-    mShots.player.due(mShots.playback, mTime + 0.5 * dt, &mShots.pending);
+    mShots.player.due(mShots.playback, mClock.time + 0.5 * dt, &mShots.pending);
     for (const Shot& s : mShots.pending) {
         mShots.balls.fire(s);
         mLedger.acidFired += s.params.acid;
@@ -249,7 +249,7 @@ void World::stepProjectiles(float dt) {
         // The display's log of impacts (splashes and ground stains; nothing here reads it).
         ProjectileImpact im;
         im.sequence = mImpactCount++;
-        im.time = mTime + dt;
+        im.time = mClock.time + dt;
         im.point = h.worldPoint;
         im.normal = h.worldNormal;
         im.radius = h.radius;
@@ -305,8 +305,8 @@ void World::step(float dt) {
     reservePieceStorage(kReserveBytesPerStep);
     // 9. The films' gas vents: bubbles under the liquid (figure 1), the air elsewhere.
     stepBubbles(dt);
-    mTime += dt;
-    ++mSteps;
+    mClock.time += dt;
+    ++mClock.steps;
 }
 
 void World::applyEdits() {
@@ -482,7 +482,7 @@ void World::separate(size_t index) {
         if (kept) {
             ++piece.meshVersion;  // a new body for the renderer even where no brick was re-meshed
         } else {
-            piece.id = mNextId++;
+            piece.id = mClock.nextId++;
             piece.name = parent.name + "." + std::to_string(piece.id);
             ++mFlags.piecesCreated;
             created.push_back(std::move(piece));

@@ -398,8 +398,8 @@ public:
     // Plays `replay` back: each shot fires at the first step starting at or after its time.
     void playReplay(const Replay& replay);
 
-    double time() const { return mTime; }
-    int64_t stepCount() const { return mSteps; }
+    double time() const { return mClock.time; }
+    int64_t stepCount() const { return mClock.steps; }
     const StepProfile& profile() const { return mProfile; }
     // What the last step's rigid solver did (bodies awake and asleep, pairs, contacts).
     const RigidStats& rigidStats() const { return mRigid.stats; }
@@ -416,7 +416,7 @@ public:
         BodyId nextId = 0;
         double dissolvedMass = 0.0;  // kg
     };
-    Clock clock() const { return {mTime, mSteps, mNextId, mLedger.dissolvedMass}; }
+    Clock clock() const { return {mClock.time, mClock.steps, mClock.nextId, mLedger.dissolvedMass}; }
     void restoreClock(const Clock& c);
 
     // Everything World::step reads from one step to the next besides the bodies and the
@@ -509,9 +509,12 @@ private:
     std::vector<uint8_t> mShapeChanged;  // per body index, this step
     std::vector<uint8_t> mRemoved;       // per body index, this step: dissolved
     std::vector<BodyId> mEdited;         // from markShapeChanged, for the next step
-    BodyId mNextId = 0;
-    double mTime = 0.0;
-    int64_t mSteps = 0;
+    // The clock (saved in State::clock, with mLedger.dissolvedMass).
+    struct ClockPart {
+        double time = 0.0;   // s since the start
+        int64_t steps = 0;   // World::step calls
+        BodyId nextId = 0;   // the id of the next body added
+    } mClock;
     // The ledger's totals besides the bodies' own (saved in State).
     struct LedgerPart {
         double dissolvedMass = 0.0;  // kg of pieces that dissolved
@@ -563,31 +566,41 @@ private:
     std::vector<ProjectileImpact> mImpacts;  // display output (impacts()), not saved
     uint64_t mImpactCount = 0;
     FluidPart mFluid;
-    std::vector<FluidSolidView> mFluidViews;  // scratch, rebuilt each fluid step
-    std::vector<BodyId> mCoupledSupported;    // scratch: bodies on a contact in the last rigid step
-    ScalarGrid mFluidMeshPhi;                 // scratch: the padded liquid level set meshed
-    std::vector<float> mSettleScratch;        // scratch: sediment before settling
+    // The fluid stage's scratch (none of it saved; rebuilt each fluid step).
+    struct FluidScratch {
+        std::vector<FluidSolidView> views;    // the bodies as the fluid sees them
+        std::vector<BodyId> coupledSupported; // bodies on a contact in the last rigid step
+        ScalarGrid meshPhi;                   // the padded liquid level set meshed
+        std::vector<float> settle;            // sediment before settling
+    } mFluidScratch;
     BubblePart mBubbles;                      // bubbles and the gas ledger (world_bubbles.cpp)
+    // The gas the bodies vent this step (scratch of world_bubbles.cpp, per brick slot).
     struct GasVent {
         int64_t cell;  // index in the body's grid
         double moles;  // mol vented from it this step
     };
-    std::vector<std::vector<GasVent>> mVentScratch;  // scratch: per brick slot, under the liquid
-    std::vector<double> mVentAir;                    // scratch: per brick slot, mol to the air
-    std::vector<FluidEmitter> mAcidEmitters;  // this step's emitters of acid pours (liquid mode)
-    double mLiquidAcidBefore = 0.0;           // mol in the liquid before the fluid stage
-    double mLiquidPouredStep = 0.0;           // mol the emitters bring this step
-    struct LiquidContact {                    // scratch of reactWithLiquid: one interface cell
+    struct GasVentPart {
+        std::vector<std::vector<GasVent>> underLiquid;  // per brick slot: cells under the liquid
+        std::vector<double> toAir;                      // per brick slot, mol to the air
+    } mGasVents;
+    // The acid in the liquid's per-step state (world_liquid_chem.cpp; none of it saved: the
+    // ledger it books into is mFluid.liquidAcid).
+    struct LiquidContact {                    // one interface cell of reactWithLiquid
         int body;
         int64_t cell;       // in the body's grids
         int64_t fluidCell;  // the liquid cell it draws from
         double demand;      // m^3/s: nu_acid k delta A
         double filmMoles = 0.0;  // mol of film acid that dissolves into fluidCell (gather only)
     };
-    std::vector<LiquidContact> mLiquidContacts;
-    std::vector<std::vector<LiquidContact>> mLiquidChunks;  // scratch: per chunk of bricks
-    std::vector<int64_t> mLiquidBricks;                      // scratch: a body's active bricks
-    std::vector<double> mLiquidDemand;        // m^3/s per fluid cell
+    struct LiquidAcidPart {
+        std::vector<FluidEmitter> emitters;  // this step's emitters of acid pours (liquid mode)
+        double before = 0.0;                 // mol in the liquid before the fluid stage
+        double pouredStep = 0.0;             // mol the emitters bring this step
+        std::vector<LiquidContact> contacts;
+        std::vector<std::vector<LiquidContact>> chunks;  // per chunk of bricks
+        std::vector<int64_t> bricks;                     // a body's active bricks
+        std::vector<double> demand;                      // m^3/s per fluid cell
+    } mLiquidAcid;
 };
 
 }  // namespace corrode

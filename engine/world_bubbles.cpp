@@ -93,8 +93,8 @@ void World::stepBubbles(float dt) {
             const std::vector<int64_t>& bricks = cs.wetBricks;
             const int64_t slots = int64_t(bricks.size());
             if (slots == 0) continue;
-            if (int64_t(mVentScratch.size()) < slots) mVentScratch.resize(size_t(slots));
-            mVentAir.assign(size_t(slots), 0.0);
+            if (int64_t(mGasVents.underLiquid.size()) < slots) mGasVents.underLiquid.resize(size_t(slots));
+            mGasVents.toAir.assign(size_t(slots), 0.0);
             const GridShape& shape = gas.shape();
             const double cellVolume = double(shape.spacing) * shape.spacing * shape.spacing;
             const Transform pose = b.pose();
@@ -108,7 +108,7 @@ void World::stepBubbles(float dt) {
             const float* liquidPhi = liquid ? fs.surface.phi().data().data() : nullptr;
             parallelFor(0, slots, 4, [&](int64_t s0, int64_t s1) {
                 for (int64_t slot = s0; slot < s1; ++slot) {
-                    std::vector<GasVent>& under = mVentScratch[size_t(slot)];
+                    std::vector<GasVent>& under = mGasVents.underLiquid[size_t(slot)];
                     under.clear();
                     double air = 0.0;
                     Vec3i lo, hi;
@@ -135,14 +135,14 @@ void World::stepBubbles(float dt) {
                                 }
                                 air += moles;
                             }
-                    mVentAir[size_t(slot)] = air;
+                    mGasVents.toAir[size_t(slot)] = air;
                 }
             });
             // In slot and cell order: the same bubbles for any thread count.
             BubblePart::Pending* pend = nullptr;
             for (int64_t slot = 0; slot < slots; ++slot) {
-                bp.gasToAir += mVentAir[size_t(slot)];
-                for (const GasVent& v : mVentScratch[size_t(slot)]) {
+                bp.gasToAir += mGasVents.toAir[size_t(slot)];
+                for (const GasVent& v : mGasVents.underLiquid[size_t(slot)]) {
                     if (!pend) pend = pendingFor(&bp.pending, b.id);
                     pend->moles += v.moles;
                     int made = 0;
@@ -150,7 +150,7 @@ void World::stepBubbles(float dt) {
                         const int i = int(v.cell % shape.size.x);
                         const int j = int((v.cell / shape.size.x) % shape.size.y);
                         const int k = int(v.cell / (int64_t(shape.size.x) * shape.size.y));
-                        uint64_t h = splitmix(uint64_t(mSteps) * 0x100000001b3ull ^ uint64_t(b.id));
+                        uint64_t h = splitmix(uint64_t(mClock.steps) * 0x100000001b3ull ^ uint64_t(b.id));
                         h = splitmix(h ^ uint64_t(v.cell));
                         h = splitmix(h ^ uint64_t(made));
                         const Vec3 jitter(unit(h) - 0.5f, unit(splitmix(h + 1)) - 0.5f, unit(splitmix(h + 2)) - 0.5f);

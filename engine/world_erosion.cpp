@@ -103,8 +103,8 @@ void World::settleSediment(float dt) {
     const float h = fs.cells.spacing;
     const ScalarGrid& phi = fs.surface.phi();
     const bool solids = fs.solidPhi.cellCount() == c.cellCount();
-    mSettleScratch.assign(c.data().begin(), c.data().end());
-    const std::vector<float>& old = mSettleScratch;
+    mFluidScratch.settle.assign(c.data().begin(), c.data().end());
+    const std::vector<float>& old = mFluidScratch.settle;
     const Vec3i n = fs.cells.size;
     auto open = [&](int64_t i) { return phi[i] < 0.0f && (!solids || fs.solidPhi[i] > 0.0f); };
     const SedimentSettings& sed = settings.sediment;
@@ -163,7 +163,7 @@ void World::erodeSolids(float dt) {
     if (!any) return;
     // The surfaces step once per interval, by the interval's time (WorldSettings::erosionInterval).
     const int interval = std::clamp(settings.erosionInterval, 1, 8);
-    if ((mSteps + 1) % interval != 0) return;
+    if ((mClock.steps + 1) % interval != 0) return;
     dt *= float(interval);
     FluidState& fs = mFluid.state;
     const Transform frame = mFluid.config.pose;

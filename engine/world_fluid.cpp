@@ -76,13 +76,13 @@ std::string World::rebuildFluid() {
     mFluid.built = true;
     mFluid.stats = FluidStats{};
     // The solids first, so the starting volume counts only the liquid outside them.
-    mFluidViews.clear();
+    mFluidScratch.views.clear();
     for (const Body& b : mBodies) {
         FluidSolidView v = fluidView(b);
         v.version = 0;
-        mFluidViews.push_back(std::move(v));
+        mFluidScratch.views.push_back(std::move(v));
     }
-    updateSolids(mFluidViews, &mFluid.state);
+    updateSolids(mFluidScratch.views, &mFluid.state);
     fillLiquidAcid();  // the baths' acid liquid (world_liquid_chem.cpp)
     mFluid.initialVolume = mFluid.state.surface.volume();
     mFluid.sediment = FluidPart::SedimentLedger{};
@@ -153,8 +153,8 @@ void World::stepFluidStage(float dt) {
     const Transform fluidFrame = mFluid.config.pose;
     // 4.1: each body as the fluid sees it, through its pose. A body is sampled again only when
     // its version changes: its pose (rigid motion) or its surface (a new mesh).
-    mFluidViews.clear();
-    mFluidViews.reserve(mBodies.size());
+    mFluidScratch.views.clear();
+    mFluidScratch.views.reserve(mBodies.size());
     for (const Body& b : mBodies) {
         FluidSolidView v = fluidView(b);
         uint64_t h = mix64(0, b.meshVersion);
@@ -168,9 +168,9 @@ void World::stepFluidStage(float dt) {
                 h = mix64(h, floatBits(f));
         v.version = h;
         v.id = b.id;
-        mFluidViews.push_back(std::move(v));
+        mFluidScratch.views.push_back(std::move(v));
     }
-    updateSolids(mFluidViews, &fs);
+    updateSolids(mFluidScratch.views, &fs);
     coupleBodies();
     // The coupled bodies moved with their velocity for one step since the last call (the rigid
     // stage runs after this one), none before the first.
@@ -189,7 +189,7 @@ void World::stepFluidStage(float dt) {
     if (!fs.coupling.bodies.empty()) {
         const int S = std::clamp(settings.rigid.substeps, 1, 16);
         const Vec3 lag = mFluid.settings.gravity * (dt * float(S - 1) / float(2 * S));
-        std::vector<BodyId>& supported = mCoupledSupported;
+        std::vector<BodyId>& supported = mFluidScratch.coupledSupported;
         supported.clear();
         for (const RigidContact& k : mRigid.solver.contacts()) {
             if (!(k.maxNormalImpulse > 0.0f)) continue;
@@ -201,10 +201,10 @@ void World::stepFluidStage(float dt) {
             if (!std::binary_search(supported.begin(), supported.end(), BodyId(c.id))) c.velocity -= lag;
     }
     const double sedimentBefore = suspendedSediment(fs);
-    if (mFluid.hoseOn || !mAcidEmitters.empty()) {
+    if (mFluid.hoseOn || !mLiquidAcid.emitters.empty()) {
         FluidSettings withHose = mFluid.settings;
         if (mFluid.hoseOn) withHose.emitters.push_back(mFluid.hose);
-        withHose.emitters.insert(withHose.emitters.end(), mAcidEmitters.begin(), mAcidEmitters.end());
+        withHose.emitters.insert(withHose.emitters.end(), mLiquidAcid.emitters.begin(), mLiquidAcid.emitters.end());
         mFluid.stats = stepFluid(withHose, dt, &fs);
     } else {
         mFluid.stats = stepFluid(mFluid.settings, dt, &fs);
@@ -312,7 +312,7 @@ void World::meshLiquidSurface() {
     GridShape padded = c;
     padded.size += 2;
     padded.origin -= c.spacing;
-    if (!(mFluidMeshPhi.shape() == padded)) mFluidMeshPhi.reset(padded);
+    if (!(mFluidScratch.meshPhi.shape() == padded)) mFluidScratch.meshPhi.reset(padded);
     const float h = c.spacing;
     const bool solids = fs.solidPhi.cellCount() == phi.cellCount();
     parallelFor(0, padded.size.z, 1, [&](int64_t k0, int64_t k1) {
@@ -325,10 +325,10 @@ void World::meshLiquidSurface() {
                         v = phi.at(ci, cj, ck);
                         if (solids) v = std::max(v, -fs.solidPhi.at(ci, cj, ck) - 0.5f * h);
                     }
-                    mFluidMeshPhi.at(i, j, k) = v;
+                    mFluidScratch.meshPhi.at(i, j, k) = v;
                 }
     });
-    marchingCubes(mFluidMeshPhi, &mFluid.surfaceMesh);
+    marchingCubes(mFluidScratch.meshPhi, &mFluid.surfaceMesh);
     for (Vec3& q : mFluid.surfaceMesh.positions) q = fluidFrame.toWorld(q);
     for (Vec3& n : mFluid.surfaceMesh.normals) n = fluidFrame.dirToWorld(n);
     ++mFluid.surfaceVersion;

@@ -117,14 +117,14 @@ void World::fillLiquidAcid() {
 }
 
 void World::beginLiquidAcid(float dt) {
-    mAcidEmitters.clear();
-    mLiquidPouredStep = 0.0;
+    mLiquidAcid.emitters.clear();
+    mLiquidAcid.pouredStep = 0.0;
     if (!liquidAcidOn()) return;
     const FluidState& fs = mFluid.state;
     const Transform& frame = mFluid.config.pose;
     const float h = mFluid.config.spacing;
     for (const AcidPour& pour : settings.sources.pours) {
-        const double moles = pourMoles(pour, mTime, dt);
+        const double moles = pourMoles(pour, mClock.time, dt);
         if (!(moles > 0.0) || !(dt > 0.0f)) continue;
         FluidEmitter e;
         e.direction = glm::normalize(frame.dirToLocal(pour.direction));
@@ -142,8 +142,8 @@ void World::beginLiquidAcid(float dt) {
         e.acid = pour.concentration;
 
         e.temperature = pour.temperature;
-        mAcidEmitters.push_back(e);
-        mLiquidPouredStep += moles;
+        mLiquidAcid.emitters.push_back(e);
+        mLiquidAcid.pouredStep += moles;
     }
     auto emitted = [&](const FluidEmitter& e) {
         if (!e.enabled || !(e.acid > 0.0f)) return 0.0;
@@ -151,9 +151,9 @@ void World::beginLiquidAcid(float dt) {
         const double s = frame.scale;
         return double(e.acid) * speed * s * kPi * double(e.radius) * e.radius * s * s * dt;
     };
-    for (const FluidEmitter& e : mFluid.settings.emitters) mLiquidPouredStep += emitted(e);
-    if (mFluid.hoseOn) mLiquidPouredStep += emitted(mFluid.hose);
-    mLiquidAcidBefore = liquidAcidMoles(mFluid);
+    for (const FluidEmitter& e : mFluid.settings.emitters) mLiquidAcid.pouredStep += emitted(e);
+    if (mFluid.hoseOn) mLiquidAcid.pouredStep += emitted(mFluid.hose);
+    mLiquidAcid.before = liquidAcidMoles(mFluid);
 }
 
 void World::endLiquidAcid(float dt) {
@@ -169,10 +169,10 @@ void World::endLiquidAcid(float dt) {
     const double after = liquidAcidMoles(mFluid);
     const double brought = mFluid.stats.acidEmitted * s3;
     const double out = mFluid.stats.acidOutflow * s3;
-    led.corrected += std::abs(after - (mLiquidAcidBefore + brought - out));
+    led.corrected += std::abs(after - (mLiquidAcid.before + brought - out));
     led.poured += brought;
     mLedger.acidPoured += brought;
-    led.outflow += mLiquidAcidBefore + brought - after;
+    led.outflow += mLiquidAcid.before + brought - after;
 }
 
 void World::dissolveBallsInLiquid() {
@@ -211,8 +211,8 @@ void World::reactWithLiquid(float dt) {
     const double vf = worldCellVolume(fs);
     const float outWorld = fs.cells.spacing * fs.config.pose.scale;  // one fluid cell out
     const double delta = settings.chemistry.filmThickness;
-    mLiquidDemand.assign(size_t(fs.acid.cellCount()), 0.0);
-    mLiquidContacts.clear();
+    mLiquidAcid.demand.assign(size_t(fs.acid.cellCount()), 0.0);
+    mLiquidAcid.contacts.clear();
     const Vec3 boxLo = fs.config.pose.toWorld(fs.cells.origin);
     const Vec3 boxHi = fs.config.pose.toWorld(fs.cells.origin + fs.cells.extent());
     for (size_t bi = 0; bi < mBodies.size(); ++bi) {
@@ -234,17 +234,17 @@ void World::reactWithLiquid(float dt) {
         // of the thread count); each chunk lists its contacts and film moves in cell order, and
         // they are applied below serially in chunk order: the same as one serial pass.
         constexpr int64_t kChunk = 4;
-        mLiquidBricks.clear();
+        mLiquidAcid.bricks.clear();
         for (int64_t brick = 0; brick < mask.brickCount(); ++brick)
-            if (mask.active(brick)) mLiquidBricks.push_back(brick);
-        const int64_t bricks = int64_t(mLiquidBricks.size());
+            if (mask.active(brick)) mLiquidAcid.bricks.push_back(brick);
+        const int64_t bricks = int64_t(mLiquidAcid.bricks.size());
         const int64_t chunks = (bricks + kChunk - 1) / kChunk;
-        if (int64_t(mLiquidChunks.size()) < chunks) mLiquidChunks.resize(size_t(chunks));
+        if (int64_t(mLiquidAcid.chunks.size()) < chunks) mLiquidAcid.chunks.resize(size_t(chunks));
         ChemGrids& chem = b.chem;
         parallelReduce(
             int64_t(0), bricks, kChunk, 0,
             [&](int64_t b0, int64_t b1) {
-                std::vector<LiquidContact>& out = mLiquidChunks[size_t(b0 / kChunk)];
+                std::vector<LiquidContact>& out = mLiquidAcid.chunks[size_t(b0 / kChunk)];
                 out.clear();
                 // eq 14's rate depends only on the liquid's temperature, which neighbouring
                 // interface cells share (they touch the same fluid cell): computed once per value.
@@ -254,7 +254,7 @@ void World::reactWithLiquid(float dt) {
                 double lastK14 = 0.0;
                 for (int64_t bi2 = b0; bi2 < b1; ++bi2) {
                     Vec3i blo, bhi;
-                    mask.cellRange(mLiquidBricks[size_t(bi2)], &blo, &bhi);
+                    mask.cellRange(mLiquidAcid.bricks[size_t(bi2)], &blo, &bhi);
                     for (int k = blo.z; k < bhi.z; ++k)
                         for (int j = blo.y; j < bhi.y; ++j)
                             for (int i = blo.x; i < bhi.x; ++i) {
@@ -293,7 +293,7 @@ void World::reactWithLiquid(float dt) {
             [](int x, int y) { return x + y; });
         bool filmsMoved = false;
         for (int64_t ch = 0; ch < chunks; ++ch)
-            for (const LiquidContact& lc : mLiquidChunks[size_t(ch)]) {
+            for (const LiquidContact& lc : mLiquidAcid.chunks[size_t(ch)]) {
                 const int64_t f = lc.fluidCell;
                 if (lc.filmMoles > 0.0) {
                     const float before = fs.acid[f];
@@ -302,24 +302,24 @@ void World::reactWithLiquid(float dt) {
                     filmsMoved = true;
                 }
                 if (!(lc.demand > 0.0)) continue;
-                mLiquidContacts.push_back({lc.body, lc.cell, f, lc.demand, 0.0});
-                mLiquidDemand[size_t(f)] += lc.demand;
+                mLiquidAcid.contacts.push_back({lc.body, lc.cell, f, lc.demand, 0.0});
+                mLiquidAcid.demand[size_t(f)] += lc.demand;
             }
         if (filmsMoved) ++b.chem.version;
     }
-    if (mLiquidContacts.empty()) return;
+    if (mLiquidAcid.contacts.empty()) return;
     // Each contact's share of its cell's exact decay over the step; the acid and heat per fluid
-    // cell are summed in contact order and applied after (mLiquidDemand is reused for the acid).
+    // cell are summed in contact order and applied after (mLiquidAcid.demand is reused for the acid).
     const double cv = settings.chemistry.liquidHeatCapacity;
     const float maxT = settings.chemistry.maxTemperature;  // the liquid boils here
-    std::vector<double>& removed = mLiquidDemand;
+    std::vector<double>& removed = mLiquidAcid.demand;
     // The fraction each cell gives: computed from the demand before `removed` overwrites it.
-    for (LiquidContact& lc : mLiquidContacts) {
-        const double d = mLiquidDemand[size_t(lc.fluidCell)];
+    for (LiquidContact& lc : mLiquidAcid.contacts) {
+        const double d = mLiquidAcid.demand[size_t(lc.fluidCell)];
         if (d > 0.0) lc.demand = lc.demand / d * (1.0 - std::exp(-d * double(dt) / vf));  // share
     }
-    for (LiquidContact& lc : mLiquidContacts) removed[size_t(lc.fluidCell)] = 0.0;
-    for (const LiquidContact& lc : mLiquidContacts) {
+    for (LiquidContact& lc : mLiquidAcid.contacts) removed[size_t(lc.fluidCell)] = 0.0;
+    for (const LiquidContact& lc : mLiquidAcid.contacts) {
         Body& b = mBodies[size_t(lc.body)];
         const Material& m = b.material;
         const double available = double(fs.acid[lc.fluidCell]) * vf;  // mol, before this step's removal
@@ -345,7 +345,7 @@ void World::reactWithLiquid(float dt) {
         }
         ++chem.version;
     }
-    for (const LiquidContact& lc : mLiquidContacts) {
+    for (const LiquidContact& lc : mLiquidAcid.contacts) {
         double& r = removed[size_t(lc.fluidCell)];
         if (!(r > 0.0)) continue;
         fs.acid[lc.fluidCell] = std::max(0.0f, float(double(fs.acid[lc.fluidCell]) - r / vf));

@@ -28,7 +28,7 @@ void World::applyAcidSources(float dt) {
         }
     // Pours: this step's share of rate * duration lands where the stream first meets a solid.
     for (const AcidPour& pour : src.pours) {
-        const double moles = pourMoles(pour, mTime, dt);
+        const double moles = pourMoles(pour, mClock.time, dt);
         if (!(moles > 0.0)) continue;
         mLedger.acidPoured += moles;
         const Vec3 a = pour.position, end = pour.position + pour.direction * kPourReach;

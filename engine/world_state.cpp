@@ -4,7 +4,7 @@
 //
 // World's state, part by part, and where each goes (a new member is listed here, with where it
 // goes; each part saves and loads its own fields below):
-//   clock:           mTime, mSteps, mNextId and mLedger.dissolvedMass (State::clock)
+//   mClock           time, steps and the next body id, with mLedger.dissolvedMass: saved (State::clock)
 //   mLedger          the ledger's totals: saved (saveLedger)
 //   mEdited          markShapeChanged calls for the next step: saved
 //   mShots           balls in flight, pending shots, the recorded and played replay and its next
@@ -20,10 +20,10 @@
 //   mSplit           scratch and the piece reserve (remade from the bodies when they are added)
 //   per-step output: mProfile, mFlags (reset at the start of every step)
 //   display output:  mImpacts, mImpactCount (where balls landed; not saved, a resumed run starts a new log)
-//   scratch:         mShapeChanged (assigned every step), mRemoved (per step), mFluidViews, mCoupledSupported,
-//                    mFluidMeshPhi, mSettleScratch, mVentScratch, mVentAir, mAcidEmitters,
-//                    mLiquidAcidBefore, mLiquidPouredStep, mLiquidContacts, mLiquidChunks,
-//                    mLiquidBricks, mLiquidDemand
+//   scratch:         mShapeChanged (assigned every step), mRemoved (per step), mFluidScratch (the
+//                    fluid stage's views of the bodies, mesh and settling buffers), mGasVents (the
+//                    bodies' gas this step), mLiquidAcid (the acid in the liquid's emitters,
+//                    contacts and per-step sums; its ledger is mFluid.liquidAcid)
 #include "world.h"
 
 namespace corrode {
