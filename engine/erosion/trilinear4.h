@@ -24,9 +24,13 @@ inline float trilinearScalar(const ScalarGrid& g, const Vec3& local) {
     const GridShape& shape = g.shape();
     const Vec3 x = shape.toIndex(local);
     const Vec3 f = glm::floor(x);
-    const int i = int(f.x), j = int(f.y), k = int(f.z);
-    const float tx = x.x - f.x, ty = x.y - f.y, tz = x.z - f.z;
     const Vec3i n = shape.size;
+    // The index clamped to [-1, n] while still a float: a point far outside (or NaN) samples the
+    // border cells, as the clamps below give, and no float outside int's range is converted (UB;
+    // found by UBSan on the test's far points). The same corners and weights as unclamped.
+    auto index = [](float v, int size) { return int(std::fmin(std::fmax(v, -1.0f), float(size))); };
+    const int i = index(f.x, n.x), j = index(f.y, n.y), k = index(f.z, n.z);
+    const float tx = x.x - f.x, ty = x.y - f.y, tz = x.z - f.z;
     const int64_t i0 = std::clamp(i, 0, n.x - 1), i1 = std::clamp(i + 1, 0, n.x - 1);
     const int64_t j0 = std::clamp(j, 0, n.y - 1) * n.x, j1 = std::clamp(j + 1, 0, n.y - 1) * n.x;
     const int64_t sz = int64_t(n.x) * n.y;
@@ -129,10 +133,17 @@ struct Trilinear4 {
         const F4 xy = (F4{local.y, local.y, local.y, local.y} - oy) / sp - half;
         const F4 xz = (F4{local.z, local.z, local.z, local.z} - oz) / sp - half;
         const F4 fx = tri4::floor4(xx), fy = tri4::floor4(xy), fz = tri4::floor4(xz);
-        const I4 i = __builtin_convertvector(fx, I4), j = __builtin_convertvector(fy, I4),
-                 k = __builtin_convertvector(fz, I4);
-        const F4 tx = xx - fx, ty = xy - fy, tz = xz - fz;
         const I4 one = {1, 1, 1, 1};
+        // Clamped to [-1, size] while still floats, NaN to -1: trilinearScalar's index().
+        auto index = [](F4 f, I4 sizeMinusOne) {
+            const F4 lo = {-1.0f, -1.0f, -1.0f, -1.0f};
+            const F4 hi = __builtin_convertvector(sizeMinusOne + I4{1, 1, 1, 1}, F4);
+            f = f > lo ? f : lo;
+            f = f < hi ? f : hi;
+            return __builtin_convertvector(f, I4);
+        };
+        const I4 i = index(fx, nxm), j = index(fy, nym), k = index(fz, nzm);
+        const F4 tx = xx - fx, ty = xy - fy, tz = xz - fz;
         const I4 i0 = tri4::clamp4(i, nxm), i1 = tri4::clamp4(i + one, nxm);
         const I4 j0 = tri4::clamp4(j, nym), j1 = tri4::clamp4(j + one, nym);
         const I4 k0 = tri4::clamp4(k, nzm), k1 = tri4::clamp4(k + one, nzm);

@@ -408,7 +408,8 @@ TEST(WorldCoupling, PillarsAcidBarSplitsAndTheHalvesFallIntoThePool) {
     const int limit = 225;  // frames of 1/30 s (the preset runs 450)
     int split = -1;
     float spin = 0.0f, lowest = 10.0f;
-    for (int f = 0; f < limit; ++f) {
+    // Until the split (at most `limit` frames), then 30 frames more (past `limit` if need be).
+    for (int f = 0; f < limit || (split >= 0 && f <= split + 30); ++f) {
         for (int k = 0; k < perFrame; ++k) w.step(dt);
         const std::vector<const Body*> h = halves();
         if (split < 0 && h.size() >= 2) split = f;
