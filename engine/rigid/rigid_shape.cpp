@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <tuple>
 
 #include "core/assert.h"
@@ -40,6 +41,36 @@ void decimateSurfacePoints(const std::vector<Vec3>& points, float cellSize,
         const Vec3 f = glm::floor(g);
         const Vec3 d = g - f - 0.5f;
         entries.push_back({Vec3i(f), glm::dot(d, d), uint32_t(n)});
+    }
+    // Sorted by (cell z, y, x, dist2, index). With every cell coordinate within 2^20 of zero the
+    // same order is that of two packed integers, the cell's three coordinates offset by 2^20 in 21
+    // bits each, and dist2's bits (a float >= +0 orders as its bits) with the index: the sort, a
+    // large part of a re-mesh, compares two words instead of five fields.
+    constexpr int kBits = 21;
+    constexpr int64_t kOffset = int64_t(1) << (kBits - 1);
+    bool packable = true;
+    for (const Entry& e : entries)
+        for (int c = 0; c < 3; ++c) packable &= e.cell[c] > -kOffset && e.cell[c] < kOffset;
+    if (packable) {
+        struct Key {
+            uint64_t cell, rest;
+        };
+        std::vector<Key> keys(entries.size());
+        for (size_t n = 0; n < entries.size(); ++n) {
+            const Entry& e = entries[n];
+            uint32_t d;
+            std::memcpy(&d, &e.dist2, sizeof d);
+            keys[n].cell = (uint64_t(e.cell.z + kOffset) << (2 * kBits)) | (uint64_t(e.cell.y + kOffset) << kBits) |
+                           uint64_t(e.cell.x + kOffset);
+            keys[n].rest = (uint64_t(d) << 32) | e.index;
+        }
+        std::sort(keys.begin(), keys.end(), [](const Key& a, const Key& b) {
+            return a.cell != b.cell ? a.cell < b.cell : a.rest < b.rest;
+        });
+        out->clear();
+        for (size_t n = 0; n < keys.size(); ++n)
+            if (n == 0 || keys[n].cell != keys[n - 1].cell) out->push_back(points[uint32_t(keys[n].rest)]);
+        return;
     }
     std::sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) {
         return std::tie(a.cell.z, a.cell.y, a.cell.x, a.dist2, a.index) <

@@ -1,6 +1,10 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <random>
+#include <tuple>
 
 #include "rigid/rigid_body.h"
 #include "rigid/rigid_shape.h"
@@ -157,6 +161,54 @@ TEST(RigidShape, DecimateKeepsNearestPointPerCell) {
     computeBounds(pts, &lo, &hi);
     EXPECT_EQ(lo, Vec3(0.01f));
     EXPECT_EQ(hi, Vec3(0.15f, 0.05f, 0.15f));
+}
+
+// The plain decimation: every point keyed (cell z, y, x, distance to the cell's centre, index),
+// sorted, the first of each cell kept. decimateSurfacePoints sorts packed keys instead.
+std::vector<Vec3> referenceDecimate(const std::vector<Vec3>& points, float cellSize) {
+    struct Entry {
+        Vec3i cell;
+        float dist2;
+        uint32_t index;
+    };
+    std::vector<Entry> entries;
+    for (size_t n = 0; n < points.size(); ++n) {
+        const Vec3 g = points[n] / cellSize;
+        const Vec3 f = glm::floor(g);
+        const Vec3 d = g - f - 0.5f;
+        entries.push_back({Vec3i(f), glm::dot(d, d), uint32_t(n)});
+    }
+    std::sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) {
+        return std::tie(a.cell.z, a.cell.y, a.cell.x, a.dist2, a.index) <
+               std::tie(b.cell.z, b.cell.y, b.cell.x, b.dist2, b.index);
+    });
+    std::vector<Vec3> out;
+    for (size_t n = 0; n < entries.size(); ++n)
+        if (n == 0 || entries[n].cell != entries[n - 1].cell) out.push_back(points[entries[n].index]);
+    return out;
+}
+
+TEST(RigidShape, DecimateMatchesThePlainSortBitwise) {
+    // Random points on both sides of zero, duplicates (ties broken by index) and, in the last
+    // case, cells beyond the packed keys' 2^20 (the plain sort's path).
+    std::mt19937 rng(29);
+    int checked = 0, differ = 0;
+    for (int trial = 0; trial < 4; ++trial) {
+        const float extent = trial == 3 ? 3e5f : 2.0f;
+        std::uniform_real_distribution<float> u(-extent, extent);
+        std::vector<Vec3> pts;
+        for (int n = 0; n < 5000; ++n) pts.push_back(Vec3(u(rng), u(rng), u(rng)));
+        for (int n = 0; n < 500; ++n) pts.push_back(pts[size_t(n) * 7]);
+        const float cell = trial == 3 ? 0.1f : 0.05f * float(trial + 1);
+        std::vector<Vec3> out;
+        decimateSurfacePoints(pts, cell, &out);
+        const std::vector<Vec3> ref = referenceDecimate(pts, cell);
+        checked += int(ref.size());
+        if (out.size() != ref.size() || std::memcmp(out.data(), ref.data(), ref.size() * sizeof(Vec3)) != 0) ++differ;
+    }
+    std::printf("[ decimate ] %d kept points in 4 cases against the plain sort: %d cases differ (want 0)\n", checked,
+                differ);
+    EXPECT_EQ(differ, 0);
 }
 
 }  // namespace
