@@ -375,17 +375,19 @@ inline void corner4(const ClampedGrid& g, const F4 p[3], Corner4* c) {
     }
 }
 
+// The value at corner (dx, dy, dz) of each lane's cell, gathered lane by lane.
+inline F4 cornerValues4(const ClampedGrid& g, const Corner4& c, int dx, int dy, int dz) {
+    F4 v;
+    for (int l = 0; l < 4; ++l)
+        v[l] = g.d[c.base[l] + (dx ? c.ox[l] : 0) + (dy ? c.oy[l] : 0) + (dz ? c.oz[l] : 0)];
+    return v;
+}
+
 // The lerps four lanes at a time (the corners gathered per lane; the same a + (b - a) t per lane).
 inline void sampleClamped4(const ClampedGrid& g, const F4 p[3], float out[4]) {
     Corner4 c;
     corner4(g, p, &c);
-    const float* q[4] = {g.d + c.base[0], g.d + c.base[1], g.d + c.base[2], g.d + c.base[3]};
-    auto at = [&](int dx, int dy, int dz) {
-        F4 v;
-        for (int l = 0; l < 4; ++l)
-            v[l] = q[l][(dx ? c.ox[l] : 0) + (dy ? c.oy[l] : 0) + (dz ? c.oz[l] : 0)];
-        return v;
-    };
+    auto at = [&](int dx, int dy, int dz) { return cornerValues4(g, c, dx, dy, dz); };
     auto lerp = [](F4 a, F4 b, F4 t) { return a + (b - a) * t; };
     const F4 tx = c.t[0], ty = c.t[1], tz = c.t[2];
     const F4 c00 = lerp(at(0, 0, 0), at(1, 0, 0), tx);
@@ -401,13 +403,7 @@ inline void sampleClamped4(const ClampedGrid& g, const F4 p[3], float out[4]) {
 inline void rangeClamped4(const ClampedGrid& g, const F4 p[3], float lo[4], float hi[4]) {
     Corner4 c;
     corner4(g, p, &c);
-    const float* q[4] = {g.d + c.base[0], g.d + c.base[1], g.d + c.base[2], g.d + c.base[3]};
-    auto at = [&](int dx, int dy, int dz) {
-        F4 v;
-        for (int l = 0; l < 4; ++l)
-            v[l] = q[l][(dx ? c.ox[l] : 0) + (dy ? c.oy[l] : 0) + (dz ? c.oz[l] : 0)];
-        return v;
-    };
+    auto at = [&](int dx, int dy, int dz) { return cornerValues4(g, c, dx, dy, dz); };
     const F4 v[8] = {at(0, 0, 0), at(1, 0, 0), at(0, 1, 0), at(1, 1, 0),
                      at(0, 0, 1), at(1, 0, 1), at(0, 1, 1), at(1, 1, 1)};
     F4 a = v[0], b = v[0];
