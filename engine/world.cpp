@@ -284,14 +284,17 @@ void World::step(float dt) {
     stepFluidStage(dt);
     endLiquidAcid(dt);
     dissolveBallsInLiquid();
-    //    Erosion and deposition (5.1-5.2, world_erosion.cpp): per solid the shear and settling
-    //    speeds (eqs 7-11), moveSurface (eq 2), the measured mass into or out of the sediment.
-    erodeSolids(dt);
+    //    Erosion and deposition (5.1-5.2, world_erosion.cpp): the sediment settles (eq 10) and
+    //    the liquid's shear and settling are sampled for this step's speeds.
+    beginErosion(dt);
     //    The liquid's acid: films under it dissolve, the reaction draws from it.
     reactWithLiquid(dt);
-    // 1-3. Per solid: the acid's speed (eqs 13-17), the surface moves (eq 2, redistanced when
-    //      due), the acid follows it (section 6).
-    corrodeSolids(dt);
+    // 1-3. The surface step, per solid (stepSurfaces): the speed sources write F on the interface
+    //      cells, erosion and deposition (eqs 7-11) and the acid (eqs 13-17); ONE surface move
+    //      (eq 2: extend, advect, redistance when due, the measured mass change); the exchanges
+    //      after it: eroded mass into the liquid's sediment, deposited mass out of it, the acid
+    //      follows the surface (section 6).
+    stepSurfaces(dt);
     // 4. Marching cubes of the changed bricks.
     remeshChanged();
     // 5. Volume, mass, centre of mass and inertia (eqs 3-5); moving bodies eaten away dissolve.
@@ -320,25 +323,54 @@ void World::applyEdits() {
     mEdited.clear();
 }
 
-void World::corrodeSolids(float dt) {
-    // Chemistry (eqs 13-17) gives each surface its normal speed, and the surface moves along its
-    // normal, phi_t = F |grad phi| with F > 0 removing material (eq 2 with V = -F n), the acid
-    // following it (section 6); chem/corrosion.h. A solid with no acid is left bitwise untouched.
-    // With gas tracked, the films keep their gas here and stepBubbles vents it (step 9).
+void World::stepSurfaces(float dt) {
+    // Per body: the speed sources write F on the interface cells (erosion and deposition, then
+    // the acid), ONE surface move with their F, the exchanges after the motion (issue 22). The
+    // acid's chemistry (eqs 13-17) and its mass normalisation and debt apply to the acid's share
+    // of F alone (chem/corrosion.h); erosion's share is the liquid's shear and settling (eqs
+    // 7-11, world_erosion.cpp), its measured mass goes to the sediment. The surface moves along
+    // its normal, phi_t = F |grad phi| with F > 0 removing material (eq 2 with V = -F n). A body
+    // with one source this step moves as that source alone would move it (moveAcidSurface or
+    // moveSurface, chem/corrosion.h and erosion/surface_move.h); one with both moves once with
+    // their sum (moveSharedSurface), the measured mass split between the two ledgers. A solid
+    // with no speed is left bitwise untouched. With gas tracked, the films keep their gas here
+    // and stepBubbles vents it (step 9).
     ChemistrySettings filmChemistry = settings.chemistry;
     if (settings.trackGas) filmChemistry.gasVentRate = 0.0f;
     for (size_t i = 0; i < mBodies.size(); ++i) {
         Body& b = mBodies[i];
+        BodyErosion& e = b.erosion;
+        // 1. The speed sources: erosion and deposition (e.speed), the acid (corrosionScratch).
+        const bool eroding = erosionSpeed(&b);
         CorrosionStepResult r;
-        // The acid, a speed source: F on the interface cells.
         r.chemistry = acidSpeed(b.material, filmChemistry, b.density, dt, b.levelSet, &b.chem,
                                 &b.corrosionScratch, &b.ledger, &mProfile);
-        // The surface moves: extend, the acid's mass normalisation, advect, redistance when due,
-        // the measured mass change.
-        moveAcidSurface(b.material, filmChemistry, settings.advect, b.density, dt, &b.levelSet,
-                        &b.corrosionScratch, &b.ledger, &mProfile, &r);
-        // After the motion: the acid follows the surface.
+        const bool acid = r.chemistry.maxSpeed > 0.0f;
+        // 2. One surface move: extend, (the acid's share normalised), advect, redistance when
+        //    due, the measured mass change.
+        SurfaceMoveResult er;
+        if (eroding && acid &&
+            interfaceSpeedMax(b.levelSet, e.speed, &e.speedScratch.sources) > 0.0f) {
+            SecondSpeedSource second;
+            second.speed = &e.speed;
+            second.timeScale = float(mErosionStep.interval);
+            second.redistanceCells = settings.erosionRedistanceCells;
+            second.state = &e.move;
+            second.scratch = &e.scratch;
+            moveSharedSurface(b.material, filmChemistry, settings.advect, b.density, dt, second,
+                              &b.levelSet, &b.corrosionScratch, &b.ledger, &mProfile, &r, &er);
+        } else {
+            // One source at most moves: the other's F is 0 everywhere (both return at once).
+            if (eroding) er = moveErodingSurface(&b);
+            moveAcidSurface(b.material, filmChemistry, settings.advect, b.density, dt, &b.levelSet,
+                            &b.corrosionScratch, &b.ledger, &mProfile, &r);
+        }
+        mFlags.surfaceMoves += int(r.moved || er.moved);
+        mFlags.redistancings += int(r.redistanced || er.redistanced);
+        // 3. After the motion: the acid follows the surface; the eroded mass goes into the
+        //    liquid's sediment, the deposited mass comes out of it.
         if (r.moved) r.strandedAcid = carryAcid(filmChemistry, b.levelSet, &b.chem, &b.corrosionScratch, &mProfile);
+        exchangeSediment(i, er);
         mFlags.substepCapHit |= r.advect.capHit;
         mFlags.nonFinite |= r.chemistry.nonFinite;
         if (r.moved) mShapeChanged[i] = 1;

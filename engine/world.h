@@ -3,7 +3,8 @@
 // grids, its surface mesh and its rigid state) and the clock. World::step(dt) runs the paper's
 // pipeline as named, timed stages (StepProfile):
 //
-//   projectiles -> acid sources -> chemistry -> advect -> reinit -> re-mesh -> measures (eqs 3-5) -> pieces (4.3, eq 6) -> rigid
+//   projectiles -> acid sources -> fluid -> per body: speed sources (erosion, chemistry) -> one
+//   surface move (advect, reinit) -> exchanges -> re-mesh -> measures (eqs 3-5) -> pieces (4.3, eq 6) -> rigid
 //
 // Bodies are addressed by BodyId, stable across steps; indices into bodies() are not.
 
@@ -274,6 +275,9 @@ struct StepFlags {
     bool pressureNotConverged = false;  // a pressure solve stopped above its tolerance
     bool erosionUntracked = false;      // erosion moved a surface farther than its band allows in
                                         // one step: its measured mass may miss some (moveSurface)
+    int surfaceMoves = 0;               // surface moves (advections) this step: one per body whose
+                                        // surface moved, whatever its speed sources (stepSurfaces)
+    int redistancings = 0;              // of those, the moves that redistanced (or re-tracked)
 };
 
 struct WorldTotals {
@@ -478,7 +482,8 @@ private:
     void stepRigid(float dt);
     // World::step's stages (world.cpp), besides those below.
     void applyEdits();                // markShapeChanged's bodies: their level sets restored
-    void corrodeSolids(float dt);     // per body: acid speed, moveAcidSurface, carry (chem/corrosion.h)
+    void stepSurfaces(float dt);      // per body: the speed sources (erosion and deposition, the
+                                      // acid), ONE surface move, the exchanges after it (issue 22)
     void remeshChanged();             // marching cubes of the bodies whose shape changed
     void measureChanged();            // their measures (eqs 3-5); moving bodies eaten away dissolve
     void splitPieces();               // their pieces become bodies (section 4.3)
@@ -490,7 +495,13 @@ private:
     FluidSolidView fluidView(const Body& body) const;  // the body as the fluid sees it (no version)
     void coupleBodies();              // the dynamic bodies the fluid step couples (two-way)
     void pushBodies(float dt);        // their change of velocity from the liquid (two-way)
-    void erodeSolids(float dt);       // shear erosion and deposition of every body (5.1-5.2)
+    void beginErosion(float dt);      // the sediment settles; the fluid's grids for this step's
+                                      // erosion speeds (mErosionStep), when they are due
+    bool erosionSpeed(Body* body);    // its erosion and deposition speed into body->erosion.speed
+                                      // (eqs 7-11); false when it has none this step
+    SurfaceMoveResult moveErodingSurface(Body* body);  // moveSurface alone (erosion only)
+    void exchangeSediment(size_t index, const SurfaceMoveResult& r);  // after an erosion move:
+                                      // eroded mass into the sediment, deposited out of it
     void settleSediment(float dt);    // the suspended sediment sinks (eq 10), conservatively
     void stepBubbles(float dt);       // the films' gas vents: bubbles under the liquid, else air
     void addGasTotals(const ChemTally& all, WorldTotals* t) const;  // the gas ledger's terms
@@ -601,6 +612,16 @@ private:
         std::vector<int64_t> bricks;                     // a body's active bricks
         std::vector<double> demand;                      // m^3/s per fluid cell
     } mLiquidAcid;
+    // This step's erosion inputs (world_erosion.cpp beginErosion; not saved).
+    struct ErosionStep {
+        bool due = false;        // the erosion speeds are sampled and the surfaces move this step
+        float dt = 0.0f;         // s: the interval's time (WorldSettings::erosionInterval steps)
+        int interval = 1;        // steps
+        LiquidGrids grids;       // the fluid's grids, sampled directly
+        LiquidSampler liquid;
+        SedimentSampler sediment;
+        SettlingFluid settling;
+    } mErosionStep;
 };
 
 }  // namespace corrode

@@ -1,14 +1,19 @@
-// World's erosion and sedimentation stage (paper sections 5.1 and 5.2), after the fluid step:
+// World's erosion and sedimentation stages (paper sections 5.1 and 5.2), after the fluid step:
 //
 //   settle      the suspended sediment sinks relative to the liquid at the hindered Stokes
 //               velocity u_s f(c) (eq 10), in flux form between liquid cells, so no mass is made
 //               or lost by it
-//   per solid   erosion speed (eqs 7-9) where it is erodible, deposition speed (eq 11) where it
-//               accepts deposits, one moveSurface (erosion/surface_move.h): the surface moves
+//   per solid   (World::stepSurfaces, world.cpp, calls these in turn with the acid's stages)
+//               erosionSpeed: the erosion speed (eqs 7-9) where it is erodible, the deposition
+//               speed (eq 11) where it accepts deposits, a speed source on the interface cells;
+//               then the ONE surface move of the body: moveErodingSurface (moveSurface,
+//               erosion/surface_move.h) when erosion is its only source this step, else
+//               moveSharedSurface (chem/corrosion.h) with the acid's share: the surface moves
 //               along its normal (eq 2) and the mass it lost or gained is measured on its grids
-//   exchange    the measured eroded mass goes into the sediment of the fluid cells one cell out
-//               of where it left; the measured deposited mass comes out of the cells it settled
-//               from (erosion/surface_move.h spreadSurfaceMass), so the sediment ledger closes:
+//   exchange    exchangeSediment: the measured eroded mass goes into the sediment of the fluid
+//               cells one cell out of where it left; the measured deposited mass comes out of the
+//               cells it settled from (erosion/surface_move.h spreadSurfaceMass), so the sediment
+//               ledger closes:
 //                   initial + eroded = suspended + deposited + outflow
 //
 // Both speeds need the fluid: with it off, this stage does nothing.
@@ -153,7 +158,8 @@ bool World::dissolveIntoSediment(const Body& body) {
     return true;
 }
 
-void World::erodeSolids(float dt) {
+void World::beginErosion(float dt) {
+    mErosionStep.due = false;
     if (!mFluid.enabled || !mFluid.built || !(dt > 0.0f)) return;
     ScopedTimer timer(&mProfile.erosion);
     bool any = false;
@@ -164,27 +170,72 @@ void World::erodeSolids(float dt) {
     // The surfaces step once per interval, by the interval's time (WorldSettings::erosionInterval).
     const int interval = std::clamp(settings.erosionInterval, 1, 8);
     if ((mClock.steps + 1) % interval != 0) return;
-    dt *= float(interval);
+    ErosionStep& e = mErosionStep;
+    e.due = true;
+    e.interval = interval;
+    e.dt = dt * float(interval);
     FluidState& fs = mFluid.state;
     const Transform frame = mFluid.config.pose;
-    const float h = fs.cells.spacing;
-    const float l = h * frame.scale;  // m, world: one fluid cell (eq 9)
-    const double cellVolume = double(l) * l * l;
+    const float l = fs.cells.spacing * frame.scale;  // m, world: one fluid cell (eq 9)
     // The fluid's grids sampled directly (erosion/surface_speed.h LiquidGrids).
-    LiquidGrids grids;
-    for (int a = 0; a < 3; ++a) grids.velocity[a] = &fs.mac.component(a);
-    grids.liquidPhi = &fs.surface.phi();
-    grids.concentration = &fs.sediment;
-    grids.frame = frame;
-    LiquidSampler liquid;
-    liquid.grids = &grids;
-    liquid.cellSize = l;
-    SedimentSampler sediment;
-    sediment.grids = &grids;
-    sediment.cellSize = l;
-    SettlingFluid settling;
-    settling.density = mFluid.settings.density;
-    settling.viscosity = std::max(mFluid.settings.viscosity, 1e-9f);
+    e.grids = LiquidGrids{};
+    for (int a = 0; a < 3; ++a) e.grids.velocity[a] = &fs.mac.component(a);
+    e.grids.liquidPhi = &fs.surface.phi();
+    e.grids.concentration = &fs.sediment;
+    e.grids.frame = frame;
+    e.liquid = LiquidSampler{};
+    e.liquid.grids = &e.grids;
+    e.liquid.cellSize = l;
+    e.sediment = SedimentSampler{};
+    e.sediment.grids = &e.grids;
+    e.sediment.cellSize = l;
+    e.settling.density = mFluid.settings.density;
+    e.settling.viscosity = std::max(mFluid.settings.viscosity, 1e-9f);
+}
+
+bool World::erosionSpeed(Body* body) {
+    // The speed sources of erosion and deposition (eqs 7-11) on the interface cells of
+    // body->erosion.speed: the shear's erosion speed, plus the settling's deposition speed.
+    if (!mErosionStep.due) return false;
+    Body& b = *body;
+    BodyErosion& e = b.erosion;
+    const bool erodes = e.erodible && settings.erosion;
+    const bool deposits = e.acceptsDeposits && settings.deposition;
+    if (!erodes && !deposits) return false;
+    ScopedTimer timer(&mProfile.erosion);
+    const ScalarGrid* tauC = e.criticalShear.cellCount() > 0 ? &e.criticalShear : nullptr;
+    if (erodes)
+        computeErosionSpeed(e.material, b.levelSet, b.rigid, mErosionStep.liquid, tauC, SpeedWrite::Overwrite,
+                            &e.speed, &e.speedScratch);
+    if (deposits) {
+        fillDepositDensity(b.levelSet, e.depositDensity, &b.density);
+        computeDepositionSpeed(settings.sediment, mErosionStep.settling, gravity, e.depositDensity, b.levelSet,
+                               b.pose(), mErosionStep.sediment, erodes ? SpeedWrite::Add : SpeedWrite::Overwrite,
+                               &e.speed, &e.speedScratch);
+    }
+    return true;
+}
+
+SurfaceMoveResult World::moveErodingSurface(Body* body) {
+    // The surface moves with erosion's F alone, by the interval's time (erosion/surface_move.h).
+    ScopedTimer timer(&mProfile.erosion);
+    Body& b = *body;
+    BodyErosion& e = b.erosion;
+    return moveSurface(b.density, mErosionStep.dt, settings.advect, settings.erosionRedistanceCells, &e.move,
+                       &b.levelSet, &e.speed, &e.scratch, nullptr, &e.speedScratch.sources);
+}
+
+void World::exchangeSediment(size_t index, const SurfaceMoveResult& r) {
+    // After an erosion move: the measured eroded mass into the sediment of the fluid cells one
+    // cell out of where it left, the deposited mass out of those it settled from.
+    if (!r.moved) return;
+    ScopedTimer timer(&mProfile.erosion);
+    Body& b = mBodies[index];
+    BodyErosion& e = b.erosion;
+    FluidState& fs = mFluid.state;
+    const Transform frame = mFluid.config.pose;
+    const float l = fs.cells.spacing * frame.scale;  // m, world: one fluid cell
+    const double cellVolume = double(l) * l * l;
     // Sediment into (kg > 0) or out of (kg < 0) the fluid cell nearest a world point.
     ScalarGrid& conc = fs.sediment;
     auto exchange = [&](const Vec3& w, double kg) {
@@ -195,45 +246,24 @@ void World::erodeSolids(float dt) {
         const int k = std::clamp(int(std::floor(g.z + 0.5f)), 0, n.z - 1);
         conc.at(i, j, k) += float(kg / cellVolume);
     };
-    for (size_t i = 0; i < mBodies.size(); ++i) {
-        Body& b = mBodies[i];
-        BodyErosion& e = b.erosion;
-        const bool erodes = e.erodible && settings.erosion;
-        const bool deposits = e.acceptsDeposits && settings.deposition;
-        if (!erodes && !deposits) continue;
-        const ScalarGrid* tauC = e.criticalShear.cellCount() > 0 ? &e.criticalShear : nullptr;
-        if (erodes)
-            computeErosionSpeed(e.material, b.levelSet, b.rigid, liquid, tauC, SpeedWrite::Overwrite, &e.speed,
-                                &e.speedScratch);
-        if (deposits) {
-            fillDepositDensity(b.levelSet, e.depositDensity, &b.density);
-            computeDepositionSpeed(settings.sediment, settling, gravity, e.depositDensity, b.levelSet, b.pose(),
-                                   sediment, erodes ? SpeedWrite::Add : SpeedWrite::Overwrite, &e.speed,
-                                   &e.speedScratch);
-        }
-        const SurfaceMoveResult r = moveSurface(b.density, dt, settings.advect, settings.erosionRedistanceCells,
-                                                &e.move, &b.levelSet, &e.speed, &e.scratch, nullptr,
-                                                &e.speedScratch.sources);
-        if (!r.moved) continue;
-        mShapeChanged[i] = 1;
-        // The bricks whose phi changed get their mass sums redone (measure), whatever their flags.
-        b.massDirty.insert(b.massDirty.end(), e.scratch.changed.begin(), e.scratch.changed.end());
-        mFlags.substepCapHit |= r.advect.capHit;
-        mFlags.erosionUntracked |= r.untracked;
-        // A measured change with no site to spread it over (redistancing alone) goes to the
-        // cell at the body's centre of mass, so the ledger still books all of it.
-        if (r.erodedMass > 0.0) {
-            const double given = spreadSurfaceMass(e.scratch, SurfaceSiteKind::Erosion, r.erodedMass, b.pose(), l,
-                                                   exchange);
-            if (given < r.erodedMass) exchange(b.rigid.worldCom(), r.erodedMass - given);
-            mFluid.sediment.eroded += r.erodedMass;
-        }
-        if (r.depositedMass > 0.0) {
-            const double taken = spreadSurfaceMass(e.scratch, SurfaceSiteKind::Deposition, r.depositedMass, b.pose(),
-                                                   l, [&](const Vec3& w, double kg) { exchange(w, -kg); });
-            if (taken < r.depositedMass) exchange(b.rigid.worldCom(), -(r.depositedMass - taken));
-            mFluid.sediment.deposited += r.depositedMass;
-        }
+    mShapeChanged[index] = 1;
+    // The bricks whose phi changed get their mass sums redone (measure), whatever their flags.
+    b.massDirty.insert(b.massDirty.end(), e.scratch.changed.begin(), e.scratch.changed.end());
+    mFlags.substepCapHit |= r.advect.capHit;
+    mFlags.erosionUntracked |= r.untracked;
+    // A measured change with no site to spread it over (redistancing alone) goes to the
+    // cell at the body's centre of mass, so the ledger still books all of it.
+    if (r.erodedMass > 0.0) {
+        const double given = spreadSurfaceMass(e.scratch, SurfaceSiteKind::Erosion, r.erodedMass, b.pose(), l,
+                                               exchange);
+        if (given < r.erodedMass) exchange(b.rigid.worldCom(), r.erodedMass - given);
+        mFluid.sediment.eroded += r.erodedMass;
+    }
+    if (r.depositedMass > 0.0) {
+        const double taken = spreadSurfaceMass(e.scratch, SurfaceSiteKind::Deposition, r.depositedMass, b.pose(),
+                                               l, [&](const Vec3& w, double kg) { exchange(w, -kg); });
+        if (taken < r.depositedMass) exchange(b.rigid.worldCom(), -(r.depositedMass - taken));
+        mFluid.sediment.deposited += r.depositedMass;
     }
 }
 

@@ -286,6 +286,141 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
     }
 }
 
+void moveSharedSurface(const Material& material, const ChemistrySettings& settings,
+                       const AdvectSettings& advectSettings, const ScalarGrid& density, float dt,
+                       const SecondSpeedSource& second, LevelSet* ls, CorrosionScratch* scratch,
+                       ChemLedger* ledger, StepProfile* profile, CorrosionStepResult* out,
+                       SurfaceMoveResult* secondOut) {
+    CORRODE_ASSERT(ledger && second.speed && second.state && second.scratch && secondOut,
+                   "a shared surface move needs both sources' state");
+    CorrosionStepResult& result = *out;
+    StepProfile unused;
+    StepProfile& prof = profile ? *profile : unused;
+    CorrosionScratch& s = *scratch;
+    const float h = ls->spacing();
+    const double cellVolume = double(h) * h * h;
+    const float w = ls->bandWidth();
+    const BrickMask& mask = ls->bricks;
+    ScalarGrid& acidF = s.speed;
+    ScalarGrid& F = *second.speed;
+    const float ts = second.timeScale;
+    // Calls fn(c) for every cell of the Active bricks of the step's start (s.bricks, acidSpeed's).
+    auto forBandCells = [&](const auto& fn) {
+        parallelFor(0, int64_t(s.bricks.size()), kGrain, [&](int64_t s0, int64_t s1) {
+            for (int64_t q = s0; q < s1; ++q) {
+                Vec3i lo, hi;
+                mask.cellRange(s.bricks[size_t(q)], &lo, &hi);
+                for (int k = lo.z; k < hi.z; ++k)
+                    for (int j = lo.y; j < hi.y; ++j)
+                        for (int i = lo.x; i < hi.x; ++i) fn(ls->phi.index(i, j, k));
+            }
+        });
+    };
+    AdvectSettings adv = advectSettings;
+    {
+        ScopedTimer timer(&prof.advect);
+        // 2. Each share extended along the normals on its own, as it would be alone.
+        extendSpeed(*ls, &acidF, &s.reinit);
+        extendSpeed(*ls, &F, &s.reinit);
+        // 3. The acid's share normalised to its target mass, exactly as moveAcidSurface does.
+        const ScalarGrid& phi = ls->phi;
+        const double predicted =
+            sumBricks(s.bricks, mask, &s.partial, [&](const Vec3i& lo, const Vec3i& hi) {
+                double m = 0.0;
+                for (int k = lo.z; k < hi.z; ++k)
+                    for (int j = lo.y; j < hi.y; ++j)
+                        for (int i = lo.x; i < hi.x; ++i) {
+                            const int64_t c = phi.index(i, j, k);
+                            const float f = acidF[c];
+                            if (f == 0.0f) continue;
+                            const float d = surfaceDelta(phi[c], h);
+                            if (d == 0.0f) continue;
+                            const float rho = density[c] > 0.0f ? density[c] : material.density;
+                            m += double(rho) * double(d) * double(f);
+                        }
+                return m;
+            }) * cellVolume * double(dt);
+#ifdef CORRODE_MUTANT_MASS_CORRECTION_OFF
+        result.targetMass = ledger->step.metalRemovedMass;  // mutant: the mass correction off
+#else
+        result.targetMass = settings.massCorrection ? ledger->massDebt
+                                                    : ledger->step.metalRemovedMass;
+#endif
+        double scale = 0.0;
+        if (predicted > 0.0 && result.targetMass > 0.0)
+            scale = std::min(result.targetMass / predicted, double(kMaxSpeedScale));
+        // The largest |F| of each share over the band (extended).
+        float maxAcid = 0.0f, maxSecond = 0.0f;
+        s.partial.assign(s.bricks.size() * 2, 0.0);
+        parallelFor(0, int64_t(s.bricks.size()), kGrain, [&](int64_t s0, int64_t s1) {
+            for (int64_t q = s0; q < s1; ++q) {
+                Vec3i lo, hi;
+                mask.cellRange(s.bricks[size_t(q)], &lo, &hi);
+                float ma = 0.0f, me = 0.0f;
+                for (int k = lo.z; k < hi.z; ++k)
+                    for (int j = lo.y; j < hi.y; ++j)
+                        for (int i = lo.x; i < hi.x; ++i) {
+                            const int64_t c = phi.index(i, j, k);
+                            if (!(std::abs(phi[c]) < w)) continue;
+                            ma = std::max(ma, std::abs(acidF[c]));
+                            me = std::max(me, std::abs(F[c]));
+                        }
+                s.partial[size_t(q) * 2] = ma;
+                s.partial[size_t(q) * 2 + 1] = me;
+            }
+        });
+        for (size_t q = 0; q < s.bricks.size(); ++q) {
+            maxAcid = std::max(maxAcid, float(s.partial[q * 2]));
+            maxSecond = std::max(maxSecond, float(s.partial[q * 2 + 1]));
+        }
+        maxSecond *= ts;
+        // One move stays within the band (moveSurface's precondition): the acid's share moves at
+        // most what the other leaves of (bandCells - 2) cells; what it reacted beyond that stays
+        // in its mass debt and is repaid by the next steps (moveAcidSurface's sub-step rule).
+        const float room = (ls->bandCells - 2.0f) * h - maxSecond * dt;
+        if (maxAcid > 0.0f && scale > 0.0)
+            scale = std::min(scale, std::max(0.0, double(room) / (double(maxAcid) * dt)));
+        result.speedScale = float(scale);
+        // The summed F: the acid's normalised share plus the other's (for timeScale * dt).
+        const float fs = float(scale);
+        forBandCells([&](int64_t c) {
+            acidF[c] *= fs;
+            F[c] = acidF[c] + F[c] * ts;
+        });
+        // 4. The scheme as the acid would choose it for the summed motion: with normalShift a
+        //    step over one CFL sub-step moves by phi += F dt in one pass (it stays in the band,
+        //    above, so it never splits or re-tracks).
+        const float cflMotion = std::clamp(adv.cfl, 1e-3f, 1.0f) * h;
+        if (settings.normalShift && (maxAcid * fs + maxSecond) * dt > cflMotion) {
+            adv.scheme = AdvectScheme::NormalShift;
+            adv.retrackCells = 0.0f;
+        }
+    }
+    // 4-6. One move of the summed F (erosion/surface_move.h with the acid's share): advect,
+    // redistance when either source's clock is due (the smaller of the two distances), the
+    // measured mass change split between the acid and the other source.
+    const float redistanceCells = std::min(settings.redistanceCells, second.redistanceCells);
+    *secondOut = moveSurface(density, dt, adv, redistanceCells, second.state, ls, &F, second.scratch,
+                             &prof, nullptr, &acidF);
+    const SurfaceMoveResult& r = *secondOut;
+    result.advect = r.advect;
+    result.moved = r.moved;
+    result.redistanced = r.redistanced;
+    if (!r.moved) return;
+    ScopedTimer timer(&prof.chemistry);
+    // The acid's clock moves with its own share; one redistancing resets both clocks.
+    ledger->motionSinceRedistance =
+        r.redistanced ? 0.0
+                      : ledger->motionSinceRedistance +
+                            double(result.chemistry.maxSpeed) * result.speedScale * r.advect.timeAdvanced;
+    if (r.redistanced) second.state->motionSinceRedistance = 0.0;
+    // 6. The acid's part of the measured loss is booked against its debt, as moveAcidSurface's.
+    result.measuredMass = r.acidMass;
+    ledger->step.geometryMassRemoved = result.measuredMass;
+    ledger->total.geometryMassRemoved += result.measuredMass;
+    ledger->massDebt -= result.measuredMass;
+}
+
 double carryAcid(const ChemistrySettings& settings, const LevelSet& ls, ChemGrids* chem,
                  CorrosionScratch* scratch, StepProfile* profile) {
     StepProfile unused;

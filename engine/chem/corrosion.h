@@ -51,6 +51,7 @@
 
 #include "chem/chemistry.h"
 #include "core/profile.h"
+#include "erosion/surface_move.h"
 #include "levelset/advect.h"
 #include "levelset/reinit.h"
 
@@ -82,7 +83,7 @@ struct CorrosionScratch {
     std::vector<double> partial;      // per brick slot
 };
 
-// The three stages of a step, which corrodeSolid runs in turn (World::corrodeSolids too):
+// The three stages of a step, which corrodeSolid runs in turn (World::stepSurfaces too):
 // 1. The acid as a speed source: the chemistry (step 1) writes F on the interface cells
 //    (scratch->speed) and the reacted metal into the ledger (its step tally and mass debt).
 ChemStepResult acidSpeed(const Material& material, const ChemistrySettings& settings,
@@ -96,6 +97,39 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
                      const AdvectSettings& advectSettings, const ScalarGrid& density, float dt,
                      LevelSet* ls, CorrosionScratch* scratch, ChemLedger* ledger,
                      StepProfile* profile, CorrosionStepResult* out);
+// A second speed source on the same body in the same step (erosion and deposition,
+// erosion/surface_move.h; World::stepSurfaces): its F on the interface cells and its own state.
+struct SecondSpeedSource {
+    ScalarGrid* speed = nullptr;         // m/s on the interface cells (> 0 erodes, < 0
+                                         // deposits); receives the summed, extended F
+    float timeScale = 1.0f;              // its F moves the surface for timeScale * dt (the
+                                         // erosion interval, WorldSettings::erosionInterval)
+    float redistanceCells = 0.5f;        // its redistancing distance, cells
+    SurfaceMoveState* state = nullptr;   // its clock and measured-mass tallies
+    SurfaceMoveScratch* scratch = nullptr;  // its sites (for spreadSurfaceMass) after the move
+};
+// 2-6 for a body with both sources this step (acidSpeed has run, F_acid != 0 somewhere, and the
+// second source's F != 0 somewhere), ONE surface move:
+//   2. each share extended along the normals on its own (as it would be alone);
+//   3. the acid's share normalised to the acid's target (reacted + debt, clamped to [0, 2]), as
+//      moveAcidSurface does, and further capped so that the summed motion stays within
+//      (bandCells - 2) cells (moveSurface's precondition; the rest stays in the debt); the
+//      second share is not rescaled: F = scale F_acid + timeScale F_second;
+//   4-6. moveSurface (erosion/surface_move.h) with the summed F and the acid's share: one
+//      advection (normalShift's phi += F dt once the summed motion is over one CFL sub-step),
+//      one redistancing when due (the smaller of the two redistance distances; it resets both
+//      clocks), one measured mass change split by the sources' first-order shares: of the loss
+//      of the cells with F > 0 the acid takes A / (A + E) (A = sum rho max(delta, 0) F_acid h^3
+//      dt, E the same of the erosion share where it is > 0), erosion the rest; the gain of the
+//      cells with F < 0 is deposition's. The acid's part is booked as moveAcidSurface books its
+//      measured mass
+//      (geometryMassRemoved, massDebt -=); the second source's in *secondOut and second.state
+//      (erodedMass, depositedMass, acidMass), so acid + eroded - deposited is the measured loss.
+void moveSharedSurface(const Material& material, const ChemistrySettings& settings,
+                       const AdvectSettings& advectSettings, const ScalarGrid& density, float dt,
+                       const SecondSpeedSource& second, LevelSet* ls, CorrosionScratch* scratch,
+                       ChemLedger* ledger, StepProfile* profile, CorrosionStepResult* out,
+                       SurfaceMoveResult* secondOut);
 // 7. The exchange after the motion: the acid left behind follows the surface with its heat.
 //    Returns the mol that found no film cell (left in place). Only after a step that moved.
 double carryAcid(const ChemistrySettings& settings, const LevelSet& ls, ChemGrids* chem,

@@ -74,7 +74,8 @@ inline Vec3 cellNormal(const ScalarGrid& phi, int i, int j, int k, int64_t c) {
 SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectSettings& settings,
                               float redistanceCells, SurfaceMoveState* state, LevelSet* ls,
                               ScalarGrid* speed, SurfaceMoveScratch* scratch,
-                              StepProfile* profile, const std::vector<uint8_t>* sources) {
+                              StepProfile* profile, const std::vector<uint8_t>* sources,
+                              const ScalarGrid* acidShare) {
     CORRODE_ASSERT(state && ls && speed && scratch, "moveSurface needs its outputs");
     StepProfile unused;
     StepProfile& prof = profile ? *profile : unused;
@@ -84,6 +85,7 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
     CORRODE_ASSERT(density.shape() == ls->shape(), "density grid must match the level set");
     CORRODE_ASSERT(!sources || sources->size() == size_t(ls->bricks.brickCount()),
                    "moveSurface: sources needs one entry per brick");
+    CORRODE_ASSERT(!acidShare || acidShare->shape() == ls->shape(), "acid share must match the level set");
     SurfaceMoveScratch& s = *scratch;
     SurfaceMoveResult result;
     state->step = SurfaceMassTally{};
@@ -137,7 +139,8 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
     // 2. F constant along the normals over the band. Bricks that neither hold a source with
     //    F != 0 nor touch one keep F == 0 on their band (every cell's closest point and its
     //    stencil lie in its own or a neighbouring brick): step 3 skips them.
-    extendSpeed(*ls, speed, &s.reinit);
+    // (With an acid share the caller extended both shares and summed them: see the header.)
+    if (!acidShare) extendSpeed(*ls, speed, &s.reinit);
     // (extendSpeed's reach, bandCells + 2 cells, within a brick; else every brick is scanned).
     const bool skipFar = int(std::ceil(ls->bandCells)) + 2 <= kBrickSize;
     s.near.assign(size_t(mask.brickCount()), skipFar ? 0 : 1);
@@ -192,7 +195,7 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
             s.partial[size_t(q) * 3] = 0.0;
             if (s.siteCount[size_t(q) + 1] == s.siteCount[size_t(q)]) continue;
             SurfaceSite* out = s.sites.data() + s.siteCount[size_t(q)];
-            double predicted = 0.0;
+            double predicted = 0.0, acidFirst = 0.0;
             forRows(mask, phi, s.bricks[size_t(q)], [&](int x0, int j, int k, int64_t c0, int n) {
                 for (int x = 0; x < n; ++x) {
                     const int64_t c = c0 + x;
@@ -205,15 +208,23 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
                     site.point = shape.cellCenter(x0 + x, j, k) - phi[c] * site.normal;
                     // max(delta, 0): delta dips below 0 near |phi| = 1.5 h (a quadrature weight);
                     // a share never changes sign.
-                    site.share = d > 0.0f ? density[c] * d * f * shareScale : 0.0f;
+                    // With an acid share only the erosion/deposition part F - F_acid counts.
+                    const float fe = acidShare ? f - (*acidShare)[c] : f;
+                    site.share = d > 0.0f ? density[c] * d * fe * shareScale : 0.0f;
+                    if (acidShare && d > 0.0f)
+                        acidFirst += double(density[c] * d * (*acidShare)[c] * shareScale);
                     *out++ = site;
                 }
             });
             s.partial[size_t(q) * 3] = predicted;
+            s.partial[size_t(q) * 3 + 1] = acidFirst;
         }
     });
-    double predicted = 0.0;
-    for (int64_t q = 0; q < slots; ++q) predicted += s.partial[size_t(q) * 3];
+    double predicted = 0.0, acidFirstOrder = 0.0;  // kg: the acid share's like the sites' shares
+    for (int64_t q = 0; q < slots; ++q) {
+        predicted += s.partial[size_t(q) * 3];
+        acidFirstOrder += s.partial[size_t(q) * 3 + 1];
+    }
     result.predictedMass = predicted * cellVolume * double(dt);
 
     // The bricks whose phi can change: moving ones (advection), and with them, when a redistancing
@@ -349,8 +360,16 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
         else depositShare -= site.share;
     }
     double lost = sums[0], gained = -sums[1];
-    if (erosionShare >= depositShare) lost += sums[2];
+    if (erosionShare + acidFirstOrder >= depositShare) lost += sums[2];
     else gained -= sums[2];
+    // With an acid share the removing side's loss is split by the first-order shares: the acid
+    // takes acidFirstOrder / (acidFirstOrder + erosionShare) of it, erosion keeps the rest (so a
+    // redistancing's small shifts between neighbouring cells are shared in proportion too).
+    double acidLost = 0.0;
+    if (acidFirstOrder > 0.0) {
+        acidLost = lost * (acidFirstOrder / (acidFirstOrder + erosionShare));
+        lost -= acidLost;
+    }
     if (lost < 0.0) {
         gained -= lost;
         lost = 0.0;
@@ -371,6 +390,7 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
     std::sort(s.changed.begin(), s.changed.end());
     result.erodedMass = lost * cellVolume;
     result.depositedMass = gained * cellVolume;
+    result.acidMass = acidLost * cellVolume;
     result.unmovedMass = sums[2] * cellVolume;
     result.moved = true;
     state->step.erodedMass = result.erodedMass;
@@ -380,6 +400,27 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
     state->total.erodedMass += result.erodedMass;
     state->total.depositedMass += result.depositedMass;
     return result;
+}
+
+float interfaceSpeedMax(const LevelSet& ls, const ScalarGrid& speed,
+                        const std::vector<uint8_t>* sources) {
+    CORRODE_ASSERT(speed.shape() == ls.shape(), "speed grid must match the level set");
+    const float h = ls.spacing();
+    const std::vector<int64_t> bricks = ls.bricks.list(BrickMask::Active);
+    return parallelReduce(
+        0, int64_t(bricks.size()), kGrain, 0.0f,
+        [&](int64_t s0, int64_t s1) {
+            float m = 0.0f;
+            for (int64_t q = s0; q < s1; ++q) {
+                const int64_t b = bricks[size_t(q)];
+                if (sources && !(*sources)[size_t(b)]) continue;
+                forCells(ls.bricks, ls.phi, b, [&](int, int, int, int64_t c) {
+                    if (std::abs(ls.phi[c]) < h) m = std::max(m, std::abs(speed[c]));
+                });
+            }
+            return m;
+        },
+        [](float a, float b) { return std::max(a, b); });
 }
 
 int64_t fillDepositDensity(const LevelSet& ls, float depositDensity, ScalarGrid* density) {

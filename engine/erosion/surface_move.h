@@ -98,6 +98,8 @@ struct SurfaceMoveResult {
     double depositedMass = 0.0; // kg: measured gain (step 6)
     double unmovedMass = 0.0;   // kg: the measured net loss of the cells with F == 0 (step 6;
                                 // booked in erodedMass or depositedMass): 0 once they are held
+    double acidMass = 0.0;      // kg: the acid share's part of the measured loss (step 6, with
+                                // an acidShare only; not in erodedMass)
     int64_t movingBricks = 0;   // bricks with a band cell of F != 0
 };
 
@@ -144,11 +146,27 @@ struct SurfaceMoveScratch {
 // first bricks' scan skip those. The results are the same with or without it.
 // `profile` (may be null) receives milliseconds (added): steps 2-4 and 6 in `advect`, step 5 in
 // `reinit`.
+// `acidShare` (may be null): a body with two speed sources this step (World::stepSurfaces, the
+// acid's share of chem/corrosion.h moveSharedSurface): *speed then holds the summed F already
+// extended over the band (each share extended on its own; step 2 is skipped) and *acidShare the
+// acid's part of it (extended, normalised, >= 0). The sites' shares count F - F_acid only (the
+// erosion/deposition share), and step 6 splits the removing side's measured loss (the F > 0
+// cells, as erodedMass is without an acid share) by the first-order shares: the acid takes, in
+// acidMass, A / (A + E) of it, with A = sum rho max(delta, 0) F_acid h^3 dt and E the sites'
+// positive shares; erosion keeps the rest; deposition the F < 0 cells as before. So acidMass +
+// erodedMass - depositedMass is the measured net loss (to double rounding), and a redistancing's
+// shifts between neighbouring cells are shared in proportion, not booked where they land.
 SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectSettings& settings,
                               float redistanceCells, SurfaceMoveState* state, LevelSet* ls,
                               ScalarGrid* speed, SurfaceMoveScratch* scratch,
                               StepProfile* profile = nullptr,
-                              const std::vector<uint8_t>* sources = nullptr);
+                              const std::vector<uint8_t>* sources = nullptr,
+                              const ScalarGrid* acidShare = nullptr);
+
+// The largest |F| (m/s) on the interface cells (|phi| < h) of the Active bricks: moveSurface's
+// step 0 (0: it would return at once). `sources` as for moveSurface (may be null).
+float interfaceSpeedMax(const LevelSet& ls, const ScalarGrid& speed,
+                        const std::vector<uint8_t>* sources = nullptr);
 
 // Writes depositDensity (kg/m^3) into the cells of the Active bricks whose sub-cell occupancy is 0
 // (phi >= 1.5 h), so the solid's mass does not change but a growing surface finds the deposit's

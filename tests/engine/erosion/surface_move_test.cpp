@@ -13,6 +13,7 @@
 #include <cstring>
 #include <vector>
 
+#include "chem/chemistry.h"
 #include "body/measures.h"
 #include "erosion/critical_shear.h"
 #include "erosion/surface_speed.h"
@@ -489,6 +490,70 @@ TEST(SurfaceMove, SourceBricksGiveTheSameResult) {
     EXPECT_EQ(std::memcmp(a.ls.phi.data().data(), b.ls.phi.data().data(),
                           a.ls.phi.data().size() * sizeof(float)),
               0);
+}
+
+}  // namespace
+}  // namespace corrode
+
+namespace corrode {
+namespace {
+
+// A body with two speed sources in one step (World::stepSurfaces, chem/corrosion.h
+// moveSharedSurface): moveSurface with an acid share moves once with the summed F and splits the
+// one measured change. The ledgers close on the body's measured mass, the acid takes about what
+// it adds to erosion alone, and erosion books about what it books alone (not the acid's).
+TEST(SurfaceMove, AcidShareSplitsTheMeasuredMass) {
+    const float h = 0.01f, dt = 0.02f;
+    const LiquidSampler liquid = uniformFlow(Vec3(1.0f, 0.0f, 0.0f), 0.01f);
+    const Vec3 centre(0.5f * 32.0f * h);
+    // The acid: 0.02 m/s on the interface cells of the +x cap (facing the flow).
+    auto acidOn = [&](const Solid& s, ScalarGrid* acid) {
+        acid->reset(s.ls.shape(), 0.0f);
+        for (int k = 0; k < 32; ++k)
+            for (int j = 0; j < 32; ++j)
+                for (int i = 0; i < 32; ++i)
+                    if (std::abs(s.ls.phi.at(i, j, k)) < h &&
+                        s.ls.shape().cellCenter(i, j, k).x > centre.x + 5.0f * h)
+                        acid->at(i, j, k) = 0.02f;
+    };
+    // Erosion alone, for its mass.
+    Solid alone = sphereSolid(32, h, 10.0f * h);
+    computeErosionSpeed(sand(), alone.ls, alone.body, liquid, nullptr, SpeedWrite::Overwrite, &alone.speed,
+                        &alone.speedScratch);
+    const SurfaceMoveResult ra = moveSurface(alone.density, dt, AdvectSettings{}, 0.5f, &alone.state, &alone.ls,
+                                             &alone.speed, &alone.scratch);
+    // Both: each share extended on its own, summed.
+    Solid s = sphereSolid(32, h, 10.0f * h);
+    const double mass0 = bodyMass(s);
+    computeErosionSpeed(sand(), s.ls, s.body, liquid, nullptr, SpeedWrite::Overwrite, &s.speed, &s.speedScratch);
+    ScalarGrid acid;
+    acidOn(s, &acid);
+    extendSpeed(s.ls, &acid);
+    extendSpeed(s.ls, &s.speed);
+    double acidFirst = 0.0;
+    for (int64_t c = 0; c < acid.cellCount(); ++c) {
+        const float d = surfaceDelta(s.ls.phi[c], h);
+        if (d > 0.0f) acidFirst += double(s.density[c]) * d * acid[c] * h * h * h * dt;
+        s.speed[c] += acid[c];
+    }
+    const SurfaceMoveResult r = moveSurface(s.density, dt, AdvectSettings{}, 0.5f, &s.state, &s.ls, &s.speed,
+                                            &s.scratch, nullptr, nullptr, &acid);
+    const double drop = mass0 - bodyMass(s);
+    const double booked = r.acidMass + r.erodedMass - r.depositedMass;
+    std::printf("one move, two sources: body mass drop %.6e kg, booked %.6e (acid %.6e, first order %.6e; "
+                "eroded %.6e, alone %.6e; deposited %.3e)\n",
+                drop, booked, r.acidMass, acidFirst, r.erodedMass, ra.erodedMass, r.depositedMass);
+    ASSERT_TRUE(r.moved);
+    ASSERT_GT(acidFirst, 0.0);
+    ASSERT_GT(ra.erodedMass, 0.0);
+    EXPECT_NEAR(booked, drop, 1e-3 * drop) << "the ledgers close on the measured mass";
+    // What the acid's share took off beyond erosion alone (0.0257 kg) is what it is booked (0.0259);
+    // both sources' first-order estimates are ~10 % above the measured change here, alike.
+    const double acidOwn = drop - ra.erodedMass;
+    EXPECT_NEAR(r.acidMass, acidOwn, 0.05 * acidOwn) << "the acid takes its own share";
+    EXPECT_NEAR(r.acidMass, acidFirst, 0.15 * acidFirst) << "about its first-order share";
+    EXPECT_NEAR(r.erodedMass, ra.erodedMass, 0.01 * ra.erodedMass) << "erosion books what it moved";
+    EXPECT_NEAR(s.state.step.erodedMass, r.erodedMass, 0.0);
 }
 
 }  // namespace
