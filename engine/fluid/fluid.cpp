@@ -2069,6 +2069,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             // The last sub-step (the loop's condition below after `remaining -= sub`).
             const bool last =
                 !(remaining - sub > 1e-12) || st.substeps + 1 >= settings.maxSubsteps;
+            sealExtendedSurfaces(s);                         // rigid_coupling.h
             coupleBodiesBeforeProjection(settings, dts, s);  // rigid_coupling.h
             // With coupled bodies, more passes: each makes the bodies rigid and projects again.
             const int passes = s->coupling.bodies.empty() ? 1 : std::clamp(settings.couplingPasses, 1, 16);
@@ -2083,6 +2084,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             }
             releaseEmitterFaces(s);
             coupleBodiesAfterProjection(settings, dts, s);
+            unsealExtendedSurfaces(s);
             st.pressureIterations += pr.stats.iterations;
             st.pressureResidual = std::max(st.pressureResidual, pr.stats.residual);
             st.pressureConverged = st.pressureConverged && pr.stats.converged;

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <limits>
 
+#include "core/parallel.h"
 #include "fluid/fluid.h"
 
 namespace corrode {
@@ -580,6 +581,62 @@ void reopenCoveredFaces(const FluidSettings& settings, float dt, FluidState* s) 
         s->faceValid[cf.axis][size_t(cf.index)] = cf.wasValid;
     }
     cs.closed.clear();
+}
+
+void sealExtendedSurfaces(FluidState* s) {
+    RigidCouplingState& cs = s->coupling;
+    const Vec3i n = s->cells.size;
+    if (cs.sealed.size() != size_t(n.z)) cs.sealed.resize(size_t(n.z));
+    for (std::vector<RigidCouplingState::SealedFace>& v : cs.sealed) v.clear();
+    if (s->solidPhi.cellCount() != s->cells.cellCount() || (s->solidCache.empty() && s->kinematicCache.empty())) return;
+    const std::vector<uint8_t>& liquid = s->liquidCell;
+    const ScalarGrid& solid = s->solidPhi;
+    // The coupled bodies' boxes (their cells are the coupling's).
+    auto coupled = [&](int i, int j, int k) {
+        for (const CoupledBody& b : cs.bodies) {
+            const FluidSolidSamples* c = findSamples(*s, b.id);
+            if (c && i >= c->lo.x && j >= c->lo.y && k >= c->lo.z && i < c->hi.x - 1 && j < c->hi.y - 1 && k < c->hi.z - 1)
+                return true;
+        }
+        return false;
+    };
+    const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
+    // Each slice k seals the faces whose higher cell is in it (its own list): any thread count.
+    parallelFor(0, n.z, 1, [&](int64_t k0, int64_t k1) {
+        for (int k = int(k0); k < int(k1); ++k) {
+            std::vector<RigidCouplingState::SealedFace>& out = cs.sealed[size_t(k)];
+            for (int j = 0; j < n.y; ++j)
+                for (int i = 0; i < n.x; ++i) {
+                    const int64_t cb = i + sy * j + sz * k;
+                    for (int a = 0; a < 3; ++a) {
+                        const int at = a == 0 ? i : (a == 1 ? j : k);
+                        if (at == 0) continue;
+                        const int64_t ca = cb - (a == 0 ? 1 : (a == 1 ? sy : sz));
+                        const bool la = liquid[size_t(ca)] != 0, lb = liquid[size_t(cb)] != 0;
+                        if (la == lb) continue;
+                        const int64_t cl = la ? ca : cb;
+                        if (!(solid[cl] < 0.0f)) continue;
+                        ScalarGrid& w = s->faceWeight[a];
+                        const int64_t f = w.index(i, j, k);
+                        if (!(w[f] > 0.0f)) continue;
+                        const int li = la ? i - (a == 0) : i, lj = la ? j - (a == 1) : j, lk = la ? k - (a == 2) : k;
+                        if (!cs.bodies.empty() && coupled(li, lj, lk)) continue;
+                        out.push_back({f, w[f], uint8_t(a)});
+                        w[f] = 0.0f;
+                        s->mac.component(a)[f] = s->solidVelocity[a][f];
+                    }
+                }
+        }
+    });
+}
+
+void unsealExtendedSurfaces(FluidState* s) {
+    RigidCouplingState& cs = s->coupling;
+    for (size_t k = cs.sealed.size(); k-- > 0;) {
+        std::vector<RigidCouplingState::SealedFace>& v = cs.sealed[k];
+        for (size_t e = v.size(); e-- > 0;) s->faceWeight[v[e].axis][v[e].index] = v[e].weight;
+        v.clear();
+    }
 }
 
 }  // namespace corrode

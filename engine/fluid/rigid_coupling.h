@@ -161,6 +161,12 @@ struct RigidCouplingState {
         uint8_t wasValid = 0;  // a liquid face the body covers by more than half (else one it closes)
     };
     std::vector<ClosedFace> closed;            // closed for the viscosity step
+    struct SealedFace {
+        int64_t index = 0;
+        float weight = 0.0f;
+        uint8_t axis = 0;
+    };
+    std::vector<std::vector<SealedFace>> sealed;  // per z slice (sealExtendedSurfaces)
     int pass = 0;                              // projections done this sub-step, less one
     std::vector<float> pressureSum;            // the scaled pressure of the passes before
 };
@@ -178,5 +184,17 @@ void coupleBodiesBetweenProjections(const FluidSettings& settings, float dt, Flu
 // (no-ops without viscosity or bodies).
 void closeCoveredFaces(const FluidSettings& settings, float dt, FluidState* state);
 void reopenCoveredFaces(const FluidSettings& settings, float dt, FluidState* state);
+
+// Around the projection (not only with coupled bodies): a liquid cell whose centre is inside a
+// solid (not a coupled body's) has the level set LiquidSurface::extendIntoSolid gives it, the
+// mean of its neighbours', not an advected one, so its surface does not move with its liquid.
+// Its faces to air cells are closed for the solve (weight 0, the solid's velocity): else the
+// solve let such a sliver take liquid from the air above it, a column falling at 1-1.7 m/s
+// along a static box through the water line whose surface never drained (the steady
+// hydrostatic solve keeps any uniform flow along a column), which pumped energy into a sloshing
+// tank (WorldCoupling.ASolidThroughTheWaterLineDoesNotPumpASloshingTank). unseal gives the
+// weights back.
+void sealExtendedSurfaces(FluidState* state);
+void unsealExtendedSurfaces(FluidState* state);
 
 }  // namespace corrode

@@ -141,6 +141,7 @@ TEST(WorldCoupling, LiquidAndBodyConserveMomentumWithoutGravity) {
     s.surface.particles = false;
     s.gravity = Vec3(0.0f);
     if (const char* p = std::getenv("COUPLING_PASSES")) s.couplingPasses = std::atoi(p);
+    if (const char* p = std::getenv("MOM_CFL")) s.cfl = float(std::atof(p));
     std::vector<Sdf> water{translate(sphere(0.15f), Vec3(0.2f, 0.2f, 0.2f))};
     ASSERT_EQ(w.configureFluid(c, s, water, true), "");
     if (std::getenv("MOM_WATER")) {
@@ -330,6 +331,154 @@ void expectSameBodiesAndFluid(const World& a, const World& b, const std::string&
     saveFluid(a.fluid().state, &fa);
     saveFluid(b.fluid().state, &fb);
     EXPECT_TRUE(fa == fb) << when << ": the fluids differ";
+}
+
+// float_sink's tank (1 m x 0.5 m, 48 x 24 x 24 cells, water 24 cm deep, no viscosity) with its
+// surface tilted by 4 degrees, sloshing, and a static 12 cm box through the water line (a cube
+// of the scene held where it floats). The ratio of the liquid's mean kinetic energy over 7-10 s
+// to that over 1-4 s: the tank alone (SLOSH_NO_BOX=1) 0.902, the box held under the surface
+// (SLOSH_BOX_Y=0.11) 0.92: the sloshing itself is barely damped (no viscosity, and the
+// advection's own loss is small). The box through the water line must not add energy. Before
+// the liquid cells inside a solid (centre inside, faces open: their level set is the
+// extension's, LiquidSurface::extendIntoSolid, pinned to their neighbours') had their faces to
+// the air sealed for the solve (sealExtendedSurfaces, rigid_coupling.h), the liquid in those
+// slivers along the box's sides fell at 0.65-1.7 m/s (the slosh elsewhere ~0.2 m/s), fed from
+// the air above a surface that never drained, and the tank gained energy: ratio 1.403
+// (0.689 -> 0.967 J); now 0.904 (0.529 -> 0.478 J). (Advecting those cells' level set instead
+// also gives 0.904, but the acid film on pillars_acid's bar then never splits it.)
+TEST(WorldCoupling, ASolidThroughTheWaterLineDoesNotPumpASloshingTank) {
+    World w;
+    w.settings.rigid.ground = false;
+    FluidConfig c;
+    c.resolution = Vec3i(48, 24, 24);
+    c.spacing = 1.0f / 48.0f;
+    FluidSettings s;
+    s.faces[3].kind = FluidBoundary::Kind::Open;
+    s.surface.particles = false;
+    BodyDef b;
+    b.name = "post";
+    b.shape = box(Vec3(0.06f, 0.06f, 0.06f));
+    b.pose.translation = Vec3(0.3f, std::getenv("SLOSH_BOX_Y") ? float(std::atof(std::getenv("SLOSH_BOX_Y"))) : 0.24f, 0.25f);
+    if (const char* r = std::getenv("SLOSH_BOX_DEG")) b.pose.rotation = glm::angleAxis(glm::radians(float(std::atof(r))), Vec3(0, 0, 1));
+    b.resolution = 32;
+    b.material.arrheniusA = 0.0f;
+    b.dynamic = false;
+    if (!std::getenv("SLOSH_NO_BOX")) ASSERT_EQ(w.addBody(b), "");
+    const float deg = 4.0f;
+    std::vector<Sdf> water{translate(rotate(box(Vec3(0.7f, 0.3f, 0.3f)), glm::angleAxis(glm::radians(deg), Vec3(0, 0, 1))),
+                                     Vec3(0.5f, -0.06f, 0.25f))};
+    ASSERT_EQ(w.configureFluid(c, s, water, true), "");
+    const float dt = 1.0f / 60.0f;
+    double early = 0.0, late = 0.0, win = 0.0;
+    for (int i = 0; i < 600; ++i) {
+        w.step(dt);
+        const double ke = w.fluid().stats.kineticEnergy;
+        if (i >= 60 && i < 240) early += ke / 180.0;
+        if (i >= 420) late += ke / 180.0;
+        win += ke / 60.0;
+        if (i % 60 == 59) {
+            std::printf("t %4.1f s: liquid kinetic energy %.4f J (mean over the last second %.4f J), volume %+.3f%%\n", (i + 1) * dt, ke,
+                        win, 100.0 * (w.fluid().stats.liquidVolume / w.fluid().initialVolume - 1.0));
+            win = 0.0;
+        }
+    }
+    const double ratio = late / early;
+    std::printf("sloshing tank with a box through the water line: mean kinetic energy %.4f J over 1-4 s, %.4f J over 7-10 s, ratio %.3f "
+                "(limit 1: no energy gained; 1.403 before the fix; the tank alone 0.902)\n", early, late, ratio);
+    EXPECT_LT(ratio, 1.0) << "the box pumps energy into the tank";
+    EXPECT_GT(ratio, 0.5) << "the sloshing itself is barely damped (no viscosity)";
+}
+
+// Diagnostic (LIGHT_CUBES=1): float_sink for LIGHT_SECONDS (10) s, printing every 0.5 s the
+// mechanical energy (liquid kinetic + potential + the bodies', from the start; the liquid's
+// potential drifts by ~0.1 J/s late in the run with the volume correction), the liquid's kinetic
+// energy and each body's height, tilt and spin, and the mean spin over 6.7 s to the end.
+// LIGHT_HOLD=T holds every body at its pose from T s on (coupled, velocity 0), LIGHT_ONEWAY=1
+// with it makes them one-way solids, LIGHT_RES=N the fluid's cells. Measured (10 s, liquid
+// kinetic energy 9-10 s; spin pine, oak): free 0.13-0.17 J, 0.57 / 0.40 rad/s; held from 5 s
+// 0.10 J; with the extension fix (liquid_surface.cpp) free 0.10-0.11 J, 0.78 / 0.27 rad/s.
+TEST(WorldCoupling, LightCubesDiagnostic) {
+    if (!std::getenv("LIGHT_CUBES")) GTEST_SKIP() << "LIGHT_CUBES=1 runs it";
+    std::string path;
+    ASSERT_EQ(resolveScene("float_sink", &path), "");
+    SceneLoadOptions o;
+    if (const char* r = std::getenv("LIGHT_RES")) o.overrides.push_back(std::string("fluid.resolution=") + r);
+    SceneDef def;
+    ASSERT_EQ(loadSceneFile(path, o, &def), "");
+    World w;
+    ASSERT_EQ(loadScene(def, &w), "");
+    const float dt = def.timeStep;
+    const float hold = std::getenv("LIGHT_HOLD") ? float(std::atof(std::getenv("LIGHT_HOLD"))) : 1e9f;
+    const float seconds = std::getenv("LIGHT_SECONDS") ? float(std::atof(std::getenv("LIGHT_SECONDS"))) : 10.0f;
+    const int steps = int(seconds / dt + 0.5f);
+    std::vector<Transform> held;
+    const int S = w.settings.rigid.substeps;
+    const Vec3 lag = w.gravity * (dt * float(S - 1) / float(2 * S));
+    double spin[3] = {0, 0, 0};
+    int spinCount = 0;
+    for (int i = 0; i < steps; ++i) {
+        const float t = float(i) * dt;
+        if (t >= hold) {
+            if (held.empty())
+                for (const Body& b : w.bodies()) held.push_back(b.rigid.pose);
+            const bool oneWay = std::getenv("LIGHT_ONEWAY") != nullptr;
+            if (oneWay) w.fluid().twoWay = false;
+            for (size_t k = 0; k < w.bodies().size(); ++k) {
+                w.bodies()[k].rigid.pose = held[k];
+                w.bodies()[k].rigid.linearVelocity = oneWay ? Vec3(0.0f) : lag;
+                w.bodies()[k].rigid.angularVelocity = Vec3(0.0f);
+            }
+        }
+        w.step(dt);
+        if (t >= 6.7f)
+            for (size_t k = 0; k < 3 && k < w.bodies().size(); ++k) spin[k] += glm::length(w.bodies()[k].rigid.angularVelocity);
+        spinCount += t >= 6.7f;
+        double pe = 0.0;
+        {
+            const FluidState& fs = w.fluid().state;
+            const float h = fs.cells.spacing;
+            const Vec3i n = fs.cells.size;
+            for (int k = 0; k < n.z; ++k)
+                for (int j = 0; j < n.y; ++j)
+                    for (int ii = 0; ii < n.x; ++ii) {
+                        const float fr = std::clamp(0.5f - fs.surface.phi().at(ii, j, k) / h, 0.0f, 1.0f);
+                        const float open = std::clamp(0.5f + fs.solidPhi.at(ii, j, k) / h, 0.0f, 1.0f);
+                        pe += double(fr * open) * 1000.0 * 9.81 * h * h * h * fs.cells.cellCenter(ii, j, k).y;
+                    }
+        }
+        double bodiesE = 0.0;
+        for (const Body& b : w.bodies()) {
+            const Vec3 v = b.rigid.linearVelocity - lag, om = b.rigid.angularVelocity;
+            bodiesE += 0.5 * b.rigid.mass() * glm::dot(v, v) + 0.5 * glm::dot(om, b.rigid.worldInertia() * om) +
+                       b.rigid.mass() * 9.81 * b.rigid.worldCom().y;
+        }
+        static double e0 = 0.0, win = 0.0;
+        static int winN = 0;
+        const double total = w.fluid().stats.kineticEnergy + pe + bodiesE;
+        if (i == 0) e0 = total;
+        win += total - e0;
+        ++winN;
+        if (i % 30 == 29) {
+            std::printf("t %5.2f s: total energy %+.4f J (mean over the last 0.5 s %+.4f; liquid PE %.4f) ", t + dt, total - e0,
+                        win / winN, pe);
+            win = 0.0;
+            winN = 0;
+            double eb = 0.0;
+            std::printf("liquid KE %.5f J", w.fluid().stats.kineticEnergy);
+            for (const Body& b : w.bodies()) {
+                const Vec3 v = b.rigid.linearVelocity, om = b.rigid.angularVelocity;
+                const double e = 0.5 * b.rigid.mass() * glm::dot(v, v) + 0.5 * glm::dot(om, b.rigid.worldInertia() * om);
+                eb += e;
+                const Vec3 up = b.rigid.pose.rotation * Vec3(0, 1, 0);
+                std::printf(" | %s y %.3f tilt %.0f spin %.3f", b.name.c_str(), b.rigid.worldCom().y,
+                            glm::degrees(std::acos(std::clamp(up.y, -1.0f, 1.0f))), glm::length(om));
+            }
+            std::printf(" | bodies KE %.5f J\n", eb);
+        }
+    }
+    if (spinCount > 0)
+        std::printf("mean spin over 6.7-%.0f s: %.3f %.3f %.3f rad/s\n", seconds, spin[0] / spinCount, spin[1] / spinCount,
+                    spin[2] / spinCount);
 }
 
 TEST(WorldCoupling, CoupledBodiesResumeBitwiseAndMatchForOneAndTwoThreads) {
