@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
+#include <cstring>
 #include <cmath>
 #include <limits>
 
@@ -601,31 +602,35 @@ void sealExtendedSurfaces(FluidState* s) {
         return false;
     };
     const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
-    // Each slice k seals the faces whose higher cell is in it (its own list): any thread count.
+    const int64_t step[3] = {1, sy, sz};
+    // Each face sealed is found from its one liquid cell, by that cell's slice k (its own list):
+    // the same faces for any thread count.
     parallelFor(0, n.z, 1, [&](int64_t k0, int64_t k1) {
         for (int k = int(k0); k < int(k1); ++k) {
             std::vector<RigidCouplingState::SealedFace>& out = cs.sealed[size_t(k)];
-            for (int j = 0; j < n.y; ++j)
+            for (int j = 0; j < n.y; ++j) {
+                const int64_t row = sy * j + sz * k;
+                if (!std::memchr(liquid.data() + row, 1, size_t(n.x))) continue;
                 for (int i = 0; i < n.x; ++i) {
-                    const int64_t cb = i + sy * j + sz * k;
-                    for (int a = 0; a < 3; ++a) {
-                        const int at = a == 0 ? i : (a == 1 ? j : k);
-                        if (at == 0) continue;
-                        const int64_t ca = cb - (a == 0 ? 1 : (a == 1 ? sy : sz));
-                        const bool la = liquid[size_t(ca)] != 0, lb = liquid[size_t(cb)] != 0;
-                        if (la == lb) continue;
-                        const int64_t cl = la ? ca : cb;
-                        if (!(solid[cl] < 0.0f)) continue;
-                        ScalarGrid& w = s->faceWeight[a];
-                        const int64_t f = w.index(i, j, k);
-                        if (!(w[f] > 0.0f)) continue;
-                        const int li = la ? i - (a == 0) : i, lj = la ? j - (a == 1) : j, lk = la ? k - (a == 2) : k;
-                        if (!cs.bodies.empty() && coupled(li, lj, lk)) continue;
-                        out.push_back({f, w[f], uint8_t(a)});
-                        w[f] = 0.0f;
-                        s->mac.component(a)[f] = s->solidVelocity[a][f];
-                    }
+                    const int64_t c = row + i;
+                    if (!liquid[size_t(c)] || !(solid[c] < 0.0f)) continue;
+                    const int q[3] = {i, j, k};
+                    for (int a = 0; a < 3; ++a)
+                        for (int side = 0; side < 2; ++side) {
+                            // The neighbour across the face: an air cell inside the box.
+                            if (side == 0 ? q[a] == 0 : q[a] + 1 >= n[a]) continue;
+                            const int64_t nb = side == 0 ? c - step[a] : c + step[a];
+                            if (liquid[size_t(nb)]) continue;
+                            ScalarGrid& w = s->faceWeight[a];
+                            const int64_t f = w.index(i + (a == 0 && side), j + (a == 1 && side), k + (a == 2 && side));
+                            if (!(w[f] > 0.0f)) continue;
+                            if (!cs.bodies.empty() && coupled(i, j, k)) continue;
+                            out.push_back({f, w[f], uint8_t(a)});
+                            w[f] = 0.0f;
+                            s->mac.component(a)[f] = s->solidVelocity[a][f];
+                        }
                 }
+            }
         }
     });
 }

@@ -363,7 +363,9 @@ TEST(WorldCoupling, ASolidThroughTheWaterLineDoesNotPumpASloshingTank) {
     b.resolution = 32;
     b.material.arrheniusA = 0.0f;
     b.dynamic = false;
-    if (!std::getenv("SLOSH_NO_BOX")) ASSERT_EQ(w.addBody(b), "");
+    if (!std::getenv("SLOSH_NO_BOX")) {
+        ASSERT_EQ(w.addBody(b), "");
+    }
     const float deg = 4.0f;
     std::vector<Sdf> water{translate(rotate(box(Vec3(0.7f, 0.3f, 0.3f)), glm::angleAxis(glm::radians(deg), Vec3(0, 0, 1))),
                                      Vec3(0.5f, -0.06f, 0.25f))};
