@@ -73,7 +73,9 @@
 // its buoyancy a staircase over the grid (held at 3 to 5 cells deep: 0.94-1.08 of rho g A d,
 // mean 1.01); the total momentum still drifts by ~2.6% over 0.3 s at 32 cells (3.8% with one
 // pass, 6.3% before the moved-over booking; the count of liquid faces around the moving body
-// changes by whole faces, and the semi-Lagrangian advection is not conservative); with the
+// changes by whole faces, and the semi-Lagrangian advection is not conservative: the move and
+// the advection's flux through the body's surface cancel in the continuum, and booking the
+// partial faces' weight changes too made it 8.3%, world_coupling_test.cpp); with the
 // particle level set the tank of the Archimedes test gains kinetic energy with or without
 // coupling (use the plain level set).
 //

@@ -118,7 +118,20 @@ struct MomentumLedger {
 // projection -0.8%). What is left is the grid's count of liquid faces around the body changing
 // as it moves (about 1% of the start per face) against the advection of the faces it left (the
 // semi-Lagrangian advection is not conservative); held to 5%. The 1% over the whole run
-// is not met. COUPLING_PASSES=N runs N passes.
+// is not met. COUPLING_PASSES=N runs N passes, MOM_CFL=C the fluid's cfl.
+// Session 19, what else was measured (worst over 0.3 s; the error swings between -2% and +3% over
+// the run, the worst at 0.05 s, where the first moves at 0.5 m/s add +3.3% and +1.1% in two
+// steps): in the continuum the body's move over the liquid (the Reynolds transport term) and
+// the advection's flux through the body's surface cancel exactly (both are the momentum swept
+// by the moving surface), so what is left is the discrete mismatch of the two, not a missing
+// transfer: without the coupling's booking of the moved-over faces 3.1% (the move +12.0%,
+// advection -10.7%, projection -0.6%); booking also the change of the faces' open weights the
+// body covers in part before and after its move (Batty-style fractions, their corners moved
+// back with the body): 8.3% (projection -8.9%): worse. Smaller steps do not help (cfl 0.1: 3.6%,
+// 0.03: 4.5%; the advection's loss per second is not a time-step error). Of the advection's
+// -10.4%, half is within 2.75 cm of the body's surface and half in its wake (the liquid it left
+// behind, 6.5-9.5 cm from its centre), where the faces it uncovered at its speed are advected
+// from the slower liquid behind.
 TEST(WorldCoupling, LiquidAndBodyConserveMomentumWithoutGravity) {
     World w;
     w.gravity = Vec3(0.0f);
@@ -391,14 +404,54 @@ TEST(WorldCoupling, ASolidThroughTheWaterLineDoesNotPumpASloshingTank) {
     EXPECT_GT(ratio, 0.5) << "the sloshing itself is barely damped (no viscosity)";
 }
 
+// The sealed faces (sealExtendedSurfaces) are found per slice: the tank of the test above, coarse
+// (24 x 12 x 12), 40 steps with one thread and with two give the same fluid, bit for bit.
+TEST(WorldCoupling, SealedSliversMatchForOneAndTwoThreads) {
+    ThreadGuard guard;
+    std::vector<uint8_t> bytes[2];
+    for (int t = 0; t < 2; ++t) {
+        setThreadCount(t + 1);
+        World w;
+        w.settings.rigid.ground = false;
+        FluidConfig c;
+        c.resolution = Vec3i(24, 12, 12);
+        c.spacing = 1.0f / 24.0f;
+        FluidSettings s;
+        s.faces[3].kind = FluidBoundary::Kind::Open;
+        s.surface.particles = false;
+        BodyDef b;
+        b.name = "post";
+        b.shape = box(Vec3(0.06f, 0.06f, 0.06f));
+        b.pose.translation = Vec3(0.3f, 0.24f, 0.25f);
+        b.resolution = 16;
+        b.material.arrheniusA = 0.0f;
+        b.dynamic = false;
+        ASSERT_EQ(w.addBody(b), "");
+        std::vector<Sdf> water{translate(rotate(box(Vec3(0.7f, 0.3f, 0.3f)), glm::angleAxis(glm::radians(4.0f), Vec3(0, 0, 1))),
+                                         Vec3(0.5f, -0.06f, 0.25f))};
+        ASSERT_EQ(w.configureFluid(c, s, water, true), "");
+        for (int i = 0; i < 40; ++i) w.step(1.0f / 60.0f);
+        saveFluid(w.fluid().state, &bytes[t]);
+    }
+    std::printf("sealed slivers: fluid state %zu bytes, one and two threads %s\n", bytes[0].size(),
+                bytes[0] == bytes[1] ? "identical" : "differ");
+    EXPECT_TRUE(bytes[0] == bytes[1]);
+}
+
 // Diagnostic (LIGHT_CUBES=1): float_sink for LIGHT_SECONDS (10) s, printing every 0.5 s the
 // mechanical energy (liquid kinetic + potential + the bodies', from the start; the liquid's
 // potential drifts by ~0.1 J/s late in the run with the volume correction), the liquid's kinetic
 // energy and each body's height, tilt and spin, and the mean spin over 6.7 s to the end.
 // LIGHT_HOLD=T holds every body at its pose from T s on (coupled, velocity 0), LIGHT_ONEWAY=1
-// with it makes them one-way solids, LIGHT_RES=N the fluid's cells. Measured (10 s, liquid
-// kinetic energy 9-10 s; spin pine, oak): free 0.13-0.17 J, 0.57 / 0.40 rad/s; held from 5 s
-// 0.10 J; with the extension fix (liquid_surface.cpp) free 0.10-0.11 J, 0.78 / 0.27 rad/s.
+// with it makes them one-way solids, LIGHT_RES=N the fluid's cells. Measured (liquid kinetic
+// energy at 9-10 s; mean spin pine, oak): free 0.13-0.17 J, 0.57 / 0.40 rad/s (the same with
+// sealExtendedSurfaces: every body here is coupled, and a coupled body's cells are the
+// coupling's); held (coupled) from 5 s 0.10-0.16 J, flat over 10-14 s; held one-way from 5 s,
+// mean over 5-14 s 0.24 J before the seal, 0.17 J with it. The mechanical energy falls from the
+// drop's 7.8 J to a slosh of ~0.3 J that this inviscid tank keeps (its own ratio over 6 s is
+// 0.90, ASolidThroughTheWaterLineDoesNotPumpASloshingTank), and the light cubes, edge up, follow
+// its waves (slope k A ~ 0.05 rad at omega ~ 4.4 rad/s for the fundamental): they rock because
+// the tank sloshes, not because the coupling feeds them.
 TEST(WorldCoupling, LightCubesDiagnostic) {
     if (!std::getenv("LIGHT_CUBES")) GTEST_SKIP() << "LIGHT_CUBES=1 runs it";
     std::string path;
