@@ -5,9 +5,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
+#include <cstring>
 #include <cmath>
 #include <limits>
 
+#include "core/parallel.h"
 #include "fluid/fluid.h"
 
 namespace corrode {
@@ -580,6 +582,66 @@ void reopenCoveredFaces(const FluidSettings& settings, float dt, FluidState* s) 
         s->faceValid[cf.axis][size_t(cf.index)] = cf.wasValid;
     }
     cs.closed.clear();
+}
+
+void sealExtendedSurfaces(FluidState* s) {
+    RigidCouplingState& cs = s->coupling;
+    const Vec3i n = s->cells.size;
+    if (cs.sealed.size() != size_t(n.z)) cs.sealed.resize(size_t(n.z));
+    for (std::vector<RigidCouplingState::SealedFace>& v : cs.sealed) v.clear();
+    if (s->solidPhi.cellCount() != s->cells.cellCount() || (s->solidCache.empty() && s->kinematicCache.empty())) return;
+    const std::vector<uint8_t>& liquid = s->liquidCell;
+    const ScalarGrid& solid = s->solidPhi;
+    // The coupled bodies' boxes (their cells are the coupling's).
+    auto coupled = [&](int i, int j, int k) {
+        for (const CoupledBody& b : cs.bodies) {
+            const FluidSolidSamples* c = findSamples(*s, b.id);
+            if (c && i >= c->lo.x && j >= c->lo.y && k >= c->lo.z && i < c->hi.x - 1 && j < c->hi.y - 1 && k < c->hi.z - 1)
+                return true;
+        }
+        return false;
+    };
+    const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
+    const int64_t step[3] = {1, sy, sz};
+    // Each face sealed is found from its one liquid cell, by that cell's slice k (its own list):
+    // the same faces for any thread count.
+    parallelFor(0, n.z, 1, [&](int64_t k0, int64_t k1) {
+        for (int k = int(k0); k < int(k1); ++k) {
+            std::vector<RigidCouplingState::SealedFace>& out = cs.sealed[size_t(k)];
+            for (int j = 0; j < n.y; ++j) {
+                const int64_t row = sy * j + sz * k;
+                if (!std::memchr(liquid.data() + row, 1, size_t(n.x))) continue;
+                for (int i = 0; i < n.x; ++i) {
+                    const int64_t c = row + i;
+                    if (!liquid[size_t(c)] || !(solid[c] < 0.0f)) continue;
+                    const int q[3] = {i, j, k};
+                    for (int a = 0; a < 3; ++a)
+                        for (int side = 0; side < 2; ++side) {
+                            // The neighbour across the face: an air cell inside the box.
+                            if (side == 0 ? q[a] == 0 : q[a] + 1 >= n[a]) continue;
+                            const int64_t nb = side == 0 ? c - step[a] : c + step[a];
+                            if (liquid[size_t(nb)]) continue;
+                            ScalarGrid& w = s->faceWeight[a];
+                            const int64_t f = w.index(i + (a == 0 && side), j + (a == 1 && side), k + (a == 2 && side));
+                            if (!(w[f] > 0.0f)) continue;
+                            if (!cs.bodies.empty() && coupled(i, j, k)) continue;
+                            out.push_back({f, w[f], uint8_t(a)});
+                            w[f] = 0.0f;
+                            s->mac.component(a)[f] = s->solidVelocity[a][f];
+                        }
+                }
+            }
+        }
+    });
+}
+
+void unsealExtendedSurfaces(FluidState* s) {
+    RigidCouplingState& cs = s->coupling;
+    for (size_t k = cs.sealed.size(); k-- > 0;) {
+        std::vector<RigidCouplingState::SealedFace>& v = cs.sealed[k];
+        for (size_t e = v.size(); e-- > 0;) s->faceWeight[v[e].axis][v[e].index] = v[e].weight;
+        v.clear();
+    }
 }
 
 }  // namespace corrode
