@@ -15,6 +15,8 @@ namespace {
 
 constexpr uint32_t kFeatureOfB = 0x80000000u;  // feature bit: the point belongs to body B
 
+bool slowMotion(const RigidSettings& s, const Vec3& v, const Vec3& w, float r);
+
 bool isFinite(const Vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
 
 bool isFinite(const RigidBody& b) {
@@ -158,10 +160,11 @@ void RigidSolver::step(const RigidSettings& settings, float dt, const Vec3& grav
     buildSolveIslands();
     parallelFor(0, int64_t(mSolveIslandCount), 1, [&](int64_t i0, int64_t i1) {
         for (int64_t isl = i0; isl < i1; ++isl) {
+            const size_t nc = mIslandContactStart[size_t(isl) + 1] - mIslandContactStart[size_t(isl)];
+            if (nc >= kColouredIslandContacts) continue;  // below, in parallel within it
             const uint32_t* bodyIdx = mIslandBodies.data() + mIslandBodyStart[size_t(isl)];
             const size_t nb = mIslandBodyStart[size_t(isl) + 1] - mIslandBodyStart[size_t(isl)];
             const uint32_t* contactIdx = mIslandContacts.data() + mIslandContactStart[size_t(isl)];
-            const size_t nc = mIslandContactStart[size_t(isl) + 1] - mIslandContactStart[size_t(isl)];
             for (int sub = 0; sub < substeps; ++sub) {
                 integrateVelocities(settings, h, gravity, *bodies, bodyIdx, nb);
                 warmStart(contactIdx, nc);
@@ -171,9 +174,47 @@ void RigidSolver::step(const RigidSettings& settings, float dt, const Vec3& grav
                 for (int it = 0; it < settings.relaxIterations; ++it)
                     solveContacts(settings, h, /*useBias=*/false, contactIdx, nc);
             }
-            applyRestitution(settings, contactIdx, nc);
+            applyRestitution(settings, settings.restitutionIterations, contactIdx, nc);
         }
     });
+    // A large island (a pile) is solved colour by colour: its pairs coloured so that no two of
+    // one colour share an awake body, the pairs of a colour solved in parallel. The colouring is
+    // a function of the contacts alone, so the result does not depend on the thread count.
+    for (int isl = 0; isl < mSolveIslandCount; ++isl) {
+        const size_t nc = mIslandContactStart[size_t(isl) + 1] - mIslandContactStart[size_t(isl)];
+        if (nc < kColouredIslandContacts) continue;
+        const uint32_t* bodyIdx = mIslandBodies.data() + mIslandBodyStart[size_t(isl)];
+        const size_t nb = mIslandBodyStart[size_t(isl) + 1] - mIslandBodyStart[size_t(isl)];
+        colourIsland(mIslandContacts.data() + mIslandContactStart[size_t(isl)], nc, bodyIdx, nb);
+        auto bodiesInParallel = [&](auto fn) {
+            parallelFor(0, int64_t(nb), 64, [&](int64_t b0, int64_t b1) { fn(bodyIdx + b0, size_t(b1 - b0)); });
+        };
+        auto byColour = [&](auto fn) {
+            for (size_t k = 0; k + 1 < mColourStart.size(); ++k) {
+                const uint32_t r0 = mColourStart[k], r1 = mColourStart[k + 1];
+                if (k + 2 == mColourStart.size()) {  // the overflow colour: in order, on one thread
+                    if (r1 > r0) fn(mColourContacts.data() + mRunStart[r0], size_t(mRunStart[r1] - mRunStart[r0]));
+                    break;
+                }
+                parallelFor(int64_t(r0), int64_t(r1), 16, [&](int64_t q0, int64_t q1) {
+                    fn(mColourContacts.data() + mRunStart[size_t(q0)], size_t(mRunStart[size_t(q1)] - mRunStart[size_t(q0)]));
+                });
+            }
+        };
+        for (int sub = 0; sub < substeps; ++sub) {
+            bodiesInParallel([&](const uint32_t* idx, size_t cnt) {
+                integrateVelocities(settings, h, gravity, *bodies, idx, cnt);
+            });
+            byColour([&](const uint32_t* idx, size_t cnt) { warmStart(idx, cnt); });
+            for (int it = 0; it < settings.velocityIterations; ++it)
+                byColour([&](const uint32_t* idx, size_t cnt) { solveContacts(settings, h, true, idx, cnt); });
+            bodiesInParallel([&](const uint32_t* idx, size_t cnt) { integratePositions(h, idx, cnt); });
+            for (int it = 0; it < settings.relaxIterations; ++it)
+                byColour([&](const uint32_t* idx, size_t cnt) { solveContacts(settings, h, false, idx, cnt); });
+        }
+        for (int it = 0; it < settings.restitutionIterations; ++it)
+            byColour([&](const uint32_t* idx, size_t cnt) { applyRestitution(settings, 1, idx, cnt); });
+    }
 
     // Write back: pose.translation follows from the COM so the grid keeps its place in the body.
     for (size_t i = 0; i < n; ++i) {
@@ -382,7 +423,7 @@ void RigidSolver::narrowPhase(const RigidSettings& settings, float dt,
     for (size_t i = 0; i < bs.size(); ++i) {
         const RigidBody& b = bs[i];
         mResting[i] = !b.dynamic || b.sleeping ||
-                      (b.sleepTimer > 0.0f && slowMotion(settings, b.linearVelocity, b.angularVelocity, mRadius[i]));
+                      (b.sleepTimer > 0.0f && slowMotion(settings, b.linearVelocity, b.angularVelocity, slowRadius(i)));
     }
     // One output buffer per pair, so the result does not depend on threads.
     if (mPairScratch.size() < mPairs.size()) mPairScratch.resize(mPairs.size());
@@ -443,7 +484,7 @@ void RigidSolver::wakeIslands(const std::vector<RigidBody>& bs, std::vector<uint
 }
 
 void RigidSolver::sleepIslands(const RigidSettings& settings, float dt,
-                               const std::vector<RigidShape>& shapes,
+                               const std::vector<RigidShape>& /*shapes*/,
                                std::vector<RigidBody>* bodies, RigidStats* stats) {
     std::vector<RigidBody>& bs = *bodies;
     const size_t n = bs.size();
@@ -452,8 +493,7 @@ void RigidSolver::sleepIslands(const RigidSettings& settings, float dt,
     for (size_t i = 0; i < n; ++i) {
         RigidBody& b = bs[i];
         if (!b.dynamic || !mSolverBodies[i].active) continue;
-        const bool slow = slowMotion(settings, b.linearVelocity, b.angularVelocity,
-                                     boundingRadius(b, shapes[i]));
+        const bool slow = slowMotion(settings, b.linearVelocity, b.angularVelocity, slowRadius(i));
         b.sleepTimer = slow ? b.sleepTimer + dt : 0.0f;
     }
     // Islands: awake bodies joined by this step's contacts, in pair order.
@@ -539,6 +579,13 @@ void RigidSolver::detect(const RigidSettings& settings, float dt,
     parallelFor(0, int64_t(n), 16, [&](int64_t i0, int64_t i1) {
         for (int64_t i = i0; i < i1; ++i) updatePointIndex(shapes[size_t(i)], &mPointIndex[size_t(i)]);
     });
+    mSlowRadius.resize(n);
+    for (size_t i = 0; i < n; ++i) {
+        const PointIndex& ix = mPointIndex[i];
+        mSlowRadius[i] = mRadius[i];
+        if (ix.size > 0)
+            mSlowRadius[i] = std::min(mRadius[i], (glm::length(bs[i].comLocal() - ix.center) + ix.radius) * bs[i].pose.scale);
+    }
 
     std::vector<uint8_t>& woken = mWoken;
     for (int pass = 0; pass < 2; ++pass) {
@@ -563,8 +610,7 @@ void RigidSolver::detect(const RigidSettings& settings, float dt,
         auto moving = [&](int i) {
             const RigidBody& body = bs[size_t(i)];
             return body.dynamic && !body.sleeping &&
-                   !slowMotion(settings, body.linearVelocity, body.angularVelocity,
-                               boundingRadius(body, shapes[size_t(i)]));
+                   !slowMotion(settings, body.linearVelocity, body.angularVelocity, slowRadius(size_t(i)));
         };
         for (size_t p = 0; p < mPairs.size(); ++p) {
             const Pair& pair = mPairs[p];
@@ -1200,6 +1246,59 @@ void RigidSolver::buildSolveIslands() {
     }
 }
 
+void RigidSolver::colourIsland(const uint32_t* contactIdx, size_t count, const uint32_t* bodyIdx,
+                               size_t bodyCount) {
+    // Runs: the island's contacts of one pair (consecutive in the contact list).
+    mRunStart.clear();
+    for (size_t ci = 0; ci < count; ++ci) {
+        const RigidContact& c = mContacts[contactIdx[ci]];
+        if (ci == 0) { mRunStart.push_back(0); continue; }
+        const RigidContact& p = mContacts[contactIdx[ci - 1]];
+        if (c.bodyA != p.bodyA || c.bodyB != p.bodyB) mRunStart.push_back(uint32_t(ci));
+    }
+    const size_t runs = mRunStart.size();
+    mRunStart.push_back(uint32_t(count));
+    // Greedy colouring in run order: the lowest colour neither awake body uses yet; the last of
+    // kColours is the overflow, solved on one thread after the others.
+    if (mColourMask.size() < mSolverBodies.size()) mColourMask.resize(mSolverBodies.size());
+    for (size_t b = 0; b < bodyCount; ++b) mColourMask[bodyIdx[b]] = 0;
+    mRunColour.resize(runs);
+    mColourStart.assign(kColours + 1, 0);
+    for (size_t r = 0; r < runs; ++r) {
+        const RigidContact& c = mContacts[contactIdx[mRunStart[r]]];
+        const bool aActive = mSolverBodies[size_t(c.bodyA)].active;
+        const bool bActive = c.bodyB != kGround && mSolverBodies[size_t(c.bodyB)].active;
+        uint64_t used = 0;
+        if (aActive) used |= mColourMask[size_t(c.bodyA)];
+        if (bActive) used |= mColourMask[size_t(c.bodyB)];
+        int colour = kColours - 1;
+        const uint64_t freeMask = ~used & ((uint64_t(1) << (kColours - 1)) - 1);
+        if (freeMask != 0) colour = __builtin_ctzll(freeMask);
+        if (colour < kColours - 1) {
+            if (aActive) mColourMask[size_t(c.bodyA)] |= uint64_t(1) << colour;
+            if (bActive) mColourMask[size_t(c.bodyB)] |= uint64_t(1) << colour;
+        }
+        mRunColour[r] = uint8_t(colour);
+        ++mColourStart[size_t(colour) + 1];
+    }
+    // Counting sort of the runs by colour (run order kept within one); then their contacts.
+    for (int k = 0; k < kColours; ++k) mColourStart[size_t(k) + 1] += mColourStart[size_t(k)];
+    mColourFill.assign(mColourStart.begin(), mColourStart.end() - 1);
+    mRunOrder.resize(runs);
+    for (size_t r = 0; r < runs; ++r) mRunOrder[mColourFill[mRunColour[r]]++] = uint32_t(r);
+    // Re-base: mRunStart becomes the offsets of the runs in colour order into mColourContacts.
+    mColourContacts.resize(count);
+    mRunStartSorted.resize(runs + 1);
+    uint32_t at = 0;
+    for (size_t q = 0; q < runs; ++q) {
+        const uint32_t r = mRunOrder[q];
+        mRunStartSorted[q] = at;
+        for (uint32_t ci = mRunStart[r]; ci < mRunStart[r + 1]; ++ci) mColourContacts[at++] = contactIdx[ci];
+    }
+    mRunStartSorted[runs] = at;
+    std::swap(mRunStart, mRunStartSorted);
+}
+
 void RigidSolver::integrateVelocities(const RigidSettings& settings, float h,
                                       const Vec3& gravity, const std::vector<RigidBody>& bodies,
                                       const uint32_t* bodyIdx, size_t count) {
@@ -1361,11 +1460,11 @@ void RigidSolver::solveContacts(const RigidSettings& settings, float h, bool use
     }
 }
 
-void RigidSolver::applyRestitution(const RigidSettings& settings, const uint32_t* contactIdx,
-                                   size_t count) {
+void RigidSolver::applyRestitution(const RigidSettings& settings, int iterations,
+                                   const uint32_t* contactIdx, size_t count) {
     // Contacts that approached faster than the threshold and took an impulse bounce to
     // v_n = -e v_n0 (Box2D v3); a few sweeps share the bounce between simultaneous contacts.
-    for (int it = 0; it < settings.restitutionIterations; ++it) {
+    for (int it = 0; it < iterations; ++it) {
         for (size_t ci = 0; ci < count; ++ci) {
             RigidContact& c = mContacts[contactIdx[ci]];
             if (c.restitution <= 0.0f || c.approachSpeed > -settings.restitutionThreshold ||

@@ -47,6 +47,11 @@
 //   4. position  - semi-implicit Euler: com += v h; q += h/2 (0, w) q, normalised.
 //   5. relax     - the same sweeps without the push-out bias, so position correction leaves no
 //                  velocity behind (resting bodies neither sink nor jitter).
+//   Islands (awake bodies joined by contacts) are solved in parallel, each in contact order; an
+//   island of kColouredIslandContacts contacts or more (a pile) is solved by colours (Box2D v3's
+//   graph colouring): its pairs coloured greedily in pair order so that no two of a colour share
+//   an awake body, each colour's pairs in parallel, then the overflow colour in order. Both
+//   orders are functions of the contacts alone: the same result for any thread count.
 //   after the sub-steps: restitution (v_n -> -e v_n0 where a contact approached faster than the
 //   threshold and took an impulse), then
 //   6. sleep     - islands: awake dynamic bodies joined by this step's contacts (union-find in
@@ -118,7 +123,10 @@ struct RigidSettings {
     float sleepLinearSpeed = 0.05f;     // m/s
     float sleepAngularSpeed = 0.05f;    // rad/s; a body is slow when |v| < sleepLinearSpeed and
                                         // |w| < sleepAngularSpeed or |w| r < sleepLinearSpeed
-                                        // (r: its bounding radius about the COM; Box2D v3)
+                                        // (r: its farthest surface point from the COM, at
+                                        // most its local box's farthest corner; Box2D v3's
+                                        // rule with the body's own extent: a sphere's r is its
+                                        // radius, not its box corner's sqrt(3) times it)
     float sleepTime = 0.5f;             // s below both speeds before sleeping
     // Ground: the static plane y = groundHeight, normal +Y.
     bool ground = true;
@@ -270,6 +278,9 @@ private:
         float radius = 0.0f;  // m, local: farthest point from center
     };
     void updatePointIndex(const RigidShape& shape, PointIndex* index) const;
+    // The radius of the sleep rule (m, world): the farthest surface point from the COM, bounded
+    // by the point index's sphere (the box corner's when the body has no points).
+    float slowRadius(size_t i) const { return i < mSlowRadius.size() ? mSlowRadius[i] : 0.0f; }
     struct PairScratch {  // reused between steps: no allocation once warmed up
         std::vector<Candidate> candidates;
         std::vector<float> dist2;
@@ -315,7 +326,14 @@ private:
     void warmStart(const uint32_t* contactIdx, size_t count);
     void solveContacts(const RigidSettings& settings, float h, bool useBias,
                        const uint32_t* contactIdx, size_t count);
-    void applyRestitution(const RigidSettings& settings, const uint32_t* contactIdx, size_t count);
+    void applyRestitution(const RigidSettings& settings, int iterations, const uint32_t* contactIdx,
+                          size_t count);
+    // Colours the pairs of one island's contacts (see step()): mColourStart (per colour, the
+    // last the overflow) indexes mRunStart, which indexes mColourContacts.
+    void colourIsland(const uint32_t* contactIdx, size_t count, const uint32_t* bodyIdx,
+                      size_t bodyCount);
+    static constexpr size_t kColouredIslandContacts = 256;  // islands this large are coloured
+    static constexpr int kColours = 32;                     // the last: the overflow
     void applyImpulse(const RigidContact& c, const Vec3& impulse);
     void applyAngularImpulse(const RigidContact& c, const Vec3& angularImpulse);  // N m s, world, +A -B
     Vec3 relativeVelocity(const RigidContact& c) const;
@@ -330,6 +348,7 @@ private:
     std::vector<Vec3> mWorldMin, mWorldMax;  // per body, m
     std::vector<float> mReach;               // per body, m: speculative reach this step
     std::vector<float> mRadius;              // per body, m: bounding radius about the COM
+    std::vector<float> mSlowRadius;          // per body, m: slowRadius()
     std::vector<float> mFar;                 // per body, m: farthest local-box corner from the origin
     std::vector<uint8_t> mResting;           // per body: may use reused contacts
     std::vector<Vec3> mStepDisp;             // per body, m: dt * linear velocity (0 at rest)
@@ -346,6 +365,10 @@ private:
     std::vector<uint32_t> mIslandBodies, mIslandBodyStart;
     std::vector<uint32_t> mIslandContacts, mIslandContactStart;
     std::vector<uint32_t> mIslandFill;
+    std::vector<uint64_t> mColourMask;       // per body: colours of its pairs (colourIsland)
+    std::vector<uint32_t> mRunStart, mRunStartSorted, mRunOrder, mColourStart, mColourFill;
+    std::vector<uint8_t> mRunColour;
+    std::vector<uint32_t> mColourContacts;
     std::vector<uint8_t> mWoken;             // per body: woken by a contact this step
     float mSweepPad = 0.0f;                  // m, box growth of the sleeping islands' links
     std::vector<Manifold> mManifolds;        // reusable contacts of last step, sorted by (a, b)
