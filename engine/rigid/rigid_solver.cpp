@@ -158,10 +158,11 @@ void RigidSolver::step(const RigidSettings& settings, float dt, const Vec3& grav
     // solved on its own, in parallel; within one the bodies and contacts keep index order, so
     // the result is the same as one sweep over all contacts, for any thread count.
     buildSolveIslands();
+    const size_t colourMin = size_t(std::max(1, settings.colourIslandContacts));
     parallelFor(0, int64_t(mSolveIslandCount), 1, [&](int64_t i0, int64_t i1) {
         for (int64_t isl = i0; isl < i1; ++isl) {
             const size_t nc = mIslandContactStart[size_t(isl) + 1] - mIslandContactStart[size_t(isl)];
-            if (nc >= kColouredIslandContacts) continue;  // below, in parallel within it
+            if (nc >= colourMin) continue;  // below, in parallel within it
             const uint32_t* bodyIdx = mIslandBodies.data() + mIslandBodyStart[size_t(isl)];
             const size_t nb = mIslandBodyStart[size_t(isl) + 1] - mIslandBodyStart[size_t(isl)];
             const uint32_t* contactIdx = mIslandContacts.data() + mIslandContactStart[size_t(isl)];
@@ -182,10 +183,13 @@ void RigidSolver::step(const RigidSettings& settings, float dt, const Vec3& grav
     // a function of the contacts alone, so the result does not depend on the thread count.
     for (int isl = 0; isl < mSolveIslandCount; ++isl) {
         const size_t nc = mIslandContactStart[size_t(isl) + 1] - mIslandContactStart[size_t(isl)];
-        if (nc < kColouredIslandContacts) continue;
+        if (nc < colourMin) continue;
         const uint32_t* bodyIdx = mIslandBodies.data() + mIslandBodyStart[size_t(isl)];
         const size_t nb = mIslandBodyStart[size_t(isl) + 1] - mIslandBodyStart[size_t(isl)];
         colourIsland(mIslandContacts.data() + mIslandContactStart[size_t(isl)], nc, bodyIdx, nb);
+        int used = 0;
+        for (size_t k = 0; k + 1 < mColourStart.size(); ++k) used += mColourStart[k + 1] > mColourStart[k];
+        st.colours = std::max(st.colours, used);
         auto bodiesInParallel = [&](auto fn) {
             parallelFor(0, int64_t(nb), 64, [&](int64_t b0, int64_t b1) { fn(bodyIdx + b0, size_t(b1 - b0)); });
         };

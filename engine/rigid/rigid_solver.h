@@ -48,7 +48,7 @@
 //   5. relax     - the same sweeps without the push-out bias, so position correction leaves no
 //                  velocity behind (resting bodies neither sink nor jitter).
 //   Islands (awake bodies joined by contacts) are solved in parallel, each in contact order; an
-//   island of kColouredIslandContacts contacts or more (a pile) is solved by colours (Box2D v3's
+//   island of RigidSettings::colourIslandContacts contacts or more (a pile) is solved by colours (Box2D v3's
 //   graph colouring): its pairs coloured greedily in pair order so that no two of a colour share
 //   an awake body, each colour's pairs in parallel, then the overflow colour in order. Both
 //   orders are functions of the contacts alone: the same result for any thread count.
@@ -94,6 +94,8 @@ struct RigidSettings {
     float speculativeDistance = 0.01f;  // m, gap within which contacts are kept, plus dt*speed
     float restitutionThreshold = 0.5f;  // m/s, slower approaches do not bounce
     int maxContactsPerPair = 8;         // [1, 64]
+    int colourIslandContacts = 256;     // an island with this many contacts or more is solved by
+                                        // graph colours in parallel (see the header comment)
     bool warmStarting = true;
     float warmStartDistance = 0.005f;   // m, a contact inherits the force of last step's contact
                                         // of the same pair within this distance (in A's frame)
@@ -149,6 +151,7 @@ struct RigidStats {
     int pairsOverlapping = 0;   // pairs whose boxes overlap (narrow phase run or reused)
     int pairsReused = 0;        // of those, pairs whose contacts were reused (no point tested)
     int islands = 0;            // islands of awake bodies (a lone awake body is one)
+    int colours = 0;            // colours of the largest island solved by colours (0: none)
     int candidatePoints = 0;    // surface points within the speculative margin, before reduction
     int contacts = 0;           // contacts solved after reduction
     int warmStarted = 0;        // contacts that inherited last step's impulses
@@ -332,7 +335,6 @@ private:
     // last the overflow) indexes mRunStart, which indexes mColourContacts.
     void colourIsland(const uint32_t* contactIdx, size_t count, const uint32_t* bodyIdx,
                       size_t bodyCount);
-    static constexpr size_t kColouredIslandContacts = 256;  // islands this large are coloured
     static constexpr int kColours = 32;                     // the last: the overflow
     void applyImpulse(const RigidContact& c, const Vec3& impulse);
     void applyAngularImpulse(const RigidContact& c, const Vec3& angularImpulse);  // N m s, world, +A -B

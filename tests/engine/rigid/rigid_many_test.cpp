@@ -151,22 +151,27 @@ TEST(RigidIslands, PileSleepsAsAWholeWakesTogetherAndNeverSinksHalfACell) {
 
 // Runs the pile for `steps` with `threads`; optionally hands the state to a fresh solver (what a
 // checkpoint holds: the bodies and the warm-start cache) after `resumeAt` steps.
-std::vector<RigidBody> runPile(int threads, int steps, int resumeAt, bool reuse) {
+std::vector<RigidBody> runPile(int threads, int steps, int resumeAt, bool reuse, int colourMin = 256,
+                               int* maxColours = nullptr) {
     const TestBox box(Vec3(0.0f), Vec3(0.07f, 0.05f, 0.06f), 0.02f);
     const std::vector<RigidShape> shapes(27, box.shape());
     const int saved = threadCount();
     setThreadCount(threads);
     RigidSettings settings;
     settings.reuseContacts = reuse;
+    settings.colourIslandContacts = colourMin;
     std::vector<RigidBody> bodies = pileStart(box);
     RigidSolver solver;
+    RigidStats stats;
+    if (maxColours) *maxColours = 0;
     for (int n = 0; n < steps; ++n) {
         if (n == resumeAt) {
             RigidSolver fresh;
             fresh.restoreWarmStart(solver.warmStartCache());
             solver = std::move(fresh);
         }
-        solver.step(settings, kDt, kGravity, shapes, &bodies, nullptr);
+        solver.step(settings, kDt, kGravity, shapes, &bodies, &stats);
+        if (maxColours) *maxColours = std::max(*maxColours, stats.colours);
     }
     setThreadCount(saved);
     return bodies;
@@ -190,6 +195,27 @@ TEST(RigidReuse, SameResultsForOneAndTwoThreadsAndAfterAResume) {
     for (size_t k = 0; k < a.size(); ++k) {
         EXPECT_GT(lowestY(box, a[k]), -0.5f * box.spacing);
         EXPECT_GT(lowestY(box, off[k]), -0.5f * box.spacing);
+    }
+}
+
+TEST(RigidColours, APileSolvedByColoursIsTheSameForOneAndTwoThreadsAndAfterAResume) {
+    // Islands of 16 contacts or more solved by graph colours (the default, 256, is a pile of
+    // hundreds of bodies): the colouring is a function of the contacts, so the threads do not
+    // change the result, nor does a resume; and the pile still rests on the ground.
+    int coloursA = 0, coloursB = 0, coloursC = 0;
+    const std::vector<RigidBody> a = runPile(1, 180, -1, true, 16, &coloursA);
+    const std::vector<RigidBody> b = runPile(2, 180, -1, true, 16, &coloursB);
+    const std::vector<RigidBody> c = runPile(2, 180, 150, true, 16, &coloursC);
+    std::printf("pile by colours: %d colours at most (1 thread), %d (2 threads), %d (resumed)\n", coloursA,
+                coloursB, coloursC);
+    EXPECT_GT(coloursA, 1);
+    EXPECT_EQ(coloursA, coloursB);
+    const TestBox box(Vec3(0.0f), Vec3(0.07f, 0.05f, 0.06f), 0.02f);
+    for (size_t k = 0; k < a.size(); ++k) {
+        EXPECT_EQ(std::memcmp(&a[k].pose, &b[k].pose, sizeof(Transform)), 0) << "body " << k;
+        EXPECT_EQ(std::memcmp(&a[k].pose, &c[k].pose, sizeof(Transform)), 0) << "body " << k << " (resumed)";
+        EXPECT_EQ(a[k].linearVelocity, b[k].linearVelocity);
+        EXPECT_GT(lowestY(box, a[k]), -0.5f * box.spacing) << "body " << k;
     }
 }
 
