@@ -51,6 +51,33 @@ void decimateSurfacePoints(const std::vector<Vec3>& points, float cellSize,
     bool packable = true;
     for (const Entry& e : entries)
         for (int c = 0; c < 3; ++c) packable &= e.cell[c] > -kOffset && e.cell[c] < kOffset;
+    // A surface's cells fill a small part of its box, but a box of at most 16 cells per point is
+    // cheaper to scan than the points are to sort: the best (dist2's bits, index) of each cell,
+    // the cells visited in (z, y, x) order, is the sort's first entry of each cell.
+    if (packable && !entries.empty()) {
+        Vec3i lo = entries[0].cell, hi = entries[0].cell;
+        for (const Entry& e : entries) {
+            lo = glm::min(lo, e.cell);
+            hi = glm::max(hi, e.cell);
+        }
+        const int64_t dx = int64_t(hi.x) - lo.x + 1, dy = int64_t(hi.y) - lo.y + 1, dz = int64_t(hi.z) - lo.z + 1;
+        const int64_t cells = dx * dy * dz;
+        if (cells <= 16 * int64_t(entries.size()) + 4096) {
+            std::vector<uint64_t> best(size_t(cells), ~uint64_t(0));
+            for (const Entry& e : entries) {
+                uint32_t d;
+                std::memcpy(&d, &e.dist2, sizeof d);
+                const uint64_t v = (uint64_t(d) << 32) | e.index;
+                uint64_t& b = best[size_t(((int64_t(e.cell.z) - lo.z) * dy + (int64_t(e.cell.y) - lo.y)) * dx +
+                                          (int64_t(e.cell.x) - lo.x))];
+                b = std::min(b, v);
+            }
+            out->clear();
+            for (const uint64_t b : best)
+                if (b != ~uint64_t(0)) out->push_back(points[uint32_t(b)]);
+            return;
+        }
+    }
     if (packable) {
         struct Key {
             uint64_t cell, rest;

@@ -193,20 +193,30 @@ TEST(RigidShape, DecimateMatchesThePlainSortBitwise) {
     // case, cells beyond the packed keys' 2^20 (the plain sort's path).
     std::mt19937 rng(29);
     int checked = 0, differ = 0;
-    for (int trial = 0; trial < 4; ++trial) {
+    for (int trial = 0; trial < 6; ++trial) {
         const float extent = trial == 3 ? 3e5f : 2.0f;
         std::uniform_real_distribution<float> u(-extent, extent);
         std::vector<Vec3> pts;
-        for (int n = 0; n < 5000; ++n) pts.push_back(Vec3(u(rng), u(rng), u(rng)));
+        if (trial >= 4) {
+            // A surface (a sphere, a thin slab): its box has few cells per point, the dense scan's
+            // path.
+            for (int n = 0; n < 5000; ++n) {
+                const Vec3 d(u(rng), u(rng), u(rng));
+                pts.push_back(trial == 4 ? 0.3f * d / std::max(glm::length(d), 1e-3f)
+                                         : Vec3(0.2f * d.x, 0.01f * d.y, 0.2f * d.z));
+            }
+        } else {
+            for (int n = 0; n < 5000; ++n) pts.push_back(Vec3(u(rng), u(rng), u(rng)));
+        }
         for (int n = 0; n < 500; ++n) pts.push_back(pts[size_t(n) * 7]);
-        const float cell = trial == 3 ? 0.1f : 0.05f * float(trial + 1);
+        const float cell = trial == 3 ? 0.1f : trial >= 4 ? 0.02f : 0.05f * float(trial + 1);
         std::vector<Vec3> out;
         decimateSurfacePoints(pts, cell, &out);
         const std::vector<Vec3> ref = referenceDecimate(pts, cell);
         checked += int(ref.size());
         if (out.size() != ref.size() || std::memcmp(out.data(), ref.data(), ref.size() * sizeof(Vec3)) != 0) ++differ;
     }
-    std::printf("[ decimate ] %d kept points in 4 cases against the plain sort: %d cases differ (want 0)\n", checked,
+    std::printf("[ decimate ] %d kept points in 6 cases against the plain sort: %d cases differ (want 0)\n", checked,
                 differ);
     EXPECT_EQ(differ, 0);
 }
