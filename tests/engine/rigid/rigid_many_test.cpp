@@ -219,6 +219,40 @@ TEST(RigidColours, APileSolvedByColoursIsTheSameForOneAndTwoThreadsAndAfterAResu
     }
 }
 
+TEST(SleepRule, ASpinningBodyIsSlowByItsFarthestSurfacePointNotItsBoxCorner) {
+    // Weightless, spinning at 0.8 rad/s: a sphere of radius 5 cm moves its surface at 4 cm/s,
+    // below the sleep speed (5 cm/s), and sleeps after sleepTime; its box corner (8.7 cm out)
+    // would move at 6.9 cm/s, which kept spheres in a pile awake. A cube of the same box moves
+    // its corners at 6.9 cm/s: it stays awake.
+    const TestBox cube(Vec3(0.0f), Vec3(0.05f), 0.01f);
+    std::vector<Vec3> spherePoints;
+    for (int i = 0; i < 400; ++i) {  // a Fibonacci lattice on the sphere
+        const float y = 1.0f - 2.0f * (float(i) + 0.5f) / 400.0f, r = std::sqrt(1.0f - y * y);
+        const float phi = 2.39996323f * float(i);
+        spherePoints.push_back(0.05f * Vec3(r * std::cos(phi), y, r * std::sin(phi)));
+    }
+    std::vector<RigidShape> shapes{cube.shape(), cube.shape()};
+    shapes[0].surfacePoints = &spherePoints;
+    shapes[0].phi = nullptr;
+    std::vector<RigidBody> bodies{cube.body(kDensity, Vec3(0.0f, 1.0f, 0.0f)), cube.body(kDensity, Vec3(1.0f, 1.0f, 0.0f))};
+    for (RigidBody& b : bodies) b.angularVelocity = Vec3(0.0f, 0.8f, 0.0f);
+    RigidSettings settings;
+    settings.ground = false;
+    RigidSolver solver;
+    RigidStats stats;
+    int sphereAsleep = -1;
+    for (int n = 0; n < 60; ++n) {
+        solver.step(settings, kDt, Vec3(0.0f), shapes, &bodies, &stats);
+        if (sphereAsleep < 0 && bodies[0].sleeping) sphereAsleep = n + 1;
+    }
+    std::printf("spinning at 0.8 rad/s: the sphere (r 5 cm) asleep after %.2f s (sleep time %.2f s), the cube (corner "
+                "8.7 cm) %s\n",
+                float(sphereAsleep) * kDt, settings.sleepTime, bodies[1].sleeping ? "asleep" : "awake");
+    EXPECT_GT(sphereAsleep, 0);
+    EXPECT_LE(float(sphereAsleep) * kDt, settings.sleepTime + 2.0f * kDt);
+    EXPECT_FALSE(bodies[1].sleeping);
+}
+
 TEST(RigidMargins, BodiesFallingSideBySideAreNoPairAndAFastFallIsStillCaught) {
     // The pair margin follows the relative motion: two boxes 3 cm apart falling together at
     // 3 m/s (5 cm a step each, more than the gap) do not approach each other: no pair.
