@@ -151,22 +151,27 @@ TEST(RigidIslands, PileSleepsAsAWholeWakesTogetherAndNeverSinksHalfACell) {
 
 // Runs the pile for `steps` with `threads`; optionally hands the state to a fresh solver (what a
 // checkpoint holds: the bodies and the warm-start cache) after `resumeAt` steps.
-std::vector<RigidBody> runPile(int threads, int steps, int resumeAt, bool reuse) {
+std::vector<RigidBody> runPile(int threads, int steps, int resumeAt, bool reuse, int colourMin = 256,
+                               int* maxColours = nullptr) {
     const TestBox box(Vec3(0.0f), Vec3(0.07f, 0.05f, 0.06f), 0.02f);
     const std::vector<RigidShape> shapes(27, box.shape());
     const int saved = threadCount();
     setThreadCount(threads);
     RigidSettings settings;
     settings.reuseContacts = reuse;
+    settings.colourIslandContacts = colourMin;
     std::vector<RigidBody> bodies = pileStart(box);
     RigidSolver solver;
+    RigidStats stats;
+    if (maxColours) *maxColours = 0;
     for (int n = 0; n < steps; ++n) {
         if (n == resumeAt) {
             RigidSolver fresh;
             fresh.restoreWarmStart(solver.warmStartCache());
             solver = std::move(fresh);
         }
-        solver.step(settings, kDt, kGravity, shapes, &bodies, nullptr);
+        solver.step(settings, kDt, kGravity, shapes, &bodies, &stats);
+        if (maxColours) *maxColours = std::max(*maxColours, stats.colours);
     }
     setThreadCount(saved);
     return bodies;
@@ -191,6 +196,61 @@ TEST(RigidReuse, SameResultsForOneAndTwoThreadsAndAfterAResume) {
         EXPECT_GT(lowestY(box, a[k]), -0.5f * box.spacing);
         EXPECT_GT(lowestY(box, off[k]), -0.5f * box.spacing);
     }
+}
+
+TEST(RigidColours, APileSolvedByColoursIsTheSameForOneAndTwoThreadsAndAfterAResume) {
+    // Islands of 16 contacts or more solved by graph colours (the default, 256, is a pile of
+    // hundreds of bodies): the colouring is a function of the contacts, so the threads do not
+    // change the result, nor does a resume; and the pile still rests on the ground.
+    int coloursA = 0, coloursB = 0, coloursC = 0;
+    const std::vector<RigidBody> a = runPile(1, 180, -1, true, 16, &coloursA);
+    const std::vector<RigidBody> b = runPile(2, 180, -1, true, 16, &coloursB);
+    const std::vector<RigidBody> c = runPile(2, 180, 150, true, 16, &coloursC);
+    std::printf("pile by colours: %d colours at most (1 thread), %d (2 threads), %d (resumed)\n", coloursA,
+                coloursB, coloursC);
+    EXPECT_GT(coloursA, 1);
+    EXPECT_EQ(coloursA, coloursB);
+    const TestBox box(Vec3(0.0f), Vec3(0.07f, 0.05f, 0.06f), 0.02f);
+    for (size_t k = 0; k < a.size(); ++k) {
+        EXPECT_EQ(std::memcmp(&a[k].pose, &b[k].pose, sizeof(Transform)), 0) << "body " << k;
+        EXPECT_EQ(std::memcmp(&a[k].pose, &c[k].pose, sizeof(Transform)), 0) << "body " << k << " (resumed)";
+        EXPECT_EQ(a[k].linearVelocity, b[k].linearVelocity);
+        EXPECT_GT(lowestY(box, a[k]), -0.5f * box.spacing) << "body " << k;
+    }
+}
+
+TEST(SleepRule, ASpinningBodyIsSlowByItsFarthestSurfacePointNotItsBoxCorner) {
+    // Weightless, spinning at 0.8 rad/s: a sphere of radius 5 cm moves its surface at 4 cm/s,
+    // below the sleep speed (5 cm/s), and sleeps after sleepTime; its box corner (8.7 cm out)
+    // would move at 6.9 cm/s, which kept spheres in a pile awake. A cube of the same box moves
+    // its corners at 6.9 cm/s: it stays awake.
+    const TestBox cube(Vec3(0.0f), Vec3(0.05f), 0.01f);
+    std::vector<Vec3> spherePoints;
+    for (int i = 0; i < 400; ++i) {  // a Fibonacci lattice on the sphere
+        const float y = 1.0f - 2.0f * (float(i) + 0.5f) / 400.0f, r = std::sqrt(1.0f - y * y);
+        const float phi = 2.39996323f * float(i);
+        spherePoints.push_back(0.05f * Vec3(r * std::cos(phi), y, r * std::sin(phi)));
+    }
+    std::vector<RigidShape> shapes{cube.shape(), cube.shape()};
+    shapes[0].surfacePoints = &spherePoints;
+    shapes[0].phi = nullptr;
+    std::vector<RigidBody> bodies{cube.body(kDensity, Vec3(0.0f, 1.0f, 0.0f)), cube.body(kDensity, Vec3(1.0f, 1.0f, 0.0f))};
+    for (RigidBody& b : bodies) b.angularVelocity = Vec3(0.0f, 0.8f, 0.0f);
+    RigidSettings settings;
+    settings.ground = false;
+    RigidSolver solver;
+    RigidStats stats;
+    int sphereAsleep = -1;
+    for (int n = 0; n < 60; ++n) {
+        solver.step(settings, kDt, Vec3(0.0f), shapes, &bodies, &stats);
+        if (sphereAsleep < 0 && bodies[0].sleeping) sphereAsleep = n + 1;
+    }
+    std::printf("spinning at 0.8 rad/s: the sphere (r 5 cm) asleep after %.2f s (sleep time %.2f s), the cube (corner "
+                "8.7 cm) %s\n",
+                float(sphereAsleep) * kDt, settings.sleepTime, bodies[1].sleeping ? "asleep" : "awake");
+    EXPECT_GT(sphereAsleep, 0);
+    EXPECT_LE(float(sphereAsleep) * kDt, settings.sleepTime + 2.0f * kDt);
+    EXPECT_FALSE(bodies[1].sleeping);
 }
 
 TEST(RigidMargins, BodiesFallingSideBySideAreNoPairAndAFastFallIsStillCaught) {
