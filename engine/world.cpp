@@ -132,6 +132,7 @@ void World::remesh(Body* body) {
     const BrickMask& mask = body->levelSet.bricks;
     for (int64_t b = 0; b < mask.brickCount(); ++b)
         if (mask.dirty(b)) body->massDirty.push_back(b);
+    noteFluidChanges(*body);
     body->mesher.update(&body->levelSet);
     if (body->mesher.remeshedBrickCount() == 0 && body->meshVersion > 0) return;
     ++body->meshVersion;

@@ -120,6 +120,19 @@ struct Body {
     bool dynamic() const { return rigid.dynamic; }
 };
 
+// One body (by id) as the fluid last sampled it, and what changed in its level set since, so
+// that World::stepFluidStage has the fluid sample again only there (world_fluid.cpp). Scratch.
+struct FluidSolidTrack {
+    BodyId id = -1;
+    bool valid = false;           // `version` sampled, and every change since listed
+    uint64_t version = 0;         // the view version the fluid's samples are of
+    uint64_t key = 0;             // its pose, rigid motion and grid shape then
+    std::vector<int64_t> bricks;  // bricks changed since (unsorted, with repeats)
+    std::vector<std::pair<Vec3, Vec3>> boxes;  // scratch: their boxes, fluid frame
+    bool resampling = false;      // stepFluidStage: the fluid samples it again now,
+    uint64_t nextVersion = 0, nextKey = 0;  // at this version and key
+};
+
 // The liquid (paper section 3): a coarse incompressible fluid with a free surface on its own
 // MAC grid and frame (fluid/fluid.h). It is off unless the scene or the app switches it on;
 // switching it off keeps its state, and the solids' state is never touched by the switch.
@@ -488,6 +501,7 @@ private:
     void stepFluidStage(float dt);    // solids into the fluid (4.1), the fluid step (3), its surface mesh
     void meshLiquidSurface();         // FluidPart::surfaceMesh from the liquid's level set
     FluidSolidView fluidView(const Body& body) const;  // the body as the fluid sees it (no version)
+    void noteFluidChanges(const Body& body);  // remesh: the bricks changed, for the fluid's samples
     void coupleBodies();              // the dynamic bodies the fluid step couples (two-way)
     void pushBodies(float dt);        // their change of velocity from the liquid (two-way)
     void erodeSolids(float dt);       // shear erosion and deposition of every body (5.1-5.2)
@@ -572,6 +586,8 @@ private:
         std::vector<BodyId> coupledSupported; // bodies on a contact in the last rigid step
         ScalarGrid meshPhi;                   // the padded liquid level set meshed
         std::vector<float> settle;            // sediment before settling
+        // Per body (by id): what changed in its level set since the fluid last sampled it.
+        std::vector<FluidSolidTrack> solidTracks;
     } mFluidScratch;
     BubblePart mBubbles;                      // bubbles and the gas ledger (world_bubbles.cpp)
     // The gas the bodies vent this step (scratch of world_bubbles.cpp, per brick slot).

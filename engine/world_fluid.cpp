@@ -29,7 +29,73 @@ uint64_t floatBits(float f) {
     return u;
 }
 
+// What a body's fluid samples depend on besides its level set's values (body_view.h
+// fluidSolid): the pose, the rigid motion (eq 6) and the grid's shape. The centre of mass only
+// where the velocity can depend on it: velocityAt = v + w x (p - com) with w all zero makes the
+// cross product +-0, and v + (+-0) is v bit for bit unless a component of v is -0 (or com is
+// not finite), so an eroding static body keeps its key while its centre of mass moves.
+uint64_t solidSampleKey(const Body& b) {
+    uint64_t h = mix64(0, 0x51d5a11e);
+    const Transform& p = b.pose();
+    for (float f : {p.translation.x, p.translation.y, p.translation.z, p.rotation.w, p.rotation.x, p.rotation.y,
+                    p.rotation.z, p.scale})
+        h = mix64(h, floatBits(f));
+    const Vec3 v = b.rigid.linearVelocity, w = b.rigid.angularVelocity, com = b.rigid.worldCom();
+    for (float f : {v.x, v.y, v.z, w.x, w.y, w.z}) h = mix64(h, floatBits(f));
+    bool comFree = w.x == 0.0f && w.y == 0.0f && w.z == 0.0f;
+    for (int a = 0; a < 3; ++a) comFree = comFree && (v[a] != 0.0f || !std::signbit(v[a])) && std::isfinite(com[a]);
+    if (!comFree)
+        for (int a = 0; a < 3; ++a) h = mix64(h, floatBits(com[a]));
+    const GridShape& g = b.levelSet.shape();
+    for (int a = 0; a < 3; ++a) h = mix64(mix64(h, uint64_t(uint32_t(g.size[a]))), floatBits(g.origin[a]));
+    return mix64(h, floatBits(g.spacing));
+}
+
+// The fluid-frame boxes outside which the body's fluid samples cannot have changed, from the
+// bricks changed since (t->bricks, made unique): a sample reads the 8 cells around its point
+// (Grid3::sample), so a changed cell reaches points within one cell of it (a cell of margin
+// more). A brick on the grid's border reaches every point past that border (a sample there reads
+// the border cells): its box goes `reach` (m, local) further out on that side, past every fluid
+// node. False when most bricks changed (sampling all is cheaper).
+bool changedBoxes(const Body& b, const Transform& fluidFrame, float reach, FluidSolidTrack* t) {
+    std::sort(t->bricks.begin(), t->bricks.end());
+    t->bricks.erase(std::unique(t->bricks.begin(), t->bricks.end()), t->bricks.end());
+    const BrickMask& mask = b.levelSet.bricks;
+    if (t->bricks.size() * 2 > size_t(mask.brickCount())) return false;
+    const GridShape& g = b.levelSet.shape();
+    t->boxes.clear();
+    for (int64_t brick : t->bricks) {
+        Vec3i lo, hi;
+        mask.cellRange(brick, &lo, &hi);
+        Vec3 a = g.origin + (Vec3(lo) - 1.5f) * g.spacing, c = g.origin + (Vec3(hi) + 1.5f) * g.spacing;
+        for (int k = 0; k < 3; ++k) {
+            if (lo[k] <= 0) a[k] -= reach;
+            if (hi[k] >= g.size[k]) c[k] += reach;
+        }
+        std::pair<Vec3, Vec3> box;
+        boxThroughPoses(a, c, b.pose(), fluidFrame, &box.first, &box.second);
+        t->boxes.push_back(box);
+    }
+    return true;
+}
+
 }  // namespace
+
+void World::noteFluidChanges(const Body& body) {
+    for (FluidSolidTrack& t : mFluidScratch.solidTracks) {
+        if (t.id != body.id) continue;
+        // New grids (a body added or rebuilt: its mesher is fresh) or an edit from outside (the
+        // mass sums start over): what changed is not known.
+        if (body.meshVersion == 0 || !body.massCache.valid) t.valid = false;
+        if (!t.valid) return;
+        t.bricks.insert(t.bricks.end(), body.massDirty.begin(), body.massDirty.end());
+        if (t.bricks.size() > 2 * size_t(body.levelSet.bricks.brickCount())) {  // bounded
+            std::sort(t.bricks.begin(), t.bricks.end());
+            t.bricks.erase(std::unique(t.bricks.begin(), t.bricks.end()), t.bricks.end());
+        }
+        return;
+    }
+}
 
 void fitFluidCells(const Vec3& extent, int cellsAlongLongest, FluidConfig* config) {
     const float longest = std::max(extent.x, std::max(extent.y, extent.z));
@@ -73,6 +139,7 @@ std::string World::rebuildFluid() {
         shapes.push_back([&s, frame](const Vec3& p) { return s.eval(frame.toWorld(p)) / frame.scale; });
     discardLiquidAcid();
     resetFluid(mFluid.config, mFluid.settings, shapes, &mFluid.state);
+    mFluidScratch.solidTracks.clear();  // the samples start afresh
     mFluid.built = true;
     mFluid.stats = FluidStats{};
     // The solids first, so the starting volume counts only the liquid outside them.
@@ -170,7 +237,52 @@ void World::stepFluidStage(float dt) {
         v.id = b.id;
         mFluidScratch.views.push_back(std::move(v));
     }
+    // A body the fluid samples again (its version changed) whose samples are of a version it
+    // tracked, at the same pose, motion and grid: the fluid samples only around the bricks
+    // changed since (bitwise the same samples). Tracks follow the bodies by id.
+    std::vector<FluidSolidTrack>& tracks = mFluidScratch.solidTracks;
+    tracks.erase(std::remove_if(tracks.begin(), tracks.end(),
+                                [&](const FluidSolidTrack& t) {
+                                    return std::none_of(mBodies.begin(), mBodies.end(),
+                                                        [&](const Body& b) { return b.id == t.id; });
+                                }),
+                 tracks.end());
+    tracks.reserve(tracks.size() + mBodies.size());  // the views point into it: no reallocation below
+    // (m, world: past every fluid node from any grid's border)
+    const float fluidDiagonal = glm::length(Vec3(mFluid.config.resolution) * mFluid.config.spacing) * fluidFrame.scale;
+    for (size_t i = 0; i < mBodies.size(); ++i) {
+        const Body& b = mBodies[i];
+        FluidSolidView& v = mFluidScratch.views[i];
+        auto cached = std::find_if(fs.solidCache.begin(), fs.solidCache.end(),
+                                   [&](const FluidSolidSamples& c) { return c.id == b.id; });
+        if (cached != fs.solidCache.end() && cached->version == v.version) continue;  // kept as is
+        auto t = std::find_if(tracks.begin(), tracks.end(), [&](const FluidSolidTrack& x) { return x.id == b.id; });
+        if (t == tracks.end()) {
+            tracks.emplace_back();
+            t = tracks.end() - 1;
+            t->id = b.id;
+        }
+        const uint64_t key = solidSampleKey(b);
+        const float reach = 2.0f * (fluidDiagonal + glm::length(b.levelSet.shape().extent()) * b.pose().scale);
+        if (cached != fs.solidCache.end() && t->valid && t->version == cached->version && t->key == key &&
+            changedBoxes(b, fluidFrame, reach / b.pose().scale, &*t)) {
+            v.changed = &t->boxes;
+            v.baseVersion = t->version;
+        }
+        t->resampling = true;
+        t->nextVersion = v.version;
+        t->nextKey = key;
+    }
     updateSolids(mFluidScratch.views, &fs);
+    for (FluidSolidTrack& t : tracks) {
+        if (!t.resampling) continue;
+        t.resampling = false;
+        t.valid = true;  // sampled from the grids as they are: changes are listed from here on
+        t.version = t.nextVersion;
+        t.key = t.nextKey;
+        t.bricks.clear();
+    }
+    for (FluidSolidView& v : mFluidScratch.views) v.changed = nullptr;
     coupleBodies();
     // The coupled bodies moved with their velocity for one step since the last call (the rigid
     // stage runs after this one), none before the first.

@@ -21,6 +21,7 @@ list(APPEND CORRODE_ENGINE_TESTS engine/world_test.cpp engine/world_sources_test
      engine/world_erosion_test.cpp
      engine/world_bubbles_test.cpp engine/world_liquid_chem_test.cpp engine/world_coupling_test.cpp)
 list(APPEND CORRODE_ENGINE_TESTS engine/world_stages_test.cpp)  # issue 22
+list(APPEND CORRODE_ENGINE_TESTS engine/world_fluid_samples_test.cpp)  # issue 25
 add_executable(corrode_engine_tests ${CORRODE_ENGINE_TESTS})
 target_compile_options(corrode_engine_tests PRIVATE ${CORRODE_WARNINGS})
 target_include_directories(corrode_engine_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

@@ -278,18 +278,24 @@ Vec3 nodePosition(const FluidState& s, int i, int j, int k) {
     return s.cells.origin + Vec3(float(i), float(j), float(k)) * s.cells.spacing;
 }
 
+// The node box [lo, hi) of a solid within `bmin`, `bmax` (fluid frame), two nodes of margin.
+void solidNodeBox(const Vec3& bmin, const Vec3& bmax, const FluidState& s, Vec3i* lo, Vec3i* hi) {
+    const float h = s.cells.spacing;
+    const Vec3i nodes = s.cells.size + 1;
+    for (int a = 0; a < 3; ++a) {
+        const float l = std::floor((bmin[a] - s.cells.origin[a]) / h) - 2.0f;
+        const float u = std::ceil((bmax[a] - s.cells.origin[a]) / h) + 3.0f;
+        (*lo)[a] = int(std::clamp(l, 0.0f, float(nodes[a])));
+        (*hi)[a] = int(std::clamp(u, 0.0f, float(nodes[a])));
+        if ((*hi)[a] < (*lo)[a]) (*hi)[a] = (*lo)[a];
+    }
+}
+
 void sampleSolid(const std::function<float(const Vec3&)>& phi,
                  const std::function<Vec3(const Vec3&)>& velocity, const Vec3& bmin,
                  const Vec3& bmax, const FluidState& s, FluidSolidSamples* out) {
     const float h = s.cells.spacing;
-    const Vec3i nodes = s.cells.size + 1;
-    for (int a = 0; a < 3; ++a) {
-        const float lo = std::floor((bmin[a] - s.cells.origin[a]) / h) - 2.0f;
-        const float hi = std::ceil((bmax[a] - s.cells.origin[a]) / h) + 3.0f;
-        out->lo[a] = int(std::clamp(lo, 0.0f, float(nodes[a])));
-        out->hi[a] = int(std::clamp(hi, 0.0f, float(nodes[a])));
-        if (out->hi[a] < out->lo[a]) out->hi[a] = out->lo[a];
-    }
+    solidNodeBox(bmin, bmax, s, &out->lo, &out->hi);
     const Vec3i n = out->hi - out->lo;
     const size_t count = size_t(n.x) * n.y * n.z;
     out->phi.assign(count, kFar);
@@ -306,6 +312,79 @@ void sampleSolid(const std::function<float(const Vec3&)>& phi,
                 if (f < band && velocity) out->velocity[idx] = velocity(p);
             }
     });
+}
+
+// sampleSolid where the view changed: `c` holds the samples of the view's baseVersion, and the
+// view promises phi and velocity unchanged outside the boxes *v.changed. Samples again the nodes
+// of the new node box that lie within a box (a node of margin) or outside c's old box, and keeps
+// c's values at the others: bitwise what sampleSolid gives (the same calls at the same points;
+// sampleSolid's velocity is +0 where phi >= band). Returns the nodes sampled.
+int64_t resampleChanged(const FluidSolidView& v, FluidState* s, FluidSolidSamples* c) {
+    const float h = s->cells.spacing;
+    Vec3i lo, hi;
+    solidNodeBox(v.boundsMin, v.boundsMax, *s, &lo, &hi);
+    const Vec3i n = hi - lo;
+    const size_t count = size_t(n.x) * n.y * n.z;
+    std::vector<uint8_t>& mark = s->solidResample;
+    mark.assign(count, 0);
+    if (lo != c->lo || hi != c->hi) {
+        // A new box: the old values where the boxes overlap, every other node sampled.
+        std::vector<float> phi(count, kFar);
+        std::vector<Vec3> vel(count, Vec3(0.0f));
+        const Vec3i on = c->hi - c->lo;
+        for (int kk = 0; kk < n.z; ++kk)
+            for (int jj = 0; jj < n.y; ++jj)
+                for (int ii = 0; ii < n.x; ++ii) {
+                    const size_t idx = size_t(ii) + size_t(n.x) * (size_t(jj) + size_t(n.y) * kk);
+                    const Vec3i o = lo + Vec3i(ii, jj, kk) - c->lo;
+                    if (o.x < 0 || o.y < 0 || o.z < 0 || o.x >= on.x || o.y >= on.y || o.z >= on.z) {
+                        mark[idx] = 1;
+                        continue;
+                    }
+                    const size_t oi = size_t(o.x) + size_t(on.x) * (size_t(o.y) + size_t(on.y) * o.z);
+                    phi[idx] = c->phi[oi];
+                    vel[idx] = c->velocity[oi];
+                }
+        c->lo = lo;
+        c->hi = hi;
+        c->phi = std::move(phi);
+        c->velocity = std::move(vel);
+    }
+    if (count == 0) return 0;
+    for (const auto& box : *v.changed) {
+        Vec3i b0, b1;  // node range [b0, b1] within the box, a node of margin
+        bool empty = false;
+        for (int a = 0; a < 3; ++a) {
+            const float l = std::floor((box.first[a] - s->cells.origin[a]) / h) - 1.0f;
+            const float u = std::ceil((box.second[a] - s->cells.origin[a]) / h) + 1.0f;
+            // (NaN bounds: every node of the axis)
+            b0[a] = l == l ? int(std::clamp(l, float(lo[a]), float(hi[a]))) - lo[a] : 0;
+            b1[a] = u == u ? int(std::clamp(u, float(lo[a] - 1), float(hi[a] - 1))) - lo[a] : n[a] - 1;
+            empty |= b1[a] < b0[a];
+        }
+        if (empty) continue;
+        for (int kk = b0.z; kk <= b1.z; ++kk)
+            for (int jj = b0.y; jj <= b1.y; ++jj) {
+                uint8_t* row = &mark[size_t(n.x) * (size_t(jj) + size_t(n.y) * kk)];
+                std::fill(row + b0.x, row + b1.x + 1, uint8_t(1));
+            }
+    }
+    const float band = 2.0f * h;
+    const uint8_t* m = mark.data();
+    forSlices(n.z, [&](int kk) {
+        for (int jj = 0; jj < n.y; ++jj)
+            for (int ii = 0; ii < n.x; ++ii) {
+                const size_t idx = size_t(ii) + size_t(n.x) * (size_t(jj) + size_t(n.y) * kk);
+                if (!m[idx]) continue;
+                const Vec3 p = nodePosition(*s, lo.x + ii, lo.y + jj, lo.z + kk);
+                const float f = v.phi(p);
+                c->phi[idx] = f;
+                c->velocity[idx] = f < band && v.velocity ? v.velocity(p) : Vec3(0.0f);
+            }
+    });
+    int64_t sampled = 0;
+    for (uint8_t b : mark) sampled += b;
+    return sampled;
 }
 
 // Liquid-side area fraction of a face from the solid's phi at its four corners (in a cycle). A
@@ -687,6 +766,7 @@ void resetFluid(const FluidConfig& config, const FluidSettings& settings,
 
 void updateSolids(const std::vector<FluidSolidView>& solids, FluidState* s) {
     std::vector<FluidSolidSamples> next(solids.size());
+    s->solidNodesSampled = 0;
     bool changed = solids.size() != s->solidCache.size();
     for (size_t n = 0; n < solids.size(); ++n) {
         const FluidSolidView& v = solids[n];
@@ -699,12 +779,21 @@ void updateSolids(const std::vector<FluidSolidView>& solids, FluidState* s) {
             continue;
         }
         changed = true;
+        if (it != s->solidCache.end() && v.changed && it->version == v.baseVersion) {
+            next[n] = std::move(*it);
+            it->id = std::numeric_limits<int>::min();  // taken
+            next[n].version = v.version;
+            s->solidNodesSampled += resampleChanged(v, s, &next[n]);
+            continue;
+        }
         next[n].id = v.id;
         next[n].version = v.version;
         sampleSolid(v.phi, v.velocity, v.boundsMin, v.boundsMax, *s, &next[n]);
+        s->solidNodesSampled += int64_t(next[n].phi.size());
     }
     s->solidCache = std::move(next);
     s->views = solids;
+    for (FluidSolidView& v : s->views) v.changed = nullptr;  // not kept (FluidSolidView)
     if (changed) s->solidsDirty = true;
     // Before the first step, the volume counts the liquid outside these solids at once (the
     // starting volume a caller measures, and the ledger's first "before"); afterwards the

@@ -53,6 +53,7 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/math.h"
@@ -203,6 +204,14 @@ struct FluidSolidView {
     Vec3 boundsMin{0.0f}, boundsMax{0.0f};
     uint64_t version = 0;
     int id = 0;  // >= 0 (negative ids are the kinematic solids')
+    // Optional, a re-sample of only what changed: when `changed` is set and the fluid's samples
+    // of this id are those of version `baseVersion`, phi and velocity are promised to be what
+    // they were then at every fluid-frame point outside the boxes *changed (each [lo, hi]), so
+    // updateSolids samples again only the nodes in them (and those new to the node box) and
+    // keeps the others: bitwise the samples a whole re-sample gives. Read only during the
+    // updateSolids call (the pointer is not kept).
+    const std::vector<std::pair<Vec3, Vec3>>* changed = nullptr;
+    uint64_t baseVersion = 0;
 };
 
 // What one stepFluid call did. Volumes in m^3, energy in J, speeds in m/s, times in ms.
@@ -272,6 +281,8 @@ struct FluidState {
     std::vector<uint8_t> liquidCell;
     PoissonProblem problem;
     std::vector<FluidSolidView> views;  // the last views given to updateSolids
+    std::vector<uint8_t> solidResample;  // updateSolids: per node of a box, 1 to sample again
+    int64_t solidNodesSampled = 0;       // nodes the last updateSolids call sampled (diagnostic)
     ConservativeTransportScratch sedimentTransport;  // the sediment's flux-form transport
     // Emitters' faces held at the nozzle velocity through the projection (closed like a solid's,
     // with the nozzle's velocity as the solid's), and what they were before; scratch.
