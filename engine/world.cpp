@@ -187,7 +187,11 @@ void World::updateMassProperties(Body* body) {
 
 MassProperties World::measure(Body& body) {
     // Every brick when the cache is new or the body was edited from outside (massDirty cannot
-    // know what changed), else the bricks collected since the last sum.
+    // know what changed), else the bricks collected since the last sum: each once (the mesher's
+    // Dirty bricks and the surface step's changed list name most of them twice; a brick's sums
+    // do not depend on the order, their total is in brick order).
+    std::sort(body.massDirty.begin(), body.massDirty.end());
+    body.massDirty.erase(std::unique(body.massDirty.begin(), body.massDirty.end()), body.massDirty.end());
     const MassProperties m = corrode::updateMassProperties(
         body.levelSet, body.density, settings.volumeMethod, &body.massDirty, &body.massCache);
     body.massDirty.clear();

@@ -237,6 +237,14 @@ ErosionSpeedStats computeErosionSpeed(const ErosionMaterial& material, const Lev
                     // A row without interface cells only gets its zeros (the same values the
                     // cell loop writes there).
                     const int64_t c0 = phi.index(lo.x, j, k);
+                    // The next row's phi and tau_c on their way while this one is done (the
+                    // rows are a grid row apart: each its own cache line, missed otherwise).
+                    {
+                        const int64_t next = j + 1 < hi.y ? phi.index(lo.x, j + 1, k)
+                                                          : (k + 1 < hi.z ? phi.index(lo.x, lo.y, k + 1) : c0);
+                        __builtin_prefetch(&phi[next]);
+                        if (criticalShear) __builtin_prefetch(&(*criticalShear)[next]);
+                    }
                     int iface = 0;
                     for (int x = 0; x < hi.x - lo.x; ++x) iface |= std::abs(phi[c0 + x]) < h;
                     if (!iface) {
