@@ -65,6 +65,23 @@ struct BodyView {
         v.id = id;
         return v;
     }
+
+    // The box (frame `fluidFrame`) outside which fluidSolid's phi reads none of the cells
+    // [lo, hi) of the grid (FluidSolidView::changed): Grid3::sample reads the 8 cells around its
+    // point, so those cells reach the points whose index coordinates lie in [lo - 1, hi), within
+    // half a cell of their outer faces (half a cell more of margin for the rounding of the
+    // frames). A side on the grid's border reaches every point past it (a sample there reads the
+    // border cells): the box goes `reach` (m, local) further out there, past every fluid node.
+    void fluidBoxOfCells(const Vec3i& lo, const Vec3i& hi, const Transform& fluidFrame, float reach, Vec3* outLo,
+                         Vec3* outHi) const {
+        const GridShape& g = phi->shape();
+        Vec3 a = g.origin + (Vec3(lo) - 1.0f) * g.spacing, c = g.origin + (Vec3(hi) + 1.0f) * g.spacing;
+        for (int k = 0; k < 3; ++k) {
+            if (lo[k] <= 0) a[k] -= reach;
+            if (hi[k] >= g.size[k]) c[k] += reach;
+        }
+        boxThroughPoses(a, c, pose(), fluidFrame, outLo, outHi);
+    }
 };
 
 }  // namespace corrode

@@ -52,28 +52,20 @@ uint64_t solidSampleKey(const Body& b) {
 }
 
 // The fluid-frame boxes outside which the body's fluid samples cannot have changed, from the
-// bricks changed since (t->bricks, made unique): a sample reads the 8 cells around its point
-// (Grid3::sample), so a changed cell reaches points within one cell of it (a cell of margin
-// more). A brick on the grid's border reaches every point past that border (a sample there reads
-// the border cells): its box goes `reach` (m, local) further out on that side, past every fluid
-// node. False when most bricks changed (sampling all is cheaper).
+// bricks changed since (t->bricks, made unique; BodyView::fluidBoxOfCells). False when most
+// bricks changed (sampling all is cheaper).
 bool changedBoxes(const Body& b, const Transform& fluidFrame, float reach, FluidSolidTrack* t) {
     std::sort(t->bricks.begin(), t->bricks.end());
     t->bricks.erase(std::unique(t->bricks.begin(), t->bricks.end()), t->bricks.end());
     const BrickMask& mask = b.levelSet.bricks;
     if (t->bricks.size() * 2 > size_t(mask.brickCount())) return false;
-    const GridShape& g = b.levelSet.shape();
+    const BodyView view = b.view();
     t->boxes.clear();
     for (int64_t brick : t->bricks) {
         Vec3i lo, hi;
         mask.cellRange(brick, &lo, &hi);
-        Vec3 a = g.origin + (Vec3(lo) - 1.5f) * g.spacing, c = g.origin + (Vec3(hi) + 1.5f) * g.spacing;
-        for (int k = 0; k < 3; ++k) {
-            if (lo[k] <= 0) a[k] -= reach;
-            if (hi[k] >= g.size[k]) c[k] += reach;
-        }
         std::pair<Vec3, Vec3> box;
-        boxThroughPoses(a, c, b.pose(), fluidFrame, &box.first, &box.second);
+        view.fluidBoxOfCells(lo, hi, fluidFrame, reach, &box.first, &box.second);
         t->boxes.push_back(box);
     }
     return true;

@@ -316,7 +316,7 @@ void sampleSolid(const std::function<float(const Vec3&)>& phi,
 
 // sampleSolid where the view changed: `c` holds the samples of the view's baseVersion, and the
 // view promises phi and velocity unchanged outside the boxes *v.changed. Samples again the nodes
-// of the new node box that lie within a box (a node of margin) or outside c's old box, and keeps
+// of the new node box that lie within a box (rounded out to nodes) or outside c's old box, keeps
 // c's values at the others: bitwise what sampleSolid gives (the same calls at the same points;
 // sampleSolid's velocity is +0 where phi >= band). Returns the nodes sampled.
 int64_t resampleChanged(const FluidSolidView& v, FluidState* s, FluidSolidSamples* c) {
@@ -352,11 +352,11 @@ int64_t resampleChanged(const FluidSolidView& v, FluidState* s, FluidSolidSample
     }
     if (count == 0) return 0;
     for (const auto& box : *v.changed) {
-        Vec3i b0, b1;  // node range [b0, b1] within the box, a node of margin
+        Vec3i b0, b1;  // node range [b0, b1] around the box (its margin is the caller's)
         bool empty = false;
         for (int a = 0; a < 3; ++a) {
-            const float l = std::floor((box.first[a] - s->cells.origin[a]) / h) - 1.0f;
-            const float u = std::ceil((box.second[a] - s->cells.origin[a]) / h) + 1.0f;
+            const float l = std::floor((box.first[a] - s->cells.origin[a]) / h);
+            const float u = std::ceil((box.second[a] - s->cells.origin[a]) / h);
             // (NaN bounds: every node of the axis)
             b0[a] = l == l ? int(std::clamp(l, float(lo[a]), float(hi[a]))) - lo[a] : 0;
             b1[a] = u == u ? int(std::clamp(u, float(lo[a] - 1), float(hi[a] - 1))) - lo[a] : n[a] - 1;

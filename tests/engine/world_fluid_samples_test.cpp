@@ -9,6 +9,7 @@
 #include <cstring>
 #include <string>
 
+#include "body_view.h"
 #include "bundled_scene.h"
 #include "core/parallel.h"
 #include "world.h"
@@ -61,6 +62,89 @@ void runScene(const std::string& name, int steps, int threads, SampleCheck* chec
     }
     w->fluid().state.stageProbe = nullptr;
     setThreadCount(2);
+}
+
+// BodyView::fluidBoxOfCells on its own: a grid of random values seen through a pose (axis-aligned,
+// where the box is tight, and rotated) by a fluid about twice as fine as its cells; every cell of
+// one brick changes (inner bricks and border bricks), and updateSolids with that brick's box as
+// FluidSolidView::changed must give bitwise the samples of a whole re-sample (the plain
+// reference), at far fewer nodes.
+TEST(WorldFluidSamples, ABricksBoxCoversEveryNodeItsCellsReach) {
+    for (const bool rotated : {false, true}) {
+        ScalarGrid grid(GridShape{Vec3i(40, 32, 36), Vec3(-0.2f, -0.16f, -0.18f), 0.01f}, 0.0f);
+        uint32_t seed = 12345u;
+        auto rnd = [&seed]() {
+            seed = seed * 1664525u + 1013904223u;
+            return float(seed >> 8) / float(1u << 24);
+        };
+        for (float& v : grid.data()) v = 0.08f * rnd() - 0.04f;
+        BrickMask mask;
+        mask.reset(grid.size());
+        RigidBody rigid;
+        rigid.dynamic = false;
+        rigid.pose.translation = Vec3(0.33f, 0.27f, 0.29f);
+        if (rotated) rigid.pose.rotation = glm::angleAxis(0.7f, glm::normalize(Vec3(0.3f, 1.0f, -0.4f)));
+        rigid.pose.scale = 1.3f;
+        BodyView body;
+        body.id = 0;
+        body.phi = &grid;
+        body.rigid = &rigid;
+        body.localMin = grid.shape().origin;
+        body.localMax = grid.shape().origin + grid.shape().extent();
+        Transform frame;
+        frame.translation = Vec3(0.01f, -0.02f, 0.015f);
+        FluidState st;
+        st.cells = GridShape{Vec3i(100, 90, 100), Vec3(0.0f), 0.006f};
+        st.steps = 1;
+        std::vector<FluidSolidView> views{body.fluidSolid(frame)};
+        views[0].version = 1;
+        updateSolids(views, &st);
+        ASSERT_EQ(st.solidCache.size(), 1u);
+        const int64_t boxNodes = int64_t(st.solidCache[0].phi.size());
+        const float reach = 10.0f;
+        int differing = 0, trials = 0;
+        int64_t sampled = 0;
+        for (int trial = 0; trial < 24; ++trial) {
+            // Border bricks first (each side), then inner ones at random.
+            Vec3i bc;
+            const Vec3i nb = mask.bricks();
+            if (trial < 6) {
+                bc = nb / 2;
+                bc[trial / 2] = trial % 2 ? nb[trial / 2] - 1 : 0;
+            } else {
+                for (int a = 0; a < 3; ++a) bc[a] = 1 + int(rnd() * float(nb[a] - 2)) % (nb[a] - 2);
+            }
+            const int64_t b = mask.brickIndex(bc.x, bc.y, bc.z);
+            Vec3i lo, hi;
+            mask.cellRange(b, &lo, &hi);
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j)
+                    for (int i = lo.x; i < hi.x; ++i) grid.at(i, j, k) = 0.08f * rnd() - 0.04f;
+            std::vector<std::pair<Vec3, Vec3>> boxes(1);
+            body.fluidBoxOfCells(lo, hi, frame, reach, &boxes[0].first, &boxes[0].second);
+            views[0].version = uint64_t(trial) + 2;
+            views[0].baseVersion = uint64_t(trial) + 1;
+            views[0].changed = &boxes;
+            updateSolids(views, &st);
+            sampled += st.solidNodesSampled;
+            FluidState ref;
+            ref.cells = st.cells;
+            ref.steps = 1;
+            views[0].changed = nullptr;
+            updateSolids(views, &ref);
+            const FluidSolidSamples &a = st.solidCache[0], &r = ref.solidCache[0];
+            ++trials;
+            differing += !(a.phi.size() == r.phi.size() &&
+                           std::memcmp(a.phi.data(), r.phi.data(), a.phi.size() * sizeof(float)) == 0 &&
+                           std::memcmp(a.velocity.data(), r.velocity.data(), a.velocity.size() * sizeof(Vec3)) == 0);
+        }
+        std::printf("%s pose, one brick changed at a time, %d trials: %d differ from a whole re-sample (expected 0); "
+                    "%.2f%% of the %lld nodes sampled per trial\n",
+                    rotated ? "rotated" : "axis-aligned", trials, differing,
+                    100.0 * double(sampled) / double(trials) / double(boxNodes), (long long)boxNodes);
+        EXPECT_EQ(differing, 0) << (rotated ? "rotated" : "axis-aligned");
+        EXPECT_LT(sampled, int64_t(trials) * boxNodes / 4);
+    }
 }
 
 TEST(WorldFluidSamples, TheCastlesChangedBricksResampleBitwiseAsTheWholeBody) {
