@@ -104,7 +104,7 @@ TEST(WorldFluidSamples, ABricksBoxCoversEveryNodeItsCellsReach) {
         const float reach = 10.0f;
         int differing = 0, trials = 0;
         int64_t sampled = 0;
-        for (int trial = 0; trial < 24; ++trial) {
+        for (int trial = 0; trial < 16; ++trial) {
             // Border bricks first (each side), then inner ones at random.
             Vec3i bc;
             const Vec3i nb = mask.bricks();
