@@ -25,9 +25,11 @@
 #include <openvdb/tools/PoissonSolver.h>
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/Sparse>
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
+#include "core/parallel.h"
 #include "fluid/pressure.h"
 #include "fluid/pressure_tank.h"
 
@@ -63,6 +65,7 @@ void runCorrode(benchmark::State& state, bool unit, PressureSettings::Preconditi
     settings.preconditioner = pc;
     std::vector<double> p;
     corrode::PressureStats st = solver.solve(P, settings, &p);  // sizes the scratch (a first frame)
+    const int64_t aloneBefore = corrode::parallelJobsRunAlone();
     for (auto _ : state) {
         std::fill(p.begin(), p.end(), 0.0);
         st = solver.solve(P, settings, &p);
@@ -71,6 +74,11 @@ void runCorrode(benchmark::State& state, bool unit, PressureSettings::Preconditi
     state.counters["iterations"] = st.iterations;
     state.counters["residual"] = corrode::pressureResidualMax(P, p) / maxAbsRhs(P);
     state.counters["converged"] = st.converged ? 1 : 0;
+    // Parallel jobs per solve that the pool ran on the calling thread alone (its judgement that
+    // the workers did not pay, core/parallel.cpp): 0 on a quiet machine means every pass ran on
+    // all threads.
+    state.counters["jobs_alone"] =
+        double(corrode::parallelJobsRunAlone() - aloneBefore) / double(std::max<int64_t>(1, state.iterations()));
 }
 
 void BM_Pressure_Corrode(benchmark::State& state) {
