@@ -428,23 +428,23 @@ void applyBorderFaces(const FluidSettings& settings, FluidState* s, bool openWei
             const int fixed = side == 0 ? 0 : fs[a] - 1;
             const int b = (a + 1) % 3, c = (a + 2) % 3;
             if (!openWeights && bc.kind == FluidBoundary::Kind::Open) continue;
+            // Strides of the face grid and of the node grid (the face's corner nodes n0 = f,
+            // n1 = f + e_b, n2 = f + e_b + e_c, n3 = f + e_c: the same elements as at()).
+            const ScalarGrid& np = s->solidNodePhi;
+            const Vec3i ns = np.size();
+            const int64_t fst[3] = {1, int64_t(fs.x), int64_t(fs.x) * fs.y};
+            const int64_t nst[3] = {1, int64_t(ns.x), int64_t(ns.x) * ns.y};
             // Each face of the side is written by the chunk of its line y only.
             parallelFor(0, fs[c], 8, [&](int64_t y0, int64_t y1) {
                 for (int y = int(y0); y < int(y1); ++y)
                     for (int x = 0; x < fs[b]; ++x) {
-                        Vec3i f(0);
-                        f[a] = fixed;
-                        f[b] = x;
-                        f[c] = y;
-                        const int64_t fi = wgt.index(f.x, f.y, f.z);
+                        const int64_t fi = fst[a] * fixed + fst[b] * x + fst[c] * y;
                         if (bc.kind == FluidBoundary::Kind::Open) {
                             // The solids' fraction (the face may have been a wall a step ago).
-                            const ScalarGrid& np = s->solidNodePhi;
-                            const Vec3i eb = axisStep(b), ec = axisStep(c);
-                            const Vec3i n0 = f, n1 = f + eb, n2 = f + eb + ec, n3 = f + ec;
-                            wgt[fi] = openFraction(
-                                np.at(n0.x, n0.y, n0.z), np.at(n1.x, n1.y, n1.z),
-                                np.at(n2.x, n2.y, n2.z), np.at(n3.x, n3.y, n3.z), s->cells.spacing);
+                            const float* n0 = np.data().data() + nst[a] * fixed + nst[b] * x +
+                                              nst[c] * y;
+                            wgt[fi] = openFraction(n0[0], n0[nst[b]], n0[nst[b] + nst[c]],
+                                                   n0[nst[c]], s->cells.spacing);
                         } else {
                             const float vn =
                                 bc.kind == FluidBoundary::Kind::Inflow ? bc.velocity[a] : 0.0f;
@@ -1338,7 +1338,9 @@ void applyViscosity(const FluidSettings& settings, float dt, FluidState* s) {
     for (int a = 0; a < 3; ++a) {
         ScalarGrid& u = s->mac.component(a);
         ScalarGrid& out = s->macScratch2.component(a);
-        // The explicit pass reads u and writes out (swapped in after): u is its own u0, no copy.
+        // The explicit pass reads u and writes out (its rows with a liquid face copied back
+        // after): u is its own u0, no copy. A row without one keeps u's values (out = cur =
+        // u0 there), so only the rows with liquid faces go through out.
         if (!isExplicit) s->macScratch.component(a) = u;
         const ScalarGrid& u0 = isExplicit ? u : s->macScratch.component(a);
         const ScalarGrid& wgt = s->faceWeight[a];
@@ -1351,11 +1353,7 @@ void applyViscosity(const FluidSettings& settings, float dt, FluidState* s) {
             forSlices(n.z, [&](int k) {
                 for (int j = 0; j < n.y; ++j) {
                     const int64_t row = u.index(0, j, k);
-                    if (!anyMarked(liquid.data() + row, n.x)) {  // no liquid face: copied
-                        std::memcpy(out.data().data() + row, cur.data().data() + row,
-                                    sizeof(float) * size_t(n.x));
-                        continue;
-                    }
+                    if (!anyMarked(liquid.data() + row, n.x)) continue;  // no liquid face: kept
                     // Faces with all six neighbours inside: fluidkernels::viscosityRun (the
                     // same values as the loop below, four at a time); the rest one by one.
                     int runLo = n.x, runHi = n.x - 1;
@@ -1417,7 +1415,15 @@ void applyViscosity(const FluidSettings& settings, float dt, FluidState* s) {
                     }
                 }
             });
-            u.data().swap(out.data());
+            // out -> u on the rows with a liquid face (each row by its own slice).
+            forSlices(n.z, [&](int k) {
+                for (int j = 0; j < n.y; ++j) {
+                    const int64_t row = u.index(0, j, k);
+                    if (!anyMarked(liquid.data() + row, n.x)) continue;
+                    std::memcpy(u.data().data() + row, out.data().data() + row,
+                                sizeof(float) * size_t(n.x));
+                }
+            });
         }
     }
 }
@@ -1671,6 +1677,10 @@ ProjectResult project(const FluidSettings& settings, float dt, bool measure, Flu
     if (pr.size != s->cells.size) pr.resize(s->cells.size);
     const Vec3i n = s->cells.size;
     const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
+    // Rows whose entries the last assembly left at zero (only project() writes the problem):
+    // an empty row need not be cleared again, most of a box the liquid fills little of.
+    std::vector<uint8_t>& rowClear = s->problemRowClear;
+    if (rowClear.size() != size_t(n.y) * size_t(n.z)) rowClear.assign(size_t(n.y) * size_t(n.z), 0);
     const ScalarGrid& phi = s->surface.phi();
     const std::vector<uint8_t>& liquid = s->liquidCell;
     const bool open[6] = {settings.faces[0].kind == FluidBoundary::Kind::Open,
@@ -1683,7 +1693,10 @@ ProjectResult project(const FluidSettings& settings, float dt, bool measure, Flu
     forSlices(n.z, [&](int k) {
         for (int j = 0; j < n.y; ++j) {
             const int64_t row = sy * j + sz * k;
+            uint8_t& clear = rowClear[size_t(j) + size_t(n.y) * size_t(k)];
             if (!anyMarked(liquid.data() + row, n.x)) {  // no unknown in the row
+                if (clear) continue;
+                clear = 1;
                 const size_t bytes = sizeof(float) * size_t(n.x);
                 std::memset(pr.ax.data() + row, 0, bytes);
                 std::memset(pr.ay.data() + row, 0, bytes);
@@ -1693,6 +1706,7 @@ ProjectResult project(const FluidSettings& settings, float dt, bool measure, Flu
                 std::memset(pr.active.data() + row, 0, size_t(n.x) * sizeof(pr.active[0]));
                 continue;
             }
+            clear = 0;
             // Cells with all six neighbours inside: fluidkernels::assembleRun (the same values
             // as the loop below, four at a time); the rest one by one.
             int runLo = n.x, runHi = n.x - 1;

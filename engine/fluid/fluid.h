@@ -271,6 +271,7 @@ struct FluidState {
     std::vector<uint8_t> faceValid[3], faceValidNext[3];
     std::vector<uint8_t> liquidCell;
     PoissonProblem problem;
+    std::vector<uint8_t> problemRowClear;  // per cell row (j, k): 1 = its problem entries are all 0
     std::vector<FluidSolidView> views;  // the last views given to updateSolids
     ConservativeTransportScratch sedimentTransport;  // the sediment's flux-form transport
     // Emitters' faces held at the nozzle velocity through the projection (closed like a solid's,

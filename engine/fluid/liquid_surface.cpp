@@ -556,10 +556,13 @@ void LiquidSurface::refreshGhostPhi() {
             const int j = std::clamp(pj - 1, 0, ny - 1), k = std::clamp(pk - 1, 0, nz - 1);
             float* o = out + 4 * r * px;
             const bool ghostRow = pj == 0 || pk == 0 || pj == py - 1 || pk == pz - 1;
-            for (int pi = 0; pi < px; ++pi) {
-                if (!ghostRow && pi != 0 && pi != px - 1) continue;
-                o[4 * pi + 3] = mLs.phi.at(std::clamp(pi - 1, 0, nx - 1), j, k);
+            if (!ghostRow) {  // only the row's two ghost cells (its ends)
+                o[3] = mLs.phi.at(0, j, k);
+                o[4 * (px - 1) + 3] = mLs.phi.at(nx - 1, j, k);
+                continue;
             }
+            for (int pi = 0; pi < px; ++pi)
+                o[4 * pi + 3] = mLs.phi.at(std::clamp(pi - 1, 0, nx - 1), j, k);
         }
     });
 }
@@ -1142,8 +1145,10 @@ void LiquidSurface::extendIntoSolid(const ScalarGrid& solid) {
                     if (state[c] != 0) continue;
                     float sum = 0.0f;
                     int count = 0;
+                    // Layer 1 counts layer 0's fills (2) as fluid; a layer's own fills
+                    // (2 + layer) count only in the next one.
                     auto take = [&](bool inside, int64_t nb) {
-                        if (inside && state[nb] == 1) {
+                        if (inside && (state[nb] == 1 || (layer == 1 && state[nb] == 2))) {
                             sum += phi[nb];
                             ++count;
                         }
@@ -1156,14 +1161,10 @@ void LiquidSurface::extendIntoSolid(const ScalarGrid& solid) {
                     take(k + 1 < nz, c + sz);
                     if (count) {
                         phi[c] = sum / float(count);
-                        state[c] = 2;
+                        state[c] = uint8_t(2 + layer);
                     }
                 }
             }
-        });
-        forChunks(0, cells, 8192, [&](int64_t a, int64_t b) {
-            for (int64_t c = a; c < b; ++c)
-                if (state[c] == 2) state[c] = 1;
         });
     }
 }
@@ -1489,19 +1490,30 @@ double LiquidSurface::correctVolume(double targetVolume, float maxShiftCells) {
             phi[c] = std::abs(p) < w ? std::clamp(p - d, -w, w) + 0.0f : p;
         }
     };
+    // A row whose every phi is >= w (air past the band) is left as it is by applyRow and adds
+    // nothing to either sum (t <= 1/2 - bandCells < 0, |phi| >= w > h/2): the first pass marks
+    // such rows and the later ones skip them (an offset changes only cells with |phi| < w, so
+    // a marked row stays so). The same values as visiting them.
+    mRowAir.resize(size_t(rows));
+    uint8_t* rowAir = mRowAir.data();
     auto sumsPass = [&](bool apply, float d) {
         return parallelReduce(
             int64_t(0), rows, kRowGrain, Sums{},
             [&](int64_t r0, int64_t r1) {
                 Sums acc;
                 for (int64_t r = r0; r < r1; ++r) {
-                    if (apply) applyRow(r, d);
+                    if (apply) {
+                        if (rowAir[r]) continue;
+                        applyRow(r, d);
+                    }
                     // A row of air off the ramp only adds nothing: a vectorized test first.
-                    int any = 0;
+                    int any = 0, band = 0;
                     for (int i = 0; i < nx; ++i) {
                         const float p = phi[r * nx + i];
                         any |= !(0.5f - p * invH <= 0.0f) | (std::abs(p) < 0.5f * h);
+                        band |= !(p >= w);
                     }
+                    if (!apply) rowAir[r] = band ? 0 : 1;
                     if (!any) continue;
                     for (int i = 0; i < nx; ++i) {
                         const int64_t c = r * nx + i;
@@ -1540,7 +1552,8 @@ double LiquidSurface::correctVolume(double targetVolume, float maxShiftCells) {
             sums = sumsPass(true, d);  // offset, and the next step's sums
         else
             forChunks(0, rows, kRowGrain, [&](int64_t r0, int64_t r1) {
-                for (int64_t r = r0; r < r1; ++r) applyRow(r, d);
+                for (int64_t r = r0; r < r1; ++r)
+                    if (!rowAir[r]) applyRow(r, d);
             });
         total += shift;
     }

@@ -260,6 +260,7 @@ private:
     std::vector<int32_t> mDeadCount;       // per particle chunk: removed at open faces
     bool mOpen[6] = {false, false, false, false, false, false};
     std::vector<std::pair<int32_t, float>> mOpenKeep;  // keepOpenRows' cells and values
+    std::vector<uint8_t> mRowAir;  // correctVolume: per (j, k) row, 1 = every phi >= bandWidth
     std::vector<int64_t> mOpenRowStart;  // keepOpenRows: each cell row's first entry
     std::vector<float> mVel4;              // per cell and a ghost layer: velocity (m/s) and phi
     std::vector<int32_t> mCellOf;          // per particle: its cell, or -1 (deleted)
@@ -269,7 +270,7 @@ private:
     std::vector<int32_t> mKeep;            // per cell: kept liquid, kept air, new liquid, new air
     std::vector<int64_t> mOutStart;        // per cell + 1: first slot of the rebuilt arrays
     std::vector<int64_t> mFailedPerChunk;  // per cell chunk: seedings that failed
-    std::vector<uint8_t> mSolidState;      // per cell: 0 solid, 1 fluid or extended, 2 this layer
+    std::vector<uint8_t> mSolidState;  // per cell: 0 solid, 1 fluid, 2 / 3 filled in layer 0 / 1
     LiquidParticles mNext;                 // rebuilt arrays (swapped in)
     ReinitScratch mReinit;
     MacGrid mAirMac;                // projectAirBand's velocity

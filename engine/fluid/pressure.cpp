@@ -148,6 +148,13 @@ struct Level {
 
 // ---- Setup kernels (one (j, k) line of the box each) ---------------------------------------
 
+// Whether any of the n bytes at m is non-zero (a branch-free OR, vectorized).
+inline bool anyByte(const uint8_t* m, int n) {
+    uint8_t any = 0;
+    for (int i = 0; i < n; ++i) any |= m[i];
+    return any != 0;
+}
+
 // Level 0's mask (an unknown needs a positive, finite diagonal), diagonal and b of one line.
 CORRODE_PRESSURE_CLONES
 void fineLine(int nx, const uint8_t* __restrict act, const float* __restrict dg,
@@ -697,18 +704,29 @@ void PressureSolver::Impl::setupFine(const PoissonProblem& P) {
     const int64_t planeRows = int64_t(n.y) * n.z;
     const int64_t grain = std::max<int64_t>(1, planeRows / kTargetChunks);
     L.sizeLines();
-    // Pass 1: the mask, the diagonal, b, and each line's span.
+    // Pass 1: the mask, the diagonal, b, and each line's span. A line without an active cell
+    // is skipped: its mask, diagonal and b are zero already (allocate() and the clearRuns above
+    // zeroed what the last solve wrote, and nothing outside its runs is ever written), which is
+    // what fineLine would write; most of a box's lines when the liquid fills little of it.
     parallelRange(0, planeRows, grain, [&](int64_t a, int64_t e) {
         for (int64_t jk = a; jk < e; ++jk) {
             const int64_t s0 = int64_t(n.x) * jk, c0 = L.index(0, int(jk % n.y), int(jk / n.y));
+            if (!anyByte(P.active.data() + s0, n.x)) {
+                L.lineFirst[size_t(jk)] = n.x;
+                L.lineLast[size_t(jk)] = -1;
+                L.lineCount[size_t(jk)] = 0;
+                continue;
+            }
             fineLine(n.x, P.active.data() + s0, P.diag.data() + s0, P.rhs.data() + s0,
                      L.mask.data() + c0, L.diag.data() + c0, b.data() + c0);
             L.scanLine(jk);
         }
     });
-    // Pass 2: the face weights.
+    // Pass 2: the face weights. A line without an unknown keeps its zeros (weightLine would
+    // write +0 there: each weight is a product with the line's mask).
     parallelRange(0, planeRows, grain, [&](int64_t a, int64_t e) {
         for (int64_t jk = a; jk < e; ++jk) {
+            if (L.lineCount[size_t(jk)] == 0) continue;
             const int j = int(jk % n.y), k = int(jk / n.y);
             const int64_t s0 = int64_t(n.x) * jk, c0 = L.index(0, j, k);
             weightLine(n.x, j + 1 < n.y, k + 1 < n.z, L.sy, L.sz, L.mask.data() + c0,
