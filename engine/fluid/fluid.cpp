@@ -753,6 +753,18 @@ inline bool anyMarked(const uint8_t* m, int n) {
     return any != 0;
 }
 
+// The first / last of the n bytes at m that is non-zero (n when none / -1 when none).
+inline int firstMarked(const uint8_t* m, int n) {
+    int i = 0;
+    while (i < n && !m[i]) ++i;
+    return i;
+}
+inline int lastMarked(const uint8_t* m, int n) {
+    int i = n - 1;
+    while (i >= 0 && !m[i]) --i;
+    return i;
+}
+
 template <class V0>
 void advectFields(const VelocitySampler& vel, const V0& v0At, const std::vector<uint8_t>& mask,
                   float dt, int count, const ScalarGrid* const* src, ScalarGrid* const* hat,
@@ -1354,20 +1366,29 @@ void applyViscosity(const FluidSettings& settings, float dt, FluidState* s) {
                 for (int j = 0; j < n.y; ++j) {
                     const int64_t row = u.index(0, j, k);
                     if (!anyMarked(liquid.data() + row, n.x)) continue;  // no liquid face: kept
+                    // The row's liquid faces lie in [lo, hi]: only those are computed (and
+                    // copied back below); the others keep their values.
+                    const int lo = firstMarked(liquid.data() + row, n.x);
+                    const int hi = lastMarked(liquid.data() + row, n.x);
                     // Faces with all six neighbours inside: fluidkernels::viscosityRun (the
-                    // same values as the loop below, four at a time); the rest one by one.
+                    // same values as the loop below, four at a time) over the groups of four
+                    // from face 1 that hold [lo, hi], and the row's last faces past the groups
+                    // when hi reaches them: each face goes through the same path as in the
+                    // whole row's run (a group's lanes or its scalar tail). The rest one by one.
                     int runLo = n.x, runHi = n.x - 1;
-                    if (j > 0 && j < n.y - 1 && k > 0 && k < n.z - 1 && n.x > 2) {
-                        runLo = 1;
-                        runHi = n.x - 2;
+                    if (j > 0 && j < n.y - 1 && k > 0 && k < n.z - 1 && n.x > 2 &&
+                        hi >= 1 && lo <= n.x - 2) {
+                        const int groupsEnd = 1 + 4 * ((n.x - 2) / 4);  // the whole row's
+                        runLo = 1 + 4 * ((std::max(lo, 1) - 1) / 4);
+                        runHi = hi >= groupsEnd ? n.x - 2 : 1 + 4 * ((hi - 1) / 4) + 3;
                         fluidkernels::viscosityRun(cur.data().data(), u0.data().data(),
                                                    liquid.data(), wgt.data().data(),
                                                    sv.data().data(), out.data().data(), st[1],
                                                    st[2], row + runLo, runHi - runLo + 1, alpha,
                                                    isExplicit);
                     }
-                    for (int i = 0; i < n.x; ++i) {
-                        if (i == runLo) {
+                    for (int i = lo; i <= hi; ++i) {
+                        if (i >= runLo && i <= runHi) {
                             i = runHi;
                             continue;
                         }
@@ -1415,13 +1436,15 @@ void applyViscosity(const FluidSettings& settings, float dt, FluidState* s) {
                     }
                 }
             });
-            // out -> u on the rows with a liquid face (each row by its own slice).
+            // out -> u on each row's span of liquid faces (each row by its own slice).
             forSlices(n.z, [&](int k) {
                 for (int j = 0; j < n.y; ++j) {
                     const int64_t row = u.index(0, j, k);
                     if (!anyMarked(liquid.data() + row, n.x)) continue;
-                    std::memcpy(u.data().data() + row, out.data().data() + row,
-                                sizeof(float) * size_t(n.x));
+                    const int lo = firstMarked(liquid.data() + row, n.x);
+                    const int hi = lastMarked(liquid.data() + row, n.x);
+                    std::memcpy(u.data().data() + row + lo, out.data().data() + row + lo,
+                                sizeof(float) * size_t(hi - lo + 1));
                 }
             });
         }
