@@ -77,8 +77,8 @@ void runCorrode(benchmark::State& state, bool unit, PressureSettings::Preconditi
     // Parallel jobs per solve that the pool ran on the calling thread alone (its judgement that
     // the workers did not pay, core/parallel.cpp): 0 on a quiet machine means every pass ran on
     // all threads.
-    state.counters["jobs_alone"] =
-        double(corrode::parallelJobsRunAlone() - aloneBefore) / double(std::max<int64_t>(1, state.iterations()));
+    state.counters["jobs_alone"] = double(corrode::parallelJobsRunAlone() - aloneBefore) /
+                                   double(std::max<int64_t>(1, state.iterations()));
 }
 
 void BM_Pressure_Corrode(benchmark::State& state) {

@@ -1350,9 +1350,9 @@ void applyViscosity(const FluidSettings& settings, float dt, FluidState* s) {
     for (int a = 0; a < 3; ++a) {
         ScalarGrid& u = s->mac.component(a);
         ScalarGrid& out = s->macScratch2.component(a);
-        // The explicit pass reads u and writes out (its rows with a liquid face copied back
-        // after): u is its own u0, no copy. A row without one keeps u's values (out = cur =
-        // u0 there), so only the rows with liquid faces go through out.
+        // The explicit pass reads u and writes out (each row's span of liquid faces copied
+        // back after): u is its own u0, no copy. The faces outside the spans keep u's values
+        // (out = cur = u0 there), so only the spans go through out.
         if (!isExplicit) s->macScratch.component(a) = u;
         const ScalarGrid& u0 = isExplicit ? u : s->macScratch.component(a);
         const ScalarGrid& wgt = s->faceWeight[a];
@@ -1703,7 +1703,8 @@ ProjectResult project(const FluidSettings& settings, float dt, bool measure, Flu
     // Rows whose entries the last assembly left at zero (only project() writes the problem):
     // an empty row need not be cleared again, most of a box the liquid fills little of.
     std::vector<uint8_t>& rowClear = s->problemRowClear;
-    if (rowClear.size() != size_t(n.y) * size_t(n.z)) rowClear.assign(size_t(n.y) * size_t(n.z), 0);
+    if (rowClear.size() != size_t(n.y) * size_t(n.z))
+        rowClear.assign(size_t(n.y) * size_t(n.z), 0);
     const ScalarGrid& phi = s->surface.phi();
     const std::vector<uint8_t>& liquid = s->liquidCell;
     const bool open[6] = {settings.faces[0].kind == FluidBoundary::Kind::Open,
