@@ -280,6 +280,7 @@ struct FluidState {
     std::vector<uint8_t> faceValid[3], faceValidNext[3];
     std::vector<uint8_t> liquidCell;
     PoissonProblem problem;
+    std::vector<uint8_t> problemRowClear;  // per cell row (j, k): 1 = its problem entries are all 0
     std::vector<FluidSolidView> views;  // the last views given to updateSolids
     std::vector<uint8_t> solidResample;  // updateSolids: per node of a box, 1 to sample again
     int64_t solidNodesSampled = 0;       // nodes the last updateSolids call sampled (diagnostic)
