@@ -49,3 +49,8 @@ if(CORRODE_BUILD_TESTS)
   target_link_libraries(corrode_vdb_agreement_test PRIVATE corrode_engine OpenVDB::openvdb GTest::gtest_main)
   gtest_discover_tests(corrode_vdb_agreement_test PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 endif()
+
+# The wall preset's shots step by step: per-step stage times, metal removed, first split (issue 23).
+add_executable(corrode_wall_probe wall_probe.cpp)
+target_compile_options(corrode_wall_probe PRIVATE ${CORRODE_WARNINGS})
+target_link_libraries(corrode_wall_probe PRIVATE corrode_engine)

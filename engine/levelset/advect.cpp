@@ -533,34 +533,82 @@ AdvectResult shiftAlongNormal(const ScalarGrid& speed, float dt, const AdvectSet
         for (size_t i = 0; i < s.bricks.size(); ++i)
             if (s.changed[i]) ls->bricks.set(s.bricks[i], BrickMask::Dirty);
     };
+    // A re-track between shifts visits only the bricks within ceil(bandCells) + 1 cells of a cell
+    // the shift changed: the moved surface lies within a cell of those, so its band within
+    // that reach. Every other Active brick kept its values (its band cells have F == 0, or sit
+    // clamped outside) and they stay a distance (no moved surface comes within the band of
+    // them), so they are held (ReinitScratch::held: read as they are, never swept). On the
+    // wall's strong shots at 256 cells about a third of the moving bricks change per shift.
+    BrickMask& mask = ls->bricks;
+    auto retrack = [&] {
+        markDirty();
+        const int64_t count = mask.brickCount();
+        std::vector<uint8_t>& held = s.reinit.held;
+        const bool callerHeld = int64_t(held.size()) == count;
+        if (!callerHeld) held.assign(size_t(count), 0);
+        s.reach.assign(size_t(count), 0);
+        const Vec3i nb = mask.bricks();
+        const int grow = int(std::ceil(ls->bandCells)) + 1;
+        for (size_t i = 0; i < s.bricks.size(); ++i) {
+            if (!s.changed[i]) continue;
+            const CellBox& box = s.changedBox[i];
+            const Vec3i lo = glm::max((box.lo - grow) / kB, Vec3i(0));
+            const Vec3i hi = glm::min((box.hi - 1 + grow) / kB, nb - 1);
+            for (int z = lo.z; z <= hi.z; ++z)
+                for (int y = lo.y; y <= hi.y; ++y)
+                    for (int x = lo.x; x <= hi.x; ++x) s.reach[size_t(mask.brickIndex(x, y, z))] = 1;
+        }
+        s.released.clear();
+        for (int64_t b : s.bricks) {
+            if (s.reach[size_t(b)]) continue;
+            mask.clear(b, BrickMask::Active);
+            if (!held[size_t(b)]) held[size_t(b)] = 2;  // 2: held by this re-track only
+            s.released.push_back(b);
+        }
+        s.reinit.sweepLimit = int(std::ceil(ls->bandCells));
+        reinitialize(ls, &s.reinit);
+        s.reinit.sweepLimit = 0;
+        for (int64_t b : s.released) {
+            mask.set(b, BrickMask::Active);
+            if (held[size_t(b)] == 2) held[size_t(b)] = 0;
+        }
+        if (!callerHeld) held.clear();
+    };
     for (int c = 0; c < chunks; ++c) {
         if (c > 0) {
-            markDirty();
-            reinitialize(ls, &s.reinit);
+            retrack();
             collectActive(ls->bricks, &s.bricks);
             ++result.retracks;
         }
         s.changed.assign(s.bricks.size(), 0);
+        s.changedBox.resize(s.bricks.size());
         const float w = ls->bandWidth();
         parallelFor(0, int64_t(s.bricks.size()), 4, [&](int64_t b, int64_t e) {
             for (int64_t bi = b; bi < e; ++bi) {
                 Vec3i lo, hi;
                 ls->bricks.cellRange(s.bricks[size_t(bi)], &lo, &hi);
-                bool changed = false;
+                CellBox box;  // the cells whose value changed
                 for (int k = lo.z; k < hi.z; ++k)
                     for (int j = lo.y; j < hi.y; ++j) {
                         const int64_t row = ls->phi.index(lo.x, j, k);
+                        int first = -1, last = -1;
                         for (int i = 0; i < hi.x - lo.x; ++i) {
                             const float p = phi[row + i];
                             if (!(std::abs(p) < w)) continue;
                             const float f = F[row + i];
                             if (f == 0.0f) continue;
                             const float v = std::clamp(p + f * dtChunk, -w, w);
-                            changed |= v != p;
+                            if (v == p) continue;
+                            if (first < 0) first = i;
+                            last = i;
                             phi[row + i] = v;
                         }
+                        if (first < 0) continue;
+                        box.add(lo.x + first, j, k);
+                        box.add(lo.x + last, j, k);
                     }
-                s.changed[size_t(bi)] = changed;
+                s.changed[size_t(bi)] = !box.empty();
+                s.changedBox[size_t(bi)] = box;
             }
         });
         ++result.substeps;

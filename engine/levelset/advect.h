@@ -47,7 +47,11 @@ enum class AdvectScheme {
     // characteristics cross; the redistancing that follows (reinitialize) settles those. A
     // motion larger than max(retrackCells, bandCells - 1.5) cells is split into that many cells'
     // worth of shifts with a re-track between (not re-extending F); retrackCells <= 0 never
-    // splits. Cost: one pass over the band per call, whatever F dt / h.
+    // splits. Cost: one pass over the band per call, whatever F dt / h. A re-track between
+    // shifts visits only the bricks within ceil(bandCells) + 1 cells of a cell the shift changed
+    // (the rest is held, ReinitScratch::held) and stops after ceil(bandCells) sweeps
+    // (ReinitScratch::sweepLimit): enough for the next shift; the redistancing after the call
+    // settles the band.
     NormalShift,
 };
 
@@ -77,6 +81,9 @@ struct AdvectScratch {
     std::vector<uint64_t> rows;   // per brick slot: rows holding band cells
     std::vector<uint64_t> halves; // per brick slot: band rows whose band cells lie in lanes 0-3, 4-7
     std::vector<float> speed;     // per brick slot: F on the band rows, gathered once per call
+    std::vector<CellBox> changedBox;  // per brick slot: the cells a shift changed (NormalShift)
+    std::vector<uint8_t> reach;   // per brick of the grid: re-tracked between shifts (NormalShift)
+    std::vector<int64_t> released;  // Active bricks held during a NormalShift re-track
     ReinitScratch reinit;         // for re-tracking
 };
 

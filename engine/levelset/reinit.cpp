@@ -650,7 +650,8 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
     //    within w - h / sqrt(3) of the surface (the band spills over); its rows are swept next.
     //    Every sweep screens out the rows that cannot change (no band cell, no neighbour near
     //    the band: all their cells sit at +-w and stay there), also when a change marked them.
-    const int maxSweeps = 3 * (int(std::ceil(1.7320508f * ls->bandCells)) + 3);
+    int maxSweeps = 3 * (int(std::ceil(1.7320508f * ls->bandCells)) + 3);
+    if (s.sweepLimit > 0) maxSweeps = std::min(maxSweeps, s.sweepLimit);
     const float tol = kReinitTolerance * h;
     const float settle = kReinitSettleCells * h;
     const float nearFace = w - 0.57735f * h;

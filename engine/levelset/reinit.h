@@ -96,6 +96,11 @@ struct ReinitScratch {
     // narrowed to the bricks that moved) holds the rest of the band, which is already a
     // distance, so that the band does not spill into it and its interface cells stay put.
     std::vector<uint8_t> held;
+    // Optional input: at most this many Jacobi sweeps (0: no limit). A re-track between the
+    // shifts of one advection (advect.h, AdvectScheme::NormalShift) stops after ceil(bandCells)
+    // sweeps: by then every band cell has heard from the interface, and the redistancing that
+    // follows the whole motion settles the rest.
+    int sweepLimit = 0;
 };
 
 // Reinitializes ls->phi in place (see the file comment). Uses `scratch` when given, else a

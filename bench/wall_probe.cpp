@@ -1,0 +1,75 @@
+// corrode_wall_probe: the wall preset's scripted shots (as BM_WallShots), printing per step the
+// stage times (ms) and the process CPU time, and at the end the median/p99 and the metal removed.
+//   corrode_wall_probe [RESOLUTION=256] [THREADS=2] [STEPS=600] [FIRST=0 LAST=-1 (steps printed)]
+// Under callgrind the steps FIRST..LAST are the ones instrumented:
+//   valgrind --tool=callgrind --instr-atstart=no corrode_wall_probe 256 1 81 40 80
+#include <time.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "core/parallel.h"
+#include "scene/scene_json.h"
+#include "scene/scene_load.h"
+#include "world.h"
+
+#if __has_include(<valgrind/callgrind.h>)
+#include <valgrind/callgrind.h>
+#else
+#define CALLGRIND_START_INSTRUMENTATION
+#define CALLGRIND_STOP_INSTRUMENTATION
+#endif
+
+namespace {
+double cpuMs() {
+    timespec t{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+    return double(t.tv_sec) * 1e3 + double(t.tv_nsec) * 1e-6;
+}
+double quantile(std::vector<double> v, double q) {
+    std::sort(v.begin(), v.end());
+    return v[std::min(v.size() - 1, size_t(q * double(v.size() - 1) + 0.5))];
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+    using namespace corrode;
+    const int res = argc > 1 ? std::atoi(argv[1]) : 256;
+    const int threads = argc > 2 ? std::atoi(argv[2]) : 2;
+    const int steps = argc > 3 ? std::atoi(argv[3]) : 600;
+    const int first = argc > 4 ? std::atoi(argv[4]) : 0;
+    const int last = argc > 5 ? std::atoi(argv[5]) : -1;
+    setThreadCount(threads);
+    SceneDef def;
+    SceneLoadOptions opts;
+    opts.overrides.push_back("solids[0].resolution=" + std::to_string(res));
+    World world;
+    if (std::string err = loadNamedScene("wall", opts, SceneBuildOptions{}, &def, &world); !err.empty()) {
+        std::fprintf(stderr, "%s\n", err.c_str());
+        return 2;
+    }
+    std::vector<double> total, cpu;
+    int split = -1;
+    for (int i = 0; i < steps; ++i) {
+        if (i == first) CALLGRIND_START_INSTRUMENTATION;
+        const double c0 = cpuMs();
+        world.step(1.0f / 60.0f);
+        const double c = cpuMs() - c0;
+        if (i == last) CALLGRIND_STOP_INSTRUMENTATION;
+        const StepProfile& p = world.profile();
+        if (split < 0 && world.flags().piecesCreated > 0) split = i;
+        total.push_back(p.total);
+        cpu.push_back(c);
+        if (i >= first && (last < 0 || i <= last))
+            std::printf("step %3d total %7.2f cpu %7.2f chem %6.2f advect %6.2f reinit %6.2f mesh %6.2f bodies %zu\n",
+                        i, p.total, c, p.chemistry, p.advect, p.reinit, p.mesh, world.bodies().size());
+    }
+    const WorldTotals t = world.totals();
+    std::printf("res %d threads %d: step median %.2f p99 %.2f max %.2f | cpu median %.2f p99 %.2f | "
+                "geometry removed %.6g kg, metal reacted %.6g kg, debt %.3g kg, first split at step %d\n",
+                res, threads, quantile(total, 0.5), quantile(total, 0.99), quantile(total, 1.0),
+                quantile(cpu, 0.5), quantile(cpu, 0.99), t.geometryRemoved, t.metalRemoved, t.massDebt, split);
+}
