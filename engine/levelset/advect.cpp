@@ -500,10 +500,18 @@ AdvectResult shiftAlongNormal(const ScalarGrid& speed, float dt, const AdvectSet
                 for (int64_t bi = b; bi < e; ++bi) {
                     Vec3i lo, hi;
                     ls->bricks.cellRange(s.bricks[size_t(bi)], &lo, &hi);
+                    const int nx = hi.x - lo.x;
                     for (int k = lo.z; k < hi.z; ++k)
                         for (int j = lo.y; j < hi.y; ++j) {
                             const int64_t row = ls->phi.index(lo.x, j, k);
-                            for (int i = 0; i < hi.x - lo.x; ++i)
+                            if (nx == kB) {  // the same maximum, without branches (vectorizes)
+                                float v[kB];
+                                for (int i = 0; i < kB; ++i)
+                                    v[i] = std::abs(phi[row + i]) < w ? std::abs(F[row + i]) : 0.0f;
+                                for (int i = 0; i < kB; ++i) m = std::max(m, v[i]);
+                                continue;
+                            }
+                            for (int i = 0; i < nx; ++i)
                                 if (std::abs(phi[row + i]) < w) m = std::max(m, std::abs(F[row + i]));
                         }
                 }
@@ -592,6 +600,25 @@ AdvectResult shiftAlongNormal(const ScalarGrid& speed, float dt, const AdvectSet
                     for (int j = lo.y; j < hi.y; ++j) {
                         const int64_t row = ls->phi.index(lo.x, j, k);
                         int first = -1, last = -1;
+                        if (hi.x - lo.x == kB) {
+                            // Whole rows: the plain loop below without branches (vectorizes),
+                            // the same values and the same changed cells.
+                            float* p = phi + row;
+                            const float* f = F + row;
+                            float v[kB];
+                            uint32_t moved = 0;
+                            for (int i = 0; i < kB; ++i) {
+                                const float n = std::clamp(p[i] + f[i] * dtChunk, -w, w);
+                                const bool move = std::abs(p[i]) < w && f[i] != 0.0f && n != p[i];
+                                v[i] = move ? n : p[i];
+                                moved |= uint32_t(move) << i;
+                            }
+                            if (!moved) continue;
+                            std::memcpy(p, v, sizeof(v));
+                            box.add(lo.x + __builtin_ctz(moved), j, k);
+                            box.add(lo.x + 31 - __builtin_clz(moved), j, k);
+                            continue;
+                        }
                         for (int i = 0; i < hi.x - lo.x; ++i) {
                             const float p = phi[row + i];
                             if (!(std::abs(p) < w)) continue;

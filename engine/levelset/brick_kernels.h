@@ -91,7 +91,10 @@ enum class TileBorder {
 };
 
 // Source rows of brick `lo` with `Halo` cells around it. Returns the pointer to cell lo and sets
-// the strides; `tile` must hold (kBrickSize + 2 Halo)^3 floats.
+// the strides; `tile` must hold (kBrickSize + 2 Halo)^3 floats. A brick next to the grid border
+// is gathered row by row: the cells inside the grid are copied whole, the pads past its x ends
+// repeat the end cells, and every cell past the border is turned into +-far for
+// TileBorder::Far (the same tile as brickSourcePlain, the cell-by-cell reference).
 template <int Halo>
 const float* brickSource(const float* phi, const Vec3i& n, const Vec3i& lo, TileBorder border,
                          float far, float* tile, int64_t* sy, int64_t* sz) {
@@ -102,6 +105,40 @@ const float* brickSource(const float* phi, const Vec3i& n, const Vec3i& lo, Tile
         *sz = gz;
         return phi + (lo.x + gy * lo.y + gz * lo.z);
     }
+    constexpr int kT = kBrickSize + 2 * Halo;
+    // Tile columns [x0, x1) lie inside the grid along x (x0 <= x1; the brick's own cells always do).
+    const int x0 = std::clamp(Halo - lo.x, 0, kT), x1 = std::clamp(n.x - lo.x + Halo, x0, kT);
+    const bool far_ = border == TileBorder::Far;
+    for (int z = 0; z < kT; ++z) {
+        const int k = lo.z + z - Halo, ck = std::clamp(k, 0, n.z - 1);
+        for (int y = 0; y < kT; ++y) {
+            const int j = lo.y + y - Halo, cj = std::clamp(j, 0, n.y - 1);
+            // Grid row (cj, ck) from the cell of tile column x0 on.
+            const float* src = phi + (gy * cj + gz * ck + (lo.x - Halo + x0));
+            float* dst = tile + kT * (y + kT * z);
+            std::memcpy(dst + x0, src, sizeof(float) * size_t(x1 - x0));
+            const float left = src[0], right = src[x1 - 1 - x0];
+            for (int x = 0; x < x0; ++x) dst[x] = left;
+            for (int x = x1; x < kT; ++x) dst[x] = right;
+            if (!far_) continue;
+            if (ck != k || cj != j) {
+                for (int x = 0; x < kT; ++x) dst[x] = std::copysign(far, dst[x]);
+            } else {
+                for (int x = 0; x < x0; ++x) dst[x] = std::copysign(far, dst[x]);
+                for (int x = x1; x < kT; ++x) dst[x] = std::copysign(far, dst[x]);
+            }
+        }
+    }
+    *sy = kT;
+    *sz = int64_t(kT) * kT;
+    return tile + Halo + kT * (Halo + kT * Halo);
+}
+
+// brickSource's tile cell by cell (the reference the tests compare it with).
+template <int Halo>
+const float* brickSourcePlain(const float* phi, const Vec3i& n, const Vec3i& lo, TileBorder border,
+                              float far, float* tile, int64_t* sy, int64_t* sz) {
+    const int64_t gy = n.x, gz = int64_t(n.x) * n.y;
     constexpr int kT = kBrickSize + 2 * Halo;
     for (int z = -Halo; z < kBrickSize + Halo; ++z)
         for (int y = -Halo; y < kBrickSize + Halo; ++y)

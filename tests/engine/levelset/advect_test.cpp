@@ -2,8 +2,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <type_traits>
+#include <vector>
 
 #include "levelset/advect.h"
+#include "levelset/brick_kernels.h"
 #include "levelset/diagnostics.h"
 #include "levelset/reinit.h"
 #include "level_set_test_util.h"
@@ -419,6 +424,60 @@ TEST(Advect, OrderOfAccuracyOnASmoothSphere) {
         } else {
             EXPECT_GT(order, 3.5) << "WENO5 + RK3 degraded towards first order";  // observed 4.95
         }
+    }
+}
+
+}  // namespace
+}  // namespace corrode
+
+namespace corrode {
+namespace {
+
+// brickSource gathers the tiles of bricks next to the grid border row by row: the same tile as
+// brickSourcePlain (cell by cell, clamped indices), bitwise, for both borders, both halos and
+// every brick of grids whose sizes are and are not multiples of the brick (random values of
+// both signs).
+TEST(Advect, BrickSourceTilesMatchThePlainGather) {
+    for (const Vec3i n : {Vec3i(16, 16, 16), Vec3i(13, 9, 21), Vec3i(8, 3, 17)}) {
+        std::vector<float> phi(size_t(n.x) * n.y * n.z);
+        uint32_t state = 12345u;
+        for (float& v : phi) {
+            state = state * 1664525u + 1013904223u;
+            v = float(int32_t(state >> 8) - (1 << 23)) / float(1 << 20);
+        }
+        int bricks = 0, differ = 0;
+        for (int bz = 0; bz * kBrickSize < n.z; ++bz)
+            for (int by = 0; by * kBrickSize < n.y; ++by)
+                for (int bx = 0; bx * kBrickSize < n.x; ++bx) {
+                    const Vec3i lo = Vec3i(bx, by, bz) * kBrickSize;
+                    for (TileBorder border : {TileBorder::Clamp, TileBorder::Far}) {
+                        auto compare = [&](auto halo) {
+                            constexpr int kH = decltype(halo)::value;
+                            constexpr int kT = kBrickSize + 2 * kH;
+                            float a[kT * kT * kT], b[kT * kT * kT];
+                            int64_t ay, az, by2, bz2;
+                            const float* pa = brickSource<kH>(phi.data(), n, lo, border, 9.0f, a, &ay, &az);
+                            const float* pb = brickSourcePlain<kH>(phi.data(), n, lo, border, 9.0f, b, &by2, &bz2);
+                            ++bricks;
+                            for (int z = -kH; z < kBrickSize + kH; ++z)
+                                for (int y = -kH; y < kBrickSize + kH; ++y)
+                                    for (int x = -kH; x < kBrickSize + kH; ++x) {
+                                        // Cells past the grid are read only from a gathered tile.
+                                        const bool inside = lo.x + x >= 0 && lo.x + x < n.x &&
+                                                            lo.y + y >= 0 && lo.y + y < n.y &&
+                                                            lo.z + z >= 0 && lo.z + z < n.z;
+                                        if (pa != a + kH + kT * (kH + kT * kH) && !inside) continue;
+                                        const float va = pa[x + ay * y + az * z];
+                                        const float vb = pb[x + by2 * y + bz2 * z];
+                                        differ += std::memcmp(&va, &vb, sizeof(float)) != 0;
+                                    }
+                        };
+                        compare(std::integral_constant<int, 2>{});
+                        compare(std::integral_constant<int, 3>{});
+                    }
+                }
+        std::printf("grid %d x %d x %d: %d tiles, %d cells differ\n", n.x, n.y, n.z, bricks, differ);
+        EXPECT_EQ(differ, 0);
     }
 }
 
