@@ -568,12 +568,12 @@ AdvectResult shiftAlongNormal(const ScalarGrid& speed, float dt, const AdvectSet
         }
         s.released.clear();
         for (int64_t b : s.bricks) {
-            if (s.reach[size_t(b)]) continue;
+            if (s.reach[size_t(b)] || !settings.lightRetracks) continue;
             mask.clear(b, BrickMask::Active);
             if (!held[size_t(b)]) held[size_t(b)] = 2;  // 2: held by this re-track only
             s.released.push_back(b);
         }
-        s.reinit.sweepLimit = int(std::ceil(ls->bandCells));
+        s.reinit.sweepLimit = settings.lightRetracks ? int(std::ceil(ls->bandCells)) : 0;
         reinitialize(ls, &s.reinit);
         s.reinit.sweepLimit = 0;
         for (int64_t b : s.released) {

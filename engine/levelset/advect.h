@@ -51,7 +51,7 @@ enum class AdvectScheme {
     // shifts visits only the bricks within ceil(bandCells) + 1 cells of a cell the shift changed
     // (the rest is held, ReinitScratch::held) and stops after ceil(bandCells) sweeps
     // (ReinitScratch::sweepLimit): enough for the next shift; the redistancing after the call
-    // settles the band.
+    // settles the band (AdvectSettings::lightRetracks; false re-tracks the whole band).
     NormalShift,
 };
 
@@ -63,6 +63,11 @@ struct AdvectSettings {
     // than this many cells since the last re-track, so it never leaves the band. Cells; <= 0
     // never re-tracks. The default lets one or two sub-steps at cfl 0.5 run without re-tracking.
     float retrackCells = 1.0f;
+    // NormalShift only: a re-track between shifts visits only the bricks within the band of a
+    // cell the shift changed and stops after ceil(bandCells) sweeps (enough for the next shift;
+    // the redistancing after the call settles the band). false: the whole band, to convergence
+    // (the results of c3420d9 bitwise; the wall's strong shots cost 1.3x more instructions).
+    bool lightRetracks = true;
 };
 
 struct AdvectResult {
