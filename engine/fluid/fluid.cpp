@@ -545,6 +545,11 @@ std::string validate(const FluidConfig& config, const FluidSettings& settings) {
         e << "settings.maxSubsteps must be >= 1 (got " << settings.maxSubsteps << ")";
         return e.str();
     }
+    if (settings.airDivergenceLayers < 0 || settings.airDivergenceLayers > 30) {
+        e << "settings.airDivergenceLayers must be in [0, 30] (got " << settings.airDivergenceLayers
+          << ")";
+        return e.str();
+    }
     if (settings.viscosityIterations < 1) {
         e << "settings.viscosityIterations must be >= 1 (got " << settings.viscosityIterations
           << ")";
@@ -1989,6 +1994,169 @@ double maxFaceSpeed(const FluidState& s) {
     return m;
 }
 
+// After the extrapolation: the air cells within `layers` cells of the liquid made divergence-free
+// by their faces pointing away from it, layer by layer. The cells' layers count cells from the
+// liquid (the projection's unknowns, layer 0) through open faces (w > 0): layer L + 1 is every
+// other cell beside a layer-L cell. A layer-L cell (L = 1 .. layers) keeps its faces towards
+// layers L - 1 and L (the projection's or the extrapolation's values) and moves its open, valid
+// faces towards layer L + 1 (its "outward" faces) by the least change that zeroes its weighted
+// divergence (the projection's, sum_f s_f (w u + (1 - w) us)): du_f = -s_f w_f div / sum w^2.
+// So the tangential velocity the extrapolation carried out is kept, and the normal velocity
+// continues linearly (above a level surface, v grows by -du/dx per cell as in the liquid below).
+// A cell with no outward face, or with sum w^2 < 1/4 (slivers of open area), keeps its
+// divergence. Each outward face has exactly one layer-L cell beside it, so the cells of a layer
+// are independent (in parallel by rows, the same values for any thread count).
+// Found in session 17-18: the extrapolated air velocity's divergence (~0.19 of the surface's
+// speed per cell against ~1e-6 in the liquid) compressed the liquid moved into those cells
+// within the step (ParticleLevelSet tests).
+void makeAirDivergenceFree(const FluidSettings& settings, int layers, FluidState* s) {
+    const Vec3i n = s->cells.size;
+    const int64_t cells = s->cells.cellCount();
+    const PoissonProblem& pr = s->problem;
+    if (layers <= 0 || pr.active.size() != size_t(cells)) return;
+    const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
+    const int rows = n.y * n.z;
+    constexpr uint8_t kNone = 255, kLeft = 254;  // no layer yet; left as extrapolated
+    std::vector<uint8_t>& layer = s->airLayer;
+    std::vector<uint32_t>& rowBits = s->airRowBits;  // per row: bit L = a layer-L cell in it
+    std::vector<uint32_t>& rowNew = s->airRowBits2;
+    layer.resize(size_t(cells));
+    rowBits.resize(size_t(rows));
+    rowNew.resize(size_t(rows));
+    const uint8_t* active = pr.active.data();
+    parallelFor(0, rows, 64, [&](int64_t r0, int64_t r1) {
+        for (int64_t r = r0; r < r1; ++r) {
+            uint8_t any = 0;
+            for (int64_t c = r * sy, e = c + sy; c < e; ++c) {
+                layer[size_t(c)] = active[c] ? 0 : kNone;
+                any |= active[c];
+            }
+            rowBits[size_t(r)] = any ? 1u : 0u;
+        }
+    });
+    // The air around an emitter's ball (within its radius + 2 cells) is left as extrapolated:
+    // the ball's metered refill reads what leaves it (Fluid.EmitterPoursSpeedTimesArea poured
+    // 6% too much at 0.3 m/s with those cells' faces moved).
+    const float h = s->cells.spacing;
+    for (const FluidEmitter& em : settings.emitters) {
+        if (!em.enabled) continue;
+        const float reach = em.radius + 2.0f * h;
+        const Vec3 lo = glm::floor(s->cells.toIndex(em.position - Vec3(reach))),
+                   hi = glm::ceil(s->cells.toIndex(em.position + Vec3(reach)));
+        for (int k = std::max(0, int(lo.z)); k <= std::min(n.z - 1, int(hi.z)); ++k)
+            for (int j = std::max(0, int(lo.y)); j <= std::min(n.y - 1, int(hi.y)); ++j)
+                for (int i = std::max(0, int(lo.x)); i <= std::min(n.x - 1, int(hi.x)); ++i) {
+                    const int64_t c = i + sy * j + sz * k;
+                    if (layer[size_t(c)] != 0 &&
+                        glm::length(s->cells.cellCenter(i, j, k) - em.position) < reach)
+                        layer[size_t(c)] = kLeft;
+                }
+    }
+    const float* wu = s->faceWeight[0].data().data();
+    const float* wv = s->faceWeight[1].data().data();
+    const float* ww = s->faceWeight[2].data().data();
+    const int64_t usy = n.x + 1, usz = int64_t(n.x + 1) * n.y;  // u grid strides
+    const int64_t vsz = int64_t(n.x) * (n.y + 1);                 // v grid's z stride
+    // The six faces of cell (i, j, k): index in its face grid (-x, +x, -y, +y, -z, +z).
+    auto faceIndex = [&](int i, int j, int k, int f) -> int64_t {
+        switch (f) {
+            case 0: return i + usy * j + usz * k;
+            case 1: return i + 1 + usy * j + usz * k;
+            case 2: return i + sy * j + vsz * k;
+            case 3: return i + sy * (j + 1) + vsz * k;
+            case 4: return i + sy * j + sz * k;
+            default: return i + sy * j + sz * (k + 1);
+        }
+    };
+    const float* wgt[3] = {wu, wv, ww};
+    auto hasNeighbour = [&](int i, int j, int k, int f) {
+        switch (f) {
+            case 0: return i > 0;
+            case 1: return i + 1 < n.x;
+            case 2: return j > 0;
+            case 3: return j + 1 < n.y;
+            case 4: return k > 0;
+            default: return k + 1 < n.z;
+        }
+    };
+    const int64_t step[6] = {-1, 1, -sy, sy, -sz, sz};
+    auto rowNear = [&](int64_t r, uint32_t bit) {
+        const int j = int(r % n.y), k = int(r / n.y);
+        uint32_t b = rowBits[size_t(r)];
+        if (j > 0) b |= rowBits[size_t(r - 1)];
+        if (j + 1 < n.y) b |= rowBits[size_t(r + 1)];
+        if (k > 0) b |= rowBits[size_t(r - n.y)];
+        if (k + 1 < n.z) b |= rowBits[size_t(r + n.y)];
+        return (b & bit) != 0;
+    };
+    // Layers 1 .. layers + 1 (the last only as the outward side of layer `layers`).
+    for (int L = 1; L <= layers + 1; ++L) {
+        const uint32_t prevBit = 1u << (L - 1), bit = 1u << L;
+        parallelFor(0, rows, 16, [&](int64_t r0, int64_t r1) {
+            for (int64_t r = r0; r < r1; ++r) {
+                rowNew[size_t(r)] = 0;
+                if (!rowNear(r, prevBit)) continue;
+                const int j = int(r % n.y), k = int(r / n.y);
+                bool any = false;
+                for (int i = 0; i < n.x; ++i) {
+                    const int64_t c = r * sy + i;
+                    if (layer[size_t(c)] != kNone) continue;
+                    for (int f = 0; f < 6; ++f) {
+                        if (!hasNeighbour(i, j, k, f)) continue;
+                        if (layer[size_t(c + step[f])] != uint8_t(L - 1)) continue;
+                        if (!(wgt[f >> 1][faceIndex(i, j, k, f)] > 0.0f)) continue;
+                        layer[size_t(c)] = uint8_t(L);
+                        any = true;
+                        break;
+                    }
+                }
+                if (any) rowNew[size_t(r)] = bit;
+            }
+        });
+        for (int r = 0; r < rows; ++r) rowBits[size_t(r)] |= rowNew[size_t(r)];
+    }
+    // The divergence fix, layer after layer.
+    float* vel[3] = {s->mac.u.data().data(), s->mac.v.data().data(), s->mac.w.data().data()};
+    const float* sv[3] = {s->solidVelocity[0].data().data(), s->solidVelocity[1].data().data(),
+                          s->solidVelocity[2].data().data()};
+    const uint8_t* valid[3] = {s->faceValid[0].data(), s->faceValid[1].data(),
+                               s->faceValid[2].data()};
+    for (int L = 1; L <= layers; ++L) {
+        const uint32_t bit = 1u << L;
+        parallelFor(0, rows, 16, [&](int64_t r0, int64_t r1) {
+            for (int64_t r = r0; r < r1; ++r) {
+                if (!(rowBits[size_t(r)] & bit)) continue;
+                const int j = int(r % n.y), k = int(r / n.y);
+                for (int i = 0; i < n.x; ++i) {
+                    const int64_t c = r * sy + i;
+                    if (layer[size_t(c)] != uint8_t(L)) continue;
+                    float div = 0.0f, sw2 = 0.0f;
+                    int64_t idx[6];
+                    bool outward[6];
+                    for (int f = 0; f < 6; ++f) {
+                        const int a = f >> 1;
+                        const float sgn = (f & 1) ? 1.0f : -1.0f;
+                        idx[f] = faceIndex(i, j, k, f);
+                        const float w = wgt[a][idx[f]];
+                        div += sgn * (w * vel[a][idx[f]] + (1.0f - w) * sv[a][idx[f]]);
+                        outward[f] = w > 0.0f && valid[a][idx[f]] && hasNeighbour(i, j, k, f) &&
+                                     layer[size_t(c + step[f])] == uint8_t(L + 1);
+                        if (outward[f]) sw2 += w * w;
+                    }
+                    if (!(sw2 >= 0.25f)) continue;
+                    const float g = div / sw2;
+                    for (int f = 0; f < 6; ++f) {
+                        if (!outward[f]) continue;
+                        const int a = f >> 1;
+                        const float sgn = (f & 1) ? 1.0f : -1.0f;
+                        vel[a][idx[f]] -= sgn * wgt[a][idx[f]] * g;
+                    }
+                }
+            }
+        });
+    }
+}
+
 }  // namespace
 
 FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
@@ -2096,6 +2264,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
         {
             const TimePoint t0 = StageClock::nowMs();
             extrapolateVelocity(extrapolateLayers(settings.cfl), s);
+            makeAirDivergenceFree(settings, settings.airDivergenceLayers, s);
             st.extrapolateMs += msSince(t0);
             if (s->stageProbe) s->stageProbe("extrapolate", *s);
         }

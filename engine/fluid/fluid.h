@@ -26,7 +26,9 @@
 //             fractions from the solids' level set at the grid nodes; ghost-fluid p = 0 at the
 //             liquid surface, Gibou et al. 2002), solved by PressureSolver (pressure.h);
 //             velocities then extrapolated into air (max(4, ceil(cfl) + 1) layers of faces, each
-//             the mean of its valid neighbours; every face further out set to 0)
+//             the mean of its valid neighbours; every face further out set to 0), then the air
+//             cells within airDivergenceLayers of the liquid made divergence-free by their faces
+//             pointing away from it (the normal velocity continued linearly)
 //   surface   LiquidSurface::advance with the divergence-free velocity (liquid_surface.h)
 //
 // Scaling of the Poisson system. The pressure equation (dt / rho) div(w grad p) = div(w u* +
@@ -170,6 +172,11 @@ struct FluidSettings {
     // of Enright's method: off shows the surface's own drift (the plain and the particle level
     // set lose or gain volume in splashing flows at these resolutions; see the tests).
     bool conserveVolume = true;
+    // Air cells within this many cells of the liquid are made divergence-free after the
+    // extrapolation, by moving only their faces that point away from the liquid (fluid.cpp,
+    // makeAirDivergenceFree): the extrapolated air velocity compressed the liquid that moved into
+    // those cells (the sloshing tank lost 5% in 10 s without the ledger). 0 = off; 0 .. 30.
+    int airDivergenceLayers = 3;
     LiquidSurfaceSettings surface;     // particle or plain level set: configuration, read by
                                        // resetFluid only (LiquidSurface::reset)
     float kappaTemperature = 1.4e-7f;  // m^2/s, >= 0 (water's thermal diffusivity)
@@ -270,6 +277,8 @@ struct FluidState {
     std::vector<float> advectLo, advectHi;
     std::vector<uint8_t> faceValid[3], faceValidNext[3];
     std::vector<uint8_t> liquidCell;
+    std::vector<uint8_t> airLayer;  // per cell: cells from the liquid (makeAirDivergenceFree)
+    std::vector<uint32_t> airRowBits, airRowBits2;  // per cell row: the layers in it
     PoissonProblem problem;
     std::vector<FluidSolidView> views;  // the last views given to updateSolids
     ConservativeTransportScratch sedimentTransport;  // the sediment's flux-form transport

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -40,15 +41,6 @@ FluidScene sloshScene(const Vec3i& res) {
 }
 
 enum class Mode { Plain, Particles, PlainAir, ParticlesAir };
-const char* modeName(Mode m) {
-    switch (m) {
-        case Mode::Plain: return "plain level set";
-        case Mode::Particles: return "particle level set";
-        case Mode::PlainAir: return "plain + air projection";
-        case Mode::ParticlesAir: return "particles + air projection + far escapes deleted";
-    }
-    return "";
-}
 void applyMode(Mode m, FluidSettings* s) {
     s->conserveVolume = false;
     s->surface.particles = m == Mode::Particles || m == Mode::ParticlesAir;
@@ -168,61 +160,97 @@ TEST(ParticleLevelSet, RestingTankStaysAtRestWithParticlesAndNoLedger) {
 
 TEST(ParticleLevelSet, VolumeDriftOverTenSecondsSideBySide) {
     // Issue 24: "drift at most 1% over 10 s of dam break and of sloshing with particles on; the
-    // plain level set measurably worse". Not met yet; printed for the four modes, no ledger.
-    // What is asserted is what was found (session 17):
-    //  - the sloshing tank's drift comes from the extrapolated air velocity, not divergence-free:
-    //    it is of order dt (-1.8% at 2 s with frames of 1/30 s, -1.0% with 1/60, -0.46% with
-    //    1/240) and the same at 24 and 48 cells across, and no particle escapes (the surface
-    //    moves by less than the particles' smallest radius, 0.1 cell). The air projection turns
-    //    -5.4% into about +1.5%: asserted at most half the plain mode's |drift|.
-    //  - the dam break (a = 8 cells) loses 15-80% in every mode: the run-up sheet on the far
-    //    wall and the plunging wave are thinner than a cell. Printed only (chaotic: one run
-    //    says little).
-    // Session 18, the change per stage (printed; LiquidSurfaceStats::dv*):
-    //  - advection is the loss in every mode (sloshing: -5.2% of -5.3%; dam break plain -48% of
-    //    -77%, redistancing the other -29%). Surface tracers moved by RK2 through the fluid's own
-    //    velocity lose more than phi (-7.07% against -5.28% at 10 s, the DISABLED_ test below):
-    //    the transporting velocity itself loses the volume, and the particles, which move with
-    //    it, cannot give it back.
-    //  - with the air projection the same tracers (through the projected copy) lose -1.07%
-    //    while phi gains +1.52%: the rest is the level set's own transport (MacCormack and the
-    //    redistancing each step), an offset of about 0.18 cells over 10 s that the particles
-    //    never see (a particle escapes only once past its radius, >= 0.1 cell, and the radii
-    //    follow phi every step, Enright's rule): 7 escapes in 10 s, particles = plain. It is
-    //    spatial (+0.58% at 48 cells across; +1.71% with frames of 1/240 s); moving phi and
-    //    the particles with the staggered interpolant instead of the cell-centred one: +1.53 /
-    //    +1.44%. A converged air projection (1000 sweeps; band 1, 2, 3, all air) gives sloshing
-    //    +2.0, +1.4, +1.7, +2.5% and dam break -28, -26, -15, -15%.
-    //  - the dam break loses in bursts at the splashes (0.55-0.8 s: -17% in 15 frames with the
-    //    converged projection, all in advection) and is chaotic (cfl 1: +3.2%; 48 cells: -18%).
-    //    Without the far-escape deletion the particles and the redistancing fight (correct
-    //    +7%, redistance -22%, correct after it +9%; with a converged projection +413%, -1426%,
-    //    +1199%: stranded particles re-correct every step what the redistancing removes).
+    // plain level set measurably worse". No ledger (the methods' own drift). A table: the
+    // sloshing tank and the dam break (a = 8 and 16 cells) at two resolutions, the plain and the
+    // particle level set (with the far-escape deletion of the bundled scenes), each with the air
+    // velocity as extrapolated (FluidSettings::airDivergenceLayers = 0, before session 19) and
+    // made divergence-free (the default, 3 layers), and the bundled scenes' options (plus 30
+    // sweeps of the surface's own air projection; session 18's best, with the air extrapolated:
+    // sloshing +1.5%, dam break -25%).
+    //  - Sessions 17-18 found the drift of the sloshing tank in the transporting velocity: the
+    //    extrapolated air velocity is not divergence-free (~0.19 of the surface's speed per cell
+    //    against ~1e-6 in the liquid) and compresses the liquid moved into those cells within
+    //    the step (-5.3% at 24 cells, -4.8% at 48: not a spatial error). With the air cells made
+    //    divergence-free by their outward faces (fluid.cpp, makeAirDivergenceFree) it is +0.7%
+    //    at 24 and +0.4% at 48, all in phi's advection (its own spatial error: it halves with h;
+    //    no particle escapes, so the particles do not change it and neither do their correction
+    //    and reseeding). Asserted: the particle level set within 1% at both resolutions, and at
+    //    most a quarter of the extrapolated air's drift.
+    //  - The dam break still loses 20-30% at both resolutions (not met): in bursts at the
+    //    impact on the far wall and the plunging wave (0.5-0.8 s: advection -6%, redistancing
+    //    -9% in 15 frames at a = 8, the same at a = 16), where the run-up sheet is thinner than
+    //    a cell; without the far-escape deletion the particles and the redistancing fight
+    //    (stranded liquid particles re-correct every step what the redistancing removes). What
+    //    is asserted is the figure reached (chaotic: one run says little) and that the plain
+    //    level set is worse.
     OneThread one;
     const int frames = 600;
-    const Mode modes[4] = {Mode::Plain, Mode::Particles, Mode::PlainAir, Mode::ParticlesAir};
-    Drift d[2][4];
-    const int firstScene = quickTestsSkipping("the dam break (printed only)") ? 1 : 0;
-    for (int scene = firstScene; scene < 2; ++scene)
-        for (int m = 0; m < 4; ++m) {
-            FluidScene sc = scene == 0 ? damBreakScene(Vec3i(24, 24, 4), 8, 0.1f)
-                                       : sloshScene(Vec3i(24, 16, 4));
-            applyMode(modes[m], &sc.settings);
+    struct Variant {
+        const char* name;
+        Mode mode;
+        int airLayers;
+    };
+    const Variant variants[6] = {
+        {"plain, air extrapolated", Mode::Plain, 0},
+        {"particles, air extrapolated", Mode::Particles, 0},
+        {"plain, air divergence-free", Mode::Plain, 3},
+        {"particles, air divergence-free", Mode::Particles, 3},
+        {"particles, air divergence-free + air projection", Mode::ParticlesAir, 3},
+        {"particles, air extrapolated + air projection", Mode::ParticlesAir, 0},  // session 18
+    };
+    struct Scene {
+        const char* name;
+        bool dam;
+        int r;  // 1: 24 cells across, 2: 48
+    };
+    const Scene scenes[4] = {{"sloshing 24x16x4", false, 1},
+                             {"sloshing 48x32x4", false, 2},
+                             {"dam break a = 8 (24x24x4)", true, 1},
+                             {"dam break a = 16 (48x48x4)", true, 2}};
+    // At 48 cells only the particle level set with the air extrapolated, divergence-free, and
+    // divergence-free with the bundled scenes' options.
+    auto runs = [](const Scene& sc, int v) { return sc.r == 1 || v == 1 || v == 3 || v == 4; };
+    const bool quick = quickTestsSkipping("the 48-cell scenes");
+    Drift d[4][6];
+    std::printf("%-28s %-48s %9s %9s %8s %8s %8s %8s %8s\n", "scene", "surface, air velocity",
+                "at 10 s", "worst", "advect", "correct", "redist", "recorr", "escapes");
+    for (int c = 0; c < 4; ++c)
+        for (int v = 0; v < 6; ++v) {
+            if (!runs(scenes[c], v) || (quick && scenes[c].r == 2)) continue;
+            const int r = scenes[c].r;
+            FluidScene sc = scenes[c].dam ? damBreakScene(Vec3i(24 * r, 24 * r, 4), 8 * r, 0.1f)
+                                          : sloshScene(Vec3i(24 * r, 16 * r, 4));
+            applyMode(variants[v].mode, &sc.settings);
+            if (variants[v].mode == Mode::Particles) sc.settings.surface.deleteEscapedCells = 0.5f;
+            sc.settings.airDivergenceLayers = variants[v].airLayers;
             FluidState s;
             resetFluid(sc.config, sc.settings, sc.liquid, &s);
-            d[scene][m] = run(sc.settings, frames, &s);
-            const Drift& r = d[scene][m];
-            std::printf(
-                "%s, %s: volume at 10 s %+.2f%%, worst |drift| %.2f%% (goal with particles 1%%), "
-                "surface %.2f ms per frame; by stage: advect %+.2f%%, correct %+.2f%%, "
-                "redistance %+.2f%%, correct after it %+.2f%%; escapes %lld (deleted %lld)\n",
-                scene == 0 ? "dam break 24x24x4" : "sloshing 24x16x4", modeName(modes[m]),
-                100 * r.last, 100 * r.worst, r.surfaceMs, 100 * r.advect, 100 * r.correct,
-                100 * r.redistance, 100 * r.recorrect, (long long)r.escaped,
-                (long long)r.escapedDeleted);
+            d[c][v] = run(sc.settings, frames, &s);
+            const Drift& x = d[c][v];
+            std::printf("%-28s %-48s %+8.2f%% %8.2f%% %+7.2f%% %+7.2f%% %+7.2f%% %+7.2f%% %8lld\n",
+                        scenes[c].name, variants[v].name, 100 * x.last, 100 * x.worst,
+                        100 * x.advect, 100 * x.correct, 100 * x.redistance, 100 * x.recorrect,
+                        (long long)x.escaped);
         }
-    EXPECT_LT(d[1][2].worst, 0.5 * d[1][0].worst);
-    EXPECT_LT(d[1][3].worst, 0.5 * d[1][1].worst);
+    std::printf("(volume V / V0 - 1 at 10 s and worst |V / V0 - 1| over the run, no ledger; goal "
+                "1%%; the stages' changes summed over the run)\n");
+    for (int c = 0; c < 4; ++c) {
+        if (quick && scenes[c].r == 2) continue;
+        const Drift& p = d[c][3];
+        if (!scenes[c].dam) {
+            EXPECT_LT(p.worst, 0.01) << scenes[c].name;  // the goal: met (0.64%, 0.37%)
+            EXPECT_LT(d[c][4].worst, 0.01) << scenes[c].name;
+            EXPECT_LT(p.worst, 0.25 * d[c][1].worst) << scenes[c].name;
+        } else {
+            // Reached (goal 1%: not met): the bundled options 29% / 27%, as in session 18 with
+            // the air projection alone (28% at 24 cells); without it the divergence-free air
+            // loses about half what the extrapolated air lost (44% / 36% against 77% / 74%).
+            EXPECT_LT(d[c][4].worst, 0.35) << scenes[c].name;
+            EXPECT_LT(p.worst, 0.65 * d[c][1].worst) << scenes[c].name;
+        }
+    }
+    EXPECT_LT(d[0][2].worst, 0.01);           // the plain level set too (no escapes there)
+    EXPECT_LT(d[2][4].worst, d[2][2].worst);  // the dam break: the plain level set worse
 }
 
 // The bundled dam break (assets/scenes/dam_break.json: a column hitting a block, the volume
@@ -364,6 +392,44 @@ TEST(ParticleLevelSet, DISABLED_SurfaceTracersAgainstThePlainLevelSet) {
         if ((f + 1) % 120 == 0)
             std::printf("t %.0f s: tracers %+.2f%%, level set %+.2f%%\n", (f + 1) * kDt,
                         100 * (area() / a0 - 1), 100 * (s.surface.volume() / v0 - 1));
+    }
+}
+
+}  // namespace
+}  // namespace corrode
+
+namespace corrode {
+namespace {
+
+// Diagnostics (run by name with --gtest_also_run_disabled_tests): one run of
+// VolumeDriftOverTenSecondsSideBySide's scenes chosen by environment variables, its volume and
+// per-stage changes printed every 15 frames. PLS_SCENE=dam|slosh, PLS_RES=1|2 (the 24-cell or the
+// 48-cell version), PLS_MODE=0..3 (modeName), PLS_AIR=layers (FluidSettings::airDivergenceLayers),
+// PLS_FRAMES, PLS_CFL.
+TEST(ParticleLevelSet, DISABLED_VolumeTimeSeries) {
+    OneThread one;
+    auto env = [](const char* k, const char* d) {
+        const char* v = std::getenv(k);
+        return std::string(v ? v : d);
+    };
+    const bool dam = env("PLS_SCENE", "dam") == "dam";
+    const int r = std::stoi(env("PLS_RES", "1"));
+    FluidScene sc = dam ? damBreakScene(Vec3i(24 * r, 24 * r, 4), 8 * r, 0.1f)
+                        : sloshScene(Vec3i(24 * r, 16 * r, 4));
+    applyMode(Mode(std::stoi(env("PLS_MODE", "3"))), &sc.settings);
+    sc.settings.airDivergenceLayers = std::stoi(env("PLS_AIR", "3"));
+    sc.settings.cfl = std::stof(env("PLS_CFL", "3"));
+    FluidState s;
+    resetFluid(sc.config, sc.settings, sc.liquid, &s);
+    const int frames = std::stoi(env("PLS_FRAMES", "600"));
+    const double v0 = s.surface.volume();
+    for (int f = 0; f < frames; f += 15) {
+        const double k = 100 * s.surface.volume() / v0;  // the span's stages in % of v0
+        const Drift d = run(sc.settings, 15, &s);
+        std::printf("t %5.2f s: volume %+7.2f%%; this span advect %+6.2f%% correct %+6.2f%% "
+                    "redistance %+6.2f%% recorrect %+6.2f%% escapes %lld\n",
+                    (f + 15) * kDt, 100 * (s.surface.volume() / v0 - 1), k * d.advect,
+                    k * d.correct, k * d.redistance, k * d.recorrect, (long long)d.escaped);
     }
 }
 
