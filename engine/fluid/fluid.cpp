@@ -2004,7 +2004,7 @@ double maxFaceSpeed(const FluidState& s) {
 // So the tangential velocity the extrapolation carried out is kept, and the normal velocity
 // continues linearly (above a level surface, v grows by -du/dx per cell as in the liquid below).
 // A cell with no outward face, or with sum w^2 < 1/4 (slivers of open area), keeps its
-// divergence. Each outward face has exactly one layer-L cell beside it, so the cells of a layer
+// divergence, and a moved face is clamped to the fastest valid face before the fix. Each outward face has exactly one layer-L cell beside it, so the cells of a layer
 // are independent (in parallel by rows, the same values for any thread count).
 // Found in session 17-18: the extrapolated air velocity's divergence (~0.19 of the surface's
 // speed per cell against ~1e-6 in the liquid) compressed the liquid moved into those cells
@@ -2121,6 +2121,12 @@ void makeAirDivergenceFree(const FluidSettings& settings, int layers, FluidState
                           s->solidVelocity[2].data().data()};
     const uint8_t* valid[3] = {s->faceValid[0].data(), s->faceValid[1].data(),
                                s->faceValid[2].data()};
+    // No face is made faster than the fastest valid face before the fix (the liquid's and the
+    // extrapolated ones): the CFL step (maxFaceSpeed) stays what it was. Unbounded, the bundled
+    // wall_hose took 9.6 sub-steps a frame, not 3.8, and its liquid reached 19 m/s, not 7; a
+    // bound by the cell's own other faces instead kept the sub-steps but left the sloshing
+    // tank at -2.0%.
+    const float cap = float(maxFaceSpeed(*s));
     for (int L = 1; L <= layers; ++L) {
         const uint32_t bit = 1u << L;
         parallelFor(0, rows, 16, [&](int64_t r0, int64_t r1) {
@@ -2138,7 +2144,8 @@ void makeAirDivergenceFree(const FluidSettings& settings, int layers, FluidState
                         const float sgn = (f & 1) ? 1.0f : -1.0f;
                         idx[f] = faceIndex(i, j, k, f);
                         const float w = wgt[a][idx[f]];
-                        div += sgn * (w * vel[a][idx[f]] + (1.0f - w) * sv[a][idx[f]]);
+                        const float u = vel[a][idx[f]];
+                        div += sgn * (w * u + (1.0f - w) * sv[a][idx[f]]);
                         outward[f] = w > 0.0f && valid[a][idx[f]] && hasNeighbour(i, j, k, f) &&
                                      layer[size_t(c + step[f])] == uint8_t(L + 1);
                         if (outward[f]) sw2 += w * w;
@@ -2149,7 +2156,8 @@ void makeAirDivergenceFree(const FluidSettings& settings, int layers, FluidState
                         if (!outward[f]) continue;
                         const int a = f >> 1;
                         const float sgn = (f & 1) ? 1.0f : -1.0f;
-                        vel[a][idx[f]] -= sgn * wgt[a][idx[f]] * g;
+                        float& u = vel[a][idx[f]];
+                        u = std::clamp(u - sgn * wgt[a][idx[f]] * g, -cap, cap);
                     }
                 }
             }

@@ -19,8 +19,8 @@
 //     less than rMin): the sloshing tank's -5.4% over 10 s (24 or 48 cells across alike; -1.8%,
 //     -1.0%, -0.46% at 2 s with frames of 1/30, 1/60, 1/240 s) becomes +1.5%. Since session 19
 //     the fluid makes its own air velocity divergence-free near the liquid
-//     (FluidSettings::airDivergenceLayers; the tank's drift +0.7%), and this projection on top
-//     changes the sloshing tank little (+0.7%) but the dam break's loss (44% -> 29% at 24 cells).
+//     (FluidSettings::airDivergenceLayers; the tank's drift -0.4%), and this projection on top
+//     changes the sloshing tank little (+0.7%) but the dam break's loss (49% -> 29% at 24 cells).
 //  1. phi is advected in the band by a semi-Lagrangian step (RK2 back-trace through the
 //     cell-centred velocity, trilinear phi), corrected by default to MacCormack with the min/max
 //     limiter of Selle et al. 2008 (the plain semi-Lagrangian step loses the whole LeVeque sphere

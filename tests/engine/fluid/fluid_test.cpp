@@ -307,10 +307,10 @@ TEST(Fluid, DamBreakAtTheDefaultCflMatchesCflOne) {
     // The default CFL (3 cells per sub-step) against cfl 1 in Martin and Moyce's dam break
     // stepped as the World steps it (frames of 1/60 s), with the volume ledger off: from T = 1 to
     // T = 3 the front's travel (Z - 1, Z = x / a) within 8% of the cfl-1 run's (5.1% seen with
-    // the air velocity as extrapolated; 6.8% since session 19 made the air divergence-free,
-    // FluidSettings::airDivergenceLayers: the worst at T = 1.17, the fronts 0.79 cells apart
-    // there against 0.58, the cfl-1 front 0.25 cells slower; against Martin and Moyce both
-    // runs are as close as before, DamBreakFrontAgainstMartinMoyce),
+    // the air velocity as extrapolated; 6.8-7.4% since session 19 made the air divergence-free,
+    // FluidSettings::airDivergenceLayers: the worst at T = 1.17, the fronts about 0.8 cells
+    // apart there against 0.58 before; against Martin and Moyce both resolutions are as close
+    // as before, DamBreakFrontAgainstMartinMoyce),
     // before T = 1 the fronts within 2 cells (the travel is a few cells there); the volume drift
     // of both within 1%. The larger step's front runs slightly ahead (fewer interpolations).
     OneThread one;
