@@ -2018,20 +2018,36 @@ void makeAirDivergenceFree(const FluidSettings& settings, int layers, FluidState
     const int rows = n.y * n.z;
     constexpr uint8_t kNone = 255, kLeft = 254;  // no layer yet; left as extrapolated
     std::vector<uint8_t>& layer = s->airLayer;
-    std::vector<uint32_t>& rowBits = s->airRowBits;  // per row: bit L = a layer-L cell in it
-    std::vector<uint32_t>& rowNew = s->airRowBits2;
+    // Per layer L (0 .. layers + 1) and cell row r: the span [lo, hi] of its layer-L cells (hi <
+    // lo: none), at 2 (L rows + r) and the next entry of airRowBits (ints kept as uint32_t).
+    std::vector<uint32_t>& spans = s->airRowBits;
     layer.resize(size_t(cells));
-    rowBits.resize(size_t(rows));
-    rowNew.resize(size_t(rows));
+    spans.resize(size_t(layers + 2) * size_t(rows) * 2);
+    auto lo = [&](int L, int64_t r) -> int32_t& {
+        return reinterpret_cast<int32_t&>(spans[2 * (size_t(L) * size_t(rows) + size_t(r))]);
+    };
+    auto hi = [&](int L, int64_t r) -> int32_t& {
+        return reinterpret_cast<int32_t&>(spans[2 * (size_t(L) * size_t(rows) + size_t(r)) + 1]);
+    };
     const uint8_t* active = pr.active.data();
     parallelFor(0, rows, 64, [&](int64_t r0, int64_t r1) {
         for (int64_t r = r0; r < r1; ++r) {
-            uint8_t any = 0;
-            for (int64_t c = r * sy, e = c + sy; c < e; ++c) {
-                layer[size_t(c)] = active[c] ? 0 : kNone;
-                any |= active[c];
+            int l = n.x, h = -1;
+            uint8_t* out = layer.data() + r * sy;
+            const uint8_t* in = active + r * sy;
+            if (anyMarked(in, n.x)) {
+                for (int i = 0; i < n.x; ++i) {
+                    out[i] = in[i] ? 0 : kNone;
+                    if (in[i]) {
+                        l = std::min(l, i);
+                        h = i;
+                    }
+                }
+            } else {
+                std::memset(out, kNone, size_t(n.x));
             }
-            rowBits[size_t(r)] = any ? 1u : 0u;
+            lo(0, r) = l;
+            hi(0, r) = h;
         }
     });
     // The air around an emitter's ball (within its radius + 2 cells) is left as extrapolated:
@@ -2041,112 +2057,102 @@ void makeAirDivergenceFree(const FluidSettings& settings, int layers, FluidState
     for (const FluidEmitter& em : settings.emitters) {
         if (!em.enabled) continue;
         const float reach = em.radius + 2.0f * h;
-        const Vec3 lo = glm::floor(s->cells.toIndex(em.position - Vec3(reach))),
-                   hi = glm::ceil(s->cells.toIndex(em.position + Vec3(reach)));
-        for (int k = std::max(0, int(lo.z)); k <= std::min(n.z - 1, int(hi.z)); ++k)
-            for (int j = std::max(0, int(lo.y)); j <= std::min(n.y - 1, int(hi.y)); ++j)
-                for (int i = std::max(0, int(lo.x)); i <= std::min(n.x - 1, int(hi.x)); ++i) {
+        const Vec3 a = glm::floor(s->cells.toIndex(em.position - Vec3(reach))),
+                   b = glm::ceil(s->cells.toIndex(em.position + Vec3(reach)));
+        for (int k = std::max(0, int(a.z)); k <= std::min(n.z - 1, int(b.z)); ++k)
+            for (int j = std::max(0, int(a.y)); j <= std::min(n.y - 1, int(b.y)); ++j)
+                for (int i = std::max(0, int(a.x)); i <= std::min(n.x - 1, int(b.x)); ++i) {
                     const int64_t c = i + sy * j + sz * k;
                     if (layer[size_t(c)] != 0 &&
                         glm::length(s->cells.cellCenter(i, j, k) - em.position) < reach)
                         layer[size_t(c)] = kLeft;
                 }
     }
-    const float* wu = s->faceWeight[0].data().data();
-    const float* wv = s->faceWeight[1].data().data();
-    const float* ww = s->faceWeight[2].data().data();
+    const float* wgt[3] = {s->faceWeight[0].data().data(), s->faceWeight[1].data().data(),
+                           s->faceWeight[2].data().data()};
     const int64_t usy = n.x + 1, usz = int64_t(n.x + 1) * n.y;  // u grid strides
     const int64_t vsz = int64_t(n.x) * (n.y + 1);                 // v grid's z stride
-    // The six faces of cell (i, j, k): index in its face grid (-x, +x, -y, +y, -z, +z).
-    auto faceIndex = [&](int i, int j, int k, int f) -> int64_t {
-        switch (f) {
-            case 0: return i + usy * j + usz * k;
-            case 1: return i + 1 + usy * j + usz * k;
-            case 2: return i + sy * j + vsz * k;
-            case 3: return i + sy * (j + 1) + vsz * k;
-            case 4: return i + sy * j + sz * k;
-            default: return i + sy * j + sz * (k + 1);
-        }
-    };
-    const float* wgt[3] = {wu, wv, ww};
-    auto hasNeighbour = [&](int i, int j, int k, int f) {
-        switch (f) {
-            case 0: return i > 0;
-            case 1: return i + 1 < n.x;
-            case 2: return j > 0;
-            case 3: return j + 1 < n.y;
-            case 4: return k > 0;
-            default: return k + 1 < n.z;
-        }
-    };
-    const int64_t step[6] = {-1, 1, -sy, sy, -sz, sz};
-    auto rowNear = [&](int64_t r, uint32_t bit) {
-        const int j = int(r % n.y), k = int(r / n.y);
-        uint32_t b = rowBits[size_t(r)];
-        if (j > 0) b |= rowBits[size_t(r - 1)];
-        if (j + 1 < n.y) b |= rowBits[size_t(r + 1)];
-        if (k > 0) b |= rowBits[size_t(r - n.y)];
-        if (k + 1 < n.z) b |= rowBits[size_t(r + n.y)];
-        return (b & bit) != 0;
-    };
-    // Layers 1 .. layers + 1 (the last only as the outward side of layer `layers`).
+    // Layers 1 .. layers + 1 (the last only as the outward side of layer `layers`): in each
+    // row, only the cells within one of the previous layer's spans of this row and the four
+    // rows beside it are looked at (the cost follows the surface, not the box).
     for (int L = 1; L <= layers + 1; ++L) {
-        const uint32_t prevBit = 1u << (L - 1), bit = 1u << L;
         parallelFor(0, rows, 16, [&](int64_t r0, int64_t r1) {
             for (int64_t r = r0; r < r1; ++r) {
-                rowNew[size_t(r)] = 0;
-                if (!rowNear(r, prevBit)) continue;
                 const int j = int(r % n.y), k = int(r / n.y);
-                bool any = false;
-                for (int i = 0; i < n.x; ++i) {
+                int a = lo(L - 1, r) - 1, b = hi(L - 1, r) + 1;
+                if (hi(L - 1, r) < lo(L - 1, r)) {
+                    a = n.x;
+                    b = -1;
+                }
+                auto take = [&](bool inside, int64_t q) {
+                    if (!inside || hi(L - 1, q) < lo(L - 1, q)) return;
+                    a = std::min(a, int(lo(L - 1, q)));
+                    b = std::max(b, int(hi(L - 1, q)));
+                };
+                take(j > 0, r - 1);
+                take(j + 1 < n.y, r + 1);
+                take(k > 0, r - n.y);
+                take(k + 1 < n.z, r + n.y);
+                a = std::max(a, 0);
+                b = std::min(b, n.x - 1);
+                int l = n.x, hh = -1;
+                const uint8_t prev = uint8_t(L - 1);
+                for (int i = a; i <= b; ++i) {
                     const int64_t c = r * sy + i;
                     if (layer[size_t(c)] != kNone) continue;
-                    for (int f = 0; f < 6; ++f) {
-                        if (!hasNeighbour(i, j, k, f)) continue;
-                        if (layer[size_t(c + step[f])] != uint8_t(L - 1)) continue;
-                        if (!(wgt[f >> 1][faceIndex(i, j, k, f)] > 0.0f)) continue;
+                    const int64_t ux = i + usy * j + usz * k, vy = i + sy * j + vsz * k;
+                    const bool found =
+                        (i > 0 && layer[size_t(c - 1)] == prev && wgt[0][ux] > 0.0f) ||
+                        (i + 1 < n.x && layer[size_t(c + 1)] == prev && wgt[0][ux + 1] > 0.0f) ||
+                        (j > 0 && layer[size_t(c - sy)] == prev && wgt[1][vy] > 0.0f) ||
+                        (j + 1 < n.y && layer[size_t(c + sy)] == prev && wgt[1][vy + sy] > 0.0f) ||
+                        (k > 0 && layer[size_t(c - sz)] == prev && wgt[2][c] > 0.0f) ||
+                        (k + 1 < n.z && layer[size_t(c + sz)] == prev && wgt[2][c + sz] > 0.0f);
+                    if (found) {
                         layer[size_t(c)] = uint8_t(L);
-                        any = true;
-                        break;
+                        l = std::min(l, i);
+                        hh = i;
                     }
                 }
-                if (any) rowNew[size_t(r)] = bit;
+                lo(L, r) = l;
+                hi(L, r) = hh;
             }
         });
-        for (int r = 0; r < rows; ++r) rowBits[size_t(r)] |= rowNew[size_t(r)];
     }
-    // The divergence fix, layer after layer.
-    float* vel[3] = {s->mac.u.data().data(), s->mac.v.data().data(), s->mac.w.data().data()};
-    const float* sv[3] = {s->solidVelocity[0].data().data(), s->solidVelocity[1].data().data(),
-                          s->solidVelocity[2].data().data()};
-    const uint8_t* valid[3] = {s->faceValid[0].data(), s->faceValid[1].data(),
-                               s->faceValid[2].data()};
     // No face is made faster than the fastest valid face before the fix (the liquid's and the
     // extrapolated ones): the CFL step (maxFaceSpeed) stays what it was. Unbounded, the bundled
     // wall_hose took 9.6 sub-steps a frame, not 3.8, and its liquid reached 19 m/s, not 7; a
     // bound by the cell's own other faces instead kept the sub-steps but left the sloshing
     // tank at -2.0%.
     const float cap = float(maxFaceSpeed(*s));
+    // The divergence fix, layer after layer, over each row's span of the layer.
+    float* vel[3] = {s->mac.u.data().data(), s->mac.v.data().data(), s->mac.w.data().data()};
+    const float* sv[3] = {s->solidVelocity[0].data().data(), s->solidVelocity[1].data().data(),
+                          s->solidVelocity[2].data().data()};
+    const uint8_t* valid[3] = {s->faceValid[0].data(), s->faceValid[1].data(),
+                               s->faceValid[2].data()};
+    const int64_t step[6] = {-1, 1, -sy, sy, -sz, sz};
     for (int L = 1; L <= layers; ++L) {
-        const uint32_t bit = 1u << L;
         parallelFor(0, rows, 16, [&](int64_t r0, int64_t r1) {
             for (int64_t r = r0; r < r1; ++r) {
-                if (!(rowBits[size_t(r)] & bit)) continue;
+                if (hi(L, r) < lo(L, r)) continue;
                 const int j = int(r % n.y), k = int(r / n.y);
-                for (int i = 0; i < n.x; ++i) {
+                for (int i = lo(L, r); i <= hi(L, r); ++i) {
                     const int64_t c = r * sy + i;
                     if (layer[size_t(c)] != uint8_t(L)) continue;
+                    // The six faces (-x, +x, -y, +y, -z, +z): index in their face grids.
+                    const int64_t ux = i + usy * j + usz * k, vy = i + sy * j + vsz * k;
+                    const int64_t idx[6] = {ux, ux + 1, vy, vy + sy, c, c + sz};
+                    const bool inside[6] = {i > 0, i + 1 < n.x, j > 0, j + 1 < n.y, k > 0,
+                                            k + 1 < n.z};
                     float div = 0.0f, sw2 = 0.0f;
-                    int64_t idx[6];
                     bool outward[6];
                     for (int f = 0; f < 6; ++f) {
                         const int a = f >> 1;
                         const float sgn = (f & 1) ? 1.0f : -1.0f;
-                        idx[f] = faceIndex(i, j, k, f);
                         const float w = wgt[a][idx[f]];
-                        const float u = vel[a][idx[f]];
-                        div += sgn * (w * u + (1.0f - w) * sv[a][idx[f]]);
-                        outward[f] = w > 0.0f && valid[a][idx[f]] && hasNeighbour(i, j, k, f) &&
+                        div += sgn * (w * vel[a][idx[f]] + (1.0f - w) * sv[a][idx[f]]);
+                        outward[f] = w > 0.0f && valid[a][idx[f]] && inside[f] &&
                                      layer[size_t(c + step[f])] == uint8_t(L + 1);
                         if (outward[f]) sw2 += w * w;
                     }

@@ -408,7 +408,8 @@ namespace {
 // Diagnostics (run by name with --gtest_also_run_disabled_tests): one run of
 // VolumeDriftOverTenSecondsSideBySide's scenes chosen by environment variables, its volume and
 // per-stage changes printed every 15 frames. PLS_SCENE=dam|slosh, PLS_RES=1|2 (the 24-cell or the
-// 48-cell version), PLS_MODE=0..3 (modeName), PLS_AIR=layers (FluidSettings::airDivergenceLayers),
+// 48-cell version), PLS_MODE=0..3 (Mode: plain, particles, plain + the surface's air projection,
+// particles + air projection + far escapes deleted), PLS_AIR=layers (airDivergenceLayers),
 // PLS_FRAMES, PLS_CFL.
 TEST(ParticleLevelSet, DISABLED_VolumeTimeSeries) {
     OneThread one;
