@@ -361,7 +361,8 @@ namespace {
 // interpolant, the field the surface is moved with): the area under the tracers' polyline against
 // the level set's volume. Session 18: tracers -7.10% at 10 s, phi -5.28%: the transport velocity
 // itself (the extrapolated air velocity, not divergence-free) loses the volume, so particles that
-// move with it cannot restore it.
+// move with it cannot restore it. Session 19, with the air made divergence-free
+// (FluidSettings::airDivergenceLayers = 3): tracers -1.32%, phi -0.42%.
 TEST(ParticleLevelSet, DISABLED_SurfaceTracersAgainstThePlainLevelSet) {
     OneThread one;
     FluidScene sc = sloshScene(Vec3i(24, 16, 4));
