@@ -2019,15 +2019,19 @@ void makeAirDivergenceFree(const FluidSettings& settings, int layers, FluidState
     constexpr uint8_t kNone = 255, kLeft = 254;  // no layer yet; left as extrapolated
     std::vector<uint8_t>& layer = s->airLayer;
     // Per layer L (0 .. layers + 1) and cell row r: the span [lo, hi] of its layer-L cells (hi <
-    // lo: none), at 2 (L rows + r) and the next entry of airRowBits (ints kept as uint32_t).
-    std::vector<uint32_t>& spans = s->airRowBits;
+    // lo: none), at 2 (L rows + r) and 2 (L rows + r) + 1 of airLayerSpans.
+    std::vector<int32_t>& spans = s->airLayerSpans;
+    // The search's marks (1: joins the layer), written apart from `layer` so that no row reads a
+    // byte another row's thread is writing.
+    std::vector<uint8_t>& found = s->airLayerFound;
     layer.resize(size_t(cells));
+    found.resize(size_t(cells));
     spans.resize(size_t(layers + 2) * size_t(rows) * 2);
     auto lo = [&](int L, int64_t r) -> int32_t& {
-        return reinterpret_cast<int32_t&>(spans[2 * (size_t(L) * size_t(rows) + size_t(r))]);
+        return spans[2 * (size_t(L) * size_t(rows) + size_t(r))];
     };
     auto hi = [&](int L, int64_t r) -> int32_t& {
-        return reinterpret_cast<int32_t&>(spans[2 * (size_t(L) * size_t(rows) + size_t(r)) + 1]);
+        return spans[2 * (size_t(L) * size_t(rows) + size_t(r)) + 1];
     };
     const uint8_t* active = pr.active.data();
     parallelFor(0, rows, 64, [&](int64_t r0, int64_t r1) {
@@ -2074,7 +2078,10 @@ void makeAirDivergenceFree(const FluidSettings& settings, int layers, FluidState
     const int64_t vsz = int64_t(n.x) * (n.y + 1);                 // v grid's z stride
     // Layers 1 .. layers + 1 (the last only as the outward side of layer `layers`): in each
     // row, only the cells within one of the previous layer's spans of this row and the four
-    // rows beside it are looked at (the cost follows the surface, not the box).
+    // rows beside it are looked at (the cost follows the surface, not the box). Two passes per
+    // layer: the search reads `layer` only and marks `found` in its own row; then each row
+    // writes its marks into `layer` (the same cells as one pass that wrote `layer` at once: a
+    // cell made layer L in this pass was kNone, not L - 1, to its neighbours either way).
     for (int L = 1; L <= layers + 1; ++L) {
         parallelFor(0, rows, 16, [&](int64_t r0, int64_t r1) {
             for (int64_t r = r0; r < r1; ++r) {
@@ -2099,17 +2106,18 @@ void makeAirDivergenceFree(const FluidSettings& settings, int layers, FluidState
                 const uint8_t prev = uint8_t(L - 1);
                 for (int i = a; i <= b; ++i) {
                     const int64_t c = r * sy + i;
+                    found[size_t(c)] = 0;
                     if (layer[size_t(c)] != kNone) continue;
                     const int64_t ux = i + usy * j + usz * k, vy = i + sy * j + vsz * k;
-                    const bool found =
+                    const bool joins =
                         (i > 0 && layer[size_t(c - 1)] == prev && wgt[0][ux] > 0.0f) ||
                         (i + 1 < n.x && layer[size_t(c + 1)] == prev && wgt[0][ux + 1] > 0.0f) ||
                         (j > 0 && layer[size_t(c - sy)] == prev && wgt[1][vy] > 0.0f) ||
                         (j + 1 < n.y && layer[size_t(c + sy)] == prev && wgt[1][vy + sy] > 0.0f) ||
                         (k > 0 && layer[size_t(c - sz)] == prev && wgt[2][c] > 0.0f) ||
                         (k + 1 < n.z && layer[size_t(c + sz)] == prev && wgt[2][c + sz] > 0.0f);
-                    if (found) {
-                        layer[size_t(c)] = uint8_t(L);
+                    if (joins) {
+                        found[size_t(c)] = 1;
                         l = std::min(l, i);
                         hh = i;
                     }
@@ -2117,6 +2125,11 @@ void makeAirDivergenceFree(const FluidSettings& settings, int layers, FluidState
                 lo(L, r) = l;
                 hi(L, r) = hh;
             }
+        });
+        parallelFor(0, rows, 16, [&](int64_t r0, int64_t r1) {
+            for (int64_t r = r0; r < r1; ++r)
+                for (int i = lo(L, r); i <= hi(L, r); ++i)
+                    if (found[size_t(r * sy + i)]) layer[size_t(r * sy + i)] = uint8_t(L);
         });
     }
     // No face is made faster than the fastest valid face before the fix (the liquid's and the

@@ -278,7 +278,8 @@ struct FluidState {
     std::vector<uint8_t> faceValid[3], faceValidNext[3];
     std::vector<uint8_t> liquidCell;
     std::vector<uint8_t> airLayer;  // per cell: cells from the liquid (makeAirDivergenceFree)
-    std::vector<uint32_t> airRowBits, airRowBits2;  // per cell row: the layers in it
+    std::vector<uint8_t> airLayerFound;  // per cell: the layer search's marks (the same)
+    std::vector<int32_t> airLayerSpans;  // per layer and cell row: [lo, hi] of its cells (the same)
     PoissonProblem problem;
     std::vector<FluidSolidView> views;  // the last views given to updateSolids
     ConservativeTransportScratch sedimentTransport;  // the sediment's flux-form transport
