@@ -624,6 +624,11 @@ std::string validate(const FluidConfig& config, const FluidSettings& settings) {
         e << "settings.maxSubsteps must be >= 1 (got " << settings.maxSubsteps << ")";
         return e.str();
     }
+    if (settings.airDivergenceLayers < 0 || settings.airDivergenceLayers > 30) {
+        e << "settings.airDivergenceLayers must be in [0, 30] (got " << settings.airDivergenceLayers
+          << ")";
+        return e.str();
+    }
     if (settings.viscosityIterations < 1) {
         e << "settings.viscosityIterations must be >= 1 (got " << settings.viscosityIterations
           << ")";
@@ -2116,6 +2121,196 @@ double maxFaceSpeed(const FluidState& s) {
     return m;
 }
 
+// After the extrapolation: the air cells within `layers` cells of the liquid made divergence-free
+// by their faces pointing away from it, layer by layer. The cells' layers count cells from the
+// liquid (the projection's unknowns, layer 0) through open faces (w > 0): layer L + 1 is every
+// other cell beside a layer-L cell. A layer-L cell (L = 1 .. layers) keeps its faces towards
+// layers L - 1 and L (the projection's or the extrapolation's values) and moves its open, valid
+// faces towards layer L + 1 (its "outward" faces) by the least change that zeroes its weighted
+// divergence (the projection's, sum_f s_f (w u + (1 - w) us)): du_f = -s_f w_f div / sum w^2.
+// So the tangential velocity the extrapolation carried out is kept, and the normal velocity
+// continues linearly (above a level surface, v grows by -du/dx per cell as in the liquid below).
+// A cell with no outward face, or with sum w^2 < 1/4 (slivers of open area), keeps its
+// divergence, and a moved face is clamped to the fastest valid face before the fix. Each outward face has exactly one layer-L cell beside it, so the cells of a layer
+// are independent (in parallel by rows, the same values for any thread count).
+// Found in session 17-18: the extrapolated air velocity's divergence (~0.19 of the surface's
+// speed per cell against ~1e-6 in the liquid) compressed the liquid moved into those cells
+// within the step (ParticleLevelSet tests).
+void makeAirDivergenceFree(const FluidSettings& settings, int layers, FluidState* s) {
+    const Vec3i n = s->cells.size;
+    const int64_t cells = s->cells.cellCount();
+    const PoissonProblem& pr = s->problem;
+    if (layers <= 0 || pr.active.size() != size_t(cells)) return;
+    const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
+    const int rows = n.y * n.z;
+    constexpr uint8_t kNone = 255, kLeft = 254;  // no layer yet; left as extrapolated
+    std::vector<uint8_t>& layer = s->airLayer;
+    // Per layer L (0 .. layers + 1) and cell row r: the span [lo, hi] of its layer-L cells (hi <
+    // lo: none), at 2 (L rows + r) and 2 (L rows + r) + 1 of airLayerSpans.
+    std::vector<int32_t>& spans = s->airLayerSpans;
+    // The search's marks (1: joins the layer), written apart from `layer` so that no row reads a
+    // byte another row's thread is writing.
+    std::vector<uint8_t>& found = s->airLayerFound;
+    layer.resize(size_t(cells));
+    found.resize(size_t(cells));
+    spans.resize(size_t(layers + 2) * size_t(rows) * 2);
+    auto lo = [&](int L, int64_t r) -> int32_t& {
+        return spans[2 * (size_t(L) * size_t(rows) + size_t(r))];
+    };
+    auto hi = [&](int L, int64_t r) -> int32_t& {
+        return spans[2 * (size_t(L) * size_t(rows) + size_t(r)) + 1];
+    };
+    const uint8_t* active = pr.active.data();
+    parallelFor(0, rows, 64, [&](int64_t r0, int64_t r1) {
+        for (int64_t r = r0; r < r1; ++r) {
+            int l = n.x, h = -1;
+            uint8_t* out = layer.data() + r * sy;
+            const uint8_t* in = active + r * sy;
+            if (anyMarked(in, n.x)) {
+                for (int i = 0; i < n.x; ++i) {
+                    out[i] = in[i] ? 0 : kNone;
+                    if (in[i]) {
+                        l = std::min(l, i);
+                        h = i;
+                    }
+                }
+            } else {
+                std::memset(out, kNone, size_t(n.x));
+            }
+            lo(0, r) = l;
+            hi(0, r) = h;
+        }
+    });
+    // The air around an emitter's ball (within its radius + 2 cells) is left as extrapolated:
+    // the ball's metered refill reads what leaves it (Fluid.EmitterPoursSpeedTimesArea poured
+    // 6% too much at 0.3 m/s with those cells' faces moved).
+    const float h = s->cells.spacing;
+    for (const FluidEmitter& em : settings.emitters) {
+        if (!em.enabled) continue;
+        const float reach = em.radius + 2.0f * h;
+        const Vec3 a = glm::floor(s->cells.toIndex(em.position - Vec3(reach))),
+                   b = glm::ceil(s->cells.toIndex(em.position + Vec3(reach)));
+        for (int k = std::max(0, int(a.z)); k <= std::min(n.z - 1, int(b.z)); ++k)
+            for (int j = std::max(0, int(a.y)); j <= std::min(n.y - 1, int(b.y)); ++j)
+                for (int i = std::max(0, int(a.x)); i <= std::min(n.x - 1, int(b.x)); ++i) {
+                    const int64_t c = i + sy * j + sz * k;
+                    if (layer[size_t(c)] != 0 &&
+                        glm::length(s->cells.cellCenter(i, j, k) - em.position) < reach)
+                        layer[size_t(c)] = kLeft;
+                }
+    }
+    const float* wgt[3] = {s->faceWeight[0].data().data(), s->faceWeight[1].data().data(),
+                           s->faceWeight[2].data().data()};
+    const int64_t usy = n.x + 1, usz = int64_t(n.x + 1) * n.y;  // u grid strides
+    const int64_t vsz = int64_t(n.x) * (n.y + 1);                 // v grid's z stride
+    // Layers 1 .. layers + 1 (the last only as the outward side of layer `layers`): in each
+    // row, only the cells within one of the previous layer's spans of this row and the four
+    // rows beside it are looked at (the cost follows the surface, not the box). Two passes per
+    // layer: the search reads `layer` only and marks `found` in its own row; then each row
+    // writes its marks into `layer` (the same cells as one pass that wrote `layer` at once: a
+    // cell made layer L in this pass was kNone, not L - 1, to its neighbours either way).
+    for (int L = 1; L <= layers + 1; ++L) {
+        parallelFor(0, rows, 16, [&](int64_t r0, int64_t r1) {
+            for (int64_t r = r0; r < r1; ++r) {
+                const int j = int(r % n.y), k = int(r / n.y);
+                int a = lo(L - 1, r) - 1, b = hi(L - 1, r) + 1;
+                if (hi(L - 1, r) < lo(L - 1, r)) {
+                    a = n.x;
+                    b = -1;
+                }
+                auto take = [&](bool inside, int64_t q) {
+                    if (!inside || hi(L - 1, q) < lo(L - 1, q)) return;
+                    a = std::min(a, int(lo(L - 1, q)));
+                    b = std::max(b, int(hi(L - 1, q)));
+                };
+                take(j > 0, r - 1);
+                take(j + 1 < n.y, r + 1);
+                take(k > 0, r - n.y);
+                take(k + 1 < n.z, r + n.y);
+                a = std::max(a, 0);
+                b = std::min(b, n.x - 1);
+                int l = n.x, hh = -1;
+                const uint8_t prev = uint8_t(L - 1);
+                for (int i = a; i <= b; ++i) {
+                    const int64_t c = r * sy + i;
+                    found[size_t(c)] = 0;
+                    if (layer[size_t(c)] != kNone) continue;
+                    const int64_t ux = i + usy * j + usz * k, vy = i + sy * j + vsz * k;
+                    const bool joins =
+                        (i > 0 && layer[size_t(c - 1)] == prev && wgt[0][ux] > 0.0f) ||
+                        (i + 1 < n.x && layer[size_t(c + 1)] == prev && wgt[0][ux + 1] > 0.0f) ||
+                        (j > 0 && layer[size_t(c - sy)] == prev && wgt[1][vy] > 0.0f) ||
+                        (j + 1 < n.y && layer[size_t(c + sy)] == prev && wgt[1][vy + sy] > 0.0f) ||
+                        (k > 0 && layer[size_t(c - sz)] == prev && wgt[2][c] > 0.0f) ||
+                        (k + 1 < n.z && layer[size_t(c + sz)] == prev && wgt[2][c + sz] > 0.0f);
+                    if (joins) {
+                        found[size_t(c)] = 1;
+                        l = std::min(l, i);
+                        hh = i;
+                    }
+                }
+                lo(L, r) = l;
+                hi(L, r) = hh;
+            }
+        });
+        parallelFor(0, rows, 16, [&](int64_t r0, int64_t r1) {
+            for (int64_t r = r0; r < r1; ++r)
+                for (int i = lo(L, r); i <= hi(L, r); ++i)
+                    if (found[size_t(r * sy + i)]) layer[size_t(r * sy + i)] = uint8_t(L);
+        });
+    }
+    // No face is made faster than the fastest valid face before the fix (the liquid's and the
+    // extrapolated ones): the CFL step (maxFaceSpeed) stays what it was. Unbounded, the bundled
+    // wall_hose took 9.6 sub-steps a frame, not 3.8, and its liquid reached 19 m/s, not 7; a
+    // bound by the cell's own other faces instead kept the sub-steps but left the sloshing
+    // tank at -2.0%.
+    const float cap = float(maxFaceSpeed(*s));
+    // The divergence fix, layer after layer, over each row's span of the layer.
+    float* vel[3] = {s->mac.u.data().data(), s->mac.v.data().data(), s->mac.w.data().data()};
+    const float* sv[3] = {s->solidVelocity[0].data().data(), s->solidVelocity[1].data().data(),
+                          s->solidVelocity[2].data().data()};
+    const uint8_t* valid[3] = {s->faceValid[0].data(), s->faceValid[1].data(),
+                               s->faceValid[2].data()};
+    const int64_t step[6] = {-1, 1, -sy, sy, -sz, sz};
+    for (int L = 1; L <= layers; ++L) {
+        parallelFor(0, rows, 16, [&](int64_t r0, int64_t r1) {
+            for (int64_t r = r0; r < r1; ++r) {
+                if (hi(L, r) < lo(L, r)) continue;
+                const int j = int(r % n.y), k = int(r / n.y);
+                for (int i = lo(L, r); i <= hi(L, r); ++i) {
+                    const int64_t c = r * sy + i;
+                    if (layer[size_t(c)] != uint8_t(L)) continue;
+                    // The six faces (-x, +x, -y, +y, -z, +z): index in their face grids.
+                    const int64_t ux = i + usy * j + usz * k, vy = i + sy * j + vsz * k;
+                    const int64_t idx[6] = {ux, ux + 1, vy, vy + sy, c, c + sz};
+                    const bool inside[6] = {i > 0, i + 1 < n.x, j > 0, j + 1 < n.y, k > 0,
+                                            k + 1 < n.z};
+                    float div = 0.0f, sw2 = 0.0f;
+                    bool outward[6];
+                    for (int f = 0; f < 6; ++f) {
+                        const int a = f >> 1;
+                        const float sgn = (f & 1) ? 1.0f : -1.0f;
+                        const float w = wgt[a][idx[f]];
+                        div += sgn * (w * vel[a][idx[f]] + (1.0f - w) * sv[a][idx[f]]);
+                        outward[f] = w > 0.0f && valid[a][idx[f]] && inside[f] &&
+                                     layer[size_t(c + step[f])] == uint8_t(L + 1);
+                        if (outward[f]) sw2 += w * w;
+                    }
+                    if (!(sw2 >= 0.25f)) continue;
+                    const float g = div / sw2;
+                    for (int f = 0; f < 6; ++f) {
+                        if (!outward[f]) continue;
+                        const int a = f >> 1;
+                        const float sgn = (f & 1) ? 1.0f : -1.0f;
+                        float& u = vel[a][idx[f]];
+                        u = std::clamp(u - sgn * wgt[a][idx[f]] * g, -cap, cap);
+                    }
+                }
+            }
+        });
+    }
+}
+
 }  // namespace
 
 FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
@@ -2225,6 +2420,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
         {
             const TimePoint t0 = StageClock::nowMs();
             extrapolateVelocity(extrapolateLayers(settings.cfl), s);
+            makeAirDivergenceFree(settings, settings.airDivergenceLayers, s);
             st.extrapolateMs += msSince(t0);
             if (s->stageProbe) s->stageProbe("extrapolate", *s);
         }
