@@ -177,7 +177,9 @@ struct FluidSettings {
     // extrapolation, by moving only their faces that point away from the liquid (fluid.cpp,
     // makeAirDivergenceFree): the extrapolated air velocity compressed the liquid that moved into
     // those cells (the sloshing tank lost 5% in 10 s without the ledger). 0 = off; 0 .. 30.
-    int airDivergenceLayers = 3;
+    // Off by default: thin streams and sheets (a pour, a hose's sheet down a wall) lose more of
+    // their own volume with it at the live resolution (pillars_acid's bar no longer split).
+    int airDivergenceLayers = 0;
     LiquidSurfaceSettings surface;     // particle or plain level set: configuration, read by
                                        // resetFluid only (LiquidSurface::reset)
     float kappaTemperature = 1.4e-7f;  // m^2/s, >= 0 (water's thermal diffusivity)

@@ -306,11 +306,7 @@ TEST(Fluid, DamBreakFrontAgainstMartinMoyce) {
 TEST(Fluid, DamBreakAtTheDefaultCflMatchesCflOne) {
     // The default CFL (3 cells per sub-step) against cfl 1 in Martin and Moyce's dam break
     // stepped as the World steps it (frames of 1/60 s), with the volume ledger off: from T = 1 to
-    // T = 3 the front's travel (Z - 1, Z = x / a) within 8% of the cfl-1 run's (5.1% seen with
-    // the air velocity as extrapolated; 6.8-7.4% since session 19 made the air divergence-free,
-    // FluidSettings::airDivergenceLayers: the worst at T = 1.17, the fronts about 0.8 cells
-    // apart there against 0.58 before; against Martin and Moyce both resolutions are as close
-    // as before, DamBreakFrontAgainstMartinMoyce),
+    // T = 3 the front's travel (Z - 1, Z = x / a) within 6% of the cfl-1 run's (5.1% seen),
     // before T = 1 the fronts within 2 cells (the travel is a few cells there); the volume drift
     // of both within 1%. The larger step's front runs slightly ahead (fewer interpolations).
     OneThread one;
@@ -348,15 +344,15 @@ TEST(Fluid, DamBreakAtTheDefaultCflMatchesCflOne) {
         std::printf(
             "cfl %.0f vs 1: T = %.3f  Z = %.4f vs %.4f  travel difference %.1f%% (%.2f cells)%s\n",
             double(FluidSettings{}.cfl), T, z1, z0, 100 * err, cells,
-            T >= 1.0 ? " (limit 8%)" : " (limit 2 cells)");
+            T >= 1.0 ? " (limit 6%)" : " (limit 2 cells)");
     }
     std::printf(
         "cfl %.0f vs 1: sub-steps per frame %.2f vs %.2f; worst front travel difference %.1f%% "
-        "for T >= 1 (limit 8%%), %.2f cells before (limit 2); volume drift %.3f%% vs %.3f%% "
+        "for T >= 1 (limit 6%%), %.2f cells before (limit 2); volume drift %.3f%% vs %.3f%% "
         "(limit 1%%)\n",
         double(FluidSettings{}.cfl), substeps[1] / frames, substeps[0] / frames, 100 * worst,
         worstCells, 100 * drift[1], 100 * drift[0]);
-    EXPECT_LT(worst, 0.08);
+    EXPECT_LT(worst, 0.06);
     EXPECT_LT(worstCells, 2.0);
     EXPECT_LT(drift[0], 0.01);
     EXPECT_LT(drift[1], 0.01);
