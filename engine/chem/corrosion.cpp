@@ -31,6 +31,20 @@ double sumBricks(const std::vector<int64_t>& bricks, const BrickMask& mask,
     return sum;
 }
 
+// The acid's mass normalisation (step 3): the mass the acid's share of F should remove this step
+// (the debt with the mass correction on, else this step's reacted metal) over the mass its
+// first-order estimate removes, clamped to [0, kMaxSpeedScale]; 0 when either is not positive.
+double acidMassScale(const ChemistrySettings& settings, const ChemLedger& ledger, double predicted,
+                     double* targetMass) {
+#ifdef CORRODE_MUTANT_MASS_CORRECTION_OFF
+    *targetMass = ledger.step.metalRemovedMass;  // mutant: the mass correction off
+#else
+    *targetMass = settings.massCorrection ? ledger.massDebt : ledger.step.metalRemovedMass;
+#endif
+    if (!(predicted > 0.0 && *targetMass > 0.0)) return 0.0;
+    return std::min(*targetMass / predicted, double(kMaxSpeedScale));
+}
+
 // Copies phi on the given bricks from src to dst (same shape).
 void copyBricks(const std::vector<int64_t>& bricks, const BrickMask& mask, const ScalarGrid& src,
                 ScalarGrid* dst) {
@@ -179,15 +193,7 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
         extendSpeed(*ls, &s.speed, &s.reinit);
         // 3. Normalise to the target mass.
         const double predicted = predictedMass();
-#ifdef CORRODE_MUTANT_MASS_CORRECTION_OFF
-        result.targetMass = ledger->step.metalRemovedMass;  // mutant: the mass correction off
-#else
-        result.targetMass = settings.massCorrection ? ledger->massDebt
-                                                    : ledger->step.metalRemovedMass;
-#endif
-        double scale = 0.0;
-        if (predicted > 0.0 && result.targetMass > 0.0)
-            scale = std::min(result.targetMass / predicted, double(kMaxSpeedScale));
+        const double scale = acidMassScale(settings, *ledger, predicted, &result.targetMass);
         result.speedScale = float(scale);
         if (scale > 0.0) {
             const float fs = float(scale);
@@ -340,15 +346,7 @@ void moveSharedSurface(const Material& material, const ChemistrySettings& settin
                         }
                 return m;
             }) * cellVolume * double(dt);
-#ifdef CORRODE_MUTANT_MASS_CORRECTION_OFF
-        result.targetMass = ledger->step.metalRemovedMass;  // mutant: the mass correction off
-#else
-        result.targetMass = settings.massCorrection ? ledger->massDebt
-                                                    : ledger->step.metalRemovedMass;
-#endif
-        double scale = 0.0;
-        if (predicted > 0.0 && result.targetMass > 0.0)
-            scale = std::min(result.targetMass / predicted, double(kMaxSpeedScale));
+        double scale = acidMassScale(settings, *ledger, predicted, &result.targetMass);
         // The largest |F| of each share over the band (extended).
         float maxAcid = 0.0f, maxSecond = 0.0f;
         s.partial.assign(s.bricks.size() * 2, 0.0);
