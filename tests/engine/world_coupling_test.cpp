@@ -359,30 +359,40 @@ void expectSameBodiesAndFluid(const World& a, const World& b, const std::string&
 // the air above a surface that never drained, and the tank gained energy: ratio 1.403
 // (0.689 -> 0.967 J); now 0.904 (0.529 -> 0.478 J). (Advecting those cells' level set instead
 // also gives 0.904, but the acid film on pillars_acid's bar then never splits it.)
-TEST(WorldCoupling, ASolidThroughTheWaterLineDoesNotPumpASloshingTank) {
-    World w;
-    w.settings.rigid.ground = false;
+// float_sink's tank (1 m x 0.5 m, `cells` x cells/2 x cells/2, water 24 cm deep, its surface
+// tilted by 4 degrees, no viscosity) with a static 12 cm box ("post", grid `boxCells`) at height
+// boxY turned by boxDeg about z, through the water line; none when !withBox.
+std::string buildTiltedTankWithAPost(int cells, int boxCells, float boxY, float boxDeg, bool withBox, World* w) {
+    w->settings.rigid.ground = false;
     FluidConfig c;
-    c.resolution = Vec3i(48, 24, 24);
-    c.spacing = 1.0f / 48.0f;
+    c.resolution = Vec3i(cells, cells / 2, cells / 2);
+    c.spacing = 1.0f / float(cells);
     FluidSettings s;
     s.faces[3].kind = FluidBoundary::Kind::Open;
     s.surface.particles = false;
-    BodyDef b;
-    b.name = "post";
-    b.shape = box(Vec3(0.06f, 0.06f, 0.06f));
-    b.pose.translation = Vec3(0.3f, std::getenv("SLOSH_BOX_Y") ? float(std::atof(std::getenv("SLOSH_BOX_Y"))) : 0.24f, 0.25f);
-    if (const char* r = std::getenv("SLOSH_BOX_DEG")) b.pose.rotation = glm::angleAxis(glm::radians(float(std::atof(r))), Vec3(0, 0, 1));
-    b.resolution = 32;
-    b.material.arrheniusA = 0.0f;
-    b.dynamic = false;
-    if (!std::getenv("SLOSH_NO_BOX")) {
-        ASSERT_EQ(w.addBody(b), "");
+    if (withBox) {
+        BodyDef b;
+        b.name = "post";
+        b.shape = box(Vec3(0.06f, 0.06f, 0.06f));
+        b.pose.translation = Vec3(0.3f, boxY, 0.25f);
+        if (boxDeg != 0.0f) b.pose.rotation = glm::angleAxis(glm::radians(boxDeg), Vec3(0, 0, 1));
+        b.resolution = boxCells;
+        b.material.arrheniusA = 0.0f;
+        b.dynamic = false;
+        if (std::string err = w->addBody(b); !err.empty()) return err;
     }
-    const float deg = 4.0f;
-    std::vector<Sdf> water{translate(rotate(box(Vec3(0.7f, 0.3f, 0.3f)), glm::angleAxis(glm::radians(deg), Vec3(0, 0, 1))),
+    std::vector<Sdf> water{translate(rotate(box(Vec3(0.7f, 0.3f, 0.3f)), glm::angleAxis(glm::radians(4.0f), Vec3(0, 0, 1))),
                                      Vec3(0.5f, -0.06f, 0.25f))};
-    ASSERT_EQ(w.configureFluid(c, s, water, true), "");
+    return w->configureFluid(c, s, water, true);
+}
+
+TEST(WorldCoupling, ASolidThroughTheWaterLineDoesNotPumpASloshingTank) {
+    World w;
+    const char* y = std::getenv("SLOSH_BOX_Y");
+    const char* deg = std::getenv("SLOSH_BOX_DEG");
+    ASSERT_EQ(buildTiltedTankWithAPost(48, 32, y ? float(std::atof(y)) : 0.24f, deg ? float(std::atof(deg)) : 0.0f,
+                                       !std::getenv("SLOSH_NO_BOX"), &w),
+              "");
     const float dt = 1.0f / 60.0f;
     double early = 0.0, late = 0.0, win = 0.0;
     for (int i = 0; i < 600; ++i) {
@@ -412,24 +422,7 @@ TEST(WorldCoupling, SealedSliversMatchForOneAndTwoThreads) {
     for (int t = 0; t < 2; ++t) {
         setThreadCount(t + 1);
         World w;
-        w.settings.rigid.ground = false;
-        FluidConfig c;
-        c.resolution = Vec3i(24, 12, 12);
-        c.spacing = 1.0f / 24.0f;
-        FluidSettings s;
-        s.faces[3].kind = FluidBoundary::Kind::Open;
-        s.surface.particles = false;
-        BodyDef b;
-        b.name = "post";
-        b.shape = box(Vec3(0.06f, 0.06f, 0.06f));
-        b.pose.translation = Vec3(0.3f, 0.24f, 0.25f);
-        b.resolution = 16;
-        b.material.arrheniusA = 0.0f;
-        b.dynamic = false;
-        ASSERT_EQ(w.addBody(b), "");
-        std::vector<Sdf> water{translate(rotate(box(Vec3(0.7f, 0.3f, 0.3f)), glm::angleAxis(glm::radians(4.0f), Vec3(0, 0, 1))),
-                                         Vec3(0.5f, -0.06f, 0.25f))};
-        ASSERT_EQ(w.configureFluid(c, s, water, true), "");
+        ASSERT_EQ(buildTiltedTankWithAPost(24, 16, 0.24f, 0.0f, true, &w), "");
         for (int i = 0; i < 40; ++i) w.step(1.0f / 60.0f);
         saveFluid(w.fluid().state, &bytes[t]);
     }
