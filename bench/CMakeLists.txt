@@ -3,15 +3,21 @@ find_package(benchmark REQUIRED)
 list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
 find_package(OpenVDB REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)  # the pressure solve's peer (fluid_pressure_bench.cpp)
+# Compiled once for the benchmarks, the step probe and the OpenVDB agreement test (the OpenVDB
+# pipelines are among the slowest files of the build).
+add_library(corrode_bench_shapes STATIC bench_shapes.h bench_shapes.cpp)
+target_compile_options(corrode_bench_shapes PRIVATE ${CORRODE_WARNINGS})
+target_link_libraries(corrode_bench_shapes PUBLIC corrode_engine)
+add_library(corrode_bench_pipelines STATIC levelset_pipelines.h levelset_pipelines.cpp)
+target_compile_options(corrode_bench_pipelines PRIVATE ${CORRODE_WARNINGS})
+target_link_libraries(corrode_bench_pipelines PUBLIC corrode_bench_shapes corrode_engine OpenVDB::openvdb)
 add_executable(corrode_bench
   bench_main.cpp
-  bench_shapes.h bench_shapes.cpp
   acid_bench.cpp
   wall_shots_bench.cpp
   levelset_bench.cpp
   split_bench.cpp
   openvdb_bench.cpp
-  levelset_pipelines.h levelset_pipelines.cpp
   fluid_bench.cpp
   erosion_bench.cpp
   fluid_pressure_bench.cpp
@@ -19,13 +25,13 @@ add_executable(corrode_bench
   rigid_bench.cpp
   coupling_bench.cpp)
 target_compile_options(corrode_bench PRIVATE ${CORRODE_WARNINGS})
-target_link_libraries(corrode_bench PRIVATE corrode_engine benchmark::benchmark OpenVDB::openvdb
-                      Eigen3::Eigen)
+target_link_libraries(corrode_bench PRIVATE corrode_engine corrode_bench_shapes corrode_bench_pipelines
+                      benchmark::benchmark OpenVDB::openvdb Eigen3::Eigen)
 
 # The Step benchmark's work as a plain program: stage medians and a result hash for bitwise checks.
-add_executable(corrode_step_probe step_probe.cpp bench_shapes.h bench_shapes.cpp)
+add_executable(corrode_step_probe step_probe.cpp)
 target_compile_options(corrode_step_probe PRIVATE ${CORRODE_WARNINGS})
-target_link_libraries(corrode_step_probe PRIVATE corrode_engine)
+target_link_libraries(corrode_step_probe PRIVATE corrode_engine corrode_bench_shapes)
 
 # The renderer's frame cost with shadows, full against simplified meshes (issue 27); needs the app's
 # renderer library and an EGL context (Mesa llvmpipe runs it headless).
@@ -43,10 +49,10 @@ endif()
 if(CORRODE_BUILD_TESTS)
   find_package(GTest REQUIRED)
   include(GoogleTest)
-  add_executable(corrode_vdb_agreement_test openvdb_agreement_test.cpp levelset_pipelines.h
-                 levelset_pipelines.cpp bench_shapes.h bench_shapes.cpp)
+  add_executable(corrode_vdb_agreement_test openvdb_agreement_test.cpp)
   target_compile_options(corrode_vdb_agreement_test PRIVATE ${CORRODE_WARNINGS})
-  target_link_libraries(corrode_vdb_agreement_test PRIVATE corrode_engine OpenVDB::openvdb GTest::gtest_main)
+  target_link_libraries(corrode_vdb_agreement_test PRIVATE corrode_engine corrode_bench_shapes
+                        corrode_bench_pipelines OpenVDB::openvdb GTest::gtest_main)
   gtest_discover_tests(corrode_vdb_agreement_test PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 endif()
 
