@@ -15,6 +15,7 @@
 
 #include "bundled_scene.h"
 #include "core/parallel.h"
+#include "quick_tests.h"
 #include "scene/checkpoint.h"
 #include "scene/scene_json.h"
 #include "scene/scene_load.h"
@@ -253,7 +254,8 @@ Throw throwBall(bool conserve, int steps, bool print) {
 // radius) it drifts by 2.3% / 2.7% / 4.2% of |p0| r over 0.3 / 1 / 2 s (6% / 7% / 10% of L0),
 // with or without the ledgers alike.
 TEST(WorldCoupling, LiquidAndBodyConserveMomentumWithoutGravity) {
-    const int steps = std::getenv("MOM_STEPS") ? std::max(18, std::atoi(std::getenv("MOM_STEPS"))) : 60;
+    const bool quick = quickTestsSkipping("0.3-1 s and the body's slowing down: 0.3 s");
+    const int steps = std::getenv("MOM_STEPS") ? std::max(18, std::atoi(std::getenv("MOM_STEPS"))) : quick ? 18 : 60;
     const Throw on = throwBall(true, steps, true);
     const Throw off = throwBall(false, steps, false);
     float slowdown = 0.0f;  // the largest difference of the body's speed, over its speed without
@@ -278,6 +280,7 @@ TEST(WorldCoupling, LiquidAndBodyConserveMomentumWithoutGravity) {
     EXPECT_LT(on.largest, 0.002f) << "the regions' velocity change is small against the flow (0.1-0.5 m/s)";
     EXPECT_LT(on.largestTransport, 0.002f) << "so is the whole grid's";
     EXPECT_LT(glm::length(on.spin), 0.05f) << "the coupling's torque is symmetric (observed 0 to 4 digits)";
+    if (quick) return;
     EXPECT_LT(v, 0.45f) << "the body hands momentum to the water";
     EXPECT_GT(v, 0.05f);
 }
@@ -289,7 +292,7 @@ struct Sinking {
 
 // The sphere of the test below at `cellsPerRadius` cells per radius; the box and the run scale
 // with the sphere (box 15 r wide, 25 r tall, liquid 24 r deep).
-Sinking sinkSphere(float cellsPerRadius, int viscosityIterations, bool print) {
+Sinking sinkSphere(float cellsPerRadius, int viscosityIterations, bool print, int steps = 48) {
     World w;
     w.settings.rigid.ground = false;
     w.settings.rigid.allowSleep = false;
@@ -325,7 +328,7 @@ Sinking sinkSphere(float cellsPerRadius, int viscosityIterations, bool print) {
     // The speed from the centre's move over each step (the rigid velocity after a step holds part
     // of the next step's gravity: the rigid stage adds it before it moves the body).
     float y0 = w.bodies()[0].rigid.worldCom().y;
-    for (int i = 0; i < 48; ++i) {
+    for (int i = 0; i < steps; ++i) {
         w.step(dt);
         const float y1 = w.bodies()[0].rigid.worldCom().y;
         vy.push_back((y0 - y1) / dt);
@@ -339,8 +342,9 @@ Sinking sinkSphere(float cellsPerRadius, int viscosityIterations, bool print) {
         }
     }
     out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    for (int i = 33; i < 48; ++i) out.terminal += vy[size_t(i)] / 15.0;
-    for (int i = 18; i < 33; ++i) out.before += vy[size_t(i)] / 15.0;
+    // The last 15 steps and the 15 before them (steps - 30 >= 0: at least 30 steps).
+    for (int i = steps - 15; i < steps; ++i) out.terminal += vy[size_t(i)] / 15.0;
+    for (int i = steps - 30; i < steps - 15; ++i) out.before += vy[size_t(i)] / 15.0;
     out.first = vy[0];
     out.at18 = vy[18];
     return out;
@@ -369,9 +373,17 @@ TEST(WorldCoupling, ASphereSinksAtATerminalVelocityNearStokes) {
     const double haberman = (1.0 - 0.75857 * std::pow(lambda, 5)) /
                             (1.0 - 2.1050 * lambda + 2.0865 * std::pow(lambda, 3) - 1.7068 * std::pow(lambda, 5) +
                              0.72603 * std::pow(lambda, 6));
+    const bool quick = quickTestsSkipping("0.5-0.8 s and the terminal velocity's bounds: 0.5 s, speeding up");
     std::vector<double> ratios;
     for (float c : cells) {
-        const Sinking r = sinkSphere(c, 30, cells.size() == 1);
+        const Sinking r = sinkSphere(c, 30, cells.size() == 1, quick ? 30 : 48);
+        if (quick) {
+            std::printf("sinking sphere, 0.5 s: %.4f m/s at the start, %.4f at 0.3 s, %.4f over the last 0.25 s\n", r.first, r.at18,
+                        r.terminal);
+            EXPECT_GT(r.at18, r.first) << "it sped up from rest first";
+            EXPECT_TRUE(std::isfinite(r.terminal));
+            continue;
+        }
         const double ratio = r.terminal / r.stokes;
         ratios.push_back(ratio);
         std::printf("sinking sphere (%.0f cells per radius): terminal %.4f m/s, Stokes %.4f m/s, ratio %.3f (band [0.9, 1.35] at 2 "
@@ -470,8 +482,10 @@ TEST(WorldCoupling, ASolidThroughTheWaterLineDoesNotPumpASloshingTank) {
                                        !std::getenv("SLOSH_NO_BOX"), &w),
               "");
     const float dt = 1.0f / 60.0f;
+    const bool quick = quickTestsSkipping("seconds 2-10 and the energy ratio's bounds: 2 s, a finite state");
+    const int steps = quick ? 120 : 600;
     double early = 0.0, late = 0.0, win = 0.0;
-    for (int i = 0; i < 600; ++i) {
+    for (int i = 0; i < steps; ++i) {
         w.step(dt);
         const double ke = w.fluid().stats.kineticEnergy;
         if (i >= 60 && i < 240) early += ke / 180.0;
@@ -486,6 +500,10 @@ TEST(WorldCoupling, ASolidThroughTheWaterLineDoesNotPumpASloshingTank) {
     const double ratio = late / early;
     std::printf("sloshing tank with a box through the water line: mean kinetic energy %.4f J over 1-4 s, %.4f J over 7-10 s, ratio %.3f "
                 "(limit 1: no energy gained; 1.403 before the fix; the tank alone 0.902)\n", early, late, ratio);
+    if (quick) {
+        EXPECT_TRUE(std::isfinite(w.fluid().stats.kineticEnergy) && std::isfinite(w.fluid().stats.liquidVolume));
+        return;
+    }
     EXPECT_LT(ratio, 1.0) << "the box pumps energy into the tank";
     EXPECT_GT(ratio, 0.5) << "the sloshing itself is barely damped (no viscosity)";
 }

@@ -11,6 +11,7 @@
 
 #include "core/parallel.h"
 #include "mesh/marching_cubes.h"
+#include "quick_tests.h"
 #include "world.h"
 
 namespace corrode {
@@ -260,7 +261,8 @@ TEST(WorldFluid, ABoxOfHalfTheWatersDensityFloatsHalfSubmerged) {
     w.fluid().state.coupling.transportAtWalls = std::getenv("FLOAT_TRANSPORT") != nullptr;
     const float dt = 1.0f / 60.0f;
     float lowest = 1e9f, highest = -1e9f, meanCentre = 0.0f, meanLine = 0.0f;
-    const int steps = 240;
+    const bool quick = quickTestsSkipping("seconds 1.5-4 and the rest bounds: 1.5 s, a finite state above the floor");
+    const int steps = quick ? 90 : 240;
     for (int i = 0; i < steps; ++i) {
         w.step(dt);
         const float y = w.bodies()[0].rigid.worldCom().y;
@@ -300,6 +302,11 @@ TEST(WorldFluid, ABoxOfHalfTheWatersDensityFloatsHalfSubmerged) {
     // after ~1 s and settles edge up (tilt 45 or 135 deg, which by symmetry also puts its centre
     // on the water line), so its turn is physics; then it rocks with the tank's sloshing (the
     // corners' water line moves by ~3 mm, no viscosity), by 0.3-0.5 rad/s.
+    if (quick) {
+        EXPECT_TRUE(std::isfinite(submerged));
+        EXPECT_GT(b.rigid.worldCom().y, 0.0f) << "above the floor";
+        return;
+    }
     EXPECT_NEAR(submerged, 0.05f, 0.0025f) << "half its height within 5%";
     // At rest up to the tank's sloshing at 32 cells (its surface moves by millimetres).
     EXPECT_LT(highest - lowest, 0.01f) << "comes to rest: the centre moved this much over the last second";
@@ -326,7 +333,8 @@ TEST(WorldFluid, ABoxHeldAtRestFeelsTheWeightOfTheWaterItDisplaces) {
     const bool print = std::getenv("FLOAT_SWEEP") != nullptr;
     double sum = 0.0, lo = 1e9, hi = -1e9;
     int count = 0;
-    for (int q = 0; q <= 8; ++q) {
+    const bool quick = quickTestsSkipping("six of the nine depths and the mean's bound: depths 3, 4 and 5 cells");
+    for (int q = 0; q <= 8; q += quick ? 4 : 1) {
         const float d = (3.0f + 0.25f * float(q)) * h;  // the box's depth under the water line, m
         World w;
         w.settings.rigid.ground = true;
@@ -379,7 +387,7 @@ TEST(WorldFluid, ABoxHeldAtRestFeelsTheWeightOfTheWaterItDisplaces) {
                 "0.03)\n", lo, hi, mean);
     EXPECT_GT(lo, 0.9);
     EXPECT_LT(hi, 1.1);
-    EXPECT_NEAR(mean, 1.0, 0.03);
+    if (!quick) EXPECT_NEAR(mean, 1.0, 0.03);
 }
 }  // namespace
 }  // namespace corrode
