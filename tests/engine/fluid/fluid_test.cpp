@@ -320,7 +320,8 @@ TEST(Fluid, DamBreakFrontAgainstMartinMoyce) {
     double worst[3] = {}, worstSpeed[3] = {}, bestShift[3] = {}, bestErr[3] = {1e9, 1e9, 1e9},
            heightErr[3] = {}, heightErrShifted[3] = {}, litErr[3] = {};
     const double tEnd = 3.345 * std::sqrt(2.0) + 0.01;
-    for (int r = 0; r < 3; ++r) {
+    const int resolutions = quickTestsSkipping("a = 32 cells and the bounds that compare with it") ? 2 : 3;
+    for (int r = 0; r < resolutions; ++r) {
         runs[r] = runDamBreak(res[r], tEnd);
         const DamBreakRun& run = runs[r];
         std::printf(
@@ -404,6 +405,19 @@ TEST(Fluid, DamBreakFrontAgainstMartinMoyce) {
         "it (limit 1%%); its own liquid volume drift %.3f%% by T = %.2f (printed)\n",
         100 * ledgerDiff, 100 * noLedger.drift, noLedger.T.back());
     EXPECT_LT(ledgerDiff, 0.01);
+    for (int r = 1; r < resolutions; ++r) {
+        EXPECT_LT(worst[r], 0.22);
+        EXPECT_LT(litErr[r], 0.10);
+        EXPECT_LT(runs[r].drift, 1e-3);
+        EXPECT_LT(worstSpeed[r], 0.10);
+        EXPECT_LT(bestErr[r], 0.05);
+        EXPECT_LT(bestShift[r], 0.4);
+        EXPECT_LT(heightErr[r], 0.03);
+        EXPECT_LT(heightErr[r], heightErrShifted[r]);  // their clock fits the column better
+    }
+    EXPECT_LT(runs[0].Z[0], runs[1].Z[0]);
+    EXPECT_LT(runs[0].Z[1], runs[1].Z[1]);
+    if (resolutions < 3) return;
     double converged = 0;
     for (int n = 0; n < 5; ++n)
         converged = std::max(converged, std::abs(runs[1].Z[n] - runs[2].Z[n]) / runs[2].Z[n]);
@@ -419,20 +433,8 @@ TEST(Fluid, DamBreakFrontAgainstMartinMoyce) {
         "on the literature's clock T - %.3f: %.1f%%, %.1f%% (limit 10%%)\n",
         100 * worst[1], 100 * worst[2], kLiteratureShift, 100 * litErr[1], 100 * litErr[2]);
     EXPECT_LT(converged, 0.03);
-    for (int n = 0; n < 2; ++n) {
-        EXPECT_LT(runs[0].Z[n], runs[1].Z[n]);
-        EXPECT_LT(runs[1].Z[n], runs[2].Z[n]);
-    }
-    for (int r = 1; r < 3; ++r) {
-        EXPECT_LT(worst[r], 0.22);
-        EXPECT_LT(litErr[r], 0.10);
-        EXPECT_LT(runs[r].drift, 1e-3);
-        EXPECT_LT(worstSpeed[r], 0.10);
-        EXPECT_LT(bestErr[r], 0.05);
-        EXPECT_LT(bestShift[r], 0.4);
-        EXPECT_LT(heightErr[r], 0.03);
-        EXPECT_LT(heightErr[r], heightErrShifted[r]);  // their clock fits the column better
-    }
+    EXPECT_LT(runs[1].Z[0], runs[2].Z[0]);
+    EXPECT_LT(runs[1].Z[1], runs[2].Z[1]);
 }
 
 // The release. Their column is "released at t = 0"; how (a diaphragm, its removal and its
