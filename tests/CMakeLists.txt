@@ -24,6 +24,10 @@ list(APPEND CORRODE_ENGINE_TESTS engine/world_stages_test.cpp)  # issue 22
 list(APPEND CORRODE_ENGINE_TESTS engine/world_fluid_samples_test.cpp)  # issue 25
 add_executable(corrode_engine_tests ${CORRODE_ENGINE_TESTS})
 target_compile_options(corrode_engine_tests PRIVATE ${CORRODE_WARNINGS})
+# The tests' own code (set-up, loops over results, printing) at -O1 in Release: the engine they
+# call is the library's, built with the configuration's flags; -O1 (after CMake's -O3, so it wins)
+# compiles these 60-odd files in about half the time (the sanitizer build uses -O1 throughout).
+target_compile_options(corrode_engine_tests PRIVATE $<$<CONFIG:Release>:-O1>)
 target_include_directories(corrode_engine_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(corrode_engine_tests PRIVATE corrode_engine GTest::gtest_main)
 gtest_discover_tests(corrode_engine_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)

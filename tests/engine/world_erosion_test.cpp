@@ -387,7 +387,9 @@ TEST(WorldFluid, ABoxHeldAtRestFeelsTheWeightOfTheWaterItDisplaces) {
                 "0.03)\n", lo, hi, mean);
     EXPECT_GT(lo, 0.9);
     EXPECT_LT(hi, 1.1);
-    if (!quick) EXPECT_NEAR(mean, 1.0, 0.03);
+    if (!quick) {
+        EXPECT_NEAR(mean, 1.0, 0.03);
+    }
 }
 }  // namespace
 }  // namespace corrode
