@@ -793,6 +793,11 @@ std::string validate(const FluidConfig& config, const FluidSettings& settings) {
               << settings.drains[n].radius << ")";
             return e.str();
         }
+    for (size_t n = 0; n < settings.drains.size(); ++n)
+        if (!(settings.drains[n].rate >= 0.0f) || !std::isfinite(settings.drains[n].rate)) {
+            e << "settings.drains[" << n << "].rate must be >= 0 m^3/s (got " << settings.drains[n].rate << ")";
+            return e.str();
+        }
     for (size_t n = 0; n < settings.kinematicSolids.size(); ++n) {
         const FluidKinematicSolid& k = settings.kinematicSolids[n];
         if (!(k.halfExtents.x > 0 && k.halfExtents.y > 0 && k.halfExtents.z > 0)) {
@@ -1722,6 +1727,57 @@ float meteredRefill(const Vec3& c, const Vec3& dir, float r, double nominal, Flu
     return hi;
 }
 
+// A drain's cells [begin, end) of FluidState::drainCells made air with the level set of the union
+// of their boxes (phi = max(phi, -box distance)): their centres get phi >= h/2 (no liquid in
+// LiquidSurface::volume()'s measure) and a face neighbour's phi at most -h/2 is kept (still full),
+// so the edit takes only what lies in the drain's cells and leaves a plane surface on its faces
+// (a ball's distance made the cells beside it part-full, and each sub-step's edit and
+// redistancing moved the difference).
+void editDrain(FluidState& s, size_t begin, size_t end) {
+    if (begin == end) return;
+    const float h = s.cells.spacing;
+    Vec3 lo(1e30f), hi(-1e30f);
+    const int64_t sy = s.cells.size.x, sz = int64_t(s.cells.size.x) * s.cells.size.y;
+    for (size_t q = begin; q < end; ++q) {
+        const int64_t c = s.drainCells[q];
+        const Vec3 p = s.cells.cellCenter(int(c % sy), int((c / sy) % s.cells.size.y), int(c / sz));
+        lo = glm::min(lo, p);
+        hi = glm::max(hi, p);
+    }
+    const std::vector<int64_t>& cells = s.drainCells;
+    const GridShape& g = s.cells;
+    const int ny = g.size.y;
+    auto shape = [&cells, &g, begin, end, h, sy, sz, ny](const Vec3& p) {
+        float best = 1e30f;
+        for (size_t q = begin; q < end; ++q) {
+            const int64_t c = cells[q];
+            const Vec3 d = glm::abs(p - g.cellCenter(int(c % sy), int((c / sy) % ny), int(c / sz))) - Vec3(0.5f * h);
+            const float out = glm::length(glm::max(d, Vec3(0.0f))) + std::min(std::max(d.x, std::max(d.y, d.z)), 0.0f);
+            best = std::min(best, out);
+        }
+        return best;
+    };
+    s.surface.removeLiquid(shape, lo - Vec3(1.5f * h), hi + Vec3(1.5f * h));
+}
+
+// The liquid that flowed into the drains' cells in dt (m^3): per face to another cell, the
+// inward u_n w h^2 dt where the outer cell is a liquid cell of the projection (markLiquid), with
+// the velocity that the surface's advance moves phi with. Not the outer cell's fraction of
+// LiquidSurface::volume(): beside the drain's air cells (and a wall) the redistancing leaves it
+// part-full (phi -0.33..-0.5 h, 84-100%) while what flows through it is the full liquid from
+// upstream (the surface above falls at the full flux): that booked 4% short.
+double drainInflow(float dt, const FluidState& s) {
+    const float h = s.cells.spacing;
+    double sum = 0.0;
+    for (const FluidState::DrainFace& f : s.drainFaces) {
+        const float un = f.inward * s.mac.component(f.axis)[f.face];
+        if (!(un > 0.0f)) continue;
+        if (!s.liquidCell[size_t(f.outside)]) continue;
+        sum += double(un) * s.faceWeight[f.axis][f.face] * h * h * dt;
+    }
+    return sum;
+}
+
 // Emitters and drains. The faces inside an emitter's ball are set to the nozzle's velocity and
 // held there through the projection (closed, with that velocity as a solid's: the ball is an
 // inflow boundary): left free, the pressure would let the falling jet below pull the ball's
@@ -1832,20 +1888,74 @@ void applyEmittersAndDrains(const FluidSettings& settings, float dt, FluidState*
     }
     const double volumeAdded = adds ? s->surface.volume() : volumeBefore;
     st->volumeAdded += volumeAdded - volumeBefore;
+    // Drains: their cells and faces, the acid they take, their cells made air, and a rate
+    // drain's faces held at its inward speed.
+    s->drainCells.clear();
+    s->drainCellEnd.clear();
+    s->drainFaces.clear();
+    const Vec3i n = s->cells.size;
+    const int64_t sy = n.x, sz = int64_t(n.x) * n.y;
     for (const FluidDrain& d : settings.drains) {
+        const size_t begin = s->drainCells.size();
         const Vec3 c = d.position;
         const float r = d.radius;
-        // What the drain swallows leaves with its acid (else it would be stranded and spread).
         const Vec3 i0 = glm::floor(s->cells.toIndex(c - Vec3(r))), i1 = glm::ceil(s->cells.toIndex(c + Vec3(r)));
-        for (int k = std::max(0, int(i0.z)); k <= std::min(s->cells.size.z - 1, int(i1.z)); ++k)
-            for (int j = std::max(0, int(i0.y)); j <= std::min(s->cells.size.y - 1, int(i1.y)); ++j)
-                for (int i = std::max(0, int(i0.x)); i <= std::min(s->cells.size.x - 1, int(i1.x)); ++i)
-                    if (glm::length(s->cells.cellCenter(i, j, k) - c) < r && s->acid.at(i, j, k) != 0.0f) {
-                        st->acidOutflow += double(s->acid.at(i, j, k)) * cellVolume;
-                        s->acid.at(i, j, k) = 0.0f;
-                    }
-        s->surface.removeLiquid([=](const Vec3& p) { return glm::length(p - c) - r; },
-                                c - Vec3(r + h), c + Vec3(r + h));
+        for (int k = std::max(0, int(i0.z)); k <= std::min(n.z - 1, int(i1.z)); ++k)
+            for (int j = std::max(0, int(i0.y)); j <= std::min(n.y - 1, int(i1.y)); ++j)
+                for (int i = std::max(0, int(i0.x)); i <= std::min(n.x - 1, int(i1.x)); ++i)
+                    if (glm::length(s->cells.cellCenter(i, j, k) - c) < r)
+                        s->drainCells.push_back(i + sy * j + sz * k);
+        if (s->drainCells.size() == begin) {  // a ball between cell centres: its nearest cell
+            const Vec3i near = glm::clamp(Vec3i(glm::floor(s->cells.toIndex(c) + 0.5f)), Vec3i(0), n - Vec3i(1));
+            s->drainCells.push_back(near.x + sy * near.y + sz * near.z);
+        }
+        s->drainCellEnd.push_back(s->drainCells.size());
+        const size_t end = s->drainCells.size();
+        auto inDrain = [&](int64_t o) {
+            for (size_t q = begin; q < end; ++q)
+                if (s->drainCells[q] == o) return true;
+            return false;
+        };
+        const size_t faceBegin = s->drainFaces.size();
+        double area = 0.0;  // m^2, the open area of the faces to the other cells
+        for (size_t q = begin; q < end; ++q) {
+            const int64_t cell = s->drainCells[q];
+            const int ci[3] = {int(cell % sy), int((cell / sy) % n.y), int(cell / sz)};
+            const int64_t st3[3] = {1, sy, sz};
+            // What the drain swallows leaves with its acid (else it would be stranded and spread).
+            float& acid = s->acid[cell];
+            if (acid != 0.0f) {
+                st->acidOutflow += double(acid) * cellVolume;
+                acid = 0.0f;
+            }
+            for (int a = 0; a < 3; ++a)
+                for (int side = 0; side < 2; ++side) {
+                    const int cc = ci[a] + (side ? 1 : -1);
+                    if (cc < 0 || cc >= n[a]) continue;
+                    const int64_t o = cell + (side ? st3[a] : -st3[a]);
+                    if (inDrain(o)) continue;
+                    Vec3i f(ci[0], ci[1], ci[2]);
+                    if (side) f[a] += 1;
+                    const int64_t fi = s->faceWeight[a].index(f.x, f.y, f.z);
+                    const float wf = s->faceWeight[a][fi];
+                    if (!(wf > 0.0f)) continue;
+                    s->drainFaces.push_back(FluidState::DrainFace{a, fi, o, side ? -1.0f : 1.0f});
+                    area += double(wf) * h * h;
+                }
+        }
+        editDrain(*s, begin, end);
+        if (d.rate > 0.0f && area > 0.0) {
+            const float speed = float(double(d.rate) / area);
+            for (size_t q = faceBegin; q < s->drainFaces.size(); ++q) {
+                const FluidState::DrainFace& df = s->drainFaces[q];
+                const float u = df.inward * speed;
+                s->mac.component(df.axis)[df.face] = u;
+                s->heldFaces.push_back(FluidState::HeldFace{df.axis, df.face, s->faceWeight[df.axis][df.face],
+                                                            s->solidVelocity[df.axis][df.face]});
+                s->faceWeight[df.axis][df.face] = 0.0f;
+                s->solidVelocity[df.axis][df.face] = u;
+            }
+        }
     }
     if (!settings.drains.empty()) st->volumeDrained += volumeAdded - s->surface.volume();
     (void)dt;
@@ -2159,8 +2269,10 @@ ProjectResult project(const FluidSettings& settings, float dt, bool measure, Flu
 }
 
 // Liquid volume (m^3) leaving through the open and inflow faces of the box in dt: per border
-// face u_n w h^2 dt (u_n outward) times the border cell's liquid fraction; at an open face only
-// outflow carries liquid (what comes in is air), at an inflow face the border cell's liquid.
+// face u_n h^2 dt (u_n outward: at an open face the border cell's cell-centred velocity, which
+// the surface's advance moves phi with; at an inflow face the inflow's) times the border cell's
+// liquid fraction; at an open face only outflow carries liquid (what comes in is air), at an
+// inflow face the border cell's liquid.
 double borderOutflow(const FluidSettings& settings, float dt, const FluidState& s) {
     const Vec3i n = s.cells.size;
     const float h = s.cells.spacing;
@@ -2172,7 +2284,6 @@ double borderOutflow(const FluidSettings& settings, float dt, const FluidState& 
             const bool isOpen = bc.kind == FluidBoundary::Kind::Open;
             if (!isOpen && bc.kind != FluidBoundary::Kind::Inflow) continue;
             const ScalarGrid& u = s.mac.component(a);
-            const ScalarGrid& w = s.faceWeight[a];
             const ScalarGrid& sv = s.solidVelocity[a];
             const int b = (a + 1) % 3, c = (a + 2) % 3;
             const float sgn = side ? 1.0f : -1.0f;
@@ -2183,9 +2294,15 @@ double borderOutflow(const FluidSettings& settings, float dt, const FluidState& 
                     cell[a] = side ? n[a] - 1 : 0;
                     f[b] = cell[b] = x;
                     f[c] = cell[c] = y;
-                    const float wf = w.at(f.x, f.y, f.z);
+                    // At an open face phi moves with the border cell's cell-centred velocity
+                    // (LiquidSurface::buildVelocity's lanes, clamped past an open face): the
+                    // liquid leaves at that speed, not the face's (accelerating towards p = 0,
+                    // the face's booked ~17% more than the liquid lost).
+                    Vec3i inner = f;
+                    inner[a] += side ? -1 : 1;
                     const float un =
-                        sgn * (isOpen ? wf * u.at(f.x, f.y, f.z) : sv.at(f.x, f.y, f.z));
+                        sgn * (isOpen ? 0.5f * (u.at(f.x, f.y, f.z) + u.at(inner.x, inner.y, inner.z))
+                                      : sv.at(f.x, f.y, f.z));
                     if (isOpen && un <= 0.0f) continue;
                     const float frac =
                         std::clamp(0.5f - phi.at(cell.x, cell.y, cell.z) / h, 0.0f, 1.0f);
@@ -2547,11 +2664,18 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
                           settings.faces[f].kind == FluidBoundary::Kind::Inflow;
             const double exchanged = border ? borderOutflow(settings, dts, *s) : 0.0;
             st.volumeOutflow += exchanged;
+            // The drains take what flows into their cells in the advance (their cells made air
+            // again after it): booked from the flux, the edit inside the advance's change.
+            const double drained = s->drainFaces.empty() ? 0.0 : drainInflow(dts, *s);
+            st.volumeDrained += drained;
             static const ScalarGrid kNoSolid;  // both arms lvalues: no copy of solidPhi
             s->surface.advance(s->mac, anySolid(*s) ? s->solidPhi : kNoSolid, dts);
+            for (size_t d = 0, b = 0; d < s->drainCellEnd.size(); b = s->drainCellEnd[d++])
+                editDrain(*s, b, s->drainCellEnd[d]);
             if (settings.conserveVolume) {
                 double advanced = 0.0;
-                st.volumeCorrection += s->surface.correctVolume(before - exchanged, 0.25f, &advanced);
+                st.volumeCorrection +=
+                    s->surface.correctVolume(before - exchanged - drained, 0.25f, &advanced);
                 st.volumeCorrected += s->surface.volume() - advanced;
             }
             st.surfaceMs += msSince(t0);

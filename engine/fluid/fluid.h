@@ -119,10 +119,16 @@ struct FluidEmitter {
     bool enabled = true;
 };
 
-// A sink: liquid inside the ball is removed every sub-step.
+// A sink: the cells whose centres lie inside the ball (at least the nearest cell) are air, and
+// the liquid that flows into them through their faces leaves the domain. `rate` > 0: those faces
+// are held at the inward speed rate / (their open area) through the projection (a Neumann
+// sink, like the nozzle's held faces), so a covered drain takes rate x time and a part-covered
+// one the covered faces' share; 0: a hole at p = 0 (the liquid falls in at whatever speed the
+// pressure gives). What it takes is booked from its faces' flux (FluidStats::volumeDrained).
 struct FluidDrain {
     Vec3 position{0.0f};   // m, fluid frame
     float radius = 0.05f;  // m, > 0
+    float rate = 0.0f;     // m^3/s, >= 0; 0 = a hole (p = 0)
 };
 
 // A kinematic solid with prescribed motion (a wave paddle): an axis-aligned box (fluid frame)
@@ -317,6 +323,16 @@ struct FluidState {
         float weight = 0, solidVelocity = 0;
     };
     std::vector<HeldFace> heldFaces;
+    // Drains' cells (air every sub-step) and their faces to the other cells (the flux the
+    // volume ledger books), per sub-step; scratch. inward: +1 when u > 0 flows into the drain.
+    struct DrainFace {
+        int axis = 0;
+        int64_t face = 0, outside = 0;  // face index on its axis; the outer cell's index
+        float inward = 1.0f;
+    };
+    std::vector<int64_t> drainCells;
+    std::vector<size_t> drainCellEnd;  // per drain: end of its cells in drainCells
+    std::vector<DrainFace> drainFaces;
     std::vector<float> refillScratch;  // the emitters' metered refill: per candidate cell 4 floats
     // Two-way coupled bodies (rigid_coupling.h): set by the caller before each stepFluid call;
     // not saved (the caller rebuilds it every step from its bodies).

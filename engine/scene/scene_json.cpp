@@ -931,9 +931,10 @@ void parseFluid(Ctx* c, const json& j, SceneDef* scene) {
         if (!dr->is_array()) return c->fail(o.path("drains"), "expected an array of drains, found " + describe(*dr));
         for (size_t i = 0; i < dr->size(); ++i) {
             FluidDrain d;
-            Obj d0(c, (*dr)[i], joinIndex(o.path("drains"), i), {"position", "radius"});
+            Obj d0(c, (*dr)[i], joinIndex(o.path("drains"), i), {"position", "radius", "rate"});
             d0.vec3("position", &d.position, pos);
             d0.number("radius", &d.radius, Range{0, 100, "m", true});
+            d0.number("rate", &d.rate, Range{0, 100, "m^3/s"});
             if (!d0.ok()) return;
             d.position += toFluid;
             fs.drains.push_back(d);

@@ -1490,3 +1490,260 @@ TEST(Fluid, TheLiquidVolumeLedgerCloses) {
 }
 }  // namespace
 }  // namespace corrode
+
+namespace corrode {
+namespace {
+// The sources' and sinks' rates against the measured liquid (session 23): one run's series.
+struct SourceRun {
+    std::vector<double> t, v, level;  // s, m^3 (LiquidSurface::volume()), m (mean surface height)
+    std::vector<double> addedSum, drainedSum;  // m^3, booked so far
+    double added = 0, drained = 0, outflow = 0, corrected = 0;
+    double v0 = 0;
+    // Least-squares slope of y over t in [t0, t1].
+    static double slope(const std::vector<double>& t, const std::vector<double>& y, double t0, double t1) {
+        double n = 0, st = 0, sy = 0, stt = 0, sty = 0;
+        for (size_t q = 0; q < t.size(); ++q) {
+            if (t[q] < t0 || t[q] > t1) continue;
+            n += 1;
+            st += t[q];
+            sy += y[q];
+            stt += t[q] * t[q];
+            sty += t[q] * y[q];
+        }
+        return (n * sty - st * sy) / (n * stt - st * st);
+    }
+    double throughput() const { return added + drained + std::abs(outflow); }
+};
+
+// The mean over the columns of the height of the highest crossing of phi (m).
+double meanSurfaceHeight(const FluidState& s) {
+    const Vec3i n = s.cells.size;
+    const ScalarGrid& phi = s.surface.phi();
+    double sum = 0;
+    int count = 0;
+    for (int k = 0; k < n.z; ++k)
+        for (int i = 0; i < n.x; ++i) {
+            for (int j = n.y - 2; j >= 0; --j) {
+                const float a = phi.at(i, j, k), b = phi.at(i, j + 1, k);
+                if (a < 0 && b >= 0) {
+                    sum += s.cells.cellCenter(i, j, k).y + a / (a - b) * s.cells.spacing;
+                    ++count;
+                    break;
+                }
+            }
+        }
+    return count ? sum / count : 0.0;
+}
+
+SourceRun runSources(FluidScene sc, int frames) {
+    FluidState s;
+    resetFluid(sc.config, sc.settings, sc.liquid, &s);
+    SourceRun r;
+    r.v0 = s.surface.volume();
+    for (int f = 0; f < frames; ++f) {
+        const FluidStats st = stepFluid(sc.settings, kDt, &s);
+        r.added += st.volumeAdded;
+        r.drained += st.volumeDrained;
+        r.outflow += st.volumeOutflow;
+        r.corrected += st.volumeCorrected;
+        r.addedSum.push_back(r.added);
+        r.drainedSum.push_back(r.drained);
+        r.t.push_back(s.time);
+        r.v.push_back(st.liquidVolume);
+        r.level.push_back(meanSurfaceHeight(s));
+    }
+    return r;
+}
+
+// A drain of rate Q on the floor of a closed half-full tank (24x16x4 cells of 1/24 m, 1 x 1/6 m
+// of floor): the level falls at Q / area, measured from the surface (phi's crossings) and from
+// LiquidSurface::volume(), over 0.5-2 s, within 5%, with particles on and off, with and without
+// the volume ledger; what the ledger books as drained is Q x time (the drain is covered), and
+// its correction is small against the throughput.
+TEST(Fluid, ADrainOfRateQLowersTheLevelAtQOverTheArea) {
+    OneThread one;
+    const double Q = 0.008, area = 1.0 / 6.0;
+    for (int particles = 1; particles >= 0; --particles)
+        for (int ledger = 1; ledger >= 0; --ledger) {
+            FluidScene sc = tankScene(Vec3i(24, 16, 4), 1.0f / 24.0f, 0.5f);
+            sc.settings.conserveVolume = ledger != 0;
+            sc.settings.surface.particles = particles != 0;
+            FluidDrain dr;
+            dr.position = Vec3(0.5f, 0.02f, 1.0f / 12.0f);
+            dr.radius = 0.06f;
+            dr.rate = float(Q);
+            sc.settings.drains.push_back(dr);
+            const SourceRun r = runSources(sc, 120);
+            const double levelRate = -SourceRun::slope(r.t, r.level, 0.5, 2.0);
+            const double volumeRate = -SourceRun::slope(r.t, r.v, 0.5, 2.0);
+            const double bookedRate = SourceRun::slope(r.t, r.drainedSum, 0.5, 2.0);
+            std::printf("drain Q %.4f m^3/s, particles %d ledger %d: level falls %.5f m/s (Q/area %.5f, %+.2f%%), "
+                        "volume %.5f m^3/s (%+.2f%%), booked %.5f m^3/s (%+.2f%%; %.5f m^3 in all, the first "
+                        "sub-step's %.5f the drain's cells held); corrected %+.2e m^3 (%.2f%% of the throughput)\n",
+                        Q, particles, ledger, levelRate, Q / area, 100 * (levelRate / (Q / area) - 1), volumeRate,
+                        100 * (volumeRate / Q - 1), bookedRate, 100 * (bookedRate / Q - 1), r.drained,
+                        r.drainedSum.front(), r.corrected, 100 * r.corrected / r.throughput());
+            EXPECT_NEAR(levelRate, Q / area, 0.05 * Q / area);
+            EXPECT_NEAR(volumeRate, Q, 0.05 * Q);
+            EXPECT_NEAR(bookedRate, Q, 0.02 * Q);
+            if (ledger) {
+                EXPECT_LT(std::abs(r.corrected), 0.1 * r.throughput());
+            }
+        }
+}
+
+// The surface options under which the liquid surface holds its own volume in these pours (session
+// 23's diagnosis, Fluid.DISABLED_SourcesProbe): escaped air particles deleted (the one-phase air
+// has p = 0, and the pool's air particles that the plunging jet drove under carved holes that the
+// liquid drained into: with the default symmetric correction the particles' correction and the
+// redistancing traded +-0.15 m^3 in 2 s, and with the ledger the correction put back 12x what
+// the nozzle poured), and the transport velocity made divergence-free in the air band by 100
+// sweeps (its divergence in the part-filled air cells by the jet and its crater compressed
+// 0.022 m^3 of the 0.036 poured; 30 sweeps left 0.006).
+void holdingSurface(FluidSettings* s) {
+    s->surface.deleteEscapedAir = true;
+    s->surface.airProjectionIterations = 100;
+}
+
+// A nozzle of rate Q = speed pi r^2 (r = 2 cells) pouring down 0.25 m into a closed tank
+// (24x16x8 cells of 1/24 m, 0.3 full): once the jet has landed (0.5-2 s) the measured volume
+// grows at Q within 5% and what the ledger books as added at Q within 5%, with particles on and
+// off, with the ledger and without, whose correction is then under 10% of the throughput; with
+// the surface's default options (printed) the pour loses most of itself (the ledger's corrected
+// term is that loss).
+TEST(Fluid, ANozzleOfRateQFillsAClosedTankAtQ) {
+    OneThread one;
+    for (int holding = 1; holding >= 0; --holding)
+        for (int particles = 1; particles >= 0; --particles)
+            for (int ledger = 1; ledger >= 0; --ledger) {
+                if (!holding && ledger) continue;
+                FluidScene sc = tankScene(Vec3i(24, 16, 8), 1.0f / 24.0f, 0.3f);
+                sc.settings.conserveVolume = ledger != 0;
+                sc.settings.surface.particles = particles != 0;
+                if (holding) holdingSurface(&sc.settings);
+                FluidEmitter em;
+                em.position = Vec3(0.5f, 0.45f, 1.0f / 6.0f);
+                em.radius = 2.0f / 24.0f;
+                em.speed = 0.8f;
+                sc.settings.emitters.push_back(em);
+                const double Q = 0.8 * kPi * double(em.radius) * em.radius;
+                const SourceRun r = runSources(sc, 120);
+                const double volumeRate = SourceRun::slope(r.t, r.v, 0.5, 2.0);
+                const double addedRate = SourceRun::slope(r.t, r.addedSum, 0.5, 2.0);
+                std::printf("nozzle Q %.5f m^3/s, %s surface, particles %d ledger %d: volume grows %.5f m^3/s "
+                            "(%+.2f%%), booked %.5f m^3/s (%+.2f%%); corrected %+.2e m^3 (%.2f%% of the "
+                            "throughput)%s\n",
+                            Q, holding ? "holding" : "default", particles, ledger, volumeRate,
+                            100 * (volumeRate / Q - 1), addedRate, 100 * (addedRate / Q - 1), r.corrected,
+                            100 * r.corrected / r.throughput(), holding ? "" : " (printed only)");
+                if (!holding) continue;
+                EXPECT_NEAR(volumeRate, Q, 0.05 * Q);
+                EXPECT_NEAR(addedRate, Q, 0.05 * Q);
+                if (ledger) {
+                    EXPECT_LT(std::abs(r.corrected), 0.1 * r.throughput());
+                }
+            }
+}
+
+// A half-full tank with its +x face open, without the ledger: the outflow booked at the face
+// (borderOutflow: the border cells' cell-centred velocity, which phi moves with) against what
+// the liquid lost (V0 - V) over 1 and 2 s, within 3%, with the holding surface options; with the
+// defaults (printed) the air band's divergence dilates the liquid by ~5% of the outflow (the
+// surface's own drift, not the face's), and the face velocity booked 17% more.
+TEST(Fluid, AnOpenFaceBooksWhatLeaves) {
+    OneThread one;
+    for (int holding = 1; holding >= 0; --holding)
+        for (int particles = 1; particles >= 0; --particles) {
+            FluidScene sc = tankScene(Vec3i(24, 16, 4), 1.0f / 24.0f, 0.5f);
+            sc.settings.conserveVolume = false;
+            sc.settings.surface.particles = particles != 0;
+            if (holding) holdingSurface(&sc.settings);
+            sc.settings.faces[1].kind = FluidBoundary::Kind::Open;
+            FluidState s;
+            resetFluid(sc.config, sc.settings, sc.liquid, &s);
+            const double v0 = s.surface.volume();
+            double outflow = 0;
+            for (int f = 0; f < 120; ++f) {
+                const FluidStats st = stepFluid(sc.settings, kDt, &s);
+                outflow += st.volumeOutflow;
+                if (f != 59 && f != 119) continue;
+                const double lost = v0 - st.liquidVolume;
+                std::printf("open +x face, %s surface, particles %d, %.0f s: booked outflow %.5f m^3, lost %.5f "
+                            "m^3 (%+.2f%%%s)\n",
+                            holding ? "holding" : "default", particles, s.time, outflow, lost,
+                            100 * (outflow / lost - 1), holding ? ", limit 3%" : ", printed only");
+                if (holding) {
+                    EXPECT_NEAR(outflow, lost, 0.03 * lost);
+                }
+            }
+        }
+}
+}  // namespace
+}  // namespace corrode
+
+namespace corrode {
+namespace {
+// Diagnostics (not run by default): where a nozzle's / drain's liquid goes, stage by stage.
+TEST(Fluid, DISABLED_SourcesProbe) {
+    OneThread one;
+    const int which = int(std::getenv("PROBE_CASE") ? std::atoi(std::getenv("PROBE_CASE")) : 0);
+    const int particles = std::getenv("PROBE_PARTICLES") ? std::atoi(std::getenv("PROBE_PARTICLES")) : 1;
+    const int ledger = std::getenv("PROBE_LEDGER") ? std::atoi(std::getenv("PROBE_LEDGER")) : 0;
+    FluidScene sc = which == 0 ? tankScene(Vec3i(24, 16, 8), 1.0f / 24.0f, 0.3f)
+                               : tankScene(Vec3i(24, 16, 4), 1.0f / 24.0f, 0.5f);
+    sc.settings.conserveVolume = ledger != 0;
+    sc.settings.surface.particles = particles != 0;
+    if (std::getenv("PROBE_ADL")) sc.settings.airDivergenceLayers = std::atoi(std::getenv("PROBE_ADL"));
+    if (std::getenv("PROBE_API")) sc.settings.surface.airProjectionIterations = std::atoi(std::getenv("PROBE_API"));
+    if (std::getenv("PROBE_DEC")) sc.settings.surface.deleteEscapedCells = float(std::atof(std::getenv("PROBE_DEC")));
+    if (std::getenv("PROBE_DEA")) sc.settings.surface.deleteEscapedAir = std::atoi(std::getenv("PROBE_DEA")) != 0;
+    if (which == 0) {
+        FluidEmitter em;
+        em.position = Vec3(0.5f, std::getenv("PROBE_Y") ? float(std::atof(std::getenv("PROBE_Y"))) : 0.45f, 1.0f / 6.0f);
+        em.radius = (std::getenv("PROBE_R") ? float(std::atof(std::getenv("PROBE_R"))) : 2.0f) / 24.0f;
+        em.speed = std::getenv("PROBE_S") ? float(std::atof(std::getenv("PROBE_S"))) : 0.8f;
+        sc.settings.emitters.push_back(em);
+    } else if (which == 1) {
+        FluidDrain dr;
+        dr.position = Vec3(0.5f, 0.02f, 1.0f / 12.0f);
+        dr.radius = 0.06f;
+        dr.rate = 0.008f;
+        sc.settings.drains.push_back(dr);
+    } else {
+        sc.settings.faces[1].kind = FluidBoundary::Kind::Open;
+    }
+    FluidState s;
+    resetFluid(sc.config, sc.settings, sc.liquid, &s);
+    s.surface.setMeasureStageVolumes(true);
+    double sum[8] = {};
+    double vPrev = s.surface.volume();
+    s.stageProbe = [&](const char* stage, const FluidState& st) {
+        if (std::strcmp(stage, "surface") != 0) return;
+        const LiquidSurfaceStats& l = st.surface.stats();
+        const double d[8] = {l.dvAdvectPhi, l.dvCorrect, l.dvExtend, l.dvRedistance, l.dvRecorrect, l.dvDivLiquid, l.dvDivAir, 0};
+        for (int q = 0; q < 7; ++q) sum[q] += d[q];
+    };
+    double added = 0, drained = 0, out = 0, corr = 0;
+    for (int f = 0; f < 120; ++f) {
+        const FluidStats st = stepFluid(sc.settings, kDt, &s);
+        added += st.volumeAdded;
+        drained += st.volumeDrained;
+        out += st.volumeOutflow;
+        corr += st.volumeCorrected;
+        if (f % 20 == 19 && which == 1) {
+            std::printf("drain faces' outer phi / h:");
+            for (const FluidState::DrainFace& df : s.drainFaces)
+                std::printf(" %d:%.3f(u %.3f)", df.axis, s.surface.phi()[df.outside] / s.cells.spacing,
+                            df.inward * s.mac.component(df.axis)[df.face]);
+            std::printf("\n");
+        }
+        if (f % 20 == 19) {
+            std::printf("t %.2f V %.5f (dV %+.5f) added %.5f drained %.5f out %.5f corr %+.5f | advect %+.5f correct %+.5f "
+                        "extend %+.5f redist %+.5f recorrect %+.5f divL %+.5f divA %+.5f\n",
+                        s.time, st.liquidVolume, st.liquidVolume - vPrev, added, drained, out, corr, sum[0], sum[1], sum[2],
+                        sum[3], sum[4], sum[5], sum[6]);
+        }
+    }
+}
+}  // namespace
+}  // namespace corrode
