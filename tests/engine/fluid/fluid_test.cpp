@@ -1420,13 +1420,13 @@ TEST(Fluid, DISABLED_DamBreakFrontProbe) {
 // (FluidSettings::conserveVolume, the default) and without. Summed over the steps, the drift
 // V - (V0 + added - drained - outflow) is the surface's numerical part: with the volume ledger
 // within 0.1% of the throughput (added + drained + |outflow|). Printed: the drift without the
-// ledger and what the ledger's correction put back. Found with it (session 22, not fixed): with
-// a nozzle or a drain the correction puts back 9-11 times the throughput (0.23 m^3 for the
-// nozzle's 0.024 in 2 s, 0.44 for the drain's 0.040) and without it the surface loses 1.3-1.7
-// times the throughput (the drained tank empties 2.5x faster than the drain takes); likely the
-// correction shifting phi over the whole band but not the particles, which carve the shift back
-// (a cycle the sources start), and the edits' sharp edges redistanced: to be found. The open face
-// alone books ~15% more outflow than the tank loses (borderOutflow's border-cell fraction).
+// ledger and what the ledger's correction put back. Session 22 found, with a nozzle or a drain,
+// the correction putting back 9-11 times the throughput, and the open face booking ~15% more than
+// the tank lost. Session 23: the drain (here a hole, rate 0) is booked from its faces' flux and
+// the open face with the velocity phi moves with (0.53 / 0.09 x the throughput corrected); this
+// thin nozzle (r = 1.2 cells) still loses its pour in the surface (the jet thins under a cell,
+// and the ledger's shifts make the pool's air particles escape: a cycle), which the holding
+// surface options mend (Fluid.ANozzleOfRateQFillsAClosedTankAtQ, docs/liquid-volume-ledger.md).
 TEST(Fluid, TheLiquidVolumeLedgerCloses) {
     OneThread one;
     struct Run {
@@ -1709,6 +1709,12 @@ TEST(Fluid, DISABLED_SourcesProbe) {
         dr.radius = 0.06f;
         dr.rate = 0.008f;
         sc.settings.drains.push_back(dr);
+    } else if (which == 3) {  // Fluid.TheLiquidVolumeLedgerCloses's nozzle
+        FluidEmitter em;
+        em.position = Vec3(0.15f, 0.55f, 1.0f / 12.0f);
+        em.radius = 0.05f;
+        em.speed = 1.0f;
+        sc.settings.emitters.push_back(em);
     } else {
         sc.settings.faces[1].kind = FluidBoundary::Kind::Open;
     }
@@ -1738,6 +1744,7 @@ TEST(Fluid, DISABLED_SourcesProbe) {
             std::printf("\n");
         }
         if (f % 20 == 19) {
+            std::printf("escaped %lld ", (long long)s.surface.stats().escaped);
             std::printf("t %.2f V %.5f (dV %+.5f) added %.5f drained %.5f out %.5f corr %+.5f | advect %+.5f correct %+.5f "
                         "extend %+.5f redist %+.5f recorrect %+.5f divL %+.5f divA %+.5f\n",
                         s.time, st.liquidVolume, st.liquidVolume - vPrev, added, drained, out, corr, sum[0], sum[1], sum[2],
