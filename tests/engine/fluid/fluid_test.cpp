@@ -1707,7 +1707,7 @@ TEST(Fluid, DISABLED_SourcesProbe) {
         FluidDrain dr;
         dr.position = Vec3(0.5f, 0.02f, 1.0f / 12.0f);
         dr.radius = 0.06f;
-        dr.rate = 0.008f;
+        dr.rate = std::getenv("PROBE_RATE") ? float(std::atof(std::getenv("PROBE_RATE"))) : 0.008f;
         sc.settings.drains.push_back(dr);
     } else if (which == 3) {  // Fluid.TheLiquidVolumeLedgerCloses's nozzle
         FluidEmitter em;
