@@ -197,7 +197,8 @@ struct FluidPart {
         double outflow = 0.0;
         double corrected = 0.0;
     } sediment;
-    TriMesh surfaceMesh;             // the liquid's surface, world coordinates, re-meshed each step
+    mutable TriMesh surfaceMesh;     // the liquid's surface, world coordinates: read it by
+                                     // World::liquidMesh(), which meshes it when the liquid moved
     bool twoWay = true;              // runtime: dynamic bodies and the liquid are coupled both ways
                                      // (rigid fluid, fluid/rigid_coupling.h: pressure and viscous
                                      // stress move the body); false: one-way, bodies only push the liquid
@@ -206,7 +207,8 @@ struct FluidPart {
                                      // 0: the coupling alone
     bool hoseOn = false;             // runtime: the app's hose pours this step (an extra emitter)
     FluidEmitter hose;               // the hose's nozzle, fluid frame
-    uint64_t surfaceVersion = 0;     // bumped whenever surfaceMesh changes
+    mutable uint64_t surfaceVersion = 0;  // bumped whenever surfaceMesh changes
+    mutable bool surfaceMeshStale = false;  // a fluid step moved the liquid since surfaceMesh
     // The acid in the liquid (WorldSettings::acidInLiquid; world_liquid_chem.cpp), mol since the
     // World was made (a rebuild of the fluid books what it held as discarded):
     //   initial + poured = (in the liquid now) + consumed + outflow + discarded
@@ -457,6 +459,10 @@ public:
     void setHose(bool on, const Vec3& worldPos, const Vec3& worldDir, float speed, float radius);
     const FluidPart& fluid() const { return mFluid; }
     FluidPart& fluid() { return mFluid; }
+    // The liquid's surface mesh (world coordinates), meshed here from the liquid as it is when the
+    // fluid stepped since the last mesh (a step no longer meshes it: `corrode run` without images
+    // or meshes never needs it, `corrode play` once per display copy).
+    const TriMesh& liquidMesh() const;
     const BubblePart& bubbles() const { return mBubbles; }
     BubblePart& bubbles() { return mBubbles; }
     const Replay& replay() const { return mShots.recorded; }
@@ -555,7 +561,7 @@ private:
     void stepProjectiles(float dt);
     void applyAcidSources(float dt);
     void stepFluidStage(float dt);    // solids into the fluid (4.1), the fluid step (3), its surface mesh
-    void meshLiquidSurface();         // FluidPart::surfaceMesh from the liquid's level set
+    void meshLiquidSurface() const;   // FluidPart::surfaceMesh from the liquid's level set
     FluidSolidView fluidView(const Body& body) const;  // the body as the fluid sees it (no version)
     void noteFluidChanges(const Body& body);  // remesh: the bricks changed, for the fluid's samples
     void coupleBodies();              // the dynamic bodies the fluid step couples (two-way)
@@ -653,7 +659,7 @@ private:
     struct FluidScratch {
         std::vector<FluidSolidView> views;    // the bodies as the fluid sees them
         std::vector<BodyId> coupledSupported; // bodies on a contact in the last rigid step
-        ScalarGrid meshPhi;                   // the padded liquid level set meshed
+        mutable ScalarGrid meshPhi;           // the padded liquid level set meshed
         std::vector<float> settle;            // sediment before settling
         std::vector<float> settleMoved;       // per cell: the sediment it passes down (kg/m^3)
         std::vector<uint8_t> settleZeroRow;   // per x row: 1 where every value is +0

@@ -337,7 +337,7 @@ void World::stepFluidStage(float dt) {
     if (!fs.coupling.bodies.empty()) pushBodies(dt);
     mFlags.fluidSubstepCapHit |= mFluid.stats.substepCapHit;
     mFlags.pressureNotConverged |= !mFluid.stats.pressureConverged;
-    meshLiquidSurface();
+    mFluid.surfaceMeshStale = true;  // meshed when read (liquidMesh)
 }
 
 void World::coupleBodies() {
@@ -410,7 +410,12 @@ void World::pushBodies(float dt) {
         }
 }
 
-void World::meshLiquidSurface() {
+const TriMesh& World::liquidMesh() const {
+    if (mFluid.surfaceMeshStale) meshLiquidSurface();
+    return mFluid.surfaceMesh;
+}
+
+void World::meshLiquidSurface() const {
     // The surface, meshed in the fluid frame and taken to the world. The liquid's level set is
     // padded by one outside cell so the water closes against the domain's walls, and cut half a
     // cell inside the solids (it is extended into them), where the solid hides it.
@@ -441,6 +446,7 @@ void World::meshLiquidSurface() {
     for (Vec3& q : mFluid.surfaceMesh.positions) q = fluidFrame.toWorld(q);
     for (Vec3& n : mFluid.surfaceMesh.normals) n = fluidFrame.dirToWorld(n);
     ++mFluid.surfaceVersion;
+    mFluid.surfaceMeshStale = false;
 }
 
 }  // namespace corrode

@@ -271,6 +271,7 @@ void World::reactWithLiquid(float dt) {
         const int64_t chunks = (bricks + kChunk - 1) / kChunk;
         if (int64_t(mLiquidAcid.chunks.size()) < chunks) mLiquidAcid.chunks.resize(size_t(chunks));
         ChemGrids& chem = b.chem;
+        const bool reacts = m.arrheniusA != 0.0f;
         parallelReduce(
             int64_t(0), bricks, kChunk, 0,
             [&](int64_t b0, int64_t b1) {
@@ -291,7 +292,9 @@ void World::reactWithLiquid(float dt) {
                                 const int64_t c = ls.phi.index(i, j, k);
                                 const float p = ls.phi[c];
                                 const bool film = isAcidShell(p, h) && chem.acid[c] > 0.0f;
-                                const bool interface = std::abs(p) < h;
+                                // A material with A = 0 (eq 14's k is 0) never asks for acid: its
+                                // interface cells are skipped (their demand was 0, never listed).
+                                const bool interface = reacts && std::abs(p) < h;
                                 if (!film && !interface) continue;
                                 const int64_t f = liquidCellAt(b, fs, i, j, k, outWorld);
                                 if (f < 0) continue;

@@ -23,7 +23,7 @@ std::string writeBodyMesh(const Body& body, MeshFormat format, const std::string
 }
 
 std::string writeLiquidMesh(const World& world, MeshFormat format, const std::string& path) {
-    const TriMesh& m = world.fluid().surfaceMesh;
+    const TriMesh& m = world.liquidMesh();
     return format == MeshFormat::Ply ? writePly(m, path) : writeObj(m, path);
 }
 

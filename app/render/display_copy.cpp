@@ -62,7 +62,8 @@ std::unique_ptr<World> displayCopy(const World& w, const DisplayCopyOptions& opt
     g.initialVolume = f.initialVolume;
     g.volume = f.volume;
     g.sediment = f.sediment;
-    g.surfaceMesh = f.surfaceMesh;
+    g.surfaceMesh = w.liquidMesh();  // meshed now if the liquid moved since
+    g.surfaceMeshStale = false;
     g.twoWay = f.twoWay;
     g.damping = f.damping;
     g.hose = f.hose;

@@ -589,7 +589,7 @@ void Renderer::render(const World& world, const OrbitCamera& camera, int width, 
 
 void Renderer::drawLiquid(const World& world, const OrbitCamera& camera, int width, int height) {
     const FluidPart& fluid = world.fluid();
-    const TriMesh& mesh = fluid.surfaceMesh;
+    const TriMesh& mesh = world.liquidMesh();
     if (mesh.indices.empty() || width <= 0 || height <= 0) return;
     if (mLiquid->version != fluid.surfaceVersion || mLiquid->vertexCount != mesh.positions.size()) {
         mLiquid->set(mesh);

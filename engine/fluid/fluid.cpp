@@ -442,39 +442,113 @@ void composeSolids(FluidState* s, std::vector<Vec3>* nodeVelocity) {
                 }
             }
     }
+    // The nodes whose phi or velocity changed (bit patterns) since the memo's, which takes the
+    // new values; without a memo of these sizes and spacing, every node (and the memo is built).
+    // A face or cell none of whose corners changed keeps the memo's value, which is what the
+    // computation below gives for those corners (it reads nothing else).
+    FluidState::ComposeMemo& memo = s->composeMemo;
+    const int64_t nodes = np.cellCount();
+    bool memoOk = memo.nodePhi.size() == size_t(nodes) && memo.nodeVelocity.size() == size_t(nodes) &&
+                  memo.spacing == s->cells.spacing;
+    for (int a = 0; a < 3; ++a)
+        memoOk = memoOk && memo.weight[a].size() == size_t(s->faceWeight[a].cellCount()) &&
+                 memo.velocity[a].size() == size_t(s->faceWeight[a].cellCount());
+    memo.changed.resize(size_t(nodes));
+    uint8_t* changed = memo.changed.data();
+    if (memoOk) {
+        const float* npd = np.data().data();
+        const Vec3* nvd = nodeVelocity->data();
+        float* mp = memo.nodePhi.data();
+        Vec3* mv = memo.nodeVelocity.data();
+        parallelFor(0, nodes, 1024, [&](int64_t g0, int64_t g1) {
+            // A chunk the same throughout (most of the box, far from the moving solids) in one
+            // comparison; the others node by node.
+            const size_t len = size_t(g1 - g0);
+            if (std::memcmp(npd + g0, mp + g0, len * sizeof(float)) == 0 &&
+                std::memcmp(nvd + g0, mv + g0, len * sizeof(Vec3)) == 0) {
+                std::memset(changed + g0, 0, len);
+                return;
+            }
+            for (int64_t g = g0; g < g1; ++g) {
+                const bool d = std::memcmp(&npd[g], &mp[g], sizeof(float)) != 0 ||
+                               std::memcmp(&nvd[g], &mv[g], sizeof(Vec3)) != 0;
+                changed[g] = uint8_t(d);
+                if (d) {
+                    mp[g] = npd[g];
+                    mv[g] = nvd[g];
+                }
+            }
+        });
+    } else {
+        memo.nodePhi = np.data();
+        memo.nodeVelocity = *nodeVelocity;
+        memo.spacing = s->cells.spacing;
+        std::fill(memo.changed.begin(), memo.changed.end(), uint8_t(1));
+        for (int a = 0; a < 3; ++a) {
+            memo.weight[a].assign(size_t(s->faceWeight[a].cellCount()), 0.0f);
+            memo.velocity[a].assign(size_t(s->faceWeight[a].cellCount()), 0.0f);
+        }
+    }
     // Faces: the liquid-side area fraction from the four corner nodes, the solid's normal
     // velocity as the mean of the corners' (exact for rigid motion, which is linear in space).
     for (int a = 0; a < 3; ++a) {
         ScalarGrid& wgt = s->faceWeight[a];
         ScalarGrid& vel = s->solidVelocity[a];
+        float* mw = memo.weight[a].data();
+        float* mvel = memo.velocity[a].data();
         const Vec3i fs = wgt.size();
         const int b = (a + 1) % 3, c = (a + 2) % 3;
         const Vec3i eb = axisStep(b), ec = axisStep(c);
+        // The node index steps along b and c (np.index of eb and ec).
+        const int64_t sb = np.index(eb.x, eb.y, eb.z), sc = np.index(ec.x, ec.y, ec.z);
         forSlices(fs.z, [&](int k) {
-            for (int j = 0; j < fs.y; ++j)
+            for (int j = 0; j < fs.y; ++j) {
+                const int64_t nodeRow = np.index(0, j, k), faceRow = wgt.index(0, j, k);
+                // A row of faces whose corner nodes (four rows of them) are all unchanged: the
+                // memo's row (a branch-free OR over the marks first).
+                uint8_t any = 0;
+                for (const int64_t at : {nodeRow, nodeRow + sb, nodeRow + sc, nodeRow + sb + sc})
+                    for (int i = 0; i < fs.x; ++i) any |= changed[at + i];
+                if (!any) {
+                    std::memcpy(&wgt[faceRow], mw + faceRow, sizeof(float) * size_t(fs.x));
+                    std::memcpy(&vel[faceRow], mvel + faceRow, sizeof(float) * size_t(fs.x));
+                    continue;
+                }
                 for (int i = 0; i < fs.x; ++i) {
-                    const Vec3i f(i, j, k);
                     // Face (i,j,k) of axis a spans nodes f, f+eb, f+eb+ec, f+ec (in a cycle).
-                    const Vec3i n0 = f, n1 = f + eb, n2 = f + eb + ec, n3 = f + ec;
-                    const int64_t g0 = np.index(n0.x, n0.y, n0.z), g1 = np.index(n1.x, n1.y, n1.z),
-                                  g2 = np.index(n2.x, n2.y, n2.z), g3 = np.index(n3.x, n3.y, n3.z);
+                    const int64_t g0 = nodeRow + i, g1 = g0 + sb, g2 = g0 + sb + sc, g3 = g0 + sc;
+                    const int64_t fi = faceRow + i;
+                    if (!(changed[g0] | changed[g1] | changed[g2] | changed[g3])) {
+                        wgt[fi] = mw[fi];
+                        vel[fi] = mvel[fi];
+                        continue;
+                    }
                     const float frac =
                         openFraction(np[g0], np[g1], np[g2], np[g3], s->cells.spacing);
-                    const int64_t fi = wgt.index(i, j, k);
                     wgt[fi] = frac;
                     const Vec3& a0 = (*nodeVelocity)[size_t(g0)];
                     const Vec3& a1 = (*nodeVelocity)[size_t(g1)];
                     const Vec3& a2 = (*nodeVelocity)[size_t(g2)];
                     const Vec3& a3 = (*nodeVelocity)[size_t(g3)];
                     vel[fi] = frac < 1.0f ? 0.25f * (a0[a] + a1[a] + a2[a] + a3[a]) : 0.0f;
+                    mw[fi] = wgt[fi];
+                    mvel[fi] = vel[fi];
                 }
+            }
         });
     }
-    // Cells: the mean of the eight corners (for the surface and the open fractions).
+    // Cells: the mean of the eight corners (for the surface and the open fractions); solidPhi is
+    // written only here (and by resetFluid and loadFluid, which clear the memo), so a cell none of
+    // whose corners changed holds its value already.
     const Vec3i n = s->cells.size;
     forSlices(n.z, [&](int k) {
         for (int j = 0; j < n.y; ++j)
             for (int i = 0; i < n.x; ++i) {
+                const int64_t g = np.index(i, j, k);
+                const int64_t sy = nn.x, sz = int64_t(nn.x) * nn.y;
+                if (!(changed[g] | changed[g + 1] | changed[g + sy] | changed[g + sy + 1] | changed[g + sz] |
+                      changed[g + sz + 1] | changed[g + sz + sy] | changed[g + sz + sy + 1]))
+                    continue;
                 float sum = 0;
                 for (int c = 0; c < 8; ++c)
                     sum += np.at(i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2));
@@ -839,6 +913,7 @@ void resetFluid(const FluidConfig& config, const FluidSettings& settings,
     nodes.origin -= 0.5f * s->cells.spacing;
     s->solidNodePhi.reset(nodes, kFar);
     s->solidPhi.reset(s->cells, kFar);
+    s->composeMemo = FluidState::ComposeMemo{};  // the grids above no longer what it composed
     for (int a = 0; a < 3; ++a) {
         s->faceWeight[a].reset(faceShape(s->cells, a), 1.0f);
         s->solidVelocity[a].reset(faceShape(s->cells, a), 0.0f);
@@ -2794,6 +2869,7 @@ std::string loadFluid(const std::vector<uint8_t>& in, FluidState* s) {
     r.grid(&s->sediment);
     r.grid(&s->solidNodePhi);
     r.grid(&s->solidPhi);
+    s->composeMemo = FluidState::ComposeMemo{};  // composeSolids computes everything again
     for (int a = 0; a < 3; ++a) {
         r.grid(&s->faceWeight[a]);
         r.grid(&s->solidVelocity[a]);

@@ -308,6 +308,18 @@ struct FluidState {
     std::vector<uint8_t> solidResample;  // updateSolids: per node of a box, 1 to sample again
     std::vector<uint8_t> borderCoupledNode;  // per node: a border node of a coupled body (scratch)
     int64_t solidNodesSampled = 0;       // nodes the last updateSolids call sampled (diagnostic)
+    // composeSolids' memo: the node phi and velocity it composed last (bit patterns) and the face
+    // fractions and face velocities they gave, so that it computes again only the faces and cells
+    // with a corner node that changed (the rest: the same function of the same corners). Not
+    // saved (empty after a load or a copy of the grids alone: everything computed).
+    struct ComposeMemo {
+        std::vector<float> nodePhi;
+        std::vector<Vec3> nodeVelocity;
+        std::vector<uint8_t> changed;  // per node, this call's: 1 = phi or velocity changed
+        std::vector<float> weight[3], velocity[3];
+        float spacing = 0;  // m, the cells' spacing the memo was computed at
+    };
+    ComposeMemo composeMemo;
     ConservativeTransportScratch sedimentTransport;  // the sediment's flux-form transport
     // Emitters' faces held at the nozzle velocity through the projection (closed like a solid's,
     // with the nozzle's velocity as the solid's), and what they were before; scratch.
