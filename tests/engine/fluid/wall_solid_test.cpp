@@ -10,6 +10,7 @@
 #include <cmath>
 #include <iterator>
 #include <cstdio>
+#include <cstring>
 #include <vector>
 
 #include "core/parallel.h"
@@ -120,6 +121,68 @@ TEST(Fluid, ASolidMovingThroughAWallDrivesNoJets) {
             "(%.2f m/s; limit 3x), %d sub-steps in 15 steps\n",
             c.name, worst, worst / vmax, vmax, substeps);
         EXPECT_LT(worst, 3.0 * vmax) << c.name;
+    }
+}
+
+// composeSolids computes again only the faces and cells with a corner node that changed
+// (FluidState::ComposeMemo): a still box and a tilted box moving and spinning through the tank,
+// stepped twice, once with the memo and once with it cleared before every step (everything
+// composed): the face fractions, face velocities, cell phi and the velocity field are bitwise
+// the same after every step.
+TEST(Fluid, SolidsComposedFromTheirChangedNodesMatchAWholeCompose) {
+    OneThread one;
+    const Vec3i res(16);
+    FluidScene sc = tankScene(res, 1.0f / 16.0f, 0.75f);
+    FluidState memo, whole;
+    resetFluid(sc.config, sc.settings, sc.liquid, &memo);
+    resetFluid(sc.config, sc.settings, sc.liquid, &whole);
+    const Vec3 half(0.1f);
+    FluidSolidView still;
+    still.phi = [half](const Vec3& p) { return boxDistance(p - Vec3(0.25f, 0.1f, 0.25f), -half, half); };
+    still.velocity = [](const Vec3&) { return Vec3(0.0f); };
+    still.boundsMin = Vec3(0.25f, 0.1f, 0.25f) - Vec3(0.2f);
+    still.boundsMax = Vec3(0.25f, 0.1f, 0.25f) + Vec3(0.2f);
+    still.id = 1;
+    still.version = 1;
+    auto moving = [&](double t) {
+        const Vec3 ctr = Vec3(0.6f, 0.4f, 0.6f) + Vec3(0.3f, -0.5f, 0.1f) * float(t);
+        const Mat3 rot = glm::mat3_cast(glm::angleAxis(0.3f + 3.0f * float(t), glm::normalize(Vec3(1, 2, 0.5f))));
+        const Mat3 inv = glm::transpose(rot);
+        const Vec3 v(0.3f, -0.5f, 0.1f), w = 3.0f * glm::normalize(Vec3(1, 2, 0.5f));
+        FluidSolidView fv;
+        fv.phi = [ctr, inv, half](const Vec3& p) { return boxDistance(inv * (p - ctr), -half, half); };
+        fv.velocity = [ctr, v, w](const Vec3& p) { return v + glm::cross(w, p - ctr); };
+        fv.boundsMin = ctr - Vec3(0.2f);
+        fv.boundsMax = ctr + Vec3(0.2f);
+        fv.id = 3;
+        fv.version = uint64_t(std::llround(t * 1e6)) + 1;
+        return fv;
+    };
+    auto same = [](const std::vector<float>& a, const std::vector<float>& b) {
+        return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+    };
+    for (int f = 0; f < 12; ++f) {
+        updateSolids({still, moving(f * kDt)}, &memo);
+        updateSolids({still, moving(f * kDt)}, &whole);
+        whole.composeMemo = FluidState::ComposeMemo{};
+        stepFluid(sc.settings, kDt, &memo);
+        stepFluid(sc.settings, kDt, &whole);
+        int64_t changed = 0;
+        for (uint8_t c : memo.composeMemo.changed) changed += c;
+        bool faces = true, vel = true;
+        for (int a = 0; a < 3; ++a) {
+            faces = faces && same(memo.faceWeight[a].data(), whole.faceWeight[a].data()) &&
+                    same(memo.solidVelocity[a].data(), whole.solidVelocity[a].data());
+            vel = vel && same(memo.mac.component(a).data(), whole.mac.component(a).data());
+        }
+        const bool cells = same(memo.solidPhi.data(), whole.solidPhi.data());
+        std::printf("compose memo, step %d: %lld of %zu nodes changed; faces %s, cells %s, velocity %s\n", f,
+                    (long long)changed, memo.composeMemo.changed.size(), faces ? "same" : "DIFFER",
+                    cells ? "same" : "DIFFER", vel ? "same" : "DIFFER");
+        EXPECT_TRUE(faces && cells && vel) << "step " << f;
+        if (f > 0) {
+            EXPECT_LT(changed, int64_t(memo.composeMemo.changed.size()) / 2) << "step " << f;
+        }
     }
 }
 
