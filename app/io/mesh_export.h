@@ -18,7 +18,7 @@ void worldMesh(const Body& body, TriMesh* out);
 // Returns "" or a message naming the path.
 std::string writeBodyMesh(const Body& body, MeshFormat format, const std::string& path);
 
-// Writes the liquid's surface (FluidPart::surfaceMesh, already in world coordinates).
+// Writes the liquid's surface (World::liquidMesh(), already in world coordinates).
 std::string writeLiquidMesh(const World& world, MeshFormat format, const std::string& path);
 
 // A file-name-safe version of a body name: letters, digits, '_', '-' and '.' kept, others '_'.
