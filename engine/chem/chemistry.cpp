@@ -212,6 +212,12 @@ std::string validateChemistrySettings(const ChemistrySettings& s) {
     if (!(in(s.filmThickness, 0.0f, 1.0f) && s.filmThickness > 0.0f))
         e << "ChemistrySettings.filmThickness: expected m in (0, 1], got " << s.filmThickness
           << "\n";
+    if (!(in(s.heatFilmThickness, 0.0f, 1.0f) && s.heatFilmThickness > 0.0f))
+        e << "ChemistrySettings.heatFilmThickness: expected m in (0, 1], got " << s.heatFilmThickness
+          << "\n";
+    if (!(in(s.heatConductionLength, 0.0f, 1.0f) && s.heatConductionLength > 0.0f))
+        e << "ChemistrySettings.heatConductionLength: expected m in (0, 1], got "
+          << s.heatConductionLength << "\n";
     if (!in(s.liquidHeatCapacity, 1e3f, 1e8f))
         e << "ChemistrySettings.liquidHeatCapacity: expected J/(m^3 K) in [1e3, 1e8], got "
           << s.liquidHeatCapacity << "\n";
@@ -308,14 +314,23 @@ struct ChemPass {
         acidData = acid.data().data();
         tempData = temp.data().data();
         gasData = withGas ? chem->gas.data().data() : nullptr;
-        cooling = std::exp(-settings.heatLossRate * dt);
+        // The film's loss per unit area (docs/corrosion-model.md, "Heat"): Newton cooling at
+        // heatLossRate plus conduction into the metal, C kappa (T - Ta) / L per m^2 over the
+        // film's C delta_T, both exact over the step.
+        cooling = std::exp(-(double(settings.heatLossRate) +
+                             double(settings.heatDiffusion) /
+                                 (double(settings.heatFilmThickness) * double(settings.heatConductionLength))) *
+                           double(dt));
         vent = std::exp(-settings.gasVentRate * dt);
 #ifdef CORRODE_MUTANT_ARRHENIUS_B_IGNORED
         arrA = material.arrheniusA, arrB = 0.0f;  // mutant: Arrhenius B ignored
 #else
         arrA = material.arrheniusA, arrB = material.arrheniusB;
 #endif
-        heatCapacity = double(material.heatCapacity) * cellVolume;  // J/K per cell
+        // J/K per film cell: the film's heat capacity per unit area, C delta_T, spread over the
+        // grid's film of thickness kAcidShellCells h (the film cells' volume per unit area).
+        heatCapacity = double(material.heatCapacity) * cellVolume * double(settings.heatFilmThickness) /
+                       (double(kAcidShellCells) * double(h));
         molarMass = material.molarMass;
         nuAcid = material.acidPerSolid;  // eq 16's 2 for Mg
         maxT = settings.maxTemperature;
@@ -568,6 +583,7 @@ void ChemPass::diffuseHeat() {
             const bool y0 = faceActive(1, -1), y1 = faceActive(1, 1);
             const bool z0 = faceActive(2, -1), z1 = faceActive(2, 1);
             float* const tmp = s.tmp.data().data();
+            const float* const phiData = phi.data().data();
             for (int k = lo.z; k < hi.z; ++k)
                 for (int j = lo.y; j < hi.y; ++j) {
                     const bool inY0 = j > lo.y || y0, inY1 = j + 1 < hi.y || y1;
@@ -575,13 +591,19 @@ void ChemPass::diffuseHeat() {
                     for (int i = lo.x; i < hi.x; ++i) {
                         const int64_t c = temp.index(i, j, k);
                         const float tc = tempData[c];
+                        // Heat diffuses along the film only (the film cells, 6-adjacent, like the
+                        // acid): the metal and the liquid off the film hold no reaction heat.
+                        if (!isAcidShell(phiData[c], h)) {
+                            tmp[c] = tc;
+                            continue;
+                        }
                         float sum = 0.0f;
-                        if (i > lo.x || x0) sum += tempData[c - 1] - tc;
-                        if (i + 1 < hi.x || x1) sum += tempData[c + 1] - tc;
-                        if (inY0) sum += tempData[c - sy] - tc;
-                        if (inY1) sum += tempData[c + sy] - tc;
-                        if (inZ0) sum += tempData[c - sz] - tc;
-                        if (inZ1) sum += tempData[c + sz] - tc;
+                        if ((i > lo.x || x0) && isAcidShell(phiData[c - 1], h)) sum += tempData[c - 1] - tc;
+                        if ((i + 1 < hi.x || x1) && isAcidShell(phiData[c + 1], h)) sum += tempData[c + 1] - tc;
+                        if (inY0 && isAcidShell(phiData[c - sy], h)) sum += tempData[c - sy] - tc;
+                        if (inY1 && isAcidShell(phiData[c + sy], h)) sum += tempData[c + sy] - tc;
+                        if (inZ0 && isAcidShell(phiData[c - sz], h)) sum += tempData[c - sz] - tc;
+                        if (inZ1 && isAcidShell(phiData[c + sz], h)) sum += tempData[c + sz] - tc;
                         tmp[c] = tc + alpha * sum;
                     }
                 }
@@ -776,7 +798,11 @@ void ChemPass::bathHeatAndGas() {
                     const int64_t target = surfaceTarget(i, j, k, c, b, &tb);
                     const ReactionProducts made = productsOf(material, double(dMetal));
                     const double dq = made.heat;  // J, eq 17
-                    temp[target] = std::max(std::min(float(double(temp[target]) + dq / heatCapacity), maxT), 1.0f);
+                    // The heat of the surface under cell c goes into the one film cell at the
+                    // surface: the whole film's heat capacity under that area, C delta_T per m^2
+                    // (a film cell holds 1 / kAcidShellCells of it, see heatCapacity).
+                    const double columnCapacity = heatCapacity * double(kAcidShellCells);
+                    temp[target] = std::max(std::min(float(double(temp[target]) + dq / columnCapacity), maxT), 1.0f);
                     flags[size_t(tb)] |= kWarm;
                     if (withGas) {
                         chem->gas[target] += float(made.gas / cellVolume);

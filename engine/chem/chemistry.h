@@ -35,11 +35,13 @@
 //    carried by the interface cells (|phi| < h) through a smoothed delta; the consumption
 //    k sigma_b A dt is exact over the step because the bath never runs dry. So neither the cell
 //    size nor the step changes what a bath eats (tests/engine/chem/convergence_test.cpp).
-//  - Temperature lives in every cell (solid and liquid alike: one diffusivity for both) but is
-//    advanced only in the level set's Active bricks (the narrow band), so the cost follows the
-//    surface. Cells outside the Active bricks keep their value and act as an insulating (no-flux)
-//    boundary. Heat is lost towards the ambient temperature at heatLossRate (Newton cooling) in
-//    the same cells.
+//  - Temperature lives in every cell, but the reaction heat goes into the film only: the film's
+//    heat capacity per unit AREA is Material::heatCapacity x ChemistrySettings::heatFilmThickness
+//    (each film cell holds that over the grid film's kAcidShellCells h), heat diffuses between
+//    6-adjacent film cells (like the acid) and leaves the film per unit area, at heatLossRate plus
+//    the conduction into the metal (heatConductionLength), by exact Newton cooling of every cell
+//    of the Active bricks. So the film temperature a surface heat flux makes, and the Arrhenius
+//    rate it feeds back, do not depend on the cell size (docs/corrosion-model.md, "Heat").
 //  - H2 gas (optional grid) is produced in the reacting cell, one mol per mol of metal, and
 //    leaves at gasVentRate; it is carried with the surface like the acid. It is an output for
 //    effects (bubbles, fumes); nothing reads it back.
@@ -98,8 +100,9 @@ struct Material {
     float arrheniusA = 1000.0f;  // 1/s, [0, 1e9]: A of eq 14
     float arrheniusB = 2000.0f;  // K, [0, 1e5]: B = E_a / R of eq 14; large B makes the rate
                                  // very temperature-dependent (pitting, paper fig 6)
-    float heatCapacity = 4.0e6f; // J/(m^3 K), [1e3, 1e8]: volumetric heat capacity of a cell's
-                                 // contents (water 4.2e6, Mg 1.8e6)
+    float heatCapacity = 4.0e6f; // J/(m^3 K), [1e3, 1e8]: volumetric heat capacity of the film's
+                                 // liquid (water 4.2e6); per unit area the film holds this times
+                                 // ChemistrySettings::heatFilmThickness
     float reactionHeat = 4.6e5f; // J/mol, [-1e7, 1e7]: heat released per mol of metal (Mg + 2 HCl:
                                  // 4.6e5); Delta q of eq 17 in joules is this times the moles;
                                  // < 0: an endothermic reaction (NaHCO3 + HCl: -1.2e4)
@@ -133,7 +136,8 @@ inline ReactionProducts reactionProducts(const Material& m, double solidMoles) {
 struct ChemistrySettings {
     float acidDiffusion = 1.0e-4f;  // m^2/s, [0, 1e-2]: along the film (physical HCl 3e-9; sped
                                     // up so acid spreads ~1 cm in a second)
-    float heatDiffusion = 1.0e-4f;  // m^2/s, [0, 1e-2]: thermal diffusivity, solid and liquid
+    float heatDiffusion = 1.0e-4f;  // m^2/s, [0, 1e-2]: thermal diffusivity (along the film, and
+                                    // the metal's conduction over heatConductionLength)
     float heatLossRate = 0.5f;      // 1/s, [0, 1e3]: Newton cooling towards ambientTemperature
     float ambientTemperature = 293.15f;  // K, [1, 1e4]
     float maxTemperature = 373.15f;  // K, >= ambient: the film boils here; hotter cells are clamped
@@ -158,6 +162,15 @@ struct ChemistrySettings {
     float liquidHeatCapacity = 4.18e6f;  // J/(m^3 K), [1e3, 1e8]: rho c_p of the fluid's liquid
                                     // (water 4.18e6): the liquid mode's reaction heat raises a
                                     // fluid cell's temperature by dq / (rho c_p V)
+    // The reaction heat (docs/corrosion-model.md, "Heat"): it goes into the liquid film, a
+    // heat capacity per unit AREA of surface, Material::heatCapacity x heatFilmThickness, whatever
+    // the grid; heat diffuses along the film (heatDiffusion, between film cells like the acid) and
+    // leaves it per unit area: heatLossRate (to the surroundings) plus conduction into the metal,
+    // held at ambient heatConductionLength behind the surface (a flux C kappa (T - Ta) / L per m^2,
+    // C = heatCapacity, kappa = heatDiffusion). The metal and the liquid off the film are not
+    // heated. So the film temperature a heat flux makes does not depend on the cell size.
+    float heatFilmThickness = 0.01f;     // m, (0, 1]: the film that holds the reaction heat
+    float heatConductionLength = 0.01f;  // m, (0, 1]: the metal's conduction length (above)
     float redistanceCells = 0.5f;   // cells, [0, 2]: corrodeSolid redistances (reinitialize) once
                                     // the surface has moved this far since it last did; 0 = every
                                     // step. Each redistancing moves a curved zero crossing by
@@ -313,18 +326,21 @@ struct ChemScratch {
 
 // One chemistry step of dt seconds (section 5.3), in this order:
 //  1. acid diffusion in the film (explicit, sub-stepped under the stability limit D dt/h^2 <= 1/6),
-//  2. heat diffusion over the Active bricks (same), then exact Newton cooling
-//     T = Ta + (T - Ta) exp(-heatLossRate dt),
+//  2. heat diffusion between film cells (same), then exact Newton cooling
+//     T = Ta + (T - Ta) exp(-lambda dt),  lambda = heatLossRate + heatDiffusion / (delta_T L)
+//     (delta_T = heatFilmThickness, L = heatConductionLength),
 //  3. reaction in every film cell with acid, with T of the cell:
 //       k = A exp(-B/T)                                       (14)
 //       [HCl] *= exp(-2 k dt)   (eq 16 integrated exactly: unconditionally stable; in a cell a
 //                                bath covers, only the acid above the bath's held value)
 //       dn_Mg = (old - new [HCl]) h^3 / 2                     (12, 15)
-//       T += dn_Mg * reactionHeat / (heatCapacity h^3)        (17), clamped to maxTemperature
+//       T += dn_Mg * reactionHeat / (C_f h^3)                   (17), clamped to maxTemperature,
+//            C_f = heatCapacity delta_T / (1.5 h): the film's C delta_T per m^2 over its 1.5 h
 //       gas += dn_Mg / h^3;  gas *= exp(-gasVentRate dt)
 //     and, on the interface cells a bath covers (chem->bath, then cleared), the bath's reaction
 //       dn_Mg = k sigma_b w(phi) h^3 dt,  w = (1 + cos(pi phi / h)) / (2 h), |phi| < h
-//     (acid consumed 2 dn_Mg, counted also as acidFromBath; heat, gas and reacted mass as above)
+//     (acid consumed 2 dn_Mg, counted also as acidFromBath; gas and reacted mass as above, the
+//     heat into the film cell at the surface with the column's C delta_T h^2)
 //  4. normal speed F on the interface cells (|phi| < h) from the reacted mass (file comment);
 //     0 on the other cells of the Active bricks; cells outside them are not written.
 // `density` (kg/m^3) is read, never written. The ledger's `step` is reset and filled, `total`

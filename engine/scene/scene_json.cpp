@@ -1023,7 +1023,8 @@ void parseTop(Ctx* c, const json& j, SceneDef* s) {
         Obj co(c, *ch, "chemistry",
                {"acid_diffusion", "heat_diffusion", "heat_loss_rate", "ambient_temperature", "max_temperature",
                 "gas_vent_rate", "max_diffusion_substeps", "mass_correction", "redistance_cells", "track_gas",
-                "film_thickness", "acid_mode", "liquid_heat_capacity"});
+                "film_thickness", "acid_mode", "liquid_heat_capacity", "heat_film_thickness",
+                "heat_conduction_length"});
         co.number("acid_diffusion", &cs.acidDiffusion, Range{0, 1e-2, "m^2/s"});
         co.number("heat_diffusion", &cs.heatDiffusion, Range{0, 1e-2, "m^2/s"});
         co.number("heat_loss_rate", &cs.heatLossRate, Range{0, 1e3, "1/s"});
@@ -1036,6 +1037,8 @@ void parseTop(Ctx* c, const json& j, SceneDef* s) {
         co.number("film_thickness", &cs.filmThickness, Range{0, 1, "m", true});
         co.boolean("track_gas", &s->settings.trackGas);
         co.number("liquid_heat_capacity", &cs.liquidHeatCapacity, Range{1e3, 1e8, "J/(m^3 K)"});
+        co.number("heat_film_thickness", &cs.heatFilmThickness, Range{0, 1, "m", true});
+        co.number("heat_conduction_length", &cs.heatConductionLength, Range{0, 1, "m", true});
         std::string mode = s->settings.acidInLiquid ? "liquid" : "film";
         co.string("acid_mode", &mode);
         if (!co.ok()) return;

@@ -75,8 +75,10 @@ TEST(AcidSources, BathHoldsTheCoveredFilmAtItsConcentration) {
                 }
                 if (b.pose().toWorld(g.cellCenter(i, j, k)).y <= bath.level) {
                     EXPECT_EQ(a, held);
-                    // Held at the start of the step, then one step of heat diffusion and cooling.
-                    EXPECT_NEAR(b.chem.temperature.at(i, j, k), bath.temperature, 0.2f);
+                    // Held at the start of the step, then one step of heat diffusion along the
+                    // film and cooling (at heat_loss_rate + the metal's conduction, 1.5 /s:
+                    // 0.17 K of the 6.85 K above ambient).
+                    EXPECT_NEAR(b.chem.temperature.at(i, j, k), bath.temperature, 0.3f);
                     ++covered;
                 } else {
                     EXPECT_EQ(a, 0.0f);

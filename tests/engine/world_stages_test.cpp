@@ -17,7 +17,7 @@ namespace corrode {
 namespace {
 
 // The one move's split over 60 steps (kg): see ErosionAndAcidOnOneBodyEachBookTheirOwnMass.
-constexpr double kAcidGeometry = 0.00605291;
+constexpr double kAcidGeometry = 0.00606282;  // 0.00605291 before the film heat model (issue 23)
 constexpr double kEroded = 0.525218;  // 0.521694 before the session-19 fluid changes (the wave's flow)
 
 // A bar half in a wave that erodes it, hit by an acid ball from above.

@@ -109,9 +109,11 @@ TEST(ArrheniusWellMixed, SingleCellHeatMatchesLedger) {
         ASSERT_NEAR(chem.acid[cell], expectedAcid, 1e-3 * expectedAcid);
     }
     // Heat: the cell's temperature rise times its heat capacity is the heat released (no
-    // diffusion, no loss); float temperature rounding ~1e-7 relative of ~300 K.
+    // diffusion, no loss); float temperature rounding ~1e-7 relative of ~300 K. A film cell's heat
+    // capacity is the film's per unit area, C heat_film_thickness, over the grid film's 1.5 h.
     const double rise = double(chem.temperature[cell]) - set.ambientTemperature;
-    EXPECT_NEAR(rise * mat.heatCapacity * v, ledger.total.heatReleased,
+    const double cellCapacity = mat.heatCapacity * v * set.heatFilmThickness / (kAcidShellCells * h);
+    EXPECT_NEAR(rise * cellCapacity, ledger.total.heatReleased,
                 1e-3 * ledger.total.heatReleased);
     EXPECT_NEAR(ledger.total.heatReleased, energy, 1e-3 * energy);
     EXPECT_GT(rise, 1.0);  // the reaction heated the cell, so it sped up

@@ -15,6 +15,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <vector>
@@ -157,7 +158,7 @@ TEST(ChemConvergence, BathMetalRemovedIndependentOfTimeStep) {
 // A shot: `moles` of acid on a patch of radius 3 cm around the octant's diagonal point; no bath.
 // Returns the metal reacted (mol) at each of `times`.
 std::vector<double> runShot(int resolution, float dt, const std::vector<double>& times, const Material& mat,
-                            const ChemistrySettings& set, double moles) {
+                            const ChemistrySettings& set, double moles, double* hottest = nullptr) {
     OctantSphere s;
     makeOctant(resolution, mat, set, &s);
     const Vec3 hit = Vec3(kRadius / std::sqrt(3.0f));
@@ -167,20 +168,23 @@ std::vector<double> runShot(int resolution, float dt, const std::vector<double>&
     int step = 0;
     for (double t : times) {
         const int until = int(std::lround(t / dt));
-        for (; step < until; ++step)
+        for (; step < until; ++step) {
             corrodeSolid(mat, set, AdvectSettings{}, s.density, dt, &s.ls, &s.chem, &s.scratch, &s.ledger, nullptr);
+            if (hottest)
+                for (float t : s.chem.temperature.data()) *hottest = std::max(*hottest, double(t));
+        }
         out.push_back(s.ledger.total.metalRemoved);
     }
     return out;
 }
 
 // firstTime: the first column of `times` that is asserted across cases.
-void shotTable(const Material& mat, const char* label, bool assertAnalytic, size_t firstTime = 0) {
+void shotTable(const Material& mat, const char* label, bool assertAnalytic, size_t firstTime = 0,
+               double moles = 1.0) {
     const ChemistrySettings set;
-    const double moles = 1.0;
     const std::vector<double> times = {0.25, 0.5, 1.0, 2.0};
     const double k = mat.arrheniusA * std::exp(-double(mat.arrheniusB) / set.ambientTemperature);
-    std::printf("shot of %.1f mol (%s): metal removed (mol) at t\n", moles, label);
+    std::printf("shot of %.2f mol (%s): metal removed (mol) at t\n", moles, label);
     std::printf("  %-16s", "case");
     for (double t : times) std::printf(" t=%-7.2f", t);
     std::printf("\n  %-16s", "analytic (293K)");
@@ -195,14 +199,22 @@ void shotTable(const Material& mat, const char* label, bool assertAnalytic, size
         int rate;
     };
     std::vector<std::vector<double>> rows;
-    std::vector<Case> cases{Case{64, 60}, Case{128, 60}, Case{256, 60}, Case{64, 120}, Case{64, 240}};
+    std::vector<Case> cases{Case{64, 60}, Case{128, 60}, Case{256, 60}, Case{64, 120}, Case{64, 240}, Case{128, 240}};
     if (quickTestsSkipping("the case at resolution 256")) cases.erase(cases.begin() + 2);
     for (const Case c : cases) {
-        rows.push_back(runShot(c.res, 1.0f / float(c.rate), times, mat, set, moles));
+        double hottest = 0.0;
+        rows.push_back(runShot(c.res, 1.0f / float(c.rate), times, mat, set, moles, &hottest));
         std::printf("  res %-3d dt 1/%-3d", c.res, c.rate);
         for (double m : rows.back()) std::printf(" %-9.4f", m);
-        std::printf("\n");
+        std::printf("  hottest %.1f K\n", hottest);
     }
+    std::printf("  %-16s", "spread max/min");
+    for (size_t i = 0; i < times.size(); ++i) {
+        double lo = rows[0][i], hi = rows[0][i];
+        for (const auto& row : rows) lo = std::min(lo, row[i]), hi = std::max(hi, row[i]);
+        std::printf(" %-9.4f", hi / lo);
+    }
+    std::printf("   (asserted: every case within 5%% of the first from t=%.2f)\n", times[firstTime]);
     for (size_t r = 0; r < rows.size(); ++r)
         for (size_t i = firstTime; i < times.size(); ++i) {
             EXPECT_NEAR(rows[r][i], rows[0][i], 0.05 * rows[0][i]) << label << " case " << r << " t " << times[i];
@@ -220,13 +232,24 @@ TEST(ChemConvergence, ShotMetalRemovedIndependentOfResolutionAndTimeStep) {
 
 TEST(ChemConvergence, ShotWithReactionHeatAgreesAcrossGrids) {
     // With the default reaction heat the film heats up within a few steps and the acid is spent
-    // ~4x faster than at 293 K (the analytic column does not apply). How fast it heats is not
-    // converged: the reaction heat goes into the film cells' h^3 and diffuses on a grid that does
-    // not resolve the thermal layer at 64, and the heat of a step raises k from the next step on.
-    // At 0.25 s the cases differ by up to ~20 % (printed); from 0.5 s on, when most of the acid
-    // is spent, they agree within 5 % (asserted). docs/corrosion-model.md, "Heat".
+    // faster than at 293 K (the analytic column does not apply). The heat goes into the film's
+    // heat capacity per unit area (C x heat_film_thickness), diffuses along the film and leaves it
+    // per unit area (docs/corrosion-model.md, "Heat"), so the film temperature, and the Arrhenius
+    // rate it feeds back, agree at every grid and step: within 5 % at every time (asserted).
+    // (The old model, heat into each cell's h^3 and diffused over the band, spread 0.36-0.44 mol
+    // at 0.25 s.)
     const Material mat;
-    shotTable(mat, "default reaction heat", false, 1);
+    shotTable(mat, "default reaction heat", false, 0);
+}
+
+TEST(ChemConvergence, ShotThatWarmsTheFilmWithoutBoilingAgreesAcrossGrids) {
+    // A weak shot (0.05 mol) with a tenth of Mg's reaction heat: the film warms by some 10-30 K
+    // and never reaches max_temperature, so the rate follows the film temperature the whole time
+    // (k up to ~1.5x its 293 K value): the heat capacity per area, the diffusion along the film
+    // and the loss per area decide it, not a clamp. Within 5 % at every time (asserted).
+    Material mat;
+    mat.reactionHeat = 4.6e4f;
+    shotTable(mat, "a tenth of the reaction heat, below boiling", false, 0, 0.05);
 }
 
 }  // namespace
