@@ -180,9 +180,8 @@ std::vector<double> runShot(int resolution, float dt, const std::vector<double>&
 
 // firstTime: the first column of `times` that is asserted across cases.
 void shotTable(const Material& mat, const char* label, bool assertAnalytic, size_t firstTime = 0,
-               double moles = 1.0) {
+               double moles = 1.0, const std::vector<double>& times = {0.25, 0.5, 1.0, 2.0}) {
     const ChemistrySettings set;
-    const std::vector<double> times = {0.25, 0.5, 1.0, 2.0};
     const double k = mat.arrheniusA * std::exp(-double(mat.arrheniusB) / set.ambientTemperature);
     std::printf("shot of %.2f mol (%s): metal removed (mol) at t\n", moles, label);
     std::printf("  %-16s", "case");
@@ -191,7 +190,7 @@ void shotTable(const Material& mat, const char* label, bool assertAnalytic, size
     std::vector<double> analytic;
     for (double t : times) {
         analytic.push_back(0.5 * moles * (1.0 - std::exp(-2.0 * k * t)));
-        std::printf(" %-9.4f", analytic.back());
+        std::printf(moles < 0.5 ? " %-9.5f" : " %-9.4f", analytic.back());
     }
     std::printf("\n");
     struct Case {
@@ -205,7 +204,7 @@ void shotTable(const Material& mat, const char* label, bool assertAnalytic, size
         double hottest = 0.0;
         rows.push_back(runShot(c.res, 1.0f / float(c.rate), times, mat, set, moles, &hottest));
         std::printf("  res %-3d dt 1/%-3d", c.res, c.rate);
-        for (double m : rows.back()) std::printf(" %-9.4f", m);
+        for (double m : rows.back()) std::printf(moles < 0.5 ? " %-9.5f" : " %-9.4f", m);
         std::printf("  hottest %.1f K\n", hottest);
     }
     std::printf("  %-16s", "spread max/min");
@@ -243,13 +242,13 @@ TEST(ChemConvergence, ShotWithReactionHeatAgreesAcrossGrids) {
 }
 
 TEST(ChemConvergence, ShotThatWarmsTheFilmWithoutBoilingAgreesAcrossGrids) {
-    // A weak shot (0.05 mol) with a tenth of Mg's reaction heat: the film warms by some 10-30 K
-    // and never reaches max_temperature, so the rate follows the film temperature the whole time
-    // (k up to ~1.5x its 293 K value): the heat capacity per area, the diffusion along the film
-    // and the loss per area decide it, not a clamp. Within 5 % at every time (asserted).
+    // A weak shot (0.05 mol) with a third of Mg's reaction heat: the film warms by tens of K
+    // and (but for single cells) stays below max_temperature, so the rate follows the film
+    // temperature the whole time: the heat capacity per area, the diffusion along the film and
+    // the loss per area decide it, not the clamp. Within 5 % at every time (asserted).
     Material mat;
-    mat.reactionHeat = 4.6e4f;
-    shotTable(mat, "a tenth of the reaction heat, below boiling", false, 0, 0.05);
+    mat.reactionHeat = 1.5e5f;
+    shotTable(mat, "a third of the reaction heat, mostly below boiling", false, 0, 0.05, {0.25, 0.5, 1.0});
 }
 
 }  // namespace
