@@ -251,6 +251,29 @@ double advectConservative(const MacGrid& mac, const std::vector<uint8_t>& liquid
         });
     }
 
+    // Rows whose open cells all hold c <= 0 pass nothing through any face: a face's flux takes
+    // its upwind cell's max(c, 0), and with that 0 the minmod slope is 0 too (an inflow face
+    // with sediment is the exception: then every open row counts). So the stages below visit
+    // only the rows holding sediment (rowLive, a subset of rowOpen) and the face rows next to
+    // them; the others' fluxes are 0 and their cells keep their values (the same results).
+    uint8_t* rowLive = s.rowShare.data();  // (step 0 is done with it)
+    {
+        bool inflowSediment = false;
+        for (int f = 0; f < 6; ++f) inflowSediment |= border.passes[f] && border.inflow[f] != 0.0f;
+        parallelFor(0, nz, 1, [&](int64_t k0, int64_t k1) {
+            for (int64_t r = k0 * ny; r < k1 * ny; ++r) {
+                if (!rowOpen[r] || inflowSediment) {
+                    rowLive[r] = rowOpen[r];
+                    continue;
+                }
+                const int64_t b = sy * r;
+                int any = 0;
+                for (int i = 0; i < nx; ++i) any |= open[b + i] & !(c[b + i] <= 0.0f);  // (NaN counts)
+                rowLive[r] = any ? 1 : 0;
+            }
+        });
+    }
+
     // 1. Face fluxes (concentration units: the change they make in a cell).
     // x faces: row (j, k) of u holds nx + 1 faces between the cells of cell row (j, k).
     {
@@ -266,7 +289,7 @@ double advectConservative(const MacGrid& mac, const std::vector<uint8_t>& liquid
                     const int64_t r = j + int64_t(ny) * k;
                     const int64_t fb = fsy * r, cb = sy * r;
                     float* fl = flux + fb;
-                    if (!rowOpen[r]) {
+                    if (!rowLive[r]) {
                         std::memset(fl, 0, sizeof(float) * size_t(nx + 1));
                         continue;
                     }
@@ -327,7 +350,7 @@ double advectConservative(const MacGrid& mac, const std::vector<uint8_t>& liquid
                     const int64_t rr = along < na ? j + int64_t(ny) * k : -1;
                     const int64_t rl =
                         along > 0 ? (a == 1 ? (j - 1) + int64_t(ny) * k : j + int64_t(ny) * (k - 1)) : -1;
-                    const bool openR = rr >= 0 && rowOpen[rr], openL = rl >= 0 && rowOpen[rl];
+                    const bool openR = rr >= 0 && rowLive[rr], openL = rl >= 0 && rowLive[rl];
                     if (!openR && !openL) {
                         std::memset(fl, 0, sizeof(float) * size_t(nx));
                         continue;
@@ -376,7 +399,8 @@ double advectConservative(const MacGrid& mac, const std::vector<uint8_t>& liquid
         for (int64_t k = k0; k < k1; ++k)
             for (int j = 0; j < ny; ++j) {
                 const int64_t r = j + int64_t(ny) * k;
-                if (!rowOpen[r]) continue;
+                // (a row without sediment sends nothing out: its ratios are never read)
+                if (!rowLive[r]) continue;
                 const int64_t cb = sy * r;
                 const float* xr = fx + (nx + 1) * r;
                 const float* yr = fy + int64_t(nx) * j + fysz * k;
@@ -422,6 +446,11 @@ double advectConservative(const MacGrid& mac, const std::vector<uint8_t>& liquid
             for (int j = 0; j < ny; ++j) {
                 const int64_t r = j + int64_t(ny) * k;
                 if (!rowOpen[r]) continue;
+                // Every face of the row carries 0 when neither it nor a row next to it holds
+                // sediment: its cells keep their values.
+                if (!rowLive[r] && !(j > 0 && rowLive[r - 1]) && !(j < ny - 1 && rowLive[r + 1]) &&
+                    !(k > 0 && rowLive[r - ny]) && !(k < nz - 1 && rowLive[r + ny]))
+                    continue;
                 const int64_t cb = sy * r;
                 const float* fr[3] = {fx + (nx + 1) * r, fy + int64_t(nx) * j + fysz * k, fz + cb};
                 const int64_t hiOff[3] = {1, nx, sz};

@@ -323,6 +323,58 @@ TEST(FluidKernels, ConservativeTransportMatchesThePlainVersionBitForBit) {
     setThreadCount(saved);
 }
 
+// The rows without sediment skipped (advectConservative's rowLive): sediment in one corner of the
+// liquid only (a few negative values elsewhere, which carry nothing either), the border's faces
+// open or inflow of clean liquid; six sub-steps spread it. Bitwise the plain version.
+TEST(FluidKernels, ConservativeTransportSkipsTheRowsWithoutSedimentBitForBit) {
+    const int saved = threadCount();
+    for (int solids = 0; solids < 2; ++solids)
+        for (int threads : {1, 2}) {
+            setThreadCount(threads);
+            TransportCase a(solids != 0, 77 + uint64_t(solids));
+            TransportCase b(solids != 0, 77 + uint64_t(solids));
+            for (TransportCase* t : {&a, &b}) {
+                t->border.inflow[3] = t->border.inflow[5] = 0.0f;  // clean liquid comes in
+                const Vec3i n = t->cells.size;
+                for (int k = 0; k < n.z; ++k)
+                    for (int j = 0; j < n.y; ++j)
+                        for (int i = 0; i < n.x; ++i) {
+                            float& v = t->conc.at(i, j, k);
+                            if (!(i < 6 && j < 4 && k < 5)) v = v < 0.0f ? v : 0.0f;
+                        }
+            }
+            int64_t liveRows = 0, rows = 0;
+            const ScalarGrid* wa[3] = {&a.weight[0], &a.weight[1], &a.weight[2]};
+            ConservativeTransportScratch sa, sb;
+            int differ = 0;
+            for (int step = 0; step < 6; ++step) {
+                const double outFast = advectConservative(a.mac, a.liquid, a.solidPhi, wa, a.border,
+                                                          0.03f, &a.conc, &sa);
+                const double outRef = referenceAdvectConservative(b.mac, b.liquid, b.solidPhi, wa,
+                                                                  b.border, 0.03f, &b.conc, &sb);
+                if (step == 0)
+                    for (size_t r = 0; r < sa.rowOpen.size(); ++r) {
+                        liveRows += sa.rowShare[r];  // (the rows with sediment, after the call)
+                        rows += sa.rowOpen[r];
+                    }
+                int64_t at = -1;
+                if (!sameBits(a.conc, b.conc, &at)) {
+                    ++differ;
+                    ADD_FAILURE() << "step " << step << " cell " << at << ": " << a.conc[at]
+                                  << " vs reference " << b.conc[at];
+                }
+                EXPECT_EQ(std::memcmp(&outFast, &outRef, sizeof(double)), 0)
+                    << "border outflow " << outFast << " vs " << outRef;
+            }
+            EXPECT_GT(liveRows, 0);
+            EXPECT_LT(liveRows, rows);
+            std::printf("[ conservative transport, rows skipped ] solids %d, %d threads: %lld of %lld open rows "
+                        "hold sediment at the start; 6 steps, %d differ (bitwise; tolerance 0)\n",
+                        solids, threads, (long long)liveRows, (long long)rows, differ);
+        }
+    setThreadCount(saved);
+}
+
 // One layer of the velocity extrapolation as fluid.cpp's loop did it, face by face.
 void referenceExtrapolateRun(float* u, const uint8_t* valid, const float* wgt, uint8_t* next,
                              int64_t sy, int64_t sz, int64_t b, int count) {
