@@ -135,7 +135,8 @@ void World::remesh(Body* body) {
     for (int64_t b = 0; b < mask.brickCount(); ++b)
         if (mask.dirty(b)) body->massDirty.push_back(b);
     noteFluidChanges(*body);
-    body->erosion.sites.valid = false;  // the erosion speed's sites: found again at the next sample
+    // The erosion speed's sites: those of the changed bricks found again at the next sample.
+    noteSpeedSitesChanged(mask, &body->erosion.sites);
     body->mesher.update(&body->levelSet);
     if (body->mesher.remeshedBrickCount() == 0 && body->meshVersion > 0) return;
     ++body->meshVersion;

@@ -244,12 +244,18 @@ void World::beginErosion(float dt) {
 
 void World::findSpeedSites(Body* body) {
     // The body's interface cells for the erosion speed, when its shape changed since they were
-    // found (World::remesh clears them).
+    // found (World::remesh marks the bricks that changed: only their sites are found again).
     Body& b = *body;
     BodyErosion& e = b.erosion;
     const ScalarGrid* tauC = e.criticalShear.cellCount() > 0 ? &e.criticalShear : nullptr;
-    if (e.sites.valid && e.sites.shape == b.levelSet.shape() && e.sites.mapped == (tauC != nullptr)) return;
-    buildSpeedSites(b.levelSet, tauC, e.material.criticalShearStress, &e.sites);
+    if (e.sites.valid && e.sites.shape == b.levelSet.shape() && e.sites.mapped == (tauC != nullptr)) {
+        // Only the sites of the bricks whose phi changed since (World::remesh marked them; those
+        // Dirty now, a split's, too) and next to them are found again: the same as a new build.
+        noteSpeedSitesChanged(b.levelSet.bricks, &e.sites);
+        updateSpeedSites(b.levelSet, tauC, &e.sites);
+    } else {
+        buildSpeedSites(b.levelSet, tauC, e.material.criticalShearStress, &e.sites);
+    }
     // Sums made over other cells (the level set edited since they were sampled) are dropped:
     // the surface did not move by them, nothing was booked. (After a move there are none; a
     // resumed run finds the same cells its checkpoint saved.)

@@ -8,6 +8,7 @@
 #include "core/assert.h"
 #include "core/parallel.h"
 #include "erosion/trilinear4.h"
+#include "grid/bricks.h"
 #include "grid/row_bits.h"
 
 namespace corrode {
@@ -402,6 +403,71 @@ DepositionStats computeDepositionSpeed(const SedimentSettings& sediment, const S
 
 namespace corrode {
 
+namespace {
+// The sites of Active brick b (buildSpeedSites' scan of one brick, cells x-fastest), appended;
+// the smallest tau_c of them into *minTau (infinity when none or without a map). With `old` (the
+// brick's previous sites, [o, oEnd) of *old) and `redo` (per cell of the brick, 1 where the site
+// must be found again), a site whose cell is not marked is copied from there instead (its phi
+// and its neighbours' are as they were), with its tap when `taps`.
+void scanBrickSites(const LevelSet& ls, const ScalarGrid* criticalShear, int64_t b, const SpeedSites* old,
+                    size_t o, size_t oEnd, const uint8_t* redo, bool taps, SpeedSites::Next* out, float* minTau) {
+    const ScalarGrid& phi = ls.phi;
+    const float h = ls.spacing();
+    Vec3i lo, hi;
+    ls.bricks.cellRange(b, &lo, &hi);
+    float m = std::numeric_limits<float>::infinity();
+    for (int k = lo.z; k < hi.z; ++k)
+        for (int j = lo.y; j < hi.y; ++j) {
+            const int64_t c0 = phi.index(lo.x, j, k);
+            uint32_t iface = 0;
+            if (hi.x - lo.x == kBrickSize) {
+                iface = inBandBits8(&phi[c0], h);
+            } else {
+                for (int x = 0; x < hi.x - lo.x; ++x) iface |= uint32_t(std::abs(phi[c0 + x]) < h) << x;
+            }
+            for (; iface; iface &= iface - 1) {
+                const int i = lo.x + __builtin_ctz(iface);
+                const int64_t c = phi.index(i, j, k);
+                // The old site of this cell, if it had one (old sites are in the same cell order).
+                while (old && o < oEnd && old->cells[o] < c) ++o;
+                const bool hadSite = old && o < oEnd && old->cells[o] == c;
+                const int local = (i - lo.x) + kBrickSize * ((j - lo.y) + kBrickSize * (k - lo.z));
+                if (old && !redo[local]) {
+                    if (!hadSite) continue;  // (no normal before, none now)
+                    out->cells.push_back(c);
+                    out->points.push_back(old->points[o]);
+                    out->normals.push_back(old->normals[o]);
+                    if (criticalShear) {
+                        out->tauC.push_back(old->tauC[o]);
+                        m = std::min(m, old->tauC[o]);
+                    }
+                    if (taps) out->taps.push_back(old->taps[o]);
+                    ++o;
+                    continue;
+                }
+                Vec3 xs, n;
+                if (!surfacePoint(phi, i, j, k, &xs, &n)) continue;
+                out->cells.push_back(c);
+                out->points.push_back(xs);
+                out->normals.push_back(n);
+                if (criticalShear) {
+                    out->tauC.push_back((*criticalShear)[c]);
+                    m = std::min(m, (*criticalShear)[c]);
+                }
+                if (taps) out->taps.emplace_back();
+            }
+        }
+    *minTau = m;
+}
+
+void recordBuiltActive(const LevelSet& ls, SpeedSites* s) {
+    const int64_t n = ls.bricks.brickCount();
+    s->builtActive.resize(size_t(n));
+    for (int64_t b = 0; b < n; ++b) s->builtActive[size_t(b)] = ls.bricks.active(b) ? 1 : 0;
+    s->changed.assign(size_t(n), 0);
+}
+}  // namespace
+
 void buildSpeedSites(const LevelSet& ls, const ScalarGrid* criticalShear, float uniformTauC, SpeedSites* out) {
     (void)uniformTauC;  // (read per sample: the material may change between samples)
     CORRODE_ASSERT(!criticalShear || criticalShear->shape() == ls.shape(),
@@ -410,52 +476,138 @@ void buildSpeedSites(const LevelSet& ls, const ScalarGrid* criticalShear, float 
     s.valid = true;
     s.shape = ls.shape();
     s.mapped = criticalShear != nullptr;
-    s.cells.clear();
-    s.points.clear();
-    s.normals.clear();
-    s.tauC.clear();
+    SpeedSites::Next& x = s.next;
+    x.cells.clear();
+    x.points.clear();
+    x.normals.clear();
+    x.tauC.clear();
     s.bricks.clear();
     s.begin.clear();
     s.brickTauC.clear();
     s.tapped.clear();  // (the taps are found again for the new sites)
-    const ScalarGrid& phi = ls.phi;
-    const float h = ls.spacing();
-    // Serial, in brick order: a scan of the Active bricks' rows once per move.
+    // Serial, in brick order: a scan of the Active bricks' rows.
     for (int64_t b = 0; b < ls.bricks.brickCount(); ++b) {
         if (!ls.bricks.active(b)) continue;
-        Vec3i lo, hi;
-        ls.bricks.cellRange(b, &lo, &hi);
-        const size_t first = s.cells.size();
-        float minTau = std::numeric_limits<float>::infinity();
-        for (int k = lo.z; k < hi.z; ++k)
-            for (int j = lo.y; j < hi.y; ++j) {
-                const int64_t c0 = phi.index(lo.x, j, k);
-                uint32_t iface = 0;
-                if (hi.x - lo.x == kBrickSize) {
-                    iface = inBandBits8(&phi[c0], h);
-                } else {
-                    for (int x = 0; x < hi.x - lo.x; ++x) iface |= uint32_t(std::abs(phi[c0 + x]) < h) << x;
-                }
-                for (; iface; iface &= iface - 1) {
-                    const int i = lo.x + __builtin_ctz(iface);
-                    Vec3 xs, n;
-                    if (!surfacePoint(phi, i, j, k, &xs, &n)) continue;
-                    const int64_t c = phi.index(i, j, k);
-                    s.cells.push_back(c);
-                    s.points.push_back(xs);
-                    s.normals.push_back(n);
-                    if (criticalShear) {
-                        s.tauC.push_back((*criticalShear)[c]);
-                        minTau = std::min(minTau, (*criticalShear)[c]);
-                    }
-                }
-            }
-        if (s.cells.size() == first) continue;
+        const size_t first = x.cells.size();
+        float minTau;
+        scanBrickSites(ls, criticalShear, b, nullptr, 0, 0, nullptr, false, &x, &minTau);
+        if (x.cells.size() == first) continue;
         s.bricks.push_back(b);
         s.begin.push_back(int64_t(first));
         s.brickTauC.push_back(minTau);
     }
-    s.begin.push_back(int64_t(s.cells.size()));
+    s.begin.push_back(int64_t(x.cells.size()));
+    s.cells.swap(x.cells);
+    s.points.swap(x.points);
+    s.normals.swap(x.normals);
+    s.tauC.swap(x.tauC);
+    recordBuiltActive(ls, &s);
+}
+
+void noteSpeedSitesChanged(const BrickMask& mask, SpeedSites* s) {
+    if (!s->valid || s->changed.size() != size_t(mask.brickCount())) return;
+    for (int64_t b = 0; b < mask.brickCount(); ++b)
+        if (mask.dirty(b)) s->changed[size_t(b)] = 1;
+}
+
+void updateSpeedSites(const LevelSet& ls, const ScalarGrid* criticalShear, SpeedSites* out) {
+    SpeedSites& s = *out;
+    const BrickMask& mask = ls.bricks;
+    const int64_t nb = mask.brickCount();
+    if (!s.valid || !(s.shape == ls.shape()) || s.mapped != (criticalShear != nullptr) ||
+        s.changed.size() != size_t(nb) || s.builtActive.size() != size_t(nb)) {
+        buildSpeedSites(ls, criticalShear, 0.0f, out);
+        return;
+    }
+    bool any = false;
+    for (int64_t b = 0; b < nb && !any; ++b)
+        any = s.changed[size_t(b)] || s.builtActive[size_t(b)] != (mask.active(b) ? 1 : 0);
+    if (!any) return;
+    // A brick whose flag changed is scanned anew, as a changed one.
+    for (int64_t b = 0; b < nb; ++b)
+        if (s.builtActive[size_t(b)] != (mask.active(b) ? 1 : 0)) s.changed[size_t(b)] = 1;
+    SpeedSites::Next& x = s.next;
+    const bool taps = s.taps.size() == s.cells.size() && s.tapped.size() == s.bricks.size();
+    x.cells.clear();
+    x.points.clear();
+    x.normals.clear();
+    x.tauC.clear();
+    x.bricks.clear();
+    x.begin.clear();
+    x.brickTauC.clear();
+    x.taps.clear();
+    x.tapped.clear();
+    const Vec3i nbr = mask.bricks();
+    uint8_t redo[kBrickSize * kBrickSize * kBrickSize];
+    size_t old = 0;  // the old slot of the next brick with sites
+    for (int64_t b = 0; b < nb; ++b) {
+        while (old < s.bricks.size() && s.bricks[old] < b) ++old;
+        if (!mask.active(b)) continue;
+        const bool hadSites = old < s.bricks.size() && s.bricks[old] == b;
+        const size_t first = x.cells.size();
+        float minTau = std::numeric_limits<float>::infinity();
+        uint8_t tapped = 0;
+        if (s.changed[size_t(b)]) {
+            scanBrickSites(ls, criticalShear, b, nullptr, 0, 0, nullptr, taps, &x, &minTau);
+        } else {
+            // The cells whose six neighbours reach into a changed brick: found again.
+            const Vec3i bc = mask.brickCoord(b);
+            bool touched = false;
+            std::memset(redo, 0, sizeof(redo));
+            for (int a = 0; a < 3; ++a)
+                for (int side = -1; side <= 1; side += 2) {
+                    Vec3i q = bc;
+                    q[a] += side;
+                    if (q[a] < 0 || q[a] >= nbr[a]) continue;
+                    if (!s.changed[size_t(mask.brickIndex(q.x, q.y, q.z))]) continue;
+                    touched = true;
+                    const int layer = side < 0 ? 0 : kBrickSize - 1;
+                    for (int u = 0; u < kBrickSize; ++u)
+                        for (int v = 0; v < kBrickSize; ++v) {
+                            Vec3i l;
+                            l[a] = layer;
+                            l[(a + 1) % 3] = u;
+                            l[(a + 2) % 3] = v;
+                            redo[l.x + kBrickSize * (l.y + kBrickSize * l.z)] = 1;
+                        }
+                }
+            if (!touched && hadSites) {
+                const size_t a0 = size_t(s.begin[old]), e0 = size_t(s.begin[old + 1]);
+                x.cells.insert(x.cells.end(), s.cells.begin() + a0, s.cells.begin() + e0);
+                x.points.insert(x.points.end(), s.points.begin() + a0, s.points.begin() + e0);
+                x.normals.insert(x.normals.end(), s.normals.begin() + a0, s.normals.begin() + e0);
+                if (s.mapped) x.tauC.insert(x.tauC.end(), s.tauC.begin() + a0, s.tauC.begin() + e0);
+                if (taps) x.taps.insert(x.taps.end(), s.taps.begin() + a0, s.taps.begin() + e0);
+                minTau = s.brickTauC[old];
+                tapped = taps ? s.tapped[old] : 0;
+            } else if (touched) {
+                const size_t a0 = hadSites ? size_t(s.begin[old]) : 0, e0 = hadSites ? size_t(s.begin[old + 1]) : 0;
+                scanBrickSites(ls, criticalShear, b, &s, a0, e0, redo, taps, &x, &minTau);
+                // (the copied taps are kept, the new sites' are found: the brick's taps again)
+            }
+            // (an untouched brick without sites has none now: its phi is as it was)
+        }
+        if (x.cells.size() == first) continue;
+        x.bricks.push_back(b);
+        x.begin.push_back(int64_t(first));
+        x.brickTauC.push_back(minTau);
+        if (taps) x.tapped.push_back(tapped);
+    }
+    x.begin.push_back(int64_t(x.cells.size()));
+    s.cells.swap(x.cells);
+    s.points.swap(x.points);
+    s.normals.swap(x.normals);
+    s.tauC.swap(x.tauC);
+    s.bricks.swap(x.bricks);
+    s.begin.swap(x.begin);
+    s.brickTauC.swap(x.brickTauC);
+    if (taps) {
+        s.taps.swap(x.taps);
+        s.tapped.swap(x.tapped);
+    } else {
+        s.tapped.clear();
+    }
+    recordBuiltActive(ls, &s);
 }
 
 float sampleSurfaceSpeeds(SpeedSites* sitesOut, const LevelSet& ls, const RigidBody& body,

@@ -183,11 +183,36 @@ struct SpeedSites {
     Transform tapPose, tapFrame;
     GridShape tapShapes[4];
     float tapCell = 0.0f;
+    // For updateSpeedSites: per brick of the grid, 1 where phi may differ from what the sites
+    // were found on (noteSpeedSitesChanged marks the Dirty bricks: World::remesh before the mesher
+    // clears them, and the sample itself), and the Active flags the sites were found with.
+    std::vector<uint8_t> changed;
+    std::vector<uint8_t> builtActive;
+    // updateSpeedSites' buffers (the new arrays, swapped in).
+    struct Next {
+        std::vector<int64_t> cells, bricks, begin;
+        std::vector<Vec3> points, normals;
+        std::vector<float> tauC, brickTauC;
+        std::vector<Tap> taps;
+        std::vector<uint8_t> tapped;
+    } next;
 };
 
 // Finds the sites of `ls` (tau_c from `criticalShear`, co-located, or `uniformTauC` when null).
 void buildSpeedSites(const LevelSet& ls, const ScalarGrid* criticalShear, float uniformTauC,
                      SpeedSites* sites);
+
+// Marks the bricks flagged Dirty in `mask` as changed since the sites were found (nothing when
+// the sites are not valid for mask's brick count).
+void noteSpeedSitesChanged(const BrickMask& mask, SpeedSites* sites);
+
+// The sites of `ls` again, bitwise what buildSpeedSites gives, when phi changed only in the
+// bricks marked changed since they were found (noteSpeedSitesChanged) and tau_c not at all: the
+// bricks marked and those whose Active flag changed are scanned again; in the others only the
+// cells next to a marked brick (a site's normal reads its six neighbours) are found again, every
+// other site (and a static body's taps) copied. sites must be valid for ls's shape and
+// `criticalShear` (else it is buildSpeedSites).
+void updateSpeedSites(const LevelSet& ls, const ScalarGrid* criticalShear, SpeedSites* sites);
 
 // Deposition's inputs for a sample (computeDepositionSpeed's arguments).
 struct DepositionSampling {

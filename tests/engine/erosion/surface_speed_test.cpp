@@ -315,5 +315,91 @@ TEST(DepositionSpeed, SettlingFluxOnUpwardFaces) {
     EXPECT_NEAR(st.maxFlux, conc * us * hinder, 0.01 * conc * us * hinder);
 }
 
+
+// updateSpeedSites (the sites found again only in the bricks that changed and the cells next to
+// them) against a new buildSpeedSites after a dent is carved into a sphere across brick borders
+// (the cells next to it in the unchanged bricks get new normals) and the band is re-flagged: the
+// same sites, points, normals, tau_c and bricks, bit for bit; with no brick marked nothing changes.
+TEST(SpeedSites, AnUpdateFindsTheSameSitesAsANewBuild) {
+    const GridShape shape = gridOf(Vec3i(40, 40, 40), kH);
+    const Vec3 c(0.2f, 0.2f, 0.2f);
+    LevelSet ls = makeLevelSet(shape, [&](const Vec3& p) { return glm::length(p - c) - 0.12f; });
+    ScalarGrid tau(shape, 0.0f);
+    for (int64_t q = 0; q < tau.cellCount(); ++q) tau[q] = 1.0f + 0.01f * float(q % 97);
+    SpeedSites sites;
+    buildSpeedSites(ls, &tau, 0.0f, &sites);
+    const std::vector<int64_t> first = sites.cells;
+    ls.bricks.clearAll(BrickMask::Dirty);
+    noteSpeedSitesChanged(ls.bricks, &sites);
+    updateSpeedSites(ls, &tau, &sites);  // nothing marked: the same
+    EXPECT_TRUE(sites.cells == first);
+    // A dent of radius 0.05 m at the sphere's +x pole (x = 0.32 m, 32 cells: a brick border).
+    const Vec3 d(0.32f, 0.2f, 0.2f);
+    const float w = ls.bandWidth();
+    int64_t changedCells = 0;
+    for (int k = 0; k < shape.size.z; ++k)
+        for (int j = 0; j < shape.size.y; ++j)
+            for (int i = 0; i < shape.size.x; ++i) {
+                const Vec3 p = shape.cellCenter(i, j, k);
+                const float v = std::clamp(std::max(glm::length(p - c) - 0.12f, 0.05f - glm::length(p - d)), -w, w);
+                if (v != ls.phi.at(i, j, k)) {
+                    ls.phi.at(i, j, k) = v;
+                    ls.bricks.set(ls.bricks.brickIndex(i / kBrickSize, j / kBrickSize, k / kBrickSize),
+                                  BrickMask::Dirty);
+                    ++changedCells;
+                }
+            }
+    ls.updateActiveBricks();
+    noteSpeedSitesChanged(ls.bricks, &sites);
+    updateSpeedSites(ls, &tau, &sites);
+    SpeedSites fresh;
+    buildSpeedSites(ls, &tau, 0.0f, &fresh);
+    int64_t dirty = 0, moved = 0;
+    for (int64_t b = 0; b < ls.bricks.brickCount(); ++b) dirty += ls.bricks.dirty(b);
+    for (size_t q = 0; q < std::min(first.size(), fresh.cells.size()); ++q) moved += first[q] != fresh.cells[q];
+    std::printf("sites %zu before, %zu after (a new build %zu); %lld cells in %lld bricks changed\n", first.size(),
+                sites.cells.size(), fresh.cells.size(), (long long)changedCells, (long long)dirty);
+    EXPECT_GT(changedCells, 0);
+    EXPECT_GT(moved, 0);
+    EXPECT_TRUE(sites.cells == fresh.cells);
+    EXPECT_TRUE(sites.points == fresh.points);
+    EXPECT_TRUE(sites.normals == fresh.normals);
+    EXPECT_TRUE(sites.tauC == fresh.tauC);
+    EXPECT_TRUE(sites.bricks == fresh.bricks);
+    EXPECT_TRUE(sites.begin == fresh.begin);
+    EXPECT_TRUE(sites.brickTauC == fresh.brickTauC);
+
+    // One brick's phi scaled by 1.25 (the brick at the dent's rim, x 32-39: the cells at x = 31
+    // of the brick before it read it): only that brick is marked, yet its neighbours' sites next
+    // to it get new normals, which the update must find again.
+    ls.bricks.clearAll(BrickMask::Dirty);
+    const int64_t B = ls.bricks.brickIndex(4, 2, 2);
+    Vec3i lo, hi;
+    ls.bricks.cellRange(B, &lo, &hi);
+    for (int k = lo.z; k < hi.z; ++k)
+        for (int j = lo.y; j < hi.y; ++j)
+            for (int i = lo.x; i < hi.x; ++i) ls.phi.at(i, j, k) = std::clamp(1.25f * ls.phi.at(i, j, k), -w, w);
+    ls.bricks.set(B, BrickMask::Dirty);
+    const SpeedSites before = sites;
+    noteSpeedSitesChanged(ls.bricks, &sites);
+    updateSpeedSites(ls, &tau, &sites);
+    buildSpeedSites(ls, &tau, 0.0f, &fresh);
+    ASSERT_EQ(before.cells, fresh.cells);  // (the same cells: only normals and points move)
+    int64_t outside = 0;  // sites outside brick B whose normal changed
+    for (size_t q = 0; q < fresh.cells.size(); ++q) {
+        const Vec3i cell(int(fresh.cells[q] % shape.size.x), int((fresh.cells[q] / shape.size.x) % shape.size.y),
+                         int(fresh.cells[q] / (int64_t(shape.size.x) * shape.size.y)));
+        const bool inB = cell.x >= lo.x && cell.x < hi.x && cell.y >= lo.y && cell.y < hi.y && cell.z >= lo.z &&
+                         cell.z < hi.z;
+        outside += !inB && !(before.normals[q] == fresh.normals[q]);
+    }
+    std::printf("one brick scaled: %lld sites outside it got new normals\n", (long long)outside);
+    EXPECT_GT(outside, 0);
+    EXPECT_TRUE(sites.cells == fresh.cells);
+    EXPECT_TRUE(sites.points == fresh.points);
+    EXPECT_TRUE(sites.normals == fresh.normals);
+    EXPECT_TRUE(sites.brickTauC == fresh.brickTauC);
+}
+
 }  // namespace
 }  // namespace corrode
