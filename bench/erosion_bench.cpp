@@ -147,12 +147,15 @@ void BM_CastleErosionOverhead(benchmark::State& state) {
 
 // Args: threads (2, the target's machine; 1, less sensitive to a loaded machine), the erosion's
 // sample interval and move interval (0: the scene's, the default 2 and 2, the speeds sampled and
-// the surfaces moved every second step; 4, 16: the fast setting). With the surfaces moved every 8
-// or 16 steps the step median shows a step without a move: use the mean.
+// the surfaces moved every second step; 4, 16: the fast setting; 4, 4: sampled and moved every
+// fourth step, within ~3% of every step on the castle and the shore, scripts/erosion-intervals.sh).
+// With the surfaces moved every 4, 8 or 16 steps the step median shows a step without a move: use
+// the mean.
 BENCHMARK(BM_CastleErosionOverhead)
     ->Args({2, 0, 0})
     ->Args({2, 4, 16})
     ->Args({1, 4, 16})
+    ->Args({1, 4, 4})
     ->Iterations(64)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
