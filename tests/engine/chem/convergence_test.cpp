@@ -171,7 +171,7 @@ std::vector<double> runShot(int resolution, float dt, const std::vector<double>&
         for (; step < until; ++step) {
             corrodeSolid(mat, set, AdvectSettings{}, s.density, dt, &s.ls, &s.chem, &s.scratch, &s.ledger, nullptr);
             if (hottest)
-                for (float t : s.chem.temperature.data()) *hottest = std::max(*hottest, double(t));
+                for (float temp : s.chem.temperature.data()) *hottest = std::max(*hottest, double(temp));
         }
         out.push_back(s.ledger.total.metalRemoved);
     }
