@@ -37,6 +37,7 @@ int main(int argc, char** argv) {
     if (const char* e = std::getenv("RELAX_IT")) settings.relaxIterations = std::atoi(e);
     if (const char* e = std::getenv("HERTZ")) settings.contactHertz = float(std::atof(e));
     if (const char* e = std::getenv("MAX_CONTACTS")) settings.maxContactsPerPair = std::atoi(e);
+    if (const char* e = std::getenv("BLOCK")) settings.blockNormals = std::atoi(e) != 0;
     std::vector<RigidBody> bodies;
     const int seed = std::getenv("TOWER_SEED") ? std::atoi(std::getenv("TOWER_SEED")) : 0;
     for (int k = 0; k < 10; ++k) {

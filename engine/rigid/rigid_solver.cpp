@@ -1442,6 +1442,38 @@ void RigidSolver::prepareContacts(const RigidSettings& settings, float h,
             }
         }
     }
+    // Blocks: a pair's contacts (consecutive) get their normal mass matrix, fixed for the step:
+    // K_ij = (1/mA + 1/mB) n_i.n_j + (rA_i x n_i).IA^-1 (rA_j x n_j) + (rB_i x n_i).IB^-1 (rB_j x n_j).
+    mBlockK.clear();
+    for (size_t c0 = 0; c0 < mContacts.size();) {
+        size_t c1 = c0 + 1;
+        while (c1 < mContacts.size() && mContacts[c1].bodyA == mContacts[c0].bodyA &&
+               mContacts[c1].bodyB == mContacts[c0].bodyB)
+            ++c1;
+        const int n = int(c1 - c0);
+        for (size_t k = c0; k < c1; ++k) mContacts[k].blockCount = 0;
+        if (settings.blockNormals && n >= 2 && n <= kBlockMax) {
+            RigidContact* cs = &mContacts[c0];
+            const SolverBody& a = mSolverBodies[size_t(cs[0].bodyA)];
+            const SolverBody& b = cs[0].bodyB == kGround ? kGroundBody : mSolverBodies[size_t(cs[0].bodyB)];
+            Vec3 ca[kBlockMax], cb[kBlockMax], ia[kBlockMax], ib[kBlockMax];
+            for (int i = 0; i < n; ++i) {
+                ca[i] = glm::cross(cs[i].armA, cs[i].normal);
+                cb[i] = glm::cross(cs[i].armB, cs[i].normal);
+                ia[i] = a.invInertia * ca[i];
+                ib[i] = b.invInertia * cb[i];
+            }
+            cs[0].blockOffset = uint32_t(mBlockK.size());
+            cs[0].blockCount = n;
+            mBlockK.resize(mBlockK.size() + size_t(n * n));
+            float* K = mBlockK.data() + cs[0].blockOffset;
+            for (int i = 0; i < n; ++i)
+                for (int j = 0; j <= i; ++j)  // exactly symmetric: the LCP reads both halves
+                    K[i * n + j] = K[j * n + i] = (a.invMass + b.invMass) * glm::dot(cs[i].normal, cs[j].normal) +
+                                                  glm::dot(ca[i], ia[j]) + glm::dot(cb[i], ib[j]);
+        }
+        c0 = c1;
+    }
 }
 
 void RigidSolver::buildSolveIslands() {
@@ -1649,6 +1681,16 @@ void RigidSolver::solveContacts(const RigidSettings& settings, float h, bool use
         const SolverBody& a = mSolverBodies[size_t(c.bodyA)];
         const bool bActive = c.bodyB != kGround && mSolverBodies[size_t(c.bodyB)].active;
         if (!a.active && !bActive) continue;
+        // A pair's contacts solved jointly (RigidSettings::blockNormals): the run of its contacts
+        // in this list, consecutive in mContacts.
+        const int len = c.blockCount;
+        if (len >= 2 && ci + size_t(len) <= count && contactIdx[ci + size_t(len) - 1] == contactIdx[ci] + uint32_t(len) - 1 &&
+            solveBlock(settings, invH, useBias, &c, len)) {
+            if (!split)
+                for (int k = 0; k < len; ++k) frictionAndRolling(settings, &c + k);
+            ci += size_t(len) - 1;
+            continue;
+        }
         // Current separation, linearised about detection: the material points that met at
         // `point` have moved apart by (pA - pB) since.
         const Vec3 pA = a.com + a.rotationMatrix * c.localArmA;
@@ -1684,6 +1726,160 @@ void RigidSolver::solveContacts(const RigidSettings& settings, float h, bool use
     }
     if (!split) return;
     for (size_t ci = 0; ci < count; ++ci) frictionAndRolling(settings, &mContacts[contactIdx[ci]]);
+}
+
+namespace {
+
+// The LCP x >= 0, w = A x - r >= 0, x.w = 0 for a small symmetric positive definite A (n x n,
+// row-major, n <= 8): the bound-constrained QP min x.A x / 2 - r.x, x >= 0, by the primal active
+// set method (Nocedal and Wright, 16.5) from the feasible x (in: the current impulses). Each round
+// solves A_FF y_F = r_F on the free rows F (Cholesky); when y_F >= 0 it is taken and the bound row
+// of most negative w is freed (done when none is negative), else x steps towards y until a free row
+// reaches 0, which joins the bounds. False when it has not settled in 4 n + 4 rounds or a
+// sub-matrix is not positive (the caller then solves the rows one by one).
+bool solveSmallLcp(const double* A, const double* r, int n, double* x) {
+    bool freeRow[8];
+    double scale = 0.0;
+    for (int i = 0; i < n; ++i) {
+        x[i] = std::max(x[i], 0.0);
+        freeRow[i] = x[i] > 0.0;
+        scale = std::max(scale, std::abs(r[i]));
+    }
+    const double tol = 1e-9 * scale;
+    for (int round = 0; round < 4 * n + 4; ++round) {
+        int idx[8], m = 0;
+        for (int i = 0; i < n; ++i)
+            if (freeRow[i]) idx[m++] = i;
+        double y[8];
+        if (m > 0) {
+            double L[64];
+            for (int p = 0; p < m; ++p) {
+                for (int q = 0; q <= p; ++q) {
+                    double sum = A[idx[p] * n + idx[q]];
+                    for (int k = 0; k < q; ++k) sum -= L[p * 8 + k] * L[q * 8 + k];
+                    if (p == q) {
+                        if (!(sum > 0.0)) return false;
+                        L[p * 8 + p] = std::sqrt(sum);
+                    } else {
+                        L[p * 8 + q] = sum / L[q * 8 + q];
+                    }
+                }
+            }
+            for (int p = 0; p < m; ++p) {
+                double sum = r[idx[p]];
+                for (int k = 0; k < p; ++k) sum -= L[p * 8 + k] * y[k];
+                y[p] = sum / L[p * 8 + p];
+            }
+            for (int p = m - 1; p >= 0; --p) {
+                double sum = y[p];
+                for (int k = p + 1; k < m; ++k) sum -= L[k * 8 + p] * y[k];
+                y[p] = sum / L[p * 8 + p];
+            }
+        }
+        // Step towards y; blocked by the first free row to reach its bound.
+        double alpha = 1.0;
+        int block = -1;
+        for (int p = 0; p < m; ++p) {
+            const int i = idx[p];
+            if (y[p] < 0.0) {
+                const double t = x[i] / (x[i] - y[p]);
+                if (t < alpha) {
+                    alpha = t;
+                    block = i;
+                }
+            }
+        }
+        for (int p = 0; p < m; ++p) x[idx[p]] += alpha * (y[p] - x[idx[p]]);
+        if (block >= 0) {
+            x[block] = 0.0;
+            freeRow[block] = false;
+            continue;
+        }
+        // At the minimum on F: free the bound row whose w is most negative, if any.
+        int worst = -1;
+        double low = -tol;
+        for (int j = 0; j < n; ++j) {
+            if (freeRow[j]) continue;
+            double w = -r[j];
+            for (int p = 0; p < m; ++p) w += A[j * n + idx[p]] * x[idx[p]];
+            if (w < low) {
+                low = w;
+                worst = j;
+            }
+        }
+        if (worst < 0) return true;
+        freeRow[worst] = true;
+    }
+    return false;
+}
+
+// The damping of a block's change of load, relative to each row's K_ii (see solveBlock): 1e-4
+// to 1e-7 give the same tower (corrode_tower_probe), 1e-3 lets it lean 3 mm.
+constexpr double kBlockDamping = 1e-4;
+
+}  // namespace
+
+bool RigidSolver::solveBlock(const RigidSettings& settings, float invH, bool useBias, RigidContact* cs, int n) {
+    const float* K = mBlockK.data() + cs[0].blockOffset;
+    SolverBody& a = mSolverBodies[size_t(cs[0].bodyA)];
+    const bool hasB = cs[0].bodyB != kGround;
+    double A[64], r[8], x[8];
+    for (int i = 0; i < n; ++i) {
+        const RigidContact& c = cs[i];
+        // The row's target as in solveContacts: speculative, rigid within the slop, or soft.
+        const Vec3 pA = a.com + a.rotationMatrix * c.localArmA;
+        Vec3 pB = c.point;
+        if (hasB) {
+            const SolverBody& b = mSolverBodies[size_t(c.bodyB)];
+            pB = b.com + b.rotationMatrix * c.localArmB;
+        }
+        const float s = c.separation + glm::dot(c.normal, pA - pB);
+        float bias = 0.0f, massScale = 1.0f, impulseScale = 0.0f;
+        if (s > 0.0f) {
+            bias = s * invH;
+        } else if (useBias && s < -settings.slop) {
+            bias = std::max(c.biasRate * (s + settings.slop), -settings.maxPushOutSpeed);
+            massScale = c.massScale;
+            impulseScale = c.impulseScale;
+        }
+        const float vn = glm::dot(relativeVelocity(c), c.normal);
+        double ri = -double(vn) - double(bias);
+        for (int j = 0; j < n; ++j) {
+            A[i * n + j] = double(K[i * n + j]);
+            ri += double(K[i * n + j]) * double(cs[j].normalImpulse);
+        }
+        // The soft row (Box2D's massScale / impulseScale for one point): (K_ii / a2) of compliance,
+        // a2 = massScale / impulseScale, which lets the accumulated impulse relax; plus a small
+        // damping of the change on every row (on both sides: no leak), so that a face's coplanar
+        // points (K singular) share a change of load by the least-norm split.
+        const double damp = double(K[i * n + i]) * kBlockDamping;
+        r[i] = ri + damp * double(c.normalImpulse);
+        A[i * n + i] += double(K[i * n + i]) * (double(impulseScale) / double(massScale)) + damp;
+    }
+    for (int i = 0; i < n; ++i) x[i] = double(cs[i].normalImpulse);
+    if (!solveSmallLcp(A, r, n, x)) return false;
+    Vec3 p(0.0f), la(0.0f), lb(0.0f);
+    for (int i = 0; i < n; ++i) {
+        RigidContact& c = cs[i];
+        const float total = float(x[i]);
+        const float delta = total - c.normalImpulse;
+        c.normalImpulse = total;
+        c.maxNormalImpulse = std::max(c.maxNormalImpulse, total);
+        const Vec3 pi = c.normal * delta;
+        p += pi;
+        la += glm::cross(c.armA, pi);
+        lb += glm::cross(c.armB, pi);
+    }
+    if (a.active) {
+        a.v += a.invMass * p;
+        a.w += a.invInertia * la;
+    }
+    if (hasB && mSolverBodies[size_t(cs[0].bodyB)].active) {
+        SolverBody& b = mSolverBodies[size_t(cs[0].bodyB)];
+        b.v -= b.invMass * p;
+        b.w -= b.invInertia * lb;
+    }
+    return true;
 }
 
 void RigidSolver::frictionAndRolling(const RigidSettings& settings, RigidContact* cp) {

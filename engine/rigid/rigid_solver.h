@@ -107,6 +107,9 @@ struct RigidSettings {
                                         // 20 left it off because pillars_acid's bar then did not
                                         // split: the cause was the liquid contact, which missed
                                         // sub-cell ligaments; world_liquid_chem.cpp, liquidCellAt.)
+    bool blockNormals = true;           // true: the normal impulses of a pair's contacts (2 to
+                                        // kBlockMax points) are solved jointly, an exact small LCP
+                                        // (see RigidSolver::solveBlock); false: point by point
     float contactHertz = 30.0f;         // Hz, stiffness of the push-out spring (capped at a
                                         // quarter of the sub-step rate), [10, 60]
     float contactDampingRatio = 10.0f;  // push-out spring damping ratio, [1, 20]
@@ -216,6 +219,8 @@ struct RigidContact {
     float friction = 0.0f, restitution = 0.0f;
     float biasRate = 0.0f, massScale = 1.0f, impulseScale = 0.0f;  // soft push-out
     float approachSpeed = 0.0f;  // m/s, v_n before the step
+    uint32_t blockOffset = 0;    // on a pair's first contact: its block's K in the solver's scratch
+    int blockCount = 0;          // on a pair's first contact: the pair's contacts solved jointly (0: none)
 };
 
 class RigidSolver {
@@ -379,6 +384,13 @@ private:
     void solveContacts(const RigidSettings& settings, float h, bool useBias,
                        const uint32_t* contactIdx, size_t count);
     void frictionAndRolling(const RigidSettings& settings, RigidContact* c);  // one contact's
+    // The normal impulses of one pair's n consecutive contacts (2 <= n <= kBlockMax) solved
+    // together: the LCP x >= 0, (K + G) x - r >= 0, complementary, with K the pair's normal
+    // mass matrix (fixed in the step, mBlockK), G the soft rows' compliance and r each row's
+    // target; false when the active-set search does not settle (the caller solves them point
+    // by point).
+    bool solveBlock(const RigidSettings& settings, float invH, bool useBias, RigidContact* cs, int n);
+    static constexpr int kBlockMax = 8;
     void applyRestitution(const RigidSettings& settings, int iterations, const uint32_t* contactIdx,
                           size_t count);
     // Colours the pairs of one island's contacts (see step()): mColourStart (per colour, the
@@ -440,6 +452,7 @@ private:
     std::vector<RigidContact> mContacts;
     std::vector<CachedImpulse> mCache;  // last step's impulses, sorted by pair of ids (a, b)
     std::vector<uint8_t> mCacheUsed;    // per cached impulse: already inherited this step
+    std::vector<float> mBlockK;         // the blocks' normal mass matrices K (n x n, row-major)
     std::vector<RigidBody> mBackup;     // pre-step state, restored for non-finite bodies
     bool mReferenceNarrowPhase = false;  // setReferenceNarrowPhase
 };
