@@ -53,18 +53,24 @@ std::vector<RigidBody> pileStart(const TestBox& box) {
     return bodies;
 }
 
-// Ten boxes (20 x 10 x 16 cm, 2 cm cells) stacked exactly, sleep off, for 10 s: the largest
+// Ten boxes (20 x 10 x 16 cm, 2 cm cells) stacked exactly (seed 0) or each shifted sideways by up
+// to 0.1 mm (seed k > 0: corrode_tower_probe's TOWER_SEED), sleep off, for 10 s: the largest
 // sideways drift of any box and the deepest sink of a box into the one below (or the ground).
-void runTower(int substeps, bool reuse, float* drift, float* sink, float* topRise, bool normalsFirst = true) {
+void runTower(int substeps, bool reuse, float* drift, float* sink, float* topRise, bool blockNormals = true,
+              int seed = 0) {
     const TestBox box(Vec3(0.0f), Vec3(0.1f, 0.05f, 0.08f), 0.02f);
     const std::vector<RigidShape> shapes(10, box.shape());
     RigidSettings settings;
-    settings.normalsFirst = normalsFirst;
+    settings.blockNormals = blockNormals;
     settings.allowSleep = false;
     settings.substeps = substeps;
     settings.reuseContacts = reuse;
     std::vector<RigidBody> bodies;
-    for (int k = 0; k < 10; ++k) bodies.push_back(box.body(kDensity, Vec3(0.0f, 0.05f + 0.1f * float(k), 0.0f)));
+    for (int k = 0; k < 10; ++k) {
+        const float jx = seed ? 1e-4f * std::sin(float(seed * 13 + k * 7)) : 0.0f;
+        const float jz = seed ? 1e-4f * std::cos(float(seed * 17 + k * 3)) : 0.0f;
+        bodies.push_back(box.body(kDensity, Vec3(jx, 0.05f + 0.1f * float(k), jz)));
+    }
     const std::vector<RigidBody> start = bodies;
     RigidSolver solver;
     RigidStats stats;
@@ -83,21 +89,38 @@ void runTower(int substeps, bool reuse, float* drift, float* sink, float* topRis
 }
 
 TEST(RigidStacking, TowerOfTenBoxesStandsTenSecondsWithinTwoMillimetres) {
-    // A tower this tall needs more sub-steps than the default 4: with 4 the sequential impulses
-    // let it lean within the first steps, as the weight comes onto the lower boxes (printed; about
-    // 7 mm with contact reuse and RigidSettings::normalsFirst, 13 mm contact by contact).
+    // At the default 4 sub-steps. Solved point by point (RigidSettings::blockNormals off) the
+    // tower leans within the first steps, as the weight comes onto the lower boxes (printed: about
+    // 7 mm from the exact stack); with each pair's normal impulses solved jointly the exact stack
+    // stays straight, and a start shifted by up to 0.1 mm sways 1-3 mm in the first 0.3 s, then
+    // settles (the median of the five shifts is checked).
     const float halfCell = 0.5f * 0.02f;
     float drift = 0, sink = 0, rise = 0;
-    for (bool reuse : {false, true}) {
-        runTower(4, reuse, &drift, &sink, &rise);
-        std::printf("tower, 4 sub-steps, reuse %d: drift %.3g mm, sink %.3g mm (not checked)\n", int(reuse),
-                    1e3 * drift, 1e3 * sink);
-    }
-    runTower(4, true, &drift, &sink, &rise, /*normalsFirst=*/false);
-    std::printf("tower, 4 sub-steps, contact by contact: drift %.3g mm, sink %.3g mm (not checked)\n", 1e3 * drift,
+    runTower(4, true, &drift, &sink, &rise, /*blockNormals=*/false);
+    std::printf("tower, 4 sub-steps, point by point: drift %.3g mm, sink %.3g mm (not checked)\n", 1e3 * drift,
                 1e3 * sink);
-    runTower(12, true, &drift, &sink, &rise);
-    std::printf("tower, 12 sub-steps: largest sideways drift %.3g mm (limit 2), deepest sink %.3g mm "
+    runTower(4, false, &drift, &sink, &rise);
+    std::printf("tower, 4 sub-steps, no contact reuse: drift %.3g mm, sink %.3g mm (not checked)\n", 1e3 * drift,
+                1e3 * sink);
+    runTower(4, true, &drift, &sink, &rise);
+    std::printf("tower, 4 sub-steps: largest sideways drift %.3g mm (limit 2), deepest sink %.3g mm (limit %.3g), "
+                "top box moved %.3g mm vertically\n",
+                1e3 * drift, 1e3 * sink, 1e3 * halfCell, 1e3 * rise);
+    EXPECT_LT(drift, 0.002f);
+    EXPECT_LT(sink, halfCell);
+    EXPECT_GT(rise, -halfCell);
+    std::vector<float> drifts;
+    for (int seed = 1; seed <= 5; ++seed) {
+        runTower(4, true, &drift, &sink, &rise, true, seed);
+        drifts.push_back(drift);
+        std::printf("tower, 4 sub-steps, start shift %d: drift %.3g mm, sink %.3g mm\n", seed, 1e3 * drift, 1e3 * sink);
+        EXPECT_LT(sink, halfCell);
+    }
+    std::sort(drifts.begin(), drifts.end());
+    std::printf("tower, 4 sub-steps, start shifts: median drift %.3g mm (limit 2)\n", 1e3 * drifts[2]);
+    EXPECT_LT(drifts[2], 0.002f);
+    runTower(12, true, &drift, &sink, &rise, true, 1);
+    std::printf("tower, 12 sub-steps, start shift 1: largest sideways drift %.3g mm (limit 2), deepest sink %.3g mm "
                 "(limit %.3g), top box moved %.3g mm vertically\n",
                 1e3 * drift, 1e3 * sink, 1e3 * halfCell, 1e3 * rise);
     EXPECT_LT(drift, 0.002f);
