@@ -1674,7 +1674,8 @@ void RigidSolver::solveContacts(const RigidSettings& settings, float h, bool use
     // sub-steps 0.70 mm, not 1.25), and the 1000-sphere pile sleeps sooner. The relax sweeps stay
     // contact by contact: split there too, a flat landing at 3 m/s slid 2.4 mm sideways (0.6 mm
     // contact by contact; Contact.DroppedBoxComesToRestWithoutSinking), its friction applied
-    // only after every normal impulse of the impact had turned the box.
+    // only after every normal impulse of the impact had turned the box. With
+    // RigidSettings::blockNormals a pair's normals are one step (solveBlock), its friction after.
     const bool split = settings.normalsFirst && useBias;
     for (size_t ci = 0; ci < count; ++ci) {
         RigidContact& c = mContacts[contactIdx[ci]];

@@ -49,7 +49,11 @@
 //   3. solve     - warm start, then sequential impulses (Catto 2005) against the current gap s
 //                  (detection gap plus the bodies' motion since): v_n >= -s/h for s > 0
 //                  (speculative), a soft spring pushing out penetration beyond slop; Coulomb
-//                  friction clamped to the disc |lambda_t| <= mu lambda_n.
+//                  friction clamped to the disc |lambda_t| <= mu lambda_n. A pair's normal
+//                  impulses (2 to kBlockMax contacts, RigidSettings::blockNormals) are solved
+//                  together, an exact small LCP on the pair's normal mass matrix (the block
+//                  solver of Box2D v2 for two points, here for a face's corners and more): the
+//                  order of a face's points no longer decides which corner takes the load.
 //   4. position  - semi-implicit Euler: com += v h; q += h/2 (0, w) q, normalised.
 //   5. relax     - the same sweeps without the push-out bias, so position correction leaves no
 //                  velocity behind (resting bodies neither sink nor jitter).
@@ -102,14 +106,18 @@ struct RigidSettings {
     bool normalsFirst = true;           // true: each biased sweep solves every contact's normal
                                         // impulse, then every friction and rolling impulse (the
                                         // relax sweeps, and false: contact by contact); a stack
-                                        // leans less (the 10-box tower at 4 sub-steps 7.0 mm, not
-                                        // 13.2) and the 1000-sphere pile sleeps sooner. (Session
+                                        // leans less (point by point, the 10-box tower at 4
+                                        // sub-steps 7.0 mm, not 13.2) and the 1000-sphere pile
+                                        // sleeps sooner. (Session
                                         // 20 left it off because pillars_acid's bar then did not
                                         // split: the cause was the liquid contact, which missed
                                         // sub-cell ligaments; world_liquid_chem.cpp, liquidCellAt.)
     bool blockNormals = true;           // true: the normal impulses of a pair's contacts (2 to
                                         // kBlockMax points) are solved jointly, an exact small LCP
-                                        // (see RigidSolver::solveBlock); false: point by point
+                                        // (see RigidSolver::solveBlock); false: point by point.
+                                        // The 10-box tower at 4 sub-steps (corrode_tower_probe):
+                                        // 0.0002 mm from the exact stack (7.05 point by point),
+                                        // 0.9-2.8 mm from 0.1 mm start shifts (6.6-13.8)
     float contactHertz = 30.0f;         // Hz, stiffness of the push-out spring (capped at a
                                         // quarter of the sub-step rate), [10, 60]
     float contactDampingRatio = 10.0f;  // push-out spring damping ratio, [1, 20]
