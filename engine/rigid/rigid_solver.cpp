@@ -1463,17 +1463,19 @@ void RigidSolver::prepareContacts(const RigidSettings& settings, float h,
                 ia[i] = a.invInertia * ca[i];
                 ib[i] = b.invInertia * cb[i];
             }
-            cs[0].blockOffset = uint32_t(mBlockK.size());
+            cs[0].blockOffset = uint32_t(mBlockK.size() / 64);
             cs[0].blockCount = n;
-            mBlockK.resize(mBlockK.size() + size_t(n * n));
-            float* K = mBlockK.data() + cs[0].blockOffset;
+            mBlockK.resize(mBlockK.size() + 64);
+            float* K = mBlockK.data() + size_t(cs[0].blockOffset) * 64;
             for (int i = 0; i < n; ++i)
                 for (int j = 0; j <= i; ++j)  // exactly symmetric: the LCP reads both halves
-                    K[i * n + j] = K[j * n + i] = (a.invMass + b.invMass) * glm::dot(cs[i].normal, cs[j].normal) +
+                    K[i * 8 + j] = K[j * 8 + i] = (a.invMass + b.invMass) * glm::dot(cs[i].normal, cs[j].normal) +
                                                   glm::dot(ca[i], ia[j]) + glm::dot(cb[i], ib[j]);
         }
         c0 = c1;
     }
+    mBlockL.resize(mBlockK.size());
+    mBlockKey.assign(mBlockK.size() / 64, 0u);
 }
 
 void RigidSolver::buildSolveIslands() {
@@ -1738,7 +1740,8 @@ namespace {
 // of most negative w is freed (done when none is negative), else x steps towards y until a free row
 // reaches 0, which joins the bounds. False when it has not settled in 4 n + 4 rounds or a
 // sub-matrix is not positive (the caller then solves the rows one by one).
-bool solveSmallLcp(const double* A, const double* r, int n, double* x) {
+bool solveSmallLcp(const double* A, const double* r, int n, uint32_t softMask, double* L, uint32_t* key,
+                   double* x) {
     bool freeRow[8];
     double scale = 0.0;
     for (int i = 0; i < n; ++i) {
@@ -1749,32 +1752,42 @@ bool solveSmallLcp(const double* A, const double* r, int n, double* x) {
     const double tol = 1e-9 * scale;
     for (int round = 0; round < 4 * n + 4; ++round) {
         int idx[8], m = 0;
+        uint32_t freeMask = 0;
         for (int i = 0; i < n; ++i)
-            if (freeRow[i]) idx[m++] = i;
+            if (freeRow[i]) {
+                idx[m++] = i;
+                freeMask |= 1u << i;
+            }
         double y[8];
         if (m > 0) {
-            double L[64];
-            for (int p = 0; p < m; ++p) {
-                for (int q = 0; q <= p; ++q) {
-                    double sum = A[idx[p] * n + idx[q]];
-                    for (int k = 0; k < q; ++k) sum -= L[p * 8 + k] * L[q * 8 + k];
-                    if (p == q) {
-                        if (!(sum > 0.0)) return false;
-                        L[p * 8 + p] = std::sqrt(sum);
-                    } else {
-                        L[p * 8 + q] = sum / L[q * 8 + q];
+            // L (row p at L + 8 p, its diagonal inverted) is kept for the block: A_FF is the same
+            // while the free and the soft rows are, so the factor is the same bits.
+            const uint32_t want = 0x80000000u | freeMask | (softMask << 8);
+            if (*key != want) {
+                *key = 0;
+                for (int p = 0; p < m; ++p) {
+                    for (int q = 0; q <= p; ++q) {
+                        double sum = A[idx[p] * 8 + idx[q]];
+                        for (int k = 0; k < q; ++k) sum -= L[p * 8 + k] * L[q * 8 + k];
+                        if (p == q) {
+                            if (!(sum > 0.0)) return false;
+                            L[p * 8 + p] = 1.0 / std::sqrt(sum);
+                        } else {
+                            L[p * 8 + q] = sum * L[q * 8 + q];
+                        }
                     }
                 }
+                *key = want;
             }
             for (int p = 0; p < m; ++p) {
                 double sum = r[idx[p]];
                 for (int k = 0; k < p; ++k) sum -= L[p * 8 + k] * y[k];
-                y[p] = sum / L[p * 8 + p];
+                y[p] = sum * L[p * 8 + p];
             }
             for (int p = m - 1; p >= 0; --p) {
                 double sum = y[p];
                 for (int k = p + 1; k < m; ++k) sum -= L[k * 8 + p] * y[k];
-                y[p] = sum / L[p * 8 + p];
+                y[p] = sum * L[p * 8 + p];
             }
         }
         // Step towards y; blocked by the first free row to reach its bound.
@@ -1802,7 +1815,7 @@ bool solveSmallLcp(const double* A, const double* r, int n, double* x) {
         for (int j = 0; j < n; ++j) {
             if (freeRow[j]) continue;
             double w = -r[j];
-            for (int p = 0; p < m; ++p) w += A[j * n + idx[p]] * x[idx[p]];
+            for (int p = 0; p < m; ++p) w += A[j * 8 + idx[p]] * x[idx[p]];
             if (w < low) {
                 low = w;
                 worst = j;
@@ -1821,7 +1834,8 @@ constexpr double kBlockDamping = 1e-4;
 }  // namespace
 
 bool RigidSolver::solveBlock(const RigidSettings& settings, float invH, bool useBias, RigidContact* cs, int n) {
-    const float* K = mBlockK.data() + cs[0].blockOffset;
+    const float* K = mBlockK.data() + size_t(cs[0].blockOffset) * 64;
+    uint32_t softMask = 0;
     SolverBody& a = mSolverBodies[size_t(cs[0].bodyA)];
     const bool hasB = cs[0].bodyB != kGround;
     double A[64], r[8], x[8];
@@ -1846,19 +1860,22 @@ bool RigidSolver::solveBlock(const RigidSettings& settings, float invH, bool use
         const float vn = glm::dot(relativeVelocity(c), c.normal);
         double ri = -double(vn) - double(bias);
         for (int j = 0; j < n; ++j) {
-            A[i * n + j] = double(K[i * n + j]);
-            ri += double(K[i * n + j]) * double(cs[j].normalImpulse);
+            A[i * 8 + j] = double(K[i * 8 + j]);
+            ri += double(K[i * 8 + j]) * double(cs[j].normalImpulse);
         }
         // The soft row (Box2D's massScale / impulseScale for one point): (K_ii / a2) of compliance,
         // a2 = massScale / impulseScale, which lets the accumulated impulse relax; plus a small
         // damping of the change on every row (on both sides: no leak), so that a face's coplanar
         // points (K singular) share a change of load by the least-norm split.
-        const double damp = double(K[i * n + i]) * kBlockDamping;
+        const double damp = double(K[i * 8 + i]) * kBlockDamping;
         r[i] = ri + damp * double(c.normalImpulse);
-        A[i * n + i] += double(K[i * n + i]) * (double(impulseScale) / double(massScale)) + damp;
+        A[i * 8 + i] += double(K[i * 8 + i]) * (double(impulseScale) / double(massScale)) + damp;
+        if (impulseScale != 0.0f) softMask |= 1u << i;
     }
     for (int i = 0; i < n; ++i) x[i] = double(cs[i].normalImpulse);
-    if (!solveSmallLcp(A, r, n, x)) return false;
+    if (!solveSmallLcp(A, r, n, softMask, mBlockL.data() + size_t(cs[0].blockOffset) * 64,
+                       &mBlockKey[cs[0].blockOffset], x))
+        return false;
     Vec3 p(0.0f), la(0.0f), lb(0.0f);
     for (int i = 0; i < n; ++i) {
         RigidContact& c = cs[i];

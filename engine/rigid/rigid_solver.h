@@ -227,7 +227,7 @@ struct RigidContact {
     float friction = 0.0f, restitution = 0.0f;
     float biasRate = 0.0f, massScale = 1.0f, impulseScale = 0.0f;  // soft push-out
     float approachSpeed = 0.0f;  // m/s, v_n before the step
-    uint32_t blockOffset = 0;    // on a pair's first contact: its block's K in the solver's scratch
+    uint32_t blockOffset = 0;    // on a pair's first contact: its block's index in the solver's scratch
     int blockCount = 0;          // on a pair's first contact: the pair's contacts solved jointly (0: none)
 };
 
@@ -460,7 +460,9 @@ private:
     std::vector<RigidContact> mContacts;
     std::vector<CachedImpulse> mCache;  // last step's impulses, sorted by pair of ids (a, b)
     std::vector<uint8_t> mCacheUsed;    // per cached impulse: already inherited this step
-    std::vector<float> mBlockK;         // the blocks' normal mass matrices K (n x n, row-major)
+    std::vector<float> mBlockK;         // per block (64): its normal mass matrix K (rows of 8)
+    std::vector<double> mBlockL;        // per block (64): the last Cholesky factor of its LCP
+    std::vector<uint32_t> mBlockKey;    // per block: the free and soft rows of that factor (0: none)
     std::vector<RigidBody> mBackup;     // pre-step state, restored for non-finite bodies
     bool mReferenceNarrowPhase = false;  // setReferenceNarrowPhase
 };
