@@ -1742,6 +1742,35 @@ namespace {
 // sub-matrix is not positive (the caller then solves the rows one by one).
 bool solveSmallLcp(const double* A, const double* r, int n, uint32_t softMask, double* L, uint32_t* key,
                    double* x) {
+    if (n == 2) {
+        // Two rows: Box2D v2's block solver, its four cases in turn (the first that holds is
+        // the LCP's one solution for a positive definite A).
+        const double a00 = A[0], a01 = A[1], a11 = A[9];
+        const double det = a00 * a11 - a01 * a01;
+        if (det > 0.0) {
+            const double x0 = (a11 * r[0] - a01 * r[1]) / det, x1 = (a00 * r[1] - a01 * r[0]) / det;
+            if (x0 >= 0.0 && x1 >= 0.0) {
+                x[0] = x0;
+                x[1] = x1;
+                return true;
+            }
+        }
+        if (a00 > 0.0 && r[0] > 0.0 && a01 * (r[0] / a00) - r[1] >= 0.0) {
+            x[0] = r[0] / a00;
+            x[1] = 0.0;
+            return true;
+        }
+        if (a11 > 0.0 && r[1] > 0.0 && a01 * (r[1] / a11) - r[0] >= 0.0) {
+            x[0] = 0.0;
+            x[1] = r[1] / a11;
+            return true;
+        }
+        if (r[0] <= 0.0 && r[1] <= 0.0) {
+            x[0] = x[1] = 0.0;
+            return true;
+        }
+        return false;
+    }
     bool freeRow[8];
     double scale = 0.0;
     for (int i = 0; i < n; ++i) {
