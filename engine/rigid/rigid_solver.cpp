@@ -1360,6 +1360,10 @@ Softness makeSoft(float hertz, float zeta, float h) {
 
 }  // namespace
 
+namespace {
+constexpr float kBlockSpread = 0.5f;  // see prepareContacts' blocks
+}  // namespace
+
 void RigidSolver::prepareContacts(const RigidSettings& settings, float h,
                                   const std::vector<RigidShape>& shapes,
                                   const std::vector<RigidBody>& bodies, RigidStats* stats) {
@@ -1452,7 +1456,24 @@ void RigidSolver::prepareContacts(const RigidSettings& settings, float h,
             ++c1;
         const int n = int(c1 - c0);
         for (size_t k = c0; k < c1; ++k) mContacts[k].blockCount = 0;
-        if (settings.blockNormals && n >= 2 && n <= kBlockMax) {
+        // Only a wide patch: points spread over more than kBlockSpread of the smaller body's
+        // bounding radius (a face or an edge). A rounded body's few points within a cell or two
+        // of each other (a sphere's) are one contact in effect, solved point by point: jointly
+        // the 1000-sphere pile slept later (lattice seeds 0-5, median 3.3 s after landing, 3.0
+        // point by point) and cost more.
+        bool wide = false;
+        if (n >= 2 && n <= kBlockMax) {
+            float r = mRadius[size_t(mContacts[c0].bodyA)];
+            if (mContacts[c0].bodyB != kGround) r = std::min(r, mRadius[size_t(mContacts[c0].bodyB)]);
+            float spread2 = 0.0f;
+            for (size_t i = c0; i < c1; ++i)
+                for (size_t j = c0; j < i; ++j) {
+                    const Vec3 d = mContacts[i].point - mContacts[j].point;
+                    spread2 = std::max(spread2, glm::dot(d, d));
+                }
+            wide = spread2 > kBlockSpread * kBlockSpread * r * r;
+        }
+        if (settings.blockNormals && wide && n >= 2 && n <= kBlockMax) {
             RigidContact* cs = &mContacts[c0];
             const SolverBody& a = mSolverBodies[size_t(cs[0].bodyA)];
             const SolverBody& b = cs[0].bodyB == kGround ? kGroundBody : mSolverBodies[size_t(cs[0].bodyB)];
