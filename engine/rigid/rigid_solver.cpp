@@ -1360,6 +1360,10 @@ Softness makeSoft(float hertz, float zeta, float h) {
 
 }  // namespace
 
+namespace {
+constexpr float kBlockSpread = 0.5f;  // see prepareContacts' blocks
+}  // namespace
+
 void RigidSolver::prepareContacts(const RigidSettings& settings, float h,
                                   const std::vector<RigidShape>& shapes,
                                   const std::vector<RigidBody>& bodies, RigidStats* stats) {
@@ -1442,6 +1446,57 @@ void RigidSolver::prepareContacts(const RigidSettings& settings, float h,
             }
         }
     }
+    // Blocks: a pair's contacts (consecutive) get their normal mass matrix, fixed for the step:
+    // K_ij = (1/mA + 1/mB) n_i.n_j + (rA_i x n_i).IA^-1 (rA_j x n_j) + (rB_i x n_i).IB^-1 (rB_j x n_j).
+    mBlockK.clear();
+    for (size_t c0 = 0; c0 < mContacts.size();) {
+        size_t c1 = c0 + 1;
+        while (c1 < mContacts.size() && mContacts[c1].bodyA == mContacts[c0].bodyA &&
+               mContacts[c1].bodyB == mContacts[c0].bodyB)
+            ++c1;
+        const int n = int(c1 - c0);
+        for (size_t k = c0; k < c1; ++k) mContacts[k].blockCount = 0;
+        // Only a wide patch: points spread over more than kBlockSpread of the smaller body's
+        // bounding radius (a face or an edge). A rounded body's few points within a cell or two
+        // of each other (a sphere's) are one contact in effect, solved point by point: jointly
+        // the 1000-sphere pile slept later (lattice seeds 0-5, median 3.3 s after landing, 3.0
+        // point by point) and cost more.
+        bool wide = false;
+        if (n >= 2 && n <= kBlockMax) {
+            float r = mRadius[size_t(mContacts[c0].bodyA)];
+            if (mContacts[c0].bodyB != kGround) r = std::min(r, mRadius[size_t(mContacts[c0].bodyB)]);
+            float spread2 = 0.0f;
+            for (size_t i = c0; i < c1; ++i)
+                for (size_t j = c0; j < i; ++j) {
+                    const Vec3 d = mContacts[i].point - mContacts[j].point;
+                    spread2 = std::max(spread2, glm::dot(d, d));
+                }
+            wide = spread2 > kBlockSpread * kBlockSpread * r * r;
+        }
+        if (settings.blockNormals && wide && n >= 2 && n <= kBlockMax) {
+            RigidContact* cs = &mContacts[c0];
+            const SolverBody& a = mSolverBodies[size_t(cs[0].bodyA)];
+            const SolverBody& b = cs[0].bodyB == kGround ? kGroundBody : mSolverBodies[size_t(cs[0].bodyB)];
+            Vec3 ca[kBlockMax], cb[kBlockMax], ia[kBlockMax], ib[kBlockMax];
+            for (int i = 0; i < n; ++i) {
+                ca[i] = glm::cross(cs[i].armA, cs[i].normal);
+                cb[i] = glm::cross(cs[i].armB, cs[i].normal);
+                ia[i] = a.invInertia * ca[i];
+                ib[i] = b.invInertia * cb[i];
+            }
+            cs[0].blockOffset = uint32_t(mBlockK.size() / 64);
+            cs[0].blockCount = n;
+            mBlockK.resize(mBlockK.size() + 64);
+            float* K = mBlockK.data() + size_t(cs[0].blockOffset) * 64;
+            for (int i = 0; i < n; ++i)
+                for (int j = 0; j <= i; ++j)  // exactly symmetric: the LCP reads both halves
+                    K[i * 8 + j] = K[j * 8 + i] = (a.invMass + b.invMass) * glm::dot(cs[i].normal, cs[j].normal) +
+                                                  glm::dot(ca[i], ia[j]) + glm::dot(cb[i], ib[j]);
+        }
+        c0 = c1;
+    }
+    mBlockL.resize(mBlockK.size());
+    mBlockKey.assign(mBlockK.size() / 64, 0u);
 }
 
 void RigidSolver::buildSolveIslands() {
@@ -1642,13 +1697,24 @@ void RigidSolver::solveContacts(const RigidSettings& settings, float h, bool use
     // sub-steps 0.70 mm, not 1.25), and the 1000-sphere pile sleeps sooner. The relax sweeps stay
     // contact by contact: split there too, a flat landing at 3 m/s slid 2.4 mm sideways (0.6 mm
     // contact by contact; Contact.DroppedBoxComesToRestWithoutSinking), its friction applied
-    // only after every normal impulse of the impact had turned the box.
+    // only after every normal impulse of the impact had turned the box. With
+    // RigidSettings::blockNormals a pair's normals are one step (solveBlock), its friction after.
     const bool split = settings.normalsFirst && useBias;
     for (size_t ci = 0; ci < count; ++ci) {
         RigidContact& c = mContacts[contactIdx[ci]];
         const SolverBody& a = mSolverBodies[size_t(c.bodyA)];
         const bool bActive = c.bodyB != kGround && mSolverBodies[size_t(c.bodyB)].active;
         if (!a.active && !bActive) continue;
+        // A pair's contacts solved jointly (RigidSettings::blockNormals): the run of its contacts
+        // in this list, consecutive in mContacts.
+        const int len = c.blockCount;
+        if (len >= 2 && ci + size_t(len) <= count && contactIdx[ci + size_t(len) - 1] == contactIdx[ci] + uint32_t(len) - 1 &&
+            solveBlock(settings, invH, useBias, &c, len)) {
+            if (!split)
+                for (int k = 0; k < len; ++k) frictionAndRolling(settings, &c + k);
+            ci += size_t(len) - 1;
+            continue;
+        }
         // Current separation, linearised about detection: the material points that met at
         // `point` have moved apart by (pA - pB) since.
         const Vec3 pA = a.com + a.rotationMatrix * c.localArmA;
@@ -1684,6 +1750,204 @@ void RigidSolver::solveContacts(const RigidSettings& settings, float h, bool use
     }
     if (!split) return;
     for (size_t ci = 0; ci < count; ++ci) frictionAndRolling(settings, &mContacts[contactIdx[ci]]);
+}
+
+namespace {
+
+// The LCP x >= 0, w = A x - r >= 0, x.w = 0 for a small symmetric positive definite A (n x n,
+// row-major, n <= 8): the bound-constrained QP min x.A x / 2 - r.x, x >= 0, by the primal active
+// set method (Nocedal and Wright, 16.5) from the feasible x (in: the current impulses). Each round
+// solves A_FF y_F = r_F on the free rows F (Cholesky); when y_F >= 0 it is taken and the bound row
+// of most negative w is freed (done when none is negative), else x steps towards y until a free row
+// reaches 0, which joins the bounds. False when it has not settled in 4 n + 4 rounds or a
+// sub-matrix is not positive (the caller then solves the rows one by one).
+bool solveSmallLcp(const double* A, const double* r, int n, uint32_t softMask, double* L, uint32_t* key,
+                   double* x) {
+    if (n == 2) {
+        // Two rows: Box2D v2's block solver, its four cases in turn (the first that holds is
+        // the LCP's one solution for a positive definite A).
+        const double a00 = A[0], a01 = A[1], a11 = A[9];
+        const double det = a00 * a11 - a01 * a01;
+        if (det > 0.0) {
+            const double x0 = (a11 * r[0] - a01 * r[1]) / det, x1 = (a00 * r[1] - a01 * r[0]) / det;
+            if (x0 >= 0.0 && x1 >= 0.0) {
+                x[0] = x0;
+                x[1] = x1;
+                return true;
+            }
+        }
+        if (a00 > 0.0 && r[0] > 0.0 && a01 * (r[0] / a00) - r[1] >= 0.0) {
+            x[0] = r[0] / a00;
+            x[1] = 0.0;
+            return true;
+        }
+        if (a11 > 0.0 && r[1] > 0.0 && a01 * (r[1] / a11) - r[0] >= 0.0) {
+            x[0] = 0.0;
+            x[1] = r[1] / a11;
+            return true;
+        }
+        if (r[0] <= 0.0 && r[1] <= 0.0) {
+            x[0] = x[1] = 0.0;
+            return true;
+        }
+        return false;
+    }
+    bool freeRow[8];
+    double scale = 0.0;
+    for (int i = 0; i < n; ++i) {
+        x[i] = std::max(x[i], 0.0);
+        freeRow[i] = x[i] > 0.0;
+        scale = std::max(scale, std::abs(r[i]));
+    }
+    const double tol = 1e-9 * scale;
+    for (int round = 0; round < 4 * n + 4; ++round) {
+        int idx[8], m = 0;
+        uint32_t freeMask = 0;
+        for (int i = 0; i < n; ++i)
+            if (freeRow[i]) {
+                idx[m++] = i;
+                freeMask |= 1u << i;
+            }
+        double y[8];
+        if (m > 0) {
+            // L (row p at L + 8 p, its diagonal inverted) is kept for the block: A_FF is the same
+            // while the free and the soft rows are, so the factor is the same bits.
+            const uint32_t want = 0x80000000u | freeMask | (softMask << 8);
+            if (*key != want) {
+                *key = 0;
+                for (int p = 0; p < m; ++p) {
+                    for (int q = 0; q <= p; ++q) {
+                        double sum = A[idx[p] * 8 + idx[q]];
+                        for (int k = 0; k < q; ++k) sum -= L[p * 8 + k] * L[q * 8 + k];
+                        if (p == q) {
+                            if (!(sum > 0.0)) return false;
+                            L[p * 8 + p] = 1.0 / std::sqrt(sum);
+                        } else {
+                            L[p * 8 + q] = sum * L[q * 8 + q];
+                        }
+                    }
+                }
+                *key = want;
+            }
+            for (int p = 0; p < m; ++p) {
+                double sum = r[idx[p]];
+                for (int k = 0; k < p; ++k) sum -= L[p * 8 + k] * y[k];
+                y[p] = sum * L[p * 8 + p];
+            }
+            for (int p = m - 1; p >= 0; --p) {
+                double sum = y[p];
+                for (int k = p + 1; k < m; ++k) sum -= L[k * 8 + p] * y[k];
+                y[p] = sum * L[p * 8 + p];
+            }
+        }
+        // Step towards y; blocked by the first free row to reach its bound.
+        double alpha = 1.0;
+        int block = -1;
+        for (int p = 0; p < m; ++p) {
+            const int i = idx[p];
+            if (y[p] < 0.0) {
+                const double t = x[i] / (x[i] - y[p]);
+                if (t < alpha) {
+                    alpha = t;
+                    block = i;
+                }
+            }
+        }
+        for (int p = 0; p < m; ++p) x[idx[p]] += alpha * (y[p] - x[idx[p]]);
+        if (block >= 0) {
+            x[block] = 0.0;
+            freeRow[block] = false;
+            continue;
+        }
+        // At the minimum on F: free the bound row whose w is most negative, if any.
+        int worst = -1;
+        double low = -tol;
+        for (int j = 0; j < n; ++j) {
+            if (freeRow[j]) continue;
+            double w = -r[j];
+            for (int p = 0; p < m; ++p) w += A[j * 8 + idx[p]] * x[idx[p]];
+            if (w < low) {
+                low = w;
+                worst = j;
+            }
+        }
+        if (worst < 0) return true;
+        freeRow[worst] = true;
+    }
+    return false;
+}
+
+// The damping of a block's change of load, relative to each row's K_ii (see solveBlock): 1e-4
+// to 1e-7 give the same tower (corrode_tower_probe), 1e-3 lets it lean 3 mm.
+constexpr double kBlockDamping = 1e-4;
+
+}  // namespace
+
+bool RigidSolver::solveBlock(const RigidSettings& settings, float invH, bool useBias, RigidContact* cs, int n) {
+    const float* K = mBlockK.data() + size_t(cs[0].blockOffset) * 64;
+    uint32_t softMask = 0;
+    SolverBody& a = mSolverBodies[size_t(cs[0].bodyA)];
+    const bool hasB = cs[0].bodyB != kGround;
+    double A[64], r[8], x[8];
+    for (int i = 0; i < n; ++i) {
+        const RigidContact& c = cs[i];
+        // The row's target as in solveContacts: speculative, rigid within the slop, or soft.
+        const Vec3 pA = a.com + a.rotationMatrix * c.localArmA;
+        Vec3 pB = c.point;
+        if (hasB) {
+            const SolverBody& b = mSolverBodies[size_t(c.bodyB)];
+            pB = b.com + b.rotationMatrix * c.localArmB;
+        }
+        const float s = c.separation + glm::dot(c.normal, pA - pB);
+        float bias = 0.0f, massScale = 1.0f, impulseScale = 0.0f;
+        if (s > 0.0f) {
+            bias = s * invH;
+        } else if (useBias && s < -settings.slop) {
+            bias = std::max(c.biasRate * (s + settings.slop), -settings.maxPushOutSpeed);
+            massScale = c.massScale;
+            impulseScale = c.impulseScale;
+        }
+        const float vn = glm::dot(relativeVelocity(c), c.normal);
+        double ri = -double(vn) - double(bias);
+        for (int j = 0; j < n; ++j) {
+            A[i * 8 + j] = double(K[i * 8 + j]);
+            ri += double(K[i * 8 + j]) * double(cs[j].normalImpulse);
+        }
+        // The soft row (Box2D's massScale / impulseScale for one point): (K_ii / a2) of compliance,
+        // a2 = massScale / impulseScale, which lets the accumulated impulse relax; plus a small
+        // damping of the change on every row (on both sides: no leak), so that a face's coplanar
+        // points (K singular) share a change of load by the least-norm split.
+        const double damp = double(K[i * 8 + i]) * kBlockDamping;
+        r[i] = ri + damp * double(c.normalImpulse);
+        A[i * 8 + i] += double(K[i * 8 + i]) * (double(impulseScale) / double(massScale)) + damp;
+        if (impulseScale != 0.0f) softMask |= 1u << i;
+    }
+    for (int i = 0; i < n; ++i) x[i] = double(cs[i].normalImpulse);
+    if (!solveSmallLcp(A, r, n, softMask, mBlockL.data() + size_t(cs[0].blockOffset) * 64,
+                       &mBlockKey[cs[0].blockOffset], x))
+        return false;
+    Vec3 p(0.0f), la(0.0f), lb(0.0f);
+    for (int i = 0; i < n; ++i) {
+        RigidContact& c = cs[i];
+        const float total = float(x[i]);
+        const float delta = total - c.normalImpulse;
+        c.normalImpulse = total;
+        c.maxNormalImpulse = std::max(c.maxNormalImpulse, total);
+        const Vec3 pi = c.normal * delta;
+        p += pi;
+        la += glm::cross(c.armA, pi);
+        lb += glm::cross(c.armB, pi);
+    }
+    if (a.active) {
+        a.v += a.invMass * p;
+        a.w += a.invInertia * la;
+    }
+    if (hasB && mSolverBodies[size_t(cs[0].bodyB)].active) {
+        SolverBody& b = mSolverBodies[size_t(cs[0].bodyB)];
+        b.v -= b.invMass * p;
+        b.w -= b.invInertia * lb;
+    }
+    return true;
 }
 
 void RigidSolver::frictionAndRolling(const RigidSettings& settings, RigidContact* cp) {
