@@ -1677,6 +1677,30 @@ __attribute__((always_inline)) inline Vec3 RigidSolver::relativeVelocity(const R
     return dv;
 }
 
+__attribute__((always_inline)) inline RigidSolver::NormalTarget RigidSolver::normalTarget(const RigidSettings& settings,
+                                                                                      const RigidContact& c, float invH,
+                                                                                      bool useBias) const {
+    // Current separation, linearised about detection: the material points that met at `point`
+    // have moved apart by (pA - pB) since.
+    const SolverBody& a = mSolverBodies[size_t(c.bodyA)];
+    const Vec3 pA = a.com + a.rotationMatrix * c.localArmA;
+    Vec3 pB = c.point;
+    if (c.bodyB != kGround) {
+        const SolverBody& b = mSolverBodies[size_t(c.bodyB)];
+        pB = b.com + b.rotationMatrix * c.localArmB;
+    }
+    const float s = c.separation + glm::dot(c.normal, pA - pB);
+    NormalTarget t;
+    if (s > 0.0f) {
+        t.bias = s * invH;
+    } else if (useBias && s < -settings.slop) {
+        t.bias = std::max(c.biasRate * (s + settings.slop), -settings.maxPushOutSpeed);
+        t.massScale = c.massScale;
+        t.impulseScale = c.impulseScale;
+    }
+    return t;
+}
+
 void RigidSolver::warmStart(const uint32_t* contactIdx, size_t count) {
     for (size_t ci = 0; ci < count; ++ci) {
         const RigidContact& c = mContacts[contactIdx[ci]];
@@ -1715,27 +1739,12 @@ void RigidSolver::solveContacts(const RigidSettings& settings, float h, bool use
             ci += size_t(len) - 1;
             continue;
         }
-        // Current separation, linearised about detection: the material points that met at
-        // `point` have moved apart by (pA - pB) since.
-        const Vec3 pA = a.com + a.rotationMatrix * c.localArmA;
-        Vec3 pB = c.point;
-        if (c.bodyB != kGround) {
-            const SolverBody& b = mSolverBodies[size_t(c.bodyB)];
-            pB = b.com + b.rotationMatrix * c.localArmB;
-        }
-        const float s = c.separation + glm::dot(c.normal, pA - pB);
         // Normal: a gap s > 0 may close within the sub-step (speculative: v_n >= -s/h); within
         // the slop the contact is rigid (v_n >= 0); a penetration beyond the slop is pushed out
         // by the soft spring (bias), which the relax sweeps (useBias = false) then take back out
         // of the velocities.
-        float bias = 0.0f, massScale = 1.0f, impulseScale = 0.0f;
-        if (s > 0.0f) {
-            bias = s * invH;
-        } else if (useBias && s < -settings.slop) {
-            bias = std::max(c.biasRate * (s + settings.slop), -settings.maxPushOutSpeed);
-            massScale = c.massScale;
-            impulseScale = c.impulseScale;
-        }
+        const NormalTarget target = normalTarget(settings, c, invH, useBias);
+        const float bias = target.bias, massScale = target.massScale, impulseScale = target.impulseScale;
         {
             const float vn = glm::dot(relativeVelocity(c), c.normal);
             const float impulse =
@@ -1892,21 +1901,8 @@ bool RigidSolver::solveBlock(const RigidSettings& settings, float invH, bool use
     for (int i = 0; i < n; ++i) {
         const RigidContact& c = cs[i];
         // The row's target as in solveContacts: speculative, rigid within the slop, or soft.
-        const Vec3 pA = a.com + a.rotationMatrix * c.localArmA;
-        Vec3 pB = c.point;
-        if (hasB) {
-            const SolverBody& b = mSolverBodies[size_t(c.bodyB)];
-            pB = b.com + b.rotationMatrix * c.localArmB;
-        }
-        const float s = c.separation + glm::dot(c.normal, pA - pB);
-        float bias = 0.0f, massScale = 1.0f, impulseScale = 0.0f;
-        if (s > 0.0f) {
-            bias = s * invH;
-        } else if (useBias && s < -settings.slop) {
-            bias = std::max(c.biasRate * (s + settings.slop), -settings.maxPushOutSpeed);
-            massScale = c.massScale;
-            impulseScale = c.impulseScale;
-        }
+        const NormalTarget target = normalTarget(settings, c, invH, useBias);
+        const float bias = target.bias, massScale = target.massScale, impulseScale = target.impulseScale;
         const float vn = glm::dot(relativeVelocity(c), c.normal);
         double ri = -double(vn) - double(bias);
         for (int j = 0; j < n; ++j) {

@@ -409,6 +409,13 @@ private:
     void applyImpulse(const RigidContact& c, const Vec3& impulse);
     void applyAngularImpulse(const RigidContact& c, const Vec3& angularImpulse);  // N m s, world, +A -B
     Vec3 relativeVelocity(const RigidContact& c) const;
+    // A contact's normal target this sweep (solveContacts, solveBlock): its separation
+    // linearised about detection; a gap s > 0 may close within the sub-step (bias s / h), within
+    // the slop the contact is rigid (bias 0), beyond it the soft push-out's bias and scales.
+    struct NormalTarget {
+        float bias = 0.0f, massScale = 1.0f, impulseScale = 0.0f;
+    };
+    NormalTarget normalTarget(const RigidSettings& settings, const RigidContact& c, float invH, bool useBias) const;
     // The id of the body at `index` (kGround stays kGround): the warm-start key.
     static int idOf(const std::vector<RigidShape>& shapes, int index) {
         if (index == kGround) return kGround;
