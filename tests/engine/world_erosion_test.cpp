@@ -531,7 +531,9 @@ TEST(WorldErosion, TheCastlesErodedMassConvergesInTheMoveInterval) {
     const CastleRun every = runCastle(steps, 1, 1);
     const CastleRun often = runCastle(steps, 4, 4);
     const CastleRun def = runCastle(steps, defaults.erosionInterval, defaults.erosionMoveInterval);
-    const CastleRun fast = runCastle(steps, 4, 16);
+    // CORRODE_TEST_QUICK: 1 / 1, 4 / 4 and the default (their residuals and 5% bounds), not 4 / 16.
+    const bool quick = quickTestsSkipping("the fast setting's run (4 / 16) and its bound");
+    const CastleRun fast = quick ? every : runCastle(steps, 4, 16);
     const double dOften = often.eroded / every.eroded - 1.0, dDef = def.eroded / every.eroded - 1.0,
                  dFast = fast.eroded / every.eroded - 1.0;
     std::printf("castle, %d steps: eroded every step %.6g kg; sampled every 4, moved every 4 steps %.6g kg (%+.2f%%, "
