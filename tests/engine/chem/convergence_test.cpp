@@ -199,7 +199,10 @@ void shotTable(const Material& mat, const char* label, bool assertAnalytic, size
     };
     std::vector<std::vector<double>> rows;
     std::vector<Case> cases{Case{64, 60}, Case{128, 60}, Case{256, 60}, Case{64, 120}, Case{64, 240}, Case{128, 240}};
-    if (quickTestsSkipping("the case at resolution 256")) cases.erase(cases.begin() + 2);
+    if (quickTestsSkipping("the cases at resolution 256 and at 128 with dt 1/240")) {
+        cases.pop_back();  // 128, 1/240
+        cases.erase(cases.begin() + 2);  // 256, 1/60
+    }
     for (const Case c : cases) {
         double hottest = 0.0;
         rows.push_back(runShot(c.res, 1.0f / float(c.rate), times, mat, set, moles, &hottest));
