@@ -289,6 +289,23 @@ struct TransportCase {
     }
 };
 
+// One sub-step of the fast transport on `a` and of the plain reference on `b` (the same case),
+// the weights a's: adds a failure for the first cell whose bits differ (counted in *differ) and
+// for a border outflow that differs; returns the fast one's outflow.
+double transportBothAndCompare(TransportCase& a, TransportCase& b, ConservativeTransportScratch* sa,
+                               ConservativeTransportScratch* sb, int step, int* differ) {
+    const ScalarGrid* wa[3] = {&a.weight[0], &a.weight[1], &a.weight[2]};
+    const double outFast = advectConservative(a.mac, a.liquid, a.solidPhi, wa, a.border, 0.03f, &a.conc, sa);
+    const double outRef = referenceAdvectConservative(b.mac, b.liquid, b.solidPhi, wa, b.border, 0.03f, &b.conc, sb);
+    int64_t at = -1;
+    if (!sameBits(a.conc, b.conc, &at)) {
+        ++*differ;
+        ADD_FAILURE() << "step " << step << " cell " << at << ": " << a.conc[at] << " vs reference " << b.conc[at];
+    }
+    EXPECT_EQ(std::memcmp(&outFast, &outRef, sizeof(double)), 0) << "border outflow " << outFast << " vs " << outRef;
+    return outFast;
+}
+
 TEST(FluidKernels, ConservativeTransportMatchesThePlainVersionBitForBit) {
     const int saved = threadCount();
     for (int solids = 0; solids < 2; ++solids)
@@ -296,24 +313,11 @@ TEST(FluidKernels, ConservativeTransportMatchesThePlainVersionBitForBit) {
             setThreadCount(threads);
             TransportCase a(solids != 0, 42 + uint64_t(solids));
             TransportCase b(solids != 0, 42 + uint64_t(solids));
-            const ScalarGrid* wa[3] = {&a.weight[0], &a.weight[1], &a.weight[2]};
             ConservativeTransportScratch sa, sb;
             int steps = 0, differ = 0;
             double worstOut = 0.0;
             for (int step = 0; step < 6; ++step) {
-                const double outFast = advectConservative(a.mac, a.liquid, a.solidPhi, wa, a.border,
-                                                          0.03f, &a.conc, &sa);
-                const double outRef = referenceAdvectConservative(b.mac, b.liquid, b.solidPhi, wa,
-                                                                  b.border, 0.03f, &b.conc, &sb);
-                int64_t at = -1;
-                if (!sameBits(a.conc, b.conc, &at)) {
-                    ++differ;
-                    ADD_FAILURE() << "step " << step << " cell " << at << ": " << a.conc[at]
-                                  << " vs reference " << b.conc[at];
-                }
-                EXPECT_EQ(std::memcmp(&outFast, &outRef, sizeof(double)), 0)
-                    << "border outflow " << outFast << " vs " << outRef;
-                worstOut = std::max(worstOut, std::abs(outFast));
+                worstOut = std::max(worstOut, std::abs(transportBothAndCompare(a, b, &sa, &sb, step, &differ)));
                 ++steps;
             }
             std::printf("[ conservative transport ] solids %d, %d threads: %d steps, %d differ "
@@ -344,27 +348,15 @@ TEST(FluidKernels, ConservativeTransportSkipsTheRowsWithoutSedimentBitForBit) {
                         }
             }
             int64_t liveRows = 0, rows = 0;
-            const ScalarGrid* wa[3] = {&a.weight[0], &a.weight[1], &a.weight[2]};
             ConservativeTransportScratch sa, sb;
             int differ = 0;
             for (int step = 0; step < 6; ++step) {
-                const double outFast = advectConservative(a.mac, a.liquid, a.solidPhi, wa, a.border,
-                                                          0.03f, &a.conc, &sa);
-                const double outRef = referenceAdvectConservative(b.mac, b.liquid, b.solidPhi, wa,
-                                                                  b.border, 0.03f, &b.conc, &sb);
+                transportBothAndCompare(a, b, &sa, &sb, step, &differ);
                 if (step == 0)
                     for (size_t r = 0; r < sa.rowOpen.size(); ++r) {
                         liveRows += sa.rowShare[r];  // (the rows with sediment, after the call)
                         rows += sa.rowOpen[r];
                     }
-                int64_t at = -1;
-                if (!sameBits(a.conc, b.conc, &at)) {
-                    ++differ;
-                    ADD_FAILURE() << "step " << step << " cell " << at << ": " << a.conc[at]
-                                  << " vs reference " << b.conc[at];
-                }
-                EXPECT_EQ(std::memcmp(&outFast, &outRef, sizeof(double)), 0)
-                    << "border outflow " << outFast << " vs " << outRef;
             }
             EXPECT_GT(liveRows, 0);
             EXPECT_LT(liveRows, rows);
