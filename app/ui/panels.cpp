@@ -402,6 +402,14 @@ void drawFluidPanel(World* world, RenderSettings* /*render*/, AppState* app) {
         helpMarker("Conjugate-gradient iterations per solve at most; a solve that stops above the tolerance is flagged.");
         ImGui::Checkbox("particle level set", &s.surface.particles);
         helpMarker("Marker particles correct the liquid's level set (Enright et al. 2002): far less volume loss than the plain level set.");
+        ImGui::Checkbox("volume ledger", &s.conserveVolume);
+        helpMarker("A correction: after each surface step the liquid's level set is offset uniformly so the volume is "
+                   "what it was less what left (scene key fluid.conserve_volume). Off: the surface's own drift shows, "
+                   "or the volume control below takes it.");
+        ImGui::SliderFloat("volume control", &s.volumeControlRate, 0.0f, 100.0f, "%.1f 1/s");
+        helpMarker("Volume control (Kim et al. 2007), a correction: the surface's own volume drift is put back by a "
+                   "divergence source in the pressure solve, at this rate (1/s; 0 off), moving the liquid rather than "
+                   "offsetting the surface. Acts only on what the volume ledger leaves (turn the ledger off to use it).");
         ImGui::SliderInt("particles per cell", &s.surface.particlesPerCell, 2, 64);
         helpMarker("Marker particles seeded per cell near the surface (count; applies from the next reseed).");
         ImGui::SliderFloat("heat diffusion", &s.kappaTemperature, 1e-9f, 1e-2f, "%.2e m^2/s", ImGuiSliderFlags_Logarithmic);

@@ -800,6 +800,11 @@ std::string validate(const FluidConfig& config, const FluidSettings& settings) {
           << ")";
         return e.str();
     }
+    if (!(settings.volumeControlRate >= 0.0f && settings.volumeControlRate <= 1000.0f)) {
+        e << "settings.volumeControlRate must be in [0, 1000] 1/s (got "
+          << settings.volumeControlRate << ")";
+        return e.str();
+    }
     if (settings.viscosityIterations < 1) {
         e << "settings.viscosityIterations must be >= 1 (got " << settings.viscosityIterations
           << ")";
@@ -931,6 +936,7 @@ void resetFluid(const FluidConfig& config, const FluidSettings& settings,
     s->views.clear();
     s->nodeVelocity.clear();
     s->solidsDirty = true;
+    s->volumeDrift = 0;
     s->problem.resize(s->cells.size);
     const auto shapes = initialLiquidShapes;
     s->surface.reset(
@@ -2076,7 +2082,10 @@ inline float ghostTheta(float phiIn, float phiOut) {
 
 // divAfter is measured only when `measure` (the step's last sub-step, whose value FluidStats
 // reports).
-ProjectResult project(const FluidSettings& settings, float dt, bool measure, FluidState* s) {
+// `source` (1/s): the volume control's divergence asked of every liquid cell (div u = source,
+// weighted by the cell's open fraction; 0: incompressible).
+ProjectResult project(const FluidSettings& settings, float dt, bool measure, FluidState* s,
+                      float source = 0.0f) {
     ProjectResult r;
 #ifdef CORRODE_MUTANT_PROJECTION_SKIPPED
     r.stats.converged = true;
@@ -2188,6 +2197,18 @@ ProjectResult project(const FluidSettings& settings, float dt, bool measure, Flu
             }
         }
     });
+    // The volume control's source: h div u = h source (open fraction) asked of each unknown.
+    const bool solidCells = source != 0.0f && anySolid(*s);
+    auto sourceOf = [&](int64_t c) {
+        const float hs = source * s->cells.spacing;  // m/s
+        return solidCells ? hs * std::clamp(0.5f + s->solidPhi[c] / s->cells.spacing, 0.0f, 1.0f)
+                          : hs;
+    };
+    if (source != 0.0f)
+        parallelFor(0, s->cells.cellCount(), 4096, [&](int64_t b, int64_t e) {
+            for (int64_t c = b; c < e; ++c)
+                if (pr.active[size_t(c)]) pr.rhs[size_t(c)] += sourceOf(c);
+        });
     // Couplings to a sealed neighbour are zero already (its face weights are all zero).
     r.divBefore = parallelReduce(
         int64_t(0), s->cells.cellCount(), int64_t(4096), 0.0,
@@ -2334,9 +2355,13 @@ ProjectResult project(const FluidSettings& settings, float dt, bool measure, Flu
             double m = 0;
             for (int64_t k = k0; k < k1; ++k)
                 for (int j = 0; j < n.y; ++j)
-                    for (int i = 0; i < n.x; ++i)
-                        if (pr.active[size_t(i + sy * j + sz * k)])
-                            m = std::max(m, double(std::abs(cellDivergence(*s, i, j, int(k)))));
+                    for (int i = 0; i < n.x; ++i) {
+                        const int64_t c = i + sy * j + sz * k;
+                        if (!pr.active[size_t(c)]) continue;
+                        const float d = cellDivergence(*s, i, j, int(k)) -
+                                        (source != 0.0f ? sourceOf(c) : 0.0f);
+                        m = std::max(m, double(std::abs(d)));
+                    }
             return m;
         },
         [](double x, double y) { return std::max(x, y); });
@@ -2697,10 +2722,20 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             coupleBodiesBeforeProjection(settings, dts, s);  // rigid_coupling.h
             // With coupled bodies, more passes: each makes the bodies rigid and projects again.
             const int passes = s->coupling.bodies.empty() ? 1 : std::clamp(settings.couplingPasses, 1, 16);
-            ProjectResult pr = project(settings, dts, last && passes == 1, s);
+            // The volume control's source (FluidSettings::volumeControlRate): the drift so far
+            // put back at min(rate, 1 / dt) of it per second, spread over the liquid.
+            float source = 0.0f;
+            if (settings.volumeControlRate > 0.0f && s->volumeDrift != 0.0) {
+                const double v = s->surface.volume();
+                if (v > 0.0)
+                    source = float(std::min(double(settings.volumeControlRate), 1.0 / double(dts)) *
+                                   -s->volumeDrift / v);
+            }
+            ProjectResult pr = project(settings, dts, last && passes == 1, s, source);
             for (int pass = 1; pass < passes; ++pass) {
                 coupleBodiesBetweenProjections(settings, dts, s);
-                const ProjectResult again = project(settings, dts, last && pass + 1 == passes, s);
+                const ProjectResult again =
+                    project(settings, dts, last && pass + 1 == passes, s, source);
                 pr.stats.iterations += again.stats.iterations;
                 pr.stats.converged = pr.stats.converged && again.stats.converged;
                 pr.solveMs += again.solveMs;
@@ -2732,7 +2767,9 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             bool open[6];
             for (int f = 0; f < 6; ++f) open[f] = settings.faces[f].kind == FluidBoundary::Kind::Open;
             s->surface.setOpenFaces(open);
-            const double before = settings.conserveVolume ? s->surface.volume() : 0.0;
+            const bool control = settings.volumeControlRate > 0.0f;
+            const double before =
+                settings.conserveVolume || control ? s->surface.volume() : 0.0;
             bool border = false;  // open or inflow faces: the liquid they carry is the ledger's
             for (int f = 0; f < 6; ++f)
                 border |= settings.faces[f].kind == FluidBoundary::Kind::Open ||
@@ -2753,6 +2790,8 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
                     s->surface.correctVolume(before - exchanged - drained, 0.25f, &advanced);
                 st.volumeCorrected += s->surface.volume() - advanced;
             }
+            // The surface's own drift in this advance (after the ledger's offset, when on).
+            if (control) s->volumeDrift += s->surface.volume() - (before - exchanged - drained);
             st.surfaceMs += msSince(t0);
             if (s->stageProbe) s->stageProbe("surface", *s);
             conserveMomentumAfterSurface(settings, s);  // rigid_coupling.h
@@ -2824,7 +2863,7 @@ float scalarAt(const FluidState& s, FluidScalar which, const Vec3& p) {
 namespace {
 
 constexpr uint32_t kFluidMagic = 0x444C4643u;  // "CFLD"
-constexpr uint32_t kFluidVersion = 1;
+constexpr uint32_t kFluidVersion = 2;  // 2 added volumeDrift (the volume control)
 
 struct Writer {
     std::vector<uint8_t>* out;
@@ -2956,6 +2995,7 @@ void saveFluid(const FluidState& s, std::vector<uint8_t>* out) {
     writeSamples(&w, s.solidCache);
     writeSamples(&w, s.kinematicCache);
     w.pod(uint8_t(s.solidsDirty));
+    w.pod(s.volumeDrift);
     std::vector<uint8_t> surface;
     s.surface.save(&surface);
     w.vec(surface);
@@ -2967,8 +3007,8 @@ std::string loadFluid(const std::vector<uint8_t>& in, FluidState* s) {
     r.pod(&magic);
     r.pod(&version);
     if (!r.ok || magic != kFluidMagic) return "not a fluid checkpoint";
-    if (version != kFluidVersion)
-        return "fluid checkpoint version " + std::to_string(version) + " (expected 1)";
+    if (version != kFluidVersion && version != 1)
+        return "fluid checkpoint version " + std::to_string(version) + " (expected 1 or 2)";
     FluidConfig config;
     r.pod(&config.resolution);
     r.pod(&config.origin);
@@ -3005,6 +3045,8 @@ std::string loadFluid(const std::vector<uint8_t>& in, FluidState* s) {
     uint8_t dirty = 0;
     r.pod(&dirty);
     s->solidsDirty = dirty != 0;
+    s->volumeDrift = 0;
+    if (version >= 2) r.pod(&s->volumeDrift);  // version 1: no volume control's drift
     std::vector<uint8_t> surface;
     r.vec(&surface);
     if (!r.ok) return "fluid checkpoint: truncated or corrupt";

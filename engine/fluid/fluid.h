@@ -189,6 +189,16 @@ struct FluidSettings {
     // Off by default: thin streams and sheets (a pour, a hose's sheet down a wall) lose more of
     // their own volume with it at the live resolution (pillars_acid's bar no longer split).
     int airDivergenceLayers = 0;
+    // Volume control (Kim, Liu, Llamas, Jiao, Rossignac 2007, "Simulation of bubbles": the
+    // pressure projection's divergence source): a correction, not part of the surface's method.
+    // FluidState::volumeDrift sums the surface's own drift (each advance's change of the liquid
+    // volume less what the ledger books for it: the outflow and the drains' flux; after the
+    // ledger's offset when conserveVolume is on, which then leaves it near 0). The projection
+    // then asks div u = c in every liquid cell, c = min(rate, 1 / dt) (-volumeDrift) / V (V the
+    // liquid volume, dt the sub-step): the liquid lost is put back by moving the liquid (the
+    // surface rises where the liquid is, with the flow), not by a uniform offset of phi.
+    // 1/s; 0 = off (default); 0 .. 1000.
+    float volumeControlRate = 0.0f;
     LiquidSurfaceSettings surface;     // particle or plain level set: configuration, read by
                                        // resetFluid only (LiquidSurface::reset)
     float kappaTemperature = 1.4e-7f;  // m^2/s, >= 0 (water's thermal diffusivity)
@@ -296,6 +306,9 @@ struct FluidState {
     std::vector<FluidSolidSamples> solidCache;  // external views, in the order given
     std::vector<FluidSolidSamples> kinematicCache;
     bool solidsDirty = true;
+    // The surface's own volume drift since the reset (m^3; FluidSettings::volumeControlRate):
+    // summed only while the volume control is on.
+    double volumeDrift = 0;
     PressureSolver solver;
     // Scratch (contents meaningless between steps).
     MacGrid macScratch, macScratch2;

@@ -820,7 +820,7 @@ void parseFluid(Ctx* c, const json& j, SceneDef* scene) {
     Obj o(c, j, "fluid",
           {"enabled", "min", "max", "resolution", "density", "viscosity", "cfl", "max_substeps", "pressure", "surface",
            "diffusion", "boundaries", "liquid", "emitters", "drains", "paddles", "coupling",
-           "air_divergence_layers"});
+           "air_divergence_layers", "volume_control_rate", "conserve_volume"});
     if (!o.ok()) return;
     const Range pos{-kMaxCoordinate, kMaxCoordinate, "m"};
     o.boolean("enabled", &f.enabled);
@@ -845,6 +845,8 @@ void parseFluid(Ctx* c, const json& j, SceneDef* scene) {
     o.number("cfl", &fs.cfl, Range{0, 5, "", true});
     o.integer("max_substeps", &fs.maxSubsteps, 1, 1000);
     o.integer("air_divergence_layers", &fs.airDivergenceLayers, 0, 30);
+    o.number("volume_control_rate", &fs.volumeControlRate, Range{0, 1000, "1/s"});
+    o.boolean("conserve_volume", &fs.conserveVolume);
     if (const json* pr = o.get("pressure")) {
         Obj po(c, *pr, o.path("pressure"), {"tolerance", "max_iterations", "preconditioner"});
         po.number("tolerance", &fs.pressure.tolerance, Range{1e-12, 1, "relative max-norm residual"});

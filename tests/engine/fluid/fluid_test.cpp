@@ -1046,6 +1046,45 @@ TEST(Fluid, SaveLoadResumesBitwise) {
     EXPECT_NE(loadFluid(cut, &c), "");
 }
 
+TEST(Fluid, SaveLoadResumesBitwiseWithTheVolumeControl) {
+    // The volume control's drift (FluidState::volumeDrift, checkpoint version 2) is state: a
+    // resumed run is bitwise the same; a version-1 checkpoint (no drift) still loads, drift 0.
+    OneThread one;
+    FluidScene sc = busyScene();
+    sc.settings.conserveVolume = false;
+    sc.settings.volumeControlRate = 20.0f;
+    FluidState a;
+    resetFluid(sc.config, sc.settings, sc.liquid, &a);
+    for (int f = 0; f < 10; ++f) stepFluid(sc.settings, kDt, &a);
+    std::vector<uint8_t> bytes;
+    saveFluid(a, &bytes);
+    const double drift = a.volumeDrift;
+    for (int f = 0; f < 10; ++f) stepFluid(sc.settings, kDt, &a);
+    FluidState b;
+    ASSERT_EQ(loadFluid(bytes, &b), "");
+    EXPECT_EQ(b.volumeDrift, drift);
+    for (int f = 0; f < 10; ++f) stepFluid(sc.settings, kDt, &b);
+    const bool same = sameState(a, b) && a.volumeDrift == b.volumeDrift;
+    std::printf("volume control: drift at the checkpoint %.3g m^3; resumed run bitwise the same: %d\n",
+                drift, int(same));
+    EXPECT_TRUE(same);
+    EXPECT_NE(drift, 0.0);
+    // Version 1: the same bytes without the drift (it precedes the surface's block, the last).
+    std::vector<uint8_t> surface;
+    FluidState c;
+    ASSERT_EQ(loadFluid(bytes, &c), "");
+    c.surface.save(&surface);
+    std::vector<uint8_t> v1(bytes);
+    const size_t at = v1.size() - surface.size() - sizeof(uint64_t) - sizeof(double);
+    v1.erase(v1.begin() + std::ptrdiff_t(at), v1.begin() + std::ptrdiff_t(at + sizeof(double)));
+    const uint32_t one1 = 1;
+    std::memcpy(v1.data() + sizeof(uint32_t), &one1, sizeof(one1));
+    FluidState d;
+    ASSERT_EQ(loadFluid(v1, &d), "");
+    EXPECT_EQ(d.volumeDrift, 0.0);
+    EXPECT_TRUE(sameState(c, d));
+}
+
 TEST(Fluid, ViscosityIsStableAtTheLiveStep) {
     OneThread one;
     // A column slumping at the live spacing (h = 1/64 m) and step (1/60 s, one sub-step while
@@ -1650,6 +1689,27 @@ TEST(Fluid, ANozzleOfRateQFillsAClosedTankAtQ) {
                     EXPECT_LT(std::abs(r.corrected), 0.1 * r.throughput());
                 }
             }
+    // Session 24: the default surface, no ledger, with the volume control (a correction:
+    // FluidSettings::volumeControlRate, Kim et al. 2007's divergence source in the projection)
+    // instead: the surface's own loss of the pour is put back by the flow.
+    for (int particles = 1; particles >= 0; --particles) {
+        FluidScene sc = tankScene(Vec3i(24, 16, 8), 1.0f / 24.0f, 0.3f);
+        sc.settings.conserveVolume = false;
+        sc.settings.volumeControlRate = 60.0f;
+        sc.settings.surface.particles = particles != 0;
+        FluidEmitter em;
+        em.position = Vec3(0.5f, 0.45f, 1.0f / 6.0f);
+        em.radius = 2.0f / 24.0f;
+        em.speed = 0.8f;
+        sc.settings.emitters.push_back(em);
+        const double Q = 0.8 * kPi * double(em.radius) * em.radius;
+        const SourceRun r = runSources(sc, 120);
+        const double volumeRate = SourceRun::slope(r.t, r.v, 0.5, 2.0);
+        std::printf("nozzle Q %.5f m^3/s, default surface, particles %d, volume control 60/s, no ledger: "
+                    "volume grows %.5f m^3/s (%+.2f%%, limit 5%%)\n",
+                    Q, particles, volumeRate, 100 * (volumeRate / Q - 1));
+        EXPECT_NEAR(volumeRate, Q, 0.05 * Q);
+    }
 }
 
 // A half-full tank with its +x face open, without the ledger: the outflow booked at the face

@@ -350,6 +350,73 @@ TEST(ParticleLevelSet, VolumeDriftOverTenSecondsSideBySide) {
     EXPECT_LT(d[2][4].worst, d[2][2].worst);
 }
 
+TEST(ParticleLevelSet, VolumeControlPutsTheDriftBackByTheFlow) {
+    // Session 24: the volume control (FluidSettings::volumeControlRate; Kim, Liu, Llamas, Jiao,
+    // Rossignac 2007): a CORRECTION, not the surface's method. The surface's own drift so far
+    // (FluidState::volumeDrift) is asked back as a divergence source in every liquid cell of the
+    // pressure projection (div u = min(rate, 1/dt) (-drift) / V), so the liquid is moved back
+    // by the flow, not offset uniformly as the ledger does (the ledger is off here). The table:
+    // the methods' own drift (rate 0, as VolumeDriftOverTenSecondsSideBySide) beside the drift
+    // with the control at 60/s, for the plain and the particle level set with the bundled
+    // options (divergence-free air, 3 layers, and the surface's air projection, 30 sweeps;
+    // the particles with the far-escape deletion), at the default cfl 3 and at 2 and 1.
+    // Measured (Release; worst |V / V0 - 1| over 10 s, then V / V0 - 1 at 10 s):
+    //   sloshing 24x16x4:      plain 0.76% -> 0.06%, particles 0.72% -> 0.06%
+    //   dam break a = 8, cfl 3: plain 27.5% -> 4.9%, particles 29.0% -> 4.5% (at 10 s -0.09 / +0.01%)
+    //   cfl 2:                 plain 19.2% -> 4.1%, particles 25.9% -> 7.1%
+    //   cfl 1:                 plain 19.5% -> 2.9%, particles 22.4% -> 1.6%
+    //   a = 16 (48x48x4):      plain 21.0% -> 2.2%, particles 29.9% -> 1.7%
+    // What is left of the worst are single sub-steps' bursts (the impact on the far wall at
+    // 0.2 s, the plunging jet at 0.7 s: -2 to -3% of V0 in one sub-step's advance), which the
+    // control puts back over the next sub-steps: the volume at 10 s is within 0.1% everywhere.
+    // The 1% over the whole run is met by the sloshing tank, not by the dam break (nor by
+    // the methods themselves, see VolumeDriftOverTenSecondsSideBySide).
+    OneThread one;
+    struct Case {
+        const char* name;
+        bool dam;
+        int r;
+        float cfl;
+    };
+    const Case cases[5] = {{"sloshing 24x16x4", false, 1, 3.0f},
+                           {"dam break a = 8, cfl 3", true, 1, 3.0f},
+                           {"dam break a = 8, cfl 2", true, 1, 2.0f},
+                           {"dam break a = 8, cfl 1", true, 1, 1.0f},
+                           {"dam break a = 16, cfl 3", true, 2, 3.0f}};
+    const char* methods[2] = {"plain level set", "particle level set"};
+    const bool quick = quickTestsSkipping("all but the dam break a = 8 at cfl 3, with the control");
+    std::printf("%-26s %-20s %14s %14s %14s %14s\n", "scene", "surface", "own worst", "own at 10 s",
+                "control worst", "at 10 s");
+    for (int c = 0; c < 5; ++c)
+        for (int m = 0; m < 2; ++m) {
+            if (quick && c != 1) continue;
+            Drift d[2];
+            for (int k = 0; k < 2; ++k) {
+                if (quick && k == 0) continue;
+                const int r = cases[c].r;
+                FluidScene sc = cases[c].dam ? damBreakScene(Vec3i(24 * r, 24 * r, 4), 8 * r, 0.1f)
+                                             : sloshScene(Vec3i(24 * r, 16 * r, 4));
+                applyMode(m ? Mode::ParticlesAir : Mode::PlainAir, &sc.settings);
+                sc.settings.airDivergenceLayers = 3;
+                sc.settings.cfl = cases[c].cfl;
+                sc.settings.volumeControlRate = k ? 60.0f : 0.0f;
+                FluidState s;
+                resetFluid(sc.config, sc.settings, sc.liquid, &s);
+                d[k] = run(sc.settings, 600, &s);
+            }
+            std::printf("%-26s %-20s %13.2f%% %+13.2f%% %13.2f%% %+13.2f%%\n", cases[c].name,
+                        methods[m], 100 * d[0].worst, 100 * d[0].last, 100 * d[1].worst,
+                        100 * d[1].last);
+            EXPECT_LT(std::abs(d[1].last), 0.005) << cases[c].name << ", " << methods[m];
+            EXPECT_LT(d[1].worst, cases[c].dam ? 0.10 : 0.005) << cases[c].name << ", " << methods[m];
+            if (!quick) {
+                EXPECT_LT(d[1].worst, 0.35 * d[0].worst) << cases[c].name << ", " << methods[m];
+            }
+        }
+    std::printf("(no ledger; own: the method alone; control: the volume control at 60/s, a "
+                "correction)\n");
+}
+
 // The bundled dam break (assets/scenes/dam_break.json: a column hitting a block, the volume
 // ledger on as the scenes run) at fluid.resolution = 32, 3.5 s: with the default
 // particle level set, escaped liquid particles stranded in the air keep correcting phi every
@@ -508,7 +575,8 @@ namespace {
 // (particlesPerCell), PLS_RESEED (reseedEvery), PLS_RMAX (particleRadiusMax, cells), PLS_DEL
 // (deleteEscapedCells, cells), PLS_DELAIR=0|1 (deleteEscapedAir); session 22: PLS_SPAN (frames
 // per printed line), PLS_TALL (the dam break's tank that many times taller), PLS_AIRIT
-// (airProjectionIterations), PLS_LEDGER=1 (the volume ledger on). The line's last columns: the
+// (airProjectionIterations), PLS_LEDGER=1 (the volume ledger on); session 24: PLS_VC (the
+// volume control's rate, FluidSettings::volumeControlRate, 1/s). The line's last columns: the
 // corrections split by the side that won each cell, and the volume change the transport velocity
 // itself makes (sum f div(u) h^3 dt, Drift) with the surface's and with the fluid's velocity.
 TEST(ParticleLevelSet, DISABLED_VolumeTimeSeries) {
@@ -533,6 +601,7 @@ TEST(ParticleLevelSet, DISABLED_VolumeTimeSeries) {
         sc.settings.surface.airProjectionIterations = std::stoi(env("PLS_AIRIT", "30"));
     sc.settings.surface.particleRadiusMax = std::stof(env("PLS_RMAX", "0.5"));
     sc.settings.surface.deleteEscapedCells = std::stof(env("PLS_DEL", "-1")) >= 0 ? std::stof(env("PLS_DEL", "-1")) : sc.settings.surface.deleteEscapedCells;
+    sc.settings.volumeControlRate = std::stof(env("PLS_VC", "0"));  // 1/s
     FluidState s;
     resetFluid(sc.config, sc.settings, sc.liquid, &s);
     const int frames = std::stoi(env("PLS_FRAMES", "600"));
