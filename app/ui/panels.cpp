@@ -412,6 +412,13 @@ void drawFluidPanel(World* world, RenderSettings* /*render*/, AppState* app) {
                    "offsetting the surface. Acts only on what the volume ledger leaves (turn the ledger off to use it).");
         ImGui::SliderInt("particles per cell", &s.surface.particlesPerCell, 2, 64);
         helpMarker("Marker particles seeded per cell near the surface (count; applies from the next reseed).");
+        ImGui::SliderFloat("far escapes deleted", &s.surface.deleteEscapedCells, 0.0f, 4.0f, "%.2f cells");
+        helpMarker("Escaped particles further than this on the wrong side of the surface are deleted (cells; 0: never; "
+                   "scene key fluid.surface.delete_escaped_cells; applies when the water is reset).");
+        ImGui::SliderFloat("far air escapes deleted", &s.surface.deleteEscapedAirCells, 0.0f, 4.0f, "%.2f cells");
+        helpMarker("The same for the air particles alone, escaped into the liquid (cells; 0: as above; scene key "
+                   "fluid.surface.delete_escaped_air_cells; applies when the water is reset). 1.25 above with 0.3 here "
+                   "halves the dam break's own volume loss.");
         ImGui::SliderFloat("heat diffusion", &s.kappaTemperature, 1e-9f, 1e-2f, "%.2e m^2/s", ImGuiSliderFlags_Logarithmic);
         helpMarker("Thermal diffusivity kappa of the liquid's temperature (eq 1), m^2/s. Water 1.4e-7.");
         ImGui::SliderFloat("acid diffusion", &s.kappaAcid, 1e-10f, 1e-2f, "%.2e m^2/s", ImGuiSliderFlags_Logarithmic);

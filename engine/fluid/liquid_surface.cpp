@@ -284,9 +284,10 @@ struct Reader {
 };
 
 constexpr uint32_t kMagic = 0x464C5343u;  // "CSLF"
-constexpr uint32_t kVersion = 3;  // 2 added deleteEscapedCells, airProjectionIterations,
+constexpr uint32_t kVersion = 4;  // 2 added deleteEscapedCells, airProjectionIterations,
                                   // airBandCells, particleFaceVelocity; 3 deleteEscapedAir
-                                  // (1 and 2 still load, with Enright's symmetric correction)
+                                  // (1 and 2 still load, with Enright's symmetric correction);
+                                  // 4 deleteEscapedAirCells (1-3 load with 0: as both signs)
 
 void writeShape(Writer* w, const GridShape& s) {
     w->pod(s.size.x);
@@ -317,6 +318,9 @@ LiquidSurfaceSettings sanitized(LiquidSurfaceSettings s) {
     s.particleRk = s.particleRk == 3 ? 3 : 2;
     s.deleteEscapedCells = std::clamp(s.deleteEscapedCells, 0.0f, 8.0f);
     if (s.deleteEscapedCells > 0.0f) s.deleteEscapedCells = std::max(s.deleteEscapedCells, 0.1f);
+    s.deleteEscapedAirCells = std::clamp(s.deleteEscapedAirCells, 0.0f, 8.0f);
+    if (s.deleteEscapedAirCells > 0.0f)
+        s.deleteEscapedAirCells = std::max(s.deleteEscapedAirCells, 0.1f);
     s.airProjectionIterations = std::clamp(s.airProjectionIterations, 0, 1000);
     s.airBandCells = std::clamp(s.airBandCells, 1.0f, 8.0f);
     return s;
@@ -1073,6 +1077,8 @@ void LiquidSurface::correct() {
     // Escaped particles further than this on the wrong side are deleted before they correct
     // (the test reads phi before this pass's corrections: they do not depend on the order).
     const float far = mSettings.deleteEscapedCells * h;
+    // The air particles' own distance (deleteEscapedAirCells, 0: the same).
+    const float farAir = mSettings.deleteEscapedAirCells > 0.0f ? mSettings.deleteEscapedAirCells * h : far;
     // Escaped air particles are deleted (deleteEscapedAir: the one-phase fluid's air pockets).
     const bool deleteAir = mSettings.deleteEscapedAir;
     const GridView before(phi);
@@ -1084,7 +1090,8 @@ void LiquidSurface::correct() {
             const float r = mParticles.radius[size_t(p)];
             const int8_t sg = mParticles.sign[size_t(p)];
             if (sg == 0) continue;
-            if ((sg > 0 && deleteAir) || (far > 0.0f && float(sg) * before.sample(g) < -far)) {
+            const float farHere = sg > 0 ? farAir : far;
+            if ((sg > 0 && deleteAir) || (farHere > 0.0f && float(sg) * before.sample(g) < -farHere)) {
                 mParticles.sign[size_t(p)] = 0;
                 --mLive;
                 ++mEscapedDeleted;
@@ -1675,6 +1682,7 @@ void LiquidSurface::save(std::vector<uint8_t>* out) const {
     w.pod(s.airBandCells);
     w.pod(uint8_t(s.particleFaceVelocity));
     w.pod(uint8_t(s.deleteEscapedAir));
+    w.pod(s.deleteEscapedAirCells);
     writeShape(&w, mLs.phi.shape());
     w.vec(mLs.phi.data());
     writeShape(&w, mSolid.shape());
@@ -1696,7 +1704,7 @@ bool LiquidSurface::load(const uint8_t* data, size_t size, std::string* error) {
         if (error) *error = "liquid surface: not a liquid-surface checkpoint";
         return false;
     }
-    if (version != kVersion && version != 1 && version != 2) {
+    if (version != kVersion && version != 1 && version != 2 && version != 3) {
         if (error)
             *error = "liquid surface: checkpoint version " + std::to_string(version) +
                      ", expected " + std::to_string(kVersion);
@@ -1725,6 +1733,7 @@ bool LiquidSurface::load(const uint8_t* data, size_t size, std::string* error) {
     uint8_t deleteAir = 0;  // before version 3: both signs corrected
     if (version >= 3) r.pod(&deleteAir);
     s.deleteEscapedAir = deleteAir != 0;
+    if (version >= 4) r.pod(&s.deleteEscapedAirCells);  // before: 0, deleteEscapedCells for both
     s.particles = particles != 0;
     s.macCormack = mac != 0;
     GridShape shape, solidShape;

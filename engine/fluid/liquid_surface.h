@@ -108,6 +108,18 @@ struct LiquidSurfaceSettings {
     // they were liquid stranded in the air and air trapped in the liquid that kept correcting phi
     // every step). 0 = never. 0.1 .. 8.
     float deleteEscapedCells = 0.0f;
+    // The same for the escaped air particles alone (inside the liquid by more than this many
+    // cells); 0 = deleteEscapedCells for both signs (default). Session 24: the one-phase fluid
+    // holds no air pocket thinner than a cell (its p = 0 is a hole the liquid drains into),
+    // while a liquid sheet or drop thinner than a cell is moved by it and only its escaped
+    // liquid particles keep it: deleteEscapedCells 1.25 with 0.3 for the air (the bundled 0.5
+    // for both otherwise) makes the dam break's own worst drift over 10 s (no ledger, air
+    // projection 30, airDivergenceLayers 3) 12% on average over cfl 1, 2, 3 x reseedEvery 10,
+    // 20, 40 at a = 8 (at most 20%, no gain above 0.4%) against the plain level set's 22%
+    // (at most 28%) and the bundled options' 25% (at most 39%); at a = 16 12-15% against
+    // 14-21%. Sensitive to the air's distance: 0.2 gained 95% in one of the nine runs, 0.25 9%.
+    // 0 or 0.1 .. 8.
+    float deleteEscapedAirCells = 0.0f;
     // Red-black Gauss-Seidel sweeps that make the transporting velocity divergence-free in the
     // air cells within airBandCells of the liquid (the liquid's faces kept, p = 0 past the band),
     // on a copy (the fluid's velocity is not changed). The extrapolated air velocity is not

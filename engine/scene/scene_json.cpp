@@ -868,13 +868,14 @@ void parseFluid(Ctx* c, const json& j, SceneDef* scene) {
     if (const json* su = o.get("surface")) {
         Obj so(c, *su, o.path("surface"), {"particles", "particles_per_cell", "reseed_every", "seed",
                                             "delete_escaped_cells", "air_projection_iterations",
-                                            "delete_escaped_air"});
+                                            "delete_escaped_air", "delete_escaped_air_cells"});
         so.boolean("particles", &fs.surface.particles);
         so.integer("particles_per_cell", &fs.surface.particlesPerCell, 2, 256);
         so.integer("reseed_every", &fs.surface.reseedEvery, 1, 100000);
         so.number("delete_escaped_cells", &fs.surface.deleteEscapedCells, Range{0, 8, "cells"});
         so.integer("air_projection_iterations", &fs.surface.airProjectionIterations, 0, 1000);
         so.boolean("delete_escaped_air", &fs.surface.deleteEscapedAir);
+        so.number("delete_escaped_air_cells", &fs.surface.deleteEscapedAirCells, Range{0, 8, "cells"});
         int seed = 1;
         so.integer("seed", &seed, 0, 2147483647);
         fs.surface.seed = uint64_t(seed);

@@ -42,18 +42,27 @@ FluidScene sloshScene(const Vec3i& res) {
 
 // ParticlesAirOnePhase: ParticlesAir with the escaped air particles deleted
 // (LiquidSurfaceSettings::deleteEscapedAir, session 20).
-enum class Mode { Plain, Particles, PlainAir, ParticlesAir, ParticlesAirOnePhase };
+// ParticlesAirBySide (session 24): ParticlesAir with the far-escape deletion by side: liquid
+// particles kept to 1.25 cells into the air, air particles deleted past 0.3 cells into the
+// liquid (LiquidSurfaceSettings::deleteEscapedAirCells).
+enum class Mode { Plain, Particles, PlainAir, ParticlesAir, ParticlesAirOnePhase, ParticlesAirBySide };
 void applyMode(Mode m, FluidSettings* s) {
     s->conserveVolume = false;
-    const bool air = m == Mode::ParticlesAir || m == Mode::ParticlesAirOnePhase;
+    const bool air =
+        m == Mode::ParticlesAir || m == Mode::ParticlesAirOnePhase || m == Mode::ParticlesAirBySide;
     s->surface.particles = m == Mode::Particles || air;
     if (m == Mode::PlainAir || air) s->surface.airProjectionIterations = 30;
     if (air) s->surface.deleteEscapedCells = 0.5f;
     s->surface.deleteEscapedAir = m == Mode::ParticlesAirOnePhase;
+    if (m == Mode::ParticlesAirBySide) {
+        s->surface.deleteEscapedCells = 1.25f;
+        s->surface.deleteEscapedAirCells = 0.3f;
+    }
 }
 
 struct Drift {
     double worst = 0, last = 0;  // max |V / V0 - 1| over the run; V / V0 - 1 at its end
+    double gain = 0;             // max (V / V0 - 1, 0) over the run
     double surfaceMs = 0;        // mean per frame
     // The volume's change over each surface stage summed over the run, over V0
     // (LiquidSurfaceStats::dv*): advection, correction, redistancing, correction after it.
@@ -122,6 +131,7 @@ Drift run(const FluidSettings& settings, int frames, FluidState* s, bool fluidDi
         if (fluidDiv) d.flushRates(s->time);
         d.last = st.liquidVolume / v0 - 1;
         d.worst = std::max(d.worst, std::abs(d.last));
+        d.gain = std::max(d.gain, d.last);
         d.surfaceMs += st.surfaceMs / frames;
     }
     s->stageProbe = nullptr;
@@ -275,7 +285,7 @@ TEST(ParticleLevelSet, VolumeDriftOverTenSecondsSideBySide) {
         Mode mode;
         int airLayers;
     };
-    const Variant variants[8] = {
+    const Variant variants[9] = {
         {"plain, air extrapolated", Mode::Plain, 0},
         {"particles, air extrapolated", Mode::Particles, 0},
         {"plain, air divergence-free", Mode::Plain, 3},
@@ -284,6 +294,7 @@ TEST(ParticleLevelSet, VolumeDriftOverTenSecondsSideBySide) {
         {"particles, air extrapolated + air projection", Mode::ParticlesAir, 0},  // session 18
         {"particles, div-free + air proj., air escapes deleted", Mode::ParticlesAirOnePhase, 3},
         {"plain, air divergence-free + air projection", Mode::PlainAir, 3},  // session 22
+        {"particles, div-free + air proj., far escapes by side", Mode::ParticlesAirBySide, 3},
     };
     struct Scene {
         const char* name;
@@ -297,14 +308,14 @@ TEST(ParticleLevelSet, VolumeDriftOverTenSecondsSideBySide) {
     // At 48 cells only the particle level set with the air extrapolated, divergence-free, and
     // divergence-free with the bundled scenes' options.
     auto runs = [](const Scene& sc, int v) {
-        return sc.r == 1 || v == 1 || v == 3 || v == 4 || v == 6;
+        return sc.r == 1 || v == 1 || v == 3 || v == 4 || v == 6 || v == 7 || v == 8;
     };
     const bool quick = quickTestsSkipping("the 48-cell scenes");
-    Drift d[4][8];
+    Drift d[4][9];
     std::printf("%-28s %-48s %9s %9s %8s %8s %8s %8s %8s\n", "scene", "surface, air velocity",
                 "at 10 s", "worst", "advect", "correct", "redist", "recorr", "escapes");
     for (int c = 0; c < 4; ++c)
-        for (int v = 0; v < 8; ++v) {
+        for (int v = 0; v < 9; ++v) {
             if (!runs(scenes[c], v) || (quick && scenes[c].r == 2)) continue;
             const int r = scenes[c].r;
             FluidScene sc = scenes[c].dam ? damBreakScene(Vec3i(24 * r, 24 * r, 4), 8 * r, 0.1f)
@@ -330,6 +341,7 @@ TEST(ParticleLevelSet, VolumeDriftOverTenSecondsSideBySide) {
             EXPECT_LT(p.worst, 0.01) << scenes[c].name;  // the goal: met (0.56%, 0.25%)
             EXPECT_LT(d[c][4].worst, 0.01) << scenes[c].name;
             EXPECT_LT(d[c][6].worst, 0.01) << scenes[c].name;
+            EXPECT_LT(d[c][8].worst, 0.01) << scenes[c].name;
             EXPECT_LT(p.worst, 0.25 * d[c][1].worst) << scenes[c].name;
         } else {
             // Reached (goal 1%: not met): the bundled options 29% / 30%, as in session 18 with
@@ -342,12 +354,75 @@ TEST(ParticleLevelSet, VolumeDriftOverTenSecondsSideBySide) {
             // 14.4% at 24 cells and 9.6% at 48 against 29.0% and 29.9% (still not the goal).
             EXPECT_LT(d[c][6].worst, 0.20) << scenes[c].name;
             EXPECT_LT(d[c][6].worst, 0.6 * d[c][4].worst) << scenes[c].name;
+            // Session 24: the far escapes deleted by side, measurably better than the plain
+            // level set with the same options (17.5% against 27.5% at a = 8, 15.2% against
+            // 21.1% at a = 16); across cfl and reseeding in FarEscapesBySideAcrossCflAndReseeding.
+            EXPECT_LT(d[c][8].worst, 0.85 * d[c][7].worst) << scenes[c].name;
+            EXPECT_LT(d[c][8].gain, 0.06) << scenes[c].name;
         }
     }
     EXPECT_LT(d[0][2].worst, 0.01);           // the plain level set too (no escapes there)
     // The dam break: the plain level set worse than the particles with the air projection, when
     // it runs without it (d[2][7], with it, is printed: not worse, see above).
     EXPECT_LT(d[2][4].worst, d[2][2].worst);
+}
+
+TEST(ParticleLevelSet, FarEscapesBySideAcrossCflAndReseeding) {
+    // Session 24 (issue 24: the particle level set measurably better than the plain one on the
+    // dam break, without the ledger, robustly): the method alone, no correction. The far-escape
+    // deletion by side (Mode::ParticlesAirBySide: liquid particles kept to 1.25 cells into the
+    // air, air particles deleted past 0.3 cells into the liquid) against the plain level set
+    // with the same options (divergence-free air, 3 layers; the surface's air projection, 30
+    // sweeps), the dam break a = 8 at cfl 1, 2, 3 and reseedEvery 10, 20, 40 (the plain level
+    // set has no reseeding: one run per cfl). Measured (Release, worst |V / V0 - 1| over 10 s):
+    //   by side:  cfl 1: 7.0 8.2 6.0%, cfl 2: 11.1 11.7 14.5%, cfl 3: 14.4 16.6 19.8%
+    //             (mean 12.1%, at most 19.8%; the largest gain at any time +4.7%, at 10 s +0.4%)
+    //   plain:    cfl 1: 19.5%, cfl 2: 19.2%, cfl 3: 27.5% (mean 22.1%; it gains +17% and
+    //             +19% for a while at cfl 1 and 2 before it loses)
+    //   the bundled options (0.5 cells for both): mean 25.0%, at most 39.5%.
+    // Asserted: the mean at most 0.7 of the plain level set's, the worst below the plain's worst,
+    // no run gaining more than 6% at any time (session 20's deleteEscapedAir gained 50-110%). Still far from the 1% (see VolumeControlPutsTheDriftBackByTheFlow
+    // for the correction that gets nearer).
+    OneThread one;
+    const bool quick = quickTestsSkipping("all but cfl 3 with reseedEvery 20");
+    const float cfls[3] = {1.0f, 2.0f, 3.0f};
+    const int reseeds[3] = {10, 20, 40};
+    double sum = 0, worst = 0, gain = 0, plainSum = 0, plainWorst = 0;
+    int runs = 0, plainRuns = 0;
+    for (int c = 0; c < 3; ++c) {
+        if (quick && c != 2) continue;
+        for (int r = -1; r < 3; ++r) {  // -1: the plain level set
+            if (quick && r == 0) continue;
+            if (quick && r == 2) continue;
+            FluidScene sc = damBreakScene(Vec3i(24, 24, 4), 8, 0.1f);
+            applyMode(r < 0 ? Mode::PlainAir : Mode::ParticlesAirBySide, &sc.settings);
+            sc.settings.airDivergenceLayers = 3;
+            sc.settings.cfl = cfls[c];
+            if (r >= 0) sc.settings.surface.reseedEvery = reseeds[r];
+            FluidState s;
+            resetFluid(sc.config, sc.settings, sc.liquid, &s);
+            const Drift d = run(sc.settings, 600, &s);
+            std::printf("dam break a = 8, cfl %.0f, %s: worst %.2f%%, at 10 s %+.2f%%, largest gain %+.2f%%\n",
+                        cfls[c], r < 0 ? "plain level set" : ("by side, reseedEvery " + std::to_string(reseeds[r])).c_str(),
+                        100 * d.worst, 100 * d.last, 100 * d.gain);
+            if (r < 0) {
+                plainSum += d.worst;
+                plainWorst = std::max(plainWorst, d.worst);
+                ++plainRuns;
+            } else {
+                sum += d.worst;
+                worst = std::max(worst, d.worst);
+                gain = std::max(gain, d.gain);
+                ++runs;
+            }
+        }
+    }
+    std::printf("by side: mean %.2f%%, worst %.2f%%, largest gain %+.2f%%; plain: mean %.2f%%, worst %.2f%% "
+                "(no ledger, the methods alone)\n",
+                100 * sum / runs, 100 * worst, 100 * gain, 100 * plainSum / plainRuns, 100 * plainWorst);
+    EXPECT_LT(sum / runs, 0.7 * plainSum / plainRuns);
+    EXPECT_LT(worst, plainWorst);
+    EXPECT_LT(gain, 0.06);
 }
 
 TEST(ParticleLevelSet, VolumeControlPutsTheDriftBackByTheFlow) {
@@ -437,6 +512,10 @@ BundledRun runBundledDamBreak(int mode, int frames) {
     // Mode 2 is the scene as bundled (particles, delete_escaped_cells 0.5, 30 sweeps of the air
     // projection); 0 and 1 turn the two options off.
     std::vector<std::string> over = {"fluid.resolution=32"};
+    if (mode == 3) {  // session 24: the far escapes deleted by side
+        over.push_back("fluid.surface.delete_escaped_cells=1.25");
+        over.push_back("fluid.surface.delete_escaped_air_cells=0.3");
+    }
     if (mode < 2) {
         over.push_back(std::string("fluid.surface.particles=") + (mode == 0 ? "false" : "true"));
         over.push_back("fluid.surface.delete_escaped_cells=0");
@@ -446,8 +525,8 @@ BundledRun runBundledDamBreak(int mode, int frames) {
     EXPECT_EQ(buildBundledScene("dam_break", &def, &w, over), "");
     const LiquidSurfaceSettings& ss = w.fluid().state.surface.settings();
     EXPECT_EQ(ss.particles, mode > 0);
-    EXPECT_EQ(ss.airProjectionIterations, mode == 2 ? 30 : 0);
-    EXPECT_EQ(ss.deleteEscapedCells, mode == 2 ? 0.5f : 0.0f);
+    EXPECT_EQ(ss.airProjectionIterations, mode >= 2 ? 30 : 0);
+    EXPECT_EQ(ss.deleteEscapedCells, mode == 3 ? 1.25f : mode == 2 ? 0.5f : 0.0f);
     for (int f = 0; f < frames; ++f) {
         w.step(def.timeStep);
         const LiquidSurfaceStats& ls = w.fluid().state.surface.stats();
@@ -462,10 +541,11 @@ BundledRun runBundledDamBreak(int mode, int frames) {
 TEST(ParticleLevelSet, BundledDamBreakLeavesNoHangingLiquid) {
     OneThread one;
     const int frames = 210;  // 3.5 s
-    const char* names[3] = {"plain level set", "particle level set (defaults)",
-                            "particles + air projection + far escapes deleted"};
-    BundledRun r[3];
-    for (int m = 0; m < 3; ++m) {
+    const char* names[4] = {"plain level set", "particle level set (defaults)",
+                            "particles + air projection + far escapes deleted",
+                            "the same, far escapes by side (1.25 / 0.3 cells)"};
+    BundledRun r[4];
+    for (int m = 0; m < 4; ++m) {
         r[m] = runBundledDamBreak(m, frames);
         std::printf(
             "bundled dam break at 32, 3.5 s, %s: liquid cells %lld, detached %lld, above the "
@@ -477,6 +557,10 @@ TEST(ParticleLevelSet, BundledDamBreakLeavesNoHangingLiquid) {
     EXPECT_EQ(r[2].stray.detached, 0);
     EXPECT_EQ(r[2].stray.high, 0);
     EXPECT_LT(r[2].ke, 2.0 * r[0].ke + 0.05);
+    // Session 24: with the far escapes deleted by side, none either (0, 0, 0.51 J).
+    EXPECT_EQ(r[3].stray.detached, 0);
+    EXPECT_EQ(r[3].stray.high, 0);
+    EXPECT_LT(r[3].ke, 2.0 * r[0].ke + 0.05);
 }
 
 TEST(ParticleLevelSet, OptionsGiveTheSameBitsForOneAndTwoThreads) {
@@ -576,7 +660,8 @@ namespace {
 // (deleteEscapedCells, cells), PLS_DELAIR=0|1 (deleteEscapedAir); session 22: PLS_SPAN (frames
 // per printed line), PLS_TALL (the dam break's tank that many times taller), PLS_AIRIT
 // (airProjectionIterations), PLS_LEDGER=1 (the volume ledger on); session 24: PLS_VC (the
-// volume control's rate, FluidSettings::volumeControlRate, 1/s). The line's last columns: the
+// volume control's rate, FluidSettings::volumeControlRate, 1/s), PLS_DELA (deleteEscapedAirCells),
+// PLS_MODE=5 (the far escapes deleted by side). The line's last columns: the
 // corrections split by the side that won each cell, and the volume change the transport velocity
 // itself makes (sum f div(u) h^3 dt, Drift) with the surface's and with the fluid's velocity.
 TEST(ParticleLevelSet, DISABLED_VolumeTimeSeries) {
@@ -602,6 +687,7 @@ TEST(ParticleLevelSet, DISABLED_VolumeTimeSeries) {
     sc.settings.surface.particleRadiusMax = std::stof(env("PLS_RMAX", "0.5"));
     sc.settings.surface.deleteEscapedCells = std::stof(env("PLS_DEL", "-1")) >= 0 ? std::stof(env("PLS_DEL", "-1")) : sc.settings.surface.deleteEscapedCells;
     sc.settings.volumeControlRate = std::stof(env("PLS_VC", "0"));  // 1/s
+    if (std::getenv("PLS_DELA")) sc.settings.surface.deleteEscapedAirCells = std::stof(env("PLS_DELA", "0"));
     FluidState s;
     resetFluid(sc.config, sc.settings, sc.liquid, &s);
     const int frames = std::stoi(env("PLS_FRAMES", "600"));
