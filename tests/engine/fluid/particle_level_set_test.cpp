@@ -278,6 +278,20 @@ TEST(ParticleLevelSet, VolumeDriftOverTenSecondsSideBySide) {
     //    particles 29% -> 31% at a = 8 and 30% -> 34% at a = 16), escaped air particles deleted
     //    only away from the largest or an open air region (29% -> 31%), and 100 / 300 sweeps of
     //    the surface's air projection instead of 30 (plain 16% / 21%, particles 24% / 22%).
+    //  - Session 24 (the last row): the far-escape deletion by side, the method alone. The
+    //    bundled 0.5 cells for both signs keeps the grid and the particles from fighting, but
+    //    deletes the liquid particles of a sheet thinner than a cell as soon as it is half a
+    //    cell gone; without any deletion the escaped air carves the pool (77% lost). With the
+    //    liquid particles kept to 1.25 cells into the air and the air particles deleted past
+    //    0.3 cells into the liquid (deleteEscapedAirCells): 16.6% worst at a = 8 (plain 27.5%)
+    //    and 15.2% at a = 16 (plain 21.1%), the sloshing tank as before (0.72%, 0.34%); the
+    //    stages show the price: the liquid particles re-correct (+20% and +39% of V0 summed)
+    //    what the redistancing takes (-77%). Across cfl 1-3 and reseedEvery 10-40:
+    //    FarEscapesBySideAcrossCflAndReseeding (mean 12.1% against the plain 22.1%). Tried and
+    //    not kept: escaped air deleted only where its 3^3 or 5^3 cells are all liquid (trapped
+    //    air: 29.0% -> 29.1%; none is that deep), the liquid particles never deleted (air 0.5:
+    //    13.0% at cfl 3, but +34% at cfl 1), the air's distance 0.2-0.25 (gains of 9-95%).
+    //    The volume control (a correction) on top: VolumeControlPutsTheDriftBackByTheFlow.
     OneThread one;
     const int frames = 600;
     struct Variant {
@@ -310,13 +324,15 @@ TEST(ParticleLevelSet, VolumeDriftOverTenSecondsSideBySide) {
     auto runs = [](const Scene& sc, int v) {
         return sc.r == 1 || v == 1 || v == 3 || v == 4 || v == 6 || v == 7 || v == 8;
     };
-    const bool quick = quickTestsSkipping("the 48-cell scenes");
+    const bool quick = quickTestsSkipping(
+        "the 48-cell scenes and the far escapes by side (FarEscapesBySideAcrossCflAndReseeding "
+        "keeps a dam break of it)");
     Drift d[4][9];
     std::printf("%-28s %-48s %9s %9s %8s %8s %8s %8s %8s\n", "scene", "surface, air velocity",
                 "at 10 s", "worst", "advect", "correct", "redist", "recorr", "escapes");
     for (int c = 0; c < 4; ++c)
         for (int v = 0; v < 9; ++v) {
-            if (!runs(scenes[c], v) || (quick && scenes[c].r == 2)) continue;
+            if (!runs(scenes[c], v) || (quick && (scenes[c].r == 2 || v == 8))) continue;
             const int r = scenes[c].r;
             FluidScene sc = scenes[c].dam ? damBreakScene(Vec3i(24 * r, 24 * r, 4), 8 * r, 0.1f)
                                           : sloshScene(Vec3i(24 * r, 16 * r, 4));
@@ -341,7 +357,9 @@ TEST(ParticleLevelSet, VolumeDriftOverTenSecondsSideBySide) {
             EXPECT_LT(p.worst, 0.01) << scenes[c].name;  // the goal: met (0.56%, 0.25%)
             EXPECT_LT(d[c][4].worst, 0.01) << scenes[c].name;
             EXPECT_LT(d[c][6].worst, 0.01) << scenes[c].name;
-            EXPECT_LT(d[c][8].worst, 0.01) << scenes[c].name;
+            if (!quick) {
+                EXPECT_LT(d[c][8].worst, 0.01) << scenes[c].name;
+            }
             EXPECT_LT(p.worst, 0.25 * d[c][1].worst) << scenes[c].name;
         } else {
             // Reached (goal 1%: not met): the bundled options 29% / 30%, as in session 18 with
@@ -357,8 +375,10 @@ TEST(ParticleLevelSet, VolumeDriftOverTenSecondsSideBySide) {
             // Session 24: the far escapes deleted by side, measurably better than the plain
             // level set with the same options (17.5% against 27.5% at a = 8, 15.2% against
             // 21.1% at a = 16); across cfl and reseeding in FarEscapesBySideAcrossCflAndReseeding.
-            EXPECT_LT(d[c][8].worst, 0.85 * d[c][7].worst) << scenes[c].name;
-            EXPECT_LT(d[c][8].gain, 0.06) << scenes[c].name;
+            if (!quick) {
+                EXPECT_LT(d[c][8].worst, 0.85 * d[c][7].worst) << scenes[c].name;
+                EXPECT_LT(d[c][8].gain, 0.06) << scenes[c].name;
+            }
         }
     }
     EXPECT_LT(d[0][2].worst, 0.01);           // the plain level set too (no escapes there)
@@ -566,12 +586,14 @@ TEST(ParticleLevelSet, BundledDamBreakLeavesNoHangingLiquid) {
 TEST(ParticleLevelSet, OptionsGiveTheSameBitsForOneAndTwoThreads) {
     // The air projection (red-black sweeps by rows) and the far-escape deletion (serial, in
     // particle order) on a dam break: phi, the particles and the velocity bit for bit alike.
+    // Session 24: with the volume control on too (its source from the volume's reduction).
     int saved = threadCount();
     FluidState s[2];
     for (int t = 0; t < 2; ++t) {
         setThreadCount(t + 1);
         FluidScene sc = damBreakScene(Vec3i(24, 24, 4), 8, 0.1f);
         applyMode(Mode::ParticlesAirOnePhase, &sc.settings);
+        sc.settings.volumeControlRate = 60.0f;
         resetFluid(sc.config, sc.settings, sc.liquid, &s[t]);
         for (int f = 0; f < 40; ++f) stepFluid(sc.settings, kDt, &s[t]);
     }
@@ -591,6 +613,8 @@ TEST(ParticleLevelSet, OptionsGiveTheSameBitsForOneAndTwoThreads) {
     EXPECT_TRUE(phi);
     EXPECT_TRUE(particles);
     EXPECT_TRUE(vel);
+    EXPECT_EQ(s[0].volumeDrift, s[1].volumeDrift);
+    EXPECT_NE(s[0].volumeDrift, 0.0);
 }
 
 }  // namespace
