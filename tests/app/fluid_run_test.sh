@@ -25,6 +25,8 @@ expect() {  # expect CODE PATTERN -- ARGS...
 bad=(run --scene dam_break --frames 1 --render-every 0 --no-progress --out "$tmp/bad")
 expect 2 "fluid\.viscosity" -- "${bad[@]}" --set fluid.viscosity=-1
 expect 2 "fluid\.volume_control_rate" -- "${bad[@]}" --set fluid.volume_control_rate=-1
+expect 2 "fluid\.conserve_volume" -- "${bad[@]}" --set fluid.conserve_volume=3
+expect 2 "fluid\.surface\.delete_escaped_air_cells" -- "${bad[@]}" --set fluid.surface.delete_escaped_air_cells=-1
 expect 2 "fluid\.max.*non-zero size" -- "${bad[@]}" --set 'fluid.max[0]=0'
 expect 2 "fluid.*(memory|GiB|bytes)" -- "${bad[@]}" --set fluid.resolution=1024
 expect 2 "fluid.*emitters\[0\].*(outside|inside)" -- run --scene wall_hose --frames 1 --render-every 0 --no-progress \
