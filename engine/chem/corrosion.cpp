@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <utility>
+#include <vector>
 
 #include "core/assert.h"
 #include "core/parallel.h"
@@ -13,7 +15,10 @@ namespace {
 
 constexpr int64_t kGrain = 2;
 constexpr float kMaxSpeedScale = 2.0f;
-constexpr int kMaxShiftPasses = 4;  // AdvectScheme::NormalShift passes per step
+constexpr int kMaxShiftPasses = 4;  // AdvectScheme::NormalShift passes per step (the cells clamp)
+// With ChemistrySettings::maxSurfaceSpeed: the clamp in metres, as many shifts as it needs, at
+// most this many (then the clamp is that many shifts' worth).
+constexpr int kMaxShiftPassesMetres = 16;
 
 // Sum over bricks of fn(lo, hi) -> double, per brick in parallel, combined in brick order.
 template <class Fn>
@@ -44,6 +49,68 @@ double acidMassScale(const ChemistrySettings& settings, const ChemLedger& ledger
 #endif
     if (!(predicted > 0.0 && *targetMass > 0.0)) return 0.0;
     return std::min(*targetMass / predicted, double(kMaxSpeedScale));
+}
+
+// The farthest a step's shifts carry the surface, cells (the F clamp is this over dt).
+float maxShiftCells(const ChemistrySettings& settings, float trackCells, float h, float dt) {
+    if (!(settings.maxSurfaceSpeed > 0.0f)) return float(kMaxShiftPasses) * trackCells;
+    return std::min(settings.maxSurfaceSpeed * dt / h, float(kMaxShiftPassesMetres) * trackCells);
+}
+
+// ChemistrySettings::speedSmoothing: F on the interface cells (|phi| < h) spread over those within
+// `radius` metres, weights (1 - d / radius) delta(phi): each source cell with delta > 0 hands its
+// delta F to its neighbours in proportion to their weights, so sum delta F (the first-order mass
+// of step 3) is kept; sources with delta <= 0 keep their F. Serial, in brick order (the same
+// result for any thread count). Experimental (issue 23): off by default.
+void smoothSpeed(const LevelSet& ls, float radius, CorrosionScratch* sc) {
+    CorrosionScratch& s = *sc;
+    const ScalarGrid& phi = ls.phi;
+    const float h = phi.spacing();
+    const Vec3i n = phi.shape().size;
+    const int R = int(std::floor(radius / h));
+    if (R < 1) return;
+    struct Src {
+        int i, j, k;
+        float m;
+    };
+    std::vector<Src> src;
+    std::vector<std::pair<int64_t, float>> keep;
+    for (int64_t b : s.chem.speedBricks) {
+        const CellBox& box = s.chem.speedBox[size_t(b)];
+        for (int k = box.lo.z; k < box.hi.z; ++k)
+            for (int j = box.lo.y; j < box.hi.y; ++j)
+                for (int i = box.lo.x; i < box.hi.x; ++i) {
+                    const int64_t c = phi.index(i, j, k);
+                    const float f = s.speed[c];
+                    if (!(f > 0.0f)) continue;
+                    const float d = surfaceDelta(phi[c], h);
+                    if (d > 0.0f) src.push_back({i, j, k, d * f});
+                    else keep.push_back({c, f});
+                    s.speed[c] = 0.0f;
+                }
+    }
+    // Visits the receivers around a source with their weights.
+    auto around = [&](const Src& q, const auto& fn) {
+        for (int dz = -R; dz <= R; ++dz)
+            for (int dy = -R; dy <= R; ++dy)
+                for (int dx = -R; dx <= R; ++dx) {
+                    const int i = q.i + dx, j = q.j + dy, k = q.k + dz;
+                    if (i < 0 || j < 0 || k < 0 || i >= n.x || j >= n.y || k >= n.z) continue;
+                    const float K = 1.0f - std::sqrt(float(dx * dx + dy * dy + dz * dz)) * h / radius;
+                    if (K <= 0.0f) continue;
+                    const float p = phi.at(i, j, k);
+                    if (!(std::abs(p) < h)) continue;
+                    const float w = surfaceDelta(p, h);
+                    if (w > 0.0f) fn(i, j, k, double(K), double(w));
+                }
+    };
+    for (const Src& q : src) {
+        double W = 0.0;
+        around(q, [&](int, int, int, double K, double w) { W += K * w; });
+        if (!(W > 0.0)) continue;
+        around(q, [&](int i, int j, int k, double K, double) { s.speed.at(i, j, k) += float(double(q.m) * K / W); });
+    }
+    for (const auto& [c, f] : keep) s.speed[c] += f;
 }
 
 // Copies phi on the given bricks from src to dst (same shape).
@@ -119,12 +186,13 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
     int motionCells = 0;
     if (bigMotion && settings.normalShift)
         motionCells = int(std::ceil(std::min(result.chemistry.maxSpeed * kMaxSpeedScale * dt / h,
-                                             float(kMaxShiftPasses) * trackCells)));
+                                             maxShiftCells(settings, trackCells, h, dt))));
     s.moving.clear();
     if (restrict) {
         // Bricks overlapping a speed box grown by the band half-width (+1 for rounding).
         s.near.assign(size_t(mask.brickCount()), 0);
-        const int grow = int(std::ceil(ls->bandCells)) + 1 + motionCells;
+        const int smoothCells = settings.speedSmoothing > 0.0f ? int(std::ceil(settings.speedSmoothing / h)) : 0;
+        const int grow = int(std::ceil(ls->bandCells)) + 1 + motionCells + smoothCells;
         const Vec3i nb = mask.bricks();
         for (int64_t b : s.chem.speedBricks) {
             const CellBox& box = s.chem.speedBox[size_t(b)];
@@ -190,6 +258,7 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
     };
     {
         ScopedTimer timer(&prof.advect);
+        if (settings.speedSmoothing > 0.0f) smoothSpeed(*ls, settings.speedSmoothing, &s);
         // 2. Extend F along the normals over the band.
         extendSpeed(*ls, &s.speed, &s.reinit);
         // 3. Normalise to the target mass.
@@ -203,7 +272,8 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
             // what they ate beyond it stays in the mass debt. (Before, the step's time was cut
             // short for the whole surface once its fastest cell needed more shifts; at 256 cells
             // the wall's cut then lagged 128's by half its volume, issue 23.)
-            const float cap = settings.normalShift ? float(kMaxShiftPasses) * trackCells * h / dt
+            // (ChemistrySettings::maxSurfaceSpeed > 0: at that speed, issue 23's experiment.)
+            const float cap = settings.normalShift ? maxShiftCells(settings, trackCells, h, dt) * h / dt
                                                    : std::numeric_limits<float>::max();
             parallelFor(0, int64_t(s.moving.size()), kGrain, [&](int64_t s0, int64_t s1) {
                 for (int64_t q = s0; q < s1; ++q) {
@@ -227,12 +297,17 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
                 // At most four shifts (three re-tracks): a step moves at most 4 (bandCells - 1.5)
                 // cells (F is clamped to that above); what the acid ate beyond that stays in the
                 // mass debt and is repaid by the next steps, so no step costs more than that.
-                adv.maxSubsteps = std::min(adv.maxSubsteps, kMaxShiftPasses);
+                adv.maxSubsteps = settings.maxSurfaceSpeed > 0.0f
+                                      ? std::min(std::max(adv.maxSubsteps, kMaxShiftPasses), kMaxShiftPassesMetres)
+                                      : std::min(adv.maxSubsteps, kMaxShiftPasses);
             }
             // A restricted step re-tracks (on the restricted flags) only when it was grown for it.
             if (restrict && !bigMotion) adv.retrackCells = 0.0f;
             if (restrict && bigMotion) holdRest(&s.advect.reinit);
-            result.advect = advectNormal(s.speed, dt, adv, ls, &s.advect);
+            // With the clamp in metres F is extended again after each re-track, so every shift
+            // moves the band around the surface as it then stands.
+            const bool reextend = settings.maxSurfaceSpeed > 0.0f && adv.scheme == AdvectScheme::NormalShift;
+            result.advect = advectNormal(s.speed, dt, adv, ls, &s.advect, reextend ? &s.speed : nullptr);
             s.advect.reinit.held.clear();
         }
         const bool retracked = result.advect.retracks > 0;

@@ -484,7 +484,7 @@ namespace {
 
 // AdvectScheme::NormalShift: phi += F dt on the band cells of the Active bricks.
 AdvectResult shiftAlongNormal(const ScalarGrid& speed, float dt, const AdvectSettings& settings,
-                              LevelSet* ls, AdvectScratch* scratch) {
+                              LevelSet* ls, AdvectScratch* scratch, ScalarGrid* reextend) {
     AdvectScratch& s = *scratch;
     AdvectResult result;
     const float h = ls->spacing();
@@ -587,6 +587,9 @@ AdvectResult shiftAlongNormal(const ScalarGrid& speed, float dt, const AdvectSet
             retrack();
             collectActive(ls->bricks, &s.bricks);
             ++result.retracks;
+            // F along the normals of the surface as it now stands (its interface cells hold F
+            // from the extension before: they lay within that band).
+            if (reextend) extendSpeed(*ls, reextend, &s.reinit);
         }
         s.changed.assign(s.bricks.size(), 0);
         s.changedBox.resize(s.bricks.size());
@@ -639,13 +642,16 @@ AdvectResult shiftAlongNormal(const ScalarGrid& speed, float dt, const AdvectSet
 }  // namespace
 
 AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSettings& settings,
-                          LevelSet* ls, AdvectScratch* scratch) {
+                          LevelSet* ls, AdvectScratch* scratch, ScalarGrid* reextend) {
     thread_local AdvectScratch tScratch;
     AdvectScratch& s = scratch ? *scratch : tScratch;
     CORRODE_ASSERT(speed.size() == ls->shape().size, "speed grid must match the level set");
     AdvectResult result;
     if (!(dt > 0.0f) || ls->shape().cellCount() == 0) return result;
-    if (settings.scheme == AdvectScheme::NormalShift) return shiftAlongNormal(speed, dt, settings, ls, &s);
+    if (settings.scheme == AdvectScheme::NormalShift) {
+        CORRODE_ASSERT(!reextend || reextend == &speed, "reextend must be the speed grid itself");
+        return shiftAlongNormal(speed, dt, settings, ls, &s, reextend);
+    }
     const float h = ls->spacing();
     const float cfl = std::clamp(settings.cfl, 1e-3f, 1.0f);
     const int maxSub = std::max(settings.maxSubsteps, 1);

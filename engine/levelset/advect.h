@@ -94,8 +94,13 @@ struct AdvectScratch {
 
 // Advances ls->phi by dt seconds of equation (2) with speed F = speed (m/s). Returns the sub-step
 // count and whether the cap was hit. F == 0 everywhere (or dt == 0) leaves phi bitwise unchanged.
+// `reextend` (NormalShift only): null, or the speed grid itself: F is then extended along the
+// normals again (extendSpeed) after each re-track between shifts, so every shift moves the band
+// of the surface as it then stands, not of the surface the step started from (without it a step
+// carries the surface at most ~bandCells from where it started, however many shifts).
 AdvectResult advectNormal(const ScalarGrid& speed, float dt, const AdvectSettings& settings,
-                          LevelSet* ls, AdvectScratch* scratch = nullptr);
+                          LevelSet* ls, AdvectScratch* scratch = nullptr,
+                          ScalarGrid* reextend = nullptr);
 
 // Extends a speed defined at the surface to the whole band, constant along the normals (the
 // solution of grad F . grad phi = 0, Adalsteinsson-Sethian 1999, J. Comput. Phys. 148), by the

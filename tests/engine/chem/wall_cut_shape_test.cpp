@@ -32,7 +32,9 @@
 // 48 vs 96 cells, printed; CORRODE_WALL_CUT_PAIR=96,192 picks another pair (printed).
 //
 // Print the table: corrode_engine_tests --gtest_filter='WallCutShape.*'
-//   (with the bound: --gtest_also_run_disabled_tests)
+//   (with the bound: --gtest_also_run_disabled_tests; CORRODE_WALL_CUT_SURFACE=speed,smoothing
+//   runs the pair with ChemistrySettings::maxSurfaceSpeed / speedSmoothing set, and
+//   CORRODE_WALL_CUT_MAP=0 prints the wall's mid-plane, which grid has opened where)
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -40,6 +42,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <string>
 #include <unordered_map>
 
 #include "engine/bundled_scene.h"
@@ -110,6 +113,17 @@ CutRun runWall(int resolution, const std::vector<int>& snapSteps) {
         "wall", &def, &world, {"solids[0].resolution=" + std::to_string(resolution), "gravity=[0,0,0]"});
     EXPECT_EQ(err, "");
     if (!err.empty()) return run;
+    // Issue 23's experiments (docs/corrosion-model.md): CORRODE_WALL_CUT_SURFACE=speed,smoothing
+    // sets ChemistrySettings::maxSurfaceSpeed (m/s) and speedSmoothing (m); printed.
+    if (const char* e = std::getenv("CORRODE_WALL_CUT_SURFACE")) {
+        float speed = 0.0f, smooth = 0.0f;
+        if (std::sscanf(e, "%f,%f", &speed, &smooth) >= 1) {
+            world.settings.chemistry.maxSurfaceSpeed = speed;
+            world.settings.chemistry.speedSmoothing = smooth;
+            std::printf("[ wall cut ] res %d: maxSurfaceSpeed %.3g m/s, speedSmoothing %.3g m\n", resolution,
+                        speed, smooth);
+        }
+    }
     run.h = world.bodies()[0].levelSet.spacing();
     const float dt = float(def.timeStep);
     std::unordered_map<BodyId, Transform> born;
@@ -274,6 +288,21 @@ Comparison compare(const CutRun& coarse, const CutRun& fine, size_t snap) {
     line("coarse->fine", cmp.coarseToFine);
     line("fine->coarse", cmp.fineToCoarse);
     std::printf("    symmetric max %.2f cells\n", cmp.hausdorff());
+    if (std::getenv("CORRODE_WALL_CUT_MAP")) {
+        // CORRODE_WALL_CUT_MAP=x prints the plane at that x (0: the wall's mid-plane): '#' solid on both, '.' open on both, 'C' open on the coarse only,
+        // 'F' on the fine only; rows y from the top, columns z, 1 cm cells.
+        const float xm = float(std::atof(std::getenv("CORRODE_WALL_CUT_MAP")));
+        for (int a = 119; a >= 0; a -= 1) {
+            std::string row;
+            for (int b = -60; b < 60; ++b) {
+                const Vec3 q(xm, (float(a) + 0.5f) * 0.01f, (float(b) + 0.5f) * 0.01f);
+                float v;
+                const bool oc = c.phi(q, &v) > 0.0f, of = f.phi(q, &v) > 0.0f;
+                row += oc && of ? '.' : oc ? 'C' : of ? 'F' : '#';
+            }
+            if (row.find_first_not_of('#') != std::string::npos) std::printf("   y%4d %s\n", a, row.c_str());
+        }
+    }
     return cmp;
 }
 
