@@ -80,6 +80,40 @@ TEST(NormalShift, ShrinkingSphereKeepsTheAnalyticRadius) {
     }
 }
 
+// A step that moves the surface farther than the band (here 10 cells in one call, five shifts of
+// 2.5 cells with a re-track between) with F given only on the interface cells and extended once:
+// without `reextend` the later shifts find F only in the band of the surface the step started
+// from, so the surface stops ~bandCells short; with it (advectNormal's reextend, F extended again
+// after each re-track: ChemistrySettings::maxSurfaceSpeed's steps) it lands on the analytic radius.
+TEST(NormalShift, AMotionBeyondTheBandNeedsTheSpeedExtendedAgain) {
+    const int res = 128;
+    const float h = kSpan / float(res);
+    const float speed = 1.2f, dt = 1.0f / 60.0f;  // 2 cm: 10.2 cells
+    const double expected = kR0 - double(speed) * dt;
+    double radius[2];
+    int passes[2];
+    for (int again = 0; again < 2; ++again) {
+        LevelSet ls = makeLevelSet(cube(res / 2 + 2, h), [](const Vec3& p) { return glm::length(p) - kR0; });
+        ScalarGrid f(ls.shape(), 0.0f);
+        for (int64_t c = 0; c < ls.shape().cellCount(); ++c)
+            if (std::abs(ls.phi[c]) < h) f[c] = speed;
+        ReinitScratch reinit;
+        extendSpeed(ls, &f, &reinit);
+        AdvectSettings adv;
+        adv.scheme = AdvectScheme::NormalShift;
+        AdvectScratch scratch;
+        passes[again] = advectNormal(f, dt, adv, &ls, &scratch, again ? &f : nullptr).substeps;
+        reinitialize(&ls, &reinit);
+        radius[again] = std::cbrt(3.0 * 8.0 * subCellVolume(ls) / (4.0 * kPi));
+    }
+    std::printf("sphere moved %.1f cells in one call (%d shifts): radius %.5f m extended once, %.5f extended "
+                "after each re-track, analytic %.5f\n", speed * dt / h, passes[1], radius[0], radius[1], expected);
+    EXPECT_EQ(passes[0], 5);
+    EXPECT_EQ(passes[1], 5);
+    EXPECT_NEAR(radius[1], expected, 0.01 * expected);
+    EXPECT_GT(radius[0] - expected, 2.0 * h) << "extended once, the surface should stop short";
+}
+
 // Bitwise the same on 1 and 2 threads, with the split into passes and re-tracks (5 cells a step).
 TEST(NormalShift, OneAndTwoThreadsIdentical) {
     ThreadGuard guard;
