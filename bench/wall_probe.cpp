@@ -3,6 +3,8 @@
 //   corrode_wall_probe [RESOLUTION=256] [THREADS=2] [STEPS=600] [FIRST=0 LAST=-1 (steps printed)]
 // Under callgrind the steps FIRST..LAST are the ones instrumented:
 //   valgrind --tool=callgrind --instr-atstart=no corrode_wall_probe 256 1 81 40 80
+// CORRODE_WALL_PROBE_SURFACE=speed,smoothing sets ChemistrySettings::maxSurfaceSpeed (m/s) and
+// speedSmoothing (m) (issue 23's experiments, docs/corrosion-model.md).
 #include <time.h>
 
 #include <algorithm>
@@ -37,6 +39,14 @@ int main(int argc, char** argv) {
     if (std::string err = loadNamedScene("wall", opts, SceneBuildOptions{}, &def, &world); !err.empty()) {
         std::fprintf(stderr, "%s\n", err.c_str());
         return 2;
+    }
+    if (const char* e = std::getenv("CORRODE_WALL_PROBE_SURFACE")) {
+        float speed = 0.0f, smooth = 0.0f;
+        if (std::sscanf(e, "%f,%f", &speed, &smooth) >= 1) {
+            world.settings.chemistry.maxSurfaceSpeed = speed;
+            world.settings.chemistry.speedSmoothing = smooth;
+            std::printf("maxSurfaceSpeed %.3g m/s, speedSmoothing %.3g m\n", speed, smooth);
+        }
     }
     std::vector<double> total, cpu;
     int split = -1;

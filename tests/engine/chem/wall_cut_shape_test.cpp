@@ -373,8 +373,9 @@ TEST(WallCutShape, TheShotsLandAlikeAndTheReactedMetalAgreesAtTwoGrids) {
 }
 
 // The requirement: the symmetric distance between the two cuts at most 2 coarse cells.
-// Not met yet (128 vs 256: 6.1 coarse cells at 0.8 s, 7.1 at 1.5 s; p99 1.5 / 2.4 and 1.6 / 2.7
-// in the two directions; the surface still lags the reaction at 256 cells), so it is disabled;
+// Not met yet (128 vs 256: 7.14 coarse cells at 0.8 s, 8 (the cap) at 1.5 s; p99 1.33 / 2.59 and
+// 1.89 / 4.12 in the two directions; two grids 7 % apart, 128 vs 136, differ by 3.6 / 5.2 cells,
+// and no clamp of the motion brings it below 6: docs/corrosion-model.md, "Session 24"), so it is disabled;
 // run it with --gtest_also_run_disabled_tests. p99 is not used instead: the outliers are not
 // isolated vertices at a split line but a band along the cut that the fine grid has not yet
 // eaten through (the removed volumes differ by 11 %).
