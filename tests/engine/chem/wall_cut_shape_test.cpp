@@ -34,7 +34,8 @@
 // Print the table: corrode_engine_tests --gtest_filter='WallCutShape.*'
 //   (with the bound: --gtest_also_run_disabled_tests; CORRODE_WALL_CUT_SURFACE=speed,smoothing
 //   runs the pair with ChemistrySettings::maxSurfaceSpeed / speedSmoothing set, and
-//   CORRODE_WALL_CUT_MAP=0 prints the wall's mid-plane, which grid has opened where)
+//   CORRODE_WALL_CUT_MAP=0 prints the wall's mid-plane, which grid has opened where;
+//   CORRODE_WALL_CUT_OVERRIDES='key=value;...' adds scene overrides)
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -109,8 +110,18 @@ CutRun runWall(int resolution, const std::vector<int>& snapSteps) {
     run.resolution = resolution;
     SceneDef def;
     World world;
-    const std::string err = buildBundledScene(
-        "wall", &def, &world, {"solids[0].resolution=" + std::to_string(resolution), "gravity=[0,0,0]"});
+    std::vector<std::string> overrides{"solids[0].resolution=" + std::to_string(resolution), "gravity=[0,0,0]"};
+    // CORRODE_WALL_CUT_OVERRIDES=a=1;b=2: more scene overrides (printed), for experiments.
+    if (const char* e = std::getenv("CORRODE_WALL_CUT_OVERRIDES")) {
+        std::string rest = e;
+        for (size_t at = 0; at <= rest.size();) {
+            const size_t end = std::min(rest.find(';', at), rest.size());
+            if (end > at) overrides.push_back(rest.substr(at, end - at));
+            at = end + 1;
+        }
+        std::printf("[ wall cut ] res %d: overrides %s\n", resolution, e);
+    }
+    const std::string err = buildBundledScene("wall", &def, &world, overrides);
     EXPECT_EQ(err, "");
     if (!err.empty()) return run;
     // Issue 23's experiments (docs/corrosion-model.md): CORRODE_WALL_CUT_SURFACE=speed,smoothing
