@@ -218,6 +218,11 @@ std::string validateChemistrySettings(const ChemistrySettings& s) {
     if (!(in(s.heatConductionLength, 0.0f, 1.0f) && s.heatConductionLength > 0.0f))
         e << "ChemistrySettings.heatConductionLength: expected m in (0, 1], got "
           << s.heatConductionLength << "\n";
+    if (!in(s.maxSurfaceSpeed, 0.0f, 1e3f))
+        e << "ChemistrySettings.maxSurfaceSpeed: expected m/s in [0, 1e3], got " << s.maxSurfaceSpeed
+          << "\n";
+    if (!in(s.speedSmoothing, 0.0f, 1.0f))
+        e << "ChemistrySettings.speedSmoothing: expected m in [0, 1], got " << s.speedSmoothing << "\n";
     if (!in(s.liquidHeatCapacity, 1e3f, 1e8f))
         e << "ChemistrySettings.liquidHeatCapacity: expected J/(m^3 K) in [1e3, 1e8], got "
           << s.liquidHeatCapacity << "\n";

@@ -161,12 +161,12 @@ struct ChemistrySettings {
                                     // and all with false, use that scheme
     // Issue 23's experiments on the wall's cut (docs/corrosion-model.md, "Convergence of the cut
     // shape"; not scene keys, both off by default, which is the default behaviour bitwise):
-    float maxSurfaceSpeed = 0.0f;   // m/s, >= 0: with normalShift, F is clamped at this speed and a
+    float maxSurfaceSpeed = 0.0f;   // m/s, [0, 1e3]: with normalShift, F is clamped at this speed and a
                                     // step takes as many shifts as that needs (at most 16), F
                                     // extended again after each re-track; 0: the clamp in cells,
                                     // 4 shifts of bandCells - 1.5 cells (2.9 m/s at the wall's
                                     // 256 cells, 6.1 at 128, 8.4 at 96)
-    float speedSmoothing = 0.0f;    // m, >= 0: the acid's F spread over the interface cells within
+    float speedSmoothing = 0.0f;    // m, [0, 1]: the acid's F spread over the interface cells within
                                     // this distance (a hat kernel, sum delta(phi) F kept) before
                                     // it is extended; 0: off
     float liquidHeatCapacity = 4.18e6f;  // J/(m^3 K), [1e3, 1e8]: rho c_p of the fluid's liquid

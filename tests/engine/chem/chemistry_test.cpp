@@ -305,6 +305,11 @@ TEST(ChemCheck, FailsOnBadFields) {
     ChemistrySettings badSet;
     badSet.maxTemperature = 100.0f;
     EXPECT_NE(validateChemistrySettings(badSet).find("maxTemperature"), std::string::npos);
+    ChemistrySettings badClamp;
+    badClamp.maxSurfaceSpeed = -1.0f;
+    badClamp.speedSmoothing = std::nanf("");
+    EXPECT_NE(validateChemistrySettings(badClamp).find("maxSurfaceSpeed"), std::string::npos);
+    EXPECT_NE(validateChemistrySettings(badClamp).find("speedSmoothing"), std::string::npos);
 }
 
 // Determinism: the chemistry step gives bitwise-identical fields for 1 and 2 threads.
