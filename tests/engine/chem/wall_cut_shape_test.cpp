@@ -32,7 +32,10 @@
 // 48 vs 96 cells, printed; CORRODE_WALL_CUT_PAIR=96,192 picks another pair (printed).
 //
 // Print the table: corrode_engine_tests --gtest_filter='WallCutShape.*'
-//   (with the bound: --gtest_also_run_disabled_tests)
+//   (with the bound: --gtest_also_run_disabled_tests; CORRODE_WALL_CUT_SURFACE=speed,smoothing
+//   runs the pair with ChemistrySettings::maxSurfaceSpeed / speedSmoothing set, and
+//   CORRODE_WALL_CUT_MAP=0 prints the wall's mid-plane, which grid has opened where;
+//   CORRODE_WALL_CUT_OVERRIDES='key=value;...' adds scene overrides)
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -40,6 +43,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <string>
 #include <unordered_map>
 
 #include "engine/bundled_scene.h"
@@ -106,10 +110,31 @@ CutRun runWall(int resolution, const std::vector<int>& snapSteps) {
     run.resolution = resolution;
     SceneDef def;
     World world;
-    const std::string err = buildBundledScene(
-        "wall", &def, &world, {"solids[0].resolution=" + std::to_string(resolution), "gravity=[0,0,0]"});
+    std::vector<std::string> overrides{"solids[0].resolution=" + std::to_string(resolution), "gravity=[0,0,0]"};
+    // CORRODE_WALL_CUT_OVERRIDES=a=1;b=2: more scene overrides (printed), for experiments.
+    if (const char* e = std::getenv("CORRODE_WALL_CUT_OVERRIDES")) {
+        std::string rest = e;
+        for (size_t at = 0; at <= rest.size();) {
+            const size_t end = std::min(rest.find(';', at), rest.size());
+            if (end > at) overrides.push_back(rest.substr(at, end - at));
+            at = end + 1;
+        }
+        std::printf("[ wall cut ] res %d: overrides %s\n", resolution, e);
+    }
+    const std::string err = buildBundledScene("wall", &def, &world, overrides);
     EXPECT_EQ(err, "");
     if (!err.empty()) return run;
+    // Issue 23's experiments (docs/corrosion-model.md): CORRODE_WALL_CUT_SURFACE=speed,smoothing
+    // sets ChemistrySettings::maxSurfaceSpeed (m/s) and speedSmoothing (m); printed.
+    if (const char* e = std::getenv("CORRODE_WALL_CUT_SURFACE")) {
+        float speed = 0.0f, smooth = 0.0f;
+        if (std::sscanf(e, "%f,%f", &speed, &smooth) >= 1) {
+            world.settings.chemistry.maxSurfaceSpeed = speed;
+            world.settings.chemistry.speedSmoothing = smooth;
+            std::printf("[ wall cut ] res %d: maxSurfaceSpeed %.3g m/s, speedSmoothing %.3g m\n", resolution,
+                        speed, smooth);
+        }
+    }
     run.h = world.bodies()[0].levelSet.spacing();
     const float dt = float(def.timeStep);
     std::unordered_map<BodyId, Transform> born;
@@ -274,6 +299,21 @@ Comparison compare(const CutRun& coarse, const CutRun& fine, size_t snap) {
     line("coarse->fine", cmp.coarseToFine);
     line("fine->coarse", cmp.fineToCoarse);
     std::printf("    symmetric max %.2f cells\n", cmp.hausdorff());
+    if (std::getenv("CORRODE_WALL_CUT_MAP")) {
+        // CORRODE_WALL_CUT_MAP=x prints the plane at that x (0: the wall's mid-plane): '#' solid on both, '.' open on both, 'C' open on the coarse only,
+        // 'F' on the fine only; rows y from the top, columns z, 1 cm cells.
+        const float xm = float(std::atof(std::getenv("CORRODE_WALL_CUT_MAP")));
+        for (int a = 119; a >= 0; a -= 1) {
+            std::string row;
+            for (int b = -60; b < 60; ++b) {
+                const Vec3 q(xm, (float(a) + 0.5f) * 0.01f, (float(b) + 0.5f) * 0.01f);
+                float v;
+                const bool oc = c.phi(q, &v) > 0.0f, of = f.phi(q, &v) > 0.0f;
+                row += oc && of ? '.' : oc ? 'C' : of ? 'F' : '#';
+            }
+            if (row.find_first_not_of('#') != std::string::npos) std::printf("   y%4d %s\n", a, row.c_str());
+        }
+    }
     return cmp;
 }
 
@@ -344,8 +384,9 @@ TEST(WallCutShape, TheShotsLandAlikeAndTheReactedMetalAgreesAtTwoGrids) {
 }
 
 // The issue's requirement: the symmetric distance between the two cuts at most 2 coarse cells.
-// Not met yet (128 vs 256: 6.1 coarse cells at 0.8 s, 7.1 at 1.5 s; p99 1.5 / 2.4 and 1.6 / 2.7
-// in the two directions; the surface still lags the reaction at 256 cells), so it is disabled;
+// Not met yet (128 vs 256: 7.14 coarse cells at 0.8 s, 8 (the cap) at 1.5 s; p99 1.33 / 2.59 and
+// 1.89 / 4.12 in the two directions; two grids 7 % apart, 128 vs 136, differ by 3.6 / 5.2 cells,
+// and no clamp of the motion brings it below 6: docs/corrosion-model.md, "Session 24"), so it is disabled;
 // run it with --gtest_also_run_disabled_tests. p99 is not used instead: the outliers are not
 // isolated vertices at a split line but a band along the cut that the fine grid has not yet
 // eaten through (the removed volumes differ by 11 %).
