@@ -79,6 +79,8 @@ void FrameRecord::add(const World& world) {
         next.pressureResidual = std::max(fluid.pressureResidual, next.pressureResidual);
         next.pressureConverged = fluid.pressureConverged && next.pressureConverged;
         next.substepCapHit = fluid.substepCapHit || next.substepCapHit;
+        next.speedLimitedFaces += fluid.speedLimitedFaces;
+        next.speedLimitedEnergy += fluid.speedLimitedEnergy;
         for (const FluidStage& st : kFluidStages) next.*st.ms += fluid.*st.ms;
     }
     fluid = next;
@@ -190,6 +192,8 @@ std::string frameStatsLine(const World& world, const FrameRecord& r) {
         fl["max_speed"] = num(s.maxSpeed);
         fl["substeps"] = r.fluidSteps > 0 ? s.substeps : 0;
         fl["substep_cap_hit"] = r.fluidSteps > 0 && s.substepCapHit;
+        fl["speed_limited_faces"] = r.fluidSteps > 0 ? s.speedLimitedFaces : 0;
+        fl["speed_limited_energy"] = num(r.fluidSteps > 0 ? s.speedLimitedEnergy : 0.0);
         fl["pressure_iterations"] = r.fluidSteps > 0 ? s.pressureIterations : 0;
         fl["pressure_residual"] = num(s.pressureResidual);
         fl["pressure_converged"] = s.pressureConverged;

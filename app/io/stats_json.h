@@ -53,7 +53,9 @@
 //                    = liquid_volume - expected (the surface's numerical part), corrected (what the
 //                    volume ledger put back against that drift)),
 //                    kinetic_energy (J), max_speed (m/s), substeps (summed over the frame's
-//                    steps), substep_cap_hit, pressure_iterations (summed), pressure_residual
+//                    steps), substep_cap_hit, speed_limited_faces and speed_limited_energy (J;
+//                    both summed: the faces fluid.speed_limit clamped, 0 without one),
+//                    pressure_iterations (summed), pressure_residual
 //                    (worst relative max-norm residual), pressure_converged (every solve),
 //                    max_divergence (m/s: max |div u| h after the last projection), particles
 //   timings_ms       StepProfile stages summed over the frame's steps; with a fluid, also

@@ -394,6 +394,10 @@ void drawFluidPanel(World* world, RenderSettings* /*render*/, AppState* app) {
         helpMarker("Sub-step size: at most CFL cells per sub-step at the fastest liquid speed (dimensionless).");
         ImGui::SliderInt("max sub-steps", &s.maxSubsteps, 1, 64);
         helpMarker("Sub-steps per step at most; when the CFL wants more, the cap is hit and reported (Stats, stats.jsonl).");
+        ImGui::SliderFloat("speed limit", &s.speedLimit, 0.0f, 50.0f, "%.2f m/s");
+        helpMarker("Scene key fluid.speed_limit (m/s, 0 = none): after each projection the liquid's faces are clamped "
+                   "to this speed, so that a lone fast face (a stream plunging into a pool) does not take the step's "
+                   "sub-steps; the faces clamped are counted (Stats, stats.jsonl speed_limited_faces).");
         float tol = float(s.pressure.tolerance);
         if (ImGui::SliderFloat("pressure tolerance", &tol, 1e-9f, 1e-2f, "%.1e", ImGuiSliderFlags_Logarithmic))
             s.pressure.tolerance = tol;
@@ -514,6 +518,9 @@ void drawFluidPanel(World* world, RenderSettings* /*render*/, AppState* app) {
     ImGui::Text("energy   %.4g J   max speed %.3g m/s", st.kineticEnergy, st.maxSpeed);
     ImGui::Text("sub-steps %d%s   pressure %d it, residual %.1e%s", st.substeps, st.substepCapHit ? " (cap hit)" : "",
                 st.pressureIterations, st.pressureResidual, st.pressureConverged ? "" : " NOT CONVERGED");
+    if (f.settings.speedLimit > 0.0f)
+        ImGui::Text("speed limit %.2f m/s: %lld faces clamped (%.3g J) this step", f.settings.speedLimit,
+                    (long long)st.speedLimitedFaces, st.speedLimitedEnergy);
     if (ImGui::IsItemHovered())
         ImGui::SetTooltip("CFL sub-steps in the last step; pressure: CG iterations summed over them and the worst relative max-norm residual.");
     ImGui::Text("particles %lld   max div %.1e m/s", (long long)st.particles, st.maxDivergence);

@@ -795,6 +795,10 @@ std::string validate(const FluidConfig& config, const FluidSettings& settings) {
         e << "settings.maxSubsteps must be >= 1 (got " << settings.maxSubsteps << ")";
         return e.str();
     }
+    if (!(settings.speedLimit >= 0.0f && settings.speedLimit <= 1000.0f)) {
+        e << "settings.speedLimit must be in [0, 1000] m/s (got " << settings.speedLimit << ")";
+        return e.str();
+    }
     if (settings.airDivergenceLayers < 0 || settings.airDivergenceLayers > 30) {
         e << "settings.airDivergenceLayers must be in [0, 30] (got " << settings.airDivergenceLayers
           << ")";
@@ -2610,6 +2614,41 @@ void makeAirDivergenceFree(const FluidSettings& settings, int layers, FluidState
     }
 }
 
+// FluidSettings::speedLimit: clamps the faces the projection set (faceValid) to [-limit, limit];
+// adds the faces clamped and their energy removed (J) to the stats. Each face is its own chunk's
+// (no order matters for the count; the energy is summed in chunk order: any thread count).
+void limitFaceSpeeds(const FluidSettings& settings, FluidState* s, FluidStats* st) {
+    const float lim = settings.speedLimit;
+    if (!(lim > 0.0f)) return;
+    struct Sum {
+        int64_t faces = 0;
+        double energy = 0;
+    };
+    const double h = s->cells.spacing;
+    const double cellMass = double(settings.density) * h * h * h;
+    for (int a = 0; a < 3; ++a) {
+        float* u = s->mac.component(a).data().data();
+        const float* w = s->faceWeight[a].data().data();
+        const uint8_t* valid = s->faceValid[a].data();
+        const Sum r = parallelReduce(
+            int64_t(0), s->mac.component(a).cellCount(), int64_t(8192), Sum{},
+            [&](int64_t b, int64_t e) {
+                Sum q;
+                for (int64_t f = b; f < e; ++f) {
+                    if (!valid[f] || !(std::abs(u[f]) > lim)) continue;
+                    const double v = u[f];
+                    u[f] = u[f] > 0.0f ? lim : -lim;
+                    q.faces += 1;
+                    q.energy += 0.5 * cellMass * double(w[f]) * (v * v - double(lim) * lim);
+                }
+                return q;
+            },
+            [](Sum x, Sum y) { return Sum{x.faces + y.faces, x.energy + y.energy}; });
+        st->speedLimitedFaces += r.faces;
+        st->speedLimitedEnergy += r.energy;
+    }
+}
+
 }  // namespace
 
 FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
@@ -2709,6 +2748,7 @@ FluidStats stepFluid(const FluidSettings& settings, float dt, FluidState* s) {
             releaseEmitterFaces(s);
             coupleBodiesAfterProjection(settings, dts, s);
             unsealExtendedSurfaces(s);
+            limitFaceSpeeds(settings, s, &st);
             st.pressureIterations += pr.stats.iterations;
             st.pressureResidual = std::max(st.pressureResidual, pr.stats.residual);
             st.pressureConverged = st.pressureConverged && pr.stats.converged;

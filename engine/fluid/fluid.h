@@ -168,6 +168,18 @@ struct FluidSettings {
     // cfl 1 with the front within ~5% (Fluid.DamBreakAtTheDefaultCflMatchesCflOne).
     float cfl = 3.0f;
     int maxSubsteps = 8;           // sub-steps per stepFluid call at most, >= 1
+    // Speed limit (m/s, 0 = none, the default): after each projection, every face the projection
+    // set (FluidState::faceValid) is clamped to [-speedLimit, speedLimit] before the velocity is
+    // extrapolated, and the faces clamped and their kinetic energy removed are counted
+    // (FluidStats::speedLimitedFaces / speedLimitedEnergy). A guard for the CFL sub-steps of a
+    // scene whose few fastest faces are not its flow: in pillars_acid the stream falls at 4.6 m/s
+    // and a lone face where it plunges into the pool (an air pocket under it, p = 0, pulls the
+    // liquid in) or in the cut's sliver faces (open fractions 3-10%) reaches 5.5-12 m/s, one face
+    // of 300,000 taking the step's two sub-steps instead of one (and at cfl 4 the sliver mode ran
+    // away to 40 m/s and the sub-step cap). Below cfl h / dt - |g| dt every step takes one
+    // sub-step. The clamped momentum is not given to two-way coupled bodies; leave it 0 where
+    // the liquid is meant to be faster (a hose's jet, a dam break).
+    float speedLimit = 0.0f;
     int viscosityIterations = 30;  // Jacobi iterations of implicit viscosity/diffusion, >= 1
     // Pressure solve; tolerance is the relative max-norm residual (see above). The default here
     // is 1e-5, not PressureSettings' 1e-6: the solve iterates in float, and in a tank of depth d
@@ -239,6 +251,8 @@ struct FluidStats {
     double maxSpeed = 0;            // max |u| over liquid cells (cell-centred velocity)
     int substeps = 0;               // sub-steps taken
     bool substepCapHit = false;     // the CFL wanted more than maxSubsteps: dt_sub > cfl h / speed
+    int64_t speedLimitedFaces = 0;  // faces FluidSettings::speedLimit clamped, summed over sub-steps
+    double speedLimitedEnergy = 0;  // J: rho w h^3 (u^2 - limit^2) / 2 over those faces (w: open fraction)
     int pressureIterations = 0;     // summed over sub-steps
     double pressureResidual = 0;    // worst relative residual over sub-steps
     bool pressureConverged = true;  // every sub-step's solve converged

@@ -818,7 +818,7 @@ void parseFluid(Ctx* c, const json& j, SceneDef* scene) {
     FluidDef& f = scene->fluid;
     f.present = true;
     Obj o(c, j, "fluid",
-          {"enabled", "min", "max", "resolution", "density", "viscosity", "cfl", "max_substeps", "pressure", "surface",
+          {"enabled", "min", "max", "resolution", "density", "viscosity", "cfl", "max_substeps", "speed_limit", "pressure", "surface",
            "diffusion", "boundaries", "liquid", "emitters", "drains", "paddles", "coupling",
            "air_divergence_layers"});
     if (!o.ok()) return;
@@ -844,6 +844,7 @@ void parseFluid(Ctx* c, const json& j, SceneDef* scene) {
     o.number("viscosity", &fs.viscosity, Range{0, 1e4, "Pa s"});
     o.number("cfl", &fs.cfl, Range{0, 5, "", true});
     o.integer("max_substeps", &fs.maxSubsteps, 1, 1000);
+    o.number("speed_limit", &fs.speedLimit, Range{0, 1000, "m/s"});
     o.integer("air_divergence_layers", &fs.airDivergenceLayers, 0, 30);
     if (const json* pr = o.get("pressure")) {
         Obj po(c, *pr, o.path("pressure"), {"tolerance", "max_iterations", "preconditioner"});
