@@ -24,6 +24,7 @@ expect() {  # expect CODE PATTERN -- ARGS...
 }
 bad=(run --scene dam_break --frames 1 --render-every 0 --no-progress --out "$tmp/bad")
 expect 2 "fluid\.viscosity" -- "${bad[@]}" --set fluid.viscosity=-1
+expect 2 "fluid\.speed_limit" -- "${bad[@]}" --set fluid.speed_limit=-1
 expect 2 "fluid\.max.*non-zero size" -- "${bad[@]}" --set 'fluid.max[0]=0'
 expect 2 "fluid.*(memory|GiB|bytes)" -- "${bad[@]}" --set fluid.resolution=1024
 expect 2 "fluid.*emitters\[0\].*(outside|inside)" -- run --scene wall_hose --frames 1 --render-every 0 --no-progress \

@@ -947,6 +947,11 @@ TEST(Fluid, ValidateNamesTheField) {
     std::string e = validate(c, bad);
     std::printf("validate: %s\n", e.c_str());
     EXPECT_NE(e.find("viscosity must be >= 0"), std::string::npos);
+    bad = st;
+    bad.speedLimit = -1.0f;
+    e = validate(c, bad);
+    std::printf("validate: %s\n", e.c_str());
+    EXPECT_NE(e.find("settings.speedLimit"), std::string::npos);
     FluidConfig zero = c;
     zero.spacing = 0.0f;
     e = validate(zero, st);
@@ -1022,6 +1027,72 @@ TEST(Fluid, DeterministicAcrossThreadCounts) {
     const bool same = sameState(a, b);
     std::printf("determinism: 1 and 2 threads after 12 frames bitwise the same: %d\n", int(same));
     EXPECT_TRUE(same);
+}
+
+// The fastest face the projection set (faceValid), m/s.
+double maxValidFaceSpeed(const FluidState& s) {
+    double m = 0;
+    for (int a = 0; a < 3; ++a) {
+        const std::vector<float>& u = s.mac.component(a).data();
+        for (size_t f = 0; f < u.size(); ++f)
+            if (s.faceValid[a][f]) m = std::max(m, double(std::abs(u[f])));
+    }
+    return m;
+}
+
+TEST(Fluid, SpeedLimitClampsTheFastFacesAndKeepsOneSubstep) {
+    // FluidSettings::speedLimit: a block of liquid (0.25 m a side) falls from rest 1.6 m onto
+    // the floor of a tall closed box (16 x 64 x 16 cells of 1/32 m), 36 steps of 1/60 s (it
+    // lands at about 0.57 s, 5.6 m/s, and splashes); at cfl 3 a step takes one sub-step while
+    // the fastest face is under cfl h / dt - g dt = 5.46 m/s. Without a limit faces pass 5 m/s
+    // and steps take two or more sub-steps; with a limit of 4 m/s every face the projection set
+    // is at most 4 m/s after every step, the clamp is counted (faces and energy), and every step
+    // takes one sub-step. A limit above every speed of the run (100 m/s) is bitwise no limit.
+    OneThread one;
+    FluidScene sc = tankScene(Vec3i(16, 64, 16), 1.0f / 32.0f, 0.0f);
+    sc.liquid.clear();
+    sc.liquid.push_back([](const Vec3& p) {
+        return boxDistance(p, Vec3(0.125f, 1.6f, 0.125f), Vec3(0.375f, 1.85f, 0.375f));
+    });
+    struct Run {
+        FluidState state;
+        int maxSubsteps = 0, laterMaxSubsteps = 0;
+        double peak = 0, worstAfterStep = 0, energy = 0;
+        int64_t faces = 0;
+    };
+    auto run = [&](float limit) {
+        Run r;
+        FluidSettings settings = sc.settings;
+        settings.speedLimit = limit;
+        resetFluid(sc.config, settings, sc.liquid, &r.state);
+        for (int n = 0; n < 36; ++n) {
+            const FluidStats st = stepFluid(settings, kDt, &r.state);
+            r.maxSubsteps = std::max(r.maxSubsteps, st.substeps);
+            if (n > 0) r.laterMaxSubsteps = std::max(r.laterMaxSubsteps, st.substeps);
+            r.peak = std::max(r.peak, st.maxSpeed);
+            r.worstAfterStep = std::max(r.worstAfterStep, maxValidFaceSpeed(r.state));
+            r.faces += st.speedLimitedFaces;
+            r.energy += st.speedLimitedEnergy;
+        }
+        return r;
+    };
+    const Run none = run(0.0f), limited = run(4.0f), high = run(100.0f);
+    std::printf(
+        "speed limit: none: peak %.2f m/s, fastest face after a step %.2f m/s, sub-steps per step "
+        "up to %d; 4 m/s: fastest face after a step %.3f m/s, %lld faces clamped, %.3g J removed, "
+        "sub-steps per step up to %d (after the first step %d); 100 m/s bitwise none: %d\n",
+        none.peak, none.worstAfterStep, none.maxSubsteps, limited.worstAfterStep,
+        (long long)limited.faces, limited.energy, limited.maxSubsteps, limited.laterMaxSubsteps,
+        int(sameState(none.state, high.state)));
+    EXPECT_GT(none.worstAfterStep, 5.0);
+    EXPECT_GE(none.maxSubsteps, 2);
+    EXPECT_EQ(none.faces, 0);
+    EXPECT_LE(limited.worstAfterStep, 4.0);
+    EXPECT_GT(limited.faces, 0);
+    EXPECT_GT(limited.energy, 0.0);
+    EXPECT_EQ(limited.laterMaxSubsteps, 1);
+    EXPECT_EQ(high.faces, 0);
+    EXPECT_TRUE(sameState(none.state, high.state));
 }
 
 TEST(Fluid, SaveLoadResumesBitwise) {
