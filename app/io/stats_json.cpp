@@ -192,8 +192,10 @@ std::string frameStatsLine(const World& world, const FrameRecord& r) {
         fl["max_speed"] = num(s.maxSpeed);
         fl["substeps"] = r.fluidSteps > 0 ? s.substeps : 0;
         fl["substep_cap_hit"] = r.fluidSteps > 0 && s.substepCapHit;
-        fl["speed_limited_faces"] = r.fluidSteps > 0 ? s.speedLimitedFaces : 0;
-        fl["speed_limited_energy"] = num(r.fluidSteps > 0 ? s.speedLimitedEnergy : 0.0);
+        if (fp.settings.speedLimit > 0.0f) {  // only with a limit: other scenes' lines are as they were
+            fl["speed_limited_faces"] = r.fluidSteps > 0 ? s.speedLimitedFaces : 0;
+            fl["speed_limited_energy"] = num(r.fluidSteps > 0 ? s.speedLimitedEnergy : 0.0);
+        }
         fl["pressure_iterations"] = r.fluidSteps > 0 ? s.pressureIterations : 0;
         fl["pressure_residual"] = num(s.pressureResidual);
         fl["pressure_converged"] = s.pressureConverged;

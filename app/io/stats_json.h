@@ -54,7 +54,7 @@
 //                    volume ledger put back against that drift)),
 //                    kinetic_energy (J), max_speed (m/s), substeps (summed over the frame's
 //                    steps), substep_cap_hit, speed_limited_faces and speed_limited_energy (J;
-//                    both summed: the faces fluid.speed_limit clamped, 0 without one),
+//                    both summed: the faces fluid.speed_limit clamped; written only with a limit),
 //                    pressure_iterations (summed), pressure_residual
 //                    (worst relative max-norm residual), pressure_converged (every solve),
 //                    max_divergence (m/s: max |div u| h after the last projection), particles
