@@ -2615,8 +2615,8 @@ void makeAirDivergenceFree(const FluidSettings& settings, int layers, FluidState
 }
 
 // FluidSettings::speedLimit: clamps the faces the projection set (faceValid) to [-limit, limit];
-// adds the faces clamped and their energy removed (J) to the stats. Each face is its own chunk's
-// (no order matters for the count; the energy is summed in chunk order: any thread count).
+// adds the faces clamped and their energy removed (J) to the stats. Each face is written by one
+// chunk, and the sums are combined in chunk order: the same for any thread count.
 void limitFaceSpeeds(const FluidSettings& settings, FluidState* s, FluidStats* st) {
     const float lim = settings.speedLimit;
     if (!(lim > 0.0f)) return;

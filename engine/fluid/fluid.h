@@ -174,10 +174,10 @@ struct FluidSettings {
     // (FluidStats::speedLimitedFaces / speedLimitedEnergy). A guard for the CFL sub-steps of a
     // scene whose few fastest faces are not its flow: in pillars_acid the stream falls at 4.6 m/s
     // and a lone face where it plunges into the pool (an air pocket under it, p = 0, pulls the
-    // liquid in) or in the cut's sliver faces (open fractions 3-10%) reaches 5.5-12 m/s, one to a
-    // few faces of its 240,000 taking the step's two sub-steps instead of one (and at cfl 4 the sliver mode ran
-    // away to 40 m/s and the sub-step cap). Below cfl h / dt - |g| dt every step takes one
-    // sub-step. The clamped momentum is not given to two-way coupled bodies; leave it 0 where
+    // liquid in) or in the cut's sliver faces (open fractions 3-10%) reaches 5.5-12 m/s: one to
+    // a few faces of its 240,000 took the step's two sub-steps instead of one (and at cfl 4 the
+    // sliver mode ran away to 40 m/s and the sub-step cap). Below cfl h / dt - |g| dt every step
+    // takes one sub-step. The clamped momentum is not given to two-way coupled bodies; leave it 0 where
     // the liquid is meant to be faster (a hose's jet, a dam break).
     float speedLimit = 0.0f;
     int viscosityIterations = 30;  // Jacobi iterations of implicit viscosity/diffusion, >= 1
