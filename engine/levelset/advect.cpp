@@ -441,30 +441,42 @@ float gatherBand(const LevelSet& ls, const ScalarGrid* speed, const std::vector<
                             // Rows without a band cell never change, and no stage reads them.
                             const uint32_t band = inBandBits8(p, w);
                             if (!band) continue;
+                            // F of the band rows into the slot (once per call: later sub-steps
+                            // read it there, their band a part of this one).
+                            const float* f = F ? F + at : df;
+                            float v[kB];
+                            uint32_t moving = 0;
+                            for (int x = 0; x < kB; ++x) {
+                                if (F) df[x] = f[x];
+                                v[x] = std::abs(p[x]) < w ? std::abs(f[x]) : 0.0f;
+                                // (NaN F counts as moving: the row then runs as before)
+                                moving |= uint32_t(f[x] != 0.0f) << x;
+                            }
+                            if (F)
+                                m = std::max(m, std::max(std::max(std::max(v[0], v[1]), std::max(v[2], v[3])),
+                                                         std::max(std::max(v[4], v[5]), std::max(v[6], v[7]))));
+                            // Band cells with F == 0 keep phi0 bitwise through every stage
+                            // (rowStage's increments are 0 there), so a row whose band cells
+                            // all hold F == 0 never changes, and is read as phi0 by the
+                            // stencils of its neighbours either way: it is left out.
+                            const uint32_t live = band & moving;
+                            if (!live) continue;
                             rows |= bit;
                             if (packRows) {
-                                if (!(band >> kHalf)) low |= bit;
-                                else if (!(band & ((1u << kHalf) - 1))) high |= bit;
+                                if (!(live >> kHalf)) low |= bit;
+                                else if (!(live & ((1u << kHalf) - 1))) high |= bit;
                             }
                             std::memcpy(dp, p, sizeof(float) * kB);
-                            if (!F) continue;
-                            const float* f = F + at;
-                            float v[kB];
-                            for (int x = 0; x < kB; ++x) {
-                                df[x] = f[x];
-                                v[x] = std::abs(p[x]) < w ? std::abs(f[x]) : 0.0f;
-                            }
-                            m = std::max(m, std::max(std::max(std::max(v[0], v[1]), std::max(v[2], v[3])),
-                                                     std::max(std::max(v[4], v[5]), std::max(v[6], v[7]))));
                         } else {
-                            bool band = false;
+                            bool band = false, live = false;
                             for (int x = 0; x < nx; ++x) band |= std::abs(p[x]) < w;
                             if (F)
                                 for (int x = 0; x < nx; ++x) {
                                     df[x] = F[at + x];
                                     m = std::max(m, std::abs(p[x]) < w ? std::abs(F[at + x]) : 0.0f);
                                 }
-                            if (!band) continue;
+                            for (int x = 0; x < nx; ++x) live |= std::abs(p[x]) < w && !(df[x] == 0.0f);
+                            if (!band || !live) continue;
                             rows |= bit;
                             for (int x = 0; x < kB; ++x) dp[x] = p[std::min(x, nx - 1)];
                         }

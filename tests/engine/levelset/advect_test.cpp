@@ -271,6 +271,54 @@ TEST(Advect, Weno5Rk3MatchesATextbookScalarStep) {
     EXPECT_LT(worst, 1e-5 * h);
 }
 
+TEST(Advect, RowsWhoseBandHoldsNoSpeedAreLeftOutAndStayBitwise) {
+    // Erosion's speed is 0 on most of a band (under tau_c, dry): the rows whose band cells all
+    // hold F == 0 are left out of the stages (gatherBand). They must stay bitwise as they were,
+    // and the rest still match the textbook step (which visits every band cell), over two
+    // sub-steps (the second reads F from the slots) on a grid cut by its border.
+    constexpr float h = 0.04f;
+    BumpyCase c = makeBumpyCase(h);
+    const Vec3i n = c.ls.phi.size();
+    int64_t zeroRows = 0, liveRows = 0;
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j) {
+            // F == 0 on x < 14 (whole rows of bricks) and on every third y-row
+            for (int i = 0; i < n.x; ++i)
+                if (i < 14 || j % 3 == 0) c.F.at(i, j, k) = 0.0f;
+            (j % 3 == 0 ? zeroRows : liveRows) += 1;
+        }
+    const ScalarGrid start = c.ls.phi;
+    ScalarGrid expected = start;
+    for (int sub = 0; sub < 2; ++sub) reference::substep(c.F, c.dt, c.ls.bandWidth(), &expected);
+    AdvectSettings settings;
+    settings.scheme = AdvectScheme::Weno5Rk3;
+    settings.retrackCells = 0.0f;  // the two sub-steps on one band, as the reference
+    const AdvectResult res = advectNormal(c.F, 2.0f * c.dt, settings, &c.ls);
+    ASSERT_EQ(res.substeps, 2);
+    const float w = c.ls.bandWidth();
+    double worst = 0.0, moved = 0.0;
+    int64_t heldCells = 0, heldChanged = 0;
+    for (int k = 0; k < n.z; ++k)
+        for (int j = 0; j < n.y; ++j)
+            for (int i = 0; i < n.x; ++i) {
+                const float got = c.ls.phi.at(i, j, k), was = start.at(i, j, k);
+                if (c.F.at(i, j, k) == 0.0f && std::abs(was) < w) {
+                    ++heldCells;
+                    heldChanged += std::memcmp(&got, &was, sizeof(float)) != 0;
+                }
+                worst = std::max(worst, double(std::abs(got - expected.at(i, j, k))));
+                moved = std::max(moved, double(std::abs(got - was)));
+            }
+    std::printf("F == 0 on %lld of %lld y-rows and x < 14: %lld band cells with F == 0, %lld changed; "
+                "max difference to the scalar reference %.3g cells (largest move %.3f cells)\n",
+                (long long)zeroRows, (long long)(zeroRows + liveRows), (long long)heldCells,
+                (long long)heldChanged, worst / h, moved / h);
+    EXPECT_GT(heldCells, 1000);
+    EXPECT_EQ(heldChanged, 0);
+    EXPECT_GT(moved, 0.3 * h);
+    EXPECT_LT(worst, 1e-5 * h);
+}
+
 TEST(Advect, Weno5Rk3DoesNotDependOnTheUnitOfLength) {
     // The same shape and motion in cells, with voxels of 4 cm and of 0.1 mm: the results in cells
     // agree up to rounding (WENO's epsilon scales with the voxel).
