@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include "core/parallel.h"
 #include "grid/row_bits.h"
@@ -341,14 +342,138 @@ void BrickMesher::clear() {
     mStats = {};
 }
 
-void BrickMesher::prepare(const ScalarGrid& phi) {
-    if (mValid && phi.shape() == mShape) return;
+bool BrickMesher::prepare(const ScalarGrid& phi) {
+    if (mValid && phi.shape() == mShape) return false;
     mShape = phi.shape();
     mBricks.reset(mShape.size);
     mChunks.assign(size_t(mBricks.brickCount()), Chunk{});
     mCounts.assign(size_t(mBricks.brickCount()), Counts{});
     mMarked.assign(size_t(mBricks.brickCount()), 1);  // a new shape re-meshes everything
+    forgetSeen();
     mValid = true;
+    return true;
+}
+
+void BrickMesher::forgetSeen() {
+    mSeenSlot.assign(size_t(mBricks.brickCount()), -1);
+    mSeen.clear();
+}
+
+void BrickMesher::markChangedCells(const BrickMask& flags, const ScalarGrid& phi) {
+    constexpr int64_t kCells = int64_t(kB) * kB * kB;
+    mDirtyList.clear();
+    for (int64_t b = 0; b < flags.brickCount(); ++b)
+        if (flags.dirty(b)) mDirtyList.push_back(b);
+    // New slots first (serially: their order does not depend on the thread count).
+    const int64_t count = int64_t(mDirtyList.size());
+    mReach.assign(size_t(count), 0);
+    for (int64_t n = 0; n < count; ++n) {
+        const int64_t b = mDirtyList[size_t(n)];
+        if (mSeenSlot[size_t(b)] >= 0) continue;
+        mSeenSlot[size_t(b)] = int32_t(mSeen.size() / size_t(kCells));
+        mSeen.resize(mSeen.size() + size_t(kCells), 0.0f);
+        mReach[size_t(n)] = (1u << 27) - 1u;  // not seen: every chunk that reads it
+    }
+    const Field f(phi);
+    parallelFor(0, count, 8, [&](int64_t n0, int64_t n1) {
+        for (int64_t n = n0; n < n1; ++n) {
+            const int64_t b = mDirtyList[size_t(n)];
+            float* seen = mSeen.data() + int64_t(mSeenSlot[size_t(b)]) * kCells;
+            const bool known = mReach[size_t(n)] == 0;
+            Vec3i lo, hi;
+            mBricks.cellRange(b, &lo, &hi);
+            const int nx = hi.x - lo.x;
+            // Per row [z][y]: bit x set where the cell's bits differ from the seen ones, and where
+            // its sign (inside: phi < 0, as the cubes read it) flipped.
+            uint32_t changed[kB][kB] = {}, flipped[kB][kB] = {};
+            bool any = false;
+            for (int z = 0; z < hi.z - lo.z; ++z)
+                for (int y = 0; y < hi.y - lo.y; ++y) {
+                    const float* p = f.d + f.index(lo.x, lo.y + y, lo.z + z);
+                    float* q = seen + kB * (y + kB * z);
+                    uint32_t c = 0, s = 0;
+                    for (int x = 0; x < nx; ++x) {
+                        uint32_t u, v;
+                        std::memcpy(&u, p + x, sizeof(u));
+                        std::memcpy(&v, q + x, sizeof(v));
+                        c |= uint32_t(u != v) << x;
+                        s |= uint32_t((p[x] < 0.0f) != (q[x] < 0.0f)) << x;
+                    }
+                    if (!c) continue;
+                    std::memcpy(q, p, sizeof(float) * size_t(nx));
+                    changed[z][y] = c;
+                    flipped[z][y] = s;
+                    any = true;
+                }
+            if (!known) continue;
+            uint32_t reach = 0;
+            if (any) {
+                // A chunk's mesh depends only on the signs of the samples its cubes read and on
+                // the values of the crossed edges' ends and of their 6 neighbours (the vertex's
+                // position and the normals' central differences; the asymptotic decider and the
+                // centroids read only those ends too). So a changed cell whose sign held and
+                // that neither is nor neighbours an end of a crossed edge (of the new signs,
+                // which are the old ones wherever no sign flipped) changes no chunk. Signs of
+                // the brick and 2 cells around it (clamped to the grid): bit x + 2 of S[z+2][y+2].
+                uint32_t S[kB + 4][kB + 4], E[kB + 4][kB + 4];
+                int xi[kB + 4];
+                for (int x = 0; x < kB + 4; ++x) xi[x] = std::clamp(lo.x - 2 + x, 0, f.n.x - 1);
+                for (int z = 0; z < kB + 4; ++z)
+                    for (int y = 0; y < kB + 4; ++y) {
+                        const int j = std::clamp(lo.y - 2 + y, 0, f.n.y - 1);
+                        const int k = std::clamp(lo.z - 2 + z, 0, f.n.z - 1);
+                        const float* row = f.d + f.index(0, j, k);
+                        uint32_t bits = 0;
+                        for (int x = 0; x < kB + 4; ++x) bits |= uint32_t(row[xi[x]] < 0.0f) << x;
+                        S[z][y] = bits;
+                    }
+                // Ends of crossed edges, on the brick and 1 cell around it (bits 1..kB + 2).
+                constexpr uint32_t kEndBits = ((1u << (kB + 2)) - 1u) << 1;
+                for (int z = 1; z < kB + 3; ++z)
+                    for (int y = 1; y < kB + 3; ++y) {
+                        const uint32_t v = S[z][y];
+                        E[z][y] = ((v ^ (v >> 1)) | (v ^ (v << 1)) | (v ^ S[z][y - 1]) | (v ^ S[z][y + 1]) |
+                                   (v ^ S[z - 1][y]) | (v ^ S[z + 1][y])) &
+                                  kEndBits;
+                    }
+                // Offsets -1, 0, +1 (bits 0-2) along each axis whose chunks read the cells.
+                auto along = [](uint32_t bits) {
+                    return 2u | ((bits & 3u) ? 1u : 0u) | ((bits & 0x80u) ? 4u : 0u);
+                };
+                for (int z = 0; z < hi.z - lo.z; ++z)
+                    for (int y = 0; y < hi.y - lo.y; ++y) {
+                        if (!changed[z][y]) continue;
+                        const uint32_t e = E[z + 2][y + 2];
+                        const uint32_t nearEnd = ((e | (e >> 1) | (e << 1) | E[z + 2][y + 1] | E[z + 2][y + 3] |
+                                                   E[z + 1][y + 2] | E[z + 3][y + 2]) >>
+                                                  2) &
+                                                 0xFFu;
+                        const uint32_t relevant = changed[z][y] & (nearEnd | flipped[z][y]);
+                        if (!relevant) continue;
+                        const uint32_t sx = along(relevant), sy = along(1u << y), sz = along(1u << z);
+                        for (int dz = 0; dz < 3; ++dz)
+                            if ((sz >> dz) & 1)
+                                for (int dy = 0; dy < 3; ++dy)
+                                    if ((sy >> dy) & 1)
+                                        for (int dx = 0; dx < 3; ++dx)
+                                            if ((sx >> dx) & 1) reach |= 1u << (dx + 3 * dy + 9 * dz);
+                    }
+            }
+            mReach[size_t(n)] = reach;
+        }
+    });
+    const Vec3i nb = mBricks.bricks();
+    for (int64_t n = 0; n < count; ++n) {
+        const uint32_t reach = mReach[size_t(n)];
+        if (!reach) continue;  // Dirty, but every cell as the mesher saw it
+        const Vec3i c = mBricks.brickCoord(mDirtyList[size_t(n)]);
+        for (int bit = 0; bit < 27; ++bit) {
+            if (!((reach >> bit) & 1)) continue;
+            const Vec3i q = c + Vec3i(bit % 3 - 1, (bit / 3) % 3 - 1, bit / 9 - 1);
+            if (q.x < 0 || q.y < 0 || q.z < 0 || q.x >= nb.x || q.y >= nb.y || q.z >= nb.z) continue;
+            mMarked[size_t(mBricks.brickIndex(q.x, q.y, q.z))] = 1;
+        }
+    }
 }
 
 void BrickMesher::dilate(int below, int above, std::vector<uint8_t>* flags) {
@@ -387,17 +512,19 @@ void BrickMesher::dilate(int below, int above, std::vector<uint8_t>* flags) {
 
 void BrickMesher::update(LevelSet* levelSet) {
     CORRODE_ASSERT(levelSet != nullptr, "level set");
-    prepare(levelSet->phi);
+    const bool fresh = prepare(levelSet->phi);
     BrickMask& flags = levelSet->bricks;
     CORRODE_ASSERT(flags.brickCount() == mBricks.brickCount(), "brick mask matches phi");
-    for (int64_t b = 0; b < flags.brickCount(); ++b)
-        if (flags.dirty(b)) mMarked[size_t(b)] = 1;
-    rebuildMarked(levelSet->phi, mSettings.skipInactiveBricks ? &flags : nullptr);
+    // A new shape re-meshes every brick (nothing is seen yet); after it, the chunks that read a
+    // changed cell of a Dirty brick (markChangedCells): the same chunks as a whole re-mesh.
+    if (!fresh) markChangedCells(flags, levelSet->phi);
+    rebuildMarked(levelSet->phi, mSettings.skipInactiveBricks ? &flags : nullptr, /*dilateMarks=*/false);
     flags.clearAll(BrickMask::Dirty);
 }
 
 void BrickMesher::update(const ScalarGrid& phi, const std::vector<int64_t>& changedBricks) {
     prepare(phi);
+    forgetSeen();  // the seen cells of update(LevelSet*) may be older than these chunks
     for (int64_t b : changedBricks) {
         CORRODE_ASSERT(b >= 0 && b < mBricks.brickCount(), "brick index");
         mMarked[size_t(b)] = 1;
@@ -407,6 +534,7 @@ void BrickMesher::update(const ScalarGrid& phi, const std::vector<int64_t>& chan
 
 void BrickMesher::rebuildAll(const ScalarGrid& phi) {
     prepare(phi);
+    forgetSeen();
     std::fill(mMarked.begin(), mMarked.end(), uint8_t(1));
     rebuildMarked(phi, nullptr);
 }
@@ -416,9 +544,9 @@ void BrickMesher::emptyChunk(int64_t brick) {
     c.vertexCount = c.refCount = c.crossCount = 0;
 }
 
-void BrickMesher::rebuildMarked(const ScalarGrid& phi, const BrickMask* active) {
+void BrickMesher::rebuildMarked(const ScalarGrid& phi, const BrickMask* active, bool dilateMarks) {
     // Changed bricks -> the bricks whose chunks read their cells: the 3x3x3 block around each.
-    dilate(1, 1, &mMarked);
+    if (dilateMarks) dilate(1, 1, &mMarked);
     // Bricks whose cubes read only cells of inactive bricks (the brick and its +x/+y/+z
     // neighbours) hold no sign change for a healthy level set, so they need not be read.
     if (active) {

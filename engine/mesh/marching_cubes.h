@@ -101,11 +101,19 @@ private:
         uint32_t refCount = 0;
         uint32_t crossCount = 0;
     };
-    void prepare(const ScalarGrid& phi);
+    // Returns true when the shape is new (every brick marked, no cells seen yet).
+    bool prepare(const ScalarGrid& phi);
+    // The cells seen are no longer known (a re-mesh outside update(LevelSet*)).
+    void forgetSeen();
+    // update(LevelSet*) after the first: marks, for each Dirty brick, the chunks that read one of
+    // its cells that differs from what the mesher saw last (mSeen), and remembers the new values.
+    void markChangedCells(const BrickMask& flags, const ScalarGrid& phi);
     // flags[b] |= flags of the bricks from `below` back to `above` ahead on each axis.
     void dilate(int below, int above, std::vector<uint8_t>* flags);
     // Rebuilds the marked bricks; `active`, when given, lets bricks away from Active ones skip.
-    void rebuildMarked(const ScalarGrid& phi, const BrickMask* active);
+    // Rebuilds the marked bricks (with `dilateMarks`, the 3x3x3 block around each marked one);
+    // `active`, when given, lets bricks away from Active ones skip.
+    void rebuildMarked(const ScalarGrid& phi, const BrickMask* active, bool dilateMarks = true);
     void emptyChunk(int64_t brick);
     void meshBrick(const ScalarGrid& phi, int64_t brick);
     void assemble();
@@ -122,6 +130,16 @@ private:
     std::vector<Counts> mCounts;
     std::vector<int64_t> mNonEmpty;     // bricks with a non-empty chunk, increasing
     std::vector<uint8_t> mMarked;       // per brick: changed (then: rebuild) in this update
+    // The cells of the bricks that were Dirty at an update(LevelSet*) since the shape was new, as
+    // the mesher last saw them: kBrickSize^3 floats per slot (x fastest), mSeenSlot[b] its slot
+    // or -1. A Dirty brick with a slot re-meshes only the chunks that read a cell that changed
+    // (a chunk reads its own cells and, per axis, the last layer of the brick below and the
+    // first two of the brick above); one without, its 3x3x3 block, as before.
+    std::vector<int32_t> mSeenSlot;
+    std::vector<float> mSeen;
+    std::vector<int64_t> mDirtyList;    // Dirty bricks of this update, increasing
+    std::vector<uint32_t> mReach;       // per entry of mDirtyList: bit (dx+1) + 3 (dy+1) + 9 (dz+1)
+                                        // set when the chunk at that offset reads a changed cell
     std::vector<uint8_t> mTouchesActive;  // per brick: it or a +x/+y/+z neighbour is Active
     std::vector<uint8_t> mDilateTmp;
     std::vector<int64_t> mRebuild;      // marked bricks, increasing

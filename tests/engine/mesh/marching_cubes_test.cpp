@@ -441,6 +441,62 @@ TEST(MarchingCubesBricks, SkippingInactiveBricksMatchesReadingThem) {
     }
 }
 
+TEST(MarchingCubesBricks, OnlyChunksReadingChangedCellsNearTheSurfaceAreRebuilt) {
+    // update(LevelSet*) after the first re-meshes only the chunks that read a changed cell whose
+    // sign flipped or that is, or neighbours, an end of a crossed edge. Edits far inside or
+    // outside, near the surface, flipping signs, on a brick's faces and on the grid's border of
+    // a grid that is not a whole number of bricks (each marking its bricks Dirty): the mesh is
+    // always bitwise a whole re-mesh, and the far edits re-mesh nothing.
+    LevelSet ls = makeLevelSet(Vec3i(45, 38, 41), 1.0f, test::sphereSdf(Vec3(22.3f, 19.1f, 20.6f), 13.0f));
+    BrickMesher mesher;
+    mesher.update(&ls);
+    auto edit = [&](const Vec3i& c, int r, float dv) {
+        const Vec3i n = ls.phi.size();
+        const Vec3i lo = glm::max(c - r, Vec3i(0)), hi = glm::min(c + r, n - 1);
+        for (int k = lo.z; k <= hi.z; ++k)
+            for (int j = lo.y; j <= hi.y; ++j)
+                for (int i = lo.x; i <= hi.x; ++i) ls.phi.at(i, j, k) += dv;
+        ls.bricks.markDirtyCells(lo, hi);
+        ls.updateActiveBricks();
+        mesher.update(&ls);
+        TriMesh full;
+        marchingCubes(ls.phi, &full);
+        expectSameMesh(mesher.mesh(), full);
+        return mesher.remeshedBrickCount();
+    };
+    // Far inside (the centre) and far outside (a corner, on the border): nothing to re-mesh,
+    // the second time a brick changes as the first (the first Dirty update of a brick re-meshes
+    // its 3x3x3 block: nothing was seen of it yet).
+    edit(Vec3i(22, 19, 20), 2, -0.25f);
+    EXPECT_EQ(edit(Vec3i(22, 19, 20), 2, -0.25f), 0);
+    edit(Vec3i(1, 1, 1), 1, 0.5f);
+    EXPECT_EQ(edit(Vec3i(1, 1, 1), 1, 0.5f), 0);
+    // A Dirty brick whose cells did not change.
+    ls.bricks.set(ls.bricks.brickIndex(2, 2, 2), BrickMask::Dirty);
+    mesher.update(&ls);
+    EXPECT_EQ(mesher.remeshedBrickCount(), 0);
+    // Near the surface: small shifts, sign flips, on brick faces (cells 7/8, 15/16 ...) and at
+    // the grid's far end (partial bricks).
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<float> dv(-1.2f, 1.2f);
+    int64_t total = 0, partial = 0;
+    const Vec3i spots[] = {Vec3i(35, 19, 20), Vec3i(22, 32, 20), Vec3i(22, 19, 8), Vec3i(9, 19, 20),
+                           Vec3i(31, 23, 24), Vec3i(16, 24, 15), Vec3i(23, 7, 20), Vec3i(40, 19, 20)};
+    for (int round = 0; round < 3; ++round)
+        for (const Vec3i& c : spots) {
+            for (int r : {0, 1}) {
+                const int64_t n = edit(c, r, dv(rng));
+                total += n;
+                partial += n < 27;
+            }
+        }
+    // Edits of one cell away from a brick's faces re-mesh less than the 3x3x3 block.
+    std::printf("near-surface edits: %lld chunks re-meshed in %d updates, %lld of them fewer than 27\n",
+                (long long)total, 3 * 8 * 2, (long long)partial);
+    EXPECT_GT(partial, 0);
+    EXPECT_TRUE(computeTopology(mesher.mesh()).closedAndOriented());
+}
+
 TEST(MarchingCubesBricks, NewGridShapeRemeshesEverything) {
     LevelSet a = makeLevelSet(Vec3i(24), 1.0f, test::sphereSdf(Vec3(12.1f), 7.0f));
     LevelSet b = makeLevelSet(Vec3i(40), 0.5f, test::sphereSdf(Vec3(10.1f), 6.0f));
