@@ -392,14 +392,23 @@ void BrickMesher::markChangedCells(const BrickMask& flags, const ScalarGrid& phi
                     const float* p = f.d + f.index(lo.x, lo.y + y, lo.z + z);
                     float* q = seen + kB * (y + kB * z);
                     uint32_t c = 0, s = 0;
-                    for (int x = 0; x < nx; ++x) {
-                        uint32_t u, v;
-                        std::memcpy(&u, p + x, sizeof(u));
-                        std::memcpy(&v, q + x, sizeof(v));
-                        c |= uint32_t(u != v) << x;
-                        s |= uint32_t((p[x] < 0.0f) != (q[x] < 0.0f)) << x;
+                    if (nx == kB) {
+                        uint32_t u[kB], v[kB];
+                        std::memcpy(u, p, sizeof(u));
+                        std::memcpy(v, q, sizeof(v));
+                        for (int x = 0; x < kB; ++x) c |= uint32_t(u[x] != v[x]) << x;
+                        if (!c) continue;
+                        s = insideBits8(p) ^ insideBits8(q);
+                    } else {
+                        for (int x = 0; x < nx; ++x) {
+                            uint32_t u, v;
+                            std::memcpy(&u, p + x, sizeof(u));
+                            std::memcpy(&v, q + x, sizeof(v));
+                            c |= uint32_t(u != v) << x;
+                            s |= uint32_t((p[x] < 0.0f) != (q[x] < 0.0f)) << x;
+                        }
+                        if (!c) continue;
                     }
-                    if (!c) continue;
                     std::memcpy(q, p, sizeof(float) * size_t(nx));
                     changed[z][y] = c;
                     flipped[z][y] = s;
@@ -418,13 +427,19 @@ void BrickMesher::markChangedCells(const BrickMask& flags, const ScalarGrid& phi
                 uint32_t S[kB + 4][kB + 4], E[kB + 4][kB + 4];
                 int xi[kB + 4];
                 for (int x = 0; x < kB + 4; ++x) xi[x] = std::clamp(lo.x - 2 + x, 0, f.n.x - 1);
+                const bool xInside = lo.x >= 2 && lo.x + kB + 2 <= f.n.x;  // no clamp along x
                 for (int z = 0; z < kB + 4; ++z)
                     for (int y = 0; y < kB + 4; ++y) {
                         const int j = std::clamp(lo.y - 2 + y, 0, f.n.y - 1);
                         const int k = std::clamp(lo.z - 2 + z, 0, f.n.z - 1);
                         const float* row = f.d + f.index(0, j, k);
                         uint32_t bits = 0;
-                        for (int x = 0; x < kB + 4; ++x) bits |= uint32_t(row[xi[x]] < 0.0f) << x;
+                        if (xInside) {
+                            // cells lo.x - 2 .. lo.x + 5, then lo.x + 6 .. lo.x + 9
+                            bits = insideBits8(row + lo.x - 2) | ((insideBits8(row + lo.x + 2) >> 4) << kB);
+                        } else {
+                            for (int x = 0; x < kB + 4; ++x) bits |= uint32_t(row[xi[x]] < 0.0f) << x;
+                        }
                         S[z][y] = bits;
                     }
                 // Ends of crossed edges, on the brick and 1 cell around it (bits 1..kB + 2).
@@ -436,10 +451,11 @@ void BrickMesher::markChangedCells(const BrickMask& flags, const ScalarGrid& phi
                                    (v ^ S[z - 1][y]) | (v ^ S[z + 1][y])) &
                                   kEndBits;
                     }
-                // Offsets -1, 0, +1 (bits 0-2) along each axis whose chunks read the cells.
-                auto along = [](uint32_t bits) {
-                    return 2u | ((bits & 3u) ? 1u : 0u) | ((bits & 0x80u) ? 4u : 0u);
-                };
+                // The relevant cells' x bits, ORed per class of their row along y and z: 0 the
+                // first two layers (read by the brick below too), 1 the middle, 2 the last
+                // layer (read by the brick above too).
+                auto layerClass = [](int c) { return c <= 1 ? 0 : (c == kB - 1 ? 2 : 1); };
+                uint32_t byClass[3][3] = {};  // [z class][y class]
                 for (int z = 0; z < hi.z - lo.z; ++z)
                     for (int y = 0; y < hi.y - lo.y; ++y) {
                         if (!changed[z][y]) continue;
@@ -448,15 +464,21 @@ void BrickMesher::markChangedCells(const BrickMask& flags, const ScalarGrid& phi
                                                    E[z + 1][y + 2] | E[z + 3][y + 2]) >>
                                                   2) &
                                                  0xFFu;
-                        const uint32_t relevant = changed[z][y] & (nearEnd | flipped[z][y]);
-                        if (!relevant) continue;
-                        const uint32_t sx = along(relevant), sy = along(1u << y), sz = along(1u << z);
+                        byClass[layerClass(z)][layerClass(y)] |= changed[z][y] & (nearEnd | flipped[z][y]);
+                    }
+                // Offsets -1, 0, +1 (bits 0-2) along each axis whose chunks read the cells.
+                auto along = [](uint32_t bits) {
+                    return bits ? 2u | ((bits & 3u) ? 1u : 0u) | ((bits & 0x80u) ? 4u : 0u) : 0u;
+                };
+                constexpr uint32_t kClassSets[3] = {3u, 2u, 6u};  // offsets reading each class
+                for (int cz = 0; cz < 3; ++cz)
+                    for (int cy = 0; cy < 3; ++cy) {
+                        const uint32_t sx = along(byClass[cz][cy]);
+                        if (!sx) continue;
                         for (int dz = 0; dz < 3; ++dz)
-                            if ((sz >> dz) & 1)
+                            if ((kClassSets[cz] >> dz) & 1)
                                 for (int dy = 0; dy < 3; ++dy)
-                                    if ((sy >> dy) & 1)
-                                        for (int dx = 0; dx < 3; ++dx)
-                                            if ((sx >> dx) & 1) reach |= 1u << (dx + 3 * dy + 9 * dz);
+                                    if ((kClassSets[cy] >> dy) & 1) reach |= sx << (3 * dy + 9 * dz);
                     }
             }
             mReach[size_t(n)] = reach;
