@@ -50,7 +50,7 @@ struct BrickMesherSettings {
 
 // Counts from the last BrickMesher update.
 struct BrickMesherStats {
-    int64_t remeshedBricks = 0;  // bricks whose chunk was rebuilt (changed bricks + neighbours)
+    int64_t remeshedBricks = 0;  // bricks whose chunk was rebuilt (those reading changed cells)
     int64_t skippedBricks = 0;   // of those, rebuilt as empty without reading phi (settings)
     int64_t surfaceBricks = 0;   // bricks whose chunk holds triangles
     int64_t vertices = 0;        // in the assembled mesh
@@ -71,7 +71,11 @@ public:
     // Re-meshes around the bricks flagged BrickMask::Dirty in levelSet->bricks, reassembles
     // mesh(), then clears every Dirty flag (the mesher is the flag's consumer; see level_set.h).
     // Reads levelSet->phi and the Active flags (see BrickMesherSettings). A new grid shape
-    // re-meshes everything.
+    // re-meshes everything. After that, a Dirty brick re-meshes only the chunks that read one of
+    // its cells that changed since this mesher last saw it and that matters to a mesh (its sign
+    // flipped, or it is or neighbours an end of a crossed edge): the chunks a whole re-mesh would
+    // change, bitwise the same mesh. The mesher keeps, for that, the cells of every brick it has
+    // seen Dirty (2 KiB a brick); the first time a brick is Dirty it re-meshes its 3x3x3 block.
     void update(LevelSet* levelSet);
     // Re-meshes around the listed changed bricks (BrickMask indices); touches no flags and reads
     // every rebuilt brick's samples.

@@ -490,6 +490,17 @@ TEST(MarchingCubesBricks, OnlyChunksReadingChangedCellsNearTheSurfaceAreRebuilt)
                 partial += n < 27;
             }
         }
+    // Single cells near the surface that keep their sign: most are no end of a crossed edge but
+    // neighbour one (their value enters a normal's central difference), some neither.
+    std::uniform_int_distribution<int> ci(0, 44), cj(0, 37), ck(0, 40);
+    int singles = 0;
+    while (singles < 150) {
+        const Vec3i c(ci(rng), cj(rng), ck(rng));
+        const float v = ls.phi.at(c.x, c.y, c.z);
+        if (!(std::abs(v) > 0.3f && std::abs(v) < 3.0f)) continue;
+        edit(c, 0, v > 0.0f ? 0.07f : -0.07f);
+        ++singles;
+    }
     // Edits of one cell away from a brick's faces re-mesh less than the 3x3x3 block.
     std::printf("near-surface edits: %lld chunks re-meshed in %d updates, %lld of them fewer than 27\n",
                 (long long)total, 3 * 8 * 2, (long long)partial);
