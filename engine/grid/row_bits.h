@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 
 #include "grid/bricks.h"
 
@@ -16,6 +17,28 @@
 namespace corrode {
 
 static_assert(kBrickSize == 8, "row bit masks cover 8 cells");
+
+// Bit x set when the bit patterns of a[x] and b[x] differ, for the 8 cells from a and b.
+inline uint32_t differBits8(const float* a, const float* b) {
+#if CORRODE_ROW_BITS_SSE2
+    const __m128i a0 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(a));
+    const __m128i a1 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(a + 4));
+    const __m128i b0 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(b));
+    const __m128i b1 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(b + 4));
+    const uint32_t same = uint32_t(_mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(a0, b0)))) |
+                          (uint32_t(_mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(a1, b1)))) << 4);
+    return ~same & 0xFFu;
+#else
+    uint32_t bits = 0;
+    for (int x = 0; x < kBrickSize; ++x) {
+        uint32_t u, v;
+        std::memcpy(&u, a + x, sizeof(u));
+        std::memcpy(&v, b + x, sizeof(v));
+        bits |= uint32_t(u != v) << x;
+    }
+    return bits;
+#endif
+}
 
 // Bit x set when c[x] < 0, for the 8 cells from c.
 inline uint32_t insideBits8(const float* c) {

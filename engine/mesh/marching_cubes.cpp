@@ -393,10 +393,7 @@ void BrickMesher::markChangedCells(const BrickMask& flags, const ScalarGrid& phi
                     float* q = seen + kB * (y + kB * z);
                     uint32_t c = 0, s = 0;
                     if (nx == kB) {
-                        uint32_t u[kB], v[kB];
-                        std::memcpy(u, p, sizeof(u));
-                        std::memcpy(v, q, sizeof(v));
-                        for (int x = 0; x < kB; ++x) c |= uint32_t(u[x] != v[x]) << x;
+                        c = differBits8(p, q);
                         if (!c) continue;
                         s = insideBits8(p) ^ insideBits8(q);
                     } else {
@@ -428,20 +425,31 @@ void BrickMesher::markChangedCells(const BrickMask& flags, const ScalarGrid& phi
                 int xi[kB + 4];
                 for (int x = 0; x < kB + 4; ++x) xi[x] = std::clamp(lo.x - 2 + x, 0, f.n.x - 1);
                 const bool xInside = lo.x >= 2 && lo.x + kB + 2 <= f.n.x;  // no clamp along x
-                for (int z = 0; z < kB + 4; ++z)
-                    for (int y = 0; y < kB + 4; ++y) {
-                        const int j = std::clamp(lo.y - 2 + y, 0, f.n.y - 1);
-                        const int k = std::clamp(lo.z - 2 + z, 0, f.n.z - 1);
-                        const float* row = f.d + f.index(0, j, k);
-                        uint32_t bits = 0;
-                        if (xInside) {
-                            // cells lo.x - 2 .. lo.x + 5, then lo.x + 6 .. lo.x + 9
-                            bits = insideBits8(row + lo.x - 2) | ((insideBits8(row + lo.x + 2) >> 4) << kB);
-                        } else {
-                            for (int x = 0; x < kB + 4; ++x) bits |= uint32_t(row[xi[x]] < 0.0f) << x;
+                const bool inside = xInside && lo.y >= 2 && lo.y + kB + 2 <= f.n.y && lo.z >= 2 &&
+                                    lo.z + kB + 2 <= f.n.z;
+                if (inside) {
+                    const float* base = f.d + f.index(lo.x - 2, lo.y - 2, lo.z - 2);
+                    for (int z = 0; z < kB + 4; ++z)
+                        for (int y = 0; y < kB + 4; ++y) {
+                            const float* row = base + f.sy * y + f.sz * z;
+                            S[z][y] = insideBits8(row) | ((insideBits8(row + 4) >> 4) << kB);
                         }
-                        S[z][y] = bits;
-                    }
+                } else {
+                    for (int z = 0; z < kB + 4; ++z)
+                        for (int y = 0; y < kB + 4; ++y) {
+                            const int j = std::clamp(lo.y - 2 + y, 0, f.n.y - 1);
+                            const int k = std::clamp(lo.z - 2 + z, 0, f.n.z - 1);
+                            const float* row = f.d + f.index(0, j, k);
+                            uint32_t bits = 0;
+                            if (xInside) {
+                                // cells lo.x - 2 .. lo.x + 5, then lo.x + 6 .. lo.x + 9
+                                bits = insideBits8(row + lo.x - 2) | ((insideBits8(row + lo.x + 2) >> 4) << kB);
+                            } else {
+                                for (int x = 0; x < kB + 4; ++x) bits |= uint32_t(row[xi[x]] < 0.0f) << x;
+                            }
+                            S[z][y] = bits;
+                        }
+                }
                 // Ends of crossed edges, on the brick and 1 cell around it (bits 1..kB + 2).
                 constexpr uint32_t kEndBits = ((1u << (kB + 2)) - 1u) << 1;
                 for (int z = 1; z < kB + 3; ++z)
