@@ -29,6 +29,11 @@ target_compile_options(corrode_engine_tests PRIVATE ${CORRODE_WARNINGS})
 # compiles these 60-odd files in about half the time (the sanitizer build uses -O1 throughout).
 target_compile_options(corrode_engine_tests PRIVATE $<$<CONFIG:Release>:-O1>)
 target_include_directories(corrode_engine_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+# GoogleTest and the standard headers nearly every test file includes, parsed once: about a third
+# of a test file's compile time was parsing them (gcc 12, -O1: 4.4 -> 3.7 s for world_pieces_test).
+target_precompile_headers(corrode_engine_tests PRIVATE
+    <gtest/gtest.h> <algorithm> <chrono> <cmath> <cstdio> <cstring> <filesystem> <fstream>
+    <functional> <map> <memory> <random> <string> <vector>)
 target_link_libraries(corrode_engine_tests PRIVATE corrode_engine GTest::gtest_main)
 gtest_discover_tests(corrode_engine_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 

@@ -18,6 +18,20 @@ int threadCount();
 // forgets whether the workers paid lately (parallelJobsRunAlone).
 void setThreadCount(int n);
 
+// Keeps the thread count of a scope: restores on exit the count it found, and with n sets n for
+// the scope (tests and probes that compare 1 and 2 threads, or run on one).
+class ScopedThreadCount {
+public:
+    ScopedThreadCount() : mSaved(threadCount()) {}
+    explicit ScopedThreadCount(int n) : mSaved(threadCount()) { setThreadCount(n); }
+    ~ScopedThreadCount() { setThreadCount(mSaved); }
+    ScopedThreadCount(const ScopedThreadCount&) = delete;
+    ScopedThreadCount& operator=(const ScopedThreadCount&) = delete;
+
+private:
+    int mSaved;
+};
+
 // Parallel jobs the calling thread ran alone since the start because the workers did not pay
 // (a machine busy with other programs: see parallel.cpp). Which thread runs a chunk never
 // changes its result, so this tells about speed only.

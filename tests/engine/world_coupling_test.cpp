@@ -25,10 +25,7 @@
 namespace corrode {
 namespace {
 
-struct ThreadGuard {
-    int saved = threadCount();
-    ~ThreadGuard() { setThreadCount(saved); }
-};
+using ThreadGuard = ScopedThreadCount;  // restores the thread count on exit
 
 // Linear momentum of the liquid (kg m/s, fluid frame): rho h^3 u over the faces of the MAC grid,
 // each times its liquid fraction (the mean of its two cells' clamp(1/2 - phi / h, 0, 1)) and its

@@ -16,10 +16,7 @@
 namespace corrode {
 namespace {
 
-struct ThreadGuard {
-    int saved = threadCount();
-    ~ThreadGuard() { setThreadCount(saved); }
-};
+using ThreadGuard = ScopedThreadCount;  // restores the thread count on exit
 
 constexpr float kBand = 4.0f;
 

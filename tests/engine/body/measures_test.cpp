@@ -11,10 +11,7 @@
 namespace corrode {
 namespace {
 
-struct ThreadGuard {
-    int saved = threadCount();
-    ~ThreadGuard() { setThreadCount(saved); }
-};
+using ThreadGuard = ScopedThreadCount;  // restores the thread count on exit
 
 constexpr float kBand = 4.0f;
 constexpr double kRho = 1000.0;  // kg/m^3

@@ -13,10 +13,7 @@ namespace corrode {
 namespace chemtest {
 
 // Restores the thread count when a test changes it.
-struct ThreadGuard {
-    int saved = threadCount();
-    ~ThreadGuard() { setThreadCount(saved); }
-};
+using ThreadGuard = ScopedThreadCount;  // restores the thread count on exit
 
 inline GridShape cube(int n, float h) { return GridShape{Vec3i(n), Vec3(0.0f), h}; }
 

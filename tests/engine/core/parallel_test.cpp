@@ -12,10 +12,7 @@
 namespace corrode {
 namespace {
 
-struct ThreadGuard {
-    int saved = threadCount();
-    ~ThreadGuard() { setThreadCount(saved); }
-};
+using ThreadGuard = ScopedThreadCount;  // restores the thread count on exit
 
 TEST(Parallel, VisitsEveryIndexOnce) {
     ThreadGuard guard;

@@ -11,10 +11,7 @@ namespace corrode {
 namespace erosiontest {
 
 // Restores the thread count when a test changes it.
-struct ThreadGuard {
-    int saved = threadCount();
-    ~ThreadGuard() { setThreadCount(saved); }
-};
+using ThreadGuard = ScopedThreadCount;  // restores the thread count on exit
 
 // phi = clamp(sdf(cell centre), -w, w), Active bricks updated.
 template <class SdfFn>

@@ -22,10 +22,7 @@ namespace {
 
 constexpr float kDt = 1.0f / 60.0f;
 
-struct ThreadGuard {
-    int saved = threadCount();
-    ~ThreadGuard() { setThreadCount(saved); }
-};
+using ThreadGuard = ScopedThreadCount;  // restores the thread count on exit
 
 // The tests run on one thread (FLUID_THREADS=n to change it), all but
 // DeterministicAcrossThreadCounts, which runs 1 and 2: they are thousands of parallel loops of

@@ -24,10 +24,8 @@ namespace {
 
 constexpr float kDt = 1.0f / 60.0f;
 
-struct OneThread {
-    int saved = threadCount();
-    OneThread() { setThreadCount(1); }
-    ~OneThread() { setThreadCount(saved); }
+struct OneThread : ScopedThreadCount {
+    OneThread() : ScopedThreadCount(1) {}
 };
 
 // A sloshing tank: a tilted surface released at rest (quasi-2D, 4 cells deep), as fluid_test.

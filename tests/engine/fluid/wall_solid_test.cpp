@@ -22,10 +22,8 @@ namespace {
 
 constexpr float kDt = 1.0f / 60.0f;
 
-struct OneThread {
-    int saved = threadCount();
-    OneThread() { setThreadCount(1); }
-    ~OneThread() { setThreadCount(saved); }
+struct OneThread : ScopedThreadCount {
+    OneThread() : ScopedThreadCount(1) {}
 };
 
 // Max |u| over the faces the CFL step reads (the liquid's and the extrapolated ones).

@@ -14,10 +14,7 @@ namespace corrode {
 namespace testutil {
 
 // Restores the thread count when a test changes it.
-struct ThreadGuard {
-    int saved = threadCount();
-    ~ThreadGuard() { setThreadCount(saved); }
-};
+using ThreadGuard = ScopedThreadCount;  // restores the thread count on exit
 
 // Restores the 16-lane kernel setting (levelset/kernels.h) when a test changes it.
 struct WideKernelsGuard {

@@ -8,10 +8,7 @@
 namespace corrode {
 namespace {
 
-struct ThreadGuard {
-    int saved = threadCount();
-    ~ThreadGuard() { setThreadCount(saved); }
-};
+using ThreadGuard = ScopedThreadCount;  // restores the thread count on exit
 
 const GridShape kShape{Vec3i(20, 24, 16), Vec3(-0.5f, -0.6f, -0.4f), 0.05f};
 

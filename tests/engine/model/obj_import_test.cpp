@@ -16,10 +16,7 @@
 namespace corrode {
 namespace {
 
-struct ThreadGuard {
-    int saved = threadCount();
-    ~ThreadGuard() { setThreadCount(saved); }
-};
+using ThreadGuard = ScopedThreadCount;  // restores the thread count on exit
 
 std::string asset(const char* name) { return std::string(CORRODE_ASSET_DIR) + "/meshes/" + name; }
 

@@ -13,10 +13,7 @@ namespace {
 // Primitive distances are closed-form float expressions of O(1) values: a few ulps.
 constexpr float kExact = 1e-5f;
 
-struct ThreadGuard {
-    int saved = threadCount();
-    ~ThreadGuard() { setThreadCount(saved); }
-};
+using ThreadGuard = ScopedThreadCount;  // restores the thread count on exit
 
 TEST(Sdf, SphereIsExactDistance) {
     const Sdf s = sphere(1.0f);

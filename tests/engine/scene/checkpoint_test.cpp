@@ -18,10 +18,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct ThreadGuard {
-    int saved = threadCount();
-    ~ThreadGuard() { setThreadCount(saved); }
-};
+using ThreadGuard = ScopedThreadCount;  // restores the thread count on exit
 
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 std::string tempPath(const std::string& name) { return (fs::path(::testing::TempDir()) / name).string(); }
