@@ -146,7 +146,9 @@ TEST(ChemConvergence, BathMetalRemovedIndependentOfTimeStep) {
     std::printf("bath, 2 s, resolution 64: metal removed (mol) by time step, analytic %.4f\n", expected);
     std::printf("  %-7s %-12s %-9s\n", "dt", "metal (mol)", "/ analyt");
     std::vector<double> got;
+    const bool quick = quickTestsSkipping("the 1/240 s step");
     for (int rate : {60, 120, 240}) {
+        if (quick && rate == 240) continue;
         const BathRun r = runBath(64, 1.0f / float(rate), seconds, mat, set, bath);
         got.push_back(r.metal);
         std::printf("  1/%-5d %-12.4f %-9.4f\n", rate, r.metal, r.metal / expected);

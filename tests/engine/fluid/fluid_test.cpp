@@ -69,15 +69,16 @@ TEST(Fluid, HydrostaticTankStaysAtRest) {
     const double H = 0.5, g = 9.81;
     double maxSpeed = 0;
     FluidStats st;
-    for (int n = 0; n < 1000; ++n) {
+    const int steps = quickTestsSkipping("700 of the 1000 steps") ? 300 : 1000;
+    for (int n = 0; n < steps; ++n) {
         st = stepFluid(sc.settings, kDt, &s);
         maxSpeed = std::max(maxSpeed, st.maxSpeed);
     }
     const double limit = 1e-3 * std::sqrt(g * H);
     std::printf(
-        "hydrostatic: max |u| over 1000 steps %.3g m/s (limit %.3g), pressure iterations %d, "
+        "hydrostatic: max |u| over %d steps %.3g m/s (limit %.3g), pressure iterations %d, "
         "converged %d\n",
-        maxSpeed, limit, st.pressureIterations, int(st.pressureConverged));
+        steps, maxSpeed, limit, st.pressureIterations, int(st.pressureConverged));
     EXPECT_LT(maxSpeed, limit);
     EXPECT_TRUE(st.pressureConverged);
     // Pressure against rho g (level - y), the level from phi's crossing in each column.

@@ -199,7 +199,8 @@ TEST(ParticleLevelSet, RestingTankStaysAtRestWithParticlesAndNoLedger) {
     const double v0 = s.surface.volume();
     double maxSpeed = 0, drift = 0;
     int64_t escaped = 0;
-    for (int n = 0; n < 1000; ++n) {
+    const int steps = quickTestsSkipping("700 of the 1000 steps") ? 300 : 1000;
+    for (int n = 0; n < steps; ++n) {
         const FluidStats st = stepFluid(sc.settings, kDt, &s);
         maxSpeed = std::max(maxSpeed, st.maxSpeed);
         drift = std::max(drift, std::abs(st.liquidVolume / v0 - 1));
@@ -323,14 +324,17 @@ TEST(ParticleLevelSet, VolumeDriftOverTenSecondsSideBySide) {
         return sc.r == 1 || v == 1 || v == 3 || v == 4 || v == 6 || v == 7 || v == 8;
     };
     const bool quick = quickTestsSkipping(
-        "the 48-cell scenes and the far escapes by side (FarEscapesBySideAcrossCflAndReseeding "
-        "keeps a dam break of it)");
+        "the 48-cell scenes, the far escapes by side (FarEscapesBySideAcrossCflAndReseeding "
+        "keeps a dam break of it) and the printed-only rows (extrapolated air with the plain "
+        "level set or the air projection, the plain level set with the air projection)");
+    const auto printedOnly = [](int v) { return v == 0 || v == 5 || v == 7; };
     Drift d[4][9];
     std::printf("%-28s %-48s %9s %9s %8s %8s %8s %8s %8s\n", "scene", "surface, air velocity",
                 "at 10 s", "worst", "advect", "correct", "redist", "recorr", "escapes");
     for (int c = 0; c < 4; ++c)
         for (int v = 0; v < 9; ++v) {
-            if (!runs(scenes[c], v) || (quick && (scenes[c].r == 2 || v == 8))) continue;
+            if (!runs(scenes[c], v) || (quick && (scenes[c].r == 2 || v == 8 || printedOnly(v))))
+                continue;
             const int r = scenes[c].r;
             FluidScene sc = scenes[c].dam ? damBreakScene(Vec3i(24 * r, 24 * r, 4), 8 * r, 0.1f)
                                           : sloshScene(Vec3i(24 * r, 16 * r, 4));
@@ -563,7 +567,10 @@ TEST(ParticleLevelSet, BundledDamBreakLeavesNoHangingLiquid) {
                             "particles + air projection + far escapes deleted",
                             "the same, far escapes by side (1.25 / 0.3 cells)"};
     BundledRun r[4];
+    const bool quick = quickTestsSkipping(
+        "the printed-only default particle level set and the far escapes by side");
     for (int m = 0; m < 4; ++m) {
+        if (quick && (m == 1 || m == 3)) continue;
         r[m] = runBundledDamBreak(m, frames);
         std::printf(
             "bundled dam break at 32, 3.5 s, %s: liquid cells %lld, detached %lld, above the "
@@ -576,9 +583,11 @@ TEST(ParticleLevelSet, BundledDamBreakLeavesNoHangingLiquid) {
     EXPECT_EQ(r[2].stray.high, 0);
     EXPECT_LT(r[2].ke, 2.0 * r[0].ke + 0.05);
     // Session 24: with the far escapes deleted by side, none either (0, 0, 0.51 J).
-    EXPECT_EQ(r[3].stray.detached, 0);
-    EXPECT_EQ(r[3].stray.high, 0);
-    EXPECT_LT(r[3].ke, 2.0 * r[0].ke + 0.05);
+    if (!quick) {
+        EXPECT_EQ(r[3].stray.detached, 0);
+        EXPECT_EQ(r[3].stray.high, 0);
+        EXPECT_LT(r[3].ke, 2.0 * r[0].ke + 0.05);
+    }
 }
 
 TEST(ParticleLevelSet, OptionsGiveTheSameBitsForOneAndTwoThreads) {

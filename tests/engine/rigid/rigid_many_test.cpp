@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "core/parallel.h"
+#include "quick_tests.h"
 #include "rigid/rigid_solver.h"
 #include "rigid_test_boxes.h"
 #include "scene/scene_def.h"
@@ -96,12 +97,16 @@ TEST(RigidStacking, TowerOfTenBoxesStandsTenSecondsWithinTwoMillimetres) {
     // settles (the median of the five shifts is checked).
     const float halfCell = 0.5f * 0.02f;
     float drift = 0, sink = 0, rise = 0;
-    runTower(4, true, &drift, &sink, &rise, /*blockNormals=*/false);
-    std::printf("tower, 4 sub-steps, point by point: drift %.3g mm, sink %.3g mm (not checked)\n", 1e3 * drift,
-                1e3 * sink);
-    runTower(4, false, &drift, &sink, &rise);
-    std::printf("tower, 4 sub-steps, no contact reuse: drift %.3g mm, sink %.3g mm (not checked)\n", 1e3 * drift,
-                1e3 * sink);
+    const bool quick =
+        quickTestsSkipping("the printed-only point-by-point and no-reuse towers and the 12 sub-steps");
+    if (!quick) {
+        runTower(4, true, &drift, &sink, &rise, /*blockNormals=*/false);
+        std::printf("tower, 4 sub-steps, point by point: drift %.3g mm, sink %.3g mm (not checked)\n",
+                    1e3 * drift, 1e3 * sink);
+        runTower(4, false, &drift, &sink, &rise);
+        std::printf("tower, 4 sub-steps, no contact reuse: drift %.3g mm, sink %.3g mm (not checked)\n",
+                    1e3 * drift, 1e3 * sink);
+    }
     runTower(4, true, &drift, &sink, &rise);
     std::printf("tower, 4 sub-steps: largest sideways drift %.3g mm (limit 2), deepest sink %.3g mm (limit %.3g), "
                 "top box moved %.3g mm vertically\n",
@@ -119,6 +124,7 @@ TEST(RigidStacking, TowerOfTenBoxesStandsTenSecondsWithinTwoMillimetres) {
     std::sort(drifts.begin(), drifts.end());
     std::printf("tower, 4 sub-steps, start shifts: median drift %.3g mm (limit 2)\n", 1e3 * drifts[2]);
     EXPECT_LT(drifts[2], 0.002f);
+    if (quick) return;
     runTower(12, true, &drift, &sink, &rise, true, 1);
     std::printf("tower, 12 sub-steps, start shift 1: largest sideways drift %.3g mm (limit 2), deepest sink %.3g mm "
                 "(limit %.3g), top box moved %.3g mm vertically\n",
