@@ -210,9 +210,11 @@ void RigidSolver::step(const RigidSettings& settings, float dt, const Vec3& grav
             for (int sub = 0; sub < substeps; ++sub) {
                 integrateVelocities(settings, h, gravity, *bodies, bodyIdx, nb);
                 warmStart(contactIdx, nc);
+                updateGaps(contactIdx, nc);
                 for (int it = 0; it < settings.velocityIterations; ++it)
                     solveContacts(settings, h, /*useBias=*/true, contactIdx, nc);
                 integratePositions(h, bodyIdx, nb);
+                updateGaps(contactIdx, nc);
                 for (int it = 0; it < settings.relaxIterations; ++it)
                     solveContacts(settings, h, /*useBias=*/false, contactIdx, nc);
             }
@@ -250,10 +252,14 @@ void RigidSolver::step(const RigidSettings& settings, float dt, const Vec3& grav
             bodiesInParallel([&](const uint32_t* idx, size_t cnt) {
                 integrateVelocities(settings, h, gravity, *bodies, idx, cnt);
             });
-            byColour([&](const uint32_t* idx, size_t cnt) { warmStart(idx, cnt); });
+            byColour([&](const uint32_t* idx, size_t cnt) {
+                warmStart(idx, cnt);
+                updateGaps(idx, cnt);
+            });
             for (int it = 0; it < settings.velocityIterations; ++it)
                 byColour([&](const uint32_t* idx, size_t cnt) { solveContacts(settings, h, true, idx, cnt); });
             bodiesInParallel([&](const uint32_t* idx, size_t cnt) { integratePositions(h, idx, cnt); });
+            byColour([&](const uint32_t* idx, size_t cnt) { updateGaps(idx, cnt); });
             for (int it = 0; it < settings.relaxIterations; ++it)
                 byColour([&](const uint32_t* idx, size_t cnt) { solveContacts(settings, h, false, idx, cnt); });
         }
@@ -340,6 +346,18 @@ bool sameKey(const int32_t a[7], const int32_t b[7]) {
 
 }  // namespace
 
+// PointIndex::smooth: a field and points, none of them near an edge or corner of it (the first
+// such point ends the search).
+bool RigidSolver::smoothAt(const RigidShape& shape, const Vec3* points, size_t count) {
+    if (!shape.phi || count == 0) return false;
+    for (size_t k = 0; k < count; ++k) {
+        Vec3 g;
+        sampleGradient(*shape.phi, points[k], &g);
+        if (!(glm::length(g) >= kSmoothGradient)) return false;
+    }
+    return true;
+}
+
 void RigidSolver::updatePointIndex(const RigidShape& shape, PointIndex* ix) const {
     const Vec3* data = shape.surfacePoints ? shape.surfacePoints->data() : nullptr;
     const size_t size = shape.surfacePoints ? shape.surfacePoints->size() : 0;
@@ -357,6 +375,7 @@ void RigidSolver::updatePointIndex(const RigidShape& shape, PointIndex* ix) cons
         }
         if (same) {
             ix->version = shape.version;
+            ix->smooth = smoothAt(shape, data, size);  // the field may have changed
             return;
         }
     }
@@ -377,6 +396,7 @@ void RigidSolver::updatePointIndex(const RigidShape& shape, PointIndex* ix) cons
     if (size == 0) {
         ix->dims = Vec3i(0);
         ix->radius = 0.0f;
+        ix->smooth = false;
         return;
     }
     Vec3 lo = data[0], hi = data[0];
@@ -437,6 +457,7 @@ void RigidSolver::updatePointIndex(const RigidShape& shape, PointIndex* ix) cons
     ix->buckets.resize(buckets);
     for (size_t b = 0; b < buckets; ++b)
         ix->buckets[b] = {ix->bucketLo[b], ix->start[b], ix->bucketHi[b], ix->start[b + 1]};
+    ix->smooth = smoothAt(shape, data, size);
     ix->rowMask.assign(size_t(ix->dims.y) * size_t(ix->dims.z), 0u);
     for (size_t b = 0; b < buckets; ++b)
         if (ix->start[b + 1] > ix->start[b]) ix->rowMask[b / size_t(ix->dims.x)] |= 1u << (b % size_t(ix->dims.x));
@@ -839,7 +860,7 @@ void RigidSolver::pairContacts(const RigidSettings& settings, float dt,
     if (!snap) {
         detectPair(settings, a, sa, mWorldMin[ia], mWorldMax[ia], b, sb, mWorldMin[ib], mWorldMax[ib],
                    pair.a, pair.b, pair.margin, dt, scratch, out);
-        scratch->candidateCount = int(scratch->candidates.size());
+        scratch->candidateCount = scratch->found;
         return;
     }
     m.a = idOf(shapes, pair.a);
@@ -882,7 +903,7 @@ void RigidSolver::pairContacts(const RigidSettings& settings, float dt,
         if (!ground) worldBox(vb, *sb, &loB, &hiB);
         detectPair(settings, va, sa, loA, hiA, ground ? nullptr : &vb, sb, loB, hiB, pair.a, pair.b,
                    m.margin, 0.0f, scratch, out);
-        m.candidates = int(scratch->candidates.size());
+        m.candidates = scratch->found;
         scratch->local.clear();
         for (const RigidContact& c : *out) {
             const Vec3 pa = c.point + 0.5f * c.separation * c.normal;
@@ -921,6 +942,15 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
     candidates->clear();
     out->clear();
     const Pair pair{ia, ib, margin};
+    // A candidate's closing speed (m/s, > 0: its gap shrinks) from the bodies' velocities at the
+    // start of the step (the closing test below).
+    const Vec3 comA = a.worldCom();
+    const Vec3 comB = bp ? bp->worldCom() : Vec3(0.0f);
+    auto closingOf = [&](const Candidate& c) {
+        Vec3 vRel = a.linearVelocity + glm::cross(a.angularVelocity, c.point - comA);
+        if (bp) vRel -= bp->linearVelocity + glm::cross(bp->angularVelocity, c.point - comB);
+        return std::max(0.0f, -glm::dot(vRel, c.normal));
+    };
 
     if (!bp) {
         // Points of A against the plane y = groundHeight: s = y - h, normal +Y; buckets whose
@@ -949,6 +979,7 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
                 }
             }
         }
+        scratch->found = int(candidates->size());
     } else {
         const RigidBody& b = *bp;
         const RigidShape& shapeB = *shapeBp;
@@ -1100,6 +1131,10 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
                                             ranges.size() / 2, &hits)
                     : filterPoints(filter, pix.px.data(), pix.py.data(), pix.pz.data(), ranges.data(),
                                    ranges.size() / 2, &hits);
+            // The field's value at each kept point; a point below its limit with a usable gradient
+            // is a candidate, its normal and world position found later (emit), for all of them
+            // or only those that can matter (see below the two directions).
+            const float dwLen = glm::length(pb.angularVelocity - fb.angularVelocity);
             for (size_t hk = 0; hk < hitCount; ++hk) {
                 const PointHit& hit = hits[hk];
                 const uint32_t o = hit.o;
@@ -1111,42 +1146,107 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
                 const float phi = cell.value(grid, hit.x);
                 if (!(phi < pointLimit)) continue;
                 const Vec3 gradQ = cell.gradient(grid);
-                // Normal: the field's gradient. It is shorter than 1 near an edge or corner of
-                // the solid (central differences straddle the kink), where its direction is
-                // ambiguous (a point on P's face over F's edge would be pushed sideways). There it
-                // is blended with the point owner's own surface normal, each weighted by how close
-                // to unit length it is (w = 0 at |g| <= 0.86, about an edge's, 1 at |g| >= 0.96),
-                // so a face normal wins over an edge's and coincident edges give their bisector.
                 const Vec3 gF = fb.pose.dirToWorld(gradQ);
                 const float lenF = glm::length(gF);
                 if (!(lenF > 0.1f)) continue;  // clamped or medial-axis region: no usable normal
-                Vec3 nF = gF / lenF;  // out of F, towards P
-                const float wF = std::clamp((lenF - 0.86f) * 10.0f, 0.0f, 1.0f);
-                if (wF < 1.0f && ps.phi) {  // F's normal is ambiguous here: ask P's surface
-                    Vec3 gradP;
-                    sampleGradient(*ps.phi, p, &gradP);
-                    const Vec3 gP = pb.pose.dirToWorld(gradP);
-                    const float lenP = glm::length(gP);
-                    if (lenP > 0.1f) {
-                        float wP = std::clamp((lenP - 0.86f) * 10.0f, 0.0f, 1.0f);
-                        float wFF = wF;
-                        if (wFF + wP <= 0.0f) wFF = wP = 1.0f;  // both ambiguous: the bisector
-                        const Vec3 blend = wFF * nF - wP * gP / lenP;
-                        const float len = glm::length(blend);
-                        if (len > 1e-3f) nF = blend / len;
-                    }
-                }
-                const float s = phi * fb.pose.scale;             // m, world
-                const Vec3 w = pb.pose.toWorld(p);
-                // Normal from B to A; the contact point is midway between P's point and F's
-                // surface (w - s nF).
-                const Vec3 normal = flip ? -nF : nF;
-                const uint32_t feature = uint32_t(k) | (flip ? kFeatureOfB : 0u);
-                candidates->push_back({w - 0.5f * s * nF, normal, s, feature});
+                const float sep = phi * fb.pose.scale;  // m, world
+                // A bound (m/s) on the pair's relative speed at the candidate's point (midway
+                // between p and F's surface, |s|/2 from p): |u + w x p| at p, plus the spin's
+                // difference over |s|/2; rounding slack on top.
+                float speed = 0.0f;
+                if (perPoint) speed = (glm::length(relU + glm::cross(relW, p)) + 0.5f * std::abs(sep) * dwLen) * 1.001f + 1e-4f;
+                scratch->pending.push_back({p, gF, lenF, sep, speed, uint32_t(k) | (flip ? kFeatureOfB : 0u)});
             }
         };
-        test(a, shapeA, mPointIndex[size_t(ia)], b, shapeB, mPointIndex[size_t(ib)], loB, hiB, false);
-        test(b, shapeB, mPointIndex[size_t(ib)], a, shapeA, mPointIndex[size_t(ia)], loA, hiA, true);
+        // A pending point's candidate: its normal and world position.
+        auto emit = [&](const PairScratch::Pending& e) {
+            const bool flip = (e.feature & kFeatureOfB) != 0;
+            const RigidBody& pb = flip ? b : a;
+            const RigidShape& ps = flip ? shapeB : shapeA;
+            const Vec3& p = e.p;
+            const Vec3& gF = e.gF;
+            const float lenF = e.lenF;
+            // Normal: the field's gradient. It is shorter than 1 near an edge or corner of
+            // the solid (central differences straddle the kink), where its direction is
+            // ambiguous (a point on P's face over F's edge would be pushed sideways). There it
+            // is blended with the point owner's own surface normal, each weighted by how close
+            // to unit length it is (w = 0 at |g| <= 0.86, about an edge's, 1 at |g| >= 0.96),
+            // so a face normal wins over an edge's and coincident edges give their bisector.
+            Vec3 nF = gF / lenF;  // out of F, towards P
+            const float wF = std::clamp((lenF - 0.86f) * 10.0f, 0.0f, 1.0f);
+            if (wF < 1.0f && ps.phi) {  // F's normal is ambiguous here: ask P's surface
+                Vec3 gradP;
+                sampleGradient(*ps.phi, p, &gradP);
+                const Vec3 gP = pb.pose.dirToWorld(gradP);
+                const float lenP = glm::length(gP);
+                if (lenP > 0.1f) {
+                    float wP = std::clamp((lenP - 0.86f) * 10.0f, 0.0f, 1.0f);
+                    float wFF = wF;
+                    if (wFF + wP <= 0.0f) wFF = wP = 1.0f;  // both ambiguous: the bisector
+                    const Vec3 blend = wFF * nF - wP * gP / lenP;
+                    const float len = glm::length(blend);
+                    if (len > 1e-3f) nF = blend / len;
+                }
+            }
+            const float s = e.sep;                           // m, world
+            const Vec3 w = pb.pose.toWorld(p);
+            // Normal from B to A; the contact point is midway between P's point and F's
+            // surface (w - s nF).
+            const Vec3 normal = flip ? -nF : nF;
+            candidates->push_back({w - 0.5f * s * nF, normal, s, e.feature});
+        };
+        std::vector<PairScratch::Pending>& pending = scratch->pending;
+        pending.clear();
+        // Two smooth bodies (no edge or corner: every surface point's |grad phi| >= kSmoothGradient,
+        // a sphere's 0.94 at 24 cells, a box edge's 0.71-0.86) meet at points of their surfaces
+        // that either side finds alone: only the points of the body with the finer cells (A on a
+        // tie) are tested against the other's field. Elsewhere both ways: a corner of one is
+        // found by its own points only.
+        const PointIndex& ixA = mPointIndex[size_t(ia)];
+        const PointIndex& ixB = mPointIndex[size_t(ib)];
+        const bool smooth = ixA.smooth && ixB.smooth && shapeA.phi && shapeB.phi;
+        const bool bFiner = smooth && shapeB.phi->shape().spacing * b.pose.scale < shapeA.phi->shape().spacing * a.pose.scale;
+        if (!smooth || !bFiner) test(a, shapeA, ixA, b, shapeB, ixB, loB, hiB, false);
+        if (!smooth || bFiner) test(b, shapeB, ixB, a, shapeA, ixA, loA, hiA, true);
+        scratch->found = int(pending.size());
+        // The reduction below chooses only among candidates that support the deepest (within
+        // slop/2 of its depth, or of touching, or closing faster than it by what the step can
+        // close): its weight > 0. Their set, and what is chosen from it, depends on the others
+        // only through the deepest's depth and closing speed, so the candidates that cannot be
+        // such a support need no normal nor position (most of a sphere's cap within the margin):
+        //   1. the deepest depth sMin (m) is the least pending one when it is within the
+        //      speculative distance (then the closing test below keeps it whatever its speed);
+        //   2. the candidates within slop/4 of it are made: the first contact is among them, and
+        //      with it the closing speed it has;
+        //   3. of the others only those within slop/2 (of sMin, or of touching) plus the step's
+        //      reach at the bound of their closing speed beyond the first's (PairScratch::Pending::speed).
+        // The reference narrow phase (and a pair whose least depth is beyond the speculative
+        // distance) makes every candidate: the same contacts, bitwise.
+        float deepest = std::numeric_limits<float>::infinity();
+        for (const PairScratch::Pending& e : pending) deepest = std::min(deepest, e.sep);
+        if (mReferenceNarrowPhase || !(deepest <= settings.speculativeDistance)) {
+            for (const PairScratch::Pending& e : pending) emit(e);
+        } else {
+            const float slop = std::max(settings.slop, 1e-5f);
+            const float nearDeepest = deepest + 0.25f * slop;  // the reduction's float expression
+            for (const PairScratch::Pending& e : pending)
+                if (e.sep <= nearDeepest) emit(e);
+            float closingFirst = 0.0f;
+            uint32_t firstFeature = std::numeric_limits<uint32_t>::max();
+            for (const Candidate& c : *candidates) {
+                if (c.feature >= firstFeature || !(c.separation <= nearDeepest)) continue;
+                const float approach = motionDt > 0.0f ? closingOf(c) : 0.0f;
+                if (motionDt > 0.0f && c.separation > settings.speculativeDistance + motionDt * approach) continue;
+                firstFeature = c.feature;
+                closingFirst = approach;
+            }
+            const float touch = std::max(deepest, 0.0f);
+            for (const PairScratch::Pending& e : pending) {
+                if (e.sep <= nearDeepest) continue;  // made above
+                const float tol = 0.5f * slop + motionDt * std::max(0.0f, e.speed - closingFirst) + 1e-6f;
+                if (e.sep - touch <= tol) emit(e);
+            }
+        }
     }
     if (candidates->empty()) return;
     // Closing speed of each candidate (m/s, > 0: its gap shrinks) from the bodies' velocities at
@@ -1158,14 +1258,10 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
     std::vector<float>& closing = scratch->closing;
     closing.assign(candidates->size(), 0.0f);
     if (motionDt > 0.0f) {
-        const Vec3 comA = a.worldCom();
-        const Vec3 comB = bp ? bp->worldCom() : Vec3(0.0f);
         size_t kept = 0;
         for (size_t k = 0; k < candidates->size(); ++k) {
             const Candidate& c = (*candidates)[k];
-            Vec3 vRel = a.linearVelocity + glm::cross(a.angularVelocity, c.point - comA);
-            if (bp) vRel -= bp->linearVelocity + glm::cross(bp->angularVelocity, c.point - comB);
-            const float approach = std::max(0.0f, -glm::dot(vRel, c.normal));
+            const float approach = closingOf(c);
             if (c.separation > settings.speculativeDistance + motionDt * approach) continue;
             closing[kept] = approach;
             (*candidates)[kept++] = c;
@@ -1313,14 +1409,15 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
         }
     }
     // One normal per flat patch: contacts within ~20 degrees of the deepest's normal share the
-    // depth-weighted mean normal of all candidates in that cone. Per-point SDF normals differ
+    // depth-weighted mean normal of the candidates in that cone that support the deepest (weight
+    // > 0; until issue 29's deferred candidates, all in the cone). Per-point SDF normals differ
     // slightly near the (cell-rounded) edges of a face, and such position-dependent normals are
     // non-conservative: in a stack they pump energy into rocking. Curved or multi-facet contacts
     // (normals farther apart) keep their own normals.
     Vec3 patchNormal(0.0f);
     const float cosCone = 0.94f;  // cos 20 degrees
     for (size_t k = 0; k < cands.size(); ++k)
-        if (glm::dot(cands[k].normal, n0) > cosCone) {
+        if (weights[k] > 0.0f && glm::dot(cands[k].normal, n0) > cosCone) {
             const float e = (cands[k].separation - sMin) / slop;
             patchNormal += cands[k].normal / (1.0f + e * e);
         }
@@ -1680,16 +1777,7 @@ __attribute__((always_inline)) inline Vec3 RigidSolver::relativeVelocity(const R
 __attribute__((always_inline)) inline RigidSolver::NormalTarget RigidSolver::normalTarget(const RigidSettings& settings,
                                                                                       const RigidContact& c, float invH,
                                                                                       bool useBias) const {
-    // Current separation, linearised about detection: the material points that met at `point`
-    // have moved apart by (pA - pB) since.
-    const SolverBody& a = mSolverBodies[size_t(c.bodyA)];
-    const Vec3 pA = a.com + a.rotationMatrix * c.localArmA;
-    Vec3 pB = c.point;
-    if (c.bodyB != kGround) {
-        const SolverBody& b = mSolverBodies[size_t(c.bodyB)];
-        pB = b.com + b.rotationMatrix * c.localArmB;
-    }
-    const float s = c.separation + glm::dot(c.normal, pA - pB);
+    const float s = c.gap;  // updateGaps
     NormalTarget t;
     if (s > 0.0f) {
         t.bias = s * invH;
@@ -1699,6 +1787,22 @@ __attribute__((always_inline)) inline RigidSolver::NormalTarget RigidSolver::nor
         t.impulseScale = c.impulseScale;
     }
     return t;
+}
+
+void RigidSolver::updateGaps(const uint32_t* contactIdx, size_t count) {
+    for (size_t ci = 0; ci < count; ++ci) {
+        RigidContact& c = mContacts[contactIdx[ci]];
+        // Current separation, linearised about detection: the material points that met at
+        // `point` have moved apart by (pA - pB) since.
+        const SolverBody& a = mSolverBodies[size_t(c.bodyA)];
+        const Vec3 pA = a.com + a.rotationMatrix * c.localArmA;
+        Vec3 pB = c.point;
+        if (c.bodyB != kGround) {
+            const SolverBody& b = mSolverBodies[size_t(c.bodyB)];
+            pB = b.com + b.rotationMatrix * c.localArmB;
+        }
+        c.gap = c.separation + glm::dot(c.normal, pA - pB);
+    }
 }
 
 void RigidSolver::warmStart(const uint32_t* contactIdx, size_t count) {

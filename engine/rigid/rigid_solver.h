@@ -29,6 +29,12 @@
 //                  ones (row masks) and their points go through the per-point tests four at a
 //                  time (rigid/point_filter.h, bitwise the plain code's), then the nearest
 //                  sample and the trilinear value; all exact, the same contacts as before.
+//                  Only the candidates that can support the deepest (those the reduction may
+//                  choose from) get a normal and a position: the deepest depth and the first
+//                  contact's closing speed bound the rest (detectPair; the same contacts as
+//                  making all). Two smooth bodies (no edge or corner, PointIndex::smooth: spheres,
+//                  pebbles) are tested one way, the points of the one with finer cells against
+//                  the other's field: either side finds their touching points alone.
 //                  Contact reuse (Jolt's body-pair cache): when both bodies of a pair are slow
 //                  (below the sleep speeds, sleepTimer > 0, or static), the pair's contacts are
 //                  found at its relative pose snapped to a lattice (reuseDistance, reuseAngle)
@@ -195,7 +201,8 @@ struct RigidStats {
     int pairsReused = 0;        // of those, pairs whose contacts were reused (no point tested)
     int islands = 0;            // islands of awake bodies (a lone awake body is one)
     int colours = 0;            // colours of the largest island solved by colours (0: none)
-    int candidatePoints = 0;    // surface points within the speculative margin, before reduction
+    int candidatePoints = 0;    // surface points below their limit of the other body's field
+                                // (or the ground's), before the closing test and reduction
     int contacts = 0;           // contacts solved after reduction
     int warmStarted = 0;        // contacts that inherited last step's impulses
     int wokenByContact = 0;     // sleeping bodies woken by a moving body this step
@@ -227,6 +234,7 @@ struct RigidContact {
     float friction = 0.0f, restitution = 0.0f;
     float biasRate = 0.0f, massScale = 1.0f, impulseScale = 0.0f;  // soft push-out
     float approachSpeed = 0.0f;  // m/s, v_n before the step
+    float gap = 0.0f;            // m: the separation at the sub-step's positions (updateGaps)
     uint32_t blockOffset = 0;    // on a pair's first contact: its block's index in the solver's scratch
     int blockCount = 0;          // on a pair's first contact: the pair's contacts solved jointly (0: none)
 };
@@ -337,8 +345,12 @@ private:
         std::vector<uint32_t> rowMask;  // per row of buckets (y, z): bit x set when bucket x has points
         Vec3 center{0.0f};    // m, local
         float radius = 0.0f;  // m, local: farthest point from center
+        // No edge or corner: |grad phi| (trilinear, the body's own field) >= kSmoothGradient at
+        // every surface point (detectPair); false without a field or points.
+        bool smooth = false;
     };
     void updatePointIndex(const RigidShape& shape, PointIndex* index) const;
+    static bool smoothAt(const RigidShape& shape, const Vec3* points, size_t count);
     // The radius of the sleep rule (m, world): the farthest surface point from the COM, bounded
     // by the point index's sphere (the box corner's when the body has no points).
     float slowRadius(size_t i) const { return i < mSlowRadius.size() ? mSlowRadius[i] : 0.0f; }
@@ -351,6 +363,17 @@ private:
         std::vector<uint32_t> eligible;  // candidates of positive weight, ascending
         std::vector<uint32_t> ranges;  // point ranges of the buckets tested (begin, end)
         std::vector<PointHit> hits;    // buffer: their points that pass filterPoints
+        // A point below its limit with a usable normal (detectPair), before its candidate is made.
+        struct Pending {
+            Vec3 p;         // m, local to the point's body
+            Vec3 gF;        // the field's gradient, world (not normalised)
+            float lenF;     // |gF|
+            float sep;      // m, world: phi
+            float speed;    // m/s: bound on the relative speed at the candidate's point (0: no motion)
+            uint32_t feature;
+        };
+        std::vector<Pending> pending;
+        int found = 0;  // candidates before the closing test (RigidStats::candidatePoints)
         int candidateCount = 0;
         bool reused = false;
         bool keep = false;  // `manifold` and `local` go to the next step's reuse cache
@@ -389,6 +412,9 @@ private:
                              size_t count);
     void integratePositions(float h, const uint32_t* bodyIdx, size_t count);
     void warmStart(const uint32_t* contactIdx, size_t count);
+    // Each contact's gap at the bodies' current positions (normalTarget's s), once per sub-step
+    // before the biased sweeps and once after the positions move: the sweeps change velocities only.
+    void updateGaps(const uint32_t* contactIdx, size_t count);
     void solveContacts(const RigidSettings& settings, float h, bool useBias,
                        const uint32_t* contactIdx, size_t count);
     void frictionAndRolling(const RigidSettings& settings, RigidContact* c);  // one contact's
@@ -399,6 +425,9 @@ private:
     // by point).
     bool solveBlock(const RigidSettings& settings, float invH, bool useBias, RigidContact* cs, int n);
     static constexpr int kBlockMax = 8;
+    // PointIndex::smooth's bound: a sphere's surface points have |grad phi| >= 0.94 (24 cells),
+    // a box's edge points 0.71-0.86 (the narrow phase blends normals below 0.96).
+    static constexpr float kSmoothGradient = 0.9f;
     void applyRestitution(const RigidSettings& settings, int iterations, const uint32_t* contactIdx,
                           size_t count);
     // Colours the pairs of one island's contacts (see step()): mColourStart (per colour, the

@@ -1,9 +1,10 @@
 // The narrow phase's fast paths (issue 29: the four-wide point tests, the pair's bounding-sphere
 // early-out, the index arithmetic of the trilinear samples, the point tests' reach capped at the
-// field's band) change no result: a tumbling pile of boxes stepped with the plain per-point tests
+// field's band, the deferred candidates) change no result: a tumbling pile of boxes stepped with the plain per-point tests
 // (and the uncapped reach) ends bitwise where the default one does.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -99,6 +100,102 @@ TEST(RigidNarrowPhase, ReachCappedAtTheBandGivesTheUncappedPileBitwise) {
     EXPECT_EQ(fast.candidates, plain.candidates);
     EXPECT_EQ(fast.contacts, plain.contacts);
     EXPECT_EQ(differ, 0);
+}
+
+// A sphere of radius r centred on its local origin: its exact signed distance on a cell-centred
+// grid (clamped to a 4-cell band, like a LevelSet) and about one surface point per cell (a
+// Fibonacci lattice), like the lattice benchmark's spheres (bench/lattice.h: 5 cm at 24 cells).
+struct TestSphere {
+    float radius, spacing, bandCells = 4.0f;
+    ScalarGrid phi;
+    std::vector<Vec3> points;
+    TestSphere(float r, float h) : radius(r), spacing(h) {
+        const int pad = 6;
+        GridShape s;
+        s.spacing = h;
+        s.size = Vec3i(int(std::ceil(2.0f * r / h)) + 2 * pad);
+        s.origin = -0.5f * Vec3(s.size) * h;
+        phi.reset(s);
+        const float band = bandCells * h;
+        for (int k = 0; k < s.size.z; ++k)
+            for (int j = 0; j < s.size.y; ++j)
+                for (int i = 0; i < s.size.x; ++i)
+                    phi.at(i, j, k) = std::clamp(glm::length(s.cellCenter(i, j, k)) - r, -band, band);
+        const int n = int(4.0f * 3.14159265f * r * r / (h * h));
+        for (int k = 0; k < n; ++k) {
+            const float y = 1.0f - 2.0f * (float(k) + 0.5f) / float(n);
+            const float rho = std::sqrt(std::max(0.0f, 1.0f - y * y));
+            const float a = 2.39996323f * float(k);  // the golden angle
+            points.push_back(r * Vec3(rho * std::cos(a), y, rho * std::sin(a)));
+        }
+    }
+    RigidShape shape() const {
+        RigidShape sh;
+        sh.phi = &phi;
+        sh.band = bandCells * spacing;
+        sh.surfacePoints = &points;
+        sh.localMin = Vec3(-radius);
+        sh.localMax = Vec3(radius);
+        return sh;
+    }
+    RigidBody body(float density, const Vec3& center) const {
+        const float m = density * 4.0f / 3.0f * 3.14159265f * radius * radius * radius;
+        RigidBody b;
+        b.setMassProperties(m, Vec3(0.0f), Mat3(0.4f * m * radius * radius));
+        b.setWorldCom(center);
+        return b;
+    }
+};
+
+// 27 spheres of 5 cm at 7.1 mm cells dropped in a lattice (2 cm gaps) onto the ground and each
+// other: the pile after `steps`, and whether any contact between two spheres came from the
+// second sphere's points.
+TumbleRun runSpheres(bool reference, int steps, bool* bSidePoints = nullptr) {
+    const TestSphere ball(0.05f, 0.1f / 14.0f);
+    const std::vector<RigidShape> shapes(27, ball.shape());
+    TumbleRun run;
+    for (int k = 0; k < 27; ++k) {
+        const int x = k % 3, z = (k / 3) % 3, y = k / 9;
+        run.bodies.push_back(ball.body(2000.0f, Vec3(0.12f * float(x) + 0.01f * hashJitter(k, 1), 0.15f + 0.12f * float(y),
+                                                     0.12f * float(z) + 0.01f * hashJitter(k, 2))));
+    }
+    RigidSettings settings;
+    RigidSolver solver;
+    solver.setReferenceNarrowPhase(reference);
+    RigidStats stats;
+    if (bSidePoints) *bSidePoints = false;
+    for (int n = 0; n < steps; ++n) {
+        solver.step(settings, 1.0f / 60.0f, Vec3(0.0f, -9.81f, 0.0f), shapes, &run.bodies, &stats);
+        run.contacts += stats.contacts;
+        run.candidates += stats.candidatePoints;
+        run.pairs += stats.pairsOverlapping;
+        run.reused += stats.pairsReused;
+        if (bSidePoints)
+            for (const RigidContact& c : solver.contacts())
+                if (c.bodyB != RigidSolver::kGround && (c.feature & 0x80000000u)) *bSidePoints = true;
+    }
+    return run;
+}
+
+// The deferred candidates (detectPair: only those that can support the deepest get a normal
+// and a position) choose the same contacts as making every candidate: a falling, tumbling
+// sphere pile (fast pairs, whose margins reach most of a sphere's cap, then resting ones) ends
+// bitwise where the plain code's does. Two smooth bodies are tested one way only: no contact
+// between two spheres comes from the second one's points.
+TEST(RigidNarrowPhase, DeferredCandidatesGiveThePlainCodesSpherePileBitwise) {
+    bool bSide = true;
+    const TumbleRun fast = runSpheres(false, 120, &bSide), plain = runSpheres(true, 120);
+    const int differ = bodiesDiffering(fast, plain);
+    std::printf("sphere pile, 120 steps: %ld pair-steps (%ld reused), %ld candidate points, %ld contacts; "
+                "bodies differing from the plain code's: %d\n",
+                fast.pairs, fast.reused, fast.candidates, fast.contacts, differ);
+    EXPECT_GT(fast.candidates, 1000);
+    EXPECT_EQ(fast.candidates, plain.candidates);
+    EXPECT_EQ(fast.contacts, plain.contacts);
+    EXPECT_EQ(differ, 0);
+    EXPECT_FALSE(bSide);
+    // Resting on the ground, not in it (half a cell).
+    for (const RigidBody& b : fast.bodies) EXPECT_GT(b.worldCom().y, 0.05f - 0.5f * 0.1f / 14.0f);
 }
 
 }  // namespace
