@@ -860,7 +860,7 @@ void RigidSolver::pairContacts(const RigidSettings& settings, float dt,
     if (!snap) {
         detectPair(settings, a, sa, mWorldMin[ia], mWorldMax[ia], b, sb, mWorldMin[ib], mWorldMax[ib],
                    pair.a, pair.b, pair.margin, dt, scratch, out);
-        scratch->candidateCount = scratch->found;
+        scratch->candidateCount = int(scratch->candidates.size());
         return;
     }
     m.a = idOf(shapes, pair.a);
@@ -903,7 +903,7 @@ void RigidSolver::pairContacts(const RigidSettings& settings, float dt,
         if (!ground) worldBox(vb, *sb, &loB, &hiB);
         detectPair(settings, va, sa, loA, hiA, ground ? nullptr : &vb, sb, loB, hiB, pair.a, pair.b,
                    m.margin, 0.0f, scratch, out);
-        m.candidates = scratch->found;
+        m.candidates = int(scratch->candidates.size());
         scratch->local.clear();
         for (const RigidContact& c : *out) {
             const Vec3 pa = c.point + 0.5f * c.separation * c.normal;
@@ -979,10 +979,53 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
                 }
             }
         }
-        scratch->found = int(candidates->size());
     } else {
         const RigidBody& b = *bp;
         const RigidShape& shapeB = *shapeBp;
+        // A point's candidate: its normal and world position.
+        struct Hit {
+            Vec3 p;         // m, local to the point's body P
+            Vec3 gF;        // F's gradient there, world (not normalised)
+            float lenF;     // |gF|
+            float sep;      // m, world: phi
+            uint32_t feature;
+        };
+        auto emit = [&](const Hit& e) {
+            const bool flip = (e.feature & kFeatureOfB) != 0;
+            const RigidBody& pb = flip ? b : a;
+            const RigidShape& ps = flip ? shapeB : shapeA;
+            const Vec3& p = e.p;
+            const Vec3& gF = e.gF;
+            const float lenF = e.lenF;
+            // Normal: the field's gradient. It is shorter than 1 near an edge or corner of
+            // the solid (central differences straddle the kink), where its direction is
+            // ambiguous (a point on P's face over F's edge would be pushed sideways). There it
+            // is blended with the point owner's own surface normal, each weighted by how close
+            // to unit length it is (w = 0 at |g| <= 0.86, about an edge's, 1 at |g| >= 0.96),
+            // so a face normal wins over an edge's and coincident edges give their bisector.
+            Vec3 nF = gF / lenF;  // out of F, towards P
+            const float wF = std::clamp((lenF - 0.86f) * 10.0f, 0.0f, 1.0f);
+            if (wF < 1.0f && ps.phi) {  // F's normal is ambiguous here: ask P's surface
+                Vec3 gradP;
+                sampleGradient(*ps.phi, p, &gradP);
+                const Vec3 gP = pb.pose.dirToWorld(gradP);
+                const float lenP = glm::length(gP);
+                if (lenP > 0.1f) {
+                    float wP = std::clamp((lenP - 0.86f) * 10.0f, 0.0f, 1.0f);
+                    float wFF = wF;
+                    if (wFF + wP <= 0.0f) wFF = wP = 1.0f;  // both ambiguous: the bisector
+                    const Vec3 blend = wFF * nF - wP * gP / lenP;
+                    const float len = glm::length(blend);
+                    if (len > 1e-3f) nF = blend / len;
+                }
+            }
+            const float s = e.sep;                           // m, world
+            const Vec3 w = pb.pose.toWorld(p);
+            // Normal from B to A; the contact point is midway between P's point and F's
+            // surface (w - s nF).
+            const Vec3 normal = flip ? -nF : nF;
+            candidates->push_back({w - 0.5f * s * nF, normal, s, e.feature});
+        };
         // Points of `pb` (P) against the field of `fb` (F). flip: P is body B of the pair.
         auto test = [&](const RigidBody& pb, const RigidShape& ps, const PointIndex& pix,
                         const RigidBody& fb, const RigidShape& fs, const PointIndex& fix,
@@ -1132,9 +1175,7 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
                     : filterPoints(filter, pix.px.data(), pix.py.data(), pix.pz.data(), ranges.data(),
                                    ranges.size() / 2, &hits);
             // The field's value at each kept point; a point below its limit with a usable gradient
-            // is a candidate, its normal and world position found later (emit), for all of them
-            // or only those that can matter (see below the two directions).
-            const float dwLen = glm::length(pb.angularVelocity - fb.angularVelocity);
+            // is a candidate (emit).
             for (size_t hk = 0; hk < hitCount; ++hk) {
                 const PointHit& hit = hits[hk];
                 const uint32_t o = hit.o;
@@ -1150,103 +1191,23 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
                 const float lenF = glm::length(gF);
                 if (!(lenF > 0.1f)) continue;  // clamped or medial-axis region: no usable normal
                 const float sep = phi * fb.pose.scale;  // m, world
-                // A bound (m/s) on the pair's relative speed at the candidate's point (midway
-                // between p and F's surface, |s|/2 from p): |u + w x p| at p, plus the spin's
-                // difference over |s|/2; rounding slack on top.
-                float speed = 0.0f;
-                if (perPoint) speed = (glm::length(relU + glm::cross(relW, p)) + 0.5f * std::abs(sep) * dwLen) * 1.001f + 1e-4f;
-                scratch->pending.push_back({p, gF, lenF, sep, speed, uint32_t(k) | (flip ? kFeatureOfB : 0u)});
+                emit({p, gF, lenF, sep, uint32_t(k) | (flip ? kFeatureOfB : 0u)});
             }
         };
-        // A pending point's candidate: its normal and world position.
-        auto emit = [&](const PairScratch::Pending& e) {
-            const bool flip = (e.feature & kFeatureOfB) != 0;
-            const RigidBody& pb = flip ? b : a;
-            const RigidShape& ps = flip ? shapeB : shapeA;
-            const Vec3& p = e.p;
-            const Vec3& gF = e.gF;
-            const float lenF = e.lenF;
-            // Normal: the field's gradient. It is shorter than 1 near an edge or corner of
-            // the solid (central differences straddle the kink), where its direction is
-            // ambiguous (a point on P's face over F's edge would be pushed sideways). There it
-            // is blended with the point owner's own surface normal, each weighted by how close
-            // to unit length it is (w = 0 at |g| <= 0.86, about an edge's, 1 at |g| >= 0.96),
-            // so a face normal wins over an edge's and coincident edges give their bisector.
-            Vec3 nF = gF / lenF;  // out of F, towards P
-            const float wF = std::clamp((lenF - 0.86f) * 10.0f, 0.0f, 1.0f);
-            if (wF < 1.0f && ps.phi) {  // F's normal is ambiguous here: ask P's surface
-                Vec3 gradP;
-                sampleGradient(*ps.phi, p, &gradP);
-                const Vec3 gP = pb.pose.dirToWorld(gradP);
-                const float lenP = glm::length(gP);
-                if (lenP > 0.1f) {
-                    float wP = std::clamp((lenP - 0.86f) * 10.0f, 0.0f, 1.0f);
-                    float wFF = wF;
-                    if (wFF + wP <= 0.0f) wFF = wP = 1.0f;  // both ambiguous: the bisector
-                    const Vec3 blend = wFF * nF - wP * gP / lenP;
-                    const float len = glm::length(blend);
-                    if (len > 1e-3f) nF = blend / len;
-                }
-            }
-            const float s = e.sep;                           // m, world
-            const Vec3 w = pb.pose.toWorld(p);
-            // Normal from B to A; the contact point is midway between P's point and F's
-            // surface (w - s nF).
-            const Vec3 normal = flip ? -nF : nF;
-            candidates->push_back({w - 0.5f * s * nF, normal, s, e.feature});
-        };
-        std::vector<PairScratch::Pending>& pending = scratch->pending;
-        pending.clear();
         // Two smooth bodies (no edge or corner: every surface point's |grad phi| >= kSmoothGradient,
-        // a sphere's 0.94 at 24 cells, a box edge's 0.71-0.86) meet at points of their surfaces
-        // that either side finds alone: only the points of the body with the finer cells (A on a
-        // tie) are tested against the other's field. Elsewhere both ways: a corner of one is
-        // found by its own points only.
+        // a sphere's 0.94 at 24 cells, a box edge's 0.71-0.86) closing fast (their relative
+        // motion over the step beyond the speculative distance: an impact, not a rest) meet at
+        // points of their surfaces that either side finds alone: only the points of the body
+        // with the finer cells (A on a tie) are tested against the other's field. Elsewhere both
+        // ways: a corner of one is found by its own points only, and resting contacts keep both
+        // sides' points (one side's alone, the 1000-sphere pile slept 0.7-2 s later: pops).
         const PointIndex& ixA = mPointIndex[size_t(ia)];
         const PointIndex& ixB = mPointIndex[size_t(ib)];
-        const bool smooth = ixA.smooth && ixB.smooth && shapeA.phi && shapeB.phi;
+        const bool smooth = ixA.smooth && ixB.smooth && shapeA.phi && shapeB.phi && motionDt > 0.0f &&
+                            margin > 2.0f * settings.speculativeDistance;
         const bool bFiner = smooth && shapeB.phi->shape().spacing * b.pose.scale < shapeA.phi->shape().spacing * a.pose.scale;
         if (!smooth || !bFiner) test(a, shapeA, ixA, b, shapeB, ixB, loB, hiB, false);
         if (!smooth || bFiner) test(b, shapeB, ixB, a, shapeA, ixA, loA, hiA, true);
-        scratch->found = int(pending.size());
-        // The reduction below chooses only among candidates that support the deepest (within
-        // slop/2 of its depth, or of touching, or closing faster than it by what the step can
-        // close): its weight > 0. Their set, and what is chosen from it, depends on the others
-        // only through the deepest's depth and closing speed, so the candidates that cannot be
-        // such a support need no normal nor position (most of a sphere's cap within the margin):
-        //   1. the deepest depth sMin (m) is the least pending one when it is within the
-        //      speculative distance (then the closing test below keeps it whatever its speed);
-        //   2. the candidates within slop/4 of it are made: the first contact is among them, and
-        //      with it the closing speed it has;
-        //   3. of the others only those within slop/2 (of sMin, or of touching) plus the step's
-        //      reach at the bound of their closing speed beyond the first's (PairScratch::Pending::speed).
-        // The reference narrow phase (and a pair whose least depth is beyond the speculative
-        // distance) makes every candidate: the same contacts, bitwise.
-        float deepest = std::numeric_limits<float>::infinity();
-        for (const PairScratch::Pending& e : pending) deepest = std::min(deepest, e.sep);
-        if (mReferenceNarrowPhase || !(deepest <= settings.speculativeDistance)) {
-            for (const PairScratch::Pending& e : pending) emit(e);
-        } else {
-            const float slop = std::max(settings.slop, 1e-5f);
-            const float nearDeepest = deepest + 0.25f * slop;  // the reduction's float expression
-            for (const PairScratch::Pending& e : pending)
-                if (e.sep <= nearDeepest) emit(e);
-            float closingFirst = 0.0f;
-            uint32_t firstFeature = std::numeric_limits<uint32_t>::max();
-            for (const Candidate& c : *candidates) {
-                if (c.feature >= firstFeature || !(c.separation <= nearDeepest)) continue;
-                const float approach = motionDt > 0.0f ? closingOf(c) : 0.0f;
-                if (motionDt > 0.0f && c.separation > settings.speculativeDistance + motionDt * approach) continue;
-                firstFeature = c.feature;
-                closingFirst = approach;
-            }
-            const float touch = std::max(deepest, 0.0f);
-            for (const PairScratch::Pending& e : pending) {
-                if (e.sep <= nearDeepest) continue;  // made above
-                const float tol = 0.5f * slop + motionDt * std::max(0.0f, e.speed - closingFirst) + 1e-6f;
-                if (e.sep - touch <= tol) emit(e);
-            }
-        }
     }
     if (candidates->empty()) return;
     // Closing speed of each candidate (m/s, > 0: its gap shrinks) from the bodies' velocities at
@@ -1409,15 +1370,14 @@ void RigidSolver::detectPair(const RigidSettings& settings, const RigidBody& a,
         }
     }
     // One normal per flat patch: contacts within ~20 degrees of the deepest's normal share the
-    // depth-weighted mean normal of the candidates in that cone that support the deepest (weight
-    // > 0; until issue 29's deferred candidates, all in the cone). Per-point SDF normals differ
+    // depth-weighted mean normal of all candidates in that cone. Per-point SDF normals differ
     // slightly near the (cell-rounded) edges of a face, and such position-dependent normals are
     // non-conservative: in a stack they pump energy into rocking. Curved or multi-facet contacts
     // (normals farther apart) keep their own normals.
     Vec3 patchNormal(0.0f);
     const float cosCone = 0.94f;  // cos 20 degrees
     for (size_t k = 0; k < cands.size(); ++k)
-        if (weights[k] > 0.0f && glm::dot(cands[k].normal, n0) > cosCone) {
+        if (glm::dot(cands[k].normal, n0) > cosCone) {
             const float e = (cands[k].separation - sMin) / slop;
             patchNormal += cands[k].normal / (1.0f + e * e);
         }

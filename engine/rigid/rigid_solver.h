@@ -29,12 +29,10 @@
 //                  ones (row masks) and their points go through the per-point tests four at a
 //                  time (rigid/point_filter.h, bitwise the plain code's), then the nearest
 //                  sample and the trilinear value; all exact, the same contacts as before.
-//                  Only the candidates that can support the deepest (those the reduction may
-//                  choose from) get a normal and a position: the deepest depth and the first
-//                  contact's closing speed bound the rest (detectPair; the same contacts as
-//                  making all). Two smooth bodies (no edge or corner, PointIndex::smooth: spheres,
-//                  pebbles) are tested one way, the points of the one with finer cells against
-//                  the other's field: either side finds their touching points alone.
+//                  Two smooth bodies (no edge or corner, PointIndex::smooth: spheres, pebbles)
+//                  closing fast (relative motion over the step beyond speculativeDistance) are
+//                  tested one way, the points of the one with finer cells against the other's
+//                  field: either side finds their touching points alone.
 //                  Contact reuse (Jolt's body-pair cache): when both bodies of a pair are slow
 //                  (below the sleep speeds, sleepTimer > 0, or static), the pair's contacts are
 //                  found at its relative pose snapped to a lattice (reuseDistance, reuseAngle)
@@ -201,8 +199,7 @@ struct RigidStats {
     int pairsReused = 0;        // of those, pairs whose contacts were reused (no point tested)
     int islands = 0;            // islands of awake bodies (a lone awake body is one)
     int colours = 0;            // colours of the largest island solved by colours (0: none)
-    int candidatePoints = 0;    // surface points below their limit of the other body's field
-                                // (or the ground's), before the closing test and reduction
+    int candidatePoints = 0;    // surface points within the speculative margin, before reduction
     int contacts = 0;           // contacts solved after reduction
     int warmStarted = 0;        // contacts that inherited last step's impulses
     int wokenByContact = 0;     // sleeping bodies woken by a moving body this step
@@ -363,17 +360,6 @@ private:
         std::vector<uint32_t> eligible;  // candidates of positive weight, ascending
         std::vector<uint32_t> ranges;  // point ranges of the buckets tested (begin, end)
         std::vector<PointHit> hits;    // buffer: their points that pass filterPoints
-        // A point below its limit with a usable normal (detectPair), before its candidate is made.
-        struct Pending {
-            Vec3 p;         // m, local to the point's body
-            Vec3 gF;        // the field's gradient, world (not normalised)
-            float lenF;     // |gF|
-            float sep;      // m, world: phi
-            float speed;    // m/s: bound on the relative speed at the candidate's point (0: no motion)
-            uint32_t feature;
-        };
-        std::vector<Pending> pending;
-        int found = 0;  // candidates before the closing test (RigidStats::candidatePoints)
         int candidateCount = 0;
         bool reused = false;
         bool keep = false;  // `manifold` and `local` go to the next step's reuse cache

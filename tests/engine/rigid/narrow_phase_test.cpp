@@ -148,9 +148,8 @@ struct TestSphere {
 };
 
 // 27 spheres of 5 cm at 7.1 mm cells dropped in a lattice (2 cm gaps) onto the ground and each
-// other: the pile after `steps`, and whether any contact between two spheres came from the
-// second sphere's points.
-TumbleRun runSpheres(bool reference, int steps, bool* bSidePoints = nullptr) {
+// other: the pile after `steps`.
+TumbleRun runSpheres(bool reference, int steps) {
     const TestSphere ball(0.05f, 0.1f / 14.0f);
     const std::vector<RigidShape> shapes(27, ball.shape());
     TumbleRun run;
@@ -163,28 +162,20 @@ TumbleRun runSpheres(bool reference, int steps, bool* bSidePoints = nullptr) {
     RigidSolver solver;
     solver.setReferenceNarrowPhase(reference);
     RigidStats stats;
-    if (bSidePoints) *bSidePoints = false;
     for (int n = 0; n < steps; ++n) {
         solver.step(settings, 1.0f / 60.0f, Vec3(0.0f, -9.81f, 0.0f), shapes, &run.bodies, &stats);
         run.contacts += stats.contacts;
         run.candidates += stats.candidatePoints;
         run.pairs += stats.pairsOverlapping;
         run.reused += stats.pairsReused;
-        if (bSidePoints)
-            for (const RigidContact& c : solver.contacts())
-                if (c.bodyB != RigidSolver::kGround && (c.feature & 0x80000000u)) *bSidePoints = true;
     }
     return run;
 }
 
-// The deferred candidates (detectPair: only those that can support the deepest get a normal
-// and a position) choose the same contacts as making every candidate: a falling, tumbling
-// sphere pile (fast pairs, whose margins reach most of a sphere's cap, then resting ones) ends
-// bitwise where the plain code's does. Two smooth bodies are tested one way only: no contact
-// between two spheres comes from the second one's points.
-TEST(RigidNarrowPhase, DeferredCandidatesGiveThePlainCodesSpherePileBitwise) {
-    bool bSide = true;
-    const TumbleRun fast = runSpheres(false, 120, &bSide), plain = runSpheres(true, 120);
+// A falling, tumbling sphere pile (smooth bodies: the pairs closing fast are tested one way)
+// ends bitwise where the plain code's does, on the ground, not in it.
+TEST(RigidNarrowPhase, SpherePileGivesThePlainCodesBitwise) {
+    const TumbleRun fast = runSpheres(false, 120), plain = runSpheres(true, 120);
     const int differ = bodiesDiffering(fast, plain);
     std::printf("sphere pile, 120 steps: %ld pair-steps (%ld reused), %ld candidate points, %ld contacts; "
                 "bodies differing from the plain code's: %d\n",
@@ -193,9 +184,39 @@ TEST(RigidNarrowPhase, DeferredCandidatesGiveThePlainCodesSpherePileBitwise) {
     EXPECT_EQ(fast.candidates, plain.candidates);
     EXPECT_EQ(fast.contacts, plain.contacts);
     EXPECT_EQ(differ, 0);
-    EXPECT_FALSE(bSide);
-    // Resting on the ground, not in it (half a cell).
     for (const RigidBody& b : fast.bodies) EXPECT_GT(b.worldCom().y, 0.05f - 0.5f * 0.1f / 14.0f);
+}
+
+// Two smooth bodies closing fast are tested one way: a sphere dropped at 2 m/s onto a static one
+// meets it with contacts of its own points only (features without B's bit); the same drop onto
+// a box (edges: not smooth) is tested both ways, and a box's points do take part.
+TEST(RigidNarrowPhase, TwoSpheresClosingFastAreTestedOneWay) {
+    const TestSphere ball(0.05f, 0.1f / 14.0f);
+    const TestBox box(Vec3(0.0f), Vec3(0.05f), 0.1f / 14.0f);
+    for (int target = 0; target < 2; ++target) {
+        const std::vector<RigidShape> shapes = {ball.shape(), target == 0 ? ball.shape() : box.shape()};
+        std::vector<RigidBody> bodies = {ball.body(2000.0f, Vec3(0.004f, 0.13f, 0.003f)),
+                                         target == 0 ? ball.body(2000.0f, Vec3(0.0f)) : box.body(2000.0f, Vec3(0.0f))};
+        bodies[0].linearVelocity = Vec3(0.0f, -2.0f, 0.0f);
+        bodies[1].dynamic = false;
+        RigidSettings settings;
+        settings.ground = false;
+        RigidSolver solver;
+        RigidStats stats;
+        int contacts = 0, ofB = 0;
+        for (int n = 0; n < 3 && contacts == 0; ++n) {
+            solver.step(settings, 1.0f / 60.0f, Vec3(0.0f), shapes, &bodies, &stats);
+            for (const RigidContact& c : solver.contacts()) {
+                ++contacts;
+                if (c.feature & 0x80000000u) ++ofB;
+            }
+        }
+        std::printf("%s: %d contacts at the impact, %d of them the target's points (%d candidates)\n",
+                    target == 0 ? "sphere on a sphere" : "sphere on a box", contacts, ofB, stats.candidatePoints);
+        ASSERT_GT(contacts, 0);
+        if (target == 0) EXPECT_EQ(ofB, 0);
+        else EXPECT_GT(ofB, 0);
+    }
 }
 
 }  // namespace
