@@ -1,9 +1,10 @@
 // The narrow phase's fast paths (issue 29: the four-wide point tests, the pair's bounding-sphere
 // early-out, the index arithmetic of the trilinear samples, the point tests' reach capped at the
-// field's band) change no result: a tumbling pile of boxes stepped with the plain per-point tests
+// field's band, the deferred candidates) change no result: a tumbling pile of boxes stepped with the plain per-point tests
 // (and the uncapped reach) ends bitwise where the default one does.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -99,6 +100,123 @@ TEST(RigidNarrowPhase, ReachCappedAtTheBandGivesTheUncappedPileBitwise) {
     EXPECT_EQ(fast.candidates, plain.candidates);
     EXPECT_EQ(fast.contacts, plain.contacts);
     EXPECT_EQ(differ, 0);
+}
+
+// A sphere of radius r centred on its local origin: its exact signed distance on a cell-centred
+// grid (clamped to a 4-cell band, like a LevelSet) and about one surface point per cell (a
+// Fibonacci lattice), like the lattice benchmark's spheres (bench/lattice.h: 5 cm at 24 cells).
+struct TestSphere {
+    float radius, spacing, bandCells = 4.0f;
+    ScalarGrid phi;
+    std::vector<Vec3> points;
+    TestSphere(float r, float h) : radius(r), spacing(h) {
+        const int pad = 6;
+        GridShape s;
+        s.spacing = h;
+        s.size = Vec3i(int(std::ceil(2.0f * r / h)) + 2 * pad);
+        s.origin = -0.5f * Vec3(s.size) * h;
+        phi.reset(s);
+        const float band = bandCells * h;
+        for (int k = 0; k < s.size.z; ++k)
+            for (int j = 0; j < s.size.y; ++j)
+                for (int i = 0; i < s.size.x; ++i)
+                    phi.at(i, j, k) = std::clamp(glm::length(s.cellCenter(i, j, k)) - r, -band, band);
+        const int n = int(4.0f * 3.14159265f * r * r / (h * h));
+        for (int k = 0; k < n; ++k) {
+            const float y = 1.0f - 2.0f * (float(k) + 0.5f) / float(n);
+            const float rho = std::sqrt(std::max(0.0f, 1.0f - y * y));
+            const float a = 2.39996323f * float(k);  // the golden angle
+            points.push_back(r * Vec3(rho * std::cos(a), y, rho * std::sin(a)));
+        }
+    }
+    RigidShape shape() const {
+        RigidShape sh;
+        sh.phi = &phi;
+        sh.band = bandCells * spacing;
+        sh.surfacePoints = &points;
+        sh.localMin = Vec3(-radius);
+        sh.localMax = Vec3(radius);
+        return sh;
+    }
+    RigidBody body(float density, const Vec3& center) const {
+        const float m = density * 4.0f / 3.0f * 3.14159265f * radius * radius * radius;
+        RigidBody b;
+        b.setMassProperties(m, Vec3(0.0f), Mat3(0.4f * m * radius * radius));
+        b.setWorldCom(center);
+        return b;
+    }
+};
+
+// 27 spheres of 5 cm at 7.1 mm cells dropped in a lattice (2 cm gaps) onto the ground and each
+// other: the pile after `steps`.
+TumbleRun runSpheres(bool reference, int steps) {
+    const TestSphere ball(0.05f, 0.1f / 14.0f);
+    const std::vector<RigidShape> shapes(27, ball.shape());
+    TumbleRun run;
+    for (int k = 0; k < 27; ++k) {
+        const int x = k % 3, z = (k / 3) % 3, y = k / 9;
+        run.bodies.push_back(ball.body(2000.0f, Vec3(0.12f * float(x) + 0.01f * hashJitter(k, 1), 0.15f + 0.12f * float(y),
+                                                     0.12f * float(z) + 0.01f * hashJitter(k, 2))));
+    }
+    RigidSettings settings;
+    RigidSolver solver;
+    solver.setReferenceNarrowPhase(reference);
+    RigidStats stats;
+    for (int n = 0; n < steps; ++n) {
+        solver.step(settings, 1.0f / 60.0f, Vec3(0.0f, -9.81f, 0.0f), shapes, &run.bodies, &stats);
+        run.contacts += stats.contacts;
+        run.candidates += stats.candidatePoints;
+        run.pairs += stats.pairsOverlapping;
+        run.reused += stats.pairsReused;
+    }
+    return run;
+}
+
+// A falling, tumbling sphere pile (smooth bodies: the pairs closing fast are tested one way)
+// ends bitwise where the plain code's does, on the ground, not in it.
+TEST(RigidNarrowPhase, SpherePileGivesThePlainCodesBitwise) {
+    const TumbleRun fast = runSpheres(false, 120), plain = runSpheres(true, 120);
+    const int differ = bodiesDiffering(fast, plain);
+    std::printf("sphere pile, 120 steps: %ld pair-steps (%ld reused), %ld candidate points, %ld contacts; "
+                "bodies differing from the plain code's: %d\n",
+                fast.pairs, fast.reused, fast.candidates, fast.contacts, differ);
+    EXPECT_GT(fast.candidates, 1000);
+    EXPECT_EQ(fast.candidates, plain.candidates);
+    EXPECT_EQ(fast.contacts, plain.contacts);
+    EXPECT_EQ(differ, 0);
+    for (const RigidBody& b : fast.bodies) EXPECT_GT(b.worldCom().y, 0.05f - 0.5f * 0.1f / 14.0f);
+}
+
+// Two smooth bodies closing fast are tested one way: a sphere dropped at 2 m/s onto a static one
+// meets it with contacts of its own points only (features without B's bit); the same drop onto
+// a box (edges: not smooth) is tested both ways, and a box's points do take part.
+TEST(RigidNarrowPhase, TwoSpheresClosingFastAreTestedOneWay) {
+    const TestSphere ball(0.05f, 0.1f / 14.0f);
+    const TestBox box(Vec3(0.0f), Vec3(0.05f), 0.1f / 14.0f);
+    for (int target = 0; target < 2; ++target) {
+        const std::vector<RigidShape> shapes = {ball.shape(), target == 0 ? ball.shape() : box.shape()};
+        std::vector<RigidBody> bodies = {ball.body(2000.0f, Vec3(0.004f, 0.13f, 0.003f)),
+                                         target == 0 ? ball.body(2000.0f, Vec3(0.0f)) : box.body(2000.0f, Vec3(0.0f))};
+        bodies[0].linearVelocity = Vec3(0.0f, -2.0f, 0.0f);
+        bodies[1].dynamic = false;
+        RigidSettings settings;
+        settings.ground = false;
+        RigidSolver solver;
+        RigidStats stats;
+        int contacts = 0, ofB = 0;
+        for (int n = 0; n < 3 && contacts == 0; ++n) {
+            solver.step(settings, 1.0f / 60.0f, Vec3(0.0f), shapes, &bodies, &stats);
+            for (const RigidContact& c : solver.contacts()) {
+                ++contacts;
+                if (c.feature & 0x80000000u) ++ofB;
+            }
+        }
+        std::printf("%s: %d contacts at the impact, %d of them the target's points (%d candidates)\n",
+                    target == 0 ? "sphere on a sphere" : "sphere on a box", contacts, ofB, stats.candidatePoints);
+        ASSERT_GT(contacts, 0);
+        if (target == 0) EXPECT_EQ(ofB, 0);
+        else EXPECT_GT(ofB, 0);
+    }
 }
 
 }  // namespace
