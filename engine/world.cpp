@@ -80,6 +80,22 @@ std::string World::addBody(const BodyDef& def, BodyId* id) {
     body.rigid.linearVelocity = def.velocity;
     body.rigid.angularVelocity = def.angularVelocity;
     remesh(&body);
+    // Erosion's speed sites are found now, with the memory their next updates and samples write
+    // mapped (written once), not in the first steps that sample: those first-touch page faults
+    // made the sand castle's first two frames 81-91 ms against ~13. The same sites as a first
+    // sample finds (phi is unchanged until then; a changed brick is found again by the update).
+    if ((body.erosion.erodible && settings.erosion) || (body.erosion.acceptsDeposits && settings.deposition)) {
+        findSpeedSites(&body);
+        reserveSpeedSites(1.5f, &body.erosion.sites);
+        BodyErosion::Accumulated& acc = body.erosion.accumulated;
+        const size_t n = body.erosion.sites.cells.capacity();
+        acc.cells.reserve(n);
+        acc.sum.resize(n);
+        acc.sum.clear();
+        const size_t cells = acc.cells.size();
+        acc.cells.resize(n);
+        acc.cells.resize(cells);
+    }
 
     mSplit.reserveCells = std::max(mSplit.reserveCells, size_t(body.levelSet.phi.cellCount()));
     mSplit.reserveGrids = std::max(mSplit.reserveGrids, pieceGridCount(body));

@@ -510,6 +510,43 @@ void noteSpeedSitesChanged(const BrickMask& mask, SpeedSites* s) {
         if (mask.dirty(b)) s->changed[size_t(b)] = 1;
 }
 
+namespace {
+
+// Room for n elements written once (value-initialised, then the size restored): its pages mapped.
+template <class T>
+void touchRoom(size_t n, std::vector<T>* v) {
+    const size_t size = v->size();
+    if (n <= size) return;
+    v->resize(n);
+    v->resize(size);
+}
+
+}  // namespace
+
+void reserveSpeedSites(float slack, SpeedSites* out) {
+    SpeedSites& s = *out;
+    const size_t n = size_t(double(slack) * double(s.cells.size())) + 64;
+    const size_t nb = size_t(double(slack) * double(s.bricks.size())) + 8;
+    touchRoom(n, &s.cells);
+    touchRoom(n, &s.points);
+    touchRoom(n, &s.normals);
+    if (!s.tauC.empty()) touchRoom(n, &s.tauC);
+    touchRoom(nb, &s.bricks);
+    touchRoom(nb + 1, &s.begin);
+    if (!s.brickTauC.empty()) touchRoom(nb, &s.brickTauC);
+    touchRoom(n, &s.taps);
+    SpeedSites::Next& x = s.next;
+    touchRoom(n, &x.cells);
+    touchRoom(n, &x.points);
+    touchRoom(n, &x.normals);
+    if (!s.tauC.empty()) touchRoom(n, &x.tauC);
+    touchRoom(nb, &x.bricks);
+    touchRoom(nb + 1, &x.begin);
+    if (!s.brickTauC.empty()) touchRoom(nb, &x.brickTauC);
+    touchRoom(n, &x.taps);
+    touchRoom(nb, &x.tapped);
+}
+
 void updateSpeedSites(const LevelSet& ls, const ScalarGrid* criticalShear, SpeedSites* out) {
     SpeedSites& s = *out;
     const BrickMask& mask = ls.bricks;

@@ -206,6 +206,12 @@ void buildSpeedSites(const LevelSet& ls, const ScalarGrid* criticalShear, float 
 // the sites are not valid for mask's brick count).
 void noteSpeedSitesChanged(const BrickMask& mask, SpeedSites* sites);
 
+// Maps the memory the sites' next updates and samples write, for `slack` times today's sites:
+// the update's second set of arrays, the taps, the sites' own arrays' room to grow (each written
+// once, so its pages are faulted in now). Changes no result: sizes are as they were. World::addBody
+// calls it once a body's sites are found, so that no step pays those first-touch page faults.
+void reserveSpeedSites(float slack, SpeedSites* sites);
+
 // The sites of `ls` again, bitwise what buildSpeedSites gives, when phi changed only in the
 // bricks marked changed since they were found (noteSpeedSitesChanged) and tau_c not at all: the
 // bricks marked and those whose Active flag changed are scanned again; in the others only the

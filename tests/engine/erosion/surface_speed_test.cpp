@@ -401,5 +401,63 @@ TEST(SpeedSites, AnUpdateFindsTheSameSitesAsANewBuild) {
     EXPECT_TRUE(sites.brickTauC == fresh.brickTauC);
 }
 
+
+// reserveSpeedSites (World::addBody maps the memory the sites' first updates and samples write):
+// every array keeps its size and contents, each has room for 1.5 times today's sites, and an update
+// after it still finds what a new build finds, bit for bit.
+TEST(SpeedSites, ReservingRoomChangesNoSiteAndLeavesRoomToGrow) {
+    const GridShape shape = gridOf(Vec3i(40, 40, 40), kH);
+    const Vec3 c(0.2f, 0.2f, 0.2f);
+    LevelSet ls = makeLevelSet(shape, [&](const Vec3& p) { return glm::length(p - c) - 0.12f; });
+    ScalarGrid tau(shape, 0.0f);
+    for (int64_t q = 0; q < tau.cellCount(); ++q) tau[q] = 1.0f + 0.01f * float(q % 97);
+    SpeedSites sites;
+    buildSpeedSites(ls, &tau, 0.0f, &sites);
+    const SpeedSites before = sites;
+    reserveSpeedSites(1.5f, &sites);
+    ASSERT_GT(before.cells.size(), 100u);
+    EXPECT_TRUE(sites.cells == before.cells);
+    EXPECT_TRUE(sites.points == before.points);
+    EXPECT_TRUE(sites.normals == before.normals);
+    EXPECT_TRUE(sites.tauC == before.tauC);
+    EXPECT_TRUE(sites.bricks == before.bricks);
+    EXPECT_TRUE(sites.begin == before.begin);
+    EXPECT_TRUE(sites.brickTauC == before.brickTauC);
+    EXPECT_EQ(sites.taps.size(), before.taps.size());
+    const size_t room = size_t(1.5 * double(before.cells.size()));
+    for (size_t cap : {sites.cells.capacity(), sites.points.capacity(), sites.normals.capacity(),
+                       sites.taps.capacity(), sites.next.cells.capacity(), sites.next.points.capacity(),
+                       sites.next.normals.capacity(), sites.next.taps.capacity()})
+        EXPECT_GE(cap, room);
+    EXPECT_TRUE(sites.next.cells.empty());
+    // A dent across a brick border, then the update against a new build.
+    const Vec3 d(0.32f, 0.2f, 0.2f);
+    const float w = ls.bandWidth();
+    ls.bricks.clearAll(BrickMask::Dirty);
+    for (int k = 0; k < shape.size.z; ++k)
+        for (int j = 0; j < shape.size.y; ++j)
+            for (int i = 0; i < shape.size.x; ++i) {
+                const Vec3 p = shape.cellCenter(i, j, k);
+                const float v = std::clamp(std::max(glm::length(p - c) - 0.12f, 0.05f - glm::length(p - d)), -w, w);
+                if (v != ls.phi.at(i, j, k)) {
+                    ls.phi.at(i, j, k) = v;
+                    ls.bricks.set(ls.bricks.brickIndex(i / kBrickSize, j / kBrickSize, k / kBrickSize),
+                                  BrickMask::Dirty);
+                }
+            }
+    ls.updateActiveBricks();
+    noteSpeedSitesChanged(ls.bricks, &sites);
+    updateSpeedSites(ls, &tau, &sites);
+    SpeedSites fresh;
+    buildSpeedSites(ls, &tau, 0.0f, &fresh);
+    EXPECT_FALSE(fresh.cells == before.cells);
+    EXPECT_TRUE(sites.cells == fresh.cells);
+    EXPECT_TRUE(sites.points == fresh.points);
+    EXPECT_TRUE(sites.normals == fresh.normals);
+    EXPECT_TRUE(sites.tauC == fresh.tauC);
+    EXPECT_TRUE(sites.bricks == fresh.bricks);
+    EXPECT_TRUE(sites.begin == fresh.begin);
+}
+
 }  // namespace
 }  // namespace corrode
