@@ -527,24 +527,21 @@ void reserveSpeedSites(float slack, SpeedSites* out) {
     SpeedSites& s = *out;
     const size_t n = size_t(double(slack) * double(s.cells.size())) + 64;
     const size_t nb = size_t(double(slack) * double(s.bricks.size())) + 8;
-    touchRoom(n, &s.cells);
-    touchRoom(n, &s.points);
-    touchRoom(n, &s.normals);
-    if (!s.tauC.empty()) touchRoom(n, &s.tauC);
-    touchRoom(nb, &s.bricks);
-    touchRoom(nb + 1, &s.begin);
-    if (!s.brickTauC.empty()) touchRoom(nb, &s.brickTauC);
-    touchRoom(n, &s.taps);
-    SpeedSites::Next& x = s.next;
-    touchRoom(n, &x.cells);
-    touchRoom(n, &x.points);
-    touchRoom(n, &x.normals);
-    if (!s.tauC.empty()) touchRoom(n, &x.tauC);
-    touchRoom(nb, &x.bricks);
-    touchRoom(nb + 1, &x.begin);
-    if (!s.brickTauC.empty()) touchRoom(nb, &x.brickTauC);
-    touchRoom(n, &x.taps);
-    touchRoom(nb, &x.tapped);
+    const bool mapped = !s.tauC.empty(), brickMapped = !s.brickTauC.empty();
+    // The sites' own arrays and the update's second set (SpeedSites::Next: the same names).
+    auto touchAll = [&](auto& a) {
+        touchRoom(n, &a.cells);
+        touchRoom(n, &a.points);
+        touchRoom(n, &a.normals);
+        if (mapped) touchRoom(n, &a.tauC);
+        touchRoom(nb, &a.bricks);
+        touchRoom(nb + 1, &a.begin);
+        if (brickMapped) touchRoom(nb, &a.brickTauC);
+        touchRoom(n, &a.taps);
+    };
+    touchAll(s);
+    touchAll(s.next);
+    touchRoom(nb, &s.next.tapped);
 }
 
 void updateSpeedSites(const LevelSet& ls, const ScalarGrid* criticalShear, SpeedSites* out) {

@@ -316,16 +316,62 @@ TEST(DepositionSpeed, SettlingFluxOnUpwardFaces) {
 }
 
 
+// The speed-site tests' sphere (radius 0.12 m on a 40^3 grid), its tau_c map, and the dent of
+// radius 0.05 m carved at its +x pole (x = 0.32 m, 32 cells: a brick border), each changed cell's
+// brick marked Dirty; returns the cells changed.
+const Vec3 kSiteSphere(0.2f, 0.2f, 0.2f);
+
+LevelSet siteSphere(const GridShape& shape) {
+    return makeLevelSet(shape, [&](const Vec3& p) { return glm::length(p - kSiteSphere) - 0.12f; });
+}
+
+ScalarGrid siteTauMap(const GridShape& shape) {
+    ScalarGrid tau(shape, 0.0f);
+    for (int64_t q = 0; q < tau.cellCount(); ++q) tau[q] = 1.0f + 0.01f * float(q % 97);
+    return tau;
+}
+
+int64_t carveSiteDent(LevelSet* ls) {
+    const GridShape& shape = ls->shape();
+    const Vec3 d(0.32f, 0.2f, 0.2f);
+    const float w = ls->bandWidth();
+    int64_t changed = 0;
+    for (int k = 0; k < shape.size.z; ++k)
+        for (int j = 0; j < shape.size.y; ++j)
+            for (int i = 0; i < shape.size.x; ++i) {
+                const Vec3 p = shape.cellCenter(i, j, k);
+                const float v =
+                    std::clamp(std::max(glm::length(p - kSiteSphere) - 0.12f, 0.05f - glm::length(p - d)), -w, w);
+                if (v != ls->phi.at(i, j, k)) {
+                    ls->phi.at(i, j, k) = v;
+                    ls->bricks.set(ls->bricks.brickIndex(i / kBrickSize, j / kBrickSize, k / kBrickSize),
+                                   BrickMask::Dirty);
+                    ++changed;
+                }
+            }
+    ls->updateActiveBricks();
+    return changed;
+}
+
+// The sites, their points, normals, tau_c and bricks bit for bit.
+void expectSameSites(const SpeedSites& a, const SpeedSites& b) {
+    EXPECT_TRUE(a.cells == b.cells);
+    EXPECT_TRUE(a.points == b.points);
+    EXPECT_TRUE(a.normals == b.normals);
+    EXPECT_TRUE(a.tauC == b.tauC);
+    EXPECT_TRUE(a.bricks == b.bricks);
+    EXPECT_TRUE(a.begin == b.begin);
+    EXPECT_TRUE(a.brickTauC == b.brickTauC);
+}
+
 // updateSpeedSites (the sites found again only in the bricks that changed and the cells next to
 // them) against a new buildSpeedSites after a dent is carved into a sphere across brick borders
 // (the cells next to it in the unchanged bricks get new normals) and the band is re-flagged: the
 // same sites, points, normals, tau_c and bricks, bit for bit; with no brick marked nothing changes.
 TEST(SpeedSites, AnUpdateFindsTheSameSitesAsANewBuild) {
     const GridShape shape = gridOf(Vec3i(40, 40, 40), kH);
-    const Vec3 c(0.2f, 0.2f, 0.2f);
-    LevelSet ls = makeLevelSet(shape, [&](const Vec3& p) { return glm::length(p - c) - 0.12f; });
-    ScalarGrid tau(shape, 0.0f);
-    for (int64_t q = 0; q < tau.cellCount(); ++q) tau[q] = 1.0f + 0.01f * float(q % 97);
+    LevelSet ls = siteSphere(shape);
+    const ScalarGrid tau = siteTauMap(shape);
     SpeedSites sites;
     buildSpeedSites(ls, &tau, 0.0f, &sites);
     const std::vector<int64_t> first = sites.cells;
@@ -334,22 +380,8 @@ TEST(SpeedSites, AnUpdateFindsTheSameSitesAsANewBuild) {
     updateSpeedSites(ls, &tau, &sites);  // nothing marked: the same
     EXPECT_TRUE(sites.cells == first);
     // A dent of radius 0.05 m at the sphere's +x pole (x = 0.32 m, 32 cells: a brick border).
-    const Vec3 d(0.32f, 0.2f, 0.2f);
+    const int64_t changedCells = carveSiteDent(&ls);
     const float w = ls.bandWidth();
-    int64_t changedCells = 0;
-    for (int k = 0; k < shape.size.z; ++k)
-        for (int j = 0; j < shape.size.y; ++j)
-            for (int i = 0; i < shape.size.x; ++i) {
-                const Vec3 p = shape.cellCenter(i, j, k);
-                const float v = std::clamp(std::max(glm::length(p - c) - 0.12f, 0.05f - glm::length(p - d)), -w, w);
-                if (v != ls.phi.at(i, j, k)) {
-                    ls.phi.at(i, j, k) = v;
-                    ls.bricks.set(ls.bricks.brickIndex(i / kBrickSize, j / kBrickSize, k / kBrickSize),
-                                  BrickMask::Dirty);
-                    ++changedCells;
-                }
-            }
-    ls.updateActiveBricks();
     noteSpeedSitesChanged(ls.bricks, &sites);
     updateSpeedSites(ls, &tau, &sites);
     SpeedSites fresh;
@@ -361,13 +393,7 @@ TEST(SpeedSites, AnUpdateFindsTheSameSitesAsANewBuild) {
                 sites.cells.size(), fresh.cells.size(), (long long)changedCells, (long long)dirty);
     EXPECT_GT(changedCells, 0);
     EXPECT_GT(moved, 0);
-    EXPECT_TRUE(sites.cells == fresh.cells);
-    EXPECT_TRUE(sites.points == fresh.points);
-    EXPECT_TRUE(sites.normals == fresh.normals);
-    EXPECT_TRUE(sites.tauC == fresh.tauC);
-    EXPECT_TRUE(sites.bricks == fresh.bricks);
-    EXPECT_TRUE(sites.begin == fresh.begin);
-    EXPECT_TRUE(sites.brickTauC == fresh.brickTauC);
+    expectSameSites(sites, fresh);
 
     // One brick's phi scaled by 1.25 (the brick at the dent's rim, x 32-39: the cells at x = 31
     // of the brick before it read it): only that brick is marked, yet its neighbours' sites next
@@ -407,22 +433,14 @@ TEST(SpeedSites, AnUpdateFindsTheSameSitesAsANewBuild) {
 // after it still finds what a new build finds, bit for bit.
 TEST(SpeedSites, ReservingRoomChangesNoSiteAndLeavesRoomToGrow) {
     const GridShape shape = gridOf(Vec3i(40, 40, 40), kH);
-    const Vec3 c(0.2f, 0.2f, 0.2f);
-    LevelSet ls = makeLevelSet(shape, [&](const Vec3& p) { return glm::length(p - c) - 0.12f; });
-    ScalarGrid tau(shape, 0.0f);
-    for (int64_t q = 0; q < tau.cellCount(); ++q) tau[q] = 1.0f + 0.01f * float(q % 97);
+    LevelSet ls = siteSphere(shape);
+    const ScalarGrid tau = siteTauMap(shape);
     SpeedSites sites;
     buildSpeedSites(ls, &tau, 0.0f, &sites);
     const SpeedSites before = sites;
     reserveSpeedSites(1.5f, &sites);
     ASSERT_GT(before.cells.size(), 100u);
-    EXPECT_TRUE(sites.cells == before.cells);
-    EXPECT_TRUE(sites.points == before.points);
-    EXPECT_TRUE(sites.normals == before.normals);
-    EXPECT_TRUE(sites.tauC == before.tauC);
-    EXPECT_TRUE(sites.bricks == before.bricks);
-    EXPECT_TRUE(sites.begin == before.begin);
-    EXPECT_TRUE(sites.brickTauC == before.brickTauC);
+    expectSameSites(sites, before);
     EXPECT_EQ(sites.taps.size(), before.taps.size());
     const size_t room = size_t(1.5 * double(before.cells.size()));
     for (size_t cap : {sites.cells.capacity(), sites.points.capacity(), sites.normals.capacity(),
@@ -431,32 +449,14 @@ TEST(SpeedSites, ReservingRoomChangesNoSiteAndLeavesRoomToGrow) {
         EXPECT_GE(cap, room);
     EXPECT_TRUE(sites.next.cells.empty());
     // A dent across a brick border, then the update against a new build.
-    const Vec3 d(0.32f, 0.2f, 0.2f);
-    const float w = ls.bandWidth();
     ls.bricks.clearAll(BrickMask::Dirty);
-    for (int k = 0; k < shape.size.z; ++k)
-        for (int j = 0; j < shape.size.y; ++j)
-            for (int i = 0; i < shape.size.x; ++i) {
-                const Vec3 p = shape.cellCenter(i, j, k);
-                const float v = std::clamp(std::max(glm::length(p - c) - 0.12f, 0.05f - glm::length(p - d)), -w, w);
-                if (v != ls.phi.at(i, j, k)) {
-                    ls.phi.at(i, j, k) = v;
-                    ls.bricks.set(ls.bricks.brickIndex(i / kBrickSize, j / kBrickSize, k / kBrickSize),
-                                  BrickMask::Dirty);
-                }
-            }
-    ls.updateActiveBricks();
+    carveSiteDent(&ls);
     noteSpeedSitesChanged(ls.bricks, &sites);
     updateSpeedSites(ls, &tau, &sites);
     SpeedSites fresh;
     buildSpeedSites(ls, &tau, 0.0f, &fresh);
     EXPECT_FALSE(fresh.cells == before.cells);
-    EXPECT_TRUE(sites.cells == fresh.cells);
-    EXPECT_TRUE(sites.points == fresh.points);
-    EXPECT_TRUE(sites.normals == fresh.normals);
-    EXPECT_TRUE(sites.tauC == fresh.tauC);
-    EXPECT_TRUE(sites.bricks == fresh.bricks);
-    EXPECT_TRUE(sites.begin == fresh.begin);
+    expectSameSites(sites, fresh);
 }
 
 }  // namespace

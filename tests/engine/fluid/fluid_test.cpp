@@ -1715,6 +1715,24 @@ void holdingSurface(FluidSettings* s) {
     s->surface.airProjectionIterations = 100;
 }
 
+// ANozzleOfRateQFillsAClosedTankAtQ's closed tank (24x16x8, 0.3 m of water) with a nozzle of
+// radius 2 cells pouring down at 0.8 m/s, and the nozzle's rate Q = speed x area (m^3/s).
+FluidScene nozzleTank(bool particles) {
+    FluidScene sc = tankScene(Vec3i(24, 16, 8), 1.0f / 24.0f, 0.3f);
+    sc.settings.surface.particles = particles;
+    FluidEmitter em;
+    em.position = Vec3(0.5f, 0.45f, 1.0f / 6.0f);
+    em.radius = 2.0f / 24.0f;
+    em.speed = 0.8f;
+    sc.settings.emitters.push_back(em);
+    return sc;
+}
+
+double nozzleRate(const FluidScene& sc) {
+    const FluidEmitter& em = sc.settings.emitters.front();
+    return 0.8 * kPi * double(em.radius) * em.radius;  // (0.8 m/s, as nozzleTank sets)
+}
+
 // A nozzle of rate Q = speed pi r^2 (r = 2 cells) pouring down 0.25 m into a closed tank
 // (24x16x8 cells of 1/24 m, 0.3 full): once the jet has landed (0.5-2 s) the measured volume
 // grows at Q within 5% and what the ledger books as added at Q within 5%, with particles on and
@@ -1727,16 +1745,10 @@ TEST(Fluid, ANozzleOfRateQFillsAClosedTankAtQ) {
         for (int particles = 1; particles >= 0; --particles)
             for (int ledger = 1; ledger >= 0; --ledger) {
                 if (!holding && ledger) continue;
-                FluidScene sc = tankScene(Vec3i(24, 16, 8), 1.0f / 24.0f, 0.3f);
+                FluidScene sc = nozzleTank(particles != 0);
                 sc.settings.conserveVolume = ledger != 0;
-                sc.settings.surface.particles = particles != 0;
                 if (holding) holdingSurface(&sc.settings);
-                FluidEmitter em;
-                em.position = Vec3(0.5f, 0.45f, 1.0f / 6.0f);
-                em.radius = 2.0f / 24.0f;
-                em.speed = 0.8f;
-                sc.settings.emitters.push_back(em);
-                const double Q = 0.8 * kPi * double(em.radius) * em.radius;
+                const double Q = nozzleRate(sc);
                 const SourceRun r = runSources(sc, 120);
                 const double volumeRate = SourceRun::slope(r.t, r.v, 0.5, 2.0);
                 const double addedRate = SourceRun::slope(r.t, r.addedSum, 0.5, 2.0);
@@ -1762,16 +1774,10 @@ TEST(Fluid, ANozzleOfRateQFillsAClosedTankAtQ) {
     // FluidSettings::volumeControlRate, Kim et al. 2007's divergence source in the projection)
     // instead: the surface's own loss of the pour is put back by the flow.
     for (int particles = 1; particles >= 0; --particles) {
-        FluidScene sc = tankScene(Vec3i(24, 16, 8), 1.0f / 24.0f, 0.3f);
+        FluidScene sc = nozzleTank(particles != 0);
         sc.settings.conserveVolume = false;
         sc.settings.volumeControlRate = 60.0f;
-        sc.settings.surface.particles = particles != 0;
-        FluidEmitter em;
-        em.position = Vec3(0.5f, 0.45f, 1.0f / 6.0f);
-        em.radius = 2.0f / 24.0f;
-        em.speed = 0.8f;
-        sc.settings.emitters.push_back(em);
-        const double Q = 0.8 * kPi * double(em.radius) * em.radius;
+        const double Q = nozzleRate(sc);
         const SourceRun r = runSources(sc, 120);
         const double volumeRate = SourceRun::slope(r.t, r.v, 0.5, 2.0);
         std::printf("nozzle Q %.5f m^3/s, default surface, particles %d, volume control 60/s, no ledger: "

@@ -32,6 +32,22 @@ struct TumbleRun {
     long contacts = 0, candidates = 0, pairs = 0, reused = 0;
 };
 
+// `steps` of 1/60 s of the pile with the default settings (the reference narrow phase or the
+// fast one), summing the contact counters.
+void stepPile(bool reference, int steps, const std::vector<RigidShape>& shapes, TumbleRun* run) {
+    RigidSettings settings;
+    RigidSolver solver;
+    solver.setReferenceNarrowPhase(reference);
+    RigidStats stats;
+    for (int n = 0; n < steps; ++n) {
+        solver.step(settings, 1.0f / 60.0f, Vec3(0.0f, -9.81f, 0.0f), shapes, &run->bodies, &stats);
+        run->contacts += stats.contacts;
+        run->candidates += stats.candidatePoints;
+        run->pairs += stats.pairsOverlapping;
+        run->reused += stats.pairsReused;
+    }
+}
+
 TumbleRun runTumble(bool reference, int steps, float spacing = 0.02f) {
     const TestBox box(Vec3(0.01f, 0.0f, -0.01f), Vec3(0.06f, 0.04f, 0.05f), spacing);
     const std::vector<RigidShape> shapes(27, box.shape());
@@ -46,17 +62,7 @@ TumbleRun runTumble(bool reference, int steps, float spacing = 0.02f) {
                                       q));
         run.bodies.back().angularVelocity = Vec3(hashJitter(k, 6), hashJitter(k, 7), hashJitter(k, 8)) * 3.0f;
     }
-    RigidSettings settings;
-    RigidSolver solver;
-    solver.setReferenceNarrowPhase(reference);
-    RigidStats stats;
-    for (int n = 0; n < steps; ++n) {
-        solver.step(settings, 1.0f / 60.0f, Vec3(0.0f, -9.81f, 0.0f), shapes, &run.bodies, &stats);
-        run.contacts += stats.contacts;
-        run.candidates += stats.candidatePoints;
-        run.pairs += stats.pairsOverlapping;
-        run.reused += stats.pairsReused;
-    }
+    stepPile(reference, steps, shapes, &run);
     return run;
 }
 
@@ -158,17 +164,7 @@ TumbleRun runSpheres(bool reference, int steps) {
         run.bodies.push_back(ball.body(2000.0f, Vec3(0.12f * float(x) + 0.01f * hashJitter(k, 1), 0.15f + 0.12f * float(y),
                                                      0.12f * float(z) + 0.01f * hashJitter(k, 2))));
     }
-    RigidSettings settings;
-    RigidSolver solver;
-    solver.setReferenceNarrowPhase(reference);
-    RigidStats stats;
-    for (int n = 0; n < steps; ++n) {
-        solver.step(settings, 1.0f / 60.0f, Vec3(0.0f, -9.81f, 0.0f), shapes, &run.bodies, &stats);
-        run.contacts += stats.contacts;
-        run.candidates += stats.candidatePoints;
-        run.pairs += stats.pairsOverlapping;
-        run.reused += stats.pairsReused;
-    }
+    stepPile(reference, steps, shapes, &run);
     return run;
 }
 
