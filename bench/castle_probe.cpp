@@ -9,6 +9,7 @@
 // then also gives the number of bodies (pieces).
 // Under callgrind the steps FIRST..LAST are the ones instrumented:
 //   valgrind --tool=callgrind --instr-atstart=no corrode_castle_probe 1 1 46 30 45
+#include <sys/resource.h>
 #include <time.h>
 
 #include <algorithm>
@@ -51,20 +52,29 @@ int main(int argc, char** argv) {
     if (interval > 0) world.settings.erosionInterval = interval;
     if (move > 0) world.settings.erosionMoveInterval = move;
     std::vector<double> total, cpu, fluid, ero;
+    const bool dumpEachStep = std::getenv("CORRODE_PROBE_DUMP_EACH_STEP") != nullptr;  // callgrind: one file a step
     for (int i = 0; i < steps; ++i) {
         if (i == first) CALLGRIND_START_INSTRUMENTATION;
         const double c0 = cpuMs();
+        timespec ts{}; clock_gettime(CLOCK_MONOTONIC, &ts);
+        if (std::getenv("PROBE_TS")) std::printf("TS %d %ld.%09ld\n", i, (long)ts.tv_sec, ts.tv_nsec);
+        rusage ru0{}, ru1{};
+        getrusage(RUSAGE_SELF, &ru0);
         world.step(def.timeStep);
         const double c = cpuMs() - c0;
+        getrusage(RUSAGE_SELF, &ru1);
+        const long faults = ru1.ru_minflt - ru0.ru_minflt;
         if (i == last) CALLGRIND_STOP_INSTRUMENTATION;
+        if (dumpEachStep && i >= first && i <= last) CALLGRIND_DUMP_STATS;
         const StepProfile& p = world.profile();
         if (i >= first && (last < 0 || i <= last)) {
             total.push_back(p.total);
             cpu.push_back(c);
             fluid.push_back(p.fluid);
             ero.push_back(p.erosion);
-            std::printf("step %3d total %7.2f cpu %7.2f fluid %6.2f erosion %6.2f mesh %6.2f measures %6.2f", i,
-                        p.total, c, p.fluid, p.erosion, p.mesh, p.measures);
+            std::printf("step %3d total %7.2f cpu %7.2f fluid %6.2f erosion %6.2f mesh %6.2f measures %6.2f"
+                        " pieces %6.2f rigid %6.2f bubbles %6.2f faults %5ld", i, p.total, c, p.fluid, p.erosion,
+                        p.mesh, p.measures, p.pieces, p.rigid, p.bubbles, faults);
             if (erosion && !world.bodies().empty()) {
                 // The castle's surface step: Active and source bricks, moving bricks, sites, changed.
                 const Body& b = world.bodies()[0];
@@ -72,6 +82,7 @@ int main(int argc, char** argv) {
                 for (int64_t q = 0; q < b.levelSet.bricks.brickCount(); ++q) active += b.levelSet.bricks.active(q);
                 for (uint8_t v : b.erosion.speedScratch.sources) sources += v;
                 for (float v : b.erosion.speed.data()) nonzero += v != 0.0f;
+                std::printf(" | sweeps %d", b.erosion.scratch.reinit.sweeps);
                 std::printf(" | remeshed %lld surface bricks %lld", (long long)b.mesher.stats().remeshedBricks,
                             (long long)b.mesher.stats().surfaceBricks);
                 std::printf(" | bricks %lld active %lld sources %lld moving %zu changed %zu sites %zu F!=0 %lld",

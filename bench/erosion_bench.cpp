@@ -89,8 +89,10 @@ BENCHMARK(BM_CastleErosion)->Arg(1)->Arg(2)->Arg(3)->Arg(0)->Iterations(32)->Uni
 // are the cost per simulated time, the step median picks one kind of step). Also the fluid
 // stage's mean on and off (the sediment transport and the re-sampled solid cost it). With the
 // interval 4 the frames are still pairs of steps: use the mean there.
-void BM_CastleErosionOverhead(benchmark::State& state) {
-    setThreadCount(int(state.range(0)));
+// The two worlds of BM_CastleErosionOverhead stepped `steps` times each after `warm` steps, per
+// benchmark iteration (so one iteration can be the whole scene); counters as documented there.
+void castleOverhead(benchmark::State& state, int threads, int interval, int move, int warm, int steps) {
+    setThreadCount(threads);
     SceneDef def[2];
     World world[2];
     for (int w = 0; w < 2; ++w) {
@@ -101,23 +103,24 @@ void BM_CastleErosionOverhead(benchmark::State& state) {
             return;
         }
         world[w].settings.erosion = world[w].settings.deposition = w == 0;
-        if (state.range(1) > 0) world[w].settings.erosionInterval = int(state.range(1));
-        if (state.range(2) > 0) world[w].settings.erosionMoveInterval = int(state.range(2));
-        for (int i = 0; i < 30; ++i) world[w].step(def[w].timeStep);
+        if (interval > 0) world[w].settings.erosionInterval = interval;
+        if (move > 0) world[w].settings.erosionMoveInterval = move;
+        for (int i = 0; i < warm; ++i) world[w].step(def[w].timeStep);
     }
     std::vector<double> total[2], fluid[2];
     double stages[2][4] = {};  // erosion, mesh, measures, pieces (sums, ms)
     for (auto _ : state)
-        for (int w = 0; w < 2; ++w) {
-            world[w].step(def[w].timeStep);
-            const StepProfile& p = world[w].profile();
-            total[w].push_back(p.total);
-            fluid[w].push_back(p.fluid);
-            stages[w][0] += p.erosion;
-            stages[w][1] += p.mesh;
-            stages[w][2] += p.measures;
-            stages[w][3] += p.pieces;
-        }
+        for (int i = 0; i < steps; ++i)
+            for (int w = 0; w < 2; ++w) {
+                world[w].step(def[w].timeStep);
+                const StepProfile& p = world[w].profile();
+                total[w].push_back(p.total);
+                fluid[w].push_back(p.fluid);
+                stages[w][0] += p.erosion;
+                stages[w][1] += p.mesh;
+                stages[w][2] += p.measures;
+                stages[w][3] += p.pieces;
+            }
     auto mean = [](const std::vector<double>& v) {
         double t = 0.0;
         for (double x : v) t += x;
@@ -139,10 +142,14 @@ void BM_CastleErosionOverhead(benchmark::State& state) {
     state.counters["overhead_mean_pct"] = pct(mean(total[0]), mean(total[1]));
     state.counters["overhead_frame_median_pct"] = pct(medianOf(frames(total[0])), medianOf(frames(total[1])));
     // The other stages' extra cost per step (means, on - off, ms): where the overhead goes.
-    const double steps = double(std::max<size_t>(total[0].size(), 1));
+    const double n = double(std::max<size_t>(total[0].size(), 1));
     const char* names[4] = {"d_erosion_ms", "d_mesh_ms", "d_measures_ms", "d_pieces_ms"};
-    for (int t = 0; t < 4; ++t) state.counters[names[t]] = (stages[0][t] - stages[1][t]) / steps;
+    for (int t = 0; t < 4; ++t) state.counters[names[t]] = (stages[0][t] - stages[1][t]) / n;
     state.counters["eroded_kg"] = world[0].totals().erodedMass;
+}
+
+void BM_CastleErosionOverhead(benchmark::State& state) {
+    castleOverhead(state, int(state.range(0)), int(state.range(1)), int(state.range(2)), 30, 1);
 }
 
 // Args: threads (2, the target's machine; 1, less sensitive to a loaded machine), the erosion's
@@ -161,6 +168,16 @@ BENCHMARK(BM_CastleErosionOverhead)
     ->Iterations(64)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
+
+// The same measure over the whole bundled castle run (its 240 frames of two steps: 480 steps,
+// the first 30 as above before the clock), not only the 64 steps after the wave first reaches
+// it: one iteration is the whole run. Args: threads. The overhead over the run is what a headless
+// render of the preset pays; BM_CastleErosionOverhead's window is its most expensive second (the
+// first moves grow the sites and the scratch, the first pieces break off).
+void BM_CastleErosionOverheadRun(benchmark::State& state) {
+    castleOverhead(state, int(state.range(0)), 0, 0, 30, 450);
+}
+BENCHMARK(BM_CastleErosionOverheadRun)->Arg(2)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // computeErosionSpeed alone on a wet sphere (issue 25): a 112^3 level set (radius 0.3 m, about
 // 29k interface cells, all wet and eroding), the liquid as 64^3 MAC grids of a smooth flow with

@@ -45,66 +45,100 @@ inline float interiorFlux(float v, float dth, const float* c, const uint8_t* ope
 // The same flux for a run of interior faces (face q between cells cL[q] and cR[q], the cells
 // past them cLL[q] and cRR[q], read only where hasLL / hasRR): the upwind choice, the minmod and
 // the masks as selects, with the arithmetic of interiorFlux value for value (std::max(x, 0) is
-// x < 0 ? 0 : x, std::min(x, 1) is 1 < x ? 1 : x), four faces at a time in GCC vector types. A
-// face with v = 0 or a cell not open gets 0.
+// x < 0 ? 0 : x, std::min(x, 1) is 1 < x ? 1 : x), eight faces at a time, then four, in GCC
+// vector types. A face with v = 0 or a cell not open gets 0. The row functions below are built
+// for the baseline and for AVX2 (x86-64-v3: 8 lanes in one register), chosen at load time as the
+// level-set kernels are (levelset/brick_kernels.h), with no FMA contraction (fp-contract=off), so
+// both give the plain code's bits (tests/engine/fluid/fluid_kernels_test.cpp).
 typedef float F4 __attribute__((vector_size(16)));
 typedef int32_t I4 __attribute__((vector_size(16)));
+typedef uint8_t U4 __attribute__((vector_size(4)));
+typedef float F8 __attribute__((vector_size(32)));
+typedef int32_t I8 __attribute__((vector_size(32)));
+typedef uint8_t U8 __attribute__((vector_size(8)));
 
-inline F4 load4(const float* p) {
-    F4 v;
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define CORRODE_TRANSPORT_CLONES \
+    __attribute__((target_clones("arch=x86-64-v3", "default"), optimize("fp-contract=off")))
+#else
+#define CORRODE_TRANSPORT_CLONES
+#endif
+#define CORRODE_LANES inline __attribute__((always_inline, optimize("fp-contract=off")))
+
+// Lane types: F (floats), I (their comparison masks), U (the bytes widened to I).
+// (the 8-lane helpers are always inlined into the clones: no AVX value crosses a call)
+#pragma GCC diagnostic ignored "-Wpsabi"
+template <typename F> struct Lanes;
+template <> struct Lanes<F4> { typedef I4 I; typedef U4 U; static constexpr int n = 4; };
+template <> struct Lanes<F8> { typedef I8 I; typedef U8 U; static constexpr int n = 8; };
+
+template <typename F> CORRODE_LANES F loadF(const float* p) {
+    F v;
     std::memcpy(&v, p, sizeof(v));
     return v;
 }
-typedef uint8_t U4 __attribute__((vector_size(4)));
-// Four bytes widened to four int lanes (one 32-bit load and unpacks, not four byte loads).
-inline I4 load4(const uint8_t* p) {
-    U4 b;
+// Bytes widened to int lanes (one load and unpacks, not a byte load per lane).
+template <typename F> CORRODE_LANES typename Lanes<F>::I loadB(const uint8_t* p) {
+    typename Lanes<F>::U b;
     std::memcpy(&b, p, sizeof(b));
-    return __builtin_convertvector(b, I4);
+    return __builtin_convertvector(b, typename Lanes<F>::I);
 }
-inline F4 abs4(F4 x) {
-    I4 b;
+template <typename F> CORRODE_LANES F absF(F x) {
+    typedef typename Lanes<F>::I I;
+    I b;
     std::memcpy(&b, &x, sizeof(b));
-    b &= I4{0x7fffffff, 0x7fffffff, 0x7fffffff, 0x7fffffff};
+    b &= I{} + 0x7fffffff;
     std::memcpy(&x, &b, sizeof(x));
     return x;
 }
+template <typename F> CORRODE_LANES void storeF(float* p, F v) { std::memcpy(p, &v, sizeof(v)); }
 
-inline void interiorFluxRow(int count, const float* u, const float* w, const float* cLL,
-                            const float* cL, const float* cR, const float* cRR, const uint8_t* oLL,
-                            const uint8_t* oL, const uint8_t* oR, const uint8_t* oRR, bool hasLL,
-                            bool hasRR, float dth, float* out) {
-    const F4 zero = {0.0f, 0.0f, 0.0f, 0.0f}, one = {1.0f, 1.0f, 1.0f, 1.0f};
-    const F4 half = {0.5f, 0.5f, 0.5f, 0.5f}, vdth = {dth, dth, dth, dth};
-    const I4 izero = {0, 0, 0, 0};
-    const I4 mLL = hasLL ? I4{1, 1, 1, 1} : izero, mRR = hasRR ? I4{1, 1, 1, 1} : izero;
+// Faces q .. q + lanes - 1 of interiorFluxRow.
+template <typename F>
+CORRODE_LANES void interiorFluxLanes(int q, const float* u, const float* w, const float* cLL,
+                                     const float* cL, const float* cR, const float* cRR,
+                                     const uint8_t* oLL, const uint8_t* oL, const uint8_t* oR,
+                                     const uint8_t* oRR, bool hasLL, bool hasRR, float dth, float* out) {
+    typedef typename Lanes<F>::I I;
+    const F zero = F{}, one = zero + 1.0f, half = zero + 0.5f, vdth = zero + dth;
+    const I izero = I{};
+    const I mLL = hasLL ? izero + 1 : izero, mRR = hasRR ? izero + 1 : izero;
+    const F v = loadF<F>(u + q) * loadF<F>(w + q);
+    F l = loadF<F>(cL + q), r = loadF<F>(cR + q), ll = loadF<F>(cLL + q), rr = loadF<F>(cRR + q);
+    l = l < zero ? zero : l;
+    r = r < zero ? zero : r;
+    ll = ll < zero ? zero : ll;
+    rr = rr < zero ? zero : rr;
+    const I okLL = mLL & loadB<F>(oLL + q), okRR = mRR & loadB<F>(oRR + q);
+    const I both = loadB<F>(oL + q) & loadB<F>(oR + q);
+    const I pos = v > zero;
+    const F cu = pos ? l : r;
+    const F cd = pos ? r : l;
+    const F cuu = pos ? ll : rr;
+    const I hasUpup = pos ? okLL : okRR;
+    const F a = cd - cu, b = cu - cuu;
+    const F pick = absF(a) < absF(b) ? a : b;
+    const F mm = a * b <= zero ? zero : pick;
+    const F slope = hasUpup != izero ? mm : zero;
+    F nu = absF(v) * vdth;
+    nu = one < nu ? one : nu;
+    F face = cu + half * (one - nu) * slope;
+    face = face < zero ? zero : face;
+    const F f = v * vdth * face;
+    const F res = ((v != zero) & (both != izero)) ? f : zero;
+    storeF(out + q, res);
+}
+
+CORRODE_TRANSPORT_CLONES
+void interiorFluxRow(int count, const float* u, const float* w, const float* cLL, const float* cL,
+                     const float* cR, const float* cRR, const uint8_t* oLL, const uint8_t* oL,
+                     const uint8_t* oR, const uint8_t* oRR, bool hasLL, bool hasRR, float dth,
+                     float* out) {
     int q = 0;
-    for (; q + 4 <= count; q += 4) {
-        const F4 v = load4(u + q) * load4(w + q);
-        F4 l = load4(cL + q), r = load4(cR + q), ll = load4(cLL + q), rr = load4(cRR + q);
-        l = l < zero ? zero : l;
-        r = r < zero ? zero : r;
-        ll = ll < zero ? zero : ll;
-        rr = rr < zero ? zero : rr;
-        const I4 okLL = mLL & load4(oLL + q), okRR = mRR & load4(oRR + q);
-        const I4 both = load4(oL + q) & load4(oR + q);
-        const I4 pos = v > zero;
-        const F4 cu = pos ? l : r;
-        const F4 cd = pos ? r : l;
-        const F4 cuu = pos ? ll : rr;
-        const I4 hasUpup = pos ? okLL : okRR;
-        const F4 a = cd - cu, b = cu - cuu;
-        const F4 pick = abs4(a) < abs4(b) ? a : b;
-        const F4 mm = a * b <= zero ? zero : pick;
-        const F4 slope = hasUpup != izero ? mm : zero;
-        F4 nu = abs4(v) * vdth;
-        nu = one < nu ? one : nu;
-        F4 face = cu + half * (one - nu) * slope;
-        face = face < zero ? zero : face;
-        const F4 f = v * vdth * face;
-        const F4 res = ((v != zero) & (both != izero)) ? f : zero;
-        std::memcpy(out + q, &res, sizeof(res));
-    }
+    for (; q + 8 <= count; q += 8)
+        interiorFluxLanes<F8>(q, u, w, cLL, cL, cR, cRR, oLL, oL, oR, oRR, hasLL, hasRR, dth, out);
+    for (; q + 4 <= count; q += 4)
+        interiorFluxLanes<F4>(q, u, w, cLL, cL, cR, cRR, oLL, oL, oR, oRR, hasLL, hasRR, dth, out);
     for (; q < count; ++q) {
         const float v = u[q] * w[q];
         float res = 0.0f;
@@ -121,6 +155,99 @@ inline void interiorFluxRow(int count, const float* u, const float* w, const flo
         }
         out[q] = res;
     }
+}
+
+// Cells i .. i + lanes - 1 of limiterRow.
+template <typename F>
+CORRODE_LANES void limiterLanes(int i, const float* xr, const float* yr, const float* zr, int nx,
+                                int64_t sz, const float* c, float* ratio) {
+    const F zero = F{}, one = zero + 1.0f;
+    auto outOf = [&](const float* lo, const float* hi) {
+        F a = -loadF<F>(lo), b = loadF<F>(hi);
+        a = a < zero ? zero : a;
+        b = b < zero ? zero : b;
+        return a + b;
+    };
+    F outgoing = zero;
+    outgoing += outOf(xr + i, xr + i + 1);
+    outgoing += outOf(yr + i, yr + i + nx);
+    outgoing += outOf(zr + i, zr + i + sz);
+    F content = loadF<F>(c + i);
+    content = content < zero ? zero : content;
+    const F q = outgoing > zero ? content / outgoing : zero;
+    const F res = outgoing > content ? q : one;
+    storeF(ratio + i, res);
+}
+
+// The limiter's ratios of one cell row (c and ratio at the row's first cell; xr, yr, zr its x,
+// y and z face rows, the + faces 1, nx and sz floats on): every cell (one that is not open gets
+// a ratio too, never read), the same sums in the same order as one by one.
+CORRODE_TRANSPORT_CLONES
+void limiterRow(int nx, int64_t sz, const float* xr, const float* yr, const float* zr,
+                const float* c, float* ratio) {
+    int i = 0;
+    for (; i + 8 <= nx; i += 8) limiterLanes<F8>(i, xr, yr, zr, nx, sz, c, ratio);
+    for (; i + 4 <= nx; i += 4) limiterLanes<F4>(i, xr, yr, zr, nx, sz, c, ratio);
+    for (; i < nx; ++i) {
+        float outgoing = 0.0f;
+        outgoing += std::max(-xr[i], 0.0f) + std::max(xr[i + 1], 0.0f);
+        outgoing += std::max(-yr[i], 0.0f) + std::max(yr[i + nx], 0.0f);
+        outgoing += std::max(-zr[i], 0.0f) + std::max(zr[i + sz], 0.0f);
+        const float content = std::max(c[i], 0.0f);
+        ratio[i] = outgoing > content ? (outgoing > 0.0f ? content / outgoing : 0.0f) : 1.0f;
+    }
+}
+
+// Cells i .. i + lanes - 1 of updateRow.
+template <typename F>
+CORRODE_LANES void updateLanes(int i, const float* const fr[3], const int64_t hiOff[3],
+                               const int64_t st[3], const float* ratio, float* c) {
+    const F zero = F{};
+    const F ra = loadF<F>(ratio + i);
+    F d = zero;
+    for (int a = 0; a < 3; ++a) {
+        const F fl = loadF<F>(fr[a] + i), fh = loadF<F>(fr[a] + i + hiOff[a]);
+        const F rl = loadF<F>(ratio + i - st[a]), rr = loadF<F>(ratio + i + st[a]);
+        const F lowNeg = fl < zero ? fl * ra : zero;
+        d += fl > zero ? fl * rl : lowNeg;
+        const F highNeg = fh < zero ? fh * rr : zero;
+        d -= fh > zero ? fh * ra : highNeg;
+    }
+    const F cv = loadF<F>(c + i);
+    const F res = d != zero ? cv + d : cv;
+    storeF(c + i, res);
+}
+
+// The update of cells [lo, hi) of an inner cell row (c and ratio at the row's first cell; fr its
+// face rows per axis, hiOff the + face's offset, st the cells' strides), hi - lo a multiple of 4:
+// a term with a zero flux adds +0, which changes no sum that is then tested against 0 or is not
+// 0, and cells that are not open have zero fluxes all round.
+CORRODE_TRANSPORT_CLONES
+void updateRow(int lo, int hi, const float* const fr[3], const int64_t hiOff[3], const int64_t st[3],
+               const float* ratio, float* c) {
+    int i = lo;
+    for (; i + 8 <= hi; i += 8) updateLanes<F8>(i, fr, hiOff, st, ratio, c);
+    for (; i + 4 <= hi; i += 4) updateLanes<F4>(i, fr, hiOff, st, ratio, c);
+}
+
+// Open flags of a cell row (liquid and, with solids, solid phi > 0); whether any is open.
+CORRODE_TRANSPORT_CLONES
+uint8_t openRow(int nx, const uint8_t* liq, const float* sp, uint8_t* open) {
+    uint8_t any = 0;
+    if (sp) {
+        for (int i = 0; i < nx; ++i) {
+            const uint8_t o = uint8_t((liq[i] != 0) & (sp[i] > 0.0f));
+            open[i] = o;
+            any |= o;
+        }
+    } else {
+        for (int i = 0; i < nx; ++i) {
+            const uint8_t o = uint8_t(liq[i] != 0);
+            open[i] = o;
+            any |= o;
+        }
+    }
+    return any;
 }
 
 }  // namespace
@@ -162,21 +289,7 @@ double advectConservative(const MacGrid& mac, const std::vector<uint8_t>& liquid
         for (int64_t k = k0; k < k1; ++k)
             for (int j = 0; j < ny; ++j) {
                 const int64_t b = sy * (j + int64_t(ny) * k);
-                uint8_t any = 0;
-                if (sp) {
-                    for (int i = 0; i < nx; ++i) {
-                        const uint8_t o = liq[b + i] && sp[b + i] > 0.0f ? 1 : 0;
-                        open[b + i] = o;
-                        any |= o;
-                    }
-                } else {
-                    for (int i = 0; i < nx; ++i) {
-                        const uint8_t o = liq[b + i] ? 1 : 0;
-                        open[b + i] = o;
-                        any |= o;
-                    }
-                }
-                rowOpen[j + int64_t(ny) * k] = any;
+                rowOpen[j + int64_t(ny) * k] = openRow(nx, liq + b, sp ? sp + b : nullptr, open + b);
             }
     });
     // Calls fn(neighbour index) for each face neighbour of cell (i, j, k).
@@ -405,36 +518,7 @@ double advectConservative(const MacGrid& mac, const std::vector<uint8_t>& liquid
                 const float* xr = fx + (nx + 1) * r;
                 const float* yr = fy + int64_t(nx) * j + fysz * k;
                 const float* zr = fz + cb;
-                // Every cell of the row, four at a time (a cell that is not open gets a ratio
-                // too, never read), the same sums in the same order as one by one.
-                const F4 zero = {0.0f, 0.0f, 0.0f, 0.0f}, one = {1.0f, 1.0f, 1.0f, 1.0f};
-                int i = 0;
-                for (; i + 4 <= nx; i += 4) {
-                    auto outOf = [&](const float* lo, const float* hi) {
-                        F4 a = -load4(lo), b = load4(hi);
-                        a = a < zero ? zero : a;
-                        b = b < zero ? zero : b;
-                        return a + b;
-                    };
-                    F4 outgoing = zero;
-                    outgoing += outOf(xr + i, xr + i + 1);
-                    outgoing += outOf(yr + i, yr + i + nx);
-                    outgoing += outOf(zr + i, zr + i + sz);
-                    F4 content = load4(c + cb + i);
-                    content = content < zero ? zero : content;
-                    const F4 q = outgoing > zero ? content / outgoing : zero;
-                    const F4 res = outgoing > content ? q : one;
-                    std::memcpy(ratio + cb + i, &res, sizeof(res));
-                }
-                for (; i < nx; ++i) {
-                    float outgoing = 0.0f;
-                    outgoing += std::max(-xr[i], 0.0f) + std::max(xr[i + 1], 0.0f);
-                    outgoing += std::max(-yr[i], 0.0f) + std::max(yr[i + nx], 0.0f);
-                    outgoing += std::max(-zr[i], 0.0f) + std::max(zr[i + sz], 0.0f);
-                    const float content = std::max(c[cb + i], 0.0f);
-                    ratio[cb + i] =
-                        outgoing > content ? (outgoing > 0.0f ? content / outgoing : 0.0f) : 1.0f;
-                }
+                limiterRow(nx, sz, xr, yr, zr, c + cb, ratio + cb);
             }
     });
 
@@ -464,23 +548,7 @@ double advectConservative(const MacGrid& mac, const std::vector<uint8_t>& liquid
                 if (j > 0 && j < ny - 1 && k > 0 && k < nz - 1 && nx >= 6) {
                     vecLo = 1;
                     vecHi = 1 + ((nx - 2) / 4) * 4;
-                    const F4 zero = {0.0f, 0.0f, 0.0f, 0.0f};
-                    for (int i = vecLo; i < vecHi; i += 4) {
-                        const int64_t at = cb + i;
-                        const F4 ra = load4(ratio + at);
-                        F4 d = zero;
-                        for (int a = 0; a < 3; ++a) {
-                            const F4 fl = load4(fr[a] + i), fh = load4(fr[a] + i + hiOff[a]);
-                            const F4 rl = load4(ratio + at - st[a]), rr = load4(ratio + at + st[a]);
-                            const F4 lowNeg = fl < zero ? fl * ra : zero;
-                            d += fl > zero ? fl * rl : lowNeg;
-                            const F4 highNeg = fh < zero ? fh * rr : zero;
-                            d -= fh > zero ? fh * ra : highNeg;
-                        }
-                        const F4 cv = load4(c + at);
-                        const F4 res = d != zero ? cv + d : cv;
-                        std::memcpy(c + at, &res, sizeof(res));
-                    }
+                    updateRow(vecLo, vecHi, fr, hiOff, st, ratio + cb, c + cb);
                 }
                 for (int i = 0; i < nx; ++i) {
                     if (i == vecLo) i = vecHi;
