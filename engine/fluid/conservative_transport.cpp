@@ -60,17 +60,18 @@ typedef uint8_t U8 __attribute__((vector_size(8)));
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
 #define CORRODE_TRANSPORT_CLONES \
     __attribute__((target_clones("arch=x86-64-v3", "default"), optimize("fp-contract=off")))
+#define CORRODE_LANES inline __attribute__((always_inline, optimize("fp-contract=off")))
 #else
 #define CORRODE_TRANSPORT_CLONES
+#define CORRODE_LANES inline __attribute__((always_inline))
 #endif
-#define CORRODE_LANES inline __attribute__((always_inline, optimize("fp-contract=off")))
+// (the 8-lane helpers are always inlined into the row functions: no AVX value crosses a call)
+#pragma GCC diagnostic ignored "-Wpsabi"
 
 // Lane types: F (floats), I (their comparison masks), U (the bytes widened to I).
-// (the 8-lane helpers are always inlined into the clones: no AVX value crosses a call)
-#pragma GCC diagnostic ignored "-Wpsabi"
 template <typename F> struct Lanes;
-template <> struct Lanes<F4> { typedef I4 I; typedef U4 U; static constexpr int n = 4; };
-template <> struct Lanes<F8> { typedef I8 I; typedef U8 U; static constexpr int n = 8; };
+template <> struct Lanes<F4> { typedef I4 I; typedef U4 U; };
+template <> struct Lanes<F8> { typedef I8 I; typedef U8 U; };
 
 template <typename F> CORRODE_LANES F loadF(const float* p) {
     F v;
