@@ -95,6 +95,20 @@ std::string World::addBody(const BodyDef& def, BodyId* id) {
         const size_t cells = acc.cells.size();
         acc.cells.resize(n);
         acc.cells.resize(cells);
+        // So are the buffers the surface moves, the mesher and a split grow as the erosion
+        // spreads (the first redistancing's slots, the moving sites, the mesher's record of the
+        // cells it meshed, the components' labels): in the castle's first second of erosion they
+        // were ~1600 page faults (~14 ms of CPU on these machines) in two frames. The labels are
+        // kept for grids up to kReservedLabelBytes (a 512^3 wall would map 512 MiB for them).
+        reserveSurfaceMove(body.levelSet, 1.5f, &body.erosion.scratch);
+        int64_t active = 0;
+        for (int64_t b = 0; b < body.levelSet.bricks.brickCount(); ++b) active += body.levelSet.bricks.active(b) ? 1 : 0;
+        body.mesher.reserveSeen(std::min(body.levelSet.bricks.brickCount(), active + active / 2));
+        constexpr size_t kReservedLabelBytes = size_t(32) << 20;
+        LabelGrid& labels = mSplit.components.labels;
+        const size_t cellCount = size_t(body.levelSet.phi.cellCount());
+        if (cellCount * sizeof(int32_t) <= kReservedLabelBytes && labels.data().capacity() < cellCount)
+            labels.reset(body.levelSet.shape(), -1);
     }
 
     mSplit.reserveCells = std::max(mSplit.reserveCells, size_t(body.levelSet.phi.cellCount()));

@@ -107,6 +107,29 @@ inline Vec3 cellNormal(const ScalarGrid& phi, int i, int j, int k, int64_t c) {
 
 }  // namespace
 
+void reserveSurfaceMove(const LevelSet& ls, float slack, SurfaceMoveScratch* scratch) {
+    SurfaceMoveScratch& s = *scratch;
+    const BrickMask& mask = ls.bricks;
+    // The Active bricks, and their cells within the occupancy width (the most sites a move finds
+    // on this surface: step 3's candidates).
+    int64_t active = 0, sites = 0;
+    const float occWidth = kOccupancyWidthCells * ls.spacing();
+    for (int64_t b = 0; b < mask.brickCount(); ++b) {
+        if (!mask.active(b)) continue;
+        ++active;
+        forCells(mask, ls.phi, b, [&](int, int, int, int64_t c) { sites += std::abs(ls.phi[c]) < occWidth ? 1 : 0; });
+    }
+    const int64_t slots = std::min(mask.brickCount(), int64_t(std::ceil(double(slack) * double(active))));
+    reserveReinitScratch(slots, &s.reinit);
+    // Room for the sites, written once (resize constructs, the second resize keeps the capacity).
+    const size_t room = size_t(std::ceil(double(slack) * double(sites)));
+    const size_t size = s.sites.size();
+    if (room > size) {
+        s.sites.resize(room);
+        s.sites.resize(size);
+    }
+}
+
 SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectSettings& settings,
                               float redistanceCells, SurfaceMoveState* state, LevelSet* ls,
                               ScalarGrid* speed, SurfaceMoveScratch* scratch,

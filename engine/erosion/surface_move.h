@@ -168,6 +168,13 @@ SurfaceMoveResult moveSurface(const ScalarGrid& density, float dt, const AdvectS
                               const std::vector<uint8_t>* sources = nullptr,
                               const ScalarGrid* acidShare = nullptr, bool normalShift = false);
 
+// Maps now the scratch a body's surface moves grow as its moving region spreads (the
+// redistancing's slot buffers for slack x its Active bricks, room for slack x the sites a move of
+// the whole surface would find: its cells within the occupancy width), so that the first moves
+// and the first redistancing of an eroding body fault no pages in their frames. The buffers only
+// grow; nothing else changes (the moves give the same bits).
+void reserveSurfaceMove(const LevelSet& ls, float slack, SurfaceMoveScratch* scratch);
+
 // The largest |F| (m/s) on the interface cells (|phi| < h) of the Active bricks: moveSurface's
 // step 0 (0: it would return at once). `sources` as for moveSurface (may be null).
 float interfaceSpeedMax(const LevelSet& ls, const ScalarGrid& speed,

@@ -680,6 +680,12 @@ bool markCellsNextToChangedBricks(const BrickMask& mask, const std::vector<uint8
 
 }  // namespace
 
+namespace {
+// Bricks of the grid per part of updateSpeedSites (a fixed cut: the result does not depend on it
+// nor on the thread count).
+constexpr int64_t kSpeedSitePartBricks = 64;
+}  // namespace
+
 void reserveSpeedSites(float slack, SpeedSites* out) {
     SpeedSites& s = *out;
     const size_t n = size_t(double(slack) * double(s.cells.size())) + 64;
@@ -699,6 +705,26 @@ void reserveSpeedSites(float slack, SpeedSites* out) {
     touchAll(s);
     touchAll(s.next);
     touchRoom(nb, &s.next.tapped);
+    // updateSpeedSites' parts: each scans at most its bricks' sites (as many as now, with the
+    // slack) into its own arrays.
+    const int64_t gridBricks = int64_t(s.changed.size());
+    const int64_t parts = (gridBricks + kSpeedSitePartBricks - 1) / kSpeedSitePartBricks;
+    if (s.parts.size() < size_t(parts)) s.parts.resize(size_t(parts));
+    size_t slot = 0;
+    for (int64_t p = 0; p < parts; ++p) {
+        const int64_t b1 = std::min(gridBricks, (p + 1) * kSpeedSitePartBricks);
+        size_t sites = 0;
+        for (; slot < s.bricks.size() && s.bricks[slot] < b1; ++slot)
+            sites += size_t(s.begin[slot + 1] - s.begin[slot]);
+        const size_t room = size_t(double(slack) * double(sites)) + 16;
+        SpeedSites::Part& part = s.parts[size_t(p)];
+        touchRoom(room, &part.x.cells);
+        touchRoom(room, &part.x.points);
+        touchRoom(room, &part.x.normals);
+        if (mapped) touchRoom(room, &part.x.tauC);
+        if (s.keepTaps) touchRoom(room, &part.tapFrom);
+        touchRoom(size_t(kSpeedSitePartBricks), &part.pieces);
+    }
 }
 
 namespace {
@@ -795,11 +821,6 @@ void updateSpeedSitesSerial(const LevelSet& ls, const ScalarGrid* criticalShear,
     recordBuiltActive(ls, &s);
 }
 
-namespace {
-// Bricks of the grid per part of updateSpeedSites (a fixed cut: the result does not depend on it
-// nor on the thread count).
-constexpr int64_t kSpeedSitePartBricks = 64;
-}  // namespace
 
 // updateSpeedSitesSerial's loop cut into parts of the grid's bricks, found in parallel: each part
 // scans its changed and touched bricks into its own arrays (Part::x; of the taps only where each

@@ -443,6 +443,25 @@ bool faceNear(const float* out, int f, const Vec3i& dim, float near) {
 
 }  // namespace
 
+void reserveReinitScratch(int64_t slots, ReinitScratch* scratch) {
+    ReinitScratch& s = *scratch;
+    const size_t n = size_t(std::max<int64_t>(slots, 0));
+    // The buffers reinitialize's resizeSlots grows (and ifaceValue), to the same sizes.
+    auto grow = [](auto& v, size_t size) {
+        if (v.size() < size) resizeLarge(&v, size);
+    };
+    grow(s.old, n * kBrickCells);
+    grow(s.out, n * kBrickCells);
+    grow(s.fixed, n * kBrickCells);
+    grow(s.ifaceValue, n * kBrickCells);
+    grow(s.slotChange, n);
+    grow(s.slotFlags, n);
+    grow(s.dirty, n);
+    grow(s.next, n);
+    grow(s.commitRows, n);
+    grow(s.spillFaces, n);
+}
+
 void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
     thread_local ReinitScratch tScratch;
     ReinitScratch& s = scratch ? *scratch : tScratch;

@@ -107,4 +107,10 @@ struct ReinitScratch {
 // per-thread scratch.
 void reinitialize(LevelSet* ls, ReinitScratch* scratch = nullptr);
 
+// Grows (and writes once, mapping their pages) the scratch's per-slot buffers for `slots` visited
+// bricks, so that a later call visiting at most that many allocates and faults nothing: a body's
+// first redistancing otherwise maps them in its frame (the sand castle's first erosion
+// redistancing: ~40% of the page faults of its first second of erosion). The buffers only grow.
+void reserveReinitScratch(int64_t slots, ReinitScratch* scratch);
+
 }  // namespace corrode

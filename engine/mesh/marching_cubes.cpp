@@ -354,6 +354,14 @@ bool BrickMesher::prepare(const ScalarGrid& phi) {
     return true;
 }
 
+void BrickMesher::reserveSeen(int64_t bricks) {
+    constexpr size_t kCells = size_t(kB) * kB * kB;
+    const size_t room = size_t(std::max<int64_t>(bricks, 0)) * kCells, size = mSeen.size();
+    if (room <= size) return;
+    mSeen.resize(room, 0.0f);  // (written once: mapped)
+    mSeen.resize(size);
+}
+
 void BrickMesher::forgetSeen() {
     mSeenSlot.assign(size_t(mBricks.brickCount()), -1);
     mSeen.clear();

@@ -76,6 +76,10 @@ public:
     // flipped, or it is or neighbours an end of a crossed edge): the chunks a whole re-mesh would
     // change, bitwise the same mesh. The mesher keeps, for that, the cells of every brick it has
     // seen Dirty (2 KiB a brick); the first time a brick is Dirty it re-meshes its 3x3x3 block.
+    // Maps now the record of the cells it meshed (one 512-cell slot per brick that changed since
+    // the shape was new) for `bricks` bricks, so that a surface spreading over new bricks grows no
+    // buffer in its frames. Nothing else changes.
+    void reserveSeen(int64_t bricks);
     void update(LevelSet* levelSet);
     // Re-meshes around the listed changed bricks (BrickMask indices); touches no flags and reads
     // every rebuilt brick's samples.

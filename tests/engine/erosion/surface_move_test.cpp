@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -154,6 +155,43 @@ TEST(SurfaceMove, ErosionRemovesTheMassHandedToTheLiquid) {
     EXPECT_NEAR(s.state.total.erodedMass, eroded, 1e-12 * eroded);
     // The sediment enters the liquid outside the solid.
     for (const Vec3& p : ex.where) EXPECT_GT(s.ls.phi.sample(p), 0.0f);
+}
+
+// reserveSurfaceMove maps the buffers the moves and redistancings grow as the erosion spreads:
+// after it, fifteen eroding steps (a redistancing in each) allocate none of them again (their
+// data pointers stay), and the solid is bit for bit the one a scratch without the reserve gives.
+TEST(SurfaceMove, ReservedScratchGrowsNothingAndChangesNothing) {
+    const float h = 0.01f;
+    Solid plain = sphereSolid(32, h, 10.0f * h), reserved = sphereSolid(32, h, 10.0f * h);
+    int64_t surfaceCells = 0;
+    for (float v : reserved.ls.phi.data()) surfaceCells += std::abs(v) < h ? 1 : 0;
+    reserveSurfaceMove(reserved.ls, 1.5f, &reserved.scratch);
+    const SurfaceMoveScratch& rs = reserved.scratch;
+    const void* at[6] = {rs.reinit.old.data(), rs.reinit.out.data(), rs.reinit.fixed.data(),
+                         rs.reinit.ifaceValue.data(), rs.reinit.dirty.data(), rs.sites.data()};
+    const size_t siteRoom = rs.sites.capacity();
+    EXPECT_GE(siteRoom, size_t(surfaceCells));
+    const LiquidSampler liquid = uniformFlow(Vec3(1.0f, 0.0f, 0.0f), 0.01f);
+    Exchange ea, eb;
+    int redistanced = 0;
+    size_t mostSites = 0;
+    for (int step = 0; step < 15; ++step) {
+        const SurfaceMoveResult a = erodeStep(sand(), liquid, nullptr, 0.02f, &plain, &ea, 0.0f);
+        const SurfaceMoveResult b = erodeStep(sand(), liquid, nullptr, 0.02f, &reserved, &eb, 0.0f);
+        EXPECT_EQ(std::memcmp(&a.erodedMass, &b.erodedMass, sizeof(double)), 0);
+        redistanced += b.redistanced;
+        mostSites = std::max(mostSites, rs.sites.size());
+    }
+    std::printf("reserved scratch: %d redistancings, at most %zu moving sites (room %zu)\n", redistanced,
+                mostSites, siteRoom);
+    EXPECT_EQ(redistanced, 15);
+    EXPECT_GT(mostSites, size_t(0));
+    const void* now[6] = {rs.reinit.old.data(), rs.reinit.out.data(), rs.reinit.fixed.data(),
+                          rs.reinit.ifaceValue.data(), rs.reinit.dirty.data(), rs.sites.data()};
+    for (int i = 0; i < 6; ++i) EXPECT_EQ(at[i], now[i]) << "buffer " << i << " was allocated again";
+    EXPECT_EQ(std::memcmp(plain.ls.phi.data().data(), reserved.ls.phi.data().data(),
+                          sizeof(float) * size_t(plain.ls.phi.cellCount())),
+              0);
 }
 
 // A flat ground under a constant sediment concentration grows by the deposited mass, at
