@@ -9,6 +9,10 @@
 // then also gives the number of bodies (pieces).
 // Under callgrind the steps FIRST..LAST are the ones instrumented:
 //   valgrind --tool=callgrind --instr-atstart=no corrode_castle_probe 1 1 46 30 45
+// with CORRODE_PROBE_DUMP_EACH_STEP=1 one callgrind file per instrumented step. With
+// CORRODE_PROBE_TIMESTAMPS=1 each step prints "TS step seconds" (CLOCK_MONOTONIC) first, for
+// `perf record -k CLOCK_MONOTONIC` and `perf report --time A,B` over a range of steps. Each step
+// line also gives the page faults (minor) the step took.
 #include <sys/resource.h>
 #include <time.h>
 
@@ -53,11 +57,15 @@ int main(int argc, char** argv) {
     if (move > 0) world.settings.erosionMoveInterval = move;
     std::vector<double> total, cpu, fluid, ero;
     const bool dumpEachStep = std::getenv("CORRODE_PROBE_DUMP_EACH_STEP") != nullptr;  // callgrind: one file a step
+    const bool stamps = std::getenv("CORRODE_PROBE_TIMESTAMPS") != nullptr;  // CLOCK_MONOTONIC at each step's start
     for (int i = 0; i < steps; ++i) {
         if (i == first) CALLGRIND_START_INSTRUMENTATION;
         const double c0 = cpuMs();
-        timespec ts{}; clock_gettime(CLOCK_MONOTONIC, &ts);
-        if (std::getenv("PROBE_TS")) std::printf("TS %d %ld.%09ld\n", i, (long)ts.tv_sec, ts.tv_nsec);
+        if (stamps) {
+            timespec ts{};
+            clock_gettime(CLOCK_MONOTONIC, &ts);
+            std::printf("TS %d %ld.%09ld\n", i, (long)ts.tv_sec, ts.tv_nsec);
+        }
         rusage ru0{}, ru1{};
         getrusage(RUSAGE_SELF, &ru0);
         world.step(def.timeStep);
