@@ -172,7 +172,7 @@ void World::remesh(Body* body) {
     ++body->meshVersion;
     // Contact points are thinned from the mesh when a contact may need them (stepRigid).
     body->contactPointsStale = true;
-    computeBounds(body->mesh().positions, &body->localMin, &body->localMax);
+    body->mesher.bounds(&body->localMin, &body->localMax);
 }
 
 void World::refreshContactPoints(float dt) {

@@ -338,6 +338,7 @@ void BrickMesher::clear() {
     mValid = false;
     mChunks.clear();
     mCounts.clear();
+    mNonEmpty.clear();
     mMesh.clear();
     mStats = {};
 }
@@ -621,10 +622,35 @@ void BrickMesher::rebuildMarked(const ScalarGrid& phi, const BrickMask* active, 
             } else {
                 meshBrick(phi, b);
             }
-            mCounts[size_t(b)] = {mChunks[size_t(b)].vertexCount, mChunks[size_t(b)].refCount};
+            Chunk& c = mChunks[size_t(b)];
+            if (c.vertexCount > 0) {
+                Vec3 lo = c.positions[0], hi = c.positions[0];
+                for (uint32_t v = 1; v < c.vertexCount; ++v) {
+                    lo = glm::min(lo, c.positions[v]);
+                    hi = glm::max(hi, c.positions[v]);
+                }
+                c.lo = lo;
+                c.hi = hi;
+            }
+            mCounts[size_t(b)] = {c.vertexCount, c.refCount};
         }
     });
     assemble();
+}
+
+void BrickMesher::bounds(Vec3* lo, Vec3* hi) const {
+    // (min and max are exact: the chunks' boxes in any order give the box of their union)
+    bool any = false;
+    Vec3 a(0.0f), b(0.0f);
+    for (int64_t brick : mNonEmpty) {
+        const Chunk& c = mChunks[size_t(brick)];
+        if (c.vertexCount == 0) continue;
+        a = any ? glm::min(a, c.lo) : c.lo;
+        b = any ? glm::max(b, c.hi) : c.hi;
+        any = true;
+    }
+    *lo = a;
+    *hi = b;
 }
 
 void BrickMesher::assemble() {

@@ -76,16 +76,16 @@ public:
     // flipped, or it is or neighbours an end of a crossed edge): the chunks a whole re-mesh would
     // change, bitwise the same mesh. The mesher keeps, for that, the cells of every brick it has
     // seen Dirty (2 KiB a brick); the first time a brick is Dirty it re-meshes its 3x3x3 block.
-    // Maps now the record of the cells it meshed (one 512-cell slot per brick that changed since
-    // the shape was new) for `bricks` bricks, so that a surface spreading over new bricks grows no
-    // buffer in its frames. Nothing else changes.
-    void reserveSeen(int64_t bricks);
     void update(LevelSet* levelSet);
     // Re-meshes around the listed changed bricks (BrickMask indices); touches no flags and reads
     // every rebuilt brick's samples.
     void update(const ScalarGrid& phi, const std::vector<int64_t>& changedBricks);
     // Re-meshes every brick, reading all samples.
     void rebuildAll(const ScalarGrid& phi);
+    // Maps now the record of the cells it meshed (one 512-cell slot per brick that changed since
+    // the shape was new) for `bricks` bricks, so that a surface spreading over new bricks grows no
+    // buffer in its frames. Nothing else changes.
+    void reserveSeen(int64_t bricks);
     // Drops every chunk and the mesh; the next update re-meshes everything.
     void clear();
 
@@ -93,6 +93,9 @@ public:
     void setSettings(const BrickMesherSettings& settings) { mSettings = settings; }
 
     const TriMesh& mesh() const { return mMesh; }
+    // The box of mesh().positions (computeBounds' result bit for bit: (0, 0, 0) twice for an empty
+    // mesh), from the chunks' boxes, each found when its chunk was built: no pass over the mesh.
+    void bounds(Vec3* lo, Vec3* hi) const;
     const BrickMesherStats& stats() const { return mStats; }
     int64_t remeshedBrickCount() const { return mStats.remeshedBricks; }
 
@@ -100,6 +103,7 @@ private:
     // One brick's share of the mesh. Arrays only grow; the counts say how much is in use.
     struct Chunk {
         std::vector<Vec3> positions;      // owned edge vertices, then centroid vertices
+        Vec3 lo{0.0f}, hi{0.0f};          // the box of positions[0, vertexCount) (when not 0)
         std::vector<Vec3> normals;
         std::vector<uint32_t> refs;        // 3 per triangle: own vertex, or neighbour's layer slot
         std::vector<uint16_t> layerVertex; // layer slot -> vertex, for edges on the brick's

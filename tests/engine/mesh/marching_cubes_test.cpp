@@ -1,6 +1,9 @@
+#include "rigid/rigid_shape.h"
 #include "mesh/marching_cubes.h"
 
 #include <gtest/gtest.h>
+
+#include <cstring>
 
 #include <algorithm>
 #include <array>
@@ -411,7 +414,22 @@ TEST(MarchingCubesBricks, ManyRandomEditsMatchFullRemesh) {
         marchingCubes(ls.phi, &full);
         expectSameMesh(mesher.mesh(), full);
         EXPECT_TRUE(computeTopology(mesher.mesh()).closedAndOriented()) << "step " << step;
+        // The mesher's box from its chunks' boxes is the box of the whole mesh, bit for bit.
+        Vec3 lo, hi, plainLo, plainHi;
+        mesher.bounds(&lo, &hi);
+        computeBounds(mesher.mesh().positions, &plainLo, &plainHi);
+        EXPECT_EQ(std::memcmp(&lo, &plainLo, sizeof(Vec3)), 0) << "step " << step;
+        EXPECT_EQ(std::memcmp(&hi, &plainHi, sizeof(Vec3)), 0) << "step " << step;
     }
+    // An empty mesh: (0, 0, 0) twice, as computeBounds gives.
+    ls.phi.fill(1.0f);
+    ls.bricks.markDirtyCells(Vec3i(0), Vec3i(32));
+    mesher.update(&ls);
+    ASSERT_TRUE(mesher.mesh().positions.empty());
+    Vec3 lo(1.0f), hi(1.0f);
+    mesher.bounds(&lo, &hi);
+    EXPECT_EQ(lo, Vec3(0.0f));
+    EXPECT_EQ(hi, Vec3(0.0f));
 }
 
 TEST(MarchingCubesBricks, SkippingInactiveBricksMatchesReadingThem) {
