@@ -49,6 +49,18 @@ struct BrickRange {
     Vec3i lo, hi;
 };
 
+// Calls fn(x) for x = 0..len-1 of one brick row: a full row (kBrickSize cells) with a
+// constant trip count, which the compiler unrolls and vectorizes (the per-cell arithmetic is
+// the same either way: bitwise).
+template <class Fn>
+inline void forRowCells(int len, const Fn& fn) {
+    if (len == kBrickSize) {
+        for (int x = 0; x < kBrickSize; ++x) fn(x);
+    } else {
+        for (int x = 0; x < len; ++x) fn(x);
+    }
+}
+
 inline BrickRange rangeOf(const BrickMask& mask, int64_t b) {
     BrickRange r;
     mask.cellRange(b, &r.lo, &r.hi);
@@ -476,18 +488,18 @@ void ChemPass::scanBricks() {
                 const int64_t row = acid.index(lo.x, j, k);
                 const float* a = acidData + row;
                 const float* t = tempData + row;
-                for (int x = 0; x < len; ++x) {
+                forRowCells(len, [&](int x) {
                     anyAcid |= a[x] > 0.0f;
                     anyWarm |= t[x] != ta;
                     // NaN fails both comparisons, +-Inf the second.
                     bad |= !(a[x] >= 0.0f && a[x] <= kFloatMax) | !(t[x] > 0.0f && t[x] <= kFloatMax);
-                }
+                });
                 if (gasData) {
                     const float* g = gasData + row;
-                    for (int x = 0; x < len; ++x) {
+                    forRowCells(len, [&](int x) {
                         anyGas |= g[x] > 0.0f;
                         bad |= !(g[x] >= 0.0f && g[x] <= kFloatMax);
-                    }
+                    });
                 }
             }
         bool repaired = false;
@@ -550,13 +562,21 @@ void ChemPass::diffuseAcid() {
         forBricks(s.bricks, mask, [&](int64_t, int64_t b, const Vec3i& lo, const Vec3i& hi) {
             if (!(flags[size_t(b)] & kWork)) return;
             bool any = false;
+            const float* const phiData = phi.data().data();
+            const float* const tmp = s.tmp.data().data();
+            const float film = kAcidShellCells * h;
             for (int k = lo.z; k < hi.z; ++k)
-                for (int j = lo.y; j < hi.y; ++j)
-                    for (int i = lo.x; i < hi.x; ++i) {
-                        const int64_t c = acid.index(i, j, k);
-                        if (isAcidShell(phi[c], h)) acid[c] = std::max(s.tmp[c], 0.0f);
-                        any |= acid[c] > 0.0f;
-                    }
+                for (int j = lo.y; j < hi.y; ++j) {
+                    const int64_t row = acid.index(lo.x, j, k);
+                    // Branch-free: the film cells take the new value, the others keep theirs.
+                    forRowCells(hi.x - lo.x, [&](int x) {
+                        const float p = phiData[row + x];
+                        const bool shell = (p > 0.0f) & (p <= film);
+                        const float v = shell ? std::max(tmp[row + x], 0.0f) : acidData[row + x];
+                        acidData[row + x] = v;
+                        any |= v > 0.0f;
+                    });
+                }
             if (any) flags[size_t(b)] |= kHasAcid;
             else flags[size_t(b)] &= uint8_t(~kHasAcid);
         });
@@ -623,22 +643,22 @@ void ChemPass::diffuseHeat() {
                 for (int k = lo.z; k < hi.z; ++k)
                     for (int j = lo.y; j < hi.y; ++j) {
                         const int64_t row = temp.index(lo.x, j, k);
-                        for (int x = 0; x < hi.x - lo.x; ++x) {
+                        forRowCells(hi.x - lo.x, [&](int x) {
                             const float d = (tmp[row + x] - ta) * cooling;  // as in step 3
                             const float t = std::abs(d) < kIdleSnapKelvin ? ta : ta + d;
                             tempData[row + x] = t;
                             warm |= t != ta;
-                        }
+                        });
                     }
                 flags[size_t(b)] |= kCooled;
             } else {
                 for (int k = lo.z; k < hi.z; ++k)
                     for (int j = lo.y; j < hi.y; ++j) {
                         const int64_t row = temp.index(lo.x, j, k);
-                        for (int x = 0; x < hi.x - lo.x; ++x) {
+                        forRowCells(hi.x - lo.x, [&](int x) {
                             tempData[row + x] = tmp[row + x];
                             warm |= tmp[row + x] != ta;
-                        }
+                        });
                     }
             }
             if (warm) flags[size_t(b)] |= kWarm;
@@ -703,13 +723,15 @@ void ChemPass::reactInFilm() {
         if ((f & kWarm) && cooling != 1.0f && !cooled) {
             bool warm = false;
             for (int k = lo.z; k < hi.z; ++k)
-                for (int j = lo.y; j < hi.y; ++j)
-                    for (int i = lo.x; i < hi.x; ++i) {
-                        float& t = temp.at(i, j, k);
+                for (int j = lo.y; j < hi.y; ++j) {
+                    float* const row = tempData + temp.index(lo.x, j, k);
+                    forRowCells(hi.x - lo.x, [&](int x) {
+                        float& t = row[x];
                         const float d = (t - ta) * cooling;  // exact Newton cooling over dt
                         t = std::abs(d) < kSnapKelvin ? ta : ta + d;
                         warm |= t != ta;
-                    }
+                    });
+                }
             if (!warm) f &= uint8_t(~kWarm);
         }
         if (withGas && (f & kHasGas) && vent != 1.0f) {
@@ -883,10 +905,11 @@ void ChemPass::interfaceSpeed(ScalarGrid* normalSpeed) {
     const float twoH = 2.0f * phi.spacing();  // gradientAt's span
     // Trilinear sample of `reacted` at continuous index coordinates q (cell centres at integers),
     // all eight corners inside the grid.
+    // Here q >= 0 (its corners lie inside), so the truncation is floor (bitwise: float(int(x))
+    // == floor(x) for 0 <= x < 2^23), without floor's software sequence (no SSE4.1 baseline).
     auto sampleInside = [&](const Vec3& q) {
-        const Vec3 f = glm::floor(q);
-        const Vec3i c(f);
-        const Vec3 t = q - f;
+        const Vec3i c(int(q.x), int(q.y), int(q.z));
+        const Vec3 t = q - Vec3(c);
         const float* p = reacted + (c.x + sy * c.y + sz * c.z);
         const float c00 = p[0] + (p[1] - p[0]) * t.x;
         const float c10 = p[sy] + (p[sy + 1] - p[sy]) * t.x;
@@ -905,9 +928,14 @@ void ChemPass::interfaceSpeed(ScalarGrid* normalSpeed) {
     };
     forBricks(s.bricks, mask, [&](int64_t slot, int64_t b, const Vec3i& lo, const Vec3i& hi) {
         const int len = hi.x - lo.x;
+        // F cleared on the brick: a full brick's rows with a fixed-size clear (inline stores, not
+        // one memset call per row of 8 cells).
         for (int k = lo.z; k < hi.z; ++k)
-            for (int j = lo.y; j < hi.y; ++j)
-                std::memset(speedData + phi.index(lo.x, j, k), 0, size_t(len) * sizeof(float));
+            for (int j = lo.y; j < hi.y; ++j) {
+                float* const row = speedData + phi.index(lo.x, j, k);
+                if (len == kBrickSize) std::memset(row, 0, kBrickSize * sizeof(float));
+                else std::memset(row, 0, size_t(len) * sizeof(float));
+            }
         s.partialSpeed[size_t(slot)] = 0.0f;
         CellBox& fbox = s.speedBox[size_t(b)];
         fbox = CellBox{};
@@ -930,7 +958,11 @@ void ChemPass::interfaceSpeed(ScalarGrid* normalSpeed) {
                 // most of a brick's rows lie off the surface.
                 const float* row = phiData + phi.index(work.lo.x, j, k);
                 bool any = false;
-                for (int i = 0; i < nx; ++i) any |= std::abs(row[i]) < h;
+                if (nx == kBrickSize) {
+                    for (int i = 0; i < kBrickSize; ++i) any |= std::abs(row[i]) < h;
+                } else {
+                    for (int i = 0; i < nx; ++i) any |= std::abs(row[i]) < h;
+                }
                 if (!any) continue;
                 const bool innerJK = j > 0 && k > 0 && j + 1 < n.y && k + 1 < n.z;
                 const bool farJK = j >= kSpeedReachCells && k >= kSpeedReachCells &&
@@ -1179,10 +1211,30 @@ double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* sc
     // Count, then fill per brick at fixed offsets, so the move list is in brick order whatever
     // the thread count.
     forBricks(s.carryBricks, mask, [&](int64_t slot, int64_t, const Vec3i& lo, const Vec3i& hi) {
+        // orphan(c) for every cell, branch-free per row (the same count).
         int64_t count = 0;
+        const float* const acidData = chem->acid.data().data();
+        const float* const gasData = withGas ? chem->gas.data().data() : nullptr;
+        const float* const phiData = after.phi.data().data();
+        const float film = kAcidShellCells * h;
         for (int k = lo.z; k < hi.z; ++k)
-            for (int j = lo.y; j < hi.y; ++j)
-                for (int i = lo.x; i < hi.x; ++i) count += orphan(after.phi.index(i, j, k));
+            for (int j = lo.y; j < hi.y; ++j) {
+                const int64_t row = after.phi.index(lo.x, j, k);
+                const float* const a = acidData + row;
+                const float* const p = phiData + row;
+                int rowCount = 0;
+                if (gasData) {
+                    const float* const g = gasData + row;
+                    forRowCells(hi.x - lo.x, [&](int x) {
+                        rowCount += int((a[x] > 0.0f) | (g[x] > 0.0f)) & int(!((p[x] > 0.0f) & (p[x] <= film)));
+                    });
+                } else {
+                    forRowCells(hi.x - lo.x, [&](int x) {
+                        rowCount += int(a[x] > 0.0f) & int(!((p[x] > 0.0f) & (p[x] <= film)));
+                    });
+                }
+                count += rowCount;
+            }
         s.carryCount[size_t(slot) + 1] = count;
     });
     for (int64_t slot = 0; slot < slots; ++slot) s.carryCount[size_t(slot) + 1] += s.carryCount[size_t(slot)];
@@ -1198,6 +1250,7 @@ double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* sc
     s.moveTo.resize(size_t(moves));
     forBricks(s.carryBricks, mask, [&](int64_t slot, int64_t, const Vec3i& lo, const Vec3i& hi) {
         int64_t m = s.carryCount[size_t(slot)];
+        if (m == s.carryCount[size_t(slot) + 1]) return;  // no orphan in this brick (counted above)
         for (int k = lo.z; k < hi.z; ++k)
             for (int j = lo.y; j < hi.y; ++j)
                 for (int i = lo.x; i < hi.x; ++i) {
