@@ -61,6 +61,15 @@ inline void forRowCells(int len, const Fn& fn) {
     }
 }
 
+// True when one of the row's len cells (phi from row) is a film cell (isAcidShell), branch-free
+// (vectorized for a full row): the film passes skip the rows without one.
+inline bool rowHasFilm(const float* row, int len, float h) {
+    const float film = kAcidShellCells * h;
+    bool any = false;
+    forRowCells(len, [&](int x) { any |= (row[x] > 0.0f) & (row[x] <= film); });
+    return any;
+}
+
 inline BrickRange rangeOf(const BrickMask& mask, int64_t b) {
     BrickRange r;
     mask.cellRange(b, &r.lo, &r.hi);
@@ -543,8 +552,10 @@ void ChemPass::diffuseAcid() {
         markWork(mask, &s, kHasAcid);
         forBricks(s.bricks, mask, [&](int64_t, int64_t b, const Vec3i& lo, const Vec3i& hi) {
             if (!(flags[size_t(b)] & kWork)) return;
+            const float* const phiData = phi.data().data();
             for (int k = lo.z; k < hi.z; ++k)
-                for (int j = lo.y; j < hi.y; ++j)
+                for (int j = lo.y; j < hi.y; ++j) {
+                    if (!rowHasFilm(phiData + acid.index(lo.x, j, k), hi.x - lo.x, h)) continue;
                     for (int i = lo.x; i < hi.x; ++i) {
                         const int64_t c = acid.index(i, j, k);
                         if (!isAcidShell(phi[c], h)) continue;
@@ -558,6 +569,7 @@ void ChemPass::diffuseAcid() {
                         if (k + 1 < n.z && isAcidShell(phi[c + sz], h)) sum += acid[c + sz] - ac;
                         s.tmp[c] = ac + alpha * sum;
                     }
+                }
         });
         forBricks(s.bricks, mask, [&](int64_t, int64_t b, const Vec3i& lo, const Vec3i& hi) {
             if (!(flags[size_t(b)] & kWork)) return;
@@ -615,6 +627,12 @@ void ChemPass::diffuseHeat() {
                 for (int j = lo.y; j < hi.y; ++j) {
                     const bool inY0 = j > lo.y || y0, inY1 = j + 1 < hi.y || y1;
                     const bool inZ0 = k > lo.z || z0, inZ1 = k + 1 < hi.z || z1;
+                    const int64_t row = temp.index(lo.x, j, k);
+                    if (!rowHasFilm(phiData + row, hi.x - lo.x, h)) {
+                        // No film cell: every cell keeps its temperature (as below, cell by cell).
+                        forRowCells(hi.x - lo.x, [&](int x) { tmp[row + x] = tempData[row + x]; });
+                        continue;
+                    }
                     for (int i = lo.x; i < hi.x; ++i) {
                         const int64_t c = temp.index(i, j, k);
                         const float tc = tempData[c];

@@ -133,6 +133,20 @@ void smoothSpeed(const LevelSet& ls, float radius, CorrosionScratch* sc) {
     for (const auto& [c, f] : keep) s.speed[c] += f;
 }
 
+// True when pred(x) holds for one of the row's len cells: a full row (kBrickSize cells) with a
+// constant trip count and no branch, which the compiler vectorizes; the rows where it is false
+// are skipped by the mass sums below (their cells would all be passed by the same test).
+template <class Pred>
+inline bool anyInRow(int len, const Pred& pred) {
+    bool any = false;
+    if (len == kBrickSize) {
+        for (int x = 0; x < kBrickSize; ++x) any |= pred(x);
+    } else {
+        for (int x = 0; x < len; ++x) any |= pred(x);
+    }
+    return any;
+}
+
 // Copies phi on the given bricks from src to dst (same shape).
 void copyBricks(const std::vector<int64_t>& bricks, const BrickMask& mask, const ScalarGrid& src,
                 ScalarGrid* dst) {
@@ -271,8 +285,11 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
         // First-order mass change of advecting by F for dt: sum rho delta(phi) h^3 F dt.
         return sumBricks(s.moving, mask, &s.partial, [&](const Vec3i& lo, const Vec3i& hi) {
             double m = 0.0;
+            const float* const phiData = phiNow.data().data();
             for (int k = lo.z; k < hi.z; ++k)
-                for (int j = lo.y; j < hi.y; ++j)
+                for (int j = lo.y; j < hi.y; ++j) {
+                    const float* const row = phiData + phiNow.index(lo.x, j, k);
+                    if (!anyInRow(hi.x - lo.x, [&](int x) { return std::abs(row[x]) < deltaWidth; })) continue;
                     for (int i = lo.x; i < hi.x; ++i) {
                         const int64_t c = phiNow.index(i, j, k);
                         // surfaceDelta is 0 from kOccupancyWidthCells h on: most band cells
@@ -285,6 +302,7 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
                         const float rho = density[c] > 0.0f ? density[c] : material.density;
                         m += double(rho) * double(d) * double(f);
                     }
+                }
             return m;
         }) * cellVolume * double(dt);
     };
@@ -395,8 +413,15 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
         result.measuredMass =
             sumBricks(changed, s.before.bricks, &s.partial, [&](const Vec3i& lo, const Vec3i& hi) {
                 double m = 0.0;
+                const float* const beforeData = before.data().data();
+                const float* const afterData = ls->phi.data().data();
                 for (int k = lo.z; k < hi.z; ++k)
-                    for (int j = lo.y; j < hi.y; ++j)
+                    for (int j = lo.y; j < hi.y; ++j) {
+                        const int64_t row = before.index(lo.x, j, k);
+                        const float* const b0 = beforeData + row;
+                        const float* const b1 = afterData + row;
+                        // (p0 != p1 with NaN is true, as the cell test's p0 == p1 is false.)
+                        if (!anyInRow(hi.x - lo.x, [&](int x) { return b0[x] != b1[x]; })) continue;
                         for (int i = lo.x; i < hi.x; ++i) {
                             const int64_t c = before.index(i, j, k);
                             const float p0 = before[c], p1 = ls->phi[c];
@@ -405,6 +430,7 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
                             if (dw == 0.0f) continue;
                             m += double(density[c]) * double(dw);
                         }
+                    }
                 return m;
             }) * cellVolume;
         ledger->step.geometryMassRemoved = result.measuredMass;
