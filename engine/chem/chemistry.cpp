@@ -699,7 +699,13 @@ void ChemPass::reactInFilm() {
         if (f & kHasAcid) {
             bool anyAcid = false;
             for (int k = lo.z; k < hi.z; ++k)
-                for (int j = lo.y; j < hi.y; ++j)
+                for (int j = lo.y; j < hi.y; ++j) {
+                    // Rows without acid are passed by one branch-free test (their cells would all
+                    // be passed by a0 <= 0 below).
+                    const float* const arow = acidData + acid.index(lo.x, j, k);
+                    bool rowAcid = false;
+                    forRowCells(hi.x - lo.x, [&](int x) { rowAcid |= !(arow[x] <= 0.0f); });
+                    if (!rowAcid) continue;
                     for (int i = lo.x; i < hi.x; ++i) {
                         const int64_t c = acid.index(i, j, k);
                         const float a0 = acid[c];
@@ -734,6 +740,7 @@ void ChemPass::reactInFilm() {
                         if (withGas) f |= kHasGas;
                         box.add(i, j, k);
                     }
+                }
             if (!anyAcid) f &= uint8_t(~kHasAcid);
         }
         const bool cooled = (f & kCooled) != 0;
