@@ -6,6 +6,7 @@
 #include <limits>
 #include <sstream>
 
+#include "chem/film_rows.h"
 #include "core/assert.h"
 #include "core/parallel.h"
 
@@ -65,9 +66,50 @@ inline void forRowCells(int len, const Fn& fn) {
 // (vectorized for a full row): the film passes skip the rows without one.
 inline bool rowHasFilm(const float* row, int len, float h) {
     const float film = kAcidShellCells * h;
+    if (len == kBrickSize) return filmBits8(row, film) != 0;
     bool any = false;
-    forRowCells(len, [&](int x) { any |= (row[x] > 0.0f) & (row[x] <= film); });
+    for (int x = 0; x < len; ++x) any |= (row[x] > 0.0f) & (row[x] <= film);
     return any;
+}
+
+// The film stencil of steps 1 and 2 on one full row (kBrickSize cells from v, index c0 = 0):
+// for each film cell x (bit x of m.c), out[x] = v[x] + alpha sum of (v[nb] - v[x]) over the
+// neighbours in the order -x, +x, -y, +y, -z, +z whose bit is set in their mask (the cell next
+// to x along that direction is a film cell the stencil may use): the same sums, in the same
+// order, as the cell-by-cell loops.
+struct FilmRowMasks {
+    uint32_t c = 0, xm = 0, xp = 0, ym = 0, yp = 0, zm = 0, zp = 0;
+};
+inline void filmStencilRow8(const float* v, float* out, int64_t sy, int64_t sz, const FilmRowMasks& m,
+                            float alpha) {
+    for (int x = 0; x < kBrickSize; ++x) {
+        if (!((m.c >> x) & 1u)) continue;
+        const float vc = v[x];
+        float sum = 0.0f;
+        if ((m.xm >> x) & 1u) sum += v[x - 1] - vc;
+        if ((m.xp >> x) & 1u) sum += v[x + 1] - vc;
+        if ((m.ym >> x) & 1u) sum += v[x - sy] - vc;
+        if ((m.yp >> x) & 1u) sum += v[x + sy] - vc;
+        if ((m.zm >> x) & 1u) sum += v[x - sz] - vc;
+        if ((m.zp >> x) & 1u) sum += v[x + sz] - vc;
+        out[x] = vc + alpha * sum;
+    }
+}
+
+// The masks of filmStencilRow8 for the row at phi + row: mc its film cells (not 0), the x
+// neighbours past the row's ends used when xLo / xHi, the rows at -y, +y, -z, +z when their flag.
+inline FilmRowMasks filmRowMasks(const float* phi, int64_t row, int64_t sy, int64_t sz, uint32_t mc,
+                                 float film, bool xLo, bool xHi, bool yLo, bool yHi, bool zLo, bool zHi) {
+    auto shell = [&](float p) { return p > 0.0f && p <= film; };
+    FilmRowMasks m;
+    m.c = mc;
+    m.xm = ((mc << 1) | uint32_t(xLo && shell(phi[row - 1]))) & 0xFFu;
+    m.xp = (mc >> 1) | (uint32_t(xHi && shell(phi[row + kBrickSize])) << (kBrickSize - 1));
+    m.ym = yLo ? filmBits8(phi + row - sy, film) : 0u;
+    m.yp = yHi ? filmBits8(phi + row + sy, film) : 0u;
+    m.zm = zLo ? filmBits8(phi + row - sz, film) : 0u;
+    m.zp = zHi ? filmBits8(phi + row + sz, film) : 0u;
+    return m;
 }
 
 inline BrickRange rangeOf(const BrickMask& mask, int64_t b) {
@@ -553,9 +595,21 @@ void ChemPass::diffuseAcid() {
         forBricks(s.bricks, mask, [&](int64_t, int64_t b, const Vec3i& lo, const Vec3i& hi) {
             if (!(flags[size_t(b)] & kWork)) return;
             const float* const phiData = phi.data().data();
+            const float film = kAcidShellCells * h;
+            float* const tmp = s.tmp.data().data();
             for (int k = lo.z; k < hi.z; ++k)
                 for (int j = lo.y; j < hi.y; ++j) {
-                    if (!rowHasFilm(phiData + acid.index(lo.x, j, k), hi.x - lo.x, h)) continue;
+                    const int64_t row = acid.index(lo.x, j, k);
+                    if (hi.x - lo.x == kBrickSize) {
+                        // A full row: the film cells by bit masks (neighbours within the grid).
+                        const uint32_t mc = filmBits8(phiData + row, film);
+                        if (mc == 0) continue;
+                        const FilmRowMasks m = filmRowMasks(phiData, row, sy, sz, mc, film, lo.x > 0, hi.x < n.x,
+                                                            j > 0, j + 1 < n.y, k > 0, k + 1 < n.z);
+                        filmStencilRow8(acidData + row, tmp + row, sy, sz, m, alpha);
+                        continue;
+                    }
+                    if (!rowHasFilm(phiData + row, hi.x - lo.x, h)) continue;
                     for (int i = lo.x; i < hi.x; ++i) {
                         const int64_t c = acid.index(i, j, k);
                         if (!isAcidShell(phi[c], h)) continue;
@@ -581,6 +635,10 @@ void ChemPass::diffuseAcid() {
                 for (int j = lo.y; j < hi.y; ++j) {
                     const int64_t row = acid.index(lo.x, j, k);
                     // Branch-free: the film cells take the new value, the others keep theirs.
+                    if (hi.x - lo.x == kBrickSize) {
+                        any |= acidCommitRow8(phiData + row, tmp + row, acidData + row, film);
+                        continue;
+                    }
                     forRowCells(hi.x - lo.x, [&](int x) {
                         const float p = phiData[row + x];
                         const bool shell = (p > 0.0f) & (p <= film);
@@ -623,11 +681,23 @@ void ChemPass::diffuseHeat() {
             const bool z0 = faceActive(2, -1), z1 = faceActive(2, 1);
             float* const tmp = s.tmp.data().data();
             const float* const phiData = phi.data().data();
+            const float film = kAcidShellCells * h;
             for (int k = lo.z; k < hi.z; ++k)
                 for (int j = lo.y; j < hi.y; ++j) {
                     const bool inY0 = j > lo.y || y0, inY1 = j + 1 < hi.y || y1;
                     const bool inZ0 = k > lo.z || z0, inZ1 = k + 1 < hi.z || z1;
                     const int64_t row = temp.index(lo.x, j, k);
+                    if (hi.x - lo.x == kBrickSize) {
+                        // A full row: every cell keeps its temperature, then the film cells take
+                        // the stencil's (by bit masks; neighbours across a face where it is Active).
+                        std::memcpy(tmp + row, tempData + row, kBrickSize * sizeof(float));
+                        const uint32_t mc = filmBits8(phiData + row, film);
+                        if (mc == 0) continue;
+                        const FilmRowMasks m =
+                            filmRowMasks(phiData, row, sy, sz, mc, film, x0, x1, inY0, inY1, inZ0, inZ1);
+                        filmStencilRow8(tempData + row, tmp + row, sy, sz, m, alpha);
+                        continue;
+                    }
                     if (!rowHasFilm(phiData + row, hi.x - lo.x, h)) {
                         // No film cell: every cell keeps its temperature (as below, cell by cell).
                         forRowCells(hi.x - lo.x, [&](int x) { tmp[row + x] = tempData[row + x]; });
@@ -657,10 +727,16 @@ void ChemPass::diffuseHeat() {
             if (!(flags[size_t(b)] & kWork)) return;
             bool warm = false;
             const float* const tmp = s.tmp.data().data();
+            float taRow[kBrickSize];
+            std::fill_n(taRow, kBrickSize, ta);
             if (coolHere && !(flags[size_t(b)] & kHasAcid)) {
                 for (int k = lo.z; k < hi.z; ++k)
                     for (int j = lo.y; j < hi.y; ++j) {
                         const int64_t row = temp.index(lo.x, j, k);
+                        if (hi.x - lo.x == kBrickSize) {
+                            warm |= coolRow8(tmp + row, tempData + row, ta, cooling, kIdleSnapKelvin);
+                            continue;
+                        }
                         forRowCells(hi.x - lo.x, [&](int x) {
                             const float d = (tmp[row + x] - ta) * cooling;  // as in step 3
                             const float t = std::abs(d) < kIdleSnapKelvin ? ta : ta + d;
@@ -673,6 +749,11 @@ void ChemPass::diffuseHeat() {
                 for (int k = lo.z; k < hi.z; ++k)
                     for (int j = lo.y; j < hi.y; ++j) {
                         const int64_t row = temp.index(lo.x, j, k);
+                        if (hi.x - lo.x == kBrickSize) {
+                            std::memcpy(tempData + row, tmp + row, kBrickSize * sizeof(float));
+                            warm |= notEqualBits8(tmp + row, taRow) != 0;
+                            continue;
+                        }
                         forRowCells(hi.x - lo.x, [&](int x) {
                             tempData[row + x] = tmp[row + x];
                             warm |= tmp[row + x] != ta;
@@ -704,7 +785,8 @@ void ChemPass::reactInFilm() {
                     // be passed by a0 <= 0 below).
                     const float* const arow = acidData + acid.index(lo.x, j, k);
                     bool rowAcid = false;
-                    forRowCells(hi.x - lo.x, [&](int x) { rowAcid |= !(arow[x] <= 0.0f); });
+                    if (hi.x - lo.x == kBrickSize) rowAcid = notNonPositiveBits8(arow) != 0;
+                    else forRowCells(hi.x - lo.x, [&](int x) { rowAcid |= !(arow[x] <= 0.0f); });
                     if (!rowAcid) continue;
                     for (int i = lo.x; i < hi.x; ++i) {
                         const int64_t c = acid.index(i, j, k);
@@ -750,6 +832,10 @@ void ChemPass::reactInFilm() {
             for (int k = lo.z; k < hi.z; ++k)
                 for (int j = lo.y; j < hi.y; ++j) {
                     float* const row = tempData + temp.index(lo.x, j, k);
+                    if (hi.x - lo.x == kBrickSize) {
+                        warm |= coolRow8(row, row, ta, cooling, kSnapKelvin);  // in place
+                        continue;
+                    }
                     forRowCells(hi.x - lo.x, [&](int x) {
                         float& t = row[x];
                         const float d = (t - ta) * cooling;  // exact Newton cooling over dt
@@ -984,7 +1070,7 @@ void ChemPass::interfaceSpeed(ScalarGrid* normalSpeed) {
                 const float* row = phiData + phi.index(work.lo.x, j, k);
                 bool any = false;
                 if (nx == kBrickSize) {
-                    for (int i = 0; i < kBrickSize; ++i) any |= std::abs(row[i]) < h;
+                    any = absLessBits8(row, h) != 0;
                 } else {
                     for (int i = 0; i < nx; ++i) any |= std::abs(row[i]) < h;
                 }
@@ -1248,7 +1334,9 @@ double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* sc
                 const float* const a = acidData + row;
                 const float* const p = phiData + row;
                 int rowCount = 0;
-                if (gasData) {
+                if (hi.x - lo.x == kBrickSize) {
+                    rowCount = orphanCount8(a, gasData ? gasData + row : nullptr, p, film);
+                } else if (gasData) {
                     const float* const g = gasData + row;
                     forRowCells(hi.x - lo.x, [&](int x) {
                         rowCount += int((a[x] > 0.0f) | (g[x] > 0.0f)) & int(!((p[x] > 0.0f) & (p[x] <= film)));

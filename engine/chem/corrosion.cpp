@@ -7,6 +7,7 @@
 #include <utility>
 #include <vector>
 
+#include "chem/film_rows.h"
 #include "core/assert.h"
 #include "core/parallel.h"
 
@@ -289,7 +290,9 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
             for (int k = lo.z; k < hi.z; ++k)
                 for (int j = lo.y; j < hi.y; ++j) {
                     const float* const row = phiData + phiNow.index(lo.x, j, k);
-                    if (!anyInRow(hi.x - lo.x, [&](int x) { return std::abs(row[x]) < deltaWidth; })) continue;
+                    if (hi.x - lo.x == kBrickSize ? absLessBits8(row, deltaWidth) == 0
+                                                  : !anyInRow(hi.x - lo.x, [&](int x) { return std::abs(row[x]) < deltaWidth; }))
+                        continue;
                     for (int i = lo.x; i < hi.x; ++i) {
                         const int64_t c = phiNow.index(i, j, k);
                         // surfaceDelta is 0 from kOccupancyWidthCells h on: most band cells
@@ -421,7 +424,9 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
                         const float* const b0 = beforeData + row;
                         const float* const b1 = afterData + row;
                         // (p0 != p1 with NaN is true, as the cell test's p0 == p1 is false.)
-                        if (!anyInRow(hi.x - lo.x, [&](int x) { return b0[x] != b1[x]; })) continue;
+                        if (hi.x - lo.x == kBrickSize ? notEqualBits8(b0, b1) == 0
+                                                      : !anyInRow(hi.x - lo.x, [&](int x) { return b0[x] != b1[x]; }))
+                            continue;
                         for (int i = lo.x; i < hi.x; ++i) {
                             const int64_t c = before.index(i, j, k);
                             const float p0 = before[c], p1 = ls->phi[c];

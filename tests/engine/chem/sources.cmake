@@ -5,4 +5,5 @@ list(APPEND CORRODE_ENGINE_TESTS
   engine/chem/convergence_test.cpp
   engine/chem/normal_shift_test.cpp
   engine/chem/wall_cut_shape_test.cpp
+  engine/chem/film_rows_test.cpp
 )
