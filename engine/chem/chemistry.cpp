@@ -82,8 +82,14 @@ struct FilmRowMasks {
 };
 inline void filmStencilRow8(const float* v, float* out, int64_t sy, int64_t sz, const FilmRowMasks& m,
                             float alpha) {
-    for (int x = 0; x < kBrickSize; ++x) {
-        if (!((m.c >> x) & 1u)) continue;
+    // The film cells in increasing x, by their bits (each cell's update reads only v).
+    for (uint32_t bits = m.c; bits != 0; bits &= bits - 1) {
+#if defined(__GNUC__)
+        const int x = __builtin_ctz(bits);
+#else
+        int x = 0;
+        while (!((bits >> x) & 1u)) ++x;
+#endif
         const float vc = v[x];
         float sum = 0.0f;
         if ((m.xm >> x) & 1u) sum += v[x - 1] - vc;
