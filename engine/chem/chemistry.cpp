@@ -1043,16 +1043,25 @@ void ChemPass::interfaceSpeed(ScalarGrid* normalSpeed) {
             return s.reacted.sample(shape.origin + (q + 0.5f) * h);  // clamped at the border
         return sampleInside(q);
     };
+    // Speed tracking (ChemScratch::trackSpeed): a brick whose F is known to be 0 is not cleared.
+    const bool tracked = s.trackSpeed && s.speedTrackedData == speedData &&
+                         s.speedMayHold.size() == size_t(brickCount);
+    if (!tracked) s.speedMayHold.assign(size_t(brickCount), 1);  // unknown: every brick may hold F
+    s.speedTrackedData = s.trackSpeed ? speedData : nullptr;
     forBricks(s.bricks, mask, [&](int64_t slot, int64_t b, const Vec3i& lo, const Vec3i& hi) {
         const int len = hi.x - lo.x;
+        const bool clear = s.speedMayHold[size_t(b)] != 0;
+        s.speedMayHold[size_t(b)] = 0;  // set again below when F > 0 is written
         // F cleared on the brick: a full brick's rows with a fixed-size clear (inline stores, not
         // one memset call per row of 8 cells).
-        for (int k = lo.z; k < hi.z; ++k)
-            for (int j = lo.y; j < hi.y; ++j) {
-                float* const row = speedData + phi.index(lo.x, j, k);
-                if (len == kBrickSize) std::memset(row, 0, kBrickSize * sizeof(float));
-                else std::memset(row, 0, size_t(len) * sizeof(float));
-            }
+        if (clear) {
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j) {
+                    float* const row = speedData + phi.index(lo.x, j, k);
+                    if (len == kBrickSize) std::memset(row, 0, kBrickSize * sizeof(float));
+                    else std::memset(row, 0, size_t(len) * sizeof(float));
+                }
+        }
         s.partialSpeed[size_t(slot)] = 0.0f;
         CellBox& fbox = s.speedBox[size_t(b)];
         fbox = CellBox{};
@@ -1119,6 +1128,7 @@ void ChemPass::interfaceSpeed(ScalarGrid* normalSpeed) {
                 }
             }
         s.partialSpeed[size_t(slot)] = maxF;
+        if (!fbox.empty()) s.speedMayHold[size_t(b)] = 1;
     });
 }
 
@@ -1164,6 +1174,19 @@ void ChemPass::finish() {
 }
 
 }  // namespace
+
+void markSpeedActive(const BrickMask& mask, ChemScratch* scratch) {
+    if (scratch->speedMayHold.size() != size_t(mask.brickCount())) return dropSpeedTracking(scratch);
+    for (int64_t b = 0; b < mask.brickCount(); ++b)
+        if (mask.active(b)) scratch->speedMayHold[size_t(b)] = 1;
+}
+
+void markSpeedBricks(const std::vector<int64_t>& bricks, ChemScratch* scratch) {
+    for (int64_t b : bricks) {
+        if (b < 0 || size_t(b) >= scratch->speedMayHold.size()) return dropSpeedTracking(scratch);
+        scratch->speedMayHold[size_t(b)] = 1;
+    }
+}
 
 void prepareChemScratch(const LevelSet& ls, ScalarGrid* normalSpeed, ChemScratch* scratch) {
     ChemScratch& s = *scratch;

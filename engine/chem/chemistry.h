@@ -343,7 +343,22 @@ struct ChemScratch {
     std::vector<int64_t> carryBricks;
     std::vector<int64_t> carryCount;   // per carry brick: moves
     std::vector<int64_t> moveFrom, moveTo;  // cell indices
+    // Speed tracking (opt-in, issue 23: the F clear of step 4 on every Active brick was ~7 MB a
+    // step at 256 cells): with trackSpeed set by the caller, step 4 clears F only on the Active
+    // bricks flagged in speedMayHold (those whose F may be non-zero), for the speed grid whose
+    // storage was at speedTrackedData; any other grid (or trackSpeed off) clears every Active
+    // brick, as before. The caller then flags every brick it writes F on (markSpeedActive,
+    // markSpeedBricks) or drops the tracking (dropSpeedTracking) before the next call.
+    bool trackSpeed = false;
+    std::vector<uint8_t> speedMayHold;  // per brick of the grid
+    const float* speedTrackedData = nullptr;
 };
+
+// Speed tracking (ChemScratch::trackSpeed): F may now be non-zero on every Active brick of
+// `mask` / on `bricks`; or on any brick (the tracking dropped: the next step 4 clears all).
+void markSpeedActive(const BrickMask& mask, ChemScratch* scratch);
+void markSpeedBricks(const std::vector<int64_t>& bricks, ChemScratch* scratch);
+inline void dropSpeedTracking(ChemScratch* scratch) { scratch->speedTrackedData = nullptr; }
 
 // One chemistry step of dt seconds (section 5.3), in this order:
 //  1. acid diffusion in the film (explicit, sub-stepped under the stability limit D dt/h^2 <= 1/6),

@@ -183,7 +183,9 @@ ChemStepResult acidSpeed(const Material& material, const ChemistrySettings& sett
     s.bricks.clear();
     for (int64_t b = 0; b < ls.bricks.brickCount(); ++b)
         if (ls.bricks.active(b)) s.bricks.push_back(b);
-    // 1. Chemistry.
+    // 1. Chemistry. F is cleared only where it may be non-zero (ChemScratch::trackSpeed): the
+    //    surface moves below flag every brick they write F on.
+    s.chem.trackSpeed = true;
     return stepChemistry(material, settings, density, ls, dt, chem, &s.speed, &s.chem, ledger);
 }
 
@@ -311,9 +313,13 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
     };
     {
         ScopedTimer timer(&prof.advect);
-        if (settings.speedSmoothing > 0.0f) smoothSpeed(*ls, settings.speedSmoothing, &s);
-        // 2. Extend F along the normals over the band.
+        if (settings.speedSmoothing > 0.0f) {
+            smoothSpeed(*ls, settings.speedSmoothing, &s);
+            dropSpeedTracking(&s.chem);  // (writes around the sources, on any brick)
+        }
+        // 2. Extend F along the normals over the band (it writes the Active bricks).
         extendSpeed(*ls, &s.speed, &s.reinit);
+        markSpeedActive(mask, &s.chem);
         // 3. Normalise to the target mass.
         const double predicted = predictedMass();
         const double scale = acidMassScale(settings, *ledger, predicted, &result.targetMass);
@@ -341,6 +347,7 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
                             }
                 }
             });
+            markSpeedBricks(s.moving, &s.chem);
             // 4. Move the surface: phi_t = F |grad phi|.
             AdvectSettings adv = advectSettings;
             // With normalShift every acid step moves by phi += F dt (one pass, exact for the
@@ -363,6 +370,7 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
             // With the clamp in metres F is extended again after each re-track, so every shift
             // moves the band around the surface as it then stands.
             const bool reextend = settings.maxSurfaceSpeed > 0.0f && adv.scheme == AdvectScheme::NormalShift;
+            if (reextend) dropSpeedTracking(&s.chem);  // (extended again on the re-tracked bricks)
             result.advect = advectNormal(s.speed, dt, adv, ls, &s.advect, reextend ? &s.speed : nullptr);
             s.advect.reinit.held.clear();
         }
@@ -460,6 +468,7 @@ void moveSharedSurface(const Material& material, const ChemistrySettings& settin
     const float w = ls->bandWidth();
     const BrickMask& mask = ls->bricks;
     ScalarGrid& acidF = s.speed;
+    dropSpeedTracking(&s.chem);  // F is written over the band (and by moveSurface): all cleared next
     ScalarGrid& F = *second.speed;
     const float ts = second.timeScale;
     // Calls fn(c) for every cell of the Active bricks of the step's start (s.bricks, acidSpeed's).

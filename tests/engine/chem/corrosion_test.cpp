@@ -398,7 +398,7 @@ TEST(ChemCorrosion, AStrongStepIsOneShiftOfAtMostTheBandLessOneCell) {
     const int n = 40;
     const float h = 0.01f;
     Material mat;
-    mat.arrheniusA = 1e5f;  // 100 times the default: the acid eats several cells a step
+    mat.arrheniusA = 1e7f;  // each deposit reacts within its first step  // 100 times the default: the acid eats several cells a step
     ChemistrySettings set;
     Solid s = sphereSolid(n, h, 12.4f * h, mat, set);
     const Vec3 c(0.5f * n * h);
@@ -440,7 +440,7 @@ TEST(ChemCorrosion, AStrongShotGivesTheSameBitsOnOneAndTwoThreads) {
     const int n = 40;
     const float h = 0.01f;
     Material mat;
-    mat.arrheniusA = 1e5f;
+    mat.arrheniusA = 1e7f;  // each deposit reacts within its first step
     ChemistrySettings set;
     auto run = [&](int threads) {
         ScopedThreadCount count(threads);
@@ -523,6 +523,49 @@ TEST(ChemCorrosion, KeptFlagsGiveTheSameRunAsFullScans) {
     EXPECT_TRUE(bitwiseEqual(a.chem.temperature, b.chem.temperature));
     EXPECT_TRUE(bitwiseEqual(a.chem.gas, b.chem.gas));
     EXPECT_EQ(a.ledger.total.metalRemoved, b.ledger.total.metalRemoved);
+}
+
+// Step 4 clears F only on the bricks where it may be non-zero (ChemScratch::trackSpeed, set by
+// corrodeSolid; the surface move flags the bricks it extends F over): dropping the tracking
+// before every step clears every Active brick, as before. Both must give bitwise the same run,
+// with deposits at three places in turn (acid leaving bricks whose F was extended) and the
+// surface moving (the restricted steps: F extended over part of the band).
+TEST(ChemCorrosion, SpeedTrackingGivesTheSameRunAsClearingEveryBrick) {
+    const int n = 48;
+    const float h = 0.01f;
+    Material mat;
+    mat.arrheniusA = 1e7f;  // each deposit reacts within its first step
+    ChemistrySettings set;
+    auto run = [&](bool clearAll) {
+        Solid s = sphereSolid(n, h, 15.4f * h, mat, set);
+        const Vec3 c(0.5f * n * h);
+        int64_t kept = 0;
+        for (int i = 0; i < 45; ++i) {
+            // A fast reaction: each deposit is used up within a few steps while the next one,
+            // a few cells away, moves the bricks around the spent one.
+            const Vec3 up = glm::normalize(Vec3(float(i % 3) - 1.0f, 4.0f, float(i % 5) - 2.0f));
+            if (i % 5 == 0) depositAcid(c + 15.4f * h * up, 3.0f * h, 0.3, s.ls, &s.chem, &s.ledger);
+            if (i == 20) depositAcid(c - Vec3(15.4f * h, 0, 0), 3.0f * h, 0.5, s.ls, &s.chem, &s.ledger);
+            if (clearAll) dropSpeedTracking(&s.scratch.chem);
+            step(mat, set, &s);
+            if (!clearAll && s.scratch.chem.speedTrackedData != nullptr)
+                for (int64_t b = 0; b < s.ls.bricks.brickCount(); ++b)
+                    kept += s.ls.bricks.active(b) && s.scratch.chem.speedMayHold[size_t(b)] == 0;
+        }
+        if (!clearAll) {
+            EXPECT_GT(kept, 0) << "the tracking never spared a brick";
+        }
+        return s;
+    };
+    const Solid a = run(false);
+    const Solid b = run(true);
+    EXPECT_GT(a.ledger.total.metalRemoved, 0.0);
+    EXPECT_TRUE(bitwiseEqual(a.ls.phi, b.ls.phi));
+    EXPECT_TRUE(bitwiseEqual(a.chem.acid, b.chem.acid));
+    EXPECT_TRUE(bitwiseEqual(a.chem.temperature, b.chem.temperature));
+    EXPECT_TRUE(bitwiseEqual(a.chem.gas, b.chem.gas));
+    EXPECT_EQ(a.ledger.total.metalRemoved, b.ledger.total.metalRemoved);
+    EXPECT_EQ(a.ledger.massDebt, b.ledger.massDebt);
 }
 
 // Listed writes (ChemGrids::writtenBricks: depositAcid, noteListedWrite) keep the kept flags in
