@@ -6,6 +6,7 @@
 #include <limits>
 #include <sstream>
 
+#include "chem/film_rows.h"
 #include "core/assert.h"
 #include "core/parallel.h"
 
@@ -48,6 +49,74 @@ constexpr int kFullScanCalls = 30;  // ChemScratch::keptFlags: a full scan at le
 struct BrickRange {
     Vec3i lo, hi;
 };
+
+// Calls fn(x) for x = 0..len-1 of one brick row: a full row (kBrickSize cells) with a
+// constant trip count, which the compiler unrolls and vectorizes (the per-cell arithmetic is
+// the same either way: bitwise).
+template <class Fn>
+inline void forRowCells(int len, const Fn& fn) {
+    if (len == kBrickSize) {
+        for (int x = 0; x < kBrickSize; ++x) fn(x);
+    } else {
+        for (int x = 0; x < len; ++x) fn(x);
+    }
+}
+
+// True when one of the row's len cells (phi from row) is a film cell (isAcidShell), branch-free
+// (vectorized for a full row): the film passes skip the rows without one.
+inline bool rowHasFilm(const float* row, int len, float h) {
+    const float film = kAcidShellCells * h;
+    if (len == kBrickSize) return filmBits8(row, film) != 0;
+    bool any = false;
+    for (int x = 0; x < len; ++x) any |= (row[x] > 0.0f) & (row[x] <= film);
+    return any;
+}
+
+// The film stencil of steps 1 and 2 on one full row (kBrickSize cells from v, index c0 = 0):
+// for each film cell x (bit x of m.c), out[x] = v[x] + alpha sum of (v[nb] - v[x]) over the
+// neighbours in the order -x, +x, -y, +y, -z, +z whose bit is set in their mask (the cell next
+// to x along that direction is a film cell the stencil may use): the same sums, in the same
+// order, as the cell-by-cell loops.
+struct FilmRowMasks {
+    uint32_t c = 0, xm = 0, xp = 0, ym = 0, yp = 0, zm = 0, zp = 0;
+};
+inline void filmStencilRow8(const float* v, float* out, int64_t sy, int64_t sz, const FilmRowMasks& m,
+                            float alpha) {
+    // The film cells in increasing x, by their bits (each cell's update reads only v).
+    for (uint32_t bits = m.c; bits != 0; bits &= bits - 1) {
+#if defined(__GNUC__)
+        const int x = __builtin_ctz(bits);
+#else
+        int x = 0;
+        while (!((bits >> x) & 1u)) ++x;
+#endif
+        const float vc = v[x];
+        float sum = 0.0f;
+        if ((m.xm >> x) & 1u) sum += v[x - 1] - vc;
+        if ((m.xp >> x) & 1u) sum += v[x + 1] - vc;
+        if ((m.ym >> x) & 1u) sum += v[x - sy] - vc;
+        if ((m.yp >> x) & 1u) sum += v[x + sy] - vc;
+        if ((m.zm >> x) & 1u) sum += v[x - sz] - vc;
+        if ((m.zp >> x) & 1u) sum += v[x + sz] - vc;
+        out[x] = vc + alpha * sum;
+    }
+}
+
+// The masks of filmStencilRow8 for the row at phi + row: mc its film cells (not 0), the x
+// neighbours past the row's ends used when xLo / xHi, the rows at -y, +y, -z, +z when their flag.
+inline FilmRowMasks filmRowMasks(const float* phi, int64_t row, int64_t sy, int64_t sz, uint32_t mc,
+                                 float film, bool xLo, bool xHi, bool yLo, bool yHi, bool zLo, bool zHi) {
+    auto shell = [&](float p) { return p > 0.0f && p <= film; };
+    FilmRowMasks m;
+    m.c = mc;
+    m.xm = ((mc << 1) | uint32_t(xLo && shell(phi[row - 1]))) & 0xFFu;
+    m.xp = (mc >> 1) | (uint32_t(xHi && shell(phi[row + kBrickSize])) << (kBrickSize - 1));
+    m.ym = yLo ? filmBits8(phi + row - sy, film) : 0u;
+    m.yp = yHi ? filmBits8(phi + row + sy, film) : 0u;
+    m.zm = zLo ? filmBits8(phi + row - sz, film) : 0u;
+    m.zp = zHi ? filmBits8(phi + row + sz, film) : 0u;
+    return m;
+}
 
 inline BrickRange rangeOf(const BrickMask& mask, int64_t b) {
     BrickRange r;
@@ -476,18 +545,18 @@ void ChemPass::scanBricks() {
                 const int64_t row = acid.index(lo.x, j, k);
                 const float* a = acidData + row;
                 const float* t = tempData + row;
-                for (int x = 0; x < len; ++x) {
+                forRowCells(len, [&](int x) {
                     anyAcid |= a[x] > 0.0f;
                     anyWarm |= t[x] != ta;
                     // NaN fails both comparisons, +-Inf the second.
                     bad |= !(a[x] >= 0.0f && a[x] <= kFloatMax) | !(t[x] > 0.0f && t[x] <= kFloatMax);
-                }
+                });
                 if (gasData) {
                     const float* g = gasData + row;
-                    for (int x = 0; x < len; ++x) {
+                    forRowCells(len, [&](int x) {
                         anyGas |= g[x] > 0.0f;
                         bad |= !(g[x] >= 0.0f && g[x] <= kFloatMax);
-                    }
+                    });
                 }
             }
         bool repaired = false;
@@ -531,8 +600,22 @@ void ChemPass::diffuseAcid() {
         markWork(mask, &s, kHasAcid);
         forBricks(s.bricks, mask, [&](int64_t, int64_t b, const Vec3i& lo, const Vec3i& hi) {
             if (!(flags[size_t(b)] & kWork)) return;
+            const float* const phiData = phi.data().data();
+            const float film = kAcidShellCells * h;
+            float* const tmp = s.tmp.data().data();
             for (int k = lo.z; k < hi.z; ++k)
-                for (int j = lo.y; j < hi.y; ++j)
+                for (int j = lo.y; j < hi.y; ++j) {
+                    const int64_t row = acid.index(lo.x, j, k);
+                    if (hi.x - lo.x == kBrickSize) {
+                        // A full row: the film cells by bit masks (neighbours within the grid).
+                        const uint32_t mc = filmBits8(phiData + row, film);
+                        if (mc == 0) continue;
+                        const FilmRowMasks m = filmRowMasks(phiData, row, sy, sz, mc, film, lo.x > 0, hi.x < n.x,
+                                                            j > 0, j + 1 < n.y, k > 0, k + 1 < n.z);
+                        filmStencilRow8(acidData + row, tmp + row, sy, sz, m, alpha);
+                        continue;
+                    }
+                    if (!rowHasFilm(phiData + row, hi.x - lo.x, h)) continue;
                     for (int i = lo.x; i < hi.x; ++i) {
                         const int64_t c = acid.index(i, j, k);
                         if (!isAcidShell(phi[c], h)) continue;
@@ -546,17 +629,30 @@ void ChemPass::diffuseAcid() {
                         if (k + 1 < n.z && isAcidShell(phi[c + sz], h)) sum += acid[c + sz] - ac;
                         s.tmp[c] = ac + alpha * sum;
                     }
+                }
         });
         forBricks(s.bricks, mask, [&](int64_t, int64_t b, const Vec3i& lo, const Vec3i& hi) {
             if (!(flags[size_t(b)] & kWork)) return;
             bool any = false;
+            const float* const phiData = phi.data().data();
+            const float* const tmp = s.tmp.data().data();
+            const float film = kAcidShellCells * h;
             for (int k = lo.z; k < hi.z; ++k)
-                for (int j = lo.y; j < hi.y; ++j)
-                    for (int i = lo.x; i < hi.x; ++i) {
-                        const int64_t c = acid.index(i, j, k);
-                        if (isAcidShell(phi[c], h)) acid[c] = std::max(s.tmp[c], 0.0f);
-                        any |= acid[c] > 0.0f;
+                for (int j = lo.y; j < hi.y; ++j) {
+                    const int64_t row = acid.index(lo.x, j, k);
+                    // Branch-free: the film cells take the new value, the others keep theirs.
+                    if (hi.x - lo.x == kBrickSize) {
+                        any |= acidCommitRow8(phiData + row, tmp + row, acidData + row, film);
+                        continue;
                     }
+                    forRowCells(hi.x - lo.x, [&](int x) {
+                        const float p = phiData[row + x];
+                        const bool shell = (p > 0.0f) & (p <= film);
+                        const float v = shell ? std::max(tmp[row + x], 0.0f) : acidData[row + x];
+                        acidData[row + x] = v;
+                        any |= v > 0.0f;
+                    });
+                }
             if (any) flags[size_t(b)] |= kHasAcid;
             else flags[size_t(b)] &= uint8_t(~kHasAcid);
         });
@@ -591,10 +687,28 @@ void ChemPass::diffuseHeat() {
             const bool z0 = faceActive(2, -1), z1 = faceActive(2, 1);
             float* const tmp = s.tmp.data().data();
             const float* const phiData = phi.data().data();
+            const float film = kAcidShellCells * h;
             for (int k = lo.z; k < hi.z; ++k)
                 for (int j = lo.y; j < hi.y; ++j) {
                     const bool inY0 = j > lo.y || y0, inY1 = j + 1 < hi.y || y1;
                     const bool inZ0 = k > lo.z || z0, inZ1 = k + 1 < hi.z || z1;
+                    const int64_t row = temp.index(lo.x, j, k);
+                    if (hi.x - lo.x == kBrickSize) {
+                        // A full row: every cell keeps its temperature, then the film cells take
+                        // the stencil's (by bit masks; neighbours across a face where it is Active).
+                        std::memcpy(tmp + row, tempData + row, kBrickSize * sizeof(float));
+                        const uint32_t mc = filmBits8(phiData + row, film);
+                        if (mc == 0) continue;
+                        const FilmRowMasks m =
+                            filmRowMasks(phiData, row, sy, sz, mc, film, x0, x1, inY0, inY1, inZ0, inZ1);
+                        filmStencilRow8(tempData + row, tmp + row, sy, sz, m, alpha);
+                        continue;
+                    }
+                    if (!rowHasFilm(phiData + row, hi.x - lo.x, h)) {
+                        // No film cell: every cell keeps its temperature (as below, cell by cell).
+                        forRowCells(hi.x - lo.x, [&](int x) { tmp[row + x] = tempData[row + x]; });
+                        continue;
+                    }
                     for (int i = lo.x; i < hi.x; ++i) {
                         const int64_t c = temp.index(i, j, k);
                         const float tc = tempData[c];
@@ -619,26 +733,37 @@ void ChemPass::diffuseHeat() {
             if (!(flags[size_t(b)] & kWork)) return;
             bool warm = false;
             const float* const tmp = s.tmp.data().data();
+            float taRow[kBrickSize];
+            std::fill_n(taRow, kBrickSize, ta);
             if (coolHere && !(flags[size_t(b)] & kHasAcid)) {
                 for (int k = lo.z; k < hi.z; ++k)
                     for (int j = lo.y; j < hi.y; ++j) {
                         const int64_t row = temp.index(lo.x, j, k);
-                        for (int x = 0; x < hi.x - lo.x; ++x) {
+                        if (hi.x - lo.x == kBrickSize) {
+                            warm |= coolRow8(tmp + row, tempData + row, ta, cooling, kIdleSnapKelvin);
+                            continue;
+                        }
+                        forRowCells(hi.x - lo.x, [&](int x) {
                             const float d = (tmp[row + x] - ta) * cooling;  // as in step 3
                             const float t = std::abs(d) < kIdleSnapKelvin ? ta : ta + d;
                             tempData[row + x] = t;
                             warm |= t != ta;
-                        }
+                        });
                     }
                 flags[size_t(b)] |= kCooled;
             } else {
                 for (int k = lo.z; k < hi.z; ++k)
                     for (int j = lo.y; j < hi.y; ++j) {
                         const int64_t row = temp.index(lo.x, j, k);
-                        for (int x = 0; x < hi.x - lo.x; ++x) {
+                        if (hi.x - lo.x == kBrickSize) {
+                            std::memcpy(tempData + row, tmp + row, kBrickSize * sizeof(float));
+                            warm |= notEqualBits8(tmp + row, taRow) != 0;
+                            continue;
+                        }
+                        forRowCells(hi.x - lo.x, [&](int x) {
                             tempData[row + x] = tmp[row + x];
                             warm |= tmp[row + x] != ta;
-                        }
+                        });
                     }
             }
             if (warm) flags[size_t(b)] |= kWarm;
@@ -661,7 +786,14 @@ void ChemPass::reactInFilm() {
         if (f & kHasAcid) {
             bool anyAcid = false;
             for (int k = lo.z; k < hi.z; ++k)
-                for (int j = lo.y; j < hi.y; ++j)
+                for (int j = lo.y; j < hi.y; ++j) {
+                    // Rows without acid are passed by one branch-free test (their cells would all
+                    // be passed by a0 <= 0 below).
+                    const float* const arow = acidData + acid.index(lo.x, j, k);
+                    bool rowAcid = false;
+                    if (hi.x - lo.x == kBrickSize) rowAcid = notNonPositiveBits8(arow) != 0;
+                    else forRowCells(hi.x - lo.x, [&](int x) { rowAcid |= !(arow[x] <= 0.0f); });
+                    if (!rowAcid) continue;
                     for (int i = lo.x; i < hi.x; ++i) {
                         const int64_t c = acid.index(i, j, k);
                         const float a0 = acid[c];
@@ -696,6 +828,7 @@ void ChemPass::reactInFilm() {
                         if (withGas) f |= kHasGas;
                         box.add(i, j, k);
                     }
+                }
             if (!anyAcid) f &= uint8_t(~kHasAcid);
         }
         const bool cooled = (f & kCooled) != 0;
@@ -703,13 +836,19 @@ void ChemPass::reactInFilm() {
         if ((f & kWarm) && cooling != 1.0f && !cooled) {
             bool warm = false;
             for (int k = lo.z; k < hi.z; ++k)
-                for (int j = lo.y; j < hi.y; ++j)
-                    for (int i = lo.x; i < hi.x; ++i) {
-                        float& t = temp.at(i, j, k);
+                for (int j = lo.y; j < hi.y; ++j) {
+                    float* const row = tempData + temp.index(lo.x, j, k);
+                    if (hi.x - lo.x == kBrickSize) {
+                        warm |= coolRow8(row, row, ta, cooling, kSnapKelvin);  // in place
+                        continue;
+                    }
+                    forRowCells(hi.x - lo.x, [&](int x) {
+                        float& t = row[x];
                         const float d = (t - ta) * cooling;  // exact Newton cooling over dt
                         t = std::abs(d) < kSnapKelvin ? ta : ta + d;
                         warm |= t != ta;
-                    }
+                    });
+                }
             if (!warm) f &= uint8_t(~kWarm);
         }
         if (withGas && (f & kHasGas) && vent != 1.0f) {
@@ -883,10 +1022,11 @@ void ChemPass::interfaceSpeed(ScalarGrid* normalSpeed) {
     const float twoH = 2.0f * phi.spacing();  // gradientAt's span
     // Trilinear sample of `reacted` at continuous index coordinates q (cell centres at integers),
     // all eight corners inside the grid.
+    // Here q >= 0 (its corners lie inside), so the truncation is floor (bitwise: float(int(x))
+    // == floor(x) for 0 <= x < 2^23), without floor's software sequence (no SSE4.1 baseline).
     auto sampleInside = [&](const Vec3& q) {
-        const Vec3 f = glm::floor(q);
-        const Vec3i c(f);
-        const Vec3 t = q - f;
+        const Vec3i c(int(q.x), int(q.y), int(q.z));
+        const Vec3 t = q - Vec3(c);
         const float* p = reacted + (c.x + sy * c.y + sz * c.z);
         const float c00 = p[0] + (p[1] - p[0]) * t.x;
         const float c10 = p[sy] + (p[sy + 1] - p[sy]) * t.x;
@@ -903,11 +1043,25 @@ void ChemPass::interfaceSpeed(ScalarGrid* normalSpeed) {
             return s.reacted.sample(shape.origin + (q + 0.5f) * h);  // clamped at the border
         return sampleInside(q);
     };
+    // Speed tracking (ChemScratch::trackSpeed): a brick whose F is known to be 0 is not cleared.
+    const bool tracked = s.trackSpeed && s.speedTrackedData == speedData &&
+                         s.speedMayHold.size() == size_t(brickCount);
+    if (!tracked) s.speedMayHold.assign(size_t(brickCount), 1);  // unknown: every brick may hold F
+    s.speedTrackedData = s.trackSpeed ? speedData : nullptr;
     forBricks(s.bricks, mask, [&](int64_t slot, int64_t b, const Vec3i& lo, const Vec3i& hi) {
         const int len = hi.x - lo.x;
-        for (int k = lo.z; k < hi.z; ++k)
-            for (int j = lo.y; j < hi.y; ++j)
-                std::memset(speedData + phi.index(lo.x, j, k), 0, size_t(len) * sizeof(float));
+        const bool clear = s.speedMayHold[size_t(b)] != 0;
+        s.speedMayHold[size_t(b)] = 0;  // set again below when F > 0 is written
+        // F cleared on the brick: a full brick's rows with a fixed-size clear (inline stores, not
+        // one memset call per row of 8 cells).
+        if (clear) {
+            for (int k = lo.z; k < hi.z; ++k)
+                for (int j = lo.y; j < hi.y; ++j) {
+                    float* const row = speedData + phi.index(lo.x, j, k);
+                    if (len == kBrickSize) std::memset(row, 0, kBrickSize * sizeof(float));
+                    else std::memset(row, 0, size_t(len) * sizeof(float));
+                }
+        }
         s.partialSpeed[size_t(slot)] = 0.0f;
         CellBox& fbox = s.speedBox[size_t(b)];
         fbox = CellBox{};
@@ -930,7 +1084,11 @@ void ChemPass::interfaceSpeed(ScalarGrid* normalSpeed) {
                 // most of a brick's rows lie off the surface.
                 const float* row = phiData + phi.index(work.lo.x, j, k);
                 bool any = false;
-                for (int i = 0; i < nx; ++i) any |= std::abs(row[i]) < h;
+                if (nx == kBrickSize) {
+                    any = absLessBits8(row, h) != 0;
+                } else {
+                    for (int i = 0; i < nx; ++i) any |= std::abs(row[i]) < h;
+                }
                 if (!any) continue;
                 const bool innerJK = j > 0 && k > 0 && j + 1 < n.y && k + 1 < n.z;
                 const bool farJK = j >= kSpeedReachCells && k >= kSpeedReachCells &&
@@ -970,6 +1128,7 @@ void ChemPass::interfaceSpeed(ScalarGrid* normalSpeed) {
                 }
             }
         s.partialSpeed[size_t(slot)] = maxF;
+        if (!fbox.empty()) s.speedMayHold[size_t(b)] = 1;
     });
 }
 
@@ -1015,6 +1174,19 @@ void ChemPass::finish() {
 }
 
 }  // namespace
+
+void markSpeedActive(const BrickMask& mask, ChemScratch* scratch) {
+    if (scratch->speedMayHold.size() != size_t(mask.brickCount())) return dropSpeedTracking(scratch);
+    for (int64_t b = 0; b < mask.brickCount(); ++b)
+        if (mask.active(b)) scratch->speedMayHold[size_t(b)] = 1;
+}
+
+void markSpeedBricks(const std::vector<int64_t>& bricks, ChemScratch* scratch) {
+    for (int64_t b : bricks) {
+        if (b < 0 || size_t(b) >= scratch->speedMayHold.size()) return dropSpeedTracking(scratch);
+        scratch->speedMayHold[size_t(b)] = 1;
+    }
+}
 
 void prepareChemScratch(const LevelSet& ls, ScalarGrid* normalSpeed, ChemScratch* scratch) {
     ChemScratch& s = *scratch;
@@ -1179,10 +1351,32 @@ double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* sc
     // Count, then fill per brick at fixed offsets, so the move list is in brick order whatever
     // the thread count.
     forBricks(s.carryBricks, mask, [&](int64_t slot, int64_t, const Vec3i& lo, const Vec3i& hi) {
+        // orphan(c) for every cell, branch-free per row (the same count).
         int64_t count = 0;
+        const float* const acidData = chem->acid.data().data();
+        const float* const gasData = withGas ? chem->gas.data().data() : nullptr;
+        const float* const phiData = after.phi.data().data();
+        const float film = kAcidShellCells * h;
         for (int k = lo.z; k < hi.z; ++k)
-            for (int j = lo.y; j < hi.y; ++j)
-                for (int i = lo.x; i < hi.x; ++i) count += orphan(after.phi.index(i, j, k));
+            for (int j = lo.y; j < hi.y; ++j) {
+                const int64_t row = after.phi.index(lo.x, j, k);
+                const float* const a = acidData + row;
+                const float* const p = phiData + row;
+                int rowCount = 0;
+                if (hi.x - lo.x == kBrickSize) {
+                    rowCount = orphanCount8(a, gasData ? gasData + row : nullptr, p, film);
+                } else if (gasData) {
+                    const float* const g = gasData + row;
+                    forRowCells(hi.x - lo.x, [&](int x) {
+                        rowCount += int((a[x] > 0.0f) | (g[x] > 0.0f)) & int(!((p[x] > 0.0f) & (p[x] <= film)));
+                    });
+                } else {
+                    forRowCells(hi.x - lo.x, [&](int x) {
+                        rowCount += int(a[x] > 0.0f) & int(!((p[x] > 0.0f) & (p[x] <= film)));
+                    });
+                }
+                count += rowCount;
+            }
         s.carryCount[size_t(slot) + 1] = count;
     });
     for (int64_t slot = 0; slot < slots; ++slot) s.carryCount[size_t(slot) + 1] += s.carryCount[size_t(slot)];
@@ -1198,6 +1392,7 @@ double carryAcidOnBricks(const LevelSet& after, ChemGrids* chem, ChemScratch* sc
     s.moveTo.resize(size_t(moves));
     forBricks(s.carryBricks, mask, [&](int64_t slot, int64_t, const Vec3i& lo, const Vec3i& hi) {
         int64_t m = s.carryCount[size_t(slot)];
+        if (m == s.carryCount[size_t(slot) + 1]) return;  // no orphan in this brick (counted above)
         for (int k = lo.z; k < hi.z; ++k)
             for (int j = lo.y; j < hi.y; ++j)
                 for (int i = lo.x; i < hi.x; ++i) {

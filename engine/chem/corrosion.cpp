@@ -7,6 +7,7 @@
 #include <utility>
 #include <vector>
 
+#include "chem/film_rows.h"
 #include "core/assert.h"
 #include "core/parallel.h"
 
@@ -133,6 +134,20 @@ void smoothSpeed(const LevelSet& ls, float radius, CorrosionScratch* sc) {
     for (const auto& [c, f] : keep) s.speed[c] += f;
 }
 
+// True when pred(x) holds for one of the row's len cells: a full row (kBrickSize cells) with a
+// constant trip count and no branch, which the compiler vectorizes; the rows where it is false
+// are skipped by the mass sums below (their cells would all be passed by the same test).
+template <class Pred>
+inline bool anyInRow(int len, const Pred& pred) {
+    bool any = false;
+    if (len == kBrickSize) {
+        for (int x = 0; x < kBrickSize; ++x) any |= pred(x);
+    } else {
+        for (int x = 0; x < len; ++x) any |= pred(x);
+    }
+    return any;
+}
+
 // Copies phi on the given bricks from src to dst (same shape).
 void copyBricks(const std::vector<int64_t>& bricks, const BrickMask& mask, const ScalarGrid& src,
                 ScalarGrid* dst) {
@@ -168,7 +183,9 @@ ChemStepResult acidSpeed(const Material& material, const ChemistrySettings& sett
     s.bricks.clear();
     for (int64_t b = 0; b < ls.bricks.brickCount(); ++b)
         if (ls.bricks.active(b)) s.bricks.push_back(b);
-    // 1. Chemistry.
+    // 1. Chemistry. F is cleared only where it may be non-zero (ChemScratch::trackSpeed): the
+    //    surface moves below flag every brick they write F on.
+    s.chem.trackSpeed = true;
     return stepChemistry(material, settings, density, ls, dt, chem, &s.speed, &s.chem, ledger);
 }
 
@@ -271,8 +288,13 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
         // First-order mass change of advecting by F for dt: sum rho delta(phi) h^3 F dt.
         return sumBricks(s.moving, mask, &s.partial, [&](const Vec3i& lo, const Vec3i& hi) {
             double m = 0.0;
+            const float* const phiData = phiNow.data().data();
             for (int k = lo.z; k < hi.z; ++k)
-                for (int j = lo.y; j < hi.y; ++j)
+                for (int j = lo.y; j < hi.y; ++j) {
+                    const float* const row = phiData + phiNow.index(lo.x, j, k);
+                    if (hi.x - lo.x == kBrickSize ? absLessBits8(row, deltaWidth) == 0
+                                                  : !anyInRow(hi.x - lo.x, [&](int x) { return std::abs(row[x]) < deltaWidth; }))
+                        continue;
                     for (int i = lo.x; i < hi.x; ++i) {
                         const int64_t c = phiNow.index(i, j, k);
                         // surfaceDelta is 0 from kOccupancyWidthCells h on: most band cells
@@ -285,14 +307,19 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
                         const float rho = density[c] > 0.0f ? density[c] : material.density;
                         m += double(rho) * double(d) * double(f);
                     }
+                }
             return m;
         }) * cellVolume * double(dt);
     };
     {
         ScopedTimer timer(&prof.advect);
-        if (settings.speedSmoothing > 0.0f) smoothSpeed(*ls, settings.speedSmoothing, &s);
-        // 2. Extend F along the normals over the band.
+        if (settings.speedSmoothing > 0.0f) {
+            smoothSpeed(*ls, settings.speedSmoothing, &s);
+            dropSpeedTracking(&s.chem);  // (writes around the sources, on any brick)
+        }
+        // 2. Extend F along the normals over the band (it writes the Active bricks).
         extendSpeed(*ls, &s.speed, &s.reinit);
+        markSpeedActive(mask, &s.chem);
         // 3. Normalise to the target mass.
         const double predicted = predictedMass();
         const double scale = acidMassScale(settings, *ledger, predicted, &result.targetMass);
@@ -320,6 +347,7 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
                             }
                 }
             });
+            markSpeedBricks(s.moving, &s.chem);
             // 4. Move the surface: phi_t = F |grad phi|.
             AdvectSettings adv = advectSettings;
             // With normalShift every acid step moves by phi += F dt (one pass, exact for the
@@ -342,6 +370,7 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
             // With the clamp in metres F is extended again after each re-track, so every shift
             // moves the band around the surface as it then stands.
             const bool reextend = settings.maxSurfaceSpeed > 0.0f && adv.scheme == AdvectScheme::NormalShift;
+            if (reextend) dropSpeedTracking(&s.chem);  // (extended again on the re-tracked bricks)
             result.advect = advectNormal(s.speed, dt, adv, ls, &s.advect, reextend ? &s.speed : nullptr);
             s.advect.reinit.held.clear();
         }
@@ -395,8 +424,17 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
         result.measuredMass =
             sumBricks(changed, s.before.bricks, &s.partial, [&](const Vec3i& lo, const Vec3i& hi) {
                 double m = 0.0;
+                const float* const beforeData = before.data().data();
+                const float* const afterData = ls->phi.data().data();
                 for (int k = lo.z; k < hi.z; ++k)
-                    for (int j = lo.y; j < hi.y; ++j)
+                    for (int j = lo.y; j < hi.y; ++j) {
+                        const int64_t row = before.index(lo.x, j, k);
+                        const float* const b0 = beforeData + row;
+                        const float* const b1 = afterData + row;
+                        // (p0 != p1 with NaN is true, as the cell test's p0 == p1 is false.)
+                        if (hi.x - lo.x == kBrickSize ? notEqualBits8(b0, b1) == 0
+                                                      : !anyInRow(hi.x - lo.x, [&](int x) { return b0[x] != b1[x]; }))
+                            continue;
                         for (int i = lo.x; i < hi.x; ++i) {
                             const int64_t c = before.index(i, j, k);
                             const float p0 = before[c], p1 = ls->phi[c];
@@ -405,6 +443,7 @@ void moveAcidSurface(const Material& material, const ChemistrySettings& settings
                             if (dw == 0.0f) continue;
                             m += double(density[c]) * double(dw);
                         }
+                    }
                 return m;
             }) * cellVolume;
         ledger->step.geometryMassRemoved = result.measuredMass;
@@ -429,6 +468,7 @@ void moveSharedSurface(const Material& material, const ChemistrySettings& settin
     const float w = ls->bandWidth();
     const BrickMask& mask = ls->bricks;
     ScalarGrid& acidF = s.speed;
+    dropSpeedTracking(&s.chem);  // F is written over the band (and by moveSurface): all cleared next
     ScalarGrid& F = *second.speed;
     const float ts = second.timeScale;
     // Calls fn(c) for every cell of the Active bricks of the step's start (s.bricks, acidSpeed's).
