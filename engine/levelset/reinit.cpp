@@ -441,25 +441,32 @@ bool faceNear(const float* out, int f, const Vec3i& dim, float near) {
     return false;
 }
 
+// Per-slot buffers only grow (their contents are rewritten before use), so a warm scratch never
+// allocates or clears.
+template <class V>
+void growTo(V* v, size_t size) {
+    if (v->size() < size) resizeLarge(v, size);
+}
+
+// The per-slot buffers for `slots` visited bricks (ifaceValue, per Active slot, apart).
+void growSlots(ReinitScratch* s, size_t slots) {
+    growTo(&s->old, slots * kBrickCells);
+    growTo(&s->out, slots * kBrickCells);
+    growTo(&s->fixed, slots * kBrickCells);
+    growTo(&s->slotChange, slots);
+    growTo(&s->slotFlags, slots);
+    growTo(&s->dirty, slots);
+    growTo(&s->next, slots);
+    growTo(&s->commitRows, slots);
+    growTo(&s->spillFaces, slots);
+}
+
 }  // namespace
 
 void reserveReinitScratch(int64_t slots, ReinitScratch* scratch) {
-    ReinitScratch& s = *scratch;
     const size_t n = size_t(std::max<int64_t>(slots, 0));
-    // The buffers reinitialize's resizeSlots grows (and ifaceValue), to the same sizes.
-    auto grow = [](auto& v, size_t size) {
-        if (v.size() < size) resizeLarge(&v, size);
-    };
-    grow(s.old, n * kBrickCells);
-    grow(s.out, n * kBrickCells);
-    grow(s.fixed, n * kBrickCells);
-    grow(s.ifaceValue, n * kBrickCells);
-    grow(s.slotChange, n);
-    grow(s.slotFlags, n);
-    grow(s.dirty, n);
-    grow(s.next, n);
-    grow(s.commitRows, n);
-    grow(s.spillFaces, n);
+    growSlots(scratch, n);
+    growTo(&scratch->ifaceValue, n * kBrickCells);
 }
 
 void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
@@ -495,22 +502,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
         for (int64_t b = 0; b < brickCount; ++b)
             if (s.held[size_t(b)] && s.slotOf[size_t(b)] == -1) s.slotOf[size_t(b)] = -3;
     const int64_t activeCount = int64_t(s.bricks.size());
-    // Per-slot buffers only grow (their contents are rewritten before use), so a warm scratch
-    // never allocates or clears.
-    auto grow = [](auto& v, size_t size) {
-        if (v.size() < size) resizeLarge(&v, size);
-    };
-    auto resizeSlots = [&](size_t slots) {
-        grow(s.old, slots * kBrickCells);
-        grow(s.out, slots * kBrickCells);
-        grow(s.fixed, slots * kBrickCells);
-        grow(s.slotChange, slots);
-        grow(s.slotFlags, slots);
-        grow(s.dirty, slots);
-        grow(s.next, slots);
-        grow(s.commitRows, slots);
-        grow(s.spillFaces, slots);
-    };
+    auto resizeSlots = [&](size_t slots) { growSlots(&s, slots); };
     resizeSlots(size_t(activeCount));
 
     // Slot neighbours across the 6 faces (-x, +x, -y, +y, -z, +z), -1 when not visited.
@@ -578,7 +570,7 @@ void reinitialize(LevelSet* ls, ReinitScratch* scratch) {
     // (only grows, as the slot buffers: a call with more slots than the last one would otherwise
     // zero the new part, serially, before the rows below write it; only interface rows written
     // here are read)
-    grow(s.ifaceValue, size_t(activeCount) * kBrickCells);
+    growTo(&s.ifaceValue, size_t(activeCount) * kBrickCells);
     parallelFor(0, activeCount, brickGrain(activeCount), [&](int64_t b0, int64_t b1) {
         float tile[kTileFloats];
         for (int64_t slot = b0; slot < b1; ++slot) {

@@ -29,6 +29,17 @@ struct Solid {
     double deposited = 0.0;
 };
 
+// Two runs that must be the same bit for bit: the level set, the chemistry's grids, the metal
+// removed and the mass debt.
+void expectSameRun(const Solid& a, const Solid& b) {
+    EXPECT_TRUE(bitwiseEqual(a.ls.phi, b.ls.phi));
+    EXPECT_TRUE(bitwiseEqual(a.chem.acid, b.chem.acid));
+    EXPECT_TRUE(bitwiseEqual(a.chem.temperature, b.chem.temperature));
+    EXPECT_TRUE(bitwiseEqual(a.chem.gas, b.chem.gas));
+    EXPECT_EQ(a.ledger.total.metalRemoved, b.ledger.total.metalRemoved);
+    EXPECT_EQ(a.ledger.massDebt, b.ledger.massDebt);
+}
+
 Solid sphereSolid(int n, float h, float radius, const Material& mat, const ChemistrySettings& set) {
     Solid s;
     s.ls = makeSphere(n, h, radius);
@@ -481,12 +492,7 @@ TEST(ChemCorrosion, OneAndTwoThreadsIdentical) {
     };
     const Solid a = run(1);
     const Solid b = run(2);
-    EXPECT_TRUE(bitwiseEqual(a.ls.phi, b.ls.phi));
-    EXPECT_TRUE(bitwiseEqual(a.chem.acid, b.chem.acid));
-    EXPECT_TRUE(bitwiseEqual(a.chem.temperature, b.chem.temperature));
-    EXPECT_TRUE(bitwiseEqual(a.chem.gas, b.chem.gas));
-    EXPECT_EQ(a.ledger.total.metalRemoved, b.ledger.total.metalRemoved);
-    EXPECT_EQ(a.ledger.massDebt, b.ledger.massDebt);
+    expectSameRun(a, b);
 }
 
 }  // namespace
@@ -518,11 +524,7 @@ TEST(ChemCorrosion, KeptFlagsGiveTheSameRunAsFullScans) {
     const Solid a = run(false);
     const Solid b = run(true);
     EXPECT_GT(a.ledger.total.metalRemoved, 0.0);
-    EXPECT_TRUE(bitwiseEqual(a.ls.phi, b.ls.phi));
-    EXPECT_TRUE(bitwiseEqual(a.chem.acid, b.chem.acid));
-    EXPECT_TRUE(bitwiseEqual(a.chem.temperature, b.chem.temperature));
-    EXPECT_TRUE(bitwiseEqual(a.chem.gas, b.chem.gas));
-    EXPECT_EQ(a.ledger.total.metalRemoved, b.ledger.total.metalRemoved);
+    expectSameRun(a, b);
 }
 
 // Step 4 clears F only on the bricks where it may be non-zero (ChemScratch::trackSpeed, set by
@@ -560,12 +562,7 @@ TEST(ChemCorrosion, SpeedTrackingGivesTheSameRunAsClearingEveryBrick) {
     const Solid a = run(false);
     const Solid b = run(true);
     EXPECT_GT(a.ledger.total.metalRemoved, 0.0);
-    EXPECT_TRUE(bitwiseEqual(a.ls.phi, b.ls.phi));
-    EXPECT_TRUE(bitwiseEqual(a.chem.acid, b.chem.acid));
-    EXPECT_TRUE(bitwiseEqual(a.chem.temperature, b.chem.temperature));
-    EXPECT_TRUE(bitwiseEqual(a.chem.gas, b.chem.gas));
-    EXPECT_EQ(a.ledger.total.metalRemoved, b.ledger.total.metalRemoved);
-    EXPECT_EQ(a.ledger.massDebt, b.ledger.massDebt);
+    expectSameRun(a, b);
 }
 
 // Listed writes (ChemGrids::writtenBricks: depositAcid, noteListedWrite) keep the kept flags in
@@ -604,11 +601,7 @@ TEST(ChemCorrosion, ListedWritesKeepTheKeptFlagsAndGiveTheSameRun) {
     std::printf("steps right after a deposit that used the kept flags: %d of 13\n", keptScans);
     EXPECT_GE(keptScans, 11);  // deposits no longer force the full scan (one in 30 scans all)
     EXPECT_GT(a.ledger.total.metalRemoved, 0.0);
-    EXPECT_TRUE(bitwiseEqual(a.ls.phi, b.ls.phi));
-    EXPECT_TRUE(bitwiseEqual(a.chem.acid, b.chem.acid));
-    EXPECT_TRUE(bitwiseEqual(a.chem.temperature, b.chem.temperature));
-    EXPECT_TRUE(bitwiseEqual(a.chem.gas, b.chem.gas));
-    EXPECT_EQ(a.ledger.total.metalRemoved, b.ledger.total.metalRemoved);
+    expectSameRun(a, b);
 }
 
 }  // namespace
