@@ -729,6 +729,27 @@ void reserveSpeedSites(float slack, SpeedSites* out) {
 
 namespace {
 
+// The update's new arrays (SpeedSites::next, filled) become the sites; the old ones are kept in
+// `next` for the update after (their capacity), the taps only where `taps` (else none is kept).
+void adoptNextSites(const LevelSet& ls, bool taps, SpeedSites* out) {
+    SpeedSites& s = *out;
+    SpeedSites::Next& x = s.next;
+    s.cells.swap(x.cells);
+    s.points.swap(x.points);
+    s.normals.swap(x.normals);
+    s.tauC.swap(x.tauC);
+    s.bricks.swap(x.bricks);
+    s.begin.swap(x.begin);
+    s.brickTauC.swap(x.brickTauC);
+    if (taps) {
+        s.taps.swap(x.taps);
+        s.tapped.swap(x.tapped);
+    } else {
+        s.tapped.clear();
+    }
+    recordBuiltActive(ls, &s);
+}
+
 // The update's common start: sites that do not fit the level set (or were never built) are built
 // anew; false when that was done or nothing changed, else the bricks whose flag changed are marked
 // changed (scanned anew) and the update goes on.
@@ -805,20 +826,7 @@ void updateSpeedSitesSerial(const LevelSet& ls, const ScalarGrid* criticalShear,
         if (taps) x.tapped.push_back(tapped);
     }
     x.begin.push_back(int64_t(x.cells.size()));
-    s.cells.swap(x.cells);
-    s.points.swap(x.points);
-    s.normals.swap(x.normals);
-    s.tauC.swap(x.tauC);
-    s.bricks.swap(x.bricks);
-    s.begin.swap(x.begin);
-    s.brickTauC.swap(x.brickTauC);
-    if (taps) {
-        s.taps.swap(x.taps);
-        s.tapped.swap(x.tapped);
-    } else {
-        s.tapped.clear();
-    }
-    recordBuiltActive(ls, &s);
+    adoptNextSites(ls, taps, &s);
 }
 
 
@@ -946,20 +954,7 @@ void updateSpeedSites(const LevelSet& ls, const ScalarGrid* criticalShear, Speed
         }
     });
     x.begin[bricks] = int64_t(total);
-    s.cells.swap(x.cells);
-    s.points.swap(x.points);
-    s.normals.swap(x.normals);
-    s.tauC.swap(x.tauC);
-    s.bricks.swap(x.bricks);
-    s.begin.swap(x.begin);
-    s.brickTauC.swap(x.brickTauC);
-    if (taps) {
-        s.taps.swap(x.taps);
-        s.tapped.swap(x.tapped);
-    } else {
-        s.tapped.clear();
-    }
-    recordBuiltActive(ls, &s);
+    adoptNextSites(ls, taps, &s);
 }
 
 float sampleSurfaceSpeeds(SpeedSites* sitesOut, const LevelSet& ls, const RigidBody& body,
